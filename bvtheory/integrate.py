@@ -1,0 +1,283 @@
+"""CasADi integration of the vehicle models (paper, section 2.1).
+
+The right-hand side is translated from the one symbolic :class:`~bvtheory.model.Model` into a
+CasADi SX function ``f(pose[3], p[n_p])`` with ``p = [delta, d, *F.params]``; every integrator
+is built on it, so there is no second copy of the equations.
+
+Methods (registry :data:`METHODS`):
+
+* ``"euler"``: explicit Euler with fixed step ``dt``; the paper's integrator with dt = 0.05;
+* ``"rk4"``: the classical fourth-order Runge-Kutta scheme with fixed step ``dt``;
+* ``"cvodes"``: SUNDIALS CVODES (adaptive BDF), reporting at multiples of ``dt``.
+
+A roll-out of n steps is one step function folded with ``mapaccum`` and mapped over the start
+poses with ``map`` (two threads), built once per (model structure, method, dt, n, m) and
+cached, so a batch of a thousand start poses costs one build and one call.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .expressions import to_casadi
+from .model import MODELS, STATE, Model, model_of
+from .vehicle import Vehicle
+
+#: Paper, section 2.1: "the Euler method with a fixed time step of 0.05".
+PAPER_DT = 0.05
+#: Threads for mapping a roll-out over start poses (the machines have 2 cores).
+N_THREADS = 2
+#: CVODES tolerances (relative, absolute) unless given.
+CVODES_RTOL = 1e-10
+CVODES_ATOL = 1e-12
+#: Relative tolerance with which t_final must be a whole number of steps dt.
+STEP_RTOL = 1e-9
+
+
+class NonFiniteTrajectoryError(ArithmeticError):
+    """A trajectory left the finite numbers; the message names the pose and the step."""
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """The result of :func:`simulate`.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Times, ``t[0] = 0``.
+    poses : ndarray, shape (n, 3) for one start pose or (m, n, 3) for m start poses
+        (x, y, theta) at each time; theta is not wrapped.
+    model, method : str
+    dt : float
+    nonfinite_step : ndarray of int, shape (m,) (or ())
+        First step at which the pose was not finite, -1 where it stayed finite. Only non-negative
+        entries are possible when ``simulate(..., on_nonfinite="flag")``.
+    """
+
+    t: np.ndarray
+    poses: np.ndarray
+    model: str
+    method: str
+    dt: float
+    vehicle: Vehicle | None = field(default=None, repr=False)
+    nonfinite_step: np.ndarray = field(default_factory=lambda: np.array(-1))
+
+    @property
+    def batched(self) -> bool:
+        return self.poses.ndim == 3
+
+    @property
+    def final(self) -> np.ndarray:
+        """The last pose: (3,) or (m, 3)."""
+        return self.poses[..., -1, :]
+
+    def distance_to(self, point: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+        """Distance of the midpoint from ``point`` at every time: (n,) or (m, n)."""
+        return np.hypot(self.poses[..., 0] - point[0], self.poses[..., 1] - point[1])
+
+    def plot(self, ax: Any = None, **kwargs: Any) -> Any:
+        """Draw with :func:`bvtheory.plot.trajectories`; returns the axes."""
+        from .plot import trajectories
+
+        return trajectories(self, ax=ax, **kwargs)
+
+    def to_dict(self) -> dict:
+        return {"t": self.t.tolist(), "poses": self.poses.tolist(), "model": self.model,
+                "method": self.method, "dt": self.dt,
+                "nonfinite_step": np.asarray(self.nonfinite_step).tolist()}
+
+
+# ------------------------------------------------------------------------ CasADi building blocks
+
+
+@functools.lru_cache(maxsize=64)
+def casadi_rhs(model: Model) -> Any:
+    """CasADi Function ``f(pose[3], p[n_p]) -> pose_dot[3]`` generated from ``model``."""
+    import casadi as ca
+
+    z = ca.SX.sym("pose", 3)
+    p = ca.SX.sym("p", len(model.params))
+    mapping = {s: z[i] for i, s in enumerate(STATE)}
+    mapping.update({s: p[i] for i, s in enumerate(model.params)})
+    out = ca.vertcat(*(to_casadi(e, mapping) for e in model.rhs))
+    return ca.Function(f"rhs_{model.name.replace('-', '_')}", [z, p], [out], ["pose", "p"], ["dpose"])
+
+
+def _euler(f: Callable, z: Any, p: Any, dt: float) -> Any:
+    return z + dt * f(z, p)
+
+
+def _rk4(f: Callable, z: Any, p: Any, dt: float) -> Any:
+    k1 = f(z, p)
+    k2 = f(z + dt / 2 * k1, p)
+    k3 = f(z + dt / 2 * k2, p)
+    k4 = f(z + dt * k3, p)
+    return z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+#: Fixed-step schemes: name -> step(f, pose, p, dt).
+FIXED_STEP: dict[str, Callable[..., Any]] = {"euler": _euler, "rk4": _rk4}
+#: Every method :func:`simulate` accepts.
+METHODS = (*FIXED_STEP, "cvodes")
+
+
+@functools.lru_cache(maxsize=64)
+def step_function(model: Model, method: str, dt: float) -> Any:
+    """CasADi SX Function ``step(pose[3], p) -> next pose`` for a fixed-step ``method``."""
+    import casadi as ca
+
+    f = casadi_rhs(model)
+    z = ca.SX.sym("pose", 3)
+    p = ca.SX.sym("p", f.size1_in(1))
+    return ca.Function("step", [z, p], [FIXED_STEP[method](f, z, p, dt)], ["pose", "p"], ["next"])
+
+
+@functools.lru_cache(maxsize=64)
+def rollout_function(model: Model, method: str, dt: float, n_steps: int, n_poses: int,
+                     rtol: float = CVODES_RTOL, atol: float = CVODES_ATOL) -> Any:
+    """CasADi Function ``roll(poses0[3, m], p) -> poses[3, m*n]`` (pose-major: column
+    ``j*n + k`` is pose j after k+1 steps)."""
+    import casadi as ca
+
+    if method in FIXED_STEP:
+        one = step_function(model, method, dt).mapaccum("roll", n_steps)
+    else:
+        f = casadi_rhs(model)
+        z = ca.SX.sym("pose", 3)
+        p = ca.SX.sym("p", f.size1_in(1))
+        tout = [dt * (k + 1) for k in range(n_steps)]
+        one = ca.integrator("cvodes", "cvodes", {"x": z, "p": p, "ode": f(z, p)}, 0.0, tout,
+                            {"abstol": atol, "reltol": rtol, "max_num_steps": 100000})
+        zs = ca.MX.sym("pose0", 3)
+        ps = ca.MX.sym("p", f.size1_in(1))
+        one = ca.Function("roll", [zs, ps], [one(x0=zs, p=ps)["xf"]])
+    if n_poses == 1:
+        return one
+    return one.map(n_poses, "thread", N_THREADS)
+
+
+# ------------------------------------------------------------------------ validation
+
+
+def _check_number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"`{name}` must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"`{name}` must be finite, got {value!r}")
+    return v
+
+
+def check_poses(poses0: Any, name: str = "poses0") -> tuple[np.ndarray, bool]:
+    """Validate start poses; returns an (m, 3) float array and whether one pose was given."""
+    try:
+        p = np.array(poses0, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"`{name}` must be an array of poses (x, y, theta)") from None
+    single = p.ndim == 1
+    if single:
+        p = p[None, :]
+    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] == 0:
+        raise ValueError(f"`{name}` must have shape (3,) or (m, 3) with m >= 1, got {np.shape(poses0)}")
+    bad = np.argwhere(~np.isfinite(p))
+    if bad.size:
+        i = int(bad[0, 0])
+        raise ValueError(f"`{name}` must be finite; pose {i} is {p[i].tolist()}")
+    return p, single
+
+
+def n_steps_for(t_final: float, dt: float) -> int:
+    """Number of steps of size ``dt`` in ``t_final``; it must be a whole number."""
+    n = round(t_final / dt)
+    if abs(n * dt - t_final) > STEP_RTOL * max(1.0, t_final):
+        raise ValueError(f"`t_final` ({t_final}) must be a whole multiple of `dt` ({dt}); "
+                         f"try t_final={n * dt:g}")
+    return int(n)
+
+
+# ------------------------------------------------------------------------ the public entry point
+
+
+def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str = "two-sensor",
+             method: str = "euler", dt: float = PAPER_DT, rtol: float = CVODES_RTOL,
+             atol: float = CVODES_ATOL, on_nonfinite: str = "raise") -> Trajectory:
+    """Integrate the vehicle from one or many start poses.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    poses0 : array_like, shape (3,) or (m, 3)
+        Start poses (x, y, theta), theta in radians from the x axis.
+    t_final : float
+        End time, >= 0, a whole multiple of ``dt``.
+    model : {"two-sensor", "continuous"}
+        Eqs. 2-3 (what the paper simulates) or eq. 1.
+    method : {"euler", "rk4", "cvodes"}
+        Integrator (see the module docstring).
+    dt : float
+        Step (fixed-step methods) or output spacing (cvodes); the paper's 0.05 by default.
+    rtol, atol : float
+        CVODES tolerances.
+    on_nonfinite : {"raise", "flag"}
+        What to do when a pose leaves the finite numbers: raise
+        :class:`NonFiniteTrajectoryError` naming the pose and step, or return the trajectory
+        with :attr:`Trajectory.nonfinite_step` set.
+
+    Returns
+    -------
+    Trajectory
+        ``t`` (n,), ``poses`` (n, 3) or (m, n, 3), n = t_final/dt + 1.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
+    >>> traj = bv.simulate(veh, [3.0, 0.0, 3.0], t_final=1.0)
+    >>> traj.t.shape, traj.poses.shape
+    ((21,), (21, 3))
+    """
+    if not isinstance(vehicle, Vehicle):
+        raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
+    if model not in MODELS:
+        raise ValueError(f"`model` must be one of {sorted(MODELS)}, got {model!r}")
+    if method not in METHODS:
+        raise ValueError(f"`method` must be one of {list(METHODS)}, got {method!r}")
+    if on_nonfinite not in ("raise", "flag"):
+        raise ValueError(f"`on_nonfinite` must be 'raise' or 'flag', got {on_nonfinite!r}")
+    t_final = _check_number("t_final", t_final)
+    dt = _check_number("dt", dt)
+    if dt <= 0:
+        raise ValueError(f"`dt` must be > 0, got {dt}")
+    if t_final < 0:
+        raise ValueError(f"`t_final` must be >= 0, got {t_final}")
+    for name, tol in (("rtol", rtol), ("atol", atol)):
+        if _check_number(name, tol) <= 0:
+            raise ValueError(f"`{name}` must be > 0, got {tol}")
+    p0, single = check_poses(poses0)
+    n = n_steps_for(t_final, dt)
+    m = p0.shape[0]
+
+    out = np.empty((m, n + 1, 3))
+    out[:, 0] = p0
+    if n > 0:
+        roll = rollout_function(model_of(vehicle, model), method, dt, n, m, rtol, atol)
+        res = np.asarray(roll(p0.T, vehicle.params))
+        out[:, 1:] = res.T.reshape(m, n, 3)
+    bad = ~np.all(np.isfinite(out), axis=2)
+    first = np.where(bad.any(axis=1), bad.argmax(axis=1), -1)
+    if on_nonfinite == "raise" and np.any(first >= 0):
+        j = int(np.flatnonzero(first >= 0)[0])
+        k = int(first[j])
+        raise NonFiniteTrajectoryError(
+            f"the trajectory from poses0[{j}] = {p0[j].tolist()} left the finite numbers at step "
+            f"{k} (t = {k * dt:g}); last finite pose {out[j, k - 1].tolist()}")
+    t = dt * np.arange(n + 1)
+    poses = out[0] if single else out
+    return Trajectory(t, poses, model, method, dt, vehicle, first[0] if single else first)

@@ -1,0 +1,272 @@
+r"""The vehicle's equations of motion, written once, symbolically (paper, eqs. 1-3).
+
+**Two-sensor model** (eqs. 2-3, the model the paper simulates). With pose (x, y, theta),
+e_p = (-sin theta, cos theta) pointing to the vehicle's left, the right and left sensors sit at
+x_r = x - (delta/2) e_p and x_l = x + (delta/2) e_p, and
+
+.. math::
+
+    v = \frac{F(S(x_r)) + F(S(x_l))}{2}, \quad
+    \omega = \frac{F(S(x_r)) - F(S(x_l))}{d}, \quad
+    (\dot x, \dot y, \dot\theta) = (v\cos\theta, v\sin\theta, \omega).
+
+**Continuous model** (eq. 1) is *derived* here, not typed in. Write G = F o S. Taylor's
+theorem at the midpoint with offset h = -/+ (delta/2) e_p gives
+
+.. math::
+
+    G(\mathbf{x} + h) = \sum_k \frac{1}{k!} (h\cdot\nabla)^k G(\mathbf{x}),
+
+so the even powers of delta cancel in omega and the odd powers in v:
+
+.. math::
+
+    v = G - \frac{\delta^2}{8} e_p^T D^2 G\, e_p + O(\delta^4), \qquad
+    \omega = -\frac{\delta}{d} \nabla G\cdot e_p + O(\delta^3).
+
+Keeping the leading term of v and the first-order term of omega is eq. 1. The neglected
+terms are O(delta^2) in the speed and O(delta^3) in the turning rate; :func:`derive_continuous`
+returns every coefficient so that tests can check which vanish.
+
+Every numeric form (NumPy, CasADi) is generated from the :class:`Model` these functions return.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+from .connection import S_SYM
+from .stimulus import X, Y
+from .vehicle import Vehicle
+
+THETA = sp.Symbol("theta", real=True)
+DELTA = sp.Symbol("delta", positive=True)
+D = sp.Symbol("d", positive=True)
+#: The state symbols, in the order poses are stored: (x, y, theta).
+STATE = (X, Y, THETA)
+
+#: Undefined functions for the general (printable) forms: the stimulus S(x, y), the
+#: connection F(s), and their composition G(x, y) = F(S(x, y)).
+S_FUN = sp.Function("S")
+F_FUN = sp.Function("F")
+G_FUN = sp.Function("G")
+
+#: Orders kept in the series of :func:`derive_continuous`.
+SERIES_ORDER = 3
+
+
+def _e_p() -> sp.Matrix:
+    return sp.Matrix([-sp.sin(THETA), sp.cos(THETA)])
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """A right-hand side (x', y', theta') = rhs(x, y, theta; params).
+
+    Attributes
+    ----------
+    name : str
+        ``"two-sensor"`` or ``"continuous"``.
+    rhs : sympy.Matrix, shape (3, 1)
+        In the symbols :data:`STATE` and :attr:`params`.
+    params : tuple of sympy.Symbol
+        ``(delta, d, w_0, ..., w_{N-1})`` for a concrete vehicle (the connection's parameters
+        are symbolic so that one compiled function serves every weight vector); ``()`` for a
+        general model in undefined S and F.
+    speed, turn_rate : sympy.Expr
+        v and omega.
+    """
+
+    name: str
+    speed: sp.Expr
+    turn_rate: sp.Expr
+    params: tuple[sp.Symbol, ...] = ()
+
+    @functools.cached_property
+    def rhs(self) -> sp.Matrix:
+        v = self.speed
+        return sp.Matrix([v * sp.cos(THETA), v * sp.sin(THETA), self.turn_rate])
+
+    @functools.cached_property
+    def jacobian(self) -> sp.Matrix:
+        """d rhs / d (x, y, theta), shape (3, 3)."""
+        return self.rhs.jacobian(sp.Matrix(STATE))
+
+    @functools.cached_property
+    def _np(self) -> tuple[Callable, Callable]:
+        args = (*STATE, *self.params)
+        f = sp.lambdify(args, list(self.rhs), "numpy", cse=True)
+        j = sp.lambdify(args, self.jacobian.tolist(), "numpy", cse=True)
+        return f, j
+
+    def numpy_rhs(self, poses: np.ndarray, params: np.ndarray) -> np.ndarray:
+        """rhs at poses of shape (..., 3) for a parameter vector; returns (..., 3)."""
+        p = np.asarray(poses, float)
+        out = self._np[0](p[..., 0], p[..., 1], p[..., 2], *np.asarray(params, float))
+        return np.stack([np.broadcast_to(c, p.shape[:-1]) for c in out], axis=-1)
+
+    def numpy_jacobian(self, pose: np.ndarray, params: np.ndarray) -> np.ndarray:
+        """Jacobian at one pose, shape (3, 3)."""
+        p = np.asarray(pose, float)
+        return np.array(self._np[1](p[0], p[1], p[2], *np.asarray(params, float)), float)
+
+    def latex(self) -> str:
+        """The three equations as a LaTeX ``aligned`` block."""
+        names = [r"\dot x", r"\dot y", r"\dot\theta"]
+        rows = [f"{n} &= {sp.latex(e)}" for n, e in zip(names, self.rhs)]
+        return "\\begin{aligned}\n" + " \\\\\n".join(rows) + "\n\\end{aligned}"
+
+    def __str__(self) -> str:
+        names = ["x'", "y'", "theta'"]
+        return "\n".join(f"{n} = {e}" for n, e in zip(names, self.rhs))
+
+
+# ------------------------------------------------------------------------ the two-sensor model
+
+
+def sensor_positions() -> tuple[sp.Matrix, sp.Matrix]:
+    """(x_r, x_l) = x -/+ (delta/2) e_p, in the symbols (x, y, theta, delta) (section 2.1)."""
+    mid = sp.Matrix([X, Y])
+    return mid - DELTA / 2 * _e_p(), mid + DELTA / 2 * _e_p()
+
+
+def _wheels(G: Callable[[sp.Expr, sp.Expr], sp.Expr]) -> tuple[sp.Expr, sp.Expr]:
+    """Eq. 2: (v, omega) for a sensor-to-wheel map G = F o S."""
+    xr, xl = sensor_positions()
+    vr, vl = G(xr[0], xr[1]), G(xl[0], xl[1])
+    return (vr + vl) / 2, (vr - vl) / D
+
+
+# ------------------------------------------------------------------------ derivation of eq. 1
+
+
+@dataclass(frozen=True)
+class Derivation:
+    """The series of the two-sensor model's v and omega in powers of delta.
+
+    ``speed[k]`` and ``turn_rate[k]`` are the coefficients of delta**k (k = 0..SERIES_ORDER),
+    in the undefined composition G(x, y) = F(S(x, y)).
+    """
+
+    speed: tuple[sp.Expr, ...]
+    turn_rate: tuple[sp.Expr, ...]
+
+    @property
+    def continuous_speed(self) -> sp.Expr:
+        """The leading term of v: eq. 1's speed, G(x, y)."""
+        return self.speed[0]
+
+    @property
+    def continuous_turn_rate(self) -> sp.Expr:
+        """The first-order term of omega: eq. 1's heading rate."""
+        return DELTA * self.turn_rate[1]
+
+
+def _taylor(h: sp.Matrix, order: int) -> sp.Expr:
+    """sum_{k<=order} (h . grad)^k G(x, y) / k!  (multivariate Taylor polynomial of G)."""
+    g = G_FUN(X, Y)
+    out = sp.Integer(0)
+    for k in range(order + 1):
+        for j in range(k + 1):
+            dvars = [X] * j + [Y] * (k - j)
+            deriv = g.diff(*dvars) if dvars else g
+            out += sp.binomial(k, j) * h[0] ** j * h[1] ** (k - j) * deriv / sp.factorial(k)
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def derive_continuous(order: int = SERIES_ORDER) -> Derivation:
+    """Expand eq. 2 in the sensor separation delta (see the module docstring).
+
+    Returns
+    -------
+    Derivation
+        Coefficients of delta**0..delta**order of v and omega.
+
+    Examples
+    --------
+    >>> der = derive_continuous()
+    >>> der.speed[0], der.speed[1], der.turn_rate[0], der.turn_rate[2]
+    (G(x, y), 0, 0, 0)
+    """
+    e_p = _e_p()
+    g_r = _taylor(-DELTA / 2 * e_p, order)
+    g_l = _taylor(DELTA / 2 * e_p, order)
+    v = sp.expand((g_r + g_l) / 2)
+    w = sp.expand((g_r - g_l) / D)
+    speed = tuple(sp.simplify(v.coeff(DELTA, k)) for k in range(order + 1))
+    turn = tuple(sp.simplify(w.coeff(DELTA, k)) for k in range(order + 1))
+    return Derivation(speed, turn)
+
+
+# ------------------------------------------------------------------------ the models
+
+
+def _composition(vehicle: Vehicle | None, params: tuple[sp.Symbol, ...]) -> sp.Lambda:
+    """G = F o S as a sympy Lambda of (x, y): concrete for a vehicle, else F(S(x, y))."""
+    a, b = sp.Dummy("a", real=True), sp.Dummy("b", real=True)
+    if vehicle is None:
+        return sp.Lambda((a, b), F_FUN(S_FUN(a, b)))
+    F = vehicle.connection.template(params[2:])
+    S = vehicle.stimulus.expr.xreplace({X: a, Y: b})
+    return sp.Lambda((a, b), F.xreplace({S_SYM: S}))
+
+
+def _params(vehicle: Vehicle | None) -> tuple[sp.Symbol, ...]:
+    if vehicle is None:
+        return ()
+    return (DELTA, D, *vehicle.connection.param_symbols)
+
+
+def two_sensor(vehicle: Vehicle | None = None) -> Model:
+    """The two-sensor model (eqs. 2-3) of ``vehicle``, or in undefined S and F if None.
+
+    Examples
+    --------
+    >>> print(two_sensor().speed)
+    F(S(x + delta*sin(theta)/2, -delta*cos(theta)/2 + y))/2 + F(S(x - delta*sin(theta)/2, delta*cos(theta)/2 + y))/2
+    """
+    params = _params(vehicle)
+    v, w = _wheels(_composition(vehicle, params))
+    return Model("two-sensor", v, w, params)
+
+
+def continuous(vehicle: Vehicle | None = None) -> Model:
+    """The continuous model (eq. 1), from :func:`derive_continuous` with G = F o S.
+
+    Examples
+    --------
+    >>> print(continuous().turn_rate)
+    delta*(sin(theta)*Derivative(F(S(x, y)), S(x, y))*Derivative(S(x, y), x) - cos(theta)*Derivative(F(S(x, y)), S(x, y))*Derivative(S(x, y), y))/d
+    """
+    params = _params(vehicle)
+    der = derive_continuous()
+    G = _composition(vehicle, params)
+    v = der.continuous_speed.replace(G_FUN, G).doit()
+    w = der.continuous_turn_rate.replace(G_FUN, G).doit()
+    return Model("continuous", v, w, params)
+
+
+#: Models by name: the registry the integrator, the analysis and the CLI read.
+MODELS: dict[str, Callable[[Vehicle | None], Model]] = {
+    "two-sensor": two_sensor,
+    "continuous": continuous,
+}
+
+_CACHE: dict[tuple, Model] = {}
+
+
+def model_of(vehicle: Vehicle, name: str = "two-sensor") -> Model:
+    """The (cached) model ``name`` of ``vehicle``; vehicles that differ only in geometry and
+    connection parameter values share one Model."""
+    if name not in MODELS:
+        raise ValueError(f"`model` must be one of {sorted(MODELS)}, got {name!r}")
+    key = (name, sp.srepr(vehicle.stimulus.expr), vehicle.connection.structure_key)
+    if key not in _CACHE:
+        _CACHE[key] = MODELS[name](vehicle)
+    return _CACHE[key]

@@ -1,0 +1,295 @@
+"""The stimulus: a smooth non-negative scalar field S(x, y) with its source (paper, section 2).
+
+A :class:`Stimulus` holds one sympy expression in the real symbols ``x`` and ``y``. Every
+numeric form (NumPy value, gradient and Hessian; CasADi) is generated from that expression,
+so there is one definition of each field.
+
+Built-ins (section 3.1 and 3.2 of the paper, with its values g0 = 4, eta = 0.25):
+
+* :func:`inverse_square`: S = g0 / (1 + eta r^2), light from a source at height 1/sqrt(eta);
+* :func:`inverse_distance`: S = g0 / sqrt(1 + eta r^2), sound from a source at that height.
+
+Stimuli add: ``S1 + S2`` is the superposition, whose source is the location of its largest
+maximum (found numerically from each component's source).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from .expressions import exact_str, parse, to_casadi
+
+X, Y = sp.Symbol("x", real=True), sp.Symbol("y", real=True)
+
+#: Paper, section 3.1 and 3.2: g0 = 4 and eta = 0.25 for both stimuli.
+PAPER_G0 = 4.0
+PAPER_ETA = 0.25
+
+#: Relative spread of S over angles about the source below which a stimulus counts as radial.
+RADIAL_RTOL = 1e-10
+
+
+def _positive(name: str, value: float) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"`{name}` must be a real number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise ValueError(f"`{name}` must be a finite number > 0, got {value!r}")
+    return v
+
+
+def _point(name: str, value: Any) -> tuple[float, float]:
+    try:
+        p = tuple(float(v) for v in value)
+    except TypeError:
+        raise TypeError(f"`{name}` must be a pair (x, y), got {value!r}") from None
+    if len(p) != 2 or not all(math.isfinite(v) for v in p):
+        raise ValueError(f"`{name}` must be a finite pair (x, y), got {value!r}")
+    return p  # type: ignore[return-value]
+
+
+@dataclass(frozen=True, eq=False)
+class Stimulus:
+    """A stimulus field S(x, y) >= 0 with its source (the maximum).
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+        Expression in the real symbols ``x`` and ``y`` (:data:`X`, :data:`Y`).
+    source : (float, float)
+        Where S is largest. Checked: S must be finite and >= 0 there.
+    spec : dict
+        JSON-safe description that rebuilds this stimulus (see :meth:`to_dict`).
+
+    Use :func:`inverse_square`, :func:`inverse_distance` or :meth:`from_expr` rather than
+    the constructor.
+
+    Examples
+    --------
+    >>> S = inverse_square()
+    >>> float(S(0.0, 0.0)), float(S(2.0, 0.0))
+    (4.0, 2.0)
+    """
+
+    expr: sp.Expr
+    source: tuple[float, float] = (0.0, 0.0)
+    spec: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        extra = {str(s) for s in self.expr.free_symbols} - {"x", "y"}
+        if extra:
+            raise ValueError(f"`expr` may only use the symbols x and y, got {sorted(extra)}")
+        object.__setattr__(self, "source", _point("source", self.source))
+        s0 = self.value(*self.source)
+        if not np.isfinite(s0):
+            raise ValueError(f"`expr` is not finite at the source {self.source}: S = {s0}")
+        if s0 < 0:
+            raise ValueError(f"`expr` is negative at the source {self.source}: S = {s0}")
+
+    # ----------------------------------------------------------------- construction
+    @classmethod
+    def from_expr(cls, expr: str | sp.Expr, source: Sequence[float] = (0.0, 0.0)) -> Stimulus:
+        """A stimulus from text or a sympy expression in ``x`` and ``y``.
+
+        The text is parsed without ``eval`` (:func:`bvtheory.expressions.parse`).
+
+        Examples
+        --------
+        >>> S = Stimulus.from_expr("3*exp(-(x**2 + 2*y**2)/4)")
+        >>> float(S.peak)
+        3.0
+        """
+        e = parse(expr, ("x", "y"), argname="expr")
+        src = _point("source", source)
+        return cls(e, src, {"type": "expr", "expr": exact_str(e), "source": list(src)})
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Stimulus:
+        """Rebuild a stimulus from :meth:`to_dict` output."""
+        if not isinstance(data, dict) or "type" not in data:
+            raise ValueError("stimulus data must be a dict with a 'type' field")
+        kind = data["type"]
+        if kind == "sum":
+            terms = [cls.from_dict(t) for t in data.get("terms", [])]
+            if len(terms) < 2:
+                raise ValueError("a 'sum' stimulus needs at least two 'terms'")
+            return functools.reduce(lambda a, b: a + b, terms)
+        if kind == "expr":
+            text = data.get("expr")
+            if not isinstance(text, str):
+                raise ValueError("stimulus field 'expr' must be a string")
+            return cls.from_expr(text, data.get("source", (0.0, 0.0)))
+        if kind in STIMULI:
+            kwargs = {k: v for k, v in data.items() if k != "type"}
+            return STIMULI[kind](**kwargs)
+        raise ValueError(f"unknown stimulus type {kind!r}; known: {sorted([*STIMULI, 'expr', 'sum'])}")
+
+    def to_dict(self) -> dict:
+        """A JSON-safe dict that :meth:`from_dict` turns back into this stimulus."""
+        return dict(self.spec)
+
+    def __add__(self, other: Stimulus) -> Stimulus:
+        if not isinstance(other, Stimulus):
+            return NotImplemented
+        expr = self.expr + other.expr
+        terms = [*(self._terms()), *(other._terms())]
+        candidates = [t.source for t in terms]
+        best = max((_maximise(expr, c) for c in candidates), key=lambda p: p[1])
+        return Stimulus(expr, best[0], {"type": "sum", "terms": [t.to_dict() for t in terms]})
+
+    def _terms(self) -> list[Stimulus]:
+        if self.spec.get("type") == "sum":
+            return [Stimulus.from_dict(t) for t in self.spec["terms"]]
+        return [self]
+
+    @property
+    def sources(self) -> list[tuple[float, float]]:
+        """The component sources: one for a single stimulus, one per term for a sum."""
+        return [t.source for t in self._terms()]
+
+    # ----------------------------------------------------------------- numerics
+    @functools.cached_property
+    def _np(self) -> tuple[Callable, Callable, Callable]:
+        grad = [sp.diff(self.expr, v) for v in (X, Y)]
+        hess = [[sp.diff(g, v) for v in (X, Y)] for g in grad]
+        f = sp.lambdify((X, Y), self.expr, "numpy", cse=True)
+        g = sp.lambdify((X, Y), grad, "numpy", cse=True)
+        h = sp.lambdify((X, Y), hess, "numpy", cse=True)
+        return f, g, h
+
+    def value(self, x: Any, y: Any) -> np.ndarray:
+        """S at points (x, y); arrays broadcast. Returns an array of the broadcast shape."""
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        return np.broadcast_to(self._np[0](x, y), x.shape).astype(float)
+
+    __call__ = value
+
+    def gradient(self, x: Any, y: Any) -> np.ndarray:
+        """grad S at points (x, y): shape (..., 2)."""
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        g = self._np[1](x, y)
+        return np.stack([np.broadcast_to(c, x.shape) for c in g], axis=-1).astype(float)
+
+    def hessian(self, x: Any, y: Any) -> np.ndarray:
+        """Hessian of S at points (x, y): shape (..., 2, 2)."""
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        h = self._np[2](x, y)
+        rows = [np.stack([np.broadcast_to(c, x.shape) for c in r], axis=-1) for r in h]
+        return np.stack(rows, axis=-2).astype(float)
+
+    def casadi(self, x: Any, y: Any) -> Any:
+        """S as a CasADi expression of CasADi (or float) ``x`` and ``y``."""
+        return to_casadi(self.expr, {X: x, Y: y})
+
+    @functools.cached_property
+    def casadi_function(self) -> Any:
+        """CasADi Function ``S(xy[2]) -> S``."""
+        import casadi as ca
+
+        p = ca.SX.sym("xy", 2)
+        return ca.Function("S", [p], [self.casadi(p[0], p[1])], ["xy"], ["S"])
+
+    @property
+    def peak(self) -> float:
+        """S(source), the largest value of the stimulus."""
+        return float(self.value(*self.source))
+
+    # ----------------------------------------------------------------- geometry
+    @functools.cached_property
+    def radial_profile(self) -> sp.Expr | None:
+        """S as a sympy function of the distance ``r`` from the source, or None if S is not
+        radially symmetric about its source.
+
+        Symmetry is tested numerically (spread over 16 angles at 6 radii below
+        :data:`RADIAL_RTOL`), then the profile is S(source + (r, 0)).
+        """
+        cx, cy = self.source
+        radii = np.array([0.1, 0.5, 1.0, 2.0, 4.0, 8.0])
+        angles = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+        rr, aa = np.meshgrid(radii, angles)
+        vals = self.value(cx + rr * np.cos(aa), cy + rr * np.sin(aa))
+        scale = np.maximum(np.abs(vals).max(axis=0), 1e-300)
+        if not np.all(np.isfinite(vals)) or np.any(np.ptp(vals, axis=0) > RADIAL_RTOL * scale):
+            return None
+        r = sp.Symbol("r", nonnegative=True)
+        return sp.simplify(self.expr.subs({X: cx + r, Y: cy}, simultaneous=True))
+
+    @property
+    def is_radial(self) -> bool:
+        """True if S depends only on the distance from its source."""
+        return self.radial_profile is not None
+
+
+def _maximise(expr: sp.Expr, start: tuple[float, float]) -> tuple[tuple[float, float], float]:
+    """Local maximum of ``expr`` from ``start`` (Newton-type, with the exact Hessian)."""
+    from scipy.optimize import minimize
+
+    f = sp.lambdify((X, Y), -expr, "numpy")
+    g = sp.lambdify((X, Y), [-sp.diff(expr, v) for v in (X, Y)], "numpy")
+    h = sp.lambdify((X, Y), [[-sp.diff(expr, a, b) for b in (X, Y)] for a in (X, Y)], "numpy")
+    res = minimize(lambda p: float(f(*p)), np.array(start, float),
+                   jac=lambda p: np.array(g(*p), float), hess=lambda p: np.array(h(*p), float),
+                   method="trust-exact", options={"gtol": 1e-12})
+    return (float(res.x[0]), float(res.x[1])), float(-res.fun)
+
+
+def inverse_square(g0: float = PAPER_G0, eta: float = PAPER_ETA,
+                   centre: Sequence[float] = (0.0, 0.0)) -> Stimulus:
+    """Inverse-square stimulus S = g0 / (1 + eta |x - c|^2) (paper, section 3.1).
+
+    Light of intensity I0 at height h0 above the point c gives g0 = I0/h0^2, eta = 1/h0^2.
+
+    Examples
+    --------
+    >>> S = inverse_square(g0=4.0, eta=0.25)
+    >>> S.gradient(2.0, 0.0).tolist()
+    [-1.0, 0.0]
+    """
+    g0, eta = _positive("g0", g0), _positive("eta", eta)
+    cx, cy = _point("centre", centre)
+    expr = sp.Float(g0) / (1 + sp.Float(eta) * ((X - cx) ** 2 + (Y - cy) ** 2))
+    return Stimulus(expr, (cx, cy), {"type": "inverse-square", "g0": g0, "eta": eta,
+                                     "centre": [cx, cy]})
+
+
+def inverse_distance(g0: float = PAPER_G0, eta: float = PAPER_ETA,
+                     centre: Sequence[float] = (0.0, 0.0)) -> Stimulus:
+    """Inverse-distance stimulus S = g0 / sqrt(1 + eta |x - c|^2) (paper, section 3.2).
+
+    Examples
+    --------
+    >>> S = inverse_distance()
+    >>> round(float(S(2.0, 0.0)), 12)
+    2.828427124746
+    """
+    g0, eta = _positive("g0", g0), _positive("eta", eta)
+    cx, cy = _point("centre", centre)
+    expr = sp.Float(g0) / sp.sqrt(1 + sp.Float(eta) * ((X - cx) ** 2 + (Y - cy) ** 2))
+    return Stimulus(expr, (cx, cy), {"type": "inverse-distance", "g0": g0, "eta": eta,
+                                     "centre": [cx, cy]})
+
+
+#: Built-in stimuli by the names the command line and the learner use.
+STIMULI: dict[str, Callable[..., Stimulus]] = {
+    "inverse-square": inverse_square,
+    "inverse-distance": inverse_distance,
+}
+
+
+def get_stimulus(name_or_expr: str | Stimulus, **kwargs: Any) -> Stimulus:
+    """A built-in stimulus by name (see :data:`STIMULI`), or one parsed from an expression."""
+    if isinstance(name_or_expr, Stimulus):
+        return name_or_expr
+    if name_or_expr in STIMULI:
+        return STIMULI[name_or_expr](**kwargs)
+    if kwargs:
+        raise ValueError(f"parameters {sorted(kwargs)} only apply to built-in stimuli {sorted(STIMULI)}")
+    return Stimulus.from_expr(name_or_expr)

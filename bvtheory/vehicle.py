@@ -1,0 +1,82 @@
+"""The vehicle: a stimulus, a connection F(s) and the geometry (paper, Fig. 1)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .connection import Connection, connection_from_dict
+from .stimulus import Stimulus
+
+#: Default sensor separation delta and wheelbase d (the paper gives neither). delta/d = 1 sits
+#: well above the threshold delta/d = 1/2 below which the heading towards the source is
+#: unstable (see :func:`bvtheory.local_stability`), and delta = 0.2 is a tenth of the
+#: stimuli's length scale 1/sqrt(eta) = 2, so the continuous model (eq. 1), exact to
+#: O(delta^2), stays close to the two-sensor model the paper simulates.
+DEFAULT_DELTA = 0.2
+DEFAULT_D = 0.2
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Braitenberg vehicle 3a: stimulus, ipsilateral connection F(s), sensor separation, wheelbase.
+
+    Parameters
+    ----------
+    stimulus : Stimulus
+    connection : Connection
+        The same F drives both wheels (right sensor -> right wheel, left -> left).
+    delta : float
+        Distance between the two sensors (length units of the stimulus), > 0.
+    d : float
+        Wheelbase (distance between the wheels), > 0.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=4.0))
+    >>> veh.delta, veh.d
+    (0.2, 0.2)
+    """
+
+    stimulus: Stimulus
+    connection: Connection
+    delta: float = DEFAULT_DELTA
+    d: float = DEFAULT_D
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.stimulus, Stimulus):
+            raise TypeError(f"`stimulus` must be a Stimulus, got {type(self.stimulus).__name__}")
+        if not isinstance(self.connection, Connection):
+            raise TypeError(f"`connection` must be a Connection, got {type(self.connection).__name__}")
+        for name in ("delta", "d"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+                raise TypeError(f"`{name}` must be a number, got {v!r}")
+            if not math.isfinite(v) or v <= 0:
+                raise ValueError(f"`{name}` must be a finite number > 0, got {v!r}")
+            object.__setattr__(self, name, float(v))
+
+    @property
+    def params(self) -> np.ndarray:
+        """The numeric parameter vector the compiled model takes: [delta, d, *F.params]."""
+        return np.concatenate([[self.delta, self.d], self.connection.params])
+
+    def with_connection(self, connection: Connection) -> Vehicle:
+        return Vehicle(self.stimulus, connection, self.delta, self.d)
+
+    def to_dict(self) -> dict:
+        return {"stimulus": self.stimulus.to_dict(), "connection": self.connection.to_dict(),
+                "delta": self.delta, "d": self.d}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Vehicle:
+        if not isinstance(data, dict):
+            raise ValueError("vehicle data must be a JSON object")
+        missing = {"stimulus", "connection", "delta", "d"} - set(data)
+        if missing:
+            raise ValueError(f"vehicle data is missing field(s) {sorted(missing)}")
+        return cls(Stimulus.from_dict(data["stimulus"]), connection_from_dict(data["connection"]),
+                   data["delta"], data["d"])
