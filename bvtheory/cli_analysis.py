@@ -1,0 +1,1 @@
+"""The analysis commands of ``bvtheory`` (attractor, check); they register on import."""

@@ -1,0 +1,114 @@
+"""Figures in the paper's styles (Figs. 2-10). matplotlib is imported lazily, inside each function.
+
+Every function takes an optional ``ax`` and returns the axes it drew on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+
+def _axes(ax: Any = None, figsize: tuple[float, float] = (5.0, 5.0)) -> Any:
+    import matplotlib
+
+    if ax is not None:
+        return ax
+    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
+        try:
+            import matplotlib.pyplot as plt
+        except ImportError:  # pragma: no cover
+            matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    _, ax = plt.subplots(figsize=figsize)
+    return ax
+
+
+def mark_sources(ax: Any, sources: Sequence[tuple[float, float]], label: str = "source") -> None:
+    """The paper's red star at each source."""
+    for i, (x, y) in enumerate(sources):
+        ax.plot(x, y, marker="*", color="red", markersize=14, linestyle="none",
+                label=label if i == 0 else None, zorder=5)
+
+
+def trajectories(traj: Any, ax: Any = None, *, sources: Sequence[tuple[float, float]] | None = None,
+                 color: Any = None, label: str | None = None, start_marker: bool = True,
+                 stimulus_contours: bool = True) -> Any:
+    """Vehicle paths in the x-y plane with the source marked (paper, Figs. 2 and 4-10, left).
+
+    Parameters
+    ----------
+    traj : Trajectory
+        One or a batch of trajectories.
+    sources : list of (x, y), optional
+        Where to draw the red stars; default the vehicle's stimulus sources.
+    """
+    ax = _axes(ax)
+    poses = traj.poses if traj.batched else traj.poses[None]
+    veh = traj.vehicle
+    if stimulus_contours and veh is not None:
+        lo = np.nanmin(poses[..., :2], axis=(0, 1))
+        hi = np.nanmax(poses[..., :2], axis=(0, 1))
+        pad = 0.1 * max(float(np.max(hi - lo)), 1.0)
+        gx = np.linspace(lo[0] - pad, hi[0] + pad, 120)
+        gy = np.linspace(lo[1] - pad, hi[1] + pad, 120)
+        xx, yy = np.meshgrid(gx, gy)
+        cs = ax.contour(xx, yy, veh.stimulus(xx, yy), levels=8, colors="0.8", linewidths=0.6)
+        ax.clabel(cs, fontsize=6, fmt="%.2g")
+    for i, p in enumerate(poses):
+        ax.plot(p[:, 0], p[:, 1], color=color, lw=1.0, label=label if i == 0 else None)
+        if start_marker:
+            ax.plot(p[0, 0], p[0, 1], "o", color=ax.lines[-1].get_color(), ms=3)
+    if sources is None and veh is not None:
+        sources = veh.stimulus.sources
+    if sources:
+        mark_sources(ax, sources)
+    ax.set_xlabel("x (stimulus length units)")
+    ax.set_ylabel("y (stimulus length units)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(f"{traj.model} model, {traj.method}, dt = {traj.dt:g}")
+    ax.legend(loc="best", fontsize=8)
+    return ax
+
+
+def connection(conns: Any, s_max: float = 4.0, ax: Any = None, *, labels: Sequence[str] | None = None,
+               s_range: tuple[float, float] | None = None) -> Any:
+    """F(s) curves on [0, s_max] with the zero line (paper, Figs. 2 and 4-10, right).
+
+    Parameters
+    ----------
+    conns : Connection or list of Connection
+    s_max : float
+        S(source), drawn as a dashed vertical line.
+    """
+    from .connection import Connection
+
+    ax = _axes(ax, (5.0, 3.5))
+    if isinstance(conns, Connection):
+        conns = [conns]
+    lo, hi = s_range or (0.0, s_max)
+    s = np.linspace(lo, hi, 400)
+    for i, F in enumerate(conns):
+        ax.plot(s, F(s), lw=1.2, label=(labels[i] if labels else None))
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.axvline(s_max, color="red", ls="--", lw=0.8, label="S(source)")
+    ax.set_xlabel("stimulus s")
+    ax.set_ylabel("F(s) (wheel speed, length units / time)")
+    ax.legend(loc="best", fontsize=8)
+    return ax
+
+
+def rewards(returns: Any, ax: Any = None, *, labels: Sequence[str] | None = None) -> Any:
+    """Return against learning iteration (paper, Fig. 3)."""
+    ax = _axes(ax, (5.0, 3.5))
+    arr = [np.asarray(r, float) for r in (returns if np.ndim(returns[0]) else [returns])]
+    for i, r in enumerate(arr):
+        ax.plot(np.arange(1, r.size + 1), r, lw=1.0, label=(labels[i] if labels else None))
+    ax.set_xlabel("learning iteration k")
+    ax.set_ylabel("estimated return R (eq. 5)")
+    if labels:
+        ax.legend(loc="best", fontsize=8)
+    return ax
