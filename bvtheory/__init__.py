@@ -22,6 +22,7 @@ from .connection import (
 )
 from .integrate import METHODS, PAPER_DT, NonFiniteTrajectoryError, Trajectory, simulate
 from .model import MODELS, Model, continuous, derive_continuous, model_of, two_sensor
+from .sampling import sample_start_poses, source_direction
 from .stimulus import STIMULI, Stimulus, get_stimulus, inverse_distance, inverse_square
 from .vehicle import DEFAULT_D, DEFAULT_DELTA, Vehicle
 
@@ -32,5 +33,6 @@ __all__ = [
     "Connection", "ExprConnection", "Linear", "Model", "NonFiniteTrajectoryError", "Stimulus",
     "Trajectory", "Vehicle", "connection_from_dict", "continuous", "derive_continuous",
     "get_stimulus", "inverse_distance", "inverse_square", "linear", "load_connection",
+    "sample_start_poses", "source_direction",
     "model_of", "register_connection", "simulate", "two_sensor",
 ]

@@ -22,7 +22,7 @@ DEFAULT_CONNECTION = "3.5 - s"
 #: Default output folder for figures.
 DEFAULT_OUT = Path("bvtheory-out")
 
-COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {}
+COMMANDS: dict[str, Any] = {}
 _PARSERS: list[Callable[[Any], None]] = []
 
 
@@ -190,8 +190,9 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
 # --------------------------------------------------------------------------- main
 
 
-def build_parser(prog: str = "bvtheory", commands: dict | None = None,
-                 description: str = "Braitenberg vehicle 3a: models, simulation and analysis.") -> argparse.ArgumentParser:
+def build_parser(prog: str = "bvtheory", commands: dict[str, Any] | None = None,
+                 description: str = "Braitenberg vehicle 3a: models, simulation and analysis.",
+                 ) -> argparse.ArgumentParser:
     commands = COMMANDS if commands is None else commands
     parser = argparse.ArgumentParser(prog=prog, description=description)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

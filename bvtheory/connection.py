@@ -165,7 +165,8 @@ def _finite(name: str, value: Any, *, positive: bool = False) -> float:
     return v
 
 
-def _check_fields(data: Any, kind: str, required: set[str], optional: set[str] = frozenset()) -> None:
+def _check_fields(data: Any, kind: str, required: set[str],
+                  optional: frozenset[str] | set[str] = frozenset()) -> None:
     if not isinstance(data, dict):
         raise ValueError(f"connection data must be a JSON object, got {type(data).__name__}")
     if data.get("type") != kind:
@@ -206,8 +207,8 @@ class RBF(Connection):
 
     kind = "rbf"
 
-    def __init__(self, weights: Sequence[float], s_max: float = DEFAULT_S_MAX,
-                 width: float | None = None, centres: Sequence[float] | None = None):
+    def __init__(self, weights: Sequence[float] | np.ndarray, s_max: float = DEFAULT_S_MAX,
+                 width: float | None = None, centres: Sequence[float] | np.ndarray | None = None):
         w = _finite_array("weights", weights)
         if centres is None:
             s_max = _finite("s_max", s_max, positive=True)

@@ -136,7 +136,7 @@ class _Validator(ast.NodeVisitor):
         super().generic_visit(node)
 
     def visit_Constant(self, node: ast.Constant) -> None:
-        v = node.value
+        v: Any = node.value
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             self.refuse(f"the constant {v!r}")
         if isinstance(v, int) and len(str(abs(v))) > MAX_DIGITS:
@@ -180,7 +180,7 @@ class _Validator(ast.NodeVisitor):
 def _const_value(node: ast.AST) -> float | None:
     """The float value of a node built only of numbers, or None if it has a symbol."""
     if isinstance(node, ast.Constant):
-        return float(node.value)
+        return float(node.value)  # type: ignore[arg-type]  # validated: int or float
     if isinstance(node, ast.UnaryOp):
         v = _const_value(node.operand)
         return None if v is None else (-v if isinstance(node.op, ast.USub) else v)

@@ -179,7 +179,7 @@ def _taylor(h: sp.Matrix, order: int) -> sp.Expr:
     return out
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def derive_continuous(order: int = SERIES_ORDER) -> Derivation:
     """Expand eq. 2 in the sensor separation delta (see the module docstring).
 
@@ -241,8 +241,8 @@ def continuous(vehicle: Vehicle | None = None) -> Model:
 
     Examples
     --------
-    >>> print(continuous().turn_rate)
-    delta*(sin(theta)*Derivative(F(S(x, y)), S(x, y))*Derivative(S(x, y), x) - cos(theta)*Derivative(F(S(x, y)), S(x, y))*Derivative(S(x, y), y))/d
+    >>> continuous().speed
+    F(S(x, y))
     """
     params = _params(vehicle)
     der = derive_continuous()
