@@ -88,7 +88,8 @@ class Stimulus:
         if extra:
             raise ValueError(f"`expr` may only use the symbols x and y, got {sorted(extra)}")
         object.__setattr__(self, "source", _point("source", self.source))
-        s0 = self.value(*self.source)
+        with np.errstate(all="ignore"):
+            s0 = self.value(*self.source)
         if not np.isfinite(s0):
             raise ValueError(f"`expr` is not finite at the source {self.source}: S = {s0}")
         if s0 < 0:
@@ -238,7 +239,13 @@ def _maximise(expr: sp.Expr, start: tuple[float, float]) -> tuple[tuple[float, f
     res = minimize(lambda p: float(f(*p)), np.array(start, float),
                    jac=lambda p: np.array(g(*p), float), hess=lambda p: np.array(h(*p), float),
                    method="trust-exact", options={"gtol": 1e-12})
-    return (float(res.x[0]), float(res.x[1])), float(-res.fun)
+    p = res.x
+    for _ in range(3):  # Newton polish: trust-exact stops at |grad| ~ 1e-9
+        step = np.linalg.solve(np.array(h(*p), float), np.array(g(*p), float))
+        if not np.all(np.isfinite(step)):
+            break
+        p = p - step
+    return (float(p[0]), float(p[1])), float(-f(*p))
 
 
 def inverse_square(g0: float = PAPER_G0, eta: float = PAPER_ETA,

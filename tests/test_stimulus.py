@@ -1,0 +1,109 @@
+"""Stimuli against hand-computed values, gradients and Hessians; validation."""
+
+import json
+
+import numpy as np
+import pytest
+
+import bvtheory as bv
+
+PTS = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, -3.0], [-2.5, 0.7]])
+
+
+def _square_ref(g0, eta, x, y):
+    """S = g0/q with q = 1 + eta r^2: grad S = -2 g0 eta x/q^2,
+    Hess S = -2 g0 eta/q^2 I + 8 g0 eta^2 x x^T/q^3."""
+    q = 1 + eta * (x**2 + y**2)
+    v = np.array([x, y])
+    return g0 / q, -2 * g0 * eta * v / q**2, -2 * g0 * eta / q**2 * np.eye(2) + 8 * g0 * eta**2 * np.outer(v, v) / q**3
+
+
+def _distance_ref(g0, eta, x, y):
+    """S = g0 q^(-1/2): grad S = -g0 eta x q^(-3/2), Hess S = -g0 eta q^(-3/2) I + 3 g0 eta^2 x x^T q^(-5/2)."""
+    q = 1 + eta * (x**2 + y**2)
+    v = np.array([x, y])
+    return (g0 * q**-0.5, -g0 * eta * v * q**-1.5,
+            -g0 * eta * q**-1.5 * np.eye(2) + 3 * g0 * eta**2 * np.outer(v, v) * q**-2.5)
+
+
+@pytest.mark.parametrize("make, ref", [(bv.inverse_square, _square_ref), (bv.inverse_distance, _distance_ref)])
+@pytest.mark.parametrize("g0, eta", [(4.0, 0.25), (1.5, 2.0)])
+def test_values_gradients_hessians(make, ref, g0, eta):
+    S = make(g0=g0, eta=eta)
+    for x, y in PTS:
+        v, g, h = ref(g0, eta, x, y)
+        assert S(x, y) == pytest.approx(v, rel=1e-14)
+        np.testing.assert_allclose(S.gradient(x, y), g, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(S.hessian(x, y), h, rtol=1e-13, atol=1e-15)
+
+
+def test_vectorised_shapes():
+    S = bv.inverse_square()
+    xx, yy = np.meshgrid(np.linspace(-1, 1, 4), np.linspace(-2, 2, 5))
+    assert S(xx, yy).shape == (5, 4)
+    assert S.gradient(xx, yy).shape == (5, 4, 2)
+    assert S.hessian(xx, yy).shape == (5, 4, 2, 2)
+    assert S.gradient(1.0, 2.0).shape == (2,)
+
+
+def test_paper_values():
+    assert bv.inverse_square().peak == 4.0
+    assert bv.inverse_square()(2.0, 0.0) == pytest.approx(2.0)  # 4/(1 + 0.25*4)
+    assert bv.inverse_distance()(2.0, 0.0) == pytest.approx(4 / np.sqrt(2))
+
+
+def test_casadi_matches_numpy():
+    S = bv.inverse_distance(centre=(1.0, -0.5))
+    for x, y in PTS:
+        assert float(S.casadi_function([x, y])) == pytest.approx(float(S(x, y)), rel=1e-15)
+
+
+def test_radial_detection():
+    assert bv.inverse_square().is_radial
+    assert bv.inverse_distance(centre=(2.0, 1.0)).is_radial
+    assert not bv.Stimulus.from_expr("4/(1 + 0.25*(x**2 + 2*y**2))").is_radial
+
+
+def test_sum_of_sources_finds_the_largest_maximum():
+    S = bv.inverse_square(g0=4.0, centre=(-3.0, 0.0)) + bv.inverse_square(g0=3.0, centre=(3.0, 0.0))
+    assert len(S.sources) == 2
+    x, y = S.source
+    assert x < -2.9 and abs(y) < 1e-9
+    np.testing.assert_allclose(S.gradient(x, y), 0.0, atol=1e-10)
+    # the sum is a Stimulus like any other and round-trips through its dict
+    S2 = bv.Stimulus.from_dict(json.loads(json.dumps(S.to_dict())))
+    assert S2(1.0, 2.0) == pytest.approx(S(1.0, 2.0), rel=1e-15)
+
+
+def test_user_expression_round_trip():
+    S = bv.Stimulus.from_expr("3*exp(-(x**2 + 2*y**2)/4) + 0.1", source=(0, 0))
+    S2 = bv.Stimulus.from_dict(json.loads(json.dumps(S.to_dict())))
+    assert S2.expr == S.expr and S2.source == S.source
+
+
+@pytest.mark.parametrize("kwargs, arg", [
+    ({"g0": 0.0}, "g0"), ({"g0": -1.0}, "g0"), ({"eta": 0.0}, "eta"), ({"eta": float("nan")}, "eta"),
+    ({"g0": float("inf")}, "g0"), ({"centre": (0.0, float("nan"))}, "centre"),
+])
+def test_builtin_bad_parameters(kwargs, arg):
+    for make in (bv.inverse_square, bv.inverse_distance):
+        with pytest.raises(ValueError, match=arg):
+            make(**kwargs)
+
+
+@pytest.mark.parametrize("text, source, what", [
+    ("4/(1 + x**2", (0, 0), "parse"),
+    ("z + x", (0, 0), "name 'z'"),
+    ("-1 - x**2", (0, 0), "negative at the source"),
+    ("1/(x**2 + y**2)", (0, 0), "not finite at the source"),
+    ("log(x)", (-1, 0), "not finite"),
+    ("x + y", (0, float("inf")), "source"),
+])
+def test_from_expr_bad_input(text, source, what):
+    with pytest.raises(ValueError, match=what):
+        bv.Stimulus.from_expr(text, source=source)
+
+
+def test_unknown_stimulus_type():
+    with pytest.raises(ValueError, match="unknown stimulus type"):
+        bv.Stimulus.from_dict({"type": "laser"})
