@@ -5,7 +5,7 @@ import pytest
 import sympy as sp
 
 import bvtheory as bv
-from bvtheory.model import DELTA, D, F_FUN, G_FUN, S_FUN, THETA, X, Y, derive_continuous
+from bvtheory.model import DELTA, F_FUN, G_FUN, S_FUN, THETA, D, X, Y, derive_continuous
 
 
 def test_derived_equals_papers_eq1():
