@@ -56,6 +56,12 @@ S_FUN = sp.Function("S")
 F_FUN = sp.Function("F")
 G_FUN = sp.Function("G")
 
+#: Sensor noise (see :func:`two_sensor` with ``noisy=True``): standard normal inputs of the right
+#: and left readings, and the additive and multiplicative noise intensities.
+NOISE = (sp.Symbol("n_r", real=True), sp.Symbol("n_l", real=True))
+SIGMA_A = sp.Symbol("sigma_a", nonnegative=True)
+SIGMA_M = sp.Symbol("sigma_m", nonnegative=True)
+
 #: Orders kept in the series of :func:`derive_continuous`.
 SERIES_ORDER = 3
 
@@ -86,11 +92,23 @@ class Model:
     speed: sp.Expr
     turn_rate: sp.Expr
     params: tuple[sp.Symbol, ...] = ()
+    noise: tuple[sp.Symbol, ...] = ()
 
     @functools.cached_property
     def rhs(self) -> sp.Matrix:
         v = self.speed
         return sp.Matrix([v * sp.cos(THETA), v * sp.sin(THETA), self.turn_rate])
+
+    @functools.cached_property
+    def drift(self) -> sp.Matrix:
+        """The right-hand side with the noise inputs set to zero, shape (3, 1)."""
+        return self.rhs.xreplace({n: 0 for n in self.noise})
+
+    @functools.cached_property
+    def diffusion(self) -> sp.Matrix:
+        """d rhs / d noise at zero noise, shape (3, n_noise): the SDE's diffusion matrix g in
+        dX = drift dt + g dW (readings perturbed by white noise of the given intensities)."""
+        return self.rhs.jacobian(sp.Matrix(self.noise)).xreplace({n: 0 for n in self.noise})
 
     @functools.cached_property
     def jacobian(self) -> sp.Matrix:
@@ -135,10 +153,17 @@ def sensor_positions() -> tuple[sp.Matrix, sp.Matrix]:
     return mid - DELTA / 2 * _e_p(), mid + DELTA / 2 * _e_p()
 
 
-def _wheels(G: Callable[[sp.Expr, sp.Expr], sp.Expr]) -> tuple[sp.Expr, sp.Expr]:
-    """Eq. 2: (v, omega) for a sensor-to-wheel map G = F o S."""
+def _wheels(S: Callable[[sp.Expr, sp.Expr], sp.Expr], F: Callable[[sp.Expr], sp.Expr],
+            noisy: bool = False) -> tuple[sp.Expr, sp.Expr]:
+    """Eq. 2: (v, omega) from the readings S(x_r), S(x_l) through F.
+
+    With ``noisy`` each reading s becomes s + (sigma_a + sigma_m s) n with n a noise input."""
     xr, xl = sensor_positions()
-    vr, vl = G(xr[0], xr[1]), G(xl[0], xl[1])
+    sr, sl = S(xr[0], xr[1]), S(xl[0], xl[1])
+    if noisy:
+        sr = sr + (SIGMA_A + SIGMA_M * sr) * NOISE[0]
+        sl = sl + (SIGMA_A + SIGMA_M * sl) * NOISE[1]
+    vr, vl = F(sr), F(sl)
     return (vr + vl) / 2, (vr - vl) / D
 
 
@@ -199,22 +224,30 @@ def derive_continuous(order: int = SERIES_ORDER) -> Derivation:
     g_l = _taylor(DELTA / 2 * e_p, order)
     v = sp.expand((g_r + g_l) / 2)
     w = sp.expand((g_r - g_l) / D)
-    speed = tuple(sp.simplify(v.coeff(DELTA, k)) for k in range(order + 1))
-    turn = tuple(sp.simplify(w.coeff(DELTA, k)) for k in range(order + 1))
+    speed = tuple(sp.factor_terms(v.coeff(DELTA, k)) for k in range(order + 1))
+    turn = tuple(sp.factor_terms(w.coeff(DELTA, k)) for k in range(order + 1))
     return Derivation(speed, turn)
 
 
 # ------------------------------------------------------------------------ the models
 
 
-def _composition(vehicle: Vehicle | None, params: tuple[sp.Symbol, ...]) -> sp.Lambda:
-    """G = F o S as a sympy Lambda of (x, y): concrete for a vehicle, else F(S(x, y))."""
-    a, b = sp.Dummy("a", real=True), sp.Dummy("b", real=True)
+def _stimulus_and_connection(vehicle: Vehicle | None) -> tuple[sp.Lambda, sp.Lambda]:
+    """S as a Lambda of (x, y) and F as a Lambda of s: concrete (F with symbolic parameters) for
+    a vehicle, undefined functions otherwise."""
+    a, b, s = sp.Dummy("a", real=True), sp.Dummy("b", real=True), sp.Dummy("s", real=True)
     if vehicle is None:
-        return sp.Lambda((a, b), F_FUN(S_FUN(a, b)))
-    F = vehicle.connection.template(params[2:])
-    S = vehicle.stimulus.expr.xreplace({X: a, Y: b})
-    return sp.Lambda((a, b), F.xreplace({S_SYM: S}))
+        return sp.Lambda((a, b), S_FUN(a, b)), sp.Lambda(s, F_FUN(s))
+    F = vehicle.connection.template(vehicle.connection.param_symbols)
+    return (sp.Lambda((a, b), vehicle.stimulus.expr.xreplace({X: a, Y: b})),
+            sp.Lambda(s, F.xreplace({S_SYM: s})))
+
+
+def _composition(vehicle: Vehicle | None) -> sp.Lambda:
+    """G = F o S as a sympy Lambda of (x, y)."""
+    S, F = _stimulus_and_connection(vehicle)
+    a, b = sp.Dummy("a", real=True), sp.Dummy("b", real=True)
+    return sp.Lambda((a, b), F(S(a, b)))
 
 
 def _params(vehicle: Vehicle | None) -> tuple[sp.Symbol, ...]:
@@ -223,8 +256,12 @@ def _params(vehicle: Vehicle | None) -> tuple[sp.Symbol, ...]:
     return (DELTA, D, *vehicle.connection.param_symbols)
 
 
-def two_sensor(vehicle: Vehicle | None = None) -> Model:
+def two_sensor(vehicle: Vehicle | None = None, noisy: bool = False) -> Model:
     """The two-sensor model (eqs. 2-3) of ``vehicle``, or in undefined S and F if None.
+
+    With ``noisy=True`` each reading s is replaced by s + (sigma_a + sigma_m s) n, with noise
+    inputs n = (n_r, n_l) (:data:`NOISE`); the parameters gain (sigma_a, sigma_m) at the end.
+    :attr:`Model.drift` and :attr:`Model.diffusion` are then the SDE's coefficients.
 
     Examples
     --------
@@ -232,7 +269,9 @@ def two_sensor(vehicle: Vehicle | None = None) -> Model:
     F(S(x + delta*sin(theta)/2, -delta*cos(theta)/2 + y))/2 + F(S(x - delta*sin(theta)/2, delta*cos(theta)/2 + y))/2
     """
     params = _params(vehicle)
-    v, w = _wheels(_composition(vehicle, params))
+    v, w = _wheels(*_stimulus_and_connection(vehicle), noisy=noisy)
+    if noisy:
+        return Model("two-sensor-noisy", v, w, (*params, SIGMA_A, SIGMA_M), NOISE)
     return Model("two-sensor", v, w, params)
 
 
@@ -246,7 +285,7 @@ def continuous(vehicle: Vehicle | None = None) -> Model:
     """
     params = _params(vehicle)
     der = derive_continuous()
-    G = _composition(vehicle, params)
+    G = _composition(vehicle)
     v = der.continuous_speed.replace(G_FUN, G).doit()
     w = der.continuous_turn_rate.replace(G_FUN, G).doit()
     return Model("continuous", v, w, params)
@@ -261,12 +300,14 @@ MODELS: dict[str, Callable[[Vehicle | None], Model]] = {
 _CACHE: dict[tuple, Model] = {}
 
 
-def model_of(vehicle: Vehicle, name: str = "two-sensor") -> Model:
+def model_of(vehicle: Vehicle, name: str = "two-sensor", *, noisy: bool = False) -> Model:
     """The (cached) model ``name`` of ``vehicle``; vehicles that differ only in geometry and
-    connection parameter values share one Model."""
+    connection parameter values share one Model. ``noisy`` (two-sensor only) adds sensor noise."""
     if name not in MODELS:
         raise ValueError(f"`model` must be one of {sorted(MODELS)}, got {name!r}")
-    key = (name, sp.srepr(vehicle.stimulus.expr), vehicle.connection.structure_key)
+    if noisy and name != "two-sensor":
+        raise ValueError(f"sensor noise is modelled for the two-sensor model only, not {name!r}")
+    key = (name, noisy, sp.srepr(vehicle.stimulus.expr), vehicle.connection.structure_key)
     if key not in _CACHE:
-        _CACHE[key] = MODELS[name](vehicle)
+        _CACHE[key] = two_sensor(vehicle, noisy=True) if noisy else MODELS[name](vehicle)
     return _CACHE[key]

@@ -1,0 +1,195 @@
+"""Every choice of the learning experiments, with its reason, in one place.
+
+The paper (sections 2.2 and 3) fixes dt = 0.05 (Euler), g0 = 4, eta = 0.25, a = 3, the
++-pi/2 heading spread, the step rule a_k = a0/k and 10 trials per cell. It is silent on
+everything else; :class:`LearnConfig` holds our choice for each of those and says why. The
+README's "Learning" section lists the same table and the sensitivity study
+(``bvlearn sensitivity``) that shows which of them matter.
+
+Examples
+--------
+>>> cfg = LearnConfig()
+>>> cfg.n_kernels, cfg.t_final, cfg.n_rollouts
+(7, 20.0, 16)
+>>> LearnConfig(n_kernels=1)
+Traceback (most recent call last):
+...
+ValueError: `n_kernels` must be an integer >= 2, got 1
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from bvtheory.integrate import PAPER_DT
+from bvtheory.sampling import DEFAULT_HALF_WIDTH
+from bvtheory.vehicle import DEFAULT_D, DEFAULT_DELTA
+
+#: Paper, section 3: "We ran 10 learning experiments per reward function".
+PAPER_TRIALS = 10
+#: Paper, section 3, reward 3: "a = 3 represents the relative importance of heading vs. distance".
+PAPER_A = 3.0
+
+#: Why each default is what it is (field -> reason). Printed by ``bvlearn reproduce --help``
+#: is too long; it is written into ``summary.json`` and the README instead.
+REASONS: dict[str, str] = {
+    "dt": "paper, section 2.1: Euler with a fixed time step of 0.05",
+    "delta": "not in the paper; bvtheory's default (delta/d = 1 > 1/2, delta a tenth of the "
+             "stimulus length scale 1/sqrt(eta) = 2)",
+    "d": "not in the paper; bvtheory's default wheelbase",
+    "n_kernels": "not in the paper; 7 centres on [0, S(0)] (spacing 2/3) are enough to bend F "
+                 "into a decreasing curve with a zero anywhere in [0, 4], and the cost of one "
+                 "central-difference gradient is 2N + 1 returns, so N is the main cost factor",
+    "width": "not in the paper; None = the centre spacing (bvtheory.RBF's default: neighbouring "
+             "kernels overlap so F is smooth between centres)",
+    "t_final": "not in the paper; 20 time units = 400 Euler steps: a start at the square's "
+               "corner is 7 units from the source and a vehicle with F ~ 1 gets there in ~7, "
+               "leaving more than half the horizon to reward where it stops",
+    "half_width": "not in the paper ('a square region around the origin'); bvtheory.sampling's "
+                  "5 = 2.5 stimulus length scales",
+    "n_rollouts": "not in the paper; 16 common start poses per return estimate: the same poses "
+                  "enter every perturbed return of one gradient (common random numbers), so "
+                  "the pose noise cancels in the difference and 16 is enough",
+    "perturbation": "not in the paper ('small random perturbations'); 0.02 in weight units "
+                    "(weights are O(1)): small against the weights, large against round-off",
+    "first_step": "the paper gives a_k = a0/k but not a0. The four rewards differ in scale by "
+                  "two orders of magnitude, so one a0 cannot serve them all: a0 is set once per "
+                  "trial so that the first step moves the weights by this distance, "
+                  "a0 = first_step / |grad R(w_1)|; from then on a_k = a0/k exactly as eq. 6",
+    "iterations": "not in the paper; 60 hill-climbing steps: with a_k = a0/k the total path is "
+                  "about first_step * ln(60) ~ 4 * first_step, and the return curves flatten "
+                  "well before the end (see the reward figures)",
+    "init_low": "paper: 'random initialisations'; weights uniform in [init_low, init_high]",
+    "init_high": "U(0, 1): F starts positive, so the vehicle moves forward and earns reward "
+                 "(a vehicle that starts backwards earns none and has a zero gradient)",
+    "epsilon": "not in the paper (reward 4's cap radius); 0.2 = the sensor separation delta: "
+               "closer than one vehicle width the position is not resolved further",
+    "a": "paper, reward 3: a = 3",
+    "basin_samples": "start poses of the check's basin estimate (bv.check)",
+    "base_seed": "every random draw comes from SeedSequence(base_seed, spawn_key=(stimulus, "
+                 "reward, trial))",
+}
+
+
+def _int(name: str, value: Any, lo: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+        raise ValueError(f"`{name}` must be an integer >= {lo}, got {value!r}")
+    return value
+
+
+def _pos(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value <= 0:
+        raise ValueError(f"`{name}` must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class LearnConfig:
+    """The settings of one learning trial (see :data:`REASONS` for why each default).
+
+    Attributes
+    ----------
+    dt : float
+        Euler step (paper: 0.05).
+    delta, d : float
+        Sensor separation and wheelbase.
+    n_kernels : int
+        N, Gaussian kernels on [0, S(0)] (eq. 4).
+    width : float or None
+        Kernel width; None = centre spacing.
+    t_final : float
+        Horizon t_f of the return (eq. 5), a multiple of dt.
+    half_width : float
+        Start positions uniform in [-h, h]^2 around the source.
+    n_rollouts : int
+        M, start poses per return estimate (common to all perturbations of one gradient).
+    perturbation : float
+        h of the central difference (R(w + h e_i) - R(w - h e_i)) / 2h.
+    first_step : float
+        Length of the first hill-climbing step in weight space; fixes a0.
+    iterations : int
+        Hill-climbing steps.
+    init_low, init_high : float
+        Initial weights uniform in [init_low, init_high].
+    epsilon : float
+        Cap radius of reward 4.
+    a : float
+        Heading weight of reward 3.
+    basin_samples : int
+        Start poses of the basin estimate in the success check.
+    base_seed : int
+        Root of every seed.
+    """
+
+    dt: float = PAPER_DT
+    delta: float = DEFAULT_DELTA
+    d: float = DEFAULT_D
+    n_kernels: int = 7
+    width: float | None = None
+    t_final: float = 20.0
+    half_width: float = DEFAULT_HALF_WIDTH
+    n_rollouts: int = 16
+    perturbation: float = 0.02
+    first_step: float = 0.5
+    iterations: int = 60
+    init_low: float = 0.0
+    init_high: float = 1.0
+    epsilon: float = 0.2
+    a: float = PAPER_A
+    basin_samples: int = 64
+    base_seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("dt", "delta", "d", "t_final", "half_width", "perturbation", "first_step",
+                     "epsilon", "a"):
+            object.__setattr__(self, name, _pos(name, getattr(self, name)))
+        if self.width is not None:
+            object.__setattr__(self, "width", _pos("width", self.width))
+        _int("n_kernels", self.n_kernels, 2)
+        _int("n_rollouts", self.n_rollouts, 1)
+        _int("iterations", self.iterations, 1)
+        _int("basin_samples", self.basin_samples, 1)
+        _int("base_seed", self.base_seed, 0)
+        for name in ("init_low", "init_high"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"`{name}` must be a finite number, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        if self.init_high < self.init_low:
+            raise ValueError(f"`init_high` ({self.init_high}) must be >= `init_low` ({self.init_low})")
+        n = round(self.t_final / self.dt)
+        if abs(n * self.dt - self.t_final) > 1e-9 * max(1.0, self.t_final):
+            raise ValueError(f"`t_final` ({self.t_final}) must be a whole multiple of `dt` ({self.dt})")
+
+    @property
+    def n_steps(self) -> int:
+        """Euler steps of one roll-out, t_final / dt."""
+        return int(round(self.t_final / self.dt))
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> LearnConfig:
+        if not isinstance(data, dict):
+            raise ValueError("configuration must be a JSON object")
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"configuration has unknown field(s) {sorted(unknown)}")
+        return cls(**data)
+
+    def replace(self, **changes: Any) -> LearnConfig:
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def digest(self) -> str:
+        """Short hash of the configuration: trials of different configurations never mix."""
+        text = json.dumps(self.to_dict(), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
