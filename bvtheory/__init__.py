@@ -28,11 +28,32 @@ from .vehicle import DEFAULT_D, DEFAULT_DELTA, Vehicle
 
 __version__ = "0.1.0"
 
+#: Public names of the analysis, noise and performance modules, imported on first use (PEP 562)
+#: so that ``import bvtheory`` stays cheap: name -> module.
+_LAZY = {
+    "attractor": "attractor", "Attractor": "attractor", "zero_crossing": "attractor",
+    "equilibria": "equilibria", "Equilibrium": "equilibria",
+    "local_stability": "stability", "LocalStability": "stability",
+    "basins": "basins", "Basins": "basins",
+    "check": "checks", "CheckReport": "checks",
+    "SensorNoise": "noise",
+}
+
+
+def __getattr__(name: str) -> object:
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 __all__ = [
     "CONNECTIONS", "DEFAULT_D", "DEFAULT_DELTA", "METHODS", "MODELS", "PAPER_DT", "RBF", "STIMULI",
     "Connection", "ExprConnection", "Linear", "Model", "NonFiniteTrajectoryError", "Stimulus",
     "Trajectory", "Vehicle", "connection_from_dict", "continuous", "derive_continuous",
     "get_stimulus", "inverse_distance", "inverse_square", "linear", "load_connection",
     "sample_start_poses", "source_direction",
-    "model_of", "register_connection", "simulate", "two_sensor",
+    "model_of", "register_connection", "simulate", "two_sensor", *_LAZY,
 ]
