@@ -318,7 +318,7 @@ class ExprConnection(Connection):
     Examples
     --------
     >>> F = Connection.from_expr("2*tanh(3 - s)")
-    >>> round(float(F(3.0)), 12)
+    >>> round(float(F(3.0)), 12) + 0.0   # + 0.0 turns -0.0 into 0.0
     0.0
     """
 

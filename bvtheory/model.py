@@ -266,7 +266,7 @@ def two_sensor(vehicle: Vehicle | None = None, noisy: bool = False) -> Model:
     Examples
     --------
     >>> print(two_sensor().speed)
-    F(S(x + delta*sin(theta)/2, -delta*cos(theta)/2 + y))/2 + F(S(x - delta*sin(theta)/2, delta*cos(theta)/2 + y))/2
+    F(S(-delta*sin(theta)/2 + x, delta*cos(theta)/2 + y))/2 + F(S(delta*sin(theta)/2 + x, -delta*cos(theta)/2 + y))/2
     """
     params = _params(vehicle)
     v, w = _wheels(*_stimulus_and_connection(vehicle), noisy=noisy)

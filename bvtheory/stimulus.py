@@ -257,7 +257,7 @@ def inverse_square(g0: float = PAPER_G0, eta: float = PAPER_ETA,
     Examples
     --------
     >>> S = inverse_square(g0=4.0, eta=0.25)
-    >>> S.gradient(2.0, 0.0).tolist()
+    >>> (S.gradient(2.0, 0.0) + 0.0).tolist()   # + 0.0 turns -0.0 into 0.0
     [-1.0, 0.0]
     """
     g0, eta = _positive("g0", g0), _positive("eta", eta)
