@@ -207,7 +207,8 @@ def n_steps_for(t_final: float, dt: float) -> int:
 
 def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str = "two-sensor",
              method: str = "euler", dt: float = PAPER_DT, rtol: float = CVODES_RTOL,
-             atol: float = CVODES_ATOL, on_nonfinite: str = "raise") -> Trajectory:
+             atol: float = CVODES_ATOL, on_nonfinite: str = "raise", noise: Any = None,
+             seed: Any = None) -> Trajectory:
     """Integrate the vehicle from one or many start poses.
 
     Parameters
@@ -229,6 +230,11 @@ def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str
         What to do when a pose leaves the finite numbers: raise
         :class:`NonFiniteTrajectoryError` naming the pose and step, or return the trajectory
         with :attr:`Trajectory.nonfinite_step` set.
+    noise : bvtheory.SensorNoise, optional
+        Noisy sensor readings: integrate the two-sensor model as an Itô SDE with Euler-Maruyama
+        (``method`` must be "euler"); see :mod:`bvtheory.noise`.
+    seed : int or numpy.random.Generator, optional
+        Source of the noise increments; required with ``noise``.
 
     Returns
     -------
@@ -245,6 +251,15 @@ def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str
     """
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
+    if noise is not None:
+        if model != "two-sensor" or method != "euler":
+            raise ValueError(f"`noise` needs model='two-sensor' and method='euler' (Euler-Maruyama), got "
+                             f"model={model!r}, method={method!r}")
+        from .noise import simulate_noisy
+
+        return simulate_noisy(vehicle, poses0, t_final, noise, seed=seed, dt=dt, on_nonfinite=on_nonfinite)
+    if seed is not None:
+        raise ValueError("`seed` is only used with `noise`; the deterministic simulation has no randomness")
     if model not in MODELS:
         raise ValueError(f"`model` must be one of {sorted(MODELS)}, got {model!r}")
     if method not in METHODS:

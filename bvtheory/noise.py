@@ -43,7 +43,7 @@ Examples
 --------
 >>> import bvtheory as bv
 >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
->>> traj = simulate_noisy(veh, [3.0, 0.0, 3.0], 1.0, SensorNoise(0.1), seed=0)
+>>> traj = bv.simulate(veh, [3.0, 0.0, 3.0], t_final=1.0, noise=bv.SensorNoise(0.1), seed=0)
 >>> traj.poses.shape, traj.method
 ((21, 3), 'euler-maruyama')
 """
