@@ -34,6 +34,9 @@ PAPER_ETA = 0.25
 
 #: Relative spread of S over angles about the source below which a stimulus counts as radial.
 RADIAL_RTOL = 1e-10
+#: Grid points per side of :meth:`Stimulus.check_region` (a 201 x 201 grid: 0.05 spacing on the
+#: paper's 10 x 10 square, finer than the vehicle's sensor separation).
+REGION_GRID = 201
 
 
 def _positive(name: str, value: float) -> float:
@@ -202,6 +205,33 @@ class Stimulus:
     def peak(self) -> float:
         """S(source), the largest value of the stimulus."""
         return float(self.value(*self.source))
+
+    def check_region(self, half_width: float, n: int = REGION_GRID) -> None:
+        """Raise ValueError if S is negative or not finite anywhere on an ``n`` x ``n`` grid of the
+        square [xs - h, xs + h] x [ys - h, ys + h] around the source; the message names the point.
+
+        A vehicle that samples such a field would read a nonsense stimulus (a negative or
+        undefined light); analysis and learning call this before they start.
+
+        Examples
+        --------
+        >>> Stimulus.from_expr("1 - x**2/4").check_region(5.0)
+        Traceback (most recent call last):
+        ...
+        ValueError: stimulus is negative at (-5, -5): S = -5.25 (checked on [-5, 5] x [-5, 5])
+        """
+        h = float(half_width)
+        if not math.isfinite(h) or h <= 0:
+            raise ValueError(f"`half_width` must be a finite number > 0, got {half_width!r}")
+        cx, cy = self.source
+        gx, gy = np.meshgrid(np.linspace(cx - h, cx + h, n), np.linspace(cy - h, cy + h, n))
+        with np.errstate(all="ignore"):
+            v = self.value(gx, gy)
+        where = f"(checked on [{cx - h:g}, {cx + h:g}] x [{cy - h:g}, {cy + h:g}])"
+        for bad, what in ((~np.isfinite(v), "not finite"), (v < 0, "negative")):
+            if bad.any():
+                i = np.unravel_index(np.argmax(bad), v.shape)
+                raise ValueError(f"stimulus is {what} at ({gx[i]:g}, {gy[i]:g}): S = {v[i]:g} {where}")
 
     # ----------------------------------------------------------------- geometry
     @functools.cached_property

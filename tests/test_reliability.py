@@ -1,0 +1,179 @@
+"""The catalogue of bad inputs (issue 8): every one refused with a clear error naming what is wrong.
+
+Each case is (surface, what is wrong, how it is fed, the exception, a fragment the message must
+contain). ``docs/reliability.md`` lists the same cases; :func:`test_doc_lists_every_case` keeps
+the two in step, and ``python tests/test_reliability.py`` prints the table for the document.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bvtheory as bv
+from bvtheory.cli import main as bvtheory_main
+
+DOC = Path(__file__).resolve().parent.parent / "docs" / "reliability.md"
+S = bv.inverse_square()
+VEH = bv.Vehicle(S, bv.linear(3.5))
+MARKER = Path("/tmp/bvtheory-reliability-marker")
+
+
+@dataclass(frozen=True)
+class Case:
+    surface: str          # "API", "CLI" or "file"
+    what: str             # the bad input, in words
+    feed: Callable[[Path], object]
+    exc: type[BaseException]
+    fragment: str         # must appear in the message (the argument or field named)
+
+
+def _file(tmp: Path, text: str) -> Path:
+    p = tmp / "F.json"
+    p.write_text(text)
+    return p
+
+
+def _rbf_file(tmp: Path, **fields: object) -> Path:
+    data = {"type": "rbf", "weights": [1.0, 0.0], "centres": [0.0, 4.0], "width": 1.0}
+    data.update(fields)
+    return _file(tmp, json.dumps(data))
+
+
+def _cli(*argv: str) -> Callable[[Path], object]:
+    """Run the bvtheory CLI in-process; a refused input exits 2 with one line on stderr."""
+
+    def run(tmp: Path) -> None:
+        code = bvtheory_main([*argv])
+        if code == 2:
+            raise SystemExit(2)
+
+    return run
+
+
+CASES = [
+    # ---- expressions (API): parsed without eval, whitelist only
+    Case("API", "stimulus expression that does not parse (`x +* y`)",
+         lambda t: bv.Stimulus.from_expr("x +* y"), ValueError, "expr"),
+    Case("API", "stimulus in a symbol other than x, y (`x + z`)",
+         lambda t: bv.Stimulus.from_expr("x + z"), ValueError, "'z'"),
+    Case("API", "code in an expression (`__import__('os').system(...)`)",
+         lambda t: bv.Connection.from_expr(f"__import__('os').system('touch {MARKER}')"), ValueError, "expr"),
+    Case("API", "attribute access in an expression (`s.__class__`)",
+         lambda t: bv.Connection.from_expr("s.__class__"), ValueError, "expr"),
+    Case("API", "lambda in an expression", lambda t: bv.Connection.from_expr("(lambda: 1)()"), ValueError, "expr"),
+    Case("API", "huge exponent tower (`9**9**9**9`)", lambda t: bv.Connection.from_expr("9**9**9**9"),
+         ValueError, "expr"),
+    Case("API", "very long expression (100 000 characters)", lambda t: bv.Connection.from_expr("s+" * 50000 + "s"),
+         ValueError, "expr"),
+    Case("API", "connection in a symbol other than s (`x - 1`)", lambda t: bv.Connection.from_expr("x - 1"),
+         ValueError, "'x'"),
+    # ---- stimuli (API)
+    Case("API", "stimulus negative at its source", lambda t: bv.Stimulus.from_expr("-1 - x**2"), ValueError,
+         "negative"),
+    Case("API", "stimulus not finite at its source (`1/x`)", lambda t: bv.Stimulus.from_expr("1/x"), ValueError,
+         "finite"),
+    Case("API", "stimulus negative in the sampled region", lambda t: bv.Stimulus.from_expr("1 - x**2/4")
+         .check_region(5.0), ValueError, "negative at"),
+    Case("API", "inverse-square g0 <= 0", lambda t: bv.inverse_square(g0=0.0), ValueError, "g0"),
+    Case("API", "inverse-distance eta < 0", lambda t: bv.inverse_distance(eta=-1.0), ValueError, "eta"),
+    Case("API", "eta = NaN", lambda t: bv.inverse_square(eta=float("nan")), ValueError, "eta"),
+    # ---- connections (API)
+    Case("API", "RBF with no weights", lambda t: bv.RBF([]), ValueError, "weights"),
+    Case("API", "RBF weight NaN", lambda t: bv.RBF([1.0, float("nan")]), ValueError, "weights"),
+    Case("API", "RBF width 0", lambda t: bv.RBF([1.0, 2.0], width=0.0), ValueError, "width"),
+    Case("API", "RBF centres not increasing", lambda t: bv.RBF([1.0, 2.0], centres=[1.0, 1.0]), ValueError,
+         "centres"),
+    Case("API", "RBF centres and weights of different lengths", lambda t: bv.RBF([1.0, 2.0], centres=[0.0]),
+         ValueError, "centres"),
+    # ---- vehicle and simulate (API)
+    Case("API", "vehicle delta = 0", lambda t: bv.Vehicle(S, bv.linear(3.0), delta=0.0), ValueError, "delta"),
+    Case("API", "vehicle d < 0", lambda t: bv.Vehicle(S, bv.linear(3.0), d=-1.0), ValueError, "`d`"),
+    Case("API", "vehicle built from a non-stimulus", lambda t: bv.Vehicle("light", bv.linear(3.0)), TypeError,
+         "stimulus"),
+    Case("API", "simulate dt = 0", lambda t: bv.simulate(VEH, [1.0, 0.0, 0.0], 1.0, dt=0.0), ValueError, "dt"),
+    Case("API", "simulate t_final < 0", lambda t: bv.simulate(VEH, [1.0, 0.0, 0.0], -1.0), ValueError,
+         "t_final"),
+    Case("API", "simulate t_final not a multiple of dt", lambda t: bv.simulate(VEH, [1.0, 0.0, 0.0], 1.01),
+         ValueError, "t_final"),
+    Case("API", "start poses of shape (2,)", lambda t: bv.simulate(VEH, [1.0, 0.0], 1.0), ValueError, "poses0"),
+    Case("API", "start pose NaN", lambda t: bv.simulate(VEH, [np.nan, 0.0, 0.0], 1.0), ValueError, "poses0"),
+    Case("API", "unknown integration method", lambda t: bv.simulate(VEH, [1.0, 0.0, 0.0], 1.0, method="heun"),
+         ValueError, "method"),
+    Case("API", "unknown model", lambda t: bv.simulate(VEH, [1.0, 0.0, 0.0], 1.0, model="three-sensor"),
+         ValueError, "model"),
+    Case("API", "trajectory that leaves the finite numbers (F = s**-3 far from the source)",
+         lambda t: bv.simulate(bv.Vehicle(S, bv.Connection.from_expr("s**-3")), [40.0, 0.0, 0.0], 5.0),
+         bv.NonFiniteTrajectoryError, "step"),
+    Case("API", "start-pose sampler n = 0", lambda t: bv.sample_start_poses(0, 0), ValueError, "`n`"),
+    # ---- files
+    Case("file", "connection file that is not JSON", lambda t: bv.load_connection(_file(t, "{'type': ")),
+         ValueError, "JSON"),
+    Case("file", "connection file of unknown type", lambda t: bv.load_connection(_file(t, '{"type": "nn"}')),
+         ValueError, "type"),
+    Case("file", "RBF file without weights", lambda t: bv.load_connection(
+        _file(t, '{"type": "rbf", "centres": [0.0], "width": 1.0}')), ValueError, "weights"),
+    Case("file", "RBF file with weights as a string", lambda t: bv.load_connection(_rbf_file(t, weights="1,2")),
+         ValueError, "weights"),
+    Case("file", "RBF file with a negative width", lambda t: bv.load_connection(_rbf_file(t, width=-1.0)),
+         ValueError, "width"),
+    Case("file", "RBF file with NaN (JSON extension)", lambda t: bv.load_connection(
+        _file(t, '{"type": "rbf", "weights": [NaN, 1], "centres": [0, 4], "width": 1}')), ValueError, "finite"),
+    Case("file", "RBF file with decreasing centres", lambda t: bv.load_connection(_rbf_file(t, centres=[4.0, 0.0])),
+         ValueError, "centres"),
+    Case("file", "RBF file with an unknown field", lambda t: bv.load_connection(_rbf_file(t, code="rm -rf /")),
+         ValueError, "unknown field"),
+    Case("file", "expression file carrying code", lambda t: bv.load_connection(
+        _file(t, json.dumps({"type": "expr", "expr": "__import__('os').getcwd()"}))), ValueError, "expr"),
+    Case("file", "connection file that does not exist", lambda t: bv.load_connection(t / "missing.json"),
+         ValueError, "cannot read"),
+    # ---- command line (exit status 2, one line, no traceback)
+    Case("CLI", "`bvtheory simulate --dt 0`", _cli("simulate", "--dt", "0"), SystemExit, "dt"),
+    Case("CLI", "`bvtheory simulate --stimulus` with code", _cli("simulate", "--stimulus", "__import__('os')"),
+         SystemExit, "expr"),
+    Case("CLI", "`bvtheory simulate --connection` naming a missing file",
+         _cli("simulate", "--connection", "missing.json"), SystemExit, "cannot read"),
+    Case("CLI", "`bvtheory simulate --delta -1`", _cli("simulate", "--delta", "-1"), SystemExit, "delta"),
+]
+
+
+@pytest.mark.parametrize("case", CASES, ids=[f"{c.surface}: {c.what}" for c in CASES])
+def test_bad_input_is_refused(case, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    MARKER.unlink(missing_ok=True)
+    with pytest.raises(case.exc) as info:
+        case.feed(tmp_path)
+    err = capsys.readouterr().err
+    message = err if case.exc is SystemExit else str(info.value)
+    assert case.fragment in message, message
+    if case.exc is SystemExit:
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        assert len(lines) == 1 and "Traceback" not in err, err
+    assert not MARKER.exists(), "code from an input ran"
+
+
+def test_at_least_thirty_cases():
+    assert len(CASES) >= 30
+
+
+def doc_table() -> str:
+    rows = ["| # | surface | bad input | refused with |", "|---|---|---|---|"]
+    for i, c in enumerate(CASES, 1):
+        rows.append(f"| {i} | {c.surface} | {c.what} | `{c.exc.__name__}` naming `{c.fragment}` |")
+    return "\n".join(rows)
+
+
+def test_doc_lists_every_case():
+    text = DOC.read_text()
+    missing = [c.what for c in CASES if c.what not in text]
+    assert not missing, f"docs/reliability.md is stale; regenerate with `python tests/test_reliability.py`: {missing}"
+
+
+if __name__ == "__main__":
+    sys.stdout.write(doc_table() + "\n")
