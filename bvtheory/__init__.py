@@ -9,6 +9,9 @@ generated from it. See the README for a tour.
 (21, 3)
 """
 
+import sys
+import types
+
 from .connection import (
     CONNECTIONS,
     RBF,
@@ -38,6 +41,20 @@ _LAZY = {
     "check": "checks", "CheckReport": "checks",
     "SensorNoise": "noise",
 }
+
+
+class _Package(types.ModuleType):
+    """The import system binds a submodule as an attribute of its package once it is loaded
+    (``from bvtheory.attractor import ...`` sets ``bvtheory.attractor`` to the module). Where a
+    lazy public function has its module's name (attractor, equilibria, basins), keep the function."""
+
+    def __setattr__(self, name: str, value: object) -> None:
+        if isinstance(value, types.ModuleType) and _LAZY.get(name) == name and hasattr(value, name):
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 
 def __getattr__(name: str) -> object:

@@ -112,3 +112,39 @@ def rewards(returns: Any, ax: Any = None, *, labels: Sequence[str] | None = None
     if labels:
         ax.legend(loc="best", fontsize=8)
     return ax
+
+
+def attractor(att: Any, ax: Any = None, *, color: Any = "tab:green", label: str | None = None,
+              headings: bool = True, n_arrows: int = 24, sources: Sequence[tuple[float, float]] | None = None) -> Any:
+    """The rest set of an :class:`~bvtheory.attractor.Attractor`: its curves, the rest headings
+    (arrows facing the source side) and the source (red star).
+
+    Parameters
+    ----------
+    att : Attractor
+    headings : bool
+        Draw about ``n_arrows`` heading arrows spread over the points.
+    sources : list of (x, y), optional
+        Default the attractor's source.
+    """
+    ax = _axes(ax)
+    lab = label if label is not None else f"rest set ({att.model}, s0 = {att.s0:.4g})" if att.s0 is not None \
+        else f"no rest set ({att.model})"
+    for i, (c, closed) in enumerate(zip(att.curves, att.closed)):
+        pts = np.vstack([c, c[:1]]) if closed and len(c) > 2 else c
+        style = "-" if len(pts) > 1 else "o"
+        ax.plot(pts[:, 0], pts[:, 1], style, color=color, lw=1.5, label=lab if i == 0 else None)
+    if headings and len(att.points) and np.all(np.isfinite(att.headings)):
+        idx = np.unique(np.linspace(0, len(att.points) - 1, max(1, n_arrows)).astype(int))
+        p, h = att.points[idx], att.headings[idx]
+        ax.quiver(p[:, 0], p[:, 1], np.cos(h), np.sin(h), color=color, angles="xy", width=0.004,
+                  scale=25, label=None)
+    if not att.curves:
+        ax.plot([], [], color=color, label=lab)
+    mark_sources(ax, list(sources) if sources is not None else [tuple(att.source)])
+    ax.set_xlabel("x (stimulus length units)")
+    ax.set_ylabel("y (stimulus length units)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(f"attractor: {att.kind} ({att.method})")
+    ax.legend(loc="best", fontsize=8)
+    return ax

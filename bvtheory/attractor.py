@@ -1,0 +1,613 @@
+r"""Where vehicle 3a stops: the zero crossing s0 of F and the rest set {S = s0} (paper, 2 and 3.1).
+
+**The zero crossing.** Coming from far away the vehicle reads a rising stimulus; it moves forward
+while F(s) > 0 and stops where F first turns negative. :func:`zero_crossing` returns that value
+s0: the smallest s in [s_lo, s_hi] where F changes sign from + to - (a fine grid, then
+``brentq``). :func:`zero_crossings` lists every sign change with its direction.
+
+**Continuous model** (eq. 1). x' = G cos(theta), y' = G sin(theta) with G = F o S vanish exactly
+on {S = s0}; theta' = -(delta/d) grad G . e_p vanishes when e_p is perpendicular to grad G, so
+the heading is parallel to +-grad S. The rest set is the level set {S = s0} with the heading
+facing up the gradient (towards the source side), and the same set with the opposite heading
+(facing away; repelling for a decreasing F, see :mod:`bvtheory.equilibria`). If s0 = S(source)
+the level set is the source point and every heading is a rest pose (grad G = 0 there).
+
+**Two-sensor model** (eqs. 2-3). v = 0 and omega = 0 need F(S(x_r)) = F(S(x_l)) = 0, so *both
+sensors* read s0: the sensor pair is a chord of length delta with both ends on {S = s0}; the
+midpoint is the chord's midpoint and the heading is the chord normal (e_p = (x_l - x_r)/delta).
+For a radial stimulus with S(r0) = s0 the chord midpoints lie on the circle of radius
+
+.. math::  r_m = \sqrt{r_0^2 - \delta^2/4}
+
+(Pythagoras in the isosceles triangle source-x_r-x_l), none if r0 < delta/2. If s0 = S(source)
+the sensors can never both read the maximum (they are delta apart, and the maximum is a single
+point), so the two-sensor vehicle has no rest pose: it keeps moving around the source.
+
+**Closed forms** with F = k (s0 - s). Inverse square S = g0/(1 + eta r^2): S(r0) = s0 gives
+r0^2 = (g0/s0 - 1)/eta. Inverse distance S = g0/sqrt(1 + eta r^2): r0^2 = ((g0/s0)^2 - 1)/eta.
+
+**How S = s0 is solved.** Radial stimuli: ``sympy.solve(profile - s0, r)`` (positive real roots),
+falling back to a 1-D bracketing search on the profile. Otherwise the level set is traced on a
+grid with matplotlib's contour generator (``contourpy``), resampled by arc length and every point
+refined by Newton steps along the gradient to |S - s0| < :data:`LEVEL_TOL`. Two-sensor rest poses
+are then found from each level-set point by Newton's method on the two sensor equations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from .connection import DEFAULT_S_MAX, Connection
+from .model import MODELS
+from .stimulus import Stimulus
+from .vehicle import Vehicle
+
+#: Grid points on [s_lo, s_hi] scanned for sign changes of F before ``brentq`` refines them. An
+#: RBF with kernel width 1/4 of the range changes sign at most a few times per kernel, so 4001
+#: points resolve every crossing that is not a double root closer than 1e-3 to another.
+CROSSING_GRID = 4001
+#: ``brentq`` absolute tolerance on s.
+CROSSING_XTOL = 1e-14
+#: s0 counts as the peak S(source) if it is within this relative distance of it (brentq finds a
+#: crossing at the peak to ~1e-14; learned F's that cross within 1e-9 of the peak are "at" it).
+PEAK_RTOL = 1e-9
+#: Level-set points must satisfy |S - s0| below this (the brief's acceptance is 1e-8).
+LEVEL_TOL = 1e-10
+#: Newton iterations for level-set and two-sensor refinement (quadratic convergence: 5-6 suffice).
+NEWTON_ITERS = 40
+#: Grid points per side for tracing a level set.
+LEVEL_GRID = 401
+#: The tracing box (half-width L around the sources' centre) doubles until S < s0 on its boundary,
+#: at most this many times (then the level set is reported as clipped by the box).
+MAX_DOUBLINGS = 12
+#: At least this many points per connected component of a traced level set.
+MIN_POINTS_PER_CURVE = 16
+
+MODEL_NAMES = tuple(MODELS)
+
+
+# ------------------------------------------------------------------------ zero crossings
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """One sign change of F: at ``s``, ``direction`` "down" (+ to -) or "up" (- to +), slope F'(s)."""
+
+    s: float
+    direction: str
+    slope: float
+
+    def to_dict(self) -> dict:
+        return {"s": self.s, "direction": self.direction, "slope": self.slope}
+
+
+def _check_range(connection: Any, s_lo: Any, s_hi: Any) -> tuple[float, float]:
+    if not isinstance(connection, Connection):
+        raise TypeError(f"`connection` must be a Connection, got {type(connection).__name__}")
+    if s_hi is None:
+        s_hi = getattr(connection, "s_max", DEFAULT_S_MAX)
+    vals = []
+    for name, v in (("s_lo", s_lo), ("s_hi", s_hi)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+            raise TypeError(f"`{name}` must be a number, got {v!r}")
+        if not math.isfinite(float(v)):
+            raise ValueError(f"`{name}` must be finite, got {v!r}")
+        vals.append(float(v))
+    if vals[1] <= vals[0]:
+        raise ValueError(f"`s_hi` must be > `s_lo`, got s_lo={vals[0]}, s_hi={vals[1]}")
+    return vals[0], vals[1]
+
+
+def zero_crossings(connection: Connection, s_lo: float = 0.0, s_hi: float | None = None, *,
+                   n_grid: int = CROSSING_GRID) -> list[Crossing]:
+    """Every sign change of F on [s_lo, s_hi], in increasing s.
+
+    A zero exactly at an end of the range counts as a crossing if F has the opposite sign next to
+    it inside the range ("down" at ``s_hi`` if F > 0 just below: the vehicle stops at the source).
+    Zeros where F touches 0 without changing sign are not reported.
+
+    Parameters
+    ----------
+    connection : Connection
+    s_lo, s_hi : float
+        The range; ``s_hi`` defaults to the connection's ``s_max`` (RBF) or 4 (the paper's S(0)).
+    n_grid : int
+        Grid points scanned before refining with ``brentq``.
+
+    Returns
+    -------
+    list of Crossing
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> [(round(c.s, 12), c.direction) for c in zero_crossings(bv.Connection.from_expr("cos(s)"), 0, 6)]
+    [(1.570796326795, 'down'), (4.712388980385, 'up')]
+    """
+    from scipy.optimize import brentq
+
+    lo, hi = _check_range(connection, s_lo, s_hi)
+    if int(n_grid) < 2:
+        raise ValueError(f"`n_grid` must be >= 2, got {n_grid!r}")
+    s = np.linspace(lo, hi, int(n_grid))
+    with np.errstate(all="ignore"):
+        f = connection(s)
+    if not np.all(np.isfinite(f)):
+        i = int(np.flatnonzero(~np.isfinite(f))[0])
+        raise ValueError(f"`connection` is not finite at s = {s[i]:g}: F = {f[i]}")
+    sign = np.sign(f)
+    out: list[Crossing] = []
+
+    def add(root: float, direction: str) -> None:
+        out.append(Crossing(float(root), direction, float(connection.derivative(root))))
+
+    # exact zeros on the grid, run by run: a crossing if the sign differs on the two sides of the
+    # run (a run reaching an end of the range counts, with the sign on its one side)
+    zero = (sign == 0).astype(np.int8)
+    edges = np.diff(np.concatenate([[0], zero, [0]]))
+    for i0, i1 in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1):
+        left = float(sign[i0 - 1]) if i0 > 0 else 0.0
+        right = float(sign[i1 + 1]) if i1 < s.size - 1 else 0.0
+        if left > 0 and right <= 0:
+            add(s[i0], "down")
+        elif left < 0 and right >= 0:
+            add(s[i0], "up")
+        elif left == 0 and right != 0:
+            add(s[i1], "down" if right < 0 else "up")
+    # strict sign changes between neighbouring grid points
+    for j in np.flatnonzero(sign[:-1] * sign[1:] < 0):
+        root = brentq(lambda x: float(connection(x)), s[j], s[j + 1], xtol=CROSSING_XTOL)
+        add(root, "down" if sign[j] > 0 else "up")
+    out.sort(key=lambda c: c.s)
+    return out
+
+
+def zero_crossing(connection: Connection, s_lo: float = 0.0, s_hi: float | None = None) -> float | None:
+    """The zero crossing s0 a vehicle 3a stops at: the smallest s in [s_lo, s_hi] where F changes
+    sign from + to -, or None if there is none.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> zero_crossing(bv.linear(s0=3.0), 0.0, 4.0)
+    3.0
+    >>> zero_crossing(bv.linear(s0=5.0), 0.0, 4.0) is None
+    True
+    """
+    for c in zero_crossings(connection, s_lo, s_hi):
+        if c.direction == "down":
+            return c.s
+    return None
+
+
+# ------------------------------------------------------------------------ the result
+
+
+def _ro(a: Any) -> np.ndarray:
+    arr = np.array(a, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+def _jsonable(a: np.ndarray) -> list:
+    return [None if not math.isfinite(v) else float(v) for v in np.ravel(a)] if a.ndim <= 1 else \
+        [_jsonable(r) for r in a]
+
+
+@dataclass(frozen=True, eq=False)
+class Attractor:
+    """The rest set of a vehicle 3a: where it stops, and facing where.
+
+    Attributes
+    ----------
+    model : str
+        ``"two-sensor"`` or ``"continuous"``.
+    s0 : float or None
+        The zero crossing of F the vehicle stops at (:func:`zero_crossing` on [0, S(source)]).
+    kind : str
+        ``"point"`` (the source), ``"curve"`` (closed or clipped curves) or ``"none"``.
+    points : ndarray, shape (k, 2)
+        Midpoints (x, y) sampled on the rest set.
+    headings : ndarray, shape (k,)
+        The rest heading at each point, facing the source side (up the gradient; two-sensor: the
+        chord normal). The opposite heading theta + pi is also a rest pose (a repelling one for a
+        decreasing F). NaN where every heading is a rest pose (continuous model at the source).
+    radius : float or None
+        Distance of the rest set from the source for radial stimuli (0 at the source).
+    curves : tuple of ndarray, each (k_i, 2)
+        The points split into connected components.
+    method : str
+        ``"symbolic"`` (sympy solved S = s0), ``"radial-numeric"`` (1-D root search on a radial
+        profile), ``"level-set"`` (traced and Newton-refined) or ``"none"``.
+    reason : str
+        Plain words: what the vehicle does.
+    closed : tuple of bool
+        Whether each curve is closed (False when clipped by the tracing box).
+    curve_headings : tuple of ndarray, each (k_i,)
+        Headings split like ``curves``.
+    source : (float, float)
+        The stimulus's source.
+    all_headings : bool
+        True when every heading is a rest pose (the continuous model with s0 = S(source)).
+    level_residual : float
+        max |S - s0| over the points (two-sensor: over both sensors); 0 for kind "none".
+    """
+
+    model: str
+    s0: float | None
+    kind: str
+    points: np.ndarray
+    headings: np.ndarray
+    radius: float | None
+    curves: tuple
+    method: str
+    reason: str
+    closed: tuple = ()
+    curve_headings: tuple = ()
+    source: tuple = (0.0, 0.0)
+    all_headings: bool = False
+    level_residual: float = 0.0
+    radii: tuple = field(default=())
+
+    def __post_init__(self) -> None:
+        if self.model not in MODEL_NAMES:
+            raise ValueError(f"`model` must be one of {list(MODEL_NAMES)}, got {self.model!r}")
+        if self.kind not in ("point", "curve", "none"):
+            raise ValueError(f"`kind` must be 'point', 'curve' or 'none', got {self.kind!r}")
+        pts = _ro(np.reshape(self.points, (-1, 2)))
+        hd = _ro(np.reshape(self.headings, (-1,)))
+        if hd.shape[0] != pts.shape[0]:
+            raise ValueError(f"`headings` has {hd.shape[0]} entries but `points` has {pts.shape[0]}")
+        object.__setattr__(self, "points", pts)
+        object.__setattr__(self, "headings", hd)
+        object.__setattr__(self, "curves", tuple(_ro(np.reshape(c, (-1, 2))) for c in self.curves))
+        object.__setattr__(self, "curve_headings", tuple(_ro(h) for h in self.curve_headings))
+        if not self.closed:
+            object.__setattr__(self, "closed", tuple(False for _ in self.curves))
+
+    @property
+    def poses(self) -> np.ndarray:
+        """Rest poses (x, y, theta) facing the source side, shape (k, 3)."""
+        return np.column_stack([self.points, self.headings])
+
+    def to_dict(self) -> dict:
+        """JSON-safe: lists, floats, None (NaN headings become None)."""
+        return {
+            "model": self.model, "s0": self.s0, "kind": self.kind, "method": self.method,
+            "reason": self.reason, "radius": self.radius, "radii": [float(r) for r in self.radii],
+            "source": [float(v) for v in self.source], "all_headings": self.all_headings,
+            "level_residual": float(self.level_residual),
+            "points": _jsonable(self.points), "headings": _jsonable(self.headings),
+            "curves": [_jsonable(c) for c in self.curves], "closed": [bool(c) for c in self.closed],
+        }
+
+    def plot(self, ax: Any = None, **kwargs: Any) -> Any:
+        """Draw with :func:`bvtheory.plot.attractor`; returns the axes."""
+        from .plot import attractor as plot_attractor
+
+        return plot_attractor(self, ax=ax, **kwargs)
+
+    def distance(self, xy: Any) -> np.ndarray:
+        """Distance of points to the rest set (midpoints), shape (m,) for ``xy`` of shape (m, 2).
+
+        Radial stimuli: exactly |  |x - source| - r |. Otherwise the distance to the polyline
+        through the sampled points (closed curves closed). ``inf`` for kind "none".
+        """
+        p = np.asarray(xy, dtype=float)
+        if p.ndim == 1:
+            p = p[None, :]
+        if p.ndim != 2 or p.shape[1] != 2:
+            raise ValueError(f"`xy` must have shape (m, 2), got {np.shape(xy)}")
+        if self.kind == "none":
+            return np.full(p.shape[0], np.inf)
+        if self.radii:
+            r = np.hypot(p[:, 0] - self.source[0], p[:, 1] - self.source[1])
+            return np.min(np.abs(r[:, None] - np.asarray(self.radii)[None, :]), axis=1)
+        best = np.full(p.shape[0], np.inf)
+        for c, closed in zip(self.curves, self.closed):
+            a = c if not closed else np.vstack([c, c[:1]])
+            if a.shape[0] == 1:
+                best = np.minimum(best, np.hypot(*(p - a[0]).T))
+                continue
+            s0, s1 = a[:-1], a[1:]
+            seg = s1 - s0
+            L2 = np.maximum(np.sum(seg**2, axis=1), 1e-300)
+            t = np.clip(np.einsum("mkj,kj->mk", p[:, None, :] - s0[None], seg) / L2, 0.0, 1.0)
+            proj = s0[None] + t[..., None] * seg[None]
+            best = np.minimum(best, np.min(np.linalg.norm(p[:, None, :] - proj, axis=2), axis=1))
+        return best
+
+
+# ------------------------------------------------------------------------ solving S = s0
+
+
+def _radial_roots(stimulus: Stimulus, s0: float) -> tuple[list[float], str]:
+    """Positive radii r with profile(r) = s0: sympy first, then a bracketing scan."""
+    prof = stimulus.radial_profile
+    assert prof is not None
+    r = next(iter(prof.free_symbols)) if prof.free_symbols else sp.Symbol("r", nonnegative=True)
+    try:
+        sols = sp.solve(sp.Eq(prof, sp.Float(s0)), r)
+        roots = []
+        for sol in sols:
+            v = complex(sp.N(sol, 30))
+            if abs(v.imag) <= 1e-12 * max(1.0, abs(v.real)) and v.real > 0:
+                roots.append(float(v.real))
+        if sols:
+            return sorted(roots), "symbolic"
+    except (NotImplementedError, TypeError, ValueError):
+        pass
+    from scipy.optimize import brentq
+
+    f = sp.lambdify(r, prof - s0, "numpy")
+    rr = np.concatenate([np.linspace(0.0, 10.0, 2001)[1:], np.geomspace(10.0, 1e6, 400)[1:]])
+    vals = np.asarray(f(rr), float)
+    roots = [float(brentq(f, rr[i], rr[i + 1], xtol=1e-15))
+             for i in np.flatnonzero(np.sign(vals[:-1]) * np.sign(vals[1:]) < 0)]
+    roots += [float(rr[i]) for i in np.flatnonzero(vals == 0)]
+    return sorted(roots), "radial-numeric"
+
+
+def _newton_level(stimulus: Stimulus, pts: np.ndarray, s0: float) -> np.ndarray:
+    """Newton steps along the gradient: p <- p - (S(p) - s0) grad S / |grad S|^2."""
+    p = np.array(pts, float)
+    for _ in range(NEWTON_ITERS):
+        res = stimulus.value(p[:, 0], p[:, 1]) - s0
+        if np.all(np.abs(res) < 1e-3 * LEVEL_TOL):
+            break
+        g = stimulus.gradient(p[:, 0], p[:, 1])
+        g2 = np.sum(g**2, axis=1)
+        step = np.where(g2[:, None] > 0, res[:, None] * g / np.where(g2 > 0, g2, 1.0)[:, None], 0.0)
+        p = p - step
+    return p
+
+
+def _resample(line: np.ndarray, n: int, closed: bool) -> np.ndarray:
+    seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] <= 0:
+        return line[:1]
+    t = np.linspace(0.0, s[-1], n + 1 if closed else n)
+    if closed:
+        t = t[:-1]
+    return np.column_stack([np.interp(t, s, line[:, 0]), np.interp(t, s, line[:, 1])])
+
+
+def _trace_level_set(stimulus: Stimulus, s0: float, n_points: int) -> tuple[list[np.ndarray], list[bool], bool]:
+    """Connected components of {S = s0}: (curves, closed flags, clipped by the box)."""
+    import contourpy
+
+    srcs = np.array(stimulus.sources, float)
+    centre = srcs.mean(axis=0)
+    spread = float(np.max(np.linalg.norm(srcs - centre, axis=1)))
+    # start from the radius the quadratic approximation at the source predicts
+    h = stimulus.hessian(*stimulus.source)
+    a = float(np.max(np.abs(np.linalg.eigvalsh(h))))
+    r_est = math.sqrt(2.0 * max(stimulus.peak - s0, 0.0) / a) if a > 0 else 1.0
+    L = max(1.5 * spread + r_est, 1.2 * r_est, 1e-6)
+    clipped = True
+    for _ in range(MAX_DOUBLINGS + 1):
+        g = np.linspace(-L, L, LEVEL_GRID)
+        xx, yy = np.meshgrid(centre[0] + g, centre[1] + g)
+        with np.errstate(all="ignore"):
+            z = stimulus.value(xx, yy)
+        edge = np.concatenate([z[0], z[-1], z[:, 0], z[:, -1]])
+        if np.all(np.isfinite(edge)) and np.max(edge) < s0:
+            clipped = False
+            break
+        L *= 2.0
+    gen = contourpy.contour_generator(centre[0] + g, centre[1] + g, z, line_type="Separate")
+    lines = [np.asarray(ln, float) for ln in gen.lines(s0) if len(ln) >= 2]
+    if not lines:
+        return [], [], clipped
+    lengths = np.array([np.sum(np.linalg.norm(np.diff(ln, axis=0), axis=1)) for ln in lines])
+    total = float(lengths.sum()) or 1.0
+    curves, closed = [], []
+    for ln, length in zip(lines, lengths):
+        is_closed = bool(np.allclose(ln[0], ln[-1], atol=1e-12 * max(1.0, L)))
+        n = max(MIN_POINTS_PER_CURVE, int(round(n_points * length / total)))
+        pts = _newton_level(stimulus, _resample(ln, n, is_closed), s0)
+        curves.append(pts)
+        closed.append(is_closed)
+    return curves, closed, clipped
+
+
+def _two_sensor_poses(stimulus: Stimulus, pts: np.ndarray, s0: float, delta: float) -> tuple[np.ndarray, np.ndarray]:
+    """From level-set points, rest poses with both sensors on {S = s0}.
+
+    Unknowns per point c (unit normal n = grad S/|grad S|): midpoint m = c + t n and heading
+    theta = atan2(n) + a; equations S(m -/+ (delta/2) e_p) = s0. Newton on (t, a) from (0, 0),
+    with d x_r/d theta = (delta/2) u, d x_l/d theta = -(delta/2) u, u = (cos theta, sin theta).
+
+    Returns (poses (k, 3), residual (k,)) for all points; the caller drops the failures.
+    """
+    g = stimulus.gradient(pts[:, 0], pts[:, 1])
+    n = g / np.linalg.norm(g, axis=1, keepdims=True)
+    th0 = np.arctan2(n[:, 1], n[:, 0])
+    t = np.zeros(len(pts))
+    a = np.zeros(len(pts))
+    for _ in range(NEWTON_ITERS):
+        th = th0 + a
+        u = np.column_stack([np.cos(th), np.sin(th)])
+        ep = np.column_stack([-np.sin(th), np.cos(th)])
+        m = pts + t[:, None] * n
+        xr, xl = m - delta / 2 * ep, m + delta / 2 * ep
+        r = np.column_stack([stimulus.value(*xr.T) - s0, stimulus.value(*xl.T) - s0])
+        if np.all(np.abs(r) < 1e-3 * LEVEL_TOL):
+            break
+        gr, gl = stimulus.gradient(*xr.T), stimulus.gradient(*xl.T)
+        J = np.empty((len(pts), 2, 2))
+        J[:, 0, 0] = np.sum(gr * n, axis=1)
+        J[:, 0, 1] = np.sum(gr * u, axis=1) * delta / 2
+        J[:, 1, 0] = np.sum(gl * n, axis=1)
+        J[:, 1, 1] = -np.sum(gl * u, axis=1) * delta / 2
+        det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+        ok = np.abs(det) > 1e-300
+        det = np.where(ok, det, 1.0)
+        dt_ = np.where(ok, (J[:, 1, 1] * r[:, 0] - J[:, 0, 1] * r[:, 1]) / det, 0.0)
+        da = np.where(ok, (-J[:, 1, 0] * r[:, 0] + J[:, 0, 0] * r[:, 1]) / det, 0.0)
+        t, a = t - dt_, a - da
+    th = th0 + a
+    ep = np.column_stack([-np.sin(th), np.cos(th)])
+    m = pts + t[:, None] * n
+    xr, xl = m - delta / 2 * ep, m + delta / 2 * ep
+    res = np.maximum(np.abs(stimulus.value(*xr.T) - s0), np.abs(stimulus.value(*xl.T) - s0))
+    # a pose far from where it started is another chord (or a failure): not this point's
+    bad = (np.abs(a) > 1.0) | (np.abs(t) > delta) | ~np.isfinite(res)
+    res = np.where(bad, np.inf, res)
+    return np.column_stack([m, np.mod(th + np.pi, 2 * np.pi) - np.pi]), res
+
+
+def _none(model: str, s0: float | None, reason: str, source: tuple) -> Attractor:
+    return Attractor(model, s0, "none", np.empty((0, 2)), np.empty(0), None, (), "none", reason,
+                     source=source)
+
+
+def _check_vehicle_model(vehicle: Any, model: Any) -> None:
+    if not isinstance(vehicle, Vehicle):
+        raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
+    if model not in MODEL_NAMES:
+        raise ValueError(f"`model` must be one of {list(MODEL_NAMES)}, got {model!r}")
+
+
+def rest_set(vehicle: Vehicle, model: str, s0: float, *, n_points: int = 200) -> Attractor:
+    """The rest set of ``model`` where the sensor(s) read ``s0`` (any zero of F, not only the
+    one :func:`zero_crossing` picks); :func:`attractor` and :mod:`bvtheory.equilibria` use it.
+
+    Returns an :class:`Attractor` (``kind`` "none" with the reason if the set is empty).
+    """
+    _check_vehicle_model(vehicle, model)
+    if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 1:
+        raise ValueError(f"`n_points` must be an integer >= 1, got {n_points!r}")
+    S = vehicle.stimulus
+    src = tuple(S.source)
+    peak = S.peak
+    delta = vehicle.delta
+    if s0 > peak * (1 + PEAK_RTOL) + 1e-300:
+        return _none(model, s0, f"S never reaches s0 = {s0:.6g} (S(source) = {peak:.6g}): the vehicle "
+                     "never reads the zero of F", src)
+    if abs(s0 - peak) <= PEAK_RTOL * max(abs(peak), 1e-300):
+        if model == "continuous":
+            return Attractor(model, s0, "point", np.array([src]), np.array([np.nan]), 0.0,
+                             (np.array([src]),), "symbolic",
+                             f"F(S(source)) = 0 (s0 = {s0:.6g} = S(source)): the continuous model rests at "
+                             "the source with every heading (grad G = 0 there; the linear test is silent, "
+                             "see local_stability)",
+                             (True,), (np.array([np.nan]),), src, True, 0.0, (0.0,))
+        return _none(model, s0, f"s0 = S(source) = {peak:.6g}: the two sensors, delta = {delta:g} apart, can "
+                     "never both read the maximum, so the two-sensor vehicle has no rest pose; it keeps "
+                     "moving, approaching and circling the source", src)
+    if S.is_radial:
+        roots, method = _radial_roots(S, s0)
+        if not roots:
+            return _none(model, s0, f"no radius r > 0 has S(r) = s0 = {s0:.6g}", src)
+        radii = roots
+        if model == "two-sensor":
+            radii = [math.sqrt(r0**2 - delta**2 / 4) for r0 in roots if r0 >= delta / 2]
+            if not radii:
+                return _none(model, s0, f"the level circle r0 = {roots[0]:.6g} is smaller than delta/2 = "
+                             f"{delta / 2:g}: no chord of length delta fits, so no rest pose", src)
+        phi = np.linspace(0.0, 2 * np.pi, n_points, endpoint=False)
+        curves = [np.column_stack([src[0] + rm * np.cos(phi), src[1] + rm * np.sin(phi)]) for rm in radii]
+        # facing the source: theta = phi + pi, wrapped to (-pi, pi]
+        heads = [np.mod(phi, 2 * np.pi) - np.pi for _ in radii]
+        which = "continuous model: level circle S = s0" if model == "continuous" else \
+            "two-sensor model: chord midpoints sqrt(r0^2 - delta^2/4)"
+        reason = (f"F crosses zero at s0 = {s0:.6g}; radial stimulus, {which}, radius "
+                  f"{', '.join(f'{r:.6g}' for r in radii)}; the vehicle stops there facing the source "
+                  "(facing away is also a rest pose)")
+        pts, hd = np.vstack(curves), np.concatenate(heads)
+        return Attractor(model, s0, "curve", pts, hd, float(radii[0]), tuple(curves), method, reason,
+                         tuple(True for _ in radii), tuple(heads), src, False,
+                         _residual(S, model, pts, hd, s0, delta), tuple(float(r) for r in radii))
+    curves, closed, clipped = _trace_level_set(S, s0, n_points)
+    out_c, out_h, out_closed, dropped = [], [], [], 0
+    for c, cl in zip(curves, closed):
+        res = np.abs(S.value(c[:, 0], c[:, 1]) - s0)
+        keep = res < LEVEL_TOL
+        if model == "continuous":
+            g = S.gradient(c[:, 0], c[:, 1])
+            pts, hd = c[keep], np.arctan2(g[keep, 1], g[keep, 0])
+        else:
+            poses, res2 = _two_sensor_poses(S, c[keep], s0, delta)
+            ok = res2 < LEVEL_TOL
+            pts, hd = poses[ok, :2], poses[ok, 2]
+            keep = keep.copy()
+            keep[np.flatnonzero(keep)[~ok]] = False
+        dropped += int(np.sum(~keep))
+        if len(pts):
+            out_c.append(pts)
+            out_h.append(hd)
+            out_closed.append(cl and not np.any(~keep))
+    if not out_c:
+        return _none(model, s0, f"no point with S = s0 = {s0:.6g} was found"
+                     + (" (two-sensor: no chord of length delta with both ends on it)" if curves else ""), src)
+    pts, hd = np.vstack(out_c), np.concatenate(out_h)
+    reason = (f"F crosses zero at s0 = {s0:.6g}; the level set S = s0 has {len(out_c)} component(s)"
+              + (" (two-sensor: chord midpoints, both sensors on it)" if model == "two-sensor" else "")
+              + "; the vehicle stops there facing the source side (facing away is also a rest pose)")
+    if clipped:
+        reason += "; the level set reaches beyond the tracing box and is clipped"
+    if dropped:
+        reason += f"; {dropped} sample point(s) did not converge and were dropped"
+    radius = None
+    return Attractor(model, s0, "curve", pts, hd, radius, tuple(out_c), "level-set", reason,
+                     tuple(out_closed), tuple(out_h), src, False, _residual(S, model, pts, hd, s0, delta))
+
+
+def _residual(S: Stimulus, model: str, pts: np.ndarray, hd: np.ndarray, s0: float, delta: float) -> float:
+    if model == "continuous":
+        return float(np.max(np.abs(S.value(pts[:, 0], pts[:, 1]) - s0)))
+    ep = np.column_stack([-np.sin(hd), np.cos(hd)])
+    xr, xl = pts - delta / 2 * ep, pts + delta / 2 * ep
+    return float(max(np.max(np.abs(S.value(*xr.T) - s0)), np.max(np.abs(S.value(*xl.T) - s0))))
+
+
+def attractor(vehicle: Vehicle, model: str = "two-sensor", *, n_points: int = 200) -> Attractor:
+    """The set where vehicle 3a comes to rest: {S = s0}, s0 = :func:`zero_crossing` (F, 0, S(source)).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    model : {"two-sensor", "continuous"}
+        Eqs. 2-3 (both sensors read s0) or eq. 1 (the midpoint reads s0).
+    n_points : int
+        Points sampled on the rest set (per circle for radial stimuli, in total otherwise).
+
+    Returns
+    -------
+    Attractor
+        ``points`` (k, 2), ``headings`` (k,), ``radius`` for radial stimuli.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> veh = bv.Vehicle(bv.inverse_square(g0=4.0, eta=0.25), bv.linear(s0=2.0))
+    >>> att = attractor(veh, "continuous")
+    >>> att.kind, round(att.radius, 12)     # r0^2 = (g0/s0 - 1)/eta = 4
+    ('curve', 2.0)
+    >>> round(attractor(veh, "two-sensor").radius, 12) == round((4 - 0.2**2 / 4) ** 0.5, 12)
+    True
+    """
+    _check_vehicle_model(vehicle, model)
+    S = vehicle.stimulus
+    s0 = zero_crossing(vehicle.connection, 0.0, S.peak)
+    if s0 is None:
+        cr = zero_crossings(vehicle.connection, 0.0, S.peak)
+        f_end = float(vehicle.connection(S.peak))
+        if not cr:
+            what = "F > 0" if f_end > 0 else "F < 0"
+            more = ("the vehicle never stops: it runs through the source region and circles or leaves it"
+                    if f_end > 0 else "the vehicle only moves backwards (paper, condition (i) violated)")
+            reason = f"F never changes sign on [0, S(source)] = [0, {S.peak:.6g}] ({what} there): {more}"
+        else:
+            reason = (f"F changes sign only from - to + on [0, S(source)] (at s = "
+                      f"{', '.join(f'{c.s:.6g}' for c in cr)}): an increasing connection (vehicle 3b, "
+                      "negative taxis) has no attracting rest set in front of the source")
+        return _none(model, None, reason, tuple(S.source))
+    return rest_set(vehicle, model, s0, n_points=n_points)
