@@ -1,0 +1,531 @@
+r"""Sound sign proofs for F(s) and F'(s) on an interval, by interval arithmetic.
+
+A fine grid of F' that is negative everywhere does not show that F is decreasing: F may rise
+on a sliver between two grid points. :func:`prove_sign` gives a *proof* instead: it covers
+[lo, hi] by sub-intervals ("boxes") on each of which an interval enclosure of the function
+has the claimed sign, or it returns a point where the claim fails, checked by an interval
+evaluation at that point (so the counterexample is as sound as the proof would have been).
+
+Enclosures (mpmath's ``iv`` context, outward rounding at 53 bits). For g = F or g = F' on a
+box X = [a, b] with midpoint m, both
+
+* the natural interval extension g(X) (every operation of the sympy tree in interval
+  arithmetic), and
+* the mean-value form g([m, m]) + g'(X) (X - m) (sound by the mean-value theorem: for s in
+  X, g(s) = g(m) + g'(xi)(s - m) for some xi in X)
+
+contain g(X); the bound used is their intersection. The natural extension overestimates by
+O(width) (each RBF kernel is bounded on its own), the mean-value form by O(width^2), so
+bisection converges fast near a tight spot. A box whose enclosure straddles zero is split at
+its midpoint, and the midpoint value is checked: if it already violates the claim, that is
+the counterexample. Boxes narrower than ``tol`` are not split further; a few points in them
+are tried as counterexamples, and if none fails the claim is reported *undecided* (not
+proved, no counterexample), for example F'(s) < 0 where F' touches 0 at one point.
+
+Functions handled: + * powers (integer, 1/2, any constant, s-dependent), exp, log, sqrt, sin,
+cos, tan, erf (mpmath ``iv``), the monotone tanh, sinh, atan, asin, acos and the even cosh
+(bounds from endpoint values computed at 113 bits and widened by 2^-100 relative: sound as
+long as mpmath's functions are accurate to 2^-100 at 113 bits, which they are by design) and
+Abs. Anything else (atan2, Piecewise) is refused with a ValueError.
+
+Examples
+--------
+>>> import bvtheory as bv
+>>> p = prove_sign(bv.linear(s0=3.0), 0.0, 2.5, sign=+1)
+>>> p.proved, p.margin
+(True, 0.5)
+>>> q = prove_sign(bv.Connection.from_expr("(s - 1)**2 - 0.01"), 0.0, 2.0, sign=+1)
+>>> q.proved, 0.9 < q.counterexample < 1.1
+(False, True)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import math
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import mpmath
+import numpy as np
+import sympy as sp
+from mpmath import iv
+
+from .connection import S_SYM, Connection
+
+#: Default smallest box width (stimulus units): boxes narrower than this are not split. At
+#: 1e-9 a claim that fails only on a sliver narrower than a nanounit of stimulus is reported
+#: undecided rather than proved, and bisecting [0, 4] down to it takes at most 32 levels.
+DEFAULT_TOL = 1e-9
+#: Most boxes examined before giving up (the proof is then "undecided: budget exhausted").
+#: A smooth 10-kernel RBF needs tens to a few hundred; each costs about a millisecond.
+MAX_BOXES = 20_000
+#: Points of a cheap floating-point screen tried first: a clear violation there is confirmed
+#: by an interval evaluation and returned at once, without bisecting.
+SCREEN_POINTS = 65
+#: Points tried as counterexamples inside a box that reached the smallest width.
+LEAF_POINTS = 9
+#: Working precision of mpmath's interval context (bits): endpoints are then doubles exactly.
+IV_PREC = 53
+#: Precision (bits) and relative widening of the endpoint values of the monotone functions
+#: that mpmath's ``iv`` lacks (tanh, sinh, atan, asin, acos).
+POINT_PREC = 113
+POINT_WIDEN = 2.0**-100
+
+_SIGNS = {1: ">", -1: "<"}
+_NAMES = {0: "F(s)", 1: "F'(s)"}
+
+
+# ------------------------------------------------------------------------ interval evaluation
+
+
+@contextlib.contextmanager
+def _iv_precision() -> Iterator[None]:
+    """Run with mpmath's interval context at :data:`IV_PREC` bits (restored afterwards)."""
+    old = iv.prec
+    iv.prec = IV_PREC
+    try:
+        yield
+    finally:
+        iv.prec = old
+
+
+def _point(f: Callable[[Any], Any], a: Any) -> Any:
+    """Interval containing f(a) for an mpmath (non-interval) function ``f`` at a double ``a``."""
+    with mpmath.workprec(POINT_PREC):
+        v = f(mpmath.mpf(a))
+        w = abs(v) * POINT_WIDEN + mpmath.mpf(2) ** -1000
+        lo, hi = v - w, v + w
+    return iv.mpf([lo, hi])
+
+
+def _monotone(f: Callable[[Any], Any], increasing: bool = True) -> Callable[[Any], Any]:
+    def g(x: Any) -> Any:
+        a, b = float(x.a), float(x.b)
+        if not (math.isfinite(a) and math.isfinite(b)):
+            return iv.mpf([-math.inf, math.inf])  # no bound; sound, and rare
+        fa, fb = _point(f, a), _point(f, b)
+        return iv.mpf([fa.a, fb.b]) if increasing else iv.mpf([fb.a, fa.b])
+
+    return g
+
+
+def _abs(x: Any) -> Any:
+    if x.a >= 0:
+        return x
+    if x.b <= 0:
+        return -x
+    return iv.mpf([0, max(-x.a, x.b)])
+
+
+def _cosh(x: Any) -> Any:
+    y = _abs(x)  # cosh is even and increasing on [0, inf)
+    return (iv.exp(y) + iv.exp(-y)) / 2
+
+
+def _bounded_domain(f: Callable[[Any], Any], lo: float, hi: float, name: str) -> Callable[[Any], Any]:
+    def g(x: Any) -> Any:
+        if x.a < lo or x.b > hi:
+            return iv.mpf([-math.inf, math.inf])  # argument may leave the domain: no bound
+        return f(x)
+
+    g.__name__ = name
+    return g
+
+
+_FUNCS: dict[Any, Callable[[Any], Any]] = {
+    sp.exp: iv.exp, sp.log: iv.log, sp.sin: iv.sin, sp.cos: iv.cos, sp.tan: iv.tan, sp.erf: iv.erf,
+    sp.tanh: _monotone(mpmath.tanh), sp.sinh: _monotone(mpmath.sinh), sp.atan: _monotone(mpmath.atan),
+    sp.asin: _bounded_domain(_monotone(mpmath.asin), -1, 1, "asin"),
+    sp.acos: _bounded_domain(_monotone(mpmath.acos, increasing=False), -1, 1, "acos"),
+    sp.cosh: _cosh, sp.Abs: _abs,
+}
+
+
+def _const(e: sp.Expr) -> Any:
+    if e.is_Integer:
+        return iv.mpf(int(e))
+    if e.is_Rational:
+        return iv.mpf(int(e.p)) / iv.mpf(int(e.q))
+    if e.is_Float:
+        return iv.mpf(mpmath.mpf(e._mpf_))  # exact at the Float's precision, rounded outward
+    if e is sp.pi:
+        return iv.pi
+    if e is sp.E:
+        return iv.e
+    raise ValueError(f"the interval prover cannot evaluate the constant {e}")
+
+
+def _pow_fn(ex: sp.Expr) -> Callable[[Any], Any]:
+    if ex.is_Integer:
+        n = int(ex)
+        if n >= 0:
+            return lambda x: x**n
+        return lambda x: 1 / x ** (-n)
+    if ex == sp.Rational(1, 2):
+        return iv.sqrt
+    if ex == -sp.Rational(1, 2):
+        return lambda x: 1 / iv.sqrt(x)
+    c = _const(ex)
+    return lambda x: iv.exp(c * iv.log(x))
+
+
+class _Tape:
+    """A sympy expression list compiled into a straight-line program over mpmath intervals.
+
+    Identical subexpressions (sympy hashes them structurally) become one tape entry, so F and
+    F' share their exponentials; subtrees free of ``s`` are folded into constants.
+    """
+
+    def __init__(self, exprs: Sequence[sp.Expr], var: sp.Symbol = S_SYM):
+        self.ops: list[tuple[Callable[..., Any] | None, tuple[int, ...], Any]] = []
+        index: dict[sp.Basic, int] = {}
+        with _iv_precision():
+            self.outputs = [self._visit(sp.sympify(e), var, index) for e in exprs]
+
+    def _emit(self, fn: Callable[..., Any] | None, args: tuple[int, ...], const: Any = None) -> int:
+        self.ops.append((fn, args, const))
+        return len(self.ops) - 1
+
+    def _visit(self, e: sp.Basic, var: sp.Symbol, index: dict[sp.Basic, int]) -> int:
+        if e in index:
+            return index[e]
+        if e == var:
+            i = self._emit(None, (), "var")
+        elif var not in e.free_symbols:
+            if e.free_symbols:
+                raise ValueError(f"the expression has free symbols other than {var}: "
+                                 f"{sorted(map(str, e.free_symbols))}")
+            i = self._emit(None, (), self._fold(e))
+        elif isinstance(e, sp.Add):
+            i = self._emit(_sum, tuple(self._visit(a, var, index) for a in e.args))
+        elif isinstance(e, sp.Mul):
+            i = self._emit(_prod, tuple(self._visit(a, var, index) for a in e.args))
+        elif isinstance(e, sp.Pow):
+            base, ex = e.args
+            if var in ex.free_symbols:
+                lg = self._emit(iv.log, (self._visit(base, var, index),))
+                prod = self._emit(_prod, (self._visit(ex, var, index), lg))
+                i = self._emit(iv.exp, (prod,))
+            else:
+                i = self._emit(_pow_fn(ex), (self._visit(base, var, index),))
+        elif isinstance(e, sp.Function) and e.func in _FUNCS and len(e.args) == 1:
+            i = self._emit(_FUNCS[e.func], (self._visit(e.args[0], var, index),))
+        else:
+            name = getattr(e.func, "__name__", type(e).__name__)
+            raise ValueError(f"the interval prover cannot evaluate {name}(...) in {e}")
+        index[e] = i
+        return i
+
+    @staticmethod
+    def _fold(e: sp.Basic) -> Any:
+        """Interval enclosure of a constant subtree (no variable)."""
+        if e.is_Number or e in (sp.pi, sp.E):
+            return _const(e)
+        args = [_Tape._fold(a) for a in e.args]
+        if isinstance(e, sp.Add):
+            return _sum(*args)
+        if isinstance(e, sp.Mul):
+            return _prod(*args)
+        if isinstance(e, sp.Pow):
+            return _pow_fn(e.args[1])(args[0])
+        if isinstance(e, sp.Function) and e.func in _FUNCS and len(args) == 1:
+            return _FUNCS[e.func](args[0])
+        raise ValueError(f"the interval prover cannot evaluate the constant {e}")
+
+    def __call__(self, x: Any) -> list[Any]:
+        vals: list[Any] = [None] * len(self.ops)
+        for i, (fn, args, const) in enumerate(self.ops):
+            if fn is None:
+                vals[i] = x if const == "var" else const
+            else:
+                vals[i] = fn(*(vals[j] for j in args))
+        return [vals[j] for j in self.outputs]
+
+
+def _sum(*a: Any) -> Any:
+    r = a[0]
+    for t in a[1:]:
+        r = r + t
+    return r
+
+
+def _prod(*a: Any) -> Any:
+    r = a[0]
+    for t in a[1:]:
+        r = r * t
+    return r
+
+
+@functools.lru_cache(maxsize=128)
+def _tapes(expr: sp.Expr, derivative: int) -> tuple[_Tape, _Tape, Callable[[np.ndarray], np.ndarray]]:
+    """(tape of [g, g'], tape of [g], float g) for g = d^derivative expr / ds^derivative.
+
+    If g' has a function the prover cannot bound (e.g. sign(...) from Abs), the first tape
+    computes [g] only and the mean-value form is skipped.
+    """
+    g = sp.diff(expr, S_SYM, derivative) if derivative else expr
+    gp = sp.diff(g, S_SYM)
+    tape_g = _Tape([g])
+    try:
+        both = _Tape([g, gp])
+    except ValueError:
+        both = tape_g
+    f = sp.lambdify(S_SYM, g, "numpy")
+    return both, tape_g, lambda s: np.broadcast_to(np.asarray(f(s), float), np.shape(s))
+
+
+# ------------------------------------------------------------------------ the proof
+
+
+@dataclass(frozen=True)
+class Proof:
+    """The outcome of :func:`prove_sign`.
+
+    Attributes
+    ----------
+    claim : str
+        For example ``"F'(s) < 0 for s in [0.3, 3.5]"``.
+    lo, hi : float
+        The interval.
+    sign : {+1, -1}
+    derivative : {0, 1}
+    proved : bool
+        True only if every box of a cover of [lo, hi] has an enclosure of the claimed sign.
+    margin : float or None
+        The proven bound: min over [lo, hi] of g >= margin > 0 (sign +1) or max g <= margin < 0
+        (sign -1); None unless proved.
+    counterexample : float or None
+        A point where the claim fails, confirmed by an interval evaluation there.
+    counterexample_value : (float, float) or None
+        The interval enclosure of g at the counterexample (entirely on the wrong side of 0,
+        or containing 0 when g is exactly 0 there).
+    boxes : tuple of (a, b, bound)
+        The proven boxes with the bound on each (lower bound for sign +1, upper for -1).
+    undecided : tuple of (a, b)
+        Boxes of the smallest width on which neither a proof nor a counterexample was found.
+    n_evaluations : int
+        Interval evaluations made (boxes examined).
+    reason : str
+        One plain sentence: what was shown.
+    """
+
+    claim: str
+    lo: float
+    hi: float
+    sign: int
+    derivative: int
+    proved: bool
+    margin: float | None
+    counterexample: float | None
+    counterexample_value: tuple[float, float] | None
+    boxes: tuple[tuple[float, float, float], ...] = field(repr=False)
+    undecided: tuple[tuple[float, float], ...]
+    n_evaluations: int
+    reason: str
+
+    @property
+    def certificate(self) -> dict:
+        """Compact summary of the cover: number of boxes, narrowest box, margin, the boxes."""
+        widths = [b - a for a, b, _ in self.boxes]
+        return {"method": "mpmath.iv natural extension intersected with the mean-value form, bisection",
+                "n_boxes": len(self.boxes), "narrowest_box": min(widths) if widths else None,
+                "margin": self.margin, "boxes": [list(b) for b in self.boxes]}
+
+    def to_dict(self) -> dict:
+        """JSON-safe dict (infinite bounds become None)."""
+
+        def fin(v: float | None) -> float | None:
+            return v if v is None or math.isfinite(v) else None
+
+        return {"claim": self.claim, "interval": [self.lo, self.hi], "sign": self.sign,
+                "derivative": self.derivative, "proved": self.proved, "margin": fin(self.margin),
+                "counterexample": self.counterexample,
+                "counterexample_value": None if self.counterexample_value is None
+                else [fin(v) for v in self.counterexample_value],
+                "n_boxes": len(self.boxes), "n_evaluations": self.n_evaluations,
+                "undecided": [list(b) for b in self.undecided], "reason": self.reason,
+                "certificate": {**self.certificate,
+                                "boxes": [[a, b, fin(v)] for a, b, v in self.boxes]}}
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"`{name}` must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"`{name}` must be finite, got {value!r}")
+    return v
+
+
+def _expr_of(connection: Any) -> sp.Expr:
+    if isinstance(connection, Connection):
+        return connection.expr
+    if isinstance(connection, sp.Expr):
+        extra = connection.free_symbols - {S_SYM}
+        if extra:
+            raise ValueError(f"`connection` may only use the symbol s, got {sorted(map(str, extra))}")
+        return connection
+    raise TypeError(f"`connection` must be a Connection or a sympy expression in s, got "
+                    f"{type(connection).__name__}")
+
+
+def prove_sign(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: int = 1,
+               derivative: int = 0, tol: float = DEFAULT_TOL, max_boxes: int = MAX_BOXES) -> Proof:
+    """Prove sign(g(s)) = ``sign`` for all s in [lo, hi], g = F (``derivative=0``) or F'.
+
+    Parameters
+    ----------
+    connection : Connection or sympy.Expr
+        F, as its sympy expression in :data:`bvtheory.connection.S_SYM`.
+    lo, hi : float
+        The interval, lo <= hi (lo == hi proves the sign at one point).
+    sign : {+1, -1}
+        +1 proves g > 0, -1 proves g < 0 (strict).
+    derivative : {0, 1}
+        0 for F, 1 for F'.
+    tol : float
+        Smallest box width, > 0 (see :data:`DEFAULT_TOL`).
+    max_boxes : int
+        Budget of boxes (see :data:`MAX_BOXES`).
+
+    Returns
+    -------
+    Proof
+        ``.proved``, ``.margin``, ``.counterexample``, ``.certificate``.
+
+    Raises
+    ------
+    ValueError
+        If F contains a function the prover cannot bound, or the arguments are invalid.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> prove_sign(bv.linear(s0=3.0), 0.0, 4.0, sign=-1, derivative=1).margin
+    -1.0
+    """
+    expr = _expr_of(connection)
+    lo, hi = _number("lo", lo), _number("hi", hi)
+    if lo > hi:
+        raise ValueError(f"`lo` must be <= `hi`, got lo = {lo}, hi = {hi}")
+    if sign not in (1, -1) or isinstance(sign, bool):
+        raise ValueError(f"`sign` must be +1 or -1, got {sign!r}")
+    if derivative not in (0, 1) or isinstance(derivative, bool):
+        raise ValueError(f"`derivative` must be 0 or 1, got {derivative!r}")
+    tol = _number("tol", tol)
+    if tol <= 0:
+        raise ValueError(f"`tol` must be > 0, got {tol}")
+    if isinstance(max_boxes, bool) or not isinstance(max_boxes, (int, np.integer)) or max_boxes < 1:
+        raise ValueError(f"`max_boxes` must be an integer >= 1, got {max_boxes!r}")
+    both, tape_g, g_float = _tapes(expr, derivative)
+    claim = f"{_NAMES[derivative]} {_SIGNS[sign]} 0 for s in [{lo:.10g}, {hi:.10g}]"
+    with _iv_precision():
+        return _Prover(both, tape_g, g_float, lo, hi, sign, derivative, tol, int(max_boxes), claim).run()
+
+
+class _Prover:
+    def __init__(self, both: _Tape, tape_g: _Tape, g_float: Callable[[np.ndarray], np.ndarray],
+                 lo: float, hi: float, sign: int, derivative: int, tol: float, max_boxes: int, claim: str):
+        self.both, self.tape_g, self.g_float = both, tape_g, g_float
+        self.lo, self.hi, self.sign, self.derivative = lo, hi, sign, derivative
+        self.tol, self.max_boxes, self.claim = tol, max_boxes, claim
+        self.n_eval = 0
+
+    # a value enclosure v "violates" the claim when it is entirely on the wrong side (or at 0)
+    def _violates(self, v: Any) -> bool:
+        return bool(v.b <= 0) if self.sign > 0 else bool(v.a >= 0)
+
+    def _holds(self, v: Any) -> bool:
+        return bool(v.a > 0) if self.sign > 0 else bool(v.b < 0)
+
+    def _at(self, s: float) -> Any:
+        self.n_eval += 1
+        return self.tape_g(iv.mpf(s))[0]
+
+    def _enclose(self, a: float, b: float) -> tuple[Any, Any]:
+        """(enclosure of g on [a, b], enclosure of g at the midpoint)."""
+        self.n_eval += 1
+        x = iv.mpf([a, b])
+        m = 0.5 * (a + b)
+        out = self.both(x)
+        gm = self._at(m)
+        nat = out[0]
+        if len(out) > 1 and a < b:
+            mv = gm + out[1] * (x - m)
+            lo_, hi_ = max(nat.a, mv.a), min(nat.b, mv.b)
+            if lo_ <= hi_:
+                nat = iv.mpf([lo_, hi_])
+        return nat, gm
+
+    def _result(self, proved: bool, boxes: list, undecided: list, cex: float | None, cex_v: Any,
+                reason: str) -> Proof:
+        margin = None
+        if proved:
+            bounds = [v for _, _, v in boxes]
+            margin = min(bounds) if self.sign > 0 else max(bounds)
+        cv = None if cex_v is None else (float(cex_v.a), float(cex_v.b))
+        return Proof(self.claim, self.lo, self.hi, self.sign, self.derivative, proved, margin, cex, cv,
+                     tuple(sorted(boxes)), tuple(sorted(undecided)), self.n_eval, reason)
+
+    def _counterexample(self, s: float, v: Any, boxes: list) -> Proof:
+        what = _NAMES[self.derivative].replace("(s)", f"({s:.10g})")
+        return self._result(False, boxes, [], s, v,
+                            f"the claim {self.claim} fails: {what} lies in [{float(v.a):.3g}, {float(v.b):.3g}] "
+                            f"(interval evaluation at that point)")
+
+    def _screen(self) -> float | None:
+        s = np.linspace(self.lo, self.hi, SCREEN_POINTS)
+        with np.errstate(all="ignore"):
+            g = self.g_float(s)
+        bad = (g <= 0) if self.sign > 0 else (g >= 0)
+        bad &= np.isfinite(g) | np.isnan(g)
+        order = np.argsort(self.sign * np.nan_to_num(g, nan=-self.sign * np.inf))
+        for i in order[:3]:
+            if bad[i]:
+                return float(s[i])
+        return None
+
+    def run(self) -> Proof:
+        boxes: list[tuple[float, float, float]] = []
+        s = self._screen()
+        if s is not None:
+            v = self._at(s)
+            if self._violates(v):
+                return self._counterexample(s, v, boxes)
+        undecided: list[tuple[float, float]] = []
+        stack = [(self.lo, self.hi)]
+        while stack:
+            if self.n_eval >= self.max_boxes:
+                undecided.extend(stack)
+                return self._result(False, boxes, undecided, None, None,
+                                    f"undecided: the claim {self.claim} was neither proved nor refuted "
+                                    f"within {self.max_boxes} interval evaluations")
+            a, b = stack.pop()
+            enc, gm = self._enclose(a, b)
+            if self._holds(enc):
+                boxes.append((a, b, float(enc.a) if self.sign > 0 else float(enc.b)))
+                continue
+            m = 0.5 * (a + b)
+            if self._violates(gm):
+                return self._counterexample(m, gm, boxes)
+            if b - a <= self.tol or not (a < m < b):
+                for t in np.linspace(a, b, LEAF_POINTS):
+                    v = self._at(float(t))
+                    if self._violates(v):
+                        return self._counterexample(float(t), v, boxes)
+                undecided.append((a, b))
+                continue
+            stack.append((m, b))
+            stack.append((a, m))  # left half first: the first counterexample found is leftmost-ish
+        if undecided:
+            return self._result(False, boxes, undecided, None, None,
+                                f"undecided: the claim {self.claim} could not be proved on "
+                                f"{len(undecided)} box(es) of width <= {self.tol:g} near s = "
+                                f"{undecided[0][0]:.10g}, and no point there violates it")
+        return self._result(True, boxes, [], None, None,
+                            f"proved: {self.claim} ({len(boxes)} boxes, bound "
+                            f"{_NAMES[self.derivative]} {'>=' if self.sign > 0 else '<='} "
+                            f"{(min if self.sign > 0 else max)(v for _, _, v in boxes):.6g})")
