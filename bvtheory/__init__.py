@@ -18,9 +18,12 @@ from .connection import (
     Connection,
     ExprConnection,
     Linear,
+    Monotone,
     connection_from_dict,
     linear,
     load_connection,
+    monotone,
+    monotone_for,
     register_connection,
 )
 from .integrate import METHODS, PAPER_DT, NonFiniteTrajectoryError, Trajectory, simulate
@@ -68,7 +71,8 @@ def __getattr__(name: str) -> object:
 
 __all__ = [
     "CONNECTIONS", "DEFAULT_D", "DEFAULT_DELTA", "METHODS", "MODELS", "PAPER_DT", "RBF", "STIMULI",
-    "Connection", "ExprConnection", "Linear", "Model", "NonFiniteTrajectoryError", "Stimulus",
+    "Connection", "ExprConnection", "Linear", "Model", "Monotone", "NonFiniteTrajectoryError", "Stimulus",
+    "monotone", "monotone_for",
     "Trajectory", "Vehicle", "connection_from_dict", "continuous", "derive_continuous",
     "get_stimulus", "inverse_distance", "inverse_square", "linear", "load_connection",
     "sample_start_poses", "source_direction",

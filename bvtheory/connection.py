@@ -14,6 +14,9 @@ Kinds (a registry, :data:`CONNECTIONS`, keyed by the JSON ``"type"``):
   its peak) for F to be smooth between centres; the paper does not give one.
 * :class:`Linear`, ``"linear"``: F(s) = k (s0 - s), the classical hand-tuned connection.
 * :class:`ExprConnection`, ``"expr"``: any expression of ``s`` (parsed without ``eval``).
+* :class:`Monotone`, ``"monotone"``: F(s) = sum_i c_i (Phi_i(s*) - Phi_i(s)) with c_i > 0 and
+  Phi_i Gaussian CDFs: positive below s*, zero at s*, strictly decreasing, for every value of its
+  free real parameters (valid by construction; see the class).
 
 Examples
 --------
@@ -99,9 +102,11 @@ class Connection(ABC):
 
     @functools.cached_property
     def _np(self) -> tuple[Callable, Callable, Callable]:
-        f = sp.lambdify(S_SYM, self.expr, "numpy", cse=True)
-        df = sp.lambdify(S_SYM, sp.diff(self.expr, S_SYM), "numpy", cse=True)
-        d2f = sp.lambdify(S_SYM, sp.diff(self.expr, S_SYM, 2), "numpy", cse=True)
+        # "scipy" first so that erf (the Monotone family) is scipy.special.erf, vectorised
+        mods = ["scipy", "numpy"]
+        f = sp.lambdify(S_SYM, self.expr, mods, cse=True)
+        df = sp.lambdify(S_SYM, sp.diff(self.expr, S_SYM), mods, cse=True)
+        d2f = sp.lambdify(S_SYM, sp.diff(self.expr, S_SYM, 2), mods, cse=True)
         return f, df, d2f
 
     def __call__(self, s: Any) -> np.ndarray:
@@ -396,3 +401,305 @@ def load_connection(path: str | Path) -> Connection:
         return connection_from_dict(data)
     except ValueError as exc:
         raise ValueError(f"connection file {str(p)!r}: {exc}") from None
+
+
+# ------------------------------------------------------------------------ valid by construction
+
+#: Positivity maps c = pos(u) of the Monotone family: name -> sympy function of a real u.
+#: softplus is written (u + |u|)/2 + log(1 + exp(-|u|)) so that it neither overflows for large u
+#: nor loses the tail for very negative u; it grows linearly, so a gradient step on u moves c by
+#: about the same amount wherever c is large (exp multiplies c instead).
+POSITIVE_MAPS: dict[str, Callable[[sp.Expr], sp.Expr]] = {
+    "softplus": lambda u: (u + sp.Abs(u)) / 2 + sp.log(1 + sp.exp(-sp.Abs(u))),
+    "exp": sp.exp,
+}
+#: Default range of a learned zero s* as fractions of ``s_max``: s* = lo + (hi - lo) sigmoid(v).
+#: The lower end is bv.check's S0_FRACTION (condition (ii): the zero crossing must lie where the
+#: stimulus is at least 3/4 of its peak), so every member of the family passes (ii) as well; the
+#: upper end is the peak itself, which sigmoid(v) approaches but never reaches.
+DEFAULT_S_STAR_RANGE = (0.75, 1.0)
+
+
+def _sigmoid(v: sp.Expr) -> sp.Expr:
+    return 1 / (1 + sp.exp(-v))
+
+
+@register_connection
+class Monotone(Connection):
+    r"""F(s) valid by construction: positive below s*, zero at s*, strictly decreasing.
+
+    .. math::
+
+        F(s) = \sum_{i=1}^N c_i\, b_i(s), \qquad c_i = \mathrm{pos}(u_i) > 0, \qquad
+        b_i(s) = \int_s^{s^*} \phi_i(t)\, dt
+               = \tfrac12\Big[\mathrm{erf}\tfrac{s^* - c_i'}{\sqrt2\, w}
+                 - \mathrm{erf}\tfrac{s - c_i'}{\sqrt2\, w}\Big],
+
+    with phi_i the normalised Gaussian density of centre c'_i and width w (so b_i is a difference
+    of Gaussian CDFs, 0 <= b_i < 1 on [0, s*]). Then b_i(s*) = 0, b_i > 0 for s < s*, and
+    b_i' = -phi_i < 0, hence for EVERY real u (and v):
+
+    * F(s*) = 0 (paper, condition (ii) at s*);
+    * F(s) > 0 for s < s* (condition (i) where the vehicle has not arrived);
+    * F'(s) = -sum_i c_i phi_i(s) < 0 for all s (condition (iii)).
+
+    The free parameters are real and unconstrained, so any learner's step (gradient, CMA-ES,
+    random search) stays in the family; learning decides only the shape. (In floating point a
+    c_i can underflow to 0 for u_i below about -745; F' < 0 then still holds while any c_i > 0.
+    F(s*) is 0 to rounding, about 1e-15 x sum c_i: sympy folds the erf constants.)
+
+    The zero s* is either fixed (``s_star``, default ``s_max`` = S(source), the paper's
+    F(S(0)) = 0) or learned (``s_star_range=(lo, hi)``): s* = lo + (hi - lo) sigmoid(v) with v
+    one more parameter, appended after the u's. The two-sensor model has no rest point when
+    s* = S(source) (both sensors cannot read the peak at once), which is why the learned form
+    exists; see :data:`DEFAULT_S_STAR_RANGE` and the README for the comparison.
+
+    Parameters
+    ----------
+    u : sequence of float, shape (N,)
+        Free parameters of the coefficients c_i = pos(u_i).
+    s_max : float
+        Top of the stimulus range; centres ``linspace(0, s_max, N)``.
+    width : float, optional
+        Kernel width w; default the centre spacing (as :class:`RBF`).
+    centres : sequence of float, optional
+        Explicit strictly increasing centres, overriding ``s_max``.
+    positive : {"softplus", "exp"}
+        The map pos (see :data:`POSITIVE_MAPS`).
+    s_star : float, optional
+        Fixed zero; default ``s_max`` (the last centre). Not with ``s_star_range``.
+    s_star_range : (float, float), optional
+        lo < hi: learn s* in (lo, hi).
+    v : float
+        The free parameter of a learned s* (0 gives the midpoint of the range).
+
+    Examples
+    --------
+    >>> F = Monotone([0.0, 1.0, -1.0, 0.5, 0.0], s_max=4.0)
+    >>> abs(float(F(4.0))) < 1e-14, bool(F(0.0) > F(2.0) > 0), bool((F.derivative([0, 2, 4, 6]) < 0).all())
+    (True, True, True)
+    >>> G = Monotone([0.0] * 5, s_max=4.0, s_star_range=(3.0, 4.0), v=0.0)
+    >>> G.s_star, G.n_params, abs(float(G(3.5))) < 1e-15
+    (3.5, 6, True)
+    """
+
+    kind = "monotone"
+
+    def __init__(self, u: Sequence[float] | np.ndarray, s_max: float = DEFAULT_S_MAX,
+                 width: float | None = None, centres: Sequence[float] | np.ndarray | None = None, *,
+                 positive: str = "softplus", s_star: float | None = None,
+                 s_star_range: Sequence[float] | None = None, v: float = 0.0):
+        base = RBF(u, s_max=s_max, width=width, centres=centres)  # same centre/width rules and checks
+        self._u, self._c, self._width = base.weights, base.centres, base.width
+        # the top of the range: s_max as given (one kernel sits at 0), else the last centre
+        self._s_max = _finite("s_max", s_max, positive=True) if centres is None else float(self._c[-1])
+        if not isinstance(positive, str) or positive not in POSITIVE_MAPS:
+            raise ValueError(f"`positive` must be one of {sorted(POSITIVE_MAPS)}, got {positive!r}")
+        self._positive = positive
+        if s_star_range is not None:
+            if s_star is not None:
+                raise ValueError("give `s_star` (a fixed zero) or `s_star_range` (a learned one), not both")
+            rng = _finite_array("s_star_range", s_star_range, min_len=2)
+            if rng.size != 2 or not rng[0] < rng[1]:
+                raise ValueError(f"`s_star_range` must be two numbers lo < hi, got {rng.tolist()}")
+            self._range: tuple[float, float] | None = (float(rng[0]), float(rng[1]))
+            self._v = _finite("v", v)
+            self._fixed = None
+        else:
+            if v != 0.0:
+                raise ValueError("`v` is the parameter of a learned s*; it needs `s_star_range`")
+            self._range, self._v = None, 0.0
+            self._fixed = self.s_max if s_star is None else _finite("s_star", s_star)
+        p = np.concatenate([self._u, [self._v]]) if self._range else self._u.copy()
+        p.setflags(write=False)
+        self._p = p
+
+    # ------------------------------------------------------------------ values
+    @property
+    def params(self) -> np.ndarray:
+        """(u_1..u_N) for a fixed s*, (u_1..u_N, v) for a learned one."""
+        return self._p
+
+    @property
+    def u(self) -> np.ndarray:
+        return self._u
+
+    @property
+    def v(self) -> float | None:
+        return self._v if self._range else None
+
+    @property
+    def centres(self) -> np.ndarray:
+        return self._c
+
+    @property
+    def width(self) -> float:
+        return self._width
+
+    @property
+    def s_max(self) -> float:
+        return self._s_max
+
+    @property
+    def positive(self) -> str:
+        return self._positive
+
+    @property
+    def s_star_range(self) -> tuple[float, float] | None:
+        return self._range
+
+    @property
+    def learned_s_star(self) -> bool:
+        return self._range is not None
+
+    @property
+    def s_star(self) -> float:
+        """The zero of F: fixed, or lo + (hi - lo) sigmoid(v)."""
+        if self._range is None:
+            assert self._fixed is not None
+            return self._fixed
+        lo, hi = self._range
+        return lo + (hi - lo) * float(0.5 * (1.0 + math.tanh(self._v / 2.0)))
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        """c_i = pos(u_i) > 0, shape (N,)."""
+        if self._positive == "exp":
+            return np.exp(self._u)
+        return np.logaddexp(0.0, self._u)
+
+    # ------------------------------------------------------------------ the template
+    def template(self, p: Sequence[sp.Symbol]) -> sp.Expr:
+        pos = POSITIVE_MAPS[self._positive]
+        k = sp.Float(1.0 / (math.sqrt(2.0) * self._width))
+        if self._range is None:
+            s_star: sp.Expr = sp.Float(self.s_star)
+        else:
+            lo, hi = self._range
+            s_star = sp.Float(lo) + sp.Float(hi - lo) * _sigmoid(p[len(self._c)])
+        half = sp.Rational(1, 2)
+        return sp.Add(*(pos(p[i]) * half * (sp.erf(k * (s_star - sp.Float(float(c))))
+                                            - sp.erf(k * (S_SYM - sp.Float(float(c)))))
+                        for i, c in enumerate(self._c)))
+
+    @property
+    def structure_key(self) -> tuple:
+        return (self.kind, tuple(self._c.tolist()), self._width, self._positive, self._range, self._fixed)
+
+    def with_params(self, params: Sequence[float]) -> Monotone:
+        p = _finite_array("params", params)
+        n = self._c.size
+        if p.size != self.n_params:
+            raise ValueError(f"`params` must have {self.n_params} entries, got {p.size}")
+        kw: dict[str, Any] = {"s_star_range": self._range, "v": float(p[n])} if self._range else \
+            {"s_star": self._fixed}
+        if self._c.size == 1:  # keep s_max (a single centre does not determine it)
+            return Monotone(p[:n], s_max=self._s_max, width=self._width, positive=self._positive, **kw)
+        return Monotone(p[:n], centres=self._c, width=self._width, positive=self._positive, **kw)
+
+    def basis(self, s: Any) -> np.ndarray:
+        """The basis functions b_i(s), shape (..., N) (> 0 below s*, 0 at s*)."""
+        from scipy.special import erf
+
+        s = np.asarray(s, float)[..., None]
+        k = 1.0 / (math.sqrt(2.0) * self._width)
+        return 0.5 * (erf(k * (self.s_star - self._c)) - erf(k * (s - self._c)))
+
+    # ------------------------------------------------------------------ files
+    def to_dict(self) -> dict:
+        d: dict[str, Any] = {"type": "monotone", "u": self._u.tolist(), "centres": self._c.tolist(),
+                             "width": self._width, "positive": self._positive}
+        if self._range is None:
+            d["s_star"] = self._fixed
+        else:
+            d["s_star_range"] = list(self._range)
+            d["v"] = self._v
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Monotone:
+        _check_fields(data, "monotone", {"u", "centres", "width", "positive"}, {"s_star", "s_star_range", "v"})
+        if not isinstance(data["positive"], str):
+            raise ValueError("connection field 'positive' must be a string")
+        if "s_star_range" in data:
+            if "s_star" in data:
+                raise ValueError("monotone connection has both 's_star' and 's_star_range'")
+            if "v" not in data:
+                raise ValueError("monotone connection with 's_star_range' is missing field 'v'")
+            return cls(data["u"], centres=data["centres"], width=_finite("width", data["width"]),
+                       positive=data["positive"], s_star_range=data["s_star_range"], v=_finite("v", data["v"]))
+        if "v" in data:
+            raise ValueError("monotone connection field 'v' needs 's_star_range'")
+        if "s_star" not in data:
+            raise ValueError("monotone connection is missing field 's_star' (or 's_star_range' and 'v')")
+        return cls(data["u"], centres=data["centres"], width=_finite("width", data["width"]),
+                   positive=data["positive"], s_star=_finite("s_star", data["s_star"]))
+
+
+#: Headings scanned by :func:`two_sensor_rest_limit` for non-radial stimuli.
+REST_LIMIT_ANGLES = 360
+
+
+def two_sensor_rest_limit(stimulus: Any, delta: float) -> float:
+    """The highest zero s* at which the two-sensor vehicle still has a rest pose near the source.
+
+    A rest pose needs both sensors, delta apart, to read s*. For a radial stimulus that is
+    possible iff s* <= S(delta/2 from the source) (the chord of length delta centred on the
+    source); for others the midpoint is kept at the source and the best of
+    :data:`REST_LIMIT_ANGLES` chord directions is taken (exact for stimuli symmetric about
+    their source, a lower bound otherwise).
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> round(two_sensor_rest_limit(bv.inverse_square(), 0.2), 6)  # 4 / (1 + 0.25 * 0.1**2)
+    3.990025
+    """
+    delta = _finite("delta", delta, positive=True)
+    x0, y0 = stimulus.source
+    a = np.linspace(0.0, np.pi, 1 if stimulus.is_radial else REST_LIMIT_ANGLES, endpoint=False)
+    dx, dy = delta / 2 * np.cos(a), delta / 2 * np.sin(a)
+    lo = np.minimum(stimulus.value(x0 + dx, y0 + dy), stimulus.value(x0 - dx, y0 - dy))
+    return float(np.max(lo))
+
+
+def monotone(n: int = 10, s_max: float = DEFAULT_S_MAX, *, learn_s_star: bool = True,
+             u: Sequence[float] | np.ndarray | None = None, **kwargs: Any) -> Monotone:
+    """A :class:`Monotone` connection with ``n`` kernels on [0, s_max] (u = 0 unless given);
+    ``learn_s_star`` learns s* in :data:`DEFAULT_S_STAR_RANGE` x s_max, else s* = s_max.
+
+    Examples
+    --------
+    >>> F = monotone(5)
+    >>> F.n_params, F.s_star
+    (6, 3.5)
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"`n` must be an integer >= 1, got {n!r}")
+    u = np.zeros(int(n)) if u is None else u
+    if learn_s_star and "s_star_range" not in kwargs and "s_star" not in kwargs:
+        s_max = _finite("s_max", s_max, positive=True)
+        kwargs["s_star_range"] = (DEFAULT_S_STAR_RANGE[0] * s_max, DEFAULT_S_STAR_RANGE[1] * s_max)
+    return Monotone(u, s_max=s_max, **kwargs)
+
+
+def monotone_for(stimulus: Any, delta: float, n: int = 10, *, s0_fraction: float = DEFAULT_S_STAR_RANGE[0],
+                 **kwargs: Any) -> Monotone:
+    """The Monotone family for a vehicle: centres on [0, S(source)], s* learned in
+    (s0_fraction S(source), :func:`two_sensor_rest_limit`), so the two-sensor vehicle always has a
+    rest set (an s* above the limit leaves it without one: it reaches the source, circles it and,
+    once heading straight out, leaves along a ray on which both sensors read the same).
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> F = monotone_for(bv.inverse_square(), 0.2, 8)
+    >>> [round(x, 6) for x in F.s_star_range]
+    [3.0, 3.990025]
+    """
+    peak = float(stimulus.peak)
+    hi = two_sensor_rest_limit(stimulus, delta)
+    lo = _finite("s0_fraction", s0_fraction, positive=True) * peak
+    if not lo < hi:
+        raise ValueError(f"`s0_fraction` x S(source) = {lo:g} must be below the two-sensor rest limit {hi:g}")
+    return monotone(n, peak, s_star_range=(lo, hi), **kwargs)

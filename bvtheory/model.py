@@ -118,8 +118,9 @@ class Model:
     @functools.cached_property
     def _np(self) -> tuple[Callable, Callable]:
         args = (*STATE, *self.params)
-        f = sp.lambdify(args, list(self.rhs), "numpy", cse=True)
-        j = sp.lambdify(args, self.jacobian.tolist(), "numpy", cse=True)
+        mods = ["scipy", "numpy"]  # scipy first: erf (the Monotone connection) vectorised
+        f = sp.lambdify(args, list(self.rhs), mods, cse=True)
+        j = sp.lambdify(args, self.jacobian.tolist(), mods, cse=True)
         return f, j
 
     def numpy_rhs(self, poses: np.ndarray, params: np.ndarray) -> np.ndarray:
