@@ -136,7 +136,8 @@ def _bounded_domain(f: Callable[[Any], Any], lo: float, hi: float, name: str) ->
 
 
 _FUNCS: dict[Any, Callable[[Any], Any]] = {
-    sp.exp: iv.exp, sp.log: iv.log, sp.sin: iv.sin, sp.cos: iv.cos, sp.tan: iv.tan, sp.erf: iv.erf,
+    sp.exp: iv.exp, sp.log: iv.log, sp.sin: iv.sin, sp.cos: iv.cos, sp.tan: iv.tan,
+    sp.erf: _monotone(mpmath.erf),  # iv.erf raises NoConvergence on intervals (mpmath 1.3)
     sp.tanh: _monotone(mpmath.tanh), sp.sinh: _monotone(mpmath.sinh), sp.atan: _monotone(mpmath.atan),
     sp.asin: _bounded_domain(_monotone(mpmath.asin), -1, 1, "asin"),
     sp.acos: _bounded_domain(_monotone(mpmath.acos, increasing=False), -1, 1, "acos"),
@@ -273,7 +274,7 @@ def _tapes(expr: sp.Expr, derivative: int) -> tuple[_Tape, _Tape, Callable[[np.n
         both = _Tape([g, gp])
     except ValueError:
         both = tape_g
-    f = sp.lambdify(S_SYM, g, "numpy")
+    f = sp.lambdify(S_SYM, g, ["scipy", "numpy"])  # scipy: a vectorised erf
     return both, tape_g, lambda s: np.broadcast_to(np.asarray(f(s), float), np.shape(s))
 
 
