@@ -148,3 +148,41 @@ def attractor(att: Any, ax: Any = None, *, color: Any = "tab:green", label: str 
     ax.set_title(f"attractor: {att.kind} ({att.method})")
     ax.legend(loc="best", fontsize=8)
     return ax
+
+
+#: Colours of the basin classes (:data:`bvtheory.basins.CLASSES`).
+BASIN_COLOURS = {"attractor": "tab:green", "elsewhere": "tab:orange", "left": "tab:red",
+                 "moving": "tab:blue", "nonfinite": "black"}
+
+
+def basins(bas: Any, ax: Any = None, *, attractor_set: bool = True, marker_size: float = 6.0) -> Any:
+    """Start positions of a :class:`~bvtheory.basins.Basins` coloured by end-state class, with the
+    class fractions in the legend, the attractor set and the source (red star).
+
+    Parameters
+    ----------
+    bas : Basins
+    attractor_set : bool
+        Also draw the rest set (:func:`attractor`).
+    """
+    ax = _axes(ax)
+    counts, frac = bas.counts, bas.fractions
+    for c, colour in BASIN_COLOURS.items():
+        sel = bas.labels == c
+        if not np.any(sel):
+            continue
+        p = bas.poses0[sel]
+        ax.scatter(p[:, 0], p[:, 1], s=marker_size, color=colour, label=f"{c}: {counts[c]} ({frac[c]:.1%})",
+                   linewidths=0)
+    if attractor_set and bas.attractor is not None and bas.attractor.curves:
+        for i, cv in enumerate(bas.attractor.curves):
+            ax.plot(cv[:, 0], cv[:, 1], "-" if len(cv) > 1 else "o", color="darkgreen", lw=1.2,
+                    label="rest set" if i == 0 else None)
+    src = bas.vehicle.stimulus.sources if bas.vehicle is not None else [tuple(bas.attractor.source)]
+    mark_sources(ax, src)
+    ax.set_xlabel("x0 (stimulus length units)")
+    ax.set_ylabel("y0 (stimulus length units)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(f"end states of {bas.n} start poses ({bas.model}, t_final = {bas.t_final:g})")
+    ax.legend(loc="upper right", fontsize=7)
+    return ax

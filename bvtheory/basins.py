@@ -1,0 +1,263 @@
+"""Basins of attraction by sampling: where do start poses from the paper's square end up?
+
+Start poses are drawn as the paper draws them (section 2.2; :func:`bvtheory.sampling.sample_start_poses`:
+positions uniform in a square around the source, headings within +-90 degrees of the source
+direction), integrated as one batch, and each end state is put in one class:
+
+========== ================================================================================
+class      the end state at ``t_final``
+========== ================================================================================
+attractor  at rest on the attractor set (:func:`bvtheory.attractor`): within
+           :data:`NEAR_DELTAS` sensor separations of it and moved less than
+           :data:`STILL_PATH_DELTAS` separations during the last :data:`STILL_WINDOW` time units
+left       farther than :data:`LEFT_FACTOR` x ``region`` from the source (outside the square of
+           start positions, whose corners are at sqrt(2) ``region``)
+elsewhere  at rest (same test as above), but not on the attractor
+moving     none of these: still on its way, or circling
+nonfinite  the integration left the finite numbers (reported, never a NaN in the table)
+========== ================================================================================
+
+The thresholds are in units of the sensor separation delta because the two-sensor vehicle
+cannot resolve its position more finely than the distance between its own sensors.
+
+The fractions come with Wilson 95% intervals, so two runs with different seeds can be compared.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .integrate import PAPER_DT, n_steps_for, simulate
+from .sampling import DEFAULT_HALF_WIDTH, sample_start_poses
+from .vehicle import Vehicle
+
+#: End-state classes, in table order.
+CLASSES = ("attractor", "elsewhere", "left", "moving", "nonfinite")
+#: Default end time. The paper's vehicle (inverse-square stimulus, F = 3.5 - s, delta = d = 0.2)
+#: from 1000 start poses of the square |x|, |y| <= 5 settles (the "attractor" test below holds
+#: from then on) after at most 11.6 time units (99% by 9.7; 6.5 from the corner (5, 5) facing
+#: the source); F = 4 - s in the continuous model, the slowest case (speed ~ r^2 near the
+#: source), by 15. 30 is twice the slowest: 600 Euler steps of the paper's dt.
+DEFAULT_T_FINAL = 30.0
+#: "Near the attractor": within this many sensor separations delta of the rest set.
+NEAR_DELTAS = 1.0
+#: "No longer moving": the midpoint's path over the last STILL_WINDOW time units is shorter than
+#: this many sensor separations (mean speed < 0.125 delta per time unit at delta = 0.2: 1/25 of
+#: the slowest start speed F(s_lo) of the paper's linear connections).
+STILL_PATH_DELTAS = 0.25
+#: Length (time units) of the final stretch over which "no longer moving" is judged: 40 paper steps.
+STILL_WINDOW = 2.0
+#: "Left": the final distance from the source exceeds this multiple of ``region``.
+LEFT_FACTOR = 2.0
+#: Normal quantile of the two-sided 95% Wilson interval.
+Z95 = 1.959963984540054
+
+
+def wilson_interval(count: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion ``count / n`` (default 95%).
+
+    Examples
+    --------
+    >>> lo, hi = wilson_interval(0, 100)
+    >>> lo, round(hi, 4)
+    (0.0, 0.037)
+    """
+    if n <= 0:
+        raise ValueError(f"`n` must be >= 1, got {n}")
+    p = count / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z / den * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    lo = 0.0 if count == 0 else max(0.0, centre - half)
+    hi = 1.0 if count == n else min(1.0, centre + half)
+    return lo, hi
+
+
+def _exact_fractions(counts: dict[str, int], n: int) -> dict[str, float]:
+    """counts / n, with the largest class nudged by at most a few ulps so that the values add up
+    to exactly 1.0 both with ``sum`` (in class order) and with ``math.fsum``."""
+    frac = {k: c / n for k, c in counts.items()}
+    big = max(frac, key=lambda k: frac[k])
+    for _ in range(8):
+        total = sum(frac.values())
+        if total == 1.0 and math.fsum(frac.values()) == 1.0:
+            break
+        frac[big] += 1.0 - total
+    return frac
+
+
+@dataclass(frozen=True, eq=False)
+class Basins:
+    """Result of :func:`basins`.
+
+    Attributes
+    ----------
+    labels : ndarray of str, shape (n,)
+        The class of each start pose (one of :data:`CLASSES`).
+    poses0, final : ndarray, shape (n, 3)
+        Start and end poses (NaN rows in ``final`` for non-finite runs).
+    counts : dict class -> int
+    fractions : dict class -> float
+        Sum to exactly 1.
+    intervals : dict class -> (lo, hi)
+        Wilson 95% intervals of each fraction.
+    distance : ndarray, shape (n,)
+        Final distance of each midpoint from the attractor set (inf when there is none).
+    attractor : Attractor
+        The rest set used for the "attractor" class.
+    """
+
+    labels: np.ndarray
+    poses0: np.ndarray
+    final: np.ndarray
+    distance: np.ndarray
+    attractor: Any = field(repr=False)
+    model: str = "two-sensor"
+    method: str = "euler"
+    dt: float = PAPER_DT
+    t_final: float = DEFAULT_T_FINAL
+    region: float = DEFAULT_HALF_WIDTH
+    seed: Any = 0
+    vehicle: Vehicle | None = field(default=None, repr=False)
+
+    @property
+    def n(self) -> int:
+        return int(self.labels.size)
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return {c: int(np.count_nonzero(self.labels == c)) for c in CLASSES}
+
+    @property
+    def fractions(self) -> dict[str, float]:
+        return _exact_fractions(self.counts, self.n)
+
+    @property
+    def intervals(self) -> dict[str, tuple[float, float]]:
+        return {c: wilson_interval(k, self.n) for c, k in self.counts.items()}
+
+    @property
+    def thresholds(self) -> dict[str, float]:
+        """The classification thresholds in absolute units for this vehicle."""
+        delta = self.vehicle.delta if self.vehicle is not None else float("nan")
+        return {"near_distance": NEAR_DELTAS * delta, "still_path": STILL_PATH_DELTAS * delta,
+                "still_window": STILL_WINDOW, "left_distance": LEFT_FACTOR * self.region}
+
+    def to_dict(self) -> dict:
+        """JSON-safe: non-finite numbers become None."""
+
+        def clean(a: np.ndarray) -> list:
+            return [[None if not math.isfinite(v) else float(v) for v in row] for row in np.atleast_2d(a)]
+
+        att = self.attractor
+        return {"n": self.n, "model": self.model, "method": self.method, "dt": self.dt,
+                "t_final": self.t_final, "region": self.region,
+                "seed": self.seed if isinstance(self.seed, (int, type(None))) else repr(self.seed),
+                "counts": self.counts, "fractions": self.fractions,
+                "intervals": {k: list(v) for k, v in self.intervals.items()},
+                "thresholds": {k: (None if not math.isfinite(v) else v) for k, v in self.thresholds.items()},
+                "attractor": {"kind": att.kind, "s0": att.s0, "radius": att.radius, "reason": att.reason},
+                "labels": self.labels.tolist(), "poses0": clean(self.poses0), "final": clean(self.final),
+                "distance": [None if not math.isfinite(v) else float(v) for v in self.distance]}
+
+    def plot(self, ax: Any = None, **kwargs: Any) -> Any:
+        """Draw with :func:`bvtheory.plot.basins`; returns the axes."""
+        from .plot import basins as plot_basins
+
+        return plot_basins(self, ax=ax, **kwargs)
+
+    def __str__(self) -> str:
+        rows = [f"{self.n} start poses, {self.model} model, t_final = {self.t_final:g}:"]
+        for c in CLASSES:
+            lo, hi = self.intervals[c]
+            rows.append(f"  {c:<10} {self.counts[c]:>6}  {self.fractions[c]:7.1%}  (95%: {lo:.1%} - {hi:.1%})")
+        return "\n".join(rows)
+
+
+def _number(name: str, value: Any, *, positive: bool = True) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise TypeError(f"`{name}` must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) or (positive and v <= 0):
+        raise ValueError(f"`{name}` must be a finite number > 0, got {value!r}")
+    return v
+
+
+def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDTH,
+           t_final: float | None = None, seed: int | np.random.Generator | None = 0,
+           model: str = "two-sensor", method: str = "euler", dt: float = PAPER_DT,
+           poses0: Any = None) -> Basins:
+    """Classify the end states of ``n`` start poses from the paper's square (see the module doc).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    n : int
+        Number of start poses, >= 1 (ignored when ``poses0`` is given).
+    region : float
+        Half-width of the square of start positions around the source (the paper's square;
+        :data:`bvtheory.sampling.DEFAULT_HALF_WIDTH`).
+    t_final : float, optional
+        End time, a multiple of ``dt``; default :data:`DEFAULT_T_FINAL`.
+    seed : int or numpy.random.Generator
+        The only randomness: the start poses. Same seed, same poses, same labels.
+    model, method, dt
+        Passed to :func:`bvtheory.simulate`.
+    poses0 : array_like, shape (m, 3), optional
+        Start poses to use instead of sampling.
+
+    Returns
+    -------
+    Basins
+        ``.fractions`` (summing to 1), ``.counts``, ``.intervals``, ``.labels`` (n,).
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.5), delta=0.2, d=0.02)
+    >>> b = basins(veh, n=20, seed=1)
+    >>> b.fractions["attractor"]
+    1.0
+    """
+    from .attractor import attractor
+
+    if not isinstance(vehicle, Vehicle):
+        raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
+    region = _number("region", region)
+    dt = _number("dt", dt)
+    t_final = DEFAULT_T_FINAL if t_final is None else _number("t_final", t_final)
+    n_steps = n_steps_for(t_final, dt)
+    if poses0 is None:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"`n` must be an integer >= 1, got {n!r}")
+        poses0 = sample_start_poses(seed, int(n), half_width=region, source=vehicle.stimulus.source)
+    att = attractor(vehicle, model)  # validates `model`
+    traj = simulate(vehicle, np.atleast_2d(np.asarray(poses0, float)), t_final, model=model, method=method,
+                    dt=dt, on_nonfinite="flag")
+    poses = traj.poses if traj.batched else traj.poses[None]
+    p0 = poses[:, 0].copy()
+    final = poses[:, -1].copy()
+    nonfinite = np.asarray(traj.nonfinite_step).reshape(-1) >= 0
+    final[nonfinite] = np.nan
+
+    win = max(1, min(n_steps, round(STILL_WINDOW / dt)))
+    tail = poses[:, -win - 1:, :2]
+    with np.errstate(invalid="ignore"):
+        path = np.sum(np.hypot(*np.moveaxis(np.diff(tail, axis=1), -1, 0)), axis=1)
+        dist = np.where(nonfinite, np.inf, att.distance(np.nan_to_num(final[:, :2])))
+        r = np.hypot(final[:, 0] - vehicle.stimulus.source[0], final[:, 1] - vehicle.stimulus.source[1])
+    still = path < STILL_PATH_DELTAS * vehicle.delta
+    near = dist < NEAR_DELTAS * vehicle.delta
+    labels = np.full(p0.shape[0], "moving", dtype="<U9")
+    labels[still & ~near] = "elsewhere"
+    labels[r > LEFT_FACTOR * region] = "left"
+    labels[still & near] = "attractor"
+    labels[nonfinite] = "nonfinite"
+    p0.setflags(write=False)
+    final.setflags(write=False)
+    labels.setflags(write=False)
+    return Basins(labels, p0, final, dist, att, model, method, dt, t_final, region, seed, vehicle)

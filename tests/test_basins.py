@@ -1,0 +1,120 @@
+"""Basins by sampling: class fractions, reproducibility, and the vehicles whose fate is known."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import bvtheory as bv
+from bvtheory.basins import CLASSES, basins, wilson_interval
+
+#: A vehicle that turns ten times faster than the default one (d = delta / 10): with the default
+#: delta = d = 0.2 about 29% of the paper's start poses head off tangentially and never come back
+#: even with the ideal linear F (measured: test_default_geometry_loses_the_tangential_starts).
+FAST_TURNING = {"delta": 0.2, "d": 0.02}
+
+
+def vehicle(F, **geometry):
+    return bv.Vehicle(bv.inverse_square(), F, **(geometry or FAST_TURNING))
+
+
+def test_wilson_known_values():
+    # textbook values: 0 of 10 -> (0, 0.2775); 5 of 10 -> (0.2366, 0.7634)
+    assert wilson_interval(0, 10) == (0.0, pytest.approx(0.27753, abs=1e-5))
+    lo, hi = wilson_interval(5, 10)
+    assert lo == pytest.approx(0.23659, abs=1e-5) and hi == pytest.approx(0.76341, abs=1e-5)
+    assert wilson_interval(10, 10)[1] == 1.0
+
+
+def test_linear_vehicle_all_reach_and_table_is_exact():
+    b = basins(vehicle(bv.linear(s0=3.5)), n=300, seed=0)
+    assert b.counts["attractor"] == 300
+    assert sum(b.fractions.values()) == 1.0 and math.fsum(b.fractions.values()) == 1.0
+    assert set(b.fractions) == set(CLASSES)
+    # they rest on the two-sensor circle sqrt(r0^2 - delta^2/4), r0^2 = 4 (4/3.5 - 1)
+    r = np.hypot(b.final[:, 0], b.final[:, 1])
+    assert np.allclose(r, math.sqrt(4 * (4 / 3.5 - 1) - 0.01), atol=1e-3)
+    d = b.to_dict()
+    json.dumps(d, allow_nan=False)
+    assert d["counts"]["attractor"] == 300 and len(d["labels"]) == 300
+
+
+def test_vehicle_3b_does_not_reach():
+    b = basins(vehicle(bv.linear(s0=3.0, k=-1.0)), n=200, seed=0)
+    assert b.counts["attractor"] == 0
+    assert b.attractor.kind == "none"
+    assert sum(b.fractions.values()) == 1.0
+
+
+def test_default_geometry_loses_the_tangential_starts():
+    b = basins(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), n=400, seed=0)
+    assert 0.6 < b.fractions["attractor"] < 0.8
+    assert b.fractions["left"] == pytest.approx(1 - b.fractions["attractor"])
+    # those that leave started with headings far from the source direction
+    off = np.angle(np.exp(1j * (b.poses0[:, 2] - bv.source_direction(b.poses0[:, 0], b.poses0[:, 1]))))
+    assert np.median(np.abs(off[b.labels == "left"])) > np.median(np.abs(off[b.labels == "attractor"]))
+
+
+def test_seeds_agree_within_intervals_and_same_seed_same_labels():
+    veh = vehicle(bv.linear(s0=3.5), delta=0.2, d=0.1)
+    a, b = basins(veh, n=400, seed=1), basins(veh, n=400, seed=2)
+    for c in CLASSES:
+        lo_a, hi_a = a.intervals[c]
+        lo_b, hi_b = b.intervals[c]
+        assert lo_a <= hi_b and lo_b <= hi_a, c  # the intervals overlap
+    again = basins(veh, n=400, seed=1)
+    assert np.array_equal(a.labels, again.labels) and np.array_equal(a.poses0, again.poses0)
+    assert not np.array_equal(a.poses0, b.poses0)
+
+
+def test_source_point_two_sensor_keeps_moving_continuous_rests():
+    # F = 4 - s: the continuous model rests at the source; the two sensors can never both read
+    # the peak, so the two-sensor vehicle has no rest pose and keeps circling
+    F = bv.linear(s0=4.0)
+    assert basins(vehicle(F), n=100, seed=0, model="continuous").fractions["attractor"] == 1.0
+    two = basins(vehicle(F), n=100, seed=0)
+    assert two.counts["attractor"] == 0 and two.counts["moving"] >= 95
+
+
+def test_given_poses_and_left_class():
+    # facing straight away from the source at distance 5 with F = 3.5 - s > 0: radial motion
+    # outwards (omega = 0 by symmetry), beyond 2 * region = 4 long before t = 10
+    b = basins(vehicle(bv.linear(s0=3.5)), poses0=[[5.0, 0.0, 0.0], [2.0, 0.0, math.pi]], region=2.0,
+               t_final=10.0)
+    assert b.labels.tolist() == ["left", "attractor"]
+
+
+def test_nonfinite_is_a_class():
+    # S = 4 - r^2/4 is negative beyond r = 4, where sqrt(s) in F is NaN; facing outwards from
+    # r = 3.9 the vehicle gets there in the first steps
+    S = bv.Stimulus.from_expr("4 - (x**2 + y**2)/4")
+    veh = bv.Vehicle(S, bv.Connection.from_expr("3.5 - s + 1e-9*sqrt(s)"), **FAST_TURNING)
+    b = basins(veh, poses0=[[3.9, 0.0, 0.0], [2.0, 0.0, math.pi]], t_final=2.0)
+    assert b.labels[0] == "nonfinite" and b.labels[1] != "nonfinite"
+    assert b.counts["nonfinite"] == 1 and sum(b.fractions.values()) == 1.0
+    json.dumps(b.to_dict(), allow_nan=False)
+
+
+def test_plot_draws_every_class_present(tmp_path):
+    b = basins(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), n=100, seed=0)
+    ax = b.plot()
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any(t.startswith("attractor") for t in texts) and any(t.startswith("left") for t in texts)
+    ax.figure.savefig(tmp_path / "b.png")
+
+
+@pytest.mark.parametrize("kwargs, exc, match", [
+    ({"n": 0}, ValueError, "`n`"),
+    ({"region": -1.0}, ValueError, "`region`"),
+    ({"t_final": 1.01}, ValueError, "`t_final`"),
+    ({"model": "three-sensor"}, ValueError, "`model`"),
+])
+def test_validation(kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        basins(vehicle(bv.linear(s0=3.5)), **{"n": 5, **kwargs})
+
+
+def test_vehicle_type():
+    with pytest.raises(TypeError, match="`vehicle`"):
+        basins("not a vehicle")
