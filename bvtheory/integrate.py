@@ -13,6 +13,16 @@ Methods (registry :data:`METHODS`):
 A roll-out of n steps is one step function folded with ``mapaccum`` and mapped over the start
 poses with ``map`` (two threads), built once per (model structure, method, dt, n, m) and
 cached, so a batch of a thousand start poses costs one build and one call.
+
+**The fast path** (the two-sensor model with a fixed-step method, what the paper simulates and
+the learner's hot path): the step is built from :func:`bvtheory.fast.fast_rhs`, an exact
+rewriting of the same symbolic model (shared sub-expressions computed once, Gaussian RBF sums
+in two exponentials per reading), for a chunk of :data:`CHUNK` poses at once; the n-step
+roll-out of one chunk is compiled to C (:func:`bvtheory.compiled.compile`, cached on disk) and
+mapped over the chunks with :data:`N_THREADS` threads. The batch is padded to a whole number
+of chunks, so every pose, alone or in a batch, goes through the same compiled code and a batch
+equals its poses simulated one by one, bit for bit. It agrees with the plain path to rounding
+(about 1e-16 per step; tested to 1e-12).
 """
 
 from __future__ import annotations
@@ -33,6 +43,10 @@ from .vehicle import Vehicle
 PAPER_DT = 0.05
 #: Threads for mapping a roll-out over start poses (the machines have 2 cores).
 N_THREADS = 2
+#: Poses per compiled roll-out chunk on the fast path. The chunk's poses are independent chains
+#: that the CPU overlaps: 4 per chunk ran about 1.2x faster per vehicle-step than 1 (measured on
+#: this 2-core machine, CPU time, benchmarks/run.py); more gave nothing and compiles longer.
+CHUNK = 4
 #: CVODES tolerances (relative, absolute) unless given.
 CVODES_RTOL = 1e-10
 CVODES_ATOL = 1e-12
@@ -106,7 +120,8 @@ def casadi_rhs(model: Model) -> Any:
     p = ca.SX.sym("p", len(model.params))
     mapping = {s: z[i] for i, s in enumerate(STATE)}
     mapping.update({s: p[i] for i, s in enumerate(model.params)})
-    out = ca.vertcat(*(to_casadi(e, mapping) for e in model.rhs))
+    # cse: the components share v and the kernels; computing them once changes no result.
+    out = ca.cse(ca.vertcat(*(to_casadi(e, mapping) for e in model.rhs)))
     return ca.Function(f"rhs_{model.name.replace('-', '_')}", [z, p], [out], ["pose", "p"], ["dpose"])
 
 
@@ -161,6 +176,88 @@ def rollout_function(model: Model, method: str, dt: float, n_steps: int, n_poses
     if n_poses == 1:
         return one
     return one.map(n_poses, "thread", N_THREADS)
+
+
+# ------------------------------------------------------------------------ the fast path
+
+_FAST: dict[tuple, Any] = {}
+
+
+def _fast_key(vehicle: Vehicle, *rest: Any) -> tuple:
+    return (vehicle.stimulus, vehicle.connection.structure_key, *rest)
+
+
+def fast_step_function(vehicle: Vehicle, method: str, dt: float, batch: int = 1) -> Any:
+    """CasADi SX Function ``step(Z[3, batch], p) -> Z'`` of the two-sensor model in the fast form
+    (:func:`bvtheory.fast.fast_rhs`), ``method`` in :data:`FIXED_STEP`; each column is one pose."""
+    import casadi as ca
+
+    from .fast import fast_rhs
+
+    key = _fast_key(vehicle, "step", method, float(dt), batch)
+    if key not in _FAST:
+        f = fast_rhs(vehicle)
+        z = ca.SX.sym("pose", 3)
+        p = ca.SX.sym("p", f.size1_in(1))
+        one = ca.Function("step_fast", [z, p], [FIXED_STEP[method](f, z, p, dt)], ["pose", "p"], ["next"])
+        if batch == 1:
+            _FAST[key] = one
+        else:
+            Z = ca.SX.sym("Z", 3, batch)
+            _FAST[key] = ca.Function("step_fast_batch", [Z, p], [one.map(batch)(Z, p)], ["Z", "p"], ["Z_next"])
+    return _FAST[key]
+
+
+def fast_rollout_chunk(vehicle: Vehicle, method: str, dt: float, n_steps: int, batch: int = CHUNK) -> Any:
+    """Compiled Function ``roll(Z0[3, batch], p) -> Z[3, n_steps * batch]``: column ``k*batch + b``
+    is pose b after k + 1 steps. Cached in memory per structure and on disk by
+    :func:`bvtheory.compiled.compile`."""
+    import casadi as ca
+
+    from .compiled import compile as compile_function
+
+    key = _fast_key(vehicle, "roll", method, float(dt), n_steps, batch)
+    if key not in _FAST:
+        step = fast_step_function(vehicle, method, dt, batch)
+        Z0 = ca.MX.sym("Z0", 3, batch)
+        p = ca.MX.sym("p", step.size1_in(1))
+        # mapaccum maps the parameter input over the steps: repmat it once inside the function
+        # (a 12 x n copy in C) instead of broadcasting it on every call from outside.
+        Z = step.mapaccum("roll_fast", n_steps)(Z0, ca.repmat(p, 1, n_steps))
+        f = ca.Function(f"roll_fast_{method}_{batch}", [Z0, p], [Z], ["Z0", "p"], ["Z"])
+        _FAST[key] = compile_function(f)
+    return _FAST[key]
+
+
+@functools.lru_cache(maxsize=64)
+def _mapped(f: Any, n_chunks: int) -> Any:
+    return f if n_chunks == 1 else f.map(n_chunks, "thread", N_THREADS)
+
+
+def pad_chunks(p0: np.ndarray, batch: int = CHUNK) -> tuple[np.ndarray, int]:
+    """Pad poses (m, 3) to a whole number of chunks by repeating the first; returns (3, m_pad)
+    (columns = poses) and the number of chunks."""
+    m = p0.shape[0]
+    n_chunks = -(-m // batch)
+    pad = n_chunks * batch - m
+    cols = np.concatenate([p0, np.repeat(p0[:1], pad, axis=0)]) if pad else p0
+    return np.ascontiguousarray(cols.T), n_chunks
+
+
+def fast_rollout(vehicle: Vehicle, poses0: np.ndarray, n_steps: int, method: str = "euler",
+                 dt: float = PAPER_DT) -> np.ndarray:
+    """The fast path: poses (m, n_steps, 3) after steps 1..n_steps from validated poses0 (m, 3)."""
+    m = poses0.shape[0]
+    roll = fast_rollout_chunk(vehicle, method, dt, n_steps)
+    Z0, n_chunks = pad_chunks(poses0)
+    res = np.asarray(_mapped(roll, n_chunks)(Z0, vehicle.params))     # (3, C * n * B)
+    res = res.reshape(3, n_chunks, n_steps, CHUNK).transpose(1, 3, 2, 0).reshape(n_chunks * CHUNK, n_steps, 3)
+    return res[:m]
+
+
+def uses_fast_path(model: str, method: str) -> bool:
+    """True when :func:`simulate` takes the fast path for this model and method."""
+    return model == "two-sensor" and method in FIXED_STEP
 
 
 # ------------------------------------------------------------------------ validation
@@ -281,7 +378,9 @@ def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str
 
     out = np.empty((m, n + 1, 3))
     out[:, 0] = p0
-    if n > 0:
+    if n > 0 and uses_fast_path(model, method):
+        out[:, 1:] = fast_rollout(vehicle, p0, n, method, dt)
+    elif n > 0:
         roll = rollout_function(model_of(vehicle, model), method, dt, n, m, rtol, atol)
         res = np.asarray(roll(p0.T, vehicle.params))
         out[:, 1:] = res.T.reshape(m, n, 3)

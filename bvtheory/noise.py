@@ -182,9 +182,11 @@ def sde_coefficients(model: Model) -> Any:
 
 
 @functools.lru_cache(maxsize=32)
-def sde_step_function(model: Model, dt: float) -> Any:
+def sde_step_function(model: Model, dt: float, drift: Any = None) -> Any:
     """CasADi SX Function ``step(pose[3], p, xi[2]) -> pose + f dt + g xi sqrt(dt)``
-    (one Euler-Maruyama step; ``xi`` standard normal)."""
+    (one Euler-Maruyama step; ``xi`` standard normal). ``drift``: optional CasADi Function
+    ``f(pose, p[:n])`` to use for f (the deterministic simulator's, so sigma = 0 is bit for bit
+    ``bv.simulate``)."""
     import casadi as ca
 
     fg = sde_coefficients(model)
@@ -192,15 +194,17 @@ def sde_step_function(model: Model, dt: float) -> Any:
     p = ca.SX.sym("p", fg.size1_in(1))
     xi = ca.SX.sym("xi", N_NOISE)
     f, g = fg(z, p)
+    if drift is not None:
+        f = drift(z, p[:drift.size1_in(1)])
     nxt = (z + dt * f) + math.sqrt(dt) * ca.mtimes(g, xi)
     return ca.Function("em_step", [z, p, xi], [nxt], ["pose", "p", "xi"], ["next"])
 
 
 @functools.lru_cache(maxsize=32)
-def sde_rollout_function(model: Model, dt: float, n_steps: int, n_poses: int) -> Any:
+def sde_rollout_function(model: Model, dt: float, n_steps: int, n_poses: int, drift: Any = None) -> Any:
     """CasADi Function ``roll(poses0[3, m], p, xi[2, m*n]) -> poses[3, m*n]`` (pose-major:
     column ``j*n + k`` is pose j after k+1 steps, driven by ``xi[:, j*n + k]``)."""
-    one = sde_step_function(model, dt).mapaccum("em_roll", n_steps)
+    one = sde_step_function(model, dt, drift).mapaccum("em_roll", n_steps)
     if n_poses == 1:
         return one
     return one.map(n_poses, "thread", N_THREADS)
@@ -284,7 +288,9 @@ def simulate_noisy(vehicle: Vehicle, poses0: Any, t_final: float, noise: SensorN
     out[:, 0] = p0
     if n > 0:
         model = model_of(vehicle, "two-sensor", noisy=True)
-        roll = sde_rollout_function(model, dt, n, m)
+        from .fast import fast_rhs  # the drift bv.simulate integrates (exact fast form)
+
+        roll = sde_rollout_function(model, dt, n, m, fast_rhs(vehicle))
         params = np.concatenate([vehicle.params, noise.params])
         res = np.asarray(roll(p0.T, params, xi.reshape(m * n, N_NOISE).T))
         out[:, 1:] = res.T.reshape(m, n, 3)
