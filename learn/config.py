@@ -61,16 +61,25 @@ REASONS: dict[str, str] = {
                   "two orders of magnitude, so one a0 cannot serve them all: a0 is set once per "
                   "trial so that the first step moves the weights by this distance, "
                   "a0 = first_step / |grad R(w_1)|; from then on a_k = a0/k exactly as eq. 6",
-    "iterations": "not in the paper; 60 hill-climbing steps: with a_k = a0/k the total path is "
-                  "about first_step * ln(60) ~ 4 * first_step, and the return curves flatten "
-                  "well before the end (see the reward figures)",
+    "iterations": "not in the paper; 100 hill-climbing steps: with a_k = a0/k the path length "
+                  "is about first_step * ln(100) ~ 4.6 * first_step, enough to move O(1) weights "
+                  "by a few units; the return curves flatten well before the end (reward figures), "
+                  "and one step costs (2N + 1) M roll-outs (~40 ms here), so a trial is a few s",
+    "max_step": "not in the paper: eq. 6's step a_k grad R is capped at this length in weight "
+                "space (None = first_step). The sampled return is only piecewise smooth (the reward "
+                "switches off when the vehicle reverses; vehicles that circle the source), and "
+                "its FD gradient can jump by 10-50x between iterations (measured: |grad R| ~ 20 "
+                "for F = 3.5 - s, ~600 for F = 4 - s); without the cap one such jump threw "
+                "the weights to O(10) and the return collapsed in 2 of 5 trial runs",
+    "learner": "the paper's: central finite differences of the sampled return (eq. 6); other "
+               "entries of learn.learner.LEARNERS can be selected here",
     "init_low": "paper: 'random initialisations'; weights uniform in [init_low, init_high]",
     "init_high": "U(0, 1): F starts positive, so the vehicle moves forward and earns reward "
                  "(a vehicle that starts backwards earns none and has a zero gradient)",
     "epsilon": "not in the paper (reward 4's cap radius); 0.2 = the sensor separation delta: "
                "closer than one vehicle width the position is not resolved further",
     "a": "paper, reward 3: a = 3",
-    "basin_samples": "start poses of the check's basin estimate (bv.check)",
+    "basin_samples": "start poses of the check's basin estimate (bv.check); 0 skips the basin",
     "base_seed": "every random draw comes from SeedSequence(base_seed, spawn_key=(stimulus, "
                  "reward, trial))",
 }
@@ -113,6 +122,8 @@ class LearnConfig:
         h of the central difference (R(w + h e_i) - R(w - h e_i)) / 2h.
     first_step : float
         Length of the first hill-climbing step in weight space; fixes a0.
+    max_step : float or None
+        Cap on the length of every step a_k |grad R|; None = ``first_step``.
     iterations : int
         Hill-climbing steps.
     init_low, init_high : float
@@ -125,6 +136,8 @@ class LearnConfig:
         Start poses of the basin estimate in the success check.
     base_seed : int
         Root of every seed.
+    learner : str
+        Key of :data:`learn.learner.LEARNERS` ("fd": central differences).
     """
 
     dt: float = PAPER_DT
@@ -137,24 +150,30 @@ class LearnConfig:
     n_rollouts: int = 16
     perturbation: float = 0.02
     first_step: float = 0.5
-    iterations: int = 60
+    max_step: float | None = None
+    iterations: int = 100
     init_low: float = 0.0
     init_high: float = 1.0
     epsilon: float = 0.2
     a: float = PAPER_A
     basin_samples: int = 64
     base_seed: int = 0
+    learner: str = "fd"
 
     def __post_init__(self) -> None:
+        if not isinstance(self.learner, str) or not self.learner:
+            raise ValueError(f"`learner` must be a non-empty string (a key of learn.learner.LEARNERS), "
+                             f"got {self.learner!r}")
         for name in ("dt", "delta", "d", "t_final", "half_width", "perturbation", "first_step",
                      "epsilon", "a"):
             object.__setattr__(self, name, _pos(name, getattr(self, name)))
-        if self.width is not None:
-            object.__setattr__(self, "width", _pos("width", self.width))
+        for name in ("width", "max_step"):
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, _pos(name, getattr(self, name)))
         _int("n_kernels", self.n_kernels, 2)
         _int("n_rollouts", self.n_rollouts, 1)
         _int("iterations", self.iterations, 1)
-        _int("basin_samples", self.basin_samples, 1)
+        _int("basin_samples", self.basin_samples, 0)
         _int("base_seed", self.base_seed, 0)
         for name in ("init_low", "init_high"):
             v = getattr(self, name)
@@ -166,6 +185,11 @@ class LearnConfig:
         n = round(self.t_final / self.dt)
         if abs(n * self.dt - self.t_final) > 1e-9 * max(1.0, self.t_final):
             raise ValueError(f"`t_final` ({self.t_final}) must be a whole multiple of `dt` ({self.dt})")
+
+    @property
+    def step_cap(self) -> float:
+        """The cap on a step's length: ``max_step``, or ``first_step`` when that is None."""
+        return self.first_step if self.max_step is None else self.max_step
 
     @property
     def n_steps(self) -> int:

@@ -43,7 +43,7 @@ import sympy as sp
 
 from bvtheory.expressions import to_casadi
 from bvtheory.model import STATE, THETA, Model, model_of, sensor_positions
-from bvtheory.stimulus import X, Y, Stimulus
+from bvtheory.stimulus import Stimulus, X, Y
 from bvtheory.vehicle import Vehicle
 
 from .config import PAPER_A

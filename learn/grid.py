@@ -1,0 +1,345 @@
+"""The paper's experiment grid (2 stimuli x 4 rewards x 10 trials), resumable and parallel.
+
+Layout of an output folder ``DIR`` (other tools read it):
+
+* ``DIR/<stimulus>/reward-<r>/trial-<k>.json``: one finished trial
+  (:meth:`learn.trial.TrialResult.to_dict`), written atomically by the parent process the
+  moment the trial's result arrives, so a killed run loses at most the trials in flight;
+* ``DIR/summary.json``: one entry per cell ``{"stimulus", "reward", "trials", "successes",
+  "s0", "paper_successes", ...}``, the full configuration with its reasons, and the timing of
+  the run. Everything except ``"timing"`` is a pure function of the trial files, so a resumed
+  run writes the same summary as an uninterrupted one;
+* ``DIR/figures/<stimulus>-reward-<r>.png``: one figure per cell (:mod:`learn.figures`);
+* ``DIR/.lock``: held (``fcntl.flock``) while a run writes; a second run on the same folder is
+  refused at once.
+
+On restart a trial whose file is valid JSON with the same configuration digest is not redone.
+Trials run in parallel in joblib's loky processes, or on a Dask distributed cluster when a
+scheduler address is given (``client.submit`` + ``as_completed``): the same trial function
+either way, and the same numbers (each trial's seed depends only on its name).
+
+Examples
+--------
+>>> PAPER_TABLE[("inverse-distance", 4)]
+7
+>>> trial_path("out", "inverse-square", 2, 3).as_posix()
+'out/inverse-square/reward-2/trial-3.json'
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+import statistics
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from bvtheory._io import atomic_write_json
+
+from .config import PAPER_TRIALS, REASONS, LearnConfig
+from .rewards import REWARDS, get_reward
+from .trial import PAPER_STIMULI, TRIAL_FORMAT, stimulus_index, trial_dict
+
+#: The paper's successes out of 10 per (stimulus, reward) (sections 3.1 and 3.2). For the
+#: inverse-square stimulus with reward 4 the paper gives no count, only that "each vehicle
+#: easily finds its way to the stimulus source".
+PAPER_TABLE: dict[tuple[str, int], int | str] = {
+    ("inverse-square", 1): 9, ("inverse-square", 2): 8, ("inverse-square", 3): 10,
+    ("inverse-square", 4): "all shown reach the source",
+    ("inverse-distance", 1): 9, ("inverse-distance", 2): 10, ("inverse-distance", 3): 10,
+    ("inverse-distance", 4): 7,
+}
+#: Name of the lock file in the output folder.
+LOCK_NAME = ".lock"
+#: Version of the summary layout.
+SUMMARY_FORMAT = 1
+
+
+class GridLockedError(OSError):
+    """Another run holds the output folder's lock."""
+
+
+def trial_path(out_dir: str | Path, stimulus: str, reward: int, trial: int) -> Path:
+    """``DIR/<stimulus>/reward-<r>/trial-<k>.json``."""
+    return Path(out_dir) / stimulus / f"reward-{reward}" / f"trial-{trial}.json"
+
+
+def load_trial(path: str | Path, cfg: LearnConfig, stimulus: str, reward: int, trial: int) -> dict | None:
+    """The finished trial at ``path`` if it is valid and belongs to this run, else None.
+
+    Valid means: readable JSON object of :data:`~learn.trial.TRIAL_FORMAT`, naming the same
+    stimulus, reward and trial, with ``cfg``'s configuration digest and a ``passed`` verdict.
+    """
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict):
+        return None
+    want = {"format": TRIAL_FORMAT, "stimulus": stimulus, "reward": reward, "trial": trial,
+            "config_digest": cfg.digest}
+    if any(data.get(k) != v for k, v in want.items()) or not isinstance(data.get("passed"), bool):
+        return None
+    return data
+
+
+@contextlib.contextmanager
+def grid_lock(out_dir: str | Path) -> Iterator[Path]:
+    """Hold ``DIR/.lock`` (exclusive, non-blocking ``fcntl.flock``) for the duration.
+
+    Raises
+    ------
+    GridLockedError
+        At once, with a one-line message, if another process holds it. The kernel drops the
+        lock when its holder dies (even by SIGKILL), so a stale lock file never blocks.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / LOCK_NAME
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)   # not inherited by child processes (PEP 446)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
+            raise GridLockedError(f"another run (pid {holder}) is writing to {out}; wait for it to "
+                                  f"finish or choose another output folder") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield path
+    finally:
+        os.close(fd)   # releases the lock
+
+
+def _selection(stimuli: Sequence[str], rewards: Sequence[int | str], trials: int | Sequence[int],
+               ) -> tuple[list[str], list[int], list[int]]:
+    stims = list(dict.fromkeys(stimuli))
+    if not stims:
+        raise ValueError("`stimuli` must name at least one stimulus")
+    for s in stims:
+        stimulus_index(s)
+    rews = list(dict.fromkeys(get_reward(r).number for r in rewards))
+    if not rews:
+        raise ValueError("`rewards` must name at least one reward")
+    if isinstance(trials, bool):
+        raise ValueError(f"`trials` must be an integer >= 1 or a list of trial indices, got {trials!r}")
+    if isinstance(trials, int):
+        if trials < 1:
+            raise ValueError(f"`trials` must be an integer >= 1, got {trials}")
+        idx = list(range(trials))
+    else:
+        idx = sorted(set(trials))
+        if not idx or any(isinstance(k, bool) or not isinstance(k, int) or k < 0 for k in idx):
+            raise ValueError(f"`trials` must be trial indices >= 0, got {list(trials)!r}")
+    return stims, rews, idx
+
+
+def summarize(out_dir: str | Path, cfg: LearnConfig, stimuli: Sequence[str] = PAPER_STIMULI,
+              rewards: Sequence[int | str] = tuple(REWARDS), trials: int | Sequence[int] = PAPER_TRIALS,
+              ) -> dict:
+    """The summary of the trial files in ``out_dir`` (a pure function of them and the selection).
+
+    Returns
+    -------
+    dict
+        ``{"format", "config", "config_digest", "reasons", "complete", "cells": [...]}``. Each
+        cell: ``stimulus``, ``reward``, ``reward_name``, ``trials`` (files found), ``expected``,
+        ``successes``, ``s0`` (per trial, in trial order; None without a zero crossing),
+        ``median_s0`` (over the trials with one), ``passed`` (per trial), ``reasons`` (trial ->
+        the check's reasons, failed trials only), ``paper_successes``.
+    """
+    stims, rews, idx = _selection(stimuli, rewards, trials)
+    cells = []
+    complete = True
+    for s in stims:
+        for r in rews:
+            found = [(k, d) for k in idx
+                     if (d := load_trial(trial_path(out_dir, s, r, k), cfg, s, r, k)) is not None]
+            complete &= len(found) == len(idx)
+            s0 = [d["s0"] for _, d in found]
+            known = [v for v in s0 if v is not None]
+            cells.append({
+                "stimulus": s, "reward": r, "reward_name": get_reward(r).name,
+                "trials": len(found), "expected": len(idx),
+                "successes": sum(bool(d["passed"]) for _, d in found),
+                "s0": s0,
+                "median_s0": statistics.median(known) if known else None,
+                "passed": [bool(d["passed"]) for _, d in found],
+                "trial_indices": [k for k, _ in found],
+                "reasons": {str(k): d["reasons"] for k, d in found if not d["passed"]},
+                "final_return": [d["returns"][-1] for _, d in found],
+                "paper_successes": PAPER_TABLE.get((s, r)),
+            })
+    return {"format": SUMMARY_FORMAT, "config": cfg.to_dict(), "config_digest": cfg.digest,
+            "reasons": dict(REASONS), "complete": complete, "cells": cells}
+
+
+def table(summary: dict) -> str:
+    """The summary as the README's table: successes per cell (median s0), paper in brackets."""
+    cells = summary["cells"]
+    rews = sorted({c["reward"] for c in cells})
+    head = "| stimulus | " + " | ".join(f"reward {r}" for r in rews) + " |"
+    lines = [head, "|---" * (len(rews) + 1) + "|"]
+    for s in dict.fromkeys(c["stimulus"] for c in cells):
+        row, paper = [], []
+        for r in rews:
+            c = next((c for c in cells if c["stimulus"] == s and c["reward"] == r), None)
+            if c is None:
+                row.append("")
+                paper.append("")
+                continue
+            med = "-" if c["median_s0"] is None else f"{c['median_s0']:.2f}"
+            row.append(f"{c['successes']}/{c['trials']} (s0 {med})")
+            p = c["paper_successes"]
+            paper.append(f"{p}/10" if isinstance(p, int) else str(p))
+        lines.append(f"| {s} (this project) | " + " | ".join(row) + " |")
+        lines.append(f"| {s} (paper) | " + " | ".join(paper) + " |")
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class GridResult:
+    """What :func:`reproduce` did: the summary, where it wrote, and how long it took."""
+
+    out_dir: Path
+    summary: dict
+    trials_run: int
+    trials_reused: int
+    wall_seconds: float
+    figures: tuple[Path, ...] = ()
+
+    def to_dict(self) -> dict:
+        return {"out_dir": str(self.out_dir), "summary": self.summary, "trials_run": self.trials_run,
+                "trials_reused": self.trials_reused, "wall_seconds": self.wall_seconds,
+                "figures": [str(p) for p in self.figures]}
+
+    def table(self) -> str:
+        return table(self.summary)
+
+    def plot(self) -> tuple[Path, ...]:
+        """Draw (again) the per-cell figures; returns their paths."""
+        from .figures import grid_figures
+
+        return grid_figures(self.out_dir, self.summary, self.config)
+
+    @property
+    def config(self) -> LearnConfig:
+        return LearnConfig.from_dict(self.summary["config"])
+
+
+def _results_local(todo: list[tuple[str, int, int]], cfg: LearnConfig, n_jobs: int) -> Iterator[dict]:
+    if n_jobs == 1:
+        for s, r, k in todo:
+            yield trial_dict(s, r, k, cfg)
+        return
+    from joblib import Parallel, delayed
+
+    par = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator_unordered")
+    yield from par(delayed(trial_dict)(s, r, k, cfg) for s, r, k in todo)
+
+
+def _results_dask(todo: list[tuple[str, int, int]], cfg: LearnConfig, scheduler: str) -> Iterator[dict]:
+    from dask.distributed import Client, as_completed
+
+    with Client(scheduler) as client:
+        futures = [client.submit(trial_dict, s, r, k, cfg, pure=False, key=f"bvlearn-{s}-{r}-{k}-{cfg.digest}")
+                   for s, r, k in todo]
+        for fut in as_completed(futures):
+            yield fut.result()
+
+
+def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequence[str] = PAPER_STIMULI,
+              rewards: Sequence[int | str] = tuple(REWARDS), trials: int | Sequence[int] = PAPER_TRIALS,
+              n_jobs: int = 2, scheduler: str | None = None, progress: bool = True,
+              figures: bool = True, on_trial: Callable[[dict], None] | None = None) -> GridResult:
+    """Run (or resume) the grid of trials and write the trial files, the summary and the figures.
+
+    Parameters
+    ----------
+    out_dir : path
+        Output folder (created); see the module docstring for its layout.
+    cfg : LearnConfig, optional
+        Default ``LearnConfig()``.
+    stimuli, rewards : sequences
+        The cells: every stimulus with every reward.
+    trials : int or list of int
+        K (trials 0..K-1 of every cell) or explicit trial indices.
+    n_jobs : int
+        Worker processes of joblib's loky backend (1: in this process).
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (``tcp://host:8786``): the trials go there
+        instead, ``n_jobs`` is ignored.
+    progress : bool
+        A tqdm bar over the trials (with ETA) on stderr.
+    figures : bool
+        Draw ``DIR/figures/<stimulus>-reward-<r>.png`` at the end.
+    on_trial : callable(dict), optional
+        Called with each trial dict after its file is written.
+
+    Returns
+    -------
+    GridResult
+
+    Raises
+    ------
+    GridLockedError
+        Another run is writing to ``out_dir``.
+
+    Examples
+    --------
+    >>> cfg = LearnConfig(t_final=1.0, n_rollouts=2, iterations=2, basin_samples=0)
+    >>> import tempfile
+    >>> res = reproduce(tempfile.mkdtemp(), cfg, rewards=[1], trials=1, n_jobs=1, progress=False,
+    ...                 figures=False)        # doctest: +SKIP
+    """
+    cfg = LearnConfig() if cfg is None else cfg
+    if not isinstance(cfg, LearnConfig):
+        raise TypeError(f"`cfg` must be a LearnConfig, got {type(cfg).__name__}")
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
+        raise ValueError(f"`n_jobs` must be an integer >= 1, got {n_jobs!r}")
+    if scheduler is not None and (not isinstance(scheduler, str) or not scheduler):
+        raise ValueError(f"`scheduler` must be a Dask scheduler address, got {scheduler!r}")
+    stims, rews, idx = _selection(stimuli, rewards, trials)
+    out = Path(out_dir)
+    t0 = time.perf_counter()
+    with grid_lock(out):
+        cells = [(s, r, k) for s in stims for r in rews for k in idx]
+        todo = [c for c in cells if load_trial(trial_path(out, *c), cfg, *c) is None]
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(todo), desc="trials", unit="trial", disable=not progress or not todo,
+                   dynamic_ncols=True)
+        successes = 0
+        with bar:
+            results = _results_dask(todo, cfg, scheduler) if scheduler else _results_local(todo, cfg, n_jobs)
+            for data in results:
+                atomic_write_json(trial_path(out, data["stimulus"], data["reward"], data["trial"]), data)
+                successes += bool(data["passed"])
+                bar.set_postfix(passed=successes, refresh=False)
+                bar.update(1)
+                if on_trial is not None:
+                    on_trial(data)
+        summary = summarize(out, cfg, stims, rews, idx)
+        paths: tuple[Path, ...] = ()
+        if figures:
+            from .figures import grid_figures
+
+            paths = grid_figures(out, summary, cfg)
+        wall = time.perf_counter() - t0
+        trial_seconds = 0.0
+        for s, r, k in cells:
+            d = load_trial(trial_path(out, s, r, k), cfg, s, r, k)
+            trial_seconds += float(d["wall_seconds"]) if d else 0.0
+        summary["timing"] = {"wall_seconds": wall, "trials_run": len(todo),
+                             "trials_reused": len(cells) - len(todo),
+                             "trial_seconds_total": trial_seconds,
+                             "n_jobs": None if scheduler else n_jobs, "scheduler": scheduler,
+                             "cpu_count": os.cpu_count(),
+                             "note": "timing is the only part of the summary that depends on the run; "
+                                     "the machine may be shared, so treat wall times as indicative"}
+        atomic_write_json(out / "summary.json", summary)
+    return GridResult(out, summary, len(todo), len(cells) - len(todo), wall, paths)

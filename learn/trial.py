@@ -1,0 +1,219 @@
+"""One learning trial of the paper's grid: random initial F, hill climbing, then ``bv.check``.
+
+A trial is named by (stimulus, reward, trial index) and a :class:`~learn.config.LearnConfig`;
+everything random in it comes from ``np.random.SeedSequence(cfg.base_seed,
+spawn_key=(stimulus index, reward, trial))`` (see ``REASONS["base_seed"]``), split into three
+independent streams: the initial weights, the learner's start poses and the check's basin
+sample. So a trial is reproducible bit for bit on its own (``bvlearn train --seed K`` repeats
+trial K of the grid), whatever else runs, in whatever order, in whichever process.
+
+Examples
+--------
+>>> cfg = LearnConfig(t_final=2.0, n_rollouts=2, iterations=2, basin_samples=0)
+>>> seeds = trial_seeds(cfg, "inverse-square", 1, 0)
+>>> seeds.spawn_key
+(0, 1, 0)
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from bvtheory.connection import RBF
+from bvtheory.stimulus import STIMULI, Stimulus
+from bvtheory.vehicle import Vehicle
+
+from .config import REASONS, LearnConfig
+from .learner import LearnProblem, LearnResult, get_learner
+from .rewards import get_reward
+
+#: The paper's stimuli in a FIXED order: the index is part of every trial's seed, so it must
+#: never depend on which stimuli a run selects.
+PAPER_STIMULI: tuple[str, ...] = ("inverse-square", "inverse-distance")
+#: Version of the trial JSON layout (bump when a field changes meaning).
+TRIAL_FORMAT = 1
+
+
+def stimulus_index(stimulus: str) -> int:
+    """Position of ``stimulus`` in :data:`PAPER_STIMULI` (part of the trial seed)."""
+    if stimulus not in PAPER_STIMULI:
+        raise ValueError(f"`stimulus` must be one of {list(PAPER_STIMULI)}, got {stimulus!r}")
+    return PAPER_STIMULI.index(stimulus)
+
+
+def _trial_index(trial: Any) -> int:
+    if isinstance(trial, bool) or not isinstance(trial, (int, np.integer)) or trial < 0:
+        raise ValueError(f"`trial` must be an integer >= 0, got {trial!r}")
+    return int(trial)
+
+
+def trial_seeds(cfg: LearnConfig, stimulus: str, reward: int | str, trial: int) -> np.random.SeedSequence:
+    """The trial's root ``SeedSequence(cfg.base_seed, spawn_key=(stimulus index, reward, trial))``."""
+    return np.random.SeedSequence(cfg.base_seed, spawn_key=(stimulus_index(stimulus),
+                                                             get_reward(reward).number,
+                                                             _trial_index(trial)))
+
+
+def paper_stimulus(stimulus: str) -> Stimulus:
+    """The built-in stimulus with the paper's g0 = 4, eta = 0.25."""
+    stimulus_index(stimulus)
+    return STIMULI[stimulus]()
+
+
+def check_vehicle(vehicle: Vehicle, cfg: LearnConfig, seed: int) -> Any:
+    """``bv.check`` of a learned vehicle with the trial's settings (the success criterion)."""
+    from bvtheory.checks import check
+
+    return check(vehicle, basin_samples=cfg.basin_samples, seed=seed,
+                    region_half_width=cfg.half_width)
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """One finished trial: what was learned, how, and the verdict of ``bv.check``.
+
+    Attributes
+    ----------
+    stimulus : str
+    reward : int
+    trial : int
+    config : LearnConfig
+    initial : RBF
+        The random initial network.
+    learned : RBF
+        The learned network (same centres and width).
+    result : LearnResult
+    check : dict
+        ``CheckReport.to_dict()`` of the learned vehicle.
+    seed : dict
+        base_seed, spawn_key and the check's basin seed.
+    wall_seconds : float
+        Learning + check time.
+    """
+
+    stimulus: str
+    reward: int
+    trial: int
+    config: LearnConfig
+    initial: RBF
+    learned: RBF
+    result: LearnResult
+    check: dict
+    seed: dict
+    wall_seconds: float
+
+    @property
+    def passed(self) -> bool:
+        """The check's verdict."""
+        return bool(self.check["passed"])
+
+    @property
+    def s0(self) -> float | None:
+        """The learned F's zero crossing (None if it has none in the checked range)."""
+        s0 = self.check.get("s0")
+        return None if s0 is None else float(s0)
+
+    @property
+    def vehicle(self) -> Vehicle:
+        """The learned vehicle."""
+        return Vehicle(paper_stimulus(self.stimulus), self.learned, self.config.delta, self.config.d)
+
+    def to_dict(self) -> dict:
+        """The trial JSON of ``DIR/<stimulus>/reward-<r>/trial-<k>.json`` (JSON-safe)."""
+        return {
+            "format": TRIAL_FORMAT,
+            "stimulus": self.stimulus,
+            "reward": self.reward,
+            "reward_name": get_reward(self.reward).name,
+            "trial": self.trial,
+            "config_digest": self.config.digest,
+            "seed": self.seed,
+            "connection": self.learned.to_dict(),
+            "initial_connection": self.initial.to_dict(),
+            "vehicle": {"delta": self.config.delta, "d": self.config.d},
+            "returns": self.result.returns.tolist(),
+            "weights_history": self.result.history.tolist(),
+            "learner": self.result.learner,
+            "a0": self.result.a0 if np.isfinite(self.result.a0) else None,
+            "n_rollouts": self.result.n_rollouts,
+            "passed": self.passed,
+            "s0": self.s0,
+            "reasons": list(self.check.get("reasons", [])),
+            "check": self.check,
+            "wall_seconds": self.wall_seconds,
+        }
+
+    def plot(self, path: Any = None) -> Any:
+        """The trial's figure (trajectories, F(s), returns); see :func:`learn.figures.cell_figure`."""
+        from .figures import cell_figure
+
+        return cell_figure([self.to_dict()], path)
+
+    def __str__(self) -> str:
+        verdict = "PASSED" if self.passed else "FAILED"
+        s0 = "none" if self.s0 is None else f"{self.s0:.3f}"
+        lines = [f"{self.stimulus}, reward {self.reward} ({get_reward(self.reward).name}), trial "
+                 f"{self.trial}: {verdict}, s0 = {s0} of S(0) = {self.initial.s_max:g}",
+                 f"  return {self.result.returns[0]:.4g} -> {self.result.returns[-1]:.4g} in "
+                 f"{self.result.returns.size} iterations, {self.result.n_rollouts} roll-outs, "
+                 f"{self.wall_seconds:.1f} s",
+                 f"  weights {np.array2string(self.learned.weights, precision=3)}"]
+        lines += [f"  - {r}" for r in self.check.get("reasons", [])]
+        return "\n".join(lines)
+
+
+def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
+              progress: Callable[[int, float], None] | None = None) -> TrialResult:
+    """Learn F for one (stimulus, reward, trial) and check the learned vehicle.
+
+    Parameters
+    ----------
+    stimulus : {"inverse-square", "inverse-distance"}
+        Built with the paper's g0 = 4, eta = 0.25.
+    reward : int or str
+        1-4 or a reward name (:data:`learn.rewards.REWARDS`).
+    trial : int
+        Trial index >= 0 (part of the seed).
+    cfg : LearnConfig
+    progress : callable(k, R), optional
+        Passed to the learner, called after every iteration.
+
+    Returns
+    -------
+    TrialResult
+        Initial weights U(init_low, init_high) on ``n_kernels`` centres equidistant on
+        [0, S(source)], the learner ``cfg.learner``'s result, and ``bv.check`` of the learned
+        vehicle with ``basin_samples=cfg.basin_samples``, ``region_half_width=cfg.half_width``.
+    """
+    if not isinstance(cfg, LearnConfig):
+        raise TypeError(f"`cfg` must be a LearnConfig, got {type(cfg).__name__}")
+    t0 = time.perf_counter()
+    reward_n = get_reward(reward).number
+    trial = _trial_index(trial)
+    root = trial_seeds(cfg, stimulus, reward_n, trial)
+    init_ss, learn_ss, check_ss = root.spawn(3)
+    S = paper_stimulus(stimulus)
+    w0 = np.random.default_rng(init_ss).uniform(cfg.init_low, cfg.init_high, cfg.n_kernels)
+    F0 = RBF(w0, s_max=S.peak, width=cfg.width)
+    problem = LearnProblem(S, F0, reward_n)
+    result = get_learner(cfg.learner)(problem, cfg, np.random.default_rng(learn_ss), progress)
+    F = F0.with_params(result.weights.tolist())
+    check_seed = int(check_ss.generate_state(1)[0])
+    report = check_vehicle(Vehicle(S, F, cfg.delta, cfg.d), cfg, check_seed)
+    seed = {"base_seed": cfg.base_seed, "spawn_key": list(root.spawn_key), "check_seed": check_seed}
+    return TrialResult(stimulus, reward_n, trial, cfg, F0, F, result, report.to_dict(), seed,
+                       time.perf_counter() - t0)
+
+
+def trial_dict(stimulus: str, reward: int, trial: int, cfg: LearnConfig) -> dict:
+    """``run_trial(...).to_dict()``: what a grid worker sends back (a plain, picklable dict)."""
+    return run_trial(stimulus, reward, trial, cfg).to_dict()
+
+
+__all__ = ["PAPER_STIMULI", "REASONS", "TrialResult", "check_vehicle", "paper_stimulus", "run_trial",
+           "stimulus_index", "trial_dict", "trial_seeds"]
