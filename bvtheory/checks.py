@@ -1,0 +1,448 @@
+r"""The verdict on one vehicle: does its connection F do what vehicle 3a needs (paper, section 2)?
+
+The paper asks of F: (i) the vehicle never moves backwards, F >= 0; (ii) it stops at the
+source, F(S(0)) = 0; (iii) the connection is inhibitory, F' < 0. Section 3.1 calls a learned F
+successful when it is positive, has negative slope and "becomes zero close to the stimulus
+maximum". :func:`check` turns that into a fixed criterion over the readings the vehicle meets
+when it starts in the training square [-h, h]^2 around the source (h = ``region_half_width``):
+
+* s_lo = min of S over the square (the weakest reading: a grid of :data:`SQUARE_GRID`^2 points
+  polished by L-BFGS-B; for the built-in radial stimuli this is the corner value, exactly);
+  S_top = S(source); s0 = :func:`bvtheory.attractor.zero_crossing` (F, s_lo, S_top), the first
+  sign change of F from + to -.
+* **(i) positivity**: F > 0 on [s_lo, s*), where s* is the true zero near s0. Sound
+  formulation: with a = s0 - w, b = s0 + w (w = :data:`BRACKET`), prove F > 0 on [s_lo, a],
+  F' < 0 on [a, b] and F(b) < 0. Then F has exactly one zero s* in (a, b) and F > 0 on
+  [s_lo, s*): on [a, s*) because F is strictly decreasing there and F(s*) = 0. (No s0: prove
+  F > 0 on [s_lo, S_top].)
+* **(ii) zero crossing close to the source**: s0 exists and s0 >= :data:`S0_FRACTION` x S_top:
+  the vehicle stops within the region where the stimulus is at least 3/4 of its peak. The
+  paper's learned networks for rewards 1-3 cross at s0 ~ 3 to 3.5 of S(0) = 4 (section 3.1),
+  which passes; the 0.75 was fixed before looking at any result here.
+* **(iii) monotonicity**: F' < 0 on [s_lo, s0] (no s0: on [s_lo, S_top]), proved.
+* **basin**: at least :data:`BASIN_THRESHOLD` of ``basin_samples`` start poses drawn from the
+  square (the paper's sampler, ``seed``) end at rest on the attractor
+  (:func:`bvtheory.basins`). ``basin_samples=0`` skips it.
+
+Proofs are interval-arithmetic proofs (:func:`bvtheory.intervals.prove_sign`); a failed one
+comes with a counterexample point where the claim is false, or says it is undecided. The
+attractor and the local stability verdict are reported for information; they do not enter
+``passed``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .intervals import Proof, prove_sign
+from .model import MODELS
+from .sampling import DEFAULT_HALF_WIDTH
+from .vehicle import Vehicle
+
+#: (ii): s0 must be at least this fraction of S(source) (fixed before looking at results).
+S0_FRACTION = 0.75
+#: basin: at least this fraction of the sampled start poses must reach the attractor.
+BASIN_THRESHOLD = 0.9
+#: Default number of start poses for the basin condition.
+DEFAULT_BASIN_SAMPLES = 200
+#: Half-width w of the bracket [s0 - w, s0 + w] that (i) proves contains the one true zero of F.
+#: 1e-7 stimulus units is far below anything a vehicle can resolve and far above the 1e-14 to
+#: which zero_crossing locates s0, so F(s0 + w) is clearly negative for any F' not ~ 0 at s0.
+BRACKET = 1e-7
+#: Grid points per side of the square on which the smallest reading s_lo is searched.
+SQUARE_GRID = 201
+
+CONDITIONS = ("positivity", "zero_crossing", "monotonicity", "basin")
+_LABELS = {"positivity": "(i)   positivity", "zero_crossing": "(ii)  zero crossing",
+           "monotonicity": "(iii) monotonicity", "basin": "basin"}
+
+
+def _finite_or_none(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def _clean(obj: Any) -> Any:
+    """Recursively make ``obj`` JSON-safe: NaN/inf -> None, numpy scalars/arrays -> Python."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        return _finite_or_none(float(obj))
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    return obj
+
+
+@dataclass(frozen=True, eq=False)
+class CheckReport:
+    """Result of :func:`check`.
+
+    Attributes
+    ----------
+    passed : bool
+        (i), (ii), (iii) and, if sampled, the basin condition hold.
+    conditions : dict
+        name -> {"passed", "claim", "interval", "margin", "certificate" or "counterexample",
+        "reason"} for "positivity", "zero_crossing", "monotonicity", "basin".
+    s0, s_lo, s_top : float or None
+        Zero crossing, weakest reading in the square, S(source).
+    distance_to_peak : float or None
+        S_top - s0.
+    attractor : dict or None
+        :meth:`bvtheory.Attractor.to_dict` (informational), or {"error": ...}.
+    stability : dict or None
+        :meth:`bvtheory.LocalStability.to_dict` (informational), or {"error": ...}.
+    basin_fraction : float or None
+        Fraction of sampled start poses that reach the attractor (None if not sampled).
+    reasons : list of str
+        One sentence per failed condition, or one "all conditions hold" line.
+    """
+
+    passed: bool
+    conditions: dict
+    s0: float | None
+    s_lo: float | None
+    s_top: float
+    distance_to_peak: float | None
+    attractor: dict | None
+    stability: dict | None
+    basin_fraction: float | None
+    reasons: list
+    model: str = "two-sensor"
+    settings: dict = field(default_factory=dict)
+    vehicle: Vehicle | None = field(default=None, repr=False)
+    basins: Any = field(default=None, repr=False)
+
+    def to_dict(self) -> dict:
+        """JSON-safe (``json.dumps(report.to_dict(), allow_nan=False)`` works)."""
+        return _clean({"passed": self.passed, "model": self.model, "s0": self.s0, "s_lo": self.s_lo,
+                       "s_top": self.s_top, "distance_to_peak": self.distance_to_peak,
+                       "basin_fraction": self.basin_fraction, "conditions": self.conditions,
+                       "reasons": list(self.reasons), "attractor": self.attractor,
+                       "stability": self.stability, "settings": self.settings,
+                       "vehicle": self.vehicle.to_dict() if self.vehicle is not None else None})
+
+    def __str__(self) -> str:
+        st = self.settings
+        lines = [f"bv.check: {'PASSED' if self.passed else 'FAILED'}  ({self.model} model, square half-width "
+                 f"{st.get('region_half_width', float('nan')):g} around the source)"]
+        if self.s_lo is not None:
+            lines.append(f"  readings in the square: s_lo = {self.s_lo:.6g} ... S(source) = {self.s_top:.6g}; "
+                         + (f"s0 = {self.s0:.6g} (S(source) - s0 = {self.distance_to_peak:.3g})"
+                            if self.s0 is not None else "no zero crossing s0"))
+        for name in CONDITIONS:
+            c = self.conditions.get(name)
+            if c is None:
+                continue
+            mark = "skip" if c.get("skipped") else ("PASS" if c["passed"] else "FAIL")
+            lines.append(f"  {_LABELS[name]:<20} {mark}  {c['reason']}")
+        if self.attractor is not None:
+            a = self.attractor
+            lines.append(f"  attractor: {a.get('kind', '?')}"
+                         + (f", radius {a['radius']:.6g}" if a.get("radius") is not None else "")
+                         + (f" - {a['reason']}" if a.get("reason") else f" - {a.get('error', '')}"))
+        if self.stability is not None:
+            s = self.stability
+            lines.append(f"  local stability ({s.get('model', 'continuous')}): {s.get('verdict', 'error')} - "
+                         f"{s.get('reason', s.get('error', ''))}")
+        lines.append("reasons:")
+        lines.extend(f"  - {r}" for r in self.reasons)
+        return "\n".join(lines)
+
+    def plot(self, ax: Any = None, **kwargs: Any) -> Any:
+        """The basin map if the basins were sampled, else the attractor; returns the axes."""
+        if self.basins is not None:
+            return self.basins.plot(ax=ax, **kwargs)
+        from .attractor import attractor
+
+        if self.vehicle is None:
+            raise ValueError("this report has no vehicle to draw")
+        return attractor(self.vehicle, self.model).plot(ax=ax, **kwargs)
+
+
+# ------------------------------------------------------------------------ the pieces
+
+
+def weakest_reading(stimulus: Any, half_width: float) -> float:
+    """min of S over the square [xs - h, xs + h] x [ys - h, ys + h] around the source.
+
+    A :data:`SQUARE_GRID`^2 grid (corners included), then L-BFGS-B inside the square from the
+    three lowest grid points.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> round(weakest_reading(bv.inverse_square(), 5.0), 12)   # the corner: 4 / (1 + 0.25 * 50)
+    0.296296296296
+    """
+    from scipy.optimize import minimize
+
+    cx, cy = stimulus.source
+    g = np.linspace(-half_width, half_width, SQUARE_GRID)
+    xx, yy = np.meshgrid(cx + g, cy + g)
+    with np.errstate(all="ignore"):
+        vals = stimulus.value(xx, yy)
+    if not np.all(np.isfinite(vals)):
+        raise ValueError("the stimulus is not finite everywhere in the square")
+    best = float(vals.min())
+    bounds = [(cx - half_width, cx + half_width), (cy - half_width, cy + half_width)]
+    for i in np.argsort(vals, axis=None)[:3]:
+        x0 = np.array([xx.flat[i], yy.flat[i]])
+        res = minimize(lambda p: float(stimulus.value(p[0], p[1])), x0,
+                       jac=lambda p: stimulus.gradient(p[0], p[1]), method="L-BFGS-B", bounds=bounds)
+        if np.isfinite(res.fun):
+            best = min(best, float(res.fun))
+    return best
+
+
+def _proof_entry(proof: Proof, passed: bool | None = None, reason: str | None = None) -> dict:
+    entry = {"passed": proof.proved if passed is None else passed, "claim": proof.claim,
+             "interval": [proof.lo, proof.hi], "margin": proof.margin, "reason": reason or proof.reason}
+    if proof.proved:
+        entry["certificate"] = {k: v for k, v in proof.certificate.items() if k != "boxes"}
+    else:
+        entry["counterexample"] = proof.counterexample
+        entry["counterexample_value"] = proof.counterexample_value
+        entry["undecided"] = [list(b) for b in proof.undecided]
+    return entry
+
+
+def _failed(reason: str, interval: list | None = None) -> dict:
+    return {"passed": False, "claim": None, "interval": interval, "margin": None, "reason": reason}
+
+
+def _positivity(F: Any, s_lo: float, s_top: float, s0: float | None) -> dict:
+    if s0 is None:
+        p = prove_sign(F, s_lo, s_top, sign=+1)
+        if p.proved:
+            return _proof_entry(p, reason=f"F > 0 on [s_lo, S(source)] = [{s_lo:.6g}, {s_top:.6g}] (proved, "
+                                          f"min F >= {p.margin:.3g}): the vehicle always moves forward")
+        return _proof_entry(p, reason=_counter_sentence("F > 0", p, s_lo, s_top, "moves backwards or stops"))
+    a, b = s0 - BRACKET, s0 + BRACKET
+    parts = []
+    if a > s_lo:
+        low = prove_sign(F, s_lo, a, sign=+1)
+        if not low.proved:
+            return _proof_entry(low, reason=_counter_sentence("F > 0", low, s_lo, a, "moves backwards or stops"))
+        parts.append(low)
+    slope = prove_sign(F, max(a, s_lo), b, sign=-1, derivative=1)
+    after = prove_sign(F, b, b, sign=-1)
+    if not (slope.proved and after.proved):
+        bad = slope if not slope.proved else after
+        entry = _proof_entry(bad, passed=False,
+                             reason=(f"F > 0 could not be proved up to the zero: near s0 = {s0:.10g}, "
+                                     f"{bad.claim} is not provable (a flat or touching zero?); "
+                                     + (f"F > 0 is proved on [{s_lo:.6g}, s0 - {BRACKET:g}] only" if parts else "")))
+        entry["interval"] = [s_lo, s0]
+        return entry
+    margin = parts[0].margin if parts else None
+    n_boxes = sum(len(p.boxes) for p in (*parts, slope, after))
+    return {"passed": True, "claim": f"F(s) > 0 for s in [{s_lo:.10g}, s*), s* the only zero of F in "
+                                     f"[{a:.10g}, {b:.10g}]",
+            "interval": [s_lo, s0], "margin": margin,
+            "certificate": {"method": "F > 0 on [s_lo, s0 - w], F' < 0 on [s0 - w, s0 + w], F(s0 + w) < 0; "
+                                      "mpmath.iv interval proofs", "bracket": [a, b], "n_boxes": n_boxes,
+                            "min_F_below_bracket": margin, "max_slope_in_bracket": slope.margin,
+                            "F_after_bracket": after.margin},
+            "reason": f"F > 0 on [s_lo, s0) = [{s_lo:.6g}, {s0:.6g}) (proved; the zero is the only one in "
+                      f"s0 +- {BRACKET:g}, where F' <= {slope.margin:.3g}): the vehicle moves forward until it "
+                      "reaches s0"}
+
+
+def _counter_sentence(what: str, p: Proof, lo: float, hi: float, consequence: str) -> str:
+    if p.counterexample is not None:
+        v = p.counterexample_value or (float("nan"), float("nan"))
+        name = "F'" if p.derivative else "F"
+        return (f"{what} fails on [{lo:.6g}, {hi:.6g}]: {name}({p.counterexample:.10g}) is in [{v[0]:.3g}, "
+                f"{v[1]:.3g}] (interval evaluation), so there the vehicle {consequence}")
+    return f"{what} could not be proved on [{lo:.6g}, {hi:.6g}]: {p.reason}"
+
+
+def _zero_crossing_condition(F: Any, s_lo: float, s_top: float, s0: float | None) -> dict:
+    need = S0_FRACTION * s_top
+    interval = [need, s_top]
+    if s0 is None:
+        from .attractor import zero_crossings
+
+        ups = [c.s for c in zero_crossings(F, s_lo, s_top) if c.direction == "up"]
+        f_top = float(F(s_top))
+        if ups:
+            why = (f"F changes sign only from - to + on [s_lo, S(source)] (at s = {ups[0]:.6g}): it increases "
+                   "through zero, the vehicle never stops in front of the source (vehicle 3b-like)")
+        elif f_top > 0:
+            why = (f"F never reaches zero on [s_lo, S(source)] = [{s_lo:.6g}, {s_top:.6g}] (F(S(source)) = "
+                   f"{f_top:.3g} > 0): the vehicle never stops, it runs through the source")
+        else:
+            why = (f"F is never positive on [s_lo, S(source)] (F(S(source)) = {f_top:.3g}): the vehicle never "
+                   "moves forward towards the source")
+        return {"passed": False, "claim": f"s0 >= {S0_FRACTION:g} * S(source) = {need:.6g}", "interval": interval,
+                "margin": None, "reason": why}
+    ok = s0 >= need
+    return {"passed": bool(ok), "claim": f"s0 >= {S0_FRACTION:g} * S(source) = {need:.6g}", "interval": interval,
+            "margin": s0 - need,
+            "reason": (f"s0 = {s0:.6g} >= {S0_FRACTION:g} * S(source) = {need:.6g}: the vehicle stops where the "
+                       f"stimulus is at least {S0_FRACTION:.0%} of its peak" if ok else
+                       f"s0 = {s0:.6g} < {S0_FRACTION:g} * S(source) = {need:.6g}: the vehicle stops too far from "
+                       f"the source, where the stimulus is only {s0 / s_top:.0%} of its peak")}
+
+
+def _monotonicity(F: Any, s_lo: float, s_top: float, s0: float | None) -> dict:
+    hi = s_top if s0 is None else s0
+    if hi <= s_lo:
+        hi = s_lo
+    p = prove_sign(F, s_lo, hi, sign=-1, derivative=1)
+    if p.proved:
+        return _proof_entry(p, reason=f"F' < 0 on [{s_lo:.6g}, {'S(source)' if s0 is None else 's0'}] = "
+                                      f"[{s_lo:.6g}, {hi:.6g}] (proved, max F' <= {p.margin:.3g})")
+    return _proof_entry(p, reason=_counter_sentence("F' < 0", p, s_lo, hi,
+                                                    "turns away from the stimulus (inhibition reversed)"))
+
+
+def _basin_condition(vehicle: Vehicle, n: int, region: float, t_final: float | None, seed: Any,
+                     model: str) -> tuple[dict, Any]:
+    from .basins import basins
+
+    b = basins(vehicle, n=n, region=region, t_final=t_final, seed=seed, model=model)
+    frac = b.fractions["attractor"]
+    lo, hi = b.intervals["attractor"]
+    ok = frac >= BASIN_THRESHOLD
+    others = ", ".join(f"{c} {b.fractions[c]:.0%}" for c in ("left", "moving", "elsewhere", "nonfinite")
+                       if b.counts[c])
+    reason = (f"{frac:.1%} of {b.n} start poses from the square (seed {seed}) reach the attractor "
+              f"(95%: {lo:.1%} - {hi:.1%}); needed {BASIN_THRESHOLD:.0%}"
+              + (f"; the others: {others}" if others else ""))
+    if b.attractor.kind == "none":
+        reason += f"; there is no rest set in the {model} model ({b.attractor.reason})"
+    return ({"passed": bool(ok), "claim": f"fraction reaching the attractor >= {BASIN_THRESHOLD:g}",
+             "interval": [lo, hi], "margin": frac - BASIN_THRESHOLD, "reason": reason,
+             "counts": b.counts, "fractions": b.fractions, "t_final": b.t_final, "n": b.n}, b)
+
+
+def _guard(fn: Any, *args: Any, what: str) -> dict:
+    """Run one condition; an analysis failure becomes a failed condition with the reason."""
+    try:
+        return fn(*args)
+    except Exception as exc:  # noqa: BLE001 - check() must answer, not raise, on a valid vehicle
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        return _failed(f"{what} could not be analysed: {type(exc).__name__}: {first}")
+
+
+def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
+          basin_samples: int = DEFAULT_BASIN_SAMPLES, t_final: float | None = None,
+          seed: int | np.random.Generator | None = 0, model: str = "two-sensor") -> CheckReport:
+    """Check a vehicle's connection against the paper's conditions (see the module docstring).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    region_half_width : float
+        Half-width h of the training square around the source, > 0 (the paper's square).
+    basin_samples : int
+        Start poses for the basin condition, >= 0; 0 skips it.
+    t_final : float, optional
+        End time of the basin roll-outs (default :data:`bvtheory.basins.DEFAULT_T_FINAL`).
+    seed : int or numpy.random.Generator
+        Seed of the basin's start poses.
+    model : {"two-sensor", "continuous"}
+        Model of the attractor and the basin roll-outs.
+
+    Returns
+    -------
+    CheckReport
+        ``.passed``, ``.reasons``, ``.conditions``, ``.to_dict()``; ``str(report)`` reads.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> rep = check(bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.5)), basin_samples=0)
+    >>> rep.passed, rep.s0
+    (True, 3.5)
+    >>> check(bv.Vehicle(bv.inverse_square(), bv.linear(s0=2.0)), basin_samples=0).reasons[0][:9]
+    's0 = 2 < '
+    """
+    if not isinstance(vehicle, Vehicle):
+        raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
+    if isinstance(region_half_width, bool) or not isinstance(region_half_width, (int, float, np.floating,
+                                                                                 np.integer)):
+        raise TypeError(f"`region_half_width` must be a number, got {region_half_width!r}")
+    if not math.isfinite(region_half_width) or region_half_width <= 0:
+        raise ValueError(f"`region_half_width` must be a finite number > 0, got {region_half_width!r}")
+    if isinstance(basin_samples, bool) or not isinstance(basin_samples, (int, np.integer)):
+        raise TypeError(f"`basin_samples` must be an integer, got {basin_samples!r}")
+    if basin_samples < 0:
+        raise ValueError(f"`basin_samples` must be >= 0, got {basin_samples}")
+    if model not in MODELS:
+        raise ValueError(f"`model` must be one of {sorted(MODELS)}, got {model!r}")
+    if t_final is not None:
+        if isinstance(t_final, bool) or not isinstance(t_final, (int, float, np.floating, np.integer)):
+            raise TypeError(f"`t_final` must be a number, got {t_final!r}")
+        if not math.isfinite(t_final) or t_final <= 0:
+            raise ValueError(f"`t_final` must be a finite number > 0, got {t_final!r}")
+    region = float(region_half_width)
+    F, S = vehicle.connection, vehicle.stimulus
+    s_top = S.peak
+    settings = {"region_half_width": region, "basin_samples": int(basin_samples), "t_final": t_final,
+                "seed": seed if isinstance(seed, (int, type(None))) else repr(seed), "model": model,
+                "s0_fraction": S0_FRACTION, "basin_threshold": BASIN_THRESHOLD, "bracket": BRACKET}
+    conditions: dict[str, dict] = {}
+    s_lo: float | None = None
+    s0: float | None = None
+    try:
+        s_lo = weakest_reading(S, region)
+        if not s_lo < s_top:
+            raise ValueError(f"the stimulus is constant over the square (s_lo = {s_lo:g} = S(source))")
+        from .attractor import zero_crossing
+
+        s0 = zero_crossing(F, s_lo, s_top)
+    except Exception as exc:  # noqa: BLE001
+        msg = f"the readings in the square could not be analysed: {type(exc).__name__}: {exc}"
+        for name in ("positivity", "zero_crossing", "monotonicity"):
+            conditions[name] = _failed(msg)
+    if s_lo is not None and not conditions:
+        conditions["positivity"] = _guard(_positivity, F, s_lo, s_top, s0, what="(i) positivity")
+        conditions["zero_crossing"] = _guard(_zero_crossing_condition, F, s_lo, s_top, s0, what="(ii) zero crossing")
+        conditions["monotonicity"] = _guard(_monotonicity, F, s_lo, s_top, s0, what="(iii) monotonicity")
+    bas = None
+    basin_fraction = None
+    if basin_samples > 0:
+        try:
+            conditions["basin"], bas = _basin_condition(vehicle, int(basin_samples), region, t_final, seed, model)
+            basin_fraction = bas.fractions["attractor"]
+        except Exception as exc:  # noqa: BLE001
+            conditions["basin"] = _failed(f"the basin could not be sampled: {type(exc).__name__}: {exc}")
+    else:
+        conditions["basin"] = {"passed": None, "skipped": True, "claim": None, "interval": None, "margin": None,
+                               "reason": "not sampled (basin_samples=0); `passed` uses (i)-(iii) only"}
+    att: dict | None
+    try:
+        from .attractor import attractor
+
+        att = attractor(vehicle, model).to_dict()
+    except Exception as exc:  # noqa: BLE001
+        att = {"error": f"{type(exc).__name__}: {exc}"}
+    stab: dict | None
+    try:
+        from .stability import local_stability
+
+        stab = local_stability(vehicle).to_dict()
+    except Exception as exc:  # noqa: BLE001
+        stab = {"error": f"{type(exc).__name__}: {exc}"}
+    judged = [c for c in conditions.values() if not c.get("skipped")]
+    passed = bool(judged) and all(c["passed"] for c in judged)
+    reasons = [c["reason"] for c in judged if not c["passed"]]
+    if passed:
+        reasons = ["all conditions hold: (i) F > 0 below s0, (ii) s0 close to the peak, (iii) F' < 0, "
+                   + ("and the basin" if basin_samples > 0 else "(basin not sampled: basin_samples=0)")]
+    return CheckReport(passed, conditions, s0, s_lo, s_top, None if s0 is None else s_top - s0, att, stab,
+                       basin_fraction, reasons, model, settings, vehicle, bas)

@@ -1,0 +1,160 @@
+"""bv.check: the paper's conditions on F, proved or refuted, on vehicles whose verdict is known."""
+
+import json
+
+import numpy as np
+import pytest
+
+import bvtheory as bv
+from bvtheory.checks import BASIN_THRESHOLD, S0_FRACTION, check, weakest_reading
+
+#: d = delta / 10: a vehicle that turns fast enough for every start pose of the paper's square
+#: to come back (with the default delta = d about 29% leave, see tests/test_basins.py).
+FAST_TURNING = {"delta": 0.2, "d": 0.02}
+#: The weakest reading in the square |x|, |y| <= 5: the corner, S = 4 / (1 + 0.25 * 50).
+S_LO = 4 / 13.5
+#: The staircase RBF of tests/test_intervals.py: F' > 0 only on (0.33855, 0.33883).
+STAIRCASE_WIDTH = 0.21397458117368612
+SLIVER = (0.33855, 0.33883)
+
+
+def vehicle(F, **geometry):
+    return bv.Vehicle(bv.inverse_square(), F, **(geometry or FAST_TURNING))
+
+
+def assert_json_safe(rep):
+    text = json.dumps(rep.to_dict(), allow_nan=False)
+    assert json.loads(text)["passed"] == rep.passed
+
+
+def test_weakest_reading_is_the_corner():
+    assert weakest_reading(bv.inverse_square(), 5.0) == pytest.approx(S_LO, rel=1e-12)
+    # an off-centre source: the square moves with it
+    assert weakest_reading(bv.inverse_square(centre=(2.0, -1.0)), 5.0) == pytest.approx(S_LO, rel=1e-12)
+
+
+def test_linear_3_5_passes_with_basin():
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=100)
+    assert rep.passed, rep.reasons
+    assert rep.s0 == 3.5 and rep.distance_to_peak == 0.5 and rep.s_lo == pytest.approx(S_LO)
+    c = rep.conditions
+    assert c["monotonicity"]["margin"] == -1.0  # F' = -1 exactly
+    assert c["zero_crossing"]["margin"] == pytest.approx(3.5 - S0_FRACTION * 4)
+    assert "certificate" in c["positivity"] and "certificate" in c["monotonicity"]
+    assert rep.basin_fraction == 1.0 >= BASIN_THRESHOLD
+    assert rep.reasons == [r for r in rep.reasons if r.startswith("all conditions hold")]
+    assert rep.attractor["kind"] == "curve"
+    assert_json_safe(rep)
+
+
+def test_linear_3_5_default_geometry_fails_only_the_basin():
+    rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100)
+    assert not rep.passed
+    assert [k for k, c in rep.conditions.items() if not c["passed"]] == ["basin"]
+    assert 0.6 < rep.basin_fraction < 0.85 and "left" in rep.reasons[0]
+
+
+def test_linear_4_passes_conditions_and_continuous_basin():
+    F = bv.linear(s0=4.0)
+    rep = check(vehicle(F), basin_samples=0)
+    assert rep.passed and rep.s0 == 4.0 and rep.distance_to_peak == 0.0
+    assert "basin not sampled" in rep.reasons[0]
+    assert check(vehicle(F), basin_samples=50, model="continuous").passed
+    # the two-sensor vehicle cannot rest at the source (its sensors never both read 4)
+    two = check(vehicle(F), basin_samples=50)
+    assert not two.passed and two.conditions["basin"]["passed"] is False
+    assert "no rest set" in two.conditions["basin"]["reason"]
+
+
+def test_never_zero_fails_ii_with_reason():
+    rep = check(vehicle(bv.linear(s0=5.0)), basin_samples=0)
+    assert not rep.passed and rep.s0 is None
+    assert rep.conditions["positivity"]["passed"] and rep.conditions["monotonicity"]["passed"]
+    assert not rep.conditions["zero_crossing"]["passed"]
+    assert len(rep.reasons) == 1 and "never reaches zero" in rep.reasons[0]
+    assert_json_safe(rep)
+
+
+def test_vehicle_3b_fails_iii_with_counterexample():
+    F = bv.linear(s0=3.0, k=-1.0)  # F = s - 3, increasing
+    rep = check(vehicle(F), basin_samples=0)
+    mono = rep.conditions["monotonicity"]
+    assert not rep.passed and not mono["passed"]
+    s = mono["counterexample"]
+    assert S_LO <= s <= 4.0 and F.derivative(s) > 0 and mono["counterexample_value"][0] > 0
+    assert any("F' < 0 fails" in r for r in rep.reasons)
+
+
+def test_sliver_rbf_fails_iii_in_the_sliver():
+    F = bv.RBF(3.5 - np.linspace(0, 4, 10), s_max=4.0, width=STAIRCASE_WIDTH)
+    rep = check(vehicle(F), basin_samples=0)
+    mono = rep.conditions["monotonicity"]
+    assert not rep.passed and not mono["passed"]
+    assert SLIVER[0] < mono["counterexample"] < SLIVER[1]
+    assert rep.conditions["positivity"]["passed"] and rep.conditions["zero_crossing"]["passed"]
+    assert len(rep.reasons) == 1 and "0.338" in rep.reasons[0]
+
+
+def test_default_width_rbf_rises_at_the_low_edge():
+    # weights 3.5 - c_i with the default width (the centre spacing): the kernel sum is smaller
+    # near s = 0 (no kernels to the left), so F rises up to s ~ 0.4, past s_lo = 0.296
+    F = bv.RBF(3.5 - np.linspace(0, 4, 10), s_max=4.0)
+    rep = check(vehicle(F), basin_samples=0)
+    cex = rep.conditions["monotonicity"]["counterexample"]
+    assert not rep.passed and S_LO <= cex < 0.45 and F.derivative(cex) > 0
+
+
+def test_s0_2_fails_ii():
+    rep = check(vehicle(bv.linear(s0=2.0)), basin_samples=0)
+    assert not rep.passed and rep.s0 == 2.0
+    assert [k for k, c in rep.conditions.items() if c["passed"] is False] == ["zero_crossing"]
+    assert rep.conditions["zero_crossing"]["margin"] == pytest.approx(2.0 - 3.0)
+    assert "50% of its peak" in rep.reasons[0]
+
+
+def test_negative_sliver_below_s0_fails_i():
+    # (4 (s - 1.7)^2 - 1e-9)(3.5 - s) is negative on 1.7004 +- 1.6e-5 only: the vehicle would stop
+    # there. The zero-crossing scan (a grid, spacing 9e-4) misses the dip and reports s0 = 3.5,
+    # but the positivity proof on [s_lo, s0) finds it
+    F = bv.Connection.from_expr("(4*(s - 1.7004)**2 - 1e-9)*(3.5 - s)")
+    rep = check(vehicle(F), basin_samples=0)
+    assert rep.s0 == pytest.approx(3.5)
+    pos = rep.conditions["positivity"]
+    assert not rep.passed and not pos["passed"]
+    assert abs(pos["counterexample"] - 1.7004) < 1.6e-5 and F(pos["counterexample"]) < 0
+    assert any("F > 0 fails" in r for r in rep.reasons)
+
+
+def test_str_is_readable():
+    text = str(check(vehicle(bv.linear(s0=3.0, k=-1.0)), basin_samples=0))
+    lines = text.splitlines()
+    assert lines[0].startswith("bv.check: FAILED")
+    assert any(line.strip().startswith("(iii) monotonicity") and "FAIL" in line for line in lines)
+    assert "reasons:" in lines
+
+
+def test_analysis_failure_becomes_a_failed_condition():
+    # atan2 cannot be bounded by the interval prover: check answers, with the reason
+    F = bv.Connection.from_expr("atan2(1, s) - 0.5")
+    rep = check(vehicle(F), basin_samples=0)
+    assert not rep.passed
+    assert any("could not be analysed" in c["reason"] for c in rep.conditions.values())
+    assert_json_safe(rep)
+
+
+@pytest.mark.parametrize("kwargs, exc, match", [
+    ({"basin_samples": -1}, ValueError, "`basin_samples`"),
+    ({"basin_samples": 1.5}, TypeError, "`basin_samples`"),
+    ({"region_half_width": 0.0}, ValueError, "`region_half_width`"),
+    ({"region_half_width": float("inf")}, ValueError, "`region_half_width`"),
+    ({"model": "three-sensor"}, ValueError, "`model`"),
+    ({"t_final": -1.0}, ValueError, "`t_final`"),
+])
+def test_rejects_nonsense(kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        check(vehicle(bv.linear(s0=3.5)), **kwargs)
+
+
+def test_rejects_non_vehicle():
+    with pytest.raises(TypeError, match="`vehicle`"):
+        check(bv.linear(s0=3.5))
