@@ -75,7 +75,7 @@ class Connection(ABC):
     def from_dict(cls, data: dict) -> Connection:
         """Rebuild from :meth:`to_dict` output, validating every field."""
 
-    def with_params(self, params: Sequence[float]) -> Connection:
+    def with_params(self, params: Sequence[float] | np.ndarray) -> Connection:
         """The same kind of connection with other parameter values."""
         raise NotImplementedError(f"{type(self).__name__} has no free parameters")
 
@@ -267,7 +267,7 @@ class RBF(Connection):
     def structure_key(self) -> tuple:
         return (self.kind, tuple(self._c.tolist()), self._width)
 
-    def with_params(self, params: Sequence[float]) -> RBF:
+    def with_params(self, params: Sequence[float] | np.ndarray) -> RBF:
         return RBF(params, centres=self._c, width=self._width)
 
     def basis(self, s: Any) -> np.ndarray:
@@ -586,7 +586,7 @@ class Monotone(Connection):
     def structure_key(self) -> tuple:
         return (self.kind, tuple(self._c.tolist()), self._width, self._positive, self._range, self._fixed)
 
-    def with_params(self, params: Sequence[float]) -> Monotone:
+    def with_params(self, params: Sequence[float] | np.ndarray) -> Monotone:
         p = _finite_array("params", params)
         n = self._c.size
         if p.size != self.n_params:

@@ -73,6 +73,10 @@ REASONS: dict[str, str] = {
                 "the weights to O(10) and the return collapsed in 2 of 5 trial runs",
     "learner": "the paper's: central finite differences of the sampled return (eq. 6); other "
                "entries of learn.learner.LEARNERS can be selected here",
+    "family": "the paper's RBF network (eq. 4); 'monotone' is valid by construction (bv.Monotone, "
+              "s* learned below the two-sensor rest limit; learn.learners.initial_connection)",
+    "noise": "not in the paper (future work there): intensity sigma of additive white noise on both "
+             "sensor readings during training (bv.SensorNoise; 0 = the paper's noise-free sensors)",
     "init_low": "paper: 'random initialisations'; weights uniform in [init_low, init_high]",
     "init_high": "U(0, 1): F starts positive, so the vehicle moves forward and earns reward "
                  "(a vehicle that starts backwards earns none and has a zero gradient)",
@@ -138,6 +142,10 @@ class LearnConfig:
         Root of every seed.
     learner : str
         Key of :data:`learn.learner.LEARNERS` ("fd": central differences).
+    family : str
+        "rbf" (the paper's network) or "monotone" (valid by construction).
+    noise : float
+        Sensor-noise intensity during training (0: none).
     """
 
     dt: float = PAPER_DT
@@ -159,8 +167,16 @@ class LearnConfig:
     basin_samples: int = 64
     base_seed: int = 0
     learner: str = "fd"
+    family: str = "rbf"
+    noise: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.family not in ("rbf", "monotone"):
+            raise ValueError(f"`family` must be 'rbf' or 'monotone', got {self.family!r}")
+        nz = self.noise
+        if isinstance(nz, bool) or not isinstance(nz, (int, float)) or not math.isfinite(nz) or nz < 0:
+            raise ValueError(f"`noise` must be a finite number >= 0, got {nz!r}")
+        object.__setattr__(self, "noise", float(nz))
         if not isinstance(self.learner, str) or not self.learner:
             raise ValueError(f"`learner` must be a non-empty string (a key of learn.learner.LEARNERS), "
                              f"got {self.learner!r}")

@@ -42,7 +42,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from bvtheory.connection import RBF
+from bvtheory.connection import Connection
 from bvtheory.sampling import sample_start_poses
 from bvtheory.stimulus import Stimulus
 
@@ -69,14 +69,15 @@ class LearnProblem:
     """
 
     stimulus: Stimulus
-    connection: RBF
+    connection: Connection
     reward: int | str
 
     def __post_init__(self) -> None:
         if not isinstance(self.stimulus, Stimulus):
             raise TypeError(f"`stimulus` must be a Stimulus, got {type(self.stimulus).__name__}")
-        if not isinstance(self.connection, RBF):
-            raise TypeError(f"`connection` must be an RBF, got {type(self.connection).__name__}")
+        if not isinstance(self.connection, Connection) or self.connection.n_params == 0:
+            raise TypeError(f"`connection` must be a Connection with parameters (RBF, Monotone), got "
+                            f"{type(self.connection).__name__}")
         object.__setattr__(self, "reward", get_reward(self.reward).number)
 
     @property
@@ -86,7 +87,8 @@ class LearnProblem:
 
     def returns(self, cfg: LearnConfig, n_vectors: int) -> Any:
         """The CasADi return ``R(W[N, n_vectors], poses0[3, M], delta, d) -> (1, n_vectors)``."""
-        return return_function(self.stimulus, self.connection, self.reward, t_final=cfg.t_final,
+        return return_function(self.stimulus, self.connection,  # type: ignore[arg-type]  # RBF-typed for now
+                               self.reward, t_final=cfg.t_final,
                                dt=cfg.dt, n_poses=cfg.n_rollouts, n_weights=n_vectors, a=cfg.a,
                                epsilon=cfg.epsilon)
 
@@ -203,7 +205,7 @@ def learn_fd(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
     """
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"`rng` must be a numpy.random.Generator, got {type(rng).__name__}")
-    w = np.array(problem.connection.weights, float)
+    w = np.array(problem.connection.params, float)
     n = w.size
     history = [w.copy()]
     returns = np.empty(cfg.iterations)
@@ -240,6 +242,8 @@ LEARNERS: dict[str, Learner] = {"fd": learn_fd}
 
 def get_learner(name: str) -> Learner:
     """A learner of :data:`LEARNERS` by name."""
+    from . import learners  # noqa: F401  (registers "exact", "cma", "random")
+
     if name not in LEARNERS:
         raise ValueError(f"`learner` must be one of {sorted(LEARNERS)}, got {name!r}")
     return LEARNERS[name]

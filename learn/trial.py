@@ -24,12 +24,13 @@ from typing import Any
 
 import numpy as np
 
-from bvtheory.connection import RBF
+from bvtheory.connection import Connection
 from bvtheory.stimulus import STIMULI, Stimulus
 from bvtheory.vehicle import Vehicle
 
 from .config import REASONS, LearnConfig
 from .learner import LearnProblem, LearnResult, get_learner
+from .learners import initial_connection
 from .rewards import get_reward
 
 #: The paper's stimuli in a FIXED order: the index is part of every trial's seed, so it must
@@ -83,9 +84,9 @@ class TrialResult:
     reward : int
     trial : int
     config : LearnConfig
-    initial : RBF
+    initial : Connection
         The random initial network.
-    learned : RBF
+    learned : Connection
         The learned network (same centres and width).
     result : LearnResult
     check : dict
@@ -100,8 +101,8 @@ class TrialResult:
     reward: int
     trial: int
     config: LearnConfig
-    initial: RBF
-    learned: RBF
+    initial: Connection
+    learned: Connection
     result: LearnResult
     check: dict
     seed: dict
@@ -158,11 +159,11 @@ class TrialResult:
         verdict = "PASSED" if self.passed else "FAILED"
         s0 = "none" if self.s0 is None else f"{self.s0:.3f}"
         lines = [f"{self.stimulus}, reward {self.reward} ({get_reward(self.reward).name}), trial "
-                 f"{self.trial}: {verdict}, s0 = {s0} of S(0) = {self.initial.s_max:g}",
+                 f"{self.trial}: {verdict}, s0 = {s0} of S(0) = {paper_stimulus(self.stimulus).peak:g}",
                  f"  return {self.result.returns[0]:.4g} -> {self.result.returns[-1]:.4g} in "
                  f"{self.result.returns.size} iterations, {self.result.n_rollouts} roll-outs, "
                  f"{self.wall_seconds:.1f} s",
-                 f"  weights {np.array2string(self.learned.weights, precision=3)}"]
+                 f"  weights {np.array2string(self.learned.params, precision=3)}"]
         lines += [f"  - {r}" for r in self.check.get("reasons", [])]
         return "\n".join(lines)
 
@@ -198,9 +199,15 @@ def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
     root = trial_seeds(cfg, stimulus, reward_n, trial)
     init_ss, learn_ss, check_ss = root.spawn(3)
     S = paper_stimulus(stimulus)
-    w0 = np.random.default_rng(init_ss).uniform(cfg.init_low, cfg.init_high, cfg.n_kernels)
-    F0 = RBF(w0, s_max=S.peak, width=cfg.width)
+    F0 = initial_connection(cfg, S, np.random.default_rng(init_ss))  # cfg.family; RBF: U(init_low, init_high)
     problem = LearnProblem(S, F0, reward_n)
+    if cfg.noise > 0:  # training under sensor noise: its own stream, after the three above
+        from bvtheory.noise import SensorNoise
+
+        from .noisy import NoisyLearnProblem
+
+        problem = NoisyLearnProblem(S, F0, reward_n, noise=SensorNoise(cfg.noise),
+                                    noise_rng=np.random.default_rng(root.spawn(1)[0]))
     result = get_learner(cfg.learner)(problem, cfg, np.random.default_rng(learn_ss), progress)
     F = F0.with_params(result.weights.tolist())
     check_seed = int(check_ss.generate_state(1)[0])

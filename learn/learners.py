@@ -1,0 +1,268 @@
+r"""Other learners on the same return, budget, seeds and criterion as the paper's (issue 5).
+
+Every learner here has the signature of :data:`learn.learner.LEARNERS` entries,
+``learn(problem, cfg, rng, progress=None) -> LearnResult``, reads the same sampled return of
+eq. 5 (:meth:`learn.learner.LearnProblem.returns`: mean over M start poses of the summed reward
+along the Euler roll-out), draws all its start poses from the trial's ``rng`` with the paper's
+sampler, and is judged afterwards by the same ``bv.check``. What differs is only how the
+roll-outs are spent.
+
+**The budget** is the paper learner's: B = iterations x M x (2N + 1) roll-outs
+(:func:`rollout_budget`), N parameters, M = ``cfg.n_rollouts``.
+
+* ``"exact"``: eq. 6 (a_k = a0/k, a0 from the first step length, the same step cap) with the
+  exact gradient of the sampled return (CasADi reverse mode through the roll-out,
+  :func:`learn.returns.return_gradient_function`). One exact gradient needs no perturbed
+  roll-outs, so with the same budget and the same number of iterations it averages over
+  M (2N + 1) start poses instead of M: the same roll-outs buy a less noisy gradient. Its extra
+  cost is the reverse sweep (a small multiple of the forward roll-out, reported as wall time).
+* ``"cma"``: CMA-ES (the ``cma`` package, maximising the return) with population lambda (the
+  package's default 4 + floor(3 ln N)); each generation evaluates the lambda candidates and the
+  mean on ONE fresh set of M start poses (common random numbers, like the paper's differences),
+  so a generation costs (lambda + 1) M roll-outs and it runs B // ((lambda + 1) M) generations.
+  The result is the final mean (less noisy than the best sample). CMA's sampling draws from the
+  trial's generator (option ``randn``), never from NumPy's global state (``seed=nan``).
+* ``"random"``: greedy random local search, the baseline: each iteration evaluates the current
+  parameters and 2N Gaussian perturbations of std :data:`RANDOM_SIGMA` on one fresh set of M
+  poses (the cost of one paper gradient) and moves to the best perturbation if it beats the
+  current point on those poses. Same iterations as the paper's learner, same budget.
+
+Examples
+--------
+>>> import numpy as np, bvtheory as bv
+>>> from learn.config import LearnConfig
+>>> from learn.learner import LearnProblem
+>>> cfg = LearnConfig(t_final=2.0, n_rollouts=2, iterations=3)
+>>> prob = LearnProblem(bv.inverse_square(), bv.RBF(np.full(3, 0.5), s_max=4.0), reward=3)
+>>> rollout_budget(prob, cfg)
+42
+>>> res = learn_random(prob, cfg, np.random.default_rng(0))
+>>> res.n_rollouts, res.weights.shape
+(42, (3,))
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from bvtheory.connection import Connection
+
+from .config import LearnConfig
+from .learner import LEARNERS, LearningError, LearnProblem, LearnResult
+
+#: Initial step size of CMA-ES in parameter space. The paper's initial RBF weights are drawn
+#: from U(0, 1) (learn.config); a quarter of that range explores around the start without
+#: jumping straight to speeds far outside what the initial networks produce.
+CMA_SIGMA0 = 0.25
+#: Std of the random-search perturbations (same reasoning as CMA_SIGMA0; random search has no
+#: step-size adaptation, so this is its one tuning constant).
+RANDOM_SIGMA = 0.1
+
+
+#: Connection families a trial can learn (``cfg.family``).
+FAMILIES = ("rbf", "monotone")
+#: Smallest initial coefficient of the monotone family (softplus^-1 of 0 is -inf).
+MIN_INITIAL_COEFFICIENT = 1e-6
+
+
+def initial_connection(cfg: LearnConfig, stimulus: Any, rng: np.random.Generator) -> Connection:
+    """The trial's random initial F: the paper's RBF, or the monotone family started alike.
+
+    RBF: weights U(init_low, init_high) on ``n_kernels`` centres equidistant on [0, S(source)].
+    Monotone (:func:`bvtheory.monotone_for`: s* learned below the two-sensor rest limit, v = 0):
+    from the SAME draws w, coefficients c = w * F_rbf(0) / F_w(0), where F_w is the monotone F
+    with c = w, so that it starts with the same top speed F(0) as the paper's network of the same
+    trial; u = softplus^-1(c).
+    """
+    from bvtheory.connection import RBF, monotone_for
+
+    family = getattr(cfg, "family", "rbf")
+    if family not in FAMILIES:
+        raise ValueError(f"`family` must be one of {list(FAMILIES)}, got {family!r}")
+    w0 = rng.uniform(cfg.init_low, cfg.init_high, cfg.n_kernels)
+    rbf = RBF(w0, s_max=stimulus.peak, width=cfg.width)
+    if family == "rbf":
+        return rbf
+    mono = monotone_for(stimulus, cfg.delta, cfg.n_kernels, width=cfg.width)
+    top_w = float(mono.basis(0.0) @ w0)
+    scale = float(rbf(0.0)) / top_w if top_w > 0 else 1.0
+    c = np.maximum(w0 * scale, MIN_INITIAL_COEFFICIENT)
+    u = np.log(np.expm1(c))
+    return mono.with_params(np.concatenate([u, [0.0]]))
+
+
+def rollout_budget(problem: LearnProblem, cfg: LearnConfig) -> int:
+    """The paper learner's roll-outs: iterations x M x (2N + 1)."""
+    return cfg.iterations * cfg.n_rollouts * (2 * problem.n_weights + 1)
+
+
+def _check_rng(rng: Any) -> None:
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"`rng` must be a numpy.random.Generator, got {type(rng).__name__}")
+
+
+def _finite(what: str, k: int, values: Any, params: np.ndarray) -> None:
+    v = np.asarray(values, float)
+    if not np.all(np.isfinite(v)):
+        raise LearningError(f"non-finite {what} at iteration {k} with parameters {params.tolist()}")
+
+
+def _returns(problem: LearnProblem, cfg: LearnConfig, W: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """R for the K columns of W (N, K) on the (M, 3) poses, one call; shape (K,)."""
+    f = problem.returns(cfg, W.shape[1])
+    return np.asarray(f(W, poses.T, cfg.delta, cfg.d), float).ravel()
+
+
+# ------------------------------------------------------------------------ exact gradient
+
+
+def exact_gradient(problem: LearnProblem, cfg: LearnConfig, params: np.ndarray,
+                   poses: np.ndarray) -> tuple[float, np.ndarray]:
+    """The sampled return at ``params`` on ``poses`` (M', 3) and its exact gradient (N,)."""
+    from .noisy import NoisyLearnProblem
+    from .returns import return_gradient_function
+
+    if isinstance(problem, NoisyLearnProblem):
+        return problem.return_and_gradient(cfg, params, poses)
+
+    f = return_gradient_function(problem.stimulus, problem.connection,  # type: ignore[arg-type]
+                                 problem.reward,
+                                 t_final=cfg.t_final, dt=cfg.dt, n_poses=poses.shape[0], a=cfg.a,
+                                 epsilon=cfg.epsilon)
+    R, g = f(np.asarray(params, float), poses.T, cfg.delta, cfg.d)
+    return float(np.asarray(R).ravel()[0]), np.asarray(g, float).ravel()
+
+
+def learn_exact(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
+                progress: Callable[[int, float], None] | None = None) -> LearnResult:
+    """Eq. 6 with the exact gradient on M (2N + 1) start poses per iteration (module docstring).
+
+    Parameters
+    ----------
+    problem : LearnProblem
+    cfg : LearnConfig
+        Uses iterations, n_rollouts, first_step, step_cap, t_final, dt, delta, d, a, epsilon,
+        half_width.
+    rng : numpy.random.Generator
+        Draws the start poses; nothing else is random.
+    progress : callable(k, R), optional
+
+    Returns
+    -------
+    LearnResult
+        ``learner == "exact"``, ``n_rollouts`` = the paper learner's budget.
+    """
+    _check_rng(rng)
+    w = np.array(problem.connection.params, float)
+    n = w.size
+    m = cfg.n_rollouts * (2 * n + 1)
+    big = cfg.replace(n_rollouts=m)
+    history, returns = [w.copy()], np.empty(cfg.iterations)
+    a0 = float("nan")
+    for k in range(1, cfg.iterations + 1):
+        poses = problem.sample_poses(big, rng)
+        r0, g = exact_gradient(problem, cfg, w, poses)
+        _finite("return", k, r0, w)
+        _finite("gradient", k, g, w)
+        if k == 1:
+            norm = float(np.linalg.norm(g))
+            if norm == 0.0:
+                raise LearningError(f"the first exact gradient is zero (parameters {w.tolist()}); a0 cannot be set")
+            a0 = cfg.first_step / norm
+        step = (a0 / k) * g
+        length = float(np.linalg.norm(step))
+        if length > cfg.step_cap:
+            step *= cfg.step_cap / length
+        w = w + step
+        _finite("parameters", k, w, w)
+        returns[k - 1] = r0
+        history.append(w.copy())
+        if progress is not None:
+            progress(k, r0)
+    return LearnResult(w, returns, np.array(history), cfg.iterations * m, a0, "exact",
+                       {"poses_per_gradient": m})
+
+
+# ------------------------------------------------------------------------ CMA-ES
+
+
+def learn_cma(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
+              progress: Callable[[int, float], None] | None = None) -> LearnResult:
+    """CMA-ES on the sampled return with the paper learner's budget (module docstring).
+
+    Returns
+    -------
+    LearnResult
+        ``weights`` the final CMA mean, ``returns`` the mean's return per generation (on that
+        generation's poses), ``history`` the means, ``extra`` the population size and sigma.
+    """
+    import cma
+
+    _check_rng(rng)
+    w0 = np.array(problem.connection.params, float)
+    budget = rollout_budget(problem, cfg)
+
+    def randn(*shape: int) -> np.ndarray:
+        return rng.standard_normal(shape)
+
+    # no stopping rule but the budget: the sampled return is noisy, so cma's flat-fitness and
+    # tolerance tests would stop early for reasons that are not convergence
+    es = cma.CMAEvolutionStrategy(w0, CMA_SIGMA0, {"seed": math.nan, "randn": randn, "verbose": -9,
+                                                   "maxfevals": math.inf, "tolfun": 0.0, "tolx": 0.0,
+                                                   "tolstagnation": 10**9, "tolflatfitness": 10**9,
+                                                   "tolfunhist": 0.0})
+    lam = int(es.popsize)
+    generations = max(1, budget // ((lam + 1) * cfg.n_rollouts))
+    history, returns = [w0.copy()], np.empty(generations)
+    for k in range(1, generations + 1):
+        X = np.array(es.ask(), float)                     # (lam, N)
+        poses = problem.sample_poses(cfg, rng)
+        W = np.column_stack([X.T, es.mean])
+        R = _returns(problem, cfg, W, poses)
+        _finite("return", k, R, es.mean)
+        es.tell(list(X), (-R[:lam]).tolist())             # cma minimises
+        returns[k - 1] = R[lam]
+        history.append(np.array(es.mean, float))
+        if progress is not None:
+            progress(k, float(R[lam]))
+    w = np.array(es.mean, float)
+    return LearnResult(w, returns, np.array(history), generations * (lam + 1) * cfg.n_rollouts,
+                       float("nan"), "cma", {"popsize": lam, "generations": generations,
+                                             "sigma_final": float(es.sigma)})
+
+
+# ------------------------------------------------------------------------ random search
+
+
+def learn_random(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
+                 progress: Callable[[int, float], None] | None = None) -> LearnResult:
+    """Greedy random local search with the paper learner's budget (module docstring)."""
+    _check_rng(rng)
+    w = np.array(problem.connection.params, float)
+    n = w.size
+    history, returns = [w.copy()], np.empty(cfg.iterations)
+    moves = 0
+    for k in range(1, cfg.iterations + 1):
+        poses = problem.sample_poses(cfg, rng)
+        cand = w[:, None] + RANDOM_SIGMA * rng.standard_normal((n, 2 * n))
+        R = _returns(problem, cfg, np.column_stack([w, cand]), poses)
+        _finite("return", k, R, w)
+        j = int(np.argmax(R[1:]))
+        if R[1 + j] > R[0]:
+            w = cand[:, j].copy()
+            moves += 1
+        returns[k - 1] = R[0]
+        history.append(w.copy())
+        if progress is not None:
+            progress(k, float(R[0]))
+    return LearnResult(w, returns, np.array(history), rollout_budget(problem, cfg), float("nan"),
+                       "random", {"accepted_moves": moves, "sigma": RANDOM_SIGMA})
+
+
+#: The learners this module adds to :data:`learn.learner.LEARNERS`.
+OTHER_LEARNERS = {"exact": learn_exact, "cma": learn_cma, "random": learn_random}
+LEARNERS.update(OTHER_LEARNERS)
