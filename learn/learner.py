@@ -87,8 +87,7 @@ class LearnProblem:
 
     def returns(self, cfg: LearnConfig, n_vectors: int) -> Any:
         """The CasADi return ``R(W[N, n_vectors], poses0[3, M], delta, d) -> (1, n_vectors)``."""
-        return return_function(self.stimulus, self.connection,  # type: ignore[arg-type]  # RBF-typed for now
-                               self.reward, t_final=cfg.t_final,
+        return return_function(self.stimulus, self.connection, self.reward, t_final=cfg.t_final,
                                dt=cfg.dt, n_poses=cfg.n_rollouts, n_weights=n_vectors, a=cfg.a,
                                epsilon=cfg.epsilon)
 

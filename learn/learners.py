@@ -129,8 +129,7 @@ def exact_gradient(problem: LearnProblem, cfg: LearnConfig, params: np.ndarray,
     if isinstance(problem, NoisyLearnProblem):
         return problem.return_and_gradient(cfg, params, poses)
 
-    f = return_gradient_function(problem.stimulus, problem.connection,  # type: ignore[arg-type]
-                                 problem.reward,
+    f = return_gradient_function(problem.stimulus, problem.connection, problem.reward,
                                  t_final=cfg.t_final, dt=cfg.dt, n_poses=poses.shape[0], a=cfg.a,
                                  epsilon=cfg.epsilon)
     R, g = f(np.asarray(params, float), poses.T, cfg.delta, cfg.d)

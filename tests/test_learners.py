@@ -112,6 +112,39 @@ def test_training_under_noise_same_seed_same_result():
     assert prob.noise.sigma == 0.1
 
 
+def test_monotone_trial_passes_conditions_i_to_iii():
+    from learn.trial import run_trial
+
+    res = run_trial("inverse-distance", 4, 1, CFG.replace(family="monotone", n_kernels=5))
+    assert isinstance(res.learned, bv.Monotone)
+    for cond in ("positivity", "zero_crossing", "monotonicity"):
+        assert res.check["conditions"][cond]["passed"], res.check["reasons"]
+    assert res.to_dict()["connection"]["type"] == "monotone"
+
+
+@pytest.mark.parametrize("family", ["rbf", "monotone"])
+def test_exact_learner_uses_the_budget_on_more_poses_and_is_reproducible(family):
+    from learn.learners import exact_gradient, learn_exact
+
+    prob = _problem(family=family)
+    a = learn_exact(prob, CFG, np.random.default_rng(2))
+    b = learn_exact(prob, CFG, np.random.default_rng(2))
+    np.testing.assert_array_equal(a.weights, b.weights)
+    assert a.n_rollouts == rollout_budget(prob, CFG)
+    assert a.extra["poses_per_gradient"] == CFG.n_rollouts * (2 * prob.n_weights + 1)
+    # the exact gradient agrees with central differences of the same sampled return
+    w = np.array(prob.connection.params)
+    poses = prob.sample_poses(CFG, np.random.default_rng(0))
+    R, g = exact_gradient(prob, CFG, w, poses)
+    h = 1e-6
+    f = prob.returns(CFG, 2)
+    for i in range(w.size):
+        e = np.zeros(w.size)
+        e[i] = h
+        Rp, Rm = np.asarray(f(np.column_stack([w + e, w - e]), poses.T, CFG.delta, CFG.d)).ravel()
+        assert g[i] == pytest.approx((Rp - Rm) / (2 * h), rel=1e-4, abs=1e-6)
+
+
 def test_compare_table_and_best_entry():
     cells = [{"stimulus": "inverse-square", "reward": 1, "trials": 10, "successes": s, "median_gap": g,
               "rollouts_per_trial": 100, "wall_seconds": 5.0} for s, g in ((9, 0.5),)]
