@@ -260,22 +260,33 @@ def _prod(*a: Any) -> Any:
     return r
 
 
+@functools.lru_cache(maxsize=256)
+def _diff(expr: sp.Expr, order: int) -> sp.Expr:
+    """d^order expr / ds^order, cached (F' serves both the F proof's slope and the F' proof)."""
+    return expr if order == 0 else sp.diff(_diff(expr, order - 1), S_SYM)
+
+
 @functools.lru_cache(maxsize=128)
-def _tapes(expr: sp.Expr, derivative: int) -> tuple[_Tape, _Tape, Callable[[np.ndarray], np.ndarray]]:
-    """(tape of [g, g'], tape of [g], float g) for g = d^derivative expr / ds^derivative.
+def _tapes(expr: sp.Expr, derivative: int) -> tuple[_Tape, _Tape]:
+    """(tape of [g, g'], tape of [g]) for g = d^derivative expr / ds^derivative.
 
     If g' has a function the prover cannot bound (e.g. sign(...) from Abs), the first tape
     computes [g] only and the mean-value form is skipped.
     """
-    g = sp.diff(expr, S_SYM, derivative) if derivative else expr
-    gp = sp.diff(g, S_SYM)
+    g, gp = _diff(expr, derivative), _diff(expr, derivative + 1)
     tape_g = _Tape([g])
     try:
         both = _Tape([g, gp])
     except ValueError:
         both = tape_g
-    f = sp.lambdify(S_SYM, g, ["scipy", "numpy"])  # scipy: a vectorised erf
-    return both, tape_g, lambda s: np.broadcast_to(np.asarray(f(s), float), np.shape(s))
+    return both, tape_g
+
+
+@functools.lru_cache(maxsize=128)
+def _float_fn(expr: sp.Expr, derivative: int) -> Callable[[np.ndarray], np.ndarray]:
+    """g in floating point (for the screen only; never part of a proof)."""
+    f = sp.lambdify(S_SYM, _diff(expr, derivative), ["scipy", "numpy"])  # scipy: a vectorised erf
+    return lambda s: np.broadcast_to(np.asarray(f(s), float), np.shape(s))
 
 
 # ------------------------------------------------------------------------ the proof
@@ -421,7 +432,10 @@ def prove_sign(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: 
         raise ValueError(f"`tol` must be > 0, got {tol}")
     if isinstance(max_boxes, bool) or not isinstance(max_boxes, (int, np.integer)) or max_boxes < 1:
         raise ValueError(f"`max_boxes` must be an integer >= 1, got {max_boxes!r}")
-    both, tape_g, g_float = _tapes(expr, derivative)
+    both, tape_g = _tapes(expr, derivative)
+    # the screen uses the connection's own compiled F / F' (already built by most callers)
+    g_float = (connection if derivative == 0 else connection.derivative) if isinstance(connection, Connection) \
+        else _float_fn(expr, derivative)
     claim = f"{_NAMES[derivative]} {_SIGNS[sign]} 0 for s in [{lo:.10g}, {hi:.10g}]"
     with _iv_precision():
         return _Prover(both, tape_g, g_float, lo, hi, sign, derivative, tol, int(max_boxes), claim).run()
@@ -435,26 +449,36 @@ class _Prover:
         self.tol, self.max_boxes, self.claim = tol, max_boxes, claim
         self.n_eval = 0
 
-    # a value enclosure v "violates" the claim when it is entirely on the wrong side (or at 0)
+    # a value enclosure v "violates" the claim when it is entirely on the wrong side (or at 0), or
+    # when g is not real there (v is None)
     def _violates(self, v: Any) -> bool:
+        if v is None:
+            return True
         return bool(v.b <= 0) if self.sign > 0 else bool(v.a >= 0)
 
     def _holds(self, v: Any) -> bool:
         return bool(v.a > 0) if self.sign > 0 else bool(v.b < 0)
 
     def _at(self, s: float) -> Any:
+        """Enclosure of g(s), or None where g is not real (log or sqrt of a negative number...)."""
         self.n_eval += 1
-        return self.tape_g(iv.mpf(s))[0]
+        try:
+            return self.tape_g(iv.mpf(s))[0]
+        except (ArithmeticError, ValueError):
+            return None
 
     def _enclose(self, a: float, b: float) -> tuple[Any, Any]:
         """(enclosure of g on [a, b], enclosure of g at the midpoint)."""
         self.n_eval += 1
         x = iv.mpf([a, b])
         m = 0.5 * (a + b)
-        out = self.both(x)
         gm = self._at(m)
+        try:
+            out = self.both(x)
+        except (ArithmeticError, ValueError):  # g not real somewhere on the box: no bound here
+            out = [iv.mpf([-math.inf, math.inf])]
         nat = out[0]
-        if len(out) > 1 and a < b:
+        if len(out) > 1 and a < b and gm is not None:
             mv = gm + out[1] * (x - m)
             lo_, hi_ = max(nat.a, mv.a), min(nat.b, mv.b)
             if lo_ <= hi_:
@@ -468,11 +492,16 @@ class _Prover:
             bounds = [v for _, _, v in boxes]
             margin = min(bounds) if self.sign > 0 else max(bounds)
         cv = None if cex_v is None else (float(cex_v.a), float(cex_v.b))
+        if cex is not None and cex_v is None:
+            cv = (math.nan, math.nan)
         return Proof(self.claim, self.lo, self.hi, self.sign, self.derivative, proved, margin, cex, cv,
                      tuple(sorted(boxes)), tuple(sorted(undecided)), self.n_eval, reason)
 
     def _counterexample(self, s: float, v: Any, boxes: list) -> Proof:
         what = _NAMES[self.derivative].replace("(s)", f"({s:.10g})")
+        if v is None:
+            return self._result(False, boxes, [], s, None, f"the claim {self.claim} fails: {what} is not a real "
+                                                           "number (outside the domain of a function in F)")
         return self._result(False, boxes, [], s, v,
                             f"the claim {self.claim} fails: {what} lies in [{float(v.a):.3g}, {float(v.b):.3g}] "
                             f"(interval evaluation at that point)")
@@ -481,8 +510,7 @@ class _Prover:
         s = np.linspace(self.lo, self.hi, SCREEN_POINTS)
         with np.errstate(all="ignore"):
             g = self.g_float(s)
-        bad = (g <= 0) if self.sign > 0 else (g >= 0)
-        bad &= np.isfinite(g) | np.isnan(g)
+        bad = ((g <= 0) if self.sign > 0 else (g >= 0)) | np.isnan(g)  # NaN: not real there
         order = np.argsort(self.sign * np.nan_to_num(g, nan=-self.sign * np.inf))
         for i in order[:3]:
             if bad[i]:

@@ -148,3 +148,12 @@ def test_validation(kwargs, match):
 def test_connection_type_checked():
     with pytest.raises(TypeError, match="`connection`"):
         prove_sign("3 - s", 0.0, 1.0)
+
+
+def test_outside_the_domain_is_a_counterexample():
+    # sqrt(s - 1) is not real below s = 1: "F > 0 on [0, 4]" fails there
+    p = prove_sign(bv.Connection.from_expr("sqrt(s - 1) + 1"), 0.0, 4.0, sign=+1)
+    assert not p.proved and p.counterexample < 1.0 and "not a real number" in p.reason
+    json.dumps(p.to_dict(), allow_nan=False)
+    # and on [1, 4] it holds: sqrt(s - 1) + 1 >= 1
+    assert prove_sign(bv.Connection.from_expr("sqrt(s - 1) + 1"), 1.0, 4.0, sign=+1).margin == 1.0
