@@ -1,0 +1,284 @@
+r"""Local stability of vehicle 3a near its rest set: the case the linear test misses (paper, section 2).
+
+**Stopping on a curve** (s0 < S(source)). The rest set {S = s0} is a curve of equilibria; its
+normal eigenvalues (:mod:`bvtheory.equilibria`) decide: all negative facing the source ->
+"converges" (to the set), any positive -> "escapes".
+
+**Stopping at the source** (F(S0) = 0, S0 = S(source)). The Jacobian there is nilpotent (all
+eigenvalues 0), so we derive the local behaviour directly. Put the source at the origin, the
+Hessian's eigenbasis as axes, S ~ S0 - (a_along x^2 + a_across y^2)/2 with 0 < a_along <= a_across
+(x is the flatter axis), and F(s) ~ -k (s - S0) with k = -F'(S0) > 0, so G = F o S ~
+(k/2)(a_along x^2 + a_across y^2) and grad G = k (a_along x, a_across y). Approach the source
+along the x axis from x > 0 with theta = pi + phi, y = eta x, phi and eta small. Eq. 1 gives,
+to first order in (eta, phi),
+
+.. math::
+
+    \dot x = -G, \qquad \dot y = -G\,\phi, \qquad
+    \dot\phi = -\tfrac{\delta}{d}\,\nabla G\cdot e_p = \tfrac{\delta}{d}\, k\,(a_{across} y - a_{along} x \phi),
+
+with G ~ (k/2) a_along x^2. Then eta' = (G/x)(eta - phi). Rescale time by
+d tau = (k/2) a_along x dt; then dx/d tau = -x, so tau = ln(x0/x) is the log-distance travelled,
+and with q = 2 delta/d and rho = a_across/a_along,
+
+.. math::
+
+    \frac{d}{d\tau}\begin{pmatrix}\eta\\ \phi\end{pmatrix} =
+    \begin{pmatrix} 1 & -1 \\ q\rho & -q \end{pmatrix}\begin{pmatrix}\eta\\ \phi\end{pmatrix},
+
+(in the log-distance ln x = -tau the matrix is [[-1, 1], [-q rho, q]]). Its characteristic
+polynomial is lambda^2 + (q - 1) lambda + q (rho - 1): trace 1 - q, determinant q (rho - 1).
+Hence, as the vehicle nears the source (tau -> infinity):
+
+* along the flatter axis (rho >= 1) the offsets decay iff **q > 1, i.e. delta/d > 1/2**: the
+  vehicle *converges*;
+* along the steeper axis rho < 1, the determinant is negative: a saddle, so the vehicle turns away
+  from the steep axis and approaches along the flatter one;
+* the eigenvalues are complex, and the vehicle *oscillates* about its approach axis (the lateral
+  offset y changes sign about Im(lambda)/pi times per unit of log-distance), iff
+  **(q - 1)^2 < 4 q (rho - 1)**; for q = 2 this is rho > 9/8, e.g. c > 1.125 for
+  S = 4/(1 + 0.25 (x^2 + c y^2));
+* for **delta/d < 1/2** the trace is positive and the heading error grows as the vehicle nears the
+  source: it turns away before arriving and *escapes* (with F > 0 everywhere else it drives off);
+* at delta/d = 1/2 exactly, for F'(S0) = 0, or for a degenerate Hessian the leading-order terms
+  vanish: *undetermined*.
+
+A radial stimulus (rho = 1) has the eigenvalues 0 (a neighbouring ray through the source) and
+1 - q: the heading error psi = phi - eta obeys d psi/d tau = -(q - 1) psi, so psi is proportional to
+r^(q - 1) -- a power law the tests check against simulations, on both sides of q = 1.
+
+Time rescaling shows why simulations need care: near the source x ~ 2/(k a_along t), so the
+log-distance grows only like ln t. The stimulus itself saturates in double precision once
+eta r^2 < 1e-16 (r ~ 2e-8 for eta = 0.25), which bounds the tau any simulation can reach (~17).
+
+**The two-sensor model** has no rest pose at all when s0 = S(source) (the sensors cannot both read
+the maximum); its behaviour near the source is not derived here: "undetermined", with the
+continuous-model verdict (the delta -> 0 limit) given among the quantities.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .attractor import PEAK_RTOL, _check_vehicle_model, rest_set, zero_crossing, zero_crossings
+from .equilibria import _from_rest_set
+from .model import model_of
+from .vehicle import Vehicle
+
+VERDICTS = ("converges", "oscillates", "escapes", "undetermined")
+#: |q - 1| below this is "delta/d = 1/2 exactly" (undetermined); and |F'(S0)| below FLAT_TOL * max(1, |F|
+#: scale) counts as zero. Both are far below any physical tolerance on a vehicle's geometry.
+THRESHOLD_TOL = 1e-9
+FLAT_TOL = 1e-9
+
+CONDITIONS_SOURCE = {
+    "converges": "q = 2 delta/d > 1 (delta/d > 1/2), approaching along the flatter Hessian axis",
+    "oscillates": "q > 1 and (q - 1)^2 < 4 q (rho - 1), rho = a_across/a_along >= 1",
+    "escapes": "q < 1 (delta/d < 1/2)",
+    "undetermined": "q = 1 exactly, F'(S0) = 0, or a degenerate Hessian at the source",
+}
+CONDITIONS_CURVE = {
+    "converges": "every normal eigenvalue of the rest set, facing the source, has Re < 0 (continuous model: "
+                 "F'(s0) |grad S| < 0 and (delta/d) F'(s0) |grad S| < 0, i.e. F'(s0) < 0)",
+    "escapes": "some normal eigenvalue has Re > 0 (F'(s0) > 0)",
+    "undetermined": "a normal eigenvalue with Re = 0 (F'(s0) = 0)",
+}
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, (complex, np.complexfloating)):
+        return [float(v.real), float(v.imag)]
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    return v
+
+
+@dataclass(frozen=True, eq=False)
+class LocalStability:
+    """The local verdict for one vehicle and model.
+
+    Attributes
+    ----------
+    verdict : str
+        ``"converges"``, ``"oscillates"`` (converges while oscillating about the approach axis),
+        ``"escapes"`` or ``"undetermined"``.
+    reason : str
+    quantities : dict
+        Everything used: s0, S(source), F'(s0), delta/d, q, Hessian eigenvalues and axes, rho,
+        trace, determinant, discriminant, eigenvalues in log-distance, normal eigenvalues, ...
+    conditions : dict
+        The inequalities behind each verdict, as text.
+    model : str
+    """
+
+    verdict: str
+    reason: str
+    quantities: dict = field(default_factory=dict)
+    conditions: dict = field(default_factory=dict)
+    model: str = "continuous"
+
+    def __post_init__(self) -> None:
+        if self.verdict not in VERDICTS:
+            raise ValueError(f"`verdict` must be one of {list(VERDICTS)}, got {self.verdict!r}")
+
+    @property
+    def converges(self) -> bool:
+        """True for "converges" and "oscillates"."""
+        return self.verdict in ("converges", "oscillates")
+
+    def to_dict(self) -> dict:
+        """JSON-safe (complex numbers as [re, im], NaN as None)."""
+        return {"verdict": self.verdict, "reason": self.reason, "model": self.model,
+                "quantities": _jsonable(self.quantities), "conditions": dict(self.conditions)}
+
+
+def source_analysis(vehicle: Vehicle) -> dict:
+    """The quantities of the near-source analysis of the continuous model (module docstring).
+
+    Returns
+    -------
+    dict
+        ``"F'(S0)"``, ``"delta/d"``, ``q``, ``hessian_eigenvalues`` (2,), ``a_along``, ``a_across``,
+        ``rho``, ``approach_axis`` (2,) unit vector (either sign), ``trace``, ``determinant``,
+        ``discriminant``, ``eigenvalues`` (2,) complex, of d(eta, phi)/d tau, and ``verdict``.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> S = bv.Stimulus.from_expr("4/(1 + 0.25*(x**2 + 2*y**2))")
+    >>> qa = source_analysis(bv.Vehicle(S, bv.linear(s0=4.0), delta=0.2, d=0.2))
+    >>> qa["q"], qa["rho"], qa["discriminant"], qa["verdict"]
+    (2.0, 2.0, -7.0, 'oscillates')
+    """
+    S, F = vehicle.stimulus, vehicle.connection
+    S0 = S.peak
+    dF = float(F.derivative(S0))
+    w, V = np.linalg.eigh(S.hessian(*S.source))
+    a = -w  # curvatures, positive at a strict maximum
+    order = np.argsort(a)
+    a_along, a_across = float(a[order[0]]), float(a[order[1]])
+    axis = V[:, order[0]]
+    q = 2.0 * vehicle.delta / vehicle.d
+    out: dict[str, Any] = {
+        "S0": S0, "F(S0)": float(F(S0)), "F'(S0)": dF, "delta/d": vehicle.delta / vehicle.d, "q": q,
+        "hessian_eigenvalues": w.tolist(), "a_along": a_along, "a_across": a_across,
+        "approach_axis": axis.tolist(),
+    }
+    scale = max(1.0, float(np.max(np.abs(F(np.linspace(0.0, S0, 65))))))
+    if a_along <= FLAT_TOL * max(1.0, a_across):
+        out["verdict"] = "undetermined"
+        out["why"] = f"the Hessian at the source is degenerate (curvatures {a_along:.3g}, {a_across:.3g})"
+        return out
+    rho = a_across / a_along
+    tr, det = 1.0 - q, q * (rho - 1.0)
+    disc = (q - 1.0) ** 2 - 4.0 * q * (rho - 1.0)
+    ev = np.roots([1.0, q - 1.0, q * (rho - 1.0)]).astype(complex)
+    out.update({"rho": rho, "trace": tr, "determinant": det, "discriminant": disc, "eigenvalues": ev.tolist(),
+                "oscillations_per_log_distance": float(np.max(np.abs(ev.imag))) / math.pi})
+    if abs(dF) <= FLAT_TOL * scale:
+        out["verdict"], out["why"] = "undetermined", f"F'(S0) = {dF:.3g} = 0: G is not quadratic at the source"
+    elif dF > 0:
+        out["verdict"], out["why"] = "escapes", f"F'(S0) = {dF:.3g} > 0: F < 0 just below S0, the vehicle backs away"
+    elif abs(q - 1.0) <= THRESHOLD_TOL:
+        out["verdict"], out["why"] = "undetermined", "delta/d = 1/2 exactly: the trace 1 - q vanishes"
+    elif q < 1.0:
+        out["verdict"] = "escapes"
+        out["why"] = (f"delta/d = {q / 2:.4g} < 1/2: trace 1 - q = {tr:.4g} > 0, the heading error grows like "
+                      f"r^(q - 1) = r^{q - 1:.3g} as the vehicle nears the source; it turns away and leaves")
+    elif disc < 0:
+        out["verdict"] = "oscillates"
+        out["why"] = (f"delta/d = {q / 2:.4g} > 1/2 and (q - 1)^2 = {(q - 1) ** 2:.4g} < 4 q (rho - 1) = "
+                      f"{4 * q * (rho - 1):.4g}: converges along the flatter axis, the lateral offset changing "
+                      f"sign {out['oscillations_per_log_distance']:.3g} times per unit of ln(distance)")
+    else:
+        out["verdict"] = "converges"
+        out["why"] = (f"delta/d = {q / 2:.4g} > 1/2: trace 1 - q = {tr:.4g} < 0"
+                      + (f", rho = {rho:.4g}: approaches along the flatter axis without oscillating"
+                         if rho > 1 else ", radial stimulus: the heading error decays like r^(q - 1)"))
+    return out
+
+
+def local_stability(vehicle: Vehicle, model: str = "continuous") -> LocalStability:
+    """Does the vehicle settle on its rest set? (Module docstring for the derivation.)
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    model : {"continuous", "two-sensor"}
+
+    Returns
+    -------
+    LocalStability
+        ``verdict`` in {"converges", "oscillates", "escapes", "undetermined"} with its ``reason``,
+        the ``quantities`` used and the ``conditions``.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> S, F = bv.inverse_square(), bv.linear(s0=4.0)
+    >>> local_stability(bv.Vehicle(S, F, delta=0.2, d=0.2)).verdict      # delta/d = 1 > 1/2
+    'converges'
+    >>> local_stability(bv.Vehicle(S, F, delta=0.08, d=0.2)).verdict     # delta/d = 0.4 < 1/2
+    'escapes'
+    >>> local_stability(bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))).verdict
+    'converges'
+    """
+    _check_vehicle_model(vehicle, model)
+    S = vehicle.stimulus
+    S0 = S.peak
+    s0 = zero_crossing(vehicle.connection, 0.0, S0)
+    base: dict[str, Any] = {"s0": s0, "S0": S0, "delta/d": vehicle.delta / vehicle.d}
+    if s0 is None:
+        reason = ("F has no + to - zero crossing on [0, S(source)]: there is no rest set facing the source to "
+                  "converge to; the vehicle keeps moving (passing or circling the source, or leaving)")
+        ups = [c.s for c in zero_crossings(vehicle.connection, 0.0, S0) if c.direction == "up"]
+        eqs = [e for s in ups for e in _from_rest_set(rest_set(vehicle, model, s), model_of(vehicle, model), vehicle)]
+        if eqs:
+            kinds = {f"{e.facing}: {e.kind}" for e in eqs}
+            reason += (f". F increases through s = {', '.join(f'{s:.6g}' for s in ups)} (vehicle 3b): its rest set "
+                       f"is {', '.join(sorted(kinds))}; facing away it can attract, but only a vehicle driving "
+                       "backwards (F < 0 outside it, against the paper's condition (i)) reaches it")
+        base["up_crossings"] = ups
+        return LocalStability("escapes", reason, base,
+                              {"escapes": "no s0 in [0, S(source)] with F changing sign from + to -"}, model)
+    if abs(s0 - S0) <= PEAK_RTOL * max(abs(S0), 1e-300):
+        qa = source_analysis(vehicle)
+        if model == "two-sensor":
+            return LocalStability(
+                "undetermined", "s0 = S(source): the two-sensor model has no rest pose (the sensors cannot both "
+                f"read the maximum); its near-source dynamics are not derived. The continuous model (its "
+                f"delta -> 0 limit) {qa['verdict']}: {qa['why']}", {**base, "continuous": qa},
+                CONDITIONS_SOURCE, model)
+        return LocalStability(qa["verdict"], "F(S(source)) = 0, the Jacobian at the source is nilpotent; near-source "
+                              f"analysis: {qa['why']}", {**base, **qa}, CONDITIONS_SOURCE, model)
+    rs = rest_set(vehicle, model, s0)
+    eqs = [e for e in _from_rest_set(rs, model_of(vehicle, model), vehicle) if e.facing == "source"]
+    q = {**base, "F'(s0)": float(vehicle.connection.derivative(s0)), "radius": rs.radius,
+         "normal_eigenvalues": [e.normal_eigenvalues.tolist() for e in eqs],
+         "normal_real_range": [e.normal_real_range.tolist() for e in eqs], "components": len(eqs)}
+    if not eqs:
+        return LocalStability("escapes", f"F crosses zero at s0 = {s0:.6g} but {rs.reason}", q,
+                              CONDITIONS_CURVE, model)
+    kinds = {e.kind for e in eqs}
+    if kinds == {"attracting"}:
+        verdict, why = "converges", "every component of the rest set is attracting facing the source"
+    elif kinds & {"repelling", "saddle"}:
+        verdict, why = "escapes", "some component of the rest set repels (or is a saddle) facing the source"
+    else:
+        verdict, why = "undetermined", "a normal eigenvalue is zero: the linear test is silent"
+    return LocalStability(verdict, f"the vehicle stops on S = {s0:.6g} ({rs.kind}, {len(eqs)} component(s)): {why}; "
+                          + "; ".join(e.reason for e in eqs), q, CONDITIONS_CURVE, model)
