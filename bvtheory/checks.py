@@ -102,7 +102,8 @@ class CheckReport:
     attractor : dict or None
         :meth:`bvtheory.Attractor.to_dict` (informational), or {"error": ...}.
     stability : dict or None
-        :meth:`bvtheory.LocalStability.to_dict` (informational), or {"error": ...}.
+        :meth:`bvtheory.LocalStability.to_dict` (informational, computed on first access), or
+        {"error": ...}.
     basin_fraction : float or None
         Fraction of sampled start poses that reach the attractor (None if not sampled).
     reasons : list of str
@@ -116,13 +117,32 @@ class CheckReport:
     s_top: float
     distance_to_peak: float | None
     attractor: dict | None
-    stability: dict | None
     basin_fraction: float | None
     reasons: list
     model: str = "two-sensor"
     settings: dict = field(default_factory=dict)
     vehicle: Vehicle | None = field(default=None, repr=False)
     basins: Any = field(default=None, repr=False)
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def stability(self) -> dict | None:
+        """:meth:`bvtheory.LocalStability.to_dict` for this vehicle and model, or {"error": ...}.
+
+        Informational, so computed on first access and kept: its first call for a connection
+        structure builds the sympy Jacobian of the model (seconds for a 10-kernel RBF), which a
+        caller that only wants ``passed`` need not wait for.
+        """
+        if "stability" not in self._cache:
+            if self.vehicle is None:
+                return None
+            try:
+                from .stability import local_stability
+
+                self._cache["stability"] = local_stability(self.vehicle, self.model).to_dict()
+            except Exception as exc:  # noqa: BLE001 - informational: report, never raise
+                self._cache["stability"] = {"error": f"{type(exc).__name__}: {exc}"}
+        return self._cache["stability"]
 
     def to_dict(self) -> dict:
         """JSON-safe (``json.dumps(report.to_dict(), allow_nan=False)`` works)."""
@@ -431,18 +451,11 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
         att = attractor(vehicle, model).to_dict()
     except Exception as exc:  # noqa: BLE001
         att = {"error": f"{type(exc).__name__}: {exc}"}
-    stab: dict | None
-    try:
-        from .stability import local_stability
-
-        stab = local_stability(vehicle).to_dict()
-    except Exception as exc:  # noqa: BLE001
-        stab = {"error": f"{type(exc).__name__}: {exc}"}
     judged = [c for c in conditions.values() if not c.get("skipped")]
     passed = bool(judged) and all(c["passed"] for c in judged)
     reasons = [c["reason"] for c in judged if not c["passed"]]
     if passed:
         reasons = ["all conditions hold: (i) F > 0 below s0, (ii) s0 close to the peak, (iii) F' < 0, "
                    + ("and the basin" if basin_samples > 0 else "(basin not sampled: basin_samples=0)")]
-    return CheckReport(passed, conditions, s0, s_lo, s_top, None if s0 is None else s_top - s0, att, stab,
+    return CheckReport(passed, conditions, s0, s_lo, s_top, None if s0 is None else s_top - s0, att,
                        basin_fraction, reasons, model, settings, vehicle, bas)

@@ -158,3 +158,12 @@ def test_rejects_nonsense(kwargs, exc, match):
 def test_rejects_non_vehicle():
     with pytest.raises(TypeError, match="`vehicle`"):
         check(bv.linear(s0=3.5))
+
+
+def test_stability_is_reported_on_demand():
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=0)
+    stab = rep.stability
+    assert isinstance(stab, dict) and ("verdict" in stab or "error" in stab)
+    assert rep.stability is stab  # computed once
+    assert rep.to_dict()["stability"] == json.loads(json.dumps(stab, allow_nan=False))
+    assert "local stability" in str(rep)
