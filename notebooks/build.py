@@ -3,9 +3,9 @@
 Each notebook's reviewable source is a Python script ``notebooks/src/NN-name.py`` whose cells
 start with ``# %%`` (code) or ``# %% [markdown]`` (markdown; every line a comment ``# text``).
 Building converts it to ``notebooks/NN-name.ipynb``, executes it from a clean ``python3`` kernel
-with the notebooks folder as working directory (outputs stored in place, figures as inline PNG,
-:data:`CELL_TIMEOUT` seconds per cell) and stores the SHA-256 of the source in the notebook's
-metadata, under ``metadata["bvtheory_build"]``.
+with the notebooks folder as working directory (outputs stored in place, figures as inline PNG
+re-encoded with a 256-colour palette, :data:`CELL_TIMEOUT` seconds per cell) and stores the
+SHA-256 of the source in the notebook's metadata, under ``metadata["bvtheory_build"]``.
 
 Usage (from the repository root)::
 
@@ -26,7 +26,9 @@ Examples
 from __future__ import annotations
 
 import argparse
+import base64
 import hashlib
+import io
 import os
 import sys
 import time
@@ -54,6 +56,9 @@ STATIC_ENV = "BVTHEORY_STATIC"
 INLINE_BACKEND = "module://matplotlib_inline.backend_inline"
 #: Metadata key of the build information.
 META_KEY = "bvtheory_build"
+#: Figures are stored as palette PNGs of this many colours (Pillow's median cut): line plots lose
+#: nothing visible and take about a third of the bytes, which keeps the repository small.
+PNG_COLOURS = 256
 
 _CELL_MARK = "# %%"
 _MARKDOWN_MARK = "[markdown]"
@@ -191,6 +196,30 @@ def execute(nb: Any, cwd: Path = NB_DIR, *, timeout: float = CELL_TIMEOUT,
     return nb
 
 
+def shrink_images(nb: Any) -> int:
+    """Re-encode every PNG output of ``nb`` in place as a :data:`PNG_COLOURS`-colour palette PNG
+    (only where that is smaller); returns the bytes saved. Without Pillow, does nothing."""
+    try:
+        from PIL import Image
+    except ImportError:  # pragma: no cover - Pillow comes with matplotlib
+        return 0
+    saved = 0
+    for cell in nb.cells:
+        for out in cell.get("outputs", []):
+            data = out.get("data", {})
+            if "image/png" not in data:
+                continue
+            raw = base64.b64decode(data["image/png"])
+            img = Image.open(io.BytesIO(raw)).convert("RGB").quantize(colors=PNG_COLOURS,
+                                                                       method=Image.Quantize.MEDIANCUT)
+            buf = io.BytesIO()
+            img.save(buf, format="PNG", optimize=True)
+            if buf.tell() < len(raw):
+                data["image/png"] = base64.b64encode(buf.getvalue()).decode("ascii")
+                saved += len(raw) - buf.tell()
+    return saved
+
+
 def sources(names: Sequence[str] = ()) -> list[Path]:
     """The source scripts, sorted; with ``names``, those whose stem starts with one of them."""
     found = sorted(SRC_DIR.glob("[0-9][0-9]-*.py"))
@@ -207,6 +236,7 @@ def build(src: Path, *, timeout: float = CELL_TIMEOUT) -> Path:
 
     text = src.read_text(encoding="utf-8")
     nb = execute(to_notebook(text, src.name), timeout=timeout)
+    shrink_images(nb)
     out = notebook_path(src)
     nbformat.validate(nb)
     tmp = out.with_suffix(".ipynb.tmp")

@@ -104,3 +104,28 @@ def test_notebook_executes_from_a_clean_kernel(src):
     assert not [o for c in code for o in c.outputs if o.output_type == "error"]
     images = [o for c in code for o in c.outputs if "image/png" in o.get("data", {})]
     assert images, "a notebook without a single figure"
+
+
+def test_shrink_images_keeps_the_picture_and_never_grows():
+    import base64
+    import io
+
+    import matplotlib.pyplot as plt
+    import nbformat
+    from PIL import Image
+
+    fig, ax = plt.subplots(figsize=(3, 2), dpi=80)
+    ax.plot([0, 1, 2], [0, 1, 0], label="line")
+    ax.legend()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    raw = buf.getvalue()
+    nb = nbformat.v4.new_notebook()
+    cell = nbformat.v4.new_code_cell("x")
+    cell.outputs = [nbformat.v4.new_output("display_data", data={"image/png": base64.b64encode(raw).decode()})]
+    nb.cells.append(cell)
+    saved = build.shrink_images(nb)
+    new = base64.b64decode(nb.cells[0].outputs[0]["data"]["image/png"])
+    assert saved == len(raw) - len(new) >= 0
+    assert Image.open(io.BytesIO(new)).size == Image.open(io.BytesIO(raw)).size

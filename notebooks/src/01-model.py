@@ -27,7 +27,7 @@ import bvtheory.plot as bvplot
 from bvtheory.model import DELTA, STATE, THETA, X, Y, sensor_positions
 
 #: Figure resolution: small PNGs keep the committed notebooks light.
-plt.rcParams.update({"figure.dpi": 90, "savefig.dpi": 90, "figure.figsize": (6.0, 4.0)})
+plt.rcParams.update({"figure.dpi": 80, "savefig.dpi": 80, "figure.figsize": (6.0, 4.0)})
 
 # %% [markdown]
 # ## 1 · The vehicle

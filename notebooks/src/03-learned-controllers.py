@@ -37,7 +37,7 @@ from learn.rewards import get_reward
 from learn.trial import PAPER_STIMULI, paper_stimulus
 
 #: Figure resolution: small PNGs keep the committed notebooks light.
-plt.rcParams.update({"figure.dpi": 90, "savefig.dpi": 90, "figure.figsize": (6.0, 4.0)})
+plt.rcParams.update({"figure.dpi": 80, "savefig.dpi": 80, "figure.figsize": (6.0, 4.0)})
 #: The paper's figure of each (stimulus, reward) cell (sections 3.1 and 3.2).
 PAPER_FIGURE = {("inverse-square", 1): 2, ("inverse-square", 2): 4, ("inverse-square", 3): 5,
                 ("inverse-square", 4): 6, ("inverse-distance", 1): 7, ("inverse-distance", 2): 8,
