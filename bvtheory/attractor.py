@@ -65,6 +65,9 @@ LEVEL_GRID = 401
 #: The tracing box (half-width L around the sources' centre) doubles until S < s0 on its boundary,
 #: at most this many times (then the level set is reported as clipped by the box).
 MAX_DOUBLINGS = 12
+#: If doubling the tracing box lowers max S on its boundary by less than this (relative), S does not
+#: decay in some direction and the box stops growing (the level set is then clipped by it).
+NO_DECAY_RTOL = 1e-3
 #: At least this many points per connected component of a traced level set.
 MIN_POINTS_PER_CURVE = 16
 
@@ -391,15 +394,20 @@ def _trace_level_set(stimulus: Stimulus, s0: float, n_points: int) -> tuple[list
     r_est = math.sqrt(2.0 * max(stimulus.peak - s0, 0.0) / a) if a > 0 else 1.0
     L = max(1.5 * spread + r_est, 1.2 * r_est, 1e-6)
     clipped = True
+    previous = math.inf
     for _ in range(MAX_DOUBLINGS + 1):
         g = np.linspace(-L, L, LEVEL_GRID)
         xx, yy = np.meshgrid(centre[0] + g, centre[1] + g)
         with np.errstate(all="ignore"):
             z = stimulus.value(xx, yy)
         edge = np.concatenate([z[0], z[-1], z[:, 0], z[:, -1]])
-        if np.all(np.isfinite(edge)) and np.max(edge) < s0:
+        top = float(np.max(edge)) if np.all(np.isfinite(edge)) else math.inf
+        if top < s0:
             clipped = False
             break
+        if top >= previous * (1.0 - NO_DECAY_RTOL):
+            break  # S does not decay along some direction (a ridge): the level set is unbounded
+        previous = top
         L *= 2.0
     gen = contourpy.contour_generator(centre[0] + g, centre[1] + g, z, line_type="Separate")
     lines = [np.asarray(ln, float) for ln in gen.lines(s0) if len(ln) >= 2]
@@ -546,7 +554,8 @@ def rest_set(vehicle: Vehicle, model: str, s0: float, *, n_points: int = 200) ->
             out_closed.append(cl and not np.any(~keep))
     if not out_c:
         return _none(model, s0, f"no point with S = s0 = {s0:.6g} was found"
-                     + (" (two-sensor: no chord of length delta with both ends on it)" if curves else ""), src)
+                     + (" (two-sensor: no chord of length delta with both ends on it)"
+                        if curves and model == "two-sensor" else ""), src)
     pts, hd = np.vstack(out_c), np.concatenate(out_h)
     reason = (f"F crosses zero at s0 = {s0:.6g}; the level set S = s0 has {len(out_c)} component(s)"
               + (" (two-sensor: chord midpoints, both sensors on it)" if model == "two-sensor" else "")

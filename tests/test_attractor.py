@@ -222,3 +222,12 @@ def test_simulation_ends_on_traced_level_set():
     poses = np.array([[-2.0, 1.5, -1.5], [2.5, -1.0, 2.0], [1.0, 0.8, 0.0]])
     traj = bv.simulate(veh, poses, t_final=150.0, model="two-sensor", method="euler")
     assert np.max(att.distance(traj.final[:, :2])) < 1e-3
+
+
+def test_unbounded_level_set_is_clipped_not_missed():
+    """S = 4 exp(-x^2) does not decay along y: S = 3 is the two lines x = +-sqrt(ln(4/3)), clipped by
+    the tracing box (which stops growing when S stops decaying on its boundary)."""
+    S = bv.Stimulus.from_expr("4*exp(-x**2)")
+    att = bv.attractor(bv.Vehicle(S, bv.linear(s0=3.0)), "continuous")
+    assert len(att.curves) == 2 and att.closed == (False, False) and "clipped" in att.reason
+    assert np.allclose(np.sort([c[:, 0].mean() for c in att.curves]), np.array([-1, 1]) * np.sqrt(np.log(4 / 3)), atol=1e-10)
