@@ -21,6 +21,14 @@ The thresholds are in units of the sensor separation delta because the two-senso
 cannot resolve its position more finely than the distance between its own sensors.
 
 The fractions come with Wilson 95% intervals, so two runs with different seeds can be compared.
+
+Sensitivity to the thresholds (measured, 1000 poses, seed 0, F = 3.5 - s, inverse-square): with
+delta = d = 0.2 the attractor fraction is 0.708 (the other 0.292 "left") for t_final = 15, 30
+and 60, NEAR_DELTAS = 0.5 or 2, STILL_PATH_DELTAS = 0.1 or 1 and LEFT_FACTOR = 1.5 or 3 alike;
+with d = 0.05 it is 0.996-0.997 for all of them. The classes are decided by the dynamics, not by
+where the lines are drawn. (The 29% that leave at delta = d start heading nearly tangentially,
+where the turning radius F / ((delta/d) |grad S|), 15 at r = 5, exceeds the distance to the
+source.)
 """
 
 from __future__ import annotations

@@ -107,9 +107,10 @@ def cmd_check(args: argparse.Namespace) -> int:
     if args.basin_samples < 0:
         raise ValueError(f"`--basin-samples` must be >= 0, got {args.basin_samples}")
     veh = vehicle_from_args(args)
-    if args.basin_samples:
-        print(f"bvtheory check: proving the conditions on F, then integrating {args.basin_samples} start "
-              "poses for the basin ...", file=sys.stderr)
+    print("bvtheory check: proving (i)-(iii) on F"
+          + (f", integrating {args.basin_samples} start poses for the basin" if args.basin_samples else "")
+          + " and the local stability (its first call for a connection structure takes seconds) ...",
+          file=sys.stderr)
     t0 = time.perf_counter()
     rep = check(veh, region_half_width=args.region, basin_samples=args.basin_samples, t_final=args.t_final,
                 seed=args.seed, model=args.model)
