@@ -6,7 +6,7 @@ Built on :mod:`bvtheory.cli` (``build_parser`` and ``run``: one-line errors with
 Examples
 --------
 >>> sorted(COMMANDS)
-['reproduce', 'sensitivity', 'train']
+['compare', 'noise-sweep', 'reproduce', 'sensitivity', 'train']
 """
 
 from __future__ import annotations
@@ -58,13 +58,36 @@ def _add_config_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--basin-samples", type=int, default=cfg.basin_samples,
                    help=f"start poses of the check's basin estimate, 0 skips it ({cfg.basin_samples})")
     g.add_argument("--base-seed", type=int, default=cfg.base_seed, help=f"root of every seed ({cfg.base_seed})")
+    from .learner import LEARNERS, get_learner
+
+    get_learner("fd")  # registers the other learners (learn.learners)
+    g.add_argument("--learner", choices=sorted(LEARNERS),
+                   help="learner (default fd, the paper's; exact = eq. 6 with the exact gradient)")
+    g.add_argument("--gradient", choices=("fd", "exact"),
+                   help="gradient of eq. 6: central finite differences (the paper's) or exact (reverse mode)")
+    g.add_argument("--family", choices=("rbf", "monotone"), default=cfg.family,
+                   help="connection family: the paper's RBF or the monotone family valid by construction "
+                        f"({cfg.family})")
+    g.add_argument("--noise", type=float, default=cfg.noise, metavar="SIGMA",
+                   help=f"sensor-noise intensity during training ({cfg.noise:g}: none)")
+
+
+def _learner_from_args(args: argparse.Namespace) -> str:
+    learner, gradient = getattr(args, "learner", None), getattr(args, "gradient", None)
+    if gradient is None:
+        return learner or "fd"
+    if learner is None or learner == gradient:
+        return gradient
+    raise ValueError(f"`--gradient {gradient}` contradicts `--learner {learner}`; give one of them")
 
 
 def config_from_args(args: argparse.Namespace) -> LearnConfig:
     """A :class:`LearnConfig` with the command line's settings."""
     return LearnConfig(iterations=args.iterations, n_rollouts=args.n_rollouts, t_final=args.t_final,
                        n_kernels=args.n_kernels, first_step=args.first_step,
-                       basin_samples=args.basin_samples, base_seed=args.base_seed)
+                       basin_samples=args.basin_samples, base_seed=args.base_seed,
+                       learner=_learner_from_args(args), family=getattr(args, "family", "rbf"),
+                       noise=getattr(args, "noise", 0.0))
 
 
 # --------------------------------------------------------------------------- train
@@ -196,6 +219,10 @@ def _sensitivity_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler address")
     _add_config_options(p)
 
+
+# --------------------------------------------------------------------------- compare, noise-sweep
+
+from . import cli_compare  # noqa: E402, F401  (registers "compare" and "noise-sweep")
 
 # --------------------------------------------------------------------------- main
 

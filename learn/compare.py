@@ -30,14 +30,15 @@ from .config import PAPER_TRIALS, LearnConfig
 from .rewards import REWARDS
 from .trial import PAPER_STIMULI, paper_stimulus
 
-#: The comparison's rows: name -> (learner, family, description). The paper's learner first.
+#: The comparison's rows: name -> (learner, family, description). The paper's learner first, then
+#: the cheapest (so an interrupted run has the most rows; it resumes where it stopped).
 ENTRIES: dict[str, tuple[str, str, str]] = {
     "paper-fd": ("fd", "rbf", "paper: RBF, central finite differences (eq. 6)"),
+    "cma": ("cma", "rbf", "RBF, CMA-ES"),
+    "random": ("random", "rbf", "RBF, random search"),
     "exact": ("exact", "rbf", "RBF, exact gradient (reverse mode)"),
     "monotone-fd": ("fd", "monotone", "monotone family, finite differences"),
     "monotone-exact": ("exact", "monotone", "monotone family, exact gradient"),
-    "cma": ("cma", "rbf", "RBF, CMA-ES"),
-    "random": ("random", "rbf", "RBF, random search"),
 }
 #: Version of compare.json.
 COMPARE_FORMAT = 1
