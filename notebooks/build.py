@@ -9,9 +9,13 @@ SHA-256 of the source in the notebook's metadata, under ``metadata["bvtheory_bui
 
 Usage (from the repository root)::
 
-    python -m notebooks.build            # rebuild and execute every notebook (a few minutes)
+    python -m notebooks.build            # rebuild and execute every notebook (about a minute)
     python -m notebooks.build 02         # only notebooks whose name starts with "02"
     python -m notebooks.build --check    # exit 1 if a committed notebook is stale or unexecuted
+
+Inputs other than the source are environment variables (:data:`INPUT_ENV`), recorded in the
+metadata when set: ``BVTHEORY_RESULTS=runs/paper python -m notebooks.build 03`` draws notebook 03
+from a full ``bvlearn reproduce --out runs/paper`` instead of its built-in tiny grid.
 
 The kernel runs with ``BVTHEORY_STATIC=1`` (:data:`STATIC_ENV`): there is no widget front end in
 a headless execution, so the notebooks draw static figures instead of ipywidgets sliders.
@@ -54,6 +58,9 @@ STATIC_ENV = "BVTHEORY_STATIC"
 #: matplotlib backend of the kernel: inline PNG figures (CI exports MPLBACKEND=Agg, which would
 #: silently drop every figure).
 INLINE_BACKEND = "module://matplotlib_inline.backend_inline"
+#: Environment variables that notebooks read as inputs (03: a ``bvlearn reproduce`` folder); when
+#: set at build time they are recorded in the notebook's metadata.
+INPUT_ENV = ("BVTHEORY_RESULTS",)
 #: Metadata key of the build information.
 META_KEY = "bvtheory_build"
 #: Figures are stored as palette PNGs of this many colours (Pillow's median cut): line plots lose
@@ -237,6 +244,9 @@ def build(src: Path, *, timeout: float = CELL_TIMEOUT) -> Path:
     text = src.read_text(encoding="utf-8")
     nb = execute(to_notebook(text, src.name), timeout=timeout)
     shrink_images(nb)
+    given = {k: os.environ[k] for k in INPUT_ENV if os.environ.get(k)}
+    if given:  # provenance: the outputs depend on these inputs, not only on the source
+        nb.metadata[META_KEY]["inputs"] = given
     out = notebook_path(src)
     nbformat.validate(nb)
     tmp = out.with_suffix(".ipynb.tmp")

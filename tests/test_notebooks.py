@@ -25,6 +25,13 @@ SOURCES = build.sources()
 # ------------------------------------------------------------------------ the percent format
 
 
+def test_builder_docstring_examples():
+    import doctest
+
+    result = doctest.testmod(build)
+    assert result.attempted > 0 and result.failed == 0
+
+
 def test_parse_percent_known_cells():
     text = ("# header comment, dropped\n\n# %% [markdown]\n# # Title\n#\n# text $x$\n\n"
             "# %%\nimport math\n\n\nx = math.pi  # a comment stays\n\n# %% titled code cell\ny = 2\n# %%\n\n")
@@ -98,7 +105,10 @@ def test_check_detects_a_stale_notebook(tmp_path, monkeypatch):
 def test_notebook_executes_from_a_clean_kernel(src):
     """Convert the source and execute every cell in a fresh kernel; any error fails the test."""
     nb = build.to_notebook(src.read_text(encoding="utf-8"), src.name)
-    build.execute(nb)
+    env = build.kernel_env()
+    for name in build.INPUT_ENV:  # the fast path: 03 runs its own tiny grid
+        env.pop(name, None)
+    build.execute(nb, env=env)
     code = [c for c in nb.cells if c.cell_type == "code"]
     assert code and all(c.execution_count is not None for c in code)
     assert not [o for c in code for o in c.outputs if o.output_type == "error"]
