@@ -173,3 +173,19 @@ def test_zero_at_the_peak_leaves_the_two_sensor_vehicle_without_rest():
     r_rest = math.sqrt((4.0 / 3.9 - 1) / 0.25 - 0.01)
     np.testing.assert_allclose(r_below[stopped, -1], r_rest, atol=1e-3)
     assert stopped.mean() == pytest.approx(came.mean(), abs=0.1)
+
+
+@pytest.mark.slow
+@settings(max_examples=15, deadline=None)
+@given(u=st.lists(st.floats(-4.0, 4.0), min_size=7, max_size=7), v=st.floats(-8.0, 8.0),
+       stimulus=st.sampled_from(["inverse-square", "inverse-distance"]))
+def test_bv_check_conditions_i_to_iii_pass_for_every_parameter_vector(u, v, stimulus):
+    """The sound interval proofs of bv.check, not a grid: every member of the family passes."""
+    from bvtheory.checks import check
+
+    S = bv.get_stimulus(stimulus)
+    F = monotone_for(S, 0.2, 7).with_params([*u, v])
+    rep = check(bv.Vehicle(S, F), basin_samples=0)
+    for cond in ("positivity", "zero_crossing", "monotonicity"):
+        assert rep.conditions[cond]["passed"], rep.reasons
+    assert rep.s0 == pytest.approx(F.s_star, abs=1e-9)
