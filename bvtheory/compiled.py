@@ -17,6 +17,12 @@ Environment:
 With no compiler (or if compilation fails) :func:`compile` warns once and returns the
 uncompiled function, which computes the same numbers in CasADi's virtual machine.
 
+:func:`compile_batched` adds a C loop to the generated code and returns a
+:class:`BatchedFunction` that applies the function to n independent blocks of its inputs
+(chunks of start poses) in two threads, reading and writing NumPy arrays in place through
+``ctypes`` (which releases the GIL): no CasADi matrix is converted element by element, which
+for a roll-out of 1280 poses x 400 steps costs more than the roll-out itself.
+
 The compiled function has no derivatives (``casadi.external`` loads only the function itself):
 build derivatives symbolically first and compile the derivative function (as
 :mod:`learn.returns` does for the exact gradient).
@@ -42,10 +48,12 @@ import sys
 import tempfile
 import threading
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 #: Compiler flags. -O3: optimise; -fno-math-errno: sqrt and friends need not set errno, so gcc
 #: inlines them and merges sin/cos of one angle into sincos (no change in any result);
@@ -163,6 +171,64 @@ def _build(source: str, compiler: str, target: Path) -> None:
                 p.unlink()
 
 
+#: The C loop appended to the generated code by :func:`compile_batched`: block k of input i
+#: starts at base_in[i] + k * stride_in[i] (stride 0: shared), likewise for the outputs.
+DRIVER = """
+CASADI_SYMBOL_EXPORT int bv_batch_{name}(const casadi_real** base_in, const casadi_int* stride_in,
+    casadi_real** base_out, const casadi_int* stride_out, casadi_int start, casadi_int stop,
+    casadi_int* iw, casadi_real* w, const casadi_real** arg, casadi_real** res) {{
+  casadi_int k, i;
+  for (k = start; k < stop; ++k) {{
+    for (i = 0; i < {n_in}; ++i) arg[i] = base_in[i] + k * stride_in[i];
+    for (i = 0; i < {n_out}; ++i) res[i] = base_out[i] + k * stride_out[i];
+    if ({name}(arg, res, iw, w, 0)) return 1;
+  }}
+  return 0;
+}}
+"""
+
+
+def _shared_object(f: Any, extra: str = "") -> Path | None:
+    """Path of the compiled shared object of ``f`` (plus ``extra`` C source), compiling it if the
+    cache does not hold it; None (after a warning) when JIT is off, there is no compiler or
+    compilation fails."""
+    if not jit_enabled():
+        return None
+    compiler = find_compiler()
+    if compiler is None:
+        STATS.fallbacks += 1
+        _warn("no-compiler", "no C compiler found (set $CC or install gcc): CasADi functions run "
+                             "uncompiled, several times slower; set BVTHEORY_JIT=0 to silence this")
+        return None
+    source = generate_source(f) + extra
+    key = f"{f.name()}_{source_key(source, compiler)}"
+    directory = cache_dir()
+    target = directory / f"{key}.so"
+    with _LOCK:
+        if key in _LOADED:
+            STATS.memory_hits += 1
+            return target
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+            if target.exists():
+                STATS.disk_hits += 1
+            else:
+                with _file_lock(directory / f"{key}.lock"):
+                    if target.exists():          # another process finished it meanwhile
+                        STATS.disk_hits += 1
+                    else:
+                        _build(source, compiler, target)
+                        STATS.compiles += 1
+        except (OSError, subprocess.SubprocessError) as exc:
+            STATS.fallbacks += 1
+            detail = getattr(exc, "stderr", None) or str(exc)
+            _warn(f"fail-{key}", f"compiling CasADi function {f.name()!r} failed ({detail.strip()[:300]}); "
+                                 "using it uncompiled")
+            return None
+        _LOADED[key] = True
+        return target
+
+
 def compile(f: Any) -> Any:  # noqa: A001 - the verb is the point
     """Return a function equivalent to CasADi Function ``f``, compiled where possible.
 
@@ -181,39 +247,183 @@ def compile(f: Any) -> Any:  # noqa: A001 - the verb is the point
 
     if not isinstance(f, ca.Function):
         raise TypeError(f"`f` must be a casadi.Function, got {type(f).__name__}")
-    if not jit_enabled():
+    path = _shared_object(f)
+    if path is None:
         return f
-    compiler = find_compiler()
-    if compiler is None:
-        STATS.fallbacks += 1
-        _warn("no-compiler", "no C compiler found (set $CC or install gcc): CasADi functions run "
-                             "uncompiled, several times slower; set BVTHEORY_JIT=0 to silence this")
-        return f
-    source = generate_source(f)
-    key = f"{f.name()}_{source_key(source, compiler)}"
-    with _LOCK:
-        if key in _LOADED:
-            STATS.memory_hits += 1
-            return _LOADED[key]
-        directory = cache_dir()
-        target = directory / f"{key}.so"
+    key = ("external", str(path))
+    if key not in _EXTERNALS:
         try:
-            directory.mkdir(parents=True, exist_ok=True)
-            if target.exists():
-                STATS.disk_hits += 1
-            else:
-                with _file_lock(directory / f"{key}.lock"):
-                    if target.exists():          # another process finished it meanwhile
-                        STATS.disk_hits += 1
-                    else:
-                        _build(source, compiler, target)
-                        STATS.compiles += 1
-            out = ca.external(f.name(), str(target))
-        except (OSError, subprocess.SubprocessError, RuntimeError) as exc:
+            _EXTERNALS[key] = ca.external(f.name(), str(path))
+        except RuntimeError as exc:
             STATS.fallbacks += 1
-            detail = getattr(exc, "stderr", None) or str(exc)
-            _warn(f"fail-{key}", f"compiling CasADi function {f.name()!r} failed ({detail.strip()[:300]}); "
-                                 "using it uncompiled")
+            _warn(f"load-{path}", f"loading {path} failed ({exc}); using {f.name()!r} uncompiled")
             return f
-        _LOADED[key] = out
-        return out
+    return _EXTERNALS[key]
+
+
+_EXTERNALS: dict[tuple, Any] = {}
+_POOL: list[Any] = []
+
+
+def _pool() -> Any:
+    if not _POOL:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL.append(ThreadPoolExecutor(max_workers=N_THREADS, thread_name_prefix="bvtheory-batch"))
+    return _POOL[0]
+
+
+#: Threads of :class:`BatchedFunction` (the machines have 2 cores).
+N_THREADS = 2
+
+
+class BatchedFunction:
+    """A CasADi Function applied to n independent blocks of its inputs by compiled C, in threads.
+
+    Built by :func:`compile_batched`. Input i is either *shared* (the same ``nnz_in(i)`` numbers
+    for every block) or *batched* (n blocks of ``nnz_in(i)`` numbers, block after block, each
+    block in CasADi's column-major order); every output is batched. Inputs and outputs must be
+    dense.
+
+    Attributes
+    ----------
+    f : casadi.Function
+        The function of one block.
+    compiled : bool
+        False when it runs in CasADi's virtual machine (no compiler, ``BVTHEORY_JIT=0``).
+    """
+
+    def __init__(self, f: Any, path: Path | None):
+        for i in range(f.n_in()):
+            if not f.sparsity_in(i).is_dense():
+                raise ValueError(f"input {i} of {f.name()!r} must be dense")
+        for j in range(f.n_out()):
+            if not f.sparsity_out(j).is_dense():
+                raise ValueError(f"output {j} of {f.name()!r} must be dense")
+        self.f = f
+        self.nnz_in = [f.nnz_in(i) for i in range(f.n_in())]
+        self.nnz_out = [f.nnz_out(j) for j in range(f.n_out())]
+        self._lib: Any = None
+        if path is not None:
+            import ctypes
+
+            lib = ctypes.CDLL(str(path))
+            fn = getattr(lib, f"bv_batch_{f.name()}")
+            fn.restype = ctypes.c_int
+            sizes = [ctypes.c_longlong() for _ in range(4)]
+            getattr(lib, f"{f.name()}_work")(*(ctypes.byref(x) for x in sizes))
+            self._sizes = [int(x.value) for x in sizes]            # sz_arg, sz_res, sz_iw, sz_w
+            self._lib, self._fn = lib, fn
+        self._mapped: dict[int, Any] = {}
+
+    @property
+    def compiled(self) -> bool:
+        return self._lib is not None
+
+    def __call__(self, n: int, *inputs: np.ndarray, shared: Sequence[bool]) -> list[np.ndarray]:
+        """Evaluate n blocks.
+
+        Parameters
+        ----------
+        n : int
+            Number of blocks.
+        *inputs : ndarray
+            One per input of ``f``: ``nnz_in(i)`` numbers (shared) or ``n * nnz_in(i)`` (batched),
+            in C order.
+        shared : sequence of bool
+            Which inputs are shared.
+
+        Returns
+        -------
+        list of ndarray
+            Output j with shape (n, nnz_out(j)): row k is block k's output, column-major.
+        """
+        if len(inputs) != len(self.nnz_in) or len(shared) != len(inputs):
+            raise ValueError(f"`inputs` and `shared` must have {len(self.nnz_in)} entries")
+        arrays = []
+        for i, (a, sh) in enumerate(zip(inputs, shared)):
+            a = np.ascontiguousarray(a, dtype=float).ravel()
+            want = self.nnz_in[i] * (1 if sh else n)
+            if a.size != want:
+                raise ValueError(f"input {i} must have {want} numbers, got {a.size}")
+            arrays.append(a)
+        outs = [np.empty((n, k)) for k in self.nnz_out]
+        if self._lib is None:
+            self._call_vm(n, arrays, shared, outs)
+        else:
+            self._call_c(n, arrays, shared, outs)
+        return outs
+
+    def _call_c(self, n: int, arrays: list[np.ndarray], shared: Sequence[bool], outs: list[np.ndarray]) -> None:
+        import ctypes
+
+        dp = ctypes.POINTER(ctypes.c_double)
+        n_in, n_out = len(arrays), len(outs)
+        base_in = (dp * n_in)(*(a.ctypes.data_as(dp) for a in arrays))
+        stride_in = (ctypes.c_longlong * n_in)(*(0 if sh else k for sh, k in zip(shared, self.nnz_in)))
+        base_out = (dp * n_out)(*(o.ctypes.data_as(dp) for o in outs))
+        stride_out = (ctypes.c_longlong * n_out)(*self.nnz_out)
+        sz_arg, sz_res, sz_iw, sz_w = self._sizes
+
+        def run(start: int, stop: int) -> int:
+            iw = np.zeros(max(sz_iw, 1), dtype=np.int64)
+            w = np.zeros(max(sz_w, 1))
+            arg = (dp * max(sz_arg, 1))()
+            res = (dp * max(sz_res, 1))()
+            return int(self._fn(base_in, stride_in, base_out, stride_out, ctypes.c_longlong(start),
+                                ctypes.c_longlong(stop), iw.ctypes.data_as(ctypes.POINTER(ctypes.c_longlong)),
+                                w.ctypes.data_as(dp), arg, res))
+
+        parts = min(N_THREADS, n)
+        cuts = [round(n * i / parts) for i in range(parts + 1)]
+        if parts == 1:
+            codes = [run(0, n)]
+        else:
+            futures = [_pool().submit(run, cuts[i], cuts[i + 1]) for i in range(parts)]
+            codes = [fu.result() for fu in futures]
+        if any(codes):
+            raise RuntimeError(f"evaluating {self.f.name()!r} failed")
+
+    def _call_vm(self, n: int, arrays: list[np.ndarray], shared: Sequence[bool], outs: list[np.ndarray]) -> None:
+        if n not in self._mapped:
+            self._mapped[n] = self.f if n == 1 else self.f.map(n, "thread", N_THREADS)
+        args = []
+        for i, (a, sh) in enumerate(zip(arrays, shared)):
+            r, c = self.f.size_in(i)
+            blocks = 1 if sh else n
+            args.append(a.reshape(blocks * c, r).T)                 # (r, blocks c), column-major = a
+        res = self._mapped[n](*args)
+        res = res if isinstance(res, (list, tuple)) else [res]
+        for j, o in enumerate(outs):
+            o[:] = np.asarray(res[j]).ravel(order="F").reshape(n, self.nnz_out[j])
+
+
+def compile_batched(f: Any) -> BatchedFunction:
+    """:class:`BatchedFunction` of CasADi Function ``f``: its generated C plus a loop over blocks,
+    compiled and cached like :func:`compile` (falls back to CasADi's virtual machine the same way).
+
+    Examples
+    --------
+    >>> import casadi as ca, numpy as np
+    >>> x, a = ca.SX.sym("x", 2), ca.SX.sym("a")
+    >>> g = compile_batched(ca.Function("scale_xy", [x, a], [a * x]))
+    >>> g(3, np.arange(6.0), np.array([10.0]), shared=(False, True))[0].tolist()
+    [[0.0, 10.0], [20.0, 30.0], [40.0, 50.0]]
+    """
+    import casadi as ca
+
+    if not isinstance(f, ca.Function):
+        raise TypeError(f"`f` must be a casadi.Function, got {type(f).__name__}")
+    path = _shared_object(f, DRIVER.format(name=f.name(), n_in=f.n_in(), n_out=f.n_out()))
+    key = ("batched", str(path), f.name()) if path is not None else None
+    if key is not None and key in _EXTERNALS:
+        return _EXTERNALS[key]
+    try:
+        out = BatchedFunction(f, path)
+    except OSError as exc:
+        STATS.fallbacks += 1
+        _warn(f"load-{path}", f"loading {path} failed ({exc}); using {f.name()!r} uncompiled")
+        out = BatchedFunction(f, None)
+    if key is not None:
+        _EXTERNALS[key] = out
+    return out

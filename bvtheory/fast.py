@@ -115,10 +115,11 @@ def gaussian_sum(s: Any, weights: Any, centres: Any, width: float) -> Any:
             raise ValueError("`centres` must be equidistant and increasing for the two-exponential form")
     h = float((c[-1] - c[0]) / (n - 1)) if n > 1 else 0.0
     beta = h / width
+    inv_w = 1.0 / width                           # a multiplication, not a division, per block
     total = None
     for lo, hi in _blocks(n, beta):
         m = (lo + hi - 1) // 2
-        u = (s - float(c[m])) / width
+        u = (s - float(c[m])) * inv_w
         t0 = ca.exp(-0.5 * (u * u))
         acc = weights[m] * t0
         if hi - lo > 1:

@@ -18,8 +18,9 @@ cached, so a batch of a thousand start poses costs one build and one call.
 the learner's hot path): the step is built from :func:`bvtheory.fast.fast_rhs`, an exact
 rewriting of the same symbolic model (shared sub-expressions computed once, Gaussian RBF sums
 in two exponentials per reading), for a chunk of :data:`CHUNK` poses at once; the n-step
-roll-out of one chunk is compiled to C (:func:`bvtheory.compiled.compile`, cached on disk) and
-mapped over the chunks with :data:`N_THREADS` threads. The batch is padded to a whole number
+roll-out of one chunk is compiled to C with a loop over chunks
+(:func:`bvtheory.compiled.compile_batched`, cached on disk) and run in :data:`N_THREADS` threads
+on NumPy arrays in place. The batch is padded to a whole number
 of chunks, so every pose, alone or in a batch, goes through the same compiled code and a batch
 equals its poses simulated one by one, bit for bit. It agrees with the plain path to rounding
 (about 1e-16 per step; tested to 1e-12).
@@ -209,12 +210,12 @@ def fast_step_function(vehicle: Vehicle, method: str, dt: float, batch: int = 1)
 
 
 def fast_rollout_chunk(vehicle: Vehicle, method: str, dt: float, n_steps: int, batch: int = CHUNK) -> Any:
-    """Compiled Function ``roll(Z0[3, batch], p) -> Z[3, n_steps * batch]``: column ``k*batch + b``
-    is pose b after k + 1 steps. Cached in memory per structure and on disk by
-    :func:`bvtheory.compiled.compile`."""
+    """Compiled :class:`~bvtheory.compiled.BatchedFunction` of ``roll(Z0[3, batch], p) ->
+    Z[3, n_steps * batch]``: column ``k*batch + b`` is pose b after k + 1 steps. Cached in memory
+    per structure and on disk by :func:`bvtheory.compiled.compile_batched`."""
     import casadi as ca
 
-    from .compiled import compile as compile_function
+    from .compiled import compile_batched
 
     key = _fast_key(vehicle, "roll", method, float(dt), n_steps, batch)
     if key not in _FAST:
@@ -222,37 +223,42 @@ def fast_rollout_chunk(vehicle: Vehicle, method: str, dt: float, n_steps: int, b
         Z0 = ca.MX.sym("Z0", 3, batch)
         p = ca.MX.sym("p", step.size1_in(1))
         # mapaccum maps the parameter input over the steps: repmat it once inside the function
-        # (a 12 x n copy in C) instead of broadcasting it on every call from outside.
+        # (a n_p x n copy in C) instead of broadcasting it on every call from outside.
         Z = step.mapaccum("roll_fast", n_steps)(Z0, ca.repmat(p, 1, n_steps))
         f = ca.Function(f"roll_fast_{method}_{batch}", [Z0, p], [Z], ["Z0", "p"], ["Z"])
-        _FAST[key] = compile_function(f)
+        _FAST[key] = compile_batched(f)
     return _FAST[key]
 
 
-@functools.lru_cache(maxsize=64)
-def _mapped(f: Any, n_chunks: int) -> Any:
-    return f if n_chunks == 1 else f.map(n_chunks, "thread", N_THREADS)
-
-
 def pad_chunks(p0: np.ndarray, batch: int = CHUNK) -> tuple[np.ndarray, int]:
-    """Pad poses (m, 3) to a whole number of chunks by repeating the first; returns (3, m_pad)
-    (columns = poses) and the number of chunks."""
+    """Pad poses (m, 3) to a whole number of chunks by repeating the first pose; returns the
+    padded (m_pad, 3) array (C order: chunk c is rows c*batch .. c*batch + batch - 1, which is
+    CasADi's column-major (3, batch) block) and the number of chunks."""
     m = p0.shape[0]
     n_chunks = -(-m // batch)
     pad = n_chunks * batch - m
     cols = np.concatenate([p0, np.repeat(p0[:1], pad, axis=0)]) if pad else p0
-    return np.ascontiguousarray(cols.T), n_chunks
+    return np.ascontiguousarray(cols, dtype=float), n_chunks
 
 
 def fast_rollout(vehicle: Vehicle, poses0: np.ndarray, n_steps: int, method: str = "euler",
-                 dt: float = PAPER_DT) -> np.ndarray:
-    """The fast path: poses (m, n_steps, 3) after steps 1..n_steps from validated poses0 (m, 3)."""
+                 dt: float = PAPER_DT, out: np.ndarray | None = None) -> np.ndarray:
+    """The fast path: poses (m, n_steps, 3) after steps 1..n_steps from validated poses0 (m, 3),
+    written into ``out`` (any (m, n_steps, 3) array or view) if given.
+
+    The chunks run in compiled C in :data:`N_THREADS` threads, reading and writing NumPy arrays
+    in place (:class:`bvtheory.compiled.BatchedFunction`)."""
     m = poses0.shape[0]
     roll = fast_rollout_chunk(vehicle, method, dt, n_steps)
     Z0, n_chunks = pad_chunks(poses0)
-    res = np.asarray(_mapped(roll, n_chunks)(Z0, vehicle.params))     # (3, C * n * B)
-    res = res.reshape(3, n_chunks, n_steps, CHUNK).transpose(1, 3, 2, 0).reshape(n_chunks * CHUNK, n_steps, 3)
-    return res[:m]
+    (res,) = roll(n_chunks, Z0, vehicle.params, shared=(False, True))   # (C, n * B * 3): step, pose, xyt
+    view = res.reshape(n_chunks, n_steps, CHUNK, 3)
+    if out is None:
+        out = np.empty((m, n_steps, 3))
+    for b in range(min(CHUNK, m)):          # pose c*B + b is view[c, :, b]: CHUNK strided copies
+        rows = range(b, m, CHUNK)
+        out[b::CHUNK] = view[:len(rows), :, b]
+    return out
 
 
 def uses_fast_path(model: str, method: str) -> bool:
@@ -379,13 +385,16 @@ def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str
     out = np.empty((m, n + 1, 3))
     out[:, 0] = p0
     if n > 0 and uses_fast_path(model, method):
-        out[:, 1:] = fast_rollout(vehicle, p0, n, method, dt)
+        fast_rollout(vehicle, p0, n, method, dt, out=out[:, 1:])
     elif n > 0:
         roll = rollout_function(model_of(vehicle, model), method, dt, n, m, rtol, atol)
         res = np.asarray(roll(p0.T, vehicle.params))
         out[:, 1:] = res.T.reshape(m, n, 3)
-    bad = ~np.all(np.isfinite(out), axis=2)
-    first = np.where(bad.any(axis=1), bad.argmax(axis=1), -1)
+    if np.isfinite(out).all():               # one pass in the usual case
+        first = np.full(m, -1)
+    else:
+        bad = ~np.all(np.isfinite(out), axis=2)
+        first = np.where(bad.any(axis=1), bad.argmax(axis=1), -1)
     if on_nonfinite == "raise" and np.any(first >= 0):
         j = int(np.flatnonzero(first >= 0)[0])
         k = int(first[j])

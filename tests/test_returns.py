@@ -48,11 +48,11 @@ def test_return_of_a_non_rbf_connection():
 
     L = Monotone([0.0, 1.0, -1.0, 0.5, 0.0], s_max=4.0)
     f = ret.return_function(S, L, 3, t_final=T_FINAL, n_poses=len(POSES), n_weights=1)
-    R = float(f(L.params[:, None], POSES.T, 0.2, 0.2))
+    R = f(L.params[:, None], POSES.T, 0.2, 0.2).item()
     assert R == pytest.approx(_plain_return(3, L.params, POSES, connection=L), rel=RETURN_RTOL)
     g = ret.return_gradient_function(S, L, 3, t_final=T_FINAL, n_poses=len(POSES))
     R2, dR = g(L.params, POSES.T, 0.2, 0.2)
-    assert float(R2) == pytest.approx(R, rel=1e-12) and np.asarray(dR).shape == (5, 1)
+    assert R2.item() == pytest.approx(R, rel=1e-12) and dR.shape == (5, 1)
 
 
 def test_return_does_not_depend_on_batching_or_padding():
@@ -62,10 +62,10 @@ def test_return_does_not_depend_on_batching_or_padding():
     f1 = ret.return_function(S, F, 3, t_final=T_FINAL, n_poses=1, n_weights=1)
     W = np.column_stack([F.weights, F.weights * 0.8, F.weights + 0.1])
     R5 = np.asarray(f5(W, POSES.T, 0.2, 0.2)).ravel()
-    singles = [float(f1(W[:, :1], p[:, None], 0.2, 0.2)) for p in POSES]
+    singles = [f1(W[:, :1], p[:, None], 0.2, 0.2).item() for p in POSES]
     assert R5[0] == pytest.approx(np.mean(singles), rel=1e-14)
     fk1 = ret.return_function(S, F, 3, t_final=T_FINAL, n_poses=5, n_weights=1)
-    assert float(fk1(W[:, 2:], POSES.T, 0.2, 0.2)) == R5[2]
+    assert fk1(W[:, 2:], POSES.T, 0.2, 0.2).item() == R5[2]
 
 
 def test_rollout_poses_are_simulate_bit_for_bit():
@@ -91,7 +91,7 @@ def test_exact_gradient_matches_central_differences(reward):
     assert np.linalg.norm(dR) > 0
     for h, tol in ((1e-4, 1e-5), (1e-5, 1e-7)):
         Rs = np.asarray(f(np.column_stack([w, w[:, None] + h * e, w[:, None] - h * e]), POSES.T, 0.2, 0.2)).ravel()
-        assert float(R) == pytest.approx(Rs[0], rel=1e-12)
+        assert R.item() == pytest.approx(Rs[0], rel=1e-12)
         fd = (Rs[1:n + 1] - Rs[n + 1:]) / (2 * h)
         assert np.abs(fd - dR).max() <= tol * np.abs(dR).max(), (h, np.abs(fd - dR).max() / np.abs(dR).max())
 
@@ -110,9 +110,12 @@ def test_gradient_with_padding_and_switches_is_finite():
     assert np.all(np.isfinite(d6))
 
 
+CACHED = (ret._return_function, ret._compiled_chunk_return, ret._gradient_function, ret._compiled_chunk_gradient)
+
+
 def test_compiled_equals_uncompiled(monkeypatch):
     def build():
-        for fn in (ret._return_function, ret._compiled_chunk_return, ret._gradient_function):
+        for fn in CACHED:
             fn.cache_clear()
         monkeypatch.setattr(integrate, "_FAST", {})
         f = ret.return_function(S, F, 2, t_final=1.0, n_poses=5, n_weights=2)
@@ -127,7 +130,7 @@ def test_compiled_equals_uncompiled(monkeypatch):
     monkeypatch.delenv(compiled.ENV_JIT)
     for a, b in zip(fast, slow):
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)
-    for fn in (ret._return_function, ret._compiled_chunk_return, ret._gradient_function):
+    for fn in CACHED:
         fn.cache_clear()
 
 
@@ -139,5 +142,10 @@ def test_bad_arguments(kwargs, arg):
         ret.return_gradient_function(S, F, 1, **args)
     with pytest.raises(ValueError, match=arg):
         ret.return_function(S, F, 1, n_weights=1, **args)
+    f = ret.return_function(S, F, 1, t_final=1.0, n_poses=2, n_weights=1)
+    with pytest.raises(ValueError, match="`W`"):
+        f(np.ones(3), POSES[:2].T, 0.2, 0.2)
+    with pytest.raises(ValueError, match="`poses0`"):
+        f(F.weights, POSES[:3].T, 0.2, 0.2)
     with pytest.raises(TypeError, match="connection"):
         ret.return_gradient_function(S, bv.Connection.from_expr("4 - s"), 1, t_final=1.0, n_poses=2)
