@@ -236,13 +236,30 @@ class _Tape:
             return _FUNCS[e.func](args[0])
         raise ValueError(f"the interval prover cannot evaluate the constant {e}")
 
-    def __call__(self, x: Any) -> list[Any]:
-        vals: list[Any] = [None] * len(self.ops)
-        for i, (fn, args, const) in enumerate(self.ops):
+    @functools.cached_property
+    def _program(self) -> list[Callable[[list, Any], Any]]:
+        """One closure per tape entry, ``f(values so far, x) -> value`` (no per-call dispatch)."""
+        prog: list[Callable[[list, Any], Any]] = []
+        for fn, args, const in self.ops:
             if fn is None:
-                vals[i] = x if const == "var" else const
+                if isinstance(const, str):  # the variable
+                    prog.append(lambda v, x: x)
+                else:
+                    prog.append(lambda v, x, c=const: c)
+            elif fn is _sum and len(args) == 2:
+                prog.append(lambda v, x, a=args[0], b=args[1]: v[a] + v[b])
+            elif fn is _prod and len(args) == 2:
+                prog.append(lambda v, x, a=args[0], b=args[1]: v[a] * v[b])
+            elif len(args) == 1:
+                prog.append(lambda v, x, f=fn, a=args[0]: f(v[a]))
             else:
-                vals[i] = fn(*(vals[j] for j in args))
+                prog.append(lambda v, x, f=fn, idx=args: f(*[v[j] for j in idx]))
+        return prog
+
+    def __call__(self, x: Any) -> list[Any]:
+        vals: list[Any] = []
+        for f in self._program:
+            vals.append(f(vals, x))
         return [vals[j] for j in self.outputs]
 
 
