@@ -239,28 +239,54 @@ class _Tape:
     @functools.cached_property
     def _program(self) -> list[Callable[[list, Any], Any]]:
         """One closure per tape entry, ``f(values so far, x) -> value`` (no per-call dispatch)."""
-        prog: list[Callable[[list, Any], Any]] = []
-        for fn, args, const in self.ops:
-            if fn is None:
-                if isinstance(const, str):  # the variable
-                    prog.append(lambda v, x: x)
-                else:
-                    prog.append(lambda v, x, c=const: c)
-            elif fn is _sum and len(args) == 2:
-                prog.append(lambda v, x, a=args[0], b=args[1]: v[a] + v[b])
-            elif fn is _prod and len(args) == 2:
-                prog.append(lambda v, x, a=args[0], b=args[1]: v[a] * v[b])
-            elif len(args) == 1:
-                prog.append(lambda v, x, f=fn, a=args[0]: f(v[a]))
-            else:
-                prog.append(lambda v, x, f=fn, idx=args: f(*[v[j] for j in idx]))
-        return prog
+        return [_closure(fn, args, const) for fn, args, const in self.ops]
 
     def __call__(self, x: Any) -> list[Any]:
         vals: list[Any] = []
         for f in self._program:
             vals.append(f(vals, x))
         return [vals[j] for j in self.outputs]
+
+
+def _closure(fn: Callable[..., Any] | None, args: tuple[int, ...], const: Any) -> Callable[[list, Any], Any]:
+    """The evaluation of one tape entry as ``f(values so far, x)``."""
+    if fn is None:
+        if isinstance(const, str):  # the variable
+
+            def var(v: list, x: Any) -> Any:
+                return x
+
+            return var
+
+        def constant(v: list, x: Any) -> Any:
+            return const
+
+        return constant
+    if len(args) == 2 and fn in (_sum, _prod):
+        a, b = args
+        if fn is _sum:
+
+            def add(v: list, x: Any) -> Any:
+                return v[a] + v[b]
+
+            return add
+
+        def mul(v: list, x: Any) -> Any:
+            return v[a] * v[b]
+
+        return mul
+    if len(args) == 1:
+        (a,) = args
+
+        def unary(v: list, x: Any) -> Any:
+            return fn(v[a])
+
+        return unary
+
+    def nary(v: list, x: Any) -> Any:
+        return fn(*[v[j] for j in args])
+
+    return nary
 
 
 def _sum(*a: Any) -> Any:
