@@ -37,7 +37,7 @@ def _attractor_panel(veh: Any, att: Any, model: str, t_final: float, ax: Any) ->
 
     poses = default_start_poses(veh.stimulus, PLOT_TRAJECTORIES)
     traj = simulate(veh, poses, t_final, model=model, on_nonfinite="flag")
-    traj.plot(ax=ax, stimulus_contours=True, sources=[])  # the attractor marks the source
+    traj.plot(ax=ax, stimulus_contours=True, sources=[], label="sample trajectories")  # source: by att.plot
     att.plot(ax=ax)
 
 
