@@ -19,7 +19,8 @@ when it starts in the training square [-h, h]^2 around the source (h = ``region_
   the vehicle stops within the region where the stimulus is at least 3/4 of its peak. The
   paper's learned networks for rewards 1-3 cross at s0 ~ 3 to 3.5 of S(0) = 4 (section 3.1),
   which passes; the 0.75 was fixed before looking at any result here.
-* **(iii) monotonicity**: F' < 0 on [s_lo, s0] (no s0: on [s_lo, S_top]), proved.
+* **(iii) monotonicity**: F' < 0 on [s_lo, s0] (no s0: on [s_lo, S_top]), proved. (s0 is a
+  float within 1e-14 of the true zero s*; when (i) holds, its bracket proof covers s0 +- w too.)
 * **basin**: at least :data:`BASIN_THRESHOLD` of ``basin_samples`` start poses drawn from the
   square (the paper's sampler, ``seed``) end at rest on the attractor
   (:func:`bvtheory.basins`). ``basin_samples=0`` skips it.
