@@ -269,7 +269,8 @@ def _pool() -> Any:
     if not _POOL:
         from concurrent.futures import ThreadPoolExecutor
 
-        _POOL.append(ThreadPoolExecutor(max_workers=N_THREADS, thread_name_prefix="bvtheory-batch"))
+        _POOL.append(ThreadPoolExecutor(max_workers=max(N_THREADS, os.cpu_count() or 1),
+                                        thread_name_prefix="bvtheory-batch"))
     return _POOL[0]
 
 
@@ -320,7 +321,8 @@ class BatchedFunction:
     def compiled(self) -> bool:
         return self._lib is not None
 
-    def __call__(self, n: int, *inputs: np.ndarray, shared: Sequence[bool]) -> list[np.ndarray]:
+    def __call__(self, n: int, *inputs: np.ndarray, shared: Sequence[bool],
+                 n_threads: int | None = None) -> list[np.ndarray]:
         """Evaluate n blocks.
 
         Parameters
@@ -332,6 +334,8 @@ class BatchedFunction:
             in C order.
         shared : sequence of bool
             Which inputs are shared.
+        n_threads : int, optional
+            Threads (default :data:`N_THREADS`); the blocks are split into contiguous ranges.
 
         Returns
         -------
@@ -348,13 +352,17 @@ class BatchedFunction:
                 raise ValueError(f"input {i} must have {want} numbers, got {a.size}")
             arrays.append(a)
         outs = [np.empty((n, k)) for k in self.nnz_out]
+        threads = N_THREADS if n_threads is None else int(n_threads)
+        if threads < 1:
+            raise ValueError(f"`n_threads` must be >= 1, got {n_threads!r}")
         if self._lib is None:
             self._call_vm(n, arrays, shared, outs)
         else:
-            self._call_c(n, arrays, shared, outs)
+            self._call_c(n, arrays, shared, outs, threads)
         return outs
 
-    def _call_c(self, n: int, arrays: list[np.ndarray], shared: Sequence[bool], outs: list[np.ndarray]) -> None:
+    def _call_c(self, n: int, arrays: list[np.ndarray], shared: Sequence[bool], outs: list[np.ndarray],
+                threads: int) -> None:
         import ctypes
 
         dp = ctypes.POINTER(ctypes.c_double)
@@ -374,7 +382,7 @@ class BatchedFunction:
                                 ctypes.c_longlong(stop), iw.ctypes.data_as(ctypes.POINTER(ctypes.c_longlong)),
                                 w.ctypes.data_as(dp), arg, res))
 
-        parts = min(N_THREADS, n)
+        parts = max(1, min(threads, n))
         cuts = [round(n * i / parts) for i in range(parts + 1)]
         if parts == 1:
             codes = [run(0, n)]

@@ -22,9 +22,11 @@ Building a return function generates and compiles C once per (stimulus, structur
 dt, a, epsilon); the shared object is cached on disk.
 
 **Exact gradient** (:func:`return_gradient_function`). The same chunk roll-out, differentiated
-in reverse mode (``casadi.gradient`` of the chunk's summed return with respect to its parameter
-vector, through the ``mapaccum``), compiled, mapped over the chunks and summed: R and dR/dw in
-one call, for a cost that does not grow with N (measured: ``benchmarks/run.py``). How it treats
+in reverse mode: the states are stored by the forward ``mapaccum`` and a backward ``mapaccum``
+applies CasADi's reverse mode (vector-Jacobian product) of each step in reverse order
+(:func:`_compiled_chunk_gradient`); compiled, run over the chunks and summed: R and dR/dw in one
+call, for a cost that does not grow with N (measured: ``benchmarks/run.py``). A test checks it
+against ``casadi.gradient`` of the whole roll-out and against central differences. How it treats
 the switches of the rewards:
 
 * *paid only while moving forward* (v > 0): the reward is ``if_else(v > 0, r, 0)``. Algorithmic
@@ -196,19 +198,58 @@ def _compiled_chunk_return(stimulus: Stimulus, structure: tuple, reward: int, n_
     return compile_batched(_chunk_return(veh, reward, n_steps, dt, a, epsilon))
 
 
+def _adjoint_step(vehicle: Vehicle, reward: int, dt: float, a: float, epsilon: float) -> Any:
+    """SX Function ``(lam[3, B], g[n_p], Z_k[3, B], p, mask[1, B]) -> (lam_k, g + dg)``: one step
+    of the reverse sweep. With F_k(Z_k, p) = (Z_{k+1}, r(Z_k) dt) the step of
+    :func:`step_reward_function`, it is the vector-Jacobian product (CasADi reverse mode,
+    ``jtimes(..., transpose=True)``) of F_k with the seeds (lam_{k+1}, mask): lam_k is the
+    adjoint of Z_k and dg the contribution of step k to dJ/dp, J = sum_b mask_b acc_b."""
+    import casadi as ca
+
+    st = step_reward_function(vehicle, reward, dt, a, epsilon)
+    n_p = st.size1_in(2)
+    Z = ca.SX.sym("Z", 3, CHUNK)
+    A = ca.SX.sym("A", 1, CHUNK)
+    p = ca.SX.sym("p", n_p)
+    lam = ca.SX.sym("lam", 3, CHUNK)
+    g = ca.SX.sym("g", n_p)
+    mask = ca.SX.sym("mask", 1, CHUNK)
+    Zn, An = st(Z, A, p)
+    x = ca.vertcat(ca.vec(Z), p)
+    v = ca.cse(ca.jtimes(ca.vertcat(ca.vec(Zn), ca.vec(An)), x, ca.vertcat(ca.vec(lam), ca.vec(mask)), True))
+    lam_k = ca.reshape(v[:3 * CHUNK], 3, CHUNK)
+    return ca.Function("adjoint_step", [lam, g, Z, p, mask], [lam_k, g + v[3 * CHUNK:]],
+                       ["lam", "g", "Z", "p", "mask"], ["lam_prev", "g_next"])
+
+
 @functools.lru_cache(maxsize=32)
 def _compiled_chunk_gradient(stimulus: Stimulus, structure: tuple, reward: int, n_steps: int, dt: float,
                              a: float, epsilon: float) -> Any:
-    """One chunk: J = sum_b mask_b acc_b and dJ/dp by reverse mode through the mapaccum, compiled."""
+    """One chunk: J = sum_b mask_b acc_b and dJ/dp, compiled.
+
+    Forward: the roll-out (``mapaccum``) storing every state. Backward: a second ``mapaccum``
+    of :func:`_adjoint_step` over the states in reverse order, accumulating the adjoint of the
+    state and dJ/dp (the chain rule over the steps, reverse mode within each step). This is
+    what ``casadi.gradient`` of the roll-out computes, without the recomputation CasADi's
+    reverse of its nested ``mapaccum`` does: 3.3x one roll-out instead of 4.8x (CPU time,
+    1280 ... 256 poses, measured with ``benchmarks/run.py``)."""
     import casadi as ca
 
     veh = Vehicle(stimulus, _connection_of(structure))
-    chunk = _chunk_return(veh, reward, n_steps, dt, a, epsilon)
-    Zc = ca.MX.sym("Z0", 3, CHUNK)
-    pc = ca.MX.sym("p", 2 + veh.connection.n_params)
+    n = n_steps
+    n_p = 2 + veh.connection.n_params
+    stepper = step_reward_function(veh, reward, dt, a, epsilon).mapaccum("roll_reward", n, 2, {})
+    back = _adjoint_step(veh, reward, dt, a, epsilon).mapaccum("sweep", n, 2, {})
+    Z0 = ca.MX.sym("Z0", 3, CHUNK)
+    p = ca.MX.sym("p", n_p)
     mask = ca.MX.sym("mask", 1, CHUNK)
-    J = ca.mtimes(chunk(Zc, pc), mask.T)
-    return compile_batched(ca.Function("chunk_return_grad", [Zc, pc, mask], [J, ca.gradient(J, pc)],
+    Zs, acc = stepper(Z0, ca.DM.zeros(1, CHUNK), ca.repmat(p, 1, n))      # Z_1 .. Z_n; acc_1 .. acc_n
+    J = ca.mtimes(acc[:, (n - 1) * CHUNK:], mask.T)
+    Zin = ca.horzcat(Z0, Zs[:, :(n - 1) * CHUNK])                          # Z_0 .. Z_{n-1}
+    order = [k * CHUNK + b for k in reversed(range(n)) for b in range(CHUNK)]
+    _, gs = back(ca.DM.zeros(3, CHUNK), ca.DM.zeros(n_p, 1), Zin[:, order], ca.repmat(p, 1, n),
+                 ca.repmat(mask, 1, n))
+    return compile_batched(ca.Function("chunk_return_grad", [Z0, p, mask], [J, gs[:, n - 1]],
                                        ["Z0", "p", "mask"], ["J", "dJ_dp"]))
 
 

@@ -96,6 +96,26 @@ def test_exact_gradient_matches_central_differences(reward):
         assert np.abs(fd - dR).max() <= tol * np.abs(dR).max(), (h, np.abs(fd - dR).max() / np.abs(dR).max())
 
 
+@pytest.mark.parametrize("reward", [2, 4])
+def test_adjoint_sweep_equals_casadi_gradient_of_the_roll_out(reward):
+    """The backward mapaccum of vector-Jacobian products is casadi.gradient of the whole roll-out."""
+    import casadi as ca
+
+    veh = bv.Vehicle(S, F)
+    n = 40
+    chunk = ret._chunk_return(veh, reward, n, 0.05, 3.0, 0.2)
+    Z = ca.MX.sym("Z", 3, integrate.CHUNK)
+    p = ca.MX.sym("p", 2 + F.n_params)
+    J = ca.sum2(chunk(Z, p))
+    ref = ca.Function("ref", [Z, p], [J, ca.gradient(J, p)])
+    P4 = POSES[:integrate.CHUNK]
+    J_ref, g_ref = (np.asarray(x).ravel() for x in ref(P4.T, veh.params))
+    g = ret.return_gradient_function(S, F, reward, t_final=n * 0.05, n_poses=len(P4))
+    R, dR = g(F.weights, P4.T, 0.2, 0.2)
+    assert R.item() * len(P4) == pytest.approx(J_ref[0], rel=1e-13)
+    np.testing.assert_allclose(dR.ravel() * len(P4), g_ref[2:], rtol=1e-11, atol=1e-12 * np.abs(g_ref).max())
+
+
 def test_gradient_with_padding_and_switches_is_finite():
     """M = 6 (padded to 8) and weights with F < 0 near the source (the v > 0 switch is crossed):
     the padded poses do not count, and the gradient is finite."""
