@@ -211,8 +211,10 @@ def fast_step_function(vehicle: Vehicle, method: str, dt: float, batch: int = 1)
 
 def fast_rollout_chunk(vehicle: Vehicle, method: str, dt: float, n_steps: int, batch: int = CHUNK) -> Any:
     """Compiled :class:`~bvtheory.compiled.BatchedFunction` of ``roll(Z0[3, batch], p) ->
-    Z[3, n_steps * batch]``: column ``k*batch + b`` is pose b after k + 1 steps. Cached in memory
-    per structure and on disk by :func:`bvtheory.compiled.compile_batched`."""
+    Z[3, batch * (n_steps + 1)]``, column ``b*(n_steps + 1) + k`` = pose b after k steps (k = 0:
+    the start pose). In C order a block is then (batch, n_steps + 1, 3), so the outputs of
+    consecutive chunks are the (m, n + 1, 3) trajectory array itself. Cached in memory per
+    structure and on disk by :func:`bvtheory.compiled.compile_batched`."""
     import casadi as ca
 
     from .compiled import compile_batched
@@ -224,8 +226,9 @@ def fast_rollout_chunk(vehicle: Vehicle, method: str, dt: float, n_steps: int, b
         p = ca.MX.sym("p", step.size1_in(1))
         # mapaccum maps the parameter input over the steps: repmat it once inside the function
         # (a n_p x n copy in C) instead of broadcasting it on every call from outside.
-        Z = step.mapaccum("roll_fast", n_steps)(Z0, ca.repmat(p, 1, n_steps))
-        f = ca.Function(f"roll_fast_{method}_{batch}", [Z0, p], [Z], ["Z0", "p"], ["Z"])
+        Z = ca.horzcat(Z0, step.mapaccum("roll_fast", n_steps)(Z0, ca.repmat(p, 1, n_steps)))
+        pose_major = [k * batch + b for b in range(batch) for k in range(n_steps + 1)]
+        f = ca.Function(f"roll_fast_{method}_{batch}", [Z0, p], [Z[:, pose_major]], ["Z0", "p"], ["Z"])
         _FAST[key] = compile_batched(f)
     return _FAST[key]
 
@@ -242,23 +245,17 @@ def pad_chunks(p0: np.ndarray, batch: int = CHUNK) -> tuple[np.ndarray, int]:
 
 
 def fast_rollout(vehicle: Vehicle, poses0: np.ndarray, n_steps: int, method: str = "euler",
-                 dt: float = PAPER_DT, out: np.ndarray | None = None) -> np.ndarray:
-    """The fast path: poses (m, n_steps, 3) after steps 1..n_steps from validated poses0 (m, 3),
-    written into ``out`` (any (m, n_steps, 3) array or view) if given.
+                 dt: float = PAPER_DT) -> np.ndarray:
+    """The fast path: the trajectories (m, n_steps + 1, 3) from validated poses0 (m, 3), start
+    poses included.
 
-    The chunks run in compiled C in :data:`N_THREADS` threads, reading and writing NumPy arrays
-    in place (:class:`bvtheory.compiled.BatchedFunction`)."""
+    The chunks run in compiled C in :data:`N_THREADS` threads and write the result array in
+    place (:class:`bvtheory.compiled.BatchedFunction`): no copy, no conversion."""
     m = poses0.shape[0]
     roll = fast_rollout_chunk(vehicle, method, dt, n_steps)
     Z0, n_chunks = pad_chunks(poses0)
-    (res,) = roll(n_chunks, Z0, vehicle.params, shared=(False, True))   # (C, n * B * 3): step, pose, xyt
-    view = res.reshape(n_chunks, n_steps, CHUNK, 3)
-    if out is None:
-        out = np.empty((m, n_steps, 3))
-    for b in range(min(CHUNK, m)):          # pose c*B + b is view[c, :, b]: CHUNK strided copies
-        rows = range(b, m, CHUNK)
-        out[b::CHUNK] = view[:len(rows), :, b]
-    return out
+    (res,) = roll(n_chunks, Z0, vehicle.params, shared=(False, True))   # (C, B * (n + 1) * 3)
+    return res.reshape(n_chunks * CHUNK, n_steps + 1, 3)[:m]
 
 
 def uses_fast_path(model: str, method: str) -> bool:
@@ -382,14 +379,15 @@ def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str
     n = n_steps_for(t_final, dt)
     m = p0.shape[0]
 
-    out = np.empty((m, n + 1, 3))
-    out[:, 0] = p0
     if n > 0 and uses_fast_path(model, method):
-        fast_rollout(vehicle, p0, n, method, dt, out=out[:, 1:])
-    elif n > 0:
-        roll = rollout_function(model_of(vehicle, model), method, dt, n, m, rtol, atol)
-        res = np.asarray(roll(p0.T, vehicle.params))
-        out[:, 1:] = res.T.reshape(m, n, 3)
+        out = fast_rollout(vehicle, p0, n, method, dt)            # (m, n + 1, 3), written in place
+    else:
+        out = np.empty((m, n + 1, 3))
+        out[:, 0] = p0
+        if n > 0:
+            roll = rollout_function(model_of(vehicle, model), method, dt, n, m, rtol, atol)
+            res = np.asarray(roll(p0.T, vehicle.params))
+            out[:, 1:] = res.T.reshape(m, n, 3)
     if np.isfinite(out).all():               # one pass in the usual case
         first = np.full(m, -1)
     else:

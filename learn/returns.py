@@ -349,9 +349,4 @@ def rollout_poses(vehicle: Vehicle, poses0: Any, t_final: float, dt: float = PAP
     Built from the same compiled step as :func:`return_function` and :func:`bvtheory.simulate`.
     """
     p0, _ = check_poses(poses0)
-    n = n_steps_for(t_final, dt)
-    out = np.empty((p0.shape[0], n + 1, 3))
-    out[:, 0] = p0
-    if n > 0:
-        out[:, 1:] = fast_rollout(vehicle, p0, n, "euler", dt)
-    return out
+    return fast_rollout(vehicle, p0, n_steps_for(t_final, dt), "euler", dt)
