@@ -30,15 +30,16 @@ Examples
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from bvtheory.connection import Connection
-from bvtheory.integrate import PAPER_DT, n_steps_for
+from bvtheory.integrate import CHUNK, PAPER_DT, n_steps_for
 from bvtheory.model import model_of
-from bvtheory.noise import N_NOISE, SensorNoise, sde_step_function
+from bvtheory.noise import N_NOISE, SensorNoise, sde_coefficients
 from bvtheory.stimulus import Stimulus
 from bvtheory.vehicle import Vehicle
 
@@ -47,47 +48,108 @@ from .learner import LearnProblem
 from .rewards import get_reward
 
 
-def _skeleton(connection: Connection) -> Connection:
-    """The connection with zero parameters: a hashable stand-in for its structure."""
-    return connection.with_params(np.zeros(connection.n_params))
+def _noisy_step_reward(vehicle: Vehicle, reward: int, dt: float, a: float, epsilon: float) -> Any:
+    """SX Function ``(Z[3, B], acc[1, B], p[n_p + 2], XI[2, B]) -> (Z', acc + r(Z) dt)``, B = CHUNK.
+
+    Z' is the deterministic fast Euler step of :func:`learn.returns.step_reward_function` (the
+    drift, bit for bit the step of ``bv.simulate``) plus g(Z) xi sqrt(dt), g the diffusion of the
+    noisy symbolic model (:func:`bvtheory.noise.sde_coefficients`); p = [delta, d, *params,
+    sigma_a, sigma_m]. The reward is the noise-free one of the true pose."""
+    import casadi as ca
+
+    from .returns import step_reward_function
+
+    det = step_reward_function(vehicle, reward, dt, a, epsilon, batch=CHUNK)
+    fg = sde_coefficients(model_of(vehicle, "two-sensor", noisy=True))
+    n_det = det.size1_in(2)
+    Z, A = ca.SX.sym("Z", 3, CHUNK), ca.SX.sym("A", 1, CHUNK)
+    p, XI = ca.SX.sym("p", n_det + 2), ca.SX.sym("XI", N_NOISE, CHUNK)
+    Zn, An = det(Z, A, p[:n_det])
+    kick = ca.horzcat(*(ca.mtimes(fg(Z[:, b], p)[1], XI[:, b]) for b in range(CHUNK)))
+    return ca.Function("noisy_step_reward", [Z, A, p, XI], [Zn + math.sqrt(dt) * kick, An])
 
 
 @functools.lru_cache(maxsize=16)
-def _noisy_return(stimulus: Stimulus, skeleton: Connection, reward: int, n_steps: int, dt: float,
-                  n_poses: int, n_weights: int, a: float, epsilon: float, gradient: bool) -> Any:
+def _compiled_noisy_chunk(stimulus: Stimulus, structure: tuple, reward: int, n_steps: int, dt: float,
+                          a: float, epsilon: float, gradient: bool) -> Any:
+    """One chunk ``(Z0[3, B], p, XI[2, B n]) -> acc[1, B]`` (or, with ``gradient``, ``(Z0, p, XI,
+    mask[1, B]) -> (J = sum mask acc, dJ/dp)``), compiled with a loop over chunks."""
     import casadi as ca
 
-    veh = Vehicle(stimulus, skeleton)
-    det = model_of(veh, "two-sensor")
-    noisy = model_of(veh, "two-sensor", noisy=True)
-    r = get_reward(reward).casadi(veh, det, a=a, epsilon=epsilon)
-    em = sde_step_function(noisy, dt)
-    n_p = em.size1_in(1)
-    n_det = r.size1_in(1)
-    z, acc = ca.SX.sym("z", 3), ca.SX.sym("acc", 1)
-    p, xi = ca.SX.sym("p", n_p), ca.SX.sym("xi", N_NOISE)
-    one = ca.Function("em_reward", [z, acc, p, xi], [em(z, p, xi), acc + dt * r(z, p[:n_det])])
-    M, K = n_poses, n_weights
-    B = M * K
-    stepper = one.map(B).mapaccum("noisy_roll", n_steps, 2, {})
+    from bvtheory.compiled import compile_batched
 
-    N = skeleton.n_params
-    W = ca.MX.sym("W", N, K)
-    Z0 = ca.MX.sym("poses0", 3, M)
-    delta, d = ca.MX.sym("delta"), ca.MX.sym("d")
-    sig = ca.MX.sym("sigma", 2)
-    XI = ca.MX.sym("XI", N_NOISE, n_steps * M)          # column k*M + j: step k, pose j
-    spread = ca.DM(np.kron(np.eye(K), np.ones((1, M))))   # (K, B): column kk*M + j <- weight kk
-    P = ca.vertcat(ca.repmat(ca.vertcat(delta, d), 1, B), ca.mtimes(W, spread), ca.repmat(sig, 1, B))
-    # the same increments for every weight vector: repeat each step's (2, M) block K times
-    XB = ca.reshape(ca.repmat(ca.reshape(XI, N_NOISE * M, n_steps), K, 1), N_NOISE, B * n_steps)
-    _, accs = stepper(ca.repmat(Z0, 1, K), ca.DM.zeros(1, B), P, XB)
-    total = accs[:, (n_steps - 1) * B:]
-    R = ca.sum1(ca.reshape(total, M, K)) / M
-    ins, names = [W, Z0, delta, d, sig, XI], ["W", "poses0", "delta", "d", "sigma", "XI"]
-    if gradient:
-        return ca.Function("noisy_return_grad", ins, [R, ca.gradient(R[0, 0], W)], names, ["R", "dR_dW"])
-    return ca.Function("noisy_return", ins, [R], names, ["R"])
+    from .returns import _connection_of
+
+    veh = Vehicle(stimulus, _connection_of(structure))
+    one = _noisy_step_reward(veh, reward, dt, a, epsilon)
+    stepper = one.mapaccum("noisy_roll", n_steps, 2, {})
+    n_p = one.size1_in(2)
+    Z0, p = ca.MX.sym("Z0", 3, CHUNK), ca.MX.sym("p", n_p)
+    XI = ca.MX.sym("XI", N_NOISE, CHUNK * n_steps)
+    _, acc = stepper(Z0, ca.DM.zeros(1, CHUNK), ca.repmat(p, 1, n_steps), XI)
+    final = acc[:, (n_steps - 1) * CHUNK:]
+    if not gradient:
+        return compile_batched(ca.Function("noisy_chunk_return", [Z0, p, XI], [final]))
+    mask = ca.MX.sym("mask", 1, CHUNK)
+    J = ca.mtimes(final, mask.T)
+    return compile_batched(ca.Function("noisy_chunk_grad", [Z0, p, XI, mask], [J, ca.gradient(J, p)]))
+
+
+class NoisyReturnFunction:
+    """``R(W[N, K], poses0[3, M], delta, d, sigma[2], XI[2, n M]) -> ndarray (1, K)`` (see
+    :func:`noisy_return_function`); with ``gradient`` (K = 1) returns ``(R, dR/dW (N, 1))``."""
+
+    def __init__(self, chunk: Any, n_poses: int, n_weights: int, n_params: int, n_steps: int, gradient: bool):
+        self.chunk, self.M, self.K, self.N = chunk, n_poses, n_weights, n_params
+        self.n, self.gradient = n_steps, gradient
+
+    def __call__(self, W: Any, poses0: Any, delta: float, d: float, sigma: Any, XI: Any) -> Any:
+        from bvtheory.integrate import check_poses, pad_chunks
+
+        M, K, N, n = self.M, self.K, self.N, self.n
+        Wa = np.asarray(W, dtype=float)
+        if Wa.shape == (N,) and K == 1:
+            Wa = Wa[:, None]
+        if Wa.shape != (N, K):
+            raise ValueError(f"`W` must have shape ({N}, {K}) (one column per parameter vector), got {Wa.shape}")
+        Z = np.asarray(poses0, dtype=float)
+        if Z.shape != (3, M):
+            raise ValueError(f"`poses0` must have shape (3, {M}), got {Z.shape}")
+        xi = np.asarray(XI, dtype=float)
+        if xi.shape != (N_NOISE, n * M):
+            raise ValueError(f"`XI` must have shape ({N_NOISE}, {n * M}) (column k*M + j: step k, pose j), "
+                             f"got {xi.shape}")
+        sig = np.asarray(sigma, dtype=float).ravel()
+        if sig.shape != (2,) or not np.all(np.isfinite(sig)) or np.any(sig < 0):
+            raise ValueError(f"`sigma` must be (sigma_a, sigma_m) >= 0, got {np.asarray(sigma).tolist()}")
+        p0, _ = check_poses(Z.T)
+        Zp, C = pad_chunks(p0)
+        B = CHUNK
+        x = np.zeros((n, C * B, N_NOISE))
+        x[:, :M] = xi.T.reshape(n, M, N_NOISE)                              # (step, pose, sensor)
+        # block c holds poses c*B .. c*B + B - 1; its XI input is (2, B n), column k*B + b
+        xb = np.ascontiguousarray(x.reshape(n, C, B, N_NOISE).transpose(1, 0, 2, 3))   # (C, n, B, 2)
+        P = np.empty((K * C, 2 + N + 2))
+        P[:, 0], P[:, 1] = float(delta), float(d)
+        P[:, 2:2 + N] = np.repeat(Wa.T, C, axis=0)                          # block k*C + c <- vector k
+        P[:, 2 + N:] = sig
+        if self.gradient:
+            mask = np.zeros(C * B)
+            mask[:M] = 1.0
+            J, g = self.chunk(C, Zp, P[0], xb, mask, shared=(False, True, False, False))
+            return np.array([[J.sum() / M]]), (g.sum(axis=0)[2:2 + N] / M)[:, None]
+        (acc,) = self.chunk(K * C, np.tile(Zp, (K, 1)), P, np.tile(xb, (K, 1, 1, 1)),
+                            shared=(False, False, False))
+        return (acc.reshape(K, C * B)[:, :M].sum(axis=1) / M)[None, :]
+
+
+@functools.lru_cache(maxsize=32)
+def _noisy_return(stimulus: Stimulus, structure: tuple, reward: int, n_steps: int, dt: float, n_poses: int,
+                  n_weights: int, a: float, epsilon: float, gradient: bool) -> NoisyReturnFunction:
+    from .returns import _connection_of
+
+    chunk = _compiled_noisy_chunk(stimulus, structure, reward, n_steps, dt, a, epsilon, gradient)
+    return NoisyReturnFunction(chunk, n_poses, n_weights, _connection_of(structure).n_params, n_steps, gradient)
 
 
 def noisy_return_function(stimulus: Stimulus, connection: Connection, reward: int | str, *, t_final: float,
@@ -108,15 +170,18 @@ def noisy_return_function(stimulus: Stimulus, connection: Connection, reward: in
     a, epsilon : float
         Reward constants.
     gradient : bool
-        Also return dR/dW (reverse mode) of the first column; use with ``n_weights=1``.
+        Return ``(R, dR/dW)`` instead (reverse mode); needs ``n_weights=1``.
 
     Returns
     -------
-    casadi.Function
+    callable
         ``sigma`` = (sigma_a, sigma_m) (:attr:`bvtheory.SensorNoise.params`); ``XI`` standard
         normal increments, column ``k*M + j`` for step k and start pose j, shared by all K
-        parameter vectors (common random numbers).
+        parameter vectors (common random numbers). Built like :func:`learn.returns.return_function`
+        (chunks of compiled C, two threads); with zero noise it equals that return to rounding.
     """
+    from .returns import _register
+
     for name, v in (("n_poses", n_poses), ("n_weights", n_weights)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ValueError(f"`{name}` must be an integer >= 1, got {v!r}")
@@ -125,8 +190,8 @@ def noisy_return_function(stimulus: Stimulus, connection: Connection, reward: in
     n = n_steps_for(t_final, dt)
     if n < 1:
         raise ValueError(f"`t_final` must be at least one step dt, got {t_final}")
-    return _noisy_return(stimulus, _skeleton(connection), get_reward(reward).number, n, float(dt),
-                         n_poses, n_weights, float(a), float(epsilon), bool(gradient))
+    return _noisy_return(stimulus, _register(connection), get_reward(reward).number, n, float(dt), n_poses,
+                         n_weights, float(a), float(epsilon), bool(gradient))
 
 
 @dataclass(frozen=True)

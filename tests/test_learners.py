@@ -92,8 +92,8 @@ def test_noisy_return_at_zero_noise_is_the_return_and_gradient_matches_fd():
     for i in range(5):
         e = np.zeros(5)
         e[i] = h
-        fd = (float(fg(W[:, 0] + e, P, 0.2, 0.2, [0.1, 0.0], xi)[0])
-              - float(fg(W[:, 0] - e, P, 0.2, 0.2, [0.1, 0.0], xi)[0])) / (2 * h)
+        fd = (np.asarray(fg(W[:, 0] + e, P, 0.2, 0.2, [0.1, 0.0], xi)[0]).item()
+              - np.asarray(fg(W[:, 0] - e, P, 0.2, 0.2, [0.1, 0.0], xi)[0]).item()) / (2 * h)
         assert float(np.asarray(G).ravel()[i]) == pytest.approx(fd, rel=1e-5, abs=1e-7)
 
 
