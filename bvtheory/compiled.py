@@ -294,7 +294,7 @@ class BatchedFunction:
         False when it runs in CasADi's virtual machine (no compiler, ``BVTHEORY_JIT=0``).
     """
 
-    def __init__(self, f: Any, path: Path | None):
+    def __init__(self, f: Any, path: Path | None, lazy: bool = False):
         for i in range(f.n_in()):
             if not f.sparsity_in(i).is_dense():
                 raise ValueError(f"input {i} of {f.name()!r} must be dense")
@@ -305,24 +305,38 @@ class BatchedFunction:
         self.nnz_in = [f.nnz_in(i) for i in range(f.n_in())]
         self.nnz_out = [f.nnz_out(j) for j in range(f.n_out())]
         self._lib: Any = None
+        self._pending = lazy                  # compile on the first call that asks for it
         if path is not None:
-            import ctypes
-
-            lib = ctypes.CDLL(str(path))
-            fn = getattr(lib, f"bv_batch_{f.name()}")
-            fn.restype = ctypes.c_int
-            sizes = [ctypes.c_longlong() for _ in range(4)]
-            getattr(lib, f"{f.name()}_work")(*(ctypes.byref(x) for x in sizes))
-            self._sizes = [int(x.value) for x in sizes]            # sz_arg, sz_res, sz_iw, sz_w
-            self._lib, self._fn = lib, fn
+            self._load(path)
         self._mapped: dict[int, Any] = {}
+
+    def _load(self, path: Path) -> None:
+        import ctypes
+
+        lib = ctypes.CDLL(str(path))
+        fn = getattr(lib, f"bv_batch_{self.f.name()}")
+        fn.restype = ctypes.c_int
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        getattr(lib, f"{self.f.name()}_work")(*(ctypes.byref(x) for x in sizes))
+        self._sizes = [int(x.value) for x in sizes]            # sz_arg, sz_res, sz_iw, sz_w
+        self._lib, self._fn = lib, fn
+
+    def _compile_now(self) -> None:
+        self._pending = False
+        path = _shared_object(self.f, DRIVER.format(name=self.f.name(), n_in=self.f.n_in(), n_out=self.f.n_out()))
+        if path is not None:
+            try:
+                self._load(path)
+            except OSError as exc:
+                STATS.fallbacks += 1
+                _warn(f"load-{path}", f"loading {path} failed ({exc}); using {self.f.name()!r} uncompiled")
 
     @property
     def compiled(self) -> bool:
         return self._lib is not None
 
     def __call__(self, n: int, *inputs: np.ndarray, shared: Sequence[bool],
-                 n_threads: int | None = None) -> list[np.ndarray]:
+                 n_threads: int | None = None, jit: bool = True) -> list[np.ndarray]:
         """Evaluate n blocks.
 
         Parameters
@@ -336,6 +350,11 @@ class BatchedFunction:
             Which inputs are shared.
         n_threads : int, optional
             Threads (default :data:`N_THREADS`); the blocks are split into contiguous ranges.
+        jit : bool
+            For a lazy function (``compile_batched(f, lazy=True)``): False evaluates in CasADi's
+            virtual machine without compiling (for small work, where compiling costs more than it
+            saves); the first call with True compiles. The two agree bit for bit (same IEEE
+            operations, same libm; tested).
 
         Returns
         -------
@@ -355,6 +374,8 @@ class BatchedFunction:
         threads = N_THREADS if n_threads is None else int(n_threads)
         if threads < 1:
             raise ValueError(f"`n_threads` must be >= 1, got {n_threads!r}")
+        if jit and self._pending:
+            self._compile_now()
         if self._lib is None:
             self._call_vm(n, arrays, shared, outs)
         else:
@@ -406,9 +427,10 @@ class BatchedFunction:
             o[:] = np.asarray(res[j]).ravel(order="F").reshape(n, self.nnz_out[j])
 
 
-def compile_batched(f: Any) -> BatchedFunction:
+def compile_batched(f: Any, lazy: bool = False) -> BatchedFunction:
     """:class:`BatchedFunction` of CasADi Function ``f``: its generated C plus a loop over blocks,
     compiled and cached like :func:`compile` (falls back to CasADi's virtual machine the same way).
+    With ``lazy`` the compilation waits for the first call with ``jit=True``.
 
     Examples
     --------
@@ -422,16 +444,7 @@ def compile_batched(f: Any) -> BatchedFunction:
 
     if not isinstance(f, ca.Function):
         raise TypeError(f"`f` must be a casadi.Function, got {type(f).__name__}")
-    path = _shared_object(f, DRIVER.format(name=f.name(), n_in=f.n_in(), n_out=f.n_out()))
-    key = ("batched", str(path), f.name()) if path is not None else None
-    if key is not None and key in _EXTERNALS:
-        return _EXTERNALS[key]
-    try:
-        out = BatchedFunction(f, path)
-    except OSError as exc:
-        STATS.fallbacks += 1
-        _warn(f"load-{path}", f"loading {path} failed ({exc}); using {f.name()!r} uncompiled")
-        out = BatchedFunction(f, None)
-    if key is not None:
-        _EXTERNALS[key] = out
+    out = BatchedFunction(f, None, lazy=True)
+    if not lazy:
+        out._compile_now()
     return out

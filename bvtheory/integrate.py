@@ -48,6 +48,10 @@ N_THREADS = 2
 #: that the CPU overlaps: 4 per chunk ran about 1.2x faster per vehicle-step than 1 (measured on
 #: this 2-core machine, CPU time, benchmarks/run.py); more gave nothing and compiles longer.
 CHUNK = 4
+#: Vehicle-steps below which a fast roll-out runs in CasADi's virtual machine instead of
+#: compiling (about 20 ms there against 0.3-1 s of C compilation; the results are the same bit
+#: for bit). Once compiled (or loaded from the disk cache), a function is used for every size.
+JIT_MIN_STEPS = 20_000
 #: CVODES tolerances (relative, absolute) unless given.
 CVODES_RTOL = 1e-10
 CVODES_ATOL = 1e-12
@@ -229,7 +233,7 @@ def fast_rollout_chunk(vehicle: Vehicle, method: str, dt: float, n_steps: int, b
         Z = ca.horzcat(Z0, step.mapaccum("roll_fast", n_steps)(Z0, ca.repmat(p, 1, n_steps)))
         pose_major = [k * batch + b for b in range(batch) for k in range(n_steps + 1)]
         f = ca.Function(f"roll_fast_{method}_{batch}", [Z0, p], [Z[:, pose_major]], ["Z0", "p"], ["Z"])
-        _FAST[key] = compile_batched(f)
+        _FAST[key] = compile_batched(f, lazy=True)
     return _FAST[key]
 
 
@@ -254,7 +258,8 @@ def fast_rollout(vehicle: Vehicle, poses0: np.ndarray, n_steps: int, method: str
     m = poses0.shape[0]
     roll = fast_rollout_chunk(vehicle, method, dt, n_steps)
     Z0, n_chunks = pad_chunks(poses0)
-    (res,) = roll(n_chunks, Z0, vehicle.params, shared=(False, True))   # (C, B * (n + 1) * 3)
+    jit = n_chunks * CHUNK * n_steps >= JIT_MIN_STEPS
+    (res,) = roll(n_chunks, Z0, vehicle.params, shared=(False, True), jit=jit)   # (C, B * (n + 1) * 3)
     return res.reshape(n_chunks * CHUNK, n_steps + 1, 3)[:m]
 
 

@@ -148,3 +148,22 @@ def test_batch_is_padded_to_chunks_and_equals_single_poses():
         assert batch.poses.shape == (m, 41, 3)
         for j in (0, m - 1):
             np.testing.assert_array_equal(bv.simulate(veh, P[j], 2.0).poses, batch.poses[j])
+
+
+def test_small_roll_outs_do_not_compile_and_agree_bit_for_bit(monkeypatch, tmp_path):
+    """Below JIT_MIN_STEPS the chunk runs in CasADi's VM; the compiled chunk gives the same bits."""
+    from bvtheory import integrate
+
+    monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
+    monkeypatch.setattr(compiled, "_LOADED", {})
+    monkeypatch.setattr(compiled, "STATS", compiled.CompileStats())
+    monkeypatch.setattr(integrate, "_FAST", {})
+    veh = bv.Vehicle(bv.inverse_distance(), bv.RBF(np.linspace(2.5, -0.5, 6), s_max=4.0))
+    small = bv.simulate(veh, POSES, 1.0)                     # 8 padded poses x 20 steps
+    assert compiled.STATS.compiles == 0
+    big = np.tile(POSES, (integrate.JIT_MIN_STEPS // 20 // len(POSES) + 1, 1))
+    assert len(big) * 20 >= integrate.JIT_MIN_STEPS
+    tr = bv.simulate(veh, big, 1.0)
+    assert compiled.STATS.compiles == (1 if compiled.find_compiler() else 0)
+    np.testing.assert_array_equal(tr.poses[:len(POSES)], small.poses)
+    np.testing.assert_array_equal(bv.simulate(veh, POSES, 1.0).poses, small.poses)   # now compiled
