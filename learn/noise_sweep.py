@@ -17,7 +17,9 @@ sigma/sqrt(dt) is the equivalent per-step reading error) and each learner entry
    least BASIN_THRESHOLD of the poses arrive (bv.check's basin threshold: the noise-free check
    asks the same of its basin sample). The final distance is the median over the poses.
 
-``DIR/noise-sweep.json`` holds every trial; ``DIR/noise-sweep.png`` the figure.
+``DIR/noise-sweep.json`` holds every trial; ``DIR/noise-sweep.png`` the figure; each finished
+trial is also kept in ``DIR/trials/`` (:func:`trial_file`), so an interrupted sweep resumes and a
+sweep with more entries reuses the trials it shares with an earlier one.
 
 Examples
 --------
@@ -108,16 +110,42 @@ def noise_trial(stimulus: str, reward: int, trial: int, cfg: LearnConfig, sigma:
             "n_rollouts": result.n_rollouts, "wall_seconds": time.perf_counter() - t0}
 
 
-def _run(jobs: list[tuple], n_jobs: int, progress: bool) -> list[dict]:
+def trial_file(out_dir: Path, stimulus: str, reward: int, trial: int, cfg: LearnConfig, sigma: float) -> Path:
+    """``DIR/trials/<learner>-<family>/sigma-<sigma>/<stimulus>-reward-<r>-trial-<k>-<digest>.json``."""
+    return (out_dir / "trials" / f"{cfg.learner}-{cfg.family}" / f"sigma-{sigma:g}"
+            / f"{stimulus}-reward-{reward}-trial-{trial}-{cfg.digest}.json")
+
+
+def _run(out_dir: Path, jobs: list[tuple], n_jobs: int, progress: bool) -> list[dict]:
+    """Every job's trial dict; finished trials (files named by the configuration digest) are
+    reused and new ones written as they arrive, so a killed sweep resumes."""
+    import json
+
     from tqdm.auto import tqdm
 
+    done, todo = [], []
+    for j in jobs:
+        path = trial_file(out_dir, *j)
+        try:
+            done.append(json.loads(path.read_text()))
+        except (OSError, ValueError):
+            todo.append(j)
+    bar = tqdm(total=len(todo), desc="noise sweep", unit="trial", disable=not progress or not todo)
     if n_jobs == 1:
-        return [noise_trial(*j) for j in tqdm(jobs, desc="noise sweep", disable=not progress)]
-    from joblib import Parallel, delayed
+        results: Any = (noise_trial(*j) for j in todo)
+    else:
+        from joblib import Parallel, delayed
 
-    par = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator_unordered")
-    return list(tqdm(par(delayed(noise_trial)(*j) for j in jobs), total=len(jobs), desc="noise sweep",
-                     disable=not progress))
+        par = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator_unordered")
+        results = par(delayed(noise_trial)(*j) for j in todo)
+    by_key = {(j[0], j[1], j[2], j[3].learner, j[3].family, j[4]): j for j in todo}
+    with bar:
+        for d in results:
+            j = by_key[(d["stimulus"], d["reward"], d["trial"], d["learner"], d["family"], d["sigma"])]
+            atomic_write_json(trial_file(out_dir, *j), d)
+            done.append(d)
+            bar.update(1)
+    return done
 
 
 def noise_sweep(out_dir: str | Path, cfg: LearnConfig | None = None, entries: Sequence[str] = ("paper-fd",),
@@ -156,7 +184,8 @@ def noise_sweep(out_dir: str | Path, cfg: LearnConfig | None = None, entries: Se
     cfgs = {e: entry_config(cfg, e) for e in entries}
     jobs = [(s, r, k, cfgs[e], sg) for e in entries for sg in sig for s, r in cells for k in range(trials)]
     t0 = time.perf_counter()
-    rows = _run(jobs, n_jobs, progress)
+    out = Path(out_dir)
+    rows = _run(out, jobs, n_jobs, progress)
     summary: dict[str, Any] = {}
     for e in entries:
         c = cfgs[e]
@@ -167,7 +196,6 @@ def noise_sweep(out_dir: str | Path, cfg: LearnConfig | None = None, entries: Se
             dist.append(statistics.median(d["median_final_distance"] for d in sel))
         summary[e] = {"success_rate": rate, "median_final_distance": dist}
     rows.sort(key=lambda d: (d["learner"], d["family"], d["sigma"], d["stimulus"], d["reward"], d["trial"]))
-    out = Path(out_dir)
     data = {"format": SWEEP_FORMAT, "config": cfg.to_dict(), "sigmas": sig, "entries": list(entries),
             "cells": [list(c) for c in cells], "trials_per_cell": trials, "eval_poses": EVAL_POSES,
             "eval_t_final": EVAL_T_FINAL, "criteria": dict(zip(("s0_fraction", "basin_threshold"), _criteria())),
