@@ -230,9 +230,9 @@ def _compiled_chunk_gradient(stimulus: Stimulus, structure: tuple, reward: int, 
     Forward: the roll-out (``mapaccum``) storing every state. Backward: a second ``mapaccum``
     of :func:`_adjoint_step` over the states in reverse order, accumulating the adjoint of the
     state and dJ/dp (the chain rule over the steps, reverse mode within each step). This is
-    what ``casadi.gradient`` of the roll-out computes, without the recomputation CasADi's
-    reverse of its nested ``mapaccum`` does: 3.3x one roll-out instead of 4.8x (CPU time,
-    1280 ... 256 poses, measured with ``benchmarks/run.py``)."""
+    what ``casadi.gradient`` of the roll-out computes (a test compares them), without the
+    recomputation CasADi's reverse of its nested ``mapaccum`` does: measured 2.3x the CPU time of
+    one roll-out instead of 4.8x (256 poses, 400 steps, 10 kernels; ``benchmarks/run.py``)."""
     import casadi as ca
 
     veh = Vehicle(stimulus, _connection_of(structure))

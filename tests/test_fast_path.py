@@ -167,3 +167,21 @@ def test_small_roll_outs_do_not_compile_and_agree_bit_for_bit(monkeypatch, tmp_p
     assert compiled.STATS.compiles == (1 if compiled.find_compiler() else 0)
     np.testing.assert_array_equal(tr.poses[:len(POSES)], small.poses)
     np.testing.assert_array_equal(bv.simulate(veh, POSES, 1.0).poses, small.poses)   # now compiled
+
+
+def test_benchmark_numpy_baseline_agrees_with_simulate():
+    """The hand-written NumPy Euler of benchmarks/baseline.py is the benchmark's reference: it must
+    agree with bv.simulate to 1e-9 on the benchmark problem (here 64 of the 1280 poses), and its
+    reward-1 return with learn.returns."""
+    from benchmarks.baseline import numpy_euler
+    from benchmarks.run import DT, N_STEPS, poses, vehicle
+    from learn.returns import return_function
+
+    veh = vehicle()
+    P = poses(64)
+    base, r_base = numpy_euler(P, veh.connection.weights, veh.connection.centres, veh.connection.width,
+                               delta=veh.delta, d=veh.d, g0=4.0, eta=0.25, dt=DT, n_steps=N_STEPS, with_return=True)
+    sim = bv.simulate(veh, P, N_STEPS * DT).poses
+    assert np.abs(sim - base).max() < 1e-9
+    f = return_function(veh.stimulus, veh.connection, 1, t_final=N_STEPS * DT, n_poses=64, n_weights=1)
+    assert f(veh.connection.weights, P.T, veh.delta, veh.d).item() == pytest.approx(r_base, rel=1e-12)

@@ -1,0 +1,378 @@
+"""Benchmarks of the hot path (issue 6): one command, a table, ``benchmarks/results.json``.
+
+Usage::
+
+    python -m benchmarks.run            # everything but the learning grid (a few minutes)
+    python -m benchmarks.run --quick    # fewer repeats, smaller ranges (about a minute)
+    python -m benchmarks.run --grid     # also time the full `bvlearn reproduce` grid
+
+Every timing is repeated; ``best`` and ``median`` (seconds) are both reported, and the ratios
+that are the targets are computed within one run from the best times (the machines are shared
+and noisy; absolute times are not a target). The first call of each compiled function is timed
+separately (``first_call_s``): it builds the CasADi functions and compiles them to C, or loads
+them from the disk cache (``compile_stats``).
+
+Sections (keys of results.json):
+
+1. ``throughput``: 1280 start poses x 400 Euler steps, two-sensor model, 10-kernel RBF,
+   inverse-square stimulus, through ``bv.simulate`` (2 threads, and 1 for reference) and
+   through the learner's return (:func:`learn.returns.return_function`), side by side with the
+   hand-written NumPy baseline (:mod:`benchmarks.baseline`) and the model's lambdified NumPy
+   right-hand side; vehicle-steps per second, ratios, max |pose difference| to the baseline.
+2. ``gradient``: one gradient of the sampled return (N = 10, reward 1, M = 16 and 256 poses):
+   exact (:func:`learn.returns.return_gradient_function`) and central differences (2N + 1
+   weight vectors in one call), each as a multiple of one roll-out (the return of one weight
+   vector on the same poses).
+3. ``check`` and ``import``: ``bv.check`` on the benchmark vehicle; ``import bvtheory`` in a
+   fresh interpreter (best of 5).
+4. ``scaling``: cost against batch size, horizon and number of kernels; log-log exponents
+   fitted over the range where per-call overhead does not dominate (stated with the fit).
+5. ``grid``: wall time of ``bvlearn reproduce`` with the documented defaults (``--grid``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import bvtheory as bv
+from bvtheory import compiled, integrate
+from learn import returns as ret
+
+from .baseline import numpy_euler, numpy_model_euler
+
+HERE = Path(__file__).resolve().parent
+#: The benchmark problem of issue 6.
+N_POSES, N_STEPS, N_KERNELS, DT = 1280, 400, 10, 0.05
+
+
+def linear_fit_weights(n_kernels: int, s_max: float = 4.0) -> np.ndarray:
+    """Weights of the n-kernel RBF (default width) closest in least squares to the classical
+    F(s) = S(0) - s on [0, S(0)]: decreasing, zero at the source, so the vehicles converge to it.
+    (A connection whose zero lies inside the range, such as linspace(3, -1, N), parks the vehicles
+    on the ring F = 0 where v ~ 0 changes sign with the rounding: the trajectories and the reward
+    switch there are ill-conditioned, and no two correct implementations agree to 1e-9.)"""
+    F = bv.RBF(np.zeros(n_kernels), s_max=s_max)
+    s = np.linspace(0.0, s_max, 4 * n_kernels + 200)
+    return np.linalg.lstsq(F.basis(s), s_max - s, rcond=None)[0]
+
+
+#: The benchmark connection: the 10-kernel RBF fit of F = 4 - s.
+WEIGHTS = linear_fit_weights(N_KERNELS)
+#: Seed of the start poses (bv.sample_start_poses: the paper's square and +-90 degree headings).
+SEED = 0
+#: Agreement required between the compiled path and the NumPy baseline (issue 6).
+BASELINE_TOL = 1e-9
+#: Reward of the gradient benchmark (the paper's reward 1, S_L + S_R while v > 0) and its pose counts.
+GRAD_REWARD = 1
+GRAD_POSES = (16, 256)
+
+
+def timeit(fn: Callable[[], Any], repeats: int) -> dict:
+    """Run ``fn`` ``repeats`` times; best and median wall time in seconds, and the best CPU time
+    of the process (all threads; less sensitive to other load on the machine)."""
+    times, cpu = [], []
+    for _ in range(repeats):
+        c = time.process_time()
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return {"best": min(times), "median": statistics.median(times), "cpu_best": min(cpu), "repeats": repeats}
+
+
+def first_call(fn: Callable[[], Any]) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
+
+
+def vehicle(n_kernels: int = N_KERNELS) -> bv.Vehicle:
+    w = WEIGHTS if n_kernels == N_KERNELS else linear_fit_weights(n_kernels)
+    return bv.Vehicle(bv.inverse_square(), bv.RBF(w, s_max=4.0))
+
+
+def poses(m: int, seed: int = SEED) -> np.ndarray:
+    return bv.sample_start_poses(np.random.default_rng(seed), m)
+
+
+# ------------------------------------------------------------------------ 1. throughput
+
+
+def bench_throughput(repeats: int) -> dict:
+    veh = vehicle()
+    P = poses(N_POSES)
+    t_final = N_STEPS * DT
+    steps = N_POSES * N_STEPS
+    S = veh.stimulus
+    out: dict[str, Any] = {"problem": {"poses": N_POSES, "steps": N_STEPS, "kernels": N_KERNELS, "dt": DT,
+                                       "stimulus": "inverse-square g0=4 eta=0.25", "threads": integrate.N_THREADS}}
+
+    first = {"simulate": first_call(lambda: bv.simulate(veh, P, t_final))}
+    f_ret = ret.return_function(S, veh.connection, 1, t_final=t_final, n_poses=N_POSES, n_weights=1)
+    args = (WEIGHTS[:, None], P.T, veh.delta, veh.d)
+    first["return"] = first_call(lambda: f_ret(*args))
+    roll = integrate.fast_rollout_chunk(veh, "euler", DT, N_STEPS)
+    Z0, n_chunks = integrate.pad_chunks(P)
+
+    def one_thread() -> Any:
+        return roll(n_chunks, Z0, veh.params, shared=(False, True), n_threads=1)
+
+    first["simulate_1thread"] = first_call(one_thread)
+    out["first_call_s"] = first
+
+    def base() -> np.ndarray:
+        return numpy_euler(P, WEIGHTS, veh.connection.centres, veh.connection.width, delta=veh.delta, d=veh.d,
+                           g0=4.0, eta=0.25, dt=DT, n_steps=N_STEPS)
+
+    model = bv.model_of(veh)
+    times = {
+        "simulate": timeit(lambda: bv.simulate(veh, P, t_final), repeats),
+        "simulate_1thread": timeit(one_thread, repeats),
+        "return": timeit(lambda: f_ret(*args), repeats),
+        "numpy_baseline": timeit(base, repeats),
+        "numpy_model_rhs": timeit(lambda: numpy_model_euler(model, veh.params, P, DT, N_STEPS), max(1, repeats // 2)),
+    }
+    out["times_s"] = times
+    out["vehicle_steps_per_s"] = {k: steps / v["best"] for k, v in times.items()}
+    b = times["numpy_baseline"]["best"]
+    out["ratio_vs_numpy_baseline"] = {k: b / v["best"] for k, v in times.items() if k != "numpy_baseline"}
+    sim = bv.simulate(veh, P, t_final).poses
+    diff = float(np.abs(sim - base()).max())
+    diff_model = float(np.abs(sim - numpy_model_euler(model, veh.params, P, DT, N_STEPS)).max())
+    out["cpu_ratio_vs_numpy_baseline"] = {k: times["numpy_baseline"]["cpu_best"] / v["cpu_best"]
+                                          for k, v in times.items() if k != "numpy_baseline"}
+    out["max_abs_pose_diff_vs_numpy_baseline"] = diff
+    out["max_abs_pose_diff_vs_numpy_model_rhs"] = diff_model
+    # the learner's return against the baseline's (the same roll-outs, reward 1 = S_L + S_R while v > 0)
+    _, r_base = numpy_euler(P, WEIGHTS, veh.connection.centres, veh.connection.width, delta=veh.delta, d=veh.d,
+                            g0=4.0, eta=0.25, dt=DT, n_steps=N_STEPS, with_return=True)
+    r_ret = float(np.asarray(f_ret(*args)).ravel()[0])
+    out["return_reward1"] = {"return_path": r_ret, "numpy_baseline": r_base, "abs_diff": abs(r_ret - r_base)}
+    out["agrees_to_1e-9"] = bool(diff < BASELINE_TOL and diff_model < BASELINE_TOL
+                                 and abs(r_ret - r_base) < BASELINE_TOL * max(1.0, abs(r_base)))
+    return out
+
+
+# ------------------------------------------------------------------------ 2. gradient
+
+
+#: Positive decreasing weights for the gradient benchmark: F > 0 on [0, 4], so no roll-out
+#: crosses the v > 0 switch (a learner's weights in mid-training).
+GRAD_WEIGHTS = np.linspace(2.2, 0.2, N_KERNELS)
+
+
+def _gradient_row(M: int, repeats: int) -> dict:
+    veh = vehicle()
+    S, F = veh.stimulus, veh.connection
+    N = F.n_params
+    h = 0.02                                            # LearnConfig.perturbation
+    w = GRAD_WEIGHTS
+    P = poses(M, seed=1).T
+    one = ret.return_function(S, F, GRAD_REWARD, t_final=N_STEPS * DT, n_poses=M, n_weights=1)
+    fd = ret.return_function(S, F, GRAD_REWARD, t_final=N_STEPS * DT, n_poses=M, n_weights=2 * N + 1)
+    ex = ret.return_gradient_function(S, F, GRAD_REWARD, t_final=N_STEPS * DT, n_poses=M)
+    W = np.column_stack([w, w[:, None] + h * np.eye(N), w[:, None] - h * np.eye(N)])
+    calls = {"rollout": lambda: one(w[:, None], P, veh.delta, veh.d), "fd": lambda: fd(W, P, veh.delta, veh.d),
+             "exact": lambda: ex(w, P, veh.delta, veh.d)}
+    first = {k: first_call(c) for k, c in calls.items()}
+    t = {k: timeit(c, repeats) for k, c in calls.items()}
+    Rs = np.asarray(calls["fd"]()).ravel()
+    g_fd = (Rs[1:N + 1] - Rs[N + 1:]) / (2 * h)
+    g_ex = np.asarray(calls["exact"]()[1]).ravel()
+    h_small = 1e-4                                      # FD converges to the exact gradient as h^2
+    Ws = np.column_stack([w, w[:, None] + h_small * np.eye(N), w[:, None] - h_small * np.eye(N)])
+    Rs = np.asarray(fd(Ws, P, veh.delta, veh.d)).ravel()
+    g_fd_small = (Rs[1:N + 1] - Rs[N + 1:]) / (2 * h_small)
+    return {"n_poses": M, "n_kernels": N, "reward": GRAD_REWARD, "steps": N_STEPS, "first_call_s": first,
+            "times_s": t, "exact_over_rollout": t["exact"]["best"] / t["rollout"]["best"],
+            "fd_over_rollout": t["fd"]["best"] / t["rollout"]["best"], "fd_vectors": 2 * N + 1, "fd_h": h,
+            "max_rel_diff_exact_vs_fd": float(np.abs(g_ex - g_fd).max() / np.abs(g_ex).max()),
+            "max_rel_diff_exact_vs_fd_h1e-4": float(np.abs(g_ex - g_fd_small).max() / np.abs(g_ex).max())}
+
+
+def bench_gradient(repeats: int) -> dict:
+    return {"rows": [_gradient_row(M, repeats) for M in GRAD_POSES],
+            "weights": GRAD_WEIGHTS.tolist(),
+            "note": "one roll-out = the return of one weight vector on the same M poses; FD = central "
+                    "differences, 2N + 1 weight vectors in one call; exact vs FD differ by FD's O(h^2) "
+                    "error: large at the learner's h = 0.02 (the return is strongly curved), ~1e-5 at "
+                    "h = 1e-4"}
+
+
+# ------------------------------------------------------------------------ 3. check, import
+
+
+def bench_check_and_import(repeats: int) -> dict:
+    out: dict[str, Any] = {}
+    try:
+        check = bv.check
+    except (AttributeError, ImportError) as exc:
+        out["check"] = {"skipped": f"bv.check is not available ({exc})"}
+    else:
+        veh = vehicle()
+        first = first_call(lambda: check(veh))
+        t = timeit(lambda: check(veh), repeats)
+        out["check"] = {"first_call_s": first, "times_s": t, "passed": bool(check(veh).passed)}
+    code = "import time; t = time.perf_counter(); import bvtheory; print(time.perf_counter() - t)"
+    times = []
+    for _ in range(5):
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                             cwd=HERE.parent)
+        times.append(float(res.stdout.strip()))
+    out["import_bvtheory_s"] = {"best": min(times), "median": statistics.median(times), "repeats": 5}
+    return out
+
+
+# ------------------------------------------------------------------------ 4. scaling
+
+
+def _fit(xs: list[float], ts: list[float], lo: float) -> dict:
+    x, t = np.asarray(xs, float), np.asarray(ts, float)
+    sel = x >= lo
+    slope = float(np.polyfit(np.log(x[sel]), np.log(t[sel]), 1)[0]) if sel.sum() >= 2 else float("nan")
+    full = float(np.polyfit(np.log(x), np.log(t), 1)[0])
+    return {"exponent": slope, "fit_range": [float(x[sel].min()), float(x[sel].max())], "exponent_full_range": full}
+
+
+def bench_scaling(repeats: int, quick: bool) -> dict:
+    out: dict[str, Any] = {}
+    veh = vehicle()
+    # batch size (n = 400)
+    sizes = [1, 10, 100, 1000, 10_000] + ([] if quick else [100_000])
+    P_all = poses(max(sizes), seed=2)
+    ts = []
+    for m in sizes:
+        P = P_all[:m]
+        bv.simulate(veh, P, N_STEPS * DT)
+        ts.append(timeit(lambda P=P: bv.simulate(veh, P, N_STEPS * DT), repeats if m < 100_000 else 2)["best"])
+    out["batch"] = {"sizes": sizes, "best_s": ts, "steps_per_s": [m * N_STEPS / t for m, t in zip(sizes, ts)],
+                    **_fit(sizes, ts, 1000), "fixed": "400 steps, 10 kernels"}
+    # horizon (m = 1280)
+    P = poses(N_POSES, seed=3)
+    horizons = [25, 50, 100, 200, 400, 800] + ([] if quick else [1600])
+    ts = []
+    for n in horizons:
+        bv.simulate(veh, P, n * DT)
+        ts.append(timeit(lambda n=n: bv.simulate(veh, P, n * DT), repeats)["best"])
+    out["horizon"] = {"steps": horizons, "best_s": ts, **_fit(horizons, ts, 100), "fixed": "1280 poses, 10 kernels"}
+    # kernels (m = 1280, n = 400)
+    kernels = [5, 10, 20, 40, 80, 160] + ([] if quick else [320, 640])
+    ts = []
+    for k in kernels:
+        vk = vehicle(k)
+        bv.simulate(vk, P, N_STEPS * DT)
+        ts.append(timeit(lambda vk=vk: bv.simulate(vk, P, N_STEPS * DT), repeats)["best"])
+    out["kernels"] = {"kernels": kernels, "best_s": ts, **_fit(kernels, ts, 80 if quick else 160),
+                      "fixed": "1280 poses, 400 steps",
+                      "note": "cost = a + b N: the stimulus, sin/cos and the 2 exponentials per block of kernels "
+                              "do not grow with N, so the exponent reaches 1 only where the per-kernel "
+                              "multiply-adds dominate"}
+    return out
+
+
+# ------------------------------------------------------------------------ 5. grid
+
+
+def bench_grid(enabled: bool) -> dict:
+    if not enabled:
+        return {"wall_s": None, "reason": "not run: pass --grid (the full grid takes minutes)"}
+    try:
+        import learn.grid  # noqa: F401
+    except ImportError as exc:
+        return {"wall_s": None, "reason": f"bvlearn reproduce is not available ({exc})"}
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "learn.cli", "reproduce", "--out", str(Path(tmp) / "grid"), "--jobs", "2"]
+        t = time.perf_counter()
+        res = subprocess.run(cmd, capture_output=True, text=True, cwd=HERE.parent)
+        wall = time.perf_counter() - t
+    return {"wall_s": wall, "command": " ".join(["bvlearn", *cmd[3:]]), "returncode": res.returncode,
+            "tail": res.stdout.strip().splitlines()[-3:] if res.stdout else res.stderr.strip().splitlines()[-3:]}
+
+
+# ------------------------------------------------------------------------ main
+
+
+def _machine() -> dict:
+    import casadi as ca
+
+    return {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
+            "casadi": str(getattr(ca, "__version__", "?")), "numpy": np.__version__,
+            "compiler": compiled.find_compiler(), "cflags": list(compiled.CFLAGS), "jit": compiled.jit_enabled(),
+            "loadavg_start": list(os.getloadavg())}
+
+
+def table(res: dict) -> str:
+    th = res["throughput"]
+    lines = ["", "1. roll-out throughput, 1280 poses x 400 Euler steps (vehicle-steps/s; best of repeats)"]
+    lines.append("   (simulate_1thread: the compiled chunks alone, one thread, no output handling)")
+    for k, v in th["vehicle_steps_per_s"].items():
+        ratio = th["ratio_vs_numpy_baseline"].get(k)
+        r = f"{ratio:6.2f}x baseline" if ratio else "      (baseline)"
+        cpu = th["cpu_ratio_vs_numpy_baseline"].get(k)
+        c = f"(CPU time {cpu:5.2f}x)" if cpu else ""
+        lines.append(f"   {k:18s} {v / 1e6:8.2f} M/s   {r} {c:20s} median {th['times_s'][k]['median']:.3f} s")
+    lines.append(f"   max |pose - baseline| = {th['max_abs_pose_diff_vs_numpy_baseline']:.2e}"
+                 f" (model rhs: {th['max_abs_pose_diff_vs_numpy_model_rhs']:.2e}); |return - baseline return| = "
+                 f"{th['return_reward1']['abs_diff']:.2e}")
+    lines.append("2. gradient of the sampled return, as multiples of one roll-out")
+    for r in res["gradient"]["rows"]:
+        lines.append(f"   M={r['n_poses']:4d} N={r['n_kernels']}: exact {r['exact_over_rollout']:5.2f}x, "
+                     f"FD ({r['fd_vectors']} vectors) {r['fd_over_rollout']:5.2f}x, "
+                     f"roll-out {r['times_s']['rollout']['best'] * 1e3:.2f} ms, "
+                     f"|exact - FD|/|exact| {r['max_rel_diff_exact_vs_fd']:.1e} (h={r['fd_h']}), "
+                     f"{r['max_rel_diff_exact_vs_fd_h1e-4']:.1e} (h=1e-4)")
+    ci = res["check_import"]
+    chk = ci["check"]
+    lines.append("3. " + (f"bv.check: {chk['times_s']['best']:.3f} s (first call {chk['first_call_s']:.2f} s)"
+                          if "times_s" in chk else chk["skipped"])
+                 + f"; import bvtheory: {ci['import_bvtheory_s']['best']:.3f} s (best of 5)")
+    sc = res["scaling"]
+    fits = [f"{k} {sc[k]['exponent']:.2f} over {sc[k]['fit_range'][0]:g}-{sc[k]['fit_range'][1]:g}"
+            f" (full range {sc[k]['exponent_full_range']:.2f})" for k in ("batch", "horizon", "kernels")]
+    lines.append("4. scaling exponents (log-log fit): " + ", ".join(fits))
+    g = res["grid"]
+    lines.append("5. bvlearn reproduce grid: " + (f"{g['wall_s']:.1f} s" if g["wall_s"] is not None else g["reason"]))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__.split("\n")[0])
+    p.add_argument("--quick", action="store_true", help="fewer repeats and smaller ranges")
+    p.add_argument("--grid", action="store_true", help="also time the full `bvlearn reproduce` grid")
+    p.add_argument("--out", default=str(HERE / "results.json"), help="results file (default benchmarks/results.json)")
+    args = p.parse_args(argv)
+    repeats = 3 if args.quick else 7
+    res: dict[str, Any] = {"machine": _machine(),
+                           "note": "shared 2-core machine: other engineers ran tests at the same time, so absolute "
+                                   "times are noisy; ratios are from the same run; best and median of repeats"}
+    steps = [("throughput", lambda: bench_throughput(repeats)), ("gradient", lambda: bench_gradient(repeats)),
+             ("check_import", lambda: bench_check_and_import(repeats)),
+             ("scaling", lambda: bench_scaling(max(2, repeats // 2), args.quick)),
+             ("grid", lambda: bench_grid(args.grid))]
+    for name, fn in steps:
+        t = time.perf_counter()
+        res[name] = fn()
+        print(f"[{name}: {time.perf_counter() - t:.1f} s]", file=sys.stderr, flush=True)
+    res["machine"]["loadavg_end"] = list(os.getloadavg())
+    res["compile_stats"] = compiled.STATS.to_dict()
+    Path(args.out).write_text(json.dumps(res, indent=2) + "\n")
+    print(table(res))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
