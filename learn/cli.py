@@ -214,7 +214,7 @@ def _sensitivity_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stimulus", action="append", choices=PAPER_STIMULI,
                    help="a stimulus (repeatable; default both)")
     p.add_argument("--reward", action="append", type=int, choices=sorted(REWARDS),
-                   help="a reward (repeatable; default 1 and 4)")
+                   help="a reward (repeatable; default 1, 3 and 4)")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler address")
     _add_config_options(p)

@@ -2,7 +2,7 @@
 
 One setting at a time is moved below and above its default (:data:`VARIANTS`), everything else
 kept at the base configuration, and a small grid (by default the inverse-square stimulus,
-rewards 1 and 4, :data:`DEFAULT_TRIALS` trials) is run for each variant with
+rewards 1, 3 and 4, :data:`DEFAULT_TRIALS` trials) is run for each variant with
 :func:`learn.grid.reproduce` into ``DIR/<setting>=<value>/`` (so the study resumes like the
 grid does). ``DIR/sensitivity.json`` lists, per variant and cell, the successes under
 ``bv.check``, the median zero crossing s0 and the mean final return.
@@ -35,12 +35,12 @@ VARIANTS: dict[str, tuple[Any, ...]] = {
     "n_rollouts": (8, 32),
     "delta": (0.1, 0.4),
 }
-#: Trials per cell and variant: 3 shows a trend at a cost of 13 x 2 x 3 = 78 trials (minutes).
+#: Trials per cell and variant: 3 shows a trend at a cost of 13 x 3 x 3 = 117 trials (minutes).
 DEFAULT_TRIALS = 3
-#: Default cells of the study: the light-like stimulus, with the stimulus reward (1) and the
-#: distance reward (4), whose learned F differ most in the paper.
+#: Default cells of the study: the light-like stimulus with the stimulus reward (1), the pose
+#: reward (3) and the distance reward (4), whose learned F differ most in the paper.
 DEFAULT_STIMULI: tuple[str, ...] = ("inverse-square",)
-DEFAULT_REWARDS: tuple[int, ...] = (1, 4)
+DEFAULT_REWARDS: tuple[int, ...] = (1, 3, 4)
 
 
 def _variant_dir(out: Path, setting: str | None, value: Any) -> Path:
