@@ -198,7 +198,7 @@ def execute(nb: Any, cwd: Path = NB_DIR, *, timeout: float = CELL_TIMEOUT,
         raise ValueError(f"`timeout` must be > 0, got {timeout}")
     client = NotebookClient(nb, timeout=timeout, startup_timeout=STARTUP_TIMEOUT, kernel_name=KERNEL_NAME,
                             resources={"metadata": {"path": str(cwd)}}, record_timing=False,
-                            store_widget_state=False)
+                            store_widget_state=False, coalesce_streams=True)
     client.execute(env=kernel_env() if env is None else env)
     return nb
 

@@ -59,7 +59,8 @@ if results:
     stored = json.loads((out / "summary.json").read_text())
     cfg = LearnConfig.from_dict(stored["config"])
     cells = [(c["stimulus"], c["reward"], c["trial_indices"]) for c in stored["cells"]]
-    print(f"results: {out} ({sum(len(k) for *_, k in cells)} trials in {len(cells)} cells)")
+    print(f"results: folder {out.name!r} from BVTHEORY_RESULTS ({sum(len(k) for *_, k in cells)} trials in "
+          f"{len(cells)} cells, configuration digest {stored['config_digest']})")
 else:
     scratch = tempfile.TemporaryDirectory(prefix="bvtheory-notebook-03-")
     out = Path(scratch.name)
@@ -131,7 +132,7 @@ def cell_figure(stim, rew, ts):
     ax_t.legend(loc="upper left", fontsize=7)
     ax_f.axhline(0.0, color="k", lw=0.6)
     ax_f.axvline(S.peak, color="red", ls=":", lw=0.8, label=f"S(source) = {S.peak:g}")
-    ax_f.set_xlabel("stimulus s")
+    ax_f.set_xlabel("stimulus reading s (stimulus units)")
     ax_f.set_ylabel("F(s) (wheel speed, length units / time unit)")
     ax_f.set_title("learned connections F(s) (RBF, eq. 4)")
     ax_f.legend(loc="upper right", fontsize=7)
