@@ -266,12 +266,14 @@ _POOL: list[Any] = []
 
 
 def _pool() -> Any:
-    if not _POOL:
+    """The worker threads; a new pool after os.fork (a forked child has none of the parent's
+    threads, and submitting to the inherited pool would wait forever)."""
+    if not _POOL or _POOL[0][0] != os.getpid():
         from concurrent.futures import ThreadPoolExecutor
 
-        _POOL.append(ThreadPoolExecutor(max_workers=max(N_THREADS, os.cpu_count() or 1),
-                                        thread_name_prefix="bvtheory-batch"))
-    return _POOL[0]
+        _POOL[:] = [(os.getpid(), ThreadPoolExecutor(max_workers=max(N_THREADS, os.cpu_count() or 1),
+                                                     thread_name_prefix="bvtheory-batch"))]
+    return _POOL[0][1]
 
 
 #: Threads of :class:`BatchedFunction` (the machines have 2 cores).

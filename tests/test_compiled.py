@@ -139,3 +139,24 @@ def test_key_depends_on_source_and_flags():
 def test_rejects_non_functions():
     with pytest.raises(TypeError, match="`f`"):
         compiled.compile(lambda x: x)
+
+
+@pytest.mark.skipif(compiled.find_compiler() is None or not hasattr(os, "fork"), reason="needs a compiler and fork")
+def test_batched_threads_work_after_fork(fresh_cache):
+    """A forked child (multiprocessing's default on Linux) gets a fresh thread pool."""
+    import multiprocessing as mp
+
+    x, a = ca.SX.sym("x", 2), ca.SX.sym("a")
+    g = compiled.compile_batched(ca.Function("fork_scale", [x, a], [a * ca.sin(x)]))
+    want = g(8, np.arange(16.0), np.array([2.0]), shared=(False, True))[0]   # the parent's pool exists now
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+
+    def child():
+        queue.put(g(8, np.arange(16.0), np.array([2.0]), shared=(False, True))[0])
+
+    proc = ctx.Process(target=child)
+    proc.start()
+    got = queue.get(timeout=60)
+    proc.join(timeout=60)
+    np.testing.assert_array_equal(got, want)
