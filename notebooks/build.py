@@ -196,9 +196,11 @@ def execute(nb: Any, cwd: Path = NB_DIR, *, timeout: float = CELL_TIMEOUT,
 
     if timeout <= 0:
         raise ValueError(f"`timeout` must be > 0, got {timeout}")
+    # store_widget_state=True: with False, nbclient 0.10 raises KeyError when an ipywidgets Output
+    # widget (interact) receives output; headless builds display no widget, so nothing is stored.
     client = NotebookClient(nb, timeout=timeout, startup_timeout=STARTUP_TIMEOUT, kernel_name=KERNEL_NAME,
                             resources={"metadata": {"path": str(cwd)}}, record_timing=False,
-                            store_widget_state=False, coalesce_streams=True)
+                            store_widget_state=True, coalesce_streams=True)
     client.execute(env=kernel_env() if env is None else env)
     return nb
 

@@ -139,3 +139,18 @@ def test_shrink_images_keeps_the_picture_and_never_grows():
     new = base64.b64decode(nb.cells[0].outputs[0]["data"]["image/png"])
     assert saved == len(raw) - len(new) >= 0
     assert Image.open(io.BytesIO(new)).size == Image.open(io.BytesIO(raw)).size
+
+
+@pytest.mark.slow
+def test_stability_notebook_shows_sliders_with_a_widget_front_end():
+    """Without BVTHEORY_STATIC the explorer cell builds ipywidgets sliders (interact) instead of
+    the static figures: the other branch of the same cell, executed too."""
+    src = build.SRC_DIR / "02-stability.py"
+    nb = build.to_notebook(src.read_text(encoding="utf-8"), src.name)
+    env = build.kernel_env()
+    env.pop(build.STATIC_ENV)
+    build.execute(nb, env=env)
+    last = [c for c in nb.cells if c.cell_type == "code"][-1]
+    kinds = {k for o in last.outputs for k in o.get("data", {})}
+    assert "application/vnd.jupyter.widget-view+json" in kinds, kinds
+

@@ -363,13 +363,12 @@ try:
 except ImportError:
     in_kernel = False
 
-controls = None if widgets is None else {
-    "delta_over_d": widgets.FloatSlider(value=1.0, min=0.1, max=2.0, step=0.05, description="delta/d"),
-    "s0": widgets.FloatSlider(value=3.5, min=2.5, max=4.0, step=0.05, description="s0"),
-    "stimulus": widgets.Dropdown(options=list(STIMULI), value="inverse-square", description="stimulus"),
-}
-if controls is not None and in_kernel and not STATIC:
-    widgets.interact(explore, **controls)
+if widgets is not None and in_kernel and not STATIC:
+    widgets.interact(
+        explore, ax=widgets.fixed(None),
+        delta_over_d=widgets.FloatSlider(value=1.0, min=0.1, max=2.0, step=0.05, description="delta/d"),
+        s0=widgets.FloatSlider(value=3.5, min=2.5, max=4.0, step=0.05, description="s0"),
+        stimulus=widgets.Dropdown(options=list(STIMULI), value="inverse-square", description="stimulus"))
 else:
     print("no widget front end (BVTHEORY_STATIC=1, no kernel or no ipywidgets): static figures instead")
     settings = ({"delta_over_d": 0.4, "s0": 4.0}, {"delta_over_d": 1.0, "s0": 4.0},
