@@ -118,7 +118,7 @@ def _noise_sweep_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--compare", metavar="DIR", help="a `bvlearn compare` folder: add its best entry")
     p.add_argument("--sigma", action="append", type=float, help="a noise intensity (repeatable)")
     p.add_argument("--cell", action="append", type=_cell, metavar="STIMULUS:REWARD",
-                   help="a cell (repeatable; default inverse-square:3 and inverse-distance:3)")
+                   help="a cell (repeatable; default inverse-distance:3)")
     p.add_argument("--trials", type=int, default=PAPER_TRIALS, help=f"trials per cell and sigma ({PAPER_TRIALS})")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     _add_config_options(p)

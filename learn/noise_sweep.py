@@ -24,7 +24,7 @@ sweep with more entries reuses the trials it shares with an earlier one.
 Examples
 --------
 >>> DEFAULT_SIGMAS[:3]
-(0.0, 0.02, 0.05)
+(0.0, 0.05, 0.1)
 """
 
 from __future__ import annotations
@@ -49,9 +49,12 @@ from .trial import paper_stimulus, trial_seeds
 
 #: Noise intensities swept (reading units x sqrt(time)). At dt = 0.05 the largest, 0.4, is a
 #: per-step reading error of std 1.8, 45% of the peak reading 4: far beyond a usable sensor.
-DEFAULT_SIGMAS = (0.0, 0.02, 0.05, 0.1, 0.2, 0.4)
-#: Default cells: reward 3 (the pose reward, the paper's 10/10 cell) on both stimuli.
-DEFAULT_CELLS = (("inverse-square", 3), ("inverse-distance", 3))
+DEFAULT_SIGMAS = (0.0, 0.05, 0.1, 0.2, 0.4)
+#: Default cell: the inverse-distance stimulus with reward 3 (the pose reward; the paper's 10/10
+#: cell, and the one where the paper's learner does best here). One cell, 10 trials per level:
+#: each noisy trial costs about 3x a noise-free one (the diffusion term), and the sweep shares
+#: two CPU cores; more cells with --cell.
+DEFAULT_CELLS = (("inverse-distance", 3),)
 #: Start poses of the noisy evaluation of each learned vehicle.
 EVAL_POSES = 64
 #: Horizon of the evaluation: the basin estimate's default horizon (bvtheory.basins).
