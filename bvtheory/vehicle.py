@@ -10,13 +10,22 @@ import numpy as np
 from .connection import Connection, connection_from_dict
 from .stimulus import Stimulus
 
-#: Default sensor separation delta and wheelbase d (the paper gives neither). delta/d = 1 sits
-#: well above the threshold delta/d = 1/2 below which the heading towards the source is
-#: unstable (see :func:`bvtheory.local_stability`), and delta = 0.2 is a tenth of the
-#: stimuli's length scale 1/sqrt(eta) = 2, so the continuous model (eq. 1), exact to
-#: O(delta^2), stays close to the two-sensor model the paper simulates.
+#: Default sensor separation delta and wheelbase d (the paper gives neither).
+#:
+#: delta = 0.2 is a tenth of the stimuli's length scale 1/sqrt(eta) = 2, so the continuous model
+#: (eq. 1), exact to O(delta^2), stays close to the two-sensor model the paper simulates.
+#:
+#: d = 0.05 (delta/d = 4) was chosen from the *ideal* controller, before any learning: the
+#: paper's figures show vehicles reaching the source from the whole sampled square with headings
+#: up to 90 degrees off the source direction, and the vehicle must turn fast enough for that.
+#: With d = 0.2 (delta/d = 1) even F(s) = 3.5 - s brings only 73% of the paper's start poses to
+#: its attractor (inverse-square; the rest start nearly tangential and drive off); d = 0.1 gives
+#: 92%, d = 0.05 gives 99.5% (inverse-distance: 90%, 99.8%, 100%); ``bv.basins(..., n=400,
+#: seed=0)``. delta/d = 4 is also far above 1/2, below which the heading at the source is
+#: unstable (:func:`bvtheory.local_stability`), and the turning eigenvalue -(delta/d)|grad G|
+#: stays well inside Euler's stability region at dt = 0.05 for the slopes the learner finds.
 DEFAULT_DELTA = 0.2
-DEFAULT_D = 0.2
+DEFAULT_D = 0.05
 
 
 @dataclass(frozen=True)
@@ -38,7 +47,7 @@ class Vehicle:
     >>> import bvtheory as bv
     >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=4.0))
     >>> veh.delta, veh.d
-    (0.2, 0.2)
+    (0.2, 0.05)
     """
 
     stimulus: Stimulus

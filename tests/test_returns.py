@@ -23,7 +23,7 @@ RETURN_RTOL = 1e-12
 
 
 def _plain_return(reward, weights, poses, t_final=T_FINAL, dt=0.05, connection=F):
-    veh = bv.Vehicle(S, connection.with_params(weights))
+    veh = bv.Vehicle(S, connection.with_params(weights), delta=0.2, d=0.2)   # the geometry the tests pass
     n = round(t_final / dt)
     roll = integrate.rollout_function(bv.model_of(veh), "euler", dt, n, len(poses))
     zs = np.asarray(roll(poses.T, veh.params)).T.reshape(len(poses), n, 3)
@@ -101,7 +101,7 @@ def test_adjoint_sweep_equals_casadi_gradient_of_the_roll_out(reward):
     """The backward mapaccum of vector-Jacobian products is casadi.gradient of the whole roll-out."""
     import casadi as ca
 
-    veh = bv.Vehicle(S, F)
+    veh = bv.Vehicle(S, F, delta=0.2, d=0.2)   # the geometry passed below
     n = 40
     chunk = ret._chunk_return(veh, reward, n, 0.05, 3.0, 0.2)
     Z = ca.MX.sym("Z", 3, integrate.CHUNK)
