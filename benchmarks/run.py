@@ -118,7 +118,8 @@ def bench_throughput(repeats: int) -> dict:
     steps = N_POSES * N_STEPS
     S = veh.stimulus
     out: dict[str, Any] = {"problem": {"poses": N_POSES, "steps": N_STEPS, "kernels": N_KERNELS, "dt": DT,
-                                       "stimulus": "inverse-square g0=4 eta=0.25", "threads": integrate.N_THREADS}}
+                                       "stimulus": "inverse-square g0=4 eta=0.25", "threads": integrate.N_THREADS,
+                                       "delta": veh.delta, "d": veh.d, "weights": WEIGHTS.tolist()}}
 
     first = {"simulate": first_call(lambda: bv.simulate(veh, P, t_final))}
     f_ret = ret.return_function(S, veh.connection, 1, t_final=t_final, n_poses=N_POSES, n_weights=1)
@@ -196,9 +197,12 @@ def _gradient_row(M: int, repeats: int) -> dict:
     Ws = np.column_stack([w, w[:, None] + h_small * np.eye(N), w[:, None] - h_small * np.eye(N)])
     Rs = np.asarray(fd(Ws, P, veh.delta, veh.d)).ravel()
     g_fd_small = (Rs[1:N + 1] - Rs[N + 1:]) / (2 * h_small)
-    return {"n_poses": M, "n_kernels": N, "reward": GRAD_REWARD, "steps": N_STEPS, "first_call_s": first,
+    return {"n_poses": M, "n_kernels": N, "reward": GRAD_REWARD, "steps": N_STEPS, "delta": veh.delta, "d": veh.d,
+            "first_call_s": first,
             "times_s": t, "exact_over_rollout": t["exact"]["best"] / t["rollout"]["best"],
-            "fd_over_rollout": t["fd"]["best"] / t["rollout"]["best"], "fd_vectors": 2 * N + 1, "fd_h": h,
+            "fd_over_rollout": t["fd"]["best"] / t["rollout"]["best"],
+            "exact_over_rollout_cpu": t["exact"]["cpu_best"] / t["rollout"]["cpu_best"],
+            "fd_over_rollout_cpu": t["fd"]["cpu_best"] / t["rollout"]["cpu_best"], "fd_vectors": 2 * N + 1, "fd_h": h,
             "max_rel_diff_exact_vs_fd": float(np.abs(g_ex - g_fd).max() / np.abs(g_ex).max()),
             "max_rel_diff_exact_vs_fd_h1e-4": float(np.abs(g_ex - g_fd_small).max() / np.abs(g_ex).max())}
 
@@ -315,37 +319,49 @@ def _machine() -> dict:
 
 
 def table(res: dict) -> str:
-    th = res["throughput"]
-    lines = ["", "1. roll-out throughput, 1280 poses x 400 Euler steps (vehicle-steps/s; best of repeats)"]
-    lines.append("   (simulate_1thread: the compiled chunks alone, one thread, no output handling)")
-    for k, v in th["vehicle_steps_per_s"].items():
-        ratio = th["ratio_vs_numpy_baseline"].get(k)
-        r = f"{ratio:6.2f}x baseline" if ratio else "      (baseline)"
-        cpu = th["cpu_ratio_vs_numpy_baseline"].get(k)
-        c = f"(CPU time {cpu:5.2f}x)" if cpu else ""
-        lines.append(f"   {k:18s} {v / 1e6:8.2f} M/s   {r} {c:20s} median {th['times_s'][k]['median']:.3f} s")
-    lines.append(f"   max |pose - baseline| = {th['max_abs_pose_diff_vs_numpy_baseline']:.2e}"
-                 f" (model rhs: {th['max_abs_pose_diff_vs_numpy_model_rhs']:.2e}); |return - baseline return| = "
-                 f"{th['return_reward1']['abs_diff']:.2e}")
-    lines.append("2. gradient of the sampled return, as multiples of one roll-out")
-    for r in res["gradient"]["rows"]:
-        lines.append(f"   M={r['n_poses']:4d} N={r['n_kernels']}: exact {r['exact_over_rollout']:5.2f}x, "
-                     f"FD ({r['fd_vectors']} vectors) {r['fd_over_rollout']:5.2f}x, "
-                     f"roll-out {r['times_s']['rollout']['best'] * 1e3:.2f} ms, "
-                     f"|exact - FD|/|exact| {r['max_rel_diff_exact_vs_fd']:.1e} (h={r['fd_h']}), "
-                     f"{r['max_rel_diff_exact_vs_fd_h1e-4']:.1e} (h=1e-4)")
-    ci = res["check_import"]
-    chk = ci["check"]
-    lines.append("3. " + (f"bv.check: {chk['times_s']['best']:.3f} s (first call {chk['first_call_s']:.2f} s)"
-                          if "times_s" in chk else chk["skipped"])
-                 + f"; import bvtheory: {ci['import_bvtheory_s']['best']:.3f} s (best of 5)")
-    sc = res["scaling"]
-    fits = [f"{k} {sc[k]['exponent']:.2f} over {sc[k]['fit_range'][0]:g}-{sc[k]['fit_range'][1]:g}"
-            f" (full range {sc[k]['exponent_full_range']:.2f})" for k in ("batch", "horizon", "kernels")]
-    lines.append("4. scaling exponents (log-log fit): " + ", ".join(fits))
-    g = res["grid"]
-    lines.append("5. bvlearn reproduce grid: " + (f"{g['wall_s']:.1f} s" if g["wall_s"] is not None else g["reason"]))
+    lines = [""]
+    th = res.get("throughput")
+    if th:
+        lines.append("1. roll-out throughput, 1280 poses x 400 Euler steps (vehicle-steps/s; best of repeats)")
+        lines.append("   (simulate_1thread: the compiled chunks alone, one thread, no output handling)")
+        for k, v in th["vehicle_steps_per_s"].items():
+            ratio = th["ratio_vs_numpy_baseline"].get(k)
+            r = f"{ratio:6.2f}x baseline" if ratio else "      (baseline)"
+            cpu = th["cpu_ratio_vs_numpy_baseline"].get(k)
+            c = f"(CPU time {cpu:5.2f}x)" if cpu else ""
+            lines.append(f"   {k:18s} {v / 1e6:8.2f} M/s   {r} {c:20s} median {th['times_s'][k]['median']:.3f} s")
+        lines.append(f"   max |pose - baseline| = {th['max_abs_pose_diff_vs_numpy_baseline']:.2e}"
+                     f" (model rhs: {th['max_abs_pose_diff_vs_numpy_model_rhs']:.2e}); |return - baseline return| = "
+                     f"{th['return_reward1']['abs_diff']:.2e}")
+    if "gradient" in res:
+        lines.append("2. gradient of the sampled return, as multiples of one roll-out")
+        for r in res["gradient"]["rows"]:
+            lines.append(f"   M={r['n_poses']:4d} N={r['n_kernels']}: exact {r['exact_over_rollout']:5.2f}x "
+                         f"(CPU {r['exact_over_rollout_cpu']:.2f}x), FD ({r['fd_vectors']} vectors) "
+                         f"{r['fd_over_rollout']:5.2f}x (CPU {r['fd_over_rollout_cpu']:.2f}x), "
+                         f"roll-out {r['times_s']['rollout']['best'] * 1e3:.2f} ms, "
+                         f"|exact - FD|/|exact| {r['max_rel_diff_exact_vs_fd']:.1e} (h={r['fd_h']}), "
+                         f"{r['max_rel_diff_exact_vs_fd_h1e-4']:.1e} (h=1e-4)")
+    ci = res.get("check_import")
+    if ci:
+        chk = ci["check"]
+        lines.append("3. " + (f"bv.check: {chk['times_s']['best']:.3f} s (first call {chk['first_call_s']:.2f} s)"
+                              if "times_s" in chk else chk["skipped"])
+                     + f"; import bvtheory: {ci['import_bvtheory_s']['best']:.3f} s (best of 5)")
+    sc = res.get("scaling")
+    if sc:
+        fits = [f"{k} {sc[k]['exponent']:.2f} over {sc[k]['fit_range'][0]:g}-{sc[k]['fit_range'][1]:g}"
+                f" (full range {sc[k]['exponent_full_range']:.2f})" for k in ("batch", "horizon", "kernels")]
+        lines.append("4. scaling exponents (log-log fit): " + ", ".join(fits))
+    g = res.get("grid")
+    if g:
+        wall = f"{g['wall_s']:.1f} s" if g["wall_s"] is not None else g["reason"]
+        lines.append(f"5. bvlearn reproduce grid: {wall}")
     return "\n".join(lines)
+
+
+#: The sections, in the order they run.
+SECTIONS = ("throughput", "gradient", "check_import", "scaling", "grid")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -353,22 +369,38 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="fewer repeats and smaller ranges")
     p.add_argument("--grid", action="store_true", help="also time the full `bvlearn reproduce` grid")
     p.add_argument("--out", default=str(HERE / "results.json"), help="results file (default benchmarks/results.json)")
+    p.add_argument("--sections", default=",".join(SECTIONS),
+                   help=f"comma-separated subset of {','.join(SECTIONS)}; the others are kept from an existing "
+                        "results file (default: all)")
     args = p.parse_args(argv)
+    wanted = [x.strip() for x in args.sections.split(",") if x.strip()]
+    unknown = set(wanted) - set(SECTIONS)
+    if unknown:
+        p.error(f"unknown section(s) {sorted(unknown)}; choose from {list(SECTIONS)}")
     repeats = 3 if args.quick else 7
-    res: dict[str, Any] = {"machine": _machine(),
-                           "note": "shared 2-core machine: other engineers ran tests at the same time, so absolute "
-                                   "times are noisy; ratios are from the same run; best and median of repeats"}
+    out_path = Path(args.out)
+    res: dict[str, Any] = {}
+    if set(wanted) != set(SECTIONS) and out_path.exists():
+        res = json.loads(out_path.read_text())
+    res["machine"] = _machine()
+    res["note"] = ("shared 2-core machine: other engineers ran test suites at the same time (see the load "
+                   "averages), so wall times are noisy; ratios are taken within one section's run from the best "
+                   "of the repeats; CPU-time ratios (process time, all threads) are less sensitive to the load")
     steps = [("throughput", lambda: bench_throughput(repeats)), ("gradient", lambda: bench_gradient(repeats)),
              ("check_import", lambda: bench_check_and_import(repeats)),
              ("scaling", lambda: bench_scaling(max(2, repeats // 2), args.quick)),
              ("grid", lambda: bench_grid(args.grid))]
     for name, fn in steps:
+        if name not in wanted:
+            continue
         t = time.perf_counter()
         res[name] = fn()
         print(f"[{name}: {time.perf_counter() - t:.1f} s]", file=sys.stderr, flush=True)
     res["machine"]["loadavg_end"] = list(os.getloadavg())
     res["compile_stats"] = compiled.STATS.to_dict()
-    Path(args.out).write_text(json.dumps(res, indent=2) + "\n")
+    res.setdefault("sections_run_at", {}).update({k: time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+                                                  for k in wanted})
+    out_path.write_text(json.dumps(res, indent=2) + "\n")
     print(table(res))
     print(f"wrote {args.out}")
     return 0
