@@ -70,6 +70,8 @@ def _add_config_options(p: argparse.ArgumentParser) -> None:
                         f"({cfg.family})")
     g.add_argument("--noise", type=float, default=cfg.noise, metavar="SIGMA",
                    help=f"sensor-noise intensity during training ({cfg.noise:g}: none)")
+    g.add_argument("--delta", type=float, default=cfg.delta, help=f"sensor separation delta ({cfg.delta:g})")
+    g.add_argument("--d", type=float, default=cfg.d, help=f"wheelbase d ({cfg.d:g})")
 
 
 def _learner_from_args(args: argparse.Namespace) -> str:
@@ -87,7 +89,8 @@ def config_from_args(args: argparse.Namespace) -> LearnConfig:
                        n_kernels=args.n_kernels, first_step=args.first_step,
                        basin_samples=args.basin_samples, base_seed=args.base_seed,
                        learner=_learner_from_args(args), family=getattr(args, "family", "rbf"),
-                       noise=getattr(args, "noise", 0.0))
+                       noise=getattr(args, "noise", 0.0), delta=getattr(args, "delta", LearnConfig().delta),
+                       d=getattr(args, "d", LearnConfig().d))
 
 
 # --------------------------------------------------------------------------- train
