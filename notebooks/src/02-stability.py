@@ -200,7 +200,8 @@ plt.show()
 # %% [markdown]
 # The same threshold in the plane: start poses near the source from the paper's sampler (square of
 # half-width 1.5, headings within $\pm 90°$ of the source direction), simulated for 200 time units.
-# Below the threshold most vehicles overshoot, turn away and leave; above it nearly all close in.
+# Below the threshold most vehicles overshoot, turn away and leave; above it most close in (the
+# titles count them).
 
 # %%
 poses0 = bv.sample_start_poses(np.random.default_rng(1), 12, half_width=1.5)
