@@ -3,8 +3,8 @@
 The paper (sections 2.2 and 3) fixes dt = 0.05 (Euler), g0 = 4, eta = 0.25, a = 3, the
 +-pi/2 heading spread, the step rule a_k = a0/k and 10 trials per cell. It is silent on
 everything else; :class:`LearnConfig` holds our choice for each of those and says why. The
-README's "Learning" section lists the same table and the sensitivity study
-(``bvlearn sensitivity``) that shows which of them matter.
+results and the sensitivity study (``bvlearn sensitivity``) that shows which of them matter
+are in ``docs/learning.md``.
 
 Examples
 --------
@@ -36,31 +36,41 @@ PAPER_TRIALS = 10
 PAPER_A = 3.0
 
 #: Why each default is what it is (field -> reason). Printed by ``bvlearn reproduce --help``
-#: is too long; it is written into ``summary.json`` and the README instead.
+#: is too long; it is written into ``summary.json`` and ``docs/learning.md`` instead.
 REASONS: dict[str, str] = {
     "dt": "paper, section 2.1: Euler with a fixed time step of 0.05",
-    "delta": "not in the paper; bvtheory's default (delta/d = 1 > 1/2, delta a tenth of the "
-             "stimulus length scale 1/sqrt(eta) = 2)",
-    "d": "not in the paper; bvtheory's default wheelbase",
+    "delta": "not in the paper; bvtheory's default 0.2 (bvtheory.vehicle.DEFAULT_DELTA: a tenth of "
+             "the stimulus length scale 1/sqrt(eta) = 2, so eq. 1 stays close to the two-sensor model)",
+    "d": "not in the paper; bvtheory's default wheelbase (bvtheory.vehicle.DEFAULT_D, chosen there "
+         "from the ideal F = 3.5 - s before any learning, so that the vehicle can turn towards the "
+         "source from the whole square; delta/d well above 1/2)",
     "n_kernels": "not in the paper; 7 centres on [0, S(0)] (spacing 2/3) are enough to bend F "
                  "into a decreasing curve with a zero anywhere in [0, 4], and the cost of one "
-                 "central-difference gradient is 2N + 1 returns, so N is the main cost factor",
+                 "central-difference gradient is 2N + 1 returns, so N is the main cost factor. Sensitivity "
+                 "(docs/learning.md): the one setting with a visible effect; 5 wider kernels give "
+                 "smoother F and more reward-3 successes, 10 narrow ones none. Kept at 7 (fixed "
+                 "before the study; 5 trials per variant do not justify re-tuning)",
     "width": "not in the paper; None = the centre spacing (bvtheory.RBF's default: neighbouring "
              "kernels overlap so F is smooth between centres)",
     "t_final": "not in the paper; 20 time units = 400 Euler steps: a start at the square's "
                "corner is 7 units from the source and a vehicle with F ~ 1 gets there in ~7, "
-               "leaving more than half the horizon to reward where it stops",
+               "leaving more than half the horizon to reward where it stops. Sensitivity: 10 and 40 "
+               "both lose the few successes (40 lets reward 3 favour early zero crossings)",
     "half_width": "not in the paper ('a square region around the origin'); bvtheory.sampling's "
                   "5 = 2.5 stimulus length scales",
     "n_rollouts": "not in the paper; 16 common start poses per return estimate: the same poses "
                   "enter every perturbed return of one gradient (common random numbers), so "
-                  "the pose noise cancels in the difference and 16 is enough",
+                  "the pose noise cancels in the difference. Sensitivity: 8 and 32 give the same "
+                  "success counts as 16",
     "perturbation": "not in the paper ('small random perturbations'); 0.02 in weight units "
-                    "(weights are O(1)): small against the weights, large against round-off",
+                    "(weights are O(1)): small against the weights, large against round-off. "
+                    "Sensitivity: 0.005 loses every success (the sampled return is only piecewise "
+                    "smooth, so tiny differences are dominated by the switches), 0.08 is as good as 0.02",
     "first_step": "the paper gives a_k = a0/k but not a0. The four rewards differ in scale by "
                   "two orders of magnitude, so one a0 cannot serve them all: a0 is set once per "
                   "trial so that the first step moves the weights by this distance, "
-                  "a0 = first_step / |grad R(w_1)|; from then on a_k = a0/k exactly as eq. 6",
+                  "a0 = first_step / |grad R(w_1)|; from then on a_k = a0/k exactly as eq. 6. "
+                  "Sensitivity: 0.25 moves too little from the random start, 1 overshoots",
     "iterations": "not in the paper; 100 hill-climbing steps: with a_k = a0/k the path length "
                   "is about first_step * ln(100) ~ 4.6 * first_step, enough to move O(1) weights "
                   "by a few units; the return curves flatten well before the end (reward figures), "
@@ -68,7 +78,7 @@ REASONS: dict[str, str] = {
     "max_step": "not in the paper: eq. 6's step a_k grad R is capped at this length in weight "
                 "space (None = first_step). The sampled return is only piecewise smooth (the reward "
                 "switches off when the vehicle reverses; vehicles that circle the source), and "
-                "its FD gradient can jump by 10-50x between iterations (measured: |grad R| ~ 20 "
+                "its FD gradient can jump by 10-50x between iterations (measured with d = 0.2: |grad R| ~ 20 "
                 "for F = 3.5 - s, ~600 for F = 4 - s); without the cap one such jump threw "
                 "the weights to O(10) and the return collapsed in 2 of 5 trial runs",
     "learner": "the paper's: central finite differences of the sampled return (eq. 6); other "
