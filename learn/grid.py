@@ -171,7 +171,7 @@ def summarize(out_dir: str | Path, cfg: LearnConfig, stimuli: Sequence[str] = PA
                 "passed": [bool(d["passed"]) for _, d in found],
                 "trial_indices": [k for k, _ in found],
                 "reasons": {str(k): d["reasons"] for k, d in found if not d["passed"]},
-                "final_return": [d["returns"][-1] for _, d in found],
+                "final_return": [d["returns"][-1] if d["returns"] else None for _, d in found],
                 "paper_successes": PAPER_TABLE.get((s, r)),
             })
     return {"format": SUMMARY_FORMAT, "config": cfg.to_dict(), "config_digest": cfg.digest,

@@ -52,7 +52,16 @@ from .rewards import get_reward
 
 
 class LearningError(ArithmeticError):
-    """The learner met a non-finite return or weight, or a gradient it cannot step along."""
+    """The learner met a non-finite return or weight, or a gradient it cannot step along.
+
+    ``partial`` (when the learner provides it) is the :class:`LearnResult` up to the last
+    finite weights, with the message in ``partial.extra["error"]``: a grid records the trial
+    as failed with it instead of stopping (:func:`learn.trial.run_trial`).
+    """
+
+    def __init__(self, message: str, partial: LearnResult | None = None):
+        super().__init__(message)
+        self.partial = partial
 
 
 @dataclass(frozen=True)
@@ -143,11 +152,12 @@ class Learner(Protocol):
                  progress: Callable[[int, float], None] | None = None) -> LearnResult: ...
 
 
-def _finite_or_raise(what: str, k: int, values: np.ndarray, weights: np.ndarray) -> None:
-    if not np.all(np.isfinite(values)):
-        bad = np.flatnonzero(~np.isfinite(np.ravel(values))).tolist()
-        raise LearningError(f"non-finite {what} at iteration {k} (entries {bad}) with weights "
-                            f"{np.asarray(weights).tolist()}")
+def _nonfinite(what: str, k: int, values: np.ndarray, weights: np.ndarray) -> str | None:
+    """The error message if ``values`` has a non-finite entry, else None."""
+    if np.all(np.isfinite(values)):
+        return None
+    bad = np.flatnonzero(~np.isfinite(np.ravel(values))).tolist()
+    return f"non-finite {what} at iteration {k} (entries {bad}) with weights {np.asarray(weights).tolist()}"
 
 
 def fd_gradient(problem: LearnProblem, cfg: LearnConfig, weights: np.ndarray, poses: np.ndarray,
@@ -209,30 +219,39 @@ def learn_fd(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
     history = [w.copy()]
     returns = np.empty(cfg.iterations)
     a0 = float("nan")
+    per_iteration = cfg.n_rollouts * (2 * n + 1)
+
+    def fail(message: str, k: int) -> LearningError:
+        partial = LearnResult(history[-1], returns[:k - 1].copy(), np.array(history), k * per_iteration,
+                              a0, "fd", {"error": message, "failed_iteration": k})
+        return LearningError(message, partial)
+
     for k in range(1, cfg.iterations + 1):
         poses = problem.sample_poses(cfg, rng)
         r0, g = fd_gradient(problem, cfg, w, poses)
-        _finite_or_raise("return", k, np.array([r0]), w)
-        _finite_or_raise("gradient", k, g, w)
+        msg = _nonfinite("return", k, np.array([r0]), w) or _nonfinite("gradient", k, g, w)
+        if msg:
+            raise fail(msg, k)
         if k == 1:
             norm = float(np.linalg.norm(g))
             if norm == 0.0:
-                raise LearningError(f"the first gradient is zero (weights {w.tolist()}): no "
-                                    "reward depends on them, so a0 cannot be set; start from "
-                                    "weights that move the vehicle forward")
+                raise fail(f"the first gradient is zero (weights {w.tolist()}): no reward depends "
+                           "on them, so a0 cannot be set; start from weights that move the vehicle "
+                           "forward", k)
             a0 = cfg.first_step / norm
         step = (a0 / k) * g
         length = float(np.linalg.norm(step))
         if length > cfg.step_cap:
             step *= cfg.step_cap / length
+        msg = _nonfinite("weights", k, w + step, w)
+        if msg:
+            raise fail(msg, k)
         w = w + step
-        _finite_or_raise("weights", k, w, w)
         returns[k - 1] = r0
         history.append(w.copy())
         if progress is not None:
             progress(k, r0)
-    return LearnResult(w, returns, np.array(history), cfg.iterations * cfg.n_rollouts * (2 * n + 1),
-                       a0, "fd")
+    return LearnResult(w, returns, np.array(history), cfg.iterations * per_iteration, a0, "fd")
 
 
 #: Learners by name: ``learn(problem, cfg, rng, progress=None) -> LearnResult``.

@@ -93,7 +93,7 @@ def run_sensitivity(out_dir: str | Path, cfg: LearnConfig | None = None, *,
                         scheduler=scheduler, progress=progress, figures=False)
         cells: list[dict] = []
         for cell in res.summary["cells"]:
-            ret = cell["final_return"]
+            ret = [r for r in cell["final_return"] if r is not None]
             cells.append({"stimulus": cell["stimulus"], "reward": cell["reward"],
                           "successes": cell["successes"], "trials": cell["trials"],
                           "median_s0": cell["median_s0"],

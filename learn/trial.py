@@ -29,7 +29,7 @@ from bvtheory.stimulus import STIMULI, Stimulus
 from bvtheory.vehicle import Vehicle
 
 from .config import REASONS, LearnConfig
-from .learner import LearnProblem, LearnResult, get_learner
+from .learner import LearningError, LearnProblem, LearnResult, get_learner
 from .learners import initial_connection
 from .rewards import get_reward
 
@@ -109,9 +109,21 @@ class TrialResult:
     wall_seconds: float
 
     @property
+    def learning_error(self) -> str | None:
+        """Why learning stopped early (a non-finite return or weight, a zero first gradient), or None."""
+        err = self.result.extra.get("error")
+        return None if err is None else str(err)
+
+    @property
     def passed(self) -> bool:
-        """The check's verdict."""
-        return bool(self.check["passed"])
+        """The check's verdict; a trial whose learning stopped early fails whatever the check says."""
+        return bool(self.check["passed"]) and self.learning_error is None
+
+    @property
+    def reasons(self) -> list[str]:
+        """The check's reasons, after the learning error if there was one."""
+        first = [f"learning stopped early: {self.learning_error}"] if self.learning_error else []
+        return first + [str(r) for r in self.check.get("reasons", [])]
 
     @property
     def s0(self) -> float | None:
@@ -144,7 +156,8 @@ class TrialResult:
             "n_rollouts": self.result.n_rollouts,
             "passed": self.passed,
             "s0": self.s0,
-            "reasons": list(self.check.get("reasons", [])),
+            "reasons": self.reasons,
+            "learning_error": self.learning_error,
             "check": self.check,
             "wall_seconds": self.wall_seconds,
         }
@@ -155,16 +168,20 @@ class TrialResult:
 
         return cell_figure([self.to_dict()], path)
 
+    def _return_text(self) -> str:
+        r = self.result.returns
+        return f"{r[0]:.4g} -> {r[-1]:.4g}" if r.size else "not estimated"
+
     def __str__(self) -> str:
         verdict = "PASSED" if self.passed else "FAILED"
         s0 = "none" if self.s0 is None else f"{self.s0:.3f}"
         lines = [f"{self.stimulus}, reward {self.reward} ({get_reward(self.reward).name}), trial "
                  f"{self.trial}: {verdict}, s0 = {s0} of S(0) = {paper_stimulus(self.stimulus).peak:g}",
-                 f"  return {self.result.returns[0]:.4g} -> {self.result.returns[-1]:.4g} in "
+                 f"  return {self._return_text()} in "
                  f"{self.result.returns.size} iterations, {self.result.n_rollouts} roll-outs, "
                  f"{self.wall_seconds:.1f} s",
                  f"  weights {np.array2string(self.learned.params, precision=3)}"]
-        lines += [f"  - {r}" for r in self.check.get("reasons", [])]
+        lines += [f"  - {r}" for r in self.reasons]
         return "\n".join(lines)
 
 
@@ -208,7 +225,12 @@ def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
 
         problem = NoisyLearnProblem(S, F0, reward_n, noise=SensorNoise(cfg.noise),
                                     noise_rng=np.random.default_rng(root.spawn(1)[0]))
-    result = get_learner(cfg.learner)(problem, cfg, np.random.default_rng(learn_ss), progress)
+    try:
+        result = get_learner(cfg.learner)(problem, cfg, np.random.default_rng(learn_ss), progress)
+    except LearningError as exc:
+        if exc.partial is None:
+            raise
+        result = exc.partial   # the last finite weights: checked below, the trial counts as failed
     F = F0.with_params(result.weights.tolist())
     check_seed = int(check_ss.generate_state(1)[0])
     report = check_vehicle(Vehicle(S, F, cfg.delta, cfg.d), cfg, check_seed)

@@ -129,8 +129,36 @@ def test_non_finite_return_raises_with_iteration_and_weights(monkeypatch):
         return (float("nan"), g) if count["k"] == 3 else (r, g)
 
     monkeypatch.setattr(learner_mod, "fd_gradient", broken)
-    with pytest.raises(LearningError, match=r"non-finite return at iteration 3 .*weights \["):
+    with pytest.raises(LearningError, match=r"non-finite return at iteration 3 .*weights \[") as info:
         LEARNERS["fd"](problem(), CFG, np.random.default_rng(0))
+    part = info.value.partial
+    assert part.returns.shape == (2,) and np.all(np.isfinite(part.returns))
+    assert np.array_equal(part.weights, part.history[-1]) and part.history.shape == (3, 7)
+    assert part.extra["failed_iteration"] == 3 and "iteration 3" in part.extra["error"]
+
+
+def test_a_trial_whose_learning_fails_is_recorded_as_failed(monkeypatch):
+    """The grid keeps going: the trial is checked at its last finite weights and counts as a
+    failure, with the learning error first among its reasons (no NaN anywhere in its JSON)."""
+    import json
+
+    from learn.trial import run_trial
+
+    real = learner_mod.fd_gradient
+    count = {"k": 0}
+
+    def broken(*args, **kw):
+        count["k"] += 1
+        r, g = real(*args, **kw)
+        return (r, g * np.inf) if count["k"] == 2 else (r, g)
+
+    monkeypatch.setattr(learner_mod, "fd_gradient", broken)
+    res = run_trial("inverse-square", 1, 0, CFG.replace(basin_samples=0))
+    d = res.to_dict()
+    assert not d["passed"] and d["learning_error"].startswith("non-finite gradient at iteration 2")
+    assert d["reasons"][0].startswith("learning stopped early: non-finite gradient at iteration 2")
+    assert len(d["returns"]) == 1
+    json.dumps(d, allow_nan=False)
 
 
 def test_zero_first_gradient_is_an_error():
