@@ -42,7 +42,7 @@ plt.rcParams.update({"figure.dpi": 80, "savefig.dpi": 80, "figure.figsize": (6.0
 sensors = sp.lambdify((*STATE, DELTA), [list(p) for p in sensor_positions()])
 S = bv.inverse_square()  # S = g0 / (1 + eta r^2), g0 = 4, eta = 0.25 (section 3.1)
 pose = np.array([2.2, -1.2, 2.3])
-delta, d = 0.8, 0.6  # exaggerated for the sketch (the defaults are delta = d = 0.2)
+delta, d = 0.8, 0.6  # exaggerated for the sketch (the defaults are delta = 0.2, d = 0.05)
 (xr, yr), (xl, yl) = sensors(*pose, delta)
 e_h = np.array([np.cos(pose[2]), np.sin(pose[2])])  # heading
 e_p = np.array([-np.sin(pose[2]), np.cos(pose[2])])  # to the left
@@ -140,7 +140,7 @@ display(Math(bv.continuous(bv.Vehicle(S, F)).latex()))
 # ## 4 · One trajectory of each model
 #
 # The same start poses integrated with both models, with the paper's integrator (Euler,
-# $dt = 0.05$), with $\delta = d = 0.4$, twice the default. At this scale the two panels are hard to
+# $dt = 0.05$), with $\delta = d = 0.4$, twice the default $\delta$. At this scale the two panels are hard to
 # tell apart (the largest distance between them is printed below). The vehicles stop on the
 # attractor set $S(\mathbf{x}) = s_0 = 3.5$, the circle of radius $\sqrt{(g_0/s_0 - 1)/\eta} = 0.76$
 # (dotted).
@@ -215,7 +215,7 @@ assert 1.8 < slope < 2.2, slope
 
 # %% [markdown]
 # The measured slope is 2 to within a few per cent: the continuous model is a second-order
-# approximation of the simulated one, and at the default $\delta = d = 0.2$ the two differ by less
+# approximation of the simulated one, and at the default $\delta = 0.2$ (with $d = \delta$) the two differ by less
 # than a hundredth of a length unit over ten time units from these start poses. Eq. 1 is therefore a sound basis for the
 # stability analysis of notebook 02, while the learner (notebook 03) simulates eqs. 2-3 as the paper
 # does.

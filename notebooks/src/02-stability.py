@@ -268,11 +268,14 @@ plt.show()
 # still moving. First the paper's sampler (positions uniform in the square $|x|, |y| \le 5$,
 # headings within $\pm 90°$ of the source direction), for $F(s) = 3.5 - s$ with $\delta/d = 1$, and
 # for a vehicle 3b ($F$ increasing, $F(s) = 0.5 + s/4$), which turns away from the source. The
-# fractions come with 95% Wilson intervals.
+# fractions come with 95% Wilson intervals. With $\delta/d = 1$ about 30% of the paper's start poses
+# leave: the vehicle turns too slowly. That is why bvtheory's default wheelbase is $d = 0.05$
+# ($\delta/d = 4$, `bvtheory.vehicle.DEFAULT_D`), with which nearly every start reaches the attractor.
 
 # %%
-vehicles = {"3a: F = 3.5 - s": veh,
-            "3b: F = 0.5 + s/4": bv.Vehicle(S, bv.Connection.from_expr("0.5 + s/4"), delta=D, d=D)}
+vehicles = {"3a: F = 3.5 - s, delta = d = 0.2": veh,
+            "3a: F = 3.5 - s, bvtheory's default delta = 0.2, d = 0.05": bv.Vehicle(S, F),
+            "3b: F = 0.5 + s/4, delta = d = 0.2": bv.Vehicle(S, bv.Connection.from_expr("0.5 + s/4"), delta=D, d=D)}
 for name, v in vehicles.items():
     bas = bv.basins(v, n=1000, seed=0)
     row = ", ".join(f"{k} {f:.1%} [{bas.intervals[k][0]:.1%}, {bas.intervals[k][1]:.1%}]"

@@ -85,7 +85,9 @@ print("configuration:", json.dumps({k: v for k, v in cfg.to_dict().items() if v 
 # readings the vehicle meets before it stops, the zero crossing $s_0 \ge 0.75\,S(0)$, and at least
 # 90% of sampled start poses reaching the attractor. The paper's criterion was the same in words
 # ("taking positive values, having a negative slope, and they become zero close to the stimulus
-# maximum"); its counts are out of 10.
+# maximum"); its counts are out of 10. Why this project's counts differ from the paper's, cell by
+# cell (rewards 1-2 learn no zero crossing, rising slivers of F near the weakest readings), is worked
+# out in `docs/learning.md`; the reports at the end of this notebook give each trial's reasons.
 
 # %%
 stims = [s for s in PAPER_STIMULI if any(c[0] == s for c in cells)]
