@@ -45,8 +45,8 @@ PAPER_DT = 0.05
 #: Threads for mapping a roll-out over start poses (the machines have 2 cores).
 N_THREADS = 2
 #: Poses per compiled roll-out chunk on the fast path. The chunk's poses are independent chains
-#: that the CPU overlaps: 4 per chunk ran about 1.2x faster per vehicle-step than 1 (measured on
-#: this 2-core machine, CPU time, benchmarks/run.py); more gave nothing and compiles longer.
+#: that the CPU overlaps: 4 per chunk took 86 ns of CPU per vehicle-step against 106 ns for 1
+#: (1280 poses x 400 steps, 10 kernels, one thread); 2 and 8 gave 84 and 85 ns.
 CHUNK = 4
 #: Vehicle-steps below which a fast roll-out runs in CasADi's virtual machine instead of
 #: compiling (about 20 ms there against 0.3-1 s of C compilation; the results are the same bit
