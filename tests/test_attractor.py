@@ -230,4 +230,5 @@ def test_unbounded_level_set_is_clipped_not_missed():
     S = bv.Stimulus.from_expr("4*exp(-x**2)")
     att = bv.attractor(bv.Vehicle(S, bv.linear(s0=3.0)), "continuous")
     assert len(att.curves) == 2 and att.closed == (False, False) and "clipped" in att.reason
-    assert np.allclose(np.sort([c[:, 0].mean() for c in att.curves]), np.array([-1, 1]) * np.sqrt(np.log(4 / 3)), atol=1e-10)
+    xs = np.sort([c[:, 0].mean() for c in att.curves])
+    assert np.allclose(xs, np.array([-1, 1]) * np.sqrt(np.log(4 / 3)), atol=1e-10)
