@@ -143,26 +143,27 @@ def generate_source(f: Any) -> str:
     return cg.dump()
 
 
-def source_key(source: str, compiler: str) -> str:
+def source_key(source: str, compiler: str, flags: Sequence[str] = CFLAGS + LDLIBS) -> str:
     """Cache key: hash of the source, CasADi version, compiler, flags and platform."""
     import casadi as ca
 
     h = hashlib.sha256()
-    for part in (source, str(getattr(ca, "__version__", "?")), compiler, " ".join(CFLAGS + LDLIBS), platform.machine(),
+    for part in (source, str(getattr(ca, "__version__", "?")), compiler, " ".join(flags), platform.machine(),
                  sys.platform):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()[:24]
 
 
-def _build(source: str, compiler: str, target: Path) -> None:
+def _build(source: str, compiler: str, target: Path, flags: Sequence[str] = CFLAGS,
+           libs: Sequence[str] = LDLIBS) -> None:
     """Compile ``source`` into ``target`` atomically (temporary files in the same directory)."""
     fd, c_path = tempfile.mkstemp(suffix=".c", dir=target.parent)
     with os.fdopen(fd, "w") as fh:
         fh.write(source)
     so_tmp = target.with_name(f"{target.stem}.{os.getpid()}.{threading.get_ident()}.tmp.so")
     try:
-        subprocess.run([compiler, *CFLAGS, c_path, "-o", str(so_tmp), *LDLIBS], check=True,
+        subprocess.run([compiler, *flags, c_path, "-o", str(so_tmp), *libs], check=True,
                        capture_output=True, text=True, timeout=COMPILE_TIMEOUT)
         os.replace(so_tmp, target)
     finally:
@@ -194,14 +195,21 @@ def _shared_object(f: Any, extra: str = "") -> Path | None:
     compilation fails."""
     if not jit_enabled():
         return None
+    return shared_object_of_source(f.name(), generate_source(f) + extra)
+
+
+def shared_object_of_source(name: str, source: str, flags: Sequence[str] = CFLAGS,
+                            libs: Sequence[str] = LDLIBS) -> Path | None:
+    """Compile C ``source`` with ``flags`` into the disk cache (keyed by source, flags, compiler,
+    CasADi version, platform), under the lock; the path, or None with a warning when there is no
+    compiler or compilation fails."""
     compiler = find_compiler()
     if compiler is None:
         STATS.fallbacks += 1
         _warn("no-compiler", "no C compiler found (set $CC or install gcc): CasADi functions run "
                              "uncompiled, several times slower; set BVTHEORY_JIT=0 to silence this")
         return None
-    source = generate_source(f) + extra
-    key = f"{f.name()}_{source_key(source, compiler)}"
+    key = f"{name}_{source_key(source, compiler, tuple(flags) + tuple(libs))}"
     directory = cache_dir()
     target = directory / f"{key}.so"
     with _LOCK:
@@ -217,13 +225,12 @@ def _shared_object(f: Any, extra: str = "") -> Path | None:
                     if target.exists():          # another process finished it meanwhile
                         STATS.disk_hits += 1
                     else:
-                        _build(source, compiler, target)
+                        _build(source, compiler, target, flags, libs)
                         STATS.compiles += 1
         except (OSError, subprocess.SubprocessError) as exc:
             STATS.fallbacks += 1
             detail = getattr(exc, "stderr", None) or str(exc)
-            _warn(f"fail-{key}", f"compiling CasADi function {f.name()!r} failed ({detail.strip()[:300]}); "
-                                 "using it uncompiled")
+            _warn(f"fail-{key}", f"compiling {name!r} failed ({detail.strip()[:300]}); using it uncompiled")
             return None
         _LOADED[key] = True
         return target

@@ -256,11 +256,27 @@ def fast_rollout(vehicle: Vehicle, poses0: np.ndarray, n_steps: int, method: str
     The chunks run in compiled C in :data:`N_THREADS` threads and write the result array in
     place (:class:`bvtheory.compiled.BatchedFunction`): no copy, no conversion."""
     m = poses0.shape[0]
+    from .simd import simd_enabled
+
+    if simd_enabled():                      # opt-in, BVTHEORY_SIMD=1 (see bvtheory.simd)
+        simd = _simd_rollout(vehicle, method, dt)
+        if simd is not None:
+            return simd(poses0, vehicle.params, n_steps)
     roll = fast_rollout_chunk(vehicle, method, dt, n_steps)
     Z0, n_chunks = pad_chunks(poses0)
     jit = n_chunks * CHUNK * n_steps >= JIT_MIN_STEPS
     (res,) = roll(n_chunks, Z0, vehicle.params, shared=(False, True), jit=jit)   # (C, B * (n + 1) * 3)
     return res.reshape(n_chunks * CHUNK, n_steps + 1, 3)[:m]
+
+
+def _simd_rollout(vehicle: Vehicle, method: str, dt: float) -> Any:
+    """The cached SIMD roll-out (one compile per structure and method, any horizon), or None."""
+    from .simd import simd_rollout
+
+    key = _fast_key(vehicle, "simd", method, float(dt))
+    if key not in _FAST:
+        _FAST[key] = simd_rollout(fast_step_function(vehicle, method, dt, 1))
+    return _FAST[key]
 
 
 def uses_fast_path(model: str, method: str) -> bool:
