@@ -63,10 +63,11 @@ def simd_enabled() -> bool:
     return on and compiled.jit_enabled()
 
 
-def kernel_source(step: Any, name: str, lanes: int = LANES) -> str:
-    """C source of ``name(poses[m_pad*3], p, traj[m_pad*(n+1)*3], start, stop, n)`` rolling blocks
-    ``start..stop-1`` of ``lanes`` poses for n steps, from the SX instructions of
-    ``step(pose[3], p) -> pose'`` (poses and trajectory pose-major, start pose included).
+def kernel_source(step: Any, name: str, lanes: int = LANES, final_only: bool = False) -> str:
+    """C source of ``name(x0[m_pad*S], p, traj, start, stop, n)`` rolling blocks ``start..stop-1``
+    of ``lanes`` states for n steps, from the SX instructions of ``step(x[S], p) -> x'`` (states
+    and trajectory state-major: ``traj`` is (m_pad, n+1, S) with the start state, or (m_pad, S),
+    the final state, with ``final_only``). S = ``step.nnz_in(0)``: 3 for a pose.
 
     Raises
     ------
@@ -97,51 +98,64 @@ def kernel_source(step: Any, name: str, lanes: int = LANES) -> str:
             raise ValueError(f"instruction {step.instruction_id(k)} of {step.name()!r} has no SIMD translation")
     decl = "double " + ", ".join(f"a{j}" for j in range(n_work)) + ";"
     nl = "\n        "
+    S = step.nnz_in(0)
+    rows = "1" if final_only else "(n+1)"
+    first = "" if final_only else "out[i*(n+1)*S+j] = z0[i*S+j];"
+    loop = "for (int i = 0; i < P; i++) for (int j = 0; j < S; j++) "
+    save_step = "" if final_only else loop + "out[(i*(n+1)+k+1)*S+j] = z[j*P+i];"
+    save_final = loop + "out[i*S+j] = z[j*P+i];" if final_only else ""
     return f"""#include <math.h>
 #define P {lanes}
+#define S {S}
 void {name}(const double* poses, const double* p, double* traj, long start, long stop, long n) {{
-  double z[3*P], nz[3*P];
+  double z[S*P], nz[S*P];
   for (long b = start; b < stop; ++b) {{
-    const double* z0 = poses + b*P*3;
-    double* out = traj + b*P*(n+1)*3;
-    for (int i = 0; i < P; i++) for (int j = 0; j < 3; j++) {{ z[j*P+i] = z0[i*3+j]; out[i*(n+1)*3+j] = z0[i*3+j]; }}
+    const double* z0 = poses + b*P*S;
+    double* out = traj + b*P*{rows}*S;
+    for (int i = 0; i < P; i++) for (int j = 0; j < S; j++) {{ z[j*P+i] = z0[i*S+j]; {first} }}
     for (long k = 0; k < n; k++) {{
       #pragma omp simd
       for (int i = 0; i < P; i++) {{
         {decl}
         {nl.join(body)}
       }}
-      for (int j = 0; j < 3*P; j++) z[j] = nz[j];
-      for (int i = 0; i < P; i++) for (int j = 0; j < 3; j++) out[(i*(n+1)+k+1)*3+j] = z[j*P+i];
+      for (int j = 0; j < S*P; j++) z[j] = nz[j];
+      {save_step}
     }}
+    {save_final}
   }}
 }}
 """
 
 
 class SimdRollout:
-    """The compiled SIMD roll-out of one step function: ``(poses (m, 3), params, n) -> (m, n+1, 3)``."""
+    """The compiled SIMD roll-out of one step function: ``(x0 (m, S), params, n) -> (m, n+1, S)``
+    (or the final states (m, S) when built with ``final_only``)."""
 
-    def __init__(self, path: Path, name: str):
+    def __init__(self, path: Path, name: str, n_state: int = 3, final_only: bool = False):
         self._lib = ctypes.CDLL(str(path))
         self._fn = getattr(self._lib, name)
         self._fn.restype = None
+        self.n_state, self.final_only = n_state, final_only
 
-    def __call__(self, poses0: np.ndarray, params: np.ndarray, n_steps: int) -> np.ndarray:
+    def __call__(self, poses0: np.ndarray, params: np.ndarray, n_steps: int,
+                 n_threads: int | None = None) -> np.ndarray:
         m = poses0.shape[0]
         n_blocks = -(-m // LANES)
         pad = n_blocks * LANES - m
         P = np.ascontiguousarray(np.concatenate([poses0, np.repeat(poses0[:1], pad, axis=0)]) if pad else poses0,
                                  dtype=float)
         par = np.ascontiguousarray(params, dtype=float)
-        traj = np.empty((n_blocks * LANES, n_steps + 1, 3))
+        shape = (n_blocks * LANES, self.n_state) if self.final_only else (n_blocks * LANES, n_steps + 1, self.n_state)
+        traj = np.empty(shape)
         dp = ctypes.POINTER(ctypes.c_double)
         args = (P.ctypes.data_as(dp), par.ctypes.data_as(dp), traj.ctypes.data_as(dp))
 
         def run(start: int, stop: int) -> None:
             self._fn(*args, ctypes.c_long(start), ctypes.c_long(stop), ctypes.c_long(n_steps))
 
-        parts = max(1, min(compiled.N_THREADS, n_blocks))
+        threads = compiled.N_THREADS if n_threads is None else n_threads
+        parts = max(1, min(threads, n_blocks))
         cuts = [round(n_blocks * i / parts) for i in range(parts + 1)]
         if parts == 1:
             run(0, n_blocks)
@@ -151,18 +165,18 @@ class SimdRollout:
         return traj[:m]
 
 
-def simd_rollout(step: Any) -> SimdRollout | None:
+def simd_rollout(step: Any, final_only: bool = False) -> SimdRollout | None:
     """Compile (or load from the disk cache) the SIMD roll-out of ``step``; None if it has an
     instruction without a translation or compilation fails."""
-    name = f"bv_simd_{step.name()}"
+    name = f"bv_simd_{step.name()}{'_final' if final_only else ''}"
     try:
-        source = kernel_source(step, name)
+        source = kernel_source(step, name, final_only=final_only)
     except ValueError:
         return None
     path = compiled.shared_object_of_source(name, source, SIMD_FLAGS, SIMD_LIBS)
     if path is None:
         return None
     try:
-        return SimdRollout(path, name)
+        return SimdRollout(path, name, step.nnz_in(0), final_only)
     except OSError:
         return None

@@ -71,6 +71,7 @@ from bvtheory.compiled import compile_batched
 from bvtheory.connection import Connection
 from bvtheory.fast import fast_model, translate
 from bvtheory.integrate import CHUNK, PAPER_DT, check_poses, fast_rollout, fast_step_function, n_steps_for, pad_chunks
+from bvtheory.simd import simd_enabled
 from bvtheory.stimulus import Stimulus
 from bvtheory.vehicle import Vehicle
 
@@ -145,8 +146,29 @@ class ReturnFunction:
     vectors (see :func:`return_function`). The M K roll-outs run as K C chunks of
     :data:`~bvtheory.integrate.CHUNK` poses in compiled C, two threads."""
 
-    def __init__(self, chunk: Any, n_poses: int, n_weights: int, n_params: int):
+    def __init__(self, chunk: Any, n_poses: int, n_weights: int, n_params: int, simd: Any = None,
+                 n_steps: int = 0):
         self.chunk, self.n_poses, self.n_weights, self.n_params = chunk, n_poses, n_weights, n_params
+        self.n_steps = n_steps
+        self._simd = simd                   # () -> SimdRollout | None, for BVTHEORY_SIMD=1
+
+    def _call_simd(self, kernel: Any, Wa: np.ndarray, poses0: Any, delta: float, d: float) -> np.ndarray:
+        """The opt-in SIMD path (:mod:`bvtheory.simd`): one kernel call per weight vector, in threads."""
+        from bvtheory.compiled import _pool
+
+        M, K = self.n_poses, self.n_weights
+        Z = np.asarray(poses0, dtype=float)
+        if Z.shape != (3, M):
+            raise ValueError(f"`poses0` must have shape (3, {M}) (one column per start pose), got {Z.shape}")
+        p0, _ = check_poses(Z.T)
+        X0 = np.zeros((M, 4))
+        X0[:, :3] = p0
+
+        def one(k: int) -> float:
+            final = kernel(X0, np.concatenate([[float(delta), float(d)], Wa[:, k]]), self.n_steps, n_threads=1)
+            return float(final[:, 3].sum() / M)
+
+        return np.array([list(_pool().map(one, range(K)))])
 
     def __call__(self, W: Any, poses0: Any, delta: float, d: float) -> np.ndarray:
         M, K, N = self.n_poses, self.n_weights, self.n_params
@@ -155,6 +177,10 @@ class ReturnFunction:
             Wa = Wa[:, None]
         if Wa.shape != (N, K):
             raise ValueError(f"`W` must have shape ({N}, {K}) (one column per weight vector), got {Wa.shape}")
+        if self._simd is not None and simd_enabled():
+            kernel = self._simd()
+            if kernel is not None:
+                return self._call_simd(kernel, Wa, poses0, delta, d)
         Zp, C = _poses_arg(poses0, M)
         P = np.empty((K * C, 2 + N))
         P[:, 0], P[:, 1] = float(delta), float(d)
@@ -188,7 +214,26 @@ class ReturnGradientFunction:
 def _return_function(stimulus: Stimulus, structure: tuple, reward: int, n_steps: int, dt: float,
                      n_poses: int, n_weights: int, a: float, epsilon: float) -> ReturnFunction:
     chunk = _compiled_chunk_return(stimulus, structure, reward, n_steps, dt, a, epsilon)
-    return ReturnFunction(chunk, n_poses, n_weights, _connection_of(structure).n_params)
+    return ReturnFunction(chunk, n_poses, n_weights, _connection_of(structure).n_params,
+                          simd=lambda: _simd_return_kernel(stimulus, structure, reward, dt, a, epsilon),
+                          n_steps=n_steps)
+
+
+@functools.lru_cache(maxsize=32)
+def _simd_return_kernel(stimulus: Stimulus, structure: tuple, reward: int, dt: float, a: float,
+                        epsilon: float) -> Any:
+    """The opt-in SIMD roll-out (:mod:`bvtheory.simd`) of x = (pose, running return) under
+    :func:`step_reward_function`, final states only; None where it is not available."""
+    import casadi as ca
+
+    from bvtheory.simd import simd_rollout
+
+    veh = Vehicle(stimulus, _connection_of(structure))
+    st = step_reward_function(veh, reward, dt, a, epsilon, batch=1)
+    x = ca.SX.sym("x", 4)
+    p = ca.SX.sym("p", st.size1_in(2))
+    zn, an = st(x[:3], x[3], p)
+    return simd_rollout(ca.Function("step_reward_x", [x, p], [ca.vertcat(zn, an)]), final_only=True)
 
 
 @functools.lru_cache(maxsize=32)

@@ -75,6 +75,7 @@ def test_kernel_with_library_flags_is_the_default_path_bit_for_bit(tmp_path, mon
     roll._lib = ctypes.CDLL(str(path))
     roll._fn = roll._lib.bv_soa_ieee
     roll._fn.restype = None
+    roll.n_state, roll.final_only = 3, False
     np.testing.assert_array_equal(roll(POSES, veh.params, 100), integrate.fast_rollout(veh, POSES, 100))
 
 
@@ -87,3 +88,20 @@ def test_unknown_instruction_falls_back():
     with pytest.raises(ValueError, match="no SIMD translation"):
         simd.kernel_source(f, "odd")
     assert simd.simd_rollout(f) is None
+
+
+@needs_cc
+@pytest.mark.parametrize("reward", [1, 3, 4])
+def test_simd_return_equals_default_return(reward, simd_on, monkeypatch):
+    from learn import returns as ret
+
+    veh = _vehicle()
+    F = veh.connection
+    W = np.column_stack([F.weights, F.weights * 0.9, F.weights + 0.05])
+    f = ret.return_function(veh.stimulus, F, reward, t_final=20.0, n_poses=len(POSES), n_weights=3)
+    assert ret._simd_return_kernel(veh.stimulus, F.structure_key, reward, 0.05, 3.0, 0.2) is not None
+    fast = f(W, POSES.T, veh.delta, veh.d)
+    monkeypatch.delenv(simd.ENV_SIMD)
+    plain = f(W, POSES.T, veh.delta, veh.d)
+    assert fast.shape == plain.shape == (1, 3)
+    np.testing.assert_allclose(fast, plain, rtol=1e-9)
