@@ -16,7 +16,8 @@ Sections (keys of results.json):
 
 1. ``throughput``: 1280 start poses x 400 Euler steps, two-sensor model, 10-kernel RBF,
    inverse-square stimulus, through ``bv.simulate`` (2 threads, and 1 for reference) and
-   through the learner's return (:func:`learn.returns.return_function`), side by side with the
+   through the learner's return (:func:`learn.returns.return_function`), each also with the
+   opt-in SIMD kernels (``BVTHEORY_SIMD=1``, :mod:`bvtheory.simd`), side by side with the
    hand-written NumPy baseline (:mod:`benchmarks.baseline`) and the model's lambdified NumPy
    right-hand side; vehicle-steps per second, ratios, max |pose difference| to the baseline.
 2. ``gradient``: one gradient of the sampled return (N = 10, reward 1, M = 16 and 256 poses):
@@ -48,7 +49,7 @@ from typing import Any
 import numpy as np
 
 import bvtheory as bv
-from bvtheory import compiled, integrate
+from bvtheory import compiled, integrate, simd
 from learn import returns as ret
 
 from .baseline import numpy_euler, numpy_model_euler
@@ -138,11 +139,26 @@ def bench_throughput(repeats: int) -> dict:
         return numpy_euler(P, WEIGHTS, veh.connection.centres, veh.connection.width, delta=veh.delta, d=veh.d,
                            g0=4.0, eta=0.25, dt=DT, n_steps=N_STEPS)
 
+    def with_simd(fn: Callable[[], Any]) -> Callable[[], Any]:
+        def run() -> Any:
+            os.environ[simd.ENV_SIMD] = "1"
+            try:
+                return fn()
+            finally:
+                os.environ.pop(simd.ENV_SIMD, None)
+        return run
+
+    sim_simd = with_simd(lambda: bv.simulate(veh, P, t_final))
+    ret_simd = with_simd(lambda: f_ret(*args))
+    first["simulate_simd"] = first_call(sim_simd)
+    first["return_simd"] = first_call(ret_simd)
     model = bv.model_of(veh)
     times = {
         "simulate": timeit(lambda: bv.simulate(veh, P, t_final), repeats),
         "simulate_1thread": timeit(one_thread, repeats),
         "return": timeit(lambda: f_ret(*args), repeats),
+        "simulate_simd": timeit(sim_simd, repeats),
+        "return_simd": timeit(ret_simd, repeats),
         "numpy_baseline": timeit(base, repeats),
         "numpy_model_rhs": timeit(lambda: numpy_model_euler(model, veh.params, P, DT, N_STEPS), max(1, repeats // 2)),
     }
@@ -157,13 +173,18 @@ def bench_throughput(repeats: int) -> dict:
                                           for k, v in times.items() if k != "numpy_baseline"}
     out["max_abs_pose_diff_vs_numpy_baseline"] = diff
     out["max_abs_pose_diff_vs_numpy_model_rhs"] = diff_model
+    diff_simd = float(np.abs(sim_simd().poses - base()).max())
+    out["max_abs_pose_diff_simd_vs_numpy_baseline"] = diff_simd
     # the learner's return against the baseline's (the same roll-outs, reward 1 = S_L + S_R while v > 0)
     _, r_base = numpy_euler(P, WEIGHTS, veh.connection.centres, veh.connection.width, delta=veh.delta, d=veh.d,
                             g0=4.0, eta=0.25, dt=DT, n_steps=N_STEPS, with_return=True)
     r_ret = float(np.asarray(f_ret(*args)).ravel()[0])
     out["return_reward1"] = {"return_path": r_ret, "numpy_baseline": r_base, "abs_diff": abs(r_ret - r_base)}
-    out["agrees_to_1e-9"] = bool(diff < BASELINE_TOL and diff_model < BASELINE_TOL
-                                 and abs(r_ret - r_base) < BASELINE_TOL * max(1.0, abs(r_base)))
+    r_simd = float(np.asarray(ret_simd()).ravel()[0])
+    out["return_reward1"]["return_simd"] = r_simd
+    out["agrees_to_1e-9"] = bool(diff < BASELINE_TOL and diff_model < BASELINE_TOL and diff_simd < BASELINE_TOL
+                                 and abs(r_ret - r_base) < BASELINE_TOL * max(1.0, abs(r_base))
+                                 and abs(r_simd - r_base) < BASELINE_TOL * max(1.0, abs(r_base)))
     return out
 
 
@@ -330,7 +351,9 @@ def table(res: dict) -> str:
             cpu = th["cpu_ratio_vs_numpy_baseline"].get(k)
             c = f"(CPU time {cpu:5.2f}x)" if cpu else ""
             lines.append(f"   {k:18s} {v / 1e6:8.2f} M/s   {r} {c:20s} median {th['times_s'][k]['median']:.3f} s")
+        lines.append("   (*_simd: the opt-in BVTHEORY_SIMD=1 path, bvtheory.simd)")
         lines.append(f"   max |pose - baseline| = {th['max_abs_pose_diff_vs_numpy_baseline']:.2e}"
+                     f" (SIMD: {th.get('max_abs_pose_diff_simd_vs_numpy_baseline', float('nan')):.2e})"
                      f" (model rhs: {th['max_abs_pose_diff_vs_numpy_model_rhs']:.2e}); |return - baseline return| = "
                      f"{th['return_reward1']['abs_diff']:.2e}")
     if "gradient" in res:

@@ -18,6 +18,10 @@ in the same vector code (blocks are padded), so a batch still equals its poses o
 for bit. Non-finite values still propagate through the arithmetic and are reported by
 :func:`bvtheory.simulate` as usual.
 
+The learner's return (:mod:`learn.returns`) has the same opt-in; there gcc 12 does not
+vectorise the loop (the reward's switch on v > 0 leaves "control flow in loop"), so it runs as
+scalar structure-of-arrays code, about 1.4x the default return (``benchmarks/results.json``).
+
 Any instruction the translator does not know, or a failed compilation, falls back to the
 default path.
 """

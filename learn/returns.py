@@ -164,11 +164,18 @@ class ReturnFunction:
         X0 = np.zeros((M, 4))
         X0[:, :3] = p0
 
+        from bvtheory.compiled import N_THREADS
+
+        # several weight vectors: one thread each; fewer than the threads: split the poses instead
+        per_call = 1 if K >= N_THREADS else N_THREADS
+
         def one(k: int) -> float:
-            final = kernel(X0, np.concatenate([[float(delta), float(d)], Wa[:, k]]), self.n_steps, n_threads=1)
+            final = kernel(X0, np.concatenate([[float(delta), float(d)], Wa[:, k]]), self.n_steps, n_threads=per_call)
             return float(final[:, 3].sum() / M)
 
-        return np.array([list(_pool().map(one, range(K)))])
+        if per_call == 1:
+            return np.array([list(_pool().map(one, range(K)))])
+        return np.array([[one(k) for k in range(K)]])
 
     def __call__(self, W: Any, poses0: Any, delta: float, d: float) -> np.ndarray:
         M, K, N = self.n_poses, self.n_weights, self.n_params
