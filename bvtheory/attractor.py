@@ -335,12 +335,15 @@ def _radial_roots(stimulus: Stimulus, s0: float) -> tuple[list[float], str]:
     assert prof is not None
     r = next(iter(prof.free_symbols)) if prof.free_symbols else sp.Symbol("r", nonnegative=True)
     try:
-        sols = sp.solve(sp.Eq(prof, sp.Float(s0)), r)
+        # no simplify and no checksol (~0.5 s): the real positive roots are verified just below
+        sols = sp.solve(sp.Eq(prof, sp.Float(s0)), r, simplify=False, check=False)
         roots = []
         for sol in sols:
             v = complex(sp.N(sol, 30))
             if abs(v.imag) <= 1e-12 * max(1.0, abs(v.real)) and v.real > 0:
                 roots.append(float(v.real))
+        # solve() ran without checksol: keep a root only if it really solves profile = s0
+        roots = [x for x in roots if abs(float(prof.subs(r, x)) - s0) <= 1e-9 * max(1.0, abs(s0))]
         if sols:
             return sorted(roots), "symbolic"
     except (NotImplementedError, TypeError, ValueError):

@@ -102,12 +102,21 @@ class Connection(ABC):
 
     @functools.cached_property
     def _np(self) -> tuple[Callable, Callable, Callable]:
-        # "scipy" first so that erf (the Monotone family) is scipy.special.erf, vectorised
-        mods = ["scipy", "numpy"]
-        f = sp.lambdify(S_SYM, self.expr, mods, cse=True)
-        df = sp.lambdify(S_SYM, sp.diff(self.expr, S_SYM), mods, cse=True)
-        d2f = sp.lambdify(S_SYM, sp.diff(self.expr, S_SYM, 2), mods, cse=True)
-        return f, df, d2f
+        """(F, F', F'') NumPy callables lambdified from :attr:`expr`, each built on first use."""
+        # "scipy" first so that erf (the Monotone family) is scipy.special.erf, vectorised; only
+        # when needed, since lambdify's SciPy printer costs a few tenths of a second to import.
+        mods = ["scipy", "numpy"] if self.expr.has(sp.erf) else ["numpy"]
+        cache: dict[int, Callable] = {}
+
+        def order(k: int) -> Callable:
+            def f(s: Any) -> Any:
+                if k not in cache:
+                    cache[k] = sp.lambdify(S_SYM, sp.diff(self.expr, S_SYM, k) if k else self.expr, mods,
+                                           cse=True)
+                return cache[k](s)
+            return f
+
+        return order(0), order(1), order(2)
 
     def __call__(self, s: Any) -> np.ndarray:
         """F(s), NumPy-vectorised."""
@@ -269,6 +278,26 @@ class RBF(Connection):
 
     def with_params(self, params: Sequence[float] | np.ndarray) -> RBF:
         return RBF(params, centres=self._c, width=self._width)
+
+    @functools.cached_property
+    def _np(self) -> tuple[Callable, Callable, Callable]:
+        """(F, F', F'') of eq. 4 in closed form on :meth:`basis` (the lambdified sympy form gives
+        the same numbers, tested, but its symbolic derivatives cost ~0.5 s per network):
+        phi_i' = -u_i phi_i / w and phi_i'' = (u_i^2 - 1) phi_i / w^2 with u_i = (s - c_i)/w."""
+        w, c, width = self._w, self._c, self._width
+
+        def f(s: Any) -> Any:
+            return self.basis(s) @ w
+
+        def df(s: Any) -> Any:
+            u = (np.asarray(s, float)[..., None] - c) / width
+            return (self.basis(s) * (-u / width)) @ w
+
+        def d2f(s: Any) -> Any:
+            u = (np.asarray(s, float)[..., None] - c) / width
+            return (self.basis(s) * ((u**2 - 1) / width**2)) @ w
+
+        return f, df, d2f
 
     def basis(self, s: Any) -> np.ndarray:
         """The kernel values phi_i(s): shape (..., N)."""

@@ -251,7 +251,8 @@ class Stimulus:
         if not np.all(np.isfinite(vals)) or np.any(np.ptp(vals, axis=0) > RADIAL_RTOL * scale):
             return None
         r = sp.Symbol("r", nonnegative=True)
-        return sp.simplify(self.expr.subs({X: cx + r, Y: cy}, simultaneous=True))
+        # no simplify: it costs ~0.3 s and the substituted form is already in r alone
+        return self.expr.subs({X: cx + r, Y: cy}, simultaneous=True)
 
     @property
     def is_radial(self) -> bool:

@@ -132,3 +132,16 @@ def test_with_params_keeps_structure():
     F = bv.RBF([1.0, 2.0, 3.0], s_max=4.0, width=0.5)
     G = F.with_params([0.0, 0.0, 1.0])
     assert G.structure_key == F.structure_key and G.width == 0.5
+
+
+@pytest.mark.parametrize("F", [bv.RBF(np.linspace(3.0, -1.0, 10), s_max=4.0, width=0.6),
+                               bv.RBF([1.0, -2.0, 0.5], centres=[0.0, 1.5, 4.0], width=2.0)])
+def test_rbf_closed_form_equals_the_generic_lambdified_form(F):
+    """RBF evaluates F, F', F'' in closed form; the generic path lambdifies F.expr and its sympy
+    derivatives. They must agree."""
+    generic = bv.Connection._np.func(F)   # the base class's lambdify path, on this network
+    s = np.linspace(-1.0, 5.0, 61)
+    for k in range(3):
+        ref = generic[k](s)
+        got = F(s) if k == 0 else F.derivative(s, k)
+        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-13)
