@@ -80,3 +80,42 @@ def test_parser_never_raises_anything_but_valueerror(text):
         bv.Connection.from_expr(text)
     except ValueError:
         pass
+
+
+# ---------------------------------------------------------------- analysis properties
+
+stimuli = st.sampled_from(["inverse-square", "inverse-distance"])
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(kind=stimuli, g0=st.floats(1.0, 10.0), eta=st.floats(0.05, 2.0), frac=st.floats(0.3, 0.97),
+       delta=st.floats(0.02, 0.4), model=st.sampled_from(["two-sensor", "continuous"]))
+def test_attractor_points_lie_on_the_level_set(kind, g0, eta, frac, delta, model):
+    """Continuous model: every point has S = s0; two-sensor: both sensors read s0."""
+    S = bv.get_stimulus(kind, g0=g0, eta=eta)
+    s0 = frac * g0
+    veh = bv.Vehicle(S, bv.linear(s0=s0), delta=delta, d=0.05)
+    att = bv.attractor(veh, model)
+    assert att.s0 == pytest.approx(s0, rel=1e-9)
+    if att.kind == "none":
+        return
+    pts = np.asarray(att.points)
+    if model == "continuous":
+        np.testing.assert_allclose(S.value(pts[:, 0], pts[:, 1]), s0, rtol=1e-8)
+    else:
+        e_p = np.column_stack([-np.sin(att.headings), np.cos(att.headings)])
+        for sign in (-1, 1):
+            sens = pts + sign * delta / 2 * e_p
+            np.testing.assert_allclose(S.value(sens[:, 0], sens[:, 1]), s0, rtol=1e-8)
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(kind=stimuli, w=st.lists(st.floats(-3.0, 5.0), min_size=3, max_size=10),
+       width=st.one_of(st.none(), st.floats(0.1, 3.0)), delta=st.floats(0.02, 0.5),
+       d=st.floats(0.02, 0.5))
+def test_check_never_raises_on_valid_input(kind, w, width, delta, d):
+    veh = bv.Vehicle(bv.get_stimulus(kind), bv.RBF(w, s_max=4.0, width=width), delta=delta, d=d)
+    rep = bv.check(veh, basin_samples=4)
+    assert isinstance(rep.passed, bool)
+    json.dumps(rep.to_dict(), allow_nan=False)
+    assert rep.reasons
