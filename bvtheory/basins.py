@@ -51,6 +51,10 @@ CLASSES = ("attractor", "elsewhere", "left", "moving", "nonfinite")
 #: the source); F = 4 - s in the continuous model, the slowest case (speed ~ r^2 near the
 #: source), by 15. 30 is twice the slowest: 600 Euler steps of the paper's dt.
 DEFAULT_T_FINAL = 30.0
+#: With sensor noise: poses of the last STILL_WINDOW that must all be near the rest set.
+NOISY_WINDOW_SAMPLES = 5
+#: Spawn key of the noise increments' stream, a child of the start poses' seed ("noise").
+NOISE_STREAM = 0x6E6F697365
 #: "Near the attractor": within this many sensor separations delta of the rest set.
 NEAR_DELTAS = 1.0
 #: "No longer moving": the midpoint's path over the last STILL_WINDOW time units is shorter than
@@ -131,6 +135,7 @@ class Basins:
     region: float = DEFAULT_HALF_WIDTH
     seed: Any = 0
     vehicle: Vehicle | None = field(default=None, repr=False)
+    noise: Any = None
 
     @property
     def n(self) -> int:
@@ -164,6 +169,7 @@ class Basins:
         att = self.attractor
         return {"n": self.n, "model": self.model, "method": self.method, "dt": self.dt,
                 "t_final": self.t_final, "region": self.region,
+                "noise": None if self.noise is None else self.noise.to_dict(),
                 "seed": self.seed if isinstance(self.seed, (int, type(None))) else repr(self.seed),
                 "counts": self.counts, "fractions": self.fractions,
                 "intervals": {k: list(v) for k, v in self.intervals.items()},
@@ -198,7 +204,7 @@ def _number(name: str, value: Any, *, positive: bool = True) -> float:
 def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDTH,
            t_final: float | None = None, seed: int | np.random.Generator | None = 0,
            model: str = "two-sensor", method: str = "euler", dt: float = PAPER_DT,
-           poses0: Any = None) -> Basins:
+           poses0: Any = None, noise: Any = None) -> Basins:
     """Classify the end states of ``n`` start poses from the paper's square (see the module doc).
 
     Parameters
@@ -217,6 +223,13 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
         Passed to :func:`bvtheory.simulate`.
     poses0 : array_like, shape (m, 3), optional
         Start poses to use instead of sampling.
+    noise : bvtheory.SensorNoise, optional
+        Noisy sensor readings (Euler-Maruyama, two-sensor model; :mod:`bvtheory.noise`). The
+        increments come from ``seed`` too (a child stream, so the start poses are the same as
+        without noise). A noisy vehicle never stands still, so "at the attractor" then means: every
+        one of :data:`NOISY_WINDOW_SAMPLES` poses spread over the last :data:`STILL_WINDOW` time
+        units lies within ``NEAR_DELTAS * delta`` of the rest set; "stopped elsewhere" means a net
+        displacement over that window below ``STILL_PATH_DELTAS * delta``.
 
     Returns
     -------
@@ -243,9 +256,16 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"`n` must be an integer >= 1, got {n!r}")
         poses0 = sample_start_poses(seed, int(n), half_width=region, source=vehicle.stimulus.source)
+    vehicle.stimulus.check_region(region)
     att = attractor(vehicle, model)  # validates `model`
+    noisy = noise is not None
+    noise_seed = None
+    if noisy:
+        noise_seed = (int(seed.integers(2**63)) if isinstance(seed, np.random.Generator)
+                      else np.random.SeedSequence([0 if seed is None else int(seed), NOISE_STREAM]))
     traj = simulate(vehicle, np.atleast_2d(np.asarray(poses0, float)), t_final, model=model, method=method,
-                    dt=dt, on_nonfinite="flag")
+                    dt=dt, on_nonfinite="flag", noise=noise, seed=np.random.default_rng(noise_seed) if noisy
+                    else None)
     poses = traj.poses if traj.batched else traj.poses[None]
     p0 = poses[:, 0].copy()
     final = poses[:, -1].copy()
@@ -260,6 +280,14 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
         r = np.hypot(final[:, 0] - vehicle.stimulus.source[0], final[:, 1] - vehicle.stimulus.source[1])
     still = path < STILL_PATH_DELTAS * vehicle.delta
     near = dist < NEAR_DELTAS * vehicle.delta
+    if noisy:
+        idx = np.linspace(0, tail.shape[1] - 1, NOISY_WINDOW_SAMPLES).round().astype(int)
+        pts = np.nan_to_num(tail[:, idx].reshape(-1, 2))
+        worst = att.distance(pts).reshape(tail.shape[0], -1).max(axis=1)
+        near = ~nonfinite & (worst < NEAR_DELTAS * vehicle.delta)
+        with np.errstate(invalid="ignore"):
+            net = np.hypot(*(tail[:, -1] - tail[:, 0]).T)
+        still = near | (net < STILL_PATH_DELTAS * vehicle.delta)
     labels = np.full(p0.shape[0], "moving", dtype="<U9")
     labels[still & ~near] = "elsewhere"
     labels[r > LEFT_FACTOR * region] = "left"
@@ -268,4 +296,4 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
     p0.setflags(write=False)
     final.setflags(write=False)
     labels.setflags(write=False)
-    return Basins(labels, p0, final, dist, att, model, method, dt, t_final, region, seed, vehicle)
+    return Basins(labels, p0, final, dist, att, model, method, dt, t_final, region, seed, vehicle, noise)

@@ -412,6 +412,9 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
             raise ValueError(f"`t_final` must be a finite number > 0, got {t_final!r}")
     region = float(region_half_width)
     F, S = vehicle.connection, vehicle.stimulus
+    # a field negative or undefined where the vehicle is trained is not a stimulus: refuse it
+    # with the point, rather than "prove" F on readings that make no sense
+    S.check_region(region)
     s_top = S.peak
     settings = {"region_half_width": region, "basin_samples": int(basin_samples), "t_final": t_final,
                 "seed": seed if isinstance(seed, (int, type(None))) else repr(seed), "model": model,

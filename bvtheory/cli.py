@@ -12,7 +12,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -190,11 +190,19 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
 # --------------------------------------------------------------------------- main
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (what is wrong and where to look), not the whole
+    usage block; sub-command parsers inherit it."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
 def build_parser(prog: str = "bvtheory", commands: dict[str, Any] | None = None,
                  description: str = "Braitenberg vehicle 3a: models, simulation and analysis.",
                  ) -> argparse.ArgumentParser:
     commands = COMMANDS if commands is None else commands
-    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser = OneLineParser(prog=prog, description=description)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name, func in commands.items():

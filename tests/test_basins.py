@@ -90,7 +90,9 @@ def test_nonfinite_is_a_class():
     # r = 3.9 the vehicle gets there in the first steps
     S = bv.Stimulus.from_expr("4 - (x**2 + y**2)/4")
     veh = bv.Vehicle(S, bv.Connection.from_expr("3.5 - s + 1e-9*sqrt(s)"), **FAST_TURNING)
-    b = basins(veh, poses0=[[3.9, 0.0, 0.0], [2.0, 0.0, math.pi]], t_final=2.0)
+    # region 2.8: S >= 0 on that square (corner r = 3.96), so basins accepts the field; a whole
+    # square of half-width 5 is refused (next-but-one test)
+    b = basins(veh, poses0=[[3.9, 0.0, 0.0], [2.0, 0.0, math.pi]], t_final=2.0, region=2.8)
     assert b.labels[0] == "nonfinite" and b.labels[1] != "nonfinite"
     assert b.counts["nonfinite"] == 1 and sum(b.fractions.values()) == 1.0
     json.dumps(b.to_dict(), allow_nan=False)
@@ -118,3 +120,26 @@ def test_validation(kwargs, exc, match):
 def test_vehicle_type():
     with pytest.raises(TypeError, match="`vehicle`"):
         basins("not a vehicle")
+
+
+def test_basins_under_sensor_noise_same_seed_same_labels_and_noise_costs_arrivals():
+    """Noisy readings (issue 5): the same seed gives the same labels; the start poses are those
+    of the noise-free run; small noise keeps the ideal vehicle at its attractor, large noise
+    does not."""
+    veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.5))
+    quiet = basins(veh, n=60, seed=3)
+    a = basins(veh, n=60, seed=3, noise=bv.SensorNoise(0.02))
+    b = basins(veh, n=60, seed=3, noise=bv.SensorNoise(0.02))
+    np.testing.assert_array_equal(a.labels, b.labels)
+    np.testing.assert_array_equal(a.poses0, quiet.poses0)
+    assert sum(a.fractions.values()) == 1.0
+    assert a.fractions["attractor"] >= quiet.fractions["attractor"] - 0.1
+    loud = basins(veh, n=60, seed=3, noise=bv.SensorNoise(1.0))
+    assert loud.fractions["attractor"] < a.fractions["attractor"]
+    assert a.to_dict()["noise"]["sigma"] == 0.02 and quiet.to_dict()["noise"] is None
+
+
+def test_basins_refuse_a_stimulus_negative_in_the_square():
+    veh = bv.Vehicle(bv.Stimulus.from_expr("4 - x**2/4"), bv.linear(s0=3.5))
+    with pytest.raises(ValueError, match="negative at"):
+        basins(veh, n=10)

@@ -57,6 +57,19 @@ def _cli(*argv: str) -> Callable[[Path], object]:
     return run
 
 
+def _learn_cli(*argv: str) -> Callable[[Path], object]:
+    """Run the bvlearn CLI in-process (argparse errors also exit 2 with one line)."""
+
+    def run(tmp: Path) -> None:
+        from learn.cli import main as bvlearn_main
+
+        code = bvlearn_main([*argv])
+        if code == 2:
+            raise SystemExit(2)
+
+    return run
+
+
 CASES = [
     # ---- expressions (API): parsed without eval, whitelist only
     Case("API", "stimulus expression that does not parse (`x +* y`)",
@@ -84,6 +97,17 @@ CASES = [
     Case("API", "inverse-square g0 <= 0", lambda t: bv.inverse_square(g0=0.0), ValueError, "g0"),
     Case("API", "inverse-distance eta < 0", lambda t: bv.inverse_distance(eta=-1.0), ValueError, "eta"),
     Case("API", "eta = NaN", lambda t: bv.inverse_square(eta=float("nan")), ValueError, "eta"),
+    Case("API", "check on a stimulus negative in the training square",
+         lambda t: bv.check(bv.Vehicle(bv.Stimulus.from_expr("4 - x**2/4"), bv.linear(3.5)), basin_samples=0),
+         ValueError, "negative at"),
+    Case("API", "check with a negative number of basin samples", lambda t: bv.check(VEH, basin_samples=-1),
+         ValueError, "basin_samples"),
+    Case("API", "check with a region of width 0", lambda t: bv.check(VEH, region_half_width=0.0), ValueError,
+         "region_half_width"),
+    Case("API", "basins with n = 0", lambda t: bv.basins(VEH, n=0), ValueError, "`n`"),
+    Case("API", "sensor noise sigma < 0", lambda t: bv.SensorNoise(-0.1), ValueError, "sigma"),
+    Case("API", "noisy simulation without a seed",
+         lambda t: bv.simulate(VEH, [1.0, 0.0, 0.0], 1.0, noise=bv.SensorNoise(0.1)), ValueError, "seed"),
     # ---- connections (API)
     Case("API", "RBF with no weights", lambda t: bv.RBF([]), ValueError, "weights"),
     Case("API", "RBF weight NaN", lambda t: bv.RBF([1.0, float("nan")]), ValueError, "weights"),
@@ -140,6 +164,17 @@ CASES = [
     Case("CLI", "`bvtheory simulate --connection` naming a missing file",
          _cli("simulate", "--connection", "missing.json"), SystemExit, "cannot read"),
     Case("CLI", "`bvtheory simulate --delta -1`", _cli("simulate", "--delta", "-1"), SystemExit, "delta"),
+    Case("CLI", "`bvtheory check` with a connection file of unknown type",
+         lambda t: _cli("check", "--connection", str(_file(t, '{"type": "nn"}')))(t), SystemExit, "type"),
+    Case("CLI", "`bvtheory attractor --stimulus` in an unknown symbol", _cli("attractor", "--stimulus", "x + q"),
+         SystemExit, "'q'"),
+    Case("CLI", "`bvlearn train --reward 7`", lambda t: _learn_cli("train", "--reward", "7")(t), SystemExit,
+         "reward"),
+    Case("CLI", "`bvlearn reproduce --trials 0`", lambda t: _learn_cli("reproduce", "--trials", "0", "--out",
+                                                                      str(t / "o"))(t), SystemExit, "trials"),
+    Case("file", "learning configuration with an unknown field",
+         lambda t: __import__("learn.config", fromlist=["LearnConfig"]).LearnConfig.from_dict({"n_kernel": 7}),
+         ValueError, "unknown field"),
 ]
 
 
