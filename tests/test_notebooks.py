@@ -142,15 +142,20 @@ def test_shrink_images_keeps_the_picture_and_never_grows():
 
 
 @pytest.mark.slow
-def test_stability_notebook_shows_sliders_with_a_widget_front_end():
-    """Without BVTHEORY_STATIC the explorer cell builds ipywidgets sliders (interact) instead of
-    the static figures: the other branch of the same cell, executed too."""
-    src = build.SRC_DIR / "02-stability.py"
-    nb = build.to_notebook(src.read_text(encoding="utf-8"), src.name)
+def test_stability_notebook_shows_sliders_with_a_widget_front_end(tmp_path):
+    """The other branch of the explorer cell: with BVTHEORY_WIDGETS=1 (and BVTHEORY_STATIC unset)
+    it builds ipywidgets sliders (interact) instead of the static figures. Run as a plain Python
+    script: through nbclient this branch hung once in a while (an interact Output widget whose
+    last message never came), which would block CI; the widgets are the same."""
+    import subprocess
+    import sys
+
     env = build.kernel_env()
-    env.pop(build.STATIC_ENV)
-    build.execute(nb, env=env)
-    last = [c for c in nb.cells if c.cell_type == "code"][-1]
-    kinds = {k for o in last.outputs for k in o.get("data", {})}
-    assert "application/vnd.jupyter.widget-view+json" in kinds, kinds
+    env.pop(build.STATIC_ENV, None)
+    env.update({"BVTHEORY_WIDGETS": "1", "MPLBACKEND": "Agg"})
+    script = build.SRC_DIR / "02-stability.py"
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env,
+                       cwd=tmp_path, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "FloatSlider" in r.stdout and "static figures instead" not in r.stdout, r.stdout[-2000:]
 

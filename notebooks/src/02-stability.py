@@ -366,6 +366,8 @@ try:
     in_kernel = getattr(get_ipython(), "kernel", None) is not None
 except ImportError:
     in_kernel = False
+# BVTHEORY_WIDGETS=1 builds the sliders even without a kernel (the tests run this branch that way)
+in_kernel = in_kernel or os.environ.get("BVTHEORY_WIDGETS") == "1"
 
 if widgets is not None and in_kernel and not STATIC:
     widgets.interact(
