@@ -314,6 +314,25 @@ def check_poses(poses0: Any, name: str = "poses0") -> tuple[np.ndarray, bool]:
     return p, single
 
 
+def first_nonfinite(out: np.ndarray, p0: np.ndarray, dt: float, *, raise_: bool,
+                    what: str = "trajectory") -> np.ndarray:
+    """First step at which each roll-out of ``out`` (m, n + 1, 3) left the finite numbers (-1:
+    never); with ``raise_``, raise :class:`NonFiniteTrajectoryError` naming the first such start
+    pose, the step, the time and the last finite pose instead."""
+    m = out.shape[0]
+    if np.isfinite(out).all():               # one pass in the usual case
+        return np.full(m, -1)
+    bad = ~np.all(np.isfinite(out), axis=2)
+    first = np.where(bad.any(axis=1), bad.argmax(axis=1), -1)
+    if raise_:
+        j = int(np.flatnonzero(first >= 0)[0])
+        k = int(first[j])
+        raise NonFiniteTrajectoryError(
+            f"the {what} from poses0[{j}] = {p0[j].tolist()} left the finite numbers at step "
+            f"{k} (t = {k * dt:g}); last finite pose {out[j, k - 1].tolist()}")
+    return first
+
+
 def n_steps_for(t_final: float, dt: float) -> int:
     """Number of steps of size ``dt`` in ``t_final``; it must be a whole number."""
     n = round(t_final / dt)
@@ -409,17 +428,7 @@ def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str
             roll = rollout_function(model_of(vehicle, model), method, dt, n, m, rtol, atol)
             res = np.asarray(roll(p0.T, vehicle.params))
             out[:, 1:] = res.T.reshape(m, n, 3)
-    if np.isfinite(out).all():               # one pass in the usual case
-        first = np.full(m, -1)
-    else:
-        bad = ~np.all(np.isfinite(out), axis=2)
-        first = np.where(bad.any(axis=1), bad.argmax(axis=1), -1)
-    if on_nonfinite == "raise" and np.any(first >= 0):
-        j = int(np.flatnonzero(first >= 0)[0])
-        k = int(first[j])
-        raise NonFiniteTrajectoryError(
-            f"the trajectory from poses0[{j}] = {p0[j].tolist()} left the finite numbers at step "
-            f"{k} (t = {k * dt:g}); last finite pose {out[j, k - 1].tolist()}")
+    first = first_nonfinite(out, p0, dt, raise_=on_nonfinite == "raise")
     t = dt * np.arange(n + 1)
     poses = out[0] if single else out
     return Trajectory(t, poses, model, method, dt, vehicle, first[0] if single else first)

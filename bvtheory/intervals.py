@@ -54,6 +54,7 @@ import sympy as sp
 from mpmath import iv
 
 from .connection import S_SYM, Connection
+from .integrate import _check_number as _number
 
 #: Default smallest box width (stimulus units): boxes narrower than this are not split. At
 #: 1e-9 a claim that fails only on a sliver narrower than a nanounit of stimulus is reported
@@ -406,13 +407,6 @@ class Proof:
                                 "boxes": [[a, b, fin(v)] for a, b, v in self.boxes]}}
 
 
-def _number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"`{name}` must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"`{name}` must be finite, got {value!r}")
-    return v
 
 
 def _expr_of(connection: Any) -> sp.Expr:

@@ -61,10 +61,10 @@ from .expressions import to_casadi
 from .integrate import (
     N_THREADS,
     PAPER_DT,
-    NonFiniteTrajectoryError,
     Trajectory,
     _check_number,
     check_poses,
+    first_nonfinite,
     n_steps_for,
 )
 from .model import NOISE, STATE, Model, model_of
@@ -294,14 +294,7 @@ def simulate_noisy(vehicle: Vehicle, poses0: Any, t_final: float, noise: SensorN
         params = np.concatenate([vehicle.params, noise.params])
         res = np.asarray(roll(p0.T, params, xi.reshape(m * n, N_NOISE).T))
         out[:, 1:] = res.T.reshape(m, n, 3)
-    bad = ~np.all(np.isfinite(out), axis=2)
-    first = np.where(bad.any(axis=1), bad.argmax(axis=1), -1)
-    if on_nonfinite == "raise" and np.any(first >= 0):
-        j = int(np.flatnonzero(first >= 0)[0])
-        k = int(first[j])
-        raise NonFiniteTrajectoryError(
-            f"the noisy trajectory from poses0[{j}] = {p0[j].tolist()} left the finite numbers at step "
-            f"{k} (t = {k * dt:g}); last finite pose {out[j, k - 1].tolist()}")
+    first = first_nonfinite(out, p0, dt, raise_=on_nonfinite == "raise", what="noisy trajectory")
     t = dt * np.arange(n + 1)
     poses = out[0] if single else out
     return Trajectory(t, poses, "two-sensor", EM_METHOD, dt, vehicle, first[0] if single else first)
