@@ -6,7 +6,7 @@ algorithm into a C kernel in structure-of-arrays form: one loop over a block of 
 poses per step, which gcc vectorises with glibc's vector math library (libmvec) under
 :data:`SIMD_FLAGS`. On this machine's AVX-512 cores that is about 23 ns of CPU per vehicle-step
 against 84 ns for the default compiled chunks and 115 ns for a vectorised NumPy Euler
-(``python -m benchmarks.simd_experiment``).
+(measured by the SIMD rows of ``python -m benchmarks.run``).
 
 **Why it is not the default.** libmvec's exp, sin and cos are accurate to 4 ulp instead of
 glibc's < 1 ulp, and ``-ffinite-math-only`` (needed for fmin/fmax to vectorise) lets the
