@@ -333,6 +333,17 @@ def first_nonfinite(out: np.ndarray, p0: np.ndarray, dt: float, *, raise_: bool,
     return first
 
 
+def check_time_grid(t_final: Any, dt: Any) -> tuple[float, float]:
+    """Validate an end time (>= 0) and a step (> 0); returns them as floats."""
+    t_final = _check_number("t_final", t_final)
+    dt = _check_number("dt", dt)
+    if dt <= 0:
+        raise ValueError(f"`dt` must be > 0, got {dt}")
+    if t_final < 0:
+        raise ValueError(f"`t_final` must be >= 0, got {t_final}")
+    return t_final, dt
+
+
 def n_steps_for(t_final: float, dt: float) -> int:
     """Number of steps of size ``dt`` in ``t_final``; it must be a whole number."""
     n = round(t_final / dt)
@@ -406,12 +417,7 @@ def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str
         raise ValueError(f"`method` must be one of {list(METHODS)}, got {method!r}")
     if on_nonfinite not in ("raise", "flag"):
         raise ValueError(f"`on_nonfinite` must be 'raise' or 'flag', got {on_nonfinite!r}")
-    t_final = _check_number("t_final", t_final)
-    dt = _check_number("dt", dt)
-    if dt <= 0:
-        raise ValueError(f"`dt` must be > 0, got {dt}")
-    if t_final < 0:
-        raise ValueError(f"`t_final` must be >= 0, got {t_final}")
+    t_final, dt = check_time_grid(t_final, dt)
     for name, tol in (("rtol", rtol), ("atol", atol)):
         if _check_number(name, tol) <= 0:
             raise ValueError(f"`{name}` must be > 0, got {tol}")

@@ -64,6 +64,7 @@ from .integrate import (
     Trajectory,
     _check_number,
     check_poses,
+    check_time_grid,
     first_nonfinite,
     n_steps_for,
 )
@@ -264,12 +265,7 @@ def simulate_noisy(vehicle: Vehicle, poses0: Any, t_final: float, noise: SensorN
         raise TypeError(f"`noise` must be a SensorNoise, got {type(noise).__name__}")
     if on_nonfinite not in ("raise", "flag"):
         raise ValueError(f"`on_nonfinite` must be 'raise' or 'flag', got {on_nonfinite!r}")
-    t_final = _check_number("t_final", t_final)
-    dt = _check_number("dt", dt)
-    if dt <= 0:
-        raise ValueError(f"`dt` must be > 0, got {dt}")
-    if t_final < 0:
-        raise ValueError(f"`t_final` must be >= 0, got {t_final}")
+    t_final, dt = check_time_grid(t_final, dt)
     p0, single = check_poses(poses0)
     n = n_steps_for(t_final, dt)
     m = p0.shape[0]

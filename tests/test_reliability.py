@@ -46,28 +46,21 @@ def _rbf_file(tmp: Path, **fields: object) -> Path:
     return _file(tmp, json.dumps(data))
 
 
-def _cli(*argv: str) -> Callable[[Path], object]:
-    """Run the bvtheory CLI in-process; a refused input exits 2 with one line on stderr."""
+def _cli(*argv: str, main: Callable[[list[str]], int] = bvtheory_main) -> Callable[[Path], object]:
+    """Run a console script's ``main`` in-process; a refused input exits 2 with one line on stderr."""
 
     def run(tmp: Path) -> None:
-        code = bvtheory_main([*argv])
-        if code == 2:
+        if main([*argv]) == 2:
             raise SystemExit(2)
 
     return run
 
 
 def _learn_cli(*argv: str) -> Callable[[Path], object]:
-    """Run the bvlearn CLI in-process (argparse errors also exit 2 with one line)."""
+    """The same for bvlearn (imported on use: learn is the heavier package)."""
+    from learn.cli import main as bvlearn_main
 
-    def run(tmp: Path) -> None:
-        from learn.cli import main as bvlearn_main
-
-        code = bvlearn_main([*argv])
-        if code == 2:
-            raise SystemExit(2)
-
-    return run
+    return _cli(*argv, main=bvlearn_main)
 
 
 CASES = [
