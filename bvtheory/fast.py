@@ -24,9 +24,12 @@ equality). Only the evaluation of those F nodes changes:
    :math:`\rho_j = e^{-(2j-1)\beta^2/2}` (and the same downwards with 1/g). Every intermediate
    *is* a kernel value, so nothing overflows on the way: there is no huge q^i times tiny r_i.
    The guards: a block spans at most :data:`BLOCK_SPAN` widths (so the reference kernel of the
-   block holding the reading is far from underflow), and u is clamped to
-   +-:data:`U_CLAMP` inside g only, which changes only terms below 1e-200 (see
-   :func:`gaussian_sum`). Relative to the sum of |w_i| phi_i(s) the result equals the direct
+   block holding the reading is far from underflow), and u is clamped to +-:data:`U_CLAMP`
+   before both exponentials, which changes only terms below 1e-135 of sum |w_i| and keeps every
+   intermediate a normal number and every exponent argument inside glibc's fast path (see
+   :data:`U_CLAMP`: without it a block far from the reading walked through subnormal numbers,
+   which cost up to 5x the whole step; ``benchmarks`` section 4). Relative to the sum of
+   |w_i| phi_i(s) (plus 1e-135 sum |w_i|) the result equals the direct
    form to about 1e-14 (tested to 1e-12 on a grid of readings, weights and kernel counts).
 
 The fast step is equal to the plain one to rounding (about 1e-16 per step), not bit for bit;
@@ -61,21 +64,40 @@ from .vehicle import Vehicle
 #: above exp(-18) = 1.5e-8: far from underflow, and the rounding of u^2/2 (<= 18 ulp) and of
 #: beta*u (<= BLOCK_SPAN/2 * |u| ulp after j steps) keeps the kernels within ~1e-14 relative.
 BLOCK_SPAN = 12.0
-#: Clamp of u inside g = exp(beta u) only: keeps g finite (beta u <= 709 needs |u| <= 709/beta)
-#: and never matters above 1e-200. For |u| > U_CLAMP the unclamped e^{-u^2/2} < 1e-297 makes
-#: every kernel of the block (true or computed) smaller than e^{-(U_CLAMP - BLOCK_SPAN/2)^2/2}
-#: < 1e-208, so the clamp changes F by less than 1e-208 * sum |w_i|.
-U_CLAMP = 37.0
+#: Clamp of u = (s - c_m)/w, the reading's distance from a block's reference kernel in widths,
+#: before both exponentials of the block. With a half-span of at most BLOCK_SPAN / 2 = 6 widths:
+#:
+#: * every computed kernel value (and every intermediate t g, which is phi_j / rho_j >= phi_j)
+#:   is at least exp(-(U_CLAMP + 6)^2 / 2) = exp(-684.5) > 2.2e-308: a normal number. Unclamped,
+#:   a block far from the reading walked through subnormals (100+ cycles per multiplication)
+#:   and exp() of arguments below -512 (glibc's slow path, libmvec's scalar fallback);
+#: * the exponent arguments stay inside (-512, 512): u^2/2 <= 480.5 and beta u <= 6 * 31
+#:   (a block of more than one kernel has beta <= BLOCK_SPAN / 2);
+#: * the clamp acts only when |u| > U_CLAMP, where every true kernel of the block is below
+#:   exp(-(U_CLAMP - 6)^2 / 2) = exp(-312.5) < 2.5e-136 and so is every computed one: F moves
+#:   by less than 2.5e-136 * sum |w_i| (a speed of 1e-136 is rest for every purpose here).
+U_CLAMP = 31.0
 #: Relative tolerance of "equidistant" centres (as :attr:`bvtheory.RBF.equidistant`).
 EQUIDISTANT_RTOL = 1e-12
 
 
 def _blocks(n: int, beta: float) -> list[tuple[int, int]]:
-    """Split kernel indices 0..n-1 into consecutive blocks spanning at most BLOCK_SPAN widths."""
-    per = max(1, int(math.floor(BLOCK_SPAN / beta)) + 1) if beta > 0 else n
+    """Split kernel indices 0..n-1 into consecutive blocks whose kernels lie at most
+    BLOCK_SPAN / 2 widths from the block's reference kernel, the middle one (m = (lo + hi - 1) // 2,
+    so up to ceil((size - 1) / 2) kernels on one side): size - 1 <= 2 floor(BLOCK_SPAN / (2 beta)).
+    For beta > BLOCK_SPAN / 2 every kernel is its own block (one exponential, no recursion)."""
+    per = 2 * int(math.floor(BLOCK_SPAN / (2 * beta))) + 1 if beta > 0 else n
     n_blocks = -(-n // per)
     size = -(-n // n_blocks)                     # balanced: 14 kernels -> 7 + 7, not 13 + 1
     return [(i, min(i + size, n)) for i in range(0, n, size)]
+
+
+def _clamp(u: Any, bound: float) -> Any:
+    """u clamped to [-bound, bound] by comparisons, so that NaN stays NaN (fmin/fmax would turn
+    it into a bound and hide a non-finite reading)."""
+    import casadi as ca
+
+    return ca.if_else(u < -bound, -bound, ca.if_else(u > bound, bound, u))
 
 
 def gaussian_sum(s: Any, weights: Any, centres: Any, width: float) -> Any:
@@ -119,12 +141,11 @@ def gaussian_sum(s: Any, weights: Any, centres: Any, width: float) -> Any:
     total = None
     for lo, hi in _blocks(n, beta):
         m = (lo + hi - 1) // 2
-        u = (s - float(c[m])) * inv_w
+        u = _clamp((s - float(c[m])) * inv_w, U_CLAMP)
         t0 = ca.exp(-0.5 * (u * u))
         acc = weights[m] * t0
         if hi - lo > 1:
-            uc = ca.fmin(ca.fmax(u, -U_CLAMP), U_CLAMP)
-            g = ca.exp(beta * uc)
+            g = ca.exp(beta * u)
             gi = 1.0 / g
             t = t0
             for j in range(1, hi - m):             # upwards: phi_{m+j} = phi_{m+j-1} g rho_j

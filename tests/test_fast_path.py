@@ -15,7 +15,7 @@ import sympy as sp
 import bvtheory as bv
 from bvtheory import compiled
 from bvtheory.connection import S_SYM
-from bvtheory.fast import BLOCK_SPAN, fast_model, fast_rhs, gaussian_sum
+from bvtheory.fast import BLOCK_SPAN, U_CLAMP, fast_model, fast_rhs, gaussian_sum
 from bvtheory.integrate import CHUNK, casadi_rhs, fast_rollout, fast_step_function, rollout_function
 from bvtheory.model import F_FUN
 
@@ -25,6 +25,8 @@ GAUSS_RTOL = 1e-12
 #: Fast vs plain roll-outs, absolute on poses of size O(1): rounding differences of ~1e-16 per
 #: step, grown by the dynamics over the horizon.
 POSE_TOL = 1e-12
+#: Largest kernel value a clamped block can hold (bvtheory.fast.U_CLAMP): exp(-312.5) = 2.4e-136.
+FAR_KERNEL = float(np.exp(-((U_CLAMP - BLOCK_SPAN / 2) ** 2) / 2))
 
 POSES = np.array([[3.0, 1.0, 2.5], [-2.0, 2.0, -0.3], [0.5, -3.0, 1.4], [4.0, -4.0, 2.3], [-1.0, -0.5, 0.2]])
 
@@ -51,7 +53,7 @@ def test_gaussian_sum_equals_direct_form(n, beta):
         w = rng.normal(size=n)
         fast = np.asarray(f(s[None, :], w)).ravel()
         err = np.abs(fast - _direct(s, w, c, width))
-        assert np.all(err <= GAUSS_RTOL * _scale(s, w, c, width) + 1e-300), err.max()
+        assert np.all(err <= GAUSS_RTOL * _scale(s, w, c, width) + FAR_KERNEL * np.abs(w).sum()), err.max()
 
 
 def test_gaussian_sum_single_kernel_and_far_readings():
@@ -63,12 +65,41 @@ def test_gaussian_sum_single_kernel_and_far_readings():
         w = np.zeros(30)
         w[i] = 1.0
         for s in (-0.3, 1.1, 2.9, 4.4):
-            assert float(f(s, w)) == pytest.approx(np.exp(-((s - c[i]) ** 2) / (2 * width**2)), rel=1e-13, abs=1e-300)
+            assert float(f(s, w)) == pytest.approx(np.exp(-((s - c[i]) ** 2) / (2 * width**2)), rel=1e-13, abs=FAR_KERNEL)
     w = np.ones(30)
     for s in (-1e6, -1e3, 1e3, 1e6, np.inf):
         v = float(f(s, w))
-        assert np.isfinite(v) and 0.0 <= v < 1e-200
+        assert np.isfinite(v) and 0.0 <= v < FAR_KERNEL * 30
     assert np.isnan(float(f(np.nan, w)))
+
+
+def test_gaussian_sum_keeps_intermediates_normal():
+    """No subnormal number and no exp() argument beyond +-512 anywhere in the evaluation, for
+    readings far outside the kernels (the clamp's purpose: subnormals cost 100+ cycles each)."""
+    c = np.linspace(0.0, 4.0, 160)
+    width = c[1] - c[0]
+    s_sym, w_sym = ca.SX.sym("s"), ca.SX.sym("w", 160)
+    g = ca.Function("g", [s_sym, w_sym], [gaussian_sum(s_sym, w_sym, c, width)])
+    # replay the algorithm in NumPy, instruction by instruction, and look at every value
+    for s in (-50.0, -1.0, 0.3, 2.0, 4.0, 16.0, 1e3):
+        work: dict[int, float] = {}
+        w = np.ones(160)
+        for k in range(g.n_instructions()):
+            op, out, ins = g.instruction_id(k), g.instruction_output(k), g.instruction_input(k)
+            if op == ca.OP_INPUT:
+                v = s if ins[0] == 0 else w[ins[1]]
+            elif op == ca.OP_OUTPUT:
+                continue
+            elif op == ca.OP_CONST:
+                v = g.instruction_constant(k)
+            else:
+                args = [work[i] for i in ins if i >= 0][: 2 if op not in (ca.OP_EXP, ca.OP_NEG, ca.OP_SQ) else 1]
+                v = float(ca.Function("op", [], [ca.SX.binary(op, *args) if len(args) == 2
+                                                  else ca.SX.unary(op, args[0])])()["o0"])
+                if op == ca.OP_EXP:
+                    assert abs(args[0]) < 512, (s, args[0])
+            assert v == 0.0 or abs(v) >= np.finfo(float).tiny, (s, k, v)
+            work[out[0]] = v
 
 
 def test_gaussian_sum_uses_few_exponentials():
@@ -151,9 +182,11 @@ def test_batch_is_padded_to_chunks_and_equals_single_poses():
 
 
 def test_small_roll_outs_do_not_compile_and_agree_bit_for_bit(monkeypatch, tmp_path):
-    """Below JIT_MIN_STEPS the chunk runs in CasADi's VM; the compiled chunk gives the same bits."""
-    from bvtheory import integrate
+    """CasADi path (BVTHEORY_SIMD=0): below JIT_MIN_STEPS the chunk runs in CasADi's VM; the
+    compiled chunk gives the same bits."""
+    from bvtheory import integrate, simd
 
+    monkeypatch.setenv(simd.ENV_SIMD, "0")
     monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
     monkeypatch.setattr(compiled, "_LOADED", {})
     monkeypatch.setattr(compiled, "STATS", compiled.CompileStats())
