@@ -39,6 +39,7 @@ Examples
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import os
 import platform
@@ -143,13 +144,30 @@ def generate_source(f: Any) -> str:
     return cg.dump()
 
 
+@functools.lru_cache(maxsize=1)
+def host_cpu() -> str:
+    """Identity of this machine's CPU for the cache key of ``-march=native`` builds: the model
+    name and the feature flags of /proc/cpuinfo (or ``platform.processor()`` where there is no
+    such file). A cache directory shared between machines then never hands an AVX-512 kernel to
+    a CPU without AVX-512."""
+    try:
+        text = Path("/proc/cpuinfo").read_text(errors="replace")
+    except OSError:
+        return platform.processor() or platform.machine()
+    keep = [ln.split(":", 1)[1].strip() for ln in text.splitlines()
+            if ln.split(":", 1)[0].strip() in ("model name", "flags", "Features", "CPU part")]
+    return " | ".join(dict.fromkeys(keep)) or platform.machine()
+
+
 def source_key(source: str, compiler: str, flags: Sequence[str] = CFLAGS + LDLIBS) -> str:
-    """Cache key: hash of the source, CasADi version, compiler, flags and platform."""
+    """Cache key: hash of the source, CasADi version, compiler, flags and platform, and the host
+    CPU (:func:`host_cpu`) when the flags hold ``-march=native``."""
     import casadi as ca
 
     h = hashlib.sha256()
+    cpu = host_cpu() if "-march=native" in flags else ""
     for part in (source, str(getattr(ca, "__version__", "?")), compiler, " ".join(flags), platform.machine(),
-                 sys.platform):
+                 sys.platform, cpu):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()[:24]
@@ -213,9 +231,9 @@ def shared_object_of_source(name: str, source: str, flags: Sequence[str] = CFLAG
     directory = cache_dir()
     target = directory / f"{key}.so"
     with _LOCK:
-        if key in _LOADED:
+        if key in _LOADED:                    # the file it was loaded from, even if $BVTHEORY_CACHE moved since
             STATS.memory_hits += 1
-            return target
+            return _LOADED[key]
         try:
             directory.mkdir(parents=True, exist_ok=True)
             if target.exists():
@@ -232,7 +250,7 @@ def shared_object_of_source(name: str, source: str, flags: Sequence[str] = CFLAG
             detail = getattr(exc, "stderr", None) or str(exc)
             _warn(f"fail-{key}", f"compiling {name!r} failed ({detail.strip()[:300]}); using it uncompiled")
             return None
-        _LOADED[key] = True
+        _LOADED[key] = target
         return target
 
 
