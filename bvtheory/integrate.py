@@ -258,7 +258,7 @@ def fast_rollout(vehicle: Vehicle, poses0: np.ndarray, n_steps: int, method: str
     m = poses0.shape[0]
     from .simd import simd_enabled
 
-    if simd_enabled():                      # opt-in, BVTHEORY_SIMD=1 (see bvtheory.simd)
+    if simd_enabled():                      # the default; BVTHEORY_SIMD=0 turns it off (bvtheory.simd)
         simd = _simd_rollout(vehicle, method, dt)
         if simd is not None:
             return simd(poses0, vehicle.params, n_steps)

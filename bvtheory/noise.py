@@ -20,8 +20,10 @@ order in n, so the vehicle becomes the Itô SDE
 
 integrated with Euler-Maruyama, :math:`X_{k+1} = X_k + f(X_k)\,\Delta t + g(X_k)\,\xi_k
 \sqrt{\Delta t}`, :math:`\xi_k \sim N(0, I_2)`. Both f and g are generated from the one
-symbolic model (no equation is typed here) and one roll-out is a single CasADi ``mapaccum``
-over the steps, ``map``-ped over the start poses.
+symbolic model (no equation is typed here). The step is translated into the vectorised kernel of
+:mod:`bvtheory.simd`, as :func:`bvtheory.simulate`'s is (``BVTHEORY_SIMD=0``: a single CasADi
+``mapaccum`` over the steps, ``map``-ped over the start poses), so with sigma = 0 the two agree
+bit for bit on either path.
 
 **Meaning of sigma.** sigma is the intensity of white noise: its units are reading units times
 sqrt(time). Over one Euler step the reading noise enters as n_k = xi_k / sqrt(dt), so to first
@@ -69,6 +71,7 @@ from .integrate import (
     n_steps_for,
 )
 from .model import NOISE, STATE, Model, model_of
+from .simd import simd_enabled
 from .vehicle import Vehicle
 
 #: Number of independent noise inputs: one per sensor (right, left), in the order of
@@ -211,6 +214,22 @@ def sde_rollout_function(model: Model, dt: float, n_steps: int, n_poses: int, dr
     return one.map(n_poses, "thread", N_THREADS)
 
 
+_SIMD_EM: dict[tuple, Any] = {}
+
+
+def _simd_em(vehicle: Vehicle, dt: float) -> Any:
+    """The SIMD roll-out (:mod:`bvtheory.simd`) of the Euler-Maruyama step with the fast drift,
+    one per structure and dt (cached), or None when it cannot be built."""
+    from .fast import fast_rhs
+    from .simd import simd_rollout
+
+    key = (vehicle.stimulus, vehicle.connection.structure_key, float(dt))
+    if key not in _SIMD_EM:
+        model = model_of(vehicle, "two-sensor", noisy=True)
+        _SIMD_EM[key] = simd_rollout(sde_step_function(model, dt, fast_rhs(vehicle)))
+    return _SIMD_EM[key]
+
+
 def draw_increments(seed: int | np.random.Generator, n_poses: int, n_steps: int) -> np.ndarray:
     """Standard normal increments xi, shape (n_poses, n_steps, 2), from ``default_rng(seed)``."""
     if seed is None or isinstance(seed, bool):
@@ -283,13 +302,17 @@ def simulate_noisy(vehicle: Vehicle, poses0: Any, t_final: float, noise: SensorN
     out = np.empty((m, n + 1, 3))
     out[:, 0] = p0
     if n > 0:
-        model = model_of(vehicle, "two-sensor", noisy=True)
-        from .fast import fast_rhs  # the drift bv.simulate integrates (exact fast form)
-
-        roll = sde_rollout_function(model, dt, n, m, fast_rhs(vehicle))
         params = np.concatenate([vehicle.params, noise.params])
-        res = np.asarray(roll(p0.T, params, xi.reshape(m * n, N_NOISE).T))
-        out[:, 1:] = res.T.reshape(m, n, 3)
+        kernel = _simd_em(vehicle, dt) if simd_enabled() else None
+        if kernel is not None:               # the default (bvtheory.simd), as bv.simulate's
+            out = kernel(p0, params, n, inputs=xi)
+        else:
+            from .fast import fast_rhs  # the drift bv.simulate integrates (exact fast form)
+
+            model = model_of(vehicle, "two-sensor", noisy=True)
+            roll = sde_rollout_function(model, dt, n, m, fast_rhs(vehicle))
+            res = np.asarray(roll(p0.T, params, xi.reshape(m * n, N_NOISE).T))
+            out[:, 1:] = res.T.reshape(m, n, 3)
     first = first_nonfinite(out, p0, dt, raise_=on_nonfinite == "raise", what="noisy trajectory")
     t = dt * np.arange(n + 1)
     poses = out[0] if single else out

@@ -1,29 +1,35 @@
-"""Opt-in SIMD roll-outs: ``BVTHEORY_SIMD=1`` (off by default).
+"""Vectorised (SIMD) roll-outs: the default path of fixed-step roll-outs (``BVTHEORY_SIMD=0`` turns it off).
 
-The fast Euler/RK4 step (:func:`bvtheory.integrate.fast_step_function`, one pose, itself
-generated from the symbolic model) is translated instruction by instruction from its CasADi SX
-algorithm into a C kernel in structure-of-arrays form: one loop over a block of :data:`LANES`
-poses per step, which gcc vectorises with glibc's vector math library (libmvec) under
-:data:`SIMD_FLAGS`. On this machine's AVX-512 cores that is about 23 ns of CPU per vehicle-step
-against 84 ns for the default compiled chunks and 115 ns for a vectorised NumPy Euler
-(measured by the SIMD rows of ``python -m benchmarks.run``).
+A fixed step (:func:`bvtheory.integrate.fast_step_function`, one pose, itself generated from the
+symbolic model; or the noisy Euler-Maruyama step of :mod:`bvtheory.noise`) is translated
+instruction by instruction from its CasADi SX algorithm into a C kernel in structure-of-arrays
+form: one loop over a block of :data:`LANES` poses per step, which gcc vectorises with glibc's
+vector math library (libmvec) under :data:`SIMD_FLAGS`. On this machine's AVX-512 cores that is
+about 11 ns of wall time per vehicle-step on 2 threads, against 50 ns for the compiled CasADi
+chunks and 115-140 ns for a vectorised NumPy Euler (``python -m benchmarks.run``, section 1).
 
-**Why it is not the default.** libmvec's exp, sin and cos are accurate to 4 ulp instead of
-glibc's < 1 ulp, and ``-ffinite-math-only`` (needed for fmin/fmax to vectorise) lets the
-compiler assume no NaN or inf inside the kernel. The trajectories then differ from the default
-path by rounding, about 2e-12 after 400 steps of the benchmark problem (tested below 1e-9, the
-issue's bound), so the equalities the default path guarantees do not hold: the plain path to
-1e-12, and ``bv.simulate`` with sigma = 0 noise bit for bit. Within the SIMD path every pose runs
-in the same vector code (blocks are padded), so a batch still equals its poses one by one, bit
-for bit. Non-finite values still propagate through the arithmetic and are reported by
-:func:`bvtheory.simulate` as usual.
+**What differs from the CasADi path, and what does not.** The arithmetic is the same IEEE
+arithmetic, operation for operation and in the same order (no -ffast-math: no reassociation, no
+contraction into FMA, no reciprocal approximations, NaN and inf kept: no -ffinite-math-only).
+Only exp, sin and cos come from libmvec, accurate to 4 ulp instead of glibc's < 1 ulp, so the
+trajectories differ from the CasADi path by rounding, about 2.5e-12 after 400 steps of the
+benchmark problem (tested below 1e-9, issue 6's bound); the known answers of
+``tests/test_integrate.py`` hold on both paths. Compiled with the library's own flags the same
+kernel reproduces the CasADi path bit for bit (tested), so the translation itself is exact.
+Within the SIMD path every pose runs in the same vector code (blocks are padded), so a batch
+equals its poses one by one, bit for bit, and the noisy roll-out with sigma = 0 equals
+:func:`bvtheory.simulate` bit for bit.
 
-The learner's return (:mod:`learn.returns`) has the same opt-in; there gcc 12 does not
-vectorise the loop (the reward's switch on v > 0 leaves "control flow in loop"), so it runs as
-scalar structure-of-arrays code, about 1.4x the default return (``benchmarks/results.json``).
+The kernels are built with ``-march=native``, so the disk cache key includes the host CPU
+(:func:`bvtheory.compiled.host_cpu`); results may differ between CPUs by the same rounding
+(AVX2 and AVX-512 variants of libmvec). ``BVTHEORY_SIMD=0`` gives the CasADi path everywhere.
 
-Any instruction the translator does not know, or a failed compilation, falls back to the
-default path.
+The learner's return (:mod:`learn.returns`) stays on the CasADi path unless ``BVTHEORY_SIMD=1``
+is set explicitly, so that learned weights do not move by the 1e-12 rounding (see
+:func:`return_simd_enabled`).
+
+Any instruction the translator does not know, or a failed compilation (no libmvec, say), falls
+back to the CasADi path.
 """
 
 from __future__ import annotations
@@ -37,17 +43,23 @@ import numpy as np
 
 from . import compiled
 
-#: Environment switch.
+#: Environment switch: 0/false/no/off turns the SIMD path off, 1/true/yes/on turns it on for the
+#: learner's return too; unset, it is on for roll-outs and off for the return.
 ENV_SIMD = "BVTHEORY_SIMD"
 #: Poses per vector block (a multiple of the AVX-512 width of 8 doubles).
 LANES = 16
 #: Flags of the SIMD kernels: -D__FAST_MATH__ makes glibc's math.h declare the libmvec vector
-#: variants; -ffinite-math-only lets fmin/fmax vectorise; -fno-trapping-math allows if-conversion;
-#: -fno-builtin-sin/cos stop gcc merging sin and cos into sincos, which has no vector variant.
-#: Not -ffast-math: no reassociation, no reciprocal approximations.
-SIMD_FLAGS = ("-O3", "-fno-math-errno", "-fPIC", "-shared", "-march=native", "-fopenmp-simd", "-D__FAST_MATH__",
-              "-ffinite-math-only", "-fno-trapping-math", "-fno-builtin-sin", "-fno-builtin-cos",
-              "-ffp-contract=off")
+#: variants (it changes nothing else in glibc 2.36's headers; the compiler's own fast-math
+#: options stay off); -fno-trapping-math allows if-conversion of selects; -fno-builtin-sin/cos stop
+#: gcc merging sin and cos into sincos, which has no vector variant (the kernel declares them
+#: ``const`` again, without which gcc cannot if-convert a loop that calls them);
+#: -mprefer-vector-width=512 uses AVX-512 where -march=native has it (11 against 15 ns per step);
+#: -fno-tree-sink keeps gcc 12 from sinking work into the branches of a select, which left the
+#: reward 3 step un-if-convertible ("control flow in loop"; it costs nothing measurable elsewhere).
+#: Not -ffast-math: no reassociation, no reciprocal approximations, NaN and inf as IEEE says.
+SIMD_FLAGS = ("-O3", "-fno-math-errno", "-fPIC", "-shared", "-march=native", "-mprefer-vector-width=512",
+              "-fopenmp-simd", "-D__FAST_MATH__", "-fno-trapping-math", "-fno-builtin-sin", "-fno-builtin-cos",
+              "-fno-tree-sink", "-ffp-contract=off")
 #: Libraries of the SIMD kernels.
 SIMD_LIBS = ("-lmvec", "-lm")
 
@@ -61,27 +73,53 @@ _UNARY = {"NEG": "(-{0})", "EXP": "exp({0})", "SIN": "sin({0})", "COS": "cos({0}
           "LOG": "log({0})", "TWICE": "(2.0*{0})", "TAN": "tan({0})", "ATAN": "atan({0})", "TANH": "tanh({0})"}
 
 
+def _switch() -> str | None:
+    v = os.environ.get(ENV_SIMD)
+    if v is None or not v.strip():
+        return None
+    v = v.strip().lower()
+    if v in ("1", "true", "yes", "on"):
+        return "on"
+    if v in ("0", "false", "no", "off"):
+        return "off"
+    raise ValueError(f"${ENV_SIMD} must be 0/1 (or true/false, yes/no, on/off), got {os.environ[ENV_SIMD]!r}")
+
+
 def simd_enabled() -> bool:
-    """True when ``BVTHEORY_SIMD`` is 1/true/yes/on (and JIT is not switched off)."""
-    on = os.environ.get(ENV_SIMD, "0").strip().lower() in ("1", "true", "yes", "on")
-    return on and compiled.jit_enabled()
+    """True unless ``BVTHEORY_SIMD`` is 0/false/no/off (or JIT is switched off): the switch of
+    :func:`bvtheory.simulate`'s fixed-step roll-outs, deterministic and noisy."""
+    return _switch() != "off" and compiled.jit_enabled()
+
+
+def return_simd_enabled() -> bool:
+    """True only when ``BVTHEORY_SIMD`` is 1/true/yes/on (and JIT is on): the switch of the
+    learner's return, off by default so that learned weights and the reproduction's tables are
+    the CasADi path's."""
+    return _switch() == "on" and compiled.jit_enabled()
 
 
 def kernel_source(step: Any, name: str, lanes: int = LANES, final_only: bool = False) -> str:
-    """C source of ``name(x0[m_pad*S], p, traj, start, stop, n)`` rolling blocks ``start..stop-1``
-    of ``lanes`` states for n steps, from the SX instructions of ``step(x[S], p) -> x'`` (states
-    and trajectory state-major: ``traj`` is (m_pad, n+1, S) with the start state, or (m_pad, S),
-    the final state, with ``final_only``). S = ``step.nnz_in(0)``: 3 for a pose.
+    """C source of ``name(x0[m_pad*S], p, u, traj, start, stop, n)`` rolling blocks
+    ``start..stop-1`` of ``lanes`` states for n steps, from the SX instructions of
+    ``step(x[S], p) -> x'`` or ``step(x[S], p, u[U]) -> x'`` with a per-step input u (the noise
+    increments of Euler-Maruyama). S = ``step.nnz_in(0)``: 3 for a pose.
+
+    Layouts: states x0 pose-major (m_pad, S); u block-major (n_blocks, n, U, lanes), NULL
+    without a third input; ``traj`` (m_pad, n+1, S) with the start state, or (m_pad, S), the
+    final state, with ``final_only``.
 
     Raises
     ------
     ValueError
-        If ``step`` holds an instruction without a translation.
+        If ``step`` holds an instruction without a translation, or has more than three inputs.
     """
     import casadi as ca
 
+    if step.n_in() not in (2, 3):
+        raise ValueError(f"a SIMD step takes (x, p) or (x, p, u), {step.name()!r} has {step.n_in()} inputs")
     keys = [*_BINARY, *_UNARY, "INPUT", "OUTPUT", "CONST"]
     names = {getattr(ca, f"OP_{k}"): k for k in keys if hasattr(ca, f"OP_{k}")}
+    sources = ("z[{j}*P+i]", "p[{j}]", "uk[{j}*P+i]")
     body = []
     n_work = 0
     for k in range(step.n_instructions()):
@@ -89,7 +127,7 @@ def kernel_source(step: Any, name: str, lanes: int = LANES, final_only: bool = F
         out, ins = step.instruction_output(k), step.instruction_input(k)
         n_work = max([n_work, *(o + 1 for o in out)])
         if op == "INPUT":
-            body.append(f"a{out[0]} = {f'z[{ins[1]}*P+i]' if ins[0] == 0 else f'p[{ins[1]}]'};")
+            body.append(f"a{out[0]} = {sources[ins[0]].format(j=ins[1])};")
         elif op == "OUTPUT":
             body.append(f"nz[{out[1]}*P+i] = a{ins[0]};")
         elif op == "CONST":
@@ -103,21 +141,29 @@ def kernel_source(step: Any, name: str, lanes: int = LANES, final_only: bool = F
     decl = "double " + ", ".join(f"a{j}" for j in range(n_work)) + ";"
     nl = "\n        "
     S = step.nnz_in(0)
+    U = step.nnz_in(2) if step.n_in() == 3 else 0
     rows = "1" if final_only else "(n+1)"
     first = "" if final_only else "out[i*(n+1)*S+j] = z0[i*S+j];"
     loop = "for (int i = 0; i < P; i++) for (int j = 0; j < S; j++) "
     save_step = "" if final_only else loop + "out[(i*(n+1)+k+1)*S+j] = z[j*P+i];"
     save_final = loop + "out[i*S+j] = z[j*P+i];" if final_only else ""
+    per_step = f"const double* uk = u + (b*n + k)*{U}*P;" if U else ""
     return f"""#include <math.h>
+/* declared const again: -fno-builtin-sin/cos drop the attribute, and gcc then cannot
+   if-convert (and so vectorise) a loop that calls them */
+extern double sin(double) __attribute__((const));
+extern double cos(double) __attribute__((const));
 #define P {lanes}
 #define S {S}
-void {name}(const double* poses, const double* p, double* traj, long start, long stop, long n) {{
+void {name}(const double* poses, const double* p, const double* u, double* traj, long start, long stop, long n) {{
   double z[S*P], nz[S*P];
+  (void)u;
   for (long b = start; b < stop; ++b) {{
     const double* z0 = poses + b*P*S;
     double* out = traj + b*P*{rows}*S;
     for (int i = 0; i < P; i++) for (int j = 0; j < S; j++) {{ z[j*P+i] = z0[i*S+j]; {first} }}
     for (long k = 0; k < n; k++) {{
+      {per_step}
       #pragma omp simd
       for (int i = 0; i < P; i++) {{
         {decl}
@@ -136,24 +182,38 @@ class SimdRollout:
     """The compiled SIMD roll-out of one step function: ``(x0 (m, S), params, n) -> (m, n+1, S)``
     (or the final states (m, S) when built with ``final_only``)."""
 
-    def __init__(self, path: Path, name: str, n_state: int = 3, final_only: bool = False):
+    def __init__(self, path: Path, name: str, n_state: int = 3, final_only: bool = False, n_input: int = 0):
         self._lib = ctypes.CDLL(str(path))
         self._fn = getattr(self._lib, name)
         self._fn.restype = None
-        self.n_state, self.final_only = n_state, final_only
+        self.n_state, self.final_only, self.n_input = n_state, final_only, n_input
 
-    def __call__(self, poses0: np.ndarray, params: np.ndarray, n_steps: int,
+    def __call__(self, poses0: np.ndarray, params: np.ndarray, n_steps: int, inputs: np.ndarray | None = None,
                  n_threads: int | None = None) -> np.ndarray:
+        """Roll ``poses0`` (m, S) for ``n_steps``; ``inputs`` (m, n_steps, U) are the per-step
+        inputs of a three-input step (required exactly then)."""
         m = poses0.shape[0]
         n_blocks = -(-m // LANES)
         pad = n_blocks * LANES - m
         P = np.ascontiguousarray(np.concatenate([poses0, np.repeat(poses0[:1], pad, axis=0)]) if pad else poses0,
                                  dtype=float)
         par = np.ascontiguousarray(params, dtype=float)
+        dp = ctypes.POINTER(ctypes.c_double)
+        if (inputs is None) != (self.n_input == 0):
+            raise ValueError(f"this kernel takes {self.n_input} per-step inputs; got "
+                             f"{'none' if inputs is None else 'some'}")
+        u_ptr = None
+        if inputs is not None:
+            if inputs.shape != (m, n_steps, self.n_input):
+                raise ValueError(f"`inputs` must have shape {(m, n_steps, self.n_input)}, got {inputs.shape}")
+            u = np.concatenate([inputs, np.zeros((pad, n_steps, self.n_input))]) if pad else inputs
+            # (m_pad, n, U) -> (blocks, n, U, LANES): each step of a block reads one contiguous tile
+            u = np.ascontiguousarray(u.reshape(n_blocks, LANES, n_steps, self.n_input).transpose(0, 2, 3, 1),
+                                     dtype=float)
+            u_ptr = u.ctypes.data_as(dp)
         shape = (n_blocks * LANES, self.n_state) if self.final_only else (n_blocks * LANES, n_steps + 1, self.n_state)
         traj = np.empty(shape)
-        dp = ctypes.POINTER(ctypes.c_double)
-        args = (P.ctypes.data_as(dp), par.ctypes.data_as(dp), traj.ctypes.data_as(dp))
+        args = (P.ctypes.data_as(dp), par.ctypes.data_as(dp), u_ptr, traj.ctypes.data_as(dp))
 
         def run(start: int, stop: int) -> None:
             self._fn(*args, ctypes.c_long(start), ctypes.c_long(stop), ctypes.c_long(n_steps))
@@ -171,7 +231,8 @@ class SimdRollout:
 
 def simd_rollout(step: Any, final_only: bool = False) -> SimdRollout | None:
     """Compile (or load from the disk cache) the SIMD roll-out of ``step``; None if it has an
-    instruction without a translation or compilation fails."""
+    instruction without a translation or compilation fails (the caller then takes the CasADi
+    path; a failed compilation warns once, as every compilation in :mod:`bvtheory.compiled`)."""
     name = f"bv_simd_{step.name()}{'_final' if final_only else ''}"
     try:
         source = kernel_source(step, name, final_only=final_only)
@@ -181,6 +242,6 @@ def simd_rollout(step: Any, final_only: bool = False) -> SimdRollout | None:
     if path is None:
         return None
     try:
-        return SimdRollout(path, name, step.nnz_in(0), final_only)
+        return SimdRollout(path, name, step.nnz_in(0), final_only, step.nnz_in(2) if step.n_in() == 3 else 0)
     except OSError:
         return None

@@ -71,7 +71,7 @@ from bvtheory.compiled import compile_batched
 from bvtheory.connection import Connection
 from bvtheory.fast import fast_model, translate
 from bvtheory.integrate import CHUNK, PAPER_DT, check_poses, fast_rollout, fast_step_function, n_steps_for, pad_chunks
-from bvtheory.simd import simd_enabled
+from bvtheory.simd import return_simd_enabled
 from bvtheory.stimulus import Stimulus
 from bvtheory.vehicle import Vehicle
 
@@ -150,10 +150,10 @@ class ReturnFunction:
                  n_steps: int = 0):
         self.chunk, self.n_poses, self.n_weights, self.n_params = chunk, n_poses, n_weights, n_params
         self.n_steps = n_steps
-        self._simd = simd                   # () -> SimdRollout | None, for BVTHEORY_SIMD=1
+        self._simd = simd                   # () -> SimdRollout | None, for BVTHEORY_SIMD=1 only
 
     def _call_simd(self, kernel: Any, Wa: np.ndarray, poses0: Any, delta: float, d: float) -> np.ndarray:
-        """The opt-in SIMD path (:mod:`bvtheory.simd`): one kernel call per weight vector, in threads."""
+        """The SIMD path (:mod:`bvtheory.simd`, BVTHEORY_SIMD=1): one kernel call per weight vector, in threads."""
         from bvtheory.compiled import _pool
 
         M, K = self.n_poses, self.n_weights
@@ -184,7 +184,7 @@ class ReturnFunction:
             Wa = Wa[:, None]
         if Wa.shape != (N, K):
             raise ValueError(f"`W` must have shape ({N}, {K}) (one column per weight vector), got {Wa.shape}")
-        if self._simd is not None and simd_enabled():
+        if self._simd is not None and return_simd_enabled():
             kernel = self._simd()
             if kernel is not None:
                 return self._call_simd(kernel, Wa, poses0, delta, d)

@@ -8,6 +8,7 @@ the two in step, and ``python tests/test_reliability.py`` prints the table for t
 from __future__ import annotations
 
 import json
+import os
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -52,6 +53,23 @@ def _cli(*argv: str, main: Callable[[list[str]], int] = bvtheory_main) -> Callab
     def run(tmp: Path) -> None:
         if main([*argv]) == 2:
             raise SystemExit(2)
+
+    return run
+
+
+def _with_env(name: str, value: str, fn: Callable[[], object]) -> Callable[[Path], object]:
+    """Call ``fn`` with the environment variable ``name`` set to ``value`` (restored after)."""
+
+    def run(tmp: Path) -> object:
+        before = os.environ.get(name)
+        os.environ[name] = value
+        try:
+            return fn()
+        finally:
+            if before is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = before
 
     return run
 
@@ -121,6 +139,9 @@ CASES = [
          ValueError, "t_final"),
     Case("API", "start poses of shape (2,)", lambda t: bv.simulate(VEH, [1.0, 0.0], 1.0), ValueError, "poses0"),
     Case("API", "start pose NaN", lambda t: bv.simulate(VEH, [np.nan, 0.0, 0.0], 1.0), ValueError, "poses0"),
+    Case("API", "switch BVTHEORY_SIMD set to something other than 0/1 (`maybe`)",
+         _with_env("BVTHEORY_SIMD", "maybe", lambda: bv.simulate(VEH, [1.0, 0.0, 0.0], 1.0)), ValueError,
+         "BVTHEORY_SIMD"),
     Case("API", "unknown integration method", lambda t: bv.simulate(VEH, [1.0, 0.0, 0.0], 1.0, method="heun"),
          ValueError, "method"),
     Case("API", "unknown model", lambda t: bv.simulate(VEH, [1.0, 0.0, 0.0], 1.0, model="three-sensor"),

@@ -1,30 +1,33 @@
-"""bvtheory.simd (opt-in, BVTHEORY_SIMD=1): the vectorised roll-out against the default path.
+"""bvtheory.simd (the default fixed-step path; BVTHEORY_SIMD=0 gives the CasADi path): the
+vectorised roll-out against the CasADi path.
 
-Known answer: the kernel is a line-by-line translation of the fast step's SX instructions, so
-with the library's own (IEEE) flags it reproduces the default compiled path bit for bit; with the
-SIMD flags only libmvec's exp/sin/cos (4 ulp) differ, so the poses agree to rounding grown over
-the horizon (the issue's bound 1e-9; measured ~2e-12 after 400 steps).
+Known answer: the kernel is a line-by-line translation of the step's SX instructions, so with
+the library's own (IEEE) flags it reproduces the CasADi path bit for bit; with the SIMD flags
+only libmvec's exp/sin/cos (4 ulp) differ, so the poses agree to rounding grown over the horizon
+(the issue's bound 1e-9; measured ~2.5e-12 after 400 steps).
 """
+
+import re
 
 import numpy as np
 import pytest
 
 import bvtheory as bv
-from bvtheory import compiled, integrate, simd
+from bvtheory import compiled, integrate, noise, simd
+from bvtheory.fast import fast_rhs
 
 needs_cc = pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
-#: SIMD vs default poses after 400 steps (issue 6's bound for the fast path against a baseline).
+#: SIMD vs CasADi poses after 400 steps (issue 6's bound for the fast path against a baseline).
 SIMD_TOL = 1e-9
 
 POSES = bv.sample_start_poses(np.random.default_rng(3), 37)      # not a multiple of LANES
 
 
 @pytest.fixture()
-def simd_on(monkeypatch):
-    monkeypatch.setenv(simd.ENV_SIMD, "1")
+def fresh(monkeypatch):
+    """Empty in-memory caches of roll-outs, so the switch is read again."""
     monkeypatch.setattr(integrate, "_FAST", {})
-    yield
-    integrate._FAST.clear()
+    monkeypatch.setattr(noise, "_SIMD_EM", {})
 
 
 def _vehicle():
@@ -36,17 +39,33 @@ def _vehicle():
     return bv.Vehicle(bv.inverse_square(), bv.RBF(linear_fit_weights(10), s_max=4.0))
 
 
-def test_switch():
-    assert not simd.simd_enabled() or compiled.jit_enabled()
+@pytest.mark.parametrize("value, rollouts, returns", [(None, True, False), ("", True, False), ("1", True, True),
+                                                      ("on", True, True), ("0", False, False),
+                                                      ("false", False, False)])
+def test_switch(value, rollouts, returns, monkeypatch):
+    if value is None:
+        monkeypatch.delenv(simd.ENV_SIMD, raising=False)
+    else:
+        monkeypatch.setenv(simd.ENV_SIMD, value)
+    jit = compiled.jit_enabled()
+    assert simd.simd_enabled() == (rollouts and jit)
+    assert simd.return_simd_enabled() == (returns and jit)
+
+
+def test_switch_rejects_other_values(monkeypatch):
+    monkeypatch.setenv(simd.ENV_SIMD, "maybe")
+    with pytest.raises(ValueError, match="BVTHEORY_SIMD"):
+        simd.simd_enabled()
 
 
 @needs_cc
 @pytest.mark.parametrize("method", ["euler", "rk4"])
-def test_simd_equals_default_path(method, simd_on, monkeypatch):
+def test_simd_equals_casadi_path(method, fresh, monkeypatch):
+    monkeypatch.delenv(simd.ENV_SIMD, raising=False)
     veh = _vehicle()
     fast = bv.simulate(veh, POSES, 20.0, method=method)
-    assert integrate._simd_rollout(veh, method, 0.05) is not None
-    monkeypatch.delenv(simd.ENV_SIMD)
+    assert integrate._simd_rollout(veh, method, 0.05) is not None      # the SIMD path was taken
+    monkeypatch.setenv(simd.ENV_SIMD, "0")
     plain = bv.simulate(veh, POSES, 20.0, method=method)
     assert np.ptp(plain.poses[:, :, :2]) > 1.0
     np.testing.assert_allclose(fast.poses, plain.poses, rtol=0, atol=SIMD_TOL)
@@ -54,7 +73,7 @@ def test_simd_equals_default_path(method, simd_on, monkeypatch):
 
 
 @needs_cc
-def test_simd_batch_equals_single_poses_bit_for_bit(simd_on):
+def test_simd_batch_equals_single_poses_bit_for_bit(fresh):
     veh = _vehicle()
     batch = bv.simulate(veh, POSES, 5.0)
     for j in (0, 17, 36):
@@ -62,21 +81,98 @@ def test_simd_batch_equals_single_poses_bit_for_bit(simd_on):
 
 
 @needs_cc
-def test_kernel_with_library_flags_is_the_default_path_bit_for_bit(tmp_path, monkeypatch):
+def test_kernel_with_library_flags_is_the_casadi_path_bit_for_bit(tmp_path, fresh, monkeypatch):
     """The translation itself is exact: compiled with the library's IEEE flags it is bit-identical."""
-    import ctypes
-
     veh = _vehicle()
     step = integrate.fast_step_function(veh, "euler", 0.05, 1)
     monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
     path = compiled.shared_object_of_source("bv_soa_ieee", simd.kernel_source(step, "bv_soa_ieee"))
     assert path is not None
-    roll = simd.SimdRollout.__new__(simd.SimdRollout)
-    roll._lib = ctypes.CDLL(str(path))
-    roll._fn = roll._lib.bv_soa_ieee
-    roll._fn.restype = None
-    roll.n_state, roll.final_only = 3, False
+    roll = simd.SimdRollout(path, "bv_soa_ieee")
+    monkeypatch.setenv(simd.ENV_SIMD, "0")
     np.testing.assert_array_equal(roll(POSES, veh.params, 100), integrate.fast_rollout(veh, POSES, 100))
+
+
+@needs_cc
+def test_noisy_kernel_with_library_flags_is_the_casadi_path_bit_for_bit(tmp_path, fresh, monkeypatch):
+    """The same for the Euler-Maruyama step and its per-step input (the increments)."""
+    veh = _vehicle()
+    sn = bv.SensorNoise(0.1)
+    step = noise.sde_step_function(bv.model_of(veh, "two-sensor", noisy=True), 0.05, fast_rhs(veh))
+    monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
+    path = compiled.shared_object_of_source("bv_soa_em", simd.kernel_source(step, "bv_soa_em"))
+    roll = simd.SimdRollout(path, "bv_soa_em", n_input=2)
+    xi = noise.draw_increments(5, len(POSES), 60)
+    monkeypatch.setenv(simd.ENV_SIMD, "0")
+    plain = noise.simulate_noisy(veh, POSES, 3.0, sn, increments=xi)
+    np.testing.assert_array_equal(roll(POSES, np.concatenate([veh.params, sn.params]), 60, inputs=xi), plain.poses)
+
+
+@needs_cc
+@pytest.mark.parametrize("multiplicative", [False, True])
+def test_noisy_simd_equals_casadi_path(multiplicative, fresh, monkeypatch):
+    veh = _vehicle()
+    sn = bv.SensorNoise(0.05, multiplicative=multiplicative)
+    fast = bv.simulate(veh, POSES, 20.0, noise=sn, seed=4)
+    assert noise._simd_em(veh, 0.05) is not None
+    monkeypatch.setenv(simd.ENV_SIMD, "0")
+    plain = bv.simulate(veh, POSES, 20.0, noise=sn, seed=4)
+    assert np.ptp(plain.poses[:, :, :2]) > 1.0
+    np.testing.assert_allclose(fast.poses, plain.poses, rtol=0, atol=SIMD_TOL)
+
+
+@needs_cc
+@pytest.mark.parametrize("switch", ["", "0"])
+def test_zero_noise_is_simulate_bit_for_bit_on_either_path(switch, fresh, monkeypatch):
+    monkeypatch.setenv(simd.ENV_SIMD, switch)
+    veh = _vehicle()
+    det = bv.simulate(veh, POSES, 10.0)
+    sto = bv.simulate(veh, POSES, 10.0, noise=bv.SensorNoise(0.0), seed=1)
+    np.testing.assert_array_equal(sto.poses, det.poses)
+
+
+@needs_cc
+def test_nonfinite_detection_on_the_simd_path(fresh, monkeypatch):
+    """A vehicle that blows up is reported at the same step on both paths (no -ffinite-math-only:
+    inf and NaN propagate as IEEE says)."""
+    veh = bv.Vehicle(bv.inverse_square(), bv.Connection.from_expr("s**(-3)"))   # explodes far out
+    start = [[1.0, 0.0, 0.0], [100.0, 0.0, 0.0], [60.0, -3.0, 1.0]]
+    fast = bv.simulate(veh, start, 1.0, on_nonfinite="flag")
+    assert integrate._simd_rollout(veh, "euler", 0.05) is not None
+    monkeypatch.setenv(simd.ENV_SIMD, "0")
+    plain = bv.simulate(veh, start, 1.0, on_nonfinite="flag")
+    assert np.array_equal(np.isfinite(fast.poses), np.isfinite(plain.poses))
+    assert list(fast.nonfinite_step) == list(plain.nonfinite_step)
+    assert fast.nonfinite_step[0] == -1 and fast.nonfinite_step[1] > 0 and fast.nonfinite_step[2] > 0
+
+
+def test_per_step_input_is_checked():
+    import casadi as ca
+
+    x, p, u = ca.SX.sym("x", 3), ca.SX.sym("p", 1), ca.SX.sym("u", 2)
+    f = ca.Function("em_toy", [x, p, u], [x + p * ca.vertcat(u, 0)])
+    src = simd.kernel_source(f, "em_toy")
+    assert "uk[1*P+i]" in src
+    if compiled.find_compiler() is None:
+        return
+    roll = simd.simd_rollout(f)
+    assert roll is not None and roll.n_input == 2
+    out = roll(np.zeros((3, 3)), np.array([0.5]), 4, inputs=np.ones((3, 4, 2)))
+    np.testing.assert_array_equal(out[:, -1], [[2.0, 2.0, 0.0]] * 3)        # 4 steps of 0.5 * 1
+    with pytest.raises(ValueError, match="inputs"):
+        roll(np.zeros((3, 3)), np.array([0.5]), 4)
+    with pytest.raises(ValueError, match="shape"):
+        roll(np.zeros((3, 3)), np.array([0.5]), 4, inputs=np.ones((3, 5, 2)))
+
+
+def test_cache_key_of_native_builds_names_the_cpu(monkeypatch):
+    a = compiled.source_key("int f;", "/usr/bin/gcc", simd.SIMD_FLAGS)
+    assert a == compiled.source_key("int f;", "/usr/bin/gcc", simd.SIMD_FLAGS)
+    monkeypatch.setattr(compiled, "host_cpu", lambda: "another cpu")
+    assert compiled.source_key("int f;", "/usr/bin/gcc", simd.SIMD_FLAGS) != a
+    plain = compiled.source_key("int f;", "/usr/bin/gcc")                     # no -march=native: no CPU
+    monkeypatch.undo()
+    assert compiled.source_key("int f;", "/usr/bin/gcc") == plain
 
 
 def test_unknown_instruction_falls_back():
@@ -92,7 +188,7 @@ def test_unknown_instruction_falls_back():
 
 @needs_cc
 @pytest.mark.parametrize("reward", [1, 3, 4])
-def test_simd_return_equals_default_return(reward, simd_on, monkeypatch):
+def test_simd_return_equals_default_return(reward, monkeypatch):
     from learn import returns as ret
 
     veh = _vehicle()
@@ -100,8 +196,47 @@ def test_simd_return_equals_default_return(reward, simd_on, monkeypatch):
     W = np.column_stack([F.weights, F.weights * 0.9, F.weights + 0.05])
     f = ret.return_function(veh.stimulus, F, reward, t_final=20.0, n_poses=len(POSES), n_weights=3)
     assert ret._simd_return_kernel(veh.stimulus, F.structure_key, reward, 0.05, 3.0, 0.2) is not None
+    monkeypatch.setenv(simd.ENV_SIMD, "1")
     fast = f(W, POSES.T, veh.delta, veh.d)
-    monkeypatch.delenv(simd.ENV_SIMD)
+    monkeypatch.delenv(simd.ENV_SIMD)                 # unset: the return's default, the CasADi path
     plain = f(W, POSES.T, veh.delta, veh.d)
     assert fast.shape == plain.shape == (1, 3)
     np.testing.assert_allclose(fast, plain, rtol=1e-9)
+
+
+def _vectorised(step, name, tmp_path) -> bool:
+    """Whether gcc reports the kernel's per-step loop over the lanes as vectorised."""
+    import subprocess
+
+    src = tmp_path / f"{name}.c"
+    src.write_text(simd.kernel_source(step, name))
+    res = subprocess.run([compiled.find_compiler(), *simd.SIMD_FLAGS, "-fopt-info-vec-optimized", str(src), "-o",
+                          str(tmp_path / f"{name}.so"), *simd.SIMD_LIBS], capture_output=True, text=True, check=True)
+    lines = src.read_text().splitlines()
+    first = next(i for i, ln in enumerate(lines, 1) if "#pragma omp simd" in ln)
+    last = next(i for i, ln in enumerate(lines, 1) if "z[j] = nz[j]" in ln)
+    found = re.findall(rf"{name}\.c:(\d+):\d+: optimized: loop vectorized", res.stderr)
+    return any(first < int(n) < last for n in found)
+
+
+@pytest.mark.skipif(compiled.find_compiler() is None or __import__("platform").machine() != "x86_64"
+                    or "gcc" not in str(compiled.find_compiler()), reason="gcc on x86_64 (libmvec)")
+def test_kernels_are_vectorised(tmp_path):
+    """The point of the path: gcc must vectorise the lane loop of every step we roll (Euler, RK4,
+    Euler-Maruyama, and the return's step for each reward). A change to the model or the flags
+    that leaves a branch in the loop (gcc: "control flow in loop") fails here, not silently."""
+    import casadi as ca
+
+    from learn import returns as ret
+
+    veh = _vehicle()
+    steps = {"euler": integrate.fast_step_function(veh, "euler", 0.05, 1),
+             "rk4": integrate.fast_step_function(veh, "rk4", 0.05, 1),
+             "em": noise.sde_step_function(bv.model_of(veh, "two-sensor", noisy=True), 0.05, fast_rhs(veh))}
+    for reward in (1, 2, 3, 4):
+        st = ret.step_reward_function(veh, reward, 0.05, 3.0, 0.2, batch=1)
+        x, p = ca.SX.sym("x", 4), ca.SX.sym("p", st.size1_in(2))
+        zn, an = st(x[:3], x[3], p)
+        steps[f"reward{reward}"] = ca.Function(f"r{reward}", [x, p], [ca.vertcat(zn, an)])
+    missed = [k for k, f in steps.items() if not _vectorised(f, f"v_{k}", tmp_path)]
+    assert not missed, f"not vectorised: {missed}"
