@@ -42,7 +42,9 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from ._repr import compact_repr
 from .connection import DEFAULT_S_MAX, Connection
+from .expressions import numpy_modules
 from .model import MODELS
 from .stimulus import Stimulus
 from .vehicle import Vehicle
@@ -257,6 +259,8 @@ class Attractor:
     level_residual: float = 0.0
     radii: tuple = field(default=())
 
+    __repr__ = compact_repr
+
     def __post_init__(self) -> None:
         if self.model not in MODEL_NAMES:
             raise ValueError(f"`model` must be one of {list(MODEL_NAMES)}, got {self.model!r}")
@@ -350,7 +354,7 @@ def _radial_roots(stimulus: Stimulus, s0: float) -> tuple[list[float], str]:
         pass
     from scipy.optimize import brentq
 
-    f = sp.lambdify(r, prof - s0, "numpy")
+    f = sp.lambdify(r, prof - s0, numpy_modules(prof))
     rr = np.concatenate([np.linspace(0.0, 10.0, 2001)[1:], np.geomspace(10.0, 1e6, 400)[1:]])
     vals = np.asarray(f(rr), float)
     roots = [float(brentq(f, rr[i], rr[i + 1], xtol=1e-15))

@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from ._repr import compact_repr
 from .integrate import PAPER_DT, n_steps_for, simulate
 from .sampling import DEFAULT_HALF_WIDTH, sample_start_poses
 from .vehicle import Vehicle
@@ -136,6 +137,8 @@ class Basins:
     seed: Any = 0
     vehicle: Vehicle | None = field(default=None, repr=False)
     noise: Any = None
+
+    __repr__ = compact_repr
 
     @property
     def n(self) -> int:

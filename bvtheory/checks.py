@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from ._repr import compact_repr
 from .intervals import Proof, prove_sign
 from .model import MODELS
 from .sampling import DEFAULT_HALF_WIDTH
@@ -125,6 +126,8 @@ class CheckReport:
     vehicle: Vehicle | None = field(default=None, repr=False)
     basins: Any = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, repr=False)
+
+    __repr__ = compact_repr
 
     @property
     def stability(self) -> dict | None:

@@ -39,7 +39,7 @@ import numpy as np
 import sympy as sp
 
 from ._io import atomic_write_text
-from .expressions import exact_str, parse, to_casadi
+from .expressions import exact_str, numpy_modules, parse, to_casadi
 
 S_SYM = sp.Symbol("s", real=True)
 
@@ -103,9 +103,7 @@ class Connection(ABC):
     @functools.cached_property
     def _np(self) -> tuple[Callable, Callable, Callable]:
         """(F, F', F'') NumPy callables lambdified from :attr:`expr`, each built on first use."""
-        # "scipy" first so that erf (the Monotone family) is scipy.special.erf, vectorised; only
-        # when needed, since lambdify's SciPy printer costs a few tenths of a second to import.
-        mods = ["scipy", "numpy"] if self.expr.has(sp.erf) else ["numpy"]
+        mods = numpy_modules(self.expr)          # scipy's erf for the Monotone family
         cache: dict[int, Callable] = {}
 
         def order(k: int) -> Callable:

@@ -57,6 +57,7 @@ from typing import Any
 
 import numpy as np
 
+from ._repr import compact_repr
 from .attractor import Attractor, _check_vehicle_model, rest_set, zero_crossings
 from .model import model_of
 from .vehicle import Vehicle
@@ -128,6 +129,8 @@ class Equilibrium:
     facing: str = "source"
     component: int = 0
     normal_real_range: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+
+    __repr__ = compact_repr
 
     def __post_init__(self) -> None:
         if self.set_kind not in SET_KINDS:

@@ -244,6 +244,20 @@ class _ExactPrinter(StrPrinter):
         return repr(float(expr))
 
 
+def numpy_modules(*exprs: Any) -> list[str]:
+    """Modules for ``sympy.lambdify`` of ``exprs`` on arrays: ``["scipy", "numpy"]`` when one of
+    them holds erf (NumPy has none; sympy's fallback, math.erf, takes scalars only), else
+    ``["numpy"]`` (lambdify's SciPy printer costs a few tenths of a second to import).
+
+    >>> import sympy as sp
+    >>> numpy_modules(sp.erf(sp.Symbol("s"))), numpy_modules(sp.exp(sp.Symbol("s")))
+    (['scipy', 'numpy'], ['numpy'])
+    """
+    flat = [e for x in exprs for e in (x if isinstance(x, (list, tuple)) else [x])]
+    flat = [e for x in flat for e in (x if isinstance(x, (list, tuple)) else [x])]
+    return ["scipy", "numpy"] if any(sp.sympify(e).has(sp.erf) for e in flat) else ["numpy"]
+
+
 def exact_str(expr: sp.Expr) -> str:
     """Text for ``expr`` that :func:`parse` turns back into the same floats, bit for bit."""
     return _ExactPrinter().doprint(expr)

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from ._repr import compact_repr
 from .expressions import to_casadi
 from .model import MODELS, STATE, Model, model_of
 from .vehicle import Vehicle
@@ -87,6 +88,8 @@ class Trajectory:
     dt: float
     vehicle: Vehicle | None = field(default=None, repr=False)
     nonfinite_step: np.ndarray = field(default_factory=lambda: np.array(-1))
+
+    __repr__ = compact_repr
 
     @property
     def batched(self) -> bool:

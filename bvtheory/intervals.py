@@ -54,6 +54,7 @@ import sympy as sp
 from mpmath import iv
 
 from .connection import S_SYM, Connection
+from .expressions import numpy_modules
 from .integrate import _check_number as _number
 
 #: Default smallest box width (stimulus units): boxes narrower than this are not split. At
@@ -329,7 +330,8 @@ def _tapes(expr: sp.Expr, derivative: int) -> tuple[_Tape, _Tape]:
 @functools.lru_cache(maxsize=128)
 def _float_fn(expr: sp.Expr, derivative: int) -> Callable[[np.ndarray], np.ndarray]:
     """g in floating point (for the screen only; never part of a proof)."""
-    f = sp.lambdify(S_SYM, _diff(expr, derivative), ["scipy", "numpy"])  # scipy: a vectorised erf
+    g = _diff(expr, derivative)
+    f = sp.lambdify(S_SYM, g, numpy_modules(g))
     return lambda s: np.broadcast_to(np.asarray(f(s), float), np.shape(s))
 
 

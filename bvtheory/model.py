@@ -41,6 +41,7 @@ import numpy as np
 import sympy as sp
 
 from .connection import S_SYM
+from .expressions import numpy_modules
 from .stimulus import X, Y
 from .vehicle import Vehicle
 
@@ -118,7 +119,7 @@ class Model:
     @functools.cached_property
     def _np(self) -> tuple[Callable, Callable]:
         args = (*STATE, *self.params)
-        mods = ["scipy", "numpy"]  # scipy first: erf (the Monotone connection) vectorised
+        mods = numpy_modules(list(self.rhs))  # scipy's erf for the Monotone connection
         f = sp.lambdify(args, list(self.rhs), mods, cse=True)
         j = sp.lambdify(args, self.jacobian.tolist(), mods, cse=True)
         return f, j

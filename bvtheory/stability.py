@@ -64,6 +64,7 @@ from typing import Any
 
 import numpy as np
 
+from ._repr import compact_repr
 from .attractor import PEAK_RTOL, _check_vehicle_model, rest_set, zero_crossing, zero_crossings
 from .equilibria import _from_rest_set
 from .model import model_of
@@ -130,6 +131,8 @@ class LocalStability:
     quantities: dict = field(default_factory=dict)
     conditions: dict = field(default_factory=dict)
     model: str = "continuous"
+
+    __repr__ = compact_repr
 
     def __post_init__(self) -> None:
         if self.verdict not in VERDICTS:

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from .expressions import exact_str, parse, to_casadi
+from .expressions import exact_str, numpy_modules, parse, to_casadi
 
 X, Y = sp.Symbol("x", real=True), sp.Symbol("y", real=True)
 
@@ -164,9 +164,10 @@ class Stimulus:
     def _np(self) -> tuple[Callable, Callable, Callable]:
         grad = [sp.diff(self.expr, v) for v in (X, Y)]
         hess = [[sp.diff(g, v) for v in (X, Y)] for g in grad]
-        f = sp.lambdify((X, Y), self.expr, "numpy", cse=True)
-        g = sp.lambdify((X, Y), grad, "numpy", cse=True)
-        h = sp.lambdify((X, Y), hess, "numpy", cse=True)
+        mods = numpy_modules(self.expr)
+        f = sp.lambdify((X, Y), self.expr, mods, cse=True)
+        g = sp.lambdify((X, Y), grad, mods, cse=True)
+        h = sp.lambdify((X, Y), hess, mods, cse=True)
         return f, g, h
 
     def value(self, x: Any, y: Any) -> np.ndarray:
@@ -264,9 +265,10 @@ def _maximise(expr: sp.Expr, start: tuple[float, float]) -> tuple[tuple[float, f
     """Local maximum of ``expr`` from ``start`` (Newton-type, with the exact Hessian)."""
     from scipy.optimize import minimize
 
-    f = sp.lambdify((X, Y), -expr, "numpy")
-    g = sp.lambdify((X, Y), [-sp.diff(expr, v) for v in (X, Y)], "numpy")
-    h = sp.lambdify((X, Y), [[-sp.diff(expr, a, b) for b in (X, Y)] for a in (X, Y)], "numpy")
+    mods = numpy_modules(expr)
+    f = sp.lambdify((X, Y), -expr, mods)
+    g = sp.lambdify((X, Y), [-sp.diff(expr, v) for v in (X, Y)], mods)
+    h = sp.lambdify((X, Y), [[-sp.diff(expr, a, b) for b in (X, Y)] for a in (X, Y)], mods)
     res = minimize(lambda p: float(f(*p)), np.array(start, float),
                    jac=lambda p: np.array(g(*p), float), hess=lambda p: np.array(h(*p), float),
                    method="trust-exact", options={"gtol": 1e-12})

@@ -107,3 +107,18 @@ def test_from_expr_bad_input(text, source, what):
 def test_unknown_stimulus_type():
     with pytest.raises(ValueError, match="unknown stimulus type"):
         bv.Stimulus.from_dict({"type": "laser"})
+
+
+def test_erf_stimulus_evaluates_on_arrays():
+    """erf has no NumPy function: the lambdified stimulus must use SciPy's (vectorised) one."""
+    from scipy.special import erf
+
+    S = bv.Stimulus.from_expr("2*(1 - erf(0.3*sqrt(x**2 + y**2))) + 0.1")
+    x, y = np.array([0.0, 1.0, -2.0]), np.array([0.0, 2.0, 0.5])
+    np.testing.assert_allclose(S.value(x, y), 2 * (1 - erf(0.3 * np.hypot(x, y))) + 0.1, rtol=1e-14)
+    xo, yo = x[1:], y[1:]                   # off the source, where sqrt(x^2 + y^2) is smooth
+    assert np.all(np.isfinite(S.gradient(xo, yo))) and np.all(np.isfinite(S.hessian(xo, yo)))
+    veh = bv.Vehicle(S, bv.linear(1.5))
+    att = bv.attractor(veh)                 # the two-sensor rest curve: both sensors read s0
+    r_sensor = np.hypot(att.radius, veh.delta / 2)
+    assert att.kind == "curve" and float(S.value(r_sensor, 0.0)) == pytest.approx(1.5, abs=1e-9)
