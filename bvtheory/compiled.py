@@ -217,7 +217,7 @@ def _shared_object(f: Any, extra: str = "") -> Path | None:
 
 
 def shared_object_of_source(name: str, source: str, flags: Sequence[str] = CFLAGS,
-                            libs: Sequence[str] = LDLIBS) -> Path | None:
+                            libs: Sequence[str] = LDLIBS, fallback: str = "using it uncompiled") -> Path | None:
     """Compile C ``source`` with ``flags`` into the disk cache (keyed by source, flags, compiler,
     CasADi version, platform), under the lock; the path, or None with a warning when there is no
     compiler or compilation fails."""
@@ -248,7 +248,7 @@ def shared_object_of_source(name: str, source: str, flags: Sequence[str] = CFLAG
         except (OSError, subprocess.SubprocessError) as exc:
             STATS.fallbacks += 1
             detail = getattr(exc, "stderr", None) or str(exc)
-            _warn(f"fail-{key}", f"compiling {name!r} failed ({detail.strip()[:300]}); using it uncompiled")
+            _warn(f"fail-{key}", f"compiling {name!r} failed ({detail.strip()[:300]}); {fallback}")
             return None
         _LOADED[key] = target
         return target

@@ -4,9 +4,10 @@ A fixed step (:func:`bvtheory.integrate.fast_step_function`, one pose, itself ge
 symbolic model; or the noisy Euler-Maruyama step of :mod:`bvtheory.noise`) is translated
 instruction by instruction from its CasADi SX algorithm into a C kernel in structure-of-arrays
 form: one loop over a block of :data:`LANES` poses per step, which gcc vectorises with glibc's
-vector math library (libmvec) under :data:`SIMD_FLAGS`. On this machine's AVX-512 cores that is
-about 11 ns of wall time per vehicle-step on 2 threads, against 50 ns for the compiled CasADi
-chunks and 115-140 ns for a vectorised NumPy Euler (``python -m benchmarks.run``, section 1).
+vector math library (libmvec) under :data:`SIMD_FLAGS`. On this machine's AVX-512 cores a
+``bv.simulate`` of 1280 poses x 400 steps costs about 13 ns of wall time per vehicle-step on 2
+threads (output array included), against 50 ns for the compiled CasADi chunks and 117 ns for a
+vectorised NumPy Euler (``python -m benchmarks.run``, section 1: 9.3x the NumPy baseline).
 
 **What differs from the CasADi path, and what does not.** The arithmetic is the same IEEE
 arithmetic, operation for operation and in the same order (no -ffast-math: no reassociation, no
@@ -14,7 +15,8 @@ contraction into FMA, no reciprocal approximations, NaN and inf kept: no -ffinit
 Only exp, sin and cos come from libmvec, accurate to 4 ulp instead of glibc's < 1 ulp, so the
 trajectories differ from the CasADi path by rounding, about 2.5e-12 after 400 steps of the
 benchmark problem (tested below 1e-9, issue 6's bound); the known answers of
-``tests/test_integrate.py`` hold on both paths. Compiled with the library's own flags the same
+``tests/test_integrate.py`` (convergence orders, closed-form radii, the conserved quantity)
+hold on this path, which those tests now run on. Compiled with the library's own flags the same
 kernel reproduces the CasADi path bit for bit (tested), so the translation itself is exact.
 Within the SIMD path every pose runs in the same vector code (blocks are padded), so a batch
 equals its poses one by one, bit for bit, and the noisy roll-out with sigma = 0 equals
@@ -25,8 +27,9 @@ The kernels are built with ``-march=native``, so the disk cache key includes the
 (AVX2 and AVX-512 variants of libmvec). ``BVTHEORY_SIMD=0`` gives the CasADi path everywhere.
 
 The learner's return (:mod:`learn.returns`) stays on the CasADi path unless ``BVTHEORY_SIMD=1``
-is set explicitly, so that learned weights do not move by the 1e-12 rounding (see
-:func:`return_simd_enabled`).
+is set explicitly (:func:`return_simd_enabled`): its kernel is 5.6x faster, but the hill
+climber amplifies the 1e-12 rounding, and 8 of the 80 verdicts of the reproduction grid change
+(docs/learning.md, "Sensitivity to rounding"); the documented tables are the CasADi path's.
 
 Any instruction the translator does not know, or a failed compilation (no libmvec, say), falls
 back to the CasADi path.
@@ -238,7 +241,8 @@ def simd_rollout(step: Any, final_only: bool = False) -> SimdRollout | None:
         source = kernel_source(step, name, final_only=final_only)
     except ValueError:
         return None
-    path = compiled.shared_object_of_source(name, source, SIMD_FLAGS, SIMD_LIBS)
+    path = compiled.shared_object_of_source(name, source, SIMD_FLAGS, SIMD_LIBS,
+                                            fallback="using the CasADi path instead (BVTHEORY_SIMD=0 silences this)")
     if path is None:
         return None
     try:

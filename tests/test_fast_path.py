@@ -65,7 +65,8 @@ def test_gaussian_sum_single_kernel_and_far_readings():
         w = np.zeros(30)
         w[i] = 1.0
         for s in (-0.3, 1.1, 2.9, 4.4):
-            assert float(f(s, w)) == pytest.approx(np.exp(-((s - c[i]) ** 2) / (2 * width**2)), rel=1e-13, abs=FAR_KERNEL)
+            want = np.exp(-((s - c[i]) ** 2) / (2 * width**2))
+            assert float(f(s, w)) == pytest.approx(want, rel=1e-13, abs=FAR_KERNEL)
     w = np.ones(30)
     for s in (-1e6, -1e3, 1e3, 1e6, np.inf):
         v = float(f(s, w))

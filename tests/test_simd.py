@@ -240,3 +240,18 @@ def test_kernels_are_vectorised(tmp_path):
         steps[f"reward{reward}"] = ca.Function(f"r{reward}", [x, p], [ca.vertcat(zn, an)])
     missed = [k for k, f in steps.items() if not _vectorised(f, f"v_{k}", tmp_path)]
     assert not missed, f"not vectorised: {missed}"
+
+
+@needs_cc
+def test_failed_simd_compilation_falls_back_to_the_casadi_path(tmp_path, fresh, monkeypatch):
+    """No libmvec (say): one warning, and simulate gives the CasADi path's numbers."""
+    monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
+    monkeypatch.setattr(compiled, "_LOADED", {})
+    monkeypatch.setattr(compiled, "_WARNED", set())
+    monkeypatch.setattr(simd, "SIMD_LIBS", ("-lno-such-library-bvtheory",))
+    veh = _vehicle()
+    with pytest.warns(RuntimeWarning, match="CasADi path instead"):
+        tr = bv.simulate(veh, POSES, 2.0)
+    assert integrate._simd_rollout(veh, "euler", 0.05) is None
+    monkeypatch.setenv(simd.ENV_SIMD, "0")
+    np.testing.assert_array_equal(tr.poses, bv.simulate(veh, POSES, 2.0).poses)
