@@ -15,19 +15,22 @@ them from the disk cache (``compile_stats``).
 Sections (keys of results.json):
 
 1. ``throughput``: 1280 start poses x 400 Euler steps, two-sensor model, 10-kernel RBF,
-   inverse-square stimulus, through ``bv.simulate`` (2 threads, and 1 for reference) and
-   through the learner's return (:func:`learn.returns.return_function`), each also with the
-   opt-in SIMD kernels (``BVTHEORY_SIMD=1``, :mod:`bvtheory.simd`), side by side with the
-   hand-written NumPy baseline (:mod:`benchmarks.baseline`) and the model's lambdified NumPy
-   right-hand side; vehicle-steps per second, ratios, max |pose difference| to the baseline.
+   inverse-square stimulus, through ``bv.simulate`` (its default SIMD kernels, :mod:`bvtheory.simd`,
+   and the compiled CasADi chunks of ``BVTHEORY_SIMD=0`` on 2 threads and on 1) and through the
+   learner's return (:func:`learn.returns.return_function`, CasADi by default, SIMD with
+   ``BVTHEORY_SIMD=1``), side by side with the hand-written NumPy baseline
+   (:mod:`benchmarks.baseline`) and the model's lambdified NumPy right-hand side, timed
+   round-robin (:func:`timeit_interleaved`); vehicle-steps per second, ratios, max |pose
+   difference| to the baseline.
 2. ``gradient``: one gradient of the sampled return (N = 10, reward 1, M = 16 and 256 poses):
    exact (:func:`learn.returns.return_gradient_function`) and central differences (2N + 1
    weight vectors in one call), each as a multiple of one roll-out (the return of one weight
    vector on the same poses).
 3. ``check`` and ``import``: ``bv.check`` on the benchmark vehicle; ``import bvtheory`` in a
    fresh interpreter (best of 5).
-4. ``scaling``: cost against batch size, horizon and number of kernels; log-log exponents
-   fitted over the range where per-call overhead does not dominate (stated with the fit).
+4. ``scaling``: cost against batch size, horizon and number of kernels (the points of a sweep
+   timed round-robin); log-log exponents of the best wall time and of the best CPU time, fitted
+   over the range where per-call overhead does not dominate (stated with the fit).
 5. ``grid``: wall time of ``bvlearn reproduce`` with the documented defaults (``--grid``).
 """
 
@@ -94,6 +97,26 @@ def timeit(fn: Callable[[], Any], repeats: int) -> dict:
     return {"best": min(times), "median": statistics.median(times), "cpu_best": min(cpu), "repeats": repeats}
 
 
+def timeit_interleaved(fns: dict[str, Callable[[], Any]], repeats: int | dict[str, int]) -> dict[str, dict]:
+    """:func:`timeit` of several functions, round-robin: repeat r runs every function once before
+    repeat r + 1 starts, so a burst of load from other jobs on the shared machine hits all of
+    them alike instead of one point of a sweep (``repeats`` may give a count per function)."""
+    want = {k: repeats if isinstance(repeats, int) else repeats[k] for k in fns}
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    cpu: dict[str, list[float]] = {k: [] for k in fns}
+    for r in range(max(want.values())):
+        for k, fn in fns.items():
+            if r >= want[k]:
+                continue
+            c = time.process_time()
+            t = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t)
+            cpu[k].append(time.process_time() - c)
+    return {k: {"best": min(times[k]), "median": statistics.median(times[k]), "cpu_best": min(cpu[k]),
+                "repeats": want[k]} for k in fns}
+
+
 def first_call(fn: Callable[[], Any]) -> float:
     t = time.perf_counter()
     fn()
@@ -122,69 +145,62 @@ def bench_throughput(repeats: int) -> dict:
                                        "stimulus": "inverse-square g0=4 eta=0.25", "threads": integrate.N_THREADS,
                                        "delta": veh.delta, "d": veh.d, "weights": WEIGHTS.tolist()}}
 
-    first = {"simulate": first_call(lambda: bv.simulate(veh, P, t_final))}
+    def switched(value: str, fn: Callable[[], Any]) -> Callable[[], Any]:
+        """fn with $BVTHEORY_SIMD set to value for the call (restored after)."""
+        def run() -> Any:
+            before = os.environ.get(simd.ENV_SIMD)
+            os.environ[simd.ENV_SIMD] = value
+            try:
+                return fn()
+            finally:
+                if before is None:
+                    os.environ.pop(simd.ENV_SIMD, None)
+                else:
+                    os.environ[simd.ENV_SIMD] = before
+        return run
+
+    sim = switched("", lambda: bv.simulate(veh, P, t_final))              # the default: SIMD kernels
+    sim_casadi = switched("0", lambda: bv.simulate(veh, P, t_final))      # the compiled CasADi chunks
     f_ret = ret.return_function(S, veh.connection, 1, t_final=t_final, n_poses=N_POSES, n_weights=1)
     args = (WEIGHTS[:, None], P.T, veh.delta, veh.d)
-    first["return"] = first_call(lambda: f_ret(*args))
+    ret_default = switched("", lambda: f_ret(*args))                       # the return's default: CasADi
+    ret_simd = switched("1", lambda: f_ret(*args))
     roll = integrate.fast_rollout_chunk(veh, "euler", DT, N_STEPS)
     Z0, n_chunks = integrate.pad_chunks(P)
 
-    def one_thread() -> Any:
+    def casadi_1thread() -> Any:
         return roll(n_chunks, Z0, veh.params, shared=(False, True), n_threads=1)
-
-    first["simulate_1thread"] = first_call(one_thread)
-    out["first_call_s"] = first
 
     def base() -> np.ndarray:
         return numpy_euler(P, WEIGHTS, veh.connection.centres, veh.connection.width, delta=veh.delta, d=veh.d,
                            g0=4.0, eta=0.25, dt=DT, n_steps=N_STEPS)
 
-    def with_simd(fn: Callable[[], Any]) -> Callable[[], Any]:
-        def run() -> Any:
-            os.environ[simd.ENV_SIMD] = "1"
-            try:
-                return fn()
-            finally:
-                os.environ.pop(simd.ENV_SIMD, None)
-        return run
-
-    sim_simd = with_simd(lambda: bv.simulate(veh, P, t_final))
-    ret_simd = with_simd(lambda: f_ret(*args))
-    first["simulate_simd"] = first_call(sim_simd)
-    first["return_simd"] = first_call(ret_simd)
+    runs = {"simulate": sim, "simulate_casadi": sim_casadi, "simulate_casadi_1thread": casadi_1thread,
+            "return": ret_default, "return_simd": ret_simd}
+    out["first_call_s"] = {k: first_call(fn) for k, fn in runs.items()}
     model = bv.model_of(veh)
-    times = {
-        "simulate": timeit(lambda: bv.simulate(veh, P, t_final), repeats),
-        "simulate_1thread": timeit(one_thread, repeats),
-        "return": timeit(lambda: f_ret(*args), repeats),
-        "simulate_simd": timeit(sim_simd, repeats),
-        "return_simd": timeit(ret_simd, repeats),
-        "numpy_baseline": timeit(base, repeats),
-        "numpy_model_rhs": timeit(lambda: numpy_model_euler(model, veh.params, P, DT, N_STEPS), max(1, repeats // 2)),
-    }
+    runs["numpy_baseline"] = base
+    runs["numpy_model_rhs"] = lambda: numpy_model_euler(model, veh.params, P, DT, N_STEPS)
+    times = timeit_interleaved(runs, {**{k: repeats for k in runs}, "numpy_model_rhs": max(1, repeats // 2)})
     out["times_s"] = times
     out["vehicle_steps_per_s"] = {k: steps / v["best"] for k, v in times.items()}
     b = times["numpy_baseline"]["best"]
     out["ratio_vs_numpy_baseline"] = {k: b / v["best"] for k, v in times.items() if k != "numpy_baseline"}
-    sim = bv.simulate(veh, P, t_final).poses
-    diff = float(np.abs(sim - base()).max())
-    diff_model = float(np.abs(sim - numpy_model_euler(model, veh.params, P, DT, N_STEPS)).max())
     out["cpu_ratio_vs_numpy_baseline"] = {k: times["numpy_baseline"]["cpu_best"] / v["cpu_best"]
                                           for k, v in times.items() if k != "numpy_baseline"}
-    out["max_abs_pose_diff_vs_numpy_baseline"] = diff
-    out["max_abs_pose_diff_vs_numpy_model_rhs"] = diff_model
-    diff_simd = float(np.abs(sim_simd().poses - base()).max())
-    out["max_abs_pose_diff_simd_vs_numpy_baseline"] = diff_simd
+    reference = base()
+    poses_of = {"simulate": sim().poses, "simulate_casadi": sim_casadi().poses,
+                "numpy_model_rhs": numpy_model_euler(model, veh.params, P, DT, N_STEPS)}
+    out["max_abs_pose_diff_vs_numpy_baseline"] = {k: float(np.abs(v - reference).max()) for k, v in poses_of.items()}
+    out["max_abs_pose_diff_simd_vs_casadi"] = float(np.abs(poses_of["simulate"] - poses_of["simulate_casadi"]).max())
     # the learner's return against the baseline's (the same roll-outs, reward 1 = S_L + S_R while v > 0)
     _, r_base = numpy_euler(P, WEIGHTS, veh.connection.centres, veh.connection.width, delta=veh.delta, d=veh.d,
                             g0=4.0, eta=0.25, dt=DT, n_steps=N_STEPS, with_return=True)
-    r_ret = float(np.asarray(f_ret(*args)).ravel()[0])
-    out["return_reward1"] = {"return_path": r_ret, "numpy_baseline": r_base, "abs_diff": abs(r_ret - r_base)}
-    r_simd = float(np.asarray(ret_simd()).ravel()[0])
-    out["return_reward1"]["return_simd"] = r_simd
-    out["agrees_to_1e-9"] = bool(diff < BASELINE_TOL and diff_model < BASELINE_TOL and diff_simd < BASELINE_TOL
-                                 and abs(r_ret - r_base) < BASELINE_TOL * max(1.0, abs(r_base))
-                                 and abs(r_simd - r_base) < BASELINE_TOL * max(1.0, abs(r_base)))
+    r = {"return": float(np.asarray(ret_default()).ravel()[0]), "return_simd": float(np.asarray(ret_simd()).ravel()[0])}
+    out["return_reward1"] = {**r, "numpy_baseline": r_base, "abs_diff": {k: abs(v - r_base) for k, v in r.items()}}
+    out["agrees_to_1e-9"] = bool(all(v < BASELINE_TOL for v in out["max_abs_pose_diff_vs_numpy_baseline"].values())
+                                 and all(v < BASELINE_TOL * max(1.0, abs(r_base))
+                                         for v in out["return_reward1"]["abs_diff"].values()))
     return out
 
 
@@ -264,12 +280,21 @@ def bench_check_and_import(repeats: int) -> dict:
 # ------------------------------------------------------------------------ 4. scaling
 
 
-def _fit(xs: list[float], ts: list[float], lo: float) -> dict:
-    x, t = np.asarray(xs, float), np.asarray(ts, float)
+def _fit(xs: list[float], timings: list[dict], lo: float) -> dict:
+    """Log-log slopes of the best wall time and of the best CPU time (process time, all threads)
+    against x, over x >= lo and over the full range."""
+    x = np.asarray(xs, float)
     sel = x >= lo
-    slope = float(np.polyfit(np.log(x[sel]), np.log(t[sel]), 1)[0]) if sel.sum() >= 2 else float("nan")
-    full = float(np.polyfit(np.log(x), np.log(t), 1)[0])
-    return {"exponent": slope, "fit_range": [float(x[sel].min()), float(x[sel].max())], "exponent_full_range": full}
+
+    def slope(t: np.ndarray, mask: np.ndarray) -> float:
+        return float(np.polyfit(np.log(x[mask]), np.log(t[mask]), 1)[0]) if mask.sum() >= 2 else float("nan")
+
+    wall = np.asarray([r["best"] for r in timings], float)
+    cpu = np.asarray([r["cpu_best"] for r in timings], float)
+    return {"best_s": wall.tolist(), "cpu_best_s": cpu.tolist(), "exponent": slope(wall, sel),
+            "exponent_cpu": slope(cpu, sel), "fit_range": [float(x[sel].min()), float(x[sel].max())],
+            "exponent_full_range": slope(wall, np.ones_like(sel)),
+            "exponent_cpu_full_range": slope(cpu, np.ones_like(sel))}
 
 
 def bench_scaling(repeats: int, quick: bool) -> dict:
@@ -278,40 +303,85 @@ def bench_scaling(repeats: int, quick: bool) -> dict:
     # batch size (n = 400)
     sizes = [1, 10, 100, 1000, 10_000] + ([] if quick else [100_000])
     P_all = poses(max(sizes), seed=2)
-    ts = []
+    fns = {}
     for m in sizes:
         P = P_all[:m]
         bv.simulate(veh, P, N_STEPS * DT)
-        ts.append(timeit(lambda P=P: bv.simulate(veh, P, N_STEPS * DT), repeats if m < 100_000 else 2)["best"])
-    out["batch"] = {"sizes": sizes, "best_s": ts, "steps_per_s": [m * N_STEPS / t for m, t in zip(sizes, ts)],
-                    **_fit(sizes, ts, 1000), "fixed": "400 steps, 10 kernels"}
+        fns[str(m)] = lambda P=P: bv.simulate(veh, P, N_STEPS * DT)
+    timings = list(timeit_interleaved(fns, {str(m): repeats if m < 100_000 else 2 for m in sizes}).values())
+    fit = _fit(sizes, timings, 1000)
+    out["batch"] = {"sizes": sizes, **fit, "steps_per_s": [m * N_STEPS / t for m, t in zip(sizes, fit["best_s"])],
+                    "fixed": "400 steps, 10 kernels"}
     # horizon (m = 1280)
     P = poses(N_POSES, seed=3)
     horizons = [25, 50, 100, 200, 400, 800] + ([] if quick else [1600])
-    ts = []
+    fns = {}
     for n in horizons:
         bv.simulate(veh, P, n * DT)
-        ts.append(timeit(lambda n=n: bv.simulate(veh, P, n * DT), repeats)["best"])
-    out["horizon"] = {"steps": horizons, "best_s": ts, **_fit(horizons, ts, 100), "fixed": "1280 poses, 10 kernels"}
+        fns[str(n)] = lambda n=n: bv.simulate(veh, P, n * DT)
+    timings = list(timeit_interleaved(fns, repeats).values())
+    out["horizon"] = {"steps": horizons, **_fit(horizons, timings, 100), "fixed": "1280 poses, 10 kernels"}
     # kernels (m = 1280, n = 400)
     kernels = [5, 10, 20, 40, 80, 160] + ([] if quick else [320, 640])
-    ts = []
+    fns = {}
     for k in kernels:
         vk = vehicle(k)
         bv.simulate(vk, P, N_STEPS * DT)
-        ts.append(timeit(lambda vk=vk: bv.simulate(vk, P, N_STEPS * DT), repeats)["best"])
-    out["kernels"] = {"kernels": kernels, "best_s": ts, **_fit(kernels, ts, 80 if quick else 160),
+        fns[str(k)] = lambda vk=vk: bv.simulate(vk, P, N_STEPS * DT)
+    timings = list(timeit_interleaved(fns, repeats).values())
+    out["kernels"] = {"kernels": kernels, **_fit(kernels, timings, 80 if quick else 160),
                       "fixed": "1280 poses, 400 steps",
-                      "note": "cost = a + b N: the stimulus, sin/cos and the 2 exponentials per block of kernels "
-                              "do not grow with N, so the exponent reaches 1 only where the per-kernel "
-                              "multiply-adds dominate"}
+                      "note": "cost = a + b N: the stimulus, sin/cos, the output array and the 2 exponentials per "
+                              "block of 13 kernels do not grow with N, so the exponent approaches 1 where the "
+                              "per-kernel multiply-adds dominate. Before bvtheory.fast clamped u (U_CLAMP), blocks "
+                              "far from the reading walked through subnormal numbers, which made 40-640 kernels "
+                              "2-5x slower and the exponent 0.67"}
     return out
 
 
 # ------------------------------------------------------------------------ 5. grid
 
 
+def _grid_run(tmp: str, name: str, simd_switch: str) -> dict:
+    """``bvlearn reproduce`` with the documented defaults in a fresh process; wall time and the
+    successes per cell."""
+    out_dir = Path(tmp) / name
+    cmd = [sys.executable, "-m", "learn.cli", "reproduce", "--out", str(out_dir), "--jobs", "2"]
+    env = {**os.environ, simd.ENV_SIMD: simd_switch}
+    t = time.perf_counter()
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=HERE.parent, env=env)
+    wall = time.perf_counter() - t
+    row: dict[str, Any] = {"wall_s": wall, "command": " ".join([f"{simd.ENV_SIMD}={simd_switch}", "bvlearn", *cmd[3:]]),
+                           "returncode": res.returncode,
+                           "tail": (res.stdout or res.stderr).strip().splitlines()[-3:]}
+    summary = out_dir / "summary.json"
+    if summary.exists():
+        cells = json.loads(summary.read_text())["cells"]
+        row["successes"] = {f"{c['stimulus']} r{c['reward']}": c["successes"] for c in cells}
+        row["total_successes"] = sum(c["successes"] for c in cells)
+    return row
+
+
+def _compare_trials(a: Path, b: Path) -> dict:
+    """Trial by trial: max |learned weight difference| and the trials whose check verdict differs."""
+    dw, differ = [], []
+    for fa in sorted(a.glob("*/*/trial-*.json")):
+        fb = b / fa.relative_to(a)
+        if not fb.exists():
+            continue
+        ta, tb = json.loads(fa.read_text()), json.loads(fb.read_text())
+        dw.append(float(np.abs(np.subtract(ta["connection"]["weights"], tb["connection"]["weights"])).max()))
+        if ta["passed"] != tb["passed"]:
+            differ.append(f"{fa.relative_to(a).with_suffix('')}: {ta['passed']} -> {tb['passed']}")
+    d = np.asarray(dw)
+    return {"trials": len(dw), "max_abs_weight_diff_median": float(np.median(d)) if dw else None,
+            "max_abs_weight_diff_max": float(d.max()) if dw else None,
+            "trials_weights_differ_over_1e-2": int((d > 1e-2).sum()), "verdict_differs": differ}
+
+
 def bench_grid(enabled: bool) -> dict:
+    """The default grid (the learner's return on the CasADi path), and the same with
+    BVTHEORY_SIMD=1 (the return on the SIMD kernels too): wall times and whether the tables agree."""
     if not enabled:
         return {"wall_s": None, "reason": "not run: pass --grid (the full grid takes minutes)"}
     try:
@@ -319,12 +389,13 @@ def bench_grid(enabled: bool) -> dict:
     except ImportError as exc:
         return {"wall_s": None, "reason": f"bvlearn reproduce is not available ({exc})"}
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "learn.cli", "reproduce", "--out", str(Path(tmp) / "grid"), "--jobs", "2"]
-        t = time.perf_counter()
-        res = subprocess.run(cmd, capture_output=True, text=True, cwd=HERE.parent)
-        wall = time.perf_counter() - t
-    return {"wall_s": wall, "command": " ".join(["bvlearn", *cmd[3:]]), "returncode": res.returncode,
-            "tail": res.stdout.strip().splitlines()[-3:] if res.stdout else res.stderr.strip().splitlines()[-3:]}
+        default = _grid_run(tmp, "default", "")
+        with_simd = _grid_run(tmp, "simd", "1")
+        with_simd["vs_default"] = _compare_trials(Path(tmp) / "default", Path(tmp) / "simd")
+    return {**default, "simd_return": with_simd,
+            "note": "the return on the SIMD kernels differs from the CasADi path by ~1e-12 rounding; the hill "
+                    "climber amplifies it, so single trials can end differently and the success counts move "
+                    "by a few of 80 (see docs/learning.md)"}
 
 
 # ------------------------------------------------------------------------ main
@@ -335,7 +406,8 @@ def _machine() -> dict:
 
     return {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
             "casadi": str(getattr(ca, "__version__", "?")), "numpy": np.__version__,
-            "compiler": compiled.find_compiler(), "cflags": list(compiled.CFLAGS), "jit": compiled.jit_enabled(),
+            "compiler": compiled.find_compiler(), "cflags": list(compiled.CFLAGS), "simd_flags": list(simd.SIMD_FLAGS),
+            "jit": compiled.jit_enabled(), "simd": simd.simd_enabled(),
             "loadavg_start": list(os.getloadavg())}
 
 
@@ -344,18 +416,19 @@ def table(res: dict) -> str:
     th = res.get("throughput")
     if th:
         lines.append("1. roll-out throughput, 1280 poses x 400 Euler steps (vehicle-steps/s; best of repeats)")
-        lines.append("   (simulate_1thread: the compiled chunks alone, one thread, no output handling)")
+        lines.append("   (simulate: the default, SIMD kernels of bvtheory.simd; simulate_casadi: BVTHEORY_SIMD=0, the "
+                     "compiled CasADi chunks; *_1thread: the chunks alone in one thread; return: the learner's, "
+                     "CasADi by default, return_simd: BVTHEORY_SIMD=1)")
         for k, v in th["vehicle_steps_per_s"].items():
             ratio = th["ratio_vs_numpy_baseline"].get(k)
             r = f"{ratio:6.2f}x baseline" if ratio else "      (baseline)"
             cpu = th["cpu_ratio_vs_numpy_baseline"].get(k)
             c = f"(CPU time {cpu:5.2f}x)" if cpu else ""
-            lines.append(f"   {k:18s} {v / 1e6:8.2f} M/s   {r} {c:20s} median {th['times_s'][k]['median']:.3f} s")
-        lines.append("   (*_simd: the opt-in BVTHEORY_SIMD=1 path, bvtheory.simd)")
-        lines.append(f"   max |pose - baseline| = {th['max_abs_pose_diff_vs_numpy_baseline']:.2e}"
-                     f" (SIMD: {th.get('max_abs_pose_diff_simd_vs_numpy_baseline', float('nan')):.2e})"
-                     f" (model rhs: {th['max_abs_pose_diff_vs_numpy_model_rhs']:.2e}); |return - baseline return| = "
-                     f"{th['return_reward1']['abs_diff']:.2e}")
+            lines.append(f"   {k:24s} {v / 1e6:8.2f} M/s   {r} {c:20s} median {th['times_s'][k]['median']:.3f} s")
+        diffs = ", ".join(f"{k} {v:.1e}" for k, v in th["max_abs_pose_diff_vs_numpy_baseline"].items())
+        rets = ", ".join(f"{k} {v:.1e}" for k, v in th["return_reward1"]["abs_diff"].items())
+        lines.append(f"   max |pose - baseline|: {diffs}; SIMD vs CasADi {th['max_abs_pose_diff_simd_vs_casadi']:.1e}; "
+                     f"|return - baseline return|: {rets}")
     if "gradient" in res:
         lines.append("2. gradient of the sampled return, as multiples of one roll-out")
         for r in res["gradient"]["rows"]:
@@ -373,13 +446,22 @@ def table(res: dict) -> str:
                      + f"; import bvtheory: {ci['import_bvtheory_s']['best']:.3f} s (best of 5)")
     sc = res.get("scaling")
     if sc:
-        fits = [f"{k} {sc[k]['exponent']:.2f} over {sc[k]['fit_range'][0]:g}-{sc[k]['fit_range'][1]:g}"
-                f" (full range {sc[k]['exponent_full_range']:.2f})" for k in ("batch", "horizon", "kernels")]
-        lines.append("4. scaling exponents (log-log fit): " + ", ".join(fits))
+        fits = [f"{k} {sc[k]['exponent']:.2f} (CPU {sc[k].get('exponent_cpu', float('nan')):.2f}) over "
+                f"{sc[k]['fit_range'][0]:g}-{sc[k]['fit_range'][1]:g} (full range {sc[k]['exponent_full_range']:.2f})"
+                for k in ("batch", "horizon", "kernels")]
+        lines.append("4. scaling exponents (log-log fit of the best wall time, and of the best CPU time): "
+                     + ", ".join(fits))
     g = res.get("grid")
     if g:
         wall = f"{g['wall_s']:.1f} s" if g["wall_s"] is not None else g["reason"]
-        lines.append(f"5. bvlearn reproduce grid: {wall}")
+        line = f"5. bvlearn reproduce grid: {wall}"
+        if "total_successes" in g:
+            line += f" ({g['total_successes']}/80 pass bv.check)"
+        sg = g.get("simd_return")
+        if sg:
+            line += (f"; with BVTHEORY_SIMD=1 (the return on SIMD kernels too): {sg['wall_s']:.1f} s "
+                     f"({sg.get('total_successes')}/80)")
+        lines.append(line)
     return "\n".join(lines)
 
 
@@ -411,7 +493,7 @@ def main(argv: list[str] | None = None) -> int:
                    "of the repeats; CPU-time ratios (process time, all threads) are less sensitive to the load")
     steps = [("throughput", lambda: bench_throughput(repeats)), ("gradient", lambda: bench_gradient(repeats)),
              ("check_import", lambda: bench_check_and_import(repeats)),
-             ("scaling", lambda: bench_scaling(max(2, repeats // 2), args.quick)),
+             ("scaling", lambda: bench_scaling(repeats, args.quick)),
              ("grid", lambda: bench_grid(args.grid))]
     for name, fn in steps:
         if name not in wanted:
