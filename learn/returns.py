@@ -229,18 +229,24 @@ def _return_function(stimulus: Stimulus, structure: tuple, reward: int, n_steps:
 @functools.lru_cache(maxsize=32)
 def _simd_return_kernel(stimulus: Stimulus, structure: tuple, reward: int, dt: float, a: float,
                         epsilon: float) -> Any:
-    """The opt-in SIMD roll-out (:mod:`bvtheory.simd`) of x = (pose, running return) under
-    :func:`step_reward_function`, final states only; None where it is not available."""
-    import casadi as ca
-
+    """The SIMD roll-out (:mod:`bvtheory.simd`, ``BVTHEORY_SIMD=1``) of
+    :func:`augmented_step_function`, final states only; None where it is not available."""
     from bvtheory.simd import simd_rollout
 
     veh = Vehicle(stimulus, _connection_of(structure))
-    st = step_reward_function(veh, reward, dt, a, epsilon, batch=1)
+    return simd_rollout(augmented_step_function(veh, reward, dt, a, epsilon), final_only=True)
+
+
+def augmented_step_function(vehicle: Vehicle, reward: int, dt: float, a: float, epsilon: float) -> Any:
+    """SX Function ``(x[4], p) -> x'`` of the state x = (pose, running return) under
+    :func:`step_reward_function` (one pose): the step the SIMD return kernel rolls."""
+    import casadi as ca
+
+    st = step_reward_function(vehicle, reward, dt, a, epsilon, batch=1)
     x = ca.SX.sym("x", 4)
     p = ca.SX.sym("p", st.size1_in(2))
     zn, an = st(x[:3], x[3], p)
-    return simd_rollout(ca.Function("step_reward_x", [x, p], [ca.vertcat(zn, an)]), final_only=True)
+    return ca.Function("step_reward_x", [x, p], [ca.vertcat(zn, an)])
 
 
 @functools.lru_cache(maxsize=32)

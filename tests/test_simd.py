@@ -225,8 +225,6 @@ def test_kernels_are_vectorised(tmp_path):
     """The point of the path: gcc must vectorise the lane loop of every step we roll (Euler, RK4,
     Euler-Maruyama, and the return's step for each reward). A change to the model or the flags
     that leaves a branch in the loop (gcc: "control flow in loop") fails here, not silently."""
-    import casadi as ca
-
     from learn import returns as ret
 
     veh = _vehicle()
@@ -234,10 +232,7 @@ def test_kernels_are_vectorised(tmp_path):
              "rk4": integrate.fast_step_function(veh, "rk4", 0.05, 1),
              "em": noise.sde_step_function(bv.model_of(veh, "two-sensor", noisy=True), 0.05, fast_rhs(veh))}
     for reward in (1, 2, 3, 4):
-        st = ret.step_reward_function(veh, reward, 0.05, 3.0, 0.2, batch=1)
-        x, p = ca.SX.sym("x", 4), ca.SX.sym("p", st.size1_in(2))
-        zn, an = st(x[:3], x[3], p)
-        steps[f"reward{reward}"] = ca.Function(f"r{reward}", [x, p], [ca.vertcat(zn, an)])
+        steps[f"reward{reward}"] = ret.augmented_step_function(veh, reward, 0.05, 3.0, 0.2)
     missed = [k for k, f in steps.items() if not _vectorised(f, f"v_{k}", tmp_path)]
     assert not missed, f"not vectorised: {missed}"
 
