@@ -33,8 +33,8 @@ equality). Only the evaluation of those F nodes changes:
    form to about 1e-14 (tested to 1e-12 on a grid of readings, weights and kernel counts).
 
 The fast step is equal to the plain one to rounding (about 1e-16 per step), not bit for bit;
-:func:`bvtheory.simulate` and :mod:`learn.returns` both use it, so they agree bit for bit with
-each other.
+:func:`bvtheory.simulate` and :mod:`learn.returns` both use it, so on the same path (the CasADi
+chunks, or the SIMD kernels of :mod:`bvtheory.simd`) they agree bit for bit with each other.
 
 Examples
 --------

@@ -17,13 +17,17 @@ cached, so a batch of a thousand start poses costs one build and one call.
 **The fast path** (the two-sensor model with a fixed-step method, what the paper simulates and
 the learner's hot path): the step is built from :func:`bvtheory.fast.fast_rhs`, an exact
 rewriting of the same symbolic model (shared sub-expressions computed once, Gaussian RBF sums
-in two exponentials per reading), for a chunk of :data:`CHUNK` poses at once; the n-step
-roll-out of one chunk is compiled to C with a loop over chunks
-(:func:`bvtheory.compiled.compile_batched`, cached on disk) and run in :data:`N_THREADS` threads
-on NumPy arrays in place. The batch is padded to a whole number
-of chunks, so every pose, alone or in a batch, goes through the same compiled code and a batch
-equals its poses simulated one by one, bit for bit. It agrees with the plain path to rounding
-(about 1e-16 per step; tested to 1e-12).
+in two exponentials per block of kernels). By default it runs as the vectorised C kernel of
+:mod:`bvtheory.simd` (the step's CasADi instructions in structure-of-arrays form, blocks of 16
+poses, two threads; within 1e-9 of the CasADi path, about 2.5e-12 on the benchmark problem).
+With ``BVTHEORY_SIMD=0`` (or where SIMD is not available) the n-step roll-out of a chunk of
+:data:`CHUNK` poses is a CasADi ``mapaccum`` compiled to C with a loop over chunks
+(:func:`bvtheory.compiled.compile_batched`, cached on disk; below :data:`JIT_MIN_STEPS` steps
+it runs uncompiled in CasADi's VM, bit for bit the same) and run in :data:`N_THREADS` threads
+on NumPy arrays in place. On either path the batch is padded to whole blocks, so every pose,
+alone or in a batch, goes through the same code and a batch equals its poses simulated one by
+one, bit for bit. The fast step agrees with the plain path to rounding (about 1e-16 per step;
+tested to 1e-12).
 """
 
 from __future__ import annotations
@@ -252,19 +256,20 @@ def pad_chunks(p0: np.ndarray, batch: int = CHUNK) -> tuple[np.ndarray, int]:
 
 
 def fast_rollout(vehicle: Vehicle, poses0: np.ndarray, n_steps: int, method: str = "euler",
-                 dt: float = PAPER_DT) -> np.ndarray:
+                 dt: float = PAPER_DT, simd: bool | None = None) -> np.ndarray:
     """The fast path: the trajectories (m, n_steps + 1, 3) from validated poses0 (m, 3), start
     poses included.
 
-    The chunks run in compiled C in :data:`N_THREADS` threads and write the result array in
-    place (:class:`bvtheory.compiled.BatchedFunction`): no copy, no conversion."""
+    ``simd`` None follows ``BVTHEORY_SIMD`` (:func:`bvtheory.simd.simd_enabled`): the SIMD
+    kernel, else (or with False) the compiled CasADi chunks, which run in :data:`N_THREADS`
+    threads and write the result array in place (:class:`bvtheory.compiled.BatchedFunction`)."""
     m = poses0.shape[0]
-    from .simd import simd_enabled
+    from .simd import simd_available, simd_enabled
 
-    if simd_enabled():                      # the default; BVTHEORY_SIMD=0 turns it off (bvtheory.simd)
-        simd = _simd_rollout(vehicle, method, dt)
-        if simd is not None:
-            return simd(poses0, vehicle.params, n_steps)
+    if simd_enabled() if simd is None else (simd and simd_available()):
+        kernel = _simd_rollout(vehicle, method, dt)
+        if kernel is not None:
+            return kernel(poses0, vehicle.params, n_steps)
     roll = fast_rollout_chunk(vehicle, method, dt, n_steps)
     Z0, n_chunks = pad_chunks(poses0)
     jit = n_chunks * CHUNK * n_steps >= JIT_MIN_STEPS

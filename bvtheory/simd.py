@@ -12,9 +12,12 @@ vectorised NumPy Euler (``python -m benchmarks.run``, section 1: 9.3x the NumPy 
 **What differs from the CasADi path, and what does not.** The arithmetic is the same IEEE
 arithmetic, operation for operation and in the same order (no -ffast-math: no reassociation, no
 contraction into FMA, no reciprocal approximations, NaN and inf kept: no -ffinite-math-only).
-Only exp, sin and cos come from libmvec, accurate to 4 ulp instead of glibc's < 1 ulp, so the
-trajectories differ from the CasADi path by rounding, about 2.5e-12 after 400 steps of the
-benchmark problem (tested below 1e-9, issue 6's bound); the known answers of
+Only the elementary functions come from libmvec (exp, sin and cos; tanh, log or erf where a
+connection uses them), accurate to 4 ulp instead of glibc's < 1 ulp, so the trajectories differ
+from the CasADi path by rounding: about 2.5e-12 after 400 steps of the benchmark problem (tested
+below 1e-9, issue 6's bound); in general by as much as the problem's conditioning lets any two
+rounding-different paths differ (1.5e-8 at 400 steps for 200 poses under a 7-kernel fit, the
+same order as the CasADi path against the plain one); the known answers of
 ``tests/test_integrate.py`` (convergence orders, closed-form radii, the conserved quantity)
 hold on this path, which those tests now run on. Compiled with the library's own flags the same
 kernel reproduces the CasADi path bit for bit (tested), so the translation itself is exact.
@@ -29,7 +32,11 @@ The kernels are built with ``-march=native``, so the disk cache key includes the
 The learner's return (:mod:`learn.returns`) stays on the CasADi path unless ``BVTHEORY_SIMD=1``
 is set explicitly (:func:`return_simd_enabled`): its kernel is 5.6x faster, but the hill
 climber amplifies the 1e-12 rounding, and 8 of the 80 verdicts of the reproduction grid change
-(docs/learning.md, "Sensitivity to rounding"); the documented tables are the CasADi path's.
+(docs/learning.md, "Sensitivity to rounding"). So learned weights are the CasADi path's; the
+basin roll-outs of ``bv.check`` run on this path (the reproduction's table is the same with
+``BVTHEORY_SIMD=0``, checked trial by trial).
+
+Only x86-64 Linux with glibc's libmvec takes this path (:func:`simd_available`).
 
 Any instruction the translator does not know, or a failed compilation (no libmvec, say), falls
 back to the CasADi path.
@@ -38,6 +45,7 @@ back to the CasADi path.
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 from pathlib import Path
 from typing import Any
@@ -88,17 +96,31 @@ def _switch() -> str | None:
     raise ValueError(f"${ENV_SIMD} must be 0/1 (or true/false, yes/no, on/off), got {os.environ[ENV_SIMD]!r}")
 
 
+@functools.lru_cache(maxsize=1)
+def simd_available() -> bool:
+    """True on x86-64 Linux with glibc's vector math library (libmvec), which :data:`SIMD_FLAGS`
+    and :data:`SIMD_LIBS` are written for. Elsewhere the CasADi path is used without trying
+    (and without a warning per structure)."""
+    import ctypes.util
+    import platform
+    import sys
+
+    return (platform.machine() in ("x86_64", "AMD64") and sys.platform.startswith("linux")
+            and ctypes.util.find_library("mvec") is not None)
+
+
 def simd_enabled() -> bool:
-    """True unless ``BVTHEORY_SIMD`` is 0/false/no/off (or JIT is switched off): the switch of
-    :func:`bvtheory.simulate`'s fixed-step roll-outs, deterministic and noisy."""
-    return _switch() != "off" and compiled.jit_enabled()
+    """True unless ``BVTHEORY_SIMD`` is 0/false/no/off (or JIT is switched off, or
+    :func:`simd_available` is False): the switch of :func:`bvtheory.simulate`'s fixed-step
+    roll-outs, deterministic and noisy."""
+    return _switch() != "off" and compiled.jit_enabled() and simd_available()
 
 
 def return_simd_enabled() -> bool:
-    """True only when ``BVTHEORY_SIMD`` is 1/true/yes/on (and JIT is on): the switch of the
-    learner's return, off by default so that learned weights and the reproduction's tables are
-    the CasADi path's."""
-    return _switch() == "on" and compiled.jit_enabled()
+    """True only when ``BVTHEORY_SIMD`` is 1/true/yes/on (and JIT is on and SIMD available): the
+    switch of the learner's return, off by default so that learned weights are the CasADi
+    path's."""
+    return _switch() == "on" and compiled.jit_enabled() and simd_available()
 
 
 def kernel_source(step: Any, name: str, lanes: int = LANES, final_only: bool = False) -> str:
@@ -120,6 +142,9 @@ def kernel_source(step: Any, name: str, lanes: int = LANES, final_only: bool = F
 
     if step.n_in() not in (2, 3):
         raise ValueError(f"a SIMD step takes (x, p) or (x, p, u), {step.name()!r} has {step.n_in()} inputs")
+    if step.n_out() != 1 or step.nnz_out(0) != step.nnz_in(0):
+        raise ValueError(f"a SIMD step returns the next state (one output of {step.nnz_in(0)} numbers); "
+                         f"{step.name()!r} has {step.n_out()} outputs")
     keys = [*_BINARY, *_UNARY, "INPUT", "OUTPUT", "CONST"]
     names = {getattr(ca, f"OP_{k}"): k for k in keys if hasattr(ca, f"OP_{k}")}
     sources = ("z[{j}*P+i]", "p[{j}]", "uk[{j}*P+i]")
@@ -185,16 +210,21 @@ class SimdRollout:
     """The compiled SIMD roll-out of one step function: ``(x0 (m, S), params, n) -> (m, n+1, S)``
     (or the final states (m, S) when built with ``final_only``)."""
 
-    def __init__(self, path: Path, name: str, n_state: int = 3, final_only: bool = False, n_input: int = 0):
+    def __init__(self, path: Path, name: str, n_state: int = 3, final_only: bool = False, n_input: int = 0,
+                 n_params: int | None = None):
         self._lib = ctypes.CDLL(str(path))
         self._fn = getattr(self._lib, name)
         self._fn.restype = None
-        self.n_state, self.final_only, self.n_input = n_state, final_only, n_input
+        self.n_state, self.final_only, self.n_input, self.n_params = n_state, final_only, n_input, n_params
 
     def __call__(self, poses0: np.ndarray, params: np.ndarray, n_steps: int, inputs: np.ndarray | None = None,
                  n_threads: int | None = None) -> np.ndarray:
         """Roll ``poses0`` (m, S) for ``n_steps``; ``inputs`` (m, n_steps, U) are the per-step
         inputs of a three-input step (required exactly then)."""
+        if poses0.ndim != 2 or poses0.shape[1] != self.n_state:
+            raise ValueError(f"`poses0` must have shape (m, {self.n_state}), got {poses0.shape}")
+        if self.n_params is not None and np.size(params) != self.n_params:
+            raise ValueError(f"`params` must have {self.n_params} numbers, got {np.size(params)}")
         m = poses0.shape[0]
         n_blocks = -(-m // LANES)
         pad = n_blocks * LANES - m
@@ -229,7 +259,7 @@ class SimdRollout:
         else:
             for fu in [compiled._pool().submit(run, cuts[i], cuts[i + 1]) for i in range(parts)]:
                 fu.result()
-        return traj[:m]
+        return traj[:m].copy() if pad else traj      # a copy frees the padding (up to 15 poses)
 
 
 def simd_rollout(step: Any, final_only: bool = False) -> SimdRollout | None:
@@ -246,6 +276,7 @@ def simd_rollout(step: Any, final_only: bool = False) -> SimdRollout | None:
     if path is None:
         return None
     try:
-        return SimdRollout(path, name, step.nnz_in(0), final_only, step.nnz_in(2) if step.n_in() == 3 else 0)
+        return SimdRollout(path, name, step.nnz_in(0), final_only, step.nnz_in(2) if step.n_in() == 3 else 0,
+                           step.nnz_in(1))
     except OSError:
         return None

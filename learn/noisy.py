@@ -52,7 +52,8 @@ def _noisy_step_reward(vehicle: Vehicle, reward: int, dt: float, a: float, epsil
     """SX Function ``(Z[3, B], acc[1, B], p[n_p + 2], XI[2, B]) -> (Z', acc + r(Z) dt)``, B = CHUNK.
 
     Z' is the deterministic fast Euler step of :func:`learn.returns.step_reward_function` (the
-    drift, bit for bit the step of ``bv.simulate``) plus g(Z) xi sqrt(dt), g the diffusion of the
+    drift: the same instructions as ``bv.simulate``'s step, bit for bit its CasADi path) plus
+    g(Z) xi sqrt(dt), g the diffusion of the
     noisy symbolic model (:func:`bvtheory.noise.sde_coefficients`); p = [delta, d, *params,
     sigma_a, sigma_m]. The reward is the noise-free one of the true pose."""
     import casadi as ca

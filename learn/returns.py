@@ -9,7 +9,9 @@ and its exact gradient.
 a left Riemann sum of the reward along each roll-out from M common start poses z_0^{(j)}. The
 step is :func:`bvtheory.integrate.fast_step_function` (the two-sensor model, the paper's Euler
 method, in the exact fast form of :mod:`bvtheory.fast`), so a roll-out here is the very
-sequence :func:`bvtheory.simulate` returns (a test checks it bit for bit). One call evaluates K
+sequence :func:`bvtheory.simulate` returns on its CasADi path (``BVTHEORY_SIMD=0``; a test
+checks it bit for bit); ``simulate``'s default SIMD kernels differ from it by rounding (about
+1e-12), and with ``BVTHEORY_SIMD=1`` the return runs on those kernels too. One call evaluates K
 weight vectors at once, so a central-difference gradient (2N + 1 vectors) is one call.
 
 **Layout and speed.** The reward is translated together with the step and passed through
@@ -404,7 +406,8 @@ def return_gradient_function(stimulus: Stimulus, connection: Connection, reward:
 def rollout_poses(vehicle: Vehicle, poses0: Any, t_final: float, dt: float = PAPER_DT) -> np.ndarray:
     """The roll-outs the return integrates, as poses (m, n + 1, 3) (for tests and figures).
 
-    Built from the same compiled step as :func:`return_function` and :func:`bvtheory.simulate`.
+    Built from the same step as :func:`return_function`, on the same path: the compiled CasADi
+    chunks, or the SIMD kernels under ``BVTHEORY_SIMD=1`` (:func:`bvtheory.simd.return_simd_enabled`).
     """
     p0, _ = check_poses(poses0)
-    return fast_rollout(vehicle, p0, n_steps_for(t_final, dt), "euler", dt)
+    return fast_rollout(vehicle, p0, n_steps_for(t_final, dt), "euler", dt, simd=return_simd_enabled())

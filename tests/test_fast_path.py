@@ -159,9 +159,9 @@ def test_simulate_fast_path_equals_plain_path(method):
 
 
 def test_compiled_roll_out_equals_uncompiled(monkeypatch):
-    """The compiled chunk and the same chunk in CasADi's virtual machine (BVTHEORY_JIT=0)."""
+    """The compiled CasADi chunk and the same chunk in CasADi's virtual machine (BVTHEORY_JIT=0)."""
     veh = bv.Vehicle(bv.inverse_distance(), bv.RBF(np.linspace(2.0, -0.5, 7), s_max=4.0))
-    fast = fast_rollout(veh, POSES, 100)[:, 1:]
+    fast = fast_rollout(veh, POSES, 100, simd=False)[:, 1:]
     step = fast_step_function(veh, "euler", 0.05, 1)
     vm = np.asarray(step.mapaccum("r", 100).map(len(POSES))(POSES.T, veh.params)).T.reshape(len(POSES), 100, 3)
     np.testing.assert_allclose(fast, vm, rtol=0, atol=1e-13)
@@ -169,7 +169,7 @@ def test_compiled_roll_out_equals_uncompiled(monkeypatch):
     from bvtheory import integrate
 
     monkeypatch.setattr(integrate, "_FAST", {})
-    np.testing.assert_allclose(fast_rollout(veh, POSES, 100)[:, 1:], fast, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(fast_rollout(veh, POSES, 100, simd=False)[:, 1:], fast, rtol=0, atol=1e-13)
 
 
 def test_batch_is_padded_to_chunks_and_equals_single_poses():

@@ -68,8 +68,18 @@ def test_return_does_not_depend_on_batching_or_padding():
     assert fk1(W[:, 2:], POSES.T, 0.2, 0.2).item() == R5[2]
 
 
-def test_rollout_poses_are_simulate_bit_for_bit():
+def test_rollout_poses_are_simulate_bit_for_bit_on_the_same_path(monkeypatch):
+    """The return's roll-outs are simulate's on the CasADi path (BVTHEORY_SIMD=0) bit for bit;
+    simulate's default SIMD kernels differ from them by rounding only."""
+    from bvtheory.simd import ENV_SIMD
+
     veh = bv.Vehicle(S, F)
+    default_sim = bv.simulate(veh, POSES, T_FINAL).poses
+    rp = ret.rollout_poses(veh, POSES, T_FINAL)            # the return's default: CasADi
+    np.testing.assert_allclose(rp, default_sim, rtol=0, atol=1e-9)
+    monkeypatch.setenv(ENV_SIMD, "0")
+    np.testing.assert_array_equal(rp, bv.simulate(veh, POSES, T_FINAL).poses)
+    monkeypatch.setenv(ENV_SIMD, "1")                      # both on the SIMD kernels
     np.testing.assert_array_equal(ret.rollout_poses(veh, POSES, T_FINAL), bv.simulate(veh, POSES, T_FINAL).poses)
 
 

@@ -16,7 +16,8 @@ import bvtheory as bv
 from bvtheory import compiled, integrate, noise, simd
 from bvtheory.fast import fast_rhs
 
-needs_cc = pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
+needs_cc = pytest.mark.skipif(compiled.find_compiler() is None or not simd.simd_available(),
+                              reason="no C compiler, or not x86-64 Linux with libmvec")
 #: SIMD vs CasADi poses after 400 steps (issue 6's bound for the fast path against a baseline).
 SIMD_TOL = 1e-9
 
@@ -47,9 +48,9 @@ def test_switch(value, rollouts, returns, monkeypatch):
         monkeypatch.delenv(simd.ENV_SIMD, raising=False)
     else:
         monkeypatch.setenv(simd.ENV_SIMD, value)
-    jit = compiled.jit_enabled()
-    assert simd.simd_enabled() == (rollouts and jit)
-    assert simd.return_simd_enabled() == (returns and jit)
+    on = compiled.jit_enabled() and simd.simd_available()
+    assert simd.simd_enabled() == (rollouts and on)
+    assert simd.return_simd_enabled() == (returns and on)
 
 
 def test_switch_rejects_other_values(monkeypatch):
@@ -202,6 +203,10 @@ def test_simd_return_equals_default_return(reward, monkeypatch):
     plain = f(W, POSES.T, veh.delta, veh.d)
     assert fast.shape == plain.shape == (1, 3)
     np.testing.assert_allclose(fast, plain, rtol=1e-9)
+    # the return kernel's poses are simulate's SIMD poses bit for bit (the same instructions)
+    kernel = ret._simd_return_kernel(veh.stimulus, F.structure_key, reward, 0.05, 3.0, 0.2)
+    final = kernel(np.column_stack([POSES, np.zeros(len(POSES))]), veh.params, 400)
+    np.testing.assert_array_equal(final[:, :3], bv.simulate(veh, POSES, 20.0).poses[:, -1])
 
 
 def _vectorised(step, name, tmp_path) -> bool:
@@ -250,3 +255,40 @@ def test_failed_simd_compilation_falls_back_to_the_casadi_path(tmp_path, fresh, 
     assert integrate._simd_rollout(veh, "euler", 0.05) is None
     monkeypatch.setenv(simd.ENV_SIMD, "0")
     np.testing.assert_array_equal(tr.poses, bv.simulate(veh, POSES, 2.0).poses)
+
+
+@needs_cc
+def test_kernel_refuses_inconsistent_inputs_and_frees_padding(fresh):
+    veh = _vehicle()
+    kernel = integrate._simd_rollout(veh, "euler", 0.05)
+    with pytest.raises(ValueError, match="poses0"):
+        kernel(np.zeros((4, 2)), veh.params, 3)
+    with pytest.raises(ValueError, match="params"):
+        kernel(np.zeros((4, 3)), veh.params[:-1], 3)
+    out = kernel(POSES[:1], veh.params, 5)
+    assert out.shape == (1, 6, 3) and out.base is None            # not a view of 16 padded poses
+
+
+def test_kernel_source_refuses_a_step_without_one_state_output():
+    import casadi as ca
+
+    x, p = ca.SX.sym("x", 3), ca.SX.sym("p", 1)
+    with pytest.raises(ValueError, match="next state"):
+        simd.kernel_source(ca.Function("two", [x, p], [x, x]), "two")
+    with pytest.raises(ValueError, match="next state"):
+        simd.kernel_source(ca.Function("short", [x, p], [x[:2]]), "short")
+
+
+def test_not_available_means_the_casadi_path(fresh, monkeypatch):
+    """Off x86-64 Linux with libmvec nothing is compiled for SIMD and nothing warns."""
+    import warnings
+
+    monkeypatch.setattr(simd, "simd_available", lambda: False)
+    assert not simd.simd_enabled() and not simd.return_simd_enabled()
+    veh = _vehicle()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tr = bv.simulate(veh, POSES, 1.0)
+    assert not any("simd" in k for k in integrate._FAST)
+    monkeypatch.setenv(simd.ENV_SIMD, "0")
+    np.testing.assert_array_equal(tr.poses, bv.simulate(veh, POSES, 1.0).poses)
