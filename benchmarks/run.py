@@ -226,7 +226,7 @@ def _gradient_row(M: int, repeats: int) -> dict:
     calls = {"rollout": lambda: one(w[:, None], P, veh.delta, veh.d), "fd": lambda: fd(W, P, veh.delta, veh.d),
              "exact": lambda: ex(w, P, veh.delta, veh.d)}
     first = {k: first_call(c) for k, c in calls.items()}
-    t = {k: timeit(c, repeats) for k, c in calls.items()}
+    t = timeit_interleaved(calls, repeats)
     Rs = np.asarray(calls["fd"]()).ravel()
     g_fd = (Rs[1:N + 1] - Rs[N + 1:]) / (2 * h)
     g_ex = np.asarray(calls["exact"]()[1]).ravel()
@@ -364,24 +364,28 @@ def _grid_run(tmp: str, name: str, simd_switch: str) -> dict:
 
 def _compare_trials(a: Path, b: Path) -> dict:
     """Trial by trial: max |learned weight difference| and the trials whose check verdict differs."""
-    dw, differ = [], []
+    dw, differ, same_reasons = [], [], 0
     for fa in sorted(a.glob("*/*/trial-*.json")):
         fb = b / fa.relative_to(a)
         if not fb.exists():
             continue
         ta, tb = json.loads(fa.read_text()), json.loads(fb.read_text())
         dw.append(float(np.abs(np.subtract(ta["connection"]["weights"], tb["connection"]["weights"])).max()))
+        same_reasons += ta["reasons"] == tb["reasons"]
         if ta["passed"] != tb["passed"]:
             differ.append(f"{fa.relative_to(a).with_suffix('')}: {ta['passed']} -> {tb['passed']}")
     d = np.asarray(dw)
-    return {"trials": len(dw), "max_abs_weight_diff_median": float(np.median(d)) if dw else None,
+    return {"trials": len(dw), "weights_identical": int((d == 0).sum()),
+            "max_abs_weight_diff_median": float(np.median(d)) if dw else None,
             "max_abs_weight_diff_max": float(d.max()) if dw else None,
-            "trials_weights_differ_over_1e-2": int((d > 1e-2).sum()), "verdict_differs": differ}
+            "trials_weights_differ_over_1e-2": int((d > 1e-2).sum()), "check_reasons_identical": same_reasons,
+            "verdict_differs": differ}
 
 
 def bench_grid(enabled: bool) -> dict:
-    """The default grid (the learner's return on the CasADi path), and the same with
-    BVTHEORY_SIMD=1 (the return on the SIMD kernels too): wall times and whether the tables agree."""
+    """The default grid (the learner's return on the CasADi path, check's roll-outs on SIMD), the
+    same with BVTHEORY_SIMD=1 (the return on the SIMD kernels too) and with BVTHEORY_SIMD=0 (CasADi
+    everywhere): wall times, and trial by trial whether weights and verdicts agree."""
     if not enabled:
         return {"wall_s": None, "reason": "not run: pass --grid (the full grid takes minutes)"}
     try:
@@ -392,7 +396,9 @@ def bench_grid(enabled: bool) -> dict:
         default = _grid_run(tmp, "default", "")
         with_simd = _grid_run(tmp, "simd", "1")
         with_simd["vs_default"] = _compare_trials(Path(tmp) / "default", Path(tmp) / "simd")
-    return {**default, "simd_return": with_simd,
+        casadi = _grid_run(tmp, "casadi", "0")
+        casadi["vs_default"] = _compare_trials(Path(tmp) / "default", Path(tmp) / "casadi")
+    return {**default, "simd_return": with_simd, "casadi_everywhere": casadi,
             "note": "the return on the SIMD kernels differs from the CasADi path by ~1e-12 rounding; the hill "
                     "climber amplifies it, so single trials can end differently and the success counts move "
                     "by a few of 80 (see docs/learning.md)"}
@@ -459,8 +465,15 @@ def table(res: dict) -> str:
             line += f" ({g['total_successes']}/80 pass bv.check)"
         sg = g.get("simd_return")
         if sg:
+            vs = sg.get("vs_default", {})
             line += (f"; with BVTHEORY_SIMD=1 (the return on SIMD kernels too): {sg['wall_s']:.1f} s "
-                     f"({sg.get('total_successes')}/80)")
+                     f"({sg.get('total_successes')}/80, {len(vs.get('verdict_differs', []))} verdicts differ)")
+        cg = g.get("casadi_everywhere")
+        if cg:
+            vs = cg.get("vs_default", {})
+            line += (f"; with BVTHEORY_SIMD=0: {cg['wall_s']:.1f} s ({cg.get('total_successes')}/80, weights "
+                     f"identical in {vs.get('weights_identical')}, check reasons in {vs.get('check_reasons_identical')}"
+                     f" of {vs.get('trials')} trials)")
         lines.append(line)
     return "\n".join(lines)
 
