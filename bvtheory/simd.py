@@ -5,9 +5,9 @@ symbolic model; or the noisy Euler-Maruyama step of :mod:`bvtheory.noise`) is tr
 instruction by instruction from its CasADi SX algorithm into a C kernel in structure-of-arrays
 form: one loop over a block of :data:`LANES` poses per step, which gcc vectorises with glibc's
 vector math library (libmvec) under :data:`SIMD_FLAGS`. On this machine's AVX-512 cores a
-``bv.simulate`` of 1280 poses x 400 steps costs about 13 ns of wall time per vehicle-step on 2
-threads (output array included), against 50 ns for the compiled CasADi chunks and 117 ns for a
-vectorised NumPy Euler (``python -m benchmarks.run``, section 1: 9.3x the NumPy baseline).
+``bv.simulate`` of 1280 poses x 400 steps costs about 12 ns of wall time per vehicle-step on 2
+threads (output array included), against 46 ns for the compiled CasADi chunks and 117 ns for a
+vectorised NumPy Euler (``python -m benchmarks.run``, section 1: 9.5x the NumPy baseline).
 
 **What differs from the CasADi path, and what does not.** The arithmetic is the same IEEE
 arithmetic, operation for operation and in the same order (no -ffast-math: no reassociation, no
@@ -30,7 +30,7 @@ The kernels are built with ``-march=native``, so the disk cache key includes the
 (AVX2 and AVX-512 variants of libmvec). ``BVTHEORY_SIMD=0`` gives the CasADi path everywhere.
 
 The learner's return (:mod:`learn.returns`) stays on the CasADi path unless ``BVTHEORY_SIMD=1``
-is set explicitly (:func:`return_simd_enabled`): its kernel is 5.6x faster, but the hill
+is set explicitly (:func:`return_simd_enabled`): its kernel is 5.3x faster, but the hill
 climber amplifies the 1e-12 rounding, and 8 of the 80 verdicts of the reproduction grid change
 (docs/learning.md, "Sensitivity to rounding"). So learned weights are the CasADi path's; the
 basin roll-outs of ``bv.check`` run on this path (the reproduction's table is the same with
