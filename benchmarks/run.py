@@ -87,14 +87,7 @@ GRAD_POSES = (16, 256)
 def timeit(fn: Callable[[], Any], repeats: int) -> dict:
     """Run ``fn`` ``repeats`` times; best and median wall time in seconds, and the best CPU time
     of the process (all threads; less sensitive to other load on the machine)."""
-    times, cpu = [], []
-    for _ in range(repeats):
-        c = time.process_time()
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-        cpu.append(time.process_time() - c)
-    return {"best": min(times), "median": statistics.median(times), "cpu_best": min(cpu), "repeats": repeats}
+    return timeit_interleaved({"fn": fn}, repeats)["fn"]
 
 
 def timeit_interleaved(fns: dict[str, Callable[[], Any]], repeats: int | dict[str, int]) -> dict[str, dict]:

@@ -253,9 +253,7 @@ def numpy_modules(*exprs: Any) -> list[str]:
     >>> numpy_modules(sp.erf(sp.Symbol("s"))), numpy_modules(sp.exp(sp.Symbol("s")))
     (['scipy', 'numpy'], ['numpy'])
     """
-    flat = [e for x in exprs for e in (x if isinstance(x, (list, tuple)) else [x])]
-    flat = [e for x in flat for e in (x if isinstance(x, (list, tuple)) else [x])]
-    return ["scipy", "numpy"] if any(sp.sympify(e).has(sp.erf) for e in flat) else ["numpy"]
+    return ["scipy", "numpy"] if any(sp.sympify(e).has(sp.erf) for e in exprs) else ["numpy"]
 
 
 def exact_str(expr: sp.Expr) -> str:

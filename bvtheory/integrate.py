@@ -277,14 +277,21 @@ def fast_rollout(vehicle: Vehicle, poses0: np.ndarray, n_steps: int, method: str
     return res.reshape(n_chunks * CHUNK, n_steps + 1, 3)[:m]
 
 
+def cached_kernel(vehicle: Vehicle, key: tuple, build: Any) -> Any:
+    """``build()`` (a roll-out kernel, or None), cached per vehicle structure and ``key`` in the
+    one in-memory cache of fast roll-outs (any parameter values, any horizon)."""
+    full = _fast_key(vehicle, *key)
+    if full not in _FAST:
+        _FAST[full] = build()
+    return _FAST[full]
+
+
 def _simd_rollout(vehicle: Vehicle, method: str, dt: float) -> Any:
     """The cached SIMD roll-out (one compile per structure and method, any horizon), or None."""
     from .simd import simd_rollout
 
-    key = _fast_key(vehicle, "simd", method, float(dt))
-    if key not in _FAST:
-        _FAST[key] = simd_rollout(fast_step_function(vehicle, method, dt, 1))
-    return _FAST[key]
+    return cached_kernel(vehicle, ("simd", method, float(dt)),
+                         lambda: simd_rollout(fast_step_function(vehicle, method, dt, 1)))
 
 
 def uses_fast_path(model: str, method: str) -> bool:

@@ -119,7 +119,7 @@ class Model:
     @functools.cached_property
     def _np(self) -> tuple[Callable, Callable]:
         args = (*STATE, *self.params)
-        mods = numpy_modules(list(self.rhs))  # scipy's erf for the Monotone connection
+        mods = numpy_modules(*self.rhs)  # scipy's erf for the Monotone connection
         f = sp.lambdify(args, list(self.rhs), mods, cse=True)
         j = sp.lambdify(args, self.jacobian.tolist(), mods, cse=True)
         return f, j

@@ -65,6 +65,7 @@ from .integrate import (
     PAPER_DT,
     Trajectory,
     _check_number,
+    cached_kernel,
     check_poses,
     check_time_grid,
     first_nonfinite,
@@ -214,20 +215,17 @@ def sde_rollout_function(model: Model, dt: float, n_steps: int, n_poses: int, dr
     return one.map(n_poses, "thread", N_THREADS)
 
 
-_SIMD_EM: dict[tuple, Any] = {}
-
-
 def _simd_em(vehicle: Vehicle, dt: float) -> Any:
     """The SIMD roll-out (:mod:`bvtheory.simd`) of the Euler-Maruyama step with the fast drift,
-    one per structure and dt (cached), or None when it cannot be built."""
+    one per structure and dt (cached with the other roll-outs), or None when it cannot be built."""
     from .fast import fast_rhs
     from .simd import simd_rollout
 
-    key = (vehicle.stimulus, vehicle.connection.structure_key, float(dt))
-    if key not in _SIMD_EM:
+    def build() -> Any:
         model = model_of(vehicle, "two-sensor", noisy=True)
-        _SIMD_EM[key] = simd_rollout(sde_step_function(model, dt, fast_rhs(vehicle)))
-    return _SIMD_EM[key]
+        return simd_rollout(sde_step_function(model, dt, fast_rhs(vehicle)))
+
+    return cached_kernel(vehicle, ("simd", EM_METHOD, float(dt)), build)
 
 
 def draw_increments(seed: int | np.random.Generator, n_poses: int, n_steps: int) -> np.ndarray:

@@ -26,9 +26,8 @@ POSES = bv.sample_start_poses(np.random.default_rng(3), 37)      # not a multipl
 
 @pytest.fixture()
 def fresh(monkeypatch):
-    """Empty in-memory caches of roll-outs, so the switch is read again."""
+    """An empty in-memory cache of roll-outs, so the switch is read again."""
     monkeypatch.setattr(integrate, "_FAST", {})
-    monkeypatch.setattr(noise, "_SIMD_EM", {})
 
 
 def _vehicle():
