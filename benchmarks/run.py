@@ -15,10 +15,10 @@ them from the disk cache (``compile_stats``).
 Sections (keys of results.json):
 
 1. ``throughput``: 1280 start poses x 400 Euler steps, two-sensor model, 10-kernel RBF,
-   inverse-square stimulus, through ``bv.simulate`` (its default SIMD kernels, :mod:`bvtheory.simd`,
-   and the compiled CasADi chunks of ``BVTHEORY_SIMD=0`` on 2 threads and on 1) and through the
-   learner's return (:func:`learn.returns.return_function`, CasADi by default, SIMD with
-   ``BVTHEORY_SIMD=1``), side by side with the hand-written NumPy baseline
+   inverse-square stimulus, through ``bv.simulate`` (the roll-out layer's default SIMD kernels,
+   :mod:`bvtheory.simd`, and the compiled CasADi chunks of ``BVTHEORY_SIMD=0`` on 2 threads and on
+   1) and through the learner's return (:func:`learn.returns.return_function`, on the same two
+   backends), side by side with the hand-written NumPy baseline
    (:mod:`benchmarks.baseline`) and the model's lambdified NumPy right-hand side, timed
    round-robin (:func:`timeit_interleaved`); vehicle-steps per second, ratios, max |pose
    difference| to the baseline.
@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 
 import bvtheory as bv
-from bvtheory import compiled, integrate, simd
+from bvtheory import compiled, rollout, simd
 from learn import returns as ret
 
 from .baseline import numpy_euler, numpy_model_euler
@@ -135,41 +135,40 @@ def bench_throughput(repeats: int) -> dict:
     steps = N_POSES * N_STEPS
     S = veh.stimulus
     out: dict[str, Any] = {"problem": {"poses": N_POSES, "steps": N_STEPS, "kernels": N_KERNELS, "dt": DT,
-                                       "stimulus": "inverse-square g0=4 eta=0.25", "threads": integrate.N_THREADS,
+                                       "stimulus": "inverse-square g0=4 eta=0.25", "threads": rollout.N_THREADS,
                                        "delta": veh.delta, "d": veh.d, "weights": WEIGHTS.tolist()}}
 
     def switched(value: str, fn: Callable[[], Any]) -> Callable[[], Any]:
         """fn with $BVTHEORY_SIMD set to value for the call (restored after)."""
         def run() -> Any:
-            before = os.environ.get(simd.ENV_SIMD)
-            os.environ[simd.ENV_SIMD] = value
+            before = os.environ.get(rollout.ENV_SIMD)
+            os.environ[rollout.ENV_SIMD] = value
             try:
                 return fn()
             finally:
                 if before is None:
-                    os.environ.pop(simd.ENV_SIMD, None)
+                    os.environ.pop(rollout.ENV_SIMD, None)
                 else:
-                    os.environ[simd.ENV_SIMD] = before
+                    os.environ[rollout.ENV_SIMD] = before
         return run
 
     sim = switched("", lambda: bv.simulate(veh, P, t_final))              # the default: SIMD kernels
     sim_casadi = switched("0", lambda: bv.simulate(veh, P, t_final))      # the compiled CasADi chunks
     f_ret = ret.return_function(S, veh.connection, 1, t_final=t_final, n_poses=N_POSES, n_weights=1)
     args = (WEIGHTS[:, None], P.T, veh.delta, veh.d)
-    ret_default = switched("", lambda: f_ret(*args))                       # the return's default: CasADi
-    ret_simd = switched("1", lambda: f_ret(*args))
-    roll = integrate.fast_rollout_chunk(veh, "euler", DT, N_STEPS)
-    Z0, n_chunks = integrate.pad_chunks(P)
+    ret_default = switched("", lambda: f_ret(*args))                       # the return's default: SIMD
+    ret_casadi = switched("0", lambda: f_ret(*args))
+    chunks = rollout.CasadiChunks(steps.fast_step(veh, "euler", DT), final_only=False)
 
     def casadi_1thread() -> Any:
-        return roll(n_chunks, Z0, veh.params, shared=(False, True), n_threads=1)
+        return chunks.run(P, veh.params[None, :], N_STEPS, None, n_threads=1)
 
     def base() -> np.ndarray:
         return numpy_euler(P, WEIGHTS, veh.connection.centres, veh.connection.width, delta=veh.delta, d=veh.d,
                            g0=4.0, eta=0.25, dt=DT, n_steps=N_STEPS)
 
     runs = {"simulate": sim, "simulate_casadi": sim_casadi, "simulate_casadi_1thread": casadi_1thread,
-            "return": ret_default, "return_simd": ret_simd}
+            "return": ret_default, "return_casadi": ret_casadi}
     out["first_call_s"] = {k: first_call(fn) for k, fn in runs.items()}
     model = bv.model_of(veh)
     runs["numpy_baseline"] = base
@@ -189,7 +188,8 @@ def bench_throughput(repeats: int) -> dict:
     # the learner's return against the baseline's (the same roll-outs, reward 1 = S_L + S_R while v > 0)
     _, r_base = numpy_euler(P, WEIGHTS, veh.connection.centres, veh.connection.width, delta=veh.delta, d=veh.d,
                             g0=4.0, eta=0.25, dt=DT, n_steps=N_STEPS, with_return=True)
-    r = {"return": float(np.asarray(ret_default()).ravel()[0]), "return_simd": float(np.asarray(ret_simd()).ravel()[0])}
+    r = {"return": float(np.asarray(ret_default()).ravel()[0]),
+         "return_casadi": float(np.asarray(ret_casadi()).ravel()[0])}
     out["return_reward1"] = {**r, "numpy_baseline": r_base, "abs_diff": {k: abs(v - r_base) for k, v in r.items()}}
     out["agrees_to_1e-9"] = bool(all(v < BASELINE_TOL for v in out["max_abs_pose_diff_vs_numpy_baseline"].values())
                                  and all(v < BASELINE_TOL * max(1.0, abs(r_base))
@@ -340,11 +340,12 @@ def _grid_run(tmp: str, name: str, simd_switch: str) -> dict:
     successes per cell."""
     out_dir = Path(tmp) / name
     cmd = [sys.executable, "-m", "learn.cli", "reproduce", "--out", str(out_dir), "--jobs", "2"]
-    env = {**os.environ, simd.ENV_SIMD: simd_switch}
+    env = {**os.environ, rollout.ENV_SIMD: simd_switch}
     t = time.perf_counter()
     res = subprocess.run(cmd, capture_output=True, text=True, cwd=HERE.parent, env=env)
     wall = time.perf_counter() - t
-    row: dict[str, Any] = {"wall_s": wall, "command": " ".join([f"{simd.ENV_SIMD}={simd_switch}", "bvlearn", *cmd[3:]]),
+    command = " ".join([f"{rollout.ENV_SIMD}={simd_switch}", "bvlearn", *cmd[3:]])
+    row: dict[str, Any] = {"wall_s": wall, "command": command,
                            "returncode": res.returncode,
                            "tail": (res.stdout or res.stderr).strip().splitlines()[-3:]}
     summary = out_dir / "summary.json"
@@ -376,9 +377,8 @@ def _compare_trials(a: Path, b: Path) -> dict:
 
 
 def bench_grid(enabled: bool) -> dict:
-    """The default grid (the learner's return on the CasADi path, check's roll-outs on SIMD), the
-    same with BVTHEORY_SIMD=1 (the return on the SIMD kernels too) and with BVTHEORY_SIMD=0 (CasADi
-    everywhere): wall times, and trial by trial whether weights and verdicts agree."""
+    """The default grid (every roll-out on the SIMD kernels) and the same with BVTHEORY_SIMD=0
+    (CasADi everywhere): wall times, and trial by trial whether weights and verdicts agree."""
     if not enabled:
         return {"wall_s": None, "reason": "not run: pass --grid (the full grid takes minutes)"}
     try:
@@ -387,14 +387,12 @@ def bench_grid(enabled: bool) -> dict:
         return {"wall_s": None, "reason": f"bvlearn reproduce is not available ({exc})"}
     with tempfile.TemporaryDirectory() as tmp:
         default = _grid_run(tmp, "default", "")
-        with_simd = _grid_run(tmp, "simd", "1")
-        with_simd["vs_default"] = _compare_trials(Path(tmp) / "default", Path(tmp) / "simd")
         casadi = _grid_run(tmp, "casadi", "0")
         casadi["vs_default"] = _compare_trials(Path(tmp) / "default", Path(tmp) / "casadi")
-    return {**default, "simd_return": with_simd, "casadi_everywhere": casadi,
-            "note": "the return on the SIMD kernels differs from the CasADi path by ~1e-12 rounding; the hill "
-                    "climber amplifies it, so single trials can end differently and the success counts move "
-                    "by a few of 80 (see docs/learning.md)"}
+    return {**default, "casadi_everywhere": casadi,
+            "note": "the SIMD kernels differ from the CasADi path by ~1e-12 rounding; the hill climber "
+                    "amplifies it, so single trials can end differently and the success counts move by a few "
+                    "of 80 (see docs/learning.md)"}
 
 
 # ------------------------------------------------------------------------ main
@@ -406,7 +404,7 @@ def _machine() -> dict:
     return {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
             "casadi": str(getattr(ca, "__version__", "?")), "numpy": np.__version__,
             "compiler": compiled.find_compiler(), "cflags": list(compiled.CFLAGS), "simd_flags": list(simd.SIMD_FLAGS),
-            "jit": compiled.jit_enabled(), "simd": simd.simd_enabled(),
+            "jit": compiled.jit_enabled(), "simd": rollout.backend() == "simd",
             "loadavg_start": list(os.getloadavg())}
 
 
@@ -415,9 +413,8 @@ def table(res: dict) -> str:
     th = res.get("throughput")
     if th:
         lines.append("1. roll-out throughput, 1280 poses x 400 Euler steps (vehicle-steps/s; best of repeats)")
-        lines.append("   (simulate: the default, SIMD kernels of bvtheory.simd; simulate_casadi: BVTHEORY_SIMD=0, the "
-                     "compiled CasADi chunks; *_1thread: the chunks alone in one thread; return: the learner's, "
-                     "CasADi by default, return_simd: BVTHEORY_SIMD=1)")
+        lines.append("   (simulate, return: the default backend, SIMD kernels of bvtheory.simd; *_casadi: "
+                     "BVTHEORY_SIMD=0, the compiled CasADi chunks; *_1thread: the chunks alone in one thread)")
         for k, v in th["vehicle_steps_per_s"].items():
             ratio = th["ratio_vs_numpy_baseline"].get(k)
             r = f"{ratio:6.2f}x baseline" if ratio else "      (baseline)"
@@ -456,17 +453,12 @@ def table(res: dict) -> str:
         line = f"5. bvlearn reproduce grid: {wall}"
         if "total_successes" in g:
             line += f" ({g['total_successes']}/80 pass bv.check)"
-        sg = g.get("simd_return")
-        if sg:
-            vs = sg.get("vs_default", {})
-            line += (f"; with BVTHEORY_SIMD=1 (the return on SIMD kernels too): {sg['wall_s']:.1f} s "
-                     f"({sg.get('total_successes')}/80, {len(vs.get('verdict_differs', []))} verdicts differ)")
         cg = g.get("casadi_everywhere")
         if cg:
             vs = cg.get("vs_default", {})
             line += (f"; with BVTHEORY_SIMD=0: {cg['wall_s']:.1f} s ({cg.get('total_successes')}/80, weights "
                      f"identical in {vs.get('weights_identical')}, check reasons in {vs.get('check_reasons_identical')}"
-                     f" of {vs.get('trials')} trials)")
+                     f" of {vs.get('trials')} trials, {len(vs.get('verdict_differs', []))} verdicts differ)")
         lines.append(line)
     return "\n".join(lines)
 

@@ -288,21 +288,20 @@ def compile(f: Any) -> Any:  # noqa: A001 - the verb is the point
 
 _EXTERNALS: dict[tuple, Any] = {}
 _POOL: list[Any] = []
+#: Threads of a roll-out (:class:`BatchedFunction`, the SIMD kernels, CasADi's ``map``): the
+#: machines have 2 cores. The one definition; :mod:`bvtheory.rollout` re-exports it.
+N_THREADS = 2
 
 
-def _pool() -> Any:
-    """The worker threads; a new pool after os.fork (a forked child has none of the parent's
-    threads, and submitting to the inherited pool would wait forever)."""
+def thread_pool() -> Any:
+    """The worker threads of every backend; a new pool after os.fork (a forked child has none of
+    the parent's threads, and submitting to the inherited pool would wait forever)."""
     if not _POOL or _POOL[0][0] != os.getpid():
         from concurrent.futures import ThreadPoolExecutor
 
         _POOL[:] = [(os.getpid(), ThreadPoolExecutor(max_workers=max(N_THREADS, os.cpu_count() or 1),
                                                      thread_name_prefix="bvtheory-batch"))]
     return _POOL[0][1]
-
-
-#: Threads of :class:`BatchedFunction` (the machines have 2 cores).
-N_THREADS = 2
 
 
 class BatchedFunction:
@@ -435,7 +434,7 @@ class BatchedFunction:
         if parts == 1:
             codes = [run(0, n)]
         else:
-            futures = [_pool().submit(run, cuts[i], cuts[i + 1]) for i in range(parts)]
+            futures = [thread_pool().submit(run, cuts[i], cuts[i + 1]) for i in range(parts)]
             codes = [fu.result() for fu in futures]
         if any(codes):
             raise RuntimeError(f"evaluating {self.f.name()!r} failed")

@@ -9,7 +9,7 @@ equality). Only the evaluation of those F nodes changes:
 
 1. **Shared work.** The three components are translated together and passed through
    ``casadi.cse``, so each reading, each F value and sin/cos(theta) are computed once per step
-   (the plain translation of :func:`bvtheory.integrate.casadi_rhs` computes the 2N kernels of
+   (the plain translation of :func:`bvtheory.steps.casadi_rhs` computes the 2N kernels of
    v once for x' and once more for y', and the reward would repeat them again).
 2. **Gaussian sums on equidistant centres** (eq. 4 with c_i = c_0 + i h, width w), in two
    exponentials per block of kernels instead of one per kernel. With u = (s - c_m)/w for a
@@ -32,9 +32,9 @@ equality). Only the evaluation of those F nodes changes:
    |w_i| phi_i(s) (plus 1e-135 sum |w_i|) the result equals the direct
    form to about 1e-14 (tested to 1e-12 on a grid of readings, weights and kernel counts).
 
-The fast step is equal to the plain one to rounding (about 1e-16 per step), not bit for bit;
-:func:`bvtheory.simulate` and :mod:`learn.returns` both use it, so on the same path (the CasADi
-chunks, or the SIMD kernels of :mod:`bvtheory.simd`) they agree bit for bit with each other.
+The fast step (:func:`bvtheory.steps.fast_step`, built on :func:`translate`) is equal to the
+plain one to rounding (about 1e-16 per step), not bit for bit; :func:`bvtheory.simulate` and
+:mod:`learn.returns` both use it, so on the same backend they agree bit for bit with each other.
 
 Examples
 --------
@@ -239,23 +239,3 @@ def translate(exprs: Any, model: Model, connection: Connection, z: Any, p: Any) 
         mapping[sym] = F(to_casadi(app.args[0], mapping), w)
     out = ca.vertcat(*(to_casadi(sp.sympify(e).xreplace(subs), mapping) for e in exprs))
     return ca.cse(out)
-
-
-#: Fast right-hand sides by (stimulus, connection structure): one per structure, whatever the
-#: parameter values (they are symbolic inputs).
-_RHS_CACHE: dict[tuple, Any] = {}
-
-
-def fast_rhs(vehicle: Vehicle) -> Any:
-    """CasADi SX Function ``f(pose[3], p) -> pose_dot[3]`` of the two-sensor model, in the fast
-    form (cached per stimulus and connection structure; p = [delta, d, *F.params])."""
-    import casadi as ca
-
-    key = (vehicle.stimulus, vehicle.connection.structure_key)
-    if key not in _RHS_CACHE:
-        model = fast_model(vehicle)
-        z = ca.SX.sym("pose", 3)
-        p = ca.SX.sym("p", len(model.params))
-        out = translate(list(model.rhs), model, vehicle.connection, z, p)
-        _RHS_CACHE[key] = ca.Function("rhs_fast", [z, p], [out], ["pose", "p"], ["dpose"])
-    return _RHS_CACHE[key]

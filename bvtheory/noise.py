@@ -20,10 +20,10 @@ order in n, so the vehicle becomes the Itô SDE
 
 integrated with Euler-Maruyama, :math:`X_{k+1} = X_k + f(X_k)\,\Delta t + g(X_k)\,\xi_k
 \sqrt{\Delta t}`, :math:`\xi_k \sim N(0, I_2)`. Both f and g are generated from the one
-symbolic model (no equation is typed here). The step is translated into the vectorised kernel of
-:mod:`bvtheory.simd`, as :func:`bvtheory.simulate`'s is (``BVTHEORY_SIMD=0``: a single CasADi
-``mapaccum`` over the steps, ``map``-ped over the start poses), so with sigma = 0 the two agree
-bit for bit on either path.
+symbolic model (no equation is typed here); the step is :func:`bvtheory.steps.em_step` (the one
+Euler-Maruyama step of the package, also under the learner's noisy return) and it is rolled out
+by :mod:`bvtheory.rollout` on the same backend as :func:`bvtheory.simulate`'s, so with sigma = 0
+the two agree bit for bit on either backend.
 
 **Meaning of sigma.** sigma is the intensity of white noise: its units are reading units times
 sqrt(time). Over one Euler step the reading noise enters as n_k = xi_k / sqrt(dt), so to first
@@ -52,32 +52,20 @@ Examples
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .expressions import to_casadi
-from .integrate import (
-    N_THREADS,
-    PAPER_DT,
-    Trajectory,
-    _check_number,
-    cached_kernel,
-    check_poses,
-    check_time_grid,
-    first_nonfinite,
-    n_steps_for,
-)
-from .model import NOISE, STATE, Model, model_of
-from .simd import simd_enabled
+from ._validate import check_number, check_poses, check_positive, check_time_grid, n_steps_for
+from .rollout import trajectories
+from .steps import N_NOISE as N_NOISE
+from .steps import PAPER_DT, em_step
+from .steps import sde_coefficients as sde_coefficients
+from .trajectory import Trajectory, check_on_nonfinite, first_nonfinite
 from .vehicle import Vehicle
 
-#: Number of independent noise inputs: one per sensor (right, left), in the order of
-#: :data:`bvtheory.model.NOISE`.
-N_NOISE = len(NOISE)
 #: The method name a noisy :class:`~bvtheory.integrate.Trajectory` reports.
 EM_METHOD = "euler-maruyama"
 
@@ -108,9 +96,11 @@ class SensorNoise:
 
     def __post_init__(self) -> None:
         s = self.sigma
-        if isinstance(s, bool) or not isinstance(s, (int, float, np.floating, np.integer)):
-            raise TypeError(f"`sigma` must be a number, got {s!r}")
-        if not math.isfinite(s) or s < 0:
+        try:
+            check_number("sigma", s)
+        except ValueError:
+            raise ValueError(f"`sigma` must be a finite number >= 0, got {s!r}") from None
+        if s < 0:
             raise ValueError(f"`sigma` must be a finite number >= 0, got {s!r}")
         if not isinstance(self.multiplicative, (bool, np.bool_)):
             raise TypeError(f"`multiplicative` must be True or False, got {self.multiplicative!r}")
@@ -134,18 +124,13 @@ class SensorNoise:
 
     def reading_std(self, dt: float) -> float:
         """Per-step reading error std equivalent to this intensity to first order: sigma/sqrt(dt)."""
-        dt = _check_number("dt", dt)
-        if dt <= 0:
-            raise ValueError(f"`dt` must be > 0, got {dt}")
-        return self.sigma / math.sqrt(dt)
+        return self.sigma / math.sqrt(check_positive("dt", dt))
 
     @classmethod
     def from_reading_std(cls, std: float, dt: float = PAPER_DT, multiplicative: bool = False) -> SensorNoise:
         """The intensity whose per-step reading error at step ``dt`` has std ``std``: std sqrt(dt)."""
-        std = _check_number("std", std)
-        dt = _check_number("dt", dt)
-        if dt <= 0:
-            raise ValueError(f"`dt` must be > 0, got {dt}")
+        std = check_number("std", std)
+        dt = check_positive("dt", dt)
         if std < 0:
             raise ValueError(f"`std` must be >= 0, got {std}")
         return cls(std * math.sqrt(dt), multiplicative)
@@ -165,67 +150,7 @@ class SensorNoise:
         return cls(data["sigma"], data.get("multiplicative", False))
 
 
-# ------------------------------------------------------------------------ CasADi building blocks
-
-
-@functools.lru_cache(maxsize=32)
-def sde_coefficients(model: Model) -> Any:
-    """CasADi Function ``fg(pose[3], p[n_p]) -> (f[3], g[3, 2])`` from a noisy model's
-    :attr:`~bvtheory.model.Model.drift` and :attr:`~bvtheory.model.Model.diffusion`."""
-    import casadi as ca
-
-    if len(model.noise) != N_NOISE:
-        raise ValueError(f"`model` must be a noisy model (model_of(..., noisy=True)), got {model.name!r}")
-    z = ca.SX.sym("pose", 3)
-    p = ca.SX.sym("p", len(model.params))
-    mapping = {s: z[i] for i, s in enumerate(STATE)}
-    mapping.update({s: p[i] for i, s in enumerate(model.params)})
-    f = ca.vertcat(*(to_casadi(e, mapping) for e in model.drift))
-    g = ca.vertcat(*(ca.horzcat(*(to_casadi(model.diffusion[i, j], mapping) for j in range(N_NOISE)))
-                     for i in range(3)))
-    return ca.Function("sde_fg", [z, p], [f, g], ["pose", "p"], ["f", "g"])
-
-
-@functools.lru_cache(maxsize=32)
-def sde_step_function(model: Model, dt: float, drift: Any = None) -> Any:
-    """CasADi SX Function ``step(pose[3], p, xi[2]) -> pose + f dt + g xi sqrt(dt)``
-    (one Euler-Maruyama step; ``xi`` standard normal). ``drift``: optional CasADi Function
-    ``f(pose, p[:n])`` to use for f (the deterministic simulator's, so sigma = 0 is bit for bit
-    ``bv.simulate``)."""
-    import casadi as ca
-
-    fg = sde_coefficients(model)
-    z = ca.SX.sym("pose", 3)
-    p = ca.SX.sym("p", fg.size1_in(1))
-    xi = ca.SX.sym("xi", N_NOISE)
-    f, g = fg(z, p)
-    if drift is not None:
-        f = drift(z, p[:drift.size1_in(1)])
-    nxt = (z + dt * f) + math.sqrt(dt) * ca.mtimes(g, xi)
-    return ca.Function("em_step", [z, p, xi], [nxt], ["pose", "p", "xi"], ["next"])
-
-
-@functools.lru_cache(maxsize=32)
-def sde_rollout_function(model: Model, dt: float, n_steps: int, n_poses: int, drift: Any = None) -> Any:
-    """CasADi Function ``roll(poses0[3, m], p, xi[2, m*n]) -> poses[3, m*n]`` (pose-major:
-    column ``j*n + k`` is pose j after k+1 steps, driven by ``xi[:, j*n + k]``)."""
-    one = sde_step_function(model, dt, drift).mapaccum("em_roll", n_steps)
-    if n_poses == 1:
-        return one
-    return one.map(n_poses, "thread", N_THREADS)
-
-
-def _simd_em(vehicle: Vehicle, dt: float) -> Any:
-    """The SIMD roll-out (:mod:`bvtheory.simd`) of the Euler-Maruyama step with the fast drift,
-    one per structure and dt (cached with the other roll-outs), or None when it cannot be built."""
-    from .fast import fast_rhs
-    from .simd import simd_rollout
-
-    def build() -> Any:
-        model = model_of(vehicle, "two-sensor", noisy=True)
-        return simd_rollout(sde_step_function(model, dt, fast_rhs(vehicle)))
-
-    return cached_kernel(vehicle, ("simd", EM_METHOD, float(dt)), build)
+# ------------------------------------------------------------------------ the entry point
 
 
 def draw_increments(seed: int | np.random.Generator, n_poses: int, n_steps: int) -> np.ndarray:
@@ -234,9 +159,6 @@ def draw_increments(seed: int | np.random.Generator, n_poses: int, n_steps: int)
         raise ValueError(f"`seed` must be an int or a numpy Generator, got {seed!r}")
     rng = np.random.default_rng(seed)
     return rng.standard_normal((n_poses, n_steps, N_NOISE))
-
-
-# ------------------------------------------------------------------------ the entry point
 
 
 def simulate_noisy(vehicle: Vehicle, poses0: Any, t_final: float, noise: SensorNoise, *,
@@ -280,8 +202,7 @@ def simulate_noisy(vehicle: Vehicle, poses0: Any, t_final: float, noise: SensorN
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
     if not isinstance(noise, SensorNoise):
         raise TypeError(f"`noise` must be a SensorNoise, got {type(noise).__name__}")
-    if on_nonfinite not in ("raise", "flag"):
-        raise ValueError(f"`on_nonfinite` must be 'raise' or 'flag', got {on_nonfinite!r}")
+    check_on_nonfinite(on_nonfinite)
     t_final, dt = check_time_grid(t_final, dt)
     p0, single = check_poses(poses0)
     n = n_steps_for(t_final, dt)
@@ -297,20 +218,7 @@ def simulate_noisy(vehicle: Vehicle, poses0: Any, t_final: float, noise: SensorN
             raise ValueError(f"`increments` must have shape {(m, n, N_NOISE)} (poses, steps, sensors), "
                              f"got {xi.shape}")
 
-    out = np.empty((m, n + 1, 3))
-    out[:, 0] = p0
-    if n > 0:
-        params = np.concatenate([vehicle.params, noise.params])
-        kernel = _simd_em(vehicle, dt) if simd_enabled() else None
-        if kernel is not None:               # the default (bvtheory.simd), as bv.simulate's
-            out = kernel(p0, params, n, inputs=xi)
-        else:
-            from .fast import fast_rhs  # the drift bv.simulate integrates (exact fast form)
-
-            model = model_of(vehicle, "two-sensor", noisy=True)
-            roll = sde_rollout_function(model, dt, n, m, fast_rhs(vehicle))
-            res = np.asarray(roll(p0.T, params, xi.reshape(m * n, N_NOISE).T))
-            out[:, 1:] = res.T.reshape(m, n, 3)
+    out = trajectories(em_step(vehicle, dt), p0, np.concatenate([vehicle.params, noise.params]), n, inputs=xi)
     first = first_nonfinite(out, p0, dt, raise_=on_nonfinite == "raise", what="noisy trajectory")
     t = dt * np.arange(n + 1)
     poses = out[0] if single else out

@@ -1,52 +1,36 @@
-"""Vectorised (SIMD) roll-outs: the default path of fixed-step roll-outs (``BVTHEORY_SIMD=0`` turns it off).
+"""The SIMD backend of the roll-out layer: a step translated into a vectorised C kernel.
 
-A fixed step (:func:`bvtheory.integrate.fast_step_function`, one pose, itself generated from the
-symbolic model; or the noisy Euler-Maruyama step of :mod:`bvtheory.noise`) is translated
-instruction by instruction from its CasADi SX algorithm into a C kernel in structure-of-arrays
-form: one loop over a block of :data:`LANES` poses per step, which gcc vectorises with glibc's
-vector math library (libmvec) under :data:`SIMD_FLAGS`. On this machine's AVX-512 cores a
-``bv.simulate`` of 1280 poses x 400 steps costs about 12 ns of wall time per vehicle-step on 2
-threads (output array included), against 46 ns for the compiled CasADi chunks and 117 ns for a
-vectorised NumPy Euler (``python -m benchmarks.run``, section 1: 9.5x the NumPy baseline).
+A fixed step (a :class:`~bvtheory.steps.Step`'s CasADi SX function, itself generated from the
+symbolic model) is translated instruction by instruction into a C kernel in structure-of-arrays
+form: one loop over a block of :data:`LANES` states per step, which gcc vectorises with glibc's
+vector math library (libmvec) under :data:`SIMD_FLAGS`. The kernel takes any horizon, an
+optional per-step input (the noise increments of Euler-Maruyama) and writes either the whole
+trajectory or only the final states. Which roll-outs use it is decided by the policy of
+:mod:`bvtheory.rollout`, not here (speed: benchmarks/README.md).
 
 **What differs from the CasADi path, and what does not.** The arithmetic is the same IEEE
 arithmetic, operation for operation and in the same order (no -ffast-math: no reassociation, no
 contraction into FMA, no reciprocal approximations, NaN and inf kept: no -ffinite-math-only).
 Only the elementary functions come from libmvec (exp, sin and cos; tanh, log or erf where a
-connection uses them), accurate to 4 ulp instead of glibc's < 1 ulp, so the trajectories differ
-from the CasADi path by rounding: about 2.5e-12 after 400 steps of the benchmark problem (tested
-below 1e-9, issue 6's bound); in general by as much as the problem's conditioning lets any two
-rounding-different paths differ (1.5e-8 at 400 steps for 200 poses under a 7-kernel fit, the
-same order as the CasADi path against the plain one); the known answers of
-``tests/test_integrate.py`` (convergence orders, closed-form radii, the conserved quantity)
-hold on this path, which those tests now run on. Compiled with the library's own flags the same
-kernel reproduces the CasADi path bit for bit (tested), so the translation itself is exact.
-Within the SIMD path every pose runs in the same vector code (blocks are padded), so a batch
-equals its poses one by one, bit for bit, and the noisy roll-out with sigma = 0 equals
-:func:`bvtheory.simulate` bit for bit.
+connection uses them), accurate to 4 ulp instead of glibc's < 1 ulp, so trajectories differ
+from the CasADi path by rounding grown by the dynamics (about 2.5e-12 after 400 steps of the
+benchmark problem; tested below 1e-9). Compiled with the library's own flags the same kernel
+reproduces the CasADi path bit for bit (tested), so the translation itself is exact. Every
+state runs in the same vector code (blocks are padded), so a batch equals its states one by
+one, bit for bit.
 
 The kernels are built with ``-march=native``, so the disk cache key includes the host CPU
-(:func:`bvtheory.compiled.host_cpu`); results may differ between CPUs by the same rounding
-(AVX2 and AVX-512 variants of libmvec). ``BVTHEORY_SIMD=0`` gives the CasADi path everywhere.
-
-The learner's return (:mod:`learn.returns`) stays on the CasADi path unless ``BVTHEORY_SIMD=1``
-is set explicitly (:func:`return_simd_enabled`): its kernel is 5.3x faster, but the hill
-climber amplifies the 1e-12 rounding, and 8 of the 80 verdicts of the reproduction grid change
-(docs/learning.md, "Sensitivity to rounding"). So learned weights are the CasADi path's; the
-basin roll-outs of ``bv.check`` run on this path (the reproduction's table is the same with
-``BVTHEORY_SIMD=0``, checked trial by trial).
-
-Only x86-64 Linux with glibc's libmvec takes this path (:func:`simd_available`).
-
-Any instruction the translator does not know, or a failed compilation (no libmvec, say), falls
-back to the CasADi path.
+(:func:`bvtheory.compiled.host_cpu`), and results may differ between CPUs by rounding (AVX2 and
+AVX-512 variants of libmvec). Only x86-64 Linux with glibc's libmvec runs them
+(:func:`simd_available`). An instruction without a translation, or a failed compilation (no
+libmvec, say), makes :func:`simd_rollout` return None, and the roll-out layer takes the CasADi
+path.
 """
 
 from __future__ import annotations
 
 import ctypes
 import functools
-import os
 from pathlib import Path
 from typing import Any
 
@@ -54,9 +38,6 @@ import numpy as np
 
 from . import compiled
 
-#: Environment switch: 0/false/no/off turns the SIMD path off, 1/true/yes/on turns it on for the
-#: learner's return too; unset, it is on for roll-outs and off for the return.
-ENV_SIMD = "BVTHEORY_SIMD"
 #: Poses per vector block (a multiple of the AVX-512 width of 8 doubles).
 LANES = 16
 #: Flags of the SIMD kernels: -D__FAST_MATH__ makes glibc's math.h declare the libmvec vector
@@ -84,18 +65,6 @@ _UNARY = {"NEG": "(-{0})", "EXP": "exp({0})", "SIN": "sin({0})", "COS": "cos({0}
           "LOG": "log({0})", "TWICE": "(2.0*{0})", "TAN": "tan({0})", "ATAN": "atan({0})", "TANH": "tanh({0})"}
 
 
-def _switch() -> str | None:
-    v = os.environ.get(ENV_SIMD)
-    if v is None or not v.strip():
-        return None
-    v = v.strip().lower()
-    if v in ("1", "true", "yes", "on"):
-        return "on"
-    if v in ("0", "false", "no", "off"):
-        return "off"
-    raise ValueError(f"${ENV_SIMD} must be 0/1 (or true/false, yes/no, on/off), got {os.environ[ENV_SIMD]!r}")
-
-
 @functools.lru_cache(maxsize=1)
 def simd_available() -> bool:
     """True on x86-64 Linux with glibc's vector math library (libmvec), which :data:`SIMD_FLAGS`
@@ -107,20 +76,6 @@ def simd_available() -> bool:
 
     return (platform.machine() in ("x86_64", "AMD64") and sys.platform.startswith("linux")
             and ctypes.util.find_library("mvec") is not None)
-
-
-def simd_enabled() -> bool:
-    """True unless ``BVTHEORY_SIMD`` is 0/false/no/off (or JIT is switched off, or
-    :func:`simd_available` is False): the switch of :func:`bvtheory.simulate`'s fixed-step
-    roll-outs, deterministic and noisy."""
-    return _switch() != "off" and compiled.jit_enabled() and simd_available()
-
-
-def return_simd_enabled() -> bool:
-    """True only when ``BVTHEORY_SIMD`` is 1/true/yes/on (and JIT is on and SIMD available): the
-    switch of the learner's return, off by default so that learned weights are the CasADi
-    path's."""
-    return _switch() == "on" and compiled.jit_enabled() and simd_available()
 
 
 def kernel_source(step: Any, name: str, lanes: int = LANES, final_only: bool = False) -> str:
@@ -257,7 +212,7 @@ class SimdRollout:
         if parts == 1:
             run(0, n_blocks)
         else:
-            for fu in [compiled._pool().submit(run, cuts[i], cuts[i + 1]) for i in range(parts)]:
+            for fu in [compiled.thread_pool().submit(run, cuts[i], cuts[i + 1]) for i in range(parts)]:
                 fu.result()
         return traj[:m].copy() if pad else traj      # a copy frees the padding (up to 15 poses)
 

@@ -1,14 +1,18 @@
 r"""Learning with noisy sensors: the sampled return of eq. 5 over Euler-Maruyama roll-outs.
 
-The roll-out is :func:`bvtheory.noise.sde_step_function` of the noisy two-sensor model (the
-drift and diffusion generated from the one symbolic model), the reward is the paper's reward
-of the TRUE pose and readings (:meth:`learn.rewards.Reward.casadi`): the noise corrupts what
-the vehicle senses, not the designer's measure of how well it did. So
+The step is :func:`bvtheory.steps.running_step` with ``noisy=True``: the one Euler-Maruyama step
+of the package (:func:`bvtheory.steps.em_step`, drift and diffusion generated from the one
+symbolic model) with the paper's reward of the TRUE pose and readings appended as a running sum
+(:func:`learn.returns.reward_step`): the noise corrupts what the vehicle senses, not the
+designer's measure of how well it did. So
 
 .. math::
 
     \hat R(w) = \frac{1}{M}\sum_j \sum_{k<n} r(z_k^{(j)}(w, \xi))\,\Delta t, \qquad
-    z_{k+1} = z_k + f(z_k)\Delta t + g(z_k)\,\xi_k^{(j)} \sqrt{\Delta t}.
+    z_{k+1} = z_k + f(z_k)\Delta t + g(z_k)\,\xi_k^{(j)} \sqrt{\Delta t},
+
+rolled out by :func:`bvtheory.rollout.returns` on the default backend, like the noise-free
+return (with zero noise it equals that return bit for bit on the same backend).
 
 **Common random numbers.** Within one call all K weight vectors see the SAME increments
 xi (one path per start pose), exactly as they see the same start poses; the noise then largely
@@ -29,93 +33,63 @@ Examples
 
 from __future__ import annotations
 
-import functools
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from bvtheory.compiled import compile_batched
 from bvtheory.connection import Connection
-from bvtheory.integrate import CHUNK, PAPER_DT, n_steps_for
-from bvtheory.model import model_of
-from bvtheory.noise import N_NOISE, SensorNoise, sde_coefficients
+from bvtheory.noise import SensorNoise
+from bvtheory.rollout import CHUNK, check_pose_columns
+from bvtheory.rollout import returns as rollout_returns
+from bvtheory.steps import N_NOISE, PAPER_DT, Step, cached
 from bvtheory.stimulus import Stimulus
 from bvtheory.vehicle import Vehicle
 
 from .config import PAPER_A, LearnConfig
 from .learner import LearnProblem
-from .rewards import get_reward
+from .returns import _check_args, pad_chunks, parameter_rows, reward_step
 
 
-def _noisy_step_reward(vehicle: Vehicle, reward: int, dt: float, a: float, epsilon: float) -> Any:
-    """SX Function ``(Z[3, B], acc[1, B], p[n_p + 2], XI[2, B]) -> (Z', acc + r(Z) dt)``, B = CHUNK.
-
-    Z' is the deterministic fast Euler step of :func:`learn.returns.step_reward_function` (the
-    drift: the same instructions as ``bv.simulate``'s step, bit for bit its CasADi path) plus
-    g(Z) xi sqrt(dt), g the diffusion of the
-    noisy symbolic model (:func:`bvtheory.noise.sde_coefficients`); p = [delta, d, *params,
-    sigma_a, sigma_m]. The reward is the noise-free one of the true pose."""
+def _compiled_noisy_gradient(step: Step, n_steps: int) -> Any:
+    """One chunk ``(Z0[3, B], p, XI[2, B n], mask[1, B]) -> (J = sum mask acc, dJ/dp)`` of the
+    noisy running step, differentiated by CasADi (reverse mode through the ``mapaccum``),
+    compiled with a loop over chunks. Column k*B + b of XI drives pose b at step k."""
     import casadi as ca
 
-    from .returns import step_reward_function
-
-    det = step_reward_function(vehicle, reward, dt, a, epsilon, batch=CHUNK)
-    fg = sde_coefficients(model_of(vehicle, "two-sensor", noisy=True))
-    n_det = det.size1_in(2)
-    Z, A = ca.SX.sym("Z", 3, CHUNK), ca.SX.sym("A", 1, CHUNK)
-    p, XI = ca.SX.sym("p", n_det + 2), ca.SX.sym("XI", N_NOISE, CHUNK)
-    Zn, An = det(Z, A, p[:n_det])
-    kick = ca.horzcat(*(ca.mtimes(fg(Z[:, b], p)[1], XI[:, b]) for b in range(CHUNK)))
-    return ca.Function("noisy_step_reward", [Z, A, p, XI], [Zn + math.sqrt(dt) * kick, An])
-
-
-@functools.lru_cache(maxsize=16)
-def _compiled_noisy_chunk(stimulus: Stimulus, structure: tuple, reward: int, n_steps: int, dt: float,
-                          a: float, epsilon: float, gradient: bool) -> Any:
-    """One chunk ``(Z0[3, B], p, XI[2, B n]) -> acc[1, B]`` (or, with ``gradient``, ``(Z0, p, XI,
-    mask[1, B]) -> (J = sum mask acc, dJ/dp)``), compiled with a loop over chunks."""
-    import casadi as ca
-
-    from bvtheory.compiled import compile_batched
-
-    from .returns import _connection_of
-
-    veh = Vehicle(stimulus, _connection_of(structure))
-    one = _noisy_step_reward(veh, reward, dt, a, epsilon)
-    stepper = one.mapaccum("noisy_roll", n_steps, 2, {})
-    n_p = one.size1_in(2)
-    Z0, p = ca.MX.sym("Z0", 3, CHUNK), ca.MX.sym("p", n_p)
-    XI = ca.MX.sym("XI", N_NOISE, CHUNK * n_steps)
-    _, acc = stepper(Z0, ca.DM.zeros(1, CHUNK), ca.repmat(p, 1, n_steps), XI)
-    final = acc[:, (n_steps - 1) * CHUNK:]
-    if not gradient:
-        return compile_batched(ca.Function("noisy_chunk_return", [Z0, p, XI], [final]))
-    mask = ca.MX.sym("mask", 1, CHUNK)
-    J = ca.mtimes(final, mask.T)
-    return compile_batched(ca.Function("noisy_chunk_grad", [Z0, p, XI, mask], [J, ca.gradient(J, p)]))
+    B = CHUNK
+    X, p, XI = ca.SX.sym("X", 4, B), ca.SX.sym("p", step.n_params), ca.SX.sym("XI", N_NOISE, B)
+    one = ca.Function("noisy_chunk_step", [X, p, XI], [step.fn.map(B)(X, p, XI)])
+    Z0, pm = ca.MX.sym("Z0", 3, B), ca.MX.sym("p", step.n_params)
+    xi = ca.MX.sym("XI", N_NOISE, B * n_steps)
+    Xs = one.mapaccum("noisy_roll", n_steps)(ca.vertcat(Z0, ca.DM.zeros(1, B)), ca.repmat(pm, 1, n_steps), xi)
+    mask = ca.MX.sym("mask", 1, B)
+    J = ca.mtimes(Xs[3, (n_steps - 1) * B:], mask.T)
+    return compile_batched(ca.Function("noisy_chunk_grad", [Z0, pm, xi, mask], [J, ca.gradient(J, pm)]))
 
 
 class NoisyReturnFunction:
     """``R(W[N, K], poses0[3, M], delta, d, sigma[2], XI[2, n M]) -> ndarray (1, K)`` (see
     :func:`noisy_return_function`); with ``gradient`` (K = 1) returns ``(R, dR/dW (N, 1))``."""
 
-    def __init__(self, chunk: Any, n_poses: int, n_weights: int, n_params: int, n_steps: int, gradient: bool):
-        self.chunk, self.M, self.K, self.N = chunk, n_poses, n_weights, n_params
-        self.n, self.gradient = n_steps, gradient
+    def __init__(self, step: Step, n_poses: int, n_weights: int, n_params: int, n_steps: int,
+                 gradient_chunk: Any = None):
+        self.step, self.M, self.K, self.N = step, n_poses, n_weights, n_params
+        self.n, self.chunk = n_steps, gradient_chunk
+
+    @property
+    def gradient(self) -> bool:
+        return self.chunk is not None
 
     def __call__(self, W: Any, poses0: Any, delta: float, d: float, sigma: Any, XI: Any) -> Any:
-        from bvtheory.integrate import check_poses, pad_chunks
-
         M, K, N, n = self.M, self.K, self.N, self.n
         Wa = np.asarray(W, dtype=float)
         if Wa.shape == (N,) and K == 1:
             Wa = Wa[:, None]
         if Wa.shape != (N, K):
             raise ValueError(f"`W` must have shape ({N}, {K}) (one column per parameter vector), got {Wa.shape}")
-        Z = np.asarray(poses0, dtype=float)
-        if Z.shape != (3, M):
-            raise ValueError(f"`poses0` must have shape (3, {M}), got {Z.shape}")
+        p0 = check_pose_columns(poses0, M)
         xi = np.asarray(XI, dtype=float)
         if xi.shape != (N_NOISE, n * M):
             raise ValueError(f"`XI` must have shape ({N_NOISE}, {n * M}) (column k*M + j: step k, pose j), "
@@ -123,34 +97,20 @@ class NoisyReturnFunction:
         sig = np.asarray(sigma, dtype=float).ravel()
         if sig.shape != (2,) or not np.all(np.isfinite(sig)) or np.any(sig < 0):
             raise ValueError(f"`sigma` must be (sigma_a, sigma_m) >= 0, got {np.asarray(sigma).tolist()}")
-        p0, _ = check_poses(Z.T)
+        inputs = xi.T.reshape(n, M, N_NOISE).transpose(1, 0, 2)             # (pose, step, sensor)
+        P = parameter_rows(Wa, delta, d, sig)
+        if not self.gradient:
+            return rollout_returns(self.step, p0, P, n, inputs)[None, :]
         Zp, C = pad_chunks(p0)
         B = CHUNK
-        x = np.zeros((n, C * B, N_NOISE))
-        x[:, :M] = xi.T.reshape(n, M, N_NOISE)                              # (step, pose, sensor)
+        x = np.zeros((C * B, n, N_NOISE))
+        x[:M] = inputs
         # block c holds poses c*B .. c*B + B - 1; its XI input is (2, B n), column k*B + b
-        xb = np.ascontiguousarray(x.reshape(n, C, B, N_NOISE).transpose(1, 0, 2, 3))   # (C, n, B, 2)
-        P = np.empty((K * C, 2 + N + 2))
-        P[:, 0], P[:, 1] = float(delta), float(d)
-        P[:, 2:2 + N] = np.repeat(Wa.T, C, axis=0)                          # block k*C + c <- vector k
-        P[:, 2 + N:] = sig
-        if self.gradient:
-            mask = np.zeros(C * B)
-            mask[:M] = 1.0
-            J, g = self.chunk(C, Zp, P[0], xb, mask, shared=(False, True, False, False))
-            return np.array([[J.sum() / M]]), (g.sum(axis=0)[2:2 + N] / M)[:, None]
-        (acc,) = self.chunk(K * C, np.tile(Zp, (K, 1)), P, np.tile(xb, (K, 1, 1, 1)),
-                            shared=(False, False, False))
-        return (acc.reshape(K, C * B)[:, :M].sum(axis=1) / M)[None, :]
-
-
-@functools.lru_cache(maxsize=32)
-def _noisy_return(stimulus: Stimulus, structure: tuple, reward: int, n_steps: int, dt: float, n_poses: int,
-                  n_weights: int, a: float, epsilon: float, gradient: bool) -> NoisyReturnFunction:
-    from .returns import _connection_of
-
-    chunk = _compiled_noisy_chunk(stimulus, structure, reward, n_steps, dt, a, epsilon, gradient)
-    return NoisyReturnFunction(chunk, n_poses, n_weights, _connection_of(structure).n_params, n_steps, gradient)
+        xb = np.ascontiguousarray(x.reshape(C, B, n, N_NOISE).transpose(0, 2, 1, 3))   # (C, n, B, 2)
+        mask = np.zeros(C * B)
+        mask[:M] = 1.0
+        J, g = self.chunk(C, Zp, P[0], xb, mask, shared=(False, True, False, False))
+        return np.array([[J.sum() / M]]), (g.sum(axis=0)[2:2 + N] / M)[:, None]
 
 
 def noisy_return_function(stimulus: Stimulus, connection: Connection, reward: int | str, *, t_final: float,
@@ -171,7 +131,8 @@ def noisy_return_function(stimulus: Stimulus, connection: Connection, reward: in
     a, epsilon : float
         Reward constants.
     gradient : bool
-        Return ``(R, dR/dW)`` instead (reverse mode); needs ``n_weights=1``.
+        Return ``(R, dR/dW)`` instead (reverse mode, on CasADi's compiled chunks); needs
+        ``n_weights=1``.
 
     Returns
     -------
@@ -179,20 +140,14 @@ def noisy_return_function(stimulus: Stimulus, connection: Connection, reward: in
         ``sigma`` = (sigma_a, sigma_m) (:attr:`bvtheory.SensorNoise.params`); ``XI`` standard
         normal increments, column ``k*M + j`` for step k and start pose j, shared by all K
         parameter vectors (common random numbers). Built like :func:`learn.returns.return_function`
-        (chunks of compiled C, two threads); with zero noise it equals that return to rounding.
+        (through the roll-out layer); with zero noise it equals that return.
     """
-    from .returns import _register
-
-    for name, v in (("n_poses", n_poses), ("n_weights", n_weights)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ValueError(f"`{name}` must be an integer >= 1, got {v!r}")
+    rew, n = _check_args(connection, reward, t_final, dt, n_poses=n_poses, n_weights=n_weights)
     if gradient and n_weights != 1:
         raise ValueError(f"`gradient=True` needs `n_weights=1`, got {n_weights}")
-    n = n_steps_for(t_final, dt)
-    if n < 1:
-        raise ValueError(f"`t_final` must be at least one step dt, got {t_final}")
-    return _noisy_return(stimulus, _register(connection), get_reward(reward).number, n, float(dt), n_poses,
-                         n_weights, float(a), float(epsilon), bool(gradient))
+    step = reward_step(Vehicle(stimulus, connection), rew, float(dt), float(a), float(epsilon), noisy=True)
+    chunk = cached((*step.key, "gradient-chunk", n), lambda: _compiled_noisy_gradient(step, n)) if gradient else None
+    return NoisyReturnFunction(step, n_poses, n_weights, connection.n_params, n, chunk)
 
 
 @dataclass(frozen=True)
@@ -221,7 +176,7 @@ class NoisyLearnProblem(LearnProblem):
             raise TypeError(f"`noise_rng` must be a numpy.random.Generator, got {type(self.noise_rng).__name__}")
 
     def _increments(self, cfg: LearnConfig, m: int) -> np.ndarray:
-        n = n_steps_for(cfg.t_final, cfg.dt)
+        n = cfg.n_steps
         xi = self.noise_rng.standard_normal((n, m, N_NOISE))   # (step, pose, sensor)
         return xi.reshape(n * m, N_NOISE).T                    # (2, n*m): column k*m + j
 

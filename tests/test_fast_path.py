@@ -1,5 +1,5 @@
-"""The fast path (bvtheory.fast + the compiled roll-out of bvtheory.integrate) against the plain
-path: the same model, the same numbers.
+"""The fast path (bvtheory.fast + the fast step of bvtheory.steps, rolled out by bvtheory.rollout)
+against the plain path: the same model, the same numbers.
 
 Known answers: a Gaussian sum with a single non-zero weight is one kernel exp(-(s - c)^2/2w^2);
 the two-exponential form is an identity (module docstring of bvtheory.fast), so it must equal
@@ -13,11 +13,13 @@ import pytest
 import sympy as sp
 
 import bvtheory as bv
-from bvtheory import compiled
+from bvtheory import _cache, compiled, rollout
 from bvtheory.connection import S_SYM
-from bvtheory.fast import BLOCK_SPAN, U_CLAMP, fast_model, fast_rhs, gaussian_sum
-from bvtheory.integrate import CHUNK, casadi_rhs, fast_rollout, fast_step_function, rollout_function
+from bvtheory.fast import BLOCK_SPAN, U_CLAMP, fast_model, gaussian_sum
+from bvtheory.integrate import fast_rollout
 from bvtheory.model import F_FUN
+from bvtheory.rollout import CHUNK, casadi_rollout
+from bvtheory.steps import casadi_rhs, fast_rhs, fast_step
 
 #: The two-exponential form against the direct sum, relative to sum |w_i| phi_i(s): the
 #: identity is exact, rounding is ~1e-14 (see BLOCK_SPAN).
@@ -152,7 +154,7 @@ def test_simulate_fast_path_equals_plain_path(method):
     paper's horizon of 400 Euler steps."""
     veh = bv.Vehicle(bv.inverse_square(), bv.RBF(np.linspace(1.0, -0.2, 10), s_max=4.0))
     tr = bv.simulate(veh, POSES, 20.0, method=method)
-    plain = np.asarray(rollout_function(bv.model_of(veh), method, 0.05, 400, len(POSES))(POSES.T, veh.params))
+    plain = np.asarray(casadi_rollout(bv.model_of(veh), method, 0.05, 400, len(POSES))(POSES.T, veh.params))
     plain = plain.T.reshape(len(POSES), 400, 3)
     assert np.ptp(tr.poses[:, :, :2]) > 1.0          # the vehicles move
     np.testing.assert_allclose(tr.poses[:, 1:], plain, rtol=0, atol=POSE_TOL)
@@ -161,15 +163,14 @@ def test_simulate_fast_path_equals_plain_path(method):
 def test_compiled_roll_out_equals_uncompiled(monkeypatch):
     """The compiled CasADi chunk and the same chunk in CasADi's virtual machine (BVTHEORY_JIT=0)."""
     veh = bv.Vehicle(bv.inverse_distance(), bv.RBF(np.linspace(2.0, -0.5, 7), s_max=4.0))
-    fast = fast_rollout(veh, POSES, 100, simd=False)[:, 1:]
-    step = fast_step_function(veh, "euler", 0.05, 1)
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
+    fast = fast_rollout(veh, POSES, 100)[:, 1:]
+    step = fast_step(veh, "euler", 0.05).fn
     vm = np.asarray(step.mapaccum("r", 100).map(len(POSES))(POSES.T, veh.params)).T.reshape(len(POSES), 100, 3)
     np.testing.assert_allclose(fast, vm, rtol=0, atol=1e-13)
     monkeypatch.setenv(compiled.ENV_JIT, "0")
-    from bvtheory import integrate
-
-    monkeypatch.setattr(integrate, "_FAST", {})
-    np.testing.assert_allclose(fast_rollout(veh, POSES, 100, simd=False)[:, 1:], fast, rtol=0, atol=1e-13)
+    monkeypatch.setattr(rollout, "_KERNELS", _cache.BoundedCache(rollout.MAX_KERNELS))
+    np.testing.assert_allclose(fast_rollout(veh, POSES, 100)[:, 1:], fast, rtol=0, atol=1e-13)
 
 
 def test_batch_is_padded_to_chunks_and_equals_single_poses():
@@ -185,13 +186,13 @@ def test_batch_is_padded_to_chunks_and_equals_single_poses():
 def test_small_roll_outs_do_not_compile_and_agree_bit_for_bit(monkeypatch, tmp_path):
     """CasADi path (BVTHEORY_SIMD=0): below JIT_MIN_STEPS the chunk runs in CasADi's VM; the
     compiled chunk gives the same bits."""
-    from bvtheory import integrate, simd
+    from bvtheory import integrate
 
-    monkeypatch.setenv(simd.ENV_SIMD, "0")
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
     monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
     monkeypatch.setattr(compiled, "_LOADED", {})
     monkeypatch.setattr(compiled, "STATS", compiled.CompileStats())
-    monkeypatch.setattr(integrate, "_FAST", {})
+    monkeypatch.setattr(rollout, "_KERNELS", _cache.BoundedCache(rollout.MAX_KERNELS))
     veh = bv.Vehicle(bv.inverse_distance(), bv.RBF(np.linspace(2.5, -0.5, 6), s_max=4.0))
     small = bv.simulate(veh, POSES, 1.0)                     # 8 padded poses x 20 steps
     assert compiled.STATS.compiles == 0

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import bvtheory as bv
-from bvtheory import compiled, integrate
+from bvtheory import _cache, compiled, rollout, steps
 from learn import returns as ret
 from learn.rewards import REWARDS, get_reward
 
@@ -25,7 +25,7 @@ RETURN_RTOL = 1e-12
 def _plain_return(reward, weights, poses, t_final=T_FINAL, dt=0.05, connection=F):
     veh = bv.Vehicle(S, connection.with_params(weights), delta=0.2, d=0.2)   # the geometry the tests pass
     n = round(t_final / dt)
-    roll = integrate.rollout_function(bv.model_of(veh), "euler", dt, n, len(poses))
+    roll = rollout.casadi_rollout(bv.model_of(veh), "euler", dt, n, len(poses))
     zs = np.asarray(roll(poses.T, veh.params)).T.reshape(len(poses), n, 3)
     traj = np.concatenate([poses[:, None, :], zs[:, :-1]], axis=1)        # z_0 .. z_{n-1}
     r = get_reward(reward).numpy(veh, traj.reshape(-1, 3)).reshape(len(poses), n)
@@ -69,18 +69,16 @@ def test_return_does_not_depend_on_batching_or_padding():
 
 
 def test_rollout_poses_are_simulate_bit_for_bit_on_the_same_path(monkeypatch):
-    """The return's roll-outs are simulate's on the CasADi path (BVTHEORY_SIMD=0) bit for bit;
-    simulate's default SIMD kernels differ from them by rounding only."""
-    from bvtheory.simd import ENV_SIMD
-
+    """The return's roll-outs are simulate's bit for bit on either backend (the default SIMD
+    kernels and BVTHEORY_SIMD=0's CasADi chunks), and the two backends agree to rounding."""
     veh = bv.Vehicle(S, F)
-    default_sim = bv.simulate(veh, POSES, T_FINAL).poses
-    rp = ret.rollout_poses(veh, POSES, T_FINAL)            # the return's default: CasADi
-    np.testing.assert_allclose(rp, default_sim, rtol=0, atol=1e-9)
-    monkeypatch.setenv(ENV_SIMD, "0")
-    np.testing.assert_array_equal(rp, bv.simulate(veh, POSES, T_FINAL).poses)
-    monkeypatch.setenv(ENV_SIMD, "1")                      # both on the SIMD kernels
-    np.testing.assert_array_equal(ret.rollout_poses(veh, POSES, T_FINAL), bv.simulate(veh, POSES, T_FINAL).poses)
+    by_path = {}
+    for switch in ("", "0"):
+        monkeypatch.setenv(rollout.ENV_SIMD, switch)
+        rp = ret.rollout_poses(veh, POSES, T_FINAL)
+        np.testing.assert_array_equal(rp, bv.simulate(veh, POSES, T_FINAL).poses)
+        by_path[switch] = rp
+    np.testing.assert_allclose(by_path[""], by_path["0"], rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("reward", sorted(REWARDS))
@@ -114,11 +112,11 @@ def test_adjoint_sweep_equals_casadi_gradient_of_the_roll_out(reward):
     veh = bv.Vehicle(S, F, delta=0.2, d=0.2)   # the geometry passed below
     n = 40
     chunk = ret._chunk_return(veh, reward, n, 0.05, 3.0, 0.2)
-    Z = ca.MX.sym("Z", 3, integrate.CHUNK)
+    Z = ca.MX.sym("Z", 3, rollout.CHUNK)
     p = ca.MX.sym("p", 2 + F.n_params)
     J = ca.sum2(chunk(Z, p))
     ref = ca.Function("ref", [Z, p], [J, ca.gradient(J, p)])
-    P4 = POSES[:integrate.CHUNK]
+    P4 = POSES[:rollout.CHUNK]
     J_ref, g_ref = (np.asarray(x).ravel() for x in ref(P4.T, veh.params))
     g = ret.return_gradient_function(S, F, reward, t_final=n * 0.05, n_poses=len(P4))
     R, dR = g(F.weights, P4.T, 0.2, 0.2)
@@ -140,14 +138,13 @@ def test_gradient_with_padding_and_switches_is_finite():
     assert np.all(np.isfinite(d6))
 
 
-CACHED = (ret._return_function, ret._compiled_chunk_return, ret._gradient_function, ret._compiled_chunk_gradient)
-
-
 def test_compiled_equals_uncompiled(monkeypatch):
+    """The CasADi backend (BVTHEORY_SIMD=0) compiled and in CasADi's virtual machine (BVTHEORY_JIT=0)."""
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
+
     def build():
-        for fn in CACHED:
-            fn.cache_clear()
-        monkeypatch.setattr(integrate, "_FAST", {})
+        monkeypatch.setattr(steps, "_STEPS", _cache.BoundedCache(steps.MAX_STEPS))
+        monkeypatch.setattr(rollout, "_KERNELS", _cache.BoundedCache(rollout.MAX_KERNELS))
         f = ret.return_function(S, F, 2, t_final=1.0, n_poses=5, n_weights=2)
         g = ret.return_gradient_function(S, F, 2, t_final=1.0, n_poses=5)
         W = np.column_stack([F.weights, F.weights * 0.5])
@@ -160,8 +157,6 @@ def test_compiled_equals_uncompiled(monkeypatch):
     monkeypatch.delenv(compiled.ENV_JIT)
     for a, b in zip(fast, slow):
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)
-    for fn in CACHED:
-        fn.cache_clear()
 
 
 @pytest.mark.parametrize("kwargs, arg", [({"n_poses": 0}, "n_poses"), ({"n_poses": 2.5}, "n_poses"),

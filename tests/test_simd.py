@@ -1,5 +1,5 @@
-"""bvtheory.simd (the default fixed-step path; BVTHEORY_SIMD=0 gives the CasADi path): the
-vectorised roll-out against the CasADi path.
+"""bvtheory.simd (the default backend of the roll-out layer; BVTHEORY_SIMD=0 gives the CasADi
+path): the vectorised roll-out against the CasADi path.
 
 Known answer: the kernel is a line-by-line translation of the step's SX instructions, so with
 the library's own (IEEE) flags it reproduces the CasADi path bit for bit; with the SIMD flags
@@ -13,8 +13,7 @@ import numpy as np
 import pytest
 
 import bvtheory as bv
-from bvtheory import compiled, integrate, noise, simd
-from bvtheory.fast import fast_rhs
+from bvtheory import _cache, compiled, integrate, noise, rollout, simd, steps
 
 needs_cc = pytest.mark.skipif(compiled.find_compiler() is None or not simd.simd_available(),
                               reason="no C compiler, or not x86-64 Linux with libmvec")
@@ -26,8 +25,8 @@ POSES = bv.sample_start_poses(np.random.default_rng(3), 37)      # not a multipl
 
 @pytest.fixture()
 def fresh(monkeypatch):
-    """An empty in-memory cache of roll-outs, so the switch is read again."""
-    monkeypatch.setattr(integrate, "_FAST", {})
+    """An empty in-memory cache of roll-out kernels."""
+    monkeypatch.setattr(rollout, "_KERNELS", _cache.BoundedCache(rollout.MAX_KERNELS))
 
 
 def _vehicle():
@@ -39,33 +38,32 @@ def _vehicle():
     return bv.Vehicle(bv.inverse_square(), bv.RBF(linear_fit_weights(10), s_max=4.0))
 
 
-@pytest.mark.parametrize("value, rollouts, returns", [(None, True, False), ("", True, False), ("1", True, True),
-                                                      ("on", True, True), ("0", False, False),
-                                                      ("false", False, False)])
-def test_switch(value, rollouts, returns, monkeypatch):
+@pytest.mark.parametrize("value, wanted", [(None, True), ("", True), ("1", True), ("on", True), ("0", False),
+                                           ("false", False)])
+def test_switch(value, wanted, monkeypatch):
+    """One policy for every roll-out (simulate, noise, the learner's return)."""
     if value is None:
-        monkeypatch.delenv(simd.ENV_SIMD, raising=False)
+        monkeypatch.delenv(rollout.ENV_SIMD, raising=False)
     else:
-        monkeypatch.setenv(simd.ENV_SIMD, value)
+        monkeypatch.setenv(rollout.ENV_SIMD, value)
     on = compiled.jit_enabled() and simd.simd_available()
-    assert simd.simd_enabled() == (rollouts and on)
-    assert simd.return_simd_enabled() == (returns and on)
+    assert rollout.backend() == ("simd" if wanted and on else "casadi")
 
 
 def test_switch_rejects_other_values(monkeypatch):
-    monkeypatch.setenv(simd.ENV_SIMD, "maybe")
+    monkeypatch.setenv(rollout.ENV_SIMD, "maybe")
     with pytest.raises(ValueError, match="BVTHEORY_SIMD"):
-        simd.simd_enabled()
+        rollout.backend()
 
 
 @needs_cc
 @pytest.mark.parametrize("method", ["euler", "rk4"])
 def test_simd_equals_casadi_path(method, fresh, monkeypatch):
-    monkeypatch.delenv(simd.ENV_SIMD, raising=False)
+    monkeypatch.delenv(rollout.ENV_SIMD, raising=False)
     veh = _vehicle()
     fast = bv.simulate(veh, POSES, 20.0, method=method)
-    assert integrate._simd_rollout(veh, method, 0.05) is not None      # the SIMD path was taken
-    monkeypatch.setenv(simd.ENV_SIMD, "0")
+    assert rollout.kernel(steps.fast_step(veh, method, 0.05))[0] == "simd"      # the SIMD path was taken
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
     plain = bv.simulate(veh, POSES, 20.0, method=method)
     assert np.ptp(plain.poses[:, :, :2]) > 1.0
     np.testing.assert_allclose(fast.poses, plain.poses, rtol=0, atol=SIMD_TOL)
@@ -84,12 +82,12 @@ def test_simd_batch_equals_single_poses_bit_for_bit(fresh):
 def test_kernel_with_library_flags_is_the_casadi_path_bit_for_bit(tmp_path, fresh, monkeypatch):
     """The translation itself is exact: compiled with the library's IEEE flags it is bit-identical."""
     veh = _vehicle()
-    step = integrate.fast_step_function(veh, "euler", 0.05, 1)
+    step = steps.fast_step(veh, "euler", 0.05).fn
     monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
     path = compiled.shared_object_of_source("bv_soa_ieee", simd.kernel_source(step, "bv_soa_ieee"))
     assert path is not None
     roll = simd.SimdRollout(path, "bv_soa_ieee")
-    monkeypatch.setenv(simd.ENV_SIMD, "0")
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
     np.testing.assert_array_equal(roll(POSES, veh.params, 100), integrate.fast_rollout(veh, POSES, 100))
 
 
@@ -98,12 +96,12 @@ def test_noisy_kernel_with_library_flags_is_the_casadi_path_bit_for_bit(tmp_path
     """The same for the Euler-Maruyama step and its per-step input (the increments)."""
     veh = _vehicle()
     sn = bv.SensorNoise(0.1)
-    step = noise.sde_step_function(bv.model_of(veh, "two-sensor", noisy=True), 0.05, fast_rhs(veh))
+    step = steps.em_step(veh, 0.05).fn
     monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
     path = compiled.shared_object_of_source("bv_soa_em", simd.kernel_source(step, "bv_soa_em"))
     roll = simd.SimdRollout(path, "bv_soa_em", n_input=2)
     xi = noise.draw_increments(5, len(POSES), 60)
-    monkeypatch.setenv(simd.ENV_SIMD, "0")
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
     plain = noise.simulate_noisy(veh, POSES, 3.0, sn, increments=xi)
     np.testing.assert_array_equal(roll(POSES, np.concatenate([veh.params, sn.params]), 60, inputs=xi), plain.poses)
 
@@ -114,8 +112,8 @@ def test_noisy_simd_equals_casadi_path(multiplicative, fresh, monkeypatch):
     veh = _vehicle()
     sn = bv.SensorNoise(0.05, multiplicative=multiplicative)
     fast = bv.simulate(veh, POSES, 20.0, noise=sn, seed=4)
-    assert noise._simd_em(veh, 0.05) is not None
-    monkeypatch.setenv(simd.ENV_SIMD, "0")
+    assert rollout.kernel(steps.em_step(veh, 0.05))[0] == "simd"
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
     plain = bv.simulate(veh, POSES, 20.0, noise=sn, seed=4)
     assert np.ptp(plain.poses[:, :, :2]) > 1.0
     np.testing.assert_allclose(fast.poses, plain.poses, rtol=0, atol=SIMD_TOL)
@@ -124,7 +122,7 @@ def test_noisy_simd_equals_casadi_path(multiplicative, fresh, monkeypatch):
 @needs_cc
 @pytest.mark.parametrize("switch", ["", "0"])
 def test_zero_noise_is_simulate_bit_for_bit_on_either_path(switch, fresh, monkeypatch):
-    monkeypatch.setenv(simd.ENV_SIMD, switch)
+    monkeypatch.setenv(rollout.ENV_SIMD, switch)
     veh = _vehicle()
     det = bv.simulate(veh, POSES, 10.0)
     sto = bv.simulate(veh, POSES, 10.0, noise=bv.SensorNoise(0.0), seed=1)
@@ -138,8 +136,8 @@ def test_nonfinite_detection_on_the_simd_path(fresh, monkeypatch):
     veh = bv.Vehicle(bv.inverse_square(), bv.Connection.from_expr("s**(-3)"))   # explodes far out
     start = [[1.0, 0.0, 0.0], [100.0, 0.0, 0.0], [60.0, -3.0, 1.0]]
     fast = bv.simulate(veh, start, 1.0, on_nonfinite="flag")
-    assert integrate._simd_rollout(veh, "euler", 0.05) is not None
-    monkeypatch.setenv(simd.ENV_SIMD, "0")
+    assert rollout.kernel(steps.fast_step(veh, "euler", 0.05))[0] == "simd"
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
     plain = bv.simulate(veh, start, 1.0, on_nonfinite="flag")
     assert np.array_equal(np.isfinite(fast.poses), np.isfinite(plain.poses))
     assert list(fast.nonfinite_step) == list(plain.nonfinite_step)
@@ -188,23 +186,26 @@ def test_unknown_instruction_falls_back():
 
 @needs_cc
 @pytest.mark.parametrize("reward", [1, 3, 4])
-def test_simd_return_equals_default_return(reward, monkeypatch):
+def test_simd_return_equals_casadi_return(reward, monkeypatch):
+    """The learner's return takes the same default backend as simulate (SIMD); the CasADi path
+    (BVTHEORY_SIMD=0) agrees to rounding, and the return's poses are simulate's bit for bit."""
     from learn import returns as ret
 
     veh = _vehicle()
     F = veh.connection
     W = np.column_stack([F.weights, F.weights * 0.9, F.weights + 0.05])
     f = ret.return_function(veh.stimulus, F, reward, t_final=20.0, n_poses=len(POSES), n_weights=3)
-    assert ret._simd_return_kernel(veh.stimulus, F.structure_key, reward, 0.05, 3.0, 0.2) is not None
-    monkeypatch.setenv(simd.ENV_SIMD, "1")
+    step = ret.reward_step(veh, reward, 0.05, 3.0, 0.2)
+    monkeypatch.delenv(rollout.ENV_SIMD, raising=False)          # unset: the default, SIMD for everyone
+    assert rollout.kernel(step, final_only=True)[0] == "simd"
     fast = f(W, POSES.T, veh.delta, veh.d)
-    monkeypatch.delenv(simd.ENV_SIMD)                 # unset: the return's default, the CasADi path
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
     plain = f(W, POSES.T, veh.delta, veh.d)
     assert fast.shape == plain.shape == (1, 3)
     np.testing.assert_allclose(fast, plain, rtol=1e-9)
     # the return kernel's poses are simulate's SIMD poses bit for bit (the same instructions)
-    kernel = ret._simd_return_kernel(veh.stimulus, F.structure_key, reward, 0.05, 3.0, 0.2)
-    final = kernel(np.column_stack([POSES, np.zeros(len(POSES))]), veh.params, 400)
+    monkeypatch.delenv(rollout.ENV_SIMD)
+    final = rollout.final_states(step, np.column_stack([POSES, np.zeros(len(POSES))]), veh.params, 400)
     np.testing.assert_array_equal(final[:, :3], bv.simulate(veh, POSES, 20.0).poses[:, -1])
 
 
@@ -227,17 +228,17 @@ def _vectorised(step, name, tmp_path) -> bool:
                     or "gcc" not in str(compiled.find_compiler()), reason="gcc on x86_64 (libmvec)")
 def test_kernels_are_vectorised(tmp_path):
     """The point of the path: gcc must vectorise the lane loop of every step we roll (Euler, RK4,
-    Euler-Maruyama, and the return's step for each reward). A change to the model or the flags
+    Euler-Maruyama, and the return's step for each reward, with and without noise). A change to the model or the flags
     that leaves a branch in the loop (gcc: "control flow in loop") fails here, not silently."""
     from learn import returns as ret
 
     veh = _vehicle()
-    steps = {"euler": integrate.fast_step_function(veh, "euler", 0.05, 1),
-             "rk4": integrate.fast_step_function(veh, "rk4", 0.05, 1),
-             "em": noise.sde_step_function(bv.model_of(veh, "two-sensor", noisy=True), 0.05, fast_rhs(veh))}
+    built = {"euler": steps.fast_step(veh, "euler", 0.05).fn, "rk4": steps.fast_step(veh, "rk4", 0.05).fn,
+             "em": steps.em_step(veh, 0.05).fn}
     for reward in (1, 2, 3, 4):
-        steps[f"reward{reward}"] = ret.augmented_step_function(veh, reward, 0.05, 3.0, 0.2)
-    missed = [k for k, f in steps.items() if not _vectorised(f, f"v_{k}", tmp_path)]
+        built[f"reward{reward}"] = ret.reward_step(veh, reward, 0.05, 3.0, 0.2).fn
+        built[f"noisy_reward{reward}"] = ret.reward_step(veh, reward, 0.05, 3.0, 0.2, noisy=True).fn
+    missed = [k for k, f in built.items() if not _vectorised(f, f"v_{k}", tmp_path)]
     assert not missed, f"not vectorised: {missed}"
 
 
@@ -251,15 +252,17 @@ def test_failed_simd_compilation_falls_back_to_the_casadi_path(tmp_path, fresh, 
     veh = _vehicle()
     with pytest.warns(RuntimeWarning, match="CasADi path instead"):
         tr = bv.simulate(veh, POSES, 2.0)
-    assert integrate._simd_rollout(veh, "euler", 0.05) is None
-    monkeypatch.setenv(simd.ENV_SIMD, "0")
+    assert rollout.kernel(steps.fast_step(veh, "euler", 0.05))[0] == "casadi"
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
     np.testing.assert_array_equal(tr.poses, bv.simulate(veh, POSES, 2.0).poses)
 
 
 @needs_cc
 def test_kernel_refuses_inconsistent_inputs_and_frees_padding(fresh):
     veh = _vehicle()
-    kernel = integrate._simd_rollout(veh, "euler", 0.05)
+    name, runner = rollout.kernel(steps.fast_step(veh, "euler", 0.05))
+    assert name == "simd"
+    kernel = runner.kernel
     with pytest.raises(ValueError, match="poses0"):
         kernel(np.zeros((4, 2)), veh.params, 3)
     with pytest.raises(ValueError, match="params"):
@@ -283,11 +286,11 @@ def test_not_available_means_the_casadi_path(fresh, monkeypatch):
     import warnings
 
     monkeypatch.setattr(simd, "simd_available", lambda: False)
-    assert not simd.simd_enabled() and not simd.return_simd_enabled()
+    assert rollout.backend() == "casadi"
     veh = _vehicle()
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         tr = bv.simulate(veh, POSES, 1.0)
-    assert not any("simd" in k for k in integrate._FAST)
-    monkeypatch.setenv(simd.ENV_SIMD, "0")
+    assert not any(k[1] == "simd" for k in rollout.cached_kernels())
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
     np.testing.assert_array_equal(tr.poses, bv.simulate(veh, POSES, 1.0).poses)
