@@ -20,8 +20,13 @@ The paper gives a_k = a0/k but not a0 (see ``REASONS["first_step"]`` in :mod:`le
 a0 is fixed at the first iteration so that the first step has length ``cfg.first_step`` in
 weight space, a0 = first_step / |grad R(Phi_1)|; after that a_k = a0/k exactly.
 
-Every learner of :data:`LEARNERS` has the signature ``learn(problem, cfg, rng, progress=None)
--> LearnResult``, so other gradient estimates ("exact", "cma", "random") plug in beside "fd".
+Two learners follow eq. 6 here, through the one learning-rate loop :func:`hill_climb`: "fd"
+(the paper's, central differences) and "exact" (the exact gradient of the same sampled return
+on more start poses for the same roll-out budget; :mod:`learn.learners` explains the budget).
+Every learner of :data:`LEARNERS` -- these two and those of :mod:`learn.learners` ("cma",
+"random"), listed explicitly below -- has the signature ``learn(problem, cfg, rng,
+progress=None) -> LearnResult``; to add one, write it with that signature and add it to
+:data:`LEARNERS`.
 
 Examples
 --------
@@ -37,127 +42,16 @@ Examples
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any, Protocol
 
 import numpy as np
 
-from bvtheory.connection import Connection
-from bvtheory.sampling import sample_start_poses
-from bvtheory.stimulus import Stimulus
-
 from .config import LearnConfig
-from .returns import return_function
-from .rewards import get_reward
-
-
-class LearningError(ArithmeticError):
-    """The learner met a non-finite return or weight, or a gradient it cannot step along.
-
-    ``partial`` (when the learner provides it) is the :class:`LearnResult` up to the last
-    finite weights, with the message in ``partial.extra["error"]``: a grid records the trial
-    as failed with it instead of stopping (:func:`learn.trial.run_trial`).
-    """
-
-    def __init__(self, message: str, partial: LearnResult | None = None):
-        super().__init__(message)
-        self.partial = partial
-
-
-@dataclass(frozen=True)
-class LearnProblem:
-    """What is learned: the stimulus, the RBF network (structure + initial weights), the reward.
-
-    Parameters
-    ----------
-    stimulus : Stimulus
-    connection : RBF
-        Its centres and width fix the network; its weights are the starting point Phi_1.
-    reward : int or str
-        A key of :data:`learn.rewards.REWARDS`; stored as the reward number.
-    """
-
-    stimulus: Stimulus
-    connection: Connection
-    reward: int | str
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.stimulus, Stimulus):
-            raise TypeError(f"`stimulus` must be a Stimulus, got {type(self.stimulus).__name__}")
-        if not isinstance(self.connection, Connection) or self.connection.n_params == 0:
-            raise TypeError(f"`connection` must be a Connection with parameters (RBF, Monotone), got "
-                            f"{type(self.connection).__name__}")
-        object.__setattr__(self, "reward", get_reward(self.reward).number)
-
-    @property
-    def n_weights(self) -> int:
-        """N, the number of RBF weights."""
-        return self.connection.n_params
-
-    def returns(self, cfg: LearnConfig, n_vectors: int) -> Any:
-        """The CasADi return ``R(W[N, n_vectors], poses0[3, M], delta, d) -> (1, n_vectors)``."""
-        return return_function(self.stimulus, self.connection, self.reward, t_final=cfg.t_final,
-                               dt=cfg.dt, n_poses=cfg.n_rollouts, n_weights=n_vectors, a=cfg.a,
-                               epsilon=cfg.epsilon)
-
-    def sample_poses(self, cfg: LearnConfig, rng: np.random.Generator) -> np.ndarray:
-        """M start poses (M, 3) from the paper's square and +-90 degree heading rule."""
-        return sample_start_poses(rng, cfg.n_rollouts, half_width=cfg.half_width,
-                                  source=self.stimulus.source)
-
-
-@dataclass(frozen=True)
-class LearnResult:
-    """The outcome of one learning run.
-
-    Attributes
-    ----------
-    weights : ndarray (N,)
-        The learned weights Phi_{K+1} (after the last step).
-    returns : ndarray (K,)
-        The estimated return R(Phi_k) at every iteration k = 1..K, each on that iteration's poses.
-    history : ndarray (K + 1, N)
-        Phi_1 .. Phi_{K+1}.
-    n_rollouts : int
-        Roll-outs simulated (start poses x weight vectors, summed over iterations).
-    a0 : float
-        The initial learning rate that was used (nan for learners without one).
-    learner : str
-        The key in :data:`LEARNERS`.
-    """
-
-    weights: np.ndarray
-    returns: np.ndarray
-    history: np.ndarray
-    n_rollouts: int
-    a0: float = float("nan")
-    learner: str = "fd"
-    extra: dict = field(default_factory=dict)
-
-    def to_dict(self) -> dict:
-        return {"learner": self.learner, "weights": self.weights.tolist(),
-                "returns": self.returns.tolist(), "history": self.history.tolist(),
-                "n_rollouts": self.n_rollouts,
-                "a0": self.a0 if np.isfinite(self.a0) else None, **self.extra}
-
-    def plot(self, ax: Any = None) -> Any:
-        """The return against the iteration (:func:`bvtheory.plot.rewards`)."""
-        from bvtheory import plot
-
-        return plot.rewards(self.returns, ax=ax)
-
-
-class Learner(Protocol):
-    def __call__(self, problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
-                 progress: Callable[[int, float], None] | None = None) -> LearnResult: ...
-
-
-def _nonfinite(what: str, k: int, values: np.ndarray, weights: np.ndarray) -> str | None:
-    """The error message if ``values`` has a non-finite entry, else None."""
-    if np.all(np.isfinite(values)):
-        return None
-    bad = np.flatnonzero(~np.isfinite(np.ravel(values))).tolist()
-    return f"non-finite {what} at iteration {k} (entries {bad}) with weights {np.asarray(weights).tolist()}"
+from .learners import learn_cma, learn_random
+from .problem import Learner as Learner
+from .problem import LearningError as LearningError
+from .problem import LearnProblem as LearnProblem
+from .problem import LearnResult as LearnResult
+from .problem import nonfinite_message as _nonfinite
 
 
 def fd_gradient(problem: LearnProblem, cfg: LearnConfig, weights: np.ndarray, poses: np.ndarray,
@@ -212,6 +106,20 @@ def learn_fd(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
         A non-finite return, gradient or weight (naming the iteration and the weights), or a
         zero first gradient (a0 cannot be set).
     """
+    return hill_climb(problem, cfg, rng, fd_gradient, progress=progress)
+
+
+def hill_climb(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
+               gradient: Callable[[LearnProblem, LearnConfig, np.ndarray, np.ndarray], tuple[float, np.ndarray]],
+               *, progress: Callable[[int, float], None] | None = None, learner: str = "fd",
+               pose_cfg: LearnConfig | None = None, extra: dict | None = None) -> LearnResult:
+    """The one learning-rate loop of eq. 6: Phi_{k+1} = Phi_k + a_k grad R, a_k = a0/k, a0 set
+    by the first step's length (``cfg.first_step``), every step capped at ``cfg.step_cap``.
+
+    ``gradient(problem, cfg, weights, poses) -> (R, grad R)`` estimates the gradient on the
+    iteration's start poses, drawn from ``rng`` with ``pose_cfg`` (default ``cfg``: M =
+    ``cfg.n_rollouts`` poses). Each iteration is charged M (2N + 1) roll-outs, the paper
+    learner's cost. ``learner`` and ``extra`` label the result."""
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"`rng` must be a numpy.random.Generator, got {type(rng).__name__}")
     w = np.array(problem.connection.params, float)
@@ -220,15 +128,16 @@ def learn_fd(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
     returns = np.empty(cfg.iterations)
     a0 = float("nan")
     per_iteration = cfg.n_rollouts * (2 * n + 1)
+    draw = cfg if pose_cfg is None else pose_cfg
 
     def fail(message: str, k: int) -> LearningError:
         partial = LearnResult(history[-1], returns[:k - 1].copy(), np.array(history), k * per_iteration,
-                              a0, "fd", {"error": message, "failed_iteration": k})
+                              a0, learner, {**(extra or {}), "error": message, "failed_iteration": k})
         return LearningError(message, partial)
 
     for k in range(1, cfg.iterations + 1):
-        poses = problem.sample_poses(cfg, rng)
-        r0, g = fd_gradient(problem, cfg, w, poses)
+        poses = problem.sample_poses(draw, rng)
+        r0, g = gradient(problem, cfg, w, poses)
         msg = _nonfinite("return", k, np.array([r0]), w) or _nonfinite("gradient", k, g, w)
         if msg:
             raise fail(msg, k)
@@ -251,17 +160,39 @@ def learn_fd(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
         history.append(w.copy())
         if progress is not None:
             progress(k, r0)
-    return LearnResult(w, returns, np.array(history), cfg.iterations * per_iteration, a0, "fd")
+    return LearnResult(w, returns, np.array(history), cfg.iterations * per_iteration, a0, learner, dict(extra or {}))
+
+
+def exact_gradient(problem: LearnProblem, cfg: LearnConfig, params: np.ndarray,
+                   poses: np.ndarray) -> tuple[float, np.ndarray]:
+    """The sampled return at ``params`` on ``poses`` (M', 3) and its exact gradient (N,):
+    :meth:`LearnProblem.return_and_gradient` (reverse mode through the roll-outs; the noisy
+    problem has its own)."""
+    return problem.return_and_gradient(cfg, params, poses)
+
+
+def learn_exact(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
+                progress: Callable[[int, float], None] | None = None) -> LearnResult:
+    """Eq. 6 with the exact gradient on M (2N + 1) start poses per iteration (see
+    :mod:`learn.learners` for the budget): the same loop, step rule and budget as "fd".
+
+    Returns
+    -------
+    LearnResult
+        ``learner == "exact"``, ``n_rollouts`` = the paper learner's budget,
+        ``extra["poses_per_gradient"]`` = M (2N + 1).
+    """
+    m = cfg.n_rollouts * (2 * problem.n_weights + 1)
+    return hill_climb(problem, cfg, rng, exact_gradient, progress=progress, learner="exact",
+                      pose_cfg=cfg.replace(n_rollouts=m), extra={"poses_per_gradient": m})
 
 
 #: Learners by name: ``learn(problem, cfg, rng, progress=None) -> LearnResult``.
-LEARNERS: dict[str, Learner] = {"fd": learn_fd}
+LEARNERS: dict[str, Learner] = {"fd": learn_fd, "exact": learn_exact, "cma": learn_cma, "random": learn_random}
 
 
 def get_learner(name: str) -> Learner:
     """A learner of :data:`LEARNERS` by name."""
-    from . import learners  # noqa: F401  (registers "exact", "cma", "random")
-
     if name not in LEARNERS:
         raise ValueError(f"`learner` must be one of {sorted(LEARNERS)}, got {name!r}")
     return LEARNERS[name]

@@ -1,6 +1,7 @@
 r"""Other learners on the same return, budget, seeds and criterion as the paper's (issue 5).
 
-Every learner here has the signature of :data:`learn.learner.LEARNERS` entries,
+Every learner here has the signature of :data:`learn.learner.LEARNERS` entries (which lists
+them explicitly),
 ``learn(problem, cfg, rng, progress=None) -> LearnResult``, reads the same sampled return of
 eq. 5 (:meth:`learn.learner.LearnProblem.returns`: mean over M start poses of the summed reward
 along the Euler roll-out), draws all its start poses from the trial's ``rng`` with the paper's
@@ -10,8 +11,9 @@ roll-outs are spent.
 **The budget** is the paper learner's: B = iterations x M x (2N + 1) roll-outs
 (:func:`rollout_budget`), N parameters, M = ``cfg.n_rollouts``.
 
-* ``"exact"``: eq. 6 (a_k = a0/k, a0 from the first step length, the same step cap) with the
-  exact gradient of the sampled return (CasADi reverse mode through the roll-out,
+* ``"exact"`` (:func:`learn.learner.learn_exact`, in the one eq. 6 loop beside the paper's):
+  eq. 6 (a_k = a0/k, a0 from the first step length, the same step cap) with the exact gradient
+  of the sampled return (CasADi reverse mode through the roll-out,
   :func:`learn.returns.return_gradient_function`). One exact gradient needs no perturbed
   roll-outs, so with the same budget and the same number of iterations it averages over
   M (2N + 1) start poses instead of M: the same roll-outs buy a less noisy gradient. Its extra
@@ -31,7 +33,7 @@ Examples
 --------
 >>> import numpy as np, bvtheory as bv
 >>> from learn.config import LearnConfig
->>> from learn.learner import LearnProblem
+>>> from learn.problem import LearnProblem
 >>> cfg = LearnConfig(t_final=2.0, n_rollouts=2, iterations=3)
 >>> prob = LearnProblem(bv.inverse_square(), bv.RBF(np.full(3, 0.5), s_max=4.0), reward=3)
 >>> rollout_budget(prob, cfg)
@@ -52,7 +54,7 @@ import numpy as np
 from bvtheory.connection import Connection
 
 from .config import LearnConfig
-from .learner import LEARNERS, LearningError, LearnProblem, LearnResult
+from .problem import LearningError, LearnProblem, LearnResult
 
 #: Initial step size of CMA-ES in parameter space. The paper's initial RBF weights are drawn
 #: from U(0, 1) (learn.config); a quarter of that range explores around the start without
@@ -115,75 +117,6 @@ def _returns(problem: LearnProblem, cfg: LearnConfig, W: np.ndarray, poses: np.n
     """R for the K columns of W (N, K) on the (M, 3) poses, one call; shape (K,)."""
     f = problem.returns(cfg, W.shape[1])
     return np.asarray(f(W, poses.T, cfg.delta, cfg.d), float).ravel()
-
-
-# ------------------------------------------------------------------------ exact gradient
-
-
-def exact_gradient(problem: LearnProblem, cfg: LearnConfig, params: np.ndarray,
-                   poses: np.ndarray) -> tuple[float, np.ndarray]:
-    """The sampled return at ``params`` on ``poses`` (M', 3) and its exact gradient (N,)."""
-    from .noisy import NoisyLearnProblem
-    from .returns import return_gradient_function
-
-    if isinstance(problem, NoisyLearnProblem):
-        return problem.return_and_gradient(cfg, params, poses)
-
-    f = return_gradient_function(problem.stimulus, problem.connection, problem.reward,
-                                 t_final=cfg.t_final, dt=cfg.dt, n_poses=poses.shape[0], a=cfg.a,
-                                 epsilon=cfg.epsilon)
-    R, g = f(np.asarray(params, float), poses.T, cfg.delta, cfg.d)
-    return float(np.asarray(R).ravel()[0]), np.asarray(g, float).ravel()
-
-
-def learn_exact(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
-                progress: Callable[[int, float], None] | None = None) -> LearnResult:
-    """Eq. 6 with the exact gradient on M (2N + 1) start poses per iteration (module docstring).
-
-    Parameters
-    ----------
-    problem : LearnProblem
-    cfg : LearnConfig
-        Uses iterations, n_rollouts, first_step, step_cap, t_final, dt, delta, d, a, epsilon,
-        half_width.
-    rng : numpy.random.Generator
-        Draws the start poses; nothing else is random.
-    progress : callable(k, R), optional
-
-    Returns
-    -------
-    LearnResult
-        ``learner == "exact"``, ``n_rollouts`` = the paper learner's budget.
-    """
-    _check_rng(rng)
-    w = np.array(problem.connection.params, float)
-    n = w.size
-    m = cfg.n_rollouts * (2 * n + 1)
-    big = cfg.replace(n_rollouts=m)
-    history, returns = [w.copy()], np.empty(cfg.iterations)
-    a0 = float("nan")
-    for k in range(1, cfg.iterations + 1):
-        poses = problem.sample_poses(big, rng)
-        r0, g = exact_gradient(problem, cfg, w, poses)
-        _finite("return", k, r0, w)
-        _finite("gradient", k, g, w)
-        if k == 1:
-            norm = float(np.linalg.norm(g))
-            if norm == 0.0:
-                raise LearningError(f"the first exact gradient is zero (parameters {w.tolist()}); a0 cannot be set")
-            a0 = cfg.first_step / norm
-        step = (a0 / k) * g
-        length = float(np.linalg.norm(step))
-        if length > cfg.step_cap:
-            step *= cfg.step_cap / length
-        w = w + step
-        _finite("parameters", k, w, w)
-        returns[k - 1] = r0
-        history.append(w.copy())
-        if progress is not None:
-            progress(k, r0)
-    return LearnResult(w, returns, np.array(history), cfg.iterations * m, a0, "exact",
-                       {"poses_per_gradient": m})
 
 
 # ------------------------------------------------------------------------ CMA-ES
@@ -260,8 +193,3 @@ def learn_random(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generat
             progress(k, float(R[0]))
     return LearnResult(w, returns, np.array(history), rollout_budget(problem, cfg), float("nan"),
                        "random", {"accepted_moves": moves, "sigma": RANDOM_SIGMA})
-
-
-#: The learners this module adds to :data:`learn.learner.LEARNERS`.
-OTHER_LEARNERS = {"exact": learn_exact, "cma": learn_cma, "random": learn_random}
-LEARNERS.update(OTHER_LEARNERS)

@@ -48,7 +48,7 @@ from bvtheory.stimulus import Stimulus
 from bvtheory.vehicle import Vehicle
 
 from .config import PAPER_A, LearnConfig
-from .learner import LearnProblem
+from .problem import LearnProblem
 from .returns import _check_args, pad_chunks, parameter_rows, reward_step
 
 

@@ -124,7 +124,7 @@ def test_monotone_trial_passes_conditions_i_to_iii():
 
 @pytest.mark.parametrize("family", ["rbf", "monotone"])
 def test_exact_learner_uses_the_budget_on_more_poses_and_is_reproducible(family):
-    from learn.learners import exact_gradient, learn_exact
+    from learn.learner import exact_gradient, learn_exact
 
     prob = _problem(family=family)
     a = learn_exact(prob, CFG, np.random.default_rng(2))
