@@ -6,7 +6,8 @@ received, and the fix where there is one (STYLE.md, habit 4). Each check returns
 the form the code below it uses (a float, an int, an (m, 3) array), so a caller validates once
 and passes the result on.
 
-Public names for ``learn/`` are re-exported by :mod:`bvtheory.rollout`.
+Public names for ``learn/`` are re-exported by :mod:`bvtheory.rollout` (poses, counts, time
+grids) and :mod:`bvtheory.sampling` (:func:`check_generator`).
 """
 
 from __future__ import annotations
@@ -51,6 +52,14 @@ def check_choice(name: str, value: Any, choices: Collection[Any]) -> Any:
     """``value`` if it is one of ``choices``."""
     if value not in choices:
         raise ValueError(f"`{name}` must be one of {list(choices)}, got {value!r}")
+    return value
+
+
+def check_generator(name: str, value: Any) -> np.random.Generator:
+    """``value`` if it is a ``numpy.random.Generator`` (the one source of randomness, STYLE.md
+    habit 6); a seed is not accepted where a generator is threaded through."""
+    if not isinstance(value, np.random.Generator):
+        raise TypeError(f"`{name}` must be a numpy.random.Generator, got {type(value).__name__}")
     return value
 
 

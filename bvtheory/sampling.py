@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._validate import check_count, check_number, check_positive
+from ._validate import check_generator as check_generator
+
 #: Half-width of the square of start positions (paper: "a square region around the origin",
 #: size not given). 5 = 2.5 stimulus length scales 1/sqrt(eta): S falls to 0.55 (inverse-square)
 #: and 1.4 (inverse-distance) of its peak 4 at the square's edge, so the vehicle starts where
@@ -45,11 +48,9 @@ def sample_start_poses(rng: np.random.Generator | int | None, n: int, *,
     >>> sample_start_poses(0, 2).shape
     (2, 3)
     """
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"`n` must be an integer >= 1, got {n!r}")
-    if not np.isfinite(half_width) or half_width <= 0:
-        raise ValueError(f"`half_width` must be a finite number > 0, got {half_width!r}")
-    if not np.isfinite(spread) or not 0 <= spread <= np.pi:
+    check_count("n", n)
+    check_positive("half_width", half_width)
+    if not 0 <= check_number("spread", spread) <= np.pi:
         raise ValueError(f"`spread` must be in [0, pi], got {spread!r}")
     if not isinstance(rng, np.random.Generator):
         rng = np.random.default_rng(rng)

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import check_positive
 from .connection import Connection, connection_from_dict
 from .stimulus import Stimulus
 
@@ -61,12 +61,7 @@ class Vehicle:
         if not isinstance(self.connection, Connection):
             raise TypeError(f"`connection` must be a Connection, got {type(self.connection).__name__}")
         for name in ("delta", "d"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-                raise TypeError(f"`{name}` must be a number, got {v!r}")
-            if not math.isfinite(v) or v <= 0:
-                raise ValueError(f"`{name}` must be a finite number > 0, got {v!r}")
-            object.__setattr__(self, name, float(v))
+            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
 
     @property
     def params(self) -> np.ndarray:

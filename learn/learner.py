@@ -45,6 +45,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from bvtheory.sampling import check_generator
+
 from .config import LearnConfig
 from .learners import learn_cma, learn_random
 from .problem import Learner as Learner
@@ -120,8 +122,7 @@ def hill_climb(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator
     iteration's start poses, drawn from ``rng`` with ``pose_cfg`` (default ``cfg``: M =
     ``cfg.n_rollouts`` poses). Each iteration is charged M (2N + 1) roll-outs, the paper
     learner's cost. ``learner`` and ``extra`` label the result."""
-    if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"`rng` must be a numpy.random.Generator, got {type(rng).__name__}")
+    check_generator("rng", rng)
     w = np.array(problem.connection.params, float)
     n = w.size
     history = [w.copy()]

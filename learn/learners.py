@@ -52,9 +52,10 @@ from typing import Any
 import numpy as np
 
 from bvtheory.connection import Connection
+from bvtheory.sampling import check_generator
 
 from .config import LearnConfig
-from .problem import LearningError, LearnProblem, LearnResult
+from .problem import LearningError, LearnProblem, LearnResult, nonfinite_message
 
 #: Initial step size of CMA-ES in parameter space. The paper's initial RBF weights are drawn
 #: from U(0, 1) (learn.config); a quarter of that range explores around the start without
@@ -102,15 +103,10 @@ def rollout_budget(problem: LearnProblem, cfg: LearnConfig) -> int:
     return cfg.iterations * cfg.n_rollouts * (2 * problem.n_weights + 1)
 
 
-def _check_rng(rng: Any) -> None:
-    if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"`rng` must be a numpy.random.Generator, got {type(rng).__name__}")
-
-
 def _finite(what: str, k: int, values: Any, params: np.ndarray) -> None:
-    v = np.asarray(values, float)
-    if not np.all(np.isfinite(v)):
-        raise LearningError(f"non-finite {what} at iteration {k} with parameters {params.tolist()}")
+    msg = nonfinite_message(what, k, np.asarray(values, float), params)
+    if msg:
+        raise LearningError(msg)
 
 
 def _returns(problem: LearnProblem, cfg: LearnConfig, W: np.ndarray, poses: np.ndarray) -> np.ndarray:
@@ -134,7 +130,7 @@ def learn_cma(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
     """
     import cma
 
-    _check_rng(rng)
+    check_generator("rng", rng)
     w0 = np.array(problem.connection.params, float)
     budget = rollout_budget(problem, cfg)
 
@@ -173,7 +169,7 @@ def learn_cma(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
 def learn_random(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
                  progress: Callable[[int, float], None] | None = None) -> LearnResult:
     """Greedy random local search with the paper learner's budget (module docstring)."""
-    _check_rng(rng)
+    check_generator("rng", rng)
     w = np.array(problem.connection.params, float)
     n = w.size
     history, returns = [w.copy()], np.empty(cfg.iterations)

@@ -43,6 +43,7 @@ from bvtheory.connection import Connection
 from bvtheory.noise import SensorNoise
 from bvtheory.rollout import CHUNK, check_pose_columns
 from bvtheory.rollout import returns as rollout_returns
+from bvtheory.sampling import check_generator
 from bvtheory.steps import N_NOISE, PAPER_DT, Step, cached
 from bvtheory.stimulus import Stimulus
 from bvtheory.vehicle import Vehicle
@@ -172,8 +173,7 @@ class NoisyLearnProblem(LearnProblem):
         super().__post_init__()
         if not isinstance(self.noise, SensorNoise):
             raise TypeError(f"`noise` must be a SensorNoise, got {type(self.noise).__name__}")
-        if not isinstance(self.noise_rng, np.random.Generator):
-            raise TypeError(f"`noise_rng` must be a numpy.random.Generator, got {type(self.noise_rng).__name__}")
+        check_generator("noise_rng", self.noise_rng)
 
     def _increments(self, cfg: LearnConfig, m: int) -> np.ndarray:
         n = cfg.n_steps

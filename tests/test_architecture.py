@@ -1,0 +1,182 @@
+"""The package's import structure (issue 13): no module imports another in a circle, and
+``learn/`` uses only public names of ``bvtheory``.
+
+Every module of ``bvtheory/`` and ``learn/`` is parsed with :mod:`ast`; every import counts,
+at module level and inside functions (a function-level import only hides a circle until the
+function runs). ``from pkg import name`` is an edge to the submodule ``pkg.name`` when there is
+one, else to ``pkg`` itself. The test fails on any circle not in :data:`KNOWN_CYCLES` and on any
+private cross-package import not in :data:`KNOWN_PRIVATE`; both lists only shrink.
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("bvtheory", "learn")
+
+#: Circles in files other branches own, merged with this test in place: each entry is the set of
+#: modules of one strongly connected component. A NEW circle (or a known one that grows) fails.
+KNOWN_CYCLES: set[frozenset[str]] = {
+    # to be removed after the merge of branch hostile-cli (the CLI's commands in one module each way)
+    frozenset({"bvtheory.cli", "bvtheory.cli_analysis"}),
+    # to be removed after the merge of branch hostile-cli
+    frozenset({"learn.cli", "learn.cli_compare"}),
+    # to be removed after the merge of branch paper (figures -> grid -> trial -> figures)
+    frozenset({"learn.figures", "learn.grid", "learn.trial"}),
+}
+
+#: Private names of bvtheory that learn/ still imports, (learn module, imported name): to be
+#: removed after the merge of the branch that gives bvtheory._io's atomic writers a public home
+#: (hostile-cli / formats; coordinator: drop each line when its import is gone).
+KNOWN_PRIVATE: set[tuple[str, str]] = {
+    ("learn.cli", "bvtheory._io"),
+    ("learn.compare", "bvtheory._io"),
+    ("learn.grid", "bvtheory._io"),
+    ("learn.noise_sweep", "bvtheory._io"),
+    ("learn.sensitivity", "bvtheory._io"),
+}
+
+
+@functools.cache
+def modules() -> dict[str, Path]:
+    """Dotted name -> file of every module of the packages."""
+    out = {}
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            out[name] = path
+    return out
+
+
+def _resolve(module: str, is_package: bool, level: int, target: str | None) -> str:
+    """The absolute name of a (possibly relative) import in ``module``."""
+    if level == 0:
+        return target or ""
+    base = module.split(".") if is_package else module.split(".")[:-1]
+    base = base[:len(base) - (level - 1)]
+    return ".".join([*base, target] if target else base)
+
+
+def imports(name: str, path: Path, known: dict[str, Path]) -> list[tuple[str, str]]:
+    """(imported module, imported dotted name) for every import statement of the module."""
+    tree = ast.parse(path.read_text(), str(path))
+    is_package = path.name == "__init__.py"
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                found.append((alias.name, alias.name))
+        elif isinstance(node, ast.ImportFrom):
+            mod = _resolve(name, is_package, node.level, node.module)
+            for alias in node.names:
+                sub = f"{mod}.{alias.name}"
+                found.append((sub if sub in known else mod, sub))
+    return found
+
+
+@functools.cache
+def graph() -> dict[str, set[str]]:
+    known = modules()
+    return {name: {m for m, _ in imports(name, path, known) if m in known and m != name}
+            for name, path in known.items()}
+
+
+def cycles(g: dict[str, set[str]]) -> list[frozenset[str]]:
+    """The strongly connected components with more than one module (Tarjan's algorithm)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[frozenset[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(g[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = set()
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.add(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(frozenset(comp))
+
+    for v in sorted(g):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def private_imports() -> set[tuple[str, str]]:
+    """(learn module, dotted name) for every import by learn/ of a private bvtheory module or name."""
+    known = modules()
+    bad = set()
+    for name, path in known.items():
+        if not name.startswith("learn"):
+            continue
+        for _, dotted in imports(name, path, known):
+            parts = dotted.split(".")
+            if parts[0] == "bvtheory" and any(p.startswith("_") for p in parts[1:]):
+                private = parts[:next(i for i, p in enumerate(parts) if i and p.startswith("_")) + 1]
+                bad.add((name, ".".join(private)))
+    return bad
+
+
+def test_the_parser_sees_function_level_imports_and_relative_ones():
+    """Known answers from this repository: learn.trial imports bvtheory.checks inside a function,
+    bvtheory.integrate imports .rollout relatively."""
+    g = graph()
+    assert "bvtheory.checks" in g["learn.trial"]
+    assert "bvtheory.rollout" in g["bvtheory.integrate"]
+    assert {"bvtheory.compiled", "bvtheory.simd", "bvtheory.steps"} <= g["bvtheory.rollout"]
+
+
+def test_cycle_finder_finds_a_cycle():
+    g = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
+    assert cycles(g) == [frozenset({"a", "b", "c"})]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_new_import_cycle():
+    found = set(cycles(graph()))
+    new = [sorted(c) for c in found - KNOWN_CYCLES]
+    assert not new, f"import cycles not in KNOWN_CYCLES: {new}"
+
+
+@pytest.mark.parametrize("layer", ["bvtheory.steps", "bvtheory.rollout", "bvtheory.simd", "bvtheory.compiled",
+                                   "bvtheory.integrate", "bvtheory.noise", "learn.learner", "learn.learners",
+                                   "learn.noisy", "learn.returns", "learn.problem"])
+def test_roll_out_layer_and_learners_are_in_no_cycle(layer):
+    assert not any(layer in c for c in cycles(graph()))
+
+
+def test_layers_import_downwards():
+    """Nothing below the roll-out layer imports it or anything above it; the backends know no
+    steps, no vehicles and no policy."""
+    g = graph()
+    for low in ("bvtheory.steps", "bvtheory.fast", "bvtheory.model", "bvtheory.vehicle", "bvtheory._validate",
+                "bvtheory._cache"):
+        assert not g[low] & {"bvtheory.rollout", "bvtheory.integrate", "bvtheory.noise"}, low
+    for backend in ("bvtheory.simd", "bvtheory.compiled"):
+        assert not g[backend] & {"bvtheory.steps", "bvtheory.rollout", "bvtheory.vehicle", "bvtheory.model"}, backend
+    assert not any(m.startswith("learn") for deps in (g[k] for k in g if k.startswith("bvtheory")) for m in deps)
+
+
+def test_learn_uses_only_public_names_of_bvtheory():
+    new = sorted(private_imports() - KNOWN_PRIVATE)
+    assert not new, f"learn/ imports private names of bvtheory: {new}"
