@@ -41,10 +41,6 @@ from .vehicle import Vehicle
 #: Every method :func:`simulate` accepts.
 METHODS = (*FIXED_STEP, "cvodes")
 
-__all__ = ["CVODES_ATOL", "CVODES_RTOL", "METHODS", "PAPER_DT", "NonFiniteTrajectoryError", "Trajectory",
-           "check_poses", "check_time_grid", "fast_rollout", "n_steps_for", "simulate", "uses_fast_path"]
-
-
 def uses_fast_path(model: str, method: str) -> bool:
     """True when :func:`simulate` takes the fast path for this model and method."""
     return model == "two-sensor" and method in FIXED_STEP

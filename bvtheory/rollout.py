@@ -50,27 +50,15 @@ import numpy as np
 
 from . import compiled, simd
 from ._cache import BoundedCache
-from ._validate import (
-    check_choice as check_choice,
-)
-from ._validate import (
-    check_count as check_count,
-)
-from ._validate import (
-    check_number as check_number,
-)
-from ._validate import (
-    check_pose_columns as check_pose_columns,
-)
-from ._validate import (
-    check_poses as check_poses,
-)
-from ._validate import (
-    check_time_grid as check_time_grid,
-)
-from ._validate import (
-    n_steps_for as n_steps_for,
-)
+
+# the validation of roll-out inputs, public here for learn/ (bvtheory._validate is private)
+from ._validate import check_choice as check_choice
+from ._validate import check_count as check_count
+from ._validate import check_number as check_number
+from ._validate import check_pose_columns as check_pose_columns
+from ._validate import check_poses as check_poses
+from ._validate import check_time_grid as check_time_grid
+from ._validate import n_steps_for as n_steps_for
 from .compiled import N_THREADS as N_THREADS
 from .steps import FIXED_STEP, Step, cached, casadi_rhs, plain_step
 
