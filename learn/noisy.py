@@ -50,7 +50,7 @@ from bvtheory.vehicle import Vehicle
 
 from .config import PAPER_A, LearnConfig
 from .problem import LearnProblem
-from .returns import _check_args, pad_chunks, parameter_rows, reward_step
+from .returns import _check_args, _weights_arg, pad_chunks, parameter_rows, reward_step
 
 
 def _compiled_noisy_gradient(step: Step, n_steps: int) -> Any:
@@ -84,12 +84,8 @@ class NoisyReturnFunction:
         return self.chunk is not None
 
     def __call__(self, W: Any, poses0: Any, delta: float, d: float, sigma: Any, XI: Any) -> Any:
-        M, K, N, n = self.M, self.K, self.N, self.n
-        Wa = np.asarray(W, dtype=float)
-        if Wa.shape == (N,) and K == 1:
-            Wa = Wa[:, None]
-        if Wa.shape != (N, K):
-            raise ValueError(f"`W` must have shape ({N}, {K}) (one column per parameter vector), got {Wa.shape}")
+        M, N, n = self.M, self.N, self.n
+        Wa = _weights_arg(W, N, self.K)
         p0 = check_pose_columns(poses0, M)
         xi = np.asarray(XI, dtype=float)
         if xi.shape != (N_NOISE, n * M):
