@@ -1,5 +1,9 @@
 """Compiled CasADi functions: C code generation, the machine's C compiler, a cache on disk.
 
+The CasADi backend of the roll-out layer (:mod:`bvtheory.rollout` builds its chunks with
+:func:`compile_batched`) and the compiler, disk cache and thread pool the SIMD backend
+(:mod:`bvtheory.simd`) shares; it knows nothing of vehicles, steps or the backend policy.
+
 Every hot-path CasADi Function goes through :func:`compile`. It generates C for the function
 (``casadi.CodeGenerator``), compiles it to a shared object and loads it with
 ``casadi.external``. The shared object is cached on disk under a key that hashes the generated
