@@ -53,6 +53,7 @@ import numpy as np
 
 import bvtheory as bv
 from bvtheory import compiled, rollout, simd
+from bvtheory.steps import fast_step
 from learn import returns as ret
 
 from .baseline import numpy_euler, numpy_model_euler
@@ -158,7 +159,7 @@ def bench_throughput(repeats: int) -> dict:
     args = (WEIGHTS[:, None], P.T, veh.delta, veh.d)
     ret_default = switched("", lambda: f_ret(*args))                       # the return's default: SIMD
     ret_casadi = switched("0", lambda: f_ret(*args))
-    chunks = rollout.CasadiChunks(steps.fast_step(veh, "euler", DT), final_only=False)
+    chunks = rollout.CasadiChunks(fast_step(veh, "euler", DT), final_only=False)
 
     def casadi_1thread() -> Any:
         return chunks.run(P, veh.params[None, :], N_STEPS, None, n_threads=1)
