@@ -1,0 +1,247 @@
+"""The independent certificate checker (bvtheory._certificate): its map against plain Euler
+roll-outs, a valid certificate passes, and every kind of tampering is caught, naming the cell."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+
+import certgen  # noqa: I001 - the helper beside this file
+import numpy as np
+import pytest
+
+import bvtheory as bv
+from bvtheory import _certificate as C
+
+#: A vehicle with both reach and leave cells on certgen's coarse grid (d = 0.1: turns fast enough
+#: to come back from near the rest circle, slowly enough that cells facing away leave).
+VEH = bv.Vehicle(bv.inverse_square(), bv.linear(3.5), delta=0.2, d=0.1)
+
+
+@pytest.fixture(scope="module")
+def valid(tmp_path_factory):
+    meta, arrays = certgen.build(VEH)
+    return meta, arrays
+
+
+def _write(tmp_path, meta, arrays, name="c.json"):
+    return certgen.write(tmp_path / name, arrays, meta)
+
+
+def _tampered(valid, tmp_path, change):
+    meta, arrays = copy.deepcopy(valid[0]), {k: v.copy() for k, v in valid[1].items()}
+    change(meta, arrays)
+    return C.verify_certificate(_write(tmp_path, meta, arrays))   # the sample holds every labelled cell
+
+
+def _plain_map(r, a, k, dt=certgen.DT):
+    """k plain Euler steps of the 3-D model (bv.simulate), back to (r, alpha)."""
+    poses = np.column_stack([r, np.zeros_like(r), a + np.pi])
+    p = bv.simulate(VEH, poses, k * dt, method="euler", dt=dt).poses[:, -1]
+    return np.hypot(p[:, 0], p[:, 1]), p[:, 2] - np.arctan2(-p[:, 1], -p[:, 0])
+
+
+def _wrap(a):
+    return np.mod(a + np.pi, 2 * np.pi) - np.pi
+
+
+def test_arb_map_is_the_euler_rollout():
+    rng = np.random.default_rng(1)
+    r, a = rng.uniform(0.3, 6.0, 30), rng.uniform(-3.0, 3.0, 30)
+    r1, a1 = _plain_map(r, a, 10)
+    m = C.ArbMap(VEH, certgen.DT)
+    for i in range(30):
+        z = m.iterate([r[i], a[i]], [r[i], a[i]], 10)[-1]
+        assert abs(float(z.r.mid()) - r1[i]) < 1e-12
+        assert abs(_wrap(float(z.a.mid()) - a1[i])) < 1e-12
+        assert z.r.rad() < 1e-12 and z.a.rad() < 1e-12
+
+
+def test_tiny_boxes_enclose_the_plain_map_and_catch_a_wrong_dt():
+    # a broken map (dt 0.0499) escapes tiny boxes' enclosures; the right one never does
+    rng = np.random.default_rng(2)
+    m = C.ArbMap(VEH, certgen.DT)
+    lo = np.column_stack([rng.uniform(0.3, 4.0, 40), rng.uniform(-3.0, 3.0, 40)])
+    hi = lo + 1e-7
+    pts = lo + rng.uniform(0.1, 0.9, lo.shape) * 1e-7
+    r1, a1 = _plain_map(pts[:, 0], pts[:, 1], 20)
+    r2, a2 = _plain_map(pts[:, 0], pts[:, 1], 20, dt=0.0499)
+    caught = 0
+    for i in range(40):
+        z = m.iterate(lo[i], hi[i], 20)[-1]
+        da = _wrap(a1[i] - float(z.a.mid()))
+        assert z.r.lower() - 1e-13 <= r1[i] <= z.r.upper() + 1e-13
+        assert abs(da) <= float(z.a.rad()) + 1e-13
+        caught += not (z.r.lower() <= r2[i] <= z.r.upper()
+                       and abs(_wrap(a2[i] - float(z.a.mid()))) <= float(z.a.rad()))
+    assert caught == 40
+
+
+def test_atan2_lift_at_the_source_is_the_whole_circle():
+    m = C.ArbMap(VEH, certgen.DT)
+    # F(S(0)) = -0.5: near the source the vehicle backs up by dt |v| ~ 0.025 a step, so from r <= 0.05
+    # facing away it may land on the source: its heading error is then unknown
+    z = m.iterate([0.0, 3.0], [0.05, math.pi], 1)[-1]
+    assert float(z.a.upper()) - float(z.a.lower()) >= 2 * math.pi
+    z = m.iterate([0.3, 3.0], [0.35, math.pi], 1)[-1]    # farther out it stays near pi
+    assert float(z.a.upper()) - float(z.a.lower()) < 1.0
+
+
+def test_valid_certificate_passes(valid, tmp_path):
+    meta, arrays = valid
+    assert set(np.unique(arrays["label"])) == {0, 1, 2}
+    assert np.any((arrays["label"] == 1) & (arrays["rank"] >= 1))
+    path = _write(tmp_path, meta, arrays)
+    res = C.verify_certificate(path, all_cells=True)
+    assert res.passed, str(res)
+    assert res.checked == res.cells and res.all_cells
+    assert res.target["q_bound"] <= meta["target"]["q"] < 1
+    assert res.fractions["recomputed"]["reach"][0] == pytest.approx(meta["fractions"]["reach"], abs=1e-9)
+    json.dumps(res.to_dict(), allow_nan=False)
+    sampled = C.verify_certificate(path, sample=3, seed=1)
+    assert sampled.passed and sum(sampled.checked.values()) >= 3 and not sampled.all_cells
+    assert "VALID" in str(sampled)
+
+
+def _first(arrays, label, rank=None):
+    ok = arrays["label"] == label
+    if rank is not None:
+        ok &= arrays["rank"] == rank
+    return int(np.flatnonzero(ok)[0])
+
+
+def _flip_to_reach(meta, arrays):
+    c = _first(arrays, 0)
+    arrays["label"][c], arrays["rank"][c], arrays["stays"][c] = 1, 1, True
+    meta["_cell"] = c
+
+
+def _shrink_image(meta, arrays):
+    c = _first(arrays, 1, 1)
+    mid = 0.5 * (arrays["image_lo"][c] + arrays["image_hi"][c])
+    arrays["image_lo"][c] = mid - 0.25 * (arrays["image_hi"][c] - arrays["image_lo"][c])
+    arrays["image_hi"][c] = 2 * mid - arrays["image_lo"][c]
+    meta["_cell"] = c
+
+
+def _wrong_rank(meta, arrays):
+    c = _first(arrays, 1, 1)
+    arrays["rank"][c] = 0
+    meta["_cell"] = c
+
+
+def _wrong_leave_rank(meta, arrays):
+    c = _first(arrays, 2)
+    arrays["image_lo"][c, 0] = 0.5       # a claim that now meets the domain
+    arrays["rank"][c] = 1
+    meta["_cell"] = c
+
+
+def _wrong_dt(meta, arrays):
+    meta["dt"] = 0.06
+
+
+def _smaller_q(meta, arrays):
+    meta["target"]["q"] = 0.5
+
+
+def _q_one(meta, arrays):
+    meta["target"]["q"] = 1.0
+
+
+def _bigger_rho(meta, arrays):
+    meta["target"]["rho"] = 10.0
+
+
+def _fraction(meta, arrays):
+    meta["fractions"]["reach"] += 0.01
+    meta["fractions"]["unresolved"] -= 0.01
+
+
+def _drop_a_cell(meta, arrays):
+    for key in arrays:
+        arrays[key] = arrays[key][1:]
+
+
+TAMPERS = [
+    ("label flipped to reach", _flip_to_reach, ("reach", "enclosures")),
+    ("image shrunk", _shrink_image, ("enclosures",)),
+    ("reach rank lowered", _wrong_rank, ("reach",)),
+    ("leave rank on an image inside D", _wrong_leave_rank, ("leave", "enclosures")),
+    ("dt changed", _wrong_dt, ("enclosures",)),
+    ("q below the true bound", _smaller_q, ("target",)),
+    ("q = 1", _q_one, ("target",)),
+    ("rho enlarged", _bigger_rho, ("target",)),
+    ("fractions", _fraction, ("fractions",)),
+    ("a cell removed", _drop_a_cell, ("tiling",)),
+]
+
+
+@pytest.mark.parametrize("what, change, checks", TAMPERS, ids=[t[0] for t in TAMPERS])
+def test_tampering_is_caught(valid, tmp_path, what, change, checks):
+    res = _tampered(valid, tmp_path, change)
+    assert not res.passed
+    failed = {f["check"] for f in res.failures}
+    assert failed & set(checks), (what, res.failures)
+    meta = copy.deepcopy(valid[0])
+    arrays = {k: v.copy() for k, v in valid[1].items()}
+    change(meta, arrays)
+    if "_cell" in meta:
+        c = meta["_cell"]
+        assert any(f["cell"] == c and f"cell {c}" in f["reason"] for f in res.failures), res.failures
+
+
+def test_modified_arrays_fail_the_hash(valid, tmp_path):
+    path = _write(tmp_path, *valid)
+    npz = path.with_suffix(".npz")
+    with np.load(npz) as z:
+        arrays = {k: z[k].copy() for k in z.files}
+    arrays["image_hi"][0, 0] += 1.0          # a weaker claim, but not the arrays the JSON names
+    np.savez(npz, **arrays)
+    res = C.verify_certificate(path, sample=0)
+    assert not res.passed and res.checks["arrays_sha256"] is False
+    assert "sha256" in res.failures[0]["reason"]
+
+
+@pytest.mark.parametrize("breakage, fragment", [
+    ("no npz", "cannot read the certificate's arrays"),
+    ("not json", "not JSON"),
+    ("wrong format", "format"),
+    ("wrong version", "version"),
+    ("missing field", "target"),
+    ("pose coordinates", "coordinates"),
+    ("missing array", "rank"),
+])
+def test_malformed_files_are_refused(valid, tmp_path, breakage, fragment):
+    meta, arrays = copy.deepcopy(valid[0]), dict(valid[1])
+    if breakage == "missing array":
+        arrays.pop("rank")
+    path = _write(tmp_path, meta, arrays)
+    data = json.loads(path.read_text())
+    if breakage == "no npz":
+        path.with_suffix(".npz").unlink()
+    elif breakage == "not json":
+        path.write_text("{'format': ")
+    elif breakage == "wrong format":
+        path.write_text(json.dumps({**data, "format": "something-else"}))
+    elif breakage == "wrong version":
+        path.write_text(json.dumps({**data, "version": 99}))
+    elif breakage == "missing field":
+        data.pop("target")
+        path.write_text(json.dumps(data))
+    elif breakage == "pose coordinates":
+        path.write_text(json.dumps({**data, "coordinates": "pose"}))
+    with pytest.raises(ValueError, match=fragment):
+        C.verify_certificate(path)
+
+
+def test_compile_arb_rationals_and_pi_are_balls():
+    import sympy as sp
+    from flint import arb
+
+    x = sp.Symbol("x")
+    (v,) = C.compile_arb([sp.Rational(1, 3) + sp.pi * x], [x])(arb(1))
+    assert v.contains(arb(1) / 3 + arb.pi()) and v.rad() < 1e-15
+    (w,) = C.compile_arb([x ** 2 - 1], [x])(arb(0, 1))   # x in [-1, 1]: x**2 is never negative
+    assert w.lower() >= -1
