@@ -64,11 +64,13 @@ VERSION = 1
 #: Cells whose enclosure is re-evaluated by default (a random sample; ``all_cells=True`` for all).
 DEFAULT_SAMPLE = 200
 #: Bisection of a cell whose whole-cell enclosure does not fit the claim: at most this many
-#: halvings per side (up to 4**MAX_DEPTH sub-boxes), and at most MAX_SUBBOXES sub-boxes in all.
-MAX_DEPTH = 4
-MAX_SUBBOXES = 256
+#: halvings per side, and at most MAX_SUBBOXES sub-boxes in all (only failing sub-boxes are split).
+MAX_DEPTH = 10
+MAX_SUBBOXES = 2048
 #: Working precision of the arb balls (bits of the midpoint). 64 bits cost the same as 53 here.
 PRECISION = 64
+#: Alpha coordinates within this of +-pi are the domain's edge (a prover's lo + i h rounds a few ulps off).
+PI_SNAP = 8 * math.ulp(math.pi)
 #: Failures kept in the result (the count of all of them is kept too).
 MAX_FAILURES = 20
 #: Tolerance of the recomputed start-set fractions against the claimed ones (the claims are
@@ -303,17 +305,21 @@ class ArbMap:
         return J
 
     # --------------------------------------------------------------------- k steps
-    def iterate(self, lo: Sequence[float], hi: Sequence[float], k: int) -> list[Box] | None:
+    def iterate(self, lo: Sequence[float], hi: Sequence[float], k: int,
+                edges: tuple[bool, bool] = (False, False)) -> list[Box] | None:
         """Enclosures of f^j(cell), j = 1..k (mean-value form intersected with the plain iterate).
 
+        ``edges`` = (low, high): the cell's alpha edge is -pi (resp. pi) exactly, not the float
+        nearest it (the float pi is 1.2e-16 short of pi; the edge cells cover the rest of the circle).
         Returns None where an enclosure is not finite (for instance a ball through the source that a
         later step cannot evaluate)."""
         arb = self.arb
         flint = _flint()
         out: list[Box] = []
         with flint.ctx.workprec(PRECISION):
-            base = Box(arb.union(arb(float(lo[0])), arb(float(hi[0]))),
-                       arb.union(arb(float(lo[1])), arb(float(hi[1]))))
+            a_lo = -self.pi if edges[0] else arb(float(lo[1]))
+            a_hi = self.pi if edges[1] else arb(float(hi[1]))
+            base = Box(arb.union(arb(float(lo[0])), arb(float(hi[0]))), arb.union(a_lo, a_hi))
             c = Box(arb(0.5 * (float(lo[0]) + float(hi[0]))), arb(0.5 * (float(lo[1]) + float(hi[1]))))
             X, C = base, c
             M: list[list[Any]] | None = [[arb(1), arb(0)], [arb(0), arb(1)]]
@@ -575,8 +581,13 @@ class _Checker:
         if len(self.dom_lo) != 2 or len(self.dom_hi) != 2:
             raise ValueError("certificate `domain` must have two coordinates")
         self.r_max = self.dom_hi[0]
-        self.lo = np.asarray(arr["lo"], float)
-        self.hi = np.asarray(arr["hi"], float)
+        self.lo = np.array(arr["lo"], float)
+        self.hi = np.array(arr["hi"], float)
+        # alpha edges computed as lo + i h may round a few ulps past +-pi: snap them to the float pi
+        # and treat the edge cells as reaching +-pi exactly (enclosures are evaluated so)
+        for x in (self.lo[:, 1], self.hi[:, 1]):
+            near = np.abs(np.abs(x) - math.pi) <= PI_SNAP
+            x[near] = np.sign(x[near]) * math.pi
         self.ilo = np.asarray(arr["image_lo"], float)
         self.ihi = np.asarray(arr["image_hi"], float)
         self.k = np.asarray(arr["k"], np.int64)
@@ -659,6 +670,9 @@ class _Checker:
     def target(self) -> dict:
         arb, f = self.arb, self.fails
         t = _need(self.cert.meta, "target")
+        if t is None:   # nothing to reach (no rest circle): no cell may be labelled reach
+            f.ok("target")
+            return {"none": True}
         if _need(t, "kind", "target") != "trapping-norm-box":
             raise ValueError(f"target `kind` must be 'trapping-norm-box', got {t['kind']!r}")
         zs = [_number(v, "target.z_star") for v in _need(t, "z_star", "target")]
@@ -740,6 +754,10 @@ class _Checker:
     def cell_box(self, c: int) -> tuple[list[float], list[float]]:
         return self.lo[c].tolist(), self.hi[c].tolist()
 
+    @staticmethod
+    def edges(lo: Sequence[float], hi: Sequence[float]) -> tuple[bool, bool]:
+        return lo[1] == -math.pi, hi[1] == math.pi
+
     def verify_cell(self, c: int, need_exit: bool) -> str | None:
         """None if cell c's claims hold (bisecting where needed), else the reason they do not."""
         lo, hi = self.cell_box(c)
@@ -750,7 +768,7 @@ class _Checker:
 
         def one(blo: list[float], bhi: list[float], depth: int) -> bool:
             budget[0] -= 1
-            steps = self.map.iterate(blo, bhi, k)
+            steps = self.map.iterate(blo, bhi, k, self.edges(blo, bhi))
             why = None
             if steps is None:
                 why = "its enclosure is not finite"
