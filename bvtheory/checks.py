@@ -21,9 +21,19 @@ when it starts in the training square [-h, h]^2 around the source (h = ``region_
   which passes; the 0.75 was fixed before looking at any result here.
 * **(iii) monotonicity**: F' < 0 on [s_lo, s0] (no s0: on [s_lo, S_top]), proved. (s0 is a
   float within 1e-14 of the true zero s*; when (i) holds, its bracket proof covers s0 +- w too.)
-* **basin**: at least :data:`BASIN_THRESHOLD` of ``basin_samples`` start poses drawn from the
-  square (the paper's sampler, ``seed``) end at rest on the attractor
-  (:func:`bvtheory.basins`). ``basin_samples=0`` skips it.
+* **basin**: at least :data:`BASIN_THRESHOLD` of the start set (positions uniform in the square,
+  headings within 90 degrees of the source direction) reaches the rest set. ``basin="auto"`` (the
+  default) decides it by the proof :func:`bvtheory.prove_basin` (two-sensor model, radial
+  stimulus) where the proof settles it: passed when the proved ``reach`` >= 0.9, failed when
+  ``1 - leave`` < 0.9; only when [reach, 1 - leave] straddles 0.9 (or the proof does not apply:
+  the continuous model, a non-radial stimulus) do the sampled start poses decide, and the reason
+  says so. The ``basin_samples`` poses (the paper's sampler, ``seed``, :func:`bvtheory.basins`)
+  are drawn in "auto" in any case and reported beside the proof (``basin_fraction``; they cost
+  hundredths of a second). ``basin="proof"`` never samples: a straddling proof leaves the
+  condition undecided (not passed). ``basin="sample"`` is the sampled condition alone.
+  ``basin_samples=0`` skips the basin condition in every mode. The entry says
+  ``"decided_by": "proof" | "sample"`` and carries the proved ``reach``, ``leave``,
+  ``unresolved``.
 
 Proofs are interval-arithmetic proofs (:func:`bvtheory.intervals.prove_sign`); a failed one
 comes with a counterexample point where the claim is false, or says it is undecided. The
@@ -57,6 +67,13 @@ DEFAULT_BASIN_SAMPLES = 200
 BRACKET = 1e-7
 #: Grid points per side of the square on which the smallest reading s_lo is searched.
 SQUARE_GRID = 201
+#: How the basin condition is decided (see the module docstring).
+BASIN_MODES = ("auto", "proof", "sample")
+#: Base grid of the basin proof inside check (cells in r and alpha; the proof refines unresolved
+#: cells once 2 x 2). Chosen to keep a 10-kernel check within a few seconds; see the README.
+PROOF_RESOLUTION = 64
+#: Refinement levels of the proof inside check (see :func:`bvtheory.prove_basin`).
+PROOF_REFINE = (2,)
 
 CONDITIONS = ("positivity", "zero_crossing", "monotonicity", "basin")
 _LABELS = {"positivity": "(i)   positivity", "zero_crossing": "(ii)  zero crossing",
@@ -108,6 +125,8 @@ class CheckReport:
         {"error": ...}.
     basin_fraction : float or None
         Fraction of sampled start poses that reach the attractor (None if not sampled).
+    basin_proof : BasinProof or None
+        The proof behind the basin condition, if one was run (``basin="auto"`` or ``"proof"``).
     reasons : list of str
         One sentence per failed condition, or one "all conditions hold" line.
     """
@@ -125,6 +144,7 @@ class CheckReport:
     settings: dict = field(default_factory=dict)
     vehicle: Vehicle | None = field(default=None, repr=False)
     basins: Any = field(default=None, repr=False)
+    basin_proof: Any = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, repr=False)
 
     __repr__ = compact_repr
@@ -152,7 +172,9 @@ class CheckReport:
         """JSON-safe (``json.dumps(report.to_dict(), allow_nan=False)`` works)."""
         return _clean({"passed": self.passed, "model": self.model, "s0": self.s0, "s_lo": self.s_lo,
                        "s_top": self.s_top, "distance_to_peak": self.distance_to_peak,
-                       "basin_fraction": self.basin_fraction, "conditions": self.conditions,
+                       "basin_fraction": self.basin_fraction,
+                       "basin_decided_by": self.conditions.get("basin", {}).get("decided_by"),
+                       "conditions": self.conditions,
                        "reasons": list(self.reasons), "attractor": self.attractor,
                        "stability": self.stability, "settings": self.settings,
                        "vehicle": self.vehicle.to_dict() if self.vehicle is not None else None})
@@ -169,7 +191,7 @@ class CheckReport:
             c = self.conditions.get(name)
             if c is None:
                 continue
-            mark = "skip" if c.get("skipped") else ("PASS" if c["passed"] else "FAIL")
+            mark = "skip" if c.get("skipped") else "open" if c.get("undecided") else ("PASS" if c["passed"] else "FAIL")
             lines.append(f"  {_LABELS[name]:<20} {mark}  {c['reason']}")
         if self.attractor is not None:
             a = self.attractor
@@ -353,6 +375,85 @@ def _basin_condition(vehicle: Vehicle, n: int, region: float, t_final: float | N
              "counts": b.counts, "fractions": b.fractions, "t_final": b.t_final, "n": b.n}, b)
 
 
+def _prove(vehicle: Vehicle, region: float, resolution: Any) -> Any:
+    """:func:`bvtheory.prove_basin` with check's settings (one seam: tests replace it)."""
+    from ._basin_proof import prove_basin
+
+    return prove_basin(vehicle, half_width=region, resolution=resolution, refine=PROOF_REFINE)
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.2f}%"
+
+
+def _basin_by_proof(vehicle: Vehicle, region: float, model: str, resolution: Any) -> tuple[dict | None, Any, str]:
+    """(entry, proof, "") where the proof ran, else (None, None, why it does not apply)."""
+    if model != "two-sensor":
+        return None, None, (f"the proof covers the two-sensor Euler map only; the {model} model is a flow whose "
+                            "basin is sampled (docs/proofs.md)")
+    try:
+        pr = _prove(vehicle, region, resolution)
+    except Exception as exc:  # noqa: BLE001 - a proof that cannot run falls back or is undecided
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        return None, None, f"the proof could not be run ({type(exc).__name__}: {first})"
+    reach, leave, unres = float(pr.reach), float(pr.leave), float(pr.unresolved)
+    hi = 1.0 - leave
+    seconds = float(getattr(pr, "wall_time", float("nan")))
+    summary = {"reach": reach, "leave": leave, "unresolved": unres, "interval": [reach, hi],
+               "cells": int(getattr(pr, "n_cells", len(getattr(pr, "label", [])))), "resolution": resolution,
+               "seconds": seconds}
+    where = (f"proved (two-sensor Euler map, dt = {getattr(pr, 'dt', 0.05):g}): {_pct(reach)} of the start set "
+             f"reaches the rest circle, {_pct(leave)} leaves, {_pct(unres)} unresolved")
+    if getattr(pr, "target", True) is None:
+        where += f"; there is no rest set in the {model} model to reach ({getattr(pr, 'reason', '')})"
+    if reach >= BASIN_THRESHOLD:
+        passed: bool | None = True
+        reason = f"{where}: reach >= {BASIN_THRESHOLD:.0%}"
+    elif hi < BASIN_THRESHOLD:
+        passed = False
+        reason = f"{where}: at most {_pct(hi)} can reach it (1 - leave < {BASIN_THRESHOLD:.0%})"
+    else:
+        passed = None
+        reason = f"{where}: [reach, 1 - leave] = [{_pct(reach)}, {_pct(hi)}] straddles {BASIN_THRESHOLD:.0%}"
+    entry = {"passed": passed, "claim": f"fraction of the start set reaching the rest set >= {BASIN_THRESHOLD:g}",
+             "interval": [reach, hi], "margin": None if passed is None else
+             (reach - BASIN_THRESHOLD if passed else hi - BASIN_THRESHOLD),
+             "reason": reason, "reach": reach, "leave": leave, "unresolved": unres, "proof": summary}
+    return entry, pr, ""
+
+
+def _basin(vehicle: Vehicle, mode: str, n: int, region: float, t_final: float | None, seed: Any, model: str,
+           resolution: Any) -> tuple[dict, Any, Any]:
+    """The basin condition in ``mode`` (module docstring): (entry, sampled Basins or None, proof or None)."""
+    if mode == "sample":
+        entry, bas = _basin_condition(vehicle, n, region, t_final, seed, model)
+        return {**entry, "decided_by": "sample", "reach": None, "leave": None, "unresolved": None}, bas, None
+    proved, pr, why_not = _basin_by_proof(vehicle, region, model, resolution)
+    empty = {"reach": None, "leave": None, "unresolved": None}
+    if mode == "proof":
+        if proved is None:
+            return {"passed": False, "undecided": True, "claim": None, "interval": None, "margin": None,
+                    "decided_by": "proof", **empty, "reason": f"undecided: {why_not} (basin='proof' never samples)"}, \
+                None, None
+        if proved["passed"] is None:
+            proved = {**proved, "passed": False, "undecided": True,
+                      "reason": f"undecided: {proved['reason']} (basin='proof' never samples)"}
+        return {**proved, "decided_by": "proof"}, None, pr
+    # auto: the sample is drawn in any case (cheap, reported beside the proof); it decides only where the
+    # proof does not
+    sampled, bas = _basin_condition(vehicle, n, region, t_final, seed, model)
+    side = {k: sampled[k] for k in ("counts", "fractions", "t_final", "n")}
+    seen = (f"sampled: {sampled['reason']}")
+    if proved is not None and proved["passed"] is not None:
+        return {**proved, **side, "decided_by": "proof", "sampled_interval": sampled["interval"],
+                "sampled_fraction": sampled["fractions"]["attractor"],
+                "reason": f"{proved['reason']} ({seen})"}, bas, pr
+    why = why_not if proved is None else f"the proof leaves it open: {proved['reason']}"
+    extra = empty if proved is None else {k: proved[k] for k in ("reach", "leave", "unresolved", "proof")}
+    return {**sampled, **extra, "decided_by": "sample", "reason": f"{why}; decided by sampling: {sampled['reason']}"}, \
+        bas, pr
+
+
 def _guard(fn: Any, *args: Any, what: str) -> dict:
     """Run one condition; an analysis failure becomes a failed condition with the reason."""
     try:
@@ -364,7 +465,8 @@ def _guard(fn: Any, *args: Any, what: str) -> dict:
 
 def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
           basin_samples: int = DEFAULT_BASIN_SAMPLES, t_final: float | None = None,
-          seed: int | np.random.Generator | None = 0, model: str = "two-sensor") -> CheckReport:
+          seed: int | np.random.Generator | None = 0, model: str = "two-sensor", basin: str = "auto",
+          basin_resolution: Any = PROOF_RESOLUTION) -> CheckReport:
     """Check a vehicle's connection against the paper's conditions (see the module docstring).
 
     Parameters
@@ -380,6 +482,11 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
         Seed of the basin's start poses.
     model : {"two-sensor", "continuous"}
         Model of the attractor and the basin roll-outs.
+    basin : {"auto", "proof", "sample"}
+        How the basin condition is decided (module docstring): by the proof where it settles it,
+        else by the sample ("auto"); by the proof alone ("proof"); by the sample alone ("sample").
+    basin_resolution : int or (int, int)
+        Base grid of the proof (:func:`bvtheory.prove_basin`'s ``resolution``).
 
     Returns
     -------
@@ -408,6 +515,8 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
         raise ValueError(f"`basin_samples` must be >= 0, got {basin_samples}")
     if model not in MODELS:
         raise ValueError(f"`model` must be one of {sorted(MODELS)}, got {model!r}")
+    if basin not in BASIN_MODES:
+        raise ValueError(f"`basin` must be one of {list(BASIN_MODES)}, got {basin!r}")
     if t_final is not None:
         if isinstance(t_final, bool) or not isinstance(t_final, (int, float, np.floating, np.integer)):
             raise TypeError(f"`t_final` must be a number, got {t_final!r}")
@@ -421,7 +530,8 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
     s_top = S.peak
     settings = {"region_half_width": region, "basin_samples": int(basin_samples), "t_final": t_final,
                 "seed": seed if isinstance(seed, (int, type(None))) else repr(seed), "model": model,
-                "s0_fraction": S0_FRACTION, "basin_threshold": BASIN_THRESHOLD, "bracket": BRACKET}
+                "s0_fraction": S0_FRACTION, "basin_threshold": BASIN_THRESHOLD, "bracket": BRACKET,
+                "basin": basin, "basin_resolution": basin_resolution}
     conditions: dict[str, dict] = {}
     s_lo: float | None = None
     s0: float | None = None
@@ -441,11 +551,13 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
         conditions["zero_crossing"] = _guard(_zero_crossing_condition, F, s_lo, s_top, s0, what="(ii) zero crossing")
         conditions["monotonicity"] = _guard(_monotonicity, F, s_lo, s_top, s0, what="(iii) monotonicity")
     bas = None
+    proof = None
     basin_fraction = None
     if basin_samples > 0:
         try:
-            conditions["basin"], bas = _basin_condition(vehicle, int(basin_samples), region, t_final, seed, model)
-            basin_fraction = bas.fractions["attractor"]
+            conditions["basin"], bas, proof = _basin(vehicle, basin, int(basin_samples), region, t_final, seed, model,
+                                                     basin_resolution)
+            basin_fraction = None if bas is None else bas.fractions["attractor"]
         except Exception as exc:  # noqa: BLE001
             conditions["basin"] = _failed(f"the basin could not be sampled: {type(exc).__name__}: {exc}")
     else:
@@ -462,7 +574,11 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
     passed = bool(judged) and all(c["passed"] for c in judged)
     reasons = [c["reason"] for c in judged if not c["passed"]]
     if passed:
+        by = conditions["basin"].get("decided_by")
+        how = (" (proved)" if by == "proof" else
+               f" (sampled: {conditions['basin']['reason'].split('; decided by sampling')[0]})"
+               if basin != "sample" else " (sampled)")
         reasons = ["all conditions hold: (i) F > 0 below s0, (ii) s0 close to the peak, (iii) F' < 0, "
-                   + ("and the basin" if basin_samples > 0 else "(basin not sampled: basin_samples=0)")]
+                   + ("and the basin" + how if basin_samples > 0 else "(basin not sampled: basin_samples=0)")]
     return CheckReport(passed, conditions, s0, s_lo, s_top, None if s0 is None else s_top - s0, att,
-                       basin_fraction, reasons, model, settings, vehicle, bas)
+                       basin_fraction, reasons, model, settings, vehicle, bas, proof)

@@ -167,3 +167,98 @@ def test_stability_is_reported_on_demand():
     assert rep.stability is stab  # computed once
     assert rep.to_dict()["stability"] == json.loads(json.dumps(stab, allow_nan=False))
     assert "local stability" in str(rep)
+
+
+# ---------------------------------------------------------------- basin="auto" | "proof" | "sample"
+
+
+def _stub_proof(monkeypatch, reach, leave, calls=None, error=None):
+    from types import SimpleNamespace
+
+    import bvtheory.checks as checks
+
+    def fake(vehicle, region, resolution):
+        if calls is not None:
+            calls.append(resolution)
+        if error is not None:
+            raise error
+        return SimpleNamespace(reach=reach, leave=leave, unresolved=1 - reach - leave, wall_time=0.01, n_cells=64,
+                               dt=0.05, target=object(), reason="")
+
+    monkeypatch.setattr(checks, "_prove", fake)
+
+
+def test_auto_basin_passed_by_the_proof(monkeypatch):
+    _stub_proof(monkeypatch, 0.95, 0.01)
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20)
+    b = rep.conditions["basin"]
+    assert rep.passed and b["decided_by"] == "proof" and b["passed"] is True
+    assert (b["reach"], b["leave"]) == (0.95, 0.01) and b["unresolved"] == pytest.approx(0.04)
+    assert b["interval"] == [0.95, 0.99] and "proved" in b["reason"] and "sampled:" in b["reason"]
+    assert rep.basin_fraction == 1.0                  # the sample is reported beside the proof
+    d = rep.to_dict()
+    assert d["basin_decided_by"] == "proof" and d["conditions"]["basin"]["reach"] == 0.95
+    assert "(proved)" in rep.reasons[0]
+    assert_json_safe(rep)
+
+
+def test_auto_basin_failed_by_the_proof_where_the_sample_passes(monkeypatch):
+    _stub_proof(monkeypatch, 0.5, 0.2)                 # at most 80% can reach
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20)
+    b = rep.conditions["basin"]
+    assert not rep.passed and b["decided_by"] == "proof" and b["passed"] is False
+    assert rep.basin_fraction == 1.0 and "at most 80.00%" in rep.reasons[0]
+
+
+def test_auto_basin_straddling_proof_falls_back_to_the_sample(monkeypatch):
+    _stub_proof(monkeypatch, 0.5, 0.05)                # [0.5, 0.95] straddles 0.9
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20)
+    b = rep.conditions["basin"]
+    assert rep.passed and b["decided_by"] == "sample" and b["reach"] == 0.5
+    assert "straddles" in b["reason"] and "decided by sampling" in b["reason"]
+    assert "sampled" in rep.reasons[0] and "straddles" in rep.reasons[0]
+
+
+def test_proof_mode_never_samples(monkeypatch):
+    import bvtheory.basins
+
+    _stub_proof(monkeypatch, 0.5, 0.05)
+    monkeypatch.setattr(bvtheory.basins, "basins", lambda *a, **k: pytest.fail("basin='proof' sampled"))
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin="proof")
+    b = rep.conditions["basin"]
+    assert not rep.passed and b["passed"] is False and b["undecided"] is True and b["decided_by"] == "proof"
+    assert rep.basin_fraction is None and "undecided" in rep.reasons[0] and "open" in str(rep)
+    _stub_proof(monkeypatch, 0.93, 0.0)
+    assert check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin="proof").passed
+
+
+def test_sample_mode_never_proves(monkeypatch):
+    _stub_proof(monkeypatch, 0.0, 1.0, error=AssertionError("basin='sample' ran the proof"))
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin="sample")
+    assert rep.passed and rep.conditions["basin"]["decided_by"] == "sample" and rep.basin_proof is None
+
+
+def test_auto_samples_where_the_proof_does_not_apply(monkeypatch):
+    calls: list = []
+    _stub_proof(monkeypatch, 0.0, 1.0, calls=calls)
+    rep = check(vehicle(bv.linear(s0=4.0)), basin_samples=20, model="continuous")
+    assert rep.passed and rep.conditions["basin"]["decided_by"] == "sample" and not calls
+    assert "two-sensor Euler map only" in rep.conditions["basin"]["reason"]
+    # a stimulus the prover refuses (non-radial): sampled, with the prover's reason
+    _stub_proof(monkeypatch, 0.0, 1.0, error=ValueError("non-radial stimulus"))
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20)
+    assert rep.conditions["basin"]["decided_by"] == "sample" and "non-radial" in rep.conditions["basin"]["reason"]
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin="proof")
+    assert not rep.passed and rep.conditions["basin"]["undecided"] and "non-radial" in rep.reasons[0]
+
+
+def test_basin_samples_0_skips_every_mode(monkeypatch):
+    _stub_proof(monkeypatch, 0.0, 1.0, error=AssertionError("skipped basin ran the proof"))
+    for mode in ("auto", "proof", "sample"):
+        rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=0, basin=mode)
+        assert rep.passed and rep.conditions["basin"]["skipped"]
+
+
+def test_rejects_unknown_basin_mode():
+    with pytest.raises(ValueError, match="`basin`"):
+        check(vehicle(bv.linear(s0=3.5)), basin="guess")
