@@ -1,8 +1,12 @@
-"""The analysis commands of ``bvtheory`` (attractor, check); they register on import.
+"""The analysis commands of ``bvtheory`` (attractor, check, prove-basin, verify-certificate); they
+register on import.
 
 ``bvtheory attractor`` prints where the vehicle comes to rest; ``bvtheory check`` the verdict of
 :func:`bvtheory.check`. Both take the vehicle options of ``bvtheory simulate`` and ``--json``;
 ``--plot FILE`` draws the attractor with sample trajectories (and, for check, the basin map).
+``bvtheory prove-basin`` runs :func:`bvtheory.prove_basin` and writes its certificate;
+``bvtheory verify-certificate`` re-checks one with the independent checker
+(:func:`bvtheory._certificate.verify_certificate`): exit status 0 valid, 1 invalid, 2 unreadable.
 """
 
 from __future__ import annotations
@@ -19,6 +23,20 @@ from .cli import add_vehicle_options, arguments, command, default_start_poses, p
 PLOT_T_FINAL = 30.0
 #: Number of sample trajectories drawn with ``--plot``.
 PLOT_TRAJECTORIES = 8
+#: prove-basin's defaults where the prover cannot be imported (its own defaults are used otherwise).
+PROVE_RESOLUTION = 128
+PROVE_T_MAX = 2.0
+
+
+def _figure_of(out: Any) -> Any:
+    """The figure of what a ``.plot()`` returned (axes, an array or tuple of axes, or a figure)."""
+    if hasattr(out, "savefig"):
+        return out
+    if hasattr(out, "figure"):
+        return out.figure
+    import numpy as np
+
+    return np.ravel(np.asarray(out, dtype=object))[0].figure
 
 
 def _save(fig: Any, path: str) -> Path:
@@ -108,12 +126,15 @@ def cmd_check(args: argparse.Namespace) -> int:
         raise ValueError(f"`--basin-samples` must be >= 0, got {args.basin_samples}")
     veh = vehicle_from_args(args)
     print("bvtheory check: proving (i)-(iii) on F"
-          + (f", integrating {args.basin_samples} start poses for the basin" if args.basin_samples else "")
+          + (f", proving the basin ({args.basin_resolution}^2 cells)" if args.basin_samples and args.basin != "sample"
+             else "")
+          + (f", integrating {args.basin_samples} start poses for the basin"
+             if args.basin_samples and args.basin != "proof" else "")
           + " and the local stability (its first call for a connection structure takes seconds) ...",
           file=sys.stderr)
     t0 = time.perf_counter()
     rep = check(veh, region_half_width=args.region, basin_samples=args.basin_samples, t_final=args.t_final,
-                seed=args.seed, model=args.model)
+                seed=args.seed, model=args.model, basin=args.basin, basin_resolution=args.basin_resolution)
     elapsed = time.perf_counter() - t0
     fig_path = None
     if args.plot:
@@ -151,3 +172,111 @@ def _check_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--t-final", type=float, default=None,
                    help="end time of the basin roll-outs (default: bvtheory.basins.DEFAULT_T_FINAL = 30)")
     p.add_argument("--plot", metavar="FILE", help="draw the attractor, sample trajectories and the basin map")
+    from .checks import BASIN_MODES, PROOF_RESOLUTION
+
+    p.add_argument("--basin", choices=BASIN_MODES, default="auto",
+                   help="how the basin condition is decided: by the proof where it settles it, else by the "
+                        "sample (auto, default); by the proof alone (proof); by the sample alone (sample)")
+    p.add_argument("--basin-resolution", type=int, default=PROOF_RESOLUTION,
+                   help=f"base grid per side of the basin proof (default {PROOF_RESOLUTION})")
+
+
+# --------------------------------------------------------------------------- prove-basin
+
+
+@command("prove-basin", "prove which start poses reach the rest circle and which leave (bv.prove_basin), "
+         "and write the certificate", "bvtheory prove-basin --connection F.json --resolution 96 "
+         "--certificate c.json --plot proof.png --json")
+def cmd_prove_basin(args: argparse.Namespace) -> int:
+    from ._basin_proof import prove_basin
+
+    if args.resolution < 2:
+        raise ValueError(f"`--resolution` must be >= 2, got {args.resolution}")
+    veh = vehicle_from_args(args)
+    print(f"bvtheory prove-basin: enclosing the images of a {args.resolution} x {args.resolution} grid in "
+          "(r, alpha) and labelling it (seconds to minutes) ...", file=sys.stderr)
+    t0 = time.perf_counter()
+    proof = prove_basin(veh, half_width=args.region, resolution=args.resolution, t_max=args.t_max)
+    elapsed = time.perf_counter() - t0
+    cert = None
+    if args.certificate:
+        cert = str(proof.save(args.certificate))
+        wrote(cert)
+        wrote(Path(cert).with_suffix(".npz"))
+    fig_path = None
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        fig_path = str(_save(_figure_of(proof.plot()), args.plot))
+    if args.json:
+        print_json({**proof.to_dict(), "seconds": elapsed, "certificate": cert, "figure": fig_path})
+        return 0
+    print(proof)
+    print(f"  proved: reach {proof.reach:.4f}, leave {proof.leave:.4f}, unresolved {proof.unresolved:.4f} "
+          f"of the start set (square of half-width {args.region:g}, headings within 90 degrees)")
+    if cert:
+        print(f"  certificate: {cert} (re-check with `bvtheory verify-certificate {cert} --all`)")
+    print(f"({elapsed:.2f} s)")
+    return 0
+
+
+@arguments
+def _prove_basin_args(p: argparse.ArgumentParser) -> None:
+    from .sampling import DEFAULT_HALF_WIDTH
+
+    try:
+        from ._basin_proof import DEFAULT_RESOLUTION, DEFAULT_T_MAX
+    except ImportError:  # the prover is not installed: the command then reports that when run
+        DEFAULT_RESOLUTION, DEFAULT_T_MAX = PROVE_RESOLUTION, PROVE_T_MAX
+    res = DEFAULT_RESOLUTION[0] if isinstance(DEFAULT_RESOLUTION, tuple) else DEFAULT_RESOLUTION
+    add_vehicle_options(p)
+    p.add_argument("--resolution", type=int, default=res, help=f"base grid cells per side (default {res})")
+    p.add_argument("--region", type=float, default=DEFAULT_HALF_WIDTH,
+                   help=f"half-width of the start square around the source (default {DEFAULT_HALF_WIDTH:g})")
+    p.add_argument("--t-max", type=float, default=DEFAULT_T_MAX,
+                   help=f"longest time one graph edge spans (default {DEFAULT_T_MAX:g})")
+    p.add_argument("--certificate", metavar="FILE", help="write the certificate to FILE (JSON) and FILE.npz")
+    p.add_argument("--plot", metavar="FILE", help="draw the proved map to FILE")
+
+
+# --------------------------------------------------------------------------- verify-certificate
+
+
+@command("verify-certificate", "re-verify a basin certificate with an independent interval backend "
+         "(python-flint arb); exit status 0 valid, 1 invalid, 2 unreadable",
+         "bvtheory verify-certificate c.json --all --json")
+def cmd_verify_certificate(args: argparse.Namespace) -> int:
+    from ._certificate import read_certificate, verify_certificate
+
+    if args.sample < 0:
+        raise ValueError(f"`--sample` must be >= 0, got {args.sample}")
+    read_certificate(args.file)  # an unreadable file is one error line, before any progress
+    what = "every cell" if args.all else f"a random sample of {args.sample} reach/leave cells"
+    print(f"bvtheory verify-certificate: re-evaluating the enclosures of {what}, the graph, the target and the "
+          "fractions ...", file=sys.stderr)
+    last = [-1]
+
+    def progress(done: int, total: int) -> None:
+        step = int(10 * done / total)
+        if step > last[0] and total >= 50:
+            last[0] = step
+            print(f"  {done}/{total} cells", file=sys.stderr)
+
+    res = verify_certificate(args.file, all_cells=args.all, sample=args.sample, seed=args.seed, progress=progress)
+    if args.json:
+        print_json(res.to_dict())
+    else:
+        print(res)
+    return 0 if res.passed else 1
+
+
+@arguments
+def _verify_args(p: argparse.ArgumentParser) -> None:
+    from ._certificate import DEFAULT_SAMPLE
+
+    p.add_argument("file", metavar="FILE", help="the certificate (JSON; its NPZ beside it)")
+    p.add_argument("--all", action="store_true", help="re-evaluate every cell's enclosure (default: a sample)")
+    p.add_argument("--sample", type=int, default=DEFAULT_SAMPLE,
+                   help=f"reach/leave cells re-evaluated without --all (default {DEFAULT_SAMPLE})")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")

@@ -245,3 +245,35 @@ def test_compile_arb_rationals_and_pi_are_balls():
     assert v.contains(arb(1) / 3 + arb.pi()) and v.rad() < 1e-15
     (w,) = C.compile_arb([x ** 2 - 1], [x])(arb(0, 1))   # x in [-1, 1]: x**2 is never negative
     assert w.lower() >= -1
+
+
+# ---------------------------------------------------------------- bvtheory verify-certificate
+
+
+def _cli(*argv):
+    from bvtheory.cli import main
+
+    return main(list(argv))
+
+
+def test_cli_valid_invalid_unreadable(valid, tmp_path, capsys):
+    path = _write(tmp_path, *valid)
+    assert _cli("verify-certificate", str(path), "--json") == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["passed"] is True and out["checked"]["reach"] == out["cells"]["reach"]
+    meta = copy.deepcopy(valid[0])
+    meta["target"]["q"] = 0.5
+    bad = _write(tmp_path, meta, valid[1], "bad.json")
+    assert _cli("verify-certificate", str(bad)) == 1
+    text = capsys.readouterr().out
+    assert text.startswith(f"certificate {bad}: INVALID") and "[target]" in text
+    assert _cli("verify-certificate", str(tmp_path / "missing.json")) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("bvtheory: error: cannot read the certificate") and "Traceback" not in "".join(err)
+
+
+def test_cli_help_has_an_example(capsys):
+    with pytest.raises(SystemExit):
+        _cli("verify-certificate", "--help")
+    out = capsys.readouterr().out
+    assert "example:" in out and "bvtheory verify-certificate" in out and "--all" in out

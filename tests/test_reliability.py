@@ -47,6 +47,12 @@ def _rbf_file(tmp: Path, **fields: object) -> Path:
     return _file(tmp, json.dumps(data))
 
 
+#: A certificate's JSON with every field but no arrays beside it.
+_CERT_STUB = {"format": "bvtheory-basin-certificate", "version": 1, "vehicle": {}, "model": "two-sensor", "dt": 0.05,
+              "coordinates": "r-alpha", "periodic": [False, True], "domain": {}, "target": None, "start_set": {},
+              "fractions": {}, "arrays": "c.npz", "arrays_sha256": "0"}
+
+
 def _cli(*argv: str, main: Callable[[list[str]], int] = bvtheory_main) -> Callable[[Path], object]:
     """Run a console script's ``main`` in-process; a refused input exits 2 with one line on stderr."""
 
@@ -189,6 +195,16 @@ CASES = [
     Case("file", "learning configuration with an unknown field",
          lambda t: __import__("learn.config", fromlist=["LearnConfig"]).LearnConfig.from_dict({"n_kernel": 7}),
          ValueError, "unknown field"),
+    # ---- basin certificates (bv.verify_certificate, bvtheory verify-certificate)
+    Case("file", "basin certificate that is not JSON", lambda t: bv.verify_certificate(_file(t, "{'format': ")),
+         ValueError, "not JSON"),
+    Case("file", "basin certificate of another format (a proof summary)",
+         lambda t: bv.verify_certificate(_file(t, '{"format": "bvtheory-basin-proof"}')), ValueError, "format"),
+    Case("file", "basin certificate whose NPZ arrays are missing",
+         lambda t: bv.verify_certificate(_file(t, json.dumps(_CERT_STUB))), ValueError,
+         "cannot read the certificate's arrays"),
+    Case("CLI", "`bvtheory verify-certificate` on a missing file", _cli("verify-certificate", "missing.json"),
+         SystemExit, "cannot read"),
 ]
 
 
