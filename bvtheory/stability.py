@@ -51,6 +51,19 @@ Time rescaling shows why simulations need care: near the source x ~ 2/(k a_along
 log-distance grows only like ln t. The stimulus itself saturates in double precision once
 eta r^2 < 1e-16 (r ~ 2e-8 for eta = 0.25), which bounds the tau any simulation can reach (~17).
 
+**Proved local stability** (:func:`prove_local_stability`, ``local_stability(..., proved=True)``).
+For a radial stimulus the rest circle's poses are equivalent by rotation, so the flow reduces
+exactly to (r, alpha) (distance from the source, heading error): on the ray through the pose
+(x_s + r, y_s, alpha + pi), r' = x' and alpha' = theta' - y'/r, built from the model's symbolic
+right-hand side. The rest circle is the equilibrium (r0, 0) of this plane field, and the 3-D
+Jacobian at any rest pose is block triangular in (r, phi, alpha) with eigenvalues
+{0 (along the circle)} and the two of the reduced Jacobian: the normal eigenvalues. In python-flint
+arb ball arithmetic, a Krawczyk test on a small box Z around (r0, 0) proves that Z holds exactly
+one equilibrium, and the interval Jacobian over Z gives trace T < 0 and determinant D > 0, i.e.
+both normal eigenvalues have negative real parts (for a 2 x 2 matrix this is equivalent), with
+enclosures T/2 +- sqrt(T^2/4 - D). Non-radial stimuli (rest sets whose points are not
+equivalent) and s0 = S(source) (nilpotent Jacobian) are not proved by this route.
+
 **The two-sensor model** has no rest pose at all when s0 = S(source) (the sensors cannot both read
 the maximum); its behaviour near the source is not derived here: "undetermined", with the
 continuous-model verdict (the delta -> 0 limit) given among the quantities.
@@ -124,6 +137,9 @@ class LocalStability:
     conditions : dict
         The inequalities behind each verdict, as text.
     model : str
+    proof : dict or None
+        With ``proved=True``: :func:`prove_local_stability`'s result (``"proved"``, enclosures of the
+        rest radius and of the normal eigenvalues, the reason).
     """
 
     verdict: str
@@ -131,6 +147,7 @@ class LocalStability:
     quantities: dict = field(default_factory=dict)
     conditions: dict = field(default_factory=dict)
     model: str = "continuous"
+    proof: dict | None = None
 
     __repr__ = compact_repr
 
@@ -145,8 +162,11 @@ class LocalStability:
 
     def to_dict(self) -> dict:
         """JSON-safe (complex numbers as [re, im], NaN as None)."""
-        return {"verdict": self.verdict, "reason": self.reason, "model": self.model,
-                "quantities": _jsonable(self.quantities), "conditions": dict(self.conditions)}
+        out = {"verdict": self.verdict, "reason": self.reason, "model": self.model,
+               "quantities": _jsonable(self.quantities), "conditions": dict(self.conditions)}
+        if self.proof is not None:
+            out["proof"] = _jsonable(self.proof)
+        return out
 
 
 def source_analysis(vehicle: Vehicle) -> dict:
@@ -215,13 +235,15 @@ def source_analysis(vehicle: Vehicle) -> dict:
     return out
 
 
-def local_stability(vehicle: Vehicle, model: str = "continuous") -> LocalStability:
+def local_stability(vehicle: Vehicle, model: str = "continuous", *, proved: bool = False) -> LocalStability:
     """Does the vehicle settle on its rest set? (Module docstring for the derivation.)
 
     Parameters
     ----------
     vehicle : Vehicle
     model : {"continuous", "two-sensor"}
+    proved : bool
+        Also prove it (:func:`prove_local_stability`): the result's ``proof`` field.
 
     Returns
     -------
@@ -240,6 +262,17 @@ def local_stability(vehicle: Vehicle, model: str = "continuous") -> LocalStabili
     >>> local_stability(bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))).verdict
     'converges'
     """
+    res = _local_stability(vehicle, model)
+    if not proved:
+        return res
+    try:
+        pr = prove_local_stability(vehicle, model)
+    except ValueError as exc:
+        pr = {"proved": False, "reason": str(exc)}
+    return LocalStability(res.verdict, res.reason, res.quantities, res.conditions, res.model, pr)
+
+
+def _local_stability(vehicle: Vehicle, model: str) -> LocalStability:
     _check_vehicle_model(vehicle, model)
     S = vehicle.stimulus
     S0 = S.peak
@@ -285,3 +318,138 @@ def local_stability(vehicle: Vehicle, model: str = "continuous") -> LocalStabili
         verdict, why = "undetermined", "a normal eigenvalue is zero: the linear test is silent"
     return LocalStability(verdict, f"the vehicle stops on S = {s0:.6g} ({rs.kind}, {len(eqs)} component(s)): {why}; "
                           + "; ".join(e.reason for e in eqs), q, CONDITIONS_CURVE, model)
+
+
+# ------------------------------------------------------------------------ the proof
+
+#: Half-widths (relative to max(1, r0)) of the boxes around (r0, 0) tried by the Krawczyk test.
+KRAWCZYK_WIDTHS = (1e-7, 1e-5, 1e-9, 1e-3)
+
+
+def _reduced_field(vehicle: Vehicle, model: str) -> Any:
+    """The flow in (r, alpha) on the ray (x_s + r, y_s, alpha + pi), compiled to arb: f(r, a) ->
+    [r', alpha', dr'/dr, dr'/da, dalpha'/dr, dalpha'/da]."""
+    import sympy as sp
+
+    from ._certificate import compile_arb
+    from .model import STATE
+
+    m = model_of(vehicle, model)
+    r, a = sp.Symbol("r", positive=True), sp.Symbol("alpha", real=True)
+    xs, ys = (sp.Float(float(c)) for c in vehicle.stimulus.source)
+    x, y, th = STATE
+    rhs = [e.xreplace({x: xs + r, y: ys, th: a + sp.pi}) for e in m.rhs]
+    g = [rhs[0], rhs[2] - rhs[1] / r]   # r' = x'; alpha' = theta' - phi', phi' = y'/r on the ray
+    jac = [sp.diff(e, v) for e in g for v in (r, a)]
+    f = compile_arb([*g, *jac], (r, a, *m.params))
+    return f
+
+
+def prove_local_stability(vehicle: Vehicle, model: str = "continuous") -> dict:
+    """Prove that the rest circle facing the source is locally attracting (module docstring).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Radial stimulus; F with a + to - zero s0 < S(source).
+    model : {"continuous", "two-sensor"}
+
+    Returns
+    -------
+    dict
+        ``proved`` (bool), ``radius`` [lo, hi] (the one rest radius in the Krawczyk box),
+        ``normal_eigenvalues`` [[re_lo, re_hi, im_lo, im_hi], ...] (two enclosures), ``trace`` and
+        ``determinant`` [lo, hi], ``method``, ``hypotheses``, ``reason``.
+
+    Raises
+    ------
+    ValueError
+        Non-radial stimulus, no zero crossing, or s0 = S(source) (not provable by linearisation).
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=2.0), delta=0.2, d=0.1)
+    >>> pr = prove_local_stability(veh)          # -|grad G| = -1 and -(delta/d)|grad G| = -2
+    >>> pr["proved"], [round(v[0], 4) for v in pr["normal_eigenvalues"]]
+    (True, [-2.0, -1.0])
+    """
+    from flint import arb, ctx
+
+    from ._certificate import PRECISION
+
+    _check_vehicle_model(vehicle, model)
+    S = vehicle.stimulus
+    if not S.is_radial:
+        raise ValueError("the proof of local stability needs a radial stimulus (the rest circle's points are then "
+                         "equivalent); for other stimuli it is not implemented")
+    s0 = zero_crossing(vehicle.connection, 0.0, S.peak)
+    if s0 is None:
+        raise ValueError("F has no + to - zero crossing on [0, S(source)]: no rest set facing the source")
+    if abs(s0 - S.peak) <= PEAK_RTOL * max(abs(S.peak), 1e-300):
+        raise ValueError("s0 = S(source): the Jacobian at the source is nilpotent; linearisation proves nothing "
+                         "(see local_stability's near-source analysis)")
+    from .attractor import attractor
+
+    att = attractor(vehicle, model)
+    if att.radius is None:
+        raise ValueError(f"no rest circle in the {model} model: {att.reason}")
+    r0 = float(att.radius)
+    f = _reduced_field(vehicle, model)
+    hyps = [f"{model} model (a flow; eq. 1 or eqs. 2-3), radial stimulus (checked numerically by "
+            "Stimulus.is_radial), rest circle facing the source", "python-flint arb ball arithmetic "
+            f"({PRECISION}-bit midpoints; FLINT's proved error bounds for exp, sin, cos, sqrt, atan2, erf)"]
+    with ctx.workprec(PRECISION):
+        params = [arb(float(p)) for p in vehicle.params]
+        for w in KRAWCZYK_WIDTHS:
+            h = w * max(1.0, r0)
+            Z = (arb(r0, h), arb(0.0, h))
+            v = f(arb(r0), arb(0.0), *params)
+            JZ = f(*Z, *params)[2:]
+            if not all(x.is_finite() for x in (*v, *JZ)):
+                continue
+            Jm = np.array([[float(x.mid()) for x in v[2:4]], [float(x.mid()) for x in v[4:6]]])
+            try:
+                Y = np.linalg.inv(Jm)
+            except np.linalg.LinAlgError:
+                continue
+            Ya = [[arb(float(Y[i, j])) for j in range(2)] for i in range(2)]
+            J = [[JZ[0], JZ[1]], [JZ[2], JZ[3]]]
+            d = (Z[0] - r0, Z[1])
+            K = []
+            for i in range(2):
+                k = (arb(r0), arb(0.0))[i] - (Ya[i][0] * v[0] + Ya[i][1] * v[1])
+                for j in range(2):
+                    mij = (1 if i == j else 0) - (Ya[i][0] * J[0][j] + Ya[i][1] * J[1][j])
+                    k += mij * d[j]
+                K.append(k)
+            inside = all(K[i].lower() > Z[i].lower() and K[i].upper() < Z[i].upper() for i in range(2))
+            if not inside:
+                continue
+            T = J[0][0] + J[1][1]
+            D = J[0][0] * J[1][1] - J[0][1] * J[1][0]
+            disc = T * T / 4 - D
+            half = T / 2
+            if disc > 0:
+                root = disc.sqrt()
+                eig = [[half - root, half - root, arb(0), arb(0)], [half + root, half + root, arb(0), arb(0)]]
+            elif disc < 0:
+                root = (-disc).sqrt()
+                eig = [[half, half, -root, -root], [half, half, root, root]]
+            else:
+                root = disc.nonnegative_part().sqrt()
+                eig = [[half - root, half + root, -root, root], [half - root, half + root, -root, root]]
+            enc = [[float(e[0].lower()), float(e[1].upper()), float(e[2].lower()), float(e[3].upper())] for e in eig]
+            ok = bool(T < 0) and bool(D > 0)
+            rad = [float(K[0].lower()), float(K[0].upper())]
+            reason = (f"Krawczyk: exactly one rest radius in [{rad[0]:.12g}, {rad[1]:.12g}] (box half-width {h:.1g}); "
+                      f"over it trace in [{float(T.lower()):.6g}, {float(T.upper()):.6g}], determinant in "
+                      f"[{float(D.lower()):.6g}, {float(D.upper()):.6g}]: "
+                      + ("both normal eigenvalues have Re < 0 (proved): the rest circle attracts"
+                         if ok else "Re < 0 is not proved"))
+            return {"proved": ok, "radius": rad, "normal_eigenvalues": enc,
+                    "trace": [float(T.lower()), float(T.upper())], "determinant": [float(D.lower()), float(D.upper())],
+                    "method": "reduced (r, alpha) field, Krawczyk test and interval Jacobian in arb",
+                    "model": model, "hypotheses": hyps, "reason": reason}
+    return {"proved": False, "model": model, "hypotheses": hyps, "method": "Krawczyk test in arb",
+            "reason": f"the Krawczyk test failed on every box around r0 = {r0:.12g} (widths {KRAWCZYK_WIDTHS})"}

@@ -177,3 +177,43 @@ def test_validation():
         bv.local_stability(veh, "discrete")
     with pytest.raises(ValueError, match="`verdict`"):
         bv.LocalStability("maybe", "")
+
+
+# ---------------------------------------------------------------- proved local stability (arb)
+
+
+def test_proved_normal_eigenvalues_contain_the_closed_form():
+    from bvtheory.stability import prove_local_stability
+
+    # inverse-square, F = 2 - s: r0 = 2, |grad G| = 2 k eta r0 s0^2 / g0 = 1; eigenvalues -1, -(delta/d) = -2
+    veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=2.0), delta=0.2, d=0.1)
+    pr = prove_local_stability(veh)
+    assert pr["proved"] and pr["radius"][0] <= 2.0 <= pr["radius"][1]
+    (a, b, *_), (c, e, *_) = pr["normal_eigenvalues"]
+    assert a <= -2.0 <= b and c <= -1.0 <= e and b - a < 1e-5 and e - c < 1e-5
+    assert pr["trace"][1] < 0 < pr["determinant"][0]
+
+
+def test_proved_two_sensor_eigenvalues_contain_the_numeric_ones():
+    from bvtheory.equilibria import equilibria
+    from bvtheory.stability import prove_local_stability
+
+    veh = bv.Vehicle(bv.inverse_distance(), bv.linear(s0=3.0), delta=0.2, d=0.05)
+    pr = prove_local_stability(veh, "two-sensor")
+    numeric = np.sort(next(e for e in equilibria(veh, "two-sensor") if e.facing == "source").normal_eigenvalues.real)
+    assert pr["proved"]
+    for (lo, hi, *_), v in zip(pr["normal_eigenvalues"], numeric):
+        assert lo - 1e-9 <= v <= hi + 1e-9
+
+
+def test_proof_is_attached_on_request_and_refuses_what_it_cannot_prove():
+    from bvtheory.stability import prove_local_stability
+
+    veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
+    assert "proof" not in bv.local_stability(veh).to_dict()
+    d = bv.local_stability(veh, proved=True).to_dict()
+    assert d["proof"]["proved"] is True and "Krawczyk" in d["proof"]["reason"]
+    with pytest.raises(ValueError, match="nilpotent"):
+        prove_local_stability(bv.Vehicle(bv.inverse_square(), bv.linear(s0=4.0)))
+    with pytest.raises(ValueError, match="radial"):
+        prove_local_stability(bv.Vehicle(bv.Stimulus.from_expr("4/(1 + 0.25*(x**2 + 2*y**2))"), bv.linear(3.0)))
