@@ -43,6 +43,7 @@ _LAZY = {
     "basins": "basins", "Basins": "basins",
     "check": "checks", "CheckReport": "checks",
     "SensorNoise": "noise",
+    "prove_basin": "_basin_proof", "BasinProof": "_basin_proof",
 }
 
 

@@ -186,3 +186,81 @@ def basins(bas: Any, ax: Any = None, *, attractor_set: bool = True, marker_size:
     ax.set_title(f"end states of {bas.n} start poses ({bas.model}, t_final = {bas.t_final:g})")
     ax.legend(loc="upper right", fontsize=7)
     return ax
+
+
+#: Colours of proved basin labels (:class:`bvtheory.BasinProof`).
+PROOF_COLOURS = {"reach": "tab:green", "leave": "tab:red", "unresolved": "0.75"}
+
+
+def basin_proof(proof: Any, axes: Any = None, *, trajectories: int = 8, seed: int = 0) -> Any:
+    """A proved basin map: the cells in (r, alpha) and the start square in the plane coloured by
+    proved label (reach green, leave red, unresolved grey), the rest circle, and a few simulated
+    trajectories. Returns the two axes.
+
+    Parameters
+    ----------
+    proof : BasinProof
+    axes : pair of matplotlib axes, optional
+    trajectories : int
+        Simulated start poses drawn (from the paper's start set, ``seed``).
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Rectangle
+
+    from ._reduced import to_reduced
+    from .integrate import simulate
+    from .sampling import sample_start_poses
+
+    if axes is None:
+        _axes(None)  # selects a usable backend
+        _, axes = plt.subplots(1, 2, figsize=(11.0, 5.0))
+    ax1, ax2 = axes
+    names = np.array(["unresolved", "reach", "leave"])
+    cols = [PROOF_COLOURS[names[v]] for v in proof.label]
+    rects = [Rectangle((lo[1], lo[0]), hi[1] - lo[1], hi[0] - lo[0]) for lo, hi in zip(proof.lo, proof.hi)]
+    ax1.add_collection(PatchCollection(rects, facecolor=cols, edgecolor="none"))
+    ax1.set_xlim(-np.pi, np.pi)
+    ax1.set_ylim(0, proof.r_max)
+    ax1.set_xlabel("heading error alpha (rad)")
+    ax1.set_ylabel("distance r from the source")
+    if proof.target is not None:
+        ax1.axhline(proof.target.z_star[0], color="darkgreen", lw=0.8)
+    for s in (-proof.heading_spread, proof.heading_spread):
+        ax1.axvline(s, color="k", lw=0.6, ls=":")
+    fr = proof.fractions
+    ax1.set_title(", ".join(f"{k} {v:.1%}" for k, v in fr.items()), fontsize=9)
+    # the plane: classify a grid of positions facing the source (alpha = 0) and a few headings
+    h = proof.half_width
+    src = proof.vehicle.stimulus.source
+    g = np.linspace(-h, h, 161)
+    xx, yy = np.meshgrid(g + src[0], g + src[1])
+    face = np.arctan2(src[1] - yy, src[0] - xx)
+    lab = proof.classify(np.column_stack([xx.ravel(), yy.ravel(), face.ravel()]))
+    code = np.select([lab == "reach", lab == "leave"], [1, 2], 0).reshape(xx.shape)
+    from matplotlib.colors import ListedColormap
+
+    ax2.pcolormesh(xx, yy, code, cmap=ListedColormap([PROOF_COLOURS[n] for n in names]), vmin=-0.5, vmax=2.5,
+                   shading="auto")
+    if proof.target is not None:
+        phi = np.linspace(0, 2 * np.pi, 200)
+        rs = proof.target.z_star[0]
+        ax2.plot(src[0] + rs * np.cos(phi), src[1] + rs * np.sin(phi), color="darkgreen", lw=1.2, label="rest circle")
+    if trajectories:
+        p0 = sample_start_poses(seed, int(trajectories), half_width=h, source=src, spread=proof.heading_spread)
+        traj = simulate(proof.vehicle, p0, 30.0, dt=proof.dt)
+        lab0 = proof.classify(p0)
+        for i in range(p0.shape[0]):
+            ax2.plot(traj.poses[i, :, 0], traj.poses[i, :, 1], lw=0.8, color="k")
+            ax2.plot(*p0[i, :2], "o", ms=3, color=PROOF_COLOURS[lab0[i]], mec="k")
+        z = to_reduced(traj.poses, src)
+        for i in range(min(p0.shape[0], 8)):
+            ax1.plot(z[i, :, 1], z[i, :, 0], lw=0.6, color="k")
+    mark_sources(ax2, proof.vehicle.stimulus.sources)
+    ax2.set_xlim(src[0] - h, src[0] + h)
+    ax2.set_ylim(src[1] - h, src[1] + h)
+    ax2.set_aspect("equal")
+    ax2.set_xlabel("x")
+    ax2.set_ylabel("y")
+    ax2.set_title("proved labels of positions facing the source", fontsize=9)
+    return axes

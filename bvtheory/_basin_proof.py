@@ -1,0 +1,978 @@
+r"""Proved basins of attraction of the two-sensor vehicle's Euler map (set-oriented, interval).
+
+:func:`prove_basin` covers the domain D = [0, r_max] x [-pi, pi) of the exact reduced map
+(r, alpha) -> (r', alpha') (:mod:`bvtheory._reduced`; alpha periodic) by cells and proves, cell by
+cell, one of
+
+* **reach**: every orbit from the cell enters N without ever leaving D; in N it stays and
+  converges to the rest circle (z*), so the vehicle comes to rest on the rest circle;
+* **leave**: every orbit from the cell leaves D (r > r_max) within finitely many steps;
+* **unresolved**: neither proved.
+
+The argument (docs/proofs.md has the long form):
+
+1. **Target N.** z* = (r*, 0) with r* the two-sensor rest radius (Newton on the map). In the real
+   Jordan basis T of Df(z*), N = {z : |T^-1 (z - z*)|_inf <= rho}. With B the bounding box of N,
+   q = sup_B ||T^-1 Df T||_inf < 1 and |T^-1 (f(z*) - z*)|_inf <= (1 - q) rho, both in interval
+   arithmetic, f maps N into itself and is a contraction there (mean-value theorem on the convex
+   N, then Banach). rho is the largest that passes (bisection).
+2. **Cell images.** For each cell X, k Euler steps (k chosen per cell, 1 <= k <= k_max) are
+   enclosed step by step: E_j = F(E_{j-1}) (the plain interval image) intersected with the
+   mean-value form f^j(c) + [Df(E_{j-1})] ... [Df(E_0)] (X - c), c the centre of X. The chain
+   of interval Jacobians is sound because every iterate of X lies in the E_j. Where an atan2 met
+   its branch cut (a step may pass over the source) the map jumps by 2 pi in alpha, so the
+   mean-value form is dropped from there on and only the plain image is used. After every inner
+   step: "stays in D" (r_hi <= r_max), "entered N", "entirely outside D" are checked. k stops at
+   the first of these, or before the image grows beyond ``max_growth`` cell widths.
+3. **Graph.** Successors of a cell: every cell meeting its image (alpha modulo 2 pi), and an
+   explicit *outside* node if the image may have r > r_max (images are never clipped).
+4. **Labels,** propagated backwards with the all-successors rule in O(V + E): a cell is reach
+   when it stays in D and every successor is reach (or lies inside N); leave when every
+   successor is outside or leave. Ranks (edges along the longest path to N / outside) prove
+   that no orbit stays in the unresolved-free part forever: transience is proved, not assumed.
+5. **Refinement.** Base cells with an unresolved leaf are subdivided (2 x 2, then 4 x 4) and the
+   labels recomputed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import _ivnp as iv
+from ._io import atomic_write_json
+from ._reduced import StepMap, map_params, reduced_map, to_reduced
+from ._repr import compact_repr
+from .integrate import PAPER_DT
+from .sampling import DEFAULT_HALF_WIDTH, HEADING_SPREAD
+from .vehicle import Vehicle
+
+#: Labels as stored in the certificate (``label`` array).
+UNRESOLVED, REACH, LEAVE = 0, 1, 2
+LABELS = {UNRESOLVED: "unresolved", REACH: "reach", LEAVE: "leave"}
+#: Default base grid (r cells, alpha cells).
+DEFAULT_RESOLUTION = (128, 128)
+#: Default longest time spanned by one graph edge: 40 Euler steps of dt = 0.05.
+DEFAULT_T_MAX = 2.0
+#: A k-step image may grow to this many widths of its cell (per coordinate) before k stops
+#: growing: larger images meet many cells and rarely resolve.
+DEFAULT_MAX_GROWTH = 3.0
+#: Subdivisions of unresolved base cells, in order (2 = 2 x 2 leaves, then 4 = 4 x 4).
+DEFAULT_REFINE = (2, 4)
+#: Sub-boxes per side over which the target's Jacobian bound q is taken.
+TARGET_SPLIT = 12
+#: Radii rho tried per pass (two passes: a coarse geometric grid, then between its last success
+#: and the next); the largest that passes is kept.
+TARGET_CANDIDATES = 24
+#: Largest accepted contraction bound q: a margin below 1 so that an independent re-check with a
+#: different backend (and different rounding) confirms q < 1 too.
+TARGET_Q_MAX = 0.995
+#: Aspect ratios tried for the second column of T (the target's box shape in the Jordan basis).
+TARGET_ASPECTS = tuple(2.0**e for e in range(-2, 3))
+#: Relative slack of index arithmetic when cells meeting an image are looked up: a cell that
+#: only touches the image within this fraction of a cell width is counted as meeting it (more
+#: successors: conservative for both reach and leave).
+LOOKUP_EPS = 1e-7
+#: Cells processed per batch in the interval evaluation (bounds memory; cache-friendly).
+BATCH = 8192
+
+
+# ------------------------------------------------------------------------ the interval map
+
+
+@dataclass(eq=False)
+class _IntervalMap:
+    """The reduced map's interval programs and its parameters as exact point intervals."""
+
+    fmap: StepMap
+    params: np.ndarray
+
+    def __post_init__(self) -> None:
+        flat = [e for row in self.fmap.jacobian for e in row]
+        ins = [*self.fmap.state, *self.fmap.params]
+        self.prog_f = iv.compile(list(self.fmap.exprs), ins)
+        self.prog_fj = iv.compile([*self.fmap.exprs, *flat], ins)
+        self.dim = len(self.fmap.state)
+
+    def _ins(self, lo: np.ndarray, hi: np.ndarray) -> tuple[list, list]:
+        n = lo.shape[0]
+        ps = [np.full(n, v) for v in self.params]
+        return [*lo.T, *ps], [*hi.T, *ps]
+
+    def image(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Plain interval image of boxes (n, dim): (lo, hi, met_cut)."""
+        out, cut = self.prog_f(*self._ins(lo, hi))
+        return np.column_stack([o[0] for o in out]), np.column_stack([o[1] for o in out]), cut
+
+    def image_jac(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Image and interval Jacobian: (lo, hi (n, dim), jlo, jhi (n, dim, dim), met_cut)."""
+        out, cut = self.prog_fj(*self._ins(lo, hi))
+        d = self.dim
+        ilo = np.column_stack([o[0] for o in out[:d]])
+        ihi = np.column_stack([o[1] for o in out[:d]])
+        jlo = np.stack([o[0] for o in out[d:]], axis=-1).reshape(-1, d, d)
+        jhi = np.stack([o[1] for o in out[d:]], axis=-1).reshape(-1, d, d)
+        return ilo, ihi, jlo, jhi, cut
+
+
+def _imatmul(alo: np.ndarray, ahi: np.ndarray, blo: np.ndarray, bhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batched interval matrix product (n, a, b) x (n, b, c) with outward rounding."""
+    n, na, nb = alo.shape
+    nc = blo.shape[2]
+    lo = np.empty((n, na, nc))
+    hi = np.empty((n, na, nc))
+    for i in range(na):
+        for j in range(nc):
+            acc = iv.mul((alo[:, i, 0], ahi[:, i, 0]), (blo[:, 0, j], bhi[:, 0, j]))
+            for k in range(1, nb):
+                acc = iv.add(acc, iv.mul((alo[:, i, k], ahi[:, i, k]), (blo[:, k, j], bhi[:, k, j])))
+            lo[:, i, j], hi[:, i, j] = acc
+    return lo, hi
+
+
+def _imatvec(alo: np.ndarray, ahi: np.ndarray, vlo: np.ndarray, vhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batched interval matrix-vector product (n, a, b) x (n, b)."""
+    lo, hi = _imatmul(alo, ahi, vlo[:, :, None], vhi[:, :, None])
+    return lo[:, :, 0], hi[:, :, 0]
+
+
+# ------------------------------------------------------------------------ the target N
+
+
+@dataclass(frozen=True)
+class Target:
+    """A proved trapping, contracting neighbourhood N = {|T_inv (z - z*)|_inf <= rho} of z*."""
+
+    z_star: np.ndarray
+    T: np.ndarray
+    T_inv: np.ndarray
+    rho: float
+    q: float
+    offset: float
+    eigenvalues: tuple
+
+    def to_dict(self) -> dict:
+        return {"kind": "trapping-norm-box", "z_star": [float(v) for v in self.z_star],
+                "T": self.T.tolist(), "T_inv": self.T_inv.tolist(), "rho": float(self.rho),
+                "q": float(self.q), "offset": float(self.offset),
+                "eigenvalues": [[float(np.real(e)), float(np.imag(e))] for e in self.eigenvalues]}
+
+    def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
+        tlo, thi = _t_enclosure(self.T_inv)
+        ext = iv.up(np.maximum(np.abs(tlo), np.abs(thi)).sum(axis=1) * self.rho)
+        ext = iv.up(ext)
+        return iv.down(self.z_star - ext), iv.up(self.z_star + ext)
+
+    def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Whether each box (n, 2) lies in N (alpha shifted by the nearest multiple of 2 pi)."""
+        lo, hi = _near_zero_alpha(lo, hi)
+        dlo, dhi = iv.down(lo - self.z_star), iv.up(hi - self.z_star)
+        n = lo.shape[0]
+        P = np.broadcast_to(self.T_inv, (n, 2, 2))
+        wlo, whi = _imatvec(P, P, dlo, dhi)
+        with np.errstate(invalid="ignore"):
+            return np.all((wlo >= -self.rho) & (whi <= self.rho), axis=1)
+
+
+def _near_zero_alpha(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shift alpha intervals by the multiple m of 2 pi that brings their centre nearest 0
+    (outward rounded with an interval 2 pi)."""
+    with np.errstate(invalid="ignore"):
+        m = np.round(np.nan_to_num(0.5 * (lo[:, 1] + hi[:, 1])) / (2 * math.pi))
+    lo, hi = lo.copy(), hi.copy()
+    s_lo = np.where(m >= 0, m * iv.TWO_PI_LO, m * iv.TWO_PI_HI)  # m * 2pi in [s_lo, s_hi]
+    s_hi = np.where(m >= 0, m * iv.TWO_PI_HI, m * iv.TWO_PI_LO)
+    shift = m != 0
+    lo[:, 1] = np.where(shift, iv.down(lo[:, 1] - iv.up(s_hi)), lo[:, 1])
+    hi[:, 1] = np.where(shift, iv.up(hi[:, 1] - iv.down(s_lo)), hi[:, 1])
+    return lo, hi
+
+
+def _t_enclosure(T_inv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """An interval matrix containing the exact inverse of the float matrix T_inv (adj / det)."""
+    a, b, c, d = (np.array([v]) for v in T_inv.ravel())
+    det = iv.sub(iv.mul((a, a), (d, d)), iv.mul((b, b), (c, c)))
+    inv = iv.recip(det)
+    ent = [iv.mul((d, d), inv), iv.neg(iv.mul((b, b), inv)), iv.neg(iv.mul((c, c), inv)), iv.mul((a, a), inv)]
+    lo = np.array([e[0][0] for e in ent]).reshape(2, 2)
+    hi = np.array([e[1][0] for e in ent]).reshape(2, 2)
+    return lo, hi
+
+
+def _fixed_point(fmap: StepMap, params: np.ndarray, r0: float) -> float:
+    """Newton on r -> r'(r, 0) - r (alpha = 0 is invariant: the rest heading faces the source)."""
+    r = float(r0)
+    for _ in range(30):
+        z = np.array([[r, 0.0]])
+        g = fmap(z, params)[0, 0] - r
+        dg = fmap.jac(z, params)[0, 0, 0] - 1.0
+        if not np.isfinite(g) or dg == 0:
+            break
+        step = g / dg
+        r -= step
+        if abs(step) < 1e-15 * max(r, 1.0):
+            break
+    return r
+
+
+def _jordan_basis(J: np.ndarray) -> tuple[np.ndarray, tuple]:
+    ev, V = np.linalg.eig(J)
+    if np.iscomplexobj(ev) and abs(ev[0].imag) > 1e-12 * max(abs(ev[0]), 1e-300):
+        u = V[:, 0]
+        T = np.column_stack([u.real, u.imag])
+    else:
+        ev = ev.real
+        V = V.real
+        T = V if abs(np.linalg.det(V)) > 1e-8 else np.eye(2)
+    T = T / np.max(np.abs(T), axis=0, keepdims=True)
+    return T, tuple(complex(e) for e in np.atleast_1d(ev))
+
+
+def _check_target(imap: _IntervalMap, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.ndarray,
+                  r_max: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """For each radius in ``rhos``: (proved, q) for N(T_inv, rho), and the offset
+    |T_inv (f(z*) - z*)|_inf, all in interval arithmetic (see the module doc). q is the largest
+    bound over a :data:`TARGET_SPLIT`^2 cover of N's bounding box by sub-boxes."""
+    rhos = np.atleast_1d(np.asarray(rhos, float))
+    tlo, thi = _t_enclosure(T_inv)
+    ext = iv.up(iv.up(np.maximum(np.abs(tlo), np.abs(thi)).sum(axis=1))[None, :] * rhos[:, None])  # (m, 2)
+    blo, bhi = iv.down(z_star - ext), iv.up(z_star + ext)
+    inside = (blo[:, 0] > 0) & (bhi[:, 0] < r_max) & (blo[:, 1] > -math.pi / 2) & (bhi[:, 1] < math.pi / 2)
+    m = TARGET_SPLIT
+    t = np.arange(m + 1) / m
+    er = blo[:, :1] + (bhi[:, :1] - blo[:, :1]) * t  # (nr, m + 1)
+    ea = blo[:, 1:] + (bhi[:, 1:] - blo[:, 1:]) * t
+    er[:, 0], er[:, -1], ea[:, 0], ea[:, -1] = blo[:, 0], bhi[:, 0], blo[:, 1], bhi[:, 1]
+    gi2, gj2 = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+    gi, gj = gi2.ravel(), gj2.ravel()
+    lo = np.stack([er[:, gi], ea[:, gj]], axis=-1).reshape(-1, 2)
+    hi = np.stack([er[:, gi + 1], ea[:, gj + 1]], axis=-1).reshape(-1, 2)
+    _, _, jlo, jhi, cut = imap.image_jac(lo, hi)
+    n = lo.shape[0]
+    P = np.broadcast_to(T_inv, (n, 2, 2))
+    Tl, Th = np.broadcast_to(tlo, (n, 2, 2)), np.broadcast_to(thi, (n, 2, 2))
+    with np.errstate(invalid="ignore"):
+        mlo, mhi = _imatmul(*_imatmul(P, P, jlo, jhi), Tl, Th)
+        mag = np.maximum(np.abs(mlo), np.abs(mhi))
+        qb = np.max(iv.up(iv.up(mag[:, :, 0] + mag[:, :, 1])), axis=1)
+    qb = np.where(cut | ~np.isfinite(qb), np.inf, qb).reshape(len(rhos), -1)
+    q = np.max(qb, axis=1)
+    flo, fhi, _ = imap.image(z_star[None, :], z_star[None, :])
+    dlo, dhi = iv.down(flo - z_star), iv.up(fhi - z_star)
+    wlo, whi = _imatvec(T_inv[None], T_inv[None], dlo, dhi)
+    off = float(np.max(np.maximum(np.abs(wlo), np.abs(whi))))
+    ok = inside & (q <= TARGET_Q_MAX) & (off <= iv.down(iv.down(1.0 - q) * rhos))
+    return ok, q, off
+
+
+def prove_target(imap: _IntervalMap, r_star: float, r_max: float) -> tuple[Target | None, str]:
+    """The largest proved N around the rest fixed point, or (None, reason)."""
+    fmap = imap.fmap
+    r = _fixed_point(fmap, imap.params, r_star)
+    if not (np.isfinite(r) and 0 < r < r_max):
+        return None, f"Newton on the map did not find the rest fixed point near r = {r_star:.6g}"
+    z = np.array([r, 0.0])
+    J = fmap.jac(z[None], imap.params)[0]
+    T0, ev = _jordan_basis(J)
+    if max(abs(e) for e in ev) >= 1:
+        return None, (f"the rest fixed point r* = {r:.6g} is not attracting for the map: eigenvalues "
+                      f"{', '.join(f'{e:.4g}' for e in ev)}")
+    best: Target | None = None
+    best_area = 0.0
+    for aspect in TARGET_ASPECTS:
+        T = T0 * np.array([1.0, aspect])
+        T_inv = np.linalg.inv(T)
+        grid = np.geomspace(1e-4, r, TARGET_CANDIDATES)
+        ok, q, off = _check_target(imap, z, T_inv, grid, r_max)
+        if not ok[0]:
+            continue
+        i = int(np.flatnonzero(ok)[-1])
+        if i + 1 < len(grid):  # one finer pass between the last radius that passed and the next
+            fine = np.geomspace(grid[i], grid[i + 1], TARGET_CANDIDATES)
+            ok2, q2, off2 = _check_target(imap, z, T_inv, fine, r_max)
+            j = int(np.flatnonzero(ok2)[-1]) if ok2.any() else -1
+            rho, qq = (fine[j], q2[j]) if j >= 0 else (grid[i], q[i])
+        else:
+            rho, qq = grid[i], q[i]
+        tlo, thi = _t_enclosure(T_inv)
+        area = abs(np.linalg.det(0.5 * (tlo + thi))) * rho**2
+        if area > best_area:
+            best_area = area
+            best = Target(z, 0.5 * (tlo + thi), T_inv, float(rho), float(qq), off, ev)
+    if best is None:
+        return None, (f"no trapping box around the rest fixed point r* = {r:.6g} could be proved "
+                      f"(eigenvalues {', '.join(f'{e:.4g}' for e in ev)}; the interval Jacobian bound "
+                      f"q is not below {TARGET_Q_MAX} on any box in the Jordan basis)")
+    return best, ""
+
+
+# ------------------------------------------------------------------------ multi-step images
+
+
+@dataclass
+class _Images:
+    k: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    stays: np.ndarray
+    finite: np.ndarray
+
+
+def _push(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_max: float,
+          target: Target | None, max_growth: float) -> _Images:
+    """k-step enclosures of the cells (n, 2), in batches."""
+    n = lo.shape[0]
+    out = _Images(np.ones(n, np.int32), np.full((n, 2), -np.inf), np.full((n, 2), np.inf),
+                  np.zeros(n, bool), np.zeros(n, bool))
+    for s in range(0, n, BATCH):
+        sl = slice(s, min(n, s + BATCH))
+        r = _push_batch(imap, lo[sl], hi[sl], k_max=k_max, r_max=r_max, target=target, max_growth=max_growth)
+        out.k[sl], out.lo[sl], out.hi[sl], out.stays[sl], out.finite[sl] = r.k, r.lo, r.hi, r.stays, r.finite
+    return out
+
+
+def _point_matmul(alo: np.ndarray, ahi: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Interval matrix (n, a, b) times point matrix (n, b, c)."""
+    return _imatmul(alo, ahi, P, P)
+
+
+def _inverse_enclosure(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Interval enclosure of the exact inverse of float matrices A (n, d, d), d = 2 or 3, by
+    cofactors over an interval determinant; ``ok`` (n,) is False where the determinant may be 0."""
+    n, d, _ = A.shape
+    P = [[(A[:, i, j], A[:, i, j]) for j in range(d)] for i in range(d)]
+
+    def det2(a: Any, b: Any, c: Any, e: Any) -> iv.Pair:
+        return iv.sub(iv.mul(a, e), iv.mul(b, c))
+
+    cof: list[list[Any]]
+    if d == 2:
+        cof = [[P[1][1], iv.neg(P[1][0])], [iv.neg(P[0][1]), P[0][0]]]
+        det = det2(P[0][0], P[0][1], P[1][0], P[1][1])
+    else:
+        cof = [[None] * 3 for _ in range(3)]
+        for i in range(3):
+            for j in range(3):
+                rows = [r for r in range(3) if r != i]
+                cols = [c for c in range(3) if c != j]
+                m = det2(P[rows[0]][cols[0]], P[rows[0]][cols[1]], P[rows[1]][cols[0]], P[rows[1]][cols[1]])
+                cof[i][j] = m if (i + j) % 2 == 0 else iv.neg(m)
+        det = iv.mul(P[0][0], cof[0][0])
+        det = iv.add(det, iv.mul(P[0][1], cof[0][1]))
+        det = iv.add(det, iv.mul(P[0][2], cof[0][2]))
+    with np.errstate(invalid="ignore"):
+        ok = ~((det[0] <= 0) & (det[1] >= 0)) & np.isfinite(det[0]) & np.isfinite(det[1])
+    inv = iv.recip(det)
+    lo = np.empty((n, d, d))
+    hi = np.empty((n, d, d))
+    for i in range(d):
+        for j in range(d):
+            e = iv.mul(cof[j][i], inv)  # inverse = adjugate (transposed cofactors) / det
+            lo[:, i, j], hi[:, i, j] = e
+    return lo, hi, ok
+
+
+def _push_batch(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_max: float,
+                target: Target | None, max_growth: float, record: list | None = None) -> _Images:
+    """k-step enclosures of one batch of cells by Lohner's method (the mean-value form carried
+    in a moving frame: iterate j is enclosed as {c_j + A_j u : u in R_j}, with A_j the midpoint of
+    the interval Jacobian product, so the enclosure follows the linearised deformation instead of
+    wrapping it in boxes), intersected at every step with the plain interval image."""
+    n, dim = lo.shape
+    width = hi - lo
+    res = _Images(np.ones(n, np.int32), np.full((n, dim), -np.inf), np.full((n, dim), np.inf),
+                  np.zeros(n, bool), np.zeros(n, bool))
+    act = np.arange(n)
+    Elo, Ehi = lo.copy(), hi.copy()
+    c = 0.5 * (lo + hi)
+    A = np.broadcast_to(np.eye(dim), (n, dim, dim)).copy()
+    Rlo, Rhi = iv.down(lo - c), iv.up(hi - c)
+    broken = np.zeros(n, bool)
+    for j in range(1, k_max + 1):
+        Plo, Phi, jlo, jhi, cut1 = imap.image_jac(Elo, Ehi)
+        Fclo, Fchi, cut2 = imap.image(c, c)
+        broken = broken | cut1 | cut2
+        Blo, Bhi = _point_matmul(jlo, jhi, A)
+        with np.errstate(invalid="ignore", over="ignore"):
+            An = 0.5 * (Blo + Bhi)
+            An = np.where(np.isfinite(An), An, np.eye(dim))
+            Ailo, Aihi, ok = _inverse_enclosure(An)
+            cn = 0.5 * (Fclo + Fchi)
+            cn = np.where(np.isfinite(cn), cn, 0.0)
+            broken = broken | ~ok
+            # R_j = [A_j^-1] ([f(c)] - c_j) + ([A_j^-1] [B]) R_{j-1}
+            u1 = _imatvec(Ailo, Aihi, iv.down(Fclo - cn), iv.up(Fchi - cn))
+            G = _imatmul(Ailo, Aihi, Blo, Bhi)
+            u2 = _imatvec(*G, Rlo, Rhi)
+            Rlo, Rhi = iv.add(u1, u2)
+            # box of c_j + A_j R_j
+            Llo, Lhi = _imatvec(An, An, Rlo, Rhi)
+            Llo, Lhi = iv.down(Llo + cn), iv.up(Lhi + cn)
+            use = (~broken)[:, None] & np.isfinite(Llo) & np.isfinite(Lhi)
+            nlo = np.where(use, np.maximum(Plo, Llo), Plo)
+            nhi = np.where(use, np.minimum(Phi, Lhi), Phi)
+        nlo[:, 0] = np.maximum(nlo[:, 0], 0.0)  # r >= 0 for every true iterate
+        if record is not None:  # for the soundness tests: every inner enclosure
+            record.append((act.copy(), nlo.copy(), nhi.copy()))
+        with np.errstate(invalid="ignore"):
+            finite = np.all(np.isfinite(nlo) & np.isfinite(nhi) & (nlo <= nhi), axis=1)
+            exits = ~finite | (nhi[:, 0] > r_max)
+            w = (nhi - nlo) / width[act]
+            grown = ~(np.max(w, axis=1) <= max_growth) | ((nhi[:, -1] - nlo[:, -1]) >= 2 * math.pi)
+        inN = target.contains(nlo, nhi) & finite & ~exits if target is not None else np.zeros(len(act), bool)
+        stop_here = inN | (exits & finite) | ((j == k_max) & finite)
+        stop_prev = (grown | ~finite) & ~stop_here & (j > 1)
+        stop_here |= (grown | ~finite) & (j == 1)
+        idx = act[stop_here]
+        res.k[idx] = j
+        res.lo[idx], res.hi[idx] = nlo[stop_here], nhi[stop_here]
+        res.stays[idx] = ~exits[stop_here]
+        res.finite[idx] = finite[stop_here]
+        idx = act[stop_prev]  # these stop with the previous step's image
+        res.k[idx] = j - 1
+        res.lo[idx], res.hi[idx] = Elo[stop_prev], Ehi[stop_prev]
+        res.stays[idx] = True
+        res.finite[idx] = True
+        keep = ~(stop_here | stop_prev)
+        if not np.any(keep):
+            break
+        act = act[keep]
+        Elo, Ehi = nlo[keep], nhi[keep]
+        c, A = cn[keep], An[keep]
+        Rlo, Rhi = Rlo[keep], Rhi[keep]
+        broken = broken[keep]
+    return res
+
+
+# ------------------------------------------------------------------------ the cell complex
+
+
+@dataclass
+class _Grid:
+    """Uniform base grid (nr x na) over D; base cell b may be split into s_b x s_b leaves."""
+
+    nr: int
+    na: int
+    r_max: float
+    split: np.ndarray  # (nr * na,) int
+
+    def __post_init__(self) -> None:
+        self.r_edges = np.linspace(0.0, self.r_max, self.nr + 1)
+        self.a_edges = np.linspace(-math.pi, math.pi, self.na + 1)
+        # the last alpha edge a hair above pi, so that the cells cover the whole circle
+        self.a_edges[-1] = math.nextafter(math.pi, math.inf)
+        self.a_edges[0] = -math.pi
+        self.start = np.concatenate([[0], np.cumsum(self.split**2)])
+        self.hr = self.r_max / self.nr
+        self.ha = 2 * math.pi / self.na
+
+    @property
+    def n_leaves(self) -> int:
+        return int(self.start[-1])
+
+    def leaves(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(lo (n, 2), hi (n, 2), base (n,)) of every leaf cell, in leaf order."""
+        nb = self.nr * self.na
+        base = np.repeat(np.arange(nb), self.split**2)
+        s = self.split[base]
+        local = np.arange(self.n_leaves) - self.start[base]
+        qi, qj = local // s, local % s
+        bi, bj = base // self.na, base % self.na
+        r0, r1 = self.r_edges[bi], self.r_edges[bi + 1]
+        a0, a1 = self.a_edges[bj], self.a_edges[bj + 1]
+        rl = np.where(qi == 0, r0, r0 + (r1 - r0) * qi / s)
+        rh = np.where(qi == s - 1, r1, r0 + (r1 - r0) * (qi + 1) / s)
+        al = np.where(qj == 0, a0, a0 + (a1 - a0) * qj / s)
+        ah = np.where(qj == s - 1, a1, a0 + (a1 - a0) * (qj + 1) / s)
+        return np.column_stack([rl, al]), np.column_stack([rh, ah]), base
+
+    def locate(self, z: np.ndarray) -> np.ndarray:
+        """Leaf index of each (r, alpha) point (..., 2), alpha wrapped into [-pi, pi); -1 if r is
+        outside [0, r_max]."""
+        r = z[..., 0]
+        a = np.mod(z[..., 1] + math.pi, 2 * math.pi) - math.pi
+        ok = (r >= 0) & (r <= self.r_max) & np.isfinite(a)
+        bi = np.clip(np.floor(np.where(ok, r, 0) / self.hr).astype(int), 0, self.nr - 1)
+        bj = np.clip(np.floor((np.where(ok, a, 0) + math.pi) / self.ha).astype(int), 0, self.na - 1)
+        # floating-point guard: move to the neighbouring base cell if the point is outside
+        bi = np.where(r < self.r_edges[bi], bi - 1, np.where(r > self.r_edges[np.minimum(bi + 1, self.nr)], bi + 1, bi))
+        bj = np.where(a < self.a_edges[bj], bj - 1, np.where(a > self.a_edges[np.minimum(bj + 1, self.na)], bj + 1, bj))
+        bi, bj = np.clip(bi, 0, self.nr - 1), np.clip(bj, 0, self.na - 1)
+        b = bi * self.na + bj
+        s = self.split[b]
+        r0, a0 = self.r_edges[bi], self.a_edges[bj]
+        qi = np.clip(np.floor((r - r0) / (self.hr / s)).astype(int), 0, s - 1)
+        qj = np.clip(np.floor((a - a0) / (self.ha / s)).astype(int), 0, s - 1)
+        leaf = self.start[b] + qi * s + qj
+        return np.where(ok, leaf, -1)
+
+    def successors(self, ilo: np.ndarray, ihi: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Edges (src, dst) from every leaf whose image (n, 2) is ``valid`` to every leaf meeting
+        the image (alpha modulo 2 pi; r clipped to [0, r_max] for the lookup only: the outside
+        part is handled by the caller)."""
+        src0 = np.flatnonzero(valid)
+        rl = np.maximum(ilo[src0, 0], 0.0) / self.hr
+        rh = np.minimum(ihi[src0, 0], self.r_max) / self.hr
+        i0 = np.clip(np.floor(rl - LOOKUP_EPS).astype(np.int64), 0, self.nr - 1)
+        i1 = np.clip(np.floor(rh + LOOKUP_EPS).astype(np.int64), 0, self.nr - 1)
+        al = (ilo[src0, 1] + math.pi) / self.ha
+        ah = (ihi[src0, 1] + math.pi) / self.ha
+        full = (ah - al) >= self.na - 2 * LOOKUP_EPS - 1e-9
+        j0 = np.floor(al - LOOKUP_EPS).astype(np.int64)
+        j1 = np.floor(ah + LOOKUP_EPS).astype(np.int64)
+        j0 = np.where(full, 0, j0)
+        j1 = np.where(full, self.na - 1, np.minimum(j1, j0 + self.na - 1))
+        ni, nj = i1 - i0 + 1, j1 - j0 + 1
+        cnt = ni * nj
+        tot = int(cnt.sum())
+        pair_src = np.repeat(np.arange(len(src0)), cnt)
+        off = np.arange(tot) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        I = i0[pair_src] + off // nj[pair_src]
+        Ju = j0[pair_src] + off % nj[pair_src]  # unrolled alpha index
+        J = np.mod(Ju, self.na)
+        b = I * self.na + J
+        s = self.split[b]
+        # leaves inside split base cells: keep those meeting the image (in unrolled index units)
+        single = s == 1
+        e_src = [src0[pair_src[single]]]
+        e_dst = [self.start[b[single]]]
+        for sv in np.unique(s[~single]):
+            sel = np.flatnonzero(s == sv)
+            ps = pair_src[sel]
+            for qi in range(sv):
+                rlo_q, rhi_q = I[sel] + qi / sv, I[sel] + (qi + 1) / sv
+                mr = (rlo_q <= rh[ps] + LOOKUP_EPS) & (rhi_q >= rl[ps] - LOOKUP_EPS)
+                for qj in range(sv):
+                    alo_q, ahi_q = Ju[sel] + qj / sv, Ju[sel] + (qj + 1) / sv
+                    ma = full[ps] | ((alo_q <= ah[ps] + LOOKUP_EPS) & (ahi_q >= al[ps] - LOOKUP_EPS))
+                    m = mr & ma
+                    e_src.append(src0[ps[m]])
+                    e_dst.append(self.start[b[sel[m]]] + qi * sv + qj)
+        src = np.concatenate(e_src)
+        dst = np.concatenate(e_dst)
+        key = np.unique(src.astype(np.int64) * self.n_leaves + dst)
+        return key // self.n_leaves, key % self.n_leaves
+
+
+def _propagate(n: int, src: np.ndarray, dst: np.ndarray, base: np.ndarray, candidate: np.ndarray,
+               good0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """All-successors backward propagation in O(V + E).
+
+    ``base``: cells labelled with rank 0; ``good0``: further cells that count as good successors
+    without a label of their own (cells inside N); ``candidate``: cells that may be labelled
+    (their successor lists are complete). A candidate is labelled once *every* successor is good,
+    with rank 1 + the largest rank among its successors (the round in which it is labelled).
+    Returns (labelled (n,) bool, rank (n,) int32, -1 where not labelled)."""
+    rank = np.full(n, -1, np.int32)
+    rank[base] = 0
+    labelled = base.copy()
+    good = base | good0
+    active = candidate & ~good
+    e = active[src] & ~good[dst]
+    s, d = src[e], dst[e]
+    pending = np.bincount(s, minlength=n)
+    order = np.argsort(d, kind="stable")
+    s_sorted = s[order]
+    ptr = np.searchsorted(d[order], np.arange(n + 1))
+    newly = np.flatnonzero(active & (pending == 0))
+    t = 1
+    while newly.size:
+        labelled[newly] = True
+        rank[newly] = t
+        starts, cnt = ptr[newly], ptr[newly + 1] - ptr[newly]
+        tot = int(cnt.sum())
+        idx = np.repeat(starts - (np.cumsum(cnt) - cnt), cnt) + np.arange(tot)
+        preds = s_sorted[idx]
+        pending -= np.bincount(preds, minlength=n)
+        cand = np.unique(preds)
+        newly = cand[active[cand] & ~labelled[cand] & (pending[cand] == 0)]
+        t += 1
+    return labelled, rank
+
+
+# ------------------------------------------------------------------------ start-set measure
+
+
+def disc_square_area(r: np.ndarray, h: float) -> np.ndarray:
+    """Area of the disc of radius r (centred) inside the square [-h, h]^2 (closed form)."""
+    r = np.asarray(r, float)
+    rc = np.clip(r, 0.0, h * math.sqrt(2))
+    inner = np.pi * rc**2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        seg = rc**2 * np.arccos(np.clip(h / np.maximum(rc, 1e-300), -1, 1)) - h * np.sqrt(np.maximum(rc**2 - h**2, 0))
+    a = np.where(rc <= h, inner, inner - 4 * seg)
+    return np.where(r >= h * math.sqrt(2), 4 * h * h, a)
+
+
+def start_measure(lo: np.ndarray, hi: np.ndarray, half_width: float, spread: float) -> np.ndarray:
+    """Start-set probability of each (r, alpha) cell: uniform position in the square of
+    half-width ``half_width`` about the source, alpha uniform on [-spread, spread]."""
+    h = float(half_width)
+    pr = (disc_square_area(hi[:, 0], h) - disc_square_area(lo[:, 0], h)) / (4 * h * h)
+    if spread == 0:
+        pa = ((lo[:, 1] <= 0) & (hi[:, 1] > 0)).astype(float)
+    else:
+        pa = np.clip(np.minimum(hi[:, 1], spread) - np.maximum(lo[:, 1], -spread), 0, None) / (2 * spread)
+    return np.maximum(pr, 0.0) * pa
+
+
+# ------------------------------------------------------------------------ the result
+
+
+@dataclass(frozen=True, eq=False)
+class BasinProof:
+    """Result of :func:`prove_basin`: proved reach / leave / unresolved cells and fractions.
+
+    Attributes
+    ----------
+    reach, leave, unresolved : float
+        Start-set fractions (the uniform density of :func:`bvtheory.basins`) of the cells proved
+        reach, proved leave and neither; they sum to 1.
+    lo, hi : ndarray (n, 2)
+        The cells (r, alpha).
+    label : ndarray of int8 (n,)
+        0 unresolved, 1 reach, 2 leave.
+    k, image_lo, image_hi, stays, rank : the certificate arrays (see docs/proofs.md).
+    target : Target or None
+        The proved neighbourhood N of the rest point (None: nothing to reach).
+    hypotheses : tuple of str
+        What the proof assumes (model, time step, region, rounding).
+    reason : str
+        Why there is no target, if there is none; else "".
+    wall_time : float
+        Seconds.
+    """
+
+    vehicle: Vehicle = field(repr=False)
+    reach: float
+    leave: float
+    unresolved: float
+    lo: np.ndarray = field(repr=False)
+    hi: np.ndarray = field(repr=False)
+    label: np.ndarray = field(repr=False)
+    k: np.ndarray = field(repr=False)
+    image_lo: np.ndarray = field(repr=False)
+    image_hi: np.ndarray = field(repr=False)
+    stays: np.ndarray = field(repr=False)
+    rank: np.ndarray = field(repr=False)
+    measure: np.ndarray = field(repr=False)
+    target: Target | None = field(repr=False)
+    grid: Any = field(repr=False)
+    r_max: float = 10.0
+    half_width: float = DEFAULT_HALF_WIDTH
+    heading_spread: float = HEADING_SPREAD
+    dt: float = PAPER_DT
+    resolution: tuple = DEFAULT_RESOLUTION
+    k_max: int = 40
+    model: str = "two-sensor"
+    coordinates: str = "r-alpha"
+    hypotheses: tuple = field(default=(), repr=False)
+    reason: str = ""
+    wall_time: float = 0.0
+    stats: dict = field(default_factory=dict, repr=False)
+
+    __repr__ = compact_repr
+
+    @property
+    def n_cells(self) -> int:
+        return int(self.label.size)
+
+    @property
+    def fractions(self) -> dict[str, float]:
+        return {"reach": self.reach, "leave": self.leave, "unresolved": self.unresolved}
+
+    def __str__(self) -> str:
+        t = "no target" if self.target is None else f"N: rho = {self.target.rho:.3g}, q = {self.target.q:.4f}"
+        return (f"BasinProof({self.coordinates}, {self.n_cells} cells, {t}): reach {self.reach:.4f}, "
+                f"leave {self.leave:.4f}, unresolved {self.unresolved:.4f} ({self.wall_time:.2f} s)")
+
+    def classify(self, poses: Any) -> np.ndarray:
+        """Labels "reach", "leave" or "unresolved" of poses (m, 3) (or one pose (3,)), by the
+        cell that holds each; a pose outside the analysed domain is "unresolved"."""
+        p = np.asarray(poses, float)
+        if p.ndim not in (1, 2) or p.shape[-1] != 3:
+            raise ValueError(f"`poses` must have shape (m, 3) or (3,), got {p.shape}")
+        z = to_reduced(np.atleast_2d(p), self.vehicle.stimulus.source)
+        leaf = self.grid.locate(z)
+        names = np.array(["unresolved", "reach", "leave"])
+        out = np.where(leaf >= 0, names[self.label[np.maximum(leaf, 0)]], "unresolved")
+        return out if p.ndim == 2 else out[0]
+
+    def to_dict(self) -> dict:
+        """JSON-safe summary (no cell arrays; see :meth:`save` for the certificate)."""
+        return {"format": "bvtheory-basin-proof", "vehicle": self.vehicle.to_dict(), "model": self.model,
+                "dt": self.dt, "coordinates": self.coordinates, "resolution": list(self.resolution),
+                "k_max": self.k_max, "r_max": self.r_max, "n_cells": self.n_cells,
+                "start_set": {"half_width": self.half_width, "heading_spread": self.heading_spread},
+                "fractions": self.fractions,
+                "target": None if self.target is None else self.target.to_dict(),
+                "reason": self.reason, "hypotheses": list(self.hypotheses), "wall_time": self.wall_time,
+                "stats": self.stats}
+
+    def save(self, path: str | Path) -> Path:
+        """Write the certificate: ``path`` (JSON) and ``path`` with suffix ``.npz`` (arrays)."""
+        p = Path(path)
+        npz = p.with_suffix(".npz")
+        npz.parent.mkdir(parents=True, exist_ok=True)
+        with open(npz, "wb") as fh:
+            np.savez_compressed(fh, lo=self.lo, hi=self.hi, k=self.k.astype(np.int32),
+                                image_lo=self.image_lo, image_hi=self.image_hi, stays=self.stays.astype(bool),
+                                label=self.label.astype(np.int8), rank=self.rank.astype(np.int32))
+        digest = hashlib.sha256(npz.read_bytes()).hexdigest()
+        dim = self.lo.shape[1]
+        data = {"format": "bvtheory-basin-certificate", "version": 1, "vehicle": self.vehicle.to_dict(),
+                "model": self.model, "dt": self.dt, "coordinates": self.coordinates,
+                "periodic": [False, True] if dim == 2 else [False, False, True],
+                "domain": {"lo": [0.0, -math.pi], "hi": [self.r_max, math.pi]},
+                "target": None if self.target is None else self.target.to_dict(),
+                "start_set": {"half_width": self.half_width, "heading_spread": self.heading_spread},
+                "fractions": self.fractions, "hypotheses": list(self.hypotheses),
+                "resolution": list(self.resolution), "k_max": self.k_max, "reason": self.reason,
+                "arrays": npz.name, "arrays_sha256": digest}
+        atomic_write_json(p, data)
+        return p
+
+    def plot(self, axes: Any = None, *, trajectories: int = 8, seed: int = 0) -> Any:
+        """The proved map in (r, alpha) and in the plane; see :func:`bvtheory.plot.basin_proof`."""
+        from .plot import basin_proof
+
+        return basin_proof(self, axes=axes, trajectories=trajectories, seed=seed)
+
+
+def load_certificate_arrays(path: str | Path) -> tuple[dict, dict[str, np.ndarray]]:
+    """(JSON dict, arrays) of a saved certificate (no verification: that is the checker's job)."""
+    p = Path(path)
+    data = json.loads(p.read_text())
+    with np.load(p.with_name(data["arrays"])) as z:
+        arrays = {k: z[k] for k in z.files}
+    return data, arrays
+
+
+# ------------------------------------------------------------------------ the prover
+
+
+def _validate(vehicle: Any, half_width: Any, heading_spread: Any, resolution: Any, t_max: Any, dt: Any,
+              model: Any, r_max: Any, max_growth: Any, refine: Any, left_factor: float) -> tuple:
+    if not isinstance(vehicle, Vehicle):
+        raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
+    if model != "two-sensor":
+        raise ValueError(f"`model` must be 'two-sensor' (the Euler map of eqs. 2-3), got {model!r}; the "
+                         "continuous model is a flow, see docs/proofs.md")
+
+    def num(name: str, v: Any, lo: float = 0.0, hi: float = math.inf, closed: bool = False) -> float:
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise TypeError(f"`{name}` must be a number, got {v!r}")
+        v = float(v)
+        if not math.isfinite(v) or not ((lo <= v if closed else lo < v) and v <= hi):
+            raise ValueError(f"`{name}` must be a finite number in {'[' if closed else '('}{lo:g}, {hi:g}], got {v!r}")
+        return v
+
+    half_width = num("half_width", half_width)
+    heading_spread = num("heading_spread", heading_spread, 0.0, math.pi, closed=True)
+    dt = num("dt", dt)
+    t_max = num("t_max", t_max)
+    k_max = max(1, int(round(t_max / dt)))
+    r_max = left_factor * half_width if r_max is None else num("r_max", r_max)
+    if r_max < half_width * math.sqrt(2):
+        raise ValueError(f"`r_max` = {r_max:g} must cover the start square's corners (>= sqrt(2) * half_width = "
+                         f"{half_width * math.sqrt(2):.6g})")
+    max_growth = num("max_growth", max_growth)
+    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
+        resolution = (int(resolution), int(resolution))
+    try:
+        nr, na = (int(v) for v in resolution)
+    except (TypeError, ValueError):
+        raise TypeError(f"`resolution` must be an int or a pair (n_r, n_alpha), got {resolution!r}") from None
+    if nr < 4 or na < 8 or nr > 4096 or na > 4096:
+        raise ValueError(f"`resolution` must have 4 <= n_r <= 4096 and 8 <= n_alpha <= 4096, got {resolution!r}")
+    try:
+        refine = tuple(int(s) for s in refine)
+    except TypeError:
+        raise TypeError(f"`refine` must be a sequence of subdivisions like (2, 4), got {refine!r}") from None
+    if any(s < 2 or s > 8 for s in refine) or list(refine) != sorted(set(refine)):
+        raise ValueError(f"`refine` must be increasing subdivisions in 2..8, got {refine!r}")
+    return half_width, heading_spread, dt, k_max, r_max, max_growth, (nr, na), refine
+
+
+def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, heading_spread: float = HEADING_SPREAD,
+                resolution: Any = DEFAULT_RESOLUTION, t_max: float = DEFAULT_T_MAX, model: str = "two-sensor",
+                dt: float = PAPER_DT, r_max: float | None = None, max_growth: float = DEFAULT_MAX_GROWTH,
+                refine: Any = DEFAULT_REFINE) -> BasinProof:
+    """Prove which start poses reach the rest circle and which leave (see the module doc).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        A radial stimulus (the (r, alpha) map); other stimuli are not handled yet (ValueError).
+    half_width, heading_spread : float
+        The start set whose fractions are reported: positions uniform in the square of this
+        half-width about the source, headings within ``heading_spread`` of the source direction
+        (as :func:`bvtheory.basins` samples).
+    resolution : int or (int, int)
+        Base grid cells in r and alpha.
+    t_max : float
+        Longest time one graph edge spans: k_max = t_max / dt Euler steps.
+    model : {"two-sensor"}
+        The Euler map of eqs. 2-3 with step ``dt`` (the paper's dt = 0.05).
+    r_max : float, optional
+        Outer radius of D; default ``bvtheory.basins.LEFT_FACTOR * half_width`` (the line
+        :func:`bvtheory.basins` calls "left").
+    max_growth : float
+        k stops growing before a cell's image exceeds this many of its widths.
+    refine : sequence of int
+        Subdivisions of base cells with unresolved leaves, applied in turn.
+
+    Returns
+    -------
+    BasinProof
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
+    >>> pr = bv.prove_basin(veh, resolution=32, refine=())
+    >>> round(pr.reach + pr.leave + pr.unresolved, 12)
+    1.0
+    """
+    from .basins import LEFT_FACTOR
+
+    t0 = time.perf_counter()
+    half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine = _validate(
+        vehicle, half_width, heading_spread, resolution, t_max, dt, model, r_max, max_growth, refine, LEFT_FACTOR)
+    if not vehicle.stimulus.is_radial:
+        raise ValueError("`vehicle` has a non-radial stimulus: the (r, alpha) proof needs a radial one "
+                         "(the pose form is not implemented)")
+    vehicle.stimulus.check_region(r_max)
+    fmap = reduced_map(vehicle)
+    imap = _IntervalMap(fmap, map_params(vehicle, dt))
+    target, reason = _find_target(vehicle, imap, r_max)
+    grid = _Grid(res[0], res[1], r_max, np.ones(res[0] * res[1], np.int64))
+    lo, hi, base = grid.leaves()
+    stats: dict[str, Any] = {"levels": []}
+    pushed = np.ones(lo.shape[0], bool)
+    t1 = time.perf_counter()
+    imgs = _push(imap, lo, hi, k_max=k_max, r_max=r_max, target=target, max_growth=max_growth)
+    levels = (1, *refine)
+    for level, s in enumerate(levels):
+        label, rank, info = _label(grid, lo, hi, imgs, target, r_max)
+        meas = start_measure(lo, hi, half_width, heading_spread)
+        unres = float(meas[label == UNRESOLVED].sum())
+        stats["levels"].append({"split": s, "cells": int(lo.shape[0]), "pushed": int(pushed.sum()),
+                                "time": time.perf_counter() - t1, "unresolved": unres,
+                                "mean_k": float(imgs.k.mean()), **info})
+        if level + 1 == len(levels):
+            break
+        bad = np.zeros(grid.nr * grid.na, bool)
+        bad[base[label == UNRESOLVED]] = True
+        bad &= grid.split < levels[level + 1]
+        if not bad.any():
+            break
+        t1 = time.perf_counter()
+        split = grid.split.copy()
+        split[bad] = levels[level + 1]
+        new = _Grid(res[0], res[1], r_max, split)
+        nlo, nhi, nbase = new.leaves()
+        local = np.arange(nlo.shape[0]) - new.start[nbase]
+        same = grid.split[nbase] == new.split[nbase]
+        old = (grid.start[nbase] + local)[same]
+        pushed = ~same
+        fresh = _push(imap, nlo[pushed], nhi[pushed], k_max=k_max, r_max=r_max, target=target,
+                      max_growth=max_growth)
+        imgs = _merge(imgs, old, same, fresh)
+        grid, lo, hi, base = new, nlo, nhi, nbase
+    k, ilo, ihi, stays = imgs.k, imgs.lo, imgs.hi, imgs.stays
+    fr = _fractions(meas, label)
+    hyps = _hypotheses(vehicle, dt, r_max, target)
+    return BasinProof(vehicle, fr["reach"], fr["leave"], fr["unresolved"], lo, hi, label, k, ilo, ihi, stays, rank,
+                      meas, target, grid, r_max, half_width, heading_spread, dt, res, k_max, "two-sensor", "r-alpha",
+                      tuple(hyps), reason, time.perf_counter() - t0, stats)
+
+
+def _find_target(vehicle: Vehicle, imap: _IntervalMap, r_max: float) -> tuple[Target | None, str]:
+    from .attractor import attractor
+
+    att = attractor(vehicle, "two-sensor")
+    if att.kind != "curve" or att.radius is None:
+        return None, f"no rest circle to reach ({att.reason}); only 'leave' can be proved"
+    target, why = prove_target(imap, float(att.radius), r_max)
+    if target is None:
+        return None, why + "; only 'leave' can be proved"
+    return target, ""
+
+
+def _merge(imgs: _Images, old: np.ndarray, same: np.ndarray, fresh: _Images) -> _Images:
+    """Images of a refined grid: the unchanged leaves' from ``imgs`` (indices ``old``), the rest
+    from ``fresh``."""
+    n = same.size
+    out = _Images(np.empty(n, np.int32), np.empty((n, 2)), np.empty((n, 2)), np.empty(n, bool), np.empty(n, bool))
+    for name in ("k", "lo", "hi", "stays", "finite"):
+        a = getattr(out, name)
+        a[same] = getattr(imgs, name)[old]
+        a[~same] = getattr(fresh, name)
+    return out
+
+
+def _label(grid: _Grid, lo: np.ndarray, hi: np.ndarray, imgs: _Images, target: Target | None,
+           r_max: float) -> tuple:
+    n = lo.shape[0]
+    ilo, ihi, stays, finite = imgs.lo, imgs.hi, imgs.stays, imgs.finite
+    src, dst = grid.successors(ilo, ihi, finite)
+    with np.errstate(invalid="ignore"):
+        meets_out = ~finite | (ihi[:, 0] > r_max)
+        all_out = finite & (ilo[:, 0] > r_max)
+    label = np.zeros(n, np.int8)
+    rank = np.full(n, -1, np.int32)
+    info: dict[str, Any] = {"edges": int(src.size)}
+    if target is not None:
+        in_n_img = target.contains(ilo, ihi) & finite & stays & ~meets_out
+        cover = target.contains(lo, hi)
+        cand = finite & stays & ~meets_out
+        reach, rr = _propagate(n, src, dst, in_n_img, cand, cover & ~in_n_img)
+        label[reach] = REACH
+        rank[reach] = rr[reach]
+        info["cells_in_target"] = int(cover.sum())
+    # leave: the image is outside, or every cell it meets is leave
+    cand = finite & ~all_out & (label == UNRESOLVED)
+    leave, lr = _propagate(n, src, dst, all_out, cand, np.zeros(n, bool))
+    leave &= label == UNRESOLVED
+    label[leave] = LEAVE
+    rank[leave] = lr[leave]
+    return label, rank, info
+
+
+def _fractions(meas: np.ndarray, label: np.ndarray) -> dict[str, float]:
+    total = math.fsum(meas)
+    fr = {name: math.fsum(meas[label == code]) / total for code, name in LABELS.items()}
+    big = max(fr, key=lambda k: fr[k])
+    for _ in range(8):
+        s = fr["reach"] + fr["leave"] + fr["unresolved"]
+        if s == 1.0:
+            break
+        fr[big] += 1.0 - s
+    return fr
+
+
+def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | None) -> list[str]:
+    h = [f"Model: the two-sensor model (eqs. 2-3) advanced by the explicit Euler method with dt = {dt!r}, "
+         "in exact real arithmetic with the float64 values of every parameter; proved for this map, not for "
+         "the floating-point simulation (which rounds) nor for the continuous-time flow.",
+         "Radial stimulus: the Euler step depends on the pose only through (r, alpha); the reduced map is "
+         "derived symbolically from bvtheory.model (bvtheory._reduced) and equals the 3-D roll-out to round-off.",
+         f"Domain D = [0, {r_max!r}] x [-pi, pi) in (r, alpha), alpha periodic; 'leave' means r > {r_max!r}.",
+         "Rounding: + - * / sqrt are IEEE 754 correctly rounded (round-to-nearest) and widened by one ulp; "
+         "exp, sin, cos, atan2, pow, tanh, erf from glibc/SciPy are assumed accurate to a relative 2^-40 "
+         "(plus 2^-1022 absolute): glibc's error bounds are measured, not proven.",
+         "Alpha enclosures hold modulo 2 pi (atan2 across its branch cut is evaluated on (0, 2 pi))."]
+    if target is not None:
+        h.append(f"Target N = {{|T_inv (z - z*)|_inf <= rho}}, z* = ({target.z_star[0]!r}, 0), rho = {target.rho!r}: "
+                 f"sup over N's bounding box of ||T_inv Df T||_inf <= q = {target.q!r} < 1 and "
+                 f"|T_inv (f(z*) - z*)|_inf <= (1 - q) rho, so f(N) is inside N and f contracts N to one fixed "
+                 "point, the rest pose facing the source.")
+    return h

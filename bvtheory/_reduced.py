@@ -1,0 +1,186 @@
+r"""The two-sensor vehicle's Euler step as an exact map of (r, alpha), derived from the model.
+
+For a radial stimulus S(|x - x_s|) the two-sensor model (eqs. 2-3) is invariant under rotations
+about the source, so one Euler step depends on the pose only through
+
+* r, the distance of the sensor midpoint from the source, and
+* alpha = theta - atan2(-(y - y_s), -(x - x_s)) (mod 2 pi), the heading error (0 = facing the
+  source).
+
+:func:`reduced_map` builds (r, alpha) -> (r', alpha') from the symbolic model of
+:mod:`bvtheory.model` by sympy, not by hand: it substitutes the pose (x_s + r, y_s, alpha + pi)
+(on the x axis to the right of the source, heading alpha + pi, so that alpha = 0 faces the source)
+into the model's right-hand side, takes one Euler step
+
+.. math:: (x', y', \theta') = (x, y, \theta) + dt\,\mathrm{rhs}(x, y, \theta),
+
+and converts back with r' = sqrt(X^2 + Y^2), (X, Y) = (x' - x_s, y' - y_s), and
+
+.. math:: \alpha' = \theta' - \pi - \operatorname{atan2}(Y, X)
+
+which equals theta' - atan2(-Y, -X) modulo 2 pi (atan2(-Y, -X) = atan2(Y, X) + pi mod 2 pi). This
+form is chosen because (X, Y) is close to (r, 0) after one step, far from atan2's branch cut on
+the negative X axis; the cut is met only when a step carries the vehicle over the source. The
+result is ``alpha' = alpha + dt*omega - atan2(Y, X)``: **not wrapped**, so alpha' is a smooth
+function of (r, alpha) wherever (X, Y) stays off the cut, and 2 pi-periodic in alpha.
+
+The parameters (dt, delta, d and the connection's parameters) stay sympy symbols: numeric values
+enter only at evaluation, so sympy never folds two float constants into a rounded third one and
+the interval evaluation (:mod:`bvtheory._ivnp`) encloses exactly the map the float evaluation
+computes with round-to-nearest.
+
+:func:`pose_map` is the same one Euler step on the full pose (x, y, theta), for non-radial stimuli.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+from .expressions import numpy_modules
+from .model import STATE, model_of
+from .vehicle import Vehicle
+
+R = sp.Symbol("r", nonnegative=True)
+ALPHA = sp.Symbol("alpha", real=True)
+DT = sp.Symbol("dt", positive=True)
+
+
+@dataclass(frozen=True, eq=False)
+class StepMap:
+    """One Euler step as sympy expressions, with the Jacobian, and a NumPy evaluator.
+
+    Attributes
+    ----------
+    state : tuple of sympy.Symbol
+        (r, alpha) for the reduced map, (x, y, theta) for the pose map.
+    exprs : tuple of sympy.Expr
+        The next state, one expression per state variable, in ``state`` and ``params``.
+    params : tuple of sympy.Symbol
+        (dt, delta, d, *connection parameters).
+    periodic : tuple of bool
+        Per state variable: 2 pi-periodic (alpha, theta).
+    """
+
+    state: tuple[sp.Symbol, ...]
+    exprs: tuple[sp.Expr, ...]
+    params: tuple[sp.Symbol, ...]
+    periodic: tuple[bool, ...]
+
+    @functools.cached_property
+    def jacobian(self) -> tuple[tuple[sp.Expr, ...], ...]:
+        """d next / d state as nested tuples (row i = component i)."""
+        return tuple(tuple(sp.diff(e, s) for s in self.state) for e in self.exprs)
+
+    @functools.cached_property
+    def _np(self) -> Callable:
+        mods = numpy_modules(*self.exprs)
+        return sp.lambdify((*self.state, *self.params), list(self.exprs), mods, cse=True)
+
+    @functools.cached_property
+    def _np_jac(self) -> Callable:
+        flat = [e for row in self.jacobian for e in row]
+        mods = numpy_modules(*flat)
+        return sp.lambdify((*self.state, *self.params), flat, mods, cse=True)
+
+    def __call__(self, z: np.ndarray, params: np.ndarray) -> np.ndarray:
+        """The map at states ``z`` of shape (..., dim); returns (..., dim) (angles not wrapped)."""
+        z = np.asarray(z, float)
+        out = self._np(*np.moveaxis(z, -1, 0), *np.asarray(params, float))
+        return np.stack([np.broadcast_to(c, z.shape[:-1]) for c in out], axis=-1)
+
+    def jac(self, z: np.ndarray, params: np.ndarray) -> np.ndarray:
+        """The Jacobian at states ``z`` (..., dim): shape (..., dim, dim)."""
+        z = np.asarray(z, float)
+        n = len(self.state)
+        out = self._np_jac(*np.moveaxis(z, -1, 0), *np.asarray(params, float))
+        flat = np.stack([np.broadcast_to(c, z.shape[:-1]) for c in out], axis=-1)
+        return flat.reshape(*z.shape[:-1], n, n)
+
+    def iterate(self, z0: np.ndarray, params: np.ndarray, n: int) -> np.ndarray:
+        """``n`` steps from ``z0`` (..., dim): the orbit, shape (n + 1, ..., dim)."""
+        out = [np.asarray(z0, float)]
+        for _ in range(n):
+            out.append(self(out[-1], params))
+        return np.stack(out)
+
+
+def map_params(vehicle: Vehicle, dt: float) -> np.ndarray:
+    """The numeric parameter vector of :func:`reduced_map` / :func:`pose_map`: [dt, delta, d, *F]."""
+    return np.concatenate([[float(dt)], vehicle.params])
+
+
+def _euler_step(vehicle: Vehicle) -> tuple[sp.Matrix, tuple[sp.Symbol, ...]]:
+    model = model_of(vehicle, "two-sensor")
+    state = sp.Matrix(STATE)
+    return state + DT * model.rhs, (DT, *model.params)
+
+
+_MAPS: dict[tuple, StepMap] = {}
+
+
+def _key(kind: str, vehicle: Vehicle) -> tuple:
+    # the parameters are symbols, so one map serves every vehicle of the same structure
+    return (kind, sp.srepr(vehicle.stimulus.expr), vehicle.connection.structure_key)
+
+
+def _build_reduced(vehicle: Vehicle) -> StepMap:
+    step, params = _euler_step(vehicle)
+    xs, ys = (sp.Float(c) for c in vehicle.stimulus.source)
+    X, Y, TH = STATE
+    pose = {X: xs + R, Y: ys, TH: ALPHA + sp.pi}
+    nxt = step.xreplace(pose)
+    dx, dy = nxt[0] - xs, nxt[1] - ys
+    r1 = sp.sqrt(dx**2 + dy**2)
+    a1 = nxt[2] - sp.pi - sp.atan2(dy, dx)
+    return StepMap((R, ALPHA), (r1, a1), params, (False, True))
+
+
+def reduced_map(vehicle: Vehicle) -> StepMap:
+    """The exact (r, alpha) Euler map of a vehicle with a radial stimulus (see the module doc).
+
+    Raises ValueError if the stimulus is not radial.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
+    >>> f = reduced_map(veh)
+    >>> f([[3.0, 0.1]], map_params(veh, 0.05)).shape
+    (1, 2)
+    """
+    if not vehicle.stimulus.is_radial:
+        raise ValueError("`vehicle` must have a radial stimulus for the (r, alpha) map; "
+                         "use pose_map for the full pose")
+    key = _key("reduced", vehicle)
+    if key not in _MAPS:
+        _MAPS[key] = _build_reduced(vehicle)
+    return _MAPS[key]
+
+
+def pose_map(vehicle: Vehicle) -> StepMap:
+    """One Euler step of the two-sensor model on the pose (x, y, theta) (theta not wrapped)."""
+    key = _key("pose", vehicle)
+    if key not in _MAPS:
+        step, params = _euler_step(vehicle)
+        _MAPS[key] = StepMap(tuple(STATE), tuple(step), params, (False, False, True))
+    return _MAPS[key]
+
+
+def to_reduced(poses: np.ndarray, source: tuple[float, float]) -> np.ndarray:
+    """Poses (..., 3) -> (r, alpha) (..., 2), alpha = wrap(theta - atan2(-(y - ys), -(x - xs))) in
+    [-pi, pi)."""
+    p = np.asarray(poses, float)
+    dx, dy = p[..., 0] - source[0], p[..., 1] - source[1]
+    a = p[..., 2] - np.arctan2(-dy, -dx)
+    return np.stack([np.hypot(dx, dy), np.mod(a + np.pi, 2 * np.pi) - np.pi], axis=-1)
+
+
+def from_reduced(z: np.ndarray, source: tuple[float, float]) -> np.ndarray:
+    """(r, alpha) (..., 2) -> the pose (xs + r, ys, alpha + pi) (..., 3)."""
+    z = np.asarray(z, float)
+    return np.stack([source[0] + z[..., 0], np.full(z.shape[:-1], float(source[1])), z[..., 1] + np.pi], axis=-1)

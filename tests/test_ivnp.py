@@ -1,0 +1,149 @@
+"""Soundness of the NumPy interval backend: enclosures contain every float evaluation.
+
+Random points in random boxes test the primitives and the vehicle map; tiny boxes pushed through
+40 steps catch small errors (a wrong constant) that random points in wide boxes almost never see,
+and a deliberately broken map shows that the tiny-box test can fail.
+"""
+
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import bvtheory as bv
+from bvtheory import _ivnp as iv
+from bvtheory._basin_proof import _IntervalMap, _push_batch
+from bvtheory._reduced import map_params, reduced_map
+
+X, Y = sp.Symbol("x", real=True), sp.Symbol("y", real=True)
+
+
+def _boxes(rng, n, lo, hi, wmax):
+    a = rng.uniform(lo, hi, n)
+    w = rng.uniform(0, wmax, n) * rng.choice([1e-9, 1e-3, 1.0], n)
+    return a, a + w
+
+
+def _inside(v, lo, hi):
+    return (v >= lo) & (v <= hi)
+
+
+EXPRS = {
+    "arith": (X * Y - X / (Y + 3) + 2 * X**2 - Y**3 + sp.Rational(1, 3) * X, (-3, 3), (-2, 2)),
+    "exp": (sp.exp(-(X - 1) ** 2 * 3) * Y + sp.exp(Y), (-3, 3), (-5, 5)),
+    "trig": (sp.sin(X) * sp.cos(Y) + sp.sin(3 * X + Y), (-20, 20), (-20, 20)),
+    "sqrt_pow": (sp.sqrt(X**2 + Y**2 + 1) + (1 + X**2) ** sp.Rational(-3, 2) + (2 + Y**2) ** sp.Float(0.37),
+                 (-4, 4), (-4, 4)),
+    "atan2": (sp.atan2(Y, X), (-3, 3), (-3, 3)),
+    "misc": (sp.tanh(X) + sp.erf(Y) + sp.Abs(X - Y) + sp.log(2 + X**2), (-3, 3), (-3, 3)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(EXPRS))
+def test_random_points_in_random_boxes(name):
+    expr, (xl, xh), (yl, yh) = EXPRS[name]
+    rng = np.random.default_rng(len(name))
+    n, per = 20_000, 10
+    xlo, xhi = _boxes(rng, n, xl, xh, 2.0)
+    ylo, yhi = _boxes(rng, n, yl, yh, 2.0)
+    (out,), cut = iv.compile([expr], [X, Y])([xlo, ylo], [xhi, yhi])
+    f = sp.lambdify((X, Y), expr, ["numpy", "scipy"])
+    u = rng.uniform(size=(2, per, n))
+    u[:, 0], u[:, 1] = 0.0, 1.0  # the corners too
+    px, py = xlo + u[0] * (xhi - xlo), ylo + u[1] * (yhi - ylo)
+    v = f(px, py)
+    lo, hi = out
+    if name == "atan2":  # angles hold modulo 2 pi where the box met the branch cut
+        v = np.where(cut, v + 2 * math.pi * np.round((0.5 * (lo + hi) - v) / (2 * math.pi)), v)
+    assert np.all(_inside(v, lo, hi)), f"{np.sum(~_inside(v, lo, hi))} points outside"
+
+
+def test_trig_exact_extrema_and_wide_arguments():
+    rng = np.random.default_rng(1)
+    centres = np.concatenate([np.arange(-40, 41) * math.pi / 2, rng.uniform(-1e6, 1e6, 500)])
+    lo = centres - rng.uniform(0, 1e-12, centres.size)
+    hi = centres + rng.uniform(0, 1e-12, centres.size)
+    for fn, op in ((np.sin, iv.sin), (np.cos, iv.cos)):
+        rlo, rhi = op((lo, hi))
+        for t in np.linspace(0, 1, 11):
+            v = fn(lo + t * (hi - lo))
+            assert np.all(_inside(v, rlo, rhi))
+    # an interval containing pi/2 must reach 1 for sin
+    rlo, rhi = iv.sin((np.array([1.5]), np.array([1.6])))
+    assert rhi[0] == 1.0 and rlo[0] < math.sin(1.5)
+
+
+def test_division_by_an_interval_containing_zero_is_the_whole_line():
+    lo, hi = iv.div((np.array([1.0]), np.array([2.0])), (np.array([-1.0]), np.array([1.0])))
+    assert lo[0] == -math.inf and hi[0] == math.inf
+
+
+def _veh(kind):
+    if kind == "rbf":
+        return bv.Vehicle(bv.inverse_distance(), bv.RBF(np.linspace(3.0, -1.0, 10), s_max=4.0))
+    return bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.5, d=1.0)
+
+
+@pytest.mark.parametrize("kind", ["linear", "rbf"])
+def test_vehicle_map_and_jacobian_enclose_random_points(kind):
+    veh = _veh(kind)
+    f = reduced_map(veh)
+    p = map_params(veh, 0.05)
+    imap = _IntervalMap(f, p)
+    rng = np.random.default_rng(7)
+    n, per = (50_000, 20) if kind == "linear" else (20_000, 20)  # a million points for the linear map
+    rlo, rhi = _boxes(rng, n, 0.0, 10.0, 0.3)
+    alo, ahi = _boxes(rng, n, -math.pi, math.pi, 0.3)
+    lo, hi = np.column_stack([rlo, alo]), np.column_stack([rhi, ahi])
+    ilo, ihi, jlo, jhi, cut = imap.image_jac(lo, hi)
+    bad = 0
+    for _ in range(per):
+        z = lo + rng.uniform(size=lo.shape) * (hi - lo)
+        v = f(z, p)
+        # alpha' holds modulo 2 pi where an atan2 met its branch cut, exactly elsewhere
+        near = v[:, 1] + 2 * math.pi * np.round((0.5 * (ilo[:, 1] + ihi[:, 1]) - v[:, 1]) / (2 * math.pi))
+        v[:, 1] = np.where(cut, near, v[:, 1])
+        bad += np.sum(~np.all(_inside(v, ilo, ihi), axis=1))
+        J = f.jac(z, p)
+        ok = np.all(_inside(J, jlo, jhi) | np.isnan(J), axis=(1, 2)) | cut
+        bad += np.sum(~ok)
+    assert bad == 0
+
+
+def _tiny_box_misses(veh, dt_float, n=2000, steps=40, seed=0):
+    """Tiny boxes (width 1e-7) through ``steps`` interval steps of dt = 0.05; count the boxes
+    whose float orbit (with ``dt_float``) leaves the enclosure at some step."""
+    f = reduced_map(veh)
+    imap = _IntervalMap(f, map_params(veh, 0.05))
+    rng = np.random.default_rng(seed)
+    lo = np.column_stack([rng.uniform(0.5, 7.0, n), rng.uniform(-math.pi, math.pi, n)])
+    hi = lo + 1e-7
+    z = 0.5 * (lo + hi)
+    pf = map_params(veh, dt_float)
+    record: list = []
+    _push_batch(imap, lo, hi, k_max=steps, r_max=1e9, target=None, max_growth=1e12, record=record)
+    miss = np.zeros(n, bool)
+    for act, elo, ehi in record:  # step k: the enclosure of every cell still iterated
+        z = f(z, pf)
+        zk = z[act]
+        za = zk[:, 1] + 2 * math.pi * np.round((0.5 * (elo[:, 1] + ehi[:, 1]) - zk[:, 1]) / (2 * math.pi))
+        out = (zk[:, 0] < elo[:, 0]) | (zk[:, 0] > ehi[:, 0]) | (za < elo[:, 1]) | (za > ehi[:, 1])
+        miss[act[out]] = True
+    assert len(record) == steps
+    return int(miss.sum())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["linear", "rbf"])
+def test_tiny_boxes_through_40_steps_contain_the_float_orbit(kind):
+    assert _tiny_box_misses(_veh(kind), 0.05, n=20_000 if kind == "linear" else 5_000) == 0
+
+
+def test_tiny_boxes_catch_a_broken_map():
+    # the float orbit with dt = 0.0499 instead of 0.05: tiny boxes see it at once
+    assert _tiny_box_misses(_veh("linear"), 0.0499, n=200, steps=10) > 150
+
+
+def test_tiny_boxes_hold_for_the_true_map_fast():
+    assert _tiny_box_misses(_veh("linear"), 0.05, n=300, steps=15) == 0
