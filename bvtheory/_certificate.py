@@ -993,8 +993,9 @@ def verify_certificate(path: str | Path, *, all_cells: bool = False, sample: int
     all_cells : bool
         Re-evaluate the enclosure of every cell; otherwise of a random sample.
     sample : int
-        Reach/leave cells in the random sample (>= 0). Leave cells of rank 0 whose claimed image is
-        not outside the domain (they leave at an inner step, not recorded) are always re-evaluated.
+        Cells in the random sample (>= 0): reach/leave cells first, unresolved ones where there are
+        fewer. Leave cells of rank 0 whose claimed image is not outside the domain (they leave at an
+        inner step, not recorded) are always re-evaluated.
     seed : int
         Seed of the sample.
     progress : callable, optional
@@ -1042,9 +1043,12 @@ def verify_certificate(path: str | Path, *, all_cells: bool = False, sample: int
             if all_cells:
                 chosen = list(range(cert.n))
             else:
+                # the reach/leave cells first (their claims carry the labels), then unresolved ones
                 rng = np.random.default_rng(seed)
-                labelled = np.flatnonzero(chk.label != 0)
-                chosen = sorted(rng.choice(labelled, size=min(sample, labelled.size), replace=False).tolist())
+                labelled, others = np.flatnonzero(chk.label != 0), np.flatnonzero(chk.label == 0)
+                n_lab = min(sample, labelled.size)
+                chosen = sorted(rng.choice(labelled, size=n_lab, replace=False).tolist()
+                                + rng.choice(others, size=min(sample - n_lab, others.size), replace=False).tolist())
             todo = sorted(set(chosen) | set(exit_cells))
             for done, c in enumerate(todo, 1):
                 need_exit = c in exit_cells

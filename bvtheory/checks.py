@@ -71,7 +71,7 @@ SQUARE_GRID = 201
 BASIN_MODES = ("auto", "proof", "sample")
 #: Base grid of the basin proof inside check (cells in r and alpha; the proof refines unresolved
 #: cells once 2 x 2). Chosen to keep a 10-kernel check within a few seconds; see the README.
-PROOF_RESOLUTION = 64
+PROOF_RESOLUTION = 32
 #: Refinement levels of the proof inside check (see :func:`bvtheory.prove_basin`).
 PROOF_REFINE = (2,)
 

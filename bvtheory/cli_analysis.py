@@ -252,7 +252,7 @@ def cmd_verify_certificate(args: argparse.Namespace) -> int:
     if args.sample < 0:
         raise ValueError(f"`--sample` must be >= 0, got {args.sample}")
     read_certificate(args.file)  # an unreadable file is one error line, before any progress
-    what = "every cell" if args.all else f"a random sample of {args.sample} reach/leave cells"
+    what = "every cell" if args.all else f"a random sample of {args.sample} cells (reach/leave first)"
     print(f"bvtheory verify-certificate: re-evaluating the enclosures of {what}, the graph, the target and the "
           "fractions ...", file=sys.stderr)
     last = [-1]
@@ -278,5 +278,5 @@ def _verify_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", metavar="FILE", help="the certificate (JSON; its NPZ beside it)")
     p.add_argument("--all", action="store_true", help="re-evaluate every cell's enclosure (default: a sample)")
     p.add_argument("--sample", type=int, default=DEFAULT_SAMPLE,
-                   help=f"reach/leave cells re-evaluated without --all (default {DEFAULT_SAMPLE})")
+                   help=f"cells re-evaluated without --all, reach/leave first (default {DEFAULT_SAMPLE})")
     p.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")

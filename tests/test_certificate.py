@@ -277,3 +277,39 @@ def test_cli_help_has_an_example(capsys):
         _cli("verify-certificate", "--help")
     out = capsys.readouterr().out
     assert "example:" in out and "bvtheory verify-certificate" in out and "--all" in out
+
+
+# ---------------------------------------------------------------- the prover's certificates
+
+
+@pytest.mark.slow
+def test_a_prover_certificate_verifies_and_a_tamper_of_it_does_not(tmp_path):
+    veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
+    proof = bv.prove_basin(veh, resolution=32, refine=())
+    path = proof.save(tmp_path / "c.json")
+    res = C.verify_certificate(path, sample=40)
+    assert res.passed, str(res)
+    assert sum(res.checked.values()) >= 40
+    data = json.loads(path.read_text())
+    data["dt"] = 0.055
+    path.write_text(json.dumps(data))
+    assert not C.verify_certificate(path, sample=40).passed
+
+
+@pytest.mark.slow
+def test_cli_prove_basin_then_verify(tmp_path, capsys):
+    cert, fig = tmp_path / "c.json", tmp_path / "proof.png"
+    assert _cli("prove-basin", "--connection", "3 - s", "--resolution", "24", "--certificate", str(cert),
+                "--plot", str(fig), "--json") == 0
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert out["certificate"] == str(cert) and cert.exists() and cert.with_suffix(".npz").exists()
+    assert abs(sum(out["fractions"].values()) - 1) < 1e-12 and fig.exists() and str(fig) in captured.err
+    assert _cli("verify-certificate", str(cert), "--sample", "20") == 0
+    assert "VALID" in capsys.readouterr().out
+
+
+def test_cli_prove_basin_refuses_a_bad_resolution(capsys):
+    assert _cli("prove-basin", "--resolution", "1") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--resolution" in err[0]

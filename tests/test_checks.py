@@ -220,10 +220,11 @@ def test_auto_basin_straddling_proof_falls_back_to_the_sample(monkeypatch):
 
 
 def test_proof_mode_never_samples(monkeypatch):
-    import bvtheory.basins
+    import importlib
 
     _stub_proof(monkeypatch, 0.5, 0.05)
-    monkeypatch.setattr(bvtheory.basins, "basins", lambda *a, **k: pytest.fail("basin='proof' sampled"))
+    monkeypatch.setattr(importlib.import_module("bvtheory.basins"), "basins",
+                        lambda *a, **k: pytest.fail("basin='proof' sampled"))
     rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin="proof")
     b = rep.conditions["basin"]
     assert not rep.passed and b["passed"] is False and b["undecided"] is True and b["decided_by"] == "proof"
