@@ -155,6 +155,12 @@ def sensor_positions() -> tuple[sp.Matrix, sp.Matrix]:
     return mid - DELTA / 2 * _e_p(), mid + DELTA / 2 * _e_p()
 
 
+def wheel_kinematics(v_r: sp.Expr, v_l: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+    """Eq. 2's conversion of the right and left wheel speeds into (v, omega) = ((v_r + v_l)/2,
+    (v_r - v_l)/d): the one place the two-sensor model and :func:`wheel_speed_model` take it from."""
+    return (v_r + v_l) / 2, (v_r - v_l) / D
+
+
 def _wheels(S: Callable[[sp.Expr, sp.Expr], sp.Expr], F: Callable[[sp.Expr], sp.Expr],
             noisy: bool = False) -> tuple[sp.Expr, sp.Expr]:
     """Eq. 2: (v, omega) from the readings S(x_r), S(x_l) through F.
@@ -165,8 +171,7 @@ def _wheels(S: Callable[[sp.Expr, sp.Expr], sp.Expr], F: Callable[[sp.Expr], sp.
     if noisy:
         sr = sr + (SIGMA_A + SIGMA_M * sr) * NOISE[0]
         sl = sl + (SIGMA_A + SIGMA_M * sl) * NOISE[1]
-    vr, vl = F(sr), F(sl)
-    return (vr + vl) / 2, (vr - vl) / D
+    return wheel_kinematics(F(sr), F(sl))
 
 
 # ------------------------------------------------------------------------ derivation of eq. 1
@@ -291,6 +296,27 @@ def continuous(vehicle: Vehicle | None = None) -> Model:
     v = der.continuous_speed.replace(G_FUN, G).doit()
     w = der.continuous_turn_rate.replace(G_FUN, G).doit()
     return Model("continuous", v, w, params)
+
+
+#: Wheel-speed inputs of :func:`wheel_speed_model`, right and left.
+WHEEL_SPEEDS = (sp.Symbol("v_r", real=True), sp.Symbol("v_l", real=True))
+
+
+@functools.cache
+def wheel_speed_model() -> Model:
+    """Eq. 3 driven by the wheel speeds themselves (no stimulus, no F): the right-hand side in
+    (x, y, theta) with parameters ``(d, v_r, v_l)`` (:data:`WHEEL_SPEEDS`), v and omega from
+    :func:`wheel_kinematics`. What a controller that sets the wheel speeds directly drives, e.g.
+    the Gymnasium environment of :mod:`learn.gym_env`.
+
+    Examples
+    --------
+    >>> print(wheel_speed_model().rhs.T)
+    Matrix([[(v_l/2 + v_r/2)*cos(theta), (v_l/2 + v_r/2)*sin(theta), (-v_l + v_r)/d]])
+    """
+    vr, vl = WHEEL_SPEEDS
+    v, w = wheel_kinematics(vr, vl)
+    return Model("wheel-speeds", v, w, (D, vr, vl))
 
 
 #: Models by name: the registry the integrator, the analysis and the CLI read.

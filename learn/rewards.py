@@ -53,7 +53,7 @@ A_SYM = sp.Symbol("a", positive=True)
 EPS_SYM = sp.Symbol("epsilon", positive=True)
 
 
-def _sensor_readings(stimulus: Stimulus) -> tuple[sp.Expr, sp.Expr]:
+def sensor_readings(stimulus: Stimulus) -> tuple[sp.Expr, sp.Expr]:
     """(S_R, S_L): the stimulus at the right and left sensor, in (x, y, theta, delta)."""
     xr, xl = sensor_positions()
     s_r = stimulus.expr.xreplace({X: xr[0], Y: xr[1]})
@@ -67,12 +67,12 @@ def _relative(stimulus: Stimulus) -> tuple[sp.Expr, sp.Expr]:
 
 
 def _stimulus_sum(stimulus: Stimulus) -> sp.Expr:
-    s_r, s_l = _sensor_readings(stimulus)
+    s_r, s_l = sensor_readings(stimulus)
     return s_l + s_r
 
 
 def _stimulus_sum_heading(stimulus: Stimulus) -> sp.Expr:
-    s_r, s_l = _sensor_readings(stimulus)
+    s_r, s_l = sensor_readings(stimulus)
     return (s_l + s_r) / (1 + (s_l - s_r) ** 2)
 
 
@@ -109,6 +109,11 @@ class Reward:
     formula: str
     builder: Callable[[Stimulus], sp.Expr]
 
+    def base(self, stimulus: Stimulus, *, a: float = PAPER_A, epsilon: float = 0.2) -> sp.Expr:
+        """The formula alone, before the forward-motion rule, in (x, y, theta, delta): for a
+        controller whose speed v is not F's (the Gymnasium environment applies v > 0 itself)."""
+        return self.builder(stimulus).xreplace({A_SYM: sp.Float(a), EPS_SYM: sp.Float(epsilon)})
+
     def expr(self, vehicle: Vehicle, model: Model | None = None, *, a: float = PAPER_A,
              epsilon: float = 0.2) -> sp.Expr:
         """The reward paid at a pose: the formula times (v > 0), v = ``model.speed``.
@@ -116,8 +121,8 @@ class Reward:
         In the symbols (x, y, theta) and ``model.params`` (delta, d, w_0, ...).
         """
         model = model or model_of(vehicle, "two-sensor")
-        base = self.builder(vehicle.stimulus).xreplace({A_SYM: sp.Float(a), EPS_SYM: sp.Float(epsilon)})
-        return sp.Piecewise((base, model.speed > 0), (sp.Integer(0), True))
+        return sp.Piecewise((self.base(vehicle.stimulus, a=a, epsilon=epsilon), model.speed > 0),
+                            (sp.Integer(0), True))
 
     def casadi(self, vehicle: Vehicle, model: Model | None = None, *, a: float = PAPER_A,
                epsilon: float = 0.2) -> Any:
@@ -139,7 +144,7 @@ def _casadi_reward(number: int, model: Model, stimulus: Stimulus, a: float, epsi
 
     reward = REWARDS[number]
     veh_expr = sp.Piecewise(
-        (reward.builder(stimulus).xreplace({A_SYM: sp.Float(a), EPS_SYM: sp.Float(epsilon)}),
+        (reward.base(stimulus, a=a, epsilon=epsilon),
          model.speed > 0), (sp.Integer(0), True))
     z = ca.SX.sym("pose", 3)
     p = ca.SX.sym("p", len(model.params))
