@@ -118,6 +118,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         res = run_trial(args.stimulus, args.reward, args.seed, cfg, progress=progress)
     data = res.to_dict()
     path = atomic_write_json(trial_path(out, res.stimulus, res.reward, res.trial), data)
+    if "mlp" in res.result.extra:   # PPO: the learned F as its own MLP file, for bvtheory check --connection
+        bvcli.wrote(atomic_write_json(path.with_suffix(".mlp.json"), res.result.extra["mlp"]))
     fig = figure_path(out, res.stimulus, res.reward)
     cell_figure([data], fig, cfg)
     if args.json:

@@ -40,6 +40,16 @@ ENTRIES: dict[str, tuple[str, str, str]] = {
     "monotone-fd": ("fd", "monotone", "monotone family, finite differences"),
     "monotone-exact": ("exact", "monotone", "monotone family, exact gradient"),
 }
+
+def _add_ppo_entry() -> None:
+    """PPO (learn.ppo) when the [rl] extra is installed; its family is an MLP whatever ``family`` says."""
+    from .ppo import rl_available
+
+    if rl_available():
+        ENTRIES["ppo"] = ("ppo", "rbf", "MLP F(s), PPO (Stable-Baselines3) on the shared-F Gymnasium environment")
+
+
+_add_ppo_entry()
 #: Version of compare.json.
 COMPARE_FORMAT = 1
 

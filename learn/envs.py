@@ -27,7 +27,8 @@ ENTRY_POINT = "learn.gym_env:Vehicle3aEnv"
 
 def register_envs() -> None:
     """Register :data:`ENV_ID` with Gymnasium (idempotent: a second call changes nothing)."""
-    import gymnasium
+    # from the registration module: as a plugin this runs while `gymnasium` itself is still importing
+    from gymnasium.envs.registration import register, registry
 
-    if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point=ENTRY_POINT)
+    if ENV_ID not in registry:
+        register(id=ENV_ID, entry_point=ENTRY_POINT)

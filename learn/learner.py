@@ -124,6 +124,10 @@ class LearnResult:
         The initial learning rate that was used (nan for learners without one).
     learner : str
         The key in :data:`LEARNERS`.
+    connection, initial : Connection or None
+        The learned and the initial F when the learner's F is not the problem's family with
+        ``weights`` (PPO: an MLP); None means ``problem.connection.with_params(weights)`` and
+        ``problem.connection``.
     """
 
     weights: np.ndarray
@@ -133,6 +137,8 @@ class LearnResult:
     a0: float = float("nan")
     learner: str = "fd"
     extra: dict = field(default_factory=dict)
+    connection: Connection | None = None
+    initial: Connection | None = None
 
     def to_dict(self) -> dict:
         return {"learner": self.learner, "weights": self.weights.tolist(),

@@ -262,6 +262,20 @@ def learn_random(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generat
                        "random", {"accepted_moves": moves, "sigma": RANDOM_SIGMA})
 
 
+# ------------------------------------------------------------------------ PPO (the [rl] extra)
+
+
+def learn_ppo(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
+              progress: Callable[[int, float], None] | None = None) -> LearnResult:
+    """PPO (Stable-Baselines3) on the shared-F Gymnasium environment with the same budget in
+    vehicle-steps; the learned F is an MLP (:func:`learn.ppo.learn_ppo`). Needs ``.[rl]``."""
+    from .ppo import learn_ppo as run
+    from .ppo import require_rl
+
+    require_rl()
+    return run(problem, cfg, rng, progress)
+
+
 #: The learners this module adds to :data:`learn.learner.LEARNERS`.
-OTHER_LEARNERS = {"exact": learn_exact, "cma": learn_cma, "random": learn_random}
+OTHER_LEARNERS = {"exact": learn_exact, "cma": learn_cma, "random": learn_random, "ppo": learn_ppo}
 LEARNERS.update(OTHER_LEARNERS)

@@ -231,7 +231,9 @@ def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
         if exc.partial is None:
             raise
         result = exc.partial   # the last finite weights: checked below, the trial counts as failed
-    F = F0.with_params(result.weights.tolist())
+    F = result.connection if result.connection is not None else F0.with_params(result.weights.tolist())
+    if result.initial is not None:   # a learner of another family (PPO's MLP) starts from its own F
+        F0 = result.initial
     check_seed = int(check_ss.generate_state(1)[0])
     report = check_vehicle(Vehicle(S, F, cfg.delta, cfg.d), cfg, check_seed)
     seed = {"base_seed": cfg.base_seed, "spawn_key": list(root.spawn_key), "check_seed": check_seed}
