@@ -148,8 +148,9 @@ def clip_output(layers: Sequence[dict], bound: float) -> list[dict]:
 
 def mlp_numpy(data: dict) -> Callable[[Any], np.ndarray]:
     """A NumPy evaluation of an MLP JSON (for tests and for comparing with the loaded connection)."""
-    fns: dict[str, Callable[[np.ndarray], np.ndarray]] = {"tanh": np.tanh, "sigmoid": lambda x: 1.0 / (1.0 + np.exp(-x)), "relu": lambda x: np.maximum(x, 0.0),
-           "softplus": lambda x: np.logaddexp(0.0, x), "identity": lambda x: x}
+    fns: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+        "tanh": np.tanh, "sigmoid": lambda x: 1.0 / (1.0 + np.exp(-x)), "relu": lambda x: np.maximum(x, 0.0),
+        "softplus": lambda x: np.logaddexp(0.0, x), "identity": lambda x: x}
 
     def F(s: Any) -> np.ndarray:
         h = np.atleast_1d(np.asarray(s, float))[None, :]         # (1, n)
