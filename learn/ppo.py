@@ -52,49 +52,31 @@ ACTIVATIONS: dict[str, str] = {"Tanh": "tanh", "Sigmoid": "sigmoid", "ReLU": "re
 
 #: PPO's settings, each with its reason (SB3's defaults where none is given).
 PPO_SETTINGS: dict[str, Any] = {
-    # 64 vehicles (128 agents) per update: one update per 64 roll-outs, so the paper's default
-    # budget (24000 roll-outs) buys 375 updates, and a batch of 51200 agent-steps
-    "n_vehicles": 64,
+    # 240 vehicles (480 agents) per update = the roll-outs of one iteration of the paper's
+    # learner (M (2N + 1) = 16 x 15): with the default budget PPO makes as many updates (100)
+    # as the hill climber makes steps, each on a batch of 192,000 agent-steps
+    "n_vehicles": 240,
     # F: two hidden layers of 16 tanh units, 321 parameters: smooth, enough for a decreasing
     # curve with a zero anywhere in [0, 4], small enough for bv.check's interval bounds
     "policy_layers": (16, 16),
-    # the critic sees only its agent's reading too (SB3 shares the observation): wider
-    "value_layers": (64, 64),
+    # the critic sees only its agent's reading too (SB3 shares the observation)
+    "value_layers": (32, 32),
     # the return is undiscounted over 400 steps; 0.995 ~ a 200-step (10 time unit) horizon,
     # longer than the ~7 time units a vehicle needs from the square's corner to the source
     "gamma": 0.995,
     "gae_lambda": 0.95,
-    "learning_rate": 3e-4,
-    "n_epochs": 10,
-    # 8 minibatches per epoch of the 51200-sample batch
-    "batch_size": 6400,
+    # 1e-3, not SB3's 3e-4: only 100 updates fit the budget
+    "learning_rate": 1e-3,
+    # 4 epochs of 16 minibatches per update: the batch is large and highly redundant (both agents of a
+    # vehicle share its reward); the passes over it are PPO's main CPU cost
+    "n_epochs": 4,
+    "batch_size": 12000,
     # initial action std 0.5 in wheel-speed units: explores speeds around the mean without
     # reversing most of the time (a reversing vehicle earns nothing)
     "log_std_init": float(np.log(0.5)),
     "clip_range": 0.2,
     "ent_coef": 0.0,
 }
-
-
-#: What the [rl] extra installs (import names).
-RL_MODULES = ("gymnasium", "stable_baselines3", "torch")
-
-
-def rl_available() -> bool:
-    """True when the [rl] extra (Gymnasium, Stable-Baselines3, PyTorch) is importable."""
-    import importlib.util
-
-    return all(importlib.util.find_spec(name) is not None for name in RL_MODULES)
-
-
-def require_rl() -> None:
-    """Raise ImportError naming the missing packages and the install command, unless :func:`rl_available`."""
-    import importlib.util
-
-    missing = [name for name in RL_MODULES if importlib.util.find_spec(name) is None]
-    if missing:
-        raise ImportError(f"the PPO learner needs {', '.join(missing)}: pip install -e \".[rl]\" "
-                          "(Stable-Baselines3 and the CPU build torch==2.13.0)")
 
 
 # ------------------------------------------------------------------------ export (no PyTorch)
