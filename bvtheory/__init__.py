@@ -30,6 +30,7 @@ from .integrate import METHODS, PAPER_DT, NonFiniteTrajectoryError, Trajectory, 
 from .model import MODELS, Model, continuous, derive_continuous, model_of, two_sensor
 from .sampling import sample_start_poses, source_direction
 from .stimulus import STIMULI, Stimulus, get_stimulus, inverse_distance, inverse_square
+from .tabulated import Tabulated  # registers the "table" type and its file readers (CSV, NPY)
 from .vehicle import DEFAULT_D, DEFAULT_DELTA, Vehicle
 
 __version__ = "0.1.0"
@@ -77,4 +78,5 @@ __all__ = [
     "get_stimulus", "inverse_distance", "inverse_square", "linear", "load_connection",
     "sample_start_poses", "source_direction",
     "model_of", "register_connection", "simulate", "two_sensor", *_LAZY,
+    "Tabulated",
 ]

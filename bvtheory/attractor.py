@@ -137,6 +137,12 @@ def zero_crossings(connection: Connection, s_lo: float = 0.0, s_hi: float | None
     from scipy.optimize import brentq
 
     lo, hi = _check_range(connection, s_lo, s_hi)
+    dom = connection.domain   # a table: only the readings it covers (it does not extrapolate)
+    if dom is not None:
+        lo, hi = max(lo, dom[0]), min(hi, dom[1])
+        if not lo < hi:
+            raise ValueError(f"`connection` is defined on [{dom[0]:g}, {dom[1]:g}] only, outside "
+                             f"[{s_lo:g}, {s_hi:g}]")
     if int(n_grid) < 2:
         raise ValueError(f"`n_grid` must be >= 2, got {n_grid!r}")
     s = np.linspace(lo, hi, int(n_grid))

@@ -353,6 +353,19 @@ def _basin_condition(vehicle: Vehicle, n: int, region: float, t_final: float | N
              "counts": b.counts, "fractions": b.fractions, "t_final": b.t_final, "n": b.n}, b)
 
 
+def _uncovered(F: Any, s_lo: float, s_top: float) -> str | None:
+    """Why F (a table, say) cannot be judged on [s_lo, S(source)]: the readings outside its
+    domain, which it refuses to extrapolate to; None if it covers them."""
+    dom = F.domain
+    if dom is None or (dom[0] <= s_lo and s_top <= dom[1]):
+        return None
+    gaps = ([f"[{s_lo:.6g}, {dom[0]:.6g})"] if s_lo < dom[0] else []) + \
+        ([f"({dom[1]:.6g}, {s_top:.6g}]"] if s_top > dom[1] else [])
+    return (f"F is defined on [{dom[0]:.6g}, {dom[1]:.6g}] only and does not extrapolate, but the vehicle meets "
+            f"readings [s_lo, S(source)] = [{s_lo:.6g}, {s_top:.6g}]: {' and '.join(gaps)} not covered "
+            "(extend the table to cover them)")
+
+
 def _guard(fn: Any, *args: Any, what: str) -> dict:
     """Run one condition; an analysis failure becomes a failed condition with the reason."""
     try:
@@ -436,6 +449,10 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
         msg = f"the readings in the square could not be analysed: {type(exc).__name__}: {exc}"
         for name in ("positivity", "zero_crossing", "monotonicity"):
             conditions[name] = _failed(msg)
+    uncovered = None if s_lo is None else _uncovered(F, s_lo, s_top)
+    if uncovered is not None:
+        for name in ("positivity", "zero_crossing", "monotonicity"):
+            conditions[name] = _failed(uncovered, [s_lo, s_top])
     if s_lo is not None and not conditions:
         conditions["positivity"] = _guard(_positivity, F, s_lo, s_top, s0, what="(i) positivity")
         conditions["zero_crossing"] = _guard(_zero_crossing_condition, F, s_lo, s_top, s0, what="(ii) zero crossing")

@@ -71,9 +71,33 @@ class Connection(ABC):
         """JSON-safe dict with ``"type"`` that :func:`connection_from_dict` rebuilds exactly."""
 
     @classmethod
-    @abstractmethod
     def from_dict(cls, data: dict) -> Connection:
-        """Rebuild from :meth:`to_dict` output, validating every field."""
+        """Rebuild from :meth:`to_dict` output, validating every field. On :class:`Connection`
+        itself: any kind, by its ``"type"`` (:func:`connection_from_dict`); never None."""
+        if cls is Connection:
+            return connection_from_dict(data)
+        raise NotImplementedError(f"{cls.__name__} must implement from_dict")
+
+    @property
+    def domain(self) -> tuple[float, float] | None:
+        """The readings (s_min, s_max) on which F is defined, or None for every real s. A
+        connection with a domain (a table) is NaN outside it and refuses to extrapolate:
+        :func:`bvtheory.check` fails (i)-(iii) naming the readings it does not cover."""
+        return None
+
+    def enclose(self, a: float, b: float, derivative: int) -> tuple[float, float, float | None, float | None] | None:
+        """The interval backend of :func:`bvtheory.intervals.prove_sign` (for developers).
+
+        None (the default): the prover bounds :attr:`expr` itself (mpmath intervals on the sympy
+        tree). A connection whose expression that prover cannot bound (a table, a neural network)
+        returns ``(lo, hi, s_min, s_max)`` instead: sound bounds lo <= g(s) <= hi for all s in
+        [a, b], g = F (``derivative=0``) or F' (1), with a <= b (a == b: one point), and points of
+        [a, b] near which the lower and the upper bound are attained, or None (the prover then
+        tries only midpoints as counterexamples). It raises ValueError where g is not a real
+        number somewhere on [a, b] (outside :attr:`domain`). That is all a new kind implements for
+        the sign proofs of conditions (i) and (iii) to work.
+        """
+        return None
 
     def with_params(self, params: Sequence[float] | np.ndarray) -> Connection:
         """The same kind of connection with other parameter values."""
@@ -408,26 +432,81 @@ def connection_from_dict(data: Any) -> Connection:
     if not isinstance(data, dict):
         raise ValueError(f"connection data must be a JSON object, got {type(data).__name__}")
     kind = data.get("type")
-    if kind not in CONNECTIONS:
-        raise ValueError(f"connection field 'type' is {kind!r}; known types: {sorted(CONNECTIONS)}")
-    return CONNECTIONS[kind].from_dict(data)
+    if not isinstance(kind, str) or kind not in CONNECTIONS:
+        hint = ""
+        if "connection" in data:
+            hint = " (this looks like a trial or vehicle file: its connection is the field 'connection'; " \
+                   "bv.load_connection reads such files)"
+        raise ValueError(f"connection field 'type' is {kind!r}; known types: {sorted(CONNECTIONS)}{hint}")
+    out = CONNECTIONS[kind].from_dict(data)
+    if not isinstance(out, Connection):  # a registered kind whose from_dict forgot to return
+        raise ValueError(f"{CONNECTIONS[kind].__name__}.from_dict returned {type(out).__name__}, not a Connection")
+    return out
+
+
+#: Readers of connection files that are not JSON, tried in order by :func:`load_connection`:
+#: (what the format is, in words; ``sniff(head bytes) -> bool``; ``read(path) -> Connection``).
+#: :mod:`bvtheory.tabulated` and :mod:`bvtheory.mlp` add theirs (NPY, NPZ, CSV) with
+#: :func:`register_reader`.
+FILE_READERS: list[tuple[str, Callable[[bytes], bool], Callable[[Path], Connection]]] = []
+#: Bytes of a file's start that the readers' ``sniff`` sees.
+SNIFF_BYTES = 512
+
+
+def register_reader(what: str, sniff: Callable[[bytes], bool], read: Callable[[Path], Connection]) -> None:
+    """Make :func:`load_connection` read files for which ``sniff(first bytes)`` is true with ``read``."""
+    FILE_READERS.append((what, sniff, read))
+
+
+def is_trial(data: Any) -> bool:
+    """True for the dict of a ``bvlearn`` trial file (``results/<stimulus>/reward-<r>/trial-<k>.json``):
+    it holds the learned ``"connection"``, the ``"stimulus"`` name and the ``"vehicle"`` geometry."""
+    return isinstance(data, dict) and "type" not in data and isinstance(data.get("connection"), dict) \
+        and isinstance(data.get("stimulus"), str) and isinstance(data.get("vehicle"), dict)
 
 
 def load_connection(path: str | Path) -> Connection:
-    """Read a connection JSON file written by :meth:`Connection.save` (validated)."""
+    """Read a connection file of any supported format, recognised by its content (not its name).
+
+    * JSON ``{"type": ...}``: any kind of :data:`CONNECTIONS` (rbf, linear, monotone, expr,
+      table, mlp), as :meth:`Connection.save` writes it;
+    * a ``bvlearn`` trial file (JSON with ``"connection"``, ``"stimulus"``, ``"vehicle"``): its
+      learned connection (the command line also takes the trial's stimulus and geometry);
+    * a table (:class:`bvtheory.Tabulated`): CSV with the header row ``s,F``, ``.npy`` of an
+      (n, 2) array, ``.npz`` with arrays ``s`` and ``F``;
+    * a PyTorch ``state_dict`` saved as ``.npz`` (:meth:`bvtheory.MLP.from_state_dict`).
+
+    Raises
+    ------
+    ValueError
+        Naming the file and what was expected, for an unreadable file, a file of none of these
+        formats, or invalid content.
+    """
     p = Path(path)
     try:
-        text = p.read_text()
+        raw = p.read_bytes()
     except OSError as exc:
         raise ValueError(f"cannot read connection file {str(p)!r}: {exc.strerror}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"connection file {str(p)!r} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
-    try:
-        return connection_from_dict(data)
-    except ValueError as exc:
-        raise ValueError(f"connection file {str(p)!r}: {exc}") from None
+    head = raw[:SNIFF_BYTES]
+    if head.lstrip()[:1] in (b"{", b"["):
+        try:
+            data = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            where = f": {exc.msg} at line {exc.lineno}" if isinstance(exc, json.JSONDecodeError) else ""
+            raise ValueError(f"connection file {str(p)!r} is not valid JSON{where}") from None
+        try:
+            return connection_from_dict(data["connection"] if is_trial(data) else data)
+        except ValueError as exc:
+            raise ValueError(f"connection file {str(p)!r}: {exc}") from None
+    for _what, sniff, read in FILE_READERS:
+        if sniff(head):
+            try:
+                return read(p)
+            except ValueError as exc:
+                raise ValueError(f"connection file {str(p)!r}: {exc}") from None
+    kinds = ", ".join(["JSON with a 'type' (" + "/".join(sorted(CONNECTIONS)) + ")", "a bvlearn trial file",
+                       *(w for w, _, _ in FILE_READERS)])
+    raise ValueError(f"connection file {str(p)!r} is in none of the known formats; expected {kinds}")
 
 
 # ------------------------------------------------------------------------ valid by construction

@@ -342,6 +342,12 @@ def to_casadi(expr: sp.Expr, mapping: dict[sp.Symbol, Any]) -> Any:
                sp.StrictGreaterThan: lambda a, b: a > b, sp.GreaterThan: lambda a, b: a >= b}
         if type(c) in ops:
             return ops[type(c)](tr(c.args[0]), tr(c.args[1]))
+        if isinstance(c, (sp.Or, sp.And)):  # sympy merges Piecewise pieces with equal values into an Or
+            join = ca.logic_or if isinstance(c, sp.Or) else ca.logic_and
+            out = tr_cond(c.args[0])
+            for a in c.args[1:]:
+                out = join(out, tr_cond(a))
+            return out
         if c is sp.true:
             return 1.0
         raise ValueError(f"cannot translate condition {c} to CasADi")

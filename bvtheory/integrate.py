@@ -348,6 +348,27 @@ def first_nonfinite(out: np.ndarray, p0: np.ndarray, dt: float, *, raise_: bool,
     return first
 
 
+def _outside_domain(vehicle: Vehicle, out: np.ndarray) -> str:
+    """The readings a vehicle whose F has a domain (a table) met outside it: why its roll-out
+    went NaN (F does not extrapolate)."""
+    import sympy as sp
+
+    from .model import DELTA, sensor_positions
+    from .stimulus import X, Y
+
+    lo, hi = vehicle.connection.domain  # type: ignore[misc]
+    xr, xl = sensor_positions()
+    S = vehicle.stimulus.expr
+    readings = sp.lambdify((*STATE, DELTA), [S.xreplace({X: q[0], Y: q[1]}) for q in (xr, xl)], "numpy")
+    finite = out[np.all(np.isfinite(out), axis=2)]
+    with np.errstate(all="ignore"):
+        sr, sl = (np.asarray(v, float) for v in readings(finite[:, 0], finite[:, 1], finite[:, 2], vehicle.delta))
+    met = np.concatenate([np.ravel(sr), np.ravel(sl)])
+    return (f"F is defined on readings [{lo:.6g}, {hi:.6g}] only and does not extrapolate; the vehicle met readings "
+            f"[{np.nanmin(met):.6g}, {np.nanmax(met):.6g}] (S(source) = {vehicle.stimulus.peak:.6g}): extend the "
+            "table to cover them")
+
+
 def check_time_grid(t_final: Any, dt: Any) -> tuple[float, float]:
     """Validate an end time (>= 0) and a step (> 0); returns them as floats."""
     t_final = _check_number("t_final", t_final)
@@ -449,7 +470,12 @@ def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str
             roll = rollout_function(model_of(vehicle, model), method, dt, n, m, rtol, atol)
             res = np.asarray(roll(p0.T, vehicle.params))
             out[:, 1:] = res.T.reshape(m, n, 3)
-    first = first_nonfinite(out, p0, dt, raise_=on_nonfinite == "raise")
+    try:
+        first = first_nonfinite(out, p0, dt, raise_=on_nonfinite == "raise")
+    except NonFiniteTrajectoryError as exc:
+        if vehicle.connection.domain is None:
+            raise
+        raise NonFiniteTrajectoryError(f"{exc}; {_outside_domain(vehicle, out)}") from None
     t = dt * np.arange(n + 1)
     poses = out[0] if single else out
     return Trajectory(t, poses, model, method, dt, vehicle, first[0] if single else first)

@@ -383,12 +383,13 @@ class Proof:
     undecided: tuple[tuple[float, float], ...]
     n_evaluations: int
     reason: str
+    method: str = "mpmath.iv natural extension intersected with the mean-value form, bisection"
 
     @property
     def certificate(self) -> dict:
         """Compact summary of the cover: number of boxes, narrowest box, margin, the boxes."""
         widths = [b - a for a, b, _ in self.boxes]
-        return {"method": "mpmath.iv natural extension intersected with the mean-value form, bisection",
+        return {"method": self.method,
                 "n_boxes": len(self.boxes), "narrowest_box": min(widths) if widths else None,
                 "margin": self.margin, "boxes": [list(b) for b in self.boxes]}
 
@@ -409,6 +410,37 @@ class Proof:
                                 "boxes": [[a, b, fin(v)] for a, b, v in self.boxes]}}
 
 
+
+
+def has_backend(connection: Any) -> bool:
+    """True when ``connection`` bounds itself (:meth:`bvtheory.Connection.enclose`: a table, a
+    network) instead of the prover bounding its sympy expression."""
+    return isinstance(connection, Connection) and type(connection).enclose is not Connection.enclose
+
+
+class _Backend:
+    """A connection's own enclosure (:meth:`bvtheory.Connection.enclose`) in the tape's calling
+    convention: ``backend(X) -> [g(X)]`` for an mpmath interval X, and :meth:`witness`."""
+
+    def __init__(self, connection: Connection, derivative: int):
+        self.connection, self.derivative = connection, derivative
+        self._last: tuple[float | None, float | None] = (None, None)
+        self.method = str(getattr(connection, "enclosure_method", type(connection).__name__ + ".enclose")) \
+            + ", bisection"
+
+    def __call__(self, x: Any) -> list[Any]:
+        a, b = float(x.a), float(x.b)
+        out = self.connection.enclose(a, b, self.derivative)
+        assert out is not None
+        lo, hi, s_lo, s_hi = out
+        if not (lo <= hi):  # NaN bounds: g is not a real number somewhere on the box
+            raise ValueError("the enclosure is not a real interval")
+        self._last = (s_lo, s_hi)
+        return [iv.mpf([lo, hi])]
+
+    def witness(self, sign: int) -> float | None:
+        """Where the last enclosure's bound on the wrong side of the claim is attained, if known."""
+        return self._last[0] if sign > 0 else self._last[1]
 
 
 def _expr_of(connection: Any) -> sp.Expr:
@@ -458,7 +490,7 @@ def prove_sign(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: 
     >>> prove_sign(bv.linear(s0=3.0), 0.0, 4.0, sign=-1, derivative=1).margin
     -1.0
     """
-    expr = _expr_of(connection)
+    expr = None if has_backend(connection) else _expr_of(connection)
     lo, hi = _number("lo", lo), _number("hi", hi)
     if lo > hi:
         raise ValueError(f"`lo` must be <= `hi`, got lo = {lo}, hi = {hi}")
@@ -471,6 +503,15 @@ def prove_sign(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: 
         raise ValueError(f"`tol` must be > 0, got {tol}")
     if isinstance(max_boxes, bool) or not isinstance(max_boxes, (int, np.integer)) or max_boxes < 1:
         raise ValueError(f"`max_boxes` must be an integer >= 1, got {max_boxes!r}")
+    if has_backend(connection):
+        assert isinstance(connection, Connection)
+        backend = _Backend(connection, derivative)
+        claim = f"{_NAMES[derivative]} {_SIGNS[sign]} 0 for s in [{lo:.10g}, {hi:.10g}]"
+        g_backend = connection if derivative == 0 else connection.derivative
+        with _iv_precision():
+            return _Prover(backend, backend, g_backend, lo, hi, sign, derivative, tol, int(max_boxes), claim,
+                           backend=backend).run()
+    assert expr is not None
     both, tape_g = _tapes(expr, derivative)
     # the screen uses the connection's own compiled F / F' (already built by most callers)
     g_float = (connection if derivative == 0 else connection.derivative) if isinstance(connection, Connection) \
@@ -481,9 +522,10 @@ def prove_sign(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: 
 
 
 class _Prover:
-    def __init__(self, both: _Tape, tape_g: _Tape, g_float: Callable[[np.ndarray], np.ndarray],
-                 lo: float, hi: float, sign: int, derivative: int, tol: float, max_boxes: int, claim: str):
-        self.both, self.tape_g, self.g_float = both, tape_g, g_float
+    def __init__(self, both: Any, tape_g: Any, g_float: Callable[[np.ndarray], np.ndarray],
+                 lo: float, hi: float, sign: int, derivative: int, tol: float, max_boxes: int, claim: str,
+                 backend: _Backend | None = None):
+        self.both, self.tape_g, self.g_float, self.backend = both, tape_g, g_float, backend
         self.lo, self.hi, self.sign, self.derivative = lo, hi, sign, derivative
         self.tol, self.max_boxes, self.claim = tol, max_boxes, claim
         self.n_eval = 0
@@ -533,8 +575,9 @@ class _Prover:
         cv = None if cex_v is None else (float(cex_v.a), float(cex_v.b))
         if cex is not None and cex_v is None:
             cv = (math.nan, math.nan)
+        kw = {} if self.backend is None else {"method": self.backend.method}
         return Proof(self.claim, self.lo, self.hi, self.sign, self.derivative, proved, margin, cex, cv,
-                     tuple(sorted(boxes)), tuple(sorted(undecided)), self.n_eval, reason)
+                     tuple(sorted(boxes)), tuple(sorted(undecided)), self.n_eval, reason, **kw)
 
     def _counterexample(self, s: float, v: Any, boxes: list) -> Proof:
         what = _NAMES[self.derivative].replace("(s)", f"({s:.10g})")
@@ -579,6 +622,11 @@ class _Prover:
             m = 0.5 * (a + b)
             if self._violates(gm):
                 return self._counterexample(m, gm, boxes)
+            w = None if self.backend is None else self.backend.witness(self.sign)
+            if w is not None and a <= w <= b:  # the backend knows where its worst value is
+                v = self._at(w)
+                if self._violates(v):
+                    return self._counterexample(w, v, boxes)
             if b - a <= self.tol or not (a < m < b):
                 for t in np.linspace(a, b, LEAF_POINTS):
                     v = self._at(float(t))

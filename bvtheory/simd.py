@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -159,7 +160,9 @@ def kernel_source(step: Any, name: str, lanes: int = LANES, final_only: bool = F
         elif op == "OUTPUT":
             body.append(f"nz[{out[1]}*P+i] = a{ins[0]};")
         elif op == "CONST":
-            body.append(f"a{out[0]} = {step.instruction_constant(k)!r};")
+            c = step.instruction_constant(k)   # NaN (a table outside its range) and inf need C's macros
+            body.append(f"a{out[0]} = {c!r};" if math.isfinite(c) else
+                        f"a{out[0]} = {'NAN' if math.isnan(c) else ('INFINITY' if c > 0 else '-INFINITY')};")
         elif op in _BINARY:
             body.append(f"a{out[0]} = " + _BINARY[op].format(f"a{ins[0]}", f"a{ins[1]}") + ";")
         elif op in _UNARY:
