@@ -27,6 +27,7 @@ from .connection import (
     register_connection,
 )
 from .integrate import METHODS, PAPER_DT, NonFiniteTrajectoryError, Trajectory, simulate
+from .mlp import MLP  # registers the "mlp" type and the .npz reader
 from .model import MODELS, Model, continuous, derive_continuous, model_of, two_sensor
 from .sampling import sample_start_poses, source_direction
 from .stimulus import STIMULI, Stimulus, get_stimulus, inverse_distance, inverse_square
@@ -78,5 +79,5 @@ __all__ = [
     "get_stimulus", "inverse_distance", "inverse_square", "linear", "load_connection",
     "sample_start_poses", "source_direction",
     "model_of", "register_connection", "simulate", "two_sensor", *_LAZY,
-    "Tabulated",
+    "MLP", "Tabulated",
 ]

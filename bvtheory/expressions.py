@@ -328,6 +328,8 @@ def to_casadi(expr: sp.Expr, mapping: dict[sp.Symbol, Any]) -> Any:
                 out = b ** tr(ex)
         elif type(e) in funcs:
             out = funcs[type(e)](*(tr(a) for a in e.args))
+        elif hasattr(type(e), "_casadi_"):  # a function node that builds its own CasADi form (bvtheory.MLP)
+            out = type(e)._casadi_(*(tr(a) for a in e.args))
         elif isinstance(e, sp.Piecewise):
             out = tr(e.args[-1][0])
             for val, cond in reversed(e.args[:-1]):
