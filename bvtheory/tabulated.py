@@ -237,14 +237,14 @@ class Tabulated(Connection):
                 if xa > xb:
                     continue
                 for v, where in _piece_extrema(c[k], float(x[k]), xa, xb, derivative):
-                    if float(v.a) < best_lo:
-                        best_lo, at_lo = float(v.a), where
-                    if float(v.b) > best_hi:
-                        best_hi, at_hi = float(v.b), where
+                    lo_v, hi_v = _outward(v.a, -1), _outward(v.b, +1)
+                    if lo_v < best_lo:
+                        best_lo, at_lo = lo_v, where
+                    if hi_v > best_hi:
+                        best_hi, at_hi = hi_v, where
         finally:
             iv.prec = old
-        # the bounds are mpmath numbers of 113 bits: round them outward to doubles
-        return math.nextafter(best_lo, -math.inf), math.nextafter(best_hi, math.inf), at_lo, at_hi
+        return best_lo, best_hi, at_lo, at_hi
 
     # ------------------------------------------------------------------ files
     def to_dict(self) -> dict:
@@ -288,6 +288,15 @@ class Tabulated(Connection):
 
         rows = "".join(f"{a!r},{b!r}\n" for a, b in zip(self._s.tolist(), self._F.tolist()))
         return atomic_write_text(path, "s,F\n" + rows)
+
+
+def _outward(x: Any, direction: int) -> float:
+    """The double next to the mpmath number ``x`` in ``direction`` (-1 down, +1 up); ``x`` itself
+    when it is a double (so an exact 0 stays 0: a touching zero is a counterexample)."""
+    f = float(x)
+    if direction < 0:
+        return f if iv.mpf(f).a <= x else math.nextafter(f, -math.inf)
+    return f if iv.mpf(f).b >= x else math.nextafter(f, math.inf)
 
 
 def _piece_extrema(coef: np.ndarray, x0: float, xa: float, xb: float, derivative: int) -> list[tuple[Any, float]]:
