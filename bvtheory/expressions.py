@@ -328,6 +328,8 @@ def to_casadi(expr: sp.Expr, mapping: dict[sp.Symbol, Any]) -> Any:
                 out = b ** tr(ex)
         elif type(e) in funcs:
             out = funcs[type(e)](*(tr(a) for a in e.args))
+        elif hasattr(type(e), "_casadi_"):  # a function node that builds its own CasADi form (bvtheory.MLP)
+            out = type(e)._casadi_(*(tr(a) for a in e.args))
         elif isinstance(e, sp.Piecewise):
             out = tr(e.args[-1][0])
             for val, cond in reversed(e.args[:-1]):
@@ -342,6 +344,12 @@ def to_casadi(expr: sp.Expr, mapping: dict[sp.Symbol, Any]) -> Any:
                sp.StrictGreaterThan: lambda a, b: a > b, sp.GreaterThan: lambda a, b: a >= b}
         if type(c) in ops:
             return ops[type(c)](tr(c.args[0]), tr(c.args[1]))
+        if isinstance(c, (sp.Or, sp.And)):  # sympy merges Piecewise pieces with equal values into an Or
+            join = ca.logic_or if isinstance(c, sp.Or) else ca.logic_and
+            out = tr_cond(c.args[0])
+            for a in c.args[1:]:
+                out = join(out, tr_cond(a))
+            return out
         if c is sp.true:
             return 1.0
         raise ValueError(f"cannot translate condition {c} to CasADi")
