@@ -79,6 +79,27 @@ PPO_SETTINGS: dict[str, Any] = {
 }
 
 
+#: What the [rl] extra installs (import names).
+RL_MODULES = ("gymnasium", "stable_baselines3", "torch")
+
+
+def rl_available() -> bool:
+    """True when the [rl] extra (Gymnasium, Stable-Baselines3, PyTorch) is importable."""
+    import importlib.util
+
+    return all(importlib.util.find_spec(name) is not None for name in RL_MODULES)
+
+
+def require_rl() -> None:
+    """Raise ImportError naming the missing packages and the install command, unless :func:`rl_available`."""
+    import importlib.util
+
+    missing = [name for name in RL_MODULES if importlib.util.find_spec(name) is None]
+    if missing:
+        raise ImportError(f"the PPO learner needs {', '.join(missing)}: pip install -e \".[rl]\" "
+                          "(Stable-Baselines3 and the CPU build torch==2.13.0)")
+
+
 # ------------------------------------------------------------------------ export (no PyTorch)
 
 
@@ -294,10 +315,11 @@ def learn_ppo(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
     unknown = set(s) - set(PPO_SETTINGS)
     if unknown:
         raise ValueError(f"unknown PPO setting(s) {sorted(unknown)}; known: {sorted(PPO_SETTINGS)}")
-    m = int(s["n_vehicles"])
     n = cfg.n_steps
     budget = ppo_budget(problem, cfg)
-    updates = max(1, budget // (m * n))
+    m = min(int(s["n_vehicles"]), budget // n)      # never more vehicles than the budget has roll-outs
+    updates = budget // (m * n)
+    batch = min(int(s["batch_size"]), 2 * m * n)
     torch_seed = int(rng.integers(2**31 - 1))
     venv = SharedConnectionVecEnv(m, problem.stimulus, int(problem.reward), delta=cfg.delta, d=cfg.d, dt=cfg.dt,
                                   max_steps=n, max_speed=DEFAULT_MAX_SPEED, half_width=cfg.half_width, a=cfg.a,
@@ -308,7 +330,7 @@ def learn_ppo(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
     torch.set_num_threads(1)   # a 321-parameter network: threads cost more than they give, and 1 is deterministic
     t0 = time.perf_counter()
     try:
-        model = PPO("MlpPolicy", env, n_steps=n, batch_size=int(s["batch_size"]), n_epochs=int(s["n_epochs"]),
+        model = PPO("MlpPolicy", env, n_steps=n, batch_size=batch, n_epochs=int(s["n_epochs"]),
                     gamma=float(s["gamma"]), gae_lambda=float(s["gae_lambda"]),
                     learning_rate=float(s["learning_rate"]), clip_range=float(s["clip_range"]),
                     ent_coef=float(s["ent_coef"]), seed=torch_seed, device="cpu", verbose=0,
