@@ -126,3 +126,47 @@ def test_ppo_budget_same_seed_same_run():
     assert np.all(np.abs(mlp_numpy(data)(np.linspace(0.0, 4.0, 9))) <= 4.0)
     res2 = learn_ppo(prob, cfg, np.random.default_rng(0), settings=TINY)
     assert np.array_equal(res.weights, res2.weights) and np.array_equal(res.returns, res2.returns)
+
+
+@rl
+@pytest.mark.slow
+def test_bvlearn_train_ppo_writes_the_mlp_and_its_verdict(tmp_path):
+    """`bvlearn train --learner ppo`: the trial file records the MLP and the check; the MLP file,
+    loaded by bv.load_connection and checked by bv.check, gives the same verdict."""
+    import bvtheory as bv
+    from learn.cli import main
+
+    out = tmp_path / "run"
+    assert main(["train", "--learner", "ppo", "--stimulus", "inverse-square", "--reward", "3", "--iterations", "2",
+                 "--n-rollouts", "2", "--t-final", "1", "--n-kernels", "3", "--basin-samples", "0",
+                 "--out", str(out)]) == 0
+    trial = json.loads((out / "inverse-square" / "reward-3" / "trial-0.json").read_text())
+    assert trial["learner"] == "ppo" and trial["n_rollouts"] == 28
+    assert trial["connection"]["type"] == "mlp" and trial["initial_connection"]["type"] == "mlp"
+    mlp_file = out / "inverse-square" / "reward-3" / "trial-0.mlp.json"
+    assert json.loads(mlp_file.read_text()) == trial["connection"]
+    F = bv.load_connection(mlp_file)
+    rep = bv.check(bv.Vehicle(bv.inverse_square(), F, trial["vehicle"]["delta"], trial["vehicle"]["d"]),
+                   basin_samples=0, region_half_width=5.0)
+    assert rep.passed == trial["check"]["passed"]
+    assert [str(r) for r in rep.to_dict()["reasons"]] == trial["check"]["reasons"]
+
+
+def test_compare_has_a_ppo_row_exactly_when_the_extra_is_installed():
+    from learn.compare import ENTRIES
+    from learn.learner import get_learner
+
+    assert ("ppo" in ENTRIES) == rl_available()
+    assert get_learner("ppo").__name__ == "learn_ppo"     # registered either way; needs the extra to run
+
+
+def test_without_the_extra_the_error_says_what_to_install(monkeypatch):
+    import importlib.util
+
+    from learn import ppo
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "torch" else real(name, *a))
+    assert not ppo.rl_available()
+    with pytest.raises(ImportError, match=r'needs torch: pip install -e "\.\[rl\]"'):
+        ppo.require_rl()
