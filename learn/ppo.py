@@ -67,9 +67,11 @@ PPO_SETTINGS: dict[str, Any] = {
     "gae_lambda": 0.95,
     # 1e-3, not SB3's 3e-4: only 100 updates fit the budget
     "learning_rate": 1e-3,
-    # 4 epochs of 16 minibatches per update: the batch is large and highly redundant (both agents of a
-    # vehicle share its reward); the passes over it are PPO's main CPU cost
-    "n_epochs": 4,
+    # ONE epoch of 16 minibatches per update (SB3's default is 10): the passes over the batch are
+    # PPO's CPU cost (~5-20 us per agent-step and epoch here, against ~0.01 us per vehicle-step for
+    # the hill climber's compiled roll-outs), and the batch is large and redundant (both agents of
+    # a vehicle share its reward). 1600 gradient steps in all with the default budget
+    "n_epochs": 1,
     "batch_size": 12000,
     # initial action std 0.5 in wheel-speed units: explores speeds around the mean without
     # reversing most of the time (a reversing vehicle earns nothing)
