@@ -48,7 +48,7 @@ import numpy as np
 from bvtheory.sampling import check_generator
 
 from .config import LearnConfig
-from .learners import learn_cma, learn_random
+from .learners import learn_cma, learn_ppo, learn_random
 from .problem import Learner as Learner
 from .problem import LearningError as LearningError
 from .problem import LearnProblem as LearnProblem
@@ -189,7 +189,8 @@ def learn_exact(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generato
 
 
 #: Learners by name: ``learn(problem, cfg, rng, progress=None) -> LearnResult``.
-LEARNERS: dict[str, Learner] = {"fd": learn_fd, "exact": learn_exact, "cma": learn_cma, "random": learn_random}
+LEARNERS: dict[str, Learner] = {"fd": learn_fd, "exact": learn_exact, "cma": learn_cma, "random": learn_random,
+                              "ppo": learn_ppo}
 
 
 def get_learner(name: str) -> Learner:
