@@ -80,6 +80,8 @@ TARGET_ASPECTS = tuple(2.0**e for e in range(-2, 3))
 #: only touches the image within this fraction of a cell width is counted as meeting it (more
 #: successors: conservative for both reach and leave).
 LOOKUP_EPS = 1e-7
+#: End time of the trajectories :meth:`BasinProof.plot` draws (600 paper steps).
+PLOT_T_FINAL = 30.0
 #: Cells processed per batch in the interval evaluation (bounds memory; cache-friendly).
 BATCH = 8192
 
@@ -741,9 +743,16 @@ class BasinProof:
 
     def plot(self, axes: Any = None, *, trajectories: int = 8, seed: int = 0) -> Any:
         """The proved map in (r, alpha) and in the plane; see :func:`bvtheory.plot.basin_proof`."""
+        from .integrate import simulate
         from .plot import basin_proof
+        from .sampling import sample_start_poses
 
-        return basin_proof(self, axes=axes, trajectories=trajectories, seed=seed)
+        paths = None
+        if trajectories:
+            p0 = sample_start_poses(seed, int(trajectories), half_width=self.half_width,
+                                    source=self.vehicle.stimulus.source, spread=self.heading_spread)
+            paths = simulate(self.vehicle, p0, PLOT_T_FINAL, dt=self.dt).poses
+        return basin_proof(self, axes=axes, paths=paths)
 
 
 def load_certificate_arrays(path: str | Path) -> tuple[dict, dict[str, np.ndarray]]:

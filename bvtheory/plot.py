@@ -192,7 +192,7 @@ def basins(bas: Any, ax: Any = None, *, attractor_set: bool = True, marker_size:
 PROOF_COLOURS = {"reach": "tab:green", "leave": "tab:red", "unresolved": "0.75"}
 
 
-def basin_proof(proof: Any, axes: Any = None, *, trajectories: int = 8, seed: int = 0) -> Any:
+def basin_proof(proof: Any, axes: Any = None, *, paths: Any = None) -> Any:
     """A proved basin map: the cells in (r, alpha) and the start square in the plane coloured by
     proved label (reach green, leave red, unresolved grey), the rest circle, and a few simulated
     trajectories. Returns the two axes.
@@ -201,17 +201,15 @@ def basin_proof(proof: Any, axes: Any = None, *, trajectories: int = 8, seed: in
     ----------
     proof : BasinProof
     axes : pair of matplotlib axes, optional
-    trajectories : int
-        Simulated start poses drawn (from the paper's start set, ``seed``).
+    paths : ndarray (m, n, 3), optional
+        Simulated trajectories to draw (``BasinProof.plot`` simulates them from the paper's
+        start set), their start poses marked in the colour of their proved label.
     """
     import matplotlib.pyplot as plt
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Rectangle
 
     from ._reduced import to_reduced
-    from .integrate import simulate
-    from .sampling import sample_start_poses
-
     if axes is None:
         _axes(None)  # selects a usable backend
         _, axes = plt.subplots(1, 2, figsize=(11.0, 5.0))
@@ -246,14 +244,14 @@ def basin_proof(proof: Any, axes: Any = None, *, trajectories: int = 8, seed: in
         phi = np.linspace(0, 2 * np.pi, 200)
         rs = proof.target.z_star[0]
         ax2.plot(src[0] + rs * np.cos(phi), src[1] + rs * np.sin(phi), color="darkgreen", lw=1.2, label="rest circle")
-    if trajectories:
-        p0 = sample_start_poses(seed, int(trajectories), half_width=h, source=src, spread=proof.heading_spread)
-        traj = simulate(proof.vehicle, p0, 30.0, dt=proof.dt)
+    if paths is not None and len(paths):
+        paths = np.asarray(paths, dtype=float).reshape(-1, np.shape(paths)[-2], 3)
+        p0 = paths[:, 0]
         lab0 = proof.classify(p0)
         for i in range(p0.shape[0]):
-            ax2.plot(traj.poses[i, :, 0], traj.poses[i, :, 1], lw=0.8, color="k")
+            ax2.plot(paths[i, :, 0], paths[i, :, 1], lw=0.8, color="k")
             ax2.plot(*p0[i, :2], "o", ms=3, color=PROOF_COLOURS[lab0[i]], mec="k")
-        z = to_reduced(traj.poses, src)
+        z = to_reduced(paths, src)
         for i in range(min(p0.shape[0], 8)):
             ax1.plot(z[i, :, 1], z[i, :, 0], lw=0.6, color="k")
     mark_sources(ax2, proof.vehicle.stimulus.sources)

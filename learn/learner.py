@@ -48,7 +48,8 @@ import numpy as np
 from bvtheory.sampling import check_generator
 
 from .config import LearnConfig
-from .learners import learn_cma, learn_ppo, learn_random
+from .learners import learn_cma, learn_random
+from .ppo import learn_ppo
 from .problem import Learner as Learner
 from .problem import LearningError as LearningError
 from .problem import LearnProblem as LearnProblem

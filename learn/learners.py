@@ -189,18 +189,3 @@ def learn_random(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generat
             progress(k, float(R[0]))
     return LearnResult(w, returns, np.array(history), rollout_budget(problem, cfg), float("nan"),
                        "random", {"accepted_moves": moves, "sigma": RANDOM_SIGMA})
-
-
-# ------------------------------------------------------------------------ PPO (the [rl] extra)
-
-
-def learn_ppo(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
-              progress: Callable[[int, float], None] | None = None) -> LearnResult:
-    """PPO (Stable-Baselines3) on the shared-F Gymnasium environment with the same budget in
-    vehicle-steps; the learned F is an MLP (:func:`learn.ppo.learn_ppo`). Needs ``.[rl]``."""
-    from .ppo import learn_ppo as run
-    from .ppo import require_rl
-
-    require_rl()
-    return run(problem, cfg, rng, progress)
-

@@ -43,8 +43,8 @@ from typing import Any
 import numpy as np
 
 from .config import LearnConfig
-from .learner import LearnProblem, LearnResult
 from .learners import rollout_budget
+from .problem import LearnProblem, LearnResult
 
 #: Activations the MLP format knows (issue 14), by PyTorch module class name.
 ACTIVATIONS: dict[str, str] = {"Tanh": "tanh", "Sigmoid": "sigmoid", "ReLU": "relu", "Softplus": "softplus",
@@ -304,6 +304,7 @@ def learn_ppo(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
         ``returns`` the mean episode return per update, ``n_rollouts`` the vehicle episodes run,
         ``extra["mlp"]`` the JSON, ``extra["vehicle_steps"]``.
     """
+    require_rl()
     import torch
     from stable_baselines3 import PPO
 
