@@ -33,7 +33,8 @@ when it starts in the training square [-h, h]^2 around the source (h = ``region_
   condition undecided (not passed). ``basin="sample"`` is the sampled condition alone.
   ``basin_samples=0`` skips the basin condition in every mode. The entry says
   ``"decided_by": "proof" | "sample"`` and carries the proved ``reach``, ``leave``,
-  ``unresolved``.
+  ``unresolved``. Where (i)-(iii) already fail, "auto" does not run the proof (the verdict is
+  decided; the proof costs seconds) and samples.
 
 Proofs are interval-arithmetic proofs (:func:`bvtheory.intervals.prove_sign`); a failed one
 comes with a counterexample point where the claim is false, or says it is undecided. The
@@ -375,11 +376,25 @@ def _basin_condition(vehicle: Vehicle, n: int, region: float, t_final: float | N
              "counts": b.counts, "fractions": b.fractions, "t_final": b.t_final, "n": b.n}, b)
 
 
+#: Proofs already run in this process: (vehicle JSON, region, resolution) -> BasinProof (the
+#: proof is deterministic; a learner or a test that checks one vehicle twice pays once).
+_PROOFS: dict[tuple, Any] = {}
+#: At most this many proofs are kept.
+PROOF_CACHE = 16
+
+
 def _prove(vehicle: Vehicle, region: float, resolution: Any) -> Any:
     """:func:`bvtheory.prove_basin` with check's settings (one seam: tests replace it)."""
+    import json
+
     from ._basin_proof import prove_basin
 
-    return prove_basin(vehicle, half_width=region, resolution=resolution, refine=PROOF_REFINE)
+    key = (json.dumps(vehicle.to_dict(), sort_keys=True), region, repr(resolution))
+    if key not in _PROOFS:
+        if len(_PROOFS) >= PROOF_CACHE:
+            _PROOFS.pop(next(iter(_PROOFS)))
+        _PROOFS[key] = prove_basin(vehicle, half_width=region, resolution=resolution, refine=PROOF_REFINE)
+    return _PROOFS[key]
 
 
 def _pct(x: float) -> str:
@@ -423,8 +438,16 @@ def _basin_by_proof(vehicle: Vehicle, region: float, model: str, resolution: Any
 
 
 def _basin(vehicle: Vehicle, mode: str, n: int, region: float, t_final: float | None, seed: Any, model: str,
-           resolution: Any) -> tuple[dict, Any, Any]:
-    """The basin condition in ``mode`` (module docstring): (entry, sampled Basins or None, proof or None)."""
+           resolution: Any, failed: list[str]) -> tuple[dict, Any, Any]:
+    """The basin condition in ``mode`` (module docstring): (entry, sampled Basins or None, proof or None).
+
+    ``failed``: the conditions (i)-(iii) that already fail; "auto" then does not run the proof (the
+    verdict is decided) and samples."""
+    if mode == "auto" and failed:
+        entry, bas = _basin_condition(vehicle, n, region, t_final, seed, model)
+        return {**entry, "decided_by": "sample", "reach": None, "leave": None, "unresolved": None,
+                "reason": f"sampled (the proof was not run: {', '.join(failed)} already fail): {entry['reason']}"}, \
+            bas, None
     if mode == "sample":
         entry, bas = _basin_condition(vehicle, n, region, t_final, seed, model)
         return {**entry, "decided_by": "sample", "reach": None, "leave": None, "unresolved": None}, bas, None
@@ -555,8 +578,9 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
     basin_fraction = None
     if basin_samples > 0:
         try:
+            failed = [k for k in ("positivity", "zero_crossing", "monotonicity") if not conditions[k]["passed"]]
             conditions["basin"], bas, proof = _basin(vehicle, basin, int(basin_samples), region, t_final, seed, model,
-                                                     basin_resolution)
+                                                     basin_resolution, failed)
             basin_fraction = None if bas is None else bas.fractions["attractor"]
         except Exception as exc:  # noqa: BLE001
             conditions["basin"] = _failed(f"the basin could not be sampled: {type(exc).__name__}: {exc}")

@@ -32,7 +32,7 @@ def _write(tmp_path, meta, arrays, name="c.json"):
 def _tampered(valid, tmp_path, change):
     meta, arrays = copy.deepcopy(valid[0]), {k: v.copy() for k, v in valid[1].items()}
     change(meta, arrays)
-    return C.verify_certificate(_write(tmp_path, meta, arrays))   # the sample holds every labelled cell
+    return C.verify_certificate(_write(tmp_path, meta, arrays), sample=20)   # every labelled cell and 8 more
 
 
 def _plain_map(r, a, k, dt=certgen.DT):
