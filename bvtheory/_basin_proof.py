@@ -70,18 +70,20 @@ DEFAULT_REFINE = (2, 4)
 TARGET_SPLIT = 12
 #: Radii rho tried per pass (two passes: a coarse geometric grid, then between its last success
 #: and the next); the largest that passes is kept.
-TARGET_CANDIDATES = 24
+TARGET_CANDIDATES = 16
 #: Largest accepted contraction bound q: a margin below 1 so that an independent re-check with a
 #: different backend (and different rounding) confirms q < 1 too.
 TARGET_Q_MAX = 0.995
 #: Aspect ratios tried for the second column of T (the target's box shape in the Jordan basis).
-TARGET_ASPECTS = tuple(2.0**e for e in range(-2, 3))
+TARGET_ASPECTS = (0.5, 1.0, 2.0, 4.0)
 #: Relative slack of index arithmetic when cells meeting an image are looked up: a cell that
 #: only touches the image within this fraction of a cell width is counted as meeting it (more
 #: successors: conservative for both reach and leave).
 LOOKUP_EPS = 1e-7
 #: Cells processed per batch in the interval evaluation (bounds memory; cache-friendly).
-BATCH = 8192
+BATCH = 4096
+#: Threads over batches (the machines have 2 cores; NumPy releases the GIL in its loops).
+N_THREADS = 2
 
 
 # ------------------------------------------------------------------------ the interval map
@@ -95,31 +97,44 @@ class _IntervalMap:
     params: np.ndarray
 
     def __post_init__(self) -> None:
-        flat = [e for row in self.fmap.jacobian for e in row]
-        ins = [*self.fmap.state, *self.fmap.params]
-        self.prog_f = iv.compile(list(self.fmap.exprs), ins)
-        self.prog_fj = iv.compile([*self.fmap.exprs, *flat], ins)
-        self.dim = len(self.fmap.state)
+        fm = self.fmap
+        ins = [*fm.state, *fm.params]
+        forms = [(fm.exprs, fm.jacobian)]
+        if fm.iv_exprs is not None:  # the equal divided-difference form: intersect both enclosures
+            forms.append((fm.interval_exprs, fm.interval_jacobian))
+        self.n_forms = len(forms)
+        self.prog_f = iv.compile([e for f, _ in forms for e in f], ins)
+        self.prog_fj = iv.compile([e for f, j in forms for e in (*f, *(x for row in j for x in row))], ins)
+        self.dim = len(fm.state)
 
     def _ins(self, lo: np.ndarray, hi: np.ndarray) -> tuple[list, list]:
         n = lo.shape[0]
         ps = [np.full(n, v) for v in self.params]
         return [*lo.T, *ps], [*hi.T, *ps]
 
+    def _meet(self, out: list, width: int) -> tuple[np.ndarray, np.ndarray]:
+        """Intersection of the forms' enclosures (each form gives ``width`` outputs)."""
+        lo = np.column_stack([o[0] for o in out[:width]])
+        hi = np.column_stack([o[1] for o in out[:width]])
+        for f in range(1, self.n_forms):
+            part = out[f * width:(f + 1) * width]
+            with np.errstate(invalid="ignore"):
+                lo = np.fmax(lo, np.column_stack([o[0] for o in part]))
+                hi = np.fmin(hi, np.column_stack([o[1] for o in part]))
+        return lo, hi
+
     def image(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Plain interval image of boxes (n, dim): (lo, hi, met_cut)."""
+        """Interval image of boxes (n, dim): (lo, hi, met_cut)."""
         out, cut = self.prog_f(*self._ins(lo, hi))
-        return np.column_stack([o[0] for o in out]), np.column_stack([o[1] for o in out]), cut
+        ilo, ihi = self._meet(out, self.dim)
+        return ilo, ihi, cut
 
     def image_jac(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
         """Image and interval Jacobian: (lo, hi (n, dim), jlo, jhi (n, dim, dim), met_cut)."""
         out, cut = self.prog_fj(*self._ins(lo, hi))
         d = self.dim
-        ilo = np.column_stack([o[0] for o in out[:d]])
-        ihi = np.column_stack([o[1] for o in out[:d]])
-        jlo = np.stack([o[0] for o in out[d:]], axis=-1).reshape(-1, d, d)
-        jhi = np.stack([o[1] for o in out[d:]], axis=-1).reshape(-1, d, d)
-        return ilo, ihi, jlo, jhi, cut
+        blo, bhi = self._meet(out, d + d * d)
+        return blo[:, :d], bhi[:, :d], blo[:, d:].reshape(-1, d, d), bhi[:, d:].reshape(-1, d, d), cut
 
 
 def _imatmul(alo: np.ndarray, ahi: np.ndarray, blo: np.ndarray, bhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -331,10 +346,21 @@ def _push(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_m
     n = lo.shape[0]
     out = _Images(np.ones(n, np.int32), np.full((n, 2), -np.inf), np.full((n, 2), np.inf),
                   np.zeros(n, bool), np.zeros(n, bool))
-    for s in range(0, n, BATCH):
-        sl = slice(s, min(n, s + BATCH))
+    slices = [slice(s, min(n, s + BATCH)) for s in range(0, n, BATCH)]
+
+    def run(sl: slice) -> None:
         r = _push_batch(imap, lo[sl], hi[sl], k_max=k_max, r_max=r_max, target=target, max_growth=max_growth)
         out.k[sl], out.lo[sl], out.hi[sl], out.stays[sl], out.finite[sl] = r.k, r.lo, r.hi, r.stays, r.finite
+
+    if N_THREADS > 1 and len(slices) > 1:
+        # NumPy releases the GIL inside its array loops: batches run side by side on the cores
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(N_THREADS) as pool:
+            list(pool.map(run, slices))
+    else:
+        for sl in slices:
+            run(sl)
     return out
 
 

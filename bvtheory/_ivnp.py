@@ -31,6 +31,9 @@ pair of reals in its arguments.
 * ``sqrt`` and ``log`` of an argument interval that reaches below zero are evaluated on its part
   in their domain: sound for expressions that are real on the whole box (every sqrt in the
   vehicle's map is of a sum of squares); an argument entirely below zero gives NaN.
+* A divided difference g[a, b] = (g(a) - g(b))/(a - b) (a node with an ``enclosure_expr``, see
+  :class:`bvtheory._reduced.DividedDifference`) is enclosed by g'(hull(a, b)), its partial
+  derivatives by g''(hull(a, b))/2: the mean-value theorem in integral form.
 * Constants: floats are exact; a rational or symbolic constant (1/3, pi) is enclosed by its two
   neighbouring floats.
 
@@ -374,6 +377,11 @@ class Program:
                 if lo != hi:
                     raise ValueError(f"exponent {ex} is not a float: the interval backend needs exact exponents")
                 slot = self._new(("fpow", lo, self._emit(base)))
+        elif getattr(e, "enclosure_expr", None) is not None:  # a divided difference g[a, b]
+            hull = self._new(("hull", self._emit(e.args[0]), self._emit(e.args[1])))
+            h = sp.Dummy("hull", real=True)
+            self._slot[h] = hull
+            slot = self._emit(e.enclosure_expr(h))
         elif isinstance(e, sp.atan2):
             slot = self._new(("atan2", self._emit(e.args[0]), self._emit(e.args[1])))
         elif type(e) in _UNARY:
@@ -414,6 +422,9 @@ class Program:
                 v = ipow(vals[op[2]], op[1])
             elif kind == "fpow":
                 v = fpow(vals[op[2]], op[1])
+            elif kind == "hull":
+                a, b = vals[op[1]], vals[op[2]]
+                v = (np.minimum(a[0], b[0]), np.maximum(a[1], b[1]))
             elif kind == "atan2":
                 lo_, hi_, c = atan2(vals[op[1]], vals[op[2]])
                 cut |= c

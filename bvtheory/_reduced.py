@@ -24,6 +24,23 @@ the negative X axis; the cut is met only when a step carries the vehicle over th
 result is ``alpha' = alpha + dt*omega - atan2(Y, X)``: **not wrapped**, so alpha' is a smooth
 function of (r, alpha) wherever (X, Y) stays off the cut, and 2 pi-periodic in alpha.
 
+**The interval form.** The turning rate omega = (F(s_r) - F(s_l))/d is a difference of two nearly
+equal numbers (the sensors are delta apart), multiplied by 1/d: evaluated term by term in interval
+arithmetic its enclosure is dominated by the dependency problem, and so is its derivative. The
+map therefore has a second, *equal* form, :attr:`StepMap.iv_exprs`, for the interval evaluator: with
+q_r, q_l the squared sensor distances from the source and P the stimulus profile as a function of
+squared distance (S = P(q)),
+
+.. math::
+
+    F(s_r) - F(s_l) = (q_r - q_l)\, P[q_r, q_l]\, F[s_r, s_l], \qquad q_r - q_l = -2\delta r \sin\alpha
+
+(sympy's expansion), where g[a, b] = (g(a) - g(b))/(a - b) is a divided difference
+(:class:`DividedDifference`). The interval backend encloses g[a, b] by g'(hull(a, b)) and its partial
+derivatives by g''(hull(a, b))/2 (mean-value theorem; integral form of the remainder). The pieces
+(S, F, the sensor positions) are the model's own (:mod:`bvtheory.model`); a test checks that both
+forms agree.
+
 The parameters (dt, delta, d and the connection's parameters) stay sympy symbols: numeric values
 enter only at evaluation, so sympy never folds two float constants into a rounded third one and
 the interval evaluation (:mod:`bvtheory._ivnp`) encloses exactly the map the float evaluation
@@ -42,12 +59,45 @@ import numpy as np
 import sympy as sp
 
 from .expressions import numpy_modules
-from .model import STATE, model_of
+from .model import DELTA, STATE, Model, _stimulus_and_connection, model_of, sensor_positions
+from .model import D as D_SYM
 from .vehicle import Vehicle
 
 R = sp.Symbol("r", nonnegative=True)
 ALPHA = sp.Symbol("alpha", real=True)
 DT = sp.Symbol("dt", positive=True)
+
+
+class DividedDifference(sp.Function):
+    """g[a, b] = (g(a) - g(b)) / (a - b) (g'(a) where a = b) of a one-variable function g.
+
+    Subclasses made by :func:`divided_difference` carry ``g`` (a sympy Lambda) and ``order``: 0 for
+    g[a, b] itself, 1 and 2 for its partial derivatives in a and b. Only the interval backend
+    evaluates these: g[a, b] lies in g'(hull(a, b)), each partial derivative in g''(hull(a, b))/2.
+    """
+
+    nargs = 2
+    g: sp.Lambda
+    order: int = 0
+    partials: tuple = ()
+
+    def fdiff(self, argindex: int = 1) -> sp.Expr:
+        if self.order != 0:
+            raise NotImplementedError("second derivatives of a divided difference are not needed")
+        return self.partials[argindex - 1](*self.args)
+
+    def enclosure_expr(self, h: sp.Symbol) -> sp.Expr:
+        """The expression in the hull variable h whose interval value encloses this node."""
+        x = self.g.variables[0]
+        k = 1 if self.order == 0 else 2
+        e = sp.diff(self.g.expr, x, k).xreplace({x: h})
+        return e if self.order == 0 else e / 2
+
+
+def divided_difference(name: str, g: sp.Lambda) -> type:
+    """The :class:`DividedDifference` class of ``g`` (with its two partial-derivative classes)."""
+    parts = tuple(type(f"{name}_d{i}", (DividedDifference,), {"g": g, "order": i}) for i in (1, 2))
+    return type(name, (DividedDifference,), {"g": g, "order": 0, "partials": parts})
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,12 +114,24 @@ class StepMap:
         (dt, delta, d, *connection parameters).
     periodic : tuple of bool
         Per state variable: 2 pi-periodic (alpha, theta).
+    iv_exprs : tuple of sympy.Expr, optional
+        An equal form of ``exprs`` for interval evaluation (see the module doc); default ``exprs``.
     """
 
     state: tuple[sp.Symbol, ...]
     exprs: tuple[sp.Expr, ...]
     params: tuple[sp.Symbol, ...]
     periodic: tuple[bool, ...]
+    iv_exprs: tuple[sp.Expr, ...] | None = None
+
+    @property
+    def interval_exprs(self) -> tuple[sp.Expr, ...]:
+        return self.exprs if self.iv_exprs is None else self.iv_exprs
+
+    @functools.cached_property
+    def interval_jacobian(self) -> tuple[tuple[sp.Expr, ...], ...]:
+        """d interval_exprs / d state (row i = component i)."""
+        return tuple(tuple(sp.diff(e, s) for s in self.state) for e in self.interval_exprs)
 
     @functools.cached_property
     def jacobian(self) -> tuple[tuple[sp.Expr, ...], ...]:
@@ -128,16 +190,47 @@ def _key(kind: str, vehicle: Vehicle) -> tuple:
     return (kind, sp.srepr(vehicle.stimulus.expr), vehicle.connection.structure_key)
 
 
+def _to_reduced_step(step: sp.Matrix, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+    """(r', alpha') of one Euler step from the pose (xs + r, ys, alpha + pi)."""
+    X, Y, TH = STATE
+    nxt = step.xreplace({X: xs + R, Y: ys, TH: ALPHA + sp.pi})
+    dx, dy = nxt[0] - xs, nxt[1] - ys
+    return sp.sqrt(dx**2 + dy**2), nxt[2] - sp.pi - sp.atan2(dy, dx)
+
+
 def _build_reduced(vehicle: Vehicle) -> StepMap:
     step, params = _euler_step(vehicle)
     xs, ys = (sp.Float(c) for c in vehicle.stimulus.source)
+    r1, a1 = _to_reduced_step(step, xs, ys)
+    return StepMap((R, ALPHA), (r1, a1), params, (False, True), _interval_form(vehicle, xs, ys))
+
+
+def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+    """The reduced map with the turning rate in divided-difference form (see the module doc)."""
+    model = model_of(vehicle, "two-sensor")
+    _, F = _stimulus_and_connection(vehicle)
+    prof = vehicle.stimulus.radial_profile
+    assert prof is not None
+    (rsym,) = prof.free_symbols
+    q = sp.Dummy("q", positive=True)
+    P = sp.Lambda(q, prof.xreplace({rsym: sp.sqrt(q)}))
     X, Y, TH = STATE
     pose = {X: xs + R, Y: ys, TH: ALPHA + sp.pi}
-    nxt = step.xreplace(pose)
-    dx, dy = nxt[0] - xs, nxt[1] - ys
-    r1 = sp.sqrt(dx**2 + dy**2)
-    a1 = nxt[2] - sp.pi - sp.atan2(dy, dx)
-    return StepMap((R, ALPHA), (r1, a1), params, (False, True))
+    xr, xl = sensor_positions()
+    qr = ((xr[0] - xs) ** 2 + (xr[1] - ys) ** 2).xreplace(pose)
+    ql = ((xl[0] - xs) ** 2 + (xl[1] - ys) ** 2).xreplace(pose)
+    sr, sl = P(qr), P(ql)
+    DP = divided_difference("DD_S", P)
+    DF = divided_difference("DD_F", F)
+    diff_q = sp.expand(qr - ql)
+    if diff_q.has(R**2) or not diff_q.has(DELTA):  # pragma: no cover (the expansion cancels r^2)
+        raise AssertionError(f"q_r - q_l did not simplify: {diff_q}")
+    v = (F(sr) + F(sl)) / 2
+    w = diff_q * DP(qr, ql) * DF(sr, sl) / D_SYM
+    # v and w are already in (r, alpha); the model's rhs supplies (v cos theta, v sin theta, w)
+    m = Model("two-sensor-dd", v, w, model.params)
+    step = sp.Matrix(STATE) + DT * m.rhs
+    return _to_reduced_step(step, xs, ys)
 
 
 def reduced_map(vehicle: Vehicle) -> StepMap:

@@ -64,3 +64,21 @@ def test_jacobian_matches_finite_differences():
     h = 1e-6
     fd = np.column_stack([(f(z + h * e, p) - f(z - h * e, p))[0] / (2 * h) for e in np.eye(2)])
     np.testing.assert_allclose(J, fd, atol=1e-7)
+
+
+@pytest.mark.parametrize("veh", list(_vehicles())[::3])
+def test_divided_difference_form_equals_the_derived_map(veh):
+    from bvtheory import _ivnp as iv
+
+    f = reduced_map(veh)
+    p = map_params(veh, 0.05)
+    assert f.iv_exprs is not None
+    prog = iv.compile(list(f.iv_exprs), [*f.state, *f.params])
+    rng = np.random.default_rng(0)
+    z = np.column_stack([rng.uniform(0.05, 9.0, 5000), rng.uniform(-np.pi, np.pi, 5000)])
+    ins = [*z.T, *(np.full(len(z), v) for v in p)]
+    (rr, aa), cut = prog(ins, ins)  # thin boxes: the form alone, no intersection with the other
+    v = f(z, p)
+    assert not cut.any()
+    assert np.all((rr[0] <= v[:, 0]) & (v[:, 0] <= rr[1]))
+    assert np.all((aa[0] <= v[:, 1]) & (v[:, 1] <= aa[1]))
