@@ -344,12 +344,16 @@ class MLP(Connection):
         h = s.reshape(-1, 1)
         dh = np.ones_like(h)
         d2h = np.zeros_like(h)
-        for W, b, act in self._layers:
-            z, dz, d2z = h @ W.T + b, dh @ W.T, d2h @ W.T
+        for W, b, act in self._layers:     # only the orders asked for are propagated
             a = ACTIVATIONS[act]
+            z = h @ W.T + b
             h = a.f(z)
-            s1 = a.d1(z, h)
-            dh, d2h = s1 * dz, a.d2(z, h) * dz * dz + s1 * d2z
+            if order >= 1:
+                dz = dh @ W.T
+                s1 = a.d1(z, h)
+                if order == 2:
+                    d2h = a.d2(z, h) * dz * dz + s1 * (d2h @ W.T)
+                dh = s1 * dz
         return (h, dh, d2h)[order].reshape(s.shape)
 
     @functools.cached_property
