@@ -19,6 +19,11 @@ import numpy as np
 #: Default connection of the command line: F(s) = 3.5 - s, zero at s0 = 3.5 of S(0) = 4, where
 #: the paper's learned networks for rewards 1-3 cross zero (section 3.1).
 DEFAULT_CONNECTION = "3.5 - s"
+#: Default stimulus of the command line (the paper's inverse-square, g0 = 4, eta = 0.25).
+DEFAULT_STIMULUS = "inverse-square"
+#: Endings of ``--connection`` that mean a file even when it does not exist (so the error says
+#: "cannot read connection file", not "cannot parse the expression").
+CONNECTION_SUFFIXES = (".json", ".csv", ".npy", ".npz")
 #: Default output folder for figures.
 DEFAULT_OUT = Path("bvtheory-out")
 
@@ -55,28 +60,78 @@ def arguments(func: Callable[[argparse.ArgumentParser], None]) -> Callable:
 def add_vehicle_options(p: argparse.ArgumentParser) -> None:
     from .vehicle import DEFAULT_D, DEFAULT_DELTA
 
-    p.add_argument("--stimulus", default="inverse-square",
+    # --stimulus, --delta, --d default to None: "not given", so that a trial file passed as
+    # --connection supplies them (vehicle_from_args); the defaults below apply otherwise.
+    p.add_argument("--stimulus", default=None,
                    help="built-in name (inverse-square, inverse-distance) or an expression in x, y "
-                        "(default: inverse-square, g0 = 4, eta = 0.25)")
+                        f"(default: a trial file's stimulus, else {DEFAULT_STIMULUS}, g0 = 4, eta = 0.25)")
     p.add_argument("--source", type=float, nargs=2, default=(0.0, 0.0), metavar=("X", "Y"),
                    help="source of an expression stimulus (default 0 0)")
     p.add_argument("--connection", default=DEFAULT_CONNECTION,
-                   help="a connection JSON file (bv.Connection.save) or an expression in s "
+                   help="a connection file (JSON of any type, a bvlearn trial file, a table as CSV 's,F' / "
+                        ".npy / .npz, a PyTorch state_dict .npz; read by content) or an expression in s "
                         f"(default: {DEFAULT_CONNECTION!r})")
-    p.add_argument("--delta", type=float, default=DEFAULT_DELTA,
-                   help=f"sensor separation (default {DEFAULT_DELTA})")
-    p.add_argument("--d", type=float, default=DEFAULT_D, help=f"wheelbase (default {DEFAULT_D})")
+    p.add_argument("--delta", type=float, default=None,
+                   help=f"sensor separation (default: a trial file's, else {DEFAULT_DELTA})")
+    p.add_argument("--d", type=float, default=None, help=f"wheelbase (default: a trial file's, else {DEFAULT_D})")
 
 
-def vehicle_from_args(args: argparse.Namespace) -> Any:
+def trial_of(args: argparse.Namespace) -> dict | None:
+    """The dict of the ``bvlearn`` trial file given as ``--connection``, or None (cached on ``args``)."""
+    if not hasattr(args, "_trial"):
+        from .connection import is_trial
+
+        data = None
+        path = Path(args.connection)
+        if path.is_file():
+            try:
+                data = json.loads(path.read_text())
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+                data = None
+        args._trial = data if is_trial(data) else None
+    return args._trial
+
+
+def from_trial(args: argparse.Namespace, names: dict[str, tuple[Any, Any]]) -> list[str]:
+    """Fill the options ``names`` (option -> (value in the trial file or None, default)) that the
+    user left unset (None): from the trial file if it has them, else the default. Returns the
+    options taken from the trial, as ``"name = value"``."""
+    taken = []
+    for name, (value, default) in names.items():
+        if getattr(args, name) is None:
+            setattr(args, name, default if value is None else value)
+            if value is not None:
+                taken.append(f"{name.replace('_', ' ')} = {value}")
+    return taken
+
+
+def say_from_trial(args: argparse.Namespace, taken: list[str]) -> None:
+    """One line on stderr naming what came from the trial file."""
+    if taken:
+        print(f"using the trial's {', '.join(taken)} from {args.connection} (override with the options)",
+              file=sys.stderr)
+
+
+def vehicle_from_args(args: argparse.Namespace, also: dict[str, tuple[Any, Any]] | None = None) -> Any:
+    """The vehicle of the options of :func:`add_vehicle_options`. When ``--connection`` is a
+    ``bvlearn`` trial file, the stimulus and the geometry (delta, d) the user did not give come
+    from it, and one line on stderr says so; ``also`` names more options to fill the same way
+    (option -> (value in the trial or None, default), e.g. the check's settings)."""
     from .connection import Connection, load_connection
     from .stimulus import STIMULI, Stimulus
-    from .vehicle import Vehicle
+    from .vehicle import DEFAULT_D, DEFAULT_DELTA, Vehicle
 
+    trial = trial_of(args) or {}
+    geometry = trial.get("vehicle", {})
+    taken = from_trial(args, {"stimulus": (trial.get("stimulus"), DEFAULT_STIMULUS),
+                              "delta": (geometry.get("delta"), DEFAULT_DELTA),
+                              "d": (geometry.get("d"), DEFAULT_D), **(also or {})})
+    say_from_trial(args, taken)
     S = STIMULI[args.stimulus]() if args.stimulus in STIMULI else Stimulus.from_expr(
         args.stimulus, tuple(args.source))
     text = args.connection
-    F = load_connection(text) if text.endswith(".json") or Path(text).is_file() else \
+    path = Path(text)
+    F = load_connection(text) if path.is_file() or path.suffix.lower() in CONNECTION_SUFFIXES else \
         Connection.from_expr(text)  # type: ignore[attr-defined]
     return Vehicle(S, F, delta=args.delta, d=args.d)
 

@@ -13,7 +13,16 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .cli import add_vehicle_options, arguments, command, default_start_poses, print_json, vehicle_from_args, wrote
+from .cli import (
+    add_vehicle_options,
+    arguments,
+    command,
+    default_start_poses,
+    print_json,
+    trial_of,
+    vehicle_from_args,
+    wrote,
+)
 
 #: Default end time of the sample trajectories drawn with ``--plot`` (the basins' default).
 PLOT_T_FINAL = 30.0
@@ -100,13 +109,18 @@ def _attractor_args(p: argparse.ArgumentParser) -> None:
          "bvtheory check --stimulus inverse-distance --connection F.json --basin-samples 200 "
          "--plot check.png --json")
 def cmd_check(args: argparse.Namespace) -> int:
-    from .checks import check
+    from .checks import DEFAULT_BASIN_SAMPLES, check
+    from .sampling import DEFAULT_HALF_WIDTH
 
+    # a trial file's check settings, so that its stored verdict is reproduced (unless overridden)
+    st = (trial_of(args) or {}).get("check", {}).get("settings", {})
+    veh = vehicle_from_args(args, also={"region": (st.get("region_half_width"), DEFAULT_HALF_WIDTH),
+                                        "basin_samples": (st.get("basin_samples"), DEFAULT_BASIN_SAMPLES),
+                                        "seed": (st.get("seed"), 0), "t_final": (st.get("t_final"), None)})
     if not args.region > 0:
         raise ValueError(f"`--region` must be > 0, got {args.region}")
     if args.basin_samples < 0:
         raise ValueError(f"`--basin-samples` must be >= 0, got {args.basin_samples}")
-    veh = vehicle_from_args(args)
     print("bvtheory check: proving (i)-(iii) on F"
           + (f", integrating {args.basin_samples} start poses for the basin" if args.basin_samples else "")
           + " and the local stability (its first call for a connection structure takes seconds) ...",
@@ -143,11 +157,16 @@ def _check_args(p: argparse.ArgumentParser) -> None:
 
     add_vehicle_options(p)
     p.add_argument("--model", choices=sorted(MODELS), default="two-sensor")
-    p.add_argument("--region", type=float, default=DEFAULT_HALF_WIDTH,
-                   help=f"half-width of the training square around the source (default {DEFAULT_HALF_WIDTH:g})")
-    p.add_argument("--basin-samples", type=int, default=DEFAULT_BASIN_SAMPLES,
-                   help=f"start poses for the basin condition, 0 to skip it (default {DEFAULT_BASIN_SAMPLES})")
-    p.add_argument("--seed", type=int, default=0, help="seed of the basin's start poses (default 0)")
+    # None: not given (a trial file's check settings, else the defaults; see cmd_check)
+    p.add_argument("--region", type=float, default=None,
+                   help=f"half-width of the training square around the source (default: a trial file's, else "
+                        f"{DEFAULT_HALF_WIDTH:g})")
+    p.add_argument("--basin-samples", type=int, default=None,
+                   help="start poses for the basin condition, 0 to skip it (default: a trial file's, else "
+                        f"{DEFAULT_BASIN_SAMPLES})")
+    p.add_argument("--seed", type=int, default=None,
+                   help="seed of the basin's start poses (default: a trial file's, else 0)")
     p.add_argument("--t-final", type=float, default=None,
-                   help="end time of the basin roll-outs (default: bvtheory.basins.DEFAULT_T_FINAL = 30)")
+                   help="end time of the basin roll-outs (default: a trial file's, else "
+                        "bvtheory.basins.DEFAULT_T_FINAL = 30)")
     p.add_argument("--plot", metavar="FILE", help="draw the attractor, sample trajectories and the basin map")
