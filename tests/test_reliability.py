@@ -47,6 +47,31 @@ def _rbf_file(tmp: Path, **fields: object) -> Path:
     return _file(tmp, json.dumps(data))
 
 
+NAN = float("nan")
+
+
+def _named(tmp: Path, name: str, text: str) -> Path:
+    p = tmp / name
+    p.write_text(text)
+    return p
+
+
+def _npy(tmp: Path, array: np.ndarray) -> Path:
+    np.save(tmp / "F.npy", array)
+    return tmp / "F.npy"
+
+
+def _npz(tmp: Path, **arrays: np.ndarray) -> Path:
+    np.savez(tmp / "F.npz", **arrays)  # type: ignore[arg-type]
+    return tmp / "F.npz"
+
+
+def _mlp_file(tmp: Path, **fields: object) -> Path:
+    layer = {"weights": [[-1.0]], "bias": [3.5], "activation": "identity"}
+    layer.update(fields)
+    return _file(tmp, json.dumps({"type": "mlp", "layers": [layer]}))
+
+
 def _cli(*argv: str, main: Callable[[list[str]], int] = bvtheory_main) -> Callable[[Path], object]:
     """Run a console script's ``main`` in-process; a refused input exits 2 with one line on stderr."""
 
@@ -189,6 +214,37 @@ CASES = [
     Case("file", "learning configuration with an unknown field",
          lambda t: __import__("learn.config", fromlist=["LearnConfig"]).LearnConfig.from_dict({"n_kernel": 7}),
          ValueError, "unknown field"),
+    # ---- tables, networks, trial files (issue 14)
+    Case("API", "Connection.from_dict of a dict without a type", lambda t: bv.Connection.from_dict({"s0": 3.0}),
+         ValueError, "known types"),
+    Case("API", "table with an unknown interpolation kind", lambda t: bv.Tabulated([0, 1], [1, 0], kind="cubic"),
+         ValueError, "kind"),
+    Case("file", "table file with readings not increasing", lambda t: bv.load_connection(
+        _file(t, '{"type": "table", "s": [0, 2, 1], "F": [3, 2, 1]}')), ValueError, "strictly increasing"),
+    Case("file", "table file with s and F of different lengths", lambda t: bv.load_connection(
+        _file(t, '{"type": "table", "s": [0, 1, 2], "F": [3, 2]}')), ValueError, "one F per reading"),
+    Case("file", "CSV table without the header row s,F", lambda t: bv.load_connection(
+        _named(t, "F.csv", "0,3\n4,-1\n")), ValueError, "none of the known formats"),
+    Case("file", "NPY table of shape (n, 3)", lambda t: bv.load_connection(_npy(t, np.zeros((4, 3)))),
+         ValueError, "shape (n, 2)"),
+    Case("file", "network file with NaN in the weights", lambda t: bv.load_connection(_mlp_file(t, weights=[[NAN]])),
+         ValueError, "'weights' must be finite"),
+    Case("file", "network file whose layer shapes do not chain", lambda t: bv.load_connection(_file(t, json.dumps(
+        {"type": "mlp", "layers": [{"weights": [[1.0], [1.0]], "bias": [0, 0], "activation": "tanh"},
+                                   {"weights": [[1.0, 1.0, 1.0]], "bias": [0]}]}))), ValueError, "layer 0 has out = 2"),
+    Case("file", "network file with an unknown activation", lambda t: bv.load_connection(_mlp_file(t, activation="gelu")),
+         ValueError, "unknown activation 'gelu'"),
+    Case("file", "state_dict .npz with a key that is no layer", lambda t: bv.load_connection(
+        _npz(t, **{"0.weight": np.ones((1, 1)), "0.bias": np.zeros(1), "optimizer": np.zeros(1)})),
+         ValueError, "'<prefix><index>.weight'"),
+    Case("file", "connection file in no known format (binary junk)", lambda t: bv.load_connection(
+        _named(t, "F.bin", "\x00\x01junk")), ValueError, "none of the known formats"),
+    Case("CLI", "`bvtheory check --connection` a file in no known format",
+         lambda t: _cli("check", "--connection", str(_named(t, "F.dat", "hello")))(t), SystemExit,
+         "none of the known formats"),
+    Case("CLI", "`bvtheory check --connection` a network with an unknown activation",
+         lambda t: _cli("check", "--connection", str(_mlp_file(t, activation="swish")))(t), SystemExit,
+         "unknown activation 'swish'"),
 ]
 
 
