@@ -47,8 +47,8 @@ Examples
 --------
 >>> F = MLP([{"weights": [[-1.0], [1.0]], "bias": [3.0, 0.0], "activation": "tanh"},
 ...          {"weights": [[1.0, -0.5]], "bias": [0.0], "activation": "identity"}])
->>> round(float(F(1.0)), 12), F.shape
-(0.583178162025, (1, 2, 1))
+>>> round(float(F(1.0)), 12), F.shape     # tanh(2) - tanh(1) / 2
+(0.583230502098, (1, 2, 1))
 """
 
 from __future__ import annotations

@@ -232,8 +232,8 @@ CASES = [
     Case("file", "network file whose layer shapes do not chain", lambda t: bv.load_connection(_file(t, json.dumps(
         {"type": "mlp", "layers": [{"weights": [[1.0], [1.0]], "bias": [0, 0], "activation": "tanh"},
                                    {"weights": [[1.0, 1.0, 1.0]], "bias": [0]}]}))), ValueError, "layer 0 has out = 2"),
-    Case("file", "network file with an unknown activation", lambda t: bv.load_connection(_mlp_file(t, activation="gelu")),
-         ValueError, "unknown activation 'gelu'"),
+    Case("file", "network file with an unknown activation",
+         lambda t: bv.load_connection(_mlp_file(t, activation="gelu")), ValueError, "unknown activation 'gelu'"),
     Case("file", "state_dict .npz with a key that is no layer", lambda t: bv.load_connection(
         _npz(t, **{"0.weight": np.ones((1, 1)), "0.bias": np.zeros(1), "optimizer": np.zeros(1)})),
          ValueError, "'<prefix><index>.weight'"),
