@@ -41,9 +41,11 @@ def _net(hidden: int, seed: int = 0):  # type: ignore[no-untyped-def]
     return net(-float(net(0.0)(3.5)))
 
 
-def _time(fn) -> tuple[float, object]:  # type: ignore[no-untyped-def]
+def _time(veh, **kw) -> tuple[float, object]:  # type: ignore[no-untyped-def]
+    import bvtheory as bv
+
     t0 = time.perf_counter()
-    out = fn()
+    out = bv.check(veh, **kw)
     return time.perf_counter() - t0, out
 
 
@@ -62,12 +64,12 @@ def main() -> None:
     rows = []
     for name, F in cases:
         veh = bv.Vehicle(S, F)
-        first, rep = _time(lambda: bv.check(veh, basin_samples=0))
-        again = min(_time(lambda: bv.check(veh, basin_samples=0))[0] for _ in range(3))
+        first, rep = _time(veh, basin_samples=0)
+        again = min(_time(veh, basin_samples=0)[0] for _ in range(3))
         row = {"connection": name, "passed": rep.passed, "first_s": first, "repeat_s": again}  # type: ignore[attr-defined]
         if "1-64-64-1" in name:
-            row["basin200_first_s"] = _time(lambda: bv.check(veh))[0]
-            row["basin200_repeat_s"] = _time(lambda: bv.check(veh))[0]
+            row["basin200_first_s"] = _time(veh)[0]
+            row["basin200_repeat_s"] = _time(veh)[0]
         rows.append(row)
         print(json.dumps(row))
     load = os.getloadavg()[0]

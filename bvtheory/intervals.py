@@ -28,6 +28,15 @@ cos, tan, erf (mpmath ``iv``), the monotone tanh, sinh, atan, asin, acos and the
 long as mpmath's functions are accurate to 2^-100 at 113 bits, which they are by design) and
 Abs. Anything else (atan2, Piecewise) is refused with a ValueError.
 
+**For developers: the interval backend.** A connection whose expression this prover cannot
+bound (a table: a Piecewise; a network: one opaque function node) bounds itself by overriding
+:meth:`bvtheory.Connection.enclose` ``(a, b, derivative) -> (lo, hi, s_lo, s_hi)``: sound bounds
+of F or F' on [a, b] and, if known, where they are attained (tried as counterexamples before
+splitting). :func:`prove_sign` then runs the same screen, bisection, counterexample check and
+certificate on those bounds; :class:`bvtheory.Tabulated` (exact piece extrema) and
+:class:`bvtheory.MLP` (interval bound propagation) implement it, and nothing else is needed for
+conditions (i) and (iii) of :func:`bvtheory.check`.
+
 Examples
 --------
 >>> import bvtheory as bv

@@ -256,6 +256,9 @@ class Tabulated(Connection):
         kind = data.get("kind", "pchip")
         return cls(data["s"], data["F"], kind)
 
+    def __reduce__(self) -> tuple:   # the samples only (the cached NumPy forms are closures)
+        return (type(self), (self._s, self._F, self._kind))
+
     @classmethod
     def from_csv(cls, path: str | Path, kind: str = "pchip") -> Tabulated:
         """Read a CSV table: a header row ``s,F``, then one ``reading,value`` row per sample."""

@@ -209,6 +209,15 @@ def test_every_file_format_round_trips(kind, tmp_path):
     assert bv.load_connection(tmp_path / "G.npz") == T
 
 
+def test_pickle_after_use():
+    import pickle
+
+    T = bv.Tabulated([0.0, 1.0, 4.0], [3.0, 2.0, -1.0])
+    T(1.5), T.expr                      # fill the caches (closures, sympy)
+    U = pickle.loads(pickle.dumps(T))
+    assert U == T and float(U(1.5)) == float(T(1.5))
+
+
 def test_json_layout():
     d = bv.Tabulated([0.0, 4.0], [1.0, -1.0], kind="linear").to_dict()
     assert d == {"type": "table", "s": [0.0, 4.0], "F": [1.0, -1.0], "kind": "linear"}
