@@ -140,6 +140,16 @@ def _ca(name: str) -> Callable[[Any], Any]:
     return f
 
 
+def _sech2(z: np.ndarray) -> np.ndarray:
+    """tanh'(z) = 4 / (e^z + e^-z)^2, accurate to a few ulps relative for every z (1 - tanh(z)^2
+    loses all relative accuracy for large |z|: the bounds need relative accuracy). The interval
+    bounds use this form and sigmoid' = sigmoid(z) sigmoid(-z) for the same reason."""
+    a = np.abs(z)
+    with np.errstate(over="ignore"):
+        e = np.exp(-a)
+        return 4.0 * e * e / (1.0 + e * e) ** 2
+
+
 def _tanh_d1(z: np.ndarray, y: np.ndarray) -> np.ndarray:
     return 1.0 - y * y
 
@@ -147,10 +157,10 @@ def _tanh_d1(z: np.ndarray, y: np.ndarray) -> np.ndarray:
 #: Activations by the names the JSON and the state_dict's ``activations`` use.
 ACTIVATIONS: dict[str, Activation] = {
     "tanh": Activation("tanh", np.tanh, _tanh_d1, lambda z, y: -2.0 * y * (1.0 - y * y), _ca("tanh"),
-                       _increasing(np.tanh), _even_slope(lambda z: 1.0 - np.tanh(z) ** 2)),
+                       _increasing(np.tanh), _even_slope(_sech2)),
     "sigmoid": Activation("sigmoid", _sigmoid, lambda z, y: y * (1.0 - y), lambda z, y: y * (1.0 - y) * (1.0 - 2.0 * y),
                           _ca("sigmoid"), _increasing(_sigmoid),
-                          _even_slope(lambda z: _sigmoid(z) * (1.0 - _sigmoid(z)))),
+                          _even_slope(lambda z: _sigmoid(z) * _sigmoid(-z))),
     "relu": Activation("relu", lambda z: np.maximum(z, 0.0), lambda z, y: (z > 0).astype(float),
                        lambda z, y: np.zeros_like(z), _ca("relu"), _increasing(lambda z: np.maximum(z, 0.0)),
                        lambda lo, hi: ((lo > 0).astype(float), (hi >= 0).astype(float))),
