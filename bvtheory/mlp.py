@@ -6,13 +6,18 @@ layer's out = 1), activations from :data:`ACTIVATIONS`: ``tanh``, ``sigmoid``, `
 ``softplus`` (log(1 + e^z), PyTorch's beta = 1; PyTorch switches to z above its threshold 20,
 which changes F by less than 2.1e-9), ``identity``.
 
-**In the model** the network is one sympy function node ``mlp_<digest>(s)`` (its derivative
-nodes are ``mlp_<digest>_d1``, ``_d2``): the generated model, the continuous model's F' and the
+**In the model** the network is one sympy function node ``mlp_<digest>(s, w_0, ..., w_{n-1})``
+of the reading and the weights (derivative nodes ``mlp_<digest>_d1``, ``_d2``; the digest names
+the shapes and activations): the generated model, the continuous model's F' and the
 Jacobian's F'' stay small whatever the network's size, NumPy evaluates the nodes by forward
 passes (value, first and second derivative propagated through the layers) and CasADi by the
 network written as matrix products (:meth:`MLP.casadi`; derivatives by CasADi's algorithmic
 differentiation), so :func:`bvtheory.simulate`, the analysis and the exact gradient work. The
-weights are fixed (``n_params`` = 0): a network is verified, not trained, here.
+weights are constants of the model by default (a network to verify: ``n_params`` = 0, the
+fastest roll-outs); with ``MLP(layers, trainable=True)`` they are the connection's parameters
+(:attr:`MLP.weights`: per layer W row-major, then b), one compiled model serves every weight
+vector, and ``learn.returns``' exact gradient of the return with respect to them works as for
+an RBF.
 
 **Proofs of (i) and (iii)** (:meth:`MLP.enclose`, the interval backend of
 :func:`bvtheory.intervals.prove_sign`) by interval bound propagation in forward mode: a box of
@@ -55,7 +60,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import json
 import math
 import re
 from collections.abc import Callable, Mapping, Sequence
@@ -208,30 +212,122 @@ def _mul(al: np.ndarray, ah: np.ndarray, bl: np.ndarray, bh: np.ndarray) -> tupl
     return _down(p.min(axis=0)) - ACT_ABS, _up(p.max(axis=0)) + ACT_ABS
 
 
-# ------------------------------------------------------------------------ the sympy node
+# ------------------------------------------------------------------------ the structure
 
 
-_NODES: dict[tuple[str, int], Any] = {}
+def forward(layers: Sequence[tuple[np.ndarray, np.ndarray, str]], s: Any, order: int) -> np.ndarray:
+    """d^order F / ds^order (order 0, 1, 2) of the network ``layers`` at readings of any shape: a
+    forward pass propagating the value and only the derivatives asked for."""
+    if order > 2:
+        raise NotImplementedError(f"MLP derivatives of order {order} > 2 are not implemented")
+    s = np.asarray(s, float)
+    h = s.reshape(-1, 1)
+    dh = np.ones_like(h)
+    d2h = np.zeros_like(h)
+    for W, b, act in layers:
+        a = ACTIVATIONS[act]
+        z = h @ W.T + b
+        h = a.f(z)
+        if order >= 1:
+            dz = dh @ W.T
+            s1 = a.d1(z, h)
+            if order == 2:
+                d2h = a.d2(z, h) * dz * dz + s1 * (d2h @ W.T)
+            dh = s1 * dz
+    return (h, dh, d2h)[order].reshape(s.shape)
 
 
-def _node(net: MLP, order: int) -> Any:
-    """The sympy function class of d^order F / ds^order of ``net`` (one per network digest)."""
-    key = (net.digest, order)
-    if key not in _NODES:
-        def fdiff(self: Any, argindex: int = 1) -> Any:
-            return _node(net, order + 1)(self.args[0])
+class _Structure:
+    """A network's layer shapes and activations, and either its weights (``fixed``) or none
+    (trainable): the parameter layout (per layer W row-major, then b), the CasADi functions
+    F^(k)(s) or F^(k)(s, w), and the sympy nodes ``mlp_<digest>(s)`` or ``mlp_<digest>(s, w_0,
+    ..., w_{n-1})`` (derivative nodes ``_d1``, ``_d2``)."""
 
-        def imp(s: Any) -> Any:
-            return net._forward(s, order)
+    def __init__(self, shapes: tuple[tuple[int, int], ...], activations: tuple[str, ...],
+                 fixed: np.ndarray | None = None):
+        self.shapes, self.activations, self.fixed = shapes, activations, fixed
+        self.n = sum(o * i + o for o, i in shapes)
+        key = repr((shapes, activations)).encode() + (b"" if fixed is None else fixed.tobytes())
+        self.digest = hashlib.sha256(key).hexdigest()[:16]
+        self._nodes: dict[int, Any] = {}
 
-        def casadi_(s: Any) -> Any:
-            return net._casadi_derivative(s, order)
+    def unflatten(self, w: Any) -> list[tuple[np.ndarray, np.ndarray, str]]:
+        w = np.asarray(w, float).ravel()
+        out, k = [], 0
+        for (o, i), act in zip(self.shapes, self.activations):
+            W = w[k:k + o * i].reshape(o, i)
+            k += o * i
+            out.append((W, w[k:k + o], act))
+            k += o
+        return out
 
-        name = f"mlp_{net.digest}" + (f"_d{order}" if order else "")
-        _NODES[key] = type(name, (sp.Function,), {
-            "nargs": 1, "fdiff": fdiff, "_imp_": staticmethod(imp), "_casadi_": staticmethod(casadi_),
-            "_eval_is_real": lambda self: True, "__module__": __name__})
-    return _NODES[key]
+    @functools.cached_property
+    def casadi_functions(self) -> list[Any]:
+        """F, F', F'' as CasADi MX Functions ``(s, w) -> .`` with ``never_inline``: in an SX graph
+        (the model's step) each is one call node, so the generated C holds the network once, as
+        matrix-product loops (a 2 x 64 network: ~120 KiB of C, half a second of gcc) instead of
+        ~17k scalar operations per reading (a minute of gcc); CasADi differentiates call nodes
+        with respect to s and the weights, so the exact gradients work. (The SIMD kernels have no
+        call instruction: such a step runs on the compiled CasADi path.)"""
+        import casadi as ca
+
+        s = ca.MX.sym("s")
+        w = ca.MX.sym("w", self.n) if self.fixed is None else ca.DM(self.fixed)
+        ins = [s] if self.fixed is not None else [s, w]
+        h, k = s, 0
+        for (o, i), act in zip(self.shapes, self.activations):
+            W = ca.reshape(w[k:k + o * i], i, o).T          # row-major (out, in), as PyTorch stores it
+            k += o * i
+            h = ACTIVATIONS[act].casadi(ca.mtimes(W, h) + w[k:k + o])
+            k += o
+        opts = {"never_inline": True}
+        out = [ca.Function(f"mlp_{self.digest}", ins, [h], opts)]
+        for order in (1, 2):
+            h = ca.jacobian(h, s)
+            out.append(ca.Function(f"mlp_{self.digest}_d{order}", ins, [h], opts))
+        return out
+
+    def call(self, order: int, s: Any, w: Any = ()) -> Any:
+        import casadi as ca
+
+        if order > 2:
+            raise NotImplementedError(f"MLP derivatives of order {order} > 2 are not implemented")
+        if self.fixed is not None:
+            return self.casadi_functions[order](s)
+        return self.casadi_functions[order](s, w if isinstance(w, (ca.SX, ca.MX, ca.DM)) else ca.vertcat(*w))
+
+    def node(self, order: int) -> Any:
+        """The sympy function class of d^order F / ds^order: args (s, w_0, ..., w_{n-1})."""
+        if order not in self._nodes:
+            structure = self
+
+            def fdiff(node: Any, argindex: int = 1) -> Any:
+                if argindex == 1:
+                    return structure.node(order + 1)(*node.args)
+                return sp.Function.fdiff(node, argindex)   # d/dw: left unevaluated
+
+            def imp(s: Any, *w: Any) -> Any:
+                return forward(structure.unflatten(w if structure.fixed is None else structure.fixed), s, order)
+
+            def casadi_(s: Any, *w: Any) -> Any:
+                return structure.call(order, s, w)
+
+            name = f"mlp_{self.digest}" + (f"_d{order}" if order else "")
+            self._nodes[order] = type(name, (sp.Function,), {
+                "nargs": 1 if self.fixed is not None else self.n + 1, "fdiff": fdiff, "_imp_": staticmethod(imp),
+                "_casadi_": staticmethod(casadi_), "_eval_is_real": lambda node: True, "__module__": __name__})
+        return self._nodes[order]
+
+
+_STRUCTURES: dict[tuple, _Structure] = {}
+
+
+def _structure_of(shapes: tuple[tuple[int, int], ...], activations: tuple[str, ...],
+                  fixed: np.ndarray | None) -> _Structure:
+    key = (shapes, activations, None if fixed is None else fixed.tobytes())
+    if key not in _STRUCTURES:
+        _STRUCTURES[key] = _Structure(shapes, activations, fixed)
+    return _STRUCTURES[key]
 
 
 # ------------------------------------------------------------------------ the connection
@@ -292,7 +388,10 @@ class MLP(Connection):
     enclosure_method = ("interval bound propagation of (F, F') through the layers (midpoint-radius, rounding "
                         "covered) intersected with the mean-value form for F")
 
-    def __init__(self, layers: Sequence[Mapping[str, Any]]):
+    def __init__(self, layers: Sequence[Mapping[str, Any]], trainable: bool = False):
+        if not isinstance(trainable, bool):
+            raise ValueError(f"`trainable` must be True or False, got {trainable!r}")
+        self._trainable = trainable
         if isinstance(layers, (str, bytes, Mapping)) or not isinstance(layers, Sequence) or not layers:
             raise ValueError("`layers` must be a non-empty list of layer objects "
                              "{'weights': (out, in), 'bias': (out,), 'activation': name}")
@@ -314,9 +413,42 @@ class MLP(Connection):
         self._abs = tuple(np.abs(W) for W, _, _ in parsed)
 
     # ------------------------------------------------------------------ values
+    @functools.cached_property
+    def _structure(self) -> _Structure:
+        return _structure_of(tuple(W.shape for W, _, _ in self._layers), tuple(a for _, _, a in self._layers),
+                             None if self._trainable else self.weights)
+
+    @functools.cached_property
+    def weights(self) -> np.ndarray:
+        """All weights, per layer W (row-major, (out, in)) then b, input layer first."""
+        p = np.concatenate([np.concatenate([W.ravel(), b]) for W, b, _ in self._layers])
+        p.setflags(write=False)
+        return p
+
+    @property
+    def trainable(self) -> bool:
+        """True: the weights are the connection's parameters (:attr:`params` = :attr:`weights`).
+        False (the default, for verifying a finished network): no parameters; the weights are
+        constants of the compiled model, which simulates about twice as fast for a 2 x 64 net
+        (no weight vector is passed into the network's call on every reading)."""
+        return self._trainable
+
     @property
     def params(self) -> np.ndarray:
-        return np.empty(0)
+        return self.weights if self._trainable else np.empty(0)
+
+    def with_params(self, params: Sequence[float] | np.ndarray) -> MLP:
+        """The same network shape and activations with other weights (layout of :attr:`weights`);
+        only for a ``trainable`` network."""
+        if not self._trainable:
+            raise NotImplementedError("this MLP has no free parameters; build it with trainable=True to learn "
+                                      "its weights")
+        p = np.asarray(params, float)
+        if p.shape != (self.n_params,):
+            raise ValueError(f"`params` must have {self.n_params} entries (the layout of MLP.weights), got "
+                             f"shape {p.shape}")
+        return MLP([{"weights": W, "bias": b, "activation": a} for W, b, a in self._structure.unflatten(p)],
+                   trainable=True)
 
     @property
     def layers(self) -> tuple[tuple[np.ndarray, np.ndarray, str], ...]:
@@ -330,41 +462,18 @@ class MLP(Connection):
 
     @property
     def n_weights(self) -> int:
-        """Number of weights and biases."""
+        """Number of weights and biases (= ``n_params`` when ``trainable``)."""
         return int(sum(W.size + b.size for W, b, _ in self._layers))
 
-    @functools.cached_property
-    def digest(self) -> str:
-        """Short hash of the weights and activations (names the sympy node)."""
-        h = hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode())
-        return h.hexdigest()[:16]
-
     def template(self, p: Sequence[sp.Symbol]) -> sp.Expr:
-        return _node(self, 0)(S_SYM)
+        return self._structure.node(0)(S_SYM, *p)
 
     @property
     def structure_key(self) -> tuple:
-        return (self.kind, self.digest)
+        return (self.kind, self._structure.digest)
 
     def _forward(self, s: Any, order: int) -> np.ndarray:
-        """d^order F / ds^order (order 0, 1, 2) at readings of any shape, by a forward pass."""
-        if order > 2:
-            raise NotImplementedError(f"MLP derivatives of order {order} > 2 are not implemented")
-        s = np.asarray(s, float)
-        h = s.reshape(-1, 1)
-        dh = np.ones_like(h)
-        d2h = np.zeros_like(h)
-        for W, b, act in self._layers:     # only the orders asked for are propagated
-            a = ACTIVATIONS[act]
-            z = h @ W.T + b
-            h = a.f(z)
-            if order >= 1:
-                dz = dh @ W.T
-                s1 = a.d1(z, h)
-                if order == 2:
-                    d2h = a.d2(z, h) * dz * dz + s1 * (d2h @ W.T)
-                dh = s1 * dz
-        return (h, dh, d2h)[order].reshape(s.shape)
+        return forward(self._layers, s, order)
 
     @functools.cached_property
     def _np(self) -> tuple[Callable, Callable, Callable]:
@@ -372,46 +481,12 @@ class MLP(Connection):
                 functools.partial(self._forward, order=2))
 
     def casadi(self, s: Any, p: Any = None) -> Any:
-        """F as a CasADi expression of ``s``: the layers as matrix products (``p`` is unused:
-        the weights are constants)."""
-        return self._casadi_derivative(s, 0)
-
-    def _casadi_graph(self, s: Any) -> Any:
+        """F as a CasADi expression of ``s`` (one call of the network's CasADi function); with
+        ``p`` (n_params CasADi entries) the weights are symbolic, otherwise the values are used."""
         import casadi as ca
 
-        h = s
-        for W, b, act in self._layers:
-            z = ca.mtimes(ca.DM(W), h) + ca.DM(b)
-            h = ACTIVATIONS[act].casadi(z)
-        return h
-
-    @functools.cached_property
-    def _casadi_functions(self) -> list[Any]:
-        """F, F', F'' as CasADi MX Functions with ``never_inline``: in an SX graph (the model's
-        step) each is one call node, so the generated C holds the network once, as matrix-product
-        loops (a 2 x 64 network: ~120 KiB of C, compiled in half a second) instead of ~17k
-        scalar operations per reading (a minute of gcc); CasADi differentiates call nodes, so the
-        exact gradient works. (The SIMD kernels have no call instruction: such a step runs on the
-        compiled CasADi path.)"""
-        import casadi as ca
-
-        x = ca.MX.sym("s")
-        f = self._casadi_graph(x)
-        opts = {"never_inline": True}
-        out = [ca.Function(f"mlp_{self.digest}", [x], [f], opts)]
-        for k in (1, 2):
-            f = ca.jacobian(f, x)
-            out.append(ca.Function(f"mlp_{self.digest}_d{k}", [x], [f], opts))
-        return out
-
-    def _casadi_derivative(self, s: Any, order: int) -> Any:
-        import casadi as ca
-
-        if order > 2:
-            raise NotImplementedError(f"MLP derivatives of order {order} > 2 are not implemented")
-        if isinstance(s, (ca.SX, ca.MX)):
-            return self._casadi_functions[order](s)
-        return float(self._casadi_functions[order](float(s)))
+        out = self._structure.call(0, s, ca.DM(self.params) if p is None or not self._trainable else p)
+        return out if isinstance(s, (ca.SX, ca.MX)) else float(out)
 
     # ------------------------------------------------------------------ the proofs
     def _propagate(self, a: float, b: float) -> tuple[float, float, float, float]:
@@ -456,18 +531,25 @@ class MLP(Connection):
 
     # ------------------------------------------------------------------ files
     def to_dict(self) -> dict:
-        return {"type": "mlp", "layers": [{"weights": W.tolist(), "bias": b.tolist(), "activation": act}
-                                          for W, b, act in self._layers]}
+        d: dict[str, Any] = {"type": "mlp", "layers": [{"weights": W.tolist(), "bias": b.tolist(),
+                                                         "activation": act} for W, b, act in self._layers]}
+        if self._trainable:
+            d["trainable"] = True
+        return d
 
     @classmethod
     def from_dict(cls, data: dict) -> MLP:
-        _check_fields(data, "mlp", {"layers"})
+        _check_fields(data, "mlp", {"layers"}, {"trainable"})
         if not isinstance(data["layers"], list):
             raise ValueError("mlp connection field 'layers' must be a list of layer objects")
-        return cls(data["layers"])
+        trainable = data.get("trainable", False)
+        if not isinstance(trainable, bool):
+            raise ValueError(f"mlp connection field 'trainable' must be true or false, got {trainable!r}")
+        return cls(data["layers"], trainable=trainable)
 
     def __reduce__(self) -> tuple:   # pickle the weights only (the sympy node classes are per process)
-        return (type(self), ([{"weights": W, "bias": b, "activation": act} for W, b, act in self._layers],))
+        return (type(self), ([{"weights": W, "bias": b, "activation": act} for W, b, act in self._layers],
+                             self._trainable))
 
     def state_dict(self) -> dict[str, np.ndarray]:
         """The weights as a ``torch.nn.Sequential`` state_dict of plain arrays (Linear layers at

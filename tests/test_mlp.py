@@ -270,3 +270,29 @@ def test_bad_state_dicts(tmp_path):
     F = MLP.from_state_dict({"net.0.weight": np.ones((2, 1)), "net.0.bias": np.zeros(2),
                              "net.2.weight": np.ones((1, 2)), "net.2.bias": np.zeros(1)})
     assert [a for _, _, a in F.layers] == ["tanh", "identity"]
+
+
+def test_trainable_network_exact_return_gradient_matches_central_differences():
+    """With trainable=True the weights are parameters: learn.returns' exact gradient of the
+    return (reverse mode through the network's CasADi call) equals central differences, and the
+    roll-outs equal the fixed network's."""
+    from learn.returns import return_function, return_gradient_function
+
+    layers = [{"weights": [[-1.0], [0.5]], "bias": [3.5, 0.0], "activation": "tanh"},
+              {"weights": [[1.0, 1.0]], "bias": [0.0], "activation": "identity"}]
+    F, G = MLP(layers, trainable=True), MLP(layers)
+    assert F.n_params == 7 and G.n_params == 0 and F.with_params(F.params) == F
+    assert bv.Connection.from_dict(F.to_dict()) == F and F.to_dict()["trainable"] is True
+    P = np.array([[3.0, 0.0, 3.1], [0.0, 3.0, -1.6]])
+    np.testing.assert_array_equal(bv.simulate(bv.Vehicle(S, F), P, t_final=3.0).poses,
+                                  bv.simulate(bv.Vehicle(S, G), P, t_final=3.0).poses)
+    f = return_function(S, F, 1, t_final=1.0, dt=0.05, n_poses=2, n_weights=1)
+    g = return_gradient_function(S, F, 1, t_final=1.0, dt=0.05, n_poses=2)
+    _, dR = g(F.params, P.T, 0.2, 0.05)
+    h = 1e-6
+    fd = [(float(np.asarray(f((F.params + h * e).reshape(-1, 1), P.T, 0.2, 0.05)).ravel()[0])
+           - float(np.asarray(f((F.params - h * e).reshape(-1, 1), P.T, 0.2, 0.05)).ravel()[0])) / (2 * h)
+          for e in np.eye(F.n_params)]
+    np.testing.assert_allclose(np.asarray(dR).ravel(), fd, rtol=1e-6, atol=1e-8)
+    with pytest.raises(NotImplementedError, match="trainable=True"):
+        G.with_params(F.params)
