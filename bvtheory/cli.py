@@ -7,8 +7,12 @@ Every command takes ``--json`` to print a machine-readable result. Errors are on
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
+import os
+import re
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -21,6 +25,16 @@ import numpy as np
 DEFAULT_CONNECTION = "3.5 - s"
 #: Default output folder for figures.
 DEFAULT_OUT = Path("bvtheory-out")
+
+#: Suffixes that make a ``--connection`` value a file (any other value is an expression in s);
+#: a value written ``@PATH`` is a file whatever its name. Other file formats add their suffix here.
+CONNECTION_FILE_SUFFIXES: tuple[str, ...] = (".json",)
+#: Seconds of silence before a long command shows a progress line on a terminal (stderr).
+PROGRESS_DELAY = 1.0
+
+#: API argument names whose command-line option has another name (API name -> option dest), so
+#: an error from the API names the option (the others share their name with the option).
+API_NAMES = {"poses0": "pose", "region_half_width": "region"}
 
 COMMANDS: dict[str, Any] = {}
 _PARSERS: list[Callable[[Any], None]] = []
@@ -53,32 +67,144 @@ def arguments(func: Callable[[argparse.ArgumentParser], None]) -> Callable:
 
 
 def add_vehicle_options(p: argparse.ArgumentParser) -> None:
+    from .stimulus import STIMULI
     from .vehicle import DEFAULT_D, DEFAULT_DELTA
 
     p.add_argument("--stimulus", default="inverse-square",
-                   help="built-in name (inverse-square, inverse-distance) or an expression in x, y "
+                   help=f"built-in name ({', '.join(sorted(STIMULI))}) or an expression in x, y "
                         "(default: inverse-square, g0 = 4, eta = 0.25)")
     p.add_argument("--source", type=float, nargs=2, default=(0.0, 0.0), metavar=("X", "Y"),
                    help="source of an expression stimulus (default 0 0)")
     p.add_argument("--connection", default=DEFAULT_CONNECTION,
-                   help="a connection JSON file (bv.Connection.save) or an expression in s "
-                        f"(default: {DEFAULT_CONNECTION!r})")
+                   help="a connection file (bv.Connection.save): a value ending in "
+                        f"{', '.join(CONNECTION_FILE_SUFFIXES)} or written @FILE; any other value is an "
+                        f"expression in s, whatever files exist (default: {DEFAULT_CONNECTION!r})")
     p.add_argument("--delta", type=float, default=DEFAULT_DELTA,
                    help=f"sensor separation (default {DEFAULT_DELTA})")
     p.add_argument("--d", type=float, default=DEFAULT_D, help=f"wheelbase (default {DEFAULT_D})")
 
 
-def vehicle_from_args(args: argparse.Namespace) -> Any:
-    from .connection import Connection, load_connection
+def connection_source(text: str) -> tuple[str, str]:
+    """How a ``--connection`` value is read: ``("file", path)`` or ``("expr", text)``.
+
+    The rule looks at the text only, never at the file system, so the same value means the same
+    thing in every folder: ``@PATH`` is the file PATH; a value ending in one of
+    :data:`CONNECTION_FILE_SUFFIXES` (any case) is a file; everything else is an expression in s.
+
+    >>> connection_source("F.json"), connection_source("@s"), connection_source("s")
+    (('file', 'F.json'), ('file', 's'), ('expr', 's'))
+    """
+    if text.startswith("@"):
+        if not text[1:]:
+            raise ValueError("`--connection @` names no file; write @FILE")
+        return "file", text[1:]
+    if text.strip().lower().endswith(CONNECTION_FILE_SUFFIXES):
+        return "file", text.strip()
+    return "expr", text
+
+
+def _option_error(exc: ValueError, option: str) -> ValueError:
+    """``exc`` with the parser's internal argument name (`` `expr` ``) replaced by ``option``."""
+    return ValueError(str(exc).replace("`expr`", f"`{option}`"))
+
+
+#: A value with the shape of a name (letters, digits, - and _), as a mistyped built-in has.
+_NAME_LIKE = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
+#: A value with the shape of a file name: a name with a suffix of letters, or a path.
+_FILE_LIKE = re.compile(r"^[\w.~-]*[/\\][\w./\\~-]*$|^[\w~-]+\.[A-Za-z]\w*$")
+
+
+def stimulus_from_arg(text: str, source: Sequence[float] = (0.0, 0.0)) -> Any:
+    """The ``--stimulus`` value: a built-in name, else an expression in x, y. A value shaped like a
+    name that is neither gets the list of built-in names and the closest one."""
     from .stimulus import STIMULI, Stimulus
+
+    if text in STIMULI:
+        return STIMULI[text]()
+    try:
+        return Stimulus.from_expr(text, tuple(source))
+    except ValueError as exc:
+        if _NAME_LIKE.match(text.strip()) and "not allowed" in str(exc):
+            close = difflib.get_close_matches(text.strip(), list(STIMULI), n=1, cutoff=0.5)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise ValueError(f"`--stimulus {text}` is not a built-in stimulus; {hint}built-in names: "
+                             f"{', '.join(sorted(STIMULI))}; or give an expression in x, y") from None
+        raise _option_error(exc, "--stimulus") from None
+
+
+def connection_from_arg(text: str) -> Any:
+    """The ``--connection`` value, read by :func:`connection_source`."""
+    from .connection import Connection, load_connection
+
+    kind, value = connection_source(text)
+    if kind == "file":
+        return load_connection(value)
+    try:
+        return Connection.from_expr(value)  # type: ignore[attr-defined]
+    except ValueError as exc:
+        if _FILE_LIKE.match(value.strip()):
+            raise ValueError(f"`--connection {value}` is read as an expression in s and does not parse; a "
+                             f"connection file must end in {', '.join(CONNECTION_FILE_SUFFIXES)} or be "
+                             f"written @FILE") from None
+        raise _option_error(exc, "--connection") from None
+
+
+def vehicle_from_args(args: argparse.Namespace) -> Any:
     from .vehicle import Vehicle
 
-    S = STIMULI[args.stimulus]() if args.stimulus in STIMULI else Stimulus.from_expr(
-        args.stimulus, tuple(args.source))
-    text = args.connection
-    F = load_connection(text) if text.endswith(".json") or Path(text).is_file() else \
-        Connection.from_expr(text)  # type: ignore[attr-defined]
+    S = stimulus_from_arg(args.stimulus, args.source)
+    F = connection_from_arg(args.connection)
     return Vehicle(S, F, delta=args.delta, d=args.d)
+
+
+class progress_line:
+    """A one-line progress display on stderr for long work without steps to count: after
+    :data:`PROGRESS_DELAY` s of silence it shows ``what ... N s`` and updates it every second;
+    only on a terminal and not with ``--json`` (``enabled``); cleared when the work ends.
+
+    >>> with progress_line("integrating", enabled=False) as p:
+    ...     p.set("still integrating")
+    """
+
+    def __init__(self, what: str, *, enabled: bool | None = None, stream: Any = None,
+                 delay: float = PROGRESS_DELAY, interval: float = 1.0):
+        self.stream = sys.stderr if stream is None else stream
+        if enabled is None:
+            enabled = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.what, self.enabled, self.delay, self.interval = what, enabled, delay, interval
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._shown = False
+        self._t0 = 0.0
+
+    def set(self, what: str) -> None:
+        """Change the text (the next update shows it)."""
+        self.what = what
+
+    def _run(self) -> None:
+        if self._stop.wait(self.delay):
+            return
+        while True:
+            self.stream.write(f"\r{self.what} ... {time.perf_counter() - self._t0:.0f} s\x1b[K")
+            self.stream.flush()
+            self._shown = True
+            if self._stop.wait(self.interval):
+                return
+
+    def __enter__(self) -> progress_line:
+        self._t0 = time.perf_counter()
+        if self.enabled:
+            self._thread = threading.Thread(target=self._run, name="bvtheory-progress", daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        if self._shown:
+            self.stream.write("\r\x1b[K")
+            self.stream.flush()
 
 
 def print_json(data: Any) -> None:
@@ -104,11 +230,25 @@ def cmd_derive(args: argparse.Namespace) -> int:
                     "speed_series": [str(c) for c in der.speed],
                     "turn_rate_series": [str(c) for c in der.turn_rate]})
         return 0
-    fmt = (lambda m: m.latex()) if args.latex else str
+    if args.latex:
+        import sympy as sp
+
+        print(r"\paragraph{Two-sensor model (eqs.~2--3)} $x_{r/l} = x \mp (\delta/2)\, e_p$, "
+              r"$e_p = (-\sin\theta, \cos\theta)$:")
+        print(r"\[" + ts.latex() + r"\]")
+        print(r"\paragraph{Continuous model (eq.~1)} derived by expanding eq.~2 in $\delta$, "
+              r"$G = F(S(x, y))$:")
+        print(r"\[" + co.latex() + r"\]")
+        print(r"\paragraph{Neglected terms}")
+        print(r"\[\begin{aligned}")
+        print(r"v &: \delta^2 \left(" + sp.latex(der.speed[2]) + r"\right) + O(\delta^4) \\")
+        print(r"\omega &: \delta^3 \left(" + sp.latex(der.turn_rate[3]) + r"\right) + O(\delta^5)")
+        print(r"\end{aligned}\]")
+        return 0
     print("Two-sensor model (eqs. 2-3), x_r/l = x -/+ (delta/2) e_p, e_p = (-sin theta, cos theta):")
-    print(fmt(ts))
+    print(ts)
     print("\nContinuous model (eq. 1), derived by expanding eq. 2 in delta, G = F(S(x, y)):")
-    print(fmt(co))
+    print(co)
     print("\nNeglected terms: speed  delta^2 * (" + str(der.speed[2]) + ") + O(delta^4)")
     print("                 omega  delta^3 * (" + str(der.turn_rate[3]) + ") + O(delta^5)")
     return 0
@@ -116,7 +256,8 @@ def cmd_derive(args: argparse.Namespace) -> int:
 
 @arguments
 def _derive_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--latex", action="store_true", help="print LaTeX instead of plain text")
+    p.add_argument("--latex", action="store_true", help="print a LaTeX fragment (headings as \\paragraph, equations in "
+                                                       "display math) instead of plain text")
 
 
 # --------------------------------------------------------------------------- simulate
@@ -141,7 +282,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     veh = vehicle_from_args(args)
     poses = np.array(args.pose, float) if args.pose else default_start_poses(veh.stimulus)
     t0 = time.perf_counter()
-    traj = simulate(veh, poses, args.t_final, model=args.model, method=args.method, dt=args.dt)
+    with progress_line(f"bvtheory simulate: {len(poses)} start poses x {args.t_final:g} / {args.dt:g} steps "
+                       f"({args.model}, {args.method}; the first run of a connection structure compiles)",
+                       enabled=None if not args.json else False):
+        traj = simulate(veh, poses, args.t_final, model=args.model, method=args.method, dt=args.dt)
     elapsed = time.perf_counter() - t0
     dist = traj.distance_to(veh.stimulus.source)[:, -1]
     out = Path(args.plot) if args.plot else DEFAULT_OUT / "trajectory.png"
@@ -151,7 +295,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        ax = traj.plot()
+        from .plot import simulate_figure
+
+        ax = simulate_figure(traj, args.stimulus, args.connection, model=args.model)
         out.parent.mkdir(parents=True, exist_ok=True)
         ax.figure.savefig(out, dpi=120, bbox_inches="tight")
         plt.close(ax.figure)
@@ -212,21 +358,57 @@ def build_parser(prog: str = "bvtheory", commands: dict[str, Any] | None = None,
         p.add_argument("--json", action="store_true", help="print the result as JSON")
         if hasattr(func, "configure"):
             func.configure(p)
-        p.set_defaults(_func=func)
+        options = {a.dest: a.option_strings[-1] for a in p._actions if a.option_strings and a.dest != "help"}
+        options.update({api: options[dest] for api, dest in API_NAMES.items() if dest in options})
+        p.set_defaults(_func=func, _options=options)
     return parser
+
+
+def _option_names(message: str, options: dict[str, str]) -> str:
+    """``message`` with API argument names (`` `t_final` ``, ``t_final=``) replaced by the command's
+    options (``--t-final``), so an error names what the user typed."""
+    for dest, flag in options.items():
+        message = message.replace(f"`{dest}`", f"`{flag}`")
+        if "_" in dest:
+            message = re.sub(rf"\b{re.escape(dest)}=", f"{flag} ", message)
+    return message
+
+
+def _quiet_broken_pipe() -> int:
+    """The reader of stdout went away (``bvtheory derive --json | head``): stop quietly, as a
+    process killed by SIGPIPE would (exit status 128 + 13), with no error about the pipe."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())   # the interpreter's final flush has nowhere to fail
+    except (OSError, ValueError, AttributeError):  # pragma: no cover - stdout without a descriptor
+        pass
+    return 141
 
 
 def run(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:
     args = parser.parse_args(argv)
     try:
-        return int(args._func(args))
-    except (ValueError, TypeError, CLIError, ArithmeticError, OSError) as exc:
+        code = int(args._func(args))
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
+    except (ValueError, TypeError, CLIError, ArithmeticError, OSError, MemoryError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"{parser.prog}: error: {msg}", file=sys.stderr)
+        if isinstance(exc, MemoryError):
+            msg = f"out of memory: {msg}"
+        print(f"{parser.prog}: error: {_option_names(msg, getattr(args, '_options', {}))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{parser.prog}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a bug: one line, the traceback only on request
+        if os.environ.get("BVTHEORY_TRACEBACK"):
+            raise
+        msg = str(exc).splitlines()[0] if str(exc) else ""
+        print(f"{parser.prog}: internal error: {type(exc).__name__}: {msg} (a bug; please report it with "
+              f"the command line; BVTHEORY_TRACEBACK=1 shows the traceback)", file=sys.stderr)
+        return 2
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -37,7 +37,8 @@ def _attractor_panel(veh: Any, att: Any, model: str, t_final: float, ax: Any) ->
 
     poses = default_start_poses(veh.stimulus, PLOT_TRAJECTORIES)
     traj = simulate(veh, poses, t_final, model=model, on_nonfinite="flag")
-    traj.plot(ax=ax, stimulus_contours=True, sources=[], label="sample trajectories")  # source: by att.plot
+    traj.plot(ax=ax, stimulus_contours=True, sources=[], color="tab:blue",   # source: by att.plot
+              label=f"{len(poses)} sample trajectories, t = 0-{t_final:g}")
     att.plot(ax=ax)
 
 

@@ -32,8 +32,12 @@ tested to 1e-12).
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import io
 import math
+import os
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -62,10 +66,37 @@ CVODES_RTOL = 1e-10
 CVODES_ATOL = 1e-12
 #: Relative tolerance with which t_final must be a whole number of steps dt.
 STEP_RTOL = 1e-9
+#: Largest trajectory array :func:`simulate` allocates, in bytes (24 per pose and step, 40 with
+#: sensor noise, whose increments are drawn up front): 2 GiB, a tenth of the 23 GB machines this
+#: project runs on, and 11 million vehicle-steps (8 poses to t = 70 000 at dt = 0.05). Larger
+#: requests are refused before anything is allocated; ``BVTHEORY_MAX_BYTES`` raises the limit.
+MAX_TRAJECTORY_BYTES = 2 * 2**30
+#: Most parameters (RBF kernels, monotone terms) of a connection that :func:`simulate` generates
+#: and compiles a roll-out for: code generation costs about 21 ms per kernel (measured: 2.6 s for
+#: 100 kernels, 21 s for 1000, 71 s for 3000), so a million kernels would take hours before the
+#: first step. ``BVTHEORY_MAX_KERNELS`` raises the limit.
+MAX_KERNELS = 1000
+#: Most work of one :func:`simulate` call, in vehicle-steps x (kernels + 1): 1e11 is about two
+#: minutes on the SIMD path (81 M vehicle-steps/s with 10 kernels on 2 cores) and ten on the
+#: CasADi path. ``BVTHEORY_MAX_WORK`` raises the limit.
+MAX_WORK = 1e11
+#: Bytes per pose and step of the trajectory array (x, y, theta as float64), and of the noise
+#: increments (two sensors) drawn up front with sensor noise.
+POSE_BYTES = 3 * 8
+NOISE_BYTES = 2 * 8
 
 
 class NonFiniteTrajectoryError(ArithmeticError):
     """A trajectory left the finite numbers; the message names the pose and the step."""
+
+
+class IntegrationError(ArithmeticError):
+    """The integrator (CVODES) failed; the message names the method, the cause and what to try."""
+
+
+class ResourceLimitError(ValueError):
+    """A request that would not fit in memory or time, refused before it is attempted; the
+    message gives the size it would need, the limit and how to change either."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -359,6 +390,114 @@ def check_time_grid(t_final: Any, dt: Any) -> tuple[float, float]:
     return t_final, dt
 
 
+def _limit(name: str, default: float) -> float:
+    """The resource limit ``default``, or the environment variable ``name`` when it is set."""
+    text = os.environ.get(name)
+    if text is None or not text.strip():
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not value > 0:
+        raise ValueError(f"`{name}` must be a positive number, got {text!r}")
+    return value
+
+
+def _size(n_bytes: float) -> str:
+    """``n_bytes`` in human units (powers of 1024)."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n_bytes < 1024 or unit == "PiB":
+            return f"{n_bytes:.3g} {unit}"
+        n_bytes /= 1024
+    return f"{n_bytes:.3g} PiB"  # pragma: no cover
+
+
+def check_resources(vehicle: Vehicle, n_poses: int, n_steps: int, *, noisy: bool = False) -> None:
+    """Refuse a roll-out that would not fit in memory or time, before anything is allocated.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    n_poses, n_steps : int
+        Start poses m and steps n of the roll-out: the trajectory array is (m, n + 1, 3).
+    noisy : bool
+        Sensor noise: its increments (m, n, 2) are drawn up front as well.
+
+    Raises
+    ------
+    ResourceLimitError
+        Naming the size the request would need, the limit (:data:`MAX_TRAJECTORY_BYTES`,
+        :data:`MAX_KERNELS`, :data:`MAX_WORK`) and the environment variable that raises it.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> check_resources(bv.Vehicle(bv.inverse_square(), bv.linear(3.5)), 8, 600)   # fine
+    >>> check_resources(bv.Vehicle(bv.inverse_square(), bv.linear(3.5)), 8, 2 * 10**13)
+    Traceback (most recent call last):
+    ...
+    bvtheory.integrate.ResourceLimitError: simulate: 8 start poses x 2e+13 steps need a trajectory array of 3.41 PiB, more than the limit of 2 GiB (BVTHEORY_MAX_BYTES); shorten `t_final`, take a larger `dt` or fewer start poses
+    """
+    kernels = int(vehicle.connection.n_params)
+    max_kernels = _limit("BVTHEORY_MAX_KERNELS", MAX_KERNELS)
+    if kernels > max_kernels:
+        raise ResourceLimitError(
+            f"simulate: the connection has {kernels} kernels (parameters); generating its roll-out "
+            f"would take about {kernels * 0.021:.3g} s before the first step, more than the limit of "
+            f"{max_kernels:g} kernels allows (BVTHEORY_MAX_KERNELS); use fewer kernels")
+    steps = float(n_poses) * float(n_steps + 1)
+    need = steps * (POSE_BYTES + (NOISE_BYTES if noisy else 0))
+    max_bytes = _limit("BVTHEORY_MAX_BYTES", MAX_TRAJECTORY_BYTES)
+    if need > max_bytes:
+        raise ResourceLimitError(
+            f"simulate: {n_poses} start poses x {n_steps:.3g} steps need a trajectory array of "
+            f"{_size(need)}, more than the limit of {_size(max_bytes)} (BVTHEORY_MAX_BYTES); shorten "
+            f"`t_final`, take a larger `dt` or fewer start poses")
+    work = float(n_poses) * float(n_steps) * (kernels + 1)
+    max_work = _limit("BVTHEORY_MAX_WORK", MAX_WORK)
+    if work > max_work:
+        raise ResourceLimitError(
+            f"simulate: {n_poses} start poses x {n_steps:.3g} steps x {kernels + 1} (kernels + 1) is "
+            f"{work:.3g} units of work, more than the limit of {max_work:.3g} (BVTHEORY_MAX_WORK, about "
+            f"two minutes); shorten `t_final`, take fewer start poses or kernels")
+
+
+def _casadi_cause(text: str) -> str:
+    """The first line of what CasADi printed worth repeating (a WARNING(...) or a CV_... code)."""
+    for line in text.splitlines():
+        if "WARNING(" in line:
+            inner = line.split("WARNING(", 1)[1].rsplit(")", 1)[0].strip().strip('"')
+            return inner.removeprefix("Exception raised: ").strip()
+    for line in text.splitlines():
+        if "CV_" in line or "CVode" in line:
+            return line.strip()
+    return text.strip().splitlines()[0] if text.strip() else ""
+
+
+@contextlib.contextmanager
+def _quiet_casadi(method: str) -> Any:
+    """Capture what CasADi prints while the integrator runs (it prints through Python's streams).
+
+    A failure becomes :class:`IntegrationError` with the cause in one line (CasADi's own
+    multi-line report is dropped); on success, a printed warning is passed on as one
+    :class:`RuntimeWarning`."""
+    buf = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
+            yield
+    except RuntimeError as exc:
+        cause = _casadi_cause(buf.getvalue()) or str(exc).splitlines()[-1].strip()
+        hint = ("the right-hand side is not finite at the start: the connection or stimulus overflows "
+                "(check F(s) on the readings)" if "Inf" in cause or "NaN" in cause or "FIRST_RHSFUNC" in cause
+                else "try a fixed-step method (--method euler/rk4, which flags non-finite poses), a "
+                     "shorter `t_final` or looser `rtol`/`atol`")
+        raise IntegrationError(f"the {method} integrator failed: {cause}; {hint}") from None
+    text = buf.getvalue().strip()
+    if text:
+        warnings.warn(f"{method}: {_casadi_cause(text)}", RuntimeWarning, stacklevel=3)
+
+
 def n_steps_for(t_final: float, dt: float) -> int:
     """Number of steps of size ``dt`` in ``t_final``; it must be a whole number."""
     n = round(t_final / dt)
@@ -439,6 +578,7 @@ def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str
     p0, single = check_poses(poses0)
     n = n_steps_for(t_final, dt)
     m = p0.shape[0]
+    check_resources(vehicle, m, n)
 
     if n > 0 and uses_fast_path(model, method):
         out = fast_rollout(vehicle, p0, n, method, dt)            # (m, n + 1, 3), written in place
@@ -447,7 +587,8 @@ def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str
         out[:, 0] = p0
         if n > 0:
             roll = rollout_function(model_of(vehicle, model), method, dt, n, m, rtol, atol)
-            res = np.asarray(roll(p0.T, vehicle.params))
+            with _quiet_casadi(method):
+                res = np.asarray(roll(p0.T, vehicle.params))
             out[:, 1:] = res.T.reshape(m, n, 3)
     first = first_nonfinite(out, p0, dt, raise_=on_nonfinite == "raise")
     t = dt * np.arange(n + 1)

@@ -67,6 +67,7 @@ from .integrate import (
     _check_number,
     cached_kernel,
     check_poses,
+    check_resources,
     check_time_grid,
     first_nonfinite,
     n_steps_for,
@@ -286,6 +287,7 @@ def simulate_noisy(vehicle: Vehicle, poses0: Any, t_final: float, noise: SensorN
     p0, single = check_poses(poses0)
     n = n_steps_for(t_final, dt)
     m = p0.shape[0]
+    check_resources(vehicle, m, n, noisy=True)
     if increments is None:
         if seed is None:
             raise ValueError("`seed` must be given with `noise` (an int or a numpy Generator), so that the "

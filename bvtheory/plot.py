@@ -10,6 +10,22 @@ from typing import Any
 
 import numpy as np
 
+#: Up to this many trajectories drawn in their own colours get one legend entry each (their start);
+#: more get one entry for all.
+MAX_LEGEND_TRAJECTORIES = 10
+
+
+def legend_below(ax: Any, **kwargs: Any) -> Any:
+    """The legend under the axes (outside the data, also in a row of panels), or none when the axes
+    have no labelled artists."""
+    handles, labels = ax.get_legend_handles_labels()
+    if not handles:
+        return None
+    kw = {"loc": "upper center", "bbox_to_anchor": (0.5, -0.13), "fontsize": 7, "ncol": 2,
+          "frameon": False}
+    kw.update(kwargs)
+    return ax.legend(**kw)
+
 
 def _axes(ax: Any = None, figsize: tuple[float, float] = (5.0, 5.0)) -> Any:
     import matplotlib
@@ -58,10 +74,23 @@ def trajectories(traj: Any, ax: Any = None, *, sources: Sequence[tuple[float, fl
         xx, yy = np.meshgrid(gx, gy)
         cs = ax.contour(xx, yy, veh.stimulus(xx, yy), levels=8, colors="0.8", linewidths=0.6)
         ax.clabel(cs, fontsize=6, fmt="%.2g")
+    n = len(poses)
+    own_colours = color is None and n > 1
     for i, p in enumerate(poses):
-        ax.plot(p[:, 0], p[:, 1], color=color, lw=1.0, label=label if i == 0 else None)
+        if not own_colours:
+            lab = label if i == 0 else None
+        elif n <= MAX_LEGEND_TRAJECTORIES:
+            x0, y0, th0 = (0.0 if abs(v) < 5e-3 else v for v in p[0])   # no "-0.00", no 2e-16
+            lab = f"from ({x0:.2f}, {y0:.2f}), theta0 = {th0:.2f}"
+        else:
+            lab = None
+        ax.plot(p[:, 0], p[:, 1], color=color, lw=1.0, label=lab)
         if start_marker:
             ax.plot(p[0, 0], p[0, 1], "o", color=ax.lines[-1].get_color(), ms=3)
+    if own_colours and n > MAX_LEGEND_TRAJECTORIES:
+        ax.plot([], [], color="0.4", lw=1.0, label=f"{label or 'trajectories'} ({n}, one colour each)")
+    if start_marker:
+        ax.plot([], [], "o", color="0.4", ms=3, linestyle="none", label="start positions")
     if sources is None and veh is not None:
         sources = veh.stimulus.sources
     if sources:
@@ -70,7 +99,38 @@ def trajectories(traj: Any, ax: Any = None, *, sources: Sequence[tuple[float, fl
     ax.set_ylabel("y (stimulus length units)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(f"{traj.model} model, {traj.method}, dt = {traj.dt:g}")
-    ax.legend(loc="best", fontsize=8)
+    legend_below(ax)
+    return ax
+
+
+def simulate_figure(traj: Any, stimulus: str, connection: str, *, model: str = "two-sensor",
+                    ax: Any = None) -> Any:
+    """The figure of ``bvtheory simulate``: the trajectories (own colours, start positions), the rest
+    set {S = s0} with its headings (when the vehicle has one), the source, and a title naming the
+    stimulus, F and the integrator.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        With its vehicle.
+    stimulus, connection : str
+        How the stimulus and F were given (command-line text), for the title.
+    """
+    ax = trajectories(traj, ax)
+    att = None
+    if traj.vehicle is not None:
+        from .attractor import attractor as find_attractor
+
+        try:
+            att = find_attractor(traj.vehicle, model)
+        except (ValueError, ArithmeticError):   # no rest set to draw; the trajectories still are
+            att = None
+    if att is not None:
+        attractor(att, ax, sources=[], color="black")
+    short = connection if len(connection) <= 40 else connection[:37] + "..."
+    ax.set_title(f"S: {stimulus if len(stimulus) <= 40 else stimulus[:37] + '...'};  F: {short}\n"
+                 f"{traj.model} model, {traj.method}, dt = {traj.dt:g}, t_final = {traj.t[-1]:g}", fontsize=9)
+    legend_below(ax)
     return ax
 
 
@@ -146,7 +206,7 @@ def attractor(att: Any, ax: Any = None, *, color: Any = "tab:green", label: str 
     ax.set_ylabel("y (stimulus length units)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(f"attractor: {att.kind} ({att.method})")
-    ax.legend(loc="best", fontsize=8)
+    legend_below(ax)
     return ax
 
 
@@ -184,5 +244,5 @@ def basins(bas: Any, ax: Any = None, *, attractor_set: bool = True, marker_size:
     ax.set_ylabel("y0 (stimulus length units)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(f"end states of {bas.n} start poses ({bas.model}, t_final = {bas.t_final:g})")
-    ax.legend(loc="upper right", fontsize=7)
+    legend_below(ax)
     return ax
