@@ -13,7 +13,16 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .cli import add_vehicle_options, arguments, command, default_start_poses, print_json, vehicle_from_args, wrote
+from .cli import (
+    add_vehicle_options,
+    arguments,
+    command,
+    default_start_poses,
+    print_json,
+    progress_line,
+    vehicle_from_args,
+    wrote,
+)
 
 #: Default end time of the sample trajectories drawn with ``--plot`` (the basins' default).
 PLOT_T_FINAL = 30.0
@@ -62,7 +71,8 @@ def cmd_attractor(args: argparse.Namespace) -> int:
 
     veh = vehicle_from_args(args)
     t0 = time.perf_counter()
-    att = attractor(veh, args.model)
+    with progress_line("bvtheory attractor: searching the rest set", enabled=None if not args.json else False):
+        att = attractor(veh, args.model)
     elapsed = time.perf_counter() - t0
     fig_path = None
     if args.plot:
@@ -113,8 +123,10 @@ def cmd_check(args: argparse.Namespace) -> int:
           + " and the local stability (its first call for a connection structure takes seconds) ...",
           file=sys.stderr)
     t0 = time.perf_counter()
-    rep = check(veh, region_half_width=args.region, basin_samples=args.basin_samples, t_final=args.t_final,
-                seed=args.seed, model=args.model)
+    with progress_line("bvtheory check: working", enabled=None if not args.json else False):
+        rep = check(veh, region_half_width=args.region, basin_samples=args.basin_samples, t_final=args.t_final,
+                    seed=args.seed, model=args.model)
+        rep.stability  # noqa: B018  (computed on first access: inside the progress line)
     elapsed = time.perf_counter() - t0
     fig_path = None
     if args.plot:

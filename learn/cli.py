@@ -163,6 +163,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     else:
         print(res.table())
         print(f"{res.trials_run} trials run, {res.trials_reused} reused, {res.wall_seconds:.1f} s")
+    timing = res.summary.get("timing", {})
+    if timing.get("n_jobs") not in (None, args.jobs):
+        print(f"bvlearn: --jobs {args.jobs}: {timing['n_jobs']} worker process(es) used (at most one per trial "
+              f"to run, {res.trials_run}, and per CPU, {timing.get('cpus_available')})", file=sys.stderr)
     bvcli.wrote(Path(args.out) / "summary.json")
     if res.figures:
         bvcli.wrote(Path(args.out) / "figures")
@@ -179,7 +183,8 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
                    help="a stimulus (repeatable; default both)")
     p.add_argument("--reward", action="append", type=int, choices=sorted(REWARDS),
                    help="a reward 1-4 (repeatable; default all)")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--jobs", type=int, default=2,
+                   help="worker processes (default 2; at most one per trial to run and per CPU)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler address (instead of --jobs)")
     p.add_argument("--no-figures", action="store_true", help="do not draw the per-cell figures")
     _add_config_options(p)

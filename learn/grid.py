@@ -33,6 +33,8 @@ import fcntl
 import json
 import os
 import statistics
+import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -57,6 +59,10 @@ PAPER_TABLE: dict[tuple[str, int], int | str] = {
 LOCK_NAME = ".lock"
 #: Version of the summary layout.
 SUMMARY_FORMAT = 1
+#: Seconds between a worker's checks that the process that started it is alive: a worker whose
+#: parent died (``kill -9`` of ``reproduce``) exits within about this time instead of running on
+#: (loky's idle workers would otherwise wait 300 s, busy ones finish their trial first).
+PARENT_POLL_SECONDS = 0.5
 
 
 class GridLockedError(OSError):
@@ -192,8 +198,8 @@ def table(summary: dict) -> str:
                 row.append("")
                 paper.append("")
                 continue
-            med = "-" if c["median_s0"] is None else f"{c['median_s0']:.2f}"
-            row.append(f"{c['successes']}/{c['trials']} (s0 {med})")
+            med = "no s0" if c["median_s0"] is None else f"s0 {c['median_s0']:.2f}"
+            row.append(f"{c['successes']}/{c['trials']} ({med})")
             p = c["paper_successes"]
             paper.append(f"{p}/10" if isinstance(p, int) else str(p))
         lines.append(f"| {s} (this project) | " + " | ".join(row) + " |")
@@ -231,14 +237,61 @@ class GridResult:
         return LearnConfig.from_dict(self.summary["config"])
 
 
+def available_cpus() -> int:
+    """CPUs this process may run on (its affinity mask where the system has one, else the count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def worker_count(n_jobs: int, n_tasks: int) -> int:
+    """Worker processes worth starting: ``n_jobs`` capped by the tasks to run and the CPUs (more
+    workers than either only cost start-up time and memory).
+
+    >>> worker_count(1000, 1), worker_count(2, 0)
+    (1, 1)
+    """
+    return max(1, min(n_jobs, n_tasks, available_cpus()))
+
+
+_WATCHED_PARENT: list[int] = []
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """In a worker process: exit as soon as ``parent_pid`` is no longer this process's parent (it
+    died and the worker was re-parented), checked every :data:`PARENT_POLL_SECONDS` by a daemon
+    thread; started once per worker, a no-op in the parent itself."""
+    if os.getpid() == parent_pid or _WATCHED_PARENT:
+        return
+    if os.getppid() != parent_pid:
+        os._exit(1)
+    _WATCHED_PARENT.append(parent_pid)
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_SECONDS)
+            if os.getppid() != parent_pid:
+                try:
+                    sys.stderr.write(f"bvlearn worker {os.getpid()}: parent {parent_pid} died; exiting\n")
+                finally:
+                    os._exit(1)
+
+    threading.Thread(target=watch, name="bvlearn-parent-watch", daemon=True).start()
+
+
 def _results_local(todo: list[tuple[str, int, int]], cfg: LearnConfig, n_jobs: int) -> Iterator[dict]:
     if n_jobs == 1:
         for s, r, k in todo:
             yield trial_dict(s, r, k, cfg)
         return
     from joblib import Parallel, delayed
+    from joblib._parallel_backends import LokyBackend
 
-    par = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator_unordered")
+    # Every worker watches this process from its start (loky's initializer), so a worker killed
+    # with its parent at any moment, even before its first trial, does not idle on.
+    backend = LokyBackend(initializer=_watch_parent, initargs=(os.getpid(),))
+    par = Parallel(n_jobs=n_jobs, backend=backend, return_as="generator_unordered")
     yield from par(delayed(trial_dict)(s, r, k, cfg) for s, r, k in todo)
 
 
@@ -269,12 +322,15 @@ def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequ
     trials : int or list of int
         K (trials 0..K-1 of every cell) or explicit trial indices.
     n_jobs : int
-        Worker processes of joblib's loky backend (1: in this process).
+        Worker processes of joblib's loky backend (1: in this process), at most one per trial to
+        run and per CPU (:func:`worker_count`). Workers exit when this process dies.
     scheduler : str, optional
         Address of a Dask distributed scheduler (``tcp://host:8786``): the trials go there
         instead, ``n_jobs`` is ignored.
-    progress : bool
-        A tqdm bar over the trials (with ETA) on stderr.
+    progress : bool or tqdm bar
+        A tqdm bar over the trials (with ETA) on stderr; or a bar of the caller's to advance (by
+        the reused trials at once, then by one per trial run), as :func:`learn.sensitivity.
+        run_sensitivity` does for its overall count.
     figures : bool
         Draw ``DIR/figures/<stimulus>-reward-<r>.png`` at the end.
     on_trial : callable(dict), optional
@@ -311,11 +367,15 @@ def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequ
         todo = [c for c in cells if load_trial(trial_path(out, *c), cfg, *c) is None]
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(todo), desc="trials", unit="trial", disable=not progress or not todo,
-                   dynamic_ncols=True)
+        workers = worker_count(n_jobs, len(todo))
+        external = not isinstance(progress, bool)
+        bar = progress if external else tqdm(total=len(todo), desc="trials", unit="trial",
+                                             disable=not progress or not todo, dynamic_ncols=True)
+        if external:
+            bar.update(len(cells) - len(todo))
         successes = 0
-        with bar:
-            results = _results_dask(todo, cfg, scheduler) if scheduler else _results_local(todo, cfg, n_jobs)
+        with contextlib.nullcontext(bar) if external else bar:
+            results = _results_dask(todo, cfg, scheduler) if scheduler else _results_local(todo, cfg, workers)
             for data in results:
                 atomic_write_json(trial_path(out, data["stimulus"], data["reward"], data["trial"]), data)
                 successes += bool(data["passed"])
@@ -337,8 +397,9 @@ def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequ
         summary["timing"] = {"wall_seconds": wall, "trials_run": len(todo),
                              "trials_reused": len(cells) - len(todo),
                              "trial_seconds_total": trial_seconds,
-                             "n_jobs": None if scheduler else n_jobs, "scheduler": scheduler,
-                             "cpu_count": os.cpu_count(),
+                             "n_jobs": None if scheduler else workers,
+                             "n_jobs_requested": None if scheduler else n_jobs, "scheduler": scheduler,
+                             "cpu_count": os.cpu_count(), "cpus_available": available_cpus(),
                              "note": "timing is the only part of the summary that depends on the run; "
                                      "the machine may be shared, so treat wall times as indicative"}
         atomic_write_json(out / "summary.json", summary)

@@ -86,27 +86,39 @@ def run_sensitivity(out_dir: str | Path, cfg: LearnConfig | None = None, *,
         if setting not in REASONS:
             raise ValueError(f"`variants` names an unknown setting {setting!r}")
         runs += [(setting, v, cfg.replace(**{setting: v})) for v in values if v != getattr(cfg, setting)]
+    from tqdm.auto import tqdm
+
     t0 = time.perf_counter()
     rows = []
-    for name, value, c in runs:
-        res = reproduce(_variant_dir(out, name, value), c, stims, rews, trials, n_jobs=n_jobs,
-                        scheduler=scheduler, progress=progress, figures=False)
-        cells: list[dict] = []
-        for cell in res.summary["cells"]:
-            ret = [r for r in cell["final_return"] if r is not None]
-            cells.append({"stimulus": cell["stimulus"], "reward": cell["reward"],
-                          "successes": cell["successes"], "trials": cell["trials"],
-                          "median_s0": cell["median_s0"],
-                          "no_crossing": sum(v is None for v in cell["s0"]),
-                          "mean_final_return": statistics.fmean(ret) if ret else None})
-        rows.append({"setting": name, "value": value if name is None else getattr(c, name),
-                     "config_digest": c.digest,
-                     "successes": sum(x["successes"] for x in cells),
-                     "trials": sum(x["trials"] for x in cells), "cells": cells})
+    per_run = len(stims) * len(rews) * trials
+    bar = tqdm(total=len(runs) * per_run, desc="sensitivity", unit="trial", disable=not progress,
+               dynamic_ncols=True)
+    with bar:
+        for i, (name, value, c) in enumerate(runs, 1):
+            bar.set_description(f"variant {i}/{len(runs)} {_variant_dir(out, name, value).name}")
+            res = reproduce(_variant_dir(out, name, value), c, stims, rews, trials, n_jobs=n_jobs,
+                            scheduler=scheduler, progress=bar if progress else False, figures=False)
+            rows.append(_variant_row(name, value, c, res.summary))
     data = {"base": cfg.to_dict(), "reasons": dict(REASONS), "stimuli": list(stims), "rewards": list(rews),
             "trials": trials, "variants": rows, "seconds": time.perf_counter() - t0}
     atomic_write_json(out / "sensitivity.json", data)
     return data
+
+
+def _variant_row(name: str | None, value: Any, c: LearnConfig, summary: dict) -> dict:
+    """One variant's row of ``sensitivity.json`` from its grid summary."""
+    cells: list[dict] = []
+    for cell in summary["cells"]:
+        ret = [r for r in cell["final_return"] if r is not None]
+        cells.append({"stimulus": cell["stimulus"], "reward": cell["reward"],
+                      "successes": cell["successes"], "trials": cell["trials"],
+                      "median_s0": cell["median_s0"],
+                      "no_crossing": sum(v is None for v in cell["s0"]),
+                      "mean_final_return": statistics.fmean(ret) if ret else None})
+    return {"setting": name, "value": value if name is None else getattr(c, name),
+            "config_digest": c.digest,
+            "successes": sum(x["successes"] for x in cells),
+            "trials": sum(x["trials"] for x in cells), "cells": cells}
 
 
 def sensitivity_table(data: dict) -> str:
@@ -118,8 +130,8 @@ def sensitivity_table(data: dict) -> str:
         name = "base" if row["setting"] is None else f"{row['setting']} = {row['value']:g}"
         parts = []
         for c in row["cells"]:
-            med = "-" if c["median_s0"] is None else f"{c['median_s0']:.2f}"
-            parts.append(f"{c['successes']}/{c['trials']} s0 {med:<6}".ljust(26))
+            med = "no s0" if c["median_s0"] is None else f"s0 {c['median_s0']:.2f}"
+            parts.append(f"{c['successes']}/{c['trials']} {med:<9}".ljust(26))
         lines.append(f"{name:<24}" + "".join(parts) + f"{row['successes']}/{row['trials']}")
     lines.append("(successes under bv.check / trials, median zero crossing s0 of the learned F)")
     return "\n".join(lines)

@@ -174,9 +174,11 @@ class TrialResult:
 
     def __str__(self) -> str:
         verdict = "PASSED" if self.passed else "FAILED"
-        s0 = "none" if self.s0 is None else f"{self.s0:.3f}"
+        peak = f"S(0) = {paper_stimulus(self.stimulus).peak:g}"
+        s0 = (f"no s0 (F does not cross zero in the checked range; {peak})" if self.s0 is None
+              else f"s0 = {self.s0:.3f} of {peak}")
         lines = [f"{self.stimulus}, reward {self.reward} ({get_reward(self.reward).name}), trial "
-                 f"{self.trial}: {verdict}, s0 = {s0} of S(0) = {paper_stimulus(self.stimulus).peak:g}",
+                 f"{self.trial}: {verdict}, {s0}",
                  f"  return {self._return_text()} in "
                  f"{self.result.returns.size} iterations, {self.result.n_rollouts} roll-outs, "
                  f"{self.wall_seconds:.1f} s",

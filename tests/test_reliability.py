@@ -19,6 +19,7 @@ import pytest
 
 import bvtheory as bv
 from bvtheory.cli import main as bvtheory_main
+from bvtheory.integrate import ResourceLimitError
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "reliability.md"
 S = bv.inverse_square()
@@ -174,7 +175,7 @@ CASES = [
     # ---- command line (exit status 2, one line, no traceback)
     Case("CLI", "`bvtheory simulate --dt 0`", _cli("simulate", "--dt", "0"), SystemExit, "dt"),
     Case("CLI", "`bvtheory simulate --stimulus` with code", _cli("simulate", "--stimulus", "__import__('os')"),
-         SystemExit, "expr"),
+         SystemExit, "--stimulus"),
     Case("CLI", "`bvtheory simulate --connection` naming a missing file",
          _cli("simulate", "--connection", "missing.json"), SystemExit, "cannot read"),
     Case("CLI", "`bvtheory simulate --delta -1`", _cli("simulate", "--delta", "-1"), SystemExit, "delta"),
@@ -189,6 +190,26 @@ CASES = [
     Case("file", "learning configuration with an unknown field",
          lambda t: __import__("learn.config", fromlist=["LearnConfig"]).LearnConfig.from_dict({"n_kernel": 7}),
          ValueError, "unknown field"),
+    # ---- resources and the command line's two readings (issue 16): refused before they are attempted
+    Case("CLI", "`bvtheory simulate --t-final 1e12` (a trajectory array of PiB)", _cli("simulate", "--t-final", "1e12"),
+         SystemExit, "BVTHEORY_MAX_BYTES"),
+    Case("API", "simulate whose trajectory array cannot fit in memory",
+         lambda t: bv.simulate(VEH, [1.0, 0.0, 0.0], 1e12), ResourceLimitError, "trajectory array"),
+    Case("file", "connection file with 20 000 kernels, simulated (code generation would take minutes)",
+         lambda t: bv.simulate(bv.Vehicle(S, bv.RBF(np.linspace(1.0, -1.0, 20_000))), [1.0, 0.0, 0.0], 1.0),
+         ResourceLimitError, "BVTHEORY_MAX_KERNELS"),
+    Case("API", "resource limit BVTHEORY_MAX_BYTES set to something other than a positive number (`lots`)",
+         _with_env("BVTHEORY_MAX_BYTES", "lots", lambda: bv.simulate(VEH, [1.0, 0.0, 0.0], 1.0)), ValueError,
+         "BVTHEORY_MAX_BYTES"),
+    Case("CLI", "`bvtheory simulate --method cvodes --connection 'exp(1000*s)'` (overflow in CVODES)",
+         _cli("simulate", "--method", "cvodes", "--connection", "exp(1000*s)", "--no-plot"), SystemExit,
+         "cvodes integrator failed"),
+    Case("CLI", "`bvtheory simulate --stimulus inverse-cube` (a mistyped built-in name)",
+         _cli("simulate", "--stimulus", "inverse-cube"), SystemExit, "did you mean 'inverse-square'"),
+    Case("CLI", "`bvtheory simulate --connection 'x - 1'` (error names the option)",
+         _cli("simulate", "--connection", "x - 1"), SystemExit, "`--connection`"),
+    Case("CLI", "`bvtheory simulate --connection F.jsn` (neither a file name nor an expression)",
+         _cli("simulate", "--connection", "F.jsn"), SystemExit, "@FILE"),
 ]
 
 
