@@ -8,7 +8,6 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-
 #: Mode of a new file before the umask (what ``open(path, "w")`` uses): 0644 under umask 022.
 NEW_FILE_MODE = 0o666
 

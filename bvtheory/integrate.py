@@ -434,10 +434,11 @@ def check_resources(vehicle: Vehicle, n_poses: int, n_steps: int, *, noisy: bool
     --------
     >>> import bvtheory as bv
     >>> check_resources(bv.Vehicle(bv.inverse_square(), bv.linear(3.5)), 8, 600)   # fine
-    >>> check_resources(bv.Vehicle(bv.inverse_square(), bv.linear(3.5)), 8, 2 * 10**13)
-    Traceback (most recent call last):
-    ...
-    bvtheory.integrate.ResourceLimitError: simulate: 8 start poses x 2e+13 steps need a trajectory array of 3.41 PiB, more than the limit of 2 GiB (BVTHEORY_MAX_BYTES); shorten `t_final`, take a larger `dt` or fewer start poses
+    >>> try:
+    ...     check_resources(bv.Vehicle(bv.inverse_square(), bv.linear(3.5)), 8, 2 * 10**13)
+    ... except ResourceLimitError as exc:
+    ...     print(str(exc)[:80])
+    simulate: 8 start poses x 2e+13 steps need a trajectory array of 3.41 PiB, more
     """
     kernels = int(vehicle.connection.n_params)
     max_kernels = _limit("BVTHEORY_MAX_KERNELS", MAX_KERNELS)

@@ -39,6 +39,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from bvtheory._io import atomic_write_json
 
@@ -307,7 +308,7 @@ def _results_dask(todo: list[tuple[str, int, int]], cfg: LearnConfig, scheduler:
 
 def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequence[str] = PAPER_STIMULI,
               rewards: Sequence[int | str] = tuple(REWARDS), trials: int | Sequence[int] = PAPER_TRIALS,
-              n_jobs: int = 2, scheduler: str | None = None, progress: bool = True,
+              n_jobs: int = 2, scheduler: str | None = None, progress: bool | Any = True,
               figures: bool = True, on_trial: Callable[[dict], None] | None = None) -> GridResult:
     """Run (or resume) the grid of trials and write the trial files, the summary and the figures.
 
@@ -369,7 +370,7 @@ def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequ
 
         workers = worker_count(n_jobs, len(todo))
         external = not isinstance(progress, bool)
-        bar = progress if external else tqdm(total=len(todo), desc="trials", unit="trial",
+        bar: Any = progress if external else tqdm(total=len(todo), desc="trials", unit="trial",
                                              disable=not progress or not todo, dynamic_ncols=True)
         if external:
             bar.update(len(cells) - len(todo))

@@ -14,7 +14,6 @@ import signal
 import subprocess
 import sys
 import time
-import tomllib
 from io import StringIO
 from pathlib import Path
 
@@ -287,8 +286,8 @@ def test_readme_names_what_basins_returns():
 
 
 def test_the_notebooks_extra_opens_the_notebooks_live():
-    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
-    names = {d.split(">")[0].split("=")[0].split("[")[0].strip() for d in extras["notebooks"]}
+    line = next(ln for ln in (ROOT / "pyproject.toml").read_text().splitlines() if ln.startswith("notebooks = ["))
+    names = {d.split(">")[0].split("=")[0].split("[")[0].strip() for d in json.loads(line.split("=", 1)[1])}
     assert names & {"jupyterlab", "notebook"} and "ipywidgets" in names
     assert "jupyter lab notebooks/" in (ROOT / "README.md").read_text()
 
