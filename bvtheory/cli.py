@@ -282,8 +282,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     veh = vehicle_from_args(args)
     poses = np.array(args.pose, float) if args.pose else default_start_poses(veh.stimulus)
     t0 = time.perf_counter()
-    with progress_line(f"bvtheory simulate: {len(poses)} start poses x {args.t_final:g} / {args.dt:g} steps "
-                       f"({args.model}, {args.method}; the first run of a connection structure compiles)",
+    steps = f"{args.t_final / args.dt:.6g}" if args.dt > 0 else "?"    # (simulate refuses dt <= 0)
+    with progress_line(f"bvtheory simulate: {len(poses)} start poses x {steps} steps ({args.model}, "
+                       f"{args.method}; the first run of a connection structure compiles)",
                        enabled=None if not args.json else False):
         traj = simulate(veh, poses, args.t_final, model=args.model, method=args.method, dt=args.dt)
     elapsed = time.perf_counter() - t0

@@ -441,27 +441,50 @@ def check_resources(vehicle: Vehicle, n_poses: int, n_steps: int, *, noisy: bool
     simulate: 8 start poses x 2e+13 steps need a trajectory array of 3.41 PiB, more
     """
     kernels = int(vehicle.connection.n_params)
+    steps = float(n_poses) * float(n_steps + 1)
+    check_sizes("simulate", f"{n_poses} start poses x {n_steps:.3g} steps", kernels=kernels,
+                array_bytes=steps * (POSE_BYTES + (NOISE_BYTES if noisy else 0)),
+                vehicle_steps=float(n_poses) * float(n_steps),
+                fix="shorten `t_final`, take a larger `dt` or fewer start poses")
+
+
+def check_sizes(what: str, size: str, *, kernels: int = 0, array_bytes: float = 0.0,
+                vehicle_steps: float = 0.0, fix: str, array: str = "a trajectory array") -> None:
+    """Refuse work above the limits (:data:`MAX_KERNELS`, :data:`MAX_TRAJECTORY_BYTES`,
+    :data:`MAX_WORK`, or their environment variables) with :class:`ResourceLimitError`.
+
+    Parameters
+    ----------
+    what : str
+        The operation, first in the message ("simulate").
+    size : str
+        The request in words ("8 start poses x 600 steps").
+    kernels : int
+        Parameters of the connection (its generated code grows with them).
+    array_bytes : float
+        Bytes the operation allocates at once (``array`` names what, in the message).
+    vehicle_steps : float
+        Poses times steps it integrates; the work is this times (kernels + 1).
+    fix : str
+        What to change, the end of the message.
+    """
     max_kernels = _limit("BVTHEORY_MAX_KERNELS", MAX_KERNELS)
     if kernels > max_kernels:
         raise ResourceLimitError(
-            f"simulate: the connection has {kernels} kernels (parameters); generating its roll-out "
+            f"{what}: the connection has {kernels} kernels (parameters); generating its roll-out "
             f"would take about {kernels * 0.021:.3g} s before the first step, more than the limit of "
             f"{max_kernels:g} kernels allows (BVTHEORY_MAX_KERNELS); use fewer kernels")
-    steps = float(n_poses) * float(n_steps + 1)
-    need = steps * (POSE_BYTES + (NOISE_BYTES if noisy else 0))
     max_bytes = _limit("BVTHEORY_MAX_BYTES", MAX_TRAJECTORY_BYTES)
-    if need > max_bytes:
+    if array_bytes > max_bytes:
         raise ResourceLimitError(
-            f"simulate: {n_poses} start poses x {n_steps:.3g} steps need a trajectory array of "
-            f"{_size(need)}, more than the limit of {_size(max_bytes)} (BVTHEORY_MAX_BYTES); shorten "
-            f"`t_final`, take a larger `dt` or fewer start poses")
-    work = float(n_poses) * float(n_steps) * (kernels + 1)
+            f"{what}: {size} need {array} of {_size(array_bytes)}, more than the limit of "
+            f"{_size(max_bytes)} (BVTHEORY_MAX_BYTES); {fix}")
+    work = vehicle_steps * (kernels + 1)
     max_work = _limit("BVTHEORY_MAX_WORK", MAX_WORK)
     if work > max_work:
         raise ResourceLimitError(
-            f"simulate: {n_poses} start poses x {n_steps:.3g} steps x {kernels + 1} (kernels + 1) is "
-            f"{work:.3g} units of work, more than the limit of {max_work:.3g} (BVTHEORY_MAX_WORK, about "
-            f"two minutes); shorten `t_final`, take fewer start poses or kernels")
+            f"{what}: {size} x {kernels + 1} (kernels + 1) is {work:.3g} units of work, more than the "
+            f"limit of {max_work:.3g} (BVTHEORY_MAX_WORK, about two minutes); {fix}")
 
 
 def _casadi_cause(text: str) -> str:

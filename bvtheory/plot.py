@@ -89,7 +89,7 @@ def trajectories(traj: Any, ax: Any = None, *, sources: Sequence[tuple[float, fl
             ax.plot(p[0, 0], p[0, 1], "o", color=ax.lines[-1].get_color(), ms=3)
     if own_colours and n > MAX_LEGEND_TRAJECTORIES:
         ax.plot([], [], color="0.4", lw=1.0, label=f"{label or 'trajectories'} ({n}, one colour each)")
-    if start_marker:
+    if start_marker and "start positions" not in ax.get_legend_handles_labels()[1]:
         ax.plot([], [], "o", color="0.4", ms=3, linestyle="none", label="start positions")
     if sources is None and veh is not None:
         sources = veh.stimulus.sources

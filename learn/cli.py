@@ -83,14 +83,29 @@ def _learner_from_args(args: argparse.Namespace) -> str:
     raise ValueError(f"`--gradient {gradient}` contradicts `--learner {learner}`; give one of them")
 
 
+def check_learning_size(cfg: LearnConfig) -> LearnConfig:
+    """Refuse a configuration whose trials cannot start, before any is started
+    (:func:`bvtheory.integrate.check_sizes`): more kernels than the generated code can hold in
+    reasonable time, or a table of start poses per return call ((2N + 1) M poses x 4 numbers)
+    that does not fit in memory. Long runs that fit are not refused: they show their progress."""
+    from bvtheory.integrate import check_sizes
+
+    n = cfg.n_kernels + (1 if cfg.family == "monotone" else 0)
+    check_sizes("one trial", f"{2 * n + 1} returns x {cfg.n_rollouts} start poses per iteration", kernels=n,
+                array_bytes=float(2 * n + 1) * cfg.n_rollouts * 4 * 8,
+                fix="take fewer `--n-rollouts` or `--n-kernels`", array="a table of start poses")
+    return cfg
+
+
 def config_from_args(args: argparse.Namespace) -> LearnConfig:
-    """A :class:`LearnConfig` with the command line's settings."""
-    return LearnConfig(iterations=args.iterations, n_rollouts=args.n_rollouts, t_final=args.t_final,
+    """A :class:`LearnConfig` with the command line's settings, refused if a trial would not fit
+    (:func:`check_learning_size`)."""
+    return check_learning_size(LearnConfig(iterations=args.iterations, n_rollouts=args.n_rollouts, t_final=args.t_final,
                        n_kernels=args.n_kernels, first_step=args.first_step,
                        basin_samples=args.basin_samples, base_seed=args.base_seed,
                        learner=_learner_from_args(args), family=getattr(args, "family", "rbf"),
                        noise=getattr(args, "noise", 0.0), delta=getattr(args, "delta", LearnConfig().delta),
-                       d=getattr(args, "d", LearnConfig().d))
+                       d=getattr(args, "d", LearnConfig().d)))
 
 
 # --------------------------------------------------------------------------- train

@@ -210,6 +210,12 @@ CASES = [
          _cli("simulate", "--connection", "x - 1"), SystemExit, "`--connection`"),
     Case("CLI", "`bvtheory simulate --connection F.jsn` (neither a file name nor an expression)",
          _cli("simulate", "--connection", "F.jsn"), SystemExit, "@FILE"),
+    Case("CLI", "`bvlearn train --n-kernels 1000000` (code generation would take hours)",
+         lambda t: _learn_cli("train", "--n-kernels", "1000000", "--out", str(t / "o"))(t), SystemExit,
+         "BVTHEORY_MAX_KERNELS"),
+    Case("CLI", "`bvlearn reproduce --n-rollouts 1000000000` (a table of start poses of 447 GiB)",
+         lambda t: _learn_cli("reproduce", "--n-rollouts", "1000000000", "--out", str(t / "o"))(t), SystemExit,
+         "BVTHEORY_MAX_BYTES"),
 ]
 
 
