@@ -23,6 +23,7 @@ from .cli import (
     command,
     default_start_poses,
     print_json,
+    progress_line,
     trial_of,
     vehicle_from_args,
     wrote,
@@ -64,7 +65,8 @@ def _attractor_panel(veh: Any, att: Any, model: str, t_final: float, ax: Any) ->
 
     poses = default_start_poses(veh.stimulus, PLOT_TRAJECTORIES)
     traj = simulate(veh, poses, t_final, model=model, on_nonfinite="flag")
-    traj.plot(ax=ax, stimulus_contours=True, sources=[], label="sample trajectories")  # source: by att.plot
+    traj.plot(ax=ax, stimulus_contours=True, sources=[], color="tab:blue",   # source: by att.plot
+              label=f"{len(poses)} sample trajectories, t = 0-{t_final:g}")
     att.plot(ax=ax)
 
 
@@ -88,7 +90,8 @@ def cmd_attractor(args: argparse.Namespace) -> int:
 
     veh = vehicle_from_args(args)
     t0 = time.perf_counter()
-    att = attractor(veh, args.model)
+    with progress_line("bvtheory attractor: searching the rest set", enabled=None if not args.json else False):
+        att = attractor(veh, args.model)
     elapsed = time.perf_counter() - t0
     fig_path = None
     if args.plot:
@@ -147,8 +150,11 @@ def cmd_check(args: argparse.Namespace) -> int:
           + " and the local stability (its first call for a connection structure takes seconds) ...",
           file=sys.stderr)
     t0 = time.perf_counter()
-    rep = check(veh, region_half_width=args.region, basin_samples=args.basin_samples, t_final=args.t_final,
-                seed=args.seed, model=args.model, basin=args.basin, basin_resolution=args.basin_resolution)
+    with progress_line("bvtheory check: working", enabled=None if not args.json else False):
+        rep = check(veh, region_half_width=args.region, basin_samples=args.basin_samples, t_final=args.t_final,
+                    seed=args.seed, model=args.model, basin=args.basin,
+                    basin_resolution=args.basin_resolution)
+        rep.stability  # noqa: B018  (computed on first access: inside the progress line)
     elapsed = time.perf_counter() - t0
     fig_path = None
     if args.plot:

@@ -19,10 +19,19 @@ This module validates the arguments, picks the path and wraps the result in a
 
 from __future__ import annotations
 
+import contextlib
+import io
+import warnings
 from typing import Any
 
 import numpy as np
 
+from ._resources import MAX_KERNELS as MAX_KERNELS
+from ._resources import MAX_TRAJECTORY_BYTES as MAX_TRAJECTORY_BYTES
+from ._resources import MAX_WORK as MAX_WORK
+from ._resources import ResourceLimitError as ResourceLimitError
+from ._resources import check_resources
+from ._resources import check_sizes as check_sizes
 from ._validate import STEP_RTOL as STEP_RTOL
 from ._validate import check_choice, check_poses, check_positive, check_time_grid, n_steps_for
 from ._validate import check_number as _check_number  # noqa: F401  (bvtheory.intervals imports it)
@@ -37,6 +46,11 @@ from .steps import casadi_rhs as casadi_rhs
 from .trajectory import NonFiniteTrajectoryError as NonFiniteTrajectoryError
 from .trajectory import Trajectory, check_on_nonfinite, first_nonfinite
 from .vehicle import Vehicle
+
+
+class IntegrationError(ArithmeticError):
+    """The integrator (CVODES) failed; the message names the method, the cause and what to try."""
+
 
 #: Every method :func:`simulate` accepts.
 METHODS = (*FIXED_STEP, "cvodes")
@@ -72,6 +86,41 @@ def _outside_domain(vehicle: Vehicle, out: np.ndarray) -> str:
     return (f"F is defined on readings [{lo:.6g}, {hi:.6g}] only and does not extrapolate; the vehicle met readings "
             f"[{np.nanmin(met):.6g}, {np.nanmax(met):.6g}] (S(source) = {vehicle.stimulus.peak:.6g}): extend the "
             "table to cover them")
+
+
+def _casadi_cause(text: str) -> str:
+    """The first line of what CasADi printed worth repeating (a WARNING(...) or a CV_... code)."""
+    for line in text.splitlines():
+        if "WARNING(" in line:
+            inner = line.split("WARNING(", 1)[1].rsplit(")", 1)[0].strip().strip('"')
+            return inner.removeprefix("Exception raised: ").strip()
+    for line in text.splitlines():
+        if "CV_" in line or "CVode" in line:
+            return line.strip()
+    return text.strip().splitlines()[0] if text.strip() else ""
+
+
+@contextlib.contextmanager
+def _quiet_casadi(method: str) -> Any:
+    """Capture what CasADi prints while the integrator runs (it prints through Python's streams).
+
+    A failure becomes :class:`IntegrationError` with the cause in one line (CasADi's own
+    multi-line report is dropped); on success, a printed warning is passed on as one
+    :class:`RuntimeWarning`."""
+    buf = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
+            yield
+    except RuntimeError as exc:
+        cause = _casadi_cause(buf.getvalue()) or str(exc).splitlines()[-1].strip()
+        hint = ("the right-hand side is not finite at the start: the connection or stimulus overflows "
+                "(check F(s) on the readings)" if "Inf" in cause or "NaN" in cause or "FIRST_RHSFUNC" in cause
+                else "try a fixed-step method (--method euler/rk4, which flags non-finite poses), a "
+                     "shorter `t_final` or looser `rtol`/`atol`")
+        raise IntegrationError(f"the {method} integrator failed: {cause}; {hint}") from None
+    text = buf.getvalue().strip()
+    if text:
+        warnings.warn(f"{method}: {_casadi_cause(text)}", RuntimeWarning, stacklevel=3)
 
 
 # ------------------------------------------------------------------------ the public entry point
@@ -139,6 +188,7 @@ def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str
     p0, single = check_poses(poses0)
     n = n_steps_for(t_final, dt)
     m = p0.shape[0]
+    check_resources(vehicle, m, n)
 
     if n > 0 and uses_fast_path(model, method):
         out = fast_rollout(vehicle, p0, n, method, dt)            # (m, n + 1, 3), written in place
@@ -147,7 +197,8 @@ def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str
         out[:, 0] = p0
         if n > 0:
             roll = casadi_rollout(model_of(vehicle, model), method, dt, n, m, rtol, atol)
-            res = np.asarray(roll(p0.T, vehicle.params))
+            with _quiet_casadi(method):
+                res = np.asarray(roll(p0.T, vehicle.params))
             out[:, 1:] = res.T.reshape(m, n, 3)
     try:
         first = first_nonfinite(out, p0, dt, raise_=on_nonfinite == "raise")

@@ -58,6 +58,7 @@ from typing import Any
 
 import numpy as np
 
+from ._resources import check_resources
 from ._validate import check_number, check_poses, check_positive, check_time_grid, n_steps_for
 from .rollout import trajectories
 from .steps import N_NOISE as N_NOISE
@@ -207,6 +208,7 @@ def simulate_noisy(vehicle: Vehicle, poses0: Any, t_final: float, noise: SensorN
     p0, single = check_poses(poses0)
     n = n_steps_for(t_final, dt)
     m = p0.shape[0]
+    check_resources(vehicle, m, n, noisy=True)
     if increments is None:
         if seed is None:
             raise ValueError("`seed` must be given with `noise` (an int or a numpy Generator), so that the "

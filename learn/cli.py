@@ -83,14 +83,29 @@ def _learner_from_args(args: argparse.Namespace) -> str:
     raise ValueError(f"`--gradient {gradient}` contradicts `--learner {learner}`; give one of them")
 
 
+def check_learning_size(cfg: LearnConfig) -> LearnConfig:
+    """Refuse a configuration whose trials cannot start, before any is started
+    (:func:`bvtheory.integrate.check_sizes`): more kernels than the generated code can hold in
+    reasonable time, or a table of start poses per return call ((2N + 1) M poses x 4 numbers)
+    that does not fit in memory. Long runs that fit are not refused: they show their progress."""
+    from bvtheory.integrate import check_sizes
+
+    n = cfg.n_kernels + (1 if cfg.family == "monotone" else 0)
+    check_sizes("one trial", f"{2 * n + 1} returns x {cfg.n_rollouts} start poses per iteration", kernels=n,
+                array_bytes=float(2 * n + 1) * cfg.n_rollouts * 4 * 8,
+                fix="take fewer `--n-rollouts` or `--n-kernels`", array="a table of start poses")
+    return cfg
+
+
 def config_from_args(args: argparse.Namespace) -> LearnConfig:
-    """A :class:`LearnConfig` with the command line's settings."""
-    return LearnConfig(iterations=args.iterations, n_rollouts=args.n_rollouts, t_final=args.t_final,
+    """A :class:`LearnConfig` with the command line's settings, refused if a trial would not fit
+    (:func:`check_learning_size`)."""
+    return check_learning_size(LearnConfig(iterations=args.iterations, n_rollouts=args.n_rollouts, t_final=args.t_final,
                        n_kernels=args.n_kernels, first_step=args.first_step,
                        basin_samples=args.basin_samples, base_seed=args.base_seed,
                        learner=_learner_from_args(args), family=getattr(args, "family", "rbf"),
                        noise=getattr(args, "noise", 0.0), delta=getattr(args, "delta", LearnConfig().delta),
-                       d=getattr(args, "d", LearnConfig().d))
+                       d=getattr(args, "d", LearnConfig().d)))
 
 
 # --------------------------------------------------------------------------- train
@@ -165,6 +180,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     else:
         print(res.table())
         print(f"{res.trials_run} trials run, {res.trials_reused} reused, {res.wall_seconds:.1f} s")
+    timing = res.summary.get("timing", {})
+    if timing.get("n_jobs") not in (None, args.jobs):
+        print(f"bvlearn: --jobs {args.jobs}: {timing['n_jobs']} worker process(es) used (at most one per trial "
+              f"to run, {res.trials_run}, and per CPU, {timing.get('cpus_available')})", file=sys.stderr)
     bvcli.wrote(Path(args.out) / "summary.json")
     if res.figures:
         bvcli.wrote(Path(args.out) / "figures")
@@ -181,7 +200,8 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
                    help="a stimulus (repeatable; default both)")
     p.add_argument("--reward", action="append", type=int, choices=sorted(REWARDS),
                    help="a reward 1-4 (repeatable; default all)")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--jobs", type=int, default=2,
+                   help="worker processes (default 2; at most one per trial to run and per CPU)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler address (instead of --jobs)")
     p.add_argument("--no-figures", action="store_true", help="do not draw the per-cell figures")
     _add_config_options(p)

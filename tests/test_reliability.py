@@ -19,6 +19,7 @@ import pytest
 
 import bvtheory as bv
 from bvtheory.cli import main as bvtheory_main
+from bvtheory.integrate import ResourceLimitError
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "reliability.md"
 S = bv.inverse_square()
@@ -203,7 +204,7 @@ CASES = [
     # ---- command line (exit status 2, one line, no traceback)
     Case("CLI", "`bvtheory simulate --dt 0`", _cli("simulate", "--dt", "0"), SystemExit, "dt"),
     Case("CLI", "`bvtheory simulate --stimulus` with code", _cli("simulate", "--stimulus", "__import__('os')"),
-         SystemExit, "expr"),
+         SystemExit, "--stimulus"),
     Case("CLI", "`bvtheory simulate --connection` naming a missing file",
          _cli("simulate", "--connection", "missing.json"), SystemExit, "cannot read"),
     Case("CLI", "`bvtheory simulate --delta -1`", _cli("simulate", "--delta", "-1"), SystemExit, "delta"),
@@ -253,12 +254,38 @@ CASES = [
          ValueError, "'<prefix><index>.weight'"),
     Case("file", "connection file in no known format (binary junk)", lambda t: bv.load_connection(
         _named(t, "F.bin", "\x00\x01junk")), ValueError, "none of the known formats"),
-    Case("CLI", "`bvtheory check --connection` a file in no known format",
-         lambda t: _cli("check", "--connection", str(_named(t, "F.dat", "hello")))(t), SystemExit,
+    Case("CLI", "`bvtheory check --connection @FILE` a file in no known format",
+         lambda t: _cli("check", "--connection", "@" + str(_named(t, "F.dat", "hello")))(t), SystemExit,
          "none of the known formats"),
     Case("CLI", "`bvtheory check --connection` a network with an unknown activation",
          lambda t: _cli("check", "--connection", str(_mlp_file(t, activation="swish")))(t), SystemExit,
          "unknown activation 'swish'"),
+    # ---- resources and the command line's two readings (issue 16): refused before they are attempted
+    Case("CLI", "`bvtheory simulate --t-final 1e12` (a trajectory array of PiB)", _cli("simulate", "--t-final", "1e12"),
+         SystemExit, "BVTHEORY_MAX_BYTES"),
+    Case("API", "simulate whose trajectory array cannot fit in memory",
+         lambda t: bv.simulate(VEH, [1.0, 0.0, 0.0], 1e12), ResourceLimitError, "trajectory array"),
+    Case("file", "connection file with 20 000 kernels, simulated (code generation would take minutes)",
+         lambda t: bv.simulate(bv.Vehicle(S, bv.RBF(np.linspace(1.0, -1.0, 20_000))), [1.0, 0.0, 0.0], 1.0),
+         ResourceLimitError, "BVTHEORY_MAX_KERNELS"),
+    Case("API", "resource limit BVTHEORY_MAX_BYTES set to something other than a positive number (`lots`)",
+         _with_env("BVTHEORY_MAX_BYTES", "lots", lambda: bv.simulate(VEH, [1.0, 0.0, 0.0], 1.0)), ValueError,
+         "BVTHEORY_MAX_BYTES"),
+    Case("CLI", "`bvtheory simulate --method cvodes --connection 'exp(1000*s)'` (overflow in CVODES)",
+         _cli("simulate", "--method", "cvodes", "--connection", "exp(1000*s)", "--no-plot"), SystemExit,
+         "cvodes integrator failed"),
+    Case("CLI", "`bvtheory simulate --stimulus inverse-cube` (a mistyped built-in name)",
+         _cli("simulate", "--stimulus", "inverse-cube"), SystemExit, "did you mean 'inverse-square'"),
+    Case("CLI", "`bvtheory simulate --connection 'x - 1'` (error names the option)",
+         _cli("simulate", "--connection", "x - 1"), SystemExit, "`--connection`"),
+    Case("CLI", "`bvtheory simulate --connection F.jsn` (neither a file name nor an expression)",
+         _cli("simulate", "--connection", "F.jsn"), SystemExit, "@FILE"),
+    Case("CLI", "`bvlearn train --n-kernels 1000000` (code generation would take hours)",
+         lambda t: _learn_cli("train", "--n-kernels", "1000000", "--out", str(t / "o"))(t), SystemExit,
+         "BVTHEORY_MAX_KERNELS"),
+    Case("CLI", "`bvlearn reproduce --n-rollouts 1000000000` (a table of start poses of 447 GiB)",
+         lambda t: _learn_cli("reproduce", "--n-rollouts", "1000000000", "--out", str(t / "o"))(t), SystemExit,
+         "BVTHEORY_MAX_BYTES"),
 ]
 
 
