@@ -29,8 +29,22 @@ r0^2 = (g0/s0 - 1)/eta. Inverse distance S = g0/sqrt(1 + eta r^2): r0^2 = ((g0/s
 **How S = s0 is solved.** Radial stimuli: ``sympy.solve(profile - s0, r)`` (positive real roots),
 falling back to a 1-D bracketing search on the profile. Otherwise the level set is traced on a
 grid with matplotlib's contour generator (``contourpy``), resampled by arc length and every point
-refined by Newton steps along the gradient to |S - s0| < :data:`LEVEL_TOL`. Two-sensor rest poses
-are then found from each level-set point by Newton's method on the two sensor equations.
+refined by Newton steps along the gradient to |S - s0| < :data:`LEVEL_TOL`.
+
+**How the two-sensor rest poses are found** (non-radial stimuli). A rest pose is a chord (x_r, x_l)
+of the level set of length delta, so the chords are solved for directly, as the curve
+{S(p) = s0, S(q) = s0, |q - p| = delta} in the space of the two sensor positions (4 unknowns, 3
+equations). Seeds: every level-set point p (resampled to at most :data:`CHORD_SEED_SPACING` delta
+apart) with every place where the distance to p, walked along any component of the level set,
+crosses delta (chords between two components included); each is projected onto the equations.
+From a seed the chord curve is traced by pseudo-arclength continuation until it closes (on
+itself, or on the same chord with the sensors swapped), leaves the tracing box or stalls; seeds on
+a traced curve start no new trace. No guess is anchored to a level-set point, so there is no limit
+on how far the midpoint lies from the level set or how far the heading turns from its normal (a
+level ellipse barely longer than delta has its rest poses near its centre, facing along the minor
+axis). Every reported pose is verified: both sensors read s0 to :data:`LEVEL_TOL`. The heading
+at each chord is the one facing up the gradient, (grad S(x_r) + grad S(x_l)) . u >= 0; along one
+curve it can flip by pi where that product changes sign.
 """
 
 from __future__ import annotations
@@ -72,6 +86,28 @@ MAX_DOUBLINGS = 12
 NO_DECAY_RTOL = 1e-3
 #: At least this many points per connected component of a traced level set.
 MIN_POINTS_PER_CURVE = 16
+#: Two-sensor rest poses are chords (p, q) of the level set with |q - p| = delta. Seeds: every level-set
+#: point p, the level set resampled to at most this many delta apart (so a chord curve whose sensors
+#: sweep less than this along the level set can be missed; 1/16 delta is 0.0125 at the default delta)...
+CHORD_SEED_SPACING = 1.0 / 16.0
+#: ... and at most this many seed points in total (the pairs are examined in chunks of CHORD_CHUNK rows).
+CHORD_MAX_SEEDS = 1500
+CHORD_CHUNK = 512
+#: Chord equations solved to max |residual| below this (stimulus units; well inside LEVEL_TOL).
+CHORD_RES_TOL = 1e-13
+#: Newton iterations per projection or continuation step (quadratic convergence: 3-5 suffice).
+CHORD_NEWTON_ITERS = 12
+#: Continuation: longest step (x delta, in the space of the two sensor positions) ...
+CHORD_MAX_STEP = 0.5
+#: ... the largest turn of the tangent per step (rad) ...
+CHORD_MAX_TURN = 0.15
+#: ... the shortest step (x delta) before the trace is reported as stalled, and the most steps per trace.
+CHORD_MIN_STEP = 1e-10
+CHORD_MAX_STEPS = 20_000
+#: A seed within this fraction of the longest step of a traced curve (or of its mirror, the sensors
+#: swapped) lies on it and starts no new trace; at most CHORD_MAX_COMPONENTS traces.
+CHORD_COVER = 0.25
+CHORD_MAX_COMPONENTS = 64
 
 MODEL_NAMES = tuple(MODELS)
 
@@ -385,11 +421,12 @@ def _resample(line: np.ndarray, n: int, closed: bool) -> np.ndarray:
     t = np.linspace(0.0, s[-1], n + 1 if closed else n)
     if closed:
         t = t[:-1]
-    return np.column_stack([np.interp(t, s, line[:, 0]), np.interp(t, s, line[:, 1])])
+    return np.column_stack([np.interp(t, s, line[:, j]) for j in range(line.shape[1])])
 
 
-def _trace_level_set(stimulus: Stimulus, s0: float, n_points: int) -> tuple[list[np.ndarray], list[bool], bool]:
-    """Connected components of {S = s0}: (curves, closed flags, clipped by the box)."""
+def _trace_level_set(stimulus: Stimulus, s0: float, n_points: int
+                     ) -> tuple[list[np.ndarray], list[bool], bool, tuple[np.ndarray, float]]:
+    """Connected components of {S = s0}: (curves, closed flags, clipped by the box, (box centre, half-width))."""
     import contourpy
 
     srcs = np.array(stimulus.sources, float)
@@ -419,7 +456,7 @@ def _trace_level_set(stimulus: Stimulus, s0: float, n_points: int) -> tuple[list
     gen = contourpy.contour_generator(centre[0] + g, centre[1] + g, z, line_type="Separate")
     lines = [np.asarray(ln, float) for ln in gen.lines(s0) if len(ln) >= 2]
     if not lines:
-        return [], [], clipped
+        return [], [], clipped, (centre, L)
     lengths = np.array([np.sum(np.linalg.norm(np.diff(ln, axis=0), axis=1)) for ln in lines])
     total = float(lengths.sum()) or 1.0
     curves, closed = [], []
@@ -429,53 +466,250 @@ def _trace_level_set(stimulus: Stimulus, s0: float, n_points: int) -> tuple[list
         pts = _newton_level(stimulus, _resample(ln, n, is_closed), s0)
         curves.append(pts)
         closed.append(is_closed)
-    return curves, closed, clipped
+    return curves, closed, clipped, (centre, L)
 
 
-def _two_sensor_poses(stimulus: Stimulus, pts: np.ndarray, s0: float, delta: float) -> tuple[np.ndarray, np.ndarray]:
-    """From level-set points, rest poses with both sensors on {S = s0}.
+# ------------------------------------------------------------------------ two-sensor rest poses: chords
 
-    Unknowns per point c (unit normal n = grad S/|grad S|): midpoint m = c + t n and heading
-    theta = atan2(n) + a; equations S(m -/+ (delta/2) e_p) = s0. Newton on (t, a) from (0, 0),
-    with d x_r/d theta = (delta/2) u, d x_l/d theta = -(delta/2) u, u = (cos theta, sin theta).
 
-    Returns (poses (k, 3), residual (k,)) for all points; the caller drops the failures.
-    """
-    g = stimulus.gradient(pts[:, 0], pts[:, 1])
-    n = g / np.linalg.norm(g, axis=1, keepdims=True)
-    th0 = np.arctan2(n[:, 1], n[:, 0])
-    t = np.zeros(len(pts))
-    a = np.zeros(len(pts))
-    for _ in range(NEWTON_ITERS):
-        th = th0 + a
-        u = np.column_stack([np.cos(th), np.sin(th)])
-        ep = np.column_stack([-np.sin(th), np.cos(th)])
-        m = pts + t[:, None] * n
-        xr, xl = m - delta / 2 * ep, m + delta / 2 * ep
-        r = np.column_stack([stimulus.value(*xr.T) - s0, stimulus.value(*xl.T) - s0])
-        if np.all(np.abs(r) < 1e-3 * LEVEL_TOL):
+def _chord_eqs(stimulus: Stimulus, z: np.ndarray, s0: float, delta: float) -> tuple[np.ndarray, np.ndarray]:
+    """Residuals E (k, 3) and Jacobians J (k, 3, 4) of the chord equations at z = (p, q), shape (k, 4):
+    S(p) = s0, S(q) = s0, (|q - p|^2 - delta^2) / (2 delta) = 0."""
+    pq = z.reshape(-1, 2, 2)
+    v = stimulus.value(pq[..., 0], pq[..., 1])
+    g = stimulus.gradient(pq[..., 0], pq[..., 1])
+    d = pq[:, 1] - pq[:, 0]
+    E = np.column_stack([v - s0, (np.sum(d**2, axis=1) - delta**2) / (2 * delta)])
+    J = np.zeros((len(z), 3, 4))
+    J[:, 0, :2] = g[:, 0]
+    J[:, 1, 2:] = g[:, 1]
+    J[:, 2, :2] = -d / delta
+    J[:, 2, 2:] = d / delta
+    return E, J
+
+
+def _chord_project(stimulus: Stimulus, z: np.ndarray, s0: float, delta: float,
+                   iters: int = CHORD_NEWTON_ITERS) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Newton with the least-norm step onto the chord manifold; (z (k, 4), max |residual| (k,))."""
+    z = np.array(z, float)
+    for _ in range(iters):
+        E, J = _chord_eqs(stimulus, z, s0, delta)
+        if np.all(np.abs(E) < CHORD_RES_TOL):
             break
-        gr, gl = stimulus.gradient(*xr.T), stimulus.gradient(*xl.T)
-        J = np.empty((len(pts), 2, 2))
-        J[:, 0, 0] = np.sum(gr * n, axis=1)
-        J[:, 0, 1] = np.sum(gr * u, axis=1) * delta / 2
-        J[:, 1, 0] = np.sum(gl * n, axis=1)
-        J[:, 1, 1] = -np.sum(gl * u, axis=1) * delta / 2
-        det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
-        ok = np.abs(det) > 1e-300
-        det = np.where(ok, det, 1.0)
-        dt_ = np.where(ok, (J[:, 1, 1] * r[:, 0] - J[:, 0, 1] * r[:, 1]) / det, 0.0)
-        da = np.where(ok, (-J[:, 1, 0] * r[:, 0] + J[:, 0, 0] * r[:, 1]) / det, 0.0)
-        t, a = t - dt_, a - da
-    th = th0 + a
-    ep = np.column_stack([-np.sin(th), np.cos(th)])
-    m = pts + t[:, None] * n
-    xr, xl = m - delta / 2 * ep, m + delta / 2 * ep
-    res = np.maximum(np.abs(stimulus.value(*xr.T) - s0), np.abs(stimulus.value(*xl.T) - s0))
-    # a pose far from where it started is another chord (or a failure): not this point's
-    bad = (np.abs(a) > 1.0) | (np.abs(t) > delta) | ~np.isfinite(res)
-    res = np.where(bad, np.inf, res)
-    return np.column_stack([m, np.mod(th + np.pi, 2 * np.pi) - np.pi]), res
+        JJt = np.einsum("kij,klj->kil", J, J)
+        with np.errstate(all="ignore"):
+            lam = np.linalg.solve(JJt + 1e-300 * np.eye(3), E[..., None])[..., 0]
+        step = np.einsum("kij,ki->kj", J, lam)
+        z = z - np.where(np.isfinite(step), step, 0.0)
+    E, _ = _chord_eqs(stimulus, z, s0, delta)
+    return z, np.max(np.abs(E), axis=1)
+
+
+def _chord_seeds(stimulus: Stimulus, curves: list[np.ndarray], closed: list[bool], s0: float,
+                 delta: float) -> np.ndarray:
+    """Chords (p, q) with |q - p| = delta and both ends on the level set, shape (k, 4).
+
+    Every sample point p of the level set (resampled to at most :data:`CHORD_SEED_SPACING` delta
+    apart) is paired with every place where the distance to p, walked along any component,
+    crosses delta; the linear guesses are projected onto the chord equations."""
+    pts, nxt = [], []
+    offset = 0
+    for c, cl in zip(curves, closed):
+        length = float(np.sum(np.linalg.norm(np.diff(c, axis=0), axis=1)))
+        n = int(min(CHORD_MAX_SEEDS, max(len(c), math.ceil(length / (CHORD_SEED_SPACING * delta)))))
+        if n > len(c):
+            c = _newton_level(stimulus, _resample(np.vstack([c, c[:1]]) if cl else c, n, cl), s0)
+        k = len(c)
+        idx = np.arange(k) + 1
+        if cl:
+            idx[-1] = 0
+        else:
+            idx[-1] = -1
+        pts.append(c)
+        nxt.append(np.where(idx >= 0, idx + offset, -1))
+        offset += k
+    P = np.vstack(pts)
+    after = np.concatenate(nxt)
+    seg = after >= 0
+    i0, i1 = np.flatnonzero(seg), after[seg]
+    seeds = []
+    for start in range(0, len(P), CHORD_CHUNK):
+        p = P[start:start + CHORD_CHUNK]
+        D = np.linalg.norm(p[:, None, :] - P[None, :, :], axis=2) - delta
+        a, b = D[:, i0], D[:, i1]
+        ii, jj = np.nonzero((a < 0) != (b < 0))
+        if not len(ii):
+            continue
+        w = a[ii, jj] / (a[ii, jj] - b[ii, jj])
+        q = P[i0[jj]] + w[:, None] * (P[i1[jj]] - P[i0[jj]])
+        seeds.append(np.column_stack([p[ii], q]))
+    if not seeds:
+        return np.empty((0, 4))
+    z, res = _chord_project(stimulus, np.vstack(seeds), s0, delta)
+    return z[res < CHORD_RES_TOL]
+
+
+def _swap(z: np.ndarray) -> np.ndarray:
+    return np.concatenate([z[..., 2:], z[..., :2]], axis=-1)
+
+
+def _continue_chords(stimulus: Stimulus, z0: np.ndarray, s0: float, delta: float, box: tuple[np.ndarray, float],
+                     h_max: float, direction: float = 1.0) -> tuple[np.ndarray, str, np.ndarray]:
+    """Pseudo-arclength continuation of the chord curve from ``z0`` (on it), shape (4,).
+
+    Predictor along the tangent (the null vector of the 3 x 4 Jacobian), Newton corrector on the
+    chord equations plus the arclength condition; the step halves when the corrector fails or the
+    tangent turns by more than :data:`CHORD_MAX_TURN` and grows after easy steps.
+
+    Returns (points (k, 4), how it ended, lead-in (j, 4)): "closed" (the last point is the first
+    again, or the first with the sensors swapped, the same rest pose), "box" (left the tracing
+    box), "stalled" (the step fell below :data:`CHORD_MIN_STEP` delta) or "steps"
+    (:data:`CHORD_MAX_STEPS`). Where two branches of the chord curve pass closer than a step (near
+    a singular level set) the trace can change branch and run into a loop that misses ``z0``: the
+    loop is returned, closed, and the way into it as the lead-in."""
+    centre, L = box
+    z = z0.copy()
+    _, J = _chord_eqs(stimulus, z[None], s0, delta)
+    t = np.linalg.svd(J[0])[2][-1] * direction
+    h = h_max / 4
+    out = np.empty((CHORD_MAX_STEPS + 1, 4))
+    out[0] = z
+    arc = np.zeros(CHORD_MAX_STEPS + 1)
+    k = 0
+    empty = np.empty((0, 4))
+    while k < CHORD_MAX_STEPS:
+        ok = False
+        n_iter = 0
+        while h >= CHORD_MIN_STEP * delta:
+            zp = z + h * t
+            zn = zp.copy()
+            for n_iter in range(CHORD_NEWTON_ITERS):  # noqa: B007 - the count is used below
+                E, J = _chord_eqs(stimulus, zn[None], s0, delta)
+                if np.max(np.abs(E)) < CHORD_RES_TOL:
+                    break
+                A = np.vstack([J[0], t])
+                rhs = np.concatenate([E[0], [t @ (zn - zp)]])
+                try:
+                    zn = zn - np.linalg.solve(A, rhs)
+                except np.linalg.LinAlgError:
+                    break
+            E, J = _chord_eqs(stimulus, zn[None], s0, delta)
+            tn = np.linalg.svd(J[0])[2][-1]
+            tn = tn if tn @ t >= 0 else -tn
+            if (np.all(np.isfinite(zn)) and np.max(np.abs(E)) < CHORD_RES_TOL and tn @ t > math.cos(CHORD_MAX_TURN)
+                    and np.linalg.norm(zn - z) < 2 * h):
+                ok = True
+                break
+            h /= 2
+        if not ok:
+            return out[:k + 1].copy(), "stalled", empty
+        k += 1
+        arc[k] = arc[k - 1] + float(np.linalg.norm(zn - z))
+        z, t = zn, tn
+        out[k] = z
+        if n_iter <= 2:
+            h = min(h * 1.5, h_max)
+        m = 0.5 * (z[:2] + z[2:])
+        if np.any(np.abs(z.reshape(2, 2) - centre) > L) or np.any(np.abs(m - centre) > L):
+            return out[:k + 1].copy(), "box", empty
+        if arc[k] <= 4 * h:
+            continue
+        # back at the start (or at the start with the sensors swapped: the same rest pose)
+        for target in (z0, _swap(z0)):
+            if np.linalg.norm(z - target) < 1.5 * h:
+                out[k] = target
+                return out[:k + 1].copy(), "closed", empty
+        # back at an earlier point of this trace: a loop entered after a change of branch
+        old = int(np.searchsorted(arc[:k], arc[k] - 4 * h))
+        if old > 1:
+            dist = np.linalg.norm(out[1:old] - z, axis=1)
+            j = int(np.argmin(dist))
+            if dist[j] < 1.5 * h:
+                j += 1
+                out[k] = out[j]
+                return out[j:k + 1].copy(), "closed", out[:j + 1].copy()
+    return out[:k + 1].copy(), "steps", empty
+
+
+def _densify(line: np.ndarray, spacing: float) -> np.ndarray:
+    """The polyline ``line`` (n, k) with points added so that neighbours are at most ``spacing`` apart."""
+    if len(line) < 2:
+        return line
+    seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    parts = [line[:1]]
+    for a, b, length in zip(line[:-1], line[1:], seg):
+        m = max(1, int(math.ceil(length / spacing)))
+        w = np.arange(1, m + 1)[:, None] / m
+        parts.append(a + w * (b - a))
+    return np.vstack(parts)
+
+
+def _chord_poses(stimulus: Stimulus, z: np.ndarray, delta: float) -> np.ndarray:
+    """Rest poses (k, 3) of chords z = (p, q): midpoint, heading with e_p along the chord, turned so
+    that the vehicle faces up the gradient, (grad S(x_r) + grad S(x_l)) . u >= 0."""
+    p, q = z[:, :2], z[:, 2:]
+    m = 0.5 * (p + q)
+    ep = (q - p) / np.linalg.norm(q - p, axis=1, keepdims=True)
+    th = np.arctan2(-ep[:, 0], ep[:, 1])
+    g = stimulus.gradient(p[:, 0], p[:, 1]) + stimulus.gradient(q[:, 0], q[:, 1])
+    u = np.column_stack([np.cos(th), np.sin(th)])
+    th = np.where(np.sum(g * u, axis=1) < 0, th + np.pi, th)
+    return np.column_stack([m, np.mod(th + np.pi, 2 * np.pi) - np.pi])
+
+
+def _two_sensor_rest_set(stimulus: Stimulus, curves: list[np.ndarray], closed: list[bool], s0: float,
+                         delta: float, box: tuple[np.ndarray, float], n_points: int
+                         ) -> tuple[list[np.ndarray], list[np.ndarray], list[bool], list[str]]:
+    """Rest poses of the two-sensor model: the chords of length delta of {S = s0}, traced.
+
+    Returns, per component of the chord curve: midpoints (k, 2), headings (k,), closed flag, and
+    how the trace ended (see :func:`_continue_chords`)."""
+    from scipy.spatial import cKDTree
+
+    seeds = _chord_seeds(stimulus, curves, closed, s0, delta)
+    if not len(seeds):
+        return [], [], [], []
+    level_length = sum(float(np.sum(np.linalg.norm(np.diff(c, axis=0), axis=1))) for c in curves)
+    h_max = max(min(CHORD_MAX_STEP * delta, level_length / MIN_POINTS_PER_CURVE), 1e-9)
+    traced: list[tuple[np.ndarray, bool, str]] = []
+    covered = np.zeros(len(seeds), bool)
+    for _ in range(CHORD_MAX_COMPONENTS):
+        left = np.flatnonzero(~covered)
+        if not len(left):
+            break
+        z0 = seeds[left[0]]
+        fwd, end, lead = _continue_chords(stimulus, z0, s0, delta, box, h_max)
+        if end == "closed":  # the last point is the first again (or the first with the sensors swapped)
+            line, is_closed = fwd, True
+        else:
+            back, end_b, lead_b = _continue_chords(stimulus, z0, s0, delta, box, h_max, direction=-1.0)
+            if end_b == "closed":
+                line, is_closed, end, lead = back, True, end_b, lead_b
+            else:
+                line, is_closed = np.vstack([back[::-1], fwd[1:]]), False
+                end = end if end == end_b else f"{end_b}/{end}"
+        traced.append((line, is_closed, end))
+        seglen = np.linalg.norm(np.diff(line, axis=0), axis=1)
+        tol = CHORD_COVER * (float(np.max(seglen)) if len(seglen) else h_max) + 1e-9 * delta
+        dense = _densify(np.vstack([line, lead]) if len(lead) else line, tol / 2)
+        tree = cKDTree(np.vstack([dense, _swap(dense)]))
+        covered |= np.isfinite(tree.query(seeds, distance_upper_bound=tol)[0])
+        covered[left[0]] = True
+    lengths = []
+    for line, _, _ in traced:
+        lengths.append(float(np.sum(np.linalg.norm(np.diff(line, axis=0), axis=1))))
+    total = sum(lengths) or 1.0
+    out_c, out_h, out_closed, ends = [], [], [], []
+    for (line, is_closed, end), length in zip(traced, lengths):
+        n = max(MIN_POINTS_PER_CURVE, int(round(n_points * length / total)))
+        z = _resample(line, n, is_closed) if len(line) > 1 else line
+        z, _ = _chord_project(stimulus, z, s0, delta)
+        poses = _chord_poses(stimulus, z, delta)
+        out_c.append(poses[:, :2])
+        out_h.append(poses[:, 2])
+        out_closed.append(is_closed)
+        ends.append(end)
+    return out_c, out_h, out_closed, ends
 
 
 def _none(model: str, s0: float | None, reason: str, source: tuple) -> Attractor:
@@ -540,33 +774,46 @@ def rest_set(vehicle: Vehicle, model: str, s0: float, *, n_points: int = 200) ->
         return Attractor(model, s0, "curve", pts, hd, float(radii[0]), tuple(curves), method, reason,
                          tuple(True for _ in radii), tuple(heads), src, False,
                          _residual(S, model, pts, hd, s0, delta), tuple(float(r) for r in radii))
-    curves, closed, clipped = _trace_level_set(S, s0, n_points)
+    curves, closed, clipped, box = _trace_level_set(S, s0, n_points)
     out_c, out_h, out_closed, dropped = [], [], [], 0
-    for c, cl in zip(curves, closed):
-        res = np.abs(S.value(c[:, 0], c[:, 1]) - s0)
-        keep = res < LEVEL_TOL
-        if model == "continuous":
+    ends: list[str] = []
+    if model == "continuous":
+        for c, cl in zip(curves, closed):
+            keep = np.abs(S.value(c[:, 0], c[:, 1]) - s0) < LEVEL_TOL
             g = S.gradient(c[:, 0], c[:, 1])
-            pts, hd = c[keep], np.arctan2(g[keep, 1], g[keep, 0])
-        else:
-            poses, res2 = _two_sensor_poses(S, c[keep], s0, delta)
-            ok = res2 < LEVEL_TOL
-            pts, hd = poses[ok, :2], poses[ok, 2]
-            keep = keep.copy()
-            keep[np.flatnonzero(keep)[~ok]] = False
-        dropped += int(np.sum(~keep))
-        if len(pts):
-            out_c.append(pts)
-            out_h.append(hd)
-            out_closed.append(cl and not np.any(~keep))
+            dropped += int(np.sum(~keep))
+            if np.any(keep):
+                out_c.append(c[keep])
+                out_h.append(np.arctan2(g[keep, 1], g[keep, 0]))
+                out_closed.append(cl and bool(np.all(keep)))
+    elif curves:
+        cs, hs, cls, ends = _two_sensor_rest_set(S, curves, closed, s0, delta, box, n_points)
+        for c, h, cl in zip(cs, hs, cls):
+            # verify every pose: both sensors read s0
+            ep = np.column_stack([-np.sin(h), np.cos(h)])
+            res = np.maximum(np.abs(S.value(*(c - delta / 2 * ep).T) - s0),
+                             np.abs(S.value(*(c + delta / 2 * ep).T) - s0))
+            keep = res < LEVEL_TOL
+            dropped += int(np.sum(~keep))
+            if np.any(keep):
+                out_c.append(c[keep])
+                out_h.append(h[keep])
+                out_closed.append(cl and bool(np.all(keep)))
     if not out_c:
         return _none(model, s0, f"no point with S = s0 = {s0:.6g} was found"
                      + (" (two-sensor: no chord of length delta with both ends on it)"
                         if curves and model == "two-sensor" else ""), src)
     pts, hd = np.vstack(out_c), np.concatenate(out_h)
-    reason = (f"F crosses zero at s0 = {s0:.6g}; the level set S = s0 has {len(out_c)} component(s)"
-              + (" (two-sensor: chord midpoints, both sensors on it)" if model == "two-sensor" else "")
-              + "; the vehicle stops there facing the source side (facing away is also a rest pose)")
+    if model == "continuous":
+        reason = (f"F crosses zero at s0 = {s0:.6g}; the level set S = s0 has {len(out_c)} component(s); the "
+                  "vehicle stops there facing the source side (facing away is also a rest pose)")
+    else:
+        reason = (f"F crosses zero at s0 = {s0:.6g}; the rest poses (both sensors on S = s0: chords of length "
+                  f"delta = {delta:g} of the level set, traced by continuation) form {len(out_c)} curve(s) of "
+                  "midpoints; the vehicle stops there facing the source side (facing away is also a rest pose)")
+        bad = [e for e in ends if e not in ("closed", "box")]
+        if bad:
+            reason += f"; {len(bad)} trace(s) ended early ({', '.join(bad)}) and are reported not closed"
     if clipped:
         reason += "; the level set reaches beyond the tracing box and is clipped"
     if dropped:

@@ -232,3 +232,56 @@ def test_unbounded_level_set_is_clipped_not_missed():
     assert len(att.curves) == 2 and att.closed == (False, False) and "clipped" in att.reason
     xs = np.sort([c[:, 0].mean() for c in att.curves])
     assert np.allclose(xs, np.array([-1, 1]) * np.sqrt(np.log(4 / 3)), atol=1e-10)
+
+
+# ------------------------------------------------------------------------ narrow level sets (issue 16)
+
+ELLIPSE = "4/(1 + 0.25*(x**2 + 2*y**2))"
+
+
+def both_sensors(S, att, delta=DELTA):
+    ep = np.column_stack([-np.sin(att.headings), np.cos(att.headings)])
+    return S(*(att.points - delta / 2 * ep).T), S(*(att.points + delta / 2 * ep).T)
+
+
+@pytest.mark.parametrize("s0", [3.99, 3.985, 3.98])
+def test_two_sensor_rest_set_of_a_level_set_barely_wider_than_delta(s0):
+    """x^2 + 2 y^2 = c, c = (4/s0 - 1)/0.25, is only slightly longer than delta along x. By hand: the
+    chord along x through y* has its ends (+-delta/2, y*) on it iff delta^2/4 + 2 y*^2 = c, so
+    (0, +-y*, -+pi/2) are rest poses facing the source. They used to be missed (s0 = 3.99) or to
+    come with over half the samples dropped."""
+    S = bv.Stimulus.from_expr(ELLIPSE)
+    veh = bv.Vehicle(S, bv.linear(s0=s0), delta=DELTA, d=0.2)
+    att = bv.attractor(veh, "two-sensor")
+    assert att.kind == "curve" and att.closed == (True,) and len(att.points) == 200, att.reason
+    assert "dropped" not in att.reason
+    right, left = both_sensors(S, att)
+    assert np.max(np.abs(right - s0)) < 1e-10 and np.max(np.abs(left - s0)) < 1e-10
+    ystar = math.sqrt(((4 / s0 - 1) / 0.25 - DELTA**2 / 4) / 2)
+    hand = np.array([[0.0, ystar, -np.pi / 2], [0.0, -ystar, np.pi / 2]])
+    assert np.max(att.distance(hand[:, :2])) < 2e-5
+    near = [int(np.argmin(np.linalg.norm(att.points - p[:2], axis=1))) for p in hand]
+    assert np.allclose(att.headings[near], hand[:, 2], atol=0.05)
+    # plain simulation: the hand poses and 20 of the reported ones stay put, and a small push comes back
+    traj = bv.simulate(veh, np.vstack([hand, att.poses[::10]]), t_final=50.0, model="two-sensor")
+    assert np.max(np.abs(traj.final - traj.poses[:, 0])) < 1e-9
+    push = 1e-4 if s0 == 3.99 else 2e-3  # at 3.99 the rest set is 0.007 across: so is its basin
+    back = bv.simulate(veh, hand + push * np.array([[1.0, 0.5, 1.0], [-1.0, -0.5, -1.0]]), t_final=400.0,
+                       model="two-sensor")
+    assert np.max(att.distance(back.final[:, :2])) < 5e-5
+
+
+def test_two_sensor_rest_set_finds_the_chords_across_a_narrow_waist():
+    """Two sources at (+-2, 0), s0 = 3.999 just below the saddle value 4: the level set is one
+    peanut whose waist is 2 * 0.0447 wide; chords of length delta span it. Every reported pose has
+    both sensors on S = s0, the traces close, and each curve is a rest set in simulation."""
+    S = bv.inverse_square(centre=(-2.0, 0.0)) + bv.inverse_square(centre=(2.0, 0.0))
+    veh = bv.Vehicle(S, bv.linear(s0=3.999), delta=DELTA, d=0.2)
+    att = bv.attractor(veh, "two-sensor")
+    assert all(att.closed) and len(att.curves) >= 2, att.reason
+    right, left = both_sensors(S, att)
+    assert max(np.max(np.abs(right - 3.999)), np.max(np.abs(left - 3.999))) < 1e-10
+    # a component near the waist (|x| < delta) that the old search from zero turn missed
+    assert any(np.max(np.abs(c[:, 0])) < DELTA for c in att.curves)
+    traj = bv.simulate(veh, att.poses[::7], t_final=20.0, model="two-sensor")
+    assert np.max(np.abs(traj.final - traj.poses[:, 0])) < 1e-9
