@@ -65,12 +65,16 @@ from .vehicle import Vehicle
 #: An eigenvalue counts as zero if |Re| <= EIG_RTOL * max(1, max |J_ij|): the Jacobian is evaluated
 #: in double precision at poses with |S - s0| < 1e-10, so its entries carry errors of ~1e-12.
 EIG_RTOL = 1e-8
-#: Rest poses sampled per rest-set component to classify it (all must agree); non-radial sets have
-#: eigenvalues that vary along the curve.
+#: Rest poses of a rest-set component that are linearised to classify it. Non-radial sets have
+#: eigenvalues that vary along the curve, and a set can attract on one arc and be a saddle on
+#: another, so every sampled pose is classified (a rest set has 200 points by default; about 0.1 ms
+#: each); radial sets (the same eigenvalues everywhere) use this many.
 N_CLASSIFY = 64
 
 SET_KINDS = ("point", "curve", "point-all-headings")
-KINDS = ("attracting", "repelling", "saddle", "non-hyperbolic")
+#: "mixed": the sampled poses of one component do not all have the same kind; ``point_kinds`` and
+#: ``arcs`` say which attract and which do not.
+KINDS = ("attracting", "repelling", "saddle", "non-hyperbolic", "mixed")
 
 
 def _ro(a: Any, dtype: Any = float) -> np.ndarray:
@@ -103,8 +107,8 @@ class Equilibrium:
         The eigenvalues transverse to the set (one zero, the direction along a curve or the free
         heading at the source, removed); shape (2,) for curves and point-all-headings.
     kind : str
-        ``"attracting"``, ``"repelling"``, ``"saddle"`` or ``"non-hyperbolic"``, from the normal
-        eigenvalues at every sampled pose of the component.
+        ``"attracting"``, ``"repelling"``, ``"saddle"`` or ``"non-hyperbolic"`` when every sampled
+        pose of the component has that kind, else ``"mixed"`` (see ``point_kinds`` and ``arcs``).
     reason : str
     s0 : float
         The zero of F the sensors read.
@@ -115,6 +119,13 @@ class Equilibrium:
     normal_real_range : ndarray, shape (2, 2)
         Over the sampled poses of the component: [min, max] of the real part of each normal
         eigenvalue (sorted by real part).
+    sample_poses : ndarray, shape (k, 3)
+        The classified rest poses, in order along the component.
+    point_kinds : tuple of str, length k
+        The kind at each of ``sample_poses``.
+    arcs : tuple of (int, int, str)
+        Runs of one kind along the component: (first index, last index, kind) into
+        ``sample_poses`` (on a closed curve a run may wrap around: first > last).
     """
 
     model: str
@@ -129,6 +140,9 @@ class Equilibrium:
     facing: str = "source"
     component: int = 0
     normal_real_range: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
+    sample_poses: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+    point_kinds: tuple = ()
+    arcs: tuple = ()
 
     __repr__ = compact_repr
 
@@ -146,6 +160,29 @@ class Equilibrium:
         object.__setattr__(self, "eigenvalues", _ro(self.eigenvalues, complex))
         object.__setattr__(self, "normal_eigenvalues", _ro(self.normal_eigenvalues, complex))
         object.__setattr__(self, "normal_real_range", _ro(self.normal_real_range))
+        object.__setattr__(self, "sample_poses", _ro(np.reshape(self.sample_poses, (-1, 3))))
+        object.__setattr__(self, "point_kinds", tuple(str(k) for k in self.point_kinds))
+        bad = set(self.point_kinds) - set(KINDS)
+        if bad:
+            raise ValueError(f"`point_kinds` must be among {list(KINDS)}, got {sorted(bad)}")
+        if self.point_kinds and len(self.point_kinds) != self.sample_poses.shape[0]:
+            raise ValueError(f"`point_kinds` has {len(self.point_kinds)} entries but `sample_poses` has "
+                             f"{self.sample_poses.shape[0]}")
+
+    @property
+    def kind_counts(self) -> dict[str, int]:
+        """How many of the sampled poses have each kind (only the kinds that occur)."""
+        out: dict[str, int] = {}
+        for k in self.point_kinds:
+            out[k] = out.get(k, 0) + 1
+        return out
+
+    @property
+    def attracting_fraction(self) -> float:
+        """Fraction of the sampled poses that attract (1.0 or 0.0 for a single-kind set)."""
+        if not self.point_kinds:
+            return 1.0 if self.kind == "attracting" else 0.0
+        return self.kind_counts.get("attracting", 0) / len(self.point_kinds)
 
     def to_dict(self) -> dict:
         """JSON-safe; complex numbers as [re, im] pairs."""
@@ -155,6 +192,8 @@ class Equilibrium:
             "normal_eigenvalues": _complex_list(self.normal_eigenvalues), "kind": self.kind,
             "reason": self.reason, "s0": float(self.s0), "facing": self.facing,
             "component": int(self.component), "normal_real_range": self.normal_real_range.tolist(),
+            "kind_counts": self.kind_counts, "attracting_fraction": float(self.attracting_fraction),
+            "arcs": [[int(a), int(b), k] for a, b, k in self.arcs],
         }
 
 
@@ -209,7 +248,38 @@ WHAT = {
     "repelling": "repelling: the vehicle drives off the set",
     "saddle": "a saddle normal to the set",
     "non-hyperbolic": "non-hyperbolic: the linear test says nothing",
+    "mixed": "attracting on part of the set only",
 }
+
+
+def _arcs(kinds: list[str], closed: bool) -> list[tuple[int, int, str]]:
+    """Runs of equal kinds along a component: (first, last, kind); a closed curve's first and last
+    runs join when they have the same kind."""
+    runs: list[tuple[int, int, str]] = []
+    for i, k in enumerate(kinds):
+        if runs and runs[-1][2] == k:
+            runs[-1] = (runs[-1][0], i, k)
+        else:
+            runs.append((i, i, k))
+    if closed and len(runs) > 1 and runs[0][2] == runs[-1][2]:
+        runs[0] = (runs[-1][0], runs[0][1], runs[0][2])
+        runs.pop()
+    return runs
+
+
+def summary(kinds: list[str], arcs: list[tuple[int, int, str]]) -> str:
+    """Plain words: "attracting on 150 of 200 sampled poses (1 arc), saddle on 50 (1 arc)"."""
+    n = len(kinds)
+    counts: dict[str, int] = {}
+    for k in kinds:
+        counts[k] = counts.get(k, 0) + 1
+    order = sorted(counts, key=lambda k: (k != "attracting", KINDS.index(k)))
+    parts = []
+    for j, k in enumerate(order):
+        n_arcs = sum(1 for a in arcs if a[2] == k)
+        arc_text = f" ({n_arcs} arc{'s' if n_arcs != 1 else ''})"
+        parts.append(f"{k} on {counts[k]}" + (f" of {n} sampled poses" if j == 0 else "") + arc_text)
+    return ", ".join(parts)
 
 
 def _from_rest_set(rs: Attractor, model: Any, vehicle: Vehicle) -> list[Equilibrium]:
@@ -233,24 +303,33 @@ def _from_rest_set(rs: Attractor, model: Any, vehicle: Vehicle) -> list[Equilibr
     n_along = 1 if set_kind == "curve" else 0
     where = (f"circle r = {rs.radii[0]:.6g}" if rs.radii else "level set") if set_kind == "curve" else "point"
     for ci, (pts, hd) in enumerate(zip(rs.curves, rs.curve_headings)):
-        idx = np.unique(np.linspace(0, len(pts) - 1, min(N_CLASSIFY, len(pts))).astype(int))
+        n_sample = min(N_CLASSIFY, len(pts)) if rs.radii else len(pts)
+        idx = np.unique(np.linspace(0, len(pts) - 1, n_sample).astype(int))
+        closed = bool(rs.closed[ci]) if ci < len(rs.closed) else False
         for facing, flip in (("source", 0.0), ("away", np.pi)):
             facing_text = "facing the source" if facing == "source" else "facing away from the source"
             th = np.mod(hd + flip + np.pi, 2 * np.pi) - np.pi
             lin = [_linearise(model, vehicle, np.array([*pts[i], th[i]]), n_along) for i in idx]
-            kinds = {k for *_, k in lin}
-            kind = kinds.pop() if len(kinds) == 1 else "non-hyperbolic"
+            point_kinds = [k for *_, k in lin]
+            kinds = set(point_kinds)
+            kind = kinds.pop() if len(kinds) == 1 else "mixed"
+            arcs = _arcs(point_kinds, closed and len(idx) == len(pts))
             re = np.array([np.sort(np.real(n)) for _, _, n, _ in lin])
             rng = np.column_stack([re.min(axis=0), re.max(axis=0)]) if re.size else np.empty((0, 2))
-            jac, ev, normal, _ = lin[0]
+            # the representative pose: the first attracting one of a mixed set
+            first = point_kinds.index("attracting") if kind == "mixed" and "attracting" in point_kinds else 0
+            jac, ev, normal, _ = lin[first]
             reason = (f"rest set S = {s0:.6g} ({where}, component {ci}), {facing_text}: normal "
                       f"eigenvalues {_fmt(normal)}: {WHAT[kind]}")
-            if len(lin) > 1 and not rs.radii:
+            if kind == "mixed":
+                reason = (f"rest set S = {s0:.6g} ({where}, component {ci}), {facing_text}: "
+                          f"{summary(point_kinds, arcs)}; normal eigenvalues from {_fmt(rng[:, 0])} to "
+                          f"{_fmt(rng[:, 1])} (real parts)")
+            elif len(lin) > 1 and not rs.radii:
                 reason += f" (checked at {len(lin)} poses along it)"
-            if len({k for *_, k in lin}) > 1:
-                reason += "; the sign changes along the set"
-            out.append(Equilibrium(rs.model, np.array([*pts[idx[0]], th[idx[0]]]), set_kind, jac, ev, normal,
-                                   kind, reason, s0, facing, ci, rng))
+            sample = np.column_stack([pts[idx], th[idx]])
+            out.append(Equilibrium(rs.model, sample[first], set_kind, jac, ev, normal,
+                                   kind, reason, s0, facing, ci, rng, sample, tuple(point_kinds), tuple(arcs)))
     return out
 
 

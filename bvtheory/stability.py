@@ -1,8 +1,11 @@
 r"""Local stability of vehicle 3a near its rest set: the case the linear test misses (paper, section 2).
 
 **Stopping on a curve** (s0 < S(source)). The rest set {S = s0} is a curve of equilibria; its
-normal eigenvalues (:mod:`bvtheory.equilibria`) decide: all negative facing the source ->
-"converges" (to the set), any positive -> "escapes".
+normal eigenvalues (:mod:`bvtheory.equilibria`, at every sampled pose) decide: all negative facing
+the source -> "converges" (to the set), positive everywhere -> "escapes". A rest set can attract
+on some arcs and be a saddle on others (two-sensor, a narrow waist or a level set barely longer than
+delta): "converges", on the attracting arcs, with ``quantities["attracting_fraction"]`` < 1 and
+``quantities["parts"]`` naming the arcs, and the reason saying where the vehicle does not stay.
 
 **Stopping at the source** (F(S0) = 0, S0 = S(source)). The Jacobian there is nilpotent (all
 eigenvalues 0), so we derive the local behaviour directly. Put the source at the origin, the
@@ -84,8 +87,10 @@ CONDITIONS_SOURCE = {
 }
 CONDITIONS_CURVE = {
     "converges": "every normal eigenvalue of the rest set, facing the source, has Re < 0 (continuous model: "
-                 "F'(s0) |grad S| < 0 and (delta/d) F'(s0) |grad S| < 0, i.e. F'(s0) < 0)",
-    "escapes": "some normal eigenvalue has Re > 0 (F'(s0) > 0)",
+                 "F'(s0) |grad S| < 0 and (delta/d) F'(s0) |grad S| < 0, i.e. F'(s0) < 0), at every sampled pose "
+                 "or on some arcs of it (then quantities['attracting_fraction'] < 1 and quantities['parts'] say "
+                 "which)",
+    "escapes": "at no sampled pose are all normal eigenvalues Re < 0, and some has Re > 0 (F'(s0) > 0)",
     "undetermined": "a normal eigenvalue with Re = 0 (F'(s0) = 0)",
 }
 
@@ -277,10 +282,21 @@ def local_stability(vehicle: Vehicle, model: str = "continuous") -> LocalStabili
         return LocalStability("escapes", f"F crosses zero at s0 = {s0:.6g} but {rs.reason}", q,
                               CONDITIONS_CURVE, model)
     kinds = {e.kind for e in eqs}
+    n_sampled = sum(max(1, len(e.point_kinds)) for e in eqs)
+    n_attr = sum(len(e.point_kinds) * e.attracting_fraction if e.point_kinds else float(e.kind == "attracting")
+                 for e in eqs)
+    q["attracting_fraction"] = n_attr / n_sampled
+    q["parts"] = [{"component": e.component, "kind": e.kind, "kind_counts": e.kind_counts,
+                   "arcs": [list(a) for a in e.arcs]} for e in eqs]
     if kinds == {"attracting"}:
         verdict, why = "converges", "every component of the rest set is attracting facing the source"
-    elif kinds & {"repelling", "saddle"}:
-        verdict, why = "escapes", "some component of the rest set repels (or is a saddle) facing the source"
+    elif kinds & {"attracting", "mixed"} and n_attr > 0:
+        verdict = "converges"
+        why = (f"the rest set attracts on part of it only ({n_attr:.0f} of {n_sampled} sampled poses facing the "
+               "source): the vehicle settles on the attracting arcs; on the others (saddle, repelling or "
+               "non-hyperbolic, listed below) it does not stay")
+    elif kinds & {"repelling", "saddle", "mixed"}:
+        verdict, why = "escapes", "no part of the rest set attracts facing the source (repelling or saddle)"
     else:
         verdict, why = "undetermined", "a normal eigenvalue is zero: the linear test is silent"
     return LocalStability(verdict, f"the vehicle stops on S = {s0:.6g} ({rs.kind}, {len(eqs)} component(s)): {why}; "

@@ -148,3 +148,41 @@ def test_attracting_and_repelling_confirmed_by_simulation():
     dist = np.abs(traj.distance_to() - r0)
     assert dist[0, -1] < 1e-6
     assert dist[1, -1] > 0.1
+
+
+# ------------------------------------------------------------------------ rest sets that attract in part (issue 16)
+
+
+def test_rest_set_that_is_part_attracting_part_saddle_says_which():
+    """Two sources at (+-2, 0), s0 = 3.999: the chords across the narrow waist attract on some arcs
+    and are saddles on others. The set is "mixed" (not "non-hyperbolic"), with the kind per pose;
+    checked by plain simulation: pushed by 1e-4, a pose called attracting stays within 5e-4, a pose
+    called a saddle is carried more than 2e-3 away (measured: 1.0e-4 - 3.7e-4 and 4.3e-3 - 0.11)."""
+    S = bv.inverse_square(centre=(-2.0, 0.0)) + bv.inverse_square(centre=(2.0, 0.0))
+    veh = bv.Vehicle(S, bv.linear(s0=3.999), delta=0.2, d=0.2)
+    eqs = bv.equilibria(veh, "two-sensor")
+    mixed = [e for e in eqs if e.facing == "source" and e.kind == "mixed"]
+    assert mixed, [(e.facing, e.kind) for e in eqs]
+    e = mixed[0]
+    counts = e.kind_counts
+    assert set(counts) == {"attracting", "saddle"} and sum(counts.values()) == len(e.sample_poses)
+    assert 0 < e.attracting_fraction < 1
+    assert f"attracting on {counts['attracting']} of {len(e.point_kinds)}" in e.reason
+    assert sum((b - a) % len(e.point_kinds) + 1 for a, b, _ in e.arcs) == len(e.point_kinds)
+    rng = np.random.default_rng(1)
+    for kind, bound in (("attracting", 5e-4), ("saddle", 2e-3)):
+        for i in [i for i, k in enumerate(e.point_kinds) if k == kind][:3]:
+            p = e.sample_poses[i]
+            traj = bv.simulate(veh, p + 1e-4 * rng.standard_normal((8, 3)), t_final=200.0, model="two-sensor")
+            drift = np.max(np.linalg.norm(traj.final[:, :2] - p[:2], axis=1))
+            assert (drift < bound) if kind == "attracting" else (drift > bound), (kind, i, drift)
+    # the saddle poses have an eigenvalue with Re > 0 by a finite-difference Jacobian of the model
+    m = bv.model_of(veh, "two-sensor")
+    i = e.point_kinds.index("saddle")
+    ev = np.linalg.eigvals(fd_jacobian(m, e.sample_poses[i], veh.params))
+    assert np.max(ev.real) > 1e-3
+    json.dumps(eqs.to_dict())
+    loc = bv.local_stability(veh, "two-sensor")
+    assert loc.verdict == "converges" and "part of it only" in loc.reason
+    assert 0 < loc.quantities["attracting_fraction"] < 1
+    assert any(p["kind"] == "mixed" for p in loc.quantities["parts"])
