@@ -21,6 +21,14 @@ when it starts in the training square [-h, h]^2 around the source (h = ``region_
   which passes; the 0.75 was fixed before looking at any result here.
 * **(iii) monotonicity**: F' < 0 on [s_lo, s0] (no s0: on [s_lo, S_top]), proved. (s0 is a
   float within 1e-14 of the true zero s*; when (i) holds, its bracket proof covers s0 +- w too.)
+  If F'(s0) = 0 at an exact zero s0 ((4 - s)^2), F' < 0 on [s_lo, s0) is proved instead and passes:
+  F is then strictly decreasing on [s_lo, s0], all the paper's F' < 0 is needed for on the readings
+  below s0; the reason says F'(s0) = 0 (the rest set is non-hyperbolic there).
+* **zeros of higher order**: where F' vanishes at the zero ((4 - s)^2, (3 - s)^3) the bracket
+  proof of (i) cannot hold; if s0 is an exact zero (sympy proves F(c) = 0 at a rational c within
+  1e-9 of s0, with F's floats taken at their exact values) of order m, F > 0 on [s_lo, c) is proved
+  by Taylor's theorem, F(s) = F^(m)(xi) (s - c)^m / m!, with F^(m) of one sign next to c
+  (:func:`bvtheory.intervals.prove_sign_to_zero`).
 * **basin**: at least :data:`BASIN_THRESHOLD` of ``basin_samples`` start poses drawn from the
   square (the paper's sampler, ``seed``) end at rest on the attractor
   (:func:`bvtheory.basins`). ``basin_samples=0`` skips it.
@@ -40,7 +48,7 @@ from typing import Any
 import numpy as np
 
 from ._repr import compact_repr
-from .intervals import Proof, prove_sign
+from .intervals import Proof, prove_sign, prove_sign_to_zero
 from .model import MODELS
 from .sampling import DEFAULT_HALF_WIDTH
 from .vehicle import Vehicle
@@ -263,6 +271,15 @@ def _positivity(F: Any, s_lo: float, s_top: float, s0: float | None) -> dict:
     slope = prove_sign(F, max(a, s_lo), b, sign=-1, derivative=1)
     after = prove_sign(F, b, b, sign=-1)
     if not (slope.proved and after.proved):
+        # a zero of higher order ((4 - s)^2, (3 - s)^3): F' vanishes at it, so prove F > 0 up to the
+        # exact zero by Taylor's theorem instead (intervals.prove_sign_to_zero)
+        exact = prove_sign_to_zero(F, s_lo, s0, sign=+1) if s0 > s_lo else None
+        if exact is not None and exact.proved:
+            z = exact.certificate
+            return _proof_entry(exact, reason=f"F > 0 on [s_lo, s0) = [{s_lo:.6g}, {z['zero']}) (proved; s0 = "
+                                              f"{z['zero']} is an exact zero of order {z['order']} of F, and "
+                                              f"F^({z['order']}) has one sign on [{z['taylor_interval'][0]:.6g}, s0]): "
+                                              "the vehicle moves forward until it reaches s0")
         bad = slope if not slope.proved else after
         entry = _proof_entry(bad, passed=False,
                              reason=(f"F > 0 could not be proved up to the zero: near s0 = {s0:.10g}, "
@@ -326,6 +343,17 @@ def _monotonicity(F: Any, s_lo: float, s_top: float, s0: float | None) -> dict:
     if hi <= s_lo:
         hi = s_lo
     p = prove_sign(F, s_lo, hi, sign=-1, derivative=1)
+    if not p.proved and s0 is not None and hi > s_lo:
+        # F'(s0) = 0 (a zero of higher order of F): F' < 0 on [s_lo, s0) still makes F strictly
+        # decreasing on [s_lo, s0], which is what (iii) asks of the readings below s0; it passes,
+        # and says that the rest set is then non-hyperbolic
+        exact = prove_sign_to_zero(F, s_lo, hi, sign=-1, derivative=1)
+        if exact is not None and exact.proved:
+            z = exact.certificate
+            return _proof_entry(exact, reason=f"F' < 0 on [s_lo, s0) = [{s_lo:.6g}, {z['zero']}) and F'(s0) = 0 "
+                                              f"(proved; s0 a zero of order {z['order']} of F'): F is strictly "
+                                              "decreasing on [s_lo, s0]; F'(s0) = 0 makes the rest set "
+                                              "non-hyperbolic (see local stability)")
     if p.proved:
         return _proof_entry(p, reason=f"F' < 0 on [{s_lo:.6g}, {'S(source)' if s0 is None else 's0'}] = "
                                       f"[{s_lo:.6g}, {hi:.6g}] (proved, max F' <= {p.margin:.3g})")

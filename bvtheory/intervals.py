@@ -22,6 +22,14 @@ the counterexample. Boxes narrower than ``tol`` are not split further; a few poi
 are tried as counterexamples, and if none fails the claim is reported *undecided* (not
 proved, no counterexample), for example F'(s) < 0 where F' touches 0 at one point.
 
+**Up to a zero of any order** (:func:`prove_sign_to_zero`). Where F vanishes at s0 together with
+F', ..., F^(m-1) ((4 - s)^2, (3 - s)^3), no bracket around s0 has F' of one sign. If sympy proves
+the zero exact (F(c) = 0 at a rational c next to s0, F's floats taken at their binary values) and
+F^(m)(c) != 0, Taylor's theorem with the Lagrange remainder, F(s) = F^(m)(xi) (s - c)^m / m!,
+gives the sign of F on [c - eps, c) from an interval proof that F^(m) has one sign on
+[c - eps, c]; below c - eps F itself is proved. The same exact test turns an undecided sliver
+around a touching zero ((s - 2)^2 at 2) into a counterexample with F = 0 there.
+
 Functions handled: + * powers (integer, 1/2, any constant, s-dependent), exp, log, sqrt, sin,
 cos, tan, erf (mpmath ``iv``), the monotone tanh, sinh, atan, asin, acos and the even cosh
 (bounds from endpoint values computed at 113 bits and widened by 2^-100 relative: sound as
@@ -69,6 +77,8 @@ MAX_BOXES = 20_000
 SCREEN_POINTS = 65
 #: Points tried as counterexamples inside a box that reached the smallest width.
 LEAF_POINTS = 9
+#: Undecided boxes in which an exact zero (sympy, :func:`exact_zero`) is looked for as a counterexample.
+LEAF_EXACT_TRIES = 3
 #: Working precision of mpmath's interval context (bits): endpoints are then doubles exactly.
 IV_PREC = 53
 #: Precision (bits) and relative widening of the endpoint values of the monotone functions
@@ -77,7 +87,24 @@ POINT_PREC = 113
 POINT_WIDEN = 2.0**-100
 
 _SIGNS = {1: ">", -1: "<"}
-_NAMES = {0: "F(s)", 1: "F'(s)"}
+#: Highest derivative order :func:`prove_sign` accepts, and the highest order of a zero that
+#: :func:`prove_sign_to_zero` looks for (F = (s0 - s)^m H(s) with m up to this).
+MAX_DERIVATIVE = 8
+MAX_ZERO_ORDER = 8
+#: :func:`prove_sign_to_zero`: the candidate exact zero must lie this close to the given s0
+#: (relative), and the Taylor interval [c - eps, c] starts at this eps, shrinking tenfold down to
+#: ZERO_EPS_MIN until the sign of the m-th derivative is proved on it.
+ZERO_RTOL = 1e-9
+ZERO_EPS_START = 1e-2
+ZERO_EPS_MIN = 1e-8
+
+
+class _Names(dict):
+    def __missing__(self, k: int) -> str:
+        return f"F^({k})(s)"
+
+
+_NAMES = _Names({0: "F(s)", 1: "F'(s)", 2: "F''(s)"})
 
 
 # ------------------------------------------------------------------------ interval evaluation
@@ -388,9 +415,15 @@ class Proof:
     def certificate(self) -> dict:
         """Compact summary of the cover: number of boxes, narrowest box, margin, the boxes."""
         widths = [b - a for a, b, _ in self.boxes]
-        return {"method": "mpmath.iv natural extension intersected with the mean-value form, bisection",
-                "n_boxes": len(self.boxes), "narrowest_box": min(widths) if widths else None,
-                "margin": self.margin, "boxes": [list(b) for b in self.boxes]}
+        out = {"method": "mpmath.iv natural extension intersected with the mean-value form, bisection",
+               "n_boxes": len(self.boxes), "narrowest_box": min(widths) if widths else None,
+               "margin": self.margin, "boxes": [list(b) for b in self.boxes]}
+        zero = getattr(self, "_zero", None)
+        if zero:  # prove_sign_to_zero: the exact zero and the Taylor step
+            out["method"] = str(out["method"]) + "; up to an exact zero c of order m by Taylor with g^(m) of " \
+                "one sign next to c"
+            out.update(zero)
+        return out
 
     def to_dict(self) -> dict:
         """JSON-safe dict (infinite bounds become None)."""
@@ -458,7 +491,7 @@ def prove_sign(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: 
     >>> prove_sign(bv.linear(s0=3.0), 0.0, 4.0, sign=-1, derivative=1).margin
     -1.0
     """
-    expr = _expr_of(connection)
+    _expr_of(connection)  # TypeError for anything but a connection or an expression in s
     lo, hi = _number("lo", lo), _number("hi", hi)
     if lo > hi:
         raise ValueError(f"`lo` must be <= `hi`, got lo = {lo}, hi = {hi}")
@@ -466,6 +499,16 @@ def prove_sign(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: 
         raise ValueError(f"`sign` must be +1 or -1, got {sign!r}")
     if derivative not in (0, 1) or isinstance(derivative, bool):
         raise ValueError(f"`derivative` must be 0 or 1, got {derivative!r}")
+    return _prove(connection, lo, hi, sign=sign, derivative=derivative, tol=tol, max_boxes=max_boxes)
+
+
+def _prove(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: int, derivative: int, tol: float,
+           max_boxes: int) -> Proof:
+    """:func:`prove_sign` for any derivative order 0 ... :data:`MAX_DERIVATIVE` (the Taylor step of
+    :func:`prove_sign_to_zero` needs the m-th)."""
+    expr = _expr_of(connection)
+    if not 0 <= derivative <= MAX_DERIVATIVE:
+        raise ValueError(f"`derivative` must be in [0, {MAX_DERIVATIVE}], got {derivative!r}")
     tol = _number("tol", tol)
     if tol <= 0:
         raise ValueError(f"`tol` must be > 0, got {tol}")
@@ -473,11 +516,23 @@ def prove_sign(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: 
         raise ValueError(f"`max_boxes` must be an integer >= 1, got {max_boxes!r}")
     both, tape_g = _tapes(expr, derivative)
     # the screen uses the connection's own compiled F / F' (already built by most callers)
-    g_float = (connection if derivative == 0 else connection.derivative) if isinstance(connection, Connection) \
-        else _float_fn(expr, derivative)
+    g_float = (connection if derivative == 0 else connection.derivative) \
+        if isinstance(connection, Connection) and derivative <= 1 else _float_fn(expr, derivative)
     claim = f"{_NAMES[derivative]} {_SIGNS[sign]} 0 for s in [{lo:.10g}, {hi:.10g}]"
     with _iv_precision():
-        return _Prover(both, tape_g, g_float, lo, hi, sign, derivative, tol, int(max_boxes), claim).run()
+        proof = _Prover(both, tape_g, g_float, lo, hi, sign, derivative, tol, int(max_boxes), claim).run()
+    if not proof.proved and proof.counterexample is None and proof.undecided:
+        # a zero that touches 0 (g = 0 at one point, no sign change) leaves an undecided sliver: if
+        # sympy proves g(c) = 0 exactly there, c is the counterexample to the strict claim
+        for a, b in proof.undecided[:LEAF_EXACT_TRIES]:
+            found = exact_zero(connection, 0.5 * (a + b), derivative=derivative)
+            if found is not None and a - tol <= float(found[0]) <= b + tol and lo <= float(found[0]) <= hi:
+                c = float(found[0])
+                what = _NAMES[derivative].replace("(s)", f"({found[0]})")
+                return Proof(claim, lo, hi, sign, derivative, False, None, c, (0.0, 0.0), proof.boxes, (),
+                             proof.n_evaluations, f"the claim {claim} fails: {what} = 0 exactly (a zero of order "
+                                                  f"{found[1]}, proved by sympy)")
+    return proof
 
 
 class _Prover:
@@ -597,3 +652,130 @@ class _Prover:
                             f"proved: {self.claim} ({len(boxes)} boxes, bound "
                             f"{_NAMES[self.derivative]} {'>=' if self.sign > 0 else '<='} "
                             f"{(min if self.sign > 0 else max)(v for _, _, v in boxes):.6g})")
+
+
+# ------------------------------------------------------------------------ up to an exact zero
+
+
+def _exact(expr: sp.Expr) -> sp.Expr:
+    """``expr`` with every Float replaced by the rational number it stands for (its binary value),
+    so that sympy evaluates it exactly at a rational point."""
+    return expr.xreplace({f: sp.Rational(f) for f in expr.atoms(sp.Float)})
+
+
+def exact_zero(connection: Connection | sp.Expr, s0: float, *, derivative: int = 0) -> tuple[sp.Expr, int] | None:
+    """An exact zero c of g = F^(derivative) within :data:`ZERO_RTOL` of ``s0`` and its order m, or None.
+
+    The candidates are ``s0`` itself (its exact binary value) and the simplest rational close to it
+    (``sympy.nsimplify``); c is accepted only if sympy *proves* g(c) = 0 exactly (``is_zero`` is True,
+    with every Float of F replaced by its exact value), and m is the first k <= :data:`MAX_ZERO_ORDER`
+    with g^(k)(c) provably non-zero. Zeros sympy cannot decide (an RBF's, in general) give None.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> exact_zero(bv.Connection.from_expr("(3 - s)**3"), 3.0000000000000004)
+    (3, 3)
+    """
+    expr = _exact(_diff(_expr_of(connection), int(derivative)))
+    tol = ZERO_RTOL * max(1.0, abs(float(s0)))
+    cands = [sp.Rational(float(s0))]
+    try:
+        cands.insert(0, sp.nsimplify(sp.Float(float(s0), 17), tolerance=tol, rational=True))
+    except (ValueError, TypeError):  # pragma: no cover - nsimplify gives up
+        pass
+    for c in cands:
+        if abs(float(c) - float(s0)) > tol:
+            continue
+        try:
+            if expr.subs(S_SYM, c).is_zero is not True:
+                continue
+            g = expr
+            for m in range(1, MAX_ZERO_ORDER + 1):
+                g = sp.diff(g, S_SYM)
+                z = g.subs(S_SYM, c).is_zero
+                if z is False:
+                    return c, m
+                if z is None:
+                    break
+        except (TypeError, ValueError, ArithmeticError):
+            continue
+    return None
+
+
+def prove_sign_to_zero(connection: Connection | sp.Expr, lo: float, s0: float, *, sign: int = 1,
+                       derivative: int = 0, tol: float = DEFAULT_TOL, max_boxes: int = MAX_BOXES) -> Proof | None:
+    """Prove sign(g(s)) = ``sign`` for s in [lo, c), g = F^(derivative), where c is an exact zero of g
+    near ``s0`` (:func:`exact_zero`) of any order m; None if no exact zero is found.
+
+    Near c, Taylor's theorem with the Lagrange remainder and g(c) = ... = g^(m-1)(c) = 0 give
+    g(s) = g^(m)(xi) (s - c)^m / m! for some xi in (s, c): so g has the sign of
+    (-1)^m g^(m) on [c - eps, c) once g^(m) is proved to have one sign on [c - eps, c] (intervals,
+    :func:`prove_sign`); below c - eps, g is proved directly. Zeros of higher order ((4 - s)^2,
+    (3 - s)^3) are then as provable as simple ones, which the bracket proof of
+    :func:`bvtheory.check` (F' < 0 across the zero) cannot do.
+
+    Returns
+    -------
+    Proof or None
+        ``proved`` with the claim "g(s) > 0 for s in [lo, c)"; not proved with the failed part's
+        counterexample or reason.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> p = prove_sign_to_zero(bv.Connection.from_expr("(4 - s)**2"), 0.3, 4.0)
+    >>> p.proved, p.certificate["zero"], p.certificate["order"]
+    (True, '4', 2)
+    """
+    lo, s0 = _number("lo", lo), _number("s0", s0)
+    if sign not in (1, -1) or isinstance(sign, bool):
+        raise ValueError(f"`sign` must be +1 or -1, got {sign!r}")
+    found = exact_zero(connection, s0, derivative=derivative)
+    if found is None:
+        return None
+    c, m = found
+    cf = float(c)
+    hi = cf if sp.Rational(cf) >= c else float(np.nextafter(cf, math.inf))
+    name = _NAMES[derivative].replace("(s)", "")
+    claim = f"{name}(s) {_SIGNS[sign]} 0 for s in [{lo:.10g}, {c}), {c} an exact zero of order {m} of {name}"
+    want = sign * (-1) ** m  # the sign g^(m) must have on [c - eps, c]
+    near = None
+    eps = ZERO_EPS_START * max(1.0, abs(cf))
+    while eps >= ZERO_EPS_MIN * max(1.0, abs(cf)):
+        a = max(lo, hi - eps)
+        near = _prove(connection, a, hi, sign=want, derivative=derivative + m, tol=tol, max_boxes=max_boxes)
+        if near.proved or near.counterexample is not None and near.counterexample >= cf - ZERO_EPS_MIN:
+            break
+        eps /= 10
+    assert near is not None
+    if not near.proved:
+        return _combined(claim, lo, cf, sign, derivative, False, [near], c, m, a,
+                         f"the sign of {_NAMES[derivative + m]} next to the zero {c} was not proved: {near.reason}")
+    parts = [near]
+    if a > lo:
+        below = _prove(connection, lo, a, sign=sign, derivative=derivative, tol=tol, max_boxes=max_boxes)
+        parts.append(below)
+        if not below.proved:
+            return _combined(claim, lo, cf, sign, derivative, False, parts, c, m, a, below.reason, below)
+    return _combined(claim, lo, cf, sign, derivative, True, parts, c, m, a,
+                     f"proved: {claim} ({name} proved on [{lo:.10g}, {a:.10g}]; on [{a:.10g}, {c}) by Taylor: "
+                     f"{name}(s) = {_NAMES[derivative + m].replace('(s)', '')}(xi) (s - {c})^{m}/{m}!, and "
+                     f"{_NAMES[derivative + m]} {_SIGNS[want]} 0 there)")
+
+
+def _combined(claim: str, lo: float, hi: float, sign: int, derivative: int, proved: bool, parts: list[Proof],
+              c: sp.Expr, m: int, a: float, reason: str, failed: Proof | None = None) -> Proof:
+    boxes = tuple(b for p in parts for b in p.boxes)
+    below = [p for p in parts if p.derivative == derivative]
+    # the bound proved below c - eps (g tends to 0 at c, so there is no positive bound on all of [lo, c))
+    margin = below[0].margin if proved and below else None
+    cex = failed or (parts[0] if not parts[0].proved else None)
+    proof = Proof(claim, lo, hi, sign, derivative, proved, margin,
+                  None if cex is None else cex.counterexample, None if cex is None else cex.counterexample_value,
+                  boxes, () if cex is None else cex.undecided, sum(p.n_evaluations for p in parts), reason)
+    object.__setattr__(proof, "_zero", {"zero": str(c), "zero_float": float(c), "order": m, "taylor_interval":
+                                        [a, parts[0].hi], "taylor_derivative": derivative + m,
+                                        "taylor_margin": parts[0].margin,
+                                        "margin_below": below[0].margin if below else None})
+    return proof

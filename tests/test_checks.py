@@ -167,3 +167,27 @@ def test_stability_is_reported_on_demand():
     assert rep.stability is stab  # computed once
     assert rep.to_dict()["stability"] == json.loads(json.dumps(stab, allow_nan=False))
     assert "local stability" in str(rep)
+
+
+@pytest.mark.parametrize("expr, s0, order", [("(4 - s)**2", 4.0, 2), ("(3 - s)**3", 3.0, 3)])
+def test_positivity_and_monotonicity_with_a_zero_of_higher_order(expr, s0, order):
+    """F > 0 below s0 and F' < 0 below s0 by hand, F'(s0) = 0. (i) used to be "could not be
+    proved"; now it is proved up to the exact zero. (iii) passes on [s_lo, s0) and says F'(s0) = 0
+    (the paper's F' < 0 is what makes F strictly decreasing on the readings below s0, which holds)."""
+    rep = check(vehicle(bv.Connection.from_expr(expr)), basin_samples=0)
+    pos, mono = rep.conditions["positivity"], rep.conditions["monotonicity"]
+    assert rep.s0 == pytest.approx(s0, abs=1e-12)
+    assert pos["passed"] and pos["certificate"]["order"] == order, pos["reason"]
+    assert mono["passed"] and "F'(s0) = 0" in mono["reason"] and mono["certificate"]["order"] == order - 1
+    assert rep.passed
+    assert_json_safe(rep)
+    s = np.linspace(S_LO, s0, 4001)[:-1]
+    F = bv.Connection.from_expr(expr)
+    assert np.all(F(s) > 0) and np.all(F.derivative(s) < 0)
+
+
+def test_touching_zero_below_s0_still_has_a_counterexample():
+    """(3.5 - s)(s - 2)^2 touches 0 at s = 2 < s0 = 3.5: (i) fails, with the point."""
+    rep = check(vehicle(bv.Connection.from_expr("(3.5 - s)*(s - 2)**2")), basin_samples=0)
+    pos = rep.conditions["positivity"]
+    assert not pos["passed"] and pos["counterexample"] == pytest.approx(2.0, abs=1e-6)
