@@ -29,6 +29,15 @@ with d = 0.05 it is 0.996-0.997 for all of them. The classes are decided by the 
 where the lines are drawn. (The 29% that leave at delta = d start heading nearly tangentially,
 where the turning radius F / ((delta/d) |grad S|), 15 at r = 5, exceeds the distance to the
 source.)
+
+**The horizon.** That insensitivity to t_final was measured for the linear F = 3.5 - s only. A
+slower controller needs longer: with F = 0.1 (3.5 - s) (delta = 0.2, d = 0.02, 200 poses, seed 0)
+a fixed t_final = 30 puts 157 (78.5%) on the attractor and 43 "moving", t_final = 60 all 200
+(plain simulation to t = 300 agrees: all 200 end on the circle). So by default (``t_final=None``)
+the roll-outs run in chunks of :data:`DEFAULT_T_FINAL` until every pose has settled or stopped
+approaching the rest set (at most :data:`MAX_T_FINAL`), and the result reports the horizon used
+(``.t_final``, ``.horizon``: here 60, 43 poses extended, 0 still moving). A fixed ``t_final``
+runs every pose exactly that long, as before.
 """
 
 from __future__ import annotations
@@ -50,8 +59,18 @@ CLASSES = ("attractor", "elsewhere", "left", "moving", "nonfinite")
 #: from 1000 start poses of the square |x|, |y| <= 5 settles (the "attractor" test below holds
 #: from then on) after at most 11.6 time units (99% by 9.7; 6.5 from the corner (5, 5) facing
 #: the source); F = 4 - s in the continuous model, the slowest case (speed ~ r^2 near the
-#: source), by 15. 30 is twice the slowest: 600 Euler steps of the paper's dt.
+#: source), by 15. 30 is twice the slowest: 600 Euler steps of the paper's dt. It is the first chunk of
+#: the default horizon (``t_final=None``: chunks until settled, see MAX_T_FINAL), and the fixed horizon
+#: of nothing else.
 DEFAULT_T_FINAL = 30.0
+#: With ``t_final=None`` (the default) the roll-outs run in chunks of DEFAULT_T_FINAL: after each,
+#: the poses still "moving" (or "elsewhere": a slow vehicle moves less than STILL_PATH_DELTAS in the
+#: window while still on its way) that came closer to the rest set during it (their distance fell below
+#: PROGRESS_FACTOR times the distance a chunk before) run another chunk, until none does or the
+#: horizon reaches MAX_T_FINAL (10 chunks, 6000 paper steps). Circling or receding poses stop at
+#: once, so a vehicle that never settles costs one chunk, a slow one as many as it needs.
+MAX_T_FINAL = 300.0
+PROGRESS_FACTOR = 0.9
 #: With sensor noise: poses of the last STILL_WINDOW that must all be near the rest set.
 NOISY_WINDOW_SAMPLES = 5
 #: Spawn key of the noise increments' stream, a child of the start poses' seed ("noise").
@@ -122,6 +141,14 @@ class Basins:
         Final distance of each midpoint from the attractor set (inf when there is none).
     attractor : Attractor
         The rest set used for the "attractor" class.
+    t_final : float
+        The horizon used: the longest roll-out (``t_end.max()``).
+    t_end : ndarray, shape (n,)
+        When each pose was classified (a multiple of the first chunk with ``t_final=None``).
+    auto : bool
+        True when the horizon was chosen by running until the poses settled (``t_final=None``).
+    horizon : dict
+        See :attr:`horizon`.
     """
 
     labels: np.ndarray
@@ -137,8 +164,22 @@ class Basins:
     seed: Any = 0
     vehicle: Vehicle | None = field(default=None, repr=False)
     noise: Any = None
+    t_end: np.ndarray | None = field(default=None, repr=False)
+    auto: bool = False
+    t_chunk: float = DEFAULT_T_FINAL
 
     __repr__ = compact_repr
+
+    @property
+    def horizon(self) -> dict:
+        """How long the roll-outs ran: ``auto`` (chunks until settled) or fixed, the first chunk,
+        the cap, how many poses needed more than the first chunk, the longest (``t_final``), and how
+        many were still moving at the end."""
+        t_end = self.t_end if self.t_end is not None else np.full(self.n, self.t_final)
+        return {"auto": bool(self.auto), "t_chunk": float(self.t_chunk), "t_cap": MAX_T_FINAL if self.auto else
+                self.t_final, "t_final": float(self.t_final),
+                "extended": int(np.count_nonzero(t_end > self.t_chunk * (1 + 1e-12))),
+                "still_moving": self.counts["moving"]}
 
     @property
     def n(self) -> int:
@@ -171,7 +212,7 @@ class Basins:
 
         att = self.attractor
         return {"n": self.n, "model": self.model, "method": self.method, "dt": self.dt,
-                "t_final": self.t_final, "region": self.region,
+                "t_final": self.t_final, "region": self.region, "horizon": self.horizon,
                 "noise": None if self.noise is None else self.noise.to_dict(),
                 "seed": self.seed if isinstance(self.seed, (int, type(None))) else repr(self.seed),
                 "counts": self.counts, "fractions": self.fractions,
@@ -188,7 +229,10 @@ class Basins:
         return plot_basins(self, ax=ax, **kwargs)
 
     def __str__(self) -> str:
-        rows = [f"{self.n} start poses, {self.model} model, t_final = {self.t_final:g}:"]
+        h = self.horizon
+        how = (f" (until settled: {h['extended']} pose(s) ran past t = {h['t_chunk']:g}, {h['still_moving']} still "
+               f"moving; cap {h['t_cap']:g})" if self.auto else " (fixed)")
+        rows = [f"{self.n} start poses, {self.model} model, t_final = {self.t_final:g}{how}:"]
         for c in CLASSES:
             lo, hi = self.intervals[c]
             rows.append(f"  {c:<10} {self.counts[c]:>6}  {self.fractions[c]:7.1%}  (95%: {lo:.1%} - {hi:.1%})")
@@ -219,7 +263,10 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
         Half-width of the square of start positions around the source (the paper's square;
         :data:`bvtheory.sampling.DEFAULT_HALF_WIDTH`).
     t_final : float, optional
-        End time, a multiple of ``dt``; default :data:`DEFAULT_T_FINAL`.
+        End time, a multiple of ``dt``: every pose runs exactly this long. Default None: run in
+        chunks of :data:`DEFAULT_T_FINAL` until every pose has settled (at rest, left, or no longer
+        approaching the rest set) or :data:`MAX_T_FINAL` is reached; ``.t_final`` and
+        ``.horizon`` report the horizon used.
     seed : int or numpy.random.Generator
         The only randomness: the start poses. Same seed, same poses, same labels.
     model, method, dt
@@ -253,6 +300,7 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
     region = _number("region", region)
     dt = _number("dt", dt)
+    auto = t_final is None
     t_final = DEFAULT_T_FINAL if t_final is None else _number("t_final", t_final)
     n_steps = n_steps_for(t_final, dt)
     if poses0 is None:
@@ -266,15 +314,59 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
     if noisy:
         noise_seed = (int(seed.integers(2**63)) if isinstance(seed, np.random.Generator)
                       else np.random.SeedSequence([0 if seed is None else int(seed), NOISE_STREAM]))
-    traj = simulate(vehicle, np.atleast_2d(np.asarray(poses0, float)), t_final, model=model, method=method,
-                    dt=dt, on_nonfinite="flag", noise=noise, seed=np.random.default_rng(noise_seed) if noisy
-                    else None)
-    poses = traj.poses if traj.batched else traj.poses[None]
-    p0 = poses[:, 0].copy()
-    final = poses[:, -1].copy()
-    nonfinite = np.asarray(traj.nonfinite_step).reshape(-1) >= 0
-    final[nonfinite] = np.nan
+    start = np.atleast_2d(np.asarray(poses0, float))
 
+    def run(p: np.ndarray, t: float, chunk: int) -> tuple[np.ndarray, np.ndarray]:
+        rng = None
+        if noisy:
+            rng = np.random.default_rng(noise_seed if chunk == 0 else _child_seed(noise_seed, chunk))
+        traj = simulate(vehicle, p, t, model=model, method=method, dt=dt, on_nonfinite="flag", noise=noise,
+                        seed=rng)
+        poses = traj.poses if traj.batched else traj.poses[None]
+        return poses, np.asarray(traj.nonfinite_step).reshape(-1) >= 0
+
+    poses, nonfinite = run(start, t_final, 0)
+    p0 = poses[:, 0].copy()
+    labels, final, dist = _classify(poses, nonfinite, att, vehicle, region, dt, n_steps, noisy)
+    t_end = np.full(p0.shape[0], t_final)
+    if auto and att.kind != "none":
+        # keep integrating the poses still on their way (closer to the rest set than a chunk ago); a
+        # slow vehicle can also look "elsewhere" (moving less than STILL_PATH_DELTAS in the window)
+        before = np.where(np.isfinite(dist), att.distance(np.nan_to_num(poses[:, 0, :2])), np.inf)
+        chunk = 0
+        while t_end.max() + t_final <= MAX_T_FINAL * (1 + 1e-12):
+            going = np.isin(labels, ("moving", "elsewhere")) & np.isfinite(dist) & (dist < before * PROGRESS_FACTOR)
+            if not going.any():
+                break
+            chunk += 1
+            idx = np.flatnonzero(going)
+            more, nf = run(final[idx], t_final, chunk)
+            lab, fin, dis = _classify(more, nf, att, vehicle, region, dt, n_steps, noisy)
+            before = np.full_like(dist, np.inf)
+            before[idx] = dist[idx]
+            labels[idx], final[idx], dist[idx] = lab, fin, dis
+            t_end[idx] += t_final
+    p0.setflags(write=False)
+    final.setflags(write=False)
+    labels.setflags(write=False)
+    t_end.setflags(write=False)
+    return Basins(labels, p0, final, dist, att, model, method, dt, float(t_end.max()), region, seed, vehicle, noise,
+                  t_end, auto, t_final)
+
+
+def _child_seed(seed: Any, chunk: int) -> np.random.SeedSequence:
+    """The noise stream of extension ``chunk`` (>= 1): a child of the first chunk's seed."""
+    if isinstance(seed, np.random.SeedSequence):
+        return np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, chunk))
+    return np.random.SeedSequence([int(seed), NOISE_STREAM, chunk])
+
+
+def _classify(poses: np.ndarray, nonfinite: np.ndarray, att: Any, vehicle: Vehicle, region: float, dt: float,
+              n_steps: int, noisy: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Labels (m,), final poses (m, 3) (NaN rows where non-finite) and distances to the rest set (m,)
+    from roll-outs ``poses`` of shape (m, k, 3) (the class table in the module docstring)."""
+    final = poses[:, -1].copy()
+    final[nonfinite] = np.nan
     win = max(1, min(n_steps, round(STILL_WINDOW / dt)))
     tail = poses[:, -win - 1:, :2]
     with np.errstate(invalid="ignore"):
@@ -291,12 +383,9 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
         with np.errstate(invalid="ignore"):
             net = np.hypot(*(tail[:, -1] - tail[:, 0]).T)
         still = near | (net < STILL_PATH_DELTAS * vehicle.delta)
-    labels = np.full(p0.shape[0], "moving", dtype="<U9")
+    labels = np.full(poses.shape[0], "moving", dtype="<U9")
     labels[still & ~near] = "elsewhere"
     labels[r > LEFT_FACTOR * region] = "left"
     labels[still & near] = "attractor"
     labels[nonfinite] = "nonfinite"
-    p0.setflags(write=False)
-    final.setflags(write=False)
-    labels.setflags(write=False)
-    return Basins(labels, p0, final, dist, att, model, method, dt, t_final, region, seed, vehicle, noise)
+    return labels, final, dist

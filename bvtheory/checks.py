@@ -371,14 +371,17 @@ def _basin_condition(vehicle: Vehicle, n: int, region: float, t_final: float | N
     ok = frac >= BASIN_THRESHOLD
     others = ", ".join(f"{c} {b.fractions[c]:.0%}" for c in ("left", "moving", "elsewhere", "nonfinite")
                        if b.counts[c])
+    h = b.horizon
     reason = (f"{frac:.1%} of {b.n} start poses from the square (seed {seed}) reach the attractor "
-              f"(95%: {lo:.1%} - {hi:.1%}); needed {BASIN_THRESHOLD:.0%}"
+              f"(95%: {lo:.1%} - {hi:.1%}) by t = {b.t_final:g}"
+              + (f" (run until settled; {h['still_moving']} still moving)" if h["auto"] else "")
+              + f"; needed {BASIN_THRESHOLD:.0%}"
               + (f"; the others: {others}" if others else ""))
     if b.attractor.kind == "none":
         reason += f"; there is no rest set in the {model} model ({b.attractor.reason})"
     return ({"passed": bool(ok), "claim": f"fraction reaching the attractor >= {BASIN_THRESHOLD:g}",
              "interval": [lo, hi], "margin": frac - BASIN_THRESHOLD, "reason": reason,
-             "counts": b.counts, "fractions": b.fractions, "t_final": b.t_final, "n": b.n}, b)
+             "counts": b.counts, "fractions": b.fractions, "t_final": b.t_final, "horizon": h, "n": b.n}, b)
 
 
 def _guard(fn: Any, *args: Any, what: str) -> dict:
@@ -403,7 +406,8 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
     basin_samples : int
         Start poses for the basin condition, >= 0; 0 skips it.
     t_final : float, optional
-        End time of the basin roll-outs (default :data:`bvtheory.basins.DEFAULT_T_FINAL`).
+        End time of the basin roll-outs; default None: until the poses settle (chunks of
+        :data:`bvtheory.basins.DEFAULT_T_FINAL`, at most :data:`bvtheory.basins.MAX_T_FINAL`).
     seed : int or numpy.random.Generator
         Seed of the basin's start poses.
     model : {"two-sensor", "continuous"}

@@ -149,5 +149,6 @@ def _check_args(p: argparse.ArgumentParser) -> None:
                    help=f"start poses for the basin condition, 0 to skip it (default {DEFAULT_BASIN_SAMPLES})")
     p.add_argument("--seed", type=int, default=0, help="seed of the basin's start poses (default 0)")
     p.add_argument("--t-final", type=float, default=None,
-                   help="end time of the basin roll-outs (default: bvtheory.basins.DEFAULT_T_FINAL = 30)")
+                   help="end time of the basin roll-outs (default: until the poses settle, in chunks of 30, at "
+                        "most 300)")
     p.add_argument("--plot", metavar="FILE", help="draw the attractor, sample trajectories and the basin map")

@@ -143,3 +143,32 @@ def test_basins_refuse_a_stimulus_negative_in_the_square():
     veh = bv.Vehicle(bv.Stimulus.from_expr("4 - x**2/4"), bv.linear(s0=3.5))
     with pytest.raises(ValueError, match="negative at"):
         basins(veh, n=10)
+
+
+def test_slow_controller_is_run_until_it_settles():
+    """F = 0.1 (3.5 - s): ten times slower than the linear F the old fixed horizon (30) was measured
+    on. Plain simulation to t = 300 puts every sampled pose on the two-sensor circle of radius
+    sqrt(r0^2 - delta^2/4), r0^2 = 4 (4/3.5 - 1); a fixed t_final = 30 undercounts (157 of 200), the
+    default horizon runs the stragglers on and finds them all, and says how long it ran."""
+    veh = vehicle(bv.linear(s0=3.5, k=0.1))
+    poses = bv.sample_start_poses(0, 200)
+    plain = bv.simulate(veh, poses, t_final=300.0, model="two-sensor")
+    rm = math.sqrt(4 * (4 / 3.5 - 1) - 0.2**2 / 4)
+    on_circle = int(np.sum(np.abs(np.hypot(*plain.final[:, :2].T) - rm) < 0.2))
+    assert on_circle == 200
+    fixed = basins(veh, n=200, seed=0, t_final=30.0)
+    assert fixed.counts["attractor"] < on_circle and not fixed.auto and fixed.t_final == 30.0
+    b = basins(veh, n=200, seed=0)
+    assert b.counts["attractor"] == on_circle
+    assert b.auto and b.t_final > 30.0 and b.horizon["extended"] > 0 and b.horizon["still_moving"] == 0
+    assert b.t_end.max() == b.t_final and "until settled" in str(b)
+    again = basins(veh, n=200, seed=0)
+    assert np.array_equal(again.labels, b.labels) and np.array_equal(again.t_end, b.t_end)
+    assert np.array_equal(again.final, b.final)
+    json.dumps(b.to_dict(), allow_nan=False)
+
+
+def test_circling_vehicle_is_not_run_to_the_cap():
+    """F = 4 - s, two-sensor: no rest pose, every pose keeps circling; nothing to wait for."""
+    b = basins(vehicle(bv.linear(s0=4.0)), n=50, seed=0)
+    assert b.t_final == 30.0 and b.horizon["still_moving"] == b.counts["moving"] >= 45
