@@ -37,6 +37,14 @@ RADIAL_RTOL = 1e-10
 #: Grid points per side of :meth:`Stimulus.check_region` (a 201 x 201 grid: 0.05 spacing on the
 #: paper's 10 x 10 square, finer than the vehicle's sensor separation).
 REGION_GRID = 201
+#: The source must be the maximum: no point may have S larger than S(source) by more than this
+#: (relative; the same tolerance as "s0 is the peak", bvtheory.attractor.PEAK_RTOL).
+SOURCE_RTOL = 1e-9
+#: The source passes at once if |grad S| <= SOURCE_GRAD_ATOL * max(1, S(source)) and the Hessian
+#: has no eigenvalue above that (a stationary maximum, possibly flat along a ridge); otherwise S is
+#: probed on rings of these radii around it (16 angles each) and maximised from the best probe.
+SOURCE_GRAD_ATOL = 1e-12
+SOURCE_PROBE_RADII = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 0.1, 0.3, 1.0, 3.0, 10.0)
 
 
 def _positive(name: str, value: float) -> float:
@@ -97,6 +105,60 @@ class Stimulus:
             raise ValueError(f"`expr` is not finite at the source {self.source}: S = {s0}")
         if s0 < 0:
             raise ValueError(f"`expr` is negative at the source {self.source}: S = {s0}")
+        if self.spec.get("type") not in STIMULI:  # the built-ins peak at their centre by construction
+            self._check_source()
+
+    def _check_source(self) -> None:
+        """Refuse a ``source`` that is not where S is largest nearby (module constants SOURCE_*)."""
+        peak = self.peak
+        scale = max(1.0, abs(peak))
+        cx, cy = self.source
+        with np.errstate(all="ignore"):
+            g = self.gradient(cx, cy)
+            h = self.hessian(cx, cy)
+        if np.all(np.isfinite(g)) and np.all(np.isfinite(h)) and np.linalg.norm(g) <= SOURCE_GRAD_ATOL * scale \
+                and np.max(np.linalg.eigvalsh(h)) <= SOURCE_GRAD_ATOL * scale:
+            return
+        ang = np.linspace(0.0, 2 * np.pi, 16, endpoint=False)
+        rr, aa = np.meshgrid(np.asarray(SOURCE_PROBE_RADII), ang)
+        px, py = (cx + rr * np.cos(aa)).ravel(), (cy + rr * np.sin(aa)).ravel()
+        if np.all(np.isfinite(g)) and np.linalg.norm(g) > 0:  # uphill, where the rings may be too coarse
+            u = g / np.linalg.norm(g)
+            t = np.asarray(SOURCE_PROBE_RADII)
+            px, py = np.concatenate([px, cx + t * u[0]]), np.concatenate([py, cy + t * u[1]])
+        with np.errstate(all="ignore"):
+            v = np.where(np.isfinite(vals := self.value(px, py)), vals, -np.inf)
+        i = int(np.argmax(v))
+        if not v[i] > peak + SOURCE_RTOL * scale:
+            return
+        where, top = self._climb((float(px[i]), float(py[i])))
+        raise ValueError(_not_the_source(self.source, peak, where, top, "found by climbing from the source"))
+
+    def _climb(self, start: tuple[float, float]) -> tuple[tuple[float, float], float]:
+        """A local maximum of S from ``start`` (trust region with the exact Hessian, else Nelder-Mead)."""
+        from scipy.optimize import minimize
+
+        def f(p: np.ndarray) -> float:
+            with np.errstate(all="ignore"):
+                val = float(self.value(p[0], p[1]))
+            return -val if math.isfinite(val) else math.inf
+
+        best = (start, -f(np.array(start)))
+        for method in ("trust-exact", "Nelder-Mead"):
+            try:
+                with np.errstate(all="ignore"):
+                    kw: dict[str, Any] = ({"jac": lambda p: -self.gradient(p[0], p[1]),
+                                           "hess": lambda p: -self.hessian(p[0], p[1]), "options": {"gtol": 1e-12}}
+                                          if method == "trust-exact" else
+                                          {"options": {"xatol": 1e-12, "fatol": 1e-15, "maxiter": 4000}})
+                    res = minimize(f, np.array(start, float), method=method, **kw)
+            except (ValueError, np.linalg.LinAlgError, ArithmeticError):
+                continue
+            if np.all(np.isfinite(res.x)) and -res.fun > best[1]:
+                best = ((float(res.x[0]), float(res.x[1])), float(-res.fun))
+            if res.success and np.all(np.isfinite(res.x)):
+                break
+        return best
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -209,7 +271,8 @@ class Stimulus:
 
     def check_region(self, half_width: float, n: int = REGION_GRID) -> None:
         """Raise ValueError if S is negative or not finite anywhere on an ``n`` x ``n`` grid of the
-        square [xs - h, xs + h] x [ys - h, ys + h] around the source; the message names the point.
+        square [xs - h, xs + h] x [ys - h, ys + h] around the source, or larger there than at the
+        source (which must be the maximum); the message names the point.
 
         A vehicle that samples such a field would read a nonsense stimulus (a negative or
         undefined light); analysis and learning call this before they start.
@@ -233,6 +296,11 @@ class Stimulus:
             if bad.any():
                 i = np.unravel_index(np.argmax(bad), v.shape)
                 raise ValueError(f"stimulus is {what} at ({gx[i]:g}, {gy[i]:g}): S = {v[i]:g} {where}")
+        peak = self.peak
+        i = np.unravel_index(np.argmax(v), v.shape)
+        if v[i] > peak + SOURCE_RTOL * max(1.0, abs(peak)):
+            spot, top = self._climb((float(gx[i]), float(gy[i])))
+            raise ValueError(_not_the_source(self.source, peak, spot, top, where[1:-1]))
 
     # ----------------------------------------------------------------- geometry
     @functools.cached_property
@@ -259,6 +327,20 @@ class Stimulus:
     def is_radial(self) -> bool:
         """True if S depends only on the distance from its source."""
         return self.radial_profile is not None
+
+
+def _not_the_source(source: tuple[float, float], peak: float, where: tuple[float, float], top: float,
+                    checked: str) -> str:
+    if not math.isfinite(top) or top > 1e100 * max(1.0, abs(peak)):
+        return (f"`source` ({source[0]:g}, {source[1]:g}) is not the maximum of the stimulus: S = {peak:.6g} there, "
+                f"and S grows without bound from it (S = {top:.3g} at ({where[0]:.3g}, {where[1]:.3g})): a stimulus "
+                "needs a maximum (its source); give an expression that has one")
+    # coordinates that are zero up to rounding read as 0
+    tiny = 1e-9 * max(1.0, abs(where[0]), abs(where[1]))
+    x, y = (0.0 if abs(c) < tiny else c for c in where)
+    return (f"`source` ({source[0]:g}, {source[1]:g}) is not the maximum of the stimulus: S = {peak:.6g} there, but "
+            f"S = {top:.6g} at ({x:.6g}, {y:.6g}) ({checked}); the analysis judges the vehicle against its "
+            f"source, so pass source=({x:.6g}, {y:.6g}) (command line: --source {x:.6g} {y:.6g})")
 
 
 def _maximise(expr: sp.Expr, start: tuple[float, float]) -> tuple[tuple[float, float], float]:

@@ -122,3 +122,67 @@ def test_erf_stimulus_evaluates_on_arrays():
     att = bv.attractor(veh)                 # the two-sensor rest curve: both sensors read s0
     r_sensor = np.hypot(att.radius, veh.delta / 2)
     assert att.kind == "curve" and float(S.value(r_sensor, 0.0)) == pytest.approx(1.5, abs=1e-9)
+
+
+# ------------------------------------------------------------------------ the source must be the maximum (issue 16)
+
+SHIFTED = "4/(1 + 0.25*((x - 1)**2 + y**2))"  # by hand: the maximum 4 is at (1, 0)
+
+
+@pytest.mark.parametrize("expr, source, hand", [(SHIFTED, (0.0, 0.0), (1.0, 0.0)),
+                                                ("4/(1 + 0.25*(x**2 + y**2))", (100.0, 100.0), (0.0, 0.0))])
+def test_source_that_is_not_the_maximum_is_refused_with_where_it_is(expr, source, hand):
+    import re
+
+    with pytest.raises(ValueError, match="`source`") as err:
+        bv.Stimulus.from_expr(expr, source=source)
+    msg = str(err.value)
+    x, y = (float(v) for v in re.search(r"pass source=\(([^,]+), ([^)]+)\)", msg).groups())
+    assert (x, y) == pytest.approx(hand, abs=1e-6) and "S = 4 at" in msg
+    S = bv.Stimulus.from_expr(expr, source=(x, y))  # the suggested source is accepted
+    assert S.peak == pytest.approx(4.0, rel=1e-12)
+
+
+def test_a_higher_peak_elsewhere_in_the_square_is_refused_by_the_analysis():
+    """Near the origin S has a local maximum (moved off 0 by the second bump, so from_expr names it);
+    S is higher at (12, 0), beyond the probes around the source but inside a square of half-width
+    15: from_expr accepts the local maximum, check_region / bv.check / bv.basins refuse it there."""
+    import re
+
+    expr = "4/(1 + 0.25*(x**2 + y**2)) + 6/(1 + (x - 12)**2 + y**2)"
+    with pytest.raises(ValueError, match="`source`") as err:
+        bv.Stimulus.from_expr(expr)
+    x, y = (float(v) for v in re.search(r"pass source=\(([^,]+), ([^)]+)\)", str(err.value)).groups())
+    assert 0 < x < 0.01 and y == 0.0
+    S = bv.Stimulus.from_expr(expr, source=(x, y))
+    S.check_region(5.0)  # the higher peak is outside this square
+    veh = bv.Vehicle(S, bv.linear(s0=3.5))
+    for call in (lambda: S.check_region(15.0), lambda: bv.check(veh, region_half_width=15.0, basin_samples=0),
+                 lambda: bv.basins(veh, n=4, region=15.0)):
+        with pytest.raises(ValueError, match="`source`.*is not the maximum.*at \\(11\\.99"):
+            call()
+
+
+@pytest.mark.parametrize("expr", ["4*exp(-x**2)",                                # a ridge: flat along y
+                                  "2*(1 - erf(0.3*sqrt(x**2 + y**2))) + 0.1",   # a cone: no gradient at 0
+                                  "4 - (x**4 + y**4)"])                          # a flat maximum
+def test_genuine_maxima_are_accepted(expr):
+    S = bv.Stimulus.from_expr(expr)
+    S.check_region(5.0) if expr != "4 - (x**4 + y**4)" else None
+    assert S.source == (0.0, 0.0)
+    bv.Stimulus.from_expr("4/(1 + 0.25*(x**2 + y**2))", source=(1e-9, 0.0))  # off by rounding: fine
+
+
+def test_command_line_refuses_a_wrong_source(capsys):
+    from bvtheory.cli import main
+
+    for argv in (["check", "--stimulus", SHIFTED, "--connection", "3.5 - s", "--basin-samples", "0"],
+                 ["attractor", "--stimulus", "4/(1 + 0.25*(x**2 + y**2))", "--source", "100", "100",
+                  "--connection", "3.5 - s"]):
+        try:
+            code = main(argv)
+        except SystemExit as ex:
+            code = ex.code
+        assert code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "is not the maximum" in err[0] and "--source" in err[0]
