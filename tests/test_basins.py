@@ -172,3 +172,16 @@ def test_circling_vehicle_is_not_run_to_the_cap():
     """F = 4 - s, two-sensor: no rest pose, every pose keeps circling; nothing to wait for."""
     b = basins(vehicle(bv.linear(s0=4.0)), n=50, seed=0)
     assert b.t_final == 30.0 and b.horizon["still_moving"] == b.counts["moving"] >= 45
+
+
+def test_basins_and_check_see_the_rest_set_of_a_narrow_level_set():
+    """S = 4/(1 + 0.25 (x^2 + 2 y^2)), s0 = 3.99: the rest poses (0, +-y*, -+pi/2) (by hand, see
+    tests/test_attractor.py) were missed, so every pose that settled there counted as "elsewhere"."""
+    S = bv.Stimulus.from_expr("4/(1 + 0.25*(x**2 + 2*y**2))")
+    veh = bv.Vehicle(S, bv.linear(s0=3.99), delta=0.2, d=0.2)
+    ystar = math.sqrt(((4 / 3.99 - 1) / 0.25 - 0.01) / 2)
+    hand = np.array([[0.0, ystar, -np.pi / 2], [0.0, -ystar, np.pi / 2]])
+    b = basins(veh, poses0=hand + 1e-4 * np.array([[1.0, 0.5, 1.0], [-1.0, -0.5, -1.0]]))
+    assert b.attractor.kind == "curve" and b.counts["attractor"] == 2
+    rep = bv.check(veh, basin_samples=0)
+    assert rep.attractor["kind"] == "curve" and rep.attractor["closed"] == [True]
