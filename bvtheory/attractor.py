@@ -256,8 +256,10 @@ class Attractor:
         Midpoints (x, y) sampled on the rest set.
     headings : ndarray, shape (k,)
         The rest heading at each point, facing the source side (up the gradient; two-sensor: the
-        chord normal). The opposite heading theta + pi is also a rest pose (a repelling one for a
-        decreasing F). NaN where every heading is a rest pose (continuous model at the source).
+        chord normal turned so that (grad S(x_r) + grad S(x_l)) . u >= 0, which can flip by pi
+        along a curve where that product changes sign). The opposite heading theta + pi is also a
+        rest pose (a repelling one for a decreasing F). NaN where every heading is a rest pose
+        (continuous model at the source).
     radius : float or None
         Distance of the rest set from the source for radial stimuli (0 at the source).
     curves : tuple of ndarray, each (k_i, 2)
@@ -268,7 +270,8 @@ class Attractor:
     reason : str
         Plain words: what the vehicle does.
     closed : tuple of bool
-        Whether each curve is closed (False when clipped by the tracing box).
+        Whether each curve is closed (False when clipped by the tracing box, or, two-sensor, when
+        the trace of the chords did not close: the reason says why).
     curve_headings : tuple of ndarray, each (k_i,)
         Headings split like ``curves``.
     source : (float, float)
