@@ -90,7 +90,8 @@ MIN_POINTS_PER_CURVE = 16
 #: point p, the level set resampled to at most this many delta apart (so a chord curve whose sensors
 #: sweep less than this along the level set can be missed; 1/16 delta is 0.0125 at the default delta)...
 CHORD_SEED_SPACING = 1.0 / 16.0
-#: ... and at most this many seed points in total (the pairs are examined in chunks of CHORD_CHUNK rows).
+#: ... and this many seed points in total, shared by length (finer on a small level set; the pairs are
+#: examined in chunks of CHORD_CHUNK rows).
 CHORD_MAX_SEEDS = 1500
 CHORD_CHUNK = 512
 #: Chord equations solved to max |residual| below this (stimulus units; well inside LEVEL_TOL).
@@ -517,9 +518,14 @@ def _chord_seeds(stimulus: Stimulus, curves: list[np.ndarray], closed: list[bool
     crosses delta; the linear guesses are projected onto the chord equations."""
     pts, nxt = [], []
     offset = 0
-    for c, cl in zip(curves, closed):
-        length = float(np.sum(np.linalg.norm(np.diff(c, axis=0), axis=1)))
-        n = int(min(CHORD_MAX_SEEDS, max(len(c), math.ceil(length / (CHORD_SEED_SPACING * delta)))))
+    lengths = [float(np.sum(np.linalg.norm(np.diff(np.vstack([c, c[:1]]) if cl else c, axis=0), axis=1)))
+               for c, cl in zip(curves, closed)]
+    total = sum(lengths) or 1.0
+    for c, cl, length in zip(curves, closed, lengths):
+        # the whole budget of seed points, shared by length (a small level set is sampled finely:
+        # its chord curve may sweep only a sliver of it), and at least CHORD_SEED_SPACING delta apart
+        n = max(len(c), int(round(CHORD_MAX_SEEDS * length / total)),
+                min(CHORD_MAX_SEEDS, math.ceil(length / (CHORD_SEED_SPACING * delta))))
         if n > len(c):
             c = _newton_level(stimulus, _resample(np.vstack([c, c[:1]]) if cl else c, n, cl), s0)
         k = len(c)
