@@ -67,8 +67,9 @@ from .vehicle import Vehicle
 #: RBF with kernel width 1/4 of the range changes sign at most a few times per kernel, so 4001
 #: points resolve every crossing that is not a double root closer than 1e-3 to another.
 CROSSING_GRID = 4001
-#: ``brentq`` absolute tolerance on s.
+#: ``brentq`` absolute tolerance on s, and the bisection steps it falls back to (2^-200 of any range).
 CROSSING_XTOL = 1e-14
+BISECT_ITERS = 200
 #: s0 counts as the peak S(source) if it is within this relative distance of it (brentq finds a
 #: crossing at the peak to ~1e-14; learned F's that cross within 1e-9 of the peak are "at" it).
 PEAK_RTOL = 1e-9
@@ -171,7 +172,6 @@ def zero_crossings(connection: Connection, s_lo: float = 0.0, s_hi: float | None
     >>> [(round(c.s, 12), c.direction) for c in zero_crossings(bv.Connection.from_expr("cos(s)"), 0, 6)]
     [(1.570796326795, 'down'), (4.712388980385, 'up')]
     """
-    from scipy.optimize import brentq
 
     lo, hi = _check_range(connection, s_lo, s_hi)
     if int(n_grid) < 2:
@@ -203,10 +203,21 @@ def zero_crossings(connection: Connection, s_lo: float = 0.0, s_hi: float | None
             add(s[i1], "down" if right < 0 else "up")
     # strict sign changes between neighbouring grid points
     for j in np.flatnonzero(sign[:-1] * sign[1:] < 0):
-        root = brentq(lambda x: float(connection(x)), s[j], s[j + 1], xtol=CROSSING_XTOL)
-        add(root, "down" if sign[j] > 0 else "up")
+        add(_root(connection, s[j], s[j + 1]), "down" if sign[j] > 0 else "up")
     out.sort(key=lambda c: c.s)
     return out
+
+
+def _root(connection: Connection, a: float, b: float) -> float:
+    """The zero of F in [a, b] (F(a) F(b) < 0): ``brentq``, and bisection where Brent's
+    interpolation crawls (a zero of high order, (pi - s)^3, is flat enough to exhaust its 100 steps)."""
+    from scipy.optimize import bisect, brentq
+
+    f = lambda x: float(connection(x))  # noqa: E731
+    try:
+        return float(brentq(f, a, b, xtol=CROSSING_XTOL))
+    except RuntimeError:
+        return float(bisect(f, a, b, xtol=CROSSING_XTOL, maxiter=BISECT_ITERS))
 
 
 def zero_crossing(connection: Connection, s_lo: float = 0.0, s_hi: float | None = None) -> float | None:

@@ -95,6 +95,8 @@ MAX_ZERO_ORDER = 8
 #: (relative), and the Taylor interval [c - eps, c] starts at this eps, shrinking tenfold down to
 #: ZERO_EPS_MIN until the sign of the m-th derivative is proved on it.
 ZERO_RTOL = 1e-9
+#: ... and s0's neighbours up to this many doubles away are tried as exact zeros too.
+ZERO_ULPS = 4
 ZERO_EPS_START = 1e-2
 ZERO_EPS_MIN = 1e-8
 
@@ -666,8 +668,9 @@ def _exact(expr: sp.Expr) -> sp.Expr:
 def exact_zero(connection: Connection | sp.Expr, s0: float, *, derivative: int = 0) -> tuple[sp.Expr, int] | None:
     """An exact zero c of g = F^(derivative) within :data:`ZERO_RTOL` of ``s0`` and its order m, or None.
 
-    The candidates are ``s0`` itself (its exact binary value) and the simplest rational close to it
-    (``sympy.nsimplify``); c is accepted only if sympy *proves* g(c) = 0 exactly (``is_zero`` is True,
+    The candidates are the simplest rational and closed form close to ``s0`` (``sympy.nsimplify``),
+    the numbers written in F, and ``s0`` and its nearest doubles (exact binary values); c is accepted
+    only if sympy *proves* g(c) = 0 exactly (``is_zero`` is True,
     with every Float of F replaced by its exact value), and m is the first k <= :data:`MAX_ZERO_ORDER`
     with g^(k)(c) provably non-zero. Zeros sympy cannot decide (an RBF's, in general) give None.
 
@@ -677,14 +680,34 @@ def exact_zero(connection: Connection | sp.Expr, s0: float, *, derivative: int =
     >>> exact_zero(bv.Connection.from_expr("(3 - s)**3"), 3.0000000000000004)
     (3, 3)
     """
-    expr = _exact(_diff(_expr_of(connection), int(derivative)))
+    raw = _diff(_expr_of(connection), int(derivative))
+    expr = _exact(raw)
     tol = ZERO_RTOL * max(1.0, abs(float(s0)))
-    cands = [sp.Rational(float(s0))]
-    try:
-        cands.insert(0, sp.nsimplify(sp.Float(float(s0), 17), tolerance=tol, rational=True))
-    except (ValueError, TypeError):  # pragma: no cover - nsimplify gives up
-        pass
-    for c in cands:
+    # candidates: the simplest rational and the simplest closed form near s0 (sqrt(2), pi/2, ...),
+    # the numbers written in F (the zero of (3.7 - s)^3 is the double 3.7), s0 and its neighbours
+    cands: list[sp.Expr] = []
+    for kw in ({"rational": True}, {}, {"constants": [sp.pi, sp.E]}):
+        try:
+            cands.append(sp.nsimplify(sp.Float(float(s0), 17), tolerance=tol, **kw))
+        except (ValueError, TypeError):  # pragma: no cover - nsimplify gives up
+            pass
+    cands += [sp.Rational(f) for f in raw.atoms(sp.Float) if abs(float(f) - float(s0)) <= tol]
+    # the roots of F's polynomial factors ((1.1 pi - s)^3 exp(s): the root 1.1 pi, 1.1 at its binary value)
+    for factor in sp.Mul.make_args(expr):
+        base = factor.base if isinstance(factor, sp.Pow) and factor.exp.is_Integer else factor
+        try:
+            if base.is_polynomial(S_SYM) and 0 < sp.degree(base, S_SYM) <= MAX_ZERO_ORDER:
+                cands += [r for r in sp.roots(sp.Poly(base, S_SYM)) if r.is_real
+                          and abs(float(r) - float(s0)) <= tol]
+        except (TypeError, ValueError, sp.PolynomialError, NotImplementedError):
+            continue
+    x = float(s0)
+    for _ in range(ZERO_ULPS):
+        x = float(np.nextafter(x, -math.inf))
+    for _ in range(2 * ZERO_ULPS + 1):
+        cands.append(sp.Rational(x))
+        x = float(np.nextafter(x, math.inf))
+    for c in dict.fromkeys(cands):
         if abs(float(c) - float(s0)) > tol:
             continue
         try:

@@ -58,6 +58,12 @@ def test_no_crossing_and_increasing():
     assert zero_crossings(bv.Connection.from_expr("(s - 2)**2"), 0.0, 4.0) == []
 
 
+def test_zero_crossing_of_a_flat_zero_does_not_crash():
+    """(pi - s)^3 is so flat at pi that brentq runs out of steps; bisection finishes the job."""
+    s0 = zero_crossing(bv.Connection.from_expr("(pi - s)**3"), 0.3, 4.0)
+    assert s0 == pytest.approx(math.pi, abs=1e-12)
+
+
 def test_zero_crossing_validation():
     with pytest.raises(ValueError, match="`s_hi` must be > `s_lo`"):
         zero_crossing(bv.linear(s0=3.0), 2.0, 1.0)

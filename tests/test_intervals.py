@@ -163,24 +163,26 @@ def test_outside_the_domain_is_a_counterexample():
 
 
 @pytest.mark.parametrize("expr, zero, order", [("(4 - s)**2", 4, 2), ("(3 - s)**3", 3, 3), ("(3 - s)**5", 3, 5),
-                                               ("exp(s)*(3.5 - s)**2", 3.5, 2)])
+                                               ("exp(s)*(3.5 - s)**2", 3.5, 2), ("(pi - s)**3", sp.pi, 3),
+                                               ("(2*sqrt(2) - s)**3", 2 * sp.sqrt(2), 3)])
 def test_prove_sign_to_a_zero_of_any_order(expr, zero, order):
     """By hand: these F are > 0 below their zero, which has the given order; F' vanishes there, so
     no bracket with F' < 0 exists, but Taylor with F^(m) of one sign next to the zero proves it."""
     from bvtheory.intervals import exact_zero, prove_sign_to_zero
 
     F = bv.Connection.from_expr(expr)
-    s0 = zero * (1 + 2e-16)  # as a root finder returns it, a rounding off
+    s0 = float(zero) * (1 + 2e-16)  # as a root finder returns it, a rounding off
     assert exact_zero(F, s0) == (sp.nsimplify(zero), order)
     p = prove_sign_to_zero(F, 0.3, s0, sign=+1)
-    assert p.proved and p.certificate["order"] == order and p.certificate["zero_float"] == zero
-    assert not prove_sign(F, zero - 1e-7, zero + 1e-7, sign=-1, derivative=1).proved  # the old route fails
-    s = np.linspace(0.3, zero, 10001)[:-1]
+    assert p.proved and p.certificate["order"] == order and p.certificate["zero_float"] == float(zero)
+    z = float(zero)
+    assert not prove_sign(F, z - 1e-7, z + 1e-7, sign=-1, derivative=1).proved  # the old route fails
+    s = np.linspace(0.3, z, 10001)[:-1]
     assert np.all(F(s) > 0)  # the claim, on a plain grid
 
 
 def test_prove_sign_to_zero_keeps_counterexamples_and_refuses_inexact_zeros():
-    from bvtheory.intervals import prove_sign_to_zero
+    from bvtheory.intervals import exact_zero, prove_sign_to_zero
 
     # -(4 - s)^2 < 0 below 4: F > 0 fails, with a point where it fails
     p = prove_sign_to_zero(bv.Connection.from_expr("-(4 - s)**2"), 0.3, 4.0, sign=+1)
@@ -188,6 +190,9 @@ def test_prove_sign_to_zero_keeps_counterexamples_and_refuses_inexact_zeros():
     # (4 - s)^2 (s - 1): negative on [0.3, 1): the part below the Taylor interval fails with its point
     q = prove_sign_to_zero(bv.Connection.from_expr("(4 - s)**2*(s - 1)"), 0.3, 4.0, sign=+1)
     assert not q.proved and q.counterexample is not None and q.counterexample <= 1.0
+    # the zero of (3.7 - s)^3 is the double nearest 3.7, that of (1.1 pi - s)^3 that double times pi
+    assert exact_zero(bv.Connection.from_expr("(3.7 - s)**3"), 3.6999999999999975)[0] == sp.Rational(3.7)
+    assert exact_zero(bv.Connection.from_expr("(1.1*pi - s)**3"), 3.455751918948768)[0] == sp.Rational(1.1) * sp.pi
     # an RBF's zero is not exact: no claim (the caller keeps its bracket proof)
     F = bv.RBF([3.0, 2.0, 1.0, -0.5, -2.0], s_max=4.0)
     assert prove_sign_to_zero(F, 0.3, bv.zero_crossing(F, 0.0, 4.0)) is None
