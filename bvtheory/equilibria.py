@@ -47,6 +47,13 @@ block lower triangular again and, facing the source (u = -m/r_m),
     \lambda = F'(s_0) S'(r_0)\, \frac{r_m}{r_0},
 
 with the signs reversed facing away. As delta -> 0 this tends to the continuous result.
+
+**Classification along a set.** Away from radial symmetry the eigenvalues vary along a rest curve,
+and a two-sensor rest set can attract on some arcs and be a saddle on others (the chords across a
+narrow waist, or a level set barely longer than delta). Every sampled pose is linearised and
+classified; a component whose poses disagree is ``"mixed"``, with ``point_kinds`` per pose,
+``arcs`` (runs of one kind along it) and a summary such as "attracting on 6 of 16 sampled poses
+(2 arcs), saddle on 10 (2 arcs)".
 """
 
 from __future__ import annotations
