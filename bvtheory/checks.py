@@ -21,6 +21,14 @@ when it starts in the training square [-h, h]^2 around the source (h = ``region_
   which passes; the 0.75 was fixed before looking at any result here.
 * **(iii) monotonicity**: F' < 0 on [s_lo, s0] (no s0: on [s_lo, S_top]), proved. (s0 is a
   float within 1e-14 of the true zero s*; when (i) holds, its bracket proof covers s0 +- w too.)
+  If F'(s0) = 0 at an exact zero s0 ((4 - s)^2), F' < 0 on [s_lo, s0) is proved instead and passes:
+  F is then strictly decreasing on [s_lo, s0], all the paper's F' < 0 is needed for on the readings
+  below s0; the reason says F'(s0) = 0 (the rest set is non-hyperbolic there).
+* **zeros of higher order**: where F' vanishes at the zero ((4 - s)^2, (3 - s)^3) the bracket
+  proof of (i) cannot hold; if s0 is an exact zero (sympy proves F(c) = 0 at a rational c within
+  1e-9 of s0, with F's floats taken at their exact values) of order m, F > 0 on [s_lo, c) is proved
+  by Taylor's theorem, F(s) = F^(m)(xi) (s - c)^m / m!, with F^(m) of one sign next to c
+  (:func:`bvtheory.intervals.prove_sign_to_zero`).
 * **basin**: at least :data:`BASIN_THRESHOLD` of the start set (positions uniform in the square,
   headings within 90 degrees of the source direction) reaches the rest set. ``basin="auto"`` (the
   default) decides it by the proof :func:`bvtheory.prove_basin` (two-sensor model, radial
@@ -51,7 +59,7 @@ from typing import Any
 import numpy as np
 
 from ._repr import compact_repr
-from .intervals import Proof, prove_sign
+from .intervals import Proof, prove_sign, prove_sign_to_zero
 from .model import MODELS
 from .sampling import DEFAULT_HALF_WIDTH
 from .vehicle import Vehicle
@@ -286,6 +294,15 @@ def _positivity(F: Any, s_lo: float, s_top: float, s0: float | None) -> dict:
     slope = prove_sign(F, max(a, s_lo), b, sign=-1, derivative=1)
     after = prove_sign(F, b, b, sign=-1)
     if not (slope.proved and after.proved):
+        # a zero of higher order ((4 - s)^2, (3 - s)^3): F' vanishes at it, so prove F > 0 up to the
+        # exact zero by Taylor's theorem instead (intervals.prove_sign_to_zero)
+        exact = prove_sign_to_zero(F, s_lo, s0, sign=+1) if s0 > s_lo else None
+        if exact is not None and exact.proved:
+            z = exact.certificate
+            return _proof_entry(exact, reason=f"F > 0 on [s_lo, s0) = [{s_lo:.6g}, {z['zero']}) (proved; s0 = "
+                                              f"{z['zero']} is an exact zero of order {z['order']} of F, and "
+                                              f"F^({z['order']}) has one sign on [{z['taylor_interval'][0]:.6g}, s0]): "
+                                              "the vehicle moves forward until it reaches s0")
         bad = slope if not slope.proved else after
         entry = _proof_entry(bad, passed=False,
                              reason=(f"F > 0 could not be proved up to the zero: near s0 = {s0:.10g}, "
@@ -349,6 +366,17 @@ def _monotonicity(F: Any, s_lo: float, s_top: float, s0: float | None) -> dict:
     if hi <= s_lo:
         hi = s_lo
     p = prove_sign(F, s_lo, hi, sign=-1, derivative=1)
+    if not p.proved and s0 is not None and hi > s_lo:
+        # F'(s0) = 0 (a zero of higher order of F): F' < 0 on [s_lo, s0) still makes F strictly
+        # decreasing on [s_lo, s0], which is what (iii) asks of the readings below s0; it passes,
+        # and says that the rest set is then non-hyperbolic
+        exact = prove_sign_to_zero(F, s_lo, hi, sign=-1, derivative=1)
+        if exact is not None and exact.proved:
+            z = exact.certificate
+            return _proof_entry(exact, reason=f"F' < 0 on [s_lo, s0) = [{s_lo:.6g}, {z['zero']}) and F'(s0) = 0 "
+                                              f"(proved; s0 a zero of order {z['order']} of F'): F is strictly "
+                                              "decreasing on [s_lo, s0]; F'(s0) = 0 makes the rest set "
+                                              "non-hyperbolic (see local stability)")
     if p.proved:
         return _proof_entry(p, reason=f"F' < 0 on [{s_lo:.6g}, {'S(source)' if s0 is None else 's0'}] = "
                                       f"[{s_lo:.6g}, {hi:.6g}] (proved, max F' <= {p.margin:.3g})")
@@ -366,14 +394,17 @@ def _basin_condition(vehicle: Vehicle, n: int, region: float, t_final: float | N
     ok = frac >= BASIN_THRESHOLD
     others = ", ".join(f"{c} {b.fractions[c]:.0%}" for c in ("left", "moving", "elsewhere", "nonfinite")
                        if b.counts[c])
+    h = b.horizon
     reason = (f"{frac:.1%} of {b.n} start poses from the square (seed {seed}) reach the attractor "
-              f"(95%: {lo:.1%} - {hi:.1%}); needed {BASIN_THRESHOLD:.0%}"
+              f"(95%: {lo:.1%} - {hi:.1%}) by t = {b.t_final:g}"
+              + (f" (run until settled; {h['still_moving']} still moving)" if h["auto"] else "")
+              + f"; needed {BASIN_THRESHOLD:.0%}"
               + (f"; the others: {others}" if others else ""))
     if b.attractor.kind == "none":
         reason += f"; there is no rest set in the {model} model ({b.attractor.reason})"
     return ({"passed": bool(ok), "claim": f"fraction reaching the attractor >= {BASIN_THRESHOLD:g}",
              "interval": [lo, hi], "margin": frac - BASIN_THRESHOLD, "reason": reason,
-             "counts": b.counts, "fractions": b.fractions, "t_final": b.t_final, "n": b.n}, b)
+             "counts": b.counts, "fractions": b.fractions, "t_final": b.t_final, "horizon": h, "n": b.n}, b)
 
 
 #: Proofs already run in this process: (vehicle JSON, region, resolution) -> BasinProof (the
@@ -475,6 +506,8 @@ def _basin(vehicle: Vehicle, mode: str, n: int, region: float, t_final: float | 
     extra = empty if proved is None else {k: proved[k] for k in ("reach", "leave", "unresolved", "proof")}
     return {**sampled, **extra, "decided_by": "sample", "reason": f"{why}; decided by sampling: {sampled['reason']}"}, \
         bas, pr
+
+
 def _uncovered(F: Any, s_lo: float, s_top: float) -> str | None:
     """Why F (a table, say) cannot be judged on [s_lo, S(source)]: the readings outside its
     domain, which it refuses to extrapolate to; None if it covers them."""
@@ -511,7 +544,8 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
     basin_samples : int
         Start poses for the basin condition, >= 0; 0 skips it.
     t_final : float, optional
-        End time of the basin roll-outs (default :data:`bvtheory.basins.DEFAULT_T_FINAL`).
+        End time of the basin roll-outs; default None: until the poses settle (chunks of
+        :data:`bvtheory.basins.DEFAULT_T_FINAL`, at most :data:`bvtheory.basins.MAX_T_FINAL`).
     seed : int or numpy.random.Generator
         Seed of the basin's start poses.
     model : {"two-sensor", "continuous"}

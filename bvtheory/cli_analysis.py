@@ -194,8 +194,8 @@ def _check_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=None,
                    help="seed of the basin's start poses (default: a trial file's, else 0)")
     p.add_argument("--t-final", type=float, default=None,
-                   help="end time of the basin roll-outs (default: a trial file's, else "
-                        "bvtheory.basins.DEFAULT_T_FINAL = 30)")
+                   help="end time of the basin roll-outs (default: a trial file's, else until the poses settle, "
+                        "in chunks of 30, at most 300)")
     p.add_argument("--plot", metavar="FILE", help="draw the attractor, sample trajectories and the basin map")
     from .checks import BASIN_MODES, PROOF_RESOLUTION
 
