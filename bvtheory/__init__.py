@@ -43,6 +43,7 @@ _LAZY = {
     "basins": "basins", "Basins": "basins",
     "check": "checks", "CheckReport": "checks",
     "SensorNoise": "noise",
+    "repair": "_repair", "Repair": "_repair",
 }
 
 

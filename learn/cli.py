@@ -72,6 +72,11 @@ def _add_config_options(p: argparse.ArgumentParser) -> None:
                    help=f"sensor-noise intensity during training ({cfg.noise:g}: none)")
     g.add_argument("--delta", type=float, default=cfg.delta, help=f"sensor separation delta ({cfg.delta:g})")
     g.add_argument("--d", type=float, default=cfg.d, help=f"wheelbase d ({cfg.d:g})")
+    from .config import PRESETS
+
+    g.add_argument("--preset", choices=sorted(PRESETS),
+                   help="a named configuration of learn/config.py PRESETS (e.g. unit-gradient: issue 15's "
+                        "reimplementation); options given with a value other than their default override it")
 
 
 def _learner_from_args(args: argparse.Namespace) -> str:
@@ -84,7 +89,19 @@ def _learner_from_args(args: argparse.Namespace) -> str:
 
 
 def config_from_args(args: argparse.Namespace) -> LearnConfig:
-    """A :class:`LearnConfig` with the command line's settings."""
+    """A :class:`LearnConfig` with the command line's settings (on top of ``--preset`` if given)."""
+    cfg = _config_from_options(args)
+    name = getattr(args, "preset", None)
+    if not name:
+        return cfg
+    from .config import preset
+
+    default = LearnConfig()
+    changed = {f: getattr(cfg, f) for f in default.to_dict() if getattr(cfg, f) != getattr(default, f)}
+    return preset(name).replace(**changed)
+
+
+def _config_from_options(args: argparse.Namespace) -> LearnConfig:
     return LearnConfig(iterations=args.iterations, n_rollouts=args.n_rollouts, t_final=args.t_final,
                        n_kernels=args.n_kernels, first_step=args.first_step,
                        basin_samples=args.basin_samples, base_seed=args.base_seed,
@@ -161,7 +178,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if args.json:
         bvcli.print_json(res.to_dict())
     else:
+        from .grid import verdict_table
+
         print(res.table())
+        print(verdict_table({res.summary.get("preset") or "this run": res.summary}))
         print(f"{res.trials_run} trials run, {res.trials_reused} reused, {res.wall_seconds:.1f} s")
     bvcli.wrote(Path(args.out) / "summary.json")
     if res.figures:

@@ -96,7 +96,20 @@ REASONS: dict[str, str] = {
     "basin_samples": "start poses of the check's basin estimate (bv.check); 0 skips the basin",
     "base_seed": "every random draw comes from SeedSequence(base_seed, spawn_key=(stimulus, "
                  "reward, trial))",
+    "step_rule": "how eq. 6's step is taken: 'first-step' (this project's default: a_k = a0/k times "
+                 "the gradient g, a0 fixed by `first_step`, the step capped at `max_step`) or 'unit' "
+                 "(the independent reimplementation of issue 15: a_k = a0/k times g/|g|, so the k-th step "
+                 "has length a0/k whatever the reward's scale; `a0` gives a0, no cap needed)",
+    "a0": "the initial learning rate of step_rule='unit' (None with 'first-step', where a0 is set from "
+          "the first gradient); the paper gives a_k = a0/k but not a0",
 }
+
+#: Fields added after the first grid was run: left out of :meth:`LearnConfig.to_dict` (and so of
+#: the digest) while they hold their default, so configurations that do not use them keep the
+#: digest, and the results folders, they had before (field -> default).
+_LATE_FIELDS: dict[str, Any] = {"step_rule": "first-step", "a0": None}
+#: Step rules of the paper learner (:func:`learn.learner.learn_fd`).
+STEP_RULES = ("first-step", "unit")
 
 
 def _int(name: str, value: Any, lo: int) -> int:
@@ -156,6 +169,11 @@ class LearnConfig:
         "rbf" (the paper's network) or "monotone" (valid by construction).
     noise : float
         Sensor-noise intensity during training (0: none).
+    step_rule : {"first-step", "unit"}
+        Eq. 6's step: a0/k times the gradient (a0 from ``first_step``, capped at ``max_step``), or
+        a0/k times the unit gradient g/|g| (a0 = ``a0``).
+    a0 : float or None
+        The initial learning rate of ``step_rule="unit"``.
     """
 
     dt: float = PAPER_DT
@@ -179,8 +197,17 @@ class LearnConfig:
     learner: str = "fd"
     family: str = "rbf"
     noise: float = 0.0
+    step_rule: str = "first-step"
+    a0: float | None = None
 
     def __post_init__(self) -> None:
+        if self.step_rule not in STEP_RULES:
+            raise ValueError(f"`step_rule` must be one of {list(STEP_RULES)}, got {self.step_rule!r}")
+        if self.a0 is not None:
+            object.__setattr__(self, "a0", _pos("a0", self.a0))
+        if (self.step_rule == "unit") != (self.a0 is not None):
+            raise ValueError("`a0` is the learning rate of step_rule='unit' and needs it (with 'first-step' "
+                             f"a0 comes from `first_step`); got step_rule={self.step_rule!r}, a0={self.a0!r}")
         if self.family not in ("rbf", "monotone"):
             raise ValueError(f"`family` must be 'rbf' or 'monotone', got {self.family!r}")
         nz = self.noise
@@ -223,7 +250,11 @@ class LearnConfig:
         return int(round(self.t_final / self.dt))
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        for name, default in _LATE_FIELDS.items():
+            if d[name] == default:
+                del d[name]
+        return d
 
     @classmethod
     def from_dict(cls, data: dict) -> LearnConfig:
@@ -243,3 +274,61 @@ class LearnConfig:
         """Short hash of the configuration: trials of different configurations never mix."""
         text = json.dumps(self.to_dict(), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+#: Named configurations of the whole experiment (``bvlearn reproduce --preset NAME``): name ->
+#: (configuration, reason of every setting that differs from :class:`LearnConfig`'s defaults).
+#: "default" is this project's choice (reasons: :data:`REASONS`); "unit-gradient" is the
+#: independent reimplementation of the paper's learner described in issue 15, whose F look like
+#: the paper's figures (decreasing, crossing zero at 3.1-3.9).
+PRESETS: dict[str, tuple[LearnConfig, dict[str, str]]] = {
+    "default": (LearnConfig(), {}),
+    "unit-gradient": (
+        LearnConfig(delta=1.0, d=1.0, n_kernels=10, width=None, t_final=20.0, n_rollouts=64,
+                    perturbation=0.05, step_rule="unit", a0=2.0, first_step=2.0, max_step=2.0,
+                    iterations=100, init_low=0.0, init_high=0.1, epsilon=0.1),
+        {
+            "delta": "issue 15's reimplementation: delta = d = 1 (the vehicle as wide as half the "
+                     "stimulus length scale 1/sqrt(eta) = 2)",
+            "d": "issue 15's reimplementation: d = delta = 1 (delta/d = 1, the slow-turning vehicle "
+                 "of bvtheory.vehicle's note: 73% of start poses reach F = 3.5 - s's rest set)",
+            "n_kernels": "issue 15's reimplementation: N = 10 kernels on [0, S(0)]",
+            "width": "issue 15's reimplementation: kernel width equal to their spacing (None = spacing, "
+                     "as the default)",
+            "t_final": "issue 15's reimplementation: t_f = 20 (as the default)",
+            "n_rollouts": "issue 15's reimplementation: M = 64 common start poses per gradient",
+            "perturbation": "issue 15's reimplementation: h = 0.05",
+            "step_rule": "issue 15's reimplementation: eq. 6 with the gradient normalised to unit length",
+            "a0": "issue 15's reimplementation: a_k = 2/k",
+            "first_step": "not used by step_rule='unit'; set to a0 so that the step cap below equals a0",
+            "max_step": "= a0 = 2: the unit rule's steps have length 2/k <= 2, so the cap never binds "
+                        "(the reimplementation has none)",
+            "iterations": "issue 15's reimplementation: 100 iterations (as the default)",
+            "init_low": "issue 15's reimplementation: initial weights uniform in [0, 0.1]",
+            "init_high": "issue 15's reimplementation: initial weights uniform in [0, 0.1] (F starts "
+                         "slow but positive, so the gradient is not zero)",
+            "epsilon": "issue 15's reimplementation: reward 4's cap radius 0.1",
+        }),
+}
+
+
+def preset(name: str) -> LearnConfig:
+    """The configuration of :data:`PRESETS` ``name``.
+
+    Examples
+    --------
+    >>> cfg = preset("unit-gradient")
+    >>> cfg.delta, cfg.n_kernels, cfg.n_rollouts, cfg.step_rule, cfg.a0
+    (1.0, 10, 64, 'unit', 2.0)
+    >>> preset("default") == LearnConfig()
+    True
+    """
+    if name not in PRESETS:
+        raise ValueError(f"`preset` must be one of {sorted(PRESETS)}, got {name!r}")
+    return PRESETS[name][0]
+
+
+def preset_reasons(name: str) -> dict[str, str]:
+    """Every setting of preset ``name`` with its reason: the preset's own, else :data:`REASONS`."""
+    preset(name)
+    return {**REASONS, **PRESETS[name][1]}

@@ -40,7 +40,7 @@ from pathlib import Path
 
 from bvtheory._io import atomic_write_json
 
-from .config import PAPER_TRIALS, REASONS, LearnConfig
+from .config import PAPER_TRIALS, PRESETS, REASONS, LearnConfig, preset_reasons
 from .rewards import REWARDS, get_reward
 from .trial import PAPER_STIMULI, TRIAL_FORMAT, stimulus_index, trial_dict
 
@@ -173,9 +173,79 @@ def summarize(out_dir: str | Path, cfg: LearnConfig, stimuli: Sequence[str] = PA
                 "reasons": {str(k): d["reasons"] for k, d in found if not d["passed"]},
                 "final_return": [d["returns"][-1] if d["returns"] else None for _, d in found],
                 "paper_successes": PAPER_TABLE.get((s, r)),
+                **verdict_fields([d for _, d in found]),
             })
-    return {"format": SUMMARY_FORMAT, "config": cfg.to_dict(), "config_digest": cfg.digest,
-            "reasons": dict(REASONS), "complete": complete, "cells": cells}
+    name = preset_name(cfg)
+    config = cfg.to_dict()
+    reasons = preset_reasons(name) if name else dict(REASONS)
+    return {"format": SUMMARY_FORMAT, "config": config, "config_digest": cfg.digest,
+            "preset": name, "reasons": {k: v for k, v in reasons.items() if k in config},
+            "complete": complete, "cells": cells}
+
+
+def preset_name(cfg: LearnConfig) -> str | None:
+    """The name of the :data:`learn.config.PRESETS` entry equal to ``cfg``, or None."""
+    return next((name for name, (c, _) in PRESETS.items() if c == cfg), None)
+
+
+def verdict_fields(found: Sequence[dict]) -> dict:
+    """A cell's two verdicts and their detail (issue 15), from its trial dicts.
+
+    ``paper_criterion_successes`` (:mod:`learn.paper_criterion`), ``repaired_successes`` (trials
+    that pass bv.check, or whose repaired F passes it), per trial ``paper_criterion`` /
+    ``repaired`` verdicts and ``long_horizon`` (fraction of start poses near the source at t_f and
+    still at 5 t_f), and how often each condition fails under each verdict
+    (``paper_failed``, ``check_failed``), with, for failed (iii), the median share of start poses
+    meeting readings where F' > 0 (``rising_poses_meeting``).
+    """
+    pc = [d["verdicts"]["paper_criterion"] for d in found]
+    rep = [d["verdicts"]["repaired"] for d in found]
+    lh = [d["long_horizon"]["near_at_tf_and_long"] for d in found]
+    paper_failed: dict[str, int] = {}
+    check_failed: dict[str, int] = {}
+    meeting, dist = [], []
+    for d in found:
+        for c in d["paper_criterion"]["failed"]:
+            paper_failed[c] = paper_failed.get(c, 0) + 1
+        for c in d["check_detail"]["failed"]:
+            check_failed[c] = check_failed.get(c, 0) + 1
+        if d["check_detail"].get("rising"):
+            meeting.append(d["check_detail"]["rising"]["poses_meeting"])
+        if d.get("repair"):
+            dist.append(d["repair"]["max_distance"])
+    return {"paper_criterion": pc, "paper_criterion_successes": sum(bool(v) for v in pc),
+            "repaired": rep, "repaired_successes": sum(bool(v) for v in rep),
+            "paper_yes_check_no": sum(bool(a) and not d["passed"] for a, d in zip(pc, found)),
+            "long_horizon": lh, "mean_long_horizon": statistics.fmean(lh) if lh else None,
+            "paper_failed": paper_failed, "check_failed": check_failed,
+            "rising_poses_meeting": statistics.median(meeting) if meeting else None,
+            "repair_median_max_distance": statistics.median(dist) if dist else None}
+
+
+def verdict_table(summaries: dict[str, dict]) -> str:
+    """ONE table of both verdicts for several runs (label -> summary), a row per run and cell.
+
+    Columns: the paper's count, ours under the paper's criterion, ours under bv.check, the
+    repaired count (bv.check passes for the learned F or for its repair), and the mean fraction
+    of start poses near the source at t_f and still at 5 t_f.
+    """
+    lines = ["| preset | stimulus | reward | paper | paper's criterion | bv.check | repaired | "
+             "near at t_f and 5 t_f |", "|---|---|---|---|---|---|---|---|"]
+    for label, summary in summaries.items():
+        for c in summary["cells"]:
+            p = c["paper_successes"]
+            paper = f"{p}/10" if isinstance(p, int) else ("all shown" if p else "-")
+            n = c["trials"]
+            lh = "-" if c.get("mean_long_horizon") is None else f"{c['mean_long_horizon']:.2f}"
+            lines.append(f"| {label} | {c['stimulus']} | {c['reward']} | {paper} | "
+                         f"{c['paper_criterion_successes']}/{n} | {c['successes']}/{n} | "
+                         f"{c['repaired_successes']}/{n} | {lh} |")
+        tot = {k: sum(c[k] for c in summary["cells"]) for k in
+               ("paper_criterion_successes", "successes", "repaired_successes", "trials")}
+        known = [c["paper_successes"] for c in summary["cells"] if isinstance(c["paper_successes"], int)]
+        lines.append(f"| {label} | all | all | {sum(known)}/{10 * len(known)} + ? | {tot['paper_criterion_successes']}/{tot['trials']} | "
+                     f"{tot['successes']}/{tot['trials']} | {tot['repaired_successes']}/{tot['trials']} | |")
+    return "\n".join(lines)
 
 
 def table(summary: dict) -> str:

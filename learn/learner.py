@@ -191,6 +191,24 @@ def fd_gradient(problem: LearnProblem, cfg: LearnConfig, weights: np.ndarray, po
     return float(R[0]), (R[1:n + 1] - R[n + 1:]) / (2.0 * h)
 
 
+def unit_step(a0: float, k: int, g: np.ndarray) -> np.ndarray:
+    """Eq. 6's k-th step with the unit-normalised gradient: (a0 / k) g / |g| (zero if g = 0).
+
+    The step rule of ``LearnConfig(step_rule="unit")`` (issue 15's independent reimplementation):
+    its length is a0 / k whatever the scale of the reward, so no a0 per reward is needed.
+
+    Examples
+    --------
+    >>> unit_step(2.0, 4, np.array([3.0, 4.0])).tolist()
+    [0.3, 0.4]
+    """
+    g = np.asarray(g, float)
+    norm = float(np.linalg.norm(g))
+    if norm == 0.0:
+        return np.zeros_like(g)
+    return (a0 / k) * (g / norm)
+
+
 def learn_fd(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
              progress: Callable[[int, float], None] | None = None) -> LearnResult:
     """Eq. 6 with the central-difference gradient (see the module docstring).
@@ -200,7 +218,8 @@ def learn_fd(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
     problem : LearnProblem
     cfg : LearnConfig
         Uses iterations, n_rollouts, perturbation, first_step, t_final, dt, delta, d, a,
-        epsilon, half_width.
+        epsilon, half_width, step_rule and a0 (``step_rule="unit"``: step (a0/k) g/|g|, see
+        :func:`unit_step`; the cap ``cfg.step_cap`` still applies).
     rng : numpy.random.Generator
         Draws the start poses of every iteration; nothing else is random.
     progress : callable(k, R), optional
@@ -232,14 +251,19 @@ def learn_fd(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
         msg = _nonfinite("return", k, np.array([r0]), w) or _nonfinite("gradient", k, g, w)
         if msg:
             raise fail(msg, k)
-        if k == 1:
-            norm = float(np.linalg.norm(g))
-            if norm == 0.0:
-                raise fail(f"the first gradient is zero (weights {w.tolist()}): no reward depends "
-                           "on them, so a0 cannot be set; start from weights that move the vehicle "
-                           "forward", k)
-            a0 = cfg.first_step / norm
-        step = (a0 / k) * g
+        if cfg.step_rule == "unit":
+            step = unit_step(cfg.a0, k, g)
+            if k == 1:
+                a0 = float(cfg.a0)
+        else:
+            if k == 1:
+                norm = float(np.linalg.norm(g))
+                if norm == 0.0:
+                    raise fail(f"the first gradient is zero (weights {w.tolist()}): no reward depends "
+                               "on them, so a0 cannot be set; start from weights that move the vehicle "
+                               "forward", k)
+                a0 = cfg.first_step / norm
+            step = (a0 / k) * g
         length = float(np.linalg.norm(step))
         if length > cfg.step_cap:
             step *= cfg.step_cap / length

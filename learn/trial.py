@@ -36,8 +36,9 @@ from .rewards import get_reward
 #: The paper's stimuli in a FIXED order: the index is part of every trial's seed, so it must
 #: never depend on which stimuli a run selects.
 PAPER_STIMULI: tuple[str, ...] = ("inverse-square", "inverse-distance")
-#: Version of the trial JSON layout (bump when a field changes meaning).
-TRIAL_FORMAT = 1
+#: Version of the trial JSON layout (bump when a field changes meaning). 2: the paper's
+#: criterion, the long-horizon evidence, the check's per-condition detail and the repair (issue 15).
+TRIAL_FORMAT = 2
 
 
 def stimulus_index(stimulus: str) -> int:
@@ -94,7 +95,12 @@ class TrialResult:
     seed : dict
         base_seed, spawn_key and the check's basin seed.
     wall_seconds : float
-        Learning + check time.
+        Learning + check time (+ the paper's criterion and the repair).
+    paper : dict or None
+        :func:`paper_verdicts`: "paper_criterion" (:mod:`learn.paper_criterion`), "long_horizon",
+        "check_detail" (per condition, with how much a failed (iii) matters).
+    repair : dict or None
+        :meth:`bvtheory.Repair.to_dict` of the learned vehicle if it fails the check (else None).
     """
 
     stimulus: str
@@ -107,6 +113,8 @@ class TrialResult:
     check: dict
     seed: dict
     wall_seconds: float
+    paper: dict | None = None
+    repair: dict | None = None
 
     @property
     def learning_error(self) -> str | None:
@@ -159,6 +167,13 @@ class TrialResult:
             "reasons": self.reasons,
             "learning_error": self.learning_error,
             "check": self.check,
+            "verdicts": {"paper_criterion": None if self.paper is None else self.paper["paper_criterion"]["passed"],
+                         "check": self.passed,
+                         "repaired": self.passed or bool(self.repair is not None and self.repair["passed"])},
+            "paper_criterion": None if self.paper is None else self.paper["paper_criterion"],
+            "long_horizon": None if self.paper is None else self.paper["long_horizon"],
+            "check_detail": None if self.paper is None else self.paper["check_detail"],
+            "repair": self.repair,
             "wall_seconds": self.wall_seconds,
         }
 
@@ -185,6 +200,31 @@ class TrialResult:
         return "\n".join(lines)
 
 
+def paper_verdicts(vehicle: Vehicle, cfg: LearnConfig, seed: int, report: Any) -> dict:
+    """The paper's criterion, the long-horizon evidence and the check's per-condition detail.
+
+    The start poses are :data:`learn.paper_criterion.CRITERION_POSES` poses of the paper's sampler
+    with the check's basin seed (the check's own basin poses when it samples that many); the
+    horizon is the training horizon ``cfg.t_final``. For a failed (iii) ``check_detail["rising"]``
+    says where F' > 0 in the check's range and which start poses meet those readings.
+    """
+    from bvtheory.sampling import sample_start_poses
+
+    from .paper_criterion import CRITERION_POSES, check_detail, evaluate
+
+    rep = report.to_dict()
+    S = vehicle.stimulus
+    poses0 = sample_start_poses(seed, CRITERION_POSES, half_width=cfg.half_width, source=S.source)
+    s_lo = rep.get("s_lo")
+    hi = rep.get("s0") if rep.get("s0") is not None else rep.get("s_top")
+    rng = (s_lo, hi) if s_lo is not None and hi is not None and hi > s_lo else None
+    ev = evaluate(vehicle, poses0, cfg.t_final, dt=cfg.dt, check_range=rng)
+    detail = check_detail(rep)
+    detail["rising"] = ev.rising if detail["passed"].get("monotonicity") is False else None
+    return {"paper_criterion": {k: v for k, v in ev.to_dict().items() if k not in ("long_horizon", "rising")},
+            "long_horizon": ev.long_horizon, "check_detail": detail, "readings_met": list(ev.readings)}
+
+
 def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
               progress: Callable[[int, float], None] | None = None) -> TrialResult:
     """Learn F for one (stimulus, reward, trial) and check the learned vehicle.
@@ -205,8 +245,11 @@ def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
     -------
     TrialResult
         Initial weights U(init_low, init_high) on ``n_kernels`` centres equidistant on
-        [0, S(source)], the learner ``cfg.learner``'s result, and ``bv.check`` of the learned
-        vehicle with ``basin_samples=cfg.basin_samples``, ``region_half_width=cfg.half_width``.
+        [0, S(source)], the learner ``cfg.learner``'s result, ``bv.check`` of the learned
+        vehicle with ``basin_samples=cfg.basin_samples``, ``region_half_width=cfg.half_width``,
+        the paper's criterion beside it (:func:`paper_verdicts`) and, for a failed trial, the
+        repaired F (:func:`bvtheory.repair` fitted on the readings met, checked with the same
+        basin seed).
     """
     if not isinstance(cfg, LearnConfig):
         raise TypeError(f"`cfg` must be a LearnConfig, got {type(cfg).__name__}")
@@ -233,10 +276,18 @@ def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
         result = exc.partial   # the last finite weights: checked below, the trial counts as failed
     F = F0.with_params(result.weights.tolist())
     check_seed = int(check_ss.generate_state(1)[0])
-    report = check_vehicle(Vehicle(S, F, cfg.delta, cfg.d), cfg, check_seed)
+    vehicle = Vehicle(S, F, cfg.delta, cfg.d)
+    report = check_vehicle(vehicle, cfg, check_seed)
+    paper = paper_verdicts(vehicle, cfg, check_seed, report)
+    fixed = None
+    if not (report.passed and result.extra.get("error") is None):
+        from bvtheory._repair import repair
+
+        fixed = repair(vehicle, readings=paper["readings_met"], region_half_width=cfg.half_width,
+                       basin_samples=cfg.basin_samples, seed=check_seed).to_dict()
     seed = {"base_seed": cfg.base_seed, "spawn_key": list(root.spawn_key), "check_seed": check_seed}
     return TrialResult(stimulus, reward_n, trial, cfg, F0, F, result, report.to_dict(), seed,
-                       time.perf_counter() - t0)
+                       time.perf_counter() - t0, paper, fixed)
 
 
 def trial_dict(stimulus: str, reward: int, trial: int, cfg: LearnConfig) -> dict:
@@ -244,5 +295,6 @@ def trial_dict(stimulus: str, reward: int, trial: int, cfg: LearnConfig) -> dict
     return run_trial(stimulus, reward, trial, cfg).to_dict()
 
 
-__all__ = ["PAPER_STIMULI", "REASONS", "TrialResult", "check_vehicle", "paper_stimulus", "run_trial",
+__all__ = ["PAPER_STIMULI", "REASONS", "TrialResult", "check_vehicle", "paper_stimulus", "paper_verdicts",
+           "run_trial",
            "stimulus_index", "trial_dict", "trial_seeds"]
