@@ -47,6 +47,7 @@ _LAZY = {
     "SensorNoise": "noise",
     "prove_basin": "_basin_proof", "BasinProof": "_basin_proof",
     "verify_certificate": "_certificate", "CertificateCheck": "_certificate",
+    "repair": "_repair", "Repair": "_repair",
 }
 
 
