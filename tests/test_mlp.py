@@ -156,7 +156,7 @@ def test_simulate_and_gradient_through_the_network():
     Jacobian of a step of a tanh net matches finite differences."""
     import casadi as ca
 
-    from bvtheory.integrate import step_function
+    from bvtheory.steps import plain_step
     from bvtheory.model import model_of
 
     lin = MLP([{"weights": [[-1.0]], "bias": [3.5], "activation": "identity"}])
@@ -168,7 +168,7 @@ def test_simulate_and_gradient_through_the_network():
     d = bv.simulate(bv.Vehicle(S, bv.linear(3.5)), poses[0], t_final=4.0, model="continuous", method="rk4").poses
     np.testing.assert_allclose(c, d, rtol=0, atol=1e-12)
     veh = bv.Vehicle(S, random_net(np.random.default_rng(3), "tanh"))
-    step = step_function(model_of(veh), "euler", 0.05)
+    step = plain_step(model_of(veh), "euler", 0.05).fn
     z = ca.SX.sym("z", 3)
     J = ca.Function("J", [z], [ca.jacobian(step(z, veh.params), z)])
     z0, h = np.array([1.3, 0.7, 2.0]), 1e-6

@@ -64,12 +64,12 @@ def test_linear_table_of_a_linear_F_simulates_like_it():
 def test_casadi_derivative_of_the_step_matches_finite_differences():
     import casadi as ca
 
-    from bvtheory.integrate import step_function
+    from bvtheory.steps import plain_step
     from bvtheory.model import model_of
 
     T = bv.Tabulated(np.linspace(0, 4, 7), 3.5 - np.linspace(0, 4, 7) + 0.1 * np.sin(np.linspace(0, 4, 7)))
     veh = bv.Vehicle(S, T)
-    step = step_function(model_of(veh), "euler", 0.05)
+    step = plain_step(model_of(veh), "euler", 0.05).fn
     z = ca.SX.sym("z", 3)
     J = ca.Function("J", [z], [ca.jacobian(step(z, veh.params), z)])
     z0 = np.array([1.3, 0.7, 2.0])
