@@ -487,6 +487,8 @@ def load_connection(path: str | Path) -> Connection:
         raw = p.read_bytes()
     except OSError as exc:
         raise ValueError(f"cannot read connection file {str(p)!r}: {exc.strerror}") from None
+    if raw.startswith(b"\xef\xbb\xbf"):    # a UTF-8 byte-order mark (spreadsheet exports write one)
+        raw = raw[3:]
     head = raw[:SNIFF_BYTES]
     if head.lstrip()[:1] in (b"{", b"["):
         try:

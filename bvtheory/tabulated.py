@@ -262,7 +262,7 @@ class Tabulated(Connection):
     @classmethod
     def from_csv(cls, path: str | Path, kind: str = "pchip") -> Tabulated:
         """Read a CSV table: a header row ``s,F``, then one ``reading,value`` row per sample."""
-        text = Path(path).read_text()
+        text = Path(path).read_text(encoding="utf-8-sig")     # tolerates a byte-order mark
         lines = [ln.strip() for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
         if not lines or [h.strip() for h in lines[0].split(",")] != ["s", "F"]:
             first = lines[0] if lines else ""
@@ -357,6 +357,7 @@ def _is_csv(head: bytes) -> bool:
         text = head.decode("utf-8", errors="strict")
     except UnicodeDecodeError:
         text = head[:-4].decode("utf-8", errors="ignore")   # the cut may split a character
+    text = text.lstrip("\ufeff")
     first = next((ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")), "")
     return [h.strip() for h in first.split(",")] == ["s", "F"]
 

@@ -86,6 +86,13 @@ def test_every_array_format(tmp_path):
     assert bv.load_connection(tmp_path / "d.npz") == N
 
 
+def test_spreadsheet_csv_with_byte_order_mark_and_crlf(tmp_path):
+    (tmp_path / "F.csv").write_bytes(b"\xef\xbb\xbfs, F\r\n0,3\r\n2,1\r\n4,-1\r\n")
+    assert bv.load_connection(tmp_path / "F.csv") == bv.Tabulated([0.0, 2.0, 4.0], [3.0, 1.0, -1.0])
+    (tmp_path / "F.json").write_bytes(b"\xef\xbb\xbf" + json.dumps(bv.linear(3.0).to_dict()).encode())
+    assert bv.load_connection(tmp_path / "F.json") == bv.linear(3.0)
+
+
 def test_errors_name_the_file_and_what_was_expected(tmp_path):
     p = tmp_path / "junk.bin"
     p.write_bytes(b"\x89PNG\r\n")
