@@ -34,7 +34,7 @@ PROGRESS_DELAY = 1.0
 
 #: API argument names whose command-line option has another name (API name -> option dest), so
 #: an error from the API names the option (the others share their name with the option).
-API_NAMES = {"poses0": "pose", "region_half_width": "region"}
+API_NAMES = {"poses0": "pose", "region_half_width": "region", "n_jobs": "jobs"}
 
 COMMANDS: dict[str, Any] = {}
 _PARSERS: list[Callable[[Any], None]] = []
@@ -150,10 +150,14 @@ def connection_from_arg(text: str) -> Any:
 
 
 def vehicle_from_args(args: argparse.Namespace) -> Any:
+    """The vehicle of the options; a connection with more kernels than any command can handle in
+    reasonable time is refused here, before simulate, attractor or check start on it."""
+    from .integrate import check_sizes
     from .vehicle import Vehicle
 
     S = stimulus_from_arg(args.stimulus, args.source)
     F = connection_from_arg(args.connection)
+    check_sizes("--connection", "", kernels=int(F.n_params), fix="use fewer kernels")
     return Vehicle(S, F, delta=args.delta, d=args.d)
 
 

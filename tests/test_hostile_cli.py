@@ -77,8 +77,9 @@ def test_a_connection_with_too_many_kernels_is_refused_at_once(capsys, tmp_path,
     n = 20_000                                              # the file had a million
     path = tmp_path / "big.json"
     bv.RBF(np.linspace(1.0, -1.0, n)).save(path)
-    line = one_line_error(*cli(capsys, "simulate", "--connection", str(path))[::2])
-    assert f"{n} kernels" in line and "BVTHEORY_MAX_KERNELS" in line
+    for command in ("simulate", "check", "attractor"):
+        line = one_line_error(*cli(capsys, command, "--connection", str(path))[::2])
+        assert f"{n} kernels" in line and "BVTHEORY_MAX_KERNELS" in line
     with pytest.raises(ResourceLimitError, match="kernels"):
         bv.simulate(bv.Vehicle(bv.inverse_square(), bv.load_connection(path)), [1.0, 0.0, 0.0], 1.0)
 

@@ -76,10 +76,10 @@ def test_reproduce_prints_the_table_and_where_it_wrote(tmp_path):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["train", "--iterations", "0"], "`iterations` must be an integer >= 1, got 0"),
-    (["train", "--t-final", "1.01"], "`t_final` (1.01) must be a whole multiple of `dt`"),
-    (["reproduce", "--out", "x", "--trials", "0"], "`trials` must be an integer >= 1, got 0"),
-    (["reproduce", "--out", "x", "--jobs", "0"], "`n_jobs` must be an integer >= 1, got 0"),
+    (["train", "--iterations", "0"], "`--iterations` must be an integer >= 1, got 0"),   # the option's name
+    (["train", "--t-final", "1.01"], "`--t-final` (1.01) must be a whole multiple of `dt`"),
+    (["reproduce", "--out", "x", "--trials", "0"], "`--trials` must be an integer >= 1, got 0"),
+    (["reproduce", "--out", "x", "--jobs", "0"], "`--jobs` must be an integer >= 1, got 0"),
 ])
 def test_errors_are_one_line(tmp_path, args, message):
     r = run(*args, cwd=tmp_path)
