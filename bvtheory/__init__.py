@@ -78,3 +78,8 @@ __all__ = [
     "sample_start_poses", "source_direction",
     "model_of", "register_connection", "simulate", "two_sensor", *_LAZY,
 ]
+
+# Issue 16: the errors of requests that cannot fit and of a failing integrator.
+from .integrate import IntegrationError, ResourceLimitError  # noqa: E402
+
+__all__ += ["IntegrationError", "ResourceLimitError"]

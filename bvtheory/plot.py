@@ -190,11 +190,14 @@ def attractor(att: Any, ax: Any = None, *, color: Any = "tab:green", label: str 
     ax = _axes(ax)
     lab = label if label is not None else f"rest set ({att.model}, s0 = {att.s0:.4g})" if att.s0 is not None \
         else f"no rest set ({att.model})"
+    arrows = headings and len(att.points) and np.all(np.isfinite(att.headings))
+    if label is None and att.s0 is not None and arrows:
+        lab += ", arrows: headings at rest"
     for i, (c, closed) in enumerate(zip(att.curves, att.closed)):
         pts = np.vstack([c, c[:1]]) if closed and len(c) > 2 else c
         style = "-" if len(pts) > 1 else "o"
         ax.plot(pts[:, 0], pts[:, 1], style, color=color, lw=1.5, label=lab if i == 0 else None)
-    if headings and len(att.points) and np.all(np.isfinite(att.headings)):
+    if arrows:
         idx = np.unique(np.linspace(0, len(att.points) - 1, max(1, n_arrows)).astype(int))
         p, h = att.points[idx], att.headings[idx]
         ax.quiver(p[:, 0], p[:, 1], np.cos(h), np.sin(h), color=color, angles="xy", width=0.004,
