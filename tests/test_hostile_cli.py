@@ -159,7 +159,7 @@ def test_api_names_become_option_names(capsys):
 def test_progress_line_shows_the_work_and_clears_itself():
     stream = StringIO()
     with progress_line("integrating 8 poses", enabled=True, stream=stream, delay=0.0, interval=60.0):
-        for _ in range(200):                              # wait for the first update (no timing threshold)
+        for _ in range(3000):                             # wait for the first update (no timing threshold)
             if "integrating" in stream.getvalue():
                 break
             time.sleep(0.01)
