@@ -391,7 +391,20 @@ def _quiet_broken_pipe() -> int:
 
 
 def run(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:
+    import warnings
+
     args = parser.parse_args(argv)
+
+    def one_line_warning(message: Any, category: Any, *rest: Any, **kw: Any) -> None:
+        text = str(message).splitlines()[0] if str(message) else category.__name__
+        print(f"{parser.prog}: warning: {text}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = one_line_warning   # restored on leaving (in-process callers, tests)
+        return _run(parser, args)
+
+
+def _run(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     try:
         code = int(args._func(args))
         sys.stdout.flush()

@@ -95,6 +95,22 @@ def test_cvodes_overflow_is_one_line_without_casadi_output(capsys, tmp_path, mon
     assert "CasADi" not in capsys.readouterr().err
 
 
+def test_warnings_are_one_line(capsys, monkeypatch):
+    import warnings
+
+    import bvtheory.integrate as integrate
+
+    real = integrate.simulate
+
+    def warns(*a, **k):
+        warnings.warn("cvodes: something CasADi printed\nand a second line", RuntimeWarning, stacklevel=2)
+        return real(*a, **k)
+
+    monkeypatch.setattr(integrate, "simulate", warns)
+    code, _, err = cli(capsys, "simulate", "--no-plot", "--t-final", "1")
+    assert code == 0 and err.strip() == "bvtheory: warning: cvodes: something CasADi printed", err
+
+
 def test_unexpected_exceptions_are_one_line_too(capsys, monkeypatch):
     import bvtheory.integrate as integrate
 
