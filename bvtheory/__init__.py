@@ -84,3 +84,8 @@ __all__ = [
     "model_of", "register_connection", "simulate", "two_sensor", *_LAZY,
     "MLP", "Tabulated",
 ]
+
+# Issue 16: the errors of requests that cannot fit and of a failing integrator.
+from .integrate import IntegrationError, ResourceLimitError  # noqa: E402
+
+__all__ += ["IntegrationError", "ResourceLimitError"]

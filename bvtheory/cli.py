@@ -36,7 +36,7 @@ PROGRESS_DELAY = 1.0
 
 #: API argument names whose command-line option has another name (API name -> option dest), so
 #: an error from the API names the option (the others share their name with the option).
-API_NAMES = {"poses0": "pose", "region_half_width": "region"}
+API_NAMES = {"poses0": "pose", "region_half_width": "region", "n_jobs": "jobs"}
 
 COMMANDS: dict[str, Any] = {}
 _PARSERS: list[Callable[[Any], None]] = []
@@ -196,7 +196,10 @@ def vehicle_from_args(args: argparse.Namespace, also: dict[str, tuple[Any, Any]]
     """The vehicle of the options of :func:`add_vehicle_options`. When ``--connection`` is a
     ``bvlearn`` trial file, the stimulus and the geometry (delta, d) the user did not give come
     from it, and one line on stderr says so; ``also`` names more options to fill the same way
-    (option -> (value in the trial or None, default), e.g. the check's settings)."""
+    (option -> (value in the trial or None, default), e.g. the check's settings). A connection with
+    more kernels than any command can handle in reasonable time is refused here, before simulate,
+    attractor or check start on it."""
+    from .integrate import check_sizes
     from .vehicle import DEFAULT_D, DEFAULT_DELTA, Vehicle
 
     trial = trial_of(args) or {}
@@ -207,6 +210,7 @@ def vehicle_from_args(args: argparse.Namespace, also: dict[str, tuple[Any, Any]]
     say_from_trial(args, taken)
     S = stimulus_from_arg(args.stimulus, args.source)
     F = connection_from_arg(args.connection)
+    check_sizes("--connection", "", kernels=int(F.n_params), fix="use fewer kernels")
     return Vehicle(S, F, delta=args.delta, d=args.d)
 
 
@@ -440,7 +444,20 @@ def _quiet_broken_pipe() -> int:
 
 
 def run(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:
+    import warnings
+
     args = parser.parse_args(argv)
+
+    def one_line_warning(message: Any, category: Any, *rest: Any, **kw: Any) -> None:
+        text = str(message).splitlines()[0] if str(message) else category.__name__
+        print(f"{parser.prog}: warning: {text}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = one_line_warning   # restored on leaving (in-process callers, tests)
+        return _run(parser, args)
+
+
+def _run(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     try:
         code = int(args._func(args))
         sys.stdout.flush()

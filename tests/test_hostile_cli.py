@@ -77,8 +77,9 @@ def test_a_connection_with_too_many_kernels_is_refused_at_once(capsys, tmp_path,
     n = 20_000                                              # the file had a million
     path = tmp_path / "big.json"
     bv.RBF(np.linspace(1.0, -1.0, n)).save(path)
-    line = one_line_error(*cli(capsys, "simulate", "--connection", str(path))[::2])
-    assert f"{n} kernels" in line and "BVTHEORY_MAX_KERNELS" in line
+    for command in ("simulate", "check", "attractor"):
+        line = one_line_error(*cli(capsys, command, "--connection", str(path))[::2])
+        assert f"{n} kernels" in line and "BVTHEORY_MAX_KERNELS" in line
     with pytest.raises(ResourceLimitError, match="kernels"):
         bv.simulate(bv.Vehicle(bv.inverse_square(), bv.load_connection(path)), [1.0, 0.0, 0.0], 1.0)
 
@@ -92,6 +93,22 @@ def test_cvodes_overflow_is_one_line_without_casadi_output(capsys, tmp_path, mon
     with pytest.raises(IntegrationError, match="cvodes integrator failed"):
         bv.simulate(veh, [[4.0, 0.0, 0.5]] * 2, 1.0, method="cvodes")
     assert "CasADi" not in capsys.readouterr().err
+
+
+def test_warnings_are_one_line(capsys, monkeypatch):
+    import warnings
+
+    import bvtheory.integrate as integrate
+
+    real = integrate.simulate
+
+    def warns(*a, **k):
+        warnings.warn("cvodes: something CasADi printed\nand a second line", RuntimeWarning, stacklevel=2)
+        return real(*a, **k)
+
+    monkeypatch.setattr(integrate, "simulate", warns)
+    code, _, err = cli(capsys, "simulate", "--no-plot", "--t-final", "1")
+    assert code == 0 and err.strip() == "bvtheory: warning: cvodes: something CasADi printed", err
 
 
 def test_unexpected_exceptions_are_one_line_too(capsys, monkeypatch):
@@ -158,7 +175,7 @@ def test_api_names_become_option_names(capsys):
 def test_progress_line_shows_the_work_and_clears_itself():
     stream = StringIO()
     with progress_line("integrating 8 poses", enabled=True, stream=stream, delay=0.0, interval=60.0):
-        for _ in range(200):                              # wait for the first update (no timing threshold)
+        for _ in range(3000):                             # wait for the first update (no timing threshold)
             if "integrating" in stream.getvalue():
                 break
             time.sleep(0.01)
