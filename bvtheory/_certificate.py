@@ -1,4 +1,5 @@
-r"""An independent checker of basin certificates (``BasinProof.save``; format in ``docs/proofs.md``).
+r"""An independent checker of basin certificates (``BasinProof.save``; format in ``docs/proofs.md``, this
+checker in ``docs/proofs-continuous.md``).
 
 :func:`verify_certificate` re-verifies, without the prover's code, what a certificate claims:
 

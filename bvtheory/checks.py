@@ -405,7 +405,7 @@ def _basin_by_proof(vehicle: Vehicle, region: float, model: str, resolution: Any
     """(entry, proof, "") where the proof ran, else (None, None, why it does not apply)."""
     if model != "two-sensor":
         return None, None, (f"the proof covers the two-sensor Euler map only; the {model} model is a flow whose "
-                            "basin is sampled (docs/proofs.md)")
+                            "basin is sampled (docs/proofs-continuous.md)")
     try:
         pr = _prove(vehicle, region, resolution)
     except Exception as exc:  # noqa: BLE001 - a proof that cannot run falls back or is undecided
