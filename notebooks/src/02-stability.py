@@ -19,7 +19,10 @@
 # source.
 
 # %%
+import json
 import os
+import tempfile
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -384,3 +387,57 @@ else:
         explore(**setting, ax=ax)
     plt.tight_layout()
     plt.show()
+
+# %% [markdown]
+# ## 5 · Proved basins: a linear and a learned controller
+#
+# Sections 3 and 4 *sample* start poses. `bv.prove_basin` *proves* which start poses of the
+# two-sensor vehicle (the paper's Euler map, $dt = 0.05$) reach the rest circle and which leave:
+# for a radial stimulus the vehicle is exactly a map of $(r, \alpha)$ (distance, heading error),
+# every cell of a grid over $(r, \alpha)$ gets an interval enclosure of its image, a neighbourhood of
+# the rest point is proved trapping and contracting, and the cell graph is labelled **reach**
+# (every orbit enters that neighbourhood), **leave** (every orbit leaves the region) or
+# **unresolved**. The fractions are of the paper's start set (square of half-width 5, headings
+# within 90 degrees of the source direction). The certificate is re-checked below by the
+# independent checker (python-flint ball arithmetic, `bv.verify_certificate`) on a random sample of
+# cells (`bvtheory verify-certificate FILE --all` checks every cell). The learned controller is a
+# valid-by-construction network learned with reward 3 on the inverse-distance stimulus
+# (`docs/results/issue5/noise-sweep.json`, noise-free, trial 0); the linear one is $F = 3 - s$ on the
+# same stimulus. Plane panels: start positions facing the source coloured by their proved label,
+# with simulated trajectories. What the coarse proof leaves unresolved is shown as such: a finer
+# grid (or a better enclosure of the learned network) is what resolves it, never a guess.
+
+# %%
+#: Grids of the proofs (base cells in r and alpha; unresolved cells are refined 2 x 2, then 4 x 4,
+#: unless `refine=()`). Coarse, to keep the notebook fast (seconds of CPU each); `bvtheory
+#: prove-basin --resolution 128` resolves more.
+PROOF_SETTINGS = ({"resolution": 48}, {"resolution": 32, "refine": ()})
+
+sweep = json.loads((Path("..") / "docs" / "results" / "issue5" / "noise-sweep.json").read_text())
+learned = next(t for t in sweep["trials"] if t["sigma"] == 0.0 and t["success"])
+geometry = {"delta": sweep["config"]["delta"], "d": sweep["config"]["d"]}
+controllers = {
+    "linear F = 3 - s": bv.Vehicle(bv.inverse_distance(), bv.linear(s0=3.0), **geometry),
+    f"learned ({learned['family']}, reward {learned['reward']})":
+        bv.Vehicle(bv.get_stimulus(learned["stimulus"]), bv.connection_from_dict(learned["connection"]), **geometry),
+}
+proofs = {name: bv.prove_basin(v, **kw) for (name, v), kw in zip(controllers.items(), PROOF_SETTINGS)}
+fig, axes = plt.subplots(2, 2, figsize=(10.0, 9.0))
+for row, (name, pr) in zip(axes, proofs.items()):
+    pr.plot(axes=row, trajectories=8)
+    row[0].set_title(f"{name}: " + row[0].get_title(), fontsize=9)
+    print(f"{name}: {pr}")
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# The sampled fraction reaching the rest set (`bv.basins`, 400 start poses) must lie within the
+# proved bounds [reach, 1 - leave], and the certificate must pass the independent checker:
+
+# %%
+with tempfile.TemporaryDirectory() as tmp:
+    for name, pr in proofs.items():
+        sampled = bv.basins(pr.vehicle, n=400, seed=0).fractions["attractor"]
+        check = bv.verify_certificate(pr.save(Path(tmp) / "c.json"), sample=60)
+        print(f"{name}: proved reach {pr.reach:.3f} <= sampled {sampled:.3f} <= 1 - leave {1 - pr.leave:.3f}; "
+              f"certificate {'VALID' if check.passed else 'INVALID'} ({sum(check.checked.values())} cells re-checked)")
