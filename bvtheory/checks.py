@@ -71,10 +71,10 @@ SQUARE_GRID = 201
 #: How the basin condition is decided (see the module docstring).
 BASIN_MODES = ("auto", "proof", "sample")
 #: Base grid of the basin proof inside check (cells in r and alpha; the proof refines unresolved
-#: cells once 2 x 2). Chosen to keep a 10-kernel check within a few seconds; see the README.
+#: cells 2 x 2, then 4 x 4). Chosen to keep a 10-kernel check within a few seconds; see the README.
 PROOF_RESOLUTION = 32
 #: Refinement levels of the proof inside check (see :func:`bvtheory.prove_basin`).
-PROOF_REFINE = (2,)
+PROOF_REFINE = (2, 4)
 
 CONDITIONS = ("positivity", "zero_crossing", "monotonicity", "basin")
 _LABELS = {"positivity": "(i)   positivity", "zero_crossing": "(ii)  zero crossing",

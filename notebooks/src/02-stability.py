@@ -411,7 +411,7 @@ else:
 #: Grids of the proofs (base cells in r and alpha; unresolved cells are refined 2 x 2, then 4 x 4,
 #: unless `refine=()`). Coarse, to keep the notebook fast (seconds of CPU each); `bvtheory
 #: prove-basin --resolution 128` resolves more.
-PROOF_SETTINGS = ({"resolution": 48}, {"resolution": 32, "refine": ()})
+PROOF_SETTINGS = ({"resolution": 32}, {"resolution": 32, "refine": ()})
 
 sweep = json.loads((Path("..") / "docs" / "results" / "issue5" / "noise-sweep.json").read_text())
 learned = next(t for t in sweep["trials"] if t["sigma"] == 0.0 and t["success"])
@@ -421,7 +421,8 @@ controllers = {
     f"learned ({learned['family']}, reward {learned['reward']})":
         bv.Vehicle(bv.get_stimulus(learned["stimulus"]), bv.connection_from_dict(learned["connection"]), **geometry),
 }
-proofs = {name: bv.prove_basin(v, **kw) for (name, v), kw in zip(controllers.items(), PROOF_SETTINGS)}
+with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # unbounded interval ends are expected
+    proofs = {name: bv.prove_basin(v, **kw) for (name, v), kw in zip(controllers.items(), PROOF_SETTINGS)}
 fig, axes = plt.subplots(2, 2, figsize=(10.0, 9.0))
 for row, (name, pr) in zip(axes, proofs.items()):
     pr.plot(axes=row, trajectories=8)
