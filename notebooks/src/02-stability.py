@@ -22,6 +22,7 @@
 import json
 import os
 import tempfile
+import warnings
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -421,7 +422,8 @@ controllers = {
     f"learned ({learned['family']}, reward {learned['reward']})":
         bv.Vehicle(bv.get_stimulus(learned["stimulus"]), bv.connection_from_dict(learned["connection"]), **geometry),
 }
-with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # unbounded interval ends are expected
+with warnings.catch_warnings():  # the interval backend's unbounded ends (overflow to inf) are expected
+    warnings.simplefilter("ignore", RuntimeWarning)
     proofs = {name: bv.prove_basin(v, **kw) for (name, v), kw in zip(controllers.items(), PROOF_SETTINGS)}
 fig, axes = plt.subplots(2, 2, figsize=(10.0, 9.0))
 for row, (name, pr) in zip(axes, proofs.items()):
