@@ -306,7 +306,22 @@ class Program:
         for i, s in enumerate(self.inputs):
             self._slot[s] = i
         self._n = len(self.inputs)
+        self._tables: dict[tuple, Table] = {}
         self.outputs = [self._emit(e) for e in self.exprs]
+
+    def _table(self, op: tuple, vals: list) -> Table:
+        cls, pslots, syms = op[1], op[3], op[4]
+        values = []
+        for ps in pslots:
+            lo, hi = vals[ps]
+            v = float(np.asarray(lo).flat[0])
+            if not (np.all(lo == v) and np.all(hi == v)):
+                raise ValueError(f"the parameters of {cls.__name__} must be the same point for every box")
+            values.append(v)
+        key = (cls, tuple(values))
+        if key not in self._tables:
+            self._tables[key] = Table(cls, syms, values)
+        return self._tables[key]
 
     @property
     def n_ops(self) -> int:
@@ -382,6 +397,13 @@ class Program:
             h = sp.Dummy("hull", real=True)
             self._slot[h] = hull
             slot = self._emit(e.enclosure_expr(h))
+        elif getattr(e, "derivative_expr", None) is not None:  # a tabulated univariate g^(k)(s)
+            var = e.g.variables[0]
+            syms = tuple(sorted(e.g.expr.free_symbols - {var}, key=str))
+            missing = [p for p in syms if p not in self._slot or self._slot[p] >= len(self.inputs)]
+            if missing:
+                raise ValueError(f"the parameters {missing} of {e.func.__name__} must be program inputs")
+            slot = self._new(("table", e.func, self._emit(e.args[0]), tuple(self._slot[p] for p in syms), syms))
         elif isinstance(e, sp.atan2):
             slot = self._new(("atan2", self._emit(e.args[0]), self._emit(e.args[1])))
         elif type(e) in _UNARY:
@@ -422,6 +444,8 @@ class Program:
                 v = ipow(vals[op[2]], op[1])
             elif kind == "fpow":
                 v = fpow(vals[op[2]], op[1])
+            elif kind == "table":
+                v = self._table(op, vals)(vals[op[2]])
             elif kind == "hull":
                 a, b = vals[op[1]], vals[op[2]]
                 v = (np.minimum(a[0], b[0]), np.maximum(a[1], b[1]))
@@ -439,6 +463,65 @@ _UNARY: dict[type, str] = {sp.exp: "exp", sp.log: "log", sp.sin: "sin", sp.cos: 
                            sp.erf: "erf", sp.Abs: "abs"}
 _FUNCS: dict[str, Callable[[Pair], Pair]] = {"exp": exp, "log": log, "sin": sin, "cos": cos, "tanh": tanh,
                                             "erf": erf, "abs": abs_, "sqrt": sqrt, "recip": recip}
+
+
+#: Sub-intervals of a univariate enclosure table.
+TABLE_SIZE = 4096
+
+
+class Table:
+    """Enclosures of a univariate g^(k) (a :class:`bvtheory._reduced.Univariate` node) on a fine
+    partition of its range: for an argument interval, the hull of the enclosures of the pieces it
+    meets (a sparse table answers the range min/max in two lookups). Each piece is enclosed by the
+    natural interval extension of g^(k)'s expression on that piece, so the table is as sound as the
+    backend; arguments reaching outside the range are evaluated by that extension directly."""
+
+    def __init__(self, cls: Any, syms: Sequence[sp.Symbol], values: Sequence[float], n: int = TABLE_SIZE):
+        h = sp.Dummy("s", real=True)
+        self.expr = cls.derivative_expr(h)
+        self.prog = Program((h, *syms), [self.expr])
+        self.values = [float(v) for v in values]
+        a, b = cls.table_range
+        self.edges = np.linspace(a, b, n + 1)
+        self.n = n
+        self.h = (b - a) / n
+        consts = [np.full(n, v) for v in self.values]
+        (out,), _ = self.prog([self.edges[:-1], *consts], [self.edges[1:], *consts])
+        self.levels_lo = [out[0]]
+        self.levels_hi = [out[1]]
+        k = 1
+        while 2 * k <= n:
+            lo_p, hi_p = self.levels_lo[-1], self.levels_hi[-1]
+            lo_n, hi_n = lo_p.copy(), hi_p.copy()
+            lo_n[:-k] = np.minimum(lo_p[:-k], lo_p[k:])
+            hi_n[:-k] = np.maximum(hi_p[:-k], hi_p[k:])
+            self.levels_lo.append(lo_n)
+            self.levels_hi.append(hi_n)
+            k *= 2
+        self.mlo = np.stack(self.levels_lo)
+        self.mhi = np.stack(self.levels_hi)
+
+    def __call__(self, a: Pair) -> Pair:
+        alo, ahi = np.asarray(a[0], float), np.asarray(a[1], float)
+        with np.errstate(invalid="ignore"):
+            inside = (alo >= self.edges[0]) & (ahi <= self.edges[-1])
+        x0 = np.where(inside, alo, self.edges[0])
+        x1 = np.where(inside, ahi, self.edges[0])
+        # one piece of slack on each side absorbs the rounding of the index arithmetic
+        i0 = np.clip(np.floor((x0 - self.edges[0]) / self.h).astype(np.int64) - 1, 0, self.n - 1)
+        i1 = np.clip(np.floor((x1 - self.edges[0]) / self.h).astype(np.int64) + 1, 0, self.n - 1)
+        length = i1 - i0 + 1
+        k = np.floor(np.log2(length)).astype(np.int64)
+        j = i1 - (1 << k) + 1
+        lo = np.minimum(self.mlo[k, i0], self.mlo[k, j])
+        hi = np.maximum(self.mhi[k, i0], self.mhi[k, j])
+        if not np.all(inside):
+            out = np.flatnonzero(~inside)
+            consts = [np.full(out.size, v) for v in self.values]
+            (f,), _ = self.prog([alo.ravel()[out], *consts], [ahi.ravel()[out], *consts])
+            lo, hi = lo.copy(), hi.copy()
+            lo.ravel()[out], hi.ravel()[out] = f
+        return lo, hi
 
 
 def compile(exprs: Sequence[sp.Expr], inputs: Sequence[sp.Symbol]) -> Program:  # noqa: A001

@@ -54,6 +54,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -62,6 +63,9 @@ from .expressions import numpy_modules
 from .model import DELTA, STATE, Model, _stimulus_and_connection, model_of, sensor_positions
 from .model import D as D_SYM
 from .vehicle import Vehicle
+
+#: Relative margin of the connection's enclosure table beyond [0, S(source)].
+TABLE_MARGIN = 0.25
 
 R = sp.Symbol("r", nonnegative=True)
 ALPHA = sp.Symbol("alpha", real=True)
@@ -86,18 +90,57 @@ class DividedDifference(sp.Function):
             raise NotImplementedError("second derivatives of a divided difference are not needed")
         return self.partials[argindex - 1](*self.args)
 
+    #: optional Univariate class of g' (then g[a, b] encloses as dg(hull), partials as dg'(hull)/2)
+    dg: Any = None
+
     def enclosure_expr(self, h: sp.Symbol) -> sp.Expr:
         """The expression in the hull variable h whose interval value encloses this node."""
+        if self.dg is not None:
+            return self.dg(h) if self.order == 0 else self.dg.derivative_class(h) / 2
         x = self.g.variables[0]
         k = 1 if self.order == 0 else 2
         e = sp.diff(self.g.expr, x, k).xreplace({x: h})
         return e if self.order == 0 else e / 2
 
 
-def divided_difference(name: str, g: sp.Lambda) -> type:
+class Univariate(sp.Function):
+    """g(s) of a one-variable function g kept as one node (not inlined), for the interval
+    backend: it encloses g, g' and g'' over an argument interval from a table of enclosures on a
+    fine partition of a range (see :class:`bvtheory._ivnp.Table`), instead of evaluating g's
+    expression (a 10-kernel RBF is 10 terms whose interval sum overestimates). Subclasses made by
+    :func:`univariate` carry ``g`` and ``order`` (0, 1, 2: g, g', g'')."""
+
+    nargs = 1
+    g: sp.Lambda
+    order: int = 0
+    derivative_class: Any = None
+    table_range: tuple[float, float] = (0.0, 1.0)
+
+    def fdiff(self, argindex: int = 1) -> sp.Expr:
+        if self.derivative_class is None:
+            raise NotImplementedError("third derivatives of a tabulated function are not needed")
+        return self.derivative_class(*self.args)
+
+    @classmethod
+    def derivative_expr(cls, h: sp.Symbol) -> sp.Expr:
+        """g^(order) as an expression in h."""
+        x = cls.g.variables[0]
+        return sp.diff(cls.g.expr, x, cls.order).xreplace({x: h})
+
+
+def univariate(name: str, g: sp.Lambda, table_range: tuple[float, float]) -> Any:
+    """The :class:`Univariate` classes of g, g', g'' (each differentiates to the next)."""
+    cls: Any = None
+    for order in (2, 1, 0):
+        cls = type(f"{name}{chr(39) * order}", (Univariate,),
+                   {"g": g, "order": order, "derivative_class": cls, "table_range": table_range})
+    return cls
+
+
+def divided_difference(name: str, g: sp.Lambda, dg: Any = None) -> type:
     """The :class:`DividedDifference` class of ``g`` (with its two partial-derivative classes)."""
-    parts = tuple(type(f"{name}_d{i}", (DividedDifference,), {"g": g, "order": i}) for i in (1, 2))
-    return type(name, (DividedDifference,), {"g": g, "order": 0, "partials": parts})
+    parts = tuple(type(f"{name}_d{i}", (DividedDifference,), {"g": g, "order": i, "dg": dg}) for i in (1, 2))
+    return type(name, (DividedDifference,), {"g": g, "order": 0, "partials": parts, "dg": dg})
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,7 +264,12 @@ def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr,
     ql = ((xl[0] - xs) ** 2 + (xl[1] - ys) ** 2).xreplace(pose)
     sr, sl = P(qr), P(ql)
     DP = divided_difference("DD_S", P)
-    DF = divided_difference("DD_F", F)
+    # F, F', F'' tabulated on [0, S(source)] with a margin (arguments outside fall back to F's
+    # expression); F[s_r, s_l] enclosed by F'(hull), its partials by F''(hull)/2
+    peak = vehicle.stimulus.peak
+    Fu = univariate("F", F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+    DF = divided_difference("DD_F", F, Fu.derivative_class)
+    F = Fu
     diff_q = sp.expand(qr - ql)
     if diff_q.has(R**2) or not diff_q.has(DELTA):  # pragma: no cover (the expansion cancels r^2)
         raise AssertionError(f"q_r - q_l did not simplify: {diff_q}")

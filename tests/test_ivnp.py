@@ -111,6 +111,12 @@ def test_vehicle_map_and_jacobian_enclose_random_points(kind):
     assert bad == 0
 
 
+#: Rounding of the float reference orbit: after 40 steps it may sit a few 1e-15 off the exact
+#: orbit, and enclosures near the rest point contract to widths of 1e-15 (measured: misses of
+#: 8e-16 at alpha ~ 1e-10 with enclosure widths 2e-15 before this slack).
+FLOAT_SLACK = 1e-12
+
+
 def _tiny_box_misses(veh, dt_float, n=2000, steps=40, seed=0):
     """Tiny boxes (width 1e-7) through ``steps`` interval steps of dt = 0.05; count the boxes
     whose float orbit (with ``dt_float``) leaves the enclosure at some step."""
@@ -128,7 +134,10 @@ def _tiny_box_misses(veh, dt_float, n=2000, steps=40, seed=0):
         z = f(z, pf)
         zk = z[act]
         za = zk[:, 1] + 2 * math.pi * np.round((0.5 * (elo[:, 1] + ehi[:, 1]) - zk[:, 1]) / (2 * math.pi))
-        out = (zk[:, 0] < elo[:, 0]) | (zk[:, 0] > ehi[:, 0]) | (za < elo[:, 1]) | (za > ehi[:, 1])
+        # the float orbit is itself rounded (about 1e-16 per step): a miss is a point more than
+        # FLOAT_SLACK outside (the broken map below misses by about 1e-4 per step)
+        t = FLOAT_SLACK
+        out = (zk[:, 0] < elo[:, 0] - t) | (zk[:, 0] > ehi[:, 0] + t) | (za < elo[:, 1] - t) | (za > ehi[:, 1] + t)
         miss[act[out]] = True
     assert len(record) == steps
     return int(miss.sum())
@@ -147,3 +156,37 @@ def test_tiny_boxes_catch_a_broken_map():
 
 def test_tiny_boxes_hold_for_the_true_map_fast():
     assert _tiny_box_misses(_veh("linear"), 0.05, n=300, steps=15) == 0
+
+
+@pytest.mark.slow
+def test_tiny_boxes_against_an_exact_reference_orbit():
+    """No slack: the reference orbit of each box centre is computed with 50 significant digits."""
+    import mpmath
+
+    veh = _veh("rbf")
+    f = reduced_map(veh)
+    p = map_params(veh, 0.05)
+    imap = _IntervalMap(f, p)
+    fm = sp.lambdify((*f.state, *f.params), list(f.exprs), "mpmath")
+    rng = np.random.default_rng(11)
+    n = 60
+    lo = np.column_stack([rng.uniform(0.5, 7.0, n), rng.uniform(-math.pi, math.pi, n)])
+    lo[:20, 0] = rng.uniform(1.6, 1.9, 20)  # near the rest circle, where enclosures get thinnest
+    lo[:20, 1] = rng.uniform(-0.05, 0.05, 20)
+    hi = lo + 1e-7
+    record: list = []
+    _push_batch(imap, lo, hi, k_max=40, r_max=1e9, target=None, max_growth=1e12, record=record)
+    with mpmath.workdps(50):
+        z = [[mpmath.mpf(float(a)) / 2 + mpmath.mpf(float(b)) / 2 for a, b in zip(lo[i], hi[i])] for i in range(n)]
+        pm = [mpmath.mpf(float(v)) for v in p]
+        bad = 0
+        for act, elo, ehi in record:
+            z = [list(fm(*zi, *pm)) for zi in z]
+            for row, c in enumerate(act):
+                r, a = z[c]
+                mid = (elo[row, 1] + ehi[row, 1]) / 2
+                a = a + 2 * mpmath.pi * mpmath.nint((mid - a) / (2 * mpmath.pi))
+                ok = (mpmath.mpf(float(elo[row, 0])) <= r <= mpmath.mpf(float(ehi[row, 0]))
+                      and mpmath.mpf(float(elo[row, 1])) <= a <= mpmath.mpf(float(ehi[row, 1])))
+                bad += not ok
+    assert len(record) == 40 and bad == 0
