@@ -392,6 +392,8 @@ class Program:
                 if lo != hi:
                     raise ValueError(f"exponent {ex} is not a float: the interval backend needs exact exponents")
                 slot = self._new(("fpow", lo, self._emit(base)))
+        elif getattr(e, "interval_expr", None) is not None:  # a node with its own interval expression
+            slot = self._emit(e.interval_expr())
         elif getattr(e, "enclosure_expr", None) is not None:  # a divided difference g[a, b]
             hull = self._new(("hull", self._emit(e.args[0]), self._emit(e.args[1])))
             h = sp.Dummy("hull", real=True)

@@ -103,6 +103,36 @@ class DividedDifference(sp.Function):
         return e if self.order == 0 else e / 2
 
 
+class PolarRadius(sp.Function):
+    """hypot(X, Y), for the interval form: its partial derivatives are cos and sin of the polar
+    angle (instead of X / hypot, Y / hypot, whose interval quotients overestimate badly where X
+    varies over a box: the enclosure of d r'/d r was [0.78, 1.14] where it is 0.943)."""
+
+    nargs = 2
+
+    def fdiff(self, argindex: int = 1) -> sp.Expr:
+        phi = PolarAngle(*self.args)
+        return sp.cos(phi) if argindex == 1 else sp.sin(phi)
+
+    def interval_expr(self) -> sp.Expr:
+        X, Y = self.args
+        return sp.sqrt(X**2 + Y**2)
+
+
+class PolarAngle(sp.Function):
+    """atan2(Y, X) of the arguments (X, Y), with derivatives (-sin, cos)(angle) / radius."""
+
+    nargs = 2
+
+    def fdiff(self, argindex: int = 1) -> sp.Expr:
+        phi, rho = PolarAngle(*self.args), PolarRadius(*self.args)
+        return -sp.sin(phi) / rho if argindex == 1 else sp.cos(phi) / rho
+
+    def interval_expr(self) -> sp.Expr:
+        X, Y = self.args
+        return sp.atan2(Y, X)
+
+
 class Univariate(sp.Function):
     """g(s) of a one-variable function g kept as one node (not inlined), for the interval
     backend: it encloses g, g' and g'' over an argument interval from a table of enclosures on a
@@ -233,11 +263,14 @@ def _key(kind: str, vehicle: Vehicle) -> tuple:
     return (kind, sp.srepr(vehicle.stimulus.expr), vehicle.connection.structure_key)
 
 
-def _to_reduced_step(step: sp.Matrix, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
-    """(r', alpha') of one Euler step from the pose (xs + r, ys, alpha + pi)."""
+def _to_reduced_step(step: sp.Matrix, xs: sp.Expr, ys: sp.Expr, polar: bool = False) -> tuple[sp.Expr, sp.Expr]:
+    """(r', alpha') of one Euler step from the pose (xs + r, ys, alpha + pi); ``polar``: with the
+    :class:`PolarRadius` / :class:`PolarAngle` nodes of the interval form."""
     X, Y, TH = STATE
     nxt = step.xreplace({X: xs + R, Y: ys, TH: ALPHA + sp.pi})
     dx, dy = nxt[0] - xs, nxt[1] - ys
+    if polar:
+        return PolarRadius(dx, dy), nxt[2] - sp.pi - PolarAngle(dx, dy)
     return sp.sqrt(dx**2 + dy**2), nxt[2] - sp.pi - sp.atan2(dy, dx)
 
 
@@ -278,7 +311,7 @@ def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr,
     # v and w are already in (r, alpha); the model's rhs supplies (v cos theta, v sin theta, w)
     m = Model("two-sensor-dd", v, w, model.params)
     step = sp.Matrix(STATE) + DT * m.rhs
-    return _to_reduced_step(step, xs, ys)
+    return _to_reduced_step(step, xs, ys, polar=True)
 
 
 def reduced_map(vehicle: Vehicle) -> StepMap:
