@@ -429,4 +429,25 @@ class SharedConnectionVecEnv(gymnasium.vector.VectorEnv):
         self.closed = True
 
 
+def connection_returns(connection: Callable[[np.ndarray], Any], venv: SharedConnectionVecEnv,
+                       poses: np.ndarray) -> np.ndarray:
+    """Each vehicle's undiscounted episode return (m,) when every agent of ``venv`` is driven by
+    ``connection`` (any F(s): a ``bv`` connection, an exported MLP, a policy's mean) from ``poses``
+    (m, 3): the same number for every learner, whatever it was trained with.
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> venv = SharedConnectionVecEnv(2, "inverse-square", 1, max_steps=3)
+    >>> connection_returns(bv.linear(s0=3.5), venv, np.array([[3.0, 0.0, 3.1], [0.0, 3.0, -1.6]])).shape
+    (2,)
+    """
+    obs, _ = venv.reset(options={"poses": poses})
+    total = np.zeros(venv.n_vehicles)
+    for _ in range(venv.max_steps):
+        obs, r, _, _, _ = venv.step(np.asarray(connection(obs), float).reshape(venv.num_envs, 1))
+        total += r[::2]
+    return total
+
+
 register_envs()

@@ -291,3 +291,17 @@ def test_bad_actions_and_options_rejected():
         venv.step(np.ones((2, 1)))
     with pytest.raises(ValueError, match="`n_vehicles`"):
         SharedConnectionVecEnv(0)
+
+
+def test_connection_returns_are_the_learners_return():
+    """Mean over vehicles of connection_returns = learn.returns' sampled return of the same F and poses."""
+    from learn.gym_env import connection_returns
+
+    S = bv.inverse_distance()
+    F = bv.RBF(np.array([1.0, 1.1, 0.7, 0.4, 0.1]), s_max=4.0)
+    n, m = 30, 3
+    poses = sample_start_poses(np.random.default_rng(2), m)
+    venv = SharedConnectionVecEnv(m, S, 2, max_steps=n)
+    R = return_function(S, F, 2, t_final=n * DT, dt=DT, n_poses=m, n_weights=1)
+    ref = float(np.asarray(R(F.params[:, None], poses.T, 0.2, 0.05)).ravel()[0])
+    assert connection_returns(F, venv, poses).mean() == pytest.approx(ref, rel=1e-12)
