@@ -28,7 +28,8 @@ def _entries_arg(p: argparse.ArgumentParser, default: str) -> None:
 
 
 @command("compare", "run each learner (paper FD, exact gradient, monotone family with each gradient, CMA-ES, "
-         "random search) on the grid with the same budget, seeds and check; write compare.json and compare.md",
+         "random search, and PPO with the [rl] extra: minutes per trial) on the grid with the same budget, seeds "
+         "and check; write compare.json and compare.md",
          "bvlearn compare --out runs/compare --jobs 2   # or: --entry paper-fd --entry cma --trials 3")
 def cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare
