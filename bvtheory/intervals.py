@@ -397,6 +397,9 @@ class Proof:
         Interval evaluations made (boxes examined).
     reason : str
         One plain sentence: what was shown.
+    zero : dict
+        :func:`prove_sign_to_zero` only: the exact zero ("zero", "zero_float"), its "order" m, the
+        Taylor interval and the bounds proved (also in :attr:`certificate`).
     """
 
     claim: str
@@ -412,6 +415,8 @@ class Proof:
     undecided: tuple[tuple[float, float], ...]
     n_evaluations: int
     reason: str
+    #: prove_sign_to_zero: the exact zero c, its order m and the Taylor step (else empty)
+    zero: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def certificate(self) -> dict:
@@ -420,7 +425,7 @@ class Proof:
         out = {"method": "mpmath.iv natural extension intersected with the mean-value form, bisection",
                "n_boxes": len(self.boxes), "narrowest_box": min(widths) if widths else None,
                "margin": self.margin, "boxes": [list(b) for b in self.boxes]}
-        zero = getattr(self, "_zero", None)
+        zero = self.zero
         if zero:  # prove_sign_to_zero: the exact zero and the Taylor step
             out["method"] = str(out["method"]) + "; up to an exact zero c of order m by Taylor with g^(m) of " \
                 "one sign next to c"
@@ -794,11 +799,10 @@ def _combined(claim: str, lo: float, hi: float, sign: int, derivative: int, prov
     # the bound proved below c - eps (g tends to 0 at c, so there is no positive bound on all of [lo, c))
     margin = below[0].margin if proved and below else None
     cex = failed or (parts[0] if not parts[0].proved else None)
+    zero = {"zero": str(c), "zero_float": float(c), "order": m, "taylor_interval": [a, parts[0].hi],
+            "taylor_derivative": derivative + m, "taylor_margin": parts[0].margin,
+            "margin_below": below[0].margin if below else None}
     proof = Proof(claim, lo, hi, sign, derivative, proved, margin,
                   None if cex is None else cex.counterexample, None if cex is None else cex.counterexample_value,
-                  boxes, () if cex is None else cex.undecided, sum(p.n_evaluations for p in parts), reason)
-    object.__setattr__(proof, "_zero", {"zero": str(c), "zero_float": float(c), "order": m, "taylor_interval":
-                                        [a, parts[0].hi], "taylor_derivative": derivative + m,
-                                        "taylor_margin": parts[0].margin,
-                                        "margin_below": below[0].margin if below else None})
+                  boxes, () if cex is None else cex.undecided, sum(p.n_evaluations for p in parts), reason, zero)
     return proof
