@@ -36,6 +36,15 @@ cos, tan, erf (mpmath ``iv``), the monotone tanh, sinh, atan, asin, acos and the
 long as mpmath's functions are accurate to 2^-100 at 113 bits, which they are by design) and
 Abs. Anything else (atan2, Piecewise) is refused with a ValueError.
 
+**For developers: the interval backend.** A connection whose expression this prover cannot
+bound (a table: a Piecewise; a network: one opaque function node) bounds itself by overriding
+:meth:`bvtheory.Connection.enclose` ``(a, b, derivative) -> (lo, hi, s_lo, s_hi)``: sound bounds
+of F or F' on [a, b] and, if known, where they are attained (tried as counterexamples before
+splitting). :func:`prove_sign` then runs the same screen, bisection, counterexample check and
+certificate on those bounds; :class:`bvtheory.Tabulated` (exact piece extrema) and
+:class:`bvtheory.MLP` (interval bound propagation) implement it, and nothing else is needed for
+conditions (i) and (iii) of :func:`bvtheory.check`.
+
 Examples
 --------
 >>> import bvtheory as bv
@@ -415,6 +424,7 @@ class Proof:
     undecided: tuple[tuple[float, float], ...]
     n_evaluations: int
     reason: str
+    method: str = "mpmath.iv natural extension intersected with the mean-value form, bisection"
     #: prove_sign_to_zero: the exact zero c, its order m and the Taylor step (else empty)
     zero: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -422,7 +432,7 @@ class Proof:
     def certificate(self) -> dict:
         """Compact summary of the cover: number of boxes, narrowest box, margin, the boxes."""
         widths = [b - a for a, b, _ in self.boxes]
-        out = {"method": "mpmath.iv natural extension intersected with the mean-value form, bisection",
+        out = {"method": self.method,
                "n_boxes": len(self.boxes), "narrowest_box": min(widths) if widths else None,
                "margin": self.margin, "boxes": [list(b) for b in self.boxes]}
         zero = self.zero
@@ -449,6 +459,37 @@ class Proof:
                                 "boxes": [[a, b, fin(v)] for a, b, v in self.boxes]}}
 
 
+
+
+def has_backend(connection: Any) -> bool:
+    """True when ``connection`` bounds itself (:meth:`bvtheory.Connection.enclose`: a table, a
+    network) instead of the prover bounding its sympy expression."""
+    return isinstance(connection, Connection) and type(connection).enclose is not Connection.enclose
+
+
+class _Backend:
+    """A connection's own enclosure (:meth:`bvtheory.Connection.enclose`) in the tape's calling
+    convention: ``backend(X) -> [g(X)]`` for an mpmath interval X, and :meth:`witness`."""
+
+    def __init__(self, connection: Connection, derivative: int):
+        self.connection, self.derivative = connection, derivative
+        self._last: tuple[float | None, float | None] = (None, None)
+        self.method = str(getattr(connection, "enclosure_method", type(connection).__name__ + ".enclose")) \
+            + ", bisection"
+
+    def __call__(self, x: Any) -> list[Any]:
+        a, b = float(x.a), float(x.b)
+        out = self.connection.enclose(a, b, self.derivative)
+        assert out is not None
+        lo, hi, s_lo, s_hi = out
+        if not (lo <= hi):  # NaN bounds: g is not a real number somewhere on the box
+            raise ValueError("the enclosure is not a real interval")
+        self._last = (s_lo, s_hi)
+        return [iv.mpf([lo, hi])]
+
+    def witness(self, sign: int) -> float | None:
+        """Where the last enclosure's bound on the wrong side of the claim is attained, if known."""
+        return self._last[0] if sign > 0 else self._last[1]
 
 
 def _expr_of(connection: Any) -> sp.Expr:
@@ -498,7 +539,8 @@ def prove_sign(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: 
     >>> prove_sign(bv.linear(s0=3.0), 0.0, 4.0, sign=-1, derivative=1).margin
     -1.0
     """
-    _expr_of(connection)  # TypeError for anything but a connection or an expression in s
+    if not has_backend(connection):
+        _expr_of(connection)  # TypeError for anything but a connection or an expression in s
     lo, hi = _number("lo", lo), _number("hi", hi)
     if lo > hi:
         raise ValueError(f"`lo` must be <= `hi`, got lo = {lo}, hi = {hi}")
@@ -513,7 +555,7 @@ def _prove(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: int,
            max_boxes: int) -> Proof:
     """:func:`prove_sign` for any derivative order 0 ... :data:`MAX_DERIVATIVE` (the Taylor step of
     :func:`prove_sign_to_zero` needs the m-th)."""
-    expr = _expr_of(connection)
+    expr = None if has_backend(connection) else _expr_of(connection)
     if not 0 <= derivative <= MAX_DERIVATIVE:
         raise ValueError(f"`derivative` must be in [0, {MAX_DERIVATIVE}], got {derivative!r}")
     tol = _number("tol", tol)
@@ -521,6 +563,15 @@ def _prove(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: int,
         raise ValueError(f"`tol` must be > 0, got {tol}")
     if isinstance(max_boxes, bool) or not isinstance(max_boxes, (int, np.integer)) or max_boxes < 1:
         raise ValueError(f"`max_boxes` must be an integer >= 1, got {max_boxes!r}")
+    if has_backend(connection):
+        assert isinstance(connection, Connection)
+        backend = _Backend(connection, derivative)
+        claim = f"{_NAMES[derivative]} {_SIGNS[sign]} 0 for s in [{lo:.10g}, {hi:.10g}]"
+        g_backend = connection if derivative == 0 else connection.derivative
+        with _iv_precision():
+            return _Prover(backend, backend, g_backend, lo, hi, sign, derivative, tol, int(max_boxes), claim,
+                           backend=backend).run()
+    assert expr is not None
     both, tape_g = _tapes(expr, derivative)
     # the screen uses the connection's own compiled F / F' (already built by most callers)
     g_float = (connection if derivative == 0 else connection.derivative) \
@@ -543,9 +594,10 @@ def _prove(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: int,
 
 
 class _Prover:
-    def __init__(self, both: _Tape, tape_g: _Tape, g_float: Callable[[np.ndarray], np.ndarray],
-                 lo: float, hi: float, sign: int, derivative: int, tol: float, max_boxes: int, claim: str):
-        self.both, self.tape_g, self.g_float = both, tape_g, g_float
+    def __init__(self, both: Any, tape_g: Any, g_float: Callable[[np.ndarray], np.ndarray],
+                 lo: float, hi: float, sign: int, derivative: int, tol: float, max_boxes: int, claim: str,
+                 backend: _Backend | None = None):
+        self.both, self.tape_g, self.g_float, self.backend = both, tape_g, g_float, backend
         self.lo, self.hi, self.sign, self.derivative = lo, hi, sign, derivative
         self.tol, self.max_boxes, self.claim = tol, max_boxes, claim
         self.n_eval = 0
@@ -595,8 +647,9 @@ class _Prover:
         cv = None if cex_v is None else (float(cex_v.a), float(cex_v.b))
         if cex is not None and cex_v is None:
             cv = (math.nan, math.nan)
+        kw = {} if self.backend is None else {"method": self.backend.method}
         return Proof(self.claim, self.lo, self.hi, self.sign, self.derivative, proved, margin, cex, cv,
-                     tuple(sorted(boxes)), tuple(sorted(undecided)), self.n_eval, reason)
+                     tuple(sorted(boxes)), tuple(sorted(undecided)), self.n_eval, reason, **kw)
 
     def _counterexample(self, s: float, v: Any, boxes: list) -> Proof:
         what = _NAMES[self.derivative].replace("(s)", f"({s:.10g})")
@@ -641,6 +694,11 @@ class _Prover:
             m = 0.5 * (a + b)
             if self._violates(gm):
                 return self._counterexample(m, gm, boxes)
+            w = None if self.backend is None else self.backend.witness(self.sign)
+            if w is not None and a <= w <= b:  # the backend knows where its worst value is
+                v = self._at(w)
+                if self._violates(v):
+                    return self._counterexample(w, v, boxes)
             if b - a <= self.tol or not (a < m < b):
                 for t in np.linspace(a, b, LEAF_POINTS):
                     v = self._at(float(t))
@@ -685,6 +743,8 @@ def exact_zero(connection: Connection | sp.Expr, s0: float, *, derivative: int =
     >>> exact_zero(bv.Connection.from_expr("(3 - s)**3"), 3.0000000000000004)
     (3, 3)
     """
+    if has_backend(connection):  # a table or a network: no sympy expression to decide a zero on
+        return None
     raw = _diff(_expr_of(connection), int(derivative))
     expr = _exact(raw)
     tol = ZERO_RTOL * max(1.0, abs(float(s0)))
@@ -804,5 +864,6 @@ def _combined(claim: str, lo: float, hi: float, sign: int, derivative: int, prov
             "margin_below": below[0].margin if below else None}
     proof = Proof(claim, lo, hi, sign, derivative, proved, margin,
                   None if cex is None else cex.counterexample, None if cex is None else cex.counterexample_value,
-                  boxes, () if cex is None else cex.undecided, sum(p.n_evaluations for p in parts), reason, zero)
+                  boxes, () if cex is None else cex.undecided, sum(p.n_evaluations for p in parts), reason,
+                  zero=zero)
     return proof

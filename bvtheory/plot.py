@@ -10,6 +10,22 @@ from typing import Any
 
 import numpy as np
 
+#: Up to this many trajectories drawn in their own colours get one legend entry each (their start);
+#: more get one entry for all.
+MAX_LEGEND_TRAJECTORIES = 10
+
+
+def legend_below(ax: Any, **kwargs: Any) -> Any:
+    """The legend under the axes (outside the data, also in a row of panels), or none when the axes
+    have no labelled artists."""
+    handles, labels = ax.get_legend_handles_labels()
+    if not handles:
+        return None
+    kw = {"loc": "upper center", "bbox_to_anchor": (0.5, -0.13), "fontsize": 7, "ncol": 2,
+          "frameon": False}
+    kw.update(kwargs)
+    return ax.legend(**kw)
+
 
 def _axes(ax: Any = None, figsize: tuple[float, float] = (5.0, 5.0)) -> Any:
     import matplotlib
@@ -58,10 +74,23 @@ def trajectories(traj: Any, ax: Any = None, *, sources: Sequence[tuple[float, fl
         xx, yy = np.meshgrid(gx, gy)
         cs = ax.contour(xx, yy, veh.stimulus(xx, yy), levels=8, colors="0.8", linewidths=0.6)
         ax.clabel(cs, fontsize=6, fmt="%.2g")
+    n = len(poses)
+    own_colours = color is None and n > 1
     for i, p in enumerate(poses):
-        ax.plot(p[:, 0], p[:, 1], color=color, lw=1.0, label=label if i == 0 else None)
+        if not own_colours:
+            lab = label if i == 0 else None
+        elif n <= MAX_LEGEND_TRAJECTORIES:
+            x0, y0, th0 = (0.0 if abs(v) < 5e-3 else v for v in p[0])   # no "-0.00", no 2e-16
+            lab = f"from ({x0:.2f}, {y0:.2f}), theta0 = {th0:.2f}"
+        else:
+            lab = None
+        ax.plot(p[:, 0], p[:, 1], color=color, lw=1.0, label=lab)
         if start_marker:
             ax.plot(p[0, 0], p[0, 1], "o", color=ax.lines[-1].get_color(), ms=3)
+    if own_colours and n > MAX_LEGEND_TRAJECTORIES:
+        ax.plot([], [], color="0.4", lw=1.0, label=f"{label or 'trajectories'} ({n}, one colour each)")
+    if start_marker and "start positions" not in ax.get_legend_handles_labels()[1]:
+        ax.plot([], [], "o", color="0.4", ms=3, linestyle="none", label="start positions")
     if sources is None and veh is not None:
         sources = veh.stimulus.sources
     if sources:
@@ -70,7 +99,38 @@ def trajectories(traj: Any, ax: Any = None, *, sources: Sequence[tuple[float, fl
     ax.set_ylabel("y (stimulus length units)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(f"{traj.model} model, {traj.method}, dt = {traj.dt:g}")
-    ax.legend(loc="best", fontsize=8)
+    legend_below(ax)
+    return ax
+
+
+def simulate_figure(traj: Any, stimulus: str, connection: str, *, model: str = "two-sensor",
+                    ax: Any = None) -> Any:
+    """The figure of ``bvtheory simulate``: the trajectories (own colours, start positions), the rest
+    set {S = s0} with its headings (when the vehicle has one), the source, and a title naming the
+    stimulus, F and the integrator.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        With its vehicle.
+    stimulus, connection : str
+        How the stimulus and F were given (command-line text), for the title.
+    """
+    ax = trajectories(traj, ax)
+    att = None
+    if traj.vehicle is not None:
+        from .attractor import attractor as find_attractor
+
+        try:
+            att = find_attractor(traj.vehicle, model)
+        except (ValueError, ArithmeticError):   # no rest set to draw; the trajectories still are
+            att = None
+    if att is not None:
+        attractor(att, ax, sources=[], color="black")
+    short = connection if len(connection) <= 40 else connection[:37] + "..."
+    ax.set_title(f"S: {stimulus if len(stimulus) <= 40 else stimulus[:37] + '...'};  F: {short}\n"
+                 f"{traj.model} model, {traj.method}, dt = {traj.dt:g}, t_final = {traj.t[-1]:g}", fontsize=9)
+    legend_below(ax)
     return ax
 
 
@@ -146,7 +206,7 @@ def attractor(att: Any, ax: Any = None, *, color: Any = "tab:green", label: str 
     ax.set_ylabel("y (stimulus length units)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(f"attractor: {att.kind} ({att.method})")
-    ax.legend(loc="best", fontsize=8)
+    legend_below(ax)
     return ax
 
 
@@ -184,5 +244,81 @@ def basins(bas: Any, ax: Any = None, *, attractor_set: bool = True, marker_size:
     ax.set_ylabel("y0 (stimulus length units)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title(f"end states of {bas.n} start poses ({bas.model}, t_final = {bas.t_final:g})")
-    ax.legend(loc="upper right", fontsize=7)
+    legend_below(ax)
     return ax
+
+
+#: Colours of proved basin labels (:class:`bvtheory.BasinProof`).
+PROOF_COLOURS = {"reach": "tab:green", "leave": "tab:red", "unresolved": "0.75"}
+
+
+def basin_proof(proof: Any, axes: Any = None, *, paths: Any = None) -> Any:
+    """A proved basin map: the cells in (r, alpha) and the start square in the plane coloured by
+    proved label (reach green, leave red, unresolved grey), the rest circle, and a few simulated
+    trajectories. Returns the two axes.
+
+    Parameters
+    ----------
+    proof : BasinProof
+    axes : pair of matplotlib axes, optional
+    paths : ndarray (m, n, 3), optional
+        Simulated trajectories to draw (``BasinProof.plot`` simulates them from the paper's
+        start set), their start poses marked in the colour of their proved label.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Rectangle
+
+    from ._reduced import to_reduced
+    if axes is None:
+        _axes(None)  # selects a usable backend
+        _, axes = plt.subplots(1, 2, figsize=(11.0, 5.0))
+    ax1, ax2 = axes
+    names = np.array(["unresolved", "reach", "leave"])
+    cols = [PROOF_COLOURS[names[v]] for v in proof.label]
+    rects = [Rectangle((lo[1], lo[0]), hi[1] - lo[1], hi[0] - lo[0]) for lo, hi in zip(proof.lo, proof.hi)]
+    ax1.add_collection(PatchCollection(rects, facecolor=cols, edgecolor="none"))
+    ax1.set_xlim(-np.pi, np.pi)
+    ax1.set_ylim(0, proof.r_max)
+    ax1.set_xlabel("heading error alpha (rad)")
+    ax1.set_ylabel("distance r from the source")
+    if proof.target is not None:
+        ax1.axhline(proof.target.z_star[0], color="darkgreen", lw=0.8)
+    for s in (-proof.heading_spread, proof.heading_spread):
+        ax1.axvline(s, color="k", lw=0.6, ls=":")
+    fr = proof.fractions
+    ax1.set_title(", ".join(f"{k} {v:.1%}" for k, v in fr.items()), fontsize=9)
+    # the plane: classify a grid of positions facing the source (alpha = 0) and a few headings
+    h = proof.half_width
+    src = proof.vehicle.stimulus.source
+    g = np.linspace(-h, h, 161)
+    xx, yy = np.meshgrid(g + src[0], g + src[1])
+    face = np.arctan2(src[1] - yy, src[0] - xx)
+    lab = proof.classify(np.column_stack([xx.ravel(), yy.ravel(), face.ravel()]))
+    code = np.select([lab == "reach", lab == "leave"], [1, 2], 0).reshape(xx.shape)
+    from matplotlib.colors import ListedColormap
+
+    ax2.pcolormesh(xx, yy, code, cmap=ListedColormap([PROOF_COLOURS[n] for n in names]), vmin=-0.5, vmax=2.5,
+                   shading="auto")
+    if proof.target is not None:
+        phi = np.linspace(0, 2 * np.pi, 200)
+        rs = proof.target.z_star[0]
+        ax2.plot(src[0] + rs * np.cos(phi), src[1] + rs * np.sin(phi), color="darkgreen", lw=1.2, label="rest circle")
+    if paths is not None and len(paths):
+        paths = np.asarray(paths, dtype=float).reshape(-1, np.shape(paths)[-2], 3)
+        p0 = paths[:, 0]
+        lab0 = proof.classify(p0)
+        for i in range(p0.shape[0]):
+            ax2.plot(paths[i, :, 0], paths[i, :, 1], lw=0.8, color="k")
+            ax2.plot(*p0[i, :2], "o", ms=3, color=PROOF_COLOURS[lab0[i]], mec="k")
+        z = to_reduced(paths, src)
+        for i in range(min(p0.shape[0], 8)):
+            ax1.plot(z[i, :, 1], z[i, :, 0], lw=0.6, color="k")
+    mark_sources(ax2, proof.vehicle.stimulus.sources)
+    ax2.set_xlim(src[0] - h, src[0] + h)
+    ax2.set_ylim(src[1] - h, src[1] + h)
+    ax2.set_aspect("equal")
+    ax2.set_xlabel("x")
+    ax2.set_ylabel("y")
+    ax2.set_title("proved labels of positions facing the source", fontsize=9)
+    return axes

@@ -72,6 +72,11 @@ def _add_config_options(p: argparse.ArgumentParser) -> None:
                    help=f"sensor-noise intensity during training ({cfg.noise:g}: none)")
     g.add_argument("--delta", type=float, default=cfg.delta, help=f"sensor separation delta ({cfg.delta:g})")
     g.add_argument("--d", type=float, default=cfg.d, help=f"wheelbase d ({cfg.d:g})")
+    from .config import PRESETS
+
+    g.add_argument("--preset", choices=sorted(PRESETS),
+                   help="a named configuration of learn/config.py PRESETS (e.g. unit-gradient: issue 15's "
+                        "reimplementation); options given with a value other than their default override it")
 
 
 def _learner_from_args(args: argparse.Namespace) -> str:
@@ -83,8 +88,35 @@ def _learner_from_args(args: argparse.Namespace) -> str:
     raise ValueError(f"`--gradient {gradient}` contradicts `--learner {learner}`; give one of them")
 
 
+def check_learning_size(cfg: LearnConfig) -> LearnConfig:
+    """Refuse a configuration whose trials cannot start, before any is started
+    (:func:`bvtheory.integrate.check_sizes`): more kernels than the generated code can hold in
+    reasonable time, or a table of start poses per return call ((2N + 1) M poses x 4 numbers)
+    that does not fit in memory. Long runs that fit are not refused: they show their progress."""
+    from bvtheory.integrate import check_sizes
+
+    n = cfg.n_kernels + (1 if cfg.family == "monotone" else 0)
+    check_sizes("one trial", f"{2 * n + 1} returns x {cfg.n_rollouts} start poses per iteration", kernels=n,
+                array_bytes=float(2 * n + 1) * cfg.n_rollouts * 4 * 8,
+                fix="take fewer `--n-rollouts` or `--n-kernels`", array="a table of start poses")
+    return cfg
+
+
 def config_from_args(args: argparse.Namespace) -> LearnConfig:
-    """A :class:`LearnConfig` with the command line's settings."""
+    """A :class:`LearnConfig` with the command line's settings (on top of ``--preset`` if given),
+    refused if a trial would not fit (:func:`check_learning_size`)."""
+    cfg = _config_from_options(args)
+    name = getattr(args, "preset", None)
+    if not name:
+        return check_learning_size(cfg)
+    from .config import preset
+
+    default = LearnConfig()
+    changed = {f: getattr(cfg, f) for f in default.to_dict() if getattr(cfg, f) != getattr(default, f)}
+    return check_learning_size(preset(name).replace(**changed))
+
+
+def _config_from_options(args: argparse.Namespace) -> LearnConfig:
     return LearnConfig(iterations=args.iterations, n_rollouts=args.n_rollouts, t_final=args.t_final,
                        n_kernels=args.n_kernels, first_step=args.first_step,
                        basin_samples=args.basin_samples, base_seed=args.base_seed,
@@ -118,6 +150,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         res = run_trial(args.stimulus, args.reward, args.seed, cfg, progress=progress)
     data = res.to_dict()
     path = atomic_write_json(trial_path(out, res.stimulus, res.reward, res.trial), data)
+    if "mlp" in res.result.extra:   # PPO: the learned F as its own MLP file, for bvtheory check --connection
+        bvcli.wrote(atomic_write_json(path.with_suffix(".mlp.json"), res.result.extra["mlp"]))
     fig = figure_path(out, res.stimulus, res.reward)
     cell_figure([data], fig, cfg)
     if args.json:
@@ -161,8 +195,15 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if args.json:
         bvcli.print_json(res.to_dict())
     else:
+        from .grid import verdict_table
+
         print(res.table())
+        print(verdict_table({res.summary.get("preset") or "this run": res.summary}))
         print(f"{res.trials_run} trials run, {res.trials_reused} reused, {res.wall_seconds:.1f} s")
+    timing = res.summary.get("timing", {})
+    if timing.get("n_jobs") not in (None, args.jobs):
+        print(f"bvlearn: --jobs {args.jobs}: {timing['n_jobs']} worker process(es) used (at most one per trial "
+              f"to run, {res.trials_run}, and per CPU, {timing.get('cpus_available')})", file=sys.stderr)
     bvcli.wrote(Path(args.out) / "summary.json")
     if res.figures:
         bvcli.wrote(Path(args.out) / "figures")
@@ -179,7 +220,8 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
                    help="a stimulus (repeatable; default both)")
     p.add_argument("--reward", action="append", type=int, choices=sorted(REWARDS),
                    help="a reward 1-4 (repeatable; default all)")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--jobs", type=int, default=2,
+                   help="worker processes (default 2; at most one per trial to run and per CPU)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler address (instead of --jobs)")
     p.add_argument("--no-figures", action="store_true", help="do not draw the per-cell figures")
     _add_config_options(p)

@@ -19,6 +19,7 @@ import pytest
 
 import bvtheory as bv
 from bvtheory.cli import main as bvtheory_main
+from bvtheory.integrate import ResourceLimitError
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "reliability.md"
 S = bv.inverse_square()
@@ -45,6 +46,35 @@ def _rbf_file(tmp: Path, **fields: object) -> Path:
     data = {"type": "rbf", "weights": [1.0, 0.0], "centres": [0.0, 4.0], "width": 1.0}
     data.update(fields)
     return _file(tmp, json.dumps(data))
+
+
+#: A certificate's JSON with every field but no arrays beside it.
+_CERT_STUB = {"format": "bvtheory-basin-certificate", "version": 1, "vehicle": {}, "model": "two-sensor", "dt": 0.05,
+              "coordinates": "r-alpha", "periodic": [False, True], "domain": {}, "target": None, "start_set": {},
+              "fractions": {}, "arrays": "c.npz", "arrays_sha256": "0"}
+NAN = float("nan")
+
+
+def _named(tmp: Path, name: str, text: str) -> Path:
+    p = tmp / name
+    p.write_text(text)
+    return p
+
+
+def _npy(tmp: Path, array: np.ndarray) -> Path:
+    np.save(tmp / "F.npy", array)
+    return tmp / "F.npy"
+
+
+def _npz(tmp: Path, **arrays: np.ndarray) -> Path:
+    np.savez(tmp / "F.npz", **arrays)  # type: ignore[arg-type]
+    return tmp / "F.npz"
+
+
+def _mlp_file(tmp: Path, **fields: object) -> Path:
+    layer = {"weights": [[-1.0]], "bias": [3.5], "activation": "identity"}
+    layer.update(fields)
+    return _file(tmp, json.dumps({"type": "mlp", "layers": [layer]}))
 
 
 def _cli(*argv: str, main: Callable[[list[str]], int] = bvtheory_main) -> Callable[[Path], object]:
@@ -174,7 +204,7 @@ CASES = [
     # ---- command line (exit status 2, one line, no traceback)
     Case("CLI", "`bvtheory simulate --dt 0`", _cli("simulate", "--dt", "0"), SystemExit, "dt"),
     Case("CLI", "`bvtheory simulate --stimulus` with code", _cli("simulate", "--stimulus", "__import__('os')"),
-         SystemExit, "expr"),
+         SystemExit, "--stimulus"),
     Case("CLI", "`bvtheory simulate --connection` naming a missing file",
          _cli("simulate", "--connection", "missing.json"), SystemExit, "cannot read"),
     Case("CLI", "`bvtheory simulate --delta -1`", _cli("simulate", "--delta", "-1"), SystemExit, "delta"),
@@ -189,6 +219,73 @@ CASES = [
     Case("file", "learning configuration with an unknown field",
          lambda t: __import__("learn.config", fromlist=["LearnConfig"]).LearnConfig.from_dict({"n_kernel": 7}),
          ValueError, "unknown field"),
+    # ---- basin certificates (bv.verify_certificate, bvtheory verify-certificate)
+    Case("file", "basin certificate that is not JSON", lambda t: bv.verify_certificate(_file(t, "{'format': ")),
+         ValueError, "not JSON"),
+    Case("file", "basin certificate of another format (a proof summary)",
+         lambda t: bv.verify_certificate(_file(t, '{"format": "bvtheory-basin-proof"}')), ValueError, "format"),
+    Case("file", "basin certificate whose NPZ arrays are missing",
+         lambda t: bv.verify_certificate(_file(t, json.dumps(_CERT_STUB))), ValueError,
+         "cannot read the certificate's arrays"),
+    Case("CLI", "`bvtheory verify-certificate` on a missing file", _cli("verify-certificate", "missing.json"),
+         SystemExit, "cannot read"),
+    # ---- tables, networks, trial files (issue 14)
+    Case("API", "Connection.from_dict of a dict without a type", lambda t: bv.Connection.from_dict({"s0": 3.0}),
+         ValueError, "known types"),
+    Case("API", "table with an unknown interpolation kind", lambda t: bv.Tabulated([0, 1], [1, 0], kind="cubic"),
+         ValueError, "kind"),
+    Case("file", "table file with readings not increasing", lambda t: bv.load_connection(
+        _file(t, '{"type": "table", "s": [0, 2, 1], "F": [3, 2, 1]}')), ValueError, "strictly increasing"),
+    Case("file", "table file with s and F of different lengths", lambda t: bv.load_connection(
+        _file(t, '{"type": "table", "s": [0, 1, 2], "F": [3, 2]}')), ValueError, "one F per reading"),
+    Case("file", "CSV table without the header row s,F", lambda t: bv.load_connection(
+        _named(t, "F.csv", "0,3\n4,-1\n")), ValueError, "none of the known formats"),
+    Case("file", "NPY table of shape (n, 3)", lambda t: bv.load_connection(_npy(t, np.zeros((4, 3)))),
+         ValueError, "shape (n, 2)"),
+    Case("file", "network file with NaN in the weights", lambda t: bv.load_connection(_mlp_file(t, weights=[[NAN]])),
+         ValueError, "'weights' must be finite"),
+    Case("file", "network file whose layer shapes do not chain", lambda t: bv.load_connection(_file(t, json.dumps(
+        {"type": "mlp", "layers": [{"weights": [[1.0], [1.0]], "bias": [0, 0], "activation": "tanh"},
+                                   {"weights": [[1.0, 1.0, 1.0]], "bias": [0]}]}))), ValueError, "layer 0 has out = 2"),
+    Case("file", "network file with an unknown activation",
+         lambda t: bv.load_connection(_mlp_file(t, activation="gelu")), ValueError, "unknown activation 'gelu'"),
+    Case("file", "state_dict .npz with a key that is no layer", lambda t: bv.load_connection(
+        _npz(t, **{"0.weight": np.ones((1, 1)), "0.bias": np.zeros(1), "optimizer": np.zeros(1)})),
+         ValueError, "'<prefix><index>.weight'"),
+    Case("file", "connection file in no known format (binary junk)", lambda t: bv.load_connection(
+        _named(t, "F.bin", "\x00\x01junk")), ValueError, "none of the known formats"),
+    Case("CLI", "`bvtheory check --connection @FILE` a file in no known format",
+         lambda t: _cli("check", "--connection", "@" + str(_named(t, "F.dat", "hello")))(t), SystemExit,
+         "none of the known formats"),
+    Case("CLI", "`bvtheory check --connection` a network with an unknown activation",
+         lambda t: _cli("check", "--connection", str(_mlp_file(t, activation="swish")))(t), SystemExit,
+         "unknown activation 'swish'"),
+    # ---- resources and the command line's two readings (issue 16): refused before they are attempted
+    Case("CLI", "`bvtheory simulate --t-final 1e12` (a trajectory array of PiB)", _cli("simulate", "--t-final", "1e12"),
+         SystemExit, "BVTHEORY_MAX_BYTES"),
+    Case("API", "simulate whose trajectory array cannot fit in memory",
+         lambda t: bv.simulate(VEH, [1.0, 0.0, 0.0], 1e12), ResourceLimitError, "trajectory array"),
+    Case("file", "connection file with 20 000 kernels, simulated (code generation would take minutes)",
+         lambda t: bv.simulate(bv.Vehicle(S, bv.RBF(np.linspace(1.0, -1.0, 20_000))), [1.0, 0.0, 0.0], 1.0),
+         ResourceLimitError, "BVTHEORY_MAX_KERNELS"),
+    Case("API", "resource limit BVTHEORY_MAX_BYTES set to something other than a positive number (`lots`)",
+         _with_env("BVTHEORY_MAX_BYTES", "lots", lambda: bv.simulate(VEH, [1.0, 0.0, 0.0], 1.0)), ValueError,
+         "BVTHEORY_MAX_BYTES"),
+    Case("CLI", "`bvtheory simulate --method cvodes --connection 'exp(1000*s)'` (overflow in CVODES)",
+         _cli("simulate", "--method", "cvodes", "--connection", "exp(1000*s)", "--no-plot"), SystemExit,
+         "cvodes integrator failed"),
+    Case("CLI", "`bvtheory simulate --stimulus inverse-cube` (a mistyped built-in name)",
+         _cli("simulate", "--stimulus", "inverse-cube"), SystemExit, "did you mean 'inverse-square'"),
+    Case("CLI", "`bvtheory simulate --connection 'x - 1'` (error names the option)",
+         _cli("simulate", "--connection", "x - 1"), SystemExit, "`--connection`"),
+    Case("CLI", "`bvtheory simulate --connection F.jsn` (neither a file name nor an expression)",
+         _cli("simulate", "--connection", "F.jsn"), SystemExit, "@FILE"),
+    Case("CLI", "`bvlearn train --n-kernels 1000000` (code generation would take hours)",
+         lambda t: _learn_cli("train", "--n-kernels", "1000000", "--out", str(t / "o"))(t), SystemExit,
+         "BVTHEORY_MAX_KERNELS"),
+    Case("CLI", "`bvlearn reproduce --n-rollouts 1000000000` (a table of start poses of 447 GiB)",
+         lambda t: _learn_cli("reproduce", "--n-rollouts", "1000000000", "--out", str(t / "o"))(t), SystemExit,
+         "BVTHEORY_MAX_BYTES"),
 ]
 
 
