@@ -96,6 +96,8 @@ POINT_PREC = 113
 POINT_WIDEN = 2.0**-100
 
 _SIGNS = {1: ">", -1: "<"}
+#: How a proof on a sympy expression encloses g (``Proof.method``; tables and networks name their own).
+DEFAULT_METHOD = "mpmath.iv natural extension intersected with the mean-value form, bisection"
 #: Highest derivative order :func:`prove_sign` accepts, and the highest order of a zero that
 #: :func:`prove_sign_to_zero` looks for (F = (s0 - s)^m H(s) with m up to this).
 MAX_DERIVATIVE = 8
@@ -424,7 +426,7 @@ class Proof:
     undecided: tuple[tuple[float, float], ...]
     n_evaluations: int
     reason: str
-    method: str = "mpmath.iv natural extension intersected with the mean-value form, bisection"
+    method: str = DEFAULT_METHOD
     #: prove_sign_to_zero: the exact zero c, its order m and the Taylor step (else empty)
     zero: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -647,9 +649,9 @@ class _Prover:
         cv = None if cex_v is None else (float(cex_v.a), float(cex_v.b))
         if cex is not None and cex_v is None:
             cv = (math.nan, math.nan)
-        kw = {} if self.backend is None else {"method": self.backend.method}
+        method = DEFAULT_METHOD if self.backend is None else self.backend.method
         return Proof(self.claim, self.lo, self.hi, self.sign, self.derivative, proved, margin, cex, cv,
-                     tuple(sorted(boxes)), tuple(sorted(undecided)), self.n_eval, reason, **kw)
+                     tuple(sorted(boxes)), tuple(sorted(undecided)), self.n_eval, reason, method)
 
     def _counterexample(self, s: float, v: Any, boxes: list) -> Proof:
         what = _NAMES[self.derivative].replace("(s)", f"({s:.10g})")
