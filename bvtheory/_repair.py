@@ -174,7 +174,7 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
     target = np.asarray(F(grid), float)
     s0 = zero_crossing(F, lo, max(hi, peak)) if lo < max(hi, peak) else None
     kept = s0 is not None and a + pad <= s0 <= b - pad
-    stars = [float(s0)] if kept else np.linspace(a + pad, b - pad, S_STAR_CANDIDATES).tolist()
+    stars = [float(s0)] if kept and s0 is not None else np.linspace(a + pad, b - pad, S_STAR_CANDIDATES).tolist()
 
     def fit(s_star: float) -> tuple[float, Monotone, np.ndarray]:
         cand = family.with_params(np.concatenate([np.zeros(int(n)), [_logit((s_star - a) / (b - a))]]))
@@ -182,7 +182,9 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
         c, _ = nnls(B, target)
         c = np.maximum(c, MIN_COEFFICIENT)
         G = cand.with_params(np.concatenate([_softplus_inv(c), [cand.v]]))
-        diff = target - np.asarray(G(grid), float)
+        # F_G = sum_i c_i b_i on the grid, in closed form (G(grid) would lambdify G's sympy form
+        # once per candidate)
+        diff = target - B @ G.coefficients
         return float(np.sqrt(np.mean(diff**2))), G, diff
 
     best = min((fit(s) for s in stars), key=lambda t: t[0])

@@ -243,7 +243,8 @@ def verdict_table(summaries: dict[str, dict]) -> str:
         tot = {k: sum(c[k] for c in summary["cells"]) for k in
                ("paper_criterion_successes", "successes", "repaired_successes", "trials")}
         known = [c["paper_successes"] for c in summary["cells"] if isinstance(c["paper_successes"], int)]
-        lines.append(f"| {label} | all | all | {sum(known)}/{10 * len(known)} + ? | {tot['paper_criterion_successes']}/{tot['trials']} | "
+        paper = f"{sum(known)}/{10 * len(known)} + ?"
+        lines.append(f"| {label} | all | all | {paper} | {tot['paper_criterion_successes']}/{tot['trials']} | "
                      f"{tot['successes']}/{tot['trials']} | {tot['repaired_successes']}/{tot['trials']} | |")
     return "\n".join(lines)
 

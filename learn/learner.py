@@ -252,9 +252,9 @@ def learn_fd(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
         if msg:
             raise fail(msg, k)
         if cfg.step_rule == "unit":
+            assert cfg.a0 is not None  # LearnConfig requires a0 with step_rule="unit"
             step = unit_step(cfg.a0, k, g)
-            if k == 1:
-                a0 = float(cfg.a0)
+            a0 = cfg.a0
         else:
             if k == 1:
                 norm = float(np.linalg.norm(g))

@@ -227,6 +227,7 @@ def evaluate(vehicle: Vehicle, poses0: Any, t_final: float, *, dt: float = PAPER
 
     # (P1) F > 0 at every met reading below s0
     below = met if s0 is None else met[met < s0]
+    worst: dict[str, float | None]
     if below.size:
         fb = np.asarray(F(below), float)
         i = int(np.argmin(fb))
@@ -270,8 +271,8 @@ def evaluate(vehicle: Vehicle, poses0: Any, t_final: float, *, dt: float = PAPER
     if check_range is not None:
         a, b = float(check_range[0]), float(check_range[1])
         iv = rising_intervals(F, a, b)
-        hit = _in_any(read, iv).any(axis=-1)                         # (m, n_tf + 1)
-        meets = hit.any(axis=1)
+        hit = np.asarray(_in_any(read, iv).any(axis=-1))             # (m, n_tf + 1)
+        meets = np.asarray(hit.any(axis=1))
         rising = {"range": [a, b], "intervals": iv, "grid": SLOPE_GRID,
                   "max_slope": (float(np.max(F.derivative(np.linspace(a, b, SLOPE_GRID)))) if b > a else None),
                   "poses_meeting": float(np.mean(meets)), "time_share": float(np.mean(hit)),

@@ -123,7 +123,6 @@ def disagreement_figure(trial: dict, cfg: LearnConfig, path: str | Path | None =
     pts = traj.poses[:, : n_tf + 1][hit]
     ax_t.plot(pts[:, 0], pts[:, 1], ".", color="red", ms=2.5, label="a sensor reads where F' > 0")
     th = np.linspace(0, 2 * np.pi, 200)
-    r_near = np.sqrt(np.nan)
     try:  # the "near" circle S = 0.75 S(0) of the radial built-ins
         from scipy.optimize import brentq
 
@@ -194,7 +193,7 @@ def run(results: str | Path, docs: str | Path, presets: Sequence[str] = tuple(PR
         if trial is not None:
             disagreement_figure(trial, cfg, out / f"{name}-disagreement.png")
     code = _code_version()
-    text = [f"# The paper's experiment judged two ways (issue 15)", "",
+    text = ["# The paper's experiment judged two ways (issue 15)", "",
             f"Code: `{code}`. Command: `python -m learn.verdicts --results {results} --docs {docs}`.", "",
             verdict_table(summaries), "", failure_table(summaries), "", "Timing (this run, shared machine):", ""]
     for name in presets:

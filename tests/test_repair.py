@@ -29,7 +29,8 @@ def test_repair_keeps_a_valid_zero_and_reports_the_distance():
     assert rep.kept_zero and rep.s_star == pytest.approx(s0, abs=1e-9)
     s = np.linspace(*rep.readings, 401)
     diff = np.abs(F(s) - rep.connection(s))
-    assert rep.max_distance == pytest.approx(diff.max()) and rep.rms_distance == pytest.approx(np.sqrt(np.mean(diff**2)))
+    assert rep.max_distance == pytest.approx(diff.max())
+    assert rep.rms_distance == pytest.approx(np.sqrt(np.mean(diff**2)))
     d = rep.to_dict()
     assert d["passed"] and d["conditions"]["monotonicity"] and d["connection"]["type"] == "monotone"
 
