@@ -8,9 +8,9 @@ of every preset of :data:`learn.config.PRESETS` into ``DIR/<preset>`` with
   paper's count, ours under the paper's criterion, under ``bv.check``, repaired, and the
   long-horizon fraction), the per-condition failure counts, and the code it came from;
 * ``<preset>-summary.json``: each run's ``summary.json`` (small: no trial files);
-* ``<preset>-disagreement.png``: a learned F that the paper's criterion accepts and ``bv.check``
-  rejects, with the readings where F' > 0 marked, its repair, and its vehicles
-  (:func:`disagreement_figure`).
+* ``issue15-<preset>-disagreement.png`` (in ``--figures``, default ``--docs``): a learned F that
+  the paper's criterion accepts and ``bv.check`` rejects, with the readings where F' > 0
+  marked, its repair, and its vehicles (:func:`disagreement_figure`).
 
 Everything but the timing is a pure function of the trial files, so a re-run on the same code
 writes the same tables.
@@ -177,9 +177,11 @@ def disagreement_figure(trial: dict, cfg: LearnConfig, path: str | Path | None =
 
 
 def run(results: str | Path, docs: str | Path, presets: Sequence[str] = tuple(PRESETS), n_jobs: int = 2,
-        progress: bool = True) -> dict[str, dict]:
-    """Run or resume every preset's grid into ``results/<preset>`` and write the docs (module doc)."""
+        progress: bool = True, figures: str | Path | None = None) -> dict[str, dict]:
+    """Run or resume every preset's grid into ``results/<preset>`` and write the docs (module doc);
+    the figures go to ``figures`` (default ``docs``)."""
     out = Path(docs)
+    fig_dir = out if figures is None else Path(figures)
     summaries: dict[str, dict] = {}
     walls: dict[str, float] = {}
     for name in presets:
@@ -191,10 +193,11 @@ def run(results: str | Path, docs: str | Path, presets: Sequence[str] = tuple(PR
         atomic_write_json(out / f"{name}-summary.json", res.summary)
         trial = pick_disagreement(Path(results) / name, res.summary, cfg)
         if trial is not None:
-            disagreement_figure(trial, cfg, out / f"{name}-disagreement.png")
+            disagreement_figure(trial, cfg, fig_dir / f"issue15-{name}-disagreement.png")
     code = _code_version()
     text = ["# The paper's experiment judged two ways (issue 15)", "",
-            f"Code: `{code}`. Command: `python -m learn.verdicts --results {results} --docs {docs}`.", "",
+            f"Code: `{code}`. Command: `python -m learn.verdicts --results {results} --docs {docs}"
+            + (f" --figures {figures}" if figures is not None else "") + "`.", "",
             verdict_table(summaries), "", failure_table(summaries), "", "Timing (this run, shared machine):", ""]
     for name in presets:
         t = summaries[name].get("timing", {})
@@ -208,10 +211,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m learn.verdicts", description=__doc__.splitlines()[0])
     p.add_argument("--results", required=True, help="folder of the raw runs (one sub-folder per preset)")
     p.add_argument("--docs", required=True, help="where the table, the summaries and the figures go")
+    p.add_argument("--figures", help="where the disagreement figures go (default: --docs)")
     p.add_argument("--preset", action="append", choices=sorted(PRESETS), help="a preset (repeatable; default all)")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     args = p.parse_args(argv)
-    summaries = run(args.results, args.docs, args.preset or tuple(PRESETS), args.jobs)
+    summaries = run(args.results, args.docs, args.preset or tuple(PRESETS), args.jobs, figures=args.figures)
     print(verdict_table(summaries))
     print(json.dumps({k: v.get("complete") for k, v in summaries.items()}), file=sys.stderr)
     return 0
