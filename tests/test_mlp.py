@@ -156,8 +156,8 @@ def test_simulate_and_gradient_through_the_network():
     Jacobian of a step of a tanh net matches finite differences."""
     import casadi as ca
 
-    from bvtheory.steps import plain_step
     from bvtheory.model import model_of
+    from bvtheory.steps import plain_step
 
     lin = MLP([{"weights": [[-1.0]], "bias": [3.5], "activation": "identity"}])
     poses = [[3.0, 0.5, 3.0], [1.0, -2.0, 1.0]]

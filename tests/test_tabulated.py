@@ -64,8 +64,8 @@ def test_linear_table_of_a_linear_F_simulates_like_it():
 def test_casadi_derivative_of_the_step_matches_finite_differences():
     import casadi as ca
 
-    from bvtheory.steps import plain_step
     from bvtheory.model import model_of
+    from bvtheory.steps import plain_step
 
     T = bv.Tabulated(np.linspace(0, 4, 7), 3.5 - np.linspace(0, 4, 7) + 0.1 * np.sin(np.linspace(0, 4, 7)))
     veh = bv.Vehicle(S, T)
