@@ -11,7 +11,7 @@ F = 3.5 - s on 400 points of [0, 4]. For each base resolution n (n x n cells in 
 unresolved base cells subdivided 2 x 2 and 4 x 4), ``bv.prove_basin`` is timed once (the first
 call includes building the symbolic map and its interval program; a second call at the first
 resolution is timed as well), beside ``bv.basins(veh, n=2000)`` (sampling, the fast roll-out
-path). Results go to ``benchmarks/proof.json`` with the machine's load averages, since the
+path, timed after one small warm-up call that builds the compiled roll-out). Results go to ``benchmarks/proof.json`` with the machine's load averages, since the
 machines are shared: absolute times are only comparable within one run.
 """
 
@@ -48,6 +48,7 @@ def main(argv: list[str] | None = None) -> dict:
     res = args.resolutions or ([64, 96] if args.quick else [64, 96, 128])
     veh = benchmark_vehicle()
     rows = []
+    bv.basins(veh, n=20, seed=1)  # builds (or loads) the compiled roll-out once
     t = time.perf_counter()
     b = bv.basins(veh, n=2000, seed=0)
     t_basins = time.perf_counter() - t

@@ -58,7 +58,7 @@ from .vehicle import Vehicle
 UNRESOLVED, REACH, LEAVE = 0, 1, 2
 LABELS = {UNRESOLVED: "unresolved", REACH: "reach", LEAVE: "leave"}
 #: Default base grid (r cells, alpha cells).
-DEFAULT_RESOLUTION = (128, 128)
+DEFAULT_RESOLUTION = (64, 64)
 #: Default longest time spanned by one graph edge: 40 Euler steps of dt = 0.05.
 DEFAULT_T_MAX = 2.0
 #: A k-step image may grow to this many widths of its cell (per coordinate) before k stops
@@ -349,7 +349,9 @@ def _push(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_m
     slices = [slice(s, min(n, s + BATCH)) for s in range(0, n, BATCH)]
 
     def run(sl: slice) -> None:
-        r = _push_batch(imap, lo[sl], hi[sl], k_max=k_max, r_max=r_max, target=target, max_growth=max_growth)
+        with np.errstate(all="ignore"):  # inf - inf, 0 * inf: NaN bounds are read as "unknown"
+            r = _push_batch(imap, lo[sl], hi[sl], k_max=k_max, r_max=r_max, target=target,
+                            max_growth=max_growth)
         out.k[sl], out.lo[sl], out.hi[sl], out.stays[sl], out.finite[sl] = r.k, r.lo, r.hi, r.stays, r.finite
 
     if N_THREADS > 1 and len(slices) > 1:
@@ -878,7 +880,8 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     vehicle.stimulus.check_region(r_max)
     fmap = reduced_map(vehicle)
     imap = _IntervalMap(fmap, map_params(vehicle, dt))
-    target, reason = _find_target(vehicle, imap, r_max)
+    with np.errstate(all="ignore"):
+        target, reason = _find_target(vehicle, imap, r_max)
     grid = _Grid(res[0], res[1], r_max, np.ones(res[0] * res[1], np.int64))
     lo, hi, base = grid.leaves()
     stats: dict[str, Any] = {"levels": []}

@@ -49,9 +49,10 @@ Examples
 >>> import sympy as sp
 >>> x = sp.Symbol("x")
 >>> prog = compile([sp.exp(x) - x**2], [x])
->>> (lo,), (hi,) = prog([np.array([0.0])], [np.array([1.0])])[0]
->>> bool(lo[0] <= 1 - 0 and hi[0] >= np.e - 1)
-True
+>>> outputs, met_cut = prog([np.array([0.0])], [np.array([1.0])])
+>>> (lo, hi), = outputs      # exp(x) - x^2 on [0, 1] takes the values [1, e - 1]
+>>> bool(lo[0] <= 1.0 and hi[0] >= np.e - 1), bool(met_cut[0])
+(True, False)
 """
 
 from __future__ import annotations

@@ -16,13 +16,13 @@ PAPER = dict(delta=0.2, d=0.05)
 @pytest.fixture(scope="module")
 def good():
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), **PAPER)
-    return bv.prove_basin(veh, resolution=128, refine=())
+    return bv.prove_basin(veh)  # defaults: 64^2, refined 2x2 and 4x4
 
 
 @pytest.fixture(scope="module")
 def wide():
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.5, d=1.0)
-    return bv.prove_basin(veh, resolution=128, refine=())
+    return bv.prove_basin(veh)
 
 
 def _simulate_labels(proof, n, seed):
@@ -46,7 +46,7 @@ def _check_against_simulation(proof, n=2000, seed=5):
 
 def test_fractions_sum_to_one_and_match_the_paper_case(good):
     assert good.reach + good.leave + good.unresolved == 1.0
-    assert good.reach > 0.98  # sampled: 100% reach the rest circle
+    assert good.reach > 0.99  # sampled: 100% reach the rest circle
     assert good.target is not None and good.target.q < 1
 
 
@@ -64,7 +64,7 @@ def test_wide_sensors_fail_the_basin_condition_by_proof(wide):
 @pytest.mark.slow
 def test_inverse_distance_against_simulation():
     veh = bv.Vehicle(bv.inverse_distance(), bv.linear(s0=3.0), delta=0.5, d=1.0)
-    pr = bv.prove_basin(veh, resolution=128, refine=(2,))
+    pr = bv.prove_basin(veh)
     n_reach, n_leave = _check_against_simulation(pr, n=2000, seed=7)
     assert n_reach > 0 and n_leave > 0
     b = bv.basins(veh, n=1000, seed=3)
@@ -175,3 +175,16 @@ def test_non_vehicle_and_non_radial():
     veh = bv.Vehicle(bv.inverse_square() + bv.inverse_square(centre=(3.0, 0.0)), bv.linear(s0=3.0))
     with pytest.raises(ValueError, match="radial"):
         bv.prove_basin(veh)
+
+
+def test_plot_and_to_dict(good, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    ax1, ax2 = good.plot(trajectories=3)
+    assert ax1.get_xlabel().startswith("heading error") and ax2.get_xlabel() == "x"
+    ax1.figure.savefig(tmp_path / "proof.png")
+    d = good.to_dict()
+    json.dumps(d, allow_nan=False)
+    assert d["fractions"] == good.fractions and d["target"]["q"] < 1
+    assert "reach" in str(good) and "cells" in repr(good) or "BasinProof(" in repr(good)
