@@ -11,7 +11,8 @@ F = 3.5 - s on 400 points of [0, 4]. For each base resolution n (n x n cells in 
 unresolved base cells subdivided 2 x 2 and 4 x 4), ``bv.prove_basin`` is timed once (the first
 call includes building the symbolic map and its interval program; a second call at the first
 resolution is timed as well), beside ``bv.basins(veh, n=2000)`` (sampling, the fast roll-out
-path, timed after one small warm-up call that builds the compiled roll-out). Results go to ``benchmarks/proof.json`` with the machine's load averages, since the
+path, timed after one small warm-up call that builds the compiled roll-out). Results go to
+``benchmarks/proof.json`` with the machine's load averages, since the
 machines are shared: absolute times are only comparable within one run.
 """
 
