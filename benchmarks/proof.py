@@ -2,8 +2,8 @@
 
 Usage::
 
-    python -m benchmarks.proof            # resolutions 64, 96, 128 (several minutes on a loaded machine)
-    python -m benchmarks.proof --quick    # 64 and 96 only
+    python -m benchmarks.proof            # base resolutions 32, 48, 64, 96, 128 (a few minutes)
+    python -m benchmarks.proof --quick    # 32 and 64 only
 
 The vehicle: inverse-square stimulus (g0 = 4, eta = 0.25), delta = 0.2, d = 0.05, and a 10-kernel
 RBF (centres equidistant on [0, 4], width = spacing) whose weights are the least-squares fit of
@@ -42,11 +42,11 @@ def benchmark_vehicle() -> bv.Vehicle:
 
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="resolutions 64 and 96 only")
+    ap.add_argument("--quick", action="store_true", help="resolutions 32 and 64 only")
     ap.add_argument("--resolutions", type=int, nargs="*", default=None)
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
-    res = args.resolutions or ([64, 96] if args.quick else [64, 96, 128])
+    res = args.resolutions or ([32, 64] if args.quick else [32, 48, 64, 96, 128])
     veh = benchmark_vehicle()
     rows = []
     bv.basins(veh, n=20, seed=1)  # builds (or loads) the compiled roll-out once

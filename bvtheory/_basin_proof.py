@@ -993,7 +993,9 @@ def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | None
          "in exact real arithmetic with the float64 values of every parameter; proved for this map, not for "
          "the floating-point simulation (which rounds) nor for the continuous-time flow.",
          "Radial stimulus: the Euler step depends on the pose only through (r, alpha); the reduced map is "
-         "derived symbolically from bvtheory.model (bvtheory._reduced) and equals the 3-D roll-out to round-off.",
+         "derived symbolically from bvtheory.model (bvtheory._reduced) and equals the 3-D roll-out to round-off. "
+         "Radial symmetry is checked numerically (Stimulus.radial_profile); the built-in stimuli are radial "
+         "by construction.",
          f"Domain D = [0, {r_max!r}] x [-pi, pi) in (r, alpha), alpha periodic; 'leave' means r > {r_max!r}.",
          "Rounding: + - * / sqrt are IEEE 754 correctly rounded (round-to-nearest) and widened by one ulp; "
          "exp, sin, cos, atan2, pow, tanh, erf from glibc/SciPy are assumed accurate to a relative 2^-40 "
