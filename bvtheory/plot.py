@@ -230,18 +230,15 @@ def basin_proof(proof: Any, axes: Any = None, *, trajectories: int = 8, seed: in
         ax1.axvline(s, color="k", lw=0.6, ls=":")
     fr = proof.fractions
     ax1.set_title(", ".join(f"{k} {v:.1%}" for k, v in fr.items()), fontsize=9)
-    # the plane: classify a grid of positions facing the source (alpha = 0) and a few headings
+    # the plane: start poses of the paper's start set at their positions, coloured by proved label
     h = proof.half_width
     src = proof.vehicle.stimulus.source
-    g = np.linspace(-h, h, 161)
-    xx, yy = np.meshgrid(g + src[0], g + src[1])
-    face = np.arctan2(src[1] - yy, src[0] - xx)
-    lab = proof.classify(np.column_stack([xx.ravel(), yy.ravel(), face.ravel()]))
-    code = np.select([lab == "reach", lab == "leave"], [1, 2], 0).reshape(xx.shape)
-    from matplotlib.colors import ListedColormap
-
-    ax2.pcolormesh(xx, yy, code, cmap=ListedColormap([PROOF_COLOURS[n] for n in names]), vmin=-0.5, vmax=2.5,
-                   shading="auto")
+    starts = sample_start_poses(seed + 1, 3000, half_width=h, source=src, spread=proof.heading_spread)
+    lab = proof.classify(starts)
+    for name in names:
+        sel = lab == name
+        ax2.scatter(starts[sel, 0], starts[sel, 1], s=3, color=PROOF_COLOURS[name], linewidths=0,
+                    label=f"{name} ({np.mean(sel):.1%} of 3000 starts)")
     if proof.target is not None:
         phi = np.linspace(0, 2 * np.pi, 200)
         rs = proof.target.z_star[0]
@@ -262,5 +259,6 @@ def basin_proof(proof: Any, axes: Any = None, *, trajectories: int = 8, seed: in
     ax2.set_aspect("equal")
     ax2.set_xlabel("x")
     ax2.set_ylabel("y")
-    ax2.set_title("proved labels of positions facing the source", fontsize=9)
+    ax2.set_title("start poses (random headings) by proved label", fontsize=9)
+    ax2.legend(loc="upper right", fontsize=7)
     return axes

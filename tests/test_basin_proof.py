@@ -188,3 +188,18 @@ def test_plot_and_to_dict(good, tmp_path):
     json.dumps(d, allow_nan=False)
     assert d["fractions"] == good.fractions and d["target"]["q"] < 1
     assert "reach" in str(good) and "cells" in repr(good) or "BasinProof(" in repr(good)
+
+
+@pytest.mark.slow
+def test_rbf_connection_against_simulation():
+    s = np.linspace(0.0, 4.0, 400)
+    basis = bv.RBF(np.zeros(10), s_max=4.0).basis(s)
+    w = np.linalg.lstsq(basis, 3.5 - s, rcond=None)[0]  # the benchmark's 10-kernel RBF
+    veh = bv.Vehicle(bv.inverse_square(), bv.RBF(w, s_max=4.0), **PAPER)
+    pr = bv.prove_basin(veh, resolution=32)
+    assert pr.reach > 0.99 and pr.reach + pr.leave + pr.unresolved == 1.0
+    n_reach, _ = _check_against_simulation(pr, n=2000, seed=8)
+    assert n_reach > 1900
+    b = bv.basins(veh, n=1000, seed=4)
+    lo, hi = b.intervals["attractor"]
+    assert pr.reach <= hi and lo <= 1 - pr.leave
