@@ -57,6 +57,7 @@ from typing import Any
 
 import numpy as np
 import sympy as sp
+from sympy.core.function import AppliedUndef
 
 from ._repr import compact_repr
 
@@ -77,9 +78,10 @@ MAX_FAILURES = 20
 #: Tolerance of the recomputed start-set fractions against the claimed ones (the claims are
 #: floating-point sums of cell measures).
 FRACTION_TOL = 1e-9
-#: The target box B is split into up to this many pieces per side when the Jacobian bound over
-#: the whole box exceeds the claimed q.
-TARGET_SPLITS = (1, 2, 4, 8, 16)
+#: The target box B is bisected adaptively where the Jacobian bound exceeds the claimed q: at most
+#: TARGET_DEPTH halvings per side and TARGET_BUDGET Jacobian evaluations (about 0.5 ms each).
+TARGET_DEPTH = 9
+TARGET_BUDGET = 60000
 
 LABELS = {0: "unresolved", 1: "reach", 2: "leave"}
 _ARRAYS = {"lo": (np.floating, 2), "hi": (np.floating, 2), "k": (np.integer, 1),
@@ -114,9 +116,10 @@ def _sqrt(x: Any) -> Any:
 class _Printer:
     """Straight-line code for sympy expressions on arb balls; constants become named balls."""
 
-    def __init__(self, names: dict[sp.Symbol, str]) -> None:
+    def __init__(self, names: dict[sp.Symbol, str], fun: Any = None) -> None:
         self.names = dict(names)
         self.consts: dict[str, Any] = {}
+        self.fun = fun
 
     def const(self, value: Any) -> str:
         name = f"_c{len(self.consts)}"
@@ -169,6 +172,13 @@ class _Printer:
                 n = int(x.p)
                 return f"_ipow({root}, {n})" if n > 0 else f"(1 / _ipow({root}, {-n}))"
             return f"({self(b)} ** {self(x)})" if x.is_Number else f"(({self(x)}) * ({self(b)}).log()).exp()"
+        if self.fun is not None and isinstance(e, AppliedUndef) and e.func == self.fun:
+            return f"_F({self(e.args[0])})"
+        if self.fun is not None and isinstance(e, sp.Subs):
+            d = e.expr
+            if (isinstance(d, sp.Derivative) and isinstance(d.expr, AppliedUndef) and d.expr.func == self.fun
+                    and len(d.variables) == 1 and len(e.variables) == 1):
+                return f"_dF({self(e.point[0])})"
         if isinstance(e, sp.atan2):
             return f"_atan2({self(e.args[0])}, {self(e.args[1])})"
         unary = {sp.exp: "exp", sp.log: "log", sp.sin: "sin", sp.cos: "cos", sp.tan: "tan", sp.asin: "asin",
@@ -192,8 +202,12 @@ def _abs(x: Any) -> Any:
     return arb.union(arb(0), hi)
 
 
-def compile_arb(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]) -> Callable[..., list]:
+def compile_arb(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol], functions: dict | None = None,
+                fun: Any = None) -> Callable[..., list]:
     """A Python function of arb balls ``f(*args) -> [expr, ...]`` (common subexpressions once).
+
+    ``fun``: an undefined sympy function whose calls ``fun(x)`` and first derivatives become calls of
+    ``functions["_F"]`` and ``functions["_dF"]`` (ball -> ball enclosures).
 
     Examples
     --------
@@ -205,16 +219,18 @@ def compile_arb(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol]) -> Callable
     (True, True, True)
     """
     names = {s: f"a{i}" for i, s in enumerate(args)}
-    pr = _Printer(names)
+    pr = _Printer(names, fun)
     subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols("t"))
     lines = [f"def _f({', '.join(names[s] for s in args)}):"]
     for sym, sub in subs:
         pr.names[sym] = str(sym)
         lines.append(f"    {sym} = {pr(sub)}")
-    lines.append("    return [" + ", ".join(pr(e) for e in reduced) + "]")
+    lines.append("    return [" + ", ".join(f"_ball({pr(e)})" for e in reduced) + "]")
     flint = _flint()
-    env: dict[str, Any] = {"_ipow": _ipow, "_sqrt": _sqrt, "_abs": _abs, "_atan2": flint.arb.atan2,
-                           **pr.consts}
+    arb = flint.arb
+    env: dict[str, Any] = {"_ipow": _ipow, "_sqrt": _sqrt, "_abs": _abs, "_atan2": arb.atan2,
+                           "_ball": lambda x: x if isinstance(x, arb) else arb(x),
+                           **pr.consts, **(functions or {})}
     exec(compile("\n".join(lines), "<bvtheory-arb>", "exec"), env)  # noqa: S102 - code generated from sympy
     return env["_f"]
 
@@ -230,6 +246,82 @@ class Box:
     a: Any
 
 
+#: The connection table: pieces of width 2**-TABLE_BITS on [-0.25, 1.25] x S(source); balls
+#: narrower than TABLE_NARROW pieces are evaluated by the expression alone.
+TABLE_BITS = 10
+TABLE_NARROW = 4.0
+
+
+class _Table:
+    """Enclosures of F and F' on the readings a vehicle meets, by pieces (an independent table).
+
+    On each piece B (width 2**-TABLE_BITS, dyadic ends, so exact floats) F(B) is enclosed by the
+    mean-value form F(m) + F'(B)(B - m) intersected with F evaluated on B, and F'(B) likewise with
+    F''; the enclosure of a ball is the union over the pieces it meets (one piece more on either
+    side against the rounding of the index). Balls outside the table use the expression directly.
+    """
+
+    def __init__(self, connection: Any, s_top: float) -> None:
+        from .connection import S_SYM
+
+        arb = _flint().arb
+        self.arb = arb
+        expr = connection.expr
+        d1, d2 = sp.diff(expr, S_SYM), sp.diff(expr, S_SYM, 2)
+        self._direct = compile_arb([expr, d1], [S_SYM])
+        f3 = compile_arb([expr, d1, d2], [S_SYM])
+        self.h = 2.0 ** -TABLE_BITS
+        self.a = math.floor(-0.25 * s_top / self.h) * self.h
+        n = int(math.ceil((1.25 * s_top - self.a) / self.h))
+        self.n = n
+        self.b = self.a + n * self.h
+        lo = np.empty((2, n))
+        hi = np.empty((2, n))
+        for j in range(n):
+            x0, x1 = self.a + j * self.h, self.a + (j + 1) * self.h
+            B = arb.union(arb(x0), arb(x1))
+            m = arb(0.5 * (x0 + x1))
+            fm, dm, _ = f3(m)
+            fB, dB, ddB = f3(B)
+            encs = (_meet(fB, fm + dB * (B - m)) if dB.is_finite() else fB,
+                    _meet(dB, dm + ddB * (B - m)) if ddB.is_finite() else dB)
+            for i, e in enumerate(encs):
+                lo[i, j] = _down(e.lower())
+                hi[i, j] = _upwards(e.upper())
+        self.lo, self.hi = lo, hi
+
+    def _enclose(self, x: Any, i: int) -> Any:
+        arb = self.arb
+        direct = self._direct(x)[i]
+        xl, xu = float(x.lower()), float(x.upper())
+        if (not (math.isfinite(xl) and math.isfinite(xu)) or xl < self.a or xu > self.b
+                or xu - xl < TABLE_NARROW * self.h):   # thin balls: the expression is tighter
+            return direct
+        j0 = max(int(math.floor((xl - self.a) / self.h)) - 1, 0)
+        j1 = min(int(math.floor((xu - self.a) / self.h)) + 1, self.n - 1)
+        lo, hi = float(self.lo[i, j0:j1 + 1].min()), float(self.hi[i, j0:j1 + 1].max())
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            return direct
+        return _meet(arb.union(arb(lo), arb(hi)), direct)
+
+    def value(self, x: Any) -> Any:
+        return self._enclose(x, 0)
+
+    def derivative(self, x: Any) -> Any:
+        return self._enclose(x, 1)
+
+
+def _down(x: Any) -> float:
+    """A float <= the exact arb number x (x.lower() or .upper())."""
+    v = float(x)
+    return math.nextafter(v, -math.inf) if math.isfinite(v) else -math.inf
+
+
+def _upwards(x: Any) -> float:
+    v = float(x)
+    return math.nextafter(v, math.inf) if math.isfinite(v) else math.inf
+
+
 class ArbMap:
     """The one-step map (r, alpha) -> (r', alpha') of a radial vehicle, in arb (module docstring).
 
@@ -242,30 +334,39 @@ class ArbMap:
     """
 
     def __init__(self, vehicle: Any, dt: float) -> None:
-        from .model import STATE, model_of
+        from .model import DELTA, F_FUN, S_FUN, STATE, two_sensor
+        from .stimulus import X, Y
 
         if not vehicle.stimulus.is_radial:
             raise ValueError("the certificate's stimulus is not radial: an (r, alpha) certificate needs a radial "
                              "stimulus")
         if not (isinstance(dt, float) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"`dt` must be a finite float > 0, got {dt!r}")
+        from .model import D as D_SYM
+
         flint = _flint()
         self.arb = flint.arb
         self.vehicle, self.dt = vehicle, dt
-        m = model_of(vehicle, "two-sensor")
+        # the general two-sensor model, the stimulus substituted and F kept as an undefined function:
+        # F and F' are then enclosed by a table of the connection (_Table), not by its expression
+        u, v = sp.Dummy("u", real=True), sp.Dummy("v", real=True)
+        S_l = sp.Lambda((u, v), vehicle.stimulus.expr.xreplace({X: u, Y: v}))
+        gen = [e.replace(S_FUN, S_l) for e in two_sensor().rhs]
         r, a, h = sp.Symbol("r", real=True), sp.Symbol("alpha", real=True), sp.Symbol("dt", positive=True)
         xs, ys = (sp.Float(float(c)) for c in vehicle.stimulus.source)
         x, y, th = STATE
         pose = {x: xs + r, y: ys, th: a + sp.pi}
-        rhs = [e.xreplace(pose) for e in m.rhs]
+        rhs = [e.xreplace(pose) for e in gen]
         # one Euler step of eqs. 2-3 from the pose (x_s + r, y_s, alpha + pi), relative to the source
         P, Q, W = r + h * rhs[0], h * rhs[1], h * rhs[2]
         grads = [sp.diff(e, v) for e in (P, Q, W) for v in (r, a)]
-        args = (r, a, h, *m.params)
-        self._f = compile_arb([P, Q, W], args)
-        self._fj = compile_arb([P, Q, W, *grads], args)
+        args = (r, a, h, DELTA, D_SYM)
         with flint.ctx.workprec(PRECISION):
-            self._params = [self.arb(dt), *(self.arb(float(p)) for p in vehicle.params)]
+            self.table = _Table(vehicle.connection, vehicle.stimulus.peak)
+            fns = {"_F": self.table.value, "_dF": self.table.derivative}
+            self._f = compile_arb([P, Q, W], args, fns, F_FUN)
+            self._fj = compile_arb([P, Q, W, *grads], args, fns, F_FUN)
+            self._params = [self.arb(dt), self.arb(float(vehicle.delta)), self.arb(float(vehicle.d))]
             self.pi = self.arb.pi()
 
     # --------------------------------------------------------------------- pieces
@@ -305,6 +406,20 @@ class ArbMap:
             return None
         return J
 
+    def _centre_step(self, C: Box, mode: str) -> Box:
+        """f on the (thin) ball around the mean-value form's centre orbit, itself in mean-value form
+        about its float midpoint: the plain ball would grow by the dependency factor every step."""
+        arb = self.arb
+        plain, _ = self.step(C, mode)
+        m = Box(arb(float(C.r.mid())), arb(float(C.a.mid())))
+        fm, _ = self.step(m, mode)
+        JC = self.jacobian(C)
+        if JC is None or not (fm.r.is_finite() and fm.a.is_finite()):
+            return plain
+        dr, da = C.r - m.r, C.a - m.a
+        return Box(_meet(plain.r, fm.r + JC[0][0] * dr + JC[0][1] * da),
+                   _meet(plain.a, fm.a + JC[1][0] * dr + JC[1][1] * da))
+
     # --------------------------------------------------------------------- k steps
     def iterate(self, lo: Sequence[float], hi: Sequence[float], k: int,
                 edges: tuple[bool, bool] = (False, False)) -> list[Box] | None:
@@ -331,7 +446,7 @@ class ArbMap:
                 Xn = Xp
                 if M is not None and mode != "whole":
                     J = self.jacobian(X)
-                    Cn, _ = self.step(C, mode)
+                    Cn = self._centre_step(C, mode)
                     if J is not None and Cn.r.is_finite() and Cn.a.is_finite():
                         M = [[J[i][0] * M[0][j] + J[i][1] * M[1][j] for j in range(2)] for i in range(2)]
                         dr, da = base.r - c.r, base.a - c.a
@@ -706,22 +821,29 @@ class _Checker:
                 and B.a.upper() < self.map.pi):
             f.fail("target", f"the target N (bounding box {out['box']}) does not lie inside the domain")
             return out
-        q_bound = math.inf
-        for n_split in TARGET_SPLITS:
-            worst = 0.0
-            for sub in _split(B, n_split, arb):
-                J = self.map.jacobian(sub)
-                if J is None:
-                    worst = math.inf
-                    break
-                # ||A J A^{-1}||_inf: largest row sum of |entries|
-                AJ = [[Aa[i][0] * J[0][j] + Aa[i][1] * J[1][j] for j in range(2)] for i in range(2)]
-                G = [[AJ[i][0] * Ai[0][j] + AJ[i][1] * Ai[1][j] for j in range(2)] for i in range(2)]
-                norm = max(float((abs(G[i][0]) + abs(G[i][1])).upper()) for i in range(2))
-                worst = max(worst, _up(norm))
-            q_bound = min(q_bound, worst)
-            if q_bound <= q:
-                break
+        def norm_on(sub: Box) -> float:
+            J = self.map.jacobian(sub)
+            if J is None:
+                return math.inf
+            # ||A J A^{-1}||_inf: largest row sum of |entries|
+            AJ = [[Aa[i][0] * J[0][j] + Aa[i][1] * J[1][j] for j in range(2)] for i in range(2)]
+            G = [[AJ[i][0] * Ai[0][j] + AJ[i][1] * Ai[1][j] for j in range(2)] for i in range(2)]
+            return _up(max(float((abs(G[i][0]) + abs(G[i][1])).upper()) for i in range(2)))
+
+        # adaptive: split (2 x 2) only the pieces whose bound exceeds the claimed q; the bound is the
+        # largest over the final pieces (sup over B = max over a cover of B)
+        todo = [(B, 0)]
+        done: list[float] = []
+        budget = TARGET_BUDGET
+        while todo:
+            sub, depth = todo.pop()
+            v = norm_on(sub)
+            budget -= 1
+            if v <= q or depth >= TARGET_DEPTH or budget <= 0:
+                done.append(v)
+                continue
+            todo.extend((piece, depth + 1) for piece in _split(sub, 2, arb))
+        q_bound = max(done)
         out["q_bound"] = q_bound
         if not q_bound <= q:
             f.fail("target", f"target q = {q:.10g} is not a bound of ||T^-1 Df T||_inf over N's bounding box: "
