@@ -780,7 +780,7 @@ class BasinProof:
             p0 = sample_start_poses(seed, int(trajectories), half_width=self.half_width,
                                     source=self.vehicle.stimulus.source, spread=self.heading_spread)
             paths = simulate(self.vehicle, p0, PLOT_T_FINAL, dt=self.dt).poses
-        return basin_proof(self, axes=axes, paths=paths)
+        return basin_proof(self, axes=axes, paths=paths, seed=seed)
 
 
 def load_certificate_arrays(path: str | Path) -> tuple[dict, dict[str, np.ndarray]]:

@@ -255,7 +255,7 @@ def basins(bas: Any, ax: Any = None, *, attractor_set: bool = True, marker_size:
 PROOF_COLOURS = {"reach": "tab:green", "leave": "tab:red", "unresolved": "0.75"}
 
 
-def basin_proof(proof: Any, axes: Any = None, *, paths: Any = None) -> Any:
+def basin_proof(proof: Any, axes: Any = None, *, paths: Any = None, seed: int = 0) -> Any:
     """A proved basin map: the cells in (r, alpha) and the start square in the plane coloured by
     proved label (reach green, leave red, unresolved grey), the rest circle, and a few simulated
     trajectories. Returns the two axes.
@@ -267,12 +267,16 @@ def basin_proof(proof: Any, axes: Any = None, *, paths: Any = None) -> Any:
     paths : ndarray (m, n, 3), optional
         Simulated trajectories to draw (``BasinProof.plot`` simulates them from the paper's
         start set), their start poses marked in the colour of their proved label.
+    seed : int
+        The 3000 start poses classified in the plane are drawn with seed ``seed + 1``.
     """
     import matplotlib.pyplot as plt
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Rectangle
 
     from ._reduced import to_reduced
+    from .sampling import sample_start_poses
+
     if axes is None:
         _axes(None)  # selects a usable backend
         _, axes = plt.subplots(1, 2, figsize=(11.0, 5.0))
