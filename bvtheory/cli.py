@@ -353,9 +353,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
+        from .attractor import attractor
         from .plot import simulate_figure
 
-        ax = simulate_figure(traj, args.stimulus, args.connection, model=args.model)
+        try:
+            rest = attractor(traj.vehicle, args.model)
+        except (ValueError, ArithmeticError):   # no rest set to draw; the trajectories still are
+            rest = None
+        ax = simulate_figure(traj, args.stimulus, args.connection, rest_set=rest)
         out.parent.mkdir(parents=True, exist_ok=True)
         ax.figure.savefig(out, dpi=120, bbox_inches="tight")
         plt.close(ax.figure)

@@ -103,7 +103,7 @@ def trajectories(traj: Any, ax: Any = None, *, sources: Sequence[tuple[float, fl
     return ax
 
 
-def simulate_figure(traj: Any, stimulus: str, connection: str, *, model: str = "two-sensor",
+def simulate_figure(traj: Any, stimulus: str, connection: str, *, rest_set: Any = None,
                     ax: Any = None) -> Any:
     """The figure of ``bvtheory simulate``: the trajectories (own colours, start positions), the rest
     set {S = s0} with its headings (when the vehicle has one), the source, and a title naming the
@@ -115,16 +115,11 @@ def simulate_figure(traj: Any, stimulus: str, connection: str, *, model: str = "
         With its vehicle.
     stimulus, connection : str
         How the stimulus and F were given (command-line text), for the title.
+    rest_set : Attractor, optional
+        The vehicle's rest set (:func:`bvtheory.attractor`), drawn with its headings.
     """
     ax = trajectories(traj, ax)
-    att = None
-    if traj.vehicle is not None:
-        from .attractor import attractor as find_attractor
-
-        try:
-            att = find_attractor(traj.vehicle, model)
-        except (ValueError, ArithmeticError):   # no rest set to draw; the trajectories still are
-            att = None
+    att = rest_set
     if att is not None:
         attractor(att, ax, sources=[], color="black")
     short = connection if len(connection) <= 40 else connection[:37] + "..."

@@ -39,6 +39,7 @@ KNOWN_PRIVATE: set[tuple[str, str]] = {
     ("learn.grid", "bvtheory._io"),
     ("learn.noise_sweep", "bvtheory._io"),
     ("learn.sensitivity", "bvtheory._io"),
+    ("learn.verdicts", "bvtheory._io"),
 }
 
 

@@ -225,7 +225,7 @@ def test_simulate_figure_names_everything_it_draws():
     from bvtheory.plot import simulate_figure
 
     traj = bv.simulate(VEH, default_start_poses(VEH.stimulus), 10.0)
-    ax = simulate_figure(traj, "inverse-square", "3.5 - s")
+    ax = simulate_figure(traj, "inverse-square", "3.5 - s", rest_set=bv.attractor(VEH))
     labels = _labels(ax)
     assert "start positions" in labels and any(lab.startswith("rest set") for lab in labels)
     assert "inverse-square" in ax.get_title() and "3.5 - s" in ax.get_title()
