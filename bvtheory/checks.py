@@ -71,8 +71,9 @@ SQUARE_GRID = 201
 #: How the basin condition is decided (see the module docstring).
 BASIN_MODES = ("auto", "proof", "sample")
 #: Base grid of the basin proof inside check (cells in r and alpha; the proof refines unresolved
-#: cells 2 x 2, then 4 x 4). Chosen to keep a 10-kernel check within a few seconds; see the README.
-PROOF_RESOLUTION = 32
+#: cells 2 x 2, then 4 x 4): a 10-kernel RBF costs ~6 s of CPU (two threads) and proves reach 0.978 where
+#: 32 x 32 costs 12 s for 0.993 (README).
+PROOF_RESOLUTION = 16
 #: Refinement levels of the proof inside check (see :func:`bvtheory.prove_basin`).
 PROOF_REFINE = (2, 4)
 
