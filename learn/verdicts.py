@@ -198,7 +198,9 @@ def run(results: str | Path, docs: str | Path, presets: Sequence[str] = tuple(PR
     text = ["# The paper's experiment judged two ways (issue 15)", "",
             f"Code: `{code}`. Command: `python -m learn.verdicts --results {results} --docs {docs}"
             + (f" --figures {figures}" if figures is not None else "") + "`.", "",
-            verdict_table(summaries), "", failure_table(summaries), "", "Timing (this run, shared machine):", ""]
+            verdict_table(summaries), "", failure_table(summaries), "",
+            "Timing of this invocation (reused trials are not re-run; the sum of the trial times comes from "
+            "the trial files, i.e. from the run that computed them; shared machine):", ""]
     for name in presets:
         t = summaries[name].get("timing", {})
         text.append(f"* {name}: {t.get('trials_run', '?')} trials run, {t.get('trials_reused', '?')} reused, "

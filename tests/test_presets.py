@@ -86,6 +86,7 @@ def test_cli_preset_with_overrides():
     assert config_from_args(args) == LearnConfig()
 
 
+@pytest.mark.slow
 def test_trial_file_carries_both_verdicts_and_the_repair(tmp_path):
     from learn.grid import reproduce, verdict_table
 
@@ -113,3 +114,9 @@ def test_trial_file_carries_both_verdicts_and_the_repair(tmp_path):
     assert cell["repaired_successes"] == 2
     text = verdict_table({"tiny": res.summary})
     assert "| tiny | inverse-square | 1 | 9/10 |" in text and "| tiny | all | all |" in text
+    from learn.verdicts import failure_table, pick_disagreement
+
+    rows = failure_table({"tiny": res.summary}).splitlines()
+    assert len(rows) == 3 and rows[2].startswith("| tiny | inverse-square | 1 | ")
+    picked = pick_disagreement(tmp_path, res.summary, cfg)
+    assert picked is None or (picked["verdicts"]["paper_criterion"] and not picked["passed"])

@@ -53,6 +53,7 @@ def test_repair_rejects_nonsense():
         bv.repair(bv.Vehicle(SQ, bv.linear(s0=3.5)), n=1)
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None)
 @given(weights=st.lists(st.floats(-3.0, 3.0, allow_nan=False), min_size=7, max_size=7),
        stim=st.sampled_from(["inverse-square", "inverse-distance"]), delta=st.sampled_from([0.2, 1.0]),
