@@ -4,7 +4,9 @@ The paper (sections 2.2 and 3) fixes dt = 0.05 (Euler), g0 = 4, eta = 0.25, a = 
 +-pi/2 heading spread, the step rule a_k = a0/k and 10 trials per cell. It is silent on
 everything else; :class:`LearnConfig` holds our choice for each of those and says why. The
 results and the sensitivity study (``bvlearn sensitivity``) that shows which of them matter
-are in ``docs/learning.md``.
+are in ``docs/learning.md``. :data:`PRESETS` names whole configurations (``bvlearn reproduce
+--preset NAME``): "default" (these choices) and "unit-gradient" (the independent
+reimplementation of issue 15), each setting that differs with its reason.
 
 Examples
 --------
