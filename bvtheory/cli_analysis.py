@@ -23,9 +23,6 @@ from .cli import add_vehicle_options, arguments, command, default_start_poses, p
 PLOT_T_FINAL = 30.0
 #: Number of sample trajectories drawn with ``--plot``.
 PLOT_TRAJECTORIES = 8
-#: prove-basin's defaults where the prover cannot be imported (its own defaults are used otherwise).
-PROVE_RESOLUTION = 128
-PROVE_T_MAX = 2.0
 
 
 def _figure_of(out: Any) -> Any:
@@ -223,13 +220,10 @@ def cmd_prove_basin(args: argparse.Namespace) -> int:
 
 @arguments
 def _prove_basin_args(p: argparse.ArgumentParser) -> None:
+    from ._basin_proof import DEFAULT_RESOLUTION, DEFAULT_T_MAX
     from .sampling import DEFAULT_HALF_WIDTH
 
-    try:
-        from ._basin_proof import DEFAULT_RESOLUTION, DEFAULT_T_MAX
-    except ImportError:  # the prover is not installed: the command then reports that when run
-        DEFAULT_RESOLUTION, DEFAULT_T_MAX = PROVE_RESOLUTION, PROVE_T_MAX
-    res = DEFAULT_RESOLUTION[0] if isinstance(DEFAULT_RESOLUTION, tuple) else DEFAULT_RESOLUTION
+    res = int(DEFAULT_RESOLUTION[0])
     add_vehicle_options(p)
     p.add_argument("--resolution", type=int, default=res, help=f"base grid cells per side (default {res})")
     p.add_argument("--region", type=float, default=DEFAULT_HALF_WIDTH,
