@@ -488,6 +488,17 @@ def _inside(x: Any, lo: float, hi: float) -> bool:
     return bool(x.lower() >= lo) and bool(x.upper() <= hi)
 
 
+def _outside(z: Box, lo: Sequence[float], hi: Sequence[float], two_pi: Any) -> bool:
+    """The ball z certainly lies outside the box [lo, hi] (alpha modulo 2 pi)."""
+    if z.r.upper() < lo[0] or z.r.lower() > hi[0]:
+        return True
+    if hi[1] - lo[1] >= 2 * math.pi:
+        return False
+    m0 = round((0.5 * (lo[1] + hi[1]) - float(z.a.mid())) / (2 * math.pi))
+    return all(bool((z.a + m * two_pi).upper() < lo[1]) or bool((z.a + m * two_pi).lower() > hi[1])
+               for m in (m0 - 2, m0 - 1, m0, m0 + 1, m0 + 2))
+
+
 def _inside_mod(x: Any, lo: float, hi: float, two_pi: Any) -> bool:
     """x + 2 pi m lies in [lo, hi] for some integer m (alpha is periodic)."""
     mid = 0.5 * (lo + hi) - float(x.mid())
@@ -821,14 +832,26 @@ class _Checker:
                 and B.a.upper() < self.map.pi):
             f.fail("target", f"the target N (bounding box {out['box']}) does not lie inside the domain")
             return out
-        def norm_on(sub: Box) -> float:
+        def norm_on(sub: Box, lower: bool = False) -> float:
             J = self.map.jacobian(sub)
             if J is None:
-                return math.inf
+                return -math.inf if lower else math.inf
             # ||A J A^{-1}||_inf: largest row sum of |entries|
             AJ = [[Aa[i][0] * J[0][j] + Aa[i][1] * J[1][j] for j in range(2)] for i in range(2)]
             G = [[AJ[i][0] * Ai[0][j] + AJ[i][1] * Ai[1][j] for j in range(2)] for i in range(2)]
-            return _up(max(float((abs(G[i][0]) + abs(G[i][1])).upper()) for i in range(2)))
+            rows = [abs(G[i][0]) + abs(G[i][1]) for i in range(2)]
+            if lower:   # a certain lower bound of the norm (at a point: the norm there)
+                return _down(max(x.lower() for x in rows).lower()) if all(x.is_finite() for x in rows) \
+                    else -math.inf
+            return _up(max(float(x.upper()) for x in rows))
+
+        # a point of B where the norm already exceeds the claim refutes it at once
+        centre = Box(arb(float(B.r.mid())), arb(float(B.a.mid())))
+        if norm_on(centre, lower=True) > q:
+            out["q_bound"] = norm_on(centre)
+            f.fail("target", f"target q = {q:.10g} is not a bound of ||T^-1 Df T||_inf over N's bounding box: at "
+                             f"its centre z* the norm is {norm_on(centre, lower=True):.10g} (arb)")
+            return out
 
         # adaptive: split (2 x 2) only the pieces whose bound exceeds the claimed q; the bound is the
         # largest over the final pieces (sup over B = max over a cover of B)
@@ -909,6 +932,15 @@ class _Checker:
                     why = f"no iterate f^j, j <= {k}, is proved to lie outside r > {self.r_max:g}"
             if why is None:
                 return True
+            # a point of the box whose image is certainly outside the claim refutes it: no bisection
+            mr, ma = 0.5 * (blo[0] + bhi[0]), 0.5 * (blo[1] + bhi[1])
+            pt = self.map.iterate([mr, ma], [mr, ma], k)
+            if pt is not None and _outside(pt[-1], ilo, ihi, self.two_pi):
+                z = pt[-1]
+                worst.append(f"the point (r, alpha) = ({mr:.10g}, {ma:.10g}) maps under f^{k} to r = "
+                             f"{float(z.r.mid()):.10g}, alpha = {float(z.a.mid()):.10g}, outside the claimed image "
+                             f"r [{ilo[0]:.10g}, {ihi[0]:.10g}], alpha [{ilo[1]:.10g}, {ihi[1]:.10g}] (mod 2 pi)")
+                return False
             if depth >= MAX_DEPTH or budget[0] < 4:
                 if not worst:
                     worst.append(f"on the sub-box r [{blo[0]:.10g}, {bhi[0]:.10g}] x alpha [{blo[1]:.10g}, "

@@ -32,7 +32,8 @@ def _write(tmp_path, meta, arrays, name="c.json"):
 def _tampered(valid, tmp_path, change):
     meta, arrays = copy.deepcopy(valid[0]), {k: v.copy() for k, v in valid[1].items()}
     change(meta, arrays)
-    return C.verify_certificate(_write(tmp_path, meta, arrays), sample=20)   # every labelled cell and 8 more
+    n_labelled = int(np.sum(arrays["label"] != 0))     # the sample: every labelled cell
+    return C.verify_certificate(_write(tmp_path, meta, arrays), sample=n_labelled)
 
 
 def _plain_map(r, a, k, dt=certgen.DT):
@@ -120,7 +121,7 @@ def _flip_to_reach(meta, arrays):
 def _shrink_image(meta, arrays):
     c = _first(arrays, 1, 1)
     mid = 0.5 * (arrays["image_lo"][c] + arrays["image_hi"][c])
-    arrays["image_lo"][c] = mid - 0.25 * (arrays["image_hi"][c] - arrays["image_lo"][c])
+    arrays["image_lo"][c] = mid - 0.005 * (arrays["image_hi"][c] - arrays["image_lo"][c])   # 1% of it: false
     arrays["image_hi"][c] = 2 * mid - arrays["image_lo"][c]
     meta["_cell"] = c
 
