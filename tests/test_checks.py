@@ -263,6 +263,8 @@ def test_basin_samples_0_skips_every_mode(monkeypatch):
 def test_rejects_unknown_basin_mode():
     with pytest.raises(ValueError, match="`basin`"):
         check(vehicle(bv.linear(s0=3.5)), basin="guess")
+
+
 @pytest.mark.parametrize("expr, s0, order", [("(4 - s)**2", 4.0, 2), ("(3 - s)**3", 3.0, 3)])
 def test_positivity_and_monotonicity_with_a_zero_of_higher_order(expr, s0, order):
     """F > 0 below s0 and F' < 0 below s0 by hand, F'(s0) = 0. (i) used to be "could not be
@@ -285,3 +287,14 @@ def test_touching_zero_below_s0_still_has_a_counterexample():
     rep = check(vehicle(bv.Connection.from_expr("(3.5 - s)*(s - 2)**2")), basin_samples=0)
     pos = rep.conditions["positivity"]
     assert not pos["passed"] and pos["counterexample"] == pytest.approx(2.0, abs=1e-6)
+
+
+@pytest.mark.slow
+def test_real_proof_decides_and_brackets_the_sample():
+    # delta = d: about a third of the start set leaves; the proof fails the basin on its own, and the
+    # sampled fraction lies within the proved [reach, 1 - leave]
+    rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100)
+    b = rep.conditions["basin"]
+    assert b["decided_by"] == "proof" and b["passed"] is False
+    assert b["reach"] - 0.05 <= rep.basin_fraction <= 1 - b["leave"] + 0.05   # 100 samples: +-0.05
+    assert b["reach"] + b["leave"] + b["unresolved"] == pytest.approx(1.0)
