@@ -47,9 +47,9 @@ from typing import Any
 import numpy as np
 
 from . import _ivnp as iv
-from ._io import atomic_write_json
 from ._reduced import StepMap, map_params, reduced_map, to_reduced
 from ._repr import compact_repr
+from .files import atomic_write_json
 from .integrate import PAPER_DT
 from .sampling import DEFAULT_HALF_WIDTH, HEADING_SPREAD
 from .vehicle import Vehicle

@@ -1,5 +1,5 @@
-"""The analysis commands of ``bvtheory`` (attractor, check, prove-basin, verify-certificate); they
-register on import.
+"""The analysis commands of ``bvtheory`` (attractor, check, prove-basin, verify-certificate),
+listed in :data:`COMMANDS` for the entry module :mod:`bvtheory.cli`.
 
 ``bvtheory attractor`` prints where the vehicle comes to rest; ``bvtheory check`` the verdict of
 :func:`bvtheory.check`. Both take the vehicle options of ``bvtheory simulate`` and ``--json``;
@@ -17,9 +17,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .cli import (
+from .cli_common import (
     add_vehicle_options,
-    arguments,
     command,
     default_start_poses,
     print_json,
@@ -111,7 +110,7 @@ def cmd_attractor(args: argparse.Namespace) -> int:
     return 0
 
 
-@arguments
+@cmd_attractor.options
 def _attractor_args(p: argparse.ArgumentParser) -> None:
     from .model import MODELS
 
@@ -176,7 +175,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0 if rep.passed else 1
 
 
-@arguments
+@cmd_check.options
 def _check_args(p: argparse.ArgumentParser) -> None:
     from .checks import DEFAULT_BASIN_SAMPLES
     from .model import MODELS
@@ -246,7 +245,7 @@ def cmd_prove_basin(args: argparse.Namespace) -> int:
     return 0
 
 
-@arguments
+@cmd_prove_basin.options
 def _prove_basin_args(p: argparse.ArgumentParser) -> None:
     from .sampling import DEFAULT_HALF_WIDTH
 
@@ -296,7 +295,7 @@ def cmd_verify_certificate(args: argparse.Namespace) -> int:
     return 0 if res.passed else 1
 
 
-@arguments
+@cmd_verify_certificate.options
 def _verify_args(p: argparse.ArgumentParser) -> None:
     from ._certificate import DEFAULT_SAMPLE
 
@@ -305,3 +304,7 @@ def _verify_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sample", type=int, default=DEFAULT_SAMPLE,
                    help=f"cells re-evaluated without --all, reach/leave first (default {DEFAULT_SAMPLE})")
     p.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
+
+
+#: The analysis commands, in the order of ``bvtheory --help`` (joined into :data:`bvtheory.cli.COMMANDS`).
+COMMANDS = (cmd_attractor, cmd_check, cmd_prove_basin, cmd_verify_certificate)

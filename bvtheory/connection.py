@@ -38,8 +38,8 @@ from typing import Any, ClassVar
 import numpy as np
 import sympy as sp
 
-from ._io import atomic_write_text
 from .expressions import exact_str, numpy_modules, parse, to_casadi
+from .files import atomic_write_text
 
 S_SYM = sp.Symbol("s", real=True)
 

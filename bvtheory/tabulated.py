@@ -287,7 +287,7 @@ class Tabulated(Connection):
 
     def save_csv(self, path: str | Path) -> Path:
         """Write the samples as CSV with the header ``s,F`` (17 significant digits: exact)."""
-        from ._io import atomic_write_text
+        from .files import atomic_write_text
 
         rows = "".join(f"{a!r},{b!r}\n" for a, b in zip(self._s.tolist(), self._F.tolist()))
         return atomic_write_text(path, "s,F\n" + rows)

@@ -1,10 +1,10 @@
-"""``bvlearn compare`` and ``bvlearn noise-sweep`` (registered in :data:`learn.cli.COMMANDS`).
+"""``bvlearn compare`` and ``bvlearn noise-sweep``, listed in :data:`COMMANDS` for the entry
+module :mod:`learn.cli`.
 
 Examples
 --------
->>> from learn.cli import COMMANDS
->>> "compare" in COMMANDS and "noise-sweep" in COMMANDS
-True
+>>> [c.name for c in COMMANDS]
+['compare', 'noise-sweep']
 """
 
 from __future__ import annotations
@@ -13,9 +13,10 @@ import argparse
 import json
 from pathlib import Path
 
-from bvtheory import cli as bvcli
+from bvtheory import cli_common as bvcli
+from bvtheory.cli_common import command
 
-from .cli import _add_config_options, arguments, command, config_from_args
+from .cli_common import add_config_options, config_from_args
 from .config import PAPER_TRIALS
 from .rewards import REWARDS
 
@@ -49,7 +50,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
-@arguments
+@cmd_compare.options
 def _compare_args(p: argparse.ArgumentParser) -> None:
     from .trial import PAPER_STIMULI
 
@@ -60,7 +61,7 @@ def _compare_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reward", action="append", type=int, choices=sorted(REWARDS),
                    help="a reward 1-4 (repeatable; default all)")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
-    _add_config_options(p)
+    add_config_options(p)
 
 
 def _cell(text: str) -> tuple[str, int]:
@@ -111,7 +112,7 @@ def cmd_noise_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-@arguments
+@cmd_noise_sweep.options
 def _noise_sweep_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="output folder")
     _entries_arg(p, "paper-fd, plus the best entry of --compare")
@@ -121,4 +122,8 @@ def _noise_sweep_args(p: argparse.ArgumentParser) -> None:
                    help="a cell (repeatable; default inverse-distance:3)")
     p.add_argument("--trials", type=int, default=PAPER_TRIALS, help=f"trials per cell and sigma ({PAPER_TRIALS})")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
-    _add_config_options(p)
+    add_config_options(p)
+
+
+#: These commands, in the order of ``bvlearn --help`` (joined into :data:`learn.cli.COMMANDS`).
+COMMANDS = (cmd_compare, cmd_noise_sweep)

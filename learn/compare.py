@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bvtheory._io import atomic_write_json, atomic_write_text
+from bvtheory.files import atomic_write_json, atomic_write_text
 
 from .config import PAPER_TRIALS, LearnConfig
 from .rewards import REWARDS

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bvtheory._io import atomic_write_json
+from bvtheory.files import atomic_write_json
 
 from .config import PAPER_TRIALS, PRESETS, REASONS, LearnConfig, preset_reasons
 from .rewards import REWARDS, get_reward

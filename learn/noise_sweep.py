@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from bvtheory._io import atomic_write_json
+from bvtheory.files import atomic_write_json
 from bvtheory.noise import SensorNoise
 from bvtheory.sampling import sample_start_poses
 from bvtheory.vehicle import Vehicle

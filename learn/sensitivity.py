@@ -21,7 +21,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from bvtheory._io import atomic_write_json
+from bvtheory.files import atomic_write_json
 
 from .config import REASONS, LearnConfig
 

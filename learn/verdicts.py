@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from bvtheory._io import atomic_write_json, atomic_write_text
+from bvtheory.files import atomic_write_json, atomic_write_text
 
 from .config import PRESETS, LearnConfig, preset
 from .grid import load_trial, reproduce, trial_path, verdict_table
