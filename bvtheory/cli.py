@@ -14,6 +14,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -92,6 +93,38 @@ def _derive_args(p: argparse.ArgumentParser) -> None:
 # --------------------------------------------------------------------------- simulate
 
 
+def simulate_figure(traj: Any, stimulus: str, connection: str, *, model: str = "two-sensor",
+                    ax: Any = None) -> Any:
+    """The figure of ``bvtheory simulate``: the trajectories (own colours, start positions), the rest
+    set {S = s0} with its headings (when the vehicle has one), the source, and a title naming the
+    stimulus, F and the integrator.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        With its vehicle.
+    stimulus, connection : str
+        How the stimulus and F were given (command-line text), for the title.
+    """
+    from .attractor import attractor as find_attractor
+    from .plot import attractor, legend_below, trajectories
+
+    ax = trajectories(traj, ax)
+    att = None
+    if traj.vehicle is not None:
+        try:
+            att = find_attractor(traj.vehicle, model)
+        except (ValueError, ArithmeticError):   # no rest set to draw; the trajectories still are
+            att = None
+    if att is not None:
+        attractor(att, ax, sources=[], color="black")
+    short = connection if len(connection) <= 40 else connection[:37] + "..."
+    ax.set_title(f"S: {stimulus if len(stimulus) <= 40 else stimulus[:37] + '...'};  F: {short}\n"
+                 f"{traj.model} model, {traj.method}, dt = {traj.dt:g}, t_final = {traj.t[-1]:g}", fontsize=9)
+    legend_below(ax)
+    return ax
+
+
 @command("simulate", "integrate the vehicle from start poses and draw the trajectories",
          "bvtheory simulate --stimulus inverse-distance --connection F.json --t-final 40 "
          "--plot paths.png --json")
@@ -114,8 +147,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-
-        from .plot import simulate_figure
 
         ax = simulate_figure(traj, args.stimulus, args.connection, model=args.model)
         out.parent.mkdir(parents=True, exist_ok=True)

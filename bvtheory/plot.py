@@ -103,37 +103,6 @@ def trajectories(traj: Any, ax: Any = None, *, sources: Sequence[tuple[float, fl
     return ax
 
 
-def simulate_figure(traj: Any, stimulus: str, connection: str, *, model: str = "two-sensor",
-                    ax: Any = None) -> Any:
-    """The figure of ``bvtheory simulate``: the trajectories (own colours, start positions), the rest
-    set {S = s0} with its headings (when the vehicle has one), the source, and a title naming the
-    stimulus, F and the integrator.
-
-    Parameters
-    ----------
-    traj : Trajectory
-        With its vehicle.
-    stimulus, connection : str
-        How the stimulus and F were given (command-line text), for the title.
-    """
-    ax = trajectories(traj, ax)
-    att = None
-    if traj.vehicle is not None:
-        from .attractor import attractor as find_attractor
-
-        try:
-            att = find_attractor(traj.vehicle, model)
-        except (ValueError, ArithmeticError):   # no rest set to draw; the trajectories still are
-            att = None
-    if att is not None:
-        attractor(att, ax, sources=[], color="black")
-    short = connection if len(connection) <= 40 else connection[:37] + "..."
-    ax.set_title(f"S: {stimulus if len(stimulus) <= 40 else stimulus[:37] + '...'};  F: {short}\n"
-                 f"{traj.model} model, {traj.method}, dt = {traj.dt:g}, t_final = {traj.t[-1]:g}", fontsize=9)
-    legend_below(ax)
-    return ax
-
-
 def connection(conns: Any, s_max: float = 4.0, ax: Any = None, *, labels: Sequence[str] | None = None,
                s_range: tuple[float, float] | None = None) -> Any:
     """F(s) curves on [0, s_max] with the zero line (paper, Figs. 2 and 4-10, right).

@@ -285,7 +285,7 @@ def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
     paper = paper_verdicts(vehicle, cfg, check_seed, report)
     fixed = None
     if not (report.passed and result.extra.get("error") is None):
-        from bvtheory._repair import repair
+        from bvtheory import repair
 
         fixed = repair(vehicle, readings=paper["readings_met"], region_half_width=cfg.half_width,
                        basin_samples=cfg.basin_samples, seed=check_seed).to_dict()

@@ -22,24 +22,13 @@ PACKAGES = ("bvtheory", "learn")
 #: Circles in files other branches own, merged with this test in place: each entry is the set of
 #: modules of one strongly connected component. A NEW circle (or a known one that grows) fails.
 KNOWN_CYCLES: set[frozenset[str]] = {
-    # to be removed after the merge of branch hostile-cli (the CLI's commands in one module each way)
-    frozenset({"bvtheory.cli", "bvtheory.cli_analysis"}),
-    # to be removed after the merge of branch hostile-cli
-    frozenset({"learn.cli", "learn.cli_compare"}),
     # to be removed after the merge of branch paper (figures -> grid -> trial -> figures)
     frozenset({"learn.figures", "learn.grid", "learn.trial"}),
 }
 
-#: Private names of bvtheory that learn/ still imports, (learn module, imported name): to be
-#: removed after the merge of the branch that gives bvtheory._io's atomic writers a public home
-#: (hostile-cli / formats; coordinator: drop each line when its import is gone).
-KNOWN_PRIVATE: set[tuple[str, str]] = {
-    ("learn.cli", "bvtheory._io"),
-    ("learn.compare", "bvtheory._io"),
-    ("learn.grid", "bvtheory._io"),
-    ("learn.noise_sweep", "bvtheory._io"),
-    ("learn.sensitivity", "bvtheory._io"),
-}
+#: Private names of bvtheory that learn/ still imports, (learn module, imported name); none left
+#: (the atomic writers are public in bvtheory.files).
+KNOWN_PRIVATE: set[tuple[str, str]] = set()
 
 
 @functools.cache

@@ -221,8 +221,7 @@ def test_simulate_figure_names_everything_it_draws():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from bvtheory.cli import default_start_poses
-    from bvtheory.plot import simulate_figure
+    from bvtheory.cli import default_start_poses, simulate_figure
 
     traj = bv.simulate(VEH, default_start_poses(VEH.stimulus), 10.0)
     ax = simulate_figure(traj, "inverse-square", "3.5 - s")
