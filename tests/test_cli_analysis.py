@@ -1,19 +1,18 @@
 """The analysis commands (attractor, check) through the installed console script."""
 
+import functools
 import json
 import math
 import shutil
-import subprocess
-import sys
 
 import pytest
+from helpers import console
 
 EXE = shutil.which("bvtheory")
 
 
-def run(*args, cwd=None):
-    cmd = [EXE] if EXE else [sys.executable, "-m", "bvtheory.cli"]
-    return subprocess.run([*cmd, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+#: The console script as a user runs it (``python -m bvtheory.cli`` where it is not installed).
+run = functools.partial(console, "bvtheory")
 
 
 def test_attractor_json_known_radius():

@@ -1,19 +1,18 @@
 """The installed ``bvlearn`` console script, run as a user would."""
 
+import functools
 import json
 import shutil
-import subprocess
-import sys
 
 import pytest
+from helpers import console
 
 EXE = shutil.which("bvlearn")
 TINY = ["--iterations", "3", "--n-rollouts", "2", "--t-final", "1", "--basin-samples", "0"]
 
 
-def run(*args, cwd=None):
-    cmd = [EXE] if EXE else [sys.executable, "-m", "learn.cli"]
-    return subprocess.run([*cmd, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+#: The console script as a user runs it (``python -m learn.cli`` where it is not installed).
+run = functools.partial(console, "bvlearn")
 
 
 def test_console_script_installed():

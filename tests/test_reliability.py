@@ -8,7 +8,6 @@ the two in step, and ``python tests/test_reliability.py`` prints the table for t
 from __future__ import annotations
 
 import json
-import os
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -16,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import env, in_process
 
 import bvtheory as bv
 from bvtheory.cli import main as bvtheory_main
@@ -81,7 +81,9 @@ def _cli(*argv: str, main: Callable[[list[str]], int] = bvtheory_main) -> Callab
     """Run a console script's ``main`` in-process; a refused input exits 2 with one line on stderr."""
 
     def run(tmp: Path) -> None:
-        if main([*argv]) == 2:
+        r = in_process(main, *argv)
+        sys.stderr.write(r.stderr)   # for the test's capsys
+        if r.returncode == 2:
             raise SystemExit(2)
 
     return run
@@ -91,15 +93,8 @@ def _with_env(name: str, value: str, fn: Callable[[], object]) -> Callable[[Path
     """Call ``fn`` with the environment variable ``name`` set to ``value`` (restored after)."""
 
     def run(tmp: Path) -> object:
-        before = os.environ.get(name)
-        os.environ[name] = value
-        try:
+        with env(**{name: value}):
             return fn()
-        finally:
-            if before is None:
-                os.environ.pop(name, None)
-            else:
-                os.environ[name] = before
 
     return run
 
