@@ -252,7 +252,7 @@ def _prove_basin_args(p: argparse.ArgumentParser) -> None:
     try:
         from ._basin_proof import DEFAULT_RESOLUTION, DEFAULT_T_MAX
     except ImportError:  # the prover is not installed: the command then reports that when run
-        DEFAULT_RESOLUTION, DEFAULT_T_MAX = PROVE_RESOLUTION, PROVE_T_MAX
+        DEFAULT_RESOLUTION, DEFAULT_T_MAX = (PROVE_RESOLUTION, PROVE_RESOLUTION), PROVE_T_MAX
     res = DEFAULT_RESOLUTION[0] if isinstance(DEFAULT_RESOLUTION, tuple) else DEFAULT_RESOLUTION
     add_vehicle_options(p)
     p.add_argument("--resolution", type=int, default=res, help=f"base grid cells per side (default {res})")
