@@ -184,11 +184,10 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-plot", action="store_true", help="do not draw a figure")
 
 
-
 # --------------------------------------------------------------------------- the table, main
 
 #: bvtheory's commands (name -> :class:`~bvtheory.cli_common.Command`), in the order of ``--help``.
-#: A new command: define it in a command module and add it to that module's ``COMMANDS``.
+#: A new command: defined in a command module, listed here (or in its module's ``COMMANDS``).
 COMMANDS: dict[str, Command] = table([cmd_derive, cmd_simulate, *cli_analysis.COMMANDS])
 
 

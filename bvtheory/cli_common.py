@@ -84,7 +84,16 @@ def command(name: str, help: str, example: str) -> Callable[[Callable[[argparse.
 
 
 def table(commands: Iterable[Command]) -> dict[str, Command]:
-    """Name -> command, in the given order (the order of ``--help``); a name given twice is an error."""
+    """Name -> command, in the given order (the order of ``--help``); a name given twice is an error.
+
+    >>> hello = command("hello", "say hello", "bvtheory hello")(lambda args: print("hello") or 0)
+    >>> @hello.options
+    ... def _hello_args(p):
+    ...     p.add_argument("--loud", action="store_true")
+    >>> list(table([hello])), run(build_parser("demo", table([hello]), "a demo"), ["hello", "--loud"])
+    hello
+    (['hello'], 0)
+    """
     out: dict[str, Command] = {}
     for c in commands:
         if c.name in out:

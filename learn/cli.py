@@ -172,11 +172,10 @@ def _sensitivity_args(p: argparse.ArgumentParser) -> None:
     add_config_options(p)
 
 
-
 # --------------------------------------------------------------------------- the table, main
 
 #: bvlearn's commands (name -> :class:`~bvtheory.cli_common.Command`), in the order of ``--help``.
-#: A new command: define it in a command module and add it to that module's tuple here.
+#: A new command: defined in a command module, listed here (or in its module's ``COMMANDS``).
 COMMANDS: dict[str, Command] = table([cmd_train, cmd_reproduce, cmd_sensitivity, *cli_compare.COMMANDS])
 
 
