@@ -11,7 +11,6 @@ generated from it. See the README for a tour.
 
 import sys
 import types
-from typing import Any
 
 from .connection import (
     CONNECTIONS,
@@ -66,7 +65,7 @@ class _Package(types.ModuleType):
 sys.modules[__name__].__class__ = _Package
 
 
-def __getattr__(name: str) -> Any:  # Any: the lazy public names, typed where they are defined
+def __getattr__(name: str) -> object:
     if name in _LAZY:
         import importlib
 

@@ -79,10 +79,11 @@ SQUARE_GRID = 201
 #: How the basin condition is decided (see the module docstring).
 BASIN_MODES = ("auto", "proof", "sample")
 #: Base grid of the basin proof inside check (cells in r and alpha; the proof refines unresolved
-#: cells once 2 x 2). Chosen to keep a 10-kernel check within a few seconds; see the README.
-PROOF_RESOLUTION = 32
+#: cells 2 x 2, then 4 x 4): a 10-kernel RBF costs ~6 s of CPU (two threads) and proves reach 0.978 where
+#: 32 x 32 costs 12 s for 0.993 (README).
+PROOF_RESOLUTION = 16
 #: Refinement levels of the proof inside check (see :func:`bvtheory.prove_basin`).
-PROOF_REFINE = (2,)
+PROOF_REFINE = (2, 4)
 
 CONDITIONS = ("positivity", "zero_crossing", "monotonicity", "basin")
 _LABELS = {"positivity": "(i)   positivity", "zero_crossing": "(ii)  zero crossing",
@@ -436,7 +437,7 @@ def _basin_by_proof(vehicle: Vehicle, region: float, model: str, resolution: Any
     """(entry, proof, "") where the proof ran, else (None, None, why it does not apply)."""
     if model != "two-sensor":
         return None, None, (f"the proof covers the two-sensor Euler map only; the {model} model is a flow whose "
-                            "basin is sampled (docs/proofs.md)")
+                            "basin is sampled (docs/proofs-continuous.md)")
     try:
         pr = _prove(vehicle, region, resolution)
     except Exception as exc:  # noqa: BLE001 - a proof that cannot run falls back or is undecided

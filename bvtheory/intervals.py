@@ -96,6 +96,8 @@ POINT_PREC = 113
 POINT_WIDEN = 2.0**-100
 
 _SIGNS = {1: ">", -1: "<"}
+#: How a proof on a sympy expression encloses g (``Proof.method``; tables and networks name their own).
+DEFAULT_METHOD = "mpmath.iv natural extension intersected with the mean-value form, bisection"
 #: Highest derivative order :func:`prove_sign` accepts, and the highest order of a zero that
 #: :func:`prove_sign_to_zero` looks for (F = (s0 - s)^m H(s) with m up to this).
 MAX_DERIVATIVE = 8
@@ -406,6 +408,9 @@ class Proof:
         Interval evaluations made (boxes examined).
     reason : str
         One plain sentence: what was shown.
+    zero : dict
+        :func:`prove_sign_to_zero` only: the exact zero ("zero", "zero_float"), its "order" m, the
+        Taylor interval and the bounds proved (also in :attr:`certificate`).
     """
 
     claim: str
@@ -421,7 +426,9 @@ class Proof:
     undecided: tuple[tuple[float, float], ...]
     n_evaluations: int
     reason: str
-    method: str = "mpmath.iv natural extension intersected with the mean-value form, bisection"
+    method: str = DEFAULT_METHOD
+    #: prove_sign_to_zero: the exact zero c, its order m and the Taylor step (else empty)
+    zero: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def certificate(self) -> dict:
@@ -430,7 +437,7 @@ class Proof:
         out = {"method": self.method,
                "n_boxes": len(self.boxes), "narrowest_box": min(widths) if widths else None,
                "margin": self.margin, "boxes": [list(b) for b in self.boxes]}
-        zero = getattr(self, "_zero", None)
+        zero = self.zero
         if zero:  # prove_sign_to_zero: the exact zero and the Taylor step
             out["method"] = str(out["method"]) + "; up to an exact zero c of order m by Taylor with g^(m) of " \
                 "one sign next to c"
@@ -642,9 +649,9 @@ class _Prover:
         cv = None if cex_v is None else (float(cex_v.a), float(cex_v.b))
         if cex is not None and cex_v is None:
             cv = (math.nan, math.nan)
-        kw = {} if self.backend is None else {"method": self.backend.method}
+        method = DEFAULT_METHOD if self.backend is None else self.backend.method
         return Proof(self.claim, self.lo, self.hi, self.sign, self.derivative, proved, margin, cex, cv,
-                     tuple(sorted(boxes)), tuple(sorted(undecided)), self.n_eval, reason, **kw)
+                     tuple(sorted(boxes)), tuple(sorted(undecided)), self.n_eval, reason, method)
 
     def _counterexample(self, s: float, v: Any, boxes: list) -> Proof:
         what = _NAMES[self.derivative].replace("(s)", f"({s:.10g})")
@@ -854,11 +861,11 @@ def _combined(claim: str, lo: float, hi: float, sign: int, derivative: int, prov
     # the bound proved below c - eps (g tends to 0 at c, so there is no positive bound on all of [lo, c))
     margin = below[0].margin if proved and below else None
     cex = failed or (parts[0] if not parts[0].proved else None)
+    zero = {"zero": str(c), "zero_float": float(c), "order": m, "taylor_interval": [a, parts[0].hi],
+            "taylor_derivative": derivative + m, "taylor_margin": parts[0].margin,
+            "margin_below": below[0].margin if below else None}
     proof = Proof(claim, lo, hi, sign, derivative, proved, margin,
                   None if cex is None else cex.counterexample, None if cex is None else cex.counterexample_value,
-                  boxes, () if cex is None else cex.undecided, sum(p.n_evaluations for p in parts), reason)
-    object.__setattr__(proof, "_zero", {"zero": str(c), "zero_float": float(c), "order": m, "taylor_interval":
-                                        [a, parts[0].hi], "taylor_derivative": derivative + m,
-                                        "taylor_margin": parts[0].margin,
-                                        "margin_below": below[0].margin if below else None})
+                  boxes, () if cex is None else cex.undecided, sum(p.n_evaluations for p in parts), reason,
+                  zero=zero)
     return proof
