@@ -11,6 +11,7 @@ generated from it. See the README for a tour.
 
 import sys
 import types
+from typing import Any
 
 from .connection import (
     CONNECTIONS,
@@ -65,7 +66,7 @@ class _Package(types.ModuleType):
 sys.modules[__name__].__class__ = _Package
 
 
-def __getattr__(name: str) -> object:
+def __getattr__(name: str) -> Any:  # Any: the lazy public names, typed where they are defined
     if name in _LAZY:
         import importlib
 

@@ -119,7 +119,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from .plot import simulate_figure
 
         try:
-            rest = attractor(traj.vehicle, args.model)
+            rest = attractor(veh, args.model)
         except (ValueError, ArithmeticError):   # no rest set to draw; the trajectories still are
             rest = None
         ax = simulate_figure(traj, args.stimulus, args.connection, rest_set=rest)
