@@ -9,8 +9,7 @@ generated from it. See the README for a tour.
 (21, 3)
 """
 
-import sys
-import types
+from typing import TYPE_CHECKING
 
 from .connection import (
     CONNECTIONS,
@@ -34,35 +33,25 @@ from .stimulus import STIMULI, Stimulus, get_stimulus, inverse_distance, inverse
 from .tabulated import Tabulated  # registers the "table" type and its file readers (CSV, NPY)
 from .vehicle import DEFAULT_D, DEFAULT_DELTA, Vehicle
 
+if TYPE_CHECKING:  # lazy names imported by learn/, typed for mypy (PEP 562 hides them)
+    from ._crossings import zero_crossing as zero_crossing
+
 __version__ = "0.1.0"
 
 #: Public names of the analysis, noise and performance modules, imported on first use (PEP 562)
-#: so that ``import bvtheory`` stays cheap: name -> module.
+#: so that ``import bvtheory`` stays cheap: name -> module. The implementation modules of
+#: attractor, equilibria and basins are private (``_attractor``...), so no function shadows a module.
 _LAZY = {
-    "attractor": "attractor", "Attractor": "attractor", "zero_crossing": "attractor",
-    "equilibria": "equilibria", "Equilibrium": "equilibria",
+    "attractor": "_attractor", "Attractor": "_attractor", "zero_crossing": "_crossings",
+    "equilibria": "_equilibria", "Equilibrium": "_equilibria",
     "local_stability": "stability", "LocalStability": "stability",
-    "basins": "basins", "Basins": "basins",
+    "basins": "_basins", "Basins": "_basins",
     "check": "checks", "CheckReport": "checks",
     "SensorNoise": "noise",
     "prove_basin": "_basin_proof", "BasinProof": "_basin_proof",
     "verify_certificate": "_certificate", "CertificateCheck": "_certificate",
     "repair": "_repair", "Repair": "_repair",
 }
-
-
-class _Package(types.ModuleType):
-    """The import system binds a submodule as an attribute of its package once it is loaded
-    (``from bvtheory.attractor import ...`` sets ``bvtheory.attractor`` to the module). Where a
-    lazy public function has its module's name (attractor, equilibria, basins), keep the function."""
-
-    def __setattr__(self, name: str, value: object) -> None:
-        if isinstance(value, types.ModuleType) and _LAZY.get(name) == name and hasattr(value, name):
-            value = getattr(value, name)
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
 
 
 def __getattr__(name: str) -> object:

@@ -857,7 +857,7 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     model : {"two-sensor"}
         The Euler map of eqs. 2-3 with step ``dt`` (the paper's dt = 0.05).
     r_max : float, optional
-        Outer radius of D; default ``bvtheory.basins.LEFT_FACTOR * half_width`` (the line
+        Outer radius of D; default ``bvtheory._basins.LEFT_FACTOR * half_width`` (the line
         :func:`bvtheory.basins` calls "left").
     max_growth : float
         k stops growing before a cell's image exceeds this many of its widths.
@@ -876,7 +876,7 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     >>> round(pr.reach + pr.leave + pr.unresolved, 12)
     1.0
     """
-    from .basins import LEFT_FACTOR
+    from ._basins import LEFT_FACTOR
 
     t0 = time.perf_counter()
     half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine = _validate(
@@ -931,7 +931,7 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
 
 
 def _find_target(vehicle: Vehicle, imap: _IntervalMap, r_max: float) -> tuple[Target | None, str]:
-    from .attractor import attractor
+    from ._attractor import attractor
 
     att = attractor(vehicle, "two-sensor")
     if att.kind != "curve" or att.radius is None:

@@ -147,7 +147,7 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
     """
     from scipy.optimize import nnls
 
-    from .attractor import zero_crossing
+    from ._crossings import zero_crossing
     from .checks import check, weakest_reading
 
     if not isinstance(vehicle, Vehicle):

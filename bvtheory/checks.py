@@ -8,8 +8,10 @@ when it starts in the training square [-h, h]^2 around the source (h = ``region_
 
 * s_lo = min of S over the square (the weakest reading: a grid of :data:`SQUARE_GRID`^2 points
   polished by L-BFGS-B; for the built-in radial stimuli this is the corner value, exactly);
-  S_top = S(source); s0 = :func:`bvtheory.attractor.zero_crossing` (F, s_lo, S_top), the first
-  sign change of F from + to -.
+  S_top = S(source); s0 = :func:`bvtheory.zero_crossing` (F, 0, S_top), the first
+  sign change of F from + to -: the s0 of the rest set :func:`bvtheory.attractor`, searched once
+  on the one interval [0, S(source)] and used by every condition, the basins and the stability
+  verdict (a crossing below s_lo is a rest set outside the square's readings; (ii) then fails).
 * **(i) positivity**: F > 0 on [s_lo, s*), where s* is the true zero near s0. Sound
   formulation: with a = s0 - w, b = s0 + w (w = :data:`BRACKET`), prove F > 0 on [s_lo, a],
   F' < 0 on [a, b] and F(b) < 0. Then F has exactly one zero s* in (a, b) and F > 0 on
@@ -155,6 +157,9 @@ class CheckReport:
     basins: Any = field(default=None, repr=False)
     basin_proof: Any = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, repr=False)
+    #: The :class:`bvtheory.Attractor` behind ``attractor`` (computed once by :func:`check` and
+    #: handed to the basins, the stability verdict and the plot), or None if it could not be found.
+    rest_set: Any = field(default=None, repr=False)
 
     __repr__ = compact_repr
 
@@ -172,7 +177,8 @@ class CheckReport:
             try:
                 from .stability import local_stability
 
-                self._cache["stability"] = local_stability(self.vehicle, self.model).to_dict()
+                self._cache["stability"] = local_stability(self.vehicle, self.model,
+                                                           attractor=self.rest_set).to_dict()
             except Exception as exc:  # noqa: BLE001 - informational: report, never raise
                 self._cache["stability"] = {"error": f"{type(exc).__name__}: {exc}"}
         return self._cache["stability"]
@@ -219,7 +225,9 @@ class CheckReport:
         """The basin map if the basins were sampled, else the attractor; returns the axes."""
         if self.basins is not None:
             return self.basins.plot(ax=ax, **kwargs)
-        from .attractor import attractor
+        if self.rest_set is not None:
+            return self.rest_set.plot(ax=ax, **kwargs)
+        from ._attractor import attractor
 
         if self.vehicle is None:
             raise ValueError("this report has no vehicle to draw")
@@ -337,7 +345,7 @@ def _zero_crossing_condition(F: Any, s_lo: float, s_top: float, s0: float | None
     need = S0_FRACTION * s_top
     interval = [need, s_top]
     if s0 is None:
-        from .attractor import zero_crossings
+        from ._crossings import zero_crossings
 
         ups = [c.s for c in zero_crossings(F, s_lo, s_top) if c.direction == "up"]
         f_top = float(F(s_top))
@@ -385,10 +393,10 @@ def _monotonicity(F: Any, s_lo: float, s_top: float, s0: float | None) -> dict:
 
 
 def _basin_condition(vehicle: Vehicle, n: int, region: float, t_final: float | None, seed: Any,
-                     model: str) -> tuple[dict, Any]:
-    from .basins import basins
+                     model: str, att: Any = None) -> tuple[dict, Any]:
+    from ._basins import basins
 
-    b = basins(vehicle, n=n, region=region, t_final=t_final, seed=seed, model=model)
+    b = basins(vehicle, n=n, region=region, t_final=t_final, seed=seed, model=model, attractor=att)
     frac = b.fractions["attractor"]
     lo, hi = b.intervals["attractor"]
     ok = frac >= BASIN_THRESHOLD
@@ -469,18 +477,18 @@ def _basin_by_proof(vehicle: Vehicle, region: float, model: str, resolution: Any
 
 
 def _basin(vehicle: Vehicle, mode: str, n: int, region: float, t_final: float | None, seed: Any, model: str,
-           resolution: Any, failed: list[str]) -> tuple[dict, Any, Any]:
+           resolution: Any, failed: list[str], att: Any = None) -> tuple[dict, Any, Any]:
     """The basin condition in ``mode`` (module docstring): (entry, sampled Basins or None, proof or None).
 
     ``failed``: the conditions (i)-(iii) that already fail; "auto" then does not run the proof (the
     verdict is decided) and samples."""
     if mode == "auto" and failed:
-        entry, bas = _basin_condition(vehicle, n, region, t_final, seed, model)
+        entry, bas = _basin_condition(vehicle, n, region, t_final, seed, model, att)
         return {**entry, "decided_by": "sample", "reach": None, "leave": None, "unresolved": None,
                 "reason": f"sampled (the proof was not run: {', '.join(failed)} already fail): {entry['reason']}"}, \
             bas, None
     if mode == "sample":
-        entry, bas = _basin_condition(vehicle, n, region, t_final, seed, model)
+        entry, bas = _basin_condition(vehicle, n, region, t_final, seed, model, att)
         return {**entry, "decided_by": "sample", "reach": None, "leave": None, "unresolved": None}, bas, None
     proved, pr, why_not = _basin_by_proof(vehicle, region, model, resolution)
     empty = {"reach": None, "leave": None, "unresolved": None}
@@ -495,7 +503,7 @@ def _basin(vehicle: Vehicle, mode: str, n: int, region: float, t_final: float | 
         return {**proved, "decided_by": "proof"}, None, pr
     # auto: the sample is drawn in any case (cheap, reported beside the proof); it decides only where the
     # proof does not
-    sampled, bas = _basin_condition(vehicle, n, region, t_final, seed, model)
+    sampled, bas = _basin_condition(vehicle, n, region, t_final, seed, model, att)
     side = {k: sampled[k] for k in ("counts", "fractions", "t_final", "n")}
     seen = (f"sampled: {sampled['reason']}")
     if proved is not None and proved["passed"] is not None:
@@ -545,7 +553,7 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
         Start poses for the basin condition, >= 0; 0 skips it.
     t_final : float, optional
         End time of the basin roll-outs; default None: until the poses settle (chunks of
-        :data:`bvtheory.basins.DEFAULT_T_FINAL`, at most :data:`bvtheory.basins.MAX_T_FINAL`).
+        30 (``bvtheory._basins.DEFAULT_T_FINAL``), at most 300 (``bvtheory._basins.MAX_T_FINAL``)).
     seed : int or numpy.random.Generator
         Seed of the basin's start poses.
     model : {"two-sensor", "continuous"}
@@ -601,15 +609,27 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
                 "s0_fraction": S0_FRACTION, "basin_threshold": BASIN_THRESHOLD, "bracket": BRACKET,
                 "basin": basin, "basin_resolution": basin_resolution}
     conditions: dict[str, dict] = {}
+    # the rest set, once: its s0 is the check's s0, and the basins, the stability verdict and the
+    # plot are handed it
+    from ._attractor import attractor
+
+    rest_set: Any = None
+    att: dict | None
+    try:
+        rest_set = attractor(vehicle, model)
+        att = rest_set.to_dict()
+    except Exception as exc:  # noqa: BLE001
+        att = {"error": f"{type(exc).__name__}: {exc}"}
     s_lo: float | None = None
     s0: float | None = None
     try:
         s_lo = weakest_reading(S, region)
         if not s_lo < s_top:
             raise ValueError(f"the stimulus is constant over the square (s_lo = {s_lo:g} = S(source))")
-        from .attractor import zero_crossing
+        from ._crossings import zero_crossing
 
-        s0 = zero_crossing(F, s_lo, s_top)
+        # one s0 for everything: the first + to - sign change of F on [0, S(source)], the rest set's
+        s0 = rest_set.s0 if rest_set is not None else zero_crossing(F, 0.0, s_top)
     except Exception as exc:  # noqa: BLE001
         msg = f"the readings in the square could not be analysed: {type(exc).__name__}: {exc}"
         for name in ("positivity", "zero_crossing", "monotonicity"):
@@ -629,20 +649,13 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
         try:
             failed = [k for k in ("positivity", "zero_crossing", "monotonicity") if not conditions[k]["passed"]]
             conditions["basin"], bas, proof = _basin(vehicle, basin, int(basin_samples), region, t_final, seed, model,
-                                                     basin_resolution, failed)
+                                                     basin_resolution, failed, rest_set)
             basin_fraction = None if bas is None else bas.fractions["attractor"]
         except Exception as exc:  # noqa: BLE001
             conditions["basin"] = _failed(f"the basin could not be sampled: {type(exc).__name__}: {exc}")
     else:
         conditions["basin"] = {"passed": None, "skipped": True, "claim": None, "interval": None, "margin": None,
                                "reason": "not sampled (basin_samples=0); `passed` uses (i)-(iii) only"}
-    att: dict | None
-    try:
-        from .attractor import attractor
-
-        att = attractor(vehicle, model).to_dict()
-    except Exception as exc:  # noqa: BLE001
-        att = {"error": f"{type(exc).__name__}: {exc}"}
     judged = [c for c in conditions.values() if not c.get("skipped")]
     passed = bool(judged) and all(c["passed"] for c in judged)
     reasons = [c["reason"] for c in judged if not c["passed"]]
@@ -654,4 +667,4 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
         reasons = ["all conditions hold: (i) F > 0 below s0, (ii) s0 close to the peak, (iii) F' < 0, "
                    + ("and the basin" + how if basin_samples > 0 else "(basin not sampled: basin_samples=0)")]
     return CheckReport(passed, conditions, s0, s_lo, s_top, None if s0 is None else s_top - s0, att,
-                       basin_fraction, reasons, model, settings, vehicle, bas, proof)
+                       basin_fraction, reasons, model, settings, vehicle, bas, proof, rest_set=rest_set)

@@ -86,7 +86,7 @@ def _figure(n_panels: int) -> tuple[Any, Any]:
 @command("attractor", "the rest set {S = s0} of the vehicle: where it stops, facing where",
          "bvtheory attractor --connection '3.5 - s' --model two-sensor --plot attractor.png --json")
 def cmd_attractor(args: argparse.Namespace) -> int:
-    from .attractor import attractor
+    from ._attractor import attractor
 
     veh = vehicle_from_args(args)
     t0 = time.perf_counter()
@@ -158,7 +158,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - t0
     fig_path = None
     if args.plot:
-        from .attractor import attractor
+        from ._attractor import attractor
 
         n = 2 if rep.basins is not None else 1
         fig, axes = _figure(n)

@@ -119,7 +119,7 @@ def simulate_figure(traj: Any, stimulus: str, connection: str, *, model: str = "
     ax = trajectories(traj, ax)
     att = None
     if traj.vehicle is not None:
-        from .attractor import attractor as find_attractor
+        from ._attractor import attractor as find_attractor
 
         try:
             att = find_attractor(traj.vehicle, model)
@@ -176,7 +176,7 @@ def rewards(returns: Any, ax: Any = None, *, labels: Sequence[str] | None = None
 
 def attractor(att: Any, ax: Any = None, *, color: Any = "tab:green", label: str | None = None,
               headings: bool = True, n_arrows: int = 24, sources: Sequence[tuple[float, float]] | None = None) -> Any:
-    """The rest set of an :class:`~bvtheory.attractor.Attractor`: its curves, the rest headings
+    """The rest set of an :class:`~bvtheory.Attractor`: its curves, the rest headings
     (arrows facing the source side) and the source (red star).
 
     Parameters
@@ -213,13 +213,13 @@ def attractor(att: Any, ax: Any = None, *, color: Any = "tab:green", label: str 
     return ax
 
 
-#: Colours of the basin classes (:data:`bvtheory.basins.CLASSES`).
+#: Colours of the basin classes (:data:`bvtheory._basins.CLASSES`).
 BASIN_COLOURS = {"attractor": "tab:green", "elsewhere": "tab:orange", "left": "tab:red",
                  "moving": "tab:blue", "nonfinite": "black"}
 
 
 def basins(bas: Any, ax: Any = None, *, attractor_set: bool = True, marker_size: float = 6.0) -> Any:
-    """Start positions of a :class:`~bvtheory.basins.Basins` coloured by end-state class, with the
+    """Start positions of a :class:`~bvtheory.Basins` coloured by end-state class, with the
     class fractions in the legend, the attractor set and the source (red star).
 
     Parameters

@@ -1,7 +1,7 @@
 r"""Local stability of vehicle 3a near its rest set: the case the linear test misses (paper, section 2).
 
 **Stopping on a curve** (s0 < S(source)). The rest set {S = s0} is a curve of equilibria; its
-normal eigenvalues (:mod:`bvtheory.equilibria`, at every sampled pose) decide: all negative facing
+normal eigenvalues (:mod:`bvtheory._equilibria`, at every sampled pose) decide: all negative facing
 the source -> "converges" (to the set), positive everywhere -> "escapes". A rest set can attract
 on some arcs and be a saddle on others (two-sensor, a narrow waist or a level set barely longer than
 delta): "converges", on the attracting arcs, with ``quantities["attracting_fraction"]`` < 1 and
@@ -80,9 +80,10 @@ from typing import Any
 
 import numpy as np
 
+from ._attractor import PEAK_RTOL, Attractor, _check_vehicle_model, rest_set
+from ._crossings import zero_crossing, zero_crossings
+from ._equilibria import _from_rest_set
 from ._repr import compact_repr
-from .attractor import PEAK_RTOL, _check_vehicle_model, rest_set, zero_crossing, zero_crossings
-from .equilibria import _from_rest_set
 from .model import model_of
 from .vehicle import Vehicle
 
@@ -240,7 +241,8 @@ def source_analysis(vehicle: Vehicle) -> dict:
     return out
 
 
-def local_stability(vehicle: Vehicle, model: str = "continuous", *, proved: bool = False) -> LocalStability:
+def local_stability(vehicle: Vehicle, model: str = "continuous", *, proved: bool = False,
+                    attractor: Attractor | None = None) -> LocalStability:
     """Does the vehicle settle on its rest set? (Module docstring for the derivation.)
 
     Parameters
@@ -249,6 +251,9 @@ def local_stability(vehicle: Vehicle, model: str = "continuous", *, proved: bool
     model : {"continuous", "two-sensor"}
     proved : bool
         Also prove it (:func:`prove_local_stability`): the result's ``proof`` field.
+    attractor : Attractor, optional
+        ``bvtheory.attractor(vehicle, model)`` if the caller has it already (:func:`bvtheory.check`
+        does): its s0 and rest set are used instead of being computed again.
 
     Returns
     -------
@@ -267,21 +272,23 @@ def local_stability(vehicle: Vehicle, model: str = "continuous", *, proved: bool
     >>> local_stability(bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))).verdict
     'converges'
     """
-    res = _local_stability(vehicle, model)
+    if attractor is not None and (not isinstance(attractor, Attractor) or attractor.model != model):
+        raise ValueError(f"`attractor` must be the {model!r} Attractor of this vehicle, got {attractor!r}")
+    res = _local_stability(vehicle, model, attractor)
     if not proved:
         return res
     try:
-        pr = prove_local_stability(vehicle, model)
+        pr = prove_local_stability(vehicle, model, attractor=attractor)
     except ValueError as exc:
         pr = {"proved": False, "reason": str(exc)}
     return LocalStability(res.verdict, res.reason, res.quantities, res.conditions, res.model, pr)
 
 
-def _local_stability(vehicle: Vehicle, model: str) -> LocalStability:
+def _local_stability(vehicle: Vehicle, model: str, att: Attractor | None = None) -> LocalStability:
     _check_vehicle_model(vehicle, model)
     S = vehicle.stimulus
     S0 = S.peak
-    s0 = zero_crossing(vehicle.connection, 0.0, S0)
+    s0 = zero_crossing(vehicle.connection, 0.0, S0) if att is None else att.s0
     base: dict[str, Any] = {"s0": s0, "S0": S0, "delta/d": vehicle.delta / vehicle.d}
     if s0 is None:
         reason = ("F has no + to - zero crossing on [0, S(source)]: there is no rest set facing the source to "
@@ -306,7 +313,7 @@ def _local_stability(vehicle: Vehicle, model: str) -> LocalStability:
                 CONDITIONS_SOURCE, model)
         return LocalStability(qa["verdict"], "F(S(source)) = 0, the Jacobian at the source is nilpotent; near-source "
                               f"analysis: {qa['why']}", {**base, **qa}, CONDITIONS_SOURCE, model)
-    rs = rest_set(vehicle, model, s0)
+    rs = rest_set(vehicle, model, s0) if att is None else att
     eqs = [e for e in _from_rest_set(rs, model_of(vehicle, model), vehicle) if e.facing == "source"]
     q = {**base, "F'(s0)": float(vehicle.connection.derivative(s0)), "radius": rs.radius,
          "normal_eigenvalues": [e.normal_eigenvalues.tolist() for e in eqs],
@@ -361,7 +368,8 @@ def _reduced_field(vehicle: Vehicle, model: str) -> Any:
     return f
 
 
-def prove_local_stability(vehicle: Vehicle, model: str = "continuous") -> dict:
+def prove_local_stability(vehicle: Vehicle, model: str = "continuous", *,
+                          attractor: Attractor | None = None) -> dict:
     """Prove that the rest circle facing the source is locally attracting (module docstring).
 
     Parameters
@@ -369,6 +377,8 @@ def prove_local_stability(vehicle: Vehicle, model: str = "continuous") -> dict:
     vehicle : Vehicle
         Radial stimulus; F with a + to - zero s0 < S(source).
     model : {"continuous", "two-sensor"}
+    attractor : Attractor, optional
+        ``bvtheory.attractor(vehicle, model)`` if already computed (not computed again).
 
     Returns
     -------
@@ -399,15 +409,15 @@ def prove_local_stability(vehicle: Vehicle, model: str = "continuous") -> dict:
     if not S.is_radial:
         raise ValueError("the proof of local stability needs a radial stimulus (the rest circle's points are then "
                          "equivalent); for other stimuli it is not implemented")
-    s0 = zero_crossing(vehicle.connection, 0.0, S.peak)
+    s0 = zero_crossing(vehicle.connection, 0.0, S.peak) if attractor is None else attractor.s0
     if s0 is None:
         raise ValueError("F has no + to - zero crossing on [0, S(source)]: no rest set facing the source")
     if abs(s0 - S.peak) <= PEAK_RTOL * max(abs(S.peak), 1e-300):
         raise ValueError("s0 = S(source): the Jacobian at the source is nilpotent; linearisation proves nothing "
                          "(see local_stability's near-source analysis)")
-    from .attractor import attractor
+    from ._attractor import attractor as find_attractor
 
-    att = attractor(vehicle, model)
+    att = find_attractor(vehicle, model) if attractor is None else attractor
     if att.radius is None:
         raise ValueError(f"no rest circle in the {model} model: {att.reason}")
     r0 = float(att.radius)

@@ -38,7 +38,7 @@ RADIAL_RTOL = 1e-10
 #: paper's 10 x 10 square, finer than the vehicle's sensor separation).
 REGION_GRID = 201
 #: The source must be the maximum: no point may have S larger than S(source) by more than this
-#: (relative; the same tolerance as "s0 is the peak", bvtheory.attractor.PEAK_RTOL).
+#: (relative; the same tolerance as "s0 is the peak", bvtheory._attractor.PEAK_RTOL).
 SOURCE_RTOL = 1e-9
 #: The source passes at once if |grad S| <= SOURCE_GRAD_ATOL * max(1, S(source)) and the Hessian
 #: has no eigenvalue above that (a stationary maximum, possibly flat along a ridge); otherwise S is
@@ -287,6 +287,15 @@ class Stimulus:
         h = float(half_width)
         if not math.isfinite(h) or h <= 0:
             raise ValueError(f"`half_width` must be a finite number > 0, got {half_width!r}")
+        # the stimulus is immutable: a square that passed once passes again (check, basins and
+        # the proof each ask about the same square; the grid is evaluated once)
+        checked = self.__dict__.setdefault("_regions_checked", set())
+        if (h, int(n)) in checked:
+            return
+        self._check_region(h, int(n))
+        checked.add((h, int(n)))
+
+    def _check_region(self, h: float, n: int) -> None:
         cx, cy = self.source
         gx, gy = np.meshgrid(np.linspace(cx - h, cx + h, n), np.linspace(cy - h, cy + h, n))
         with np.errstate(all="ignore"):

@@ -57,7 +57,7 @@ DEFAULT_SIGMAS = (0.0, 0.05, 0.1, 0.2, 0.4)
 DEFAULT_CELLS = (("inverse-distance", 3),)
 #: Start poses of the noisy evaluation of each learned vehicle.
 EVAL_POSES = 64
-#: Horizon of the evaluation: the basin estimate's default horizon (bvtheory.basins).
+#: Horizon of the evaluation: the basin estimate's default horizon (30, bvtheory._basins.DEFAULT_T_FINAL).
 EVAL_T_FINAL = 30.0
 #: Version of noise-sweep.json.
 SWEEP_FORMAT = 1

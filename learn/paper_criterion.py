@@ -10,7 +10,7 @@ training horizon t_f:
 
 * **(P1) positive below the crossing, where met**: with the readings met = both sensors' readings
   at every step of every roll-out on [0, t_f], and s0 = the first zero crossing of F from + to -
-  on [min met, S(0)] (:func:`bvtheory.attractor.zero_crossing`): F(s) > 0 for every met reading
+  on [min met, S(0)] (:func:`bvtheory.zero_crossing`): F(s) > 0 for every met reading
   s < s0. (F at readings no vehicle meets is not looked at, as in the paper's figures.)
 * **(P2) zero crossing near the peak**: s0 exists and :data:`S0_LOW` S(0) <= s0 <=
   :data:`S0_HIGH` S(0).
@@ -205,7 +205,7 @@ def evaluate(vehicle: Vehicle, poses0: Any, t_final: float, *, dt: float = PAPER
     -------
     PaperEvidence
     """
-    from bvtheory.attractor import zero_crossing
+    from bvtheory import zero_crossing
 
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")

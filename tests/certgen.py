@@ -79,7 +79,7 @@ def build(vehicle, nr: int = 12, na: int = 24, k: int = 10) -> tuple[dict, dict]
                     stays.append(e[2])
         n = len(lo)
         # the target: the rest point, its Jacobian's eigenbasis, a box that the checker accepts
-        from bvtheory.attractor import attractor
+        from bvtheory._attractor import attractor
 
         r_star = float(attractor(vehicle, "two-sensor").radius)
         J = m.jacobian(C.Box(C._flint().arb(r_star), C._flint().arb(0.0)))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import bvtheory as bv
-from bvtheory.attractor import LEVEL_TOL, rest_set, zero_crossing, zero_crossings
+from bvtheory._attractor import LEVEL_TOL, rest_set, zero_crossing, zero_crossings
 
 G0, ETA = 4.0, 0.25
 DELTA = 0.2

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import bvtheory as bv
-from bvtheory.basins import CLASSES, basins, wilson_interval
+from bvtheory._basins import CLASSES, basins, wilson_interval
 
 #: A vehicle that turns ten times faster than the default one (d = delta / 10): with the default
 #: delta = d = 0.2 about 29% of the paper's start poses head off tangentially and never come back
@@ -185,3 +185,29 @@ def test_basins_and_check_see_the_rest_set_of_a_narrow_level_set():
     assert b.attractor.kind == "curve" and b.counts["attractor"] == 2
     rep = bv.check(veh, basin_samples=0)
     assert rep.attractor["kind"] == "curve" and rep.attractor["closed"] == [True]
+
+
+def test_pose_chunks_keep_the_labels_of_whole_trajectories(monkeypatch):
+    """Issue 13: basins keeps only the final stretch of each roll-out, a few poses at a time; the
+    labels and final poses equal those of whole bv.simulate trajectories classified here by hand
+    (module docstring's table), bit for bit."""
+    import importlib
+
+    mod = importlib.import_module("bvtheory._basins")
+    monkeypatch.setattr(mod, "POSE_CHUNK", 7)   # 300 poses: 42 full chunks and a remainder of 6
+    veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.5), delta=0.2, d=0.2)
+    poses0 = bv.sample_start_poses(3, 300)
+    b = basins(veh, poses0=poses0, t_final=30.0)
+    traj = bv.simulate(veh, poses0, 30.0, on_nonfinite="flag")
+    poses = traj.poses
+    final = poses[:, -1]
+    win = round(mod.STILL_WINDOW / bv.PAPER_DT)
+    path = np.sum(np.hypot(*np.moveaxis(np.diff(poses[:, -win - 1:, :2], axis=1), -1, 0)), axis=1)
+    dist = b.attractor.distance(final[:, :2])
+    r = np.hypot(final[:, 0], final[:, 1])
+    still, near = path < 0.25 * veh.delta, dist < 1.0 * veh.delta
+    want = np.where(still & near, "attractor", np.where(r > 2.0 * 5.0, "left",
+                    np.where(still, "elsewhere", "moving")))
+    assert np.array_equal(b.final, final) and np.array_equal(b.poses0, poses0)
+    assert b.labels.tolist() == want.tolist()
+    assert {"attractor", "left"} <= set(want.tolist())

@@ -223,7 +223,7 @@ def test_proof_mode_never_samples(monkeypatch):
     import importlib
 
     _stub_proof(monkeypatch, 0.5, 0.05)
-    monkeypatch.setattr(importlib.import_module("bvtheory.basins"), "basins",
+    monkeypatch.setattr(importlib.import_module("bvtheory._basins"), "basins",
                         lambda *a, **k: pytest.fail("basin='proof' sampled"))
     rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin="proof")
     b = rep.conditions["basin"]
@@ -285,3 +285,34 @@ def test_touching_zero_below_s0_still_has_a_counterexample():
     rep = check(vehicle(bv.Connection.from_expr("(3.5 - s)*(s - 2)**2")), basin_samples=0)
     pos = rep.conditions["positivity"]
     assert not pos["passed"] and pos["counterexample"] == pytest.approx(2.0, abs=1e-6)
+
+
+def test_check_computes_each_fact_once(monkeypatch):
+    """Issue 13: one attractor (one rest set, one s0 search) and one region check per check call,
+    handed on to the basins, the stability verdict and the plot."""
+    import importlib
+
+    calls = {"attractor": 0, "rest_set": 0, "zero_crossing": 0, "region": 0}
+    att_mod = importlib.import_module("bvtheory._attractor")
+    stab_mod = importlib.import_module("bvtheory.stability")
+    cross_mod = importlib.import_module("bvtheory._crossings")
+
+    def counted(name, fn):
+        def wrapper(*a, **k):
+            calls[name] += 1
+            return fn(*a, **k)
+        return wrapper
+
+    monkeypatch.setattr(att_mod, "attractor", counted("attractor", att_mod.attractor))
+    rest = counted("rest_set", att_mod.rest_set)
+    monkeypatch.setattr(att_mod, "rest_set", rest)
+    monkeypatch.setattr(stab_mod, "rest_set", rest)
+    zc = counted("zero_crossing", cross_mod.zero_crossing)
+    for mod in (att_mod, stab_mod, cross_mod):
+        monkeypatch.setattr(mod, "zero_crossing", zc)
+    monkeypatch.setattr(bv.Stimulus, "_check_region", counted("region", bv.Stimulus._check_region))
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin="sample")
+    assert rep.passed and rep.stability["verdict"] == "converges"
+    json.dumps(rep.to_dict(), allow_nan=False)
+    assert calls == {"attractor": 1, "rest_set": 1, "zero_crossing": 1, "region": 1}, calls
+    assert rep.s0 == rep.rest_set.s0 == rep.attractor["s0"]

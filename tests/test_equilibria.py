@@ -1,4 +1,4 @@
-"""Equilibria: eigenvalues against the hand formulas (module docstring of bvtheory.equilibria),
+"""Equilibria: eigenvalues against the hand formulas (module docstring of bvtheory._equilibria),
 the nilpotent Jacobian at the source from the symbolic model, finite-difference Jacobians of the
 generated right-hand side, vehicle 3b, and simulations that confirm attracting / repelling."""
 
@@ -10,7 +10,7 @@ import pytest
 import sympy as sp
 
 import bvtheory as bv
-from bvtheory.equilibria import classify, normal_part
+from bvtheory._equilibria import classify, normal_part
 from bvtheory.model import DELTA, STATE, THETA, D
 
 G0, ETA = 4.0, 0.25

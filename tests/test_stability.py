@@ -195,7 +195,7 @@ def test_proved_normal_eigenvalues_contain_the_closed_form():
 
 
 def test_proved_two_sensor_eigenvalues_contain_the_numeric_ones():
-    from bvtheory.equilibria import equilibria
+    from bvtheory._equilibria import equilibria
     from bvtheory.stability import prove_local_stability
 
     veh = bv.Vehicle(bv.inverse_distance(), bv.linear(s0=3.0), delta=0.2, d=0.05)

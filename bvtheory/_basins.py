@@ -85,6 +85,11 @@ STILL_PATH_DELTAS = 0.25
 STILL_WINDOW = 2.0
 #: "Left": the final distance from the source exceeds this multiple of ``region``.
 LEFT_FACTOR = 2.0
+#: Noise-free roll-outs run this many start poses at a time and keep of each only what the classes
+#: need (the final pose and the last STILL_WINDOW of positions), so memory is O(n), not
+#: O(n x steps): 4096 poses x 601 poses x 3 x 8 bytes = 59 MB per chunk at the default horizon.
+#: Every pose is integrated independently, so the chunking does not change a bit.
+POSE_CHUNK = 4096
 #: Normal quantile of the two-sided 95% Wilson interval.
 Z95 = 1.959963984540054
 
@@ -251,7 +256,7 @@ def _number(name: str, value: Any, *, positive: bool = True) -> float:
 def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDTH,
            t_final: float | None = None, seed: int | np.random.Generator | None = 0,
            model: str = "two-sensor", method: str = "euler", dt: float = PAPER_DT,
-           poses0: Any = None, noise: Any = None) -> Basins:
+           poses0: Any = None, noise: Any = None, attractor: Any = None) -> Basins:
     """Classify the end states of ``n`` start poses from the paper's square (see the module doc).
 
     Parameters
@@ -280,6 +285,9 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
         one of :data:`NOISY_WINDOW_SAMPLES` poses spread over the last :data:`STILL_WINDOW` time
         units lies within ``NEAR_DELTAS * delta`` of the rest set; "stopped elsewhere" means a net
         displacement over that window below ``STILL_PATH_DELTAS * delta``.
+    attractor : Attractor, optional
+        ``bvtheory.attractor(vehicle, model)`` if the caller has it already (:func:`bvtheory.check`
+        does); it is then not computed again.
 
     Returns
     -------
@@ -294,7 +302,8 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
     >>> b.fractions["attractor"]
     1.0
     """
-    from .attractor import attractor
+    from ._attractor import Attractor
+    from ._attractor import attractor as find_attractor
 
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
@@ -308,7 +317,12 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
             raise ValueError(f"`n` must be an integer >= 1, got {n!r}")
         poses0 = sample_start_poses(seed, int(n), half_width=region, source=vehicle.stimulus.source)
     vehicle.stimulus.check_region(region)
-    att = attractor(vehicle, model)  # validates `model`
+    if attractor is None:
+        att = find_attractor(vehicle, model)  # validates `model`
+    elif isinstance(attractor, Attractor) and attractor.model == model:
+        att = attractor
+    else:
+        raise ValueError(f"`attractor` must be the {model!r} Attractor of this vehicle, got {attractor!r}")
     noisy = noise is not None
     noise_seed = None
     if noisy:
@@ -316,23 +330,29 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
                       else np.random.SeedSequence([0 if seed is None else int(seed), NOISE_STREAM]))
     start = np.atleast_2d(np.asarray(poses0, float))
 
-    def run(p: np.ndarray, t: float, chunk: int) -> tuple[np.ndarray, np.ndarray]:
-        rng = None
-        if noisy:
-            rng = np.random.default_rng(noise_seed if chunk == 0 else _child_seed(noise_seed, chunk))
-        traj = simulate(vehicle, p, t, model=model, method=method, dt=dt, on_nonfinite="flag", noise=noise,
+    win = max(1, min(n_steps, round(STILL_WINDOW / dt)))
+
+    def one(p: np.ndarray, rng: Any) -> tuple[np.ndarray, np.ndarray]:
+        traj = simulate(vehicle, p, t_final, model=model, method=method, dt=dt, on_nonfinite="flag", noise=noise,
                         seed=rng)
         poses = traj.poses if traj.batched else traj.poses[None]
-        return poses, np.asarray(traj.nonfinite_step).reshape(-1) >= 0
+        return poses[:, -win - 1:].copy(), np.asarray(traj.nonfinite_step).reshape(-1) >= 0
 
-    poses, nonfinite = run(start, t_final, 0)
-    p0 = poses[:, 0].copy()
-    labels, final, dist = _classify(poses, nonfinite, att, vehicle, region, dt, n_steps, noisy)
+    def run(p: np.ndarray, chunk: int) -> tuple[np.ndarray, np.ndarray]:
+        """The last win + 1 poses (m, win + 1, 3) and the non-finite flags (m,) of a roll-out."""
+        if noisy:   # one stream for the whole batch (its increments are drawn batch-wide)
+            return one(p, np.random.default_rng(noise_seed if chunk == 0 else _child_seed(noise_seed, chunk)))
+        parts = [one(p[i:i + POSE_CHUNK], None) for i in range(0, p.shape[0], POSE_CHUNK)]
+        return np.concatenate([t for t, _ in parts]), np.concatenate([f for _, f in parts])
+
+    tail, nonfinite = run(start, 0)
+    p0 = start.copy()
+    labels, final, dist = _classify(tail, nonfinite, att, vehicle, region, noisy)
     t_end = np.full(p0.shape[0], t_final)
     if auto and att.kind != "none":
         # keep integrating the poses still on their way (closer to the rest set than a chunk ago); a
         # slow vehicle can also look "elsewhere" (moving less than STILL_PATH_DELTAS in the window)
-        before = np.where(np.isfinite(dist), att.distance(np.nan_to_num(poses[:, 0, :2])), np.inf)
+        before = np.where(np.isfinite(dist), att.distance(np.nan_to_num(p0[:, :2])), np.inf)
         chunk = 0
         while t_end.max() + t_final <= MAX_T_FINAL * (1 + 1e-12):
             going = np.isin(labels, ("moving", "elsewhere")) & np.isfinite(dist) & (dist < before * PROGRESS_FACTOR)
@@ -340,8 +360,8 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
                 break
             chunk += 1
             idx = np.flatnonzero(going)
-            more, nf = run(final[idx], t_final, chunk)
-            lab, fin, dis = _classify(more, nf, att, vehicle, region, dt, n_steps, noisy)
+            more, nf = run(final[idx], chunk)
+            lab, fin, dis = _classify(more, nf, att, vehicle, region, noisy)
             before = np.full_like(dist, np.inf)
             before[idx] = dist[idx]
             labels[idx], final[idx], dist[idx] = lab, fin, dis
@@ -361,14 +381,14 @@ def _child_seed(seed: Any, chunk: int) -> np.random.SeedSequence:
     return np.random.SeedSequence([int(seed), NOISE_STREAM, chunk])
 
 
-def _classify(poses: np.ndarray, nonfinite: np.ndarray, att: Any, vehicle: Vehicle, region: float, dt: float,
-              n_steps: int, noisy: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _classify(poses: np.ndarray, nonfinite: np.ndarray, att: Any, vehicle: Vehicle, region: float,
+              noisy: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Labels (m,), final poses (m, 3) (NaN rows where non-finite) and distances to the rest set (m,)
-    from roll-outs ``poses`` of shape (m, k, 3) (the class table in the module docstring)."""
+    from the last STILL_WINDOW of the roll-outs, ``poses`` of shape (m, win + 1, 3) (the class table
+    in the module docstring)."""
     final = poses[:, -1].copy()
     final[nonfinite] = np.nan
-    win = max(1, min(n_steps, round(STILL_WINDOW / dt)))
-    tail = poses[:, -win - 1:, :2]
+    tail = poses[:, :, :2]
     with np.errstate(invalid="ignore"):
         path = np.sum(np.hypot(*np.moveaxis(np.diff(tail, axis=1), -1, 0)), axis=1)
         dist = np.where(nonfinite, np.inf, att.distance(np.nan_to_num(final[:, :2])))

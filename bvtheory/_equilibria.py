@@ -1,6 +1,6 @@
 r"""Equilibrium sets of the vehicle models, their Jacobians and eigenvalues (paper, section 2).
 
-Every zero s_i of F on [0, S(source)] gives a rest set (:func:`bvtheory.attractor.rest_set`), each
+Every zero s_i of F on [0, S(source)] gives a rest set (:func:`bvtheory._attractor.rest_set`), each
 with two headings: facing the source side (up the gradient) and facing away. The Jacobian is the
 symbolic :attr:`Model.jacobian` evaluated at the rest pose (:meth:`Model.numpy_jacobian`).
 
@@ -64,8 +64,8 @@ from typing import Any
 
 import numpy as np
 
+from ._attractor import Attractor, _check_vehicle_model, rest_set, zero_crossings
 from ._repr import compact_repr
-from .attractor import Attractor, _check_vehicle_model, rest_set, zero_crossings
 from .model import model_of
 from .vehicle import Vehicle
 
