@@ -58,7 +58,7 @@ from .vehicle import Vehicle
 UNRESOLVED, REACH, LEAVE = 0, 1, 2
 LABELS = {UNRESOLVED: "unresolved", REACH: "reach", LEAVE: "leave"}
 #: Default base grid (r cells, alpha cells).
-DEFAULT_RESOLUTION = (128, 128)
+DEFAULT_RESOLUTION = (64, 64)
 #: Default longest time spanned by one graph edge: 40 Euler steps of dt = 0.05.
 DEFAULT_T_MAX = 2.0
 #: A k-step image may grow to this many widths of its cell (per coordinate) before k stops
@@ -351,7 +351,9 @@ def _push(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_m
     slices = [slice(s, min(n, s + BATCH)) for s in range(0, n, BATCH)]
 
     def run(sl: slice) -> None:
-        r = _push_batch(imap, lo[sl], hi[sl], k_max=k_max, r_max=r_max, target=target, max_growth=max_growth)
+        with np.errstate(all="ignore"):  # inf - inf, 0 * inf: NaN bounds are read as "unknown"
+            r = _push_batch(imap, lo[sl], hi[sl], k_max=k_max, r_max=r_max, target=target,
+                            max_growth=max_growth)
         out.k[sl], out.lo[sl], out.hi[sl], out.stays[sl], out.finite[sl] = r.k, r.lo, r.hi, r.stays, r.finite
 
     if N_THREADS > 1 and len(slices) > 1:
@@ -778,7 +780,7 @@ class BasinProof:
             p0 = sample_start_poses(seed, int(trajectories), half_width=self.half_width,
                                     source=self.vehicle.stimulus.source, spread=self.heading_spread)
             paths = simulate(self.vehicle, p0, PLOT_T_FINAL, dt=self.dt).poses
-        return basin_proof(self, axes=axes, paths=paths)
+        return basin_proof(self, axes=axes, paths=paths, seed=seed)
 
 
 def load_certificate_arrays(path: str | Path) -> tuple[dict, dict[str, np.ndarray]]:
@@ -887,7 +889,8 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     vehicle.stimulus.check_region(r_max)
     fmap = reduced_map(vehicle)
     imap = _IntervalMap(fmap, map_params(vehicle, dt))
-    target, reason = _find_target(vehicle, imap, r_max)
+    with np.errstate(all="ignore"):
+        target, reason = _find_target(vehicle, imap, r_max)
     grid = _Grid(res[0], res[1], r_max, np.ones(res[0] * res[1], np.int64))
     lo, hi, base = grid.leaves()
     stats: dict[str, Any] = {"levels": []}
@@ -999,7 +1002,9 @@ def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | None
          "in exact real arithmetic with the float64 values of every parameter; proved for this map, not for "
          "the floating-point simulation (which rounds) nor for the continuous-time flow.",
          "Radial stimulus: the Euler step depends on the pose only through (r, alpha); the reduced map is "
-         "derived symbolically from bvtheory.model (bvtheory._reduced) and equals the 3-D roll-out to round-off.",
+         "derived symbolically from bvtheory.model (bvtheory._reduced) and equals the 3-D roll-out to round-off. "
+         "Radial symmetry is checked numerically (Stimulus.radial_profile); the built-in stimuli are radial "
+         "by construction.",
          f"Domain D = [0, {r_max!r}] x [-pi, pi) in (r, alpha), alpha periodic; 'leave' means r > {r_max!r}.",
          "Rounding: + - * / sqrt are IEEE 754 correctly rounded (round-to-nearest) and widened by one ulp; "
          "exp, sin, cos, atan2, pow, tanh, erf from glibc/SciPy are assumed accurate to a relative 2^-40 "

@@ -103,7 +103,7 @@ def trajectories(traj: Any, ax: Any = None, *, sources: Sequence[tuple[float, fl
     return ax
 
 
-def simulate_figure(traj: Any, stimulus: str, connection: str, *, model: str = "two-sensor",
+def simulate_figure(traj: Any, stimulus: str, connection: str, *, rest_set: Any = None,
                     ax: Any = None) -> Any:
     """The figure of ``bvtheory simulate``: the trajectories (own colours, start positions), the rest
     set {S = s0} with its headings (when the vehicle has one), the source, and a title naming the
@@ -115,16 +115,11 @@ def simulate_figure(traj: Any, stimulus: str, connection: str, *, model: str = "
         With its vehicle.
     stimulus, connection : str
         How the stimulus and F were given (command-line text), for the title.
+    rest_set : Attractor, optional
+        The vehicle's rest set (:func:`bvtheory.attractor`), drawn with its headings.
     """
     ax = trajectories(traj, ax)
-    att = None
-    if traj.vehicle is not None:
-        from ._attractor import attractor as find_attractor
-
-        try:
-            att = find_attractor(traj.vehicle, model)
-        except (ValueError, ArithmeticError):   # no rest set to draw; the trajectories still are
-            att = None
+    att = rest_set
     if att is not None:
         attractor(att, ax, sources=[], color="black")
     short = connection if len(connection) <= 40 else connection[:37] + "..."
@@ -255,7 +250,7 @@ def basins(bas: Any, ax: Any = None, *, attractor_set: bool = True, marker_size:
 PROOF_COLOURS = {"reach": "tab:green", "leave": "tab:red", "unresolved": "0.75"}
 
 
-def basin_proof(proof: Any, axes: Any = None, *, paths: Any = None) -> Any:
+def basin_proof(proof: Any, axes: Any = None, *, paths: Any = None, seed: int = 0) -> Any:
     """A proved basin map: the cells in (r, alpha) and the start square in the plane coloured by
     proved label (reach green, leave red, unresolved grey), the rest circle, and a few simulated
     trajectories. Returns the two axes.
@@ -267,12 +262,16 @@ def basin_proof(proof: Any, axes: Any = None, *, paths: Any = None) -> Any:
     paths : ndarray (m, n, 3), optional
         Simulated trajectories to draw (``BasinProof.plot`` simulates them from the paper's
         start set), their start poses marked in the colour of their proved label.
+    seed : int
+        The 3000 start poses classified in the plane are drawn with seed ``seed + 1``.
     """
     import matplotlib.pyplot as plt
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Rectangle
 
     from ._reduced import to_reduced
+    from .sampling import sample_start_poses
+
     if axes is None:
         _axes(None)  # selects a usable backend
         _, axes = plt.subplots(1, 2, figsize=(11.0, 5.0))
@@ -291,18 +290,15 @@ def basin_proof(proof: Any, axes: Any = None, *, paths: Any = None) -> Any:
         ax1.axvline(s, color="k", lw=0.6, ls=":")
     fr = proof.fractions
     ax1.set_title(", ".join(f"{k} {v:.1%}" for k, v in fr.items()), fontsize=9)
-    # the plane: classify a grid of positions facing the source (alpha = 0) and a few headings
+    # the plane: start poses of the paper's start set at their positions, coloured by proved label
     h = proof.half_width
     src = proof.vehicle.stimulus.source
-    g = np.linspace(-h, h, 161)
-    xx, yy = np.meshgrid(g + src[0], g + src[1])
-    face = np.arctan2(src[1] - yy, src[0] - xx)
-    lab = proof.classify(np.column_stack([xx.ravel(), yy.ravel(), face.ravel()]))
-    code = np.select([lab == "reach", lab == "leave"], [1, 2], 0).reshape(xx.shape)
-    from matplotlib.colors import ListedColormap
-
-    ax2.pcolormesh(xx, yy, code, cmap=ListedColormap([PROOF_COLOURS[n] for n in names]), vmin=-0.5, vmax=2.5,
-                   shading="auto")
+    starts = sample_start_poses(seed + 1, 3000, half_width=h, source=src, spread=proof.heading_spread)
+    lab = proof.classify(starts)
+    for name in names:
+        sel = lab == name
+        ax2.scatter(starts[sel, 0], starts[sel, 1], s=3, color=PROOF_COLOURS[name], linewidths=0,
+                    label=f"{name} ({np.mean(sel):.1%} of 3000 starts)")
     if proof.target is not None:
         phi = np.linspace(0, 2 * np.pi, 200)
         rs = proof.target.z_star[0]
@@ -323,5 +319,6 @@ def basin_proof(proof: Any, axes: Any = None, *, paths: Any = None) -> Any:
     ax2.set_aspect("equal")
     ax2.set_xlabel("x")
     ax2.set_ylabel("y")
-    ax2.set_title("proved labels of positions facing the source", fontsize=9)
+    ax2.set_title("start poses (random headings) by proved label", fontsize=9)
+    ax2.legend(loc="upper right", fontsize=7)
     return axes
