@@ -35,6 +35,7 @@ from .vehicle import DEFAULT_D, DEFAULT_DELTA, Vehicle
 
 if TYPE_CHECKING:  # lazy names imported by learn/, typed for mypy (PEP 562 hides them)
     from ._crossings import zero_crossing as zero_crossing
+    from ._repair import repair as repair
 
 __version__ = "0.1.0"
 
