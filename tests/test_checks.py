@@ -316,3 +316,16 @@ def test_check_computes_each_fact_once(monkeypatch):
     json.dumps(rep.to_dict(), allow_nan=False)
     assert calls == {"attractor": 1, "rest_set": 1, "zero_crossing": 1, "region": 1}, calls
     assert rep.s0 == rep.rest_set.s0 == rep.attractor["s0"]
+
+
+def test_one_s0_interval_a_zero_below_the_square_fails():
+    """s0 is searched on [0, S(source)] only (the rest set's): F = (s - 0.05)(s - 0.08)(3.5 - s)
+    first crosses + to - at 0.05, below the square's weakest reading, so the rest set lies outside
+    the square's readings and (i) and (iii) fail, although F crosses again at 3.5 inside it."""
+    F = bv.Connection.from_expr("(s - 0.05)*(s - 0.08)*(3.5 - s)")
+    rep = check(vehicle(F), basin_samples=0)
+    assert rep.s0 == pytest.approx(0.05, abs=1e-12) and rep.s0 == rep.attractor["s0"]
+    assert rep.s_lo > 0.05 and not rep.passed
+    for name in ("positivity", "monotonicity"):
+        assert not rep.conditions[name]["passed"] and "below the weakest reading" in rep.conditions[name]["reason"]
+    assert_json_safe(rep)
