@@ -115,7 +115,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from .attractor import attractor
+        from ._attractor import attractor
         from .plot import simulate_figure
 
         try:

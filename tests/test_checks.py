@@ -223,7 +223,7 @@ def test_proof_mode_never_samples(monkeypatch):
     import importlib
 
     _stub_proof(monkeypatch, 0.5, 0.05)
-    monkeypatch.setattr(importlib.import_module("bvtheory.basins"), "basins",
+    monkeypatch.setattr(importlib.import_module("bvtheory._basins"), "basins",
                         lambda *a, **k: pytest.fail("basin='proof' sampled"))
     rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin="proof")
     b = rep.conditions["basin"]
@@ -298,3 +298,47 @@ def test_real_proof_decides_and_brackets_the_sample():
     assert b["decided_by"] == "proof" and b["passed"] is False
     assert b["reach"] - 0.05 <= rep.basin_fraction <= 1 - b["leave"] + 0.05   # 100 samples: +-0.05
     assert b["reach"] + b["leave"] + b["unresolved"] == pytest.approx(1.0)
+
+
+def test_check_computes_each_fact_once(monkeypatch):
+    """Issue 13: one attractor (one rest set, one s0 search) and one region check per check call,
+    handed on to the basins, the stability verdict and the plot."""
+    import importlib
+
+    calls = {"attractor": 0, "rest_set": 0, "zero_crossing": 0, "region": 0}
+    att_mod = importlib.import_module("bvtheory._attractor")
+    stab_mod = importlib.import_module("bvtheory.stability")
+    cross_mod = importlib.import_module("bvtheory._crossings")
+
+    def counted(name, fn):
+        def wrapper(*a, **k):
+            calls[name] += 1
+            return fn(*a, **k)
+        return wrapper
+
+    monkeypatch.setattr(att_mod, "attractor", counted("attractor", att_mod.attractor))
+    rest = counted("rest_set", att_mod.rest_set)
+    monkeypatch.setattr(att_mod, "rest_set", rest)
+    monkeypatch.setattr(stab_mod, "rest_set", rest)
+    zc = counted("zero_crossing", cross_mod.zero_crossing)
+    for mod in (att_mod, stab_mod, cross_mod):
+        monkeypatch.setattr(mod, "zero_crossing", zc)
+    monkeypatch.setattr(bv.Stimulus, "_check_region", counted("region", bv.Stimulus._check_region))
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin="sample")
+    assert rep.passed and rep.stability["verdict"] == "converges"
+    json.dumps(rep.to_dict(), allow_nan=False)
+    assert calls == {"attractor": 1, "rest_set": 1, "zero_crossing": 1, "region": 1}, calls
+    assert rep.s0 == rep.rest_set.s0 == rep.attractor["s0"]
+
+
+def test_one_s0_interval_a_zero_below_the_square_fails():
+    """s0 is searched on [0, S(source)] only (the rest set's): F = (s - 0.05)(s - 0.08)(3.5 - s)
+    first crosses + to - at 0.05, below the square's weakest reading, so the rest set lies outside
+    the square's readings and (i) and (iii) fail, although F crosses again at 3.5 inside it."""
+    F = bv.Connection.from_expr("(s - 0.05)*(s - 0.08)*(3.5 - s)")
+    rep = check(vehicle(F), basin_samples=0)
+    assert rep.s0 == pytest.approx(0.05, abs=1e-12) and rep.s0 == rep.attractor["s0"]
+    assert rep.s_lo > 0.05 and not rep.passed
+    for name in ("positivity", "monotonicity"):
+        assert not rep.conditions[name]["passed"] and "below the weakest reading" in rep.conditions[name]["reason"]
+    assert_json_safe(rep)
