@@ -1007,8 +1007,9 @@ def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | None
          "by construction.",
          f"Domain D = [0, {r_max!r}] x [-pi, pi) in (r, alpha), alpha periodic; 'leave' means r > {r_max!r}.",
          "Rounding: + - * / sqrt are IEEE 754 correctly rounded (round-to-nearest) and widened by one ulp; "
-         "exp, sin, cos, atan2, pow, tanh, erf from glibc/SciPy are assumed accurate to a relative 2^-40 "
-         "(plus 2^-1022 absolute): glibc's error bounds are measured, not proven.",
+         "exp, sin, cos, atan2, pow, tanh, erf from NumPy's ufuncs (glibc, or NumPy's own SIMD kernels on "
+         "AVX-512 machines) and SciPy are assumed accurate to a relative 2^-40 (plus 2^-1022 absolute): "
+         "their error bounds are measured, not proven.",
          "Alpha enclosures hold modulo 2 pi (atan2 across its branch cut is evaluated on (0, 2 pi))."]
     if target is not None:
         h.append(f"Target N = {{|T_inv (z - z*)|_inf <= rho}}, z* = ({target.z_star[0]!r}, 0), rho = {target.rho!r}: "
