@@ -151,3 +151,36 @@ def test_frontier_cells_against_long_simulation(name):
     n_reach, n_leave = _attack(pr, per_cell=8, seed=1)
     assert n_leave > 500
     assert (n_reach > 500) if name != "no-rest" else (n_reach == 0 and pr.target is None)
+
+
+def test_lohner_centre_lies_in_the_box_the_jacobian_is_taken_over():
+    """The mean-value step f(x) - f(c) in [Df(E)] (x - c) needs the segment [c, x] inside E: every
+    centre c_{j-1} must lie in E_{j-1} (argued by inclusion isotonicity, not checked by the
+    prover; the tabulated connection and the intersection of two forms make isotonicity less than
+    obvious), wherever the mean-value form is used (no branch cut met)."""
+    from bvtheory import _basin_proof as bp
+
+    veh = bv.Vehicle(bv.inverse_square(), bv.RBF([3.0, 2.0, 1.0, -0.5, -2.0], s_max=4.0), **WIDE)
+    imap = _IntervalMap(reduced_map(veh), map_params(veh, 0.05))
+    lo, hi, _ = bp._Grid(16, 16, 10.0, np.ones(256, np.int64)).leaves()
+    seen = {"E": None, "cut": None, "pairs": 0, "outside": 0}
+    image_jac, image = imap.image_jac, imap.image
+
+    def spy_jac(a, b):
+        out = image_jac(a, b)
+        seen["E"], seen["cut"] = (a.copy(), b.copy()), out[-1]
+        return out
+
+    def spy_image(a, b):
+        out = image(a, b)
+        if seen["E"] is not None and np.array_equal(a, b) and a.shape == seen["E"][0].shape:
+            elo, ehi = seen["E"]
+            fin = np.isfinite(elo).all(axis=1) & np.isfinite(ehi).all(axis=1) & ~seen["cut"] & ~out[2]
+            seen["pairs"] += int(fin.sum())
+            seen["outside"] += int((fin & ~((a >= elo) & (a <= ehi)).all(axis=1)).sum())
+        return out
+
+    imap.image_jac, imap.image = spy_jac, spy_image
+    with np.errstate(all="ignore"):
+        _push_batch(imap, lo, hi, k_max=40, r_max=10.0, target=None, max_growth=3.0)
+    assert seen["pairs"] > 1000 and seen["outside"] == 0
