@@ -11,8 +11,8 @@ when it starts in the training square [-h, h]^2 around the source (h = ``region_
   S_top = S(source); s0 = :func:`bvtheory.zero_crossing` (F, 0, S_top), the first
   sign change of F from + to -: the s0 of the rest set :func:`bvtheory.attractor`, searched once
   on the one interval [0, S(source)] and used by every condition, the basins and the stability
-  verdict (s0 < s_lo puts the rest set outside the square's readings: (i) and (iii) then fail
-  with that reason).
+  verdict. If s0 < s_lo (the rest set lies outside the square's readings), (i) and (iii) are
+  judged as without s0, on [s_lo, S_top], and (ii) fails.
 * **(i) positivity**: F > 0 on [s_lo, s*), where s* is the true zero near s0. Sound
   formulation: with a = s0 - w, b = s0 + w (w = :data:`BRACKET`), prove F > 0 on [s_lo, a],
   F' < 0 on [a, b] and F(b) < 0. Then F has exactly one zero s* in (a, b) and F > 0 on
@@ -640,17 +640,12 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
     if uncovered is not None:
         for name in ("positivity", "zero_crossing", "monotonicity"):
             conditions[name] = _failed(uncovered, [s_lo, s_top])
-    if s_lo is not None and not conditions and s0 is not None and s0 < s_lo:
-        below = (f"s0 = {s0:.6g} (the first + to - zero of F on [0, S(source)], where the rest set lies) is "
-                 f"below the weakest reading in the square s_lo = {s_lo:.6g}: the rest set lies outside the "
-                 "square's readings")
-        conditions["positivity"] = _failed(below, [s_lo, s_top])
-        conditions["zero_crossing"] = _guard(_zero_crossing_condition, F, s_lo, s_top, s0, what="(ii) zero crossing")
-        conditions["monotonicity"] = _failed(below, [s_lo, s_top])
     if s_lo is not None and not conditions:
-        conditions["positivity"] = _guard(_positivity, F, s_lo, s_top, s0, what="(i) positivity")
+        # (i) and (iii) are about the square's readings [s_lo, S(source)]: a zero below s_lo is none of theirs
+        inside = None if s0 is not None and s0 < s_lo else s0
+        conditions["positivity"] = _guard(_positivity, F, s_lo, s_top, inside, what="(i) positivity")
         conditions["zero_crossing"] = _guard(_zero_crossing_condition, F, s_lo, s_top, s0, what="(ii) zero crossing")
-        conditions["monotonicity"] = _guard(_monotonicity, F, s_lo, s_top, s0, what="(iii) monotonicity")
+        conditions["monotonicity"] = _guard(_monotonicity, F, s_lo, s_top, inside, what="(iii) monotonicity")
     bas = None
     proof = None
     basin_fraction = None

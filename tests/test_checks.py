@@ -321,11 +321,13 @@ def test_check_computes_each_fact_once(monkeypatch):
 def test_one_s0_interval_a_zero_below_the_square_fails():
     """s0 is searched on [0, S(source)] only (the rest set's): F = (s - 0.05)(s - 0.08)(3.5 - s)
     first crosses + to - at 0.05, below the square's weakest reading, so the rest set lies outside
-    the square's readings and (i) and (iii) fail, although F crosses again at 3.5 inside it."""
+    the square's readings: (ii) fails, and (i) and (iii) are judged on all of [s_lo, S(source)]
+    (F < 0 above 3.5, F' > 0 near s_lo), although F crosses again at 3.5 inside it."""
     F = bv.Connection.from_expr("(s - 0.05)*(s - 0.08)*(3.5 - s)")
     rep = check(vehicle(F), basin_samples=0)
     assert rep.s0 == pytest.approx(0.05, abs=1e-12) and rep.s0 == rep.attractor["s0"]
     assert rep.s_lo > 0.05 and not rep.passed
-    for name in ("positivity", "monotonicity"):
-        assert not rep.conditions[name]["passed"] and "below the weakest reading" in rep.conditions[name]["reason"]
+    for name in ("positivity", "zero_crossing", "monotonicity"):
+        assert not rep.conditions[name]["passed"], name
+    assert rep.conditions["positivity"]["counterexample"] > 3.5
     assert_json_safe(rep)
