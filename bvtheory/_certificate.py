@@ -215,7 +215,7 @@ def compile_arb(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol], functions: 
     >>> x = sp.Symbol("x")
     >>> f = compile_arb([sp.Rational(1, 3) * x ** 2, sp.exp(x)], [x])
     >>> a, b = f(arb(0, 1))           # x in [-1, 1]
-    >>> bool(a.lower() >= 0), bool(b.contains(1)), bool(b.contains(arb(1).exp()))
+    >>> bool(a.contains(0)) and bool(a.contains(arb(1) / 3)), bool(b.contains(1)), bool(b.contains(arb(1).exp()))
     (True, True, True)
     """
     names = {s: f"a{i}" for i, s in enumerate(args)}
