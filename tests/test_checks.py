@@ -269,8 +269,8 @@ def test_rejects_unknown_basin_mode():
 def test_real_proof_decides_and_brackets_the_sample():
     # delta = d: about a third of the start set leaves; the proof fails the basin on its own, and the
     # sampled fraction lies within the proved [reach, 1 - leave]
-    rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100)
+    rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100, basin_resolution=32)
     b = rep.conditions["basin"]
-    assert b["decided_by"] == "proof" and b["passed"] is False
+    assert b["decided_by"] == "proof" and b["passed"] is False   # (16 x 16, the default, straddles here)
     assert b["reach"] - 0.05 <= rep.basin_fraction <= 1 - b["leave"] + 0.05   # 100 samples: +-0.05
     assert b["reach"] + b["leave"] + b["unresolved"] == pytest.approx(1.0)
