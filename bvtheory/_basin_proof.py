@@ -761,7 +761,7 @@ class BasinProof:
                 "model": self.model, "dt": self.dt, "coordinates": self.coordinates,
                 "periodic": [False, True] if dim == 2 else [False, False, True],
                 "domain": {"lo": [0.0, -math.pi], "hi": [self.r_max, math.pi]},
-                "target": None if self.target is None else self.target.to_dict(),
+                "target": None if self.target is None else _certified_target(self.target),
                 "start_set": {"half_width": self.half_width, "heading_spread": self.heading_spread},
                 "fractions": self.fractions, "hypotheses": list(self.hypotheses),
                 "resolution": list(self.resolution), "k_max": self.k_max, "reason": self.reason,
@@ -781,6 +781,20 @@ class BasinProof:
                                     source=self.vehicle.stimulus.source, spread=self.heading_spread)
             paths = simulate(self.vehicle, p0, PLOT_T_FINAL, dt=self.dt).poses
         return basin_proof(self, axes=axes, paths=paths, seed=seed)
+
+
+def _certified_target(target: Target) -> dict:
+    """The target as the certificate states it: the contraction bound claimed is q_cert, halfway
+    between the proved q and 1 (``q_proved`` is kept beside it), whenever the offset bound still
+    holds for it. Any number in [q, 1) is as much a bound of ||T^-1 Df T||_inf over N's box as q
+    is, and f(N) in N follows from q_cert just as from q; the slack lets an independent checker,
+    whose interval forms are looser than the prover's, confirm the bound without matching the
+    prover's cover exactly."""
+    d = target.to_dict()
+    q_cert = float(iv.up(np.array([0.5 * (1.0 + target.q)]))[0])
+    if q_cert < 1.0 and target.offset <= float(iv.down(np.array([(1.0 - q_cert) * target.rho]))[0]):
+        d["q_proved"], d["q"] = d["q"], q_cert
+    return d
 
 
 def load_certificate_arrays(path: str | Path) -> tuple[dict, dict[str, np.ndarray]]:

@@ -425,16 +425,22 @@ class ArbMap:
                 edges: tuple[bool, bool] = (False, False)) -> list[Box] | None:
         """Enclosures of f^j(cell), j = 1..k (mean-value form intersected with the plain iterate).
 
-        ``edges`` = (low, high): the cell's alpha edge is -pi (resp. pi) exactly, not the float
-        nearest it (the float pi is 1.2e-16 short of pi; the edge cells cover the rest of the circle).
+        ``edges`` = (low, high): the cell is the low (resp. high) alpha edge cell. The float pi is
+        1.2e-16 short of pi: the high edge cell is evaluated up to 2 pi - float(pi), the low one from
+        the float -pi, so the two cover the circle between them (the prover's high edge cell reaches
+        the float above pi, beyond 2 pi - float(pi)).
         Returns None where an enclosure is not finite (for instance a ball through the source that a
         later step cannot evaluate)."""
         arb = self.arb
         flint = _flint()
         out: list[Box] = []
         with flint.ctx.workprec(PRECISION):
-            a_lo = -self.pi if edges[0] else arb(float(lo[1]))
-            a_hi = self.pi if edges[1] else arb(float(hi[1]))
+            # The low edge cell starts at the float -pi, 1.2e-16 above -pi: that sliver of the circle
+            # is the high edge cell's, which reaches 2 pi - float(pi) (the prover's reaches the
+            # float above pi, beyond it). So the two edge cells cover the circle, each claim is
+            # checked on the prover's own cell, and no point is left out.
+            a_lo = arb(float(lo[1]))
+            a_hi = 2 * self.pi - arb(math.pi) if edges[1] else arb(float(hi[1]))
             base = Box(arb.union(arb(float(lo[0])), arb(float(hi[0]))), arb.union(a_lo, a_hi))
             c = Box(arb(0.5 * (float(lo[0]) + float(hi[0]))), arb(0.5 * (float(lo[1]) + float(hi[1]))))
             X, C = base, c
@@ -500,7 +506,10 @@ def _outside(z: Box, lo: Sequence[float], hi: Sequence[float], two_pi: Any) -> b
 
 
 def _inside_mod(x: Any, lo: float, hi: float, two_pi: Any) -> bool:
-    """x + 2 pi m lies in [lo, hi] for some integer m (alpha is periodic)."""
+    """x + 2 pi m lies in [lo, hi] for some integer m (alpha is periodic). A claim [lo, hi] of
+    length at least 2 pi covers the whole circle: every x is inside it."""
+    if ((x * 0 + hi) - lo - two_pi).lower() >= 0:
+        return True
     mid = 0.5 * (lo + hi) - float(x.mid())
     m0 = round(mid / (2 * math.pi))
     return any(_inside(x + m * two_pi, lo, hi) for m in (m0 - 1, m0, m0 + 1))
@@ -710,8 +719,9 @@ class _Checker:
         self.r_max = self.dom_hi[0]
         self.lo = np.array(arr["lo"], float)
         self.hi = np.array(arr["hi"], float)
-        # alpha edges computed as lo + i h may round a few ulps past +-pi: snap them to the float pi
-        # and treat the edge cells as reaching +-pi exactly (enclosures are evaluated so)
+        # alpha edges computed as lo + i h may round a few ulps past +-pi: snap them to the float pi;
+        # the high edge cell is then evaluated up to 2 pi - float(pi), so that with the low edge cell
+        # (from the float -pi) the cells cover the circle (ArbMap.iterate)
         for x in (self.lo[:, 1], self.hi[:, 1]):
             near = np.abs(np.abs(x) - math.pi) <= PI_SNAP
             x[near] = np.sign(x[near]) * math.pi
