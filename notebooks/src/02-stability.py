@@ -414,7 +414,9 @@ else:
 #: prove-basin --resolution 128` resolves more.
 PROOF_SETTINGS = ({"resolution": 32}, {"resolution": 32, "refine": ()})
 
-sweep = json.loads((Path("..") / "docs" / "results" / "issue5" / "noise-sweep.json").read_text())
+# the repository's docs/ beside the package (the notebook may run from any folder)
+DOCS = Path(bv.__file__).resolve().parents[1] / "docs"
+sweep = json.loads((DOCS / "results" / "issue5" / "noise-sweep.json").read_text())
 learned = next(t for t in sweep["trials"] if t["sigma"] == 0.0 and t["success"])
 geometry = {"delta": sweep["config"]["delta"], "d": sweep["config"]["d"]}
 controllers = {
