@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_simulates_like
 
 import bvtheory as bv
 from bvtheory.intervals import prove_sign
@@ -160,13 +161,7 @@ def test_simulate_and_gradient_through_the_network():
     from bvtheory.steps import plain_step
 
     lin = MLP([{"weights": [[-1.0]], "bias": [3.5], "activation": "identity"}])
-    poses = [[3.0, 0.5, 3.0], [1.0, -2.0, 1.0]]
-    a = bv.simulate(bv.Vehicle(S, lin), poses, t_final=10.0).poses
-    b = bv.simulate(bv.Vehicle(S, bv.linear(3.5)), poses, t_final=10.0).poses
-    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
-    c = bv.simulate(bv.Vehicle(S, lin), poses[0], t_final=4.0, model="continuous", method="rk4").poses
-    d = bv.simulate(bv.Vehicle(S, bv.linear(3.5)), poses[0], t_final=4.0, model="continuous", method="rk4").poses
-    np.testing.assert_allclose(c, d, rtol=0, atol=1e-12)
+    assert_simulates_like(lin, bv.linear(3.5), S, atol=1e-12)
     veh = bv.Vehicle(S, random_net(np.random.default_rng(3), "tanh"))
     step = plain_step(model_of(veh), "euler", 0.05).fn
     z = ca.SX.sym("z", 3)

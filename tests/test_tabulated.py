@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import assert_simulates_like
 
 import bvtheory as bv
 from bvtheory.intervals import prove_sign
@@ -52,13 +53,7 @@ def test_linear_table_of_a_linear_F_simulates_like_it():
     """Known answer: the piecewise-linear table of 3.5 - s IS 3.5 - s, so the roll-outs agree."""
     s = np.linspace(0.0, 4.0, 9)
     T = bv.Tabulated(s, 3.5 - s, kind="linear")
-    poses = [[3.0, 0.5, 3.0], [1.0, -2.0, 1.0]]
-    a = bv.simulate(bv.Vehicle(S, T), poses, t_final=10.0).poses
-    b = bv.simulate(bv.Vehicle(S, bv.linear(3.5)), poses, t_final=10.0).poses
-    np.testing.assert_allclose(a, b, rtol=0, atol=1e-11)
-    c = bv.simulate(bv.Vehicle(S, T), poses[0], t_final=5.0, method="rk4", model="continuous").poses
-    d = bv.simulate(bv.Vehicle(S, bv.linear(3.5)), poses[0], t_final=5.0, method="rk4", model="continuous").poses
-    np.testing.assert_allclose(c, d, rtol=0, atol=1e-11)
+    assert_simulates_like(T, bv.linear(3.5), S, atol=1e-11)
 
 
 def test_casadi_derivative_of_the_step_matches_finite_differences():
