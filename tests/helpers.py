@@ -67,16 +67,16 @@ def env(**values: str | None) -> Iterator[None]:
                 os.environ[k] = v
 
 
-def assert_simulates_like(F: object, G: object, stimulus: object, *, atol: float) -> None:
+def assert_simulates_like(F: object, G: object, stimulus: object, *, atol: float, t_continuous: float = 4.0) -> None:
     """Known answer for a connection F that equals G as a function (a table or a network of a
     linear F): two-sensor Euler roll-outs from two poses to t = 10 and a continuous-model RK4
-    roll-out to t = 4 agree to ``atol``."""
+    roll-out to ``t_continuous`` agree to ``atol``."""
     import numpy as np
 
     import bvtheory as bv
 
     poses = [[3.0, 0.5, 3.0], [1.0, -2.0, 1.0]]
-    for kw, t_final, p0 in (({}, 10.0, poses), ({"model": "continuous", "method": "rk4"}, 4.0, poses[0])):
+    for kw, t_final, p0 in (({}, 10.0, poses), ({"model": "continuous", "method": "rk4"}, t_continuous, poses[0])):
         a = bv.simulate(bv.Vehicle(stimulus, F), p0, t_final=t_final, **kw).poses
         b = bv.simulate(bv.Vehicle(stimulus, G), p0, t_final=t_final, **kw).poses
         np.testing.assert_allclose(a, b, rtol=0, atol=atol)

@@ -53,7 +53,7 @@ def test_linear_table_of_a_linear_F_simulates_like_it():
     """Known answer: the piecewise-linear table of 3.5 - s IS 3.5 - s, so the roll-outs agree."""
     s = np.linspace(0.0, 4.0, 9)
     T = bv.Tabulated(s, 3.5 - s, kind="linear")
-    assert_simulates_like(T, bv.linear(3.5), S, atol=1e-11)
+    assert_simulates_like(T, bv.linear(3.5), S, atol=1e-11, t_continuous=5.0)
 
 
 def test_casadi_derivative_of_the_step_matches_finite_differences():
