@@ -46,14 +46,11 @@ def _figure_of(out: Any) -> Any:
 
 
 def _save(fig: Any, path: str) -> Path:
-    import matplotlib.pyplot as plt
+    from .plot import save_figure
 
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    out = save_figure(fig, path, dpi=120, bbox_inches="tight")
     wrote(out)
-    return out
+    return Path(out)
 
 
 def _attractor_panel(veh: Any, att: Any, model: str, t_final: float, ax: Any) -> None:

@@ -27,6 +27,20 @@ def legend_below(ax: Any, **kwargs: Any) -> Any:
     return ax.legend(**kw)
 
 
+def save_figure(fig: Any, path: Any, *, dpi: int = 120, **kwargs: Any) -> Any:
+    """Write ``fig`` to ``path`` (its folder made if needed) and close it; returns the path.
+    ``kwargs`` go to ``Figure.savefig`` (e.g. ``bbox_inches="tight"``)."""
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi, **kwargs)
+    plt.close(fig)
+    return out
+
+
 def _axes(ax: Any = None, figsize: tuple[float, float] = (5.0, 5.0)) -> Any:
     import matplotlib
 

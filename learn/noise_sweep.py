@@ -232,7 +232,7 @@ def plot_sweep(data: dict, path: str | Path | None = None) -> Any:
     fig.suptitle(f"{cells}; {data['trials_per_cell']} trials per cell and sigma", fontsize=9)
     fig.tight_layout()
     if path is not None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
+        from bvtheory.plot import save_figure
+
+        save_figure(fig, path, dpi=120)
     return fig

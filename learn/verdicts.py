@@ -170,9 +170,9 @@ def disagreement_figure(trial: dict, cfg: LearnConfig, path: str | Path | None =
                  f"(delta = {veh.delta:g}, d = {veh.d:g})")
     fig.tight_layout()
     if path is not None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        from bvtheory.plot import save_figure
+
+        save_figure(fig, path, dpi=110)
     return fig
 
 
