@@ -72,7 +72,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 @cmd_train.options
 def _train_args(p: argparse.ArgumentParser) -> None:
-    from .trial import PAPER_STIMULI
+    from .config import PAPER_STIMULI
 
     p.add_argument("--stimulus", choices=PAPER_STIMULI, default="inverse-square")
     p.add_argument("--reward", type=int, choices=sorted(REWARDS), default=1,
@@ -92,8 +92,8 @@ def _train_args(p: argparse.ArgumentParser) -> None:
          "bvlearn reproduce --out runs/paper --jobs 2   # or: --trials 3 --stimulus inverse-square "
          "--reward 1 --reward 4 --scheduler tcp://host:8786")
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .config import PAPER_STIMULI
     from .grid import reproduce
-    from .trial import PAPER_STIMULI
 
     cfg = config_from_args(args)
     res = reproduce(args.out, cfg, args.stimulus or PAPER_STIMULI, args.reward or sorted(REWARDS),
@@ -119,7 +119,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 @cmd_reproduce.options
 def _reproduce_args(p: argparse.ArgumentParser) -> None:
-    from .trial import PAPER_STIMULI
+    from .config import PAPER_STIMULI
 
     p.add_argument("--out", required=True, help="output folder (resumed if it holds finished trials)")
     p.add_argument("--trials", type=int, default=PAPER_TRIALS, help=f"trials per cell (default {PAPER_TRIALS})")
@@ -157,8 +157,8 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
 
 @cmd_sensitivity.options
 def _sensitivity_args(p: argparse.ArgumentParser) -> None:
+    from .config import PAPER_STIMULI
     from .sensitivity import DEFAULT_TRIALS
-    from .trial import PAPER_STIMULI
 
     p.add_argument("--out", required=True, help="output folder (one resumable grid per variant)")
     p.add_argument("--trials", type=int, default=DEFAULT_TRIALS,

@@ -34,7 +34,7 @@ def _entries_arg(p: argparse.ArgumentParser, default: str) -> None:
          "bvlearn compare --out runs/compare --jobs 2   # or: --entry paper-fd --entry cma --trials 3")
 def cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare
-    from .trial import PAPER_STIMULI
+    from .config import PAPER_STIMULI
 
     if args.learner or args.gradient or args.family != "rbf":
         raise ValueError("`--learner`, `--gradient` and `--family` are set by each entry of `bvlearn compare`; "
@@ -53,7 +53,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 @cmd_compare.options
 def _compare_args(p: argparse.ArgumentParser) -> None:
-    from .trial import PAPER_STIMULI
+    from .config import PAPER_STIMULI
 
     p.add_argument("--out", required=True, help="output folder (one resumable grid per entry)")
     _entries_arg(p, "all")
@@ -66,7 +66,7 @@ def _compare_args(p: argparse.ArgumentParser) -> None:
 
 
 def _cell(text: str) -> tuple[str, int]:
-    from .trial import PAPER_STIMULI
+    from .config import PAPER_STIMULI
 
     try:
         stim, rew = text.rsplit(":", 1)

@@ -26,9 +26,8 @@ from typing import Any
 
 from bvtheory.files import atomic_write_json, atomic_write_text
 
-from .config import PAPER_TRIALS, LearnConfig
+from .config import PAPER_STIMULI, PAPER_TRIALS, LearnConfig, paper_stimulus
 from .rewards import REWARDS
-from .trial import PAPER_STIMULI, paper_stimulus
 
 #: The comparison's rows: name -> (learner, family, description). The paper's learner first, then
 #: the cheapest (so an interrupted run has the most rows; it resumes where it stopped).

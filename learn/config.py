@@ -30,12 +30,30 @@ from typing import Any
 
 from bvtheory.integrate import PAPER_DT
 from bvtheory.sampling import DEFAULT_HALF_WIDTH
+from bvtheory.stimulus import STIMULI, Stimulus
 from bvtheory.vehicle import DEFAULT_D, DEFAULT_DELTA
 
 #: Paper, section 3: "We ran 10 learning experiments per reward function".
 PAPER_TRIALS = 10
 #: Paper, section 3, reward 3: "a = 3 represents the relative importance of heading vs. distance".
 PAPER_A = 3.0
+#: The paper's stimuli in a FIXED order: the index is part of every trial's seed
+#: (:func:`learn.trial.trial_seeds`), so it must never depend on which stimuli a run selects.
+PAPER_STIMULI: tuple[str, ...] = ("inverse-square", "inverse-distance")
+
+
+def stimulus_index(stimulus: str) -> int:
+    """Position of ``stimulus`` in :data:`PAPER_STIMULI` (part of the trial seed)."""
+    if stimulus not in PAPER_STIMULI:
+        raise ValueError(f"`stimulus` must be one of {list(PAPER_STIMULI)}, got {stimulus!r}")
+    return PAPER_STIMULI.index(stimulus)
+
+
+def paper_stimulus(stimulus: str) -> Stimulus:
+    """The built-in stimulus with the paper's g0 = 4, eta = 0.25."""
+    stimulus_index(stimulus)
+    return STIMULI[stimulus]()
+
 
 #: Why each default is what it is (field -> reason). Printed by ``bvlearn reproduce --help``
 #: is too long; it is written into ``summary.json`` and ``docs/learning.md`` instead.

@@ -23,9 +23,8 @@ from bvtheory.connection import connection_from_dict
 from bvtheory.sampling import sample_start_poses
 from bvtheory.vehicle import Vehicle
 
-from .config import LearnConfig
+from .config import LearnConfig, paper_stimulus
 from .rewards import get_reward
-from .trial import paper_stimulus
 
 #: Seed of the figures' start poses (one per trial, the same in every cell, so figures of
 #: different cells are comparable).
@@ -122,18 +121,3 @@ def cell_figure(trials: Sequence[dict], path: str | Path | None = None, cfg: Lea
 def figure_path(out_dir: str | Path, stimulus: str, reward: int) -> Path:
     """``DIR/figures/<stimulus>-reward-<r>.png``."""
     return Path(out_dir) / "figures" / f"{stimulus}-reward-{reward}.png"
-
-
-def grid_figures(out_dir: str | Path, summary: dict, cfg: LearnConfig) -> tuple[Path, ...]:
-    """One figure per cell of ``summary`` from the trial files in ``out_dir``; their paths."""
-    from .grid import load_trial, trial_path
-
-    paths = []
-    for cell in summary["cells"]:
-        s, r = cell["stimulus"], cell["reward"]
-        trials = [d for k in cell["trial_indices"]
-                  if (d := load_trial(trial_path(out_dir, s, r, k), cfg, s, r, k)) is not None]
-        if trials:
-            paths.append(figure_path(out_dir, s, r))
-            cell_figure(trials, paths[-1], cfg)
-    return tuple(paths)

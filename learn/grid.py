@@ -43,9 +43,10 @@ from typing import Any
 
 from bvtheory.files import atomic_write_json
 
-from .config import PAPER_TRIALS, PRESETS, REASONS, LearnConfig, preset_reasons
+from .config import PAPER_STIMULI, PAPER_TRIALS, PRESETS, REASONS, LearnConfig, preset_reasons, stimulus_index
+from .figures import cell_figure, figure_path
 from .rewards import REWARDS, get_reward
-from .trial import PAPER_STIMULI, TRIAL_FORMAT, stimulus_index, trial_dict
+from .trial import TRIAL_FORMAT, trial_dict
 
 #: The paper's successes out of 10 per (stimulus, reward) (sections 3.1 and 3.2). For the
 #: inverse-square stimulus with reward 4 the paper gives no count, only that "each vehicle
@@ -92,6 +93,20 @@ def load_trial(path: str | Path, cfg: LearnConfig, stimulus: str, reward: int, t
     if any(data.get(k) != v for k, v in want.items()) or not isinstance(data.get("passed"), bool):
         return None
     return data
+
+
+def grid_figures(out_dir: str | Path, summary: dict, cfg: LearnConfig) -> tuple[Path, ...]:
+    """One figure per cell of ``summary`` from the trial files in ``out_dir``
+    (:func:`learn.figures.cell_figure`, at :func:`learn.figures.figure_path`); their paths."""
+    paths = []
+    for cell in summary["cells"]:
+        s, r = cell["stimulus"], cell["reward"]
+        trials = [d for k in cell["trial_indices"]
+                  if (d := load_trial(trial_path(out_dir, s, r, k), cfg, s, r, k)) is not None]
+        if trials:
+            paths.append(figure_path(out_dir, s, r))
+            cell_figure(trials, paths[-1], cfg)
+    return tuple(paths)
 
 
 @contextlib.contextmanager
@@ -300,8 +315,6 @@ class GridResult:
 
     def plot(self) -> tuple[Path, ...]:
         """Draw (again) the per-cell figures; returns their paths."""
-        from .figures import grid_figures
-
         return grid_figures(self.out_dir, self.summary, self.config)
 
     @property
@@ -458,8 +471,6 @@ def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequ
         summary = summarize(out, cfg, stims, rews, idx)
         paths: tuple[Path, ...] = ()
         if figures:
-            from .figures import grid_figures
-
             paths = grid_figures(out, summary, cfg)
         wall = time.perf_counter() - t0
         trial_seconds = 0.0

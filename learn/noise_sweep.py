@@ -42,10 +42,10 @@ from bvtheory.noise import SensorNoise
 from bvtheory.sampling import sample_start_poses
 from bvtheory.vehicle import Vehicle
 
-from .config import PAPER_TRIALS, LearnConfig
+from .config import PAPER_TRIALS, LearnConfig, paper_stimulus
 from .learner import LearnProblem, get_learner
 from .rewards import get_reward
-from .trial import paper_stimulus, trial_seeds
+from .trial import trial_seeds
 
 #: Noise intensities swept (reading units x sqrt(time)). At dt = 0.05 the largest, 0.4, is a
 #: per-step reading error of std 1.8, 45% of the peak reading 4: far beyond a usable sensor.

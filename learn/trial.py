@@ -25,27 +25,18 @@ from typing import Any
 import numpy as np
 
 from bvtheory.connection import Connection
-from bvtheory.stimulus import STIMULI, Stimulus
 from bvtheory.vehicle import Vehicle
 
-from .config import REASONS, LearnConfig
+from .config import PAPER_STIMULI as PAPER_STIMULI  # re-exported (defined here before)
+from .config import REASONS, LearnConfig, paper_stimulus, stimulus_index
+from .figures import cell_figure
 from .learner import LearningError, LearnProblem, LearnResult, get_learner
 from .learners import initial_connection
 from .rewards import get_reward
 
-#: The paper's stimuli in a FIXED order: the index is part of every trial's seed, so it must
-#: never depend on which stimuli a run selects.
-PAPER_STIMULI: tuple[str, ...] = ("inverse-square", "inverse-distance")
 #: Version of the trial JSON layout (bump when a field changes meaning). 2: the paper's
 #: criterion, the long-horizon evidence, the check's per-condition detail and the repair (issue 15).
 TRIAL_FORMAT = 2
-
-
-def stimulus_index(stimulus: str) -> int:
-    """Position of ``stimulus`` in :data:`PAPER_STIMULI` (part of the trial seed)."""
-    if stimulus not in PAPER_STIMULI:
-        raise ValueError(f"`stimulus` must be one of {list(PAPER_STIMULI)}, got {stimulus!r}")
-    return PAPER_STIMULI.index(stimulus)
 
 
 def _trial_index(trial: Any) -> int:
@@ -59,12 +50,6 @@ def trial_seeds(cfg: LearnConfig, stimulus: str, reward: int | str, trial: int) 
     return np.random.SeedSequence(cfg.base_seed, spawn_key=(stimulus_index(stimulus),
                                                              get_reward(reward).number,
                                                              _trial_index(trial)))
-
-
-def paper_stimulus(stimulus: str) -> Stimulus:
-    """The built-in stimulus with the paper's g0 = 4, eta = 0.25."""
-    stimulus_index(stimulus)
-    return STIMULI[stimulus]()
 
 
 def check_vehicle(vehicle: Vehicle, cfg: LearnConfig, seed: int) -> Any:
@@ -179,8 +164,6 @@ class TrialResult:
 
     def plot(self, path: Any = None) -> Any:
         """The trial's figure (trajectories, F(s), returns); see :func:`learn.figures.cell_figure`."""
-        from .figures import cell_figure
-
         return cell_figure([self.to_dict()], path)
 
     def _return_text(self) -> str:

@@ -99,8 +99,8 @@ def disagreement_figure(trial: dict, cfg: LearnConfig, path: str | Path | None =
     from bvtheory.connection import connection_from_dict
     from bvtheory.sampling import sample_start_poses
 
+    from .config import paper_stimulus
     from .paper_criterion import CRITERION_POSES, LONG_HORIZONS, NEAR_FRACTION, sensor_readings
-    from .trial import paper_stimulus
 
     S = paper_stimulus(trial["stimulus"])
     F = connection_from_dict(trial["connection"])

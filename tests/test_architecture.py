@@ -4,8 +4,8 @@
 Every module of ``bvtheory/`` and ``learn/`` is parsed with :mod:`ast`; every import counts,
 at module level and inside functions (a function-level import only hides a circle until the
 function runs). ``from pkg import name`` is an edge to the submodule ``pkg.name`` when there is
-one, else to ``pkg`` itself. The test fails on any circle not in :data:`KNOWN_CYCLES` and on any
-private cross-package import not in :data:`KNOWN_PRIVATE`; both lists only shrink.
+one, else to ``pkg`` itself. The test fails on any circle and on any private cross-package import
+not in :data:`KNOWN_PRIVATE` (a list that only shrinks; empty now).
 """
 
 from __future__ import annotations
@@ -18,13 +18,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("bvtheory", "learn")
-
-#: Circles in files other branches own, merged with this test in place: each entry is the set of
-#: modules of one strongly connected component. A NEW circle (or a known one that grows) fails.
-KNOWN_CYCLES: set[frozenset[str]] = {
-    # to be removed after the merge of branch paper (figures -> grid -> trial -> figures)
-    frozenset({"learn.figures", "learn.grid", "learn.trial"}),
-}
 
 #: Private names of bvtheory that learn/ still imports, (learn module, imported name); none left
 #: (the atomic writers are public in bvtheory.files).
@@ -141,10 +134,9 @@ def test_cycle_finder_finds_a_cycle():
     assert cycles({"a": {"b"}, "b": set()}) == []
 
 
-def test_no_new_import_cycle():
-    found = set(cycles(graph()))
-    new = [sorted(c) for c in found - KNOWN_CYCLES]
-    assert not new, f"import cycles not in KNOWN_CYCLES: {new}"
+def test_no_import_cycle():
+    found = [sorted(c) for c in cycles(graph())]
+    assert not found, f"import cycles: {found}"
 
 
 @pytest.mark.parametrize("layer", ["bvtheory.steps", "bvtheory.rollout", "bvtheory.simd", "bvtheory.compiled",
