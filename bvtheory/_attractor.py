@@ -62,6 +62,7 @@ from ._crossings import zero_crossing as zero_crossing
 from ._crossings import zero_crossings as zero_crossings
 from ._repr import compact_repr
 from .expressions import numpy_modules
+from .files import jsonable
 from .model import MODELS
 from .stimulus import Stimulus
 from .vehicle import Vehicle
@@ -117,11 +118,6 @@ def _ro(a: Any) -> np.ndarray:
     arr = np.array(a, dtype=float)
     arr.setflags(write=False)
     return arr
-
-
-def _jsonable(a: np.ndarray) -> list:
-    return [None if not math.isfinite(v) else float(v) for v in np.ravel(a)] if a.ndim <= 1 else \
-        [_jsonable(r) for r in a]
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,8 +208,8 @@ class Attractor:
             "reason": self.reason, "radius": self.radius, "radii": [float(r) for r in self.radii],
             "source": [float(v) for v in self.source], "all_headings": self.all_headings,
             "level_residual": float(self.level_residual),
-            "points": _jsonable(self.points), "headings": _jsonable(self.headings),
-            "curves": [_jsonable(c) for c in self.curves], "closed": [bool(c) for c in self.closed],
+            "points": jsonable(self.points), "headings": jsonable(self.headings),
+            "curves": [jsonable(c) for c in self.curves], "closed": [bool(c) for c in self.closed],
         }
 
     def plot(self, ax: Any = None, **kwargs: Any) -> Any:

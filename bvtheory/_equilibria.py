@@ -66,6 +66,7 @@ import numpy as np
 
 from ._attractor import Attractor, _check_vehicle_model, rest_set, zero_crossings
 from ._repr import compact_repr
+from .files import jsonable
 from .model import model_of
 from .vehicle import Vehicle
 
@@ -88,10 +89,6 @@ def _ro(a: Any, dtype: Any = float) -> np.ndarray:
     arr = np.array(a, dtype=dtype)
     arr.setflags(write=False)
     return arr
-
-
-def _complex_list(z: np.ndarray) -> list:
-    return [[float(np.real(v)), float(np.imag(v))] for v in np.ravel(z)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,16 +189,16 @@ class Equilibrium:
         return self.kind_counts.get("attracting", 0) / len(self.point_kinds)
 
     def to_dict(self) -> dict:
-        """JSON-safe; complex numbers as [re, im] pairs."""
-        return {
-            "model": self.model, "pose": self.pose.tolist(), "set_kind": self.set_kind,
-            "jacobian": self.jacobian.tolist(), "eigenvalues": _complex_list(self.eigenvalues),
-            "normal_eigenvalues": _complex_list(self.normal_eigenvalues), "kind": self.kind,
+        """JSON-safe (:func:`bvtheory.files.jsonable`); eigenvalues as [re, im] pairs."""
+        return jsonable({
+            "model": self.model, "pose": self.pose, "set_kind": self.set_kind,
+            "jacobian": self.jacobian, "eigenvalues": np.ravel(self.eigenvalues).astype(complex),
+            "normal_eigenvalues": np.ravel(self.normal_eigenvalues).astype(complex), "kind": self.kind,
             "reason": self.reason, "s0": float(self.s0), "facing": self.facing,
-            "component": int(self.component), "normal_real_range": self.normal_real_range.tolist(),
+            "component": int(self.component), "normal_real_range": self.normal_real_range,
             "kind_counts": self.kind_counts, "attracting_fraction": float(self.attracting_fraction),
             "arcs": [[int(a), int(b), k] for a, b, k in self.arcs],
-        }
+        })
 
 
 class Equilibria(tuple):

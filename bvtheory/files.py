@@ -1,19 +1,56 @@
-"""Atomic file writes: a crash never leaves a half-written file.
+"""Result files: JSON-safe values and atomic writes (a crash never leaves a half-written file).
 
-The package's result files (trial and summary JSON, connection files, certificates, tables) are
-written through :func:`atomic_write_text` / :func:`atomic_write_json`; ``learn/`` uses them too.
+Every result object's ``to_dict`` turns its numbers into plain JSON values with :func:`jsonable`
+(NumPy arrays and scalars to lists and Python numbers, NaN and infinity to None), so that a
+result dict always passes ``json.dumps(..., allow_nan=False)``. The package's result files
+(trial and summary JSON, connection files, certificates, tables) are written through
+:func:`atomic_write_text` / :func:`atomic_write_json`. ``learn/`` uses both.
+
+Examples
+--------
+>>> import numpy as np
+>>> jsonable({"x": np.array([1.0, np.nan]), 2: (np.int64(3), np.bool_(True)), "z": 1 - 2j})
+{'x': [1.0, None], '2': [3, True], 'z': [1.0, -2.0]}
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 #: Mode of a new file before the umask (what ``open(path, "w")`` uses): 0644 under umask 022.
 NEW_FILE_MODE = 0o666
+
+
+def jsonable(value: Any) -> Any:
+    """``value`` as plain JSON values, recursively.
+
+    Dicts get string keys; lists, tuples and NumPy arrays become lists (arrays nested by their
+    shape); NumPy booleans, integers and floats become Python ones; a non-finite float becomes
+    None; a complex number becomes ``[real, imag]`` (its parts kept as they are). Anything else
+    (str, None, Python ints and bools) is returned unchanged.
+    """
+    if isinstance(value, dict):
+        return {str(k): jsonable(x) for k, x in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(x) for x in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, (complex, np.complexfloating)):
+        return [float(value.real), float(value.imag)]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
 
 
 def current_umask() -> int:

@@ -72,6 +72,7 @@ from mpmath import iv
 
 from .connection import S_SYM, Connection
 from .expressions import numpy_modules
+from .files import jsonable
 from .integrate import _check_number as _number
 
 #: Default smallest box width (stimulus units): boxes narrower than this are not split. At
@@ -446,19 +447,15 @@ class Proof:
 
     def to_dict(self) -> dict:
         """JSON-safe dict (infinite bounds become None)."""
-
-        def fin(v: float | None) -> float | None:
-            return v if v is None or math.isfinite(v) else None
-
         return {"claim": self.claim, "interval": [self.lo, self.hi], "sign": self.sign,
-                "derivative": self.derivative, "proved": self.proved, "margin": fin(self.margin),
+                "derivative": self.derivative, "proved": self.proved, "margin": jsonable(self.margin),
                 "counterexample": self.counterexample,
                 "counterexample_value": None if self.counterexample_value is None
-                else [fin(v) for v in self.counterexample_value],
+                else [jsonable(v) for v in self.counterexample_value],
                 "n_boxes": len(self.boxes), "n_evaluations": self.n_evaluations,
                 "undecided": [list(b) for b in self.undecided], "reason": self.reason,
                 "certificate": {**self.certificate,
-                                "boxes": [[a, b, fin(v)] for a, b, v in self.boxes]}}
+                                "boxes": [[a, b, jsonable(v)] for a, b, v in self.boxes]}}
 
 
 

@@ -84,6 +84,7 @@ from ._attractor import PEAK_RTOL, Attractor, _check_vehicle_model, rest_set
 from ._crossings import zero_crossing, zero_crossings
 from ._equilibria import _from_rest_set
 from ._repr import compact_repr
+from .files import jsonable
 from .model import model_of
 from .vehicle import Vehicle
 
@@ -107,24 +108,6 @@ CONDITIONS_CURVE = {
     "escapes": "at no sampled pose are all normal eigenvalues Re < 0, and some has Re > 0 (F'(s0) > 0)",
     "undetermined": "a normal eigenvalue with Re = 0 (F'(s0) = 0)",
 }
-
-
-def _jsonable(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, (complex, np.complexfloating)):
-        return [float(v.real), float(v.imag)]
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return float(v) if math.isfinite(v) else None
-    return v
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,9 +152,9 @@ class LocalStability:
     def to_dict(self) -> dict:
         """JSON-safe (complex numbers as [re, im], NaN as None)."""
         out = {"verdict": self.verdict, "reason": self.reason, "model": self.model,
-               "quantities": _jsonable(self.quantities), "conditions": dict(self.conditions)}
+               "quantities": jsonable(self.quantities), "conditions": dict(self.conditions)}
         if self.proof is not None:
-            out["proof"] = _jsonable(self.proof)
+            out["proof"] = jsonable(self.proof)
         return out
 
 

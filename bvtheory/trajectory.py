@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ._repr import compact_repr
+from .files import jsonable
 from .vehicle import Vehicle
 
 
@@ -66,9 +67,10 @@ class Trajectory:
         return trajectories(self, ax=ax, **kwargs)
 
     def to_dict(self) -> dict:
-        return {"t": self.t.tolist(), "poses": self.poses.tolist(), "model": self.model,
-                "method": self.method, "dt": self.dt,
-                "nonfinite_step": np.asarray(self.nonfinite_step).tolist()}
+        """JSON-safe (:func:`bvtheory.files.jsonable`: poses past a non-finite step become None)."""
+        return jsonable({"t": self.t, "poses": self.poses, "model": self.model,
+                         "method": self.method, "dt": self.dt,
+                         "nonfinite_step": np.asarray(self.nonfinite_step)})
 
 
 def check_on_nonfinite(value: Any) -> str:
