@@ -22,22 +22,16 @@ cannot resolve its position more finely than the distance between its own sensor
 
 The fractions come with Wilson 95% intervals, so two runs with different seeds can be compared.
 
-Sensitivity to the thresholds (measured, 1000 poses, seed 0, F = 3.5 - s, inverse-square): with
-delta = d = 0.2 the attractor fraction is 0.708 (the other 0.292 "left") for t_final = 15, 30
-and 60, NEAR_DELTAS = 0.5 or 2, STILL_PATH_DELTAS = 0.1 or 1 and LEFT_FACTOR = 1.5 or 3 alike;
-with d = 0.05 it is 0.996-0.997 for all of them. The classes are decided by the dynamics, not by
-where the lines are drawn. (The 29% that leave at delta = d start heading nearly tangentially,
-where the turning radius F / ((delta/d) |grad S|), 15 at r = 5, exceeds the distance to the
-source.)
+The classes are decided by the dynamics, not by where the lines are drawn: for the linear
+F = 3.5 - s the fractions do not move when t_final is halved or doubled or any threshold is
+halved or doubled (the measurement and how to repeat it: ``benchmarks/README.md``, "Basins").
 
-**The horizon.** That insensitivity to t_final was measured for the linear F = 3.5 - s only. A
-slower controller needs longer: with F = 0.1 (3.5 - s) (delta = 0.2, d = 0.02, 200 poses, seed 0)
-a fixed t_final = 30 puts 157 (78.5%) on the attractor and 43 "moving", t_final = 60 all 200
-(plain simulation to t = 300 agrees: all 200 end on the circle). So by default (``t_final=None``)
-the roll-outs run in chunks of :data:`DEFAULT_T_FINAL` until every pose has settled or stopped
-approaching the rest set (at most :data:`MAX_T_FINAL`), and the result reports the horizon used
-(``.t_final``, ``.horizon``: here 60, 43 poses extended, 0 still moving). A fixed ``t_final``
-runs every pose exactly that long, as before.
+**The horizon.** A slower controller needs longer than a fixed horizon gives it, so by default
+(``t_final=None``) the roll-outs run in chunks of :data:`DEFAULT_T_FINAL` until every pose has
+settled or stopped approaching the rest set (at most :data:`MAX_T_FINAL`), and the result
+reports the horizon used (``.t_final``, ``.horizon``). A fixed ``t_final`` runs every pose
+exactly that long. Only the last :data:`STILL_WINDOW` time units of each roll-out are kept (the
+classes need no more), in chunks of start poses, so memory does not grow with the horizon.
 """
 
 from __future__ import annotations
@@ -49,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from ._repr import compact_repr
+from .files import jsonable
 from .integrate import PAPER_DT, n_steps_for, simulate
 from .sampling import DEFAULT_HALF_WIDTH, sample_start_poses
 from .vehicle import Vehicle
@@ -85,10 +80,12 @@ STILL_PATH_DELTAS = 0.25
 STILL_WINDOW = 2.0
 #: "Left": the final distance from the source exceeds this multiple of ``region``.
 LEFT_FACTOR = 2.0
-#: Noise-free roll-outs run this many start poses at a time and keep of each only what the classes
-#: need (the final pose and the last STILL_WINDOW of positions), so memory is O(n), not
-#: O(n x steps): 4096 poses x 601 poses x 3 x 8 bytes = 59 MB per chunk at the default horizon.
-#: Every pose is integrated independently, so the chunking does not change a bit.
+#: The roll-outs (noisy or not) run this many start poses at a time and keep of each only what the
+#: classes need (the final pose and the last STILL_WINDOW of positions), so memory is O(n), not
+#: O(n x steps): 4096 poses x 601 poses x 3 x 8 bytes = 59 MB per chunk at the default horizon
+#: (with noise, plus 4096 x 600 x 2 x 8 bytes = 39 MB of increments). Every pose is integrated
+#: independently and the noise increments are drawn pose after pose from one stream, so the
+#: chunking does not change a bit.
 POSE_CHUNK = 4096
 #: Normal quantile of the two-sided 95% Wilson interval.
 Z95 = 1.959963984540054
@@ -211,10 +208,6 @@ class Basins:
 
     def to_dict(self) -> dict:
         """JSON-safe: non-finite numbers become None."""
-
-        def clean(a: np.ndarray) -> list:
-            return [[None if not math.isfinite(v) else float(v) for v in row] for row in np.atleast_2d(a)]
-
         att = self.attractor
         return {"n": self.n, "model": self.model, "method": self.method, "dt": self.dt,
                 "t_final": self.t_final, "region": self.region, "horizon": self.horizon,
@@ -222,10 +215,10 @@ class Basins:
                 "seed": self.seed if isinstance(self.seed, (int, type(None))) else repr(self.seed),
                 "counts": self.counts, "fractions": self.fractions,
                 "intervals": {k: list(v) for k, v in self.intervals.items()},
-                "thresholds": {k: (None if not math.isfinite(v) else v) for k, v in self.thresholds.items()},
+                "thresholds": jsonable(self.thresholds),
                 "attractor": {"kind": att.kind, "s0": att.s0, "radius": att.radius, "reason": att.reason},
-                "labels": self.labels.tolist(), "poses0": clean(self.poses0), "final": clean(self.final),
-                "distance": [None if not math.isfinite(v) else float(v) for v in self.distance]}
+                "labels": self.labels.tolist(), "poses0": jsonable(self.poses0), "final": jsonable(self.final),
+                "distance": jsonable(self.distance)}
 
     def plot(self, ax: Any = None, **kwargs: Any) -> Any:
         """Draw with :func:`bvtheory.plot.basins`; returns the axes."""
@@ -340,9 +333,11 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
 
     def run(p: np.ndarray, chunk: int) -> tuple[np.ndarray, np.ndarray]:
         """The last win + 1 poses (m, win + 1, 3) and the non-finite flags (m,) of a roll-out."""
-        if noisy:   # one stream for the whole batch (its increments are drawn batch-wide)
-            return one(p, np.random.default_rng(noise_seed if chunk == 0 else _child_seed(noise_seed, chunk)))
-        parts = [one(p[i:i + POSE_CHUNK], None) for i in range(0, p.shape[0], POSE_CHUNK)]
+        # with noise, one stream per roll-out (extension ``chunk``) shared by its pose chunks in order:
+        # the increments are (pose, step, sensor), drawn pose after pose, so the chunks draw exactly
+        # the numbers the whole batch would
+        rng = np.random.default_rng(noise_seed if chunk == 0 else _child_seed(noise_seed, chunk)) if noisy else None
+        parts = [one(p[i:i + POSE_CHUNK], rng) for i in range(0, p.shape[0], POSE_CHUNK)]
         return np.concatenate([t for t, _ in parts]), np.concatenate([f for _, f in parts])
 
     tail, nonfinite = run(start, 0)

@@ -25,7 +25,7 @@ uncompiled function, which computes the same numbers in CasADi's virtual machine
 :class:`BatchedFunction` that applies the function to n independent blocks of its inputs
 (chunks of start poses) in two threads, reading and writing NumPy arrays in place through
 ``ctypes`` (which releases the GIL): no CasADi matrix is converted element by element, which
-for a roll-out of 1280 poses x 400 steps costs more than the roll-out itself.
+for a roll-out of many poses costs more than the roll-out itself.
 
 The compiled function has no derivatives (``casadi.external`` loads only the function itself):
 build derivatives symbolically first and compile the derivative function (as

@@ -28,7 +28,7 @@ equality). Only the evaluation of those F nodes changes:
    before both exponentials, which changes only terms below 1e-135 of sum |w_i| and keeps every
    intermediate a normal number and every exponent argument inside glibc's fast path (see
    :data:`U_CLAMP`: without it a block far from the reading walked through subnormal numbers,
-   which cost up to 5x the whole step; ``benchmarks`` section 4). Relative to the sum of
+   which slowed the whole step down severalfold: ``benchmarks/README.md``). Relative to the sum of
    |w_i| phi_i(s) (plus 1e-135 sum |w_i|) the result equals the direct
    form to about 1e-14 (tested to 1e-12 on a grid of readings, weights and kernel counts).
 

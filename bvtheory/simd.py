@@ -13,11 +13,11 @@ arithmetic, operation for operation and in the same order (no -ffast-math: no re
 contraction into FMA, no reciprocal approximations, NaN and inf kept: no -ffinite-math-only).
 Only the elementary functions come from libmvec (exp, sin and cos; tanh, log or erf where a
 connection uses them), accurate to 4 ulp instead of glibc's < 1 ulp, so trajectories differ
-from the CasADi path by rounding grown by the dynamics (about 2.5e-12 after 400 steps of the
-benchmark problem; tested below 1e-9). Compiled with the library's own flags the same kernel
-reproduces the CasADi path bit for bit (tested), so the translation itself is exact. Every
-state runs in the same vector code (blocks are padded), so a batch equals its states one by
-one, bit for bit.
+from the CasADi path by rounding grown by the dynamics (tested below 1e-9; the measured size is
+``max_abs_pose_diff_simd_vs_casadi`` of ``benchmarks/results.json``). Compiled with the
+library's own flags the same kernel reproduces the CasADi path bit for bit (tested), so the
+translation itself is exact. Every state runs in the same vector code (blocks are padded), so a
+batch equals its states one by one, bit for bit.
 
 The kernels are built with ``-march=native``, so the disk cache key includes the host CPU
 (:func:`bvtheory.compiled.host_cpu`), and results may differ between CPUs by rounding (AVX2 and

@@ -211,3 +211,26 @@ def test_pose_chunks_keep_the_labels_of_whole_trajectories(monkeypatch):
     assert np.array_equal(b.final, final) and np.array_equal(b.poses0, poses0)
     assert b.labels.tolist() == want.tolist()
     assert {"attractor", "left"} <= set(want.tolist())
+
+
+def test_noisy_pose_chunks_draw_the_increments_of_the_whole_batch(monkeypatch):
+    """With sensor noise too, basins keeps only the final stretch, a few poses at a time: the
+    increments are (pose, step, sensor), drawn pose after pose from one stream, so the final poses
+    equal one noisy bv.simulate of the whole batch from that stream (``NOISE_STREAM``, a child of
+    the seed), bit for bit, and the labels (also with the default, extended horizon) do not depend
+    on the chunk size."""
+    import importlib
+
+    mod = importlib.import_module("bvtheory._basins")
+    veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.5), delta=0.2, d=0.05)
+    noise = bv.SensorNoise(0.05)
+    poses0 = bv.sample_start_poses(4, 40)
+    whole = basins(veh, poses0=poses0, seed=5, noise=noise)   # default horizon, one chunk
+    monkeypatch.setattr(mod, "POSE_CHUNK", 7)                # 40 poses: 5 full chunks and 5
+    b = basins(veh, poses0=poses0, t_final=10.0, seed=5, noise=noise)
+    rng = np.random.default_rng(np.random.SeedSequence([5, mod.NOISE_STREAM]))
+    traj = bv.simulate(veh, poses0, 10.0, noise=noise, seed=rng, on_nonfinite="flag")
+    assert np.array_equal(b.final, traj.poses[:, -1])
+    chunked = basins(veh, poses0=poses0, seed=5, noise=noise)
+    assert chunked.labels.tolist() == whole.labels.tolist()
+    assert np.array_equal(chunked.final, whole.final) and chunked.t_final == whole.t_final
