@@ -155,7 +155,7 @@ def bench_throughput(repeats: int) -> dict:
 
     sim = switched("", lambda: bv.simulate(veh, P, t_final))              # the default: SIMD kernels
     sim_casadi = switched("0", lambda: bv.simulate(veh, P, t_final))      # the compiled CasADi chunks
-    f_ret = ret.return_function(S, veh.connection, 1, t_final=t_final, n_poses=N_POSES, n_weights=1)
+    f_ret = ret.return_function(bv.Vehicle(S, veh.connection), 1, t_final=t_final, n_poses=N_POSES, n_weights=1)
     args = (WEIGHTS[:, None], P.T, veh.delta, veh.d)
     ret_default = switched("", lambda: f_ret(*args))                       # the return's default: SIMD
     ret_casadi = switched("0", lambda: f_ret(*args))
@@ -213,9 +213,9 @@ def _gradient_row(M: int, repeats: int) -> dict:
     h = 0.02                                            # LearnConfig.perturbation
     w = GRAD_WEIGHTS
     P = poses(M, seed=1).T
-    one = ret.return_function(S, F, GRAD_REWARD, t_final=N_STEPS * DT, n_poses=M, n_weights=1)
-    fd = ret.return_function(S, F, GRAD_REWARD, t_final=N_STEPS * DT, n_poses=M, n_weights=2 * N + 1)
-    ex = ret.return_gradient_function(S, F, GRAD_REWARD, t_final=N_STEPS * DT, n_poses=M)
+    one = ret.return_function(bv.Vehicle(S, F), GRAD_REWARD, t_final=N_STEPS * DT, n_poses=M, n_weights=1)
+    fd = ret.return_function(bv.Vehicle(S, F), GRAD_REWARD, t_final=N_STEPS * DT, n_poses=M, n_weights=2 * N + 1)
+    ex = ret.return_gradient_function(bv.Vehicle(S, F), GRAD_REWARD, t_final=N_STEPS * DT, n_poses=M)
     W = np.column_stack([w, w[:, None] + h * np.eye(N), w[:, None] - h * np.eye(N)])
     calls = {"rollout": lambda: one(w[:, None], P, veh.delta, veh.d), "fd": lambda: fd(W, P, veh.delta, veh.d),
              "exact": lambda: ex(w, P, veh.delta, veh.d)}

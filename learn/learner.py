@@ -33,7 +33,7 @@ Examples
 >>> import numpy as np, bvtheory as bv
 >>> from learn.config import LearnConfig
 >>> cfg = LearnConfig(t_final=2.0, n_rollouts=2, iterations=2)
->>> prob = LearnProblem(bv.inverse_square(), bv.RBF(np.full(7, 0.5), s_max=4.0), reward=1)
+>>> prob = LearnProblem(bv.Vehicle(bv.inverse_square(), bv.RBF(np.full(7, 0.5), s_max=4.0)), reward=1)
 >>> res = LEARNERS["fd"](prob, cfg, np.random.default_rng(0))
 >>> res.weights.shape, len(res.returns), res.n_rollouts
 ((7,), 2, 60)
@@ -84,7 +84,7 @@ def fd_gradient(problem: LearnProblem, cfg: LearnConfig, weights: np.ndarray, po
     h = cfg.perturbation if perturbation is None else float(perturbation)
     eye = np.eye(n)
     W = np.column_stack([w, w[:, None] + h * eye, w[:, None] - h * eye])   # (N, 2N + 1)
-    R = np.asarray(problem.returns(cfg, 2 * n + 1)(W, p.T, cfg.delta, cfg.d)).ravel()
+    R = problem.returns_at(cfg, W, p)
     return float(R[0]), (R[1:n + 1] - R[n + 1:]) / (2.0 * h)
 
 
@@ -114,7 +114,7 @@ def learn_fd(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
     ----------
     problem : LearnProblem
     cfg : LearnConfig
-        Uses iterations, n_rollouts, perturbation, first_step, t_final, dt, delta, d, a,
+        Uses iterations, n_rollouts, perturbation, first_step, t_final, dt, a,
         epsilon, half_width, step_rule and a0 (``step_rule="unit"``: step (a0/k) g/|g|, see
         :func:`unit_step`; the cap ``cfg.step_cap`` still applies).
     rng : numpy.random.Generator

@@ -35,7 +35,7 @@ Examples
 >>> from learn.config import LearnConfig
 >>> from learn.problem import LearnProblem
 >>> cfg = LearnConfig(t_final=2.0, n_rollouts=2, iterations=3)
->>> prob = LearnProblem(bv.inverse_square(), bv.RBF(np.full(3, 0.5), s_max=4.0), reward=3)
+>>> prob = LearnProblem(bv.Vehicle(bv.inverse_square(), bv.RBF(np.full(3, 0.5), s_max=4.0)), reward=3)
 >>> rollout_budget(prob, cfg)
 42
 >>> res = learn_random(prob, cfg, np.random.default_rng(0))
@@ -109,12 +109,6 @@ def _finite(what: str, k: int, values: Any, params: np.ndarray) -> None:
         raise LearningError(msg)
 
 
-def _returns(problem: LearnProblem, cfg: LearnConfig, W: np.ndarray, poses: np.ndarray) -> np.ndarray:
-    """R for the K columns of W (N, K) on the (M, 3) poses, one call; shape (K,)."""
-    f = problem.returns(cfg, W.shape[1])
-    return np.asarray(f(W, poses.T, cfg.delta, cfg.d), float).ravel()
-
-
 # ------------------------------------------------------------------------ CMA-ES
 
 
@@ -150,7 +144,7 @@ def learn_cma(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
         X = np.array(es.ask(), float)                     # (lam, N)
         poses = problem.sample_poses(cfg, rng)
         W = np.column_stack([X.T, es.mean])
-        R = _returns(problem, cfg, W, poses)
+        R = problem.returns_at(cfg, W, poses)
         _finite("return", k, R, es.mean)
         es.tell(list(X), (-R[:lam]).tolist())             # cma minimises
         returns[k - 1] = R[lam]
@@ -177,7 +171,7 @@ def learn_random(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generat
     for k in range(1, cfg.iterations + 1):
         poses = problem.sample_poses(cfg, rng)
         cand = w[:, None] + RANDOM_SIGMA * rng.standard_normal((n, 2 * n))
-        R = _returns(problem, cfg, np.column_stack([w, cand]), poses)
+        R = problem.returns_at(cfg, np.column_stack([w, cand]), poses)
         _finite("return", k, R, w)
         j = int(np.argmax(R[1:]))
         if R[1 + j] > R[0]:

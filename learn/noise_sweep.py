@@ -84,14 +84,11 @@ def noise_trial(stimulus: str, reward: int, trial: int, cfg: LearnConfig, sigma:
     S = paper_stimulus(stimulus)
     F0 = initial_connection(cfg, S, np.random.default_rng(init_ss))
     reward_n = get_reward(reward).number
-    problem: LearnProblem
+    problem = LearnProblem(Vehicle(S, F0, cfg.delta, cfg.d), reward_n)
     if sigma > 0:
-        problem = NoisyLearnProblem(S, F0, reward_n, noise=noise, noise_rng=np.random.default_rng(noise_ss))
-    else:
-        problem = LearnProblem(S, F0, reward_n)
+        problem = NoisyLearnProblem(problem.vehicle, reward_n, noise=noise, noise_rng=np.random.default_rng(noise_ss))
     result = get_learner(cfg.learner)(problem, cfg, np.random.default_rng(learn_ss))
-    F = F0.with_params(result.weights)
-    veh = Vehicle(S, F, cfg.delta, cfg.d)
+    veh = problem.vehicle_with(result.weights)
     rep = check(veh, basin_samples=0, region_half_width=cfg.half_width)
     conditions_ok = all(rep.conditions[c]["passed"] for c in ("positivity", "zero_crossing", "monotonicity"))
     ev_rng = np.random.default_rng(check_ss)
@@ -109,7 +106,7 @@ def noise_trial(stimulus: str, reward: int, trial: int, cfg: LearnConfig, sigma:
     return {"stimulus": stimulus, "reward": reward_n, "trial": trial, "sigma": sigma, "learner": cfg.learner,
             "family": cfg.family, "conditions_passed": bool(conditions_ok), "s0": rep.s0,
             "arrived_fraction": arrived, "median_final_distance": float(np.median(dist)),
-            "success": bool(conditions_ok and arrived >= threshold), "connection": F.to_dict(),
+            "success": bool(conditions_ok and arrived >= threshold), "connection": veh.connection.to_dict(),
             "n_rollouts": result.n_rollouts, "wall_seconds": time.perf_counter() - t0}
 
 

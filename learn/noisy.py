@@ -23,7 +23,7 @@ problem's own generator, which the trial seeds (:class:`NoisyLearnProblem`).
 Examples
 --------
 >>> import numpy as np, bvtheory as bv
->>> f = noisy_return_function(bv.inverse_square(), bv.RBF(np.full(5, 0.5)), 3, t_final=1.0,
+>>> f = noisy_return_function(bv.Vehicle(bv.inverse_square(), bv.RBF(np.full(5, 0.5))), 3, t_final=1.0,
 ...                           n_poses=2, n_weights=1)
 >>> XI = np.zeros((2, 20 * 2))
 >>> R = f(np.full((5, 1), 0.5), np.array([[3.0, 0.0, 3.1], [0.0, 3.0, -1.6]]).T, 0.2, 0.2, [0, 0], XI)
@@ -39,13 +39,11 @@ from typing import Any
 import numpy as np
 
 from bvtheory.compiled import compile_batched
-from bvtheory.connection import Connection
 from bvtheory.noise import SensorNoise
 from bvtheory.rollout import CHUNK, check_pose_columns
 from bvtheory.rollout import returns as rollout_returns
 from bvtheory.sampling import check_generator
 from bvtheory.steps import N_NOISE, PAPER_DT, Step, cached
-from bvtheory.stimulus import Stimulus
 from bvtheory.vehicle import Vehicle
 
 from .config import PAPER_A, LearnConfig
@@ -110,16 +108,16 @@ class NoisyReturnFunction:
         return np.array([[J.sum() / M]]), (g.sum(axis=0)[2:2 + N] / M)[:, None]
 
 
-def noisy_return_function(stimulus: Stimulus, connection: Connection, reward: int | str, *, t_final: float,
+def noisy_return_function(vehicle: Vehicle, reward: int | str, *, t_final: float,
                           dt: float = PAPER_DT, n_poses: int, n_weights: int, a: float = PAPER_A,
                           epsilon: float = 0.2, gradient: bool = False) -> Any:
     """``R(W[N, K], poses0[3, M], delta, d, sigma[2], XI[2, n*M]) -> R[1, K]`` under sensor noise.
 
     Parameters
     ----------
-    stimulus : Stimulus
-    connection : Connection
-        Its structure (kind, centres, width, ...) is used; its parameter values are not.
+    vehicle : Vehicle
+        Its structure (the stimulus, the connection's kind, centres, width, ...) is used; its
+        numbers are not (W, delta and d of each call hold them).
     reward : int or str
     t_final, dt : float
         n = t_final / dt Euler-Maruyama steps.
@@ -139,12 +137,12 @@ def noisy_return_function(stimulus: Stimulus, connection: Connection, reward: in
         parameter vectors (common random numbers). Built like :func:`learn.returns.return_function`
         (through the roll-out layer); with zero noise it equals that return.
     """
-    rew, n = _check_args(connection, reward, t_final, dt, n_poses=n_poses, n_weights=n_weights)
+    rew, n = _check_args(vehicle, reward, t_final, dt, n_poses=n_poses, n_weights=n_weights)
     if gradient and n_weights != 1:
         raise ValueError(f"`gradient=True` needs `n_weights=1`, got {n_weights}")
-    step = reward_step(Vehicle(stimulus, connection), rew, float(dt), float(a), float(epsilon), noisy=True)
+    step = reward_step(vehicle, rew, float(dt), float(a), float(epsilon), noisy=True)
     chunk = cached((*step.key, "gradient-chunk", n), lambda: _compiled_noisy_gradient(step, n)) if gradient else None
-    return NoisyReturnFunction(step, n_poses, n_weights, connection.n_params, n, chunk)
+    return NoisyReturnFunction(step, n_poses, n_weights, vehicle.connection.n_params, n, chunk)
 
 
 @dataclass(frozen=True)
@@ -177,7 +175,7 @@ class NoisyLearnProblem(LearnProblem):
         return xi.reshape(n * m, N_NOISE).T                    # (2, n*m): column k*m + j
 
     def returns(self, cfg: LearnConfig, n_vectors: int) -> Any:
-        f = noisy_return_function(self.stimulus, self.connection, self.reward, t_final=cfg.t_final, dt=cfg.dt,
+        f = noisy_return_function(self.vehicle, self.reward, t_final=cfg.t_final, dt=cfg.dt,
                                   n_poses=cfg.n_rollouts, n_weights=n_vectors, a=cfg.a, epsilon=cfg.epsilon)
         sig = self.noise.params
 
@@ -190,8 +188,8 @@ class NoisyLearnProblem(LearnProblem):
     def return_and_gradient(self, cfg: LearnConfig, params: np.ndarray, poses: np.ndarray) -> tuple[float, np.ndarray]:
         """The noisy sampled return at ``params`` on ``poses`` (M', 3) and its exact gradient."""
         m = poses.shape[0]
-        f = noisy_return_function(self.stimulus, self.connection, self.reward, t_final=cfg.t_final, dt=cfg.dt,
+        f = noisy_return_function(self.vehicle, self.reward, t_final=cfg.t_final, dt=cfg.dt,
                                   n_poses=m, n_weights=1, a=cfg.a, epsilon=cfg.epsilon, gradient=True)
-        R, g = f(np.asarray(params, float), poses.T, cfg.delta, cfg.d, self.noise.params,
+        R, g = f(np.asarray(params, float), poses.T, self.vehicle.delta, self.vehicle.d, self.noise.params,
                  self._increments(cfg, m))
         return float(np.asarray(R).ravel()[0]), np.asarray(g, float).ravel()

@@ -324,7 +324,8 @@ def learn_ppo(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
     updates = budget // (m * n)
     batch = min(int(s["batch_size"]), 2 * m * n)
     torch_seed = int(rng.integers(2**31 - 1))
-    venv = SharedConnectionVecEnv(m, problem.stimulus, int(problem.reward), delta=cfg.delta, d=cfg.d, dt=cfg.dt,
+    venv = SharedConnectionVecEnv(m, problem.stimulus, int(problem.reward), delta=problem.vehicle.delta,
+                                  d=problem.vehicle.d, dt=cfg.dt,
                                   max_steps=n, max_speed=DEFAULT_MAX_SPEED, half_width=cfg.half_width, a=cfg.a,
                                   epsilon=cfg.epsilon)
     venv.np_random = rng

@@ -15,8 +15,10 @@ from typing import Any, Protocol
 import numpy as np
 
 from bvtheory.connection import Connection
+from bvtheory.files import jsonable
 from bvtheory.sampling import sample_start_poses
 from bvtheory.stimulus import Stimulus
+from bvtheory.vehicle import Vehicle
 
 from .config import LearnConfig
 from .returns import return_function, return_gradient_function
@@ -38,47 +40,72 @@ class LearningError(ArithmeticError):
 
 @dataclass(frozen=True)
 class LearnProblem:
-    """What is learned: the stimulus, the RBF network (structure + initial weights), the reward.
+    """What is learned: a vehicle whose connection's parameters are learned, and the reward.
+
+    The vehicle is kept whole: its stimulus and geometry (delta, d) are those of every roll-out,
+    its connection's structure (the RBF's centres and width, ...) is the network and its
+    parameters are the starting point Phi_1. A learner changes only the parameters
+    (:meth:`vehicle_with`).
 
     Parameters
     ----------
-    stimulus : Stimulus
-    connection : RBF
-        Its centres and width fix the network; its weights are the starting point Phi_1.
+    vehicle : Vehicle
+        Its connection must have parameters (RBF, Monotone).
     reward : int or str
         A key of :data:`learn.rewards.REWARDS`; stored as the reward number.
     """
 
-    stimulus: Stimulus
-    connection: Connection
+    vehicle: Vehicle
     reward: int | str
 
     def __post_init__(self) -> None:
-        if not isinstance(self.stimulus, Stimulus):
-            raise TypeError(f"`stimulus` must be a Stimulus, got {type(self.stimulus).__name__}")
-        if not isinstance(self.connection, Connection) or self.connection.n_params == 0:
-            raise TypeError(f"`connection` must be a Connection with parameters (RBF, Monotone), got "
-                            f"{type(self.connection).__name__}")
+        if not isinstance(self.vehicle, Vehicle):
+            raise TypeError(f"`vehicle` must be a Vehicle, got {type(self.vehicle).__name__}")
+        if self.vehicle.connection.n_params == 0:
+            raise TypeError(f"`vehicle.connection` must be a Connection with parameters (RBF, Monotone), got "
+                            f"{type(self.vehicle.connection).__name__}")
         object.__setattr__(self, "reward", get_reward(self.reward).number)
 
     @property
+    def stimulus(self) -> Stimulus:
+        """The vehicle's stimulus."""
+        return self.vehicle.stimulus
+
+    @property
+    def connection(self) -> Connection:
+        """The vehicle's (initial) connection."""
+        return self.vehicle.connection
+
+    @property
     def n_weights(self) -> int:
-        """N, the number of RBF weights."""
+        """N, the number of learned parameters (the RBF weights)."""
         return self.connection.n_params
+
+    def vehicle_with(self, params: Any) -> Vehicle:
+        """The vehicle with the connection's parameters ``params`` (N,) (same structure, stimulus,
+        geometry)."""
+        return self.vehicle.with_connection(self.connection.with_params(params))
 
     def returns(self, cfg: LearnConfig, n_vectors: int) -> Any:
         """The return ``R(W[N, n_vectors], poses0[3, M], delta, d) -> (1, n_vectors)``
-        (:func:`learn.returns.return_function`)."""
-        return return_function(self.stimulus, self.connection, self.reward, t_final=cfg.t_final,
+        (:func:`learn.returns.return_function`); :meth:`returns_at` calls it with the vehicle's
+        delta and d."""
+        return return_function(self.vehicle, self.reward, t_final=cfg.t_final,
                                dt=cfg.dt, n_poses=cfg.n_rollouts, n_weights=n_vectors, a=cfg.a,
                                epsilon=cfg.epsilon)
+
+    def returns_at(self, cfg: LearnConfig, W: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """The sampled returns (K,) of the K parameter vectors ``W`` (N, K) on the common start
+        poses (M, 3), M = ``cfg.n_rollouts``, in one call."""
+        R = self.returns(cfg, W.shape[1])(W, poses.T, self.vehicle.delta, self.vehicle.d)
+        return np.asarray(R, float).ravel()
 
     def return_and_gradient(self, cfg: LearnConfig, params: np.ndarray, poses: np.ndarray) -> tuple[float, np.ndarray]:
         """The sampled return at ``params`` on ``poses`` (M', 3) and its exact gradient (N,)
         (:func:`learn.returns.return_gradient_function`)."""
-        f = return_gradient_function(self.stimulus, self.connection, self.reward, t_final=cfg.t_final, dt=cfg.dt,
+        f = return_gradient_function(self.vehicle, self.reward, t_final=cfg.t_final, dt=cfg.dt,
                                      n_poses=poses.shape[0], a=cfg.a, epsilon=cfg.epsilon)
-        R, g = f(np.asarray(params, float), poses.T, cfg.delta, cfg.d)
+        R, g = f(np.asarray(params, float), poses.T, self.vehicle.delta, self.vehicle.d)
         return float(np.asarray(R).ravel()[0]), np.asarray(g, float).ravel()
 
     def sample_poses(self, cfg: LearnConfig, rng: np.random.Generator) -> np.ndarray:
@@ -108,7 +135,7 @@ class LearnResult:
     connection, initial : Connection or None
         The learned and the initial F when the learner's F is not the problem's family with
         ``weights`` (PPO: an MLP); None means ``problem.connection.with_params(weights)`` and
-        ``problem.connection``.
+        ``problem.connection`` (the learned vehicle is ``problem.vehicle_with(weights)``).
     """
 
     weights: np.ndarray
@@ -122,10 +149,9 @@ class LearnResult:
     initial: Connection | None = None
 
     def to_dict(self) -> dict:
-        return {"learner": self.learner, "weights": self.weights.tolist(),
-                "returns": self.returns.tolist(), "history": self.history.tolist(),
-                "n_rollouts": self.n_rollouts,
-                "a0": self.a0 if np.isfinite(self.a0) else None, **self.extra}
+        """JSON-safe (:func:`bvtheory.files.jsonable`; a0 of nan is None)."""
+        return jsonable({"learner": self.learner, "weights": self.weights, "returns": self.returns,
+                         "history": self.history, "n_rollouts": self.n_rollouts, "a0": self.a0, **self.extra})
 
     def plot(self, ax: Any = None) -> Any:
         """The return against the iteration (:func:`bvtheory.plot.rewards`)."""

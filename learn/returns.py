@@ -46,11 +46,11 @@ Examples
 >>> import numpy as np, bvtheory as bv
 >>> S = bv.inverse_square()
 >>> F = bv.RBF(np.full(5, 0.5), s_max=4.0)
->>> f = return_function(S, F, 1, t_final=1.0, dt=0.05, n_poses=2, n_weights=1)
+>>> f = return_function(bv.Vehicle(S, F), 1, t_final=1.0, dt=0.05, n_poses=2, n_weights=1)
 >>> R = f(np.full((5, 1), 0.5), np.array([[3.0, 0.0, 3.1], [0.0, 3.0, -1.6]]).T, 0.2, 0.2)
 >>> np.asarray(R).shape
 (1, 1)
->>> g = return_gradient_function(S, F, 1, t_final=1.0, dt=0.05, n_poses=2)
+>>> g = return_gradient_function(bv.Vehicle(S, F), 1, t_final=1.0, dt=0.05, n_poses=2)
 >>> R2, dR = g(np.full(5, 0.5), np.array([[3.0, 0.0, 3.1], [0.0, 3.0, -1.6]]).T, 0.2, 0.2)
 >>> bool(abs(R2.item() - R.item()) < 1e-9), dR.shape
 (True, (5, 1))
@@ -63,11 +63,9 @@ from typing import Any
 import numpy as np
 
 from bvtheory.compiled import compile_batched
-from bvtheory.connection import Connection
 from bvtheory.rollout import CHUNK, check_count, check_pose_columns, n_steps_for, trajectories
 from bvtheory.rollout import returns as rollout_returns
 from bvtheory.steps import PAPER_DT, Step, cached, fast_step, running_step
-from bvtheory.stimulus import Stimulus
 from bvtheory.vehicle import Vehicle
 
 from .config import PAPER_A
@@ -222,32 +220,32 @@ def _compiled_chunk_gradient(vehicle: Vehicle, reward: int, n_steps: int, dt: fl
                                        ["Z0", "p", "mask"], ["J", "dJ_dp"]))
 
 
-def _check_args(connection: Any, reward: int | str, t_final: float, dt: float, **counts: int) -> tuple[int, int]:
-    if not isinstance(connection, Connection) or connection.n_params < 1:
-        raise TypeError(f"`connection` must be a Connection with parameters (an RBF, ...), got {connection!r:.80}")
+def _check_args(vehicle: Any, reward: int | str, t_final: float, dt: float, **counts: int) -> tuple[int, int]:
+    if not isinstance(vehicle, Vehicle):
+        raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
+    connection = vehicle.connection
+    if connection.n_params < 1:
+        raise TypeError(f"`vehicle.connection` must be a Connection with parameters (an RBF, ...), got "
+                        f"{connection!r:.80}")
     rew = get_reward(reward).number
     for name, v in counts.items():
         check_count(name, v)
     return rew, n_steps_for(t_final, dt, minimum=1)
 
 
-def _template_vehicle(stimulus: Stimulus, connection: Connection) -> Vehicle:
-    """A vehicle of this structure: the steps depend on its structure only, not on its numbers."""
-    return Vehicle(stimulus, connection)
-
-
-def return_function(stimulus: Stimulus, connection: Connection, reward: int | str, *, t_final: float,
+def return_function(vehicle: Vehicle, reward: int | str, *, t_final: float,
                     dt: float = PAPER_DT, n_poses: int, n_weights: int, a: float = PAPER_A,
                     epsilon: float = 0.2) -> Any:
     """The return ``R(W[N, K], poses0[3, M], delta, d) -> R[1, K]`` (eq. 5 estimate).
 
     Parameters
     ----------
-    stimulus : Stimulus
-    connection : Connection
-        Any connection with parameters (the RBF of eq. 4, the monotone family, ...). Its structure
-        (template) is used, its parameter values are not: W holds them. An equidistant RBF gets
-        the two-exponential kernels of :mod:`bvtheory.fast`, others their own template.
+    vehicle : Vehicle
+        The vehicle whose connection's parameters are varied: any connection with parameters (the
+        RBF of eq. 4, the monotone family, ...). Its structure (the stimulus and the connection's
+        template) is used, its numbers are not: W, delta and d of each call hold them (a
+        :class:`learn.problem.LearnProblem` passes its vehicle's). An equidistant RBF gets the
+        two-exponential kernels of :mod:`bvtheory.fast`, others their own template.
     reward : int or str
         A key of :data:`learn.rewards.REWARDS`.
     t_final, dt : float
@@ -266,12 +264,12 @@ def return_function(stimulus: Stimulus, connection: Connection, reward: int | st
         r dt along the Euler roll-out under weight vector ``W[:, k]``; it does not depend on K
         (the same kernel computes every roll-out).
     """
-    rew, n = _check_args(connection, reward, t_final, dt, n_poses=n_poses, n_weights=n_weights)
-    step = reward_step(_template_vehicle(stimulus, connection), rew, float(dt), float(a), float(epsilon))
-    return ReturnFunction(step, n_poses, n_weights, connection.n_params, n)
+    rew, n = _check_args(vehicle, reward, t_final, dt, n_poses=n_poses, n_weights=n_weights)
+    step = reward_step(vehicle, rew, float(dt), float(a), float(epsilon))
+    return ReturnFunction(step, n_poses, n_weights, vehicle.connection.n_params, n)
 
 
-def return_gradient_function(stimulus: Stimulus, connection: Connection, reward: int | str, *, t_final: float,
+def return_gradient_function(vehicle: Vehicle, reward: int | str, *, t_final: float,
                              dt: float = PAPER_DT, n_poses: int, a: float = PAPER_A,
                              epsilon: float = 0.2) -> Any:
     """The function ``(W[N, 1], poses0[3, M], delta, d) -> (R, dR/dW[N, 1])``: the return
@@ -280,7 +278,7 @@ def return_gradient_function(stimulus: Stimulus, connection: Connection, reward:
 
     Parameters
     ----------
-    stimulus, connection, reward, t_final, dt, a, epsilon
+    vehicle, reward, t_final, dt, a, epsilon
         As :func:`return_function`.
     n_poses : int
         M start poses.
@@ -295,18 +293,17 @@ def return_gradient_function(stimulus: Stimulus, connection: Connection, reward:
     Examples
     --------
     >>> import numpy as np, bvtheory as bv
-    >>> g = return_gradient_function(bv.inverse_square(), bv.RBF(np.ones(4), s_max=4.0), "pose",
+    >>> g = return_gradient_function(bv.Vehicle(bv.inverse_square(), bv.RBF(np.ones(4), s_max=4.0)), "pose",
     ...                              t_final=0.5, n_poses=3)
     >>> R, dR = g(np.ones(4), np.array([[3.0, 0, 3.1], [0, 3, -1.6], [2, 2, -2.4]]).T, 0.2, 0.2)
     >>> np.asarray(dR).shape
     (4, 1)
     """
-    rew, n = _check_args(connection, reward, t_final, dt, n_poses=n_poses)
-    veh = _template_vehicle(stimulus, connection)
-    step = reward_step(veh, rew, float(dt), float(a), float(epsilon))
+    rew, n = _check_args(vehicle, reward, t_final, dt, n_poses=n_poses)
+    step = reward_step(vehicle, rew, float(dt), float(a), float(epsilon))
     chunk = cached((*step.key, "gradient-chunk", n),
-                   lambda: _compiled_chunk_gradient(veh, rew, n, float(dt), float(a), float(epsilon)))
-    return ReturnGradientFunction(chunk, n_poses, connection.n_params)
+                   lambda: _compiled_chunk_gradient(vehicle, rew, n, float(dt), float(a), float(epsilon)))
+    return ReturnGradientFunction(chunk, n_poses, vehicle.connection.n_params)
 
 
 def rollout_poses(vehicle: Vehicle, poses0: Any, t_final: float, dt: float = PAPER_DT) -> np.ndarray:

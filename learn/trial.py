@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from bvtheory.connection import Connection
+from bvtheory.files import jsonable
 from bvtheory.vehicle import Vehicle
 
 from .config import PAPER_STIMULI as PAPER_STIMULI  # re-exported (defined here before)
@@ -142,10 +143,10 @@ class TrialResult:
             "connection": self.learned.to_dict(),
             "initial_connection": self.initial.to_dict(),
             "vehicle": {"delta": self.config.delta, "d": self.config.d},
-            "returns": self.result.returns.tolist(),
-            "weights_history": self.result.history.tolist(),
+            "returns": jsonable(self.result.returns),
+            "weights_history": jsonable(self.result.history),
             "learner": self.result.learner,
-            "a0": self.result.a0 if np.isfinite(self.result.a0) else None,
+            "a0": jsonable(self.result.a0),
             "n_rollouts": self.result.n_rollouts,
             "passed": self.passed,
             "s0": self.s0,
@@ -245,13 +246,13 @@ def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
     init_ss, learn_ss, check_ss = root.spawn(3)
     S = paper_stimulus(stimulus)
     F0 = initial_connection(cfg, S, np.random.default_rng(init_ss))  # cfg.family; RBF: U(init_low, init_high)
-    problem = LearnProblem(S, F0, reward_n)
+    problem = LearnProblem(Vehicle(S, F0, cfg.delta, cfg.d), reward_n)   # the learner changes only F's parameters
     if cfg.noise > 0:  # training under sensor noise: its own stream, after the three above
         from bvtheory.noise import SensorNoise
 
         from .noisy import NoisyLearnProblem
 
-        problem = NoisyLearnProblem(S, F0, reward_n, noise=SensorNoise(cfg.noise),
+        problem = NoisyLearnProblem(problem.vehicle, reward_n, noise=SensorNoise(cfg.noise),
                                     noise_rng=np.random.default_rng(root.spawn(1)[0]))
     try:
         result = get_learner(cfg.learner)(problem, cfg, np.random.default_rng(learn_ss), progress)
@@ -263,7 +264,7 @@ def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
     if result.initial is not None:   # a learner of another family (PPO's MLP) starts from its own F
         F0 = result.initial
     check_seed = int(check_ss.generate_state(1)[0])
-    vehicle = Vehicle(S, F, cfg.delta, cfg.d)
+    vehicle = problem.vehicle.with_connection(F)
     report = check_vehicle(vehicle, cfg, check_seed)
     paper = paper_verdicts(vehicle, cfg, check_seed, report)
     fixed = None

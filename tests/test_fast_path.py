@@ -218,5 +218,5 @@ def test_benchmark_numpy_baseline_agrees_with_simulate():
                                delta=veh.delta, d=veh.d, g0=4.0, eta=0.25, dt=DT, n_steps=N_STEPS, with_return=True)
     sim = bv.simulate(veh, P, N_STEPS * DT).poses
     assert np.abs(sim - base).max() < 1e-9
-    f = return_function(veh.stimulus, veh.connection, 1, t_final=N_STEPS * DT, n_poses=64, n_weights=1)
+    f = return_function(veh, 1, t_final=N_STEPS * DT, n_poses=64, n_weights=1)
     assert f(veh.connection.weights, P.T, veh.delta, veh.d).item() == pytest.approx(r_base, rel=1e-12)

@@ -194,7 +194,7 @@ def test_episode_return_is_the_learners_return():
         obs, r, _, trunc, _ = env.step(np.asarray(F(obs), float))
         total += r
     assert trunc
-    R = return_function(S, F, 3, t_final=n * DT, dt=DT, n_poses=1, n_weights=1)
+    R = return_function(bv.Vehicle(S, F), 3, t_final=n * DT, dt=DT, n_poses=1, n_weights=1)
     ref = float(np.asarray(R(F.params[:, None], info["pose"][:, None], 0.2, 0.05)).ravel()[0])
     assert total == pytest.approx(ref, rel=1e-12)
 
@@ -302,6 +302,6 @@ def test_connection_returns_are_the_learners_return():
     n, m = 30, 3
     poses = sample_start_poses(np.random.default_rng(2), m)
     venv = SharedConnectionVecEnv(m, S, 2, max_steps=n)
-    R = return_function(S, F, 2, t_final=n * DT, dt=DT, n_poses=m, n_weights=1)
+    R = return_function(bv.Vehicle(S, F), 2, t_final=n * DT, dt=DT, n_poses=m, n_weights=1)
     ref = float(np.asarray(R(F.params[:, None], poses.T, 0.2, 0.05)).ravel()[0])
     assert connection_returns(F, venv, poses).mean() == pytest.approx(ref, rel=1e-12)

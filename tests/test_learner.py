@@ -16,7 +16,7 @@ CFG = LearnConfig(t_final=4.0, n_rollouts=6, iterations=8)
 
 def problem(reward=1, w=None):
     w = np.linspace(1.5, 0.5, 7) if w is None else w
-    return LearnProblem(S, bv.RBF(w, s_max=4.0), reward)
+    return LearnProblem(bv.Vehicle(S, bv.RBF(w, s_max=4.0)), reward)
 
 
 def test_config_documents_every_field():
@@ -62,7 +62,7 @@ def test_fd_gradient_against_a_higher_order_stencil(reward):
     r0, g = fd_gradient(prob, CFG, w, poses)
     h = 1e-3
     n = w.size
-    f = return_function(S, prob.connection, reward, t_final=CFG.t_final, n_poses=CFG.n_rollouts,
+    f = return_function(prob.vehicle, reward, t_final=CFG.t_final, n_poses=CFG.n_rollouts,
                         n_weights=4 * n + 1)
     e = np.eye(n)
     W = np.column_stack([w, w[:, None] + 2 * h * e, w[:, None] + h * e, w[:, None] - h * e,
@@ -173,7 +173,9 @@ def test_registry_and_validation():
         get_learner("nope")
     with pytest.raises(TypeError, match="`rng`"):
         LEARNERS["fd"](problem(), CFG, 0)
-    with pytest.raises(TypeError, match="`connection`"):
-        LearnProblem(S, bv.linear(3.0), 1)
+    with pytest.raises(TypeError, match="`vehicle.connection`"):
+        LearnProblem(bv.Vehicle(S, bv.linear(3.0)), 1)
+    with pytest.raises(TypeError, match="`vehicle`"):
+        LearnProblem(S, 1)
     with pytest.raises(ValueError, match="`poses`"):
         fd_gradient(problem(), CFG, np.ones(7), np.zeros((2, 3)))

@@ -17,7 +17,7 @@ CFG = LearnConfig(t_final=2.0, n_rollouts=3, iterations=3, basin_samples=0)
 def _problem(n=4, reward=3, family="rbf"):
     S = bv.inverse_square()
     F = initial_connection(CFG.replace(family=family, n_kernels=n), S, np.random.default_rng(5))
-    return LearnProblem(S, F, reward)
+    return LearnProblem(bv.Vehicle(S, F), reward)
 
 
 def test_registry_holds_every_learner():
@@ -79,14 +79,14 @@ def test_noisy_return_at_zero_noise_is_the_return_and_gradient_matches_fd():
     M, K, n = 3, 2, 40
     W = np.column_stack([np.linspace(1, 0, 5), np.full(5, 0.4)])
     P = bv.sample_start_poses(0, M, half_width=5.0).T
-    f = noisy_return_function(S, F, 3, t_final=2.0, n_poses=M, n_weights=K)
-    g = return_function(S, F, 3, t_final=2.0, n_poses=M, n_weights=K)
+    f = noisy_return_function(bv.Vehicle(S, F), 3, t_final=2.0, n_poses=M, n_weights=K)
+    g = return_function(bv.Vehicle(S, F), 3, t_final=2.0, n_poses=M, n_weights=K)
     a = np.asarray(f(W, P, 0.2, 0.2, [0.0, 0.0], np.ones((2, n * M))))
     np.testing.assert_allclose(a, np.asarray(g(W, P, 0.2, 0.2)), rtol=1e-13)
     xi = np.random.default_rng(1).standard_normal((2, n * M))
     noisy = np.asarray(f(W, P, 0.2, 0.2, [0.1, 0.0], xi)).ravel()
     assert not np.allclose(noisy, a.ravel())
-    fg = noisy_return_function(S, F, 3, t_final=2.0, n_poses=M, n_weights=1, gradient=True)
+    fg = noisy_return_function(bv.Vehicle(S, F), 3, t_final=2.0, n_poses=M, n_weights=1, gradient=True)
     R, G = fg(W[:, 0], P, 0.2, 0.2, [0.1, 0.0], xi)
     h = 1e-6
     for i in range(5):
@@ -107,7 +107,7 @@ def test_training_under_noise_same_seed_same_result():
     np.testing.assert_array_equal(a.result.weights, b.result.weights)
     assert not np.array_equal(a.result.weights, c.result.weights)
     np.testing.assert_array_equal(a.initial.params, c.initial.params)   # same trial, same start
-    prob = NoisyLearnProblem(bv.inverse_square(), a.initial, 3, noise=bv.SensorNoise(0.1),
+    prob = NoisyLearnProblem(bv.Vehicle(bv.inverse_square(), a.initial), 3, noise=bv.SensorNoise(0.1),
                              noise_rng=np.random.default_rng(0))
     assert prob.noise.sigma == 0.1
 

@@ -281,8 +281,8 @@ def test_trainable_network_exact_return_gradient_matches_central_differences():
     P = np.array([[3.0, 0.0, 3.1], [0.0, 3.0, -1.6]])
     np.testing.assert_array_equal(bv.simulate(bv.Vehicle(S, F), P, t_final=3.0).poses,
                                   bv.simulate(bv.Vehicle(S, G), P, t_final=3.0).poses)
-    f = return_function(S, F, 1, t_final=1.0, dt=0.05, n_poses=2, n_weights=1)
-    g = return_gradient_function(S, F, 1, t_final=1.0, dt=0.05, n_poses=2)
+    f = return_function(bv.Vehicle(S, F), 1, t_final=1.0, dt=0.05, n_poses=2, n_weights=1)
+    g = return_gradient_function(bv.Vehicle(S, F), 1, t_final=1.0, dt=0.05, n_poses=2)
     _, dR = g(F.params, P.T, 0.2, 0.05)
     h = 1e-6
     fd = [(float(np.asarray(f((F.params + h * e).reshape(-1, 1), P.T, 0.2, 0.05)).ravel()[0])

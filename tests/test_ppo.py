@@ -81,7 +81,7 @@ def _problem(cfg):
     import bvtheory as bv
     from learn.learner import LearnProblem
 
-    return LearnProblem(bv.inverse_square(), bv.RBF(np.full(cfg.n_kernels, 0.5), s_max=4.0), reward=3)
+    return LearnProblem(bv.Vehicle(bv.inverse_square(), bv.RBF(np.full(cfg.n_kernels, 0.5), s_max=4.0)), reward=3)
 
 
 TINY = {"n_vehicles": 7, "batch_size": 70, "n_epochs": 2, "policy_layers": (4,), "value_layers": (8,)}

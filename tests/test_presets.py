@@ -63,7 +63,7 @@ def test_unit_rule_steps_have_length_a0_over_k_along_the_gradient():
     gradient at that iteration (recomputed on the same poses from an independent copy of the
     generator), whatever the reward's scale."""
     cfg = LearnConfig(t_final=2.0, n_rollouts=3, iterations=5, step_rule="unit", a0=0.7, max_step=1.0)
-    prob = LearnProblem(bv.inverse_square(), bv.RBF(np.linspace(1.5, 0.5, 5), s_max=4.0), 3)
+    prob = LearnProblem(bv.Vehicle(bv.inverse_square(), bv.RBF(np.linspace(1.5, 0.5, 5), s_max=4.0)), 3)
     res = learn_fd(prob, cfg, np.random.default_rng(3))
     steps = np.diff(res.history, axis=0)
     np.testing.assert_allclose(np.linalg.norm(steps, axis=1), 0.7 / np.arange(1, 6), rtol=1e-12)

@@ -34,7 +34,7 @@ def _plain_return(reward, weights, poses, t_final=T_FINAL, dt=0.05, connection=F
 
 @pytest.mark.parametrize("reward", sorted(REWARDS))
 def test_return_equals_plain_computation(reward):
-    f = ret.return_function(S, F, reward, t_final=T_FINAL, n_poses=len(POSES), n_weights=2)
+    f = ret.return_function(bv.Vehicle(S, F), reward, t_final=T_FINAL, n_poses=len(POSES), n_weights=2)
     W = np.column_stack([F.weights, F.weights[::-1] - 0.5])             # the second one has F < 0 too
     R = np.asarray(f(W, POSES.T, 0.2, 0.2)).ravel()
     for k in range(2):
@@ -47,10 +47,10 @@ def test_return_of_a_non_rbf_connection():
     from bvtheory.connection import Monotone
 
     L = Monotone([0.0, 1.0, -1.0, 0.5, 0.0], s_max=4.0)
-    f = ret.return_function(S, L, 3, t_final=T_FINAL, n_poses=len(POSES), n_weights=1)
+    f = ret.return_function(bv.Vehicle(S, L), 3, t_final=T_FINAL, n_poses=len(POSES), n_weights=1)
     R = f(L.params[:, None], POSES.T, 0.2, 0.2).item()
     assert R == pytest.approx(_plain_return(3, L.params, POSES, connection=L), rel=RETURN_RTOL)
-    g = ret.return_gradient_function(S, L, 3, t_final=T_FINAL, n_poses=len(POSES))
+    g = ret.return_gradient_function(bv.Vehicle(S, L), 3, t_final=T_FINAL, n_poses=len(POSES))
     R2, dR = g(L.params, POSES.T, 0.2, 0.2)
     assert R2.item() == pytest.approx(R, rel=1e-12) and dR.shape == (5, 1)
 
@@ -58,13 +58,13 @@ def test_return_of_a_non_rbf_connection():
 def test_return_does_not_depend_on_batching_or_padding():
     """R of pose set P equals the mean of single-pose returns, for M not a multiple of the chunk,
     and R[k] does not depend on the number K of weight vectors."""
-    f5 = ret.return_function(S, F, 3, t_final=T_FINAL, n_poses=5, n_weights=3)
-    f1 = ret.return_function(S, F, 3, t_final=T_FINAL, n_poses=1, n_weights=1)
+    f5 = ret.return_function(bv.Vehicle(S, F), 3, t_final=T_FINAL, n_poses=5, n_weights=3)
+    f1 = ret.return_function(bv.Vehicle(S, F), 3, t_final=T_FINAL, n_poses=1, n_weights=1)
     W = np.column_stack([F.weights, F.weights * 0.8, F.weights + 0.1])
     R5 = np.asarray(f5(W, POSES.T, 0.2, 0.2)).ravel()
     singles = [f1(W[:, :1], p[:, None], 0.2, 0.2).item() for p in POSES]
     assert R5[0] == pytest.approx(np.mean(singles), rel=1e-14)
-    fk1 = ret.return_function(S, F, 3, t_final=T_FINAL, n_poses=5, n_weights=1)
+    fk1 = ret.return_function(bv.Vehicle(S, F), 3, t_final=T_FINAL, n_poses=5, n_weights=1)
     assert fk1(W[:, 2:], POSES.T, 0.2, 0.2).item() == R5[2]
 
 
@@ -89,13 +89,13 @@ def test_exact_gradient_matches_central_differences(reward):
     on the whole range, so the forward-motion switch is never crossed; reward 4's cap is, and a
     wide stencil (h = 2e-3) straddling it is off by 0.3% -- finite differences average over the
     kink that the exact gradient ignores (module docstring of learn.returns)."""
-    g = ret.return_gradient_function(S, F, reward, t_final=T_FINAL, n_poses=len(POSES))
+    g = ret.return_gradient_function(bv.Vehicle(S, F), reward, t_final=T_FINAL, n_poses=len(POSES))
     R, dR = g(F.weights, POSES.T, 0.2, 0.2)
     dR = np.asarray(dR).ravel()
     n = F.n_params
     e = np.eye(n)
     w = F.weights
-    f = ret.return_function(S, F, reward, t_final=T_FINAL, n_poses=len(POSES), n_weights=2 * n + 1)
+    f = ret.return_function(bv.Vehicle(S, F), reward, t_final=T_FINAL, n_poses=len(POSES), n_weights=2 * n + 1)
     assert np.linalg.norm(dR) > 0
     for h, tol in ((1e-4, 1e-5), (1e-5, 1e-7)):
         Rs = np.asarray(f(np.column_stack([w, w[:, None] + h * e, w[:, None] - h * e]), POSES.T, 0.2, 0.2)).ravel()
@@ -118,7 +118,7 @@ def test_adjoint_sweep_equals_casadi_gradient_of_the_roll_out(reward):
     ref = ca.Function("ref", [Z, p], [J, ca.gradient(J, p)])
     P4 = POSES[:rollout.CHUNK]
     J_ref, g_ref = (np.asarray(x).ravel() for x in ref(P4.T, veh.params))
-    g = ret.return_gradient_function(S, F, reward, t_final=n * 0.05, n_poses=len(P4))
+    g = ret.return_gradient_function(bv.Vehicle(S, F), reward, t_final=n * 0.05, n_poses=len(P4))
     R, dR = g(F.weights, P4.T, 0.2, 0.2)
     assert R.item() * len(P4) == pytest.approx(J_ref[0], rel=1e-13)
     np.testing.assert_allclose(dR.ravel() * len(P4), g_ref[2:], rtol=1e-11, atol=1e-12 * np.abs(g_ref).max())
@@ -127,8 +127,8 @@ def test_adjoint_sweep_equals_casadi_gradient_of_the_roll_out(reward):
 def test_gradient_with_padding_and_switches_is_finite():
     """M = 6 (padded to 8) and weights with F < 0 near the source (the v > 0 switch is crossed):
     the padded poses do not count, and the gradient is finite."""
-    g6 = ret.return_gradient_function(S, F, 1, t_final=T_FINAL, n_poses=6)
-    g1 = ret.return_gradient_function(S, F, 1, t_final=T_FINAL, n_poses=1)
+    g6 = ret.return_gradient_function(bv.Vehicle(S, F), 1, t_final=T_FINAL, n_poses=6)
+    g1 = ret.return_gradient_function(bv.Vehicle(S, F), 1, t_final=T_FINAL, n_poses=1)
     w = np.linspace(2.0, -1.0, F.n_params)
     P = np.vstack([POSES, [[1.0, 1.0, -2.0]]])
     R6, d6 = (np.asarray(x).ravel() for x in g6(w, P.T, 0.2, 0.2))
@@ -145,8 +145,8 @@ def test_compiled_equals_uncompiled(monkeypatch):
     def build():
         monkeypatch.setattr(steps, "_STEPS", _cache.BoundedCache(steps.MAX_STEPS))
         monkeypatch.setattr(rollout, "_KERNELS", _cache.BoundedCache(rollout.MAX_KERNELS))
-        f = ret.return_function(S, F, 2, t_final=1.0, n_poses=5, n_weights=2)
-        g = ret.return_gradient_function(S, F, 2, t_final=1.0, n_poses=5)
+        f = ret.return_function(bv.Vehicle(S, F), 2, t_final=1.0, n_poses=5, n_weights=2)
+        g = ret.return_gradient_function(bv.Vehicle(S, F), 2, t_final=1.0, n_poses=5)
         W = np.column_stack([F.weights, F.weights * 0.5])
         return (np.asarray(f(W, POSES.T, 0.2, 0.2)),
                 *(np.asarray(x) for x in g(F.weights, POSES.T, 0.2, 0.2)))
@@ -164,13 +164,15 @@ def test_compiled_equals_uncompiled(monkeypatch):
 def test_bad_arguments(kwargs, arg):
     args = {"t_final": 1.0, "n_poses": 2, **kwargs}
     with pytest.raises(ValueError, match=arg):
-        ret.return_gradient_function(S, F, 1, **args)
+        ret.return_gradient_function(bv.Vehicle(S, F), 1, **args)
     with pytest.raises(ValueError, match=arg):
-        ret.return_function(S, F, 1, n_weights=1, **args)
-    f = ret.return_function(S, F, 1, t_final=1.0, n_poses=2, n_weights=1)
+        ret.return_function(bv.Vehicle(S, F), 1, n_weights=1, **args)
+    f = ret.return_function(bv.Vehicle(S, F), 1, t_final=1.0, n_poses=2, n_weights=1)
     with pytest.raises(ValueError, match="`W`"):
         f(np.ones(3), POSES[:2].T, 0.2, 0.2)
     with pytest.raises(ValueError, match="`poses0`"):
         f(F.weights, POSES[:3].T, 0.2, 0.2)
     with pytest.raises(TypeError, match="connection"):
-        ret.return_gradient_function(S, bv.Connection.from_expr("4 - s"), 1, t_final=1.0, n_poses=2)
+        ret.return_gradient_function(bv.Vehicle(S, bv.Connection.from_expr("4 - s")), 1, t_final=1.0, n_poses=2)
+    with pytest.raises(TypeError, match="`vehicle`"):
+        ret.return_function(S, 1, t_final=1.0, n_poses=2, n_weights=1)

@@ -194,7 +194,7 @@ def test_simd_return_equals_casadi_return(reward, monkeypatch):
     veh = _vehicle()
     F = veh.connection
     W = np.column_stack([F.weights, F.weights * 0.9, F.weights + 0.05])
-    f = ret.return_function(veh.stimulus, F, reward, t_final=20.0, n_poses=len(POSES), n_weights=3)
+    f = ret.return_function(bv.Vehicle(veh.stimulus, F), reward, t_final=20.0, n_poses=len(POSES), n_weights=3)
     step = ret.reward_step(veh, reward, 0.05, 3.0, 0.2)
     monkeypatch.delenv(rollout.ENV_SIMD, raising=False)          # unset: the default, SIMD for everyone
     assert rollout.kernel(step, final_only=True)[0] == "simd"
