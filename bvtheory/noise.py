@@ -39,7 +39,9 @@ O(sigma^2); we integrate the Itô form, as the brief asks.
 
 **Randomness.** Every increment is drawn up front from ``np.random.default_rng(seed)`` as an
 array of shape (m, n, 2) (pose, step, sensor), so the same seed gives bit-identical results,
-and pose j of a batch equals a single roll-out from pose j given increments ``xi[j]``.
+and pose j of a batch equals a single roll-out from pose j given increments ``xi[j]``. The
+increments are drawn pose after pose, so consecutive chunks of a batch simulated with one
+Generator get exactly the whole batch's increments (:func:`bvtheory.basins` relies on it).
 
 Examples
 --------
