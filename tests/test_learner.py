@@ -7,6 +7,7 @@ import bvtheory as bv
 from learn import learner as learner_mod
 from learn.config import REASONS, LearnConfig
 from learn.learner import LEARNERS, LearningError, LearnProblem, fd_gradient, get_learner
+from learn.paper_criterion import sensor_readings
 from learn.returns import return_function
 
 S = bv.inverse_square()
@@ -73,6 +74,30 @@ def test_fd_gradient_against_a_higher_order_stencil(reward):
     assert R[0] == pytest.approx(r0, rel=1e-14)
     assert np.all(np.isfinite(g)) and np.linalg.norm(g5) > 0
     assert np.allclose(g, g5, rtol=2e-3, atol=2e-3 * np.abs(g5).max())
+
+
+def test_the_problem_rolls_out_its_vehicle_whole():
+    """The geometry of every roll-out is the problem's vehicle's, not the config's: the returns of
+    a vehicle with delta = 0.3, d = 0.1 equal those of plain Euler roll-outs of that vehicle
+    (bv.simulate: reward 1 pays (S_L + S_R) dt, the readings at the sensors delta apart, while
+    moving forward, and this F is positive, so the vehicle always moves forward) and differ from
+    the default geometry's; the learned vehicle
+    keeps the geometry and the stimulus and changes only F's parameters."""
+    w = np.linspace(1.5, 0.5, 7)
+    veh = bv.Vehicle(S, bv.RBF(w, s_max=4.0), delta=0.3, d=0.1)
+    prob = LearnProblem(veh, 1)
+    poses = prob.sample_poses(CFG, np.random.default_rng(2))
+    R = prob.returns_at(CFG, np.column_stack([w, 0.9 * w]), poses)
+    for k, wk in enumerate([w, 0.9 * w]):
+        traj = bv.simulate(veh.with_connection(veh.connection.with_params(wk)), poses, CFG.t_final)
+        readings = sensor_readings(veh, traj.poses[:, :-1])   # left Riemann sum: z_0 .. z_{n-1}
+        want = np.mean(np.sum(readings.sum(axis=-1), axis=1) * CFG.dt)
+        assert R[k] == pytest.approx(want, rel=1e-12)
+    default = LearnProblem(bv.Vehicle(S, bv.RBF(w, s_max=4.0)), 1).returns_at(CFG, w[:, None], poses)
+    assert abs(default[0] - R[0]) > 1e-6
+    learned = prob.vehicle_with(0.9 * w)
+    assert (learned.delta, learned.d, learned.stimulus) == (0.3, 0.1, S)
+    np.testing.assert_array_equal(learned.connection.params, 0.9 * w)
 
 
 def test_a_short_training_run_raises_the_return():
