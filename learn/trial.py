@@ -25,27 +25,19 @@ from typing import Any
 import numpy as np
 
 from bvtheory.connection import Connection
-from bvtheory.stimulus import STIMULI, Stimulus
+from bvtheory.files import jsonable
 from bvtheory.vehicle import Vehicle
 
-from .config import REASONS, LearnConfig
+from .config import PAPER_STIMULI as PAPER_STIMULI  # re-exported (defined here before)
+from .config import REASONS, LearnConfig, paper_stimulus, stimulus_index
+from .figures import cell_figure
 from .learner import LearningError, LearnProblem, LearnResult, get_learner
 from .learners import initial_connection
 from .rewards import get_reward
 
-#: The paper's stimuli in a FIXED order: the index is part of every trial's seed, so it must
-#: never depend on which stimuli a run selects.
-PAPER_STIMULI: tuple[str, ...] = ("inverse-square", "inverse-distance")
 #: Version of the trial JSON layout (bump when a field changes meaning). 2: the paper's
 #: criterion, the long-horizon evidence, the check's per-condition detail and the repair (issue 15).
 TRIAL_FORMAT = 2
-
-
-def stimulus_index(stimulus: str) -> int:
-    """Position of ``stimulus`` in :data:`PAPER_STIMULI` (part of the trial seed)."""
-    if stimulus not in PAPER_STIMULI:
-        raise ValueError(f"`stimulus` must be one of {list(PAPER_STIMULI)}, got {stimulus!r}")
-    return PAPER_STIMULI.index(stimulus)
 
 
 def _trial_index(trial: Any) -> int:
@@ -59,12 +51,6 @@ def trial_seeds(cfg: LearnConfig, stimulus: str, reward: int | str, trial: int) 
     return np.random.SeedSequence(cfg.base_seed, spawn_key=(stimulus_index(stimulus),
                                                              get_reward(reward).number,
                                                              _trial_index(trial)))
-
-
-def paper_stimulus(stimulus: str) -> Stimulus:
-    """The built-in stimulus with the paper's g0 = 4, eta = 0.25."""
-    stimulus_index(stimulus)
-    return STIMULI[stimulus]()
 
 
 def check_vehicle(vehicle: Vehicle, cfg: LearnConfig, seed: int) -> Any:
@@ -157,10 +143,10 @@ class TrialResult:
             "connection": self.learned.to_dict(),
             "initial_connection": self.initial.to_dict(),
             "vehicle": {"delta": self.config.delta, "d": self.config.d},
-            "returns": self.result.returns.tolist(),
-            "weights_history": self.result.history.tolist(),
+            "returns": jsonable(self.result.returns),
+            "weights_history": jsonable(self.result.history),
             "learner": self.result.learner,
-            "a0": self.result.a0 if np.isfinite(self.result.a0) else None,
+            "a0": jsonable(self.result.a0),
             "n_rollouts": self.result.n_rollouts,
             "passed": self.passed,
             "s0": self.s0,
@@ -179,8 +165,6 @@ class TrialResult:
 
     def plot(self, path: Any = None) -> Any:
         """The trial's figure (trajectories, F(s), returns); see :func:`learn.figures.cell_figure`."""
-        from .figures import cell_figure
-
         return cell_figure([self.to_dict()], path)
 
     def _return_text(self) -> str:
@@ -262,13 +246,13 @@ def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
     init_ss, learn_ss, check_ss = root.spawn(3)
     S = paper_stimulus(stimulus)
     F0 = initial_connection(cfg, S, np.random.default_rng(init_ss))  # cfg.family; RBF: U(init_low, init_high)
-    problem = LearnProblem(S, F0, reward_n)
+    problem = LearnProblem(Vehicle(S, F0, cfg.delta, cfg.d), reward_n)   # the learner changes only F's parameters
     if cfg.noise > 0:  # training under sensor noise: its own stream, after the three above
         from bvtheory.noise import SensorNoise
 
         from .noisy import NoisyLearnProblem
 
-        problem = NoisyLearnProblem(S, F0, reward_n, noise=SensorNoise(cfg.noise),
+        problem = NoisyLearnProblem(problem.vehicle, reward_n, noise=SensorNoise(cfg.noise),
                                     noise_rng=np.random.default_rng(root.spawn(1)[0]))
     try:
         result = get_learner(cfg.learner)(problem, cfg, np.random.default_rng(learn_ss), progress)
@@ -280,7 +264,7 @@ def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
     if result.initial is not None:   # a learner of another family (PPO's MLP) starts from its own F
         F0 = result.initial
     check_seed = int(check_ss.generate_state(1)[0])
-    vehicle = Vehicle(S, F, cfg.delta, cfg.d)
+    vehicle = problem.vehicle.with_connection(F)
     report = check_vehicle(vehicle, cfg, check_seed)
     paper = paper_verdicts(vehicle, cfg, check_seed, report)
     fixed = None
