@@ -343,17 +343,17 @@ class _Images:
 
 
 def _push(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_max: float,
-          target: Target | None, max_growth: float) -> _Images:
-    """k-step enclosures of the cells (n, 2), in batches."""
-    n = lo.shape[0]
-    out = _Images(np.ones(n, np.int32), np.full((n, 2), -np.inf), np.full((n, 2), np.inf),
+          target: Any, max_growth: float, region: Any = None) -> _Images:
+    """k-step enclosures of the cells (n, dim), in batches (``region``: see :func:`_push_batch`)."""
+    n, dim = lo.shape
+    out = _Images(np.ones(n, np.int32), np.full((n, dim), -np.inf), np.full((n, dim), np.inf),
                   np.zeros(n, bool), np.zeros(n, bool))
     slices = [slice(s, min(n, s + BATCH)) for s in range(0, n, BATCH)]
 
     def run(sl: slice) -> None:
         with np.errstate(all="ignore"):  # inf - inf, 0 * inf: NaN bounds are read as "unknown"
             r = _push_batch(imap, lo[sl], hi[sl], k_max=k_max, r_max=r_max, target=target,
-                            max_growth=max_growth)
+                            max_growth=max_growth, region=region)
         out.k[sl], out.lo[sl], out.hi[sl], out.stays[sl], out.finite[sl] = r.k, r.lo, r.hi, r.stays, r.finite
 
     if N_THREADS > 1 and len(slices) > 1:
@@ -410,11 +410,17 @@ def _inverse_enclosure(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 
 def _push_batch(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_max: float,
-                target: Target | None, max_growth: float, record: list | None = None) -> _Images:
+                target: Any, max_growth: float, record: list | None = None, region: Any = None) -> _Images:
     """k-step enclosures of one batch of cells by Lohner's method (the mean-value form carried
     in a moving frame: iterate j is enclosed as {c_j + A_j u : u in R_j}, with A_j the midpoint of
     the interval Jacobian product, so the enclosure follows the linearised deformation instead of
-    wrapping it in boxes), intersected at every step with the plain interval image."""
+    wrapping it in boxes), intersected at every step with the plain interval image.
+
+    The region is D of the (r, alpha) map (r <= r_max; r >= 0 clamps every enclosure) unless
+    ``region`` is given: an object whose ``meets_outside(lo, hi)`` (n,) bool says which boxes may
+    leave it (the pose form's square, :mod:`bvtheory._pose_proof`); nothing is clamped then.
+    ``target`` has ``contains(lo, hi)`` (boxes proved inside N). The last coordinate is the angle
+    (a box 2 pi wide in it stops growing k)."""
     n, dim = lo.shape
     width = hi - lo
     res = _Images(np.ones(n, np.int32), np.full((n, dim), -np.inf), np.full((n, dim), np.inf),
@@ -448,12 +454,13 @@ def _push_batch(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: in
             use = (~broken)[:, None] & np.isfinite(Llo) & np.isfinite(Lhi)
             nlo = np.where(use, np.maximum(Plo, Llo), Plo)
             nhi = np.where(use, np.minimum(Phi, Lhi), Phi)
-        nlo[:, 0] = np.maximum(nlo[:, 0], 0.0)  # r >= 0 for every true iterate
+        if region is None:
+            nlo[:, 0] = np.maximum(nlo[:, 0], 0.0)  # r >= 0 for every true iterate
         if record is not None:  # for the soundness tests: every inner enclosure
             record.append((act.copy(), nlo.copy(), nhi.copy()))
         with np.errstate(invalid="ignore"):
             finite = np.all(np.isfinite(nlo) & np.isfinite(nhi) & (nlo <= nhi), axis=1)
-            exits = ~finite | (nhi[:, 0] > r_max)
+            exits = ~finite | (nhi[:, 0] > r_max if region is None else region.meets_outside(nlo, nhi))
             w = (nhi - nlo) / width[act]
             grown = ~(np.max(w, axis=1) <= max_growth) | ((nhi[:, -1] - nlo[:, -1]) >= 2 * math.pi)
         inN = target.contains(nlo, nhi) & finite & ~exits if target is not None else np.zeros(len(act), bool)
@@ -664,9 +671,12 @@ class BasinProof:
     ----------
     reach, leave, unresolved : float
         Start-set fractions (the uniform density of :func:`bvtheory.basins`) of the cells proved
-        reach, proved leave and neither; they sum to 1.
-    lo, hi : ndarray (n, 2)
-        The cells (r, alpha).
+        reach, proved leave and neither; they sum to 1. In the pose form (``coordinates ==
+        "pose"``) a cell's measure has no closed form: ``reach`` and ``leave`` are sums of proved
+        LOWER bounds of the cells' measures (``measure``; upper bounds in ``measure_hi``) and
+        ``unresolved`` = 1 - reach - leave, so reach and leave are proved lower bounds there.
+    lo, hi : ndarray (n, 2) or (n, 3)
+        The cells: (r, alpha), or (x, y, theta) in the pose form.
     label : ndarray of int8 (n,)
         0 unresolved, 1 reach, 2 leave.
     k, image_lo, image_hi, stays, rank : the certificate arrays (see docs/proofs.md).
@@ -707,6 +717,7 @@ class BasinProof:
     reason: str = ""
     wall_time: float = 0.0
     stats: dict = field(default_factory=dict, repr=False)
+    measure_hi: np.ndarray | None = field(default=None, repr=False)
 
     __repr__ = compact_repr
 
@@ -729,8 +740,10 @@ class BasinProof:
         p = np.asarray(poses, float)
         if p.ndim not in (1, 2) or p.shape[-1] != 3:
             raise ValueError(f"`poses` must have shape (m, 3) or (3,), got {p.shape}")
-        z = to_reduced(np.atleast_2d(p), self.vehicle.stimulus.source)
-        leaf = self.grid.locate(z)
+        if self.coordinates == "pose":
+            leaf = self.grid.locate(np.atleast_2d(p))
+        else:
+            leaf = self.grid.locate(to_reduced(np.atleast_2d(p), self.vehicle.stimulus.source))
         names = np.array(["unresolved", "reach", "leave"])
         out = np.where(leaf >= 0, names[self.label[np.maximum(leaf, 0)]], "unresolved")
         return out if p.ndim == 2 else out[0]
@@ -757,15 +770,26 @@ class BasinProof:
                                 label=self.label.astype(np.int8), rank=self.rank.astype(np.int32))
         digest = hashlib.sha256(npz.read_bytes()).hexdigest()
         dim = self.lo.shape[1]
+        if dim == 2:
+            domain = {"lo": [0.0, -math.pi], "hi": [self.r_max, math.pi]}
+            target = None if self.target is None else _certified_target(self.target)
+        else:
+            xs, ys = self.vehicle.stimulus.source
+            domain = {"lo": [xs - self.r_max, ys - self.r_max, -math.pi],
+                      "hi": [xs + self.r_max, ys + self.r_max, math.pi]}
+            target = None if self.target is None else self.target.to_dict()
         data = {"format": "bvtheory-basin-certificate", "version": 1, "vehicle": self.vehicle.to_dict(),
                 "model": self.model, "dt": self.dt, "coordinates": self.coordinates,
                 "periodic": [False, True] if dim == 2 else [False, False, True],
-                "domain": {"lo": [0.0, -math.pi], "hi": [self.r_max, math.pi]},
-                "target": None if self.target is None else _certified_target(self.target),
+                "domain": domain, "target": target,
                 "start_set": {"half_width": self.half_width, "heading_spread": self.heading_spread},
                 "fractions": self.fractions, "hypotheses": list(self.hypotheses),
                 "resolution": list(self.resolution), "k_max": self.k_max, "reason": self.reason,
                 "arrays": npz.name, "arrays_sha256": digest}
+        if dim == 3:
+            from ._pose_proof import MEASURE_SPLIT
+
+            data["start_set"]["measure_split"] = MEASURE_SPLIT
         atomic_write_json(p, data)
         return p
 
@@ -810,7 +834,7 @@ def load_certificate_arrays(path: str | Path) -> tuple[dict, dict[str, np.ndarra
 
 
 def _validate(vehicle: Any, half_width: Any, heading_spread: Any, resolution: Any, t_max: Any, dt: Any,
-              model: Any, r_max: Any, max_growth: Any, refine: Any, left_factor: float) -> tuple:
+              model: Any, r_max: Any, max_growth: Any, refine: Any, left_factor: float, dim: int = 2) -> tuple:
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
     if model != "two-sensor":
@@ -835,6 +859,22 @@ def _validate(vehicle: Any, half_width: Any, heading_spread: Any, resolution: An
         raise ValueError(f"`r_max` = {r_max:g} must cover the start square's corners (>= sqrt(2) * half_width = "
                          f"{half_width * math.sqrt(2):.6g})")
     max_growth = num("max_growth", max_growth)
+    if dim == 3:
+        from ._pose_proof import validate_pose_resolution
+
+        res = validate_pose_resolution(resolution)
+    else:
+        res = _validate_resolution(resolution)
+    try:
+        refine = tuple(int(s) for s in refine)
+    except TypeError:
+        raise TypeError(f"`refine` must be a sequence of subdivisions like (2, 4), got {refine!r}") from None
+    if any(s < 2 or s > 8 for s in refine) or list(refine) != sorted(set(refine)):
+        raise ValueError(f"`refine` must be increasing subdivisions in 2..8, got {refine!r}")
+    return half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine
+
+
+def _validate_resolution(resolution: Any) -> tuple[int, int]:
     if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
         resolution = (int(resolution), int(resolution))
     try:
@@ -843,31 +883,27 @@ def _validate(vehicle: Any, half_width: Any, heading_spread: Any, resolution: An
         raise TypeError(f"`resolution` must be an int or a pair (n_r, n_alpha), got {resolution!r}") from None
     if nr < 4 or na < 8 or nr > 4096 or na > 4096:
         raise ValueError(f"`resolution` must have 4 <= n_r <= 4096 and 8 <= n_alpha <= 4096, got {resolution!r}")
-    try:
-        refine = tuple(int(s) for s in refine)
-    except TypeError:
-        raise TypeError(f"`refine` must be a sequence of subdivisions like (2, 4), got {refine!r}") from None
-    if any(s < 2 or s > 8 for s in refine) or list(refine) != sorted(set(refine)):
-        raise ValueError(f"`refine` must be increasing subdivisions in 2..8, got {refine!r}")
-    return half_width, heading_spread, dt, k_max, r_max, max_growth, (nr, na), refine
+    return nr, na
 
 
 def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, heading_spread: float = HEADING_SPREAD,
-                resolution: Any = DEFAULT_RESOLUTION, t_max: float = DEFAULT_T_MAX, model: str = "two-sensor",
+                resolution: Any = None, t_max: float = DEFAULT_T_MAX, model: str = "two-sensor",
                 dt: float = PAPER_DT, r_max: float | None = None, max_growth: float = DEFAULT_MAX_GROWTH,
-                refine: Any = DEFAULT_REFINE) -> BasinProof:
+                refine: Any = None, coordinates: str = "auto") -> BasinProof:
     """Prove which start poses reach the rest circle and which leave (see the module doc).
 
     Parameters
     ----------
     vehicle : Vehicle
-        A radial stimulus (the (r, alpha) map); other stimuli are not handled yet (ValueError).
+        Any stimulus: a radial one is proved on the (r, alpha) map, any other on the full pose
+        (see ``coordinates``).
     half_width, heading_spread : float
         The start set whose fractions are reported: positions uniform in the square of this
         half-width about the source, headings within ``heading_spread`` of the source direction
         (as :func:`bvtheory.basins` samples).
-    resolution : int or (int, int)
-        Base grid cells in r and alpha.
+    resolution : int or tuple of int, optional
+        Base grid cells in r and alpha (default :data:`DEFAULT_RESOLUTION`), or in x, y and theta
+        for the pose form (default ``bvtheory._pose_proof.DEFAULT_POSE_RESOLUTION``).
     t_max : float
         Longest time one graph edge spans: k_max = t_max / dt Euler steps.
     model : {"two-sensor"}
@@ -877,8 +913,15 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
         :func:`bvtheory.basins` calls "left").
     max_growth : float
         k stops growing before a cell's image exceeds this many of its widths.
-    refine : sequence of int
-        Subdivisions of base cells with unresolved leaves, applied in turn.
+    refine : sequence of int, optional
+        Subdivisions of base cells with unresolved leaves, applied in turn (default
+        :data:`DEFAULT_REFINE`; the pose form ``DEFAULT_POSE_REFINE`` = (2,), i.e. 2 x 2 x 2).
+    coordinates : {"auto", "r-alpha", "pose"}
+        "r-alpha": the exact 2-D map of a radial stimulus (ValueError for another); "pose": 3-D
+        cells over (x, y, theta) (:mod:`bvtheory._pose_proof`; coarser, and reach / leave are
+        proved lower bounds of the start-set fractions there); "auto": r-alpha for a radial
+        stimulus, pose otherwise. Cost of the pose form (docs/proofs.md, "The pose form"): the
+        default 16^3 grid refined once takes a few tens of CPU seconds.
 
     Returns
     -------
@@ -895,11 +938,27 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     from ._basins import LEFT_FACTOR
 
     t0 = time.perf_counter()
+    if coordinates not in ("auto", "r-alpha", "pose"):
+        raise ValueError(f"`coordinates` must be 'auto', 'r-alpha' or 'pose', got {coordinates!r}")
+    if not isinstance(vehicle, Vehicle):
+        raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
+    if coordinates == "auto":
+        coordinates = "r-alpha" if vehicle.stimulus.is_radial else "pose"
+    if coordinates == "pose":
+        from ._pose_proof import DEFAULT_POSE_REFINE, DEFAULT_POSE_RESOLUTION, prove_pose_basin
+
+        half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine = _validate(
+            vehicle, half_width, heading_spread, DEFAULT_POSE_RESOLUTION if resolution is None else resolution,
+            t_max, dt, model, r_max, max_growth, DEFAULT_POSE_REFINE if refine is None else refine, LEFT_FACTOR, 3)
+        vehicle.stimulus.check_region(r_max)
+        return prove_pose_basin(vehicle, half_width=half_width, heading_spread=heading_spread, resolution=res,
+                                k_max=k_max, dt=dt, r_max=r_max, max_growth=max_growth, refine=refine)
     half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine = _validate(
-        vehicle, half_width, heading_spread, resolution, t_max, dt, model, r_max, max_growth, refine, LEFT_FACTOR)
+        vehicle, half_width, heading_spread, DEFAULT_RESOLUTION if resolution is None else resolution, t_max, dt,
+        model, r_max, max_growth, DEFAULT_REFINE if refine is None else refine, LEFT_FACTOR)
     if not vehicle.stimulus.is_radial:
-        raise ValueError("`vehicle` has a non-radial stimulus: the (r, alpha) proof needs a radial one "
-                         "(the pose form is not implemented)")
+        raise ValueError("`vehicle` has a non-radial stimulus: the (r, alpha) proof needs a radial one; "
+                         "use coordinates='pose' (or 'auto')")
     vehicle.stimulus.check_region(r_max)
     fmap = reduced_map(vehicle)
     imap = _IntervalMap(fmap, map_params(vehicle, dt))
@@ -963,7 +1022,9 @@ def _merge(imgs: _Images, old: np.ndarray, same: np.ndarray, fresh: _Images) -> 
     """Images of a refined grid: the unchanged leaves' from ``imgs`` (indices ``old``), the rest
     from ``fresh``."""
     n = same.size
-    out = _Images(np.empty(n, np.int32), np.empty((n, 2)), np.empty((n, 2)), np.empty(n, bool), np.empty(n, bool))
+    dim = fresh.lo.shape[1]
+    out = _Images(np.empty(n, np.int32), np.empty((n, dim)), np.empty((n, dim)), np.empty(n, bool),
+                  np.empty(n, bool))
     for name in ("k", "lo", "hi", "stays", "finite"):
         a = getattr(out, name)
         a[same] = getattr(imgs, name)[old]

@@ -33,7 +33,9 @@ pair of reals in its arguments.
   vehicle's map is of a sum of squares); an argument entirely below zero gives NaN.
 * A divided difference g[a, b] = (g(a) - g(b))/(a - b) (a node with an ``enclosure_expr``, see
   :class:`bvtheory._reduced.DividedDifference`) is enclosed by g'(hull(a, b)), its partial
-  derivatives by g''(hull(a, b))/2: the mean-value theorem in integral form.
+  derivatives by g''(hull(a, b))/2: the mean-value theorem in integral form. A node with four
+  arguments (a_x, b_x, a_y, b_y) (:class:`bvtheory._reduced.SegmentGradient`) gets the two hulls
+  of (a_x, b_x) and (a_y, b_y), i.e. a box holding the segment from b to a.
 * Constants: floats are exact; a rational or symbolic constant (1/3, pi) is enclosed by its two
   neighbouring floats.
 
@@ -396,10 +398,14 @@ class Program:
         elif getattr(e, "interval_expr", None) is not None:  # a node with its own interval expression
             slot = self._emit(e.interval_expr())
         elif getattr(e, "enclosure_expr", None) is not None:  # a divided difference g[a, b]
-            hull = self._new(("hull", self._emit(e.args[0]), self._emit(e.args[1])))
-            h = sp.Dummy("hull", real=True)
-            self._slot[h] = hull
-            slot = self._emit(e.enclosure_expr(h))
+            # one hull per pair of arguments: g[a, b] has one, a segment mean of a gradient two
+            hs = []
+            for i in range(0, len(e.args), 2):
+                hull = self._new(("hull", self._emit(e.args[i]), self._emit(e.args[i + 1])))
+                h = sp.Dummy("hull", real=True)
+                self._slot[h] = hull
+                hs.append(h)
+            slot = self._emit(e.enclosure_expr(*hs))
         elif getattr(e, "derivative_expr", None) is not None:  # a tabulated univariate g^(k)(s)
             var = e.g.variables[0]
             syms = tuple(sorted(e.g.expr.free_symbols - {var}, key=str))

@@ -173,6 +173,50 @@ def divided_difference(name: str, g: sp.Lambda, dg: Any = None) -> type:
     return type(name, (DividedDifference,), {"g": g, "order": 0, "partials": parts, "dg": dg})
 
 
+class SegmentGradient(sp.Function):
+    """G_i(a_x, b_x, a_y, b_y) = int_0^1 dS/dx_i (b + t (a - b)) dt, the mean of one component of
+    the gradient of a two-variable function S along the segment from b to a, so that
+
+    S(a) - S(b) = G_x (a_x - b_x) + G_y (a_y - b_y)
+
+    exactly (fundamental theorem of calculus along the segment). Subclasses made by
+    :func:`segment_gradient` carry ``S`` (a sympy Lambda of two variables), ``comp`` (0: x,
+    1: y) and, for the partial derivatives, ``wrt`` (0 or 1). Only the interval backend evaluates
+    these: the segment lies in the box hull(a_x, b_x) x hull(a_y, b_y), so G_i lies in
+    dS/dx_i(box) and each partial derivative (d/da_j = int t S_ij, d/db_j = int (1 - t) S_ij) in
+    S_ij(box) / 2.
+    """
+
+    nargs = 4
+    S: sp.Lambda
+    comp: int = 0
+    wrt: int = -1
+    partials: tuple = ()
+
+    def fdiff(self, argindex: int = 1) -> sp.Expr:
+        if self.wrt >= 0:
+            raise NotImplementedError("second derivatives of a segment gradient are not needed")
+        return self.partials[(argindex - 1) // 2](*self.args)
+
+    def enclosure_expr(self, hx: sp.Symbol, hy: sp.Symbol) -> sp.Expr:
+        """The expression in the hull variables whose interval value encloses this node."""
+        u, v = self.S.variables
+        e = sp.diff(self.S.expr, (u, v)[self.comp])
+        if self.wrt >= 0:
+            e = sp.diff(e, (u, v)[self.wrt]) / 2
+        return e.xreplace({u: hx, v: hy})
+
+
+def segment_gradient(name: str, S: sp.Lambda) -> tuple[Any, Any]:
+    """The :class:`SegmentGradient` classes (G_x, G_y) of ``S``, each with its partial classes."""
+    out = []
+    for comp in (0, 1):
+        parts = tuple(type(f"{name}{comp}_d{j}", (SegmentGradient,), {"S": S, "comp": comp, "wrt": j})
+                      for j in (0, 1))
+        out.append(type(f"{name}{comp}", (SegmentGradient,), {"S": S, "comp": comp, "partials": parts}))
+    return out[0], out[1]
+
+
 @dataclass(frozen=True, eq=False)
 class StepMap:
     """One Euler step as sympy expressions, with the Jacobian, and a NumPy evaluator.
@@ -337,12 +381,42 @@ def reduced_map(vehicle: Vehicle) -> StepMap:
 
 
 def pose_map(vehicle: Vehicle) -> StepMap:
-    """One Euler step of the two-sensor model on the pose (x, y, theta) (theta not wrapped)."""
+    """One Euler step of the two-sensor model on the pose (x, y, theta) (theta not wrapped).
+
+    Its :attr:`StepMap.iv_exprs` is the equal form for interval evaluation (see
+    :func:`_pose_interval_form`)."""
     key = _key("pose", vehicle)
     if key not in _MAPS:
         step, params = _euler_step(vehicle)
-        _MAPS[key] = StepMap(tuple(STATE), tuple(step), params, (False, False, True))
+        _MAPS[key] = StepMap(tuple(STATE), tuple(step), params, (False, False, True), _pose_interval_form(vehicle))
     return _MAPS[key]
+
+
+def _pose_interval_form(vehicle: Vehicle) -> tuple[sp.Expr, ...]:
+    """The pose map with the turning rate in mean-value form, for the interval evaluator.
+
+    omega = (F(s_r) - F(s_l)) / d with s_r - s_l = S(x_r) - S(x_l) = G . (x_r - x_l), G the mean
+    of grad S along the segment between the sensors (:class:`SegmentGradient`), and
+    x_r - x_l = -delta e_p (sympy's simplification of the model's sensor positions), so
+    F(s_r) - F(s_l) = F[s_r, s_l] G . (x_r - x_l) as in the reduced map's interval form; F, F', F''
+    are tabulated univariate nodes. Evaluated term by term, the difference of the two nearly equal
+    readings (times 1/d) loses the turning rate, and its derivative, to the dependency problem."""
+    model = model_of(vehicle, "two-sensor")
+    S, F = _stimulus_and_connection(vehicle)
+    xr, xl = sensor_positions()
+    sr, sl = S(xr[0], xr[1]), S(xl[0], xl[1])
+    Gx, Gy = segment_gradient("SG_S", S)
+    dx, dy = sp.simplify(xr[0] - xl[0]), sp.simplify(xr[1] - xl[1])
+    if dx.has(STATE[0]) or dy.has(STATE[1]):  # pragma: no cover (the sensors are a rigid pair)
+        raise AssertionError(f"x_r - x_l did not simplify: {dx}, {dy}")
+    args = (xr[0], xl[0], xr[1], xl[1])
+    peak = vehicle.stimulus.peak
+    Fu = univariate("F", F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+    DF = divided_difference("DD_F", F, Fu.derivative_class)
+    v = (Fu(sr) + Fu(sl)) / 2
+    w = DF(sr, sl) * (Gx(*args) * dx + Gy(*args) * dy) / D_SYM
+    m = Model("two-sensor-mv", v, w, model.params)
+    return tuple(sp.Matrix(STATE) + DT * m.rhs)
 
 
 def to_reduced(poses: np.ndarray, source: tuple[float, float]) -> np.ndarray:
