@@ -431,6 +431,7 @@ def _push_batch(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: in
     A = np.broadcast_to(np.eye(dim), (n, dim, dim)).copy()
     Rlo, Rhi = iv.down(lo - c), iv.up(hi - c)
     broken = np.zeros(n, bool)
+    left = np.zeros(n, bool)  # some earlier iterate may have left the region (pose form only)
     for j in range(1, k_max + 1):
         Plo, Phi, jlo, jhi, cut1 = imap.image_jac(Elo, Ehi)
         Fclo, Fchi, cut2 = imap.image(c, c)
@@ -464,18 +465,24 @@ def _push_batch(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: in
             w = (nhi - nlo) / width[act]
             grown = ~(np.max(w, axis=1) <= max_growth) | ((nhi[:, -1] - nlo[:, -1]) >= 2 * math.pi)
         inN = target.contains(nlo, nhi) & finite & ~exits if target is not None else np.zeros(len(act), bool)
-        stop_here = inN | (exits & finite) | ((j == k_max) & finite)
+        if region is None:
+            stop_here = inN | (exits & finite) | ((j == k_max) & finite)
+        else:
+            # the pose form goes on past a possible exit (such a cell cannot be reach any more, and
+            # for leave every orbit only has to be outside at the last step or in a leave cell)
+            # until the image is entirely outside
+            stop_here = inN | (region.all_outside(nlo, nhi) & finite) | ((j == k_max) & finite)
         stop_prev = (grown | ~finite) & ~stop_here & (j > 1)
         stop_here |= (grown | ~finite) & (j == 1)
         idx = act[stop_here]
         res.k[idx] = j
         res.lo[idx], res.hi[idx] = nlo[stop_here], nhi[stop_here]
-        res.stays[idx] = ~exits[stop_here]
+        res.stays[idx] = ~(exits | left)[stop_here]
         res.finite[idx] = finite[stop_here]
         idx = act[stop_prev]  # these stop with the previous step's image
         res.k[idx] = j - 1
         res.lo[idx], res.hi[idx] = Elo[stop_prev], Ehi[stop_prev]
-        res.stays[idx] = True
+        res.stays[idx] = ~left[stop_prev]
         res.finite[idx] = True
         keep = ~(stop_here | stop_prev)
         if not np.any(keep):
@@ -485,6 +492,7 @@ def _push_batch(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: in
         c, A = cn[keep], An[keep]
         Rlo, Rhi = Rlo[keep], Rhi[keep]
         broken = broken[keep]
+        left = (left | exits)[keep]
     return res
 
 

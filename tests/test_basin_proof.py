@@ -174,7 +174,7 @@ def test_non_vehicle_and_non_radial():
         bv.prove_basin("car")
     veh = bv.Vehicle(bv.inverse_square() + bv.inverse_square(centre=(3.0, 0.0)), bv.linear(s0=3.0))
     with pytest.raises(ValueError, match="radial"):
-        bv.prove_basin(veh)
+        bv.prove_basin(veh, coordinates="r-alpha")  # the default "auto" takes the pose form
 
 
 def test_plot_and_to_dict(good, tmp_path):
