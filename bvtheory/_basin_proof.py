@@ -802,9 +802,10 @@ class BasinProof:
         return p
 
     def plot(self, axes: Any = None, *, trajectories: int = 8, seed: int = 0) -> Any:
-        """The proved map in (r, alpha) and in the plane; see :func:`bvtheory.plot.basin_proof`."""
+        """The proved map in (r, alpha) and in the plane; see :func:`bvtheory.plot.basin_proof`
+        (the pose form: one plane axes, :func:`bvtheory.plot.pose_basin_proof`)."""
         from .integrate import simulate
-        from .plot import basin_proof
+        from .plot import basin_proof, pose_basin_proof
         from .sampling import sample_start_poses
 
         paths = None
@@ -812,6 +813,8 @@ class BasinProof:
             p0 = sample_start_poses(seed, int(trajectories), half_width=self.half_width,
                                     source=self.vehicle.stimulus.source, spread=self.heading_spread)
             paths = simulate(self.vehicle, p0, PLOT_T_FINAL, dt=self.dt).poses
+        if self.coordinates == "pose":
+            return pose_basin_proof(self, ax=axes, paths=paths)
         return basin_proof(self, axes=axes, paths=paths, seed=seed)
 
 

@@ -34,11 +34,12 @@ when it starts in the training square [-h, h]^2 around the source (h = ``region_
   (:func:`bvtheory.intervals.prove_sign_to_zero`).
 * **basin**: at least :data:`BASIN_THRESHOLD` of the start set (positions uniform in the square,
   headings within 90 degrees of the source direction) reaches the rest set. ``basin="auto"`` (the
-  default) decides it by the proof :func:`bvtheory.prove_basin` (two-sensor model, radial
-  stimulus) where the proof settles it: passed when the proved ``reach`` >= 0.9, failed when
+  default) decides it by the proof :func:`bvtheory.prove_basin` (two-sensor model; a radial
+  stimulus on the (r, alpha) map, any other in the coarse pose form, :data:`POSE_PROOF_RESOLUTION`)
+  where the proof settles it: passed when the proved ``reach`` >= 0.9, failed when
   ``1 - leave`` < 0.9; only when [reach, 1 - leave] straddles 0.9 (or the proof does not apply:
-  the continuous model, a non-radial stimulus) do the sampled start poses decide, and the reason
-  says so. The ``basin_samples`` poses (the paper's sampler, ``seed``, :func:`bvtheory.basins`)
+  the continuous model) do the sampled start poses decide, and the reason says so. The pose form
+  costs 5-10 s of CPU and rarely settles the condition at its resolution (docs/proofs.md). The ``basin_samples`` poses (the paper's sampler, ``seed``, :func:`bvtheory.basins`)
   are drawn in "auto" in any case and reported beside the proof (``basin_fraction``; they cost
   hundredths of a second). ``basin="proof"`` never samples: a straddling proof leaves the
   condition undecided (not passed). ``basin="sample"`` is the sampled condition alone.
@@ -87,6 +88,12 @@ BASIN_MODES = ("auto", "proof", "sample")
 PROOF_RESOLUTION = 16
 #: Refinement levels of the proof inside check (see :func:`bvtheory.prove_basin`).
 PROOF_REFINE = (2, 4)
+#: The pose form inside check (a non-radial stimulus): 16^3 base cells over (x, y, theta), the
+#: unresolved ones refined 2 x 2 x 2 once (about 9,000 cells, 5-10 s of CPU; docs/proofs.md, "The pose
+#: form"). It proves little at this resolution (leave a few %, reach only with the rest-curve target),
+#: so it decides the condition rarely and the sample decides the rest, saying so.
+POSE_PROOF_RESOLUTION = 16
+POSE_PROOF_REFINE = (2,)
 
 CONDITIONS = ("positivity", "zero_crossing", "monotonicity", "basin")
 _LABELS = {"positivity": "(i)   positivity", "zero_crossing": "(ii)  zero crossing",
@@ -434,7 +441,12 @@ def _prove(vehicle: Vehicle, region: float, resolution: Any) -> Any:
     if key not in _PROOFS:
         if len(_PROOFS) >= PROOF_CACHE:
             _PROOFS.pop(next(iter(_PROOFS)))
-        _PROOFS[key] = prove_basin(vehicle, half_width=region, resolution=resolution, refine=PROOF_REFINE)
+        if vehicle.stimulus.is_radial:
+            _PROOFS[key] = prove_basin(vehicle, half_width=region, resolution=resolution, refine=PROOF_REFINE)
+        else:  # the pose form, coarse (a 3-tuple ``resolution`` is taken as the pose grid)
+            res = resolution if isinstance(resolution, (tuple, list)) and len(resolution) == 3 else POSE_PROOF_RESOLUTION
+            _PROOFS[key] = prove_basin(vehicle, half_width=region, resolution=res, refine=POSE_PROOF_REFINE,
+                                       coordinates="pose")
     return _PROOFS[key]
 
 

@@ -208,13 +208,26 @@ def _check_args(p: argparse.ArgumentParser) -> None:
 def cmd_prove_basin(args: argparse.Namespace) -> int:
     from ._basin_proof import prove_basin
 
-    if args.resolution < 2:
+    if args.resolution is not None and args.resolution < 2:
         raise ValueError(f"`--resolution` must be >= 2, got {args.resolution}")
     veh = vehicle_from_args(args)
-    print(f"bvtheory prove-basin: enclosing the images of a {args.resolution} x {args.resolution} grid in "
-          "(r, alpha) and labelling it (seconds to minutes) ...", file=sys.stderr)
+    coords = args.coordinates
+    if coords == "auto":
+        coords = "r-alpha" if veh.stimulus.is_radial else "pose"
+    if coords == "pose":
+        from ._pose_proof import DEFAULT_POSE_RESOLUTION
+
+        n = args.resolution or DEFAULT_POSE_RESOLUTION[0]
+        grid = f"{n}^3 grid in (x, y, theta)"
+    else:
+        from ._basin_proof import DEFAULT_RESOLUTION
+
+        n = args.resolution or DEFAULT_RESOLUTION[0]
+        grid = f"{n} x {n} grid in (r, alpha)"
+    print(f"bvtheory prove-basin: enclosing the images of a {grid} and labelling it (seconds to minutes) ...",
+          file=sys.stderr)
     t0 = time.perf_counter()
-    proof = prove_basin(veh, half_width=args.region, resolution=args.resolution, t_max=args.t_max)
+    proof = prove_basin(veh, half_width=args.region, resolution=n, t_max=args.t_max, coordinates=coords)
     elapsed = time.perf_counter() - t0
     cert = None
     if args.certificate:
@@ -244,9 +257,15 @@ def _prove_basin_args(p: argparse.ArgumentParser) -> None:
     from ._basin_proof import DEFAULT_RESOLUTION, DEFAULT_T_MAX
     from .sampling import DEFAULT_HALF_WIDTH
 
+    from ._pose_proof import DEFAULT_POSE_RESOLUTION
+
     res = int(DEFAULT_RESOLUTION[0])
     add_vehicle_options(p)
-    p.add_argument("--resolution", type=int, default=res, help=f"base grid cells per side (default {res})")
+    p.add_argument("--resolution", type=int, default=None,
+                   help=f"base grid cells per side (default {res} for r-alpha, {DEFAULT_POSE_RESOLUTION[0]} for pose)")
+    p.add_argument("--coordinates", choices=("auto", "r-alpha", "pose"), default="auto",
+                   help="r-alpha: the exact 2-D map of a radial stimulus; pose: 3-D cells over (x, y, theta), for "
+                        "any stimulus, coarser; auto (default): r-alpha if the stimulus is radial, else pose")
     p.add_argument("--region", type=float, default=DEFAULT_HALF_WIDTH,
                    help=f"half-width of the start square around the source (default {DEFAULT_HALF_WIDTH:g})")
     p.add_argument("--t-max", type=float, default=DEFAULT_T_MAX,

@@ -336,3 +336,70 @@ def basin_proof(proof: Any, axes: Any = None, *, paths: Any = None, seed: int = 
     ax2.set_title("start poses (random headings) by proved label", fontsize=9)
     ax2.legend(loc="upper right", fontsize=7)
     return axes
+
+
+#: Grid of (x, y) columns and headings per column of the pose-form figure.
+POSE_PLOT_GRID = 120
+POSE_PLOT_HEADINGS = 24
+
+
+def pose_basin_proof(proof: Any, ax: Any = None, *, paths: Any = None) -> Any:
+    """The pose form's proved basin in the plane: each (x, y) of the start square coloured by the
+    share of its start headings (within ``heading_spread`` of the source direction) in proved reach
+    cells (green) and proved leave cells (red); grey where neither. The rest curve(s) and a few
+    simulated trajectories on top. Returns the axes.
+
+    Parameters
+    ----------
+    proof : BasinProof
+        With ``coordinates == "pose"``.
+    ax : matplotlib axes, optional
+    paths : ndarray (m, n, 3), optional
+        Simulated trajectories, their start poses marked in the colour of their proved label.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import to_rgb
+
+    from .sampling import source_direction
+
+    if ax is None:
+        _axes(None)
+        _, ax = plt.subplots(figsize=(6.0, 5.5))
+    h = proof.half_width
+    xs, ys = proof.vehicle.stimulus.source
+    g = POSE_PLOT_GRID
+    u = (np.arange(g) + 0.5) / g * 2 * h - h
+    X, Y = np.meshgrid(xs + u, ys + u)
+    phi = source_direction(X.ravel(), Y.ravel(), (xs, ys))
+    off = (np.arange(POSE_PLOT_HEADINGS) + 0.5) / POSE_PLOT_HEADINGS * 2 - 1
+    th = phi[:, None] + proof.heading_spread * off[None, :]
+    poses = np.column_stack([np.repeat(X.ravel(), off.size), np.repeat(Y.ravel(), off.size), th.ravel()])
+    lab = proof.classify(poses).reshape(-1, off.size)
+    reach, leave = np.mean(lab == "reach", axis=1), np.mean(lab == "leave", axis=1)
+    cr, cl, cu = (np.array(to_rgb(PROOF_COLOURS[k])) for k in ("reach", "leave", "unresolved"))
+    rgb = reach[:, None] * cr + leave[:, None] * cl + (1 - reach - leave)[:, None] * cu
+    ax.imshow(rgb.reshape(g, g, 3), origin="lower", extent=(xs - h, xs + h, ys - h, ys + h), interpolation="nearest")
+    try:
+        from ._attractor import attractor
+
+        att = attractor(proof.vehicle, "two-sensor")
+        for k, c in enumerate(getattr(att, "curves", None) or []):
+            c = np.asarray(c, float)
+            ax.plot(c[:, 0], c[:, 1], color="darkgreen", lw=1.2, label="rest curve" if k == 0 else None)
+    except Exception:  # noqa: BLE001 - the figure is drawn without the rest curve if it cannot be traced
+        pass
+    if paths is not None and len(paths):
+        paths = np.asarray(paths, dtype=float).reshape(-1, np.shape(paths)[-2], 3)
+        lab0 = proof.classify(paths[:, 0])
+        for i in range(paths.shape[0]):
+            ax.plot(paths[i, :, 0], paths[i, :, 1], lw=0.8, color="k")
+            ax.plot(*paths[i, 0, :2], "o", ms=3, color=PROOF_COLOURS[lab0[i]], mec="k")
+    ax.set_xlim(xs - h, xs + h)
+    ax.set_ylim(ys - h, ys + h)
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_title(f"pose form, {proof.n_cells} cells: " + ", ".join(f"{k} {v:.1%}" for k, v in proof.fractions.items())
+                 + " (proved shares of each point's start headings)", fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="upper right")
+    return ax

@@ -193,3 +193,24 @@ def test_reach_cells_come_to_rest_in_plain_simulation():
     r = np.hypot(traj.poses[:, -1, 0], traj.poses[:, -1, 1])
     assert not np.any(_left_square(pr, traj))
     assert np.all(np.abs(r - bv.attractor(veh).radius) < 1e-3)
+
+
+def test_plot_save_and_check(ell_wide, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    ax = ell_wide.plot(trajectories=3)
+    assert ax.get_xlabel() == "x" and "pose form" in ax.get_title()
+    ax.figure.savefig(tmp_path / "pose.png")
+    path = ell_wide.save(tmp_path / "c.json")
+    data = json.loads(path.read_text())
+    assert data["coordinates"] == "pose" and data["periodic"] == [False, False, True]
+    assert data["domain"]["hi"][:2] == [10.0, 10.0] and data["start_set"]["measure_split"] > 0
+    with np.load(tmp_path / data["arrays"]) as z:
+        assert z["lo"].shape == (ell_wide.n_cells, 3)
+        lab, rank = z["label"], z["rank"]
+        assert np.all((rank >= 0) == (lab > 0))
+    rep = bv.check(ell_wide.vehicle, basin_samples=200)
+    basin = rep.conditions["basin"]
+    assert basin["decided_by"] in ("proof", "sample") and basin["proof"]["cells"] > 0
+    assert "pose" in repr(rep.basin_proof.coordinates)
