@@ -786,7 +786,8 @@ class BasinProof:
             domain = {"lo": [xs - self.r_max, ys - self.r_max, -math.pi],
                       "hi": [xs + self.r_max, ys + self.r_max, math.pi]}
             target = None if self.target is None else self.target.to_dict()
-        data = {"format": "bvtheory-basin-certificate", "version": 1, "vehicle": self.vehicle.to_dict(),
+        data: dict[str, Any] = {"format": "bvtheory-basin-certificate", "version": 1,
+                                "vehicle": self.vehicle.to_dict(),
                 "model": self.model, "dt": self.dt, "coordinates": self.coordinates,
                 "periodic": [False, True] if dim == 2 else [False, False, True],
                 "domain": domain, "target": target,
@@ -797,7 +798,7 @@ class BasinProof:
         if dim == 3:
             from ._pose_proof import MEASURE_SPLIT
 
-            data["start_set"]["measure_split"] = MEASURE_SPLIT
+            data["start_set"] = {**data["start_set"], "measure_split": MEASURE_SPLIT}
         atomic_write_json(p, data)
         return p
 
@@ -870,6 +871,7 @@ def _validate(vehicle: Any, half_width: Any, heading_spread: Any, resolution: An
         raise ValueError(f"`r_max` = {r_max:g} must cover the start square's corners (>= sqrt(2) * half_width = "
                          f"{half_width * math.sqrt(2):.6g})")
     max_growth = num("max_growth", max_growth)
+    res: tuple[int, ...]
     if dim == 3:
         from ._pose_proof import validate_pose_resolution
 

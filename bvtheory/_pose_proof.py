@@ -45,8 +45,19 @@ from typing import Any
 import numpy as np
 
 from . import _ivnp as iv
-from ._basin_proof import (LOOKUP_EPS, REACH, UNRESOLVED, BasinProof, Target, _Images, _IntervalMap, _merge,
-                           _propagate, _push, prove_target)
+from ._basin_proof import (
+    LOOKUP_EPS,
+    REACH,
+    UNRESOLVED,
+    BasinProof,
+    Target,
+    _Images,
+    _IntervalMap,
+    _merge,
+    _propagate,
+    _push,
+    prove_target,
+)
 from ._reduced import map_params, pose_map, reduced_map
 from .vehicle import Vehicle
 
@@ -224,7 +235,8 @@ class PoseGrid:
         return key // self.n_leaves, key % self.n_leaves
 
 
-def _pose_to_reduced_boxes(lo: np.ndarray, hi: np.ndarray, source: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+def _pose_to_reduced_boxes(lo: np.ndarray, hi: np.ndarray,
+                           source: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
     """Interval enclosures (n, 2) of (r, alpha) over pose boxes (n, 3); alpha = theta - atan2(-dy, -dx)
     holds modulo 2 pi (atan2 across its cut is taken on (0, 2 pi); a box holding the source gets
     the whole circle)."""

@@ -39,9 +39,10 @@ when it starts in the training square [-h, h]^2 around the source (h = ``region_
   where the proof settles it: passed when the proved ``reach`` >= 0.9, failed when
   ``1 - leave`` < 0.9; only when [reach, 1 - leave] straddles 0.9 (or the proof does not apply:
   the continuous model) do the sampled start poses decide, and the reason says so. The pose form
-  costs 5-10 s of CPU and rarely settles the condition at its resolution (docs/proofs.md). The ``basin_samples`` poses (the paper's sampler, ``seed``, :func:`bvtheory.basins`)
-  are drawn in "auto" in any case and reported beside the proof (``basin_fraction``; they cost
-  hundredths of a second). ``basin="proof"`` never samples: a straddling proof leaves the
+  costs 5-10 s of CPU and rarely settles the condition at its resolution (docs/proofs.md). The
+  ``basin_samples`` poses (the paper's sampler, ``seed``, :func:`bvtheory.basins`) are drawn
+  in "auto" in any case and reported beside the proof (``basin_fraction``; they cost hundredths of
+  a second). ``basin="proof"`` never samples: a straddling proof leaves the
   condition undecided (not passed). ``basin="sample"`` is the sampled condition alone.
   ``basin_samples=0`` skips the basin condition in every mode. The entry says
   ``"decided_by": "proof" | "sample"`` and carries the proved ``reach``, ``leave``,
@@ -444,7 +445,8 @@ def _prove(vehicle: Vehicle, region: float, resolution: Any) -> Any:
         if vehicle.stimulus.is_radial:
             _PROOFS[key] = prove_basin(vehicle, half_width=region, resolution=resolution, refine=PROOF_REFINE)
         else:  # the pose form, coarse (a 3-tuple ``resolution`` is taken as the pose grid)
-            res = resolution if isinstance(resolution, (tuple, list)) and len(resolution) == 3 else POSE_PROOF_RESOLUTION
+            three = isinstance(resolution, (tuple, list)) and len(resolution) == 3
+            res = resolution if three else POSE_PROOF_RESOLUTION
             _PROOFS[key] = prove_basin(vehicle, half_width=region, resolution=res, refine=POSE_PROOF_REFINE,
                                        coordinates="pose")
     return _PROOFS[key]

@@ -255,9 +255,8 @@ def cmd_prove_basin(args: argparse.Namespace) -> int:
 @cmd_prove_basin.options
 def _prove_basin_args(p: argparse.ArgumentParser) -> None:
     from ._basin_proof import DEFAULT_RESOLUTION, DEFAULT_T_MAX
-    from .sampling import DEFAULT_HALF_WIDTH
-
     from ._pose_proof import DEFAULT_POSE_RESOLUTION
+    from .sampling import DEFAULT_HALF_WIDTH
 
     res = int(DEFAULT_RESOLUTION[0])
     add_vehicle_options(p)
