@@ -570,11 +570,14 @@ def read_certificate(path: str | Path) -> _Cert:
         _need(meta, key)
     if meta["model"] != "two-sensor":
         raise ValueError(f"certificate `model` must be 'two-sensor', got {meta['model']!r}")
-    if meta["coordinates"] != "r-alpha":
+    if meta["coordinates"] not in ("r-alpha", "pose"):
         raise ValueError(f"certificate `coordinates` {meta['coordinates']!r} is not supported by this checker "
-                         "(it verifies 'r-alpha' certificates of radial stimuli)")
-    if meta["periodic"] != [False, True]:
-        raise ValueError(f"certificate `periodic` must be [false, true] for r-alpha, got {meta['periodic']!r}")
+                         "(it verifies 'r-alpha' certificates of radial stimuli and 'pose' certificates)")
+    dim = 2 if meta["coordinates"] == "r-alpha" else 3
+    want = [False, True] if dim == 2 else [False, False, True]
+    if meta["periodic"] != want:
+        raise ValueError(f"certificate `periodic` must be {json.dumps(want)} for {meta['coordinates']}, got "
+                         f"{meta['periodic']!r}")
     _number(meta["dt"], "dt")
     if not isinstance(meta["arrays"], str) or not meta["arrays"] or "/" in meta["arrays"] or "\\" in meta["arrays"]:
         raise ValueError(f"certificate `arrays` must be a file name beside the JSON, got {meta['arrays']!r}")
@@ -595,8 +598,8 @@ def read_certificate(path: str | Path) -> _Cert:
         if key not in arrays:
             raise ValueError(f"the certificate's arrays lack {key!r}")
         a = arrays[key]
-        if not np.issubdtype(a.dtype, kind) or a.ndim != ndim or (ndim == 2 and a.shape[1] != 2):
-            shape = "(n, 2)" if ndim == 2 else "(n,)"
+        if not np.issubdtype(a.dtype, kind) or a.ndim != ndim or (ndim == 2 and a.shape[1] != dim):
+            shape = f"(n, {dim})" if ndim == 2 else "(n,)"
             raise ValueError(f"certificate array {key!r} must be {kind.__name__} of shape {shape}, got {a.dtype} "
                              f"{a.shape}")
         if n is None:
@@ -1195,6 +1198,13 @@ def verify_certificate(path: str | Path, *, all_cells: bool = False, sample: int
     else:
         fails.ok("arrays_sha256")
     flint = _flint()
+    if cert.meta["coordinates"] == "pose":
+        from ._pose_checker import verify_pose_cells
+
+        with flint.ctx.workprec(PRECISION):
+            checked, cells, target, fractions = verify_pose_cells(cert, fails, all_cells, sample, seed, progress)
+        return CertificateCheck(fails.n == 0, str(path), checked, cells, fails.items, fails.n, fails.checks, target,
+                                fractions, time.perf_counter() - t0, bool(all_cells))
     with flint.ctx.workprec(PRECISION):
         chk = _Checker(cert, fails)
         cells = {lab: int(np.sum(chk.label == code)) for code, lab in LABELS.items()}
