@@ -796,9 +796,7 @@ class BasinProof:
                 "resolution": list(self.resolution), "k_max": self.k_max, "reason": self.reason,
                 "arrays": npz.name, "arrays_sha256": digest}
         if dim == 3:
-            from ._pose_proof import MEASURE_SPLIT
-
-            data["start_set"] = {**data["start_set"], "measure_split": MEASURE_SPLIT}
+            data["start_set"] = {**data["start_set"], "measure_split": int(self.stats["measure_split"])}
         atomic_write_json(p, data)
         return p
 
@@ -815,7 +813,10 @@ class BasinProof:
                                     source=self.vehicle.stimulus.source, spread=self.heading_spread)
             paths = simulate(self.vehicle, p0, PLOT_T_FINAL, dt=self.dt).poses
         if self.coordinates == "pose":
-            return pose_basin_proof(self, ax=axes, paths=paths)
+            from ._attractor import attractor
+
+            curves = attractor(self.vehicle, "two-sensor").curves
+            return pose_basin_proof(self, ax=axes, paths=paths, curves=curves)
         return basin_proof(self, axes=axes, paths=paths, seed=seed)
 
 
@@ -873,9 +874,7 @@ def _validate(vehicle: Any, half_width: Any, heading_spread: Any, resolution: An
     max_growth = num("max_growth", max_growth)
     res: tuple[int, ...]
     if dim == 3:
-        from ._pose_proof import validate_pose_resolution
-
-        res = validate_pose_resolution(resolution)
+        res = _validate_pose_resolution(resolution)
     else:
         res = _validate_resolution(resolution)
     try:
@@ -885,6 +884,21 @@ def _validate(vehicle: Any, half_width: Any, heading_spread: Any, resolution: An
     if any(s < 2 or s > 8 for s in refine) or list(refine) != sorted(set(refine)):
         raise ValueError(f"`refine` must be increasing subdivisions in 2..8, got {refine!r}")
     return half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine
+
+
+def _validate_pose_resolution(resolution: Any) -> tuple[int, int, int]:
+    """(nx, ny, nt) of the pose form from an int or a triple; 4 <= nx, ny <= 512, 8 <= nt <= 512."""
+    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
+        resolution = (int(resolution),) * 3
+    try:
+        nx, ny, nt = (int(v) for v in resolution)
+    except (TypeError, ValueError):
+        raise TypeError(f"`resolution` must be an int or a triple (n_x, n_y, n_theta) for the pose form, "
+                        f"got {resolution!r}") from None
+    if not (4 <= nx <= 512 and 4 <= ny <= 512 and 8 <= nt <= 512):
+        raise ValueError(f"`resolution` must have 4 <= n_x, n_y <= 512 and 8 <= n_theta <= 512 for the pose form, "
+                         f"got {resolution!r}")
+    return nx, ny, nt
 
 
 def _validate_resolution(resolution: Any) -> tuple[int, int]:
@@ -900,23 +914,22 @@ def _validate_resolution(resolution: Any) -> tuple[int, int]:
 
 
 def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, heading_spread: float = HEADING_SPREAD,
-                resolution: Any = None, t_max: float = DEFAULT_T_MAX, model: str = "two-sensor",
+                resolution: Any = DEFAULT_RESOLUTION, t_max: float = DEFAULT_T_MAX, model: str = "two-sensor",
                 dt: float = PAPER_DT, r_max: float | None = None, max_growth: float = DEFAULT_MAX_GROWTH,
-                refine: Any = None, coordinates: str = "auto") -> BasinProof:
+                refine: Any = DEFAULT_REFINE) -> BasinProof:
     """Prove which start poses reach the rest circle and which leave (see the module doc).
 
     Parameters
     ----------
     vehicle : Vehicle
-        Any stimulus: a radial one is proved on the (r, alpha) map, any other on the full pose
-        (see ``coordinates``).
+        A radial stimulus (the (r, alpha) map); any other: the pose form,
+        :func:`bvtheory._pose_proof.prove_basin` (the public ``bv.prove_basin``).
     half_width, heading_spread : float
         The start set whose fractions are reported: positions uniform in the square of this
         half-width about the source, headings within ``heading_spread`` of the source direction
         (as :func:`bvtheory.basins` samples).
-    resolution : int or tuple of int, optional
-        Base grid cells in r and alpha (default :data:`DEFAULT_RESOLUTION`), or in x, y and theta
-        for the pose form (default ``bvtheory._pose_proof.DEFAULT_POSE_RESOLUTION``).
+    resolution : int or (int, int)
+        Base grid cells in r and alpha.
     t_max : float
         Longest time one graph edge spans: k_max = t_max / dt Euler steps.
     model : {"two-sensor"}
@@ -926,15 +939,8 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
         :func:`bvtheory.basins` calls "left").
     max_growth : float
         k stops growing before a cell's image exceeds this many of its widths.
-    refine : sequence of int, optional
-        Subdivisions of base cells with unresolved leaves, applied in turn (default
-        :data:`DEFAULT_REFINE`; the pose form ``DEFAULT_POSE_REFINE`` = (2,), i.e. 2 x 2 x 2).
-    coordinates : {"auto", "r-alpha", "pose"}
-        "r-alpha": the exact 2-D map of a radial stimulus (ValueError for another); "pose": 3-D
-        cells over (x, y, theta) (:mod:`bvtheory._pose_proof`; coarser, and reach / leave are
-        proved lower bounds of the start-set fractions there); "auto": r-alpha for a radial
-        stimulus, pose otherwise. Cost of the pose form (docs/proofs.md, "The pose form"): the
-        default 16^3 grid refined once takes a few tens of CPU seconds.
+    refine : sequence of int
+        Subdivisions of base cells with unresolved leaves, applied in turn.
 
     Returns
     -------
@@ -951,27 +957,11 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     from ._basins import LEFT_FACTOR
 
     t0 = time.perf_counter()
-    if coordinates not in ("auto", "r-alpha", "pose"):
-        raise ValueError(f"`coordinates` must be 'auto', 'r-alpha' or 'pose', got {coordinates!r}")
-    if not isinstance(vehicle, Vehicle):
-        raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
-    if coordinates == "auto":
-        coordinates = "r-alpha" if vehicle.stimulus.is_radial else "pose"
-    if coordinates == "pose":
-        from ._pose_proof import DEFAULT_POSE_REFINE, DEFAULT_POSE_RESOLUTION, prove_pose_basin
-
-        half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine = _validate(
-            vehicle, half_width, heading_spread, DEFAULT_POSE_RESOLUTION if resolution is None else resolution,
-            t_max, dt, model, r_max, max_growth, DEFAULT_POSE_REFINE if refine is None else refine, LEFT_FACTOR, 3)
-        vehicle.stimulus.check_region(r_max)
-        return prove_pose_basin(vehicle, half_width=half_width, heading_spread=heading_spread, resolution=res,
-                                k_max=k_max, dt=dt, r_max=r_max, max_growth=max_growth, refine=refine)
     half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine = _validate(
-        vehicle, half_width, heading_spread, DEFAULT_RESOLUTION if resolution is None else resolution, t_max, dt,
-        model, r_max, max_growth, DEFAULT_REFINE if refine is None else refine, LEFT_FACTOR)
+        vehicle, half_width, heading_spread, resolution, t_max, dt, model, r_max, max_growth, refine, LEFT_FACTOR)
     if not vehicle.stimulus.is_radial:
         raise ValueError("`vehicle` has a non-radial stimulus: the (r, alpha) proof needs a radial one; "
-                         "use coordinates='pose' (or 'auto')")
+                         "bv.prove_basin(..., coordinates='pose') (or 'auto') proves it on the full pose")
     vehicle.stimulus.check_region(r_max)
     fmap = reduced_map(vehicle)
     imap = _IntervalMap(fmap, map_params(vehicle, dt))

@@ -1197,14 +1197,9 @@ def verify_certificate(path: str | Path, *, all_cells: bool = False, sample: int
                                     f"{cert.meta['arrays_sha256']!r}: the arrays were changed")
     else:
         fails.ok("arrays_sha256")
-    flint = _flint()
     if cert.meta["coordinates"] == "pose":
-        from ._pose_checker import verify_pose_cells
-
-        with flint.ctx.workprec(PRECISION):
-            checked, cells, target, fractions = verify_pose_cells(cert, fails, all_cells, sample, seed, progress)
-        return CertificateCheck(fails.n == 0, str(path), checked, cells, fails.items, fails.n, fails.checks, target,
-                                fractions, time.perf_counter() - t0, bool(all_cells))
+        raise ValueError("a pose certificate: bvtheory.verify_certificate (bvtheory._pose_checker) verifies it")
+    flint = _flint()
     with flint.ctx.workprec(PRECISION):
         chk = _Checker(cert, fails)
         cells = {lab: int(np.sum(chk.label == code)) for code, lab in LABELS.items()}

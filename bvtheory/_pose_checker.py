@@ -1,7 +1,8 @@
 r"""The independent checker of pose certificates (``BasinProof.save`` of the pose form).
 
-:func:`bvtheory._certificate.verify_certificate` hands a certificate with ``"coordinates":
-"pose"`` to :func:`verify_pose_certificate`, which re-verifies, without the prover's code and in
+:func:`verify_certificate` (``bv.verify_certificate``) hands an (r, alpha) certificate to
+:func:`bvtheory._certificate.verify_certificate` and re-verifies one with ``"coordinates":
+"pose"`` itself, without the prover's code and in
 python-flint's ``arb`` ball arithmetic:
 
 1. **Structure and tiling**: the domain is the square [x_s - R, x_s + R] x [y_s - R, y_s + R]
@@ -38,8 +39,22 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from ._certificate import (FRACTION_TOL, LABELS, MAX_SUBBOXES, PRECISION, _abs, _down, _flint, _ipow, _Printer,
-                           _sqrt, _Table, _upwards)
+from ._certificate import (
+    DEFAULT_SAMPLE,
+    FRACTION_TOL,
+    LABELS,
+    MAX_SUBBOXES,
+    PRECISION,
+    CertificateCheck,
+    _abs,
+    _down,
+    _flint,
+    _ipow,
+    _Printer,
+    _sqrt,
+    _Table,
+    _upwards,
+)
 
 #: Bisection depth of a cell whose enclosure does not fit its claim (at most MAX_SUBBOXES in all).
 POSE_MAX_DEPTH = 8
@@ -101,8 +116,8 @@ class ArbPoseMap:
     """One Euler step of the two-sensor model on (x, y, theta) in arb, with its Jacobian."""
 
     def __init__(self, vehicle: Any, dt: float) -> None:
-        from .model import D as D_SYM
         from .model import DELTA, F_FUN, S_FUN, STATE, sensor_positions, two_sensor
+        from .model import D as D_SYM
         from .stimulus import X as SX
         from .stimulus import Y as SY
 
@@ -160,7 +175,7 @@ class ArbPoseMap:
         out = self._fj(*z, *self.params)
         return self.arb_mat(3, 3, out[3:])
 
-    def iterate(self, lo: Sequence[float], hi: Sequence[float], k: int) -> list[list[Any]] | None:
+    def iterate(self, lo: Any, hi: Any, k: int) -> list[list[Any]] | None:
         """Enclosures of f^j(box), j = 1..k (Lohner in arb, intersected with the plain iterate);
         None where an enclosure stops being finite."""
         arb, mat = self.arb, self.arb_mat
@@ -438,8 +453,8 @@ class PoseChecker:
         if hi[2] - lo[2] >= 2 * math.pi:
             return True
         m0 = round((0.5 * (lo[2] + hi[2]) - float(z[2].mid())) / (2 * math.pi))
-        return any(not (bool((z[2] + m * self.two_pi).upper() < lo[2]) or bool((z[2] + m * self.two_pi).lower() > hi[2]))
-                   for m in (m0 - 2, m0 - 1, m0, m0 + 1, m0 + 2))
+        shifted = [z[2] + m * self.two_pi for m in (m0 - 2, m0 - 1, m0, m0 + 1, m0 + 2)]
+        return any(not (bool(t.upper() < lo[2]) or bool(t.lower() > hi[2])) for t in shifted)
 
     # ---------------------------------------------------------------- the graph
     def _range(self, a: int, lo: float, hi: float) -> tuple[int, int] | None:
@@ -489,7 +504,8 @@ class PoseChecker:
 
     def _outside(self, c: int) -> bool:
         lo, hi = self.ilo[c], self.ihi[c]
-        return bool(lo[0] > self.dom_hi[0] or hi[0] < self.dom_lo[0] or lo[1] > self.dom_hi[1] or hi[1] < self.dom_lo[1])
+        return bool(lo[0] > self.dom_hi[0] or hi[0] < self.dom_lo[0]
+                    or lo[1] > self.dom_hi[1] or hi[1] < self.dom_lo[1])
 
     def _inside(self, c: int) -> bool:
         lo, hi = self.ilo[c], self.ihi[c]
@@ -550,7 +566,8 @@ class PoseChecker:
                                 f"measure_split {m!r} in 1..64")
             return out
         if not h <= self.R:
-            f.fail("fractions", f"the square of half-width {self.R:g} does not contain the start set (half-width {h:g})")
+            f.fail("fractions", f"the square of half-width {self.R:g} does not contain the start set (half-width "
+                                f"{h:g})")
             return out
         xs, ys = self.vehicle.stimulus.source
         pi = self.map.pi
@@ -627,3 +644,40 @@ def verify_pose_cells(cert: Any, fails: Any, all_cells: bool, sample: int, seed:
         chk.graph()
         fractions = chk.fractions()
     return checked, cells, target, fractions
+
+
+def verify_certificate(path: Any, *, all_cells: bool = False, sample: int = DEFAULT_SAMPLE, seed: int = 0,
+                       progress: Any = None) -> CertificateCheck:
+    """Re-verify a basin certificate independently of the prover: ``bv.verify_certificate``.
+
+    (r, alpha) certificates go to :func:`bvtheory._certificate.verify_certificate` (same
+    arguments and result); pose certificates are checked here (module doc). ``sample``: cells whose
+    enclosure is re-evaluated (labelled cells first); ``all_cells`` re-evaluates every cell (a pose
+    cell costs 0.1-1 s in arb).
+
+    Raises
+    ------
+    ValueError
+        The file is not a readable certificate (:func:`bvtheory._certificate.read_certificate`).
+    """
+    import time
+
+    from ._certificate import _Failures, read_certificate
+    from ._certificate import verify_certificate as verify_reduced
+
+    if isinstance(sample, bool) or not isinstance(sample, (int, np.integer)) or sample < 0:
+        raise ValueError(f"`sample` must be an integer >= 0, got {sample!r}")
+    cert = read_certificate(path)
+    if cert.meta["coordinates"] != "pose":
+        return verify_reduced(path, all_cells=all_cells, sample=sample, seed=seed, progress=progress)
+    t0 = time.perf_counter()
+    fails = _Failures()
+    if cert.sha256 != cert.meta["arrays_sha256"]:
+        fails.fail("arrays_sha256", f"the arrays file's sha256 is {cert.sha256}, the certificate names "
+                                    f"{cert.meta['arrays_sha256']!r}: the arrays were changed")
+    else:
+        fails.ok("arrays_sha256")
+    with _flint().ctx.workprec(PRECISION):
+        checked, cells, target, fractions = verify_pose_cells(cert, fails, all_cells, sample, seed, progress)
+    return CertificateCheck(fails.n == 0, str(path), checked, cells, fails.items, fails.n, fails.checks, target,
+                            fractions, time.perf_counter() - t0, bool(all_cells))

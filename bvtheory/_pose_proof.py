@@ -46,6 +46,8 @@ import numpy as np
 
 from . import _ivnp as iv
 from ._basin_proof import (
+    DEFAULT_MAX_GROWTH,
+    DEFAULT_T_MAX,
     LOOKUP_EPS,
     REACH,
     UNRESOLVED,
@@ -59,6 +61,8 @@ from ._basin_proof import (
     prove_target,
 )
 from ._reduced import map_params, pose_map, reduced_map
+from .integrate import PAPER_DT
+from .sampling import DEFAULT_HALF_WIDTH, HEADING_SPREAD
 from .vehicle import Vehicle
 
 #: Default base grid (x cells, y cells, theta cells) of the pose form: 16^3 = 4096 cells, refined.
@@ -423,7 +427,7 @@ def prove_pose_basin(vehicle: Vehicle, *, half_width: float, heading_spread: flo
     res = tuple(int(v) for v in resolution)
     grid = PoseGrid(res, region.lo, region.hi, np.ones(int(np.prod(res)), np.int64))  # type: ignore[arg-type]
     lo, hi, base = grid.leaves()
-    stats: dict[str, Any] = {"levels": [], "target_time": t_target}
+    stats: dict[str, Any] = {"levels": [], "target_time": t_target, "measure_split": MEASURE_SPLIT}
     t1 = time.perf_counter()
     push = {"k_max": k_max, "r_max": r_max, "target": target, "max_growth": max_growth, "region": region}
     imgs = _push(imap, lo, hi, **push)
@@ -489,16 +493,86 @@ def _pose_hypotheses(vehicle: Vehicle, dt: float, region: PoseRegion, target: An
     return h
 
 
-def validate_pose_resolution(resolution: Any) -> tuple[int, int, int]:
-    """(nx, ny, nt) from an int or a triple; 4 <= nx, ny <= 512, 8 <= nt <= 512."""
-    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
-        resolution = (int(resolution),) * 3
-    try:
-        nx, ny, nt = (int(v) for v in resolution)
-    except (TypeError, ValueError):
-        raise TypeError(f"`resolution` must be an int or a triple (n_x, n_y, n_theta) for the pose form, "
-                        f"got {resolution!r}") from None
-    if not (4 <= nx <= 512 and 4 <= ny <= 512 and 8 <= nt <= 512):
-        raise ValueError(f"`resolution` must have 4 <= n_x, n_y <= 512 and 8 <= n_theta <= 512 for the pose form, "
-                         f"got {resolution!r}")
-    return nx, ny, nt
+
+def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, heading_spread: float = HEADING_SPREAD,
+                resolution: Any = None, t_max: float = DEFAULT_T_MAX, model: str = "two-sensor",
+                dt: float = PAPER_DT, r_max: float | None = None, max_growth: float = DEFAULT_MAX_GROWTH,
+                refine: Any = None, coordinates: str = "auto", **kwargs: Any) -> BasinProof:
+    """Prove which start poses reach the rest set and which leave: ``bv.prove_basin``.
+
+    A radial stimulus is proved on the exact (r, alpha) map
+    (:func:`bvtheory._basin_proof.prove_basin`, docs/proofs.md); any other on the full pose
+    (x, y, theta) with 3-D cells (this module's doc; docs/proofs.md, "The pose form").
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    half_width, heading_spread : float
+        The start set whose fractions are reported: positions uniform in the square of this
+        half-width about the source, headings within ``heading_spread`` of the source direction
+        (as :func:`bvtheory.basins` samples).
+    resolution : int or tuple of int, optional
+        Base grid: (n_r, n_alpha), default :data:`bvtheory._basin_proof.DEFAULT_RESOLUTION`
+        (64 x 64); the pose form (n_x, n_y, n_theta), default :data:`DEFAULT_POSE_RESOLUTION`
+        (16^3).
+    t_max : float
+        Longest time one graph edge spans: k_max = t_max / dt Euler steps.
+    model : {"two-sensor"}
+        The Euler map of eqs. 2-3 with step ``dt`` (the paper's dt = 0.05).
+    r_max : float, optional
+        Half-width R of the region (radius in r-alpha, half-width of the square about the source in
+        the pose form); default ``bvtheory._basins.LEFT_FACTOR * half_width``.
+    max_growth : float
+        k stops growing before a cell's image exceeds this many of its widths.
+    refine : sequence of int, optional
+        Subdivisions of unresolved base cells, applied in turn: default (2, 4) in r-alpha, (2,)
+        (2 x 2 x 2) in the pose form.
+    coordinates : {"auto", "r-alpha", "pose"}
+        "r-alpha" needs a radial stimulus (ValueError otherwise); "pose" works for every stimulus
+        (on a radial one it is a cross-check of the 2-D proof); "auto": r-alpha for a radial
+        stimulus, pose otherwise.
+    **kwargs
+        Passed to the (r, alpha) prover.
+
+    Returns
+    -------
+    BasinProof
+        In the pose form ``reach`` and ``leave`` are proved LOWER bounds of the start-set fractions
+        (sums of lower bounds of the cells' measures) and ``unresolved`` = 1 - reach - leave.
+
+    Notes
+    -----
+    Cost of the pose form (measured, ``python -m benchmarks.pose_proof``): 16^3 base cells refined
+    once, about 9,000 cells, 4-6 s of CPU; 24^3, about 28,000 cells, 12-16 s; 32^3, 66,000 cells,
+    26 s. At these resolutions it proves far less than the 2-D form (docs/proofs.md).
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
+    >>> pr = bv.prove_basin(veh, resolution=32, refine=())
+    >>> round(pr.reach + pr.leave + pr.unresolved, 12)
+    1.0
+    """
+    from ._basin_proof import _validate
+    from ._basin_proof import prove_basin as prove_reduced
+    from ._basins import LEFT_FACTOR
+
+    if coordinates not in ("auto", "r-alpha", "pose"):
+        raise ValueError(f"`coordinates` must be 'auto', 'r-alpha' or 'pose', got {coordinates!r}")
+    if not isinstance(vehicle, Vehicle):
+        raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
+    if coordinates == "auto":
+        coordinates = "r-alpha" if vehicle.stimulus.is_radial else "pose"
+    if coordinates == "r-alpha":
+        extra = {k: v for k, v in (("resolution", resolution), ("refine", refine)) if v is not None}
+        return prove_reduced(vehicle, half_width=half_width, heading_spread=heading_spread, t_max=t_max, model=model,
+                             dt=dt, r_max=r_max, max_growth=max_growth, **extra, **kwargs)
+    if kwargs:
+        raise TypeError(f"the pose form takes no arguments {sorted(kwargs)}")
+    half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine = _validate(
+        vehicle, half_width, heading_spread, DEFAULT_POSE_RESOLUTION if resolution is None else resolution, t_max,
+        dt, model, r_max, max_growth, DEFAULT_POSE_REFINE if refine is None else refine, LEFT_FACTOR, 3)
+    vehicle.stimulus.check_region(r_max)
+    return prove_pose_basin(vehicle, half_width=half_width, heading_spread=heading_spread, resolution=res,
+                            k_max=k_max, dt=dt, r_max=r_max, max_growth=max_growth, refine=refine)

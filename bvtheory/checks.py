@@ -436,7 +436,7 @@ def _prove(vehicle: Vehicle, region: float, resolution: Any) -> Any:
     """:func:`bvtheory.prove_basin` with check's settings (one seam: tests replace it)."""
     import json
 
-    from ._basin_proof import prove_basin
+    from ._pose_proof import prove_basin
 
     key = (json.dumps(vehicle.to_dict(), sort_keys=True), region, repr(resolution))
     if key not in _PROOFS:

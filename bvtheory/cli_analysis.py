@@ -206,7 +206,7 @@ def _check_args(p: argparse.ArgumentParser) -> None:
          "and write the certificate", "bvtheory prove-basin --connection F.json --resolution 96 "
          "--certificate c.json --plot proof.png --json")
 def cmd_prove_basin(args: argparse.Namespace) -> int:
-    from ._basin_proof import prove_basin
+    from ._pose_proof import prove_basin
 
     if args.resolution is not None and args.resolution < 2:
         raise ValueError(f"`--resolution` must be >= 2, got {args.resolution}")
@@ -280,7 +280,8 @@ def _prove_basin_args(p: argparse.ArgumentParser) -> None:
          "(python-flint arb); exit status 0 valid, 1 invalid, 2 unreadable",
          "bvtheory verify-certificate c.json --all --json")
 def cmd_verify_certificate(args: argparse.Namespace) -> int:
-    from ._certificate import read_certificate, verify_certificate
+    from ._certificate import read_certificate
+    from ._pose_checker import verify_certificate
 
     if args.sample < 0:
         raise ValueError(f"`--sample` must be >= 0, got {args.sample}")

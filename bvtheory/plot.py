@@ -343,7 +343,7 @@ POSE_PLOT_GRID = 120
 POSE_PLOT_HEADINGS = 24
 
 
-def pose_basin_proof(proof: Any, ax: Any = None, *, paths: Any = None) -> Any:
+def pose_basin_proof(proof: Any, ax: Any = None, *, paths: Any = None, curves: Any = ()) -> Any:
     """The pose form's proved basin in the plane: each (x, y) of the start square coloured by the
     share of its start headings (within ``heading_spread`` of the source direction) in proved reach
     cells (green) and proved leave cells (red); grey where neither. The rest curve(s) and a few
@@ -356,6 +356,8 @@ def pose_basin_proof(proof: Any, ax: Any = None, *, paths: Any = None) -> Any:
     ax : matplotlib axes, optional
     paths : ndarray (m, n, 3), optional
         Simulated trajectories, their start poses marked in the colour of their proved label.
+    curves : sequence of ndarray (k, 2)
+        The rest curve(s) (``bv.attractor(vehicle).curves``).
     """
     import matplotlib.pyplot as plt
     from matplotlib.colors import to_rgb
@@ -379,15 +381,9 @@ def pose_basin_proof(proof: Any, ax: Any = None, *, paths: Any = None) -> Any:
     cr, cl, cu = (np.array(to_rgb(PROOF_COLOURS[k])) for k in ("reach", "leave", "unresolved"))
     rgb = reach[:, None] * cr + leave[:, None] * cl + (1 - reach - leave)[:, None] * cu
     ax.imshow(rgb.reshape(g, g, 3), origin="lower", extent=(xs - h, xs + h, ys - h, ys + h), interpolation="nearest")
-    try:
-        from ._attractor import attractor
-
-        att = attractor(proof.vehicle, "two-sensor")
-        for k, c in enumerate(getattr(att, "curves", None) or []):
-            c = np.asarray(c, float)
-            ax.plot(c[:, 0], c[:, 1], color="darkgreen", lw=1.2, label="rest curve" if k == 0 else None)
-    except Exception:  # noqa: BLE001 - the figure is drawn without the rest curve if it cannot be traced
-        pass
+    for k, c in enumerate(curves or ()):
+        c = np.asarray(c, float)
+        ax.plot(c[:, 0], c[:, 1], color="darkgreen", lw=1.2, label="rest curve" if k == 0 else None)
     if paths is not None and len(paths):
         paths = np.asarray(paths, dtype=float).reshape(-1, np.shape(paths)[-2], 3)
         lab0 = proof.classify(paths[:, 0])

@@ -214,3 +214,83 @@ def test_plot_save_and_check(ell_wide, tmp_path):
     basin = rep.conditions["basin"]
     assert basin["decided_by"] in ("proof", "sample") and basin["proof"]["cells"] > 0
     assert "pose" in repr(rep.basin_proof.coordinates)
+
+
+# ---------------------------------------------------------------- certificates and the checker
+
+
+@pytest.fixture(scope="module")
+def small_cert(tmp_path_factory):
+    """A 12^3 pose proof of the elliptic wide vehicle, saved."""
+    pr = bv.prove_basin(_ellipse_vehicle(**WIDE), resolution=12, refine=())
+    assert (pr.label == 2).sum() > 10
+    path = pr.save(tmp_path_factory.mktemp("pose") / "c.json")
+    return pr, path
+
+
+def _tampered(path, tmp_path, edit):
+    """A copy of the certificate with arrays changed by ``edit(arrays)`` and the sha256 updated."""
+    import hashlib
+
+    data = json.loads(path.read_text())
+    with np.load(path.with_name(data["arrays"])) as z:
+        arrays = {k: z[k].copy() for k in z.files}
+    edit(arrays)
+    out = tmp_path / "t.json"
+    npz = out.with_suffix(".npz")
+    with open(npz, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+    data["arrays"], data["arrays_sha256"] = npz.name, hashlib.sha256(npz.read_bytes()).hexdigest()
+    out.write_text(json.dumps(data))
+    return out
+
+
+def test_pose_certificate_round_trips_and_the_checker_confirms_it(small_cert):
+    from bvtheory._pose_checker import verify_certificate
+
+    pr, path = small_cert
+    res = verify_certificate(path, sample=12, seed=1)
+    assert res.passed, str(res)
+    assert res.checked["leave"] == 12 and all(res.checks.values())
+    lo, hi = res.fractions["recomputed"]["leave"]
+    assert lo - 1e-9 <= pr.leave <= hi + 1e-9
+
+
+def test_tampering_is_caught(small_cert, tmp_path):
+    from bvtheory._certificate import _Failures, read_certificate
+    from bvtheory._pose_checker import PoseChecker, verify_certificate
+
+    pr, path = small_cert
+    unres = int(np.flatnonzero(pr.label == 0)[0])
+    leave1 = int(np.flatnonzero((pr.label == 2) & (pr.rank >= 1))[0])
+    leave0 = int(np.flatnonzero((pr.label == 2) & (pr.rank == 0))[0])
+
+    def flip(a):  # an unresolved cell claimed leave
+        a["label"][unres], a["rank"][unres] = 2, 1
+
+    def wrong_rank(a):  # a leave cell's rank lowered to 0: its image is not outside the square
+        a["rank"][leave1] = 0
+
+    for edit, check in ((flip, "leave"), (wrong_rank, "leave")):
+        res = verify_certificate(_tampered(path, tmp_path, edit), sample=0)
+        assert not res.passed and not res.checks[check], str(res)
+
+    def shrink(a):  # the image of a leave cell shrunk in x
+        a["image_lo"][leave0, 0] += 0.3 * (a["image_hi"][leave0, 0] - a["image_lo"][leave0, 0])
+
+    cert = read_certificate(_tampered(path, tmp_path, shrink))
+    chk = PoseChecker(cert, _Failures())
+    assert chk.structure() and chk.tiling()
+    assert chk.verify_cell(leave0) is not None
+    cert = read_certificate(path)
+    chk = PoseChecker(cert, _Failures())
+    assert chk.structure() and chk.tiling() and chk.verify_cell(leave0) is None
+    # changed arrays without a new sha256
+    data = json.loads(path.read_text())
+    with np.load(path.with_name(data["arrays"])) as z:
+        arrays = {k: z[k].copy() for k in z.files}
+    arrays["label"][unres] = 2
+    bad = tmp_path / "b.json"
+    np.savez_compressed(bad.with_suffix(".npz"), **arrays)
+    bad.write_text(json.dumps({**data, "arrays": bad.with_suffix(".npz").name}))
+    assert not verify_certificate(bad, sample=0).checks["arrays_sha256"]
