@@ -14,6 +14,6 @@ def verify_pose_target(target: dict, vehicle_dict: dict, dt: float) -> list[str]
     raise NotImplementedError
 
 
-def arb_contains(target: dict, vehicle_dict: dict, dt: float, lo: Any, hi: Any) -> bool:
+def arb_contains(target: dict, vehicle_dict: dict, lo: Any, hi: Any) -> bool:
     """Whether the box [lo, hi] (3,) lies inside some piece's N, in arb."""
     raise NotImplementedError
