@@ -81,6 +81,9 @@ ASPECTS = (0.125, 0.25, 0.5)
 #: curve in (x, y, theta)); measured on the paper's vehicle, a longer core raises q over the hull.
 CORE_ALONG = 0.1
 CORE_ACROSS = 0.03
+#: Core sizes tried per piece (times the core half-widths), largest first: where the contraction is
+#: weak (a flat part of the stimulus) only a smaller hull keeps q below 1.
+CORE_SCALES = (1.0, 0.5, 0.25)
 #: Neighbouring piece centres differ by at most this fraction of the core half-width per
 #: coordinate, so that cores overlap by at least half.
 PIECE_STEP = 0.5
@@ -163,7 +166,9 @@ class PoseTarget:
     s0_hi: float
     vehicle: Any = field(default=None, repr=False)
 
-    __repr__ = compact_repr
+    def __repr__(self) -> str:
+        return (f"PoseTarget({len(self.pieces)} pieces, rho >= {self.rho:.3g}, q <= {self.q:.4g}, "
+                f"s0* in [{self.s0_lo!r}, {self.s0_hi!r}])")
 
     def __post_init__(self) -> None:
         if not self.pieces:
@@ -586,16 +591,22 @@ def _jordan(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 # ------------------------------------------------------------------------ pieces
 
 
-def _prove_piece(P: _Pose, zc: np.ndarray, s0: tuple[float, float], dt: float, domain: tuple | None
-                 ) -> tuple[RestPiece | None, str]:
-    """The best proved piece around the rest pose ``zc`` (3,), or (None, why)."""
+def _core_half(J: np.ndarray, scale: float = 1.0) -> np.ndarray:
+    """Core half-widths (n, 3) at poses with reading Jacobians J (n, 2, 3), times ``scale``."""
+    return scale * (CORE_ALONG * np.abs(_tangents(J)) + CORE_ACROSS)
+
+
+def _prove_piece(P: _Pose, zc: np.ndarray, s0: tuple[float, float], dt: float, domain: tuple | None,
+                 scale: float = 1.0) -> tuple[RestPiece | None, str]:
+    """The best proved piece around the rest pose ``zc`` (3,) with the core half-widths
+    :func:`_core_half` times ``scale``, or (None, why)."""
     zf = float(0.5 * (s0[0] + s0[1]))
     K = _m_star(P, zc[None], zf)[0]
     T0, ev = _jordan(np.eye(2) + dt * K)
     if max(abs(complex(e)) for e in np.atleast_1d(ev)) >= 1:
         return None, "unstable"
     _, J = P.readings_jac(zc[None])
-    h = CORE_ALONG * np.abs(_tangents(J)[0]) + CORE_ACROSS
+    h = _core_half(J, scale)[0]
     clo, chi = iv.down(zc - h), iv.up(zc + h)
     rhos = np.array(RHO_GRID)
     best: RestPiece | None = None
@@ -658,19 +669,14 @@ def _dense_curve(P: _Pose, pts: np.ndarray, heads: np.ndarray, closed: bool, s0:
     return _project(P, dense, s0)
 
 
-def _centres(dense: np.ndarray, half: np.ndarray) -> list[int]:
-    """Indices of piece centres along a dense curve (n, 3) with core half-widths ``half`` (n, 3):
-    each next centre is the last pose within PIECE_STEP of the previous centre's core half-widths."""
-    idx = [0]
-    i = 0
+def _next_centre(dense: np.ndarray, i: int, half: np.ndarray) -> int:
+    """The last pose after ``i`` on a dense curve (n, 3) within PIECE_STEP of the core half-widths
+    ``half`` (3,) of the piece at i (so that neighbouring cores overlap by at least half)."""
     n = len(dense)
-    while i < n - 1:
-        j = i + 1
-        while j < n - 1 and np.all(np.abs(dense[j + 1] - dense[i]) <= PIECE_STEP * half[i]):
-            j += 1
-        idx.append(j)
-        i = j
-    return idx
+    j = i + 1
+    while j < n - 1 and np.all(np.abs(dense[j + 1] - dense[i]) <= PIECE_STEP * half):
+        j += 1
+    return j
 
 
 def prove_pose_target(vehicle: Vehicle, dt: float, domain_lo: np.ndarray, domain_hi: np.ndarray, *,
@@ -716,21 +722,27 @@ def prove_pose_target(vehicle: Vehicle, dt: float, domain_lo: np.ndarray, domain
     for pts, heads, closed in zip(att.curves, att.curve_headings, att.closed):
         if len(pts) == 0:
             continue
-        spacing = np.full(3, 0.25 * PIECE_STEP * CORE_ACROSS)
+        spacing = np.full(3, 0.25 * PIECE_STEP * CORE_ACROSS * CORE_SCALES[-1])
         dense = _dense_curve(P, pts, heads, bool(closed), zf, spacing)
         _, J = P.readings_jac(dense)
-        half = CORE_ALONG * np.abs(_tangents(J)) + CORE_ACROSS
-        for i in _centres(dense, half):
+        i = 0
+        while i < len(dense):
             zc = dense[i].copy()
             zc[2] = float(np.mod(zc[2] + np.pi, 2 * np.pi) - np.pi)
+            scale = CORE_SCALES[-1]
             if not (np.all(zc[:2] > dlo[:2]) and np.all(zc[:2] < dhi[:2])):
                 counts["outside"] += 1
-                continue
-            piece, why = _prove_piece(P, zc, s0, dt, (dlo, dhi))
-            if piece is None:
-                counts[why] += 1
             else:
-                pieces.append(piece)
+                for scale in CORE_SCALES:  # the largest core that proves
+                    piece, why = _prove_piece(P, zc, s0, dt, (dlo, dhi), scale)
+                    if piece is not None:
+                        pieces.append(piece)
+                        break
+                else:
+                    counts[why] += 1
+            if i == len(dense) - 1:
+                break
+            i = _next_centre(dense, i, _core_half(J[i:i + 1], scale)[0])
     if not pieces:
         return None, ("no piece of the rest curve could be proved ("
                       + ", ".join(f"{v} {k}" for k, v in counts.items() if v) + ")")
