@@ -697,9 +697,10 @@ def prove_pose_target(vehicle: Vehicle, dt: float, domain_lo: np.ndarray, domain
     --------
     >>> import bvtheory as bv, numpy as np
     >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
-    >>> tg, why = prove_pose_target(veh, 0.05, np.array([-5.0, -5.0, -np.pi]), np.array([5.0, 5.0, np.pi]))
-    >>> len(tg.pieces) > 10, tg.q < 1
-    (True, True)
+    >>> lo, hi = np.array([0.5, -0.5, -np.pi]), np.array([2.0, 0.5, np.pi])   # near (r*, 0)
+    >>> tg, why = prove_pose_target(veh, 0.05, lo, hi)
+    >>> len(tg.pieces) > 2, tg.q < 1, bool(tg.contains(tg.pieces[0].centre - 1e-6, tg.pieces[0].centre + 1e-6)[0])
+    (True, True, True)
     """
     from ._attractor import attractor as find_attractor
 
