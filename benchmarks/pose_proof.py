@@ -9,6 +9,7 @@ Vehicles (linear F = 3 - s):
 
 * ``ellipse-wide``: the elliptic stimulus 4 / (1 + 0.25 (x^2 + 2 y^2)), delta = 0.5, d = 1 (a
   non-radial stimulus whose rest set is a closed curve; about 40% of the starts leave);
+* ``ellipse-paper``: the same stimulus with delta = 0.2, d = 0.05 (sampled: 99% come to rest);
 * ``radial-paper``: inverse-square, delta = 0.2, d = 0.05, proved in the pose form (the 2-D
   trapping box read on the pose is its target) beside the 2-D proof of the same vehicle.
 
@@ -35,6 +36,7 @@ ELLIPSE = "4/(1 + 0.25*(x**2 + 2*y**2))"
 
 def vehicles() -> dict[str, bv.Vehicle]:
     return {"ellipse-wide": bv.Vehicle(bv.Stimulus.from_expr(ELLIPSE), bv.linear(s0=3.0), delta=0.5, d=1.0),
+            "ellipse-paper": bv.Vehicle(bv.Stimulus.from_expr(ELLIPSE), bv.linear(s0=3.0), delta=0.2, d=0.05),
             "radial-paper": bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.2, d=0.05)}
 
 
@@ -42,7 +44,7 @@ def run(resolutions: list[int]) -> dict:
     rows = []
     for name, veh in vehicles().items():
         t = time.perf_counter()
-        bv.basins(veh, n=2000, seed=0)
+        b = bv.basins(veh, n=2000, seed=0)
         t_sample = time.perf_counter() - t
         for n in resolutions:
             t, c = time.perf_counter(), time.process_time()
@@ -50,7 +52,8 @@ def run(resolutions: list[int]) -> dict:
             wall, cpu = time.perf_counter() - t, time.process_time() - c
             rows.append({"vehicle": name, "base": n, "cells": pr.n_cells, "wall_s": round(wall, 2),
                          "cpu_s": round(cpu, 2), "reach": pr.reach, "leave": pr.leave, "unresolved": pr.unresolved,
-                         "target": pr.target is not None, "basins_2000_s": round(t_sample, 2)})
+                         "target": pr.target is not None, "target_s": round(pr.stats["target_time"], 2),
+                         "sampled_attractor": b.fractions["attractor"], "basins_2000_s": round(t_sample, 2)})
             print(rows[-1], flush=True)
     return {"rows": rows, "load": os.getloadavg(), "machine": platform.machine(), "cpus": os.cpu_count()}
 

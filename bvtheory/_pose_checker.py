@@ -347,7 +347,18 @@ class PoseChecker:
                 f.fail("target", r)
             if not reasons:
                 vd = self.cert.meta["vehicle"]
-                self._contains = lambda lo, hi: bool(arb_contains(t, vd, self.dt, lo, hi))
+                cores = [(p["core_lo"], p["core_hi"]) for p in t.get("pieces", [])]
+                if cores:
+                    box_lo = np.min([c[0] for c in cores], axis=0)[:2]
+                    box_hi = np.max([c[1] for c in cores], axis=0)[:2]
+
+                    def contains(lo: Any, hi: Any) -> bool:
+                        # a box outside every core's (x, y) hull is in no piece; the rest is tested in arb
+                        if np.any(np.asarray(lo)[:2] < box_lo) or np.any(np.asarray(hi)[:2] > box_hi):
+                            return False
+                        return bool(arb_contains(t, vd, lo, hi))
+
+                    self._contains = contains
             out = {"kind": kind, "pieces": len(t.get("pieces", [])), "reasons": reasons}
         else:
             raise ValueError(f"pose target `kind` must be 'reduced-trapping-norm-box' or 'rest-curve-pieces', "

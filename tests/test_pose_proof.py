@@ -21,9 +21,19 @@ def _ellipse_vehicle(**kw):
     return bv.Vehicle(bv.Stimulus.from_expr(ELLIPSE), bv.linear(s0=3.0), **kw)
 
 
+def _leave_only(vehicle, **kw):
+    """The pose proof without its rest-curve target (tested in tests/test_pose_target.py; it costs
+    about 10 s of CPU and holds no cell at these resolutions): a leave-only proof."""
+    import bvtheory._pose_proof as pp
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(pp, "_find_pose_target", lambda *a: (None, "no target (test)"))
+        return bv.prove_basin(vehicle, **kw)
+
+
 @pytest.fixture(scope="module")
 def ell_wide():
-    return bv.prove_basin(_ellipse_vehicle(**WIDE), resolution=16, refine=(2,))
+    return _leave_only(_ellipse_vehicle(**WIDE), resolution=16, refine=(2,))
 
 
 @pytest.fixture(scope="module")
@@ -210,7 +220,7 @@ def test_plot_save_and_check(ell_wide, tmp_path):
         assert z["lo"].shape == (ell_wide.n_cells, 3)
         lab, rank = z["label"], z["rank"]
         assert np.all((rank >= 0) == (lab > 0))
-    rep = bv.check(ell_wide.vehicle, basin_samples=200)
+    rep = bv.check(ell_wide.vehicle, basin_samples=200, basin_resolution=(8, 8, 8))  # with the target
     basin = rep.conditions["basin"]
     assert basin["decided_by"] in ("proof", "sample") and basin["proof"]["cells"] > 0
     assert "pose" in repr(rep.basin_proof.coordinates)
@@ -222,8 +232,8 @@ def test_plot_save_and_check(ell_wide, tmp_path):
 @pytest.fixture(scope="module")
 def small_cert(tmp_path_factory):
     """A 12^3 pose proof of the elliptic wide vehicle, saved."""
-    pr = bv.prove_basin(_ellipse_vehicle(**WIDE), resolution=12, refine=())
-    assert (pr.label == 2).sum() > 10
+    pr = _leave_only(_ellipse_vehicle(**WIDE), resolution=12, refine=(2,))
+    assert pr.leave > 0
     path = pr.save(tmp_path_factory.mktemp("pose") / "c.json")
     return pr, path
 
@@ -294,3 +304,14 @@ def test_tampering_is_caught(small_cert, tmp_path):
     np.savez_compressed(bad.with_suffix(".npz"), **arrays)
     bad.write_text(json.dumps({**data, "arrays": bad.with_suffix(".npz").name}))
     assert not verify_certificate(bad, sample=0).checks["arrays_sha256"]
+
+
+@pytest.mark.slow
+def test_rest_curve_target_certificate_is_confirmed(tmp_path):
+    from bvtheory._pose_checker import verify_certificate
+
+    veh = _ellipse_vehicle(delta=0.2, d=0.05)  # the paper's sensors: a stable rest curve
+    pr = bv.prove_basin(veh, resolution=(8, 8, 8), refine=())
+    assert pr.target is not None and pr.target.to_dict()["kind"] == "rest-curve-pieces"
+    res = verify_certificate(pr.save(tmp_path / "c.json"), sample=5)
+    assert res.passed and res.checks["target"], str(res)
