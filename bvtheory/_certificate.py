@@ -670,7 +670,10 @@ class CertificateCheck:
             f"{lab} {self.checked.get(lab, 0)}/{self.cells.get(lab, 0)}" for lab in LABELS.values())
             + (" (all cells)" if self.all_cells else " (random sample)"))
         lines.append("  " + ", ".join(f"{k} {'ok' if v else 'FAILED'}" for k, v in self.checks.items()))
-        if self.target:
+        if self.target and "q" not in self.target and "kind" in self.target:  # a pose target
+            lines.append(f"  target: {self.target['kind']}"
+                         + (f", {self.target['pieces']} pieces" if "pieces" in self.target else ""))
+        elif self.target and "q" in self.target:
             t = self.target
             nan = float("nan")
             lines.append(f"  target: q <= {t.get('q_bound', nan):.6g} (claimed {t.get('q', nan):.6g}),"
