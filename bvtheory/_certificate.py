@@ -576,8 +576,8 @@ def read_certificate(path: str | Path) -> _Cert:
     dim = 2 if meta["coordinates"] == "r-alpha" else 3
     want = [False, True] if dim == 2 else [False, False, True]
     if meta["periodic"] != want:
-        raise ValueError(f"certificate `periodic` must be {json.dumps(want)} for {meta['coordinates']}, got "
-                         f"{meta['periodic']!r}")
+        raise ValueError(f"certificate `periodic` must be {json.dumps(want)} for coordinates "
+                         f"{meta['coordinates']!r}, got {meta['periodic']!r}")
     _number(meta["dt"], "dt")
     if not isinstance(meta["arrays"], str) or not meta["arrays"] or "/" in meta["arrays"] or "\\" in meta["arrays"]:
         raise ValueError(f"certificate `arrays` must be a file name beside the JSON, got {meta['arrays']!r}")

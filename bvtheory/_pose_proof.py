@@ -543,8 +543,9 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     Notes
     -----
     Cost of the pose form (measured, ``python -m benchmarks.pose_proof``): 16^3 base cells refined
-    once, about 9,000 cells, 4-6 s of CPU; 24^3, about 28,000 cells, 12-16 s; 32^3, 66,000 cells,
-    26 s. At these resolutions it proves far less than the 2-D form (docs/proofs.md).
+    once, about 9,000 cells, 4-5 s of CPU; 24^3, about 28,000 cells, 15 s; 32^3, 66,000 cells,
+    26 s; a rest-curve target adds about 10 s. At these resolutions it proves far less than the 2-D
+    form (docs/proofs.md, "The pose form").
 
     Examples
     --------

@@ -39,7 +39,7 @@ when it starts in the training square [-h, h]^2 around the source (h = ``region_
   where the proof settles it: passed when the proved ``reach`` >= 0.9, failed when
   ``1 - leave`` < 0.9; only when [reach, 1 - leave] straddles 0.9 (or the proof does not apply:
   the continuous model) do the sampled start poses decide, and the reason says so. The pose form
-  costs 5-10 s of CPU and rarely settles the condition at its resolution (docs/proofs.md). The
+  costs 10-15 s of CPU and rarely settles the condition at its resolution (docs/proofs.md). The
   ``basin_samples`` poses (the paper's sampler, ``seed``, :func:`bvtheory.basins`) are drawn
   in "auto" in any case and reported beside the proof (``basin_fraction``; they cost hundredths of
   a second). ``basin="proof"`` never samples: a straddling proof leaves the
@@ -90,9 +90,10 @@ PROOF_RESOLUTION = 16
 #: Refinement levels of the proof inside check (see :func:`bvtheory.prove_basin`).
 PROOF_REFINE = (2, 4)
 #: The pose form inside check (a non-radial stimulus): 16^3 base cells over (x, y, theta), the
-#: unresolved ones refined 2 x 2 x 2 once (about 9,000 cells, 5-10 s of CPU; docs/proofs.md, "The pose
-#: form"). It proves little at this resolution (leave a few %, reach only with the rest-curve target),
-#: so it decides the condition rarely and the sample decides the rest, saying so.
+#: unresolved ones refined 2 x 2 x 2 once (about 9,000 cells, 4-5 s of CPU, plus about 10 s for the
+#: rest-curve target; docs/proofs.md, "The pose form"). It proves little at this resolution (leave a
+#: few %, reach almost nothing), so it decides the condition rarely and the sample decides the rest,
+#: saying so.
 POSE_PROOF_RESOLUTION = 16
 POSE_PROOF_REFINE = (2,)
 
