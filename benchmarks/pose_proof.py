@@ -14,7 +14,8 @@ Vehicles (linear F = 3 - s):
   trapping box read on the pose is its target) beside the 2-D proof of the same vehicle.
 
 For each base resolution n (n^3 cells over (x, y, theta), unresolved base cells in the start set
-refined 2 x 2 x 2 once), ``bv.prove_basin(coordinates="pose")`` is timed once (wall and process CPU,
+refined 2 x 2 x 2 once), and for the default 16^3 with ``refine=(2, 4, 8)`` (later levels on the
+frontier of reach only), ``bv.prove_basin(coordinates="pose")`` is timed once (wall and process CPU,
 two threads), beside ``bv.basins(veh, n=2000)``. Results go to ``benchmarks/pose_proof.json`` with
 the machine's load averages (the machines are shared: times are comparable within one run).
 """
@@ -46,11 +47,12 @@ def run(resolutions: list[int]) -> dict:
         t = time.perf_counter()
         b = bv.basins(veh, n=2000, seed=0)
         t_sample = time.perf_counter() - t
-        for n in resolutions:
+        for n, refine in [*((n, (2,)) for n in resolutions), (16, (2, 4, 8))]:
             t, c = time.perf_counter(), time.process_time()
-            pr = bv.prove_basin(veh, coordinates="pose", resolution=n, refine=(2,))
+            pr = bv.prove_basin(veh, coordinates="pose", resolution=n, refine=refine)
             wall, cpu = time.perf_counter() - t, time.process_time() - c
-            rows.append({"vehicle": name, "base": n, "cells": pr.n_cells, "wall_s": round(wall, 2),
+            rows.append({"vehicle": name, "base": n, "refine": list(refine), "cells": pr.n_cells,
+                         "wall_s": round(wall, 2),
                          "cpu_s": round(cpu, 2), "reach": pr.reach, "leave": pr.leave, "unresolved": pr.unresolved,
                          "target": pr.target is not None, "target_s": round(pr.stats["target_time"], 2),
                          "sampled_attractor": b.fractions["attractor"], "basins_2000_s": round(t_sample, 2)})

@@ -8,7 +8,9 @@ pose map (:func:`bvtheory._reduced.pose_map`, derived from the model) with 3-D c
   (default ``LEFT_FACTOR * half_width``, as in the 2-D form). Leaving the square implies
   r > R, the 2-D "leave"; an explicit outside node stands for everything beyond it (never clipped).
 * **Cells**: a uniform base grid (``resolution``, default :data:`DEFAULT_POSE_RESOLUTION`), the
-  unresolved base cells refined 2 x 2 x 2 (``refine``).
+  unresolved base cells in the start set refined 2 x 2 x 2, then only the frontier of reach
+  (cells whose image meets a reach cell or the target, or near the target) 4 x 4 x 4 and 8 x 8 x 8
+  (``refine``, default :data:`DEFAULT_POSE_REFINE`).
 * **Images**: k Euler steps per edge, Lohner's moving-frame mean-value enclosure intersected with
   the plain interval image, the exit from the square checked at every inner step (the 2-D code's
   :func:`bvtheory._basin_proof._push_batch`, with the square as its region).
@@ -67,8 +69,10 @@ from .vehicle import Vehicle
 
 #: Default base grid (x cells, y cells, theta cells) of the pose form: 16^3 = 4096 cells, refined.
 DEFAULT_POSE_RESOLUTION = (16, 16, 16)
-#: Default refinement of unresolved base cells (2 = 2 x 2 x 2 leaves).
-DEFAULT_POSE_REFINE = (2,)
+#: Default refinement of unresolved base cells (2 = 2 x 2 x 2 leaves): the first level refines every
+#: unresolved base cell in the start set, the later ones only the frontier (unresolved cells whose
+#: image meets a reach cell or the target, or which meet the target's region).
+DEFAULT_POSE_REFINE = (2, 4, 8)
 #: Sub-rectangles per side of a cell's (x, y) face over which the start-set measure is bounded.
 MEASURE_SPLIT = 8
 #: Most cells (after refinement) a proof may reach before refinement stops (memory and time).
@@ -380,9 +384,32 @@ def _find_pose_target(vehicle: Vehicle, imap: _IntervalMap, dt: float, region: P
     return target, ""
 
 
+def _near_target(target: Any, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Boxes (n, 3) that may meet the target (a refinement heuristic, not part of the proof): the
+    (r, alpha) enclosure meets N's bounding box (radial), or the box meets a piece's core (theta
+    shifted by the multiple of 2 pi nearest the piece's centre)."""
+    n = lo.shape[0]
+    out = np.zeros(n, bool)
+    with np.errstate(all="ignore"):
+        if isinstance(target, ReducedTarget):
+            blo, bhi = target.target.bounding_box()
+            zlo, zhi = _pose_to_reduced_boxes(lo, hi, target.source)
+            m = np.round(0.5 * (zlo[:, 1] + zhi[:, 1]) / (2 * math.pi)) * 2 * math.pi
+            out = ((zlo[:, 0] <= bhi[0]) & (zhi[:, 0] >= blo[0]) & (zlo[:, 1] - m <= bhi[1] + 1e-9)
+                   & (zhi[:, 1] - m >= blo[1] - 1e-9))
+        elif target is not None and hasattr(target, "pieces"):
+            for p in target.pieces:
+                c = 0.5 * (lo[:, 2] + hi[:, 2])
+                m = np.round((c - p.centre[2]) / (2 * math.pi)) * 2 * math.pi
+                out |= np.all((lo[:, :2] <= p.core_hi[:2]) & (hi[:, :2] >= p.core_lo[:2]), axis=1) \
+                    & (lo[:, 2] - m <= p.core_hi[2]) & (hi[:, 2] - m >= p.core_lo[2])
+    return out
+
+
 def _label_pose(grid: PoseGrid, lo: np.ndarray, hi: np.ndarray, imgs: _Images, target: Any,
-                region: PoseRegion) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Reach / leave labels and ranks (the 2-D rule, with the square as D)."""
+                region: PoseRegion) -> tuple[np.ndarray, np.ndarray, dict, np.ndarray]:
+    """Reach / leave labels and ranks (the 2-D rule, with the square as D), and the frontier: the
+    unresolved cells with an edge to a reach cell or a cell inside the target."""
     n = lo.shape[0]
     ilo, ihi, stays, finite = imgs.lo, imgs.hi, imgs.stays, imgs.finite
     src, dst = grid.successors(ilo, ihi, finite)
@@ -400,12 +427,16 @@ def _label_pose(grid: PoseGrid, lo: np.ndarray, hi: np.ndarray, imgs: _Images, t
         label[reach] = REACH
         rank[reach] = rr[reach]
         info["cells_in_target"] = int(cover.sum())
+    good = (label == REACH) | (cover if target is not None else np.zeros(n, bool))
+    frontier = _near_target(target, lo, hi)
+    frontier[src[good[dst]]] = True
     cand = finite & ~all_out & (label == UNRESOLVED)
     leave, lr = _propagate(n, src, dst, all_out, cand, np.zeros(n, bool))
     leave &= label == UNRESOLVED
     label[leave] = 2
     rank[leave] = lr[leave]
-    return label, rank, info
+    frontier &= label == UNRESOLVED
+    return label, rank, info, frontier
 
 
 def _fractions_lower(lower: np.ndarray, label: np.ndarray) -> dict[str, float]:
@@ -434,7 +465,7 @@ def prove_pose_basin(vehicle: Vehicle, *, half_width: float, heading_spread: flo
     levels = (1, *refine)
     source = vehicle.stimulus.source
     for level, s in enumerate(levels):
-        label, rank, info = _label_pose(grid, lo, hi, imgs, target, region)
+        label, rank, info, frontier = _label_pose(grid, lo, hi, imgs, target, region)
         meas_lo, meas_hi = pose_measure(lo, hi, half_width, heading_spread, source)
         fr = _fractions_lower(meas_lo, label)
         stats["levels"].append({"split": s, "cells": int(lo.shape[0]), "time": time.perf_counter() - t1,
@@ -443,7 +474,10 @@ def prove_pose_basin(vehicle: Vehicle, *, half_width: float, heading_spread: flo
         if level + 1 == len(levels):
             break
         bad = np.zeros(grid.n_base, bool)
-        bad[base[(label == UNRESOLVED) & (meas_hi > 0)]] = True  # only where the start set is
+        # only where the start set is; from the second refinement on only the frontier of reach
+        # (cells whose image meets a reach cell or the target): refining all 8 ways again costs 64x
+        sel = (label == UNRESOLVED) & (meas_hi > 0) & (frontier if level >= 1 else True)
+        bad[base[sel]] = True
         bad &= grid.split < levels[level + 1]
         split = grid.split.copy()
         split[bad] = levels[level + 1]
@@ -525,8 +559,9 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     max_growth : float
         k stops growing before a cell's image exceeds this many of its widths.
     refine : sequence of int, optional
-        Subdivisions of unresolved base cells, applied in turn: default (2, 4) in r-alpha, (2,)
-        (2 x 2 x 2) in the pose form.
+        Subdivisions of unresolved base cells, applied in turn: default (2, 4) in r-alpha; in the
+        pose form (2, 4, 8), the first level for every unresolved base cell in the start set, the
+        later ones for the frontier of reach only.
     coordinates : {"auto", "r-alpha", "pose"}
         "r-alpha" needs a radial stimulus (ValueError otherwise); "pose" works for every stimulus
         (on a radial one it is a cross-check of the 2-D proof); "auto": r-alpha for a radial
@@ -543,9 +578,9 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     Notes
     -----
     Cost of the pose form (measured, ``python -m benchmarks.pose_proof``): 16^3 base cells refined
-    once, about 9,000 cells, 4-5 s of CPU; 24^3, about 28,000 cells, 15 s; 32^3, 66,000 cells,
-    26 s; a rest-curve target adds about 10 s. At these resolutions it proves far less than the 2-D
-    form (docs/proofs.md, "The pose form").
+    once (``refine=(2,)``), about 9,000 cells, 4-5 s of CPU; 24^3, about 28,000 cells, 15 s; the
+    default 16^3 with (2, 4, 8), 20,000-80,000 cells, 8-18 s; a rest-curve target adds about 10 s.
+    At these resolutions it proves far less than the 2-D form (docs/proofs.md, "The pose form").
 
     Examples
     --------

@@ -196,8 +196,8 @@ def test_grid_locate_and_successors_are_consistent():
 def test_reach_cells_come_to_rest_in_plain_simulation():
     # radial stimulus, pose form: the target is the 2-D trapping box read on the pose
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.2, d=0.05)
-    pr = bv.prove_basin(veh, coordinates="pose", resolution=24, refine=(2,))
-    assert pr.reach > 0
+    pr = bv.prove_basin(veh, coordinates="pose", resolution=16)  # refined (2, 4, 8) on the frontier
+    assert pr.reach > 0.05 and pr.stats["levels"][-1]["split"] == 8
     p0 = _poses_in_cells(pr, 1, 2000, seed=8)
     traj = bv.simulate(veh, p0, 100.0)
     r = np.hypot(traj.poses[:, -1, 0], traj.poses[:, -1, 1])
