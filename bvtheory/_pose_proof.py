@@ -8,9 +8,9 @@ pose map (:func:`bvtheory._reduced.pose_map`, derived from the model) with 3-D c
   (default ``LEFT_FACTOR * half_width``, as in the 2-D form). Leaving the square implies
   r > R, the 2-D "leave"; an explicit outside node stands for everything beyond it (never clipped).
 * **Cells**: a uniform base grid (``resolution``, default :data:`DEFAULT_POSE_RESOLUTION`), the
-  unresolved base cells in the start set refined 2 x 2 x 2, then only the frontier of reach
-  (cells whose image meets a reach cell or the target, or near the target) 4 x 4 x 4 and 8 x 8 x 8
-  (``refine``, default :data:`DEFAULT_POSE_REFINE`).
+  unresolved base cells in the start set refined 2 x 2 x 2, then only the frontier (cells whose
+  image meets a reach or leave cell, the target or the outside, or near the target) 4 x 4 x 4 and
+  8 x 8 x 8 (``refine``, default :data:`DEFAULT_POSE_REFINE`; at most :data:`MAX_POSE_CELLS` cells).
 * **Images**: k Euler steps per edge, Lohner's moving-frame mean-value enclosure intersected with
   the plain interval image, the exit from the square checked at every inner step (the 2-D code's
   :func:`bvtheory._basin_proof._push_batch`, with the square as its region).
@@ -50,6 +50,7 @@ from . import _ivnp as iv
 from ._basin_proof import (
     DEFAULT_MAX_GROWTH,
     DEFAULT_T_MAX,
+    LEAVE,
     LOOKUP_EPS,
     REACH,
     UNRESOLVED,
@@ -71,12 +72,14 @@ from .vehicle import Vehicle
 DEFAULT_POSE_RESOLUTION = (16, 16, 16)
 #: Default refinement of unresolved base cells (2 = 2 x 2 x 2 leaves): the first level refines every
 #: unresolved base cell in the start set, the later ones only the frontier (unresolved cells whose
-#: image meets a reach cell or the target, or which meet the target's region).
+#: image meets a reach or leave cell, the target or the outside, or which meet the target's region),
+#: as long as the cells stay within MAX_POSE_CELLS.
 DEFAULT_POSE_REFINE = (2, 4, 8)
 #: Sub-rectangles per side of a cell's (x, y) face over which the start-set measure is bounded.
 MEASURE_SPLIT = 8
-#: Most cells (after refinement) a proof may reach before refinement stops (memory and time).
-MAX_POSE_CELLS = 400_000
+#: Most cells a proof may have: a refinement level that would exceed it is not done (time: about
+#: 0.3 ms of CPU a cell; the frontier of leave at 8 x 8 x 8 on the wide ellipse would be 183,534 cells).
+MAX_POSE_CELLS = 100_000
 
 
 # ------------------------------------------------------------------------ region, grid, target
@@ -409,7 +412,8 @@ def _near_target(target: Any, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 def _label_pose(grid: PoseGrid, lo: np.ndarray, hi: np.ndarray, imgs: _Images, target: Any,
                 region: PoseRegion) -> tuple[np.ndarray, np.ndarray, dict, np.ndarray]:
     """Reach / leave labels and ranks (the 2-D rule, with the square as D), and the frontier: the
-    unresolved cells with an edge to a reach cell or a cell inside the target."""
+    unresolved cells with an edge to a reach or leave cell, a cell inside the target or the outside,
+    or near the target (:func:`_near_target`)."""
     n = lo.shape[0]
     ilo, ihi, stays, finite = imgs.lo, imgs.hi, imgs.stays, imgs.finite
     src, dst = grid.successors(ilo, ihi, finite)
@@ -433,8 +437,11 @@ def _label_pose(grid: PoseGrid, lo: np.ndarray, hi: np.ndarray, imgs: _Images, t
     cand = finite & ~all_out & (label == UNRESOLVED)
     leave, lr = _propagate(n, src, dst, all_out, cand, np.zeros(n, bool))
     leave &= label == UNRESOLVED
-    label[leave] = 2
+    label[leave] = LEAVE
     rank[leave] = lr[leave]
+    # and the frontier of leave: unresolved cells whose image meets a leave cell or the outside
+    frontier[src[(label == LEAVE)[dst]]] = True
+    frontier |= meets_out
     frontier &= label == UNRESOLVED
     return label, rank, info, frontier
 
@@ -474,8 +481,8 @@ def prove_pose_basin(vehicle: Vehicle, *, half_width: float, heading_spread: flo
         if level + 1 == len(levels):
             break
         bad = np.zeros(grid.n_base, bool)
-        # only where the start set is; from the second refinement on only the frontier of reach
-        # (cells whose image meets a reach cell or the target): refining all 8 ways again costs 64x
+        # only where the start set is; from the second refinement on only the frontier (cells whose
+        # image meets a reach or leave cell, the target or the outside): refining all again costs 64x
         sel = (label == UNRESOLVED) & (meas_hi > 0) & (frontier if level >= 1 else True)
         bad[base[sel]] = True
         bad &= grid.split < levels[level + 1]
@@ -561,7 +568,7 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     refine : sequence of int, optional
         Subdivisions of unresolved base cells, applied in turn: default (2, 4) in r-alpha; in the
         pose form (2, 4, 8), the first level for every unresolved base cell in the start set, the
-        later ones for the frontier of reach only.
+        later ones for the frontier of reach and leave only (up to 100,000 cells).
     coordinates : {"auto", "r-alpha", "pose"}
         "r-alpha" needs a radial stimulus (ValueError otherwise); "pose" works for every stimulus
         (on a radial one it is a cross-check of the 2-D proof); "auto": r-alpha for a radial
