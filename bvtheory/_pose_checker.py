@@ -393,7 +393,7 @@ class PoseChecker:
                 dy = arb.union(arb(float(lo[1])), arb(float(hi[1]))) - ys
                 if dx.contains(0) and dy.contains(0):
                     return False
-                r = (dx * dx + dy * dy).nonnegative_part().sqrt()
+                r = (_imul(dx, dx) + _imul(dy, dy)).nonnegative_part().sqrt()  # interval squares (see _imul)
                 # phi = atan2(-dy, -dx): the principal branch off the cut, the pi-lift across it
                 if -dx > 0 or dy > 0 or dy < 0:
                     phi = arb.atan2(-dy, -dx)
