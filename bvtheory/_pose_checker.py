@@ -57,7 +57,7 @@ from ._certificate import (
 )
 
 #: Bisection depth of a cell whose enclosure does not fit its claim (at most MAX_SUBBOXES in all).
-POSE_MAX_DEPTH = 8
+POSE_MAX_DEPTH = 14
 
 
 def _imul(a: Any, b: Any) -> Any:

@@ -51,7 +51,6 @@ from ._basin_proof import (
     DEFAULT_MAX_GROWTH,
     DEFAULT_T_MAX,
     LEAVE,
-    LOOKUP_EPS,
     REACH,
     UNRESOLVED,
     BasinProof,
@@ -75,6 +74,9 @@ DEFAULT_POSE_RESOLUTION = (16, 16, 16)
 #: image meets a reach or leave cell, the target or the outside, or which meet the target's region),
 #: as long as the cells stay within MAX_POSE_CELLS.
 DEFAULT_POSE_REFINE = (2, 4, 8)
+#: Slack of the pose grid's cell lookup, in base-cell widths (more successors: conservative; it covers
+#: the padding of the saved image claims, CLAIM_PAD).
+POSE_LOOKUP_EPS = 1e-5
 #: Sub-rectangles per side of a cell's (x, y) face over which the start-set measure is bounded.
 MEASURE_SPLIT = 8
 #: Most cells a proof may have: a refinement level that would exceed it is not done (time: about
@@ -184,7 +186,7 @@ class PoseGrid:
     def successors(self, ilo: np.ndarray, ihi: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Edges (src, dst) from every leaf whose image (n, 3) is ``valid`` to every leaf meeting
         the image (theta modulo 2 pi; x, y clipped to the square for the lookup only: the outside
-        part is the caller's outside node). Index arithmetic with a slack of LOOKUP_EPS cells."""
+        part is the caller's outside node). Index arithmetic with a slack of POSE_LOOKUP_EPS cells."""
         src0 = np.flatnonzero(valid)
         nx, ny, nt = self.shape
         lu, hu, i0, i1 = [], [], [], []
@@ -193,13 +195,13 @@ class PoseGrid:
             hi_a = (np.minimum(ihi[src0, a], self.hi0[a]) - self.lo0[a]) / self.h[a]
             lu.append(lo_a)
             hu.append(hi_a)
-            i0.append(np.clip(np.floor(lo_a - LOOKUP_EPS).astype(np.int64), 0, n - 1))
-            i1.append(np.clip(np.floor(hi_a + LOOKUP_EPS).astype(np.int64), 0, n - 1))
+            i0.append(np.clip(np.floor(lo_a - POSE_LOOKUP_EPS).astype(np.int64), 0, n - 1))
+            i1.append(np.clip(np.floor(hi_a + POSE_LOOKUP_EPS).astype(np.int64), 0, n - 1))
         tl = (ilo[src0, 2] + math.pi) / self.h[2]
         th = (ihi[src0, 2] + math.pi) / self.h[2]
-        full = (th - tl) >= nt - 2 * LOOKUP_EPS - 1e-9
-        l0 = np.floor(tl - LOOKUP_EPS).astype(np.int64)
-        l1 = np.floor(th + LOOKUP_EPS).astype(np.int64)
+        full = (th - tl) >= nt - 2 * POSE_LOOKUP_EPS - 1e-9
+        l0 = np.floor(tl - POSE_LOOKUP_EPS).astype(np.int64)
+        l1 = np.floor(th + POSE_LOOKUP_EPS).astype(np.int64)
         l0 = np.where(full, 0, l0)
         l1 = np.where(full, nt - 1, np.minimum(l1, l0 + nt - 1))
         lu.append(tl)
@@ -228,7 +230,8 @@ class PoseGrid:
                 u0 = units[a][sel]
                 m_a = []
                 for qa in range(sv):
-                    m = (u0 + qa / sv <= hu[a][pp] + LOOKUP_EPS) & (u0 + (qa + 1) / sv >= lu[a][pp] - LOOKUP_EPS)
+                    m = ((u0 + qa / sv <= hu[a][pp] + POSE_LOOKUP_EPS)
+                         & (u0 + (qa + 1) / sv >= lu[a][pp] - POSE_LOOKUP_EPS))
                     if a == 2:
                         m |= full[pp]
                     m_a.append(m)
@@ -446,11 +449,12 @@ def _label_pose(grid: PoseGrid, lo: np.ndarray, hi: np.ndarray, imgs: _Images, t
     return label, rank, info, frontier
 
 
-#: The image claims are padded outwards by this fraction of their cell's width: an independent ball
-#: arithmetic (arb keeps its radii to 30 bits, so a wide ball's endpoints carry an error of about
-#: 1e-9 of its radius) cannot confirm a claim that is exact to the last ulp. The labels stay valid:
-#: the cell lookup counts every cell within LOOKUP_EPS = 1e-7 base widths of an image as met.
-CLAIM_PAD = 1e-9
+#: The image claims are padded outwards by this fraction of their cell's width: an independent
+#: checker whose enclosures are a little looser (arb keeps its radii to 30 bits; its forms differ)
+#: cannot confirm a claim that is exact to the last ulp (measured: 1 ulp, and 2e-7 cell widths on a
+#: bisected cell). The labels stay valid: the pose grid's lookup counts every cell within
+#: POSE_LOOKUP_EPS base widths of an image as met, and a cell is at most a base cell wide.
+CLAIM_PAD = 1e-6
 
 
 def _padded_claims(lo: np.ndarray, hi: np.ndarray, imgs: _Images, target: Any,
