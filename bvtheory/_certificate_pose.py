@@ -248,10 +248,13 @@ def _in_piece(P: _ArbPose, piece: dict, s0: tuple[Any, Any], lo: list, hi: list,
     return _in_piece(P, piece, s0, lo, a_hi, depth - 1) and _in_piece(P, piece, s0, b_lo, hi, depth - 1)
 
 
-def arb_contains(target: dict, vehicle_dict: dict, lo: Any, hi: Any) -> bool:
+def arb_contains(target: dict, vehicle_dict: dict, dt: float, lo: Any, hi: Any) -> bool:
     """Whether the box [lo, hi] (3,) lies inside some piece's N, in arb (bisected up to
     :data:`CONTAINS_DEPTH` times where one evaluation is too wide). theta is shifted by the multiple
-    of 2 pi nearest each piece's core centre; the shift is applied in arb, with 2 pi enclosed."""
+    of 2 pi nearest each piece's core centre; the shift is applied in arb, with 2 pi enclosed.
+    ``dt`` is not used (N is defined by g alone; that orbits from N come to rest for this dt is
+    :func:`verify_pose_target`'s part); it is kept as in the published interface."""
+    del dt
     P = _arb_pose(_key(vehicle_dict))
     flint = _flint()
     arb = P.arb

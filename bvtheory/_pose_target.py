@@ -247,6 +247,31 @@ class PoseTarget:
         return {"kind": "rest-curve-pieces", "s0_lo": float(self.s0_lo), "s0_hi": float(self.s0_hi),
                 "pieces": [p.to_dict() for p in self.pieces]}
 
+    @classmethod
+    def from_dict(cls, data: dict, vehicle: Any = None) -> PoseTarget:
+        """Rebuild from :meth:`to_dict` (no re-proof: that is the checker's job)."""
+        if not isinstance(data, dict) or data.get("kind") != "rest-curve-pieces":
+            raise ValueError("`data` must be a target dict of kind 'rest-curve-pieces'")
+
+        def arr(v: Any, shape: tuple) -> np.ndarray:
+            return np.asarray(v, float).reshape(shape)
+
+        pieces = tuple(RestPiece(arr(p["centre"], (3,)), arr(p["core_lo"], (3,)), arr(p["core_hi"], (3,)),
+                                 arr(p["hull_lo"], (3,)), arr(p["hull_hi"], (3,)), arr(p["T"], (2, 2)),
+                                 arr(p["T_inv"], (2, 2)), float(p["rho"]), float(p["q"]), arr(p["drift"], (3,)),
+                                 float(p.get("q_proved", math.nan)), arr(p.get("step", [math.nan] * 3), (3,)))
+                       for p in data["pieces"])
+        return cls(pieces, float(data["s0_lo"]), float(data["s0_hi"]), vehicle)
+
+    def hypothesis(self) -> str:
+        """The target's statement, for a certificate's hypotheses."""
+        return (f"Target: the union of {len(self.pieces)} pieces N_j = {{z in C_j : |T_inv,j g(z)|_inf <= rho_j}} "
+                "along the stable two-sensor rest curve(s), g = (S(x_l) - s0*, S(x_r) - s0*), s0* a zero of F in "
+                f"[{self.s0_lo!r}, {self.s0_hi!r}] (F(a) > 0 > F(b) proved). Per piece, over its hull H_j: "
+                f"||T_inv M T||_inf <= q_j <= {self.q!r} < 1 for g(f(z)) = M g(z), and the total drift of an orbit "
+                "(a Neumann-series bound) within H_j - C_j; so every orbit from N_j stays in H_j and converges to a "
+                "rest pose (docs/proofs.md, 'The target around a rest curve (pose form)').")
+
     @property
     def rho(self) -> float:
         """The smallest piece rho (for printing)."""

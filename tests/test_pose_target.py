@@ -239,9 +239,9 @@ def test_arb_contains_agrees_with_contains(ellipse_target):
         for shift in (0.0, 2 * np.pi, -4 * np.pi):
             lo, hi = c - 2e-4 + [0, 0, shift], c + 2e-4 + [0, 0, shift]
             assert t.contains(lo[None], hi[None])[0]
-            assert arb_contains(d, veh, lo, hi)
+            assert arb_contains(d, veh, DT, lo, hi)
     far = t.pieces[0].centre + [0.3, 0.0, 0.0]
-    assert not arb_contains(d, veh, far - 1e-4, far + 1e-4)
+    assert not arb_contains(d, veh, DT, far - 1e-4, far + 1e-4)
 
 
 def test_to_dict_is_json_with_exact_floats(ellipse_target):
@@ -252,6 +252,10 @@ def test_to_dict_is_json_with_exact_floats(ellipse_target):
     assert back == d and back["kind"] == "rest-curve-pieces"
     p0 = ellipse_target.pieces[0]
     assert back["pieces"][0]["rho"] == p0.rho and back["pieces"][0]["T_inv"] == p0.T_inv.tolist()
+    again = pt.PoseTarget.from_dict(back, ellipse_target.vehicle)
+    assert again.to_dict() == d and "pieces" in again.hypothesis()
+    c = ellipse_target.pieces[1].centre
+    assert again.contains(c - 1e-5, c + 1e-5).tolist() == [True]
     assert ellipse_target.rho == min(p.rho for p in ellipse_target.pieces) > 0
     assert ellipse_target.q == max(p.q for p in ellipse_target.pieces) < 1
 
