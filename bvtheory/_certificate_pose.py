@@ -12,7 +12,7 @@ compiles them to python-flint ``arb`` ball arithmetic (:func:`bvtheory._certific
 arb's enclosures are proved, elementary functions included), and recomputes per piece, over
 :data:`CHECK_SPLIT`^3 sub-boxes of its hull H:
 
-1. q = max ||T_inv (I + dt Jg(Hi + pad) B(Hi) diag F'(hull(S(Hi) u [a, b]))) T||_inf with T the exact
+1. q = max ||I + dt T_inv Jg(Hi + pad) (B(Hi) diag F'(hull(S(Hi) u [a, b])) T)||_inf with T the exact
    inverse of the stated float T_inv (in arb) must be at most the claimed q < 1;
 2. the one-step bound rho dt |B F' T| (1, 1)^T must be at most the claimed ``step`` (the padding used);
 3. the drift rho dt |B F' T| (I - Ahat)^-1 (1, 1)^T must be at most the margin core - hull on each side;
@@ -155,17 +155,15 @@ def _piece_failures(P: _ArbPose, piece: dict, s0: tuple[Any, Any], dt: float, j:
                 _, J = P.readings(zp)
                 Bm = P.wheels(z[2])
                 D = [P.F(arb.union(r, arb.union(s0[0], s0[1])))[1] for r in reads]
-                K = _mm(J, Bm)  # 2 x 2
-                K = [[K[i][k] * D[k] for k in range(2)] for i in range(2)]
-                X = _mm(_mm(A, K), Tt)
+                BD = [[Bm[i][k] * D[k] for k in range(2)] for i in range(3)]
+                BDT = _mm(BD, Tt)  # first: the turning row of B cancels in T's symmetric column
+                X = _mm(A, _mm(J, BDT))
                 Y = [[(one if i == k else arb(0)) + dt * X[i][k] for k in range(2)] for i in range(2)]
                 for i in range(2):
                     row = Y[i][0].abs_upper() + Y[i][1].abs_upper()
                     q_max = q_max.max(row)
                     for k in range(2):
                         ahat[i][k] = ahat[i][k].max(Y[i][k].abs_upper())
-                BD = [[Bm[i][k] * D[k] for k in range(2)] for i in range(3)]
-                BDT = _mm(BD, Tt)
                 for i in range(3):
                     for k in range(2):
                         bdt_max[i][k] = bdt_max[i][k].max(BDT[i][k].abs_upper())

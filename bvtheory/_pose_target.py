@@ -536,12 +536,14 @@ def _piece_numbers(bd: _Bounds, T_inv: np.ndarray, t_lo: np.ndarray, t_hi: np.nd
     n, k = bd.s_lo.shape[:2]
     with np.errstate(invalid="ignore", over="ignore"):
         jlo, jhi = bd.j_lo.reshape(n * k, 2, 3), bd.j_hi.reshape(n * k, 2, 3)
-        plo, phi = _imatmul(jlo, jhi, bd.b_lo.reshape(n * k, 3, 2), bd.b_hi.reshape(n * k, 3, 2))  # Jg B
+        blo, bhi = bd.b_lo.reshape(n * k, 3, 2), bd.b_hi.reshape(n * k, 3, 2)
         dlo, dhi = bd.d_lo.reshape(n * k, 1, 2), bd.d_hi.reshape(n * k, 1, 2)
-        klo, khi = iv.mul((plo, phi), (dlo, dhi))  # columns times F'
         A = np.broadcast_to(T_inv, (n * k, 2, 2))
         Tl, Th = np.broadcast_to(t_lo, (n * k, 2, 2)), np.broadcast_to(t_hi, (n * k, 2, 2))
-        xlo, xhi = _imatmul(*_imatmul(A, A, klo, khi), Tl, Th)
+        # the order matters: B diag(F') T first (the turning row of B is (-1/d, 1/d), and the
+        # symmetric column of T cancels it there exactly), then Jg times it, then T_inv
+        bdt = _imatmul(*iv.mul((blo, bhi), (dlo, dhi)), Tl, Th)
+        xlo, xhi = _imatmul(A, A, *_imatmul(jlo, jhi, *bdt))
         xlo, xhi = iv.scale(dt, (xlo, xhi))
         eye = np.eye(2, dtype=bool)
         ylo = np.where(eye, iv.down(1.0 + xlo), xlo)
