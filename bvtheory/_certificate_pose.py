@@ -6,7 +6,8 @@ and the general symbolic two-sensor model of :mod:`bvtheory.model` this module c
 * the readings S(x_l), S(x_r) at the model's sensor positions and their Jacobian Jg in (x, y, theta);
 * the wheel matrix B(theta) as the derivatives of the model's rhs in its two applied readings
   F(S(x_l)), F(S(x_r)) (by sympy differentiation, checked linear: the second derivatives vanish);
-* F and F' from the connection's expression,
+* F and F' from the connection's expression (through the basin checker's arb table of it,
+  :class:`bvtheory._certificate._Table`),
 
 compiles them to python-flint ``arb`` ball arithmetic (:func:`bvtheory._certificate.compile_arb`;
 arb's enclosures are proved, elementary functions included), and recomputes per piece, over
@@ -31,7 +32,7 @@ from typing import Any
 
 import sympy as sp
 
-from ._certificate import _flint, compile_arb
+from ._certificate import _flint, _Table, compile_arb
 
 #: Sub-boxes per side of a hull in the re-check.
 CHECK_SPLIT = 5
@@ -45,7 +46,6 @@ class _ArbPose:
     """g, Jg, B, F, F' of a vehicle in arb, composed from the model here."""
 
     def __init__(self, vehicle_json: str) -> None:
-        from .connection import S_SYM
         from .model import DELTA, F_FUN, S_FUN, STATE, THETA, sensor_positions, two_sensor
         from .model import D as D_SYM
         from .stimulus import X, Y
@@ -65,11 +65,11 @@ class _ArbPose:
         S = sp.Lambda((u, v), vehicle.stimulus.expr.xreplace({X: u, Y: v}))
         reads = [S(xl[0], xl[1]), S(xr[0], xr[1])]
         jac = [sp.diff(r, s) for r in reads for s in STATE]
-        F = vehicle.connection.expr
         with _flint().ctx.workprec(PRECISION):
             self._g = compile_arb([*reads, *jac], [*STATE, DELTA])
             self._B = compile_arb([e for row in B for e in row], [THETA, D_SYM])
-            self._F = compile_arb([F, sp.diff(F, S_SYM)], [S_SYM])
+            # F and F' from the basin checker's own table of the connection (pieces of width 2^-10)
+            self.table = _Table(vehicle.connection, vehicle.stimulus.peak)
             self.delta, self.d = self.arb(float(vehicle.delta)), self.arb(float(vehicle.d))
 
     def box(self, lo: Any, hi: Any) -> list:
@@ -84,8 +84,7 @@ class _ArbPose:
         return [b[0:2], b[2:4], b[4:6]]
 
     def F(self, s: Any) -> tuple[Any, Any]:
-        f, df = self._F(s)
-        return f, df
+        return self.table.value(s), self.table.derivative(s)
 
 
 @functools.lru_cache(maxsize=8)

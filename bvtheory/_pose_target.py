@@ -54,6 +54,7 @@ import sympy as sp
 
 from . import _ivnp as iv
 from ._basin_proof import _imatmul, _inverse_enclosure
+from ._reduced import TABLE_MARGIN, univariate
 from ._repr import compact_repr
 from .connection import S_SYM
 from .expressions import numpy_modules
@@ -121,8 +122,9 @@ class RestPiece:
     q_proved : float
         The bound the prover's enclosures gave.
     step : ndarray, shape (3,)
-        Proved bound of one step |f(z) - z| for z in H with |T_inv g(z)|_inf <= rho (the padding
-        of the sub-boxes over which Jg was enclosed).
+        The padding of the sub-boxes over which Jg was enclosed: a proved bound of one step
+        |f(z) - z| for z in H with |T_inv g(z)|_inf <= rho (with slack: rho is below the radius
+        the padding was computed for).
     """
 
     centre: np.ndarray
@@ -363,12 +365,16 @@ class _Pose:
         self.pvals = [float(v) for v in con.params]
         Ft = con.template(self.psyms)
         dF = sp.diff(Ft, S_SYM)
+        # F' over an argument interval from a table of enclosures on a fine partition (as the 2-D
+        # interval form does): the natural extension of a many-kernel network overestimates badly
+        peak = vehicle.stimulus.peak
+        Fu = univariate("F_pose", Fl, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
         ins = [X, Y, THETA, DELTA]
         self.prog_g = iv.compile([*self.readings, *Jg], ins)
         self.prog_s = iv.compile(list(self.readings), ins)
         self.prog_B = iv.compile(list(B), [THETA, D_SYM])
         self.prog_F = iv.compile([Ft], [S_SYM, *self.psyms])
-        self.prog_dF = iv.compile([dF], [S_SYM, *self.psyms])
+        self.prog_dF = iv.compile([Fu.derivative_class(S_SYM)], [S_SYM, *self.psyms])
         self.delta, self.d = float(vehicle.delta), float(vehicle.d)
         self._np_g = sp.lambdify(ins, [*self.readings, *Jg], numpy_modules(*self.readings), cse=True)
         self._np_B = sp.lambdify([THETA, D_SYM], list(B), "numpy")
@@ -671,7 +677,7 @@ def _prove_piece(P: _Pose, zc: np.ndarray, s0: tuple[float, float], dt: float, d
             if area > best_area:
                 best_area = area
                 best = RestPiece(zc.copy(), clo, chi, hlo[i], hhi[i], 0.5 * (tlo + thi), T_inv, rho,
-                                 float(max(qc[i], q[i])), drift, float(q[i]), stp)
+                                 float(max(qc[i], q[i])), drift, float(q[i]), pad[i].copy())
             break
     if best is None:
         return None, "no radius proves"

@@ -285,3 +285,28 @@ def test_the_whole_stable_rest_curve_is_covered(make):
     inside = target.contains(poses - 1e-7, poses + 1e-7)
     assert inside.mean() > 0.98, inside.mean()
     assert verify_pose_target(target.to_dict(), veh.to_dict(), DT) == []
+
+
+@pytest.mark.slow
+def test_a_ten_kernel_rbf_connection_proves_and_re_checks():
+    # F' comes from a table of enclosures: the natural interval extension of a 10-kernel network
+    # overestimated so much that most of the curve did not prove (12% of its poses covered)
+    from bvtheory.connection import RBF
+
+    ss = np.linspace(0, 4, 200)
+    phi = np.exp(-0.5 * ((ss[:, None] - np.linspace(0, 4, 10)[None]) / (4 / 9)) ** 2)
+    F = RBF(np.linalg.lstsq(phi, 3.5 - ss, rcond=None)[0], s_max=4.0)
+    veh = bv.Vehicle(bv.Stimulus.from_expr(ELLIPSE), F)
+    target = _few_pieces(veh, (0, 35, 90))
+    assert verify_pose_target(target.to_dict(), veh.to_dict(), DT) == []
+    P = pt._pose(veh)
+    s0 = 0.5 * (target.s0_lo + target.s0_hi)
+    f, par = pose_map(veh), map_params(veh, DT)
+    rng = np.random.default_rng(11)
+    for piece in target.pieces:
+        z0 = _sample_in_piece(P, piece, s0, 300, rng)
+        z = z0
+        for _ in range(2000):
+            z = f(z, par)
+            assert np.all((z >= piece.hull_lo - 1e-12) & (z <= piece.hull_hi + 1e-12))
+        assert np.max(np.abs(_g(P, z, s0))) < 1e-8
