@@ -6,13 +6,14 @@ and the general symbolic two-sensor model of :mod:`bvtheory.model` this module c
 * the readings S(x_l), S(x_r) at the model's sensor positions and their Jacobian Jg in (x, y, theta);
 * the wheel matrix B(theta) as the derivatives of the model's rhs in its two applied readings
   F(S(x_l)), F(S(x_r)) (by sympy differentiation, checked linear: the second derivatives vanish);
-* F and F' from the connection's expression,
+* F and F' from the connection's expression (through the basin checker's arb table of it,
+  :class:`bvtheory._certificate._Table`),
 
 compiles them to python-flint ``arb`` ball arithmetic (:func:`bvtheory._certificate.compile_arb`;
 arb's enclosures are proved, elementary functions included), and recomputes per piece, over
 :data:`CHECK_SPLIT`^3 sub-boxes of its hull H:
 
-1. q = max ||T_inv (I + dt Jg(Hi + pad) B(Hi) diag F'(hull(S(Hi) u [a, b]))) T||_inf with T the exact
+1. q = max ||I + dt T_inv Jg(Hi + pad) (B(Hi) diag F'(hull(S(Hi) u [a, b])) T)||_inf with T the exact
    inverse of the stated float T_inv (in arb) must be at most the claimed q < 1;
 2. the one-step bound rho dt |B F' T| (1, 1)^T must be at most the claimed ``step`` (the padding used);
 3. the drift rho dt |B F' T| (I - Ahat)^-1 (1, 1)^T must be at most the margin core - hull on each side;
@@ -31,7 +32,7 @@ from typing import Any
 
 import sympy as sp
 
-from ._certificate import _flint, compile_arb
+from ._certificate import _flint, _Table, compile_arb
 
 #: Sub-boxes per side of a hull in the re-check.
 CHECK_SPLIT = 5
@@ -45,7 +46,6 @@ class _ArbPose:
     """g, Jg, B, F, F' of a vehicle in arb, composed from the model here."""
 
     def __init__(self, vehicle_json: str) -> None:
-        from .connection import S_SYM
         from .model import DELTA, F_FUN, S_FUN, STATE, THETA, sensor_positions, two_sensor
         from .model import D as D_SYM
         from .stimulus import X, Y
@@ -65,11 +65,11 @@ class _ArbPose:
         S = sp.Lambda((u, v), vehicle.stimulus.expr.xreplace({X: u, Y: v}))
         reads = [S(xl[0], xl[1]), S(xr[0], xr[1])]
         jac = [sp.diff(r, s) for r in reads for s in STATE]
-        F = vehicle.connection.expr
         with _flint().ctx.workprec(PRECISION):
             self._g = compile_arb([*reads, *jac], [*STATE, DELTA])
             self._B = compile_arb([e for row in B for e in row], [THETA, D_SYM])
-            self._F = compile_arb([F, sp.diff(F, S_SYM)], [S_SYM])
+            # F and F' from the basin checker's own table of the connection (pieces of width 2^-10)
+            self.table = _Table(vehicle.connection, vehicle.stimulus.peak)
             self.delta, self.d = self.arb(float(vehicle.delta)), self.arb(float(vehicle.d))
 
     def box(self, lo: Any, hi: Any) -> list:
@@ -84,8 +84,7 @@ class _ArbPose:
         return [b[0:2], b[2:4], b[4:6]]
 
     def F(self, s: Any) -> tuple[Any, Any]:
-        f, df = self._F(s)
-        return f, df
+        return self.table.value(s), self.table.derivative(s)
 
 
 @functools.lru_cache(maxsize=8)
@@ -155,17 +154,15 @@ def _piece_failures(P: _ArbPose, piece: dict, s0: tuple[Any, Any], dt: float, j:
                 _, J = P.readings(zp)
                 Bm = P.wheels(z[2])
                 D = [P.F(arb.union(r, arb.union(s0[0], s0[1])))[1] for r in reads]
-                K = _mm(J, Bm)  # 2 x 2
-                K = [[K[i][k] * D[k] for k in range(2)] for i in range(2)]
-                X = _mm(_mm(A, K), Tt)
+                BD = [[Bm[i][k] * D[k] for k in range(2)] for i in range(3)]
+                BDT = _mm(BD, Tt)  # first: the turning row of B cancels in T's symmetric column
+                X = _mm(A, _mm(J, BDT))
                 Y = [[(one if i == k else arb(0)) + dt * X[i][k] for k in range(2)] for i in range(2)]
                 for i in range(2):
                     row = Y[i][0].abs_upper() + Y[i][1].abs_upper()
                     q_max = q_max.max(row)
                     for k in range(2):
                         ahat[i][k] = ahat[i][k].max(Y[i][k].abs_upper())
-                BD = [[Bm[i][k] * D[k] for k in range(2)] for i in range(3)]
-                BDT = _mm(BD, Tt)
                 for i in range(3):
                     for k in range(2):
                         bdt_max[i][k] = bdt_max[i][k].max(BDT[i][k].abs_upper())
@@ -248,10 +245,13 @@ def _in_piece(P: _ArbPose, piece: dict, s0: tuple[Any, Any], lo: list, hi: list,
     return _in_piece(P, piece, s0, lo, a_hi, depth - 1) and _in_piece(P, piece, s0, b_lo, hi, depth - 1)
 
 
-def arb_contains(target: dict, vehicle_dict: dict, lo: Any, hi: Any) -> bool:
+def arb_contains(target: dict, vehicle_dict: dict, dt: float, lo: Any, hi: Any) -> bool:
     """Whether the box [lo, hi] (3,) lies inside some piece's N, in arb (bisected up to
     :data:`CONTAINS_DEPTH` times where one evaluation is too wide). theta is shifted by the multiple
-    of 2 pi nearest each piece's core centre; the shift is applied in arb, with 2 pi enclosed."""
+    of 2 pi nearest each piece's core centre; the shift is applied in arb, with 2 pi enclosed.
+    ``dt`` is not used (N is defined by g alone; that orbits from N come to rest for this dt is
+    :func:`verify_pose_target`'s part); it is kept as in the published interface."""
+    del dt
     P = _arb_pose(_key(vehicle_dict))
     flint = _flint()
     arb = P.arb

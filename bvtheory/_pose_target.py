@@ -54,6 +54,7 @@ import sympy as sp
 
 from . import _ivnp as iv
 from ._basin_proof import _imatmul, _inverse_enclosure
+from ._reduced import TABLE_MARGIN, univariate
 from ._repr import compact_repr
 from .connection import S_SYM
 from .expressions import numpy_modules
@@ -121,8 +122,9 @@ class RestPiece:
     q_proved : float
         The bound the prover's enclosures gave.
     step : ndarray, shape (3,)
-        Proved bound of one step |f(z) - z| for z in H with |T_inv g(z)|_inf <= rho (the padding
-        of the sub-boxes over which Jg was enclosed).
+        The padding of the sub-boxes over which Jg was enclosed: a proved bound of one step
+        |f(z) - z| for z in H with |T_inv g(z)|_inf <= rho (with slack: rho is below the radius
+        the padding was computed for).
     """
 
     centre: np.ndarray
@@ -247,6 +249,31 @@ class PoseTarget:
         return {"kind": "rest-curve-pieces", "s0_lo": float(self.s0_lo), "s0_hi": float(self.s0_hi),
                 "pieces": [p.to_dict() for p in self.pieces]}
 
+    @classmethod
+    def from_dict(cls, data: dict, vehicle: Any = None) -> PoseTarget:
+        """Rebuild from :meth:`to_dict` (no re-proof: that is the checker's job)."""
+        if not isinstance(data, dict) or data.get("kind") != "rest-curve-pieces":
+            raise ValueError("`data` must be a target dict of kind 'rest-curve-pieces'")
+
+        def arr(v: Any, shape: tuple) -> np.ndarray:
+            return np.asarray(v, float).reshape(shape)
+
+        pieces = tuple(RestPiece(arr(p["centre"], (3,)), arr(p["core_lo"], (3,)), arr(p["core_hi"], (3,)),
+                                 arr(p["hull_lo"], (3,)), arr(p["hull_hi"], (3,)), arr(p["T"], (2, 2)),
+                                 arr(p["T_inv"], (2, 2)), float(p["rho"]), float(p["q"]), arr(p["drift"], (3,)),
+                                 float(p.get("q_proved", math.nan)), arr(p.get("step", [math.nan] * 3), (3,)))
+                       for p in data["pieces"])
+        return cls(pieces, float(data["s0_lo"]), float(data["s0_hi"]), vehicle)
+
+    def hypothesis(self) -> str:
+        """The target's statement, for a certificate's hypotheses."""
+        return (f"Target: the union of {len(self.pieces)} pieces N_j = {{z in C_j : |T_inv,j g(z)|_inf <= rho_j}} "
+                "along the stable two-sensor rest curve(s), g = (S(x_l) - s0*, S(x_r) - s0*), s0* a zero of F in "
+                f"[{self.s0_lo!r}, {self.s0_hi!r}] (F(a) > 0 > F(b) proved). Per piece, over its hull H_j: "
+                f"||T_inv M T||_inf <= q_j <= {self.q!r} < 1 for g(f(z)) = M g(z), and the total drift of an orbit "
+                "(a Neumann-series bound) within H_j - C_j; so every orbit from N_j stays in H_j and converges to a "
+                "rest pose (docs/proofs.md, 'The target around a rest curve (pose form)').")
+
     @property
     def rho(self) -> float:
         """The smallest piece rho (for printing)."""
@@ -338,12 +365,16 @@ class _Pose:
         self.pvals = [float(v) for v in con.params]
         Ft = con.template(self.psyms)
         dF = sp.diff(Ft, S_SYM)
+        # F' over an argument interval from a table of enclosures on a fine partition (as the 2-D
+        # interval form does): the natural extension of a many-kernel network overestimates badly
+        peak = vehicle.stimulus.peak
+        Fu = univariate("F_pose", Fl, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
         ins = [X, Y, THETA, DELTA]
         self.prog_g = iv.compile([*self.readings, *Jg], ins)
         self.prog_s = iv.compile(list(self.readings), ins)
         self.prog_B = iv.compile(list(B), [THETA, D_SYM])
         self.prog_F = iv.compile([Ft], [S_SYM, *self.psyms])
-        self.prog_dF = iv.compile([dF], [S_SYM, *self.psyms])
+        self.prog_dF = iv.compile([Fu.derivative_class(S_SYM)], [S_SYM, *self.psyms])
         self.delta, self.d = float(vehicle.delta), float(vehicle.d)
         self._np_g = sp.lambdify(ins, [*self.readings, *Jg], numpy_modules(*self.readings), cse=True)
         self._np_B = sp.lambdify([THETA, D_SYM], list(B), "numpy")
@@ -511,12 +542,14 @@ def _piece_numbers(bd: _Bounds, T_inv: np.ndarray, t_lo: np.ndarray, t_hi: np.nd
     n, k = bd.s_lo.shape[:2]
     with np.errstate(invalid="ignore", over="ignore"):
         jlo, jhi = bd.j_lo.reshape(n * k, 2, 3), bd.j_hi.reshape(n * k, 2, 3)
-        plo, phi = _imatmul(jlo, jhi, bd.b_lo.reshape(n * k, 3, 2), bd.b_hi.reshape(n * k, 3, 2))  # Jg B
+        blo, bhi = bd.b_lo.reshape(n * k, 3, 2), bd.b_hi.reshape(n * k, 3, 2)
         dlo, dhi = bd.d_lo.reshape(n * k, 1, 2), bd.d_hi.reshape(n * k, 1, 2)
-        klo, khi = iv.mul((plo, phi), (dlo, dhi))  # columns times F'
         A = np.broadcast_to(T_inv, (n * k, 2, 2))
         Tl, Th = np.broadcast_to(t_lo, (n * k, 2, 2)), np.broadcast_to(t_hi, (n * k, 2, 2))
-        xlo, xhi = _imatmul(*_imatmul(A, A, klo, khi), Tl, Th)
+        # the order matters: B diag(F') T first (the turning row of B is (-1/d, 1/d), and the
+        # symmetric column of T cancels it there exactly), then Jg times it, then T_inv
+        bdt = _imatmul(*iv.mul((blo, bhi), (dlo, dhi)), Tl, Th)
+        xlo, xhi = _imatmul(A, A, *_imatmul(jlo, jhi, *bdt))
         xlo, xhi = iv.scale(dt, (xlo, xhi))
         eye = np.eye(2, dtype=bool)
         ylo = np.where(eye, iv.down(1.0 + xlo), xlo)
@@ -644,7 +677,7 @@ def _prove_piece(P: _Pose, zc: np.ndarray, s0: tuple[float, float], dt: float, d
             if area > best_area:
                 best_area = area
                 best = RestPiece(zc.copy(), clo, chi, hlo[i], hhi[i], 0.5 * (tlo + thi), T_inv, rho,
-                                 float(max(qc[i], q[i])), drift, float(q[i]), stp)
+                                 float(max(qc[i], q[i])), drift, float(q[i]), pad[i].copy())
             break
     if best is None:
         return None, "no radius proves"

@@ -239,9 +239,9 @@ def test_arb_contains_agrees_with_contains(ellipse_target):
         for shift in (0.0, 2 * np.pi, -4 * np.pi):
             lo, hi = c - 2e-4 + [0, 0, shift], c + 2e-4 + [0, 0, shift]
             assert t.contains(lo[None], hi[None])[0]
-            assert arb_contains(d, veh, lo, hi)
+            assert arb_contains(d, veh, DT, lo, hi)
     far = t.pieces[0].centre + [0.3, 0.0, 0.0]
-    assert not arb_contains(d, veh, far - 1e-4, far + 1e-4)
+    assert not arb_contains(d, veh, DT, far - 1e-4, far + 1e-4)
 
 
 def test_to_dict_is_json_with_exact_floats(ellipse_target):
@@ -252,6 +252,10 @@ def test_to_dict_is_json_with_exact_floats(ellipse_target):
     assert back == d and back["kind"] == "rest-curve-pieces"
     p0 = ellipse_target.pieces[0]
     assert back["pieces"][0]["rho"] == p0.rho and back["pieces"][0]["T_inv"] == p0.T_inv.tolist()
+    again = pt.PoseTarget.from_dict(back, ellipse_target.vehicle)
+    assert again.to_dict() == d and "pieces" in again.hypothesis()
+    c = ellipse_target.pieces[1].centre
+    assert again.contains(c - 1e-5, c + 1e-5).tolist() == [True]
     assert ellipse_target.rho == min(p.rho for p in ellipse_target.pieces) > 0
     assert ellipse_target.q == max(p.q for p in ellipse_target.pieces) < 1
 
@@ -281,3 +285,28 @@ def test_the_whole_stable_rest_curve_is_covered(make):
     inside = target.contains(poses - 1e-7, poses + 1e-7)
     assert inside.mean() > 0.98, inside.mean()
     assert verify_pose_target(target.to_dict(), veh.to_dict(), DT) == []
+
+
+@pytest.mark.slow
+def test_a_ten_kernel_rbf_connection_proves_and_re_checks():
+    # F' comes from a table of enclosures: the natural interval extension of a 10-kernel network
+    # overestimated so much that most of the curve did not prove (12% of its poses covered)
+    from bvtheory.connection import RBF
+
+    ss = np.linspace(0, 4, 200)
+    phi = np.exp(-0.5 * ((ss[:, None] - np.linspace(0, 4, 10)[None]) / (4 / 9)) ** 2)
+    F = RBF(np.linalg.lstsq(phi, 3.5 - ss, rcond=None)[0], s_max=4.0)
+    veh = bv.Vehicle(bv.Stimulus.from_expr(ELLIPSE), F)
+    target = _few_pieces(veh, (0, 35, 90))
+    assert verify_pose_target(target.to_dict(), veh.to_dict(), DT) == []
+    P = pt._pose(veh)
+    s0 = 0.5 * (target.s0_lo + target.s0_hi)
+    f, par = pose_map(veh), map_params(veh, DT)
+    rng = np.random.default_rng(11)
+    for piece in target.pieces:
+        z0 = _sample_in_piece(P, piece, s0, 300, rng)
+        z = z0
+        for _ in range(2000):
+            z = f(z, par)
+            assert np.all((z >= piece.hull_lo - 1e-12) & (z <= piece.hull_hi + 1e-12))
+        assert np.max(np.abs(_g(P, z, s0))) < 1e-8
