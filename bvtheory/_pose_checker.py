@@ -356,7 +356,7 @@ class PoseChecker:
                         # a box outside every core's (x, y) hull is in no piece; the rest is tested in arb
                         if np.any(np.asarray(lo)[:2] < box_lo) or np.any(np.asarray(hi)[:2] > box_hi):
                             return False
-                        return bool(arb_contains(t, vd, lo, hi))
+                        return bool(arb_contains(t, vd, self.dt, lo, hi))
 
                     self._contains = contains
             out = {"kind": kind, "pieces": len(t.get("pieces", [])), "reasons": reasons}

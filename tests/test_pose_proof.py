@@ -313,5 +313,19 @@ def test_rest_curve_target_certificate_is_confirmed(tmp_path):
     veh = _ellipse_vehicle(delta=0.2, d=0.05)  # the paper's sensors: a stable rest curve
     pr = bv.prove_basin(veh, resolution=(8, 8, 8), refine=())
     assert pr.target is not None and pr.target.to_dict()["kind"] == "rest-curve-pieces"
-    res = verify_certificate(pr.save(tmp_path / "c.json"), sample=5)
+    path = pr.save(tmp_path / "c.json")
+    res = verify_certificate(path, sample=5)
     assert res.passed and res.checks["target"], str(res)
+    # the checker's containment (arb) agrees with the prover's on a box at a piece's rest pose
+    import flint
+
+    from bvtheory._certificate import _Failures, read_certificate
+    from bvtheory._pose_checker import PoseChecker
+
+    with flint.ctx.workprec(64):
+        chk = PoseChecker(read_certificate(path), _Failures())
+        assert chk.structure() and chk.tiling()
+        chk.target()
+        c = np.asarray(pr.target.pieces[0].centre)
+        assert chk._contains(c - 1e-9, c + 1e-9) and pr.target.contains((c - 1e-9)[None], (c + 1e-9)[None])[0]
+        assert not chk._contains(np.array([5.0, 5.0, 0.0]), np.array([5.1, 5.1, 0.1]))
