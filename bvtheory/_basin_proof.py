@@ -343,17 +343,17 @@ class _Images:
 
 
 def _push(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_max: float,
-          target: Target | None, max_growth: float) -> _Images:
-    """k-step enclosures of the cells (n, 2), in batches."""
-    n = lo.shape[0]
-    out = _Images(np.ones(n, np.int32), np.full((n, 2), -np.inf), np.full((n, 2), np.inf),
+          target: Any, max_growth: float, region: Any = None) -> _Images:
+    """k-step enclosures of the cells (n, dim), in batches (``region``: see :func:`_push_batch`)."""
+    n, dim = lo.shape
+    out = _Images(np.ones(n, np.int32), np.full((n, dim), -np.inf), np.full((n, dim), np.inf),
                   np.zeros(n, bool), np.zeros(n, bool))
     slices = [slice(s, min(n, s + BATCH)) for s in range(0, n, BATCH)]
 
     def run(sl: slice) -> None:
         with np.errstate(all="ignore"):  # inf - inf, 0 * inf: NaN bounds are read as "unknown"
             r = _push_batch(imap, lo[sl], hi[sl], k_max=k_max, r_max=r_max, target=target,
-                            max_growth=max_growth)
+                            max_growth=max_growth, region=region)
         out.k[sl], out.lo[sl], out.hi[sl], out.stays[sl], out.finite[sl] = r.k, r.lo, r.hi, r.stays, r.finite
 
     if N_THREADS > 1 and len(slices) > 1:
@@ -410,11 +410,17 @@ def _inverse_enclosure(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 
 def _push_batch(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_max: float,
-                target: Target | None, max_growth: float, record: list | None = None) -> _Images:
+                target: Any, max_growth: float, record: list | None = None, region: Any = None) -> _Images:
     """k-step enclosures of one batch of cells by Lohner's method (the mean-value form carried
     in a moving frame: iterate j is enclosed as {c_j + A_j u : u in R_j}, with A_j the midpoint of
     the interval Jacobian product, so the enclosure follows the linearised deformation instead of
-    wrapping it in boxes), intersected at every step with the plain interval image."""
+    wrapping it in boxes), intersected at every step with the plain interval image.
+
+    The region is D of the (r, alpha) map (r <= r_max; r >= 0 clamps every enclosure) unless
+    ``region`` is given: an object whose ``meets_outside(lo, hi)`` (n,) bool says which boxes may
+    leave it (the pose form's square, :mod:`bvtheory._pose_proof`); nothing is clamped then.
+    ``target`` has ``contains(lo, hi)`` (boxes proved inside N). The last coordinate is the angle
+    (a box 2 pi wide in it stops growing k)."""
     n, dim = lo.shape
     width = hi - lo
     res = _Images(np.ones(n, np.int32), np.full((n, dim), -np.inf), np.full((n, dim), np.inf),
@@ -425,6 +431,7 @@ def _push_batch(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: in
     A = np.broadcast_to(np.eye(dim), (n, dim, dim)).copy()
     Rlo, Rhi = iv.down(lo - c), iv.up(hi - c)
     broken = np.zeros(n, bool)
+    left = np.zeros(n, bool)  # some earlier iterate may have left the region (pose form only)
     for j in range(1, k_max + 1):
         Plo, Phi, jlo, jhi, cut1 = imap.image_jac(Elo, Ehi)
         Fclo, Fchi, cut2 = imap.image(c, c)
@@ -448,27 +455,34 @@ def _push_batch(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: in
             use = (~broken)[:, None] & np.isfinite(Llo) & np.isfinite(Lhi)
             nlo = np.where(use, np.maximum(Plo, Llo), Plo)
             nhi = np.where(use, np.minimum(Phi, Lhi), Phi)
-        nlo[:, 0] = np.maximum(nlo[:, 0], 0.0)  # r >= 0 for every true iterate
+        if region is None:
+            nlo[:, 0] = np.maximum(nlo[:, 0], 0.0)  # r >= 0 for every true iterate
         if record is not None:  # for the soundness tests: every inner enclosure
             record.append((act.copy(), nlo.copy(), nhi.copy()))
         with np.errstate(invalid="ignore"):
             finite = np.all(np.isfinite(nlo) & np.isfinite(nhi) & (nlo <= nhi), axis=1)
-            exits = ~finite | (nhi[:, 0] > r_max)
+            exits = ~finite | (nhi[:, 0] > r_max if region is None else region.meets_outside(nlo, nhi))
             w = (nhi - nlo) / width[act]
             grown = ~(np.max(w, axis=1) <= max_growth) | ((nhi[:, -1] - nlo[:, -1]) >= 2 * math.pi)
         inN = target.contains(nlo, nhi) & finite & ~exits if target is not None else np.zeros(len(act), bool)
-        stop_here = inN | (exits & finite) | ((j == k_max) & finite)
+        if region is None:
+            stop_here = inN | (exits & finite) | ((j == k_max) & finite)
+        else:
+            # the pose form goes on past a possible exit (such a cell cannot be reach any more, and
+            # for leave every orbit only has to be outside at the last step or in a leave cell)
+            # until the image is entirely outside
+            stop_here = inN | (region.all_outside(nlo, nhi) & finite) | ((j == k_max) & finite)
         stop_prev = (grown | ~finite) & ~stop_here & (j > 1)
         stop_here |= (grown | ~finite) & (j == 1)
         idx = act[stop_here]
         res.k[idx] = j
         res.lo[idx], res.hi[idx] = nlo[stop_here], nhi[stop_here]
-        res.stays[idx] = ~exits[stop_here]
+        res.stays[idx] = ~(exits | left)[stop_here]
         res.finite[idx] = finite[stop_here]
         idx = act[stop_prev]  # these stop with the previous step's image
         res.k[idx] = j - 1
         res.lo[idx], res.hi[idx] = Elo[stop_prev], Ehi[stop_prev]
-        res.stays[idx] = True
+        res.stays[idx] = ~left[stop_prev]
         res.finite[idx] = True
         keep = ~(stop_here | stop_prev)
         if not np.any(keep):
@@ -478,6 +492,7 @@ def _push_batch(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: in
         c, A = cn[keep], An[keep]
         Rlo, Rhi = Rlo[keep], Rhi[keep]
         broken = broken[keep]
+        left = (left | exits)[keep]
     return res
 
 
@@ -664,9 +679,12 @@ class BasinProof:
     ----------
     reach, leave, unresolved : float
         Start-set fractions (the uniform density of :func:`bvtheory.basins`) of the cells proved
-        reach, proved leave and neither; they sum to 1.
-    lo, hi : ndarray (n, 2)
-        The cells (r, alpha).
+        reach, proved leave and neither; they sum to 1. In the pose form (``coordinates ==
+        "pose"``) a cell's measure has no closed form: ``reach`` and ``leave`` are sums of proved
+        LOWER bounds of the cells' measures (``measure``; upper bounds in ``measure_hi``) and
+        ``unresolved`` = 1 - reach - leave, so reach and leave are proved lower bounds there.
+    lo, hi : ndarray (n, 2) or (n, 3)
+        The cells: (r, alpha), or (x, y, theta) in the pose form.
     label : ndarray of int8 (n,)
         0 unresolved, 1 reach, 2 leave.
     k, image_lo, image_hi, stays, rank : the certificate arrays (see docs/proofs.md).
@@ -707,6 +725,7 @@ class BasinProof:
     reason: str = ""
     wall_time: float = 0.0
     stats: dict = field(default_factory=dict, repr=False)
+    measure_hi: np.ndarray | None = field(default=None, repr=False)
 
     __repr__ = compact_repr
 
@@ -729,8 +748,10 @@ class BasinProof:
         p = np.asarray(poses, float)
         if p.ndim not in (1, 2) or p.shape[-1] != 3:
             raise ValueError(f"`poses` must have shape (m, 3) or (3,), got {p.shape}")
-        z = to_reduced(np.atleast_2d(p), self.vehicle.stimulus.source)
-        leaf = self.grid.locate(z)
+        if self.coordinates == "pose":
+            leaf = self.grid.locate(np.atleast_2d(p))
+        else:
+            leaf = self.grid.locate(to_reduced(np.atleast_2d(p), self.vehicle.stimulus.source))
         names = np.array(["unresolved", "reach", "leave"])
         out = np.where(leaf >= 0, names[self.label[np.maximum(leaf, 0)]], "unresolved")
         return out if p.ndim == 2 else out[0]
@@ -757,22 +778,33 @@ class BasinProof:
                                 label=self.label.astype(np.int8), rank=self.rank.astype(np.int32))
         digest = hashlib.sha256(npz.read_bytes()).hexdigest()
         dim = self.lo.shape[1]
-        data = {"format": "bvtheory-basin-certificate", "version": 1, "vehicle": self.vehicle.to_dict(),
+        if dim == 2:
+            domain = {"lo": [0.0, -math.pi], "hi": [self.r_max, math.pi]}
+            target = None if self.target is None else _certified_target(self.target)
+        else:
+            xs, ys = self.vehicle.stimulus.source
+            domain = {"lo": [xs - self.r_max, ys - self.r_max, -math.pi],
+                      "hi": [xs + self.r_max, ys + self.r_max, math.pi]}
+            target = None if self.target is None else self.target.to_dict()
+        data: dict[str, Any] = {"format": "bvtheory-basin-certificate", "version": 1,
+                                "vehicle": self.vehicle.to_dict(),
                 "model": self.model, "dt": self.dt, "coordinates": self.coordinates,
                 "periodic": [False, True] if dim == 2 else [False, False, True],
-                "domain": {"lo": [0.0, -math.pi], "hi": [self.r_max, math.pi]},
-                "target": None if self.target is None else _certified_target(self.target),
+                "domain": domain, "target": target,
                 "start_set": {"half_width": self.half_width, "heading_spread": self.heading_spread},
                 "fractions": self.fractions, "hypotheses": list(self.hypotheses),
                 "resolution": list(self.resolution), "k_max": self.k_max, "reason": self.reason,
                 "arrays": npz.name, "arrays_sha256": digest}
+        if dim == 3:
+            data["start_set"] = {**data["start_set"], "measure_split": int(self.stats["measure_split"])}
         atomic_write_json(p, data)
         return p
 
     def plot(self, axes: Any = None, *, trajectories: int = 8, seed: int = 0) -> Any:
-        """The proved map in (r, alpha) and in the plane; see :func:`bvtheory.plot.basin_proof`."""
+        """The proved map in (r, alpha) and in the plane; see :func:`bvtheory.plot.basin_proof`
+        (the pose form: one plane axes, :func:`bvtheory.plot.pose_basin_proof`)."""
         from .integrate import simulate
-        from .plot import basin_proof
+        from .plot import basin_proof, pose_basin_proof
         from .sampling import sample_start_poses
 
         paths = None
@@ -780,6 +812,11 @@ class BasinProof:
             p0 = sample_start_poses(seed, int(trajectories), half_width=self.half_width,
                                     source=self.vehicle.stimulus.source, spread=self.heading_spread)
             paths = simulate(self.vehicle, p0, PLOT_T_FINAL, dt=self.dt).poses
+        if self.coordinates == "pose":
+            from ._attractor import attractor
+
+            curves = attractor(self.vehicle, "two-sensor").curves
+            return pose_basin_proof(self, ax=axes, paths=paths, curves=curves)
         return basin_proof(self, axes=axes, paths=paths, seed=seed)
 
 
@@ -810,7 +847,7 @@ def load_certificate_arrays(path: str | Path) -> tuple[dict, dict[str, np.ndarra
 
 
 def _validate(vehicle: Any, half_width: Any, heading_spread: Any, resolution: Any, t_max: Any, dt: Any,
-              model: Any, r_max: Any, max_growth: Any, refine: Any, left_factor: float) -> tuple:
+              model: Any, r_max: Any, max_growth: Any, refine: Any, left_factor: float, dim: int = 2) -> tuple:
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
     if model != "two-sensor":
@@ -835,6 +872,36 @@ def _validate(vehicle: Any, half_width: Any, heading_spread: Any, resolution: An
         raise ValueError(f"`r_max` = {r_max:g} must cover the start square's corners (>= sqrt(2) * half_width = "
                          f"{half_width * math.sqrt(2):.6g})")
     max_growth = num("max_growth", max_growth)
+    res: tuple[int, ...]
+    if dim == 3:
+        res = _validate_pose_resolution(resolution)
+    else:
+        res = _validate_resolution(resolution)
+    try:
+        refine = tuple(int(s) for s in refine)
+    except TypeError:
+        raise TypeError(f"`refine` must be a sequence of subdivisions like (2, 4), got {refine!r}") from None
+    if any(s < 2 or s > 8 for s in refine) or list(refine) != sorted(set(refine)):
+        raise ValueError(f"`refine` must be increasing subdivisions in 2..8, got {refine!r}")
+    return half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine
+
+
+def _validate_pose_resolution(resolution: Any) -> tuple[int, int, int]:
+    """(nx, ny, nt) of the pose form from an int or a triple; 4 <= nx, ny <= 512, 8 <= nt <= 512."""
+    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
+        resolution = (int(resolution),) * 3
+    try:
+        nx, ny, nt = (int(v) for v in resolution)
+    except (TypeError, ValueError):
+        raise TypeError(f"`resolution` must be an int or a triple (n_x, n_y, n_theta) for the pose form, "
+                        f"got {resolution!r}") from None
+    if not (4 <= nx <= 512 and 4 <= ny <= 512 and 8 <= nt <= 512):
+        raise ValueError(f"`resolution` must have 4 <= n_x, n_y <= 512 and 8 <= n_theta <= 512 for the pose form, "
+                         f"got {resolution!r}")
+    return nx, ny, nt
+
+
+def _validate_resolution(resolution: Any) -> tuple[int, int]:
     if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
         resolution = (int(resolution), int(resolution))
     try:
@@ -843,13 +910,7 @@ def _validate(vehicle: Any, half_width: Any, heading_spread: Any, resolution: An
         raise TypeError(f"`resolution` must be an int or a pair (n_r, n_alpha), got {resolution!r}") from None
     if nr < 4 or na < 8 or nr > 4096 or na > 4096:
         raise ValueError(f"`resolution` must have 4 <= n_r <= 4096 and 8 <= n_alpha <= 4096, got {resolution!r}")
-    try:
-        refine = tuple(int(s) for s in refine)
-    except TypeError:
-        raise TypeError(f"`refine` must be a sequence of subdivisions like (2, 4), got {refine!r}") from None
-    if any(s < 2 or s > 8 for s in refine) or list(refine) != sorted(set(refine)):
-        raise ValueError(f"`refine` must be increasing subdivisions in 2..8, got {refine!r}")
-    return half_width, heading_spread, dt, k_max, r_max, max_growth, (nr, na), refine
+    return nr, na
 
 
 def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, heading_spread: float = HEADING_SPREAD,
@@ -861,7 +922,8 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     Parameters
     ----------
     vehicle : Vehicle
-        A radial stimulus (the (r, alpha) map); other stimuli are not handled yet (ValueError).
+        A radial stimulus (the (r, alpha) map); any other: the pose form,
+        :func:`bvtheory._pose_proof.prove_basin` (the public ``bv.prove_basin``).
     half_width, heading_spread : float
         The start set whose fractions are reported: positions uniform in the square of this
         half-width about the source, headings within ``heading_spread`` of the source direction
@@ -898,8 +960,8 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine = _validate(
         vehicle, half_width, heading_spread, resolution, t_max, dt, model, r_max, max_growth, refine, LEFT_FACTOR)
     if not vehicle.stimulus.is_radial:
-        raise ValueError("`vehicle` has a non-radial stimulus: the (r, alpha) proof needs a radial one "
-                         "(the pose form is not implemented)")
+        raise ValueError("`vehicle` has a non-radial stimulus: the (r, alpha) proof needs a radial one; "
+                         "bv.prove_basin(..., coordinates='pose') (or 'auto') proves it on the full pose")
     vehicle.stimulus.check_region(r_max)
     fmap = reduced_map(vehicle)
     imap = _IntervalMap(fmap, map_params(vehicle, dt))
@@ -963,7 +1025,9 @@ def _merge(imgs: _Images, old: np.ndarray, same: np.ndarray, fresh: _Images) -> 
     """Images of a refined grid: the unchanged leaves' from ``imgs`` (indices ``old``), the rest
     from ``fresh``."""
     n = same.size
-    out = _Images(np.empty(n, np.int32), np.empty((n, 2)), np.empty((n, 2)), np.empty(n, bool), np.empty(n, bool))
+    dim = fresh.lo.shape[1]
+    out = _Images(np.empty(n, np.int32), np.empty((n, dim)), np.empty((n, dim)), np.empty(n, bool),
+                  np.empty(n, bool))
     for name in ("k", "lo", "hi", "stays", "finite"):
         a = getattr(out, name)
         a[same] = getattr(imgs, name)[old]

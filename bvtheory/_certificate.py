@@ -570,11 +570,14 @@ def read_certificate(path: str | Path) -> _Cert:
         _need(meta, key)
     if meta["model"] != "two-sensor":
         raise ValueError(f"certificate `model` must be 'two-sensor', got {meta['model']!r}")
-    if meta["coordinates"] != "r-alpha":
+    if meta["coordinates"] not in ("r-alpha", "pose"):
         raise ValueError(f"certificate `coordinates` {meta['coordinates']!r} is not supported by this checker "
-                         "(it verifies 'r-alpha' certificates of radial stimuli)")
-    if meta["periodic"] != [False, True]:
-        raise ValueError(f"certificate `periodic` must be [false, true] for r-alpha, got {meta['periodic']!r}")
+                         "(it verifies 'r-alpha' certificates of radial stimuli and 'pose' certificates)")
+    dim = 2 if meta["coordinates"] == "r-alpha" else 3
+    want = [False, True] if dim == 2 else [False, False, True]
+    if meta["periodic"] != want:
+        raise ValueError(f"certificate `periodic` must be {json.dumps(want)} for coordinates "
+                         f"{meta['coordinates']!r}, got {meta['periodic']!r}")
     _number(meta["dt"], "dt")
     if not isinstance(meta["arrays"], str) or not meta["arrays"] or "/" in meta["arrays"] or "\\" in meta["arrays"]:
         raise ValueError(f"certificate `arrays` must be a file name beside the JSON, got {meta['arrays']!r}")
@@ -595,8 +598,8 @@ def read_certificate(path: str | Path) -> _Cert:
         if key not in arrays:
             raise ValueError(f"the certificate's arrays lack {key!r}")
         a = arrays[key]
-        if not np.issubdtype(a.dtype, kind) or a.ndim != ndim or (ndim == 2 and a.shape[1] != 2):
-            shape = "(n, 2)" if ndim == 2 else "(n,)"
+        if not np.issubdtype(a.dtype, kind) or a.ndim != ndim or (ndim == 2 and a.shape[1] != dim):
+            shape = f"(n, {dim})" if ndim == 2 else "(n,)"
             raise ValueError(f"certificate array {key!r} must be {kind.__name__} of shape {shape}, got {a.dtype} "
                              f"{a.shape}")
         if n is None:
@@ -667,7 +670,10 @@ class CertificateCheck:
             f"{lab} {self.checked.get(lab, 0)}/{self.cells.get(lab, 0)}" for lab in LABELS.values())
             + (" (all cells)" if self.all_cells else " (random sample)"))
         lines.append("  " + ", ".join(f"{k} {'ok' if v else 'FAILED'}" for k, v in self.checks.items()))
-        if self.target:
+        if self.target and "q" not in self.target and "kind" in self.target:  # a pose target
+            lines.append(f"  target: {self.target['kind']}"
+                         + (f", {self.target['pieces']} pieces" if "pieces" in self.target else ""))
+        elif self.target and "q" in self.target:
             t = self.target
             nan = float("nan")
             lines.append(f"  target: q <= {t.get('q_bound', nan):.6g} (claimed {t.get('q', nan):.6g}),"
@@ -1194,6 +1200,8 @@ def verify_certificate(path: str | Path, *, all_cells: bool = False, sample: int
                                     f"{cert.meta['arrays_sha256']!r}: the arrays were changed")
     else:
         fails.ok("arrays_sha256")
+    if cert.meta["coordinates"] == "pose":
+        raise ValueError("a pose certificate: bvtheory.verify_certificate (bvtheory._pose_checker) verifies it")
     flint = _flint()
     with flint.ctx.workprec(PRECISION):
         chk = _Checker(cert, fails)
