@@ -855,7 +855,7 @@ def _validate(vehicle: Any, half_width: Any, heading_spread: Any, resolution: An
 def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, heading_spread: float = HEADING_SPREAD,
                 resolution: Any = DEFAULT_RESOLUTION, t_max: float = DEFAULT_T_MAX, model: str = "two-sensor",
                 dt: float = PAPER_DT, r_max: float | None = None, max_growth: float = DEFAULT_MAX_GROWTH,
-                refine: Any = DEFAULT_REFINE) -> BasinProof:
+                refine: Any = DEFAULT_REFINE, attractor: Any = None) -> BasinProof:
     """Prove which start poses reach the rest circle and which leave (see the module doc).
 
     Parameters
@@ -879,6 +879,10 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
         k stops growing before a cell's image exceeds this many of its widths.
     refine : sequence of int
         Subdivisions of base cells with unresolved leaves, applied in turn.
+    attractor : Attractor, optional
+        ``bvtheory.attractor(vehicle, "two-sensor")`` if the caller has it already
+        (:func:`bvtheory.check` does); it is then not computed again. It only seeds the search
+        for the target (Newton on the map refines its radius; the target is proved anyway).
 
     Returns
     -------
@@ -904,7 +908,7 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     fmap = reduced_map(vehicle)
     imap = _IntervalMap(fmap, map_params(vehicle, dt))
     with np.errstate(all="ignore"):
-        target, reason = _find_target(vehicle, imap, r_max)
+        target, reason = _find_target(vehicle, imap, r_max, attractor)
     grid = _Grid(res[0], res[1], r_max, np.ones(res[0] * res[1], np.int64))
     lo, hi, base = grid.leaves()
     stats: dict[str, Any] = {"levels": []}
@@ -947,10 +951,15 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
                       tuple(hyps), reason, time.perf_counter() - t0, stats)
 
 
-def _find_target(vehicle: Vehicle, imap: _IntervalMap, r_max: float) -> tuple[Target | None, str]:
-    from ._attractor import attractor
+def _find_target(vehicle: Vehicle, imap: _IntervalMap, r_max: float,
+                 att: Any = None) -> tuple[Target | None, str]:
+    from ._attractor import Attractor, attractor
 
-    att = attractor(vehicle, "two-sensor")
+    if att is None:
+        att = attractor(vehicle, "two-sensor")
+    elif not (isinstance(att, Attractor) and att.model == "two-sensor"):
+        raise ValueError(f"`attractor` must be the 'two-sensor' Attractor of this vehicle "
+                         f"(bvtheory.attractor(vehicle, 'two-sensor')), got {att!r}")
     if att.kind != "curve" or att.radius is None:
         return None, f"no rest circle to reach ({att.reason}); only 'leave' can be proved"
     target, why = prove_target(imap, float(att.radius), r_max)

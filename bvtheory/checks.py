@@ -424,7 +424,7 @@ _PROOFS: dict[tuple, Any] = {}
 PROOF_CACHE = 16
 
 
-def _prove(vehicle: Vehicle, region: float, resolution: Any) -> Any:
+def _prove(vehicle: Vehicle, region: float, resolution: Any, att: Any = None) -> Any:
     """:func:`bvtheory.prove_basin` with check's settings (one seam: tests replace it)."""
     import json
 
@@ -434,7 +434,8 @@ def _prove(vehicle: Vehicle, region: float, resolution: Any) -> Any:
     if key not in _PROOFS:
         if len(_PROOFS) >= PROOF_CACHE:
             _PROOFS.pop(next(iter(_PROOFS)))
-        _PROOFS[key] = prove_basin(vehicle, half_width=region, resolution=resolution, refine=PROOF_REFINE)
+        _PROOFS[key] = prove_basin(vehicle, half_width=region, resolution=resolution, refine=PROOF_REFINE,
+                                   attractor=att)
     return _PROOFS[key]
 
 
@@ -442,13 +443,14 @@ def _pct(x: float) -> str:
     return f"{100 * x:.2f}%"
 
 
-def _basin_by_proof(vehicle: Vehicle, region: float, model: str, resolution: Any) -> tuple[dict | None, Any, str]:
+def _basin_by_proof(vehicle: Vehicle, region: float, model: str, resolution: Any,
+                    att: Any = None) -> tuple[dict | None, Any, str]:
     """(entry, proof, "") where the proof ran, else (None, None, why it does not apply)."""
     if model != "two-sensor":
         return None, None, (f"the proof covers the two-sensor Euler map only; the {model} model is a flow whose "
                             "basin is sampled (docs/proofs-continuous.md)")
     try:
-        pr = _prove(vehicle, region, resolution)
+        pr = _prove(vehicle, region, resolution, att)
     except Exception as exc:  # noqa: BLE001 - a proof that cannot run falls back or is undecided
         first = str(exc).splitlines()[0] if str(exc) else ""
         return None, None, f"the proof could not be run ({type(exc).__name__}: {first})"
@@ -492,7 +494,7 @@ def _basin(vehicle: Vehicle, mode: str, n: int, region: float, t_final: float | 
     if mode == "sample":
         entry, bas = _basin_condition(vehicle, n, region, t_final, seed, model, att)
         return {**entry, "decided_by": "sample", "reach": None, "leave": None, "unresolved": None}, bas, None
-    proved, pr, why_not = _basin_by_proof(vehicle, region, model, resolution)
+    proved, pr, why_not = _basin_by_proof(vehicle, region, model, resolution, att)
     empty = {"reach": None, "leave": None, "unresolved": None}
     if mode == "proof":
         if proved is None:

@@ -162,6 +162,9 @@ def test_all_successors_rule_on_a_small_graph():
     (dict(heading_spread=4.0), ValueError, "heading_spread"),
     (dict(t_max="a"), TypeError, "t_max"),
     (dict(refine=(4, 2)), ValueError, "refine"),
+    (dict(attractor="x"), ValueError, "attractor"),
+    (dict(attractor=bv.attractor(bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0)), "continuous")), ValueError,
+     "two-sensor"),
 ])
 def test_invalid_arguments_are_named(kwargs, err, match):
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))

@@ -177,7 +177,7 @@ def _stub_proof(monkeypatch, reach, leave, calls=None, error=None):
 
     import bvtheory.checks as checks
 
-    def fake(vehicle, region, resolution):
+    def fake(vehicle, region, resolution, att=None):
         if calls is not None:
             calls.append(resolution)
         if error is not None:
@@ -300,10 +300,15 @@ def test_real_proof_decides_and_brackets_the_sample():
     assert b["reach"] + b["leave"] + b["unresolved"] == pytest.approx(1.0)
 
 
-def test_check_computes_each_fact_once(monkeypatch):
+@pytest.mark.parametrize("basin", ["sample", "auto"])
+def test_check_computes_each_fact_once(monkeypatch, basin):
     """Issue 13: one attractor (one rest set, one s0 search) and one region check per check call,
-    handed on to the basins, the stability verdict and the plot."""
+    handed on to the basins, the stability verdict, the plot and (basin="auto") the proof."""
     import importlib
+
+    import bvtheory.checks as checks
+
+    monkeypatch.setattr(checks, "_PROOFS", {})   # the proof runs here, not from the cache
 
     calls = {"attractor": 0, "rest_set": 0, "zero_crossing": 0, "region": 0}
     att_mod = importlib.import_module("bvtheory._attractor")
@@ -324,10 +329,12 @@ def test_check_computes_each_fact_once(monkeypatch):
     for mod in (att_mod, stab_mod, cross_mod):
         monkeypatch.setattr(mod, "zero_crossing", zc)
     monkeypatch.setattr(bv.Stimulus, "_check_region", counted("region", bv.Stimulus._check_region))
-    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin="sample")
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin=basin, basin_resolution=8)
     assert rep.passed and rep.stability["verdict"] == "converges"
+    assert (rep.basin_proof is not None) == (basin == "auto")
     json.dumps(rep.to_dict(), allow_nan=False)
-    assert calls == {"attractor": 1, "rest_set": 1, "zero_crossing": 1, "region": 1}, calls
+    # the proof checks its own, larger domain once more: the disc r <= r_max = 2h, not the square
+    assert calls == {"attractor": 1, "rest_set": 1, "zero_crossing": 1, "region": 1 + (basin == "auto")}, calls
     assert rep.s0 == rep.rest_set.s0 == rep.attractor["s0"]
 
 
