@@ -15,15 +15,16 @@ The argument (docs/proofs.md has the long form):
    Jordan basis T of Df(z*), N = {z : |T^-1 (z - z*)|_inf <= rho}. With B the bounding box of N,
    q = sup_B ||T^-1 Df T||_inf < 1 and |T^-1 (f(z*) - z*)|_inf <= (1 - q) rho, both in interval
    arithmetic, f maps N into itself and is a contraction there (mean-value theorem on the convex
-   N, then Banach). rho is the largest that passes (bisection).
+   N, then Banach). rho is the largest radius of a geometric grid (two passes) that passes.
 2. **Cell images.** For each cell X, k Euler steps (k chosen per cell, 1 <= k <= k_max) are
    enclosed step by step: E_j = F(E_{j-1}) (the plain interval image) intersected with the
-   mean-value form f^j(c) + [Df(E_{j-1})] ... [Df(E_0)] (X - c), c the centre of X. The chain
-   of interval Jacobians is sound because every iterate of X lies in the E_j. Where an atan2 met
-   its branch cut (a step may pass over the source) the map jumps by 2 pi in alpha, so the
-   mean-value form is dropped from there on and only the plain image is used. After every inner
-   step: "stays in D" (r_hi <= r_max), "entered N", "entirely outside D" are checked. k stops at
-   the first of these, or before the image grows beyond ``max_growth`` cell widths.
+   mean-value form carried in a moving frame (Lohner: f^j(X) lies in {c_j + A_j u : u in R_j},
+   A_j the midpoint of the interval Jacobian product), sound because every iterate of X lies in
+   the E_j. Where an atan2 met its branch cut (a step may pass over the source) the map jumps by
+   2 pi in alpha, so the mean-value form is dropped from there on and only the plain image is
+   used. After every inner step: "stays in D" (r_hi <= r_max), "entered N", "entirely outside
+   D" are checked. k stops at the first of these, or before the image grows beyond
+   ``max_growth`` cell widths.
 3. **Graph.** Successors of a cell: every cell meeting its image (alpha modulo 2 pi), and an
    explicit *outside* node if the image may have r > r_max (images are never clipped).
 4. **Labels,** propagated backwards with the all-successors rule in O(V + E): a cell is reach
@@ -80,6 +81,11 @@ TARGET_ASPECTS = (0.5, 1.0, 2.0, 4.0)
 #: only touches the image within this fraction of a cell width is counted as meeting it (more
 #: successors: conservative for both reach and leave).
 LOOKUP_EPS = 1e-7
+#: Every claimed k-step image is widened outwards by this fraction of its cell's width (per
+#: coordinate) before it is labelled and saved: a weaker claim, as sound, that leaves an
+#: independent checker's looser enclosures room where the exact image touches the claim
+#: (the invariant line alpha = +-pi; docs/proofs.md, "Padded images").
+IMAGE_PAD = 1e-5
 #: End time of the trajectories :meth:`BasinProof.plot` draws (600 paper steps).
 PLOT_T_FINAL = 30.0
 #: Cells processed per batch in the interval evaluation (bounds memory; cache-friendly).
@@ -344,7 +350,7 @@ class _Images:
 
 def _push(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_max: float,
           target: Target | None, max_growth: float) -> _Images:
-    """k-step enclosures of the cells (n, 2), in batches."""
+    """k-step enclosures of the cells (n, 2), in batches, widened by :data:`IMAGE_PAD`."""
     n = lo.shape[0]
     out = _Images(np.ones(n, np.int32), np.full((n, 2), -np.inf), np.full((n, 2), np.inf),
                   np.zeros(n, bool), np.zeros(n, bool))
@@ -365,6 +371,9 @@ def _push(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_m
     else:
         for sl in slices:
             run(sl)
+    pad = IMAGE_PAD * (hi - lo)
+    with np.errstate(invalid="ignore"):
+        out.lo, out.hi = iv.down(out.lo - pad), iv.up(out.hi + pad)
     return out
 
 

@@ -67,9 +67,9 @@ VERSION = 1
 DEFAULT_SAMPLE = 200
 #: Bisection of a cell whose whole-cell enclosure does not fit the claim: at most this many
 #: halvings per side, and at most MAX_SUBBOXES sub-boxes in all (only failing sub-boxes are split).
-MAX_DEPTH = 10
-MAX_SUBBOXES = 2048
-#: Working precision of the arb balls (bits of the midpoint). 64 bits cost the same as 53 here.
+MAX_DEPTH = 26
+MAX_SUBBOXES = 16384
+#: Working precision of the arb balls (bits of the midpoint).
 PRECISION = 64
 #: Alpha coordinates within this of +-pi are the domain's edge (a prover's lo + i h rounds a few ulps off).
 PI_SNAP = 8 * math.ulp(math.pi)
@@ -79,7 +79,7 @@ MAX_FAILURES = 20
 #: floating-point sums of cell measures).
 FRACTION_TOL = 1e-9
 #: The target box B is bisected adaptively where the Jacobian bound exceeds the claimed q: at most
-#: TARGET_DEPTH halvings per side and TARGET_BUDGET Jacobian evaluations (about 0.5 ms each).
+#: TARGET_DEPTH halvings per side and TARGET_BUDGET Jacobian evaluations.
 TARGET_DEPTH = 9
 TARGET_BUDGET = 60000
 
@@ -181,7 +181,9 @@ class _Printer:
                 return f"_dF({self(e.point[0])})"
         if isinstance(e, sp.atan2):
             return f"_atan2({self(e.args[0])}, {self(e.args[1])})"
-        unary = {sp.exp: "exp", sp.log: "log", sp.sin: "sin", sp.cos: "cos", sp.tan: "tan", sp.asin: "asin",
+        if isinstance(e, (sp.sin, sp.cos)):
+            return f"_{type(e).__name__}({self(e.args[0])})"
+        unary = {sp.exp: "exp", sp.log: "log", sp.tan: "tan", sp.asin: "asin",
                  sp.acos: "acos", sp.atan: "atan", sp.sinh: "sinh", sp.cosh: "cosh", sp.tanh: "tanh",
                  sp.erf: "erf"}
         for cls, meth in unary.items():
@@ -190,6 +192,39 @@ class _Printer:
         if isinstance(e, sp.Abs):
             return f"_abs({self(e.args[0])})"
         raise ValueError(f"cannot evaluate {type(e).__name__} ({e}) in arb ball arithmetic")
+
+
+def _endpoint_trig(x: Any, fn: str, phase: float) -> Any:
+    """sin or cos of a ball from its endpoint values: the hull of fn(lower), fn(upper) and +-1 at
+    every extremum (k + phase) pi the ball may contain, intersected with arb's own enclosure.
+
+    arb's midpoint-radius enclosure of sin on [a, b] is sin(m) +- (b - a)/2: it loses the sign of
+    sin next to a zero (a cell that starts at the float -pi, 1.2e-16 above -pi, has
+    sin(alpha) < 0, which the endpoint values prove). Sound: a continuous function on [a, b]
+    takes its extremes at the ends or where its derivative vanishes."""
+    arb = _flint().arb
+    plain = getattr(x, fn)()
+    if x.rad() == 0 or not x.is_finite():
+        return plain
+    lo, hi = arb(x.lower()), arb(x.upper())
+    if not (hi - lo < 2):          # wide balls: arb's own enclosure is as good
+        return plain
+    out = arb.union(getattr(lo, fn)(), getattr(hi, fn)())
+    pi = arb.pi()
+    k0 = math.floor(float(x.lower()) / math.pi - phase) - 1
+    for k in range(k0, k0 + 4):
+        c = pi * (k + phase)
+        if not (c < lo or c > hi):   # the extremum may lie in the ball
+            out = arb.union(out, getattr(c, fn)())
+    return _meet(plain, out)
+
+
+def _sin(x: Any) -> Any:
+    return _endpoint_trig(x, "sin", 0.5)
+
+
+def _cos(x: Any) -> Any:
+    return _endpoint_trig(x, "cos", 0.0)
 
 
 def _abs(x: Any) -> Any:
@@ -228,7 +263,8 @@ def compile_arb(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol], functions: 
     lines.append("    return [" + ", ".join(f"_ball({pr(e)})" for e in reduced) + "]")
     flint = _flint()
     arb = flint.arb
-    env: dict[str, Any] = {"_ipow": _ipow, "_sqrt": _sqrt, "_abs": _abs, "_atan2": arb.atan2,
+    env: dict[str, Any] = {"_ipow": _ipow, "_sqrt": _sqrt, "_abs": _abs, "_sin": _sin, "_cos": _cos,
+                           "_atan2": arb.atan2,
                            "_ball": lambda x: x if isinstance(x, arb) else arb(x),
                            **pr.consts, **(functions or {})}
     exec(compile("\n".join(lines), "<bvtheory-arb>", "exec"), env)  # noqa: S102 - code generated from sympy

@@ -36,16 +36,21 @@ when it starts in the training square [-h, h]^2 around the source (h = ``region_
   headings within 90 degrees of the source direction) reaches the rest set. ``basin="auto"`` (the
   default) decides it by the proof :func:`bvtheory.prove_basin` (two-sensor model, radial
   stimulus) where the proof settles it: passed when the proved ``reach`` >= 0.9, failed when
-  ``1 - leave`` < 0.9; only when [reach, 1 - leave] straddles 0.9 (or the proof does not apply:
-  the continuous model, a non-radial stimulus) do the sampled start poses decide, and the reason
-  says so. The ``basin_samples`` poses (the paper's sampler, ``seed``, :func:`bvtheory.basins`)
-  are drawn in "auto" in any case and reported beside the proof (``basin_fraction``; they cost
-  hundredths of a second). ``basin="proof"`` never samples: a straddling proof leaves the
-  condition undecided (not passed). ``basin="sample"`` is the sampled condition alone.
-  ``basin_samples=0`` skips the basin condition in every mode. The entry says
+  ``1 - leave`` < 0.9. A proof that straddles 0.9 is run again on a base grid twice as fine, up
+  to ``basin_max_resolution`` cells per side (a coarse grid often cannot resolve a slow vehicle
+  near its rest circle; a finer one costs more, so it is tried only where the verdict is still
+  open; a proof without a target, which can settle only a fail, by proving that 10% leave, is
+  not refined where it finds no leaving cell at all). Only when [reach, 1 - leave] still
+  straddles 0.9 (or the proof does not apply: the continuous model, a non-radial stimulus) do
+  the sampled start poses decide, and the reason says so. The ``basin_samples`` poses (the
+  paper's sampler, ``seed``, :func:`bvtheory.basins`) are drawn in "auto" in any case and
+  reported beside the proof (``basin_fraction``). ``basin="proof"`` never samples: a straddling
+  proof leaves the condition undecided (not passed). ``basin="sample"`` is the sampled condition
+  alone. ``basin_samples=0`` skips the basin condition in every mode. The entry says
   ``"decided_by": "proof" | "sample"`` and carries the proved ``reach``, ``leave``,
-  ``unresolved``. Where (i)-(iii) already fail, "auto" does not run the proof (the verdict is
-  decided; the proof costs seconds) and samples.
+  ``unresolved`` (and, in ``proof["tried"]``, every grid tried). Where (i)-(iii) already fail,
+  "auto" does not run the proof (the verdict is decided, and the proof costs far more than the
+  sample) and samples.
 
 Proofs are interval-arithmetic proofs (:func:`bvtheory.intervals.prove_sign`); a failed one
 comes with a counterexample point where the claim is false, or says it is undecided. The
@@ -81,10 +86,12 @@ BRACKET = 1e-7
 SQUARE_GRID = 201
 #: How the basin condition is decided (see the module docstring).
 BASIN_MODES = ("auto", "proof", "sample")
-#: Base grid of the basin proof inside check (cells in r and alpha; the proof refines unresolved
-#: cells 2 x 2, then 4 x 4): a 10-kernel RBF costs ~6 s of CPU (two threads) and proves reach 0.978 where
-#: 32 x 32 costs 12 s for 0.993 (README).
+#: First base grid of the basin proof inside check (cells in r and alpha; the proof refines
+#: unresolved cells 2 x 2, then 4 x 4).
 PROOF_RESOLUTION = 16
+#: Largest base grid: while [reach, 1 - leave] straddles the threshold, the proof is run again
+#: on a grid twice as fine, up to this one (docs/proofs.md, "The proof inside bv.check").
+PROOF_MAX_RESOLUTION = 64
 #: Refinement levels of the proof inside check (see :func:`bvtheory.prove_basin`).
 PROOF_REFINE = (2, 4)
 
@@ -443,25 +450,55 @@ def _pct(x: float) -> str:
     return f"{100 * x:.2f}%"
 
 
+def _finer(resolution: Any) -> Any:
+    """The base grid twice as fine per side (an int or a pair, as given)."""
+    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
+        return 2 * int(resolution)
+    return tuple(2 * int(v) for v in resolution)
+
+
+def _side(resolution: Any) -> int:
+    """The larger side of a base grid (0 if it is not a grid: the prover then names the error)."""
+    try:
+        return max(int(v) for v in np.atleast_1d(resolution))
+    except (TypeError, ValueError):
+        return 0
+
+
 def _basin_by_proof(vehicle: Vehicle, region: float, model: str, resolution: Any,
-                    att: Any = None) -> tuple[dict | None, Any, str]:
-    """(entry, proof, "") where the proof ran, else (None, None, why it does not apply)."""
+                    att: Any = None, max_resolution: int = PROOF_MAX_RESOLUTION) -> tuple[dict | None, Any, str]:
+    """(entry, proof, "") where the proof ran, else (None, None, why it does not apply).
+
+    The proof runs on ``resolution`` and, while [reach, 1 - leave] straddles the threshold, again on
+    a grid twice as fine, up to ``max_resolution`` per side. Without a target (no rest circle) only
+    "leave" can be proved; where the proof finds no leaving cell at all, no finer grid is tried."""
     if model != "two-sensor":
         return None, None, (f"the proof covers the two-sensor Euler map only; the {model} model is a flow whose "
                             "basin is sampled (docs/proofs-continuous.md)")
-    try:
-        pr = _prove(vehicle, region, resolution, att)
-    except Exception as exc:  # noqa: BLE001 - a proof that cannot run falls back or is undecided
-        first = str(exc).splitlines()[0] if str(exc) else ""
-        return None, None, f"the proof could not be run ({type(exc).__name__}: {first})"
+    tried: list[dict] = []
+    while True:
+        try:
+            pr = _prove(vehicle, region, resolution, att)
+        except Exception as exc:  # noqa: BLE001 - a proof that cannot run falls back or is undecided
+            first = str(exc).splitlines()[0] if str(exc) else ""
+            return None, None, f"the proof could not be run ({type(exc).__name__}: {first})"
+        reach, leave = float(pr.reach), float(pr.leave)
+        tried.append({"resolution": resolution, "reach": reach, "leave": leave,
+                      "seconds": float(getattr(pr, "wall_time", float("nan")))})
+        open_ = reach < BASIN_THRESHOLD <= 1.0 - leave
+        can_move = getattr(pr, "target", True) is not None or leave > 0
+        if not (open_ and can_move and _side(_finer(resolution)) <= max_resolution):
+            break
+        resolution = _finer(resolution)
     reach, leave, unres = float(pr.reach), float(pr.leave), float(pr.unresolved)
     hi = 1.0 - leave
-    seconds = float(getattr(pr, "wall_time", float("nan")))
+    seconds = math.fsum(t["seconds"] for t in tried)
     summary = {"reach": reach, "leave": leave, "unresolved": unres, "interval": [reach, hi],
                "cells": int(getattr(pr, "n_cells", len(getattr(pr, "label", [])))), "resolution": resolution,
-               "seconds": seconds}
-    where = (f"proved (two-sensor Euler map, dt = {getattr(pr, 'dt', 0.05):g}): {_pct(reach)} of the start set "
-             f"reaches the rest circle, {_pct(leave)} leaves, {_pct(unres)} unresolved")
+               "seconds": seconds, "tried": tried}
+    grids = " after ".join(f"{t['resolution']}" for t in reversed(tried))
+    where = (f"proved (two-sensor Euler map, dt = {getattr(pr, 'dt', 0.05):g}, base grid {grids}): "
+             f"{_pct(reach)} of the start set reaches the rest circle, {_pct(leave)} leaves, {_pct(unres)} unresolved")
     if getattr(pr, "target", True) is None:
         where += f"; there is no rest set in the {model} model to reach ({getattr(pr, 'reason', '')})"
     if reach >= BASIN_THRESHOLD:
@@ -481,7 +518,8 @@ def _basin_by_proof(vehicle: Vehicle, region: float, model: str, resolution: Any
 
 
 def _basin(vehicle: Vehicle, mode: str, n: int, region: float, t_final: float | None, seed: Any, model: str,
-           resolution: Any, failed: list[str], att: Any = None) -> tuple[dict, Any, Any]:
+           resolution: Any, failed: list[str], att: Any = None,
+           max_resolution: int = PROOF_MAX_RESOLUTION) -> tuple[dict, Any, Any]:
     """The basin condition in ``mode`` (module docstring): (entry, sampled Basins or None, proof or None).
 
     ``failed``: the conditions (i)-(iii) that already fail; "auto" then does not run the proof (the
@@ -494,7 +532,7 @@ def _basin(vehicle: Vehicle, mode: str, n: int, region: float, t_final: float | 
     if mode == "sample":
         entry, bas = _basin_condition(vehicle, n, region, t_final, seed, model, att)
         return {**entry, "decided_by": "sample", "reach": None, "leave": None, "unresolved": None}, bas, None
-    proved, pr, why_not = _basin_by_proof(vehicle, region, model, resolution, att)
+    proved, pr, why_not = _basin_by_proof(vehicle, region, model, resolution, att, max_resolution)
     empty = {"reach": None, "leave": None, "unresolved": None}
     if mode == "proof":
         if proved is None:
@@ -545,7 +583,8 @@ def _guard(fn: Any, *args: Any, what: str) -> dict:
 def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
           basin_samples: int = DEFAULT_BASIN_SAMPLES, t_final: float | None = None,
           seed: int | np.random.Generator | None = 0, model: str = "two-sensor", basin: str = "auto",
-          basin_resolution: Any = PROOF_RESOLUTION) -> CheckReport:
+          basin_resolution: Any = PROOF_RESOLUTION,
+          basin_max_resolution: int = PROOF_MAX_RESOLUTION) -> CheckReport:
     """Check a vehicle's connection against the paper's conditions (see the module docstring).
 
     Parameters
@@ -566,7 +605,10 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
         How the basin condition is decided (module docstring): by the proof where it settles it,
         else by the sample ("auto"); by the proof alone ("proof"); by the sample alone ("sample").
     basin_resolution : int or (int, int)
-        Base grid of the proof (:func:`bvtheory.prove_basin`'s ``resolution``).
+        First base grid of the proof (:func:`bvtheory.prove_basin`'s ``resolution``).
+    basin_max_resolution : int
+        Where the proof straddles the threshold it is run again on grids twice as fine, up to this
+        many cells per side (``basin_resolution`` or less: one proof only).
 
     Returns
     -------
@@ -595,6 +637,8 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
         raise ValueError(f"`basin_samples` must be >= 0, got {basin_samples}")
     if model not in MODELS:
         raise ValueError(f"`model` must be one of {sorted(MODELS)}, got {model!r}")
+    if isinstance(basin_max_resolution, bool) or not isinstance(basin_max_resolution, (int, np.integer)):
+        raise TypeError(f"`basin_max_resolution` must be an integer, got {basin_max_resolution!r}")
     if basin not in BASIN_MODES:
         raise ValueError(f"`basin` must be one of {list(BASIN_MODES)}, got {basin!r}")
     if t_final is not None:
@@ -611,7 +655,8 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
     settings = {"region_half_width": region, "basin_samples": int(basin_samples), "t_final": t_final,
                 "seed": seed if isinstance(seed, (int, type(None))) else repr(seed), "model": model,
                 "s0_fraction": S0_FRACTION, "basin_threshold": BASIN_THRESHOLD, "bracket": BRACKET,
-                "basin": basin, "basin_resolution": basin_resolution}
+                "basin": basin, "basin_resolution": basin_resolution,
+                "basin_max_resolution": int(basin_max_resolution)}
     conditions: dict[str, dict] = {}
     # the rest set, once: its s0 is the check's s0, and the basins, the stability verdict and the
     # plot are handed it
@@ -655,7 +700,7 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
         try:
             failed = [k for k in ("positivity", "zero_crossing", "monotonicity") if not conditions[k]["passed"]]
             conditions["basin"], bas, proof = _basin(vehicle, basin, int(basin_samples), region, t_final, seed, model,
-                                                     basin_resolution, failed, rest_set)
+                                                     basin_resolution, failed, rest_set, int(basin_max_resolution))
             basin_fraction = None if bas is None else bas.fractions["attractor"]
         except Exception as exc:  # noqa: BLE001
             conditions["basin"] = _failed(f"the basin could not be sampled: {type(exc).__name__}: {exc}")

@@ -136,8 +136,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     if args.basin_samples < 0:
         raise ValueError(f"`--basin-samples` must be >= 0, got {args.basin_samples}")
     print("bvtheory check: proving (i)-(iii) on F"
-          + (f", proving the basin ({args.basin_resolution}^2 cells)" if args.basin_samples and args.basin != "sample"
-             else "")
+          + (f", proving the basin ({args.basin_resolution}^2 base cells, up to {args.basin_max_resolution}^2 where "
+             "it straddles 90%)" if args.basin_samples and args.basin != "sample" else "")
           + (f", integrating {args.basin_samples} start poses for the basin"
              if args.basin_samples and args.basin != "proof" else "")
           + " and the local stability (its first call for a connection structure takes seconds) ...",
@@ -146,7 +146,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     with progress_line("bvtheory check: working", enabled=None if not args.json else False):
         rep = check(veh, region_half_width=args.region, basin_samples=args.basin_samples, t_final=args.t_final,
                     seed=args.seed, model=args.model, basin=args.basin,
-                    basin_resolution=args.basin_resolution)
+                    basin_resolution=args.basin_resolution, basin_max_resolution=args.basin_max_resolution)
         rep.stability  # noqa: B018  (computed on first access: inside the progress line)
     elapsed = time.perf_counter() - t0
     fig_path = None
@@ -190,13 +190,16 @@ def _check_args(p: argparse.ArgumentParser) -> None:
                    help="end time of the basin roll-outs (default: a trial file's, else until the poses settle, "
                         "in chunks of 30, at most 300)")
     p.add_argument("--plot", metavar="FILE", help="draw the attractor, sample trajectories and the basin map")
-    from .checks import BASIN_MODES, PROOF_RESOLUTION
+    from .checks import BASIN_MODES, PROOF_MAX_RESOLUTION, PROOF_RESOLUTION
 
     p.add_argument("--basin", choices=BASIN_MODES, default="auto",
                    help="how the basin condition is decided: by the proof where it settles it, else by the "
                         "sample (auto, default); by the proof alone (proof); by the sample alone (sample)")
     p.add_argument("--basin-resolution", type=int, default=PROOF_RESOLUTION,
-                   help=f"base grid per side of the basin proof (default {PROOF_RESOLUTION})")
+                   help=f"first base grid per side of the basin proof (default {PROOF_RESOLUTION})")
+    p.add_argument("--basin-max-resolution", type=int, default=PROOF_MAX_RESOLUTION,
+                   help="finest base grid per side tried where the proof straddles 90%% (doubling; default "
+                        f"{PROOF_MAX_RESOLUTION})")
 
 
 # --------------------------------------------------------------------------- prove-basin

@@ -48,8 +48,9 @@ def test_linear_3_5_passes_with_basin():
 
 
 def test_linear_3_5_default_geometry_fails_only_the_basin():
-    rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100)
-    assert not rep.passed
+    # one proof (16 x 16, which straddles here): the sample decides
+    rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100, basin_max_resolution=16)
+    assert not rep.passed and rep.conditions["basin"]["decided_by"] == "sample"
     assert [k for k, c in rep.conditions.items() if not c["passed"]] == ["basin"]
     assert 0.6 < rep.basin_fraction < 0.85 and "left" in rep.reasons[0]
 
@@ -219,6 +220,48 @@ def test_auto_basin_straddling_proof_falls_back_to_the_sample(monkeypatch):
     assert "sampled" in rep.reasons[0] and "straddles" in rep.reasons[0]
 
 
+def test_auto_basin_refines_a_straddling_proof(monkeypatch):
+    """A straddling proof is run again on a grid twice as fine (up to basin_max_resolution); a
+    proof without a target that finds no leaving cell is not refined (it could only prove a fail)."""
+    from types import SimpleNamespace
+
+    import bvtheory.checks as checks
+
+    calls: list = []
+
+    def fake(reach, leave, target=True):
+        def run(vehicle, region, resolution, att=None):
+            calls.append(resolution)
+            side = resolution if isinstance(resolution, int) else resolution[0]
+            return SimpleNamespace(reach=reach.get(side, reach[max(reach)]), leave=leave, wall_time=0.5,
+                                   unresolved=1 - reach.get(side, reach[max(reach)]) - leave, n_cells=64, dt=0.05,
+                                   target=object() if target else None, reason="")
+        return run
+
+    monkeypatch.setattr(checks, "_prove", fake({16: 0.5, 32: 0.8, 64: 0.95}, 0.0))
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20)
+    b = rep.conditions["basin"]
+    assert calls == [16, 32, 64] and b["decided_by"] == "proof" and b["passed"] is True and b["reach"] == 0.95
+    assert [t["resolution"] for t in b["proof"]["tried"]] == [16, 32, 64] and b["proof"]["seconds"] == 1.5
+    assert "64 after 32 after 16" in b["reason"]
+    calls.clear()
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin_max_resolution=32)
+    assert calls == [16, 32] and rep.conditions["basin"]["decided_by"] == "sample"
+    calls.clear()
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin_resolution=(16, 32), basin="proof")
+    assert calls == [(16, 32), (32, 64)] and rep.conditions["basin"]["undecided"]   # (64, 128) is beyond 64
+    calls.clear()
+    monkeypatch.setattr(checks, "_prove", fake({16: 0.0}, 0.0, target=False))
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20)
+    assert calls == [16] and rep.conditions["basin"]["decided_by"] == "sample"
+    calls.clear()
+    monkeypatch.setattr(checks, "_prove", fake({16: 0.0}, 0.05, target=False))   # some cells leave: refined
+    check(vehicle(bv.linear(s0=3.5)), basin_samples=20)
+    assert calls == [16, 32, 64]
+    with pytest.raises(TypeError, match="basin_max_resolution"):
+        check(vehicle(bv.linear(s0=3.5)), basin_max_resolution=64.0)
+
+
 def test_proof_mode_never_samples(monkeypatch):
     import importlib
 
@@ -295,7 +338,7 @@ def test_real_proof_decides_and_brackets_the_sample():
     # sampled fraction lies within the proved [reach, 1 - leave]
     rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100, basin_resolution=32)
     b = rep.conditions["basin"]
-    assert b["decided_by"] == "proof" and b["passed"] is False   # (16 x 16, the default, straddles here)
+    assert b["decided_by"] == "proof" and b["passed"] is False   # (16 x 16 alone straddles here)
     assert b["reach"] - 0.05 <= rep.basin_fraction <= 1 - b["leave"] + 0.05   # 100 samples: +-0.05
     assert b["reach"] + b["leave"] + b["unresolved"] == pytest.approx(1.0)
 
