@@ -198,10 +198,10 @@ def _endpoint_trig(x: Any, fn: str, phase: float) -> Any:
     """sin or cos of a ball from its endpoint values: the hull of fn(lower), fn(upper) and +-1 at
     every extremum (k + phase) pi the ball may contain, intersected with arb's own enclosure.
 
-    arb's midpoint-radius enclosure of sin on [a, b] is sin(m) +- (b - a)/2: it loses the sign of
-    sin next to a zero (a cell that starts at the float -pi, 1.2e-16 above -pi, has
-    sin(alpha) < 0, which the endpoint values prove). Sound: a continuous function on [a, b]
-    takes its extremes at the ends or where its derivative vanishes."""
+    Never wider than arb's own midpoint-radius enclosure, and narrower for balls that are wide
+    compared with their distance to an extremum: fewer sub-boxes in the checker's bisection next
+    to the invariant line alpha = +-pi. Sound: a continuous function on [a, b] takes its extremes
+    at the ends or where its derivative vanishes."""
     arb = _flint().arb
     plain = getattr(x, fn)()
     if x.rad() == 0 or not x.is_finite():

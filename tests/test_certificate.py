@@ -314,3 +314,22 @@ def test_cli_prove_basin_refuses_a_bad_resolution(capsys):
     assert _cli("prove-basin", "--resolution", "1") == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--resolution" in err[0]
+
+
+def test_endpoint_sin_cos_are_sound():
+    """The checker's sin/cos of a ball: the hull of the end values and the extrema inside, within
+    arb's own enclosure (never wider), with the extremum when the ball holds one."""
+    from flint import arb, ctx
+
+    rng = np.random.default_rng(5)
+    with ctx.workprec(C.PRECISION):
+        for _ in range(3000):
+            a, w = rng.uniform(-20, 20), 10 ** rng.uniform(-12, 0.7)
+            x = arb.union(arb(a), arb(a + w))
+            ys, yc = C._sin(x), C._cos(x)
+            assert ys.overlaps(x.sin()) and yc.overlaps(x.cos())
+            for t in [a, a + w, *rng.uniform(a, a + w, 4)]:
+                assert ys.contains(arb(t).sin()) and yc.contains(arb(t).cos()), (a, w, t)
+        x = arb.union(arb(math.pi - 1e-4), arb(math.pi))
+        assert C._cos(x).rad() <= x.cos().rad() and C._cos(x).contains(-1)
+        assert C._sin(arb.union(arb(1.5), arb(1.6))).contains(1)    # the maximum pi/2 inside
