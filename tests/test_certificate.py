@@ -301,14 +301,15 @@ def test_a_prover_certificate_verifies_and_a_tamper_of_it_does_not(tmp_path):
 def test_a_full_check_of_a_prover_certificate_passes(tmp_path):
     """Every cell of an honest certificate verifies (issue 12), the edge cells next to the source
     included: their exact image ends on the invariant line alpha = +-pi, and without the
-    prover's padded claims (IMAGE_PAD = 0) the checker rejects 13 of the 20 edge cells with r < 1.5."""
+    prover's padded claims (IMAGE_PAD = 0) the checker rejects 5 of the 10 edge cells with r < 1.5
+    (about 90 s of CPU for the 1024 cells)."""
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.2, d=0.05)
-    proof = bv.prove_basin(veh, resolution=16)
+    proof = bv.prove_basin(veh, resolution=32, refine=())
     res = C.verify_certificate(proof.save(tmp_path / "c.json"), all_cells=True)
     assert res.passed, str(res)
     assert res.all_cells and res.checked == res.cells and sum(res.checked.values()) == proof.n_cells
     edge = (proof.lo[:, 1] == -math.pi) | (proof.hi[:, 1] > math.pi)
-    assert np.count_nonzero(edge & (proof.lo[:, 0] < 1.5)) >= 20
+    assert np.count_nonzero(edge & (proof.lo[:, 0] < 1.5)) == 10
 
 
 @pytest.mark.slow
