@@ -15,15 +15,16 @@ The argument (docs/proofs.md has the long form):
    Jordan basis T of Df(z*), N = {z : |T^-1 (z - z*)|_inf <= rho}. With B the bounding box of N,
    q = sup_B ||T^-1 Df T||_inf < 1 and |T^-1 (f(z*) - z*)|_inf <= (1 - q) rho, both in interval
    arithmetic, f maps N into itself and is a contraction there (mean-value theorem on the convex
-   N, then Banach). rho is the largest that passes (bisection).
+   N, then Banach). rho is the largest radius of a geometric grid (two passes) that passes.
 2. **Cell images.** For each cell X, k Euler steps (k chosen per cell, 1 <= k <= k_max) are
    enclosed step by step: E_j = F(E_{j-1}) (the plain interval image) intersected with the
-   mean-value form f^j(c) + [Df(E_{j-1})] ... [Df(E_0)] (X - c), c the centre of X. The chain
-   of interval Jacobians is sound because every iterate of X lies in the E_j. Where an atan2 met
-   its branch cut (a step may pass over the source) the map jumps by 2 pi in alpha, so the
-   mean-value form is dropped from there on and only the plain image is used. After every inner
-   step: "stays in D" (r_hi <= r_max), "entered N", "entirely outside D" are checked. k stops at
-   the first of these, or before the image grows beyond ``max_growth`` cell widths.
+   mean-value form carried in a moving frame (Lohner: f^j(X) lies in {c_j + A_j u : u in R_j},
+   A_j the midpoint of the interval Jacobian product), sound because every iterate of X lies in
+   the E_j. Where an atan2 met its branch cut (a step may pass over the source) the map jumps by
+   2 pi in alpha, so the mean-value form is dropped from there on and only the plain image is
+   used. After every inner step: "stays in D" (r_hi <= r_max), "entered N", "entirely outside
+   D" are checked. k stops at the first of these, or before the image grows beyond
+   ``max_growth`` cell widths.
 3. **Graph.** Successors of a cell: every cell meeting its image (alpha modulo 2 pi), and an
    explicit *outside* node if the image may have r > r_max (images are never clipped).
 4. **Labels,** propagated backwards with the all-successors rule in O(V + E): a cell is reach
@@ -80,6 +81,11 @@ TARGET_ASPECTS = (0.5, 1.0, 2.0, 4.0)
 #: only touches the image within this fraction of a cell width is counted as meeting it (more
 #: successors: conservative for both reach and leave).
 LOOKUP_EPS = 1e-7
+#: Every claimed k-step image is widened outwards by this fraction of its cell's width (per
+#: coordinate) before it is labelled and saved: a weaker claim, as sound, that leaves an
+#: independent checker's looser enclosures room where the exact image touches the claim
+#: (the invariant line alpha = +-pi; docs/proofs.md, "Padded images").
+IMAGE_PAD = 1e-5
 #: End time of the trajectories :meth:`BasinProof.plot` draws (600 paper steps).
 PLOT_T_FINAL = 30.0
 #: Cells processed per batch in the interval evaluation (bounds memory; cache-friendly).
@@ -344,7 +350,8 @@ class _Images:
 
 def _push(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_max: float,
           target: Any, max_growth: float, region: Any = None) -> _Images:
-    """k-step enclosures of the cells (n, dim), in batches (``region``: see :func:`_push_batch`)."""
+    """k-step enclosures of the cells (n, dim), in batches (``region``: see :func:`_push_batch`),
+    widened by :data:`IMAGE_PAD`."""
     n, dim = lo.shape
     out = _Images(np.ones(n, np.int32), np.full((n, dim), -np.inf), np.full((n, dim), np.inf),
                   np.zeros(n, bool), np.zeros(n, bool))
@@ -365,6 +372,9 @@ def _push(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_m
     else:
         for sl in slices:
             run(sl)
+    pad = IMAGE_PAD * (hi - lo)
+    with np.errstate(invalid="ignore"):
+        out.lo, out.hi = iv.down(out.lo - pad), iv.up(out.hi + pad)
     return out
 
 
@@ -916,7 +926,7 @@ def _validate_resolution(resolution: Any) -> tuple[int, int]:
 def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, heading_spread: float = HEADING_SPREAD,
                 resolution: Any = DEFAULT_RESOLUTION, t_max: float = DEFAULT_T_MAX, model: str = "two-sensor",
                 dt: float = PAPER_DT, r_max: float | None = None, max_growth: float = DEFAULT_MAX_GROWTH,
-                refine: Any = DEFAULT_REFINE) -> BasinProof:
+                refine: Any = DEFAULT_REFINE, attractor: Any = None) -> BasinProof:
     """Prove which start poses reach the rest circle and which leave (see the module doc).
 
     Parameters
@@ -941,6 +951,10 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
         k stops growing before a cell's image exceeds this many of its widths.
     refine : sequence of int
         Subdivisions of base cells with unresolved leaves, applied in turn.
+    attractor : Attractor, optional
+        ``bvtheory.attractor(vehicle, "two-sensor")`` if the caller has it already
+        (:func:`bvtheory.check` does); it is then not computed again. It only seeds the search
+        for the target (Newton on the map refines its radius; the target is proved anyway).
 
     Returns
     -------
@@ -966,7 +980,7 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     fmap = reduced_map(vehicle)
     imap = _IntervalMap(fmap, map_params(vehicle, dt))
     with np.errstate(all="ignore"):
-        target, reason = _find_target(vehicle, imap, r_max)
+        target, reason = _find_target(vehicle, imap, r_max, attractor)
     grid = _Grid(res[0], res[1], r_max, np.ones(res[0] * res[1], np.int64))
     lo, hi, base = grid.leaves()
     stats: dict[str, Any] = {"levels": []}
@@ -1009,10 +1023,21 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
                       tuple(hyps), reason, time.perf_counter() - t0, stats)
 
 
-def _find_target(vehicle: Vehicle, imap: _IntervalMap, r_max: float) -> tuple[Target | None, str]:
-    from ._attractor import attractor
+def two_sensor_attractor(vehicle: Vehicle, att: Any = None) -> Any:
+    """``att`` if it is a two-sensor Attractor (the caller's, computed once), else the vehicle's."""
+    from ._attractor import Attractor, attractor
 
-    att = attractor(vehicle, "two-sensor")
+    if att is None:
+        return attractor(vehicle, "two-sensor")
+    if not (isinstance(att, Attractor) and att.model == "two-sensor"):
+        raise ValueError(f"`attractor` must be the 'two-sensor' Attractor of this vehicle "
+                         f"(bvtheory.attractor(vehicle, 'two-sensor')), got {att!r}")
+    return att
+
+
+def _find_target(vehicle: Vehicle, imap: _IntervalMap, r_max: float,
+                 att: Any = None) -> tuple[Target | None, str]:
+    att = two_sensor_attractor(vehicle, att)
     if att.kind != "curve" or att.radius is None:
         return None, f"no rest circle to reach ({att.reason}); only 'leave' can be proved"
     target, why = prove_target(imap, float(att.radius), r_max)

@@ -46,14 +46,12 @@ from ._certificate import (
     MAX_SUBBOXES,
     PRECISION,
     CertificateCheck,
-    _abs,
     _down,
     _flint,
-    _ipow,
     _Printer,
-    _sqrt,
     _Table,
     _upwards,
+    compile_arb,
 )
 
 #: Bisection depth of a cell whose enclosure does not fit its claim (at most MAX_SUBBOXES in all).
@@ -97,19 +95,7 @@ class _IntervalPrinter(_Printer):
 def _compile(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol], functions: dict | None = None,
              fun: Any = None) -> Any:
     """:func:`bvtheory._certificate.compile_arb` with the interval products of :class:`_IntervalPrinter`."""
-    names = {s: f"a{i}" for i, s in enumerate(args)}
-    pr = _IntervalPrinter(names, fun)
-    subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols("t"))
-    lines = [f"def _f({', '.join(names[s] for s in args)}):"]
-    for sym, sub in subs:
-        pr.names[sym] = str(sym)
-        lines.append(f"    {sym} = {pr(sub)}")
-    lines.append("    return [" + ", ".join(f"_ball({pr(e)})" for e in reduced) + "]")
-    arb = _flint().arb
-    env: dict[str, Any] = {"_ipow": _ipow, "_sqrt": _sqrt, "_abs": _abs, "_atan2": arb.atan2, "_imul": _imul,
-                           "_ball": lambda x: x if isinstance(x, arb) else arb(x), **pr.consts, **(functions or {})}
-    exec(compile("\n".join(lines), "<bvtheory-arb-pose>", "exec"), env)  # noqa: S102 - code generated from sympy
-    return env["_f"]
+    return compile_arb(exprs, args, {"_imul": _imul, **(functions or {})}, fun, printer=_IntervalPrinter)
 
 
 class ArbPoseMap:

@@ -361,12 +361,13 @@ def pose_measure(lo: np.ndarray, hi: np.ndarray, half_width: float, spread: floa
 
 
 def _find_pose_target(vehicle: Vehicle, imap: _IntervalMap, dt: float, region: PoseRegion,
-                      r_max: float) -> tuple[Any, str]:
+                      r_max: float, att: Any = None) -> tuple[Any, str]:
     """The target: for a radial stimulus the 2-D trapping box read on the pose; otherwise the
-    proved rest-curve target (:func:`bvtheory._pose_target.prove_pose_target`)."""
-    from ._attractor import attractor
+    proved rest-curve target (:func:`bvtheory._pose_target.prove_pose_target`). ``att``: the
+    two-sensor rest set if the caller has it (validated as the (r, alpha) prover does)."""
+    from ._basin_proof import two_sensor_attractor
 
-    att = attractor(vehicle, "two-sensor")
+    att = two_sensor_attractor(vehicle, att)
     if att.kind != "curve":
         return None, f"no rest curve to reach ({att.reason}); only 'leave' can be proved"
     if vehicle.stimulus.is_radial and att.radius is not None:
@@ -479,14 +480,15 @@ def _fractions_lower(lower: np.ndarray, label: np.ndarray) -> dict[str, float]:
 
 
 def prove_pose_basin(vehicle: Vehicle, *, half_width: float, heading_spread: float, resolution: Any, k_max: int,
-                     dt: float, r_max: float, max_growth: float, refine: tuple) -> BasinProof:
+                     dt: float, r_max: float, max_growth: float, refine: tuple,
+                     attractor: Any = None) -> BasinProof:
     """The pose form of :func:`bvtheory.prove_basin` (arguments validated there; see the module doc)."""
     t0 = time.perf_counter()
     xs, ys = vehicle.stimulus.source
     region = PoseRegion((xs - r_max, ys - r_max), (xs + r_max, ys + r_max))
     fmap = pose_map(vehicle)
     imap = _IntervalMap(fmap, map_params(vehicle, dt))
-    target, reason = _find_pose_target(vehicle, imap, dt, region, r_max)
+    target, reason = _find_pose_target(vehicle, imap, dt, region, r_max, attractor)
     t_target = time.perf_counter() - t0
     res = tuple(int(v) for v in resolution)
     grid = PoseGrid(res, region.lo, region.hi, np.ones(int(np.prod(res)), np.int64))  # type: ignore[arg-type]
@@ -565,7 +567,7 @@ def _pose_hypotheses(vehicle: Vehicle, dt: float, region: PoseRegion, target: An
 def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, heading_spread: float = HEADING_SPREAD,
                 resolution: Any = None, t_max: float = DEFAULT_T_MAX, model: str = "two-sensor",
                 dt: float = PAPER_DT, r_max: float | None = None, max_growth: float = DEFAULT_MAX_GROWTH,
-                refine: Any = None, coordinates: str = "auto", **kwargs: Any) -> BasinProof:
+                refine: Any = None, coordinates: str = "auto", attractor: Any = None, **kwargs: Any) -> BasinProof:
     """Prove which start poses reach the rest set and which leave: ``bv.prove_basin``.
 
     A radial stimulus is proved on the exact (r, alpha) map
@@ -600,6 +602,9 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
         "r-alpha" needs a radial stimulus (ValueError otherwise); "pose" works for every stimulus
         (on a radial one it is a cross-check of the 2-D proof); "auto": r-alpha for a radial
         stimulus, pose otherwise.
+    attractor : Attractor, optional
+        ``bvtheory.attractor(vehicle, "two-sensor")`` if the caller has it already (not computed
+        again).
     **kwargs
         Passed to the (r, alpha) prover.
 
@@ -637,7 +642,7 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     if coordinates == "r-alpha":
         extra = {k: v for k, v in (("resolution", resolution), ("refine", refine)) if v is not None}
         return prove_reduced(vehicle, half_width=half_width, heading_spread=heading_spread, t_max=t_max, model=model,
-                             dt=dt, r_max=r_max, max_growth=max_growth, **extra, **kwargs)
+                             dt=dt, r_max=r_max, max_growth=max_growth, attractor=attractor, **extra, **kwargs)
     if kwargs:
         raise TypeError(f"the pose form takes no arguments {sorted(kwargs)}")
     half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine = _validate(
@@ -645,4 +650,5 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
         dt, model, r_max, max_growth, DEFAULT_POSE_REFINE if refine is None else refine, LEFT_FACTOR, 3)
     vehicle.stimulus.check_region(r_max)
     return prove_pose_basin(vehicle, half_width=half_width, heading_spread=heading_spread, resolution=res,
-                            k_max=k_max, dt=dt, r_max=r_max, max_growth=max_growth, refine=refine)
+                            k_max=k_max, dt=dt, r_max=r_max, max_growth=max_growth, refine=refine,
+                            attractor=attractor)

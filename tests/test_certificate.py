@@ -298,6 +298,21 @@ def test_a_prover_certificate_verifies_and_a_tamper_of_it_does_not(tmp_path):
 
 
 @pytest.mark.slow
+def test_a_full_check_of_a_prover_certificate_passes(tmp_path):
+    """Every cell of an honest certificate verifies (issue 12), the edge cells next to the source
+    included: their exact image ends on the invariant line alpha = +-pi, and without the
+    prover's padded claims (IMAGE_PAD = 0) the checker rejects 5 of the 10 edge cells with r < 1.5
+    (about 90 s of CPU for the 1024 cells)."""
+    veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.2, d=0.05)
+    proof = bv.prove_basin(veh, resolution=32, refine=())
+    res = C.verify_certificate(proof.save(tmp_path / "c.json"), all_cells=True)
+    assert res.passed, str(res)
+    assert res.all_cells and res.checked == res.cells and sum(res.checked.values()) == proof.n_cells
+    edge = (proof.lo[:, 1] == -math.pi) | (proof.hi[:, 1] > math.pi)
+    assert np.count_nonzero(edge & (proof.lo[:, 0] < 1.5)) == 10
+
+
+@pytest.mark.slow
 def test_cli_prove_basin_then_verify(tmp_path, capsys):
     cert, fig = tmp_path / "c.json", tmp_path / "proof.png"
     assert _cli("prove-basin", "--connection", "3 - s", "--resolution", "24", "--certificate", str(cert),
@@ -314,3 +329,22 @@ def test_cli_prove_basin_refuses_a_bad_resolution(capsys):
     assert _cli("prove-basin", "--resolution", "1") == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--resolution" in err[0]
+
+
+def test_endpoint_sin_cos_are_sound():
+    """The checker's sin/cos of a ball: the hull of the end values and the extrema inside, within
+    arb's own enclosure (never wider), with the extremum when the ball holds one."""
+    from flint import arb, ctx
+
+    rng = np.random.default_rng(5)
+    with ctx.workprec(C.PRECISION):
+        for _ in range(3000):
+            a, w = rng.uniform(-20, 20), 10 ** rng.uniform(-12, 0.7)
+            x = arb.union(arb(a), arb(a + w))
+            ys, yc = C._sin(x), C._cos(x)
+            assert ys.overlaps(x.sin()) and yc.overlaps(x.cos())
+            for t in [a, a + w, *rng.uniform(a, a + w, 4)]:
+                assert ys.contains(arb(t).sin()) and yc.contains(arb(t).cos()), (a, w, t)
+        x = arb.union(arb(math.pi - 1e-4), arb(math.pi))
+        assert C._cos(x).rad() <= x.cos().rad() and C._cos(x).contains(-1)
+        assert C._sin(arb.union(arb(1.5), arb(1.6))).contains(1)    # the maximum pi/2 inside

@@ -48,8 +48,9 @@ def test_linear_3_5_passes_with_basin():
 
 
 def test_linear_3_5_default_geometry_fails_only_the_basin():
-    rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100)
-    assert not rep.passed
+    # one proof (16 x 16, which straddles here): the sample decides
+    rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100, basin_max_resolution=16)
+    assert not rep.passed and rep.conditions["basin"]["decided_by"] == "sample"
     assert [k for k, c in rep.conditions.items() if not c["passed"]] == ["basin"]
     assert 0.6 < rep.basin_fraction < 0.85 and "left" in rep.reasons[0]
 
@@ -177,7 +178,7 @@ def _stub_proof(monkeypatch, reach, leave, calls=None, error=None):
 
     import bvtheory.checks as checks
 
-    def fake(vehicle, region, resolution):
+    def fake(vehicle, region, resolution, att=None):
         if calls is not None:
             calls.append(resolution)
         if error is not None:
@@ -217,6 +218,48 @@ def test_auto_basin_straddling_proof_falls_back_to_the_sample(monkeypatch):
     assert rep.passed and b["decided_by"] == "sample" and b["reach"] == 0.5
     assert "straddles" in b["reason"] and "decided by sampling" in b["reason"]
     assert "sampled" in rep.reasons[0] and "straddles" in rep.reasons[0]
+
+
+def test_auto_basin_refines_a_straddling_proof(monkeypatch):
+    """A straddling proof is run again on a grid twice as fine (up to basin_max_resolution); a
+    proof without a target that finds no leaving cell is not refined (it could only prove a fail)."""
+    from types import SimpleNamespace
+
+    import bvtheory.checks as checks
+
+    calls: list = []
+
+    def fake(reach, leave, target=True):
+        def run(vehicle, region, resolution, att=None):
+            calls.append(resolution)
+            side = resolution if isinstance(resolution, int) else resolution[0]
+            return SimpleNamespace(reach=reach.get(side, reach[max(reach)]), leave=leave, wall_time=0.5,
+                                   unresolved=1 - reach.get(side, reach[max(reach)]) - leave, n_cells=64, dt=0.05,
+                                   target=object() if target else None, reason="")
+        return run
+
+    monkeypatch.setattr(checks, "_prove", fake({16: 0.5, 32: 0.8, 64: 0.95}, 0.0))
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20)
+    b = rep.conditions["basin"]
+    assert calls == [16, 32, 64] and b["decided_by"] == "proof" and b["passed"] is True and b["reach"] == 0.95
+    assert [t["resolution"] for t in b["proof"]["tried"]] == [16, 32, 64] and b["proof"]["seconds"] == 1.5
+    assert "64 after 32 after 16" in b["reason"]
+    calls.clear()
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin_max_resolution=32)
+    assert calls == [16, 32] and rep.conditions["basin"]["decided_by"] == "sample"
+    calls.clear()
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin_resolution=(16, 32), basin="proof")
+    assert calls == [(16, 32), (32, 64)] and rep.conditions["basin"]["undecided"]   # (64, 128) is beyond 64
+    calls.clear()
+    monkeypatch.setattr(checks, "_prove", fake({16: 0.0}, 0.0, target=False))
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20)
+    assert calls == [16] and rep.conditions["basin"]["decided_by"] == "sample"
+    calls.clear()
+    monkeypatch.setattr(checks, "_prove", fake({16: 0.0}, 0.05, target=False))   # some cells leave: refined
+    check(vehicle(bv.linear(s0=3.5)), basin_samples=20)
+    assert calls == [16, 32, 64]
+    with pytest.raises(TypeError, match="basin_max_resolution"):
+        check(vehicle(bv.linear(s0=3.5)), basin_max_resolution=64.0)
 
 
 def test_proof_mode_never_samples(monkeypatch):
@@ -295,15 +338,20 @@ def test_real_proof_decides_and_brackets_the_sample():
     # sampled fraction lies within the proved [reach, 1 - leave]
     rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100, basin_resolution=32)
     b = rep.conditions["basin"]
-    assert b["decided_by"] == "proof" and b["passed"] is False   # (16 x 16, the default, straddles here)
+    assert b["decided_by"] == "proof" and b["passed"] is False   # (16 x 16 alone straddles here)
     assert b["reach"] - 0.05 <= rep.basin_fraction <= 1 - b["leave"] + 0.05   # 100 samples: +-0.05
     assert b["reach"] + b["leave"] + b["unresolved"] == pytest.approx(1.0)
 
 
-def test_check_computes_each_fact_once(monkeypatch):
+@pytest.mark.parametrize("basin", ["sample", "auto"])
+def test_check_computes_each_fact_once(monkeypatch, basin):
     """Issue 13: one attractor (one rest set, one s0 search) and one region check per check call,
-    handed on to the basins, the stability verdict and the plot."""
+    handed on to the basins, the stability verdict, the plot and (basin="auto") the proof."""
     import importlib
+
+    import bvtheory.checks as checks
+
+    monkeypatch.setattr(checks, "_PROOFS", {})   # the proof runs here, not from the cache
 
     calls = {"attractor": 0, "rest_set": 0, "zero_crossing": 0, "region": 0}
     att_mod = importlib.import_module("bvtheory._attractor")
@@ -324,10 +372,12 @@ def test_check_computes_each_fact_once(monkeypatch):
     for mod in (att_mod, stab_mod, cross_mod):
         monkeypatch.setattr(mod, "zero_crossing", zc)
     monkeypatch.setattr(bv.Stimulus, "_check_region", counted("region", bv.Stimulus._check_region))
-    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin="sample")
+    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin=basin, basin_resolution=8)
     assert rep.passed and rep.stability["verdict"] == "converges"
+    assert (rep.basin_proof is not None) == (basin == "auto")
     json.dumps(rep.to_dict(), allow_nan=False)
-    assert calls == {"attractor": 1, "rest_set": 1, "zero_crossing": 1, "region": 1}, calls
+    # the proof checks its own, larger domain once more: the disc r <= r_max = 2h, not the square
+    assert calls == {"attractor": 1, "rest_set": 1, "zero_crossing": 1, "region": 1 + (basin == "auto")}, calls
     assert rep.s0 == rep.rest_set.s0 == rep.attractor["s0"]
 
 
