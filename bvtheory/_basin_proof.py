@@ -964,7 +964,7 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     --------
     >>> import bvtheory as bv
     >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
-    >>> pr = bv.prove_basin(veh, resolution=32, refine=())
+    >>> pr = prove_basin(veh, resolution=32, refine=())
     >>> round(pr.reach + pr.leave + pr.unresolved, 12)
     1.0
     """

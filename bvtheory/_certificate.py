@@ -1014,24 +1014,7 @@ class _Checker:
 
     # ---------------------------------------------------------------- the graph
     def _columns(self, a_lo: float, a_hi: float) -> list[tuple[int, int]]:
-        ua = self.ua
-        nj = len(ua) - 1
-        if a_hi - a_lo >= 2 * math.pi - 1e-9:
-            return [(0, nj - 1)]
-        m = math.floor((a_lo + math.pi) / (2 * math.pi))
-        lo, hi = a_lo - 2 * math.pi * m - 1e-12, a_hi - 2 * math.pi * m + 1e-12
-        pieces = [(lo, min(hi, math.pi))]
-        if hi > math.pi:
-            pieces.append((-math.pi, hi - 2 * math.pi))
-        if lo < -math.pi:
-            pieces.append((lo + 2 * math.pi, math.pi))
-        out = []
-        for pl, ph in pieces:
-            j0 = max(int(np.searchsorted(ua, pl, "left")) - 1, 0)
-            j1 = min(int(np.searchsorted(ua, ph, "right")) - 1, nj - 1)
-            if j1 >= j0:
-                out.append((j0, j1))
-        return out
+        return periodic_index_ranges(self.ua, a_lo, a_hi)
 
     def _rows(self, r_lo: float, r_hi: float) -> tuple[int, int] | None:
         ur = self.ur
@@ -1160,6 +1143,29 @@ class _Checker:
                                     f"measure {float(v.mid()):.12g} of the {k} cells")
         f.ok("fractions")
         return out
+
+
+def periodic_index_ranges(edges: np.ndarray, lo: float, hi: float) -> list[tuple[int, int]]:
+    """Index ranges (j0, j1) of the cells with ``edges`` over [-pi, pi] that meet the angle
+    interval [lo, hi] (not wrapped) modulo 2 pi, with a slack of 1e-12; the whole circle if
+    [lo, hi] spans it."""
+    n = len(edges) - 1
+    if hi - lo >= 2 * math.pi - 1e-9:
+        return [(0, n - 1)]
+    m = math.floor((lo + math.pi) / (2 * math.pi))
+    lo, hi = lo - 2 * math.pi * m - 1e-12, hi - 2 * math.pi * m + 1e-12
+    pieces = [(lo, min(hi, math.pi))]
+    if hi > math.pi:
+        pieces.append((-math.pi, hi - 2 * math.pi))
+    if lo < -math.pi:
+        pieces.append((lo + 2 * math.pi, math.pi))
+    out = []
+    for pl, ph in pieces:
+        j0 = max(int(np.searchsorted(edges, pl, "left")) - 1, 0)
+        j1 = min(int(np.searchsorted(edges, ph, "right")) - 1, n - 1)
+        if j1 >= j0:
+            out.append((j0, j1))
+    return out
 
 
 def _up(x: float) -> float:

@@ -52,6 +52,7 @@ from ._certificate import (
     _Table,
     _upwards,
     compile_arb,
+    periodic_index_ranges,
 )
 
 #: Bisection depth of a cell whose enclosure does not fit its claim (at most MAX_SUBBOXES in all).
@@ -464,24 +465,7 @@ class PoseChecker:
         return (i0, i1)
 
     def _theta_ranges(self, lo: float, hi: float) -> list[tuple[int, int]]:
-        u = self.u[2]
-        n = len(u) - 1
-        if hi - lo >= 2 * math.pi - 1e-9:
-            return [(0, n - 1)]
-        m = math.floor((lo + math.pi) / (2 * math.pi))
-        lo, hi = lo - 2 * math.pi * m - 1e-12, hi - 2 * math.pi * m + 1e-12
-        pieces = [(lo, min(hi, math.pi))]
-        if hi > math.pi:
-            pieces.append((-math.pi, hi - 2 * math.pi))
-        if lo < -math.pi:
-            pieces.append((lo + 2 * math.pi, math.pi))
-        out = []
-        for pl, ph in pieces:
-            j0 = max(int(np.searchsorted(u, pl, "left")) - 1, 0)
-            j1 = min(int(np.searchsorted(u, ph, "right")) - 1, n - 1)
-            if j1 >= j0:
-                out.append((j0, j1))
-        return out
+        return periodic_index_ranges(self.u[2], lo, hi)
 
     def _worst(self, key: np.ndarray, c: int) -> tuple[int, int] | None:
         """The largest key over the elementary boxes that cell c's image meets inside the square, and

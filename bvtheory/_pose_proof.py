@@ -74,8 +74,7 @@ DEFAULT_POSE_RESOLUTION = (16, 16, 16)
 #: image meets a reach or leave cell, the target or the outside, or which meet the target's region),
 #: as long as the cells stay within MAX_POSE_CELLS.
 DEFAULT_POSE_REFINE = (2, 4, 8)
-#: Slack of the pose grid's cell lookup, in base-cell widths (more successors: conservative; it covers
-#: the padding of the saved image claims, CLAIM_PAD).
+#: Slack of the pose grid's cell lookup, in base-cell widths (more successors: conservative).
 POSE_LOOKUP_EPS = 1e-5
 #: Sub-rectangles per side of a cell's (x, y) face over which the start-set measure is bounded.
 MEASURE_SPLIT = 8
@@ -450,29 +449,6 @@ def _label_pose(grid: PoseGrid, lo: np.ndarray, hi: np.ndarray, imgs: _Images, t
     return label, rank, info, frontier
 
 
-#: The image claims are padded outwards by this fraction of their cell's width: an independent
-#: checker whose enclosures are a little looser (arb keeps its radii to 30 bits; its forms differ)
-#: cannot confirm a claim that is exact to the last ulp (measured: 1 ulp, and 2e-7 cell widths on a
-#: bisected cell). The labels stay valid: the pose grid's lookup counts every cell within
-#: POSE_LOOKUP_EPS base widths of an image as met, and a cell is at most a base cell wide.
-CLAIM_PAD = 1e-6
-
-
-def _padded_claims(lo: np.ndarray, hi: np.ndarray, imgs: _Images, target: Any,
-                   region: PoseRegion) -> tuple[np.ndarray, np.ndarray]:
-    """The images padded by CLAIM_PAD cell widths, except where the padding would change whether an
-    image lies in the square, entirely outside it or in the target (those keep the exact image)."""
-    pad = CLAIM_PAD * (hi - lo)
-    with np.errstate(all="ignore"):
-        plo, phi = iv.down(imgs.lo - pad), iv.up(imgs.hi + pad)
-        same = ((region.meets_outside(plo, phi) == region.meets_outside(imgs.lo, imgs.hi))
-                & (region.all_outside(plo, phi) == region.all_outside(imgs.lo, imgs.hi)))
-        if target is not None:
-            same &= target.contains(plo, phi) == target.contains(imgs.lo, imgs.hi)
-        same &= np.all(np.isfinite(plo) & np.isfinite(phi), axis=1)
-    return np.where(same[:, None], plo, imgs.lo), np.where(same[:, None], phi, imgs.hi)
-
-
 def _fractions_lower(lower: np.ndarray, label: np.ndarray) -> dict[str, float]:
     reach = math.fsum(lower[label == REACH])
     leave = math.fsum(lower[label == 2])
@@ -530,8 +506,7 @@ def prove_pose_basin(vehicle: Vehicle, *, half_width: float, heading_spread: flo
     stats["measure_upper"] = {"reach": math.fsum(meas_hi[label == REACH]),
                               "leave": math.fsum(meas_hi[label == 2])}
     hyps = _pose_hypotheses(vehicle, dt, region, target)
-    ilo, ihi = _padded_claims(lo, hi, imgs, target, region)
-    return BasinProof(vehicle, fr["reach"], fr["leave"], fr["unresolved"], lo, hi, label, imgs.k, ilo, ihi,
+    return BasinProof(vehicle, fr["reach"], fr["leave"], fr["unresolved"], lo, hi, label, imgs.k, imgs.lo, imgs.hi,
                       imgs.stays, rank, meas_lo, target, grid, r_max, half_width, heading_spread, dt, res, k_max,
                       "two-sensor", "pose", tuple(hyps), reason, time.perf_counter() - t0, stats, meas_hi)
 
