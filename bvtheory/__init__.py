@@ -49,8 +49,8 @@ _LAZY = {
     "basins": "_basins", "Basins": "_basins",
     "check": "checks", "CheckReport": "checks",
     "SensorNoise": "noise",
-    "prove_basin": "_pose_proof", "BasinProof": "_basin_proof",
-    "verify_certificate": "_pose_checker", "CertificateCheck": "_certificate",
+    "prove_basin": "proofs", "BasinProof": "proofs",
+    "verify_certificate": "certificates", "CertificateCheck": "certificates",
     "repair": "_repair", "Repair": "_repair",
 }
 

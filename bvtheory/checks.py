@@ -422,7 +422,7 @@ def _prove(vehicle: Vehicle, region: float, resolution: Any, att: Any = None) ->
     """:func:`bvtheory.prove_basin` with check's settings (one seam: tests replace it)."""
     import json
 
-    from ._pose_proof import prove_basin
+    from .proofs import prove_basin
 
     key = (json.dumps(vehicle.to_dict(), sort_keys=True), region, repr(resolution))
     if key not in _PROOFS:

@@ -6,7 +6,7 @@ listed in :data:`COMMANDS` for the entry module :mod:`bvtheory.cli`.
 ``--plot FILE`` draws the attractor with sample trajectories (and, for check, the basin map).
 ``bvtheory prove-basin`` runs :func:`bvtheory.prove_basin` and writes its certificate;
 ``bvtheory verify-certificate`` re-checks one with the independent checker
-(:func:`bvtheory._certificate.verify_certificate`): exit status 0 valid, 1 invalid, 2 unreadable.
+(:func:`bvtheory.verify_certificate`): exit status 0 valid, 1 invalid, 2 unreadable.
 """
 
 from __future__ import annotations
@@ -209,7 +209,7 @@ def _check_args(p: argparse.ArgumentParser) -> None:
          "and write the certificate", "bvtheory prove-basin --connection F.json --resolution 96 "
          "--certificate c.json --plot proof.png --json")
 def cmd_prove_basin(args: argparse.Namespace) -> int:
-    from ._pose_proof import prove_basin
+    from .proofs import DEFAULT_POSE_RESOLUTION, DEFAULT_RESOLUTION, prove_basin
 
     if args.resolution is not None and args.resolution < 2:
         raise ValueError(f"`--resolution` must be >= 2, got {args.resolution}")
@@ -218,13 +218,9 @@ def cmd_prove_basin(args: argparse.Namespace) -> int:
     if coords == "auto":
         coords = "r-alpha" if veh.stimulus.is_radial else "pose"
     if coords == "pose":
-        from ._pose_proof import DEFAULT_POSE_RESOLUTION
-
         n = args.resolution or DEFAULT_POSE_RESOLUTION[0]
         grid = f"{n}^3 grid in (x, y, theta)"
     else:
-        from ._basin_proof import DEFAULT_RESOLUTION
-
         n = args.resolution or DEFAULT_RESOLUTION[0]
         grid = f"{n} x {n} grid in (r, alpha)"
     print(f"bvtheory prove-basin: enclosing the images of a {grid} and labelling it (seconds to minutes) ...",
@@ -257,8 +253,7 @@ def cmd_prove_basin(args: argparse.Namespace) -> int:
 
 @cmd_prove_basin.options
 def _prove_basin_args(p: argparse.ArgumentParser) -> None:
-    from ._basin_proof import DEFAULT_RESOLUTION, DEFAULT_T_MAX
-    from ._pose_proof import DEFAULT_POSE_RESOLUTION
+    from .proofs import DEFAULT_POSE_RESOLUTION, DEFAULT_RESOLUTION, DEFAULT_T_MAX
     from .sampling import DEFAULT_HALF_WIDTH
 
     res = int(DEFAULT_RESOLUTION[0])
@@ -283,8 +278,7 @@ def _prove_basin_args(p: argparse.ArgumentParser) -> None:
          "(python-flint arb); exit status 0 valid, 1 invalid, 2 unreadable",
          "bvtheory verify-certificate c.json --all --json")
 def cmd_verify_certificate(args: argparse.Namespace) -> int:
-    from ._certificate import read_certificate
-    from ._pose_checker import verify_certificate
+    from .certificates import read_certificate, verify_certificate
 
     if args.sample < 0:
         raise ValueError(f"`--sample` must be >= 0, got {args.sample}")
@@ -310,7 +304,7 @@ def cmd_verify_certificate(args: argparse.Namespace) -> int:
 
 @cmd_verify_certificate.options
 def _verify_args(p: argparse.ArgumentParser) -> None:
-    from ._certificate import DEFAULT_SAMPLE
+    from .certificates import DEFAULT_SAMPLE
 
     p.add_argument("file", metavar="FILE", help="the certificate (JSON; its NPZ beside it)")
     p.add_argument("--all", action="store_true", help="re-evaluate every cell's enclosure (default: a sample)")

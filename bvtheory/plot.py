@@ -283,7 +283,7 @@ def basin_proof(proof: Any, axes: Any = None, *, paths: Any = None, seed: int = 
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Rectangle
 
-    from ._reduced import to_reduced
+    from .proofs._reduced_map import to_reduced
     from .sampling import sample_start_poses
 
     if axes is None:

@@ -337,7 +337,7 @@ def _reduced_field(vehicle: Vehicle, model: str) -> Any:
     [r', alpha', dr'/dr, dr'/da, dalpha'/dr, dalpha'/da]."""
     import sympy as sp
 
-    from ._certificate import compile_arb
+    from .certificates import compile_arb
     from .model import STATE
 
     m = model_of(vehicle, model)
@@ -385,7 +385,7 @@ def prove_local_stability(vehicle: Vehicle, model: str = "continuous", *,
     """
     from flint import arb, ctx
 
-    from ._certificate import PRECISION
+    from .certificates import PRECISION
 
     _check_vehicle_model(vehicle, model)
     S = vehicle.stimulus

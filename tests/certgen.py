@@ -16,7 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from bvtheory import _certificate as C
+from bvtheory.certificates import FORMAT, PRECISION, VERSION
+from bvtheory.certificates._arb import load_flint
+from bvtheory.certificates._format import Certificate
+from bvtheory.certificates._radial_checker import RadialChecker
+from bvtheory.certificates._radial_map import ArbRadialMap, Box
+from bvtheory.certificates._report import Failures
 
 #: Geometry of the test certificate: a small domain and start set so that a coarse grid resolves.
 R_MAX = 1.5
@@ -25,7 +30,7 @@ SPREAD = math.pi / 2
 DT = 0.05
 
 
-def _enclose(m: C.ArbMap, lo, hi, k: int, split: int = 2):
+def _enclose(m: ArbRadialMap, lo, hi, k: int, split: int = 2):
     rs, as_ = np.linspace(lo[0], hi[0], split + 1), np.linspace(lo[1], hi[1], split + 1)
     ilo, ihi, stays = [math.inf, math.inf], [-math.inf, -math.inf], True
     for i in range(split):
@@ -58,8 +63,8 @@ def build(vehicle, nr: int = 12, na: int = 24, k: int = 10) -> tuple[dict, dict]
     """(meta, arrays) of a valid certificate of ``vehicle`` (radial stimulus, source at the origin)."""
     from flint import ctx
 
-    with ctx.workprec(C.PRECISION):
-        m = C.ArbMap(vehicle, DT)
+    with ctx.workprec(PRECISION):
+        m = ArbRadialMap(vehicle, DT)
         re = np.linspace(0.0, R_MAX, nr + 1)
         ae = np.linspace(-math.pi, math.pi, na + 1)
         ae[0], ae[-1] = -math.pi, math.pi
@@ -82,12 +87,12 @@ def build(vehicle, nr: int = 12, na: int = 24, k: int = 10) -> tuple[dict, dict]
         from bvtheory._attractor import attractor
 
         r_star = float(attractor(vehicle, "two-sensor").radius)
-        J = m.jacobian(C.Box(C._flint().arb(r_star), C._flint().arb(0.0)))
+        J = m.jacobian(Box(load_flint().arb(r_star), load_flint().arb(0.0)))
         Jf = np.array([[float(v.mid()) for v in row] for row in J])
         w, T = np.linalg.eig(Jf)
         T = np.real(T)
         T_inv = np.linalg.inv(T)
-    meta = {"format": C.FORMAT, "version": C.VERSION, "vehicle": vehicle.to_dict(), "model": "two-sensor",
+    meta = {"format": FORMAT, "version": VERSION, "vehicle": vehicle.to_dict(), "model": "two-sensor",
             "dt": DT, "coordinates": "r-alpha", "periodic": [False, True],
             "domain": {"lo": [0.0, -math.pi], "hi": [R_MAX, math.pi]},
             "target": {"kind": "trapping-norm-box", "z_star": [r_star, 0.0], "T": T.tolist(),
@@ -102,15 +107,15 @@ def build(vehicle, nr: int = 12, na: int = 24, k: int = 10) -> tuple[dict, dict]
     return meta, arrays
 
 
-def _checker(meta: dict, arrays: dict) -> C._Checker:
-    cert = C._Cert(Path("."), meta, arrays, "")
-    return C._Checker(cert, C._Failures())
+def _checker(meta: dict, arrays: dict) -> RadialChecker:
+    cert = Certificate(Path("."), meta, arrays, "")
+    return RadialChecker(cert, Failures())
 
 
 def _target_and_labels(meta: dict, arrays: dict, vehicle) -> None:
     from flint import ctx
 
-    with ctx.workprec(C.PRECISION):
+    with ctx.workprec(PRECISION):
         # the largest rho (of a few) for which the checker's own target bound proves a trap
         for rho in (0.4, 0.3, 0.2, 0.15, 0.1, 0.05):
             meta["target"]["rho"], meta["target"]["q"] = rho, 0.9999

@@ -1,5 +1,5 @@
-"""The package's import structure (issue 13): no module imports another in a circle, and
-``learn/`` uses only public names of ``bvtheory``.
+"""The package's import structure: no module imports another in a circle, ``learn/`` uses only
+public names of ``bvtheory``, and the certificate checker imports nothing of the prover.
 
 Every module of ``bvtheory/`` and ``learn/`` is parsed with :mod:`ast`; every import counts,
 at module level and inside functions (a function-level import only hides a circle until the
@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import ast
 import functools
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -156,6 +159,59 @@ def test_layers_import_downwards():
     for backend in ("bvtheory.simd", "bvtheory.compiled"):
         assert not g[backend] & {"bvtheory.steps", "bvtheory.rollout", "bvtheory.vehicle", "bvtheory.model"}, backend
     assert not any(m.startswith("learn") for deps in (g[k] for k in g if k.startswith("bvtheory")) for m in deps)
+
+
+#: What the certificate checker (bvtheory/certificates/) may import of the rest of bvtheory, directly
+#: or through another module: the vehicle and the symbolic model it composes its own maps from, and
+#: what those import (expressions, stimulus, connection, vehicle, model; _validate, files, _repr
+#: for numbers, JSON and repr). Never the prover (bvtheory/proofs/: its NumPy interval engine, its
+#: maps, its targets), never the analysis, roll-out or integration layers.
+CHECKER_MAY_IMPORT = {"bvtheory.expressions", "bvtheory.stimulus", "bvtheory.connection", "bvtheory.vehicle",
+                      "bvtheory.model", "bvtheory._validate", "bvtheory.files", "bvtheory._repr"}
+
+
+def reachable(g: dict[str, set[str]], start: set[str]) -> set[str]:
+    """Every module imported by ``start``, directly or through other modules."""
+    seen: set[str] = set()
+    todo = list(start)
+    while todo:
+        m = todo.pop()
+        if m not in seen:
+            seen.add(m)
+            todo.extend(g[m])
+    return seen
+
+
+def test_reachable_follows_imports_through_modules():
+    g = {"a": {"b"}, "b": {"c"}, "c": set(), "d": {"a"}}
+    assert reachable(g, {"a"}) == {"a", "b", "c"}
+
+
+def test_the_checker_imports_nothing_of_the_prover():
+    """No module of bvtheory/certificates/ imports bvtheory/proofs/ (or anything outside the
+    model, vehicle, stimulus and connection layers), directly or transitively."""
+    g = graph()
+    checker = {m for m in g if m.startswith("bvtheory.certificates")}
+    assert {"bvtheory.certificates._radial_checker", "bvtheory.certificates._pose_checker"} <= checker
+    outside = reachable(g, checker) - checker
+    assert not {m for m in outside if m.startswith("bvtheory.proofs")}, sorted(outside)
+    assert outside <= CHECKER_MAY_IMPORT, f"the checker reaches {sorted(outside - CHECKER_MAY_IMPORT)}"
+    assert "bvtheory.proofs._numpy_intervals" in reachable(g, {"bvtheory.proofs"})  # the test sees the prover
+
+
+def test_verifying_a_certificate_loads_no_prover_module():
+    """At run time too: a fresh process that verifies the saved certificates of tests/data has not
+    imported bvtheory.proofs (bvtheory's public names are loaded lazily)."""
+    data = ROOT / "tests" / "data" / "certificates"
+    code = ("import sys, bvtheory as bv\n"
+            f"for name in ('radial.json', 'pose.json'):\n"
+            f"    assert bv.verify_certificate({str(data)!r} + '/' + name, sample=0).passed\n"
+            "print(sorted(m for m in sys.modules if m.startswith('bvtheory.')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)}).stdout
+    loaded = ast.literal_eval(out.strip().splitlines()[-1])
+    assert "bvtheory.certificates._pose_checker" in loaded
+    assert not [m for m in loaded if m.startswith("bvtheory.proofs")], loaded
 
 
 def test_learn_uses_only_public_names_of_bvtheory():

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import bvtheory as bv
-from bvtheory._basin_proof import _propagate, disc_square_area, start_measure
+from bvtheory.proofs._labels import propagate
+from bvtheory.proofs._start_measure import disc_square_area, start_measure
 
 PAPER = dict(delta=0.2, d=0.05)
 
@@ -149,7 +150,7 @@ def test_all_successors_rule_on_a_small_graph():
     dst = np.array([1, 2, 1, 4, 4, 0, 3])
     base = np.zeros(6, bool)
     base[2] = True
-    lab, rank = _propagate(6, src, dst, base, np.ones(6, bool), np.zeros(6, bool))
+    lab, rank = propagate(6, src, dst, base, np.ones(6, bool), np.zeros(6, bool))
     assert lab.tolist() == [True, True, True, False, False, False]
     assert rank.tolist() == [2, 1, 0, -1, -1, -1]
 

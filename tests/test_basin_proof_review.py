@@ -17,8 +17,10 @@ import pytest
 import sympy as sp
 
 import bvtheory as bv
-from bvtheory._basin_proof import LEAVE, REACH, UNRESOLVED, _IntervalMap, _push_batch
-from bvtheory._reduced import map_params, reduced_map
+from bvtheory.proofs import LEAVE, REACH, UNRESOLVED
+from bvtheory.proofs._images import push_batch
+from bvtheory.proofs._interval_map import IntervalMap
+from bvtheory.proofs._reduced_map import map_params, reduced_map
 
 WIDE = dict(delta=0.5, d=1.0)
 PAPER = dict(delta=0.2, d=0.05)
@@ -50,10 +52,10 @@ def test_tiny_boxes_at_source_and_seam_contain_the_exact_orbit(kind):
         veh = bv.Vehicle(bv.inverse_square(), bv.RBF([3.0, 2.0, 1.0, -0.5, -2.0], s_max=4.0), **PAPER)
     f = reduced_map(veh)
     p = map_params(veh, 0.05)
-    imap = _IntervalMap(f, p)
+    imap = IntervalMap(f, p)
     lo, hi = _source_and_seam_boxes()
     record: list = []
-    _push_batch(imap, lo, hi, k_max=40, r_max=1e9, target=None, max_growth=1e12, record=record)
+    push_batch(imap, lo, hi, k_max=40, r_max=1e9, target=None, max_growth=1e12, record=record)
     fm = sp.lambdify((*f.state, *f.params), list(f.exprs), "mpmath")
     rng = np.random.default_rng(3)
     n = lo.shape[0]
@@ -158,11 +160,11 @@ def test_lohner_centre_lies_in_the_box_the_jacobian_is_taken_over():
     centre c_{j-1} must lie in E_{j-1} (argued by inclusion isotonicity, not checked by the
     prover; the tabulated connection and the intersection of two forms make isotonicity less than
     obvious), wherever the mean-value form is used (no branch cut met)."""
-    from bvtheory import _basin_proof as bp
+    from bvtheory.proofs._radial_grid import RadialGrid
 
     veh = bv.Vehicle(bv.inverse_square(), bv.RBF([3.0, 2.0, 1.0, -0.5, -2.0], s_max=4.0), **WIDE)
-    imap = _IntervalMap(reduced_map(veh), map_params(veh, 0.05))
-    lo, hi, _ = bp._Grid(16, 16, 10.0, np.ones(256, np.int64)).leaves()
+    imap = IntervalMap(reduced_map(veh), map_params(veh, 0.05))
+    lo, hi, _ = RadialGrid(16, 16, 10.0, np.ones(256, np.int64)).leaves()
     seen = {"E": None, "cut": None, "pairs": 0, "outside": 0}
     image_jac, image = imap.image_jac, imap.image
 
@@ -182,5 +184,5 @@ def test_lohner_centre_lies_in_the_box_the_jacobian_is_taken_over():
 
     imap.image_jac, imap.image = spy_jac, spy_image
     with np.errstate(all="ignore"):
-        _push_batch(imap, lo, hi, k_max=40, r_max=10.0, target=None, max_growth=3.0)
+        push_batch(imap, lo, hi, k_max=40, r_max=10.0, target=None, max_growth=3.0)
     assert seen["pairs"] > 1000 and seen["outside"] == 0

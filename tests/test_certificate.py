@@ -1,4 +1,4 @@
-"""The independent certificate checker (bvtheory._certificate): its map against plain Euler
+"""The independent certificate checker (bvtheory.certificates): its map against plain Euler
 roll-outs, a valid certificate passes, and every kind of tampering is caught, naming the cell."""
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import bvtheory as bv
-from bvtheory import _certificate as C
+from bvtheory.certificates import PRECISION, _arb, check_radial_certificate, compile_arb
+from bvtheory.certificates._radial_map import ArbRadialMap
 
 #: A vehicle with both reach and leave cells on certgen's coarse grid (d = 0.1: turns fast enough
 #: to come back from near the rest circle, slowly enough that cells facing away leave).
@@ -33,7 +34,7 @@ def _tampered(valid, tmp_path, change):
     meta, arrays = copy.deepcopy(valid[0]), {k: v.copy() for k, v in valid[1].items()}
     change(meta, arrays)
     n_labelled = int(np.sum(arrays["label"] != 0))     # the sample: every labelled cell
-    return C.verify_certificate(_write(tmp_path, meta, arrays), sample=n_labelled)
+    return check_radial_certificate(_write(tmp_path, meta, arrays), sample=n_labelled)
 
 
 def _plain_map(r, a, k, dt=certgen.DT):
@@ -51,7 +52,7 @@ def test_arb_map_is_the_euler_rollout():
     rng = np.random.default_rng(1)
     r, a = rng.uniform(0.3, 6.0, 30), rng.uniform(-3.0, 3.0, 30)
     r1, a1 = _plain_map(r, a, 10)
-    m = C.ArbMap(VEH, certgen.DT)
+    m = ArbRadialMap(VEH, certgen.DT)
     for i in range(30):
         z = m.iterate([r[i], a[i]], [r[i], a[i]], 10)[-1]
         assert abs(float(z.r.mid()) - r1[i]) < 1e-12
@@ -62,7 +63,7 @@ def test_arb_map_is_the_euler_rollout():
 def test_tiny_boxes_enclose_the_plain_map_and_catch_a_wrong_dt():
     # a broken map (dt 0.0499) escapes tiny boxes' enclosures; the right one never does
     rng = np.random.default_rng(2)
-    m = C.ArbMap(VEH, certgen.DT)
+    m = ArbRadialMap(VEH, certgen.DT)
     lo = np.column_stack([rng.uniform(0.3, 4.0, 40), rng.uniform(-3.0, 3.0, 40)])
     hi = lo + 1e-7
     pts = lo + rng.uniform(0.1, 0.9, lo.shape) * 1e-7
@@ -80,7 +81,7 @@ def test_tiny_boxes_enclose_the_plain_map_and_catch_a_wrong_dt():
 
 
 def test_atan2_lift_at_the_source_is_the_whole_circle():
-    m = C.ArbMap(VEH, certgen.DT)
+    m = ArbRadialMap(VEH, certgen.DT)
     # F(S(0)) = -0.5: near the source the vehicle backs up by dt |v| ~ 0.025 a step, so from r <= 0.05
     # facing away it may land on the source: its heading error is then unknown
     z = m.iterate([0.0, 3.0], [0.05, math.pi], 1)[-1]
@@ -94,13 +95,13 @@ def test_valid_certificate_passes(valid, tmp_path):
     assert set(np.unique(arrays["label"])) == {0, 1, 2}
     assert np.any((arrays["label"] == 1) & (arrays["rank"] >= 1))
     path = _write(tmp_path, meta, arrays)
-    res = C.verify_certificate(path, all_cells=True)
+    res = check_radial_certificate(path, all_cells=True)
     assert res.passed, str(res)
     assert res.checked == res.cells and res.all_cells
     assert res.target["q_bound"] <= meta["target"]["q"] < 1
     assert res.fractions["recomputed"]["reach"][0] == pytest.approx(meta["fractions"]["reach"], abs=1e-9)
     json.dumps(res.to_dict(), allow_nan=False)
-    sampled = C.verify_certificate(path, sample=3, seed=1)
+    sampled = check_radial_certificate(path, sample=3, seed=1)
     assert sampled.passed and sum(sampled.checked.values()) >= 3 and not sampled.all_cells
     assert "VALID" in str(sampled)
 
@@ -200,7 +201,7 @@ def test_modified_arrays_fail_the_hash(valid, tmp_path):
         arrays = {k: z[k].copy() for k in z.files}
     arrays["image_hi"][0, 0] += 1.0          # a weaker claim, but not the arrays the JSON names
     np.savez(npz, **arrays)
-    res = C.verify_certificate(path, sample=0)
+    res = check_radial_certificate(path, sample=0)
     assert not res.passed and res.checks["arrays_sha256"] is False
     assert "sha256" in res.failures[0]["reason"]
 
@@ -234,7 +235,7 @@ def test_malformed_files_are_refused(valid, tmp_path, breakage, fragment):
     elif breakage == "pose coordinates":
         path.write_text(json.dumps({**data, "coordinates": "pose"}))
     with pytest.raises(ValueError, match=fragment):
-        C.verify_certificate(path)
+        check_radial_certificate(path)
 
 
 def test_compile_arb_rationals_and_pi_are_balls():
@@ -242,9 +243,9 @@ def test_compile_arb_rationals_and_pi_are_balls():
     from flint import arb
 
     x = sp.Symbol("x")
-    (v,) = C.compile_arb([sp.Rational(1, 3) + sp.pi * x], [x])(arb(1))
+    (v,) = compile_arb([sp.Rational(1, 3) + sp.pi * x], [x])(arb(1))
     assert v.contains(arb(1) / 3 + arb.pi()) and v.rad() < 1e-15
-    (w,) = C.compile_arb([x ** 2 - 1], [x])(arb(0, 1))   # x in [-1, 1]: x**2 is never negative
+    (w,) = compile_arb([x ** 2 - 1], [x])(arb(0, 1))   # x in [-1, 1]: x**2 is never negative
     assert w.lower() >= -1
 
 
@@ -288,13 +289,13 @@ def test_a_prover_certificate_verifies_and_a_tamper_of_it_does_not(tmp_path):
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
     proof = bv.prove_basin(veh, resolution=32, refine=())
     path = proof.save(tmp_path / "c.json")
-    res = C.verify_certificate(path, sample=40)
+    res = check_radial_certificate(path, sample=40)
     assert res.passed, str(res)
     assert sum(res.checked.values()) >= 40
     data = json.loads(path.read_text())
     data["dt"] = 0.055
     path.write_text(json.dumps(data))
-    assert not C.verify_certificate(path, sample=40).passed
+    assert not check_radial_certificate(path, sample=40).passed
 
 
 @pytest.mark.slow
@@ -305,7 +306,7 @@ def test_a_full_check_of_a_prover_certificate_passes(tmp_path):
     (about 90 s of CPU for the 1024 cells)."""
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.2, d=0.05)
     proof = bv.prove_basin(veh, resolution=32, refine=())
-    res = C.verify_certificate(proof.save(tmp_path / "c.json"), all_cells=True)
+    res = check_radial_certificate(proof.save(tmp_path / "c.json"), all_cells=True)
     assert res.passed, str(res)
     assert res.all_cells and res.checked == res.cells and sum(res.checked.values()) == proof.n_cells
     edge = (proof.lo[:, 1] == -math.pi) | (proof.hi[:, 1] > math.pi)
@@ -337,14 +338,14 @@ def test_endpoint_sin_cos_are_sound():
     from flint import arb, ctx
 
     rng = np.random.default_rng(5)
-    with ctx.workprec(C.PRECISION):
+    with ctx.workprec(PRECISION):
         for _ in range(3000):
             a, w = rng.uniform(-20, 20), 10 ** rng.uniform(-12, 0.7)
             x = arb.union(arb(a), arb(a + w))
-            ys, yc = C._sin(x), C._cos(x)
+            ys, yc = _arb._sin(x), _arb._cos(x)
             assert ys.overlaps(x.sin()) and yc.overlaps(x.cos())
             for t in [a, a + w, *rng.uniform(a, a + w, 4)]:
                 assert ys.contains(arb(t).sin()) and yc.contains(arb(t).cos()), (a, w, t)
         x = arb.union(arb(math.pi - 1e-4), arb(math.pi))
-        assert C._cos(x).rad() <= x.cos().rad() and C._cos(x).contains(-1)
-        assert C._sin(arb.union(arb(1.5), arb(1.6))).contains(1)    # the maximum pi/2 inside
+        assert _arb._cos(x).rad() <= x.cos().rad() and _arb._cos(x).contains(-1)
+        assert _arb._sin(arb.union(arb(1.5), arb(1.6))).contains(1)    # the maximum pi/2 inside

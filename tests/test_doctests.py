@@ -11,10 +11,16 @@ import learn
 
 
 def _modules():
+    """Every module of both packages, the subpackages' (bvtheory.proofs, bvtheory.certificates) too."""
     for pkg in (bvtheory, learn):
         yield pkg.__name__
-        for info in pkgutil.iter_modules(pkg.__path__, pkg.__name__ + "."):
+        for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
             yield info.name
+
+
+def test_the_walk_reaches_the_subpackages():
+    names = set(_modules())
+    assert {"bvtheory.proofs", "bvtheory.proofs._radial", "bvtheory.certificates._arb"} <= names
 
 
 @pytest.mark.parametrize("name", sorted(_modules()))

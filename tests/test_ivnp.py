@@ -12,9 +12,10 @@ import pytest
 import sympy as sp
 
 import bvtheory as bv
-from bvtheory import _ivnp as iv
-from bvtheory._basin_proof import _IntervalMap, _push_batch
-from bvtheory._reduced import map_params, reduced_map
+from bvtheory.proofs import _numpy_intervals as iv
+from bvtheory.proofs._images import push_batch
+from bvtheory.proofs._interval_map import IntervalMap
+from bvtheory.proofs._reduced_map import map_params, reduced_map
 
 X, Y = sp.Symbol("x", real=True), sp.Symbol("y", real=True)
 
@@ -90,7 +91,7 @@ def test_vehicle_map_and_jacobian_enclose_random_points(kind):
     veh = _veh(kind)
     f = reduced_map(veh)
     p = map_params(veh, 0.05)
-    imap = _IntervalMap(f, p)
+    imap = IntervalMap(f, p)
     rng = np.random.default_rng(7)
     n, per = (50_000, 20) if kind == "linear" else (20_000, 20)  # a million points for the linear map
     rlo, rhi = _boxes(rng, n, 0.0, 10.0, 0.3)
@@ -121,14 +122,14 @@ def _tiny_box_misses(veh, dt_float, n=2000, steps=40, seed=0):
     """Tiny boxes (width 1e-7) through ``steps`` interval steps of dt = 0.05; count the boxes
     whose float orbit (with ``dt_float``) leaves the enclosure at some step."""
     f = reduced_map(veh)
-    imap = _IntervalMap(f, map_params(veh, 0.05))
+    imap = IntervalMap(f, map_params(veh, 0.05))
     rng = np.random.default_rng(seed)
     lo = np.column_stack([rng.uniform(0.5, 7.0, n), rng.uniform(-math.pi, math.pi, n)])
     hi = lo + 1e-7
     z = 0.5 * (lo + hi)
     pf = map_params(veh, dt_float)
     record: list = []
-    _push_batch(imap, lo, hi, k_max=steps, r_max=1e9, target=None, max_growth=1e12, record=record)
+    push_batch(imap, lo, hi, k_max=steps, r_max=1e9, target=None, max_growth=1e12, record=record)
     miss = np.zeros(n, bool)
     for act, elo, ehi in record:  # step k: the enclosure of every cell still iterated
         z = f(z, pf)
@@ -166,7 +167,7 @@ def test_tiny_boxes_against_an_exact_reference_orbit():
     veh = _veh("rbf")
     f = reduced_map(veh)
     p = map_params(veh, 0.05)
-    imap = _IntervalMap(f, p)
+    imap = IntervalMap(f, p)
     fm = sp.lambdify((*f.state, *f.params), list(f.exprs), "mpmath")
     rng = np.random.default_rng(11)
     n = 60
@@ -175,7 +176,7 @@ def test_tiny_boxes_against_an_exact_reference_orbit():
     lo[:20, 1] = rng.uniform(-0.05, 0.05, 20)
     hi = lo + 1e-7
     record: list = []
-    _push_batch(imap, lo, hi, k_max=40, r_max=1e9, target=None, max_growth=1e12, record=record)
+    push_batch(imap, lo, hi, k_max=40, r_max=1e9, target=None, max_growth=1e12, record=record)
     with mpmath.workdps(50):
         z = [[mpmath.mpf(float(a)) / 2 + mpmath.mpf(float(b)) / 2 for a, b in zip(lo[i], hi[i])] for i in range(n)]
         pm = [mpmath.mpf(float(v)) for v in p]

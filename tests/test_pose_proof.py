@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 
 import bvtheory as bv
-from bvtheory._basin_proof import _IntervalMap, _push_batch
-from bvtheory._pose_proof import PoseGrid, PoseRegion, pose_measure
-from bvtheory._reduced import map_params, pose_map
+from bvtheory.proofs._images import push_batch
+from bvtheory.proofs._interval_map import IntervalMap
+from bvtheory.proofs._pose_grid import PoseGrid, PoseRegion
+from bvtheory.proofs._reduced_map import map_params, pose_map
+from bvtheory.proofs._start_measure import pose_measure
 
 #: An elliptic stimulus: its rest set (both sensors on S = 3) is a closed curve, not a circle.
 ELLIPSE = "4/(1 + 0.25*(x**2 + 2*y**2))"
@@ -24,7 +26,7 @@ def _ellipse_vehicle(**kw):
 def _leave_only(vehicle, **kw):
     """The pose proof without its rest-curve target (tested in tests/test_pose_target.py; it costs
     about 10 s of CPU and holds no cell at these resolutions): a leave-only proof."""
-    import bvtheory._pose_proof as pp
+    import bvtheory.proofs._pose as pp
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(pp, "_find_pose_target", lambda *a: (None, "no target (test)"))
@@ -88,7 +90,7 @@ def test_leave_cells_leave_in_plain_simulation(name, request):
 
 def test_tiny_boxes_contain_the_plain_float_orbit():
     veh = _ellipse_vehicle(**WIDE)
-    imap = _IntervalMap(pose_map(veh), map_params(veh, 0.05))
+    imap = IntervalMap(pose_map(veh), map_params(veh, 0.05))
     region = PoseRegion((-10.0, -10.0), (10.0, 10.0))
     rng = np.random.default_rng(3)
     n = 2000
@@ -96,7 +98,7 @@ def test_tiny_boxes_contain_the_plain_float_orbit():
     lo, hi = c - 5e-8, c + 5e-8
     rec: list = []
     with np.errstate(all="ignore"):
-        _push_batch(imap, lo, hi, k_max=40, r_max=10.0, target=None, max_growth=1e12, record=rec, region=region)
+        push_batch(imap, lo, hi, k_max=40, r_max=10.0, target=None, max_growth=1e12, record=rec, region=region)
     fm, params = pose_map(veh), map_params(veh, 0.05)
     z = c.copy()
     misses = 0
@@ -110,13 +112,13 @@ def test_tiny_boxes_contain_the_plain_float_orbit():
 
 def test_a_broken_map_is_caught_by_tiny_boxes():
     veh = _ellipse_vehicle(**WIDE)
-    imap = _IntervalMap(pose_map(veh), map_params(veh, 0.05))
+    imap = IntervalMap(pose_map(veh), map_params(veh, 0.05))
     region = PoseRegion((-10.0, -10.0), (10.0, 10.0))
     rng = np.random.default_rng(4)
     c = np.column_stack([rng.uniform(-4, 4, 200), rng.uniform(-4, 4, 200), rng.uniform(-math.pi, math.pi, 200)])
     rec: list = []
     with np.errstate(all="ignore"):
-        _push_batch(imap, c - 5e-8, c + 5e-8, k_max=10, r_max=10.0, target=None, max_growth=1e12, record=rec,
+        push_batch(imap, c - 5e-8, c + 5e-8, k_max=10, r_max=10.0, target=None, max_growth=1e12, record=rec,
                     region=region)
     fm, params = pose_map(veh), map_params(veh, 0.0499)  # the wrong step
     z, caught = c.copy(), np.zeros(200, bool)
@@ -129,7 +131,7 @@ def test_a_broken_map_is_caught_by_tiny_boxes():
 def test_pose_interval_form_encloses_the_float_map():
     veh = _ellipse_vehicle(**WIDE)
     fm, params = pose_map(veh), map_params(veh, 0.05)
-    imap = _IntervalMap(fm, params)
+    imap = IntervalMap(fm, params)
     rng = np.random.default_rng(5)
     for w in (1e-6, 0.05, 0.5):
         c = np.column_stack([rng.uniform(-8, 8, 500), rng.uniform(-8, 8, 500), rng.uniform(-4, 4, 500)])
@@ -256,7 +258,7 @@ def _tampered(path, tmp_path, edit):
 
 
 def test_pose_certificate_round_trips_and_the_checker_confirms_it(small_cert):
-    from bvtheory._pose_checker import verify_certificate
+    from bvtheory.certificates import verify_certificate
 
     pr, path = small_cert
     res = verify_certificate(path, sample=12, seed=1)
@@ -267,8 +269,9 @@ def test_pose_certificate_round_trips_and_the_checker_confirms_it(small_cert):
 
 
 def test_tampering_is_caught(small_cert, tmp_path):
-    from bvtheory._certificate import _Failures, read_certificate
-    from bvtheory._pose_checker import PoseChecker, verify_certificate
+    from bvtheory.certificates import read_certificate, verify_certificate
+    from bvtheory.certificates._pose_checker import PoseChecker
+    from bvtheory.certificates._report import Failures
 
     pr, path = small_cert
     unres = int(np.flatnonzero(pr.label == 0)[0])
@@ -289,11 +292,11 @@ def test_tampering_is_caught(small_cert, tmp_path):
         a["image_lo"][leave0, 0] += 0.3 * (a["image_hi"][leave0, 0] - a["image_lo"][leave0, 0])
 
     cert = read_certificate(_tampered(path, tmp_path, shrink))
-    chk = PoseChecker(cert, _Failures())
+    chk = PoseChecker(cert, Failures())
     assert chk.structure() and chk.tiling()
     assert chk.verify_cell(leave0) is not None
     cert = read_certificate(path)
-    chk = PoseChecker(cert, _Failures())
+    chk = PoseChecker(cert, Failures())
     assert chk.structure() and chk.tiling() and chk.verify_cell(leave0) is None
     # changed arrays without a new sha256
     data = json.loads(path.read_text())
@@ -308,7 +311,7 @@ def test_tampering_is_caught(small_cert, tmp_path):
 
 @pytest.mark.slow
 def test_rest_curve_target_certificate_is_confirmed(tmp_path):
-    from bvtheory._pose_checker import verify_certificate
+    from bvtheory.certificates import verify_certificate
 
     veh = _ellipse_vehicle(delta=0.2, d=0.05)  # the paper's sensors: a stable rest curve
     pr = bv.prove_basin(veh, resolution=(8, 8, 8), refine=())
@@ -319,11 +322,12 @@ def test_rest_curve_target_certificate_is_confirmed(tmp_path):
     # the checker's containment (arb) agrees with the prover's on a box at a piece's rest pose
     import flint
 
-    from bvtheory._certificate import _Failures, read_certificate
-    from bvtheory._pose_checker import PoseChecker
+    from bvtheory.certificates import read_certificate
+    from bvtheory.certificates._pose_checker import PoseChecker
+    from bvtheory.certificates._report import Failures
 
     with flint.ctx.workprec(64):
-        chk = PoseChecker(read_certificate(path), _Failures())
+        chk = PoseChecker(read_certificate(path), Failures())
         assert chk.structure() and chk.tiling()
         chk.target()
         c = np.asarray(pr.target.pieces[0].centre)

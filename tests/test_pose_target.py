@@ -1,4 +1,4 @@
-"""The proved target around a two-sensor rest curve (bvtheory._pose_target), checked against hand
+"""The proved target around a two-sensor rest curve (bvtheory.proofs._pose_target), checked against hand
 derivations, the reduced map's known eigenvalues, plain float simulation and the arb re-check."""
 
 import copy
@@ -8,10 +8,10 @@ import pytest
 import sympy as sp
 
 import bvtheory as bv
-from bvtheory import _pose_target as pt
-from bvtheory._certificate_pose import arb_contains, verify_pose_target
-from bvtheory._reduced import map_params, pose_map, reduced_map
+from bvtheory.certificates._pose_target_checker import arb_contains, verify_pose_target
 from bvtheory.model import F_FUN, S_FUN, model_of, sensor_positions, two_sensor, wheel_speed_model
+from bvtheory.proofs import _pose_target as pt
+from bvtheory.proofs._reduced_map import map_params, pose_map, reduced_map
 
 DT = 0.05
 ELLIPSE = "4/(1 + 0.25*((x/1.5)**2 + y**2))"

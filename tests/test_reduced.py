@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import bvtheory as bv
-from bvtheory._reduced import from_reduced, map_params, pose_map, reduced_map, to_reduced
+from bvtheory.proofs._reduced_map import from_reduced, map_params, pose_map, reduced_map, to_reduced
 
 
 def _vehicles():
@@ -68,7 +68,7 @@ def test_jacobian_matches_finite_differences():
 
 @pytest.mark.parametrize("veh", list(_vehicles())[::3])
 def test_divided_difference_form_equals_the_derived_map(veh):
-    from bvtheory import _ivnp as iv
+    from bvtheory.proofs import _numpy_intervals as iv
 
     f = reduced_map(veh)
     p = map_params(veh, 0.05)

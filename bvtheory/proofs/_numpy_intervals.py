@@ -32,9 +32,9 @@ pair of reals in its arguments.
   in their domain: sound for expressions that are real on the whole box (every sqrt in the
   vehicle's map is of a sum of squares); an argument entirely below zero gives NaN.
 * A divided difference g[a, b] = (g(a) - g(b))/(a - b) (a node with an ``enclosure_expr``, see
-  :class:`bvtheory._reduced.DividedDifference`) is enclosed by g'(hull(a, b)), its partial
+  :class:`bvtheory.proofs._reduced_map.DividedDifference`) is enclosed by g'(hull(a, b)), its partial
   derivatives by g''(hull(a, b))/2: the mean-value theorem in integral form. A node with four
-  arguments (a_x, b_x, a_y, b_y) (:class:`bvtheory._reduced.SegmentGradient`) gets the two hulls
+  arguments (a_x, b_x, a_y, b_y) (:class:`bvtheory.proofs._reduced_map.SegmentGradient`) gets the two hulls
   of (a_x, b_x) and (a_y, b_y), i.e. a box holding the segment from b to a.
 * Constants: floats are exact; a rational or symbolic constant (1/3, pi) is enclosed by its two
   neighbouring floats.
@@ -479,7 +479,7 @@ TABLE_SIZE = 4096
 
 
 class Table:
-    """Enclosures of a univariate g^(k) (a :class:`bvtheory._reduced.Univariate` node) on a fine
+    """Enclosures of a univariate g^(k) (a :class:`bvtheory.proofs._reduced_map.Univariate` node) on a fine
     partition of its range: for an argument interval, the hull of the enclosures of the pieces it
     meets (a sparse table answers the range min/max in two lookups). Each piece is enclosed by the
     natural interval extension of g^(k)'s expression on that piece, so the table is as sound as the

@@ -43,7 +43,7 @@ forms agree.
 
 The parameters (dt, delta, d and the connection's parameters) stay sympy symbols: numeric values
 enter only at evaluation, so sympy never folds two float constants into a rounded third one and
-the interval evaluation (:mod:`bvtheory._ivnp`) encloses exactly the map the float evaluation
+the interval evaluation (:mod:`bvtheory.proofs._numpy_intervals`) encloses exactly the map the float evaluation
 computes with round-to-nearest.
 
 :func:`pose_map` is the same one Euler step on the full pose (x, y, theta), for non-radial stimuli.
@@ -59,10 +59,10 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from .expressions import numpy_modules
-from .model import DELTA, STATE, Model, _stimulus_and_connection, model_of, sensor_positions
-from .model import D as D_SYM
-from .vehicle import Vehicle
+from ..expressions import numpy_modules
+from ..model import DELTA, STATE, Model, _stimulus_and_connection, model_of, sensor_positions
+from ..model import D as D_SYM
+from ..vehicle import Vehicle
 
 #: Relative margin of the connection's enclosure table beyond [0, S(source)].
 TABLE_MARGIN = 0.25
@@ -136,7 +136,7 @@ class PolarAngle(sp.Function):
 class Univariate(sp.Function):
     """g(s) of a one-variable function g kept as one node (not inlined), for the interval
     backend: it encloses g, g' and g'' over an argument interval from a table of enclosures on a
-    fine partition of a range (see :class:`bvtheory._ivnp.Table`), instead of evaluating g's
+    fine partition of a range (see :class:`bvtheory.proofs._numpy_intervals.Table`), instead of evaluating g's
     expression (a 10-kernel RBF is 10 terms whose interval sum overestimates). Subclasses made by
     :func:`univariate` carry ``g`` and ``order`` (0, 1, 2: g, g', g'')."""
 

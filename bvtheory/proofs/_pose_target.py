@@ -4,7 +4,7 @@ For a non-radial stimulus the two-sensor rest poses (both sensors read a zero s0
 curves in (x, y, theta). Every point of such a curve is a fixed point of the Euler map
 f(z) = z + dt rhs(z), and the tangent of the curve is an eigenvector of Df with eigenvalue 1: f
 is *not* a contraction near the curve, so the 2-D argument (Banach on a box around one fixed
-point, :mod:`bvtheory._basin_proof`) does not apply. Instead the *sensor error*
+point, :mod:`bvtheory.proofs._radial`) does not apply. Instead the *sensor error*
 
 .. math::  g(z) = (S(x_l(z)) - s_0^*,\; S(x_r(z)) - s_0^*) \in \mathbb{R}^2
 
@@ -35,7 +35,7 @@ curve (pose form)") has the long form; in short:
 M* = I + dt Jg B D. The 3-D Jacobian there is Df = I + dt B D Jg (B'(theta) V = 0 at rest), and
 XY, YX share their nonzero eigenvalues, so eig(Df) = {1} u eig(M*). For a radial stimulus
 g = h o pi with pi(x, y, theta) = (r, alpha) and h(r, alpha) = (S(x_l) - s0*, S(x_r) - s0*) in
-polar form; pi o f = R o pi with R the reduced map (:func:`bvtheory._reduced.reduced_map`).
+polar form; pi o f = R o pi with R the reduced map (:func:`bvtheory.proofs._reduced_map.reduced_map`).
 Differentiating g o f = (M g) at z* (g(z*) = 0): Jg Df = M* Jg, i.e. Dh Dpi Df = M* Dh Dpi, and
 Dpi Df = DR Dpi, so Dh DR Dpi = M* Dh Dpi; Dpi is onto, so Dh DR = M* Dh, and where h is a local
 diffeomorphism (Dh invertible: the two sensors' readings move independently in (r, alpha)),
@@ -52,16 +52,16 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from . import _ivnp as iv
-from ._basin_proof import _imatmul, _inverse_enclosure
-from ._reduced import TABLE_MARGIN, univariate
-from ._repr import compact_repr
-from .connection import S_SYM
-from .expressions import numpy_modules
-from .model import DELTA, F_FUN, S_FUN, STATE, THETA, _stimulus_and_connection, model_of, sensor_positions, two_sensor
-from .model import D as D_SYM
-from .stimulus import X, Y
-from .vehicle import Vehicle
+from .._repr import compact_repr
+from ..connection import S_SYM
+from ..expressions import numpy_modules
+from ..model import DELTA, F_FUN, S_FUN, STATE, THETA, _stimulus_and_connection, model_of, sensor_positions, two_sensor
+from ..model import D as D_SYM
+from ..stimulus import X, Y
+from ..vehicle import Vehicle
+from . import _numpy_intervals as iv
+from ._interval_map import imatmul, inverse_enclosure
+from ._reduced_map import TABLE_MARGIN, univariate
 
 #: The wheel speeds (left, right) that rhs is linear in: rhs = B(theta) (v_l, v_r)^T.
 WHEELS = (sp.Symbol("v_l", real=True), sp.Symbol("v_r", real=True))
@@ -238,7 +238,7 @@ class PoseTarget:
         with np.errstate(all="ignore"):
             glo, ghi = P.sensor_error(lo[ub], hi[ub], (self.s0_lo, self.s0_hi))
             A = self._T_inv[pieces]  # type: ignore[attr-defined]
-            ulo, uhi = _imatmul(A, A, glo[inv][:, :, None], ghi[inv][:, :, None])
+            ulo, uhi = imatmul(A, A, glo[inv][:, :, None], ghi[inv][:, :, None])
             rho = self._rho[pieces][:, None]  # type: ignore[attr-defined]
             good = np.all((ulo[:, :, 0] >= -rho) & (uhi[:, :, 0] <= rho), axis=1)
         out[boxes[good]] = True
@@ -525,7 +525,7 @@ def _step_rate(bd: _Bounds, t_lo: np.ndarray, t_hi: np.ndarray, dt: float) -> np
         dlo, dhi = bd.d_lo.reshape(n * k, 1, 2), bd.d_hi.reshape(n * k, 1, 2)
         bdlo, bdhi = iv.mul((blo, bhi), (dlo, dhi))
         Tl, Th = np.broadcast_to(t_lo, (n * k, 2, 2)), np.broadcast_to(t_hi, (n * k, 2, 2))
-        mlo, mhi = _imatmul(bdlo, bdhi, Tl, Th)
+        mlo, mhi = imatmul(bdlo, bdhi, Tl, Th)
         return iv.up(dt * np.max(_mag(mlo, mhi).reshape(n, k, 3, 2), axis=1))
 
 
@@ -548,8 +548,8 @@ def _piece_numbers(bd: _Bounds, T_inv: np.ndarray, t_lo: np.ndarray, t_hi: np.nd
         Tl, Th = np.broadcast_to(t_lo, (n * k, 2, 2)), np.broadcast_to(t_hi, (n * k, 2, 2))
         # the order matters: B diag(F') T first (the turning row of B is (-1/d, 1/d), and the
         # symmetric column of T cancels it there exactly), then Jg times it, then T_inv
-        bdt = _imatmul(*iv.mul((blo, bhi), (dlo, dhi)), Tl, Th)
-        xlo, xhi = _imatmul(A, A, *_imatmul(jlo, jhi, *bdt))
+        bdt = imatmul(*iv.mul((blo, bhi), (dlo, dhi)), Tl, Th)
+        xlo, xhi = imatmul(A, A, *imatmul(jlo, jhi, *bdt))
         xlo, xhi = iv.scale(dt, (xlo, xhi))
         eye = np.eye(2, dtype=bool)
         ylo = np.where(eye, iv.down(1.0 + xlo), xlo)
@@ -647,7 +647,7 @@ def _prove_piece(P: _Pose, zc: np.ndarray, s0: tuple[float, float], dt: float, d
     for aspect in ASPECTS:
         T = T0 * np.array([1.0, aspect])
         T_inv = np.linalg.inv(T)
-        tlo, thi, ok = _inverse_enclosure(T_inv[None])
+        tlo, thi, ok = inverse_enclosure(T_inv[None])
         if not ok[0]:
             continue
         tlo, thi = tlo[0], thi[0]
@@ -735,7 +735,7 @@ def prove_pose_target(vehicle: Vehicle, dt: float, domain_lo: np.ndarray, domain
     >>> len(tg.pieces) > 2, tg.q < 1, bool(tg.contains(tg.pieces[0].centre - 1e-6, tg.pieces[0].centre + 1e-6)[0])
     (True, True, True)
     """
-    from ._attractor import attractor as find_attractor
+    from .._attractor import attractor as find_attractor
 
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")

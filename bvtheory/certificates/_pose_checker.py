@@ -1,9 +1,7 @@
 r"""The independent checker of pose certificates (``BasinProof.save`` of the pose form).
 
-:func:`verify_certificate` (``bv.verify_certificate``) hands an (r, alpha) certificate to
-:func:`bvtheory._certificate.verify_certificate` and re-verifies one with ``"coordinates":
-"pose"`` itself, without the prover's code and in
-python-flint's ``arb`` ball arithmetic:
+:func:`check_pose_certificate` re-verifies a certificate with ``"coordinates": "pose"``
+without the prover's code, in python-flint's ``arb`` ball arithmetic:
 
 1. **Structure and tiling**: the domain is the square [x_s - R, x_s + R] x [y_s - R, y_s + R]
    (x_s, y_s the vehicle's source) times [-pi, pi]; the cells tile it (every elementary box of
@@ -11,20 +9,22 @@ python-flint's ``arb`` ball arithmetic:
 2. **Enclosures** (every cell, or a random sample): f^k(cell) lies in the claimed
    ``[image_lo, image_hi]`` (theta modulo 2 pi), and with ``stays`` every inner iterate lies in the
    square. f is one Euler step of the model's own right-hand side (:mod:`bvtheory.model`, the
-   stimulus substituted, F and F' from an independent table, :class:`bvtheory._certificate._Table`),
-   composed here; f^k is enclosed by Lohner's method in arb (moving frame A_j, the exact inverse of
-   A_j as an arb matrix), intersected with the plain ball iterate, the turning rate also enclosed
-   in mean-value form (F(s_r) - F(s_l) in F'(hull) (s_r - s_l), s_r - s_l in grad S(hull) .
-   (x_r - x_l)). A cell whose enclosure does not fit is bisected along its widest side (the union
-   of the halves' enclosures encloses the cell's image).
+   stimulus substituted, F and F' from an independent table,
+   :class:`bvtheory.certificates._connection_table.ConnectionTable`), composed here
+   (:class:`bvtheory.certificates._pose_map.ArbPoseMap`); f^k is enclosed by Lohner's method in
+   arb (moving frame A_j, the exact inverse of A_j as an arb matrix), intersected with the plain
+   ball iterate, the turning rate also enclosed in mean-value form (F(s_r) - F(s_l) in
+   F'(hull) (s_r - s_l), s_r - s_l in grad S(hull) . (x_r - x_l)). A cell whose enclosure does not
+   fit is bisected along its widest side (the union of the halves' enclosures encloses the cell's
+   image).
 3. **Graph**, theta modulo 2 pi: a reach cell stays, and its image lies in the target or every
    elementary box it meets is in a cell inside the target or in a reach cell of smaller rank; a
    leave cell's image lies outside the square (rank 0) or every elementary box it meets inside the
    square is in a leave cell of smaller rank.
 4. **Target**: ``reduced-trapping-norm-box`` (radial stimuli: the 2-D trapping box on (r, alpha),
    re-proved by the 2-D checker's target check; a pose box is in it when its (r, alpha) enclosure
-   in arb is) or ``rest-curve-pieces`` (:func:`bvtheory._certificate_pose.verify_pose_target`,
-   :func:`bvtheory._certificate_pose.arb_contains`).
+   in arb is) or ``rest-curve-pieces`` (:func:`bvtheory.certificates._pose_target_checker.verify_pose_target`,
+   :func:`bvtheory.certificates._pose_target_checker.arb_contains`).
 5. **Fractions**: the claimed reach and leave are at most the LOWER bounds of the start-set measure
    of their cells recomputed here (sub-rectangles of each cell's (x, y) face, the source direction
    enclosed in arb), and reach + leave + unresolved = 1.
@@ -33,185 +33,20 @@ python-flint's ``arb`` ball arithmetic:
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import sympy as sp
 
-from ._certificate import (
-    DEFAULT_SAMPLE,
-    FRACTION_TOL,
-    LABELS,
-    MAX_SUBBOXES,
-    PRECISION,
-    CertificateCheck,
-    _down,
-    _flint,
-    _Printer,
-    _Table,
-    _upwards,
-    compile_arb,
-    periodic_index_ranges,
-)
+from ._arb import PRECISION, float_above, float_below, interval_mul, load_flint
+from ._format import LABELS, read_certificate
+from ._pose_map import ArbPoseMap
+from ._radial_checker import FRACTION_TOL, MAX_SUBBOXES, RadialChecker, periodic_index_ranges
+from ._report import DEFAULT_SAMPLE, CertificateCheck, Failures
 
 #: Bisection depth of a cell whose enclosure does not fit its claim (at most MAX_SUBBOXES in all).
 POSE_MAX_DEPTH = 14
-
-
-def _imul(a: Any, b: Any) -> Any:
-    """The product of two balls as intervals: the hull of the endpoint products (a midpoint-radius
-    product of two wide balls overestimates, r_a r_b and both cross terms counted in full)."""
-    arb = _flint().arb
-    if not isinstance(a, arb) or not isinstance(b, arb):
-        return a * b
-    if a.rad() == 0 or b.rad() == 0 or not (a.is_finite() and b.is_finite()):
-        return a * b
-    al, au, bl, bu = a.lower(), a.upper(), b.lower(), b.upper()
-    p = [al * bl, al * bu, au * bl, au * bu]
-    return arb.union(arb.union(p[0], p[1]), arb.union(p[2], p[3]))
-
-
-class _IntervalPrinter(_Printer):
-    """:class:`bvtheory._certificate._Printer` with products of two or more factors as interval
-    products (:func:`_imul`)."""
-
-    def __call__(self, e: sp.Expr) -> str:
-        if e.is_Mul and e not in self.names:
-            num, den = [], []
-            for a in e.args:
-                if a.is_Pow and a.exp.is_Integer and a.exp < 0:
-                    den.append(self(a.base) if a.exp == -1 else f"_ipow({self(a.base)}, {-int(a.exp)})")
-                elif a is sp.S.NegativeOne:
-                    num.append("(-1)")
-                else:
-                    num.append(self(a))
-            text = num[0] if num else "(1)"
-            for t in num[1:]:
-                text = f"_imul({text}, {t})"
-            return f"({text} / ({' * '.join(den)}))" if den else f"({text})"
-        return super().__call__(e)
-
-
-def _compile(exprs: Sequence[sp.Expr], args: Sequence[sp.Symbol], functions: dict | None = None,
-             fun: Any = None) -> Any:
-    """:func:`bvtheory._certificate.compile_arb` with the interval products of :class:`_IntervalPrinter`."""
-    return compile_arb(exprs, args, {"_imul": _imul, **(functions or {})}, fun, printer=_IntervalPrinter)
-
-
-class ArbPoseMap:
-    """One Euler step of the two-sensor model on (x, y, theta) in arb, with its Jacobian."""
-
-    def __init__(self, vehicle: Any, dt: float) -> None:
-        from .model import DELTA, F_FUN, S_FUN, STATE, sensor_positions, two_sensor
-        from .model import D as D_SYM
-        from .stimulus import X as SX
-        from .stimulus import Y as SY
-
-        flint = _flint()
-        self.arb, self.arb_mat = flint.arb, flint.arb_mat
-        u, v = sp.Dummy("u", real=True), sp.Dummy("v", real=True)
-        S_expr = vehicle.stimulus.expr.xreplace({SX: u, SY: v})
-        S_l = sp.Lambda((u, v), S_expr)
-        model = two_sensor()
-        rhs = [e.replace(S_FUN, S_l) for e in model.rhs]
-        h = sp.Symbol("dt", positive=True)
-        x, y, th = STATE
-        step = [x + h * rhs[0], y + h * rhs[1], th + h * rhs[2]]
-        jac = [sp.diff(e, s) for e in step for s in (x, y, th)]
-        args = (x, y, th, h, DELTA, D_SYM)
-        xr, xl = sensor_positions()
-        # the sign of the turning rate in the model: omega = +-(F(S(x_r)) - F(S(x_l))) / d
-        diff = (F_FUN(S_FUN(xr[0], xr[1])) - F_FUN(S_FUN(xl[0], xl[1]))) / D_SYM
-        sign = next((sg for sg in (1, -1) if sp.simplify(model.turn_rate - sg * diff) == 0), 0)
-        self.sign = sign
-        with flint.ctx.workprec(PRECISION):
-            self.table = _Table(vehicle.connection, vehicle.stimulus.peak)
-            fns = {"_F": self.table.value, "_dF": self.table.derivative}
-            self._f = _compile(step, args, fns, F_FUN)
-            self._fj = _compile([*step, *jac], args, fns, F_FUN)
-            # x_r - x_l simplified symbolically (a rigid pair: a function of theta alone), so that the
-            # difference carries no dependency on the box's width in x, y
-            self._sens = _compile([xr[0], xr[1], xl[0], xl[1], sp.simplify(xr[0] - xl[0]),
-                                      sp.simplify(xr[1] - xl[1])], (x, y, th, DELTA))
-            self._S = _compile([S_expr, sp.diff(S_expr, u), sp.diff(S_expr, v)], (u, v))
-            self.params = [self.arb(float(dt)), self.arb(float(vehicle.delta)), self.arb(float(vehicle.d))]
-            self.pi = self.arb.pi()
-
-    def _theta_mv(self, z: Sequence[Any], th1: Any) -> Any:
-        """theta' intersected with theta + dt omega, omega in mean-value form (module doc)."""
-        if not self.sign:
-            return th1
-        arb = self.arb
-        h, delta, d = self.params
-        ax, ay, bx, by, ex, ey = self._sens(z[0], z[1], z[2], delta)
-        sr, _, _ = self._S(ax, ay)
-        sl, _, _ = self._S(bx, by)
-        _, gx, gy = self._S(arb.union(ax, bx), arb.union(ay, by))
-        ds = gx * ex + gy * ey
-        dF = self.table.derivative(arb.union(sr, sl))
-        w = z[2] + h * self.sign * dF * ds / d
-        return _meet(th1, w)
-
-    def step(self, z: Sequence[Any]) -> list[Any]:
-        out = self._f(*z, *self.params)
-        out[2] = self._theta_mv(z, out[2])
-        return out
-
-    def jacobian(self, z: Sequence[Any]) -> Any:
-        out = self._fj(*z, *self.params)
-        return self.arb_mat(3, 3, out[3:])
-
-    def iterate(self, lo: Any, hi: Any, k: int) -> list[list[Any]] | None:
-        """Enclosures of f^j(box), j = 1..k (Lohner in arb, intersected with the plain iterate);
-        None where an enclosure stops being finite."""
-        arb, mat = self.arb, self.arb_mat
-        E = [arb.union(arb(float(a)), arb(float(b))) for a, b in zip(lo, hi)]
-        c = [0.5 * (float(a) + float(b)) for a, b in zip(lo, hi)]
-        A = mat([[1, 0, 0], [0, 1, 0], [0, 0, 1]])
-        R = mat(3, 1, [E[i] - c[i] for i in range(3)])
-        out = []
-        for _ in range(int(k)):
-            P = self.step(E)
-            if not all(p.is_finite() for p in P):
-                return None
-            Ec = [arb.union(E[i], arb(c[i])) for i in range(3)]  # the segments from c lie in it
-            J = self.jacobian(Ec)
-            fc = self.step([arb(v) for v in c])
-            ok = all(J[i, j].is_finite() for i in range(3) for j in range(3)) and all(v.is_finite() for v in fc)
-            En = P
-            if ok:
-                B = J * A
-                Am = mat([[float(B[i, j].mid()) for j in range(3)] for i in range(3)])
-                try:
-                    Ai = Am.inv()
-                except ZeroDivisionError:
-                    ok = False
-                if ok:
-                    cn = [float(v.mid()) for v in fc]
-                    R = Ai * mat(3, 1, [fc[i] - cn[i] for i in range(3)]) + (Ai * B) * R
-                    L = Am * R
-                    En = [_meet(P[i], L[i, 0] + cn[i]) for i in range(3)]
-                    c, A = cn, Am
-            if not ok:  # restart the frame from the plain box
-                c = [float(v.mid()) for v in En]
-                A = mat([[1, 0, 0], [0, 1, 0], [0, 0, 1]])
-                R = mat(3, 1, [En[i] - c[i] for i in range(3)])
-            E = En
-            out.append(E)
-        return out
-
-
-def _meet(x: Any, y: Any) -> Any:
-    if not y.is_finite():
-        return x
-    if not x.is_finite():
-        return y
-    try:
-        return x.intersection(y)
-    except ValueError:
-        raise ArithmeticError("two enclosures of the same value are disjoint (an arb evaluation is unsound?)") \
-            from None
 
 
 def _inside_mod(x: Any, lo: float, hi: float, two_pi: Any) -> bool:
@@ -227,7 +62,7 @@ class PoseChecker:
     """One verification run of a pose certificate (see the module doc)."""
 
     def __init__(self, cert: Any, fails: Any) -> None:
-        from .vehicle import Vehicle
+        from ..vehicle import Vehicle
 
         self.cert, self.fails = cert, fails
         meta, arr = cert.meta, cert.arrays
@@ -324,12 +159,13 @@ class PoseChecker:
         if kind == "reduced-trapping-norm-box":
             out = self._reduced_target(t)
         elif kind == "rest-curve-pieces":
-            from ._certificate_pose import arb_contains, verify_pose_target
+            from ._pose_target_checker import arb_contains, verify_pose_target
 
             try:
                 reasons = verify_pose_target(t, self.cert.meta["vehicle"], self.dt)
             except NotImplementedError:
-                reasons = ["the rest-curve target checker (bvtheory._certificate_pose) is not available"]
+                reasons = ["the rest-curve target checker (bvtheory.certificates._pose_target_checker) is not "
+                           "available"]
             for r in reasons:
                 f.fail("target", r)
             if not reasons:
@@ -360,17 +196,17 @@ class PoseChecker:
         """The 2-D trapping box, re-proved by the 2-D checker's own target check on the (r, alpha) map."""
         from types import SimpleNamespace
 
-        from ._certificate import ArbMap, _Checker
+        from ._radial_map import ArbRadialMap
 
         if not self.vehicle.stimulus.is_radial:
             raise ValueError("a 'reduced-trapping-norm-box' target needs a radial stimulus")
         src = [float(v) for v in t["source"]]
         if src != [float(v) for v in self.vehicle.stimulus.source]:
             self.fails.fail("target", f"the reduced target's source {src} is not the stimulus's source")
-        amap = ArbMap(self.vehicle, self.dt)
+        amap = ArbRadialMap(self.vehicle, self.dt)
         shim = SimpleNamespace(arb=self.arb, fails=self.fails, cert=SimpleNamespace(meta={"target": t["reduced"]}),
                                r_max=self.R, map=amap, two_pi=self.two_pi)
-        out = _Checker.target(shim)  # type: ignore[arg-type]
+        out = RadialChecker.target(shim)  # type: ignore[arg-type]
         if hasattr(shim, "Ai"):
             xs, ys = src
             arb = self.arb
@@ -380,15 +216,16 @@ class PoseChecker:
                 dy = arb.union(arb(float(lo[1])), arb(float(hi[1]))) - ys
                 if dx.contains(0) and dy.contains(0):
                     return False
-                r = (_imul(dx, dx) + _imul(dy, dy)).nonnegative_part().sqrt()  # interval squares (see _imul)
+                # interval squares (see interval_mul)
+                r = (interval_mul(dx, dx) + interval_mul(dy, dy)).nonnegative_part().sqrt()
                 # phi = atan2(-dy, -dx): the principal branch off the cut, the pi-lift across it
                 if -dx > 0 or dy > 0 or dy < 0:
                     phi = arb.atan2(-dy, -dx)
                 else:
                     phi = (dy / dx).atan() + self.map.pi
                 a = arb.union(arb(float(lo[2])), arb(float(hi[2]))) - phi
-                return bool(_Checker.box_in_target(shim, [_down(r.lower()), _down(a.lower())],  # type: ignore[arg-type]
-                                                   [_upwards(r.upper()), _upwards(a.upper())]))
+                return bool(RadialChecker.box_in_target(shim, [float_below(r.lower()), float_below(a.lower())],  # type: ignore[arg-type]
+                                                   [float_above(r.upper()), float_above(a.upper())]))
 
             self._contains = contains
         return {"kind": "reduced-trapping-norm-box", **out}
@@ -570,12 +407,12 @@ class PoseChecker:
                         continue
                     phi = arb.atan2(dy, dx) if (dx > 0 or dy > 0 or dy < 0) else (dy / dx).atan() + pi
                     # [a, b] lies inside every heading window [phi - s, phi + s] of the rectangle
-                    a = _upwards((phi.upper() - s).upper())
-                    b = _down((phi.lower() + s).lower())
+                    a = float_above((phi.upper() - s).upper())
+                    b = float_below((phi.lower() + s).lower())
                     length = arb(0)
                     for sh in (-2, -1, 0, 1, 2):
-                        top = _down((b + sh * 2 * pi).lower())
-                        bot = _upwards((a + sh * 2 * pi).upper())
+                        top = float_below((b + sh * 2 * pi).lower())
+                        bot = float_above((a + sh * 2 * pi).upper())
                         piece = (arb(min(tf1, top)) - arb(max(tf0, bot))).lower()
                         if piece > 0:
                             length += piece
@@ -596,7 +433,7 @@ class PoseChecker:
 
 def verify_pose_cells(cert: Any, fails: Any, all_cells: bool, sample: int, seed: int,
                       progress: Any) -> tuple[dict, dict, dict, dict]:
-    """The pose part of :func:`bvtheory._certificate.verify_certificate`: (checked, cells, target,
+    """The pose part of :func:`check_pose_certificate`: (checked, cells, target,
     fractions), failures recorded in ``fails``."""
     chk = PoseChecker(cert, fails)
     cells = {lab: int(np.sum(chk.label == code)) for code, lab in LABELS.items()}
@@ -627,38 +464,34 @@ def verify_pose_cells(cert: Any, fails: Any, all_cells: bool, sample: int, seed:
     return checked, cells, target, fractions
 
 
-def verify_certificate(path: Any, *, all_cells: bool = False, sample: int = DEFAULT_SAMPLE, seed: int = 0,
-                       progress: Any = None) -> CertificateCheck:
-    """Re-verify a basin certificate independently of the prover: ``bv.verify_certificate``.
+def check_pose_certificate(path: Any, *, all_cells: bool = False, sample: int = DEFAULT_SAMPLE, seed: int = 0,
+                           progress: Any = None) -> CertificateCheck:
+    """Re-verify a pose certificate independently of the prover (module doc).
 
-    (r, alpha) certificates go to :func:`bvtheory._certificate.verify_certificate` (same
-    arguments and result); pose certificates are checked here (module doc). ``sample``: cells whose
-    enclosure is re-evaluated (labelled cells first); ``all_cells`` re-evaluates every cell (a pose
-    cell costs 0.1-1 s in arb).
+    Arguments and result as :func:`bvtheory.verify_certificate`, which hands pose certificates
+    here. ``sample``: cells whose enclosure is re-evaluated (labelled cells first); ``all_cells``
+    re-evaluates every cell (a pose cell costs far more in arb than an (r, alpha) one).
 
     Raises
     ------
     ValueError
-        The file is not a readable certificate (:func:`bvtheory._certificate.read_certificate`).
+        The file is not a readable certificate (:func:`bvtheory.certificates.read_certificate`), or
+        it is an (r, alpha) certificate (:func:`bvtheory.certificates.check_radial_certificate`).
     """
-    import time
-
-    from ._certificate import _Failures, read_certificate
-    from ._certificate import verify_certificate as verify_reduced
-
     if isinstance(sample, bool) or not isinstance(sample, (int, np.integer)) or sample < 0:
         raise ValueError(f"`sample` must be an integer >= 0, got {sample!r}")
+    t0 = time.perf_counter()
     cert = read_certificate(path)
     if cert.meta["coordinates"] != "pose":
-        return verify_reduced(path, all_cells=all_cells, sample=sample, seed=seed, progress=progress)
-    t0 = time.perf_counter()
-    fails = _Failures()
+        raise ValueError("an (r, alpha) certificate: bvtheory.verify_certificate (or check_radial_certificate) "
+                         "verifies it")
+    fails = Failures()
     if cert.sha256 != cert.meta["arrays_sha256"]:
         fails.fail("arrays_sha256", f"the arrays file's sha256 is {cert.sha256}, the certificate names "
                                     f"{cert.meta['arrays_sha256']!r}: the arrays were changed")
     else:
         fails.ok("arrays_sha256")
-    with _flint().ctx.workprec(PRECISION):
+    with load_flint().ctx.workprec(PRECISION):
         checked, cells, target, fractions = verify_pose_cells(cert, fails, all_cells, sample, seed, progress)
     return CertificateCheck(fails.n == 0, str(path), checked, cells, fails.items, fails.n, fails.checks, target,
                             fractions, time.perf_counter() - t0, bool(all_cells))

@@ -1,4 +1,4 @@
-r"""An independent arb re-check of a pose target (:class:`bvtheory._pose_target.PoseTarget`).
+r"""An independent arb re-check of a pose target (:class:`bvtheory.proofs._pose_target.PoseTarget`).
 
 Nothing of the prover's NumPy code is used: from the target's vehicle (:meth:`bvtheory.Vehicle.from_dict`)
 and the general symbolic two-sensor model of :mod:`bvtheory.model` this module composes
@@ -7,9 +7,9 @@ and the general symbolic two-sensor model of :mod:`bvtheory.model` this module c
 * the wheel matrix B(theta) as the derivatives of the model's rhs in its two applied readings
   F(S(x_l)), F(S(x_r)) (by sympy differentiation, checked linear: the second derivatives vanish);
 * F and F' from the connection's expression (through the basin checker's arb table of it,
-  :class:`bvtheory._certificate._Table`),
+  :class:`bvtheory.certificates._connection_table.ConnectionTable`),
 
-compiles them to python-flint ``arb`` ball arithmetic (:func:`bvtheory._certificate.compile_arb`;
+compiles them to python-flint ``arb`` ball arithmetic (:func:`bvtheory.certificates.compile_arb`;
 arb's enclosures are proved, elementary functions included), and recomputes per piece, over
 :data:`CHECK_SPLIT`^3 sub-boxes of its hull H:
 
@@ -32,7 +32,8 @@ from typing import Any
 
 import sympy as sp
 
-from ._certificate import _flint, _Table, compile_arb
+from ._arb import compile_arb, load_flint
+from ._connection_table import ConnectionTable
 
 #: Sub-boxes per side of a hull in the re-check.
 CHECK_SPLIT = 5
@@ -46,13 +47,13 @@ class _ArbPose:
     """g, Jg, B, F, F' of a vehicle in arb, composed from the model here."""
 
     def __init__(self, vehicle_json: str) -> None:
-        from .model import DELTA, F_FUN, S_FUN, STATE, THETA, sensor_positions, two_sensor
-        from .model import D as D_SYM
-        from .stimulus import X, Y
-        from .vehicle import Vehicle
+        from ..model import DELTA, F_FUN, S_FUN, STATE, THETA, sensor_positions, two_sensor
+        from ..model import D as D_SYM
+        from ..stimulus import X, Y
+        from ..vehicle import Vehicle
 
         vehicle = Vehicle.from_dict(json.loads(vehicle_json))
-        self.arb = _flint().arb
+        self.arb = load_flint().arb
         xr, xl = sensor_positions()
         gen = two_sensor().rhs
         atoms = [F_FUN(S_FUN(xl[0], xl[1])), F_FUN(S_FUN(xr[0], xr[1]))]
@@ -65,11 +66,11 @@ class _ArbPose:
         S = sp.Lambda((u, v), vehicle.stimulus.expr.xreplace({X: u, Y: v}))
         reads = [S(xl[0], xl[1]), S(xr[0], xr[1])]
         jac = [sp.diff(r, s) for r in reads for s in STATE]
-        with _flint().ctx.workprec(PRECISION):
+        with load_flint().ctx.workprec(PRECISION):
             self._g = compile_arb([*reads, *jac], [*STATE, DELTA])
             self._B = compile_arb([e for row in B for e in row], [THETA, D_SYM])
             # F and F' from the basin checker's own table of the connection (pieces of width 2^-10)
-            self.table = _Table(vehicle.connection, vehicle.stimulus.peak)
+            self.table = ConnectionTable(vehicle.connection, vehicle.stimulus.peak)
             self.delta, self.d = self.arb(float(vehicle.delta)), self.arb(float(vehicle.d))
 
     def box(self, lo: Any, hi: Any) -> list:
@@ -208,7 +209,7 @@ def verify_pose_target(target: dict, vehicle_dict: dict, dt: float) -> list[str]
         P = _arb_pose(_key(vehicle_dict))
     except (ValueError, TypeError, KeyError) as exc:
         return [f"the vehicle could not be rebuilt: {exc}"]
-    flint = _flint()
+    flint = load_flint()
     arb = P.arb
     fails: list[str] = []
     dt = float(dt)
@@ -253,7 +254,7 @@ def arb_contains(target: dict, vehicle_dict: dict, dt: float, lo: Any, hi: Any) 
     :func:`verify_pose_target`'s part); it is kept as in the published interface."""
     del dt
     P = _arb_pose(_key(vehicle_dict))
-    flint = _flint()
+    flint = load_flint()
     arb = P.arb
     lo = [float(v) for v in lo]
     hi = [float(v) for v in hi]

@@ -1,0 +1,51 @@
+"""Cell labels and the all-successors rule that proves them.
+
+A cell is *reach* when every successor is reach (or inside the target), *leave* when every
+successor is leave (or outside), with ranks (edges along the longest path to the target or the
+outside) that prove no orbit stays among the labelled cells forever. :func:`propagate` labels a
+graph backwards in O(V + E); both provers use it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Labels as stored in the certificate (``label`` array).
+UNRESOLVED, REACH, LEAVE = 0, 1, 2
+LABELS = {UNRESOLVED: "unresolved", REACH: "reach", LEAVE: "leave"}
+
+
+def propagate(n: int, src: np.ndarray, dst: np.ndarray, base: np.ndarray, candidate: np.ndarray,
+               good0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """All-successors backward propagation in O(V + E).
+
+    ``base``: cells labelled with rank 0; ``good0``: further cells that count as good successors
+    without a label of their own (cells inside N); ``candidate``: cells that may be labelled
+    (their successor lists are complete). A candidate is labelled once *every* successor is good,
+    with rank 1 + the largest rank among its successors (the round in which it is labelled).
+    Returns (labelled (n,) bool, rank (n,) int32, -1 where not labelled)."""
+    rank = np.full(n, -1, np.int32)
+    rank[base] = 0
+    labelled = base.copy()
+    good = base | good0
+    active = candidate & ~good
+    e = active[src] & ~good[dst]
+    s, d = src[e], dst[e]
+    pending = np.bincount(s, minlength=n)
+    order = np.argsort(d, kind="stable")
+    s_sorted = s[order]
+    ptr = np.searchsorted(d[order], np.arange(n + 1))
+    newly = np.flatnonzero(active & (pending == 0))
+    t = 1
+    while newly.size:
+        labelled[newly] = True
+        rank[newly] = t
+        starts, cnt = ptr[newly], ptr[newly + 1] - ptr[newly]
+        tot = int(cnt.sum())
+        idx = np.repeat(starts - (np.cumsum(cnt) - cnt), cnt) + np.arange(tot)
+        preds = s_sorted[idx]
+        pending -= np.bincount(preds, minlength=n)
+        cand = np.unique(preds)
+        newly = cand[active[cand] & ~labelled[cand] & (pending[cand] == 0)]
+        t += 1
+    return labelled, rank

@@ -1,0 +1,212 @@
+r"""The target N of the (r, alpha) map: a proved trapping, contracting box around the rest point.
+
+z* = (r*, 0) with r* the two-sensor rest radius (Newton on the map). In the real Jordan basis T of
+Df(z*), N = {z : |T^-1 (z - z*)|_inf <= rho}. With B the bounding box of N,
+q = sup_B ||T^-1 Df T||_inf < 1 and |T^-1 (f(z*) - z*)|_inf <= (1 - q) rho, both in interval
+arithmetic, f maps N into itself and is a contraction there (mean-value theorem on the convex N,
+then Banach). rho is the largest radius of a geometric grid (two passes) that passes
+(:func:`prove_target`); :func:`certified_target` is the target as a certificate states it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _numpy_intervals as iv
+from ._interval_map import IntervalMap, imatmul, imatvec
+from ._reduced_map import StepMap
+
+#: Sub-boxes per side over which the target's Jacobian bound q is taken.
+TARGET_SPLIT = 12
+#: Radii rho tried per pass (two passes: a coarse geometric grid, then between its last success
+#: and the next); the largest that passes is kept.
+TARGET_CANDIDATES = 16
+#: Largest accepted contraction bound q: a margin below 1 so that an independent re-check with a
+#: different backend (and different rounding) confirms q < 1 too.
+TARGET_Q_MAX = 0.995
+#: Aspect ratios tried for the second column of T (the target's box shape in the Jordan basis).
+TARGET_ASPECTS = (0.5, 1.0, 2.0, 4.0)
+
+
+@dataclass(frozen=True)
+class Target:
+    """A proved trapping, contracting neighbourhood N = {|T_inv (z - z*)|_inf <= rho} of z*."""
+
+    z_star: np.ndarray
+    T: np.ndarray
+    T_inv: np.ndarray
+    rho: float
+    q: float
+    offset: float
+    eigenvalues: tuple
+
+    def to_dict(self) -> dict:
+        return {"kind": "trapping-norm-box", "z_star": [float(v) for v in self.z_star],
+                "T": self.T.tolist(), "T_inv": self.T_inv.tolist(), "rho": float(self.rho),
+                "q": float(self.q), "offset": float(self.offset),
+                "eigenvalues": [[float(np.real(e)), float(np.imag(e))] for e in self.eigenvalues]}
+
+    def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
+        tlo, thi = _t_enclosure(self.T_inv)
+        ext = iv.up(np.maximum(np.abs(tlo), np.abs(thi)).sum(axis=1) * self.rho)
+        ext = iv.up(ext)
+        return iv.down(self.z_star - ext), iv.up(self.z_star + ext)
+
+    def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Whether each box (n, 2) lies in N (alpha shifted by the nearest multiple of 2 pi)."""
+        lo, hi = _near_zero_alpha(lo, hi)
+        dlo, dhi = iv.down(lo - self.z_star), iv.up(hi - self.z_star)
+        n = lo.shape[0]
+        P = np.broadcast_to(self.T_inv, (n, 2, 2))
+        wlo, whi = imatvec(P, P, dlo, dhi)
+        with np.errstate(invalid="ignore"):
+            return np.all((wlo >= -self.rho) & (whi <= self.rho), axis=1)
+
+
+def _near_zero_alpha(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shift alpha intervals by the multiple m of 2 pi that brings their centre nearest 0
+    (outward rounded with an interval 2 pi)."""
+    with np.errstate(invalid="ignore"):
+        m = np.round(np.nan_to_num(0.5 * (lo[:, 1] + hi[:, 1])) / (2 * math.pi))
+    lo, hi = lo.copy(), hi.copy()
+    s_lo = np.where(m >= 0, m * iv.TWO_PI_LO, m * iv.TWO_PI_HI)  # m * 2pi in [s_lo, s_hi]
+    s_hi = np.where(m >= 0, m * iv.TWO_PI_HI, m * iv.TWO_PI_LO)
+    shift = m != 0
+    lo[:, 1] = np.where(shift, iv.down(lo[:, 1] - iv.up(s_hi)), lo[:, 1])
+    hi[:, 1] = np.where(shift, iv.up(hi[:, 1] - iv.down(s_lo)), hi[:, 1])
+    return lo, hi
+
+
+def _t_enclosure(T_inv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """An interval matrix containing the exact inverse of the float matrix T_inv (adj / det)."""
+    a, b, c, d = (np.array([v]) for v in T_inv.ravel())
+    det = iv.sub(iv.mul((a, a), (d, d)), iv.mul((b, b), (c, c)))
+    inv = iv.recip(det)
+    ent = [iv.mul((d, d), inv), iv.neg(iv.mul((b, b), inv)), iv.neg(iv.mul((c, c), inv)), iv.mul((a, a), inv)]
+    lo = np.array([e[0][0] for e in ent]).reshape(2, 2)
+    hi = np.array([e[1][0] for e in ent]).reshape(2, 2)
+    return lo, hi
+
+
+def _fixed_point(fmap: StepMap, params: np.ndarray, r0: float) -> float:
+    """Newton on r -> r'(r, 0) - r (alpha = 0 is invariant: the rest heading faces the source)."""
+    r = float(r0)
+    for _ in range(30):
+        z = np.array([[r, 0.0]])
+        g = fmap(z, params)[0, 0] - r
+        dg = fmap.jac(z, params)[0, 0, 0] - 1.0
+        if not np.isfinite(g) or dg == 0:
+            break
+        step = g / dg
+        r -= step
+        if abs(step) < 1e-15 * max(r, 1.0):
+            break
+    return r
+
+
+def _jordan_basis(J: np.ndarray) -> tuple[np.ndarray, tuple]:
+    ev, V = np.linalg.eig(J)
+    if np.iscomplexobj(ev) and abs(ev[0].imag) > 1e-12 * max(abs(ev[0]), 1e-300):
+        u = V[:, 0]
+        T = np.column_stack([u.real, u.imag])
+    else:
+        ev = ev.real
+        V = V.real
+        T = V if abs(np.linalg.det(V)) > 1e-8 else np.eye(2)
+    T = T / np.max(np.abs(T), axis=0, keepdims=True)
+    return T, tuple(complex(e) for e in np.atleast_1d(ev))
+
+
+def _check_target(imap: IntervalMap, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.ndarray,
+                  r_max: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """For each radius in ``rhos``: (proved, q) for N(T_inv, rho), and the offset
+    |T_inv (f(z*) - z*)|_inf, all in interval arithmetic (see the module doc). q is the largest
+    bound over a :data:`TARGET_SPLIT`^2 cover of N's bounding box by sub-boxes."""
+    rhos = np.atleast_1d(np.asarray(rhos, float))
+    tlo, thi = _t_enclosure(T_inv)
+    ext = iv.up(iv.up(np.maximum(np.abs(tlo), np.abs(thi)).sum(axis=1))[None, :] * rhos[:, None])  # (m, 2)
+    blo, bhi = iv.down(z_star - ext), iv.up(z_star + ext)
+    inside = (blo[:, 0] > 0) & (bhi[:, 0] < r_max) & (blo[:, 1] > -math.pi / 2) & (bhi[:, 1] < math.pi / 2)
+    m = TARGET_SPLIT
+    t = np.arange(m + 1) / m
+    er = blo[:, :1] + (bhi[:, :1] - blo[:, :1]) * t  # (nr, m + 1)
+    ea = blo[:, 1:] + (bhi[:, 1:] - blo[:, 1:]) * t
+    er[:, 0], er[:, -1], ea[:, 0], ea[:, -1] = blo[:, 0], bhi[:, 0], blo[:, 1], bhi[:, 1]
+    gi2, gj2 = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+    gi, gj = gi2.ravel(), gj2.ravel()
+    lo = np.stack([er[:, gi], ea[:, gj]], axis=-1).reshape(-1, 2)
+    hi = np.stack([er[:, gi + 1], ea[:, gj + 1]], axis=-1).reshape(-1, 2)
+    _, _, jlo, jhi, cut = imap.image_jac(lo, hi)
+    n = lo.shape[0]
+    P = np.broadcast_to(T_inv, (n, 2, 2))
+    Tl, Th = np.broadcast_to(tlo, (n, 2, 2)), np.broadcast_to(thi, (n, 2, 2))
+    with np.errstate(invalid="ignore"):
+        mlo, mhi = imatmul(*imatmul(P, P, jlo, jhi), Tl, Th)
+        mag = np.maximum(np.abs(mlo), np.abs(mhi))
+        qb = np.max(iv.up(iv.up(mag[:, :, 0] + mag[:, :, 1])), axis=1)
+    qb = np.where(cut | ~np.isfinite(qb), np.inf, qb).reshape(len(rhos), -1)
+    q = np.max(qb, axis=1)
+    flo, fhi, _ = imap.image(z_star[None, :], z_star[None, :])
+    dlo, dhi = iv.down(flo - z_star), iv.up(fhi - z_star)
+    wlo, whi = imatvec(T_inv[None], T_inv[None], dlo, dhi)
+    off = float(np.max(np.maximum(np.abs(wlo), np.abs(whi))))
+    ok = inside & (q <= TARGET_Q_MAX) & (off <= iv.down(iv.down(1.0 - q) * rhos))
+    return ok, q, off
+
+
+def prove_target(imap: IntervalMap, r_star: float, r_max: float) -> tuple[Target | None, str]:
+    """The largest proved N around the rest fixed point, or (None, reason)."""
+    fmap = imap.fmap
+    r = _fixed_point(fmap, imap.params, r_star)
+    if not (np.isfinite(r) and 0 < r < r_max):
+        return None, f"Newton on the map did not find the rest fixed point near r = {r_star:.6g}"
+    z = np.array([r, 0.0])
+    J = fmap.jac(z[None], imap.params)[0]
+    T0, ev = _jordan_basis(J)
+    if max(abs(e) for e in ev) >= 1:
+        return None, (f"the rest fixed point r* = {r:.6g} is not attracting for the map: eigenvalues "
+                      f"{', '.join(f'{e:.4g}' for e in ev)}")
+    best: Target | None = None
+    best_area = 0.0
+    for aspect in TARGET_ASPECTS:
+        T = T0 * np.array([1.0, aspect])
+        T_inv = np.linalg.inv(T)
+        grid = np.geomspace(1e-4, r, TARGET_CANDIDATES)
+        ok, q, off = _check_target(imap, z, T_inv, grid, r_max)
+        if not ok[0]:
+            continue
+        i = int(np.flatnonzero(ok)[-1])
+        if i + 1 < len(grid):  # one finer pass between the last radius that passed and the next
+            fine = np.geomspace(grid[i], grid[i + 1], TARGET_CANDIDATES)
+            ok2, q2, off2 = _check_target(imap, z, T_inv, fine, r_max)
+            j = int(np.flatnonzero(ok2)[-1]) if ok2.any() else -1
+            rho, qq = (fine[j], q2[j]) if j >= 0 else (grid[i], q[i])
+        else:
+            rho, qq = grid[i], q[i]
+        tlo, thi = _t_enclosure(T_inv)
+        area = abs(np.linalg.det(0.5 * (tlo + thi))) * rho**2
+        if area > best_area:
+            best_area = area
+            best = Target(z, 0.5 * (tlo + thi), T_inv, float(rho), float(qq), off, ev)
+    if best is None:
+        return None, (f"no trapping box around the rest fixed point r* = {r:.6g} could be proved "
+                      f"(eigenvalues {', '.join(f'{e:.4g}' for e in ev)}; the interval Jacobian bound "
+                      f"q is not below {TARGET_Q_MAX} on any box in the Jordan basis)")
+    return best, ""
+
+
+def certified_target(target: Target) -> dict:
+    """The target as the certificate states it: the contraction bound claimed is q_cert, halfway
+    between the proved q and 1 (``q_proved`` is kept beside it), whenever the offset bound still
+    holds for it. Any number in [q, 1) is as much a bound of ||T^-1 Df T||_inf over N's box as q
+    is, and f(N) in N follows from q_cert just as from q; the slack lets an independent checker,
+    whose interval forms are looser than the prover's, confirm the bound without matching the
+    prover's cover exactly."""
+    d = target.to_dict()
+    q_cert = float(iv.up(np.array([0.5 * (1.0 + target.q)]))[0])
+    if q_cert < 1.0 and target.offset <= float(iv.down(np.array([(1.0 - q_cert) * target.rho]))[0]):
+        d["q_proved"], d["q"] = d["q"], q_cert
+    return d
