@@ -239,7 +239,7 @@ def derive_continuous(order: int = SERIES_ORDER) -> Derivation:
 # ------------------------------------------------------------------------ the models
 
 
-def _stimulus_and_connection(vehicle: Vehicle | None) -> tuple[sp.Lambda, sp.Lambda]:
+def stimulus_and_connection(vehicle: Vehicle | None) -> tuple[sp.Lambda, sp.Lambda]:
     """S as a Lambda of (x, y) and F as a Lambda of s: concrete (F with symbolic parameters) for
     a vehicle, undefined functions otherwise."""
     a, b, s = sp.Dummy("a", real=True), sp.Dummy("b", real=True), sp.Dummy("s", real=True)
@@ -252,7 +252,7 @@ def _stimulus_and_connection(vehicle: Vehicle | None) -> tuple[sp.Lambda, sp.Lam
 
 def _composition(vehicle: Vehicle | None) -> sp.Lambda:
     """G = F o S as a sympy Lambda of (x, y)."""
-    S, F = _stimulus_and_connection(vehicle)
+    S, F = stimulus_and_connection(vehicle)
     a, b = sp.Dummy("a", real=True), sp.Dummy("b", real=True)
     return sp.Lambda((a, b), F(S(a, b)))
 
@@ -276,7 +276,7 @@ def two_sensor(vehicle: Vehicle | None = None, noisy: bool = False) -> Model:
     F(S(-delta*sin(theta)/2 + x, delta*cos(theta)/2 + y))/2 + F(S(delta*sin(theta)/2 + x, -delta*cos(theta)/2 + y))/2
     """
     params = _params(vehicle)
-    v, w = _wheels(*_stimulus_and_connection(vehicle), noisy=noisy)
+    v, w = _wheels(*stimulus_and_connection(vehicle), noisy=noisy)
     if noisy:
         return Model("two-sensor-noisy", v, w, (*params, SIGMA_A, SIGMA_M), NOISE)
     return Model("two-sensor", v, w, params)

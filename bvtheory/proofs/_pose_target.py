@@ -55,7 +55,7 @@ import sympy as sp
 from .._repr import compact_repr
 from ..connection import S_SYM
 from ..expressions import numpy_modules
-from ..model import DELTA, F_FUN, S_FUN, STATE, THETA, _stimulus_and_connection, model_of, sensor_positions, two_sensor
+from ..model import DELTA, F_FUN, S_FUN, STATE, THETA, model_of, sensor_positions, stimulus_and_connection, two_sensor
 from ..model import D as D_SYM
 from ..stimulus import X, Y
 from ..vehicle import Vehicle
@@ -350,7 +350,7 @@ class _Pose:
 
     def __init__(self, vehicle: Vehicle) -> None:
         self.vehicle = vehicle
-        S, Fl = _stimulus_and_connection(vehicle)
+        S, Fl = stimulus_and_connection(vehicle)
         xr, xl = sensor_positions()
         self.readings = (S(xl[0], xl[1]), S(xr[0], xr[1]))  # (S_L, S_R)
         rd = sp.Matrix(self.readings)

@@ -60,7 +60,7 @@ import numpy as np
 import sympy as sp
 
 from ..expressions import numpy_modules
-from ..model import DELTA, STATE, Model, _stimulus_and_connection, model_of, sensor_positions
+from ..model import DELTA, STATE, Model, model_of, sensor_positions, stimulus_and_connection
 from ..model import D as D_SYM
 from ..vehicle import Vehicle
 
@@ -328,7 +328,7 @@ def _build_reduced(vehicle: Vehicle) -> StepMap:
 def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
     """The reduced map with the turning rate in divided-difference form (see the module doc)."""
     model = model_of(vehicle, "two-sensor")
-    _, F = _stimulus_and_connection(vehicle)
+    _, F = stimulus_and_connection(vehicle)
     prof = vehicle.stimulus.radial_profile
     assert prof is not None
     (rsym,) = prof.free_symbols
@@ -402,7 +402,7 @@ def _pose_interval_form(vehicle: Vehicle) -> tuple[sp.Expr, ...]:
     are tabulated univariate nodes. Evaluated term by term, the difference of the two nearly equal
     readings (times 1/d) loses the turning rate, and its derivative, to the dependency problem."""
     model = model_of(vehicle, "two-sensor")
-    S, F = _stimulus_and_connection(vehicle)
+    S, F = stimulus_and_connection(vehicle)
     xr, xl = sensor_positions()
     sr, sl = S(xr[0], xr[1]), S(xl[0], xl[1])
     Gx, Gy = segment_gradient("SG_S", S)
