@@ -54,6 +54,7 @@ import numpy as np
 import bvtheory as bv
 from bvtheory import compiled, rollout, simd
 from bvtheory.steps import fast_step
+from bvtheory.threads import thread_count
 from learn import returns as ret
 
 from .baseline import numpy_euler, numpy_model_euler
@@ -136,7 +137,7 @@ def bench_throughput(repeats: int) -> dict:
     steps = N_POSES * N_STEPS
     S = veh.stimulus
     out: dict[str, Any] = {"problem": {"poses": N_POSES, "steps": N_STEPS, "kernels": N_KERNELS, "dt": DT,
-                                       "stimulus": "inverse-square g0=4 eta=0.25", "threads": rollout.N_THREADS,
+                                       "stimulus": "inverse-square g0=4 eta=0.25", "threads": thread_count(),
                                        "delta": veh.delta, "d": veh.d, "weights": WEIGHTS.tolist()}}
 
     def switched(value: str, fn: Callable[[], Any]) -> Callable[[], Any]:

@@ -60,6 +60,8 @@ from typing import Any
 
 import numpy as np
 
+from .threads import available_cpus, thread_count
+
 #: Compiler flags. -O3: optimise; -fno-math-errno: sqrt and friends need not set errno, so gcc
 #: inlines them and merges sin/cos of one angle into sincos (no change in any result);
 #: -ffp-contract=off: never fuse a*b+c into an FMA, so the compiled code rounds exactly like
@@ -292,9 +294,6 @@ def compile(f: Any) -> Any:  # noqa: A001 - the verb is the point
 
 _EXTERNALS: dict[tuple, Any] = {}
 _POOL: list[Any] = []
-#: Threads of a roll-out (:class:`BatchedFunction`, the SIMD kernels, CasADi's ``map``): the
-#: machines have 2 cores. The one definition; :mod:`bvtheory.rollout` re-exports it.
-N_THREADS = 2
 
 
 def thread_pool() -> Any:
@@ -303,7 +302,7 @@ def thread_pool() -> Any:
     if not _POOL or _POOL[0][0] != os.getpid():
         from concurrent.futures import ThreadPoolExecutor
 
-        _POOL[:] = [(os.getpid(), ThreadPoolExecutor(max_workers=max(N_THREADS, os.cpu_count() or 1),
+        _POOL[:] = [(os.getpid(), ThreadPoolExecutor(max_workers=max(thread_count(), available_cpus()),
                                                      thread_name_prefix="bvtheory-batch"))]
     return _POOL[0][1]
 
@@ -338,7 +337,7 @@ class BatchedFunction:
         self._pending = lazy                  # compile on the first call that asks for it
         if path is not None:
             self._load(path)
-        self._mapped: dict[int, Any] = {}
+        self._mapped: dict[tuple[int, int], Any] = {}
 
     def _load(self, path: Path) -> None:
         import ctypes
@@ -379,7 +378,8 @@ class BatchedFunction:
         shared : sequence of bool
             Which inputs are shared.
         n_threads : int, optional
-            Threads (default :data:`N_THREADS`); the blocks are split into contiguous ranges.
+            Threads (default :func:`bvtheory.threads.thread_count`); the blocks are split into
+            contiguous ranges.
         jit : bool
             For a lazy function (``compile_batched(f, lazy=True)``): False evaluates in CasADi's
             virtual machine without compiling (for small work, where compiling costs more than it
@@ -401,7 +401,7 @@ class BatchedFunction:
                 raise ValueError(f"input {i} must have {want} numbers, got {a.size}")
             arrays.append(a)
         outs = [np.empty((n, k)) for k in self.nnz_out]
-        threads = N_THREADS if n_threads is None else int(n_threads)
+        threads = thread_count() if n_threads is None else int(n_threads)
         if threads < 1:
             raise ValueError(f"`n_threads` must be >= 1, got {n_threads!r}")
         if jit and self._pending:
@@ -444,14 +444,15 @@ class BatchedFunction:
             raise RuntimeError(f"evaluating {self.f.name()!r} failed")
 
     def _call_vm(self, n: int, arrays: list[np.ndarray], shared: Sequence[bool], outs: list[np.ndarray]) -> None:
-        if n not in self._mapped:
-            self._mapped[n] = self.f if n == 1 else self.f.map(n, "thread", N_THREADS)
+        threads = thread_count()
+        if (n, threads) not in self._mapped:
+            self._mapped[n, threads] = self.f if n == 1 else self.f.map(n, "thread", threads)
         args = []
         for i, (a, sh) in enumerate(zip(arrays, shared)):
             r, c = self.f.size_in(i)
             blocks = 1 if sh else n
             args.append(a.reshape(blocks * c, r).T)                 # (r, blocks c), column-major = a
-        res = self._mapped[n](*args)
+        res = self._mapped[n, threads](*args)
         res = res if isinstance(res, (list, tuple)) else [res]
         for j, o in enumerate(outs):
             o[:] = np.asarray(res[j]).ravel(order="F").reshape(n, self.nnz_out[j])

@@ -35,7 +35,6 @@ from ._resources import check_sizes as check_sizes
 from ._validate import STEP_RTOL as STEP_RTOL
 from ._validate import check_choice, check_poses, check_positive, check_time_grid, n_steps_for
 from ._validate import check_number as _check_number  # noqa: F401  (bvtheory.intervals imports it)
-from .compiled import N_THREADS as N_THREADS
 from .model import MODELS, model_of
 from .noise import simulate_noisy
 from .rollout import CHUNK as CHUNK

@@ -59,8 +59,8 @@ from ._validate import check_pose_columns as check_pose_columns
 from ._validate import check_poses as check_poses
 from ._validate import check_time_grid as check_time_grid
 from ._validate import n_steps_for as n_steps_for
-from .compiled import N_THREADS as N_THREADS
 from .steps import FIXED_STEP, Step, cached, casadi_rhs, plain_step
+from .threads import thread_count
 
 #: Environment switch of the backend: 0/false/no/off gives the CasADi chunks everywhere;
 #: unset, empty or 1/true/yes/on the default policy (SIMD where available).
@@ -190,11 +190,16 @@ class _SimdGroups:
         G = params.shape[0]
         if G == 1:
             return self.kernel(x0, params[0], n_steps, inputs)[None]
-        if G < N_THREADS:
+        threads = thread_count()
+        if G < threads:
             return np.stack([self.kernel(x0, params[g], n_steps, inputs) for g in range(G)])
-        parts = list(compiled.thread_pool().map(lambda g: self.kernel(x0, params[g], n_steps, inputs, n_threads=1),
-                                                range(G)))
-        return np.stack(parts)
+        # ``threads`` contiguous runs of groups, one pool task each (the pool may have more workers)
+        cuts = [round(G * i / threads) for i in range(threads + 1)]
+
+        def run(part: int) -> list[np.ndarray]:
+            return [self.kernel(x0, params[g], n_steps, inputs, n_threads=1) for g in range(cuts[part], cuts[part + 1])]
+
+        return np.stack([out for part in compiled.thread_pool().map(run, range(threads)) for out in part])
 
 
 def _simd_kernel(step: Step, final_only: bool) -> Any:
@@ -288,7 +293,8 @@ def casadi_rollout(model: Any, method: str, dt: float, n_steps: int, n_poses: in
                    rtol: float = CVODES_RTOL, atol: float = CVODES_ATOL) -> Any:
     """CasADi Function ``roll(poses0[3, m], p) -> poses[3, m*n]`` (pose-major: column
     ``j*n + k`` is pose j after k+1 steps) of any model, fixed-step (:func:`bvtheory.steps.plain_step`)
-    or CVODES, in CasADi's virtual machine, mapped over the poses in :data:`N_THREADS` threads."""
+    or CVODES, in CasADi's virtual machine, mapped over the poses in
+    :func:`bvtheory.threads.thread_count` threads."""
     import casadi as ca
 
     def build() -> Any:
@@ -304,6 +310,7 @@ def casadi_rollout(model: Any, method: str, dt: float, n_steps: int, n_poses: in
             zs = ca.MX.sym("pose0", 3)
             ps = ca.MX.sym("p", f.size1_in(1))
             one = ca.Function("roll", [zs, ps], [integ(x0=zs, p=ps)["xf"]])
-        return one if n_poses == 1 else one.map(n_poses, "thread", N_THREADS)
+        return one if n_poses == 1 else one.map(n_poses, "thread", threads)
 
-    return cached((model, "vm-roll", method, float(dt), n_steps, n_poses, rtol, atol), build)
+    threads = thread_count()
+    return cached((model, "vm-roll", method, float(dt), n_steps, n_poses, rtol, atol, threads), build)

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from . import compiled
+from .threads import thread_count
 
 #: Poses per vector block (a multiple of the AVX-512 width of 8 doubles).
 LANES = 16
@@ -209,7 +210,7 @@ class SimdRollout:
         def run(start: int, stop: int) -> None:
             self._fn(*args, ctypes.c_long(start), ctypes.c_long(stop), ctypes.c_long(n_steps))
 
-        threads = compiled.N_THREADS if n_threads is None else n_threads
+        threads = thread_count() if n_threads is None else n_threads
         parts = max(1, min(threads, n_blocks))
         cuts = [round(n_blocks * i / parts) for i in range(parts + 1)]
         if parts == 1:

@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from bvtheory.files import atomic_write_json
+from bvtheory.threads import available_cpus
 
 from .config import PAPER_STIMULI, PAPER_TRIALS, PRESETS, REASONS, LearnConfig, preset_reasons, stimulus_index
 from .figures import cell_figure, figure_path
@@ -320,14 +321,6 @@ class GridResult:
     @property
     def config(self) -> LearnConfig:
         return LearnConfig.from_dict(self.summary["config"])
-
-
-def available_cpus() -> int:
-    """CPUs this process may run on (its affinity mask where the system has one, else the count)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
 
 
 def worker_count(n_jobs: int, n_tasks: int) -> int:

@@ -313,7 +313,8 @@ def test_the_notebooks_extra_opens_the_notebooks_live():
 
 
 def test_workers_are_capped_by_the_work_and_the_cpus(tmp_path):
-    from learn.grid import available_cpus, reproduce, worker_count
+    from bvtheory.threads import available_cpus
+    from learn.grid import reproduce, worker_count
 
     assert worker_count(1000, 1) == 1 and worker_count(1000, 50) == min(50, available_cpus())
     res = reproduce(tmp_path, TINY, ["inverse-square"], [1], 1, n_jobs=1000, progress=False, figures=False)

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..threads import thread_count
 from . import _numpy_intervals as iv
 from ._interval_map import IntervalMap, imatmul, imatvec, inverse_enclosure, point_matmul
 
@@ -31,8 +32,6 @@ DEFAULT_MAX_GROWTH = 3.0
 IMAGE_PAD = 1e-5
 #: Cells processed per batch in the interval evaluation (bounds memory; cache-friendly).
 BATCH = 4096
-#: Threads over batches (the machines have 2 cores; NumPy releases the GIL in its loops).
-N_THREADS = 2
 
 
 @dataclass
@@ -59,11 +58,12 @@ def push(imap: IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: int, r_max
                             max_growth=max_growth, region=region)
         out.k[sl], out.lo[sl], out.hi[sl], out.stays[sl], out.finite[sl] = r.k, r.lo, r.hi, r.stays, r.finite
 
-    if N_THREADS > 1 and len(slices) > 1:
+    threads = thread_count()
+    if threads > 1 and len(slices) > 1:
         # NumPy releases the GIL inside its array loops: batches run side by side on the cores
         from concurrent.futures import ThreadPoolExecutor
 
-        with ThreadPoolExecutor(N_THREADS) as pool:
+        with ThreadPoolExecutor(threads) as pool:
             list(pool.map(run, slices))
     else:
         for sl in slices:
