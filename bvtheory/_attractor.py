@@ -213,8 +213,8 @@ class Attractor:
         }
 
     def plot(self, ax: Any = None, **kwargs: Any) -> Any:
-        """Draw with :func:`bvtheory.plot.attractor`; returns the axes."""
-        from .plot import attractor as plot_attractor
+        """Draw with :func:`bvtheory.plot.plot_attractor`; returns the axes."""
+        from .plot import plot_attractor
 
         return plot_attractor(self, ax=ax, **kwargs)
 

@@ -221,8 +221,8 @@ class Basins:
                 "distance": jsonable(self.distance)}
 
     def plot(self, ax: Any = None, **kwargs: Any) -> Any:
-        """Draw with :func:`bvtheory.plot.basins`; returns the axes."""
-        from .plot import basins as plot_basins
+        """Draw with :func:`bvtheory.plot.plot_basins`; returns the axes."""
+        from .plot import plot_basins
 
         return plot_basins(self, ax=ax, **kwargs)
 

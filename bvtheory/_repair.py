@@ -114,10 +114,10 @@ class Repair:
 
     def plot(self, ax: Any = None) -> Any:
         """Learned and repaired F over the readings of the fit; returns the axes."""
-        from .plot import connection
+        from .plot import plot_connection
 
-        ax = connection([self.original.connection, self.connection], self.original.stimulus.peak, ax,
-                        labels=["learned F", f"repaired F (max |diff| {self.max_distance:.3g})"])
+        ax = plot_connection([self.original.connection, self.connection], self.original.stimulus.peak, ax,
+                             labels=["learned F", f"repaired F (max |diff| {self.max_distance:.3g})"])
         ax.axvspan(*self.readings, color="0.9", zorder=0)
         return ax
 

@@ -64,7 +64,7 @@ def mark_sources(ax: Any, sources: Sequence[tuple[float, float]], label: str = "
                 label=label if i == 0 else None, zorder=5)
 
 
-def trajectories(traj: Any, ax: Any = None, *, sources: Sequence[tuple[float, float]] | None = None,
+def plot_trajectories(traj: Any, ax: Any = None, *, sources: Sequence[tuple[float, float]] | None = None,
                  color: Any = None, label: str | None = None, start_marker: bool = True,
                  stimulus_contours: bool = True) -> Any:
     """Vehicle paths in the x-y plane with the source marked (paper, Figs. 2 and 4-10, left).
@@ -132,10 +132,10 @@ def simulate_figure(traj: Any, stimulus: str, connection: str, *, rest_set: Any 
     rest_set : Attractor, optional
         The vehicle's rest set (:func:`bvtheory.attractor`), drawn with its headings.
     """
-    ax = trajectories(traj, ax)
+    ax = plot_trajectories(traj, ax)
     att = rest_set
     if att is not None:
-        attractor(att, ax, sources=[], color="black")
+        plot_attractor(att, ax, sources=[], color="black")
     short = connection if len(connection) <= 40 else connection[:37] + "..."
     ax.set_title(f"S: {stimulus if len(stimulus) <= 40 else stimulus[:37] + '...'};  F: {short}\n"
                  f"{traj.model} model, {traj.method}, dt = {traj.dt:g}, t_final = {traj.t[-1]:g}", fontsize=9)
@@ -143,7 +143,7 @@ def simulate_figure(traj: Any, stimulus: str, connection: str, *, rest_set: Any 
     return ax
 
 
-def connection(conns: Any, s_max: float = 4.0, ax: Any = None, *, labels: Sequence[str] | None = None,
+def plot_connection(conns: Any, s_max: float = 4.0, ax: Any = None, *, labels: Sequence[str] | None = None,
                s_range: tuple[float, float] | None = None) -> Any:
     """F(s) curves on [0, s_max] with the zero line (paper, Figs. 2 and 4-10, right).
 
@@ -170,7 +170,7 @@ def connection(conns: Any, s_max: float = 4.0, ax: Any = None, *, labels: Sequen
     return ax
 
 
-def rewards(returns: Any, ax: Any = None, *, labels: Sequence[str] | None = None) -> Any:
+def plot_rewards(returns: Any, ax: Any = None, *, labels: Sequence[str] | None = None) -> Any:
     """Return against learning iteration (paper, Fig. 3)."""
     ax = _axes(ax, (5.0, 3.5))
     arr = [np.asarray(r, float) for r in (returns if np.ndim(returns[0]) else [returns])]
@@ -183,7 +183,7 @@ def rewards(returns: Any, ax: Any = None, *, labels: Sequence[str] | None = None
     return ax
 
 
-def attractor(att: Any, ax: Any = None, *, color: Any = "tab:green", label: str | None = None,
+def plot_attractor(att: Any, ax: Any = None, *, color: Any = "tab:green", label: str | None = None,
               headings: bool = True, n_arrows: int = 24, sources: Sequence[tuple[float, float]] | None = None) -> Any:
     """The rest set of an :class:`~bvtheory.Attractor`: its curves, the rest headings
     (arrows facing the source side) and the source (red star).
@@ -227,7 +227,7 @@ BASIN_COLOURS = {"attractor": "tab:green", "elsewhere": "tab:orange", "left": "t
                  "moving": "tab:blue", "nonfinite": "black"}
 
 
-def basins(bas: Any, ax: Any = None, *, attractor_set: bool = True, marker_size: float = 6.0) -> Any:
+def plot_basins(bas: Any, ax: Any = None, *, attractor_set: bool = True, marker_size: float = 6.0) -> Any:
     """Start positions of a :class:`~bvtheory.Basins` coloured by end-state class, with the
     class fractions in the legend, the attractor set and the source (red star).
 
@@ -235,7 +235,7 @@ def basins(bas: Any, ax: Any = None, *, attractor_set: bool = True, marker_size:
     ----------
     bas : Basins
     attractor_set : bool
-        Also draw the rest set (:func:`attractor`).
+        Also draw the rest set (:func:`plot_attractor`).
     """
     ax = _axes(ax)
     counts, frac = bas.counts, bas.fractions
@@ -264,7 +264,7 @@ def basins(bas: Any, ax: Any = None, *, attractor_set: bool = True, marker_size:
 PROOF_COLOURS = {"reach": "tab:green", "leave": "tab:red", "unresolved": "0.75"}
 
 
-def basin_proof(proof: Any, axes: Any = None, *, paths: Any = None, seed: int = 0) -> Any:
+def plot_basin_proof(proof: Any, axes: Any = None, *, paths: Any = None, seed: int = 0) -> Any:
     """A proved basin map: the cells in (r, alpha) and the start square in the plane coloured by
     proved label (reach green, leave red, unresolved grey), the rest circle, and a few simulated
     trajectories. Returns the two axes.
@@ -343,7 +343,7 @@ POSE_PLOT_GRID = 120
 POSE_PLOT_HEADINGS = 24
 
 
-def pose_basin_proof(proof: Any, ax: Any = None, *, paths: Any = None, curves: Any = ()) -> Any:
+def plot_pose_basin_proof(proof: Any, ax: Any = None, *, paths: Any = None, curves: Any = ()) -> Any:
     """The pose form's proved basin in the plane: each (x, y) of the start square coloured by the
     share of its start headings (within ``heading_spread`` of the source direction) in proved reach
     cells (green) and proved leave cells (red); grey where neither. The rest curve(s) and a few

@@ -61,10 +61,10 @@ class Trajectory:
         return np.hypot(self.poses[..., 0] - point[0], self.poses[..., 1] - point[1])
 
     def plot(self, ax: Any = None, **kwargs: Any) -> Any:
-        """Draw with :func:`bvtheory.plot.trajectories`; returns the axes."""
-        from .plot import trajectories
+        """Draw with :func:`bvtheory.plot.plot_trajectories`; returns the axes."""
+        from .plot import plot_trajectories
 
-        return trajectories(self, ax=ax, **kwargs)
+        return plot_trajectories(self, ax=ax, **kwargs)
 
     def to_dict(self) -> dict:
         """JSON-safe (:func:`bvtheory.files.jsonable`: poses past a non-finite step become None)."""

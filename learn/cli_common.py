@@ -25,9 +25,7 @@ def add_config_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--basin-samples", type=int, default=cfg.basin_samples,
                    help=f"start poses of the check's basin estimate, 0 skips it ({cfg.basin_samples})")
     g.add_argument("--base-seed", type=int, default=cfg.base_seed, help=f"root of every seed ({cfg.base_seed})")
-    from .learner import LEARNERS, get_learner
-
-    get_learner("fd")  # registers the other learners (learn.learners)
+    from .learners import LEARNERS
     g.add_argument("--learner", choices=sorted(LEARNERS),
                    help="learner (default fd, the paper's; exact = eq. 6 with the exact gradient)")
     g.add_argument("--gradient", choices=("fd", "exact"),

@@ -1,10 +1,10 @@
 """A fair comparison of learners on the paper's grid: same return, budget, seeds and criterion.
 
-Each entry of :data:`ENTRIES` (a learner of :data:`learn.learner.LEARNERS` and a connection
+Each entry of :data:`ENTRIES` (a learner of :data:`learn.learners.LEARNERS` and a connection
 family) runs the paper's 8 cells x 10 trials with :func:`learn.grid.reproduce` into
 ``DIR/<entry>/`` (resumable), with everything else in the configuration equal: the same trial
 seeds (so the same initial networks, up to the family's change of variables, and the same
-pose streams), the same roll-out budget (see :mod:`learn.learners`), the same ``bv.check``.
+pose streams), the same roll-out budget (see :mod:`learn.search`), the same ``bv.check``.
 :func:`compare` then writes ``DIR/compare.json`` and the table ``DIR/compare.md``:
 successes/10 per cell, median |S(0) - s0| over the trials that have a zero crossing, roll-outs
 per trial and wall time.

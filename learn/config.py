@@ -102,7 +102,7 @@ REASONS: dict[str, str] = {
                 "for F = 3.5 - s, ~600 for F = 4 - s); without the cap one such jump threw "
                 "the weights to O(10) and the return collapsed in 2 of 5 trial runs",
     "learner": "the paper's: central finite differences of the sampled return (eq. 6); other "
-               "entries of learn.learner.LEARNERS can be selected here",
+               "entries of learn.learners.LEARNERS can be selected here",
     "family": "the paper's RBF network (eq. 4); 'monotone' is valid by construction (bv.Monotone, "
               "s* learned below the two-sensor rest limit; learn.learners.initial_connection)",
     "noise": "not in the paper (future work there): intensity sigma of additive white noise on both "
@@ -128,7 +128,7 @@ REASONS: dict[str, str] = {
 #: the digest) while they hold their default, so configurations that do not use them keep the
 #: digest, and the results folders, they had before (field -> default).
 _LATE_FIELDS: dict[str, Any] = {"step_rule": "first-step", "a0": None}
-#: Step rules of the paper learner (:func:`learn.learner.learn_fd`).
+#: Step rules of the paper learner (:func:`learn.hill_climb.learn_fd`).
 STEP_RULES = ("first-step", "unit")
 
 
@@ -184,7 +184,7 @@ class LearnConfig:
     base_seed : int
         Root of every seed.
     learner : str
-        Key of :data:`learn.learner.LEARNERS` ("fd": central differences).
+        Key of :data:`learn.learners.LEARNERS` ("fd": central differences).
     family : str
         "rbf" (the paper's network) or "monotone" (valid by construction).
     noise : float
@@ -235,7 +235,7 @@ class LearnConfig:
             raise ValueError(f"`noise` must be a finite number >= 0, got {nz!r}")
         object.__setattr__(self, "noise", float(nz))
         if not isinstance(self.learner, str) or not self.learner:
-            raise ValueError(f"`learner` must be a non-empty string (a key of learn.learner.LEARNERS), "
+            raise ValueError(f"`learner` must be a non-empty string (a key of learn.learners.LEARNERS), "
                              f"got {self.learner!r}")
         for name in ("dt", "delta", "d", "t_final", "half_width", "perturbation", "first_step",
                      "epsilon", "a"):

@@ -81,7 +81,7 @@ def cell_figure(trials: Sequence[dict], path: str | Path | None = None, cfg: Lea
         s0 = "no s0" if t["s0"] is None else f"s0 = {t['s0']:.2f}"
         labels.append(f"trial {t['trial']} ({'pass' if t['passed'] else 'FAIL'}, {s0})")
         first = len(ax_t.lines)
-        plot.trajectories(traj, ax_t, color=f"C{i % 10}", label=labels[-1], stimulus_contours=(i == 0),
+        plot.plot_trajectories(traj, ax_t, color=f"C{i % 10}", label=labels[-1], stimulus_contours=(i == 0),
                           sources=[S.source] if i == len(trials) - 1 else [])
         if not t["passed"]:
             ax_t.lines[first].set_linestyle("--")
@@ -92,7 +92,7 @@ def cell_figure(trials: Sequence[dict], path: str | Path | None = None, cfg: Lea
     ax_t.set_title(f"learned vehicles, {FIGURE_HORIZONS} x t_f = {FIGURE_HORIZONS * cfg.t_final:g}")
     ax_t.legend(loc="upper left", fontsize=6)
 
-    plot.connection(conns, S.peak, ax_f, labels=labels)
+    plot.plot_connection(conns, S.peak, ax_f, labels=labels)
     for i, t in enumerate(trials):
         ax_f.lines[i].set_color(f"C{i % 10}")
         if not t["passed"]:
@@ -102,7 +102,7 @@ def cell_figure(trials: Sequence[dict], path: str | Path | None = None, cfg: Lea
     ax_f.legend(loc="best", fontsize=6)
     ax_f.set_title("learned F(s) (eq. 4)")
 
-    plot.rewards([t["returns"] for t in trials], ax_r, labels=[f"trial {t['trial']}" for t in trials])
+    plot.plot_rewards([t["returns"] for t in trials], ax_r, labels=[f"trial {t['trial']}" for t in trials])
     for i in range(len(trials)):
         ax_r.lines[i].set_color(f"C{i % 10}")
     ax_r.set_title("estimated return per iteration")

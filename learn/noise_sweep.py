@@ -43,7 +43,8 @@ from bvtheory.sampling import sample_start_poses
 from bvtheory.vehicle import Vehicle
 
 from .config import PAPER_TRIALS, LearnConfig, paper_stimulus
-from .learner import LearnProblem, get_learner
+from .learners import get_learner
+from .problem import LearnProblem
 from .rewards import get_reward
 from .trial import trial_seeds
 

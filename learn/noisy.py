@@ -147,7 +147,7 @@ def noisy_return_function(vehicle: Vehicle, reward: int | str, *, t_final: float
 
 @dataclass(frozen=True)
 class NoisyLearnProblem(LearnProblem):
-    """A :class:`~learn.learner.LearnProblem` whose returns are over noisy roll-outs.
+    """A :class:`~learn.problem.LearnProblem` whose returns are over noisy roll-outs.
 
     Every learner works on it unchanged: :meth:`returns` gives a function with the usual
     signature ``R(W, poses0, delta, d)`` that draws the increments of each call from

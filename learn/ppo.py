@@ -9,7 +9,7 @@ exported network as two ReLU layers (clip(y, -a, a) = relu(y + a) - relu(y - a) 
 the exported F is the very function the environment applies.
 
 **Budget.** The paper learner's roll-outs, iterations x M x (2N + 1)
-(:func:`learn.learners.rollout_budget`, N the RBF kernels of the config), counted in
+(:func:`learn.problem.rollout_budget`, N the RBF kernels of the config), counted in
 vehicle-steps: B = budget x t_f/dt. PPO runs ``n_vehicles`` vehicles for one episode of t_f/dt
 steps per update, B / (n_vehicles t_f/dt) updates; every vehicle-step is two agent-steps (its
 two sides), so SB3's ``total_timesteps`` is 2B. The start poses come from the trial's generator
@@ -43,8 +43,7 @@ from typing import Any
 import numpy as np
 
 from .config import LearnConfig
-from .learners import rollout_budget
-from .problem import LearnProblem, LearnResult
+from .problem import LearnProblem, LearnResult, rollout_budget
 
 #: Activations the MLP format knows (issue 14), by PyTorch module class name.
 ACTIVATIONS: dict[str, str] = {"Tanh": "tanh", "Sigmoid": "sigmoid", "ReLU": "relu", "Softplus": "softplus",

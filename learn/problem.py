@@ -1,9 +1,11 @@
 """What is learned and what comes out: :class:`LearnProblem`, :class:`LearnResult`,
 :class:`LearningError`, the :class:`Learner` signature.
 
-The types every learner shares, below the learners themselves (:mod:`learn.learner`, the
-paper's eq. 6 learners; :mod:`learn.learners`, the others; :mod:`learn.noisy`, the problem
-under sensor noise), so that none of those modules imports another in a circle.
+The types every learner shares and the roll-out budget they all get (:func:`rollout_budget`),
+below the learners themselves (:mod:`learn.hill_climb`, the paper's eq. 6 learners;
+:mod:`learn.search`, CMA-ES and random search; :mod:`learn.ppo`; the registry
+:mod:`learn.learners`; :mod:`learn.noisy`, the problem under sensor noise), so that none of those
+modules imports another in a circle.
 """
 
 from __future__ import annotations
@@ -154,10 +156,10 @@ class LearnResult:
                          "history": self.history, "n_rollouts": self.n_rollouts, "a0": self.a0, **self.extra})
 
     def plot(self, ax: Any = None) -> Any:
-        """The return against the iteration (:func:`bvtheory.plot.rewards`)."""
+        """The return against the iteration (:func:`bvtheory.plot.plot_rewards`)."""
         from bvtheory import plot
 
-        return plot.rewards(self.returns, ax=ax)
+        return plot.plot_rewards(self.returns, ax=ax)
 
 
 class Learner(Protocol):
@@ -171,3 +173,8 @@ def nonfinite_message(what: str, k: int, values: np.ndarray, weights: np.ndarray
         return None
     bad = np.flatnonzero(~np.isfinite(np.ravel(values))).tolist()
     return f"non-finite {what} at iteration {k} (entries {bad}) with weights {np.asarray(weights).tolist()}"
+
+
+def rollout_budget(problem: LearnProblem, cfg: LearnConfig) -> int:
+    """The paper learner's roll-outs, the budget of every learner: iterations x M x (2N + 1)."""
+    return cfg.iterations * cfg.n_rollouts * (2 * problem.n_weights + 1)

@@ -31,8 +31,8 @@ from bvtheory.vehicle import Vehicle
 from .config import PAPER_STIMULI as PAPER_STIMULI  # re-exported (defined here before)
 from .config import REASONS, LearnConfig, paper_stimulus, stimulus_index
 from .figures import cell_figure
-from .learner import LearningError, LearnProblem, LearnResult, get_learner
-from .learners import initial_connection
+from .learners import get_learner, initial_connection
+from .problem import LearningError, LearnProblem, LearnResult
 from .rewards import get_reward
 
 #: Version of the trial JSON layout (bump when a field changes meaning). 2: the paper's

@@ -143,8 +143,8 @@ def test_no_import_cycle():
 
 
 @pytest.mark.parametrize("layer", ["bvtheory.steps", "bvtheory.rollout", "bvtheory.simd", "bvtheory.compiled",
-                                   "bvtheory.integrate", "bvtheory.noise", "learn.learner", "learn.learners",
-                                   "learn.noisy", "learn.returns", "learn.problem"])
+                                   "bvtheory.integrate", "bvtheory.noise", "learn.hill_climb", "learn.learners",
+                                   "learn.search", "learn.noisy", "learn.returns", "learn.problem"])
 def test_roll_out_layer_and_learners_are_in_no_cycle(layer):
     assert not any(layer in c for c in cycles(graph()))
 

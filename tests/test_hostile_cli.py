@@ -23,7 +23,7 @@ import pytest
 from test_grid import TINY, TINY_ARGS, bvlearn
 
 import bvtheory as bv
-from bvtheory import _io
+from bvtheory import files
 from bvtheory.cli import connection_source, main, progress_line
 from bvtheory.integrate import IntegrationError, ResourceLimitError
 
@@ -267,7 +267,7 @@ def test_one_legend_entry_means_one_colour_and_legends_leave_the_data_alone():
 def test_result_files_get_the_umask_mode(tmp_path, umask, mode):
     old = os.umask(umask)
     try:
-        p = _io.atomic_write_json(tmp_path / "summary.json", {"a": 1})
+        p = files.atomic_write_json(tmp_path / "summary.json", {"a": 1})
         (tmp_path / "plain.json").write_text("{}")
     finally:
         os.umask(old)

@@ -4,10 +4,12 @@ import numpy as np
 import pytest
 
 import bvtheory as bv
-from learn import learner as learner_mod
+from learn import hill_climb as hill_climb_mod
 from learn.config import REASONS, LearnConfig
-from learn.learner import LEARNERS, LearningError, LearnProblem, fd_gradient, get_learner
+from learn.hill_climb import fd_gradient
+from learn.learners import LEARNERS, get_learner
 from learn.paper_criterion import sensor_readings
+from learn.problem import LearningError, LearnProblem
 from learn.returns import return_function
 
 S = bv.inverse_square()
@@ -145,7 +147,7 @@ def test_same_seed_same_weights_bit_for_bit():
 
 
 def test_non_finite_return_raises_with_iteration_and_weights(monkeypatch):
-    real = learner_mod.fd_gradient
+    real = hill_climb_mod.fd_gradient
     count = {"k": 0}
 
     def broken(*args, **kw):
@@ -153,7 +155,7 @@ def test_non_finite_return_raises_with_iteration_and_weights(monkeypatch):
         r, g = real(*args, **kw)
         return (float("nan"), g) if count["k"] == 3 else (r, g)
 
-    monkeypatch.setattr(learner_mod, "fd_gradient", broken)
+    monkeypatch.setattr(hill_climb_mod, "fd_gradient", broken)
     with pytest.raises(LearningError, match=r"non-finite return at iteration 3 .*weights \[") as info:
         LEARNERS["fd"](problem(), CFG, np.random.default_rng(0))
     part = info.value.partial
@@ -169,7 +171,7 @@ def test_a_trial_whose_learning_fails_is_recorded_as_failed(monkeypatch):
 
     from learn.trial import run_trial
 
-    real = learner_mod.fd_gradient
+    real = hill_climb_mod.fd_gradient
     count = {"k": 0}
 
     def broken(*args, **kw):
@@ -177,7 +179,7 @@ def test_a_trial_whose_learning_fails_is_recorded_as_failed(monkeypatch):
         r, g = real(*args, **kw)
         return (r, g * np.inf) if count["k"] == 2 else (r, g)
 
-    monkeypatch.setattr(learner_mod, "fd_gradient", broken)
+    monkeypatch.setattr(hill_climb_mod, "fd_gradient", broken)
     res = run_trial("inverse-square", 1, 0, CFG.replace(basin_samples=0))
     d = res.to_dict()
     assert not d["passed"] and d["learning_error"].startswith("non-finite gradient at iteration 2")

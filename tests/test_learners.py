@@ -6,10 +6,11 @@ import pytest
 import bvtheory as bv
 from learn.compare import ENTRIES, best_entry, entry_config, table
 from learn.config import LearnConfig
-from learn.learner import LEARNERS, LearnProblem, get_learner
-from learn.learners import initial_connection, learn_cma, learn_random, rollout_budget
+from learn.learners import LEARNERS, get_learner, initial_connection
 from learn.noisy import NoisyLearnProblem, noisy_return_function
+from learn.problem import LearnProblem, rollout_budget
 from learn.returns import return_function
+from learn.search import learn_cma, learn_random
 
 CFG = LearnConfig(t_final=2.0, n_rollouts=3, iterations=3, basin_samples=0)
 
@@ -124,7 +125,7 @@ def test_monotone_trial_passes_conditions_i_to_iii():
 
 @pytest.mark.parametrize("family", ["rbf", "monotone"])
 def test_exact_learner_uses_the_budget_on_more_poses_and_is_reproducible(family):
-    from learn.learner import exact_gradient, learn_exact
+    from learn.hill_climb import exact_gradient, learn_exact
 
     prob = _problem(family=family)
     a = learn_exact(prob, CFG, np.random.default_rng(2))

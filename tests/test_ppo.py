@@ -79,7 +79,7 @@ def _tiny_cfg():
 
 def _problem(cfg):
     import bvtheory as bv
-    from learn.learner import LearnProblem
+    from learn.problem import LearnProblem
 
     return LearnProblem(bv.Vehicle(bv.inverse_square(), bv.RBF(np.full(cfg.n_kernels, 0.5), s_max=4.0)), reward=3)
 
@@ -112,8 +112,8 @@ def test_exported_f_is_the_policys_deterministic_action():
 
 @rl
 def test_ppo_budget_same_seed_same_run():
-    from learn.learners import rollout_budget
     from learn.ppo import learn_ppo, ppo_budget
+    from learn.problem import rollout_budget
 
     cfg = _tiny_cfg()
     prob = _problem(cfg)
@@ -154,7 +154,7 @@ def test_bvlearn_train_ppo_writes_the_mlp_and_its_verdict(tmp_path):
 
 def test_compare_has_a_ppo_row_exactly_when_the_extra_is_installed():
     from learn.compare import ENTRIES
-    from learn.learner import get_learner
+    from learn.learners import get_learner
 
     assert ("ppo" in ENTRIES) == rl_available()
     assert get_learner("ppo").__name__ == "learn_ppo"     # registered either way; needs the extra to run

@@ -8,7 +8,8 @@ import pytest
 
 import bvtheory as bv
 from learn.config import PRESETS, REASONS, LearnConfig, preset, preset_reasons
-from learn.learner import LearnProblem, fd_gradient, learn_fd, unit_step
+from learn.hill_climb import fd_gradient, learn_fd, unit_step
+from learn.problem import LearnProblem
 
 
 def test_unit_gradient_preset_is_the_reimplementation_of_issue_15():

@@ -156,10 +156,10 @@ class BasinProof:
         return p
 
     def plot(self, axes: Any = None, *, trajectories: int = 8, seed: int = 0) -> Any:
-        """The proved map in (r, alpha) and in the plane; see :func:`bvtheory.plot.basin_proof`
-        (the pose form: one plane axes, :func:`bvtheory.plot.pose_basin_proof`)."""
+        """The proved map in (r, alpha) and in the plane; see :func:`bvtheory.plot.plot_basin_proof`
+        (the pose form: one plane axes, :func:`bvtheory.plot.plot_pose_basin_proof`)."""
         from ..integrate import simulate
-        from ..plot import basin_proof, pose_basin_proof
+        from ..plot import plot_basin_proof, plot_pose_basin_proof
         from ..sampling import sample_start_poses
 
         paths = None
@@ -171,8 +171,8 @@ class BasinProof:
             from .._attractor import attractor
 
             curves = attractor(self.vehicle, "two-sensor").curves
-            return pose_basin_proof(self, ax=axes, paths=paths, curves=curves)
-        return basin_proof(self, axes=axes, paths=paths, seed=seed)
+            return plot_pose_basin_proof(self, ax=axes, paths=paths, curves=curves)
+        return plot_basin_proof(self, axes=axes, paths=paths, seed=seed)
 
 def load_certificate_arrays(path: str | Path) -> tuple[dict, dict[str, np.ndarray]]:
     """(JSON dict, arrays) of a saved certificate (no verification: that is the checker's job)."""

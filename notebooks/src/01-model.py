@@ -154,7 +154,7 @@ trajs = {m: bv.simulate(veh, poses0, t_final, model=m, method="euler", dt=bv.PAP
 r0 = np.sqrt((S.peak / F.s0 - 1.0) / 0.25)  # S(r0) = s0 for S = g0 / (1 + eta r^2)
 fig, axes = plt.subplots(1, 2, figsize=(10, 4.8))
 for ax, (name, tr) in zip(axes, trajs.items()):
-    bvplot.trajectories(tr, ax=ax, label="trajectories (dot: start)")
+    bvplot.plot_trajectories(tr, ax=ax, label="trajectories (dot: start)")
     ax.add_patch(plt.Circle((0, 0), r0, fill=False, ls=":", color="k", label="attractor S = s0"))
     ax.set_xlabel("x (length units)")
     ax.set_ylabel("y (length units)")

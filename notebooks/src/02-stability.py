@@ -74,7 +74,7 @@ poses0 = bv.sample_start_poses(rng, 12, half_width=3.0)
 fig, axes = plt.subplots(1, 2, figsize=(10, 4.8))
 for ax, (m, att) in zip(axes, atts.items()):
     tr = bv.simulate(veh, poses0, 40.0, model=m)
-    bvplot.trajectories(tr, ax=ax, color="0.55", label="trajectories (dot: start)", stimulus_contours=False)
+    bvplot.plot_trajectories(tr, ax=ax, color="0.55", label="trajectories (dot: start)", stimulus_contours=False)
     att.plot(ax=ax, label=f"attractor S = s0 = {att.s0:g} (arrows: rest heading)")
     ax.set_xlim(-3.3, 3.3)
     ax.set_ylim(-3.3, 3.3)
@@ -213,7 +213,7 @@ fig, axes = plt.subplots(1, 2, figsize=(10, 4.8))
 for ax, ratio in zip(axes, (0.4, 0.6)):
     v = bv.Vehicle(S, F4, delta=ratio * D, d=D)
     tr = bv.simulate(v, poses0, 200.0, model="continuous", method="rk4", dt=0.05, on_nonfinite="flag")
-    bvplot.trajectories(tr, ax=ax, label="trajectories (dot: start)", stimulus_contours=False)
+    bvplot.plot_trajectories(tr, ax=ax, label="trajectories (dot: start)", stimulus_contours=False)
     near, gone = np.mean(tr.distance_to()[:, -1] < 0.05), np.mean(tr.distance_to()[:, -1] > 3.0)
     ax.set_xlim(-4, 4)
     ax.set_ylim(-4, 4)
@@ -341,7 +341,7 @@ def explore(delta_over_d=1.0, s0=3.5, stimulus="inverse-square", ax=None):
     own = ax is None
     if own:
         _, ax = plt.subplots(figsize=(5.2, 5.0))
-    bvplot.trajectories(tr, ax=ax, color="0.5", label="two-sensor model (eqs. 2-3; dot: start)",
+    bvplot.plot_trajectories(tr, ax=ax, color="0.5", label="two-sensor model (eqs. 2-3; dot: start)",
                         stimulus_contours=False)
     for i, p in enumerate(tr_c.poses):
         ax.plot(p[:, 0], p[:, 1], "--", color="tab:blue", lw=0.7, label="continuous model (eq. 1)" if i == 0 else None)

@@ -1,4 +1,4 @@
-r"""Hill climbing on the sampled return (paper, eq. 6), as a registry of learners.
+r"""Hill climbing on the sampled return (paper, eq. 6): the paper's learner and its exact-gradient twin.
 
 .. math::
 
@@ -21,23 +21,23 @@ a0 is fixed at the first iteration so that the first step has length ``cfg.first
 weight space, a0 = first_step / |grad R(Phi_1)|; after that a_k = a0/k exactly.
 
 Two learners follow eq. 6 here, through the one learning-rate loop :func:`hill_climb`: "fd"
-(the paper's, central differences) and "exact" (the exact gradient of the same sampled return
-on more start poses for the same roll-out budget; :mod:`learn.learners` explains the budget).
-Every learner of :data:`LEARNERS` -- these two and those of :mod:`learn.learners` ("cma",
-"random"), listed explicitly below -- has the signature ``learn(problem, cfg, rng,
-progress=None) -> LearnResult``; to add one, write it with that signature and add it to
-:data:`LEARNERS`.
+(the paper's, central differences, :func:`learn_fd`) and "exact" (the exact gradient of the same
+sampled return on more start poses for the same roll-out budget, :func:`learn_exact`;
+:mod:`learn.search` explains the budget). Both are entries of the registry
+:data:`learn.learners.LEARNERS`.
 
 Examples
 --------
 >>> import numpy as np, bvtheory as bv
 >>> from learn.config import LearnConfig
+>>> from learn.problem import LearnProblem
 >>> cfg = LearnConfig(t_final=2.0, n_rollouts=2, iterations=2)
 >>> prob = LearnProblem(bv.Vehicle(bv.inverse_square(), bv.RBF(np.full(7, 0.5), s_max=4.0)), reward=1)
->>> res = LEARNERS["fd"](prob, cfg, np.random.default_rng(0))
+>>> res = learn_fd(prob, cfg, np.random.default_rng(0))
 >>> res.weights.shape, len(res.returns), res.n_rollouts
 ((7,), 2, 60)
 """
+
 
 from __future__ import annotations
 
@@ -48,12 +48,7 @@ import numpy as np
 from bvtheory.sampling import check_generator
 
 from .config import LearnConfig
-from .learners import learn_cma, learn_random
-from .ppo import learn_ppo
-from .problem import Learner as Learner
-from .problem import LearningError as LearningError
-from .problem import LearnProblem as LearnProblem
-from .problem import LearnResult as LearnResult
+from .problem import LearningError, LearnProblem, LearnResult
 from .problem import nonfinite_message as _nonfinite
 
 
@@ -200,7 +195,7 @@ def exact_gradient(problem: LearnProblem, cfg: LearnConfig, params: np.ndarray,
 def learn_exact(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
                 progress: Callable[[int, float], None] | None = None) -> LearnResult:
     """Eq. 6 with the exact gradient on M (2N + 1) start poses per iteration (see
-    :mod:`learn.learners` for the budget): the same loop, step rule and budget as "fd".
+    :mod:`learn.search` for the budget): the same loop, step rule and budget as "fd".
 
     Returns
     -------
@@ -211,15 +206,3 @@ def learn_exact(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generato
     m = cfg.n_rollouts * (2 * problem.n_weights + 1)
     return hill_climb(problem, cfg, rng, exact_gradient, progress=progress, learner="exact",
                       pose_cfg=cfg.replace(n_rollouts=m), extra={"poses_per_gradient": m})
-
-
-#: Learners by name: ``learn(problem, cfg, rng, progress=None) -> LearnResult``.
-LEARNERS: dict[str, Learner] = {"fd": learn_fd, "exact": learn_exact, "cma": learn_cma, "random": learn_random,
-                              "ppo": learn_ppo}
-
-
-def get_learner(name: str) -> Learner:
-    """A learner of :data:`LEARNERS` by name."""
-    if name not in LEARNERS:
-        raise ValueError(f"`learner` must be one of {sorted(LEARNERS)}, got {name!r}")
-    return LEARNERS[name]
