@@ -1,6 +1,44 @@
+"""Test settings: a headless matplotlib, and the one switch of the slow tests.
+
+``python -m pytest`` runs every test but those marked ``@pytest.mark.slow`` (each takes more than
+about ten seconds and repeats what a fast test already covers, at a larger size or for longer);
+``python -m pytest --run-slow`` runs those too, and ``python -m pytest --run-slow -m slow`` only
+them. CI (``.ci/run``) runs both sets.
+"""
+
 import os
+import sys
+from pathlib import Path
 
 import matplotlib
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
 
 matplotlib.use("Agg")
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--run-slow", action="store_true", default=False,
+                     help="also run the tests marked slow (long known-answer and soundness runs; CI runs them)")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if config.getoption("--run-slow"):
+        return
+    skip = pytest.mark.skip(reason="slow: run with --run-slow")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """Every bvtheory and learn module the tests imported is this tree's: an editable install of
+    another checkout resolves a module missing here (a renamed one) from there, silently."""
+    outside = sorted(name for name, mod in list(sys.modules.items())
+                     if name.split(".")[0] in ("bvtheory", "learn") and getattr(mod, "__file__", None)
+                     and not Path(mod.__file__).resolve().is_relative_to(ROOT))
+    if outside:
+        raise pytest.UsageError(f"modules imported from outside {ROOT}: {outside}; run with PYTHONPATH={ROOT} "
+                                "and import them under their names in this tree")
