@@ -1,7 +1,7 @@
 """Test settings: a headless matplotlib, and the one switch of the slow tests.
 
-``python -m pytest`` runs every test but those marked ``@pytest.mark.slow`` (each takes more than
-about ten seconds and repeats what a fast test already covers, at a larger size or for longer);
+``python -m pytest`` runs every test but those marked ``@pytest.mark.slow`` (each takes several
+seconds or more and repeats what a fast test already covers, at a larger size or for longer);
 ``python -m pytest --run-slow`` runs those too, and ``python -m pytest --run-slow -m slow`` only
 them. CI (``.ci/run``) runs both sets.
 """
@@ -9,6 +9,7 @@ them. CI (``.ci/run``) runs both sets.
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 import pytest
@@ -24,13 +25,25 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                      help="also run the tests marked slow (long known-answer and soundness runs; CI runs them)")
 
 
+#: How many slow tests this run left out (for the closing line).
+SLOW_LEFT_OUT = pytest.StashKey[int]()
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Without --run-slow the slow tests are deselected (counted in the summary, not listed)."""
     if config.getoption("--run-slow"):
         return
-    skip = pytest.mark.skip(reason="slow: run with --run-slow")
-    for item in items:
-        if "slow" in item.keywords:
-            item.add_marker(skip)
+    slow = [item for item in items if "slow" in item.keywords]
+    if slow:
+        items[:] = [item for item in items if "slow" not in item.keywords]
+        config.hook.pytest_deselected(items=slow)
+    config.stash[SLOW_LEFT_OUT] = len(slow)
+
+
+def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pytest.Config) -> None:
+    n = config.stash.get(SLOW_LEFT_OUT, 0)
+    if n:
+        terminalreporter.write_line(f"{n} slow test(s) not run: `python -m pytest --run-slow` runs them too")
 
 
 def pytest_collection_finish(session: pytest.Session) -> None:

@@ -199,6 +199,7 @@ def test_the_checker_imports_nothing_of_the_prover():
     assert "bvtheory.proofs._numpy_intervals" in reachable(g, {"bvtheory.proofs"})  # the test sees the prover
 
 
+@pytest.mark.slow
 def test_verifying_a_certificate_loads_no_prover_module():
     """At run time too: a fresh process that verifies the saved certificates of tests/data has not
     imported bvtheory.proofs (bvtheory's public names are loaded lazily)."""

@@ -21,6 +21,13 @@ def good():
 
 
 @pytest.fixture(scope="module")
+def small():
+    """A coarse proof of the paper's vehicle (16 x 16, unrefined): the certificate's contract in seconds."""
+    veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), **PAPER)
+    return bv.prove_basin(veh, resolution=16, refine=())
+
+
+@pytest.fixture(scope="module")
 def wide():
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.5, d=1.0)
     return bv.prove_basin(veh)
@@ -45,17 +52,20 @@ def _check_against_simulation(proof, n=2000, seed=5):
     return reach.sum(), leave.sum()
 
 
+@pytest.mark.slow
 def test_fractions_sum_to_one_and_match_the_paper_case(good):
     assert good.reach + good.leave + good.unresolved == 1.0
     assert good.reach > 0.99  # sampled: 100% reach the rest circle
     assert good.target is not None and good.target.q < 1
 
 
+@pytest.mark.slow
 def test_reach_cells_come_to_rest_in_simulation(good):
     n_reach, _ = _check_against_simulation(good)
     assert n_reach > 1900
 
 
+@pytest.mark.slow
 def test_wide_sensors_fail_the_basin_condition_by_proof(wide):
     assert 1 - wide.leave < 0.9  # about 40% of the starts leave
     n_reach, n_leave = _check_against_simulation(wide, n=2000, seed=6)
@@ -73,6 +83,7 @@ def test_inverse_distance_against_simulation():
     assert pr.reach <= hi and lo <= 1 - pr.leave
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["good", "wide"])
 def test_sampled_fraction_lies_between_proved_bounds(name, request):
     pr = request.getfixturevalue(name)
@@ -81,6 +92,7 @@ def test_sampled_fraction_lies_between_proved_bounds(name, request):
     assert pr.reach <= hi and lo <= 1 - pr.leave
 
 
+@pytest.mark.slow
 def test_refinement_lowers_unresolved():
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.5, d=1.0)
     pr = bv.prove_basin(veh, resolution=64, refine=(2,))
@@ -96,7 +108,9 @@ def test_no_rest_pose_means_no_target_only_leave():
     assert pr.reach + pr.leave + pr.unresolved == 1.0
 
 
-def test_save_writes_the_certificate_contract(good, tmp_path):
+@pytest.mark.parametrize("name", ["small", pytest.param("good", marks=pytest.mark.slow)])
+def test_save_writes_the_certificate_contract(name, request, tmp_path):
+    good = request.getfixturevalue(name)
     path = good.save(tmp_path / "c.json")
     data = json.loads(path.read_text())
     assert data["format"] == "bvtheory-basin-certificate" and data["version"] == 1
@@ -118,6 +132,7 @@ def test_save_writes_the_certificate_contract(good, tmp_path):
     assert math.isclose(sum(data["fractions"].values()), 1.0)
 
 
+@pytest.mark.slow
 def test_classify_and_outside_domain(good):
     far = np.array([[30.0, 0.0, 0.0]])
     assert good.classify(far).tolist() == ["unresolved"]
@@ -181,6 +196,7 @@ def test_non_vehicle_and_non_radial():
         bv.prove_basin(veh, coordinates="r-alpha")  # the default "auto" takes the pose form
 
 
+@pytest.mark.slow
 def test_plot_and_to_dict(good, tmp_path):
     import matplotlib
 

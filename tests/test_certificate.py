@@ -166,21 +166,26 @@ def _drop_a_cell(meta, arrays):
         arrays[key] = arrays[key][1:]
 
 
+def _tamper(what, change, checks, slow=False):
+    """One tamper case; one of the enclosures, the graph and the tiling stays in the fast loop."""
+    return pytest.param(what, change, checks, id=what, marks=pytest.mark.slow if slow else ())
+
+
 TAMPERS = [
-    ("label flipped to reach", _flip_to_reach, ("reach", "enclosures")),
-    ("image shrunk", _shrink_image, ("enclosures",)),
-    ("reach rank lowered", _wrong_rank, ("reach",)),
-    ("leave rank on an image inside D", _wrong_leave_rank, ("leave", "enclosures")),
-    ("dt changed", _wrong_dt, ("enclosures",)),
-    ("q below the true bound", _smaller_q, ("target",)),
-    ("q = 1", _q_one, ("target",)),
-    ("rho enlarged", _bigger_rho, ("target",)),
-    ("fractions", _fraction, ("fractions",)),
-    ("a cell removed", _drop_a_cell, ("tiling",)),
+    _tamper("label flipped to reach", _flip_to_reach, ("reach", "enclosures"), slow=True),
+    _tamper("image shrunk", _shrink_image, ("enclosures",)),
+    _tamper("reach rank lowered", _wrong_rank, ("reach",)),
+    _tamper("leave rank on an image inside D", _wrong_leave_rank, ("leave", "enclosures"), slow=True),
+    _tamper("dt changed", _wrong_dt, ("enclosures",), slow=True),
+    _tamper("q below the true bound", _smaller_q, ("target",), slow=True),
+    _tamper("q = 1", _q_one, ("target",), slow=True),
+    _tamper("rho enlarged", _bigger_rho, ("target",), slow=True),
+    _tamper("fractions", _fraction, ("fractions",), slow=True),
+    _tamper("a cell removed", _drop_a_cell, ("tiling",)),
 ]
 
 
-@pytest.mark.parametrize("what, change, checks", TAMPERS, ids=[t[0] for t in TAMPERS])
+@pytest.mark.parametrize("what, change, checks", TAMPERS)
 def test_tampering_is_caught(valid, tmp_path, what, change, checks):
     res = _tampered(valid, tmp_path, change)
     assert not res.passed
@@ -258,6 +263,7 @@ def _cli(*argv):
     return main(list(argv))
 
 
+@pytest.mark.slow
 def test_cli_valid_invalid_unreadable(valid, tmp_path, capsys):
     path = _write(tmp_path, *valid)
     assert _cli("verify-certificate", str(path), "--json") == 0

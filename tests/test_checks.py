@@ -47,6 +47,7 @@ def test_linear_3_5_passes_with_basin():
     assert_json_safe(rep)
 
 
+@pytest.mark.slow
 def test_linear_3_5_default_geometry_fails_only_the_basin():
     # one proof (16 x 16, which straddles here): the sample decides
     rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100, basin_max_resolution=16)
@@ -55,6 +56,7 @@ def test_linear_3_5_default_geometry_fails_only_the_basin():
     assert 0.6 < rep.basin_fraction < 0.85 and "left" in rep.reasons[0]
 
 
+@pytest.mark.slow
 def test_linear_4_passes_conditions_and_continuous_basin():
     F = bv.linear(s0=4.0)
     rep = check(vehicle(F), basin_samples=0)
@@ -343,7 +345,7 @@ def test_real_proof_decides_and_brackets_the_sample():
     assert b["reach"] + b["leave"] + b["unresolved"] == pytest.approx(1.0)
 
 
-@pytest.mark.parametrize("basin", ["sample", "auto"])
+@pytest.mark.parametrize("basin", ["sample", pytest.param("auto", marks=pytest.mark.slow)])
 def test_check_computes_each_fact_once(monkeypatch, basin):
     """Issue 13: one attractor (one rest set, one s0 search) and one region check per check call,
     handed on to the basins, the stability verdict, the plot and (basin="auto") the proof."""

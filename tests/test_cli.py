@@ -18,6 +18,7 @@ def test_console_script_installed():
     assert EXE is not None, "pip install -e . must install the `bvtheory` console script"
 
 
+@pytest.mark.slow
 def test_simulate_json_and_figure(tmp_path):
     fig = tmp_path / "paths.png"
     r = run("simulate", "--json", "--t-final", "30", "--plot", str(fig))
@@ -33,6 +34,7 @@ def test_simulate_json_and_figure(tmp_path):
     assert str(fig) in r.stderr
 
 
+@pytest.mark.slow
 def test_simulate_default_figure_location(tmp_path):
     r = run("simulate", "--t-final", "5", cwd=tmp_path)
     assert r.returncode == 0, r.stderr

@@ -24,6 +24,7 @@ def test_attractor_json_known_radius():
     assert att["radius"] == pytest.approx(math.sqrt(4 * (4 / 3.5 - 1) - 0.01), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_attractor_readable_and_plot(tmp_path):
     fig = tmp_path / "att.png"
     r = run("attractor", "--connection", "3 - s", "--model", "continuous", "--plot", str(fig))
@@ -32,6 +33,7 @@ def test_attractor_readable_and_plot(tmp_path):
     assert fig.exists() and fig.stat().st_size > 10_000 and str(fig) in r.stderr
 
 
+@pytest.mark.slow
 def test_check_pass_json_and_figure(tmp_path):
     fig = tmp_path / "check.png"
     r = run("check", "--json", "--d", "0.02", "--basin-samples", "40", "--plot", str(fig))
@@ -48,6 +50,7 @@ def test_check_fail_is_exit_1_with_reasons(tmp_path):
     assert r.stdout.startswith("bv.check: FAILED") and "F' < 0 fails" in r.stdout
 
 
+@pytest.mark.slow
 def test_check_connection_file(tmp_path):
     import bvtheory as bv
 

@@ -11,6 +11,7 @@ from learn.noise_sweep import plot_sweep
 TINY = ["--iterations", "2", "--n-rollouts", "2", "--t-final", "2", "--basin-samples", "0"]
 
 
+@pytest.mark.slow
 def test_train_options_reach_the_trial(tmp_path):
     out = tmp_path / "t"
     assert main(["train", "--stimulus", "inverse-square", "--reward", "3", "--seed", "0", "--out", str(out),

@@ -66,6 +66,7 @@ def test_trial_file_in_simulate_and_attractor_and_overrides(trial_files, capsys,
     assert bv.load_connection(f).to_dict() == stored["connection"]
 
 
+@pytest.mark.slow
 def test_table_and_network_files_in_the_cli(tmp_path, capsys):
     s = np.linspace(0.0, 4.0, 33)
     np.savez(tmp_path / "F.npz", s=s, F=3.5 - s)

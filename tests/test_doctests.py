@@ -23,7 +23,12 @@ def test_the_walk_reaches_the_subpackages():
     assert {"bvtheory.proofs", "bvtheory.proofs._radial", "bvtheory.certificates._arb"} <= names
 
 
-@pytest.mark.parametrize("name", sorted(_modules()))
+#: Modules whose examples take more than about ten seconds (run with --run-slow).
+SLOW = {"bvtheory.proofs._pose_target"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n
+                                  for n in sorted(_modules())])
 def test_docstring_examples(name):
     module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)

@@ -79,8 +79,12 @@ def test_two_sensor_eigenvalues_radial_hand_formula(make):
                            atol=1e-10)
 
 
-@pytest.mark.parametrize("model", ["continuous", "two-sensor"])
-@pytest.mark.parametrize("stim", ["radial", "ellipse", "two-source"])
+@pytest.mark.parametrize("stim, model", [
+    ("radial", "continuous"),
+    *(pytest.param(s, m, marks=pytest.mark.slow) for s, m in (("radial", "two-sensor"), ("ellipse", "continuous"),
+                                                              ("ellipse", "two-sensor"), ("two-source", "continuous"),
+                                                              ("two-source", "two-sensor"))),
+])
 def test_jacobian_matches_finite_differences(model, stim):
     S = {"radial": bv.inverse_distance(),
          "ellipse": bv.Stimulus.from_expr("4/(1 + 0.25*(x**2 + 2*y**2))"),

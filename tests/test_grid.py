@@ -89,6 +89,7 @@ def test_grid_layout_summary_and_table(tmp_path):
     assert without_timing(again.summary) == without_timing(summary)
 
 
+@pytest.mark.slow
 def test_summary_is_a_pure_function_of_the_trial_files(tmp_path):
     reproduce(tmp_path, TINY, ["inverse-distance"], [3], 3, n_jobs=1, progress=False, figures=False)
     s1 = summarize(tmp_path, TINY, ["inverse-distance"], [3], 3)
@@ -125,6 +126,7 @@ def test_a_second_run_on_the_same_folder_is_refused(tmp_path):
                      figures=False).trials_run == 1
 
 
+@pytest.mark.slow
 def test_two_concurrent_command_line_runs(tmp_path):
     out = tmp_path / "grid"
     first = subprocess.Popen([*bvlearn(), "reproduce", "--out", str(out), "--trials", "40",

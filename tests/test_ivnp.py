@@ -86,7 +86,7 @@ def _veh(kind):
     return bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.5, d=1.0)
 
 
-@pytest.mark.parametrize("kind", ["linear", "rbf"])
+@pytest.mark.parametrize("kind", ["linear", pytest.param("rbf", marks=pytest.mark.slow)])
 def test_vehicle_map_and_jacobian_enclose_random_points(kind):
     veh = _veh(kind)
     f = reduced_map(veh)

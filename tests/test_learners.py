@@ -98,6 +98,7 @@ def test_noisy_return_at_zero_noise_is_the_return_and_gradient_matches_fd():
         assert float(np.asarray(G).ravel()[i]) == pytest.approx(fd, rel=1e-5, abs=1e-7)
 
 
+@pytest.mark.slow
 def test_training_under_noise_same_seed_same_result():
     from learn.trial import run_trial
 

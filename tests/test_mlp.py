@@ -217,6 +217,7 @@ def test_pytorch_net_and_its_table_get_the_same_verdict(name, passed):
         assert F.derivative(x) > 0 and abs(x - 2.09) < 0.4       # the target's F' > 0 near 2 pi / 3
 
 
+@pytest.mark.slow
 def test_a_net_trained_here_with_torch(tmp_path):
     torch = pytest.importorskip("torch")
     torch.manual_seed(0)

@@ -42,6 +42,7 @@ def _hand(F: Monotone, s):
     return val, der
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(u=params, positive=st.sampled_from(["softplus", "exp"]),
        v=st.one_of(st.none(), st.floats(-8.0, 8.0)))

@@ -61,6 +61,7 @@ def _left_square(proof, traj):
     return np.any((np.abs(p[..., 0] - xs) > proof.r_max) | (np.abs(p[..., 1] - ys) > proof.r_max), axis=1)
 
 
+@pytest.mark.slow
 def test_dispatch_and_result_object(ell_wide):
     pr = ell_wide
     assert pr.coordinates == "pose" and pr.lo.shape[1] == 3 and pr.label.size == pr.n_cells
@@ -80,6 +81,7 @@ def test_dispatch_and_result_object(ell_wide):
         bv.prove_basin(_ellipse_vehicle(), resolution=(16, 16, 2))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["ell_wide", "rad_wide"])
 def test_leave_cells_leave_in_plain_simulation(name, request):
     pr = request.getfixturevalue(name)
@@ -144,6 +146,7 @@ def test_pose_interval_form_encloses_the_float_map():
         assert np.all((J >= jlo) & (J <= jhi))
 
 
+@pytest.mark.slow
 def test_radial_pose_proof_never_contradicts_the_2d_proof(rad_wide):
     two = bv.prove_basin(rad_wide.vehicle, resolution=32, refine=(2,))
     rng = np.random.default_rng(6)
@@ -155,6 +158,7 @@ def test_radial_pose_proof_never_contradicts_the_2d_proof(rad_wide):
     assert rad_wide.leave <= two.leave + two.unresolved + 1e-12
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["ell_wide", "rad_wide"])
 def test_sampled_fraction_lies_between_proved_bounds(name, request):
     pr = request.getfixturevalue(name)
@@ -207,6 +211,7 @@ def test_reach_cells_come_to_rest_in_plain_simulation():
     assert np.all(np.abs(r - bv.attractor(veh).radius) < 1e-3)
 
 
+@pytest.mark.slow
 def test_plot_save_and_check(ell_wide, tmp_path):
     import matplotlib
 
@@ -257,6 +262,7 @@ def _tampered(path, tmp_path, edit):
     return out
 
 
+@pytest.mark.slow
 def test_pose_certificate_round_trips_and_the_checker_confirms_it(small_cert):
     from bvtheory.certificates import verify_certificate
 

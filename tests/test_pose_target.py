@@ -142,6 +142,7 @@ def _sample_in_piece(P, piece, s0, n, rng):
     return z[ok]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["ellipse_target", "radial_target"])
 def test_orbits_from_N_stay_in_the_hull_contract_and_come_to_rest(which, request):
     target = request.getfixturevalue(which)

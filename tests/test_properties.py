@@ -109,6 +109,7 @@ def test_attractor_points_lie_on_the_level_set(kind, g0, eta, frac, delta, model
             np.testing.assert_allclose(S.value(sens[:, 0], sens[:, 1]), s0, rtol=1e-8)
 
 
+@pytest.mark.slow
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(kind=stimuli, w=st.lists(st.floats(-3.0, 5.0), min_size=3, max_size=10),
        width=st.one_of(st.none(), st.floats(0.1, 3.0)), delta=st.floats(0.02, 0.5),

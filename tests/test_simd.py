@@ -224,6 +224,7 @@ def _vectorised(step, name, tmp_path) -> bool:
     return any(first < int(n) < last for n in found)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(compiled.find_compiler() is None or __import__("platform").machine() != "x86_64"
                     or "gcc" not in str(compiled.find_compiler()), reason="gcc on x86_64 (libmvec)")
 def test_kernels_are_vectorised(tmp_path):
