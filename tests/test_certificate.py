@@ -90,6 +90,7 @@ def test_atan2_lift_at_the_source_is_the_whole_circle():
     assert float(z.a.upper()) - float(z.a.lower()) < 1.0
 
 
+@pytest.mark.slow
 def test_valid_certificate_passes(valid, tmp_path):
     meta, arrays = valid
     assert set(np.unique(arrays["label"])) == {0, 1, 2}
@@ -167,14 +168,14 @@ def _drop_a_cell(meta, arrays):
 
 
 def _tamper(what, change, checks, slow=False):
-    """One tamper case; one of the enclosures, the graph and the tiling stays in the fast loop."""
+    """One tamper case (the fast loop keeps the tiling's; the others re-evaluate enclosures in arb)."""
     return pytest.param(what, change, checks, id=what, marks=pytest.mark.slow if slow else ())
 
 
 TAMPERS = [
     _tamper("label flipped to reach", _flip_to_reach, ("reach", "enclosures"), slow=True),
-    _tamper("image shrunk", _shrink_image, ("enclosures",)),
-    _tamper("reach rank lowered", _wrong_rank, ("reach",)),
+    _tamper("image shrunk", _shrink_image, ("enclosures",), slow=True),
+    _tamper("reach rank lowered", _wrong_rank, ("reach",), slow=True),
     _tamper("leave rank on an image inside D", _wrong_leave_rank, ("leave", "enclosures"), slow=True),
     _tamper("dt changed", _wrong_dt, ("enclosures",), slow=True),
     _tamper("q below the true bound", _smaller_q, ("target",), slow=True),

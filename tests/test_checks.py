@@ -33,6 +33,7 @@ def test_weakest_reading_is_the_corner():
     assert weakest_reading(bv.inverse_square(centre=(2.0, -1.0)), 5.0) == pytest.approx(S_LO, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_linear_3_5_passes_with_basin():
     rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=100)
     assert rep.passed, rep.reasons

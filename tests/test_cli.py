@@ -52,8 +52,9 @@ def test_derive_json():
 @pytest.mark.parametrize("args, what", [
     (["simulate", "--dt", "-1"], "dt"),
     (["simulate", "--stimulus", "__import__('os').system('true')"], "not allowed"),
-    (["simulate", "--connection", "missing.json"], "cannot read"),
-    (["simulate", "--delta", "0"], "delta"),
+    pytest.param(["simulate", "--connection", "missing.json"], "cannot read",
+                 marks=pytest.mark.slow),  # one console run each
+    pytest.param(["simulate", "--delta", "0"], "delta", marks=pytest.mark.slow),
 ])
 def test_errors_are_one_line(args, what, tmp_path):
     r = run(*args, cwd=tmp_path)

@@ -64,9 +64,10 @@ def test_check_connection_file(tmp_path):
 
 @pytest.mark.parametrize("args, what", [
     (["check", "--region", "-1"], "--region"),
-    (["check", "--basin-samples", "-3"], "--basin-samples"),
-    (["attractor", "--connection", "missing.json"], "cannot read"),
-    (["check", "--delta", "0"], "delta"),
+    pytest.param(["check", "--basin-samples", "-3"], "--basin-samples",
+                 marks=pytest.mark.slow),  # one console run each: seconds
+    pytest.param(["attractor", "--connection", "missing.json"], "cannot read", marks=pytest.mark.slow),
+    pytest.param(["check", "--delta", "0"], "delta", marks=pytest.mark.slow),
 ])
 def test_errors_are_one_line(args, what, tmp_path):
     r = run(*args, cwd=tmp_path)

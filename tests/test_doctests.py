@@ -24,7 +24,7 @@ def test_the_walk_reaches_the_subpackages():
 
 
 #: Modules whose examples take more than about ten seconds (run with --run-slow).
-SLOW = {"bvtheory.proofs._pose_target"}
+SLOW = {"bvtheory.proofs._pose_target", "bvtheory.proofs._radial"}  # _radial: the same proof as _prove_basin's
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n

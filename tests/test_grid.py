@@ -67,6 +67,7 @@ def test_trial_json_layout_and_bit_for_bit_repeat():
     assert run_trial("inverse-square", 2, 2, TINY).to_dict()["connection"] != a["connection"]
 
 
+@pytest.mark.slow
 def test_grid_layout_summary_and_table(tmp_path):
     res = reproduce(tmp_path, TINY, ["inverse-square"], [1, 4], 2, n_jobs=1, progress=False)
     assert trial_files(tmp_path) == [f"inverse-square/reward-{r}/trial-{k}.json" for r in (1, 4) for k in (0, 1)]

@@ -21,8 +21,8 @@ def test_console_script_installed():
 
 @pytest.mark.parametrize("command, example", [
     ("train", "bvlearn train --stimulus inverse-square --reward 3 --seed 0"),
-    ("reproduce", "bvlearn reproduce --out"),
-    ("sensitivity", "bvlearn sensitivity --out"),
+    pytest.param("reproduce", "bvlearn reproduce --out", marks=pytest.mark.slow),   # one console run each: seconds
+    pytest.param("sensitivity", "bvlearn sensitivity --out", marks=pytest.mark.slow),
 ])
 def test_help_shows_an_example(command, example):
     r = run(command, "--help")
@@ -76,9 +76,12 @@ def test_reproduce_prints_the_table_and_where_it_wrote(tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["train", "--iterations", "0"], "`--iterations` must be an integer >= 1, got 0"),   # the option's name
-    (["train", "--t-final", "1.01"], "`--t-final` (1.01) must be a whole multiple of `dt`"),
-    (["reproduce", "--out", "x", "--trials", "0"], "`--trials` must be an integer >= 1, got 0"),
-    (["reproduce", "--out", "x", "--jobs", "0"], "`--jobs` must be an integer >= 1, got 0"),
+    pytest.param(["train", "--t-final", "1.01"], "`--t-final` (1.01) must be a whole multiple of `dt`",
+                 marks=pytest.mark.slow),
+    pytest.param(["reproduce", "--out", "x", "--trials", "0"], "`--trials` must be an integer >= 1, got 0",
+                 marks=pytest.mark.slow),
+    pytest.param(["reproduce", "--out", "x", "--jobs", "0"], "`--jobs` must be an integer >= 1, got 0",
+                 marks=pytest.mark.slow),
 ])
 def test_errors_are_one_line(tmp_path, args, message):
     r = run(*args, cwd=tmp_path)
