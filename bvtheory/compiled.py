@@ -23,9 +23,9 @@ uncompiled function, which computes the same numbers in CasADi's virtual machine
 
 :func:`compile_batched` adds a C loop to the generated code and returns a
 :class:`BatchedFunction` that applies the function to n independent blocks of its inputs
-(chunks of start poses) in two threads, reading and writing NumPy arrays in place through
-``ctypes`` (which releases the GIL): no CasADi matrix is converted element by element, which
-for a roll-out of many poses costs more than the roll-out itself.
+(chunks of start poses) in :func:`bvtheory.threads.thread_count` threads, reading and writing
+NumPy arrays in place through ``ctypes`` (which releases the GIL): no CasADi matrix is converted
+element by element, which for a roll-out of many poses costs more than the roll-out itself.
 
 The compiled function has no derivatives (``casadi.external`` loads only the function itself):
 build derivatives symbolically first and compile the derivative function (as
