@@ -66,6 +66,7 @@ import numpy as np
 
 from ._attractor import Attractor, _check_vehicle_model, rest_set, zero_crossings
 from ._repr import compact_repr
+from ._validate import shown
 from .files import jsonable
 from .model import model_of
 from .vehicle import Vehicle
@@ -152,9 +153,9 @@ class Equilibrium:
 
     def __post_init__(self) -> None:
         if self.set_kind not in SET_KINDS:
-            raise ValueError(f"`set_kind` must be one of {list(SET_KINDS)}, got {self.set_kind!r}")
+            raise ValueError(f"`set_kind` must be one of {list(SET_KINDS)}, got {shown(self.set_kind)}")
         if self.kind not in KINDS:
-            raise ValueError(f"`kind` must be one of {list(KINDS)}, got {self.kind!r}")
+            raise ValueError(f"`kind` must be one of {list(KINDS)}, got {shown(self.kind)}")
         pose = _ro(self.pose)
         jac = _ro(self.jacobian)
         if pose.shape != (3,) or jac.shape != (3, 3):

@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from ._validate import shown
 from .connection import RBF, S_SYM, Connection
 from .expressions import to_casadi
 from .model import F_FUN, S_FUN, STATE, Model, model_of, two_sensor
@@ -129,7 +130,7 @@ def gaussian_sum(s: Any, weights: Any, centres: Any, width: float) -> Any:
     if c.ndim != 1 or c.size < 1:
         raise ValueError(f"`centres` must be a 1-D array of at least one centre, got shape {c.shape}")
     if not (math.isfinite(width) and width > 0):
-        raise ValueError(f"`width` must be a finite number > 0, got {width!r}")
+        raise ValueError(f"`width` must be a finite number > 0, got {shown(width)}")
     n = c.size
     if n > 1:
         d = np.diff(c)

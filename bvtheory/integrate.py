@@ -33,7 +33,7 @@ from ._resources import ResourceLimitError as ResourceLimitError
 from ._resources import check_resources
 from ._resources import check_sizes as check_sizes
 from ._validate import STEP_RTOL as STEP_RTOL
-from ._validate import check_choice, check_poses, check_positive, check_time_grid, n_steps_for
+from ._validate import check_choice, check_poses, check_positive, check_time_grid, n_steps_for, shown
 from ._validate import check_number as _check_number  # noqa: F401  (bvtheory.intervals imports it)
 from .compiled import N_THREADS as N_THREADS
 from .model import MODELS, model_of
@@ -175,7 +175,7 @@ def simulate(vehicle: Vehicle, poses0: Any, t_final: float = 20.0, *, model: str
     if noise is not None:
         if model != "two-sensor" or method != "euler":
             raise ValueError(f"`noise` needs model='two-sensor' and method='euler' (Euler-Maruyama), got "
-                             f"model={model!r}, method={method!r}")
+                             f"model={shown(model)}, method={shown(method)}")
         return simulate_noisy(vehicle, poses0, t_final, noise, seed=seed, dt=dt, on_nonfinite=on_nonfinite)
     if seed is not None:
         raise ValueError("`seed` is only used with `noise`; the deterministic simulation has no randomness")

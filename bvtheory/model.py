@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from ._validate import shown
 from .connection import S_SYM
 from .expressions import numpy_modules
 from .stimulus import X, Y
@@ -332,9 +333,9 @@ def model_of(vehicle: Vehicle, name: str = "two-sensor", *, noisy: bool = False)
     """The (cached) model ``name`` of ``vehicle``; vehicles that differ only in geometry and
     connection parameter values share one Model. ``noisy`` (two-sensor only) adds sensor noise."""
     if name not in MODELS:
-        raise ValueError(f"`model` must be one of {sorted(MODELS)}, got {name!r}")
+        raise ValueError(f"`model` must be one of {sorted(MODELS)}, got {shown(name)}")
     if noisy and name != "two-sensor":
-        raise ValueError(f"sensor noise is modelled for the two-sensor model only, not {name!r}")
+        raise ValueError(f"sensor noise is modelled for the two-sensor model only, not {shown(name)}")
     key = (name, noisy, sp.srepr(vehicle.stimulus.expr), vehicle.connection.structure_key)
     if key not in _CACHE:
         _CACHE[key] = two_sensor(vehicle, noisy=True) if noisy else MODELS[name](vehicle)

@@ -61,7 +61,7 @@ from typing import Any
 import numpy as np
 
 from ._resources import check_resources
-from ._validate import check_number, check_poses, check_positive, check_time_grid, n_steps_for
+from ._validate import check_number, check_poses, check_positive, check_time_grid, n_steps_for, shown
 from .rollout import trajectories
 from .steps import N_NOISE as N_NOISE
 from .steps import PAPER_DT, em_step
@@ -102,11 +102,11 @@ class SensorNoise:
         try:
             check_number("sigma", s)
         except ValueError:
-            raise ValueError(f"`sigma` must be a finite number >= 0, got {s!r}") from None
+            raise ValueError(f"`sigma` must be a finite number >= 0, got {shown(s)}") from None
         if s < 0:
-            raise ValueError(f"`sigma` must be a finite number >= 0, got {s!r}")
+            raise ValueError(f"`sigma` must be a finite number >= 0, got {shown(s)}")
         if not isinstance(self.multiplicative, (bool, np.bool_)):
-            raise TypeError(f"`multiplicative` must be True or False, got {self.multiplicative!r}")
+            raise TypeError(f"`multiplicative` must be True or False, got {shown(self.multiplicative)}")
         object.__setattr__(self, "sigma", float(s))
         object.__setattr__(self, "multiplicative", bool(self.multiplicative))
 
@@ -159,7 +159,7 @@ class SensorNoise:
 def draw_increments(seed: int | np.random.Generator, n_poses: int, n_steps: int) -> np.ndarray:
     """Standard normal increments xi, shape (n_poses, n_steps, 2), from ``default_rng(seed)``."""
     if seed is None or isinstance(seed, bool):
-        raise ValueError(f"`seed` must be an int or a numpy Generator, got {seed!r}")
+        raise ValueError(f"`seed` must be an int or a numpy Generator, got {shown(seed)}")
     rng = np.random.default_rng(seed)
     return rng.standard_normal((n_poses, n_steps, N_NOISE))
 

@@ -59,6 +59,8 @@ from ._validate import check_pose_columns as check_pose_columns
 from ._validate import check_poses as check_poses
 from ._validate import check_time_grid as check_time_grid
 from ._validate import n_steps_for as n_steps_for
+from ._validate import real_array as real_array
+from ._validate import shown as shown
 from .compiled import N_THREADS as N_THREADS
 from .steps import FIXED_STEP, Step, cached, casadi_rhs, plain_step
 
@@ -93,7 +95,7 @@ def _switch() -> str | None:
         return "on"
     if v in ("0", "false", "no", "off"):
         return "off"
-    raise ValueError(f"${ENV_SIMD} must be 0/1 (or true/false, yes/no, on/off), got {os.environ[ENV_SIMD]!r}")
+    raise ValueError(f"${ENV_SIMD} must be 0/1 (or true/false, yes/no, on/off), got {shown(os.environ[ENV_SIMD])}")
 
 
 def backend() -> str:

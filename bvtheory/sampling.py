@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validate import check_count, check_number, check_positive
+from ._validate import check_count, check_number, check_positive, shown
 from ._validate import check_generator as check_generator
 
 #: Half-width of the square of start positions (paper: "a square region around the origin",
@@ -51,7 +51,7 @@ def sample_start_poses(rng: np.random.Generator | int | None, n: int, *,
     check_count("n", n)
     check_positive("half_width", half_width)
     if not 0 <= check_number("spread", spread) <= np.pi:
-        raise ValueError(f"`spread` must be in [0, pi], got {spread!r}")
+        raise ValueError(f"`spread` must be in [0, pi], got {shown(spread)}")
     if not isinstance(rng, np.random.Generator):
         rng = np.random.default_rng(rng)
     xy = rng.uniform(-half_width, half_width, size=(n, 2)) + np.asarray(source, float)

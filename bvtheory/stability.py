@@ -84,6 +84,7 @@ from ._attractor import PEAK_RTOL, Attractor, _check_vehicle_model, rest_set
 from ._crossings import zero_crossing, zero_crossings
 from ._equilibria import _from_rest_set
 from ._repr import compact_repr
+from ._validate import shown
 from .files import jsonable
 from .model import model_of
 from .vehicle import Vehicle
@@ -142,7 +143,7 @@ class LocalStability:
 
     def __post_init__(self) -> None:
         if self.verdict not in VERDICTS:
-            raise ValueError(f"`verdict` must be one of {list(VERDICTS)}, got {self.verdict!r}")
+            raise ValueError(f"`verdict` must be one of {list(VERDICTS)}, got {shown(self.verdict)}")
 
     @property
     def converges(self) -> bool:
@@ -256,7 +257,7 @@ def local_stability(vehicle: Vehicle, model: str = "continuous", *, proved: bool
     'converges'
     """
     if attractor is not None and (not isinstance(attractor, Attractor) or attractor.model != model):
-        raise ValueError(f"`attractor` must be the {model!r} Attractor of this vehicle, got {attractor!r}")
+        raise ValueError(f"`attractor` must be the {shown(model)} Attractor of this vehicle, got {shown(attractor)}")
     res = _local_stability(vehicle, model, attractor)
     if not proved:
         return res

@@ -48,6 +48,7 @@ from typing import Any
 import sympy as sp
 
 from ._cache import BoundedCache, structure_of
+from ._validate import shown
 from .expressions import to_casadi
 from .fast import fast_model, translate
 from .model import NOISE, STATE, Model, model_of
@@ -173,7 +174,7 @@ def sde_coefficients(model: Model) -> Any:
     import casadi as ca
 
     if len(model.noise) != N_NOISE:
-        raise ValueError(f"`model` must be a noisy model (model_of(..., noisy=True)), got {model.name!r}")
+        raise ValueError(f"`model` must be a noisy model (model_of(..., noisy=True)), got {shown(model.name)}")
 
     def build() -> Any:
         z, p, mapping = _sx_inputs(model)
@@ -190,7 +191,7 @@ def sde_coefficients(model: Model) -> Any:
 
 def _check_method(method: str) -> None:
     if method not in FIXED_STEP:
-        raise ValueError(f"`method` must be one of {list(FIXED_STEP)}, got {method!r}")
+        raise ValueError(f"`method` must be one of {list(FIXED_STEP)}, got {shown(method)}")
 
 
 def plain_step(model: Model, method: str, dt: float) -> Step:

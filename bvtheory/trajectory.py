@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ._repr import compact_repr
+from ._validate import shown
 from .files import jsonable
 from .vehicle import Vehicle
 
@@ -76,7 +77,7 @@ class Trajectory:
 def check_on_nonfinite(value: Any) -> str:
     """The ``on_nonfinite`` argument: "raise" or "flag"."""
     if value not in ("raise", "flag"):
-        raise ValueError(f"`on_nonfinite` must be 'raise' or 'flag', got {value!r}")
+        raise ValueError(f"`on_nonfinite` must be 'raise' or 'flag', got {shown(value)}")
     return str(value)
 
 

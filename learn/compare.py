@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from bvtheory.files import atomic_write_json, atomic_write_text
+from bvtheory.rollout import shown
 
 from .config import PAPER_STIMULI, PAPER_TRIALS, LearnConfig, paper_stimulus
 from .rewards import REWARDS
@@ -56,7 +57,7 @@ COMPARE_FORMAT = 1
 def entry_config(cfg: LearnConfig, name: str) -> LearnConfig:
     """``cfg`` with the entry's learner and family."""
     if name not in ENTRIES:
-        raise ValueError(f"`entry` must be one of {list(ENTRIES)}, got {name!r}")
+        raise ValueError(f"`entry` must be one of {list(ENTRIES)}, got {shown(name)}")
     learner, family, _ = ENTRIES[name]
     return cfg.replace(learner=learner, family=family)
 

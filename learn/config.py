@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from bvtheory.integrate import PAPER_DT
+from bvtheory.rollout import shown
 from bvtheory.sampling import DEFAULT_HALF_WIDTH
 from bvtheory.stimulus import STIMULI, Stimulus
 from bvtheory.vehicle import DEFAULT_D, DEFAULT_DELTA
@@ -45,7 +46,7 @@ PAPER_STIMULI: tuple[str, ...] = ("inverse-square", "inverse-distance")
 def stimulus_index(stimulus: str) -> int:
     """Position of ``stimulus`` in :data:`PAPER_STIMULI` (part of the trial seed)."""
     if stimulus not in PAPER_STIMULI:
-        raise ValueError(f"`stimulus` must be one of {list(PAPER_STIMULI)}, got {stimulus!r}")
+        raise ValueError(f"`stimulus` must be one of {list(PAPER_STIMULI)}, got {shown(stimulus)}")
     return PAPER_STIMULI.index(stimulus)
 
 
@@ -134,14 +135,14 @@ STEP_RULES = ("first-step", "unit")
 
 def _int(name: str, value: Any, lo: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise ValueError(f"`{name}` must be an integer >= {lo}, got {value!r}")
+        raise ValueError(f"`{name}` must be an integer >= {lo}, got {shown(value)}")
     return value
 
 
 def _pos(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or value <= 0:
-        raise ValueError(f"`{name}` must be a finite number > 0, got {value!r}")
+        raise ValueError(f"`{name}` must be a finite number > 0, got {shown(value)}")
     return float(value)
 
 
@@ -222,21 +223,21 @@ class LearnConfig:
 
     def __post_init__(self) -> None:
         if self.step_rule not in STEP_RULES:
-            raise ValueError(f"`step_rule` must be one of {list(STEP_RULES)}, got {self.step_rule!r}")
+            raise ValueError(f"`step_rule` must be one of {list(STEP_RULES)}, got {shown(self.step_rule)}")
         if self.a0 is not None:
             object.__setattr__(self, "a0", _pos("a0", self.a0))
         if (self.step_rule == "unit") != (self.a0 is not None):
             raise ValueError("`a0` is the learning rate of step_rule='unit' and needs it (with 'first-step' "
-                             f"a0 comes from `first_step`); got step_rule={self.step_rule!r}, a0={self.a0!r}")
+                             f"a0 comes from `first_step`); got step_rule={shown(self.step_rule)}, a0={shown(self.a0)}")
         if self.family not in ("rbf", "monotone"):
-            raise ValueError(f"`family` must be 'rbf' or 'monotone', got {self.family!r}")
+            raise ValueError(f"`family` must be 'rbf' or 'monotone', got {shown(self.family)}")
         nz = self.noise
         if isinstance(nz, bool) or not isinstance(nz, (int, float)) or not math.isfinite(nz) or nz < 0:
-            raise ValueError(f"`noise` must be a finite number >= 0, got {nz!r}")
+            raise ValueError(f"`noise` must be a finite number >= 0, got {shown(nz)}")
         object.__setattr__(self, "noise", float(nz))
         if not isinstance(self.learner, str) or not self.learner:
             raise ValueError(f"`learner` must be a non-empty string (a key of learn.learner.LEARNERS), "
-                             f"got {self.learner!r}")
+                             f"got {shown(self.learner)}")
         for name in ("dt", "delta", "d", "t_final", "half_width", "perturbation", "first_step",
                      "epsilon", "a"):
             object.__setattr__(self, name, _pos(name, getattr(self, name)))
@@ -251,7 +252,7 @@ class LearnConfig:
         for name in ("init_low", "init_high"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"`{name}` must be a finite number, got {v!r}")
+                raise ValueError(f"`{name}` must be a finite number, got {shown(v)}")
             object.__setattr__(self, name, float(v))
         if self.init_high < self.init_low:
             raise ValueError(f"`init_high` ({self.init_high}) must be >= `init_low` ({self.init_low})")
@@ -344,7 +345,7 @@ def preset(name: str) -> LearnConfig:
     True
     """
     if name not in PRESETS:
-        raise ValueError(f"`preset` must be one of {sorted(PRESETS)}, got {name!r}")
+        raise ValueError(f"`preset` must be one of {sorted(PRESETS)}, got {shown(name)}")
     return PRESETS[name][0]
 
 

@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from bvtheory.files import atomic_write_json
+from bvtheory.rollout import shown
 
 from .config import PAPER_STIMULI, PAPER_TRIALS, PRESETS, REASONS, LearnConfig, preset_reasons, stimulus_index
 from .figures import cell_figure, figure_path
@@ -148,7 +149,7 @@ def _selection(stimuli: Sequence[str], rewards: Sequence[int | str], trials: int
     if not rews:
         raise ValueError("`rewards` must name at least one reward")
     if isinstance(trials, bool):
-        raise ValueError(f"`trials` must be an integer >= 1 or a list of trial indices, got {trials!r}")
+        raise ValueError(f"`trials` must be an integer >= 1 or a list of trial indices, got {shown(trials)}")
     if isinstance(trials, int):
         if trials < 1:
             raise ValueError(f"`trials` must be an integer >= 1, got {trials}")
@@ -156,7 +157,7 @@ def _selection(stimuli: Sequence[str], rewards: Sequence[int | str], trials: int
     else:
         idx = sorted(set(trials))
         if not idx or any(isinstance(k, bool) or not isinstance(k, int) or k < 0 for k in idx):
-            raise ValueError(f"`trials` must be trial indices >= 0, got {list(trials)!r}")
+            raise ValueError(f"`trials` must be trial indices >= 0, got {shown(list(trials))}")
     return stims, rews, idx
 
 
@@ -441,9 +442,9 @@ def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequ
     if not isinstance(cfg, LearnConfig):
         raise TypeError(f"`cfg` must be a LearnConfig, got {type(cfg).__name__}")
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
-        raise ValueError(f"`n_jobs` must be an integer >= 1, got {n_jobs!r}")
+        raise ValueError(f"`n_jobs` must be an integer >= 1, got {shown(n_jobs)}")
     if scheduler is not None and (not isinstance(scheduler, str) or not scheduler):
-        raise ValueError(f"`scheduler` must be a Dask scheduler address, got {scheduler!r}")
+        raise ValueError(f"`scheduler` must be a Dask scheduler address, got {shown(scheduler)}")
     stims, rews, idx = _selection(stimuli, rewards, trials)
     out = Path(out_dir)
     t0 = time.perf_counter()

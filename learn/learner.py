@@ -45,6 +45,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from bvtheory.rollout import shown
 from bvtheory.sampling import check_generator
 
 from .config import LearnConfig
@@ -221,5 +222,5 @@ LEARNERS: dict[str, Learner] = {"fd": learn_fd, "exact": learn_exact, "cma": lea
 def get_learner(name: str) -> Learner:
     """A learner of :data:`LEARNERS` by name."""
     if name not in LEARNERS:
-        raise ValueError(f"`learner` must be one of {sorted(LEARNERS)}, got {name!r}")
+        raise ValueError(f"`learner` must be one of {sorted(LEARNERS)}, got {shown(name)}")
     return LEARNERS[name]

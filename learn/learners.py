@@ -52,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from bvtheory.connection import Connection
+from bvtheory.rollout import shown
 from bvtheory.sampling import check_generator
 
 from .config import LearnConfig
@@ -85,7 +86,7 @@ def initial_connection(cfg: LearnConfig, stimulus: Any, rng: np.random.Generator
 
     family = getattr(cfg, "family", "rbf")
     if family not in FAMILIES:
-        raise ValueError(f"`family` must be one of {list(FAMILIES)}, got {family!r}")
+        raise ValueError(f"`family` must be one of {list(FAMILIES)}, got {shown(family)}")
     w0 = rng.uniform(cfg.init_low, cfg.init_high, cfg.n_kernels)
     rbf = RBF(w0, s_max=stimulus.peak, width=cfg.width)
     if family == "rbf":

@@ -39,6 +39,7 @@ import numpy as np
 
 from bvtheory.files import atomic_write_json
 from bvtheory.noise import SensorNoise
+from bvtheory.rollout import shown
 from bvtheory.sampling import sample_start_poses
 from bvtheory.vehicle import Vehicle
 
@@ -180,7 +181,7 @@ def noise_sweep(out_dir: str | Path, cfg: LearnConfig | None = None, entries: Se
     cfg = LearnConfig() if cfg is None else cfg
     sig = [SensorNoise(s).sigma for s in sigmas]
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
-        raise ValueError(f"`trials` must be an integer >= 1, got {trials!r}")
+        raise ValueError(f"`trials` must be an integer >= 1, got {shown(trials)}")
     cfgs = {e: entry_config(cfg, e) for e in entries}
     jobs = [(s, r, k, cfgs[e], sg) for e in entries for sg in sig for s, r in cells for k in range(trials)]
     t0 = time.perf_counter()

@@ -42,6 +42,8 @@ from typing import Any
 
 import numpy as np
 
+from bvtheory.rollout import shown
+
 from .config import LearnConfig
 from .learners import rollout_budget
 from .problem import LearnProblem, LearnResult
@@ -113,7 +115,8 @@ def _layer(weights: Any, bias: Any, activation: str, i: int) -> dict:
     if not (np.all(np.isfinite(W)) and np.all(np.isfinite(b))):
         raise ValueError(f"layer {i}: weights and bias must be finite")
     if activation not in ACTIVATIONS.values():
-        raise ValueError(f"layer {i}: `activation` must be one of {sorted(ACTIVATIONS.values())}, got {activation!r}")
+        raise ValueError(f"layer {i}: `activation` must be one of {sorted(ACTIVATIONS.values())}, "
+                         f"got {shown(activation)}")
     return {"weights": W.tolist(), "bias": b.tolist(), "activation": activation}
 
 

@@ -63,7 +63,7 @@ from typing import Any
 import numpy as np
 
 from bvtheory.compiled import compile_batched
-from bvtheory.rollout import CHUNK, check_count, check_pose_columns, n_steps_for, trajectories
+from bvtheory.rollout import CHUNK, check_count, check_pose_columns, n_steps_for, shown, trajectories
 from bvtheory.rollout import returns as rollout_returns
 from bvtheory.steps import PAPER_DT, Step, cached, fast_step, running_step
 from bvtheory.vehicle import Vehicle
@@ -226,7 +226,7 @@ def _check_args(vehicle: Any, reward: int | str, t_final: float, dt: float, **co
     connection = vehicle.connection
     if connection.n_params < 1:
         raise TypeError(f"`vehicle.connection` must be a Connection with parameters (an RBF, ...), got "
-                        f"{connection!r:.80}")
+                        f"{shown(connection):.80}")
     rew = get_reward(reward).number
     for name, v in counts.items():
         check_count(name, v)

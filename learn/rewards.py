@@ -43,6 +43,7 @@ import sympy as sp
 
 from bvtheory.expressions import to_casadi
 from bvtheory.model import STATE, THETA, Model, model_of, sensor_positions
+from bvtheory.rollout import shown
 from bvtheory.stimulus import Stimulus, X, Y
 from bvtheory.vehicle import Vehicle
 
@@ -172,4 +173,4 @@ def get_reward(key: int | str) -> Reward:
         return REWARDS[key]
     if isinstance(key, str) and key in REWARDS_BY_NAME:
         return REWARDS_BY_NAME[key]
-    raise ValueError(f"`reward` must be one of {sorted(REWARDS)} or {sorted(REWARDS_BY_NAME)}, got {key!r}")
+    raise ValueError(f"`reward` must be one of {sorted(REWARDS)} or {sorted(REWARDS_BY_NAME)}, got {shown(key)}")

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from bvtheory.files import atomic_write_json
+from bvtheory.rollout import shown
 
 from .config import REASONS, LearnConfig
 
@@ -84,7 +85,7 @@ def run_sensitivity(out_dir: str | Path, cfg: LearnConfig | None = None, *,
     runs: list[tuple[str | None, Any, LearnConfig]] = [(None, None, cfg)]
     for setting, values in variants.items():
         if setting not in REASONS:
-            raise ValueError(f"`variants` names an unknown setting {setting!r}")
+            raise ValueError(f"`variants` names an unknown setting {shown(setting)}")
         runs += [(setting, v, cfg.replace(**{setting: v})) for v in values if v != getattr(cfg, setting)]
     from tqdm.auto import tqdm
 

@@ -26,6 +26,7 @@ import numpy as np
 
 from bvtheory.connection import Connection
 from bvtheory.files import jsonable
+from bvtheory.rollout import shown
 from bvtheory.vehicle import Vehicle
 
 from .config import PAPER_STIMULI as PAPER_STIMULI  # re-exported (defined here before)
@@ -42,7 +43,7 @@ TRIAL_FORMAT = 2
 
 def _trial_index(trial: Any) -> int:
     if isinstance(trial, bool) or not isinstance(trial, (int, np.integer)) or trial < 0:
-        raise ValueError(f"`trial` must be an integer >= 0, got {trial!r}")
+        raise ValueError(f"`trial` must be an integer >= 0, got {shown(trial)}")
     return int(trial)
 
 
