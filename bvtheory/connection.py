@@ -38,6 +38,7 @@ from typing import Any, ClassVar
 import numpy as np
 import sympy as sp
 
+from ._validate import real_array, shown
 from .expressions import exact_str, numpy_modules, parse, to_casadi
 from .files import atomic_write_text
 
@@ -142,14 +143,14 @@ class Connection(ABC):
 
     def __call__(self, s: Any) -> np.ndarray:
         """F(s), NumPy-vectorised."""
-        s = np.asarray(s, float)
+        s = _readings(s)
         return np.broadcast_to(self._np[0](s), s.shape).astype(float)
 
     def derivative(self, s: Any, order: int = 1) -> np.ndarray:
         """F'(s) (``order=1``) or F''(s) (``order=2``), NumPy-vectorised."""
         if order not in (1, 2):
-            raise ValueError(f"`order` must be 1 or 2, got {order!r}")
-        s = np.asarray(s, float)
+            raise ValueError(f"`order` must be 1 or 2, got {shown(order)}")
+        s = _readings(s)
         return np.broadcast_to(self._np[order](s), s.shape).astype(float)
 
     def casadi(self, s: Any, p: Any = None) -> Any:
@@ -178,11 +179,16 @@ class Connection(ABC):
 # ------------------------------------------------------------------------ validation helpers
 
 
+def _readings(s: Any) -> np.ndarray:
+    """Readings s as floats (a complex or non-numeric s is refused, never cast)."""
+    a = np.asarray(s)
+    return a.astype(float, copy=False) if a.dtype.kind in "fiu" else real_array("s", a)
+
+
 def _finite_array(name: str, value: Any, *, min_len: int = 1) -> np.ndarray:
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"`{name}` must be a list of numbers, got {value!r:.80}") from None
+    if isinstance(value, (str, bytes)):
+        raise ValueError(f"`{name}` must be a list of numbers, got {shown(value):.80}")
+    a = np.array(real_array(name, value))
     if a.ndim != 1 or a.size < min_len:
         raise ValueError(f"`{name}` must be a 1-D list of at least {min_len} number(s), got shape {a.shape}")
     bad = np.flatnonzero(~np.isfinite(a))
@@ -194,10 +200,10 @@ def _finite_array(name: str, value: Any, *, min_len: int = 1) -> np.ndarray:
 
 def _finite(name: str, value: Any, *, positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ValueError(f"`{name}` must be a number, got {value!r:.80}")
+        raise ValueError(f"`{name}` must be a number, got {shown(value):.80}")
     v = float(value)
     if not math.isfinite(v) or (positive and v <= 0):
-        raise ValueError(f"`{name}` must be a finite number{' > 0' if positive else ''}, got {value!r}")
+        raise ValueError(f"`{name}` must be a finite number{' > 0' if positive else ''}, got {shown(value)}")
     return v
 
 
@@ -206,7 +212,7 @@ def _check_fields(data: Any, kind: str, required: set[str],
     if not isinstance(data, dict):
         raise ValueError(f"connection data must be a JSON object, got {type(data).__name__}")
     if data.get("type") != kind:
-        raise ValueError(f"connection field 'type' must be {kind!r}, got {data.get('type')!r}")
+        raise ValueError(f"connection field 'type' must be {shown(kind)}, got {shown(data.get('type'))}")
     missing = required - set(data)
     if missing:
         raise ValueError(f"{kind} connection is missing field(s) {sorted(missing)}")
@@ -437,7 +443,7 @@ def connection_from_dict(data: Any) -> Connection:
         if "connection" in data:
             hint = " (this looks like a trial or vehicle file: its connection is the field 'connection'; " \
                    "bv.load_connection reads such files)"
-        raise ValueError(f"connection field 'type' is {kind!r}; known types: {sorted(CONNECTIONS)}{hint}")
+        raise ValueError(f"connection field 'type' is {shown(kind)}; known types: {sorted(CONNECTIONS)}{hint}")
     out = CONNECTIONS[kind].from_dict(data)
     if not isinstance(out, Connection):  # a registered kind whose from_dict forgot to return
         raise ValueError(f"{CONNECTIONS[kind].__name__}.from_dict returned {type(out).__name__}, not a Connection")
@@ -486,7 +492,7 @@ def load_connection(path: str | Path) -> Connection:
     try:
         raw = p.read_bytes()
     except OSError as exc:
-        raise ValueError(f"cannot read connection file {str(p)!r}: {exc.strerror}") from None
+        raise ValueError(f"cannot read connection file {shown(str(p))}: {exc.strerror}") from None
     if raw.startswith(b"\xef\xbb\xbf"):    # a UTF-8 byte-order mark (spreadsheet exports write one)
         raw = raw[3:]
     head = raw[:SNIFF_BYTES]
@@ -495,20 +501,20 @@ def load_connection(path: str | Path) -> Connection:
             data = json.loads(raw.decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             where = f": {exc.msg} at line {exc.lineno}" if isinstance(exc, json.JSONDecodeError) else ""
-            raise ValueError(f"connection file {str(p)!r} is not valid JSON{where}") from None
+            raise ValueError(f"connection file {shown(str(p))} is not valid JSON{where}") from None
         try:
             return connection_from_dict(data["connection"] if is_trial(data) else data)
         except ValueError as exc:
-            raise ValueError(f"connection file {str(p)!r}: {exc}") from None
+            raise ValueError(f"connection file {shown(str(p))}: {exc}") from None
     for _what, sniff, read in FILE_READERS:
         if sniff(head):
             try:
                 return read(p)
             except ValueError as exc:
-                raise ValueError(f"connection file {str(p)!r}: {exc}") from None
+                raise ValueError(f"connection file {shown(str(p))}: {exc}") from None
     kinds = ", ".join(["JSON with a 'type' (" + "/".join(sorted(CONNECTIONS)) + ")", "a bvlearn trial file",
                        *(w for w, _, _ in FILE_READERS)])
-    raise ValueError(f"connection file {str(p)!r} is in none of the known formats; expected {kinds}")
+    raise ValueError(f"connection file {shown(str(p))} is in none of the known formats; expected {kinds}")
 
 
 # ------------------------------------------------------------------------ valid by construction
@@ -602,7 +608,7 @@ class Monotone(Connection):
         # the top of the range: s_max as given (one kernel sits at 0), else the last centre
         self._s_max = _finite("s_max", s_max, positive=True) if centres is None else float(self._c[-1])
         if not isinstance(positive, str) or positive not in POSITIVE_MAPS:
-            raise ValueError(f"`positive` must be one of {sorted(POSITIVE_MAPS)}, got {positive!r}")
+            raise ValueError(f"`positive` must be one of {sorted(POSITIVE_MAPS)}, got {shown(positive)}")
         self._positive = positive
         if s_star_range is not None:
             if s_star is not None:
@@ -783,7 +789,7 @@ def monotone(n: int = 10, s_max: float = DEFAULT_S_MAX, *, learn_s_star: bool = 
     (6, 3.5)
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"`n` must be an integer >= 1, got {n!r}")
+        raise ValueError(f"`n` must be an integer >= 1, got {shown(n)}")
     u = np.zeros(int(n)) if u is None else u
     if learn_s_star and "s_star_range" not in kwargs and "s_star" not in kwargs:
         s_max = _finite("s_max", s_max, positive=True)

@@ -38,6 +38,9 @@ entirely on the wrong side) when a claim fails.
 
     {"type": "mlp", "layers": [{"weights": [[...], ...], "bias": [...], "activation": "tanh"}, ...]}
 
+with all three fields in every layer (``"identity"`` for a linear layer: a missing activation is
+refused, not guessed) and real numbers only (complex, string or boolean entries are refused).
+
 and a PyTorch ``state_dict`` saved as ``.npz`` of plain arrays (:meth:`MLP.from_state_dict`):
 keys ``<prefix><i>.weight`` and ``<prefix><i>.bias`` as ``torch.nn.Sequential`` names its
 ``nn.Linear`` modules (``0.weight``, ``0.bias``, ``2.weight``, ...; any common prefix, e.g.
@@ -70,6 +73,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from ._validate import real_array, shown
 from .connection import S_SYM, Connection, _check_fields, register_connection, register_reader
 
 #: Activation after every hidden layer of a state_dict without an ``activations`` array (the
@@ -333,24 +337,33 @@ def _structure_of(shapes: tuple[tuple[int, int], ...], activations: tuple[str, .
 # ------------------------------------------------------------------------ the connection
 
 
+def _layer_array(i: int, name: str, value: Any) -> np.ndarray:
+    """Layer ``i``'s ``name`` ('weights' or 'bias') as floats (complex, strings, booleans refused)."""
+    if isinstance(value, (str, bytes)):
+        raise ValueError(f"layer {i}: '{name}' must be a (nested) list of numbers, got {shown(value):.60}")
+    try:
+        return real_array(name, value)
+    except ValueError as exc:
+        raise ValueError(f"layer {i}: {str(exc).replace(f'`{name}`', repr(name))}") from None
+
+
 def _layer_arrays(i: int, layer: Any) -> tuple[np.ndarray, np.ndarray, str]:
     if not isinstance(layer, Mapping):
         raise ValueError(f"layer {i} must be an object with 'weights', 'bias', 'activation', got "
                          f"{type(layer).__name__}")
-    missing = {"weights", "bias"} - set(layer)
+    missing = {"weights", "bias", "activation"} - set(layer)
     if missing:
-        raise ValueError(f"layer {i} is missing field(s) {sorted(missing)}")
+        hint = (f" (one of {sorted(ACTIVATIONS)}; \"identity\" for none: a layer without one is refused, not "
+                "guessed)" if "activation" in missing else "")
+        raise ValueError(f"layer {i} is missing field(s) {sorted(missing)}{hint}")
     unknown = set(layer) - {"weights", "bias", "activation"}
     if unknown:
         raise ValueError(f"layer {i} has unknown field(s) {sorted(unknown)}")
-    try:
-        W = np.array(layer["weights"], dtype=float)
-        b = np.array(layer["bias"], dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"layer {i}: 'weights' and 'bias' must be (nested) lists of numbers") from None
-    act = layer.get("activation", "identity")
+    W = np.array(_layer_array(i, "weights", layer["weights"]))
+    b = np.array(_layer_array(i, "bias", layer["bias"]))
+    act = layer["activation"]
     if not isinstance(act, str) or act not in ACTIVATIONS:
-        raise ValueError(f"layer {i}: unknown activation {act!r}; known: {sorted(ACTIVATIONS)}")
+        raise ValueError(f"layer {i}: unknown activation {shown(act)}; known: {sorted(ACTIVATIONS)}")
     if W.ndim != 2 or W.size == 0:
         raise ValueError(f"layer {i}: 'weights' must be a 2-D array (out, in), got shape {W.shape}")
     if b.shape != (W.shape[0],):
@@ -374,8 +387,8 @@ class MLP(Connection):
     ----------
     layers : sequence of dict
         ``{"weights": (out, in) nested list, "bias": (out,) list, "activation": name}`` per layer,
-        input first; the first layer's in and the last layer's out must be 1. ``activation``
-        defaults to ``"identity"``.
+        input first; the first layer's in and the last layer's out must be 1. Every layer names
+        its ``activation`` (``"identity"`` for none): a layer without one is refused, not guessed.
 
     Examples
     --------
@@ -390,7 +403,7 @@ class MLP(Connection):
 
     def __init__(self, layers: Sequence[Mapping[str, Any]], trainable: bool = False):
         if not isinstance(trainable, bool):
-            raise ValueError(f"`trainable` must be True or False, got {trainable!r}")
+            raise ValueError(f"`trainable` must be True or False, got {shown(trainable)}")
         self._trainable = trainable
         if isinstance(layers, (str, bytes, Mapping)) or not isinstance(layers, Sequence) or not layers:
             raise ValueError("`layers` must be a non-empty list of layer objects "
@@ -443,7 +456,7 @@ class MLP(Connection):
         if not self._trainable:
             raise NotImplementedError("this MLP has no free parameters; build it with trainable=True to learn "
                                       "its weights")
-        p = np.asarray(params, float)
+        p = real_array("params", params)
         if p.shape != (self.n_params,):
             raise ValueError(f"`params` must have {self.n_params} entries (the layout of MLP.weights), got "
                              f"shape {p.shape}")
@@ -491,6 +504,10 @@ class MLP(Connection):
     # ------------------------------------------------------------------ the proofs
     def _propagate(self, a: float, b: float) -> tuple[float, float, float, float]:
         """Sound enclosures (F_lo, F_hi, F'_lo, F'_hi) over s in [a, b] (interval bound propagation)."""
+        with np.errstate(all="ignore"):   # an overflow gives infinite bounds: enclose reports no bound
+            return self._propagate_quietly(a, b)
+
+    def _propagate_quietly(self, a: float, b: float) -> tuple[float, float, float, float]:
         lo, hi = np.array([a], float), np.array([b], float)
         dlo, dhi = np.ones(1), np.ones(1)
         for (W, bias, act), absW in zip(self._layers, self._abs):
@@ -518,7 +535,9 @@ class MLP(Connection):
         """
         fl, fh, dl, dh = self._propagate(a, b)
         if not all(math.isfinite(v) for v in (fl, fh, dl, dh)):
-            raise ValueError("the interval propagation overflowed")
+            # the propagation overflowed (weights near the largest double): no bound, which the
+            # prover reports as "could not be proved", never as a counterexample
+            return -math.inf, math.inf, None, None
         if derivative == 1:
             return dl, dh, None, None
         if a < b:   # mean-value form: F(m) + F'([a, b]) ([a, b] - m)
@@ -544,7 +563,7 @@ class MLP(Connection):
             raise ValueError("mlp connection field 'layers' must be a list of layer objects")
         trainable = data.get("trainable", False)
         if not isinstance(trainable, bool):
-            raise ValueError(f"mlp connection field 'trainable' must be true or false, got {trainable!r}")
+            raise ValueError(f"mlp connection field 'trainable' must be true or false, got {shown(trainable)}")
         return cls(data["layers"], trainable=trainable)
 
     def __reduce__(self) -> tuple:   # pickle the weights only (the sympy node classes are per process)
@@ -578,7 +597,7 @@ class MLP(Connection):
         for k, v in arrays.items():
             m = pattern.match(k)
             if m is None:
-                raise ValueError(f"state_dict key {k!r} is not '<prefix><index>.weight' or '.bias' (the names "
+                raise ValueError(f"state_dict key {shown(k)} is not '<prefix><index>.weight' or '.bias' (the names "
                                  "torch.nn.Sequential gives its Linear layers), nor 'activations'")
             found.setdefault(m.group(1), {}).setdefault(int(m.group(2)), {})[m.group(3)] = v
         if len(found) != 1:

@@ -43,7 +43,6 @@ True
 from __future__ import annotations
 
 import functools
-import io
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -53,6 +52,7 @@ import numpy as np
 import sympy as sp
 from mpmath import iv
 
+from ._validate import real_array, shown
 from .connection import S_SYM, Connection, _check_fields, _finite_array, register_connection, register_reader
 
 #: Interpolation kinds.
@@ -116,10 +116,10 @@ class Tabulated(Connection):
         bad = np.flatnonzero(np.diff(x) <= 0)
         if bad.size:
             i = int(bad[0])
-            raise ValueError(f"`s` must be strictly increasing; entries {i} and {i + 1} are {x[i]!r} and "
-                             f"{x[i + 1]!r} (sort the table and merge repeated readings)")
+            raise ValueError(f"`s` must be strictly increasing; entries {i} and {i + 1} are {shown(x[i])} and "
+                             f"{shown(x[i + 1])} (sort the table and merge repeated readings)")
         if not isinstance(kind, str) or kind not in KINDS:
-            raise ValueError(f"`kind` must be one of {list(KINDS)}, got {kind!r}")
+            raise ValueError(f"`kind` must be one of {list(KINDS)}, got {shown(kind)}")
         self._s, self._F, self._kind = x, y, kind
         c = _coefficients(x, y, kind)
         c.setflags(write=False)
@@ -263,16 +263,25 @@ class Tabulated(Connection):
     def from_csv(cls, path: str | Path, kind: str = "pchip") -> Tabulated:
         """Read a CSV table: a header row ``s,F``, then one ``reading,value`` row per sample."""
         text = Path(path).read_text(encoding="utf-8-sig")     # tolerates a byte-order mark
-        lines = [ln.strip() for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-        if not lines or [h.strip() for h in lines[0].split(",")] != ["s", "F"]:
-            first = lines[0] if lines else ""
+        rows = [(k, ln.strip()) for k, ln in enumerate(text.splitlines(), 1)
+                if ln.strip() and not ln.lstrip().startswith("#")]
+        if not rows or [h.strip() for h in rows[0][1].split(",")] != ["s", "F"]:
+            first = rows[0][1] if rows else ""
             raise ValueError(f"a CSV table needs the header row 's,F' (comma-separated), got {first[:60]!r}")
-        try:
-            arr = np.loadtxt(io.StringIO("\n".join(lines[1:])), delimiter=",", ndmin=2)
-        except ValueError as exc:
-            raise ValueError(f"a CSV table needs two numbers per row after the header 's,F': {exc}") from None
-        if arr.shape[1] != 2:
-            raise ValueError(f"a CSV table needs two columns s,F, got {arr.shape[1]}")
+        if len(rows) < 3:
+            raise ValueError(f"a CSV table needs at least two rows 'reading,value' after the header 's,F', got "
+                             f"{len(rows) - 1}")
+        values = []
+        for k, row in rows[1:]:
+            cells = [c.strip() for c in row.split(",")]
+            try:
+                if len(cells) != 2:
+                    raise ValueError
+                values.append((float(cells[0]), float(cells[1])))
+            except ValueError:
+                raise ValueError(f"a CSV table needs two numbers per row after the header 's,F'; line {k} is "
+                                 f"{row[:60]!r}") from None
+        arr = np.array(values)
         return cls(arr[:, 0], arr[:, 1], kind)
 
     @classmethod
@@ -281,15 +290,14 @@ class Tabulated(Connection):
         a = np.asarray(array)
         if a.ndim != 2 or a.shape[1] != 2:
             raise ValueError(f"a table array must have shape (n, 2) (columns s, F), got {a.shape}")
-        if not np.issubdtype(a.dtype, np.number):
-            raise ValueError(f"a table array must hold numbers, got dtype {a.dtype}")
-        return cls(a[:, 0].astype(float), a[:, 1].astype(float), kind)
+        a = real_array("table", a)   # complex, boolean, string entries refused, not cast
+        return cls(a[:, 0], a[:, 1], kind)
 
     def save_csv(self, path: str | Path) -> Path:
         """Write the samples as CSV with the header ``s,F`` (17 significant digits: exact)."""
         from .files import atomic_write_text
 
-        rows = "".join(f"{a!r},{b!r}\n" for a, b in zip(self._s.tolist(), self._F.tolist()))
+        rows = "".join(f"{shown(a)},{shown(b)}\n" for a, b in zip(self._s.tolist(), self._F.tolist()))
         return atomic_write_text(path, "s,F\n" + rows)
 
 

@@ -239,14 +239,15 @@ def test_a_net_trained_here_with_torch(tmp_path):
 
 @pytest.mark.parametrize("layers, match", [
     ([], "non-empty list"),
-    ([{"weights": [[1.0, 2.0]], "bias": [0.0]}], "in = 1"),
-    ([{"weights": [[1.0], [2.0]], "bias": [0.0, 0.0]}], "out = 1"),
-    ([{"weights": [[1.0], [2.0]], "bias": [0.0]}], "'bias' must have shape"),
+    ([{"weights": [[1.0, 2.0]], "bias": [0.0], "activation": "identity"}], "in = 1"),
+    ([{"weights": [[1.0], [2.0]], "bias": [0.0, 0.0], "activation": "identity"}], "out = 1"),
+    ([{"weights": [[1.0], [2.0]], "bias": [0.0], "activation": "identity"}], "'bias' must have shape"),
     ([{"weights": [[1.0]], "bias": [0.0], "activation": "gelu"}], "unknown activation 'gelu'"),
-    ([{"weights": [[float("nan")]], "bias": [0.0]}], "'weights' must be finite"),
-    ([{"weights": [[1.0], [1.0]], "bias": [0.0, 0.0]}, {"weights": [[1.0, 1.0, 1.0]], "bias": [0.0]}],
+    ([{"weights": [[float("nan")]], "bias": [0.0], "activation": "identity"}], "'weights' must be finite"),
+    ([{"weights": [[1.0], [1.0]], "bias": [0.0, 0.0], "activation": "tanh"},
+      {"weights": [[1.0, 1.0, 1.0]], "bias": [0.0], "activation": "identity"}],
      "in = 3 columns but layer 0 has out = 2"),
-    ([{"weights": [1.0], "bias": [0.0]}], "2-D array"),
+    ([{"weights": [1.0], "bias": [0.0], "activation": "identity"}], "2-D array"),
     ([{"weights": [[1.0]]}], "missing field"),
 ])
 def test_bad_networks(layers, match):
