@@ -58,9 +58,11 @@ import sympy as sp
 
 from ._crossings import CROSSING_GRID as CROSSING_GRID  # re-exported: zero crossings are a property of F
 from ._crossings import Crossing as Crossing
+from ._crossings import sign_on
 from ._crossings import zero_crossing as zero_crossing
 from ._crossings import zero_crossings as zero_crossings
 from ._repr import compact_repr
+from ._validate import shown
 from .expressions import numpy_modules
 from .files import jsonable
 from .model import MODELS
@@ -182,9 +184,9 @@ class Attractor:
 
     def __post_init__(self) -> None:
         if self.model not in MODEL_NAMES:
-            raise ValueError(f"`model` must be one of {list(MODEL_NAMES)}, got {self.model!r}")
+            raise ValueError(f"`model` must be one of {list(MODEL_NAMES)}, got {shown(self.model)}")
         if self.kind not in ("point", "curve", "none"):
-            raise ValueError(f"`kind` must be 'point', 'curve' or 'none', got {self.kind!r}")
+            raise ValueError(f"`kind` must be 'point', 'curve' or 'none', got {shown(self.kind)}")
         pts = _ro(np.reshape(self.points, (-1, 2)))
         hd = _ro(np.reshape(self.headings, (-1,)))
         if hd.shape[0] != pts.shape[0]:
@@ -609,7 +611,7 @@ def _check_vehicle_model(vehicle: Any, model: Any) -> None:
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
     if model not in MODEL_NAMES:
-        raise ValueError(f"`model` must be one of {list(MODEL_NAMES)}, got {model!r}")
+        raise ValueError(f"`model` must be one of {list(MODEL_NAMES)}, got {shown(model)}")
 
 
 def rest_set(vehicle: Vehicle, model: str, s0: float, *, n_points: int = 200) -> Attractor:
@@ -620,7 +622,7 @@ def rest_set(vehicle: Vehicle, model: str, s0: float, *, n_points: int = 200) ->
     """
     _check_vehicle_model(vehicle, model)
     if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 1:
-        raise ValueError(f"`n_points` must be an integer >= 1, got {n_points!r}")
+        raise ValueError(f"`n_points` must be an integer >= 1, got {shown(n_points)}")
     S = vehicle.stimulus
     src = tuple(S.source)
     peak = S.peak
@@ -750,11 +752,8 @@ def attractor(vehicle: Vehicle, model: str = "two-sensor", *, n_points: int = 20
     s0 = zero_crossing(vehicle.connection, 0.0, S.peak)
     if s0 is None:
         cr = zero_crossings(vehicle.connection, 0.0, S.peak)
-        f_end = float(vehicle.connection(S.peak))
         if not cr:
-            what = "F > 0" if f_end > 0 else "F < 0"
-            more = ("the vehicle never stops: it runs through the source region and circles or leaves it"
-                    if f_end > 0 else "the vehicle only moves backwards (paper, condition (i) violated)")
+            what, more = sign_on(vehicle.connection, 0.0, S.peak)
             reason = f"F never changes sign on [0, S(source)] = [0, {S.peak:.6g}] ({what} there): {more}"
         else:
             reason = (f"F changes sign only from - to + on [0, S(source)] (at s = "

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ._validate import shown
 from .connection import DEFAULT_S_MAX, Connection
 
 #: Grid points on [s_lo, s_hi] scanned for sign changes of F before ``brentq`` refines them. An
@@ -23,6 +24,61 @@ CROSSING_GRID = 4001
 #: ``brentq`` absolute tolerance on s, and the bisection steps it falls back to (2^-200 of any range).
 CROSSING_XTOL = 1e-14
 BISECT_ITERS = 200
+
+
+
+def sign_on(connection: Connection, s_lo: float, s_hi: float, *, n_grid: int = CROSSING_GRID) -> tuple[str, str]:
+    """F's sign on [s_lo, s_hi] where it does not change sign, in words: (``"F > 0"`` etc., what the
+    vehicle then does), read from the values of F on ``n_grid`` readings (the grid of
+    :func:`zero_crossings`). The one wording of "F has no zero crossing here" for the attractor and
+    the checks: zero is told apart from negative (F = 0 stands still, F < 0 drives backwards).
+
+    >>> import bvtheory as bv
+    >>> sign_on(bv.Connection.from_expr("0"), 0.0, 4.0)[0], sign_on(bv.linear(s0=-1.0), 0.0, 4.0)[0]
+    ('F = 0', 'F < 0')
+    """
+    s = np.linspace(s_lo, s_hi, n_grid)
+    with np.errstate(all="ignore"):
+        v = np.asarray(connection(s), float)
+    bad = np.flatnonzero(~np.isfinite(v))
+    if bad.size:
+        return (f"F is not a finite number at s = {s[bad[0]]:.6g} (F = {v[bad[0]]})",
+                "its sign cannot be judged there")
+    zero = v == 0.0
+    if zero.all():
+        return "F = 0", "the vehicle never moves (both wheels stand still)"
+    at = f"s = {s[np.argmax(zero)]:.6g}" + (" and elsewhere" if zero.sum() > 1 else "")
+    if (v > 0).all():
+        return "F > 0", "the vehicle never stops: it runs through the source region and circles or leaves it"
+    if (v < 0).all():
+        return "F < 0", "the vehicle only moves backwards (paper, condition (i) violated)"
+    if (v >= 0).all():
+        return (f"F >= 0, F = 0 only at {at}",
+                "F touches zero without crossing it: the vehicle never moves backwards, but has no crossing to stop at")
+    if (v <= 0).all():
+        return (f"F <= 0, F = 0 at {at}",
+                "the vehicle never moves forward: it stands still where F = 0 and moves backwards elsewhere")
+    return "F changes sign", "see the zero crossings"
+
+
+def value_words(name: str, lo: float, hi: float) -> str:
+    """An enclosure [lo, hi] of ``name`` (F or F') at a point, in words by its sign: ``"F = 0"``,
+    ``"F < 0"``, ``"F <= 0"``, ``"F > 0"``, ``"F >= 0"``, or ``"F is not a real number"`` (NaN
+    bounds), so a reason says what F actually is there.
+
+    >>> value_words("F", 0.0, 0.0), value_words("F", -2.0, -1.0), value_words("F'", 0.0, 0.5)
+    ('F = 0', 'F < 0', "F' >= 0")
+    """
+    if not (lo <= hi):
+        return f"{name} is not a real number"
+    if lo == hi == 0.0:
+        return f"{name} = 0"
+    if hi < 0:
+        return f"{name} < 0"
+    if lo > 0:
+        return f"{name} > 0"
+    return f"{name} <= 0" if hi <= 0 else f"{name} >= 0" if lo >= 0 else f"{name} is near 0"
+
 
 @dataclass(frozen=True)
 class Crossing:
@@ -44,9 +100,9 @@ def _check_range(connection: Any, s_lo: Any, s_hi: Any) -> tuple[float, float]:
     vals = []
     for name, v in (("s_lo", s_lo), ("s_hi", s_hi)):
         if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-            raise TypeError(f"`{name}` must be a number, got {v!r}")
+            raise TypeError(f"`{name}` must be a number, got {shown(v)}")
         if not math.isfinite(float(v)):
-            raise ValueError(f"`{name}` must be finite, got {v!r}")
+            raise ValueError(f"`{name}` must be finite, got {shown(v)}")
         vals.append(float(v))
     if vals[1] <= vals[0]:
         raise ValueError(f"`s_hi` must be > `s_lo`, got s_lo={vals[0]}, s_hi={vals[1]}")
@@ -88,7 +144,7 @@ def zero_crossings(connection: Connection, s_lo: float = 0.0, s_hi: float | None
             raise ValueError(f"`connection` is defined on [{dom[0]:g}, {dom[1]:g}] only, outside "
                              f"[{s_lo:g}, {s_hi:g}]")
     if int(n_grid) < 2:
-        raise ValueError(f"`n_grid` must be >= 2, got {n_grid!r}")
+        raise ValueError(f"`n_grid` must be >= 2, got {shown(n_grid)}")
     s = np.linspace(lo, hi, int(n_grid))
     with np.errstate(all="ignore"):
         f = connection(s)

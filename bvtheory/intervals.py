@@ -30,6 +30,11 @@ gives the sign of F on [c - eps, c) from an interval proof that F^(m) has one si
 [c - eps, c]; below c - eps F itself is proved. The same exact test turns an undecided sliver
 around a touching zero ((s - 2)^2 at 2) into a counterexample with F = 0 there.
 
+**No bound is no counterexample.** A point where g is not a real number (the log of a negative
+number, a table outside its readings) refutes the claim. A point whose enclosure has no finite
+bound (a network with weights near the largest double overflows) refutes nothing: the claim is
+then reported *could not be proved*, with that point, and the bisection stops.
+
 Functions handled: + * powers (integer, 1/2, any constant, s-dependent), exp, log, sqrt, sin,
 cos, tan, erf (mpmath ``iv``), the monotone tanh, sinh, atan, asin, acos and the even cosh
 (bounds from endpoint values computed at 113 bits and widened by 2^-100 relative: sound as
@@ -40,10 +45,12 @@ Abs. Anything else (atan2, Piecewise) is refused with a ValueError.
 bound (a table: a Piecewise; a network: one opaque function node) bounds itself by overriding
 :meth:`bvtheory.Connection.enclose` ``(a, b, derivative) -> (lo, hi, s_lo, s_hi)``: sound bounds
 of F or F' on [a, b] and, if known, where they are attained (tried as counterexamples before
-splitting). :func:`prove_sign` then runs the same screen, bisection, counterexample check and
-certificate on those bounds; :class:`bvtheory.Tabulated` (exact piece extrema) and
-:class:`bvtheory.MLP` (interval bound propagation) implement it, and nothing else is needed for
-conditions (i) and (iii) of :func:`bvtheory.check`.
+splitting); infinite (or NaN) bounds where it cannot bound g (an overflow), a ``ValueError`` where
+g is not a real number (a table outside its readings). :func:`prove_sign` then runs the same
+screen, bisection, counterexample check and certificate on those bounds;
+:class:`bvtheory.Tabulated` (exact piece extrema) and :class:`bvtheory.MLP` (interval bound
+propagation) implement it, and nothing else is needed for conditions (i) and (iii) of
+:func:`bvtheory.check`.
 
 Examples
 --------
@@ -70,6 +77,7 @@ import numpy as np
 import sympy as sp
 from mpmath import iv
 
+from ._validate import shown
 from .connection import S_SYM, Connection
 from .expressions import numpy_modules
 from .files import jsonable
@@ -97,6 +105,9 @@ POINT_PREC = 113
 POINT_WIDEN = 2.0**-100
 
 _SIGNS = {1: ">", -1: "<"}
+#: What an evaluation that gives no finite bound returns (an overflow): neither a proof nor a
+#: counterexample there (a claim is "could not be proved", never refuted by it).
+UNBOUNDED = object()
 #: How a proof on a sympy expression encloses g (``Proof.method``; tables and networks name their own).
 DEFAULT_METHOD = "mpmath.iv natural extension intersected with the mean-value form, bisection"
 #: Highest derivative order :func:`prove_sign` accepts, and the highest order of a zero that
@@ -481,8 +492,9 @@ class _Backend:
         out = self.connection.enclose(a, b, self.derivative)
         assert out is not None
         lo, hi, s_lo, s_hi = out
-        if not (lo <= hi):  # NaN bounds: g is not a real number somewhere on the box
-            raise ValueError("the enclosure is not a real interval")
+        if not (lo <= hi):  # NaN bounds: the backend could not bound g here (an overflow): no bound
+            self._last = (None, None)
+            return [iv.mpf([-math.inf, math.inf])]
         self._last = (s_lo, s_hi)
         return [iv.mpf([lo, hi])]
 
@@ -544,9 +556,9 @@ def prove_sign(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: 
     if lo > hi:
         raise ValueError(f"`lo` must be <= `hi`, got lo = {lo}, hi = {hi}")
     if sign not in (1, -1) or isinstance(sign, bool):
-        raise ValueError(f"`sign` must be +1 or -1, got {sign!r}")
+        raise ValueError(f"`sign` must be +1 or -1, got {shown(sign)}")
     if derivative not in (0, 1) or isinstance(derivative, bool):
-        raise ValueError(f"`derivative` must be 0 or 1, got {derivative!r}")
+        raise ValueError(f"`derivative` must be 0 or 1, got {shown(derivative)}")
     return _prove(connection, lo, hi, sign=sign, derivative=derivative, tol=tol, max_boxes=max_boxes)
 
 
@@ -556,12 +568,12 @@ def _prove(connection: Connection | sp.Expr, lo: float, hi: float, *, sign: int,
     :func:`prove_sign_to_zero` needs the m-th)."""
     expr = None if has_backend(connection) else _expr_of(connection)
     if not 0 <= derivative <= MAX_DERIVATIVE:
-        raise ValueError(f"`derivative` must be in [0, {MAX_DERIVATIVE}], got {derivative!r}")
+        raise ValueError(f"`derivative` must be in [0, {MAX_DERIVATIVE}], got {shown(derivative)}")
     tol = _number("tol", tol)
     if tol <= 0:
         raise ValueError(f"`tol` must be > 0, got {tol}")
     if isinstance(max_boxes, bool) or not isinstance(max_boxes, (int, np.integer)) or max_boxes < 1:
-        raise ValueError(f"`max_boxes` must be an integer >= 1, got {max_boxes!r}")
+        raise ValueError(f"`max_boxes` must be an integer >= 1, got {shown(max_boxes)}")
     if has_backend(connection):
         assert isinstance(connection, Connection)
         backend = _Backend(connection, derivative)
@@ -606,18 +618,33 @@ class _Prover:
     def _violates(self, v: Any) -> bool:
         if v is None:
             return True
+        if v is UNBOUNDED:
+            return False
         return bool(v.b <= 0) if self.sign > 0 else bool(v.a >= 0)
 
     def _holds(self, v: Any) -> bool:
         return bool(v.a > 0) if self.sign > 0 else bool(v.b < 0)
 
     def _at(self, s: float) -> Any:
-        """Enclosure of g(s), or None where g is not real (log or sqrt of a negative number...)."""
+        """Enclosure of g(s); None where g is not real (log or sqrt of a negative number, a table
+        outside its readings...); :data:`UNBOUNDED` where the evaluation gives no finite bound (an
+        overflow): that is no counterexample, the claim just cannot be proved there."""
         self.n_eval += 1
         try:
-            return self.tape_g(iv.mpf(s))[0]
+            v = self.tape_g(iv.mpf(s))[0]
+        except OverflowError:
+            return UNBOUNDED
         except (ArithmeticError, ValueError):
             return None
+        if not (math.isfinite(v.a) and math.isfinite(v.b)):
+            return UNBOUNDED
+        return v
+
+    def _unbounded(self, s: float, boxes: list) -> Proof:
+        what = _NAMES[self.derivative].replace("(s)", f"({s:.10g})")
+        return self._result(False, boxes, [(s, s)], None, None,
+                            f"could not be proved: the interval evaluation of {what} gives no finite bound (it "
+                            "overflows), so neither the claim nor a counterexample can be shown there")
 
     def _enclose(self, a: float, b: float) -> tuple[Any, Any]:
         """(enclosure of g on [a, b], enclosure of g at the midpoint)."""
@@ -630,7 +657,7 @@ class _Prover:
         except (ArithmeticError, ValueError):  # g not real somewhere on the box: no bound here
             out = [iv.mpf([-math.inf, math.inf])]
         nat = out[0]
-        if len(out) > 1 and a < b and gm is not None:
+        if len(out) > 1 and a < b and gm is not None and gm is not UNBOUNDED:
             mv = gm + out[1] * (x - m)
             lo_, hi_ = max(nat.a, mv.a), min(nat.b, mv.b)
             if lo_ <= hi_:
@@ -675,6 +702,8 @@ class _Prover:
         s = self._screen()
         if s is not None:
             v = self._at(s)
+            if v is UNBOUNDED:
+                return self._unbounded(s, boxes)
             if self._violates(v):
                 return self._counterexample(s, v, boxes)
         undecided: list[tuple[float, float]] = []
@@ -691,6 +720,8 @@ class _Prover:
                 boxes.append((a, b, float(enc.a) if self.sign > 0 else float(enc.b)))
                 continue
             m = 0.5 * (a + b)
+            if gm is UNBOUNDED:
+                return self._unbounded(m, boxes)
             if self._violates(gm):
                 return self._counterexample(m, gm, boxes)
             w = None if self.backend is None else self.backend.witness(self.sign)
@@ -701,6 +732,8 @@ class _Prover:
             if b - a <= self.tol or not (a < m < b):
                 for t in np.linspace(a, b, LEAF_POINTS):
                     v = self._at(float(t))
+                    if v is UNBOUNDED:
+                        return self._unbounded(float(t), boxes)
                     if self._violates(v):
                         return self._counterexample(float(t), v, boxes)
                 undecided.append((a, b))
@@ -817,7 +850,7 @@ def prove_sign_to_zero(connection: Connection | sp.Expr, lo: float, s0: float, *
     """
     lo, s0 = _number("lo", lo), _number("s0", s0)
     if sign not in (1, -1) or isinstance(sign, bool):
-        raise ValueError(f"`sign` must be +1 or -1, got {sign!r}")
+        raise ValueError(f"`sign` must be +1 or -1, got {shown(sign)}")
     found = exact_zero(connection, s0, derivative=derivative)
     if found is None:
         return None
