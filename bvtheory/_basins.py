@@ -43,8 +43,9 @@ from typing import Any
 import numpy as np
 
 from ._repr import compact_repr
+from ._validate import shown
 from .files import jsonable
-from .integrate import PAPER_DT, n_steps_for, simulate
+from .integrate import PAPER_DT, check_poses, n_steps_for, simulate
 from .sampling import DEFAULT_HALF_WIDTH, sample_start_poses
 from .vehicle import Vehicle
 
@@ -87,6 +88,10 @@ LEFT_FACTOR = 2.0
 #: independently and the noise increments are drawn pose after pose from one stream, so the
 #: chunking does not change a bit.
 POSE_CHUNK = 4096
+#: Bytes :func:`basins` holds per start pose besides the roll-out of one chunk (start and final
+#: poses, distances, labels, end times, the extension's indices): measured 182 with tracemalloc
+#: (80 000 vs 40 000 poses, a fixed horizon), so 256 with room for the extensions.
+BASIN_POSE_BYTES = 256
 #: Normal quantile of the two-sided 95% Wilson interval.
 Z95 = 1.959963984540054
 
@@ -239,10 +244,10 @@ class Basins:
 
 def _number(name: str, value: Any, *, positive: bool = True) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise TypeError(f"`{name}` must be a number, got {value!r}")
+        raise TypeError(f"`{name}` must be a number, got {shown(value)}")
     v = float(value)
     if not math.isfinite(v) or (positive and v <= 0):
-        raise ValueError(f"`{name}` must be a finite number > 0, got {value!r}")
+        raise ValueError(f"`{name}` must be a finite number > 0, got {shown(value)}")
     return v
 
 
@@ -307,15 +312,20 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
     n_steps = n_steps_for(t_final, dt)
     if poses0 is None:
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ValueError(f"`n` must be an integer >= 1, got {n!r}")
+            raise ValueError(f"`n` must be an integer >= 1, got {shown(n)}")
+        check_basin_sizes(vehicle, int(n), None if auto else t_final, dt, noisy=noise is not None)
         poses0 = sample_start_poses(seed, int(n), half_width=region, source=vehicle.stimulus.source)
+    else:
+        poses0 = check_poses(poses0)[0]
+        check_basin_sizes(vehicle, poses0.shape[0], None if auto else t_final, dt, noisy=noise is not None,
+                          count="`poses0`")
     vehicle.stimulus.check_region(region)
     if attractor is None:
         att = find_attractor(vehicle, model)  # validates `model`
     elif isinstance(attractor, Attractor) and attractor.model == model:
         att = attractor
     else:
-        raise ValueError(f"`attractor` must be the {model!r} Attractor of this vehicle, got {attractor!r}")
+        raise ValueError(f"`attractor` must be the {shown(model)} Attractor of this vehicle, got {shown(attractor)}")
     noisy = noise is not None
     noise_seed = None
     if noisy:
@@ -331,18 +341,19 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
         poses = traj.poses if traj.batched else traj.poses[None]
         return poses[:, -win - 1:].copy(), np.asarray(traj.nonfinite_step).reshape(-1) >= 0
 
-    def run(p: np.ndarray, chunk: int) -> tuple[np.ndarray, np.ndarray]:
-        """The last win + 1 poses (m, win + 1, 3) and the non-finite flags (m,) of a roll-out."""
+    def run(p: np.ndarray, chunk: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Labels, final poses and distances (:func:`_classify`) of a roll-out of the poses ``p``,
+        classified chunk by chunk (only O(m) numbers are kept, never the m tails)."""
         # with noise, one stream per roll-out (extension ``chunk``) shared by its pose chunks in order:
         # the increments are (pose, step, sensor), drawn pose after pose, so the chunks draw exactly
         # the numbers the whole batch would
         rng = np.random.default_rng(noise_seed if chunk == 0 else _child_seed(noise_seed, chunk)) if noisy else None
-        parts = [one(p[i:i + POSE_CHUNK], rng) for i in range(0, p.shape[0], POSE_CHUNK)]
-        return np.concatenate([t for t, _ in parts]), np.concatenate([f for _, f in parts])
+        parts = [_classify(*one(p[i:i + POSE_CHUNK], rng), att, vehicle, region, noisy)
+                 for i in range(0, p.shape[0], POSE_CHUNK)]
+        return tuple(np.concatenate([part[k] for part in parts]) for k in range(3))  # type: ignore[return-value]
 
-    tail, nonfinite = run(start, 0)
     p0 = start.copy()
-    labels, final, dist = _classify(tail, nonfinite, att, vehicle, region, noisy)
+    labels, final, dist = run(start, 0)
     t_end = np.full(p0.shape[0], t_final)
     if auto and att.kind != "none":
         # keep integrating the poses still on their way (closer to the rest set than a chunk ago); a
@@ -355,8 +366,7 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
                 break
             chunk += 1
             idx = np.flatnonzero(going)
-            more, nf = run(final[idx], chunk)
-            lab, fin, dis = _classify(more, nf, att, vehicle, region, noisy)
+            lab, fin, dis = run(final[idx], chunk)
             before = np.full_like(dist, np.inf)
             before[idx] = dist[idx]
             labels[idx], final[idx], dist[idx] = lab, fin, dis
@@ -367,6 +377,41 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
     t_end.setflags(write=False)
     return Basins(labels, p0, final, dist, att, model, method, dt, float(t_end.max()), region, seed, vehicle, noise,
                   t_end, auto, t_final)
+
+
+def check_basin_sizes(vehicle: Vehicle, n: int, t_final: float | None = None, dt: float = PAPER_DT, *,
+                      noisy: bool = False, what: str = "basins", count: str = "`n`", horizon_fix: bool = True) -> None:
+    """Refuse a sampled basin that would not fit in memory or time, before a pose is drawn.
+
+    ``n`` start poses run ``t_final`` (None: chunks of :data:`DEFAULT_T_FINAL` up to
+    :data:`MAX_T_FINAL`, so up to MAX_T_FINAL / dt steps each); the limits are those of
+    :func:`bvtheory.simulate` (:func:`bvtheory.integrate.check_sizes`): memory for ``n`` x
+    :data:`BASIN_POSE_BYTES` plus one chunk's trajectory array, and work n x steps x (kernels + 1).
+    ``what`` and ``count`` name the operation and its sample-count argument in the message;
+    ``horizon_fix`` adds "or a fixed, shorter `t_final`" to the fix (where there is a ``t_final``).
+
+    >>> import bvtheory as bv
+    >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(3.5))
+    >>> check_basin_sizes(veh, 1000)     # fine
+    >>> try:
+    ...     check_basin_sizes(veh, 10**12)
+    ... except ValueError as exc:
+    ...     print(str(exc)[:63])
+    basins: 1e+12 start poses x up to 6000 steps need arrays of 233
+    """
+    from ._resources import NOISE_BYTES, POSE_BYTES
+    from .integrate import check_sizes
+
+    horizon = MAX_T_FINAL if t_final is None else float(t_final)
+    chunk = DEFAULT_T_FINAL if t_final is None else float(t_final)
+    steps = max(1, round(horizon / dt))
+    chunk_steps = max(1, round(chunk / dt))
+    per_step = POSE_BYTES + (NOISE_BYTES if noisy else 0)
+    array_bytes = float(n) * BASIN_POSE_BYTES + float(min(n, POSE_CHUNK)) * (chunk_steps + 1) * per_step
+    check_sizes(what, f"{float(n):.3g} start poses x up to {steps} steps", kernels=int(vehicle.connection.n_params),
+                array_bytes=array_bytes, vehicle_steps=float(n) * steps, array="arrays",
+                fix=f"take fewer start poses ({count})" + (" or a fixed, shorter `t_final`"
+                                                         if t_final is None and horizon_fix else ""))
 
 
 def _child_seed(seed: Any, chunk: int) -> np.random.SeedSequence:

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from ._repr import compact_repr
+from ._validate import real_array, shown
 from .connection import RBF, Monotone, monotone_for
 from .sampling import DEFAULT_HALF_WIDTH
 from .vehicle import Vehicle
@@ -147,26 +148,38 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
     """
     from scipy.optimize import nnls
 
+    from ._basins import check_basin_sizes
     from ._crossings import zero_crossing
-    from .checks import check, weakest_reading
+    from .checks import PROOF_MAX_RESOLUTION, _check_values, check, weakest_reading
+    from .integrate import check_sizes
 
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
+    # every argument, and the size of the work, refused before any (bv.check's own rules)
+    _check_values(region_half_width, basin_samples, None, seed, model, "auto", PROOF_MAX_RESOLUTION)
     S, F = vehicle.stimulus, vehicle.connection
+    if readings is not None:
+        r = real_array("readings", readings).ravel()
+        r = r[np.isfinite(r)]
+        if r.size < 2 or not r.max() > r.min():
+            raise ValueError(f"`readings` must hold at least two different finite readings, got {shown(readings)}")
+    if n is None:
+        n = F.n_params if isinstance(F, RBF) and F.n_params >= 2 else DEFAULT_KERNELS
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+        raise ValueError(f"`n` must be an integer >= 2, got {shown(n)}")
+    # the repaired F has n + 1 parameters; its proofs and roll-outs are generated code like any
+    # connection's (beyond a few thousand kernels the generated code no longer even compiles)
+    check_sizes("repair", "", kernels=int(n) + 1, fix="", kernel_fix="ask for fewer kernels (`n`)")
+    S.check_region(float(region_half_width))
     peak = float(S.peak)
     if readings is None:
         lo, hi = weakest_reading(S, float(region_half_width)), peak
     else:
-        r = np.asarray(readings, float).ravel()
-        r = r[np.isfinite(r)]
-        if r.size < 2 or not r.max() > r.min():
-            raise ValueError(f"`readings` must hold at least two different finite readings, got {readings!r}")
         lo, hi = float(r.min()), float(r.max())
-    if n is None:
-        n = F.n_params if isinstance(F, RBF) and F.n_params >= 2 else DEFAULT_KERNELS
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-        raise ValueError(f"`n` must be an integer >= 2, got {n!r}")
     family = monotone_for(S, vehicle.delta, int(n))
+    if basin_samples > 0:
+        check_basin_sizes(vehicle.with_connection(family), int(basin_samples), None, what="repair",
+                          count="`basin_samples`", horizon_fix=False)
     assert family.s_star_range is not None
     a, b = family.s_star_range
     pad = S_STAR_MARGIN * (b - a)

@@ -13,6 +13,8 @@ import math
 import os
 from typing import Any
 
+from ._validate import shown
+
 #: Largest trajectory array :func:`simulate` allocates, in bytes (24 per pose and step, 40 with
 #: sensor noise, whose increments are drawn up front): 2 GiB, a tenth of the 23 GB machines this
 #: project runs on, and 11 million vehicle-steps (8 poses to t = 70 000 at dt = 0.05). Larger
@@ -48,7 +50,7 @@ def _limit(name: str, default: float) -> float:
     except ValueError:
         value = math.nan
     if not value > 0:
-        raise ValueError(f"`{name}` must be a positive number, got {text!r}")
+        raise ValueError(f"`{name}` must be a positive number, got {shown(text)}")
     return value
 
 
@@ -97,7 +99,8 @@ def check_resources(vehicle: Any, n_poses: int, n_steps: int, *, noisy: bool = F
 
 
 def check_sizes(what: str, size: str, *, kernels: int = 0, array_bytes: float = 0.0,
-                vehicle_steps: float = 0.0, fix: str, array: str = "a trajectory array") -> None:
+                vehicle_steps: float = 0.0, fix: str, array: str = "a trajectory array",
+                kernel_fix: str = "use fewer kernels") -> None:
     """Refuse work above the limits (:data:`MAX_KERNELS`, :data:`MAX_TRAJECTORY_BYTES`,
     :data:`MAX_WORK`, or their environment variables) with :class:`ResourceLimitError`.
 
@@ -115,13 +118,15 @@ def check_sizes(what: str, size: str, *, kernels: int = 0, array_bytes: float = 
         Poses times steps it integrates; the work is this times (kernels + 1).
     fix : str
         What to change, the end of the message.
+    kernel_fix : str
+        What to change when the connection has too many kernels.
     """
     max_kernels = _limit("BVTHEORY_MAX_KERNELS", MAX_KERNELS)
     if kernels > max_kernels:
         raise ResourceLimitError(
             f"{what}: the connection has {kernels} kernels (parameters); generating its roll-out "
             f"would take about {kernels * 0.021:.3g} s before the first step, more than the limit of "
-            f"{max_kernels:g} kernels allows (BVTHEORY_MAX_KERNELS); use fewer kernels")
+            f"{max_kernels:g} kernels allows (BVTHEORY_MAX_KERNELS); {kernel_fix}")
     max_bytes = _limit("BVTHEORY_MAX_BYTES", MAX_TRAJECTORY_BYTES)
     if array_bytes > max_bytes:
         raise ResourceLimitError(

@@ -68,7 +68,10 @@ from typing import Any
 
 import numpy as np
 
+from ._crossings import value_words
 from ._repr import compact_repr
+from ._resources import ResourceLimitError
+from ._validate import shown
 from .files import jsonable
 from .intervals import Proof, prove_sign, prove_sign_to_zero
 from .model import MODELS
@@ -287,13 +290,13 @@ def _positivity(F: Any, s_lo: float, s_top: float, s0: float | None) -> dict:
         if p.proved:
             return _proof_entry(p, reason=f"F > 0 on [s_lo, S(source)] = [{s_lo:.6g}, {s_top:.6g}] (proved, "
                                           f"min F >= {p.margin:.3g}): the vehicle always moves forward")
-        return _proof_entry(p, reason=_counter_sentence("F > 0", p, s_lo, s_top, "moves backwards or stops"))
+        return _proof_entry(p, reason=_counter_sentence("F > 0", p, s_lo, s_top))
     a, b = s0 - BRACKET, s0 + BRACKET
     parts = []
     if a > s_lo:
         low = prove_sign(F, s_lo, a, sign=+1)
         if not low.proved:
-            return _proof_entry(low, reason=_counter_sentence("F > 0", low, s_lo, a, "moves backwards or stops"))
+            return _proof_entry(low, reason=_counter_sentence("F > 0", low, s_lo, a))
         parts.append(low)
     slope = prove_sign(F, max(a, s_lo), b, sign=-1, derivative=1)
     after = prove_sign(F, b, b, sign=-1)
@@ -310,7 +313,9 @@ def _positivity(F: Any, s_lo: float, s_top: float, s0: float | None) -> dict:
         bad = slope if not slope.proved else after
         entry = _proof_entry(bad, passed=False,
                              reason=(f"F > 0 could not be proved up to the zero: near s0 = {s0:.10g}, "
-                                     f"{bad.claim} is not provable (a flat or touching zero?); "
+                                     f"{bad.claim} is not provable ("
+                                     + ("its enclosure has no finite bound" if "no finite bound" in bad.reason else
+                                        "a flat or touching zero?") + "); "
                                      + (f"F > 0 is proved on [{s_lo:.6g}, s0 - {BRACKET:g}] only" if parts else "")))
         entry["interval"] = [s_lo, s0]
         return entry
@@ -328,13 +333,34 @@ def _positivity(F: Any, s_lo: float, s_top: float, s0: float | None) -> dict:
                       "reaches s0"}
 
 
-def _counter_sentence(what: str, p: Proof, lo: float, hi: float, consequence: str) -> str:
+#: What the vehicle does where a counterexample puts F (or F') -- by the sign it has there, so a
+#: reason never says "moves backwards" where F = 0 (:func:`bvtheory._crossings.value_words`).
+_CONSEQUENCES = {
+    "F < 0": "there the vehicle moves backwards",
+    "F = 0": "there the vehicle stands still (it does not move forward)",
+    "F <= 0": "there the vehicle stands still or moves backwards",
+    "F is not a real number": "there the vehicle has no wheel speed (F is undefined)",
+    "F' > 0": "there the vehicle turns away from the stimulus (inhibition reversed)",
+    "F' = 0": "there F is flat: the vehicle does not turn towards the stimulus",
+    "F' >= 0": "there F is flat or rising: the vehicle does not turn towards the stimulus",
+    "F' is not a real number": "there F' is undefined",
+}
+
+
+def _counter_sentence(what: str, p: Proof, lo: float, hi: float) -> str:
+    """The reason of a failed or open proof of ``what`` ("F > 0", "F' < 0") on [lo, hi]: the
+    counterexample with F's actual sign there and its consequence, or why it could not be proved."""
     if p.counterexample is not None:
         v = p.counterexample_value or (float("nan"), float("nan"))
         name = "F'" if p.derivative else "F"
-        return (f"{what} fails on [{lo:.6g}, {hi:.6g}]: {name}({p.counterexample:.10g}) is in [{v[0]:.3g}, "
-                f"{v[1]:.3g}] (interval evaluation), so there the vehicle {consequence}")
-    return f"{what} could not be proved on [{lo:.6g}, {hi:.6g}]: {p.reason}"
+        words = value_words(name, *v)
+        at = f"{name}({p.counterexample:.10g})"
+        value = (f"{at} is not a real number" if words.endswith("not a real number") else
+                 f"{at} = 0 (interval evaluation)" if words.endswith("= 0") else
+                 f"{at} is in [{v[0]:.3g}, {v[1]:.3g}] (interval evaluation: {words})")
+        consequence = _CONSEQUENCES.get(words, "there the claim fails")
+        return f"{what} fails on [{lo:.6g}, {hi:.6g}]: {value}, so {consequence}"
+    return f"{what} could not be proved on [{lo:.6g}, {hi:.6g}]: {p.reason.removeprefix('could not be proved: ')}"
 
 
 def _zero_crossing_condition(F: Any, s_lo: float, s_top: float, s0: float | None) -> dict:
@@ -384,8 +410,7 @@ def _monotonicity(F: Any, s_lo: float, s_top: float, s0: float | None) -> dict:
     if p.proved:
         return _proof_entry(p, reason=f"F' < 0 on [{s_lo:.6g}, {'S(source)' if s0 is None else 's0'}] = "
                                       f"[{s_lo:.6g}, {hi:.6g}] (proved, max F' <= {p.margin:.3g})")
-    return _proof_entry(p, reason=_counter_sentence("F' < 0", p, s_lo, hi,
-                                                    "turns away from the stimulus (inhibition reversed)"))
+    return _proof_entry(p, reason=_counter_sentence("F' < 0", p, s_lo, hi))
 
 
 def _basin_condition(vehicle: Vehicle, n: int, region: float, t_final: float | None, seed: Any,
@@ -473,6 +498,9 @@ def _basin_by_proof(vehicle: Vehicle, region: float, model: str, resolution: Any
         try:
             pr = _prove(vehicle, region, resolution, att)
         except Exception as exc:  # noqa: BLE001 - a proof that cannot run falls back or is undecided
+            if tried:   # a finer grid that cannot run: the last grid that ran (still `pr`) decides
+                resolution = tried[-1]["resolution"]
+                break
             first = str(exc).splitlines()[0] if str(exc) else ""
             return None, None, f"the proof could not be run ({type(exc).__name__}: {first})"
         reach, leave = float(pr.reach), float(pr.leave)
@@ -573,6 +601,143 @@ def _guard(fn: Any, *args: Any, what: str) -> dict:
         return _failed(f"{what} could not be analysed: {type(exc).__name__}: {first}")
 
 
+def _check_arguments(vehicle: Vehicle, region_half_width: Any, basin_samples: Any, t_final: Any, seed: Any,
+                     model: Any, basin: Any, basin_resolution: Any, basin_max_resolution: Any) -> None:
+    """:func:`check`'s arguments, refused in one line each before any work (the sampled basin's
+    size too, with the memory and work it would need)."""
+    _check_values(region_half_width, basin_samples, t_final, seed, model, basin, basin_max_resolution)
+    from .integrate import check_sizes
+
+    # the proofs and roll-outs of F are generated code: the kernel limit of bv.simulate applies
+    check_sizes("check", "", kernels=int(vehicle.connection.n_params), fix="")
+    if basin_samples > 0 and basin != "sample" and model == "two-sensor":
+        proof_resolution(basin_resolution, "r-alpha" if vehicle.stimulus.is_radial else "pose",
+                         name="basin_resolution")
+    if basin_samples > 0 and basin != "proof":
+        from ._basins import check_basin_sizes
+
+        check_basin_sizes(vehicle, int(basin_samples), t_final, what="check", count="`basin_samples`")
+
+
+def _check_values(region_half_width: Any, basin_samples: Any, t_final: Any, seed: Any, model: Any, basin: Any,
+                  basin_max_resolution: Any) -> None:
+    """The checks of :func:`_check_arguments` that need no vehicle."""
+    if isinstance(region_half_width, bool) or not isinstance(region_half_width, (int, float, np.floating,
+                                                                                 np.integer)):
+        raise TypeError(f"`region_half_width` must be a number, got {shown(region_half_width)}")
+    if not math.isfinite(region_half_width) or region_half_width <= 0:
+        raise ValueError(f"`region_half_width` must be a finite number > 0, got {shown(region_half_width)}")
+    if isinstance(basin_samples, bool) or not isinstance(basin_samples, (int, np.integer)):
+        raise TypeError(f"`basin_samples` must be an integer, got {shown(basin_samples)}")
+    if basin_samples < 0:
+        raise ValueError(f"`basin_samples` must be >= 0, got {shown(basin_samples)}")
+    if model not in MODELS:
+        raise ValueError(f"`model` must be one of {sorted(MODELS)}, got {shown(model)}")
+    if basin not in BASIN_MODES:
+        raise ValueError(f"`basin` must be one of {list(BASIN_MODES)}, got {shown(basin)}")
+    if t_final is not None:
+        if isinstance(t_final, bool) or not isinstance(t_final, (int, float, np.floating, np.integer)):
+            raise TypeError(f"`t_final` must be a number, got {shown(t_final)}")
+        if not math.isfinite(t_final) or t_final <= 0:
+            raise ValueError(f"`t_final` must be a finite number > 0, got {shown(t_final)}")
+    if not (seed is None or isinstance(seed, np.random.Generator)
+            or (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0)):
+        raise TypeError(f"`seed` must be an integer >= 0, a numpy.random.Generator or None, got {shown(seed)}")
+    if isinstance(basin_max_resolution, bool) or not isinstance(basin_max_resolution, (int, np.integer)):
+        raise TypeError(f"`basin_max_resolution` must be an integer, got {shown(basin_max_resolution)}")
+
+
+#: The settings a :class:`CheckReport` records that are :func:`check`'s arguments (a trial file's
+#: stored check is reproduced with them), and the fixed criteria it records beside them.
+SETTING_ARGUMENTS = ("region_half_width", "basin_samples", "t_final", "seed", "model", "basin", "basin_resolution",
+                     "basin_max_resolution")
+FIXED_CRITERIA = {"s0_fraction": S0_FRACTION, "basin_threshold": BASIN_THRESHOLD, "bracket": BRACKET}
+
+
+def stored_settings(settings: Any, where: str = "the stored check") -> dict:
+    """:func:`check`'s keyword arguments from a stored report's ``settings`` (a trial file's
+    ``check.settings``), every field validated, so that a file can neither break the check nor
+    switch a condition off silently.
+
+    Refused, naming the field (``where`` says whose settings they are): a field :func:`check`
+    does not record; a value :func:`check` would refuse; a fixed criterion (``s0_fraction``,
+    ``basin_threshold``, ``bracket``) other than the one :func:`check` judges with (the stored verdict
+    cannot be reproduced); ``basin_samples = 0``, which would skip the basin condition (skipping it is
+    the caller's explicit choice, never a file's); a seed that was a numpy Generator (a file keeps
+    only its ``repr``).
+
+    Examples
+    --------
+    >>> stored_settings({"region_half_width": 5.0, "basin_samples": 64, "seed": 7, "s0_fraction": 0.75})
+    {'region_half_width': 5.0, 'basin_samples': 64, 'seed': 7}
+    >>> try:
+    ...     stored_settings({"basin_samples": 0})
+    ... except ValueError as exc:
+    ...     print(str(exc)[:70])
+    the stored check: setting 'basin_samples' is 0, which switches the bas
+    """
+    import re
+
+    if not isinstance(settings, dict):
+        raise ValueError(f"{where}: 'settings' must be an object of bv.check's settings, got {shown(settings):.60}")
+    unknown = sorted(set(settings) - set(SETTING_ARGUMENTS) - set(FIXED_CRITERIA))
+    if unknown:
+        raise ValueError(f"{where}: unknown setting(s) {unknown}; bv.check records "
+                         f"{', '.join([*SETTING_ARGUMENTS, *FIXED_CRITERIA])}")
+    for k, v in FIXED_CRITERIA.items():
+        if k in settings and settings[k] != v:
+            raise ValueError(f"{where}: setting '{k}' is {shown(settings[k])}, but bv.check judges with {k} = {v:g} "
+                             "(a fixed criterion), so the stored verdict cannot be reproduced; restore the value or "
+                             "remove the field")
+    out = {k: settings[k] for k in SETTING_ARGUMENTS if k in settings}
+    if isinstance(out.get("seed"), str) and out["seed"].startswith("Generator("):
+        raise ValueError(f"{where}: setting 'seed' is {shown(out['seed']):.60}: the check drew its start poses from a "
+                         "numpy Generator, which a file cannot hold; give an integer seed")
+    if not (out.get("seed") is None or (isinstance(out["seed"], int) and not isinstance(out["seed"], bool)
+                                        and out["seed"] >= 0)):
+        raise ValueError(f"{where}: setting 'seed' must be an integer >= 0 or null, got {shown(out['seed']):.60}")
+    try:
+        _check_values(out.get("region_half_width", DEFAULT_HALF_WIDTH), out.get("basin_samples", DEFAULT_BASIN_SAMPLES),
+                      out.get("t_final"), out.get("seed", 0), out.get("model", "two-sensor"), out.get("basin", "auto"),
+                      out.get("basin_max_resolution", PROOF_MAX_RESOLUTION))
+    except (TypeError, ValueError) as exc:
+        quoted = re.sub(r"`(\w+)`", r"'\1'", str(exc))
+        raise ValueError(f"{where}: setting {quoted}") from None
+    if out.get("basin_samples") == 0:
+        raise ValueError(f"{where}: setting 'basin_samples' is 0, which switches the basin condition off; a stored "
+                         "setting may not skip a condition: give the number of start poses explicitly (command "
+                         "line: --basin-samples N, or --basin-samples 0 to skip the basin knowingly)")
+    if "basin_resolution" in out:
+        r = out["basin_resolution"]
+        ok = (isinstance(r, int) and not isinstance(r, bool)) or (
+            isinstance(r, list) and len(r) in (2, 3) and all(isinstance(v, int) and not isinstance(v, bool) for v in r))
+        if not ok:
+            raise ValueError(f"{where}: setting 'basin_resolution' must be an integer or a list of 2 or 3 integers, "
+                             f"got {shown(r):.60}")
+        out["basin_resolution"] = tuple(r) if isinstance(r, list) else r
+    return out
+
+
+def proof_resolution(resolution: Any, coordinates: str, name: str = "resolution") -> tuple[int, ...]:
+    """A base grid of :func:`bvtheory.prove_basin`, checked by the prover's own rule before any
+    work (the one rule; ``name`` is the argument named in the message). ``coordinates`` "pose":
+    an int or a triple; else an int or a pair (n_r, n_alpha). A pose-form int in :func:`check` is
+    not a pose grid (it uses :data:`POSE_PROOF_RESOLUTION`) and is accepted as it is."""
+    from ._basin_proof import _validate_pose_resolution, _validate_resolution
+
+    try:
+        if coordinates == "pose":
+            if name == "basin_resolution" and not (isinstance(resolution, (tuple, list)) and len(resolution) == 3):
+                return _validate_pose_resolution(POSE_PROOF_RESOLUTION)
+            return _validate_pose_resolution(resolution)
+        return _validate_resolution(resolution)
+    except (TypeError, ValueError) as exc:
+        msg = str(exc).replace("`resolution`", f"`{name}`")
+        if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
+            msg += f" (an int n is the grid {'n x n x n' if coordinates == 'pose' else 'n x n'})"
+        raise type(exc)(msg) from None
+
+
 def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
           basin_samples: int = DEFAULT_BASIN_SAMPLES, t_final: float | None = None,
           seed: int | np.random.Generator | None = 0, model: str = "two-sensor", basin: str = "auto",
@@ -619,26 +784,8 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
     """
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
-    if isinstance(region_half_width, bool) or not isinstance(region_half_width, (int, float, np.floating,
-                                                                                 np.integer)):
-        raise TypeError(f"`region_half_width` must be a number, got {region_half_width!r}")
-    if not math.isfinite(region_half_width) or region_half_width <= 0:
-        raise ValueError(f"`region_half_width` must be a finite number > 0, got {region_half_width!r}")
-    if isinstance(basin_samples, bool) or not isinstance(basin_samples, (int, np.integer)):
-        raise TypeError(f"`basin_samples` must be an integer, got {basin_samples!r}")
-    if basin_samples < 0:
-        raise ValueError(f"`basin_samples` must be >= 0, got {basin_samples}")
-    if model not in MODELS:
-        raise ValueError(f"`model` must be one of {sorted(MODELS)}, got {model!r}")
-    if isinstance(basin_max_resolution, bool) or not isinstance(basin_max_resolution, (int, np.integer)):
-        raise TypeError(f"`basin_max_resolution` must be an integer, got {basin_max_resolution!r}")
-    if basin not in BASIN_MODES:
-        raise ValueError(f"`basin` must be one of {list(BASIN_MODES)}, got {basin!r}")
-    if t_final is not None:
-        if isinstance(t_final, bool) or not isinstance(t_final, (int, float, np.floating, np.integer)):
-            raise TypeError(f"`t_final` must be a number, got {t_final!r}")
-        if not math.isfinite(t_final) or t_final <= 0:
-            raise ValueError(f"`t_final` must be a finite number > 0, got {t_final!r}")
+    _check_arguments(vehicle, region_half_width, basin_samples, t_final, seed, model, basin, basin_resolution,
+                     basin_max_resolution)
     region = float(region_half_width)
     F, S = vehicle.connection, vehicle.stimulus
     # a field negative or undefined where the vehicle is trained is not a stimulus: refuse it
@@ -695,6 +842,8 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
             conditions["basin"], bas, proof = _basin(vehicle, basin, int(basin_samples), region, t_final, seed, model,
                                                      basin_resolution, failed, rest_set, int(basin_max_resolution))
             basin_fraction = None if bas is None else bas.fractions["attractor"]
+        except (ResourceLimitError, MemoryError):
+            raise   # a request too big is refused, never a FAILED verdict (checked up front; this is the net)
         except Exception as exc:  # noqa: BLE001
             conditions["basin"] = _failed(f"the basin could not be sampled: {type(exc).__name__}: {exc}")
     else:

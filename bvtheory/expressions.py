@@ -140,9 +140,11 @@ class _Validator(ast.NodeVisitor):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             self.refuse(f"the constant {v!r}")
         if isinstance(v, int) and len(str(abs(v))) > MAX_DIGITS:
-            self.refuse(f"an integer of {len(str(abs(v)))} digits")
+            raise ValueError(f"`{self.argname}`: an integer of {len(str(abs(v)))} digits is not allowed in an "
+                             f"expression (at most {MAX_DIGITS} digits)")
         if not math.isfinite(v) or abs(v) > MAX_CONSTANT:
-            self.refuse(f"the constant {v!r}")
+            raise ValueError(f"`{self.argname}`: the constant {v!r} is not allowed in an expression (constants "
+                             f"must be finite and at most {MAX_CONSTANT:g} in magnitude)")
 
     def visit_Name(self, node: ast.Name) -> None:
         if node.id not in self.table and node.id not in CONSTANTS:

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from ._validate import shown
 from .expressions import exact_str, numpy_modules, parse, to_casadi
 
 X, Y = sp.Symbol("x", real=True), sp.Symbol("y", real=True)
@@ -51,9 +52,9 @@ def _positive(name: str, value: float) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise TypeError(f"`{name}` must be a real number, got {value!r}") from None
+        raise TypeError(f"`{name}` must be a real number, got {shown(value)}") from None
     if not math.isfinite(v) or v <= 0:
-        raise ValueError(f"`{name}` must be a finite number > 0, got {value!r}")
+        raise ValueError(f"`{name}` must be a finite number > 0, got {shown(value)}")
     return v
 
 
@@ -61,9 +62,9 @@ def _point(name: str, value: Any) -> tuple[float, float]:
     try:
         p = tuple(float(v) for v in value)
     except TypeError:
-        raise TypeError(f"`{name}` must be a pair (x, y), got {value!r}") from None
+        raise TypeError(f"`{name}` must be a pair (x, y), got {shown(value)}") from None
     if len(p) != 2 or not all(math.isfinite(v) for v in p):
-        raise ValueError(f"`{name}` must be a finite pair (x, y), got {value!r}")
+        raise ValueError(f"`{name}` must be a finite pair (x, y), got {shown(value)}")
     return p  # type: ignore[return-value]
 
 
@@ -196,7 +197,7 @@ class Stimulus:
         if kind in STIMULI:
             kwargs = {k: v for k, v in data.items() if k != "type"}
             return STIMULI[kind](**kwargs)
-        raise ValueError(f"unknown stimulus type {kind!r}; known: {sorted([*STIMULI, 'expr', 'sum'])}")
+        raise ValueError(f"unknown stimulus type {shown(kind)}; known: {sorted([*STIMULI, 'expr', 'sum'])}")
 
     def to_dict(self) -> dict:
         """A JSON-safe dict that :meth:`from_dict` turns back into this stimulus."""
@@ -286,7 +287,7 @@ class Stimulus:
         """
         h = float(half_width)
         if not math.isfinite(h) or h <= 0:
-            raise ValueError(f"`half_width` must be a finite number > 0, got {half_width!r}")
+            raise ValueError(f"`half_width` must be a finite number > 0, got {shown(half_width)}")
         # the stimulus is immutable: a square that passed once passes again (check, basins and
         # the proof each ask about the same square; the grid is evaluated once)
         checked = self.__dict__.setdefault("_regions_checked", set())
@@ -341,9 +342,10 @@ class Stimulus:
 def _not_the_source(source: tuple[float, float], peak: float, where: tuple[float, float], top: float,
                     checked: str) -> str:
     if not math.isfinite(top) or top > 1e100 * max(1.0, abs(peak)):
-        return (f"`source` ({source[0]:g}, {source[1]:g}) is not the maximum of the stimulus: S = {peak:.6g} there, "
-                f"and S grows without bound from it (S = {top:.3g} at ({where[0]:.3g}, {where[1]:.3g})): a stimulus "
-                "needs a maximum (its source); give an expression that has one")
+        # no source can help: the expression is at fault, not the source
+        return (f"`expr` has no maximum: S grows without bound (S = {peak:.6g} at the source ({source[0]:g}, "
+                f"{source[1]:g}), S = {top:.3g} at ({where[0]:.3g}, {where[1]:.3g})); a stimulus needs a maximum (its "
+                "source): give an expression that has one")
     # coordinates that are zero up to rounding read as 0
     tiny = 1e-9 * max(1.0, abs(where[0]), abs(where[1]))
     x, y = (0.0 if abs(c) < tiny else c for c in where)
