@@ -38,6 +38,7 @@ The argument (docs/proofs.md has the long form):
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import math
 import time
@@ -50,7 +51,7 @@ import numpy as np
 from . import _ivnp as iv
 from ._reduced import StepMap, map_params, reduced_map, to_reduced
 from ._repr import compact_repr
-from .files import atomic_write_json
+from .files import atomic_write_bytes, atomic_write_json, certificate_paths
 from .integrate import PAPER_DT
 from .sampling import DEFAULT_HALF_WIDTH, HEADING_SPREAD
 from .vehicle import Vehicle
@@ -778,15 +779,18 @@ class BasinProof:
                 "stats": self.stats}
 
     def save(self, path: str | Path) -> Path:
-        """Write the certificate: ``path`` (JSON) and ``path`` with suffix ``.npz`` (arrays)."""
-        p = Path(path)
-        npz = p.with_suffix(".npz")
-        npz.parent.mkdir(parents=True, exist_ok=True)
-        with open(npz, "wb") as fh:
-            np.savez_compressed(fh, lo=self.lo, hi=self.hi, k=self.k.astype(np.int32),
-                                image_lo=self.image_lo, image_hi=self.image_hi, stays=self.stays.astype(bool),
-                                label=self.label.astype(np.int8), rank=self.rank.astype(np.int32))
-        digest = hashlib.sha256(npz.read_bytes()).hexdigest()
+        """Write the certificate: ``path`` (JSON) and ``path`` with suffix ``.npz`` (arrays;
+        ``c.json`` -> ``c.npz``), both atomically, the arrays first (a crash in between leaves the
+        old JSON, whose digest refuses the new arrays). ``path`` is checked first
+        (:func:`bvtheory.files.certificate_paths`: no device, folder, missing folder, ``.npz``)."""
+        p, npz = certificate_paths(path)
+        buf = io.BytesIO()
+        np.savez_compressed(buf, lo=self.lo, hi=self.hi, k=self.k.astype(np.int32),
+                            image_lo=self.image_lo, image_hi=self.image_hi, stays=self.stays.astype(bool),
+                            label=self.label.astype(np.int8), rank=self.rank.astype(np.int32))
+        raw = buf.getvalue()
+        atomic_write_bytes(npz, raw)
+        digest = hashlib.sha256(raw).hexdigest()
         dim = self.lo.shape[1]
         if dim == 2:
             domain = {"lo": [0.0, -math.pi], "hi": [self.r_max, math.pi]}

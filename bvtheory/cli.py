@@ -27,6 +27,7 @@ from .cli_common import PROGRESS_DELAY as PROGRESS_DELAY
 from .cli_common import CLIError as CLIError
 from .cli_common import Command as Command
 from .cli_common import OneLineParser as OneLineParser
+from .cli_common import add_output as add_output
 from .cli_common import add_vehicle_options as add_vehicle_options
 from .cli_common import build_parser as _build_parser
 from .cli_common import command as command
@@ -43,6 +44,7 @@ from .cli_common import table as table
 from .cli_common import trial_of as trial_of
 from .cli_common import vehicle_from_args as vehicle_from_args
 from .cli_common import wrote as wrote
+from .files import check_output_file
 
 # --------------------------------------------------------------------------- derive
 
@@ -98,6 +100,9 @@ def _derive_args(p: argparse.ArgumentParser) -> None:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .integrate import simulate
 
+    out = Path(args.plot) if args.plot else DEFAULT_OUT / "trajectory.png"
+    if not args.no_plot and not args.plot:   # the default figure path: its folder is made
+        check_output_file(out, "plot", make_parents=True)
     veh = vehicle_from_args(args)
     poses = np.array(args.pose, float) if args.pose else default_start_poses(veh.stimulus)
     t0 = time.perf_counter()
@@ -108,24 +113,20 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         traj = simulate(veh, poses, args.t_final, model=args.model, method=args.method, dt=args.dt)
     elapsed = time.perf_counter() - t0
     dist = traj.distance_to(veh.stimulus.source)[:, -1]
-    out = Path(args.plot) if args.plot else DEFAULT_OUT / "trajectory.png"
     if not args.no_plot:
         import matplotlib
 
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
 
         from ._attractor import attractor
-        from .plot import simulate_figure
+        from .plot import save_figure, simulate_figure
 
         try:
             rest = attractor(veh, args.model)
         except (ValueError, ArithmeticError):   # no rest set to draw; the trajectories still are
             rest = None
         ax = simulate_figure(traj, args.stimulus, args.connection, rest_set=rest)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        ax.figure.savefig(out, dpi=120, bbox_inches="tight")
-        plt.close(ax.figure)
+        save_figure(ax.figure, out, dpi=120, bbox_inches="tight")
         wrote(out)
     result = {"vehicle": veh.to_dict(), "model": args.model, "method": args.method, "dt": args.dt,
               "t_final": args.t_final, "start_poses": poses.tolist(),
@@ -154,7 +155,8 @@ def _simulate_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", choices=sorted(MODELS), default="two-sensor")
     p.add_argument("--method", choices=list(METHODS), default="euler")
     p.add_argument("--dt", type=float, default=PAPER_DT, help=f"time step (default {PAPER_DT})")
-    p.add_argument("--plot", metavar="FILE", help=f"figure path (default {DEFAULT_OUT}/trajectory.png)")
+    add_output(p, "--plot", "figure", metavar="FILE",
+               help=f"figure path, its format by the suffix (default {DEFAULT_OUT}/trajectory.png)")
     p.add_argument("--no-plot", action="store_true", help="do not draw a figure")
 
 

@@ -17,12 +17,15 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ._validate import shown
 from .cli_common import (
+    add_output,
     add_vehicle_options,
     command,
     default_start_poses,
     print_json,
     progress_line,
+    say_from_trial,
     trial_of,
     vehicle_from_args,
     wrote,
@@ -112,7 +115,8 @@ def _attractor_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", choices=sorted(MODELS), default="two-sensor")
     p.add_argument("--t-final", type=float, default=PLOT_T_FINAL,
                    help=f"end time of the sample trajectories drawn with --plot (default {PLOT_T_FINAL:g})")
-    p.add_argument("--plot", metavar="FILE", help="draw the attractor with sample trajectories to FILE")
+    add_output(p, "--plot", "figure", metavar="FILE",
+               help="draw the attractor with sample trajectories to FILE (its format by the suffix)")
 
 
 # --------------------------------------------------------------------------- check
@@ -123,18 +127,35 @@ def _attractor_args(p: argparse.ArgumentParser) -> None:
          "bvtheory check --stimulus inverse-distance --connection F.json --basin-samples 200 "
          "--plot check.png --json")
 def cmd_check(args: argparse.Namespace) -> int:
-    from .checks import DEFAULT_BASIN_SAMPLES, check
+    from .checks import (
+        DEFAULT_BASIN_SAMPLES,
+        PROOF_MAX_RESOLUTION,
+        PROOF_RESOLUTION,
+        _check_arguments,
+        check,
+        stored_settings,
+    )
     from .sampling import DEFAULT_HALF_WIDTH
 
-    # a trial file's check settings, so that its stored verdict is reproduced (unless overridden)
-    st = (trial_of(args) or {}).get("check", {}).get("settings", {})
+    # a trial file's check settings, so that its stored verdict is reproduced (unless overridden);
+    # every stored field is validated first (stored_settings): a file may not break or switch off a condition
+    st = _stored_check_settings(trial_of(args), args, stored_settings)
     veh = vehicle_from_args(args, also={"region": (st.get("region_half_width"), DEFAULT_HALF_WIDTH),
                                         "basin_samples": (st.get("basin_samples"), DEFAULT_BASIN_SAMPLES),
-                                        "seed": (st.get("seed"), 0), "t_final": (st.get("t_final"), None)})
-    if not args.region > 0:
-        raise ValueError(f"`--region` must be > 0, got {args.region}")
-    if args.basin_samples < 0:
-        raise ValueError(f"`--basin-samples` must be >= 0, got {args.basin_samples}")
+                                        "seed": (st.get("seed"), 0), "t_final": (st.get("t_final"), None),
+                                        "model": (st.get("model"), "two-sensor"), "basin": (st.get("basin"), "auto"),
+                                        "basin_resolution": (st.get("basin_resolution"), PROOF_RESOLUTION),
+                                        "basin_max_resolution": (st.get("basin_max_resolution"),
+                                                                 PROOF_MAX_RESOLUTION)}, say=False)
+    # bv.check's own refusals (arguments, sizes), before any other line
+    try:
+        _check_arguments(veh, args.region, args.basin_samples, args.t_final, args.seed, args.model, args.basin,
+                         args.basin_resolution, args.basin_max_resolution)
+    except ValueError as exc:
+        if not args._taken:
+            raise
+        raise type(exc)(f"{exc} (from trial file {args.connection}: {', '.join(args._taken)})") from None
+    say_from_trial(args, args._taken)
     print("bvtheory check: proving (i)-(iii) on F"
           + (f", proving the basin ({args.basin_resolution}^2 base cells, up to {args.basin_max_resolution}^2 where "
              "it straddles 90%)" if args.basin_samples and args.basin != "sample" else "")
@@ -169,6 +190,29 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0 if rep.passed else 1
 
 
+#: The check options a trial file's stored settings fill (option -> setting name).
+_STORED = {"region": "region_half_width", "basin_samples": "basin_samples", "seed": "seed", "t_final": "t_final",
+           "model": "model", "basin": "basin", "basin_resolution": "basin_resolution",
+           "basin_max_resolution": "basin_max_resolution"}
+
+
+def _stored_check_settings(trial: dict | None, args: argparse.Namespace, validate: Any) -> dict:
+    """The stored check's settings of a trial file, without those the options override, validated
+    by ``validate`` (:func:`bvtheory.checks.stored_settings`); {} without a trial or a stored check."""
+    if not trial or "check" not in trial:
+        return {}
+    stored = trial["check"]
+    where = f"trial file {args.connection}"
+    if not isinstance(stored, dict):
+        raise ValueError(f"{where}: field 'check' must be the stored bv.check report (an object), got "
+                         f"{shown(stored):.60}")
+    settings = stored.get("settings", {})
+    if isinstance(settings, dict):   # what the command line sets is not taken from the file
+        given = {name for option, name in _STORED.items() if getattr(args, option) is not None}
+        settings = {k: v for k, v in settings.items() if k not in given}
+    return dict(validate(settings, where=f"{where}, stored check"))
+
+
 @cmd_check.options
 def _check_args(p: argparse.ArgumentParser) -> None:
     from .checks import DEFAULT_BASIN_SAMPLES
@@ -176,8 +220,9 @@ def _check_args(p: argparse.ArgumentParser) -> None:
     from .sampling import DEFAULT_HALF_WIDTH
 
     add_vehicle_options(p)
-    p.add_argument("--model", choices=sorted(MODELS), default="two-sensor")
     # None: not given (a trial file's check settings, else the defaults; see cmd_check)
+    p.add_argument("--model", choices=sorted(MODELS), default=None,
+                   help="model of the attractor and the basin (default: a trial file's, else two-sensor)")
     p.add_argument("--region", type=float, default=None,
                    help=f"half-width of the training square around the source (default: a trial file's, else "
                         f"{DEFAULT_HALF_WIDTH:g})")
@@ -189,17 +234,20 @@ def _check_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--t-final", type=float, default=None,
                    help="end time of the basin roll-outs (default: a trial file's, else until the poses settle, "
                         "in chunks of 30, at most 300)")
-    p.add_argument("--plot", metavar="FILE", help="draw the attractor, sample trajectories and the basin map")
+    add_output(p, "--plot", "figure", metavar="FILE",
+               help="draw the attractor, sample trajectories and the basin map to FILE (its format by the suffix)")
     from .checks import BASIN_MODES, PROOF_MAX_RESOLUTION, PROOF_RESOLUTION
 
-    p.add_argument("--basin", choices=BASIN_MODES, default="auto",
+    p.add_argument("--basin", choices=BASIN_MODES, default=None,
                    help="how the basin condition is decided: by the proof where it settles it, else by the "
-                        "sample (auto, default); by the proof alone (proof); by the sample alone (sample)")
-    p.add_argument("--basin-resolution", type=int, default=PROOF_RESOLUTION,
-                   help=f"first base grid per side of the basin proof (default {PROOF_RESOLUTION})")
-    p.add_argument("--basin-max-resolution", type=int, default=PROOF_MAX_RESOLUTION,
-                   help="finest base grid per side tried where the proof straddles 90%% (doubling; default "
-                        f"{PROOF_MAX_RESOLUTION})")
+                        "sample (auto, the default unless a trial file says otherwise); by the proof alone (proof); "
+                        "by the sample alone (sample)")
+    p.add_argument("--basin-resolution", type=int, default=None,
+                   help=f"first base grid per side of the basin proof (default: a trial file's, else "
+                        f"{PROOF_RESOLUTION})")
+    p.add_argument("--basin-max-resolution", type=int, default=None,
+                   help="finest base grid per side tried where the proof straddles 90%% (doubling; default: a trial "
+                        f"file's, else {PROOF_MAX_RESOLUTION})")
 
 
 # --------------------------------------------------------------------------- prove-basin
@@ -210,9 +258,8 @@ def _check_args(p: argparse.ArgumentParser) -> None:
          "--certificate c.json --plot proof.png --json")
 def cmd_prove_basin(args: argparse.Namespace) -> int:
     from ._pose_proof import prove_basin
+    from .checks import proof_resolution
 
-    if args.resolution is not None and args.resolution < 2:
-        raise ValueError(f"`--resolution` must be >= 2, got {args.resolution}")
     veh = vehicle_from_args(args)
     coords = args.coordinates
     if coords == "auto":
@@ -220,13 +267,14 @@ def cmd_prove_basin(args: argparse.Namespace) -> int:
     if coords == "pose":
         from ._pose_proof import DEFAULT_POSE_RESOLUTION
 
-        n = args.resolution or DEFAULT_POSE_RESOLUTION[0]
+        n = DEFAULT_POSE_RESOLUTION[0] if args.resolution is None else args.resolution
         grid = f"{n}^3 grid in (x, y, theta)"
     else:
         from ._basin_proof import DEFAULT_RESOLUTION
 
-        n = args.resolution or DEFAULT_RESOLUTION[0]
+        n = DEFAULT_RESOLUTION[0] if args.resolution is None else args.resolution
         grid = f"{n} x {n} grid in (r, alpha)"
+    proof_resolution(n, coords)   # the prover's own rule, before any work
     print(f"bvtheory prove-basin: enclosing the images of a {grid} and labelling it (seconds to minutes) ...",
           file=sys.stderr)
     t0 = time.perf_counter()
@@ -234,9 +282,11 @@ def cmd_prove_basin(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - t0
     cert = None
     if args.certificate:
+        from .files import certificate_paths
+
         cert = str(proof.save(args.certificate))
         wrote(cert)
-        wrote(Path(cert).with_suffix(".npz"))
+        wrote(certificate_paths(cert)[1])
     fig_path = None
     if args.plot:
         import matplotlib
@@ -272,8 +322,10 @@ def _prove_basin_args(p: argparse.ArgumentParser) -> None:
                    help=f"half-width of the start square around the source (default {DEFAULT_HALF_WIDTH:g})")
     p.add_argument("--t-max", type=float, default=DEFAULT_T_MAX,
                    help=f"longest time one graph edge spans (default {DEFAULT_T_MAX:g})")
-    p.add_argument("--certificate", metavar="FILE", help="write the certificate to FILE (JSON) and FILE.npz")
-    p.add_argument("--plot", metavar="FILE", help="draw the proved map to FILE")
+    add_output(p, "--certificate", "certificate", metavar="FILE",
+               help="write the certificate: its JSON to FILE and its arrays beside it, FILE with the suffix .npz "
+                    "(c.json -> c.npz); FILE must be a new or regular file in an existing folder, not *.npz")
+    add_output(p, "--plot", "figure", metavar="FILE", help="draw the proved map to FILE (its format by the suffix)")
 
 
 # --------------------------------------------------------------------------- verify-certificate

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import json
+import math
 import os
 import re
 import sys
@@ -25,6 +26,8 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
+
+from ._validate import shown
 
 #: Default connection of the command line: F(s) = 3.5 - s, zero at s0 = 3.5 of S(0) = 4, where
 #: the paper's learned networks for rewards 1-3 cross zero (section 3.1).
@@ -97,7 +100,7 @@ def table(commands: Iterable[Command]) -> dict[str, Command]:
     out: dict[str, Command] = {}
     for c in commands:
         if c.name in out:
-            raise ValueError(f"two commands are named {c.name!r}")
+            raise ValueError(f"two commands are named {shown(c.name)}")
         out[c.name] = c
     return out
 
@@ -114,17 +117,61 @@ def add_vehicle_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stimulus", default=None,
                    help=f"built-in name ({', '.join(sorted(STIMULI))}) or an expression in x, y "
                         f"(default: a trial file's stimulus, else {DEFAULT_STIMULUS}, g0 = 4, eta = 0.25)")
-    p.add_argument("--source", type=float, nargs=2, default=(0.0, 0.0), metavar=("X", "Y"),
+    p.add_argument("--source", type=float, nargs=2, default=None, metavar=("X", "Y"),
                    help="source of an expression stimulus (default 0 0)")
     p.add_argument("--connection", default=DEFAULT_CONNECTION,
                    help="a connection file (JSON of any type, a bvlearn trial file, a table as CSV 's,F' / .npy / "
                         ".npz, a PyTorch state_dict .npz; read by content): a value ending in "
                         f"{', '.join(CONNECTION_FILE_SUFFIXES)} or written @FILE; any other value is an "
-                        f"expression in s, whatever files exist (default: {DEFAULT_CONNECTION!r})")
+                        f"expression in s, whatever files exist (default: {shown(DEFAULT_CONNECTION)})")
     p.add_argument("--delta", type=float, default=None,
                    help=f"sensor separation (default: a trial file's, else {DEFAULT_DELTA})")
     p.add_argument("--d", type=float, default=None, help=f"wheelbase (default: a trial file's, else {DEFAULT_D})")
 
+
+
+#: Kinds of output options (:func:`add_output`): what :func:`check_outputs` checks for each.
+OUTPUT_KINDS = ("figure", "file", "certificate", "dir")
+
+
+def add_output(p: argparse.ArgumentParser, flag: str, kind: str, **kwargs: Any) -> argparse.Action:
+    """Add an output option (``--plot FILE``, ``--certificate FILE``, ``--out DIR``): the one way
+    both command lines declare where they write, so that :func:`run` checks every such path
+    before the command starts (:func:`check_outputs`). ``kind``: "figure" (a file whose suffix is
+    a matplotlib format), "file", "certificate" (a JSON and its ``.npz`` beside it), "dir" (a
+    folder, made if missing)."""
+    if kind not in OUTPUT_KINDS:
+        raise ValueError(f"`kind` must be one of {list(OUTPUT_KINDS)}, got {kind!r}")
+    action = p.add_argument(flag, **kwargs)
+    outputs = dict(p.get_default("_outputs") or {})
+    outputs[action.dest] = (flag, kind)
+    p.set_defaults(_outputs=outputs)
+    return action
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Check every output option given (:func:`add_output`) before any work: one line naming the
+    option for a device, a folder where a file is meant (or a file where a folder is), an empty
+    name, a missing or unwritable folder, a figure suffix matplotlib cannot write, a certificate
+    path ending in .npz, or two options writing the same file (:mod:`bvtheory.files`)."""
+    from .files import certificate_paths, check_distinct, check_output_dir, check_output_file
+
+    files: dict[str, Path] = {}
+    for dest, (flag, kind) in (getattr(args, "_outputs", None) or {}).items():
+        value = getattr(args, dest, None)
+        if value is None or (kind == "figure" and getattr(args, "no_plot", False)):
+            continue
+        if kind == "dir":
+            check_output_dir(value, dest)
+        elif kind == "certificate":
+            files[flag], files[f"{flag} (its arrays)"] = certificate_paths(value, dest)
+        elif kind == "figure":
+            from .plot import figure_suffixes
+
+            files[flag] = check_output_file(value, dest, suffixes=figure_suffixes())
+        else:
+            files[flag] = check_output_file(value, dest)
+    check_distinct(files)
 
 
 def connection_source(text: str) -> tuple[str, str]:
@@ -169,7 +216,7 @@ def stimulus_from_arg(text: str, source: Sequence[float] = (0.0, 0.0)) -> Any:
     except ValueError as exc:
         if _NAME_LIKE.match(text.strip()) and "not allowed" in str(exc):
             close = difflib.get_close_matches(text.strip(), list(STIMULI), n=1, cutoff=0.5)
-            hint = f"did you mean {close[0]!r}? " if close else ""
+            hint = f"did you mean {shown(close[0])}? " if close else ""
             raise ValueError(f"`--stimulus {text}` is not a built-in stimulus; {hint}built-in names: "
                              f"{', '.join(sorted(STIMULI))}; or give an expression in x, y") from None
         raise _option_error(exc, "--stimulus") from None
@@ -214,11 +261,14 @@ def from_trial(args: argparse.Namespace, names: dict[str, tuple[Any, Any]]) -> l
     user left unset (None): from the trial file if it has them, else the default. Returns the
     options taken from the trial, as ``"name = value"``."""
     taken = []
+    if not hasattr(args, "_from_trial"):
+        args._from_trial = set()
     for name, (value, default) in names.items():
         if getattr(args, name) is None:
             setattr(args, name, default if value is None else value)
             if value is not None:
-                taken.append(f"{name.replace('_', ' ')} = {value}")
+                taken.append(f"{name.replace('_', ' ')} = {shown(value)}")
+                args._from_trial.add(name)
     return taken
 
 
@@ -229,11 +279,13 @@ def say_from_trial(args: argparse.Namespace, taken: list[str]) -> None:
               file=sys.stderr)
 
 
-def vehicle_from_args(args: argparse.Namespace, also: dict[str, tuple[Any, Any]] | None = None) -> Any:
+def vehicle_from_args(args: argparse.Namespace, also: dict[str, tuple[Any, Any]] | None = None, *,
+                      say: bool = True) -> Any:
     """The vehicle of the options of :func:`add_vehicle_options`. When ``--connection`` is a
     ``bvlearn`` trial file, the stimulus and the geometry (delta, d) the user did not give come
     from it, and one line on stderr says so; ``also`` names more options to fill the same way
-    (option -> (value in the trial or None, default), e.g. the check's settings). A connection with
+    (option -> (value in the trial or None, default), e.g. the check's settings); ``say=False``
+    leaves that line to the caller (``say_from_trial(args, args._taken)``, once its own checks pass). A connection with
     more kernels than any command can handle in reasonable time is refused here, before simulate,
     attractor or check start on it."""
     from .integrate import check_sizes
@@ -244,11 +296,32 @@ def vehicle_from_args(args: argparse.Namespace, also: dict[str, tuple[Any, Any]]
     taken = from_trial(args, {"stimulus": (trial.get("stimulus"), DEFAULT_STIMULUS),
                               "delta": (geometry.get("delta"), DEFAULT_DELTA),
                               "d": (geometry.get("d"), DEFAULT_D), **(also or {})})
-    say_from_trial(args, taken)
-    S = stimulus_from_arg(args.stimulus, args.source)
+    args._taken = taken
+    from_file: set[str] = getattr(args, "_from_trial", set())
+    where = f"trial file {args.connection}"
+    for name in ("delta", "d"):
+        value = getattr(args, name)
+        if name in from_file and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                  or not math.isfinite(value) or value <= 0):
+            raise ValueError(f"{where}: field 'vehicle.{name}' must be a number > 0, got {shown(value):.60} (give "
+                             f"--{name} to override it)")
+    try:
+        S = stimulus_from_arg(args.stimulus, (0.0, 0.0) if args.source is None else args.source)
+    except ValueError as exc:
+        msg = str(exc)
+        if args.source is None:    # an error about the source names the option only if it was given
+            msg = msg.replace("`source` (0, 0)", "the source (0, 0) (the default of --source)")
+        if "stimulus" not in from_file:
+            raise ValueError(msg) from None
+        msg = msg.replace("`--stimulus`", "the stimulus")
+        raise ValueError(f"{where}: field 'stimulus' ({shown(args.stimulus):.60}): {msg} (give --stimulus to "
+                         "override it)") from None
     F = connection_from_arg(args.connection)
     check_sizes("--connection", "", kernels=int(F.n_params), fix="use fewer kernels")
-    return Vehicle(S, F, delta=args.delta, d=args.d)
+    veh = Vehicle(S, F, delta=args.delta, d=args.d)
+    if say:   # after the checks, so that a refusal stays one line (``say=False``: the caller says it later)
+        say_from_trial(args, taken)
+    return veh
 
 
 class progress_line:
@@ -386,6 +459,7 @@ def run(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:
 
 def _run(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     try:
+        check_outputs(args)   # every output path before any work
         code = int(args._func(args))
         sys.stdout.flush()
         return code

@@ -29,16 +29,32 @@ def legend_below(ax: Any, **kwargs: Any) -> Any:
 
 def save_figure(fig: Any, path: Any, *, dpi: int = 120, **kwargs: Any) -> Any:
     """Write ``fig`` to ``path`` (its folder made if needed) and close it; returns the path.
+    The format is the suffix's (matplotlib's default without one); the file is written atomically
+    (:func:`bvtheory.files.atomic_write_bytes`: a crash never leaves half a figure).
     ``kwargs`` go to ``Figure.savefig`` (e.g. ``bbox_inches="tight"``)."""
+    import io
     from pathlib import Path
 
+    import matplotlib
     import matplotlib.pyplot as plt
 
+    from .files import atomic_write_bytes
+
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi, **kwargs)
-    plt.close(fig)
+    buf = io.BytesIO()
+    try:
+        fig.savefig(buf, dpi=dpi, format=out.suffix[1:].lower() or matplotlib.rcParams["savefig.format"], **kwargs)
+    finally:
+        plt.close(fig)
+    atomic_write_bytes(out, buf.getvalue())
     return out
+
+
+def figure_suffixes() -> set[str]:
+    """The file suffixes :func:`save_figure` can write (matplotlib's formats: .png, .pdf, .svg, ...)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return {f".{s}" for s in FigureCanvasBase.get_supported_filetypes()}
 
 
 def _axes(ax: Any = None, figsize: tuple[float, float] = (5.0, 5.0)) -> Any:

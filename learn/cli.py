@@ -80,7 +80,8 @@ def _train_args(p: argparse.ArgumentParser) -> None:
                         "4 inverse-square distance")
     p.add_argument("--seed", type=int, default=0,
                    help="trial index K: the run repeats trial K of `bvlearn reproduce` bit for bit (default 0)")
-    p.add_argument("--out", default=str(DEFAULT_TRAIN_OUT), help=f"output folder (default {DEFAULT_TRAIN_OUT})")
+    bvcli.add_output(p, "--out", "dir", default=str(DEFAULT_TRAIN_OUT),
+                     help=f"output folder (default {DEFAULT_TRAIN_OUT})")
     add_config_options(p)
 
 
@@ -121,7 +122,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 def _reproduce_args(p: argparse.ArgumentParser) -> None:
     from .config import PAPER_STIMULI
 
-    p.add_argument("--out", required=True, help="output folder (resumed if it holds finished trials)")
+    bvcli.add_output(p, "--out", "dir", required=True, help="output folder (resumed if it holds finished trials)")
     p.add_argument("--trials", type=int, default=PAPER_TRIALS, help=f"trials per cell (default {PAPER_TRIALS})")
     p.add_argument("--stimulus", action="append", choices=PAPER_STIMULI,
                    help="a stimulus (repeatable; default both)")
@@ -160,7 +161,7 @@ def _sensitivity_args(p: argparse.ArgumentParser) -> None:
     from .config import PAPER_STIMULI
     from .sensitivity import DEFAULT_TRIALS
 
-    p.add_argument("--out", required=True, help="output folder (one resumable grid per variant)")
+    bvcli.add_output(p, "--out", "dir", required=True, help="output folder (one resumable grid per variant)")
     p.add_argument("--trials", type=int, default=DEFAULT_TRIALS,
                    help=f"trials per cell and variant (default {DEFAULT_TRIALS})")
     p.add_argument("--stimulus", action="append", choices=PAPER_STIMULI,

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from bvtheory import cli_common as bvcli
 from bvtheory.cli_common import command
+from bvtheory.rollout import shown
 
 from .cli_common import add_config_options, config_from_args
 from .config import PAPER_TRIALS
@@ -55,7 +56,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def _compare_args(p: argparse.ArgumentParser) -> None:
     from .config import PAPER_STIMULI
 
-    p.add_argument("--out", required=True, help="output folder (one resumable grid per entry)")
+    bvcli.add_output(p, "--out", "dir", required=True, help="output folder (one resumable grid per entry)")
     _entries_arg(p, "all")
     p.add_argument("--trials", type=int, default=PAPER_TRIALS, help=f"trials per cell (default {PAPER_TRIALS})")
     p.add_argument("--stimulus", action="append", choices=PAPER_STIMULI, help="a stimulus (repeatable; default both)")
@@ -72,10 +73,10 @@ def _cell(text: str) -> tuple[str, int]:
         stim, rew = text.rsplit(":", 1)
         r = int(rew)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"a cell is STIMULUS:REWARD, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"a cell is STIMULUS:REWARD, got {shown(text)}") from None
     if stim not in PAPER_STIMULI or r not in REWARDS:
         raise argparse.ArgumentTypeError(f"a cell is STIMULUS:REWARD with STIMULUS in {list(PAPER_STIMULI)} and "
-                                         f"REWARD in {sorted(REWARDS)}, got {text!r}")
+                                         f"REWARD in {sorted(REWARDS)}, got {shown(text)}")
     return stim, r
 
 
@@ -95,7 +96,7 @@ def cmd_noise_sweep(args: argparse.Namespace) -> int:
         try:
             best = best_entry(json.loads(path.read_text()))
         except (OSError, ValueError, KeyError) as exc:
-            raise ValueError(f"cannot read the comparison {str(path)!r}: {exc}") from None
+            raise ValueError(f"cannot read the comparison {shown(str(path))}: {exc}") from None
         if best not in entries:
             entries.append(best)
     cfg = config_from_args(args)
@@ -115,7 +116,7 @@ def cmd_noise_sweep(args: argparse.Namespace) -> int:
 
 @cmd_noise_sweep.options
 def _noise_sweep_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", required=True, help="output folder")
+    bvcli.add_output(p, "--out", "dir", required=True, help="output folder")
     _entries_arg(p, "paper-fd, plus the best entry of --compare")
     p.add_argument("--compare", metavar="DIR", help="a `bvlearn compare` folder: add its best entry")
     p.add_argument("--sigma", action="append", type=float, help="a noise intensity (repeatable)")
