@@ -7,9 +7,11 @@ point (``[project.entry-points."gymnasium.envs"]`` in ``pyproject.toml``: ``bvth
 
 * Gymnasium 0.26-0.29 read that entry point on ``import gymnasium``: after ``pip install``,
   ``gymnasium.make("bvtheory/Vehicle3a-v0")`` works with no import of ours.
-* Gymnasium 1.x dropped plugin entry points. There ``import learn.gym_env`` registers the id (it
-  calls :func:`register_envs`), or the id names the module itself:
-  ``gymnasium.make("learn.gym_env:bvtheory/Vehicle3a-v0")``.
+* Gymnasium 1.x dropped plugin entry points. There importing the package registers the id:
+  ``import learn``, ``import learn.envs``, ``import learn.gym_env`` (each runs
+  :func:`register_envs` once, when Gymnasium is installed), so Gymnasium 1.x's idiom for plugin
+  packages, ``import learn; gymnasium.register_envs(learn)``, works; so does the id that names
+  the module itself, ``gymnasium.make("learn.gym_env:bvtheory/Vehicle3a-v0")``.
 
 Examples
 --------

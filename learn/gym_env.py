@@ -60,6 +60,7 @@ from gymnasium import spaces
 from bvtheory.expressions import numpy_modules
 from bvtheory.integrate import FIXED_STEP, PAPER_DT
 from bvtheory.model import DELTA, STATE, wheel_speed_model
+from bvtheory.rollout import real_array, shown
 from bvtheory.sampling import DEFAULT_HALF_WIDTH, HEADING_SPREAD, sample_start_poses
 from bvtheory.stimulus import STIMULI, Stimulus
 from bvtheory.vehicle import DEFAULT_D, DEFAULT_DELTA
@@ -81,10 +82,10 @@ DEFAULT_EPSILON = LearnConfig().epsilon
 
 def _number(name: str, value: Any, *, positive: bool = True) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"`{name}` must be a number, got {value!r}")
+        raise TypeError(f"`{name}` must be a number, got {shown(value)}")
     v = float(value)
     if not np.isfinite(v) or (positive and v <= 0):
-        raise ValueError(f"`{name}` must be a finite number{' > 0' if positive else ''}, got {value!r}")
+        raise ValueError(f"`{name}` must be a finite number{' > 0' if positive else ''}, got {shown(value)}")
     return v
 
 
@@ -94,7 +95,7 @@ def _stimulus(stimulus: Any) -> Stimulus:
     if isinstance(stimulus, str) and stimulus in STIMULI:
         return STIMULI[stimulus]()
     raise ValueError(f"`stimulus` must be one of {sorted(STIMULI)} (the paper's g0 = 4, eta = 0.25) or a "
-                     f"bvtheory Stimulus (e.g. bv.Stimulus.from_expr('...')), got {stimulus!r}")
+                     f"bvtheory Stimulus (e.g. bv.Stimulus.from_expr('...')), got {shown(stimulus)}")
 
 
 @functools.lru_cache(maxsize=32)
@@ -172,15 +173,34 @@ def _task(stimulus: Any, reward: Any, delta: Any, d: Any, dt: Any, a: Any, epsil
 
 def _max_steps(value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"`max_steps` must be an integer >= 1, got {value!r}")
+        raise ValueError(f"`max_steps` must be an integer >= 1, got {shown(value)}")
     return int(value)
 
 
 def _start_pose(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
-    p = np.array(value, dtype=float)
-    if p.shape != shape or not np.all(np.isfinite(p)):
-        raise ValueError(f"`options['{name}']` must be finite of shape {shape}, got {np.shape(value)}")
+    what = f"options['{name}']"
+    p = np.array(real_array(what, value))
+    if p.shape != shape:
+        raise ValueError(f"`{what}` must have shape {shape} (x, y, theta{' per vehicle' if len(shape) > 1 else ''}), "
+                         f"got shape {p.shape}")
+    bad = np.argwhere(~np.isfinite(p))
+    if bad.size:
+        i = tuple(int(j) for j in bad[0])
+        raise ValueError(f"`{what}` must be finite; entry {i[0] if len(i) == 1 else i} is {float(p[i])}")
     return p
+
+
+def _options(options: Any, allowed: str) -> dict[str, Any]:
+    """``reset``'s ``options``: None or a dict whose only key is ``allowed``."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise TypeError(f"`options` must be a dict (or None), e.g. {{'{allowed}': ...}}, got "
+                        f"{type(options).__name__} {shown(options):.60}")
+    unknown = set(options) - {allowed}
+    if unknown:
+        raise ValueError(f"`options` may only hold '{allowed}', got {shown(sorted(map(str, unknown)))}")
+    return options
 
 
 class Vehicle3aEnv(gymnasium.Env):
@@ -223,9 +243,9 @@ class Vehicle3aEnv(gymnasium.Env):
                  max_speed: float = DEFAULT_MAX_SPEED, half_width: float = DEFAULT_HALF_WIDTH,
                  a: float = PAPER_A, epsilon: float = DEFAULT_EPSILON, render_mode: str | None = None):
         if render_mode is not None:
-            raise ValueError(f"`render_mode` must be None (this environment does not render), got {render_mode!r}")
+            raise ValueError(f"`render_mode` must be None (this environment does not render), got {shown(render_mode)}")
         if not isinstance(observe_pose, bool):
-            raise TypeError(f"`observe_pose` must be True or False, got {observe_pose!r}")
+            raise TypeError(f"`observe_pose` must be True or False, got {shown(observe_pose)}")
         self.task = _task(stimulus, reward, delta, d, dt, a, epsilon)
         self.max_steps = _max_steps(max_steps)
         self.max_speed = _number("max_speed", max_speed)
@@ -257,13 +277,12 @@ class Vehicle3aEnv(gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode from a start pose drawn with ``self.np_random`` (or ``options["pose"]``)."""
+        # bad options are refused before anything (the generator included) changes
+        options = _options(options, "pose")
+        pose = _start_pose(options["pose"], "pose", (3,)) if "pose" in options else None
         super().reset(seed=seed)
-        options = options or {}
-        unknown = set(options) - {"pose"}
-        if unknown:
-            raise ValueError(f"`options` may only hold 'pose', got {sorted(unknown)}")
-        if "pose" in options:
-            self._pose = _start_pose(options["pose"], "pose", (3,))
+        if pose is not None:
+            self._pose = pose
         else:
             self._pose = sample_start_poses(self.np_random, 1, half_width=self.half_width,
                                             source=self.task.stimulus.source, spread=HEADING_SPREAD)[0]
@@ -331,7 +350,7 @@ class SharedConnectionVecEnv(gymnasium.vector.VectorEnv):
                  max_steps: int = DEFAULT_MAX_STEPS, max_speed: float = DEFAULT_MAX_SPEED,
                  half_width: float = DEFAULT_HALF_WIDTH, a: float = PAPER_A, epsilon: float = DEFAULT_EPSILON):
         if isinstance(n_vehicles, bool) or not isinstance(n_vehicles, (int, np.integer)) or n_vehicles < 1:
-            raise ValueError(f"`n_vehicles` must be an integer >= 1, got {n_vehicles!r}")
+            raise ValueError(f"`n_vehicles` must be an integer >= 1, got {shown(n_vehicles)}")
         self.task = _task(stimulus, reward, delta, d, dt, a, epsilon)
         self.n_vehicles = int(n_vehicles)
         self.max_steps = _max_steps(max_steps)
@@ -385,16 +404,14 @@ class SharedConnectionVecEnv(gymnasium.vector.VectorEnv):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
         """New start poses for every vehicle; observations (2m, 1) and ``{"pose": (2m, 3)}``."""
+        options = _options(options, "poses")
+        poses = _start_pose(options["poses"], "poses", (self.n_vehicles, 3)) if "poses" in options else None
         if seed is not None:
             if isinstance(seed, (list, tuple)):
                 raise ValueError("`seed` must be one integer: the vehicles' start poses are drawn from one generator")
             self._np_random, _ = gymnasium.utils.seeding.np_random(seed)
-        options = options or {}
-        unknown = set(options) - {"poses"}
-        if unknown:
-            raise ValueError(f"`options` may only hold 'poses', got {sorted(unknown)}")
-        if "poses" in options:
-            self._poses = _start_pose(options["poses"], "poses", (self.n_vehicles, 3))
+        if poses is not None:
+            self._poses = poses
             self._steps = 0
         else:
             self._new_episode()
