@@ -70,6 +70,8 @@ def real_array(name: str, value: Any) -> np.ndarray:
     except (TypeError, ValueError):
         raise ValueError(f"`{name}` must be a (nested) list of numbers of one shape, got {shown(value):.80}") from None
     kind = a.dtype.kind
+    if kind == "O" and a.ndim == 0:
+        raise ValueError(f"`{name}` must be a (nested) list of numbers, got {shown(value):.80}")
     if kind == "O":
         flat = a.ravel()
         for i, v in enumerate(flat.tolist()):

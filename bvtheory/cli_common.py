@@ -45,7 +45,7 @@ PROGRESS_DELAY = 1.0
 
 #: API argument names whose command-line option has another name (API name -> option dest), so
 #: an error from the API names the option (the others share their name with the option).
-API_NAMES = {"poses0": "pose", "region_half_width": "region", "n_jobs": "jobs"}
+API_NAMES = {"poses0": "pose", "region_half_width": "region", "half_width": "region", "n_jobs": "jobs"}
 
 #: A command's option-adding function, ``configure(parser)``.
 Configure = Callable[[argparse.ArgumentParser], None]
@@ -299,6 +299,10 @@ def vehicle_from_args(args: argparse.Namespace, also: dict[str, tuple[Any, Any]]
     args._taken = taken
     from_file: set[str] = getattr(args, "_from_trial", set())
     where = f"trial file {args.connection}"
+    unknown = sorted(set(geometry) - {"delta", "d"}) if isinstance(geometry, dict) else []
+    if unknown:
+        raise ValueError(f"{where}: field 'vehicle' has unknown field(s) {unknown}; a trial's vehicle holds 'delta' "
+                         "and 'd'")
     for name in ("delta", "d"):
         value = getattr(args, name)
         if name in from_file and (isinstance(value, bool) or not isinstance(value, (int, float))
@@ -313,7 +317,7 @@ def vehicle_from_args(args: argparse.Namespace, also: dict[str, tuple[Any, Any]]
             msg = msg.replace("`source` (0, 0)", "the source (0, 0) (the default of --source)")
         if "stimulus" not in from_file:
             raise ValueError(msg) from None
-        msg = msg.replace("`--stimulus`", "the stimulus")
+        msg = msg.replace("`--stimulus`", "the stimulus").replace("`--stimulus ", "`")
         raise ValueError(f"{where}: field 'stimulus' ({shown(args.stimulus):.60}): {msg} (give --stimulus to "
                          "override it)") from None
     F = connection_from_arg(args.connection)

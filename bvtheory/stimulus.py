@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from ._validate import shown
+from ._validate import real_array, shown
 from .expressions import exact_str, numpy_modules, parse, to_casadi
 
 X, Y = sp.Symbol("x", real=True), sp.Symbol("y", real=True)
@@ -59,10 +59,12 @@ def _positive(name: str, value: float) -> float:
 
 
 def _point(name: str, value: Any) -> tuple[float, float]:
+    if isinstance(value, (str, bytes)):
+        raise TypeError(f"`{name}` must be a pair (x, y), got {shown(value)}")
     try:
-        p = tuple(float(v) for v in value)
-    except TypeError:
-        raise TypeError(f"`{name}` must be a pair (x, y), got {shown(value)}") from None
+        p = tuple(float(v) for v in real_array(name, value).ravel())
+    except (TypeError, ValueError):
+        raise TypeError(f"`{name}` must be a pair of numbers (x, y), got {shown(value)}") from None
     if len(p) != 2 or not all(math.isfinite(v) for v in p):
         raise ValueError(f"`{name}` must be a finite pair (x, y), got {shown(value)}")
     return p  # type: ignore[return-value]

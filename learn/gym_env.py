@@ -291,7 +291,7 @@ class Vehicle3aEnv(gymnasium.Env):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """One Euler step with wheel speeds ``action = (v_L, v_R)`` (clipped to the action Box)."""
-        a = np.asarray(action, dtype=float)
+        a = real_array("action", action)
         if a.shape != (2,):
             raise ValueError(f"`action` must be the two wheel speeds (v_L, v_R), shape (2,), got shape {a.shape}")
         if not np.all(np.isfinite(a)):
@@ -419,7 +419,7 @@ class SharedConnectionVecEnv(gymnasium.vector.VectorEnv):
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """One Euler step of every vehicle with v_L = actions[2j], v_R = actions[2j + 1]."""
-        a = np.asarray(actions, dtype=float)
+        a = real_array("actions", actions)
         if a.shape not in ((self.num_envs, 1), (self.num_envs,)):
             raise ValueError(f"`actions` must have shape ({self.num_envs}, 1): one wheel speed per agent "
                              f"(2 per vehicle), got shape {a.shape}")
