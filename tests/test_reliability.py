@@ -1,4 +1,4 @@
-"""The catalogue of bad inputs (issue 8): every one refused with a clear error naming what is wrong.
+"""The catalogue of bad inputs: every one refused with a clear error naming what is wrong.
 
 Each case is (surface, what is wrong, how it is fed, the exception, a fragment the message must
 contain). ``docs/reliability.md`` lists the same cases; :func:`test_doc_lists_every_case` keeps
@@ -8,6 +8,7 @@ the two in step, and ``python tests/test_reliability.py`` prints the table for t
 from __future__ import annotations
 
 import json
+import os
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -75,6 +76,42 @@ def _mlp_file(tmp: Path, **fields: object) -> Path:
     layer = {"weights": [[-1.0]], "bias": [3.5], "activation": "identity"}
     layer.update(fields)
     return _file(tmp, json.dumps({"type": "mlp", "layers": [layer]}))
+
+
+def _trial(tmp: Path, settings: object = None, **fields: object) -> Path:
+    """A minimal ``bvlearn`` trial file (the command line reads its connection, stimulus, geometry
+    and stored check settings); ``settings`` replaces the stored check's settings, ``fields`` the
+    top-level fields."""
+    data: dict = {"connection": {"type": "linear", "s0": 3.5, "k": 1.0}, "stimulus": "inverse-square",
+                  "vehicle": {"delta": 0.2, "d": 0.05},
+                  "check": {"passed": True, "settings": {"region_half_width": 5.0, "basin_samples": 20, "seed": 1,
+                                                         "t_final": None, "model": "two-sensor",
+                                                         "s0_fraction": 0.75, "basin_threshold": 0.9,
+                                                         "bracket": 1e-7}}}
+    if settings is not None:
+        data["check"]["settings"] = {**data["check"]["settings"], **settings}  # type: ignore[dict-item]
+    data.update(fields)
+    path = tmp / "trial-0.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def _check_trial(settings: object = None, **fields: object) -> Callable[[Path], object]:
+    """``bvtheory check --connection TRIAL`` on :func:`_trial`'s file."""
+    return lambda t: _cli("check", "--connection", str(_trial(t, settings, **fields)))(t)
+
+
+def _fifo(tmp: Path) -> str:
+    """A named pipe: a path that exists and is no regular file (as /dev/null is), safe to refuse."""
+    path = tmp / "pipe.json"
+    os.mkfifo(path)
+    return str(path)
+
+
+def _env_reset(options: object) -> object:
+    from learn.gym_env import Vehicle3aEnv
+
+    return Vehicle3aEnv().reset(options=options)  # type: ignore[arg-type]
 
 
 def _cli(*argv: str, main: Callable[[list[str]], int] = bvtheory_main) -> Callable[[Path], object]:
@@ -241,7 +278,8 @@ CASES = [
          ValueError, "'weights' must be finite"),
     Case("file", "network file whose layer shapes do not chain", lambda t: bv.load_connection(_file(t, json.dumps(
         {"type": "mlp", "layers": [{"weights": [[1.0], [1.0]], "bias": [0, 0], "activation": "tanh"},
-                                   {"weights": [[1.0, 1.0, 1.0]], "bias": [0]}]}))), ValueError, "layer 0 has out = 2"),
+                                   {"weights": [[1.0, 1.0, 1.0]], "bias": [0], "activation": "identity"}]}))),
+         ValueError, "layer 0 has out = 2"),
     Case("file", "network file with an unknown activation",
          lambda t: bv.load_connection(_mlp_file(t, activation="gelu")), ValueError, "unknown activation 'gelu'"),
     Case("file", "state_dict .npz with a key that is no layer", lambda t: bv.load_connection(
@@ -281,6 +319,89 @@ CASES = [
     Case("CLI", "`bvlearn reproduce --n-rollouts 1000000000` (a table of start poses of 447 GiB)",
          lambda t: _learn_cli("reproduce", "--n-rollouts", "1000000000", "--out", str(t / "o"))(t), SystemExit,
          "BVTHEORY_MAX_BYTES"),
+    # ---- a trial file's stored check: validated field by field, never switching a condition off
+    Case("file", "trial file whose stored check has `basin_samples = 0` (would skip the basin)",
+         _check_trial({"basin_samples": 0}), SystemExit, "'basin_samples' is 0"),
+    Case("file", "trial file whose stored check is the string `\"passed\"`", _check_trial(check="passed"),
+         SystemExit, "field 'check'"),
+    Case("file", "trial file whose stored check has `seed = \"abc\"`", _check_trial({"seed": "abc"}), SystemExit,
+         "'seed' must be an integer"),
+    Case("file", "trial file whose stored check has another criterion (`s0_fraction = 0.5`)",
+         _check_trial({"s0_fraction": 0.5}), SystemExit, "'s0_fraction' is 0.5"),
+    Case("file", "trial file whose stored check has a setting check does not record", _check_trial({"speed": 2}),
+         SystemExit, "unknown setting(s) ['speed']"),
+    Case("file", "trial file whose stored check has `basin_samples = 10^12`", _check_trial({"basin_samples": 10**12}),
+         SystemExit, "BVTHEORY_MAX_BYTES"),
+    Case("file", "trial file with `vehicle.delta = \"abc\"`", _check_trial(vehicle={"delta": "abc", "d": 0.05}),
+         SystemExit, "field 'vehicle.delta'"),
+    Case("file", "trial file with an expression stimulus that has no maximum (`x + y`)", _check_trial(stimulus="x + y"),
+         SystemExit, "field 'stimulus'"),
+    # ---- sampled basins and repair: sizes refused up front, like simulate's
+    Case("API", "basins of 10^12 start poses (arrays of 233 TiB)", lambda t: bv.basins(VEH, n=10**12),
+         ResourceLimitError, "BVTHEORY_MAX_BYTES"),
+    Case("API", "check with basin_samples = 10^12", lambda t: bv.check(VEH, basin_samples=10**12), ResourceLimitError,
+         "BVTHEORY_MAX_BYTES"),
+    Case("CLI", "`bvtheory check --basin-samples 200000000`", _cli("check", "--basin-samples", "200000000"),
+         SystemExit, "BVTHEORY_MAX_BYTES"),
+    Case("API", "repair with basin_samples = 10^9", lambda t: bv.repair(VEH, basin_samples=10**9), ResourceLimitError,
+         "BVTHEORY_MAX_BYTES"),
+    Case("API", "repair with n = 5000 kernels (its proofs would not even compile)",
+         lambda t: bv.repair(VEH, n=5000, basin_samples=0), ResourceLimitError, "BVTHEORY_MAX_KERNELS"),
+    Case("API", "repair with region_half_width = -1", lambda t: bv.repair(VEH, region_half_width=-1), ValueError,
+         "region_half_width"),
+    Case("API", "check of an RBF with 5000 kernels",
+         lambda t: bv.check(bv.Vehicle(S, bv.RBF(np.linspace(1.0, -1.0, 5000))), basin_samples=0),
+         ResourceLimitError, "BVTHEORY_MAX_KERNELS"),
+    # ---- arrays: complex, boolean, string entries refused, never cast
+    Case("file", "NPY table with complex F (3.5 - s + 5j)", lambda t: bv.load_connection(
+        _npy(t, np.column_stack([np.linspace(0, 4, 9), 3.5 - np.linspace(0, 4, 9) + 5j]))), ValueError,
+         "complex values"),
+    Case("file", "NPZ table with complex F", lambda t: bv.load_connection(
+        _npz(t, s=np.linspace(0, 4, 9), F=3.5 - np.linspace(0, 4, 9) + 1j)), ValueError, "complex values"),
+    Case("API", "table with complex F (`Tabulated(s, F + 1j)`)",
+         lambda t: bv.Tabulated([0.0, 2.0, 4.0], np.array([3.5, 1.5, -0.5]) + 1j), ValueError, "complex values"),
+    Case("file", "table file with a boolean reading", lambda t: bv.load_connection(
+        _file(t, '{"type": "table", "s": [0, 1, true], "F": [3, 2, 1]}')), ValueError, "boolean"),
+    Case("file", "network file with weights as strings", lambda t: bv.load_connection(_mlp_file(t, weights=[["-1"]])),
+         ValueError, "got strings"),
+    Case("file", "network file with a layer without \"activation\"", lambda t: bv.load_connection(_file(t, json.dumps(
+        {"type": "mlp", "layers": [{"weights": [[-1.0]], "bias": [3.5]}]}))), ValueError, "['activation']"),
+    Case("API", "start pose with a complex coordinate", lambda t: bv.simulate(VEH, [1 + 1j, 0.0, 0.0], 1.0),
+         ValueError, "complex values"),
+    Case("API", "F evaluated at a complex reading", lambda t: bv.linear(3.5)(1 + 1j), ValueError, "complex"),
+    # ---- limits and numbers in messages: the real rule, plain numbers
+    Case("CLI", "`bvtheory prove-basin --resolution 2` (the prover's rule, before the work)",
+         _cli("prove-basin", "--resolution", "2"), SystemExit, "4 <= n_r <= 4096 and 8 <= n_alpha"),
+    Case("API", "check with basin_resolution = 2", lambda t: bv.check(VEH, basin_resolution=2), ValueError,
+         "basin_resolution"),
+    Case("API", "the constant 1e300 in an expression", lambda t: bv.Connection.from_expr("1e300 * s"), ValueError,
+         "at most 1e+100 in magnitude"),
+    Case("API", "an integer of 50 digits in an expression", lambda t: bv.Connection.from_expr("1" * 50 + " - s"),
+         ValueError, "at most 40 digits"),
+    Case("file", "CSV table with only its header row", lambda t: bv.load_connection(_named(t, "F.csv", "s,F\n")),
+         ValueError, "at least two rows"),
+    Case("API", "a NumPy number in a message (`inverse_square(g0=np.float64(-4.2))`)",
+         lambda t: bv.inverse_square(g0=np.float64(-4.2)), ValueError, "got -4.2"),
+    # ---- output paths: checked before the work
+    Case("CLI", "`prove-basin --certificate` a path that is no regular file (a named pipe, like /dev/null)",
+         lambda t: _cli("prove-basin", "--certificate", _fifo(t))(t), SystemExit, "not a regular file"),
+    Case("CLI", "`prove-basin --certificate same.npz` (the JSON would overwrite its arrays)",
+         _cli("prove-basin", "--certificate", "same.npz"), SystemExit, "ends in .npz"),
+    Case("CLI", "`prove-basin --certificate ''`", _cli("prove-basin", "--certificate", ""), SystemExit, "is empty"),
+    Case("CLI", "`prove-basin --certificate` a folder", lambda t: _cli("prove-basin", "--certificate", str(t))(t),
+         SystemExit, "names a folder"),
+    Case("CLI", "`prove-basin --certificate` in a missing folder",
+         lambda t: _cli("prove-basin", "--certificate", str(t / "no" / "c.json"))(t), SystemExit, "does not exist"),
+    Case("CLI", "`check --plot x.xyz` (no figure format)", _cli("check", "--plot", "x.xyz"), SystemExit,
+         "must end in one of"),
+    Case("CLI", "`prove-basin --certificate c.png --plot c.png` (two outputs, one file)",
+         _cli("prove-basin", "--certificate", "c.png", "--plot", "c.png"), SystemExit, "both write"),
+    Case("CLI", "`bvlearn train --out` a file", lambda t: _learn_cli("train", "--out", str(_named(t, "f", "x")))(t),
+         SystemExit, "is not a folder"),
+    # ---- the Gymnasium environment
+    Case("API", "Gymnasium reset(options=[])", lambda t: _env_reset([]), TypeError, "must be a dict (or None)"),
+    Case("API", "Gymnasium reset(options={\"pose\": [nan, 0, 0]})", lambda t: _env_reset({"pose": [NAN, 0, 0]}),
+         ValueError, "must be finite; entry 0 is nan"),
 ]
 
 
