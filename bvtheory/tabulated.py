@@ -120,8 +120,21 @@ class Tabulated(Connection):
                              f"{shown(x[i + 1])} (sort the table and merge repeated readings)")
         if not isinstance(kind, str) or kind not in KINDS:
             raise ValueError(f"`kind` must be one of {list(KINDS)}, got {shown(kind)}")
+        with np.errstate(all="ignore"):
+            steep = np.flatnonzero(~np.isfinite(np.diff(y) / np.diff(x)))
+        if steep.size:   # readings so close that the slope between them overflows (scipy would say "dydx")
+            i = int(steep[0])
+            raise ValueError(f"`s`: entries {i} and {i + 1} ({x[i]:.6g} and {x[i + 1]:.6g}) are so close that the "
+                             "slope of F between them is not a finite number; merge them")
         self._s, self._F, self._kind = x, y, kind
-        c = _coefficients(x, y, kind)
+        with np.errstate(all="ignore"):
+            c = _coefficients(x, y, kind)
+        bad = np.flatnonzero(~np.all(np.isfinite(c), axis=1))
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(f"`s`: the piece between entries {i} and {i + 1} ({x[i]:.6g} and {x[i + 1]:.6g}) has "
+                             "coefficients that are not finite numbers (readings too close for this F); merge them or "
+                             "use kind='linear'")
         c.setflags(write=False)
         self._coef = c
 

@@ -378,6 +378,8 @@ CASES = [
          "at most 1e+100 in magnitude"),
     Case("API", "an integer of 50 digits in an expression", lambda t: bv.Connection.from_expr("1" * 50 + " - s"),
          ValueError, "at most 40 digits"),
+    Case("file", "table file with two readings 1e-320 apart (the slope overflows)", lambda t: bv.load_connection(
+        _file(t, '{"type": "table", "s": [0, 1e-320, 4], "F": [3, 2, 1]}')), ValueError, "are so close"),
     Case("file", "CSV table with only its header row", lambda t: bv.load_connection(_named(t, "F.csv", "s,F\n")),
          ValueError, "at least two rows"),
     Case("API", "a NumPy number in a message (`inverse_square(g0=np.float64(-4.2))`)",
