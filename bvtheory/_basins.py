@@ -313,11 +313,13 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
     if poses0 is None:
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"`n` must be an integer >= 1, got {shown(n)}")
-        check_basin_sizes(vehicle, int(n), None if auto else t_final, dt, noisy=noise is not None)
+        check_basin_sizes(int(n), None if auto else t_final, dt, kernels=int(vehicle.connection.n_params),
+                          noisy=noise is not None)
         poses0 = sample_start_poses(seed, int(n), half_width=region, source=vehicle.stimulus.source)
     else:
         poses0 = check_poses(poses0)[0]
-        check_basin_sizes(vehicle, poses0.shape[0], None if auto else t_final, dt, noisy=noise is not None,
+        check_basin_sizes(poses0.shape[0], None if auto else t_final, dt, kernels=int(vehicle.connection.n_params),
+                          noisy=noise is not None,
                           count="`poses0`")
     vehicle.stimulus.check_region(region)
     if attractor is None:
@@ -379,22 +381,21 @@ def basins(vehicle: Vehicle, n: int = 1000, *, region: float = DEFAULT_HALF_WIDT
                   t_end, auto, t_final)
 
 
-def check_basin_sizes(vehicle: Vehicle, n: int, t_final: float | None = None, dt: float = PAPER_DT, *,
+def check_basin_sizes(n: int, t_final: float | None = None, dt: float = PAPER_DT, *, kernels: int = 0,
                       noisy: bool = False, what: str = "basins", count: str = "`n`", horizon_fix: bool = True) -> None:
     """Refuse a sampled basin that would not fit in memory or time, before a pose is drawn.
 
     ``n`` start poses run ``t_final`` (None: chunks of :data:`DEFAULT_T_FINAL` up to
-    :data:`MAX_T_FINAL`, so up to MAX_T_FINAL / dt steps each); the limits are those of
+    :data:`MAX_T_FINAL`, so up to MAX_T_FINAL / dt steps each) with a connection of ``kernels``
+    parameters; the limits are those of
     :func:`bvtheory.simulate` (:func:`bvtheory.integrate.check_sizes`): memory for ``n`` x
     :data:`BASIN_POSE_BYTES` plus one chunk's trajectory array, and work n x steps x (kernels + 1).
     ``what`` and ``count`` name the operation and its sample-count argument in the message;
     ``horizon_fix`` adds "or a fixed, shorter `t_final`" to the fix (where there is a ``t_final``).
 
-    >>> import bvtheory as bv
-    >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(3.5))
-    >>> check_basin_sizes(veh, 1000)     # fine
+    >>> check_basin_sizes(1000)     # fine
     >>> try:
-    ...     check_basin_sizes(veh, 10**12)
+    ...     check_basin_sizes(10**12)
     ... except ValueError as exc:
     ...     print(str(exc)[:63])
     basins: 1e+12 start poses x up to 6000 steps need arrays of 233
@@ -408,7 +409,7 @@ def check_basin_sizes(vehicle: Vehicle, n: int, t_final: float | None = None, dt
     chunk_steps = max(1, round(chunk / dt))
     per_step = POSE_BYTES + (NOISE_BYTES if noisy else 0)
     array_bytes = float(n) * BASIN_POSE_BYTES + float(min(n, POSE_CHUNK)) * (chunk_steps + 1) * per_step
-    check_sizes(what, f"{float(n):.3g} start poses x up to {steps} steps", kernels=int(vehicle.connection.n_params),
+    check_sizes(what, f"{float(n):.3g} start poses x up to {steps} steps", kernels=int(kernels),
                 array_bytes=array_bytes, vehicle_steps=float(n) * steps, array="arrays",
                 fix=f"take fewer start poses ({count})" + (" or a fixed, shorter `t_final`"
                                                          if t_final is None and horizon_fix else ""))

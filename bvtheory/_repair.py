@@ -178,8 +178,8 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
         lo, hi = float(r.min()), float(r.max())
     family = monotone_for(S, vehicle.delta, int(n))
     if basin_samples > 0:
-        check_basin_sizes(vehicle.with_connection(family), int(basin_samples), None, what="repair",
-                          count="`basin_samples`", horizon_fix=False)
+        check_basin_sizes(int(basin_samples), kernels=int(family.n_params), what="repair", count="`basin_samples`",
+                          horizon_fix=False)
     assert family.s_star_range is not None
     a, b = family.s_star_range
     pad = S_STAR_MARGIN * (b - a)

@@ -68,6 +68,7 @@ from typing import Any
 
 import numpy as np
 
+from ._basins import check_basin_sizes as check_basin_sizes  # public here: learn/ checks its configuration
 from ._crossings import value_words
 from ._repr import compact_repr
 from ._resources import ResourceLimitError
@@ -614,9 +615,8 @@ def _check_arguments(vehicle: Vehicle, region_half_width: Any, basin_samples: An
         proof_resolution(basin_resolution, "r-alpha" if vehicle.stimulus.is_radial else "pose",
                          name="basin_resolution")
     if basin_samples > 0 and basin != "proof":
-        from ._basins import check_basin_sizes
-
-        check_basin_sizes(vehicle, int(basin_samples), t_final, what="check", count="`basin_samples`")
+        check_basin_sizes(int(basin_samples), t_final, kernels=int(vehicle.connection.n_params), what="check",
+                          count="`basin_samples`")
 
 
 def _check_values(region_half_width: Any, basin_samples: Any, t_final: Any, seed: Any, model: Any, basin: Any,

@@ -58,14 +58,20 @@ def _learner_from_args(args: argparse.Namespace) -> str:
 def check_learning_size(cfg: LearnConfig) -> LearnConfig:
     """Refuse a configuration whose trials cannot start, before any is started
     (:func:`bvtheory.integrate.check_sizes`): more kernels than the generated code can hold in
-    reasonable time, or a table of start poses per return call ((2N + 1) M poses x 4 numbers)
-    that does not fit in memory. Long runs that fit are not refused: they show their progress."""
+    reasonable time, a table of start poses per return call ((2N + 1) M poses x 4 numbers)
+    that does not fit in memory, or a check's basin sample too big for memory or time
+    (:func:`bvtheory.checks.check_basin_sizes`). Long runs that fit are not refused: they show their
+    progress."""
+    from bvtheory.checks import check_basin_sizes
     from bvtheory.integrate import check_sizes
 
     n = cfg.n_kernels + (1 if cfg.family == "monotone" else 0)
     check_sizes("one trial", f"{2 * n + 1} returns x {cfg.n_rollouts} start poses per iteration", kernels=n,
                 array_bytes=float(2 * n + 1) * cfg.n_rollouts * 4 * 8,
                 fix="take fewer `--n-rollouts` or `--n-kernels`", array="a table of start poses")
+    if cfg.basin_samples > 0:   # the trial's check samples its basin (bv.check's default horizon)
+        check_basin_sizes(cfg.basin_samples, kernels=n, what="one trial's check", count="`--basin-samples`",
+                          horizon_fix=False)
     return cfg
 
 
