@@ -267,7 +267,7 @@ def from_trial(args: argparse.Namespace, names: dict[str, tuple[Any, Any]]) -> l
         if getattr(args, name) is None:
             setattr(args, name, default if value is None else value)
             if value is not None:
-                taken.append(f"{name.replace('_', ' ')} = {shown(value)}")
+                taken.append(f"{name.replace('_', ' ')} = {value if isinstance(value, str) else shown(value)}")
                 args._from_trial.add(name)
     return taken
 

@@ -110,7 +110,7 @@ def test_the_stored_model_is_reproduced(tmp_path):
     r = in_process(bvtheory_main, "check", "--connection", str(trial), "--json")
     out = json.loads(r.stdout)
     assert out["model"] == "continuous" and out["settings"]["seed"] == 3 and out["settings"]["basin"] == "sample"
-    assert "model = 'continuous'" in r.stderr
+    assert "model = continuous" in r.stderr
 
 
 def test_a_trial_stimulus_without_a_maximum_does_not_blame_the_source_option(tmp_path):
