@@ -1,0 +1,1 @@
+"""Basin certificates: the format and the independent checker (imports nothing of the prover)."""

@@ -1,0 +1,90 @@
+"""A vehicle's one-step map in ball arithmetic (the Python backend), from the checker's own forms.
+
+:class:`BallMap` holds the programs of :func:`bvtheory.certificates._forms.build_map` for one
+vehicle and time step: ``plain`` (the plain form's next state), ``ivj`` (the interval form's next
+state and Jacobian) and the connection's table. :meth:`BallMap.image` intersects both forms'
+enclosures of the image of a box; :meth:`BallMap.image_jac` returns the image and the interval
+Jacobian. Boxes are lists of arb balls.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import sympy as sp
+
+from . import _arbpy as B
+from ._forms import StepForms, build_map, map_parameters
+from ._tape import Tape, compile_tape
+
+_TAPES: dict[tuple, dict[str, Tape]] = {}
+
+
+def tapes(forms: StepForms) -> dict[str, Tape]:
+    """The tapes of a map's programs: ``plain`` (the plain form's values), ``ivj`` (both forms'
+    values and Jacobians: plain values, plain Jacobian row by row, interval values, interval
+    Jacobian) and ``F0``, ``F1``, ``F2`` (the connection and its derivatives, one input s)."""
+    key = id(forms)
+    if key not in _TAPES:
+        s = forms.s_sym
+        psyms = forms.params[3:]
+        f = forms.f_expr
+        out = {"plain": compile_tape(list(forms.plain), forms.state, forms.params),
+               "ivj": compile_tape([*forms.plain, *(e for row in forms.plain_jacobian for e in row),
+                                    *forms.interval, *(e for row in forms.jacobian for e in row)], forms.state,
+                                   forms.params)}
+        for k in range(3):
+            out[f"F{k}"] = compile_tape([sp.diff(f, s, k) if k else f], [s], [sp.Dummy(), sp.Dummy(), sp.Dummy(),
+                                                                               *psyms])
+        _TAPES[key] = out
+    return _TAPES[key]
+
+
+class BallMap:
+    """The map of ``vehicle`` with step ``dt`` in ``coordinates`` on python-flint balls."""
+
+    def __init__(self, vehicle: Any, dt: float, coordinates: str) -> None:
+        fl = B.flint()
+        self.arb = fl.arb
+        self.forms = build_map(vehicle, coordinates)
+        self.dim = self.forms.dim
+        self.coordinates = coordinates
+        self.values = map_parameters(vehicle, dt)
+        tp = tapes(self.forms)
+        with fl.ctx.workprec(B.PRECISION):
+            self.params = [self.arb(v) for v in self.values]
+            direct = [B.PyProgram(tp[f"F{k}"], self.params) for k in range(3)]
+            self.table = B.PyTable(direct, self.forms.table_range)
+            self.plain = B.PyProgram(tp["plain"], self.params, self.table)
+            self.ivj = B.PyProgram(tp["ivj"], self.params, self.table)
+            self.pi = self.arb.pi()
+            self.two_pi = 2 * self.pi
+
+    def box(self, lo: Sequence[float], hi: Sequence[float]) -> list[Any]:
+        arb = self.arb
+        return [arb.union(arb(float(a)), arb(float(b))) if a != b else arb(float(a)) for a, b in zip(lo, hi)]
+
+    def point(self, z: Sequence[float]) -> list[Any]:
+        return [self.arb(float(v)) for v in z]
+
+    def image(self, z: Sequence[Any], mode: int = B.AUTO) -> tuple[list[Any], B.Ctx]:
+        """The intersection of both forms' enclosures of f(z), and the evaluation context (its
+        ``whole`` flag: the atan2 lift could not be chosen)."""
+        v, _, ctx = self.image_jac(z, mode)
+        return v, ctx
+
+    def image_jac(self, z: Sequence[Any], mode: int = B.AUTO) -> tuple[list[Any], list[list[Any]], B.Ctx]:
+        """(image, Jacobian rows, context) on the box z: both forms' enclosures intersected."""
+        ctx = B.Ctx(mode)
+        out = self.ivj(z, ctx)
+        d = self.dim
+        w = d + d * d
+        both = [B.meet(a, b) for a, b in zip(out[:w], out[w:])]
+        return both[:d], [both[d + i * d: d + (i + 1) * d] for i in range(d)], ctx
+
+def finite(xs: Sequence[Any]) -> bool:
+    return all(x.is_finite() for x in xs)
+
+
+__all__ = ["BallMap", "finite", "tapes"]
