@@ -14,7 +14,10 @@ on top of arb's midpoint-radius arithmetic:
 * ``sincos`` of a ball narrower than 2: the hull of the values at its two ends and +-1 at every
   extremum the ball may contain (continuous functions take their extremes at the ends or where the
   derivative vanishes), intersected with arb's own enclosure;
-* ``abs`` by end values; ``hull`` the union;
+* ``abs`` by end values; ``hull`` the union; monotone functions (exp, log, sqrt, atan, tanh, erf,
+  sinh, asin, acos) by their values at the two ends (cosh likewise, with its minimum 1 at 0), atan2
+  by its values at the corners of the box (the extremes over a rectangle that misses the origin);
+  a ball narrower than about 1e-9 of its magnitude by arb's own enclosure;
 * ``tab`` (F^(k) of the connection): narrow balls (under :data:`TABLE_NARROW` pieces) and balls
   outside the table's range by F^(k)'s expression; wider ones by the hull of the table's enclosures
   of the pieces they meet (one piece of slack on either side), intersected with the expression;
@@ -81,7 +84,7 @@ def imul(a: Any, b: Any) -> Any:
 
 
 def idiv(a: Any, b: Any) -> Any:
-    if a.is_exact() or b.is_exact() or not (a.is_finite() and b.is_finite()) or not (b > 0 or b < 0):
+    if b.is_exact() or not (a.is_finite() and b.is_finite()) or not (b > 0 or b < 0):
         return a / b
     arb = type(a)
     lo, hi = b.lower(), b.upper()
@@ -151,15 +154,61 @@ def meet(x: Any, y: Any) -> Any:
             from None
 
 
+def narrow(x: Any) -> bool:
+    """A ball narrow enough that arb's midpoint-radius enclosure of a function over it is as tight
+    as the end values would give."""
+    return bool(x.rad() <= 0.5e-9 * (1 + abs(x).upper()))
+
+
+def mono(x: Any, fn: str, increasing: bool = True) -> Any:
+    """A monotone function of a ball from its values at the two ends (exact range)."""
+    arb = type(x)
+    if not x.is_finite() or narrow(x):
+        return getattr(x, fn)()
+    a, b = getattr(x.lower(), fn)(), getattr(x.upper(), fn)()
+    return arb.union(a.lower(), b.upper()) if increasing else arb.union(b.lower(), a.upper())
+
+
+def sqrt(x: Any) -> Any:
+    return mono(x, "sqrt") if x >= 0 else x.sqrt()
+
+
 def hyp(x: Any, y: Any) -> Any:
-    return (isqr(x) + isqr(y)).nonnegative_part().sqrt()
+    return sqrt((isqr(x) + isqr(y)).nonnegative_part())
+
+
+def atan2_box(y: Any, x: Any) -> Any:
+    """atan2 on the principal branch over a box that misses the cut: extremes at corners."""
+    arb = type(x)
+    if narrow(x) and narrow(y):
+        return arb.atan2(y, x)
+    if x > 0:
+        lo = arb.atan2(y.lower(), x.upper() if y.lower() >= 0 else x.lower())
+        hi = arb.atan2(y.upper(), x.lower() if y.upper() >= 0 else x.upper())
+        return arb.union(lo.lower(), hi.upper())
+    out = None
+    for yy in (y.lower(), y.upper()):
+        for xx in (x.lower(), x.upper()):
+            v = arb.atan2(yy, xx)
+            out = v if out is None else arb.union(out, v)
+    return out
+
+
+def atan2(y: Any, x: Any) -> Any:
+    """The principal atan2 of a user expression: the whole (-pi, pi] where the box meets the cut."""
+    arb = type(x)
+    if not (x > 0 or y > 0 or y < 0):
+        return arb(0, 1) * arb.pi()
+    return atan2_box(y, x)
 
 
 def ang(x: Any, y: Any, ctx: Ctx) -> Any:
     arb = type(x)
     mode = ctx.mode
     if mode == AUTO:
-        if x > 0 or y > 0 or y < 0:
+        if not (x.is_finite() and y.is_finite()):
+            mode = WHOLE
+        elif x > 0 or y > 0 or y < 0:
             mode = PRINCIPAL
         elif x < 0:
             mode = PI_LIFT
@@ -167,15 +216,20 @@ def ang(x: Any, y: Any, ctx: Ctx) -> Any:
             mode = WHOLE
         ctx.chosen = max(ctx.chosen, mode)
     if mode == PRINCIPAL:
-        return arb.atan2(y, x)
+        return atan2_box(y, x)
     if mode == PI_LIFT:
-        return (y / x).atan() + arb.pi()
+        return mono(idiv(y, x), "atan") + arb.pi()
     ctx.whole = True
     return arb(0, 1) * arb.pi()
 
 
-def sqrt(x: Any) -> Any:
-    return x.sqrt()
+def cosh(x: Any) -> Any:
+    arb = type(x)
+    if x >= 0:
+        return mono(x, "cosh")
+    if x <= 0:
+        return mono(x, "cosh", False)
+    return arb.union(arb(1), arb.union(x.lower().cosh(), x.upper().cosh()).upper())
 
 
 # =============================================================================== tapes as Python
@@ -187,10 +241,11 @@ def _ref(r: Ref) -> str:
 
 
 _SIMPLE = {"add": "{0} + {1}", "sub": "{0} - {1}", "neg": "-{0}", "mul": "imul({0}, {1})", "div": "idiv({0}, {1})",
-           "sqr": "isqr({0})", "sqrt": "sqrt({0})", "exp": "({0}).exp()", "log": "({0}).log()", "tan": "({0}).tan()",
-           "asin": "({0}).asin()", "acos": "({0}).acos()", "atan": "({0}).atan()", "sinh": "({0}).sinh()",
-           "cosh": "({0}).cosh()", "tanh": "({0}).tanh()", "erf": "({0}).erf()", "abs": "iabs({0})",
-           "atan2": "arb.atan2({0}, {1})", "powr": "(({1}) * ({0}).log()).exp()", "hull": "hull({0}, {1})",
+           "sqr": "isqr({0})", "sqrt": "sqrt({0})", "exp": "mono({0}, 'exp')", "log": "mono({0}, 'log')",
+           "tan": "({0}).tan()", "asin": "mono({0}, 'asin')", "acos": "mono({0}, 'acos', False)",
+           "atan": "mono({0}, 'atan')", "sinh": "mono({0}, 'sinh')", "cosh": "cosh({0})",
+           "tanh": "mono({0}, 'tanh')", "erf": "mono({0}, 'erf')", "abs": "iabs({0})",
+           "atan2": "atan2({0}, {1})", "powr": "mono(imul({1}, mono({0}, 'log')), 'exp')", "hull": "hull({0}, {1})",
            "hyp": "hyp({0}, {1})", "ang": "ang({0}, {1}, ctx)"}
 
 
@@ -241,7 +296,8 @@ class PyProgram:
     def __init__(self, tape: Tape, params: Sequence[Any], table: Any = None) -> None:
         arb = flint().arb
         env: dict[str, Any] = {"imul": imul, "idiv": idiv, "isqr": isqr, "ipow": ipow, "iabs": iabs, "hull": hull,
-                               "sincos": sincos, "hyp": hyp, "ang": ang, "sqrt": sqrt, "arb": arb}
+                               "sincos": sincos, "hyp": hyp, "ang": ang, "sqrt": sqrt, "arb": arb, "mono": mono,
+                               "cosh": cosh, "atan2": atan2}
         exec(compile(python_source(tape), "<bvtheory-ball-tape>", "exec"), env)  # noqa: S102 - generated from a tape
         self._f = env["_f"]
         self.P = list(params)
@@ -302,11 +358,16 @@ class PyTable:
     F^(k)(B) intersected with F^(k)(m) + F^(k+1)(B)(B - m) for k = 0, 1) and the lookup of the
     module doc. ``direct`` are the programs of F, F', F'' (one input s)."""
 
-    def __init__(self, direct: Sequence[PyProgram], rng: tuple[float, float]) -> None:
+    def __init__(self, direct: Sequence[PyProgram], rng: tuple[float, float],
+                 pieces: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         arb = flint().arb
         self.direct = list(direct)
         self.a, self.h, self.n = table_grid(*rng)
         self.b = self.a + self.n * self.h
+        if pieces is not None:    # the enclosures computed elsewhere (the compiled backend's)
+            self.lo, self.hi = pieces
+            self.levels = [sparse_levels(self.lo[k], self.hi[k]) for k in range(3)]
+            return
         lo = np.empty((3, self.n))
         hi = np.empty((3, self.n))
         for j in range(self.n):
