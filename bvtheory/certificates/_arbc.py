@@ -793,8 +793,9 @@ def _c_const(kind: str, v: Any, target: str) -> str:
 
 
 def generate(progs: Sequence[Tape], direct: Sequence[Tape], dim: int) -> tuple[str, list[tuple[int, int]]]:
-    """The C source of the checker for these map programs (``progs``: plain, ivj) and the
-    connection's direct programs F, F', F'' (``direct``); returns (source, [(n_in, n_out)])."""
+    """The C source of the checker for these map programs (``progs``: plain, ivj, then any extra
+    programs of the same inputs) and the connection's direct programs F, F', F'' (``direct``);
+    returns (source, [(n_in, n_out)]) in that order."""
     all_tapes = list(progs) + list(direct)
     cst_base = []
     nc = 0
@@ -917,17 +918,18 @@ class CompiledMap:
     Raises RuntimeError where the compiled backend is unavailable or fails its load-time check
     (:func:`compiled_map` turns that into None and a warning)."""
 
-    PROGRAMS = ("plain", "ivj", "F0", "F1", "F2")
-
-    def __init__(self, vehicle: Any, dt: float, coordinates: str) -> None:
+    def __init__(self, vehicle: Any, dt: float, coordinates: str, extra: dict[str, Tape] | None = None) -> None:
         from ._forms import build_map, map_parameters
 
         forms = build_map(vehicle, coordinates)
         self.forms = forms
         self.dim = forms.dim
-        tp = tapes(forms)
+        tp = dict(tapes(forms))
+        extra = dict(extra or {})
+        tp.update(extra)
         self.tapes = tp
-        src, self.io = generate([tp["plain"], tp["ivj"]], [tp["F0"], tp["F1"], tp["F2"]], self.dim)
+        self.PROGRAMS = ("plain", "ivj", *extra, "F0", "F1", "F2")
+        src, self.io = generate([tp["plain"], tp["ivj"], *extra.values()], [tp["F0"], tp["F1"], tp["F2"]], self.dim)
         self.so = _load(src, self.dim)
         if self.so is None:
             raise RuntimeError("the compiled backend is not available")
@@ -1080,14 +1082,15 @@ class CompiledMap:
 _MAPS: dict[tuple, Any] = {}
 
 
-def compiled_map(vehicle: Any, dt: float, coordinates: str) -> CompiledMap | None:
-    """The compiled map, or None (with a warning) where the compiled backend is unavailable or
-    failed its load-time check."""
-    key = (coordinates, repr(vehicle.to_dict()), float(dt))
+def compiled_map(vehicle: Any, dt: float, coordinates: str, extra: dict[str, Tape] | None = None
+                 ) -> CompiledMap | None:
+    """The compiled map (with ``extra`` programs of the same inputs), or None (with a warning)
+    where the compiled backend is unavailable or failed its load-time check."""
+    key = (coordinates, repr(vehicle.to_dict()), float(dt), tuple(sorted(extra or {})))
     if key in _MAPS:
         return _MAPS[key]
     try:
-        m: CompiledMap | None = CompiledMap(vehicle, dt, coordinates)
+        m: CompiledMap | None = CompiledMap(vehicle, dt, coordinates, extra)
     except RuntimeError as exc:
         if "not available" not in str(exc):
             _warn(f"check-{exc}", f"the compiled certificate checker failed its load-time check ({exc}); it runs its "

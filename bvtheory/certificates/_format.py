@@ -59,6 +59,7 @@ TARGET_KEYS: dict[str, tuple[set[str], set[str]]] = {
                           {"eigenvalues", "q_proved"}),
     "lyapunov-ellipse": ({"kind", "z_star", "P", "L", "level", "q", "offset", "cover"}, {"eigenvalues", "q_proved"}),
     "reduced-trapping-norm-box": ({"kind", "source", "reduced"}, set()),
+    "rest-curve-pieces": ({"kind", "s0_lo", "s0_hi", "pieces"}, set()),
 }
 #: Arrays: name -> (dtype kind, shape with n = cells, m = steps, d = dimension).
 ARRAYS: dict[str, tuple[str, tuple[str, ...]]] = {
@@ -135,6 +136,15 @@ def hypotheses(meta: Mapping[str, Any]) -> list[str]:
                  f"level = {t['level']!r}: sup over N of ||L^T Df L^-T||_2 <= q = {t['q']!r} < 1 (bounded on the "
                  "certificate's cover of N's bounding box) and |L^T (f(z*) - z*)|_2 <= (1 - q) sqrt(level), so "
                  "f(N) lies in N and f contracts N to one fixed point.")
+    elif t.get("kind") == "reduced-trapping-norm-box":
+        r = t["reduced"]
+        h.append(f"Target (radial stimulus): the poses whose (r, alpha) lies in N = {{|T_inv (z - z*)|_inf <= rho}}, "
+                 f"z* = {list(r['z_star'])!r}, rho = {r['rho']!r}, a trapping box of the (r, alpha) map with "
+                 f"q = {r['q']!r} < 1; the pose map reduces exactly to it.")
+    elif t.get("kind") == "rest-curve-pieces":
+        h.append(f"Target: {len(t['pieces'])} pieces along the stable rest curve F(S) = 0 (s0 in "
+                 f"[{t['s0_lo']!r}, {t['s0_hi']!r}]), each proved trapping and contracting: an orbit entering one "
+                 "stays near it and converges to a rest pose.")
     else:
         h.append(f"Target: {t.get('kind')!r}, as docs/certificates.md states it.")
     h.append(f"Start set: positions uniform in the square of half-width {meta['half_width']!r} around the source, "

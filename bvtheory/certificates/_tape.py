@@ -203,7 +203,7 @@ def compile_tape(exprs: Sequence[sp.Expr], inputs: Sequence[sp.Symbol], params: 
     ['sqr', 'mul', 'sincos', 'add']
     """
     b = _Builder(inputs, params)
-    subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols("_t"), optimizations="basic")
+    subs, reduced = sp.cse(list(exprs), symbols=sp.numbered_symbols("_t"))
     for sym, sub in subs:
         b.names[sym] = b(sub)
     b.tape.outputs = [b(e) for e in reduced]

@@ -1,0 +1,274 @@
+r"""The target of a version-2 certificate, re-proved by the checker.
+
+**trapping-norm-box** (the (r, alpha) map): N = {z : |A (z - z*)|_inf <= rho}, A = ``T_inv``. With
+M(z, z') = \int_0^1 Df(z' + t (z - z')) dt, f(z) - f(z') = M (z - z') exactly (the integral form of
+the mean-value theorem on the convex N), and M lies in the convex hull of the point Jacobians on
+the segment; the operator norm is convex, so for z, z' in N
+
+.. math:: |A (f(z) - f(z'))|_\infty \le q\, |A (z - z')|_\infty, \quad
+          q = \sup_{\xi \in N} \|A\, Df(\xi)\, A^{-1}\|_\infty,
+
+and q is bounded by the largest bound over the certificate's ``cover`` (a grid of sub-boxes that
+must cover N's bounding box; each sub-box's bound is ||A [Df(sub-box)] [A^-1]||_inf from the
+checker's interval Jacobian and an arb enclosure of the exact inverse of the float A; a sub-box
+whose bound exceeds the claimed q is bisected, up to :data:`TARGET_DEPTH` halvings within
+:data:`TARGET_BUDGET` evaluations). With q < 1 and |A (f(z*) - z*)|_inf <= (1 - q) rho, f maps N
+into N and contracts it (Banach): every orbit in N converges to its one fixed point. N must lie in
+the domain away from the angle's branch (|alpha| < pi on N's bounding box).
+
+**reduced-trapping-norm-box** (the pose map of a radial stimulus): the poses whose (r, alpha)
+lies in the 2-D box above, re-proved on the (r, alpha) map; a pose box lies in it when the
+checker's enclosure of its (r, alpha) does.
+
+**rest-curve-pieces** (the pose map of any stimulus): the pieces of ``docs/proofs.md`` ("The
+target around a rest curve"), re-proved by :func:`bvtheory._certificate_pose.verify_pose_target`
+(the independent checker of that target) with its containment test.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from . import _arbpy as B
+
+#: Adaptive refinement of the cover where a sub-box's bound exceeds the claimed q.
+TARGET_DEPTH = 8
+TARGET_BUDGET = 50_000
+#: Most edges per axis of a target's cover.
+MAX_COVER = 1024
+
+Contains = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def _dn(x: Any) -> Any:
+    return np.nextafter(x, -np.inf)
+
+
+def _up(x: Any) -> Any:
+    return np.nextafter(x, np.inf)
+
+
+def _fail(chk: Any, why: str) -> None:
+    chk.fails.fail("target", why)
+
+
+def _vec(t: dict, key: str, n: int) -> np.ndarray | None:
+    v = t.get(key)
+    if not (isinstance(v, list) and len(v) == n and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                        and math.isfinite(x) for x in v)):
+        return None
+    return np.array(v, float)
+
+
+def _mat(t: dict, key: str, n: int) -> np.ndarray | None:
+    v = t.get(key)
+    if not (isinstance(v, list) and len(v) == n):
+        return None
+    rows = [_vec({"r": r}, "r", n) for r in v]
+    return None if any(r is None for r in rows) else np.array(rows)
+
+
+def _num(t: dict, key: str) -> float | None:
+    v = t.get(key)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        return None
+    return float(v)
+
+
+def arb_inverse(A: np.ndarray) -> list[list[Any]] | None:
+    from ._steps import inverse
+
+    return inverse(A)
+
+
+def jacobians(chk: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Interval Jacobians (n, d, d) of boxes (both forms met) and a mask of the boxes where the lift
+    was the whole circle (no Jacobian there)."""
+    d = chk.dim
+    if chk.cmap is not None:
+        olo, ohi, flags = chk.cmap.eval("ivj", lo, hi)
+        w = d + d * d
+        jlo = np.maximum(olo[:, d:w], olo[:, w + d:])
+        jhi = np.minimum(ohi[:, d:w], ohi[:, w + d:])
+        return jlo.reshape(-1, d, d), jhi.reshape(-1, d, d), (flags & 1).astype(bool)
+    n = lo.shape[0]
+    jlo, jhi = np.empty((n, d, d)), np.empty((n, d, d))
+    whole = np.zeros(n, bool)
+    for i in range(n):
+        _, J, ctx = chk.pmap.image_jac(chk.pmap.box(lo[i], hi[i]))
+        whole[i] = ctx.whole
+        for a in range(d):
+            for b in range(d):
+                jlo[i, a, b], jhi[i, a, b] = B.down(J[a][b].lower()), B.up(J[a][b].upper())
+    return jlo, jhi, whole
+
+
+def point_image(chk: Any, z: np.ndarray) -> list[Any]:
+    """f(z) at a point as arb balls (the plain form)."""
+    arb = B.flint().arb
+    if chk.cmap is not None:
+        olo, ohi, _ = chk.cmap.eval("plain", z[None], z[None])
+        return [arb.union(arb(float(a)), arb(float(b))) for a, b in zip(olo[0], ohi[0])]
+    v, _ = chk.pmap.image(chk.pmap.point(z))
+    return v
+
+
+def norm_bounds(A: np.ndarray, Ai: list[list[Any]], jlo: np.ndarray, jhi: np.ndarray, whole: np.ndarray) -> np.ndarray:
+    """Upper bounds of ||A J A^-1||_inf over interval Jacobians (n, d, d)."""
+    arb = B.flint().arb
+    d = A.shape[0]
+    Ab = [[arb(float(A[i, j])) for j in range(d)] for i in range(d)]
+    out = np.empty(jlo.shape[0])
+    for n in range(jlo.shape[0]):
+        if whole[n] or not (np.all(np.isfinite(jlo[n])) and np.all(np.isfinite(jhi[n]))):
+            out[n] = math.inf
+            continue
+        J = [[arb.union(arb(float(jlo[n, i, j])), arb(float(jhi[n, i, j]))) for j in range(d)] for i in range(d)]
+        AJ = [[sum((B.imul(Ab[i][k], J[k][j]) for k in range(1, d)), B.imul(Ab[i][0], J[0][j])) for j in range(d)]
+              for i in range(d)]
+        G = [[sum((B.imul(AJ[i][k], Ai[k][j]) for k in range(1, d)), B.imul(AJ[i][0], Ai[0][j])) for j in range(d)]
+             for i in range(d)]
+        out[n] = max(B.up(sum((B.iabs(G[i][j]) for j in range(d)), arb(0)).upper()) for i in range(d))
+    return out
+
+
+def _box_contains(A: np.ndarray, zs: np.ndarray, rho: float, p: int) -> Contains:
+    """Vectorised, outward-rounded test that boxes lie in {|A (z - z*)|_inf <= rho}, the angle
+    (coordinate p) shifted by the multiple of 2 pi that brings the box's centre nearest z*'s."""
+    two_lo, two_hi = 6.283185307179586, 6.283185307179587     # 2 float(pi) < 2 pi < its successor
+
+    def contains(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        lo, hi = np.array(lo, float, copy=True), np.array(hi, float, copy=True)
+        with np.errstate(invalid="ignore", over="ignore"):
+            m = np.round(np.nan_to_num(0.5 * (lo[:, p] + hi[:, p]) - zs[p]) / (2 * math.pi))
+            s_lo = np.where(m >= 0, _dn(m * two_lo), _dn(m * two_hi))
+            s_hi = np.where(m >= 0, _up(m * two_hi), _up(m * two_lo))
+            lo[:, p] = np.where(m != 0, _dn(lo[:, p] - s_hi), lo[:, p])
+            hi[:, p] = np.where(m != 0, _up(hi[:, p] - s_lo), hi[:, p])
+            dlo, dhi = _dn(lo - zs), _up(hi - zs)
+            ok = np.all(np.isfinite(dlo) & np.isfinite(dhi), axis=1)
+            for i in range(A.shape[0]):
+                ulo = np.zeros(lo.shape[0])
+                uhi = np.zeros(lo.shape[0])
+                for j in range(A.shape[1]):
+                    a = A[i, j]
+                    plo = _dn(np.where(a >= 0, a * dlo[:, j], a * dhi[:, j]))
+                    phi = _up(np.where(a >= 0, a * dhi[:, j], a * dlo[:, j]))
+                    ulo, uhi = _dn(ulo + plo), _up(uhi + phi)
+                ok &= (ulo >= -rho) & (uhi <= rho)
+        return ok
+
+    return contains
+
+
+def trapping_box(chk: Any, t: dict, r_max: float) -> tuple[dict, Contains | None]:
+    """Re-prove a trapping-norm-box target of the (r, alpha) map (module doc)."""
+    arb = B.flint().arb
+    d = 2
+    zs, A = _vec(t, "z_star", d), _mat(t, "T_inv", d)
+    rho, q = _num(t, "rho"), _num(t, "q")
+    out: dict[str, Any] = {"kind": "trapping-norm-box", "q": q, "rho": rho}
+    if zs is None or A is None or rho is None or q is None or _num(t, "offset") is None:
+        _fail(chk, "target `z_star`, `T_inv`, `rho`, `q` and `offset` must be a 2-vector, a 2 x 2 matrix and numbers")
+        return out, None
+    if not rho > 0:
+        _fail(chk, f"target rho = {rho!r} must be > 0")
+        return out, None
+    if not 0 <= q < 1:
+        _fail(chk, f"target q = {q!r} must lie in [0, 1): no contraction")
+        return out, None
+    with B.flint().ctx.workprec(B.PRECISION):
+        Ai = arb_inverse(A)
+        if Ai is None:
+            _fail(chk, "target T_inv may be singular")
+            return out, None
+        ext = [(B.iabs(Ai[i][0]) + B.iabs(Ai[i][1])) * rho for i in range(d)]
+        blo = np.array([B.down((arb(float(zs[i])) - ext[i]).lower()) for i in range(d)])
+        bhi = np.array([B.up((arb(float(zs[i])) + ext[i]).upper()) for i in range(d)])
+        out["box"] = [blo.tolist(), bhi.tolist()]
+        if not (blo[0] > 0 and bhi[0] <= r_max and blo[1] > -math.pi and bhi[1] < math.pi):
+            _fail(chk, f"the target N (bounding box {out['box']}) does not lie inside the domain away from "
+                       "alpha = +-pi")
+            return out, None
+        cover = t.get("cover")
+        edges = cover.get("edges") if isinstance(cover, dict) and set(cover) == {"edges"} else None
+        if not (isinstance(edges, list) and len(edges) == d):
+            _fail(chk, "target `cover` must be {\"edges\": [r edges, alpha edges]}")
+            return out, None
+        ev = []
+        for i, e in enumerate(edges):
+            arr = _vec({"e": e}, "e", len(e)) if isinstance(e, list) and 2 <= len(e) <= MAX_COVER else None
+            if arr is None or not np.all(np.diff(arr) > 0):
+                _fail(chk, f"target cover edges of axis {i} must be 2 to {MAX_COVER} increasing numbers")
+                return out, None
+            if not (arr[0] <= blo[i] and arr[-1] >= bhi[i]):
+                _fail(chk, f"the target's cover [{arr[0]!r}, {arr[-1]!r}] on axis {i} does not cover N's bounding box "
+                           f"[{blo[i]!r}, {bhi[i]!r}]")
+                return out, None
+            ev.append(arr)
+        gi, gj = np.meshgrid(np.arange(ev[0].size - 1), np.arange(ev[1].size - 1), indexing="ij")
+        lo = np.column_stack([ev[0][gi.ravel()], ev[1][gj.ravel()]])
+        hi = np.column_stack([ev[0][gi.ravel() + 1], ev[1][gj.ravel() + 1]])
+        depth = np.zeros(lo.shape[0], np.int64)
+        done: list[float] = []
+        budget = TARGET_BUDGET
+        evals = 0
+        while lo.shape[0]:
+            jlo, jhi, whole = jacobians(chk, lo, hi)
+            nb = norm_bounds(A, Ai, jlo, jhi, whole)
+            evals += lo.shape[0]
+            split = (nb > q) & (depth < TARGET_DEPTH) & (evals + 4 * lo.shape[0] <= budget)
+            done.extend(nb[~split].tolist())
+            lo, hi, depth = lo[split], hi[split], depth[split]
+            if lo.shape[0]:
+                mid = 0.5 * (lo + hi)
+                nlo, nhi = [], []
+                for sr in (0, 1):
+                    for sa in (0, 1):
+                        nlo.append(np.column_stack([np.where(sr, mid[:, 0], lo[:, 0]), np.where(sa, mid[:, 1], lo[:, 1])]))
+                        nhi.append(np.column_stack([np.where(sr, hi[:, 0], mid[:, 0]), np.where(sa, hi[:, 1], mid[:, 1])]))
+                lo, hi = np.concatenate(nlo), np.concatenate(nhi)
+                depth = np.tile(depth + 1, 4)
+        q_bound = max(done)
+        out.update({"q_bound": q_bound, "cover_boxes": int((ev[0].size - 1) * (ev[1].size - 1)),
+                    "evaluations": evals})
+        ok = True
+        if not q_bound <= q:
+            _fail(chk, f"target q = {q:.10g} is not a bound of ||T_inv Df T||_inf over N: recomputed on the "
+                       f"certificate's cover (refined up to {TARGET_DEPTH} halvings), the bound is {q_bound:.10g}")
+            ok = False
+        fz = point_image(chk, zs)
+        u = [arb(float(A[i, 0])) * (fz[0] - float(zs[0])) + arb(float(A[i, 1])) * (fz[1] - float(zs[1]))
+             for i in range(d)]
+        offset = max(B.up(abs(v).upper()) for v in u)
+        allowed = (1 - arb(q)) * rho
+        out["offset_bound"], out["offset_allowed"] = offset, B.down(allowed.lower())
+        if not arb(offset) <= allowed:
+            _fail(chk, f"target offset |T_inv (f(z*) - z*)|_inf <= {offset:.3g} exceeds (1 - q) rho = "
+                       f"{float(allowed.lower()):.3g}")
+            ok = False
+    return out, (_box_contains(A, zs, rho, 1) if ok else None)
+
+
+def verify_target(chk: Any, t: Any) -> tuple[dict, Contains | None]:
+    """(summary, containment test or None) of the certificate's target; failures go to
+    ``chk.fails``."""
+    if t is None:
+        chk.fails.ok("target")
+        return {"kind": None}, None
+    kind = t.get("kind")
+    if chk.coords == "r-alpha":
+        if kind != "trapping-norm-box":
+            _fail(chk, f"an (r, alpha) certificate's target must be 'trapping-norm-box', got {kind!r}")
+            return {"kind": kind}, None
+        out, contains = trapping_box(chk, t, chk.r_max)
+    else:
+        from ._pose import pose_target
+
+        out, contains = pose_target(chk, t)
+    chk.fails.ok("target")
+    return out, contains
