@@ -329,7 +329,7 @@ def prove_v2(vehicle, path, *, pad_e=PAD_E, pad_r=PAD_R, **kwargs):
     write a version-2 certificate to ``path``; returns (path, proof)."""
     from bvtheory import _basin_proof as bp
     from bvtheory import _pose_proof as pp
-    from bvtheory.certificates import _format as fmt
+    from bvtheory.certificates import _format_v2 as fmt
 
     rec = _Recorder(pad_e, pad_r)
     saved = (bp._push, pp._push)

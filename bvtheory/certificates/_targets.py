@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _arbpy as B
+from . import _balls as B
 
 #: Adaptive refinement of the cover where a sub-box's bound exceeds the claimed q.
 TARGET_DEPTH = 8
@@ -80,7 +80,7 @@ def _num(t: dict, key: str) -> float | None:
 
 
 def arb_inverse(A: np.ndarray) -> list[list[Any]] | None:
-    from ._steps import inverse
+    from ._step_claims import inverse
 
     return inverse(A)
 
@@ -267,7 +267,7 @@ def verify_target(chk: Any, t: Any) -> tuple[dict, Contains | None]:
             return {"kind": kind}, None
         out, contains = trapping_box(chk, t, chk.r_max)
     else:
-        from ._pose import pose_target
+        from ._pose_v2 import pose_target
 
         out, contains = pose_target(chk, t)
     chk.fails.ok("target")

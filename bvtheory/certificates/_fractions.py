@@ -8,7 +8,7 @@ cell [r0, r1] x [a0, a1] has measure
 
 D(R) the area of the disk of radius R in the square (closed form: the disk minus four circular
 segments), because position and heading error are independent under that density. Pose cells have
-no closed form: lower bounds on sub-rectangles (:mod:`bvtheory.certificates._pose`).
+no closed form: lower bounds on sub-rectangles (:mod:`bvtheory.certificates._pose_v2`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _arbpy as B
+from . import _balls as B
 
 #: Tolerance of the recomputed fractions against the claimed (float sums of cell measures).
 FRACTION_TOL = 1e-9
@@ -42,7 +42,7 @@ def fractions(chk: Any) -> dict:
     if abs(claimed["reach"] + claimed["leave"] + claimed["unresolved"] - 1.0) > FRACTION_TOL:
         f.fail("fractions", "the claimed fractions do not add up to 1")
     if chk.coords == "pose":
-        from ._pose import pose_fractions
+        from ._pose_v2 import pose_fractions
 
         return pose_fractions(chk, out)
     arb = B.flint().arb

@@ -50,7 +50,7 @@ TABLE_MARGIN = 0.25
 
 class Tab(sp.Function):
     """F^(order)(s) of the connection, enclosed by a table of pieces intersected with the
-    expression (:mod:`bvtheory.certificates._arbc`). Subclasses made by :func:`tab_classes` carry
+    expression (:mod:`bvtheory.certificates._compiled`). Subclasses made by :func:`tab_classes` carry
     ``order`` (0, 1, 2) and differentiate to the next order."""
 
     nargs = 1

@@ -1,8 +1,8 @@
 """Straight-line programs ("tapes") for ball arithmetic, compiled from sympy expressions.
 
 A :class:`Tape` is the one representation of an expression list that both ball backends run:
-:mod:`bvtheory.certificates._arbc` prints it as C calling FLINT's arb functions, and
-:mod:`bvtheory.certificates._arbpy` interprets it with python-flint. Registers are
+:mod:`bvtheory.certificates._compiled` prints it as C calling FLINT's arb functions, and
+:mod:`bvtheory.certificates._balls` interprets it with python-flint. Registers are
 ``("in", i)`` (the state inputs), ``("par", i)`` (the parameters, set once per vehicle),
 ``("cst", i)`` (constants: integers, rationals, floats as the exact binary numbers they are,
 pi, e) and ``("tmp", i)`` (one per instruction). Common subexpressions are computed once
@@ -11,7 +11,7 @@ pi, e) and ``("tmp", i)`` (one per instruction). Common subexpressions are compu
 Operations (``Op.op``): add sub neg mul div sqr pow (integer exponent ``imm``) sqrt exp log sin
 cos sincos (``imm``: the register of the cosine) tan asin acos atan sinh cosh tanh erf abs atan2
 powr (x**y = exp(y log x)) hull (the union of two balls) tab (F^(imm) of the connection, by its
-table) hyp (hypot) ang (the lifted atan2 of :class:`bvtheory.certificates._forms.Ang`).
+table) hyp (hypot) ang (the lifted atan2 of :class:`bvtheory.certificates._interval_forms.Ang`).
 ``mul`` and ``div`` are interval operations (endpoint products) where both operands are wide,
 and the trigonometric functions use their end values (see the backends).
 """
@@ -24,7 +24,7 @@ from typing import Any
 
 import sympy as sp
 
-from ._forms import Ang, Hull, Hyp, Tab
+from ._interval_forms import Ang, Hull, Hyp, Tab
 
 Ref = tuple[str, int]
 

@@ -7,13 +7,13 @@ r"""The independent checker of version-2 certificates (``docs/certificates.md``)
    (r, alpha); the square of half-width r_max around the source times [-pi, pi] in (x, y, theta));
    the vehicle is valid and within the project's kernel limit; labels, ranks, k <= k_max and the
    step pointers are consistent; the stored ``lo``/``hi`` are the boxes of (level, index).
-3. **Tiling**: the leaves partition the domain (:func:`bvtheory.certificates._grid.check_tiling`).
-4. **Hypotheses**: regenerated from the other fields (:func:`bvtheory.certificates._format.hypotheses`)
+3. **Tiling**: the leaves partition the domain (:func:`bvtheory.certificates._leaves.check_tiling`).
+4. **Hypotheses**: regenerated from the other fields (:func:`bvtheory.certificates._format_v2.hypotheses`)
    and compared word for word.
-5. **Target** re-proved (:mod:`bvtheory.certificates._target`).
+5. **Target** re-proved (:mod:`bvtheory.certificates._targets`).
 6. **Steps**: every step claim of every labelled cell (or of a random sample, and then the verdict
-   says so) in the checker's own arithmetic (:mod:`bvtheory.certificates._steps`, compiled by
-   :mod:`bvtheory.certificates._arbc`).
+   says so) in the checker's own arithmetic (:mod:`bvtheory.certificates._step_claims`, compiled by
+   :mod:`bvtheory.certificates._compiled`).
 7. **Graph**: from the final images E_k, every leaf they meet (angle modulo 2 pi) and the outside
    are recomputed; a reach cell of rank p stays in D at every step (E_1..E_k) and every leaf its
    image meets lies in the target or is a reach leaf of rank < p (rank 0: the image lies in the
@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from . import _format as F
-from ._grid import Domain, LeafIndex, boxes, check_tiling
+from . import _format_v2 as F
+from ._leaves import Domain, LeafIndex, boxes, check_tiling
 from ._result import REDERIVED, TRUSTED, CertificateCheck, Failures, sample_note
 
 #: Tolerance of the recomputed start-set fractions against the claimed ones (the claims are float
@@ -194,13 +194,13 @@ class Checker2:
 
     # ---------------------------------------------------------------- the map backends
     def maps(self) -> None:
-        from ._arbc import compiled_map
-        from ._ballmap import BallMap
+        from ._compiled import compiled_map
+        from ._ball_map import BallMap
 
         self.cmap = None
         self.extra_tapes: dict = {}
         if self.coords == "pose":
-            from ._pose import extra_tapes
+            from ._pose_v2 import extra_tapes
 
             self.extra_tapes = extra_tapes(self.vehicle)
         if self.backend_pref in ("auto", "compiled"):
@@ -210,7 +210,7 @@ class Checker2:
         self.pmap = None
         self.extra_py: dict = {}
         if self.cmap is None:
-            from ._arbpy import PyProgram
+            from ._balls import PyProgram
 
             self.pmap = BallMap(self.vehicle, self.dt, self.coords)
             self.extra_py = {k: PyProgram(t, []) for k, t in self.extra_tapes.items()}
@@ -219,7 +219,7 @@ class Checker2:
 
     # ---------------------------------------------------------------- target
     def target(self) -> dict:
-        from ._target import verify_target
+        from ._targets import verify_target
 
         out, contains = verify_target(self, self.meta["target"])
         self.in_target = contains
@@ -242,7 +242,7 @@ class Checker2:
                 f.fail("steps", f"cell {c} ({F.LABELS[int(self.label[c])]}), step {int(step[i])} of {int(self.k[c])}: "
                                 f"{text}", c)
         else:
-            from ._steps import StepChecker
+            from ._step_claims import StepChecker
 
             sc = StepChecker(self.pmap)
             for c in cells:
@@ -329,7 +329,7 @@ class Checker2:
 
     # ---------------------------------------------------------------- fractions
     def fractions(self) -> dict:
-        from ._measure import fractions
+        from ._fractions import fractions
 
         out = fractions(self)
         return out

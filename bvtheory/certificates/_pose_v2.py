@@ -1,7 +1,7 @@
 r"""Pose certificates (coordinates (x, y, theta)): the target kinds and the start-set measure.
 
 **Reduced target** (a radial stimulus): the trapping box N of the (r, alpha) map, re-proved by
-:func:`bvtheory.certificates._target.trapping_box` on the checker's (r, alpha) map; a pose box
+:func:`bvtheory.certificates._targets.trapping_box` on the checker's (r, alpha) map; a pose box
 lies in the target when the checker's enclosure of its (r, alpha) = (|x - x_s|,
 theta - pi - atan2(y - y_s, x - x_s)) (the angle on the lift where the box misses the cut; no
 enclosure where it may hold the source) lies in N.
@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from ._forms import Ang, Hyp
-from ._tape import Tape, compile_tape
+from ._interval_forms import Ang, Hyp
+from ._tapes import Tape, compile_tape
 
 _TWO_PI_LO, _TWO_PI_HI = 6.283185307179586, 6.283185307179587
 
@@ -59,7 +59,7 @@ def _eval(chk: Any, name: str, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarr
     if chk.cmap is not None:
         olo, ohi, flags = chk.cmap.eval(name, lo, hi)
         return olo, ohi, (flags & 1).astype(bool)
-    from . import _arbpy as B
+    from . import _balls as B
 
     prog = chk.extra_py[name]
     n = lo.shape[0]
@@ -82,8 +82,8 @@ class _Shim:
     """The (r, alpha) view of a pose check, for the reduced target's re-proof."""
 
     def __init__(self, chk: Any) -> None:
-        from ._arbc import compiled_map
-        from ._ballmap import BallMap
+        from ._compiled import compiled_map
+        from ._ball_map import BallMap
 
         self.fails = chk.fails
         self.dim = 2
@@ -96,7 +96,7 @@ class _Shim:
 def pose_target(chk: Any, t: dict) -> tuple[dict, Any]:
     kind = t.get("kind")
     if kind == "reduced-trapping-norm-box":
-        from ._target import _box_contains, trapping_box
+        from ._targets import _box_contains, trapping_box
 
         if not chk.vehicle.stimulus.is_radial:
             chk.fails.fail("target", "a 'reduced-trapping-norm-box' target needs a radial stimulus")
@@ -194,7 +194,7 @@ def pose_fractions(chk: Any, out: dict) -> dict:
         sums[code] = float(_dn(math.fsum(np.maximum(contrib, 0.0).tolist())))
     rec = {"reach": sums[1], "leave": sums[2]}
     out["recomputed"] = {k: [v, v] for k, v in rec.items()}
-    from ._measure import FRACTION_TOL
+    from ._fractions import FRACTION_TOL
 
     for k, v in rec.items():
         if not claimed[k] <= v + FRACTION_TOL:

@@ -35,8 +35,8 @@ from typing import Any
 
 import numpy as np
 
-from . import _arbpy as B
-from ._ballmap import BallMap, finite
+from . import _balls as B
+from ._ball_map import BallMap, finite
 
 #: Halvings of one step's frame box at most, and pieces per step at most.
 STEP_DEPTH = 24

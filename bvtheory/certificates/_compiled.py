@@ -2,16 +2,16 @@ r"""The compiled ball backend: tapes printed as C that calls FLINT's arb functio
 
 python-flint costs about half a microsecond per ball operation from Python; the checker's step
 claims need a few hundred operations each, for hundreds of thousands of steps. This module prints
-the tapes of :mod:`bvtheory.certificates._tape` (the map's programs and the connection's) as C
+the tapes of :mod:`bvtheory.certificates._tapes` (the map's programs and the connection's) as C
 functions calling FLINT's ``arb_*`` functions, adds the step-claim check of
-:mod:`bvtheory.certificates._steps` written in C, compiles the lot with the project's compile and
+:mod:`bvtheory.certificates._step_claims` written in C, compiles the lot with the project's compile and
 cache machinery (:func:`bvtheory.compiled.shared_object_of_source`: keyed by the source, the
 flags and the compiler) and links it against the FLINT library python-flint itself loaded (the
 wheel bundles it; no headers are shipped, so the few prototypes needed are declared here, every
 ball and arf is allocated by FLINT's own ``_arb_vec_init`` / ``_arf_vec_init`` and handled by
 pointer only: no struct layout is assumed).
 
-Each operation is the same as in the Python backend (:mod:`bvtheory.certificates._arbpy`: the
+Each operation is the same as in the Python backend (:mod:`bvtheory.certificates._balls`: the
 interval products of wide balls, end-value powers, sin and cos from their end values, the
 connection's table, the atan2 lift); the arithmetic is arb's, so every result is a ball that
 contains the exact value. At load time the compiled programs are checked against the Python
@@ -35,16 +35,16 @@ from typing import Any
 
 import numpy as np
 
-from . import _arbpy as B
-from ._ballmap import BallMap, tapes
-from ._tape import Op, Ref, Tape
+from . import _balls as B
+from ._ball_map import BallMap, tapes
+from ._tapes import Op, Ref, Tape
 
 #: Compiler flags (no -ffast-math: the C code only calls arb; -O2 is plenty).
 #: Compiler flags: -ffp-contract=off (no fused multiply-add: every bound is one correctly rounded
 #: operation moved one ulp outwards), no -ffast-math (IEEE semantics, NaN and infinity kept).
 CFLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-frounding-math")
 #: Kernel limits, as in the Python backend.
-from ._steps import STEP_DEPTH, STEP_PIECES  # noqa: E402
+from ._step_claims import STEP_DEPTH, STEP_PIECES  # noqa: E402
 
 _LOCK = threading.Lock()
 _WARNED: set[str] = set()
@@ -919,7 +919,7 @@ class CompiledMap:
     (:func:`compiled_map` turns that into None and a warning)."""
 
     def __init__(self, vehicle: Any, dt: float, coordinates: str, extra: dict[str, Tape] | None = None) -> None:
-        from ._forms import build_map, map_parameters
+        from ._interval_forms import build_map, map_parameters
 
         forms = build_map(vehicle, coordinates)
         self.forms = forms

@@ -7,7 +7,7 @@ module is the one definition of the format: what keys and arrays exist and what 
 a certificate states (:func:`hypotheses`, regenerated from its other fields), the writer
 (:func:`write_certificate`) and the reader (:func:`read_certificate`), which checks the file's
 structure and refuses anything malformed with one line naming the file and the field. Whether the
-claims hold is the checker's business (:mod:`bvtheory.certificates._check2`).
+claims hold is the checker's business (:mod:`bvtheory.certificates._checker_v2`).
 
 The digests detect accidental damage (a truncated copy, a flipped bit); they are not a signature:
 anyone can recompute them after an edit, which is why the checker re-derives every claim.

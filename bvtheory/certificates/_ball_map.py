@@ -1,6 +1,6 @@
 """A vehicle's one-step map in ball arithmetic (the Python backend), from the checker's own forms.
 
-:class:`BallMap` holds the programs of :func:`bvtheory.certificates._forms.build_map` for one
+:class:`BallMap` holds the programs of :func:`bvtheory.certificates._interval_forms.build_map` for one
 vehicle and time step: ``plain`` (the plain form's next state), ``ivj`` (the interval form's next
 state and Jacobian) and the connection's table. :meth:`BallMap.image` intersects both forms'
 enclosures of the image of a box; :meth:`BallMap.image_jac` returns the image and the interval
@@ -14,9 +14,9 @@ from typing import Any
 
 import sympy as sp
 
-from . import _arbpy as B
-from ._forms import StepForms, build_map, map_parameters
-from ._tape import Tape, compile_tape
+from . import _balls as B
+from ._interval_forms import StepForms, build_map, map_parameters
+from ._tapes import Tape, compile_tape
 
 _TAPES: dict[tuple, dict[str, Tape]] = {}
 

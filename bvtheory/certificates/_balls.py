@@ -1,6 +1,6 @@
-"""The Python ball backend: tapes (:mod:`bvtheory.certificates._tape`) run on python-flint's ``arb``.
+"""The Python ball backend: tapes (:mod:`bvtheory.certificates._tapes`) run on python-flint's ``arb``.
 
-The reference of the compiled backend (:mod:`bvtheory.certificates._arbc`, which prints the same
+The reference of the compiled backend (:mod:`bvtheory.certificates._compiled`, which prints the same
 tapes as C calling FLINT's arb functions and implements the same operations the same way) and its
 fallback where no C compiler is available. Every operation returns a ball containing the exact
 result for all points of its argument balls (arb's guarantee, elementary functions included);
@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from ._tape import Ref, Tape
+from ._tapes import Ref, Tape
 
 #: Working precision of the balls (bits of the midpoint).
 PRECISION = 64
