@@ -18,7 +18,7 @@ from . import _balls as B
 from ._interval_forms import StepForms, build_map, map_parameters
 from ._tapes import Tape, compile_tape
 
-_TAPES: dict[tuple, dict[str, Tape]] = {}
+_TAPES: dict[int, dict[str, Tape]] = {}
 
 
 def tapes(forms: StepForms) -> dict[str, Tape]:

@@ -171,7 +171,8 @@ class Checker2:
         bad = np.flatnonzero(~(dev <= EDGE_TOL))
         if bad.size:
             c = int(bad[0])
-            f.fail("tiling", f"cell {c}: its stored box {self.arrays['lo'][c].tolist()} - {self.arrays['hi'][c].tolist()} "
+            stored = f"{self.arrays['lo'][c].tolist()} - {self.arrays['hi'][c].tolist()}"
+            f.fail("tiling", f"cell {c}: its stored box {stored} "
                              f"is not the box of its level {int(self.level[c])} and index {self.index[c].tolist()} "
                              f"({lo[c].tolist()} - {hi[c].tolist()}); {bad.size} such cell(s)", c)
             return False
@@ -194,8 +195,8 @@ class Checker2:
 
     # ---------------------------------------------------------------- the map backends
     def maps(self) -> None:
-        from ._compiled import compiled_map
         from ._ball_map import BallMap
+        from ._compiled import compiled_map
 
         self.cmap = None
         self.extra_tapes: dict = {}
@@ -244,6 +245,7 @@ class Checker2:
         else:
             from ._step_claims import StepChecker
 
+            assert self.pmap is not None
             sc = StepChecker(self.pmap)
             for c in cells:
                 c = int(c)
@@ -251,7 +253,8 @@ class Checker2:
                 st = {k: a[k][s0:s1] for k in ("E_lo", "E_hi", "c", "A", "R_lo", "R_hi", "mv")}
                 out, j, why = sc.check_cell(self.lo[c], self.hi[c], st)
                 if out:
-                    f.fail("steps", f"cell {c} ({F.LABELS[int(self.label[c])]}), step {j} of {int(self.k[c])}: {why}", c)
+                    lab = F.LABELS[int(self.label[c])]
+                    f.fail("steps", f"cell {c} ({lab}), step {j} of {int(self.k[c])}: {why}", c)
             stats["pieces"] = sc.pieces
         f.ok("steps")
         return stats
@@ -360,18 +363,40 @@ def verify_v2(path: Any, *, all_cells: bool = True, sample: int | None = None, s
     stats: dict = {}
     chosen = np.zeros(0, np.int64)
     notes = [f"re-derived: {'; '.join(REDERIVED)}", f"taken as given: {'; '.join(TRUSTED)}"]
+    phases: dict[str, float] = {"read": time.perf_counter() - t0}
+    cpu: dict[str, float] = {"read": time.process_time() - c0}
+    marks = [time.process_time()]
+
+    def phase(name: str, t: float) -> None:
+        phases[name] = time.perf_counter() - t
+        now = time.process_time()
+        cpu[name] = now - marks[0]
+        marks[0] = now
+
+    t1 = time.perf_counter()
     if chk.structure() and chk.tiling():
         chk.hypotheses()
+        phase("structure", t1)
+        t1 = time.perf_counter()
         chk.maps()
+        phase("maps", t1)
+        t1 = time.perf_counter()
         target = chk.target()
+        phase("target", t1)
         chosen = _select(chk, all_cells, sample, seed)
         t1 = time.perf_counter()
         stats = chk.steps(chosen)
-        stats["step_seconds"] = time.perf_counter() - t1
+        phase("steps", t1)
         for code, lab in F.LABELS.items():
             checked[lab] = int(np.sum(chk.label[chosen] == code))
+        t1 = time.perf_counter()
         chk.graph()
+        phase("graph", t1)
+        t1 = time.perf_counter()
         fractions = chk.fractions()
+        phase("fractions", t1)
+    stats["phase_seconds"] = phases
+    stats["phase_cpu_seconds"] = cpu
     n_lab = int(np.sum(chk.label != 0))
     full = chosen.size == n_lab
     if fails.n:

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from . import _balls as B
-from ._ball_map import BallMap, tapes
+from ._ball_map import tapes
 from ._tapes import Op, Ref, Tape
 
 #: Compiler flags (no -ffast-math: the C code only calls arb; -O2 is plenty).
@@ -196,8 +196,13 @@ static inline iv iv_neg(iv a) { return I2(-a.hi, -a.lo); }
 static iv iv_mul(iv a, iv b) {
   if (bad(a) || bad(b)) return NANIV;
   double p1, p2, p3, p4, lo, hi;
-  if (a.lo == a.hi) { p1 = a.lo * b.lo; p2 = a.lo * b.hi; lo = mn(p1, p2); hi = mx(p1, p2); if (p1 != p1 || p2 != p2) return ALL; }
-  else if (b.lo == b.hi) { p1 = a.lo * b.lo; p2 = a.hi * b.lo; lo = mn(p1, p2); hi = mx(p1, p2); if (p1 != p1 || p2 != p2) return ALL; }
+  if (a.lo == a.hi) {
+    p1 = a.lo * b.lo; p2 = a.lo * b.hi; lo = mn(p1, p2); hi = mx(p1, p2);
+    if (p1 != p1 || p2 != p2) return ALL;
+  } else if (b.lo == b.hi) {
+    p1 = a.lo * b.lo; p2 = a.hi * b.lo; lo = mn(p1, p2); hi = mx(p1, p2);
+    if (p1 != p1 || p2 != p2) return ALL;
+  }
   else {
     p1 = a.lo * b.lo; p2 = a.lo * b.hi; p3 = a.hi * b.lo; p4 = a.hi * b.hi;
     if (p1 != p1 || p2 != p2 || p3 != p3 || p4 != p4) return ALL;   /* 0 * inf */
@@ -212,8 +217,16 @@ static iv iv_div(iv a, iv b) {
   if (q1 != q1 || q2 != q2 || q3 != q3 || q4 != q4) return ALL;
   return I2(dn(mn(mn(q1, q2), mn(q3, q4))), up(mx(mx(q1, q2), mx(q3, q4))));
 }
-static double pow_dn(double x, unsigned long n) { double r = 1.0; for (unsigned long i = 0; i < n; i++) r = dn(r * x); return r < 0 ? 0 : r; }
-static double pow_up(double x, unsigned long n) { double r = 1.0; for (unsigned long i = 0; i < n; i++) r = up(r * x); return r; }
+static double pow_dn(double x, unsigned long n) {
+  double r = 1.0;
+  for (unsigned long i = 0; i < n; i++) r = dn(r * x);
+  return r < 0 ? 0 : r;
+}
+static double pow_up(double x, unsigned long n) {
+  double r = 1.0;
+  for (unsigned long i = 0; i < n; i++) r = up(r * x);
+  return r;
+}
 static iv iv_pow(iv a, unsigned long n) {            /* x^n, n >= 2 */
   if (bad(a)) return NANIV;
   if (n % 2 == 0) {
@@ -243,8 +256,12 @@ static inline iv iv_meet(iv a, iv b) {   /* two enclosures of one number; a kept
 }
 
 /* ------------------------------------------------------------------ arb at points */
-static inline double lo_d(ws_t *w, arbc x) { arb_get_lbound_arf(w->f[0], x, PREC); return arf_get_d(w->f[0], RND_FLOOR); }
-static inline double hi_d(ws_t *w, arbc x) { arb_get_ubound_arf(w->f[0], x, PREC); return arf_get_d(w->f[0], RND_CEIL); }
+static inline double lo_d(ws_t *w, arbc x) {
+  arb_get_lbound_arf(w->f[0], x, PREC); return arf_get_d(w->f[0], RND_FLOOR);
+}
+static inline double hi_d(ws_t *w, arbc x) {
+  arb_get_ubound_arf(w->f[0], x, PREC); return arf_get_d(w->f[0], RND_CEIL);
+}
 static void set_ball(ws_t *w, arbp z, iv a) {
   if (a.lo == a.hi) { arb_set_d(z, a.lo); return; }
   arf_set_d(w->f[1], a.lo); arf_set_d(w->f[2], a.hi); arb_set_interval_arf(z, w->f[1], w->f[2], PREC);
@@ -286,14 +303,69 @@ static iv iv_tan(ws_t *w, iv x) {
   return mono(w, arb_tan, x, 1);
 }
 
-/* sin and cos from the end values and +-1 at every extremum the interval may hold */
+/* sin and cos of a point 0 <= x <= SMALL by their alternating Taylor series: with decreasing terms the
+   sum lies between consecutive partial sums, so the hull of the interval enclosures of S_K and
+   S_(K+1) encloses it (K = 5 terms; the next term is below 1e-18 for x <= 0.1) */
+#define SMALL 0.1
+static iv series_sin(double x) {
+  iv t = P(x), x2 = iv_mul(P(x), P(x)), s = t, prev = t;
+  for (int k = 1; k <= 5; k++) {
+    t = iv_div(iv_mul(t, x2), P((double)((2 * k) * (2 * k + 1))));
+    prev = s;
+    s = (k % 2) ? iv_sub(s, t) : iv_add(s, t);
+  }
+  return iv_hull(s, prev);
+}
+static iv series_cos(double x) {
+  iv t = P(1.0), x2 = iv_mul(P(x), P(x)), s = t, prev = t;
+  for (int k = 1; k <= 5; k++) {
+    t = iv_div(iv_mul(t, x2), P((double)((2 * k - 1) * (2 * k))));
+    prev = s;
+    s = (k % 2) ? iv_sub(s, t) : iv_add(s, t);
+  }
+  return iv_hull(s, prev);
+}
+/* atan of a point 0 <= t <= SMALL: t - t^3/3 + t^5/5 - ..., 10 terms (the next below 1e-22) */
+static iv series_atan(double t) {
+  iv p = P(t), t2 = iv_mul(P(t), P(t)), s = p, prev = p;
+  for (int k = 1; k <= 10; k++) {
+    p = iv_mul(p, t2);
+    prev = s;
+    iv term = iv_div(p, P((double)(2 * k + 1)));
+    s = (k % 2) ? iv_sub(s, term) : iv_add(s, term);
+  }
+  return iv_hull(s, prev);
+}
+/* sin and cos over an interval w in [0, SMALL]: sin increases, cos decreases there */
+static void small_sincos(iv w, iv *s, iv *c) {
+  double a = mx(w.lo, 0.0), b = w.hi;
+  *s = I2(series_sin(a).lo, series_sin(b).hi);
+  *c = I2(series_cos(b).lo, mn(series_cos(a).hi, 1.0));
+}
+/* atan over an interval t with |t| <= SMALL (increasing, odd) */
+static iv small_atan(iv t) {
+  double lo = t.lo >= 0 ? series_atan(t.lo).lo : -series_atan(-t.lo).hi;
+  double hi = t.hi >= 0 ? series_atan(t.hi).hi : -series_atan(-t.hi).lo;
+  return I2(lo, hi);
+}
+
+/* sin and cos from the end values and +-1 at every extremum the interval may hold; the upper end's
+   values from the lower end's by the addition formulas where the interval is at most SMALL wide */
 static void iv_sincos(ws_t *w, iv *s, iv *c, iv x) {
   if (bad(x)) { *s = *c = NANIV; return; }
   if (!fin(x) || x.hi - x.lo >= 8.0) { *s = *c = I2(-1, 1); return; }
   arbp a = w->s[0], b = w->s[1];
   if (narrow(x)) { set_ball(w, a, x); arb_sin_cos(a, b, a, PREC); *s = get_iv(w, a); *c = get_iv(w, b); return; }
-  arb_set_d(a, x.lo); arb_sin_cos(a, b, a, PREC); iv sl = get_iv(w, a), cl = get_iv(w, b);
-  arb_set_d(a, x.hi); arb_sin_cos(a, b, a, PREC); iv sh = get_iv(w, a), ch = get_iv(w, b);
+  arb_set_d(a, x.lo); arb_sin_cos(a, b, a, PREC); iv sl = get_iv(w, a), cl = get_iv(w, b), sh, ch;
+  iv wv = I2(dn(x.hi - x.lo), up(x.hi - x.lo));
+  if (wv.hi <= SMALL) {
+    iv sw, cw;
+    small_sincos(wv, &sw, &cw);
+    sh = iv_add(iv_mul(sl, cw), iv_mul(cl, sw));
+    ch = iv_sub(iv_mul(cl, cw), iv_mul(sl, sw));
+  } else {
+    arb_set_d(a, x.hi); arb_sin_cos(a, b, a, PREC); sh = get_iv(w, a); ch = get_iv(w, b);
+  }
   iv so = iv_hull(sl, sh), co = iv_hull(cl, ch);
   long k0 = (long)floor(x.lo / M_PI) - 1, k1 = (long)ceil(x.hi / M_PI) + 1;
   for (long k = k0; k <= k1; k++) {
@@ -318,12 +390,23 @@ static iv atan2_box(ws_t *w, iv y, iv x) {
     arbp a = w->s[0], b = w->s[1];
     set_ball(w, a, y); set_ball(w, b, x); arb_atan2(a, a, b, PREC); return get_iv(w, a);
   }
-  if (x.lo > 0) {   /* right half plane: increasing in y / x */
-    iv lo = atan2_pt(w, y.lo, y.lo >= 0 ? x.hi : x.lo), hi = atan2_pt(w, y.hi, y.hi >= 0 ? x.lo : x.hi);
+  if (x.lo > 0) {   /* right half plane: increasing in y / x; the extremes at two corners */
+    double x1 = y.lo >= 0 ? x.hi : x.lo, y1 = y.lo, x2 = y.hi >= 0 ? x.lo : x.hi, y2 = y.hi;
+    iv lo = atan2_pt(w, y1, x1);
+    /* the second corner's angle from the first: theta2 - theta1 = atan(t), t = (x1 y2 - y1 x2) / (x1 x2 + y1 y2) */
+    iv num = iv_sub(iv_mul(P(x1), P(y2)), iv_mul(P(y1), P(x2)));
+    iv den = iv_add(iv_mul(P(x1), P(x2)), iv_mul(P(y1), P(y2)));
+    if (den.lo > 0) {
+      iv t = iv_div(num, den);
+      if (t.lo >= -SMALL && t.hi <= SMALL) return I2(lo.lo, iv_add(lo, small_atan(t)).hi);
+    }
+    iv hi = atan2_pt(w, y2, x2);
     return I2(lo.lo, hi.hi);
   }
   iv r = atan2_pt(w, y.lo, x.lo);
-  r = iv_hull(r, atan2_pt(w, y.lo, x.hi)); r = iv_hull(r, atan2_pt(w, y.hi, x.lo)); r = iv_hull(r, atan2_pt(w, y.hi, x.hi));
+  r = iv_hull(r, atan2_pt(w, y.lo, x.hi));
+  r = iv_hull(r, atan2_pt(w, y.hi, x.lo));
+  r = iv_hull(r, atan2_pt(w, y.hi, x.hi));
   return r;
 }
 static iv iv_atan2(ws_t *w, iv y, iv x) {          /* the principal atan2 of a user expression */
@@ -596,7 +679,8 @@ static int piece(ws_t *w, const step_t *st, const iv *U, int top, why_t *why) {
       int badc = -1;
       for (int i = 0; i < D; i++) {
         iv s = P(0.0);
-        for (int k = 0; k < D; k++) s = iv_add(s, iv_add(iv_mul(st->Ai[i * D + k], fs[k]), iv_mul(G[i * D + k], DD[k])));
+        for (int k = 0; k < D; k++)
+          s = iv_add(s, iv_add(iv_mul(st->Ai[i * D + k], fs[k]), iv_mul(G[i * D + k], DD[k])));
         Rp[i] = s;
         if (badc < 0 && !inside(s, cl->Rlo[i], cl->Rhi[i])) badc = i;
       }

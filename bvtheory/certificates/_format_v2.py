@@ -175,7 +175,7 @@ def write_certificate(path: str | Path, meta: Mapping[str, Any], arrays: Mapping
     data["sha256"] = {"arrays": {k: array_digest(v) for k, v in sorted(arrs.items())}}
     data["sha256"]["json"] = body_digest(data)
     buf = io.BytesIO()
-    np.savez_compressed(buf, **arrs)
+    np.savez_compressed(buf, **arrs)  # type: ignore[arg-type]
     npz.parent.mkdir(parents=True, exist_ok=True)
     tmp = npz.with_name(f".{npz.name}.{os.getpid()}.tmp")
     tmp.write_bytes(buf.getvalue())
@@ -265,7 +265,7 @@ def _matrix(p: Path, v: Any, name: str, n: int) -> np.ndarray:
     return np.array([_vector(p, row, f"{name}[{i}]", n) for i, row in enumerate(v)])
 
 
-def _keys(p: Path, d: Any, name: str, required: set[str], optional: set[str] = frozenset()) -> None:
+def _keys(p: Path, d: Any, name: str, required: set[str], optional: set[str] | frozenset[str] = frozenset()) -> None:
     if not isinstance(d, dict):
         raise _fail(p, f"field `{name}` must be an object, got {type(d).__name__}")
     missing = sorted(required - set(d))

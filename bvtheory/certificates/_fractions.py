@@ -13,7 +13,6 @@ no closed form: lower bounds on sub-rectangles (:mod:`bvtheory.certificates._pos
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np

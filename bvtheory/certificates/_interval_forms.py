@@ -362,7 +362,8 @@ def float_forms(forms: StepForms) -> Any:
 
     def seg(x: Any) -> sp.Expr:
         ax, bx, ay, by = x.args
-        return sum(float(w) / 2 * x.grad[x.comp](bx + (ax - bx) * (1 + float(t)) / 2, by + (ay - by) * (1 + float(t)) / 2)
+        return sum(float(w) / 2 * x.grad[x.comp](bx + (ax - bx) * (1 + float(t)) / 2,
+                                                 by + (ay - by) * (1 + float(t)) / 2)
                    for t, w in zip(gauss_t, gauss_w))
 
     def lower(e: sp.Expr) -> sp.Expr:

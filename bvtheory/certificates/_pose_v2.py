@@ -82,8 +82,8 @@ class _Shim:
     """The (r, alpha) view of a pose check, for the reduced target's re-proof."""
 
     def __init__(self, chk: Any) -> None:
-        from ._compiled import compiled_map
         from ._ball_map import BallMap
+        from ._compiled import compiled_map
 
         self.fails = chk.fails
         self.dim = 2
@@ -171,8 +171,8 @@ def pose_fractions(chk: Any, out: dict) -> dict:
         ex = x0[:, None] + (x1 - x0)[:, None] * t[None, :]
         ey = y0[:, None] + (y1 - y0)[:, None] * t[None, :]
         ex[:, -1], ey[:, -1] = x1, y1
-        ii, jj = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
-        ii, jj = ii.ravel(), jj.ravel()
+        gi, gj = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+        ii, jj = gi.ravel(), gj.ravel()
         n = cells.size
         rlo = np.column_stack([ex[:, ii].ravel(), ey[:, jj].ravel(), np.zeros(n * m * m)])
         rhi = np.column_stack([ex[:, ii + 1].ravel(), ey[:, jj + 1].ravel(), np.zeros(n * m * m)])

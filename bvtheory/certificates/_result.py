@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-
 #: Failures kept in a result (the count of all of them is kept too).
 MAX_FAILURES = 20
 
@@ -18,7 +17,8 @@ REDERIVED = ("every step claim of every labelled cell (or of the sample), in the
              "the start-set fractions", "the hypotheses", "the digests")
 TRUSTED = ("the vehicle, dt, the domain and its base grid, k_max, the start set (half_width, heading_spread) and "
            "r_max: they define the statement proved",
-           "`pads`, `reason`, the target's `T`, `offset`, `eigenvalues` and `q_proved`: informative only, not used (the "
+           "`pads`, `reason`, the target's `T`, `offset`, `eigenvalues` and `q_proved`: informative only, not used "
+           "(the "
            "checker recomputes the offset bound and the inverse of `T_inv` itself)")
 
 

@@ -178,7 +178,7 @@ class StepChecker:
             D = [u - v for u, v in zip(U, mu)]
         H = [B.hull(b, mi) for b, mi in zip(Bx, m)]
         vals, J, ctx = self.m.image_jac(H)
-        use_mv = not ctx.whole and finite(v for row in J for v in row)
+        use_mv = not ctx.whole and finite([v for row in J for v in row])
         fm = None
         JA = None
         if use_mv:
@@ -186,6 +186,7 @@ class StepChecker:
             if not finite(fm):
                 use_mv = False
         if use_mv:
+            assert fm is not None
             JA = matmul(J, Ab)
             lin = matvec(JA, D)
             Y = [B.meet(v, a + b) for v, a, b in zip(vals, fm, lin)]
@@ -215,7 +216,8 @@ class StepChecker:
                 bad = [i for i in range(d) if not inside(Rp[i], Rj_lo[i], Rj_hi[i])]
                 if bad:
                     i = bad[0]
-                    why = why if not first else (f"R_j[{i}] encloses to [{float(Rp[i].lower()):.10g}, {float(Rp[i].upper()):.10g}], not "
+                    why = why if not first else (f"R_j[{i}] encloses to [{float(Rp[i].lower()):.10g}, "
+                                                 f"{float(Rp[i].upper()):.10g}], not "
                            f"inside the claimed [{float(Rj_lo[i]):.10g}, {float(Rj_hi[i]):.10g}]")
                     continue
                 L = matvec([[arb(float(Aj[i][k])) for k in range(d)] for i in range(d)], Rp, interval=False)
@@ -225,7 +227,8 @@ class StepChecker:
             if not bad:
                 return OK, ""
             i = bad[0]
-            why = why if not first else (f"E_j[{i}] encloses to [{float(Ys[i].lower()):.10g}, {float(Ys[i].upper()):.10g}], not inside "
+            why = why if not first else (f"E_j[{i}] encloses to [{float(Ys[i].lower()):.10g}, "
+                                         f"{float(Ys[i].upper()):.10g}], not inside "
                    f"the claimed [{float(Ej_lo[i]):.10g}, {float(Ej_hi[i]):.10g}]" + (" (mod 2 pi)" if i == p else ""))
         return FAILED, why
 

@@ -63,7 +63,7 @@ class _Builder:
         self.names.update({s: ("par", i) for i, s in enumerate(params)})
         self.const_refs: dict[tuple, Ref] = {}
         self.n_tmp = 0
-        self.trig: dict[Ref, list[Ref | None]] = {}
+        self.trig: dict[Ref, tuple[Ref, Ref]] = {}
 
     # ------------------------------------------------------------------ registers
     def const(self, kind: str, value: Any) -> Ref:
@@ -109,10 +109,12 @@ class _Builder:
             terms = list(e.args)
             pos = [t for t in terms if not _negated(t)]
             neg = [_negated(t) for t in terms if _negated(t)]
-            acc = self(pos[0]) if pos else None
+            acc: Ref | None = self(pos[0]) if pos else None
             for t in pos[1:]:
+                assert acc is not None
                 acc = self.emit("add", acc, self(t))
             for t in neg:
+                assert t is not None
                 acc = self.emit("sub", acc, self(t)) if acc is not None else self.emit("neg", self(t))
             assert acc is not None
             return acc
@@ -162,7 +164,7 @@ class _Builder:
                 cos = ("tmp", self.n_tmp)
                 self.n_tmp += 1
                 self.tape.ops[-1] = Op("sincos", out, (arg,), cos)
-                pair = [out, cos]
+                pair = (out, cos)
                 self.trig[arg] = pair
             return pair[0] if isinstance(e, sp.sin) else pair[1]
         if isinstance(e, Tab):

@@ -117,23 +117,47 @@ def point_image(chk: Any, z: np.ndarray) -> list[Any]:
     return v
 
 
+def _imul(alo: np.ndarray, ahi: np.ndarray, blo: np.ndarray, bhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Interval products, elementwise, outward rounded (IEEE products are correctly rounded; each
+    bound moves one ulp out)."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        p = np.stack([alo * blo, alo * bhi, ahi * blo, ahi * bhi])
+        lo, hi = _dn(p.min(axis=0)), _up(p.max(axis=0))
+        bad = np.isnan(p).any(axis=0)
+    return np.where(bad, -np.inf, lo), np.where(bad, np.inf, hi)
+
+
+def _imatmul(alo: np.ndarray, ahi: np.ndarray, blo: np.ndarray, bhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batched interval matrix products (n, a, b) x (n, b, c), outward rounded."""
+    n, na, nb = alo.shape
+    nc = blo.shape[2]
+    lo, hi = np.zeros((n, na, nc)), np.zeros((n, na, nc))
+    for i in range(na):
+        for j in range(nc):
+            sl, sh = np.zeros(n), np.zeros(n)
+            for k in range(nb):
+                pl, ph = _imul(alo[:, i, k], ahi[:, i, k], blo[:, k, j], bhi[:, k, j])
+                sl, sh = _dn(sl + pl), _up(sh + ph)
+            lo[:, i, j], hi[:, i, j] = sl, sh
+    return lo, hi
+
+
 def norm_bounds(A: np.ndarray, Ai: list[list[Any]], jlo: np.ndarray, jhi: np.ndarray, whole: np.ndarray) -> np.ndarray:
-    """Upper bounds of ||A J A^-1||_inf over interval Jacobians (n, d, d)."""
-    arb = B.flint().arb
-    d = A.shape[0]
-    Ab = [[arb(float(A[i, j])) for j in range(d)] for i in range(d)]
-    out = np.empty(jlo.shape[0])
-    for n in range(jlo.shape[0]):
-        if whole[n] or not (np.all(np.isfinite(jlo[n])) and np.all(np.isfinite(jhi[n]))):
-            out[n] = math.inf
-            continue
-        J = [[arb.union(arb(float(jlo[n, i, j])), arb(float(jhi[n, i, j]))) for j in range(d)] for i in range(d)]
-        AJ = [[sum((B.imul(Ab[i][k], J[k][j]) for k in range(1, d)), B.imul(Ab[i][0], J[0][j])) for j in range(d)]
-              for i in range(d)]
-        G = [[sum((B.imul(AJ[i][k], Ai[k][j]) for k in range(1, d)), B.imul(AJ[i][0], Ai[0][j])) for j in range(d)]
-             for i in range(d)]
-        out[n] = max(B.up(sum((B.iabs(G[i][j]) for j in range(d)), arb(0)).upper()) for i in range(d))
-    return out
+    """Upper bounds of ||A J A^-1||_inf over interval Jacobians J (n, d, d), A a float matrix and
+    A^-1 its exact inverse enclosed by ``Ai`` (arb): vectorised interval arithmetic, outward rounded."""
+    n, d, _ = jlo.shape
+    ailo = np.array([[B.down(Ai[i][j].lower()) for j in range(d)] for i in range(d)])
+    aihi = np.array([[B.up(Ai[i][j].upper()) for j in range(d)] for i in range(d)])
+    Ab = np.broadcast_to(A, (n, d, d))
+    aj = _imatmul(Ab, Ab, jlo, jhi)
+    glo, ghi = _imatmul(*aj, np.broadcast_to(ailo, (n, d, d)), np.broadcast_to(aihi, (n, d, d)))
+    mag = np.maximum(np.abs(glo), np.abs(ghi))
+    rows = np.zeros((n, d))
+    for j in range(d):
+        rows = _up(rows + mag[:, :, j])
+    out = rows.max(axis=1)
+    bad = whole | ~np.all(np.isfinite(jlo) & np.isfinite(jhi), axis=(1, 2)) | ~np.isfinite(out)
+    return np.where(bad, np.inf, out)
 
 
 def _box_contains(A: np.ndarray, zs: np.ndarray, rho: float, p: int) -> Contains:
@@ -213,6 +237,18 @@ def trapping_box(chk: Any, t: dict, r_max: float) -> tuple[dict, Contains | None
         gi, gj = np.meshgrid(np.arange(ev[0].size - 1), np.arange(ev[1].size - 1), indexing="ij")
         lo = np.column_stack([ev[0][gi.ravel()], ev[1][gj.ravel()]])
         hi = np.column_stack([ev[0][gi.ravel() + 1], ev[1][gj.ravel() + 1]])
+        # a point of N where the norm already exceeds q refutes the claim at once (no refinement)
+        mid = 0.5 * (lo + hi)
+        plo, phi_, pwhole = jacobians(chk, mid, mid)
+        at_points = norm_bounds(A, Ai, plo, phi_, pwhole)
+        inside_n = _box_contains(A, zs, rho, 1)(mid, mid)
+        worst = int(np.argmax(np.where(inside_n, at_points, -np.inf))) if inside_n.any() else -1
+        if worst >= 0 and at_points[worst] > q * (1 + 1e-12) and np.isfinite(at_points[worst]):
+            # the bound at a point is the point norm up to rounding (1e-12 relative)
+            _fail(chk, f"target q = {q:.10g} is not a bound of ||T_inv Df T||_inf over N: at the point "
+                       f"({mid[worst, 0]:.10g}, {mid[worst, 1]:.10g}) of N the norm is {at_points[worst]:.10g}")
+            out["q_bound"] = float(at_points[worst])
+            return out, None
         depth = np.zeros(lo.shape[0], np.int64)
         done: list[float] = []
         budget = TARGET_BUDGET
@@ -229,8 +265,8 @@ def trapping_box(chk: Any, t: dict, r_max: float) -> tuple[dict, Contains | None
                 nlo, nhi = [], []
                 for sr in (0, 1):
                     for sa in (0, 1):
-                        nlo.append(np.column_stack([np.where(sr, mid[:, 0], lo[:, 0]), np.where(sa, mid[:, 1], lo[:, 1])]))
-                        nhi.append(np.column_stack([np.where(sr, hi[:, 0], mid[:, 0]), np.where(sa, hi[:, 1], mid[:, 1])]))
+                        nlo.append(np.column_stack([mid[:, 0] if sr else lo[:, 0], mid[:, 1] if sa else lo[:, 1]]))
+                        nhi.append(np.column_stack([hi[:, 0] if sr else mid[:, 0], hi[:, 1] if sa else mid[:, 1]]))
                 lo, hi = np.concatenate(nlo), np.concatenate(nhi)
                 depth = np.tile(depth + 1, 4)
         q_bound = max(done)
