@@ -9,36 +9,85 @@ Jacobian. Boxes are lists of arb balls.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import sympy as sp
 
 from . import _balls as B
-from ._interval_forms import StepForms, build_map, map_parameters
-from ._tapes import Tape, compile_tape
+from ._interval_forms import StepForms, build_map, map_parameters, table_range
+from ._tapes import Tape, compile_tape, tape_from_json, tape_to_json
 
-_TAPES: dict[int, dict[str, Tape]] = {}
+_TAPES: dict[str, dict[str, Tape]] = {}
+#: The coordinates' dimensions.
+DIMS = {"r-alpha": 2, "pose": 3}
 
 
-def tapes(forms: StepForms) -> dict[str, Tape]:
+def tapes_of_forms(forms: StepForms) -> dict[str, Tape]:
     """The tapes of a map's programs: ``plain`` (the plain form's values), ``ivj`` (both forms'
     values and Jacobians: plain values, plain Jacobian row by row, interval values, interval
     Jacobian) and ``F0``, ``F1``, ``F2`` (the connection and its derivatives, one input s)."""
-    key = id(forms)
-    if key not in _TAPES:
-        s = forms.s_sym
-        psyms = forms.params[3:]
-        f = forms.f_expr
-        out = {"plain": compile_tape(list(forms.plain), forms.state, forms.params),
-               "ivj": compile_tape([*forms.plain, *(e for row in forms.plain_jacobian for e in row),
-                                    *forms.interval, *(e for row in forms.jacobian for e in row)], forms.state,
-                                   forms.params)}
-        for k in range(3):
-            out[f"F{k}"] = compile_tape([sp.diff(f, s, k) if k else f], [s], [sp.Dummy(), sp.Dummy(), sp.Dummy(),
-                                                                               *psyms])
-        _TAPES[key] = out
-    return _TAPES[key]
+    s = forms.s_sym
+    psyms = forms.params[3:]
+    f = forms.f_expr
+    out = {"plain": compile_tape(list(forms.plain), forms.state, forms.params),
+           "ivj": compile_tape([*forms.plain, *(e for row in forms.plain_jacobian for e in row),
+                                *forms.interval, *(e for row in forms.jacobian for e in row)], forms.state,
+                               forms.params)}
+    for k in range(3):
+        out[f"F{k}"] = compile_tape([sp.diff(f, s, k) if k else f], [s], [sp.Dummy(), sp.Dummy(), sp.Dummy(), *psyms])
+    return out
+
+
+def _code_digest() -> str:
+    """Digest of the code that derives the tapes: a change to it invalidates the cache."""
+    h = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    for name in ("_interval_forms.py", "_tapes.py", "_ball_map.py"):
+        h.update((here / name).read_bytes())
+    import bvtheory.model as model
+
+    h.update(Path(model.__file__).read_bytes())
+    return h.hexdigest()
+
+
+def tapes(vehicle: Any, coordinates: str) -> dict[str, Tape]:
+    """The tapes of ``vehicle``'s map in ``coordinates`` (:func:`tapes_of_forms`), cached in memory
+    and on disk (``$BVTHEORY_CACHE``/checker, keyed by the vehicle's structure, i.e. its stimulus
+    expression and connection structure, and by the digest of the code deriving them; a file whose
+    own digest does not match is rebuilt), so a second process need not run sympy."""
+    from bvtheory.compiled import cache_dir
+    from bvtheory.files import atomic_write_text
+
+    key_text = json.dumps([coordinates, sp.srepr(vehicle.stimulus.expr), repr(vehicle.connection.structure_key),
+                           _code_digest()])
+    key = hashlib.sha256(key_text.encode()).hexdigest()[:32]
+    if key in _TAPES:
+        return _TAPES[key]
+    path = cache_dir() / "checker" / f"tapes-{key}.json"
+    out: dict[str, Tape] | None = None
+    try:
+        data = json.loads(path.read_text())
+        body = json.dumps(data["tapes"], sort_keys=True)
+        if data.get("sha256") == hashlib.sha256(body.encode()).hexdigest():
+            out = {name: tape_from_json(t) for name, t in data["tapes"].items()}
+    except (OSError, ValueError, KeyError, TypeError):
+        out = None
+    if out is None:
+        out = tapes_of_forms(build_map(vehicle, coordinates))
+        enc = {name: tape_to_json(t) for name, t in out.items()}
+        body = json.dumps(enc, sort_keys=True)
+        try:
+            atomic_write_text(path, json.dumps({"tapes": enc, "sha256": hashlib.sha256(body.encode()).hexdigest()}))
+        except OSError:
+            pass
+    if len(_TAPES) > 32:
+        _TAPES.clear()
+    _TAPES[key] = out
+    return out
 
 
 class BallMap:
@@ -47,15 +96,14 @@ class BallMap:
     def __init__(self, vehicle: Any, dt: float, coordinates: str) -> None:
         fl = B.flint()
         self.arb = fl.arb
-        self.forms = build_map(vehicle, coordinates)
-        self.dim = self.forms.dim
+        self.dim = DIMS[coordinates]
         self.coordinates = coordinates
         self.values = map_parameters(vehicle, dt)
-        tp = tapes(self.forms)
+        tp = tapes(vehicle, coordinates)
         with fl.ctx.workprec(B.PRECISION):
             self.params = [self.arb(v) for v in self.values]
             direct = [B.PyProgram(tp[f"F{k}"], self.params) for k in range(3)]
-            self.table = B.PyTable(direct, self.forms.table_range)
+            self.table = B.PyTable(direct, table_range(vehicle))
             self.plain = B.PyProgram(tp["plain"], self.params, self.table)
             self.ivj = B.PyProgram(tp["ivj"], self.params, self.table)
             self.pi = self.arb.pi()
@@ -87,4 +135,4 @@ def finite(xs: Sequence[Any]) -> bool:
     return all(x.is_finite() for x in xs)
 
 
-__all__ = ["BallMap", "finite", "tapes"]
+__all__ = ["DIMS", "BallMap", "finite", "tapes", "tapes_of_forms"]

@@ -1003,12 +1003,12 @@ class CompiledMap:
     (:func:`compiled_map` turns that into None and a warning)."""
 
     def __init__(self, vehicle: Any, dt: float, coordinates: str, extra: dict[str, Tape] | None = None) -> None:
-        from ._interval_forms import build_map, map_parameters
+        from ._ball_map import DIMS
+        from ._interval_forms import map_parameters, table_range
 
-        forms = build_map(vehicle, coordinates)
-        self.forms = forms
-        self.dim = forms.dim
-        tp = dict(tapes(forms))
+        self.dim = DIMS[coordinates]
+        self.table_range = table_range(vehicle)
+        tp = dict(tapes(vehicle, coordinates))
         extra = dict(extra or {})
         tp.update(extra)
         self.tapes = tp
@@ -1021,7 +1021,7 @@ class CompiledMap:
         self.model = self.so.bvc_model_new(_ptr(self.values, _dbl), len(self.values))
         self._local = threading.local()
         self._all_ws: list[int] = []
-        self.table = B.table_grid(*forms.table_range)
+        self.table = B.table_grid(*self.table_range)
         a, h, n = self.table
         if self.so.bvc_table(self.model, self.workspace(), a, h, n):
             raise RuntimeError("the compiled backend could not allocate the connection's table")
@@ -1090,7 +1090,7 @@ class CompiledMap:
                     v = direct[k]([x])[0]
                     if v.is_finite() and not (tlo[k, j] <= float(v.upper()) and float(v.lower()) <= thi[k, j]):
                         raise RuntimeError(f"the compiled table of F^({k}) disagrees with python-flint on piece {j}")
-            table = B.PyTable(direct, self.forms.table_range, (tlo, thi))
+            table = B.PyTable(direct, self.table_range, (tlo, thi))
             progs = {name: B.PyProgram(self.tapes[name], params, table) for name in ("plain", "ivj")}
             d = self.dim
             centre = np.array([1.5, 0.4, 0.3][:d]) if d == 2 else np.array([1.2, -0.8, 0.5])

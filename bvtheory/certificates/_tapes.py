@@ -211,3 +211,45 @@ def compile_tape(exprs: Sequence[sp.Expr], inputs: Sequence[sp.Symbol], params: 
     b.tape.outputs = [b(e) for e in reduced]
     b.tape.n_tmp = b.n_tmp
     return b.tape
+
+
+def tape_to_json(t: Tape) -> dict:
+    """A JSON-safe dict of a tape (floats as hex strings: exact)."""
+    def imm(v: Any) -> Any:
+        return list(v) if isinstance(v, tuple) else v
+
+    def const(kind: str, v: Any) -> list:
+        if kind in ("float", "float~"):
+            return [kind, float(v).hex()]
+        if kind == "rat":
+            return [kind, [str(v[0]), str(v[1])]]
+        if kind == "int":
+            return [kind, str(v)]
+        return [kind, v]
+
+    return {"n_in": t.n_in, "n_par": t.n_par, "n_tmp": t.n_tmp,
+            "consts": [const(k, v) for k, v in t.consts],
+            "ops": [[op.op, list(op.out), [list(a) for a in op.args], imm(op.imm)] for op in t.ops],
+            "outputs": [list(r) for r in t.outputs]}
+
+
+def tape_from_json(d: dict) -> Tape:
+    def ref(r: Any) -> Ref:
+        return (str(r[0]), int(r[1]))
+
+    def const(c: list) -> tuple[str, Any]:
+        kind, v = c
+        if kind in ("float", "float~"):
+            return kind, float.fromhex(v)
+        if kind == "rat":
+            return kind, (int(v[0]), int(v[1]))
+        if kind == "int":
+            return kind, int(v)
+        return kind, v
+
+    ops = []
+    for name, out, args, imm in d["ops"]:
+        ops.append(Op(str(name), ref(out), tuple(ref(a) for a in args),
+                      ref(imm) if isinstance(imm, list) else imm))
+    return Tape(int(d["n_in"]), int(d["n_par"]), [const(c) for c in d["consts"]], ops,
+                [ref(r) for r in d["outputs"]], int(d["n_tmp"]))
