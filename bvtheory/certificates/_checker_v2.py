@@ -233,8 +233,10 @@ class Checker2:
         stats: dict[str, Any] = {"cells": int(cells.size), "steps": int((self.ptr[cells + 1] - self.ptr[cells]).sum())}
         if self.cmap is not None:
             arr = {**a, "lo_checker": self.lo, "hi_checker": self.hi}
+            calls = self.cmap.arb_calls()
             status, step, info, pieces = self.cmap.check_cells(cells, arr)
             stats["pieces"] = int(pieces)
+            stats["arb_calls"] = self.cmap.arb_calls() - calls
             for i in np.flatnonzero(status):
                 c = int(cells[i])
                 code = int(info[i, 0])

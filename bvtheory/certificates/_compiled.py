@@ -144,24 +144,31 @@ struct model_s {
   double *tlo[3], *thi[3];   /* the connection's table: [order] -> levels * tn */
 };
 
+/* anchors: recent points where arb evaluated sin/cos, atan2 or exp; a nearby point's value follows
+   from an anchor's by an addition formula and a short series (no arb call) */
+#define NANCH 16
+typedef struct { double x; iv s, c; } sc_anchor;
+typedef struct { double x, y; iv th; } at_anchor;
+typedef struct { double x; iv v; } ex_anchor;
+
 struct ws_s {
   model_t *M;
   arfp f[NARF];      /* scratch arfs and balls, each allocated by FLINT alone */
   arbp s[NSCR];
   int mode, chosen, whole;
+  sc_anchor sca[NANCH]; int nsca, isca;
+  at_anchor ata[NANCH]; int nata, iata;
+  ex_anchor exa[NANCH]; int nexa, iexa;
+  long arb_calls;
 };
 
-/* ------------------------------------------------------------------ rounding */
-static inline double up(double x) {
-  if (!(x < INFINITY)) return x;                  /* +inf, NaN */
-  if (x == 0.0) return 4.9406564584124654e-324;
-  uint64_t u; memcpy(&u, &x, 8); u += (x > 0) ? 1 : (uint64_t)-1; memcpy(&x, &u, 8); return x;
-}
-static inline double dn(double x) {
-  if (!(x > -INFINITY)) return x;
-  if (x == 0.0) return -4.9406564584124654e-324;
-  uint64_t u; memcpy(&u, &x, 8); u += (x > 0) ? (uint64_t)-1 : 1; memcpy(&x, &u, 8); return x;
-}
+/* ------------------------------------------------------------------ rounding
+   x is a result rounded to nearest, within half an ulp of the exact value; moving it by
+   |x| 2^-52 (at least one ulp of x) plus 2^-1073 (subnormals) and rounding the move to nearest
+   again lands on the far side of the exact value: a bound. Infinite x gives inf (away) or NaN
+   (towards the finite side: read as "unknown"). */
+static inline double up(double x) { return x + (fabs(x) * 0x1p-52 + 0x1p-1073); }
+static inline double dn(double x) { return x - (fabs(x) * 0x1p-52 + 0x1p-1073); }
 static const iv NANIV = {NAN, NAN};
 static const iv ALL = {-INFINITY, INFINITY};
 static inline iv P(double v) { iv r = {v, v}; return r; }
@@ -193,29 +200,38 @@ static void fp_leave(fpenv_t e) {
 static inline iv iv_add(iv a, iv b) { return I2(dn(a.lo + b.lo), up(a.hi + b.hi)); }
 static inline iv iv_sub(iv a, iv b) { return I2(dn(a.lo - b.hi), up(a.hi - b.lo)); }
 static inline iv iv_neg(iv a) { return I2(-a.hi, -a.lo); }
-static iv iv_mul(iv a, iv b) {
+/* products and quotients by the signs of the bounds (the exact interval result's ends are
+   products of ends; each rounded to nearest and moved one ulp out); infinite or NaN bounds take
+   the general path (0 * inf gives the whole line) */
+static iv iv_mul_slow(iv a, iv b) {
   if (bad(a) || bad(b)) return NANIV;
-  double p1, p2, p3, p4, lo, hi;
-  if (a.lo == a.hi) {
-    p1 = a.lo * b.lo; p2 = a.lo * b.hi; lo = mn(p1, p2); hi = mx(p1, p2);
-    if (p1 != p1 || p2 != p2) return ALL;
-  } else if (b.lo == b.hi) {
-    p1 = a.lo * b.lo; p2 = a.hi * b.lo; lo = mn(p1, p2); hi = mx(p1, p2);
-    if (p1 != p1 || p2 != p2) return ALL;
-  }
-  else {
-    p1 = a.lo * b.lo; p2 = a.lo * b.hi; p3 = a.hi * b.lo; p4 = a.hi * b.hi;
-    if (p1 != p1 || p2 != p2 || p3 != p3 || p4 != p4) return ALL;   /* 0 * inf */
-    lo = mn(mn(p1, p2), mn(p3, p4)); hi = mx(mx(p1, p2), mx(p3, p4));
-  }
-  return I2(dn(lo), up(hi));
+  double p1 = a.lo * b.lo, p2 = a.lo * b.hi, p3 = a.hi * b.lo, p4 = a.hi * b.hi;
+  if (p1 != p1 || p2 != p2 || p3 != p3 || p4 != p4) return ALL;   /* 0 * inf */
+  return I2(dn(mn(mn(p1, p2), mn(p3, p4))), up(mx(mx(p1, p2), mx(p3, p4))));
+}
+static iv iv_mul(iv a, iv b) {
+  /* finite inputs (x - x is 0 exactly for finite x, NaN otherwise): no NaN product, branchless */
+  if ((a.lo - a.lo) + (a.hi - a.hi) + (b.lo - b.lo) + (b.hi - b.hi) != 0.0) return iv_mul_slow(a, b);
+  double p1 = a.lo * b.lo, p2 = a.lo * b.hi, p3 = a.hi * b.lo, p4 = a.hi * b.hi;
+  return I2(dn(mn(mn(p1, p2), mn(p3, p4))), up(mx(mx(p1, p2), mx(p3, p4))));
 }
 static iv iv_div(iv a, iv b) {
   if (bad(a) || bad(b)) return NANIV;
   if (!(b.lo > 0 || b.hi < 0)) return ALL;
-  double q1 = a.lo / b.lo, q2 = a.lo / b.hi, q3 = a.hi / b.lo, q4 = a.hi / b.hi;
-  if (q1 != q1 || q2 != q2 || q3 != q3 || q4 != q4) return ALL;
-  return I2(dn(mn(mn(q1, q2), mn(q3, q4))), up(mx(mx(q1, q2), mx(q3, q4))));
+  if (!(fin(a) && fin(b))) {
+    double q1 = a.lo / b.lo, q2 = a.lo / b.hi, q3 = a.hi / b.lo, q4 = a.hi / b.hi;
+    if (q1 != q1 || q2 != q2 || q3 != q3 || q4 != q4) return ALL;
+    return I2(dn(mn(mn(q1, q2), mn(q3, q4))), up(mx(mx(q1, q2), mx(q3, q4))));
+  }
+  double lo, hi;
+  if (b.lo > 0) {
+    lo = a.lo >= 0 ? a.lo / b.hi : a.lo / b.lo;
+    hi = a.hi >= 0 ? a.hi / b.lo : a.hi / b.hi;
+  } else {
+    lo = a.hi >= 0 ? a.hi / b.hi : a.hi / b.lo;
+    hi = a.lo >= 0 ? a.lo / b.lo : a.lo / b.hi;
+  }
+  return I2(dn(lo), up(hi));
 }
 static double pow_dn(double x, unsigned long n) {
   double r = 1.0;
@@ -280,7 +296,14 @@ static iv mono(ws_t *w, afn f, iv x, int increasing) {
   arb_set_d(t, x.hi); f(t, t, PREC); iv b = get_iv(w, t);
   return increasing ? I2(a.lo, b.hi) : I2(b.lo, a.hi);
 }
-static iv iv_exp(ws_t *w, iv x) { return mono(w, arb_exp, x, 1); }
+static iv exp_pt(ws_t *w, double x);
+static iv iv_exp(ws_t *w, iv x) {
+  if (bad(x)) return NANIV;
+  if (!fin(x)) return (x.hi == INFINITY) ? I2(x.lo == -INFINITY ? 0.0 : exp_pt(w, x.lo).lo, INFINITY)
+                                         : I2(0.0, exp_pt(w, x.hi).hi);
+  if (x.lo == x.hi) return exp_pt(w, x.lo);
+  return I2(exp_pt(w, x.lo).lo, exp_pt(w, x.hi).hi);
+}
 static iv iv_log(ws_t *w, iv x) { if (!(x.lo > 0)) return NANIV; return mono(w, arb_log, x, 1); }
 static iv iv_atan(ws_t *w, iv x) { return mono(w, arb_atan, x, 1); }
 static iv iv_tanh(ws_t *w, iv x) { return mono(w, arb_tanh, x, 1); }
@@ -303,50 +326,129 @@ static iv iv_tan(ws_t *w, iv x) {
   return mono(w, arb_tan, x, 1);
 }
 
-/* sin and cos of a point 0 <= x <= SMALL by their alternating Taylor series: with decreasing terms the
-   sum lies between consecutive partial sums, so the hull of the interval enclosures of S_K and
-   S_(K+1) encloses it (K = 5 terms; the next term is below 1e-18 for x <= 0.1) */
+/* Taylor polynomials at a point 0 <= x <= SMALL by Horner's rule on interval coefficients 1/k!
+   (each an enclosure of the rational), plus a bound of the rest: the series of sin, cos and atan
+   alternate with decreasing terms there, so the rest is at most the first omitted term. */
 #define SMALL 0.1
-static iv series_sin(double x) {
-  iv t = P(x), x2 = iv_mul(P(x), P(x)), s = t, prev = t;
-  for (int k = 1; k <= 5; k++) {
-    t = iv_div(iv_mul(t, x2), P((double)((2 * k) * (2 * k + 1))));
-    prev = s;
-    s = (k % 2) ? iv_sub(s, t) : iv_add(s, t);
-  }
-  return iv_hull(s, prev);
+static iv INV_FACT[24];       /* enclosures of 1/k! */
+static iv INV_ODD[24];        /* enclosures of 1/(2k+1) */
+static int series_ready = 0;
+static void series_init(void) {
+  if (series_ready) return;
+  iv f = P(1.0);
+  INV_FACT[0] = P(1.0);
+  for (int k = 1; k < 24; k++) { f = iv_div(f, P((double)k)); INV_FACT[k] = f; }
+  for (int k = 0; k < 24; k++) INV_ODD[k] = iv_div(P(1.0), P((double)(2 * k + 1)));
+  series_ready = 1;
 }
-static iv series_cos(double x) {
-  iv t = P(1.0), x2 = iv_mul(P(x), P(x)), s = t, prev = t;
-  for (int k = 1; k <= 5; k++) {
-    t = iv_div(iv_mul(t, x2), P((double)((2 * k - 1) * (2 * k))));
-    prev = s;
-    s = (k % 2) ? iv_sub(s, t) : iv_add(s, t);
-  }
-  return iv_hull(s, prev);
+/* the series on an interval x in [0, SMALL] (x is the enclosure of an exact difference, an ulp or
+   so wide): Horner in interval arithmetic, plus the first omitted term bounded linearly in x
+   (x^11/11! <= x 0.1^10/11!, x^10/10! <= x^2 0.1^8/10!, t^21/21 <= t 0.1^20/21 for x, t <= 0.1) */
+/* terms: the fewest n (1..9) with h^(2n) <= 1e-17 for h = x.hi <= SMALL; the first omitted term of
+   the sin, cos and atan series is then at most x 1e-17 / (2n+1)! resp. x^2 ... (bounded here by
+   x * h^(2n) and x^2 * h^(2n-2), which exceed those terms) */
+static int series_terms(double h, double *pw) {
+  double h2 = h * h, p = h2;
+  int n = 1;
+  while (p > 1e-17 && n < 9) { p = up(p * h2); n++; }
+  *pw = up(p);                 /* >= h^(2n) */
+  return n;
 }
-/* atan of a point 0 <= t <= SMALL: t - t^3/3 + t^5/5 - ..., 10 terms (the next below 1e-22) */
-static iv series_atan(double t) {
-  iv p = P(t), t2 = iv_mul(P(t), P(t)), s = p, prev = p;
-  for (int k = 1; k <= 10; k++) {
-    p = iv_mul(p, t2);
-    prev = s;
-    iv term = iv_div(p, P((double)(2 * k + 1)));
-    s = (k % 2) ? iv_sub(s, term) : iv_add(s, term);
-  }
-  return iv_hull(s, prev);
+static iv series_sin(iv x) {  /* sum_{k<n} (-1)^k x^(2k+1)/(2k+1)!, rest < x h^(2n)/(2n+1)! <= x h^(2n) */
+  double pw; int n = series_terms(x.hi, &pw);
+  iv x2 = iv_mul(x, x), p = INV_FACT[2 * n - 1];
+  for (int k = 2 * n - 3; k >= 1; k -= 2) p = iv_sub(INV_FACT[k], iv_mul(p, x2));
+  p = iv_mul(p, x);
+  double r = up(x.hi * pw);
+  return I2(dn(p.lo - r), up(p.hi + r));
 }
+static iv series_cos(iv x) {  /* sum_{k<n} (-1)^k x^(2k)/(2k)!, rest < h^(2n)/(2n)! <= h^(2n) */
+  double pw; int n = series_terms(x.hi, &pw);
+  iv x2 = iv_mul(x, x), p = INV_FACT[2 * n - 2];
+  for (int k = 2 * n - 4; k >= 0; k -= 2) p = iv_sub(INV_FACT[k], iv_mul(p, x2));
+  double r = pw;
+  return I2(dn(p.lo - r), up(p.hi + r));
+}
+static iv series_atan(iv t) { /* sum_{k<n} (-1)^k t^(2k+1)/(2k+1), rest < t h^(2n)/(2n+1) <= t h^(2n) */
+  double pw; int n = series_terms(t.hi, &pw);
+  iv t2 = iv_mul(t, t), p = INV_ODD[n - 1];
+  for (int k = n - 2; k >= 0; k--) p = iv_sub(INV_ODD[k], iv_mul(p, t2));
+  p = iv_mul(p, t);
+  double r = up(t.hi * pw);
+  return I2(dn(p.lo - r), up(p.hi + r));
+}
+/* exp of a point |x| <= SMALL: sum_k x^k / k!, 12 terms; for x >= 0 the rest is at most
+   x^13 / 13! e^x < 2 x^13 / 13! (positive terms), for x < 0 the series alternates */
+static iv series_exp(iv x) {     /* 1 + x + ... + x^12/12!, rest below 2 |x|^13/13! <= |x| 3.3e-22 (|x| <= 0.1) */
+  iv p = INV_FACT[12];
+  for (int k = 11; k >= 0; k--) p = iv_add(iv_mul(p, x), INV_FACT[k]);
+  double r = up(mx(fabs(x.lo), fabs(x.hi)) * 3.3e-22);
+  return I2(dn(p.lo - r), up(p.hi + r));
+}
+
 /* sin and cos over an interval w in [0, SMALL]: sin increases, cos decreases there */
 static void small_sincos(iv w, iv *s, iv *c) {
-  double a = mx(w.lo, 0.0), b = w.hi;
-  *s = I2(series_sin(a).lo, series_sin(b).hi);
-  *c = I2(series_cos(b).lo, mn(series_cos(a).hi, 1.0));
+  iv x = I2(mx(w.lo, 0.0), w.hi);
+  *s = series_sin(x);
+  iv cc = series_cos(x);
+  *c = I2(cc.lo, mn(cc.hi, 1.0));
 }
 /* atan over an interval t with |t| <= SMALL (increasing, odd) */
 static iv small_atan(iv t) {
-  double lo = t.lo >= 0 ? series_atan(t.lo).lo : -series_atan(-t.lo).hi;
-  double hi = t.hi >= 0 ? series_atan(t.hi).hi : -series_atan(-t.hi).lo;
-  return I2(lo, hi);
+  if (t.lo >= 0) return series_atan(t);
+  if (t.hi <= 0) return iv_neg(series_atan(iv_neg(t)));
+  return I2(-series_atan(I2(0.0, -t.lo)).hi, series_atan(I2(0.0, t.hi)).hi);
+}
+
+/* sin, cos of x + d from those of x, d an interval with |d| <= SMALL (the addition formulas) */
+static void shift_sincos(iv sx, iv cx, iv d, iv *s, iv *c) {
+  iv sw, cw;
+  if (d.lo >= 0) small_sincos(d, &sw, &cw);
+  else if (d.hi <= 0) { small_sincos(iv_neg(d), &sw, &cw); sw = iv_neg(sw); }
+  else {
+    iv s1, c1, s2, c2;
+    small_sincos(I2(0.0, d.hi), &s1, &c1); small_sincos(I2(0.0, -d.lo), &s2, &c2);
+    sw = I2(-s2.hi, s1.hi); cw = I2(mn(c1.lo, c2.lo), 1.0);
+  }
+  iv rs = iv_add(iv_mul(sx, cw), iv_mul(cx, sw)), rc = iv_sub(iv_mul(cx, cw), iv_mul(sx, sw));
+  *s = I2(mx(rs.lo, -1.0), mn(rs.hi, 1.0));
+  *c = I2(mx(rc.lo, -1.0), mn(rc.hi, 1.0));
+}
+/* sin and cos of a point: from a nearby anchor, else by arb (which becomes an anchor) */
+static void sincos_pt(ws_t *w, double x, iv *s, iv *c) {
+  for (int j = 0; j < w->nsca; j++) {
+    sc_anchor *A = &w->sca[(w->isca - 1 - j + 2 * NANCH) % NANCH];
+    double d = x - A->x;
+    if (fabs(d) <= SMALL) {
+      if (d == 0) { *s = A->s; *c = A->c; return; }
+      shift_sincos(A->s, A->c, I2(dn(d), up(d)), s, c);
+      return;
+    }
+  }
+  arbp a = w->s[0], b = w->s[1];
+  arb_set_d(a, x); arb_sin_cos(a, b, a, PREC); w->arb_calls++;
+  *s = get_iv(w, a); *c = get_iv(w, b);
+  sc_anchor *A = &w->sca[w->isca]; A->x = x; A->s = *s; A->c = *c;
+  w->isca = (w->isca + 1) % NANCH; if (w->nsca < NANCH) w->nsca++;
+}
+static iv exp_pt(ws_t *w, double x) {
+  if (x != x) return NANIV;
+  for (int i = 0; i < w->nexa; i++) {
+    double d = x - w->exa[i].x;
+    if (fabs(d) <= SMALL) {
+      if (d == 0) return w->exa[i].v;
+      iv e = series_exp(I2(dn(d), up(d)));          /* the exact difference lies in [dn(d), up(d)] */
+      iv r = iv_mul(w->exa[i].v, e);
+      return I2(mx(r.lo, 0.0), r.hi);
+    }
+  }
+  arbp a = w->s[0];
+  arb_set_d(a, x); arb_exp(a, a, PREC); w->arb_calls++;
+  iv v = get_iv(w, a);
+  if (!(x > -700 && x < 700)) return v;          /* no anchor near under/overflow */
+  ex_anchor *A = &w->exa[w->iexa]; A->x = x; A->v = v;
+  w->iexa = (w->iexa + 1) % NANCH; if (w->nexa < NANCH) w->nexa++;
+  return v;
 }
 
 /* sin and cos from the end values and +-1 at every extremum the interval may hold; the upper end's
@@ -354,18 +456,12 @@ static iv small_atan(iv t) {
 static void iv_sincos(ws_t *w, iv *s, iv *c, iv x) {
   if (bad(x)) { *s = *c = NANIV; return; }
   if (!fin(x) || x.hi - x.lo >= 8.0) { *s = *c = I2(-1, 1); return; }
-  arbp a = w->s[0], b = w->s[1];
-  if (narrow(x)) { set_ball(w, a, x); arb_sin_cos(a, b, a, PREC); *s = get_iv(w, a); *c = get_iv(w, b); return; }
-  arb_set_d(a, x.lo); arb_sin_cos(a, b, a, PREC); iv sl = get_iv(w, a), cl = get_iv(w, b), sh, ch;
+  iv sl, cl, sh, ch;
+  sincos_pt(w, x.lo, &sl, &cl);
+  if (x.lo == x.hi) { *s = sl; *c = cl; return; }
   iv wv = I2(dn(x.hi - x.lo), up(x.hi - x.lo));
-  if (wv.hi <= SMALL) {
-    iv sw, cw;
-    small_sincos(wv, &sw, &cw);
-    sh = iv_add(iv_mul(sl, cw), iv_mul(cl, sw));
-    ch = iv_sub(iv_mul(cl, cw), iv_mul(sl, sw));
-  } else {
-    arb_set_d(a, x.hi); arb_sin_cos(a, b, a, PREC); sh = get_iv(w, a); ch = get_iv(w, b);
-  }
+  if (wv.hi <= SMALL) shift_sincos(sl, cl, wv, &sh, &ch);
+  else sincos_pt(w, x.hi, &sh, &ch);
   iv so = iv_hull(sl, sh), co = iv_hull(cl, ch);
   long k0 = (long)floor(x.lo / M_PI) - 1, k1 = (long)ceil(x.hi / M_PI) + 1;
   for (long k = k0; k <= k1; k++) {
@@ -379,28 +475,45 @@ static void iv_sincos(ws_t *w, iv *s, iv *c, iv x) {
   *c = I2(mx(co.lo, -1.0), mn(co.hi, 1.0));
 }
 
+/* the angle of (x2, y2) from that of (x1, y1) (angle th1): th1 + atan(t), t = (x1 y2 - y1 x2) /
+   (x1 x2 + y1 y2), where the angle between them is below 90 degrees and t small; 0 if not */
+static int angle_from(double x1, double y1, iv th1, double x2, double y2, iv *out) {
+  double dd = x1 * x2 + y1 * y2, nn = x1 * y2 - y1 * x2;      /* a float pre-test, then rigorously */
+  if (!(dd > 0) || !(fabs(nn) < 0.09 * dd)) return 0;
+  iv num = iv_sub(iv_mul(P(x1), P(y2)), iv_mul(P(y1), P(x2)));
+  iv den = iv_add(iv_mul(P(x1), P(x2)), iv_mul(P(y1), P(y2)));
+  if (!(den.lo > 0)) return 0;
+  iv t = iv_div(num, den);
+  if (!(t.lo >= -SMALL && t.hi <= SMALL)) return 0;
+  *out = iv_add(th1, small_atan(t));
+  return 1;
+}
+/* the principal atan2(y, x) of a point: from a nearby anchor (the result kept inside (-pi, pi), the
+   principal branch), else by arb (which becomes an anchor) */
 static iv atan2_pt(ws_t *w, double y, double x) {
+  for (int j = 0; j < w->nata; j++) {                 /* the most recent anchor first */
+    at_anchor *A = &w->ata[(w->iata - 1 - j + 2 * NANCH) % NANCH];
+    if (A->x == x && A->y == y) return A->th;
+    iv th;
+    if (angle_from(A->x, A->y, A->th, x, y, &th) && th.lo > -3.141592653589793 && th.hi < 3.141592653589793)
+      return th;
+  }
   arbp a = w->s[0], b = w->s[1];
-  arb_set_d(a, y); arb_set_d(b, x); arb_atan2(a, a, b, PREC); return get_iv(w, a);
+  arb_set_d(a, y); arb_set_d(b, x); arb_atan2(a, a, b, PREC); w->arb_calls++;
+  iv th = get_iv(w, a);
+  at_anchor *A = &w->ata[w->iata]; A->x = x; A->y = y; A->th = th;
+  w->iata = (w->iata + 1) % NANCH; if (w->nata < NANCH) w->nata++;
+  return th;
 }
 /* atan2(y, x) on the principal branch over a box that misses the branch cut: the extremes lie at
    corners (the angle is monotone along every edge of a rectangle that misses the origin) */
 static iv atan2_box(ws_t *w, iv y, iv x) {
-  if (narrow(x) && narrow(y)) {
-    arbp a = w->s[0], b = w->s[1];
-    set_ball(w, a, y); set_ball(w, b, x); arb_atan2(a, a, b, PREC); return get_iv(w, a);
-  }
   if (x.lo > 0) {   /* right half plane: increasing in y / x; the extremes at two corners */
     double x1 = y.lo >= 0 ? x.hi : x.lo, y1 = y.lo, x2 = y.hi >= 0 ? x.lo : x.hi, y2 = y.hi;
-    iv lo = atan2_pt(w, y1, x1);
-    /* the second corner's angle from the first: theta2 - theta1 = atan(t), t = (x1 y2 - y1 x2) / (x1 x2 + y1 y2) */
-    iv num = iv_sub(iv_mul(P(x1), P(y2)), iv_mul(P(y1), P(x2)));
-    iv den = iv_add(iv_mul(P(x1), P(x2)), iv_mul(P(y1), P(y2)));
-    if (den.lo > 0) {
-      iv t = iv_div(num, den);
-      if (t.lo >= -SMALL && t.hi <= SMALL) return I2(lo.lo, iv_add(lo, small_atan(t)).hi);
-    }
-    iv hi = atan2_pt(w, y2, x2);
+    iv lo = atan2_pt(w, y1, x1), hi;
+    if (x1 == x2 && y1 == y2) return lo;
+    if (angle_from(x1, y1, lo, x2, y2, &hi)) return I2(lo.lo, hi.hi);   /* the second from the first */
+    hi = atan2_pt(w, y2, x2);
     return I2(lo.lo, hi.hi);
   }
   iv r = atan2_pt(w, y.lo, x.lo);
@@ -485,6 +598,7 @@ EXPORT void bvc_model_free(void *m) {
 }
 
 EXPORT void *bvc_ws_new(void *m) {
+  series_init();
   ws_t *w = (ws_t *)calloc(1, sizeof(ws_t));
   w->M = (model_t *)m;
   for (int i = 0; i < NARF; i++) w->f[i] = _arf_vec_init(1);
@@ -540,6 +654,8 @@ EXPORT int bvc_table(void *m, void *p, double a, double h, long n) {
   fp_leave(fe);
   return 0;
 }
+
+EXPORT long bvc_ws_arb_calls(void *p) { return ((ws_t *)p)->arb_calls; }
 
 EXPORT int bvc_table_get(void *m, int order, double *lo, double *hi) {
   model_t *M = (model_t *)m;
@@ -989,6 +1105,8 @@ def _load(source: str, dim: int) -> Any:
         so.bvc_table_get.argtypes = [ctypes.c_void_p, ctypes.c_int, _dbl, _dbl]
         so.bvc_eval.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_long, _dbl, _dbl, _dbl, _dbl,
                                 _int]
+        so.bvc_ws_arb_calls.restype = ctypes.c_long
+        so.bvc_ws_arb_calls.argtypes = [ctypes.c_void_p]
         so.bvc_check_cells.restype = ctypes.c_long
         so.bvc_check_cells.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, _dbl, _dbl, _i64, _dbl, _dbl,
                                        _dbl, _dbl, _dbl, _dbl, _u8, _i32, _i32, _dbl]
@@ -1035,6 +1153,10 @@ class CompiledMap:
             so.bvc_ws_free(w)
         if getattr(self, "model", None):
             so.bvc_model_free(self.model)
+
+    def arb_calls(self) -> int:
+        """arb function calls made so far, over every thread's workspace."""
+        return sum(int(self.so.bvc_ws_arb_calls(w)) for w in self._all_ws)
 
     def workspace(self) -> int:
         """This thread's workspace."""
