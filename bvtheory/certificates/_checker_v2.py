@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _balls as B
 from . import _format_v2 as F
 from ._leaves import Domain, LeafIndex, boxes, check_tiling
 from ._result import REDERIVED, TRUSTED, CertificateCheck, Failures, sample_note
@@ -249,14 +250,15 @@ class Checker2:
 
             assert self.pmap is not None
             sc = StepChecker(self.pmap)
-            for c in cells:
-                c = int(c)
-                s0, s1 = int(self.ptr[c]), int(self.ptr[c + 1])
-                st = {k: a[k][s0:s1] for k in ("E_lo", "E_hi", "c", "A", "R_lo", "R_hi", "mv")}
-                out, j, why = sc.check_cell(self.lo[c], self.hi[c], st)
-                if out:
-                    lab = F.LABELS[int(self.label[c])]
-                    f.fail("steps", f"cell {c} ({lab}), step {j} of {int(self.k[c])}: {why}", c)
+            with B.flint().ctx.workprec(B.PRECISION):
+                for c in cells:
+                    c = int(c)
+                    s0, s1 = int(self.ptr[c]), int(self.ptr[c + 1])
+                    st = {k: a[k][s0:s1] for k in ("E_lo", "E_hi", "c", "A", "R_lo", "R_hi", "mv")}
+                    out, j, why = sc.check_cell(self.lo[c], self.hi[c], st)
+                    if out:
+                        lab = F.LABELS[int(self.label[c])]
+                        f.fail("steps", f"cell {c} ({lab}), step {j} of {int(self.k[c])}: {why}", c)
             stats["pieces"] = sc.pieces
         f.ok("steps")
         return stats

@@ -1207,7 +1207,7 @@ class CompiledMap:
             a, h, nt = self.table
             tlo, thi = self.table_pieces()
             for j in rng.integers(0, nt, n):
-                x = arb.union(arb(a + j * h), arb(a + (j + 1) * h))
+                x = arb.union(arb(float(a + int(j) * h)), arb(float(a + (int(j) + 1) * h)))
                 for k in range(3):
                     v = direct[k]([x])[0]
                     if v.is_finite() and not (tlo[k, j] <= float(v.upper()) and float(v.lower()) <= thi[k, j]):
