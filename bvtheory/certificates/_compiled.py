@@ -901,6 +901,86 @@ static int check_step(ws_t *w, const double *pEl, const double *pEh, const doubl
   return 0;
 }
 
+/* the checker's own k-step enclosures of boxes (for version-1 certificates, which claim only the
+   last image): Lohner's method as the step claims are checked, every step E_j = F(E_{j-1}) met with
+   the box of c_j + A_j R_j, A_j the midpoint of [Df(H)] A_{j-1}, c_j the midpoint of f(c_{j-1}),
+   R_j = [A_j^-1](f(c_{j-1}) - c_j) + ([A_j^-1] [Df(H)] A_{j-1}) R_{j-1}, H = hull(E_{j-1}, c_{j-1});
+   where the lift is the whole circle or A_j is singular, the frame is dropped for good. flags:
+   bit 0 every E_j (j <= k) inside the region, bit 1 some E_j entirely outside it, bit 2 not finite.
+   region: r-alpha (kind 0) r <= reg[1]; pose (kind 1) [reg[0], reg[1]] x [reg[2], reg[3]]. */
+EXPORT long bvc_iterate(void *p, long n, const double *lo, const double *hi, const int32_t *ks, int kind,
+                        const double *reg, double *olo, double *ohi, int32_t *flags) {
+  ws_t *w = (ws_t *)p;
+  fpenv_t fe = fp_enter();
+  for (long i = 0; i < n; i++) {
+    iv E[D], R[D], Ai[D * D];
+    double c[D], A[D * D];
+    for (int a = 0; a < D; a++) { E[a] = I2(lo[i * D + a], hi[i * D + a]); c[a] = 0.5 * E[a].lo + 0.5 * E[a].hi;
+                                  R[a] = iv_sub(E[a], P(c[a])); }
+    for (int a = 0; a < D * D; a++) A[a] = (a % (D + 1) == 0) ? 1.0 : 0.0;
+    int broken = 0, inside = 1, out = 0, finite_ = 1;
+    for (int j = 0; j < ks[i]; j++) {
+      iv H[D], Y[D], J[D * D], fm[D];
+      for (int a = 0; a < D; a++) H[a] = iv_hull(E[a], P(c[a]));
+      image_jac(w, broken ? E : H, Y, broken ? NULL : J, AUTO);
+      int chosen = w->chosen;
+      if (w->whole) broken = 1;
+      if (!broken) {
+        for (int a = 0; a < D * D; a++) if (!fin(J[a])) broken = 1;
+      }
+      if (!broken) {
+        iv mc[D];
+        for (int a = 0; a < D; a++) mc[a] = P(c[a]);
+        plain_at(w, mc, fm, chosen);
+        for (int a = 0; a < D; a++) if (!fin(fm[a])) broken = 1;
+      }
+      if (!broken) {
+        iv Bm[D * D];
+        double An[D * D], cn[D];
+        for (int a = 0; a < D; a++) for (int b = 0; b < D; b++) {
+          iv s = P(0.0);
+          for (int k = 0; k < D; k++) s = iv_add(s, iv_mul(J[a * D + k], P(A[k * D + b])));
+          Bm[a * D + b] = s; An[a * D + b] = 0.5 * s.lo + 0.5 * s.hi;
+        }
+        for (int a = 0; a < D; a++) cn[a] = 0.5 * fm[a].lo + 0.5 * fm[a].hi;
+        if (inverse(Ai, An)) broken = 1;
+        else {
+          iv Rn[D];
+          for (int a = 0; a < D; a++) {
+            iv s = P(0.0);
+            for (int k = 0; k < D; k++) {
+              iv g = P(0.0);
+              for (int m = 0; m < D; m++) g = iv_add(g, iv_mul(Ai[a * D + m], Bm[m * D + k]));
+              s = iv_add(s, iv_add(iv_mul(Ai[a * D + k], iv_sub(fm[k], P(cn[k]))), iv_mul(g, R[k])));
+            }
+            Rn[a] = s;
+          }
+          for (int a = 0; a < D; a++) {
+            iv s = P(cn[a]);
+            for (int k = 0; k < D; k++) s = iv_add(s, iv_mul(P(An[a * D + k]), Rn[k]));
+            Y[a] = iv_meet(Y[a], s);
+            R[a] = Rn[a]; c[a] = cn[a];
+          }
+          for (int a = 0; a < D * D; a++) A[a] = An[a];
+        }
+      }
+      for (int a = 0; a < D; a++) E[a] = Y[a];
+      if (kind == 0) { E[0].lo = mx(E[0].lo, 0.0); }      /* r >= 0 for every true iterate */
+      for (int a = 0; a < D; a++) if (!fin(E[a]) || E[a].lo > E[a].hi) finite_ = 0;
+      if (!finite_) break;
+      if (kind == 0) { if (!(E[0].hi <= reg[1])) inside = 0; if (E[0].lo > reg[1]) out = 1; }
+      else {
+        if (!(E[0].lo >= reg[0] && E[0].hi <= reg[1] && E[1].lo >= reg[2] && E[1].hi <= reg[3])) inside = 0;
+        if (E[0].lo > reg[1] || E[0].hi < reg[0] || E[1].lo > reg[3] || E[1].hi < reg[2]) out = 1;
+      }
+    }
+    for (int a = 0; a < D; a++) { olo[i * D + a] = E[a].lo; ohi[i * D + a] = E[a].hi; }
+    flags[i] = (finite_ && inside) | ((finite_ && out) << 1) | ((!finite_) << 2);
+  }
+  fp_leave(fe);
+  return 0;
+}
+
 /* the steps of cells [c0, c1) (rows of the gathered arrays): status 0 ok / 1 failed / 2 refuted, the
    failing step (1-based), info[i * 6 ...] = code, coordinate, enclosure lo, hi, claim lo, hi */
 EXPORT long bvc_check_cells(void *p, long c0, long c1, const double *clo, const double *chi, const int64_t *ptr,
@@ -1105,6 +1185,9 @@ def _load(source: str, dim: int) -> Any:
         so.bvc_table_get.argtypes = [ctypes.c_void_p, ctypes.c_int, _dbl, _dbl]
         so.bvc_eval.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_long, _dbl, _dbl, _dbl, _dbl,
                                 _int]
+        so.bvc_iterate.restype = ctypes.c_long
+        so.bvc_iterate.argtypes = [ctypes.c_void_p, ctypes.c_long, _dbl, _dbl, _i32, ctypes.c_int, _dbl, _dbl, _dbl,
+                                   _i32]
         so.bvc_ws_arb_calls.restype = ctypes.c_long
         so.bvc_ws_arb_calls.argtypes = [ctypes.c_void_p]
         so.bvc_check_cells.restype = ctypes.c_long
@@ -1153,6 +1236,39 @@ class CompiledMap:
             so.bvc_ws_free(w)
         if getattr(self, "model", None):
             so.bvc_model_free(self.model)
+
+    def iterate(self, lo: np.ndarray, hi: np.ndarray, k: np.ndarray, region: tuple[float, ...],
+                n_threads: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The checker's own k-step enclosures of boxes (n, dim) (``bvc_iterate``): (lo, hi, flags),
+        flags bit 0 every iterate inside the region, bit 1 some iterate outside, bit 2 not finite.
+        ``region``: (0, r_max) for (r, alpha), (x_lo, x_hi, y_lo, y_hi) for the pose."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        lo = np.ascontiguousarray(lo, float)
+        hi = np.ascontiguousarray(hi, float)
+        ks = np.ascontiguousarray(k, np.int32)
+        reg = np.ascontiguousarray(region, float)
+        kind = 0 if self.dim == 2 else 1
+        n = lo.shape[0]
+        olo, ohi = np.empty_like(lo), np.empty_like(hi)
+        flags = np.zeros(n, np.int32)
+        nt = n_threads or threads()
+        bounds = np.linspace(0, n, min(n, 8 * nt) + 1).astype(int) if n else np.zeros(1, int)
+
+        def run(i: int) -> None:
+            a, b = int(bounds[i]), int(bounds[i + 1])
+            if b > a:
+                self.so.bvc_iterate(self.workspace(), b - a, _ptr(lo[a:], _dbl), _ptr(hi[a:], _dbl), _ptr(ks[a:], _i32),
+                                    kind, _ptr(reg, _dbl), _ptr(olo[a:], _dbl), _ptr(ohi[a:], _dbl),
+                                    _ptr(flags[a:], _i32))
+
+        if nt > 1 and len(bounds) > 2:
+            with ThreadPoolExecutor(nt) as pool:
+                list(pool.map(run, range(len(bounds) - 1)))
+        else:
+            for i in range(len(bounds) - 1):
+                run(i)
+        return olo, ohi, flags
 
     def arb_calls(self) -> int:
         """arb function calls made so far, over every thread's workspace."""
