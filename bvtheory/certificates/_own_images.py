@@ -45,10 +45,11 @@ def _inside(olo: np.ndarray, ohi: np.ndarray, ilo: np.ndarray, ihi: np.ndarray, 
     return ok & (fit | full) & np.all(np.isfinite(olo) & np.isfinite(ohi), axis=1)
 
 
-def check_images(cmap: Any, lo: np.ndarray, hi: np.ndarray, k: np.ndarray, ilo: np.ndarray, ihi: np.ndarray,
+def check_images(iterate: Any, lo: np.ndarray, hi: np.ndarray, k: np.ndarray, ilo: np.ndarray, ihi: np.ndarray,
                  region: tuple[float, ...], need_stays: np.ndarray, need_exit: np.ndarray) -> dict:
     """Check the claims of cells (rows of ``lo``/``hi`` (n, d), ``k``, the claimed image
-    ``ilo``/``ihi``): returns {"bad": {row: reason}, "boxes": boxes enclosed}. ``need_stays``
+    ``ilo``/``ihi``) with ``iterate(lo, hi, k, region) -> (lo, hi, flags)`` (the compiled
+    :meth:`CompiledMap.iterate` or :func:`iterate_python`): returns {"bad": {row: reason}, "boxes": boxes enclosed}. ``need_stays``
     (n,) cells whose every iterate must be shown inside the region, ``need_exit`` (n,) cells for
     which some iterate must be shown outside it (every box of the cell)."""
     n, d = lo.shape
@@ -60,7 +61,7 @@ def check_images(cmap: Any, lo: np.ndarray, hi: np.ndarray, k: np.ndarray, ilo: 
     bad: dict[int, str] = {}
     boxes = 0
     while rows.size:
-        olo, ohi, flags = cmap.iterate(blo, bhi, k[rows], region)
+        olo, ohi, flags = iterate(blo, bhi, k[rows], region)
         boxes += rows.size
         ok = _inside(olo, ohi, ilo[rows], ihi[rows], p)
         ok &= ~need_stays[rows] | ((flags & 1) == 1)
@@ -70,7 +71,7 @@ def check_images(cmap: Any, lo: np.ndarray, hi: np.ndarray, k: np.ndarray, ilo: 
             break
         # refutation: the midpoint of a failing box mapped certainly outside the claim
         mid = 0.5 * (blo[fail] + bhi[fail])
-        mlo, mhi, _ = cmap.iterate(mid, mid, k[rows[fail]], region)
+        mlo, mhi, _ = iterate(mid, mid, k[rows[fail]], region)
         for j, i in enumerate(fail):
             r = int(rows[i])
             if r not in bad and np.all(np.isfinite(mlo[j])) and _certainly_outside(mlo[j], mhi[j], ilo[r], ihi[r], p):
@@ -121,3 +122,62 @@ def _certainly_outside(zlo: np.ndarray, zhi: np.ndarray, ilo: np.ndarray, ihi: n
         if not (hi_ < ilo[p] or lo_ > ihi[p]):
             return False
     return True
+
+
+def iterate_python(bmap: Any, lo: np.ndarray, hi: np.ndarray, k: np.ndarray, region: tuple[float, ...]
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The Python backend's form of :meth:`CompiledMap.iterate` (the same Lohner steps on
+    python-flint balls; the fallback without a C compiler)."""
+    from . import _balls as B
+    from ._step_claims import inverse, matmul, matvec
+
+    arb = bmap.arb
+    n, d = lo.shape
+    olo, ohi = np.empty((n, d)), np.empty((n, d))
+    flags = np.zeros(n, np.int32)
+    with B.flint().ctx.workprec(B.PRECISION):
+        for i in range(n):
+            E = bmap.box(lo[i], hi[i])
+            c = [0.5 * (float(a) + float(b)) for a, b in zip(lo[i], hi[i])]
+            A = np.eye(d)
+            R = [e - v for e, v in zip(E, c)]
+            broken, inside, out, fin = False, True, False, True
+            for _ in range(int(k[i])):
+                H = E if broken else [B.hull(e, arb(v)) for e, v in zip(E, c)]
+                Y, J, ctx = bmap.image_jac(H)
+                Y = [B.meet(y, v) for y, v in zip(Y, bmap.image(H)[0])]
+                if ctx.whole or not all(x.is_finite() for row in J for x in row):
+                    broken = True
+                if not broken:
+                    fm = bmap.plain([arb(v) for v in c], B.Ctx(ctx.chosen))
+                    Ab = [[arb(float(A[a, b])) for b in range(d)] for a in range(d)]
+                    Bm = matmul(J, Ab)
+                    An = np.array([[float(x.mid()) for x in row] for row in Bm])
+                    cn = [float(v.mid()) for v in fm]
+                    Ai = inverse(An)
+                    if Ai is None or not all(v.is_finite() for v in fm):
+                        broken = True
+                    else:
+                        R = [a + b for a, b in zip(matvec(Ai, [v - cc for v, cc in zip(fm, cn)], interval=False),
+                                                   matvec(matmul(Ai, Bm), R))]
+                        L = matvec([[arb(float(An[a, b])) for b in range(d)] for a in range(d)], R, interval=False)
+                        Y = [B.meet(y, l + cc) for y, l, cc in zip(Y, L, cn)]
+                        c, A = cn, An
+                E = Y
+                if d == 2:
+                    E[0] = B.meet(E[0], arb.union(arb(0), arb(math.inf))) if E[0].upper() >= 0 else E[0]
+                if not all(e.is_finite() for e in E):
+                    fin = False
+                    break
+                if d == 2:
+                    inside &= bool(E[0].upper() <= region[1])
+                    out |= bool(E[0].lower() > region[1])
+                else:
+                    inside &= bool(E[0].lower() >= region[0] and E[0].upper() <= region[1]
+                                   and E[1].lower() >= region[2] and E[1].upper() <= region[3])
+                    out |= bool(E[0].lower() > region[1] or E[0].upper() < region[0]
+                                or E[1].lower() > region[3] or E[1].upper() < region[2])
+            for a in range(d):
+                olo[i, a], ohi[i, a] = (B.down(E[a].lower()), B.up(E[a].upper())) if fin else (-math.inf, math.inf)
+            flags[i] = (fin and inside) | ((fin and out) << 1) | ((not fin) << 2)
+    return olo, ohi, flags

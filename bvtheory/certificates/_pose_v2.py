@@ -93,7 +93,7 @@ class _Shim:
         self.pmap = BallMap(chk.vehicle, chk.dt, "r-alpha") if self.cmap is None else None
 
 
-def pose_target(chk: Any, t: dict) -> tuple[dict, Any]:
+def pose_target(chk: Any, t: dict, default_cover: int | None = None) -> tuple[dict, Any]:
     kind = t.get("kind")
     if kind == "reduced-trapping-norm-box":
         from ._targets import _box_contains, trapping_box
@@ -109,7 +109,7 @@ def pose_target(chk: Any, t: dict) -> tuple[dict, Any]:
         if not isinstance(red, dict) or red.get("kind") != "trapping-norm-box":
             chk.fails.fail("target", "the reduced target's `reduced` entry must be a 'trapping-norm-box' target")
             return {"kind": kind}, None
-        out, contains2 = trapping_box(_Shim(chk), red, chk.r_max)
+        out, contains2 = trapping_box(_Shim(chk), red, chk.r_max, default_cover)
         out["kind"] = kind
         if contains2 is None:
             return out, None

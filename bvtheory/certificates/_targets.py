@@ -189,8 +189,15 @@ def _box_contains(A: np.ndarray, zs: np.ndarray, rho: float, p: int) -> Contains
     return contains
 
 
-def trapping_box(chk: Any, t: dict, r_max: float) -> tuple[dict, Contains | None]:
-    """Re-prove a trapping-norm-box target of the (r, alpha) map (module doc)."""
+#: The cover of N's bounding box a version-1 target was bounded on (the prover's documented
+#: 12 x 12 sub-boxes; version 2 states its cover).
+V1_COVER = 12
+
+
+def trapping_box(chk: Any, t: dict, r_max: float, default_cover: int | None = None) -> tuple[dict, Contains | None]:
+    """Re-prove a trapping-norm-box target of the (r, alpha) map (module doc). A target without a
+    ``cover`` (version 1) is bounded on ``default_cover`` x ``default_cover`` sub-boxes of N's
+    bounding box."""
     arb = B.flint().arb
     d = 2
     zs, A = _vec(t, "z_star", d), _mat(t, "T_inv", d)
@@ -219,6 +226,8 @@ def trapping_box(chk: Any, t: dict, r_max: float) -> tuple[dict, Contains | None
                        "alpha = +-pi")
             return out, None
         cover = t.get("cover")
+        if cover is None and default_cover is not None:
+            cover = {"edges": [np.linspace(blo[i], bhi[i], default_cover + 1).tolist() for i in range(d)]}
         edges = cover.get("edges") if isinstance(cover, dict) and set(cover) == {"edges"} else None
         if not (isinstance(edges, list) and len(edges) == d):
             _fail(chk, "target `cover` must be {\"edges\": [r edges, alpha edges]}")
