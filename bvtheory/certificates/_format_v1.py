@@ -13,6 +13,7 @@ import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
+
 import numpy as np
 
 from ._format_v2 import (
@@ -32,7 +33,8 @@ VERSION = 1
 KEYS = {"format", "version", "vehicle", "model", "dt", "coordinates", "periodic", "domain", "target", "start_set",
         "fractions", "hypotheses", "arrays", "arrays_sha256"}
 OPTIONAL_KEYS = {"resolution", "k_max", "reason"}
-TARGET_KEYS = {"trapping-norm-box": ({"kind", "z_star", "T", "T_inv", "rho", "q"}, {"offset", "eigenvalues", "q_proved"}),
+TARGET_KEYS = {"trapping-norm-box": ({"kind", "z_star", "T", "T_inv", "rho", "q"},
+                                     {"offset", "eigenvalues", "q_proved"}),
                "reduced-trapping-norm-box": ({"kind", "source", "reduced"}, set()),
                "rest-curve-pieces": ({"kind", "s0_lo", "s0_hi", "pieces"}, set())}
 ARRAYS = {"lo": "f", "hi": "f", "k": "i", "image_lo": "f", "image_hi": "f", "stays": "b", "label": "i", "rank": "i"}

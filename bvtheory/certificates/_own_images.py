@@ -49,9 +49,10 @@ def check_images(iterate: Any, lo: np.ndarray, hi: np.ndarray, k: np.ndarray, il
                  region: tuple[float, ...], need_stays: np.ndarray, need_exit: np.ndarray) -> dict:
     """Check the claims of cells (rows of ``lo``/``hi`` (n, d), ``k``, the claimed image
     ``ilo``/``ihi``) with ``iterate(lo, hi, k, region) -> (lo, hi, flags)`` (the compiled
-    :meth:`CompiledMap.iterate` or :func:`iterate_python`): returns {"bad": {row: reason}, "boxes": boxes enclosed}. ``need_stays``
-    (n,) cells whose every iterate must be shown inside the region, ``need_exit`` (n,) cells for
-    which some iterate must be shown outside it (every box of the cell)."""
+    :meth:`CompiledMap.iterate` or :func:`iterate_python`): returns {"bad": {row: reason},
+    "boxes": boxes enclosed}. ``need_stays`` (n,) cells whose every iterate must be shown inside
+    the region, ``need_exit`` (n,) cells for which some iterate must be shown outside it (every
+    box of the cell)."""
     n, d = lo.shape
     p = d - 1
     rows = np.arange(n)
