@@ -50,7 +50,7 @@ _LAZY = {
     "check": "checks", "CheckReport": "checks",
     "SensorNoise": "noise",
     "prove_basin": "_pose_proof", "BasinProof": "_basin_proof",
-    "verify_certificate": "_pose_checker", "CertificateCheck": "_certificate",
+    "verify_certificate": "certificates._entry", "CertificateCheck": "certificates._result",
     "repair": "_repair", "Repair": "_repair",
 }
 

@@ -279,43 +279,38 @@ def _prove_basin_args(p: argparse.ArgumentParser) -> None:
 # --------------------------------------------------------------------------- verify-certificate
 
 
-@command("verify-certificate", "re-verify a basin certificate with an independent interval backend "
-         "(python-flint arb); exit status 0 valid, 1 invalid, 2 unreadable",
-         "bvtheory verify-certificate c.json --all --json")
+@command("verify-certificate", "re-verify a basin certificate independently of the prover (its own map and "
+         "arithmetic; every labelled cell by default); exit status 0 valid, 1 invalid, 2 unreadable, 3 a sample "
+         "without failure (not a proof)",
+         "bvtheory verify-certificate c.json --json")
 def cmd_verify_certificate(args: argparse.Namespace) -> int:
-    from ._certificate import read_certificate
-    from ._pose_checker import verify_certificate
+    from .certificates._entry import EXIT_STATUS, verify_certificate
+    from .certificates._format_v2 import read_json
 
-    if args.sample < 0:
-        raise ValueError(f"`--sample` must be >= 0, got {args.sample}")
-    read_certificate(args.file)  # an unreadable file is one error line, before any progress
-    what = "every cell" if args.all else f"a random sample of {args.sample} cells (reach/leave first)"
-    print(f"bvtheory verify-certificate: re-evaluating the enclosures of {what}, the graph, the target and the "
+    if args.sample is not None and args.sample < 0:
+        raise ValueError(f"`--sample` must be an integer >= 0, got {args.sample}")
+    if args.seed < 0:
+        raise ValueError(f"`--seed` must be an integer >= 0, got {args.seed}")
+    read_json(Path(args.file))  # an unreadable file is one error line, before any progress
+    sample = None if args.all else args.sample
+    what = "every labelled cell" if sample is None else f"a random sample of {sample} labelled cells"
+    print(f"bvtheory verify-certificate: re-deriving the claims of {what}, the graph, the target and the "
           "fractions ...", file=sys.stderr)
-    last = [-1]
-
-    def progress(done: int, total: int) -> None:
-        step = int(10 * done / total)
-        if step > last[0] and total >= 50:
-            last[0] = step
-            print(f"  {done}/{total} cells", file=sys.stderr)
-
-    res = verify_certificate(args.file, all_cells=args.all, sample=args.sample, seed=args.seed, progress=progress)
+    res = verify_certificate(args.file, sample=sample, seed=args.seed)
     if args.json:
         print_json(res.to_dict())
     else:
         print(res)
-    return 0 if res.passed else 1
+    return EXIT_STATUS[res.verdict]
 
 
 @cmd_verify_certificate.options
 def _verify_args(p: argparse.ArgumentParser) -> None:
-    from ._certificate import DEFAULT_SAMPLE
-
     p.add_argument("file", metavar="FILE", help="the certificate (JSON; its NPZ beside it)")
-    p.add_argument("--all", action="store_true", help="re-evaluate every cell's enclosure (default: a sample)")
-    p.add_argument("--sample", type=int, default=DEFAULT_SAMPLE,
-                   help=f"cells re-evaluated without --all, reach/leave first (default {DEFAULT_SAMPLE})")
+    p.add_argument("--all", action="store_true", help="re-derive every labelled cell's claims (the default)")
+    p.add_argument("--sample", type=int, default=None, metavar="N",
+                   help="re-derive only N random labelled cells' claims: a spot check, never VALID (exit status 3 "
+                        "when it finds no failure)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
 
 

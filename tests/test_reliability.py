@@ -50,8 +50,10 @@ def _rbf_file(tmp: Path, **fields: object) -> Path:
 
 #: A certificate's JSON with every field but no arrays beside it.
 _CERT_STUB = {"format": "bvtheory-basin-certificate", "version": 1, "vehicle": {}, "model": "two-sensor", "dt": 0.05,
-              "coordinates": "r-alpha", "periodic": [False, True], "domain": {}, "target": None, "start_set": {},
-              "fractions": {}, "arrays": "c.npz", "arrays_sha256": "0"}
+              "coordinates": "r-alpha", "periodic": [False, True], "domain": {"lo": [0.0, -3.0], "hi": [10.0, 3.0]},
+              "target": None, "start_set": {"half_width": 5.0, "heading_spread": 1.5},
+              "fractions": {"reach": 0.0, "leave": 0.0, "unresolved": 1.0}, "hypotheses": ["h"], "arrays": "c.npz",
+              "arrays_sha256": "0"}
 NAN = float("nan")
 
 

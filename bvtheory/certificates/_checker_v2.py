@@ -221,10 +221,23 @@ class Checker2:
 
     # ---------------------------------------------------------------- target
     def target(self) -> dict:
-        from ._targets import verify_target
+        from ._pose_v2 import pose_target
+        from ._targets import trapping_box
 
-        out, contains = verify_target(self, self.meta["target"])
-        self.in_target = contains
+        t = self.meta["target"]
+        if t is None:
+            self.fails.ok("target")
+            return {"kind": None}
+        kind = t.get("kind")
+        if self.coords == "r-alpha":
+            if kind != "trapping-norm-box":
+                self.fails.fail("target", "an (r, alpha) certificate's target must be 'trapping-norm-box', got "
+                                          f"{kind!r}")
+                return {"kind": kind}
+            out, self.in_target = trapping_box(self, t, self.r_max)
+        else:
+            out, self.in_target = pose_target(self, t)
+        self.fails.ok("target")
         return out
 
     # ---------------------------------------------------------------- steps
@@ -337,9 +350,10 @@ class Checker2:
     # ---------------------------------------------------------------- fractions
     def fractions(self) -> dict:
         from ._fractions import fractions
+        from ._pose_v2 import pose_fractions
 
         out = fractions(self)
-        return out
+        return pose_fractions(self, out) if self.coords == "pose" else out
 
 
 def _select(chk: Checker2, all_cells: bool, sample: int | None, seed: int) -> np.ndarray:

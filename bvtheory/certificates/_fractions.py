@@ -35,15 +35,15 @@ def disk_in_square(R: Any, h: Any) -> Any:
 
 
 def fractions(chk: Any) -> dict:
+    """The claimed fractions against the recomputed start-set measures ((r, alpha); a pose
+    certificate gets only the common checks here)."""
     f = chk.fails
     claimed = {k: float(chk.meta["fractions"][k]) for k in ("reach", "leave", "unresolved")}
     out: dict[str, Any] = {"claimed": claimed}
     if abs(claimed["reach"] + claimed["leave"] + claimed["unresolved"] - 1.0) > FRACTION_TOL:
         f.fail("fractions", "the claimed fractions do not add up to 1")
     if chk.coords == "pose":
-        from ._pose_v2 import pose_fractions
-
-        return pose_fractions(chk, out)
+        return out      # the caller: bvtheory.certificates._pose_v2.pose_fractions
     arb = B.flint().arb
     h = float(chk.meta["half_width"])
     s = float(chk.meta["heading_spread"])

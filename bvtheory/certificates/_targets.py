@@ -297,23 +297,3 @@ def trapping_box(chk: Any, t: dict, r_max: float, default_cover: int | None = No
                        f"{float(allowed.lower()):.3g}")
             ok = False
     return out, (_box_contains(A, zs, rho, 1) if ok else None)
-
-
-def verify_target(chk: Any, t: Any) -> tuple[dict, Contains | None]:
-    """(summary, containment test or None) of the certificate's target; failures go to
-    ``chk.fails``."""
-    if t is None:
-        chk.fails.ok("target")
-        return {"kind": None}, None
-    kind = t.get("kind")
-    if chk.coords == "r-alpha":
-        if kind != "trapping-norm-box":
-            _fail(chk, f"an (r, alpha) certificate's target must be 'trapping-norm-box', got {kind!r}")
-            return {"kind": kind}, None
-        out, contains = trapping_box(chk, t, chk.r_max)
-    else:
-        from ._pose_v2 import pose_target
-
-        out, contains = pose_target(chk, t)
-    chk.fails.ok("target")
-    return out, contains
