@@ -6,13 +6,13 @@ Usage::
     python -m benchmarks.checker --quick    # a 32 x 32 base grid instead of the default 64 x 64
 
 1. **Prover against checker.** ``bv.prove_basin`` at its defaults on the inverse-square stimulus,
-   F = 3 - s, delta = 0.2, d = 0.05 (timed: wall and CPU of the process, all threads), then the
-   version-2 certificate of that proof: while the prover writes version 1, it is written by the
-   test writer of ``tests/certgen.py`` (the same prover's interval map, every step's claim padded by
-   1e-6 cell widths, the prover's own graph and labels on the padded images); its time is not
-   counted. Then ``bv.verify_certificate`` checks every labelled cell (timed: wall, CPU, per
-   phase, per step). Both run in this process, one after the other, on the same machine; the load
-   averages are recorded before and after (the machine is shared: compare within one run only).
+   F = 3 - s, delta = 0.2, d = 0.05 (timed: wall and CPU of the process, all threads), then its
+   certificate (``BasinProof.save``, version 2; where a prover writes version 1 only, the test
+   writer of ``tests/certgen.py`` makes version 2 of the same proof: its time is not counted).
+   Then the checker verifies every labelled cell (timed: wall, CPU, per phase, per step). Both run
+   in this process, one after the other, on the same machine, after a first untimed call of each
+   (which builds or loads their compiled code); the load averages are recorded before and after
+   (the machine is shared: compare within one run only).
 2. **Per-operation costs**, side by side in one run: python-flint ``arb`` from Python; FLINT's arb
    called from C (64-bit precision: the route of a checker written on arb throughout); and the
    compiled checker's route (IEEE double intervals, every bound moved one ulp outwards, with arb at
@@ -161,26 +161,37 @@ def main(argv: list[str] | None = None) -> dict:
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
     import certgen
 
-    from bvtheory.certificates._checker_v2 import verify_v2
-
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.2, d=0.05)
     kw = {"resolution": 32} if args.quick else {}
     load0 = os.getloadavg()
     t, c = time.perf_counter(), time.process_time()
+    bv.prove_basin(veh, **kw)                                   # first call: builds or loads compiled code
+    cold = {"wall_s": time.perf_counter() - t, "cpu_s": time.process_time() - c}
+    t, c = time.perf_counter(), time.process_time()
     proof = bv.prove_basin(veh, **kw)
     prover = {"wall_s": time.perf_counter() - t, "cpu_s": time.process_time() - c, "cells": proof.n_cells,
-              "reach": proof.reach, "leave": proof.leave, "unresolved": proof.unresolved}
+              "reach": proof.reach, "leave": proof.leave, "unresolved": proof.unresolved, "first_call": cold}
     print(f"prover: {prover['wall_s']:.2f} s wall, {prover['cpu_s']:.2f} s CPU, {proof.n_cells} cells")
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
-        path, _ = certgen.prove_v2(veh, Path(tmp) / "c.json", **kw)
+        t_save = time.perf_counter()
+        path = Path(proof.save(Path(tmp) / "c.json"))
+        writer = "BasinProof.save"
+        if json.loads(path.read_text()).get("version") != 2:   # a prover that writes version 1
+            path, _ = certgen.prove_v2(veh, Path(tmp) / "c2.json", **kw)
+            writer = "tests/certgen.py (version 2 from the same prover)"
+        prover["save_wall_s"] = time.perf_counter() - t_save
         t, c = time.perf_counter(), time.process_time()
-        res = verify_v2(path)
-        checker = {"wall_s": time.perf_counter() - t, "cpu_s": time.process_time() - c, "verdict": res.verdict,
+        bv.verify_certificate(path)                             # first call: builds or loads compiled code
+        cold = {"wall_s": time.perf_counter() - t, "cpu_s": time.process_time() - c}
+        t, c = time.perf_counter(), time.process_time()
+        res = bv.verify_certificate(path)
+        checker = {"first_call": cold, "wall_s": time.perf_counter() - t, "cpu_s": time.process_time() - c,
+                   "verdict": res.verdict,
                    "cells_checked": sum(res.checked.values()), "steps": res.stats.get("steps"),
                    "phase_wall_s": res.stats.get("phase_seconds"), "phase_cpu_s": res.stats.get("phase_cpu_seconds"),
-                   "backend": res.backend}
+                   "backend": res.backend, "certificate_writer": writer, "version": res.version}
         checker["step_cpu_us"] = 1e6 * checker["phase_cpu_s"]["steps"] / max(1, checker["steps"])
     print(f"checker: {checker['wall_s']:.2f} s wall, {checker['cpu_s']:.2f} s CPU, {checker['verdict']}, "
           f"{checker['steps']} steps ({checker['step_cpu_us']:.1f} us CPU a step)")
