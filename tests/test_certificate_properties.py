@@ -1,7 +1,9 @@
 """Property test of the certificate checker: for randomly drawn vehicles (stimulus, F = s0 - s,
-delta, d, resolution, both coordinate forms) every genuine certificate is VALID, and every forgery
-of a set of kinds (relabelled cell, moved image, edited number, raised k, removed hypothesis) is
-INVALID (or, never here, a verdict that says only a sample was checked)."""
+delta, d, resolution, both coordinate forms, both format versions) every genuine certificate is
+VALID, and every forgery of a set of kinds (relabelled cell, moved image, edited number, raised k,
+removed hypothesis) is INVALID (or refused outright; never a sample's verdict: every cell is
+checked). The certificates are the prover's own (``BasinProof.save``), or version 2 from
+``tests/certgen.py`` where the prover writes version 1."""
 
 from __future__ import annotations
 
@@ -17,7 +19,7 @@ from hypothesis import strategies as st
 
 import bvtheory as bv
 from bvtheory.certificates import _format_v2 as F
-from bvtheory.certificates._checker_v2 import verify_v2
+from bvtheory.certificates._entry import verify_certificate
 
 KINDS = ("relabelled cell", "moved image", "edited number", "raised k", "removed hypothesis")
 
@@ -41,58 +43,109 @@ def _write(meta: dict, arrays: dict, out: Path, keep_hypotheses: bool = False) -
     return F.write_certificate(out, body, arrays)
 
 
+def _add_step(arrays: dict, c: int, z: np.ndarray) -> None:
+    """Give cell c one stored step whose claim is a tiny box at z (version 2)."""
+    d = arrays["lo"].shape[1]
+    j = int(arrays["step_ptr"][c])
+    for name in ("E_lo", "E_hi", "c", "R_lo", "R_hi"):
+        arrays[name] = np.insert(arrays[name], j, 0.0, axis=0)
+    arrays["A"] = np.insert(arrays["A"], j, np.eye(d), axis=0)
+    arrays["mv"] = np.insert(arrays["mv"], j, False)
+    arrays["cut"] = np.insert(arrays["cut"], j, False)
+    arrays["E_lo"][j], arrays["E_hi"][j], arrays["c"][j] = z - 1e-6, z + 1e-6, z
+    arrays["step_ptr"][c + 1:] += 1
+
+
 def forge(kind: str, meta: dict, arrays: dict, rng: np.random.Generator) -> tuple[dict, dict, bool]:
-    """Apply one forgery; returns (meta, arrays, keep_hypotheses)."""
+    """Apply one forgery to a certificate of either version; returns (meta, arrays, raw): raw means
+    write the JSON as it is (no regenerated hypotheses)."""
+    v2 = meta["version"] == 2
     lab = arrays["label"]
     labelled = np.flatnonzero(lab != 0)
     if kind == "relabelled cell":
         c = int(rng.choice(np.flatnonzero(lab == 0)))
-        d = arrays["lo"].shape[1]
         t = meta["target"]
         if t is not None and meta["coordinates"] == "r-alpha":
             new_label, z = 1, np.array(t["z_star"], float)           # claimed to land on z*
         else:
             new_label, z = 2, np.array(meta["domain"]["hi"], float) + 5.0   # claimed to jump far outside
-        lab[c], arrays["rank"][c], arrays["k"][c], arrays["stays"][c] = new_label, 0, 1, new_label == 1
-        j = int(arrays["step_ptr"][c])
-        for name in ("E_lo", "E_hi", "c", "R_lo", "R_hi"):
-            arrays[name] = np.insert(arrays[name], j, 0.0, axis=0)
-        arrays["A"] = np.insert(arrays["A"], j, np.eye(d), axis=0)
-        arrays["mv"] = np.insert(arrays["mv"], j, False)
-        arrays["cut"] = np.insert(arrays["cut"], j, False)
-        arrays["E_lo"][j], arrays["E_hi"][j], arrays["c"][j] = z - 1e-6, z + 1e-6, z
-        arrays["step_ptr"][c + 1:] += 1
+        lab[c], arrays["rank"][c], arrays["stays"][c] = new_label, 0, new_label == 1
+        if v2:
+            arrays["k"][c] = 1
+            _add_step(arrays, c, z)
+        else:
+            arrays["k"][c] = 1
+            arrays["image_lo"][c], arrays["image_hi"][c] = z - 1e-6, z + 1e-6
         return meta, arrays, False
     if kind == "moved image":
         c = int(rng.choice(labelled))
-        j = int(arrays["step_ptr"][c + 1] - 1)
-        a = int(rng.integers(arrays["E_lo"].shape[1] - 1))               # a position coordinate
-        w = arrays["E_hi"][j, a] - arrays["E_lo"][j, a]
-        arrays["E_lo"][j, a] += 0.6 * w
-        arrays["E_hi"][j, a] += 0.6 * w
+        a = int(rng.integers(arrays["lo"].shape[1] - 1))                 # a position coordinate
+        if v2:
+            lo_name, hi_name, j = "E_lo", "E_hi", int(arrays["step_ptr"][c + 1] - 1)
+        else:
+            lo_name, hi_name, j = "image_lo", "image_hi", c
+        w = arrays[hi_name][j, a] - arrays[lo_name][j, a]
+        arrays[lo_name][j, a] += 0.6 * w
+        arrays[hi_name][j, a] += 0.6 * w
         return meta, arrays, False
     if kind == "edited number":
-        if labelled.size:
-            meta["dt"] = meta["dt"] * (1 + 1e-2)            # every step claim rests on it
+        # edits that make a claim false for sure (an edit of dt or delta may leave every claim true for the
+        # edited map: near the rest circle the vehicle barely moves and the claims have room; the checker
+        # then rightly finds the edited certificate valid)
+        t = meta["target"]
+        t = t.get("reduced", t) if isinstance(t, dict) else None
+        if t is not None and rng.random() < 0.5:
+            t["q"] = 0.5                                  # below the norm of Df at z* (its eigenvalues ~0.9)
         else:
-            meta["fractions"]["reach"] += 1e-3             # nothing rests on dt: forge a fraction
+            meta["fractions"]["reach"] += 1e-3
             meta["fractions"]["unresolved"] -= 1e-3
         return meta, arrays, False
     if kind == "raised k":
         c = int(rng.choice(labelled))
-        arrays["k"][c] = meta["k_max"] + 1
+        arrays["k"][c] = meta.get("k_max", 40) + 1
         return meta, arrays, False
-    meta["hypotheses"] = meta["hypotheses"][1:]
+    if v2:
+        meta["hypotheses"] = meta["hypotheses"][1:]       # regenerated and compared: one fewer is refused
+    else:
+        del meta["hypotheses"]                            # version 1 has no regeneration: the list is required
     return meta, arrays, True
 
 
+def _write_any(meta: dict, arrays: dict, out: Path, raw: bool) -> Path:
+    if meta["version"] == 2:
+        return _write(meta, arrays, out, raw)
+    import hashlib
+
+    np.savez(out.with_suffix(".npz"), **arrays)
+    meta = {**meta, "arrays": out.with_suffix(".npz").name,
+            "arrays_sha256": hashlib.sha256(out.with_suffix(".npz").read_bytes()).hexdigest()}
+    out.write_text(json.dumps(meta))
+    return out
+
+
+def certify(veh: bv.Vehicle, path: Path, kw: dict, version: int) -> Path:
+    """The prover's certificate (as it writes it), or version 2 from tests/certgen.py."""
+    if version == 2:
+        proof = bv.prove_basin(veh, **kw)
+        p = Path(proof.save(path))
+        if json.loads(p.read_text())["version"] == 2:
+            return p
+        return certgen.prove_v2(veh, path.with_name("v2.json"), **kw)[0]
+    proof = bv.prove_basin(veh, **kw)
+    try:
+        return Path(proof.save(path, version=1))
+    except TypeError:
+        return Path(proof.save(path))
+
+
 @pytest.mark.slow
-@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(stimulus=st.sampled_from(["inverse-square", "inverse-distance"]), s0=st.floats(2.6, 3.9),
        delta=st.floats(0.1, 0.6), d=st.floats(0.05, 1.0), resolution=st.sampled_from([16, 24, 32]),
-       coordinates=st.sampled_from(["r-alpha", "r-alpha", "pose"]), kind=st.sampled_from(KINDS),
-       seed=st.integers(0, 2**16))
-def test_genuine_certificates_verify_and_forgeries_do_not(stimulus, s0, delta, d, resolution, coordinates, kind, seed):
+       coordinates=st.sampled_from(["r-alpha", "r-alpha", "pose"]), version=st.sampled_from([1, 2]),
+       kind=st.sampled_from(KINDS), seed=st.integers(0, 2**16))
+def test_genuine_certificates_verify_and_forgeries_do_not(stimulus, s0, delta, d, resolution, coordinates, version,
+                                                          kind, seed):
     S = bv.inverse_square() if stimulus == "inverse-square" else bv.inverse_distance()
     veh = bv.Vehicle(S, bv.linear(s0), delta=delta, d=d)
     if coordinates == "pose":
@@ -100,14 +153,19 @@ def test_genuine_certificates_verify_and_forgeries_do_not(stimulus, s0, delta, d
     else:
         kw = {"resolution": resolution, "refine": (), "half_width": 1.5, "r_max": 3.0}
     with tempfile.TemporaryDirectory() as tmp:
-        path, proof = certgen.prove_v2(veh, Path(tmp) / "c.json", **kw)
-        res = verify_v2(path)
+        path = certify(veh, Path(tmp) / "c.json", kw, version)
+        res = verify_certificate(path)
         assert res.verdict == "valid", str(res)
         meta, arrays = _load(path)
         if (kind in ("moved image", "raised k") and not np.any(arrays["label"] != 0)) or \
                 (kind == "relabelled cell" and not np.any(arrays["label"] == 0)):
             kind = "edited number"               # no cell of the kind to forge: forge a number instead
         rng = np.random.default_rng(seed)
-        meta, arrays, keep = forge(kind, meta, arrays, rng)
-        bad = verify_v2(_write(meta, arrays, Path(tmp) / "forged.json", keep))
+        meta, arrays, raw = forge(kind, meta, arrays, rng)
+        forged = _write_any(meta, arrays, Path(tmp) / "forged.json", raw)
+        try:
+            bad = verify_certificate(forged)
+        except F.CertificateError:
+            assert kind == "removed hypothesis" and meta["version"] == 1   # refused outright
+            return
         assert bad.verdict == "invalid" and not bad.passed, (kind, str(bad))
