@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 import bvtheory as bv
 from bvtheory.certificates import _format_v2 as F
-from bvtheory.certificates._entry import verify_certificate
+from bvtheory.certificates import verify_certificate
 
 KINDS = ("relabelled cell", "moved image", "edited number", "raised k", "removed hypothesis")
 

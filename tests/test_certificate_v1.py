@@ -12,7 +12,7 @@ import pytest
 
 import bvtheory as bv
 from bvtheory.certificates import _format_v2 as F
-from bvtheory.certificates._entry import verify_certificate
+from bvtheory.certificates import verify_certificate
 
 VEH = bv.Vehicle(bv.inverse_square(), bv.linear(3.0), delta=0.5, d=1.0)
 KW = {"resolution": 48, "refine": (), "half_width": 1.5, "r_max": 3.0}

@@ -24,7 +24,7 @@ from . import _format_v2 as F
 from ._checker_v2 import Checker2, _select
 from ._format_v1 import CertificateV1, read_v1
 from ._leaves import Domain, LeafIndex
-from ._result import CertificateCheck, Failures, sample_note
+from ._report import CertificateCheck, Failures, sample_note
 from ._targets import V1_COVER
 
 REDERIVED_V1 = ("every labelled cell's claimed image (or the sample's), by the checker's own k-step enclosure",

@@ -34,7 +34,7 @@ import numpy as np
 from . import _balls as B
 from . import _format_v2 as F
 from ._leaves import Domain, LeafIndex, boxes, check_tiling
-from ._result import REDERIVED, TRUSTED, CertificateCheck, Failures, sample_note
+from ._report import REDERIVED, TRUSTED, CertificateCheck, Failures, sample_note
 
 #: Tolerance of the recomputed start-set fractions against the claimed ones (the claims are float
 #: sums of cell measures).

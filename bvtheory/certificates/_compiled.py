@@ -1114,20 +1114,11 @@ def generate(progs: Sequence[Tape], direct: Sequence[Tape], dim: int) -> tuple[s
 
 
 def threads() -> int:
-    """Worker threads: ``BVTHEORY_THREADS`` if set, else the CPUs this process may use."""
-    env = os.environ.get("BVTHEORY_THREADS", "").strip()
-    if env:
-        try:
-            n = int(env)
-        except ValueError:
-            n = 0
-        if n < 1:
-            raise ValueError(f"`BVTHEORY_THREADS` must be an integer >= 1, got {env!r}")
-        return n
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
+    """Worker threads: the package's one thread count (``BVTHEORY_THREADS``, else the CPUs this
+    process may use; :func:`bvtheory.threads.thread_count`)."""
+    from bvtheory.threads import thread_count
+
+    return thread_count()
 
 
 def _warn(key: str, message: str) -> None:

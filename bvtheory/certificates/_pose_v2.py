@@ -6,8 +6,8 @@ lies in the target when the checker's enclosure of its (r, alpha) = (|x - x_s|,
 theta - pi - atan2(y - y_s, x - x_s)) (the angle on the lift where the box misses the cut; no
 enclosure where it may hold the source) lies in N.
 
-**Rest-curve pieces**: :func:`bvtheory._certificate_pose.verify_pose_target` re-proves the pieces
-and :func:`bvtheory._certificate_pose.arb_contains` tests a box (both python-flint; independent of
+**Rest-curve pieces**: :func:`bvtheory.certificates._pose_target_checker.verify_pose_target` re-proves the pieces
+and :func:`bvtheory.certificates._pose_target_checker.arb_contains` tests a box (both python-flint; independent of
 the prover).
 
 **Start-set measure**: a cell's (x, y) face, clipped to the start square, is split into
@@ -122,7 +122,7 @@ def pose_target(chk: Any, t: dict, default_cover: int | None = None) -> tuple[di
 
         return out, contains
     if kind == "rest-curve-pieces":
-        from bvtheory._certificate_pose import arb_contains, verify_pose_target
+        from ._pose_target_checker import arb_contains, verify_pose_target
 
         vd = chk.meta["vehicle"]
         reasons = verify_pose_target(t, vd, chk.dt)

@@ -21,7 +21,7 @@ lies in the 2-D box above, re-proved on the (r, alpha) map; a pose box lies in i
 checker's enclosure of its (r, alpha) does.
 
 **rest-curve-pieces** (the pose map of any stimulus): the pieces of ``docs/proofs.md`` ("The
-target around a rest curve"), re-proved by :func:`bvtheory._certificate_pose.verify_pose_target`
+target around a rest curve"), re-proved by :func:`bvtheory.certificates._pose_target_checker.verify_pose_target`
 (the independent checker of that target) with its containment test.
 """
 

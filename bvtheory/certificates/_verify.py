@@ -6,7 +6,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ._format_v2 import CertificateError, read_json
-from ._result import CertificateCheck
+from ._report import CertificateCheck
 
 #: The exit status of ``bvtheory verify-certificate`` per verdict (2: not a readable certificate).
 EXIT_STATUS = {"valid": 0, "invalid": 1, "sampled": 3}
