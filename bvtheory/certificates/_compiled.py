@@ -1335,9 +1335,11 @@ class CompiledMap:
                         if not r.is_finite():
                             continue
                         rl, rh = float(r.lower()), float(r.upper())
-                        # arb's radii carry 30 bits: two ball evaluations of one interval program
-                        # differ by about 1e-9 of the width; a broken path differs by far more
-                        tol = 1e-7 * (rh - rl) + 1e-14 * max(1.0, abs(rl), abs(rh))
+                        # arb's radii carry 30 bits (two ball evaluations of one interval program differ by
+                        # about 1e-9 of the width) and a double bound moves by an ulp an operation (a long
+                        # program with cancellation ends some 1e-14 wide at a point); a broken path
+                        # differs by far more
+                        tol = 1e-7 * (rh - rl) + 1e-12 * max(1.0, abs(rl), abs(rh))
                         if not (abs(clo[0, k] - rl) <= tol and abs(chi[0, k] - rh) <= tol):
                             raise RuntimeError(f"the compiled program {name!r} disagrees with python-flint "
                                                f"(output {k}: [{clo[0, k]!r}, {chi[0, k]!r}] against [{rl!r}, {rh!r}])")

@@ -400,8 +400,8 @@ else:
 # (every orbit enters that neighbourhood), **leave** (every orbit leaves the region) or
 # **unresolved**. The fractions are of the paper's start set (square of half-width 5, headings
 # within 90 degrees of the source direction). The certificate is re-checked below by the
-# independent checker (python-flint ball arithmetic, `bv.verify_certificate`) on a random sample of
-# cells (`bvtheory verify-certificate FILE --all` checks every cell). The learned controller is a
+# independent checker (`bv.verify_certificate`: its own map of the vehicle and its own arithmetic,
+# every labelled cell; docs/certificates.md). The learned controller is a
 # valid-by-construction network learned with reward 3 on the inverse-distance stimulus
 # (`docs/results/issue5/noise-sweep.json`, noise-free, trial 0); the linear one is $F = 3 - s$ on the
 # same stimulus. Plane panels: start positions facing the source coloured by their proved label,
@@ -443,6 +443,6 @@ plt.show()
 with tempfile.TemporaryDirectory() as tmp:
     for name, pr in proofs.items():
         sampled = bv.basins(pr.vehicle, n=400, seed=0).fractions["attractor"]
-        check = bv.verify_certificate(pr.save(Path(tmp) / "c.json"), sample=60)
+        check = bv.verify_certificate(pr.save(Path(tmp) / "c.json"))
         print(f"{name}: proved reach {pr.reach:.3f} <= sampled {sampled:.3f} <= 1 - leave {1 - pr.leave:.3f}; "
-              f"certificate {'VALID' if check.passed else 'INVALID'} ({sum(check.checked.values())} cells re-checked)")
+              f"certificate {check.verdict.upper()} ({sum(check.checked.values())} labelled cells re-checked)")
