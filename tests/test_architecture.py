@@ -164,10 +164,13 @@ def test_layers_import_downwards():
 #: What the certificate checker (bvtheory/certificates/) may import of the rest of bvtheory, directly
 #: or through another module: the vehicle and the symbolic model it composes its own maps from, and
 #: what those import (expressions, stimulus, connection, vehicle, model; _validate, files, _repr
-#: for numbers, JSON and repr). Never the prover (bvtheory/proofs/: its NumPy interval engine, its
-#: maps, its targets), never the analysis, roll-out or integration layers.
+#: for numbers, JSON and repr); the project's compile-and-cache machinery for its C programs
+#: (compiled, and the thread count it reads), and the resource limits (the kernel limit a
+#: certificate's vehicle must respect). Never the prover (bvtheory/proofs/: its interval engines,
+#: its maps, its targets), never the analysis, roll-out or integration layers.
 CHECKER_MAY_IMPORT = {"bvtheory.expressions", "bvtheory.stimulus", "bvtheory.connection", "bvtheory.vehicle",
-                      "bvtheory.model", "bvtheory._validate", "bvtheory.files", "bvtheory._repr"}
+                      "bvtheory.model", "bvtheory._validate", "bvtheory.files", "bvtheory._repr",
+                      "bvtheory.compiled", "bvtheory.threads", "bvtheory._resources"}
 
 
 def reachable(g: dict[str, set[str]], start: set[str]) -> set[str]:
@@ -192,7 +195,8 @@ def test_the_checker_imports_nothing_of_the_prover():
     model, vehicle, stimulus and connection layers), directly or transitively."""
     g = graph()
     checker = {m for m in g if m.startswith("bvtheory.certificates")}
-    assert {"bvtheory.certificates._radial_checker", "bvtheory.certificates._pose_checker"} <= checker
+    assert {"bvtheory.certificates._checker_v2", "bvtheory.certificates._checker_v1",
+            "bvtheory.certificates._compiled"} <= checker
     outside = reachable(g, checker) - checker
     assert not {m for m in outside if m.startswith("bvtheory.proofs")}, sorted(outside)
     assert outside <= CHECKER_MAY_IMPORT, f"the checker reaches {sorted(outside - CHECKER_MAY_IMPORT)}"
@@ -206,12 +210,12 @@ def test_verifying_a_certificate_loads_no_prover_module():
     data = ROOT / "tests" / "data" / "certificates"
     code = ("import sys, bvtheory as bv\n"
             f"for name in ('radial.json', 'pose.json'):\n"
-            f"    assert bv.verify_certificate({str(data)!r} + '/' + name, sample=0).passed\n"
+            f"    assert bv.verify_certificate({str(data)!r} + '/' + name).passed\n"
             "print(sorted(m for m in sys.modules if m.startswith('bvtheory.')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT,
                          env={**os.environ, "PYTHONPATH": str(ROOT)}).stdout
     loaded = ast.literal_eval(out.strip().splitlines()[-1])
-    assert "bvtheory.certificates._pose_checker" in loaded
+    assert "bvtheory.certificates._checker_v1" in loaded
     assert not [m for m in loaded if m.startswith("bvtheory.proofs")], loaded
 
 

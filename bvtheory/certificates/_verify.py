@@ -1,59 +1,84 @@
-"""``bv.verify_certificate``: the one entry point of the checker, dispatching on the certificate's
-coordinates to :func:`~bvtheory.certificates.check_radial_certificate` ("r-alpha") or
-:func:`~bvtheory.certificates.check_pose_certificate` ("pose")."""
+"""``bv.verify_certificate``: the one entry point of the checker, for every format version."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
+from ._format_v2 import CertificateError, read_json
+from ._report import CertificateCheck
 
-from ._format import read_certificate
-from ._pose_checker import check_pose_certificate
-from ._radial_checker import check_radial_certificate
-from ._report import DEFAULT_SAMPLE, CertificateCheck
+#: The exit status of ``bvtheory verify-certificate`` per verdict (2: not a readable certificate).
+EXIT_STATUS = {"valid": 0, "invalid": 1, "sampled": 3}
 
 
-def verify_certificate(path: str | Path, *, all_cells: bool = False, sample: int = DEFAULT_SAMPLE, seed: int = 0,
-                       progress: Callable[[int, int], None] | None = None) -> CertificateCheck:
-    """Re-verify a basin certificate independently of the prover: ``bv.verify_certificate``.
+def verify_certificate(path: str | Path, *, sample: int | None = None, seed: int = 0, all_cells: bool | None = None,
+                       progress: Callable[[int, int], None] | None = None, backend: str = "auto") -> CertificateCheck:
+    """Re-verify a basin certificate independently of the prover (docs/certificates.md).
 
     Parameters
     ----------
     path : str or Path
-        The certificate's JSON file (``BasinProof.save``; its NPZ is the file its ``arrays`` field
-        names, beside it).
-    all_cells : bool
-        Re-evaluate the enclosure of every cell; otherwise of a random sample.
-    sample : int
-        Cells in the random sample (>= 0): reach/leave cells first, unresolved ones where there are
-        fewer. (r, alpha) leave cells of rank 0 whose claimed image is not outside the domain (they
-        leave at an inner step, not recorded) are always re-evaluated.
+        The certificate's JSON file (``BasinProof.save``); its NPZ is the file its ``arrays``
+        field names, beside it. Format version 2 or 1.
+    sample : int, optional
+        Re-evaluate the step claims of only this many random labelled cells (a spot check: the
+        verdict is then "sampled", never "valid"). Default: every labelled cell.
     seed : int
-        Seed of the sample.
+        Seed of the sample (>= 0).
+    all_cells : bool, optional
+        True: every labelled cell, whatever ``sample`` says (the default anyway).
     progress : callable, optional
-        ``progress(done, total)`` after each re-evaluated cell.
+        ``progress(done, total)`` once the cells' claims are checked.
+    backend : {"auto", "compiled", "python"}
+        The arithmetic: the compiled one where a C compiler and FLINT are available (auto), or
+        python-flint.
 
     Returns
     -------
     CertificateCheck
-        ``.passed``, the cells checked per label, the first failures with reasons naming the cell.
+        ``.verdict`` ("valid", "invalid", "sampled"), ``.passed`` (valid), the failures naming the
+        check, the cell and the step, what was re-derived and what taken as given (``.notes``).
 
     Raises
     ------
     ValueError
-        The file is not a readable certificate (:func:`bvtheory.certificates.read_certificate`).
+        The file is not a readable certificate, or an argument is out of range (one line naming
+        the file, the field or the argument).
 
     Examples
     --------
     >>> import bvtheory as bv
     >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
     >>> path = bv.prove_basin(veh).save("c.json")              # doctest: +SKIP
-    >>> bv.verify_certificate(path, all_cells=True).passed     # doctest: +SKIP
-    True
+    >>> bv.verify_certificate(path).verdict                    # doctest: +SKIP
+    'valid'
     """
-    if isinstance(sample, bool) or not isinstance(sample, (int, np.integer)) or sample < 0:
-        raise ValueError(f"`sample` must be an integer >= 0, got {sample!r}")
-    check = check_pose_certificate if read_certificate(path).meta["coordinates"] == "pose" else check_radial_certificate
-    return check(path, all_cells=all_cells, sample=sample, seed=seed, progress=progress)
+    if sample is not None and (isinstance(sample, bool) or not isinstance(sample, int) or sample < 0):
+        raise ValueError(f"`sample` must be an integer >= 0 (or None: every cell), got {sample!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"`seed` must be an integer >= 0, got {seed!r}")
+    if backend not in ("auto", "compiled", "python"):
+        raise ValueError(f"`backend` must be 'auto', 'compiled' or 'python', got {backend!r}")
+    full = bool(all_cells) or sample is None
+    p = Path(path)
+    meta = read_json(p)
+    version = meta.get("version")
+    if version == 2:
+        from ._checker_v2 import verify_v2
+
+        res = verify_v2(p, all_cells=full, sample=sample, seed=seed, backend=backend)
+    elif version == 1:
+        from ._checker_v1 import verify_v1
+
+        res = verify_v1(p, all_cells=full, sample=sample, seed=seed, backend=backend, meta=meta)
+    else:
+        raise CertificateError(f"{str(p)!r}: certificate `version` {version!r} is not supported (this checker reads "
+                               "versions 1 and 2)")
+    if progress is not None:
+        n = sum(res.checked.values())
+        progress(n, n)
+    return res
+
+
+__all__ = ["EXIT_STATUS", "verify_certificate"]
