@@ -2,8 +2,8 @@
 
 Usage::
 
-    python -m benchmarks.readme            # rewrite the block between the markers in README.md
-    python -m benchmarks.readme --check    # exit 1 if README.md's block differs from the files
+    python -m benchmarks.readme            # rewrite the blocks between the markers (README.md, docs/performance.md)
+    python -m benchmarks.readme --check    # exit 1 if a block differs from the files
 
 The block sits between ``<!-- measured:begin -->`` and ``<!-- measured:end -->``. Each line
 names the file it comes from, and each file names the command that wrote it:
@@ -15,6 +15,11 @@ names the file it comes from, and each file names the command that wrote it:
 * ``benchmarks/results.json``: ``python -m benchmarks.run`` (roll-outs against plain NumPy).
 
 A file that is missing leaves its line out; the block says so.
+
+``docs/performance.md`` holds a second block between the same markers, the roll-out benchmark in
+more detail (:func:`render_performance`: throughput against plain NumPy on each backend, gradient
+cost, ``bv.check`` and import times, scaling exponents, each with the date its section was run
+and the load); the same command rewrites it, and ``--check`` checks both files.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 README = HERE.parent / "README.md"
+PERFORMANCE = HERE.parent / "docs" / "performance.md"
 BEGIN, END = "<!-- measured:begin -->", "<!-- measured:end -->"
 
 
@@ -84,6 +90,12 @@ def _checker(d: dict) -> list[str]:
             f"verdict {c.get('verdict', '?')} | `python -m benchmarks.checker`, {_load_range(d)} |"]
 
 
+def _return_keys(ratio: dict) -> tuple[str, str]:
+    """The keys of the learner's return on the SIMD kernels and on the CasADi path: files written
+    while the CasADi path was the return's default name them ``return_simd`` and ``return``."""
+    return ("return_simd", "return") if "return_simd" in ratio else ("return", "return_casadi")
+
+
 def _rollout(d: dict) -> list[str]:
     t = d.get("throughput", {})
     r = t.get("ratio_vs_numpy_baseline", {})
@@ -92,9 +104,11 @@ def _rollout(d: dict) -> list[str]:
     m = d.get("machine", {})
     load = _load_range({"load_start": m.get("loadavg_start"), "load_end": m.get("loadavg_end")})
     prob = t.get("problem", {})
-    what = f"{prob.get('poses', '?')} poses x {prob.get('steps', '?')} Euler steps, {prob.get('kernels', '?')}-kernel RBF"
+    what = (f"{prob.get('poses', '?')} poses x {prob.get('steps', '?')} Euler steps, "
+            f"{prob.get('kernels', '?')}-kernel RBF")
+    ret = r.get(_return_keys(r)[0], float("nan"))
     rows = [f"| roll-out through `bv.simulate` ({what}) | {r['simulate']:.1f}x plain vectorised NumPy; "
-            f"the learner's return {r.get('return', float('nan')):.1f}x | `python -m benchmarks.run`, {load} |"]
+            f"the learner's return {ret:.1f}x | `python -m benchmarks.run`, {load} |"]
     return rows
 
 
@@ -116,32 +130,102 @@ def render() -> str:
     return "\n".join(lines)
 
 
+def _date(d: dict, section: str) -> str:
+    at = (d.get("sections_run_at") or {}).get(section, "")
+    return at[:10] if at else "date not recorded"
+
+
+def _performance_rows(d: dict) -> list[str]:
+    m = d.get("machine", {})
+    load = _load_range({"load_start": m.get("loadavg_start"), "load_end": m.get("loadavg_end")})
+    rows = []
+    t = d.get("throughput", {})
+    ratio, cpu = t.get("ratio_vs_numpy_baseline", {}), t.get("cpu_ratio_vs_numpy_baseline", {})
+    prob = t.get("problem", {})
+    what = (f"{prob.get('poses', '?')} poses x {prob.get('steps', '?')} Euler steps, "
+            f"{prob.get('kernels', '?')}-kernel RBF, {prob.get('threads', '?')} threads")
+    simd_return, casadi_return = _return_keys(ratio)
+    names = {"simulate": "`bv.simulate` (the default: SIMD kernels)",
+             "simulate_casadi": "`bv.simulate` with `BVTHEORY_SIMD=0` (compiled CasADi chunks)",
+             "simulate_casadi_1thread": "the CasADi chunks in one thread",
+             simd_return: "the learner's return (the default: SIMD kernels)",
+             casadi_return: "the learner's return with `BVTHEORY_SIMD=0`"}
+    for key, name in names.items():
+        if key in ratio:
+            rows.append(f"| {name} | {ratio[key]:.2f}x the plain vectorised NumPy Euler "
+                        f"(CPU time {cpu.get(key, float('nan')):.2f}x) | {_date(d, 'throughput')} |")
+    diff = t.get("max_abs_pose_diff_vs_numpy_baseline", {}).get("simulate")
+    if diff is not None:
+        rows.append(f"| largest pose difference, `bv.simulate` against the NumPy Euler | {diff:.1e} | "
+                    f"{_date(d, 'throughput')} |")
+    for g in d.get("gradient", {}).get("rows", []):
+        rows.append(f"| one gradient of the return, N = {g['n_kernels']} kernels, {g['n_poses']} poses: exact "
+                    f"(reverse mode) / central differences ({g['fd_vectors']} returns) | "
+                    f"{g['exact_over_rollout']:.1f}x / {g['fd_over_rollout']:.1f}x one roll-out | "
+                    f"{_date(d, 'gradient')} |")
+    ci = d.get("check_import", {})
+    if "check" in ci:
+        c = ci["check"]
+        rows.append(f"| `bv.check` of the benchmark vehicle, no basin: repeat / first call after import | "
+                    f"{c['times_s']['best']:.3f} s / {c['first_call_s']:.2f} s | {_date(d, 'check_import')} |")
+    if "import_bvtheory_s" in ci:
+        rows.append(f"| `import bvtheory` in a fresh interpreter | {ci['import_bvtheory_s']['best']:.2f} s | "
+                    f"{_date(d, 'check_import')} |")
+    sc = d.get("scaling", {})
+    parts = []
+    for key, unit in (("batch", "poses"), ("horizon", "steps"), ("kernels", "kernels")):
+        s = sc.get(key)
+        if s and "exponent" in s:
+            lo, hi = s.get("fit_range", ("?", "?"))
+            parts.append(f"{unit} {lo:g}-{hi:g}: {s['exponent']:.2f} (CPU {s.get('exponent_cpu', float('nan')):.2f})")
+    if parts:
+        rows.append(f"| cost against size, log-log exponent of the best time | {'; '.join(parts)} | "
+                    f"{_date(d, 'scaling')} |")
+    return [f"`benchmarks/results.json`, written by `python -m benchmarks.run` on {m.get('cpus', '?')} cores, "
+            f"{load}; the roll-outs: {what}.", "", "| what | measured | run on |", "|---|---|---|", *rows]
+
+
+def render_performance() -> str:
+    """docs/performance.md's block, markers included."""
+    d = _load("results.json")
+    body = _performance_rows(d) if d else ["(not measured yet: results.json)"]
+    return "\n".join([BEGIN, "<!-- generated by `python -m benchmarks.readme` from benchmarks/results.json: "
+                      "do not edit -->", "", *body, "", END])
+
+
 def replace_block(text: str, block: str) -> str:
     """``text`` with its measured block replaced by ``block``; ValueError without markers."""
     i, j = text.find(BEGIN), text.find(END)
     if i < 0 or j < i:
-        raise ValueError(f"README.md has no {BEGIN} ... {END} block")
+        raise ValueError(f"no {BEGIN} ... {END} block")
     return text[:i] + block + text[j + len(END):]
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--check", action="store_true", help="exit 1 if README.md's block is stale")
+    ap.add_argument("--check", action="store_true", help="exit 1 if a file's block is stale")
     args = ap.parse_args(argv)
-    text = README.read_text()
-    try:
-        new = replace_block(text, render())
-    except ValueError as exc:
-        print(f"benchmarks.readme: {exc}", file=sys.stderr)
-        return 2
+    stale = []
+    for path, block in ((README, render()), (PERFORMANCE, render_performance())):
+        text = path.read_text()
+        try:
+            new = replace_block(text, block)
+        except ValueError as exc:
+            print(f"benchmarks.readme: {path.name}: {exc}", file=sys.stderr)
+            return 2
+        if new == text:
+            continue
+        stale.append(path)
+        if not args.check:
+            path.write_text(new)
+    names = ", ".join(str(p.relative_to(HERE.parent)) for p in stale)
     if args.check:
-        if new != text:
-            print("README.md's measured block is stale: run python -m benchmarks.readme", file=sys.stderr)
+        if stale:
+            print(f"the measured block of {names} is stale: run python -m benchmarks.readme", file=sys.stderr)
             return 1
-        print("README.md's measured block matches benchmarks/*.json")
+        print("the measured blocks of README.md and docs/performance.md match benchmarks/*.json")
         return 0
-    README.write_text(new)
-    print("rewrote README.md's measured block")
+    print(f"rewrote the measured block of {names}" if stale else "the measured blocks are already current")
     return 0
 
 
