@@ -1,1 +1,1 @@
-"""Benchmarks of the hot path (issue 6): ``python -m benchmarks.run [--quick] [--grid]``."""
+"""Benchmarks of the hot path: ``python -m benchmarks.run [--quick] [--grid]``."""

@@ -1,4 +1,4 @@
-"""The plain vectorised NumPy Euler roll-out a user would write (issue 6's baseline).
+"""The plain vectorised NumPy Euler roll-out a user would write (the benchmarks' baseline).
 
 This is deliberately a *hand-written* copy of eqs. 2-3 with the inverse-square stimulus and a
 Gaussian RBF, the one place in the project where the vehicle is typed by hand: it is the

@@ -1,4 +1,4 @@
-"""Cost of ``bv.check`` for controllers learned elsewhere (issue 14): tables and networks.
+"""Cost of ``bv.check`` for controllers learned elsewhere: tables and networks.
 
 Usage::
 

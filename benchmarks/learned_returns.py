@@ -1,4 +1,4 @@
-"""The return of every learned F of a ``bvlearn compare`` folder on one common set of start poses (issue 14).
+"""The return of every learned F of a ``bvlearn compare`` folder on one common set of start poses.
 
 Usage::
 

@@ -1,4 +1,4 @@
-"""Benchmark of the pose form of the basin prover (issue 12): cost and labels against resolution.
+"""Benchmark of the pose form of the basin prover: cost and labels against resolution.
 
 Usage::
 

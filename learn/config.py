@@ -5,8 +5,9 @@ The paper (sections 2.2 and 3) fixes dt = 0.05 (Euler), g0 = 4, eta = 0.25, a = 
 everything else; :class:`LearnConfig` holds our choice for each of those and says why. The
 results and the sensitivity study (``bvlearn sensitivity``) that shows which of them matter
 are in ``docs/learning.md``. :data:`PRESETS` names whole configurations (``bvlearn reproduce
---preset NAME``): "default" (these choices) and "unit-gradient" (the independent
-reimplementation of issue 15), each setting that differs with its reason.
+--preset NAME``): "default" (these choices) and "unit-gradient" (an independent
+reimplementation of the paper's learner whose F look like the paper's figures), each setting that
+differs with its reason.
 
 Examples
 --------
@@ -119,15 +120,15 @@ REASONS: dict[str, str] = {
                  "reward, trial))",
     "step_rule": "how eq. 6's step is taken: 'first-step' (this project's default: a_k = a0/k times "
                  "the gradient g, a0 fixed by `first_step`, the step capped at `max_step`) or 'unit' "
-                 "(the independent reimplementation of issue 15: a_k = a0/k times g/|g|, so the k-th step "
+                 "(the unit-gradient reimplementation of the paper's learner: a_k = a0/k times g/|g|, so the k-th step "
                  "has length a0/k whatever the reward's scale; `a0` gives a0, no cap needed)",
     "a0": "the initial learning rate of step_rule='unit' (None with 'first-step', where a0 is set from "
           "the first gradient); the paper gives a_k = a0/k but not a0",
 }
 
-#: Fields added after the first grid was run: left out of :meth:`LearnConfig.to_dict` (and so of
-#: the digest) while they hold their default, so configurations that do not use them keep the
-#: digest, and the results folders, they had before (field -> default).
+#: Optional fields: left out of :meth:`LearnConfig.to_dict` (and so of the digest) while they hold
+#: their default, so a configuration that does not use them has the digest, and finds the results
+#: folders, of the same configuration without these fields (field -> default).
 _LATE_FIELDS: dict[str, Any] = {"step_rule": "first-step", "a0": None}
 #: Step rules of the paper learner (:func:`learn.hill_climb.learn_fd`).
 STEP_RULES = ("first-step", "unit")
@@ -300,8 +301,9 @@ class LearnConfig:
 #: Named configurations of the whole experiment (``bvlearn reproduce --preset NAME``): name ->
 #: (configuration, reason of every setting that differs from :class:`LearnConfig`'s defaults).
 #: "default" is this project's choice (reasons: :data:`REASONS`); "unit-gradient" is the
-#: independent reimplementation of the paper's learner described in issue 15, whose F look like
-#: the paper's figures (decreasing, crossing zero at 3.1-3.9).
+#: independent reimplementation of the paper's learner (delta = d = 1, N = 10, M = 64, h = 0.05,
+#: unit-length gradient steps a_k = 2/k), whose F look like the paper's figures (decreasing,
+#: crossing zero at 3.1-3.9).
 PRESETS: dict[str, tuple[LearnConfig, dict[str, str]]] = {
     "default": (LearnConfig(), {}),
     "unit-gradient": (
@@ -309,26 +311,26 @@ PRESETS: dict[str, tuple[LearnConfig, dict[str, str]]] = {
                     perturbation=0.05, step_rule="unit", a0=2.0, first_step=2.0, max_step=2.0,
                     iterations=100, init_low=0.0, init_high=0.1, epsilon=0.1),
         {
-            "delta": "issue 15's reimplementation: delta = d = 1 (the vehicle as wide as half the "
+            "delta": "the unit-gradient reimplementation: delta = d = 1 (the vehicle as wide as half the "
                      "stimulus length scale 1/sqrt(eta) = 2)",
-            "d": "issue 15's reimplementation: d = delta = 1 (delta/d = 1, the slow-turning vehicle "
+            "d": "the unit-gradient reimplementation: d = delta = 1 (delta/d = 1, the slow-turning vehicle "
                  "of bvtheory.vehicle's note: 73% of start poses reach F = 3.5 - s's rest set)",
-            "n_kernels": "issue 15's reimplementation: N = 10 kernels on [0, S(0)]",
-            "width": "issue 15's reimplementation: kernel width equal to their spacing (None = spacing, "
+            "n_kernels": "the unit-gradient reimplementation: N = 10 kernels on [0, S(0)]",
+            "width": "the unit-gradient reimplementation: kernel width equal to their spacing (None = spacing, "
                      "as the default)",
-            "t_final": "issue 15's reimplementation: t_f = 20 (as the default)",
-            "n_rollouts": "issue 15's reimplementation: M = 64 common start poses per gradient",
-            "perturbation": "issue 15's reimplementation: h = 0.05",
-            "step_rule": "issue 15's reimplementation: eq. 6 with the gradient normalised to unit length",
-            "a0": "issue 15's reimplementation: a_k = 2/k",
+            "t_final": "the unit-gradient reimplementation: t_f = 20 (as the default)",
+            "n_rollouts": "the unit-gradient reimplementation: M = 64 common start poses per gradient",
+            "perturbation": "the unit-gradient reimplementation: h = 0.05",
+            "step_rule": "the unit-gradient reimplementation: eq. 6 with the gradient normalised to unit length",
+            "a0": "the unit-gradient reimplementation: a_k = 2/k",
             "first_step": "not used by step_rule='unit'; set to a0 so that the step cap below equals a0",
             "max_step": "= a0 = 2: the unit rule's steps have length 2/k <= 2, so the cap never binds "
                         "(the reimplementation has none)",
-            "iterations": "issue 15's reimplementation: 100 iterations (as the default)",
-            "init_low": "issue 15's reimplementation: initial weights uniform in [0, 0.1]",
-            "init_high": "issue 15's reimplementation: initial weights uniform in [0, 0.1] (F starts "
+            "iterations": "the unit-gradient reimplementation: 100 iterations (as the default)",
+            "init_low": "the unit-gradient reimplementation: initial weights uniform in [0, 0.1]",
+            "init_high": "the unit-gradient reimplementation: initial weights uniform in [0, 0.1] (F starts "
                          "slow but positive, so the gradient is not zero)",
-            "epsilon": "issue 15's reimplementation: reward 4's cap radius 0.1",
+            "epsilon": "the unit-gradient reimplementation: reward 4's cap radius 0.1",
         }),
 }
 

@@ -47,7 +47,7 @@ from bvtheory.rollout import shown
 from .config import LearnConfig
 from .problem import LearnProblem, LearnResult, rollout_budget
 
-#: Activations the MLP format knows (issue 14), by PyTorch module class name.
+#: Activations the MLP format knows, by PyTorch module class name.
 ACTIVATIONS: dict[str, str] = {"Tanh": "tanh", "Sigmoid": "sigmoid", "ReLU": "relu", "Softplus": "softplus",
                                "Identity": "identity"}
 
