@@ -240,7 +240,7 @@ def test_unbounded_level_set_is_clipped_not_missed():
     assert np.allclose(xs, np.array([-1, 1]) * np.sqrt(np.log(4 / 3)), atol=1e-10)
 
 
-# ------------------------------------------------------------------------ narrow level sets (issue 16)
+# ------------------------------------------------------------------------ narrow level sets
 
 ELLIPSE = "4/(1 + 0.25*(x**2 + 2*y**2))"
 

@@ -123,7 +123,7 @@ def test_vehicle_type():
 
 
 def test_basins_under_sensor_noise_same_seed_same_labels_and_noise_costs_arrivals():
-    """Noisy readings (issue 5): the same seed gives the same labels; the start poses are those
+    """Noisy readings: the same seed gives the same labels; the start poses are those
     of the noise-free run; small noise keeps the ideal vehicle at its attractor, large noise
     does not."""
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.5))
@@ -188,7 +188,7 @@ def test_basins_and_check_see_the_rest_set_of_a_narrow_level_set():
 
 
 def test_pose_chunks_keep_the_labels_of_whole_trajectories(monkeypatch):
-    """Issue 13: basins keeps only the final stretch of each roll-out, a few poses at a time; the
+    """Basins keeps only the final stretch of each roll-out, a few poses at a time; the
     labels and final poses equal those of whole bv.simulate trajectories classified here by hand
     (module docstring's table), bit for bit."""
     import importlib

@@ -348,7 +348,7 @@ def test_real_proof_decides_and_brackets_the_sample():
 
 @pytest.mark.parametrize("basin", ["sample", pytest.param("auto", marks=pytest.mark.slow)])
 def test_check_computes_each_fact_once(monkeypatch, basin):
-    """Issue 13: one attractor (one rest set, one s0 search) and one region check per check call,
+    """One attractor (one rest set, one s0 search) and one region check per check call,
     handed on to the basins, the stability verdict, the plot and (basin="auto") the proof."""
     import importlib
 

@@ -1,4 +1,4 @@
-"""Same seed, same numbers across processes (issue 8).
+"""Same seed, same numbers across processes.
 
 Two fresh processes running the same `bvlearn train` trial, and the same trial run in this
 process, must agree to the last bit in everything but wall-clock fields: the learned weights,

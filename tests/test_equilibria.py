@@ -154,7 +154,7 @@ def test_attracting_and_repelling_confirmed_by_simulation():
     assert dist[1, -1] > 0.1
 
 
-# ------------------------------------------------------------------------ rest sets that attract in part (issue 16)
+# ------------------------------------------------------------------------ rest sets that attract in part
 
 
 def test_rest_set_that_is_part_attracting_part_saddle_says_which():

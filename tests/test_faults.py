@@ -1,4 +1,4 @@
-"""Fault runs (issue 8): `bvlearn reproduce` SIGKILLed at random moments, several times, then
+"""Fault runs: `bvlearn reproduce` SIGKILLed at random moments, several times, then
 restarted until it completes, gives the summary of an uninterrupted run with the same seeds.
 
 The kill moments come from a seeded generator (so a failure can be replayed) and range from

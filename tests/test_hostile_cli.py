@@ -1,4 +1,4 @@
-"""Issue 16, "Crashes, hangs and resources" and "Friction": each test stands for a class of inputs.
+"""Hostile inputs (crashes, hangs and resources; friction): each test stands for a class of inputs.
 
 Resource requests that cannot fit are refused before they are attempted, with the size they would
 need; integrator failures are one line; file names and expressions on the command line are told

@@ -159,7 +159,7 @@ def test_outside_the_domain_is_a_counterexample():
     assert prove_sign(bv.Connection.from_expr("sqrt(s - 1) + 1"), 1.0, 4.0, sign=+1).margin == 1.0
 
 
-# ------------------------------------------------------------------------ up to a zero of higher order (issue 16)
+# ------------------------------------------------------------------------ up to a zero of higher order
 
 
 @pytest.mark.parametrize("expr, zero, order", [("(4 - s)**2", 4, 2), ("(3 - s)**3", 3, 3), ("(3 - s)**5", 3, 5),

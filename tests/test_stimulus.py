@@ -124,7 +124,7 @@ def test_erf_stimulus_evaluates_on_arrays():
     assert att.kind == "curve" and float(S.value(r_sensor, 0.0)) == pytest.approx(1.5, abs=1e-9)
 
 
-# ------------------------------------------------------------------------ the source must be the maximum (issue 16)
+# ------------------------------------------------------------------------ the source must be the maximum
 
 SHIFTED = "4/(1 + 0.25*((x - 1)**2 + y**2))"  # by hand: the maximum 4 is at (1, 0)
 
