@@ -187,6 +187,11 @@ class Target:
                 "q": float(self.q), "offset": float(self.offset),
                 "eigenvalues": [[float(np.real(e)), float(np.imag(e))] for e in self.eigenvalues]}
 
+    def c_spec(self) -> tuple[int, np.ndarray]:
+        """(1, [z*, T_inv, rho]): this box for the compiled engine's containment test (the same
+        test as :meth:`contains`)."""
+        return 1, np.concatenate([self.z_star, self.T_inv.ravel(), [self.rho]])
+
     def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
         tlo, thi = _t_enclosure(self.T_inv)
         ext = iv.up(np.maximum(np.abs(tlo), np.abs(thi)).sum(axis=1) * self.rho)

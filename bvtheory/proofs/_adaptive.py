@@ -1,0 +1,223 @@
+r"""The adaptive radial prover: coarse cells first, refined only where the answer can still change.
+
+:func:`prove_radial_basin` proves, for cells of D = [0, r_max] x [-pi, pi) of the exact (r, alpha)
+Euler map (:mod:`bvtheory._reduced`), reach / leave / unresolved (the argument of
+docs/proofs.md), on a subdivision that is refined where it matters:
+
+1. **Start coarse.** A base grid (``resolution``) of leaves (:class:`~bvtheory.proofs._cells.Leaves`).
+2. **Push** every leaf that has no image yet through k Euler steps (the compiled engine,
+   :mod:`bvtheory.proofs._cengine`, or the NumPy reference; :mod:`bvtheory.proofs._lohner`).
+3. **Graph and labels** from all stored images: successors by the multi-level lookup, the
+   all-successors rule with ranks (reach: every successor reach or inside the target, rank 0 when
+   the image lies in the target; leave: every successor leave or outside, rank 0 when the image
+   lies entirely outside D).
+4. **Refine** the unresolved leaves that matter: those of positive start measure and every
+   unresolved leaf an unresolved start leaf's image meets, transitively (what blocks them), each
+   into its 2^2 children, as deep as ``max_depth`` levels below the base grid, within
+   ``max_cells`` cells pushed in all; children of the largest start measure first when the budget
+   binds. Only the new leaves are pushed; the graph is rebuilt from the stored images.
+5. **Stop** as soon as the question is settled (``decide``: reach >= decide, or
+   1 - leave < decide), or the unresolved share is at most ``tolerance`` (``decide=None``), or the
+   budget or the depth is exhausted, or (no target and no leaving cell) nothing can be settled;
+   ``stats["stop"]`` says which.
+
+Which cells are refined never enters the proof: every label rests on its own cell's image and its
+successors' labels, whatever the subdivision.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._basin_proof import (
+    LEAVE,
+    REACH,
+    UNRESOLVED,
+    BasinProof,
+    _find_target,
+    _fractions,
+    _hypotheses,
+    _IntervalMap,
+    _propagate,
+    start_measure,
+    two_sensor_attractor,
+)
+from .._reduced import map_params, reduced_map
+from ._cells import MAX_LEVEL, Leaves
+from ._cengine import make_engine
+from ._lohner import DEFAULT_PAD, Disc, Pushed, PushSettings
+
+#: Default base grid (r cells, alpha cells) of the adaptive prover.
+DEFAULT_BASE = (16, 16)
+#: Default deepest refinement below the base grid (16 x 2^7 = 2048 cells per axis at the finest).
+DEFAULT_MAX_DEPTH = 7
+#: Default budget: cells pushed in all (base grid and every refinement).
+DEFAULT_MAX_CELLS = 40_000
+#: Default unresolved share at which the full fractions (``decide=None``) stop refining.
+DEFAULT_TOLERANCE = 0.01
+
+
+@dataclass
+class _Round:
+    leaves: Leaves
+    img: Pushed
+    lo: np.ndarray
+    hi: np.ndarray
+    meas: np.ndarray
+    label: np.ndarray
+    rank: np.ndarray
+    src: np.ndarray
+    dst: np.ndarray
+    info: dict
+
+
+def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: Any,
+           r_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+    """Labels and ranks of every leaf by the all-successors rule (docs/proofs.md)."""
+    n = leaves.n
+    ilo, ihi, stays, finite = img.lo, img.hi, img.stays, img.finite
+    src, dst = leaves.successors(ilo, ihi, finite)
+    with np.errstate(invalid="ignore"):
+        meets_out = ~finite | ~(ihi[:, 0] <= r_max)
+        all_out = finite & (ilo[:, 0] > r_max)
+    label = np.zeros(n, np.int8)
+    rank = np.full(n, -1, np.int32)
+    info: dict[str, Any] = {"edges": int(src.size)}
+    if target is not None:
+        with np.errstate(invalid="ignore"):
+            in_n_img = target.contains(ilo, ihi) & finite & stays & ~meets_out
+            cover = target.contains(lo, hi)
+        cand = finite & stays & ~meets_out
+        reach, rr = _propagate(n, src, dst, in_n_img, cand, cover & ~in_n_img)
+        label[reach] = REACH
+        rank[reach] = rr[reach]
+        info["cells_in_target"] = int(cover.sum())
+    cand = finite & ~all_out & (label == UNRESOLVED)
+    leave, lr = _propagate(n, src, dst, all_out, cand, np.zeros(n, bool))
+    leave &= label == UNRESOLVED
+    label[leave] = LEAVE
+    rank[leave] = lr[leave]
+    return label, rank, src, dst, info
+
+
+def _relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """Unresolved leaves reachable from unresolved start leaves along edges between unresolved
+    leaves (the start leaves included): what can still change a start leaf's label."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+
+    seeds = np.flatnonzero(unresolved & start)
+    if not seeds.size:
+        return np.zeros(n, bool)
+    e = unresolved[src] & unresolved[dst]
+    s, d = src[e], dst[e]
+    # one virtual node (index n) with an edge to every seed
+    s = np.concatenate([s, np.full(seeds.size, n)])
+    d = np.concatenate([d, seeds])
+    g = csr_matrix((np.ones(s.size, np.int8), (s, d)), shape=(n + 1, n + 1))
+    order = breadth_first_order(g, n, directed=True, return_predecessors=False)
+    out = np.zeros(n + 1, bool)
+    out[order] = True
+    return out[:n]
+
+
+def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float, base: tuple[int, int], k_max: int,
+                       dt: float, r_max: float, max_growth: float, decide: float | None, tolerance: float,
+                       max_cells: int, max_depth: int, attractor: Any = None, backend: str = "auto",
+                       pad: float = DEFAULT_PAD) -> BasinProof:
+    """The adaptive (r, alpha) proof (arguments validated by :func:`bvtheory.prove_basin`; see the
+    module doc)."""
+    t0 = time.perf_counter()
+    att = two_sensor_attractor(vehicle, attractor)
+    if att.kind == "curve" and att.radius is not None and not float(att.radius) < r_max:
+        raise ValueError(f"the region r <= r_max = {r_max:.6g} does not contain the rest circle (r* = "
+                         f"{float(att.radius):.6g}): 'leave' (beyond r_max) would include coming to rest; "
+                         "pass a larger `half_width` (r_max = LEFT_FACTOR x half_width) or `r_max`")
+    fmap = reduced_map(vehicle)
+    imap = _IntervalMap(fmap, map_params(vehicle, dt))
+    with np.errstate(all="ignore"):
+        target, reason = _find_target(vehicle, imap, r_max, att)
+    t_target = time.perf_counter() - t0
+    settings = PushSettings(k_max=k_max, max_growth=max_growth, region=Disc(r_max), target=target, pad=pad)
+    engine = make_engine(imap, settings, backend)
+    leaves = Leaves.uniform([0.0, -math.pi], [r_max, math.nextafter(math.pi, math.inf)], base, (False, True))
+    lo, hi = leaves.boxes()
+    t1 = time.perf_counter()
+    img = engine.push(lo, hi)
+    pushed = leaves.n
+    push_time = time.perf_counter() - t1
+    stats: dict[str, Any] = {"rounds": [], "engine": engine.name, "target_time": t_target, "max_cells": max_cells,
+                             "max_depth": max_depth, "decide": decide, "tolerance": tolerance}
+    stop = ""
+    while True:
+        t2 = time.perf_counter()
+        meas = start_measure(lo, hi, half_width, heading_spread)
+        label, rank, src, dst, info = _label(leaves, lo, hi, img, target, r_max)
+        fr = _fractions(meas, label)
+        t3 = time.perf_counter()
+        stats["rounds"].append({"cells": leaves.n, "pushed": pushed, "depth": int(leaves.level.max()),
+                                "push_time": push_time, "graph_time": t3 - t2, **fr, **info,
+                                "mean_k": float(img.k.mean())})
+        if decide is not None:
+            if fr["reach"] >= decide:
+                stop = f"settled: reach {fr['reach']:.4f} >= {decide:g}"
+                break
+            if 1.0 - fr["leave"] < decide:
+                stop = f"settled: 1 - leave = {1.0 - fr['leave']:.4f} < {decide:g}"
+                break
+        elif fr["unresolved"] <= tolerance:
+            stop = f"unresolved {fr['unresolved']:.4f} <= tolerance {tolerance:g}"
+            break
+        if target is None and fr["leave"] == 0.0 and len(stats["rounds"]) >= 2:
+            stop = ("nothing can be settled: there is no target to reach and no start cell is proved to leave "
+                    f"(after {pushed} cells)")
+            break
+        unres = label == UNRESOLVED
+        rel = _relevant(leaves.n, src, dst, unres, meas > 0) & (leaves.level < max_depth)
+        cand = np.flatnonzero(rel)
+        if not cand.size:
+            stop = f"no unresolved cell left to refine within max_depth = {max_depth}"
+            break
+        room = (max_cells - pushed) // 4
+        if room < 1:
+            stop = f"cell budget spent: {pushed} cells pushed (max_cells = {max_cells})"
+            break
+        if cand.size > room:
+            order = np.argsort(-meas[cand], kind="stable")
+            cand = np.sort(cand[order[:room]])
+        t1 = time.perf_counter()
+        leaves, kept, _parent = leaves.refine(cand)
+        lo, hi = leaves.boxes()
+        new = kept < 0
+        fresh = engine.push(lo[new], hi[new])
+        img = _combine(img, kept, fresh)
+        pushed += int(new.sum())
+        push_time = time.perf_counter() - t1
+    stats["stop"] = stop
+    stats["pushed"] = pushed
+    hyps = _hypotheses(vehicle, dt, r_max, target)
+    return BasinProof(vehicle, fr["reach"], fr["leave"], fr["unresolved"], lo, hi, label, img.k, img.lo, img.hi,
+                      img.stays, rank, meas, target, leaves, r_max, half_width, heading_spread, dt, tuple(base),
+                      k_max, "two-sensor", "r-alpha", tuple(hyps), reason, time.perf_counter() - t0, stats)
+
+
+def _combine(old: Pushed, kept: np.ndarray, fresh: Pushed) -> Pushed:
+    """Images of the refined leaves: old rows for kept leaves (``kept`` >= 0), ``fresh`` for the rest
+    in order."""
+    n = kept.size
+    new = kept < 0
+    dim = fresh.lo.shape[1]
+    out = Pushed(np.empty(n, np.int32), np.empty((n, dim)), np.empty((n, dim)), np.empty(n, bool), np.empty(n, bool))
+    for name in ("k", "lo", "hi", "stays", "finite"):
+        a = getattr(out, name)
+        a[~new] = getattr(old, name)[kept[~new]]
+        a[new] = getattr(fresh, name)
+    return out
+
+
+__all__ = ["prove_radial_basin", "MAX_LEVEL"]

@@ -1,0 +1,879 @@
+r"""The compiled interval engine: the push loop of :mod:`bvtheory.proofs._lohner` in generated C.
+
+:class:`CEngine` translates the interval programs the NumPy engine runs
+(:class:`bvtheory._ivnp.Program`: its ``tape``, instruction by instruction) into straight-line C,
+appends the whole per-cell Lohner loop of :func:`bvtheory.proofs._lohner._push_numpy` (image,
+Jacobian, frame, inverse enclosure, padding, stop rules, target containment), compiles it with
+:data:`CFLAGS` through :func:`bvtheory.compiled.shared_object_of_source` (cached on disk, keyed
+by the source and the flags) and runs it over batches of cells in threads (``ctypes`` releases
+the GIL; cells are handed out in chunks from one atomic counter, so a thread that gets cheap
+cells takes more).
+
+**Rounding: the same rules as the NumPy backend** (:mod:`bvtheory._ivnp`).
+
+* ``+ - * /`` and ``sqrt`` are IEEE 754 correctly rounded (round-to-nearest; nothing here changes
+  the mode, and :data:`CFLAGS` has no ``-ffast-math``: no reassociation, no reciprocal
+  approximations, no FMA contraction: ``-ffp-contract=off``). Every bound is then moved one ulp
+  outwards by integer arithmetic on its bits (:c:func:`up`, :c:func:`dn`), which is exactly
+  ``np.nextafter``: the C engine and the NumPy engine agree bit for bit on these operations.
+* ``exp, log, sin, cos, atan2, tanh, erf, pow`` come from the C library (glibc) and are widened by
+  the relative 2^-40 plus 2^-1022 of :data:`bvtheory._ivnp.REL` / :data:`~bvtheory._ivnp.ABS`: the
+  same stated assumption (glibc's error bounds are measured, not proven). NumPy may use its own
+  SIMD kernels for some of these, so here the two engines differ by an ulp or so before widening.
+* min / max propagate NaN like ``np.minimum`` / ``np.maximum``; the intersection of the map's two
+  forms uses ``fmax`` / ``fmin`` like ``np.fmax`` / ``np.fmin`` (a NaN bound of one form is
+  replaced by the other form's, which is sound).
+* The tabulated univariate nodes read the tables the NumPy backend builds
+  (:class:`bvtheory._ivnp.Table`: passed as arrays), with the same index arithmetic; an argument
+  outside the table's range is evaluated by the natural interval extension, generated from the
+  table's own program.
+
+With no C compiler (or ``BVTHEORY_JIT=0``, or a failed compilation) :func:`make_engine` returns
+the NumPy engine and says so (``engine.name``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import threading
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from .. import _ivnp as iv
+from .. import compiled
+from ._lohner import NumpyEngine, Pushed, PushSettings, Steps
+
+#: Compiler flags: -O2; -fno-fast-math and -ffp-contract=off: IEEE arithmetic exactly as written
+#: (no reassociation, no FMA contraction, no reciprocal approximations), which the outward
+#: rounding relies on; -fno-math-errno lets gcc inline sqrt (it sets no errno; the result is the
+#: same correctly rounded sqrt); -march=native -ftree-vectorize: the lane loops in SIMD registers
+#: (IEEE operations lane by lane, results unchanged; the disk cache key then holds the host CPU);
+#: -fno-trapping-math: no floating-point traps are enabled, so selects may be if-converted.
+CFLAGS = ("-O2", "-march=native", "-ftree-vectorize", "-fno-trapping-math", "-fno-fast-math", "-ffp-contract=off",
+          "-fno-math-errno", "-fPIC", "-shared")
+LIBS = ("-lm",)
+#: Cells a thread takes from the shared counter at a time.
+CHUNK = 16
+#: Cells evaluated together by one pass through the interval program (each at its own step): the
+#: programs are long straight-line code, so one pass serves several cells.
+LANES = 8
+#: Environment variable overriding the prover's thread count.
+ENV_THREADS = "BVTHEORY_THREADS"
+
+
+def engine_threads() -> int:
+    """Threads of the prover: ``$BVTHEORY_THREADS`` if set, else the CPUs this process may use."""
+    text = os.environ.get(ENV_THREADS, "").strip()
+    if text:
+        try:
+            n = int(text)
+        except ValueError:
+            n = 0
+        if n < 1:
+            raise ValueError(f"`{ENV_THREADS}` must be a positive integer, got {text!r}")
+        return n
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _hex(v: float) -> str:
+    """A C double literal equal to v (hexadecimal: exact)."""
+    if math.isnan(v):
+        return "NAN"
+    if math.isinf(v):
+        return "INFINITY" if v > 0 else "(-INFINITY)"
+    return float(v).hex()
+
+
+RUNTIME = r"""
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#define REL 0x1p-40
+#define ABSW 0x1p-1022
+#define PI_LO 0x1.921fb54442d18p+1
+#define PI_HI 0x1.921fb54442d19p+1
+#define TWO_PI_LO 0x1.921fb54442d18p+2
+#define TWO_PI_HI 0x1.921fb54442d19p+2
+#define HALF_PI 0x1.921fb54442d18p+0
+#define INL static inline __attribute__((always_inline))
+
+/* one ulp outwards: np.nextafter(x, +inf) and np.nextafter(x, -inf) */
+INL double up(double x) {
+  double y = x + 0.0;  /* -0 -> +0 (round to nearest); nothing else changes */
+  uint64_t u; memcpy(&u, &y, 8);
+  uint64_t r = u + (uint64_t)(((int64_t)u >> 63) | 1);  /* one ulp away from zero if y > 0, towards it if y < 0 */
+  double z; memcpy(&z, &r, 8);
+  return (y < INFINITY) ? z : y;  /* +inf and NaN stay */
+}
+INL double dn(double x) { return -up(-x); }
+/* NaN-propagating min / max (np.minimum / np.maximum); a < b ? a : b is one minsd */
+INL double mn(double a, double b) { return (a != a) ? a : (a < b ? a : b); }
+INL double mx(double a, double b) { return (a != a) ? a : (a > b ? a : b); }
+INL double wlo(double x) { return x - (fabs(x) * REL + ABSW); }
+INL double whi(double x) { return x + (fabs(x) * REL + ABSW); }
+INL int isnan2(double a, double b) { return a != a || b != b; }
+
+#define IV(name) INL void name
+IV(iv_add)(double al, double ah, double bl, double bh, double* rl, double* rh) { *rl = dn(al + bl); *rh = up(ah + bh); }
+IV(iv_sub)(double al, double ah, double bl, double bh, double* rl, double* rh) { *rl = dn(al - bh); *rh = up(ah - bl); }
+IV(iv_neg)(double al, double ah, double* rl, double* rh) { double t = -ah; *rh = -al; *rl = t; }
+IV(iv_scale)(double c, double al, double ah, double* rl, double* rh) {
+  if (c >= 0) { *rl = dn(c * al); *rh = up(c * ah); } else { double t = dn(c * ah); *rh = up(c * al); *rl = t; }
+}
+IV(iv_mul)(double al, double ah, double bl, double bh, double* rl, double* rh) {
+  double p1 = al * bl, p2 = al * bh, p3 = ah * bl, p4 = ah * bh;
+  int nan = (p1 != p1) | (p2 != p2) | (p3 != p3) | (p4 != p4);
+  double m12 = p1 < p2 ? p1 : p2, m34 = p3 < p4 ? p3 : p4, M12 = p1 > p2 ? p1 : p2, M34 = p3 > p4 ? p3 : p4;
+  double lo = dn(m12 < m34 ? m12 : m34), hi = up(M12 > M34 ? M12 : M34);
+  *rl = nan ? NAN : lo; *rh = nan ? NAN : hi;
+}
+IV(iv_recip)(double al, double ah, double* rl, double* rh) {
+  int zero = (al <= 0) && (ah >= 0);
+  double lo = dn(1.0 / ah), hi = up(1.0 / al);
+  *rl = zero ? -INFINITY : lo; *rh = zero ? INFINITY : hi;
+}
+IV(iv_div)(double al, double ah, double bl, double bh, double* rl, double* rh) {
+  double il, ih; iv_recip(bl, bh, &il, &ih); iv_mul(al, ah, il, ih, rl, rh);
+}
+IV(iv_sqr)(double al, double ah, double* rl, double* rh) {
+  double l2 = al * al, h2 = ah * ah;
+  double lo = (al >= 0) ? l2 : ((ah <= 0) ? h2 : 0.0);
+  double hi = mx(l2, h2);
+  *rl = mx(dn(lo), 0.0); *rh = up(hi);
+}
+IV(iv_sqrt)(double al, double ah, double* rl, double* rh) {
+  *rl = mx(dn(sqrt(mx(al, 0.0))), 0.0); *rh = up(sqrt(ah));
+}
+IV(iv_fpow)(double al, double ah, double p, double* rl, double* rh) {
+  double b = mx(al, 0.0);
+  double e1 = pow(b, p), e2 = pow(ah, p);
+  double lo = (p > 0) ? e1 : e2, hi = (p > 0) ? e2 : e1;
+  lo = mx(wlo(lo), 0.0); hi = whi(hi);
+  if (p < 0) hi = (b <= 0) ? INFINITY : hi;
+  *rl = lo; *rh = hi;
+}
+IV(iv_exp)(double al, double ah, double* rl, double* rh) { *rl = mx(wlo(exp(al)), 0.0); *rh = whi(exp(ah)); }
+IV(iv_log)(double al, double ah, double* rl, double* rh) {
+  *rl = (al <= 0) ? -INFINITY : wlo(log(mx(al, 0.0))); *rh = whi(log(ah));
+}
+IV(iv_tanh)(double al, double ah, double* rl, double* rh) { *rl = mx(wlo(tanh(al)), -1.0); *rh = mn(whi(tanh(ah)), 1.0); }
+IV(iv_erf)(double al, double ah, double* rl, double* rh) { *rl = mx(wlo(erf(al)), -1.0); *rh = mn(whi(erf(ah)), 1.0); }
+IV(iv_abs)(double al, double ah, double* rl, double* rh) {
+  double lo = (al >= 0) ? al : ((ah <= 0) ? -ah : 0.0);
+  *rl = lo; *rh = mx(fabs(al), fabs(ah));
+}
+INL int has_point(double al, double ah, double k) {
+  double c_lo = (k >= 0) ? k * (PI_LO / 2) : k * (PI_HI / 2);
+  double c_hi = (k >= 0) ? k * (PI_HI / 2) : k * (PI_LO / 2);
+  return (dn(c_lo) <= ah) && (up(c_hi) >= al);
+}
+/* Python's x mod 4 of an integer-valued float (np.mod); integer arithmetic where exact */
+INL double pymod4(double x) {
+  if (fabs(x) < 0x1p52) return (double)((int64_t)x & 3);
+  double m = fmod(x, 4.0); if (m < 0) m += 4.0; return m;
+}
+static void iv_trig(double lo, double hi, int max_k, double* rl, double* rh) {
+  double v1 = max_k ? sin(lo) : cos(lo), v2 = max_k ? sin(hi) : cos(hi);
+  double rlo = wlo(mn(v1, v2)), rhi = whi(mx(v1, v2));
+  int wide = !(hi - lo < 6.0);
+  double k0 = floor((wide ? 0.0 : lo) / HALF_PI) - 1;
+  for (int j = 0; j < 6; ++j) {
+    double k = k0 + j;
+    int inside = has_point(lo, hi, k);
+    double kk = pymod4(k - max_k);
+    if (inside && kk == 0) rhi = 1.0;
+    if (inside && kk == 2) rlo = -1.0;
+  }
+  rlo = wide ? -1.0 : mx(rlo, -1.0);
+  rhi = wide ? 1.0 : mn(rhi, 1.0);
+  if (isnan2(lo, hi)) { rlo = NAN; rhi = NAN; }
+  *rl = rlo; *rh = rhi;
+}
+IV(iv_sin)(double al, double ah, double* rl, double* rh) { iv_trig(al, ah, 1, rl, rh); }
+IV(iv_cos)(double al, double ah, double* rl, double* rh) { iv_trig(al, ah, 0, rl, rh); }
+static void iv_atan2(double ylo, double yhi, double xlo, double xhi, double* rl, double* rh, int* cut_out) {
+  int origin = (xlo <= 0) && (xhi >= 0) && (ylo <= 0) && (yhi >= 0);
+  int cut = (xlo <= 0) && (ylo <= 0) && (yhi >= 0);
+  double c[4] = {atan2(ylo, xlo), atan2(ylo, xhi), atan2(yhi, xlo), atan2(yhi, xhi)};
+  double lo = mn(mn(c[0], c[1]), mn(c[2], c[3])), hi = mx(mx(c[0], c[1]), mx(c[2], c[3]));
+  double l2[4], h2[4];
+  for (int i = 0; i < 4; ++i) {
+    l2[i] = (c[i] < 0) ? c[i] + TWO_PI_LO : c[i];
+    h2[i] = (c[i] < 0) ? c[i] + TWO_PI_HI : c[i];
+    if (l2[i] == -PI_LO) l2[i] = PI_LO;
+  }
+  double lo2 = mn(mn(l2[0], l2[1]), mn(l2[2], l2[3])), hi2 = mx(mx(h2[0], h2[1]), mx(h2[2], h2[3]));
+  if (cut) { lo = lo2; hi = hi2; }
+  lo = origin ? -PI_HI : wlo(lo);
+  hi = origin ? PI_HI : whi(hi);
+  int nan = isnan2(ylo, yhi) || isnan2(xlo, xhi);
+  *rl = nan ? NAN : lo; *rh = nan ? NAN : hi;
+  *cut_out |= cut | nan;
+}
+
+/* a tabulated univariate node: the sparse min/max table of bvtheory._ivnp.Table */
+typedef struct { const double* mlo; const double* mhi; double e0, eN, h; int64_t n; } tab_t;
+INL int64_t clip64(int64_t v, int64_t a, int64_t b) { return v < a ? a : (v > b ? b : v); }
+INL int tab_lookup(const tab_t* t, double alo, double ahi, double* rl, double* rh) {
+  int inside = (alo >= t->e0) && (ahi <= t->eN);
+  double x0 = inside ? alo : t->e0, x1 = inside ? ahi : t->e0;
+  int64_t i0 = clip64((int64_t)floor((x0 - t->e0) / t->h) - 1, 0, t->n - 1);
+  int64_t i1 = clip64((int64_t)floor((x1 - t->e0) / t->h) + 1, 0, t->n - 1);
+  int64_t len = i1 - i0 + 1;
+  int k = 63 - __builtin_clzll((unsigned long long)len);
+  int64_t j = i1 - ((int64_t)1 << k) + 1;
+  const double* ml = t->mlo + (int64_t)k * t->n;
+  const double* mh = t->mhi + (int64_t)k * t->n;
+  *rl = mn(ml[i0], ml[j]); *rh = mx(mh[i0], mh[j]);
+  return inside;
+}
+"""
+
+
+# ------------------------------------------------------------------------ tape -> C
+
+
+def _program_c(prog: iv.Program, n_state: int, input_src: Sequence[tuple[str, str]], tables: dict[int, int],
+               fallbacks: dict[int, str], signature: str, write_outputs: Any, lanes: bool) -> str:
+    """C for one interval program: ``signature`` (the function head), every tape instruction as a
+    statement on the local arrays ``l[slot]``, ``h[slot]`` (with ``lanes``: one value per lane,
+    ``l[slot][i]``, each instruction a loop over the :data:`LANES` lanes), then
+    ``write_outputs(output_slots)`` (C that stores them). ``input_src[i]``: the C expressions (lo, hi) of input slot i."""
+    n_in = len(prog.inputs)
+    nslots = n_in + len(prog.tape)
+    ix = "[i]" if lanes else ""
+    lines = [signature + " {"]
+    if lanes:
+        lines.append(f"  double l[{nslots}][L], h[{nslots}][L];")
+    else:
+        lines.append(f"  double l[{nslots}], h[{nslots}]; int cut_[1] = {{0}}; int* cut = cut_; (void)cut;")
+
+    def wrap(st: str) -> str:
+        return f"  for (int i = 0; i < L; ++i) {{ {st} }}" if lanes else f"  {{ const int i = 0; (void)i; {st} }}"
+
+    for i in range(n_in):
+        lo_src, hi_src = input_src[i]
+        lines.append(wrap(f"l[{i}]{ix} = {lo_src}; h[{i}]{ix} = {hi_src};"))
+    for t, op in enumerate(prog.tape):
+        s = n_in + t
+        kind = op[0]
+        out = f"&l[{s}]{ix}, &h[{s}]{ix}"
+
+        def a(slot: int) -> str:
+            return f"l[{slot}]{ix}, h[{slot}]{ix}"
+
+        if kind == "add":
+            st = f"iv_add({a(op[1])}, {a(op[2])}, {out});"
+        elif kind == "mul":
+            st = f"iv_sqr({a(op[1])}, {out});" if op[1] == op[2] else f"iv_mul({a(op[1])}, {a(op[2])}, {out});"
+        elif kind == "div":
+            st = f"iv_div({a(op[1])}, {a(op[2])}, {out});"
+        elif kind == "neg":
+            st = f"iv_neg({a(op[1])}, {out});"
+        elif kind == "scale":
+            c_lo, c_hi, x = op[1], op[2], op[3]
+            if c_lo == c_hi:
+                st = f"iv_scale({_hex(c_lo)}, {a(x)}, {out});"
+            else:
+                st = f"iv_mul({_hex(c_lo)}, {_hex(c_hi)}, {a(x)}, {out});"
+        elif kind == "shift":
+            st = f"l[{s}]{ix} = dn({_hex(op[1])} + l[{op[3]}]{ix}); h[{s}]{ix} = up({_hex(op[2])} + h[{op[3]}]{ix});"
+        elif kind == "const":
+            st = f"l[{s}]{ix} = {_hex(op[1])}; h[{s}]{ix} = {_hex(op[2])};"
+        elif kind == "ipow":
+            st = _ipow_c(int(op[1]), a(op[2]), f"l[{s}]{ix}", f"h[{s}]{ix}")
+        elif kind == "fpow":
+            st = f"iv_fpow({a(op[2])}, {_hex(op[1])}, {out});"
+        elif kind == "hull":
+            x, y = op[1], op[2]
+            st = f"l[{s}]{ix} = mn(l[{x}]{ix}, l[{y}]{ix}); h[{s}]{ix} = mx(h[{x}]{ix}, h[{y}]{ix});"
+        elif kind == "atan2":
+            st = f"iv_atan2({a(op[1])}, {a(op[2])}, {out}, &cut[i]);"
+        elif kind == "table":
+            ti = tables[t]
+            st = (f"if (!tab_lookup(&tabs[{ti}], {a(op[2])}, {out})) "
+                  f"{fallbacks[t]}({a(op[2])}, p, {out});")
+        elif kind in ("exp", "log", "sin", "cos", "tanh", "erf", "abs", "sqrt", "recip"):
+            st = f"iv_{kind}({a(op[1])}, {out});"
+        else:  # pragma: no cover - every op of _ivnp.Program is translated above
+            raise ValueError(f"the C engine cannot translate the interval instruction {kind!r}")
+        lines.append(wrap(st))
+    lines.append(write_outputs(prog.outputs))
+    lines.append("}")
+    return "\n".join(lines)
+
+
+def _ipow_c(n: int, arg: str, rl: str, rh: str) -> str:
+    """C statements for a**n as :func:`bvtheory._ivnp.ipow` computes it (the same recursion,
+    unrolled: repeated squaring, a reciprocal for n < 0)."""
+    lines: list[str] = []
+    count = [0]
+
+    def rec(m: int) -> str:  # returns the C pair "lo, hi" of a**m
+        if m == 1:
+            return arg
+        t = count[0]
+        count[0] += 1
+        lines.append(f"double tl{t}, th{t};")
+        if m == 0:
+            lines.append(f"tl{t} = 1.0; th{t} = 1.0;")
+        elif m < 0:
+            lines.append(f"iv_recip({rec(-m)}, &tl{t}, &th{t});")
+        elif m % 2 == 0:
+            lines.append(f"iv_sqr({rec(m // 2)}, &tl{t}, &th{t});")
+        else:
+            lines.append(f"iv_mul({arg}, {rec(m - 1)}, &tl{t}, &th{t});")
+        return f"tl{t}, th{t}"
+
+    res = rec(n)
+    lo, hi = res.split(", ")
+    return " ".join(lines) + f" {rl} = {lo}; {rh} = {hi};"
+
+
+def _fallback_program(cls: Any) -> tuple[iv.Program, tuple]:
+    """The program a :class:`bvtheory._ivnp.Table` evaluates outside its range: g^(k)(h) on the
+    inputs (h, *parameters)."""
+    h = sp.Dummy("s", real=True)
+    expr = cls.derivative_expr(h)
+    var = cls.g.variables[0]
+    syms = tuple(sorted(cls.g.expr.free_symbols - {var}, key=str))
+    return iv.Program((h, *syms), [expr]), syms
+
+
+def _map_sources(imap: Any) -> tuple[str, list[tuple]]:
+    """C functions ``prog_f`` (image) and ``prog_fj`` (image and Jacobian) of an interval map, on
+    :data:`LANES` boxes at once, and the table instructions they read (program, tape index, op) in
+    the order of ``tabs``."""
+    dim = imap.dim
+    parts: list[str] = []
+    table_ops: list[tuple] = []
+    for prog, name in ((imap.prog_f, "prog_f"), (imap.prog_fj, "prog_fj")):
+        n_out = len(prog.outputs)
+        tables: dict[int, int] = {}
+        fallbacks: dict[int, str] = {}
+        for t, op in enumerate(prog.tape):
+            if op[0] != "table":
+                continue
+            tables[t] = len(table_ops)
+            table_ops.append((prog, t, op))
+            fb_prog, syms = _fallback_program(op[1])
+            fb_name = f"{name}_fb{t}"
+            # the fallback's inputs: the argument interval, then the main program's parameter slots
+            srcs = [("al", "ah")] + [(f"p[{ps - dim}]", f"p[{ps - dim}]") for ps in op[3]]
+            sig = f"static void {fb_name}(double al, double ah, const double* p, double* ol, double* oh)"
+            parts.append(_program_c(fb_prog, 1, srcs, {}, {}, sig, lambda o: f"  *ol = l[{o[0]}]; *oh = h[{o[0]}];",
+                                    lanes=False))
+            fallbacks[t] = fb_name
+        srcs = [(f"xl[{i}][i]", f"xh[{i}][i]") for i in range(dim)]
+        srcs += [(f"p[{i}]", f"p[{i}]") for i in range(len(prog.inputs) - dim)]
+        sig = (f"static void {name}(const double xl[D][L], const double xh[D][L], const double* p, "
+               f"const tab_t* tabs, double ol[{n_out}][L], double oh[{n_out}][L], int* cut)")
+        def outs(slots: Sequence[int]) -> str:
+            return "\n".join(f"  for (int i = 0; i < L; ++i) {{ ol[{j}][i] = l[{o}][i]; oh[{j}][i] = h[{o}][i]; }}"
+                             for j, o in enumerate(slots))
+
+        parts.append(_program_c(prog, dim, srcs, tables, fallbacks, sig, outs, lanes=True))
+    return "\n\n".join(parts), table_ops
+
+
+PUSH = r"""
+/* ------------------------------------------------------------------ the push loop (see _lohner.py) */
+#define NOUT_F (NF * D)
+#define W_FJ (D + D * D)
+#define NOUT_FJ (NF * W_FJ)
+
+/* the forms' enclosures intersected (np.fmax / np.fmin of _IntervalMap._meet) */
+static void image(const double xl[D][L], const double xh[D][L], const double* p, const tab_t* tabs,
+                  double ol[D][L], double oh[D][L], int* cut) {
+  double al[NOUT_F][L], ah[NOUT_F][L];
+  prog_f(xl, xh, p, tabs, al, ah, cut);
+  for (int j = 0; j < D; ++j)
+    for (int i = 0; i < L; ++i) {
+      double lo = al[j][i], hi = ah[j][i];
+      for (int f = 1; f < NF; ++f) { lo = fmax(lo, al[f * D + j][i]); hi = fmin(hi, ah[f * D + j][i]); }
+      ol[j][i] = lo; oh[j][i] = hi;
+    }
+}
+
+static void image_jac(const double xl[D][L], const double xh[D][L], const double* p, const tab_t* tabs,
+                      double ol[W_FJ][L], double oh[W_FJ][L], int* cut) {
+  double al[NOUT_FJ][L], ah[NOUT_FJ][L];
+  prog_fj(xl, xh, p, tabs, al, ah, cut);
+  for (int j = 0; j < W_FJ; ++j)
+    for (int i = 0; i < L; ++i) {
+      double lo = al[j][i], hi = ah[j][i];
+      for (int f = 1; f < NF; ++f) { lo = fmax(lo, al[f * W_FJ + j][i]); hi = fmin(hi, ah[f * W_FJ + j][i]); }
+      ol[j][i] = lo; oh[j][i] = hi;
+    }
+}
+
+/* C = A B, A (na x nb), B (nb x nc) interval matrices, row-major; the sum in k order */
+static void imatmul(int na, int nb, int nc, const double* Al, const double* Ah, const double* Bl,
+                    const double* Bh, double* Cl, double* Ch) {
+  for (int i = 0; i < na; ++i)
+    for (int j = 0; j < nc; ++j) {
+      double sl, sh, tl, th;
+      iv_mul(Al[i * nb], Ah[i * nb], Bl[j], Bh[j], &sl, &sh);
+      for (int k = 1; k < nb; ++k) {
+        iv_mul(Al[i * nb + k], Ah[i * nb + k], Bl[k * nc + j], Bh[k * nc + j], &tl, &th);
+        iv_add(sl, sh, tl, th, &sl, &sh);
+      }
+      Cl[i * nc + j] = sl; Ch[i * nc + j] = sh;
+    }
+}
+
+static int inverse_enclosure(const double* A, double* Il, double* Ih) {
+  double cl[D * D], ch[D * D], dl, dh;
+#if D == 2
+  cl[0] = A[3]; ch[0] = A[3];
+  cl[1] = -A[2]; ch[1] = -A[2];
+  cl[2] = -A[1]; ch[2] = -A[1];
+  cl[3] = A[0]; ch[3] = A[0];
+  { double xl, xh, yl, yh;
+    iv_mul(A[0], A[0], A[3], A[3], &xl, &xh); iv_mul(A[1], A[1], A[2], A[2], &yl, &yh);
+    iv_sub(xl, xh, yl, yh, &dl, &dh); }
+#else
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      int r0 = i == 0 ? 1 : 0, r1 = i == 2 ? 1 : 2, c0 = j == 0 ? 1 : 0, c1 = j == 2 ? 1 : 2;
+      double xl, xh, yl, yh, ml, mh;
+      iv_mul(A[r0 * 3 + c0], A[r0 * 3 + c0], A[r1 * 3 + c1], A[r1 * 3 + c1], &xl, &xh);
+      iv_mul(A[r0 * 3 + c1], A[r0 * 3 + c1], A[r1 * 3 + c0], A[r1 * 3 + c0], &yl, &yh);
+      iv_sub(xl, xh, yl, yh, &ml, &mh);
+      if ((i + j) % 2) iv_neg(ml, mh, &ml, &mh);
+      cl[i * 3 + j] = ml; ch[i * 3 + j] = mh;
+    }
+  { double tl, th;
+    iv_mul(A[0], A[0], cl[0], ch[0], &dl, &dh);
+    iv_mul(A[1], A[1], cl[1], ch[1], &tl, &th); iv_add(dl, dh, tl, th, &dl, &dh);
+    iv_mul(A[2], A[2], cl[2], ch[2], &tl, &th); iv_add(dl, dh, tl, th, &dl, &dh); }
+#endif
+  int ok = !((dl <= 0) && (dh >= 0)) && isfinite(dl) && isfinite(dh);
+  double il, ih;
+  iv_recip(dl, dh, &il, &ih);
+  for (int i = 0; i < D; ++i)
+    for (int j = 0; j < D; ++j) iv_mul(cl[j * D + i], ch[j * D + i], il, ih, &Il[i * D + j], &Ih[i * D + j]);
+  return ok;
+}
+
+/* the target: kind 0 none; 1 the norm box {|T_inv (z - z*)|_inf <= rho}: data z* (D), T_inv (D x D),
+   rho; 2 the ellipse {|L (z - z*)|_2^2 <= s2}: z* (D), L (D x D), s2. The angle (last coordinate)
+   is first shifted by the multiple of 2 pi nearest its centre (an interval 2 pi). */
+static int target_contains(int kind, const double* td, const double* lo, const double* hi) {
+  if (kind == 0) return 0;
+  double l[D], h[D];
+  for (int i = 0; i < D; ++i) { l[i] = lo[i]; h[i] = hi[i]; }
+  {
+    double mid = 0.5 * (l[D - 1] + h[D - 1]);
+    if (mid != mid) mid = 0.0;
+    else if (mid == INFINITY) mid = 1.7976931348623157e308;
+    else if (mid == -INFINITY) mid = -1.7976931348623157e308;
+    double m = nearbyint(mid / TWO_PI_LO);
+    double s_lo = (m >= 0) ? m * TWO_PI_LO : m * TWO_PI_HI, s_hi = (m >= 0) ? m * TWO_PI_HI : m * TWO_PI_LO;
+    if (m != 0) { l[D - 1] = dn(l[D - 1] - up(s_hi)); h[D - 1] = up(h[D - 1] - dn(s_lo)); }
+  }
+  double dl[D], dh[D], wl[D], wh[D];
+  for (int i = 0; i < D; ++i) { dl[i] = dn(l[i] - td[i]); dh[i] = up(h[i] - td[i]); }
+  imatmul(D, D, 1, td + D, td + D, dl, dh, wl, wh);
+  double r = td[D + D * D];
+  if (kind == 1) {
+    for (int i = 0; i < D; ++i) if (!(wl[i] >= -r && wh[i] <= r)) return 0;
+    return 1;
+  }
+  double s = 0.0;
+  for (int i = 0; i < D; ++i) { double a = fabs(wl[i]), b = fabs(wh[i]); double m = mx(a, b); s = up(s + up(m * m)); }
+  return s <= r;
+}
+
+typedef struct {
+  int64_t n, k_max, region, target, record, n_params;
+  double max_growth, pad;
+  double region_data[4];
+} settings_t;
+
+static int meets_outside(const settings_t* st, const double* lo, const double* hi) {
+  const double* rd = st->region_data;
+  if (st->region == 0) return !(hi[0] <= rd[0]);
+  return !((lo[0] >= rd[0]) && (hi[0] <= rd[1]) && (lo[1] >= rd[2]) && (hi[1] <= rd[3]));
+}
+static int all_outside(const settings_t* st, const double* lo, const double* hi) {
+  const double* rd = st->region_data;
+  if (st->region == 0) return lo[0] > rd[0];
+  return (lo[0] > rd[1]) || (hi[0] < rd[0]) || (lo[1] > rd[3]) || (hi[1] < rd[2]);
+}
+
+typedef struct {
+  double *E_lo, *E_hi, *c, *A, *R_lo, *R_hi;
+  uint8_t *mv, *cut;
+} rec_t;
+
+typedef struct {
+  int32_t *k; double *img_lo, *img_hi; uint8_t *stays, *finite;
+} out_t;
+
+/* one cell's state in a lane */
+typedef struct {
+  int64_t cell, j;
+  int broken, left;
+  double w[D], pw[D], El[D], Eh[D], c[D], A[D * D], Rl[D], Rh[D];
+} lane_t;
+
+static void lane_start(lane_t* s, const settings_t* st, int64_t cell, const double* lo, const double* hi) {
+  s->cell = cell; s->j = 0; s->broken = 0; s->left = 0;
+  for (int i = 0; i < D; ++i) {
+    double a = lo[cell * D + i], b = hi[cell * D + i];
+    s->w[i] = b - a; s->pw[i] = st->pad * s->w[i];
+    s->El[i] = a; s->Eh[i] = b; s->c[i] = 0.5 * (a + b);
+    s->Rl[i] = dn(a - s->c[i]); s->Rh[i] = up(b - s->c[i]);
+    for (int q = 0; q < D; ++q) s->A[i * D + q] = (i == q) ? 1.0 : 0.0;
+  }
+}
+
+/* step j of the cell in lane `ln` (its plain image and Jacobian P, J and the centre's image F given);
+   returns 1 when the cell is done (its outputs written) */
+static int lane_step(lane_t* s, const settings_t* st, const double* td, int ln, double PJl[W_FJ][L],
+                     double PJh[W_FJ][L], double Fl_[D][L], double Fh_[D][L], int cut1, int cut2,
+                     const out_t* out, const rec_t* rec) {
+  const int disc = st->region == 0;
+  const int64_t j = ++s->j, cell = s->cell;
+  double Pl[D], Ph[D], Jl[D * D], Jh[D * D], Fl[D], Fh[D], nl[D], nh[D];
+  double Bl[D * D], Bh[D * D], An[D * D], Ail[D * D], Aih[D * D], cn[D], Ll[D], Lh[D];
+  int mv = 0;
+  for (int i = 0; i < D; ++i) { Pl[i] = PJl[i][ln]; Ph[i] = PJh[i][ln]; Fl[i] = Fl_[i][ln]; Fh[i] = Fh_[i][ln]; }
+  for (int i = 0; i < D * D; ++i) { Jl[i] = PJl[D + i][ln]; Jh[i] = PJh[D + i][ln]; }
+  /* the mean-value form needs the segment from c to every point of E inside E: c in E */
+  for (int i = 0; i < D; ++i) if (!(s->El[i] <= s->c[i] && s->c[i] <= s->Eh[i])) s->broken = 1;
+  s->broken |= cut1 | cut2;
+  if (!s->broken) {
+    imatmul(D, D, D, Jl, Jh, s->A, s->A, Bl, Bh);
+    for (int i = 0; i < D * D; ++i) {
+      An[i] = 0.5 * (Bl[i] + Bh[i]);
+      if (!isfinite(An[i])) An[i] = (i % (D + 1) == 0) ? 1.0 : 0.0;
+    }
+    int ok = inverse_enclosure(An, Ail, Aih);
+    for (int i = 0; i < D; ++i) { cn[i] = 0.5 * (Fl[i] + Fh[i]); if (!isfinite(cn[i])) cn[i] = 0.0; }
+    s->broken |= !ok;
+    double dl[D], dh[D], u1l[D], u1h[D], Gl[D * D], Gh[D * D], u2l[D], u2h[D];
+    for (int i = 0; i < D; ++i) { dl[i] = dn(Fl[i] - cn[i]); dh[i] = up(Fh[i] - cn[i]); }
+    imatmul(D, D, 1, Ail, Aih, dl, dh, u1l, u1h);
+    imatmul(D, D, D, Ail, Aih, Bl, Bh, Gl, Gh);
+    imatmul(D, D, 1, Gl, Gh, s->Rl, s->Rh, u2l, u2h);
+    for (int i = 0; i < D; ++i) {
+      iv_add(u1l[i], u1h[i], u2l[i], u2h[i], &s->Rl[i], &s->Rh[i]);
+      s->Rl[i] = dn(s->Rl[i] - s->pw[i]); s->Rh[i] = up(s->Rh[i] + s->pw[i]);
+    }
+    imatmul(D, D, 1, An, An, s->Rl, s->Rh, Ll, Lh);
+    mv = !s->broken;
+    for (int i = 0; i < D; ++i) {
+      Ll[i] = dn(Ll[i] + cn[i]); Lh[i] = up(Lh[i] + cn[i]);
+      if (!(isfinite(Ll[i]) && isfinite(Lh[i]) && isfinite(s->Rl[i]) && isfinite(s->Rh[i]))) mv = 0;
+    }
+    s->broken = !mv;
+  }
+  for (int i = 0; i < D; ++i) {
+    double a = mv ? mx(Pl[i], Ll[i]) : Pl[i], b = mv ? mn(Ph[i], Lh[i]) : Ph[i];
+    nl[i] = dn(a - s->pw[i]); nh[i] = up(b + s->pw[i]);
+  }
+  if (disc) nl[0] = mx(nl[0], 0.0);
+  if (rec) {
+    int64_t o = cell * st->k_max + (j - 1);
+    for (int i = 0; i < D; ++i) {
+      rec->E_lo[o * D + i] = nl[i]; rec->E_hi[o * D + i] = nh[i];
+      rec->c[o * D + i] = mv ? cn[i] : NAN;
+      rec->R_lo[o * D + i] = mv ? s->Rl[i] : NAN; rec->R_hi[o * D + i] = mv ? s->Rh[i] : NAN;
+    }
+    for (int i = 0; i < D * D; ++i) rec->A[o * D * D + i] = mv ? An[i] : NAN;
+    rec->mv[o] = (uint8_t)mv; rec->cut[o] = (uint8_t)cut1;
+  }
+  int finite = 1;
+  for (int i = 0; i < D; ++i) if (!(isfinite(nl[i]) && isfinite(nh[i]) && nl[i] <= nh[i])) finite = 0;
+  int exits = !finite || meets_outside(st, nl, nh);
+  double g = (nh[0] - nl[0]) / s->w[0];
+  for (int i = 1; i < D; ++i) g = mx(g, (nh[i] - nl[i]) / s->w[i]);
+  int grown = !(g <= st->max_growth) || ((nh[D - 1] - nl[D - 1]) >= TWO_PI_LO);
+  int inN = finite && !exits && target_contains((int)st->target, td, nl, nh);
+  int stop_here = disc ? (inN || (exits && finite) || (j == st->k_max && finite))
+                       : (inN || (all_outside(st, nl, nh) && finite) || (j == st->k_max && finite));
+  int stop_prev = (grown || !finite) && !stop_here && (j > 1);
+  stop_here = stop_here || ((grown || !finite) && j == 1);
+  if (stop_here) {
+    out->k[cell] = (int32_t)j;
+    for (int i = 0; i < D; ++i) { out->img_lo[cell * D + i] = nl[i]; out->img_hi[cell * D + i] = nh[i]; }
+    out->stays[cell] = (uint8_t)!(exits || s->left); out->finite[cell] = (uint8_t)finite;
+    return 1;
+  }
+  if (stop_prev) {
+    out->k[cell] = (int32_t)(j - 1);
+    for (int i = 0; i < D; ++i) { out->img_lo[cell * D + i] = s->El[i]; out->img_hi[cell * D + i] = s->Eh[i]; }
+    out->stays[cell] = (uint8_t)!s->left; out->finite[cell] = 1;
+    if (rec) {  /* step j is not part of the claim */
+      int64_t o = cell * st->k_max + (j - 1);
+      for (int i = 0; i < D; ++i) {
+        rec->E_lo[o * D + i] = NAN; rec->E_hi[o * D + i] = NAN; rec->c[o * D + i] = NAN;
+        rec->R_lo[o * D + i] = NAN; rec->R_hi[o * D + i] = NAN;
+      }
+      for (int i = 0; i < D * D; ++i) rec->A[o * D * D + i] = NAN;
+      rec->mv[o] = 0; rec->cut[o] = 0;
+    }
+    return 1;
+  }
+  for (int i = 0; i < D; ++i) { s->El[i] = nl[i]; s->Eh[i] = nh[i]; }
+  if (!s->broken) { for (int i = 0; i < D; ++i) s->c[i] = cn[i]; for (int i = 0; i < D * D; ++i) s->A[i] = An[i]; }
+  s->left = s->left || exits;
+  return 0;
+}
+
+/* The push of cells lo, hi (n x D): L cells at a time in lanes (one interval program evaluation
+   serves L cells, each at its own step); a lane whose cell is done takes the next one. Cells are
+   taken CHUNK at a time from *counter, which the calling threads share. */
+int bv_push(const settings_t* st, const double* p, const tab_t* tabs, const double* td,
+            const double* lo, const double* hi, int64_t* counter, int32_t* k, double* img_lo,
+            double* img_hi, uint8_t* stays, uint8_t* finite, double* rE_lo, double* rE_hi, double* rc,
+            double* rA, double* rR_lo, double* rR_hi, uint8_t* rmv, uint8_t* rcut) {
+  rec_t rec = {rE_lo, rE_hi, rc, rA, rR_lo, rR_hi, rmv, rcut};
+  const rec_t* r = st->record ? &rec : 0;
+  out_t out = {k, img_lo, img_hi, stays, finite};
+  lane_t lane[L];
+  int64_t q = 0, qend = 0;
+  int exhausted = 0;
+  double xl[D][L], xh[D][L], cc[D][L], PJl[W_FJ][L], PJh[W_FJ][L], Fl[D][L], Fh[D][L];
+  int cut1[L], cut2[L];
+  for (int i = 0; i < L; ++i) lane[i].cell = -1;
+  for (;;) {
+    int active = 0;
+    for (int i = 0; i < L; ++i) {
+      if (lane[i].cell < 0 && !exhausted) {
+        if (q >= qend) {
+          q = __atomic_fetch_add(counter, CHUNK, __ATOMIC_RELAXED);
+          qend = q + CHUNK < st->n ? q + CHUNK : st->n;
+          if (q >= st->n) exhausted = 1;
+        }
+        if (q < qend) lane_start(&lane[i], st, q++, lo, hi);
+      }
+      active += lane[i].cell >= 0;
+    }
+    if (!active) break;
+    for (int i = 0; i < L; ++i) {
+      int a = lane[i].cell >= 0;
+      for (int d = 0; d < D; ++d) {
+        xl[d][i] = a ? lane[i].El[d] : 1.0; xh[d][i] = a ? lane[i].Eh[d] : 1.0;
+        cc[d][i] = a ? lane[i].c[d] : 1.0;
+      }
+      cut1[i] = 0; cut2[i] = 0;
+    }
+    image_jac(xl, xh, p, tabs, PJl, PJh, cut1);
+    image(cc, cc, p, tabs, Fl, Fh, cut2);
+    for (int i = 0; i < L; ++i)
+      if (lane[i].cell >= 0 && lane_step(&lane[i], st, td, i, PJl, PJh, Fl, Fh, cut1[i], cut2[i], &out, r))
+        lane[i].cell = -1;
+  }
+  return 0;
+}
+
+/* the interval image and Jacobian of n boxes: for the tests against the NumPy programs */
+int bv_image_jac(int64_t n, const double* p, const tab_t* tabs, const double* lo, const double* hi,
+                 double* ol, double* oh, double* jl, double* jh, int32_t* cut) {
+  double xl[D][L], xh[D][L], PJl[W_FJ][L], PJh[W_FJ][L];
+  int c[L];
+  for (int64_t s = 0; s < n; s += L) {
+    for (int i = 0; i < L; ++i) {
+      int64_t b = s + i < n ? s + i : n - 1;
+      for (int d = 0; d < D; ++d) { xl[d][i] = lo[b * D + d]; xh[d][i] = hi[b * D + d]; }
+      c[i] = 0;
+    }
+    image_jac(xl, xh, p, tabs, PJl, PJh, c);
+    for (int i = 0; i < L && s + i < n; ++i) {
+      int64_t b = s + i;
+      for (int d = 0; d < D; ++d) { ol[b * D + d] = PJl[d][i]; oh[b * D + d] = PJh[d][i]; }
+      for (int d = 0; d < D * D; ++d) { jl[b * D * D + d] = PJl[D + d][i]; jh[b * D * D + d] = PJh[D + d][i]; }
+      cut[b] = c[i];
+    }
+  }
+  return 0;
+}
+"""
+
+
+class _Tab(ctypes.Structure):
+    _fields_ = [("mlo", ctypes.c_void_p), ("mhi", ctypes.c_void_p), ("e0", ctypes.c_double),
+                ("eN", ctypes.c_double), ("h", ctypes.c_double), ("n", ctypes.c_int64)]
+
+
+class _Settings(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_int64), ("k_max", ctypes.c_int64), ("region", ctypes.c_int64),
+                ("target", ctypes.c_int64), ("record", ctypes.c_int64), ("n_params", ctypes.c_int64),
+                ("max_growth", ctypes.c_double), ("pad", ctypes.c_double), ("region_data", ctypes.c_double * 4)]
+
+
+def generate_source(imap: Any) -> tuple[str, list[tuple]]:
+    """The whole C source of an interval map's engine (structure only: parameter values, tables and
+    settings are passed at run time), and its table instructions."""
+    body, table_ops = _map_sources(imap)
+    head = f"#define D {imap.dim}\n#define NF {imap.n_forms}\n#define CHUNK {CHUNK}\n#define L {LANES}\n"
+    return head + RUNTIME + "\n" + body + "\n" + PUSH, table_ops
+
+
+_LIBS: dict[str, Any] = {}
+_LIBS_LOCK = threading.Lock()
+
+
+def _load(source: str) -> Any:
+    """The loaded shared object of ``source`` (compiled and cached on disk), or None."""
+    path = compiled.shared_object_of_source("bv_interval_engine", source, CFLAGS, LIBS,
+                                            fallback="using the NumPy interval engine")
+    if path is None:
+        return None
+    with _LIBS_LOCK:
+        key = str(path)
+        if key not in _LIBS:
+            lib = ctypes.CDLL(key)
+            lib.bv_push.restype = ctypes.c_int
+            lib.bv_image_jac.restype = ctypes.c_int
+            _LIBS[key] = lib
+        return _LIBS[key]
+
+
+def _ptr(a: np.ndarray | None) -> Any:
+    return None if a is None else ctypes.c_void_p(a.ctypes.data)
+
+
+class CEngine:
+    """The push of :mod:`bvtheory.proofs._lohner` in compiled C (see the module doc).
+
+    Built by :func:`make_engine`; ``push`` has the engine contract's signature."""
+
+    name = "c"
+    compiled = True
+
+    def __init__(self, imap: Any, settings: PushSettings, lib: Any, table_ops: list[tuple], threads: int):
+        self.imap = imap
+        self.settings = settings
+        self.dim = imap.dim
+        self._lib = lib
+        self.threads = threads
+        self.params = np.ascontiguousarray(imap.params, float)
+        self._tables = self._build_tables(table_ops)
+        self._target_kind, self._target_data = _target_spec(settings.target, self.dim)
+
+    def _build_tables(self, table_ops: list[tuple]) -> Any:
+        """The tables of every table instruction, built by the NumPy backend (same arrays)."""
+        keep = []
+        tabs = (_Tab * max(1, len(table_ops)))()
+        n_in = self.dim
+        for i, (prog, _t, op) in enumerate(table_ops):
+            cls, pslots, syms = op[1], op[3], op[4]
+            values = [float(self.params[ps - n_in]) for ps in pslots]
+            key = (cls, tuple(values))
+            if key not in prog._tables:
+                prog._tables[key] = iv.Table(cls, syms, values)
+            tab = prog._tables[key]
+            mlo, mhi = np.ascontiguousarray(tab.mlo), np.ascontiguousarray(tab.mhi)
+            keep += [mlo, mhi]
+            tabs[i] = _Tab(mlo.ctypes.data, mhi.ctypes.data, float(tab.edges[0]), float(tab.edges[-1]),
+                           float(tab.h), int(tab.n))
+        self._keep = keep
+        return tabs
+
+    def _settings(self, n: int, record: bool) -> _Settings:
+        st = self.settings
+        rd = (ctypes.c_double * 4)(*(list(st.region.c_data()) + [0.0] * 4)[:4])
+        return _Settings(n, int(st.k_max), int(st.region.kind), self._target_kind, int(record),
+                         self.params.size, float(st.max_growth), float(st.pad), rd)
+
+    def push(self, lo: np.ndarray, hi: np.ndarray, record: bool = False) -> Pushed:
+        lo = np.ascontiguousarray(lo, float)
+        hi = np.ascontiguousarray(hi, float)
+        n, dim = lo.shape
+        if dim != self.dim or hi.shape != lo.shape:
+            raise ValueError(f"`lo` and `hi` must have shape (n, {self.dim}), got {lo.shape} and {hi.shape}")
+        k = np.ones(n, np.int32)
+        ilo = np.full((n, dim), -np.inf)
+        ihi = np.full((n, dim), np.inf)
+        stays = np.zeros(n, np.uint8)
+        finite = np.zeros(n, np.uint8)
+        km = int(self.settings.k_max)
+        steps = Steps.empty(n, km, dim) if record else None
+        rec = [None] * 8
+        mv = cut = None
+        if steps is not None:
+            mv = np.zeros((n, km), np.uint8)
+            cut = np.zeros((n, km), np.uint8)
+            rec = [steps.E_lo, steps.E_hi, steps.c, steps.A, steps.R_lo, steps.R_hi, mv, cut]
+        st = self._settings(n, record)
+        counter = np.zeros(1, np.int64)
+        args = (ctypes.byref(st), _ptr(self.params), self._tables, _ptr(self._target_data), _ptr(lo), _ptr(hi),
+                _ptr(counter), _ptr(k), _ptr(ilo), _ptr(ihi), _ptr(stays), _ptr(finite), *(_ptr(a) for a in rec))
+        threads = max(1, min(self.threads, (n + CHUNK - 1) // CHUNK))
+        if threads == 1:
+            self._lib.bv_push(*args)
+        else:
+            futures = [compiled.thread_pool().submit(self._lib.bv_push, *args) for _ in range(threads)]
+            for fu in futures:
+                fu.result()
+        out = Pushed(k, ilo, ihi, stays.astype(bool), finite.astype(bool))
+        if steps is not None:
+            assert mv is not None and cut is not None
+            steps.mv, steps.cut = mv.astype(bool), cut.astype(bool)
+            beyond = np.arange(km)[None, :] >= k[:, None]
+            steps.mv[beyond] = False
+            steps.cut[beyond] = False
+            out.steps = steps
+        return out
+
+    def image_jac(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The interval image and Jacobian of boxes (n, dim), as ``imap.image_jac`` (for tests)."""
+        lo = np.ascontiguousarray(lo, float)
+        hi = np.ascontiguousarray(hi, float)
+        n, d = lo.shape
+        ol, oh = np.empty((n, d)), np.empty((n, d))
+        jl, jh = np.empty((n, d, d)), np.empty((n, d, d))
+        cut = np.zeros(n, np.int32)
+        self._lib.bv_image_jac(ctypes.c_int64(n), _ptr(self.params), self._tables, _ptr(lo), _ptr(hi), _ptr(ol),
+                               _ptr(oh), _ptr(jl), _ptr(jh), _ptr(cut))
+        return ol, oh, jl, jh, cut.astype(bool)
+
+
+def _target_spec(target: Any, dim: int) -> tuple[int, np.ndarray]:
+    """(kind, data) of a target for the C loop: 0 none, 1 norm box, 2 ellipse (see PUSH)."""
+    if target is None:
+        return 0, np.zeros(dim + dim * dim + 1)
+    spec = getattr(target, "c_spec", None)
+    if spec is None:
+        raise TypeError(f"the C engine cannot test containment in a {type(target).__name__}")
+    kind, data = spec()
+    return int(kind), np.ascontiguousarray(data, float)
+
+
+def c_target_supported(target: Any) -> bool:
+    return target is None or getattr(target, "c_spec", None) is not None
+
+
+def make_engine(imap: Any, settings: PushSettings, backend: str = "auto", threads: int | None = None) -> Any:
+    """The engine for ``imap`` and ``settings``: ``backend`` "c" (compiled; falls back to NumPy
+    with a warning when it cannot be built), "numpy", or "auto" (C where its target test is
+    available, else NumPy)."""
+    if backend not in ("auto", "c", "numpy"):
+        raise ValueError(f"`backend` must be 'auto', 'c' or 'numpy', got {backend!r}")
+    if backend == "numpy" or not c_target_supported(settings.target) or not compiled.jit_enabled():
+        return NumpyEngine(imap, settings)
+    source, table_ops = _cached_source(imap)
+    lib = _load(source)
+    if lib is None:
+        return NumpyEngine(imap, settings)
+    return CEngine(imap, settings, lib, table_ops, engine_threads() if threads is None else int(threads))
+
+
+def _cached_source(imap: Any) -> tuple[str, list[tuple]]:
+    cache = imap.__dict__.setdefault("_c_source", {})
+    if "src" not in cache:
+        cache["src"] = generate_source(imap)
+    return cache["src"]  # type: ignore[no-any-return]

@@ -1,0 +1,350 @@
+r"""The k-step enclosures of cells (Lohner's method), the engine contract, and the NumPy engine.
+
+One *push* takes cells X (boxes, shape (n, dim)) and encloses their orbits step by step,
+j = 1, ..., k, by
+
+* the plain interval image F(E_{j-1}) of the previous enclosure, intersected with
+* the mean-value form carried in a moving frame (Lohner's parallelepiped method): f^j(X) lies in
+  P_j = {c_j + A_j u : u in R_j}, with A_j the midpoint of the interval product
+  [Df(E_{j-1})] A_{j-1}, c_j the midpoint of the enclosure [f(c_{j-1})], and
+
+  .. math:: R_j = [A_j^{-1}]([f(c_{j-1})] - c_j) + ([A_j^{-1}] [Df(E_{j-1})] A_{j-1}) R_{j-1},
+
+  [A_j^{-1}] an interval enclosure of the exact inverse of the float matrix A_j (cofactors over an
+  interval determinant). E_0 = X, c_0 its midpoint, A_0 = I, R_0 = X - c_0.
+
+Why it is sound: for x in f^{j-1}(X) we have x in E_{j-1} and x = c_{j-1} + A_{j-1} u with u in
+R_{j-1}; the segment from c_{j-1} to x lies in the box E_{j-1} **because c_{j-1} is checked to lie
+in E_{j-1}** (the frame is dropped otherwise), so the mean-value theorem gives
+f(x) = f(c_{j-1}) + M A_{j-1} u with every row of M in the interval Jacobian [Df(E_{j-1})], and
+A_j^{-1}(f(x) - c_j) lies in the interval expression above. Where an atan2 of the map may meet its
+branch cut (the vehicle may pass over the source) the map jumps by 2 pi in the angle, so the frame
+is dropped from that step on ("broken"), and the plain image holds modulo 2 pi only.
+
+**Padding (what makes each step checkable alone).** After every step the prover widens R_j
+(before the box c_j + A_j R_j is formed) and E_j outwards by ``pad`` times the cell's width per
+coordinate, and continues from the padded sets. So the one-step claims
+
+    f(E_{j-1} cap P_{j-1}) is inside E_j,  and (where the frame is in use) inside P_j
+
+hold with room, and an independent, differently rounded evaluation can confirm each of them
+without bisection (docs/proofs.md, "Certificate"). A larger claim is as much a proof.
+
+**Stop rules** (per cell, after every step j): with ``finite`` (all bounds finite, lo <= hi),
+``exits`` (not finite, or the enclosure may leave the region), ``grown`` (the enclosure is wider
+than ``max_growth`` cell widths in some coordinate, or 2 pi wide in the angle) and ``in_target``
+(proved inside the target, finite, not exiting):
+
+* the (r, alpha) form stops at step j when in_target, or exits (finite), or j = k_max (finite);
+* the pose form goes on past a possible exit (the cell cannot be reach any more; for leave every
+  orbit need only be outside at the last step) and stops when in_target, or entirely outside the
+  region (finite), or j = k_max (finite);
+* either form stops one step earlier, keeping E_{j-1}, where step j is grown or not finite (at
+  j = 1 it keeps step 1's enclosure, marked as it is).
+
+The result per cell: ``k``, the enclosure E_k (``lo``, ``hi``), ``stays`` (no iterate 1..k may have
+left the region) and ``finite``; with ``record`` every step's E_j, c_j, A_j, R_j, the frame flag
+``mv`` and the cut flag ``cut``.
+
+**The engine contract (for developers).** An engine has ``push(lo, hi, record=False) -> Pushed``
+implementing exactly the rules above for a :class:`PushSettings`; the prover uses nothing else.
+:class:`NumpyEngine` (this module) is the reference; :class:`bvtheory.proofs._cengine.CEngine`
+runs the same loop in generated C and must agree with it (tests compare the two on random boxes).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .. import _ivnp as iv
+
+#: Default widening of every claimed enclosure (E_j and R_j) per step, in cell widths.
+DEFAULT_PAD = 1e-6
+
+
+# ------------------------------------------------------------------------ regions
+
+
+@dataclass(frozen=True)
+class Disc:
+    """The (r, alpha) domain D = [0, r_max] x [-pi, pi): r >= 0 holds for every true iterate (r is a
+    distance), so enclosures are clamped there; "outside" is r > r_max."""
+
+    r_max: float
+
+    kind = 0
+
+    def meets_outside(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        with np.errstate(invalid="ignore"):
+            return ~(hi[:, 0] <= self.r_max)
+
+    def all_outside(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        with np.errstate(invalid="ignore"):
+            return lo[:, 0] > self.r_max
+
+    def c_data(self) -> list[float]:
+        return [float(self.r_max)]
+
+
+@dataclass(frozen=True)
+class Square:
+    """The pose domain: the square [lo, hi] of (x, y), theta free; "outside" is beyond the square."""
+
+    lo: tuple[float, float]
+    hi: tuple[float, float]
+
+    kind = 1
+
+    def meets_outside(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        with np.errstate(invalid="ignore"):
+            inside = ((lo[:, 0] >= self.lo[0]) & (hi[:, 0] <= self.hi[0])
+                      & (lo[:, 1] >= self.lo[1]) & (hi[:, 1] <= self.hi[1]))
+        return ~inside
+
+    def all_outside(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        with np.errstate(invalid="ignore"):
+            return ((lo[:, 0] > self.hi[0]) | (hi[:, 0] < self.lo[0])
+                    | (lo[:, 1] > self.hi[1]) | (hi[:, 1] < self.lo[1]))
+
+    def c_data(self) -> list[float]:
+        return [float(self.lo[0]), float(self.hi[0]), float(self.lo[1]), float(self.hi[1])]
+
+
+@dataclass(frozen=True, eq=False)
+class PushSettings:
+    """What one push needs besides the map: ``k_max`` steps at most, the growth limit (cell
+    widths), the per-step ``pad`` (cell widths), the region (:class:`Disc` or :class:`Square`) and
+    the target (an object with ``contains(lo, hi) -> (n,) bool``, or None)."""
+
+    k_max: int
+    max_growth: float
+    region: Any
+    target: Any = None
+    pad: float = DEFAULT_PAD
+
+
+@dataclass
+class Steps:
+    """Every step of every pushed cell (``record=True``): arrays (n, k_max, ...), rows past a
+    cell's k unused (NaN / False)."""
+
+    E_lo: np.ndarray
+    E_hi: np.ndarray
+    c: np.ndarray
+    A: np.ndarray
+    R_lo: np.ndarray
+    R_hi: np.ndarray
+    mv: np.ndarray
+    cut: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int, k_max: int, dim: int) -> Steps:
+        nan = np.full((n, k_max, dim), np.nan)
+        return cls(nan.copy(), nan.copy(), nan.copy(), np.full((n, k_max, dim, dim), np.nan), nan.copy(),
+                   nan.copy(), np.zeros((n, k_max), bool), np.zeros((n, k_max), bool))
+
+
+@dataclass
+class Pushed:
+    """Result of a push: per cell ``k`` (n,), the enclosure ``lo``, ``hi`` (n, dim) of f^k(cell)
+    (padded), ``stays`` and ``finite`` (n,); ``steps`` when recorded."""
+
+    k: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    stays: np.ndarray
+    finite: np.ndarray
+    steps: Steps | None = field(default=None, repr=False)
+
+    @classmethod
+    def empty(cls, n: int, dim: int) -> Pushed:
+        return cls(np.ones(n, np.int32), np.full((n, dim), -np.inf), np.full((n, dim), np.inf),
+                   np.zeros(n, bool), np.zeros(n, bool))
+
+    def take(self, idx: np.ndarray) -> Pushed:
+        return Pushed(self.k[idx], self.lo[idx], self.hi[idx], self.stays[idx], self.finite[idx])
+
+
+# ------------------------------------------------------------------------ interval linear algebra
+
+
+def imatmul(alo: np.ndarray, ahi: np.ndarray, blo: np.ndarray, bhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batched interval matrix product (n, a, b) x (n, b, c) with outward rounding; the sum runs
+    k = 0, 1, ... in order (the C engine does the same, so the two agree bit for bit)."""
+    n, na, nb = alo.shape
+    nc = blo.shape[2]
+    lo = np.empty((n, na, nc))
+    hi = np.empty((n, na, nc))
+    for i in range(na):
+        for j in range(nc):
+            acc = iv.mul((alo[:, i, 0], ahi[:, i, 0]), (blo[:, 0, j], bhi[:, 0, j]))
+            for k in range(1, nb):
+                acc = iv.add(acc, iv.mul((alo[:, i, k], ahi[:, i, k]), (blo[:, k, j], bhi[:, k, j])))
+            lo[:, i, j], hi[:, i, j] = acc
+    return lo, hi
+
+
+def imatvec(alo: np.ndarray, ahi: np.ndarray, vlo: np.ndarray, vhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batched interval matrix-vector product (n, a, b) x (n, b)."""
+    lo, hi = imatmul(alo, ahi, vlo[:, :, None], vhi[:, :, None])
+    return lo[:, :, 0], hi[:, :, 0]
+
+
+def inverse_enclosure(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Interval enclosure of the exact inverse of float matrices A (n, d, d), d = 2 or 3, by
+    cofactors over an interval determinant; ``ok`` (n,) is False where the determinant may be 0."""
+    n, d, _ = A.shape
+    P = [[(A[:, i, j], A[:, i, j]) for j in range(d)] for i in range(d)]
+
+    def det2(a: Any, b: Any, c: Any, e: Any) -> iv.Pair:
+        return iv.sub(iv.mul(a, e), iv.mul(b, c))
+
+    cof: list[list[Any]]
+    if d == 2:
+        cof = [[P[1][1], iv.neg(P[1][0])], [iv.neg(P[0][1]), P[0][0]]]
+        det = det2(P[0][0], P[0][1], P[1][0], P[1][1])
+    elif d == 3:
+        cof = [[None] * 3 for _ in range(3)]
+        for i in range(3):
+            for j in range(3):
+                rows = [r for r in range(3) if r != i]
+                cols = [c for c in range(3) if c != j]
+                m = det2(P[rows[0]][cols[0]], P[rows[0]][cols[1]], P[rows[1]][cols[0]], P[rows[1]][cols[1]])
+                cof[i][j] = m if (i + j) % 2 == 0 else iv.neg(m)
+        det = iv.mul(P[0][0], cof[0][0])
+        det = iv.add(det, iv.mul(P[0][1], cof[0][1]))
+        det = iv.add(det, iv.mul(P[0][2], cof[0][2]))
+    else:  # pragma: no cover - the maps are 2-D or 3-D
+        raise ValueError(f"inverse_enclosure needs 2 x 2 or 3 x 3 matrices, got {d} x {d}")
+    with np.errstate(invalid="ignore"):
+        ok = ~((det[0] <= 0) & (det[1] >= 0)) & np.isfinite(det[0]) & np.isfinite(det[1])
+    inv = iv.recip(det)
+    lo = np.empty((n, d, d))
+    hi = np.empty((n, d, d))
+    for i in range(d):
+        for j in range(d):
+            e = iv.mul(cof[j][i], inv)  # inverse = adjugate (transposed cofactors) / det
+            lo[:, i, j], hi[:, i, j] = e
+    return lo, hi, ok
+
+
+# ------------------------------------------------------------------------ the NumPy engine
+
+
+class NumpyEngine:
+    """The reference engine: the push loop over arrays of cells in NumPy, with the interval map
+    of :class:`bvtheory._basin_proof._IntervalMap` (``imap``: ``image(lo, hi)`` and
+    ``image_jac(lo, hi)``)."""
+
+    name = "numpy"
+    compiled = False
+
+    def __init__(self, imap: Any, settings: PushSettings):
+        self.imap = imap
+        self.settings = settings
+        self.dim = imap.dim
+
+    def push(self, lo: np.ndarray, hi: np.ndarray, record: bool = False) -> Pushed:
+        with np.errstate(all="ignore"):  # inf - inf, 0 * inf: NaN bounds are read as "unknown"
+            return _push_numpy(self.imap, np.asarray(lo, float), np.asarray(hi, float), self.settings, record)
+
+
+def _push_numpy(imap: Any, lo: np.ndarray, hi: np.ndarray, st: PushSettings, record: bool) -> Pushed:  # noqa: C901
+    n, dim = lo.shape
+    k_max, region, target = st.k_max, st.region, st.target
+    disc = region.kind == 0
+    width = hi - lo
+    padw = st.pad * width
+    res = Pushed.empty(n, dim)
+    steps = Steps.empty(n, k_max, dim) if record else None
+    act = np.arange(n)
+    Elo, Ehi = lo.copy(), hi.copy()
+    c = 0.5 * (lo + hi)
+    A = np.broadcast_to(np.eye(dim), (n, dim, dim)).copy()
+    Rlo, Rhi = iv.down(lo - c), iv.up(hi - c)
+    broken = np.zeros(n, bool)
+    left = np.zeros(n, bool)  # some earlier iterate may have left the region (pose form only)
+    eye = np.eye(dim)
+    for j in range(1, k_max + 1):
+        pw = padw[act]
+        # the frame needs the segment from c to every point of E inside E: c in E
+        broken = broken | ~np.all((Elo <= c) & (c <= Ehi), axis=1)
+        Plo, Phi, jlo, jhi, cut1 = imap.image_jac(Elo, Ehi)
+        Fclo, Fchi, cut2 = imap.image(c, c)
+        broken = broken | cut1 | cut2
+        Blo, Bhi = imatmul(jlo, jhi, A, A)
+        An = 0.5 * (Blo + Bhi)
+        An = np.where(np.isfinite(An), An, eye)
+        Ailo, Aihi, ok = inverse_enclosure(An)
+        cn = 0.5 * (Fclo + Fchi)
+        cn = np.where(np.isfinite(cn), cn, 0.0)
+        broken = broken | ~ok
+        u1 = imatvec(Ailo, Aihi, iv.down(Fclo - cn), iv.up(Fchi - cn))
+        G = imatmul(Ailo, Aihi, Blo, Bhi)
+        u2 = imatvec(*G, Rlo, Rhi)
+        Rlo, Rhi = iv.add(u1, u2)
+        Rlo, Rhi = iv.down(Rlo - pw), iv.up(Rhi + pw)
+        Llo, Lhi = imatvec(An, An, Rlo, Rhi)
+        Llo, Lhi = iv.down(Llo + cn), iv.up(Lhi + cn)
+        mv = ~broken & np.all(np.isfinite(Llo) & np.isfinite(Lhi) & np.isfinite(Rlo) & np.isfinite(Rhi), axis=1)
+        broken = ~mv
+        nlo = np.where(mv[:, None], np.maximum(Plo, Llo), Plo)
+        nhi = np.where(mv[:, None], np.minimum(Phi, Lhi), Phi)
+        nlo, nhi = iv.down(nlo - pw), iv.up(nhi + pw)
+        if disc:
+            nlo[:, 0] = np.maximum(nlo[:, 0], 0.0)  # r >= 0 for every true iterate
+        if steps is not None:
+            steps.E_lo[act, j - 1], steps.E_hi[act, j - 1] = nlo, nhi
+            steps.c[act, j - 1], steps.A[act, j - 1] = cn, An
+            steps.R_lo[act, j - 1], steps.R_hi[act, j - 1] = Rlo, Rhi
+            steps.mv[act, j - 1], steps.cut[act, j - 1] = mv, cut1
+        finite = np.all(np.isfinite(nlo) & np.isfinite(nhi) & (nlo <= nhi), axis=1)
+        exits = ~finite | region.meets_outside(nlo, nhi)
+        w = (nhi - nlo) / width[act]
+        grown = ~(np.max(w, axis=1) <= st.max_growth) | ((nhi[:, -1] - nlo[:, -1]) >= 2 * math.pi)
+        if target is not None:
+            inN = target.contains(nlo, nhi) & finite & ~exits
+        else:
+            inN = np.zeros(len(act), bool)
+        if disc:
+            stop_here = inN | (exits & finite) | ((j == k_max) & finite)
+        else:
+            stop_here = inN | (region.all_outside(nlo, nhi) & finite) | ((j == k_max) & finite)
+        stop_prev = (grown | ~finite) & ~stop_here & (j > 1)
+        stop_here |= (grown | ~finite) & (j == 1)
+        idx = act[stop_here]
+        res.k[idx] = j
+        res.lo[idx], res.hi[idx] = nlo[stop_here], nhi[stop_here]
+        res.stays[idx] = ~(exits | left)[stop_here]
+        res.finite[idx] = finite[stop_here]
+        idx = act[stop_prev]  # these stop with the previous step's enclosure
+        res.k[idx] = j - 1
+        res.lo[idx], res.hi[idx] = Elo[stop_prev], Ehi[stop_prev]
+        res.stays[idx] = ~left[stop_prev]
+        res.finite[idx] = True
+        keep = ~(stop_here | stop_prev)
+        if not np.any(keep):
+            break
+        act = act[keep]
+        Elo, Ehi = nlo[keep], nhi[keep]
+        c, A = cn[keep], An[keep]
+        Rlo, Rhi = Rlo[keep], Rhi[keep]
+        broken = broken[keep]
+        left = (left | exits)[keep]
+    if steps is not None:  # rows past a cell's k are not part of its claim
+        beyond = np.arange(k_max)[None, :] >= res.k[:, None]
+        for a in (steps.E_lo, steps.E_hi, steps.c, steps.R_lo, steps.R_hi):
+            a[beyond] = np.nan
+        steps.A[beyond] = np.nan
+        nomv = ~steps.mv | beyond  # no frame claim at these steps
+        for a in (steps.c, steps.R_lo, steps.R_hi):
+            a[nomv] = np.nan
+        steps.A[nomv] = np.nan
+        steps.mv[beyond] = False
+        steps.cut[beyond] = False
+        res.steps = steps
+    return res
