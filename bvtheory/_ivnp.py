@@ -478,6 +478,19 @@ _FUNCS: dict[str, Callable[[Pair], Pair]] = {"exp": exp, "log": log, "sin": sin,
 TABLE_SIZE = 4096
 
 
+_TABLE_PROGRAMS: dict[tuple, Program] = {}
+
+
+def table_program(cls: Any, syms: tuple[sp.Symbol, ...]) -> Program:
+    """The program of g^(k)(h) on the inputs (h, *syms) of a univariate node class (built once per
+    class: a new table of the same function with other parameter values reuses it)."""
+    key = (cls, syms)
+    if key not in _TABLE_PROGRAMS:
+        h = sp.Dummy("s", real=True)
+        _TABLE_PROGRAMS[key] = Program((h, *syms), [cls.derivative_expr(h)])
+    return _TABLE_PROGRAMS[key]
+
+
 class Table:
     """Enclosures of a univariate g^(k) (a :class:`bvtheory._reduced.Univariate` node) on a fine
     partition of its range: for an argument interval, the hull of the enclosures of the pieces it
@@ -486,9 +499,8 @@ class Table:
     backend; arguments reaching outside the range are evaluated by that extension directly."""
 
     def __init__(self, cls: Any, syms: Sequence[sp.Symbol], values: Sequence[float], n: int = TABLE_SIZE):
-        h = sp.Dummy("s", real=True)
-        self.expr = cls.derivative_expr(h)
-        self.prog = Program((h, *syms), [self.expr])
+        self.prog = table_program(cls, tuple(syms))
+        self.expr = self.prog.exprs[0]
         self.values = [float(v) for v in values]
         a, b = cls.table_range
         self.edges = np.linspace(a, b, n + 1)

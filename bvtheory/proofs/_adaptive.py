@@ -27,6 +27,7 @@ successors' labels, whatever the subdivision.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -42,7 +43,6 @@ from .._basin_proof import (
     _find_target,
     _fractions,
     _hypotheses,
-    _IntervalMap,
     _propagate,
     start_measure,
     two_sensor_attractor,
@@ -50,7 +50,8 @@ from .._basin_proof import (
 from .._reduced import map_params, reduced_map
 from ._cells import MAX_LEVEL, Leaves
 from ._cengine import make_engine
-from ._lohner import DEFAULT_PAD, Disc, Pushed, PushSettings
+from ._maps import interval_map
+from ._lohner import DEFAULT_PAD, Disc, EngineMap, Pushed, PushSettings
 
 #: Default base grid (r cells, alpha cells) of the adaptive prover.
 DEFAULT_BASE = (16, 16)
@@ -76,12 +77,12 @@ class _Round:
     info: dict
 
 
-def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: Any,
-           r_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
-    """Labels and ranks of every leaf by the all-successors rule (docs/proofs.md)."""
+def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: Any, r_max: float,
+           src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Labels and ranks of every leaf by the all-successors rule (docs/proofs.md), on the edges
+    (src, dst): every leaf meeting each finite image."""
     n = leaves.n
     ilo, ihi, stays, finite = img.lo, img.hi, img.stays, img.finite
-    src, dst = leaves.successors(ilo, ihi, finite)
     with np.errstate(invalid="ignore"):
         meets_out = ~finite | ~(ihi[:, 0] <= r_max)
         all_out = finite & (ilo[:, 0] > r_max)
@@ -102,7 +103,27 @@ def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: 
     leave &= label == UNRESOLVED
     label[leave] = LEAVE
     rank[leave] = lr[leave]
-    return label, rank, src, dst, info
+    return label, rank, info
+
+
+def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src: np.ndarray,
+                  dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The edges after a refinement: an old edge stays (renumbered) unless its source was split or
+    its source's image met a split leaf; those sources and the new leaves get their successors
+    looked up again."""
+    new_of_old = np.full(old_n, -1, np.int64)
+    stay = kept >= 0
+    new_of_old[kept[stay]] = np.flatnonzero(stay)
+    split = new_of_old < 0
+    dirty = np.zeros(old_n, bool)
+    dirty[src[split[dst]]] = True
+    keep_e = ~split[src] & ~dirty[src]
+    redo = ~stay
+    redo[new_of_old[dirty & ~split]] = True
+    s2, d2 = leaves.successors(img.lo, img.hi, img.finite & redo)
+    s = np.concatenate([new_of_old[src[keep_e]], s2])
+    d = np.concatenate([new_of_old[dst[keep_e]], d2])
+    return s, d
 
 
 def _relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, start: np.ndarray) -> np.ndarray:
@@ -126,6 +147,32 @@ def _relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, 
     return out[:n]
 
 
+STRATEGY = "scc"
+#: Rounds a cell may wait for the cells it depends on before it is refined itself.
+MAX_WAIT = 2
+
+
+def _stuck(n: int, src: np.ndarray, dst: np.ndarray, unres: np.ndarray, rel: np.ndarray) -> np.ndarray:
+    """The relevant leaves that cannot be resolved by refining others: those on a cycle of the
+    unresolved graph (a strongly connected component with an edge inside it) and those with no
+    unresolved successor (their own image is the obstacle). The others (on the acyclic part) may
+    be resolved once what they map into is."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    e = rel[src] & unres[dst]
+    s, d = src[e], dst[e]
+    g = csr_matrix((np.ones(s.size, np.int8), (s, d)), shape=(n, n))
+    _, comp = connected_components(g, directed=True, connection="strong")
+    size = np.bincount(comp, minlength=n)
+    cyc = size[comp] > 1
+    selfloop = np.zeros(n, bool)
+    selfloop[s[s == d]] = True
+    has_unres = np.zeros(n, bool)
+    has_unres[s] = True
+    return rel & (cyc | selfloop | ~has_unres)
+
+
 def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float, base: tuple[int, int], k_max: int,
                        dt: float, r_max: float, max_growth: float, decide: float | None, tolerance: float,
                        max_cells: int, max_depth: int, attractor: Any = None, backend: str = "auto",
@@ -139,29 +186,35 @@ def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float
                          f"{float(att.radius):.6g}): 'leave' (beyond r_max) would include coming to rest; "
                          "pass a larger `half_width` (r_max = LEFT_FACTOR x half_width) or `r_max`")
     fmap = reduced_map(vehicle)
-    imap = _IntervalMap(fmap, map_params(vehicle, dt))
-    with np.errstate(all="ignore"):
-        target, reason = _find_target(vehicle, imap, r_max, att)
-    t_target = time.perf_counter() - t0
-    settings = PushSettings(k_max=k_max, max_growth=max_growth, region=Disc(r_max), target=target, pad=pad)
+    imap = interval_map(fmap, map_params(vehicle, dt))
+    settings = PushSettings(k_max=k_max, max_growth=max_growth, region=Disc(r_max), target=None, pad=pad)
     engine = make_engine(imap, settings, backend)
+    t_build = time.perf_counter() - t0
+    with np.errstate(all="ignore"):
+        target, reason = _find_target(vehicle, EngineMap(engine), r_max, att)
+    engine = engine.with_settings(dataclasses.replace(settings, target=target))
+    t_target = time.perf_counter() - t0 - t_build
     leaves = Leaves.uniform([0.0, -math.pi], [r_max, math.nextafter(math.pi, math.inf)], base, (False, True))
     lo, hi = leaves.boxes()
     t1 = time.perf_counter()
     img = engine.push(lo, hi)
+    src, dst = leaves.successors(img.lo, img.hi, img.finite)
     pushed = leaves.n
+    steps = int(img.k.sum())
     push_time = time.perf_counter() - t1
-    stats: dict[str, Any] = {"rounds": [], "engine": engine.name, "target_time": t_target, "max_cells": max_cells,
+    edge_time = 0.0
+    stats: dict[str, Any] = {"rounds": [], "engine": engine.name, "build_time": t_build, "target_time": t_target, "max_cells": max_cells,
                              "max_depth": max_depth, "decide": decide, "tolerance": tolerance}
     stop = ""
+    waited = np.zeros(leaves.n, np.int64)
     while True:
         t2 = time.perf_counter()
         meas = start_measure(lo, hi, half_width, heading_spread)
-        label, rank, src, dst, info = _label(leaves, lo, hi, img, target, r_max)
+        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst)
         fr = _fractions(meas, label)
         t3 = time.perf_counter()
-        stats["rounds"].append({"cells": leaves.n, "pushed": pushed, "depth": int(leaves.level.max()),
-                                "push_time": push_time, "graph_time": t3 - t2, **fr, **info,
+        stats["rounds"].append({"cells": leaves.n, "pushed": pushed, "steps": steps, "depth": int(leaves.level.max()),
+                                "push_time": push_time - edge_time, "graph_time": t3 - t2 + edge_time, **fr, **info,
                                 "mean_k": float(img.k.mean())})
         if decide is not None:
             if fr["reach"] >= decide:
@@ -179,6 +232,12 @@ def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float
             break
         unres = label == UNRESOLVED
         rel = _relevant(leaves.n, src, dst, unres, meas > 0) & (leaves.level < max_depth)
+        if STRATEGY == "scc":
+            stuck = _stuck(leaves.n, src, dst, unres, rel)
+            go = stuck | (rel & (waited >= MAX_WAIT))
+            if go.any():
+                waited = np.where(rel & ~go, waited + 1, 0)
+                rel = go
         cand = np.flatnonzero(rel)
         if not cand.size:
             stop = f"no unresolved cell left to refine within max_depth = {max_depth}"
@@ -191,15 +250,22 @@ def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float
             order = np.argsort(-meas[cand], kind="stable")
             cand = np.sort(cand[order[:room]])
         t1 = time.perf_counter()
+        old_n = leaves.n
         leaves, kept, _parent = leaves.refine(cand)
         lo, hi = leaves.boxes()
         new = kept < 0
         fresh = engine.push(lo[new], hi[new])
         img = _combine(img, kept, fresh)
+        t4 = time.perf_counter()
+        src, dst = _update_edges(old_n, leaves, kept, img, src, dst)
+        edge_time = time.perf_counter() - t4
+        waited = np.where(kept >= 0, waited[np.maximum(kept, 0)], 0)
         pushed += int(new.sum())
+        steps += int(fresh.k.sum())
         push_time = time.perf_counter() - t1
     stats["stop"] = stop
     stats["pushed"] = pushed
+    stats["steps"] = steps
     hyps = _hypotheses(vehicle, dt, r_max, target)
     return BasinProof(vehicle, fr["reach"], fr["leave"], fr["unresolved"], lo, hi, label, img.k, img.lo, img.hi,
                       img.stays, rank, meas, target, leaves, r_max, half_width, heading_spread, dt, tuple(base),

@@ -237,8 +237,9 @@ class Leaves:
             rows, W = rows[keep], W[keep]
         src = np.concatenate(e_src) if e_src else np.zeros(0, np.int64)
         dst = np.concatenate(e_dst) if e_dst else np.zeros(0, np.int64)
-        key = np.unique(src.astype(np.int64) * self.n + dst)
-        return key // self.n, key % self.n
+        # each (image, leaf) pair is met once in the descent: no duplicates to remove
+        order = np.argsort(src, kind="stable")
+        return src[order], dst[order]
 
     # ---------------------------------------------------------------- points
 

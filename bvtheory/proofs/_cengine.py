@@ -238,115 +238,194 @@ INL int tab_lookup(const tab_t* t, double alo, double ahi, double* rl, double* r
 }
 """
 
+#: The lane versions of the interval operations: each applies the scalar operation to the L lanes
+#: of its arguments (outputs never alias inputs: the tape assigns every result a new slot). The
+#: generated programs are sequences of calls to these, so gcc compiles (and vectorises) each
+#: operation once, and the programs compile in about a second whatever their length.
+VECTOR_OPS = r"""
+#define RP const double* restrict
+#define WP double* restrict
+#define V2(name) static void v_##name(RP al, RP ah, RP bl, RP bh, WP rl, WP rh) { \
+  for (int i = 0; i < L; ++i) iv_##name(al[i], ah[i], bl[i], bh[i], &rl[i], &rh[i]); }
+#define V1(name) static void v_##name(RP al, RP ah, WP rl, WP rh) { \
+  for (int i = 0; i < L; ++i) iv_##name(al[i], ah[i], &rl[i], &rh[i]); }
+V2(add) V2(sub) V2(mul) V2(div)
+V1(neg) V1(sqr) V1(recip) V1(sqrt) V1(exp) V1(log) V1(tanh) V1(erf) V1(abs) V1(sin) V1(cos)
+static void v_scale(double c, RP al, RP ah, WP rl, WP rh) { for (int i = 0; i < L; ++i) iv_scale(c, al[i], ah[i], &rl[i], &rh[i]); }
+static void v_cmul(double cl, double ch, RP al, RP ah, WP rl, WP rh) {
+  for (int i = 0; i < L; ++i) iv_mul(cl, ch, al[i], ah[i], &rl[i], &rh[i]); }
+static void v_shift(double cl, double ch, RP al, RP ah, WP rl, WP rh) {
+  for (int i = 0; i < L; ++i) { rl[i] = dn(cl + al[i]); rh[i] = up(ch + ah[i]); } }
+static void v_const(double cl, double ch, WP rl, WP rh) { for (int i = 0; i < L; ++i) { rl[i] = cl; rh[i] = ch; } }
+static void v_fpow(RP al, RP ah, double q, WP rl, WP rh) { for (int i = 0; i < L; ++i) iv_fpow(al[i], ah[i], q, &rl[i], &rh[i]); }
+static void v_hull(RP al, RP ah, RP bl, RP bh, WP rl, WP rh) {
+  for (int i = 0; i < L; ++i) { rl[i] = mn(al[i], bl[i]); rh[i] = mx(ah[i], bh[i]); } }
+static void v_atan2(RP yl, RP yh, RP xl, RP xh, WP rl, WP rh, int* cut) {
+  for (int i = 0; i < L; ++i) iv_atan2(yl[i], yh[i], xl[i], xh[i], &rl[i], &rh[i], &cut[i]); }
+/* out-of-line scalar operations for the tables' fallback programs (rarely run: kept small) */
+#define NOINL static __attribute__((noinline))
+#define S2(name) NOINL void f_##name(double al, double ah, double bl, double bh, double* rl, double* rh) { \
+  iv_##name(al, ah, bl, bh, rl, rh); }
+#define S1(name) NOINL void f_##name(double al, double ah, double* rl, double* rh) { iv_##name(al, ah, rl, rh); }
+S2(add) S2(sub) S2(mul) S2(div)
+S1(neg) S1(sqr) S1(recip) S1(sqrt) S1(exp) S1(log) S1(tanh) S1(erf) S1(abs) S1(sin) S1(cos)
+NOINL void f_scale(double c, double al, double ah, double* rl, double* rh) { iv_scale(c, al, ah, rl, rh); }
+NOINL void f_fpow(double al, double ah, double q, double* rl, double* rh) { iv_fpow(al, ah, q, rl, rh); }
+NOINL void f_atan2(double yl, double yh, double xl, double xh, double* rl, double* rh, int* cut) {
+  iv_atan2(yl, yh, xl, xh, rl, rh, cut); }
+typedef void (*fallback_t)(double, double, const double*, double*, double*);
+static void v_table(const tab_t* t, fallback_t fb, const double* p, RP al, RP ah, WP rl, WP rh) {
+  for (int i = 0; i < L; ++i) if (!tab_lookup(t, al[i], ah[i], &rl[i], &rh[i])) fb(al[i], ah[i], p, &rl[i], &rh[i]); }
+"""
+
 
 # ------------------------------------------------------------------------ tape -> C
 
 
-def _program_c(prog: iv.Program, n_state: int, input_src: Sequence[tuple[str, str]], tables: dict[int, int],
-               fallbacks: dict[int, str], signature: str, write_outputs: Any, lanes: bool) -> str:
-    """C for one interval program: ``signature`` (the function head), every tape instruction as a
-    statement on the local arrays ``l[slot]``, ``h[slot]`` (with ``lanes``: one value per lane,
-    ``l[slot][i]``, each instruction a loop over the :data:`LANES` lanes), then
-    ``write_outputs(output_slots)`` (C that stores them). ``input_src[i]``: the C expressions (lo, hi) of input slot i."""
+def _scalar_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], signature: str,
+                      write_outputs: Any) -> str:
+    """C for one interval program on single intervals (a table's fallback): ``signature``, every
+    tape instruction as a statement on the locals ``l[slot]``, ``h[slot]``, then
+    ``write_outputs(output_slots)``. ``input_src[i]``: the C expressions (lo, hi) of input slot i."""
     n_in = len(prog.inputs)
     nslots = n_in + len(prog.tape)
-    ix = "[i]" if lanes else ""
-    lines = [signature + " {"]
-    if lanes:
-        lines.append(f"  double l[{nslots}][L], h[{nslots}][L];")
-    else:
-        lines.append(f"  double l[{nslots}], h[{nslots}]; int cut_[1] = {{0}}; int* cut = cut_; (void)cut;")
-
-    def wrap(st: str) -> str:
-        return f"  for (int i = 0; i < L; ++i) {{ {st} }}" if lanes else f"  {{ const int i = 0; (void)i; {st} }}"
-
+    lines = [signature + " {", f"  double l[{nslots}], h[{nslots}]; int cut = 0; (void)cut;"]
     for i in range(n_in):
-        lo_src, hi_src = input_src[i]
-        lines.append(wrap(f"l[{i}]{ix} = {lo_src}; h[{i}]{ix} = {hi_src};"))
+        lines.append(f"  l[{i}] = {input_src[i][0]}; h[{i}] = {input_src[i][1]};")
     for t, op in enumerate(prog.tape):
         s = n_in + t
         kind = op[0]
-        out = f"&l[{s}]{ix}, &h[{s}]{ix}"
+        out = f"&l[{s}], &h[{s}]"
 
         def a(slot: int) -> str:
-            return f"l[{slot}]{ix}, h[{slot}]{ix}"
+            return f"l[{slot}], h[{slot}]"
 
-        if kind == "add":
-            st = f"iv_add({a(op[1])}, {a(op[2])}, {out});"
+        if kind in ("add", "div"):
+            st = f"f_{kind}({a(op[1])}, {a(op[2])}, {out});"
         elif kind == "mul":
-            st = f"iv_sqr({a(op[1])}, {out});" if op[1] == op[2] else f"iv_mul({a(op[1])}, {a(op[2])}, {out});"
-        elif kind == "div":
-            st = f"iv_div({a(op[1])}, {a(op[2])}, {out});"
-        elif kind == "neg":
-            st = f"iv_neg({a(op[1])}, {out});"
+            st = f"f_sqr({a(op[1])}, {out});" if op[1] == op[2] else f"f_mul({a(op[1])}, {a(op[2])}, {out});"
         elif kind == "scale":
             c_lo, c_hi, x = op[1], op[2], op[3]
-            if c_lo == c_hi:
-                st = f"iv_scale({_hex(c_lo)}, {a(x)}, {out});"
-            else:
-                st = f"iv_mul({_hex(c_lo)}, {_hex(c_hi)}, {a(x)}, {out});"
+            st = (f"f_scale({_hex(c_lo)}, {a(x)}, {out});" if c_lo == c_hi
+                  else f"f_mul({_hex(c_lo)}, {_hex(c_hi)}, {a(x)}, {out});")
         elif kind == "shift":
-            st = f"l[{s}]{ix} = dn({_hex(op[1])} + l[{op[3]}]{ix}); h[{s}]{ix} = up({_hex(op[2])} + h[{op[3]}]{ix});"
+            st = f"l[{s}] = dn({_hex(op[1])} + l[{op[3]}]); h[{s}] = up({_hex(op[2])} + h[{op[3]}]);"
         elif kind == "const":
-            st = f"l[{s}]{ix} = {_hex(op[1])}; h[{s}]{ix} = {_hex(op[2])};"
+            st = f"l[{s}] = {_hex(op[1])}; h[{s}] = {_hex(op[2])};"
         elif kind == "ipow":
-            st = _ipow_c(int(op[1]), a(op[2]), f"l[{s}]{ix}", f"h[{s}]{ix}")
+            st = _ipow_c(int(op[1]), a(op[2]), f"l[{s}], h[{s}]", vector=False)
         elif kind == "fpow":
-            st = f"iv_fpow({a(op[2])}, {_hex(op[1])}, {out});"
+            st = f"f_fpow({a(op[2])}, {_hex(op[1])}, {out});"
         elif kind == "hull":
-            x, y = op[1], op[2]
-            st = f"l[{s}]{ix} = mn(l[{x}]{ix}, l[{y}]{ix}); h[{s}]{ix} = mx(h[{x}]{ix}, h[{y}]{ix});"
+            st = f"l[{s}] = mn(l[{op[1]}], l[{op[2]}]); h[{s}] = mx(h[{op[1]}], h[{op[2]}]);"
         elif kind == "atan2":
-            st = f"iv_atan2({a(op[1])}, {a(op[2])}, {out}, &cut[i]);"
-        elif kind == "table":
-            ti = tables[t]
-            st = (f"if (!tab_lookup(&tabs[{ti}], {a(op[2])}, {out})) "
-                  f"{fallbacks[t]}({a(op[2])}, p, {out});")
-        elif kind in ("exp", "log", "sin", "cos", "tanh", "erf", "abs", "sqrt", "recip"):
-            st = f"iv_{kind}({a(op[1])}, {out});"
-        else:  # pragma: no cover - every op of _ivnp.Program is translated above
-            raise ValueError(f"the C engine cannot translate the interval instruction {kind!r}")
-        lines.append(wrap(st))
+            st = f"f_atan2({a(op[1])}, {a(op[2])}, {out}, &cut);"
+        elif kind in _UNARY_OPS:
+            st = f"f_{kind}({a(op[1])}, {out});"
+        else:  # pragma: no cover - a table's own program has no tables
+            raise ValueError(f"the C engine cannot translate the interval instruction {kind!r} here")
+        lines.append("  " + st)
     lines.append(write_outputs(prog.outputs))
     lines.append("}")
     return "\n".join(lines)
 
 
-def _ipow_c(n: int, arg: str, rl: str, rh: str) -> str:
+_UNARY_OPS = ("neg", "exp", "log", "sin", "cos", "tanh", "erf", "abs", "sqrt", "recip")
+
+
+def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tables: dict[int, int],
+                    fallbacks: dict[int, str], signature: str, write_outputs: Any) -> str:
+    """C for one interval program on :data:`LANES` boxes at once: ``signature``, then every tape
+    instruction as one call of a lane operation (:data:`VECTOR_OPS`) on the arrays ``l[slot]``,
+    ``h[slot]`` (one value per lane), then ``write_outputs(output_slots)``. ``input_src[i]``: the C
+    expressions (lo, hi) of input slot i in lane ``i``."""
+    n_in = len(prog.inputs)
+    nslots = n_in + len(prog.tape)
+    lines = [signature + " {", f"  double l[{nslots}][L], h[{nslots}][L];"]
+    for i in range(n_in):
+        lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {input_src[i][0]}; h[{i}][i] = {input_src[i][1]}; }}")
+    for t, op in enumerate(prog.tape):
+        s = n_in + t
+        kind = op[0]
+        out = f"l[{s}], h[{s}]"
+
+        def a(slot: int) -> str:
+            return f"l[{slot}], h[{slot}]"
+
+        if kind in ("add", "div"):
+            st = f"v_{kind}({a(op[1])}, {a(op[2])}, {out});"
+        elif kind == "mul":
+            st = f"v_sqr({a(op[1])}, {out});" if op[1] == op[2] else f"v_mul({a(op[1])}, {a(op[2])}, {out});"
+        elif kind == "scale":
+            c_lo, c_hi, x = op[1], op[2], op[3]
+            st = (f"v_scale({_hex(c_lo)}, {a(x)}, {out});" if c_lo == c_hi
+                  else f"v_cmul({_hex(c_lo)}, {_hex(c_hi)}, {a(x)}, {out});")
+        elif kind == "shift":
+            st = f"v_shift({_hex(op[1])}, {_hex(op[2])}, {a(op[3])}, {out});"
+        elif kind == "const":
+            st = f"v_const({_hex(op[1])}, {_hex(op[2])}, {out});"
+        elif kind == "ipow":
+            st = _ipow_c(int(op[1]), a(op[2]), out, vector=True)
+        elif kind == "fpow":
+            st = f"v_fpow({a(op[2])}, {_hex(op[1])}, {out});"
+        elif kind == "hull":
+            st = f"v_hull({a(op[1])}, {a(op[2])}, {out});"
+        elif kind == "atan2":
+            st = f"v_atan2({a(op[1])}, {a(op[2])}, {out}, cut);"
+        elif kind == "table":
+            st = f"v_table(&tabs[{tables[t]}], {fallbacks[t]}, p, {a(op[2])}, {out});"
+        elif kind in _UNARY_OPS:
+            st = f"v_{kind}({a(op[1])}, {out});"
+        else:  # pragma: no cover - every op of _ivnp.Program is translated above
+            raise ValueError(f"the C engine cannot translate the interval instruction {kind!r}")
+        lines.append("  " + st)
+    lines.append(write_outputs(prog.outputs))
+    lines.append("}")
+    return "\n".join(lines)
+
+
+def _ipow_c(n: int, arg: str, out: str, vector: bool) -> str:
     """C statements for a**n as :func:`bvtheory._ivnp.ipow` computes it (the same recursion,
-    unrolled: repeated squaring, a reciprocal for n < 0)."""
+    unrolled: repeated squaring, a reciprocal for n < 0); ``arg`` and ``out`` are "lo, hi" pairs
+    (arrays of L lanes with ``vector``, else scalars)."""
     lines: list[str] = []
     count = [0]
+    f = "v_" if vector else "f_"
+    ref = "" if vector else "&"
 
     def rec(m: int) -> str:  # returns the C pair "lo, hi" of a**m
         if m == 1:
             return arg
         t = count[0]
         count[0] += 1
-        lines.append(f"double tl{t}, th{t};")
+        lines.append(f"double tl{t}[L], th{t}[L];" if vector else f"double tl{t}, th{t};")
+        dest = f"{ref}tl{t}, {ref}th{t}"
         if m == 0:
-            lines.append(f"tl{t} = 1.0; th{t} = 1.0;")
+            lines.append(f"{f}const(1.0, 1.0, {dest});" if vector else f"tl{t} = 1.0; th{t} = 1.0;")
         elif m < 0:
-            lines.append(f"iv_recip({rec(-m)}, &tl{t}, &th{t});")
+            lines.append(f"{f}recip({rec(-m)}, {dest});")
         elif m % 2 == 0:
-            lines.append(f"iv_sqr({rec(m // 2)}, &tl{t}, &th{t});")
+            lines.append(f"{f}sqr({rec(m // 2)}, {dest});")
         else:
-            lines.append(f"iv_mul({arg}, {rec(m - 1)}, &tl{t}, &th{t});")
+            lines.append(f"{f}mul({arg}, {rec(m - 1)}, {dest});")
         return f"tl{t}, th{t}"
 
     res = rec(n)
-    lo, hi = res.split(", ")
-    return " ".join(lines) + f" {rl} = {lo}; {rh} = {hi};"
+    olo, ohi = out.split(", ")
+    rlo, rhi = res.split(", ")
+    if vector:
+        copy = f"for (int i = 0; i < L; ++i) {{ {olo}[i] = {rlo}[i]; {ohi}[i] = {rhi}[i]; }}"
+    else:
+        copy = f"{olo} = {rlo}; {ohi} = {rhi};"
+    return "{ " + " ".join(lines) + f" {copy} }}"
 
 
 def _fallback_program(cls: Any) -> tuple[iv.Program, tuple]:
     """The program a :class:`bvtheory._ivnp.Table` evaluates outside its range: g^(k)(h) on the
-    inputs (h, *parameters)."""
-    h = sp.Dummy("s", real=True)
-    expr = cls.derivative_expr(h)
+    inputs (h, *parameters) (the table's own, :func:`bvtheory._ivnp.table_program`)."""
     var = cls.g.variables[0]
     syms = tuple(sorted(cls.g.expr.free_symbols - {var}, key=str))
-    return iv.Program((h, *syms), [expr]), syms
+    return iv.table_program(cls, syms), syms
 
 
 def _map_sources(imap: Any) -> tuple[str, list[tuple]]:
@@ -356,6 +435,7 @@ def _map_sources(imap: Any) -> tuple[str, list[tuple]]:
     dim = imap.dim
     parts: list[str] = []
     table_ops: list[tuple] = []
+    made: dict[tuple, str] = {}
     for prog, name in ((imap.prog_f, "prog_f"), (imap.prog_fj, "prog_fj")):
         n_out = len(prog.outputs)
         tables: dict[int, int] = {}
@@ -365,23 +445,27 @@ def _map_sources(imap: Any) -> tuple[str, list[tuple]]:
                 continue
             tables[t] = len(table_ops)
             table_ops.append((prog, t, op))
-            fb_prog, syms = _fallback_program(op[1])
-            fb_name = f"{name}_fb{t}"
-            # the fallback's inputs: the argument interval, then the main program's parameter slots
-            srcs = [("al", "ah")] + [(f"p[{ps - dim}]", f"p[{ps - dim}]") for ps in op[3]]
-            sig = f"static void {fb_name}(double al, double ah, const double* p, double* ol, double* oh)"
-            parts.append(_program_c(fb_prog, 1, srcs, {}, {}, sig, lambda o: f"  *ol = l[{o[0]}]; *oh = h[{o[0]}];",
-                                    lanes=False))
-            fallbacks[t] = fb_name
+            key = (op[1], tuple(op[3]))
+            if key not in made:  # one fallback per function and parameter slots
+                fb_prog, syms = _fallback_program(op[1])
+                fb_name = f"fallback{len(made)}"
+                # the fallback's inputs: the argument interval, then the main program's parameter slots
+                srcs = [("al", "ah")] + [(f"p[{ps - dim}]", f"p[{ps - dim}]") for ps in op[3]]
+                sig = f"static void {fb_name}(double al, double ah, const double* p, double* ol, double* oh)"
+                parts.append(_scalar_program_c(fb_prog, srcs, sig, lambda o: f"  *ol = l[{o[0]}]; *oh = h[{o[0]}];"))
+                made[key] = fb_name
+            fallbacks[t] = made[key]
         srcs = [(f"xl[{i}][i]", f"xh[{i}][i]") for i in range(dim)]
         srcs += [(f"p[{i}]", f"p[{i}]") for i in range(len(prog.inputs) - dim)]
-        sig = (f"static void {name}(const double xl[D][L], const double xh[D][L], const double* p, "
+        # a sequence of calls: -O1 compiles it much faster than -O2, and runs it as fast
+        sig = (f"__attribute__((optimize(\"O1\"))) static void {name}(const double xl[D][L], const double xh[D][L], "
+               "const double* p, "
                f"const tab_t* tabs, double ol[{n_out}][L], double oh[{n_out}][L], int* cut)")
         def outs(slots: Sequence[int]) -> str:
             return "\n".join(f"  for (int i = 0; i < L; ++i) {{ ol[{j}][i] = l[{o}][i]; oh[{j}][i] = h[{o}][i]; }}"
                              for j, o in enumerate(slots))
 
-        parts.append(_program_c(prog, dim, srcs, tables, fallbacks, sig, outs, lanes=True))
+        parts.append(_lane_program_c(prog, srcs, tables, fallbacks, sig, outs))
     return "\n\n".join(parts), table_ops
 
 
@@ -679,7 +763,28 @@ int bv_push(const settings_t* st, const double* p, const tab_t* tabs, const doub
   return 0;
 }
 
-/* the interval image and Jacobian of n boxes: for the tests against the NumPy programs */
+/* the interval image of n boxes */
+int bv_image(int64_t n, const double* p, const tab_t* tabs, const double* lo, const double* hi,
+             double* ol, double* oh, int32_t* cut) {
+  double xl[D][L], xh[D][L], Pl[D][L], Ph[D][L];
+  int c[L];
+  for (int64_t s = 0; s < n; s += L) {
+    for (int i = 0; i < L; ++i) {
+      int64_t b = s + i < n ? s + i : n - 1;
+      for (int d = 0; d < D; ++d) { xl[d][i] = lo[b * D + d]; xh[d][i] = hi[b * D + d]; }
+      c[i] = 0;
+    }
+    image(xl, xh, p, tabs, Pl, Ph, c);
+    for (int i = 0; i < L && s + i < n; ++i) {
+      int64_t b = s + i;
+      for (int d = 0; d < D; ++d) { ol[b * D + d] = Pl[d][i]; oh[b * D + d] = Ph[d][i]; }
+      cut[b] = c[i];
+    }
+  }
+  return 0;
+}
+
+/* the interval image and Jacobian of n boxes (the target's bound, the tests against NumPy) */
 int bv_image_jac(int64_t n, const double* p, const tab_t* tabs, const double* lo, const double* hi,
                  double* ol, double* oh, double* jl, double* jh, int32_t* cut) {
   double xl[D][L], xh[D][L], PJl[W_FJ][L], PJh[W_FJ][L];
@@ -719,7 +824,7 @@ def generate_source(imap: Any) -> tuple[str, list[tuple]]:
     settings are passed at run time), and its table instructions."""
     body, table_ops = _map_sources(imap)
     head = f"#define D {imap.dim}\n#define NF {imap.n_forms}\n#define CHUNK {CHUNK}\n#define L {LANES}\n"
-    return head + RUNTIME + "\n" + body + "\n" + PUSH, table_ops
+    return head + RUNTIME + VECTOR_OPS + "\n" + body + "\n" + PUSH, table_ops
 
 
 _LIBS: dict[str, Any] = {}
@@ -738,6 +843,7 @@ def _load(source: str) -> Any:
             lib = ctypes.CDLL(key)
             lib.bv_push.restype = ctypes.c_int
             lib.bv_image_jac.restype = ctypes.c_int
+            lib.bv_image.restype = ctypes.c_int
             _LIBS[key] = lib
         return _LIBS[key]
 
@@ -759,10 +865,18 @@ class CEngine:
         self.settings = settings
         self.dim = imap.dim
         self._lib = lib
+        self._table_ops = table_ops
         self.threads = threads
         self.params = np.ascontiguousarray(imap.params, float)
         self._tables = self._build_tables(table_ops)
         self._target_kind, self._target_data = _target_spec(settings.target, self.dim)
+
+    def with_settings(self, settings: PushSettings) -> Any:
+        """The same compiled engine with other settings (the NumPy engine if the target has no C
+        containment test)."""
+        if not c_target_supported(settings.target):
+            return NumpyEngine(self.imap, settings)
+        return CEngine(self.imap, settings, self._lib, self._table_ops, self.threads)
 
     def _build_tables(self, table_ops: list[tuple]) -> Any:
         """The tables of every table instruction, built by the NumPy backend (same arrays)."""
@@ -829,8 +943,20 @@ class CEngine:
             out.steps = steps
         return out
 
+    def image(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The interval image of boxes (n, dim), as ``imap.image``: (lo, hi, met_cut)."""
+        lo = np.ascontiguousarray(lo, float)
+        hi = np.ascontiguousarray(hi, float)
+        n, d = lo.shape
+        ol, oh = np.empty((n, d)), np.empty((n, d))
+        cut = np.zeros(n, np.int32)
+        self._lib.bv_image(ctypes.c_int64(n), _ptr(self.params), self._tables, _ptr(lo), _ptr(hi), _ptr(ol),
+                           _ptr(oh), _ptr(cut))
+        return ol, oh, cut.astype(bool)
+
     def image_jac(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
-        """The interval image and Jacobian of boxes (n, dim), as ``imap.image_jac`` (for tests)."""
+        """The interval image and Jacobian of boxes (n, dim), as ``imap.image_jac``: (lo, hi,
+        jlo, jhi, met_cut)."""
         lo = np.ascontiguousarray(lo, float)
         hi = np.ascontiguousarray(hi, float)
         n, d = lo.shape
@@ -872,8 +998,13 @@ def make_engine(imap: Any, settings: PushSettings, backend: str = "auto", thread
     return CEngine(imap, settings, lib, table_ops, engine_threads() if threads is None else int(threads))
 
 
+_SOURCES: dict[tuple, tuple[str, list[tuple]]] = {}
+
+
 def _cached_source(imap: Any) -> tuple[str, list[tuple]]:
-    cache = imap.__dict__.setdefault("_c_source", {})
-    if "src" not in cache:
-        cache["src"] = generate_source(imap)
-    return cache["src"]  # type: ignore[no-any-return]
+    """The C source of an interval map, generated once per pair of programs (the programs are
+    shared by every vehicle of one structure: :func:`interval_map`)."""
+    key = (id(imap.prog_f), id(imap.prog_fj))
+    if key not in _SOURCES:
+        _SOURCES[key] = generate_source(imap)
+    return _SOURCES[key]

@@ -252,6 +252,30 @@ class NumpyEngine:
         with np.errstate(all="ignore"):  # inf - inf, 0 * inf: NaN bounds are read as "unknown"
             return _push_numpy(self.imap, np.asarray(lo, float), np.asarray(hi, float), self.settings, record)
 
+    def image(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+        with np.errstate(all="ignore"):
+            return self.imap.image(np.asarray(lo, float), np.asarray(hi, float))  # type: ignore[no-any-return]
+
+    def image_jac(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+        with np.errstate(all="ignore"):
+            return self.imap.image_jac(np.asarray(lo, float), np.asarray(hi, float))  # type: ignore[no-any-return]
+
+    def with_settings(self, settings: PushSettings) -> NumpyEngine:
+        """The same engine with other settings (a target found with this engine, say)."""
+        return NumpyEngine(self.imap, settings)
+
+
+class EngineMap:
+    """An engine seen as an interval map (``fmap``, ``params``, ``dim``, ``image``, ``image_jac``),
+    for the target's proof: the target is proved with the same compiled evaluator."""
+
+    def __init__(self, engine: Any):
+        self.fmap = engine.imap.fmap
+        self.params = engine.imap.params
+        self.dim = engine.dim
+        self.image = engine.image
+        self.image_jac = engine.image_jac
+
 
 def _push_numpy(imap: Any, lo: np.ndarray, hi: np.ndarray, st: PushSettings, record: bool) -> Pushed:  # noqa: C901
     n, dim = lo.shape
