@@ -58,8 +58,9 @@ from .vehicle import Vehicle
 #: Labels as stored in the certificate (``label`` array).
 UNRESOLVED, REACH, LEAVE = 0, 1, 2
 LABELS = {UNRESOLVED: "unresolved", REACH: "reach", LEAVE: "leave"}
-#: Default base grid (r cells, alpha cells).
-DEFAULT_RESOLUTION = (64, 64)
+#: Default base grid (r cells, alpha cells) of the adaptive prover (bvtheory.proofs._adaptive):
+#: coarse, since refinement goes as deep as needed where it is needed.
+DEFAULT_RESOLUTION = (16, 16)
 #: Default longest time spanned by one graph edge: 40 Euler steps of dt = 0.05.
 DEFAULT_T_MAX = 2.0
 #: A k-step image may grow to this many widths of its cell (per coordinate) before k stops
@@ -741,6 +742,7 @@ class BasinProof:
     wall_time: float = 0.0
     stats: dict = field(default_factory=dict, repr=False)
     measure_hi: np.ndarray | None = field(default=None, repr=False)
+    engine: Any = field(default=None, repr=False)
 
     __repr__ = compact_repr
 
@@ -782,8 +784,20 @@ class BasinProof:
                 "reason": self.reason, "hypotheses": list(self.hypotheses), "wall_time": self.wall_time,
                 "stats": self.stats}
 
-    def save(self, path: str | Path) -> Path:
-        """Write the certificate: ``path`` (JSON) and ``path`` with suffix ``.npz`` (arrays)."""
+    def save(self, path: str | Path, version: int | None = None) -> Path:
+        """Write the certificate: ``path`` (JSON) and ``path`` with suffix ``.npz`` (arrays).
+
+        ``version`` 2 (the default where :mod:`bvtheory.certificates` provides the format) stores
+        every step of every reach and leave cell's edge as a padded claim, the leaves' (level,
+        index) and the target's cover (docs/proofs.md, "Certificate"); 1 the older format (cells,
+        final images, labels, ranks)."""
+        from .proofs._writer import default_version, save_v2
+
+        version = default_version(self) if version is None else version
+        if version == 2:
+            return save_v2(self, path)
+        if version != 1:
+            raise ValueError(f"`version` must be 1 or 2, got {version!r}")
         p = Path(path)
         npz = p.with_suffix(".npz")
         npz.parent.mkdir(parents=True, exist_ok=True)
@@ -910,9 +924,16 @@ def _validate_pose_resolution(resolution: Any) -> tuple[int, int, int]:
     except (TypeError, ValueError):
         raise TypeError(f"`resolution` must be an int or a triple (n_x, n_y, n_theta) for the pose form, "
                         f"got {resolution!r}") from None
-    if not (4 <= nx <= 512 and 4 <= ny <= 512 and 8 <= nt <= 512):
-        raise ValueError(f"`resolution` must have 4 <= n_x, n_y <= 512 and 8 <= n_theta <= 512 for the pose form, "
-                         f"got {resolution!r}")
+    from ._pose_proof import MAX_POSE_CELLS
+    from ._resources import ResourceLimitError
+
+    if not (4 <= nx and 4 <= ny and 8 <= nt):
+        raise ValueError(f"`resolution` must have n_x, n_y >= 4 and n_theta >= 8 base cells for the pose form "
+                         f"(and n_x n_y n_theta <= {MAX_POSE_CELLS}), got {resolution!r}")
+    if nx * ny * nt > MAX_POSE_CELLS:
+        raise ResourceLimitError(f"prove_basin: the pose grid {nx} x {ny} x {nt} has {nx * ny * nt} base cells, more "
+                                 f"than the pose form's limit of {MAX_POSE_CELLS} cells (about 0.3 ms of CPU each, "
+                                 f"before refinement); take a coarser base grid")
     return nx, ny, nt
 
 
@@ -929,103 +950,31 @@ def _validate_resolution(resolution: Any) -> tuple[int, int]:
 
 
 def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, heading_spread: float = HEADING_SPREAD,
-                resolution: Any = DEFAULT_RESOLUTION, t_max: float = DEFAULT_T_MAX, model: str = "two-sensor",
+                resolution: Any = None, t_max: float = DEFAULT_T_MAX, model: str = "two-sensor",
                 dt: float = PAPER_DT, r_max: float | None = None, max_growth: float = DEFAULT_MAX_GROWTH,
-                refine: Any = DEFAULT_REFINE, attractor: Any = None) -> BasinProof:
-    """Prove which start poses reach the rest circle and which leave (see the module doc).
-
-    Parameters
-    ----------
-    vehicle : Vehicle
-        A radial stimulus (the (r, alpha) map); any other: the pose form,
-        :func:`bvtheory._pose_proof.prove_basin` (the public ``bv.prove_basin``).
-    half_width, heading_spread : float
-        The start set whose fractions are reported: positions uniform in the square of this
-        half-width about the source, headings within ``heading_spread`` of the source direction
-        (as :func:`bvtheory.basins` samples).
-    resolution : int or (int, int)
-        Base grid cells in r and alpha.
-    t_max : float
-        Longest time one graph edge spans: k_max = t_max / dt Euler steps.
-    model : {"two-sensor"}
-        The Euler map of eqs. 2-3 with step ``dt`` (the paper's dt = 0.05).
-    r_max : float, optional
-        Outer radius of D; default ``bvtheory._basins.LEFT_FACTOR * half_width`` (the line
-        :func:`bvtheory.basins` calls "left").
-    max_growth : float
-        k stops growing before a cell's image exceeds this many of its widths.
-    refine : sequence of int
-        Subdivisions of base cells with unresolved leaves, applied in turn.
-    attractor : Attractor, optional
-        ``bvtheory.attractor(vehicle, "two-sensor")`` if the caller has it already
-        (:func:`bvtheory.check` does); it is then not computed again. It only seeds the search
-        for the target (Newton on the map refines its radius; the target is proved anyway).
-
-    Returns
-    -------
-    BasinProof
+                refine: Any = None, attractor: Any = None, decide: float | None = None,
+                tolerance: float | None = None, max_cells: int | None = None, max_depth: int | None = None,
+                backend: str = "auto") -> BasinProof:
+    """Prove which start poses reach the rest circle and which leave, on the (r, alpha) map: the
+    adaptive prover :func:`bvtheory.proofs._adaptive.prove_radial` (its arguments are those of
+    :func:`bvtheory.prove_basin`).
 
     Examples
     --------
     >>> import bvtheory as bv
     >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
-    >>> pr = prove_basin(veh, resolution=32, refine=())
+    >>> pr = prove_basin(veh, resolution=16, refine=())
     >>> round(pr.reach + pr.leave + pr.unresolved, 12)
     1.0
     """
-    from ._basins import LEFT_FACTOR
+    from .proofs._adaptive import DEFAULT_MAX_CELLS, DEFAULT_TOLERANCE, prove_radial
 
-    t0 = time.perf_counter()
-    half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine = _validate(
-        vehicle, half_width, heading_spread, resolution, t_max, dt, model, r_max, max_growth, refine, LEFT_FACTOR)
-    if not vehicle.stimulus.is_radial:
-        raise ValueError("`vehicle` has a non-radial stimulus: the (r, alpha) proof needs a radial one; "
-                         "bv.prove_basin(..., coordinates='pose') (or 'auto') proves it on the full pose")
-    vehicle.stimulus.check_region(r_max)
-    fmap = reduced_map(vehicle)
-    imap = _IntervalMap(fmap, map_params(vehicle, dt))
-    with np.errstate(all="ignore"):
-        target, reason = _find_target(vehicle, imap, r_max, attractor)
-    grid = _Grid(res[0], res[1], r_max, np.ones(res[0] * res[1], np.int64))
-    lo, hi, base = grid.leaves()
-    stats: dict[str, Any] = {"levels": []}
-    pushed = np.ones(lo.shape[0], bool)
-    t1 = time.perf_counter()
-    imgs = _push(imap, lo, hi, k_max=k_max, r_max=r_max, target=target, max_growth=max_growth)
-    levels = (1, *refine)
-    for level, s in enumerate(levels):
-        label, rank, info = _label(grid, lo, hi, imgs, target, r_max)
-        meas = start_measure(lo, hi, half_width, heading_spread)
-        unres = float(meas[label == UNRESOLVED].sum())
-        stats["levels"].append({"split": s, "cells": int(lo.shape[0]), "pushed": int(pushed.sum()),
-                                "time": time.perf_counter() - t1, "unresolved": unres,
-                                "mean_k": float(imgs.k.mean()), **info})
-        if level + 1 == len(levels):
-            break
-        bad = np.zeros(grid.nr * grid.na, bool)
-        bad[base[label == UNRESOLVED]] = True
-        bad &= grid.split < levels[level + 1]
-        if not bad.any():
-            break
-        t1 = time.perf_counter()
-        split = grid.split.copy()
-        split[bad] = levels[level + 1]
-        new = _Grid(res[0], res[1], r_max, split)
-        nlo, nhi, nbase = new.leaves()
-        local = np.arange(nlo.shape[0]) - new.start[nbase]
-        same = grid.split[nbase] == new.split[nbase]
-        old = (grid.start[nbase] + local)[same]
-        pushed = ~same
-        fresh = _push(imap, nlo[pushed], nhi[pushed], k_max=k_max, r_max=r_max, target=target,
-                      max_growth=max_growth)
-        imgs = _merge(imgs, old, same, fresh)
-        grid, lo, hi, base = new, nlo, nhi, nbase
-    k, ilo, ihi, stays = imgs.k, imgs.lo, imgs.hi, imgs.stays
-    fr = _fractions(meas, label)
-    hyps = _hypotheses(vehicle, dt, r_max, target)
-    return BasinProof(vehicle, fr["reach"], fr["leave"], fr["unresolved"], lo, hi, label, k, ilo, ihi, stays, rank,
-                      meas, target, grid, r_max, half_width, heading_spread, dt, res, k_max, "two-sensor", "r-alpha",
-                      tuple(hyps), reason, time.perf_counter() - t0, stats)
+    return prove_radial(vehicle, half_width=half_width, heading_spread=heading_spread, resolution=resolution,
+                        t_max=t_max, model=model, dt=dt, r_max=r_max, max_growth=max_growth, refine=refine,
+                        attractor=attractor, decide=decide,
+                        tolerance=DEFAULT_TOLERANCE if tolerance is None else tolerance,
+                        max_cells=DEFAULT_MAX_CELLS if max_cells is None else max_cells, max_depth=max_depth,
+                        backend=backend)
 
 
 def two_sensor_attractor(vehicle: Vehicle, att: Any = None) -> Any:

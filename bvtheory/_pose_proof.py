@@ -619,7 +619,8 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
         return prove_reduced(vehicle, half_width=half_width, heading_spread=heading_spread, t_max=t_max, model=model,
                              dt=dt, r_max=r_max, max_growth=max_growth, attractor=attractor, **extra, **kwargs)
     if kwargs:
-        raise TypeError(f"the pose form takes no arguments {sorted(kwargs)}")
+        raise TypeError(f"{', '.join(f'`{k}`' for k in sorted(kwargs))}: not an argument of the pose form "
+                        "(coordinates='pose'), only of the (r, alpha) proof of a radial stimulus")
     half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine = _validate(
         vehicle, half_width, heading_spread, DEFAULT_POSE_RESOLUTION if resolution is None else resolution, t_max,
         dt, model, r_max, max_growth, DEFAULT_POSE_REFINE if refine is None else refine, LEFT_FACTOR, 3)

@@ -211,8 +211,6 @@ def _check_args(p: argparse.ArgumentParser) -> None:
 def cmd_prove_basin(args: argparse.Namespace) -> int:
     from ._pose_proof import prove_basin
 
-    if args.resolution is not None and args.resolution < 2:
-        raise ValueError(f"`--resolution` must be >= 2, got {args.resolution}")
     veh = vehicle_from_args(args)
     coords = args.coordinates
     if coords == "auto":
@@ -226,11 +224,12 @@ def cmd_prove_basin(args: argparse.Namespace) -> int:
         from ._basin_proof import DEFAULT_RESOLUTION
 
         n = args.resolution or DEFAULT_RESOLUTION[0]
-        grid = f"{n} x {n} grid in (r, alpha)"
+        grid = f"{n} x {n} base grid in (r, alpha), refined where unresolved"
     print(f"bvtheory prove-basin: enclosing the images of a {grid} and labelling it (seconds to minutes) ...",
           file=sys.stderr)
     t0 = time.perf_counter()
-    proof = prove_basin(veh, half_width=args.region, resolution=n, t_max=args.t_max, coordinates=coords)
+    extra = {} if args.decide is None else {"decide": args.decide}
+    proof = prove_basin(veh, half_width=args.region, resolution=n, t_max=args.t_max, coordinates=coords, **extra)
     elapsed = time.perf_counter() - t0
     cert = None
     if args.certificate:
@@ -272,6 +271,9 @@ def _prove_basin_args(p: argparse.ArgumentParser) -> None:
                    help=f"half-width of the start square around the source (default {DEFAULT_HALF_WIDTH:g})")
     p.add_argument("--t-max", type=float, default=DEFAULT_T_MAX,
                    help=f"longest time one graph edge spans (default {DEFAULT_T_MAX:g})")
+    p.add_argument("--decide", type=float, default=None, metavar="THRESHOLD",
+                   help="stop as soon as reach >= THRESHOLD or 1 - leave < THRESHOLD is proved (r-alpha only; "
+                        "default: refine until at most 1%% of the start set is unresolved)")
     p.add_argument("--certificate", metavar="FILE", help="write the certificate to FILE (JSON) and FILE.npz")
     p.add_argument("--plot", metavar="FILE", help="draw the proved map to FILE")
 

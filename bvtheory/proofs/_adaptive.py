@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from .._basin_proof import (
+    DEFAULT_RESOLUTION,
     LEAVE,
     REACH,
     UNRESOLVED,
@@ -54,13 +55,22 @@ from ._maps import interval_map
 from ._lohner import DEFAULT_PAD, Disc, EngineMap, Pushed, PushSettings
 
 #: Default base grid (r cells, alpha cells) of the adaptive prover.
-DEFAULT_BASE = (16, 16)
+DEFAULT_BASE = DEFAULT_RESOLUTION
 #: Default deepest refinement below the base grid (16 x 2^7 = 2048 cells per axis at the finest).
 DEFAULT_MAX_DEPTH = 7
 #: Default budget: cells pushed in all (base grid and every refinement).
 DEFAULT_MAX_CELLS = 40_000
 #: Default unresolved share at which the full fractions (``decide=None``) stop refining.
 DEFAULT_TOLERANCE = 0.01
+#: Largest cell budget (``max_cells``) and base grid any proof may ask for: about 1 kB of arrays a
+#: cell, so a million cells is a gigabyte. ``BVTHEORY_MAX_PROOF_CELLS`` raises it.
+MAX_PROOF_CELLS = 1_000_000
+#: Most Euler steps one graph edge may span (k_max = t_max / dt): a cell's enclosures are kept
+#: step by step for its certificate. ``BVTHEORY_MAX_EDGE_STEPS`` raises it.
+MAX_EDGE_STEPS = 10_000
+#: Most Euler steps of interval evaluation a proof may ask for (max_cells x k_max), about an hour
+#: on one core at 3 us a step. ``BVTHEORY_MAX_PROOF_STEPS`` raises it.
+MAX_PROOF_STEPS = 1e9
 
 
 @dataclass
@@ -194,7 +204,7 @@ def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float
         target, reason = _find_target(vehicle, EngineMap(engine), r_max, att)
     engine = engine.with_settings(dataclasses.replace(settings, target=target))
     t_target = time.perf_counter() - t0 - t_build
-    leaves = Leaves.uniform([0.0, -math.pi], [r_max, math.nextafter(math.pi, math.inf)], base, (False, True))
+    leaves = Leaves.uniform([0.0, -math.pi], [r_max, math.pi], base, (False, True))
     lo, hi = leaves.boxes()
     t1 = time.perf_counter()
     img = engine.push(lo, hi)
@@ -269,7 +279,8 @@ def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float
     hyps = _hypotheses(vehicle, dt, r_max, target)
     return BasinProof(vehicle, fr["reach"], fr["leave"], fr["unresolved"], lo, hi, label, img.k, img.lo, img.hi,
                       img.stays, rank, meas, target, leaves, r_max, half_width, heading_spread, dt, tuple(base),
-                      k_max, "two-sensor", "r-alpha", tuple(hyps), reason, time.perf_counter() - t0, stats)
+                      k_max, "two-sensor", "r-alpha", tuple(hyps), reason, time.perf_counter() - t0, stats,
+                      engine=engine)
 
 
 def _combine(old: Pushed, kept: np.ndarray, fresh: Pushed) -> Pushed:
@@ -286,4 +297,137 @@ def _combine(old: Pushed, kept: np.ndarray, fresh: Pushed) -> Pushed:
     return out
 
 
-__all__ = ["prove_radial_basin", "MAX_LEVEL"]
+def _number(name: str, v: Any, lo: float = 0.0, hi: float = math.inf, closed: bool = False,
+            hi_open: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise TypeError(f"`{name}` must be a number, got {v!r}")
+    v = float(v)
+    ok_lo = lo <= v if closed else lo < v
+    ok_hi = v < hi if hi_open else v <= hi
+    if not (math.isfinite(v) and ok_lo and ok_hi):
+        raise ValueError(f"`{name}` must be a finite number in {'[' if closed else '('}{lo:g}, {hi:g}"
+                         f"{')' if hi_open else ']'}, got {v!r}")
+    return v
+
+
+def _integer(name: str, v: Any, lo: int, hi: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+        raise TypeError(f"`{name}` must be an integer, got {v!r}")
+    if not lo <= int(v) <= hi:
+        raise ValueError(f"`{name}` must be an integer in [{lo}, {hi}], got {v!r}")
+    return int(v)
+
+
+def limits() -> tuple[int, int, float]:
+    """(cells, steps per edge, steps in all): the prover's resource limits, environment included."""
+    from .._resources import _limit
+
+    return (int(_limit("BVTHEORY_MAX_PROOF_CELLS", MAX_PROOF_CELLS)), int(_limit("BVTHEORY_MAX_EDGE_STEPS",
+                                                                                 MAX_EDGE_STEPS)),
+            float(_limit("BVTHEORY_MAX_PROOF_STEPS", MAX_PROOF_STEPS)))
+
+
+def check_budget(what: str, base_cells: int, max_cells: int, k_max: int, dt: float, t_max: float) -> None:
+    """Refuse, before any work, a proof that cannot fit: a base grid above the cell budget, a cell
+    budget above :data:`MAX_PROOF_CELLS`, k_max above :data:`MAX_EDGE_STEPS`, or max_cells x k_max
+    above :data:`MAX_PROOF_STEPS` (:class:`bvtheory.ResourceLimitError`, naming the size needed)."""
+    from .._resources import ResourceLimitError
+
+    cap_cells, cap_k, cap_steps = limits()
+    if k_max > cap_k:
+        raise ResourceLimitError(
+            f"{what}: t_max / dt = {t_max:g} / {dt:g} = {k_max:.3g} Euler steps per graph edge, more than the limit "
+            f"of {cap_k} (BVTHEORY_MAX_EDGE_STEPS); take a larger `dt` or a smaller `t_max`")
+    if max_cells > cap_cells:
+        raise ResourceLimitError(
+            f"{what}: `max_cells` = {max_cells} is more than the limit of {cap_cells} cells (BVTHEORY_MAX_PROOF_CELLS, "
+            f"about 1 kB each); ask for fewer")
+    if base_cells > max_cells:
+        raise ResourceLimitError(
+            f"{what}: the base grid `resolution` has {base_cells} cells, more than the cell budget `max_cells` = "
+            f"{max_cells}; take a coarser base grid (refinement goes deeper only where it is needed) or raise "
+            f"`max_cells` (at most {cap_cells}, BVTHEORY_MAX_PROOF_CELLS)")
+    if float(max_cells) * k_max > cap_steps:
+        raise ResourceLimitError(
+            f"{what}: `max_cells` x k_max = {max_cells} x {k_max} = {float(max_cells) * k_max:.3g} Euler steps of "
+            f"interval evaluation, more than the limit of {cap_steps:.3g} (BVTHEORY_MAX_PROOF_STEPS, about an "
+            "hour); ask for fewer cells, a larger `dt` or a smaller `t_max`")
+
+
+def radial_resolution(resolution: Any) -> tuple[int, int]:
+    """(n_r, n_alpha) from an int or a pair of positive ints (the base grid; any size within the
+    cell budget: refinement adds depth where it is needed)."""
+    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
+        resolution = (int(resolution), int(resolution))
+    try:
+        nr, na = resolution
+    except (TypeError, ValueError):
+        raise TypeError(f"`resolution` must be an int or a pair (n_r, n_alpha) of base cells, got {resolution!r}") \
+            from None
+    for v in (nr, na):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise TypeError(f"`resolution` must be an int or a pair (n_r, n_alpha) of base cells, got {resolution!r}")
+    if nr < 1 or na < 1:
+        raise ValueError(f"`resolution` must have n_r >= 1 and n_alpha >= 1 base cells, got {resolution!r}")
+    return int(nr), int(na)
+
+
+def depth_of_refine(refine: Any) -> int:
+    """``max_depth`` from the older ``refine`` (subdivisions of unresolved base cells, e.g. (2, 4)):
+    leaves are dyadic now, so a subdivision s is log2(s) levels; () is no refinement."""
+    try:
+        subs = [int(v) for v in refine]
+    except (TypeError, ValueError):
+        raise TypeError(f"`refine` must be a sequence of subdivisions like (2, 4), got {refine!r}") from None
+    if any(v < 2 or v & (v - 1) for v in subs) or subs != sorted(set(subs)):
+        raise ValueError(f"`refine` must be increasing powers of 2 like (2, 4, 8) (cells are halved per level), "
+                         f"got {refine!r}; or pass `max_depth`")
+    return int(math.log2(subs[-1])) if subs else 0
+
+
+def prove_radial(vehicle: Any, *, half_width: Any, heading_spread: Any, resolution: Any, t_max: Any, model: Any,
+                 dt: Any, r_max: Any, max_growth: Any, refine: Any = None, attractor: Any = None, decide: Any = None,
+                 tolerance: Any = DEFAULT_TOLERANCE, max_cells: Any = DEFAULT_MAX_CELLS, max_depth: Any = None,
+                 backend: Any = "auto") -> BasinProof:
+    """Validate the public arguments of the (r, alpha) proof (:func:`bvtheory.prove_basin`) and run
+    :func:`prove_radial_basin`."""
+    from .._basins import LEFT_FACTOR
+    from ..vehicle import Vehicle
+
+    if not isinstance(vehicle, Vehicle):
+        raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
+    if model != "two-sensor":
+        raise ValueError(f"`model` must be 'two-sensor' (the Euler map of eqs. 2-3), got {model!r}; the "
+                         "continuous model is a flow, see docs/proofs.md")
+    if not vehicle.stimulus.is_radial:
+        raise ValueError("`vehicle` has a non-radial stimulus: the (r, alpha) proof needs a radial one; "
+                         "bv.prove_basin(..., coordinates='pose') (or 'auto') proves it on the full pose")
+    half_width = _number("half_width", half_width)
+    heading_spread = _number("heading_spread", heading_spread, 0.0, math.pi, closed=True)
+    dt = _number("dt", dt)
+    t_max = _number("t_max", t_max)
+    r_max = LEFT_FACTOR * half_width if r_max is None else _number("r_max", r_max)
+    if r_max < half_width * math.sqrt(2):
+        raise ValueError(f"`r_max` = {r_max:g} must cover the start square's corners (>= sqrt(2) * half_width = "
+                         f"{half_width * math.sqrt(2):.6g})")
+    max_growth = _number("max_growth", max_growth)
+    base = radial_resolution(DEFAULT_BASE if resolution is None else resolution)
+    if decide is not None:
+        decide = _number("decide", decide, 0.0, 1.0, hi_open=True)
+    tolerance = _number("tolerance", tolerance, 0.0, 1.0, closed=True, hi_open=True)
+    max_cells = _integer("max_cells", max_cells, 1, 2**62)
+    if refine is not None and max_depth is not None:
+        raise TypeError("pass `max_depth` or the older `refine`, not both")
+    depth = depth_of_refine(refine) if refine is not None else (
+        DEFAULT_MAX_DEPTH if max_depth is None else _integer("max_depth", max_depth, 0, MAX_LEVEL))
+    if backend not in ("auto", "c", "numpy"):
+        raise ValueError(f"`backend` must be 'auto', 'c' or 'numpy', got {backend!r}")
+    k_max = max(1, int(round(t_max / dt))) if t_max / dt < 2**62 else 2**62
+    check_budget("prove_basin", base[0] * base[1], max_cells, k_max, dt, t_max)
+    vehicle.stimulus.check_region(r_max)
+    return prove_radial_basin(vehicle, half_width=half_width, heading_spread=heading_spread, base=base, k_max=k_max,
+                              dt=dt, r_max=r_max, max_growth=max_growth, decide=decide, tolerance=tolerance,
+                              max_cells=max_cells, max_depth=depth, attractor=attractor, backend=backend)
+
+
+__all__ = ["prove_radial_basin", "prove_radial", "MAX_LEVEL"]

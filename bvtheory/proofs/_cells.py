@@ -1,14 +1,17 @@
 r"""Multi-level dyadic cells: the leaves of an adaptive subdivision, and who meets an image.
 
-The domain [lo_a, hi_a] (per axis a; the last axis may be periodic, an angle) has a *base grid*
-of n_a cells per axis (level 0). A leaf is a cell of level L >= 0 with integer index
+The domain [lo_a, hi_a] (per axis a; the last axis may be periodic, an angle: [-pi, pi)) has a
+*base grid* of n_a cells per axis (level 0). A leaf is a cell of level L >= 0 with integer index
 i = (i_a), 0 <= i_a < n_a 2^L: the box whose edges are
 
 .. math:: e_a(L, i) = lo_a + (hi_a - lo_a) \cdot \mathrm{fl}(i / (n_a 2^L))
 
-evaluated in float64 (round to nearest), with e_a(L, 0) = lo_a and e_a(L, n_a 2^L) = hi_a exactly.
-The same rational i / (n_a 2^L) at every level gives the same float, so a parent's edge equals its
-children's edge and **the leaves tile the domain exactly** (closed boxes, shared float edges).
+evaluated in float64 (round to nearest), with e_a(L, 0) = lo_a and e_a(L, n_a 2^L) = hi_a exactly,
+except on the periodic axis, whose last edge is the float above hi_a = float(pi), so that the
+closed cells cover the whole circle (float(pi) is below pi). The same rational i / (n_a 2^L) at
+every level gives the same float, so a parent's edge equals its children's edge and **the leaves
+tile the domain exactly** (closed boxes, shared float edges). (The certificate's checker computes
+the edges by the same rule from (level, index).)
 Refining a leaf replaces it by its 2^d children (L + 1, 2 i + b), b in {0, 1}^d.
 
 **Successors** (:meth:`Leaves.successors`): for every image box, every leaf meeting it, found by
@@ -37,14 +40,15 @@ LOOKUP_EPS = 1e-7
 MAX_LEVEL = 20
 
 
-def edges(lo: float, hi: float, n: int, level: Any, i: Any) -> np.ndarray:
+def edges(lo: float, hi: float, n: int, level: Any, i: Any, periodic: bool = False) -> np.ndarray:
     """The float edges e(level, i) of one axis (see the module doc), for arrays of levels and
-    indices: lo + (hi - lo) * fl(i / (n 2^level)), exactly lo at i = 0 and hi at i = n 2^level."""
+    indices: lo + (hi - lo) * fl(i / (n 2^level)), exactly lo at i = 0 and hi at i = n 2^level
+    (the float above hi on a periodic axis)."""
     i = np.asarray(i, np.int64)
     m = np.left_shift(np.int64(n), np.asarray(level, np.int64))
     e = lo + (hi - lo) * (i / m.astype(float))
     e = np.where(i <= 0, lo, e)
-    return np.where(i >= m, hi, e)
+    return np.where(i >= m, math.nextafter(hi, math.inf) if periodic else hi, e)
 
 
 @dataclass
@@ -54,7 +58,8 @@ class Leaves:
     Attributes
     ----------
     dom_lo, dom_hi : ndarray (d,)
-        The domain (the last edge of a periodic axis is its period's end, e.g. nextafter(pi)).
+        The domain; on a periodic axis [-pi, pi] with pi the float (the cells' last edge is the
+        float above it).
     base : tuple of int
         Cells per axis at level 0.
     periodic : tuple of bool
@@ -91,8 +96,9 @@ class Leaves:
         lo = np.empty(ix.shape)
         hi = np.empty(ix.shape)
         for a in range(self.dim):
-            lo[:, a] = edges(self.dom_lo[a], self.dom_hi[a], self.base[a], lv, ix[:, a])
-            hi[:, a] = edges(self.dom_lo[a], self.dom_hi[a], self.base[a], lv, ix[:, a] + 1)
+            per = self.periodic[a]
+            lo[:, a] = edges(self.dom_lo[a], self.dom_hi[a], self.base[a], lv, ix[:, a], per)
+            hi[:, a] = edges(self.dom_lo[a], self.dom_hi[a], self.base[a], lv, ix[:, a] + 1, per)
         return lo, hi
 
     def refine(self, which: np.ndarray) -> tuple[Leaves, np.ndarray, np.ndarray]:
