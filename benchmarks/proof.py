@@ -1,19 +1,32 @@
-"""Benchmark of the basin prover (issue 12): wall time and unresolved share against resolution.
+"""Benchmark of the basin prover against sampling, side by side in one run.
 
 Usage::
 
-    python -m benchmarks.proof            # base resolutions 32, 48, 64, 96, 128 (a few minutes)
-    python -m benchmarks.proof --quick    # 32 and 64 only
+    python -m benchmarks.proof                # the four vehicles, defaults and decide=0.9, the parts
+    python -m benchmarks.proof --quick        # one repetition, no parts table
+    python -m benchmarks.proof --out FILE     # the JSON result elsewhere (default benchmarks/proof.json)
 
-The vehicle: inverse-square stimulus (g0 = 4, eta = 0.25), delta = 0.2, d = 0.05, and a 10-kernel
+The vehicles (inverse-square stimulus, g0 = 4, eta = 0.25): F = 3 - s (delta 0.2, d 0.05), F = 3 - s
+(delta 0.5, d 1), F = 3.97 - s (delta 0.2, d 0.05: rest radius 0.142, a tiny target), and a 10-kernel
 RBF (centres equidistant on [0, 4], width = spacing) whose weights are the least-squares fit of
-F = 3.5 - s on 400 points of [0, 4]. For each base resolution n (n x n cells in (r, alpha), then
-unresolved base cells subdivided 2 x 2 and 4 x 4), ``bv.prove_basin`` is timed once (the first
-call includes building the symbolic map and its interval program; a second call at the first
-resolution is timed as well), beside ``bv.basins(veh, n=2000)`` (sampling, the fast roll-out
-path, timed after one small warm-up call that builds the compiled roll-out). Results go to
-``benchmarks/proof.json`` with the machine's load averages, since the
-machines are shared: absolute times are only comparable within one run.
+F = 3.5 - s on 400 points of [0, 4].
+
+For each vehicle, after one warm-up call of each (which builds the symbolic map, compiles the
+interval engine and the roll-out, and is timed on its own as ``cold_s``), the median of ``--reps``
+runs of
+
+* ``bv.basins(veh, n=2000)`` (sampling; the fast roll-out path),
+* ``bv.prove_basin(veh)`` at its defaults (refined until at most 1% of the start set is unresolved),
+* ``bv.prove_basin(veh, decide=0.9)`` (stops once the 90% question is settled),
+
+with wall and CPU time of the process, the ratio of the proof's wall time to the sample's, whether
+the 90% question is settled (reach >= 0.9, or 1 - leave < 0.9) and how much is unresolved, cells
+pushed and interval Euler steps, **cells pushed per second and interval steps per second** next to
+the sample's **plain float vehicle-steps per second** (start poses x Euler steps of its horizon over
+its wall time). The parts table repeats the default proof of each vehicle with one part changed: the
+NumPy engine instead of the compiled one, refinement of every relevant cell instead of the stuck ones
+first, one thread. The machine is shared: the load averages are recorded beside the numbers, and only
+ratios within one run are meaningful.
 """
 
 from __future__ import annotations
@@ -22,14 +35,19 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 import bvtheory as bv
 
 OUT = Path(__file__).with_name("proof.json")
+#: The question bv.check asks of the basin.
+THRESHOLD = 0.9
 
 
 def benchmark_vehicle() -> bv.Vehicle:
@@ -40,38 +58,127 @@ def benchmark_vehicle() -> bv.Vehicle:
     return bv.Vehicle(bv.inverse_square(), bv.RBF(w, s_max=4.0), delta=0.2, d=0.05)
 
 
+def vehicles() -> dict[str, bv.Vehicle]:
+    S = bv.inverse_square()
+    return {"F = 3 - s, delta 0.2, d 0.05": bv.Vehicle(S, bv.linear(s0=3.0), delta=0.2, d=0.05),
+            "F = 3 - s, delta 0.5, d 1": bv.Vehicle(S, bv.linear(s0=3.0), delta=0.5, d=1.0),
+            "F = 3.97 - s, delta 0.2, d 0.05": bv.Vehicle(S, bv.linear(s0=3.97), delta=0.2, d=0.05),
+            "10-kernel RBF, delta 0.2, d 0.05": benchmark_vehicle()}
+
+
+def _timed(fn: Callable[[], Any], reps: int) -> tuple[Any, float, float]:
+    """(result of the last run, median wall seconds, median CPU seconds of the process)."""
+    walls, cpus, out = [], [], None
+    for _ in range(reps):
+        t, c = time.perf_counter(), time.process_time()
+        out = fn()
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+    return out, statistics.median(walls), statistics.median(cpus)
+
+
+def _settled(pr: Any) -> str:
+    if pr.reach >= THRESHOLD:
+        return "pass"
+    if 1.0 - pr.leave < THRESHOLD:
+        return "fail"
+    return "open"
+
+
+def _proof_row(pr: Any, wall: float, cpu: float, t_basins: float) -> dict:
+    st = pr.stats
+    return {"wall_s": wall, "cpu_s": cpu, "ratio_to_basins": wall / t_basins, "reach": pr.reach, "leave": pr.leave,
+            "unresolved": pr.unresolved, "settled": _settled(pr), "cells": pr.n_cells, "pushed": st["pushed"],
+            "steps": st["steps"], "rounds": len(st["rounds"]), "stop": st["stop"], "engine": st["engine"],
+            "threads": getattr(pr.engine, "threads", 1), "target_rho": None if pr.target is None else pr.target.rho,
+            "target_s": st["target_time"], "cells_per_s": st["pushed"] / wall, "steps_per_s": st["steps"] / wall}
+
+
+def run_vehicle(name: str, veh: bv.Vehicle, reps: int, parts: bool) -> dict:
+    t = time.perf_counter()
+    bv.basins(veh, n=20, seed=1)
+    cold_basins = time.perf_counter() - t
+    t = time.perf_counter()
+    bv.prove_basin(veh, resolution=4, max_depth=0)
+    cold_proof = time.perf_counter() - t
+    b, t_b, c_b = _timed(lambda: bv.basins(veh, n=2000, seed=0), reps)
+    vehicle_steps = 2000 * round(b.t_final / bv.PAPER_DT)
+    pr, w, c = _timed(lambda: bv.prove_basin(veh), reps)
+    prd, wd, cd = _timed(lambda: bv.prove_basin(veh, decide=THRESHOLD), reps)
+    row = {"vehicle": name, "cold_s": {"basins": cold_basins, "proof": cold_proof},
+           "basins": {"wall_s": t_b, "cpu_s": c_b, "attractor_fraction": b.fractions["attractor"],
+                      "t_final": b.t_final, "vehicle_steps": vehicle_steps, "vehicle_steps_per_s": vehicle_steps / t_b},
+           "prove_default": _proof_row(pr, w, c, t_b), "prove_decide": _proof_row(prd, wd, cd, t_b)}
+    print(f"{name}: basins(n=2000) {t_b:.3f} s ({vehicle_steps / t_b:.3g} vehicle-steps/s, attractor "
+          f"{b.fractions['attractor']:.4f}); prove_basin {w:.3f} s = {w / t_b:.1f}x (reach {pr.reach:.4f}, leave "
+          f"{pr.leave:.4f}, unresolved {pr.unresolved:.4f}, {_settled(pr)}; {pr.stats['pushed']} cells, "
+          f"{pr.stats['steps'] / w:.3g} interval steps/s); decide=0.9 {wd:.3f} s = {wd / t_b:.1f}x "
+          f"({_settled(prd)}, unresolved {prd.unresolved:.4f})", flush=True)
+    if parts:
+        from bvtheory.proofs import _adaptive
+
+        variants: dict[str, dict] = {}
+        _, w_np, c_np = _timed(lambda: bv.prove_basin(veh, backend="numpy"), 1)
+        variants["numpy engine"] = {"wall_s": w_np, "cpu_s": c_np, "ratio_to_default": w_np / w}
+        saved = _adaptive.STRATEGY
+        _adaptive.STRATEGY = "all"
+        try:
+            p_all, w_all, c_all = _timed(lambda: bv.prove_basin(veh), 1)
+        finally:
+            _adaptive.STRATEGY = saved
+        variants["refine every relevant cell"] = {"wall_s": w_all, "cpu_s": c_all, "ratio_to_default": w_all / w,
+                                                  "pushed": p_all.stats["pushed"], "steps": p_all.stats["steps"],
+                                                  "unresolved": p_all.unresolved}
+        saved_env = os.environ.get("BVTHEORY_THREADS")
+        os.environ["BVTHEORY_THREADS"] = "1"
+        try:
+            _, w_1, c_1 = _timed(lambda: bv.prove_basin(veh), 1)
+        finally:
+            if saved_env is None:
+                os.environ.pop("BVTHEORY_THREADS")
+            else:
+                os.environ["BVTHEORY_THREADS"] = saved_env
+        variants["one thread"] = {"wall_s": w_1, "cpu_s": c_1, "ratio_to_default": w_1 / w}
+        # what a larger target could buy at most: the proved box inflated (NOT a proof)
+        import dataclasses
+
+        found = _adaptive._find_target
+
+        def inflated(*a: Any, **k: Any) -> Any:
+            t, why = found(*a, **k)
+            return (None if t is None else dataclasses.replace(t, rho=2.0 * t.rho)), why
+
+        _adaptive._find_target = inflated
+        try:
+            p_big, w_big, c_big = _timed(lambda: bv.prove_basin(veh), 1)
+        finally:
+            _adaptive._find_target = found
+        variants["target twice as large (unproved: an upper bound of the gain)"] = {
+            "wall_s": w_big, "cpu_s": c_big, "ratio_to_default": w_big / w, "pushed": p_big.stats["pushed"],
+            "steps": p_big.stats["steps"], "steps_ratio_to_default": p_big.stats["steps"] / pr.stats["steps"]}
+        row["parts"] = variants
+        print("   parts: " + "; ".join(f"{k} {v['wall_s']:.3f} s ({v['ratio_to_default']:.2f}x)"
+                                      for k, v in variants.items()), flush=True)
+    return row
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="resolutions 32 and 64 only")
-    ap.add_argument("--resolutions", type=int, nargs="*", default=None)
+    ap.add_argument("--quick", action="store_true", help="one repetition, no parts table")
+    ap.add_argument("--reps", type=int, default=3, help="repetitions per timing (median; default 3)")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
-    res = args.resolutions or ([32, 64] if args.quick else [32, 48, 64, 96, 128])
-    veh = benchmark_vehicle()
-    rows = []
-    bv.basins(veh, n=20, seed=1)  # builds (or loads) the compiled roll-out once
-    t = time.perf_counter()
-    b = bv.basins(veh, n=2000, seed=0)
-    t_basins = time.perf_counter() - t
-    print(f"bv.basins(n=2000): {t_basins:.2f} s, attractor fraction {b.fractions['attractor']:.4f}")
-    for i, n in enumerate(res):
-        for rep in range(2 if i == 0 else 1):
-            t = time.perf_counter()
-            cpu = time.process_time()
-            pr = bv.prove_basin(veh, resolution=n)
-            wall, cpu = time.perf_counter() - t, time.process_time() - cpu
-            row = {"resolution": n, "first_call": rep == 0 and i == 0, "wall_s": wall, "cpu_s": cpu,
-                   "cells": pr.n_cells, "reach": pr.reach, "leave": pr.leave, "unresolved": pr.unresolved,
-                   "levels": pr.stats["levels"], "target_rho": None if pr.target is None else pr.target.rho,
-                   "target_q": None if pr.target is None else pr.target.q, "load": os.getloadavg()}
-            rows.append(row)
-            print(f"n = {n:4d}: {wall:7.2f} s wall, {cpu:7.2f} s CPU, {pr.n_cells:7d} cells, reach {pr.reach:.4f}, "
-                  f"leave {pr.leave:.4f}, unresolved {pr.unresolved:.4f}")
-    out = {"vehicle": veh.to_dict(), "machine": platform.platform(), "cpus": os.cpu_count(),
-           "basins_n2000_s": t_basins, "basins_attractor_fraction": b.fractions["attractor"],
-           "proof": rows, "load_end": os.getloadavg()}
+    reps = 1 if args.quick else args.reps
+    load0 = os.getloadavg()
+    rows = [run_vehicle(name, veh, reps, not args.quick) for name, veh in vehicles().items()]
+    from bvtheory.proofs._cengine import engine_threads
+
+    out = {"machine": platform.platform(), "cpus": os.cpu_count(), "threads": engine_threads(),
+           "reps": reps, "load_start": load0, "load_end": os.getloadavg(), "rows": rows,
+           "max_ratio_default": max(r["prove_default"]["ratio_to_basins"] for r in rows),
+           "max_ratio_decide": max(r["prove_decide"]["ratio_to_basins"] for r in rows)}
     args.out.write_text(json.dumps(out, indent=2) + "\n")
-    print(f"wrote {args.out}")
+    print(f"load averages {load0} -> {out['load_end']}; wrote {args.out}")
     return out
 
 

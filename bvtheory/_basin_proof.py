@@ -40,7 +40,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from . import _ivnp as iv
-from ._reduced import StepMap, map_params, reduced_map, to_reduced
+from ._reduced import StepMap, to_reduced
 from ._repr import compact_repr
 from .files import atomic_write_json
 from .integrate import PAPER_DT
@@ -87,6 +86,10 @@ LOOKUP_EPS = 1e-7
 #: independent checker's looser enclosures room where the exact image touches the claim
 #: (the invariant line alpha = +-pi; docs/proofs.md, "Padded images").
 IMAGE_PAD = 1e-5
+#: Most cells a pose-form proof may have: a base grid above it is refused, a refinement level that
+#: would exceed it is not done (time: about 0.3 ms of CPU a cell; the frontier of leave at 8 x 8 x 8
+#: on the wide ellipse would be 183,534 cells).
+MAX_POSE_CELLS = 100_000
 #: End time of the trajectories :meth:`BasinProof.plot` draws (600 paper steps).
 PLOT_T_FINAL = 30.0
 #: Cells processed per batch in the interval evaluation (bounds memory; cache-friendly).
@@ -188,6 +191,23 @@ class Target:
                 "q": float(self.q), "offset": float(self.offset),
                 "eigenvalues": [[float(np.real(e)), float(np.imag(e))] for e in self.eigenvalues]}
 
+    def certificate_entry(self) -> dict:
+        """The entry of a version-2 certificate: the claimed numbers (:func:`_certified_target`)
+        and the cover of N's bounding box on which q was bounded (its sub-box edges per axis, as
+        :func:`_check_target` makes them)."""
+        d = _certified_target(self)
+        tlo, thi = _t_enclosure(self.T_inv)
+        ext = iv.up(iv.up(np.maximum(np.abs(tlo), np.abs(thi)).sum(axis=1)) * self.rho)
+        blo, bhi = iv.down(self.z_star - ext), iv.up(self.z_star + ext)
+        t = np.arange(TARGET_SPLIT + 1) / TARGET_SPLIT
+        edges = []
+        for a in range(2):
+            e = blo[a] + (bhi[a] - blo[a]) * t
+            e[0], e[-1] = blo[a], bhi[a]
+            edges.append([float(v) for v in e])
+        d["cover"] = {"edges": edges}
+        return d
+
     def c_spec(self) -> tuple[int, np.ndarray]:
         """(1, [z*, T_inv, rho]): this box for the compiled engine's containment test (the same
         test as :meth:`contains`)."""
@@ -264,7 +284,7 @@ def _jordan_basis(J: np.ndarray) -> tuple[np.ndarray, tuple]:
     return T, tuple(complex(e) for e in np.atleast_1d(ev))
 
 
-def _check_target(imap: _IntervalMap, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.ndarray,
+def _check_target(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.ndarray,
                   r_max: float) -> tuple[np.ndarray, np.ndarray, float]:
     """For each radius in ``rhos``: (proved, q) for N(T_inv, rho), and the offset
     |T_inv (f(z*) - z*)|_inf, all in interval arithmetic (see the module doc). q is the largest
@@ -301,7 +321,7 @@ def _check_target(imap: _IntervalMap, z_star: np.ndarray, T_inv: np.ndarray, rho
     return ok, q, off
 
 
-def prove_target(imap: _IntervalMap, r_star: float, r_max: float) -> tuple[Target | None, str]:
+def prove_target(imap: Any, r_star: float, r_max: float) -> tuple[Target | None, str]:
     """The largest proved N around the rest fixed point, or (None, reason)."""
     fmap = imap.fmap
     r = _fixed_point(fmap, imap.params, r_star)
@@ -513,113 +533,6 @@ def _push_batch(imap: _IntervalMap, lo: np.ndarray, hi: np.ndarray, *, k_max: in
 
 
 # ------------------------------------------------------------------------ the cell complex
-
-
-@dataclass
-class _Grid:
-    """Uniform base grid (nr x na) over D; base cell b may be split into s_b x s_b leaves."""
-
-    nr: int
-    na: int
-    r_max: float
-    split: np.ndarray  # (nr * na,) int
-
-    def __post_init__(self) -> None:
-        self.r_edges = np.linspace(0.0, self.r_max, self.nr + 1)
-        self.a_edges = np.linspace(-math.pi, math.pi, self.na + 1)
-        # the last alpha edge a hair above pi, so that the cells cover the whole circle
-        self.a_edges[-1] = math.nextafter(math.pi, math.inf)
-        self.a_edges[0] = -math.pi
-        self.start = np.concatenate([[0], np.cumsum(self.split**2)])
-        self.hr = self.r_max / self.nr
-        self.ha = 2 * math.pi / self.na
-
-    @property
-    def n_leaves(self) -> int:
-        return int(self.start[-1])
-
-    def leaves(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(lo (n, 2), hi (n, 2), base (n,)) of every leaf cell, in leaf order."""
-        nb = self.nr * self.na
-        base = np.repeat(np.arange(nb), self.split**2)
-        s = self.split[base]
-        local = np.arange(self.n_leaves) - self.start[base]
-        qi, qj = local // s, local % s
-        bi, bj = base // self.na, base % self.na
-        r0, r1 = self.r_edges[bi], self.r_edges[bi + 1]
-        a0, a1 = self.a_edges[bj], self.a_edges[bj + 1]
-        rl = np.where(qi == 0, r0, r0 + (r1 - r0) * qi / s)
-        rh = np.where(qi == s - 1, r1, r0 + (r1 - r0) * (qi + 1) / s)
-        al = np.where(qj == 0, a0, a0 + (a1 - a0) * qj / s)
-        ah = np.where(qj == s - 1, a1, a0 + (a1 - a0) * (qj + 1) / s)
-        return np.column_stack([rl, al]), np.column_stack([rh, ah]), base
-
-    def locate(self, z: np.ndarray) -> np.ndarray:
-        """Leaf index of each (r, alpha) point (..., 2), alpha wrapped into [-pi, pi); -1 if r is
-        outside [0, r_max]."""
-        r = z[..., 0]
-        a = np.mod(z[..., 1] + math.pi, 2 * math.pi) - math.pi
-        ok = (r >= 0) & (r <= self.r_max) & np.isfinite(a)
-        bi = np.clip(np.floor(np.where(ok, r, 0) / self.hr).astype(int), 0, self.nr - 1)
-        bj = np.clip(np.floor((np.where(ok, a, 0) + math.pi) / self.ha).astype(int), 0, self.na - 1)
-        # floating-point guard: move to the neighbouring base cell if the point is outside
-        bi = np.where(r < self.r_edges[bi], bi - 1, np.where(r > self.r_edges[np.minimum(bi + 1, self.nr)], bi + 1, bi))
-        bj = np.where(a < self.a_edges[bj], bj - 1, np.where(a > self.a_edges[np.minimum(bj + 1, self.na)], bj + 1, bj))
-        bi, bj = np.clip(bi, 0, self.nr - 1), np.clip(bj, 0, self.na - 1)
-        b = bi * self.na + bj
-        s = self.split[b]
-        r0, a0 = self.r_edges[bi], self.a_edges[bj]
-        qi = np.clip(np.floor((r - r0) / (self.hr / s)).astype(int), 0, s - 1)
-        qj = np.clip(np.floor((a - a0) / (self.ha / s)).astype(int), 0, s - 1)
-        leaf = self.start[b] + qi * s + qj
-        return np.where(ok, leaf, -1)
-
-    def successors(self, ilo: np.ndarray, ihi: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Edges (src, dst) from every leaf whose image (n, 2) is ``valid`` to every leaf meeting
-        the image (alpha modulo 2 pi; r clipped to [0, r_max] for the lookup only: the outside
-        part is handled by the caller)."""
-        src0 = np.flatnonzero(valid)
-        rl = np.maximum(ilo[src0, 0], 0.0) / self.hr
-        rh = np.minimum(ihi[src0, 0], self.r_max) / self.hr
-        i0 = np.clip(np.floor(rl - LOOKUP_EPS).astype(np.int64), 0, self.nr - 1)
-        i1 = np.clip(np.floor(rh + LOOKUP_EPS).astype(np.int64), 0, self.nr - 1)
-        al = (ilo[src0, 1] + math.pi) / self.ha
-        ah = (ihi[src0, 1] + math.pi) / self.ha
-        full = (ah - al) >= self.na - 2 * LOOKUP_EPS - 1e-9
-        j0 = np.floor(al - LOOKUP_EPS).astype(np.int64)
-        j1 = np.floor(ah + LOOKUP_EPS).astype(np.int64)
-        j0 = np.where(full, 0, j0)
-        j1 = np.where(full, self.na - 1, np.minimum(j1, j0 + self.na - 1))
-        ni, nj = i1 - i0 + 1, j1 - j0 + 1
-        cnt = ni * nj
-        tot = int(cnt.sum())
-        pair_src = np.repeat(np.arange(len(src0)), cnt)
-        off = np.arange(tot) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-        I = i0[pair_src] + off // nj[pair_src]
-        Ju = j0[pair_src] + off % nj[pair_src]  # unrolled alpha index
-        J = np.mod(Ju, self.na)
-        b = I * self.na + J
-        s = self.split[b]
-        # leaves inside split base cells: keep those meeting the image (in unrolled index units)
-        single = s == 1
-        e_src = [src0[pair_src[single]]]
-        e_dst = [self.start[b[single]]]
-        for sv in np.unique(s[~single]):
-            sel = np.flatnonzero(s == sv)
-            ps = pair_src[sel]
-            for qi in range(sv):
-                rlo_q, rhi_q = I[sel] + qi / sv, I[sel] + (qi + 1) / sv
-                mr = (rlo_q <= rh[ps] + LOOKUP_EPS) & (rhi_q >= rl[ps] - LOOKUP_EPS)
-                for qj in range(sv):
-                    alo_q, ahi_q = Ju[sel] + qj / sv, Ju[sel] + (qj + 1) / sv
-                    ma = full[ps] | ((alo_q <= ah[ps] + LOOKUP_EPS) & (ahi_q >= al[ps] - LOOKUP_EPS))
-                    m = mr & ma
-                    e_src.append(src0[ps[m]])
-                    e_dst.append(self.start[b[sel[m]]] + qi * sv + qj)
-        src = np.concatenate(e_src)
-        dst = np.concatenate(e_dst)
-        key = np.unique(src.astype(np.int64) * self.n_leaves + dst)
-        return key // self.n_leaves, key % self.n_leaves
 
 
 def _propagate(n: int, src: np.ndarray, dst: np.ndarray, base: np.ndarray, candidate: np.ndarray,
@@ -924,7 +837,6 @@ def _validate_pose_resolution(resolution: Any) -> tuple[int, int, int]:
     except (TypeError, ValueError):
         raise TypeError(f"`resolution` must be an int or a triple (n_x, n_y, n_theta) for the pose form, "
                         f"got {resolution!r}") from None
-    from ._pose_proof import MAX_POSE_CELLS
     from ._resources import ResourceLimitError
 
     if not (4 <= nx and 4 <= ny and 8 <= nt):
@@ -949,34 +861,6 @@ def _validate_resolution(resolution: Any) -> tuple[int, int]:
     return nr, na
 
 
-def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, heading_spread: float = HEADING_SPREAD,
-                resolution: Any = None, t_max: float = DEFAULT_T_MAX, model: str = "two-sensor",
-                dt: float = PAPER_DT, r_max: float | None = None, max_growth: float = DEFAULT_MAX_GROWTH,
-                refine: Any = None, attractor: Any = None, decide: float | None = None,
-                tolerance: float | None = None, max_cells: int | None = None, max_depth: int | None = None,
-                backend: str = "auto") -> BasinProof:
-    """Prove which start poses reach the rest circle and which leave, on the (r, alpha) map: the
-    adaptive prover :func:`bvtheory.proofs._adaptive.prove_radial` (its arguments are those of
-    :func:`bvtheory.prove_basin`).
-
-    Examples
-    --------
-    >>> import bvtheory as bv
-    >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
-    >>> pr = prove_basin(veh, resolution=16, refine=())
-    >>> round(pr.reach + pr.leave + pr.unresolved, 12)
-    1.0
-    """
-    from .proofs._adaptive import DEFAULT_MAX_CELLS, DEFAULT_TOLERANCE, prove_radial
-
-    return prove_radial(vehicle, half_width=half_width, heading_spread=heading_spread, resolution=resolution,
-                        t_max=t_max, model=model, dt=dt, r_max=r_max, max_growth=max_growth, refine=refine,
-                        attractor=attractor, decide=decide,
-                        tolerance=DEFAULT_TOLERANCE if tolerance is None else tolerance,
-                        max_cells=DEFAULT_MAX_CELLS if max_cells is None else max_cells, max_depth=max_depth,
-                        backend=backend)
-
-
 def two_sensor_attractor(vehicle: Vehicle, att: Any = None) -> Any:
     """``att`` if it is a two-sensor Attractor (the caller's, computed once), else the vehicle's."""
     from ._attractor import Attractor, attractor
@@ -989,7 +873,7 @@ def two_sensor_attractor(vehicle: Vehicle, att: Any = None) -> Any:
     return att
 
 
-def _find_target(vehicle: Vehicle, imap: _IntervalMap, r_max: float,
+def _find_target(vehicle: Vehicle, imap: Any, r_max: float,
                  att: Any = None) -> tuple[Target | None, str]:
     att = two_sensor_attractor(vehicle, att)
     if att.kind != "curve" or att.radius is None:
@@ -1012,34 +896,6 @@ def _merge(imgs: _Images, old: np.ndarray, same: np.ndarray, fresh: _Images) -> 
         a[same] = getattr(imgs, name)[old]
         a[~same] = getattr(fresh, name)
     return out
-
-
-def _label(grid: _Grid, lo: np.ndarray, hi: np.ndarray, imgs: _Images, target: Target | None,
-           r_max: float) -> tuple:
-    n = lo.shape[0]
-    ilo, ihi, stays, finite = imgs.lo, imgs.hi, imgs.stays, imgs.finite
-    src, dst = grid.successors(ilo, ihi, finite)
-    with np.errstate(invalid="ignore"):
-        meets_out = ~finite | (ihi[:, 0] > r_max)
-        all_out = finite & (ilo[:, 0] > r_max)
-    label = np.zeros(n, np.int8)
-    rank = np.full(n, -1, np.int32)
-    info: dict[str, Any] = {"edges": int(src.size)}
-    if target is not None:
-        in_n_img = target.contains(ilo, ihi) & finite & stays & ~meets_out
-        cover = target.contains(lo, hi)
-        cand = finite & stays & ~meets_out
-        reach, rr = _propagate(n, src, dst, in_n_img, cand, cover & ~in_n_img)
-        label[reach] = REACH
-        rank[reach] = rr[reach]
-        info["cells_in_target"] = int(cover.sum())
-    # leave: the image is outside, or every cell it meets is leave
-    cand = finite & ~all_out & (label == UNRESOLVED)
-    leave, lr = _propagate(n, src, dst, all_out, cand, np.zeros(n, bool))
-    leave &= label == UNRESOLVED
-    label[leave] = LEAVE
-    rank[leave] = lr[leave]
-    return label, rank, info
 
 
 def _fractions(meas: np.ndarray, label: np.ndarray) -> dict[str, float]:

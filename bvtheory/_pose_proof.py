@@ -51,6 +51,7 @@ from ._basin_proof import (
     DEFAULT_MAX_GROWTH,
     DEFAULT_T_MAX,
     LEAVE,
+    MAX_POSE_CELLS,
     REACH,
     UNRESOLVED,
     BasinProof,
@@ -78,9 +79,8 @@ DEFAULT_POSE_REFINE = (2, 4, 8)
 POSE_LOOKUP_EPS = 1e-5
 #: Sub-rectangles per side of a cell's (x, y) face over which the start-set measure is bounded.
 MEASURE_SPLIT = 8
-#: Most cells a proof may have: a refinement level that would exceed it is not done (time: about
-#: 0.3 ms of CPU a cell; the frontier of leave at 8 x 8 x 8 on the wide ellipse would be 183,534 cells).
-MAX_POSE_CELLS = 100_000
+#: Most cells a proof may have (a base grid above it is refused, a refinement level that would
+#: exceed it is not done): :data:`bvtheory._basin_proof.MAX_POSE_CELLS`.
 
 
 # ------------------------------------------------------------------------ region, grid, target
@@ -605,8 +605,8 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     1.0
     """
     from ._basin_proof import _validate
-    from ._basin_proof import prove_basin as prove_reduced
     from ._basins import LEFT_FACTOR
+    from .proofs._adaptive import DEFAULT_MAX_CELLS, DEFAULT_TOLERANCE, prove_radial
 
     if coordinates not in ("auto", "r-alpha", "pose"):
         raise ValueError(f"`coordinates` must be 'auto', 'r-alpha' or 'pose', got {coordinates!r}")
@@ -615,9 +615,10 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     if coordinates == "auto":
         coordinates = "r-alpha" if vehicle.stimulus.is_radial else "pose"
     if coordinates == "r-alpha":
-        extra = {k: v for k, v in (("resolution", resolution), ("refine", refine)) if v is not None}
-        return prove_reduced(vehicle, half_width=half_width, heading_spread=heading_spread, t_max=t_max, model=model,
-                             dt=dt, r_max=r_max, max_growth=max_growth, attractor=attractor, **extra, **kwargs)
+        return prove_radial(vehicle, half_width=half_width, heading_spread=heading_spread, resolution=resolution,
+                            t_max=t_max, model=model, dt=dt, r_max=r_max, max_growth=max_growth, refine=refine,
+                            attractor=attractor, **{"tolerance": DEFAULT_TOLERANCE, "max_cells": DEFAULT_MAX_CELLS,
+                                                    **kwargs})
     if kwargs:
         raise TypeError(f"{', '.join(f'`{k}`' for k in sorted(kwargs))}: not an argument of the pose form "
                         "(coordinates='pose'), only of the (r, alpha) proof of a radial stimulus")

@@ -218,12 +218,12 @@ def cmd_prove_basin(args: argparse.Namespace) -> int:
     if coords == "pose":
         from ._pose_proof import DEFAULT_POSE_RESOLUTION
 
-        n = args.resolution or DEFAULT_POSE_RESOLUTION[0]
+        n = DEFAULT_POSE_RESOLUTION[0] if args.resolution is None else args.resolution
         grid = f"{n}^3 grid in (x, y, theta)"
     else:
         from ._basin_proof import DEFAULT_RESOLUTION
 
-        n = args.resolution or DEFAULT_RESOLUTION[0]
+        n = DEFAULT_RESOLUTION[0] if args.resolution is None else args.resolution
         grid = f"{n} x {n} base grid in (r, alpha), refined where unresolved"
     print(f"bvtheory prove-basin: enclosing the images of a {grid} and labelling it (seconds to minutes) ...",
           file=sys.stderr)

@@ -16,7 +16,7 @@ PAPER = dict(delta=0.2, d=0.05)
 @pytest.fixture(scope="module")
 def good():
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), **PAPER)
-    return bv.prove_basin(veh)  # defaults: 64^2, refined 2x2 and 4x4
+    return bv.prove_basin(veh)  # defaults: a 16^2 base grid, refined where unresolved
 
 
 @pytest.fixture(scope="module")
@@ -82,10 +82,10 @@ def test_sampled_fraction_lies_between_proved_bounds(name, request):
 
 def test_refinement_lowers_unresolved():
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.5, d=1.0)
-    pr = bv.prove_basin(veh, resolution=64, refine=(2,))
-    lv = pr.stats["levels"]
-    assert len(lv) == 2 and lv[1]["unresolved"] < lv[0]["unresolved"]
-    assert lv[1]["pushed"] < lv[1]["cells"]  # only unresolved cells were subdivided
+    pr = bv.prove_basin(veh, resolution=32, max_depth=1)
+    lv = pr.stats["rounds"]
+    assert len(lv) >= 2 and lv[-1]["unresolved"] < lv[0]["unresolved"]
+    assert lv[-1]["pushed"] - lv[0]["pushed"] < 4 * 32 * 32  # only some cells were subdivided
 
 
 def test_no_rest_pose_means_no_target_only_leave():
@@ -96,7 +96,7 @@ def test_no_rest_pose_means_no_target_only_leave():
 
 
 def test_save_writes_the_certificate_contract(good, tmp_path):
-    path = good.save(tmp_path / "c.json")
+    path = good.save(tmp_path / "c.json", version=1)
     data = json.loads(path.read_text())
     assert data["format"] == "bvtheory-basin-certificate" and data["version"] == 1
     assert data["coordinates"] == "r-alpha" and data["periodic"] == [False, True]
@@ -155,7 +155,12 @@ def test_all_successors_rule_on_a_small_graph():
 
 
 @pytest.mark.parametrize("kwargs, err, match", [
-    (dict(resolution=2), ValueError, "resolution"),
+    (dict(resolution=0), ValueError, "resolution"),
+    (dict(resolution=(4, 0)), ValueError, "n_alpha >= 1"),
+    (dict(max_cells=0), ValueError, "max_cells"),
+    (dict(tolerance=1.0), ValueError, "tolerance"),
+    (dict(max_depth=-1), ValueError, "max_depth"),
+    (dict(backend="gpu"), ValueError, "backend"),
     (dict(resolution="x"), TypeError, "resolution"),
     (dict(model="continuous"), ValueError, "model"),
     (dict(half_width=-1.0), ValueError, "half_width"),

@@ -326,9 +326,9 @@ def test_cli_prove_basin_then_verify(tmp_path, capsys):
 
 
 def test_cli_prove_basin_refuses_a_bad_resolution(capsys):
-    assert _cli("prove-basin", "--resolution", "1") == 2
+    assert _cli("prove-basin", "--resolution", "0") == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--resolution" in err[0]
+    assert "--resolution" in err[-1] and "n_r >= 1" in err[-1]  # the prover's one rule, named as the option
 
 
 def test_endpoint_sin_cos_are_sound():

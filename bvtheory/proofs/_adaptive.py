@@ -51,8 +51,8 @@ from .._basin_proof import (
 from .._reduced import map_params, reduced_map
 from ._cells import MAX_LEVEL, Leaves
 from ._cengine import make_engine
-from ._maps import interval_map
 from ._lohner import DEFAULT_PAD, Disc, EngineMap, Pushed, PushSettings
+from ._maps import interval_map
 
 #: Default base grid (r cells, alpha cells) of the adaptive prover.
 DEFAULT_BASE = DEFAULT_RESOLUTION
@@ -162,6 +162,25 @@ STRATEGY = "scc"
 MAX_WAIT = 2
 
 
+TARGET_FIRST = True
+#: Near the target, cells are refined first until they are at most this fraction of the target's
+#: bounding box wide (per axis): a tiny target is reached only by cells small against it.
+TARGET_CELL_FRACTION = 0.25
+
+
+def _near_target(lo: np.ndarray, hi: np.ndarray, leaves: Leaves, target: Any, unres: np.ndarray,
+                 max_depth: int) -> np.ndarray:
+    """Unresolved leaves meeting the target's bounding box that are wider than
+    :data:`TARGET_CELL_FRACTION` of it in some axis (a refinement heuristic: not part of the
+    proof)."""
+    if target is None:
+        return np.zeros(leaves.n, bool)
+    blo, bhi = target.bounding_box()
+    meets = np.all((lo <= bhi) & (hi >= blo), axis=1)
+    big = np.any((hi - lo) > TARGET_CELL_FRACTION * (bhi - blo), axis=1)
+    return meets & big & unres & (leaves.level < max_depth)
+
+
 def _stuck(n: int, src: np.ndarray, dst: np.ndarray, unres: np.ndarray, rel: np.ndarray) -> np.ndarray:
     """The relevant leaves that cannot be resolved by refining others: those on a cycle of the
     unresolved graph (a strongly connected component with an edge inside it) and those with no
@@ -213,7 +232,8 @@ def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float
     steps = int(img.k.sum())
     push_time = time.perf_counter() - t1
     edge_time = 0.0
-    stats: dict[str, Any] = {"rounds": [], "engine": engine.name, "build_time": t_build, "target_time": t_target, "max_cells": max_cells,
+    stats: dict[str, Any] = {"rounds": [], "engine": engine.name, "build_time": t_build, "target_time": t_target,
+                             "max_cells": max_cells,
                              "max_depth": max_depth, "decide": decide, "tolerance": tolerance}
     stop = ""
     waited = np.zeros(leaves.n, np.int64)
@@ -242,7 +262,10 @@ def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float
             break
         unres = label == UNRESOLVED
         rel = _relevant(leaves.n, src, dst, unres, meas > 0) & (leaves.level < max_depth)
-        if STRATEGY == "scc":
+        near = _near_target(lo, hi, leaves, target, unres, max_depth) if TARGET_FIRST else np.zeros(leaves.n, bool)
+        if near.any():
+            rel = near
+        elif STRATEGY == "scc":
             stuck = _stuck(leaves.n, src, dst, unres, rel)
             go = stuck | (rel & (waited >= MAX_WAIT))
             if go.any():

@@ -151,6 +151,19 @@ class Leaves:
         self._tab = (leaf_keys, leaf_ids, internal)
         return self._tab
 
+    def _nodes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every node of the tree (leaves and their ancestors): sorted keys, and the leaf id of
+        each (-1 for an internal node)."""
+        cache = getattr(self, "_nod", None)
+        if cache is not None:
+            return cache  # type: ignore[no-any-return]
+        leaf_keys, leaf_ids, internal = self._tables()
+        keys = np.concatenate([leaf_keys, internal])
+        vals = np.concatenate([leaf_ids, np.full(internal.size, -1, np.int64)])
+        order = np.argsort(keys, kind="stable")
+        self._nod = (keys[order], vals[order])
+        return self._nod
+
     def _find(self, sorted_keys: np.ndarray, keys: np.ndarray) -> np.ndarray:
         """Position of each key in ``sorted_keys``, -1 where absent."""
         if sorted_keys.size == 0:
@@ -183,34 +196,30 @@ class Leaves:
             plo[:, a], phi[:, a] = x0, x1
 
         per = np.array(self.periodic)
-
-        def ranges(level: int, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            """Index ranges [u0, u1] at ``level`` (unrolled on a periodic axis) and whether they
-            hold a whole period."""
+        top = int(self.level.max()) if self.n else 0
+        # index ranges [u0, u1] of every image at every level (unrolled on a periodic axis), and
+        # whether they hold the whole period
+        U0, U1, WH = [], [], []
+        for level in range(top + 1):
             s = float(1 << level)
             n_l = base << level
-            u0 = np.floor(plo[rows] * s - LOOKUP_EPS).astype(np.int64)
-            u1 = np.floor(phi[rows] * s + LOOKUP_EPS).astype(np.int64)
+            u0 = np.floor(plo * s - LOOKUP_EPS).astype(np.int64)
+            u1 = np.floor(phi * s + LOOKUP_EPS).astype(np.int64)
             whole = np.zeros(u0.shape, bool)
             for a in range(d):
                 if self.periodic[a]:
-                    whole[:, a] = full[rows, a] | (u1[:, a] - u0[:, a] + 1 >= n_l[a])
+                    whole[:, a] = full[:, a] | (u1[:, a] - u0[:, a] + 1 >= n_l[a])
                 else:
                     u0[:, a] = np.clip(u0[:, a], 0, n_l[a] - 1)
                     u1[:, a] = np.clip(u1[:, a], 0, n_l[a] - 1)
-            return u0, u1, whole
-
-        def meets(level: int, rows: np.ndarray, W: np.ndarray) -> np.ndarray:
-            """Whether the cells W (wrapped indices at ``level``) meet the images ``rows``."""
-            u0, u1, whole = ranges(level, rows)
-            n_l = base << level
-            rel = np.where(per[None, :], np.mod(W - u0, n_l[None, :]), W - u0)
-            return np.all(whole | ((rel >= 0) & (rel <= u1 - u0)), axis=1)
+            U0.append(u0)
+            U1.append(u1)
+            WH.append(whole)
+        node_keys, node_vals = self._nodes()
 
         # level 0: every base cell in the index box (a whole period where the image spans one)
-        u0, u1, whole = ranges(0, np.arange(src0.size))
-        u0 = np.where(whole, 0, u0)
-        u1 = np.where(whole, base[None, :] - 1, u1)
+        u0 = np.where(WH[0], 0, U0[0])
+        u1 = np.where(WH[0], base[None, :] - 1, U1[0])
         cnt = np.prod(u1 - u0 + 1, axis=1)
         rows = np.repeat(np.arange(src0.size), cnt)
         off = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)
@@ -226,21 +235,34 @@ class Leaves:
         level = 0
         while rows.size:
             keys = self._keys(np.full(rows.size, level, np.int64), W)
-            pos = self._find(leaf_keys, keys)
-            hit = pos >= 0
+            pos = np.minimum(np.searchsorted(node_keys, keys), node_keys.size - 1)
+            found = node_keys[pos] == keys
+            val = node_vals[pos]
+            hit = found & (val >= 0)
             e_src.append(src0[rows[hit]])
-            e_dst.append(leaf_ids[pos[hit]])
-            inner = ~hit & (self._find(internal, keys) >= 0)
+            e_dst.append(val[hit])
+            inner = found & (val < 0)
             rows, W = rows[inner], W[inner]
             if not rows.size:
                 break
             level += 1
-            if level > MAX_LEVEL:  # pragma: no cover - refine() refuses deeper levels
-                raise AssertionError("leaf lookup descended below MAX_LEVEL")
-            rows = np.repeat(rows, 1 << d)
-            W = (2 * W[:, None, :] + bits[None]).reshape(-1, d)
-            keep = meets(level, rows, W)
-            rows, W = rows[keep], W[keep]
+            if level > top:  # pragma: no cover - an internal node has a leaf below it
+                raise AssertionError("leaf lookup descended below the deepest leaf")
+            # the children 2 W + b whose index meets the image's range, axis by axis
+            n_l = base << level
+            u0, u1, whole = U0[level][rows], U1[level][rows], WH[level][rows]
+            ok = np.empty((rows.size, d, 2), bool)
+            for a in range(d):
+                for b in (0, 1):
+                    c = 2 * W[:, a] + b
+                    rel = np.mod(c - u0[:, a], n_l[a]) if self.periodic[a] else c - u0[:, a]
+                    ok[:, a, b] = whole[:, a] | ((rel >= 0) & (rel <= u1[:, a] - u0[:, a]))
+            keep = np.ones((rows.size, 1 << d), bool)
+            for a in range(d):
+                keep &= ok[:, a, :][:, bits[:, a]]
+            r_idx, c_idx = np.nonzero(keep)
+            W = 2 * W[r_idx] + bits[c_idx]
+            rows = rows[r_idx]
         src = np.concatenate(e_src) if e_src else np.zeros(0, np.int64)
         dst = np.concatenate(e_dst) if e_dst else np.zeros(0, np.int64)
         # each (image, leaf) pair is met once in the descent: no duplicates to remove

@@ -42,7 +42,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import sympy as sp
 
 from .. import _ivnp as iv
 from .. import compiled
@@ -165,7 +164,8 @@ IV(iv_exp)(double al, double ah, double* rl, double* rh) { *rl = mx(wlo(exp(al))
 IV(iv_log)(double al, double ah, double* rl, double* rh) {
   *rl = (al <= 0) ? -INFINITY : wlo(log(mx(al, 0.0))); *rh = whi(log(ah));
 }
-IV(iv_tanh)(double al, double ah, double* rl, double* rh) { *rl = mx(wlo(tanh(al)), -1.0); *rh = mn(whi(tanh(ah)), 1.0); }
+IV(iv_tanh)(double al, double ah, double* rl, double* rh) {
+  *rl = mx(wlo(tanh(al)), -1.0); *rh = mn(whi(tanh(ah)), 1.0); }
 IV(iv_erf)(double al, double ah, double* rl, double* rh) { *rl = mx(wlo(erf(al)), -1.0); *rh = mn(whi(erf(ah)), 1.0); }
 IV(iv_abs)(double al, double ah, double* rl, double* rh) {
   double lo = (al >= 0) ? al : ((ah <= 0) ? -ah : 0.0);
@@ -251,13 +251,15 @@ VECTOR_OPS = r"""
   for (int i = 0; i < L; ++i) iv_##name(al[i], ah[i], &rl[i], &rh[i]); }
 V2(add) V2(sub) V2(mul) V2(div)
 V1(neg) V1(sqr) V1(recip) V1(sqrt) V1(exp) V1(log) V1(tanh) V1(erf) V1(abs) V1(sin) V1(cos)
-static void v_scale(double c, RP al, RP ah, WP rl, WP rh) { for (int i = 0; i < L; ++i) iv_scale(c, al[i], ah[i], &rl[i], &rh[i]); }
+static void v_scale(double c, RP al, RP ah, WP rl, WP rh) {
+  for (int i = 0; i < L; ++i) iv_scale(c, al[i], ah[i], &rl[i], &rh[i]); }
 static void v_cmul(double cl, double ch, RP al, RP ah, WP rl, WP rh) {
   for (int i = 0; i < L; ++i) iv_mul(cl, ch, al[i], ah[i], &rl[i], &rh[i]); }
 static void v_shift(double cl, double ch, RP al, RP ah, WP rl, WP rh) {
   for (int i = 0; i < L; ++i) { rl[i] = dn(cl + al[i]); rh[i] = up(ch + ah[i]); } }
 static void v_const(double cl, double ch, WP rl, WP rh) { for (int i = 0; i < L; ++i) { rl[i] = cl; rh[i] = ch; } }
-static void v_fpow(RP al, RP ah, double q, WP rl, WP rh) { for (int i = 0; i < L; ++i) iv_fpow(al[i], ah[i], q, &rl[i], &rh[i]); }
+static void v_fpow(RP al, RP ah, double q, WP rl, WP rh) {
+  for (int i = 0; i < L; ++i) iv_fpow(al[i], ah[i], q, &rl[i], &rh[i]); }
 static void v_hull(RP al, RP ah, RP bl, RP bh, WP rl, WP rh) {
   for (int i = 0; i < L; ++i) { rl[i] = mn(al[i], bl[i]); rh[i] = mx(ah[i], bh[i]); } }
 static void v_atan2(RP yl, RP yh, RP xl, RP xh, WP rl, WP rh, int* cut) {
@@ -343,7 +345,8 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
     nslots = n_in + len(prog.tape)
     lines = [signature + " {", f"  double l[{nslots}][L], h[{nslots}][L];"]
     for i in range(n_in):
-        lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {input_src[i][0]}; h[{i}][i] = {input_src[i][1]}; }}")
+        lo_src, hi_src = input_src[i]
+        lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {lo_src}; h[{i}][i] = {hi_src}; }}")
     for t, op in enumerate(prog.tape):
         s = n_in + t
         kind = op[0]
@@ -916,7 +919,7 @@ class CEngine:
         finite = np.zeros(n, np.uint8)
         km = int(self.settings.k_max)
         steps = Steps.empty(n, km, dim) if record else None
-        rec = [None] * 8
+        rec: list[np.ndarray | None] = [None] * 8
         mv = cut = None
         if steps is not None:
             mv = np.zeros((n, km), np.uint8)

@@ -32,28 +32,6 @@ def default_version(proof: Any) -> int:
     return 2 if (_format() is not None and getattr(proof, "engine", None) is not None) else 1
 
 
-def target_entry(target: Any) -> dict | None:
-    """The certificate's entry of a trapping norm box: the claimed numbers (q raised halfway to 1
-    where the offset bound allows: :func:`bvtheory._basin_proof._certified_target`) and the cover
-    of N's bounding box on which q was bounded (its sub-box edges per axis)."""
-    from .._basin_proof import TARGET_SPLIT, _certified_target, _t_enclosure
-
-    if target is None:
-        return None
-    d = _certified_target(target)
-    tlo, thi = _t_enclosure(target.T_inv)
-    ext = iv.up(iv.up(np.maximum(np.abs(tlo), np.abs(thi)).sum(axis=1)) * target.rho)
-    blo, bhi = iv.down(target.z_star - ext), iv.up(target.z_star + ext)
-    t = np.arange(TARGET_SPLIT + 1) / TARGET_SPLIT
-    edges = []
-    for a in range(2):
-        e = blo[a] + (bhi[a] - blo[a]) * t
-        e[0], e[-1] = blo[a], bhi[a]
-        edges.append([float(v) for v in e])
-    d["cover"] = {"edges": edges}
-    return d
-
-
 def certificate_v2(proof: Any) -> tuple[dict, dict[str, np.ndarray]]:
     """(fields, arrays) of the version-2 certificate of an adaptive (r, alpha) proof."""
     eng = proof.engine
@@ -91,7 +69,8 @@ def certificate_v2(proof: Any) -> tuple[dict, dict[str, np.ndarray]]:
             "domain": {"lo": [0.0, -math.pi], "hi": [float(proof.r_max), math.pi]}, "periodic": [False, True],
             "base": [int(b) for b in leaves.base], "dt": float(proof.dt), "k_max": int(proof.k_max),
             "half_width": float(proof.half_width), "heading_spread": float(proof.heading_spread),
-            "r_max": float(proof.r_max), "pads": {"E": pad, "R": pad}, "target": target_entry(proof.target),
+            "r_max": float(proof.r_max), "pads": {"E": pad, "R": pad},
+            "target": None if proof.target is None else proof.target.certificate_entry(),
             "fractions": dict(proof.fractions)}
     if proof.reason:
         meta["reason"] = proof.reason

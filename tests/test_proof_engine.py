@@ -1,0 +1,177 @@
+"""The compiled interval engine against the NumPy reference engine and the plain float map.
+
+Known answers: the arithmetic (+ - * / sqrt, stepped one ulp outwards by bit arithmetic) is the
+NumPy backend's operation for operation, so on boxes whose libm calls agree the two engines agree
+bit for bit; both enclose the float map at random points; tiny boxes pushed through 40 steps
+contain the float orbit of their centre, and the same test catches a map with dt = 0.0499.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import bvtheory as bv
+from bvtheory._basin_proof import _find_target
+from bvtheory._reduced import map_params, reduced_map
+from bvtheory.proofs._cengine import CEngine, engine_threads, make_engine
+from bvtheory.proofs._lohner import Disc, EngineMap, NumpyEngine, PushSettings
+from bvtheory.proofs._maps import interval_map
+
+PAPER = dict(delta=0.2, d=0.05)
+#: Rounding of the float reference orbit (about 1e-16 per step; enclosures near the rest point
+#: contract to widths of 1e-15): a miss is a point more than this outside.
+FLOAT_SLACK = 1e-12
+
+
+def _veh(kind):
+    if kind == "rbf":
+        from benchmarks.proof import benchmark_vehicle
+
+        return benchmark_vehicle()
+    return bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), **PAPER)
+
+
+def _engines(veh, target=None, dt=0.05, **kw):
+    imap = interval_map(reduced_map(veh), map_params(veh, dt))
+    st = PushSettings(k_max=kw.pop("k_max", 40), max_growth=kw.pop("max_growth", 3.0),
+                      region=Disc(kw.pop("r_max", 10.0)), target=target)
+    c = make_engine(imap, st, "c", **kw)
+    if not isinstance(c, CEngine):
+        pytest.skip("no C compiler: the compiled engine is not built")
+    return c, NumpyEngine(imap, st)
+
+
+def _random_boxes(rng, n):
+    """Boxes of widths 1e-9 to 1 over the domain, some on r = 0 and some of zero width."""
+    c = np.column_stack([rng.uniform(0.0, 10.0, n), rng.uniform(-4.0, 4.0, n)])
+    w = rng.choice([1e-9, 1e-5, 1e-2, 0.3, 1.0], (n, 1)) * rng.uniform(0.1, 1.0, (n, 2))
+    lo, hi = c - w / 2, c + w / 2
+    lo[: n // 10, 0] = 0.0
+    hi[n // 10: n // 5] = lo[n // 10: n // 5]
+    lo[:, 0] = np.maximum(lo[:, 0], 0.0)
+    return lo, np.maximum(hi, lo)
+
+
+def _close(a, b):
+    """Equal, or both NaN, or within a relative 2^-38 (the libm calls may differ by an ulp before
+    their 2^-40 widening)."""
+    a, b = np.asarray(a), np.asarray(b)
+    if a.dtype == bool:
+        return a == b
+    same = (a == b) | (np.isnan(a) & np.isnan(b))
+    tol = 2.0**-38 * np.maximum(np.abs(a), np.abs(b)) + 1e-300
+    with np.errstate(invalid="ignore"):
+        return same | (np.abs(a - b) <= tol)
+
+
+@pytest.mark.parametrize("kind", ["linear", "rbf"])
+def test_compiled_and_numpy_images_agree_and_enclose_the_float_map(kind):
+    veh = _veh(kind)
+    c, npy = _engines(veh)
+    rng = np.random.default_rng(1)
+    lo, hi = _random_boxes(rng, 3000)
+    got_c, got_n = c.image_jac(lo, hi), npy.image_jac(lo, hi)
+    for x, y in zip(got_c, got_n):
+        assert np.all(_close(x, y))
+    ilo, ihi, jlo, jhi, cut = got_c
+    f = reduced_map(veh)
+    p = map_params(veh, 0.05)
+    for _ in range(3):
+        z = lo + rng.uniform(size=lo.shape) * (hi - lo)
+        v = f(z, p)
+        v[:, 1] = np.where(cut, v[:, 1] + 2 * math.pi * np.round((0.5 * (ilo[:, 1] + ihi[:, 1]) - v[:, 1])
+                                                                  / (2 * math.pi)), v[:, 1])
+        with np.errstate(invalid="ignore"):
+            inside = (ilo <= v) & (v <= ihi) | ~np.isfinite(ilo) | ~np.isfinite(ihi)
+            J = f.jac(z, p)
+            jin = (jlo <= J) & (J <= jhi) | np.isnan(J) | ~np.isfinite(jlo) | ~np.isfinite(jhi)
+        assert np.all(inside) and np.all(jin[~cut])
+
+
+def test_compiled_and_numpy_pushes_agree_step_by_step():
+    veh = _veh("linear")
+    c0, _ = _engines(veh)
+    with np.errstate(all="ignore"):
+        target, _ = _find_target(veh, EngineMap(c0), 10.0)
+    c, npy = _engines(veh, target)
+    rng = np.random.default_rng(2)
+    n = 600
+    lo = np.column_stack([rng.uniform(0.0, 9.5, n), rng.uniform(-math.pi, 2.8, n)])
+    hi = lo + np.array([10 / 64, 2 * math.pi / 64]) * rng.uniform(0.05, 1.0, (n, 1))
+    a, b = c.push(lo, hi, record=True), npy.push(lo, hi, record=True)
+    assert np.array_equal(a.k, b.k) and np.array_equal(a.stays, b.stays) and np.array_equal(a.finite, b.finite)
+    assert np.all(_close(a.lo, b.lo)) and np.all(_close(a.hi, b.hi))
+    for name in ("E_lo", "E_hi", "c", "A", "R_lo", "R_hi"):
+        assert np.all(_close(getattr(a.steps, name), getattr(b.steps, name))), name
+    assert np.array_equal(a.steps.mv, b.steps.mv) and np.array_equal(a.steps.cut, b.steps.cut)
+    assert a.k.min() >= 1 and (a.k > 10).any() and target.contains(a.lo, a.hi).any()
+
+
+def test_threads_do_not_change_a_bit():
+    veh = _veh("linear")
+    c1, _ = _engines(veh, threads=1)
+    c3, _ = _engines(veh, threads=3)
+    rng = np.random.default_rng(3)
+    lo = np.column_stack([rng.uniform(0.0, 9.0, 500), rng.uniform(-3.0, 3.0, 500)])
+    hi = lo + 0.05
+    a, b = c1.push(lo, hi), c3.push(lo, hi)
+    for name in ("k", "lo", "hi", "stays", "finite"):
+        assert np.array_equal(getattr(a, name), getattr(b, name))
+
+
+def _tiny_box_misses(veh, dt_float, n, steps=40, seed=0):
+    """Tiny boxes (width 1e-7) through ``steps`` steps of the compiled engine (dt = 0.05): how many
+    have a float orbit (step ``dt_float``) outside some step's enclosure."""
+    c, _ = _engines(veh, k_max=steps, r_max=1e9, max_growth=1e12)
+    rng = np.random.default_rng(seed)
+    lo = np.column_stack([rng.uniform(0.5, 7.0, n), rng.uniform(-math.pi, math.pi, n)])
+    hi = lo + 1e-7
+    out = c.push(lo, hi, record=True)
+    assert np.all(out.k == steps)
+    f = reduced_map(veh)
+    p = map_params(veh, dt_float)
+    z = 0.5 * (lo + hi)
+    miss = np.zeros(n, bool)
+    for j in range(steps):
+        z = f(z, p)
+        elo, ehi = out.steps.E_lo[:, j], out.steps.E_hi[:, j]
+        a = z[:, 1] + 2 * math.pi * np.round((0.5 * (elo[:, 1] + ehi[:, 1]) - z[:, 1]) / (2 * math.pi))
+        t = FLOAT_SLACK
+        miss |= (z[:, 0] < elo[:, 0] - t) | (z[:, 0] > ehi[:, 0] + t) | (a < elo[:, 1] - t) | (a > ehi[:, 1] + t)
+    return int(miss.sum())
+
+
+def test_tiny_boxes_through_the_compiled_engine_contain_the_float_orbit():
+    assert _tiny_box_misses(_veh("linear"), 0.05, n=3000) == 0
+
+
+@pytest.mark.slow
+def test_tiny_boxes_through_the_compiled_engine_rbf():
+    assert _tiny_box_misses(_veh("rbf"), 0.05, n=5000) == 0
+
+
+def test_tiny_boxes_catch_a_broken_map():
+    # the float orbit with dt = 0.0499 instead of 0.05: tiny boxes see it at once
+    assert _tiny_box_misses(_veh("linear"), 0.0499, n=200, steps=10) > 150
+
+
+def test_thread_count_from_the_environment(monkeypatch):
+    monkeypatch.setenv("BVTHEORY_THREADS", "3")
+    assert engine_threads() == 3
+    monkeypatch.setenv("BVTHEORY_THREADS", "0")
+    with pytest.raises(ValueError, match="BVTHEORY_THREADS"):
+        engine_threads()
+    monkeypatch.delenv("BVTHEORY_THREADS")
+    assert engine_threads() >= 1
+
+
+def test_without_compilation_the_numpy_engine_runs_and_says_so(monkeypatch):
+    monkeypatch.setenv("BVTHEORY_JIT", "0")
+    veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), **PAPER)
+    pr = bv.prove_basin(veh, resolution=8, max_depth=1)
+    assert pr.stats["engine"] == "numpy"
+    monkeypatch.delenv("BVTHEORY_JIT")
+    pc = bv.prove_basin(veh, resolution=8, max_depth=1)
+    assert pc.stats["engine"] == "c"
+    assert np.array_equal(pr.label, pc.label) and pr.reach == pc.reach
