@@ -273,11 +273,11 @@ def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float
                 rel = go
         cand = np.flatnonzero(rel)
         if not cand.size:
-            stop = f"no unresolved cell left to refine within max_depth = {max_depth}"
+            stop = f"no unresolved cell left to refine within max_depth = {max_depth}" + _open(decide, fr)
             break
         room = (max_cells - pushed) // 4
         if room < 1:
-            stop = f"cell budget spent: {pushed} cells pushed (max_cells = {max_cells})"
+            stop = f"cell budget spent: {pushed} cells pushed (max_cells = {max_cells})" + _open(decide, fr)
             break
         if cand.size > room:
             order = np.argsort(-meas[cand], kind="stable")
@@ -304,6 +304,14 @@ def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float
                       img.stays, rank, meas, target, leaves, r_max, half_width, heading_spread, dt, tuple(base),
                       k_max, "two-sensor", "r-alpha", tuple(hyps), reason, time.perf_counter() - t0, stats,
                       engine=engine)
+
+
+def _open(decide: float | None, fr: dict) -> str:
+    """What is still open when the refinement stops unsettled."""
+    if decide is None:
+        return f"; unresolved {fr['unresolved']:.4f}"
+    return (f"; the question is not settled: [reach, 1 - leave] = [{fr['reach']:.4f}, {1.0 - fr['leave']:.4f}] "
+            f"holds {decide:g}")
 
 
 def _combine(old: Pushed, kept: np.ndarray, fresh: Pushed) -> Pushed:
