@@ -159,7 +159,7 @@ def _relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, 
 
 STRATEGY = "scc"
 #: Rounds a cell may wait for the cells it depends on before it is refined itself.
-MAX_WAIT = 2
+MAX_WAIT = 1
 
 
 TARGET_FIRST = True
