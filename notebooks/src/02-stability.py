@@ -409,9 +409,9 @@ else:
 # grid (or a better enclosure of the learned network) is what resolves it, never a guess.
 
 # %%
-#: Grids of the proofs (base cells in r and alpha; unresolved cells are refined 2 x 2, then 4 x 4,
-#: unless `refine=()`). Coarse, to keep the notebook fast (seconds of CPU each); `bvtheory
-#: prove-basin --resolution 128` resolves more.
+#: Grids of the proofs (base cells in r and alpha; unresolved cells are refined where the answer can
+#: still change, unless `refine=()`: the base grid alone). Coarse for the learned network, to keep
+#: the notebook fast (seconds of CPU each).
 PROOF_SETTINGS = ({"resolution": 32}, {"resolution": 32, "refine": ()})
 
 # the repository's docs/ beside the package (the notebook may run from any folder)
