@@ -542,11 +542,13 @@ def _pose_hypotheses(vehicle: Vehicle, dt: float, region: PoseRegion, target: An
 def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, heading_spread: float = HEADING_SPREAD,
                 resolution: Any = None, t_max: float = DEFAULT_T_MAX, model: str = "two-sensor",
                 dt: float = PAPER_DT, r_max: float | None = None, max_growth: float = DEFAULT_MAX_GROWTH,
-                refine: Any = None, coordinates: str = "auto", attractor: Any = None, **kwargs: Any) -> BasinProof:
+                refine: Any = None, coordinates: str = "auto", attractor: Any = None, decide: float | None = None,
+                **kwargs: Any) -> BasinProof:
     """Prove which start poses reach the rest set and which leave: ``bv.prove_basin``.
 
-    A radial stimulus is proved on the exact (r, alpha) map
-    (:func:`bvtheory._basin_proof.prove_basin`, docs/proofs.md); any other on the full pose
+    A radial stimulus is proved on the exact (r, alpha) map by the adaptive prover
+    (:func:`bvtheory.proofs._adaptive.prove_radial`, docs/proofs.md: a coarse base grid refined
+    where the answer can still change, the compiled interval engine); any other on the full pose
     (x, y, theta) with 3-D cells (this module's doc; docs/proofs.md, "The pose form").
 
     Parameters
@@ -557,9 +559,10 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
         half-width about the source, headings within ``heading_spread`` of the source direction
         (as :func:`bvtheory.basins` samples).
     resolution : int or tuple of int, optional
-        Base grid: (n_r, n_alpha), default :data:`bvtheory._basin_proof.DEFAULT_RESOLUTION`
-        (64 x 64); the pose form (n_x, n_y, n_theta), default :data:`DEFAULT_POSE_RESOLUTION`
-        (16^3).
+        Base grid: (n_r, n_alpha) >= 1 cells each, within the cell budget, default
+        :data:`bvtheory._basin_proof.DEFAULT_RESOLUTION` (16 x 16); the pose form
+        (n_x, n_y, n_theta), n_x, n_y >= 4, n_theta >= 8, at most 100,000 cells, default
+        :data:`DEFAULT_POSE_RESOLUTION` (16^3).
     t_max : float
         Longest time one graph edge spans: k_max = t_max / dt Euler steps.
     model : {"two-sensor"}
@@ -570,9 +573,11 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     max_growth : float
         k stops growing before a cell's image exceeds this many of its widths.
     refine : sequence of int, optional
-        Subdivisions of unresolved base cells, applied in turn: default (2, 4) in r-alpha; in the
-        pose form (2, 4, 8), the first level for every unresolved base cell in the start set, the
-        later ones for the frontier of reach and leave only (up to 100,000 cells).
+        In r-alpha the deepest refinement as subdivisions (powers of 2: (2, 4) is 2 levels below
+        the base grid, () none); ``max_depth`` says the same directly. In the pose form the
+        subdivisions of unresolved base cells, applied in turn, default (2, 4, 8): the first level
+        for every unresolved base cell in the start set, the later ones for the frontier of reach
+        and leave only (up to 100,000 cells).
     coordinates : {"auto", "r-alpha", "pose"}
         "r-alpha" needs a radial stimulus (ValueError otherwise); "pose" works for every stimulus
         (on a radial one it is a cross-check of the 2-D proof); "auto": r-alpha for a radial
@@ -580,12 +585,19 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     attractor : Attractor, optional
         ``bvtheory.attractor(vehicle, "two-sensor")`` if the caller has it already (not computed
         again).
+    decide : float, optional
+        r-alpha only: stop refining as soon as reach >= ``decide`` or 1 - leave < ``decide`` is
+        proved (the question ``bv.check`` asks with 0.9). None (default): the full fractions,
+        refined until at most ``tolerance`` of the start set is unresolved.
     **kwargs
-        Passed to the (r, alpha) prover.
+        Of the (r, alpha) prover: ``tolerance`` (default 0.01), ``max_cells`` (cells pushed in
+        all, default 40,000), ``max_depth`` (levels below the base grid, default 7), ``backend``
+        ("auto": the compiled engine where a C compiler is available; "c"; "numpy").
 
     Returns
     -------
     BasinProof
+        ``stats["stop"]`` says why the refinement stopped (settled, tolerance, budget, depth).
         In the pose form ``reach`` and ``leave`` are proved LOWER bounds of the start-set fractions
         (sums of lower bounds of the cells' measures) and ``unresolved`` = 1 - reach - leave.
 
@@ -603,6 +615,8 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     >>> pr = bv.prove_basin(veh, resolution=32, refine=())
     >>> round(pr.reach + pr.leave + pr.unresolved, 12)
     1.0
+    >>> bv.prove_basin(veh, decide=0.9).reach >= 0.9
+    True
     """
     from ._basin_proof import _validate
     from ._basins import LEFT_FACTOR
@@ -614,6 +628,8 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
     if coordinates == "auto":
         coordinates = "r-alpha" if vehicle.stimulus.is_radial else "pose"
+    if decide is not None:
+        kwargs["decide"] = decide
     if coordinates == "r-alpha":
         return prove_radial(vehicle, half_width=half_width, heading_spread=heading_spread, resolution=resolution,
                             t_max=t_max, model=model, dt=dt, r_max=r_max, max_growth=max_growth, refine=refine,
