@@ -78,7 +78,8 @@ def _edge_misses(pr, dt_float, seed=0, per_cell=2):
     """Random points of every labelled cell through the float map: the steps outside the cell's
     recorded per-step enclosures (every edge of the graph, step by step)."""
     done = np.flatnonzero(pr.label != 0)
-    rec = pr.engine.push(pr.lo[done], pr.hi[done], record=True)
+    rec = pr.engine.push(pr.lo[done], pr.hi[done], record=True, k_exact=pr.k[done])
+    assert np.array_equal(rec.lo, pr.image_lo[done]) and np.array_equal(rec.hi, pr.image_hi[done])
     f = reduced_map(pr.vehicle)
     p = map_params(pr.vehicle, dt_float)
     rng = np.random.default_rng(seed)
@@ -106,7 +107,7 @@ def _tiny_edge_misses(pr, dt_float, seed=0):
     from bvtheory.proofs._lohner import Disc, PushSettings
 
     done = np.flatnonzero(pr.label != 0)
-    rec = pr.engine.push(pr.lo[done], pr.hi[done], record=True)
+    rec = pr.engine.push(pr.lo[done], pr.hi[done], record=True, k_exact=pr.k[done])
     rng = np.random.default_rng(seed)
     z = pr.lo[done] + rng.uniform(size=(done.size, 2)) * (pr.hi[done] - pr.lo[done])
     w = 1e-9 * (pr.hi[done] - pr.lo[done])

@@ -6,6 +6,7 @@ bit for bit; both enclose the float map at random points; tiny boxes pushed thro
 contain the float orbit of their centre, and the same test catches a map with dt = 0.0499.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -15,7 +16,7 @@ import bvtheory as bv
 from bvtheory._basin_proof import _find_target
 from bvtheory._reduced import map_params, reduced_map
 from bvtheory.proofs._cengine import CEngine, engine_threads, make_engine
-from bvtheory.proofs._lohner import Disc, EngineMap, NumpyEngine, PushSettings
+from bvtheory.proofs._lohner import Disc, EngineMap, LabelMap, NumpyEngine, PushSettings
 from bvtheory.proofs._maps import interval_map
 
 PAPER = dict(delta=0.2, d=0.05)
@@ -106,6 +107,17 @@ def test_compiled_and_numpy_pushes_agree_step_by_step():
         assert np.all(_close(getattr(a.steps, name), getattr(b.steps, name))), name
     assert np.array_equal(a.steps.mv, b.steps.mv) and np.array_equal(a.steps.cut, b.steps.cut)
     assert a.k.min() >= 1 and (a.k > 10).any() and target.contains(a.lo, a.hi).any()
+    # a map of settled cells stops cells earlier, alike in both engines
+    value = rng.choice(np.array([0, 1, 2], np.int8), (64, 64), p=[0.5, 0.3, 0.2])
+    lmap = LabelMap(value, 0.0, 10.0 / 64, -math.pi, 2 * math.pi / 64)
+    cm, nm = (e.with_settings(dataclasses.replace(e.settings, labelled=lmap)) for e in (c, npy))
+    am, bm = cm.push(lo, hi), nm.push(lo, hi)
+    assert np.array_equal(am.k, bm.k) and np.all(_close(am.lo, bm.lo)) and (am.k < a.k).any()
+    assert np.all((lmap.lookup(am.lo, am.hi) > 0) | (am.k == a.k))
+    # pushing exactly the steps a push took gives the same enclosures and records them
+    for e in (c, npy):
+        again = e.push(lo, hi, record=True, k_exact=am.k)
+        assert np.array_equal(again.k, am.k) and np.array_equal(again.lo, am.lo if e is c else bm.lo)
 
 
 def test_threads_do_not_change_a_bit():

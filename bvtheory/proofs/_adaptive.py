@@ -51,7 +51,7 @@ from .._basin_proof import (
 from .._reduced import map_params, reduced_map
 from ._cells import MAX_LEVEL, Leaves
 from ._cengine import make_engine
-from ._lohner import DEFAULT_PAD, Disc, EngineMap, Pushed, PushSettings
+from ._lohner import DEFAULT_PAD, Disc, EngineMap, LabelMap, Pushed, PushSettings
 from ._maps import interval_map
 
 #: Default base grid (r cells, alpha cells) of the adaptive prover.
@@ -284,10 +284,17 @@ def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float
             cand = np.sort(cand[order[:room]])
         t1 = time.perf_counter()
         old_n = leaves.n
+        if LABEL_STOP:
+            with np.errstate(invalid="ignore"):
+                good = (label == REACH) | (target.contains(lo, hi) if target is not None else False)
+            lmap = label_map(leaves, label, good)
+            pusher = engine.with_settings(dataclasses.replace(engine.settings, labelled=lmap))
+        else:
+            pusher = engine
         leaves, kept, _parent = leaves.refine(cand)
         lo, hi = leaves.boxes()
         new = kept < 0
-        fresh = engine.push(lo[new], hi[new])
+        fresh = pusher.push(lo[new], hi[new])
         img = _combine(img, kept, fresh)
         t4 = time.perf_counter()
         src, dst = _update_edges(old_n, leaves, kept, img, src, dst)
@@ -304,6 +311,51 @@ def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float
                       img.stays, rank, meas, target, leaves, r_max, half_width, heading_spread, dt, tuple(base),
                       k_max, "two-sensor", "r-alpha", tuple(hyps), reason, time.perf_counter() - t0, stats,
                       engine=engine)
+
+
+#: Stop a pushed cell where its enclosure lies in settled leaves (a stopping rule: the labels still
+#: come from the successors of the final image).
+LABEL_STOP = True
+#: Most cells of the label map (its level is the deepest whose grid stays within this).
+LABEL_MAP_CELLS = 2**16
+
+
+def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray) -> LabelMap:
+    """The :class:`~bvtheory.proofs._lohner.LabelMap` of the current labels: on the level-L grid
+    of D (the deepest with at most :data:`LABEL_MAP_CELLS` cells), 1 where every leaf in (or
+    holding) the grid cell is reach or inside the target (``good``), 2 where every one is leave."""
+    nb = np.array(leaves.base, np.int64)
+    L = 0
+    while int(np.prod(nb << (L + 1))) <= LABEL_MAP_CELLS:
+        L += 1
+    nr, na = (int(v) for v in nb << L)
+    val = np.where(good, 1, np.where(label == LEAVE, 2, 0)).astype(np.int8)
+    out = np.zeros(nr * na, np.int8)
+    lv, ix = leaves.level, leaves.index
+    shallow = lv <= L
+    # a leaf at level <= L covers a block of 2^(L - level) grid cells per axis
+    s = np.left_shift(1, (L - lv[shallow]).astype(np.int64))
+    cnt = s * s
+    rows = np.repeat(np.arange(int(shallow.sum())), cnt)
+    off = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    ss = s[rows]
+    gi = ix[shallow][rows, 0] * ss + off // ss
+    gj = ix[shallow][rows, 1] * ss + off % ss
+    out[gi * na + gj] = val[shallow][rows]
+    # grid cells split into deeper leaves: the common value of those leaves, else 0
+    deep = ~shallow
+    if deep.any():
+        sh = (lv[deep] - L)[:, None]
+        anc = ix[deep] >> sh
+        code = anc[:, 0] * na + anc[:, 1]
+        lo_v = np.full(nr * na, 9, np.int8)
+        hi_v = np.full(nr * na, -1, np.int8)
+        np.minimum.at(lo_v, code, val[deep])
+        np.maximum.at(hi_v, code, val[deep])
+        cells = np.unique(code)
+        out[cells] = np.where(lo_v[cells] == hi_v[cells], lo_v[cells], 0)
+    h = (leaves.dom_hi - leaves.dom_lo) / np.array([nr, na], float)
+    return LabelMap(out.reshape(nr, na), float(leaves.dom_lo[0]), float(h[0]), float(leaves.dom_lo[1]), float(h[1]))
 
 
 def _open(decide: float | None, fr: dict) -> str:

@@ -585,7 +585,31 @@ typedef struct {
   int64_t n, k_max, region, target, record, n_params;
   double max_growth, pad;
   double region_data[4];
+  const int32_t* k_exact;  /* push cell i exactly k_exact[i] steps (a recorded re-push), or NULL */
+  const uint8_t* lmap;  /* LabelMap of _lohner.py, or NULL */
+  int64_t lmap_nr, lmap_na;
+  double lmap_geo[4];   /* r0, hr, a0, ha */
 } settings_t;
+
+/* the common value of the LabelMap cells a box meets (0: none, mixed, or too many) */
+static int lmap_lookup(const settings_t* st, const double* lo, const double* hi) {
+  if (!st->lmap) return 0;
+  const double eps = 1e-7, *g = st->lmap_geo;
+  double i0 = floor((lo[0] - g[0]) / g[1] - eps), i1 = floor((hi[0] - g[0]) / g[1] + eps);
+  double j0 = floor((lo[D - 1] - g[2]) / g[3] - eps), j1 = floor((hi[D - 1] - g[2]) / g[3] + eps);
+  if (!(isfinite(i0) && isfinite(i1) && isfinite(j0) && isfinite(j1))) return 0;
+  if (i0 < 0 || i1 >= (double)st->lmap_nr) return 0;
+  double nj = j1 - j0 + 1 < (double)st->lmap_na ? j1 - j0 + 1 : (double)st->lmap_na;
+  if ((i1 - i0 + 1) * nj > 64) return 0;
+  int v = -1;
+  for (int64_t i = (int64_t)i0; i <= (int64_t)i1; ++i)
+    for (int64_t j = (int64_t)j0; j < (int64_t)j0 + (int64_t)nj; ++j) {
+      int64_t jw = j % st->lmap_na; if (jw < 0) jw += st->lmap_na;
+      int x = st->lmap[i * st->lmap_na + jw];
+      if (v < 0) v = x; else if (x != v) return 0;
+    }
+  return v < 0 ? 0 : v;
+}
 
 static int meets_outside(const settings_t* st, const double* lo, const double* hi) {
   const double* rd = st->region_data;
@@ -687,11 +711,12 @@ static int lane_step(lane_t* s, const settings_t* st, const double* td, int ln, 
   double g = (nh[0] - nl[0]) / s->w[0];
   for (int i = 1; i < D; ++i) g = mx(g, (nh[i] - nl[i]) / s->w[i]);
   int grown = !(g <= st->max_growth) || ((nh[D - 1] - nl[D - 1]) >= TWO_PI_LO);
-  int inN = finite && !exits && target_contains((int)st->target, td, nl, nh);
+  int inN = finite && !exits && (target_contains((int)st->target, td, nl, nh) || lmap_lookup(st, nl, nh) > 0);
   int stop_here = disc ? (inN || (exits && finite) || (j == st->k_max && finite))
                        : (inN || (all_outside(st, nl, nh) && finite) || (j == st->k_max && finite));
   int stop_prev = (grown || !finite) && !stop_here && (j > 1);
   stop_here = stop_here || ((grown || !finite) && j == 1);
+  if (st->k_exact) { stop_here = j >= st->k_exact[cell]; stop_prev = 0; }
   if (stop_here) {
     out->k[cell] = (int32_t)j;
     for (int i = 0; i < D; ++i) { out->img_lo[cell * D + i] = nl[i]; out->img_hi[cell * D + i] = nh[i]; }
@@ -819,7 +844,9 @@ class _Tab(ctypes.Structure):
 class _Settings(ctypes.Structure):
     _fields_ = [("n", ctypes.c_int64), ("k_max", ctypes.c_int64), ("region", ctypes.c_int64),
                 ("target", ctypes.c_int64), ("record", ctypes.c_int64), ("n_params", ctypes.c_int64),
-                ("max_growth", ctypes.c_double), ("pad", ctypes.c_double), ("region_data", ctypes.c_double * 4)]
+                ("max_growth", ctypes.c_double), ("pad", ctypes.c_double), ("region_data", ctypes.c_double * 4),
+                ("k_exact", ctypes.c_void_p), ("lmap", ctypes.c_void_p), ("lmap_nr", ctypes.c_int64),
+                ("lmap_na", ctypes.c_int64), ("lmap_geo", ctypes.c_double * 4)]
 
 
 def generate_source(imap: Any) -> tuple[str, list[tuple]]:
@@ -900,13 +927,30 @@ class CEngine:
         self._keep = keep
         return tabs
 
-    def _settings(self, n: int, record: bool) -> _Settings:
+    def _settings(self, n: int, record: bool, k_exact: np.ndarray | None, keep: list) -> _Settings:
+        """The C settings of one push; ``keep`` receives the arrays they point to (alive while the
+        push runs)."""
         st = self.settings
         rd = (ctypes.c_double * 4)(*(list(st.region.c_data()) + [0.0] * 4)[:4])
-        return _Settings(n, int(st.k_max), int(st.region.kind), self._target_kind, int(record),
-                         self.params.size, float(st.max_growth), float(st.pad), rd)
+        out = _Settings(n, int(st.k_max), int(st.region.kind), self._target_kind, int(record),
+                        self.params.size, float(st.max_growth), float(st.pad), rd)
+        if k_exact is not None:
+            kx = np.ascontiguousarray(k_exact, np.int32)
+            if kx.shape != (n,) or np.any(kx < 1) or np.any(kx > st.k_max):
+                raise ValueError(f"`k_exact` must be {n} step counts in [1, k_max = {st.k_max}]")
+            keep.append(kx)
+            out.k_exact = kx.ctypes.data
+        if st.labelled is not None:
+            if self.dim != 2:  # pragma: no cover - the label map is the (r, alpha) driver's
+                raise ValueError("a LabelMap is for (r, alpha) cells")
+            arr, geo = st.labelled.c_data()
+            keep.append(arr)
+            out.lmap = arr.ctypes.data
+            out.lmap_nr, out.lmap_na = arr.shape
+            out.lmap_geo = (ctypes.c_double * 4)(*geo)
+        return out
 
-    def push(self, lo: np.ndarray, hi: np.ndarray, record: bool = False) -> Pushed:
+    def push(self, lo: np.ndarray, hi: np.ndarray, record: bool = False, k_exact: np.ndarray | None = None) -> Pushed:
         lo = np.ascontiguousarray(lo, float)
         hi = np.ascontiguousarray(hi, float)
         n, dim = lo.shape
@@ -925,7 +969,8 @@ class CEngine:
             mv = np.zeros((n, km), np.uint8)
             cut = np.zeros((n, km), np.uint8)
             rec = [steps.E_lo, steps.E_hi, steps.c, steps.A, steps.R_lo, steps.R_hi, mv, cut]
-        st = self._settings(n, record)
+        keep: list = []
+        st = self._settings(n, record, k_exact, keep)
         counter = np.zeros(1, np.int64)
         args = (ctypes.byref(st), _ptr(self.params), self._tables, _ptr(self._target_data), _ptr(lo), _ptr(hi),
                 _ptr(counter), _ptr(k), _ptr(ilo), _ptr(ihi), _ptr(stays), _ptr(finite), *(_ptr(a) for a in rec))

@@ -46,8 +46,11 @@ The result per cell: ``k``, the enclosure E_k (``lo``, ``hi``), ``stays`` (no it
 left the region) and ``finite``; with ``record`` every step's E_j, c_j, A_j, R_j, the frame flag
 ``mv`` and the cut flag ``cut``.
 
-**The engine contract (for developers).** An engine has ``push(lo, hi, record=False) -> Pushed``
-implementing exactly the rules above for a :class:`PushSettings`; the prover uses nothing else.
+**The engine contract (for developers).** An engine has ``push(lo, hi, record=False,
+k_exact=None) -> Pushed`` implementing exactly the rules above for a :class:`PushSettings`
+(``k_exact``: push cell i exactly ``k_exact[i]`` steps, whatever the stop rules say: the recorded
+re-push of a certificate), ``image``, ``image_jac`` and ``with_settings``; the prover uses nothing
+else.
 :class:`NumpyEngine` (this module) is the reference; :class:`bvtheory.proofs._cengine.CEngine`
 runs the same loop in generated C and must agree with it (tests compare the two on random boxes).
 """
@@ -125,6 +128,51 @@ class PushSettings:
     region: Any
     target: Any = None
     pad: float = DEFAULT_PAD
+    labelled: Any = None
+
+
+@dataclass(frozen=True, eq=False)
+class LabelMap:
+    """Where the labels are settled, on a uniform grid of D (r, alpha): ``value`` (n_r, n_alpha)
+    int8, 1 where every leaf meeting the grid cell is reach (or lies in the target), 2 where every
+    one is leave, 0 elsewhere. A push stops a cell at the first step whose enclosure lies in grid
+    cells of one value: its successors are then settled leaves, so continuing would only cost
+    steps. **A stopping rule only**: the labels still come from the successors of the final image
+    (the all-successors rule), so a wrong map could cost proofs, never soundness.
+
+    The grid cell (i, j) is [r0 + i hr, r0 + (i + 1) hr] x [a0 + j ha, a0 + (j + 1) ha]; indices
+    of a box are taken with a slack of 1e-7 cells outwards, alpha modulo n_alpha cells."""
+
+    value: np.ndarray
+    r0: float
+    hr: float
+    a0: float
+    ha: float
+
+    #: Most grid cells one box may span before the test is skipped (it would rarely pass).
+    MAX_SPAN = 64
+
+    def lookup(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """(n,) int8: the common value of the grid cells the boxes (n, 2) meet, or 0."""
+        nr, na = self.value.shape
+        eps = 1e-7
+        with np.errstate(invalid="ignore"):
+            i0 = np.floor((lo[:, 0] - self.r0) / self.hr - eps)
+            i1 = np.floor((hi[:, 0] - self.r0) / self.hr + eps)
+            j0 = np.floor((lo[:, 1] - self.a0) / self.ha - eps)
+            j1 = np.floor((hi[:, 1] - self.a0) / self.ha + eps)
+        ok = (np.isfinite(i0) & np.isfinite(i1) & np.isfinite(j0) & np.isfinite(j1) & (i0 >= 0) & (i1 < nr)
+              & ((i1 - i0 + 1) * np.minimum(j1 - j0 + 1, na) <= self.MAX_SPAN))
+        out = np.zeros(lo.shape[0], np.int8)
+        for c in np.flatnonzero(ok):
+            jj = np.mod(np.arange(int(j0[c]), int(min(j1[c], j0[c] + na - 1)) + 1), na)
+            v = self.value[int(i0[c]):int(i1[c]) + 1][:, jj]
+            if v.size and np.all(v == v.flat[0]):
+                out[c] = v.flat[0]
+        return out
+
+    def c_data(self) -> tuple[np.ndarray, list[float]]:
+        return np.ascontiguousarray(self.value, np.uint8), [self.r0, self.hr, self.a0, self.ha]
 
 
 @dataclass
@@ -248,9 +296,10 @@ class NumpyEngine:
         self.settings = settings
         self.dim = imap.dim
 
-    def push(self, lo: np.ndarray, hi: np.ndarray, record: bool = False) -> Pushed:
+    def push(self, lo: np.ndarray, hi: np.ndarray, record: bool = False, k_exact: np.ndarray | None = None) -> Pushed:
         with np.errstate(all="ignore"):  # inf - inf, 0 * inf: NaN bounds are read as "unknown"
-            return _push_numpy(self.imap, np.asarray(lo, float), np.asarray(hi, float), self.settings, record)
+            return _push_numpy(self.imap, np.asarray(lo, float), np.asarray(hi, float), self.settings, record,
+                               None if k_exact is None else np.asarray(k_exact, np.int64))
 
     def image(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
         with np.errstate(all="ignore"):
@@ -277,7 +326,8 @@ class EngineMap:
         self.image_jac = engine.image_jac
 
 
-def _push_numpy(imap: Any, lo: np.ndarray, hi: np.ndarray, st: PushSettings, record: bool) -> Pushed:  # noqa: C901
+def _push_numpy(imap: Any, lo: np.ndarray, hi: np.ndarray, st: PushSettings, record: bool,  # noqa: C901
+                k_exact: np.ndarray | None = None) -> Pushed:
     n, dim = lo.shape
     k_max, region, target = st.k_max, st.region, st.target
     disc = region.kind == 0
@@ -334,12 +384,17 @@ def _push_numpy(imap: Any, lo: np.ndarray, hi: np.ndarray, st: PushSettings, rec
             inN = target.contains(nlo, nhi) & finite & ~exits
         else:
             inN = np.zeros(len(act), bool)
+        if st.labelled is not None:
+            inN |= (st.labelled.lookup(nlo, nhi) > 0) & finite & ~exits
         if disc:
             stop_here = inN | (exits & finite) | ((j == k_max) & finite)
         else:
             stop_here = inN | (region.all_outside(nlo, nhi) & finite) | ((j == k_max) & finite)
         stop_prev = (grown | ~finite) & ~stop_here & (j > 1)
         stop_here |= (grown | ~finite) & (j == 1)
+        if k_exact is not None:  # a recorded re-push: exactly the given steps
+            stop_here = j >= k_exact[act]
+            stop_prev = np.zeros_like(stop_here)
         idx = act[stop_here]
         res.k[idx] = j
         res.lo[idx], res.hi[idx] = nlo[stop_here], nhi[stop_here]

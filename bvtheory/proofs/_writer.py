@@ -39,7 +39,9 @@ def certificate_v2(proof: Any) -> tuple[dict, dict[str, np.ndarray]]:
     n, dim = proof.lo.shape
     lab = proof.label
     done = np.flatnonzero(lab != 0)
-    rec = eng.push(proof.lo[done], proof.hi[done], record=True)
+    # the steps are the same whatever stopped the cell (its target, a settled leaf, the growth):
+    # push each cell exactly its k steps again, recording them
+    rec = eng.push(proof.lo[done], proof.hi[done], record=True, k_exact=proof.k[done])
     same = (np.array_equal(rec.k, proof.k[done]) and np.array_equal(rec.lo, proof.image_lo[done])
             and np.array_equal(rec.hi, proof.image_hi[done]))
     if not same:  # pragma: no cover - the push is deterministic
