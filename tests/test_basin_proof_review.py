@@ -158,11 +158,21 @@ def test_lohner_centre_lies_in_the_box_the_jacobian_is_taken_over():
     centre c_{j-1} must lie in E_{j-1} (argued by inclusion isotonicity, not checked by the
     prover; the tabulated connection and the intersection of two forms make isotonicity less than
     obvious), wherever the mean-value form is used (no branch cut met)."""
-    from bvtheory import _basin_proof as bp
+    from bvtheory.proofs._cells import Leaves
+    from bvtheory.proofs._lohner import Disc, NumpyEngine, PushSettings
 
     veh = bv.Vehicle(bv.inverse_square(), bv.RBF([3.0, 2.0, 1.0, -0.5, -2.0], s_max=4.0), **WIDE)
     imap = _IntervalMap(reduced_map(veh), map_params(veh, 0.05))
-    lo, hi, _ = bp._Grid(16, 16, 10.0, np.ones(256, np.int64)).leaves()
+    lo, hi = Leaves.uniform([0.0, -math.pi], [10.0, math.pi], (16, 16), (False, True)).boxes()
+    # the adaptive prover's engines check it: every step with a frame has c_{j-1} in E_{j-1}
+    rec = NumpyEngine(imap, PushSettings(k_max=40, max_growth=3.0, region=Disc(10.0))).push(lo, hi, record=True)
+    st = rec.steps
+    c_prev = np.concatenate([0.5 * (lo + hi)[:, None], st.c[:, :-1]], axis=1)
+    e_lo = np.concatenate([lo[:, None], st.E_lo[:, :-1]], axis=1)
+    e_hi = np.concatenate([hi[:, None], st.E_hi[:, :-1]], axis=1)
+    framed = st.mv
+    assert framed.sum() > 1000
+    assert np.all(((e_lo <= c_prev) & (c_prev <= e_hi)).all(axis=2)[framed])
     seen = {"E": None, "cut": None, "pairs": 0, "outside": 0}
     image_jac, image = imap.image_jac, imap.image
 

@@ -28,7 +28,8 @@ def _format() -> Any:
 
 
 def default_version(proof: Any) -> int:
-    """2 for an adaptive (r, alpha) proof where the version-2 format is available, else 1."""
+    """2 for an adaptive (r, alpha) proof (it holds its engine) where the version-2 format is
+    available, else 1."""
     return 2 if (_format() is not None and getattr(proof, "engine", None) is not None) else 1
 
 
