@@ -115,17 +115,17 @@ def run_vehicle(name: str, veh: bv.Vehicle, reps: int, parts: bool) -> dict:
           f"{pr.stats['steps'] / w:.3g} interval steps/s); decide=0.9 {wd:.3f} s = {wd / t_b:.1f}x "
           f"({_settled(prd)}, unresolved {prd.unresolved:.4f})", flush=True)
     if parts:
-        from bvtheory.proofs import _adaptive
+        from bvtheory.proofs import _radial
 
         variants: dict[str, dict] = {}
         _, w_np, c_np = _timed(lambda: bv.prove_basin(veh, backend="numpy"), 1)
         variants["numpy engine"] = {"wall_s": w_np, "cpu_s": c_np, "ratio_to_default": w_np / w}
-        saved = _adaptive.STRATEGY
-        _adaptive.STRATEGY = "all"
+        saved = _radial.STRATEGY
+        _radial.STRATEGY = "all"
         try:
             p_all, w_all, c_all = _timed(lambda: bv.prove_basin(veh), 1)
         finally:
-            _adaptive.STRATEGY = saved
+            _radial.STRATEGY = saved
         variants["refine every relevant cell"] = {"wall_s": w_all, "cpu_s": c_all, "ratio_to_default": w_all / w,
                                                   "pushed": p_all.stats["pushed"], "steps": p_all.stats["steps"],
                                                   "unresolved": p_all.unresolved}
@@ -142,17 +142,17 @@ def run_vehicle(name: str, veh: bv.Vehicle, reps: int, parts: bool) -> dict:
         # what a larger target could buy at most: the proved box inflated (NOT a proof)
         import dataclasses
 
-        found = _adaptive._find_target
+        found = _radial._find_target
 
         def inflated(*a: Any, **k: Any) -> Any:
             t, why = found(*a, **k)
             return (None if t is None else dataclasses.replace(t, rho=2.0 * t.rho)), why
 
-        _adaptive._find_target = inflated
+        _radial._find_target = inflated
         try:
             p_big, w_big, c_big = _timed(lambda: bv.prove_basin(veh), 1)
         finally:
-            _adaptive._find_target = found
+            _radial._find_target = found
         variants["target twice as large (unproved: an upper bound of the gain)"] = {
             "wall_s": w_big, "cpu_s": c_big, "ratio_to_default": w_big / w, "pushed": p_big.stats["pushed"],
             "steps": p_big.stats["steps"], "steps_ratio_to_default": p_big.stats["steps"] / pr.stats["steps"]}
@@ -171,9 +171,9 @@ def main(argv: list[str] | None = None) -> dict:
     reps = 1 if args.quick else args.reps
     load0 = os.getloadavg()
     rows = [run_vehicle(name, veh, reps, not args.quick) for name, veh in vehicles().items()]
-    from bvtheory.proofs._cengine import engine_threads
+    from bvtheory.threads import thread_count
 
-    out = {"machine": platform.platform(), "cpus": os.cpu_count(), "threads": engine_threads(),
+    out = {"machine": platform.platform(), "cpus": os.cpu_count(), "threads": thread_count(),
            "reps": reps, "load_start": load0, "load_end": os.getloadavg(), "rows": rows,
            "max_ratio_default": max(r["prove_default"]["ratio_to_basins"] for r in rows),
            "max_ratio_decide": max(r["prove_decide"]["ratio_to_basins"] for r in rows)}

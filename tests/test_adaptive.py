@@ -9,7 +9,7 @@ import pytest
 
 import bvtheory as bv
 from benchmarks.proof import vehicles
-from bvtheory._reduced import map_params, reduced_map
+from bvtheory.proofs._reduced_map import map_params, reduced_map
 
 VEHICLES = vehicles()
 NAMES = list(VEHICLES)

@@ -17,8 +17,10 @@ import pytest
 import sympy as sp
 
 import bvtheory as bv
-from bvtheory._basin_proof import LEAVE, REACH, UNRESOLVED, _IntervalMap, _push_batch
-from bvtheory._reduced import map_params, reduced_map
+from bvtheory.proofs import LEAVE, REACH, UNRESOLVED
+from bvtheory.proofs._images import push_batch
+from bvtheory.proofs._interval_map import IntervalMap
+from bvtheory.proofs._reduced_map import map_params, reduced_map
 
 WIDE = dict(delta=0.5, d=1.0)
 PAPER = dict(delta=0.2, d=0.05)
@@ -50,10 +52,10 @@ def test_tiny_boxes_at_source_and_seam_contain_the_exact_orbit(kind):
         veh = bv.Vehicle(bv.inverse_square(), bv.RBF([3.0, 2.0, 1.0, -0.5, -2.0], s_max=4.0), **PAPER)
     f = reduced_map(veh)
     p = map_params(veh, 0.05)
-    imap = _IntervalMap(f, p)
+    imap = IntervalMap(f, p)
     lo, hi = _source_and_seam_boxes()
     record: list = []
-    _push_batch(imap, lo, hi, k_max=40, r_max=1e9, target=None, max_growth=1e12, record=record)
+    push_batch(imap, lo, hi, k_max=40, r_max=1e9, target=None, max_growth=1e12, record=record)
     fm = sp.lambdify((*f.state, *f.params), list(f.exprs), "mpmath")
     rng = np.random.default_rng(3)
     n = lo.shape[0]
@@ -162,7 +164,7 @@ def test_lohner_centre_lies_in_the_box_the_jacobian_is_taken_over():
     from bvtheory.proofs._lohner import Disc, NumpyEngine, PushSettings
 
     veh = bv.Vehicle(bv.inverse_square(), bv.RBF([3.0, 2.0, 1.0, -0.5, -2.0], s_max=4.0), **WIDE)
-    imap = _IntervalMap(reduced_map(veh), map_params(veh, 0.05))
+    imap = IntervalMap(reduced_map(veh), map_params(veh, 0.05))
     lo, hi = Leaves.uniform([0.0, -math.pi], [10.0, math.pi], (16, 16), (False, True)).boxes()
     # the adaptive prover's engines check it: every step with a frame has c_{j-1} in E_{j-1}
     rec = NumpyEngine(imap, PushSettings(k_max=40, max_growth=3.0, region=Disc(10.0))).push(lo, hi, record=True)
@@ -192,5 +194,5 @@ def test_lohner_centre_lies_in_the_box_the_jacobian_is_taken_over():
 
     imap.image_jac, imap.image = spy_jac, spy_image
     with np.errstate(all="ignore"):
-        _push_batch(imap, lo, hi, k_max=40, r_max=10.0, target=None, max_growth=3.0)
+        push_batch(imap, lo, hi, k_max=40, r_max=10.0, target=None, max_growth=3.0)
     assert seen["pairs"] > 1000 and seen["outside"] == 0

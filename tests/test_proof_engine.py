@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 import bvtheory as bv
-from bvtheory._basin_proof import _find_target
-from bvtheory._reduced import map_params, reduced_map
-from bvtheory.proofs._cengine import CEngine, engine_threads, make_engine
+from bvtheory.proofs._cengine import CEngine, make_engine
+from bvtheory.proofs._interval_map import interval_map
 from bvtheory.proofs._lohner import Disc, EngineMap, LabelMap, NumpyEngine, PushSettings
-from bvtheory.proofs._maps import interval_map
+from bvtheory.proofs._radial import _find_target
+from bvtheory.proofs._reduced_map import map_params, reduced_map
 
 PAPER = dict(delta=0.2, d=0.05)
 #: Rounding of the float reference orbit (about 1e-16 per step; enclosures near the rest point
@@ -168,14 +168,10 @@ def test_tiny_boxes_catch_a_broken_map():
     assert _tiny_box_misses(_veh("linear"), 0.0499, n=200, steps=10) > 150
 
 
-def test_thread_count_from_the_environment(monkeypatch):
+def test_the_thread_count_is_the_package_s(monkeypatch):
     monkeypatch.setenv("BVTHEORY_THREADS", "3")
-    assert engine_threads() == 3
-    monkeypatch.setenv("BVTHEORY_THREADS", "0")
-    with pytest.raises(ValueError, match="BVTHEORY_THREADS"):
-        engine_threads()
-    monkeypatch.delenv("BVTHEORY_THREADS")
-    assert engine_threads() >= 1
+    c, _ = _engines(_veh("linear"))
+    assert c.threads == 3
 
 
 def test_without_compilation_the_numpy_engine_runs_and_says_so(monkeypatch):

@@ -1,7 +1,7 @@
 r"""The compiled interval engine: the push loop of :mod:`bvtheory.proofs._lohner` in generated C.
 
 :class:`CEngine` translates the interval programs the NumPy engine runs
-(:class:`bvtheory._ivnp.Program`: its ``tape``, instruction by instruction) into straight-line C,
+(:class:`bvtheory.proofs._numpy_intervals.Program`: its ``tape``, instruction by instruction) into straight-line C,
 appends the whole per-cell Lohner loop of :func:`bvtheory.proofs._lohner._push_numpy` (image,
 Jacobian, frame, inverse enclosure, padding, stop rules, target containment), compiles it with
 :data:`CFLAGS` through :func:`bvtheory.compiled.shared_object_of_source` (cached on disk, keyed
@@ -9,7 +9,7 @@ by the source and the flags) and runs it over batches of cells in threads (``cty
 the GIL; cells are handed out in chunks from one atomic counter, so a thread that gets cheap
 cells takes more).
 
-**Rounding: the same rules as the NumPy backend** (:mod:`bvtheory._ivnp`).
+**Rounding: the same rules as the NumPy backend** (:mod:`bvtheory.proofs._numpy_intervals`).
 
 * ``+ - * /`` and ``sqrt`` are IEEE 754 correctly rounded (round-to-nearest; nothing here changes
   the mode, and :data:`CFLAGS` has no ``-ffast-math``: no reassociation, no reciprocal
@@ -17,14 +17,15 @@ cells takes more).
   outwards by integer arithmetic on its bits (:c:func:`up`, :c:func:`dn`), which is exactly
   ``np.nextafter``: the C engine and the NumPy engine agree bit for bit on these operations.
 * ``exp, log, sin, cos, atan2, tanh, erf, pow`` come from the C library (glibc) and are widened by
-  the relative 2^-40 plus 2^-1022 of :data:`bvtheory._ivnp.REL` / :data:`~bvtheory._ivnp.ABS`: the
-  same stated assumption (glibc's error bounds are measured, not proven). NumPy may use its own
-  SIMD kernels for some of these, so here the two engines differ by an ulp or so before widening.
+  the relative 2^-40 plus 2^-1022 of :data:`bvtheory.proofs._numpy_intervals.REL` and
+  :data:`~bvtheory.proofs._numpy_intervals.ABS`: the same stated assumption (glibc's error bounds
+  are measured, not proven). NumPy may use its own SIMD kernels for some of these, so here the two
+  engines differ by an ulp or so before widening.
 * min / max propagate NaN like ``np.minimum`` / ``np.maximum``; the intersection of the map's two
   forms uses ``fmax`` / ``fmin`` like ``np.fmax`` / ``np.fmin`` (a NaN bound of one form is
   replaced by the other form's, which is sound).
 * The tabulated univariate nodes read the tables the NumPy backend builds
-  (:class:`bvtheory._ivnp.Table`: passed as arrays), with the same index arithmetic; an argument
+  (:class:`bvtheory.proofs._numpy_intervals.Table`: passed as arrays), with the same index arithmetic; an argument
   outside the table's range is evaluated by the natural interval extension, generated from the
   table's own program.
 
@@ -36,15 +37,15 @@ from __future__ import annotations
 
 import ctypes
 import math
-import os
 import threading
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from .. import _ivnp as iv
 from .. import compiled
+from ..threads import thread_count
+from . import _numpy_intervals as iv
 from ._lohner import NumpyEngine, Pushed, PushSettings, Steps
 
 #: Compiler flags: -O2; -fno-fast-math and -ffp-contract=off: IEEE arithmetic exactly as written
@@ -61,27 +62,6 @@ CHUNK = 16
 #: Cells evaluated together by one pass through the interval program (each at its own step): the
 #: programs are long straight-line code, so one pass serves several cells.
 LANES = 8
-#: Environment variable overriding the prover's thread count.
-ENV_THREADS = "BVTHEORY_THREADS"
-
-
-def engine_threads() -> int:
-    """Threads of the prover: ``$BVTHEORY_THREADS`` if set, else the CPUs this process may use."""
-    text = os.environ.get(ENV_THREADS, "").strip()
-    if text:
-        try:
-            n = int(text)
-        except ValueError:
-            n = 0
-        if n < 1:
-            raise ValueError(f"`{ENV_THREADS}` must be a positive integer, got {text!r}")
-        return n
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
-
-
 def _hex(v: float) -> str:
     """A C double literal equal to v (hexadecimal: exact)."""
     if math.isnan(v):
@@ -220,7 +200,7 @@ static void iv_atan2(double ylo, double yhi, double xlo, double xhi, double* rl,
   *cut_out |= cut | nan;
 }
 
-/* a tabulated univariate node: the sparse min/max table of bvtheory._ivnp.Table */
+/* a tabulated univariate node: the sparse min/max table of bvtheory.proofs._numpy_intervals.Table */
 typedef struct { const double* mlo; const double* mhi; double e0, eN, h; int64_t n; } tab_t;
 INL int64_t clip64(int64_t v, int64_t a, int64_t b) { return v < a ? a : (v > b ? b : v); }
 INL int tab_lookup(const tab_t* t, double alo, double ahi, double* rl, double* rh) {
@@ -388,7 +368,7 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
 
 
 def _ipow_c(n: int, arg: str, out: str, vector: bool) -> str:
-    """C statements for a**n as :func:`bvtheory._ivnp.ipow` computes it (the same recursion,
+    """C statements for a**n as :func:`bvtheory.proofs._numpy_intervals.ipow` computes it (the same recursion,
     unrolled: repeated squaring, a reciprocal for n < 0); ``arg`` and ``out`` are "lo, hi" pairs
     (arrays of L lanes with ``vector``, else scalars)."""
     lines: list[str] = []
@@ -424,8 +404,8 @@ def _ipow_c(n: int, arg: str, out: str, vector: bool) -> str:
 
 
 def _fallback_program(cls: Any) -> tuple[iv.Program, tuple]:
-    """The program a :class:`bvtheory._ivnp.Table` evaluates outside its range: g^(k)(h) on the
-    inputs (h, *parameters) (the table's own, :func:`bvtheory._ivnp.table_program`)."""
+    """The program a :class:`bvtheory.proofs._numpy_intervals.Table` evaluates outside its range: g^(k)(h) on the
+    inputs (h, *parameters) (the table's own, :func:`bvtheory.proofs._numpy_intervals.table_program`)."""
     var = cls.g.variables[0]
     syms = tuple(sorted(cls.g.expr.free_symbols - {var}, key=str))
     return iv.table_program(cls, syms), syms
@@ -478,7 +458,7 @@ PUSH = r"""
 #define W_FJ (D + D * D)
 #define NOUT_FJ (NF * W_FJ)
 
-/* the forms' enclosures intersected (np.fmax / np.fmin of _IntervalMap._meet) */
+/* the forms' enclosures intersected (np.fmax / np.fmin of IntervalMap._meet) */
 static void image(const double xl[D][L], const double xh[D][L], const double* p, const tab_t* tabs,
                   double ol[D][L], double oh[D][L], int* cut) {
   double al[NOUT_F][L], ah[NOUT_F][L];
@@ -1043,7 +1023,7 @@ def make_engine(imap: Any, settings: PushSettings, backend: str = "auto", thread
     lib = _load(source)
     if lib is None:
         return NumpyEngine(imap, settings)
-    return CEngine(imap, settings, lib, table_ops, engine_threads() if threads is None else int(threads))
+    return CEngine(imap, settings, lib, table_ops, thread_count() if threads is None else int(threads))
 
 
 _SOURCES: dict[tuple, tuple[str, list[tuple]]] = {}

@@ -63,7 +63,8 @@ from typing import Any
 
 import numpy as np
 
-from .. import _ivnp as iv
+from . import _numpy_intervals as iv
+from ._interval_map import imatmul, imatvec, inverse_enclosure
 
 #: Default widening of every claimed enclosure (E_j and R_j) per step, in cell widths.
 DEFAULT_PAD = 1e-6
@@ -217,75 +218,12 @@ class Pushed:
         return Pushed(self.k[idx], self.lo[idx], self.hi[idx], self.stays[idx], self.finite[idx])
 
 
-# ------------------------------------------------------------------------ interval linear algebra
-
-
-def imatmul(alo: np.ndarray, ahi: np.ndarray, blo: np.ndarray, bhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Batched interval matrix product (n, a, b) x (n, b, c) with outward rounding; the sum runs
-    k = 0, 1, ... in order (the C engine does the same, so the two agree bit for bit)."""
-    n, na, nb = alo.shape
-    nc = blo.shape[2]
-    lo = np.empty((n, na, nc))
-    hi = np.empty((n, na, nc))
-    for i in range(na):
-        for j in range(nc):
-            acc = iv.mul((alo[:, i, 0], ahi[:, i, 0]), (blo[:, 0, j], bhi[:, 0, j]))
-            for k in range(1, nb):
-                acc = iv.add(acc, iv.mul((alo[:, i, k], ahi[:, i, k]), (blo[:, k, j], bhi[:, k, j])))
-            lo[:, i, j], hi[:, i, j] = acc
-    return lo, hi
-
-
-def imatvec(alo: np.ndarray, ahi: np.ndarray, vlo: np.ndarray, vhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Batched interval matrix-vector product (n, a, b) x (n, b)."""
-    lo, hi = imatmul(alo, ahi, vlo[:, :, None], vhi[:, :, None])
-    return lo[:, :, 0], hi[:, :, 0]
-
-
-def inverse_enclosure(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Interval enclosure of the exact inverse of float matrices A (n, d, d), d = 2 or 3, by
-    cofactors over an interval determinant; ``ok`` (n,) is False where the determinant may be 0."""
-    n, d, _ = A.shape
-    P = [[(A[:, i, j], A[:, i, j]) for j in range(d)] for i in range(d)]
-
-    def det2(a: Any, b: Any, c: Any, e: Any) -> iv.Pair:
-        return iv.sub(iv.mul(a, e), iv.mul(b, c))
-
-    cof: list[list[Any]]
-    if d == 2:
-        cof = [[P[1][1], iv.neg(P[1][0])], [iv.neg(P[0][1]), P[0][0]]]
-        det = det2(P[0][0], P[0][1], P[1][0], P[1][1])
-    elif d == 3:
-        cof = [[None] * 3 for _ in range(3)]
-        for i in range(3):
-            for j in range(3):
-                rows = [r for r in range(3) if r != i]
-                cols = [c for c in range(3) if c != j]
-                m = det2(P[rows[0]][cols[0]], P[rows[0]][cols[1]], P[rows[1]][cols[0]], P[rows[1]][cols[1]])
-                cof[i][j] = m if (i + j) % 2 == 0 else iv.neg(m)
-        det = iv.mul(P[0][0], cof[0][0])
-        det = iv.add(det, iv.mul(P[0][1], cof[0][1]))
-        det = iv.add(det, iv.mul(P[0][2], cof[0][2]))
-    else:  # pragma: no cover - the maps are 2-D or 3-D
-        raise ValueError(f"inverse_enclosure needs 2 x 2 or 3 x 3 matrices, got {d} x {d}")
-    with np.errstate(invalid="ignore"):
-        ok = ~((det[0] <= 0) & (det[1] >= 0)) & np.isfinite(det[0]) & np.isfinite(det[1])
-    inv = iv.recip(det)
-    lo = np.empty((n, d, d))
-    hi = np.empty((n, d, d))
-    for i in range(d):
-        for j in range(d):
-            e = iv.mul(cof[j][i], inv)  # inverse = adjugate (transposed cofactors) / det
-            lo[:, i, j], hi[:, i, j] = e
-    return lo, hi, ok
-
-
 # ------------------------------------------------------------------------ the NumPy engine
 
 
 class NumpyEngine:
     """The reference engine: the push loop over arrays of cells in NumPy, with the interval map
-    of :class:`bvtheory._basin_proof._IntervalMap` (``imap``: ``image(lo, hi)`` and
+    of :class:`bvtheory.proofs._interval_map.IntervalMap` (``imap``: ``image(lo, hi)`` and
     ``image_jac(lo, hi)``)."""
 
     name = "numpy"

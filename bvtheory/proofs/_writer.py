@@ -1,6 +1,6 @@
 """Writing version-2 certificates: every step of every labelled cell's edge, as a padded claim.
 
-:func:`save_v2` turns a :class:`~bvtheory._basin_proof.BasinProof` into the fields and arrays of
+:func:`save_v2` turns a :class:`~bvtheory.proofs.BasinProof` into the fields and arrays of
 the version-2 format (docs/proofs.md, "Certificate"; the format itself, its digests and its
 hypotheses are defined once, in :mod:`bvtheory.certificates`): the labelled cells are pushed again
 by the proof's own engine with every step recorded (the push is deterministic, so the steps end
@@ -15,16 +15,17 @@ from typing import Any
 
 import numpy as np
 
-from .. import _ivnp as iv
+from . import _numpy_intervals as iv
 
 
 def _format() -> Any:
     """The version-2 format module, or None where it is not installed."""
+    import importlib
+
     try:
-        from ..certificates import _format_v2
+        return importlib.import_module("bvtheory.certificates._format_v2")
     except ImportError:
         return None
-    return _format_v2
 
 
 def default_version(proof: Any) -> int:

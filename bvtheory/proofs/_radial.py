@@ -1,7 +1,7 @@
 r"""The adaptive radial prover: coarse cells first, refined only where the answer can still change.
 
 :func:`prove_radial_basin` proves, for cells of D = [0, r_max] x [-pi, pi) of the exact (r, alpha)
-Euler map (:mod:`bvtheory._reduced`), reach / leave / unresolved (the argument of
+Euler map (:mod:`bvtheory.proofs._reduced_map`), reach / leave / unresolved (the argument of
 docs/proofs.md), on a subdivision that is refined where it matters:
 
 1. **Start coarse.** A base grid (``resolution``) of leaves (:class:`~bvtheory.proofs._cells.Leaves`).
@@ -35,24 +35,20 @@ from typing import Any
 
 import numpy as np
 
-from .._basin_proof import (
-    DEFAULT_RESOLUTION,
-    LEAVE,
-    REACH,
-    UNRESOLVED,
-    BasinProof,
-    _find_target,
-    _fractions,
-    _hypotheses,
-    _propagate,
-    start_measure,
-    two_sensor_attractor,
-)
-from .._reduced import map_params, reduced_map
+from ..integrate import PAPER_DT
+from ..sampling import DEFAULT_HALF_WIDTH, HEADING_SPREAD
+from ..vehicle import Vehicle
+from ._arguments import two_sensor_attractor
 from ._cells import MAX_LEVEL, Leaves
 from ._cengine import make_engine
+from ._images import DEFAULT_MAX_GROWTH, DEFAULT_T_MAX
+from ._interval_map import interval_map
+from ._labels import LABELS, LEAVE, REACH, UNRESOLVED, propagate
 from ._lohner import DEFAULT_PAD, Disc, EngineMap, LabelMap, Pushed, PushSettings
-from ._maps import interval_map
+from ._radial_target import Target, prove_target
+from ._reduced_map import map_params, reduced_map
+from ._result import DEFAULT_RESOLUTION, BasinProof
+from ._start_measure import start_measure
 
 #: Default base grid (r cells, alpha cells) of the adaptive prover.
 DEFAULT_BASE = DEFAULT_RESOLUTION
@@ -104,12 +100,12 @@ def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: 
             in_n_img = target.contains(ilo, ihi) & finite & stays & ~meets_out
             cover = target.contains(lo, hi)
         cand = finite & stays & ~meets_out
-        reach, rr = _propagate(n, src, dst, in_n_img, cand, cover & ~in_n_img)
+        reach, rr = propagate(n, src, dst, in_n_img, cand, cover & ~in_n_img)
         label[reach] = REACH
         rank[reach] = rr[reach]
         info["cells_in_target"] = int(cover.sum())
     cand = finite & ~all_out & (label == UNRESOLVED)
-    leave, lr = _propagate(n, src, dst, all_out, cand, np.zeros(n, bool))
+    leave, lr = propagate(n, src, dst, all_out, cand, np.zeros(n, bool))
     leave &= label == UNRESOLVED
     label[leave] = LEAVE
     rank[leave] = lr[leave]
@@ -202,7 +198,7 @@ def _stuck(n: int, src: np.ndarray, dst: np.ndarray, unres: np.ndarray, rel: np.
     return rel & (cyc | selfloop | ~has_unres)
 
 
-def prove_radial_basin(vehicle: Any, *, half_width: float, heading_spread: float, base: tuple[int, int], k_max: int,
+def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tuple[int, int], k_max: int,
                        dt: float, r_max: float, max_growth: float, decide: float | None, tolerance: float,
                        max_cells: int, max_depth: int, attractor: Any = None, backend: str = "auto",
                        pad: float = DEFAULT_PAD) -> BasinProof:
@@ -468,14 +464,25 @@ def depth_of_refine(refine: Any) -> int:
     return int(math.log2(subs[-1])) if subs else 0
 
 
-def prove_radial(vehicle: Any, *, half_width: Any, heading_spread: Any, resolution: Any, t_max: Any, model: Any,
-                 dt: Any, r_max: Any, max_growth: Any, refine: Any = None, attractor: Any = None, decide: Any = None,
-                 tolerance: Any = DEFAULT_TOLERANCE, max_cells: Any = DEFAULT_MAX_CELLS, max_depth: Any = None,
-                 backend: Any = "auto") -> BasinProof:
-    """Validate the public arguments of the (r, alpha) proof (:func:`bvtheory.prove_basin`) and run
-    :func:`prove_radial_basin`."""
+def prove_radial_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH,
+                       heading_spread: float = HEADING_SPREAD, resolution: Any = None, t_max: float = DEFAULT_T_MAX,
+                       model: str = "two-sensor", dt: float = PAPER_DT, r_max: float | None = None,
+                       max_growth: float = DEFAULT_MAX_GROWTH, refine: Any = None, attractor: Any = None,
+                       decide: float | None = None, tolerance: float = DEFAULT_TOLERANCE,
+                       max_cells: int = DEFAULT_MAX_CELLS, max_depth: int | None = None,
+                       backend: str = "auto") -> BasinProof:
+    """Prove which start poses reach the rest circle and which leave, on the (r, alpha) map of a
+    radial stimulus (the module doc; :func:`bvtheory.prove_basin` documents the arguments).
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
+    >>> pr = prove_radial_basin(veh, resolution=16, refine=())
+    >>> round(pr.reach + pr.leave + pr.unresolved, 12)
+    1.0
+    """
     from .._basins import LEFT_FACTOR
-    from ..vehicle import Vehicle
 
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
@@ -508,9 +515,52 @@ def prove_radial(vehicle: Any, *, half_width: Any, heading_spread: Any, resoluti
     k_max = max(1, int(round(t_max / dt))) if t_max / dt < 2**62 else 2**62
     check_budget("prove_basin", base[0] * base[1], max_cells, k_max, dt, t_max)
     vehicle.stimulus.check_region(r_max)
-    return prove_radial_basin(vehicle, half_width=half_width, heading_spread=heading_spread, base=base, k_max=k_max,
+    return _prove(vehicle, half_width=half_width, heading_spread=heading_spread, base=base, k_max=k_max,
                               dt=dt, r_max=r_max, max_growth=max_growth, decide=decide, tolerance=tolerance,
                               max_cells=max_cells, max_depth=depth, attractor=attractor, backend=backend)
 
 
-__all__ = ["prove_radial_basin", "prove_radial", "MAX_LEVEL"]
+def _find_target(vehicle: Vehicle, imap: Any, r_max: float,
+                 att: Any = None) -> tuple[Target | None, str]:
+    att = two_sensor_attractor(vehicle, att)
+    if att.kind != "curve" or att.radius is None:
+        return None, f"no rest circle to reach ({att.reason}); only 'leave' can be proved"
+    target, why = prove_target(imap, float(att.radius), r_max)
+    if target is None:
+        return None, why + "; only 'leave' can be proved"
+    return target, ""
+
+
+def _fractions(meas: np.ndarray, label: np.ndarray) -> dict[str, float]:
+    total = math.fsum(meas)
+    fr = {name: math.fsum(meas[label == code]) / total for code, name in LABELS.items()}
+    big = max(fr, key=lambda k: fr[k])
+    for _ in range(8):
+        s = fr["reach"] + fr["leave"] + fr["unresolved"]
+        if s == 1.0:
+            break
+        fr[big] += 1.0 - s
+    return fr
+
+
+def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | None) -> list[str]:
+    h = [f"Model: the two-sensor model (eqs. 2-3) advanced by the explicit Euler method with dt = {dt!r}, "
+         "in exact real arithmetic with the float64 values of every parameter; proved for this map, not for "
+         "the floating-point simulation (which rounds) nor for the continuous-time flow.",
+         "Radial stimulus: the Euler step depends on the pose only through (r, alpha); the reduced map is "
+         "derived symbolically from bvtheory.model (bvtheory.proofs._reduced_map) and equals the 3-D roll-out to "
+         "round-off. "
+         "Radial symmetry is checked numerically (Stimulus.radial_profile); the built-in stimuli are radial "
+         "by construction.",
+         f"Domain D = [0, {r_max!r}] x [-pi, pi) in (r, alpha), alpha periodic; 'leave' means r > {r_max!r}.",
+         "Rounding: + - * / sqrt are IEEE 754 correctly rounded (round-to-nearest) and widened by one ulp; "
+         "exp, sin, cos, atan2, pow, tanh, erf from NumPy's ufuncs (glibc, or NumPy's own SIMD kernels on "
+         "AVX-512 machines) and SciPy are assumed accurate to a relative 2^-40 (plus 2^-1022 absolute): "
+         "their error bounds are measured, not proven.",
+         "Alpha enclosures hold modulo 2 pi (atan2 across its branch cut is evaluated on (0, 2 pi))."]
+    if target is not None:
+        h.append(f"Target N = {{|T_inv (z - z*)|_inf <= rho}}, z* = ({target.z_star[0]!r}, 0), rho = {target.rho!r}: "
+                 f"sup over N's bounding box of ||T_inv Df T||_inf <= q = {target.q!r} < 1 and "
+                 f"|T_inv (f(z*) - z*)|_inf <= (1 - q) rho, so f(N) is inside N and f contracts N to one fixed "
+                 "point, the rest pose facing the source.")
+    return h
