@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from bvtheory.connection import Connection
+from bvtheory.rollout import shown
 
 from .config import LearnConfig
 from .hill_climb import learn_exact, learn_fd
@@ -34,7 +35,7 @@ LEARNERS: dict[str, Learner] = {"fd": learn_fd, "exact": learn_exact, "cma": lea
 def get_learner(name: str) -> Learner:
     """A learner of :data:`LEARNERS` by name."""
     if name not in LEARNERS:
-        raise ValueError(f"`learner` must be one of {sorted(LEARNERS)}, got {name!r}")
+        raise ValueError(f"`learner` must be one of {sorted(LEARNERS)}, got {shown(name)}")
     return LEARNERS[name]
 
 
@@ -57,7 +58,7 @@ def initial_connection(cfg: LearnConfig, stimulus: Any, rng: np.random.Generator
 
     family = getattr(cfg, "family", "rbf")
     if family not in FAMILIES:
-        raise ValueError(f"`family` must be one of {list(FAMILIES)}, got {family!r}")
+        raise ValueError(f"`family` must be one of {list(FAMILIES)}, got {shown(family)}")
     w0 = rng.uniform(cfg.init_low, cfg.init_high, cfg.n_kernels)
     rbf = RBF(w0, s_max=stimulus.peak, width=cfg.width)
     if family == "rbf":

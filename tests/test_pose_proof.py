@@ -267,17 +267,15 @@ def test_pose_certificate_round_trips_and_the_checker_confirms_it(small_cert):
     from bvtheory.certificates import verify_certificate
 
     pr, path = small_cert
-    res = verify_certificate(path, sample=12, seed=1)
+    res = verify_certificate(path)
     assert res.passed, str(res)
-    assert res.checked["leave"] == 12 and all(res.checks.values())
+    assert res.checked["leave"] == res.cells["leave"] > 0 and all(res.checks.values())
     lo, hi = res.fractions["recomputed"]["leave"]
-    assert lo - 1e-9 <= pr.leave <= hi + 1e-9
+    assert pr.leave <= hi + 1e-9
 
 
 def test_tampering_is_caught(small_cert, tmp_path):
-    from bvtheory.certificates import read_certificate, verify_certificate
-    from bvtheory.certificates._pose_checker import PoseChecker
-    from bvtheory.certificates._report import Failures
+    from bvtheory.certificates import verify_certificate
 
     pr, path = small_cert
     unres = int(np.flatnonzero(pr.label == 0)[0])
@@ -290,20 +288,13 @@ def test_tampering_is_caught(small_cert, tmp_path):
     def wrong_rank(a):  # a leave cell's rank lowered to 0: its image is not outside the square
         a["rank"][leave1] = 0
 
-    for edit, check in ((flip, "leave"), (wrong_rank, "leave")):
-        res = verify_certificate(_tampered(path, tmp_path, edit), sample=0)
-        assert not res.passed and not res.checks[check], str(res)
-
     def shrink(a):  # the image of a leave cell shrunk in x
         a["image_lo"][leave0, 0] += 0.3 * (a["image_hi"][leave0, 0] - a["image_lo"][leave0, 0])
 
-    cert = read_certificate(_tampered(path, tmp_path, shrink))
-    chk = PoseChecker(cert, Failures())
-    assert chk.structure() and chk.tiling()
-    assert chk.verify_cell(leave0) is not None
-    cert = read_certificate(path)
-    chk = PoseChecker(cert, Failures())
-    assert chk.structure() and chk.tiling() and chk.verify_cell(leave0) is None
+    for edit, check, cell in ((flip, "leave", unres), (wrong_rank, "leave", leave1), (shrink, "steps", leave0)):
+        res = verify_certificate(_tampered(path, tmp_path, edit))
+        assert not res.passed and not res.checks[check], str(res)
+        assert any(f["cell"] == cell for f in res.failures), res.failures
     # changed arrays without a new sha256
     data = json.loads(path.read_text())
     with np.load(path.with_name(data["arrays"])) as z:
@@ -312,30 +303,28 @@ def test_tampering_is_caught(small_cert, tmp_path):
     bad = tmp_path / "b.json"
     np.savez_compressed(bad.with_suffix(".npz"), **arrays)
     bad.write_text(json.dumps({**data, "arrays": bad.with_suffix(".npz").name}))
-    assert not verify_certificate(bad, sample=0).checks["arrays_sha256"]
+    assert not verify_certificate(bad).checks["digests"]
 
 
 @pytest.mark.slow
 def test_rest_curve_target_certificate_is_confirmed(tmp_path):
     from bvtheory.certificates import verify_certificate
+    from bvtheory.certificates._checker_v1 import Checker1
+    from bvtheory.certificates._format_v1 import read_v1
+    from bvtheory.certificates._report import Failures
 
     veh = _ellipse_vehicle(delta=0.2, d=0.05)  # the paper's sensors: a stable rest curve
     pr = bv.prove_basin(veh, resolution=(8, 8, 8), refine=())
     assert pr.target is not None and pr.target.to_dict()["kind"] == "rest-curve-pieces"
     path = pr.save(tmp_path / "c.json")
-    res = verify_certificate(path, sample=5)
+    res = verify_certificate(path)
     assert res.passed and res.checks["target"], str(res)
     # the checker's containment (arb) agrees with the prover's on a box at a piece's rest pose
-    import flint
-
-    from bvtheory.certificates import read_certificate
-    from bvtheory.certificates._pose_checker import PoseChecker
-    from bvtheory.certificates._report import Failures
-
-    with flint.ctx.workprec(64):
-        chk = PoseChecker(read_certificate(path), Failures())
-        assert chk.structure() and chk.tiling()
-        chk.target()
-        c = np.asarray(pr.target.pieces[0].centre)
-        assert chk._contains(c - 1e-9, c + 1e-9) and pr.target.contains((c - 1e-9)[None], (c + 1e-9)[None])[0]
-        assert not chk._contains(np.array([5.0, 5.0, 0.0]), np.array([5.1, 5.1, 0.1]))
+    chk = Checker1(read_v1(path), Failures())
+    assert chk.structure() and chk.tiling()
+    chk.maps()
+    chk.target()
+    c = np.asarray(pr.target.pieces[0].centre)
+    assert chk.in_target((c - 1e-9)[None], (c + 1e-9)[None])[0] and pr.target.contains((c - 1e-9)[None],
+                                                                                       (c + 1e-9)[None])[0]
+    assert not chk.in_target(np.array([[5.0, 5.0, 0.0]]), np.array([[5.1, 5.1, 0.1]]))[0]

@@ -1,34 +1,36 @@
-"""Basin certificates and their independent checker.
+"""Basin certificates: the format and the independent checker.
 
 A certificate is what ``BasinProof.save`` writes (:mod:`bvtheory.proofs`): a JSON file of claims
-and an NPZ of cell arrays (:func:`read_certificate`; the format in docs/proofs.md).
-``bv.verify_certificate`` (:func:`verify_certificate`) re-verifies every claim in python-flint's
-``arb`` ball arithmetic, from the certificate's vehicle and the symbolic model
-(:mod:`bvtheory.model`) alone: :func:`check_radial_certificate` for (r, alpha) certificates,
-:func:`check_pose_certificate` for pose ones.
+and an NPZ of arrays beside it (docs/certificates.md). ``bv.verify_certificate``
+(:func:`verify_certificate`) re-derives every claim: from the certificate's vehicle and the
+symbolic model (:mod:`bvtheory.model`) it builds its own map, evaluates it in its own arithmetic
+(IEEE intervals with outward rounding and FLINT's arb for the elementary functions, compiled; or
+python-flint), and checks every step claim of every labelled cell, the tiling, the graph and
+ranks, the target and the fractions.
 
-**Independence.** Nothing in this package imports the prover (:mod:`bvtheory.proofs`, its NumPy
-interval engine or its maps): a bug there cannot make a wrong certificate pass here.
+**Independence.** Nothing in this package imports the prover (:mod:`bvtheory.proofs`, its interval
+engines or its maps): a bug there cannot make a wrong certificate pass here.
 ``tests/test_architecture.py`` enforces it (docs/architecture.md, "The proof layer").
 
-The modules: ``_arb`` (sympy to arb), ``_connection_table`` (enclosures of F and F'),
-``_radial_map`` and ``_pose_map`` (the maps in arb), ``_format`` (reading a certificate),
-``_report`` (:class:`CertificateCheck`), ``_radial_checker``, ``_pose_checker`` and
-``_pose_target_checker`` (the checks), ``_verify`` (the entry point).
+The modules: ``_format_v2`` / ``_format_v1`` (the formats: fields, arrays, limits, digests, the
+hypotheses, reading and writing), ``_interval_forms`` (the checker's own maps), ``_tapes``
+(straight-line programs), ``_balls`` and ``_ball_map`` (python-flint), ``_compiled`` (the same
+programs as C), ``_step_claims`` (one step claim), ``_own_images`` (k-step images of cells, for
+version 1), ``_leaves`` (tiling and lookup), ``_targets`` and ``_pose_v2`` (the targets, the pose
+measure), ``_fractions``, ``_checker_v2`` / ``_checker_v1`` (the runs), ``_report``
+(:class:`CertificateCheck`), ``_verify`` (the entry point); ``_arb``, ``_connection_table`` and
+``_pose_target_checker`` (python-flint programs and the rest-curve target's re-proof, which the
+local stability proof of :mod:`bvtheory.stability` uses too).
 """
 
 from ._arb import PRECISION as PRECISION
 from ._arb import compile_arb as compile_arb
-from ._format import FORMAT as FORMAT
-from ._format import VERSION as VERSION
-from ._format import read_certificate as read_certificate
-from ._pose_checker import check_pose_certificate as check_pose_certificate
-from ._radial_checker import check_radial_certificate as check_radial_certificate
-from ._report import DEFAULT_SAMPLE as DEFAULT_SAMPLE
+from ._format_v2 import FORMAT as FORMAT
+from ._format_v2 import VERSION as VERSION
+from ._format_v2 import CertificateError as CertificateError
 from ._report import CertificateCheck as CertificateCheck
+from ._verify import EXIT_STATUS as EXIT_STATUS
 from ._verify import verify_certificate as verify_certificate
 
-__all__ = [
-    "DEFAULT_SAMPLE", "FORMAT", "PRECISION", "VERSION", "CertificateCheck", "check_pose_certificate",
-    "check_radial_certificate", "compile_arb", "read_certificate", "verify_certificate",
-]
+__all__ = ["EXIT_STATUS", "FORMAT", "PRECISION", "VERSION", "CertificateCheck", "CertificateError", "compile_arb",
+           "verify_certificate"]

@@ -451,6 +451,16 @@ def radial_resolution(resolution: Any) -> tuple[int, int]:
     return int(nr), int(na)
 
 
+def check_radial_resolution(resolution: Any, max_cells: int) -> tuple[int, int]:
+    """:func:`radial_resolution` and the base grid against the cell budget ``max_cells`` (the rule
+    :func:`prove_radial_basin` applies before any work; :class:`bvtheory.ResourceLimitError`)."""
+    base = radial_resolution(resolution)
+    cap = limits()[0]
+    if base[0] * base[1] > min(max_cells, cap):
+        check_budget("prove_basin", base[0] * base[1], min(max_cells, cap), 1, 1.0, 1.0)
+    return base
+
+
 def depth_of_refine(refine: Any) -> int:
     """``max_depth`` from the older ``refine`` (subdivisions of unresolved base cells, e.g. (2, 4)):
     leaves are dyadic now, so a subdivision s is log2(s) levels; () is no refinement."""

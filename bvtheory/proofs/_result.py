@@ -4,6 +4,7 @@ it saves (the format: docs/proofs.md; the checker: :mod:`bvtheory.certificates`)
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -13,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from .._repr import compact_repr
-from ..files import atomic_write_json
+from ..files import atomic_write_bytes, atomic_write_json, certificate_paths
 from ..integrate import PAPER_DT
 from ..sampling import DEFAULT_HALF_WIDTH, HEADING_SPREAD
 from ..vehicle import Vehicle
@@ -125,7 +126,10 @@ class BasinProof:
                 "stats": self.stats}
 
     def save(self, path: str | Path, version: int | None = None) -> Path:
-        """Write the certificate: ``path`` (JSON) and ``path`` with suffix ``.npz`` (arrays).
+        """Write the certificate: ``path`` (JSON) and ``path`` with suffix ``.npz`` (arrays;
+        ``c.json`` -> ``c.npz``), both atomically, the arrays first (a crash in between leaves the
+        old JSON, whose digest refuses the new arrays). ``path`` is checked first
+        (:func:`bvtheory.files.certificate_paths`: no device, folder, missing folder, ``.npz``).
 
         ``version`` 2 (the default for an (r, alpha) proof where :mod:`bvtheory.certificates`
         provides the format) stores every step of every reach and leave cell's edge as a padded
@@ -133,19 +137,19 @@ class BasinProof:
         1 the older format (cells, final images, labels, ranks)."""
         from ._writer import default_version, save_v2
 
+        if version is not None and (isinstance(version, bool) or version not in (1, 2)):
+            raise ValueError(f"`version` must be 1 or 2, got {version!r}")
+        p, npz = certificate_paths(path)
         version = default_version(self) if version is None else version
         if version == 2:
-            return save_v2(self, path)
-        if version != 1:
-            raise ValueError(f"`version` must be 1 or 2, got {version!r}")
-        p = Path(path)
-        npz = p.with_suffix(".npz")
-        npz.parent.mkdir(parents=True, exist_ok=True)
-        with open(npz, "wb") as fh:
-            np.savez_compressed(fh, lo=self.lo, hi=self.hi, k=self.k.astype(np.int32),
-                                image_lo=self.image_lo, image_hi=self.image_hi, stays=self.stays.astype(bool),
-                                label=self.label.astype(np.int8), rank=self.rank.astype(np.int32))
-        digest = hashlib.sha256(npz.read_bytes()).hexdigest()
+            return save_v2(self, p)
+        buf = io.BytesIO()
+        np.savez_compressed(buf, lo=self.lo, hi=self.hi, k=self.k.astype(np.int32),
+                            image_lo=self.image_lo, image_hi=self.image_hi, stays=self.stays.astype(bool),
+                            label=self.label.astype(np.int8), rank=self.rank.astype(np.int32))
+        raw = buf.getvalue()
+        atomic_write_bytes(npz, raw)
+        digest = hashlib.sha256(raw).hexdigest()
         dim = self.lo.shape[1]
         if dim == 2:
             domain = {"lo": [0.0, -math.pi], "hi": [self.r_max, math.pi]}
