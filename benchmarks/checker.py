@@ -3,12 +3,12 @@
 Usage::
 
     python -m benchmarks.checker            # the default certificate (F = 3 - s, delta 0.2, d 0.05)
-    python -m benchmarks.checker --quick    # a 32 x 32 base grid instead of the default 64 x 64
+    python -m benchmarks.checker --quick    # an 8 x 8 base grid instead of the prover's default 16 x 16
 
 1. **Prover against checker.** ``bv.prove_basin`` at its defaults on the inverse-square stimulus,
    F = 3 - s, delta = 0.2, d = 0.05 (timed: wall and CPU of the process, all threads), then its
-   certificate (``BasinProof.save``, version 2; where a prover writes version 1 only, the test
-   writer of ``tests/certgen.py`` makes version 2 of the same proof: its time is not counted).
+   certificate as the prover writes it (``BasinProof.save``, version 2: padded per-step claims
+   from a recorded re-push of the labelled cells; its time is reported apart, ``save_wall_s``).
    Then the checker verifies every labelled cell (timed: wall, CPU, per phase, per step). Both run
    in this process, one after the other, on the same machine, after a first untimed call of each
    (which builds or loads their compiled code); the load averages are recorded before and after
@@ -29,7 +29,6 @@ import ctypes
 import json
 import os
 import platform
-import sys
 import time
 from pathlib import Path
 
@@ -153,16 +152,13 @@ def checker_program_costs(veh) -> dict:
 
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="a 32 x 32 base grid")
+    ap.add_argument("--quick", action="store_true", help="an 8 x 8 base grid")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
     import bvtheory as bv
 
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-    import certgen
-
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.2, d=0.05)
-    kw = {"resolution": 32} if args.quick else {}
+    kw = {"resolution": 8} if args.quick else {}
     load0 = os.getloadavg()
     t, c = time.perf_counter(), time.process_time()
     bv.prove_basin(veh, **kw)                                   # first call: builds or loads compiled code
@@ -178,9 +174,9 @@ def main(argv: list[str] | None = None) -> dict:
         t_save = time.perf_counter()
         path = Path(proof.save(Path(tmp) / "c.json"))
         writer = "BasinProof.save"
-        if json.loads(path.read_text()).get("version") != 2:   # a prover that writes version 1
-            path, _ = certgen.prove_v2(veh, Path(tmp) / "c2.json", **kw)
-            writer = "tests/certgen.py (version 2 from the same prover)"
+        if json.loads(path.read_text()).get("version") != 2:
+            raise SystemExit(f"the prover wrote {path.name} in format version "
+                             f"{json.loads(path.read_text()).get('version')}, not 2: nothing to compare")
         prover["save_wall_s"] = time.perf_counter() - t_save
         t, c = time.perf_counter(), time.process_time()
         bv.verify_certificate(path)                             # first call: builds or loads compiled code

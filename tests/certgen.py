@@ -18,7 +18,7 @@ import numpy as np
 
 import bvtheory as bv
 
-# =============================================================================== version 2 of the pose form (test-only writer)
+# ====================================================================== pose form, version 2 (test-only writer)
 #
 # The pose prover writes version 1; these functions make version-2 certificates from it: its
 # interval map pushes every cell step by step as ``push_batch`` does, but every claim is padded
