@@ -227,7 +227,8 @@ def test_pose_only_arguments_are_named():
 
 
 def test_certificate_version_2_holds_every_step_of_every_labelled_cell(proofs, tmp_path):
-    fmt = pytest.importorskip("bvtheory.certificates._format_v2")
+    from bvtheory.certificates import _format_v2 as fmt
+
     pr = _proof(proofs, NAMES[0], decide=0.9)
     path = pr.save(tmp_path / "c.json")
     data = json.loads(path.read_text())
@@ -246,7 +247,28 @@ def test_certificate_version_2_holds_every_step_of_every_labelled_cell(proofs, t
 
 
 def test_certificate_version_2_verifies(proofs, tmp_path):
-    checker = pytest.importorskip("bvtheory.certificates._checker_v2")
-    pr = _proof(proofs, NAMES[0], decide=0.9)
-    res = checker.verify_v2(pr.save(tmp_path / "c.json"), all_cells=True)
-    assert "VALID" in str(res) and "INVALID" not in str(res)
+    res = bv.verify_certificate(_proof(proofs, NAMES[0], decide=0.9).save(tmp_path / "c.json"))
+    assert res.verdict == "valid" and res.passed, str(res)
+
+
+#: The prover's own certificates that the independent checker must find VALID on every labelled
+#: cell: the four benchmark vehicles at the defaults, base grids 16 and 64, another stimulus.
+GENUINE = [(NAMES[0], {}), (NAMES[2], {}), ("inverse-distance", {"resolution": 16}),
+           pytest.param(NAMES[0], {"resolution": 64}, marks=pytest.mark.slow),
+           pytest.param(NAMES[1], {}, marks=pytest.mark.slow),
+           pytest.param(NAMES[3], {}, marks=pytest.mark.slow),
+           pytest.param(NAMES[1], {"resolution": 64}, marks=pytest.mark.slow)]
+
+
+@pytest.mark.parametrize("name, kw", GENUINE)
+def test_the_prover_s_own_certificates_verify_on_every_labelled_cell(proofs, tmp_path, name, kw):
+    if name == "inverse-distance":
+        pr = bv.prove_basin(bv.Vehicle(bv.inverse_distance(), bv.linear(s0=3.0)), **kw)
+    else:
+        pr = _proof(proofs, name, **kw)
+    path = pr.save(tmp_path / "c.json")
+    assert json.loads(path.read_text())["version"] == 2
+    res = bv.verify_certificate(path)
+    assert res.verdict == "valid" and res.passed, str(res)
+    labelled = int(np.count_nonzero(pr.label != 0))
+    assert labelled > 0 and sum(res.checked.values()) == labelled
