@@ -2,8 +2,9 @@
 delta, d, resolution, both coordinate forms, both format versions) every genuine certificate is
 VALID, and every forgery of a set of kinds (relabelled cell, moved image, edited number, raised k,
 removed hypothesis) is INVALID (or refused outright; never a sample's verdict: every cell is
-checked). The certificates are the prover's own (``BasinProof.save``), or version 2 from
-``tests/certgen.py`` where the prover writes version 1."""
+checked). The certificates are the prover's own (``BasinProof.save``: version 2 for the (r, alpha)
+form, version 1 when asked), or, for version 2 of the pose form (whose prover writes version 1),
+from ``tests/certgen.py``."""
 
 from __future__ import annotations
 
@@ -124,7 +125,7 @@ def _write_any(meta: dict, arrays: dict, out: Path, raw: bool) -> Path:
 
 
 def certify(veh: bv.Vehicle, path: Path, kw: dict, version: int) -> Path:
-    """The prover's certificate (as it writes it), or version 2 from tests/certgen.py."""
+    """The prover's certificate (as it writes it), or version 2 of the pose form from tests/certgen.py."""
     if version == 2:
         proof = bv.prove_basin(veh, **kw)
         p = Path(proof.save(path))
