@@ -723,14 +723,15 @@ def proof_resolution(resolution: Any, coordinates: str, name: str = "resolution"
     work (the one rule; ``name`` is the argument named in the message). ``coordinates`` "pose":
     an int or a triple; else an int or a pair (n_r, n_alpha). A pose-form int in :func:`check` is
     not a pose grid (it uses :data:`POSE_PROOF_RESOLUTION`) and is accepted as it is."""
-    from .proofs._arguments import validate_pose_resolution, validate_resolution
+    from .proofs._arguments import validate_pose_resolution
+    from .proofs._radial import DEFAULT_MAX_CELLS, check_radial_resolution
 
     try:
         if coordinates == "pose":
             if name == "basin_resolution" and not (isinstance(resolution, (tuple, list)) and len(resolution) == 3):
                 return validate_pose_resolution(POSE_PROOF_RESOLUTION)
             return validate_pose_resolution(resolution)
-        return validate_resolution(resolution)
+        return check_radial_resolution(resolution, DEFAULT_MAX_CELLS)
     except (TypeError, ValueError) as exc:
         msg = str(exc).replace("`resolution`", f"`{name}`")
         if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):

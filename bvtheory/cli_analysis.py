@@ -269,12 +269,13 @@ def cmd_prove_basin(args: argparse.Namespace) -> int:
         grid = f"{n}^3 grid in (x, y, theta)"
     else:
         n = DEFAULT_RESOLUTION[0] if args.resolution is None else args.resolution
-        grid = f"{n} x {n} grid in (r, alpha)"
+        grid = f"{n} x {n} base grid in (r, alpha), refined where unresolved"
     proof_resolution(n, coords)   # the prover's own rule, before any work
     print(f"bvtheory prove-basin: enclosing the images of a {grid} and labelling it (seconds to minutes) ...",
           file=sys.stderr)
     t0 = time.perf_counter()
-    proof = prove_basin(veh, half_width=args.region, resolution=n, t_max=args.t_max, coordinates=coords)
+    extra = {} if args.decide is None else {"decide": args.decide}
+    proof = prove_basin(veh, half_width=args.region, resolution=n, t_max=args.t_max, coordinates=coords, **extra)
     elapsed = time.perf_counter() - t0
     cert = None
     if args.certificate:
@@ -317,6 +318,9 @@ def _prove_basin_args(p: argparse.ArgumentParser) -> None:
                    help=f"half-width of the start square around the source (default {DEFAULT_HALF_WIDTH:g})")
     p.add_argument("--t-max", type=float, default=DEFAULT_T_MAX,
                    help=f"longest time one graph edge spans (default {DEFAULT_T_MAX:g})")
+    p.add_argument("--decide", type=float, default=None, metavar="THRESHOLD",
+                   help="stop as soon as reach >= THRESHOLD or 1 - leave < THRESHOLD is proved (r-alpha only; "
+                        "default: refine until at most 1%% of the start set is unresolved)")
     add_output(p, "--certificate", "certificate", metavar="FILE",
                help="write the certificate: its JSON to FILE and its arrays beside it, FILE with the suffix .npz "
                     "(c.json -> c.npz); FILE must be a new or regular file in an existing folder, not *.npz")

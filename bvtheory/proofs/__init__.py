@@ -7,11 +7,14 @@ that :mod:`bvtheory.certificates` re-verifies without any of this package's code
 
 The modules, bottom to top: ``_numpy_intervals`` (the NumPy interval engine and its compiler of
 sympy expressions), ``_reduced_map`` (the exact maps, derived from :mod:`bvtheory.model`),
-``_interval_map`` (a map's interval programs, interval linear algebra), ``_images`` (k-step
-enclosures by Lohner's method), ``_labels`` (the all-successors rule), ``_radial_grid`` and
-``_pose_grid`` (the cell complexes), ``_start_measure``, ``_radial_target`` and ``_pose_target``
-(the proved targets), ``_result`` (:class:`BasinProof`), ``_radial`` and ``_pose`` (the two
-provers), ``_prove_basin`` (the entry point). docs/proofs.md has the argument.
+``_interval_map`` (a map's interval programs, interval linear algebra), ``_lohner`` (the k-step
+enclosures with per-step padded claims: the engine contract and the NumPy reference engine),
+``_cengine`` (the same push in generated C), ``_images`` (the pose form's earlier k-step push),
+``_labels`` (the all-successors rule), ``_cells`` (the multi-level dyadic leaves of the
+(r, alpha) form) and ``_pose_grid`` (the pose form's cells), ``_start_measure``,
+``_radial_target`` and ``_pose_target`` (the proved targets), ``_result`` (:class:`BasinProof`),
+``_writer`` (certificate version 2), ``_radial`` (the adaptive (r, alpha) prover) and ``_pose``
+(the pose prover), ``_prove_basin`` (the entry point). docs/proofs.md has the argument.
 """
 
 from ._images import DEFAULT_MAX_GROWTH as DEFAULT_MAX_GROWTH
@@ -24,7 +27,9 @@ from ._pose import DEFAULT_POSE_REFINE as DEFAULT_POSE_REFINE
 from ._pose import DEFAULT_POSE_RESOLUTION as DEFAULT_POSE_RESOLUTION
 from ._pose import prove_pose_basin as prove_pose_basin
 from ._prove_basin import prove_basin as prove_basin
-from ._radial import DEFAULT_REFINE as DEFAULT_REFINE
+from ._radial import DEFAULT_MAX_CELLS as DEFAULT_MAX_CELLS
+from ._radial import DEFAULT_MAX_DEPTH as DEFAULT_MAX_DEPTH
+from ._radial import DEFAULT_TOLERANCE as DEFAULT_TOLERANCE
 from ._radial import prove_radial_basin as prove_radial_basin
 from ._radial_target import Target as Target
 from ._reduced_map import from_reduced as from_reduced
@@ -36,7 +41,8 @@ from ._result import DEFAULT_RESOLUTION as DEFAULT_RESOLUTION
 from ._result import BasinProof as BasinProof
 
 __all__ = [
-    "DEFAULT_MAX_GROWTH", "DEFAULT_POSE_REFINE", "DEFAULT_POSE_RESOLUTION", "DEFAULT_REFINE", "DEFAULT_RESOLUTION",
+    "DEFAULT_MAX_CELLS", "DEFAULT_MAX_DEPTH", "DEFAULT_MAX_GROWTH", "DEFAULT_POSE_REFINE", "DEFAULT_POSE_RESOLUTION",
+    "DEFAULT_RESOLUTION", "DEFAULT_TOLERANCE",
     "DEFAULT_T_MAX", "LABELS", "LEAVE", "REACH", "UNRESOLVED", "BasinProof", "Target", "from_reduced", "map_params",
     "pose_map", "prove_basin", "prove_pose_basin", "prove_radial_basin", "reduced_map", "to_reduced",
 ]

@@ -11,6 +11,7 @@ products and the enclosure of an exact matrix inverse serve the Lohner push
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -66,6 +67,28 @@ class IntervalMap:
         d = self.dim
         blo, bhi = self._meet(out, d + d * d)
         return blo[:, :d], bhi[:, :d], blo[:, d:].reshape(-1, d, d), bhi[:, d:].reshape(-1, d, d), cut
+
+
+_PROGRAMS: dict[int, tuple[StepMap, Any, Any, int]] = {}
+_LOCK = threading.Lock()
+
+
+def interval_map(fmap: StepMap, params: np.ndarray) -> IntervalMap:
+    """The interval map of ``fmap`` at ``params``, its programs compiled on first use of ``fmap``.
+
+    The programs depend only on the map's structure (stimulus, connection structure: the
+    parameters are program inputs), so every vehicle of one structure shares them (and so does the
+    generated C of :mod:`bvtheory.proofs._cengine`)."""
+    with _LOCK:
+        hit = _PROGRAMS.get(id(fmap))
+        if hit is None:
+            im = IntervalMap(fmap, np.asarray(params, float))
+            _PROGRAMS[id(fmap)] = (fmap, im.prog_f, im.prog_fj, im.n_forms)  # holds fmap: its id stays valid
+            return im
+    im = IntervalMap.__new__(IntervalMap)
+    im.fmap, im.params = fmap, np.asarray(params, float)
+    im.prog_f, im.prog_fj, im.n_forms, im.dim = hit[1], hit[2], hit[3], len(fmap.state)
+    return im
 
 
 def imatmul(alo: np.ndarray, ahi: np.ndarray, blo: np.ndarray, bhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,45 +1,36 @@
-r"""Proved basins of attraction of the two-sensor vehicle's Euler map (set-oriented, interval).
+r"""The adaptive radial prover: coarse cells first, refined only where the answer can still change.
 
-:func:`prove_radial_basin` covers the domain D = [0, r_max] x [-pi, pi) of the exact reduced map
-(r, alpha) -> (r', alpha') (:mod:`bvtheory.proofs._reduced_map`; alpha periodic) by cells and proves, cell by
-cell, one of
+:func:`prove_radial_basin` proves, for cells of D = [0, r_max] x [-pi, pi) of the exact (r, alpha)
+Euler map (:mod:`bvtheory.proofs._reduced_map`), reach / leave / unresolved (the argument of
+docs/proofs.md), on a subdivision that is refined where it matters:
 
-* **reach**: every orbit from the cell enters N without ever leaving D; in N it stays and
-  converges to the rest circle (z*), so the vehicle comes to rest on the rest circle;
-* **leave**: every orbit from the cell leaves D (r > r_max) within finitely many steps;
-* **unresolved**: neither proved.
+1. **Start coarse.** A base grid (``resolution``) of leaves (:class:`~bvtheory.proofs._cells.Leaves`).
+2. **Push** every leaf that has no image yet through k Euler steps (the compiled engine,
+   :mod:`bvtheory.proofs._cengine`, or the NumPy reference; :mod:`bvtheory.proofs._lohner`).
+3. **Graph and labels** from all stored images: successors by the multi-level lookup, the
+   all-successors rule with ranks (reach: every successor reach or inside the target, rank 0 when
+   the image lies in the target; leave: every successor leave or outside, rank 0 when the image
+   lies entirely outside D).
+4. **Refine** the unresolved leaves that matter: those of positive start measure and every
+   unresolved leaf an unresolved start leaf's image meets, transitively (what blocks them), each
+   into its 2^2 children, as deep as ``max_depth`` levels below the base grid, within
+   ``max_cells`` cells pushed in all; children of the largest start measure first when the budget
+   binds. Only the new leaves are pushed; the graph is rebuilt from the stored images.
+5. **Stop** as soon as the question is settled (``decide``: reach >= decide, or
+   1 - leave < decide), or the unresolved share is at most ``tolerance`` (``decide=None``), or the
+   budget or the depth is exhausted, or (no target and no leaving cell) nothing can be settled;
+   ``stats["stop"]`` says which.
 
-The argument (docs/proofs.md has the long form):
-
-1. **Target N.** z* = (r*, 0) with r* the two-sensor rest radius (Newton on the map). In the real
-   Jordan basis T of Df(z*), N = {z : |T^-1 (z - z*)|_inf <= rho}. With B the bounding box of N,
-   q = sup_B ||T^-1 Df T||_inf < 1 and |T^-1 (f(z*) - z*)|_inf <= (1 - q) rho, both in interval
-   arithmetic, f maps N into itself and is a contraction there (mean-value theorem on the convex
-   N, then Banach). rho is the largest radius of a geometric grid (two passes) that passes.
-2. **Cell images.** For each cell X, k Euler steps (k chosen per cell, 1 <= k <= k_max) are
-   enclosed step by step: E_j = F(E_{j-1}) (the plain interval image) intersected with the
-   mean-value form carried in a moving frame (Lohner: f^j(X) lies in {c_j + A_j u : u in R_j},
-   A_j the midpoint of the interval Jacobian product), sound because every iterate of X lies in
-   the E_j. Where an atan2 met its branch cut (a step may pass over the source) the map jumps by
-   2 pi in alpha, so the mean-value form is dropped from there on and only the plain image is
-   used. After every inner step: "stays in D" (r_hi <= r_max), "entered N", "entirely outside
-   D" are checked. k stops at the first of these, or before the image grows beyond
-   ``max_growth`` cell widths.
-3. **Graph.** Successors of a cell: every cell meeting its image (alpha modulo 2 pi), and an
-   explicit *outside* node if the image may have r > r_max (images are never clipped).
-4. **Labels,** propagated backwards with the all-successors rule in O(V + E): a cell is reach
-   when it stays in D and every successor is reach (or lies inside N); leave when every
-   successor is outside or leave. Ranks (edges along the longest path to N / outside) prove
-   that no orbit stays in the unresolved-free part forever: transience is proved, not assumed.
-5. **Refinement.** Base cells with an unresolved leaf are subdivided (2 x 2, then 4 x 4) and the
-   labels recomputed.
+Which cells are refined never enters the proof: every label rests on its own cell's image and its
+successors' labels, whatever the subdivision.
 """
-
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -47,122 +38,499 @@ import numpy as np
 from ..integrate import PAPER_DT
 from ..sampling import DEFAULT_HALF_WIDTH, HEADING_SPREAD
 from ..vehicle import Vehicle
-from ._arguments import two_sensor_attractor, validate_arguments
-from ._images import DEFAULT_MAX_GROWTH, DEFAULT_T_MAX, Images, merge_images, push
-from ._interval_map import IntervalMap
+from ._arguments import two_sensor_attractor
+from ._cells import MAX_LEVEL, Leaves
+from ._cengine import make_engine
+from ._images import DEFAULT_MAX_GROWTH, DEFAULT_T_MAX
+from ._interval_map import interval_map
 from ._labels import LABELS, LEAVE, REACH, UNRESOLVED, propagate
-from ._radial_grid import RadialGrid
+from ._lohner import DEFAULT_PAD, Disc, EngineMap, LabelMap, Pushed, PushSettings
 from ._radial_target import Target, prove_target
 from ._reduced_map import map_params, reduced_map
 from ._result import DEFAULT_RESOLUTION, BasinProof
 from ._start_measure import start_measure
 
-#: Subdivisions of unresolved base cells, in order (2 = 2 x 2 leaves, then 4 = 4 x 4).
-DEFAULT_REFINE = (2, 4)
+#: Default base grid (r cells, alpha cells) of the adaptive prover.
+DEFAULT_BASE = DEFAULT_RESOLUTION
+#: Default deepest refinement below the base grid (16 x 2^7 = 2048 cells per axis at the finest).
+DEFAULT_MAX_DEPTH = 7
+#: Default budget: cells pushed in all (base grid and every refinement).
+DEFAULT_MAX_CELLS = 40_000
+#: Default unresolved share at which the full fractions (``decide=None``) stop refining.
+DEFAULT_TOLERANCE = 0.01
+#: Largest cell budget (``max_cells``) and base grid any proof may ask for: about 1 kB of arrays a
+#: cell, so a million cells is a gigabyte. ``BVTHEORY_MAX_PROOF_CELLS`` raises it.
+MAX_PROOF_CELLS = 1_000_000
+#: Most Euler steps one graph edge may span (k_max = t_max / dt): a cell's enclosures are kept
+#: step by step for its certificate. ``BVTHEORY_MAX_EDGE_STEPS`` raises it.
+MAX_EDGE_STEPS = 10_000
+#: Most Euler steps of interval evaluation a proof may ask for (max_cells x k_max), about an hour
+#: on one core at 3 us a step. ``BVTHEORY_MAX_PROOF_STEPS`` raises it.
+MAX_PROOF_STEPS = 1e9
+
+
+@dataclass
+class _Round:
+    leaves: Leaves
+    img: Pushed
+    lo: np.ndarray
+    hi: np.ndarray
+    meas: np.ndarray
+    label: np.ndarray
+    rank: np.ndarray
+    src: np.ndarray
+    dst: np.ndarray
+    info: dict
+
+
+def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: Any, r_max: float,
+           src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Labels and ranks of every leaf by the all-successors rule (docs/proofs.md), on the edges
+    (src, dst): every leaf meeting each finite image."""
+    n = leaves.n
+    ilo, ihi, stays, finite = img.lo, img.hi, img.stays, img.finite
+    with np.errstate(invalid="ignore"):
+        meets_out = ~finite | ~(ihi[:, 0] <= r_max)
+        all_out = finite & (ilo[:, 0] > r_max)
+    label = np.zeros(n, np.int8)
+    rank = np.full(n, -1, np.int32)
+    info: dict[str, Any] = {"edges": int(src.size)}
+    if target is not None:
+        with np.errstate(invalid="ignore"):
+            in_n_img = target.contains(ilo, ihi) & finite & stays & ~meets_out
+            cover = target.contains(lo, hi)
+        cand = finite & stays & ~meets_out
+        reach, rr = propagate(n, src, dst, in_n_img, cand, cover & ~in_n_img)
+        label[reach] = REACH
+        rank[reach] = rr[reach]
+        info["cells_in_target"] = int(cover.sum())
+    cand = finite & ~all_out & (label == UNRESOLVED)
+    leave, lr = propagate(n, src, dst, all_out, cand, np.zeros(n, bool))
+    leave &= label == UNRESOLVED
+    label[leave] = LEAVE
+    rank[leave] = lr[leave]
+    return label, rank, info
+
+
+def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src: np.ndarray,
+                  dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The edges after a refinement: an old edge stays (renumbered) unless its source was split or
+    its source's image met a split leaf; those sources and the new leaves get their successors
+    looked up again."""
+    new_of_old = np.full(old_n, -1, np.int64)
+    stay = kept >= 0
+    new_of_old[kept[stay]] = np.flatnonzero(stay)
+    split = new_of_old < 0
+    dirty = np.zeros(old_n, bool)
+    dirty[src[split[dst]]] = True
+    keep_e = ~split[src] & ~dirty[src]
+    redo = ~stay
+    redo[new_of_old[dirty & ~split]] = True
+    s2, d2 = leaves.successors(img.lo, img.hi, img.finite & redo)
+    s = np.concatenate([new_of_old[src[keep_e]], s2])
+    d = np.concatenate([new_of_old[dst[keep_e]], d2])
+    return s, d
+
+
+def _relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """Unresolved leaves reachable from unresolved start leaves along edges between unresolved
+    leaves (the start leaves included): what can still change a start leaf's label."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+
+    seeds = np.flatnonzero(unresolved & start)
+    if not seeds.size:
+        return np.zeros(n, bool)
+    e = unresolved[src] & unresolved[dst]
+    s, d = src[e], dst[e]
+    # one virtual node (index n) with an edge to every seed
+    s = np.concatenate([s, np.full(seeds.size, n)])
+    d = np.concatenate([d, seeds])
+    g = csr_matrix((np.ones(s.size, np.int8), (s, d)), shape=(n + 1, n + 1))
+    order = breadth_first_order(g, n, directed=True, return_predecessors=False)
+    out = np.zeros(n + 1, bool)
+    out[order] = True
+    return out[:n]
+
+
+STRATEGY = "scc"
+#: Rounds a cell may wait for the cells it depends on before it is refined itself.
+MAX_WAIT = 1
+
+
+TARGET_FIRST = True
+#: Near the target, cells are refined first until they are at most this fraction of the target's
+#: bounding box wide (per axis): a tiny target is reached only by cells small against it.
+TARGET_CELL_FRACTION = 0.25
+
+
+def _near_target(lo: np.ndarray, hi: np.ndarray, leaves: Leaves, target: Any, unres: np.ndarray,
+                 max_depth: int) -> np.ndarray:
+    """Unresolved leaves meeting the target's bounding box that are wider than
+    :data:`TARGET_CELL_FRACTION` of it in some axis (a refinement heuristic: not part of the
+    proof)."""
+    if target is None:
+        return np.zeros(leaves.n, bool)
+    blo, bhi = target.bounding_box()
+    meets = np.all((lo <= bhi) & (hi >= blo), axis=1)
+    big = np.any((hi - lo) > TARGET_CELL_FRACTION * (bhi - blo), axis=1)
+    return meets & big & unres & (leaves.level < max_depth)
+
+
+def _stuck(n: int, src: np.ndarray, dst: np.ndarray, unres: np.ndarray, rel: np.ndarray) -> np.ndarray:
+    """The relevant leaves that cannot be resolved by refining others: those on a cycle of the
+    unresolved graph (a strongly connected component with an edge inside it) and those with no
+    unresolved successor (their own image is the obstacle). The others (on the acyclic part) may
+    be resolved once what they map into is."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    e = rel[src] & unres[dst]
+    s, d = src[e], dst[e]
+    g = csr_matrix((np.ones(s.size, np.int8), (s, d)), shape=(n, n))
+    _, comp = connected_components(g, directed=True, connection="strong")
+    size = np.bincount(comp, minlength=n)
+    cyc = size[comp] > 1
+    selfloop = np.zeros(n, bool)
+    selfloop[s[s == d]] = True
+    has_unres = np.zeros(n, bool)
+    has_unres[s] = True
+    return rel & (cyc | selfloop | ~has_unres)
+
+
+def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tuple[int, int], k_max: int,
+                       dt: float, r_max: float, max_growth: float, decide: float | None, tolerance: float,
+                       max_cells: int, max_depth: int, attractor: Any = None, backend: str = "auto",
+                       pad: float = DEFAULT_PAD) -> BasinProof:
+    """The adaptive (r, alpha) proof (arguments validated by :func:`bvtheory.prove_basin`; see the
+    module doc)."""
+    t0 = time.perf_counter()
+    att = two_sensor_attractor(vehicle, attractor)
+    if att.kind == "curve" and att.radius is not None and not float(att.radius) < r_max:
+        raise ValueError(f"the region r <= r_max = {r_max:.6g} does not contain the rest circle (r* = "
+                         f"{float(att.radius):.6g}): 'leave' (beyond r_max) would include coming to rest; "
+                         "pass a larger `half_width` (r_max = LEFT_FACTOR x half_width) or `r_max`")
+    fmap = reduced_map(vehicle)
+    imap = interval_map(fmap, map_params(vehicle, dt))
+    settings = PushSettings(k_max=k_max, max_growth=max_growth, region=Disc(r_max), target=None, pad=pad)
+    engine = make_engine(imap, settings, backend)
+    t_build = time.perf_counter() - t0
+    with np.errstate(all="ignore"):
+        target, reason = _find_target(vehicle, EngineMap(engine), r_max, att)
+    engine = engine.with_settings(dataclasses.replace(settings, target=target))
+    t_target = time.perf_counter() - t0 - t_build
+    leaves = Leaves.uniform([0.0, -math.pi], [r_max, math.pi], base, (False, True))
+    lo, hi = leaves.boxes()
+    t1 = time.perf_counter()
+    img = engine.push(lo, hi)
+    src, dst = leaves.successors(img.lo, img.hi, img.finite)
+    pushed = leaves.n
+    steps = int(img.k.sum())
+    push_time = time.perf_counter() - t1
+    edge_time = 0.0
+    stats: dict[str, Any] = {"rounds": [], "engine": engine.name, "build_time": t_build, "target_time": t_target,
+                             "max_cells": max_cells,
+                             "max_depth": max_depth, "decide": decide, "tolerance": tolerance}
+    stop = ""
+    waited = np.zeros(leaves.n, np.int64)
+    while True:
+        t2 = time.perf_counter()
+        meas = start_measure(lo, hi, half_width, heading_spread)
+        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst)
+        fr = _fractions(meas, label)
+        t3 = time.perf_counter()
+        stats["rounds"].append({"cells": leaves.n, "pushed": pushed, "steps": steps, "depth": int(leaves.level.max()),
+                                "push_time": push_time - edge_time, "graph_time": t3 - t2 + edge_time, **fr, **info,
+                                "mean_k": float(img.k.mean())})
+        if decide is not None:
+            if fr["reach"] >= decide:
+                stop = f"settled: reach {fr['reach']:.4f} >= {decide:g}"
+                break
+            if 1.0 - fr["leave"] < decide:
+                stop = f"settled: 1 - leave = {1.0 - fr['leave']:.4f} < {decide:g}"
+                break
+        elif fr["unresolved"] <= tolerance:
+            stop = f"unresolved {fr['unresolved']:.4f} <= tolerance {tolerance:g}"
+            break
+        if target is None and fr["leave"] == 0.0 and len(stats["rounds"]) >= 2:
+            stop = ("nothing can be settled: there is no target to reach and no start cell is proved to leave "
+                    f"(after {pushed} cells)")
+            break
+        unres = label == UNRESOLVED
+        rel = _relevant(leaves.n, src, dst, unres, meas > 0) & (leaves.level < max_depth)
+        near = _near_target(lo, hi, leaves, target, unres, max_depth) if TARGET_FIRST else np.zeros(leaves.n, bool)
+        if near.any():
+            rel = near
+        elif STRATEGY == "scc":
+            stuck = _stuck(leaves.n, src, dst, unres, rel)
+            go = stuck | (rel & (waited >= MAX_WAIT))
+            if go.any():
+                waited = np.where(rel & ~go, waited + 1, 0)
+                rel = go
+        cand = np.flatnonzero(rel)
+        if not cand.size:
+            stop = f"no unresolved cell left to refine within max_depth = {max_depth}" + _open(decide, fr)
+            break
+        room = (max_cells - pushed) // 4
+        if room < 1:
+            stop = f"cell budget spent: {pushed} cells pushed (max_cells = {max_cells})" + _open(decide, fr)
+            break
+        if cand.size > room:
+            order = np.argsort(-meas[cand], kind="stable")
+            cand = np.sort(cand[order[:room]])
+        t1 = time.perf_counter()
+        old_n = leaves.n
+        if LABEL_STOP:
+            with np.errstate(invalid="ignore"):
+                good = (label == REACH) | (target.contains(lo, hi) if target is not None else False)
+            lmap = label_map(leaves, label, good)
+            pusher = engine.with_settings(dataclasses.replace(engine.settings, labelled=lmap))
+        else:
+            pusher = engine
+        leaves, kept, _parent = leaves.refine(cand)
+        lo, hi = leaves.boxes()
+        new = kept < 0
+        fresh = pusher.push(lo[new], hi[new])
+        img = _combine(img, kept, fresh)
+        t4 = time.perf_counter()
+        src, dst = _update_edges(old_n, leaves, kept, img, src, dst)
+        edge_time = time.perf_counter() - t4
+        waited = np.where(kept >= 0, waited[np.maximum(kept, 0)], 0)
+        pushed += int(new.sum())
+        steps += int(fresh.k.sum())
+        push_time = time.perf_counter() - t1
+    stats["stop"] = stop
+    stats["pushed"] = pushed
+    stats["steps"] = steps
+    hyps = _hypotheses(vehicle, dt, r_max, target)
+    return BasinProof(vehicle, fr["reach"], fr["leave"], fr["unresolved"], lo, hi, label, img.k, img.lo, img.hi,
+                      img.stays, rank, meas, target, leaves, r_max, half_width, heading_spread, dt, tuple(base),
+                      k_max, "two-sensor", "r-alpha", tuple(hyps), reason, time.perf_counter() - t0, stats,
+                      engine=engine)
+
+
+#: Stop a pushed cell where its enclosure lies in settled leaves (a stopping rule: the labels still
+#: come from the successors of the final image).
+LABEL_STOP = True
+#: Most cells of the label map (its level is the deepest whose grid stays within this).
+LABEL_MAP_CELLS = 2**16
+
+
+def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray) -> LabelMap:
+    """The :class:`~bvtheory.proofs._lohner.LabelMap` of the current labels: on the level-L grid
+    of D (the deepest with at most :data:`LABEL_MAP_CELLS` cells), 1 where every leaf in (or
+    holding) the grid cell is reach or inside the target (``good``), 2 where every one is leave."""
+    nb = np.array(leaves.base, np.int64)
+    L = 0
+    while int(np.prod(nb << (L + 1))) <= LABEL_MAP_CELLS:
+        L += 1
+    nr, na = (int(v) for v in nb << L)
+    val = np.where(good, 1, np.where(label == LEAVE, 2, 0)).astype(np.int8)
+    out = np.zeros(nr * na, np.int8)
+    lv, ix = leaves.level, leaves.index
+    shallow = lv <= L
+    # a leaf at level <= L covers a block of 2^(L - level) grid cells per axis
+    s = np.left_shift(1, (L - lv[shallow]).astype(np.int64))
+    cnt = s * s
+    rows = np.repeat(np.arange(int(shallow.sum())), cnt)
+    off = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    ss = s[rows]
+    gi = ix[shallow][rows, 0] * ss + off // ss
+    gj = ix[shallow][rows, 1] * ss + off % ss
+    out[gi * na + gj] = val[shallow][rows]
+    # grid cells split into deeper leaves: the common value of those leaves, else 0
+    deep = ~shallow
+    if deep.any():
+        sh = (lv[deep] - L)[:, None]
+        anc = ix[deep] >> sh
+        code = anc[:, 0] * na + anc[:, 1]
+        lo_v = np.full(nr * na, 9, np.int8)
+        hi_v = np.full(nr * na, -1, np.int8)
+        np.minimum.at(lo_v, code, val[deep])
+        np.maximum.at(hi_v, code, val[deep])
+        cells = np.unique(code)
+        out[cells] = np.where(lo_v[cells] == hi_v[cells], lo_v[cells], 0)
+    h = (leaves.dom_hi - leaves.dom_lo) / np.array([nr, na], float)
+    return LabelMap(out.reshape(nr, na), float(leaves.dom_lo[0]), float(h[0]), float(leaves.dom_lo[1]), float(h[1]))
+
+
+def _open(decide: float | None, fr: dict) -> str:
+    """What is still open when the refinement stops unsettled."""
+    if decide is None:
+        return f"; unresolved {fr['unresolved']:.4f}"
+    return (f"; the question is not settled: [reach, 1 - leave] = [{fr['reach']:.4f}, {1.0 - fr['leave']:.4f}] "
+            f"holds {decide:g}")
+
+
+def _combine(old: Pushed, kept: np.ndarray, fresh: Pushed) -> Pushed:
+    """Images of the refined leaves: old rows for kept leaves (``kept`` >= 0), ``fresh`` for the rest
+    in order."""
+    n = kept.size
+    new = kept < 0
+    dim = fresh.lo.shape[1]
+    out = Pushed(np.empty(n, np.int32), np.empty((n, dim)), np.empty((n, dim)), np.empty(n, bool), np.empty(n, bool))
+    for name in ("k", "lo", "hi", "stays", "finite"):
+        a = getattr(out, name)
+        a[~new] = getattr(old, name)[kept[~new]]
+        a[new] = getattr(fresh, name)
+    return out
+
+
+def _number(name: str, v: Any, lo: float = 0.0, hi: float = math.inf, closed: bool = False,
+            hi_open: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise TypeError(f"`{name}` must be a number, got {v!r}")
+    v = float(v)
+    ok_lo = lo <= v if closed else lo < v
+    ok_hi = v < hi if hi_open else v <= hi
+    if not (math.isfinite(v) and ok_lo and ok_hi):
+        raise ValueError(f"`{name}` must be a finite number in {'[' if closed else '('}{lo:g}, {hi:g}"
+                         f"{')' if hi_open else ']'}, got {v!r}")
+    return v
+
+
+def _integer(name: str, v: Any, lo: int, hi: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+        raise TypeError(f"`{name}` must be an integer, got {v!r}")
+    if not lo <= int(v) <= hi:
+        raise ValueError(f"`{name}` must be an integer in [{lo}, {hi}], got {v!r}")
+    return int(v)
+
+
+def limits() -> tuple[int, int, float]:
+    """(cells, steps per edge, steps in all): the prover's resource limits, environment included."""
+    from .._resources import _limit
+
+    return (int(_limit("BVTHEORY_MAX_PROOF_CELLS", MAX_PROOF_CELLS)), int(_limit("BVTHEORY_MAX_EDGE_STEPS",
+                                                                                 MAX_EDGE_STEPS)),
+            float(_limit("BVTHEORY_MAX_PROOF_STEPS", MAX_PROOF_STEPS)))
+
+
+def check_budget(what: str, base_cells: int, max_cells: int, k_max: int, dt: float, t_max: float) -> None:
+    """Refuse, before any work, a proof that cannot fit: a base grid above the cell budget, a cell
+    budget above :data:`MAX_PROOF_CELLS`, k_max above :data:`MAX_EDGE_STEPS`, or max_cells x k_max
+    above :data:`MAX_PROOF_STEPS` (:class:`bvtheory.ResourceLimitError`, naming the size needed)."""
+    from .._resources import ResourceLimitError
+
+    cap_cells, cap_k, cap_steps = limits()
+    if k_max > cap_k:
+        raise ResourceLimitError(
+            f"{what}: t_max / dt = {t_max:g} / {dt:g} = {k_max:.3g} Euler steps per graph edge, more than the limit "
+            f"of {cap_k} (BVTHEORY_MAX_EDGE_STEPS); take a larger `dt` or a smaller `t_max`")
+    if max_cells > cap_cells:
+        raise ResourceLimitError(
+            f"{what}: `max_cells` = {max_cells} is more than the limit of {cap_cells} cells (BVTHEORY_MAX_PROOF_CELLS, "
+            f"about 1 kB each); ask for fewer")
+    if base_cells > max_cells:
+        raise ResourceLimitError(
+            f"{what}: the base grid `resolution` has {base_cells} cells, more than the cell budget `max_cells` = "
+            f"{max_cells}; take a coarser base grid (refinement goes deeper only where it is needed) or raise "
+            f"`max_cells` (at most {cap_cells}, BVTHEORY_MAX_PROOF_CELLS)")
+    if float(max_cells) * k_max > cap_steps:
+        raise ResourceLimitError(
+            f"{what}: `max_cells` x k_max = {max_cells} x {k_max} = {float(max_cells) * k_max:.3g} Euler steps of "
+            f"interval evaluation, more than the limit of {cap_steps:.3g} (BVTHEORY_MAX_PROOF_STEPS, about an "
+            "hour); ask for fewer cells, a larger `dt` or a smaller `t_max`")
+
+
+def radial_resolution(resolution: Any) -> tuple[int, int]:
+    """(n_r, n_alpha) from an int or a pair of positive ints (the base grid; any size within the
+    cell budget: refinement adds depth where it is needed)."""
+    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
+        resolution = (int(resolution), int(resolution))
+    try:
+        nr, na = resolution
+    except (TypeError, ValueError):
+        raise TypeError(f"`resolution` must be an int or a pair (n_r, n_alpha) of base cells, got {resolution!r}") \
+            from None
+    for v in (nr, na):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise TypeError(f"`resolution` must be an int or a pair (n_r, n_alpha) of base cells, got {resolution!r}")
+    if nr < 1 or na < 1:
+        raise ValueError(f"`resolution` must have n_r >= 1 and n_alpha >= 1 base cells, got {resolution!r}")
+    return int(nr), int(na)
+
+
+def check_radial_resolution(resolution: Any, max_cells: int) -> tuple[int, int]:
+    """:func:`radial_resolution` and the base grid against the cell budget ``max_cells`` (the rule
+    :func:`prove_radial_basin` applies before any work; :class:`bvtheory.ResourceLimitError`)."""
+    base = radial_resolution(resolution)
+    cap = limits()[0]
+    if base[0] * base[1] > min(max_cells, cap):
+        check_budget("prove_basin", base[0] * base[1], min(max_cells, cap), 1, 1.0, 1.0)
+    return base
+
+
+def depth_of_refine(refine: Any) -> int:
+    """``max_depth`` from the older ``refine`` (subdivisions of unresolved base cells, e.g. (2, 4)):
+    leaves are dyadic now, so a subdivision s is log2(s) levels; () is no refinement."""
+    try:
+        subs = [int(v) for v in refine]
+    except (TypeError, ValueError):
+        raise TypeError(f"`refine` must be a sequence of subdivisions like (2, 4), got {refine!r}") from None
+    if any(v < 2 or v & (v - 1) for v in subs) or subs != sorted(set(subs)):
+        raise ValueError(f"`refine` must be increasing powers of 2 like (2, 4, 8) (cells are halved per level), "
+                         f"got {refine!r}; or pass `max_depth`")
+    return int(math.log2(subs[-1])) if subs else 0
 
 
 def prove_radial_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH,
-                       heading_spread: float = HEADING_SPREAD, resolution: Any = DEFAULT_RESOLUTION,
-                       t_max: float = DEFAULT_T_MAX, model: str = "two-sensor", dt: float = PAPER_DT,
-                       r_max: float | None = None, max_growth: float = DEFAULT_MAX_GROWTH,
-                       refine: Any = DEFAULT_REFINE, attractor: Any = None) -> BasinProof:
-    """Prove which start poses reach the rest circle and which leave (see the module doc).
-
-    Parameters
-    ----------
-    vehicle : Vehicle
-        A radial stimulus (the (r, alpha) map); any other: the pose form,
-        :func:`bvtheory.proofs.prove_pose_basin` (``bv.prove_basin`` chooses the form).
-    half_width, heading_spread : float
-        The start set whose fractions are reported: positions uniform in the square of this
-        half-width about the source, headings within ``heading_spread`` of the source direction
-        (as :func:`bvtheory.basins` samples).
-    resolution : int or (int, int)
-        Base grid cells in r and alpha.
-    t_max : float
-        Longest time one graph edge spans: k_max = t_max / dt Euler steps.
-    model : {"two-sensor"}
-        The Euler map of eqs. 2-3 with step ``dt`` (the paper's dt = 0.05).
-    r_max : float, optional
-        Outer radius of D; default ``bvtheory._basins.LEFT_FACTOR * half_width`` (the line
-        :func:`bvtheory.basins` calls "left").
-    max_growth : float
-        k stops growing before a cell's image exceeds this many of its widths.
-    refine : sequence of int
-        Subdivisions of base cells with unresolved leaves, applied in turn.
-    attractor : Attractor, optional
-        ``bvtheory.attractor(vehicle, "two-sensor")`` if the caller has it already
-        (:func:`bvtheory.check` does); it is then not computed again. It only seeds the search
-        for the target (Newton on the map refines its radius; the target is proved anyway).
-
-    Returns
-    -------
-    BasinProof
+                       heading_spread: float = HEADING_SPREAD, resolution: Any = None, t_max: float = DEFAULT_T_MAX,
+                       model: str = "two-sensor", dt: float = PAPER_DT, r_max: float | None = None,
+                       max_growth: float = DEFAULT_MAX_GROWTH, refine: Any = None, attractor: Any = None,
+                       decide: float | None = None, tolerance: float = DEFAULT_TOLERANCE,
+                       max_cells: int = DEFAULT_MAX_CELLS, max_depth: int | None = None,
+                       backend: str = "auto") -> BasinProof:
+    """Prove which start poses reach the rest circle and which leave, on the (r, alpha) map of a
+    radial stimulus (the module doc; :func:`bvtheory.prove_basin` documents the arguments).
 
     Examples
     --------
     >>> import bvtheory as bv
     >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0))
-    >>> pr = prove_radial_basin(veh, resolution=32, refine=())
+    >>> pr = prove_radial_basin(veh, resolution=16, refine=())
     >>> round(pr.reach + pr.leave + pr.unresolved, 12)
     1.0
     """
     from .._basins import LEFT_FACTOR
 
-    t0 = time.perf_counter()
-    half_width, heading_spread, dt, k_max, r_max, max_growth, res, refine = validate_arguments(
-        vehicle, half_width, heading_spread, resolution, t_max, dt, model, r_max, max_growth, refine, LEFT_FACTOR)
+    if not isinstance(vehicle, Vehicle):
+        raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
+    if model != "two-sensor":
+        raise ValueError(f"`model` must be 'two-sensor' (the Euler map of eqs. 2-3), got {model!r}; the "
+                         "continuous model is a flow, see docs/proofs.md")
     if not vehicle.stimulus.is_radial:
         raise ValueError("`vehicle` has a non-radial stimulus: the (r, alpha) proof needs a radial one; "
                          "bv.prove_basin(..., coordinates='pose') (or 'auto') proves it on the full pose")
+    half_width = _number("half_width", half_width)
+    heading_spread = _number("heading_spread", heading_spread, 0.0, math.pi, closed=True)
+    dt = _number("dt", dt)
+    t_max = _number("t_max", t_max)
+    r_max = LEFT_FACTOR * half_width if r_max is None else _number("r_max", r_max)
+    if r_max < half_width * math.sqrt(2):
+        raise ValueError(f"`r_max` = {r_max:g} must cover the start square's corners (>= sqrt(2) * half_width = "
+                         f"{half_width * math.sqrt(2):.6g})")
+    max_growth = _number("max_growth", max_growth)
+    base = radial_resolution(DEFAULT_BASE if resolution is None else resolution)
+    if decide is not None:
+        decide = _number("decide", decide, 0.0, 1.0, hi_open=True)
+    tolerance = _number("tolerance", tolerance, 0.0, 1.0, closed=True, hi_open=True)
+    max_cells = _integer("max_cells", max_cells, 1, 2**62)
+    if refine is not None and max_depth is not None:
+        raise TypeError("pass `max_depth` or the older `refine`, not both")
+    depth = depth_of_refine(refine) if refine is not None else (
+        DEFAULT_MAX_DEPTH if max_depth is None else _integer("max_depth", max_depth, 0, MAX_LEVEL))
+    if backend not in ("auto", "c", "numpy"):
+        raise ValueError(f"`backend` must be 'auto', 'c' or 'numpy', got {backend!r}")
+    k_max = max(1, int(round(t_max / dt))) if t_max / dt < 2**62 else 2**62
+    check_budget("prove_basin", base[0] * base[1], max_cells, k_max, dt, t_max)
     vehicle.stimulus.check_region(r_max)
-    fmap = reduced_map(vehicle)
-    imap = IntervalMap(fmap, map_params(vehicle, dt))
-    with np.errstate(all="ignore"):
-        target, reason = _find_target(vehicle, imap, r_max, attractor)
-    grid = RadialGrid(res[0], res[1], r_max, np.ones(res[0] * res[1], np.int64))
-    lo, hi, base = grid.leaves()
-    stats: dict[str, Any] = {"levels": []}
-    pushed = np.ones(lo.shape[0], bool)
-    t1 = time.perf_counter()
-    imgs = push(imap, lo, hi, k_max=k_max, r_max=r_max, target=target, max_growth=max_growth)
-    levels = (1, *refine)
-    for level, s in enumerate(levels):
-        label, rank, info = _label(grid, lo, hi, imgs, target, r_max)
-        meas = start_measure(lo, hi, half_width, heading_spread)
-        unres = float(meas[label == UNRESOLVED].sum())
-        stats["levels"].append({"split": s, "cells": int(lo.shape[0]), "pushed": int(pushed.sum()),
-                                "time": time.perf_counter() - t1, "unresolved": unres,
-                                "mean_k": float(imgs.k.mean()), **info})
-        if level + 1 == len(levels):
-            break
-        bad = np.zeros(grid.nr * grid.na, bool)
-        bad[base[label == UNRESOLVED]] = True
-        bad &= grid.split < levels[level + 1]
-        if not bad.any():
-            break
-        t1 = time.perf_counter()
-        split = grid.split.copy()
-        split[bad] = levels[level + 1]
-        new = RadialGrid(res[0], res[1], r_max, split)
-        nlo, nhi, nbase = new.leaves()
-        local = np.arange(nlo.shape[0]) - new.start[nbase]
-        same = grid.split[nbase] == new.split[nbase]
-        old = (grid.start[nbase] + local)[same]
-        pushed = ~same
-        fresh = push(imap, nlo[pushed], nhi[pushed], k_max=k_max, r_max=r_max, target=target,
-                      max_growth=max_growth)
-        imgs = merge_images(imgs, old, same, fresh)
-        grid, lo, hi, base = new, nlo, nhi, nbase
-    k, ilo, ihi, stays = imgs.k, imgs.lo, imgs.hi, imgs.stays
-    fr = _fractions(meas, label)
-    hyps = _hypotheses(vehicle, dt, r_max, target)
-    return BasinProof(vehicle, fr["reach"], fr["leave"], fr["unresolved"], lo, hi, label, k, ilo, ihi, stays, rank,
-                      meas, target, grid, r_max, half_width, heading_spread, dt, res, k_max, "two-sensor", "r-alpha",
-                      tuple(hyps), reason, time.perf_counter() - t0, stats)
+    return _prove(vehicle, half_width=half_width, heading_spread=heading_spread, base=base, k_max=k_max,
+                              dt=dt, r_max=r_max, max_growth=max_growth, decide=decide, tolerance=tolerance,
+                              max_cells=max_cells, max_depth=depth, attractor=attractor, backend=backend)
 
 
-def _find_target(vehicle: Vehicle, imap: IntervalMap, r_max: float,
+def _find_target(vehicle: Vehicle, imap: Any, r_max: float,
                  att: Any = None) -> tuple[Target | None, str]:
     att = two_sensor_attractor(vehicle, att)
     if att.kind != "curve" or att.radius is None:
@@ -171,34 +539,6 @@ def _find_target(vehicle: Vehicle, imap: IntervalMap, r_max: float,
     if target is None:
         return None, why + "; only 'leave' can be proved"
     return target, ""
-
-
-def _label(grid: RadialGrid, lo: np.ndarray, hi: np.ndarray, imgs: Images, target: Target | None,
-           r_max: float) -> tuple:
-    n = lo.shape[0]
-    ilo, ihi, stays, finite = imgs.lo, imgs.hi, imgs.stays, imgs.finite
-    src, dst = grid.successors(ilo, ihi, finite)
-    with np.errstate(invalid="ignore"):
-        meets_out = ~finite | (ihi[:, 0] > r_max)
-        all_out = finite & (ilo[:, 0] > r_max)
-    label = np.zeros(n, np.int8)
-    rank = np.full(n, -1, np.int32)
-    info: dict[str, Any] = {"edges": int(src.size)}
-    if target is not None:
-        in_n_img = target.contains(ilo, ihi) & finite & stays & ~meets_out
-        cover = target.contains(lo, hi)
-        cand = finite & stays & ~meets_out
-        reach, rr = propagate(n, src, dst, in_n_img, cand, cover & ~in_n_img)
-        label[reach] = REACH
-        rank[reach] = rr[reach]
-        info["cells_in_target"] = int(cover.sum())
-    # leave: the image is outside, or every cell it meets is leave
-    cand = finite & ~all_out & (label == UNRESOLVED)
-    leave, lr = propagate(n, src, dst, all_out, cand, np.zeros(n, bool))
-    leave &= label == UNRESOLVED
-    label[leave] = LEAVE
-    rank[leave] = lr[leave]
-    return label, rank, info
 
 
 def _fractions(meas: np.ndarray, label: np.ndarray) -> dict[str, float]:

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from . import _numpy_intervals as iv
-from ._interval_map import IntervalMap, imatmul, imatvec
+from ._interval_map import imatmul, imatvec
 from ._reduced_map import StepMap
 
 #: Sub-boxes per side over which the target's Jacobian bound q is taken.
@@ -48,6 +49,28 @@ class Target:
                 "T": self.T.tolist(), "T_inv": self.T_inv.tolist(), "rho": float(self.rho),
                 "q": float(self.q), "offset": float(self.offset),
                 "eigenvalues": [[float(np.real(e)), float(np.imag(e))] for e in self.eigenvalues]}
+
+    def certificate_entry(self) -> dict:
+        """The entry of a version-2 certificate: the claimed numbers (:func:`certified_target`)
+        and the cover of N's bounding box on which q was bounded (its sub-box edges per axis, as
+        :func:`_check_target` makes them)."""
+        d = certified_target(self)
+        tlo, thi = _t_enclosure(self.T_inv)
+        ext = iv.up(iv.up(np.maximum(np.abs(tlo), np.abs(thi)).sum(axis=1)) * self.rho)
+        blo, bhi = iv.down(self.z_star - ext), iv.up(self.z_star + ext)
+        t = np.arange(TARGET_SPLIT + 1) / TARGET_SPLIT
+        edges = []
+        for a in range(2):
+            e = blo[a] + (bhi[a] - blo[a]) * t
+            e[0], e[-1] = blo[a], bhi[a]
+            edges.append([float(v) for v in e])
+        d["cover"] = {"edges": edges}
+        return d
+
+    def c_spec(self) -> tuple[int, np.ndarray]:
+        """(1, [z*, T_inv, rho]): this box for the compiled engine's containment test (the same
+        test as :meth:`contains`)."""
+        return 1, np.concatenate([self.z_star, self.T_inv.ravel(), [self.rho]])
 
     def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
         tlo, thi = _t_enclosure(self.T_inv)
@@ -120,7 +143,7 @@ def _jordan_basis(J: np.ndarray) -> tuple[np.ndarray, tuple]:
     return T, tuple(complex(e) for e in np.atleast_1d(ev))
 
 
-def _check_target(imap: IntervalMap, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.ndarray,
+def _check_target(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.ndarray,
                   r_max: float) -> tuple[np.ndarray, np.ndarray, float]:
     """For each radius in ``rhos``: (proved, q) for N(T_inv, rho), and the offset
     |T_inv (f(z*) - z*)|_inf, all in interval arithmetic (see the module doc). q is the largest
@@ -157,7 +180,7 @@ def _check_target(imap: IntervalMap, z_star: np.ndarray, T_inv: np.ndarray, rhos
     return ok, q, off
 
 
-def prove_target(imap: IntervalMap, r_star: float, r_max: float) -> tuple[Target | None, str]:
+def prove_target(imap: Any, r_star: float, r_max: float) -> tuple[Target | None, str]:
     """The largest proved N around the rest fixed point, or (None, reason)."""
     fmap = imap.fmap
     r = _fixed_point(fmap, imap.params, r_star)

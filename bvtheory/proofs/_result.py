@@ -21,8 +21,9 @@ from ..vehicle import Vehicle
 from ._radial_target import Target, certified_target
 from ._reduced_map import to_reduced
 
-#: Default base grid (r cells, alpha cells).
-DEFAULT_RESOLUTION = (64, 64)
+#: Default base grid (r cells, alpha cells) of the adaptive prover (bvtheory.proofs._radial):
+#: coarse, since refinement goes as deep as needed where it is needed.
+DEFAULT_RESOLUTION = (16, 16)
 #: End time of the trajectories :meth:`BasinProof.plot` draws (600 paper steps).
 PLOT_T_FINAL = 30.0
 
@@ -82,6 +83,7 @@ class BasinProof:
     wall_time: float = 0.0
     stats: dict = field(default_factory=dict, repr=False)
     measure_hi: np.ndarray | None = field(default=None, repr=False)
+    engine: Any = field(default=None, repr=False)
 
     __repr__ = compact_repr
 
@@ -123,12 +125,24 @@ class BasinProof:
                 "reason": self.reason, "hypotheses": list(self.hypotheses), "wall_time": self.wall_time,
                 "stats": self.stats}
 
-    def save(self, path: str | Path) -> Path:
+    def save(self, path: str | Path, version: int | None = None) -> Path:
         """Write the certificate: ``path`` (JSON) and ``path`` with suffix ``.npz`` (arrays;
         ``c.json`` -> ``c.npz``), both atomically, the arrays first (a crash in between leaves the
         old JSON, whose digest refuses the new arrays). ``path`` is checked first
-        (:func:`bvtheory.files.certificate_paths`: no device, folder, missing folder, ``.npz``)."""
+        (:func:`bvtheory.files.certificate_paths`: no device, folder, missing folder, ``.npz``).
+
+        ``version`` 2 (the default for an (r, alpha) proof where :mod:`bvtheory.certificates`
+        provides the format) stores every step of every reach and leave cell's edge as a padded
+        claim, the leaves' (level, index) and the target's cover (docs/proofs.md, "Certificate");
+        1 the older format (cells, final images, labels, ranks)."""
+        from ._writer import default_version, save_v2
+
+        if version is not None and (isinstance(version, bool) or version not in (1, 2)):
+            raise ValueError(f"`version` must be 1 or 2, got {version!r}")
         p, npz = certificate_paths(path)
+        version = default_version(self) if version is None else version
+        if version == 2:
+            return save_v2(self, p)
         buf = io.BytesIO()
         np.savez_compressed(buf, lo=self.lo, hi=self.hi, k=self.k.astype(np.int32),
                             image_lo=self.image_lo, image_hi=self.image_hi, stays=self.stays.astype(bool),
