@@ -1,10 +1,12 @@
-"""Version-2 certificates for the checker's tests, made from the prover's cells.
+"""Version-2 certificates for the checker's tests.
 
-While a prover writes version 1 (one image per cell), :func:`prove_v2` makes version 2 of the same
-proof: the prover's interval map pushes every cell step by step as its ``_push_batch`` does, every
-claim padded outwards (E_j by PAD_E, R_j by PAD_R cell widths) and the iteration continued from
-the padded sets, as the format asks; the prover's own graph and labels then run on the padded final
-images. The file is written by the format's own writer (:mod:`bvtheory.certificates._format_v2`).
+The (r, alpha) prover writes version 2 itself (:meth:`bvtheory.proofs.BasinProof.save`, padded
+per-step claims from its own engine): :func:`prove_v2` returns exactly that file. The pose form
+writes version 1 (one image per cell); for it :func:`prove_v2` makes version 2 of the same proof:
+the prover's interval map pushes every cell step by step as its ``push_batch`` does, every claim
+padded outwards (E_j by PAD_E, R_j by PAD_R cell widths) and the iteration continued from the
+padded sets, as the format asks; the prover's own graph and labels then run on the padded final
+images. That file is written by the format's own writer (:mod:`bvtheory.certificates._format_v2`).
 """
 
 from __future__ import annotations
@@ -16,13 +18,13 @@ import numpy as np
 
 import bvtheory as bv
 
-# =============================================================================== version 2 (test-only writer)
+# ====================================================================== pose form, version 2 (test-only writer)
 #
-# Until the prover writes version 2 itself, these functions make version-2 certificates from the
-# current prover: its interval map pushes every cell step by step as ``_push_batch`` does, but every
-# claim is padded outwards (E_j by PAD_E, R_j by PAD_R cell widths) and the iteration continues from
-# the padded sets, as the format's contract asks; the prover's own graph and labels then run on the
-# padded final images (``_push`` is replaced for the duration of one ``prove_basin`` call).
+# The pose prover writes version 1; these functions make version-2 certificates from it: its
+# interval map pushes every cell step by step as ``push_batch`` does, but every claim is padded
+# outwards (E_j by PAD_E, R_j by PAD_R cell widths) and the iteration continues from the padded
+# sets, as the format's contract asks; the prover's own graph and labels then run on the padded
+# final images (``push`` is replaced for the duration of one ``prove_basin`` call).
 
 PAD_E = 1e-6
 PAD_R = 1e-6
@@ -182,19 +184,26 @@ def _v2_target(proof):
 
 
 def prove_v2(vehicle, path, *, pad_e=PAD_E, pad_r=PAD_R, **kwargs):
-    """Prove the basin of ``vehicle`` with the current prover, record padded per-step claims and
-    write a version-2 certificate to ``path``; returns (path, proof)."""
+    """Prove the basin of ``vehicle`` and write a version-2 certificate to ``path``; returns
+    (path, proof). The (r, alpha) form: the prover's own certificate (``proof.save``; its pads are
+    the engine's, ``pad_e``/``pad_r`` are not used). The pose form: padded per-step claims recorded
+    from the pose prover's push, written by the format's writer."""
     from bvtheory.certificates import _format_v2 as fmt
     from bvtheory.proofs import _pose as pp
-    from bvtheory.proofs import _radial as bp
 
+    coords = kwargs.get("coordinates", "auto")
+    if coords == "r-alpha" or (coords == "auto" and vehicle.stimulus.is_radial):
+        proof = bv.prove_basin(vehicle, **kwargs)
+        written = Path(proof.save(path))
+        assert fmt.read_json(written)["version"] == 2, "the (r, alpha) prover writes version 2"
+        return written, proof
     rec = _Recorder(pad_e, pad_r)
-    saved = (bp.push, pp.push)
-    bp.push = pp.push = rec
+    saved = pp.push
+    pp.push = rec
     try:
         proof = bv.prove_basin(vehicle, **kwargs)
     finally:
-        bp.push, pp.push = saved
+        pp.push = saved
     lo, hi = proof.lo, proof.hi
     dim = lo.shape[1]
     if dim == 2:

@@ -9,9 +9,15 @@ import numpy as np
 
 from ..vehicle import Vehicle
 
+#: Most cells a pose-form proof may have: a base grid above it is refused, a refinement level that
+#: would exceed it is not done (time: about 0.3 ms of CPU a cell; the frontier of leave at 8 x 8 x 8
+#: on the wide ellipse would be 183,534 cells).
+MAX_POSE_CELLS = 100_000
+
 
 def validate_arguments(vehicle: Any, half_width: Any, heading_spread: Any, resolution: Any, t_max: Any, dt: Any,
-              model: Any, r_max: Any, max_growth: Any, refine: Any, left_factor: float, dim: int = 2) -> tuple:
+                       model: Any, r_max: Any, max_growth: Any, refine: Any, left_factor: float) -> tuple:
+    """The pose form's arguments (the (r, alpha) form checks its own: :mod:`bvtheory.proofs._radial`)."""
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
     if model != "two-sensor":
@@ -36,11 +42,7 @@ def validate_arguments(vehicle: Any, half_width: Any, heading_spread: Any, resol
         raise ValueError(f"`r_max` = {r_max:g} must cover the start square's corners (>= sqrt(2) * half_width = "
                          f"{half_width * math.sqrt(2):.6g})")
     max_growth = num("max_growth", max_growth)
-    res: tuple[int, ...]
-    if dim == 3:
-        res = validate_pose_resolution(resolution)
-    else:
-        res = validate_resolution(resolution)
+    res = validate_pose_resolution(resolution)
     try:
         refine = tuple(int(s) for s in refine)
     except TypeError:
@@ -51,7 +53,10 @@ def validate_arguments(vehicle: Any, half_width: Any, heading_spread: Any, resol
 
 
 def validate_pose_resolution(resolution: Any) -> tuple[int, int, int]:
-    """(nx, ny, nt) of the pose form from an int or a triple; 4 <= nx, ny <= 512, 8 <= nt <= 512."""
+    """(nx, ny, nt) of the pose form from an int or a triple: n_x, n_y >= 4, n_theta >= 8 and at most
+    :data:`MAX_POSE_CELLS` base cells (a larger grid is refused before any work, with its size)."""
+    from .._resources import ResourceLimitError
+
     if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
         resolution = (int(resolution),) * 3
     try:
@@ -59,22 +64,15 @@ def validate_pose_resolution(resolution: Any) -> tuple[int, int, int]:
     except (TypeError, ValueError):
         raise TypeError(f"`resolution` must be an int or a triple (n_x, n_y, n_theta) for the pose form, "
                         f"got {resolution!r}") from None
-    if not (4 <= nx <= 512 and 4 <= ny <= 512 and 8 <= nt <= 512):
-        raise ValueError(f"`resolution` must have 4 <= n_x, n_y <= 512 and 8 <= n_theta <= 512 for the pose form, "
-                         f"got {resolution!r}")
+    if not (4 <= nx and 4 <= ny and 8 <= nt):
+        raise ValueError(f"`resolution` must have n_x, n_y >= 4 and n_theta >= 8 base cells for the pose form "
+                         f"(and n_x n_y n_theta <= {MAX_POSE_CELLS}), got {resolution!r}")
+    if nx * ny * nt > MAX_POSE_CELLS:
+        raise ResourceLimitError(f"prove_basin: the pose grid {nx} x {ny} x {nt} has {nx * ny * nt} base cells, more "
+                                 f"than the pose form's limit of {MAX_POSE_CELLS} cells (about 0.3 ms of CPU each, "
+                                 f"before refinement); take a coarser base grid")
     return nx, ny, nt
 
-
-def validate_resolution(resolution: Any) -> tuple[int, int]:
-    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
-        resolution = (int(resolution), int(resolution))
-    try:
-        nr, na = (int(v) for v in resolution)
-    except (TypeError, ValueError):
-        raise TypeError(f"`resolution` must be an int or a pair (n_r, n_alpha), got {resolution!r}") from None
-    if nr < 4 or na < 8 or nr > 4096 or na > 4096:
-        raise ValueError(f"`resolution` must have 4 <= n_r <= 4096 and 8 <= n_alpha <= 4096, got {resolution!r}")
-    return nr, na
 
 def two_sensor_attractor(vehicle: Vehicle, att: Any = None) -> Any:
     """``att`` if it is a two-sensor Attractor (the caller's, computed once), else the vehicle's."""

@@ -48,7 +48,7 @@ import numpy as np
 
 from ..vehicle import Vehicle
 from . import _numpy_intervals as iv
-from ._arguments import two_sensor_attractor
+from ._arguments import MAX_POSE_CELLS, two_sensor_attractor
 from ._images import Images, merge_images, push
 from ._interval_map import IntervalMap
 from ._labels import LEAVE, REACH, UNRESOLVED, propagate
@@ -63,11 +63,8 @@ DEFAULT_POSE_RESOLUTION = (16, 16, 16)
 #: Default refinement of unresolved base cells (2 = 2 x 2 x 2 leaves): the first level refines every
 #: unresolved base cell in the start set, the later ones only the frontier (unresolved cells whose
 #: image meets a reach or leave cell, the target or the outside, or which meet the target's region),
-#: as long as the cells stay within MAX_POSE_CELLS.
+#: as long as the cells stay within MAX_POSE_CELLS (bvtheory.proofs._arguments).
 DEFAULT_POSE_REFINE = (2, 4, 8)
-#: Most cells a proof may have: a refinement level that would exceed it is not done (time: about
-#: 0.3 ms of CPU a cell; the frontier of leave at 8 x 8 x 8 on the wide ellipse would be 183,534 cells).
-MAX_POSE_CELLS = 100_000
 
 
 def _pose_to_reduced_boxes(lo: np.ndarray, hi: np.ndarray,
