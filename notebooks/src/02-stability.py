@@ -403,7 +403,7 @@ else:
 # independent checker (`bv.verify_certificate`: its own map of the vehicle and its own arithmetic,
 # every labelled cell; docs/certificates.md). The learned controller is a
 # valid-by-construction network learned with reward 3 on the inverse-distance stimulus
-# (`docs/results/issue5/noise-sweep.json`, noise-free, trial 0); the linear one is $F = 3 - s$ on the
+# (`docs/results/learners/noise-sweep.json`, noise-free, trial 0); the linear one is $F = 3 - s$ on the
 # same stimulus. Plane panels: start positions facing the source coloured by their proved label,
 # with simulated trajectories. What the coarse proof leaves unresolved is shown as such: a finer
 # grid (or a better enclosure of the learned network) is what resolves it, never a guess.
@@ -416,7 +416,7 @@ PROOF_SETTINGS = ({"resolution": 32}, {"resolution": 32, "refine": ()})
 
 # the repository's docs/ beside the package (the notebook may run from any folder)
 DOCS = Path(bv.__file__).resolve().parents[1] / "docs"
-sweep = json.loads((DOCS / "results" / "issue5" / "noise-sweep.json").read_text())
+sweep = json.loads((DOCS / "results" / "learners" / "noise-sweep.json").read_text())
 learned = next(t for t in sweep["trials"] if t["sigma"] == 0.0 and t["success"])
 geometry = {"delta": sweep["config"]["delta"], "d": sweep["config"]["d"]}
 controllers = {
