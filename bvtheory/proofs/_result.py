@@ -134,7 +134,7 @@ class BasinProof:
         ``version`` 2 (the default for an (r, alpha) proof where :mod:`bvtheory.certificates`
         provides the format) stores every step of every reach and leave cell's edge as a padded
         claim, the leaves' (level, index) and the target's cover (docs/proofs.md, "Certificate");
-        1 the older format (cells, final images, labels, ranks)."""
+        1 the format of one final image per cell (cells, final images, labels, ranks)."""
         from ._writer import default_version, save_v2
 
         if version is not None and (isinstance(version, bool) or version not in (1, 2)):
