@@ -263,7 +263,7 @@ CASES = [
          "cannot read the certificate's arrays"),
     Case("CLI", "`bvtheory verify-certificate` on a missing file", _cli("verify-certificate", "missing.json"),
          SystemExit, "cannot read"),
-    # ---- tables, networks, trial files (issue 14)
+    # ---- tables, networks, trial files
     Case("API", "Connection.from_dict of a dict without a type", lambda t: bv.Connection.from_dict({"s0": 3.0}),
          ValueError, "known types"),
     Case("API", "table with an unknown interpolation kind", lambda t: bv.Tabulated([0, 1], [1, 0], kind="cubic"),
@@ -295,7 +295,7 @@ CASES = [
     Case("CLI", "`bvtheory check --connection` a network with an unknown activation",
          lambda t: _cli("check", "--connection", str(_mlp_file(t, activation="swish")))(t), SystemExit,
          "unknown activation 'swish'"),
-    # ---- resources and the command line's two readings (issue 16): refused before they are attempted
+    # ---- resources and the command line's two readings: refused before they are attempted
     Case("CLI", "`bvtheory simulate --t-final 1e12` (a trajectory array of PiB)", _cli("simulate", "--t-final", "1e12"),
          SystemExit, "BVTHEORY_MAX_BYTES"),
     Case("API", "simulate whose trajectory array cannot fit in memory",
