@@ -18,14 +18,15 @@ blocks, so a batch equals its states rolled one by one, bit for bit, and the res
 depend on the number of threads or the grouping.
 
 **Backend policy** (:func:`backend`): the SIMD kernels of :mod:`bvtheory.simd` where they can run
-(x86-64 Linux with glibc's libmvec and a C compiler), for everyone -- simulate, noise and the
-learner alike; else (or with ``BVTHEORY_SIMD=0``) the compiled CasADi chunks of
-:mod:`bvtheory.compiled`. Both meet the accuracy contract of the fast path (within 1e-9 of each
-other after the paper's 400 steps; tested); each is deterministic: same machine, same inputs,
-same bits, in any process and with any number of workers. The SIMD kernels are built with
-``-march=native`` and libmvec's vector exp/sin/cos (4 ulp), so results can differ between CPUs
-(an AVX2 and an AVX-512 machine) by rounding; ``BVTHEORY_SIMD=0`` gives the CasADi path, whose
-results depend only on the compiler's IEEE arithmetic and libm (see docs/architecture.md).
+(x86-64 Linux and a C compiler), for everyone -- simulate, noise and the learner alike; else (or
+with ``BVTHEORY_SIMD=0``) the compiled CasADi chunks of :mod:`bvtheory.compiled`. Both meet the
+accuracy contract of the fast path (within 1e-9 of each other after the paper's 400 steps;
+tested); each is deterministic: same inputs, same bits, in any process and with any number of
+workers. The SIMD kernels compute only IEEE operations and elementary functions of our own
+(:mod:`bvtheory.elementary`), so their results are also the same on every CPU, whatever its
+vector width (tested across instruction sets); the CasADi path calls the system's libm, so its
+results are the same wherever the libm is (glibc picks FMA variants per CPU; see
+docs/architecture.md, "Determinism and CPUs").
 
 **For developers: a roll-out backend** implements one function,
 ``kernel(step: Step, final_only: bool) -> Kernel | None``, where a Kernel is a callable
@@ -48,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from . import compiled, simd
+from . import compiled, elementary, simd
 from ._cache import BoundedCache
 
 # the validation of roll-out inputs, public here for learn/ (bvtheory._validate is private)
@@ -213,15 +214,16 @@ def kernel(step: Step, final_only: bool = False) -> tuple[str, Any]:
     if not isinstance(step, Step):
         raise TypeError(f"`step` must be a bvtheory.steps.Step, got {type(step).__name__}")
     name = backend()
-    runner = _KERNELS.get((step.key, name, final_only), lambda: BACKENDS[name](step, final_only))
+    target = simd.arch_flags() if name == "simd" else ()       # $BVTHEORY_SIMD_ARCH may change in a process
+    runner = _KERNELS.get((step.key, name, final_only, target), lambda: BACKENDS[name](step, final_only))
     if runner is None:
         name = "casadi"
-        runner = _KERNELS.get((step.key, name, final_only), lambda: CasadiChunks(step, final_only))
+        runner = _KERNELS.get((step.key, name, final_only, ()), lambda: CasadiChunks(step, final_only))
     return name, runner
 
 
 def cached_kernels() -> list[tuple]:
-    """The keys of the kernels in memory: (step key, backend, final_only)."""
+    """The keys of the kernels in memory: (step key, backend, final_only, SIMD target flags)."""
     return [k for k in _KERNELS.keys() if isinstance(k, tuple)]  # noqa: SIM118
 
 
@@ -278,7 +280,7 @@ def returns(step: Step, poses0: np.ndarray, params: Any, n_steps: int, inputs: A
     x0[:, :3] = p0
     par = np.asarray(params, dtype=float)
     final = final_states(step, x0, par if par.ndim == 2 else par[None, :], n_steps, inputs)   # (G, m, 4)
-    return final[:, :, 3].sum(axis=1) / p0.shape[0]
+    return elementary.fsum_rows(final[:, :, 3]) / p0.shape[0]       # correctly rounded: no order, no CPU
 
 
 # ------------------------------------------------------------------------ plain CasADi roll-outs

@@ -2,13 +2,16 @@
 
 Positions are uniform in a square around the source; headings are uniform within +-pi/2 of
 the direction from the position to the source. The paper writes that direction as
-arctan(y0/x0) - pi, which is right only for x0 > 0; we use atan2(-(y0 - ys), -(x0 - xs)).
+arctan(y0/x0) - pi, which is right only for x0 > 0; we use atan2(-(y0 - ys), -(x0 - xs)),
+computed by :func:`bvtheory.elementary.atan2` (not ``np.arctan2``, whose result depends on the
+CPU), so the same seed gives the same poses bit for bit on every machine.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from . import elementary
 from ._validate import check_count, check_number, check_positive
 from ._validate import check_generator as check_generator
 
@@ -22,8 +25,9 @@ HEADING_SPREAD = np.pi / 2
 
 
 def source_direction(x: np.ndarray, y: np.ndarray, source: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
-    """Heading (radians) from (x, y) towards ``source``: atan2(ys - y, xs - x)."""
-    return np.arctan2(source[1] - np.asarray(y, float), source[0] - np.asarray(x, float))
+    """Heading (radians) from (x, y) towards ``source``: atan2(ys - y, xs - x), by
+    :func:`bvtheory.elementary.atan2` (the same bits on every CPU)."""
+    return elementary.atan2(source[1] - np.asarray(y, float), source[0] - np.asarray(x, float))
 
 
 def sample_start_poses(rng: np.random.Generator | int | None, n: int, *,

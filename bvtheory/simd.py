@@ -2,29 +2,37 @@
 
 A fixed step (a :class:`~bvtheory.steps.Step`'s CasADi SX function, itself generated from the
 symbolic model) is translated instruction by instruction into a C kernel in structure-of-arrays
-form: one loop over a block of :data:`LANES` states per step, which gcc vectorises with glibc's
-vector math library (libmvec) under :data:`SIMD_FLAGS`. The kernel takes any horizon, an
-optional per-step input (the noise increments of Euler-Maruyama) and writes either the whole
-trajectory or only the final states. Which roll-outs use it is decided by the policy of
-:mod:`bvtheory.rollout`, not here (speed: benchmarks/README.md).
+form: one loop over a block of :data:`LANES` states per step, which gcc vectorises. The kernel
+takes any horizon, an optional per-step input (the noise increments of Euler-Maruyama) and
+writes either the whole trajectory or only the final states. Which roll-outs use it is decided
+by the policy of :mod:`bvtheory.rollout`, not here (speed: benchmarks/README.md).
 
-**What differs from the CasADi path, and what does not.** The arithmetic is the same IEEE
-arithmetic, operation for operation and in the same order (no -ffast-math: no reassociation, no
-contraction into FMA, no reciprocal approximations, NaN and inf kept: no -ffinite-math-only).
-Only the elementary functions come from libmvec (exp, sin and cos; tanh, log or erf where a
-connection uses them), accurate to 4 ulp instead of glibc's < 1 ulp, so trajectories differ
-from the CasADi path by rounding grown by the dynamics (tested below 1e-9; the measured size is
-``max_abs_pose_diff_simd_vs_casadi`` of ``benchmarks/results.json``). Compiled with the
-library's own flags the same kernel reproduces the CasADi path bit for bit (tested), so the
-translation itself is exact. Every state runs in the same vector code (blocks are padded), so a
-batch equals its states one by one, bit for bit.
+**The same bits on every CPU.** Every instruction of the step becomes the same IEEE operation
+in the same order (no -ffast-math: no reassociation, no reciprocal approximations, NaN and inf
+kept; -ffp-contract=off: no fused multiply-add), and every elementary function is ours
+(:mod:`bvtheory.elementary`: exp, log, log1p, sin, cos, tan, atan, atan2, tanh, erf in
+``bvtheory/elementary.h``, a fixed sequence of IEEE operations each, no libm, no libmvec). So a
+lane computes the same bits whatever the vector width (2, 4 or 8 doubles) and the instruction
+set (SSE4.2, AVX2, AVX-512) the kernel was built for: a roll-out, and everything learned from
+roll-outs, is a function of its inputs, not of the machine (tested: x86-64-v2 and native builds,
+128- and 256-bit vectors, bit for bit). The kernels are built with ``-march=native`` for speed
+(:data:`ENV_ARCH` names another target, for instance ``x86-64-v2``); the disk cache key holds
+the flags and, for a native build, the host CPU. Every state runs in the same vector code
+(blocks are padded), so a batch equals its states one by one, bit for bit.
 
-The kernels are built with ``-march=native``, so the disk cache key includes the host CPU
-(:func:`bvtheory.compiled.host_cpu`), and results may differ between CPUs by rounding (AVX2 and
-AVX-512 variants of libmvec). Only x86-64 Linux with glibc's libmvec runs them
-(:func:`simd_available`). An instruction without a translation, or a failed compilation (no
-libmvec, say), makes :func:`simd_rollout` return None, and the roll-out layer takes the CasADi
-path.
+**What differs from the CasADi path.** Only the elementary functions: the CasADi path calls the
+system's libm (glibc: correctly rounded in most cases, with FMA variants chosen per CPU), ours are
+within a few ulp (benchmarks/elementary.json), so trajectories differ from the CasADi path by
+rounding grown by the dynamics (tested below 1e-9; the measured size is
+``max_abs_pose_diff_simd_vs_casadi`` of ``benchmarks/results.json``). Compiled with the library's
+own flags and libm (``math="libm"``) the same kernel reproduces the CasADi path bit for bit
+(tested), so the translation itself is exact. ``math="libmvec"`` builds the kernels as they were
+before they were portable (glibc's vector math library, whose AVX2 and AVX-512 variants round
+differently); only the roll-out benchmark uses it, to measure the cost of portability.
+
+Only x86-64 Linux runs them (:func:`simd_available`). An instruction without a translation (asin,
+acos, sinh, cosh, a power other than an integer or half-integer one, ...), or a failed
+compilation, makes :func:`simd_rollout` return None, and the roll-out layer takes the CasADi path.
 """
 
 from __future__ import annotations
@@ -32,58 +40,138 @@ from __future__ import annotations
 import ctypes
 import functools
 import math
+import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from . import compiled
+from . import compiled, elementary
 
 #: Poses per vector block (a multiple of the AVX-512 width of 8 doubles).
 LANES = 16
-#: Flags of the SIMD kernels: -D__FAST_MATH__ makes glibc's math.h declare the libmvec vector
-#: variants (it changes nothing else in glibc 2.36's headers; the compiler's own fast-math
-#: options stay off); -fno-trapping-math allows if-conversion of selects; -fno-builtin-sin/cos stop
-#: gcc merging sin and cos into sincos, which has no vector variant (the kernel declares them
-#: ``const`` again, without which gcc cannot if-convert a loop that calls them);
-#: -mprefer-vector-width=512 uses AVX-512 where -march=native has it (11 against 15 ns per step);
-#: -fno-tree-sink keeps gcc 12 from sinking work into the branches of a select, which left the
-#: reward 3 step un-if-convertible ("control flow in loop"; it costs nothing measurable elsewhere).
-#: Not -ffast-math: no reassociation, no reciprocal approximations, NaN and inf as IEEE says.
-SIMD_FLAGS = ("-O3", "-fno-math-errno", "-fPIC", "-shared", "-march=native", "-mprefer-vector-width=512",
-              "-fopenmp-simd", "-D__FAST_MATH__", "-fno-trapping-math", "-fno-builtin-sin", "-fno-builtin-cos",
+#: The flags every SIMD kernel is built with: -fno-trapping-math allows if-conversion of selects
+#: (the elementary functions are branch-free, so a loop calling them vectorises); -fno-tree-sink
+#: keeps gcc 12 from sinking work into the branches of a select, which left the reward 3 step
+#: un-if-convertible ("control flow in loop"; it costs nothing measurable elsewhere);
+#: -ffp-contract=off: no FMA. Not -ffast-math: no reassociation, no reciprocal approximations,
+#: no flush of subnormals, NaN and inf as IEEE says. The target (-march) is added by
+#: :func:`arch_flags`.
+SIMD_FLAGS = ("-O3", "-fno-math-errno", "-fPIC", "-shared", "-fopenmp-simd", "-fno-trapping-math",
               "-fno-tree-sink", "-ffp-contract=off")
-#: Libraries of the SIMD kernels.
-SIMD_LIBS = ("-lmvec", "-lm")
+#: Libraries of the SIMD kernels (none but libm's sqrt and fabs, which gcc inlines).
+SIMD_LIBS = ("-lm",)
+#: Environment variable naming the instruction set of the kernels (gcc's -march): "native"
+#: (the default: this CPU, with 512-bit vectors where it has AVX-512) or a target such as
+#: "x86-64-v2" (SSE4.2, 2 doubles per vector), "x86-64-v3" (AVX2 and FMA), "x86-64-v4" (AVX-512).
+#: The results are the same bit for bit; only the speed differs.
+ENV_ARCH = "BVTHEORY_SIMD_ARCH"
+#: The elementary functions a kernel can use: "portable" (ours, the default), "libmvec" (glibc's
+#: vector math library; for the benchmark) or "libm" (the library's own CFLAGS and libm: the
+#: CasADi path's arithmetic, for the test that the translation is exact).
+FUNCTIONS = ("portable", "libmvec", "libm")
+#: Flags of the libmvec build (as the kernels were built before they were portable):
+#: -D__FAST_MATH__ makes glibc's math.h declare the vector variants (it changes nothing else in
+#: glibc 2.36's headers), -fno-builtin-sin/cos stop gcc merging sin and cos into sincos, which
+#: has no vector variant.
+LIBMVEC_FLAGS = ("-D__FAST_MATH__", "-fno-builtin-sin", "-fno-builtin-cos")
+#: The largest |n| of a half-integer power x^(n + 1/2) translated as x^n sqrt(x) (CasADi itself
+#: writes integer powers as products).
+MAX_HALF_POWER = 8
 
 _BINARY = {"ADD": "({0}+{1})", "SUB": "({0}-{1})", "MUL": "({0}*{1})", "DIV": "({0}/{1})", "FMIN": "fmin({0},{1})",
            "FMAX": "fmax({0},{1})", "LT": "(double)({0}<{1})", "LE": "(double)({0}<={1})", "EQ": "(double)({0}=={1})",
-           "NE": "(double)({0}!={1})", "ATAN2": "atan2({0},{1})", "IF_ELSE_ZERO": "({0}!=0?{1}:0.0)",
-           "CONSTPOW": "pow({0},{1})", "POW": "pow({0},{1})", "AND": "(double)({0}!=0&&{1}!=0)",
-           "OR": "(double)({0}!=0||{1}!=0)"}
-_UNARY = {"NEG": "(-{0})", "EXP": "exp({0})", "SIN": "sin({0})", "COS": "cos({0})", "SQ": "({0}*{0})",
-          "SQRT": "sqrt({0})", "INV": "(1.0/{0})", "NOT": "(double)({0}==0)", "FABS": "fabs({0})", "ERF": "erf({0})",
-          "LOG": "log({0})", "TWICE": "(2.0*{0})", "TAN": "tan({0})", "ATAN": "atan({0})", "TANH": "tanh({0})"}
+           "NE": "(double)({0}!={1})", "IF_ELSE_ZERO": "({0}!=0?{1}:0.0)",
+           "AND": "(double)({0}!=0&&{1}!=0)", "OR": "(double)({0}!=0||{1}!=0)"}
+_UNARY = {"NEG": "(-{0})", "SQ": "({0}*{0})", "SQRT": "sqrt({0})", "INV": "(1.0/{0})", "NOT": "(double)({0}==0)",
+          "FABS": "fabs({0})", "TWICE": "(2.0*{0})"}
+#: The elementary functions (CasADi operation -> name in bvtheory.elementary.FUNCTIONS and libm):
+#: bv_<name> in a portable kernel, libm's (or libmvec's) <name> otherwise.
+_ELEMENTARY = {"EXP": "exp", "SIN": "sin", "COS": "cos", "TAN": "tan", "ATAN": "atan", "TANH": "tanh", "LOG": "log",
+               "LOG1P": "log1p", "ERF": "erf", "ATAN2": "atan2"}
+#: The functions with a fast form for the vector loop (bvtheory.elementary.TRIG_FAST).
+_TRIG = ("sin", "cos", "tan")
+
+
+def arch_flags(arch: str | None = None) -> tuple[str, ...]:
+    """The target flags: ``-march=ARCH`` with ARCH = ``arch``, else ``$BVTHEORY_SIMD_ARCH``, else
+    "native" (which adds ``-mprefer-vector-width=512``: 512-bit vectors where the CPU has AVX-512,
+    11 against 15 ns per step there)."""
+    a = arch if arch is not None else (os.environ.get(ENV_ARCH) or "native").strip()
+    if not a or any(c.isspace() for c in a) or a.startswith("-"):
+        raise ValueError(f"${ENV_ARCH} must name a gcc -march target (native, x86-64-v2, x86-64-v3, ...), "
+                         f"got {a!r}")
+    return (f"-march={a}",) + (("-mprefer-vector-width=512",) if a == "native" else ())
+
+
+def _check_functions(functions: str) -> str:
+    if functions not in FUNCTIONS:
+        raise ValueError(f"`functions` must be one of {list(FUNCTIONS)}, got {functions!r}")
+    return functions
+
+
+def simd_flags(functions: str = "portable", arch: str | None = None) -> tuple[str, ...]:
+    """All compiler flags of a kernel with the elementary functions ``functions`` (see
+    :data:`FUNCTIONS`; "libm" means the library's own :data:`bvtheory.compiled.CFLAGS`)."""
+    if _check_functions(functions) == "libm":
+        return compiled.CFLAGS
+    return SIMD_FLAGS + arch_flags(arch) + (LIBMVEC_FLAGS if functions == "libmvec" else ())
+
+
+def simd_libs(functions: str = "portable") -> tuple[str, ...]:
+    """The libraries a kernel with the elementary functions ``functions`` links."""
+    return ("-lmvec", "-lm") if _check_functions(functions) == "libmvec" else SIMD_LIBS
 
 
 @functools.lru_cache(maxsize=1)
 def simd_available() -> bool:
-    """True on x86-64 Linux with glibc's vector math library (libmvec), which :data:`SIMD_FLAGS`
-    and :data:`SIMD_LIBS` are written for. Elsewhere the CasADi path is used without trying
-    (and without a warning per structure)."""
-    import ctypes.util
+    """True on x86-64 Linux, which :data:`SIMD_FLAGS` and :func:`arch_flags` are written for.
+    Elsewhere the CasADi path is used without trying (and without a warning per structure)."""
     import platform
     import sys
 
-    return (platform.machine() in ("x86_64", "AMD64") and sys.platform.startswith("linux")
-            and ctypes.util.find_library("mvec") is not None)
+    return platform.machine() in ("x86_64", "AMD64") and sys.platform.startswith("linux")
 
 
-def kernel_source(step: Any, name: str, lanes: int = LANES, final_only: bool = False) -> str:
+def _half_power(base: str, e: float) -> str | None:
+    """C for base^e with e = n + 1/2, |n| <= MAX_HALF_POWER: x^n sqrt(x) (x^-n: the reciprocal of
+    x^|n| sqrt(x)), the integer power as a product chain; None for any other exponent."""
+    n2 = 2.0 * e
+    if not math.isfinite(e) or n2 != int(n2) or int(n2) % 2 == 0 or abs(e) > MAX_HALF_POWER + 0.5:
+        return None
+    m = int(abs(e) - 0.5)
+
+    def chain(k: int) -> str:
+        if k == 1:
+            return base
+        half = chain(k // 2)
+        sq = f"({half}*{half})"
+        return sq if k % 2 == 0 else f"({sq}*{base})"
+
+    pos = f"sqrt({base})" if m == 0 else f"({chain(m)}*sqrt({base}))"
+    return pos if e > 0 else f"(1.0/{pos})"
+
+
+def _prelude(functions: str) -> str:
+    if functions == "portable":
+        return "#include <math.h>\n" + elementary.header()
+    if functions == "libmvec":
+        return """#include <math.h>
+/* declared const again: -fno-builtin-sin/cos drop the attribute, and gcc then cannot
+   if-convert (and so vectorise) a loop that calls them */
+extern double sin(double) __attribute__((const));
+extern double cos(double) __attribute__((const));
+"""
+    return "#include <math.h>\n"
+
+
+def kernel_source(step: Any, name: str, lanes: int = LANES, final_only: bool = False,
+                  functions: str = "portable") -> str:
     """C source of ``name(x0[m_pad*S], p, u, traj, start, stop, n)`` rolling blocks
     ``start..stop-1`` of ``lanes`` states for n steps, from the SX instructions of
     ``step(x[S], p) -> x'`` or ``step(x[S], p, u[U]) -> x'`` with a per-step input u (the noise
-    increments of Euler-Maruyama). S = ``step.nnz_in(0)``: 3 for a pose.
+    increments of Euler-Maruyama). S = ``step.nnz_in(0)``: 3 for a pose. ``functions`` names the
+    elementary functions (:data:`FUNCTIONS`: ours by default).
 
     Layouts: states x0 pose-major (m_pad, S); u block-major (n_blocks, n, U, lanes), NULL
     without a third input; ``traj`` (m_pad, n+1, S) with the start state, or (m_pad, S), the
@@ -96,28 +184,56 @@ def kernel_source(step: Any, name: str, lanes: int = LANES, final_only: bool = F
     """
     import casadi as ca
 
+    _check_functions(functions)
     if step.n_in() not in (2, 3):
         raise ValueError(f"a SIMD step takes (x, p) or (x, p, u), {step.name()!r} has {step.n_in()} inputs")
     if step.n_out() != 1 or step.nnz_out(0) != step.nnz_in(0):
         raise ValueError(f"a SIMD step returns the next state (one output of {step.nnz_in(0)} numbers); "
                          f"{step.name()!r} has {step.n_out()} outputs")
-    keys = [*_BINARY, *_UNARY, "INPUT", "OUTPUT", "CONST"]
+    keys = [*_BINARY, *_UNARY, *_ELEMENTARY, "INPUT", "OUTPUT", "CONST", "CONSTPOW", "POW"]
     names = {getattr(ca, f"OP_{k}"): k for k in keys if hasattr(ca, f"OP_{k}")}
     sources = ("z[{j}*P+i]", "p[{j}]", "uk[{j}*P+i]")
     body = []
+    scalar: dict[int, str] = {}               # statements of the scalar re-run that differ from the vector loop's
+    trig = False
     n_work = 0
+    constants: dict[int, float] = {}          # work slot -> the constant it holds now
     for k in range(step.n_instructions()):
         op = names.get(step.instruction_id(k))
         out, ins = step.instruction_output(k), step.instruction_input(k)
         n_work = max([n_work, *(o + 1 for o in out)])
+        if op != "OUTPUT":
+            constants.pop(out[0], None)
         if op == "INPUT":
             body.append(f"a{out[0]} = {sources[ins[0]].format(j=ins[1])};")
         elif op == "OUTPUT":
             body.append(f"nz[{out[1]}*P+i] = a{ins[0]};")
         elif op == "CONST":
             c = step.instruction_constant(k)   # NaN (a table outside its range) and inf need C's macros
+            constants[out[0]] = c
             body.append(f"a{out[0]} = {c!r};" if math.isfinite(c) else
                         f"a{out[0]} = {'NAN' if math.isnan(c) else ('INFINITY' if c > 0 else '-INFINITY')};")
+        elif op in ("CONSTPOW", "POW"):
+            e = constants.get(ins[1])
+            power = None if e is None else _half_power(f"a{ins[0]}", e)
+            if power is None:
+                raise ValueError(f"instruction {step.instruction_id(k)} of {step.name()!r} (a power with exponent "
+                                 f"{e!r}) has no SIMD translation")
+            body.append(f"a{out[0]} = {power};")
+        elif op in _ELEMENTARY:
+            fn = _ELEMENTARY[op]
+            arity = elementary.FUNCTIONS[fn][1]
+            args = ",".join(f"a{j}" for j in ins[:arity])
+            if functions != "portable":
+                body.append(f"a{out[0]} = {fn}({args});")
+            elif fn in _TRIG:                  # the fast form; a lane beyond its range is redone below
+                trig = True
+                body.append(f"a{out[0]} = {elementary.FUNCTIONS[fn + '_fast'][0]}({args}); "
+                            f"big = bv_fabs({args}) >= BV_TRIG_FAST ? 1.0 : big;")
+                scalar[len(body) - 1] = f"a{out[0]} = {elementary.FUNCTIONS[fn][0]}({args});"
+            else:
+                body.append(f"a{out[0]} = {elementary.FUNCTIONS[fn][0]}({args});")
+                scalar[len(body) - 1] = f"a{out[0]} = {elementary.FUNCTIONS[fn][0]}_call({args});"
         elif op in _BINARY:
             body.append(f"a{out[0]} = " + _BINARY[op].format(f"a{ins[0]}", f"a{ins[1]}") + ";")
         elif op in _UNARY:
@@ -134,15 +250,22 @@ def kernel_source(step: Any, name: str, lanes: int = LANES, final_only: bool = F
     save_step = "" if final_only else loop + "out[(i*(n+1)+k+1)*S+j] = z[j*P+i];"
     save_final = loop + "out[i*S+j] = z[j*P+i];" if final_only else ""
     per_step = f"const double* uk = u + (b*n + k)*{U}*P;" if U else ""
-    return f"""#include <math.h>
-/* declared const again: -fno-builtin-sin/cos drop the attribute, and gcc then cannot
-   if-convert (and so vectorise) a loop that calls them */
-extern double sin(double) __attribute__((const));
-extern double cos(double) __attribute__((const));
+    flag_decl, flag_init, flag_save, redo = "", "", "", ""
+    if trig:   # lanes with a sin/cos/tan argument beyond the fast forms' range: the step again, in full
+        flag_decl, flag_init, flag_save = "double big_[P];", "double big = 0.0;", "big_[i] = big;"
+        again = nl.join(scalar.get(j, st) for j, st in enumerate(body))
+        redo = f"""{{ double any = 0.0;
+        for (int i = 0; i < P; i++) any += big_[i];
+        if (any != 0.0) for (int i = 0; i < P; i++) if (big_[i] != 0.0) {{
+        {decl}
+        {again}
+        }} }}"""
+    return f"""{_prelude(functions)}
 #define P {lanes}
 #define S {S}
 void {name}(const double* poses, const double* p, const double* u, double* traj, long start, long stop, long n) {{
   double z[S*P], nz[S*P];
+  {flag_decl}
   (void)u;
   for (long b = start; b < stop; ++b) {{
     const double* z0 = poses + b*P*S;
@@ -153,8 +276,11 @@ void {name}(const double* poses, const double* p, const double* u, double* traj,
       #pragma omp simd
       for (int i = 0; i < P; i++) {{
         {decl}
+        {flag_init}
         {nl.join(body)}
+        {flag_save}
       }}
+      {redo}
       for (int j = 0; j < S*P; j++) z[j] = nz[j];
       {save_step}
     }}
@@ -220,16 +346,19 @@ class SimdRollout:
         return traj[:m].copy() if pad else traj      # a copy frees the padding (up to 15 poses)
 
 
-def simd_rollout(step: Any, final_only: bool = False) -> SimdRollout | None:
-    """Compile (or load from the disk cache) the SIMD roll-out of ``step``; None if it has an
-    instruction without a translation or compilation fails (the caller then takes the CasADi
-    path; a failed compilation warns once, as every compilation in :mod:`bvtheory.compiled`)."""
+def simd_rollout(step: Any, final_only: bool = False, functions: str = "portable",
+                 arch: str | None = None) -> SimdRollout | None:
+    """Compile (or load from the disk cache) the SIMD roll-out of ``step``, for the target
+    ``arch`` (default :func:`arch_flags`'s) with the elementary functions ``functions`` (default
+    ours); None if it has an instruction without a translation or compilation fails (the caller
+    then takes the CasADi path; a failed compilation warns once, as every compilation in
+    :mod:`bvtheory.compiled`)."""
     name = f"bv_simd_{step.name()}{'_final' if final_only else ''}"
     try:
-        source = kernel_source(step, name, final_only=final_only)
+        source = kernel_source(step, name, final_only=final_only, functions=functions)
     except ValueError:
         return None
-    path = compiled.shared_object_of_source(name, source, SIMD_FLAGS, SIMD_LIBS,
+    path = compiled.shared_object_of_source(name, source, simd_flags(functions, arch), simd_libs(functions),
                                             fallback="using the CasADi path instead (BVTHEORY_SIMD=0 silences this)")
     if path is None:
         return None
@@ -238,3 +367,39 @@ def simd_rollout(step: Any, final_only: bool = False) -> SimdRollout | None:
                            step.nnz_in(1))
     except OSError:
         return None
+
+
+def evaluate(name: str, *args: Any, functions: str = "portable", arch: str | None = None,
+             extra_flags: tuple[str, ...] = ()) -> np.ndarray:
+    """Elementary function ``name`` (:data:`bvtheory.elementary.FUNCTIONS`) of the arrays
+    ``args`` (broadcast together), computed as a kernel computes it: compiled with the kernels'
+    flags for ``arch`` (plus ``extra_flags``, such as ``-mprefer-vector-width=128`` or
+    ``-fno-tree-vectorize``), in a vectorised loop. For the tests and the accuracy benchmark.
+
+    Raises
+    ------
+    ValueError
+        For an unknown function or the wrong number of arguments.
+    RuntimeError
+        When there is no C compiler or compilation fails.
+    """
+    if name not in elementary.FUNCTIONS:
+        raise ValueError(f"`name` must be one of {sorted(elementary.FUNCTIONS)}, got {name!r}")
+    c_name, arity = elementary.FUNCTIONS[name] if functions == "portable" else (name, elementary.FUNCTIONS[name][1])
+    if len(args) != arity:
+        raise ValueError(f"{name} takes {arity} argument(s), got {len(args)}")
+    arrays = [np.ascontiguousarray(a, dtype=float) for a in np.broadcast_arrays(*(np.asarray(a, float) for a in args))]
+    params = ", ".join(f"const double* x{j}" for j in range(arity))
+    call = ", ".join(f"x{j}[i]" for j in range(arity))
+    fn = f"bv_eval_{name}"
+    source = (_prelude(functions) + f"\nvoid {fn}(long n, {params}, double* y) {{\n"
+              f"  #pragma omp simd\n  for (long i = 0; i < n; i++) y[i] = {c_name}({call});\n}}\n")
+    path = compiled.shared_object_of_source(fn, source, simd_flags(functions, arch) + tuple(extra_flags),
+                                            simd_libs(functions), fallback="cannot evaluate it")
+    if path is None:
+        raise RuntimeError(f"compiling {fn!r} failed (no C compiler?)")
+    lib = ctypes.CDLL(str(path))
+    dp = ctypes.POINTER(ctypes.c_double)
+    out = np.empty(arrays[0].shape)
+    getattr(lib, fn)(ctypes.c_long(out.size), *(a.ctypes.data_as(dp) for a in arrays), out.ctypes.data_as(dp))
+    return out

@@ -45,6 +45,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from bvtheory.elementary import norm
 from bvtheory.sampling import check_generator
 
 from .config import LearnConfig
@@ -100,10 +101,10 @@ def unit_step(a0: float, k: int, g: np.ndarray) -> np.ndarray:
     [0.3, 0.4]
     """
     g = np.asarray(g, float)
-    norm = float(np.linalg.norm(g))
-    if norm == 0.0:
+    length = norm(g)
+    if length == 0.0:
         return np.zeros_like(g)
-    return (a0 / k) * (g / norm)
+    return (a0 / k) * (g / length)
 
 
 def learn_fd(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator,
@@ -168,14 +169,14 @@ def hill_climb(problem: LearnProblem, cfg: LearnConfig, rng: np.random.Generator
             a0 = cfg.a0
         else:
             if k == 1:
-                norm = float(np.linalg.norm(g))
-                if norm == 0.0:
+                g_norm = norm(g)
+                if g_norm == 0.0:
                     raise fail(f"the first gradient is zero (weights {w.tolist()}): no reward depends "
                                "on them, so a0 cannot be set; start from weights that move the vehicle "
                                "forward", k)
-                a0 = cfg.first_step / norm
+                a0 = cfg.first_step / g_norm
             step = (a0 / k) * g
-        length = float(np.linalg.norm(step))
+        length = norm(step)
         if length > cfg.step_cap:
             step *= cfg.step_cap / length
         msg = _nonfinite("weights", k, w + step, w)

@@ -1,10 +1,14 @@
 """bvtheory.simd (the default backend of the roll-out layer; BVTHEORY_SIMD=0 gives the CasADi
-path): the vectorised roll-out against the CasADi path.
+path): the vectorised roll-out against the CasADi path, and against itself built for other
+instruction sets.
 
-Known answer: the kernel is a line-by-line translation of the step's SX instructions, so with
-the library's own (IEEE) flags it reproduces the CasADi path bit for bit; with the SIMD flags
-only libmvec's exp/sin/cos (4 ulp) differ, so the poses agree to rounding grown over the horizon
-(the issue's bound 1e-9; measured ~2.5e-12 after 400 steps).
+Known answers: the kernel is a line-by-line translation of the step's SX instructions, so with
+the library's own (IEEE) flags and libm it reproduces the CasADi path bit for bit; with our own
+elementary functions (bvtheory/elementary.h, a few ulp from libm's) the poses agree with the
+CasADi path to rounding grown over the horizon (the bound 1e-9; measured ~1e-12 after 400
+steps); and since every operation is IEEE and the elementary functions are ours, kernels built
+for SSE4.2 (x86-64-v2), for this CPU, with 128-bit vectors or not vectorised at all give the
+same bits.
 """
 
 import re
@@ -16,7 +20,7 @@ import bvtheory as bv
 from bvtheory import _cache, compiled, integrate, noise, rollout, simd, steps
 
 needs_cc = pytest.mark.skipif(compiled.find_compiler() is None or not simd.simd_available(),
-                              reason="no C compiler, or not x86-64 Linux with libmvec")
+                              reason="no C compiler, or not x86-64 Linux")
 #: SIMD vs CasADi poses after 400 steps (issue 6's bound for the fast path against a baseline).
 SIMD_TOL = 1e-9
 
@@ -80,11 +84,12 @@ def test_simd_batch_equals_single_poses_bit_for_bit(fresh):
 
 @needs_cc
 def test_kernel_with_library_flags_is_the_casadi_path_bit_for_bit(tmp_path, fresh, monkeypatch):
-    """The translation itself is exact: compiled with the library's IEEE flags it is bit-identical."""
+    """The translation itself is exact: compiled with the library's IEEE flags and libm it is
+    bit-identical."""
     veh = _vehicle()
     step = steps.fast_step(veh, "euler", 0.05).fn
     monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
-    path = compiled.shared_object_of_source("bv_soa_ieee", simd.kernel_source(step, "bv_soa_ieee"))
+    path = compiled.shared_object_of_source("bv_soa_ieee", simd.kernel_source(step, "bv_soa_ieee", functions="libm"))
     assert path is not None
     roll = simd.SimdRollout(path, "bv_soa_ieee")
     monkeypatch.setenv(rollout.ENV_SIMD, "0")
@@ -98,7 +103,7 @@ def test_noisy_kernel_with_library_flags_is_the_casadi_path_bit_for_bit(tmp_path
     sn = bv.SensorNoise(0.1)
     step = steps.em_step(veh, 0.05).fn
     monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
-    path = compiled.shared_object_of_source("bv_soa_em", simd.kernel_source(step, "bv_soa_em"))
+    path = compiled.shared_object_of_source("bv_soa_em", simd.kernel_source(step, "bv_soa_em", functions="libm"))
     roll = simd.SimdRollout(path, "bv_soa_em", n_input=2)
     xi = noise.draw_increments(5, len(POSES), 60)
     monkeypatch.setenv(rollout.ENV_SIMD, "0")
@@ -164,10 +169,12 @@ def test_per_step_input_is_checked():
 
 
 def test_cache_key_of_native_builds_names_the_cpu(monkeypatch):
-    a = compiled.source_key("int f;", "/usr/bin/gcc", simd.SIMD_FLAGS)
-    assert a == compiled.source_key("int f;", "/usr/bin/gcc", simd.SIMD_FLAGS)
+    flags = simd.simd_flags(arch="native")
+    a = compiled.source_key("int f;", "/usr/bin/gcc", flags)
+    assert a == compiled.source_key("int f;", "/usr/bin/gcc", flags)
+    assert compiled.source_key("int f;", "/usr/bin/gcc", simd.simd_flags(arch="x86-64-v2")) != a   # flags in the key
     monkeypatch.setattr(compiled, "host_cpu", lambda: "another cpu")
-    assert compiled.source_key("int f;", "/usr/bin/gcc", simd.SIMD_FLAGS) != a
+    assert compiled.source_key("int f;", "/usr/bin/gcc", flags) != a
     plain = compiled.source_key("int f;", "/usr/bin/gcc")                     # no -march=native: no CPU
     monkeypatch.undo()
     assert compiled.source_key("int f;", "/usr/bin/gcc") == plain
@@ -209,14 +216,15 @@ def test_simd_return_equals_casadi_return(reward, monkeypatch):
     np.testing.assert_array_equal(final[:, :3], bv.simulate(veh, POSES, 20.0).poses[:, -1])
 
 
-def _vectorised(step, name, tmp_path) -> bool:
+def _vectorised(step, name, tmp_path, arch=None) -> bool:
     """Whether gcc reports the kernel's per-step loop over the lanes as vectorised."""
     import subprocess
 
     src = tmp_path / f"{name}.c"
     src.write_text(simd.kernel_source(step, name))
-    res = subprocess.run([compiled.find_compiler(), *simd.SIMD_FLAGS, "-fopt-info-vec-optimized", str(src), "-o",
-                          str(tmp_path / f"{name}.so"), *simd.SIMD_LIBS], capture_output=True, text=True, check=True)
+    res = subprocess.run([compiled.find_compiler(), *simd.simd_flags(arch=arch), "-fopt-info-vec-optimized", str(src),
+                          "-o", str(tmp_path / f"{name}.so"), *simd.simd_libs()], capture_output=True, text=True,
+                         check=True)
     lines = src.read_text().splitlines()
     first = next(i for i, ln in enumerate(lines, 1) if "#pragma omp simd" in ln)
     last = next(i for i, ln in enumerate(lines, 1) if "z[j] = nz[j]" in ln)
@@ -224,27 +232,41 @@ def _vectorised(step, name, tmp_path) -> bool:
     return any(first < int(n) < last for n in found)
 
 
-@pytest.mark.skipif(compiled.find_compiler() is None or __import__("platform").machine() != "x86_64"
-                    or "gcc" not in str(compiled.find_compiler()), reason="gcc on x86_64 (libmvec)")
-def test_kernels_are_vectorised(tmp_path):
-    """The point of the path: gcc must vectorise the lane loop of every step we roll (Euler, RK4,
-    Euler-Maruyama, and the return's step for each reward, with and without noise). A change to the model or the flags
-    that leaves a branch in the loop (gcc: "control flow in loop") fails here, not silently."""
+needs_gcc = pytest.mark.skipif(compiled.find_compiler() is None or __import__("platform").machine() != "x86_64"
+                               or "gcc" not in str(compiled.find_compiler()), reason="gcc on x86_64")
+
+
+def _all_steps(quick: bool) -> dict:
     from learn import returns as ret
 
     veh = _vehicle()
+    if quick:
+        return {"euler": steps.fast_step(veh, "euler", 0.05).fn, "reward3": ret.reward_step(veh, 3, 0.05, 3.0, 0.2).fn}
     built = {"euler": steps.fast_step(veh, "euler", 0.05).fn, "rk4": steps.fast_step(veh, "rk4", 0.05).fn,
              "em": steps.em_step(veh, 0.05).fn}
     for reward in (1, 2, 3, 4):
         built[f"reward{reward}"] = ret.reward_step(veh, reward, 0.05, 3.0, 0.2).fn
         built[f"noisy_reward{reward}"] = ret.reward_step(veh, reward, 0.05, 3.0, 0.2, noisy=True).fn
-    missed = [k for k, f in built.items() if not _vectorised(f, f"v_{k}", tmp_path)]
+    return built
+
+
+@needs_gcc
+@pytest.mark.parametrize("arch, quick", [("native", True),
+                                         pytest.param("native", False, marks=pytest.mark.slow),
+                                         pytest.param("x86-64-v2", False, marks=pytest.mark.slow)])
+def test_kernels_are_vectorised(tmp_path, arch, quick):
+    """The point of the path: gcc must vectorise the lane loop of every step we roll (Euler, RK4,
+    Euler-Maruyama, and the return's step for each reward, with and without noise; the fast loop
+    checks Euler and reward 3, with exp, sin, cos and atan2), on this CPU and for SSE4.2. A change
+    to the model, the elementary functions or the flags that leaves a branch in the loop (gcc:
+    "control flow in loop") fails here, not silently."""
+    missed = [k for k, f in _all_steps(quick).items() if not _vectorised(f, f"v_{k}", tmp_path, arch)]
     assert not missed, f"not vectorised: {missed}"
 
 
 @needs_cc
 def test_failed_simd_compilation_falls_back_to_the_casadi_path(tmp_path, fresh, monkeypatch):
-    """No libmvec (say): one warning, and simulate gives the CasADi path's numbers."""
+    """A kernel that does not link (say): one warning, and simulate gives the CasADi path's numbers."""
     monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
     monkeypatch.setattr(compiled, "_LOADED", {})
     monkeypatch.setattr(compiled, "_WARNED", set())
@@ -282,7 +304,7 @@ def test_kernel_source_refuses_a_step_without_one_state_output():
 
 
 def test_not_available_means_the_casadi_path(fresh, monkeypatch):
-    """Off x86-64 Linux with libmvec nothing is compiled for SIMD and nothing warns."""
+    """Off x86-64 Linux nothing is compiled for SIMD and nothing warns."""
     import warnings
 
     monkeypatch.setattr(simd, "simd_available", lambda: False)
@@ -294,3 +316,115 @@ def test_not_available_means_the_casadi_path(fresh, monkeypatch):
     assert not any(k[1] == "simd" for k in rollout.cached_kernels())
     monkeypatch.setenv(rollout.ENV_SIMD, "0")
     np.testing.assert_array_equal(tr.poses, bv.simulate(veh, POSES, 1.0).poses)
+
+
+# ------------------------------------------------------------------ the same bits on every target
+
+#: Targets a kernel is built for in the tests below: gcc -march, and extra flags (the vector
+#: width; no vectorisation at all). Every one must give the same bits.
+TARGETS = [("native", ()), ("x86-64-v2", ()), ("native", ("-mprefer-vector-width=128",)),
+           ("native", ("-fno-tree-vectorize",))]
+
+
+def _roll_for(step_fn, arch, extra, x0, params, n, tmp_path, final_only=False, inputs=None):
+    name = f"bv_t_{step_fn.name()}"
+    src = simd.kernel_source(step_fn, name, final_only=final_only)
+    path = compiled.shared_object_of_source(name, src, simd.simd_flags(arch=arch) + extra, simd.simd_libs())
+    assert path is not None
+    n_input = step_fn.nnz_in(2) if step_fn.n_in() == 3 else 0
+    return simd.SimdRollout(path, name, step_fn.nnz_in(0), final_only, n_input)(x0, params, n, inputs=inputs)
+
+
+@needs_cc
+@pytest.mark.parametrize("quick", [True, pytest.param(False, marks=pytest.mark.slow)])
+def test_kernels_give_the_same_bits_for_every_instruction_set(quick, tmp_path, monkeypatch):
+    """Euler, RK4, Euler-Maruyama and the learner's return steps (rewards 1-4, reward 3 with
+    atan2), built for SSE4.2, for this CPU, with 128-bit vectors and unvectorised: bit for bit.
+    (The fast loop: Euler and reward 3, for SSE4.2 and this CPU.)"""
+    from learn import returns as ret
+
+    monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
+    veh = _vehicle()
+    x4 = np.column_stack([POSES, np.zeros(len(POSES))])
+    sn = bv.SensorNoise(0.05)
+    xi = noise.draw_increments(2, len(POSES), 200)
+    cases = {"euler": (steps.fast_step(veh, "euler", 0.05).fn, POSES, veh.params, None),
+             "rk4": (steps.fast_step(veh, "rk4", 0.05).fn, POSES, veh.params, None),
+             "em": (steps.em_step(veh, 0.05).fn, POSES, np.concatenate([veh.params, sn.params]), xi)}
+    for reward in (1, 2, 3, 4):
+        cases[f"reward{reward}"] = (ret.reward_step(veh, reward, 0.05, 3.0, 0.2).fn, x4, veh.params, None)
+    targets = TARGETS[:2] if quick else TARGETS
+    if quick:
+        cases = {k: cases[k] for k in ("euler", "reward3")}
+    for label, (fn, x0, params, inputs) in cases.items():
+        outs = [_roll_for(fn, arch, extra, x0, params, 200, tmp_path, inputs=inputs) for arch, extra in targets]
+        assert np.abs(outs[0][:, -1, :2] - x0[:, :2]).max() > 0.5, label   # the vehicles moved
+        for (arch, extra), out in zip(targets[1:], outs[1:]):
+            assert np.array_equal(out.view(np.int64), outs[0].view(np.int64)), (label, arch, extra)
+
+
+@needs_cc
+@pytest.mark.parametrize("connection", ["tanh(2 - s) + 1.2", pytest.param("monotone", marks=pytest.mark.slow),
+                                        "log(1 + 3/(1 + s))", "atan(4 - s) + erf(2 - s)", "2*tan(0.3*(3.5 - s))"])
+def test_connections_with_other_elementary_functions_run_on_simd_portably(connection, tmp_path, fresh, monkeypatch):
+    """tanh, erf, exp and log (the monotone family: Gaussian CDFs, softplus of its parameters),
+    log, atan, tan: the SIMD path is taken, agrees with the CasADi path to rounding, and gives the
+    same bits for SSE4.2 and this CPU. (An MLP connection is a CasADi call, which has no
+    translation: it takes the CasADi path.)"""
+    monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
+    S = bv.inverse_square()
+    F = bv.monotone_for(S, 0.2, 5) if connection == "monotone" else bv.Connection.from_expr(connection)
+    veh = bv.Vehicle(S, F)
+    step = steps.fast_step(veh, "euler", 0.05)
+    assert rollout.kernel(step)[0] == "simd"
+    fast = bv.simulate(veh, POSES, 5.0)
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
+    plain = bv.simulate(veh, POSES, 5.0)
+    np.testing.assert_allclose(fast.poses, plain.poses, rtol=0, atol=SIMD_TOL)
+    a, b = (_roll_for(step.fn, arch, (), POSES, veh.params, 100, tmp_path) for arch in ("x86-64-v2", "native"))
+    assert np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+@needs_cc
+def test_half_integer_powers_are_translated_and_others_fall_back(fresh, monkeypatch):
+    """x^(n + 1/2) becomes x^n sqrt(x) (CasADi writes integer powers as products itself); any
+    other constant power has no portable translation and takes the CasADi path."""
+    S = bv.inverse_square()
+    half = bv.Vehicle(S, bv.Connection.from_expr("4*(1 + s)**(-1.5) - 0.2*s**2.5"))
+    assert rollout.kernel(steps.fast_step(half, "euler", 0.05))[0] == "simd"
+    fast = bv.simulate(half, POSES, 5.0)
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
+    np.testing.assert_allclose(fast.poses, bv.simulate(half, POSES, 5.0).poses, rtol=0, atol=SIMD_TOL)
+    monkeypatch.delenv(rollout.ENV_SIMD)
+    other = bv.Vehicle(S, bv.Connection.from_expr("4 - s**1.3"))
+    assert simd.simd_rollout(steps.fast_step(other, "euler", 0.05).fn) is None
+    assert rollout.kernel(steps.fast_step(other, "euler", 0.05))[0] == "casadi"
+
+
+def test_target_is_validated(monkeypatch):
+    monkeypatch.setenv(simd.ENV_ARCH, "x86-64-v2")
+    assert simd.arch_flags() == ("-march=x86-64-v2",)
+    assert simd.arch_flags("native") == ("-march=native", "-mprefer-vector-width=512")
+    monkeypatch.setenv(simd.ENV_ARCH, "-O0 -march=foo")
+    with pytest.raises(ValueError, match="BVTHEORY_SIMD_ARCH"):
+        simd.arch_flags()
+    with pytest.raises(ValueError, match="functions"):
+        simd.simd_flags("fast-math")
+
+
+@needs_cc
+def test_headings_beyond_the_fast_range_are_redone_in_full(tmp_path, fresh, monkeypatch):
+    """A heading beyond 2^26 (the fast sin/cos's range): that lane is redone with Payne-Hanek's
+    reduction, so the poses agree with the CasADi path (libm) to rounding and are the same bits
+    for every target, next to ordinary lanes of the same block."""
+    monkeypatch.setenv(compiled.ENV_CACHE, str(tmp_path))
+    veh = _vehicle()
+    start = np.array(POSES[:5])
+    start[1, 2], start[3, 2] = 1.0e9, -3.0e15
+    fast = bv.simulate(veh, start, 2.0)
+    monkeypatch.setenv(rollout.ENV_SIMD, "0")
+    np.testing.assert_allclose(fast.poses[:, :, :2], bv.simulate(veh, start, 2.0).poses[:, :, :2], rtol=0, atol=1e-9)
+    step = steps.fast_step(veh, "euler", 0.05).fn
+    a, b = (_roll_for(step, arch, (), start, veh.params, 40, tmp_path) for arch in ("x86-64-v2", "native"))
+    assert np.array_equal(a.view(np.int64), b.view(np.int64))
+    np.testing.assert_array_equal(a, fast.poses)
