@@ -21,10 +21,12 @@ the block between the ``BEGIN``/``END FITTED POLYNOMIALS`` lines of the header
 polynomial is evaluated by Estrin's scheme (:func:`_estrin`).
 
 **The accuracy** (default): every function of the header, evaluated by the compiled header
-(:func:`bvtheory.elementary.evaluate`) on random arguments drawn uniformly and log-uniformly
+(:func:`bvtheory.simd.evaluate`) on random arguments drawn uniformly and log-uniformly
 over its whole range (table ``RANGES``: every binade from the smallest subnormal up to the
 overflow threshold, both signs) and on chosen hard cases (the doubles nearest to multiples of
-pi/2 for sin, cos and tan; the boundaries of every reduction interval and region), against
+pi/2 for sin, cos and tan, and the double closest to one, 6381956970095103 * 2^797, where
+Payne and Hanek's reduction must carry 61 more bits; the boundaries of every reduction interval
+and region), against
 mpmath at 200 bits. The error of a result y against the exact value v is |y - v| / ulp(v), ulp(v)
 = 2^(floor(log2 |v|) - 52) (2^-1074 for subnormal v), computed in mpmath; the table gives the
 maximum over all points and where it was attained. Special values (NaN, infinities, signed zeros,
@@ -188,17 +190,18 @@ def _arguments(n: int, rng: np.random.Generator) -> dict[str, tuple[np.ndarray, 
         "atan2": (np.concatenate([rng.uniform(-10.0, 10.0, n), lu(rng, tiny, 1e308, n)]),
                   np.concatenate([rng.uniform(-10.0, 10.0, n), lu(rng, tiny, 1e308, n)])),
     }
+    worst = [6381956970095103 * 2.0**797, 2.0**26, np.nextafter(2.0**26, 0.0), 1e22, 1.7976931348623157e308]
     for f in ("sin", "cos", "tan"):
-        args[f] = (np.concatenate([rng.uniform(-10.0, 10.0, n), lu(rng, tiny, 1.05e8, n), rng.uniform(-1e8, 1e8, n),
-                                   hard_trig]),)
+        args[f] = (np.concatenate([rng.uniform(-10.0, 10.0, n), lu(rng, tiny, 2.0**26, n), rng.uniform(-1e8, 1e8, n),
+                                   lu(rng, 2.0**26, 1.7e308, n), hard_trig, worst, np.negative(worst)]),)
     return args
 
 
 #: Where each function is accurate (the ranges the arguments above cover).
 RANGES = {
     "exp": "all doubles (results from subnormal to overflow)", "log": "all positive doubles, subnormal included",
-    "log1p": "(-1, max double]", "sin": "|x| < 1.05e8 (2^26 pi/2)", "cos": "|x| < 1.05e8 (2^26 pi/2)",
-    "tan": "|x| < 1.05e8 (2^26 pi/2)", "atan": "all doubles", "tanh": "all doubles", "erf": "all doubles",
+    "log1p": "(-1, max double]", "sin": "all doubles", "cos": "all doubles", "tan": "all doubles",
+    "atan": "all doubles", "tanh": "all doubles", "erf": "all doubles",
     "atan2": "all pairs of doubles",
 }
 
@@ -207,7 +210,7 @@ def accuracy(n: int, seed: int = 0) -> dict:
     """Max ulp error of every function of the header against mpmath (module docstring)."""
     import mpmath as mp
 
-    from bvtheory import elementary
+    from bvtheory import simd
 
     rng = np.random.default_rng(seed)
     refs = _references()
@@ -215,7 +218,7 @@ def accuracy(n: int, seed: int = 0) -> dict:
     with mp.workprec(REFERENCE_PREC):
         for name, args in _arguments(n, rng).items():
             t = time.perf_counter()
-            ours = elementary.evaluate(name, *args)
+            ours = simd.evaluate(name, *args)
             errs = np.array([_ulp_error(float(y), refs[name](*(mp.mpf(float(a[i])) for a in args)))
                              for i, y in enumerate(ours)])
             i = int(np.argmax(errs))

@@ -1,4 +1,4 @@
-"""Benchmarks of the hot path (issue 6): one command, a table, ``benchmarks/results.json``.
+"""Benchmarks of the hot path: one command, a table, ``benchmarks/results.json``.
 
 Usage::
 
@@ -18,8 +18,10 @@ Sections (keys of results.json):
    inverse-square stimulus, through ``bv.simulate`` (the roll-out layer's default SIMD kernels,
    :mod:`bvtheory.simd`, and the compiled CasADi chunks of ``BVTHEORY_SIMD=0`` on 2 threads and on
    1) and through the learner's return (:func:`learn.returns.return_function`, on the same two
-   backends), side by side with the hand-written NumPy baseline
-   (:mod:`benchmarks.baseline`) and the model's lambdified NumPy right-hand side, timed
+   backends), and the SIMD kernels alone (the simulate step, the return's step for rewards 1
+   and 3) with our portable elementary functions and with glibc's libmvec
+   (``portable_over_libmvec``: the cost of portability), side by side with the hand-written NumPy
+   baseline (:mod:`benchmarks.baseline`) and the model's lambdified NumPy right-hand side, timed
    round-robin (:func:`timeit_interleaved`); vehicle-steps per second, ratios, max |pose
    difference| to the baseline.
 2. ``gradient``: one gradient of the sampled return (N = 10, reward 1, M = 16 and 256 poses):
@@ -59,7 +61,7 @@ from learn import returns as ret
 from .baseline import numpy_euler, numpy_model_euler
 
 HERE = Path(__file__).resolve().parent
-#: The benchmark problem of issue 6.
+#: The benchmark problem.
 N_POSES, N_STEPS, N_KERNELS, DT = 1280, 400, 10, 0.05
 
 
@@ -78,7 +80,7 @@ def linear_fit_weights(n_kernels: int, s_max: float = 4.0) -> np.ndarray:
 WEIGHTS = linear_fit_weights(N_KERNELS)
 #: Seed of the start poses (bv.sample_start_poses: the paper's square and +-90 degree headings).
 SEED = 0
-#: Agreement required between the compiled path and the NumPy baseline (issue 6).
+#: Agreement required between the compiled path and the NumPy baseline.
 BASELINE_TOL = 1e-9
 #: Reward of the gradient benchmark (the paper's reward 1, S_L + S_R while v > 0) and its pose counts.
 GRAD_REWARD = 1
@@ -170,6 +172,17 @@ def bench_throughput(repeats: int) -> dict:
 
     runs = {"simulate": sim, "simulate_casadi": sim_casadi, "simulate_casadi_1thread": casadi_1thread,
             "return": ret_default, "return_casadi": ret_casadi}
+    # the kernels alone, with our portable elementary functions and with glibc's libmvec (as they
+    # were built before they were portable): the cost of portability
+    x4 = np.column_stack([P, np.zeros(N_POSES)])
+    kernel_steps = {"simulate": (fast_step(veh, "euler", DT).fn, False, P),
+                    "return1": (ret.reward_step(veh, 1, DT, 3.0, 0.2).fn, True, x4),
+                    "return3": (ret.reward_step(veh, 3, DT, 3.0, 0.2).fn, True, x4)}
+    for label, (fn, final_only, x0) in kernel_steps.items():
+        for functions in ("portable", "libmvec"):
+            k = simd.simd_rollout(fn, final_only=final_only, functions=functions)
+            if k is not None:
+                runs[f"kernel_{label}_{functions}"] = lambda k=k, x0=x0: k(x0, veh.params, N_STEPS)
     out["first_call_s"] = {k: first_call(fn) for k, fn in runs.items()}
     model = bv.model_of(veh)
     runs["numpy_baseline"] = base
@@ -181,11 +194,18 @@ def bench_throughput(repeats: int) -> dict:
     out["ratio_vs_numpy_baseline"] = {k: b / v["best"] for k, v in times.items() if k != "numpy_baseline"}
     out["cpu_ratio_vs_numpy_baseline"] = {k: times["numpy_baseline"]["cpu_best"] / v["cpu_best"]
                                           for k, v in times.items() if k != "numpy_baseline"}
+    out["portable_over_libmvec"] = {
+        label: {"wall": times[f"kernel_{label}_portable"]["best"] / times[f"kernel_{label}_libmvec"]["best"],
+                "cpu": times[f"kernel_{label}_portable"]["cpu_best"] / times[f"kernel_{label}_libmvec"]["cpu_best"]}
+        for label in kernel_steps if f"kernel_{label}_libmvec" in times and f"kernel_{label}_portable" in times}
     reference = base()
     poses_of = {"simulate": sim().poses, "simulate_casadi": sim_casadi().poses,
                 "numpy_model_rhs": numpy_model_euler(model, veh.params, P, DT, N_STEPS)}
     out["max_abs_pose_diff_vs_numpy_baseline"] = {k: float(np.abs(v - reference).max()) for k, v in poses_of.items()}
     out["max_abs_pose_diff_simd_vs_casadi"] = float(np.abs(poses_of["simulate"] - poses_of["simulate_casadi"]).max())
+    if "kernel_simulate_libmvec" in runs:
+        out["max_abs_pose_diff_portable_vs_libmvec"] = float(np.abs(runs["kernel_simulate_portable"]()
+                                                                    - runs["kernel_simulate_libmvec"]()).max())
     # the learner's return against the baseline's (the same roll-outs, reward 1 = S_L + S_R while v > 0)
     _, r_base = numpy_euler(P, WEIGHTS, veh.connection.centres, veh.connection.width, delta=veh.delta, d=veh.d,
                             g0=4.0, eta=0.25, dt=DT, n_steps=N_STEPS, with_return=True)
@@ -426,6 +446,10 @@ def table(res: dict) -> str:
         rets = ", ".join(f"{k} {v:.1e}" for k, v in th["return_reward1"]["abs_diff"].items())
         lines.append(f"   max |pose - baseline|: {diffs}; SIMD vs CasADi {th['max_abs_pose_diff_simd_vs_casadi']:.1e}; "
                      f"|return - baseline return|: {rets}")
+        if th.get("portable_over_libmvec"):
+            cost = ", ".join(f"{k} {v['wall']:.2f}x (CPU {v['cpu']:.2f}x)"
+                             for k, v in th["portable_over_libmvec"].items())
+            lines.append(f"   portable kernels / libmvec kernels (time, best of repeats): {cost}")
     if "gradient" in res:
         lines.append("2. gradient of the sampled return, as multiples of one roll-out")
         for r in res["gradient"]["rows"]:

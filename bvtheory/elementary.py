@@ -72,8 +72,8 @@ _PIO2_HI, _PIO2_LO = float.fromhex("0x1.921fb54442d18p+0"), float.fromhex("0x1.1
 _PIO4_HI, _PIO4_LO = float.fromhex("0x1.921fb54442d18p-1"), float.fromhex("0x1.1a62633145c07p-55")
 
 
-@functools.lru_cache(maxsize=None)
-def _polynomial(name: str) -> tuple[tuple[str, ...], str]:
+@functools.cache
+def _polynomial(name: str) -> tuple[tuple[tuple[str, ...], ...], str]:
     """The statements of the header's ``bv_poly_<name>`` (Estrin's scheme, generated): each
     ``double v = a * b;`` or ``double v = a + b * c;`` as a tuple of its operands, and the name
     returned. :func:`atan2` runs them with NumPy, so the two can never disagree."""

@@ -1,5 +1,6 @@
-"""The ``bvlearn`` command line: train one trial, reproduce the paper's grid, sensitivity study
-(and ``compare``, ``noise-sweep`` of :mod:`learn.cli_compare`).
+"""The ``bvlearn`` command line: train one trial, reproduce the paper's grid (or verify a committed
+one), print its tables, sensitivity study (and ``compare``, ``noise-sweep`` of
+:mod:`learn.cli_compare`).
 
 Built on :mod:`bvtheory.cli_common` (``build_parser`` and ``run``: one-line errors with exit
 status 2, ``--help`` with an example, ``--json`` on every command), with its own command table
@@ -8,7 +9,7 @@ status 2, ``--help`` with an example, ``--json`` on every command), with its own
 Examples
 --------
 >>> sorted(COMMANDS)
-['compare', 'noise-sweep', 'reproduce', 'sensitivity', 'train']
+['compare', 'noise-sweep', 'reproduce', 'sensitivity', 'tables', 'train']
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from bvtheory import cli_common as bvcli
 from bvtheory.cli_common import Command, command, table
 
 from . import cli_compare
-from .cli_common import add_config_options
+from .cli_common import add_config_options, config_from_options
 from .cli_common import check_learning_size as check_learning_size  # re-exported (was defined here)
 from .cli_common import config_from_args as config_from_args  # re-exported (was defined here)
 from .config import PAPER_TRIALS
@@ -88,17 +89,24 @@ def _train_args(p: argparse.ArgumentParser) -> None:
 
 
 @command("reproduce", "run (or resume) the paper's grid: stimuli x rewards x trials, in parallel; "
-         "write every trial, summary.json and one figure per cell, and print the table",
+         "write every trial, summary.json and one figure per cell, and print the table; with --verify DIR, "
+         "re-run trials of a committed grid and compare them with its digests (exit status 1 if any differs)",
          "bvlearn reproduce --out runs/paper --jobs 2   # or: --trials 3 --stimulus inverse-square "
-         "--reward 1 --reward 4 --scheduler tcp://host:8786")
+         "--reward 1 --reward 4 --scheduler tcp://host:8786; or: --verify docs/results/paper-grid --trials 2")
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from .config import PAPER_STIMULI
     from .grid import reproduce
 
+    if args.verify:
+        return _verify(args)
+    if not args.out:
+        raise ValueError("`--out` is required (the output folder), unless `--verify DIR` compares with a "
+                         "committed grid")
     cfg = config_from_args(args)
+    trials = PAPER_TRIALS if args.trials is None else args.trials
     res = reproduce(args.out, cfg, args.stimulus or PAPER_STIMULI, args.reward or sorted(REWARDS),
-                    args.trials, n_jobs=args.jobs, scheduler=args.scheduler, progress=not args.json,
-                    figures=not args.no_figures)
+                    trials, n_jobs=args.jobs, scheduler=args.scheduler, progress=not args.json,
+                    figures=not args.no_figures, command=" ".join(["bvlearn", *sys.argv[1:]]) if sys.argv else None)
     if args.json:
         bvcli.print_json(res.to_dict())
     else:
@@ -117,12 +125,39 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _verify(args: argparse.Namespace) -> int:
+    """``reproduce --verify DIR``: the configuration is the committed summary's, so learning
+    settings other than ``--preset`` (which picks the summary) are refused."""
+    from .config import LearnConfig
+    from .verify import verify
+
+    if config_from_options(args) != LearnConfig():
+        raise ValueError("`--verify` re-runs trials with the committed summary's own settings; drop the learning "
+                         "options (only --preset, to pick the summary, --trials, --stimulus, --reward, --jobs, --out)")
+    if args.scheduler:
+        raise ValueError("`--verify` runs the trials here (--jobs); drop `--scheduler`")
+    res = verify(args.verify, preset=args.preset, stimuli=args.stimulus, rewards=args.reward, trials=args.trials,
+                 out_dir=args.out, n_jobs=args.jobs, progress=not args.json)
+    if args.json:
+        bvcli.print_json(res.to_dict())
+    else:
+        print(res.report())
+    return 0 if res.ok else 1
+
+
 @cmd_reproduce.options
 def _reproduce_args(p: argparse.ArgumentParser) -> None:
     from .config import PAPER_STIMULI
 
-    p.add_argument("--out", required=True, help="output folder (resumed if it holds finished trials)")
-    p.add_argument("--trials", type=int, default=PAPER_TRIALS, help=f"trials per cell (default {PAPER_TRIALS})")
+    p.add_argument("--out", help="output folder (resumed if it holds finished trials); required unless --verify")
+    p.add_argument("--verify", metavar="DIR",
+                   help="a committed grid (a folder of <preset>-summary.json, e.g. docs/results/paper-grid, or one "
+                        "summary file): re-run its trials (all, or those --trials/--stimulus/--reward select; "
+                        "--preset picks the summary, default 'default') in a temporary folder (or --out) and "
+                        "compare the learned weights, returns and verdicts with its digests; exit status 1 if any "
+                        "differs")
+    p.add_argument("--trials", type=int, default=None,
+                   help=f"trials per cell (default {PAPER_TRIALS}; with --verify: every trial of the summary)")
     p.add_argument("--stimulus", action="append", choices=PAPER_STIMULI,
                    help="a stimulus (repeatable; default both)")
     p.add_argument("--reward", action="append", type=int, choices=sorted(REWARDS),
@@ -132,6 +167,32 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler address (instead of --jobs)")
     p.add_argument("--no-figures", action="store_true", help="do not draw the per-cell figures")
     add_config_options(p)
+
+
+# --------------------------------------------------------------------------- tables
+
+
+@command("tables", "print the reproduction tables (successes per cell, both verdicts, failure counts) rendered "
+         "from committed grid summaries, with the commit and command that produced them",
+         "bvlearn tables docs/results/paper-grid")
+def cmd_tables(args: argparse.Namespace) -> int:
+    from .report import load_summaries, render
+
+    if args.json:
+        bvcli.print_json(load_summaries(args.dir, args.preset))
+    else:
+        sys.stdout.write(render(args.dir, args.preset))
+    return 0
+
+
+@cmd_tables.options
+def _tables_args(p: argparse.ArgumentParser) -> None:
+    from .config import PRESETS
+
+    p.add_argument("dir", metavar="DIR", help="folder of <preset>-summary.json files (python -m learn.verdicts writes "
+                                              "them; the committed ones: docs/results/paper-grid)")
+    p.add_argument("--preset", action="append", choices=sorted(PRESETS),
+                   help="a preset (repeatable; default every one found)")
 
 
 # --------------------------------------------------------------------------- sensitivity
@@ -176,7 +237,7 @@ def _sensitivity_args(p: argparse.ArgumentParser) -> None:
 
 #: bvlearn's commands (name -> :class:`~bvtheory.cli_common.Command`), in the order of ``--help``.
 #: A new command: defined in a command module, listed here (or in its module's ``COMMANDS``).
-COMMANDS: dict[str, Command] = table([cmd_train, cmd_reproduce, cmd_sensitivity, *cli_compare.COMMANDS])
+COMMANDS: dict[str, Command] = table([cmd_train, cmd_reproduce, cmd_tables, cmd_sensitivity, *cli_compare.COMMANDS])
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -72,7 +72,7 @@ def check_learning_size(cfg: LearnConfig) -> LearnConfig:
 def config_from_args(args: argparse.Namespace) -> LearnConfig:
     """A :class:`LearnConfig` with the command line's settings (on top of ``--preset`` if given),
     refused if a trial would not fit (:func:`check_learning_size`)."""
-    cfg = _config_from_options(args)
+    cfg = config_from_options(args)
     name = getattr(args, "preset", None)
     if not name:
         return check_learning_size(cfg)
@@ -83,7 +83,8 @@ def config_from_args(args: argparse.Namespace) -> LearnConfig:
     return check_learning_size(preset(name).replace(**changed))
 
 
-def _config_from_options(args: argparse.Namespace) -> LearnConfig:
+def config_from_options(args: argparse.Namespace) -> LearnConfig:
+    """The :class:`LearnConfig` of the command line's learning options alone (no ``--preset``)."""
     return LearnConfig(iterations=args.iterations, n_rollouts=args.n_rollouts, t_final=args.t_final,
                        n_kernels=args.n_kernels, first_step=args.first_step,
                        basin_samples=args.basin_samples, base_seed=args.base_seed,

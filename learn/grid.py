@@ -6,9 +6,11 @@ Layout of an output folder ``DIR`` (other tools read it):
   (:meth:`learn.trial.TrialResult.to_dict`), written atomically by the parent process the
   moment the trial's result arrives, so a killed run loses at most the trials in flight;
 * ``DIR/summary.json``: one entry per cell ``{"stimulus", "reward", "trials", "successes",
-  "s0", "paper_successes", ...}``, the full configuration with its reasons, and the timing of
-  the run. Everything except ``"timing"`` is a pure function of the trial files, so a resumed
-  run writes the same summary as an uninterrupted one;
+  "s0", "paper_successes", ..., "digests"}`` (``digests``: one :func:`learn.digests.trial_digest`
+  per trial, the learned weights and returns bit for bit and the verdicts as facts), the full
+  configuration with its reasons, the timing of the run and its ``"provenance"`` (command, code
+  versions). Everything except ``"timing"`` and ``"provenance"`` is a pure function of the trial
+  files, so a resumed run writes the same summary as an uninterrupted one;
 * ``DIR/figures/<stimulus>-reward-<r>.png``: one figure per cell (:mod:`learn.figures`);
 * ``DIR/.lock``: held (``fcntl.flock``) while a run writes; a second run on the same folder is
   refused at once.
@@ -44,6 +46,7 @@ from typing import Any
 from bvtheory.files import atomic_write_json
 
 from .config import PAPER_STIMULI, PAPER_TRIALS, PRESETS, REASONS, LearnConfig, preset_reasons, stimulus_index
+from .digests import code_version, trial_digest
 from .figures import cell_figure, figure_path
 from .rewards import REWARDS, get_reward
 from .trial import TRIAL_FORMAT, trial_dict
@@ -172,7 +175,8 @@ def summarize(out_dir: str | Path, cfg: LearnConfig, stimuli: Sequence[str] = PA
         cell: ``stimulus``, ``reward``, ``reward_name``, ``trials`` (files found), ``expected``,
         ``successes``, ``s0`` (per trial, in trial order; None without a zero crossing),
         ``median_s0`` (over the trials with one), ``passed`` (per trial), ``reasons`` (trial ->
-        the check's reasons, failed trials only), ``paper_successes``.
+        the check's reasons, failed trials only), ``paper_successes``, the verdicts' detail
+        (:func:`verdict_fields`) and ``digests`` (per trial, :func:`learn.digests.trial_digest`).
     """
     stims, rews, idx = _selection(stimuli, rewards, trials)
     cells = []
@@ -196,6 +200,7 @@ def summarize(out_dir: str | Path, cfg: LearnConfig, stimuli: Sequence[str] = PA
                 "final_return": [d["returns"][-1] if d["returns"] else None for _, d in found],
                 "paper_successes": PAPER_TABLE.get((s, r)),
                 **verdict_fields([d for _, d in found]),
+                "digests": [trial_digest(d) for _, d in found],
             })
     name = preset_name(cfg)
     config = cfg.to_dict()
@@ -393,7 +398,8 @@ def _results_dask(todo: list[tuple[str, int, int]], cfg: LearnConfig, scheduler:
 def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequence[str] = PAPER_STIMULI,
               rewards: Sequence[int | str] = tuple(REWARDS), trials: int | Sequence[int] = PAPER_TRIALS,
               n_jobs: int = 2, scheduler: str | None = None, progress: bool | Any = True,
-              figures: bool = True, on_trial: Callable[[dict], None] | None = None) -> GridResult:
+              figures: bool = True, on_trial: Callable[[dict], None] | None = None,
+              command: str | None = None) -> GridResult:
     """Run (or resume) the grid of trials and write the trial files, the summary and the figures.
 
     Parameters
@@ -420,6 +426,9 @@ def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequ
         Draw ``DIR/figures/<stimulus>-reward-<r>.png`` at the end.
     on_trial : callable(dict), optional
         Called with each trial dict after its file is written.
+    command : str, optional
+        The command line that asked for the run, recorded in the summary's ``"provenance"``
+        (with the code version that wrote the summary and those the trial files were made by).
 
     Returns
     -------
@@ -485,5 +494,20 @@ def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequ
                              "cpu_count": os.cpu_count(), "cpus_available": available_cpus(),
                              "note": "timing is the only part of the summary that depends on the run; "
                                      "the machine may be shared, so treat wall times as indicative"}
+        summary["provenance"] = provenance(out, summary, cfg, command)
         atomic_write_json(out / "summary.json", summary)
     return GridResult(out, summary, len(todo), len(cells) - len(todo), wall, paths)
+
+
+def provenance(out_dir: str | Path, summary: dict, cfg: LearnConfig, command: str | None = None) -> dict:
+    """Where a summary came from: the command, the code version writing it, and the code versions
+    (git commits) its trial files were made by (a resumed run can mix them)."""
+    made_by = set()
+    for cell in summary["cells"]:
+        s, r = cell["stimulus"], cell["reward"]
+        for k in cell["trial_indices"]:
+            d = load_trial(trial_path(out_dir, s, r, k), cfg, s, r, k)
+            if d is not None:
+                made_by.add(str(d.get("code", "unknown")))
+    return {"command": command, "summary_code": code_version(), "trials_code": sorted(made_by),
+            "note": "like timing, provenance depends on the run; everything else is a function of the trial files"}

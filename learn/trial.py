@@ -30,6 +30,7 @@ from bvtheory.vehicle import Vehicle
 
 from .config import PAPER_STIMULI as PAPER_STIMULI  # re-exported (defined here before)
 from .config import REASONS, LearnConfig, paper_stimulus, stimulus_index
+from .digests import code_version
 from .figures import cell_figure
 from .learner import LearningError, LearnProblem, LearnResult, get_learner
 from .learners import initial_connection
@@ -160,6 +161,7 @@ class TrialResult:
             "long_horizon": None if self.paper is None else self.paper["long_horizon"],
             "check_detail": None if self.paper is None else self.paper["check_detail"],
             "repair": self.repair,
+            "code": code_version(),
             "wall_seconds": self.wall_seconds,
         }
 
@@ -211,6 +213,39 @@ def paper_verdicts(vehicle: Vehicle, cfg: LearnConfig, seed: int, report: Any) -
             "long_horizon": ev.long_horizon, "check_detail": detail, "readings_met": list(ev.readings)}
 
 
+def learn_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
+                progress: Callable[[int, float], None] | None = None) -> tuple[LearnProblem, Connection, LearnResult]:
+    """The learning part of :func:`run_trial` alone: (problem, initial F, learner's result).
+
+    The initial weights and the learner's start poses come from the first two of the trial's
+    three seed streams (:func:`trial_seeds`), a noisy problem's increments from a fourth. A
+    learner that stops early on a non-finite value returns its last finite weights (the trial
+    then counts as failed). Everything here is portable bit for bit for the paper's learner
+    ("fd") on the RBF family without noise (docs/learning.md, "What is portable bit for bit").
+    """
+    reward_n = get_reward(reward).number
+    trial = _trial_index(trial)
+    root = trial_seeds(cfg, stimulus, reward_n, trial)
+    init_ss, learn_ss, _ = root.spawn(3)
+    S = paper_stimulus(stimulus)
+    F0 = initial_connection(cfg, S, np.random.default_rng(init_ss))  # cfg.family; RBF: U(init_low, init_high)
+    problem = LearnProblem(Vehicle(S, F0, cfg.delta, cfg.d), reward_n)   # the learner changes only F's parameters
+    if cfg.noise > 0:  # training under sensor noise: its own stream, after the three above
+        from bvtheory.noise import SensorNoise
+
+        from .noisy import NoisyLearnProblem
+
+        problem = NoisyLearnProblem(problem.vehicle, reward_n, noise=SensorNoise(cfg.noise),
+                                    noise_rng=np.random.default_rng(root.spawn(1)[0]))
+    try:
+        result = get_learner(cfg.learner)(problem, cfg, np.random.default_rng(learn_ss), progress)
+    except LearningError as exc:
+        if exc.partial is None:
+            raise
+        result = exc.partial   # the last finite weights: checked by run_trial, the trial counts as failed
+    return problem, F0, result
+
+
 def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
               progress: Callable[[int, float], None] | None = None) -> TrialResult:
     """Learn F for one (stimulus, reward, trial) and check the learned vehicle.
@@ -243,27 +278,11 @@ def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
     reward_n = get_reward(reward).number
     trial = _trial_index(trial)
     root = trial_seeds(cfg, stimulus, reward_n, trial)
-    init_ss, learn_ss, check_ss = root.spawn(3)
-    S = paper_stimulus(stimulus)
-    F0 = initial_connection(cfg, S, np.random.default_rng(init_ss))  # cfg.family; RBF: U(init_low, init_high)
-    problem = LearnProblem(Vehicle(S, F0, cfg.delta, cfg.d), reward_n)   # the learner changes only F's parameters
-    if cfg.noise > 0:  # training under sensor noise: its own stream, after the three above
-        from bvtheory.noise import SensorNoise
-
-        from .noisy import NoisyLearnProblem
-
-        problem = NoisyLearnProblem(problem.vehicle, reward_n, noise=SensorNoise(cfg.noise),
-                                    noise_rng=np.random.default_rng(root.spawn(1)[0]))
-    try:
-        result = get_learner(cfg.learner)(problem, cfg, np.random.default_rng(learn_ss), progress)
-    except LearningError as exc:
-        if exc.partial is None:
-            raise
-        result = exc.partial   # the last finite weights: checked below, the trial counts as failed
+    problem, F0, result = learn_trial(stimulus, reward_n, trial, cfg, progress=progress)
     F = result.connection if result.connection is not None else F0.with_params(result.weights.tolist())
     if result.initial is not None:   # a learner of another family (PPO's MLP) starts from its own F
         F0 = result.initial
-    check_seed = int(check_ss.generate_state(1)[0])
+    check_seed = int(root.spawn(3)[2].generate_state(1)[0])
     vehicle = problem.vehicle.with_connection(F)
     report = check_vehicle(vehicle, cfg, check_seed)
     paper = paper_verdicts(vehicle, cfg, check_seed, report)
@@ -283,6 +302,6 @@ def trial_dict(stimulus: str, reward: int, trial: int, cfg: LearnConfig) -> dict
     return run_trial(stimulus, reward, trial, cfg).to_dict()
 
 
-__all__ = ["PAPER_STIMULI", "REASONS", "TrialResult", "check_vehicle", "paper_stimulus", "paper_verdicts",
-           "run_trial",
+__all__ = ["PAPER_STIMULI", "REASONS", "TrialResult", "check_vehicle", "learn_trial", "paper_stimulus",
+           "paper_verdicts", "run_trial",
            "stimulus_index", "trial_dict", "trial_seeds"]

@@ -1,26 +1,29 @@
-"""The paper's experiment judged two ways, for every preset: one command for the tables and figures.
+"""The paper's experiment judged two ways, for every preset: one command for the summaries, the
+tables and the figures.
 
-``python -m learn.verdicts --results DIR --docs docs/results/issue15`` runs (or resumes) the grid
-of every preset of :data:`learn.config.PRESETS` into ``DIR/<preset>`` with
-:func:`learn.grid.reproduce`, then writes into ``--docs``:
+``python -m learn.verdicts --results DIR --docs docs/results/paper-grid --figures docs/figures``
+runs (or resumes) the grid of every preset of :data:`learn.config.PRESETS` into
+``DIR/<preset>`` with :func:`learn.grid.reproduce`, then writes into ``--docs``:
 
-* ``verdicts.md``: the one table (:func:`learn.grid.verdict_table`: per preset and cell the
-  paper's count, ours under the paper's criterion, under ``bv.check``, repaired, and the
-  long-horizon fraction), the per-condition failure counts, and the code it came from;
-* ``<preset>-summary.json``: each run's ``summary.json`` (small: no trial files);
-* ``issue15-<preset>-disagreement.png`` (in ``--figures``, default ``--docs``): a learned F that
-  the paper's criterion accepts and ``bv.check`` rejects, with the readings where F' > 0
+* ``<preset>-summary.json``: each run's ``summary.json`` (small: no trial files), with the digest
+  of every trial (:mod:`learn.digests`: the learned weights and returns bit for bit, the
+  verdicts) that ``bvlearn reproduce --verify`` compares a re-run with, and its provenance;
+* ``verdicts.md``: the tables of :func:`learn.report.render` (``bvlearn tables``: per preset and
+  cell the successes, the paper's count, ours under the paper's criterion, under ``bv.check``,
+  repaired, the long-horizon fraction, the per-condition failure counts, where the summaries
+  came from) and the timing of the invocation;
+* ``paper-criterion-vs-check-<preset>.png`` (in ``--figures``, default ``--docs``): a learned F
+  that the paper's criterion accepts and ``bv.check`` rejects, with the readings where F' > 0
   marked, its repair, and its vehicles (:func:`disagreement_figure`).
 
-Everything but the timing is a pure function of the trial files, so a re-run on the same code
-writes the same tables.
+Everything but the timing and the provenance is a pure function of the trial files, so a re-run
+on the same code writes the same tables.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import time
 from collections.abc import Sequence
@@ -34,20 +37,11 @@ from bvtheory.files import atomic_write_json, atomic_write_text
 from .config import PRESETS, LearnConfig, preset
 from .grid import load_trial, reproduce, trial_path, verdict_table
 
+#: File name prefix of the figures of a trial the two verdicts disagree on.
+FIGURE_PREFIX = "paper-criterion-vs-check"
 #: Order of the conditions in the failure-count table.
 _PAPER = ("positive_where_met", "zero_crossing", "arrival")
 _CHECK = ("positivity", "zero_crossing", "monotonicity", "basin")
-
-
-def _code_version() -> str:
-    try:
-        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).parent, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "bvtheory", "learn"], capture_output=True,
-                               text=True, cwd=Path(__file__).parent, timeout=10).stdout.strip()
-        return (rev or "unknown") + (" (with uncommitted changes)" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 def failure_table(summaries: dict[str, dict]) -> str:
@@ -182,23 +176,26 @@ def run(results: str | Path, docs: str | Path, presets: Sequence[str] = tuple(PR
     the figures go to ``figures`` (default ``docs``)."""
     out = Path(docs)
     fig_dir = out if figures is None else Path(figures)
+    command = (f"python -m learn.verdicts --results {Path(results).as_posix()} --docs {out.as_posix()}"
+               + (f" --figures {Path(figures).as_posix()}" if figures is not None else "")
+               + "".join(f" --preset {name}" for name in presets if tuple(presets) != tuple(PRESETS)))
     summaries: dict[str, dict] = {}
     walls: dict[str, float] = {}
     for name in presets:
         cfg = preset(name)
         t0 = time.perf_counter()
-        res = reproduce(Path(results) / name, cfg, n_jobs=n_jobs, progress=progress, figures=False)
+        res = reproduce(Path(results) / name, cfg, n_jobs=n_jobs, progress=progress, figures=False, command=command)
         walls[name] = time.perf_counter() - t0
         summaries[name] = res.summary
         atomic_write_json(out / f"{name}-summary.json", res.summary)
         trial = pick_disagreement(Path(results) / name, res.summary, cfg)
         if trial is not None:
-            disagreement_figure(trial, cfg, fig_dir / f"issue15-{name}-disagreement.png")
-    code = _code_version()
-    text = ["# The paper's experiment judged two ways (issue 15)", "",
-            f"Code: `{code}`. Command: `python -m learn.verdicts --results {results} --docs {docs}"
-            + (f" --figures {figures}" if figures is not None else "") + "`.", "",
-            verdict_table(summaries), "", failure_table(summaries), "",
+            disagreement_figure(trial, cfg, fig_dir / f"{FIGURE_PREFIX}-{name}.png")
+    from .report import render
+
+    text = ["# The paper's experiment, reproduced and judged two ways", "",
+            f"Written by `{command}`; `bvlearn tables {out.as_posix()}` prints the same tables.", "",
+            render(out),
             "Timing of this invocation (reused trials are not re-run; the sum of the trial times comes from "
             "the trial files, i.e. from the run that computed them; shared machine):", ""]
     for name in presets:

@@ -1,0 +1,106 @@
+"""The reproduction tables, rendered from committed grid summaries: ``bvlearn tables DIR``.
+
+The README's and docs/learning.md's tables of the paper's experiment are this module's output,
+not typed: :func:`render` reads ``DIR/<preset>-summary.json`` for every preset of
+:data:`learn.config.PRESETS` found there (``docs/results/paper-grid``, written by
+``python -m learn.verdicts``) and prints, in Markdown,
+
+1. the successes under ``bv.check`` per cell with the median zero crossing s0, beside the
+   paper's counts (:func:`learn.grid.table`), for each preset;
+2. both verdicts for every preset and cell (:func:`learn.grid.verdict_table`) and how often each
+   condition fails (:func:`learn.verdicts.failure_table`);
+3. where the summaries came from: the command, the commit that wrote them and the commits their
+   trials ran on (the summaries' ``"provenance"``), and how many trials each holds.
+
+Usage::
+
+    bvlearn tables docs/results/paper-grid          # or: python -m learn.report docs/results/paper-grid
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .config import PRESETS
+from .grid import table, verdict_table
+
+
+def load_summaries(where: str | Path, presets: Sequence[str] | None = None) -> dict[str, dict]:
+    """preset -> summary, from ``where/<preset>-summary.json`` (every preset found, in
+    :data:`PRESETS` order, or the named ones).
+
+    Raises
+    ------
+    ValueError
+        One line, when ``where`` holds none of them or a named one is missing.
+    """
+    folder = Path(where)
+    names = list(presets) if presets else list(PRESETS)
+    out = {}
+    for name in names:
+        path = folder / f"{name}-summary.json"
+        if not path.exists():
+            if presets:
+                raise ValueError(f"`DIR`: no {path.name} in {str(folder)!r}")
+            continue
+        try:
+            out[name] = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"`DIR`: cannot read {str(path)!r} as JSON ({exc})") from None
+    if not out:
+        raise ValueError(f"`DIR`: {str(folder)!r} holds no <preset>-summary.json (presets: {', '.join(PRESETS)}); "
+                         "write them with `python -m learn.verdicts` (docs/learning.md)")
+    return out
+
+
+def provenance_lines(summaries: dict[str, dict]) -> list[str]:
+    """One line per summary: its trials, the command, the commit that wrote it and its trials' commits."""
+    lines = []
+    for name, s in summaries.items():
+        p = s.get("provenance") or {}
+        n = sum(c["trials"] for c in s["cells"])
+        code = ", ".join(f"`{c}`" for c in p.get("trials_code", [])) or "not recorded"
+        cmd = f"`{p['command']}`" if p.get("command") else "not recorded"
+        lines.append(f"* {name}: {n} trials; trials run on commit {code}; summary written by {cmd} on commit "
+                     f"`{p.get('summary_code', 'unknown')}`.")
+    return lines
+
+
+def render(where: str | Path, presets: Sequence[str] | None = None) -> str:
+    """The Markdown of every table (module docstring)."""
+    from .verdicts import failure_table
+
+    summaries = load_summaries(where, presets)
+    parts = []
+    for name, s in summaries.items():
+        total = sum(c["successes"] for c in s["cells"])
+        n = sum(c["trials"] for c in s["cells"])
+        parts += [f"Successes under `bv.check` ({name} preset; median zero crossing s0 of the learned F over the "
+                  f"trials whose F crosses zero; the paper's counts below each row), {total}/{n} in all:", "",
+                  table(s), ""]
+    parts += ["Both verdicts, every preset and cell:", "", verdict_table(summaries), "",
+              "How often each condition fails:", "", failure_table(summaries), "",
+              f"From the summaries in `{Path(where).as_posix()}`:", "", *provenance_lines(summaries)]
+    return "\n".join(parts) + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m learn.report", description=__doc__.splitlines()[0])
+    p.add_argument("dir", help="folder of <preset>-summary.json files (e.g. docs/results/paper-grid)")
+    p.add_argument("--preset", action="append", choices=sorted(PRESETS),
+                   help="a preset (repeatable; default all found)")
+    args = p.parse_args(argv)
+    try:
+        sys.stdout.write(render(args.dir, args.preset))
+    except ValueError as exc:
+        print(f"python -m learn.report: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
