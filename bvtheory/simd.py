@@ -2,7 +2,9 @@
 
 A fixed step (a :class:`~bvtheory.steps.Step`'s CasADi SX function, itself generated from the
 symbolic model) is translated instruction by instruction into a C kernel in structure-of-arrays
-form: one loop over a block of :data:`LANES` states per step, which gcc vectorises. The kernel
+form: one loop over a block of :data:`LANES` states per step, which gcc vectorises (the values
+of the parameters alone, such as the monotone family's softplus of its coefficients, are
+computed once per call, before the loops). The kernel
 takes any horizon, an optional per-step input (the noise increments of Euler-Maruyama) and
 writes either the whole trajectory or only the final states. Which roll-outs use it is decided
 by the policy of :mod:`bvtheory.rollout`, not here (speed: benchmarks/README.md).
@@ -193,55 +195,84 @@ def kernel_source(step: Any, name: str, lanes: int = LANES, final_only: bool = F
     keys = [*_BINARY, *_UNARY, *_ELEMENTARY, "INPUT", "OUTPUT", "CONST", "CONSTPOW", "POW"]
     names = {getattr(ca, f"OP_{k}"): k for k in keys if hasattr(ca, f"OP_{k}")}
     sources = ("z[{j}*P+i]", "p[{j}]", "uk[{j}*P+i]")
-    body = []
+    # Every value gets its own name v<k> (instruction k's output; CasADi reuses its work slots).
+    # Values of the parameters and constants alone are computed once per call, before the loops
+    # (`pre`, scalar: the same operations, so the same bits): less work, and gcc does not
+    # vectorise a loop in which such a value goes through exp's integer operations.
+    cur: dict[int, str] = {}                  # work slot -> the name of the value it holds now
+    invariant: set[str] = set()
+    constants: dict[str, float] = {}
+    pre: list[str] = []
+    body: list[str] = []
     scalar: dict[int, str] = {}               # statements of the scalar re-run that differ from the vector loop's
+    variant: list[str] = []
     trig = False
-    n_work = 0
-    constants: dict[int, float] = {}          # work slot -> the constant it holds now
     for k in range(step.n_instructions()):
         op = names.get(step.instruction_id(k))
         out, ins = step.instruction_output(k), step.instruction_input(k)
-        n_work = max([n_work, *(o + 1 for o in out)])
-        if op != "OUTPUT":
-            constants.pop(out[0], None)
+        v = f"v{k}"
+        if op == "OUTPUT":
+            body.append(f"nz[{out[1]}*P+i] = {cur[ins[0]]};")
+            continue
         if op == "INPUT":
-            body.append(f"a{out[0]} = {sources[ins[0]].format(j=ins[1])};")
-        elif op == "OUTPUT":
-            body.append(f"nz[{out[1]}*P+i] = a{ins[0]};")
+            expr, inv = sources[ins[0]].format(j=ins[1]), ins[0] == 1
         elif op == "CONST":
             c = step.instruction_constant(k)   # NaN (a table outside its range) and inf need C's macros
-            constants[out[0]] = c
-            body.append(f"a{out[0]} = {c!r};" if math.isfinite(c) else
-                        f"a{out[0]} = {'NAN' if math.isnan(c) else ('INFINITY' if c > 0 else '-INFINITY')};")
-        elif op in ("CONSTPOW", "POW"):
-            e = constants.get(ins[1])
-            power = None if e is None else _half_power(f"a{ins[0]}", e)
-            if power is None:
-                raise ValueError(f"instruction {step.instruction_id(k)} of {step.name()!r} (a power with exponent "
-                                 f"{e!r}) has no SIMD translation")
-            body.append(f"a{out[0]} = {power};")
-        elif op in _ELEMENTARY:
-            fn = _ELEMENTARY[op]
-            arity = elementary.FUNCTIONS[fn][1]
-            args = ",".join(f"a{j}" for j in ins[:arity])
-            if functions != "portable":
-                body.append(f"a{out[0]} = {fn}({args});")
-            elif fn in _TRIG:                  # the fast form; a lane beyond its range is redone below
-                trig = True
-                body.append(f"a{out[0]} = {elementary.FUNCTIONS[fn + '_fast'][0]}({args}); "
-                            f"big = bv_fabs({args}) >= BV_TRIG_FAST ? 1.0 : big;")
-                scalar[len(body) - 1] = f"a{out[0]} = {elementary.FUNCTIONS[fn][0]}({args});"
-            else:
-                body.append(f"a{out[0]} = {elementary.FUNCTIONS[fn][0]}({args});")
-                scalar[len(body) - 1] = f"a{out[0]} = {elementary.FUNCTIONS[fn][0]}_call({args});"
-        elif op in _BINARY:
-            body.append(f"a{out[0]} = " + _BINARY[op].format(f"a{ins[0]}", f"a{ins[1]}") + ";")
-        elif op in _UNARY:
-            body.append(f"a{out[0]} = " + _UNARY[op].format(f"a{ins[0]}") + ";")
+            constants[v] = c
+            expr, inv = (repr(c) if math.isfinite(c) else ("NAN" if math.isnan(c) else
+                                                           ("INFINITY" if c > 0 else "-INFINITY"))), True
         else:
-            raise ValueError(f"instruction {step.instruction_id(k)} of {step.name()!r} has no SIMD translation")
-    decl = "double " + ", ".join(f"a{j}" for j in range(n_work)) + ";"
+            if op in ("CONSTPOW", "POW"):
+                arity = 2
+            elif op in _ELEMENTARY:
+                arity = elementary.FUNCTIONS[_ELEMENTARY[op]][1]
+            elif op in _BINARY:
+                arity = 2
+            elif op in _UNARY:
+                arity = 1
+            else:
+                raise ValueError(f"instruction {step.instruction_id(k)} of {step.name()!r} has no SIMD translation")
+            args = [cur[j] for j in ins[:arity]]
+            inv = all(a in invariant for a in args)
+            if op in ("CONSTPOW", "POW"):
+                e = constants.get(args[1])
+                power = None if e is None else _half_power(args[0], e)
+                if power is None:
+                    raise ValueError(f"instruction {step.instruction_id(k)} of {step.name()!r} (a power with "
+                                     f"exponent {e!r}) has no SIMD translation")
+                expr = power
+            elif op in _ELEMENTARY:
+                fn = _ELEMENTARY[op]
+                call = ",".join(args)
+                if functions != "portable":
+                    expr = f"{fn}({call})"
+                elif inv:                      # scalar, once: the full forms (out of line)
+                    expr = f"{elementary.FUNCTIONS[fn][0]}{'' if fn in _TRIG else '_call'}({call})"
+                elif fn in _TRIG:              # the fast form; a lane beyond its range is redone below
+                    trig = True
+                    body.append(f"{v} = {elementary.FUNCTIONS[fn + '_fast'][0]}({call}); "
+                                f"big = bv_fabs({call}) >= BV_TRIG_FAST ? 1.0 : big;")
+                    scalar[len(body) - 1] = f"{v} = {elementary.FUNCTIONS[fn][0]}({call});"
+                    variant.append(v)
+                    cur[out[0]] = v
+                    continue
+                else:
+                    expr = f"{elementary.FUNCTIONS[fn][0]}({call})"
+                    scalar[len(body)] = f"{v} = {elementary.FUNCTIONS[fn][0]}_call({call});"
+            elif op in _BINARY:
+                expr = _BINARY[op].format(*args)
+            else:
+                expr = _UNARY[op].format(*args)
+        if inv:
+            pre.append(f"const double {v} = {expr};")
+            invariant.add(v)
+        else:
+            body.append(f"{v} = {expr};")
+            variant.append(v)
+        cur[out[0]] = v
+    decl = ("double " + ", ".join(variant) + ";") if variant else ""
     nl = "\n        "
+    nl2 = "\n  "
     S = step.nnz_in(0)
     U = step.nnz_in(2) if step.n_in() == 3 else 0
     rows = "1" if final_only else "(n+1)"
@@ -267,6 +298,7 @@ void {name}(const double* poses, const double* p, const double* u, double* traj,
   double z[S*P], nz[S*P];
   {flag_decl}
   (void)u;
+  {nl2.join(pre)}
   for (long b = start; b < stop; ++b) {{
     const double* z0 = poses + b*P*S;
     double* out = traj + b*P*{rows}*S;

@@ -99,6 +99,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     if args.verify:
         return _verify(args)
+    if args.learning_only:
+        raise ValueError("`--learning-only` belongs to `--verify DIR`")
     if not args.out:
         raise ValueError("`--out` is required (the output folder), unless `--verify DIR` compares with a "
                          "committed grid")
@@ -136,8 +138,10 @@ def _verify(args: argparse.Namespace) -> int:
                          "options (only --preset, to pick the summary, --trials, --stimulus, --reward, --jobs, --out)")
     if args.scheduler:
         raise ValueError("`--verify` runs the trials here (--jobs); drop `--scheduler`")
+    if args.learning_only and args.out:
+        raise ValueError("`--learning-only` writes no trial files; drop `--out`")
     res = verify(args.verify, preset=args.preset, stimuli=args.stimulus, rewards=args.reward, trials=args.trials,
-                 out_dir=args.out, n_jobs=args.jobs, progress=not args.json)
+                 out_dir=args.out, n_jobs=args.jobs, progress=not args.json, learning_only=args.learning_only)
     if args.json:
         bvcli.print_json(res.to_dict())
     else:
@@ -156,6 +160,9 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
                         "--preset picks the summary, default 'default') in a temporary folder (or --out) and "
                         "compare the learned weights, returns and verdicts with its digests; exit status 1 if any "
                         "differs")
+    p.add_argument("--learning-only", action="store_true",
+                   help="with --verify: re-run only the learning and compare the learned weights and returns, not "
+                        "the verdicts (seconds per trial instead of minutes)")
     p.add_argument("--trials", type=int, default=None,
                    help=f"trials per cell (default {PAPER_TRIALS}; with --verify: every trial of the summary)")
     p.add_argument("--stimulus", action="append", choices=PAPER_STIMULI,

@@ -77,7 +77,7 @@ class TrialCheck:
         if self.missing:
             return f"{head}: not in the committed summary"
         if self.difference is None:
-            return f"{head}: same (weights and returns bit for bit, verdicts)"
+            return f"{head}: same"
         d = self.difference
         parts = []
         (a, b), diff = d["final_return"], d["final_return_diff"]
@@ -101,6 +101,7 @@ class VerifyResult:
     out_dir: Path | None
     wall_seconds: float = 0.0
     run: dict = field(default_factory=dict)
+    learning_only: bool = False
 
     @property
     def ok(self) -> bool:
@@ -109,18 +110,43 @@ class VerifyResult:
     def report(self) -> str:
         n_same = sum(c.same for c in self.checks)
         lines = [c.line() for c in self.checks if not c.same]
-        lines.append(f"{n_same} of {len(self.checks)} trials equal the committed digests of {self.summary_path}")
+        what = " (learned weights and returns; verdicts not compared)" if self.learning_only else ""
+        lines.append(f"{n_same} of {len(self.checks)} trials equal the committed digests of {self.summary_path}{what}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
         return {"summary": str(self.summary_path), "ok": self.ok, "wall_seconds": self.wall_seconds,
+                "learning_only": self.learning_only,
                 "trials": [{"stimulus": c.stimulus, "reward": c.reward, "trial": c.trial, "same": c.same,
                             "missing": c.missing, "difference": c.difference} for c in self.checks]}
 
 
+def learned_digest(stimulus: str, reward: int, trial: int, cfg: LearnConfig) -> dict:
+    """The learning part of a trial's digest (weights, returns; no verdicts), from
+    :func:`learn.trial.learn_trial` alone: seconds instead of the minutes the check, the paper's
+    criterion and the repair take."""
+    from .trial import learn_trial
+
+    _, F0, res = learn_trial(stimulus, reward, trial, cfg)
+    F = res.connection if res.connection is not None else F0.with_params(res.weights.tolist())
+    return trial_digest({"connection": F.to_dict(), "returns": res.returns.tolist(), "verdicts": {}})
+
+
+def _learned_digests(todo: list[tuple[str, int, int]], cfg: LearnConfig, n_jobs: int) -> list[dict]:
+    if n_jobs == 1 or len(todo) == 1:
+        return [learned_digest(s, r, k, cfg) for s, r, k in todo]
+    from joblib import Parallel, delayed
+
+    from .grid import worker_count
+
+    return list(Parallel(n_jobs=worker_count(n_jobs, len(todo)))(delayed(learned_digest)(s, r, k, cfg)
+                                                                  for s, r, k in todo))
+
+
 def verify(where: str | Path, preset: str | None = None, stimuli: Sequence[str] | None = None,
            rewards: Sequence[int] | None = None, trials: int | Sequence[int] | None = None,
-           out_dir: str | Path | None = None, n_jobs: int = 2, progress: bool | Any = True) -> VerifyResult:
+           out_dir: str | Path | None = None, n_jobs: int = 2, progress: bool | Any = True,
+           learning_only: bool = False) -> VerifyResult:
     """Re-run trials of the committed summary at ``where`` and compare their digests.
 
     Parameters
@@ -137,6 +163,10 @@ def verify(where: str | Path, preset: str | None = None, stimuli: Sequence[str] 
         Where the trials are written (resumed if it holds some); default a temporary folder.
     n_jobs, progress
         As :func:`learn.grid.reproduce`.
+    learning_only : bool
+        Re-run only the learning (:func:`learned_digest`) and compare the weights and returns,
+        not the verdicts: the check, the paper's criterion and the repair are most of a trial's
+        time. Nothing is written (``out_dir`` is not used).
     """
     import time
 
@@ -151,6 +181,23 @@ def verify(where: str | Path, preset: str | None = None, stimuli: Sequence[str] 
     else:
         idx = list(range(trials)) if isinstance(trials, int) else sorted(set(trials))
     t0 = time.perf_counter()
+    if learning_only:
+        by_cell = {(c["stimulus"], c["reward"]): c for c in cells}
+        todo, checks = [], []
+        for s in stims:
+            for r in rews:
+                cell = by_cell.get((s, r))
+                for k in idx:
+                    if cell is None or k not in cell["trial_indices"]:
+                        checks.append(TrialCheck(s, r, k, None, missing=True))
+                    else:
+                        todo.append((s, r, k))
+        for (s, r, k), got in zip(todo, _learned_digests(todo, cfg, n_jobs)):
+            cell = by_cell[(s, r)]
+            committed_digest = cell["digests"][cell["trial_indices"].index(k)]
+            checks.append(TrialCheck(s, r, k, compare({**committed_digest, "verdicts": got["verdicts"]}, got)))
+        return VerifyResult(path, tuple(checks), None, time.perf_counter() - t0, {"learning_only": True},
+                            learning_only=True)
     with tempfile.TemporaryDirectory(prefix="bvlearn-verify-") as tmp:
         out = Path(out_dir) if out_dir is not None else Path(tmp)
         res = reproduce(out, cfg, stims, rews, idx, n_jobs=n_jobs, progress=progress, figures=False,

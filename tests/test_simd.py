@@ -240,10 +240,13 @@ def _all_steps(quick: bool) -> dict:
     from learn import returns as ret
 
     veh = _vehicle()
+    mono = bv.Vehicle(veh.stimulus, bv.monotone_for(veh.stimulus, 0.2, 7), 0.2, 0.05)   # erf, and exp of parameters
     if quick:
-        return {"euler": steps.fast_step(veh, "euler", 0.05).fn, "reward3": ret.reward_step(veh, 3, 0.05, 3.0, 0.2).fn}
+        return {"euler": steps.fast_step(veh, "euler", 0.05).fn, "reward3": ret.reward_step(veh, 3, 0.05, 3.0, 0.2).fn,
+                "monotone": steps.fast_step(mono, "euler", 0.05).fn}
     built = {"euler": steps.fast_step(veh, "euler", 0.05).fn, "rk4": steps.fast_step(veh, "rk4", 0.05).fn,
-             "em": steps.em_step(veh, 0.05).fn}
+             "em": steps.em_step(veh, 0.05).fn, "monotone": steps.fast_step(mono, "euler", 0.05).fn,
+             "monotone_reward1": ret.reward_step(mono, 1, 0.05, 3.0, 0.2).fn}
     for reward in (1, 2, 3, 4):
         built[f"reward{reward}"] = ret.reward_step(veh, reward, 0.05, 3.0, 0.2).fn
         built[f"noisy_reward{reward}"] = ret.reward_step(veh, reward, 0.05, 3.0, 0.2, noisy=True).fn
@@ -256,10 +259,11 @@ def _all_steps(quick: bool) -> dict:
                                          pytest.param("x86-64-v2", False, marks=pytest.mark.slow)])
 def test_kernels_are_vectorised(tmp_path, arch, quick):
     """The point of the path: gcc must vectorise the lane loop of every step we roll (Euler, RK4,
-    Euler-Maruyama, and the return's step for each reward, with and without noise; the fast loop
-    checks Euler and reward 3, with exp, sin, cos and atan2), on this CPU and for SSE4.2. A change
-    to the model, the elementary functions or the flags that leaves a branch in the loop (gcc:
-    "control flow in loop") fails here, not silently."""
+    Euler-Maruyama, the return's step for each reward, with and without noise, the monotone
+    family's step; the fast loop checks Euler, reward 3 and the monotone step, with exp, sin, cos,
+    atan2, erf and exp of parameters, which the kernel computes before its loops), on this CPU and
+    for SSE4.2. A change to the model, the elementary functions or the flags that leaves a branch in
+    the loop (gcc: "control flow in loop") fails here, not silently."""
     missed = [k for k, f in _all_steps(quick).items() if not _vectorised(f, f"v_{k}", tmp_path, arch)]
     assert not missed, f"not vectorised: {missed}"
 

@@ -31,7 +31,10 @@ def bvlearn(*args, timeout=900):
 
 @pytest.fixture(scope="module")
 def committed(tmp_path_factory):
-    """A tiny grid (inverse-square, rewards 1 and 3, 2 trials) and its summary as a committed one."""
+    """A tiny grid (inverse-square, rewards 1 and 3, 2 trials) and its summary as a committed one;
+    its trial files stay in ``<docs>/../run``, so a verification with ``--out`` there resumes them
+    instead of learning again (what a re-run learns is pinned by tests/test_determinism.py and
+    tests/test_portable.py; here the comparison is tested)."""
     tmp = tmp_path_factory.mktemp("grid")
     res = reproduce(tmp / "run", TINY, ["inverse-square"], [1, 3], 2, n_jobs=1, progress=False, figures=False,
                     command="bvlearn reproduce --out run")
@@ -39,6 +42,10 @@ def committed(tmp_path_factory):
     docs.mkdir()
     (docs / "default-summary.json").write_text(json.dumps(res.summary))
     return docs
+
+
+def _run_dir(committed):
+    return committed.parent / "run"
 
 
 def test_digests_hold_the_learned_weights_and_verdicts(committed):
@@ -53,8 +60,8 @@ def test_digests_hold_the_learned_weights_and_verdicts(committed):
 
 
 def test_a_grid_verifies_against_its_own_summary(committed):
-    res = verify(committed, n_jobs=1, progress=False)
-    assert res.ok and len(res.checks) == 4
+    res = verify(committed, n_jobs=1, progress=False, out_dir=_run_dir(committed))
+    assert res.ok and len(res.checks) == 4 and res.run["trials_run"] == 0
     assert "4 of 4 trials equal the committed digests" in res.report()
 
 
@@ -68,7 +75,7 @@ def test_differences_are_reported_with_their_size(committed, tmp_path):
     d["returns_sha256"] = "1" * 64
     d["verdicts"]["repaired"] = not d["verdicts"]["repaired"]
     (tmp_path / "default-summary.json").write_text(json.dumps(s))
-    r = bvlearn("reproduce", "--verify", str(tmp_path), "--jobs", "1")
+    r = bvlearn("reproduce", "--verify", str(tmp_path), "--jobs", "1", "--out", str(_run_dir(committed)))
     assert r.returncode == 1, r.stderr
     lines = r.stdout.splitlines()
     assert any(ln.startswith("inverse-square reward 1 trial 1: DIFFERS") and "weights max |difference| 0.25" in ln
@@ -77,7 +84,8 @@ def test_differences_are_reported_with_their_size(committed, tmp_path):
                and "repaired" in ln for ln in lines), r.stdout
     assert "2 of 4 trials equal the committed digests" in r.stdout
     # a subset: only the unchanged trial 0 of reward 1
-    r = bvlearn("reproduce", "--verify", str(tmp_path), "--jobs", "1", "--reward", "1", "--trials", "1")
+    r = bvlearn("reproduce", "--verify", str(tmp_path), "--jobs", "1", "--reward", "1", "--trials", "1",
+                "--out", str(_run_dir(committed)))
     assert r.returncode == 0 and "1 of 1 trials equal" in r.stdout, r.stdout + r.stderr
 
 
@@ -124,3 +132,41 @@ def test_trial_digest_of_other_families():
     assert trial_digest(mono)["weights"] == [0.1, 0.2, 0.5] and trial_digest(mono)["final_return"] is None
     mlp = {"connection": {"type": "mlp", "layers": [{"weights": [[1.0], [2.0]], "bias": [0.5, 0.0]}]}, "returns": [1.0]}
     assert trial_digest(mlp)["weights"] == [1.0, 2.0, 0.5, 0.0]
+
+
+def test_learning_only_compares_weights_and_returns(committed, tmp_path):
+    s = json.loads((committed / "default-summary.json").read_text())
+    s["cells"][1]["digests"][1]["verdicts"]["check"] = "changed"       # not compared
+    (tmp_path / "default-summary.json").write_text(json.dumps(s))
+    res = verify(tmp_path, n_jobs=1, progress=False, learning_only=True)
+    assert res.ok and "4 of 4 trials equal" in res.report() and "verdicts not compared" in res.report()
+    s["cells"][0]["digests"][0]["weights_sha256"] = "2" * 64
+    s["cells"][0]["digests"][0]["weights"][0] += 1e-9
+    (tmp_path / "default-summary.json").write_text(json.dumps(s))
+    r = bvlearn("reproduce", "--verify", str(tmp_path), "--learning-only", "--jobs", "1", "--reward", "1",
+                "--trials", "1")
+    assert r.returncode == 1 and "inverse-square reward 1 trial 0: DIFFERS" in r.stdout, r.stdout + r.stderr
+    assert "weights max |difference| 1e-09" in r.stdout and "0 of 1 trials equal" in r.stdout
+
+
+def _tables(text: str) -> list[str]:
+    blocks, cur = [], []
+    for line in text.splitlines() + [""]:
+        if line.startswith("|"):
+            cur.append(line)
+        elif cur:
+            blocks.append("\n".join(cur))
+            cur = []
+    return blocks
+
+
+@pytest.mark.parametrize("doc", ["docs/learning.md", "README.md"])
+def test_documented_reproduction_tables_are_rendered_not_typed(doc):
+    """Every table of the paper's experiment in the docs (the successes per cell, both verdicts,
+    the failure counts) is, verbatim, part of `bvlearn tables docs/results/paper-grid`."""
+    rendered = render(ROOT / "docs" / "results" / "paper-grid")
+    heads = {b.splitlines()[0] for b in _tables(rendered)}
+    documented = [b for b in _tables((ROOT / doc).read_text()) if b.splitlines()[0] in heads]
+    assert documented, f"{doc} shows none of the rendered tables"
+    for block in documented:
+        assert block in rendered, f"{doc}: a table differs from `bvlearn tables`:\n{block[:300]}"
