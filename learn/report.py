@@ -8,7 +8,7 @@ not typed: :func:`render` reads ``DIR/<preset>-summary.json`` for every preset o
 1. the successes under ``bv.check`` per cell with the median zero crossing s0, beside the
    paper's counts (:func:`learn.grid.table`), for each preset;
 2. both verdicts for every preset and cell (:func:`learn.grid.verdict_table`) and how often each
-   condition fails (:func:`learn.verdicts.failure_table`);
+   condition fails (:func:`failure_table`);
 3. where the summaries came from: the command, the commit that wrote them and the commits their
    trials ran on (the summaries' ``"provenance"``), and how many trials each holds.
 
@@ -27,6 +27,27 @@ from pathlib import Path
 
 from .config import PRESETS
 from .grid import table, verdict_table
+
+#: Order of the conditions in the failure-count table.
+_PAPER = ("positive_where_met", "zero_crossing", "arrival")
+_CHECK = ("positivity", "zero_crossing", "monotonicity", "basin")
+
+
+def failure_table(summaries: dict[str, dict]) -> str:
+    """How often each condition fails, per preset and cell, under each verdict."""
+    head = ("| preset | stimulus | reward | paper's criterion fails: (P1) F > 0 where met / (P2) s0 / "
+            "(P3) arrival | bv.check fails: (i) / (ii) / (iii) / basin | paper yes, check no | "
+            "(iii) failed: median share of start poses meeting F' > 0 | repair: median max abs(F - F_repaired) |")
+    lines = [head, "|---|---|---|---|---|---|---|---|"]
+    for label, s in summaries.items():
+        for c in s["cells"]:
+            pf = " / ".join(str(c["paper_failed"].get(k, 0)) for k in _PAPER)
+            cf = " / ".join(str(c["check_failed"].get(k, 0)) for k in _CHECK)
+            meet = "-" if c["rising_poses_meeting"] is None else f"{c['rising_poses_meeting']:.2f}"
+            dist = "-" if c["repair_median_max_distance"] is None else f"{c['repair_median_max_distance']:.2f}"
+            lines.append(f"| {label} | {c['stimulus']} | {c['reward']} | {pf} | {cf} | {c['paper_yes_check_no']} | "
+                         f"{meet} | {dist} |")
+    return "\n".join(lines)
 
 
 def load_summaries(where: str | Path, presets: Sequence[str] | None = None) -> dict[str, dict]:
@@ -72,8 +93,6 @@ def provenance_lines(summaries: dict[str, dict]) -> list[str]:
 
 def render(where: str | Path, presets: Sequence[str] | None = None) -> str:
     """The Markdown of every table (module docstring)."""
-    from .verdicts import failure_table
-
     summaries = load_summaries(where, presets)
     parts = []
     for name, s in summaries.items():

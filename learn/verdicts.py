@@ -36,31 +36,11 @@ from bvtheory.files import atomic_write_json, atomic_write_text
 
 from .config import PRESETS, LearnConfig, preset
 from .grid import load_trial, reproduce, trial_path, verdict_table
+from .report import failure_table as failure_table  # re-exported (defined here before)
+from .report import render
 
 #: File name prefix of the figures of a trial the two verdicts disagree on.
 FIGURE_PREFIX = "paper-criterion-vs-check"
-#: Order of the conditions in the failure-count table.
-_PAPER = ("positive_where_met", "zero_crossing", "arrival")
-_CHECK = ("positivity", "zero_crossing", "monotonicity", "basin")
-
-
-def failure_table(summaries: dict[str, dict]) -> str:
-    """How often each condition fails, per preset and cell, under each verdict."""
-    head = ("| preset | stimulus | reward | paper's criterion fails: (P1) F > 0 where met / (P2) s0 / "
-            "(P3) arrival | bv.check fails: (i) / (ii) / (iii) / basin | paper yes, check no | "
-            "(iii) failed: median share of start poses meeting F' > 0 | repair: median max abs(F - F_repaired) |")
-    lines = [head, "|---|---|---|---|---|---|---|---|"]
-    for label, s in summaries.items():
-        for c in s["cells"]:
-            pf = " / ".join(str(c["paper_failed"].get(k, 0)) for k in _PAPER)
-            cf = " / ".join(str(c["check_failed"].get(k, 0)) for k in _CHECK)
-            meet = "-" if c["rising_poses_meeting"] is None else f"{c['rising_poses_meeting']:.2f}"
-            dist = "-" if c["repair_median_max_distance"] is None else f"{c['repair_median_max_distance']:.2f}"
-            lines.append(f"| {label} | {c['stimulus']} | {c['reward']} | {pf} | {cf} | {c['paper_yes_check_no']} | "
-                         f"{meet} | {dist} |")
-    return "\n".join(lines)
-
-
 def pick_disagreement(out_dir: str | Path, summary: dict, cfg: LearnConfig) -> dict | None:
     """The first trial (in grid order) that the paper's criterion accepts and bv.check rejects,
     preferring one that fails (iii) only; None if there is none."""
@@ -191,8 +171,6 @@ def run(results: str | Path, docs: str | Path, presets: Sequence[str] = tuple(PR
         trial = pick_disagreement(Path(results) / name, res.summary, cfg)
         if trial is not None:
             disagreement_figure(trial, cfg, fig_dir / f"{FIGURE_PREFIX}-{name}.png")
-    from .report import render
-
     text = ["# The paper's experiment, reproduced and judged two ways", "",
             f"Written by `{command}`; `bvlearn tables {out.as_posix()}` prints the same tables.", "",
             render(out),
