@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from ._validate import shown
 from .connection import S_SYM
 from .expressions import numpy_modules
 from .stimulus import X, Y
@@ -239,7 +240,7 @@ def derive_continuous(order: int = SERIES_ORDER) -> Derivation:
 # ------------------------------------------------------------------------ the models
 
 
-def _stimulus_and_connection(vehicle: Vehicle | None) -> tuple[sp.Lambda, sp.Lambda]:
+def stimulus_and_connection(vehicle: Vehicle | None) -> tuple[sp.Lambda, sp.Lambda]:
     """S as a Lambda of (x, y) and F as a Lambda of s: concrete (F with symbolic parameters) for
     a vehicle, undefined functions otherwise."""
     a, b, s = sp.Dummy("a", real=True), sp.Dummy("b", real=True), sp.Dummy("s", real=True)
@@ -252,7 +253,7 @@ def _stimulus_and_connection(vehicle: Vehicle | None) -> tuple[sp.Lambda, sp.Lam
 
 def _composition(vehicle: Vehicle | None) -> sp.Lambda:
     """G = F o S as a sympy Lambda of (x, y)."""
-    S, F = _stimulus_and_connection(vehicle)
+    S, F = stimulus_and_connection(vehicle)
     a, b = sp.Dummy("a", real=True), sp.Dummy("b", real=True)
     return sp.Lambda((a, b), F(S(a, b)))
 
@@ -276,7 +277,7 @@ def two_sensor(vehicle: Vehicle | None = None, noisy: bool = False) -> Model:
     F(S(-delta*sin(theta)/2 + x, delta*cos(theta)/2 + y))/2 + F(S(delta*sin(theta)/2 + x, -delta*cos(theta)/2 + y))/2
     """
     params = _params(vehicle)
-    v, w = _wheels(*_stimulus_and_connection(vehicle), noisy=noisy)
+    v, w = _wheels(*stimulus_and_connection(vehicle), noisy=noisy)
     if noisy:
         return Model("two-sensor-noisy", v, w, (*params, SIGMA_A, SIGMA_M), NOISE)
     return Model("two-sensor", v, w, params)
@@ -332,9 +333,9 @@ def model_of(vehicle: Vehicle, name: str = "two-sensor", *, noisy: bool = False)
     """The (cached) model ``name`` of ``vehicle``; vehicles that differ only in geometry and
     connection parameter values share one Model. ``noisy`` (two-sensor only) adds sensor noise."""
     if name not in MODELS:
-        raise ValueError(f"`model` must be one of {sorted(MODELS)}, got {name!r}")
+        raise ValueError(f"`model` must be one of {sorted(MODELS)}, got {shown(name)}")
     if noisy and name != "two-sensor":
-        raise ValueError(f"sensor noise is modelled for the two-sensor model only, not {name!r}")
+        raise ValueError(f"sensor noise is modelled for the two-sensor model only, not {shown(name)}")
     key = (name, noisy, sp.srepr(vehicle.stimulus.expr), vehicle.connection.structure_key)
     if key not in _CACHE:
         _CACHE[key] = two_sensor(vehicle, noisy=True) if noisy else MODELS[name](vehicle)

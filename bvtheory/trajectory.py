@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ._repr import compact_repr
+from ._validate import shown
 from .files import jsonable
 from .vehicle import Vehicle
 
@@ -61,10 +62,10 @@ class Trajectory:
         return np.hypot(self.poses[..., 0] - point[0], self.poses[..., 1] - point[1])
 
     def plot(self, ax: Any = None, **kwargs: Any) -> Any:
-        """Draw with :func:`bvtheory.plot.trajectories`; returns the axes."""
-        from .plot import trajectories
+        """Draw with :func:`bvtheory.plot.plot_trajectories`; returns the axes."""
+        from .plot import plot_trajectories
 
-        return trajectories(self, ax=ax, **kwargs)
+        return plot_trajectories(self, ax=ax, **kwargs)
 
     def to_dict(self) -> dict:
         """JSON-safe (:func:`bvtheory.files.jsonable`: poses past a non-finite step become None)."""
@@ -76,7 +77,7 @@ class Trajectory:
 def check_on_nonfinite(value: Any) -> str:
     """The ``on_nonfinite`` argument: "raise" or "flag"."""
     if value not in ("raise", "flag"):
-        raise ValueError(f"`on_nonfinite` must be 'raise' or 'flag', got {value!r}")
+        raise ValueError(f"`on_nonfinite` must be 'raise' or 'flag', got {shown(value)}")
     return str(value)
 
 

@@ -81,7 +81,8 @@ def _train_args(p: argparse.ArgumentParser) -> None:
                         "4 inverse-square distance")
     p.add_argument("--seed", type=int, default=0,
                    help="trial index K: the run repeats trial K of `bvlearn reproduce` bit for bit (default 0)")
-    p.add_argument("--out", default=str(DEFAULT_TRAIN_OUT), help=f"output folder (default {DEFAULT_TRAIN_OUT})")
+    bvcli.add_output(p, "--out", "dir", default=str(DEFAULT_TRAIN_OUT),
+                     help=f"output folder (default {DEFAULT_TRAIN_OUT})")
     add_config_options(p)
 
 
@@ -153,7 +154,8 @@ def _verify(args: argparse.Namespace) -> int:
 def _reproduce_args(p: argparse.ArgumentParser) -> None:
     from .config import PAPER_STIMULI
 
-    p.add_argument("--out", help="output folder (resumed if it holds finished trials); required unless --verify")
+    bvcli.add_output(p, "--out", "dir", help="output folder (resumed if it holds finished trials); required unless "
+                                              "--verify")
     p.add_argument("--verify", metavar="DIR",
                    help="a committed grid (a folder of <preset>-summary.json, e.g. docs/results/paper-grid, or one "
                         "summary file): re-run its trials (all, or those --trials/--stimulus/--reward select; "
@@ -228,7 +230,7 @@ def _sensitivity_args(p: argparse.ArgumentParser) -> None:
     from .config import PAPER_STIMULI
     from .sensitivity import DEFAULT_TRIALS
 
-    p.add_argument("--out", required=True, help="output folder (one resumable grid per variant)")
+    bvcli.add_output(p, "--out", "dir", required=True, help="output folder (one resumable grid per variant)")
     p.add_argument("--trials", type=int, default=DEFAULT_TRIALS,
                    help=f"trials per cell and variant (default {DEFAULT_TRIALS})")
     p.add_argument("--stimulus", action="append", choices=PAPER_STIMULI,

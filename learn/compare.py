@@ -1,10 +1,10 @@
 """A fair comparison of learners on the paper's grid: same return, budget, seeds and criterion.
 
-Each entry of :data:`ENTRIES` (a learner of :data:`learn.learner.LEARNERS` and a connection
+Each entry of :data:`ENTRIES` (a learner of :data:`learn.learners.LEARNERS` and a connection
 family) runs the paper's 8 cells x 10 trials with :func:`learn.grid.reproduce` into
 ``DIR/<entry>/`` (resumable), with everything else in the configuration equal: the same trial
 seeds (so the same initial networks, up to the family's change of variables, and the same
-pose streams), the same roll-out budget (see :mod:`learn.learners`), the same ``bv.check``.
+pose streams), the same roll-out budget (see :mod:`learn.search`), the same ``bv.check``.
 :func:`compare` then writes ``DIR/compare.json`` and the table ``DIR/compare.md``:
 successes/10 per cell, median |S(0) - s0| over the trials that have a zero crossing, roll-outs
 per trial and wall time.
@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from bvtheory.files import atomic_write_json, atomic_write_text
+from bvtheory.rollout import shown
 
 from .config import PAPER_STIMULI, PAPER_TRIALS, LearnConfig, paper_stimulus
 from .rewards import REWARDS
@@ -56,7 +57,7 @@ COMPARE_FORMAT = 1
 def entry_config(cfg: LearnConfig, name: str) -> LearnConfig:
     """``cfg`` with the entry's learner and family."""
     if name not in ENTRIES:
-        raise ValueError(f"`entry` must be one of {list(ENTRIES)}, got {name!r}")
+        raise ValueError(f"`entry` must be one of {list(ENTRIES)}, got {shown(name)}")
     learner, family, _ = ENTRIES[name]
     return cfg.replace(learner=learner, family=family)
 

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from bvtheory.integrate import PAPER_DT
+from bvtheory.rollout import shown
 from bvtheory.sampling import DEFAULT_HALF_WIDTH
 from bvtheory.stimulus import STIMULI, Stimulus
 from bvtheory.vehicle import DEFAULT_D, DEFAULT_DELTA
@@ -45,7 +46,7 @@ PAPER_STIMULI: tuple[str, ...] = ("inverse-square", "inverse-distance")
 def stimulus_index(stimulus: str) -> int:
     """Position of ``stimulus`` in :data:`PAPER_STIMULI` (part of the trial seed)."""
     if stimulus not in PAPER_STIMULI:
-        raise ValueError(f"`stimulus` must be one of {list(PAPER_STIMULI)}, got {stimulus!r}")
+        raise ValueError(f"`stimulus` must be one of {list(PAPER_STIMULI)}, got {shown(stimulus)}")
     return PAPER_STIMULI.index(stimulus)
 
 
@@ -102,7 +103,7 @@ REASONS: dict[str, str] = {
                 "for F = 3.5 - s, ~600 for F = 4 - s); without the cap one such jump threw "
                 "the weights to O(10) and the return collapsed in 2 of 5 trial runs",
     "learner": "the paper's: central finite differences of the sampled return (eq. 6); other "
-               "entries of learn.learner.LEARNERS can be selected here",
+               "entries of learn.learners.LEARNERS can be selected here",
     "family": "the paper's RBF network (eq. 4); 'monotone' is valid by construction (bv.Monotone, "
               "s* learned below the two-sensor rest limit; learn.learners.initial_connection)",
     "noise": "not in the paper (future work there): intensity sigma of additive white noise on both "
@@ -128,20 +129,20 @@ REASONS: dict[str, str] = {
 #: the digest) while they hold their default, so configurations that do not use them keep the
 #: digest, and the results folders, they had before (field -> default).
 _LATE_FIELDS: dict[str, Any] = {"step_rule": "first-step", "a0": None}
-#: Step rules of the paper learner (:func:`learn.learner.learn_fd`).
+#: Step rules of the paper learner (:func:`learn.hill_climb.learn_fd`).
 STEP_RULES = ("first-step", "unit")
 
 
 def _int(name: str, value: Any, lo: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise ValueError(f"`{name}` must be an integer >= {lo}, got {value!r}")
+        raise ValueError(f"`{name}` must be an integer >= {lo}, got {shown(value)}")
     return value
 
 
 def _pos(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or value <= 0:
-        raise ValueError(f"`{name}` must be a finite number > 0, got {value!r}")
+        raise ValueError(f"`{name}` must be a finite number > 0, got {shown(value)}")
     return float(value)
 
 
@@ -184,7 +185,7 @@ class LearnConfig:
     base_seed : int
         Root of every seed.
     learner : str
-        Key of :data:`learn.learner.LEARNERS` ("fd": central differences).
+        Key of :data:`learn.learners.LEARNERS` ("fd": central differences).
     family : str
         "rbf" (the paper's network) or "monotone" (valid by construction).
     noise : float
@@ -222,21 +223,21 @@ class LearnConfig:
 
     def __post_init__(self) -> None:
         if self.step_rule not in STEP_RULES:
-            raise ValueError(f"`step_rule` must be one of {list(STEP_RULES)}, got {self.step_rule!r}")
+            raise ValueError(f"`step_rule` must be one of {list(STEP_RULES)}, got {shown(self.step_rule)}")
         if self.a0 is not None:
             object.__setattr__(self, "a0", _pos("a0", self.a0))
         if (self.step_rule == "unit") != (self.a0 is not None):
             raise ValueError("`a0` is the learning rate of step_rule='unit' and needs it (with 'first-step' "
-                             f"a0 comes from `first_step`); got step_rule={self.step_rule!r}, a0={self.a0!r}")
+                             f"a0 comes from `first_step`); got step_rule={shown(self.step_rule)}, a0={shown(self.a0)}")
         if self.family not in ("rbf", "monotone"):
-            raise ValueError(f"`family` must be 'rbf' or 'monotone', got {self.family!r}")
+            raise ValueError(f"`family` must be 'rbf' or 'monotone', got {shown(self.family)}")
         nz = self.noise
         if isinstance(nz, bool) or not isinstance(nz, (int, float)) or not math.isfinite(nz) or nz < 0:
-            raise ValueError(f"`noise` must be a finite number >= 0, got {nz!r}")
+            raise ValueError(f"`noise` must be a finite number >= 0, got {shown(nz)}")
         object.__setattr__(self, "noise", float(nz))
         if not isinstance(self.learner, str) or not self.learner:
-            raise ValueError(f"`learner` must be a non-empty string (a key of learn.learner.LEARNERS), "
-                             f"got {self.learner!r}")
+            raise ValueError(f"`learner` must be a non-empty string (a key of learn.learners.LEARNERS), "
+                             f"got {shown(self.learner)}")
         for name in ("dt", "delta", "d", "t_final", "half_width", "perturbation", "first_step",
                      "epsilon", "a"):
             object.__setattr__(self, name, _pos(name, getattr(self, name)))
@@ -251,7 +252,7 @@ class LearnConfig:
         for name in ("init_low", "init_high"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"`{name}` must be a finite number, got {v!r}")
+                raise ValueError(f"`{name}` must be a finite number, got {shown(v)}")
             object.__setattr__(self, name, float(v))
         if self.init_high < self.init_low:
             raise ValueError(f"`init_high` ({self.init_high}) must be >= `init_low` ({self.init_low})")
@@ -344,7 +345,7 @@ def preset(name: str) -> LearnConfig:
     True
     """
     if name not in PRESETS:
-        raise ValueError(f"`preset` must be one of {sorted(PRESETS)}, got {name!r}")
+        raise ValueError(f"`preset` must be one of {sorted(PRESETS)}, got {shown(name)}")
     return PRESETS[name][0]
 
 

@@ -26,14 +26,15 @@ import numpy as np
 
 from bvtheory.connection import Connection
 from bvtheory.files import jsonable
+from bvtheory.rollout import shown
 from bvtheory.vehicle import Vehicle
 
 from .config import PAPER_STIMULI as PAPER_STIMULI  # re-exported (defined here before)
 from .config import REASONS, LearnConfig, paper_stimulus, stimulus_index
 from .digests import code_version
 from .figures import cell_figure
-from .learner import LearningError, LearnProblem, LearnResult, get_learner
-from .learners import initial_connection
+from .learners import get_learner, initial_connection
+from .problem import LearningError, LearnProblem, LearnResult
 from .rewards import get_reward
 
 #: Version of the trial JSON layout (bump when a field changes meaning). 2: the paper's
@@ -43,7 +44,7 @@ TRIAL_FORMAT = 2
 
 def _trial_index(trial: Any) -> int:
     if isinstance(trial, bool) or not isinstance(trial, (int, np.integer)) or trial < 0:
-        raise ValueError(f"`trial` must be an integer >= 0, got {trial!r}")
+        raise ValueError(f"`trial` must be an integer >= 0, got {shown(trial)}")
     return int(trial)
 
 

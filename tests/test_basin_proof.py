@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import bvtheory as bv
-from bvtheory._basin_proof import _propagate, disc_square_area, start_measure
+from bvtheory.proofs._labels import propagate
+from bvtheory.proofs._start_measure import disc_square_area, start_measure
 
 PAPER = dict(delta=0.2, d=0.05)
 
@@ -17,6 +18,13 @@ PAPER = dict(delta=0.2, d=0.05)
 def good():
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), **PAPER)
     return bv.prove_basin(veh)  # defaults: 64^2, refined 2x2 and 4x4
+
+
+@pytest.fixture(scope="module")
+def small():
+    """A coarse proof of the paper's vehicle (16 x 16, unrefined): the certificate's contract in seconds."""
+    veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), **PAPER)
+    return bv.prove_basin(veh, resolution=16, refine=())
 
 
 @pytest.fixture(scope="module")
@@ -44,17 +52,20 @@ def _check_against_simulation(proof, n=2000, seed=5):
     return reach.sum(), leave.sum()
 
 
+@pytest.mark.slow
 def test_fractions_sum_to_one_and_match_the_paper_case(good):
     assert good.reach + good.leave + good.unresolved == 1.0
     assert good.reach > 0.99  # sampled: 100% reach the rest circle
     assert good.target is not None and good.target.q < 1
 
 
+@pytest.mark.slow
 def test_reach_cells_come_to_rest_in_simulation(good):
     n_reach, _ = _check_against_simulation(good)
     assert n_reach > 1900
 
 
+@pytest.mark.slow
 def test_wide_sensors_fail_the_basin_condition_by_proof(wide):
     assert 1 - wide.leave < 0.9  # about 40% of the starts leave
     n_reach, n_leave = _check_against_simulation(wide, n=2000, seed=6)
@@ -72,6 +83,7 @@ def test_inverse_distance_against_simulation():
     assert pr.reach <= hi and lo <= 1 - pr.leave
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["good", "wide"])
 def test_sampled_fraction_lies_between_proved_bounds(name, request):
     pr = request.getfixturevalue(name)
@@ -80,6 +92,7 @@ def test_sampled_fraction_lies_between_proved_bounds(name, request):
     assert pr.reach <= hi and lo <= 1 - pr.leave
 
 
+@pytest.mark.slow
 def test_refinement_lowers_unresolved():
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.5, d=1.0)
     pr = bv.prove_basin(veh, resolution=64, refine=(2,))
@@ -95,7 +108,9 @@ def test_no_rest_pose_means_no_target_only_leave():
     assert pr.reach + pr.leave + pr.unresolved == 1.0
 
 
-def test_save_writes_the_certificate_contract(good, tmp_path):
+@pytest.mark.parametrize("name", ["small", pytest.param("good", marks=pytest.mark.slow)])
+def test_save_writes_the_certificate_contract(name, request, tmp_path):
+    good = request.getfixturevalue(name)
     path = good.save(tmp_path / "c.json")
     data = json.loads(path.read_text())
     assert data["format"] == "bvtheory-basin-certificate" and data["version"] == 1
@@ -117,6 +132,7 @@ def test_save_writes_the_certificate_contract(good, tmp_path):
     assert math.isclose(sum(data["fractions"].values()), 1.0)
 
 
+@pytest.mark.slow
 def test_classify_and_outside_domain(good):
     far = np.array([[30.0, 0.0, 0.0]])
     assert good.classify(far).tolist() == ["unresolved"]
@@ -149,7 +165,7 @@ def test_all_successors_rule_on_a_small_graph():
     dst = np.array([1, 2, 1, 4, 4, 0, 3])
     base = np.zeros(6, bool)
     base[2] = True
-    lab, rank = _propagate(6, src, dst, base, np.ones(6, bool), np.zeros(6, bool))
+    lab, rank = propagate(6, src, dst, base, np.ones(6, bool), np.zeros(6, bool))
     assert lab.tolist() == [True, True, True, False, False, False]
     assert rank.tolist() == [2, 1, 0, -1, -1, -1]
 
@@ -180,6 +196,7 @@ def test_non_vehicle_and_non_radial():
         bv.prove_basin(veh, coordinates="r-alpha")  # the default "auto" takes the pose form
 
 
+@pytest.mark.slow
 def test_plot_and_to_dict(good, tmp_path):
     import matplotlib
 

@@ -23,7 +23,7 @@ import pytest
 from test_grid import TINY, TINY_ARGS, bvlearn
 
 import bvtheory as bv
-from bvtheory import _io
+from bvtheory import files
 from bvtheory.cli import connection_source, main, progress_line
 from bvtheory.integrate import IntegrationError, ResourceLimitError
 
@@ -267,7 +267,7 @@ def test_one_legend_entry_means_one_colour_and_legends_leave_the_data_alone():
 def test_result_files_get_the_umask_mode(tmp_path, umask, mode):
     old = os.umask(umask)
     try:
-        p = _io.atomic_write_json(tmp_path / "summary.json", {"a": 1})
+        p = files.atomic_write_json(tmp_path / "summary.json", {"a": 1})
         (tmp_path / "plain.json").write_text("{}")
     finally:
         os.umask(old)
@@ -313,7 +313,8 @@ def test_the_notebooks_extra_opens_the_notebooks_live():
 
 
 def test_workers_are_capped_by_the_work_and_the_cpus(tmp_path):
-    from learn.grid import available_cpus, reproduce, worker_count
+    from bvtheory.threads import available_cpus
+    from learn.grid import reproduce, worker_count
 
     assert worker_count(1000, 1) == 1 and worker_count(1000, 50) == min(50, available_cpus())
     res = reproduce(tmp_path, TINY, ["inverse-square"], [1], 1, n_jobs=1000, progress=False, figures=False)

@@ -74,7 +74,7 @@ poses0 = bv.sample_start_poses(rng, 12, half_width=3.0)
 fig, axes = plt.subplots(1, 2, figsize=(10, 4.8))
 for ax, (m, att) in zip(axes, atts.items()):
     tr = bv.simulate(veh, poses0, 40.0, model=m)
-    bvplot.trajectories(tr, ax=ax, color="0.55", label="trajectories (dot: start)", stimulus_contours=False)
+    bvplot.plot_trajectories(tr, ax=ax, color="0.55", label="trajectories (dot: start)", stimulus_contours=False)
     att.plot(ax=ax, label=f"attractor S = s0 = {att.s0:g} (arrows: rest heading)")
     ax.set_xlim(-3.3, 3.3)
     ax.set_ylim(-3.3, 3.3)
@@ -213,7 +213,7 @@ fig, axes = plt.subplots(1, 2, figsize=(10, 4.8))
 for ax, ratio in zip(axes, (0.4, 0.6)):
     v = bv.Vehicle(S, F4, delta=ratio * D, d=D)
     tr = bv.simulate(v, poses0, 200.0, model="continuous", method="rk4", dt=0.05, on_nonfinite="flag")
-    bvplot.trajectories(tr, ax=ax, label="trajectories (dot: start)", stimulus_contours=False)
+    bvplot.plot_trajectories(tr, ax=ax, label="trajectories (dot: start)", stimulus_contours=False)
     near, gone = np.mean(tr.distance_to()[:, -1] < 0.05), np.mean(tr.distance_to()[:, -1] > 3.0)
     ax.set_xlim(-4, 4)
     ax.set_ylim(-4, 4)
@@ -341,7 +341,7 @@ def explore(delta_over_d=1.0, s0=3.5, stimulus="inverse-square", ax=None):
     own = ax is None
     if own:
         _, ax = plt.subplots(figsize=(5.2, 5.0))
-    bvplot.trajectories(tr, ax=ax, color="0.5", label="two-sensor model (eqs. 2-3; dot: start)",
+    bvplot.plot_trajectories(tr, ax=ax, color="0.5", label="two-sensor model (eqs. 2-3; dot: start)",
                         stimulus_contours=False)
     for i, p in enumerate(tr_c.poses):
         ax.plot(p[:, 0], p[:, 1], "--", color="tab:blue", lw=0.7, label="continuous model (eq. 1)" if i == 0 else None)
@@ -400,8 +400,8 @@ else:
 # (every orbit enters that neighbourhood), **leave** (every orbit leaves the region) or
 # **unresolved**. The fractions are of the paper's start set (square of half-width 5, headings
 # within 90 degrees of the source direction). The certificate is re-checked below by the
-# independent checker (python-flint ball arithmetic, `bv.verify_certificate`) on a random sample of
-# cells (`bvtheory verify-certificate FILE --all` checks every cell). The learned controller is a
+# independent checker (`bv.verify_certificate`: its own map of the vehicle and its own arithmetic,
+# every labelled cell; docs/certificates.md). The learned controller is a
 # valid-by-construction network learned with reward 3 on the inverse-distance stimulus
 # (`docs/results/issue5/noise-sweep.json`, noise-free, trial 0); the linear one is $F = 3 - s$ on the
 # same stimulus. Plane panels: start positions facing the source coloured by their proved label,
@@ -443,6 +443,6 @@ plt.show()
 with tempfile.TemporaryDirectory() as tmp:
     for name, pr in proofs.items():
         sampled = bv.basins(pr.vehicle, n=400, seed=0).fractions["attractor"]
-        check = bv.verify_certificate(pr.save(Path(tmp) / "c.json"), sample=60)
+        check = bv.verify_certificate(pr.save(Path(tmp) / "c.json"))
         print(f"{name}: proved reach {pr.reach:.3f} <= sampled {sampled:.3f} <= 1 - leave {1 - pr.leave:.3f}; "
-              f"certificate {'VALID' if check.passed else 'INVALID'} ({sum(check.checked.values())} cells re-checked)")
+              f"certificate {check.verdict.upper()} ({sum(check.checked.values())} labelled cells re-checked)")

@@ -43,7 +43,7 @@ forms agree.
 
 The parameters (dt, delta, d and the connection's parameters) stay sympy symbols: numeric values
 enter only at evaluation, so sympy never folds two float constants into a rounded third one and
-the interval evaluation (:mod:`bvtheory._ivnp`) encloses exactly the map the float evaluation
+the interval evaluation (:mod:`bvtheory.proofs._numpy_intervals`) encloses exactly the map the float evaluation
 computes with round-to-nearest.
 
 :func:`pose_map` is the same one Euler step on the full pose (x, y, theta), for non-radial stimuli.
@@ -59,10 +59,10 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from .expressions import numpy_modules
-from .model import DELTA, STATE, Model, _stimulus_and_connection, model_of, sensor_positions
-from .model import D as D_SYM
-from .vehicle import Vehicle
+from ..expressions import numpy_modules
+from ..model import DELTA, STATE, Model, model_of, sensor_positions, stimulus_and_connection
+from ..model import D as D_SYM
+from ..vehicle import Vehicle
 
 #: Relative margin of the connection's enclosure table beyond [0, S(source)].
 TABLE_MARGIN = 0.25
@@ -136,7 +136,7 @@ class PolarAngle(sp.Function):
 class Univariate(sp.Function):
     """g(s) of a one-variable function g kept as one node (not inlined), for the interval
     backend: it encloses g, g' and g'' over an argument interval from a table of enclosures on a
-    fine partition of a range (see :class:`bvtheory._ivnp.Table`), instead of evaluating g's
+    fine partition of a range (see :class:`bvtheory.proofs._numpy_intervals.Table`), instead of evaluating g's
     expression (a 10-kernel RBF is 10 terms whose interval sum overestimates). Subclasses made by
     :func:`univariate` carry ``g`` and ``order`` (0, 1, 2: g, g', g'')."""
 
@@ -328,7 +328,7 @@ def _build_reduced(vehicle: Vehicle) -> StepMap:
 def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
     """The reduced map with the turning rate in divided-difference form (see the module doc)."""
     model = model_of(vehicle, "two-sensor")
-    _, F = _stimulus_and_connection(vehicle)
+    _, F = stimulus_and_connection(vehicle)
     prof = vehicle.stimulus.radial_profile
     assert prof is not None
     (rsym,) = prof.free_symbols
@@ -402,7 +402,7 @@ def _pose_interval_form(vehicle: Vehicle) -> tuple[sp.Expr, ...]:
     are tabulated univariate nodes. Evaluated term by term, the difference of the two nearly equal
     readings (times 1/d) loses the turning rate, and its derivative, to the dependency problem."""
     model = model_of(vehicle, "two-sensor")
-    S, F = _stimulus_and_connection(vehicle)
+    S, F = stimulus_and_connection(vehicle)
     xr, xl = sensor_positions()
     sr, sl = S(xr[0], xr[1]), S(xl[0], xl[1])
     Gx, Gy = segment_gradient("SG_S", S)
