@@ -185,8 +185,19 @@ def _reproduce_args(p: argparse.ArgumentParser) -> None:
          "from committed grid summaries, with the commit and command that produced them",
          "bvlearn tables docs/results/paper-grid")
 def cmd_tables(args: argparse.Namespace) -> int:
-    from .report import load_summaries, render
+    from .report import load_summaries, render, write_blocks
 
+    if args.write and args.check:
+        raise ValueError("`--write FILE` and `--check FILE`: give one (--check only compares)")
+    if args.write or args.check:
+        target = args.write or args.check
+        changed = write_blocks(target, args.dir, args.preset, check=bool(args.check))
+        if args.check:
+            print(f"{target}: the tables blocks are {'NOT ' if changed else ''}what `bvlearn tables {args.dir}` "
+                  f"renders{' (rewrite them with --write)' if changed else ''}")
+            return 1 if changed else 0
+        print(f"{target}: tables blocks {'rewritten' if changed else 'already current'}")
+        return 0
     if args.json:
         bvcli.print_json(load_summaries(args.dir, args.preset))
     else:
@@ -202,6 +213,11 @@ def _tables_args(p: argparse.ArgumentParser) -> None:
                                               "them; the committed ones: docs/results/paper-grid)")
     p.add_argument("--preset", action="append", choices=sorted(PRESETS),
                    help="a preset (repeatable; default every one found)")
+    bvcli.add_output(p, "--write", "file", metavar="FILE",
+                     help="rewrite the blocks between `<!-- tables:begin NAME -->` and `<!-- tables:end NAME -->` "
+                          "in FILE (NAME: successes, verdicts or all; e.g. README.md) instead of printing")
+    p.add_argument("--check", metavar="FILE",
+                   help="say whether FILE's tables blocks are what DIR renders; exit status 1 if not")
 
 
 # --------------------------------------------------------------------------- sensitivity

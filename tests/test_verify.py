@@ -17,7 +17,7 @@ import pytest
 from learn.config import LearnConfig
 from learn.digests import compare, trial_digest
 from learn.grid import reproduce
-from learn.report import render
+from learn.report import block_names, render, rewrite_blocks
 from learn.verify import verify
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -109,6 +109,43 @@ def test_tables_are_rendered_from_the_summaries(committed):
     assert r.returncode == 0 and r.stdout == text
     r = bvlearn("tables", str(committed.parent / "nowhere"))
     assert r.returncode == 2 and "holds no <preset>-summary.json" in r.stderr
+
+
+def test_tables_blocks_of_a_file_are_rewritten_from_the_summaries(committed, tmp_path):
+    """`bvlearn tables DIR --write FILE` replaces what lies between each pair of markers by the
+    rendered block, leaves the rest of FILE alone, and `--check FILE` tells a stale block."""
+    doc = tmp_path / "doc.md"
+    doc.write_text("# Title\n\n<!-- tables:begin successes -->\n| typed | 1/10 |\n<!-- tables:end successes -->\n"
+                   "\nprose\n<!-- tables:begin verdicts -->\n<!-- tables:end verdicts -->\ntail\n")
+    r = bvlearn("tables", str(committed), "--check", str(doc))
+    assert r.returncode == 1 and "NOT" in r.stdout, r.stdout + r.stderr
+    r = bvlearn("tables", str(committed), "--write", str(doc))
+    assert r.returncode == 0, r.stderr
+    text = doc.read_text()
+    assert text.startswith("# Title\n\n<!-- tables:begin successes -->\n| stimulus |") and "| typed |" not in text
+    assert "\nprose\n" in text and text.endswith("<!-- tables:end verdicts -->\ntail\n")
+    assert "| default | inverse-square | 3 |" in text and "summary written by `bvlearn reproduce --out run`" in text
+    assert block_names(text) == ["successes", "verdicts"] and rewrite_blocks(text, committed) == text
+    assert bvlearn("tables", str(committed), "--check", str(doc)).returncode == 0
+    (tmp_path / "plain.md").write_text("no blocks\n")
+    r = bvlearn("tables", str(committed), "--check", str(tmp_path / "plain.md"))
+    assert r.returncode == 2 and "holds no `<!-- tables:begin NAME -->`" in r.stderr
+    (tmp_path / "bad.md").write_text("<!-- tables:begin nothing -->\n<!-- tables:end nothing -->\n")
+    r = bvlearn("tables", str(committed), "--write", str(tmp_path / "bad.md"))
+    assert r.returncode == 2 and "named one of" in r.stderr
+
+
+@pytest.mark.parametrize("doc", ["README.md", "docs/learning.md"])
+def test_tables_blocks_of_the_docs_are_current(doc, monkeypatch):
+    """README's and docs/learning.md's reproduction tables are what `bvlearn tables
+    docs/results/paper-grid --write FILE` renders from the committed summaries (skipped where a
+    file holds no marker block); after regenerating the summaries, that command updates them."""
+    text = (ROOT / doc).read_text()
+    if not block_names(text):
+        pytest.skip(f"{doc} holds no tables block")
+    monkeypatch.chdir(ROOT)                                    # the block names the folder as given
+    assert rewrite_blocks(text, "docs/results/paper-grid") == text, (
+        f"{doc}'s tables are stale: run `bvlearn tables docs/results/paper-grid --write {doc}`")
 
 
 def test_committed_tables_are_what_the_command_prints():
