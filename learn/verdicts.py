@@ -1,9 +1,10 @@
 """The paper's experiment judged two ways, for every preset: one command for the summaries, the
 tables and the figures.
 
-``python -m learn.verdicts --results DIR --docs docs/results/paper-grid --figures docs/figures``
-runs (or resumes) the grid of every preset of :data:`learn.config.PRESETS` into
-``DIR/<preset>`` with :func:`learn.grid.reproduce`, then writes into ``--docs``:
+``python -m learn.verdicts --results DIR --docs docs/results/paper-grid --figures docs/figures
+--write README.md --write docs/learning.md`` runs (or resumes) the grid of every preset of
+:data:`learn.config.PRESETS` into ``DIR/<preset>`` with :func:`learn.grid.reproduce`, then writes
+into ``--docs``:
 
 * ``<preset>-summary.json``: each run's ``summary.json`` (small: no trial files), with the digest
   of every trial (:mod:`learn.digests`: the learned weights and returns bit for bit, the
@@ -14,7 +15,11 @@ runs (or resumes) the grid of every preset of :data:`learn.config.PRESETS` into
   came from) and the timing of the invocation;
 * ``paper-criterion-vs-check-<preset>.png`` (in ``--figures``, default ``--docs``): a learned F
   that the paper's criterion accepts and ``bv.check`` rejects, with the readings where F' > 0
-  marked, its repair, and its vehicles (:func:`disagreement_figure`).
+  marked, its repair, and its vehicles (:func:`disagreement_figure`);
+
+and with ``--write FILE`` rewrites the tables blocks of FILE from the new summaries
+(:func:`learn.report.write_blocks`): one command regenerates the summaries, their digests and
+every table the docs show.
 
 Everything but the timing and the provenance is a pure function of the trial files, so a re-run
 on the same code writes the same tables.
@@ -37,7 +42,7 @@ from bvtheory.files import atomic_write_json, atomic_write_text
 from .config import PRESETS, LearnConfig, preset
 from .grid import load_trial, reproduce, trial_path, verdict_table
 from .report import failure_table as failure_table  # re-exported (defined here before)
-from .report import render
+from .report import render, write_blocks
 
 #: File name prefix of the figures of a trial the two verdicts disagree on.
 FIGURE_PREFIX = "paper-criterion-vs-check"
@@ -151,14 +156,17 @@ def disagreement_figure(trial: dict, cfg: LearnConfig, path: str | Path | None =
 
 
 def run(results: str | Path, docs: str | Path, presets: Sequence[str] = tuple(PRESETS), n_jobs: int = 2,
-        progress: bool = True, figures: str | Path | None = None) -> dict[str, dict]:
+        progress: bool = True, figures: str | Path | None = None,
+        write: Sequence[str | Path] = ()) -> dict[str, dict]:
     """Run or resume every preset's grid into ``results/<preset>`` and write the docs (module doc);
-    the figures go to ``figures`` (default ``docs``)."""
+    the figures go to ``figures`` (default ``docs``); then the tables blocks of every file in
+    ``write`` are rendered anew (:func:`learn.report.write_blocks`, e.g. README.md)."""
     out = Path(docs)
     fig_dir = out if figures is None else Path(figures)
     command = (f"python -m learn.verdicts --results {Path(results).as_posix()} --docs {out.as_posix()}"
                + (f" --figures {Path(figures).as_posix()}" if figures is not None else "")
-               + "".join(f" --preset {name}" for name in presets if tuple(presets) != tuple(PRESETS)))
+               + "".join(f" --preset {name}" for name in presets if tuple(presets) != tuple(PRESETS))
+               + "".join(f" --write {Path(w).as_posix()}" for w in write))
     summaries: dict[str, dict] = {}
     walls: dict[str, float] = {}
     for name in presets:
@@ -181,18 +189,44 @@ def run(results: str | Path, docs: str | Path, presets: Sequence[str] = tuple(PR
         text.append(f"* {name}: {t.get('trials_run', '?')} trials run, {t.get('trials_reused', '?')} reused, "
                     f"{walls[name]:.0f} s wall; sum of trial times {t.get('trial_seconds_total', 0):.0f} s")
     atomic_write_text(out / "verdicts.md", "\n".join(text) + "\n")
+    for path in write:
+        write_blocks(path, out)
     return summaries
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m learn.verdicts", description=__doc__.splitlines()[0])
-    p.add_argument("--results", required=True, help="folder of the raw runs (one sub-folder per preset)")
-    p.add_argument("--docs", required=True, help="where the table, the summaries and the figures go")
-    p.add_argument("--figures", help="where the disagreement figures go (default: --docs)")
+    from bvtheory import cli_common as bvcli
+    from bvtheory.files import check_output_file
+
+    from .report import block_names
+
+    prog = "python -m learn.verdicts"
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    bvcli.add_output(p, "--results", "dir", required=True, help="folder of the raw runs (one sub-folder per preset)")
+    bvcli.add_output(p, "--docs", "dir", required=True, help="where the table, the summaries and the figures go")
+    bvcli.add_output(p, "--figures", "dir", help="where the disagreement figures go (default: --docs)")
+    p.add_argument("--write", action="append", default=[], metavar="FILE",
+                   help="then rewrite the tables blocks of FILE from the new summaries (`bvlearn tables DOCS "
+                        "--write FILE`; repeatable: README.md, docs/learning.md)")
     p.add_argument("--preset", action="append", choices=sorted(PRESETS), help="a preset (repeatable; default all)")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     args = p.parse_args(argv)
-    summaries = run(args.results, args.docs, args.preset or tuple(PRESETS), args.jobs, figures=args.figures)
+    try:
+        bvcli.check_outputs(args)
+        for path in args.write:
+            check_output_file(path, "--write")
+            if not Path(path).is_file():
+                raise ValueError(f"`--write`: no file {path!r}; give a Markdown file holding a "
+                                 "`<!-- tables:begin NAME -->` block (README.md, docs/learning.md)")
+            if not block_names(Path(path).read_text()):
+                raise ValueError(f"`--write`: {path!r} holds no `<!-- tables:begin NAME -->` block")
+        if args.jobs < 1:
+            raise ValueError(f"`--jobs` must be a whole number >= 1, got {args.jobs}")
+    except (ValueError, OSError) as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+    summaries = run(args.results, args.docs, args.preset or tuple(PRESETS), args.jobs, figures=args.figures,
+                    write=args.write)
     print(verdict_table(summaries))
     print(json.dumps({k: v.get("complete") for k, v in summaries.items()}), file=sys.stderr)
     return 0
