@@ -148,10 +148,10 @@ def test_tables_blocks_of_the_docs_are_current(doc, monkeypatch):
         f"{doc}'s tables are stale: run `bvlearn tables docs/results/paper-grid --write {doc}`")
 
 
-def test_committed_tables_are_what_the_command_prints():
+def test_committed_tables_are_what_the_command_prints(monkeypatch):
     """docs/results/paper-grid/verdicts.md holds `bvlearn tables docs/results/paper-grid`'s output."""
-    folder = ROOT / "docs" / "results" / "paper-grid"
-    assert render(folder) in (folder / "verdicts.md").read_text()
+    monkeypatch.chdir(ROOT)                                    # the output names the folder as given
+    assert render("docs/results/paper-grid") in (ROOT / "docs" / "results" / "paper-grid" / "verdicts.md").read_text()
 
 
 @pytest.mark.slow
@@ -207,3 +207,22 @@ def test_documented_reproduction_tables_are_rendered_not_typed(doc):
     assert documented, f"{doc} shows none of the rendered tables"
     for block in documented:
         assert block in rendered, f"{doc}: a table differs from `bvlearn tables`:\n{block[:300]}"
+
+
+def test_verdicts_command_checks_its_outputs_before_any_trial(tmp_path):
+    """`python -m learn.verdicts`: its folders are checked like every output option
+    (cli_common.add_output) and a --write file must hold a tables block, before a trial runs."""
+    def verdicts(*args):
+        return subprocess.run([sys.executable, "-m", "learn.verdicts", *args], capture_output=True, text=True,
+                              cwd=ROOT, timeout=300)
+
+    (tmp_path / "file").write_text("")
+    r = verdicts("--results", str(tmp_path / "file"), "--docs", str(tmp_path / "docs"))
+    assert r.returncode == 2 and "`results`" in r.stderr and "not a folder" in r.stderr, r.stderr
+    r = verdicts("--results", str(tmp_path / "runs"), "--docs", str(tmp_path / "docs"), "--write",
+                 str(tmp_path / "file"))
+    assert r.returncode == 2 and "holds no `<!-- tables:begin NAME -->` block" in r.stderr, r.stderr
+    r = verdicts("--results", str(tmp_path / "runs"), "--docs", str(tmp_path / "docs"), "--write",
+                 str(tmp_path / "missing.md"))
+    assert r.returncode == 2 and "no file" in r.stderr, r.stderr
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "docs").exists()
