@@ -40,7 +40,7 @@ def add_config_options(p: argparse.ArgumentParser) -> None:
     from .config import PRESETS
 
     g.add_argument("--preset", choices=sorted(PRESETS),
-                   help="a named configuration of learn/config.py PRESETS (e.g. unit-gradient: issue 15's "
+                   help="a named configuration of learn/config.py PRESETS (e.g. unit-gradient: an independent "
                         "reimplementation); options given with a value other than their default override it")
 
 

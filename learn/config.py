@@ -6,7 +6,7 @@ everything else; :class:`LearnConfig` holds our choice for each of those and say
 results and the sensitivity study (``bvlearn sensitivity``) that shows which of them matter
 are in ``docs/learning.md``. :data:`PRESETS` names whole configurations (``bvlearn reproduce
 --preset NAME``): "default" (these choices) and "unit-gradient" (the independent
-reimplementation of issue 15), each setting that differs with its reason.
+reimplementation of the paper's learner), each setting that differs with its reason.
 
 Examples
 --------
@@ -119,7 +119,7 @@ REASONS: dict[str, str] = {
                  "reward, trial))",
     "step_rule": "how eq. 6's step is taken: 'first-step' (this project's default: a_k = a0/k times "
                  "the gradient g, a0 fixed by `first_step`, the step capped at `max_step`) or 'unit' "
-                 "(the independent reimplementation of issue 15: a_k = a0/k times g/|g|, so the k-th step "
+                 "(an independent reimplementation of the paper's learner: a_k = a0/k times g/|g|, so the k-th step "
                  "has length a0/k whatever the reward's scale; `a0` gives a0, no cap needed)",
     "a0": "the initial learning rate of step_rule='unit' (None with 'first-step', where a0 is set from "
           "the first gradient); the paper gives a_k = a0/k but not a0",
@@ -300,7 +300,7 @@ class LearnConfig:
 #: Named configurations of the whole experiment (``bvlearn reproduce --preset NAME``): name ->
 #: (configuration, reason of every setting that differs from :class:`LearnConfig`'s defaults).
 #: "default" is this project's choice (reasons: :data:`REASONS`); "unit-gradient" is the
-#: independent reimplementation of the paper's learner described in issue 15, whose F look like
+#: independent reimplementation of the paper's learner, whose F look like
 #: the paper's figures (decreasing, crossing zero at 3.1-3.9).
 PRESETS: dict[str, tuple[LearnConfig, dict[str, str]]] = {
     "default": (LearnConfig(), {}),
@@ -309,26 +309,26 @@ PRESETS: dict[str, tuple[LearnConfig, dict[str, str]]] = {
                     perturbation=0.05, step_rule="unit", a0=2.0, first_step=2.0, max_step=2.0,
                     iterations=100, init_low=0.0, init_high=0.1, epsilon=0.1),
         {
-            "delta": "issue 15's reimplementation: delta = d = 1 (the vehicle as wide as half the "
+            "delta": "the independent reimplementation: delta = d = 1 (the vehicle as wide as half the "
                      "stimulus length scale 1/sqrt(eta) = 2)",
-            "d": "issue 15's reimplementation: d = delta = 1 (delta/d = 1, the slow-turning vehicle "
+            "d": "the independent reimplementation: d = delta = 1 (delta/d = 1, the slow-turning vehicle "
                  "of bvtheory.vehicle's note: 73% of start poses reach F = 3.5 - s's rest set)",
-            "n_kernels": "issue 15's reimplementation: N = 10 kernels on [0, S(0)]",
-            "width": "issue 15's reimplementation: kernel width equal to their spacing (None = spacing, "
+            "n_kernels": "the independent reimplementation: N = 10 kernels on [0, S(0)]",
+            "width": "the independent reimplementation: kernel width equal to their spacing (None = spacing, "
                      "as the default)",
-            "t_final": "issue 15's reimplementation: t_f = 20 (as the default)",
-            "n_rollouts": "issue 15's reimplementation: M = 64 common start poses per gradient",
-            "perturbation": "issue 15's reimplementation: h = 0.05",
-            "step_rule": "issue 15's reimplementation: eq. 6 with the gradient normalised to unit length",
-            "a0": "issue 15's reimplementation: a_k = 2/k",
+            "t_final": "the independent reimplementation: t_f = 20 (as the default)",
+            "n_rollouts": "the independent reimplementation: M = 64 common start poses per gradient",
+            "perturbation": "the independent reimplementation: h = 0.05",
+            "step_rule": "the independent reimplementation: eq. 6 with the gradient normalised to unit length",
+            "a0": "the independent reimplementation: a_k = 2/k",
             "first_step": "not used by step_rule='unit'; set to a0 so that the step cap below equals a0",
             "max_step": "= a0 = 2: the unit rule's steps have length 2/k <= 2, so the cap never binds "
                         "(the reimplementation has none)",
-            "iterations": "issue 15's reimplementation: 100 iterations (as the default)",
-            "init_low": "issue 15's reimplementation: initial weights uniform in [0, 0.1]",
-            "init_high": "issue 15's reimplementation: initial weights uniform in [0, 0.1] (F starts "
+            "iterations": "the independent reimplementation: 100 iterations (as the default)",
+            "init_low": "the independent reimplementation: initial weights uniform in [0, 0.1]",
+            "init_high": "the independent reimplementation: initial weights uniform in [0, 0.1] (F starts "
                          "slow but positive, so the gradient is not zero)",
-            "epsilon": "issue 15's reimplementation: reward 4's cap radius 0.1",
+            "epsilon": "the independent reimplementation: reward 4's cap radius 0.1",
         }),
 }
 

@@ -218,7 +218,7 @@ def preset_name(cfg: LearnConfig) -> str | None:
 
 
 def verdict_fields(found: Sequence[dict]) -> dict:
-    """A cell's two verdicts and their detail (issue 15), from its trial dicts.
+    """A cell's two verdicts and their detail, from its trial dicts.
 
     ``paper_criterion_successes`` (:mod:`learn.paper_criterion`), ``repaired_successes`` (trials
     that pass bv.check, or whose repaired F passes it), per trial ``paper_criterion`` /

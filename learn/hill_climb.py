@@ -87,7 +87,7 @@ def fd_gradient(problem: LearnProblem, cfg: LearnConfig, weights: np.ndarray, po
 def unit_step(a0: float, k: int, g: np.ndarray) -> np.ndarray:
     """Eq. 6's k-th step with the unit-normalised gradient: (a0 / k) g / |g| (zero if g = 0).
 
-    The step rule of ``LearnConfig(step_rule="unit")`` (issue 15's independent reimplementation):
+    The step rule of ``LearnConfig(step_rule="unit")`` (an independent reimplementation of the paper's learner):
     its length is a0 / k whatever the scale of the reward, so no a0 per reward is needed.
 
     Examples

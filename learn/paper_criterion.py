@@ -1,4 +1,4 @@
-r"""The paper's own success criterion, made explicit, beside ``bv.check`` (issue 15).
+r"""The paper's own success criterion, made explicit, beside ``bv.check``.
 
 The paper (section 3.1) calls a learned F successful when it takes positive values, has a
 negative slope and "becomes zero close to the stimulus maximum", and it judged that by eye from

@@ -38,7 +38,7 @@ from .problem import LearningError, LearnProblem, LearnResult
 from .rewards import get_reward
 
 #: Version of the trial JSON layout (bump when a field changes meaning). 2: the paper's
-#: criterion, the long-horizon evidence, the check's per-condition detail and the repair (issue 15).
+#: criterion, the long-horizon evidence, the check's per-condition detail and the repair.
 TRIAL_FORMAT = 2
 
 

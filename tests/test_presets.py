@@ -12,7 +12,7 @@ from learn.hill_climb import fd_gradient, learn_fd, unit_step
 from learn.problem import LearnProblem
 
 
-def test_unit_gradient_preset_is_the_reimplementation_of_issue_15():
+def test_unit_gradient_preset_is_the_independent_reimplementation():
     cfg = preset("unit-gradient")
     assert (cfg.delta, cfg.d, cfg.n_kernels, cfg.width, cfg.t_final, cfg.n_rollouts) == (1.0, 1.0, 10, None, 20.0, 64)
     assert (cfg.perturbation, cfg.step_rule, cfg.a0, cfg.iterations) == (0.05, "unit", 2.0, 100)
@@ -34,7 +34,7 @@ def test_presets_record_a_reason_for_every_setting_that_differs():
 
 
 def test_digests_keep_old_folders_and_separate_the_presets():
-    # the default configuration's digest is the one of the grid run before issue 15 (the new
+    # the default configuration's digest is the one of the grid run before the presets (the new
     # fields are left out of to_dict while at their defaults), so old folders are still found
     assert LearnConfig().digest == "33a97ca0d7bf268c"
     assert "step_rule" not in LearnConfig().to_dict()
