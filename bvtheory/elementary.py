@@ -169,8 +169,8 @@ def fsum_rows(a: Any) -> np.ndarray:
     """The correctly rounded sum of every row of the 2-D array ``a`` (``math.fsum``): the same
     bits on every machine and for any order of the entries.
 
-    >>> fsum_rows([[0.1, 0.2, 0.3], [1e16, 1.0, -1e16]]).tolist()
-    [0.6000000000000001, 1.0]
+    >>> fsum_rows([[0.1, 0.2, 0.3], [1e16, 1.0, -1e16]]).tolist()    # summed left to right: 0.6000000000000001, 0.0
+    [0.6, 1.0]
     """
     m = np.asarray(a, dtype=np.float64)
     if m.ndim != 2:

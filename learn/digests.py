@@ -25,9 +25,13 @@ Examples
 ...      "paper_criterion": {"failed": []}, "check": {"basin_decided_by": "proof"}}
 >>> g = trial_digest(d)
 >>> g["final_return"], g["weights_sha256"][:8], g["verdicts"]["basin_decided_by"]
-(2.5, '8b1d2d5b', 'proof')
->>> compare(g, {**g, "final_return": 2.0})["final_return_diff"]
--0.5
+(2.5, '79eefa85', 'proof')
+>>> compare(g, g) is None
+True
+>>> h = trial_digest({**d, "connection": {"weights": [0.5, 1.25]}, "returns": [1.0, 2.0]})
+>>> diff = compare(g, h)
+>>> diff["final_return_diff"], diff["weights_max_abs_diff"], diff["verdicts"]
+(-0.5, 0.25, {})
 """
 
 from __future__ import annotations
