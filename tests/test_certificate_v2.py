@@ -7,7 +7,6 @@ from __future__ import annotations
 import copy
 import json
 import math
-import os
 from pathlib import Path
 
 import certgen  # noqa: I001 - the helper beside this file
@@ -279,11 +278,11 @@ def test_rank_messages_say_what_is_wrong(radial, tmp_path):
 
 
 @pytest.mark.parametrize("content, fragment", [
-    (os.urandom(4096), "not UTF-8 text"),
+    (b"\x87" + np.random.default_rng(0).bytes(4095), "not UTF-8 text"),
     (b"[1, 2, 3]", "the JSON is a list"),
     (b'{"format": "something else"}', "is not a basin certificate"),
     (b"{ not json", "not JSON"),
-])
+], ids=["random-bytes", "a-list", "another-format", "broken-json"])
 def test_unreadable_files_are_refused_naming_them(tmp_path, content, fragment):
     p = tmp_path / "junk.json"
     p.write_bytes(content)
