@@ -40,7 +40,7 @@ def add_config_options(p: argparse.ArgumentParser) -> None:
     from .config import PRESETS
 
     g.add_argument("--preset", choices=sorted(PRESETS),
-                   help="a named configuration of learn/config.py PRESETS (e.g. unit-gradient: issue 15's "
+                   help="a named configuration of learn/config.py PRESETS (e.g. unit-gradient: an independent "
                         "reimplementation); options given with a value other than their default override it")
 
 
@@ -76,7 +76,7 @@ def check_learning_size(cfg: LearnConfig) -> LearnConfig:
 def config_from_args(args: argparse.Namespace) -> LearnConfig:
     """A :class:`LearnConfig` with the command line's settings (on top of ``--preset`` if given),
     refused if a trial would not fit (:func:`check_learning_size`)."""
-    cfg = _config_from_options(args)
+    cfg = config_from_options(args)
     name = getattr(args, "preset", None)
     if not name:
         return check_learning_size(cfg)
@@ -87,7 +87,8 @@ def config_from_args(args: argparse.Namespace) -> LearnConfig:
     return check_learning_size(preset(name).replace(**changed))
 
 
-def _config_from_options(args: argparse.Namespace) -> LearnConfig:
+def config_from_options(args: argparse.Namespace) -> LearnConfig:
+    """The :class:`LearnConfig` of the command line's learning options alone (no ``--preset``)."""
     return LearnConfig(iterations=args.iterations, n_rollouts=args.n_rollouts, t_final=args.t_final,
                        n_kernels=args.n_kernels, first_step=args.first_step,
                        basin_samples=args.basin_samples, base_seed=args.base_seed,

@@ -1,26 +1,34 @@
-"""The paper's experiment judged two ways, for every preset: one command for the tables and figures.
+"""The paper's experiment judged two ways, for every preset: one command for the summaries, the
+tables and the figures.
 
-``python -m learn.verdicts --results DIR --docs docs/results/issue15`` runs (or resumes) the grid
-of every preset of :data:`learn.config.PRESETS` into ``DIR/<preset>`` with
-:func:`learn.grid.reproduce`, then writes into ``--docs``:
+``python -m learn.verdicts --results DIR --docs docs/results/paper-grid --figures docs/figures
+--write README.md --write docs/learning.md`` runs (or resumes) the grid of every preset of
+:data:`learn.config.PRESETS` into ``DIR/<preset>`` with :func:`learn.grid.reproduce`, then writes
+into ``--docs``:
 
-* ``verdicts.md``: the one table (:func:`learn.grid.verdict_table`: per preset and cell the
-  paper's count, ours under the paper's criterion, under ``bv.check``, repaired, and the
-  long-horizon fraction), the per-condition failure counts, and the code it came from;
-* ``<preset>-summary.json``: each run's ``summary.json`` (small: no trial files);
-* ``issue15-<preset>-disagreement.png`` (in ``--figures``, default ``--docs``): a learned F that
-  the paper's criterion accepts and ``bv.check`` rejects, with the readings where F' > 0
-  marked, its repair, and its vehicles (:func:`disagreement_figure`).
+* ``<preset>-summary.json``: each run's ``summary.json`` (small: no trial files), with the digest
+  of every trial (:mod:`learn.digests`: the learned weights and returns bit for bit, the
+  verdicts) that ``bvlearn reproduce --verify`` compares a re-run with, and its provenance;
+* ``verdicts.md``: the tables of :func:`learn.report.render` (``bvlearn tables``: per preset and
+  cell the successes, the paper's count, ours under the paper's criterion, under ``bv.check``,
+  repaired, the long-horizon fraction, the per-condition failure counts, where the summaries
+  came from) and the timing of the invocation;
+* ``paper-criterion-vs-check-<preset>.png`` (in ``--figures``, default ``--docs``): a learned F
+  that the paper's criterion accepts and ``bv.check`` rejects, with the readings where F' > 0
+  marked, its repair, and its vehicles (:func:`disagreement_figure`);
 
-Everything but the timing is a pure function of the trial files, so a re-run on the same code
-writes the same tables.
+and with ``--write FILE`` rewrites the tables blocks of FILE from the new summaries
+(:func:`learn.report.write_blocks`): one command regenerates the summaries, their digests and
+every table the docs show.
+
+Everything but the timing and the provenance is a pure function of the trial files, so a re-run
+on the same code writes the same tables.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import time
 from collections.abc import Sequence
@@ -33,40 +41,11 @@ from bvtheory.files import atomic_write_json, atomic_write_text
 
 from .config import PRESETS, LearnConfig, preset
 from .grid import load_trial, reproduce, trial_path, verdict_table
+from .report import failure_table as failure_table  # re-exported (defined here before)
+from .report import render, write_blocks
 
-#: Order of the conditions in the failure-count table.
-_PAPER = ("positive_where_met", "zero_crossing", "arrival")
-_CHECK = ("positivity", "zero_crossing", "monotonicity", "basin")
-
-
-def _code_version() -> str:
-    try:
-        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).parent, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "bvtheory", "learn"], capture_output=True,
-                               text=True, cwd=Path(__file__).parent, timeout=10).stdout.strip()
-        return (rev or "unknown") + (" (with uncommitted changes)" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
-def failure_table(summaries: dict[str, dict]) -> str:
-    """How often each condition fails, per preset and cell, under each verdict."""
-    head = ("| preset | stimulus | reward | paper's criterion fails: (P1) F > 0 where met / (P2) s0 / "
-            "(P3) arrival | bv.check fails: (i) / (ii) / (iii) / basin | paper yes, check no | "
-            "(iii) failed: median share of start poses meeting F' > 0 | repair: median max abs(F - F_repaired) |")
-    lines = [head, "|---|---|---|---|---|---|---|---|"]
-    for label, s in summaries.items():
-        for c in s["cells"]:
-            pf = " / ".join(str(c["paper_failed"].get(k, 0)) for k in _PAPER)
-            cf = " / ".join(str(c["check_failed"].get(k, 0)) for k in _CHECK)
-            meet = "-" if c["rising_poses_meeting"] is None else f"{c['rising_poses_meeting']:.2f}"
-            dist = "-" if c["repair_median_max_distance"] is None else f"{c['repair_median_max_distance']:.2f}"
-            lines.append(f"| {label} | {c['stimulus']} | {c['reward']} | {pf} | {cf} | {c['paper_yes_check_no']} | "
-                         f"{meet} | {dist} |")
-    return "\n".join(lines)
-
-
+#: File name prefix of the figures of a trial the two verdicts disagree on.
+FIGURE_PREFIX = "paper-criterion-vs-check"
 def pick_disagreement(out_dir: str | Path, summary: dict, cfg: LearnConfig) -> dict | None:
     """The first trial (in grid order) that the paper's criterion accepts and bv.check rejects,
     preferring one that fails (iii) only; None if there is none."""
@@ -177,28 +156,32 @@ def disagreement_figure(trial: dict, cfg: LearnConfig, path: str | Path | None =
 
 
 def run(results: str | Path, docs: str | Path, presets: Sequence[str] = tuple(PRESETS), n_jobs: int = 2,
-        progress: bool = True, figures: str | Path | None = None) -> dict[str, dict]:
+        progress: bool = True, figures: str | Path | None = None,
+        write: Sequence[str | Path] = ()) -> dict[str, dict]:
     """Run or resume every preset's grid into ``results/<preset>`` and write the docs (module doc);
-    the figures go to ``figures`` (default ``docs``)."""
+    the figures go to ``figures`` (default ``docs``); then the tables blocks of every file in
+    ``write`` are rendered anew (:func:`learn.report.write_blocks`, e.g. README.md)."""
     out = Path(docs)
     fig_dir = out if figures is None else Path(figures)
+    command = (f"python -m learn.verdicts --results {Path(results).as_posix()} --docs {out.as_posix()}"
+               + (f" --figures {Path(figures).as_posix()}" if figures is not None else "")
+               + "".join(f" --preset {name}" for name in presets if tuple(presets) != tuple(PRESETS))
+               + "".join(f" --write {Path(w).as_posix()}" for w in write))
     summaries: dict[str, dict] = {}
     walls: dict[str, float] = {}
     for name in presets:
         cfg = preset(name)
         t0 = time.perf_counter()
-        res = reproduce(Path(results) / name, cfg, n_jobs=n_jobs, progress=progress, figures=False)
+        res = reproduce(Path(results) / name, cfg, n_jobs=n_jobs, progress=progress, figures=False, command=command)
         walls[name] = time.perf_counter() - t0
         summaries[name] = res.summary
         atomic_write_json(out / f"{name}-summary.json", res.summary)
         trial = pick_disagreement(Path(results) / name, res.summary, cfg)
         if trial is not None:
-            disagreement_figure(trial, cfg, fig_dir / f"issue15-{name}-disagreement.png")
-    code = _code_version()
-    text = ["# The paper's experiment judged two ways (issue 15)", "",
-            f"Code: `{code}`. Command: `python -m learn.verdicts --results {results} --docs {docs}"
-            + (f" --figures {figures}" if figures is not None else "") + "`.", "",
-            verdict_table(summaries), "", failure_table(summaries), "",
+            disagreement_figure(trial, cfg, fig_dir / f"{FIGURE_PREFIX}-{name}.png")
+    text = ["# The paper's experiment, reproduced and judged two ways", "",
+            f"Written by `{command}`; `bvlearn tables {out.as_posix()}` prints the same tables.", "",
+            render(out),
             "Timing of this invocation (reused trials are not re-run; the sum of the trial times comes from "
             "the trial files, i.e. from the run that computed them; shared machine):", ""]
     for name in presets:
@@ -206,18 +189,44 @@ def run(results: str | Path, docs: str | Path, presets: Sequence[str] = tuple(PR
         text.append(f"* {name}: {t.get('trials_run', '?')} trials run, {t.get('trials_reused', '?')} reused, "
                     f"{walls[name]:.0f} s wall; sum of trial times {t.get('trial_seconds_total', 0):.0f} s")
     atomic_write_text(out / "verdicts.md", "\n".join(text) + "\n")
+    for path in write:
+        write_blocks(path, out)
     return summaries
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m learn.verdicts", description=__doc__.splitlines()[0])
-    p.add_argument("--results", required=True, help="folder of the raw runs (one sub-folder per preset)")
-    p.add_argument("--docs", required=True, help="where the table, the summaries and the figures go")
-    p.add_argument("--figures", help="where the disagreement figures go (default: --docs)")
+    from bvtheory import cli_common as bvcli
+    from bvtheory.files import check_output_file
+
+    from .report import block_names
+
+    prog = "python -m learn.verdicts"
+    p = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
+    bvcli.add_output(p, "--results", "dir", required=True, help="folder of the raw runs (one sub-folder per preset)")
+    bvcli.add_output(p, "--docs", "dir", required=True, help="where the table, the summaries and the figures go")
+    bvcli.add_output(p, "--figures", "dir", help="where the disagreement figures go (default: --docs)")
+    p.add_argument("--write", action="append", default=[], metavar="FILE",
+                   help="then rewrite the tables blocks of FILE from the new summaries (`bvlearn tables DOCS "
+                        "--write FILE`; repeatable: README.md, docs/learning.md)")
     p.add_argument("--preset", action="append", choices=sorted(PRESETS), help="a preset (repeatable; default all)")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     args = p.parse_args(argv)
-    summaries = run(args.results, args.docs, args.preset or tuple(PRESETS), args.jobs, figures=args.figures)
+    try:
+        bvcli.check_outputs(args)
+        for path in args.write:
+            check_output_file(path, "--write")
+            if not Path(path).is_file():
+                raise ValueError(f"`--write`: no file {path!r}; give a Markdown file holding a "
+                                 "`<!-- tables:begin NAME -->` block (README.md, docs/learning.md)")
+            if not block_names(Path(path).read_text()):
+                raise ValueError(f"`--write`: {path!r} holds no `<!-- tables:begin NAME -->` block")
+        if args.jobs < 1:
+            raise ValueError(f"`--jobs` must be a whole number >= 1, got {args.jobs}")
+    except (ValueError, OSError) as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 2
+    summaries = run(args.results, args.docs, args.preset or tuple(PRESETS), args.jobs, figures=args.figures,
+                    write=args.write)
     print(verdict_table(summaries))
     print(json.dumps({k: v.get("complete") for k, v in summaries.items()}), file=sys.stderr)
     return 0
