@@ -1,4 +1,4 @@
-"""Certificate format version 1 (the earlier format: one claimed image per cell), read strictly.
+"""Certificate format version 1 (one claimed image per cell, written by the pose form), read strictly.
 
 The fields are those ``BasinProof.save(..., version=1)`` writes (docs/certificates.md, "Version-1
 certificates"): unknown keys are refused, sizes bounded, the NPZ's array shapes read from its
