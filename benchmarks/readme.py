@@ -181,8 +181,10 @@ def _performance_rows(d: dict) -> list[str]:
     if parts:
         rows.append(f"| cost against size, log-log exponent of the best time | {'; '.join(parts)} | "
                     f"{_date(d, 'scaling')} |")
+    runs = sorted(set((d.get("sections_run_at") or {}).values()))
+    last = f" (the run of {runs[-1][:10]}; the file keeps the load of its last run only)" if len(runs) > 1 else ""
     return [f"`benchmarks/results.json`, written by `python -m benchmarks.run` on {m.get('cpus', '?')} cores, "
-            f"{load}; the roll-outs: {what}.", "", "| what | measured | run on |", "|---|---|---|", *rows]
+            f"{load}{last}; the roll-outs: {what}.", "", "| what | measured | run on |", "|---|---|---|", *rows]
 
 
 def render_performance() -> str:
