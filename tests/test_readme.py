@@ -7,9 +7,10 @@
 * every relative link (and image) of README.md, benchmarks/README.md and docs/*.md points to a
   file that exists, and a link's ``#anchor`` to a heading of that file;
 * every ``bvtheory`` and ``bvlearn`` subcommand is in README.md's table and in docs/cli.md;
-* the Python examples of README.md, docs/connections.md and docs/learning.md compile and name only public names of
-  ``bvtheory`` that exist; the slow test runs each one in a fresh interpreter in an empty folder
-  (an example importing a module that is not installed is skipped, naming it).
+* the Python examples of README.md, docs/check.md, docs/connections.md and docs/learning.md
+  compile and name only public names of ``bvtheory`` that exist; the slow test runs each one in a
+  fresh interpreter in an empty folder (an example importing a module that is not installed is
+  skipped, naming it).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
 PAGES = [README, ROOT / "benchmarks" / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 #: Pages whose ```python blocks are examples a user copies: each must run as it stands.
-EXAMPLE_PAGES = [README, ROOT / "docs" / "connections.md", ROOT / "docs" / "learning.md"]
+EXAMPLE_PAGES = [README, *(ROOT / "docs" / name for name in ("check.md", "connections.md", "learning.md"))]
 TABLES_DIR = "docs/results/paper-grid"
 
 #: A Markdown link or image; a target with brackets or parentheses is mathematics ([a]([b] - c)).
