@@ -56,7 +56,8 @@ import sympy as sp
 from ._validate import shown
 from .connection import RBF, S_SYM, Connection
 from .expressions import to_casadi
-from .model import F_FUN, S_FUN, STATE, Model, model_of, two_sensor
+from .model import F_FUN, P_FUNS, S_FUN, STATE, Model, model_of, two_sensor, two_sensor_policy
+from .policy import Policy, Wiring
 from .stimulus import X, Y
 from .vehicle import Vehicle
 
@@ -182,23 +183,27 @@ def fast_connection(connection: Connection) -> Any:
     return direct
 
 
-_GENERAL: list[Model] = []
+_GENERAL: dict[str, Model] = {}
 
 
-def _general_two_sensor() -> Model:
-    if not _GENERAL:
-        _GENERAL.append(two_sensor())
-    return _GENERAL[0]
+def _general_two_sensor(policy: bool = False) -> Model:
+    """The two-sensor model in undefined S and F (vehicle 3a) or S and P_L, P_R (a policy)."""
+    key = "policy" if policy else "connection"
+    if key not in _GENERAL:
+        _GENERAL[key] = two_sensor_policy() if policy else two_sensor()
+    return _GENERAL[key]
 
 
 def fast_model(vehicle: Vehicle) -> Model:
-    """The two-sensor model of ``vehicle`` with F left as the undefined function
-    :data:`bvtheory.model.F_FUN`: ``two_sensor()`` with the stimulus substituted for S.
+    """The two-sensor model of ``vehicle`` with the controller left as undefined functions:
+    F (:data:`bvtheory.model.F_FUN`) for a connection, P_L and P_R
+    (:data:`bvtheory.model.P_FUNS`, of the readings (S_L, S_R)) for a policy; the general
+    two-sensor model with the stimulus substituted for S.
 
-    Its parameters are those of ``model_of(vehicle)``; replacing F_FUN by the connection's
-    template gives that model's rhs exactly (tested).
+    Its parameters are those of ``model_of(vehicle)``; replacing F_FUN (or P_L, P_R) by the
+    controller's template gives that model's rhs exactly (tested).
     """
-    general = _general_two_sensor()
+    general = _general_two_sensor(isinstance(vehicle.connection, Policy))
     a, b = sp.Dummy("a", real=True), sp.Dummy("b", real=True)
     S = sp.Lambda((a, b), vehicle.stimulus.expr.xreplace({X: a, Y: b}))
     plain = model_of(vehicle, "two-sensor")
@@ -206,18 +211,21 @@ def fast_model(vehicle: Vehicle) -> Model:
                  plain.params)
 
 
-def translate(exprs: Any, model: Model, connection: Connection, z: Any, p: Any) -> Any:
-    """CasADi translation of sympy expressions in (x, y, theta), ``model.params`` and F nodes.
+def translate(exprs: Any, model: Model, connection: Connection | Policy, z: Any, p: Any) -> Any:
+    """CasADi translation of sympy expressions in (x, y, theta), ``model.params`` and the
+    controller's nodes: F(reading) for a connection, P_L(s_l, s_r) and P_R(s_l, s_r) for a policy.
 
-    Each ``F(reading)`` node is evaluated with :func:`fast_connection`; the expressions are
-    stacked with ``vertcat`` and passed through ``casadi.cse``.
+    Each ``F(reading)`` node is evaluated with :func:`fast_connection`; the two nodes of a policy
+    at the same readings are evaluated together by one :meth:`Policy.casadi` (a network runs one
+    forward pass for both wheels); the expressions are stacked with ``vertcat`` and passed
+    through ``casadi.cse``.
 
     Parameters
     ----------
     exprs : sequence of sympy.Expr
     model : Model
         From :func:`fast_model` (gives the parameter order ``(delta, d, w_0, ...)``).
-    connection : Connection
+    connection : Connection or Policy
     z, p : casadi.SX
         Pose (3,) and parameters (n_p,).
 
@@ -231,12 +239,39 @@ def translate(exprs: Any, model: Model, connection: Connection, z: Any, p: Any) 
     mapping.update({s: p[i] for i, s in enumerate(model.params)})
     n_w = connection.n_params
     w = [p[len(model.params) - n_w + i] for i in range(n_w)]
-    F = fast_connection(connection)
-    apps = sorted(set().union(*(sp.sympify(e).atoms(F_FUN) for e in exprs)), key=sp.default_sort_key)
-    subs = {}
-    for k, app in enumerate(apps):
-        sym = sp.Symbol(f"_F_{k}", real=True)
-        subs[app] = sym
-        mapping[sym] = F(to_casadi(app.args[0], mapping), w)
-    out = ca.vertcat(*(to_casadi(sp.sympify(e).xreplace(subs), mapping) for e in exprs))
+    exprs = [sp.sympify(e) for e in exprs]
+    subs: dict[sp.Basic, sp.Symbol] = {}
+    if isinstance(connection, Policy):
+        wheels = _policy_wheels(connection)
+        apps = sorted(set().union(*(e.atoms(*P_FUNS) for e in exprs)), key=sp.default_sort_key)
+        at: dict[tuple, tuple[Any, Any]] = {}
+        for k, app in enumerate(apps):
+            if app.args not in at:
+                at[app.args] = wheels(*(to_casadi(a, mapping) for a in app.args), w)
+            sym = sp.Symbol(f"_P_{k}", real=True)
+            subs[app] = sym
+            mapping[sym] = at[app.args][P_FUNS.index(app.func)]
+    else:
+        F = fast_connection(connection)
+        apps = sorted(set().union(*(e.atoms(F_FUN) for e in exprs)), key=sp.default_sort_key)
+        for k, app in enumerate(apps):
+            sym = sp.Symbol(f"_F_{k}", real=True)
+            subs[app] = sym
+            mapping[sym] = F(to_casadi(app.args[0], mapping), w)
+    out = ca.vertcat(*(to_casadi(e.xreplace(subs), mapping) for e in exprs))
     return ca.cse(out)
+
+
+def _policy_wheels(policy: Policy) -> Any:
+    """``wheels(s_l, s_r, w) -> (v_l, v_r)`` in CasADi: a wiring of an equidistant RBF through
+    :func:`gaussian_sum` (as vehicle 3a's F), any other policy through :meth:`Policy.casadi`
+    with the parameters symbolic."""
+    if isinstance(policy, Wiring) and supports_fast(policy.connection):
+        F = fast_connection(policy.connection)
+
+        def wired(s_l: Any, s_r: Any, w: Any) -> tuple[Any, Any]:
+            vl, vr = F(s_l, w), F(s_r, w)
+            return (vr, vl) if policy.crossed else (vl, vr)
+
+        return wired
+    return lambda s_l, s_r, w: policy.casadi(s_l, s_r, w if policy.n_params else None)

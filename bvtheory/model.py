@@ -41,8 +41,9 @@ import numpy as np
 import sympy as sp
 
 from ._validate import shown
-from .connection import S_SYM
+from .connection import S_SYM, Connection
 from .expressions import numpy_modules
+from .policy import READINGS, Policy
 from .stimulus import X, Y
 from .vehicle import Vehicle
 
@@ -57,6 +58,9 @@ STATE = (X, Y, THETA)
 S_FUN = sp.Function("S")
 F_FUN = sp.Function("F")
 G_FUN = sp.Function("G")
+#: Undefined functions of the general policy model: the wheel speeds v_L = P_L(S_L, S_R) and
+#: v_R = P_R(S_L, S_R) of a :class:`~bvtheory.Policy` (arguments: the left reading first).
+P_FUNS = (sp.Function("P_L"), sp.Function("P_R"))
 
 #: Sensor noise (see :func:`two_sensor` with ``noisy=True``): standard normal inputs of the right
 #: and left readings, and the additive and multiplicative noise intensities.
@@ -162,9 +166,13 @@ def wheel_kinematics(v_r: sp.Expr, v_l: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
     return (v_r + v_l) / 2, (v_r - v_l) / D
 
 
-def _wheels(S: Callable[[sp.Expr, sp.Expr], sp.Expr], F: Callable[[sp.Expr], sp.Expr],
+#: A controller in the model: ``wheels(s_l, s_r) -> (v_l, v_r)`` on sympy readings.
+Wheels = Callable[[sp.Expr, sp.Expr], tuple[sp.Expr, sp.Expr]]
+
+
+def _wheels(S: Callable[[sp.Expr, sp.Expr], sp.Expr], wheels: Wheels,
             noisy: bool = False) -> tuple[sp.Expr, sp.Expr]:
-    """Eq. 2: (v, omega) from the readings S(x_r), S(x_l) through F.
+    """Eq. 2: (v, omega) from the readings S(x_r), S(x_l) through the controller's wheel speeds.
 
     With ``noisy`` each reading s becomes s + (sigma_a + sigma_m s) n with n a noise input."""
     xr, xl = sensor_positions()
@@ -172,7 +180,8 @@ def _wheels(S: Callable[[sp.Expr, sp.Expr], sp.Expr], F: Callable[[sp.Expr], sp.
     if noisy:
         sr = sr + (SIGMA_A + SIGMA_M * sr) * NOISE[0]
         sl = sl + (SIGMA_A + SIGMA_M * sl) * NOISE[1]
-    return wheel_kinematics(F(sr), F(sl))
+    v_l, v_r = wheels(sl, sr)
+    return wheel_kinematics(v_r, v_l)
 
 
 # ------------------------------------------------------------------------ derivation of eq. 1
@@ -240,15 +249,52 @@ def derive_continuous(order: int = SERIES_ORDER) -> Derivation:
 # ------------------------------------------------------------------------ the models
 
 
+def _stimulus_lambda(vehicle: Vehicle | None) -> sp.Lambda:
+    a, b = sp.Dummy("a", real=True), sp.Dummy("b", real=True)
+    if vehicle is None:
+        return sp.Lambda((a, b), S_FUN(a, b))
+    return sp.Lambda((a, b), vehicle.stimulus.expr.xreplace({X: a, Y: b}))
+
+
 def stimulus_and_connection(vehicle: Vehicle | None) -> tuple[sp.Lambda, sp.Lambda]:
     """S as a Lambda of (x, y) and F as a Lambda of s: concrete (F with symbolic parameters) for
-    a vehicle, undefined functions otherwise."""
-    a, b, s = sp.Dummy("a", real=True), sp.Dummy("b", real=True), sp.Dummy("s", real=True)
+    a vehicle, undefined functions otherwise. A vehicle driven by a :class:`~bvtheory.Policy` has
+    no F: :func:`stimulus_and_controller` covers both."""
+    s = sp.Dummy("s", real=True)
     if vehicle is None:
-        return sp.Lambda((a, b), S_FUN(a, b)), sp.Lambda(s, F_FUN(s))
+        return _stimulus_lambda(None), sp.Lambda(s, F_FUN(s))
+    if not isinstance(vehicle.connection, Connection):
+        raise TypeError(f"this vehicle is driven by a policy of both readings ({type(vehicle.connection).__name__}), "
+                        "not by a connection F(s) of one reading")
     F = vehicle.connection.template(vehicle.connection.param_symbols)
-    return (sp.Lambda((a, b), vehicle.stimulus.expr.xreplace({X: a, Y: b})),
-            sp.Lambda(s, F.xreplace({S_SYM: s})))
+    return _stimulus_lambda(vehicle), sp.Lambda(s, F.xreplace({S_SYM: s}))
+
+
+def stimulus_and_controller(vehicle: Vehicle | None) -> tuple[sp.Lambda, Wheels]:
+    """S as a Lambda of (x, y) and the controller as ``wheels(s_l, s_r) -> (v_l, v_r)``: a
+    connection F gives (F(s_l), F(s_r)), a policy its template (parameters symbolic); without a
+    vehicle, the undefined F of vehicle 3a."""
+    if vehicle is not None and isinstance(vehicle.connection, Policy):
+        vl, vr = vehicle.connection.template(vehicle.connection.param_symbols)
+        a, b = sp.Dummy("a", real=True), sp.Dummy("b", real=True)
+        Pl, Pr = (sp.Lambda((a, b), e.xreplace(dict(zip(READINGS, (a, b))))) for e in (vl, vr))
+        return _stimulus_lambda(vehicle), lambda sl, sr: (Pl(sl, sr), Pr(sl, sr))
+    S, F = stimulus_and_connection(vehicle)
+    return S, lambda sl, sr: (F(sl), F(sr))
+
+
+@functools.cache
+def two_sensor_policy() -> Model:
+    """The two-sensor model (eqs. 2-3) of a policy in undefined S and P_L, P_R (:data:`P_FUNS`):
+    v_L = P_L(S(x_l), S(x_r)), v_R = P_R(S(x_l), S(x_r)).
+
+    Examples
+    --------
+    >>> print(two_sensor_policy().turn_rate)
+    (-P_L(S(-delta*sin(theta)/2 + x, delta*cos(theta)/2 + y), S(delta*sin(theta)/2 + x, -delta*cos(theta)/2 + y)) + P_R(S(-delta*sin(theta)/2 + x, delta*cos(theta)/2 + y), S(delta*sin(theta)/2 + x, -delta*cos(theta)/2 + y)))/d
+    """
+    v, w = _wheels(_stimulus_lambda(None), lambda sl, sr: (P_FUNS[0](sl, sr), P_FUNS[1](sl, sr)))
+    return Model("two-sensor", v, w)
 
 
 def _composition(vehicle: Vehicle | None) -> sp.Lambda:
@@ -277,7 +323,7 @@ def two_sensor(vehicle: Vehicle | None = None, noisy: bool = False) -> Model:
     F(S(-delta*sin(theta)/2 + x, delta*cos(theta)/2 + y))/2 + F(S(delta*sin(theta)/2 + x, -delta*cos(theta)/2 + y))/2
     """
     params = _params(vehicle)
-    v, w = _wheels(*stimulus_and_connection(vehicle), noisy=noisy)
+    v, w = _wheels(*stimulus_and_controller(vehicle), noisy=noisy)
     if noisy:
         return Model("two-sensor-noisy", v, w, (*params, SIGMA_A, SIGMA_M), NOISE)
     return Model("two-sensor", v, w, params)
@@ -292,10 +338,33 @@ def continuous(vehicle: Vehicle | None = None) -> Model:
     F(S(x, y))
     """
     params = _params(vehicle)
+    if vehicle is not None and isinstance(vehicle.connection, Policy):
+        return _continuous_policy(vehicle, params)
     der = derive_continuous()
     G = _composition(vehicle)
     v = der.continuous_speed.replace(G_FUN, G).doit()
     w = der.continuous_turn_rate.replace(G_FUN, G).doit()
+    return Model("continuous", v, w, params)
+
+
+def _continuous_policy(vehicle: Vehicle, params: tuple[sp.Symbol, ...]) -> Model:
+    r"""The continuous model of a policy vehicle: the two-sensor model's v and omega to the order
+    in delta that eq. 1 keeps, v = v|_{delta=0} and omega = omega|_{delta=0} + delta d omega / d
+    delta|_{delta=0}. With S_{L,R} = S -/+ ... (the sensors at m +/- (delta/2) e_p),
+
+    .. math::
+
+        v = \tfrac12 (P_L + P_R)(S, S), \qquad
+        \omega = \frac{(P_R - P_L)(S, S)}{d}
+            + \frac{\delta}{2d}\, (\nabla S\cdot e_p)\,
+              \big[(\partial_L - \partial_R)(P_R - P_L)\big](S, S),
+
+    which for the same-side wiring of F is eq. 1 (P_R - P_L = 0 at equal readings and
+    (d_L - d_R)(P_R - P_L) = -2 F'), derived here by sympy from the two-sensor model, not typed."""
+    two = two_sensor(vehicle)
+    zero = {DELTA: 0}
+    v = two.speed.subs(zero)
+    w = two.turn_rate.subs(zero) + DELTA * sp.diff(two.turn_rate, DELTA).subs(zero)
     return Model("continuous", v, w, params)
 
 

@@ -1,4 +1,4 @@
-"""The vehicle: a stimulus, a connection F(s) and the geometry (paper, Fig. 1)."""
+"""The vehicle: a stimulus, a controller (a connection F(s) or a policy) and the geometry (paper, Fig. 1)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._validate import check_positive
-from .connection import Connection, connection_from_dict
+from .connection import Connection
+from .policy import Policy, as_policy, controller_from_dict
 from .stimulus import Stimulus
 
 #: Default sensor separation delta and wheelbase d (the paper gives neither).
@@ -30,13 +31,16 @@ DEFAULT_D = 0.05
 
 @dataclass(frozen=True)
 class Vehicle:
-    """Braitenberg vehicle 3a: stimulus, ipsilateral connection F(s), sensor separation, wheelbase.
+    """A two-sensor vehicle: stimulus, controller, sensor separation, wheelbase.
 
     Parameters
     ----------
     stimulus : Stimulus
-    connection : Connection
-        The same F drives both wheels (right sensor -> right wheel, left -> left).
+    connection : Connection or Policy
+        The controller. A :class:`~bvtheory.Connection` F(s) is Braitenberg's vehicle 3a: the same
+        F drives both wheels, right sensor -> right wheel, left -> left. A
+        :class:`~bvtheory.Policy` sets both wheel speeds from both readings (S_L, S_R) -> (v_L, v_R)
+        (:func:`bvtheory.wiring`'s 2a, 2b, 3a, 3b, a network from ONNX, ...).
     delta : float
         Distance between the two sensors (length units of the stimulus), > 0.
     d : float
@@ -58,8 +62,9 @@ class Vehicle:
     def __post_init__(self) -> None:
         if not isinstance(self.stimulus, Stimulus):
             raise TypeError(f"`stimulus` must be a Stimulus, got {type(self.stimulus).__name__}")
-        if not isinstance(self.connection, Connection):
-            raise TypeError(f"`connection` must be a Connection, got {type(self.connection).__name__}")
+        if not isinstance(self.connection, (Connection, Policy)):
+            raise TypeError(f"`connection` must be a Connection F(s) or a Policy (S_L, S_R) -> (v_L, v_R), got "
+                            f"{type(self.connection).__name__}")
         for name in ("delta", "d"):
             object.__setattr__(self, name, check_positive(name, getattr(self, name)))
 
@@ -68,7 +73,22 @@ class Vehicle:
         """The numeric parameter vector the compiled model takes: [delta, d, *F.params]."""
         return np.concatenate([[self.delta, self.d], self.connection.params])
 
-    def with_connection(self, connection: Connection) -> Vehicle:
+    @property
+    def controller(self) -> Connection | Policy:
+        """The controller (the ``connection`` field): a Connection or a Policy."""
+        return self.connection
+
+    @property
+    def policy(self) -> Policy:
+        """The controller as a :class:`~bvtheory.Policy` (a connection F: its same-side wiring)."""
+        return as_policy(self.connection)
+
+    @property
+    def has_connection(self) -> bool:
+        """True for vehicle 3a (a connection F(s) drives both wheels), False for a policy."""
+        return isinstance(self.connection, Connection)
+
+    def with_connection(self, connection: Connection | Policy) -> Vehicle:
         return Vehicle(self.stimulus, connection, self.delta, self.d)
 
     def to_dict(self) -> dict:
@@ -82,5 +102,5 @@ class Vehicle:
         missing = {"stimulus", "connection", "delta", "d"} - set(data)
         if missing:
             raise ValueError(f"vehicle data is missing field(s) {sorted(missing)}")
-        return cls(Stimulus.from_dict(data["stimulus"]), connection_from_dict(data["connection"]),
+        return cls(Stimulus.from_dict(data["stimulus"]), controller_from_dict(data["connection"]),
                    data["delta"], data["d"])
