@@ -20,7 +20,6 @@ from .connection import (
     Monotone,
     connection_from_dict,
     linear,
-    load_connection,
     monotone,
     monotone_for,
     register_connection,
@@ -38,8 +37,13 @@ from .mlp import MLP  # registers the "mlp" type and the .npz reader
 from .model import MODELS, Model, continuous, derive_continuous, model_of, two_sensor
 from .sampling import sample_start_poses, source_direction
 from .stimulus import STIMULI, Stimulus, get_stimulus, inverse_distance, inverse_square
+from .network import NetworkPolicy, read_onnx  # registers the "network" policy, MLP JSON of 2 x 2, ONNX files
+from .policy import ExprPolicy, Policy, Wiring, load_controller, policy_from_dict, wiring
 from .tabulated import Tabulated  # registers the "table" type and its file readers (CSV, NPY)
 from .vehicle import DEFAULT_D, DEFAULT_DELTA, Vehicle
+
+#: Reads any controller file, a connection F(s) or a policy (:func:`bvtheory.policy.load_controller`).
+load_connection = load_controller
 
 if TYPE_CHECKING:  # the lazy names, typed for mypy and IDEs (at run time __getattr__ loads them)
     __version__: str
@@ -117,6 +121,7 @@ __all__ = [
     "Connection", "ExprConnection", "IntegrationError", "Linear", "MLP", "Model", "Monotone",
     "NonFiniteTrajectoryError", "ResourceLimitError", "Stimulus", "Tabulated", "Trajectory", "Vehicle",
     "connection_from_dict", "continuous", "derive_continuous", "get_stimulus", "inverse_distance",
-    "inverse_square", "linear", "load_connection", "model_of", "monotone", "monotone_for", "register_connection",
+    "inverse_square", "linear", "load_connection", "load_controller", "Policy", "Wiring", "ExprPolicy",
+    "NetworkPolicy", "read_onnx", "policy_from_dict", "wiring", "model_of", "monotone", "monotone_for", "register_connection",
     "sample_start_poses", "simulate", "source_direction", "two_sensor", *_LAZY,
 ]

@@ -1,0 +1,882 @@
+r"""Policies given by a feed-forward network of both readings: ONNX, MLP JSON, Stable-Baselines3.
+
+:class:`NetworkPolicy` holds a *program*: a straight-line list of operations on per-sample
+vectors (the batch axis removed), the input the readings (S_L, S_R), the output (v_L, v_R):
+
+========== ======================================================================
+operation   meaning (x, y earlier vectors; W, b, c constants)
+========== ======================================================================
+affine     W x + b (Gemm, MatMul + Add; a PyTorch ``nn.Linear``)
+add, sub,  x + y, x - y, x * y (elementwise, equal widths)
+mul
+addc, mulc x + c, x * c (a constant vector, or one number broadcast)
+act        relu, tanh, sigmoid, softplus (log(1 + e^x)), identity, elementwise
+clip       min(max(x, lo), hi)
+concat     (x, y, ...) stacked
+slice      x[start:stop] (Split)
+========== ======================================================================
+
+**In the model** each output is one sympy function node of the two readings,
+``net_<digest>_<i>(s_l, s_r)`` (i = 0 for v_L, 1 for v_R; the digest names the program and its
+weights), with derivative nodes ``net_<digest>_<i>_d<a><b>`` for d^(a+b) / ds_l^a ds_r^b
+(sympy differentiates a node into the next one; orders up to 2 are evaluated). The generated
+model stays small whatever the network's size. NumPy evaluates the nodes by forward passes
+that propagate the value, the gradient and the Hessian through the program; CasADi by the
+program written as matrix products in one MX function (``never_inline``: one call node in the
+step, the network held once in the generated C); the weights are constants (``n_params`` = 0).
+
+**Enclosures** (:meth:`NetworkPolicy.enclose`): interval bound propagation in forward mode of
+the value and the two partial derivatives, affine operations in midpoint-radius form with
+Higham's gamma_{n+2} for the rounding of every dot product, activations by their monotone value
+bounds and the bounds of their slope over the value interval (as :meth:`bvtheory.MLP.enclose`;
+relu and clip by every one-sided derivative at their kinks), widened by
+:data:`bvtheory.mlp.ACT_REL` relative for the rounding of the library functions, every sum and
+product moved one ulp outward. The value is additionally bounded by the mean-value form
+v(m) + J(box) (box - m) and the narrower bound kept.
+
+**ONNX** (:func:`read_onnx`, the ``onnx`` package: ``pip install bvtheory[onnx]``): the graph of
+the first output (or the one named) is parsed into a program: Gemm, MatMul, Add, Sub, Mul, Relu,
+Tanh, Sigmoid, Softplus, Clip, Identity, Flatten/Reshape/Squeeze/Unsqueeze/Expand on the batch
+axis, Concat and Split on the feature axis, Cast to a floating type (the program runs in double
+precision), Shape and ConstantOfShape (which Stable-Baselines3's export uses to broadcast the
+mean action), Constant; float32 and float64 initialisers (float32 values are exact in double).
+Nodes on constants only are folded (also Exp, Log, Neg, Div, Pow, Sqrt there: PPO's log_std
+feeds the mean action's shape). Anything else is refused with its operator and node name.
+
+**MLP JSON** with two inputs and two outputs (the ``"mlp"`` format of :class:`bvtheory.MLP`, the
+first layer's weights of shape (out, 2), the last of shape (2, in)) becomes a NetworkPolicy.
+
+Examples
+--------
+>>> P = NetworkPolicy.from_layers([{"weights": [[0.0, -1.0], [-1.0, 0.0]], "bias": [3.0, 3.0],
+...                                  "activation": "identity"}])
+>>> P([2.0, 2.5]).tolist()        # wiring 3b with c = 3: v_L = 3 - S_R, v_R = 3 - S_L
+[0.5, 1.0]
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from ._validate import shown
+from .mlp import ACT_ABS, ACTIVATIONS, MAX_PARAMS, _down, _layer_arrays, _mul, _up, _widen
+from .policy import (
+    DICT_CONVERTERS,
+    READINGS,
+    Policy,
+    PolicyEnclosure,
+    _boxes,
+    _readings,
+    register_policy,
+    register_policy_reader,
+)
+
+_U = 2.0**-53
+#: Operations of a program and their fields (after the operation name).
+OPS = {"affine": ("x", "W", "b"), "add": ("x", "y"), "sub": ("x", "y"), "mul": ("x", "y"),
+       "addc": ("x", "c"), "mulc": ("x", "c"), "act": ("x", "f"), "clip": ("x", "lo", "hi"),
+       "concat": ("xs",), "slice": ("x", "start", "stop")}
+
+
+def _const(name: str, value: Any, width: int | None = None) -> np.ndarray:
+    a = np.array(value, dtype=float)
+    if a.ndim > 1 or (width is not None and a.size not in (1, width)):
+        raise ValueError(f"{name} must be a number or a vector of {width} numbers, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite")
+    a = np.broadcast_to(a.ravel() if a.ndim else a, (width,)).copy() if width is not None else a
+    a.setflags(write=False)
+    return a
+
+
+class Program:
+    """A validated straight-line program (see the module docstring): ``ops[k]`` computes vector
+    k + 1 (vector 0 is the input (S_L, S_R)); the last vector, of width 2, is (v_L, v_R)."""
+
+    def __init__(self, ops: Sequence[tuple]):
+        widths = [2]
+        clean: list[tuple] = []
+        n_weights = 0
+        for k, op in enumerate(ops):
+            name = op[0]
+            if name not in OPS or len(op) != len(OPS[name]) + 1:
+                raise ValueError(f"program operation {k}: unknown or malformed {shown(name)}; known: {sorted(OPS)}")
+            refs = list(op[1]) if name == "concat" else [op[1]] + ([op[2]] if name in ("add", "sub", "mul") else [])
+            for r in refs:
+                if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or not 0 <= r < len(widths):
+                    raise ValueError(f"program operation {k} ({name}) refers to vector {shown(r)}, not an earlier one")
+            x = int(op[1]) if name != "concat" else 0
+            if name == "affine":
+                W = _const(f"operation {k} (affine) W", op[2]) if np.ndim(op[2]) != 2 else np.array(op[2], float)
+                if W.ndim != 2 or W.shape[1] != widths[x] or not np.all(np.isfinite(W)):
+                    raise ValueError(f"program operation {k} (affine): W must be finite of shape (out, {widths[x]}), "
+                                     f"got shape {W.shape}")
+                W.setflags(write=False)
+                b = None if op[3] is None else _const(f"operation {k} (affine) b", op[3], W.shape[0])
+                clean.append(("affine", x, W, b))
+                n_weights += W.size + (0 if b is None else b.size)
+                widths.append(W.shape[0])
+            elif name in ("add", "sub", "mul"):
+                y = int(op[2])
+                if widths[x] != widths[y]:
+                    raise ValueError(f"program operation {k} ({name}): widths {widths[x]} and {widths[y]} differ")
+                clean.append((name, x, y))
+                widths.append(widths[x])
+            elif name in ("addc", "mulc"):
+                clean.append((name, x, _const(f"operation {k} ({name}) c", op[2], widths[x])))
+                widths.append(widths[x])
+            elif name == "act":
+                if op[2] not in ACTIVATIONS:
+                    raise ValueError(f"program operation {k}: unknown activation {shown(op[2])}; known: "
+                                     f"{sorted(ACTIVATIONS)}")
+                clean.append(("act", x, op[2]))
+                widths.append(widths[x])
+            elif name == "clip":
+                lo, hi = (_const(f"operation {k} (clip) {f}", v, widths[x]) for f, v in (("lo", op[2]), ("hi", op[3])))
+                if np.any(lo > hi):
+                    raise ValueError(f"program operation {k} (clip): lo must be <= hi")
+                clean.append(("clip", x, lo, hi))
+                widths.append(widths[x])
+            elif name == "concat":
+                xs = tuple(int(r) for r in op[1])
+                if not xs:
+                    raise ValueError(f"program operation {k} (concat) has no inputs")
+                clean.append(("concat", xs))
+                widths.append(sum(widths[r] for r in xs))
+            else:
+                start, stop = int(op[2]), int(op[3])
+                if not 0 <= start < stop <= widths[x]:
+                    raise ValueError(f"program operation {k} (slice): [{start}, {stop}) is not inside width {widths[x]}")
+                clean.append(("slice", x, start, stop))
+                widths.append(stop - start)
+        if widths[-1] != 2:
+            raise ValueError(f"the network's output must be the 2 wheel speeds (v_L, v_R), got width {widths[-1]}")
+        if n_weights > MAX_PARAMS:
+            raise ValueError(f"the network has {n_weights} weights; at most {MAX_PARAMS} are accepted")
+        self.ops, self.widths, self.n_weights = tuple(clean), tuple(widths), n_weights
+        self.abs = {k: np.abs(op[2]) for k, op in enumerate(self.ops) if op[0] == "affine"}
+
+    def to_list(self) -> list:
+        def plain(v: Any) -> Any:
+            return v.tolist() if isinstance(v, np.ndarray) else (list(v) if isinstance(v, tuple) else v)
+        return [[plain(v) for v in op] for op in self.ops]
+
+    @functools.cached_property
+    def digest(self) -> str:
+        return hashlib.sha256(json.dumps(self.to_list()).encode()).hexdigest()[:16]
+
+    # ------------------------------------------------------------------ numeric forward passes
+    def forward(self, r: np.ndarray, order: int = 0) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """Value (B, 2), gradient (B, 2, 2) and Hessian (B, 2, 2, 2) (index: output, reading[,
+        reading]) at readings (B, 2); the derivatives only up to ``order``."""
+        if order > 2:
+            raise NotImplementedError(f"network derivatives of order {order} > 2 are not implemented")
+        B = r.shape[0]
+        vals: list[np.ndarray] = [r]
+        grads: list[Any] = [np.broadcast_to(np.eye(2), (B, 2, 2))] if order >= 1 else [None]
+        hess: list[Any] = [np.zeros((B, 2, 2, 2))] if order >= 2 else [None]
+        for op in self.ops:
+            name = op[0]
+            g = h = None
+            if name == "affine":
+                _, x, W, b = op
+                v = vals[x] @ W.T + (0.0 if b is None else b)
+                if order >= 1:
+                    g = np.einsum("oi,bij->boj", W, grads[x])
+                if order >= 2:
+                    h = np.einsum("oi,bijk->bojk", W, hess[x])
+            elif name in ("add", "sub"):
+                sign = 1.0 if name == "add" else -1.0
+                v = vals[op[1]] + sign * vals[op[2]]
+                if order >= 1:
+                    g = grads[op[1]] + sign * grads[op[2]]
+                if order >= 2:
+                    h = hess[op[1]] + sign * hess[op[2]]
+            elif name == "mul":
+                a, c = op[1], op[2]
+                v = vals[a] * vals[c]
+                if order >= 1:
+                    g = vals[a][..., None] * grads[c] + vals[c][..., None] * grads[a]
+                if order >= 2:
+                    h = (vals[a][..., None, None] * hess[c] + vals[c][..., None, None] * hess[a]
+                         + grads[a][..., :, None] * grads[c][..., None, :] + grads[c][..., :, None] * grads[a][..., None, :])
+            elif name == "addc":
+                v = vals[op[1]] + op[2]
+                g, h = grads[op[1]], hess[op[1]]
+            elif name == "mulc":
+                v = vals[op[1]] * op[2]
+                if order >= 1:
+                    g = grads[op[1]] * op[2][:, None]
+                if order >= 2:
+                    h = hess[op[1]] * op[2][:, None, None]
+            elif name in ("act", "clip"):
+                z = vals[op[1]]
+                if name == "act":
+                    A = ACTIVATIONS[op[2]]
+                    v = A.f(z)
+                    s1 = A.d1(z, v) if order >= 1 else None
+                    s2 = A.d2(z, v) if order >= 2 else None
+                else:
+                    v = np.minimum(np.maximum(z, op[2]), op[3])
+                    s1 = ((z > op[2]) & (z < op[3])).astype(float)
+                    s2 = np.zeros_like(z)
+                if order >= 1:
+                    g = s1[..., None] * grads[op[1]]
+                if order >= 2:
+                    dz = grads[op[1]]
+                    h = s2[..., None, None] * dz[..., :, None] * dz[..., None, :] + s1[..., None, None] * hess[op[1]]
+            elif name == "concat":
+                v = np.concatenate([vals[x] for x in op[1]], axis=-1)
+                if order >= 1:
+                    g = np.concatenate([grads[x] for x in op[1]], axis=1)
+                if order >= 2:
+                    h = np.concatenate([hess[x] for x in op[1]], axis=1)
+            else:
+                _, x, a, c = op
+                v = vals[x][:, a:c]
+                g = None if grads[x] is None else grads[x][:, a:c]
+                h = None if hess[x] is None else hess[x][:, a:c]
+            vals.append(v)
+            grads.append(g)
+            hess.append(h)
+        return vals[-1], grads[-1], hess[-1]
+
+    # ------------------------------------------------------------------ CasADi
+    @functools.cached_property
+    def casadi_functions(self) -> tuple[Any, Any, Any]:
+        """(value, Jacobian, Hessians) as CasADi MX Functions of (s_l, s_r), ``never_inline``:
+        value -> (2,), Jacobian -> (2, 2), Hessians -> (2, 4) (row i: d2 v_i / d(s_l, s_r)^2
+        row-major)."""
+        import casadi as ca
+
+        sl, sr = ca.MX.sym("s_l"), ca.MX.sym("s_r")
+        vals: list[Any] = [ca.vertcat(sl, sr)]
+        for op in self.ops:
+            name = op[0]
+            if name == "affine":
+                z = ca.mtimes(ca.DM(op[2]), vals[op[1]])
+                v = z if op[3] is None else z + ca.DM(op[3])
+            elif name == "add":
+                v = vals[op[1]] + vals[op[2]]
+            elif name == "sub":
+                v = vals[op[1]] - vals[op[2]]
+            elif name == "mul":
+                v = vals[op[1]] * vals[op[2]]
+            elif name == "addc":
+                v = vals[op[1]] + ca.DM(op[2])
+            elif name == "mulc":
+                v = vals[op[1]] * ca.DM(op[2])
+            elif name == "act":
+                v = ACTIVATIONS[op[2]].casadi(vals[op[1]])
+            elif name == "clip":
+                v = ca.fmin(ca.fmax(vals[op[1]], ca.DM(op[2])), ca.DM(op[3]))
+            elif name == "concat":
+                v = ca.vertcat(*(vals[x] for x in op[1]))
+            else:
+                v = vals[op[1]][op[2]:op[3]]
+            vals.append(v)
+        out = vals[-1]
+        s = ca.vertcat(sl, sr)
+        jac = ca.jacobian(out, s)
+        hes = ca.vertcat(*(ca.reshape(ca.jacobian(jac[i, :], s), 1, 4) for i in range(2)))
+        opts = {"never_inline": True}
+        name = f"net_{self.digest}"
+        return (ca.Function(name, [sl, sr], [out], opts), ca.Function(f"{name}_jac", [sl, sr], [jac], opts),
+                ca.Function(f"{name}_hess", [sl, sr], [hes], opts))
+
+    # ------------------------------------------------------------------ sympy nodes
+    def node(self, i: int, a: int = 0, b: int = 0) -> Any:
+        """The sympy function class of d^(a+b) v_i / ds_l^a ds_r^b (args (s_l, s_r))."""
+        key = (i, a, b)
+        if key not in _NODES.setdefault(self.digest, {}):
+            program = self
+
+            def fdiff(node: Any, argindex: int = 1) -> Any:
+                return program.node(i, a + (argindex == 1), b + (argindex == 2))(*node.args)
+
+            def imp(s_l: Any, s_r: Any) -> Any:
+                sl, sr = np.broadcast_arrays(np.asarray(s_l, float), np.asarray(s_r, float))
+                r = np.stack([sl.ravel(), sr.ravel()], axis=-1)
+                v, g, h = program.forward(r, a + b)
+                if a + b == 0:
+                    out = v[:, i]
+                elif a + b == 1:
+                    assert g is not None
+                    out = g[:, i, 0 if a else 1]
+                else:
+                    assert h is not None
+                    j, k = {(2, 0): (0, 0), (1, 1): (0, 1), (0, 2): (1, 1)}[(a, b)]
+                    out = h[:, i, j, k]
+                return out.reshape(sl.shape)
+
+            def casadi_(s_l: Any, s_r: Any) -> Any:
+                f, j, hs = program.casadi_functions
+                if a + b == 0:
+                    return f(s_l, s_r)[i]
+                if a + b == 1:
+                    return j(s_l, s_r)[i, 0 if a else 1]
+                if a + b == 2:
+                    return hs(s_l, s_r)[i, {(2, 0): 0, (1, 1): 1, (0, 2): 3}[(a, b)]]
+                raise NotImplementedError(f"network derivatives of order {a + b} > 2 are not implemented")
+
+            name = f"net_{self.digest}_{i}" + (f"_d{a}{b}" if a + b else "")
+            _NODES[self.digest][key] = type(name, (sp.Function,), {
+                "nargs": 2, "fdiff": fdiff, "_imp_": staticmethod(imp), "_casadi_": staticmethod(casadi_),
+                "_eval_is_real": lambda node: True, "__module__": __name__})
+        return _NODES[self.digest][key]
+
+    # ------------------------------------------------------------------ intervals
+    def enclose(self, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(lo, hi) (B, 2) of the outputs and (jlo, jhi) (B, 2, 2) of their Jacobian over boxes
+        (B, 2, 2) of readings, by interval bound propagation (rounding covered)."""
+        with np.errstate(all="ignore"):
+            lo, hi, jl, jh = self._propagate(boxes[..., 0], boxes[..., 1])
+            mid = 0.5 * (boxes[..., 0] + boxes[..., 1])
+            ml, mh, _, _ = self._propagate(mid, mid)
+            # mean-value form: v(m) + J(box) (box - m), both readings
+            dl, dh = _down(boxes[..., 0] - mid), _up(boxes[..., 1] - mid)
+            pl, ph = _mul(jl, jh, dl[:, None, :], dh[:, None, :])
+            fl, fh = _down(ml + _down(pl.sum(axis=-1))), _up(mh + _up(ph.sum(axis=-1)))
+            # a sum of 2 terms: one more ulp each way covers its rounding
+            fl, fh = _down(fl), _up(fh)
+            lo, hi = np.maximum(lo, np.where(np.isnan(fl), -np.inf, fl)), np.minimum(hi, np.where(np.isnan(fh), np.inf, fh))
+        bad = ~(np.isfinite(lo).all(axis=1) & np.isfinite(hi).all(axis=1) & np.isfinite(jl).all(axis=(1, 2))
+                & np.isfinite(jh).all(axis=(1, 2)))
+        lo[bad], hi[bad], jl[bad], jh[bad] = -np.inf, np.inf, -np.inf, np.inf
+        return lo, hi, jl, jh
+
+    def _propagate(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        B = a.shape[0]
+        vl: list[np.ndarray] = [a.astype(float)]
+        vh: list[np.ndarray] = [b.astype(float)]
+        gl: list[np.ndarray] = [np.broadcast_to(np.eye(2), (B, 2, 2)).copy()]
+        gh: list[np.ndarray] = [gl[0].copy()]
+        for k, op in enumerate(self.ops):
+            name = op[0]
+            if name == "affine":
+                _, x, W, bias = op
+                zl, zh = _affine(W, self.abs[k], bias, vl[x], vh[x])
+                # derivative columns: (B, in, 2) -> (B, 2, in) through W without bias
+                dl, dh = _affine(W, self.abs[k], None, gl[x].transpose(0, 2, 1), gh[x].transpose(0, 2, 1))
+                vl.append(zl), vh.append(zh), gl.append(dl.transpose(0, 2, 1)), gh.append(dh.transpose(0, 2, 1))
+            elif name in ("add", "sub"):
+                x, y = op[1], op[2]
+                if name == "add":
+                    vl.append(_down(vl[x] + vl[y])), vh.append(_up(vh[x] + vh[y]))
+                    gl.append(_down(gl[x] + gl[y])), gh.append(_up(gh[x] + gh[y]))
+                else:
+                    vl.append(_down(vl[x] - vh[y])), vh.append(_up(vh[x] - vl[y]))
+                    gl.append(_down(gl[x] - gh[y])), gh.append(_up(gh[x] - gl[y]))
+            elif name == "mul":
+                x, y = op[1], op[2]
+                pl, ph = _mul(vl[x], vh[x], vl[y], vh[y])
+                al, ah = _mul(vl[x][..., None], vh[x][..., None], gl[y], gh[y])
+                bl, bh = _mul(vl[y][..., None], vh[y][..., None], gl[x], gh[x])
+                vl.append(pl), vh.append(ph), gl.append(_down(al + bl)), gh.append(_up(ah + bh))
+            elif name == "addc":
+                vl.append(_down(vl[op[1]] + op[2])), vh.append(_up(vh[op[1]] + op[2]))
+                gl.append(gl[op[1]]), gh.append(gh[op[1]])
+            elif name == "mulc":
+                c = op[2]
+                pl, ph = _mul(vl[op[1]], vh[op[1]], c, c)
+                ql, qh = _mul(gl[op[1]], gh[op[1]], c[:, None], c[:, None])
+                vl.append(pl), vh.append(ph), gl.append(ql), gh.append(qh)
+            elif name in ("act", "clip"):
+                zl, zh = vl[op[1]], vh[op[1]]
+                if name == "act" and op[2] == "identity":
+                    vl.append(zl), vh.append(zh), gl.append(gl[op[1]]), gh.append(gh[op[1]])
+                    continue
+                if name == "act":
+                    A = ACTIVATIONS[op[2]]
+                    with np.errstate(over="ignore", under="ignore"):
+                        lo, hi = _widen(*A.value_bounds(zl, zh))
+                        sl, sh = _widen(*A.slope_bounds(zl, zh))
+                    if op[2] == "relu":       # exact 0/1 slopes need no widening (and 0 must stay 0)
+                        sl, sh = A.slope_bounds(zl, zh)
+                else:
+                    c_lo, c_hi = op[2], op[3]
+                    lo, hi = np.minimum(np.maximum(zl, c_lo), c_hi), np.minimum(np.maximum(zh, c_lo), c_hi)
+                    sl = ((zl > c_lo) & (zh < c_hi)).astype(float)          # {1} strictly inside
+                    sh = (~((zh < c_lo) | (zl > c_hi))).astype(float)       # {0} strictly outside
+                dl, dh = _mul(sl[..., None], sh[..., None], gl[op[1]], gh[op[1]])
+                vl.append(lo), vh.append(hi), gl.append(dl), gh.append(dh)
+            elif name == "concat":
+                xs = op[1]
+                vl.append(np.concatenate([vl[x] for x in xs], axis=1)), vh.append(np.concatenate([vh[x] for x in xs], axis=1))
+                gl.append(np.concatenate([gl[x] for x in xs], axis=1)), gh.append(np.concatenate([gh[x] for x in xs], axis=1))
+            else:
+                _, x, s, e = op
+                vl.append(vl[x][:, s:e]), vh.append(vh[x][:, s:e]), gl.append(gl[x][:, s:e]), gh.append(gh[x][:, s:e])
+        return vl[-1].copy(), vh[-1].copy(), gl[-1].copy(), gh[-1].copy()
+
+
+_NODES: dict[str, dict[tuple, Any]] = {}
+
+
+def _affine(W: np.ndarray, absW: np.ndarray, b: np.ndarray | None, lo: np.ndarray,
+            hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sound enclosure of W x + b for x in [lo, hi] (..., in) (midpoint-radius, rounding covered:
+    the form of :func:`bvtheory.mlp._affine` on a batch)."""
+    c = 0.5 * (lo + hi)
+    r = _up(np.maximum(hi - c, c - lo))
+    n = W.shape[1] + 2
+    gamma = n * _U / (1.0 - n * _U)
+    zc = c @ W.T + (0.0 if b is None else b)
+    rounding = gamma * (np.abs(c) @ absW.T + (0.0 if b is None else np.abs(b)))
+    zr = (r @ absW.T + rounding) * (1.0 + 2.0 * gamma) + ACT_ABS * n
+    return _down(zc - zr), _up(zc + zr)
+
+
+# ------------------------------------------------------------------------ the policy
+
+
+@register_policy
+class NetworkPolicy(Policy):
+    """A feed-forward network (S_L, S_R) -> (v_L, v_R) (see the module docstring): JSON
+    ``{"type": "network", "program": [...]}``, built by :meth:`from_layers`, :func:`read_onnx`
+    or an MLP JSON with two inputs and two outputs.
+
+    Parameters
+    ----------
+    program : sequence of operations
+        ``[name, ...fields]`` per operation (:data:`OPS`), vector 0 the readings.
+    source : str, optional
+        Where the network came from (a file name, "mlp"), kept in the JSON for the reader.
+    """
+
+    kind = "network"
+
+    def __init__(self, program: Sequence[Sequence[Any]] | Program, source: str = ""):
+        if isinstance(program, Program):
+            self._program = program
+        else:
+            if isinstance(program, (str, bytes, Mapping)) or not isinstance(program, Sequence) or not program:
+                raise ValueError("`program` must be a non-empty list of operations [name, ...]")
+            self._program = Program([tuple(op) for op in program])
+        if not isinstance(source, str):
+            raise ValueError(f"`source` must be a string, got {shown(source)}")
+        self._source = source
+
+    @classmethod
+    def from_layers(cls, layers: Sequence[Mapping[str, Any]], source: str = "mlp") -> NetworkPolicy:
+        """From MLP layers (``{"weights": (out, in), "bias": (out,), "activation": name}``, as
+        :class:`bvtheory.MLP`; PyTorch's ``nn.Linear`` layout), the first with in = 2 (S_L, S_R),
+        the last with out = 2 (v_L, v_R)."""
+        if isinstance(layers, (str, bytes, Mapping)) or not isinstance(layers, Sequence) or not layers:
+            raise ValueError("`layers` must be a non-empty list of layer objects")
+        parsed = [_layer_arrays(i, layer) for i, layer in enumerate(layers)]
+        if parsed[0][0].shape[1] != 2:
+            raise ValueError(f"layer 0: 'weights' must have in = 2 columns (the readings S_L, S_R) for a policy, got "
+                             f"shape {parsed[0][0].shape}")
+        ops: list[tuple] = []
+        for W, b, act in parsed:
+            ops.append(("affine", len(ops), W, b))
+            if act != "identity":
+                ops.append(("act", len(ops), act))
+        return cls(ops, source)
+
+    @property
+    def program(self) -> Program:
+        return self._program
+
+    @property
+    def params(self) -> np.ndarray:
+        return np.empty(0)
+
+    @property
+    def n_weights(self) -> int:
+        return self._program.n_weights
+
+    def template(self, p: Sequence[sp.Symbol]) -> tuple[sp.Expr, sp.Expr]:
+        return self._program.node(0)(*READINGS), self._program.node(1)(*READINGS)
+
+    @property
+    def structure_key(self) -> tuple:
+        return (self.kind, self._program.digest)
+
+    def __call__(self, readings: Any) -> np.ndarray:
+        r = _readings(readings)
+        v, _, _ = self._program.forward(r.reshape(-1, 2), 0)
+        return v.reshape(r.shape)
+
+    def jacobian(self, readings: Any) -> np.ndarray:
+        r = _readings(readings)
+        _, g, _ = self._program.forward(r.reshape(-1, 2), 1)
+        assert g is not None
+        return g.reshape(*r.shape[:-1], 2, 2)
+
+    def hessian(self, readings: Any) -> np.ndarray:
+        """d^2 v_i / ds_j ds_k at readings (..., 2); returns (..., 2, 2, 2)."""
+        r = _readings(readings)
+        _, _, h = self._program.forward(r.reshape(-1, 2), 2)
+        assert h is not None
+        return h.reshape(*r.shape[:-1], 2, 2, 2)
+
+    def casadi(self, s_l: Any, s_r: Any, p: Any = None) -> tuple[Any, Any]:
+        out = self._program.casadi_functions[0](s_l, s_r)
+        return out[0], out[1]
+
+    def enclose(self, box: Any) -> PolicyEnclosure:
+        """Sound enclosures of (v_L, v_R) and of d(v_L, v_R)/d(S_L, S_R) over boxes of readings
+        (interval bound propagation and the mean-value form; see the module docstring). A box
+        whose propagation overflows gets infinite bounds (no claim), never a wrong one.
+
+        >>> P = NetworkPolicy.from_layers([{"weights": [[0.0, -1.0], [-1.0, 0.0]], "bias": [3.0, 3.0],
+        ...                                  "activation": "tanh"}])
+        >>> e = P.enclose([[1.0, 1.5], [2.0, 2.5]])
+        >>> bool(e.lo[0, 0] <= np.tanh(0.5) <= e.hi[0, 0]), bool(e.jac_lo[0, 0, 0] == e.jac_hi[0, 0, 0] == 0.0)
+        (True, True)
+        """
+        b = _boxes(box)
+        return PolicyEnclosure(*self._program.enclose(b))
+
+    def to_dict(self) -> dict:
+        d: dict[str, Any] = {"type": "network", "program": self._program.to_list()}
+        if self._source:
+            d["source"] = self._source
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict) -> NetworkPolicy:
+        from .connection import _check_fields
+
+        _check_fields(data, "network", {"program"}, {"source"})
+        if not isinstance(data["program"], list):
+            raise ValueError("network field 'program' must be a list of operations")
+        return cls(data["program"], data.get("source", ""))
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (self._program.to_list(), self._source))
+
+
+def _mlp_is_policy(data: dict) -> bool:
+    layers = data.get("layers")
+    try:
+        return (isinstance(layers, list) and bool(layers) and np.shape(layers[0]["weights"])[1:] == (2,)
+                and np.shape(layers[-1]["weights"])[0] == 2)
+    except (TypeError, KeyError, IndexError, ValueError):
+        return False
+
+
+def _mlp_policy(data: dict) -> NetworkPolicy:
+    from .connection import _check_fields
+
+    _check_fields(data, "mlp", {"layers"}, {"trainable"})
+    if data.get("trainable", False):
+        raise ValueError("an mlp with two inputs and two outputs is a policy with fixed weights; 'trainable' is not "
+                         "supported for it")
+    return NetworkPolicy.from_layers(data["layers"])
+
+
+DICT_CONVERTERS.append(("mlp", _mlp_is_policy, _mlp_policy))
+
+
+# ------------------------------------------------------------------------ ONNX
+
+#: ONNX operators read on the network's path (the readings to the chosen output).
+ONNX_OPERATORS = ("Gemm", "MatMul", "Add", "Sub", "Mul", "Relu", "Tanh", "Sigmoid", "Softplus", "Clip", "Identity",
+                  "Flatten", "Reshape", "Squeeze", "Unsqueeze", "Expand", "Concat", "Split", "Cast", "Shape",
+                  "ConstantOfShape", "Constant")
+#: Operators also evaluated where every input is a constant (folded before the network runs).
+ONNX_FOLDED = ("Exp", "Log", "Neg", "Div", "Pow", "Sqrt")
+_FLOAT_TYPES = {1, 10, 11, 16}      # FLOAT, FLOAT16, DOUBLE, BFLOAT16
+
+
+class _Shape:
+    """The value of Shape(x) for a batch tensor x: (batch, width)."""
+
+    def __init__(self, width: int):
+        self.width = width
+
+
+def _is_onnx(head: bytes) -> bool:
+    """An ONNX ModelProto starts with field 1, ir_version, a small varint (bytes 0x08, < 0x80):
+    a cheap first check (no text, NumPy or zip file starts so); the parser decides."""
+    return len(head) > 2 and head[:1] == b"\x08" and head[1] < 0x80
+
+
+def read_onnx(path: str | Path, output: str | None = None) -> NetworkPolicy:
+    """An ONNX model of (S_L, S_R) -> (v_L, v_R) as a :class:`NetworkPolicy` (module docstring).
+
+    Parameters
+    ----------
+    path : str or Path
+    output : str, optional
+        The graph output to read (default: the first; Stable-Baselines3's export puts the
+        actions first, then the values and log-probabilities, which are not read).
+
+    Raises
+    ------
+    ValueError
+        For a file that is not ONNX, a graph whose input or output is not of width 2, or an
+        operator outside :data:`ONNX_OPERATORS` (named with its node).
+    """
+    try:
+        import onnx
+        from onnx import numpy_helper
+    except ImportError:
+        raise ValueError("reading ONNX needs the onnx package: pip install 'bvtheory[onnx]'") from None
+    try:
+        model = onnx.load(str(path))
+    except Exception as exc:  # noqa: BLE001 - protobuf raises its own DecodeError
+        raise ValueError(f"not an ONNX model ({type(exc).__name__})") from None
+    g = model.graph
+    consts: dict[str, np.ndarray | _Shape] = {t.name: numpy_helper.to_array(t) for t in g.initializer}
+    for t in g.initializer:
+        if t.data_type not in _FLOAT_TYPES | {6, 7}:     # + INT32, INT64 (shapes, axes)
+            raise ValueError(f"initialiser {t.name!r} has ONNX data type {t.data_type}; float32 and float64 are read")
+    inputs = [i for i in g.input if i.name not in consts]
+    if len(inputs) != 1:
+        raise ValueError(f"the ONNX graph must have one input (the readings S_L, S_R), got {[i.name for i in inputs]}")
+    outs = [o.name for o in g.output]
+    if not outs:
+        raise ValueError("the ONNX graph has no output")
+    target = outs[0] if output is None else output
+    if target not in outs:
+        raise ValueError(f"`output` {shown(target)} is not an output of the graph; outputs: {outs}")
+    producer = {name: node for node in g.node for name in node.output}
+    needed: set[str] = set()
+    stack = [target]
+    while stack:
+        name = stack.pop()
+        if name in needed or name not in producer:
+            continue
+        needed.add(name)
+        stack.extend(i for i in producer[name].input if i)
+    ops: list[tuple] = []
+    vec: dict[str, int] = {inputs[0].name: 0}
+    widths = [2]
+
+    def emit(op: tuple, width: int) -> int:
+        ops.append(op)
+        widths.append(width)
+        return len(widths) - 1
+
+    for node in g.node:
+        if not any(o in needed for o in node.output):
+            continue
+        where = f"operator {node.op_type} (node {node.name or node.output[0]!r})"
+        attrs = {a.name: onnx.helper.get_attribute_value(a) for a in node.attribute}
+        ins = list(node.input)
+        if all(i in consts or not i for i in ins) and node.op_type not in ("Shape", "ConstantOfShape") \
+                and not any(isinstance(consts.get(i), _Shape) for i in ins):
+            consts[node.output[0]] = _fold(node.op_type, [consts[i] if i else None for i in ins], attrs, where)
+            continue
+        if node.op_type not in ONNX_OPERATORS:
+            raise ValueError(f"{where} is not supported; supported on the network's path: {', '.join(ONNX_OPERATORS)}")
+        out = node.output[0]
+        _read_node(node.op_type, ins, node.output, attrs, where, consts, vec, widths, emit)
+        if out not in vec and out not in consts:
+            raise ValueError(f"{where}: could not be read")
+    if target in consts:
+        raise ValueError(f"the output {target!r} does not depend on the graph's input")
+    if widths[vec[target]] != 2:
+        raise ValueError(f"the output {target!r} has width {widths[vec[target]]}; a policy sets 2 wheel speeds "
+                         "(v_L, v_R)")
+    if widths[0] != 2:
+        raise ValueError("the ONNX input must hold the 2 readings (S_L, S_R)")
+    k = vec[target]
+    if k == 0:
+        ops.append(("act", 0, "identity"))
+    elif k != len(widths) - 1:
+        ops.append(("act", k, "identity"))
+    return NetworkPolicy(ops, source=Path(path).name)
+
+
+def _fold(op: str, args: list, attrs: dict, where: str) -> np.ndarray:
+    """A node on constants only, evaluated in double (or kept integer for shapes)."""
+    from onnx import numpy_helper
+
+    def f(i: int) -> np.ndarray:
+        return np.asarray(args[i])
+    if op == "Constant":
+        if "value" in attrs:
+            return numpy_helper.to_array(attrs["value"])
+        for key in ("value_float", "value_floats", "value_int", "value_ints"):
+            if key in attrs:
+                return np.asarray(attrs[key])
+        raise ValueError(f"{where}: only tensor or number values are read")
+    unary = {"Exp": np.exp, "Log": np.log, "Neg": np.negative, "Sqrt": np.sqrt, "Identity": lambda a: a,
+             "Relu": lambda a: np.maximum(a, 0), "Tanh": np.tanh}
+    binary = {"Add": np.add, "Sub": np.subtract, "Mul": np.multiply, "Div": np.divide, "Pow": np.power}
+    if op in unary:
+        return unary[op](f(0).astype(float))
+    if op in binary:
+        a, b = f(0), f(1)
+        if op == "Div" and a.dtype.kind in "iu" and b.dtype.kind in "iu":
+            return a // b
+        return binary[op](a, b)
+    if op == "Cast":
+        return f(0).astype(float) if attrs.get("to") in _FLOAT_TYPES else f(0).astype(np.int64)
+    if op in ("Reshape", "Squeeze", "Unsqueeze", "Flatten"):
+        return f(0)
+    if op == "Concat":
+        return np.concatenate([np.atleast_1d(np.asarray(a)) for a in args], axis=int(attrs.get("axis", 0)))
+    raise ValueError(f"{where} on constants is not supported; folded: {', '.join(ONNX_FOLDED)} and the operators "
+                     f"{', '.join(ONNX_OPERATORS)}")
+
+
+def _per_sample(c: Any, width: int, where: str) -> np.ndarray:
+    """A constant broadcast against a batch tensor (batch, width): its per-sample vector."""
+    a = np.asarray(c, dtype=float)
+    if a.ndim >= 2 and a.shape[0] == 1:
+        a = a.reshape(a.shape[1:])
+    if a.ndim > 1 or a.size not in (1, width):
+        raise ValueError(f"{where}: a constant of shape {np.shape(c)} does not broadcast per sample against width {width}")
+    return np.broadcast_to(a.ravel() if a.ndim else a, (width,)).astype(float)
+
+
+def _read_node(op: str, ins: list[str], outs: Sequence[str], attrs: dict, where: str, consts: dict, vec: dict,
+               widths: list[int], emit: Any) -> None:
+    out = outs[0]
+
+    def var(name: str) -> int:
+        if name not in vec:
+            raise ValueError(f"{where}: input {name!r} is expected to be the network's (batch) tensor")
+        return vec[name]
+
+    if op == "Shape":
+        vec_in = var(ins[0])
+        consts[out] = _Shape(widths[vec_in])
+        return
+    if op == "ConstantOfShape":
+        shape = consts.get(ins[0])
+        value = float(np.asarray(onnx_value(attrs.get("value"))).ravel()[0]) if "value" in attrs else 0.0
+        if isinstance(shape, _Shape):
+            consts[out] = np.full((1, shape.width), value)
+        else:
+            consts[out] = np.full(np.asarray(shape, dtype=np.int64), value)
+        return
+    if op == "Constant":
+        consts[out] = _fold(op, [], attrs, where)
+        return
+    if op == "Gemm":
+        if attrs.get("transA", 0):
+            raise ValueError(f"{where}: transA = 1 (the batch as columns) is not read")
+        x = var(ins[0])
+        if ins[1] not in consts:
+            raise ValueError(f"{where}: the second input must be a weight matrix (an initialiser)")
+        B = np.asarray(consts[ins[1]], float)
+        W = (B if attrs.get("transB", 0) else B.T) * float(attrs.get("alpha", 1.0))
+        if W.ndim != 2 or W.shape[1] != widths[x]:
+            raise ValueError(f"{where}: weights of shape {B.shape} do not fit an input of width {widths[x]}")
+        b = None
+        if len(ins) > 2 and ins[2]:
+            b = _per_sample(np.asarray(consts[ins[2]], float) * float(attrs.get("beta", 1.0)), W.shape[0], where)
+        vec[out] = emit(("affine", x, W, b), W.shape[0])
+        return
+    if op == "MatMul":
+        x = var(ins[0])
+        if ins[1] not in consts:
+            raise ValueError(f"{where}: the second input must be a weight matrix (an initialiser)")
+        B = np.asarray(consts[ins[1]], float)
+        if B.ndim != 2 or B.shape[0] != widths[x]:
+            raise ValueError(f"{where}: weights of shape {B.shape} do not fit an input of width {widths[x]}")
+        vec[out] = emit(("affine", x, B.T, None), B.shape[1])
+        return
+    if op in ("Add", "Sub", "Mul"):
+        a_var, b_var = ins[0] in vec, ins[1] in vec
+        if a_var and b_var:
+            x, y = vec[ins[0]], vec[ins[1]]
+            if widths[x] != widths[y]:
+                raise ValueError(f"{where}: widths {widths[x]} and {widths[y]} differ")
+            vec[out] = emit((op.lower(), x, y), widths[x])
+            return
+        x = vec[ins[0]] if a_var else var(ins[1])
+        c = _per_sample(consts[ins[1] if a_var else ins[0]], widths[x], where)
+        if op == "Add":
+            vec[out] = emit(("addc", x, c), widths[x])
+        elif op == "Mul":
+            vec[out] = emit(("mulc", x, c), widths[x])
+        elif a_var:                                            # x - c
+            vec[out] = emit(("addc", x, -c), widths[x])
+        else:                                                  # c - x
+            k = emit(("mulc", x, np.full(widths[x], -1.0)), widths[x])
+            vec[out] = emit(("addc", k, c), widths[x])
+        return
+    if op in ("Relu", "Tanh", "Sigmoid", "Softplus"):
+        x = var(ins[0])
+        vec[out] = emit(("act", x, op.lower()), widths[x])
+        return
+    if op == "Clip":
+        x = var(ins[0])
+        lo = consts[ins[1]] if len(ins) > 1 and ins[1] else attrs.get("min", -np.inf)
+        hi = consts[ins[2]] if len(ins) > 2 and ins[2] else attrs.get("max", np.inf)
+        lo_v, hi_v = (np.broadcast_to(np.asarray(v, float).ravel()[0], (widths[x],)) for v in (lo, hi))
+        vec[out] = emit(("clip", x, np.maximum(lo_v, -1e308), np.minimum(hi_v, 1e308)), widths[x])
+        return
+    if op in ("Identity", "Cast", "Flatten", "Reshape", "Squeeze", "Unsqueeze", "Expand"):
+        x = var(ins[0])
+        if op == "Cast" and attrs.get("to") not in _FLOAT_TYPES:
+            raise ValueError(f"{where}: a cast to ONNX type {attrs.get('to')} (not floating point) is not read")
+        if op == "Flatten" and int(attrs.get("axis", 1)) != 1:
+            raise ValueError(f"{where}: axis {attrs.get('axis')} (only axis 1, keeping the batch axis, is read)")
+        if op == "Reshape":
+            shape = np.asarray(consts.get(ins[1]), dtype=np.int64) if ins[1] in consts else None
+            if shape is None or shape.ndim != 1 or shape.size != 2 or shape[1] not in (widths[x], -1):
+                raise ValueError(f"{where}: only a reshape to (batch, {widths[x]}) is read, got "
+                                 f"{None if shape is None else shape.tolist()}")
+        if op == "Expand":
+            shape = consts.get(ins[1])
+            if not (isinstance(shape, _Shape) and shape.width == widths[x]):
+                ok = shape is not None and not isinstance(shape, _Shape) and np.asarray(shape).size <= 2 \
+                    and int(np.asarray(shape).ravel()[-1]) in (1, widths[x])
+                if not ok:
+                    raise ValueError(f"{where}: only an expansion that keeps the width {widths[x]} is read")
+        if op in ("Squeeze", "Unsqueeze"):
+            axes = attrs.get("axes")
+            if axes is None and len(ins) > 1 and ins[1]:
+                axes = np.asarray(consts[ins[1]]).ravel().tolist()
+            if op == "Squeeze" and axes is not None and any(int(a) in (1, -1) for a in axes) and widths[x] != 1:
+                raise ValueError(f"{where}: squeezing the feature axis of width {widths[x]} is not read")
+        vec[out] = x
+        return
+    if op == "Concat":
+        if int(attrs.get("axis", 1)) not in (1, -1):
+            raise ValueError(f"{where}: only concatenation on the feature axis (1 or -1) is read")
+        parts = []
+        for name in ins:
+            if name in vec:
+                parts.append(vec[name])
+            else:
+                raise ValueError(f"{where}: concatenating a constant {name!r} is not read")
+        vec[out] = emit(("concat", tuple(parts)), sum(widths[p] for p in parts))
+        return
+    if op == "Split":
+        x = var(ins[0])
+        if int(attrs.get("axis", 0)) not in (1, -1):
+            raise ValueError(f"{where}: only a split on the feature axis (1 or -1) is read")
+        sizes = attrs.get("split")
+        if sizes is None and len(ins) > 1 and ins[1]:
+            sizes = np.asarray(consts[ins[1]]).ravel().tolist()
+        if sizes is None:
+            n = int(attrs.get("num_outputs", len(outs)))
+            step = -(-widths[x] // n)
+            sizes = [min(step, widths[x] - i * step) for i in range(n)]
+        start = 0
+        for name, size in zip(outs, sizes):
+            vec[name] = emit(("slice", x, start, start + int(size)), int(size))
+            start += int(size)
+        return
+    raise ValueError(f"{where} is not supported")
+
+
+def onnx_value(t: Any) -> Any:
+    from onnx import numpy_helper
+
+    return numpy_helper.to_array(t) if t is not None else 0.0
+
+
+def _read_onnx_file(path: Path) -> Policy:
+    return read_onnx(path)
+
+
+register_policy_reader("an ONNX model of (S_L, S_R) -> (v_L, v_R)", _is_onnx, _read_onnx_file)
