@@ -748,6 +748,10 @@ def attractor(vehicle: Vehicle, model: str = "two-sensor", *, n_points: int = 20
     True
     """
     _check_vehicle_model(vehicle, model)
+    if not vehicle.has_connection:     # a policy of both readings: rest poses and circles
+        from ._policy_attractor import policy_attractor
+
+        return policy_attractor(vehicle, model, n_points=n_points)
     S = vehicle.stimulus
     s0 = zero_crossing(vehicle.connection, 0.0, S.peak)
     if s0 is None:
