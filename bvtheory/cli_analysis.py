@@ -103,6 +103,10 @@ def cmd_attractor(args: argparse.Namespace) -> int:
         print(f"  radius = {att.radius:.10g} (distance of the rest set from the source)")
     if len(att.points):
         print(f"  {len(att.points)} rest poses sampled ({att.method}), level residual {att.level_residual:.2g}")
+    for f in getattr(att, "fixed_points", ()):
+        what = "rest pose" if f.rest else f"circle, v = {f.speed:.6g}"
+        ev = ", ".join(f"{z.real:.6g}{z.imag:+.3g}j" if z.imag else f"{z.real:.6g}" for z in f.eigenvalues)
+        print(f"  {f.form:5s} {what}: r = {f.r:.10g}, alpha = {f.alpha:.6g}, {f.kind} (eigenvalues {ev})")
     print(f"  {att.reason}")
     return 0
 
@@ -261,6 +265,10 @@ def cmd_prove_basin(args: argparse.Namespace) -> int:
     from .proofs import DEFAULT_POSE_RESOLUTION, DEFAULT_RESOLUTION, prove_basin
 
     veh = vehicle_from_args(args)
+    if not veh.has_connection:
+        raise ValueError(f"prove-basin proves basins of a connection F(s); --connection {args.connection} is a policy "
+                         "of both readings ((S_L, S_R) -> (v_L, v_R)), whose proof is not available yet: use "
+                         "`bvtheory check` (sampled basin) or `bvtheory attractor` for it")
     coords = args.coordinates
     if coords == "auto":
         coords = "r-alpha" if veh.stimulus.is_radial else "pose"

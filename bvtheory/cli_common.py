@@ -39,7 +39,7 @@ DEFAULT_OUT = Path("bvtheory-out")
 
 #: Suffixes that make a ``--connection`` value a file (any other value is an expression in s);
 #: a value written ``@PATH`` is a file whatever its name. Other file formats add their suffix here.
-CONNECTION_FILE_SUFFIXES: tuple[str, ...] = (".json", ".csv", ".npy", ".npz")
+CONNECTION_FILE_SUFFIXES: tuple[str, ...] = (".json", ".csv", ".npy", ".npz", ".onnx")
 #: Seconds of silence before a long command shows a progress line on a terminal (stderr).
 PROGRESS_DELAY = 1.0
 
@@ -223,12 +223,14 @@ def stimulus_from_arg(text: str, source: Sequence[float] = (0.0, 0.0)) -> Any:
 
 
 def connection_from_arg(text: str) -> Any:
-    """The ``--connection`` value, read by :func:`connection_source`."""
-    from .connection import Connection, load_connection
+    """The ``--connection`` value, read by :func:`connection_source`: a connection F(s) or, from
+    a file, a policy of both readings (:func:`bvtheory.policy.load_controller`)."""
+    from .connection import Connection
+    from .policy import load_controller
 
     kind, value = connection_source(text)
     if kind == "file":
-        return load_connection(value)
+        return load_controller(value)
     try:
         return Connection.from_expr(value)  # type: ignore[attr-defined]
     except ValueError as exc:
