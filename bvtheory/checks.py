@@ -109,9 +109,9 @@ PROOF_REFINE = (2, 4)
 POSE_PROOF_RESOLUTION = 16
 POSE_PROOF_REFINE = (2,)
 
-CONDITIONS = ("positivity", "zero_crossing", "monotonicity", "basin")
+CONDITIONS = ("positivity", "zero_crossing", "monotonicity", "rest_set", "basin")
 _LABELS = {"positivity": "(i)   positivity", "zero_crossing": "(ii)  zero crossing",
-           "monotonicity": "(iii) monotonicity", "basin": "basin"}
+           "monotonicity": "(iii) monotonicity", "rest_set": "attracting rest", "basin": "basin"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -787,6 +787,8 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
     _check_arguments(vehicle, region_half_width, basin_samples, t_final, seed, model, basin, basin_resolution,
                      basin_max_resolution)
     region = float(region_half_width)
+    if not vehicle.has_connection:
+        return _check_policy(vehicle, region, int(basin_samples), t_final, seed, model, basin)
     F, S = vehicle.connection, vehicle.stimulus
     # a field negative or undefined where the vehicle is trained is not a stimulus: refuse it
     # with the point, rather than "prove" F on readings that make no sense
@@ -861,3 +863,84 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
                    + ("and the basin" + how if basin_samples > 0 else "(basin not sampled: basin_samples=0)")]
     return CheckReport(passed, conditions, s0, s_lo, s_top, None if s0 is None else s_top - s0, att,
                        basin_fraction, reasons, model, settings, vehicle, bas, proof, rest_set=rest_set)
+
+
+#: Why (i)-(iii) do not apply to a policy, in words (the report's reason of each).
+POLICY_NOT_APPLICABLE = ("does not apply: (i)-(iii) are conditions on one connection F(s) that drives both wheels "
+                         "(vehicle 3a); this vehicle's policy sets (v_L, v_R) from both readings (S_L, S_R), so what "
+                         "is checked instead is an attracting rest pose and the basin")
+
+
+def _check_policy(vehicle: Vehicle, region: float, basin_samples: int, t_final: float | None, seed: Any, model: str,
+                  basin: str) -> CheckReport:
+    """:func:`check` for a vehicle driven by a :class:`~bvtheory.Policy`: (i)-(iii) do not apply
+    (reported so, skipped); an attracting rest pose of the reduced Euler map must exist (its
+    eigenvalues in the reason); the basin is sampled (its proof for a policy is not available
+    yet: ``basin="proof"`` leaves it undecided)."""
+    from ._attractor import attractor
+
+    S = vehicle.stimulus
+    S.check_region(region)
+    s_top = S.peak
+    settings = {"region_half_width": region, "basin_samples": basin_samples, "t_final": t_final,
+                "seed": seed if isinstance(seed, (int, type(None))) else repr(seed), "model": model,
+                "basin_threshold": BASIN_THRESHOLD, "basin": basin}
+    skipped = {"passed": None, "skipped": True, "not_applicable": True, "claim": None, "interval": None, "margin": None,
+               "reason": POLICY_NOT_APPLICABLE}
+    conditions: dict[str, dict] = {k: dict(skipped) for k in ("positivity", "zero_crossing", "monotonicity")}
+    rest_set: Any = None
+    try:
+        rest_set = attractor(vehicle, model)
+        att: dict | None = rest_set.to_dict()
+        fps = list(getattr(rest_set, "fixed_points", ()))
+        stable = [f for f in fps if f.form == "euler" and f.rest and f.kind == "attracting"]
+        listed = "; ".join(
+            f"{'rest pose' if f.rest else 'circle'} r = {f.r:.6g}, alpha = {f.alpha:.4g}: {f.kind}, multipliers "
+            + ", ".join(f"{abs(z):.6g}" for z in f.eigenvalues) for f in fps if f.form == "euler")
+        if not fps and rest_set.kind != "none":
+            conditions["rest_set"] = {"passed": True, "claim": "a rest pose exists", "interval": None, "margin": None,
+                                      "reason": rest_set.reason}
+        else:
+            conditions["rest_set"] = {
+                "passed": bool(stable), "claim": "an attracting rest pose of the reduced Euler map exists",
+                "interval": None, "margin": None,
+                "reason": (("attracting rest pose(s) at r = " + ", ".join(f"{f.r:.6g}" for f in stable) + "; ")
+                           if stable else "no attracting rest pose; ") + (f"fixed points: {listed}" if listed else
+                                                                         rest_set.reason)}
+    except Exception as exc:  # noqa: BLE001 - check() must answer, not raise
+        att = {"error": f"{type(exc).__name__}: {exc}"}
+        conditions["rest_set"] = _failed(f"the rest poses could not be found: {type(exc).__name__}: {exc}")
+    bas = None
+    basin_fraction = None
+    if basin_samples > 0 and basin == "proof":
+        conditions["basin"] = {"passed": False, "undecided": True, "claim": None, "interval": None, "margin": None,
+                               "decided_by": "proof", "reason": "undecided: the proof of a policy's basin is not "
+                               "available yet (basin='proof' never samples)"}
+    elif basin_samples > 0:
+        try:
+            sampled, bas = _basin_condition(vehicle, basin_samples, region, t_final, seed, model, rest_set)
+            conditions["basin"] = {**sampled, "decided_by": "sample",
+                                   "reason": (sampled["reason"] if basin == "sample" else
+                                              "the proof of a policy's basin is not available yet; decided by "
+                                              f"sampling: {sampled['reason']}")}
+            basin_fraction = bas.fractions["attractor"]
+        except (ResourceLimitError, MemoryError):
+            raise
+        except Exception as exc:  # noqa: BLE001
+            conditions["basin"] = _failed(f"the basin could not be sampled: {type(exc).__name__}: {exc}")
+    else:
+        conditions["basin"] = {"passed": None, "skipped": True, "claim": None, "interval": None, "margin": None,
+                               "reason": "not sampled (basin_samples=0); `passed` uses the rest poses only"}
+    judged = [c for c in conditions.values() if not c.get("skipped")]
+    passed = bool(judged) and all(c["passed"] for c in judged)
+    reasons = [c["reason"] for c in judged if not c["passed"]]
+    if passed:
+        reasons = ["all conditions that apply to a policy hold: an attracting rest pose"
+                   + (" and the basin (sampled)" if basin_samples > 0 else " (basin not sampled: basin_samples=0)")
+                   + "; (i)-(iii) on F do not apply"]
+    report = CheckReport(passed, conditions, None, None, s_top, None, att, basin_fraction, reasons, model, settings,
+                         vehicle, bas, None, rest_set=rest_set)
+    report._cache["stability"] = {"model": "two-sensor", "verdict": "see attractor",
+                                  "reason": "a policy's local stability is the eigenvalues of the reduced map at its "
+                                  "fixed points (the attracting rest condition and the attractor's fixed_points)"}
+    return report

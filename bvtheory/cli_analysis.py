@@ -160,13 +160,18 @@ def cmd_check(args: argparse.Namespace) -> int:
             raise
         raise type(exc)(f"{exc} (from trial file {args.connection}: {', '.join(args._taken)})") from None
     say_from_trial(args, args._taken)
-    print("bvtheory check: proving (i)-(iii) on F"
-          + (f", proving the basin ({args.basin_resolution}^2 base cells, up to {args.basin_max_resolution}^2 where "
-             "it straddles 90%)" if args.basin_samples and args.basin != "sample" else "")
-          + (f", integrating {args.basin_samples} start poses for the basin"
-             if args.basin_samples and args.basin != "proof" else "")
-          + " and the local stability (its first call for a connection structure takes seconds) ...",
-          file=sys.stderr)
+    if not veh.has_connection:
+        print("bvtheory check: a policy of both readings: finding its rest poses and circles"
+              + (f", integrating {args.basin_samples} start poses for the basin"
+                 if args.basin_samples and args.basin != "proof" else "") + " ...", file=sys.stderr)
+    else:
+        print("bvtheory check: proving (i)-(iii) on F"
+              + (f", proving the basin ({args.basin_resolution}^2 base cells, up to {args.basin_max_resolution}^2 "
+                 "where it straddles 90%)" if args.basin_samples and args.basin != "sample" else "")
+              + (f", integrating {args.basin_samples} start poses for the basin"
+                 if args.basin_samples and args.basin != "proof" else "")
+              + " and the local stability (its first call for a connection structure takes seconds) ...",
+              file=sys.stderr)
     t0 = time.perf_counter()
     with progress_line("bvtheory check: working", enabled=None if not args.json else False):
         rep = check(veh, region_half_width=args.region, basin_samples=args.basin_samples, t_final=args.t_final,
