@@ -51,6 +51,8 @@ TAIL_FRACTION = 0.01
 R_MAX = 100.0
 #: Newton: iterations, accepted residual (in r units and radians per unit), merge distance.
 NEWTON_ITERS, FIXED_TOL, MERGE_TOL = 40, 1e-11, 1e-6
+#: Undamped Newton steps that polish each fixed point found.
+POLISH_ITERS = 4
 #: |v| below this is a rest pose (both wheels stopped), relative to the policy's speed scale.
 REST_TOL = 1e-9
 #: Central-difference step of the Jacobians.
@@ -196,8 +198,24 @@ def _kind(form: str, ev: np.ndarray) -> str:
 
 
 def _solve(red: _Reduced, form: str, seeds: np.ndarray, r_max: float) -> list[np.ndarray]:
-    z = seeds.copy()
-    for _ in range(NEWTON_ITERS):
+    z = _newton(red, form, seeds.copy(), r_max, NEWTON_ITERS, damped=True)
+    g = red.residual(form, z)
+    ok = np.all(np.isfinite(g), axis=-1) & (np.max(np.abs(g), axis=-1) < FIXED_TOL * np.maximum(1.0, z[..., 0])) \
+        & (z[..., 0] <= r_max)
+    found: list[np.ndarray] = []
+    for p in z[ok]:
+        if not any(abs(p[0] - q[0]) < MERGE_TOL * max(1.0, p[0]) and abs(_wrap(p[1] - q[1])) < MERGE_TOL for q in found):
+            found.append(p)
+    if not found:
+        return []
+    polished = _newton(red, form, np.array(found), r_max, POLISH_ITERS, damped=False)
+    keep = [q if np.max(np.abs(red.residual(form, q))) <= np.max(np.abs(red.residual(form, p))) else p
+            for p, q in zip(found, polished)]
+    return sorted(keep, key=lambda p: (p[0], p[1]))
+
+
+def _newton(red: _Reduced, form: str, z: np.ndarray, r_max: float, iters: int, damped: bool) -> np.ndarray:
+    for _ in range(iters):
         g = red.residual(form, z)
         J = red.jacobian(form, z) if form == "ode" else red.jacobian(form, z) - np.eye(2)
         with np.errstate(all="ignore"):
@@ -208,18 +226,11 @@ def _solve(red: _Reduced, form: str, seeds: np.ndarray, r_max: float) -> list[np
         step = np.where(np.isfinite(step), step, 0.0)
         # damped: at most a tenth of r and 0.3 rad per iteration
         scale = np.minimum(1.0, np.minimum(0.1 * np.abs(z[..., 0]) / np.maximum(np.abs(dr), 1e-300),
-                                           0.3 / np.maximum(np.abs(da), 1e-300)))
+                                           0.3 / np.maximum(np.abs(da), 1e-300))) if damped else np.ones(len(z))
         z = z - scale[..., None] * step
         z[..., 1] = _wrap(z[..., 1])
         z[..., 0] = np.clip(z[..., 0], 1e-9, 10 * r_max)
-    g = red.residual(form, z)
-    ok = np.all(np.isfinite(g), axis=-1) & (np.max(np.abs(g), axis=-1) < FIXED_TOL * np.maximum(1.0, z[..., 0])) \
-        & (z[..., 0] <= r_max)
-    found: list[np.ndarray] = []
-    for p in z[ok]:
-        if not any(abs(p[0] - q[0]) < MERGE_TOL * max(1.0, p[0]) and abs(_wrap(p[1] - q[1])) < MERGE_TOL for q in found):
-            found.append(p)
-    return sorted(found, key=lambda p: (p[0], p[1]))
+    return z
 
 
 def _search_radius(vehicle: Vehicle) -> float:
