@@ -753,11 +753,11 @@ def attractor(vehicle: Vehicle, model: str = "two-sensor", *, n_points: int = 20
 
         return policy_attractor(vehicle, model, n_points=n_points)
     S = vehicle.stimulus
-    s0 = zero_crossing(vehicle.connection, 0.0, S.peak)
+    s0 = zero_crossing(vehicle.F, 0.0, S.peak)
     if s0 is None:
-        cr = zero_crossings(vehicle.connection, 0.0, S.peak)
+        cr = zero_crossings(vehicle.F, 0.0, S.peak)
         if not cr:
-            what, more = sign_on(vehicle.connection, 0.0, S.peak)
+            what, more = sign_on(vehicle.F, 0.0, S.peak)
             reason = f"F never changes sign on [0, S(source)] = [0, {S.peak:.6g}] ({what} there): {more}"
         else:
             reason = (f"F changes sign only from - to + on [0, S(source)] (at s = "

@@ -368,7 +368,7 @@ def equilibria(vehicle: Vehicle, model: str = "continuous") -> Equilibria:
     S = vehicle.stimulus
     out: list[Equilibrium] = []
     seen: list[float] = []
-    for c in zero_crossings(vehicle.connection, 0.0, S.peak):
+    for c in zero_crossings(vehicle.F, 0.0, S.peak):
         if any(abs(c.s - s) <= 1e-12 * max(1.0, abs(s)) for s in seen):
             continue
         seen.append(c.s)

@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -204,7 +203,8 @@ def _solve(red: _Reduced, form: str, seeds: np.ndarray, r_max: float) -> list[np
         & (z[..., 0] <= r_max)
     found: list[np.ndarray] = []
     for p in z[ok]:
-        if not any(abs(p[0] - q[0]) < MERGE_TOL * max(1.0, p[0]) and abs(_wrap(p[1] - q[1])) < MERGE_TOL for q in found):
+        if not any(abs(p[0] - q[0]) < MERGE_TOL * max(1.0, p[0]) and abs(_wrap(p[1] - q[1])) < MERGE_TOL
+                   for q in found):
             found.append(p)
     if not found:
         return []
@@ -338,7 +338,7 @@ def _non_radial(vehicle: Vehicle, src: tuple, dt: float, n_points: int) -> Polic
                           & (np.sign(diag[:-1, 1]) * np.sign(diag[1:, 1]) <= 0))
     from scipy.optimize import brentq
 
-    zeros = []
+    zeros: list[float] = []
     for i in both:
         try:
             s0 = brentq(lambda t: float(P([t, t])[0]), s[i], s[i + 1], xtol=1e-14)

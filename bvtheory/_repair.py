@@ -157,7 +157,7 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
     # every argument, and the size of the work, refused before any (bv.check's own rules)
     _check_values(region_half_width, basin_samples, None, seed, model, "auto", PROOF_MAX_RESOLUTION)
-    S, F = vehicle.stimulus, vehicle.connection
+    S, F = vehicle.stimulus, vehicle.F
     if readings is not None:
         r = real_array("readings", readings).ravel()
         r = r[np.isfinite(r)]

@@ -789,7 +789,7 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
     region = float(region_half_width)
     if not vehicle.has_connection:
         return _check_policy(vehicle, region, int(basin_samples), t_final, seed, model, basin)
-    F, S = vehicle.connection, vehicle.stimulus
+    F, S = vehicle.F, vehicle.stimulus
     # a field negative or undefined where the vehicle is trained is not a stimulus: refuse it
     # with the point, rather than "prove" F on readings that make no sense
     S.check_region(region)

@@ -290,8 +290,10 @@ def two_sensor_policy() -> Model:
 
     Examples
     --------
-    >>> print(two_sensor_policy().turn_rate)
-    (-P_L(S(-delta*sin(theta)/2 + x, delta*cos(theta)/2 + y), S(delta*sin(theta)/2 + x, -delta*cos(theta)/2 + y)) + P_R(S(-delta*sin(theta)/2 + x, delta*cos(theta)/2 + y), S(delta*sin(theta)/2 + x, -delta*cos(theta)/2 + y)))/d
+    >>> xl, xr = sensor_positions()[1], sensor_positions()[0]
+    >>> readings = (S_FUN(*xl), S_FUN(*xr))
+    >>> two_sensor_policy().turn_rate == (P_FUNS[1](*readings) - P_FUNS[0](*readings)) / D
+    True
     """
     v, w = _wheels(_stimulus_lambda(None), lambda sl, sr: (P_FUNS[0](sl, sr), P_FUNS[1](sl, sr)))
     return Model("two-sensor", v, w)

@@ -59,7 +59,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -154,7 +154,8 @@ class Program:
             else:
                 start, stop = int(op[2]), int(op[3])
                 if not 0 <= start < stop <= widths[x]:
-                    raise ValueError(f"program operation {k} (slice): [{start}, {stop}) is not inside width {widths[x]}")
+                    raise ValueError(f"program operation {k} (slice): [{start}, {stop}) is not inside width "
+                                     f"{widths[x]}")
                 clean.append(("slice", x, start, stop))
                 widths.append(stop - start)
         if widths[-1] != 2:
@@ -207,7 +208,8 @@ class Program:
                     g = vals[a][..., None] * grads[c] + vals[c][..., None] * grads[a]
                 if order >= 2:
                     h = (vals[a][..., None, None] * hess[c] + vals[c][..., None, None] * hess[a]
-                         + grads[a][..., :, None] * grads[c][..., None, :] + grads[c][..., :, None] * grads[a][..., None, :])
+                         + grads[a][..., :, None] * grads[c][..., None, :]
+                         + grads[c][..., :, None] * grads[a][..., None, :])
             elif name == "addc":
                 v = vals[op[1]] + op[2]
                 g, h = grads[op[1]], hess[op[1]]
@@ -222,8 +224,8 @@ class Program:
                 if name == "act":
                     A = ACTIVATIONS[op[2]]
                     v = A.f(z)
-                    s1 = A.d1(z, v) if order >= 1 else None
-                    s2 = A.d2(z, v) if order >= 2 else None
+                    s1 = A.d1(z, v) if order >= 1 else np.zeros_like(z)
+                    s2 = A.d2(z, v) if order >= 2 else np.zeros_like(z)
                 else:
                     v = np.minimum(np.maximum(z, op[2]), op[3])
                     s1 = ((z > op[2]) & (z < op[3])).astype(float)
@@ -242,8 +244,9 @@ class Program:
             else:
                 _, x, a, c = op
                 v = vals[x][:, a:c]
-                g = None if grads[x] is None else grads[x][:, a:c]
-                h = None if hess[x] is None else hess[x][:, a:c]
+                gx, hx = grads[x], hess[x]
+                g = None if gx is None else gx[:, a:c]
+                h = None if hx is None else hx[:, a:c]
             vals.append(v)
             grads.append(g)
             hess.append(h)
@@ -347,7 +350,8 @@ class Program:
             fl, fh = _down(ml + _down(pl.sum(axis=-1))), _up(mh + _up(ph.sum(axis=-1)))
             # a sum of 2 terms: one more ulp each way covers its rounding
             fl, fh = _down(fl), _up(fh)
-            lo, hi = np.maximum(lo, np.where(np.isnan(fl), -np.inf, fl)), np.minimum(hi, np.where(np.isnan(fh), np.inf, fh))
+            lo = np.maximum(lo, np.where(np.isnan(fl), -np.inf, fl))
+            hi = np.minimum(hi, np.where(np.isnan(fh), np.inf, fh))
         bad = ~(np.isfinite(lo).all(axis=1) & np.isfinite(hi).all(axis=1) & np.isfinite(jl).all(axis=(1, 2))
                 & np.isfinite(jh).all(axis=(1, 2)))
         lo[bad], hi[bad], jl[bad], jh[bad] = -np.inf, np.inf, -np.inf, np.inf
@@ -359,6 +363,12 @@ class Program:
         vh: list[np.ndarray] = [b.astype(float)]
         gl: list[np.ndarray] = [np.broadcast_to(np.eye(2), (B, 2, 2)).copy()]
         gh: list[np.ndarray] = [gl[0].copy()]
+        def push(lo: np.ndarray, hi: np.ndarray, dlo: np.ndarray, dhi: np.ndarray) -> None:
+            vl.append(lo)
+            vh.append(hi)
+            gl.append(dlo)
+            gh.append(dhi)
+
         for k, op in enumerate(self.ops):
             name = op[0]
             if name == "affine":
@@ -366,33 +376,30 @@ class Program:
                 zl, zh = _affine(W, self.abs[k], bias, vl[x], vh[x])
                 # derivative columns: (B, in, 2) -> (B, 2, in) through W without bias
                 dl, dh = _affine(W, self.abs[k], None, gl[x].transpose(0, 2, 1), gh[x].transpose(0, 2, 1))
-                vl.append(zl), vh.append(zh), gl.append(dl.transpose(0, 2, 1)), gh.append(dh.transpose(0, 2, 1))
+                push(zl, zh, dl.transpose(0, 2, 1), dh.transpose(0, 2, 1))
             elif name in ("add", "sub"):
                 x, y = op[1], op[2]
                 if name == "add":
-                    vl.append(_down(vl[x] + vl[y])), vh.append(_up(vh[x] + vh[y]))
-                    gl.append(_down(gl[x] + gl[y])), gh.append(_up(gh[x] + gh[y]))
+                    push(_down(vl[x] + vl[y]), _up(vh[x] + vh[y]), _down(gl[x] + gl[y]), _up(gh[x] + gh[y]))
                 else:
-                    vl.append(_down(vl[x] - vh[y])), vh.append(_up(vh[x] - vl[y]))
-                    gl.append(_down(gl[x] - gh[y])), gh.append(_up(gh[x] - gl[y]))
+                    push(_down(vl[x] - vh[y]), _up(vh[x] - vl[y]), _down(gl[x] - gh[y]), _up(gh[x] - gl[y]))
             elif name == "mul":
                 x, y = op[1], op[2]
                 pl, ph = _mul(vl[x], vh[x], vl[y], vh[y])
                 al, ah = _mul(vl[x][..., None], vh[x][..., None], gl[y], gh[y])
                 bl, bh = _mul(vl[y][..., None], vh[y][..., None], gl[x], gh[x])
-                vl.append(pl), vh.append(ph), gl.append(_down(al + bl)), gh.append(_up(ah + bh))
+                push(pl, ph, _down(al + bl), _up(ah + bh))
             elif name == "addc":
-                vl.append(_down(vl[op[1]] + op[2])), vh.append(_up(vh[op[1]] + op[2]))
-                gl.append(gl[op[1]]), gh.append(gh[op[1]])
+                push(_down(vl[op[1]] + op[2]), _up(vh[op[1]] + op[2]), gl[op[1]], gh[op[1]])
             elif name == "mulc":
                 c = op[2]
                 pl, ph = _mul(vl[op[1]], vh[op[1]], c, c)
                 ql, qh = _mul(gl[op[1]], gh[op[1]], c[:, None], c[:, None])
-                vl.append(pl), vh.append(ph), gl.append(ql), gh.append(qh)
+                push(pl, ph, ql, qh)
             elif name in ("act", "clip"):
                 zl, zh = vl[op[1]], vh[op[1]]
                 if name == "act" and op[2] == "identity":
-                    vl.append(zl), vh.append(zh), gl.append(gl[op[1]]), gh.append(gh[op[1]])
+                    push(zl, zh, gl[op[1]], gh[op[1]])
                     continue
                 if name == "act":
                     A = ACTIVATIONS[op[2]]
@@ -407,14 +414,13 @@ class Program:
                     sl = ((zl > c_lo) & (zh < c_hi)).astype(float)          # {1} strictly inside
                     sh = (~((zh < c_lo) | (zl > c_hi))).astype(float)       # {0} strictly outside
                 dl, dh = _mul(sl[..., None], sh[..., None], gl[op[1]], gh[op[1]])
-                vl.append(lo), vh.append(hi), gl.append(dl), gh.append(dh)
+                push(lo, hi, dl, dh)
             elif name == "concat":
                 xs = op[1]
-                vl.append(np.concatenate([vl[x] for x in xs], axis=1)), vh.append(np.concatenate([vh[x] for x in xs], axis=1))
-                gl.append(np.concatenate([gl[x] for x in xs], axis=1)), gh.append(np.concatenate([gh[x] for x in xs], axis=1))
+                push(*(np.concatenate([a[x] for x in xs], axis=1) for a in (vl, vh, gl, gh)))
             else:
                 _, x, s, e = op
-                vl.append(vl[x][:, s:e]), vh.append(vh[x][:, s:e]), gl.append(gl[x][:, s:e]), gh.append(gh[x][:, s:e])
+                push(vl[x][:, s:e], vh[x][:, s:e], gl[x][:, s:e], gh[x][:, s:e])
         return vl[-1].copy(), vh[-1].copy(), gl[-1].copy(), gh[-1].copy()
 
 
@@ -704,9 +710,11 @@ def _fold(op: str, args: list, attrs: dict, where: str) -> np.ndarray:
             if key in attrs:
                 return np.asarray(attrs[key])
         raise ValueError(f"{where}: only tensor or number values are read")
-    unary = {"Exp": np.exp, "Log": np.log, "Neg": np.negative, "Sqrt": np.sqrt, "Identity": lambda a: a,
+    unary: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+        "Exp": np.exp, "Log": np.log, "Neg": np.negative, "Sqrt": np.sqrt, "Identity": lambda a: a,
              "Relu": lambda a: np.maximum(a, 0), "Tanh": np.tanh}
-    binary = {"Add": np.add, "Sub": np.subtract, "Mul": np.multiply, "Div": np.divide, "Pow": np.power}
+    binary: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+        "Add": np.add, "Sub": np.subtract, "Mul": np.multiply, "Div": np.divide, "Pow": np.power}
     if op in unary:
         return unary[op](f(0).astype(float))
     if op in binary:
@@ -730,7 +738,8 @@ def _per_sample(c: Any, width: int, where: str) -> np.ndarray:
     if a.ndim >= 2 and a.shape[0] == 1:
         a = a.reshape(a.shape[1:])
     if a.ndim > 1 or a.size not in (1, width):
-        raise ValueError(f"{where}: a constant of shape {np.shape(c)} does not broadcast per sample against width {width}")
+        raise ValueError(f"{where}: a constant of shape {np.shape(c)} does not broadcast per sample against width "
+                         f"{width}")
     return np.broadcast_to(a.ravel() if a.ndim else a, (width,)).astype(float)
 
 

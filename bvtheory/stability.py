@@ -177,7 +177,7 @@ def source_analysis(vehicle: Vehicle) -> dict:
     >>> qa["q"], qa["rho"], qa["discriminant"], qa["verdict"]
     (2.0, 2.0, -7.0, 'oscillates')
     """
-    S, F = vehicle.stimulus, vehicle.connection
+    S, F = vehicle.stimulus, vehicle.F
     S0 = S.peak
     dF = float(F.derivative(S0))
     w, V = np.linalg.eigh(S.hessian(*S.source))
@@ -272,12 +272,12 @@ def _local_stability(vehicle: Vehicle, model: str, att: Attractor | None = None)
     _check_vehicle_model(vehicle, model)
     S = vehicle.stimulus
     S0 = S.peak
-    s0 = zero_crossing(vehicle.connection, 0.0, S0) if att is None else att.s0
+    s0 = zero_crossing(vehicle.F, 0.0, S0) if att is None else att.s0
     base: dict[str, Any] = {"s0": s0, "S0": S0, "delta/d": vehicle.delta / vehicle.d}
     if s0 is None:
         reason = ("F has no + to - zero crossing on [0, S(source)]: there is no rest set facing the source to "
                   "converge to; the vehicle keeps moving (passing or circling the source, or leaving)")
-        ups = [c.s for c in zero_crossings(vehicle.connection, 0.0, S0) if c.direction == "up"]
+        ups = [c.s for c in zero_crossings(vehicle.F, 0.0, S0) if c.direction == "up"]
         eqs = [e for s in ups for e in _from_rest_set(rest_set(vehicle, model, s), model_of(vehicle, model), vehicle)]
         if eqs:
             kinds = {f"{e.facing}: {e.kind}" for e in eqs}
@@ -299,7 +299,7 @@ def _local_stability(vehicle: Vehicle, model: str, att: Attractor | None = None)
                               f"analysis: {qa['why']}", {**base, **qa}, CONDITIONS_SOURCE, model)
     rs = rest_set(vehicle, model, s0) if att is None else att
     eqs = [e for e in _from_rest_set(rs, model_of(vehicle, model), vehicle) if e.facing == "source"]
-    q = {**base, "F'(s0)": float(vehicle.connection.derivative(s0)), "radius": rs.radius,
+    q = {**base, "F'(s0)": float(vehicle.F.derivative(s0)), "radius": rs.radius,
          "normal_eigenvalues": [e.normal_eigenvalues.tolist() for e in eqs],
          "normal_real_range": [e.normal_real_range.tolist() for e in eqs], "components": len(eqs)}
     if not eqs:
@@ -393,7 +393,7 @@ def prove_local_stability(vehicle: Vehicle, model: str = "continuous", *,
     if not S.is_radial:
         raise ValueError("the proof of local stability needs a radial stimulus (the rest circle's points are then "
                          "equivalent); for other stimuli it is not implemented")
-    s0 = zero_crossing(vehicle.connection, 0.0, S.peak) if attractor is None else attractor.s0
+    s0 = zero_crossing(vehicle.F, 0.0, S.peak) if attractor is None else attractor.s0
     if s0 is None:
         raise ValueError("F has no + to - zero crossing on [0, S(source)]: no rest set facing the source")
     if abs(s0 - S.peak) <= PEAK_RTOL * max(abs(S.peak), 1e-300):

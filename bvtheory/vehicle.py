@@ -55,7 +55,7 @@ class Vehicle:
     """
 
     stimulus: Stimulus
-    connection: Connection
+    connection: Connection | Policy
     delta: float = DEFAULT_DELTA
     d: float = DEFAULT_D
 
@@ -82,6 +82,16 @@ class Vehicle:
     def policy(self) -> Policy:
         """The controller as a :class:`~bvtheory.Policy` (a connection F: its same-side wiring)."""
         return as_policy(self.connection)
+
+    @property
+    def F(self) -> Connection:
+        """The connection F(s) of vehicle 3a; a vehicle driven by a policy has none (one-line
+        TypeError naming the analyses that take a policy)."""
+        if not isinstance(self.connection, Connection):
+            raise TypeError(f"this vehicle is driven by a policy of both readings ({type(self.connection).__name__}), "
+                            "not by a connection F(s): this analysis is of vehicle 3a's F; for a policy use "
+                            "bv.attractor, bv.basins, bv.check or bv.simulate")
+        return self.connection
 
     @property
     def has_connection(self) -> bool:

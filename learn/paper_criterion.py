@@ -215,7 +215,7 @@ def evaluate(vehicle: Vehicle, poses0: Any, t_final: float, *, dt: float = PAPER
     n_tf = n_steps_for(t_final, dt)
     traj = simulate(vehicle, p0, LONG_HORIZONS * t_final, dt=dt, on_nonfinite="flag")
     poses = traj.poses if traj.batched else traj.poses[None]
-    S, F = vehicle.stimulus, vehicle.connection
+    S, F = vehicle.stimulus, vehicle.F
     peak = float(S.peak)
     train = poses[:, : n_tf + 1]
     read = sensor_readings(vehicle, train)                      # (m, n_tf + 1, 2)

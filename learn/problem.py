@@ -76,7 +76,7 @@ class LearnProblem:
     @property
     def connection(self) -> Connection:
         """The vehicle's (initial) connection."""
-        return self.vehicle.connection
+        return self.vehicle.F
 
     @property
     def n_weights(self) -> int:

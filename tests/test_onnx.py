@@ -36,7 +36,7 @@ def _linear_onnx(path, dtype=np.float32):
 
 
 def _random_onnx(path, rng, hidden=16, dtype=np.float64):
-    """2-16-2 through MatMul + Add, Split, Tanh on one half, Clip and Relu on the other, Concat, a sigmoid gate (Mul)."""
+    """2-16-2: MatMul + Add, Split, Tanh on one half, Clip and Relu on the other, Concat, a sigmoid gate (Mul)."""
     t = TensorProto.FLOAT if dtype == np.float32 else TensorProto.DOUBLE
     W1, b1 = rng.normal(0, 1, (2, hidden)).astype(dtype), rng.normal(0, 1, hidden).astype(dtype)
     W2, b2 = rng.normal(0, 0.5, (hidden, 2)).astype(dtype), rng.normal(0, 0.5, 2).astype(dtype)

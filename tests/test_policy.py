@@ -115,7 +115,8 @@ def test_a_vehicle_with_a_policy_saves_and_loads():
 
 def _random_network(rng, hidden=16, act="tanh") -> NetworkPolicy:
     return NetworkPolicy.from_layers([
-        {"weights": rng.normal(0, 1, (hidden, 2)).tolist(), "bias": rng.normal(0, 1, hidden).tolist(), "activation": act},
+        {"weights": rng.normal(0, 1, (hidden, 2)).tolist(), "bias": rng.normal(0, 1, hidden).tolist(),
+         "activation": act},
         {"weights": rng.normal(0, 0.5, (2, hidden)).tolist(), "bias": rng.normal(0, 0.5, 2).tolist(),
          "activation": "identity"}])
 
@@ -158,8 +159,9 @@ def test_network_derivatives_and_casadi_agree_with_the_forward_pass(make):
     np.testing.assert_allclose(out, P(r), rtol=1e-14, atol=1e-14)
     # the sympy nodes evaluate (and differentiate) to the same numbers
     vl, vr = P.template(())
-    from bvtheory.policy import S_L, S_R
     import sympy as sp
+
+    from bvtheory.policy import S_L, S_R
 
     g = sp.lambdify((S_L, S_R), [sp.diff(vl, S_R), sp.diff(vr, S_L, S_R)])
     a, b = g(r[:, 0], r[:, 1])
