@@ -749,8 +749,6 @@ def attractor(vehicle: Vehicle, model: str = "two-sensor", *, n_points: int = 20
     """
     _check_vehicle_model(vehicle, model)
     if not vehicle.has_connection:     # a policy of both readings: rest poses and circles
-        from ._policy_attractor import policy_attractor
-
         return policy_attractor(vehicle, model, n_points=n_points)
     S = vehicle.stimulus
     s0 = zero_crossing(vehicle.F, 0.0, S.peak)
@@ -765,3 +763,108 @@ def attractor(vehicle: Vehicle, model: str = "two-sensor", *, n_points: int = 20
                       "negative taxis) has no attracting rest set in front of the source")
         return _none(model, None, reason, tuple(S.source))
     return rest_set(vehicle, model, s0, n_points=n_points)
+
+
+# ------------------------------------------------------------------------ a policy of both readings
+
+
+@dataclass(frozen=True, eq=False)
+class PolicyAttractor(Attractor):
+    """:class:`bvtheory.Attractor` of a policy: the attracting rest poses as the rest set
+    (``points``, ``headings``, ``radii``; what :func:`bvtheory.basins` calls "attractor"), and
+    every fixed point of the reduced dynamics (:attr:`fixed_points`, both forms)."""
+
+    fixed_points: tuple = field(default=())
+    dt: float | None = None
+    searched: tuple = field(default=())
+
+    def rest_poses(self, form: str = "euler") -> list[Any]:
+        """The rest poses (:class:`bvtheory._policy_attractor.FixedPoint`) of ``form`` ("euler" or "ode")."""
+        return [f for f in self.fixed_points if f.rest and f.form == form]
+
+    def circles(self, form: str = "euler") -> list[Any]:
+        """The circles about the source (relative equilibria) of ``form`` ("euler" or "ode")."""
+        return [f for f in self.fixed_points if not f.rest and f.form == form]
+
+    def to_dict(self) -> dict:
+        """:meth:`Attractor.to_dict` and the fixed points."""
+        d = super().to_dict()
+        d.update({"controller": "policy", "dt": self.dt, "fixed_points": [f.to_dict() for f in self.fixed_points],
+                  "searched": {"r": list(self.searched[:2]), "alpha": [-math.pi, math.pi]} if self.searched else None})
+        return d
+
+
+def policy_attractor(vehicle: Vehicle, model: str = "two-sensor", *, dt: float | None = None,
+                     n_points: int = 200) -> PolicyAttractor:
+    """Rest poses and circles of a vehicle driven by a :class:`~bvtheory.Policy`
+    (:mod:`bvtheory._policy_attractor` finds them); :func:`attractor` calls it for a policy.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Its controller a Policy.
+    model : {"two-sensor"}
+        The continuous model (eq. 1) is derived for vehicle 3a's F; a policy is analysed on the
+        two-sensor model.
+    dt : float, optional
+        The Euler step of the reduced map; default the paper's 0.05.
+    n_points : int
+        Points sampled on each circle of attracting rest poses.
+    """
+    from ._policy_attractor import describe, fixed_points
+    from ._validate import check_positive
+    from .steps import PAPER_DT
+
+    if model != "two-sensor":
+        raise ValueError(f"`model` must be 'two-sensor' for a policy (eq. 1, the continuous model, is derived for a "
+                         f"connection F(s)), got {model!r}")
+    dt = PAPER_DT if dt is None else check_positive("dt", dt)
+    S = vehicle.stimulus
+    src = tuple(float(c) for c in S.source)
+    if not S.is_radial:
+        return _non_radial(vehicle, src, float(dt), n_points)
+    fps, searched = fixed_points(vehicle, float(dt))
+    stable = [f for f in fps if f.form == "euler" and f.rest and f.kind == "attracting"]
+    phi = np.linspace(0.0, 2 * np.pi, n_points, endpoint=False)
+    curves = [np.column_stack([src[0] + f.r * np.cos(phi), src[1] + f.r * np.sin(phi)]) for f in stable]
+    heads = [np.mod(phi + f.alpha, 2 * np.pi) - np.pi for f in stable]     # theta = phi + pi + alpha, wrapped
+    reason = describe(fps, searched[1])
+    if not stable:
+        return PolicyAttractor("two-sensor", None, "none", np.empty((0, 2)), np.empty(0), None, (), "reduced-map",
+                               reason, source=src, fixed_points=tuple(fps), dt=float(dt), searched=searched)
+    return PolicyAttractor("two-sensor", None, "curve", np.vstack(curves), np.concatenate(heads), stable[0].r,
+                           tuple(curves), "reduced-map", reason, tuple(True for _ in stable), tuple(heads), src,
+                           False, 0.0, tuple(f.r for f in stable), fixed_points=tuple(fps), dt=float(dt),
+                           searched=searched)
+
+
+def _non_radial(vehicle: Vehicle, src: tuple, dt: float, n_points: int) -> PolicyAttractor:
+    """Rest poses by the chord method where both readings are equal at a zero of the policy."""
+    from scipy.optimize import brentq
+
+    from .connection import Linear
+
+    P = vehicle.policy
+    peak = vehicle.stimulus.peak
+    s = np.linspace(0.0, peak, 4001)
+    diag = P(np.column_stack([s, s]))
+    both = np.flatnonzero((np.sign(diag[:-1, 0]) * np.sign(diag[1:, 0]) <= 0)
+                          & (np.sign(diag[:-1, 1]) * np.sign(diag[1:, 1]) <= 0))
+    zeros: list[float] = []
+    for i in both:
+        try:
+            s0 = brentq(lambda t: float(P([t, t])[0]), s[i], s[i + 1], xtol=1e-14)
+        except ValueError:
+            continue
+        if abs(float(P([s0, s0])[1])) < 1e-9 and not any(abs(s0 - z) < 1e-9 for z in zeros):
+            zeros.append(s0)
+    if not zeros:
+        return PolicyAttractor("two-sensor", None, "none", np.empty((0, 2)), np.empty(0), None, (), "none",
+                               "non-radial stimulus: no reading s with P(s, s) = (0, 0) on [0, S(source)]; rest poses "
+                               "with unequal readings are not computed for a non-radial stimulus", source=src, dt=dt)
+    att = rest_set(vehicle.with_connection(Linear(zeros[0])), "two-sensor", zeros[0], n_points=n_points)
+    reason = (f"non-radial stimulus: P(s0, s0) = (0, 0) at s0 = {zeros[0]:.6g}; rest poses where both sensors read "
+              f"s0 (chord method); their stability and any circles are not computed for a non-radial stimulus")
+    return PolicyAttractor("two-sensor", zeros[0], att.kind, att.points, att.headings, att.radius, att.curves,
+                           att.method, reason, att.closed, att.curve_headings, src, False, att.level_residual,
+                           att.radii, dt=dt)

@@ -34,11 +34,10 @@ reported as not computed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from ._attractor import Attractor, rest_set
 from .files import jsonable
 from .vehicle import Vehicle
 
@@ -103,29 +102,6 @@ class FixedPoint:
                 "rest": self.rest, "kind": self.kind, "jacobian": jsonable(self.jacobian),
                 "eigenvalues": [[float(z.real), float(z.imag)] for z in self.eigenvalues],
                 "readings": list(self.readings), "wheels": list(self.wheels)}
-
-
-@dataclass(frozen=True, eq=False)
-class PolicyAttractor(Attractor):
-    """:class:`bvtheory.Attractor` of a policy: the attracting rest poses as the rest set
-    (``points``, ``headings``, ``radii``; what :func:`bvtheory.basins` calls "attractor"), and
-    every fixed point of the reduced dynamics (:attr:`fixed_points`, both forms)."""
-
-    fixed_points: tuple = field(default=())
-    dt: float | None = None
-    searched: tuple = field(default=())
-
-    def rest_poses(self, form: str = "euler") -> list[FixedPoint]:
-        return [f for f in self.fixed_points if f.rest and f.form == form]
-
-    def circles(self, form: str = "euler") -> list[FixedPoint]:
-        return [f for f in self.fixed_points if not f.rest and f.form == form]
-
-    def to_dict(self) -> dict:
-        d = super().to_dict()
-        d.update({"controller": "policy", "dt": self.dt, "fixed_points": [f.to_dict() for f in self.fixed_points],
-                  "searched": {"r": list(self.searched[:2]), "alpha": [-math.pi, math.pi]} if self.searched else None})
-        return d
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -242,70 +218,6 @@ def _search_radius(vehicle: Vehicle) -> float:
     return float(rr[low[0]]) if low.size else R_MAX
 
 
-def policy_attractor(vehicle: Vehicle, model: str = "two-sensor", *, dt: float | None = None,
-                     n_points: int = 200) -> PolicyAttractor:
-    """Rest poses and circles of a vehicle driven by a :class:`~bvtheory.Policy` (module
-    docstring); :func:`bvtheory.attractor` calls it for a policy.
-
-    Parameters
-    ----------
-    vehicle : Vehicle
-        Its controller a Policy.
-    model : {"two-sensor"}
-        The continuous model (eq. 1) is derived for vehicle 3a's F; a policy is analysed on the
-        two-sensor model.
-    dt : float, optional
-        The Euler step of the reduced map; default the paper's 0.05.
-    n_points : int
-        Points sampled on each circle of attracting rest poses.
-    """
-    from ._validate import check_positive
-    from .steps import PAPER_DT
-
-    if model != "two-sensor":
-        raise ValueError(f"`model` must be 'two-sensor' for a policy (eq. 1, the continuous model, is derived for a "
-                         f"connection F(s)), got {model!r}")
-    dt = PAPER_DT if dt is None else check_positive("dt", dt)
-    S = vehicle.stimulus
-    src = tuple(float(c) for c in S.source)
-    if not S.is_radial:
-        return _non_radial(vehicle, src, float(dt), n_points)
-    red = _Reduced(vehicle, float(dt))
-    r_max = _search_radius(vehicle)
-    r_seeds = np.geomspace(vehicle.delta / 8, r_max, R_SEEDS)
-    a_seeds = np.linspace(-np.pi, np.pi, ALPHA_SEEDS, endpoint=False)
-    seeds = np.stack(np.meshgrid(r_seeds, a_seeds, indexing="ij"), axis=-1).reshape(-1, 2)
-    scale = max(1.0, float(np.max(np.abs(red.rhs(seeds[:, 0], seeds[:, 1])[..., :2]), initial=0.0)))
-    fps: list[FixedPoint] = []
-    for form in ("ode", "euler"):
-        for z in _solve(red, form, seeds, r_max):
-            f = red.rhs(z[:1], z[1:])[0]
-            theta = z[1] + np.pi
-            v = float(f[0] * np.cos(theta) + f[1] * np.sin(theta))
-            w = float(f[2])
-            J = red.jacobian(form, z)
-            ev = np.linalg.eigvals(J)
-            pose = red.poses(z[:1], z[1:])[0]
-            sl, sr = _readings_at(vehicle, pose)
-            wheels = vehicle.policy([sl, sr])
-            fps.append(FixedPoint(form, float(z[0]), float(z[1]), v, w, abs(v) < REST_TOL * scale and
-                                  abs(w) < REST_TOL * scale / vehicle.d, J, ev, _kind(form, ev), (sl, sr),
-                                  (float(wheels[0]), float(wheels[1]))))
-    stable = [f for f in fps if f.form == "euler" and f.rest and f.kind == "attracting"]
-    phi = np.linspace(0.0, 2 * np.pi, n_points, endpoint=False)
-    curves = [np.column_stack([src[0] + f.r * np.cos(phi), src[1] + f.r * np.sin(phi)]) for f in stable]
-    heads = [_wrap(phi + np.pi + f.alpha) for f in stable]
-    reason = _reason(fps, r_max)
-    if not stable:
-        return PolicyAttractor("two-sensor", None, "none", np.empty((0, 2)), np.empty(0), None, (), "reduced-map",
-                               reason, source=src, fixed_points=tuple(fps), dt=float(dt),
-                               searched=(float(r_seeds[0]), r_max))
-    return PolicyAttractor("two-sensor", None, "curve", np.vstack(curves), np.concatenate(heads), stable[0].r,
-                           tuple(curves), "reduced-map", reason, tuple(True for _ in stable), tuple(heads), src,
-                           False, 0.0, tuple(f.r for f in stable), fixed_points=tuple(fps), dt=float(dt),
-                           searched=(float(r_seeds[0]), r_max))
-
-
 def _readings_at(vehicle: Vehicle, pose: np.ndarray) -> tuple[float, float]:
     x, y, th = pose
     ep = np.array([-math.sin(th), math.cos(th)])
@@ -326,33 +238,32 @@ def _reason(fps: list[FixedPoint], r_max: float) -> str:
     return "fixed points of the reduced Euler map: " + "; ".join(parts)
 
 
-def _non_radial(vehicle: Vehicle, src: tuple, dt: float, n_points: int) -> PolicyAttractor:
-    """Rest poses by the chord method where both readings are equal at a zero of the policy."""
-    from .connection import Linear
+def fixed_points(vehicle: Vehicle, dt: float) -> tuple[list[FixedPoint], tuple[float, float]]:
+    """Every fixed point of the reduced field and of the reduced Euler map at ``dt`` (module
+    docstring) of a vehicle on a radial stimulus, and the radii searched."""
+    red = _Reduced(vehicle, float(dt))
+    r_max = _search_radius(vehicle)
+    r_seeds = np.geomspace(vehicle.delta / 8, r_max, R_SEEDS)
+    a_seeds = np.linspace(-np.pi, np.pi, ALPHA_SEEDS, endpoint=False)
+    seeds = np.stack(np.meshgrid(r_seeds, a_seeds, indexing="ij"), axis=-1).reshape(-1, 2)
+    scale = max(1.0, float(np.max(np.abs(red.rhs(seeds[:, 0], seeds[:, 1])[..., :2]), initial=0.0)))
+    fps: list[FixedPoint] = []
+    for form in ("ode", "euler"):
+        for z in _solve(red, form, seeds, r_max):
+            f = red.rhs(z[:1], z[1:])[0]
+            theta = z[1] + np.pi
+            v = float(f[0] * np.cos(theta) + f[1] * np.sin(theta))
+            w = float(f[2])
+            J = red.jacobian(form, z)
+            ev = np.linalg.eigvals(J)
+            sl, sr = _readings_at(vehicle, red.poses(z[:1], z[1:])[0])
+            wheels = vehicle.policy([sl, sr])
+            rest = abs(v) < REST_TOL * scale and abs(w) < REST_TOL * scale / vehicle.d
+            fps.append(FixedPoint(form, float(z[0]), float(z[1]), v, w, rest, J, ev, _kind(form, ev), (sl, sr),
+                                  (float(wheels[0]), float(wheels[1]))))
+    return fps, (float(r_seeds[0]), r_max)
 
-    P = vehicle.policy
-    peak = vehicle.stimulus.peak
-    s = np.linspace(0.0, peak, 4001)
-    diag = P(np.column_stack([s, s]))
-    both = np.flatnonzero((np.sign(diag[:-1, 0]) * np.sign(diag[1:, 0]) <= 0)
-                          & (np.sign(diag[:-1, 1]) * np.sign(diag[1:, 1]) <= 0))
-    from scipy.optimize import brentq
 
-    zeros: list[float] = []
-    for i in both:
-        try:
-            s0 = brentq(lambda t: float(P([t, t])[0]), s[i], s[i + 1], xtol=1e-14)
-        except ValueError:
-            continue
-        if abs(float(P([s0, s0])[1])) < 1e-9 and not any(abs(s0 - z) < 1e-9 for z in zeros):
-            zeros.append(s0)
-    if not zeros:
-        return PolicyAttractor("two-sensor", None, "none", np.empty((0, 2)), np.empty(0), None, (), "none",
-                               "non-radial stimulus: no reading s with P(s, s) = (0, 0) on [0, S(source)]; rest poses "
-                               "with unequal readings are not computed for a non-radial stimulus", source=src, dt=dt)
-    att = rest_set(vehicle.with_connection(Linear(zeros[0])), "two-sensor", zeros[0], n_points=n_points)
-    reason = (f"non-radial stimulus: P(s0, s0) = (0, 0) at s0 = {zeros[0]:.6g}; rest poses where both sensors read "
-              f"s0 (chord method); their stability and any circles are not computed for a non-radial stimulus")
-    return PolicyAttractor("two-sensor", zeros[0], att.kind, att.points, att.headings, att.radius, att.curves,
-                           att.method, reason, att.closed, att.curve_headings, src, False, att.level_residual,
-                           att.radii, dt=dt)
+def describe(fps: list[FixedPoint], r_max: float) -> str:
+    """The Euler fixed points in words (the attractor's reason)."""
+    return _reason(fps, r_max)

@@ -13,7 +13,7 @@ name   wiring          F                     behaviour near a source
 ``2a`` same-side       k (s - c), excitatory turns away ("fear")
 ``2b`` crossed         k (s - c), excitatory turns towards ("aggression")
 ``3a`` same-side       k (c - s), inhibitory turns towards, stops ("love")
-``3b`` crossed         k (c - s), inhibitory turns away, stops ("explorer")
+``3b`` crossed         k (c - s), inhibitory turns away (rest: saddles)
 ====== =============== ===================== ============================
 
 Each wheel stops where its sensor reads c, so every one of the four rests where both sensors

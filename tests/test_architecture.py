@@ -163,12 +163,13 @@ def test_layers_import_downwards():
 
 #: What the certificate checker (bvtheory/certificates/) may import of the rest of bvtheory, directly
 #: or through another module: the vehicle and the symbolic model it composes its own maps from, and
-#: what those import (expressions, stimulus, connection, vehicle, model; _validate, files, _repr
+#: what those import (expressions, stimulus, connection, policy, vehicle, model; _validate, files, _repr
 #: for numbers, JSON and repr); the project's compile-and-cache machinery for its C programs
 #: (compiled, and the thread count it reads), and the resource limits (the kernel limit a
 #: certificate's vehicle must respect). Never the prover (bvtheory/proofs/: its interval engines,
 #: its maps, its targets), never the analysis, roll-out or integration layers.
-CHECKER_MAY_IMPORT = {"bvtheory.expressions", "bvtheory.stimulus", "bvtheory.connection", "bvtheory.vehicle",
+CHECKER_MAY_IMPORT = {"bvtheory.expressions", "bvtheory.stimulus", "bvtheory.connection", "bvtheory.policy",
+                      "bvtheory.vehicle",
                       "bvtheory.model", "bvtheory._validate", "bvtheory.files", "bvtheory._repr",
                       "bvtheory.compiled", "bvtheory.threads", "bvtheory._resources"}
 
