@@ -341,3 +341,35 @@ def test_non_radial_rest_poses_by_the_chord_method():
     ref = bv.attractor(bv.Vehicle(S2, bv.linear(s0=3.0)))
     assert att.kind == "curve" and att.s0 == pytest.approx(3.0)
     np.testing.assert_allclose(att.points, ref.points)
+
+
+# ------------------------------------------------------------------------ the environment and the learner's return
+
+
+def test_a_policy_acting_on_the_environment_is_the_simulated_vehicle():
+    pytest.importorskip("gymnasium")
+    from learn.gym_env import Vehicle3aEnv
+
+    P = bv.wiring("3b", k=1.0, c=3.0)           # |v| <= 3 < the environment's max_speed 4: no clipping
+    env = Vehicle3aEnv(stimulus="inverse-square", reward=1)
+    obs, info = env.reset(options={"pose": (3.0, 0.5, 2.5)})
+    poses = [info["pose"]]
+    for _ in range(100):
+        obs, _, _, _, info = env.step(P(obs))
+        poses.append(info["pose"])
+    tr = bv.simulate(bv.Vehicle(S, P), [3.0, 0.5, 2.5], t_final=5.0)
+    np.testing.assert_allclose(np.array(poses), tr.poses, rtol=0, atol=1e-10)
+
+
+def test_the_learners_return_takes_a_policy_with_parameters():
+    from learn.returns import return_function
+
+    F = bv.RBF(np.linspace(2.0, -1.0, 6), s_max=4.0)
+    poses = np.random.default_rng(0).uniform(-3, 3, (5, 3)).T
+    W = np.asarray(F.params)[:, None]
+    R = {}
+    for name, ctl in (("F", F), ("same", Wiring(F)), ("crossed", Wiring(F, crossed=True))):
+        f = return_function(bv.Vehicle(S, ctl), 1, t_final=5.0, n_poses=5, n_weights=1)
+        R[name] = float(np.asarray(f(W, poses, DELTA, D)).ravel()[0])
+    assert R["same"] == pytest.approx(R["F"], rel=1e-12)
+    assert abs(R["crossed"] - R["F"]) > 1e-3
