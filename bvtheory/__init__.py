@@ -35,7 +35,7 @@ from .integrate import (
 )
 from .mlp import MLP  # registers the "mlp" type and the .npz reader
 from .model import MODELS, Model, continuous, derive_continuous, model_of, two_sensor
-from .network import NetworkPolicy, read_onnx  # registers the "network" policy, MLP JSON of 2 x 2, ONNX files
+from .network import NetworkPolicy, read_onnx, read_sb3  # registers the "network" policy, MLP JSON of 2 x 2, ONNX files
 from .policy import ExprPolicy, Policy, Wiring, load_controller, policy_from_dict, wiring
 from .sampling import sample_start_poses, source_direction
 from .stimulus import STIMULI, Stimulus, get_stimulus, inverse_distance, inverse_square
@@ -122,7 +122,7 @@ __all__ = [
     "NonFiniteTrajectoryError", "ResourceLimitError", "Stimulus", "Tabulated", "Trajectory", "Vehicle",
     "connection_from_dict", "continuous", "derive_continuous", "get_stimulus", "inverse_distance",
     "inverse_square", "linear", "load_connection", "load_controller", "Policy", "Wiring", "ExprPolicy",
-    "NetworkPolicy", "read_onnx", "policy_from_dict", "wiring", "model_of", "monotone", "monotone_for",
+    "NetworkPolicy", "read_onnx", "read_sb3", "policy_from_dict", "wiring", "model_of", "monotone", "monotone_for",
     "register_connection",
     "sample_start_poses", "simulate", "source_direction", "two_sensor", *_LAZY,
 ]

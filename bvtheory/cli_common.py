@@ -39,7 +39,7 @@ DEFAULT_OUT = Path("bvtheory-out")
 
 #: Suffixes that make a ``--connection`` value a file (any other value is an expression in s);
 #: a value written ``@PATH`` is a file whatever its name. Other file formats add their suffix here.
-CONNECTION_FILE_SUFFIXES: tuple[str, ...] = (".json", ".csv", ".npy", ".npz", ".onnx")
+CONNECTION_FILE_SUFFIXES: tuple[str, ...] = (".json", ".csv", ".npy", ".npz", ".onnx", ".zip")
 #: Seconds of silence before a long command shows a progress line on a terminal (stderr).
 PROGRESS_DELAY = 1.0
 

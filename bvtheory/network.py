@@ -889,3 +889,78 @@ def _read_onnx_file(path: Path) -> Policy:
 
 
 register_policy_reader("an ONNX model of (S_L, S_R) -> (v_L, v_R)", _is_onnx, _read_onnx_file)
+
+
+# ------------------------------------------------------------------------ Stable-Baselines3 model files
+
+#: Stable-Baselines3 algorithms whose ``policy(obs, deterministic=True)`` returns the action first
+#: (actor-critic policies): the export recipe below applies to them.
+SB3_ALGORITHMS = ("PPO", "A2C")
+
+
+def _is_sb3_zip(head: bytes) -> bool:
+    """``model.save(...)`` writes a zip whose first member is ``data`` (an .npz's are ``*.npy``)."""
+    return head.startswith(b"PK\x03\x04") and head[30:34] == b"data"
+
+
+def read_sb3(path: str | Path) -> NetworkPolicy:
+    """A Stable-Baselines3 model file (``model.save(path)``, PPO or A2C) as a :class:`NetworkPolicy`:
+    ``ALGO.load(path).policy``'s deterministic action, exported by SB3's documented ONNX recipe
+    (``torch.onnx.export`` of a module returning ``policy(obs, deterministic=True)``) and read
+    by :func:`read_onnx`: the same path as a user's own export. Needs stable-baselines3, torch
+    and onnx (``pip install 'bvtheory[rl,onnx]'``)."""
+    import tempfile
+    import zipfile
+
+    try:
+        import stable_baselines3 as sb3
+        import torch as th
+    except ImportError:
+        raise ValueError("reading a Stable-Baselines3 model file needs stable-baselines3 and torch: "
+                         "pip install 'bvtheory[rl,onnx]'") from None
+    try:
+        with zipfile.ZipFile(path) as z:
+            data = json.loads(z.read("data").decode("utf-8"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        raise ValueError("not a Stable-Baselines3 model file (a zip with a 'data' member)") from None
+    if not isinstance(data, dict) or "policy_class" not in data:
+        raise ValueError("not a Stable-Baselines3 model file (its 'data' member names no policy_class)")
+    errors: list[str] = []
+    for name in SB3_ALGORITHMS:        # the file does not name its algorithm: each loader checks its own
+        try:
+            model = getattr(sb3, name).load(str(path), device="cpu")
+            break
+        except Exception as exc:  # noqa: BLE001 - SB3 raises many kinds; the message lists them
+            errors.append(f"{name}: {type(exc).__name__}")
+    else:
+        raise ValueError(f"a Stable-Baselines3 model file of {', '.join(SB3_ALGORITHMS)} was expected; loading failed "
+                         f"({'; '.join(errors)})")
+    if tuple(model.observation_space.shape) != (2,) or tuple(model.action_space.shape) != (2,):
+        raise ValueError(f"the model observes shape {model.observation_space.shape} and acts with shape "
+                         f"{model.action_space.shape}; a policy of bvtheory observes (S_L, S_R) and sets (v_L, v_R)")
+
+    class OnnxableSB3Policy(th.nn.Module):      # SB3's documented export ("Exporting models")
+        def __init__(self, policy: Any):
+            super().__init__()
+            self.policy = policy
+
+        def forward(self, observation: Any) -> Any:
+            return self.policy(observation, deterministic=True)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "policy.onnx"
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            th.onnx.export(OnnxableSB3Policy(model.policy), (th.randn(1, 2),), str(out), opset_version=17,
+                           input_names=["input"], dynamo=False)
+        P = read_onnx(out)
+    return NetworkPolicy(P.program, source=Path(path).name)
+
+
+def _read_sb3_file(path: Path) -> Policy:
+    return read_sb3(path)
+
+
+register_policy_reader("a Stable-Baselines3 model file (model.save's .zip, PPO or A2C)", _is_sb3_zip, _read_sb3_file)

@@ -132,7 +132,8 @@ def test_cli_reads_onnx_and_prove_basin_refuses_a_policy(tmp_path):
 def test_the_sb3_users_path(tmp_path):
     """Train PPO's default MlpPolicy on bvtheory/Vehicle3a-v0 (a small budget), export the
     deterministic policy by SB3's documented recipe, load it: equal to onnxruntime and to the
-    PyTorch policy to float32 round-off; simulate, attractor and check run on it."""
+    PyTorch policy to float32 round-off; the saved model file loads to the same network;
+    simulate, attractor and check run on it."""
     th = pytest.importorskip("torch")
     sb3 = pytest.importorskip("stable_baselines3")
     ort = pytest.importorskip("onnxruntime")
@@ -165,6 +166,10 @@ def test_the_sb3_users_path(tmp_path):
         by_torch = model.policy(th.as_tensor(r, dtype=th.float32), deterministic=True)[0].numpy()
     np.testing.assert_allclose(P(r), by_ort, rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(P(r), by_torch, rtol=1e-5, atol=1e-5)
+    # the model file itself (model.save's .zip) goes through the same export: the same network
+    model.save(tmp_path / "ppo.zip")
+    Q = bv.load_connection(tmp_path / "ppo.zip")
+    np.testing.assert_array_equal(Q(r), P(r))
     veh = bv.Vehicle(S, P)
     bv.simulate(veh, [[3.0, 0.0, 3.0]], 5.0)
     att = bv.attractor(veh)
