@@ -49,6 +49,9 @@ TAIL_FRACTION = 0.01
 R_MAX = 100.0
 #: Newton: iterations, accepted residual (in r units and radians per unit), merge distance.
 NEWTON_ITERS, FIXED_TOL, MERGE_TOL = 40, 1e-11, 1e-6
+#: After these many damped Newton steps the seeds are thinned to one per cell of THIN_CELL (in
+#: log r and alpha): two fixed points closer than that may be reported as one.
+THIN_AFTER, THIN_CELL = (6, 16), (3e-2, 1e-4)
 #: Undamped Newton steps that polish each fixed point found.
 POLISH_ITERS = 4
 #: |v| below this is a rest pose (both wheels stopped), relative to the policy's speed scale.
@@ -173,7 +176,18 @@ def _kind(form: str, ev: np.ndarray) -> str:
 
 
 def _solve(red: _Reduced, form: str, seeds: np.ndarray, r_max: float) -> list[np.ndarray]:
-    z = _newton(red, form, seeds.copy(), r_max, NEWTON_ITERS, damped=True)
+    z = seeds.copy()
+    done = 0
+    # most seeds run into the same few fixed points: after each stage keep one seed per cell (of
+    # log r and alpha) and drop those that left the searched radii
+    for iters, cell in zip(THIN_AFTER, THIN_CELL):
+        z = _newton(red, form, z, r_max, iters - done, damped=True)
+        done = iters
+        z = z[np.all(np.isfinite(z), axis=-1) & (z[:, 0] <= 2 * r_max)]
+        keys = np.column_stack([np.round(np.log(z[:, 0]) / cell), np.round(z[:, 1] / cell)])
+        _, first = np.unique(keys, axis=0, return_index=True)
+        z = z[np.sort(first)]
+    z = _newton(red, form, z, r_max, NEWTON_ITERS - done, damped=True)
     g = red.residual(form, z)
     ok = np.all(np.isfinite(g), axis=-1) & (np.max(np.abs(g), axis=-1) < FIXED_TOL * np.maximum(1.0, z[..., 0])) \
         & (z[..., 0] <= r_max)
