@@ -550,7 +550,7 @@ class NetworkPolicy(Policy):
         >>> e = P.enclose([[1.0, 1.5], [2.0, 2.5]])
         >>> bool(e.lo[0, 0] <= np.tanh(0.5) <= e.hi[0, 0])   # v_L = tanh(3 - S_R), S_R in [2, 2.5]
         True
-        >>> bool(-1e-290 < e.jac_lo[0, 0, 0] <= 0.0 <= e.jac_hi[0, 0, 0] < 1e-290)   # dv_L/dS_L = 0 (+- underflow cover)
+        >>> bool(-1e-290 < e.jac_lo[0, 0, 0] <= 0.0 <= e.jac_hi[0, 0, 0] < 1e-290)   # dv_L/dS_L = 0, +- underflow
         True
         """
         b = _boxes(box)
@@ -654,6 +654,12 @@ def read_onnx(path: str | Path, output: str | None = None) -> NetworkPolicy:
     inputs = [i for i in g.input if i.name not in consts]
     if len(inputs) != 1:
         raise ValueError(f"the ONNX graph must have one input (the readings S_L, S_R), got {[i.name for i in inputs]}")
+    dims = inputs[0].type.tensor_type.shape.dim
+    width = dims[-1].dim_value if len(dims) and dims[-1].HasField("dim_value") else None
+    if len(dims) > 2 or (width is not None and width != 2):
+        shape = [d.dim_value if d.HasField("dim_value") else (d.dim_param or "?") for d in dims]
+        raise ValueError(f"the ONNX input {inputs[0].name!r} has shape {shape}; a policy reads (batch, 2): the "
+                         "readings (S_L, S_R)")
     outs = [o.name for o in g.output]
     if not outs:
         raise ValueError("the ONNX graph has no output")
@@ -699,8 +705,6 @@ def read_onnx(path: str | Path, output: str | None = None) -> NetworkPolicy:
     if widths[vec[target]] != 2:
         raise ValueError(f"the output {target!r} has width {widths[vec[target]]}; a policy sets 2 wheel speeds "
                          "(v_L, v_R)")
-    if widths[0] != 2:
-        raise ValueError("the ONNX input must hold the 2 readings (S_L, S_R)")
     k = vec[target]
     if k == 0:
         ops.append(("act", 0, "identity"))

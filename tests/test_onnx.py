@@ -107,6 +107,12 @@ def test_unsupported_operators_are_refused_with_their_name_and_node(tmp_path):
             helper.make_tensor_value_info("other", TensorProto.FLOAT, [None, 2])]
     P = bv.load_connection(_save(tmp_path / "two.onnx", nodes, inits, outputs=outs))
     assert P([1.0, 2.0]).tolist() == [1.0, 2.0]
+    X3 = helper.make_tensor_value_info("obs", TensorProto.FLOAT, [None, 3])
+    Y = helper.make_tensor_value_info("act", TensorProto.FLOAT, [None, 3])
+    g3 = helper.make_graph([helper.make_node("Relu", ["obs"], ["act"], name="r")], "g", [X3], [Y])
+    onnx.save(helper.make_model(g3), str(tmp_path / "three.onnx"))
+    with pytest.raises(ValueError, match=r"has shape \[0, 3\]; a policy reads \(batch, 2\)|has shape \['\?', 3\]"):
+        bv.load_connection(tmp_path / "three.onnx")
     (tmp_path / "junk.onnx").write_bytes(b"\x08\x07garbage")
     with pytest.raises(ValueError, match="not an ONNX model"):
         bv.load_connection(tmp_path / "junk.onnx")
