@@ -98,7 +98,10 @@ def cmd_attractor(args: argparse.Namespace) -> int:
         print_json({"vehicle": veh.to_dict(), "attractor": att.to_dict(), "seconds": elapsed, "figure": fig_path})
         return 0
     print(f"attractor ({args.model} model): {att.kind}")
-    print(f"  s0 = {att.s0:.10g}" if att.s0 is not None else "  s0: none (F has no + to - zero crossing)")
+    if veh.has_connection:
+        print(f"  s0 = {att.s0:.10g}" if att.s0 is not None else "  s0: none (F has no + to - zero crossing)")
+    else:
+        print("  a policy of both readings: its rest poses (v_L = v_R = 0) and circles about the source")
     if att.radius is not None:
         print(f"  radius = {att.radius:.10g} (distance of the rest set from the source)")
     if len(att.points):
