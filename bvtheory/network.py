@@ -925,12 +925,11 @@ def read_sb3(path: str | Path) -> NetworkPolicy:
     (``torch.onnx.export`` of a module returning ``policy(obs, deterministic=True)``) and read
     by :func:`read_onnx`: the same path as a user's own export. Needs stable-baselines3, torch
     and onnx (``pip install 'bvtheory[rl,onnx]'``)."""
-    import tempfile
     import zipfile
 
     try:
         import stable_baselines3 as sb3
-        import torch as th
+        import torch  # noqa: F401  (from_sb3 exports with it)
     except ImportError:
         raise ValueError("reading a Stable-Baselines3 model file needs stable-baselines3 and torch: "
                          "pip install 'bvtheory[rl,onnx]'") from None
@@ -951,6 +950,16 @@ def read_sb3(path: str | Path) -> NetworkPolicy:
     else:
         raise ValueError(f"a Stable-Baselines3 model file of {', '.join(SB3_ALGORITHMS)} was expected; loading failed "
                          f"({'; '.join(errors)})")
+    return NetworkPolicy(from_sb3(model).program, source=Path(path).name)
+
+
+def from_sb3(model: Any) -> NetworkPolicy:
+    """A Stable-Baselines3 model in memory (PPO or A2C, observing (S_L, S_R) and setting (v_L, v_R)):
+    its deterministic action exported by SB3's documented ONNX recipe and read by :func:`read_onnx`."""
+    import tempfile
+
+    import torch as th
+
     if tuple(model.observation_space.shape) != (2,) or tuple(model.action_space.shape) != (2,):
         raise ValueError(f"the model observes shape {model.observation_space.shape} and acts with shape "
                          f"{model.action_space.shape}; a policy of bvtheory observes (S_L, S_R) and sets (v_L, v_R)")
@@ -972,7 +981,7 @@ def read_sb3(path: str | Path) -> NetworkPolicy:
             th.onnx.export(OnnxableSB3Policy(model.policy), (th.randn(1, 2),), str(out), opset_version=17,
                            input_names=["input"], dynamo=False)
         P = read_onnx(out)
-    return NetworkPolicy(P.program, source=Path(path).name)
+    return NetworkPolicy(P.program, source="stable-baselines3")
 
 
 def _read_sb3_file(path: Path) -> Policy:

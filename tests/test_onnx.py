@@ -176,6 +176,9 @@ def test_the_sb3_users_path(tmp_path):
     model.save(tmp_path / "ppo.zip")
     Q = bv.load_connection(tmp_path / "ppo.zip")
     np.testing.assert_array_equal(Q(r), P(r))
+    from bvtheory.network import from_sb3
+
+    np.testing.assert_array_equal(from_sb3(model)(r), P(r))        # and the model in memory
     veh = bv.Vehicle(S, P)
     bv.simulate(veh, [[3.0, 0.0, 3.0]], 5.0)
     att = bv.attractor(veh)
