@@ -64,6 +64,15 @@ def _logit(p: float) -> float:
     return math.log(p / (1.0 - p))
 
 
+def _basin_summary(entry: dict) -> dict:
+    """How the repaired vehicle's basin condition was decided: by the proof or the sample, the
+    proved fractions and the prover's stop reason (None where the proof did not run)."""
+    proof = entry.get("proof") or {}
+    return {"decided_by": entry.get("decided_by"), "reach": entry.get("reach"), "leave": entry.get("leave"),
+            "unresolved": entry.get("unresolved"), "stop": proof.get("stop"), "cells": proof.get("cells"),
+            "rest_circle": proof.get("rest_circle"), "seconds": proof.get("seconds")}
+
+
 @dataclass(frozen=True, eq=False)
 class Repair:
     """Result of :func:`repair`.
@@ -111,7 +120,8 @@ class Repair:
                 "max_distance": self.max_distance, "rms_distance": self.rms_distance,
                 "check": {k: rep[k] for k in ("passed", "s0", "basin_fraction", "reasons")},
                 "conditions": {k: (None if c.get("skipped") else bool(c["passed"]))
-                               for k, c in rep["conditions"].items()}}
+                               for k, c in rep["conditions"].items()},
+                "basin": _basin_summary(rep["conditions"].get("basin") or {})}
 
     def plot(self, ax: Any = None) -> Any:
         """Learned and repaired F over the readings of the fit; returns the axes."""
@@ -150,13 +160,13 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
 
     from ._basins import check_basin_sizes
     from ._crossings import zero_crossing
-    from .checks import PROOF_MAX_RESOLUTION, _check_values, check, weakest_reading
+    from .checks import PROOF_MAX_CELLS, _check_values, check, weakest_reading
     from .integrate import check_sizes
 
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
     # every argument, and the size of the work, refused before any (bv.check's own rules)
-    _check_values(region_half_width, basin_samples, None, seed, model, "auto", PROOF_MAX_RESOLUTION)
+    _check_values(region_half_width, basin_samples, None, seed, model, "auto", PROOF_MAX_CELLS)
     S, F = vehicle.stimulus, vehicle.connection
     if readings is not None:
         r = real_array("readings", readings).ravel()

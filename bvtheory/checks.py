@@ -34,25 +34,26 @@ when it starts in the training square [-h, h]^2 around the source (h = ``region_
   (:func:`bvtheory.intervals.prove_sign_to_zero`).
 * **basin**: at least :data:`BASIN_THRESHOLD` of the start set (positions uniform in the square,
   headings within 90 degrees of the source direction) reaches the rest set. ``basin="auto"`` (the
-  default) decides it by the proof :func:`bvtheory.prove_basin` (two-sensor model; a radial
-  stimulus on the (r, alpha) map, any other in the coarse pose form, :data:`POSE_PROOF_RESOLUTION`)
-  where the proof settles it: passed when the proved ``reach`` >= 0.9, failed when
-  ``1 - leave`` < 0.9. A radial proof that straddles 0.9 is run again on a base grid twice as
-  fine, up to ``basin_max_resolution`` cells per side (a coarse grid often cannot resolve a slow
-  vehicle near its rest circle; a finer one costs more, so it is tried only where the verdict is
-  still open; a proof without a target, which can settle only a fail, by proving that 10% leave,
-  is not refined where it finds no leaving cell at all). The pose form is not refined further: it
-  rarely settles the condition at any affordable resolution (docs/proofs.md, "The pose form").
-  Only when [reach, 1 - leave] still straddles 0.9 (or the proof does not apply: the continuous
-  model) do the sampled start poses decide, and the reason says so. The ``basin_samples`` poses
-  (the paper's sampler, ``seed``, :func:`bvtheory.basins`) are drawn in "auto" in any case and
-  reported beside the proof (``basin_fraction``). ``basin="proof"`` never samples: a straddling
-  proof leaves the condition undecided (not passed). ``basin="sample"`` is the sampled condition
-  alone. ``basin_samples=0`` skips the basin condition in every mode. The entry says
-  ``"decided_by": "proof" | "sample"`` and carries the proved ``reach``, ``leave``,
-  ``unresolved`` (and, in ``proof["tried"]``, every grid tried). Where (i)-(iii) already fail,
-  "auto" does not run the proof (the verdict is decided, and the proof costs far more than the
-  sample) and samples.
+  default) decides it by the proof :func:`bvtheory.prove_basin` (two-sensor model): a radial
+  stimulus on the (r, alpha) map by ONE call of the adaptive prover that asks the question itself,
+  ``decide=BASIN_THRESHOLD``, within ``basin_max_cells`` cells (:data:`PROOF_MAX_CELLS`): it starts
+  on the coarse base grid ``basin_resolution``, refines only where the answer can still change and
+  stops as soon as it is settled: passed when the proved ``reach`` >= 0.9, failed when
+  ``1 - leave`` < 0.9 (docs/proofs.md). A radial vehicle without a rest circle (two-sensor: s0
+  above S(delta/2), where no chord of length delta fits on the level circle) has nothing to reach:
+  the condition fails by the rest-set analysis alone (``decided_by`` "rest set", the reason says
+  there is no rest set; the proof, which could only prove "leave", is not run). Any other stimulus is proved
+  in the coarse pose form (:data:`POSE_PROOF_RESOLUTION`), which rarely settles the condition at an
+  affordable resolution (docs/proofs.md, "The pose form"). Only when [reach, 1 - leave] still
+  straddles 0.9 after the budget (``proof["stop"]`` says why the prover stopped), or the proof does
+  not apply (the continuous model), do the sampled start poses decide, and the reason says so. The
+  ``basin_samples`` poses (the paper's sampler, ``seed``, :func:`bvtheory.basins`) are drawn in
+  "auto" in any case and reported beside the proof (``basin_fraction``). ``basin="proof"`` never
+  samples: a straddling proof leaves the condition undecided (not passed). ``basin="sample"`` is the
+  sampled condition alone. ``basin_samples=0`` skips the basin condition in every mode. The entry
+  says ``"decided_by": "proof" | "rest set" | "sample"`` and carries the proved ``reach``, ``leave``,
+  ``unresolved`` and, in ``proof``, the prover's cells, stop reason and seconds. Where (i)-(iii)
+  already fail, "auto" does not run the proof (the verdict is decided) and samples.
 
 Proofs are interval-arithmetic proofs (:func:`bvtheory.intervals.prove_sign`); a failed one
 comes with a counterexample point where the claim is false, or says it is undecided. The
@@ -93,14 +94,12 @@ BRACKET = 1e-7
 SQUARE_GRID = 201
 #: How the basin condition is decided (see the module docstring).
 BASIN_MODES = ("auto", "proof", "sample")
-#: First base grid of the basin proof inside check (cells in r and alpha; the proof refines
-#: unresolved cells 2 x 2, then 4 x 4).
+#: Base grid of the basin proof inside check (cells in r and alpha; the adaptive prover refines
+#: unresolved cells where the answer can still change, docs/proofs.md).
 PROOF_RESOLUTION = 16
-#: Largest base grid: while [reach, 1 - leave] straddles the threshold, the proof is run again
-#: on a grid twice as fine, up to this one (docs/proofs.md, "The proof inside bv.check").
-PROOF_MAX_RESOLUTION = 64
-#: Refinement levels of the proof inside check (see :func:`bvtheory.prove_basin`).
-PROOF_REFINE = (2, 4)
+#: Cell budget of the proof inside check (``prove_basin``'s ``max_cells``): cells pushed in all,
+#: the base grid's included. The prover's own default; the grid's vehicles settle within it.
+PROOF_MAX_CELLS = 40_000
 #: The pose form inside check (a non-radial stimulus): 16^3 base cells over (x, y, theta), the
 #: unresolved ones refined 2 x 2 x 2 once (about 9,000 cells, 4-5 s of CPU, plus about 10 s for the
 #: rest-curve target; docs/proofs.md, "The pose form"). It proves little at this resolution (leave a
@@ -444,19 +443,20 @@ _PROOFS: dict[tuple, Any] = {}
 PROOF_CACHE = 16
 
 
-def _prove(vehicle: Vehicle, region: float, resolution: Any, att: Any = None) -> Any:
+def _prove(vehicle: Vehicle, region: float, resolution: Any, att: Any = None,
+           max_cells: int = PROOF_MAX_CELLS) -> Any:
     """:func:`bvtheory.prove_basin` with check's settings (one seam: tests replace it)."""
     import json
 
     from .proofs import prove_basin
 
-    key = (json.dumps(vehicle.to_dict(), sort_keys=True), region, repr(resolution))
+    key = (json.dumps(vehicle.to_dict(), sort_keys=True), region, repr(resolution), int(max_cells))
     if key not in _PROOFS:
         if len(_PROOFS) >= PROOF_CACHE:
             _PROOFS.pop(next(iter(_PROOFS)))
         if vehicle.stimulus.is_radial:
-            _PROOFS[key] = prove_basin(vehicle, half_width=region, resolution=resolution, refine=PROOF_REFINE,
-                                       attractor=att)
+            _PROOFS[key] = prove_basin(vehicle, half_width=region, resolution=resolution, decide=BASIN_THRESHOLD,
+                                       max_cells=int(max_cells), attractor=att)
         else:  # the pose form, coarse (a 3-tuple ``resolution`` is taken as the pose grid)
             three = isinstance(resolution, (tuple, list)) and len(resolution) == 3
             res = resolution if three else POSE_PROOF_RESOLUTION
@@ -469,60 +469,36 @@ def _pct(x: float) -> str:
     return f"{100 * x:.2f}%"
 
 
-def _finer(resolution: Any) -> Any:
-    """The base grid twice as fine per side (an int or a pair, as given)."""
-    if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
-        return 2 * int(resolution)
-    return tuple(2 * int(v) for v in resolution)
-
-
-def _side(resolution: Any) -> int:
-    """The larger side of a base grid (0 if it is not a grid: the prover then names the error)."""
-    try:
-        return max(int(v) for v in np.atleast_1d(resolution))
-    except (TypeError, ValueError):
-        return 0
-
-
 def _basin_by_proof(vehicle: Vehicle, region: float, model: str, resolution: Any,
-                    att: Any = None, max_resolution: int = PROOF_MAX_RESOLUTION) -> tuple[dict | None, Any, str]:
+                    att: Any = None, max_cells: int = PROOF_MAX_CELLS) -> tuple[dict | None, Any, str]:
     """(entry, proof, "") where the proof ran, else (None, None, why it does not apply).
 
-    The proof runs on ``resolution`` and, while [reach, 1 - leave] straddles the threshold, again on
-    a grid twice as fine, up to ``max_resolution`` per side. Without a target (no rest circle) only
-    "leave" can be proved; where the proof finds no leaving cell at all, no finer grid is tried."""
+    One call of the prover (:func:`_prove`): on a radial stimulus the adaptive prover with
+    ``decide=BASIN_THRESHOLD`` within ``max_cells`` cells. Without a target (no rest circle) only
+    "leave" can be proved."""
     if model != "two-sensor":
         return None, None, (f"the proof covers the two-sensor Euler map only; the {model} model is a flow whose "
                             "basin is sampled (docs/proofs-continuous.md)")
-    tried: list[dict] = []
-    while True:
-        try:
-            pr = _prove(vehicle, region, resolution, att)
-        except Exception as exc:  # noqa: BLE001 - a proof that cannot run falls back or is undecided
-            if tried:   # a finer grid that cannot run: the last grid that ran (still `pr`) decides
-                resolution = tried[-1]["resolution"]
-                break
-            first = str(exc).splitlines()[0] if str(exc) else ""
-            return None, None, f"the proof could not be run ({type(exc).__name__}: {first})"
-        reach, leave = float(pr.reach), float(pr.leave)
-        tried.append({"resolution": resolution, "reach": reach, "leave": leave,
-                      "seconds": float(getattr(pr, "wall_time", float("nan")))})
-        open_ = reach < BASIN_THRESHOLD <= 1.0 - leave
-        can_move = (getattr(pr, "target", True) is not None or leave > 0) and vehicle.stimulus.is_radial
-        if not (open_ and can_move and _side(_finer(resolution)) <= max_resolution):
-            break
-        resolution = _finer(resolution)
+    try:
+        pr = _prove(vehicle, region, resolution, att, max_cells)
+    except Exception as exc:  # noqa: BLE001 - a proof that cannot run falls back or is undecided
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        return None, None, f"the proof could not be run ({type(exc).__name__}: {first})"
     reach, leave, unres = float(pr.reach), float(pr.leave), float(pr.unresolved)
     hi = 1.0 - leave
-    seconds = math.fsum(t["seconds"] for t in tried)
+    stats = getattr(pr, "stats", None) or {}
+    stop = str(stats.get("stop", ""))
+    no_circle = getattr(pr, "target", True) is None
     summary = {"reach": reach, "leave": leave, "unresolved": unres, "interval": [reach, hi],
                "cells": int(getattr(pr, "n_cells", len(getattr(pr, "label", [])))), "resolution": resolution,
-               "seconds": seconds, "tried": tried}
-    grids = " after ".join(f"{t['resolution']}" for t in reversed(tried))
-    where = (f"proved (two-sensor Euler map, dt = {getattr(pr, 'dt', 0.05):g}, base grid {grids}): "
+               "max_cells": int(max_cells), "stop": stop, "rest_circle": not no_circle,
+               "seconds": float(getattr(pr, "wall_time", float("nan")))}
+    where = (f"proved (two-sensor Euler map, dt = {getattr(pr, 'dt', 0.05):g}, base grid {resolution}, "
+             f"{summary['cells']} cells): "
              f"{_pct(reach)} of the start set reaches the rest circle, {_pct(leave)} leaves, {_pct(unres)} unresolved")
-    if getattr(pr, "target", True) is None:
-        where += f"; there is no rest set in the {model} model to reach ({getattr(pr, 'reason', '')})"
+    if no_circle:
+        where += (f"; there is no two-sensor rest circle to reach ({getattr(pr, 'reason', '')}), so only leaving "
+                  "can be proved")
     if reach >= BASIN_THRESHOLD:
         passed: bool | None = True
         reason = f"{where}: reach >= {BASIN_THRESHOLD:.0%}"
@@ -531,7 +507,8 @@ def _basin_by_proof(vehicle: Vehicle, region: float, model: str, resolution: Any
         reason = f"{where}: at most {_pct(hi)} can reach it (1 - leave < {BASIN_THRESHOLD:.0%})"
     else:
         passed = None
-        reason = f"{where}: [reach, 1 - leave] = [{_pct(reach)}, {_pct(hi)}] straddles {BASIN_THRESHOLD:.0%}"
+        reason = (f"{where}: [reach, 1 - leave] = [{_pct(reach)}, {_pct(hi)}] straddles {BASIN_THRESHOLD:.0%}"
+                  + (f" (the prover stopped: {stop})" if stop else ""))
     entry = {"passed": passed, "claim": f"fraction of the start set reaching the rest set >= {BASIN_THRESHOLD:g}",
              "interval": [reach, hi], "margin": None if passed is None else
              (reach - BASIN_THRESHOLD if passed else hi - BASIN_THRESHOLD),
@@ -539,9 +516,16 @@ def _basin_by_proof(vehicle: Vehicle, region: float, model: str, resolution: Any
     return entry, pr, ""
 
 
+def _no_rest_circle(vehicle: Vehicle, att: Any) -> bool:
+    """Whether the rest-set analysis shows, in closed form, that there is no rest set: a radial
+    stimulus whose rest set (:func:`bvtheory.attractor`) is empty (s0 above S(delta/2) in the
+    two-sensor model: no chord of length delta on the level circle; F without a + to - zero)."""
+    return att is not None and getattr(att, "kind", None) == "none" and vehicle.stimulus.is_radial
+
+
 def _basin(vehicle: Vehicle, mode: str, n: int, region: float, t_final: float | None, seed: Any, model: str,
            resolution: Any, failed: list[str], att: Any = None,
-           max_resolution: int = PROOF_MAX_RESOLUTION) -> tuple[dict, Any, Any]:
+           max_cells: int = PROOF_MAX_CELLS) -> tuple[dict, Any, Any]:
     """The basin condition in ``mode`` (module docstring): (entry, sampled Basins or None, proof or None).
 
     ``failed``: the conditions (i)-(iii) that already fail; "auto" then does not run the proof (the
@@ -554,8 +538,20 @@ def _basin(vehicle: Vehicle, mode: str, n: int, region: float, t_final: float | 
     if mode == "sample":
         entry, bas = _basin_condition(vehicle, n, region, t_final, seed, model, att)
         return {**entry, "decided_by": "sample", "reach": None, "leave": None, "unresolved": None}, bas, None
-    proved, pr, why_not = _basin_by_proof(vehicle, region, model, resolution, att, max_resolution)
     empty = {"reach": None, "leave": None, "unresolved": None}
+    if _no_rest_circle(vehicle, att):
+        entry = {"passed": False, "claim": f"fraction of the start set reaching the rest set >= {BASIN_THRESHOLD:g}",
+                 "interval": [0.0, 0.0], "margin": -BASIN_THRESHOLD, **empty, "decided_by": "rest set",
+                 "reason": f"there is no rest set to reach in the {model} model ({att.reason}), so no start pose "
+                           "reaches one: the basin fails without a proof over the start set"}
+        if mode == "proof":
+            return entry, None, None
+        sampled, bas = _basin_condition(vehicle, n, region, t_final, seed, model, att)
+        side = {k: sampled[k] for k in ("counts", "fractions", "t_final", "n")}
+        return {**entry, **side, "sampled_interval": sampled["interval"],
+                "sampled_fraction": sampled["fractions"]["attractor"],
+                "reason": f"{entry['reason']} (sampled: {sampled['reason']})"}, bas, None
+    proved, pr, why_not = _basin_by_proof(vehicle, region, model, resolution, att, max_cells)
     if mode == "proof":
         if proved is None:
             return {"passed": False, "undecided": True, "claim": None, "interval": None, "margin": None,
@@ -603,24 +599,24 @@ def _guard(fn: Any, *args: Any, what: str) -> dict:
 
 
 def _check_arguments(vehicle: Vehicle, region_half_width: Any, basin_samples: Any, t_final: Any, seed: Any,
-                     model: Any, basin: Any, basin_resolution: Any, basin_max_resolution: Any) -> None:
+                     model: Any, basin: Any, basin_resolution: Any, basin_max_cells: Any) -> None:
     """:func:`check`'s arguments, refused in one line each before any work (the sampled basin's
     size too, with the memory and work it would need)."""
-    _check_values(region_half_width, basin_samples, t_final, seed, model, basin, basin_max_resolution)
+    _check_values(region_half_width, basin_samples, t_final, seed, model, basin, basin_max_cells)
     from .integrate import check_sizes
 
     # the proofs and roll-outs of F are generated code: the kernel limit of bv.simulate applies
     check_sizes("check", "", kernels=int(vehicle.connection.n_params), fix="")
     if basin_samples > 0 and basin != "sample" and model == "two-sensor":
         proof_resolution(basin_resolution, "r-alpha" if vehicle.stimulus.is_radial else "pose",
-                         name="basin_resolution")
+                         name="basin_resolution", max_cells=int(basin_max_cells))
     if basin_samples > 0 and basin != "proof":
         check_basin_sizes(int(basin_samples), t_final, kernels=int(vehicle.connection.n_params), what="check",
                           count="`basin_samples`")
 
 
 def _check_values(region_half_width: Any, basin_samples: Any, t_final: Any, seed: Any, model: Any, basin: Any,
-                  basin_max_resolution: Any) -> None:
+                  basin_max_cells: Any) -> None:
     """The checks of :func:`_check_arguments` that need no vehicle."""
     if isinstance(region_half_width, bool) or not isinstance(region_half_width, (int, float, np.floating,
                                                                                  np.integer)):
@@ -643,14 +639,21 @@ def _check_values(region_half_width: Any, basin_samples: Any, t_final: Any, seed
     if not (seed is None or isinstance(seed, np.random.Generator)
             or (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0)):
         raise TypeError(f"`seed` must be an integer >= 0, a numpy.random.Generator or None, got {shown(seed)}")
-    if isinstance(basin_max_resolution, bool) or not isinstance(basin_max_resolution, (int, np.integer)):
-        raise TypeError(f"`basin_max_resolution` must be an integer, got {shown(basin_max_resolution)}")
+    if isinstance(basin_max_cells, bool) or not isinstance(basin_max_cells, (int, np.integer)):
+        raise TypeError(f"`basin_max_cells` must be an integer, got {shown(basin_max_cells)}")
+    if basin_max_cells < 1:
+        raise ValueError(f"`basin_max_cells` must be >= 1 (cells the basin proof may push), got "
+                         f"{shown(basin_max_cells)}")
 
 
 #: The settings a :class:`CheckReport` records that are :func:`check`'s arguments (a trial file's
 #: stored check is reproduced with them), and the fixed criteria it records beside them.
 SETTING_ARGUMENTS = ("region_half_width", "basin_samples", "t_final", "seed", "model", "basin", "basin_resolution",
-                     "basin_max_resolution")
+                     "basin_max_cells")
+#: Settings older reports recorded that no longer set anything, accepted in a stored report and
+#: dropped: ``basin_max_resolution`` was the finest base grid of a ladder of uniform proofs, which the
+#: one adaptive proof within ``basin_max_cells`` replaced.
+LEGACY_SETTINGS = ("basin_max_resolution",)
 FIXED_CRITERIA = {"s0_fraction": S0_FRACTION, "basin_threshold": BASIN_THRESHOLD, "bracket": BRACKET}
 
 
@@ -680,7 +683,7 @@ def stored_settings(settings: Any, where: str = "the stored check") -> dict:
 
     if not isinstance(settings, dict):
         raise ValueError(f"{where}: 'settings' must be an object of bv.check's settings, got {shown(settings):.60}")
-    unknown = sorted(set(settings) - set(SETTING_ARGUMENTS) - set(FIXED_CRITERIA))
+    unknown = sorted(set(settings) - set(SETTING_ARGUMENTS) - set(FIXED_CRITERIA) - set(LEGACY_SETTINGS))
     if unknown:
         raise ValueError(f"{where}: unknown setting(s) {unknown}; bv.check records "
                          f"{', '.join([*SETTING_ARGUMENTS, *FIXED_CRITERIA])}")
@@ -699,7 +702,7 @@ def stored_settings(settings: Any, where: str = "the stored check") -> dict:
     try:
         _check_values(out.get("region_half_width", DEFAULT_HALF_WIDTH), out.get("basin_samples", DEFAULT_BASIN_SAMPLES),
                       out.get("t_final"), out.get("seed", 0), out.get("model", "two-sensor"), out.get("basin", "auto"),
-                      out.get("basin_max_resolution", PROOF_MAX_RESOLUTION))
+                      out.get("basin_max_cells", PROOF_MAX_CELLS))
     except (TypeError, ValueError) as exc:
         quoted = re.sub(r"`(\w+)`", r"'\1'", str(exc))
         raise ValueError(f"{where}: setting {quoted}") from None
@@ -718,7 +721,8 @@ def stored_settings(settings: Any, where: str = "the stored check") -> dict:
     return out
 
 
-def proof_resolution(resolution: Any, coordinates: str, name: str = "resolution") -> tuple[int, ...]:
+def proof_resolution(resolution: Any, coordinates: str, name: str = "resolution",
+                     max_cells: int | None = None) -> tuple[int, ...]:
     """A base grid of :func:`bvtheory.prove_basin`, checked by the prover's own rule before any
     work (the one rule; ``name`` is the argument named in the message). ``coordinates`` "pose":
     an int or a triple; else an int or a pair (n_r, n_alpha). A pose-form int in :func:`check` is
@@ -731,9 +735,11 @@ def proof_resolution(resolution: Any, coordinates: str, name: str = "resolution"
             if name == "basin_resolution" and not (isinstance(resolution, (tuple, list)) and len(resolution) == 3):
                 return validate_pose_resolution(POSE_PROOF_RESOLUTION)
             return validate_pose_resolution(resolution)
-        return check_radial_resolution(resolution, DEFAULT_MAX_CELLS)
+        return check_radial_resolution(resolution, DEFAULT_MAX_CELLS if max_cells is None else max_cells)
     except (TypeError, ValueError) as exc:
         msg = str(exc).replace("`resolution`", f"`{name}`")
+        if name == "basin_resolution":
+            msg = msg.replace("`max_cells`", "`basin_max_cells`")
         if isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
             msg += f" (an int n is the grid {'n x n x n' if coordinates == 'pose' else 'n x n'})"
         raise type(exc)(msg) from None
@@ -743,7 +749,7 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
           basin_samples: int = DEFAULT_BASIN_SAMPLES, t_final: float | None = None,
           seed: int | np.random.Generator | None = 0, model: str = "two-sensor", basin: str = "auto",
           basin_resolution: Any = PROOF_RESOLUTION,
-          basin_max_resolution: int = PROOF_MAX_RESOLUTION) -> CheckReport:
+          basin_max_cells: int = PROOF_MAX_CELLS) -> CheckReport:
     """Check a vehicle's connection against the paper's conditions (see the module docstring).
 
     Parameters
@@ -764,10 +770,10 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
         How the basin condition is decided (module docstring): by the proof where it settles it,
         else by the sample ("auto"); by the proof alone ("proof"); by the sample alone ("sample").
     basin_resolution : int or (int, int)
-        First base grid of the proof (:func:`bvtheory.prove_basin`'s ``resolution``).
-    basin_max_resolution : int
-        Where the proof straddles the threshold it is run again on grids twice as fine, up to this
-        many cells per side (``basin_resolution`` or less: one proof only).
+        Base grid of the proof (:func:`bvtheory.prove_basin`'s ``resolution``).
+    basin_max_cells : int
+        Cell budget of the basin proof (``prove_basin``'s ``max_cells``: cells pushed in all, the
+        base grid's included), default :data:`PROOF_MAX_CELLS`.
 
     Returns
     -------
@@ -786,7 +792,7 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
     _check_arguments(vehicle, region_half_width, basin_samples, t_final, seed, model, basin, basin_resolution,
-                     basin_max_resolution)
+                     basin_max_cells)
     region = float(region_half_width)
     F, S = vehicle.connection, vehicle.stimulus
     # a field negative or undefined where the vehicle is trained is not a stimulus: refuse it
@@ -797,7 +803,7 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
                 "seed": seed if isinstance(seed, (int, type(None))) else repr(seed), "model": model,
                 "s0_fraction": S0_FRACTION, "basin_threshold": BASIN_THRESHOLD, "bracket": BRACKET,
                 "basin": basin, "basin_resolution": basin_resolution,
-                "basin_max_resolution": int(basin_max_resolution)}
+                "basin_max_cells": int(basin_max_cells)}
     conditions: dict[str, dict] = {}
     # the rest set, once: its s0 is the check's s0, and the basins, the stability verdict and the
     # plot are handed it
@@ -841,7 +847,7 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
         try:
             failed = [k for k in ("positivity", "zero_crossing", "monotonicity") if not conditions[k]["passed"]]
             conditions["basin"], bas, proof = _basin(vehicle, basin, int(basin_samples), region, t_final, seed, model,
-                                                     basin_resolution, failed, rest_set, int(basin_max_resolution))
+                                                     basin_resolution, failed, rest_set, int(basin_max_cells))
             basin_fraction = None if bas is None else bas.fractions["attractor"]
         except (ResourceLimitError, MemoryError):
             raise   # a request too big is refused, never a FAILED verdict (checked up front; this is the net)

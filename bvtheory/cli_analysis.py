@@ -129,7 +129,7 @@ def _attractor_args(p: argparse.ArgumentParser) -> None:
 def cmd_check(args: argparse.Namespace) -> int:
     from .checks import (
         DEFAULT_BASIN_SAMPLES,
-        PROOF_MAX_RESOLUTION,
+        PROOF_MAX_CELLS,
         PROOF_RESOLUTION,
         _check_arguments,
         check,
@@ -145,20 +145,20 @@ def cmd_check(args: argparse.Namespace) -> int:
                                         "seed": (st.get("seed"), 0), "t_final": (st.get("t_final"), None),
                                         "model": (st.get("model"), "two-sensor"), "basin": (st.get("basin"), "auto"),
                                         "basin_resolution": (st.get("basin_resolution"), PROOF_RESOLUTION),
-                                        "basin_max_resolution": (st.get("basin_max_resolution"),
-                                                                 PROOF_MAX_RESOLUTION)}, say=False)
+                                        "basin_max_cells": (st.get("basin_max_cells"),
+                                                                 PROOF_MAX_CELLS)}, say=False)
     # bv.check's own refusals (arguments, sizes), before any other line
     try:
         _check_arguments(veh, args.region, args.basin_samples, args.t_final, args.seed, args.model, args.basin,
-                         args.basin_resolution, args.basin_max_resolution)
+                         args.basin_resolution, args.basin_max_cells)
     except ValueError as exc:
         if not args._taken:
             raise
         raise type(exc)(f"{exc} (from trial file {args.connection}: {', '.join(args._taken)})") from None
     say_from_trial(args, args._taken)
     print("bvtheory check: proving (i)-(iii) on F"
-          + (f", proving the basin ({args.basin_resolution}^2 base cells, up to {args.basin_max_resolution}^2 where "
-             "it straddles 90%)" if args.basin_samples and args.basin != "sample" else "")
+          + (f", proving the basin ({args.basin_resolution}^2 base cells refined where the 90% question is open, "
+             f"at most {args.basin_max_cells} cells)" if args.basin_samples and args.basin != "sample" else "")
           + (f", integrating {args.basin_samples} start poses for the basin"
              if args.basin_samples and args.basin != "proof" else "")
           + " and the local stability (its first call for a connection structure takes seconds) ...",
@@ -167,7 +167,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     with progress_line("bvtheory check: working", enabled=None if not args.json else False):
         rep = check(veh, region_half_width=args.region, basin_samples=args.basin_samples, t_final=args.t_final,
                     seed=args.seed, model=args.model, basin=args.basin,
-                    basin_resolution=args.basin_resolution, basin_max_resolution=args.basin_max_resolution)
+                    basin_resolution=args.basin_resolution, basin_max_cells=args.basin_max_cells)
         rep.stability  # noqa: B018  (computed on first access: inside the progress line)
     elapsed = time.perf_counter() - t0
     fig_path = None
@@ -193,7 +193,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 #: The check options a trial file's stored settings fill (option -> setting name).
 _STORED = {"region": "region_half_width", "basin_samples": "basin_samples", "seed": "seed", "t_final": "t_final",
            "model": "model", "basin": "basin", "basin_resolution": "basin_resolution",
-           "basin_max_resolution": "basin_max_resolution"}
+           "basin_max_cells": "basin_max_cells"}
 
 
 def _stored_check_settings(trial: dict | None, args: argparse.Namespace, validate: Any) -> dict:
@@ -236,18 +236,18 @@ def _check_args(p: argparse.ArgumentParser) -> None:
                         "in chunks of 30, at most 300)")
     add_output(p, "--plot", "figure", metavar="FILE",
                help="draw the attractor, sample trajectories and the basin map to FILE (its format by the suffix)")
-    from .checks import BASIN_MODES, PROOF_MAX_RESOLUTION, PROOF_RESOLUTION
+    from .checks import BASIN_MODES, PROOF_MAX_CELLS, PROOF_RESOLUTION
 
     p.add_argument("--basin", choices=BASIN_MODES, default=None,
                    help="how the basin condition is decided: by the proof where it settles it, else by the "
                         "sample (auto, the default unless a trial file says otherwise); by the proof alone (proof); "
                         "by the sample alone (sample)")
     p.add_argument("--basin-resolution", type=int, default=None,
-                   help=f"first base grid per side of the basin proof (default: a trial file's, else "
+                   help=f"base grid per side of the basin proof (default: a trial file's, else "
                         f"{PROOF_RESOLUTION})")
-    p.add_argument("--basin-max-resolution", type=int, default=None,
-                   help="finest base grid per side tried where the proof straddles 90%% (doubling; default: a trial "
-                        f"file's, else {PROOF_MAX_RESOLUTION})")
+    p.add_argument("--basin-max-cells", type=int, default=None,
+                   help="cell budget of the basin proof (cells pushed in all; default: a trial file's, else "
+                        f"{PROOF_MAX_CELLS})")
 
 
 # --------------------------------------------------------------------------- prove-basin

@@ -118,6 +118,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         print(res.table())
         print(verdict_table({res.summary.get("preset") or "this run": res.summary}))
         print(f"{res.trials_run} trials run, {res.trials_reused} reused, {res.wall_seconds:.1f} s")
+        from .grid import timing_text
+
+        print(timing_text(res.summary.get("timing", {})))
     timing = res.summary.get("timing", {})
     if timing.get("n_jobs") not in (None, args.jobs):
         print(f"bvlearn: --jobs {args.jobs}: {timing['n_jobs']} worker process(es) used (at most one per trial "

@@ -33,6 +33,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
+import math
 import os
 import statistics
 import sys
@@ -476,13 +477,11 @@ def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequ
         if figures:
             paths = grid_figures(out, summary, cfg)
         wall = time.perf_counter() - t0
-        trial_seconds = 0.0
-        for s, r, k in cells:
-            d = load_trial(trial_path(out, s, r, k), cfg, s, r, k)
-            trial_seconds += float(d["wall_seconds"]) if d else 0.0
+        loaded = [load_trial(trial_path(out, s, r, k), cfg, s, r, k) for s, r, k in cells]
+        trial_seconds = math.fsum(float(d["wall_seconds"]) for d in loaded if d)
         summary["timing"] = {"wall_seconds": wall, "trials_run": len(todo),
                              "trials_reused": len(cells) - len(todo),
-                             "trial_seconds_total": trial_seconds,
+                             "trial_seconds_total": trial_seconds, **time_per_part([d for d in loaded if d]),
                              "n_jobs": None if scheduler else workers,
                              "n_jobs_requested": None if scheduler else n_jobs, "scheduler": scheduler,
                              "cpu_count": os.cpu_count(), "cpus_available": available_cpus(),
@@ -491,6 +490,49 @@ def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequ
         summary["provenance"] = provenance(out, summary, cfg, command)
         atomic_write_json(out / "summary.json", summary)
     return GridResult(out, summary, len(todo), len(cells) - len(todo), wall, paths)
+
+
+#: How many of the slowest trials ``summary["timing"]["slowest"]`` lists.
+SLOWEST_TRIALS = 5
+
+
+def time_per_part(trials: list[dict]) -> dict:
+    """Where the trials' time went: ``{"parts": {part: {"wall", "cpu", "trials"}}, "slowest": [...]}``,
+    the seconds of each part (:data:`learn.trial.TIMED_PARTS`) summed over the trial files that
+    record them, and the :data:`SLOWEST_TRIALS` slowest trials with their parts' wall seconds."""
+    from .trial import TIMED_PARTS
+
+    parts: dict[str, dict] = {}
+    for name in TIMED_PARTS:
+        got: list[dict] = [g for d in trials if (g := ((d.get("timing") or {}).get("parts") or {}).get(name))]
+        if got:
+            cpu = [g["cpu"] for g in got if g.get("cpu") is not None]
+            parts[name] = {"wall": math.fsum(g["wall"] for g in got),
+                           "cpu": math.fsum(cpu) if cpu else None, "trials": len(got)}
+    slow = sorted(trials, key=lambda d: -float(d["wall_seconds"]))[:SLOWEST_TRIALS]
+    slowest = [{"trial": f"{d['stimulus']}/reward-{d['reward']}/trial-{d['trial']}", "wall": float(d["wall_seconds"]),
+                "parts": {k: v["wall"] for k, v in ((d.get("timing") or {}).get("parts") or {}).items()}}
+               for d in slow]
+    return {"parts": parts, "slowest": slowest}
+
+
+def timing_text(timing: dict) -> str:
+    """Where the time went, as ``bvlearn reproduce`` prints it (from ``summary["timing"]``)."""
+    t = timing
+    lines = [f"where the time went ({t.get('trials_run', 0)} trials run, {t.get('trials_reused', 0)} reused; "
+             f"{t.get('wall_seconds', 0.0):.1f} s wall, {t.get('trial_seconds_total', 0.0):.1f} s summed over the "
+             f"trials on {t.get('n_jobs') or 'the scheduler'}'s worker(s)):"]
+    inner = {"proof": "inside check", "repair_proof": "inside repair"}
+    for name, p in (timing.get("parts") or {}).items():
+        cpu = "" if p.get("cpu") is None else f", {p['cpu']:8.1f} s CPU"
+        note = f" ({inner[name]})" if name in inner else ""
+        lines.append(f"  {name:<16} {p['wall']:8.1f} s wall{cpu} over {p['trials']} trials{note}")
+    if timing.get("slowest"):
+        lines.append("  slowest trials:")
+        for t in timing["slowest"]:
+            parts = ", ".join(f"{k} {v:.1f}" for k, v in t["parts"].items())
+            lines.append(f"    {t['trial']:<36} {t['wall']:6.1f} s ({parts})")
+    return "\n".join(lines)
 
 
 def provenance(out_dir: str | Path, summary: dict, cfg: LearnConfig, command: str | None = None) -> dict:

@@ -89,6 +89,9 @@ class TrialResult:
         "check_detail" (per condition, with how much a failed (iii) matters).
     repair : dict or None
         :meth:`bvtheory.Repair.to_dict` of the learned vehicle if it fails the check (else None).
+    timing : dict or None
+        Seconds per part, ``{"parts": {part: {"wall", "cpu"}}, "wall"}`` (:data:`TIMED_PARTS`; the
+        proofs' CPU is inside their part's): different on every run, so no digest uses it.
     """
 
     stimulus: str
@@ -103,6 +106,7 @@ class TrialResult:
     wall_seconds: float
     paper: dict | None = None
     repair: dict | None = None
+    timing: dict | None = None
 
     @property
     def learning_error(self) -> str | None:
@@ -164,6 +168,7 @@ class TrialResult:
             "repair": self.repair,
             "code": code_version(),
             "wall_seconds": self.wall_seconds,
+            "timing": self.timing,
         }
 
     def plot(self, path: Any = None) -> Any:
@@ -276,26 +281,76 @@ def run_trial(stimulus: str, reward: int | str, trial: int, cfg: LearnConfig, *,
     if not isinstance(cfg, LearnConfig):
         raise TypeError(f"`cfg` must be a LearnConfig, got {type(cfg).__name__}")
     t0 = time.perf_counter()
+    clock = _Clock()
     reward_n = get_reward(reward).number
     trial = _trial_index(trial)
     root = trial_seeds(cfg, stimulus, reward_n, trial)
-    problem, F0, result = learn_trial(stimulus, reward_n, trial, cfg, progress=progress)
+    with clock("learning"):
+        problem, F0, result = learn_trial(stimulus, reward_n, trial, cfg, progress=progress)
     F = result.connection if result.connection is not None else F0.with_params(result.weights.tolist())
     if result.initial is not None:   # a learner of another family (PPO's MLP) starts from its own F
         F0 = result.initial
     check_seed = int(root.spawn(3)[2].generate_state(1)[0])
     vehicle = problem.vehicle.with_connection(F)
-    report = check_vehicle(vehicle, cfg, check_seed)
-    paper = paper_verdicts(vehicle, cfg, check_seed, report)
+    with clock("check"):
+        report = check_vehicle(vehicle, cfg, check_seed)
+        checked = report.to_dict()
+    clock.part("proof", _proof_seconds(checked.get("conditions", {}).get("basin")))
+    with clock("paper_criterion"):
+        paper = paper_verdicts(vehicle, cfg, check_seed, report)
     fixed = None
     if not (report.passed and result.extra.get("error") is None):
         from bvtheory import repair
 
-        fixed = repair(vehicle, readings=paper["readings_met"], region_half_width=cfg.half_width,
-                       basin_samples=cfg.basin_samples, seed=check_seed).to_dict()
+        with clock("repair"):
+            fixed = repair(vehicle, readings=paper["readings_met"], region_half_width=cfg.half_width,
+                           basin_samples=cfg.basin_samples, seed=check_seed).to_dict()
+        clock.part("repair_proof", _proof_seconds(fixed.get("basin")))
     seed = {"base_seed": cfg.base_seed, "spawn_key": list(root.spawn_key), "check_seed": check_seed}
-    return TrialResult(stimulus, reward_n, trial, cfg, F0, F, result, report.to_dict(), seed,
-                       time.perf_counter() - t0, paper, fixed)
+    wall = time.perf_counter() - t0
+    return TrialResult(stimulus, reward_n, trial, cfg, F0, F, result, checked, seed,
+                       wall, paper, fixed, clock.timing(wall))
+
+
+#: The parts of a trial whose time the trial file records (``timing``): "proof" is inside "check"
+#: and "repair_proof" inside "repair" (the prover's own wall time).
+TIMED_PARTS = ("learning", "check", "proof", "paper_criterion", "repair", "repair_proof")
+
+
+def _proof_seconds(entry: Any) -> float | None:
+    """The prover's wall seconds in a check's basin entry (None where no proof ran)."""
+    if not isinstance(entry, dict):
+        return None
+    sec = (entry.get("proof") or {}).get("seconds") if "proof" in entry else entry.get("seconds")
+    return None if sec is None else float(sec)
+
+
+class _Clock:
+    """Wall (``time.perf_counter``) and CPU (``time.process_time``: this process, all its threads)
+    seconds per part of a trial."""
+
+    def __init__(self) -> None:
+        self.parts: dict[str, dict] = {}
+
+    def __call__(self, name: str) -> Any:
+        import contextlib
+
+        @contextlib.contextmanager
+        def timed() -> Any:
+            w, c = time.perf_counter(), time.process_time()
+            try:
+                yield
+            finally:
+                self.parts[name] = {"wall": time.perf_counter() - w, "cpu": time.process_time() - c}
+        return timed()
+
+    def part(self, name: str, wall: float | None) -> None:
+        """A part timed elsewhere (wall seconds only), e.g. the prover inside the check."""
+        if wall is not None:
+            self.parts[name] = {"wall": float(wall), "cpu": None}
+
+    def timing(self, wall: float) -> dict:
+        return {"parts": {k: self.parts[k] for k in TIMED_PARTS if k in self.parts}, "wall": wall}
 
 
 def trial_dict(stimulus: str, reward: int, trial: int, cfg: LearnConfig) -> dict:

@@ -50,9 +50,9 @@ def test_linear_3_5_passes_with_basin():
 
 @pytest.mark.slow
 def test_linear_3_5_default_geometry_fails_only_the_basin():
-    # one proof (16 x 16, which straddles here): the sample decides
-    rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100, basin_max_resolution=16)
-    assert not rep.passed and rep.conditions["basin"]["decided_by"] == "sample"
+    # about a third of the start set leaves: the proof settles the fail
+    rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100)
+    assert not rep.passed and rep.conditions["basin"]["decided_by"] == "proof"
     assert [k for k, c in rep.conditions.items() if not c["passed"]] == ["basin"]
     assert 0.6 < rep.basin_fraction < 0.85 and "left" in rep.reasons[0]
 
@@ -181,13 +181,13 @@ def _stub_proof(monkeypatch, reach, leave, calls=None, error=None):
 
     import bvtheory.checks as checks
 
-    def fake(vehicle, region, resolution, att=None):
+    def fake(vehicle, region, resolution, att=None, max_cells=None):
         if calls is not None:
             calls.append(resolution)
         if error is not None:
             raise error
         return SimpleNamespace(reach=reach, leave=leave, unresolved=1 - reach - leave, wall_time=0.01, n_cells=64,
-                               dt=0.05, target=object(), reason="")
+                               dt=0.05, target=object(), reason="", stats={"stop": "cell budget spent"})
 
     monkeypatch.setattr(checks, "_prove", fake)
 
@@ -221,48 +221,67 @@ def test_auto_basin_straddling_proof_falls_back_to_the_sample(monkeypatch):
     assert rep.passed and b["decided_by"] == "sample" and b["reach"] == 0.5
     assert "straddles" in b["reason"] and "decided by sampling" in b["reason"]
     assert "sampled" in rep.reasons[0] and "straddles" in rep.reasons[0]
+    assert "the prover stopped: cell budget spent" in b["reason"] and b["proof"]["stop"] == "cell budget spent"
 
 
-def test_auto_basin_refines_a_straddling_proof(monkeypatch):
-    """A straddling proof is run again on a grid twice as fine (up to basin_max_resolution); a
-    proof without a target that finds no leaving cell is not refined (it could only prove a fail)."""
-    from types import SimpleNamespace
-
+def test_auto_basin_is_one_proof_that_asks_the_question(monkeypatch):
+    """One call of the adaptive prover with decide = BASIN_THRESHOLD and the cell budget (no ladder
+    of grids); the prover's stop reason and cells are reported; the budget is check's argument."""
     import bvtheory.checks as checks
+    import bvtheory.proofs as proofs
 
     calls: list = []
+    real = proofs.prove_basin
 
-    def fake(reach, leave, target=True):
-        def run(vehicle, region, resolution, att=None):
-            calls.append(resolution)
-            side = resolution if isinstance(resolution, int) else resolution[0]
-            return SimpleNamespace(reach=reach.get(side, reach[max(reach)]), leave=leave, wall_time=0.5,
-                                   unresolved=1 - reach.get(side, reach[max(reach)]) - leave, n_cells=64, dt=0.05,
-                                   target=object() if target else None, reason="")
-        return run
+    def spy(vehicle, **kw):
+        calls.append(kw)
+        return real(vehicle, **kw)
 
-    monkeypatch.setattr(checks, "_prove", fake({16: 0.5, 32: 0.8, 64: 0.95}, 0.0))
-    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20)
+    monkeypatch.setattr(proofs, "prove_basin", spy)
+    monkeypatch.setattr(checks, "_PROOFS", {})
+    rep = check(vehicle(bv.linear(s0=3.0), delta=0.5, d=1.0), basin_samples=20, basin_max_cells=5000)
     b = rep.conditions["basin"]
-    assert calls == [16, 32, 64] and b["decided_by"] == "proof" and b["passed"] is True and b["reach"] == 0.95
-    assert [t["resolution"] for t in b["proof"]["tried"]] == [16, 32, 64] and b["proof"]["seconds"] == 1.5
-    assert "64 after 32 after 16" in b["reason"]
-    calls.clear()
-    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin_max_resolution=32)
-    assert calls == [16, 32] and rep.conditions["basin"]["decided_by"] == "sample"
-    calls.clear()
-    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20, basin_resolution=(16, 32), basin="proof")
-    assert calls == [(16, 32), (32, 64)] and rep.conditions["basin"]["undecided"]   # (64, 128) is beyond 64
-    calls.clear()
-    monkeypatch.setattr(checks, "_prove", fake({16: 0.0}, 0.0, target=False))
-    rep = check(vehicle(bv.linear(s0=3.5)), basin_samples=20)
-    assert calls == [16] and rep.conditions["basin"]["decided_by"] == "sample"
-    calls.clear()
-    monkeypatch.setattr(checks, "_prove", fake({16: 0.0}, 0.05, target=False))   # some cells leave: refined
-    check(vehicle(bv.linear(s0=3.5)), basin_samples=20)
-    assert calls == [16, 32, 64]
-    with pytest.raises(TypeError, match="basin_max_resolution"):
-        check(vehicle(bv.linear(s0=3.5)), basin_max_resolution=64.0)
+    assert len(calls) == 1 and calls[0]["decide"] == BASIN_THRESHOLD and calls[0]["max_cells"] == 5000
+    assert calls[0]["resolution"] == checks.PROOF_RESOLUTION
+    assert b["proof"]["max_cells"] == 5000 and b["proof"]["stop"].startswith("settled")
+    assert b["proof"]["cells"] > 0 and b["proof"]["rest_circle"] is True
+    with pytest.raises(TypeError, match="basin_max_cells"):
+        check(vehicle(bv.linear(s0=3.5)), basin_max_cells=64.0)
+    with pytest.raises(ValueError, match="basin_max_cells"):
+        check(vehicle(bv.linear(s0=3.5)), basin_max_cells=100)   # below the 16 x 16 base grid
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delta, d, passes", [(0.2, 0.05, True), (0.5, 1.0, False)])
+def test_known_basins_are_decided_by_the_proof_and_agree_with_long_simulation(delta, d, passes):
+    """Known answers: F = 3 - s with delta 0.2, d 0.05 reaches its rest circle from about 98% of
+    the start set (proved reach >= 0.9); with delta 0.5, d 1 about 40% leaves (1 - leave < 0.9).
+    The proof decides both, and 2000 start poses simulated for t = 300 (independent plain float
+    roll-outs) lie inside the proved [reach, 1 - leave] (within 3 binomial standard errors)."""
+    import bvtheory.checks as checks
+
+    checks._PROOFS.clear()
+    veh = vehicle(bv.linear(s0=3.0), delta=delta, d=d)
+    rep = check(veh, basin_samples=50)
+    b = rep.conditions["basin"]
+    assert b["decided_by"] == "proof" and b["passed"] is passes and rep.passed is passes
+    assert b["proof"]["stop"].startswith("settled") and b["proof"]["rest_circle"]
+    sim = bv.basins(veh, n=2000, t_final=300.0, seed=11)
+    frac, se = sim.fractions["attractor"], 3 * (0.25 / 2000) ** 0.5
+    assert b["reach"] - se <= frac <= 1 - b["leave"] + se
+
+
+def test_no_rest_circle_fails_the_basin_without_a_proof(monkeypatch):
+    """s0 above S(delta/2): no chord of length delta fits on the level circle, so there is no
+    two-sensor rest set and nothing reaches it; the prover (which could prove only 'leave') is not
+    run, and the sample, drawn beside, can only agree."""
+    _stub_proof(monkeypatch, 0.0, 0.0, error=AssertionError("the proof ran without a rest circle"))
+    veh = vehicle(bv.linear(s0=3.99), delta=0.5, d=0.2)     # S(delta/2) = 4/(1 + 0.25 * 0.0625) = 3.938
+    rep = check(veh, basin_samples=20)
+    b = rep.conditions["basin"]
+    assert not rep.passed and b["passed"] is False and b["decided_by"] == "rest set"
+    assert "no rest set" in b["reason"] and rep.basin_fraction == 0.0 and rep.basin_proof is None
+    assert check(veh, basin_samples=20, basin="proof").conditions["basin"]["decided_by"] == "rest set"
 
 
 def test_proof_mode_never_samples(monkeypatch):
@@ -339,9 +358,9 @@ def test_touching_zero_below_s0_still_has_a_counterexample():
 def test_real_proof_decides_and_brackets_the_sample():
     # delta = d: about a third of the start set leaves; the proof fails the basin on its own, and the
     # sampled fraction lies within the proved [reach, 1 - leave]
-    rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100, basin_resolution=32)
+    rep = check(vehicle(bv.linear(s0=3.5), delta=0.2, d=0.2), basin_samples=100)
     b = rep.conditions["basin"]
-    assert b["decided_by"] == "proof" and b["passed"] is False   # (16 x 16 alone straddles here)
+    assert b["decided_by"] == "proof" and b["passed"] is False
     assert b["reach"] - 0.05 <= rep.basin_fraction <= 1 - b["leave"] + 0.05   # 100 samples: +-0.05
     assert b["reach"] + b["leave"] + b["unresolved"] == pytest.approx(1.0)
 

@@ -67,6 +67,30 @@ def test_trial_json_layout_and_bit_for_bit_repeat():
     assert run_trial("inverse-square", 2, 2, TINY).to_dict()["connection"] != a["connection"]
 
 
+def test_trial_records_time_per_part_outside_its_digest():
+    """Each trial file says how long learning, the check (the proof inside it), the paper's
+    criterion and the repair took; the digest, which must be equal run to run, ignores it."""
+    from learn.digests import trial_digest
+    from learn.grid import time_per_part, timing_text
+    from learn.trial import TIMED_PARTS
+
+    a = run_trial("inverse-square", 2, 1, TINY).to_dict()
+    parts = a["timing"]["parts"]
+    assert {"learning", "check", "paper_criterion"} <= set(parts) <= set(TIMED_PARTS)
+    assert ("repair" in parts) == (a["repair"] is not None)
+    for p in parts.values():
+        assert p["wall"] >= 0 and (p["cpu"] is None or p["cpu"] >= 0)
+    assert sum(p["wall"] for k, p in parts.items() if "proof" not in k) <= a["timing"]["wall"] == a["wall_seconds"]
+    b = {**a, "timing": {"parts": {k: {"wall": 99.0, "cpu": 99.0} for k in parts}, "wall": 99.0}, "wall_seconds": 99}
+    assert trial_digest(a) == trial_digest(b)
+    summed = time_per_part([a, b])
+    assert summed["parts"]["learning"] == {"wall": parts["learning"]["wall"] + 99.0,
+                                           "cpu": parts["learning"]["cpu"] + 99.0, "trials": 2}
+    assert [t["wall"] for t in summed["slowest"]] == [99.0, a["wall_seconds"]]
+    text = timing_text({"trials_run": 2, "wall_seconds": 1.0, "n_jobs": 1, **summed})
+    assert "where the time went" in text and "learning" in text and "inverse-square/reward-2/trial-1" in text
+
+
 @pytest.mark.slow
 def test_grid_layout_summary_and_table(tmp_path):
     res = reproduce(tmp_path, TINY, ["inverse-square"], [1, 4], 2, n_jobs=1, progress=False)
