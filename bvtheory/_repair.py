@@ -37,6 +37,7 @@ import numpy as np
 from ._repr import compact_repr
 from ._validate import real_array, shown
 from .connection import RBF, Monotone, monotone_for
+from .files import jsonable
 from .sampling import DEFAULT_HALF_WIDTH
 from .vehicle import Vehicle
 
@@ -114,14 +115,18 @@ class Repair:
         return bool(self.check.passed)
 
     def to_dict(self) -> dict:
-        rep = self.check.to_dict()
-        return {"passed": self.passed, "connection": self.connection.to_dict(), "s_star": self.s_star,
-                "kept_zero": self.kept_zero, "readings": list(self.readings),
-                "max_distance": self.max_distance, "rms_distance": self.rms_distance,
-                "check": {k: rep[k] for k in ("passed", "s0", "basin_fraction", "reasons")},
-                "conditions": {k: (None if c.get("skipped") else bool(c["passed"]))
-                               for k, c in rep["conditions"].items()},
-                "basin": _basin_summary(rep["conditions"].get("basin") or {})}
+        # the parts of the check it keeps, without CheckReport.to_dict (which would also compute the
+        # informational local-stability verdict: seconds of symbolic work for a new connection structure)
+        rep = self.check
+        conditions = jsonable(rep.conditions)
+        return jsonable({"passed": self.passed, "connection": self.connection.to_dict(), "s_star": self.s_star,
+                         "kept_zero": self.kept_zero, "readings": list(self.readings),
+                         "max_distance": self.max_distance, "rms_distance": self.rms_distance,
+                         "check": {"passed": rep.passed, "s0": rep.s0, "basin_fraction": rep.basin_fraction,
+                                   "reasons": list(rep.reasons)},
+                         "conditions": {k: (None if c.get("skipped") else bool(c["passed"]))
+                                        for k, c in conditions.items()},
+                         "basin": _basin_summary(conditions.get("basin") or {})})
 
     def plot(self, ax: Any = None) -> Any:
         """Learned and repaired F over the readings of the fit; returns the axes."""
