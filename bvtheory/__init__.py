@@ -52,6 +52,8 @@ if TYPE_CHECKING:  # the lazy names, typed for mypy and IDEs (at run time __geta
     from ._equilibria import equilibria as equilibria
     from ._repair import Repair as Repair
     from ._repair import repair as repair
+    from ._stability_map import StabilityMap as StabilityMap
+    from ._stability_map import proved_stability_map as proved_stability_map
     from .certificates import CertificateCheck as CertificateCheck
     from .certificates import verify_certificate as verify_certificate
     from .checks import CheckReport as CheckReport
@@ -89,6 +91,7 @@ _LAZY = {
     "check": "checks", "CheckReport": "checks",
     "SensorNoise": "noise",
     "prove_basin": "proofs", "BasinProof": "proofs",
+    "proved_stability_map": "_stability_map", "StabilityMap": "_stability_map",
     "verify_certificate": "certificates", "CertificateCheck": "certificates",
     "repair": "_repair", "Repair": "_repair",
 }

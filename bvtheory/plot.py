@@ -415,3 +415,87 @@ def plot_pose_basin_proof(proof: Any, ax: Any = None, *, paths: Any = None, curv
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7, loc="upper right")
     return ax
+
+
+#: Colours of the proved stability map's answers (:class:`bvtheory.StabilityMap`).
+MAP_COLOURS = {"pass": "tab:green", "fail": "tab:red", "neither": "0.75"}
+#: What :func:`plot_stability_map` can show: the answers, or one per-point number on a colour scale.
+MAP_QUANTITIES = ("answer", "reach", "leave", "unresolved", "seconds")
+
+
+def _cell_edges(v: np.ndarray, log: bool) -> np.ndarray:
+    """Edges of the cells centred on the grid values ``v`` (geometric midpoints on a log axis)."""
+    w = np.log(v) if log else np.asarray(v, float)
+    if w.size == 1:
+        h = 0.1 if log else 0.05 * max(1.0, abs(float(w[0])))
+        e = np.array([w[0] - h, w[0] + h])
+    else:
+        mid = (w[1:] + w[:-1]) / 2
+        e = np.concatenate([[w[0] - (mid[0] - w[0])], mid, [w[-1] + (w[-1] - mid[-1])]])
+    return np.exp(e) if log else e
+
+
+def plot_stability_map(smap: Any, ax: Any = None, *, show: str = "answer", boundaries: bool = True) -> Any:
+    """A :class:`~bvtheory.StabilityMap` over (delta/d, s0): per point the proved answer to "does at
+    least ``decide`` of the start set come to rest?" (pass green, fail red, neither grey; hatched:
+    no rest circle), or one proved number on a colour scale, with the closed-form local boundaries
+    drawn over it. Returns the axes.
+
+    Parameters
+    ----------
+    smap : StabilityMap
+    show : {"answer", "reach", "leave", "unresolved", "seconds"}
+    boundaries : bool
+        Draw s0 = S(delta/2) (below it the two-sensor vehicle has a rest circle, locally attracting)
+        and delta/d = 1/2 (the continuous model's near-source threshold: converges iff delta/d > 1/2).
+    """
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch, Rectangle
+
+    if show not in MAP_QUANTITIES:
+        raise ValueError(f"`show` must be one of {list(MAP_QUANTITIES)}, got {show!r}")
+    ax = _axes(ax, figsize=(6.0, 5.0))
+    ratios, s0 = np.asarray(smap.ratio_values, float), np.asarray(smap.s0_values, float)
+    log = ratios.size > 1 and ratios[-1] / ratios[0] >= 4.0
+    xe, ye = _cell_edges(ratios, log), _cell_edges(s0, False)
+    if show == "answer":
+        code = np.select([smap.answer == a for a in MAP_COLOURS], np.arange(len(MAP_COLOURS)), -1)
+        ax.pcolormesh(xe, ye, np.ma.masked_less(code, 0), cmap=ListedColormap(list(MAP_COLOURS.values())),
+                      vmin=-0.5, vmax=len(MAP_COLOURS) - 0.5, edgecolors="white", linewidth=0.4)
+        counts = smap.counts
+        handles = [Patch(color=c, label=f"{a}: {counts[a]}") for a, c in MAP_COLOURS.items()]
+        title = f"proved answer to 'reach >= {smap.decide:g}'"
+    else:
+        values = np.asarray(getattr(smap, show), float)
+        top = 1.0 if show != "seconds" else float(np.nanmax(values)) or 1.0
+        mesh = ax.pcolormesh(xe, ye, values, cmap="viridis", vmin=0.0, vmax=top, edgecolors="white", linewidth=0.4)
+        ax.figure.colorbar(mesh, ax=ax, label="wall seconds" if show == "seconds" else f"proved {show} fraction")
+        handles = []
+        title = f"proved {show}" if show != "seconds" else "seconds per point"
+    none = np.argwhere(~np.asarray(smap.rest_circle, bool))
+    for i, j in none:
+        ax.add_patch(Rectangle((xe[j], ye[i]), xe[j + 1] - xe[j], ye[i + 1] - ye[i], fill=False, hatch="///",
+                               edgecolor="k", linewidth=0))
+    if none.size:
+        handles.append(Patch(facecolor="none", edgecolor="k", hatch="///", label="no rest circle"))
+    if boundaries:
+        r = np.geomspace(xe[0], xe[-1], 200) if log else np.linspace(xe[0], xe[-1], 200)
+        (line,) = ax.plot(r, smap.rest_boundary(r), color="k", lw=1.4,
+                          label="s0 = S(delta/2): rest circle below (locally attracting)")
+        handles.append(line)
+        if xe[0] < 0.5 < xe[-1]:
+            handles.append(ax.axvline(0.5, color="k", lw=1.2, ls="--",
+                                      label="delta/d = 1/2: continuous model converges at the source iff right"))
+    if log:
+        ax.set_xscale("log")
+        ax.set_xticks(ratios, [f"{v:.3g}" for v in ratios], rotation=90, fontsize=7)
+        ax.minorticks_off()
+    ax.set_xlim(xe[0], xe[-1])
+    ax.set_ylim(ye[0], ye[-1])
+    ax.set_xlabel(f"delta/d (d = {smap.d:g}, delta = ratio x d)")
+    ax.set_ylabel("s0 (F(s) = s0 - s)")
+    ax.set_title(f"{title}, {smap.shape[0]} x {smap.shape[1]} points", fontsize=9)
+    if handles:
+        ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=7, ncol=2,
+                  frameon=False)
+    return ax

@@ -15,8 +15,9 @@ Layout of an output folder ``DIR`` (other tools read it):
 
 On restart a trial whose file is valid JSON with the same configuration digest is not redone.
 Trials run in parallel in joblib's loky processes, or on a Dask distributed cluster when a
-scheduler address is given (``client.submit`` + ``as_completed``): the same trial function
-either way, and the same numbers (each trial's seed depends only on its name).
+scheduler address is given (``client.submit`` + ``as_completed``; the executor is
+:mod:`bvtheory.parallel`, shared with the proved stability map): the same trial function either
+way, and the same numbers (each trial's seed depends only on its name).
 
 Examples
 --------
@@ -33,8 +34,6 @@ import fcntl
 import json
 import os
 import statistics
-import sys
-import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -42,6 +41,7 @@ from pathlib import Path
 from typing import Any
 
 from bvtheory.files import atomic_write_json
+from bvtheory.parallel import run_unordered, worker_count
 from bvtheory.rollout import shown
 from bvtheory.threads import available_cpus
 
@@ -63,10 +63,6 @@ PAPER_TABLE: dict[tuple[str, int], int | str] = {
 LOCK_NAME = ".lock"
 #: Version of the summary layout.
 SUMMARY_FORMAT = 1
-#: Seconds between a worker's checks that the process that started it is alive: a worker whose
-#: parent died (``kill -9`` of ``reproduce``) exits within about this time instead of running on
-#: (loky's idle workers would otherwise wait 300 s, busy ones finish their trial first).
-PARENT_POLL_SECONDS = 0.5
 
 
 class GridLockedError(OSError):
@@ -324,64 +320,13 @@ class GridResult:
         return LearnConfig.from_dict(self.summary["config"])
 
 
-def worker_count(n_jobs: int, n_tasks: int) -> int:
-    """Worker processes worth starting: ``n_jobs`` capped by the tasks to run and the CPUs (more
-    workers than either only cost start-up time and memory).
-
-    >>> worker_count(1000, 1), worker_count(2, 0)
-    (1, 1)
-    """
-    return max(1, min(n_jobs, n_tasks, available_cpus()))
-
-
-_WATCHED_PARENT: list[int] = []
-
-
-def _watch_parent(parent_pid: int) -> None:
-    """In a worker process: exit as soon as ``parent_pid`` is no longer this process's parent (it
-    died and the worker was re-parented), checked every :data:`PARENT_POLL_SECONDS` by a daemon
-    thread; started once per worker, a no-op in the parent itself."""
-    if os.getpid() == parent_pid or _WATCHED_PARENT:
-        return
-    if os.getppid() != parent_pid:
-        os._exit(1)
-    _WATCHED_PARENT.append(parent_pid)
-
-    def watch() -> None:
-        while True:
-            time.sleep(PARENT_POLL_SECONDS)
-            if os.getppid() != parent_pid:
-                try:
-                    sys.stderr.write(f"bvlearn worker {os.getpid()}: parent {parent_pid} died; exiting\n")
-                finally:
-                    os._exit(1)
-
-    threading.Thread(target=watch, name="bvlearn-parent-watch", daemon=True).start()
-
-
 def _results_local(todo: list[tuple[str, int, int]], cfg: LearnConfig, n_jobs: int) -> Iterator[dict]:
-    if n_jobs == 1:
-        for s, r, k in todo:
-            yield trial_dict(s, r, k, cfg)
-        return
-    from joblib import Parallel, delayed
-    from joblib._parallel_backends import LokyBackend
-
-    # Every worker watches this process from its start (loky's initializer), so a worker killed
-    # with its parent at any moment, even before its first trial, does not idle on.
-    backend = LokyBackend(initializer=_watch_parent, initargs=(os.getpid(),))
-    par = Parallel(n_jobs=n_jobs, backend=backend, return_as="generator_unordered")
-    yield from par(delayed(trial_dict)(s, r, k, cfg) for s, r, k in todo)
+    return run_unordered(trial_dict, [(s, r, k, cfg) for s, r, k in todo], n_jobs=n_jobs)
 
 
 def _results_dask(todo: list[tuple[str, int, int]], cfg: LearnConfig, scheduler: str) -> Iterator[dict]:
-    from dask.distributed import Client, as_completed
-
-    with Client(scheduler) as client:
-        futures = [client.submit(trial_dict, s, r, k, cfg, pure=False, key=f"bvlearn-{s}-{r}-{k}-{cfg.digest}")
-                   for s, r, k in todo]
-        for fut in as_completed(futures):
-            yield fut.result()
+    return run_unordered(trial_dict, [(s, r, k, cfg) for s, r, k in todo], scheduler=scheduler,
+                         keys=[f"bvlearn-{s}-{r}-{k}-{cfg.digest}" for s, r, k in todo])
 
 
 def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequence[str] = PAPER_STIMULI,
