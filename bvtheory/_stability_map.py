@@ -242,7 +242,12 @@ def prove_point(spec: dict, s0: float, ratio: float, d: float, decide: float, op
             warnings.simplefilter("ignore", RuntimeWarning)
             pr = prove_basin(veh, decide=decide, attractor=att, **options)
     except (ValueError, TypeError) as exc:
-        raise type(exc)(f"the point s0 = {s0:g}, delta/d = {ratio:g}: {exc}") from None
+        msg = f"the point s0 = {s0:g}, delta/d = {ratio:g}: {exc}"
+        try:
+            named = type(exc)(msg)
+        except Exception:  # an exception type with another constructor: its kind is kept by ValueError's
+            named = ValueError(msg) if isinstance(exc, ValueError) else TypeError(msg)
+        raise named from None
     answer = "pass" if pr.reach >= decide else "fail" if 1.0 - pr.leave < decide else "neither"
     return {"index": tuple(index), "reach": float(pr.reach), "leave": float(pr.leave),
             "unresolved": float(pr.unresolved), "answer": answer, "local": local, "local_continuous": local_c,
