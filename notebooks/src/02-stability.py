@@ -13,6 +13,10 @@
 # 3. **basins of attraction**: start positions coloured by where the vehicle ends (`bv.basins`);
 # 4. an **interactive** explorer (sliders for $\delta/d$, $s_0$ and the stimulus), which draws static
 #    figures when there is no widget front end (as in the test suite's headless execution).
+# 5. **proved basins** of a linear and a learned controller (`bv.prove_basin`), re-checked by the
+#    independent certificate checker;
+# 6. a **proved stability map** over $(\delta/d, s_0)$ (`bv.proved_stability_map`): where the 90%
+#    basin question is proved, refuted, or neither, beside the local conditions of section 2.
 #
 # Positions are in the stimulus's length units, times in the paper's time units. Relative heading
 # $\varphi$ is the angle from the direction to the source to the heading: $\varphi = 0$ faces the
@@ -446,3 +450,83 @@ with tempfile.TemporaryDirectory() as tmp:
         check = bv.verify_certificate(pr.save(Path(tmp) / "c.json"))
         print(f"{name}: proved reach {pr.reach:.3f} <= sampled {sampled:.3f} <= 1 - leave {1 - pr.leave:.3f}; "
               f"certificate {check.verdict.upper()} ({sum(check.checked.values())} labelled cells re-checked)")
+
+# %% [markdown]
+# ## 6 · A proved stability map over $(\delta/d, s_0)$
+#
+# Section 2's local conditions, for $F(s) = s_0 - s$ and this radial stimulus, in closed form:
+#
+# * the two-sensor vehicle rests where both sensors read $s_0$ facing the source, so it has a rest
+#   circle iff $s_0 < S(\delta/2)$ (the level circle must be wider than the sensor pair), and that
+#   circle is then locally attracting ($F'(s_0) = -1 < 0$: both normal eigenvalues negative);
+# * the continuous model's rest circle attracts for every $s_0 < S(0)$; at the source itself it
+#   converges iff $\delta/d > 1/2$.
+#
+# They say nothing about *how much* of the start set gets there. `bv.proved_stability_map` proves,
+# at every point of an 11 x 11 grid of $(\delta/d, s_0)$ ($d = 0.2$, $\delta = (\delta/d)\,d$), the
+# question `bv.check` asks of a basin: **pass**, reach $\ge 0.9$ proved (at least 90% of the paper's
+# start set provably comes to rest); **fail**, $1 - \text{leave} < 0.9$ proved (more than 10% provably
+# leaves); **neither**, not settled within the prover's budget. Each point is one
+# `bv.prove_basin(vehicle, decide=0.9)`, stopping as soon as its answer is settled. The points run in
+# worker processes through the executor the learning grid uses (`bvtheory.parallel`: joblib here;
+# `scheduler="tcp://host:8786"` sends a larger map to a Dask cluster unchanged, with the same result).
+
+# %%
+MAP_S0 = np.array([*np.arange(1.5, 3.8, 0.25), 3.95])  # 11 zero crossings s0 of F
+MAP_RATIOS = np.geomspace(0.25, 8.0, 11)  # 11 values of delta/d, a factor sqrt(2) apart
+MAP_WORKERS = 2  # worker processes (at most the CPUs this process may use)
+smap = bv.proved_stability_map(S, MAP_S0, MAP_RATIOS, d=D, decide=0.9, n_jobs=MAP_WORKERS, progress=False)
+load = os.getloadavg()[0]
+print(f"{smap.shape[0]} x {smap.shape[1]} points: {smap.wall_seconds:.0f} s wall with {smap.workers} worker "
+      f"processes on {os.cpu_count()} CPUs (load average {load:.1f} at the end; {smap.seconds.sum():.0f} s in the "
+      f"workers, median {np.median(smap.seconds):.1f} s per point)")
+print("answers:", smap.counts)
+fig, axes = plt.subplots(1, 2, figsize=(12.0, 5.8))
+smap.plot(ax=axes[0])
+smap.plot(ax=axes[1], show="reach")
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# The local verdicts beside the proved answers, point by point; per $s_0$, the smallest $\delta/d$
+# of the grid from which on every point with a rest circle is a proved pass; and what the
+# "neither" points are:
+
+# %%
+for model, verdicts in (("two-sensor", smap.local), ("continuous", smap.local_continuous)):
+    for verdict in np.unique(verdicts):
+        sel = verdicts == verdict
+        print(f"local verdict ({model} model) {verdict:>9} at {sel.sum():3d} points: proved "
+              + ", ".join(f"{a} {np.sum(smap.answer[sel] == a)}" for a in ("pass", "fail", "neither")))
+print()
+for i, s0 in enumerate(smap.s0_values):
+    rest = np.flatnonzero(smap.rest_circle[i])  # a rest circle for delta/d up to the curve
+    passed = smap.answer[i, rest] == "pass"
+    first = next((k for k in range(len(rest)) if np.all(passed[k:])), len(rest))
+    top = smap.ratio_values[rest[-1]]
+    where = "no proved pass" if first == len(rest) else \
+        f"proved pass for delta/d in [{smap.ratio_values[rest[first]]:.3g}, {top:.3g}]"
+    below = smap.answer[i, rest[:first]]
+    print(f"s0 = {s0:.2f}: rest circle for delta/d <= {top:.3g}; {where}; proved fail at "
+          f"{np.sum(below == 'fail')} of the {below.size} delta/d below")
+print()
+for i, j in zip(*np.nonzero(smap.answer == "neither")):
+    sampled = bv.basins(smap.vehicle(i, j), n=400, seed=0).fractions  # sampled, for comparison only
+    print(f"neither at s0 = {smap.s0_values[i]:.2f}, delta/d = {smap.ratio_values[j]:.3g} (rest circle: "
+          f"{bool(smap.rest_circle[i, j])}): {smap.stop[i, j]}; sampled: "
+          + ", ".join(f"{k} {v:.0%}" for k, v in sampled.items() if v > 0))
+
+# %% [markdown]
+# What the map shows. Below the black curve $s_0 = S(\delta/2)$ every point is locally attracting,
+# in both models, yet the 90% question is *refuted* over the whole left part of the map: there the
+# vehicle turns too slowly and more than 10% of the start poses provably leave. It is a proved pass
+# only to the right of a boundary that the local analysis does not see, and that moves right as the
+# rest circle moves closer to the source (from $\delta/d \approx 0.7$ at $s_0 = 1.5$ to about 2.8 at
+# $s_0 = 3.75$, and none at $s_0 = 3.95$, whose rest circle exists only up to $\delta/d = 2$: the
+# table above); the near-source threshold $\delta/d = 1/2$ (dashed) lies well
+# inside the refuted region. Local stability is necessary for the basin, not sufficient. Every
+# "neither" of this map lies above the curve, where there is no rest circle: no point there can pass,
+# and the prover, having no target and no start cell it can prove to leave after its first two
+# rounds, stops without an answer (sampling, printed above for comparison, puts most of those
+# starts beyond $r = 10$ by the end of its horizon). The same map, timed with 1 and 2 workers side by side, is
+# `python -m benchmarks.stability_map` (docs/stability-map.md).
