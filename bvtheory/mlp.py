@@ -210,6 +210,46 @@ def _affine(W: np.ndarray, absW: np.ndarray, b: np.ndarray | None, lo: np.ndarra
     return _down(zc - zr), _up(zc + zr)
 
 
+#: Absolute widening of the activations' second-derivative bounds (their polynomial in the value
+#: y, |y| <= 1, is evaluated in floats: a few ulps of numbers below 4).
+ACT2_ABS = 2.0**-44
+
+
+def _affine_cols(W: np.ndarray, absW: np.ndarray, b: np.ndarray | None, lo: np.ndarray,
+                 hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_affine` on columns: x in [lo, hi] of shape (in, m), result (out, m)."""
+    return _affine(W, absW, None if b is None else b[:, None], lo, hi)
+
+
+def _poly_range(g: Any, roots: Sequence[float], ylo: np.ndarray, yhi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Range of the polynomial g over [ylo, yhi] from its ends and its critical points ``roots``
+    (enclosed: each root is tried with its two neighbouring floats), widened by ACT2_ABS."""
+    vals = [g(ylo), g(yhi)]
+    lo, hi = np.minimum(*vals), np.maximum(*vals)
+    for r in roots:
+        inside = (ylo <= np.nextafter(r, np.inf)) & (yhi >= np.nextafter(r, -np.inf))
+        for x in (np.nextafter(r, -np.inf), r, np.nextafter(r, np.inf)):
+            v = g(np.full_like(ylo, x))
+            lo, hi = np.where(inside, np.minimum(lo, v), lo), np.where(inside, np.maximum(hi, v), hi)
+    return lo - ACT2_ABS, hi + ACT2_ABS
+
+
+def _curvature_bounds(act: str, zl: np.ndarray, zh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds of sigma''(z) over [zl, zh] for the smooth activations (see :meth:`MLP.enclose_batch`)."""
+    A = ACTIVATIONS[act]
+    if act == "softplus":                 # softplus'' = sigmoid' (even, falling with |z|)
+        return _widen(*ACTIVATIONS["sigmoid"].slope_bounds(zl, zh))
+    ylo, yhi = _widen(*A.value_bounds(zl, zh))
+    if act == "tanh":
+        ylo, yhi = np.maximum(ylo, -1.0), np.minimum(yhi, 1.0)
+        return _poly_range(lambda y: -2.0 * y * (1.0 - y * y), (-1 / math.sqrt(3), 1 / math.sqrt(3)), ylo, yhi)
+    if act == "sigmoid":
+        ylo, yhi = np.maximum(ylo, 0.0), np.minimum(yhi, 1.0)
+        r = math.sqrt(3) / 6
+        return _poly_range(lambda y: y * (1.0 - y) * (1.0 - 2.0 * y), (0.5 - r, 0.5 + r), ylo, yhi)
+    raise ValueError(f"no curvature bounds for the activation {act!r}")  # pragma: no cover
+
+
 def _mul(al: np.ndarray, ah: np.ndarray, bl: np.ndarray, bh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Sound elementwise product of intervals [al, ah] * [bl, bh]."""
     p = np.stack([al * bl, al * bh, ah * bl, ah * bh])
@@ -524,6 +564,55 @@ class MLP(Connection):
                 sl, sh = A.slope_bounds(zl, zh)
             dlo, dhi = _mul(sl, sh, dzl, dzh)
         return float(lo[0]), float(hi[0]), float(dlo[0]), float(dhi[0])
+
+    def enclose_batch(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Sound enclosures of F, F', F'' over many intervals [a_i, b_i] at once (the basin
+        prover's pieces): (F_lo, F_hi, F'_lo, F'_hi, F''_lo, F''_hi), each shaped like ``a``.
+
+        The propagation of :meth:`enclose` on columns, with the second derivative carried along:
+        z'' = W h'', h'' = sigma''(z) z'^2 + sigma'(z) z''; sigma'' bounded over the value interval
+        y = sigma(z) (tanh'' = -2 y (1 - y^2), sigmoid'' = y (1 - y)(1 - 2 y): their extrema at the ends
+        or at the roots of the derivative; softplus'' = sigmoid'), widened by :data:`ACT2_ABS`; a
+        ReLU's sigma'' is a Dirac mass at 0, so it is [-inf, inf] where the pre-activation interval
+        contains 0 (the prover then treats that piece's F'' as unknown). Non-finite bounds
+        (overflow) are unknown, never a claim."""
+        with np.errstate(all="ignore"):
+            return self._enclose_batch(np.asarray(a, float), np.asarray(b, float))
+
+    def _enclose_batch(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
+        shape = a.shape
+        lo, hi = a.reshape(1, -1), b.reshape(1, -1)
+        dlo, dhi = np.ones_like(lo), np.ones_like(lo)
+        d2lo, d2hi = np.zeros_like(lo), np.zeros_like(lo)
+        for (W, bias, act), absW in zip(self._layers, self._abs):
+            zl, zh = _affine_cols(W, absW, bias, lo, hi)
+            dzl, dzh = _affine_cols(W, absW, None, dlo, dhi)
+            d2zl, d2zh = _affine_cols(W, absW, None, d2lo, d2hi)
+            if act == "identity":
+                lo, hi, dlo, dhi, d2lo, d2hi = zl, zh, dzl, dzh, d2zl, d2zh
+                continue
+            A = ACTIVATIONS[act]
+            lo, hi = _widen(*A.value_bounds(zl, zh))
+            if act == "relu":
+                sl, sh = A.slope_bounds(zl, zh)
+                kink = (zl <= 0) & (zh >= 0)
+                ql, qh = np.where(kink, -np.inf, 0.0), np.where(kink, np.inf, 0.0)
+            else:
+                sl, sh = _widen(*A.slope_bounds(zl, zh))
+                ql, qh = _curvature_bounds(act, zl, zh)
+            p1 = _mul(*_mul(dzl, dzh, dzl, dzh), ql, qh)
+            p2 = _mul(sl, sh, d2zl, d2zh)
+            d2lo, d2hi = _down(p1[0] + p2[0]), _up(p1[1] + p2[1])
+            dlo, dhi = _mul(sl, sh, dzl, dzh)
+        out = []
+        for v in (lo, hi, dlo, dhi, d2lo, d2hi):
+            v = v.reshape(shape)
+            out.append(v)
+        for i in (0, 2, 4):   # NaN (inf * 0) or an overflow: unknown
+            bad = np.isnan(out[i]) | np.isnan(out[i + 1])
+            out[i] = np.where(bad, np.nan, out[i])
+            out[i + 1] = np.where(bad, np.nan, out[i + 1])
+        return tuple(out)
 
     def enclose(self, a: float, b: float, derivative: int) -> tuple[float, float, float | None, float | None]:
         """Sound bounds of F (``derivative=0``) or F' (1) over [a, b] (see the module docstring).

@@ -167,6 +167,20 @@ class Tabulated(Connection):
     def domain(self) -> tuple[float, float]:
         return float(self._s[0]), float(self._s[-1])
 
+    @functools.cached_property
+    def slopes(self) -> np.ndarray:
+        """F' at the readings, shape (n,): PCHIP's slopes d_k (scipy's choice, floats: the piece
+        coefficients' c1, and scipy's derivative at the last sample), or for ``kind="linear"`` the slope of the
+        piece to the right of each sample (the last: to its left). The basin prover encloses the
+        exact Hermite interpolant of (s_k, F_k, d_k) (:mod:`bvtheory.proofs._connection_enclosures`)."""
+        if self._kind == "linear" or self._s.size == 2:
+            m = np.diff(self._F) / np.diff(self._s)
+            return np.append(m, m[-1])
+        from scipy.interpolate import PchipInterpolator
+
+        last = float(PchipInterpolator(self._s, self._F, extrapolate=False)(self._s[-1], nu=1))
+        return np.append(self._coef[:, 1], last)
+
     def template(self, p: Sequence[sp.Symbol]) -> sp.Expr:
         pieces: list[tuple[sp.Expr, Any]] = [(sp.nan, S_SYM < sp.Float(float(self._s[0])))]
         for k, (c0, c1, c2, c3) in enumerate(self._coef):

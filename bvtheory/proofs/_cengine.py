@@ -201,7 +201,9 @@ static void iv_atan2(double ylo, double yhi, double xlo, double xhi, double* rl,
 }
 
 /* a tabulated univariate node: the sparse min/max table of bvtheory.proofs._numpy_intervals.Table */
-typedef struct { const double* mlo; const double* mhi; double e0, eN, h; int64_t n; } tab_t;
+typedef struct { const double* mlo; const double* mhi; double e0, eN, h; int64_t n;
+                 int64_t mv; const double* dmlo; const double* dmhi; const double* cm; const double* fcl;
+                 const double* fch; } tab_t;
 INL int64_t clip64(int64_t v, int64_t a, int64_t b) { return v < a ? a : (v > b ? b : v); }
 INL int tab_lookup(const tab_t* t, double alo, double ahi, double* rl, double* rh) {
   int inside = (alo >= t->e0) && (ahi <= t->eN);
@@ -214,6 +216,18 @@ INL int tab_lookup(const tab_t* t, double alo, double ahi, double* rl, double* r
   const double* ml = t->mlo + (int64_t)k * t->n;
   const double* mh = t->mhi + (int64_t)k * t->n;
   *rl = mn(ml[i0], ml[j]); *rh = mx(mh[i0], mh[j]);
+  if (t->mv) {  /* mean-value refinement: g(c) + g'(pieces) (x - c) (bvtheory.proofs._numpy_intervals.Table) */
+    const double* dl = t->dmlo + (int64_t)k * t->n;
+    const double* dh = t->dmhi + (int64_t)k * t->n;
+    int64_t m = (i0 + i1) / 2;
+    double c = t->cm[m], pl, ph;
+    iv_mul(mn(dl[i0], dl[j]), mx(dh[i0], dh[j]), dn(x0 - c), up(x1 - c), &pl, &ph);
+    double mvl = dn(t->fcl[m] + pl), mvh = up(t->fch[m] + ph);
+    if (!isnan2(*rl, *rh)) {
+      if (mvl > *rl) *rl = mvl;   /* np.fmax: a NaN bound of the refinement is ignored */
+      if (mvh < *rh) *rh = mvh;
+    }
+  }
   return inside;
 }
 """
@@ -818,7 +832,9 @@ int bv_image_jac(int64_t n, const double* p, const tab_t* tabs, const double* lo
 
 class _Tab(ctypes.Structure):
     _fields_ = [("mlo", ctypes.c_void_p), ("mhi", ctypes.c_void_p), ("e0", ctypes.c_double),
-                ("eN", ctypes.c_double), ("h", ctypes.c_double), ("n", ctypes.c_int64)]
+                ("eN", ctypes.c_double), ("h", ctypes.c_double), ("n", ctypes.c_int64), ("mv", ctypes.c_int64),
+                ("dmlo", ctypes.c_void_p), ("dmhi", ctypes.c_void_p), ("cm", ctypes.c_void_p),
+                ("fcl", ctypes.c_void_p), ("fch", ctypes.c_void_p)]
 
 
 class _Settings(ctypes.Structure):
@@ -902,8 +918,11 @@ class CEngine:
             tab = prog._tables[key]
             mlo, mhi = np.ascontiguousarray(tab.mlo), np.ascontiguousarray(tab.mhi)
             keep += [mlo, mhi]
+            mv = [np.ascontiguousarray(a) for a in ((tab.dmlo, tab.dmhi, tab.cmid, tab.fcl, tab.fch) if tab.mv
+                                                     else (mlo, mhi, mlo[0], mlo[0], mhi[0]))]
+            keep += mv
             tabs[i] = _Tab(mlo.ctypes.data, mhi.ctypes.data, float(tab.edges[0]), float(tab.edges[-1]),
-                           float(tab.h), int(tab.n))
+                           float(tab.h), int(tab.n), int(tab.mv), *(a.ctypes.data for a in mv))
         self._keep = keep
         return tabs
 

@@ -418,7 +418,7 @@ class Program:
         elif type(e) in _UNARY:
             slot = self._new((_UNARY[type(e)], self._emit(e.args[0])))
         else:
-            raise ValueError(f"the interval backend cannot evaluate {type(e).__name__} (in {e})")
+            raise ValueError(f"the interval backend cannot evaluate {_node_name(e)}")
         assert slot is not None
         self._slot[e] = slot
         return slot
@@ -468,6 +468,13 @@ class Program:
         return [vals[s] for s in self.outputs], cut
 
 
+def _node_name(e: sp.Expr) -> str:
+    """A one-line name of an expression node for messages (never the expression itself, which
+    may be kilobytes of sympy)."""
+    name = type(e).__name__
+    return f"{name} (a piecewise expression)" if isinstance(e, sp.Piecewise) else name
+
+
 _UNARY: dict[type, str] = {sp.exp: "exp", sp.log: "log", sp.sin: "sin", sp.cos: "cos", sp.tanh: "tanh",
                            sp.erf: "erf", sp.Abs: "abs"}
 _FUNCS: dict[str, Callable[[Pair], Pair]] = {"exp": exp, "log": log, "sin": sin, "cos": cos, "tanh": tanh,
@@ -507,20 +514,20 @@ class Table:
         self.n = n
         self.h = (b - a) / n
         consts = [np.full(n, v) for v in self.values]
-        (out,), _ = self.prog([self.edges[:-1], *consts], [self.edges[1:], *consts])
-        self.levels_lo = [out[0]]
-        self.levels_hi = [out[1]]
-        k = 1
-        while 2 * k <= n:
-            lo_p, hi_p = self.levels_lo[-1], self.levels_hi[-1]
-            lo_n, hi_n = lo_p.copy(), hi_p.copy()
-            lo_n[:-k] = np.minimum(lo_p[:-k], lo_p[k:])
-            hi_n[:-k] = np.maximum(hi_p[:-k], hi_p[k:])
-            self.levels_lo.append(lo_n)
-            self.levels_hi.append(hi_n)
-            k *= 2
-        self.mlo = np.stack(self.levels_lo)
-        self.mhi = np.stack(self.levels_hi)
+        own = getattr(cls, "piece_enclosure", None)
+        if own is not None:   # a table or a network: its own enclosures
+            out = own(self.edges[:-1], self.edges[1:], self.values)
+        else:
+            (out,), _ = self.prog([self.edges[:-1], *consts], [self.edges[1:], *consts])
+        self.mlo, self.mhi = _sparse_levels(out[0], out[1])
+        # mean-value refinement (connections enclosed from their own data, whose expression is
+        # never evaluated): g(x) in g(c) + g'(pieces) (x - c), c the centre of a middle piece
+        deriv = getattr(cls, "derivative_class", None)
+        self.mv = own is not None and deriv is not None and getattr(deriv, "piece_enclosure", None) is not None
+        if self.mv:
+            self.cmid = 0.5 * (self.edges[:-1] + self.edges[1:])
+            self.fcl, self.fch = own(self.cmid, self.cmid, self.values)
+            self.dmlo, self.dmhi = _sparse_levels(*deriv.piece_enclosure(self.edges[:-1], self.edges[1:], self.values))
 
     def __call__(self, a: Pair) -> Pair:
         alo, ahi = np.asarray(a[0], float), np.asarray(a[1], float)
@@ -536,6 +543,16 @@ class Table:
         j = i1 - (1 << k) + 1
         lo = np.minimum(self.mlo[k, i0], self.mlo[k, j])
         hi = np.maximum(self.mhi[k, i0], self.mhi[k, j])
+        if self.mv:
+            d = (np.minimum(self.dmlo[k, i0], self.dmlo[k, j]), np.maximum(self.dmhi[k, i0], self.dmhi[k, j]))
+            m = (i0 + i1) // 2
+            c = self.cmid[m]
+            with np.errstate(invalid="ignore"):
+                p = mul(d, (down(x0 - c), up(x1 - c)))
+                mvl, mvh = down(self.fcl[m] + p[0]), up(self.fch[m] + p[1])
+                keep = ~(np.isnan(lo) | np.isnan(hi))
+                lo = np.where(keep, np.fmax(lo, mvl), lo)
+                hi = np.where(keep, np.fmin(hi, mvh), hi)
         if not np.all(inside):
             out = np.flatnonzero(~inside)
             consts = [np.full(out.size, v) for v in self.values]
@@ -543,6 +560,22 @@ class Table:
             lo, hi = lo.copy(), hi.copy()
             lo.ravel()[out], hi.ravel()[out] = f
         return lo, hi
+
+
+def _sparse_levels(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The sparse min/max table of piece enclosures: level k holds the hull of pieces i .. i + 2^k - 1."""
+    n = lo.size
+    levels_lo, levels_hi = [lo], [hi]
+    k = 1
+    while 2 * k <= n:
+        lo_p, hi_p = levels_lo[-1], levels_hi[-1]
+        lo_n, hi_n = lo_p.copy(), hi_p.copy()
+        lo_n[:-k] = np.minimum(lo_p[:-k], lo_p[k:])
+        hi_n[:-k] = np.maximum(hi_p[:-k], hi_p[k:])
+        levels_lo.append(lo_n)
+        levels_hi.append(hi_n)
+        k *= 2
+    return np.stack(levels_lo), np.stack(levels_hi)
 
 
 def compile(exprs: Sequence[sp.Expr], inputs: Sequence[sp.Symbol]) -> Program:  # noqa: A001

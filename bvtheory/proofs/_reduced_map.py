@@ -167,6 +167,29 @@ def univariate(name: str, g: sp.Lambda, table_range: tuple[float, float]) -> Any
     return cls
 
 
+def connection_univariate(name: str, vehicle: Vehicle, g: sp.Lambda, table_range: tuple[float, float]) -> Any:
+    """The :class:`Univariate` classes of the vehicle's F (``g`` its Lambda): as
+    :func:`univariate` for an expression; for a table or a network (whose expression the interval
+    backend cannot evaluate) classes whose pieces are enclosed from the connection's own data
+    (:mod:`bvtheory.proofs._connection_enclosures`) and whose value outside the table's range is
+    unknown (NaN)."""
+    from ._connection_enclosures import encloses_itself, piece_enclosures
+
+    conn = vehicle.connection
+    if not encloses_itself(conn):
+        return univariate(name, g, table_range)
+    cls: Any = None
+    for order in (2, 1, 0):
+        def enclosure(lo: np.ndarray, hi: np.ndarray, values: Any, order: int = order) -> tuple:
+            return piece_enclosures(conn, lo, hi, order, values)
+
+        cls = type(f"{name}{chr(39) * order}", (Univariate,),
+                   {"g": g, "order": order, "derivative_class": cls, "table_range": table_range,
+                    "piece_enclosure": staticmethod(enclosure),
+                    "derivative_expr": classmethod(lambda c, h: sp.nan)})
+    return cls
+
+
 def divided_difference(name: str, g: sp.Lambda, dg: Any = None) -> type:
     """The :class:`DividedDifference` class of ``g`` (with its two partial-derivative classes)."""
     parts = tuple(type(f"{name}_d{i}", (DividedDifference,), {"g": g, "order": i, "dg": dg}) for i in (1, 2))
@@ -233,6 +256,10 @@ class StepMap:
         Per state variable: 2 pi-periodic (alpha, theta).
     iv_exprs : tuple of sympy.Expr, optional
         An equal form of ``exprs`` for interval evaluation (see the module doc); default ``exprs``.
+    plain_interval : bool
+        Whether the interval evaluator also evaluates ``exprs`` itself (and intersects). False
+        for a table or a network: their F in ``exprs`` is a ``Piecewise`` or an opaque network
+        node, which only the tabulated nodes of ``iv_exprs`` enclose.
     """
 
     state: tuple[sp.Symbol, ...]
@@ -240,6 +267,7 @@ class StepMap:
     params: tuple[sp.Symbol, ...]
     periodic: tuple[bool, ...]
     iv_exprs: tuple[sp.Expr, ...] | None = None
+    plain_interval: bool = True
 
     @property
     def interval_exprs(self) -> tuple[sp.Expr, ...]:
@@ -322,7 +350,14 @@ def _build_reduced(vehicle: Vehicle) -> StepMap:
     step, params = _euler_step(vehicle)
     xs, ys = (sp.Float(c) for c in vehicle.stimulus.source)
     r1, a1 = _to_reduced_step(step, xs, ys)
-    return StepMap((R, ALPHA), (r1, a1), params, (False, True), _interval_form(vehicle, xs, ys))
+    return StepMap((R, ALPHA), (r1, a1), params, (False, True), _interval_form(vehicle, xs, ys),
+                   not _encloses_itself(vehicle))
+
+
+def _encloses_itself(vehicle: Vehicle) -> bool:
+    from ._connection_enclosures import encloses_itself
+
+    return encloses_itself(vehicle.connection)
 
 
 def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
@@ -344,7 +379,7 @@ def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr,
     # F, F', F'' tabulated on [0, S(source)] with a margin (arguments outside fall back to F's
     # expression); F[s_r, s_l] enclosed by F'(hull), its partials by F''(hull)/2
     peak = vehicle.stimulus.peak
-    Fu = univariate("F", F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+    Fu = connection_univariate("F", vehicle, F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
     DF = divided_difference("DD_F", F, Fu.derivative_class)
     F = Fu
     diff_q = sp.expand(qr - ql)
@@ -388,7 +423,8 @@ def pose_map(vehicle: Vehicle) -> StepMap:
     key = _key("pose", vehicle)
     if key not in _MAPS:
         step, params = _euler_step(vehicle)
-        _MAPS[key] = StepMap(tuple(STATE), tuple(step), params, (False, False, True), _pose_interval_form(vehicle))
+        _MAPS[key] = StepMap(tuple(STATE), tuple(step), params, (False, False, True), _pose_interval_form(vehicle),
+                             not _encloses_itself(vehicle))
     return _MAPS[key]
 
 
@@ -411,7 +447,7 @@ def _pose_interval_form(vehicle: Vehicle) -> tuple[sp.Expr, ...]:
         raise AssertionError(f"x_r - x_l did not simplify: {dx}, {dy}")
     args = (xr[0], xl[0], xr[1], xl[1])
     peak = vehicle.stimulus.peak
-    Fu = univariate("F", F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+    Fu = connection_univariate("F", vehicle, F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
     DF = divided_difference("DD_F", F, Fu.derivative_class)
     v = (Fu(sr) + Fu(sl)) / 2
     w = DF(sr, sl) * (Gx(*args) * dx + Gy(*args) * dy) / D_SYM
