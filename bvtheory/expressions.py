@@ -337,7 +337,7 @@ def to_casadi(expr: sp.Expr, mapping: dict[sp.Symbol, Any]) -> Any:
             for val, cond in reversed(e.args[:-1]):
                 out = ca.if_else(tr_cond(cond), tr(val), out)
         else:
-            raise ValueError(f"cannot translate {type(e).__name__} ({e}) to CasADi")
+            raise ValueError(f"cannot translate {type(e).__name__} to CasADi")
         memo[e] = out
         return out
 

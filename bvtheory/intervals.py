@@ -270,7 +270,7 @@ class _Tape:
             i = self._emit(_FUNCS[e.func], (self._visit(e.args[0], var, index),))
         else:
             name = getattr(e.func, "__name__", type(e).__name__)
-            raise ValueError(f"the interval prover cannot evaluate {name}(...) in {e}")
+            raise ValueError(f"the interval prover cannot evaluate {name}(...)")
         index[e] = i
         return i
 

@@ -121,7 +121,7 @@ class ArbPrinter:
                 return f"({self(e.args[0])}).{meth}()"
         if isinstance(e, sp.Abs):
             return f"_abs({self(e.args[0])})"
-        raise ValueError(f"cannot evaluate {type(e).__name__} ({e}) in arb ball arithmetic")
+        raise ValueError(f"cannot evaluate {type(e).__name__} in arb ball arithmetic")
 
 
 def _endpoint_trig(x: Any, fn: str, phase: float) -> Any:

@@ -180,7 +180,7 @@ class _Builder:
         for cls, name in _UNARY.items():
             if isinstance(e, cls):
                 return self.emit(name, self(e.args[0]))
-        raise ValueError(f"the checker cannot evaluate {type(e).__name__} ({str(e)[:60]}) in ball arithmetic")
+        raise ValueError(f"the checker cannot evaluate {type(e).__name__} in ball arithmetic")
 
 
 def _negated(t: sp.Expr) -> sp.Expr | None:
