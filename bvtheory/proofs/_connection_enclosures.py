@@ -82,14 +82,20 @@ def _table_enclosures(table: Any, lo: np.ndarray, hi: np.ndarray, order: int) ->
     d = None if linear else table.slopes
     out_lo = np.full(lo.shape, np.inf)
     out_hi = np.full(lo.shape, -np.inf)
-    # a query meets piece k iff lo <= s_{k+1} and hi >= s_k (closed intervals)
+    # a query meets piece k iff lo <= s_{k+1} and hi >= s_k (closed intervals); sorted queries (the
+    # prover's pieces) find theirs by bisection
+    ordered = bool(np.all(np.diff(lo) >= 0) and np.all(np.diff(hi) >= 0))
     for k in range(s.size - 1):
         a, b = float(s[k]), float(s[k + 1])
-        i0, i1 = np.searchsorted(hi, a, side="left"), np.searchsorted(lo, b, side="right")
-        if i0 >= i1:
+        sel: Any
+        if ordered:
+            i0, i1 = np.searchsorted(hi, a, side="left"), np.searchsorted(lo, b, side="right")
+            sel, n = slice(i0, i1), int(i1 - i0)
+        else:
+            sel = np.flatnonzero((lo <= b) & (hi >= a))
+            n = int(sel.size)
+        if n <= 0:
             continue
-        sel = slice(i0, i1)
-        n = i1 - i0
         xa, xb = np.maximum(lo[sel], a), np.minimum(hi[sel], b)
         t = iv.sub((xa, xb), _point(a, n))                     # t = s - s_k over the query's part
         t = (np.maximum(t[0], 0.0), t[1])                         # t >= 0 on the piece

@@ -31,7 +31,7 @@ class IntervalMap:
     def __post_init__(self) -> None:
         fm = self.fmap
         ins = [*fm.state, *fm.params]
-        forms = [(fm.exprs, fm.jacobian)] if fm.plain_interval or fm.iv_exprs is None else []
+        forms = [(fm.plain_interval_exprs, fm.plain_interval_jacobian)]
         if fm.iv_exprs is not None:  # the equal divided-difference form: intersect both enclosures
             forms.append((fm.interval_exprs, fm.interval_jacobian))
         self.n_forms = len(forms)

@@ -256,10 +256,11 @@ class StepMap:
         Per state variable: 2 pi-periodic (alpha, theta).
     iv_exprs : tuple of sympy.Expr, optional
         An equal form of ``exprs`` for interval evaluation (see the module doc); default ``exprs``.
-    plain_interval : bool
-        Whether the interval evaluator also evaluates ``exprs`` itself (and intersects). False
-        for a table or a network: their F in ``exprs`` is a ``Piecewise`` or an opaque network
-        node, which only the tabulated nodes of ``iv_exprs`` enclose.
+    plain_iv_exprs : tuple of sympy.Expr, optional
+        The plain form as the interval evaluator sees it; default ``exprs``. For a table or a
+        network (whose F in ``exprs`` is a ``Piecewise`` or an opaque network node) the same
+        model with F a tabulated node enclosed from the connection's data
+        (:func:`connection_univariate`).
     """
 
     state: tuple[sp.Symbol, ...]
@@ -267,7 +268,18 @@ class StepMap:
     params: tuple[sp.Symbol, ...]
     periodic: tuple[bool, ...]
     iv_exprs: tuple[sp.Expr, ...] | None = None
-    plain_interval: bool = True
+    plain_iv_exprs: tuple[sp.Expr, ...] | None = None
+
+    @property
+    def plain_interval_exprs(self) -> tuple[sp.Expr, ...]:
+        return self.exprs if self.plain_iv_exprs is None else self.plain_iv_exprs
+
+    @functools.cached_property
+    def plain_interval_jacobian(self) -> tuple[tuple[sp.Expr, ...], ...]:
+        """d plain_interval_exprs / d state."""
+        if self.plain_iv_exprs is None:
+            return self.jacobian
+        return tuple(tuple(sp.diff(e, s) for s in self.state) for e in self.plain_iv_exprs)
 
     @property
     def interval_exprs(self) -> tuple[sp.Expr, ...]:
@@ -350,8 +362,11 @@ def _build_reduced(vehicle: Vehicle) -> StepMap:
     step, params = _euler_step(vehicle)
     xs, ys = (sp.Float(c) for c in vehicle.stimulus.source)
     r1, a1 = _to_reduced_step(step, xs, ys)
-    return StepMap((R, ALPHA), (r1, a1), params, (False, True), _interval_form(vehicle, xs, ys),
-                   not _encloses_itself(vehicle))
+    Fu = _connection_nodes(vehicle)
+    plain = None
+    if _encloses_itself(vehicle):   # the model's own step with F the tabulated node
+        plain = _to_reduced_step(_tabulated_step(vehicle, Fu), xs, ys)
+    return StepMap((R, ALPHA), (r1, a1), params, (False, True), _interval_form(vehicle, xs, ys, Fu), plain)
 
 
 def _encloses_itself(vehicle: Vehicle) -> bool:
@@ -360,7 +375,26 @@ def _encloses_itself(vehicle: Vehicle) -> bool:
     return encloses_itself(vehicle.connection)
 
 
-def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+def _connection_nodes(vehicle: Vehicle) -> Any:
+    """The :class:`Univariate` classes of the vehicle's F on its table range (both interval forms
+    share them, so each table is built once)."""
+    _, F = stimulus_and_connection(vehicle)
+    peak = vehicle.stimulus.peak
+    return connection_univariate("F", vehicle, F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+
+
+def _tabulated_step(vehicle: Vehicle, Fu: Any) -> sp.Matrix:
+    """One Euler step of the model's two-sensor right-hand side (:func:`bvtheory.model._wheels`, the
+    model's own wheels) with F the tabulated node ``Fu``."""
+    from ..model import _wheels
+
+    S, _ = stimulus_and_connection(vehicle)
+    v, w = _wheels(S, Fu)
+    m = Model("two-sensor-tabulated", v, w, model_of(vehicle, "two-sensor").params)
+    return sp.Matrix(STATE) + DT * m.rhs
+
+
+def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr, Fu: Any = None) -> tuple[sp.Expr, sp.Expr]:
     """The reduced map with the turning rate in divided-difference form (see the module doc)."""
     model = model_of(vehicle, "two-sensor")
     _, F = stimulus_and_connection(vehicle)
@@ -378,8 +412,7 @@ def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr,
     DP = divided_difference("DD_S", P)
     # F, F', F'' tabulated on [0, S(source)] with a margin (arguments outside fall back to F's
     # expression); F[s_r, s_l] enclosed by F'(hull), its partials by F''(hull)/2
-    peak = vehicle.stimulus.peak
-    Fu = connection_univariate("F", vehicle, F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+    Fu = _connection_nodes(vehicle) if Fu is None else Fu
     DF = divided_difference("DD_F", F, Fu.derivative_class)
     F = Fu
     diff_q = sp.expand(qr - ql)
@@ -423,12 +456,14 @@ def pose_map(vehicle: Vehicle) -> StepMap:
     key = _key("pose", vehicle)
     if key not in _MAPS:
         step, params = _euler_step(vehicle)
-        _MAPS[key] = StepMap(tuple(STATE), tuple(step), params, (False, False, True), _pose_interval_form(vehicle),
-                             not _encloses_itself(vehicle))
+        Fu = _connection_nodes(vehicle)
+        plain = tuple(_tabulated_step(vehicle, Fu)) if _encloses_itself(vehicle) else None
+        _MAPS[key] = StepMap(tuple(STATE), tuple(step), params, (False, False, True),
+                             _pose_interval_form(vehicle, Fu), plain)
     return _MAPS[key]
 
 
-def _pose_interval_form(vehicle: Vehicle) -> tuple[sp.Expr, ...]:
+def _pose_interval_form(vehicle: Vehicle, Fu: Any = None) -> tuple[sp.Expr, ...]:
     """The pose map with the turning rate in mean-value form, for the interval evaluator.
 
     omega = (F(s_r) - F(s_l)) / d with s_r - s_l = S(x_r) - S(x_l) = G . (x_r - x_l), G the mean
@@ -446,8 +481,7 @@ def _pose_interval_form(vehicle: Vehicle) -> tuple[sp.Expr, ...]:
     if dx.has(STATE[0]) or dy.has(STATE[1]):  # pragma: no cover (the sensors are a rigid pair)
         raise AssertionError(f"x_r - x_l did not simplify: {dx}, {dy}")
     args = (xr[0], xl[0], xr[1], xl[1])
-    peak = vehicle.stimulus.peak
-    Fu = connection_univariate("F", vehicle, F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+    Fu = _connection_nodes(vehicle) if Fu is None else Fu
     DF = divided_difference("DD_F", F, Fu.derivative_class)
     v = (Fu(sr) + Fu(sl)) / 2
     w = DF(sr, sl) * (Gx(*args) * dx + Gy(*args) * dy) / D_SYM
