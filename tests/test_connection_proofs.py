@@ -193,7 +193,7 @@ def _simulated(proof, n, seed):
     veh = proof.vehicle
     p0 = bv.sample_start_poses(seed, n, source=veh.stimulus.source)
     lab = proof.classify(p0)
-    traj = bv.simulate(veh, p0, 150.0, method="euler", dt=0.05, on_nonfinite="keep")
+    traj = bv.simulate(veh, p0, 150.0, method="euler", dt=0.05, on_nonfinite="flag")
     r = np.hypot(traj.poses[..., 0] - veh.stimulus.source[0], traj.poses[..., 1] - veh.stimulus.source[1])
     rest = np.abs(r[:, -1] - bv.attractor(veh).radius) < 1e-3
     return lab, rest, np.any(r > proof.r_max, axis=1)
@@ -239,7 +239,7 @@ def test_prove_basin_check_and_verify_on_every_file_kind(tmp_path, analytic):
         run = _cli("prove-basin", "--connection", str(path), "--certificate", str(cert), "--json")
         assert run.returncode == 0, (kind, run.stderr)
         out = json.loads(run.stdout)
-        assert abs(out["reach"] - analytic.reach) <= 0.01, kind
+        assert abs(out["fractions"]["reach"] - analytic.reach) <= 0.01, kind
         run = _cli("check", "--connection", str(path))
         text = run.stdout + run.stderr
         assert "Piecewise(" not in text and "mlp_" not in text, kind

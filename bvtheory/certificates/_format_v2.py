@@ -102,6 +102,21 @@ def body_digest(meta: Mapping[str, Any]) -> str:
 # =============================================================================== hypotheses
 
 
+def connection_hypotheses(connection: Any) -> list[str]:
+    """What a proof takes F to be when F is a table or a network (nothing for an expression)."""
+    kind = connection.get("type") if isinstance(connection, Mapping) else None
+    if kind == "table":
+        return ["F: the exact real interpolant of the table's samples (kind 'linear': piecewise linear; 'pchip': the "
+                "cubic Hermite interpolant of the values and of scipy's PCHIP slopes at the samples), undefined "
+                "outside the samples' range; the simulation's rounded piece coefficients differ from it by "
+                "round-off. Enclosed piece by piece by interval Horner's rule on the exact coefficients."]
+    if kind == "mlp":
+        return ["F: the network of the given weights in exact real arithmetic; F, F', F'' enclosed by interval "
+                "bound propagation through the layers (dot products' rounding by Higham's gamma_n, activations "
+                "widened by a relative 2^-50 as measured accuracy of NumPy's tanh, exp and log1p)."]
+    return []
+
+
 def hypotheses(meta: Mapping[str, Any]) -> list[str]:
     """What a certificate proves and assumes, from its other fields (the checker regenerates the
     list and refuses a certificate whose list differs)."""
@@ -123,6 +138,8 @@ def hypotheses(meta: Mapping[str, Any]) -> list[str]:
              "reach: every orbit from the cell enters the target without leaving D; leave: every orbit from the "
              f"cell leaves D; each graph edge spans k <= {meta['k_max']!r} Euler steps, each step claimed "
              "separately (angles modulo 2 pi).")
+    vehicle = meta.get("vehicle")
+    h += connection_hypotheses(vehicle.get("connection") if isinstance(vehicle, Mapping) else None)
     t = meta.get("target")
     if t is None:
         h.append("No target: nothing is claimed to reach; only 'leave' is proved.")

@@ -553,6 +553,13 @@ def _fractions(meas: np.ndarray, label: np.ndarray) -> dict[str, float]:
     return fr
 
 
+def connection_hypotheses(connection: Any) -> list[str]:
+    """What the proof takes F to be, for a table or a network (from the connection's dict)."""
+    from ..certificates._format_v2 import connection_hypotheses as of_dict
+
+    return of_dict(connection)
+
+
 def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | None) -> list[str]:
     h = [f"Model: the two-sensor model (eqs. 2-3) advanced by the explicit Euler method with dt = {dt!r}, "
          "in exact real arithmetic with the float64 values of every parameter; proved for this map, not for "
@@ -568,6 +575,7 @@ def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | None
          "AVX-512 machines) and SciPy are assumed accurate to a relative 2^-40 (plus 2^-1022 absolute): "
          "their error bounds are measured, not proven.",
          "Alpha enclosures hold modulo 2 pi (atan2 across its branch cut is evaluated on (0, 2 pi))."]
+    h += connection_hypotheses(vehicle.connection.to_dict())
     if target is not None:
         h.append(f"Target N = {{|T_inv (z - z*)|_inf <= rho}}, z* = ({target.z_star[0]!r}, 0), rho = {target.rho!r}: "
                  f"sup over N's bounding box of ||T_inv Df T||_inf <= q = {target.q!r} < 1 and "
