@@ -244,9 +244,8 @@ def test_prove_basin_check_and_verify_on_every_file_kind(tmp_path, analytic):
         text = run.stdout + run.stderr
         assert "Piecewise(" not in text and "mlp_" not in text, kind
         assert "basin                PASS  proved" in text, kind
-        run = _cli("verify-certificate", str(cert))
-        assert run.returncode == 2 and "INVALID" not in run.stdout + run.stderr, kind
-        assert "cannot be checked yet" in run.stderr and len(run.stderr.strip().splitlines()[-1]) < 300
+        run = _cli("verify-certificate", str(cert), "--sample", "20")
+        assert run.returncode == 3 and "INVALID" not in run.stdout + run.stderr, (kind, run.stdout)
 
 
 def test_prove_basin_of_a_table_in_one_command(tmp_path, analytic):
@@ -266,3 +265,87 @@ def test_an_expression_the_backend_cannot_evaluate_is_one_line():
         iv.compile([e], [s])
     msg = str(info.value)
     assert "Piecewise(" not in msg and "\n" not in msg and "piecewise" in msg
+
+
+# ------------------------------------------------------------------ certificates
+
+
+def _cert(tmp_path, name):
+    pr = bv.prove_basin(_veh(name))
+    return pr, pr.save(tmp_path / f"{name}.json")
+
+
+def test_the_checker_s_own_ball_evaluators_enclose_tables_and_networks():
+    from bvtheory.certificates._own_connections import own_programs
+    import flint
+
+    rng = np.random.default_rng(5)
+    for F in (Tabulated(np.sort(rng.uniform(0, 5, 9)), rng.normal(size=9)),
+              Tabulated(np.sort(rng.uniform(0, 5, 9)), rng.normal(size=9), kind="linear"),
+              _random_net("tanh", 2), _random_net("sigmoid", 3), _random_net("softplus", 4), _random_net("relu", 5)):
+        progs = own_programs(F.to_dict())
+        lo, hi = (F.domain if isinstance(F, Tabulated) else (-1.0, 5.0))
+        for _ in range(60):
+            a = rng.uniform(lo, hi)
+            b = min(a + rng.choice([0.0, 1e-6, 0.1]), hi)
+            ball = flint.arb.union(flint.arb(a), flint.arb(b)) if b > a else flint.arb(a)
+            x = a + rng.uniform() * (b - a)
+            for k in range(3):
+                (e,) = progs[k]([ball])
+                if not e.is_finite():
+                    continue
+                v = float(F._np[k](x))
+                slack = 1e-12 * (1 + abs(v))   # the float evaluation rounds (and uses rounded coefficients)
+                assert float(e.lower()) - slack <= v <= float(e.upper()) + slack, (F.kind, k, a, b)
+
+
+def test_table_and_network_certificates_pass_a_sampled_check(tmp_path):
+    from bvtheory.certificates import verify_certificate
+
+    for name in ("pchip", "tanh"):
+        _, path = _cert(tmp_path, name)
+        res = verify_certificate(path, sample=30)
+        assert res.verdict == "sampled" and not res.failures, (name, res.failures)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["pchip", "relu"])
+def test_table_and_network_certificates_verify_valid(tmp_path, name):
+    from bvtheory.certificates import verify_certificate
+
+    _, path = _cert(tmp_path, name)
+    res = verify_certificate(path)
+    assert res.verdict == "valid", res.failures
+
+
+def _forged(tmp_path, path, edit):
+    import json
+
+    from bvtheory.certificates import _format_v2 as F
+
+    meta = json.loads(path.read_text())
+    with np.load(path.with_suffix(".npz")) as z:
+        arrays = {k: z[k].copy() for k in z.files}
+    edit(meta["vehicle"]["connection"])
+    body = {k: v for k, v in meta.items() if k not in ("format", "version", "hypotheses", "arrays", "sha256")}
+    return F.write_certificate(tmp_path / "forged.json", body, arrays)   # digests recomputed: a forger
+
+
+def test_a_forged_weight_or_sample_is_caught(tmp_path):
+    from bvtheory.certificates import verify_certificate
+
+    _, path = _cert(tmp_path, "relu")
+
+    def weight(c):
+        c["layers"][1]["bias"] = [-97.05]     # F = 2.95 - s: the rest circle moves
+
+    res = verify_certificate(_forged(tmp_path, path, weight), sample=200)
+    assert res.verdict == "invalid" and {f["check"] for f in res.failures} - {"digests"}
+
+    _, path = _cert(tmp_path, "pchip")
+
+    def sample(c):
+        c["F"] = [v + 0.05 for v in c["F"]]   # F = 3.05 - s
+
+    res = verify_certificate(_forged(tmp_path, path, sample), sample=200)
+    assert res.verdict == "invalid" and {f["check"] for f in res.failures} - {"digests"}

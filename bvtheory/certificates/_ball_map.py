@@ -19,6 +19,7 @@ import sympy as sp
 
 from . import _balls as B
 from ._interval_forms import StepForms, build_map, map_parameters, table_range
+from ._own_connections import own_programs
 from ._tapes import Tape, compile_tape, tape_from_json, tape_to_json
 
 _TAPES: dict[str, dict[str, Tape]] = {}
@@ -26,7 +27,7 @@ _TAPES: dict[str, dict[str, Tape]] = {}
 DIMS = {"r-alpha": 2, "pose": 3}
 
 
-def tapes_of_forms(forms: StepForms) -> dict[str, Tape]:
+def tapes_of_forms(forms: StepForms, connection_tapes: bool = True) -> dict[str, Tape]:
     """The tapes of a map's programs: ``plain`` (the plain form's values), ``ivj`` (both forms'
     values and Jacobians: plain values, plain Jacobian row by row, interval values, interval
     Jacobian) and ``F0``, ``F1``, ``F2`` (the connection and its derivatives, one input s)."""
@@ -37,7 +38,7 @@ def tapes_of_forms(forms: StepForms) -> dict[str, Tape]:
            "ivj": compile_tape([*forms.plain, *(e for row in forms.plain_jacobian for e in row),
                                 *forms.interval, *(e for row in forms.jacobian for e in row)], forms.state,
                                forms.params)}
-    for k in range(3):
+    for k in range(3 if connection_tapes else 0):   # a table's or network's F: its own ball evaluators
         out[f"F{k}"] = compile_tape([sp.diff(f, s, k) if k else f], [s], [sp.Dummy(), sp.Dummy(), sp.Dummy(), *psyms])
     return out
 
@@ -46,7 +47,7 @@ def _code_digest() -> str:
     """Digest of the code that derives the tapes: a change to it invalidates the cache."""
     h = hashlib.sha256()
     here = Path(__file__).resolve().parent
-    for name in ("_interval_forms.py", "_tapes.py", "_ball_map.py"):
+    for name in ("_interval_forms.py", "_tapes.py", "_ball_map.py", "_own_connections.py"):
         h.update((here / name).read_bytes())
     import bvtheory.model as model
 
@@ -77,7 +78,7 @@ def tapes(vehicle: Any, coordinates: str) -> dict[str, Tape]:
     except (OSError, ValueError, KeyError, TypeError):
         out = None
     if out is None:
-        out = tapes_of_forms(build_map(vehicle, coordinates))
+        out = tapes_of_forms(build_map(vehicle, coordinates), own_programs(vehicle.connection.to_dict()) is None)
         enc = {name: tape_to_json(t) for name, t in out.items()}
         body = json.dumps(enc, sort_keys=True)
         try:
@@ -102,7 +103,8 @@ class BallMap:
         tp = tapes(vehicle, coordinates)
         with fl.ctx.workprec(B.PRECISION):
             self.params = [self.arb(v) for v in self.values]
-            direct = [B.PyProgram(tp[f"F{k}"], self.params) for k in range(3)]
+            own = own_programs(vehicle.connection.to_dict())
+            direct = own if own is not None else [B.PyProgram(tp[f"F{k}"], self.params) for k in range(3)]
             self.table = B.PyTable(direct, table_range(vehicle))
             self.plain = B.PyProgram(tp["plain"], self.params, self.table)
             self.ivj = B.PyProgram(tp["ivj"], self.params, self.table)

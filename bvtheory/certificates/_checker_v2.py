@@ -198,6 +198,7 @@ class Checker2:
     def maps(self) -> None:
         from ._ball_map import BallMap
         from ._compiled import compiled_map
+        from ._own_connections import own_programs
 
         self.cmap = None
         self.extra_tapes: dict = {}
@@ -205,7 +206,10 @@ class Checker2:
             from ._pose_v2 import extra_tapes
 
             self.extra_tapes = extra_tapes(self.vehicle)
-        if self.backend_pref in ("auto", "compiled"):
+        own = own_programs(self.vehicle.connection.to_dict()) is not None
+        if own and self.backend_pref == "compiled":
+            raise RuntimeError("the compiled checker has no evaluator of tables and networks: use backend='python'")
+        if self.backend_pref in ("auto", "compiled") and not own:
             self.cmap = compiled_map(self.vehicle, self.dt, self.coords, self.extra_tapes)
             if self.cmap is None and self.backend_pref == "compiled":
                 raise RuntimeError("the compiled checker is not available here")

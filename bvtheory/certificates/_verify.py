@@ -86,7 +86,7 @@ def verify_certificate(path: str | Path, *, sample: int | None = None, seed: int
 #: Connection kinds (the vehicle's ``connection.type``) whose F this checker cannot evaluate: a
 #: table and a network are data, not an expression, and the checker has no interval evaluator of
 #: its own for them yet. Their certificates are refused as unreadable, never reported INVALID.
-UNCHECKABLE_CONNECTIONS = ("table", "mlp")
+UNCHECKABLE_CONNECTIONS: tuple[str, ...] = ()
 
 
 def _refuse_uncheckable(p: Path, meta: Any) -> None:
