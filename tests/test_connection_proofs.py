@@ -256,8 +256,9 @@ def test_prove_basin_of_a_table_in_one_command(tmp_path, analytic):
 
 
 def test_an_expression_the_backend_cannot_evaluate_is_one_line():
-    from bvtheory.proofs import _numpy_intervals as iv
     import sympy as sp
+
+    from bvtheory.proofs import _numpy_intervals as iv
 
     s = sp.Symbol("s")
     e = sp.Piecewise((3 - s, s < 1), (2 * s, True))
@@ -276,8 +277,9 @@ def _cert(tmp_path, name):
 
 
 def test_the_checker_s_own_ball_evaluators_enclose_tables_and_networks():
-    from bvtheory.certificates._own_connections import own_programs
     import flint
+
+    from bvtheory.certificates._own_connections import own_programs
 
     rng = np.random.default_rng(5)
     for F in (Tabulated(np.sort(rng.uniform(0, 5, 9)), rng.normal(size=9)),
@@ -299,6 +301,7 @@ def test_the_checker_s_own_ball_evaluators_enclose_tables_and_networks():
                 assert float(e.lower()) - slack <= v <= float(e.upper()) + slack, (F.kind, k, a, b)
 
 
+@pytest.mark.slow
 def test_table_and_network_certificates_pass_a_sampled_check(tmp_path):
     from bvtheory.certificates import verify_certificate
 
@@ -331,6 +334,7 @@ def _forged(tmp_path, path, edit):
     return F.write_certificate(tmp_path / "forged.json", body, arrays)   # digests recomputed: a forger
 
 
+@pytest.mark.slow
 def test_a_forged_weight_or_sample_is_caught(tmp_path):
     from bvtheory.certificates import verify_certificate
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 from pathlib import Path
 
 from ._format_v2 import CertificateError, read_json
@@ -64,7 +63,6 @@ def verify_certificate(path: str | Path, *, sample: int | None = None, seed: int
     full = bool(all_cells) or sample is None
     p = Path(path)
     meta = read_json(p)
-    _refuse_uncheckable(p, meta)
     version = meta.get("version")
     if version == 2:
         from ._checker_v2 import verify_v2
@@ -83,20 +81,4 @@ def verify_certificate(path: str | Path, *, sample: int | None = None, seed: int
     return res
 
 
-#: Connection kinds (the vehicle's ``connection.type``) whose F this checker cannot evaluate: a
-#: table and a network are data, not an expression, and the checker has no interval evaluator of
-#: its own for them yet. Their certificates are refused as unreadable, never reported INVALID.
-UNCHECKABLE_CONNECTIONS: tuple[str, ...] = ()
-
-
-def _refuse_uncheckable(p: Path, meta: Any) -> None:
-    vehicle = meta.get("vehicle") if isinstance(meta, dict) else None
-    conn = vehicle.get("connection") if isinstance(vehicle, dict) else None
-    kind = conn.get("type") if isinstance(conn, dict) else None
-    if kind in UNCHECKABLE_CONNECTIONS:
-        raise CertificateError(f"{str(p)!r}: this certificate's connection kind ({kind!r}) cannot be checked yet: the "
-                               "independent checker has no interval evaluator of tables and networks (the proof "
-                               "itself is bv.prove_basin's; it is not re-verified)")
-
-
-__all__ = ["EXIT_STATUS", "UNCHECKABLE_CONNECTIONS", "verify_certificate"]
+__all__ = ["EXIT_STATUS", "verify_certificate"]

@@ -79,7 +79,7 @@ def _point(v: float, n: int) -> iv.Pair:
 def _table_enclosures(table: Any, lo: np.ndarray, hi: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray]:
     s, F = table.s, table.values
     linear = table.interpolation == "linear" or s.size == 2
-    d = None if linear else table.slopes
+    d = np.zeros(s.size) if linear else np.asarray(table.slopes, float)
     out_lo = np.full(lo.shape, np.inf)
     out_hi = np.full(lo.shape, -np.inf)
     # a query meets piece k iff lo <= s_{k+1} and hi >= s_k (closed intervals); sorted queries (the

@@ -525,6 +525,7 @@ class Table:
         deriv = getattr(cls, "derivative_class", None)
         self.mv = own is not None and deriv is not None and getattr(deriv, "piece_enclosure", None) is not None
         if self.mv:
+            assert own is not None and deriv is not None
             self.cmid = 0.5 * (self.edges[:-1] + self.edges[1:])
             self.fcl, self.fch = own(self.cmid, self.cmid, self.values)
             self.dmlo, self.dmhi = _sparse_levels(*deriv.piece_enclosure(self.edges[:-1], self.edges[1:], self.values))
