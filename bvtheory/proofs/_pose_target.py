@@ -60,8 +60,9 @@ from ..model import D as D_SYM
 from ..stimulus import X, Y
 from ..vehicle import Vehicle
 from . import _numpy_intervals as iv
+from ._connection_enclosures import encloses_itself
 from ._interval_map import imatmul, inverse_enclosure
-from ._reduced_map import TABLE_MARGIN, univariate
+from ._reduced_map import TABLE_MARGIN, connection_univariate
 
 #: The wheel speeds (left, right) that rhs is linear in: rhs = B(theta) (v_l, v_r)^T.
 WHEELS = (sp.Symbol("v_l", real=True), sp.Symbol("v_r", real=True))
@@ -368,7 +369,9 @@ class _Pose:
         # F' over an argument interval from a table of enclosures on a fine partition (as the 2-D
         # interval form does): the natural extension of a many-kernel network overestimates badly
         peak = vehicle.stimulus.peak
-        Fu = univariate("F_pose", Fl, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+        Fu = connection_univariate("F_pose", vehicle, Fl, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+        if encloses_itself(con):   # a table or a network: F's expression is not evaluable, its node is
+            Ft = Fu(S_SYM)
         ins = [X, Y, THETA, DELTA]
         self.prog_g = iv.compile([*self.readings, *Jg], ins)
         self.prog_s = iv.compile(list(self.readings), ins)
