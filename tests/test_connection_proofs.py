@@ -353,3 +353,20 @@ def test_a_forged_weight_or_sample_is_caught(tmp_path):
 
     res = verify_certificate(_forged(tmp_path, path, sample), sample=200)
     assert res.verdict == "invalid" and {f["check"] for f in res.failures} - {"digests"}
+
+
+def test_the_pose_target_checker_s_table_encloses_a_table():
+    import flint
+
+    from bvtheory.certificates._connection_table import ConnectionTable
+
+    T = Tabulated(S, np.sin(S) + 3.0 - S)
+    tab = ConnectionTable(T, 4.0)
+    rng = np.random.default_rng(9)
+    for _ in range(40):
+        a = rng.uniform(0.0, 4.0)
+        b = a + rng.choice([0.0, 1e-3, 0.2])
+        x = a + rng.uniform() * (b - a)
+        ball = flint.arb.union(flint.arb(a), flint.arb(b)) if b > a else flint.arb(a)
+        for e, v in ((tab.value(ball), float(T(x))), (tab.derivative(ball), float(T.derivative(x)))):
+            assert e.is_finite() and float(e.lower()) - 1e-12 <= v <= float(e.upper()) + 1e-12

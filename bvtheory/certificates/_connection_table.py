@@ -9,6 +9,7 @@ import numpy as np
 import sympy as sp
 
 from ._arb import compile_arb, float_above, float_below, load_flint, meet
+from ._own_connections import own_programs
 
 #: The connection table: pieces of width 2**-TABLE_BITS on [-0.25, 1.25] x S(source); balls
 #: narrower than TABLE_NARROW pieces are evaluated by the expression alone.
@@ -30,10 +31,18 @@ class ConnectionTable:
 
         arb = load_flint().arb
         self.arb = arb
-        expr = connection.expr
-        d1, d2 = sp.diff(expr, S_SYM), sp.diff(expr, S_SYM, 2)
-        self._direct = compile_arb([expr, d1], [S_SYM])
-        f3 = compile_arb([expr, d1, d2], [S_SYM])
+        own = own_programs(connection.to_dict())
+        f3: Any
+        if own is not None:   # a table or a network: the checker's own ball evaluators of its data
+            def f3(x: Any) -> tuple:
+                return tuple(p([x])[0] for p in own)
+
+            self._direct = lambda x: f3(x)[:2]
+        else:
+            expr = connection.expr
+            d1, d2 = sp.diff(expr, S_SYM), sp.diff(expr, S_SYM, 2)
+            self._direct = compile_arb([expr, d1], [S_SYM])
+            f3 = compile_arb([expr, d1, d2], [S_SYM])
         self.h = 2.0 ** -TABLE_BITS
         self.a = math.floor(-0.25 * s_top / self.h) * self.h
         n = int(math.ceil((1.25 * s_top - self.a) / self.h))
