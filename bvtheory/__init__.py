@@ -20,7 +20,6 @@ from .connection import (
     Monotone,
     connection_from_dict,
     linear,
-    load_connection,
     monotone,
     monotone_for,
     register_connection,
@@ -36,10 +35,15 @@ from .integrate import (
 )
 from .mlp import MLP  # registers the "mlp" type and the .npz reader
 from .model import MODELS, Model, continuous, derive_continuous, model_of, two_sensor
+from .network import NetworkPolicy, read_onnx, read_sb3  # registers the "network" policy, MLP JSON of 2 x 2, ONNX files
+from .policy import ExprPolicy, Policy, Wiring, load_controller, policy_from_dict, wiring
 from .sampling import sample_start_poses, source_direction
 from .stimulus import STIMULI, Stimulus, get_stimulus, inverse_distance, inverse_square
 from .tabulated import Tabulated  # registers the "table" type and its file readers (CSV, NPY)
 from .vehicle import DEFAULT_D, DEFAULT_DELTA, Vehicle
+
+#: Reads any controller file, a connection F(s) or a policy (:func:`bvtheory.policy.load_controller`).
+load_connection = load_controller
 
 if TYPE_CHECKING:  # the lazy names, typed for mypy and IDEs (at run time __getattr__ loads them)
     __version__: str
@@ -52,6 +56,8 @@ if TYPE_CHECKING:  # the lazy names, typed for mypy and IDEs (at run time __geta
     from ._equilibria import equilibria as equilibria
     from ._repair import Repair as Repair
     from ._repair import repair as repair
+    from ._stability_map import StabilityMap as StabilityMap
+    from ._stability_map import proved_stability_map as proved_stability_map
     from .certificates import CertificateCheck as CertificateCheck
     from .certificates import verify_certificate as verify_certificate
     from .checks import CheckReport as CheckReport
@@ -89,6 +95,7 @@ _LAZY = {
     "check": "checks", "CheckReport": "checks",
     "SensorNoise": "noise",
     "prove_basin": "proofs", "BasinProof": "proofs",
+    "proved_stability_map": "_stability_map", "StabilityMap": "_stability_map",
     "verify_certificate": "certificates", "CertificateCheck": "certificates",
     "repair": "_repair", "Repair": "_repair",
 }
@@ -117,6 +124,8 @@ __all__ = [
     "Connection", "ExprConnection", "IntegrationError", "Linear", "MLP", "Model", "Monotone",
     "NonFiniteTrajectoryError", "ResourceLimitError", "Stimulus", "Tabulated", "Trajectory", "Vehicle",
     "connection_from_dict", "continuous", "derive_continuous", "get_stimulus", "inverse_distance",
-    "inverse_square", "linear", "load_connection", "model_of", "monotone", "monotone_for", "register_connection",
+    "inverse_square", "linear", "load_connection", "load_controller", "Policy", "Wiring", "ExprPolicy",
+    "NetworkPolicy", "read_onnx", "read_sb3", "policy_from_dict", "wiring", "model_of", "monotone", "monotone_for",
+    "register_connection",
     "sample_start_poses", "simulate", "source_direction", "two_sensor", *_LAZY,
 ]

@@ -98,11 +98,18 @@ def cmd_attractor(args: argparse.Namespace) -> int:
         print_json({"vehicle": veh.to_dict(), "attractor": att.to_dict(), "seconds": elapsed, "figure": fig_path})
         return 0
     print(f"attractor ({args.model} model): {att.kind}")
-    print(f"  s0 = {att.s0:.10g}" if att.s0 is not None else "  s0: none (F has no + to - zero crossing)")
+    if veh.has_connection:
+        print(f"  s0 = {att.s0:.10g}" if att.s0 is not None else "  s0: none (F has no + to - zero crossing)")
+    else:
+        print("  a policy of both readings: its rest poses (v_L = v_R = 0) and circles about the source")
     if att.radius is not None:
         print(f"  radius = {att.radius:.10g} (distance of the rest set from the source)")
     if len(att.points):
         print(f"  {len(att.points)} rest poses sampled ({att.method}), level residual {att.level_residual:.2g}")
+    for f in getattr(att, "fixed_points", ()):
+        what = "rest pose" if f.rest else f"circle, v = {f.speed:.6g}"
+        ev = ", ".join(f"{z.real:.6g}{z.imag:+.3g}j" if z.imag else f"{z.real:.6g}" for z in f.eigenvalues)
+        print(f"  {f.form:5s} {what}: r = {f.r:.10g}, alpha = {f.alpha:.6g}, {f.kind} (eigenvalues {ev})")
     print(f"  {att.reason}")
     return 0
 
@@ -156,13 +163,18 @@ def cmd_check(args: argparse.Namespace) -> int:
             raise
         raise type(exc)(f"{exc} (from trial file {args.connection}: {', '.join(args._taken)})") from None
     say_from_trial(args, args._taken)
-    print("bvtheory check: proving (i)-(iii) on F"
-          + (f", proving the basin ({args.basin_resolution}^2 base cells refined where the 90% question is open, "
-             f"at most {args.basin_max_cells} cells)" if args.basin_samples and args.basin != "sample" else "")
-          + (f", integrating {args.basin_samples} start poses for the basin"
-             if args.basin_samples and args.basin != "proof" else "")
-          + " and the local stability (its first call for a connection structure takes seconds) ...",
-          file=sys.stderr)
+    if not veh.has_connection:
+        print("bvtheory check: a policy of both readings: finding its rest poses and circles"
+              + (f", integrating {args.basin_samples} start poses for the basin"
+                 if args.basin_samples and args.basin != "proof" else "") + " ...", file=sys.stderr)
+    else:
+        print("bvtheory check: proving (i)-(iii) on F"
+              + (f", proving the basin ({args.basin_resolution}^2 base cells refined where the 90% question is open, "
+                 f"at most {args.basin_max_cells} cells)" if args.basin_samples and args.basin != "sample" else "")
+              + (f", integrating {args.basin_samples} start poses for the basin"
+                 if args.basin_samples and args.basin != "proof" else "")
+              + " and the local stability (its first call for a connection structure takes seconds) ...",
+              file=sys.stderr)
     t0 = time.perf_counter()
     with progress_line("bvtheory check: working", enabled=None if not args.json else False):
         rep = check(veh, region_half_width=args.region, basin_samples=args.basin_samples, t_final=args.t_final,
@@ -261,6 +273,10 @@ def cmd_prove_basin(args: argparse.Namespace) -> int:
     from .proofs import DEFAULT_POSE_RESOLUTION, DEFAULT_RESOLUTION, prove_basin
 
     veh = vehicle_from_args(args)
+    if not veh.has_connection:
+        raise ValueError(f"prove-basin proves basins of a connection F(s); --connection {args.connection} is a policy "
+                         "of both readings ((S_L, S_R) -> (v_L, v_R)), whose proof is not available yet: use "
+                         "`bvtheory check` (sampled basin) or `bvtheory attractor` for it")
     coords = args.coordinates
     if coords == "auto":
         coords = "r-alpha" if veh.stimulus.is_radial else "pose"

@@ -167,6 +167,29 @@ def univariate(name: str, g: sp.Lambda, table_range: tuple[float, float]) -> Any
     return cls
 
 
+def connection_univariate(name: str, vehicle: Vehicle, g: sp.Lambda, table_range: tuple[float, float]) -> Any:
+    """The :class:`Univariate` classes of the vehicle's F (``g`` its Lambda): as
+    :func:`univariate` for an expression; for a table or a network (whose expression the interval
+    backend cannot evaluate) classes whose pieces are enclosed from the connection's own data
+    (:mod:`bvtheory.proofs._connection_enclosures`) and whose value outside the table's range is
+    unknown (NaN)."""
+    from ._connection_enclosures import encloses_itself, piece_enclosures
+
+    conn = vehicle.connection
+    if not encloses_itself(conn):
+        return univariate(name, g, table_range)
+    cls: Any = None
+    for order in (2, 1, 0):
+        def enclosure(lo: np.ndarray, hi: np.ndarray, values: Any, order: int = order) -> tuple:
+            return piece_enclosures(conn, lo, hi, order, values)
+
+        cls = type(f"{name}{chr(39) * order}", (Univariate,),
+                   {"g": g, "order": order, "derivative_class": cls, "table_range": table_range,
+                    "piece_enclosure": staticmethod(enclosure),
+                    "derivative_expr": classmethod(lambda c, h: sp.nan)})
+    return cls
+
+
 def divided_difference(name: str, g: sp.Lambda, dg: Any = None) -> type:
     """The :class:`DividedDifference` class of ``g`` (with its two partial-derivative classes)."""
     parts = tuple(type(f"{name}_d{i}", (DividedDifference,), {"g": g, "order": i, "dg": dg}) for i in (1, 2))
@@ -233,6 +256,11 @@ class StepMap:
         Per state variable: 2 pi-periodic (alpha, theta).
     iv_exprs : tuple of sympy.Expr, optional
         An equal form of ``exprs`` for interval evaluation (see the module doc); default ``exprs``.
+    plain_iv_exprs : tuple of sympy.Expr, optional
+        The plain form as the interval evaluator sees it; default ``exprs``. For a table or a
+        network (whose F in ``exprs`` is a ``Piecewise`` or an opaque network node) the same
+        model with F a tabulated node enclosed from the connection's data
+        (:func:`connection_univariate`).
     """
 
     state: tuple[sp.Symbol, ...]
@@ -240,6 +268,18 @@ class StepMap:
     params: tuple[sp.Symbol, ...]
     periodic: tuple[bool, ...]
     iv_exprs: tuple[sp.Expr, ...] | None = None
+    plain_iv_exprs: tuple[sp.Expr, ...] | None = None
+
+    @property
+    def plain_interval_exprs(self) -> tuple[sp.Expr, ...]:
+        return self.exprs if self.plain_iv_exprs is None else self.plain_iv_exprs
+
+    @functools.cached_property
+    def plain_interval_jacobian(self) -> tuple[tuple[sp.Expr, ...], ...]:
+        """d plain_interval_exprs / d state."""
+        if self.plain_iv_exprs is None:
+            return self.jacobian
+        return tuple(tuple(sp.diff(e, s) for s in self.state) for e in self.plain_iv_exprs)
 
     @property
     def interval_exprs(self) -> tuple[sp.Expr, ...]:
@@ -322,10 +362,39 @@ def _build_reduced(vehicle: Vehicle) -> StepMap:
     step, params = _euler_step(vehicle)
     xs, ys = (sp.Float(c) for c in vehicle.stimulus.source)
     r1, a1 = _to_reduced_step(step, xs, ys)
-    return StepMap((R, ALPHA), (r1, a1), params, (False, True), _interval_form(vehicle, xs, ys))
+    Fu = _connection_nodes(vehicle)
+    plain = None
+    if _encloses_itself(vehicle):   # the model's own step with F the tabulated node
+        plain = _to_reduced_step(_tabulated_step(vehicle, Fu), xs, ys)
+    return StepMap((R, ALPHA), (r1, a1), params, (False, True), _interval_form(vehicle, xs, ys, Fu), plain)
 
 
-def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+def _encloses_itself(vehicle: Vehicle) -> bool:
+    from ._connection_enclosures import encloses_itself
+
+    return encloses_itself(vehicle.connection)
+
+
+def _connection_nodes(vehicle: Vehicle) -> Any:
+    """The :class:`Univariate` classes of the vehicle's F on its table range (both interval forms
+    share them, so each table is built once)."""
+    _, F = stimulus_and_connection(vehicle)
+    peak = vehicle.stimulus.peak
+    return connection_univariate("F", vehicle, F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+
+
+def _tabulated_step(vehicle: Vehicle, Fu: Any) -> sp.Matrix:
+    """One Euler step of the model's two-sensor right-hand side (:func:`bvtheory.model._wheels`, the
+    model's own wheels) with F the tabulated node ``Fu``."""
+    from ..model import _wheels
+
+    S, _ = stimulus_and_connection(vehicle)
+    v, w = _wheels(S, Fu)
+    m = Model("two-sensor-tabulated", v, w, model_of(vehicle, "two-sensor").params)
+    return sp.Matrix(STATE) + DT * m.rhs
+
+
+def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr, Fu: Any = None) -> tuple[sp.Expr, sp.Expr]:
     """The reduced map with the turning rate in divided-difference form (see the module doc)."""
     model = model_of(vehicle, "two-sensor")
     _, F = stimulus_and_connection(vehicle)
@@ -343,8 +412,7 @@ def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr,
     DP = divided_difference("DD_S", P)
     # F, F', F'' tabulated on [0, S(source)] with a margin (arguments outside fall back to F's
     # expression); F[s_r, s_l] enclosed by F'(hull), its partials by F''(hull)/2
-    peak = vehicle.stimulus.peak
-    Fu = univariate("F", F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+    Fu = _connection_nodes(vehicle) if Fu is None else Fu
     DF = divided_difference("DD_F", F, Fu.derivative_class)
     F = Fu
     diff_q = sp.expand(qr - ql)
@@ -388,11 +456,14 @@ def pose_map(vehicle: Vehicle) -> StepMap:
     key = _key("pose", vehicle)
     if key not in _MAPS:
         step, params = _euler_step(vehicle)
-        _MAPS[key] = StepMap(tuple(STATE), tuple(step), params, (False, False, True), _pose_interval_form(vehicle))
+        Fu = _connection_nodes(vehicle)
+        plain = tuple(_tabulated_step(vehicle, Fu)) if _encloses_itself(vehicle) else None
+        _MAPS[key] = StepMap(tuple(STATE), tuple(step), params, (False, False, True),
+                             _pose_interval_form(vehicle, Fu), plain)
     return _MAPS[key]
 
 
-def _pose_interval_form(vehicle: Vehicle) -> tuple[sp.Expr, ...]:
+def _pose_interval_form(vehicle: Vehicle, Fu: Any = None) -> tuple[sp.Expr, ...]:
     """The pose map with the turning rate in mean-value form, for the interval evaluator.
 
     omega = (F(s_r) - F(s_l)) / d with s_r - s_l = S(x_r) - S(x_l) = G . (x_r - x_l), G the mean
@@ -410,8 +481,7 @@ def _pose_interval_form(vehicle: Vehicle) -> tuple[sp.Expr, ...]:
     if dx.has(STATE[0]) or dy.has(STATE[1]):  # pragma: no cover (the sensors are a rigid pair)
         raise AssertionError(f"x_r - x_l did not simplify: {dx}, {dy}")
     args = (xr[0], xl[0], xr[1], xl[1])
-    peak = vehicle.stimulus.peak
-    Fu = univariate("F", F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+    Fu = _connection_nodes(vehicle) if Fu is None else Fu
     DF = divided_difference("DD_F", F, Fu.derivative_class)
     v = (Fu(sr) + Fu(sl)) / 2
     w = DF(sr, sl) * (Gx(*args) * dx + Gy(*args) * dy) / D_SYM
