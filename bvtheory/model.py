@@ -170,6 +170,11 @@ def wheel_kinematics(v_r: sp.Expr, v_l: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
 Wheels = Callable[[sp.Expr, sp.Expr], tuple[sp.Expr, sp.Expr]]
 
 
+def connection_wheels(F: Callable[[sp.Expr], sp.Expr]) -> Wheels:
+    """Vehicle 3a's controller: the one connection F on each side, (F(s_l), F(s_r))."""
+    return lambda sl, sr: (F(sl), F(sr))
+
+
 def _wheels(S: Callable[[sp.Expr, sp.Expr], sp.Expr], wheels: Wheels,
             noisy: bool = False) -> tuple[sp.Expr, sp.Expr]:
     """Eq. 2: (v, omega) from the readings S(x_r), S(x_l) through the controller's wheel speeds.
@@ -281,7 +286,7 @@ def stimulus_and_controller(vehicle: Vehicle | None) -> tuple[sp.Lambda, Wheels]
         Pl, Pr = (sp.Lambda((a, b), e.xreplace(dict(zip(READINGS, (a, b))))) for e in (vl, vr))
         return _stimulus_lambda(vehicle), lambda sl, sr: (Pl(sl, sr), Pr(sl, sr))
     S, F = stimulus_and_connection(vehicle)
-    return S, lambda sl, sr: (F(sl), F(sr))
+    return S, connection_wheels(F)
 
 
 @functools.cache

@@ -386,10 +386,10 @@ def _connection_nodes(vehicle: Vehicle) -> Any:
 def _tabulated_step(vehicle: Vehicle, Fu: Any) -> sp.Matrix:
     """One Euler step of the model's two-sensor right-hand side (:func:`bvtheory.model._wheels`, the
     model's own wheels) with F the tabulated node ``Fu``."""
-    from ..model import _wheels
+    from ..model import _wheels, connection_wheels
 
     S, _ = stimulus_and_connection(vehicle)
-    v, w = _wheels(S, Fu)
+    v, w = _wheels(S, connection_wheels(Fu))
     m = Model("two-sensor-tabulated", v, w, model_of(vehicle, "two-sensor").params)
     return sp.Matrix(STATE) + DT * m.rhs
 
