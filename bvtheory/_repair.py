@@ -37,6 +37,7 @@ import numpy as np
 from ._repr import compact_repr
 from ._validate import real_array, shown
 from .connection import RBF, Monotone, monotone_for
+from .files import jsonable
 from .sampling import DEFAULT_HALF_WIDTH
 from .vehicle import Vehicle
 
@@ -62,6 +63,15 @@ def _softplus_inv(c: np.ndarray) -> np.ndarray:
 
 def _logit(p: float) -> float:
     return math.log(p / (1.0 - p))
+
+
+def _basin_summary(entry: dict) -> dict:
+    """How the repaired vehicle's basin condition was decided: by the proof or the sample, the
+    proved fractions and the prover's stop reason (None where the proof did not run)."""
+    proof = entry.get("proof") or {}
+    return {"decided_by": entry.get("decided_by"), "reach": entry.get("reach"), "leave": entry.get("leave"),
+            "unresolved": entry.get("unresolved"), "stop": proof.get("stop"), "cells": proof.get("cells"),
+            "rest_circle": proof.get("rest_circle"), "seconds": proof.get("seconds")}
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,13 +115,18 @@ class Repair:
         return bool(self.check.passed)
 
     def to_dict(self) -> dict:
-        rep = self.check.to_dict()
-        return {"passed": self.passed, "connection": self.connection.to_dict(), "s_star": self.s_star,
-                "kept_zero": self.kept_zero, "readings": list(self.readings),
-                "max_distance": self.max_distance, "rms_distance": self.rms_distance,
-                "check": {k: rep[k] for k in ("passed", "s0", "basin_fraction", "reasons")},
-                "conditions": {k: (None if c.get("skipped") else bool(c["passed"]))
-                               for k, c in rep["conditions"].items()}}
+        # the parts of the check it keeps, without CheckReport.to_dict (which would also compute the
+        # informational local-stability verdict: seconds of symbolic work for a new connection structure)
+        rep = self.check
+        conditions = jsonable(rep.conditions)
+        return jsonable({"passed": self.passed, "connection": self.connection.to_dict(), "s_star": self.s_star,
+                         "kept_zero": self.kept_zero, "readings": list(self.readings),
+                         "max_distance": self.max_distance, "rms_distance": self.rms_distance,
+                         "check": {"passed": rep.passed, "s0": rep.s0, "basin_fraction": rep.basin_fraction,
+                                   "reasons": list(rep.reasons)},
+                         "conditions": {k: (None if c.get("skipped") else bool(c["passed"]))
+                                        for k, c in conditions.items()},
+                         "basin": _basin_summary(conditions.get("basin") or {})})
 
     def plot(self, ax: Any = None) -> Any:
         """Learned and repaired F over the readings of the fit; returns the axes."""
@@ -150,13 +165,13 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
 
     from ._basins import check_basin_sizes
     from ._crossings import zero_crossing
-    from .checks import PROOF_MAX_RESOLUTION, _check_values, check, weakest_reading
+    from .checks import PROOF_MAX_CELLS, _check_values, check, weakest_reading
     from .integrate import check_sizes
 
     if not isinstance(vehicle, Vehicle):
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
     # every argument, and the size of the work, refused before any (bv.check's own rules)
-    _check_values(region_half_width, basin_samples, None, seed, model, "auto", PROOF_MAX_RESOLUTION)
+    _check_values(region_half_width, basin_samples, None, seed, model, "auto", PROOF_MAX_CELLS)
     S, F = vehicle.stimulus, vehicle.F
     if readings is not None:
         r = real_array("readings", readings).ravel()

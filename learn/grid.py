@@ -17,8 +17,9 @@ Layout of an output folder ``DIR`` (other tools read it):
 
 On restart a trial whose file is valid JSON with the same configuration digest is not redone.
 Trials run in parallel in joblib's loky processes, or on a Dask distributed cluster when a
-scheduler address is given (``client.submit`` + ``as_completed``): the same trial function
-either way, and the same numbers (each trial's seed depends only on its name).
+scheduler address is given (``client.submit`` + ``as_completed``; the executor is
+:mod:`bvtheory.parallel`, shared with the proved stability map): the same trial function either
+way, and the same numbers (each trial's seed depends only on its name).
 
 Examples
 --------
@@ -33,10 +34,9 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
+import math
 import os
 import statistics
-import sys
-import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -44,6 +44,7 @@ from pathlib import Path
 from typing import Any
 
 from bvtheory.files import atomic_write_json
+from bvtheory.parallel import run_unordered, worker_count
 from bvtheory.rollout import shown
 from bvtheory.threads import available_cpus
 
@@ -66,10 +67,6 @@ PAPER_TABLE: dict[tuple[str, int], int | str] = {
 LOCK_NAME = ".lock"
 #: Version of the summary layout.
 SUMMARY_FORMAT = 1
-#: Seconds between a worker's checks that the process that started it is alive: a worker whose
-#: parent died (``kill -9`` of ``reproduce``) exits within about this time instead of running on
-#: (loky's idle workers would otherwise wait 300 s, busy ones finish their trial first).
-PARENT_POLL_SECONDS = 0.5
 
 
 class GridLockedError(OSError):
@@ -329,64 +326,13 @@ class GridResult:
         return LearnConfig.from_dict(self.summary["config"])
 
 
-def worker_count(n_jobs: int, n_tasks: int) -> int:
-    """Worker processes worth starting: ``n_jobs`` capped by the tasks to run and the CPUs (more
-    workers than either only cost start-up time and memory).
-
-    >>> worker_count(1000, 1), worker_count(2, 0)
-    (1, 1)
-    """
-    return max(1, min(n_jobs, n_tasks, available_cpus()))
-
-
-_WATCHED_PARENT: list[int] = []
-
-
-def _watch_parent(parent_pid: int) -> None:
-    """In a worker process: exit as soon as ``parent_pid`` is no longer this process's parent (it
-    died and the worker was re-parented), checked every :data:`PARENT_POLL_SECONDS` by a daemon
-    thread; started once per worker, a no-op in the parent itself."""
-    if os.getpid() == parent_pid or _WATCHED_PARENT:
-        return
-    if os.getppid() != parent_pid:
-        os._exit(1)
-    _WATCHED_PARENT.append(parent_pid)
-
-    def watch() -> None:
-        while True:
-            time.sleep(PARENT_POLL_SECONDS)
-            if os.getppid() != parent_pid:
-                try:
-                    sys.stderr.write(f"bvlearn worker {os.getpid()}: parent {parent_pid} died; exiting\n")
-                finally:
-                    os._exit(1)
-
-    threading.Thread(target=watch, name="bvlearn-parent-watch", daemon=True).start()
-
-
 def _results_local(todo: list[tuple[str, int, int]], cfg: LearnConfig, n_jobs: int) -> Iterator[dict]:
-    if n_jobs == 1:
-        for s, r, k in todo:
-            yield trial_dict(s, r, k, cfg)
-        return
-    from joblib import Parallel, delayed
-    from joblib._parallel_backends import LokyBackend
-
-    # Every worker watches this process from its start (loky's initializer), so a worker killed
-    # with its parent at any moment, even before its first trial, does not idle on.
-    backend = LokyBackend(initializer=_watch_parent, initargs=(os.getpid(),))
-    par = Parallel(n_jobs=n_jobs, backend=backend, return_as="generator_unordered")
-    yield from par(delayed(trial_dict)(s, r, k, cfg) for s, r, k in todo)
+    return run_unordered(trial_dict, [(s, r, k, cfg) for s, r, k in todo], n_jobs=n_jobs)
 
 
 def _results_dask(todo: list[tuple[str, int, int]], cfg: LearnConfig, scheduler: str) -> Iterator[dict]:
-    from dask.distributed import Client, as_completed
-
-    with Client(scheduler) as client:
-        futures = [client.submit(trial_dict, s, r, k, cfg, pure=False, key=f"bvlearn-{s}-{r}-{k}-{cfg.digest}")
-                   for s, r, k in todo]
-        for fut in as_completed(futures):
-            yield fut.result()
+    return run_unordered(trial_dict, [(s, r, k, cfg) for s, r, k in todo], scheduler=scheduler,
+                         keys=[f"bvlearn-{s}-{r}-{k}-{cfg.digest}" for s, r, k in todo])
 
 
 def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequence[str] = PAPER_STIMULI,
@@ -476,13 +422,11 @@ def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequ
         if figures:
             paths = grid_figures(out, summary, cfg)
         wall = time.perf_counter() - t0
-        trial_seconds = 0.0
-        for s, r, k in cells:
-            d = load_trial(trial_path(out, s, r, k), cfg, s, r, k)
-            trial_seconds += float(d["wall_seconds"]) if d else 0.0
+        loaded = [load_trial(trial_path(out, s, r, k), cfg, s, r, k) for s, r, k in cells]
+        trial_seconds = math.fsum(float(d["wall_seconds"]) for d in loaded if d)
         summary["timing"] = {"wall_seconds": wall, "trials_run": len(todo),
                              "trials_reused": len(cells) - len(todo),
-                             "trial_seconds_total": trial_seconds,
+                             "trial_seconds_total": trial_seconds, **time_per_part([d for d in loaded if d]),
                              "n_jobs": None if scheduler else workers,
                              "n_jobs_requested": None if scheduler else n_jobs, "scheduler": scheduler,
                              "cpu_count": os.cpu_count(), "cpus_available": available_cpus(),
@@ -491,6 +435,49 @@ def reproduce(out_dir: str | Path, cfg: LearnConfig | None = None, stimuli: Sequ
         summary["provenance"] = provenance(out, summary, cfg, command)
         atomic_write_json(out / "summary.json", summary)
     return GridResult(out, summary, len(todo), len(cells) - len(todo), wall, paths)
+
+
+#: How many of the slowest trials ``summary["timing"]["slowest"]`` lists.
+SLOWEST_TRIALS = 5
+
+
+def time_per_part(trials: list[dict]) -> dict:
+    """Where the trials' time went: ``{"parts": {part: {"wall", "cpu", "trials"}}, "slowest": [...]}``,
+    the seconds of each part (:data:`learn.trial.TIMED_PARTS`) summed over the trial files that
+    record them, and the :data:`SLOWEST_TRIALS` slowest trials with their parts' wall seconds."""
+    from .trial import TIMED_PARTS
+
+    parts: dict[str, dict] = {}
+    for name in TIMED_PARTS:
+        got: list[dict] = [g for d in trials if (g := ((d.get("timing") or {}).get("parts") or {}).get(name))]
+        if got:
+            cpu = [g["cpu"] for g in got if g.get("cpu") is not None]
+            parts[name] = {"wall": math.fsum(g["wall"] for g in got),
+                           "cpu": math.fsum(cpu) if cpu else None, "trials": len(got)}
+    slow = sorted(trials, key=lambda d: -float(d["wall_seconds"]))[:SLOWEST_TRIALS]
+    slowest = [{"trial": f"{d['stimulus']}/reward-{d['reward']}/trial-{d['trial']}", "wall": float(d["wall_seconds"]),
+                "parts": {k: v["wall"] for k, v in ((d.get("timing") or {}).get("parts") or {}).items()}}
+               for d in slow]
+    return {"parts": parts, "slowest": slowest}
+
+
+def timing_text(timing: dict) -> str:
+    """Where the time went, as ``bvlearn reproduce`` prints it (from ``summary["timing"]``)."""
+    t = timing
+    lines = [f"where the time went ({t.get('trials_run', 0)} trials run, {t.get('trials_reused', 0)} reused; "
+             f"{t.get('wall_seconds', 0.0):.1f} s wall, {t.get('trial_seconds_total', 0.0):.1f} s summed over the "
+             f"trials on {t.get('n_jobs') or 'the scheduler'}'s worker(s)):"]
+    inner = {"proof": "inside check", "repair_proof": "inside repair"}
+    for name, p in (timing.get("parts") or {}).items():
+        cpu = "" if p.get("cpu") is None else f", {p['cpu']:8.1f} s CPU"
+        note = f" ({inner[name]})" if name in inner else ""
+        lines.append(f"  {name:<16} {p['wall']:8.1f} s wall{cpu} over {p['trials']} trials{note}")
+    if timing.get("slowest"):
+        lines.append("  slowest trials:")
+        for t in timing["slowest"]:
+            parts = ", ".join(f"{k} {v:.1f}" for k, v in t["parts"].items())
+            lines.append(f"    {t['trial']:<36} {t['wall']:6.1f} s ({parts})")
+    return "\n".join(lines)
 
 
 def provenance(out_dir: str | Path, summary: dict, cfg: LearnConfig, command: str | None = None) -> dict:
