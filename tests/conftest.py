@@ -38,6 +38,17 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         items[:] = [item for item in items if "slow" not in item.keywords]
         config.hook.pytest_deselected(items=slow)
     config.stash[SLOW_LEFT_OUT] = len(slow)
+    if hasattr(config, "workeroutput"):   # a pytest-xdist worker: the count goes to the controller
+        config.workeroutput["slow_left_out"] = len(slow)
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node: Any, error: Any) -> None:
+    """pytest-xdist's controller collects nothing itself: it takes the count from its workers
+    (each collects the whole session)."""
+    n = getattr(node, "workeroutput", {}).get("slow_left_out", 0)
+    config = node.config
+    config.stash[SLOW_LEFT_OUT] = max(config.stash.get(SLOW_LEFT_OUT, 0), n)
 
 
 def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pytest.Config) -> None:
