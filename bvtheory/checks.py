@@ -532,9 +532,10 @@ def _basin(vehicle: Vehicle, mode: str, n: int, region: float, t_final: float | 
     verdict is decided) and samples."""
     if mode == "auto" and failed:
         entry, bas = _basin_condition(vehicle, n, region, t_final, seed, model, att)
+        which = f"{', '.join(failed)}, which fail{'s' if len(failed) == 1 else ''}"
         return {**entry, "decided_by": "sample", "reach": None, "leave": None, "unresolved": None,
-                "reason": f"sampled (the proof was not run: {', '.join(failed)} already fail): {entry['reason']}"}, \
-            bas, None
+                "reason": f"sampled (the proof was not run: the verdict is already decided by {which}): "
+                          f"{entry['reason']}"}, bas, None
     if mode == "sample":
         entry, bas = _basin_condition(vehicle, n, region, t_final, seed, model, att)
         return {**entry, "decided_by": "sample", "reach": None, "leave": None, "unresolved": None}, bas, None
