@@ -97,6 +97,9 @@ INL double dn(double x) { return -up(-x); }
 /* NaN-propagating min / max (np.minimum / np.maximum); a < b ? a : b is one minsd */
 INL double mn(double a, double b) { return (a != a) ? a : (a < b ? a : b); }
 INL double mx(double a, double b) { return (a != a) ? a : (a > b ? a : b); }
+/* np.fmax / np.fmin: a NaN operand is ignored (libm's fmax, fmin inlined: they are a call each) */
+INL double fmx(double a, double b) { return (a > b || b != b) ? a : b; }
+INL double fmn(double a, double b) { return (a < b || b != b) ? a : b; }
 INL double wlo(double x) { return x - (fabs(x) * REL + ABSW); }
 INL double whi(double x) { return x + (fabs(x) * REL + ABSW); }
 INL int isnan2(double a, double b) { return a != a || b != b; }
@@ -480,7 +483,7 @@ static void image(const double xl[D][L], const double xh[D][L], const double* p,
   for (int j = 0; j < D; ++j)
     for (int i = 0; i < L; ++i) {
       double lo = al[j][i], hi = ah[j][i];
-      for (int f = 1; f < NF; ++f) { lo = fmax(lo, al[f * D + j][i]); hi = fmin(hi, ah[f * D + j][i]); }
+      for (int f = 1; f < NF; ++f) { lo = fmx(lo, al[f * D + j][i]); hi = fmn(hi, ah[f * D + j][i]); }
       ol[j][i] = lo; oh[j][i] = hi;
     }
 }
@@ -492,7 +495,7 @@ static void image_jac(const double xl[D][L], const double xh[D][L], const double
   for (int j = 0; j < W_FJ; ++j)
     for (int i = 0; i < L; ++i) {
       double lo = al[j][i], hi = ah[j][i];
-      for (int f = 1; f < NF; ++f) { lo = fmax(lo, al[f * W_FJ + j][i]); hi = fmin(hi, ah[f * W_FJ + j][i]); }
+      for (int f = 1; f < NF; ++f) { lo = fmx(lo, al[f * W_FJ + j][i]); hi = fmn(hi, ah[f * W_FJ + j][i]); }
       ol[j][i] = lo; oh[j][i] = hi;
     }
 }
