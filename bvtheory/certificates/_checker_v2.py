@@ -226,7 +226,7 @@ class Checker2:
     # ---------------------------------------------------------------- target
     def target(self) -> dict:
         from ._pose_v2 import pose_target
-        from ._targets import trapping_box
+        from ._targets import kstep_box, trapping_box
 
         t = self.meta["target"]
         if t is None:
@@ -234,11 +234,14 @@ class Checker2:
             return {"kind": None}
         kind = t.get("kind")
         if self.coords == "r-alpha":
-            if kind != "trapping-norm-box":
-                self.fails.fail("target", "an (r, alpha) certificate's target must be 'trapping-norm-box', got "
-                                          f"{kind!r}")
+            if kind == "k-step-trapping-norm-box":
+                out, self.in_target = kstep_box(self, t, self.r_max)
+            elif kind != "trapping-norm-box":
+                self.fails.fail("target", "an (r, alpha) certificate's target must be 'trapping-norm-box' or "
+                                          f"'k-step-trapping-norm-box', got {kind!r}")
                 return {"kind": kind}
-            out, self.in_target = trapping_box(self, t, self.r_max)
+            else:
+                out, self.in_target = trapping_box(self, t, self.r_max)
         else:
             out, self.in_target = pose_target(self, t)
         self.fails.ok("target")

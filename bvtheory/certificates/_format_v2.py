@@ -58,6 +58,7 @@ TARGET_KEYS: dict[str, tuple[set[str], set[str]]] = {
     "trapping-norm-box": ({"kind", "z_star", "T", "T_inv", "rho", "q", "offset", "cover"},
                           {"eigenvalues", "q_proved"}),
     "lyapunov-ellipse": ({"kind", "z_star", "P", "L", "level", "q", "offset", "cover"}, {"eigenvalues", "q_proved"}),
+    "k-step-trapping-norm-box": ({"kind", "steps", "rho", "q", "offset", "cover", "inner"}, {"q_proved"}),
     "reduced-trapping-norm-box": ({"kind", "source", "reduced"}, set()),
     "rest-curve-pieces": ({"kind", "s0_lo", "s0_hi", "pieces"}, set()),
 }
@@ -148,6 +149,16 @@ def hypotheses(meta: Mapping[str, Any]) -> list[str]:
                  f"sup over N of ||T_inv Df T||_inf <= q = {t['q']!r} < 1 (bounded on the certificate's cover of "
                  "N's bounding box) and |T_inv (f(z*) - z*)|_inf <= (1 - q) rho, so f(N) lies in N and f "
                  "contracts N to one fixed point, the rest pose facing the source.")
+    elif t.get("kind") == "k-step-trapping-norm-box":
+        i = t["inner"]
+        h.append(f"Target N = {{z : |T_inv (z - z*)|_inf <= rho}}, z* = {list(i['z_star'])!r}, rho = {t['rho']!r}, "
+                 f"k = {t['steps']!r}: with G = f^k, sup over N of ||T_inv DG T||_inf <= q = {t['q']!r} < 1 (DG a "
+                 "product of interval Jacobians over enclosures of f^i on the certificate's cover of N's bounding "
+                 "box), |T_inv (G(z*) - z*)|_inf <= (1 - q) rho and f^i(N) inside D for i < k, so G(N) lies in N "
+                 "and G contracts N to one fixed point; inside N the one-step box N_1 of radius "
+                 f"{i['rho']!r} (q = {i['q']!r} < 1, |T_inv (f(z*) - z*)|_inf <= (1 - q) rho) holds f's fixed "
+                 "point, which is therefore G's: every orbit from N stays in D and converges to the rest pose "
+                 "facing the source.")
     elif t.get("kind") == "lyapunov-ellipse":
         h.append(f"Target N = {{z : |L^T (z - z*)|_2^2 <= level}}, z* = {list(t['z_star'])!r}, "
                  f"level = {t['level']!r}: sup over N of ||L^T Df L^-T||_2 <= q = {t['q']!r} < 1 (bounded on the "
@@ -345,6 +356,11 @@ def check_meta(p: Path, meta: dict) -> int:
             raise _fail(p, f"target `kind` must be one of {sorted(TARGET_KEYS)}, got {got!r}")
         req, opt = TARGET_KEYS[t["kind"]]
         _keys(p, t, "target", req, opt)
+        if t["kind"] == "k-step-trapping-norm-box":
+            inner = t["inner"]
+            if not isinstance(inner, dict) or inner.get("kind") != "trapping-norm-box":
+                raise _fail(p, "a k-step target's `inner` must be a 'trapping-norm-box' target")
+            _keys(p, inner, "target.inner", *TARGET_KEYS["trapping-norm-box"])
     if not isinstance(meta["arrays"], str) or not meta["arrays"] or "/" in meta["arrays"] or "\\" in meta["arrays"] \
             or meta["arrays"] in (".", ".."):
         raise _fail(p, f"field `arrays` must be a file name beside the JSON, got {meta['arrays']!r}")

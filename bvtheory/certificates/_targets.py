@@ -16,6 +16,16 @@ whose bound exceeds the claimed q is bisected, up to :data:`TARGET_DEPTH` halvin
 into N and contracts it (Banach): every orbit in N converges to its one fixed point. N must lie in
 the domain away from the angle's branch (|alpha| < pi on N's bounding box).
 
+**k-step-trapping-norm-box** (the (r, alpha) map): a trapping-norm-box ``inner`` (re-proved as
+above) and a larger box N_k = {|A (z - z*)|_inf <= rho} with the inner box's z* and A on which
+G = f^k contracts: G(z) - G(z') = M (z - z') with M in the convex hull of DG on the segment, and
+DG(xi) = Df(f^{k-1} xi) ... Df(xi) lies in the product of the interval Jacobians over the
+checker's own interval enclosures E_i of f^i on each sub-box of the cover, so
+q_k = sup ||A DG A^-1||_inf is bounded by the product (A [Df(E_{k-1})] A^-1) ... (A [Df(E_0)] A^-1)'s
+norm; with q_k < 1, |A (G(z*) - z*)|_inf <= (1 - q_k) rho and every E_i (i < k) inside D, G maps N_k
+into N_k and contracts it to one fixed point, which is f's fixed point in the inner box (it is fixed
+by G too): every orbit from N_k stays in D and converges to it.
+
 **reduced-trapping-norm-box** (the pose map of a radial stimulus): the poses whose (r, alpha)
 lies in the 2-D box above, re-proved on the (r, alpha) map; a pose box lies in it when the
 checker's enclosure of its (r, alpha) does.
@@ -189,6 +199,195 @@ def _box_contains(A: np.ndarray, zs: np.ndarray, rho: float, p: int) -> Contains
     return contains
 
 
+def _cover(chk: Any, t: dict, blo: np.ndarray, bhi: np.ndarray, default_cover: int | None
+           ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]] | None:
+    """The sub-boxes (lo, hi) of a target's ``cover`` and its edges per axis, checked to cover the
+    bounding box [blo, bhi]; None (after recording the failure) otherwise."""
+    d = blo.size
+    cover = t.get("cover")
+    if cover is None and default_cover is not None:
+        cover = {"edges": [np.linspace(blo[i], bhi[i], default_cover + 1).tolist() for i in range(d)]}
+    edges = cover.get("edges") if isinstance(cover, dict) and set(cover) == {"edges"} else None
+    if not (isinstance(edges, list) and len(edges) == d):
+        _fail(chk, "target `cover` must be {\"edges\": [r edges, alpha edges]}")
+        return None
+    ev = []
+    for i, e in enumerate(edges):
+        arr = _vec({"e": e}, "e", len(e)) if isinstance(e, list) and 2 <= len(e) <= MAX_COVER else None
+        if arr is None or not np.all(np.diff(arr) > 0):
+            _fail(chk, f"target cover edges of axis {i} must be 2 to {MAX_COVER} increasing numbers")
+            return None
+        if not (arr[0] <= blo[i] and arr[-1] >= bhi[i]):
+            _fail(chk, f"the target's cover [{arr[0]!r}, {arr[-1]!r}] on axis {i} does not cover N's bounding box "
+                       f"[{blo[i]!r}, {bhi[i]!r}]")
+            return None
+        ev.append(arr)
+    gi, gj = np.meshgrid(np.arange(ev[0].size - 1), np.arange(ev[1].size - 1), indexing="ij")
+    lo = np.column_stack([ev[0][gi.ravel()], ev[1][gj.ravel()]])
+    hi = np.column_stack([ev[0][gi.ravel() + 1], ev[1][gj.ravel() + 1]])
+    return lo, hi, ev
+
+
+def _bisect(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The four halves of each box (n, 2)."""
+    mid = 0.5 * (lo + hi)
+    nlo, nhi = [], []
+    for sr in (0, 1):
+        for sa in (0, 1):
+            nlo.append(np.column_stack([mid[:, 0] if sr else lo[:, 0], mid[:, 1] if sa else lo[:, 1]]))
+            nhi.append(np.column_stack([hi[:, 0] if sr else mid[:, 0], hi[:, 1] if sa else mid[:, 1]]))
+    return np.concatenate(nlo), np.concatenate(nhi)
+
+
+def images_jacobians(chk: Any, lo: np.ndarray, hi: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Interval images (n, d) and Jacobians (n, d, d) of boxes (both forms met; a NaN bound makes
+    the box unknown) and a mask of the boxes whose angle lift was the whole circle."""
+    d = chk.dim
+    if chk.cmap is not None:
+        olo, ohi, flags = chk.cmap.eval("ivj", lo, hi)
+        w = d + d * d
+        ilo, ihi = np.maximum(olo[:, :d], olo[:, w:w + d]), np.minimum(ohi[:, :d], ohi[:, w:w + d])
+        jlo = np.maximum(olo[:, d:w], olo[:, w + d:])
+        jhi = np.minimum(ohi[:, d:w], ohi[:, w + d:])
+        return ilo, ihi, jlo.reshape(-1, d, d), jhi.reshape(-1, d, d), (flags & 1).astype(bool)
+    n = lo.shape[0]
+    ilo, ihi = np.empty((n, d)), np.empty((n, d))
+    jlo, jhi = np.empty((n, d, d)), np.empty((n, d, d))
+    whole = np.zeros(n, bool)
+    for i in range(n):
+        v, J, ctx = chk.pmap.image_jac(chk.pmap.box(lo[i], hi[i]))
+        whole[i] = ctx.whole
+        for a in range(d):
+            ilo[i, a], ihi[i, a] = B.down(v[a].lower()), B.up(v[a].upper())
+            for b in range(d):
+                jlo[i, a, b], jhi[i, a, b] = B.down(J[a][b].lower()), B.up(J[a][b].upper())
+    return ilo, ihi, jlo, jhi, whole
+
+
+def kstep_norm_bounds(chk: Any, A: np.ndarray, Ai: list[list[Any]], lo: np.ndarray, hi: np.ndarray, k: int,
+                      r_max: float) -> np.ndarray:
+    """Upper bounds, per box X (n, 2), of ||A DG A^-1||_inf over X for G = f^k: the product
+    (A [Df(E_{k-1})] A^-1) ... (A [Df(E_0)] A^-1) with E_0 = X and E_i the checker's interval image
+    of E_{i-1}; inf where some E_i (i < k) may leave D, reach alpha = +-pi, or lose its lift."""
+    n, d = lo.shape
+    ailo = np.array([[B.down(Ai[i][j].lower()) for j in range(d)] for i in range(d)])
+    aihi = np.array([[B.up(Ai[i][j].upper()) for j in range(d)] for i in range(d)])
+    Ab = np.broadcast_to(A, (n, d, d))
+    Il, Ih = np.broadcast_to(ailo, (n, d, d)), np.broadcast_to(aihi, (n, d, d))
+    bad = np.zeros(n, bool)
+    Mlo = Mhi = None
+    with np.errstate(invalid="ignore", over="ignore"):
+        for i in range(k):
+            ilo, ihi, jlo, jhi, whole = images_jacobians(chk, lo, hi)
+            Blo, Bhi = _imatmul(*_imatmul(Ab, Ab, jlo, jhi), Il, Ih)
+            Mlo, Mhi = (Blo, Bhi) if Mlo is None or Mhi is None else _imatmul(Blo, Bhi, Mlo, Mhi)
+            bad |= whole | ~np.all(np.isfinite(jlo) & np.isfinite(jhi), axis=(1, 2))
+            if i < k - 1:
+                bad |= ~(np.all(np.isfinite(ilo) & np.isfinite(ihi), axis=1) & (ihi[:, 0] <= r_max)
+                         & (ilo[:, 1] > -math.pi) & (ihi[:, 1] < math.pi))
+                lo, hi = ilo, ihi
+        assert Mlo is not None and Mhi is not None
+        mag = np.maximum(np.abs(Mlo), np.abs(Mhi))
+        rows = np.zeros((n, d))
+        for j in range(d):
+            rows = _up(rows + mag[:, :, j])
+        out = rows.max(axis=1)
+    return np.where(bad | ~np.isfinite(out), np.inf, out)
+
+
+#: Most Euler steps k of a k-step target, and most box-steps its adaptive cover may evaluate.
+KSTEP_MAX = 64
+KSTEP_BUDGET = 400_000
+
+
+def kstep_box(chk: Any, t: dict, r_max: float) -> tuple[dict, Contains | None]:
+    """Re-prove a k-step-trapping-norm-box target (docs/certificates.md): its ``inner``
+    trapping-norm-box (:func:`trapping_box`), and for G = f^k on N = {|A (z - z*)|_inf <= rho}
+    (the inner box's z* and A, rho >= the inner rho): sup over N of ||A DG A^-1||_inf <= q < 1 on
+    the certificate's cover (bisected where a sub-box's bound exceeds q), f^i(N) inside D for
+    i < k, and |A (G(z*) - z*)|_inf <= (1 - q) rho."""
+    arb = B.flint().arb
+    d = 2
+    out: dict[str, Any] = {"kind": "k-step-trapping-norm-box"}
+    inner = t.get("inner")
+    if not isinstance(inner, dict):
+        _fail(chk, "a k-step target's `inner` must be a trapping-norm-box target")
+        return out, None
+    out["inner"], inner_ok = trapping_box(chk, inner, r_max)
+    k = t.get("steps")
+    rho, q = _num(t, "rho"), _num(t, "q")
+    out.update({"steps": k, "rho": rho, "q": q})
+    if inner_ok is None:
+        return out, None
+    if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= KSTEP_MAX:
+        _fail(chk, f"target `steps` must be an integer in [1, {KSTEP_MAX}], got {k!r}")
+        return out, None
+    if rho is None or q is None or _num(t, "offset") is None:
+        _fail(chk, "target `rho`, `q` and `offset` must be numbers")
+        return out, None
+    zs, A, rho1 = _vec(inner, "z_star", d), _mat(inner, "T_inv", d), _num(inner, "rho")
+    assert zs is not None and A is not None and rho1 is not None   # the inner target was confirmed
+    if not rho >= rho1:
+        _fail(chk, f"target rho = {rho!r} must be at least the inner target's rho = {rho1!r}")
+        return out, None
+    if not 0 <= q < 1:
+        _fail(chk, f"target q = {q!r} must lie in [0, 1): no contraction")
+        return out, None
+    with B.flint().ctx.workprec(B.PRECISION):
+        Ai = arb_inverse(A)
+        assert Ai is not None
+        ext = [(B.iabs(Ai[i][0]) + B.iabs(Ai[i][1])) * rho for i in range(d)]
+        blo = np.array([B.down((arb(float(zs[i])) - ext[i]).lower()) for i in range(d)])
+        bhi = np.array([B.up((arb(float(zs[i])) + ext[i]).upper()) for i in range(d)])
+        out["box"] = [blo.tolist(), bhi.tolist()]
+        if not (blo[0] > 0 and bhi[0] <= r_max and blo[1] > -math.pi and bhi[1] < math.pi):
+            _fail(chk, f"the target N (bounding box {out['box']}) does not lie inside the domain away from "
+                       "alpha = +-pi")
+            return out, None
+        cover = _cover(chk, t, blo, bhi, None)
+        if cover is None:
+            return out, None
+        lo, hi, ev = cover
+        depth = np.zeros(lo.shape[0], np.int64)
+        done: list[float] = []
+        evals = 0
+        while lo.shape[0]:
+            nb = kstep_norm_bounds(chk, A, Ai, lo, hi, k, r_max)
+            evals += lo.shape[0] * k
+            split = (nb > q) & (depth < TARGET_DEPTH) & (evals + 4 * k * lo.shape[0] <= KSTEP_BUDGET)
+            done.extend(nb[~split].tolist())
+            lo, hi, depth = lo[split], hi[split], depth[split]
+            if lo.shape[0]:
+                lo, hi = _bisect(lo, hi)
+                depth = np.tile(depth + 1, 4)
+        q_bound = max(done)
+        out.update({"q_bound": q_bound, "cover_boxes": int((ev[0].size - 1) * (ev[1].size - 1)),
+                    "evaluations": evals})
+        ok = True
+        if not q_bound <= q:
+            _fail(chk, f"target q = {q:.10g} is not a bound of ||T_inv D(f^{k}) T||_inf over N: recomputed on the "
+                       f"certificate's cover (refined up to {TARGET_DEPTH} halvings), the bound is {q_bound:.10g}")
+            ok = False
+        plo, phi = zs[None, :].copy(), zs[None, :].copy()
+        for _ in range(k):
+            plo, phi, _, _, whole = images_jacobians(chk, plo, phi)
+        u = []
+        for i in range(d):
+            acc = arb(0)
+            for j in range(d):
+                acc += arb(float(A[i, j])) * (arb.union(arb(float(plo[0, j])), arb(float(phi[0, j]))) - float(zs[j]))
+            u.append(acc)
+        offset = max(B.up(abs(v).upper()) for v in u)
+        allowed = (1 - arb(q)) * rho
+        out["offset_bound"], out["offset_allowed"] = offset, B.down(allowed.lower())
+        if not (arb(offset) <= allowed and np.all(np.isfinite(plo) & np.isfinite(phi))):
+            _fail(chk, f"target offset |T_inv (f^{k}(z*) - z*)|_inf <= {offset:.3g} exceeds (1 - q) rho = "
+                       f"{float(allowed.lower()):.3g}")
+            ok = False
+    return out, (_box_contains(A, zs, rho, 1) if ok else None)
+
+
 #: The cover of N's bounding box a version-1 target was bounded on (the prover's documented
 #: 12 x 12 sub-boxes; version 2 states its cover).
 V1_COVER = 12
@@ -225,27 +424,10 @@ def trapping_box(chk: Any, t: dict, r_max: float, default_cover: int | None = No
             _fail(chk, f"the target N (bounding box {out['box']}) does not lie inside the domain away from "
                        "alpha = +-pi")
             return out, None
-        cover = t.get("cover")
-        if cover is None and default_cover is not None:
-            cover = {"edges": [np.linspace(blo[i], bhi[i], default_cover + 1).tolist() for i in range(d)]}
-        edges = cover.get("edges") if isinstance(cover, dict) and set(cover) == {"edges"} else None
-        if not (isinstance(edges, list) and len(edges) == d):
-            _fail(chk, "target `cover` must be {\"edges\": [r edges, alpha edges]}")
+        cover = _cover(chk, t, blo, bhi, default_cover)
+        if cover is None:
             return out, None
-        ev = []
-        for i, e in enumerate(edges):
-            arr = _vec({"e": e}, "e", len(e)) if isinstance(e, list) and 2 <= len(e) <= MAX_COVER else None
-            if arr is None or not np.all(np.diff(arr) > 0):
-                _fail(chk, f"target cover edges of axis {i} must be 2 to {MAX_COVER} increasing numbers")
-                return out, None
-            if not (arr[0] <= blo[i] and arr[-1] >= bhi[i]):
-                _fail(chk, f"the target's cover [{arr[0]!r}, {arr[-1]!r}] on axis {i} does not cover N's bounding box "
-                           f"[{blo[i]!r}, {bhi[i]!r}]")
-                return out, None
-            ev.append(arr)
-        gi, gj = np.meshgrid(np.arange(ev[0].size - 1), np.arange(ev[1].size - 1), indexing="ij")
-        lo = np.column_stack([ev[0][gi.ravel()], ev[1][gj.ravel()]])
-        hi = np.column_stack([ev[0][gi.ravel() + 1], ev[1][gj.ravel() + 1]])
+        lo, hi, ev = cover
         # a point of N where the norm already exceeds q refutes the claim at once (no refinement)
         mid = 0.5 * (lo + hi)
         plo, phi_, pwhole = jacobians(chk, mid, mid)
@@ -270,13 +452,7 @@ def trapping_box(chk: Any, t: dict, r_max: float, default_cover: int | None = No
             done.extend(nb[~split].tolist())
             lo, hi, depth = lo[split], hi[split], depth[split]
             if lo.shape[0]:
-                mid = 0.5 * (lo + hi)
-                nlo, nhi = [], []
-                for sr in (0, 1):
-                    for sa in (0, 1):
-                        nlo.append(np.column_stack([mid[:, 0] if sr else lo[:, 0], mid[:, 1] if sa else lo[:, 1]]))
-                        nhi.append(np.column_stack([hi[:, 0] if sr else mid[:, 0], hi[:, 1] if sa else mid[:, 1]]))
-                lo, hi = np.concatenate(nlo), np.concatenate(nhi)
+                lo, hi = _bisect(lo, hi)
                 depth = np.tile(depth + 1, 4)
         q_bound = max(done)
         out.update({"q_bound": q_bound, "cover_boxes": int((ev[0].size - 1) * (ev[1].size - 1)),

@@ -45,7 +45,7 @@ from ._images import DEFAULT_MAX_GROWTH, DEFAULT_T_MAX
 from ._interval_map import interval_map
 from ._labels import LABELS, LEAVE, REACH, UNRESOLVED, propagate
 from ._lohner import DEFAULT_PAD, Disc, EngineMap, LabelMap, Pushed, PushSettings
-from ._radial_target import Target, prove_target
+from ._radial_target import KStepTarget, Target, prove_kstep_target, prove_target
 from ._reduced_map import map_params, reduced_map
 from ._result import DEFAULT_RESOLUTION, BasinProof
 from ._start_measure import start_measure
@@ -530,14 +530,24 @@ def prove_radial_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WID
                               max_cells=max_cells, max_depth=depth, attractor=attractor, backend=backend)
 
 
+#: Try the k-step target (:class:`~bvtheory.proofs._radial_target.KStepTarget`, f^k contracting on
+#: a box larger than the one-step target) and use it where it is proved. Off by default: measured
+#: by ``python -m benchmarks.proof`` (its parts table), its proof costs more than it saves.
+KSTEP_TARGET = False
+
+
 def _find_target(vehicle: Vehicle, imap: Any, r_max: float,
-                 att: Any = None) -> tuple[Target | None, str]:
+                 att: Any = None) -> tuple[Target | KStepTarget | None, str]:
     att = two_sensor_attractor(vehicle, att)
     if att.kind != "curve" or att.radius is None:
         return None, f"no rest circle to reach ({att.reason}); only 'leave' can be proved"
     target, why = prove_target(imap, float(att.radius), r_max)
     if target is None:
         return None, why + "; only 'leave' can be proved"
+    if KSTEP_TARGET:
+        big = prove_kstep_target(imap, target, r_max)
+        if big is not None:
+            return big, ""
     return target, ""
 
 
@@ -560,7 +570,7 @@ def connection_hypotheses(connection: Any) -> list[str]:
     return of_dict(connection)
 
 
-def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | None) -> list[str]:
+def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | KStepTarget | None) -> list[str]:
     h = [f"Model: the two-sensor model (eqs. 2-3) advanced by the explicit Euler method with dt = {dt!r}, "
          "in exact real arithmetic with the float64 values of every parameter; proved for this map, not for "
          "the floating-point simulation (which rounds) nor for the continuous-time flow.",
@@ -576,7 +586,15 @@ def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | None
          "their error bounds are measured, not proven.",
          "Alpha enclosures hold modulo 2 pi (atan2 across its branch cut is evaluated on (0, 2 pi))."]
     h += connection_hypotheses(vehicle.connection.to_dict())
-    if target is not None:
+    if isinstance(target, KStepTarget):
+        i = target.inner
+        h.append(f"Target N = {{|T_inv (z - z*)|_inf <= rho}}, z* = ({target.z_star[0]!r}, 0), rho = {target.rho!r}, "
+                 f"k = {target.steps}: with G = f^k, sup over N's bounding box of ||T_inv DG T||_inf <= q = "
+                 f"{target.q!r} < 1, |T_inv (G(z*) - z*)|_inf <= (1 - q) rho and f^i(N) inside D for i < k, so G "
+                 f"maps N into N and contracts it; the one-step box of radius {i.rho!r} inside it (q = {i.q!r}) "
+                 "holds f's fixed point, so every orbit from N stays in D and converges to the rest pose facing "
+                 "the source.")
+    elif target is not None:
         h.append(f"Target N = {{|T_inv (z - z*)|_inf <= rho}}, z* = ({target.z_star[0]!r}, 0), rho = {target.rho!r}: "
                  f"sup over N's bounding box of ||T_inv Df T||_inf <= q = {target.q!r} < 1 and "
                  f"|T_inv (f(z*) - z*)|_inf <= (1 - q) rho, so f(N) is inside N and f contracts N to one fixed "

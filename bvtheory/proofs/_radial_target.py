@@ -233,3 +233,153 @@ def certified_target(target: Target) -> dict:
     if q_cert < 1.0 and target.offset <= float(iv.down(np.array([(1.0 - q_cert) * target.rho]))[0]):
         d["q_proved"], d["q"] = d["q"], q_cert
     return d
+
+
+# --------------------------------------------------------------------------- the k-step target
+#: Steps k tried for the k-step target (f^k contracting on a larger box than f).
+KSTEP_STEPS = (4, 8)
+#: Radii tried for the k-step target, as multiples of the one-step target's rho (geometric).
+KSTEP_GROWTH = 2.0
+KSTEP_CANDIDATES = 8
+#: Sub-boxes per side of the k-step target's bounding box over which q_k is bounded.
+KSTEP_SPLIT = 32
+
+
+@dataclass(frozen=True)
+class KStepTarget:
+    r"""A box N_k = {|T_inv (z - z*)|_inf <= rho} around the one-step target ``inner`` (same z*,
+    same T_inv, rho >= inner.rho) on which G = f^k is proved contracting and trapping:
+    sup over N_k of ||T_inv DG T||_inf <= q < 1 (DG(xi) = Df(f^{k-1} xi) ... Df(xi), each factor
+    enclosed by the interval Jacobian of an interval enclosure of f^i over a sub-box of a cover of
+    N_k's bounding box), |T_inv (G(z*) - z*)|_inf <= (1 - q) rho, and every f^i(N_k), i < k, inside
+    D away from atan2's branch cut. Then G(N_k) is inside N_k and G contracts it to one fixed point,
+    which is f's fixed point in ``inner`` (that one is a fixed point of G in N_k); so every orbit
+    from N_k stays in D and converges to the rest pose (f^(jk + i)(z) = f^i(G^j(z)) -> z*)."""
+
+    inner: Target
+    rho: float
+    steps: int
+    q: float
+    offset: float
+
+    @property
+    def box(self) -> Target:
+        return Target(self.inner.z_star, self.inner.T, self.inner.T_inv, self.rho, self.q, self.offset,
+                      self.inner.eigenvalues)
+
+    @property
+    def z_star(self) -> np.ndarray:
+        return self.inner.z_star
+
+    @property
+    def T_inv(self) -> np.ndarray:
+        return self.inner.T_inv
+
+    @property
+    def eigenvalues(self) -> tuple:
+        return self.inner.eigenvalues
+
+    def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        return self.box.contains(lo, hi)
+
+    def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.box.bounding_box()
+
+    def c_spec(self) -> tuple[int, np.ndarray]:
+        return self.box.c_spec()
+
+    def to_dict(self) -> dict:
+        return {"kind": "k-step-trapping-norm-box", "steps": int(self.steps), "rho": float(self.rho),
+                "q": float(self.q), "offset": float(self.offset), "inner": self.inner.to_dict()}
+
+    def certificate_entry(self) -> dict:
+        """The entry of a version-2 certificate: the inner target's entry, and k, rho, the claimed
+        q_k (halfway between the proved bound and 1 where the offset bound holds for it, as for
+        the inner target) and the cover of N_k's bounding box on which q_k was bounded."""
+        blo, bhi = self.bounding_box()
+        t = np.arange(KSTEP_SPLIT + 1) / KSTEP_SPLIT
+        edges = []
+        for a in range(2):
+            e = blo[a] + (bhi[a] - blo[a]) * t
+            e[0], e[-1] = blo[a], bhi[a]
+            edges.append([float(v) for v in e])
+        d = {"kind": "k-step-trapping-norm-box", "steps": int(self.steps), "rho": float(self.rho),
+             "q": float(self.q), "offset": float(self.offset), "cover": {"edges": edges},
+             "inner": self.inner.certificate_entry()}
+        q_cert = float(iv.up(np.array([0.5 * (1.0 + self.q)]))[0])
+        if q_cert < 1.0 and self.offset <= float(iv.down(np.array([(1.0 - q_cert) * self.rho]))[0]):
+            d["q_proved"], d["q"] = d["q"], q_cert
+        return d
+
+
+def _check_kstep(imap: Any, inner: Target, k: int, rhos: np.ndarray, r_max: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each radius in ``rhos``: (proved, q_k, offset) of the k-step box (:class:`KStepTarget`)
+    on a :data:`KSTEP_SPLIT`^2 cover of its bounding box."""
+    z_star, T_inv = inner.z_star, inner.T_inv
+    rhos = np.atleast_1d(np.asarray(rhos, float))
+    tlo, thi = _t_enclosure(T_inv)
+    ext = iv.up(iv.up(np.maximum(np.abs(tlo), np.abs(thi)).sum(axis=1))[None, :] * rhos[:, None])
+    blo, bhi = iv.down(z_star - ext), iv.up(z_star + ext)
+    inside = (blo[:, 0] > 0) & (bhi[:, 0] < r_max) & (blo[:, 1] > -math.pi / 2) & (bhi[:, 1] < math.pi / 2)
+    m = KSTEP_SPLIT
+    t = np.arange(m + 1) / m
+    er = blo[:, :1] + (bhi[:, :1] - blo[:, :1]) * t
+    ea = blo[:, 1:] + (bhi[:, 1:] - blo[:, 1:]) * t
+    er[:, 0], er[:, -1], ea[:, 0], ea[:, -1] = blo[:, 0], bhi[:, 0], blo[:, 1], bhi[:, 1]
+    gi2, gj2 = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+    gi, gj = gi2.ravel(), gj2.ravel()
+    lo = np.stack([er[:, gi], ea[:, gj]], axis=-1).reshape(-1, 2)
+    hi = np.stack([er[:, gi + 1], ea[:, gj + 1]], axis=-1).reshape(-1, 2)
+    n = lo.shape[0]
+    P = np.broadcast_to(T_inv, (n, 2, 2))
+    Tl, Th = np.broadcast_to(tlo, (n, 2, 2)), np.broadcast_to(thi, (n, 2, 2))
+    bad = np.zeros(n, bool)
+    Mlo = Mhi = None
+    with np.errstate(invalid="ignore", over="ignore"):
+        for i in range(k):
+            ilo, ihi, jlo, jhi, cut = imap.image_jac(lo, hi)
+            Blo, Bhi = imatmul(*imatmul(P, P, jlo, jhi), Tl, Th)
+            Mlo, Mhi = (Blo, Bhi) if Mlo is None or Mhi is None else imatmul(Blo, Bhi, Mlo, Mhi)
+            bad |= cut | ~np.all(np.isfinite(jlo) & np.isfinite(jhi), axis=(1, 2))
+            if i < k - 1:  # f^(i+1)(sub-box): inside D, away from the angle's branch
+                bad |= ~(np.all(np.isfinite(ilo) & np.isfinite(ihi), axis=1) & (ihi[:, 0] <= r_max)
+                         & (ilo[:, 1] > -math.pi) & (ihi[:, 1] < math.pi))
+                lo, hi = ilo, ihi
+        assert Mlo is not None and Mhi is not None
+        mag = np.maximum(np.abs(Mlo), np.abs(Mhi))
+        qb = np.max(iv.up(iv.up(mag[:, :, 0] + mag[:, :, 1])), axis=1)
+    qb = np.where(bad | ~np.isfinite(qb), np.inf, qb).reshape(len(rhos), -1)
+    q = np.max(qb, axis=1)
+    plo, phi = z_star[None, :].copy(), z_star[None, :].copy()
+    for _ in range(k):
+        plo, phi, _ = imap.image(plo, phi)
+    dlo, dhi = iv.down(plo - z_star), iv.up(phi - z_star)
+    wlo, whi = imatvec(T_inv[None], T_inv[None], dlo, dhi)
+    off = float(np.max(np.maximum(np.abs(wlo), np.abs(whi))))
+    ok = inside & (q <= TARGET_Q_MAX) & (off <= iv.down(iv.down(1.0 - q) * rhos)) & (rhos >= inner.rho)
+    return ok, q, np.full(len(rhos), off)
+
+
+def prove_kstep_target(imap: Any, inner: Target, r_max: float,
+                       steps: tuple[int, ...] = KSTEP_STEPS) -> KStepTarget | None:
+    """The largest k-step box (:class:`KStepTarget`) around ``inner`` over k in ``steps`` and
+    radii ``inner.rho`` x a geometric grid up to :data:`KSTEP_GROWTH`, or None when none is
+    larger than ``inner``."""
+    best: KStepTarget | None = None
+    grid = inner.rho * np.geomspace(1.0, KSTEP_GROWTH, KSTEP_CANDIDATES)[1:]
+    for k in steps:
+        ok, q, off = _check_kstep(imap, inner, k, grid, r_max)
+        if not ok.any():
+            continue
+        i = int(np.flatnonzero(ok)[-1])
+        rho, qq, oo = grid[i], q[i], off[i]
+        if i + 1 < len(grid):  # one finer pass between the last radius that passed and the next
+            fine = np.geomspace(grid[i], grid[i + 1], 5)[1:-1]
+            ok2, q2, off2 = _check_kstep(imap, inner, k, fine, r_max)
+            if ok2.any():
+                j = int(np.flatnonzero(ok2)[-1])
+                rho, qq, oo = fine[j], q2[j], off2[j]
+        if best is None or rho > best.rho:
+            best = KStepTarget(inner, float(rho), int(k), float(qq), float(oo))
+    return best

@@ -18,7 +18,7 @@ from ..files import atomic_write_bytes, atomic_write_json, certificate_paths
 from ..integrate import PAPER_DT
 from ..sampling import DEFAULT_HALF_WIDTH, HEADING_SPREAD
 from ..vehicle import Vehicle
-from ._radial_target import Target, certified_target
+from ._radial_target import KStepTarget, Target, certified_target
 from ._reduced_map import to_reduced
 
 #: Default base grid (r cells, alpha cells) of the adaptive prover (bvtheory.proofs._radial):
@@ -68,7 +68,7 @@ class BasinProof:
     stays: np.ndarray = field(repr=False)
     rank: np.ndarray = field(repr=False)
     measure: np.ndarray = field(repr=False)
-    target: Target | None = field(repr=False)
+    target: Target | KStepTarget | None = field(repr=False)
     grid: Any = field(repr=False)
     r_max: float = 10.0
     half_width: float = DEFAULT_HALF_WIDTH
@@ -143,6 +143,8 @@ class BasinProof:
         version = default_version(self) if version is None else version
         if version == 2:
             return save_v2(self, p)
+        if isinstance(self.target, KStepTarget):
+            raise ValueError("a k-step target is stated by version-2 certificates only; save with version=2")
         buf = io.BytesIO()
         np.savez_compressed(buf, lo=self.lo, hi=self.hi, k=self.k.astype(np.int32),
                             image_lo=self.image_lo, image_hi=self.image_hi, stays=self.stays.astype(bool),
