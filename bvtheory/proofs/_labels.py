@@ -44,8 +44,8 @@ def propagate(n: int, src: np.ndarray, dst: np.ndarray, base: np.ndarray, candid
         tot = int(cnt.sum())
         idx = np.repeat(starts - (np.cumsum(cnt) - cnt), cnt) + np.arange(tot)
         preds = s_sorted[idx]
-        pending -= np.bincount(preds, minlength=n)
-        cand = np.unique(preds)
-        newly = cand[active[cand] & ~labelled[cand] & (pending[cand] == 0)]
+        hits = np.bincount(preds, minlength=n)
+        pending -= hits
+        newly = np.flatnonzero((hits > 0) & active & ~labelled & (pending == 0))
         t += 1
     return labelled, rank

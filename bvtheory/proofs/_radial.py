@@ -83,10 +83,29 @@ class _Round:
     info: dict
 
 
+def _in_target(target: Any, lo: np.ndarray, hi: np.ndarray, img: Pushed, old: tuple | None = None,
+               kept: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(leaf box inside the target, image inside the target) per leaf; after a refinement
+    (``kept``: the old row of each leaf, -1 for new ones) only the new leaves are tested (a kept
+    leaf's box and image are unchanged)."""
+    n = lo.shape[0]
+    if target is None:
+        return np.zeros(n, bool), np.zeros(n, bool)
+    new = np.ones(n, bool) if old is None or kept is None else kept < 0
+    box, im = np.zeros(n, bool), np.zeros(n, bool)
+    if old is not None and kept is not None:
+        box[~new], im[~new] = old[0][kept[~new]], old[1][kept[~new]]
+    with np.errstate(invalid="ignore"):
+        box[new] = target.contains(lo[new], hi[new])
+        im[new] = target.contains(img.lo[new], img.hi[new])
+    return box, im
+
+
 def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: Any, r_max: float,
-           src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
+           src: np.ndarray, dst: np.ndarray, inside: tuple | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
     """Labels and ranks of every leaf by the all-successors rule (docs/proofs.md), on the edges
-    (src, dst): every leaf meeting each finite image."""
+    (src, dst): every leaf meeting each finite image. ``inside``: :func:`_in_target` of the
+    leaves (computed here when None)."""
     n = leaves.n
     ilo, ihi, stays, finite = img.lo, img.hi, img.stays, img.finite
     with np.errstate(invalid="ignore"):
@@ -96,9 +115,8 @@ def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: 
     rank = np.full(n, -1, np.int32)
     info: dict[str, Any] = {"edges": int(src.size)}
     if target is not None:
-        with np.errstate(invalid="ignore"):
-            in_n_img = target.contains(ilo, ihi) & finite & stays & ~meets_out
-            cover = target.contains(lo, hi)
+        cover, img_in = _in_target(target, lo, hi, img) if inside is None else inside
+        in_n_img = img_in & finite & stays & ~meets_out
         cand = finite & stays & ~meets_out
         reach, rr = propagate(n, src, dst, in_n_img, cand, cover & ~in_n_img)
         label[reach] = REACH
@@ -233,10 +251,11 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
                              "max_depth": max_depth, "decide": decide, "tolerance": tolerance}
     stop = ""
     waited = np.zeros(leaves.n, np.int64)
+    inside = _in_target(target, lo, hi, img)
     while True:
         t2 = time.perf_counter()
         meas = start_measure(lo, hi, half_width, heading_spread)
-        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst)
+        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst, inside)
         fr = _fractions(meas, label)
         t3 = time.perf_counter()
         stats["rounds"].append({"cells": leaves.n, "pushed": pushed, "steps": steps, "depth": int(leaves.level.max()),
@@ -281,9 +300,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         t1 = time.perf_counter()
         old_n = leaves.n
         if LABEL_STOP:
-            with np.errstate(invalid="ignore"):
-                good = (label == REACH) | (target.contains(lo, hi) if target is not None else False)
-            lmap = label_map(leaves, label, good)
+            lmap = label_map(leaves, label, (label == REACH) | inside[0])
             pusher = engine.with_settings(dataclasses.replace(engine.settings, labelled=lmap))
         else:
             pusher = engine
@@ -292,6 +309,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         new = kept < 0
         fresh = pusher.push(lo[new], hi[new])
         img = _combine(img, kept, fresh)
+        inside = _in_target(target, lo, hi, img, inside, kept)
         t4 = time.perf_counter()
         src, dst = _update_edges(old_n, leaves, kept, img, src, dst)
         edge_time = time.perf_counter() - t4
