@@ -102,11 +102,14 @@ def _in_target(target: Any, lo: np.ndarray, hi: np.ndarray, img: Pushed, old: tu
 
 
 def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: Any, r_max: float,
-           src: np.ndarray, dst: np.ndarray, inside: tuple | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
+           src: np.ndarray, dst: np.ndarray, inside: tuple | None = None,
+           incomplete: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
     """Labels and ranks of every leaf by the all-successors rule (docs/proofs.md), on the edges
-    (src, dst): every leaf meeting each finite image. ``inside``: :func:`_in_target` of the
-    leaves (computed here when None)."""
+    (src, dst): every leaf meeting each finite image, except for the ``incomplete`` leaves (their
+    successors are not listed, so they are labelled only with rank 0). ``inside``:
+    :func:`_in_target` of the leaves (computed here when None)."""
     n = leaves.n
+    listed = np.ones(n, bool) if incomplete is None else ~incomplete
     ilo, ihi, stays, finite = img.lo, img.hi, img.stays, img.finite
     with np.errstate(invalid="ignore"):
         meets_out = ~finite | ~(ihi[:, 0] <= r_max)
@@ -117,12 +120,12 @@ def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: 
     if target is not None:
         cover, img_in = _in_target(target, lo, hi, img) if inside is None else inside
         in_n_img = img_in & finite & stays & ~meets_out
-        cand = finite & stays & ~meets_out
+        cand = finite & stays & ~meets_out & listed
         reach, rr = propagate(n, src, dst, in_n_img, cand, cover & ~in_n_img)
         label[reach] = REACH
         rank[reach] = rr[reach]
         info["cells_in_target"] = int(cover.sum())
-    cand = finite & ~all_out & (label == UNRESOLVED)
+    cand = finite & ~all_out & (label == UNRESOLVED) & listed
     leave, lr = propagate(n, src, dst, all_out, cand, np.zeros(n, bool))
     leave &= label == UNRESOLVED
     label[leave] = LEAVE
@@ -130,11 +133,28 @@ def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: 
     return label, rank, info
 
 
+#: A leaf whose image meets more leaves than this gets no successor list (it is "incomplete" and
+#: can be labelled only with rank 0): such an image is far wider than the leaves it meets. In the
+#: four benchmark proofs no leaf with more than 91 successors was labelled, while the unresolved
+#: leaves with more than 100 held most of the edges (164,000 of 213,000 for F = 3.97 - s).
+#: Refinement splits such leaves as stuck (they have no listed unresolved successor). A refinement
+#: only adds leaves to an image's list, so an incomplete leaf stays incomplete until it is split.
+MAX_SUCCESSORS = 128
+
+
+def _capped(n: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The edges without those of sources with more than :data:`MAX_SUCCESSORS` successors, and
+    the mask (n,) of those sources."""
+    over = np.bincount(src, minlength=n) > MAX_SUCCESSORS
+    keep = ~over[src]
+    return src[keep], dst[keep], over
+
+
 def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src: np.ndarray,
-                  dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                  dst: np.ndarray, incomplete: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The edges after a refinement: an old edge stays (renumbered) unless its source was split or
     its source's image met a split leaf; those sources and the new leaves get their successors
-    looked up again."""
+    looked up again (:func:`_capped`). An incomplete leaf that was not split stays incomplete."""
     new_of_old = np.full(old_n, -1, np.int64)
     stay = kept >= 0
     new_of_old[kept[stay]] = np.flatnonzero(stay)
@@ -144,10 +164,12 @@ def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src
     keep_e = ~split[src] & ~dirty[src]
     redo = ~stay
     redo[new_of_old[dirty & ~split]] = True
-    s2, d2 = leaves.successors(img.lo, img.hi, img.finite & redo)
+    was = np.where(kept >= 0, incomplete[np.maximum(kept, 0)], False)
+    s2, d2, over = _capped(leaves.n, *leaves.successors(img.lo, img.hi, img.finite & redo & ~was))
+    inc = was | over
     s = np.concatenate([new_of_old[src[keep_e]], s2])
     d = np.concatenate([new_of_old[dst[keep_e]], d2])
-    return s, d
+    return s, d, inc
 
 
 def _relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, start: np.ndarray) -> np.ndarray:
@@ -241,7 +263,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
     lo, hi = leaves.boxes()
     t1 = time.perf_counter()
     img = engine.push(lo, hi)
-    src, dst = leaves.successors(img.lo, img.hi, img.finite)
+    src, dst, incomplete = _capped(leaves.n, *leaves.successors(img.lo, img.hi, img.finite))
     pushed = leaves.n
     steps = int(img.k.sum())
     push_time = time.perf_counter() - t1
@@ -255,7 +277,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
     while True:
         t2 = time.perf_counter()
         meas = start_measure(lo, hi, half_width, heading_spread)
-        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst, inside)
+        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst, inside, incomplete)
         fr = _fractions(meas, label)
         t3 = time.perf_counter()
         stats["rounds"].append({"cells": leaves.n, "pushed": pushed, "steps": steps, "depth": int(leaves.level.max()),
@@ -311,7 +333,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         img = _combine(img, kept, fresh)
         inside = _in_target(target, lo, hi, img, inside, kept)
         t4 = time.perf_counter()
-        src, dst = _update_edges(old_n, leaves, kept, img, src, dst)
+        src, dst, incomplete = _update_edges(old_n, leaves, kept, img, src, dst, incomplete)
         edge_time = time.perf_counter() - t4
         waited = np.where(kept >= 0, waited[np.maximum(kept, 0)], 0)
         pushed += int(new.sum())
