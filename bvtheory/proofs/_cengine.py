@@ -98,11 +98,11 @@ INL double dn(double x) { return -up(-x); }
 INL double mn(double a, double b) { return (a != a) ? a : (a < b ? a : b); }
 INL double mx(double a, double b) { return (a != a) ? a : (a > b ? a : b); }
 /* np.fmax / np.fmin: a NaN operand is ignored (libm's fmax, fmin inlined: they are a call each) */
-INL double fmx(double a, double b) { return (a > b || b != b) ? a : b; }
-INL double fmn(double a, double b) { return (a < b || b != b) ? a : b; }
+INL double fmx(double a, double b) { return ((a > b) | (b != b)) ? a : b; }
+INL double fmn(double a, double b) { return ((a < b) | (b != b)) ? a : b; }
 INL double wlo(double x) { return x - (fabs(x) * REL + ABSW); }
 INL double whi(double x) { return x + (fabs(x) * REL + ABSW); }
-INL int isnan2(double a, double b) { return a != a || b != b; }
+INL int isnan2(double a, double b) { return (a != a) | (b != b); }
 
 #define IV(name) INL void name
 IV(iv_add)(double al, double ah, double bl, double bh, double* rl, double* rh) { *rl = dn(al + bl); *rh = up(ah + bh); }
@@ -119,7 +119,7 @@ IV(iv_mul)(double al, double ah, double bl, double bh, double* rl, double* rh) {
   *rl = nan ? NAN : lo; *rh = nan ? NAN : hi;
 }
 IV(iv_recip)(double al, double ah, double* rl, double* rh) {
-  int zero = (al <= 0) && (ah >= 0);
+  int zero = (al <= 0) & (ah >= 0);  /* & not &&: no branch, so the lanes vectorise */
   double lo = dn(1.0 / ah), hi = up(1.0 / al);
   *rl = zero ? -INFINITY : lo; *rh = zero ? INFINITY : hi;
 }
@@ -157,7 +157,7 @@ IV(iv_abs)(double al, double ah, double* rl, double* rh) {
 INL int has_point(double al, double ah, double k) {
   double c_lo = (k >= 0) ? k * (PI_LO / 2) : k * (PI_HI / 2);
   double c_hi = (k >= 0) ? k * (PI_HI / 2) : k * (PI_LO / 2);
-  return (dn(c_lo) <= ah) && (up(c_hi) >= al);
+  return (dn(c_lo) <= ah) & (up(c_hi) >= al);
 }
 /* Python's x mod 4 of an integer-valued float (np.mod); integer arithmetic where exact */
 INL double pymod4(double x) {
@@ -173,8 +173,8 @@ static void iv_trig(double lo, double hi, int max_k, double* rl, double* rh) {
     double k = k0 + j;
     int inside = has_point(lo, hi, k);
     double kk = pymod4(k - max_k);
-    if (inside && kk == 0) rhi = 1.0;
-    if (inside && kk == 2) rlo = -1.0;
+    rhi = (inside & (kk == 0)) ? 1.0 : rhi;
+    rlo = (inside & (kk == 2)) ? -1.0 : rlo;
   }
   rlo = wide ? -1.0 : mx(rlo, -1.0);
   rhi = wide ? 1.0 : mn(rhi, 1.0);
@@ -184,8 +184,8 @@ static void iv_trig(double lo, double hi, int max_k, double* rl, double* rh) {
 IV(iv_sin)(double al, double ah, double* rl, double* rh) { iv_trig(al, ah, 1, rl, rh); }
 IV(iv_cos)(double al, double ah, double* rl, double* rh) { iv_trig(al, ah, 0, rl, rh); }
 static void iv_atan2(double ylo, double yhi, double xlo, double xhi, double* rl, double* rh, int* cut_out) {
-  int origin = (xlo <= 0) && (xhi >= 0) && (ylo <= 0) && (yhi >= 0);
-  int cut = (xlo <= 0) && (ylo <= 0) && (yhi >= 0);
+  int origin = (xlo <= 0) & (xhi >= 0) & (ylo <= 0) & (yhi >= 0);
+  int cut = (xlo <= 0) & (ylo <= 0) & (yhi >= 0);
   double c[4] = {atan2(ylo, xlo), atan2(ylo, xhi), atan2(yhi, xlo), atan2(yhi, xhi)};
   double lo = mn(mn(c[0], c[1]), mn(c[2], c[3])), hi = mx(mx(c[0], c[1]), mx(c[2], c[3]));
   double l2[4], h2[4];
@@ -198,7 +198,7 @@ static void iv_atan2(double ylo, double yhi, double xlo, double xhi, double* rl,
   if (cut) { lo = lo2; hi = hi2; }
   lo = origin ? -PI_HI : wlo(lo);
   hi = origin ? PI_HI : whi(hi);
-  int nan = isnan2(ylo, yhi) || isnan2(xlo, xhi);
+  int nan = isnan2(ylo, yhi) | isnan2(xlo, xhi);
   *rl = nan ? NAN : lo; *rh = nan ? NAN : hi;
   *cut_out |= cut | nan;
 }
