@@ -272,3 +272,22 @@ def test_the_prover_s_own_certificates_verify_on_every_labelled_cell(proofs, tmp
     assert res.verdict == "valid" and res.passed, str(res)
     labelled = int(np.count_nonzero(pr.label != 0))
     assert labelled > 0 and sum(res.checked.values()) == labelled
+
+
+def test_leaves_without_a_successor_list_are_labelled_only_with_rank_zero(tmp_path, monkeypatch):
+    """With the successor cap at 8 (far below the default), every labelled leaf of rank > 0 has at
+    most 8 successors (recounted by the leaf lookup), held-out poses of the proved cells behave as
+    proved, and the certificate is VALID in the independent checker."""
+    from bvtheory.proofs import _radial
+
+    monkeypatch.setattr(_radial, "MAX_SUCCESSORS", 8)
+    veh = VEHICLES[NAMES[1]]
+    pr = bv.prove_basin(veh, resolution=16, max_depth=3)
+    s, _ = pr.grid.successors(pr.image_lo, pr.image_hi, np.all(np.isfinite(pr.image_lo), axis=1))
+    deg = np.bincount(s, minlength=pr.n_cells)
+    assert np.all(deg[(pr.label != 0) & (pr.rank > 0)] <= 8)
+    assert np.any(deg[pr.label == 0] > 8)                  # the cap did bind
+    assert pr.reach > 0.2 and pr.leave > 0.0
+    _check_against_simulation(pr, 1000, seed=11)
+    res = bv.verify_certificate(pr.save(tmp_path / "c.json"))
+    assert res.verdict == "valid", str(res)
