@@ -25,8 +25,10 @@ pushed and interval Euler steps, **cells pushed per second and interval steps pe
 the sample's **plain float vehicle-steps per second** (start poses x Euler steps of its horizon over
 its wall time). The parts table repeats the default proof of each vehicle with one part changed: the
 NumPy engine instead of the compiled one, refinement of every relevant cell instead of the stuck ones
-first, one thread. The machine is shared: the load averages are recorded beside the numbers, and only
-ratios within one run are meaningful.
+first, one thread, the proved target inflated twofold (not a proof: an upper bound of what a larger
+target can buy), the proved k-step target (f^k contracting on a larger box), and every successor
+listed (no cap on the successors of an image). The machine is shared: the load averages are
+recorded beside the numbers, and only ratios within one run are meaningful.
 """
 
 from __future__ import annotations
@@ -85,9 +87,10 @@ def _settled(pr: Any) -> str:
     return "open"
 
 
-def _proof_row(pr: Any, wall: float, cpu: float, t_basins: float) -> dict:
+def _proof_row(pr: Any, wall: float, cpu: float, t_basins: float, c_basins: float) -> dict:
     st = pr.stats
-    return {"wall_s": wall, "cpu_s": cpu, "ratio_to_basins": wall / t_basins, "reach": pr.reach, "leave": pr.leave,
+    return {"wall_s": wall, "cpu_s": cpu, "ratio_to_basins": wall / t_basins, "cpu_ratio_to_basins": cpu / c_basins,
+            "reach": pr.reach, "leave": pr.leave,
             "unresolved": pr.unresolved, "settled": _settled(pr), "cells": pr.n_cells, "pushed": st["pushed"],
             "steps": st["steps"], "rounds": len(st["rounds"]), "stop": st["stop"], "engine": st["engine"],
             "threads": getattr(pr.engine, "threads", 1), "target_rho": None if pr.target is None else pr.target.rho,
@@ -108,7 +111,7 @@ def run_vehicle(name: str, veh: bv.Vehicle, reps: int, parts: bool) -> dict:
     row = {"vehicle": name, "cold_s": {"basins": cold_basins, "proof": cold_proof},
            "basins": {"wall_s": t_b, "cpu_s": c_b, "attractor_fraction": b.fractions["attractor"],
                       "t_final": b.t_final, "vehicle_steps": vehicle_steps, "vehicle_steps_per_s": vehicle_steps / t_b},
-           "prove_default": _proof_row(pr, w, c, t_b), "prove_decide": _proof_row(prd, wd, cd, t_b)}
+           "prove_default": _proof_row(pr, w, c, t_b, c_b), "prove_decide": _proof_row(prd, wd, cd, t_b, c_b)}
     print(f"{name}: basins(n=2000) {t_b:.3f} s ({vehicle_steps / t_b:.3g} vehicle-steps/s, attractor "
           f"{b.fractions['attractor']:.4f}); prove_basin {w:.3f} s = {w / t_b:.1f}x (reach {pr.reach:.4f}, leave "
           f"{pr.leave:.4f}, unresolved {pr.unresolved:.4f}, {_settled(pr)}; {pr.stats['pushed']} cells, "
@@ -156,6 +159,30 @@ def run_vehicle(name: str, veh: bv.Vehicle, reps: int, parts: bool) -> dict:
         variants["target twice as large (unproved: an upper bound of the gain)"] = {
             "wall_s": w_big, "cpu_s": c_big, "ratio_to_default": w_big / w, "pushed": p_big.stats["pushed"],
             "steps": p_big.stats["steps"], "steps_ratio_to_default": p_big.stats["steps"] / pr.stats["steps"]}
+        # the proved larger target: f^k contracting on a box around the one-step target
+        _radial.KSTEP_TARGET = True
+        try:
+            p_k, w_k, c_k = _timed(lambda: bv.prove_basin(veh), 1)
+        finally:
+            _radial.KSTEP_TARGET = False
+        kt = p_k.target
+        variants["k-step target (proved)"] = {
+            "wall_s": w_k, "cpu_s": c_k, "ratio_to_default": w_k / w, "pushed": p_k.stats["pushed"],
+            "steps": p_k.stats["steps"], "steps_ratio_to_default": p_k.stats["steps"] / pr.stats["steps"],
+            "target_s": p_k.stats["target_time"], "default_target_s": pr.stats["target_time"],
+            "reach": p_k.reach, "unresolved": p_k.unresolved,
+            "rho_ratio": None if kt is None or not hasattr(kt, "inner") else kt.rho / kt.inner.rho,
+            "k": getattr(kt, "steps", None)}
+        saved_cap = _radial.MAX_SUCCESSORS
+        _radial.MAX_SUCCESSORS = 2**62
+        try:
+            p_nc, w_nc, c_nc = _timed(lambda: bv.prove_basin(veh), 1)
+        finally:
+            _radial.MAX_SUCCESSORS = saved_cap
+        variants["every successor listed"] = {
+            "wall_s": w_nc, "cpu_s": c_nc, "ratio_to_default": w_nc / w, "pushed": p_nc.stats["pushed"],
+            "steps": p_nc.stats["steps"], "steps_ratio_to_default": p_nc.stats["steps"] / pr.stats["steps"],
+            "unresolved": p_nc.unresolved}
         row["parts"] = variants
         print("   parts: " + "; ".join(f"{k} {v['wall_s']:.3f} s ({v['ratio_to_default']:.2f}x)"
                                       for k, v in variants.items()), flush=True)
