@@ -45,7 +45,7 @@ from ._images import DEFAULT_MAX_GROWTH, DEFAULT_T_MAX
 from ._interval_map import interval_map
 from ._labels import LABELS, LEAVE, REACH, UNRESOLVED, propagate
 from ._lohner import DEFAULT_PAD, Disc, EngineMap, LabelMap, Pushed, PushSettings
-from ._radial_target import Target, prove_target
+from ._radial_target import KStepTarget, Target, prove_kstep_target, prove_target
 from ._reduced_map import map_params, reduced_map
 from ._result import DEFAULT_RESOLUTION, BasinProof
 from ._start_measure import start_measure
@@ -83,11 +83,33 @@ class _Round:
     info: dict
 
 
+def _in_target(target: Any, lo: np.ndarray, hi: np.ndarray, img: Pushed, old: tuple | None = None,
+               kept: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(leaf box inside the target, image inside the target) per leaf; after a refinement
+    (``kept``: the old row of each leaf, -1 for new ones) only the new leaves are tested (a kept
+    leaf's box and image are unchanged)."""
+    n = lo.shape[0]
+    if target is None:
+        return np.zeros(n, bool), np.zeros(n, bool)
+    new = np.ones(n, bool) if old is None or kept is None else kept < 0
+    box, im = np.zeros(n, bool), np.zeros(n, bool)
+    if old is not None and kept is not None:
+        box[~new], im[~new] = old[0][kept[~new]], old[1][kept[~new]]
+    with np.errstate(invalid="ignore"):
+        box[new] = target.contains(lo[new], hi[new])
+        im[new] = target.contains(img.lo[new], img.hi[new])
+    return box, im
+
+
 def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: Any, r_max: float,
-           src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
+           src: np.ndarray, dst: np.ndarray, inside: tuple | None = None,
+           incomplete: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
     """Labels and ranks of every leaf by the all-successors rule (docs/proofs.md), on the edges
-    (src, dst): every leaf meeting each finite image."""
+    (src, dst): every leaf meeting each finite image, except for the ``incomplete`` leaves (their
+    successors are not listed, so they are labelled only with rank 0). ``inside``:
+    :func:`_in_target` of the leaves (computed here when None)."""
     n = leaves.n
+    listed = np.ones(n, bool) if incomplete is None else ~incomplete
     ilo, ihi, stays, finite = img.lo, img.hi, img.stays, img.finite
     with np.errstate(invalid="ignore"):
         meets_out = ~finite | ~(ihi[:, 0] <= r_max)
@@ -96,15 +118,14 @@ def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: 
     rank = np.full(n, -1, np.int32)
     info: dict[str, Any] = {"edges": int(src.size)}
     if target is not None:
-        with np.errstate(invalid="ignore"):
-            in_n_img = target.contains(ilo, ihi) & finite & stays & ~meets_out
-            cover = target.contains(lo, hi)
-        cand = finite & stays & ~meets_out
+        cover, img_in = _in_target(target, lo, hi, img) if inside is None else inside
+        in_n_img = img_in & finite & stays & ~meets_out
+        cand = finite & stays & ~meets_out & listed
         reach, rr = propagate(n, src, dst, in_n_img, cand, cover & ~in_n_img)
         label[reach] = REACH
         rank[reach] = rr[reach]
         info["cells_in_target"] = int(cover.sum())
-    cand = finite & ~all_out & (label == UNRESOLVED)
+    cand = finite & ~all_out & (label == UNRESOLVED) & listed
     leave, lr = propagate(n, src, dst, all_out, cand, np.zeros(n, bool))
     leave &= label == UNRESOLVED
     label[leave] = LEAVE
@@ -112,11 +133,28 @@ def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: 
     return label, rank, info
 
 
+#: A leaf whose image meets more leaves than this gets no successor list (it is "incomplete" and
+#: can be labelled only with rank 0): such an image is far wider than the leaves it meets. In the
+#: four benchmark proofs no leaf with more than 91 successors was labelled, while the unresolved
+#: leaves with more than 100 held most of the edges (164,000 of 213,000 for F = 3.97 - s).
+#: Refinement splits such leaves as stuck (they have no listed unresolved successor). A refinement
+#: only adds leaves to an image's list, so an incomplete leaf stays incomplete until it is split.
+MAX_SUCCESSORS = 128
+
+
+def _capped(n: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The edges without those of sources with more than :data:`MAX_SUCCESSORS` successors, and
+    the mask (n,) of those sources."""
+    over = np.bincount(src, minlength=n) > MAX_SUCCESSORS
+    keep = ~over[src]
+    return src[keep], dst[keep], over
+
+
 def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src: np.ndarray,
-                  dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                  dst: np.ndarray, incomplete: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The edges after a refinement: an old edge stays (renumbered) unless its source was split or
     its source's image met a split leaf; those sources and the new leaves get their successors
-    looked up again."""
+    looked up again (:func:`_capped`). An incomplete leaf that was not split stays incomplete."""
     new_of_old = np.full(old_n, -1, np.int64)
     stay = kept >= 0
     new_of_old[kept[stay]] = np.flatnonzero(stay)
@@ -126,10 +164,12 @@ def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src
     keep_e = ~split[src] & ~dirty[src]
     redo = ~stay
     redo[new_of_old[dirty & ~split]] = True
-    s2, d2 = leaves.successors(img.lo, img.hi, img.finite & redo)
+    was = np.where(kept >= 0, incomplete[np.maximum(kept, 0)], False)
+    s2, d2, over = _capped(leaves.n, *leaves.successors(img.lo, img.hi, img.finite & redo & ~was))
+    inc = was | over
     s = np.concatenate([new_of_old[src[keep_e]], s2])
     d = np.concatenate([new_of_old[dst[keep_e]], d2])
-    return s, d
+    return s, d, inc
 
 
 def _relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, start: np.ndarray) -> np.ndarray:
@@ -223,7 +263,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
     lo, hi = leaves.boxes()
     t1 = time.perf_counter()
     img = engine.push(lo, hi)
-    src, dst = leaves.successors(img.lo, img.hi, img.finite)
+    src, dst, incomplete = _capped(leaves.n, *leaves.successors(img.lo, img.hi, img.finite))
     pushed = leaves.n
     steps = int(img.k.sum())
     push_time = time.perf_counter() - t1
@@ -233,10 +273,11 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
                              "max_depth": max_depth, "decide": decide, "tolerance": tolerance}
     stop = ""
     waited = np.zeros(leaves.n, np.int64)
+    inside = _in_target(target, lo, hi, img)
     while True:
         t2 = time.perf_counter()
         meas = start_measure(lo, hi, half_width, heading_spread)
-        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst)
+        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst, inside, incomplete)
         fr = _fractions(meas, label)
         t3 = time.perf_counter()
         stats["rounds"].append({"cells": leaves.n, "pushed": pushed, "steps": steps, "depth": int(leaves.level.max()),
@@ -281,9 +322,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         t1 = time.perf_counter()
         old_n = leaves.n
         if LABEL_STOP:
-            with np.errstate(invalid="ignore"):
-                good = (label == REACH) | (target.contains(lo, hi) if target is not None else False)
-            lmap = label_map(leaves, label, good)
+            lmap = label_map(leaves, label, (label == REACH) | inside[0])
             pusher = engine.with_settings(dataclasses.replace(engine.settings, labelled=lmap))
         else:
             pusher = engine
@@ -292,8 +331,9 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         new = kept < 0
         fresh = pusher.push(lo[new], hi[new])
         img = _combine(img, kept, fresh)
+        inside = _in_target(target, lo, hi, img, inside, kept)
         t4 = time.perf_counter()
-        src, dst = _update_edges(old_n, leaves, kept, img, src, dst)
+        src, dst, incomplete = _update_edges(old_n, leaves, kept, img, src, dst, incomplete)
         edge_time = time.perf_counter() - t4
         waited = np.where(kept >= 0, waited[np.maximum(kept, 0)], 0)
         pushed += int(new.sum())
@@ -530,14 +570,24 @@ def prove_radial_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WID
                               max_cells=max_cells, max_depth=depth, attractor=attractor, backend=backend)
 
 
+#: Try the k-step target (:class:`~bvtheory.proofs._radial_target.KStepTarget`, f^k contracting on
+#: a box larger than the one-step target) and use it where it is proved. Off by default: measured
+#: by ``python -m benchmarks.proof`` (its parts table), its proof costs more than it saves.
+KSTEP_TARGET = False
+
+
 def _find_target(vehicle: Vehicle, imap: Any, r_max: float,
-                 att: Any = None) -> tuple[Target | None, str]:
+                 att: Any = None) -> tuple[Target | KStepTarget | None, str]:
     att = two_sensor_attractor(vehicle, att)
     if att.kind != "curve" or att.radius is None:
         return None, f"no rest circle to reach ({att.reason}); only 'leave' can be proved"
     target, why = prove_target(imap, float(att.radius), r_max)
     if target is None:
         return None, why + "; only 'leave' can be proved"
+    if KSTEP_TARGET:
+        big = prove_kstep_target(imap, target, r_max)
+        if big is not None:
+            return big, ""
     return target, ""
 
 
@@ -560,7 +610,7 @@ def connection_hypotheses(connection: Any) -> list[str]:
     return of_dict(connection)
 
 
-def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | None) -> list[str]:
+def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | KStepTarget | None) -> list[str]:
     h = [f"Model: the two-sensor model (eqs. 2-3) advanced by the explicit Euler method with dt = {dt!r}, "
          "in exact real arithmetic with the float64 values of every parameter; proved for this map, not for "
          "the floating-point simulation (which rounds) nor for the continuous-time flow.",
@@ -576,7 +626,15 @@ def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | None
          "their error bounds are measured, not proven.",
          "Alpha enclosures hold modulo 2 pi (atan2 across its branch cut is evaluated on (0, 2 pi))."]
     h += connection_hypotheses(vehicle.connection.to_dict())
-    if target is not None:
+    if isinstance(target, KStepTarget):
+        i = target.inner
+        h.append(f"Target N = {{|T_inv (z - z*)|_inf <= rho}}, z* = ({target.z_star[0]!r}, 0), rho = {target.rho!r}, "
+                 f"k = {target.steps}: with G = f^k, sup over N's bounding box of ||T_inv DG T||_inf <= q = "
+                 f"{target.q!r} < 1, |T_inv (G(z*) - z*)|_inf <= (1 - q) rho and f^i(N) inside D for i < k, so G "
+                 f"maps N into N and contracts it; the one-step box of radius {i.rho!r} inside it (q = {i.q!r}) "
+                 "holds f's fixed point, so every orbit from N stays in D and converges to the rest pose facing "
+                 "the source.")
+    elif target is not None:
         h.append(f"Target N = {{|T_inv (z - z*)|_inf <= rho}}, z* = ({target.z_star[0]!r}, 0), rho = {target.rho!r}: "
                  f"sup over N's bounding box of ||T_inv Df T||_inf <= q = {target.q!r} < 1 and "
                  f"|T_inv (f(z*) - z*)|_inf <= (1 - q) rho, so f(N) is inside N and f contracts N to one fixed "
