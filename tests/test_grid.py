@@ -35,7 +35,9 @@ def bvlearn(*args):
 
 
 def without_timing(summary):
-    return {k: v for k, v in summary.items() if k != "timing"}
+    """The summary without what depends on the run (its timing and its provenance: the commands
+    and the commits the trials ran on); the rest is a function of the trial files."""
+    return {k: v for k, v in summary.items() if k not in ("timing", "provenance")}
 
 
 def trial_files(out):

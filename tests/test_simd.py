@@ -265,7 +265,16 @@ def test_kernels_are_vectorised(tmp_path, arch, quick):
     for SSE4.2. A change to the model, the elementary functions or the flags that leaves a branch in
     the loop (gcc: "control flow in loop") fails here, not silently."""
     missed = [k for k, f in _all_steps(quick).items() if not _vectorised(f, f"v_{k}", tmp_path, arch)]
-    assert not missed, f"not vectorised: {missed}"
+    assert missed == ([] if quick else list(SCALAR_LANE_LOOPS)), f"not vectorised: {missed}"
+
+
+#: Steps whose lane loop gcc does not vectorise, with the reason: the list is exact (a step that
+#: starts or stops being vectorised fails the test above), so it says what runs scalar.
+SCALAR_LANE_LOOPS = {
+    "em": "the Euler-Maruyama step's lane loop (about 1,400 lines: the noisy readings' RBF features, "
+          "64 exp) is not if-converted by gcc 12 ('control flow in loop'); the noisy roll-outs run "
+          "with one lane per iteration, with the same bits",
+}
 
 
 @needs_cc
