@@ -100,6 +100,11 @@ def test_check_detects_a_stale_notebook(tmp_path, monkeypatch):
 # ------------------------------------------------------------------------ execution
 
 
+#: Notebook 02 keeps every k-th point of its stability map per axis (the map itself is tested in
+#: tests/test_stability_map.py; here the notebook only has to run).
+MAP_STRIDE = "BVTHEORY_MAP_STRIDE"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("src", SOURCES, ids=[p.stem for p in SOURCES])
 def test_notebook_executes_from_a_clean_kernel(src):
@@ -108,6 +113,7 @@ def test_notebook_executes_from_a_clean_kernel(src):
     env = build.kernel_env()
     for name in build.INPUT_ENV:  # the fast path: 03 runs its own tiny grid
         env.pop(name, None)
+    env[MAP_STRIDE] = "5"  # 02's proved stability map on 3 x 3 of its 11 x 11 points
     build.execute(nb, env=env)
     code = [c for c in nb.cells if c.cell_type == "code"]
     assert code and all(c.execution_count is not None for c in code)
@@ -152,7 +158,7 @@ def test_stability_notebook_shows_sliders_with_a_widget_front_end(tmp_path):
 
     env = build.kernel_env()
     env.pop(build.STATIC_ENV, None)
-    env.update({"BVTHEORY_WIDGETS": "1", "MPLBACKEND": "Agg"})
+    env.update({"BVTHEORY_WIDGETS": "1", "MPLBACKEND": "Agg", MAP_STRIDE: "5"})
     script = build.SRC_DIR / "02-stability.py"
     r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env,
                        cwd=tmp_path, timeout=600)

@@ -474,6 +474,9 @@ with tempfile.TemporaryDirectory() as tmp:
 # %%
 MAP_S0 = np.array([*np.arange(1.5, 3.8, 0.25), 3.95])  # 11 zero crossings s0 of F
 MAP_RATIOS = np.geomspace(0.25, 8.0, 11)  # 11 values of delta/d, a factor sqrt(2) apart
+# BVTHEORY_MAP_STRIDE=k keeps every k-th value of both (the tests' quick run of this notebook)
+MAP_STRIDE = int(os.environ.get("BVTHEORY_MAP_STRIDE", "1"))
+MAP_S0, MAP_RATIOS = MAP_S0[::MAP_STRIDE], MAP_RATIOS[::MAP_STRIDE]
 MAP_WORKERS = 2  # worker processes (at most the CPUs this process may use)
 smap = bv.proved_stability_map(S, MAP_S0, MAP_RATIOS, d=D, decide=0.9, n_jobs=MAP_WORKERS, progress=False)
 load = os.getloadavg()[0]
