@@ -273,10 +273,6 @@ def cmd_prove_basin(args: argparse.Namespace) -> int:
     from .proofs import DEFAULT_POSE_RESOLUTION, DEFAULT_RESOLUTION, prove_basin
 
     veh = vehicle_from_args(args)
-    if not veh.has_connection:
-        raise ValueError(f"prove-basin proves basins of a connection F(s); --connection {args.connection} is a policy "
-                         "of both readings ((S_L, S_R) -> (v_L, v_R)), whose proof is not available yet: use "
-                         "`bvtheory check` (sampled basin) or `bvtheory attractor` for it")
     coords = args.coordinates
     if coords == "auto":
         coords = "r-alpha" if veh.stimulus.is_radial else "pose"

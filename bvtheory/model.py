@@ -265,8 +265,8 @@ def stimulus_and_connection(vehicle: Vehicle | None) -> tuple[sp.Lambda, sp.Lamb
         return _stimulus_lambda(None), sp.Lambda(s, F_FUN(s))
     if not isinstance(vehicle.connection, Connection):
         raise TypeError(f"this vehicle is driven by a policy of both readings ({type(vehicle.connection).__name__}), "
-                        "not by a connection F(s) of one reading; this form needs F (the basin proof of a policy is "
-                        "not available yet): for a policy use bv.attractor, bv.basins, bv.check or bv.simulate")
+                        "not by a connection F(s) of one reading; this form needs F: for a policy use bv.attractor, "
+                        "bv.basins, bv.check, bv.simulate or bv.prove_basin (radial stimuli)")
     F = vehicle.connection.template(vehicle.connection.param_symbols)
     return _stimulus_lambda(vehicle), sp.Lambda(s, F.xreplace({S_SYM: s}))
 

@@ -343,7 +343,8 @@ class Program:
             name = f"net_{self.digest}_{i}" + (f"_d{a}{b}" if a + b else "")
             _NODES[self.digest][key] = type(name, (sp.Function,), {
                 "nargs": 2, "fdiff": fdiff, "_imp_": staticmethod(imp), "_casadi_": staticmethod(casadi_),
-                "_eval_is_real": lambda node: True, "__module__": __name__})
+                "_eval_is_real": lambda node: True, "__module__": __name__,
+                "policy_node": (program, i, a, b)})
         return _NODES[self.digest][key]
 
     # ------------------------------------------------------------------ intervals
@@ -433,6 +434,129 @@ class Program:
                 push(vl[x][:, s:e], vh[x][:, s:e], gl[x][:, s:e], gh[x][:, s:e])
         return vl[-1].copy(), vh[-1].copy(), gl[-1].copy(), gh[-1].copy()
 
+
+    def enclose_derivatives(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Sound bounds over boxes of readings [lo, hi] (B, 2) of the outputs (B, 2), their
+        gradient (B, 2, 2) (output, reading) and their Hessian (B, 2, 2, 2) (output, reading,
+        reading), for the basin prover: interval bound propagation of value, gradient and Hessian
+        in forward mode (rounding covered as in :meth:`enclose`; a ReLU's or a Clip's second
+        derivative is unbounded where its argument may meet the kink), the value and the gradient
+        also by the mean-value form about the box's centre (m = the midpoint, v(m) + J(box) (box -
+        m), J(m) + H(box) (box - m)), the narrower kept. NaN marks an unknown bound."""
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        with np.errstate(all="ignore"):
+            vl, vh, gl, gh, hl, hh = self._propagate2(lo, hi)
+            mid = 0.5 * (lo + hi)
+            ml, mh, mgl, mgh, _, _ = self._propagate2(mid, mid)
+            dl, dh = _down(lo - mid), _up(hi - mid)
+            pl, ph = _mul(gl, gh, dl[:, None, :], dh[:, None, :])
+            fl, fh = _down(_down(ml + _down(pl.sum(axis=-1)))), _up(_up(mh + _up(ph.sum(axis=-1))))
+            vl, vh = np.fmax(vl, fl), np.fmin(vh, fh)
+            ql, qh = _mul(hl, hh, dl[:, None, None, :], dh[:, None, None, :])
+            jl, jh = _down(_down(mgl + _down(ql.sum(axis=-1)))), _up(_up(mgh + _up(qh.sum(axis=-1))))
+            gl, gh = np.fmax(gl, jl), np.fmin(gh, jh)
+        out = []
+        for a, b in ((vl, vh), (gl, gh), (hl, hh)):
+            bad = ~(np.isfinite(a) & np.isfinite(b))
+            out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
+        return tuple(out)
+
+    def _propagate2(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Interval forward mode of value (B, w), gradient (B, w, 2) and Hessian (B, w, 2, 2)."""
+        from .mlp import _curvature_bounds
+
+        B = a.shape[0]
+        vl: list[np.ndarray] = [a.astype(float)]
+        vh: list[np.ndarray] = [b.astype(float)]
+        gl: list[np.ndarray] = [np.broadcast_to(np.eye(2), (B, 2, 2)).copy()]
+        gh: list[np.ndarray] = [gl[0].copy()]
+        hl: list[np.ndarray] = [np.zeros((B, 2, 2, 2))]
+        hh: list[np.ndarray] = [np.zeros((B, 2, 2, 2))]
+
+        def push(*v: np.ndarray) -> None:
+            for lst, x in zip((vl, vh, gl, gh, hl, hh), v):
+                lst.append(x)
+
+        def outer(x: int) -> tuple[np.ndarray, np.ndarray]:       # g_a g_b of vector x, (B, w, 2, 2)
+            return _mul(gl[x][..., :, None], gh[x][..., :, None], gl[x][..., None, :], gh[x][..., None, :])
+
+        def lin(k: int, x: int, arr_l: np.ndarray, arr_h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            W = self.ops[k][2]
+            shp = arr_l.shape                                          # (B, in, ...)
+            fl = arr_l.reshape(B, shp[1], -1).transpose(0, 2, 1)
+            fh = arr_h.reshape(B, shp[1], -1).transpose(0, 2, 1)
+            zl, zh = _affine(W, self.abs[k], None, fl, fh)
+            return (zl.transpose(0, 2, 1).reshape(B, W.shape[0], *shp[2:]),
+                    zh.transpose(0, 2, 1).reshape(B, W.shape[0], *shp[2:]))
+
+        for k, op in enumerate(self.ops):
+            name = op[0]
+            if name == "affine":
+                _, x, W, bias = op
+                zl, zh = _affine(W, self.abs[k], bias, vl[x], vh[x])
+                push(zl, zh, *lin(k, x, gl[x], gh[x]), *lin(k, x, hl[x], hh[x]))
+            elif name in ("add", "sub"):
+                x, y = op[1], op[2]
+                if name == "add":
+                    push(*(f(p[x] + q[y]) for p, q, f in ((vl, vl, _down), (vh, vh, _up), (gl, gl, _down),
+                                                          (gh, gh, _up), (hl, hl, _down), (hh, hh, _up))))
+                else:
+                    push(*(f(p[x] - q[y]) for p, q, f in ((vl, vh, _down), (vh, vl, _up), (gl, gh, _down),
+                                                          (gh, gl, _up), (hl, hh, _down), (hh, hl, _up))))
+            elif name == "mul":
+                x, y = op[1], op[2]
+                pl, ph = _mul(vl[x], vh[x], vl[y], vh[y])
+                al, ah = _mul(vl[x][..., None], vh[x][..., None], gl[y], gh[y])
+                bl, bh = _mul(vl[y][..., None], vh[y][..., None], gl[x], gh[x])
+                t1 = _mul(vl[x][..., None, None], vh[x][..., None, None], hl[y], hh[y])
+                t2 = _mul(vl[y][..., None, None], vh[y][..., None, None], hl[x], hh[x])
+                t3 = _mul(gl[x][..., :, None], gh[x][..., :, None], gl[y][..., None, :], gh[y][..., None, :])
+                t4 = _mul(gl[y][..., :, None], gh[y][..., :, None], gl[x][..., None, :], gh[x][..., None, :])
+                sl_ = _down(_down(_down(t1[0] + t2[0]) + t3[0]) + t4[0])
+                sh_ = _up(_up(_up(t1[1] + t2[1]) + t3[1]) + t4[1])
+                push(pl, ph, _down(al + bl), _up(ah + bh), sl_, sh_)
+            elif name == "addc":
+                push(_down(vl[op[1]] + op[2]), _up(vh[op[1]] + op[2]), gl[op[1]], gh[op[1]], hl[op[1]], hh[op[1]])
+            elif name == "mulc":
+                c = op[2]
+                push(*_mul(vl[op[1]], vh[op[1]], c, c), *_mul(gl[op[1]], gh[op[1]], c[:, None], c[:, None]),
+                     *_mul(hl[op[1]], hh[op[1]], c[:, None, None], c[:, None, None]))
+            elif name in ("act", "clip"):
+                x = op[1]
+                zl, zh = vl[x], vh[x]
+                if name == "act" and op[2] == "identity":
+                    push(zl, zh, gl[x], gh[x], hl[x], hh[x])
+                    continue
+                if name == "act":
+                    A = ACTIVATIONS[op[2]]
+                    with np.errstate(over="ignore", under="ignore"):
+                        lo, hi = _widen(*A.value_bounds(zl, zh))
+                        sl, sh = _widen(*A.slope_bounds(zl, zh))
+                    if op[2] == "relu":
+                        sl, sh = A.slope_bounds(zl, zh)
+                        kink = (zl <= 0) & (zh >= 0)
+                        cl, ch = np.where(kink, -np.inf, 0.0), np.where(kink, np.inf, 0.0)
+                    else:
+                        cl, ch = _curvature_bounds(op[2], zl, zh)
+                else:
+                    c_lo, c_hi = op[2], op[3]
+                    lo, hi = np.minimum(np.maximum(zl, c_lo), c_hi), np.minimum(np.maximum(zh, c_lo), c_hi)
+                    sl = ((zl > c_lo) & (zh < c_hi)).astype(float)
+                    sh = (~((zh < c_lo) | (zl > c_hi))).astype(float)
+                    kink = ((zl <= c_lo) & (zh >= c_lo)) | ((zl <= c_hi) & (zh >= c_hi))
+                    cl, ch = np.where(kink, -np.inf, 0.0), np.where(kink, np.inf, 0.0)
+                dl, dh = _mul(sl[..., None], sh[..., None], gl[x], gh[x])
+                ol, oh = outer(x)
+                p1 = _mul(cl[..., None, None], ch[..., None, None], ol, oh)
+                p2 = _mul(sl[..., None, None], sh[..., None, None], hl[x], hh[x])
+                push(lo, hi, dl, dh, _down(p1[0] + p2[0]), _up(p1[1] + p2[1]))
+            elif name == "concat":
+                xs = op[1]
+                push(*(np.concatenate([arr[x] for x in xs], axis=1) for arr in (vl, vh, gl, gh, hl, hh)))
+            else:
+                _, x, s, e = op
+                push(*(arr[x][:, s:e] for arr in (vl, vh, gl, gh, hl, hh)))
+        return tuple(arr[-1].copy() for arr in (vl, vh, gl, gh, hl, hh))
 
 _NODES: dict[str, dict[tuple, Any]] = {}
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -123,15 +124,15 @@ def _cli(*args, cwd):
     return subprocess.run([sys.executable, "-c", code, *args], cwd=cwd, capture_output=True, text=True, timeout=600)
 
 
-def test_cli_reads_onnx_and_prove_basin_refuses_a_policy(tmp_path):
+def test_cli_reads_onnx_and_proves_a_policy(tmp_path):
     _linear_onnx(tmp_path / "policy.onnx")
     out = _cli("simulate", "--connection", "policy.onnx", "--no-plot", "--t-final", "5", cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     out = _cli("attractor", "--connection", "policy.onnx", cwd=tmp_path)
     assert out.returncode == 0 and "rest pose: r = 1.15036226" in out.stdout, out.stderr
-    out = _cli("prove-basin", "--connection", "policy.onnx", cwd=tmp_path)
-    assert out.returncode == 2 and "is a policy of both readings" in out.stderr
-    assert len(out.stderr.strip().splitlines()) == 1
+    out = _cli("prove-basin", "--connection", "policy.onnx", "--json", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert abs(json.loads(out.stdout)["fractions"]["reach"] - 0.9962205309970474) < 1e-12   # as bv.linear(s0=3.0)
 
 
 @pytest.mark.slow

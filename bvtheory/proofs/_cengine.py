@@ -1026,6 +1026,16 @@ def _target_spec(target: Any, dim: int) -> tuple[int, np.ndarray]:
     return int(kind), np.ascontiguousarray(data, float)
 
 
+#: Interval instructions the C engine does not translate (a network policy's nodes, evaluated by
+#: the network's own bound propagation in NumPy): a map holding one runs on the NumPy engine.
+NUMPY_ONLY = ("net", "mv")
+
+
+def c_translatable(imap: Any) -> bool:
+    """Whether every instruction of the map's programs has a C translation."""
+    return not any(op[0] in NUMPY_ONLY for prog in (imap.prog_f, imap.prog_fj) for op in prog.tape)
+
+
 def c_target_supported(target: Any) -> bool:
     return target is None or getattr(target, "c_spec", None) is not None
 
@@ -1036,7 +1046,8 @@ def make_engine(imap: Any, settings: PushSettings, backend: str = "auto", thread
     available, else NumPy)."""
     if backend not in ("auto", "c", "numpy"):
         raise ValueError(f"`backend` must be 'auto', 'c' or 'numpy', got {backend!r}")
-    if backend == "numpy" or not c_target_supported(settings.target) or not compiled.jit_enabled():
+    if backend == "numpy" or not c_target_supported(settings.target) or not compiled.jit_enabled() \
+            or not c_translatable(imap):
         return NumpyEngine(imap, settings)
     source, table_ops = _cached_source(imap)
     lib = _load(source)

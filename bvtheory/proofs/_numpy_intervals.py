@@ -395,6 +395,14 @@ class Program:
                 if lo != hi:
                     raise ValueError(f"exponent {ex} is not a float: the interval backend needs exact exponents")
                 slot = self._new(("fpow", lo, self._emit(base)))
+        elif getattr(e, "policy_node", None) is not None:  # a network policy's output (or derivative) node
+            prog, i, a, b = e.policy_node
+            slot = self._new(("net", prog, i, a, b, self._emit(e.args[0]), self._emit(e.args[1])))
+        elif getattr(e, "mean_value_of", None) is not None:  # g(s) in g(c) + g'(s) (s - c), c the centre
+            g = e.mean_value_of
+            h = sp.Dummy("h", real=True)
+            sub = Program((h,), [g(h), sp.diff(g(h), h)])
+            slot = self._new(("mv", sub, self._emit(e.args[0])))
         elif getattr(e, "interval_expr", None) is not None:  # a node with its own interval expression
             slot = self._emit(e.interval_expr())
         elif getattr(e, "enclosure_expr", None) is not None:  # a divided difference g[a, b]
@@ -430,6 +438,7 @@ class Program:
         vals: list[Any] = [(np.broadcast_to(np.asarray(a, float), shape), np.broadcast_to(np.asarray(b, float), shape))
                            for a, b in zip(lo, hi)]
         cut = np.zeros(shape, bool)
+        cache: dict[tuple, Any] = {}
         for op in self.tape:
             kind = op[0]
             if kind == "add":
@@ -455,6 +464,10 @@ class Program:
                 v = fpow(vals[op[2]], op[1])
             elif kind == "table":
                 v = self._table(op, vals)(vals[op[2]])
+            elif kind == "net":
+                v = _network_node(op, vals, cache, shape)
+            elif kind == "mv":
+                v = _mean_value(op[1], vals[op[2]])
             elif kind == "hull":
                 a, b = vals[op[1]], vals[op[2]]
                 v = (np.minimum(a[0], b[0]), np.maximum(a[1], b[1]))
@@ -466,6 +479,51 @@ class Program:
                 v = _FUNCS[kind](vals[op[1]])
             vals.append(v)
         return [vals[s] for s in self.outputs], cut
+
+
+#: (a, b) of d^(a+b) / ds_l^a ds_r^b -> the Hessian entry (j, k) of a network's enclosure.
+_HESS_ENTRY = {(2, 0): (0, 0), (1, 1): (0, 1), (0, 2): (1, 1)}
+
+
+def _network_node(op: tuple, vals: list, cache: dict, shape: tuple) -> Pair:
+    """A network policy's output i (or its derivative d^(a+b)/ds_l^a ds_r^b) over the boxes of
+    readings (s_l, s_r): from the network's own interval bound propagation
+    (:meth:`bvtheory.network.Program.enclose_derivatives`: value, gradient, Hessian, rounding
+    covered), one propagation per pair of reading slots and call. NaN: unknown."""
+    _, prog, i, a, b, sl, sr = op
+    key = (id(prog), sl, sr)
+    enc = cache.get(key)
+    if enc is None:
+        L, R = vals[sl], vals[sr]
+        lo = np.stack([np.broadcast_to(L[0], shape).ravel(), np.broadcast_to(R[0], shape).ravel()], axis=1)
+        hi = np.stack([np.broadcast_to(L[1], shape).ravel(), np.broadcast_to(R[1], shape).ravel()], axis=1)
+        ok = ~(lo <= hi).all(axis=1)
+        lo[ok], hi[ok] = np.nan, np.nan
+        enc = prog.enclose_derivatives(np.nan_to_num(lo, nan=0.0), np.nan_to_num(hi, nan=0.0))
+        enc = tuple(np.where(ok.reshape((-1,) + (1,) * (e.ndim - 1)), np.nan, e) for e in enc)
+        cache[key] = enc
+    if a + b == 0:
+        lo_, hi_ = enc[0][:, i], enc[1][:, i]
+    elif a + b == 1:
+        lo_, hi_ = enc[2][:, i, 0 if a else 1], enc[3][:, i, 0 if a else 1]
+    else:
+        j, k = _HESS_ENTRY[(a, b)]
+        lo_, hi_ = enc[4][:, i, j, k], enc[5][:, i, j, k]
+    return lo_.reshape(shape), hi_.reshape(shape)
+
+
+def _mean_value(sub: Program, x: Pair) -> Pair:
+    """g over x met with the mean-value form g(c) + g'(x) (x - c), c the centre of x (``sub``
+    evaluates (g, g') on its one input)."""
+    lo, hi = np.asarray(x[0], float), np.asarray(x[1], float)
+    (g, dg), _ = sub([lo], [hi])
+    with np.errstate(all="ignore"):
+        c = 0.5 * (lo + hi)
+        c = np.where(np.isfinite(c), c, 0.0)
+        (gc, _), _ = sub([c], [c])
+        p = mul(dg, (down(lo - c), up(hi - c)))
+        mlo, mhi = down(gc[0] + p[0]), up(gc[1] + p[1])
+        return np.fmax(g[0], mlo), np.fmin(g[1], mhi)
 
 
 def _node_name(e: sp.Expr) -> str:

@@ -103,6 +103,8 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
         raise TypeError(f"`vehicle` must be a Vehicle, got {type(vehicle).__name__}")
     if coordinates == "auto":
         coordinates = "r-alpha" if vehicle.stimulus.is_radial else "pose"
+    if not vehicle.has_connection:
+        vehicle = _policy_vehicle(vehicle, coordinates)
     if decide is not None:
         kwargs["decide"] = decide
     if coordinates == "r-alpha":
@@ -119,3 +121,24 @@ def prove_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WIDTH, hea
     return prove_pose_basin(vehicle, half_width=half_width, heading_spread=heading_spread, resolution=res,
                             k_max=k_max, dt=dt, r_max=r_max, max_growth=max_growth, refine=refine,
                             attractor=attractor)
+
+
+def _policy_vehicle(vehicle: Vehicle, coordinates: str) -> Vehicle:
+    """The vehicle a policy's proof runs on: itself, except a same-side wiring of a table or a
+    network F, which is vehicle 3a with F (the same model term for term, so F's own enclosures
+    serve: its expression is not evaluable); refused, in one line: the pose form, and a crossed
+    wiring of a table or a network."""
+    from ..policy import Wiring
+    from ._connection_enclosures import encloses_itself
+
+    pol = vehicle.connection
+    if isinstance(pol, Wiring) and not pol.crossed and encloses_itself(pol.connection):
+        return vehicle.with_connection(pol.connection)
+    if coordinates != "r-alpha":
+        raise ValueError("the basin proof of a policy of both readings runs on the (r, alpha) map of a radial "
+                         "stimulus; the pose form (non-radial stimuli) proves connections F(s) only")
+    if isinstance(pol, Wiring) and encloses_itself(pol.connection):
+        raise ValueError(f"a crossed wiring of a {type(pol.connection).__name__} is not proved (its F has no "
+                         "expression for the interval evaluator); a same-side wiring, an expression policy and a "
+                         "network policy are")
+    return vehicle

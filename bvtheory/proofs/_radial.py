@@ -533,12 +533,31 @@ def prove_radial_basin(vehicle: Vehicle, *, half_width: float = DEFAULT_HALF_WID
 def _find_target(vehicle: Vehicle, imap: Any, r_max: float,
                  att: Any = None) -> tuple[Target | None, str]:
     att = two_sensor_attractor(vehicle, att)
+    if not vehicle.has_connection:
+        return _policy_target(imap, att, r_max)
     if att.kind != "curve" or att.radius is None:
         return None, f"no rest circle to reach ({att.reason}); only 'leave' can be proved"
     target, why = prove_target(imap, float(att.radius), r_max)
     if target is None:
         return None, why + "; only 'leave' can be proved"
     return target, ""
+
+
+def _policy_target(imap: Any, att: Any, r_max: float) -> tuple[Target | None, str]:
+    """The target of a policy's vehicle: a proved trapping box around an attracting fixed point of
+    the reduced Euler map (:attr:`bvtheory.PolicyAttractor.fixed_points`, form "euler"): a rest
+    pose or a circle about the source; rest poses first, then by |alpha|; the first that proves."""
+    fps = [f for f in getattr(att, "fixed_points", ()) if f.form == "euler" and f.kind == "attracting" and f.r < r_max]
+    fps.sort(key=lambda f: (not f.rest, abs(f.alpha), f.r))
+    if not fps:
+        return None, f"no attracting fixed point of the reduced map ({att.reason}); only 'leave' can be proved"
+    why = []
+    for f in fps:
+        target, reason = prove_target(imap, np.array([f.r, f.alpha]), r_max)
+        if target is not None:
+            return target, ""
+        why.append(reason)
+    return None, "; ".join(why) + "; only 'leave' can be proved"
 
 
 def _fractions(meas: np.ndarray, label: np.ndarray) -> dict[str, float]:
@@ -577,8 +596,17 @@ def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | None
          "Alpha enclosures hold modulo 2 pi (atan2 across its branch cut is evaluated on (0, 2 pi))."]
     h += connection_hypotheses(vehicle.connection.to_dict())
     if target is not None:
-        h.append(f"Target N = {{|T_inv (z - z*)|_inf <= rho}}, z* = ({target.z_star[0]!r}, 0), rho = {target.rho!r}: "
+        h.append(f"Target N = {{|T_inv (z - z*)|_inf <= rho}}, z* = ({target.z_star[0]!r}, {target.z_star[1]!r}), "
+                 f"rho = {target.rho!r}: "
                  f"sup over N's bounding box of ||T_inv Df T||_inf <= q = {target.q!r} < 1 and "
                  f"|T_inv (f(z*) - z*)|_inf <= (1 - q) rho, so f(N) is inside N and f contracts N to one fixed "
-                 "point, the rest pose facing the source.")
+                 + ("point, the rest pose facing the source." if vehicle.has_connection else
+                    "point: the fixed point z* of the reduced map (" + _fixed_point_kind(target) + ")."))
     return h
+
+
+def _fixed_point_kind(target: Target) -> str:
+    """In words, what converging to a policy's fixed point z* = (r*, alpha*) means for the vehicle."""
+    r, a = float(target.z_star[0]), float(target.z_star[1])
+    return (f"r* = {r:.6g}, alpha* = {a:.6g}: the vehicle's distance from the source and heading error "
+            "converge to these values, at rest where the policy stops both wheels there, else circling the source")

@@ -130,6 +130,22 @@ def _fixed_point(fmap: StepMap, params: np.ndarray, r0: float) -> float:
     return r
 
 
+def _fixed_point_2d(fmap: StepMap, params: np.ndarray, z0: np.ndarray) -> np.ndarray:
+    """Newton on z -> f(z) - z in (r, alpha) (a policy's fixed point: alpha = 0 need not be
+    invariant, and a circle about the source has alpha near +-pi/2)."""
+    z = np.array(z0, float)
+    for _ in range(30):
+        g = fmap(z[None], params)[0] - z
+        J = fmap.jac(z[None], params)[0] - np.eye(2)
+        if not (np.all(np.isfinite(g)) and np.all(np.isfinite(J))) or abs(np.linalg.det(J)) < 1e-300:
+            break
+        step = np.linalg.solve(J, g)
+        z = z - step
+        if np.max(np.abs(step)) < 1e-15 * max(float(np.max(np.abs(z))), 1.0):
+            break
+    return z
+
+
 def _jordan_basis(J: np.ndarray) -> tuple[np.ndarray, tuple]:
     ev, V = np.linalg.eig(J)
     if np.iscomplexobj(ev) and abs(ev[0].imag) > 1e-12 * max(abs(ev[0]), 1e-300):
@@ -152,7 +168,9 @@ def _check_target(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.nda
     tlo, thi = _t_enclosure(T_inv)
     ext = iv.up(iv.up(np.maximum(np.abs(tlo), np.abs(thi)).sum(axis=1))[None, :] * rhos[:, None])  # (m, 2)
     blo, bhi = iv.down(z_star - ext), iv.up(z_star + ext)
-    inside = (blo[:, 0] > 0) & (bhi[:, 0] < r_max) & (blo[:, 1] > -math.pi / 2) & (bhi[:, 1] < math.pi / 2)
+    a0 = float(z_star[1])
+    inside = (blo[:, 0] > 0) & (bhi[:, 0] < r_max) & (blo[:, 1] > max(a0 - math.pi / 2, -math.pi)) \
+        & (bhi[:, 1] < min(a0 + math.pi / 2, math.pi))
     m = TARGET_SPLIT
     t = np.arange(m + 1) / m
     er = blo[:, :1] + (bhi[:, :1] - blo[:, :1]) * t  # (nr, m + 1)
@@ -180,13 +198,24 @@ def _check_target(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.nda
     return ok, q, off
 
 
-def prove_target(imap: Any, r_star: float, r_max: float) -> tuple[Target | None, str]:
-    """The largest proved N around the rest fixed point, or (None, reason)."""
+def prove_target(imap: Any, r_star: Any, r_max: float) -> tuple[Target | None, str]:
+    """The largest proved N around the rest fixed point, or (None, reason). ``r_star``: the rest
+    radius (the fixed point (r*, 0) of vehicle 3a, alpha = 0 invariant), or a point (r, alpha)
+    near a fixed point of any other map (a policy's rest pose or circle), refined by Newton in
+    both coordinates."""
     fmap = imap.fmap
-    r = _fixed_point(fmap, imap.params, r_star)
-    if not (np.isfinite(r) and 0 < r < r_max):
-        return None, f"Newton on the map did not find the rest fixed point near r = {r_star:.6g}"
-    z = np.array([r, 0.0])
+    if np.ndim(r_star) == 0:
+        r = _fixed_point(fmap, imap.params, float(r_star))
+        if not (np.isfinite(r) and 0 < r < r_max):
+            return None, f"Newton on the map did not find the rest fixed point near r = {float(r_star):.6g}"
+        z = np.array([r, 0.0])
+    else:
+        z0 = np.asarray(r_star, float)
+        z = _fixed_point_2d(fmap, imap.params, z0)
+        z[1] = math.remainder(z[1], 2 * math.pi)
+        if not (np.all(np.isfinite(z)) and 0 < z[0] < r_max and np.max(np.abs(z - z0)) < 0.05 * max(1.0, z0[0])):
+            return None, f"Newton on the map did not find the fixed point near (r, alpha) = ({z0[0]:.6g}, {z0[1]:.6g})"
+        r = float(z[0])
     J = fmap.jac(z[None], imap.params)[0]
     T0, ev = _jordan_basis(J)
     if max(abs(e) for e in ev) >= 1:

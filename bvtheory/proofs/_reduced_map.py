@@ -359,6 +359,10 @@ def _to_reduced_step(step: sp.Matrix, xs: sp.Expr, ys: sp.Expr, polar: bool = Fa
 
 
 def _build_reduced(vehicle: Vehicle) -> StepMap:
+    from ..policy import Policy
+
+    if isinstance(vehicle.connection, Policy):
+        return _build_reduced_policy(vehicle)
     step, params = _euler_step(vehicle)
     xs, ys = (sp.Float(c) for c in vehicle.stimulus.source)
     r1, a1 = _to_reduced_step(step, xs, ys)
@@ -422,6 +426,116 @@ def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr, Fu: Any = None) -
     w = diff_q * DP(qr, ql) * DF(sr, sl) / D_SYM
     # v and w are already in (r, alpha); the model's rhs supplies (v cos theta, v sin theta, w)
     m = Model("two-sensor-dd", v, w, model.params)
+    step = sp.Matrix(STATE) + DT * m.rhs
+    return _to_reduced_step(step, xs, ys, polar=True)
+
+
+class PolicySlope(sp.Function):
+    r"""G(x, x, a, b) = \int_0^1 \partial_2 W(x, b + t (a - b)) dt for the wheel-speed difference
+    W(s_l, s_r) = v_R - v_L of a policy, so that W(s_l, s_r) = W(s_l, s_l) + (s_r - s_l)
+    G(s_l, s_l, s_r, s_l) exactly (the fundamental theorem of calculus in the second reading).
+    The first argument is written twice so that the interval backend's pairwise hulls give the
+    box {x} x hull(a, b) holding the segment: G lies in d_2 W over it, dG/dx in d_12 W there,
+    dG/da and dG/db (weights t and 1 - t) in d_22 W there over 2. Subclasses made by
+    :func:`policy_slope` carry ``W`` (an expression in :data:`bvtheory.policy.S_L`, ``S_R``)
+    and ``part``: "" for G, "x" for dG/dx, "ab" for dG/da = dG/db's enclosure."""
+
+    nargs = 4
+    W: sp.Expr
+    part: str = ""
+    partials: tuple = ()
+
+    def fdiff(self, argindex: int = 1) -> sp.Expr:
+        if self.part:
+            raise NotImplementedError("second derivatives of a policy slope are not needed")
+        if argindex == 2:
+            return sp.Integer(0)
+        return self.partials[0 if argindex == 1 else 1](*self.args)
+
+    def enclosure_expr(self, hx: sp.Symbol, hab: sp.Symbol) -> sp.Expr:
+        from ..policy import S_L, S_R
+
+        e = {"": sp.diff(self.W, S_R), "x": sp.diff(self.W, S_L, S_R), "ab": sp.diff(self.W, S_R, 2) / 2}[self.part]
+        return e.xreplace({S_L: hx, S_R: hab})
+
+
+def policy_slope(name: str, W: sp.Expr) -> Any:
+    """The :class:`PolicySlope` class of W with its partial classes."""
+    parts = tuple(type(f"{name}_{p}", (PolicySlope,), {"W": W, "part": p}) for p in ("x", "ab"))
+    return type(name, (PolicySlope,), {"W": W, "part": "", "partials": parts})
+
+
+class MeanValue(sp.Function):
+    """g(s) for a one-variable expression g that holds opaque nodes (a network's W(s, s)), kept as
+    one node: the interval backend encloses it by g(x) met with the mean-value form
+    g(c) + g'(x) (x - c) about the centre c of the argument interval, so that a difference of
+    nearly equal network outputs (v_R - v_L at equal readings) is not lost to the dependency
+    problem. Subclasses made by :func:`mean_value` carry ``mean_value_of`` (a Lambda)."""
+
+    nargs = 1
+    mean_value_of: sp.Lambda
+
+    def fdiff(self, argindex: int = 1) -> sp.Expr:
+        g = self.mean_value_of
+        (x,) = g.variables
+        return sp.diff(g.expr, x).xreplace({x: self.args[0]})
+
+
+def mean_value(name: str, g: sp.Lambda) -> Any:
+    return type(name, (MeanValue,), {"mean_value_of": g})
+
+
+def _build_reduced_policy(vehicle: Vehicle) -> StepMap:
+    """The reduced map of a vehicle driven by a policy: the derived map (the model with the
+    policy's template, :func:`bvtheory.model.two_sensor`) as the plain form, and the interval
+    form of :func:`_policy_interval_form`."""
+    step, params = _euler_step(vehicle)
+    xs, ys = (sp.Float(c) for c in vehicle.stimulus.source)
+    r1, a1 = _to_reduced_step(step, xs, ys)
+    return StepMap((R, ALPHA), (r1, a1), params, (False, True), _policy_interval_form(vehicle, xs, ys), None)
+
+
+def _policy_interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+    r"""The reduced map of a policy with the turning rate in a form free of the dependency problem.
+
+    With W(s_l, s_r) = v_R - v_L (the model's turning rate is W / d, :func:`bvtheory.model.wheel_kinematics`)
+
+    .. math:: W(s_l, s_r) = W(s_l, s_l) + (s_r - s_l)\, G(s_l, s_l, s_r, s_l),
+              \qquad s_r - s_l = (q_r - q_l) P[q_r, q_l]
+
+    (:class:`PolicySlope`; the reading difference as in :func:`_interval_form`). For vehicle 3a's
+    wiring W(s, s) = 0 and G = F[s_r, s_l]: the connection's form. W(s, s) of a network is one
+    :class:`MeanValue` node; of an expression, the expression."""
+    from ..model import wheel_kinematics
+    from ..policy import S_L, S_R
+
+    pol = vehicle.connection
+    vl, vr = pol.template(pol.param_symbols)
+    W = vr - vl
+    prof = vehicle.stimulus.radial_profile
+    assert prof is not None
+    (rsym,) = prof.free_symbols
+    q = sp.Dummy("q", positive=True)
+    P = sp.Lambda(q, prof.xreplace({rsym: sp.sqrt(q)}))
+    X, Y, TH = STATE
+    pose = {X: xs + R, Y: ys, TH: ALPHA + sp.pi}
+    xr, xl = sensor_positions()
+    qr = ((xr[0] - xs) ** 2 + (xr[1] - ys) ** 2).xreplace(pose)
+    ql = ((xl[0] - xs) ** 2 + (xl[1] - ys) ** 2).xreplace(pose)
+    sr, sl = P(qr), P(ql)
+    diff_q = sp.expand(qr - ql)
+    if diff_q.has(R**2) or not diff_q.has(DELTA):  # pragma: no cover (the expansion cancels r^2)
+        raise AssertionError(f"q_r - q_l did not simplify: {diff_q}")
+    ds = diff_q * divided_difference("DD_S", P)(qr, ql)
+    s = sp.Dummy("s", real=True)
+    diag = W.xreplace({S_L: s, S_R: s})
+    opaque = any(getattr(f, "policy_node", None) is not None for f in diag.atoms(sp.Function))
+    D = mean_value("W_diag", sp.Lambda(s, diag))(sl) if opaque else diag.xreplace({s: sl})
+    G = policy_slope("G_W", W)(sl, sl, sr, sl)
+    on = {S_L: sl, S_R: sr}
+    v, _ = wheel_kinematics(vr.xreplace(on), vl.xreplace(on))
+    _, w = wheel_kinematics(D + ds * G, sp.Integer(0))
+    m = Model("two-sensor-policy-dd", v, w, model_of(vehicle, "two-sensor").params)
     step = sp.Matrix(STATE) + DT * m.rhs
     return _to_reduced_step(step, xs, ys, polar=True)
 
