@@ -252,8 +252,10 @@ def _curvature_bounds(act: str, zl: np.ndarray, zh: np.ndarray) -> tuple[np.ndar
 
 def _mul(al: np.ndarray, ah: np.ndarray, bl: np.ndarray, bh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Sound elementwise product of intervals [al, ah] * [bl, bh]."""
-    p = np.stack([al * bl, al * bh, ah * bl, ah * bh])
-    return _down(p.min(axis=0)) - ACT_ABS, _up(p.max(axis=0)) + ACT_ABS
+    p1, p2, p3, p4 = al * bl, al * bh, ah * bl, ah * bh
+    lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
+    hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
+    return _down(lo) - ACT_ABS, _up(hi) + ACT_ABS
 
 
 # ------------------------------------------------------------------------ the structure

@@ -435,37 +435,48 @@ class Program:
         return vl[-1].copy(), vh[-1].copy(), gl[-1].copy(), gh[-1].copy()
 
 
-    def enclose_derivatives(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+    def enclose_derivatives(self, lo: np.ndarray, hi: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:
         """Sound bounds over boxes of readings [lo, hi] (B, 2) of the outputs (B, 2), their
         gradient (B, 2, 2) (output, reading) and their Hessian (B, 2, 2, 2) (output, reading,
         reading), for the basin prover: interval bound propagation of value, gradient and Hessian
         in forward mode (rounding covered as in :meth:`enclose`; a ReLU's or a Clip's second
         derivative is unbounded where its argument may meet the kink), the value and the gradient
         also by the mean-value form about the box's centre (m = the midpoint, v(m) + J(box) (box -
-        m), J(m) + H(box) (box - m)), the narrower kept. NaN marks an unknown bound."""
+        m), J(m) + H(box) (box - m)), the narrower kept. NaN marks an unknown bound. ``order`` 1:
+        no Hessian (NaN), and the gradient, hence the value's mean-value form, is not tightened by it."""
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        k = min(max(int(order), 1), 2)
         with np.errstate(all="ignore"):
-            vl, vh, gl, gh, hl, hh = self._propagate2(lo, hi)
+            vl, vh, gl, gh, hl, hh = self._propagate2(lo, hi, k)
             mid = 0.5 * (lo + hi)
-            ml, mh, mgl, mgh, _, _ = self._propagate2(mid, mid)
+            ml, mh, mgl, mgh, _, _ = self._propagate2(mid, mid, k - 1)
             dl, dh = _down(lo - mid), _up(hi - mid)
             pl, ph = _mul(gl, gh, dl[:, None, :], dh[:, None, :])
             fl, fh = _down(_down(ml + _down(pl.sum(axis=-1)))), _up(_up(mh + _up(ph.sum(axis=-1))))
             vl, vh = np.fmax(vl, fl), np.fmin(vh, fh)
-            ql, qh = _mul(hl, hh, dl[:, None, None, :], dh[:, None, None, :])
-            jl, jh = _down(_down(mgl + _down(ql.sum(axis=-1)))), _up(_up(mgh + _up(qh.sum(axis=-1))))
-            gl, gh = np.fmax(gl, jl), np.fmin(gh, jh)
+            if k == 2:
+                ql, qh = _mul(hl, hh, dl[:, None, None, :], dh[:, None, None, :])
+                jl, jh = _down(_down(mgl + _down(ql.sum(axis=-1)))), _up(_up(mgh + _up(qh.sum(axis=-1))))
+                gl, gh = np.fmax(gl, jl), np.fmin(gh, jh)
         out = []
         for a, b in ((vl, vh), (gl, gh), (hl, hh)):
             bad = ~(np.isfinite(a) & np.isfinite(b))
             out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
         return tuple(out)
 
-    def _propagate2(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Interval forward mode of value (B, w), gradient (B, w, 2) and Hessian (B, w, 2, 2)."""
+    def _propagate2(self, a: np.ndarray, b: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:
+        """Interval forward mode of value (B, w), gradient (B, w, 2) and Hessian (B, w, 2, 2), the
+        derivatives up to ``order`` (the others NaN)."""
         from .mlp import _curvature_bounds
 
         B = a.shape[0]
+        if order < 2:     # the pass of :meth:`enclose` (value and gradient), no Hessian
+            vl_, vh_, gl_, gh_ = self._propagate(a, b)
+            nan = np.full((B, 2, 2, 2), np.nan)
+            if order < 1:
+                g = np.full((B, 2, 2), np.nan)
+                return vl_, vh_, g, g.copy(), nan, nan.copy()
+            return vl_, vh_, gl_, gh_, nan, nan.copy()
         vl: list[np.ndarray] = [a.astype(float)]
         vh: list[np.ndarray] = [b.astype(float)]
         gl: list[np.ndarray] = [np.broadcast_to(np.eye(2), (B, 2, 2)).copy()]
@@ -569,10 +580,24 @@ def _affine(W: np.ndarray, absW: np.ndarray, b: np.ndarray | None, lo: np.ndarra
     r = _up(np.maximum(hi - c, c - lo))
     n = W.shape[1] + 2
     gamma = n * _U / (1.0 - n * _U)
-    zc = c @ W.T + (0.0 if b is None else b)
-    rounding = gamma * (np.abs(c) @ absW.T + (0.0 if b is None else np.abs(b)))
-    zr = (r @ absW.T + rounding) * (1.0 + 2.0 * gamma) + ACT_ABS * n
+    zc = _dot(c, W)
+    ac, rr = _dot(np.stack([np.abs(c), r]), absW)
+    if b is not None:
+        zc, ac = zc + b, ac + np.abs(b)
+    zr = (rr + gamma * ac) * (1.0 + 2.0 * gamma) + ACT_ABS * n
     return _down(zc - zr), _up(zc + zr)
+
+
+def _dot(x: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """x @ W.T summed in one fixed order (input by input), so that a box's enclosure does not
+    depend on the batch it is evaluated in (BLAS may sum in a batch-dependent order; either order's
+    rounding is covered by gamma_n)."""
+    out = x[..., 0:1] * W[:, 0]
+    tmp = np.empty_like(out)
+    for j in range(1, W.shape[1]):
+        np.multiply(x[..., j:j + 1], W[:, j], out=tmp)
+        out += tmp
+    return out
 
 
 # ------------------------------------------------------------------------ the policy

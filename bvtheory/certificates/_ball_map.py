@@ -47,7 +47,7 @@ def _code_digest() -> str:
     """Digest of the code that derives the tapes: a change to it invalidates the cache."""
     h = hashlib.sha256()
     here = Path(__file__).resolve().parent
-    for name in ("_interval_forms.py", "_tapes.py", "_ball_map.py", "_own_connections.py"):
+    for name in ("_interval_forms.py", "_tapes.py", "_ball_map.py", "_own_connections.py", "_own_policies.py"):
         h.update((here / name).read_bytes())
     import bvtheory.model as model
 
@@ -78,7 +78,8 @@ def tapes(vehicle: Any, coordinates: str) -> dict[str, Tape]:
     except (OSError, ValueError, KeyError, TypeError):
         out = None
     if out is None:
-        out = tapes_of_forms(build_map(vehicle, coordinates), own_programs(vehicle.connection.to_dict()) is None)
+        out = tapes_of_forms(build_map(vehicle, coordinates),
+                             vehicle.has_connection and own_programs(vehicle.connection.to_dict()) is None)
         enc = {name: tape_to_json(t) for name, t in out.items()}
         body = json.dumps(enc, sort_keys=True)
         try:
@@ -103,6 +104,16 @@ class BallMap:
         tp = tapes(vehicle, coordinates)
         with fl.ctx.workprec(B.PRECISION):
             self.params = [self.arb(v) for v in self.values]
+            if not vehicle.has_connection:     # a policy of both readings: no table of F
+                from ._own_policies import policy_balls
+
+                pb = policy_balls(vehicle.connection.to_dict())
+                self.table = None
+                self.plain = B.PyProgram(tp["plain"], self.params, None, pb)
+                self.ivj = B.PyProgram(tp["ivj"], self.params, None, pb)
+                self.pi = self.arb.pi()
+                self.two_pi = 2 * self.pi
+                return
             own = own_programs(vehicle.connection.to_dict())
             direct = own if own is not None else [B.PyProgram(tp[f"F{k}"], self.params) for k in range(3)]
             self.table = B.PyTable(direct, table_range(vehicle))

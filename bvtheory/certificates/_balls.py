@@ -262,6 +262,10 @@ def python_source(tape: Tape, name: str = "_f") -> str:
             lines.append(f"    {out} = ipow({a[0]}, {int(op.imm)})")
         elif op.op == "tab":
             lines.append(f"    {out} = T({int(op.imm)}, {a[0]})")
+        elif op.op == "pol":
+            lines.append(f"    {out} = Q.node({int(op.imm)}, {a[0]}, {a[1]})")
+        elif op.op == "pdiag":
+            lines.append(f"    {out} = Q.diag({int(op.imm)}, {a[0]})")
         else:
             lines.append(f"    {out} = {_SIMPLE[op.op].format(*a)}")
     lines.append("    return [" + ", ".join(_ref(r) for r in tape.outputs) + "]")
@@ -293,11 +297,11 @@ def constants(tape: Tape) -> list[Any]:
 class PyProgram:
     """A tape as a Python callable on balls: ``prog(inputs, ctx=None) -> list of balls``."""
 
-    def __init__(self, tape: Tape, params: Sequence[Any], table: Any = None) -> None:
+    def __init__(self, tape: Tape, params: Sequence[Any], table: Any = None, policy: Any = None) -> None:
         arb = flint().arb
         env: dict[str, Any] = {"imul": imul, "idiv": idiv, "isqr": isqr, "ipow": ipow, "iabs": iabs, "hull": hull,
                                "sincos": sincos, "hyp": hyp, "ang": ang, "sqrt": sqrt, "arb": arb, "mono": mono,
-                               "cosh": cosh, "atan2": atan2}
+                               "cosh": cosh, "atan2": atan2, "Q": policy}
         exec(compile(python_source(tape), "<bvtheory-ball-tape>", "exec"), env)  # noqa: S102 - generated from a tape
         self._f = env["_f"]
         self.P = list(params)

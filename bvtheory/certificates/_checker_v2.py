@@ -206,7 +206,8 @@ class Checker2:
             from ._pose_v2 import extra_tapes
 
             self.extra_tapes = extra_tapes(self.vehicle)
-        own = own_programs(self.vehicle.connection.to_dict()) is not None
+        # a table, a network or a policy of both readings: evaluated by the checker's own ball code
+        own = not self.vehicle.has_connection or own_programs(self.vehicle.connection.to_dict()) is not None
         if own and self.backend_pref == "compiled":
             raise RuntimeError("the compiled checker has no evaluator of tables and networks: use backend='python'")
         if self.backend_pref in ("auto", "compiled") and not own:

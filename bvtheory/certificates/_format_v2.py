@@ -114,7 +114,21 @@ def connection_hypotheses(connection: Any) -> list[str]:
         return ["F: the network of the given weights in exact real arithmetic; F, F', F'' enclosed by interval "
                 "bound propagation through the layers (dot products' rounding by Higham's gamma_n, activations "
                 "widened by a relative 2^-50 as measured accuracy of NumPy's tanh, exp and log1p)."]
+    if kind == "network":
+        return ["Policy: the network program's operations in exact real arithmetic with its float64 weights; the "
+                "wheel speeds, their gradient and Hessian in the readings enclosed by interval bound propagation "
+                "(dot products' rounding by Higham's gamma_n, activations widened by a relative 2^-50 as measured "
+                "accuracy of NumPy's tanh, exp and log1p)."]
     return []
+
+
+#: The JSON ``"type"`` of the policies of both readings (a vehicle's controller that is not F(s)).
+POLICY_KINDS = ("wiring", "policy-expr", "network")
+
+
+def is_policy(connection: Any) -> bool:
+    """Whether a vehicle's controller dict is a policy of both readings."""
+    return isinstance(connection, Mapping) and connection.get("type") in POLICY_KINDS
 
 
 def hypotheses(meta: Mapping[str, Any]) -> list[str]:
@@ -147,7 +161,10 @@ def hypotheses(meta: Mapping[str, Any]) -> list[str]:
         h.append(f"Target N = {{z : |T_inv (z - z*)|_inf <= rho}}, z* = {list(t['z_star'])!r}, rho = {t['rho']!r}: "
                  f"sup over N of ||T_inv Df T||_inf <= q = {t['q']!r} < 1 (bounded on the certificate's cover of "
                  "N's bounding box) and |T_inv (f(z*) - z*)|_inf <= (1 - q) rho, so f(N) lies in N and f "
-                 "contracts N to one fixed point, the rest pose facing the source.")
+                 "contracts N to one fixed point, "
+                 + ("a fixed point of the policy's reduced map (a rest pose or a circle about the source)."
+                    if is_policy(vehicle.get("connection") if isinstance(vehicle, Mapping) else None)
+                    else "the rest pose facing the source."))
     elif t.get("kind") == "lyapunov-ellipse":
         h.append(f"Target N = {{z : |L^T (z - z*)|_2^2 <= level}}, z* = {list(t['z_star'])!r}, "
                  f"level = {t['level']!r}: sup over N of ||L^T Df L^-T||_2 <= q = {t['q']!r} < 1 (bounded on the "

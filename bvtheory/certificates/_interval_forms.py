@@ -153,9 +153,85 @@ class Ang(sp.Function):
         return -sp.sin(phi) / rho if argindex == 1 else sp.cos(phi) / rho
 
 
+class Pol(sp.Function):
+    """d^(a+b) v_i / ds_l^a ds_r^b of a network policy at the readings (s_l, s_r): evaluated by the
+    checker's own forward mode through the network's program in balls
+    (:mod:`bvtheory.certificates._own_policies`). Subclasses made by :func:`pol_class` carry
+    ``out`` (i: 0 for v_L, 1 for v_R), ``da`` and ``db`` (orders up to 2 in all)."""
+
+    nargs = 2
+    out: int = 0
+    da: int = 0
+    db: int = 0
+
+    def fdiff(self, argindex: int = 1) -> sp.Expr:
+        a, b = self.da + (argindex == 1), self.db + (argindex == 2)
+        if a + b > 2:
+            raise NotImplementedError("third derivatives of a policy are not needed")
+        return pol_class(self.out, a, b)(*self.args)
+
+
+_POL: dict[tuple[int, int, int], Any] = {}
+
+
+def pol_class(i: int, a: int, b: int) -> Any:
+    key = (i, a, b)
+    if key not in _POL:
+        _POL[key] = type(f"Pol{i}_{a}{b}", (Pol,), {"out": i, "da": a, "db": b})
+    return _POL[key]
+
+
+class PolDiag(sp.Function):
+    """W(s, s) (order 0) and d/ds W(s, s) (order 1) for the wheel-speed difference W = v_R - v_L of
+    a network policy: enclosed by the checker's own forward mode, the value met with the mean-value
+    form W(m, m) + W'(x)(x - m) about the ball's midpoint m."""
+
+    nargs = 1
+    order: int = 0
+
+    def fdiff(self, argindex: int = 1) -> sp.Expr:
+        if self.order:
+            raise NotImplementedError("second derivatives of W(s, s) are not needed")
+        return _POL_DIAG1(*self.args)
+
+
+_POL_DIAG0 = type("PolDiag0", (PolDiag,), {"order": 0})
+_POL_DIAG1 = type("PolDiag1", (PolDiag,), {"order": 1})
+
+
+class PolSlope(sp.Function):
+    r"""G(x, a, b) = \int_0^1 \partial_2 W(x, b + t (a - b)) dt of W(s_l, s_r) = v_R - v_L, so
+    that W(s_l, s_r) = W(s_l, s_l) + (s_r - s_l) G(s_l, s_r, s_l) exactly; enclosed by
+    d_2 W(x, Hull(a, b)), its partial in x by d_12 W there, in a and in b by d_22 W there over 2.
+    Subclasses carry ``W`` (in the readings :data:`bvtheory.policy.S_L`, ``S_R``) and ``part``."""
+
+    nargs = 3
+    W: Any = None
+    part: str = ""
+    partials: tuple = ()
+
+    def fdiff(self, argindex: int = 1) -> sp.Expr:
+        if self.part:
+            raise NotImplementedError("second derivatives of a policy slope are not needed")
+        return self.partials[0 if argindex == 1 else 1](*self.args)
+
+    def enclosure(self) -> sp.Expr:
+        from bvtheory.policy import S_L, S_R
+
+        x, a, b = self.args
+        e = {"": sp.diff(self.W, S_R), "x": sp.diff(self.W, S_L, S_R), "ab": sp.diff(self.W, S_R, 2) / 2}[self.part]
+        return e.xreplace({S_L: x, S_R: Hull(a, b)})
+
+
+def pol_slope_class(W: sp.Expr) -> Any:
+    parts = tuple(type(f"PolSlope_{p}", (PolSlope,), {"W": W, "part": p}) for p in ("x", "ab"))
+    return type("PolSlope", (PolSlope,), {"W": W, "part": "", "partials": parts})
+
+
 def resolve(e: sp.Expr) -> sp.Expr:
-    """Replace every :class:`Slope` and :class:`SegmentGrad` node by its enclosure expression."""
-    return e.replace(lambda x: isinstance(x, (Slope, SegmentGrad)), lambda x: x.enclosure())
+    """Replace every :class:`Slope`, :class:`SegmentGrad` and :class:`PolSlope` node by its
+    enclosure expression."""
+    return e.replace(lambda x: isinstance(x, (Slope, SegmentGrad, PolSlope)), lambda x: x.enclosure())
 
 
 # =============================================================================== the maps
@@ -324,6 +400,86 @@ def _pose(vehicle: Any) -> StepForms:
                      interval, b["f_expr"], b["s_sym"], b["range"])
 
 
+def _radial_policy(vehicle: Any) -> StepForms:
+    r"""The (r, alpha) map of a vehicle driven by a policy of both readings, in two forms.
+
+    *Plain*: the general two-sensor model of a policy (:func:`bvtheory.model.two_sensor_policy`,
+    v_L = P_L(S(x_l), S(x_r)), v_R = P_R(...)) with the stimulus and the policy substituted: an
+    expression policy's template, or a network's :class:`Pol` nodes. *Interval*: the turning rate
+    c (v_R - v_L) (c read off the model) as c (W(s_l, s_l) + (s_r - s_l) G(s_l, s_r, s_l))
+    (:class:`PolSlope`), s_r - s_l = (q_r - q_l) P[q_r, q_l] as for a connection; W(s, s) of a
+    network is the :class:`PolDiag` node, of an expression the expression."""
+    from bvtheory.model import P_FUNS, S_FUN, STATE, Model, sensor_positions, two_sensor_policy
+    from bvtheory.policy import S_L, S_R
+    from bvtheory.stimulus import X, Y
+
+    pol = vehicle.connection
+    network = pol.to_dict().get("type") == "network"
+    if network:
+        vl_t, vr_t = pol_class(0, 0, 0)(S_L, S_R), pol_class(1, 0, 0)(S_L, S_R)
+        psyms: tuple = ()
+    else:
+        psyms = tuple(pol.param_symbols)
+        vl_t, vr_t = pol.template(psyms)
+    W = vr_t - vl_t
+    u, v = sp.Dummy("u", real=True), sp.Dummy("v", real=True)
+    S_l = sp.Lambda((u, v), vehicle.stimulus.expr.xreplace({X: u, Y: v}))
+    PL = sp.Lambda((u, v), vl_t.xreplace({S_L: u, S_R: v}))
+    PR = sp.Lambda((u, v), vr_t.xreplace({S_L: u, S_R: v}))
+    model = two_sensor_policy()
+    xr, xl = sensor_positions()
+    rl, rr = S_FUN(xl[0], xl[1]), S_FUN(xr[0], xr[1])
+    fl, fr = P_FUNS[0](rl, rr), P_FUNS[1](rl, rr)
+    Fr, Fl = sp.Dummy("Fr"), sp.Dummy("Fl")
+    c = _turn_factor(model, Fr, Fl, fr, fl)
+    prof = vehicle.stimulus.radial_profile
+    if prof is None:
+        raise ValueError("the certificate's stimulus is not radial: an (r, alpha) certificate needs a radial stimulus")
+    (rsym,) = prof.free_symbols
+    q = sp.Dummy("q", positive=True)
+    Pq = prof.xreplace({rsym: sp.sqrt(q)})
+    h = sp.Dummy("h", positive=True)
+    P1, P2 = sp.diff(Pq, q), sp.diff(Pq, q, 2)
+    DP = slope_class("SlopeP", sp.Lambda(h, P1.xreplace({q: h})), sp.Lambda(h, P2.xreplace({q: h}) / 2))
+    x, y, th = STATE
+    xs, ys = (sp.Float(float(cc)) for cc in vehicle.stimulus.source)
+    pose = {x: xs + R_SYM, y: ys, th: A_SYM + sp.pi}
+    qr = ((xr[0] - xs) ** 2 + (xr[1] - ys) ** 2).xreplace(pose)
+    ql = ((xl[0] - xs) ** 2 + (xl[1] - ys) ** 2).xreplace(pose)
+    dq = sp.expand(qr - ql)
+    if dq.has(R_SYM ** 2) or dq == 0:
+        raise ValueError(f"q_r - q_l did not simplify ({dq})")
+    sr, sl = Pq.xreplace({q: qr}), Pq.xreplace({q: ql})
+    s = sp.Dummy("s", real=True)
+    D = _POL_DIAG0(sl) if network else W.xreplace({S_L: s, S_R: s}).xreplace({s: sl})
+    G = pol_slope_class(W)(sl, sr, sl)
+    speed = model.speed.xreplace({fl: PL(sl, sr), fr: PR(sl, sr)})
+    iv_rhs = [e.xreplace(pose) for e in Model("checker-policy-form", speed, c * (D + dq * DP(qr, ql) * G),
+                                               model.params).rhs]
+    plain_rhs = [e.replace(S_FUN, S_l).replace(P_FUNS[0], PL).replace(P_FUNS[1], PR).xreplace(pose)
+                 for e in model.rhs]
+
+    def reduce(rhs: list[sp.Expr], polar: bool) -> tuple[sp.Expr, sp.Expr]:
+        X_, Y_ = R_SYM + DT_SYM * rhs[0], DT_SYM * rhs[1]
+        th1 = A_SYM + sp.pi + DT_SYM * rhs[2]
+        if polar:
+            return Hyp(X_, Y_), th1 - sp.pi - Ang(X_, Y_)
+        return sp.sqrt(X_ ** 2 + Y_ ** 2), th1 - sp.pi - Ang(X_, Y_)
+
+    plain = reduce(plain_rhs, False)
+    interval = reduce(iv_rhs, True)
+    state = (R_SYM, A_SYM)
+    jac = tuple(tuple(resolve(sp.diff(e, st)) for st in state) for e in interval)
+    pjac = tuple(tuple(sp.diff(e, st) for st in state) for e in plain)
+    peak = float(vehicle.stimulus.peak)
+    from bvtheory.model import DELTA
+    from bvtheory.model import D as D_SYM
+
+    return StepForms("r-alpha", state, (DT_SYM, DELTA, D_SYM, *psyms), tuple(plain),
+                     tuple(resolve(e) for e in interval), jac, pjac, tuple(interval), sp.Integer(0), s,
+                     (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+
+
 def _structure_key(vehicle: Any, coordinates: str) -> tuple:
     return (coordinates, sp.srepr(vehicle.stimulus.expr), vehicle.connection.structure_key)
 
@@ -341,7 +497,12 @@ def build_map(vehicle: Any, coordinates: str) -> StepForms:
     if key not in _FORMS:
         if len(_FORMS) > 32:
             _FORMS.clear()
-        _FORMS[key] = _radial(vehicle) if coordinates == "r-alpha" else _pose(vehicle)
+        if not vehicle.has_connection:
+            if coordinates != "r-alpha":
+                raise ValueError("a certificate of a policy of both readings must be in (r, alpha) coordinates")
+            _FORMS[key] = _radial_policy(vehicle)
+        else:
+            _FORMS[key] = _radial(vehicle) if coordinates == "r-alpha" else _pose(vehicle)
     return _FORMS[key]
 
 
@@ -387,5 +548,5 @@ def table_range(vehicle: Any) -> tuple[float, float]:
     return (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak)
 
 
-__all__ = ["Ang", "Hull", "Hyp", "SegmentGrad", "Slope", "StepForms", "Tab", "build_map", "float_forms",
-           "map_parameters", "resolve", "table_range"]
+__all__ = ["Ang", "Hull", "Hyp", "Pol", "PolDiag", "PolSlope", "SegmentGrad", "Slope", "StepForms", "Tab", "build_map",
+           "float_forms", "map_parameters", "resolve", "table_range"]

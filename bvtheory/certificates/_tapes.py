@@ -11,7 +11,9 @@ pi, e) and ``("tmp", i)`` (one per instruction). Common subexpressions are compu
 Operations (``Op.op``): add sub neg mul div sqr pow (integer exponent ``imm``) sqrt exp log sin
 cos sincos (``imm``: the register of the cosine) tan asin acos atan sinh cosh tanh erf abs atan2
 powr (x**y = exp(y log x)) hull (the union of two balls) tab (F^(imm) of the connection, by its
-table) hyp (hypot) ang (the lifted atan2 of :class:`bvtheory.certificates._interval_forms.Ang`).
+table) pol (a network policy's output or derivative, ``imm`` = 100 i + 10 a + b) pdiag (W(s, s) of
+a network policy, ``imm`` its order) hyp (hypot) ang (the lifted atan2 of
+:class:`bvtheory.certificates._interval_forms.Ang`).
 ``mul`` and ``div`` are interval operations (endpoint products) where both operands are wide,
 and the trigonometric functions use their end values (see the backends).
 """
@@ -24,7 +26,7 @@ from typing import Any
 
 import sympy as sp
 
-from ._interval_forms import Ang, Hull, Hyp, Tab
+from ._interval_forms import Ang, Hull, Hyp, Pol, PolDiag, Tab
 
 Ref = tuple[str, int]
 
@@ -169,6 +171,10 @@ class _Builder:
             return pair[0] if isinstance(e, sp.sin) else pair[1]
         if isinstance(e, Tab):
             return self.emit("tab", self(e.args[0]), imm=type(e).order)
+        if isinstance(e, Pol):    # imm 100 i + 10 a + b: d^(a+b) v_i / ds_l^a ds_r^b
+            return self.emit("pol", self(e.args[0]), self(e.args[1]), imm=100 * e.out + 10 * e.da + e.db)
+        if isinstance(e, PolDiag):
+            return self.emit("pdiag", self(e.args[0]), imm=int(e.order))
         if isinstance(e, Hull):
             return self.emit("hull", self(e.args[0]), self(e.args[1]))
         if isinstance(e, Hyp):

@@ -497,10 +497,10 @@ def _network_node(op: tuple, vals: list, cache: dict, shape: tuple) -> Pair:
         L, R = vals[sl], vals[sr]
         lo = np.stack([np.broadcast_to(L[0], shape).ravel(), np.broadcast_to(R[0], shape).ravel()], axis=1)
         hi = np.stack([np.broadcast_to(L[1], shape).ravel(), np.broadcast_to(R[1], shape).ravel()], axis=1)
-        ok = ~(lo <= hi).all(axis=1)
-        lo[ok], hi[ok] = np.nan, np.nan
-        enc = prog.enclose_derivatives(np.nan_to_num(lo, nan=0.0), np.nan_to_num(hi, nan=0.0))
-        enc = tuple(np.where(ok.reshape((-1,) + (1,) * (e.ndim - 1)), np.nan, e) for e in enc)
+        bad = np.asarray(~(lo <= hi).all(axis=1))
+        enc = prog.enclose_derivatives(np.where(bad[:, None], 0.0, lo), np.where(bad[:, None], 0.0, hi),
+                                       2)   # the Hessian also tightens the gradient and the value
+        enc = tuple(np.where(bad.reshape((-1,) + (1,) * (e.ndim - 1)), np.nan, e) for e in enc)
         cache[key] = enc
     if a + b == 0:
         lo_, hi_ = enc[0][:, i], enc[1][:, i]

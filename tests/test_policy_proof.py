@@ -1,0 +1,242 @@
+"""The proved basin of a policy (S_L, S_R) -> (v_L, v_R): known answers, soundness against
+independent simulation, tiny boxes, certificates."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import bvtheory as bv
+from bvtheory.model import model_of
+from bvtheory.network import NetworkPolicy
+from bvtheory.proofs._interval_map import interval_map
+from bvtheory.proofs._lohner import Disc, NumpyEngine, PushSettings
+from bvtheory.proofs._reduced_map import map_params, reduced_map
+
+S = bv.inverse_square()
+#: Allowance of the float orbit's own rounding against an enclosure (as tests/test_proof_engine.py).
+FLOAT_SLACK = 1e-12
+
+
+def _gemm_onnx(path):
+    """v_L = 3 - S_L, v_R = 3 - S_R as one ONNX Gemm, built with onnx.helper."""
+    onnx = pytest.importorskip("onnx")
+    from onnx import TensorProto, helper, numpy_helper
+
+    X = helper.make_tensor_value_info("obs", TensorProto.FLOAT, [None, 2])
+    Y = helper.make_tensor_value_info("act", TensorProto.FLOAT, [None, 2])
+    inits = [numpy_helper.from_array(np.array([[-1, 0], [0, -1]], np.float32), "W"),
+             numpy_helper.from_array(np.array([3, 3], np.float32), "b")]
+    graph = helper.make_graph([helper.make_node("Gemm", ["obs", "W", "b"], ["act"], name="gemm", transB=1)],
+                              "policy", [X], [Y], inits)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    onnx.checker.check_model(model)
+    onnx.save(model, str(path))
+    return path
+
+
+def _tanh_policy(seed=0, hidden=16):
+    """A random 2-16-2 tanh network added to 3 - s on each side (so that it has an attracting rest
+    pose to reach): v = 3 - s + W2 tanh(W1 s + b1) + b2, not symmetric between the sides."""
+    rng = np.random.default_rng(seed)
+    ops = [["affine", 0, rng.normal(0, 0.4, (hidden, 2)).tolist(), rng.normal(0, 0.4, hidden).tolist()],
+           ["act", 1, "tanh"],
+           ["affine", 2, rng.normal(0, 0.05, (2, hidden)).tolist(), rng.normal(0, 0.02, 2).tolist()],
+           ["affine", 0, [[-1.0, 0.0], [0.0, -1.0]], [3.0, 3.0]],
+           ["add", 3, 4]]
+    return NetworkPolicy(ops)
+
+
+@pytest.fixture(scope="module")
+def linear_proof():
+    return bv.prove_basin(bv.Vehicle(S, bv.linear(s0=3.0)))
+
+
+@pytest.fixture(scope="module")
+def tanh_proof():
+    return bv.prove_basin(bv.Vehicle(S, _tanh_policy()), resolution=16, max_depth=3)
+
+
+# ------------------------------------------------------------------ known answers
+
+
+def test_an_onnx_gemm_of_3_minus_s_proves_what_linear_proves(tmp_path, linear_proof):
+    P = bv.load_connection(_gemm_onnx(tmp_path / "gemm.onnx"))
+    assert isinstance(P, NetworkPolicy)
+    pr = bv.prove_basin(bv.Vehicle(S, P))
+    assert pr.stats["pushed"] == linear_proof.stats["pushed"]
+    assert (pr.reach, pr.leave, pr.unresolved) == (linear_proof.reach, linear_proof.leave, linear_proof.unresolved)
+    assert pr.target is not None and abs(pr.target.rho - linear_proof.target.rho) <= 1e-9 * linear_proof.target.rho
+
+
+def test_the_wiring_3a_proves_what_vehicle_3a_proves(linear_proof):
+    pr = bv.prove_basin(bv.Vehicle(S, bv.wiring("3a", k=1.0, c=3.0)))
+    assert (pr.reach, pr.leave, pr.unresolved) == (linear_proof.reach, linear_proof.leave, linear_proof.unresolved)
+
+
+def test_an_expression_policy_is_proved_through_the_interval_backend():
+    P = bv.ExprPolicy("3 - s_l + 0.05*(s_r - s_l)", "3 - s_r")
+    pr = bv.prove_basin(bv.Vehicle(S, P), resolution=16, max_depth=2)
+    assert pr.target is not None and pr.reach > 0.5
+    assert abs(pr.reach + pr.leave + pr.unresolved - 1.0) < 1e-12
+
+
+def test_the_pose_form_and_a_crossed_wiring_of_a_table_are_refused_in_one_line():
+    ell = bv.Stimulus.from_expr("4/(1 + ((x/1.5)**2 + y**2)/4)")
+    with pytest.raises(ValueError, match="runs on the \\(r, alpha\\) map of a radial"):
+        bv.prove_basin(bv.Vehicle(ell, _tanh_policy()))
+    T = bv.Tabulated(np.linspace(0, 5, 11), 3 - np.linspace(0, 5, 11), kind="linear")
+    with pytest.raises(ValueError, match="crossed wiring of a Tabulated"):
+        bv.prove_basin(bv.Vehicle(S, bv.Wiring(T, crossed=True)))
+
+
+# ------------------------------------------------------------------ soundness
+
+
+def _euler_numpy(veh, poses, steps, dt=0.05):
+    """An independent plain simulation: explicit Euler on the model's right-hand side evaluated by
+    NumPy (``Model.numpy_rhs``, generated from the one symbolic model; not the CasADi roll-out and
+    not the prover's interval maps). Returns the distances from the source (steps + 1, m)."""
+    model = model_of(veh, "two-sensor")
+    p = np.asarray(poses, float).copy()
+    xs, ys = veh.stimulus.source
+    out = [np.hypot(p[:, 0] - xs, p[:, 1] - ys)]
+    with np.errstate(all="ignore"):
+        for _ in range(steps):
+            p = p + dt * model.numpy_rhs(p, veh.params)
+            out.append(np.hypot(p[:, 0] - xs, p[:, 1] - ys))
+    return np.array(out)
+
+
+def _held_out(proof, n, seed):
+    """Poses drawn uniformly in proved cells' (r, alpha) boxes, turned about the source by a random
+    angle (points the proof never evaluated): (poses, labels)."""
+    rng = np.random.default_rng(seed)
+    lab = proof.label
+    cells = np.flatnonzero(lab != 0)
+    if not cells.size:
+        return np.empty((0, 3)), np.empty(0, lab.dtype)
+    pick = rng.choice(cells, n)
+    z = proof.lo[pick] + (proof.hi[pick] - proof.lo[pick]) * rng.uniform(size=(n, 2))
+    phi = rng.uniform(-math.pi, math.pi, n)
+    xs, ys = proof.vehicle.stimulus.source
+    theta = phi + math.pi + z[:, 1]
+    poses = np.column_stack([xs + z[:, 0] * np.cos(phi), ys + z[:, 0] * np.sin(phi), theta])
+    return poses, lab[pick]
+
+
+def _check_against_simulation(proof, n, seed, steps=4000):
+    poses, lab = _held_out(proof, n, seed)
+    r = _euler_numpy(proof.vehicle, poses, steps)
+    reach, leave = lab == 1, lab == 2
+    assert (proof.classify(poses)[reach] == "reach").all() and (proof.classify(poses)[leave] == "leave").all()
+    if reach.any():
+        tz = proof.target.z_star
+        # every reach pose stays within r_max and ends at the target's radius (rest or circle)
+        assert np.all(np.nanmax(r[:, reach], axis=0) <= proof.r_max)
+        assert np.all(np.abs(r[-1, reach] - tz[0]) < 1e-3), np.max(np.abs(r[-1, reach] - tz[0]))
+    if leave.any():   # every leave pose goes beyond r_max
+        assert np.all(np.nanmax(np.where(np.isfinite(r[:, leave]), r[:, leave], np.inf), axis=0) > proof.r_max)
+    return int(reach.sum()), int(leave.sum())
+
+
+def test_a_random_tanh_policy_s_labels_agree_with_independent_simulation(tanh_proof):
+    assert tanh_proof.stats["engine"] == "numpy"
+    assert tanh_proof.target is not None and tanh_proof.reach > 0.9
+    n_reach, _ = _check_against_simulation(tanh_proof, 3000, seed=1)
+    assert n_reach > 1000
+
+
+@pytest.mark.parametrize("name", ["2a", "2b", "3a", "3b"])
+def test_the_linear_wirings_proved_basins_against_long_simulations(name):
+    veh = bv.Vehicle(S, bv.wiring(name, k=1.0, c=3.0))
+    pr = bv.prove_basin(veh, resolution=16, max_depth=3)
+    if name == "3a":
+        assert pr.target is not None and pr.reach > 0.95
+    else:   # 2a rests facing away (alpha = pi: no box inside (-pi, pi)); 2b, 3b have no attracting fixed point
+        assert pr.target is None and pr.reach == 0.0
+    n_reach, _ = _check_against_simulation(pr, 1000, seed=2)
+    assert (n_reach > 500) == (name == "3a")
+
+
+def _tiny_box_misses(veh, dt_float, n, steps=40, seed=0):
+    """Tiny boxes (width 1e-7) through ``steps`` steps of the NumPy engine (dt = 0.05, the
+    policy's network enclosures): how many have a float orbit (step ``dt_float``) outside some
+    step's enclosure."""
+    imap = interval_map(reduced_map(veh), map_params(veh, 0.05))
+    eng = NumpyEngine(imap, PushSettings(k_max=steps, max_growth=1e12, region=Disc(1e9), target=None))
+    rng = np.random.default_rng(seed)
+    lo = np.column_stack([rng.uniform(0.5, 7.0, n), rng.uniform(-math.pi, math.pi, n)])
+    hi = lo + 1e-7
+    out = eng.push(lo, hi, record=True)
+    assert np.all(out.k == steps)
+    f = reduced_map(veh)
+    p = map_params(veh, dt_float)
+    z = 0.5 * (lo + hi)
+    miss = np.zeros(n, bool)
+    for j in range(steps):
+        z = f(z, p)
+        elo, ehi = out.steps.E_lo[:, j], out.steps.E_hi[:, j]
+        a = z[:, 1] + 2 * math.pi * np.round((0.5 * (elo[:, 1] + ehi[:, 1]) - z[:, 1]) / (2 * math.pi))
+        t = FLOAT_SLACK
+        miss |= (z[:, 0] < elo[:, 0] - t) | (z[:, 0] > ehi[:, 0] + t) | (a < elo[:, 1] - t) | (a > ehi[:, 1] + t)
+    return int(miss.sum())
+
+
+def test_tiny_boxes_through_the_policy_enclosure_contain_the_float_orbit():
+    assert _tiny_box_misses(bv.Vehicle(S, _tanh_policy()), 0.05, n=1000) == 0
+
+
+def test_tiny_boxes_catch_a_broken_policy_map():
+    assert _tiny_box_misses(bv.Vehicle(S, _tanh_policy()), 0.0499, n=200, steps=10) > 150
+
+
+def test_the_network_s_interval_derivatives_enclose_its_forward_pass():
+    rng = np.random.default_rng(5)
+    prog = _tanh_policy(3).program
+    c = rng.uniform(-1, 5, (3000, 2))
+    w = 10 ** rng.uniform(-9, 0, (3000, 2))
+    lo, hi = c - w, c + w
+    vl, vh, gl, gh, hl, hh = prog.enclose_derivatives(lo, hi)
+    for _ in range(4):
+        x = lo + (hi - lo) * rng.uniform(size=lo.shape)
+        v, g, h = prog.forward(x, 2)
+        assert np.all((vl <= v) & (v <= vh)) and np.all((gl <= g) & (g <= gh)) and np.all((hl <= h) & (h <= hh))
+
+
+# ------------------------------------------------------------------ certificates
+
+
+def _forged(tmp_path, path, edit):
+    from bvtheory.certificates import _format_v2 as F
+
+    meta = json.loads(path.read_text())
+    with np.load(path.with_suffix(".npz")) as z:
+        arrays = {k: z[k].copy() for k in z.files}
+    edit(meta["vehicle"]["connection"])
+    body = {k: v for k, v in meta.items() if k not in ("format", "version", "hypotheses", "arrays", "sha256")}
+    return F.write_certificate(tmp_path / "forged.json", body, arrays)   # digests recomputed: a forger
+
+
+def test_a_network_policy_s_certificate_is_valid_and_a_forged_weight_invalid(tmp_path):
+    pr = bv.prove_basin(bv.Vehicle(S, _tanh_policy()), resolution=16, max_depth=1)
+    assert pr.target is not None
+    path = pr.save(tmp_path / "c.json")
+    res = bv.verify_certificate(path)
+    assert res.verdict == "valid", res.failures
+
+    def weight(c):
+        c["program"][3][3] = [2.95, 3.0]     # v_L = 2.95 - S_L + ...: the rest pose moves
+
+    res = bv.verify_certificate(_forged(tmp_path, path, weight))
+    assert res.verdict == "invalid" and {f["check"] for f in res.failures} - {"digests"}
+
+
+def test_an_expression_policy_s_certificate_is_valid(tmp_path):
+    P = bv.wiring("3a", k=1.0, c=3.0)
+    pr = bv.prove_basin(bv.Vehicle(S, P), resolution=16, max_depth=1)
+    res = bv.verify_certificate(pr.save(tmp_path / "c.json"))
+    assert res.verdict == "valid", res.failures
