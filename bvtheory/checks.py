@@ -789,7 +789,8 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
                      basin_max_resolution)
     region = float(region_half_width)
     if not vehicle.has_connection:
-        return _check_policy(vehicle, region, int(basin_samples), t_final, seed, model, basin)
+        return _check_policy(vehicle, region, int(basin_samples), t_final, seed, model, basin, basin_resolution,
+                             int(basin_max_resolution))
     F, S = vehicle.F, vehicle.stimulus
     # a field negative or undefined where the vehicle is trained is not a stimulus: refuse it
     # with the point, rather than "prove" F on readings that make no sense
@@ -873,11 +874,14 @@ POLICY_NOT_APPLICABLE = ("does not apply: (i)-(iii) are conditions on one connec
 
 
 def _check_policy(vehicle: Vehicle, region: float, basin_samples: int, t_final: float | None, seed: Any, model: str,
-                  basin: str) -> CheckReport:
+                  basin: str, basin_resolution: Any = PROOF_RESOLUTION,
+                  basin_max_resolution: int = PROOF_MAX_RESOLUTION) -> CheckReport:
     """:func:`check` for a vehicle driven by a :class:`~bvtheory.Policy`: (i)-(iii) do not apply
     (reported so, skipped); an attracting rest pose of the reduced Euler map must exist (its
-    eigenvalues in the reason); the basin is sampled (its proof for a policy is not available
-    yet: ``basin="proof"`` leaves it undecided)."""
+    eigenvalues in the reason); the basin as for a connection (``basin``: "auto" proves it, on
+    the (r, alpha) map of a radial stimulus with a trapping box around the attracting fixed point,
+    and samples only where the proof does not decide it: a non-radial stimulus, whose policy proof
+    is not available, or an open interval [reach, 1 - leave]; "proof"; "sample")."""
     from ._attractor import attractor
 
     S = vehicle.stimulus
@@ -912,19 +916,14 @@ def _check_policy(vehicle: Vehicle, region: float, basin_samples: int, t_final: 
         att = {"error": f"{type(exc).__name__}: {exc}"}
         conditions["rest_set"] = _failed(f"the rest poses could not be found: {type(exc).__name__}: {exc}")
     bas = None
+    proof = None
     basin_fraction = None
-    if basin_samples > 0 and basin == "proof":
-        conditions["basin"] = {"passed": False, "undecided": True, "claim": None, "interval": None, "margin": None,
-                               "decided_by": "proof", "reason": "undecided: the proof of a policy's basin is not "
-                               "available yet (basin='proof' never samples)"}
-    elif basin_samples > 0:
+    if basin_samples > 0:
+        failed = [] if conditions["rest_set"]["passed"] else ["rest_set"]
         try:
-            sampled, bas = _basin_condition(vehicle, basin_samples, region, t_final, seed, model, rest_set)
-            conditions["basin"] = {**sampled, "decided_by": "sample",
-                                   "reason": (sampled["reason"] if basin == "sample" else
-                                              "the proof of a policy's basin is not available yet; decided by "
-                                              f"sampling: {sampled['reason']}")}
-            basin_fraction = bas.fractions["attractor"]
+            conditions["basin"], bas, proof = _basin(vehicle, basin, basin_samples, region, t_final, seed, model,
+                                                     basin_resolution, failed, rest_set, basin_max_resolution)
+            basin_fraction = None if bas is None else bas.fractions["attractor"]
         except (ResourceLimitError, MemoryError):
             raise
         except Exception as exc:  # noqa: BLE001
@@ -936,11 +935,13 @@ def _check_policy(vehicle: Vehicle, region: float, basin_samples: int, t_final: 
     passed = bool(judged) and all(c["passed"] for c in judged)
     reasons = [c["reason"] for c in judged if not c["passed"]]
     if passed:
+        by = conditions["basin"].get("decided_by", "sample")
         reasons = ["all conditions that apply to a policy hold: an attracting rest pose"
-                   + (" and the basin (sampled)" if basin_samples > 0 else " (basin not sampled: basin_samples=0)")
+                   + (f" and the basin ({'proved' if by == 'proof' else 'sampled'})" if basin_samples > 0
+                      else " (basin not sampled: basin_samples=0)")
                    + "; (i)-(iii) on F do not apply"]
     report = CheckReport(passed, conditions, None, None, s_top, None, att, basin_fraction, reasons, model, settings,
-                         vehicle, bas, None, rest_set=rest_set)
+                         vehicle, bas, proof, rest_set=rest_set)
     report._cache["stability"] = {"model": "two-sensor", "verdict": "see attractor",
                                   "reason": "a policy's local stability is the eigenvalues of the reduced map at its "
                                   "fixed points (the attracting rest condition and the attractor's fixed_points)"}

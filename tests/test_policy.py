@@ -331,8 +331,19 @@ def test_check_of_a_policy_says_which_conditions_apply():
         assert rep.conditions[name]["skipped"] and "does not apply" in rep.conditions[name]["reason"]
     assert rep.conditions["rest_set"]["passed"] is False and "saddle" in rep.conditions["rest_set"]["reason"]
     ok = bv.check(bv.Vehicle(S, bv.wiring("3a", k=1.0, c=3.0)), basin_samples=40, basin="proof")
-    assert ok.conditions["rest_set"]["passed"] and ok.conditions["basin"]["undecided"]
+    assert ok.passed and ok.conditions["rest_set"]["passed"]
+    assert ok.conditions["basin"]["decided_by"] == "proof" and ok.conditions["basin"]["reach"] >= 0.9
     json.dumps(ok.to_dict(), allow_nan=False)
+
+
+def test_check_of_a_policy_proves_its_basin_and_samples_only_where_the_proof_cannot_apply():
+    auto = bv.check(bv.Vehicle(S, bv.wiring("3a", k=1.0, c=3.0)), basin_samples=200)
+    assert auto.passed and auto.conditions["basin"]["decided_by"] == "proof"
+    assert "proved" in auto.reasons[0]
+    ell = bv.Stimulus.from_expr("4/(1 + ((x/1.5)**2 + y**2)/4)")
+    rep = bv.check(bv.Vehicle(ell, bv.ExprPolicy("3 - s_l + 0.01*s_r", "3 - s_r + 0.01*s_l")), basin_samples=200)
+    assert rep.conditions["basin"]["decided_by"] == "sample"
+    assert "radial" in rep.conditions["basin"]["reason"]
 
 
 def test_non_radial_rest_poses_by_the_chord_method():

@@ -393,7 +393,7 @@ def _tabulated_step(vehicle: Vehicle, Fu: Any) -> sp.Matrix:
     from ..model import _wheels
 
     S, _ = stimulus_and_connection(vehicle)
-    v, w = _wheels(S, Fu)
+    v, w = _wheels(S, lambda sl, sr: (Fu(sl), Fu(sr)))
     m = Model("two-sensor-tabulated", v, w, model_of(vehicle, "two-sensor").params)
     return sp.Matrix(STATE) + DT * m.rhs
 
