@@ -464,7 +464,7 @@ class Program:
             out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
         return tuple(out)
 
-    def _propagate2(self, a: np.ndarray, b: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:
+    def _propagate2(self, a: np.ndarray, b: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:  # noqa: C901
         """Interval forward mode of value (B, w), gradient (B, w, 2) and Hessian (B, w, 2, 2), the
         derivatives up to ``order`` (the others NaN)."""
         from .mlp import _curvature_bounds
@@ -489,13 +489,14 @@ class Program:
                 lst.append(x)
 
         def outer(x: int) -> tuple[np.ndarray, np.ndarray]:       # g_a g_b of vector x, (B, w, 2, 2)
-            return _mul(gl[x][..., :, None], gh[x][..., :, None], gl[x][..., None, :], gh[x][..., None, :])
+            return _fmul(gl[x][..., :, None], gh[x][..., :, None], gl[x][..., None, :], gh[x][..., None, :])
 
         def lin(k: int, x: int, arr_l: np.ndarray, arr_h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             W = self.ops[k][2]
             shp = arr_l.shape                                          # (B, in, ...)
-            fl = arr_l.reshape(B, shp[1], -1).transpose(0, 2, 1)
-            fh = arr_h.reshape(B, shp[1], -1).transpose(0, 2, 1)
+            cols = int(np.prod(shp[2:]))
+            fl = arr_l.reshape(B, shp[1], cols).transpose(0, 2, 1)
+            fh = arr_h.reshape(B, shp[1], cols).transpose(0, 2, 1)
             zl, zh = _affine(W, self.abs[k], None, fl, fh)
             return (zl.transpose(0, 2, 1).reshape(B, W.shape[0], *shp[2:]),
                     zh.transpose(0, 2, 1).reshape(B, W.shape[0], *shp[2:]))
@@ -516,22 +517,22 @@ class Program:
                                                           (gh, gl, _up), (hl, hh, _down), (hh, hl, _up))))
             elif name == "mul":
                 x, y = op[1], op[2]
-                pl, ph = _mul(vl[x], vh[x], vl[y], vh[y])
-                al, ah = _mul(vl[x][..., None], vh[x][..., None], gl[y], gh[y])
-                bl, bh = _mul(vl[y][..., None], vh[y][..., None], gl[x], gh[x])
-                t1 = _mul(vl[x][..., None, None], vh[x][..., None, None], hl[y], hh[y])
-                t2 = _mul(vl[y][..., None, None], vh[y][..., None, None], hl[x], hh[x])
-                t3 = _mul(gl[x][..., :, None], gh[x][..., :, None], gl[y][..., None, :], gh[y][..., None, :])
-                t4 = _mul(gl[y][..., :, None], gh[y][..., :, None], gl[x][..., None, :], gh[x][..., None, :])
-                sl_ = _down(_down(_down(t1[0] + t2[0]) + t3[0]) + t4[0])
-                sh_ = _up(_up(_up(t1[1] + t2[1]) + t3[1]) + t4[1])
-                push(pl, ph, _down(al + bl), _up(ah + bh), sl_, sh_)
+                pl, ph = _fmul(vl[x], vh[x], vl[y], vh[y])
+                al, ah = _fmul(vl[x][..., None], vh[x][..., None], gl[y], gh[y])
+                bl, bh = _fmul(vl[y][..., None], vh[y][..., None], gl[x], gh[x])
+                t1 = _fmul(vl[x][..., None, None], vh[x][..., None, None], hl[y], hh[y])
+                t2 = _fmul(vl[y][..., None, None], vh[y][..., None, None], hl[x], hh[x])
+                t3 = _fmul(gl[x][..., :, None], gh[x][..., :, None], gl[y][..., None, :], gh[y][..., None, :])
+                t4 = _fmul(gl[y][..., :, None], gh[y][..., :, None], gl[x][..., None, :], gh[x][..., None, :])
+                sl_ = _fdown(_fdown(_fdown(t1[0] + t2[0]) + t3[0]) + t4[0])
+                sh_ = _fup(_fup(_fup(t1[1] + t2[1]) + t3[1]) + t4[1])
+                push(pl, ph, _fdown(al + bl), _fup(ah + bh), sl_, sh_)
             elif name == "addc":
-                push(_down(vl[op[1]] + op[2]), _up(vh[op[1]] + op[2]), gl[op[1]], gh[op[1]], hl[op[1]], hh[op[1]])
+                push(_fdown(vl[op[1]] + op[2]), _fup(vh[op[1]] + op[2]), gl[op[1]], gh[op[1]], hl[op[1]], hh[op[1]])
             elif name == "mulc":
                 c = op[2]
-                push(*_mul(vl[op[1]], vh[op[1]], c, c), *_mul(gl[op[1]], gh[op[1]], c[:, None], c[:, None]),
-                     *_mul(hl[op[1]], hh[op[1]], c[:, None, None], c[:, None, None]))
+                push(*_fmul(vl[op[1]], vh[op[1]], c, c), *_fmul(gl[op[1]], gh[op[1]], c[:, None], c[:, None]),
+                     *_fmul(hl[op[1]], hh[op[1]], c[:, None, None], c[:, None, None]))
             elif name in ("act", "clip"):
                 x = op[1]
                 zl, zh = vl[x], vh[x]
@@ -556,11 +557,11 @@ class Program:
                     sh = (~((zh < c_lo) | (zl > c_hi))).astype(float)
                     kink = ((zl <= c_lo) & (zh >= c_lo)) | ((zl <= c_hi) & (zh >= c_hi))
                     cl, ch = np.where(kink, -np.inf, 0.0), np.where(kink, np.inf, 0.0)
-                dl, dh = _mul(sl[..., None], sh[..., None], gl[x], gh[x])
+                dl, dh = _fmul(sl[..., None], sh[..., None], gl[x], gh[x])
                 ol, oh = outer(x)
-                p1 = _mul(cl[..., None, None], ch[..., None, None], ol, oh)
-                p2 = _mul(sl[..., None, None], sh[..., None, None], hl[x], hh[x])
-                push(lo, hi, dl, dh, _down(p1[0] + p2[0]), _up(p1[1] + p2[1]))
+                p1 = _fmul(cl[..., None, None], ch[..., None, None], ol, oh)
+                p2 = _fmul(sl[..., None, None], sh[..., None, None], hl[x], hh[x])
+                push(lo, hi, dl, dh, _fdown(p1[0] + p2[0]), _fup(p1[1] + p2[1]))
             elif name == "concat":
                 xs = op[1]
                 push(*(np.concatenate([arr[x] for x in xs], axis=1) for arr in (vl, vh, gl, gh, hl, hh)))
@@ -577,7 +578,7 @@ def _affine(W: np.ndarray, absW: np.ndarray, b: np.ndarray | None, lo: np.ndarra
     """Sound enclosure of W x + b for x in [lo, hi] (..., in) (midpoint-radius, rounding covered:
     the form of :func:`bvtheory.mlp._affine` on a batch)."""
     c = 0.5 * (lo + hi)
-    r = _up(np.maximum(hi - c, c - lo))
+    r = _fup(np.maximum(hi - c, c - lo))
     n = W.shape[1] + 2
     gamma = n * _U / (1.0 - n * _U)
     zc = _dot(c, W)
@@ -585,19 +586,41 @@ def _affine(W: np.ndarray, absW: np.ndarray, b: np.ndarray | None, lo: np.ndarra
     if b is not None:
         zc, ac = zc + b, ac + np.abs(b)
     zr = (rr + gamma * ac) * (1.0 + 2.0 * gamma) + ACT_ABS * n
-    return _down(zc - zr), _up(zc + zr)
+    return _fdown(zc - zr), _fup(zc + zr)
+
+
+#: Relative and absolute outward step of :func:`_fdown` / :func:`_fup`: 2^-51 |x| is at least two
+#: ulps of x, so the rounded x -+ (2^-51 |x| + 2^-1000) lies beyond x by more than an ulp (the
+#: half-ulp error of the operation that produced x and the half ulp of this one); the absolute
+#: part covers zeros and subnormals.
+_F_REL, _F_ABS = 2.0**-51, 2.0**-1000
+
+
+def _fdown(x: np.ndarray) -> np.ndarray:
+    """A lower bound of the exact result of the round-to-nearest operation that gave x (as
+    ``np.nextafter(x, -inf)``, a few ulps further, several times faster)."""
+    return x - (np.abs(x) * _F_REL + _F_ABS)
+
+
+def _fup(x: np.ndarray) -> np.ndarray:
+    return x + (np.abs(x) * _F_REL + _F_ABS)
+
+
+def _fmul(al: np.ndarray, ah: np.ndarray, bl: np.ndarray, bh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sound elementwise product of intervals [al, ah] * [bl, bh] (:func:`bvtheory.mlp._mul`
+    with :func:`_fdown` / :func:`_fup`)."""
+    p1, p2, p3, p4 = al * bl, al * bh, ah * bl, ah * bh
+    lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
+    hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
+    return _fdown(lo), _fup(hi)
 
 
 def _dot(x: np.ndarray, W: np.ndarray) -> np.ndarray:
-    """x @ W.T summed in one fixed order (input by input), so that a box's enclosure does not
-    depend on the batch it is evaluated in (BLAS may sum in a batch-dependent order; either order's
-    rounding is covered by gamma_n)."""
-    out = x[..., 0:1] * W[:, 0]
-    tmp = np.empty_like(out)
-    for j in range(1, W.shape[1]):
-        np.multiply(x[..., j:j + 1], W[:, j], out=tmp)
-        out += tmp
-    return out
+    """x @ W.T as one vector-matrix product per row (a stacked matmul), so that a box's enclosure
+    does not depend on the batch it is evaluated in: a plain ``x @ W.T`` lets BLAS block the rows,
+    and its sums then depend on the batch (any order's rounding is covered by gamma_n; the
+    reproducibility is what a certificate's re-push checks)."""
+    return np.matmul(x[..., None, :], W.T)[..., 0, :]
 
 
 # ------------------------------------------------------------------------ the policy

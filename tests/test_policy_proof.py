@@ -240,3 +240,51 @@ def test_an_expression_policy_s_certificate_is_valid(tmp_path):
     pr = bv.prove_basin(bv.Vehicle(S, P), resolution=16, max_depth=1)
     res = bv.verify_certificate(pr.save(tmp_path / "c.json"))
     assert res.verdict == "valid", res.failures
+
+
+# ------------------------------------------------------------------ end to end
+
+
+@pytest.mark.slow
+def test_an_sb3_ppo_policy_end_to_end(tmp_path):
+    """PPO("MlpPolicy") for a small budget on bvtheory/Vehicle3a-v0, exported to ONNX by SB3's
+    documented recipe (a module returning the deterministic action), proved by `bvtheory
+    prove-basin --connection policy.onnx --certificate cert.json`, and the certificate VALID in
+    `bvtheory verify-certificate`."""
+    import subprocess
+    import sys
+
+    th = pytest.importorskip("torch")
+    sb3 = pytest.importorskip("stable_baselines3")
+    pytest.importorskip("onnx")
+    import gymnasium
+
+    import learn.gym_env  # noqa: F401  (registers the environment)
+
+    env = gymnasium.make("bvtheory/Vehicle3a-v0")
+    model = sb3.PPO("MlpPolicy", env, seed=0, n_steps=512, batch_size=64, device="cpu")
+    model.learn(total_timesteps=1024)
+
+    class OnnxableSB3Policy(th.nn.Module):      # SB3's documented export (docs: "Exporting models")
+        def __init__(self, policy):
+            super().__init__()
+            self.policy = policy
+
+        def forward(self, observation):
+            return self.policy(observation, deterministic=True)
+
+    th.onnx.export(OnnxableSB3Policy(model.policy), th.randn(1, *model.observation_space.shape),
+                   str(tmp_path / "policy.onnx"), opset_version=17, input_names=["input"], dynamo=False)
+
+    def cli(*argv):
+        code = "import sys; from bvtheory.cli import main; sys.exit(main())"
+        return subprocess.run([sys.executable, "-c", code, *argv], cwd=tmp_path, capture_output=True, text=True,
+                              timeout=3600)
+
+    out = cli("prove-basin", "--connection", "policy.onnx", "--resolution", "8", "--decide", "0.9",
+              "--certificate", "cert.json", "--json")
+    assert out.returncode == 0, out.stderr
+    fr = json.loads(out.stdout)["fractions"]
+    assert abs(fr["reach"] + fr["leave"] + fr["unresolved"] - 1.0) < 1e-12
+    out = cli("verify-certificate", "cert.json")
+    assert out.returncode == 0 and "VALID" in out.stdout, out.stdout + out.stderr

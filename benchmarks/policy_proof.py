@@ -1,0 +1,93 @@
+"""Cost of the proved basin of a network policy against the same proof for F = 3 - s.
+
+Usage::
+
+    python -m benchmarks.policy_proof       # prints a table, writes benchmarks/policy_proof.json
+
+Rows, side by side in one run (fresh disk cache; inverse-square stimulus, delta 0.2, d 0.05):
+``bv.prove_basin`` on the same fixed grid (16 x 16 base cells refined at most two levels:
+``resolution=16, max_depth=2``; the defaults refine a 2-64-64-2 network's proof for tens of
+minutes), for F = 3 - s (a Connection: the compiled interval engine), the same as a
+2-2 network (an ONNX-like Gemm: the NumPy engine with the network's own interval bound
+propagation), and a 2-64-64-2 tanh policy (SB3's default MlpPolicy size) added to 3 - s on each
+side, so that it has an attracting rest pose to reach. Each proof is run twice (the first builds
+the map's programs); the second is reported. Ratios are to the connection's row: of the time,
+and of the interval Euler steps (which do not depend on the load).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+OUT = Path(__file__).resolve().parent / "policy_proof.json"
+#: The proofs timed: (name, keyword arguments of bv.prove_basin).
+MODES = (("16, depth 2", {"resolution": 16, "max_depth": 2}),)
+
+
+def tanh_policy(hidden: int = 64, seed: int = 0):  # type: ignore[no-untyped-def]
+    """v = 3 - s + W3 tanh(W2 tanh(W1 s + b1) + b2) + b3 on each side: a 2-h-h-2 tanh network
+    (plus the readings' affine map), not symmetric between the sides."""
+    from bvtheory.network import NetworkPolicy
+
+    rng = np.random.default_rng(seed)
+    ops = [["affine", 0, rng.normal(0, 0.5, (hidden, 2)).tolist(), rng.normal(0, 0.5, hidden).tolist()],
+           ["act", 1, "tanh"],
+           ["affine", 2, (rng.normal(0, 1.0, (hidden, hidden)) / np.sqrt(hidden)).tolist(),
+            rng.normal(0, 0.2, hidden).tolist()],
+           ["act", 3, "tanh"],
+           ["affine", 4, (rng.normal(0, 0.05, (2, hidden)) / np.sqrt(hidden)).tolist(), [0.01, -0.01]],
+           ["affine", 0, [[-1.0, 0.0], [0.0, -1.0]], [3.0, 3.0]],
+           ["add", 5, 6]]
+    return NetworkPolicy(ops)
+
+
+def main() -> None:
+    os.environ.setdefault("BVTHEORY_CACHE", tempfile.mkdtemp(prefix="bv-policy-proof-"))
+    import bvtheory as bv
+    from bvtheory.network import NetworkPolicy
+
+    S = bv.inverse_square()
+    cases = [("connection F = 3 - s", bv.linear(s0=3.0)),
+             ("network 2-2 (Gemm of 3 - s)", NetworkPolicy.from_layers(
+                 [{"weights": [[-1.0, 0.0], [0.0, -1.0]], "bias": [3.0, 3.0], "activation": "identity"}])),
+             ("network 2-64-64-2 tanh + (3 - s)", tanh_policy())]
+    rows = []
+    for name, ctl in cases:
+        veh = bv.Vehicle(S, ctl)
+        att = bv.attractor(veh)
+        row: dict = {"controller": name}
+        for mode, kw in MODES:
+            bv.prove_basin(veh, attractor=att, **kw)           # builds the map's programs
+            t0 = time.perf_counter()
+            pr = bv.prove_basin(veh, attractor=att, **kw)
+            row[mode] = {"seconds": time.perf_counter() - t0, "reach": pr.reach, "leave": pr.leave,
+                         "unresolved": pr.unresolved, "cells": int(pr.stats["pushed"]),
+                         "steps": int(pr.stats["steps"]), "engine": pr.stats["engine"],
+                         "target_rho": None if pr.target is None else pr.target.rho}
+            print(json.dumps({name: {mode: row[mode]}}), flush=True)
+        rows.append(row)
+    base = rows[0]
+    for r in rows:
+        for mode, _ in MODES:
+            r[mode]["ratio"] = r[mode]["seconds"] / base[mode]["seconds"]
+            r[mode]["steps_ratio"] = r[mode]["steps"] / base[mode]["steps"]
+    out = {"load_1min": os.getloadavg()[0], "rows": rows}
+    OUT.write_text(json.dumps(out, indent=1) + "\n")
+    print(f"load {out['load_1min']:.1f}")
+    print(f"{'controller':34s} {'grid':11s} {'s':>8s} {'x conn':>7s} {'reach':>7s} {'leave':>7s} {'unres':>7s} "
+          f"{'cells':>6s} {'engine':>6s}")
+    for r in rows:
+        for mode, _ in MODES:
+            m = r[mode]
+            print(f"{r['controller']:34s} {mode:11s} {m['seconds']:8.2f} {m['ratio']:7.1f} {m['reach']:7.4f} "
+                  f"{m['leave']:7.4f} {m['unresolved']:7.4f} {m['cells']:6d} {m['engine']:>6s}")
+
+
+if __name__ == "__main__":
+    main()
