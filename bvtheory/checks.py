@@ -867,6 +867,11 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
                        basin_fraction, reasons, model, settings, vehicle, bas, proof, rest_set=rest_set)
 
 
+#: basin="auto" proves a network policy's basin up to this many weights and samples a larger one
+#: (its proof runs on the NumPy interval engine: a 2-16-2 network's default proof takes tens of
+#: seconds, a 2-64-64-2 one's tens of minutes, benchmarks/policy_proof.py); basin="proof" proves any.
+AUTO_PROOF_MAX_WEIGHTS = 1000
+
 #: Why (i)-(iii) do not apply to a policy, in words (the report's reason of each).
 POLICY_NOT_APPLICABLE = ("does not apply: (i)-(iii) are conditions on one connection F(s) that drives both wheels "
                          "(vehicle 3a); this vehicle's policy sets (v_L, v_R) from both readings (S_L, S_R), so what "
@@ -920,10 +925,18 @@ def _check_policy(vehicle: Vehicle, region: float, basin_samples: int, t_final: 
     basin_fraction = None
     if basin_samples > 0:
         failed = [] if conditions["rest_set"]["passed"] else ["rest_set"]
+        weights = int(getattr(vehicle.connection, "n_weights", 0))
+        costly = basin == "auto" and weights > AUTO_PROOF_MAX_WEIGHTS
         try:
-            conditions["basin"], bas, proof = _basin(vehicle, basin, basin_samples, region, t_final, seed, model,
-                                                     basin_resolution, failed, rest_set, basin_max_resolution)
+            conditions["basin"], bas, proof = _basin(vehicle, "sample" if costly else basin, basin_samples, region,
+                                                     t_final, seed, model, basin_resolution, failed, rest_set,
+                                                     basin_max_resolution)
             basin_fraction = None if bas is None else bas.fractions["attractor"]
+            if costly:
+                conditions["basin"]["reason"] = (
+                    f"sampled: the proof of a network of {weights} weights (> {AUTO_PROOF_MAX_WEIGHTS}) runs on the "
+                    "NumPy interval engine and takes minutes, so basin='auto' samples it (basin='proof' proves "
+                    f"it): {conditions['basin']['reason']}")
         except (ResourceLimitError, MemoryError):
             raise
         except Exception as exc:  # noqa: BLE001

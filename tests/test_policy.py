@@ -384,3 +384,18 @@ def test_the_learners_return_takes_a_policy_with_parameters():
         R[name] = float(np.asarray(f(W, poses, DELTA, D)).ravel()[0])
     assert R["same"] == pytest.approx(R["F"], rel=1e-12)
     assert abs(R["crossed"] - R["F"]) > 1e-3
+
+
+def test_check_of_a_large_network_policy_samples_its_basin_in_auto_mode():
+    from bvtheory.checks import AUTO_PROOF_MAX_WEIGHTS
+    from bvtheory.network import NetworkPolicy
+
+    rng = np.random.default_rng(0)
+    P = NetworkPolicy.from_layers([
+        {"weights": rng.normal(0, 0.5, (32, 2)), "bias": rng.normal(0, 0.5, 32), "activation": "tanh"},
+        {"weights": rng.normal(0, 0.2, (32, 32)), "bias": rng.normal(0, 0.2, 32), "activation": "tanh"},
+        {"weights": rng.normal(0, 0.2, (2, 32)), "bias": [0.5, 0.5], "activation": "identity"}])
+    assert P.n_weights > AUTO_PROOF_MAX_WEIGHTS
+    rep = bv.check(bv.Vehicle(S, P), basin_samples=20)
+    assert rep.conditions["basin"]["decided_by"] == "sample"
+    assert "basin='proof' proves it" in rep.conditions["basin"]["reason"]

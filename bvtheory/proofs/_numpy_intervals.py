@@ -310,6 +310,7 @@ class Program:
             self._slot[s] = i
         self._n = len(self.inputs)
         self._tables: dict[tuple, Table] = {}
+        self._hulls: dict[tuple[int, int], int] = {}
         self.outputs = [self._emit(e) for e in self.exprs]
 
     def _table(self, op: tuple, vals: list) -> Table:
@@ -409,7 +410,12 @@ class Program:
             # one hull per pair of arguments: g[a, b] has one, a segment mean of a gradient two
             hs = []
             for i in range(0, len(e.args), 2):
-                hull = self._new(("hull", self._emit(e.args[i]), self._emit(e.args[i + 1])))
+                a, b = self._emit(e.args[i]), self._emit(e.args[i + 1])
+                # one slot per hull (hull(a, a) is a; hull(a, b) = hull(b, a)): the nodes of one
+                # segment share it, and a network's propagation over it runs once
+                hull = a if a == b else self._hulls.get((min(a, b), max(a, b)), -1)
+                if hull < 0:
+                    hull = self._hulls[(min(a, b), max(a, b))] = self._new(("hull", a, b))
                 h = sp.Dummy("hull", real=True)
                 self._slot[h] = hull
                 hs.append(h)
