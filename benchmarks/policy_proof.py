@@ -7,7 +7,8 @@ Usage::
 Rows, side by side in one run (fresh disk cache; inverse-square stimulus, delta 0.2, d 0.05):
 ``bv.prove_basin`` on the same fixed grid (16 x 16 base cells refined at most two levels:
 ``resolution=16, max_depth=2``; the defaults refine a 2-64-64-2 network's proof for tens of
-minutes), for F = 3 - s (a Connection: the compiled interval engine), the same as a
+minutes), for F = 3 - s (a Connection: the compiled interval engine; and on the NumPy engine,
+which the networks run on, to separate the engine's cost from the network's), the same as a
 2-2 network (an ONNX-like Gemm: the NumPy engine with the network's own interval bound
 propagation), and a 2-64-64-2 tanh policy (SB3's default MlpPolicy size) added to 3 - s on each
 side, so that it has an attracting rest pose to reach. Each proof is run twice (the first builds
@@ -54,6 +55,7 @@ def main() -> None:
 
     S = bv.inverse_square()
     cases = [("connection F = 3 - s", bv.linear(s0=3.0)),
+             ("connection F = 3 - s, NumPy engine", bv.linear(s0=3.0)),
              ("network 2-2 (Gemm of 3 - s)", NetworkPolicy.from_layers(
                  [{"weights": [[-1.0, 0.0], [0.0, -1.0]], "bias": [3.0, 3.0], "activation": "identity"}])),
              ("network 2-64-64-2 tanh + (3 - s)", tanh_policy())]
@@ -63,6 +65,8 @@ def main() -> None:
         att = bv.attractor(veh)
         row: dict = {"controller": name}
         for mode, kw in MODES:
+            if "NumPy engine" in name:
+                kw = {**kw, "backend": "numpy"}
             bv.prove_basin(veh, attractor=att, **kw)           # builds the map's programs
             t0 = time.perf_counter()
             pr = bv.prove_basin(veh, attractor=att, **kw)

@@ -867,9 +867,10 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
                        basin_fraction, reasons, model, settings, vehicle, bas, proof, rest_set=rest_set)
 
 
-#: basin="auto" proves a network policy's basin up to this many weights and samples a larger one
-#: (its proof runs on the NumPy interval engine: a 2-16-2 network's default proof takes tens of
-#: seconds, a 2-64-64-2 one's tens of minutes, benchmarks/policy_proof.py); basin="proof" proves any.
+#: basin="auto" proves a network policy's basin up to this many weights and samples a larger one:
+#: its proof runs on the NumPy interval engine (measured, benchmarks/policy_proof.json: a 2-64-64-2
+#: policy's proof on a 16 x 16 grid refined twice, about a minute on an idle machine, 360 times the
+#: same proof of F = 3 - s; check may refine up to 64 x 64); basin="proof" proves any.
 AUTO_PROOF_MAX_WEIGHTS = 1000
 
 #: Why (i)-(iii) do not apply to a policy, in words (the report's reason of each).
