@@ -16,9 +16,11 @@ prover's or the network's own enclosures:
   values; ReLU and Clip: slopes 0, 1 or [0, 1], sigma'' unknown on a ball meeting a kink;
 * ``concat``, ``slice``: rows.
 
-W(s, s) = v_R(s, s) - v_L(s, s) (:class:`bvtheory.certificates._interval_forms.PolDiag`) is met
-with its mean-value form about the ball's midpoint, so that for a policy that treats both sides
-alike it is not lost to the dependency problem.
+Every value and first derivative is met with its mean-value form about the balls' midpoint (the
+derivatives one order up over the balls), as in the prover: the forward mode alone wraps the
+weights in absolute value. W(s, s) = v_R(s, s) - v_L(s, s)
+(:class:`bvtheory.certificates._interval_forms.PolDiag`) is met with its mean-value form too, so
+that for a policy that treats both sides alike it is not lost to the dependency problem.
 
 "Unknown" is the ball [+/- inf]: a claim resting on it fails (the checker never guesses).
 """
@@ -31,6 +33,8 @@ from . import _balls as B
 
 #: Per vector: [value, d/ds_l, d/ds_r, d2/ds_l2, d2/ds_l ds_r, d2/ds_r2].
 _COLS = 6
+#: (a, b) of d^(a+b) / ds_l^a ds_r^b -> its column.
+_COL = {(0, 0): 0, (1, 0): 1, (0, 1): 2, (2, 0): 3, (1, 1): 4, (0, 2): 5}
 
 
 def _unknown() -> Any:
@@ -196,10 +200,20 @@ class PolicyBalls:
 
     # ------------------------------------------------------------------ the nodes
     def node(self, imm: int, x: Any, y: Any) -> Any:
+        """The value or a first derivative is also met with its mean-value form about the
+        midpoint (m_x, m_y) of the balls: v(m) + v_x (x - m_x) + v_y (y - m_y), the derivatives
+        (one order up) over the balls, as the prover's enclosure does; the forward mode alone wraps
+        the layers' weights in absolute value and overestimates."""
         i, a, b = imm // 100, (imm // 10) % 10, imm % 10
         row = self._forward(x, y)[i]
-        col = {(0, 0): 0, (1, 0): 1, (0, 1): 2, (2, 0): 3, (1, 1): 4, (0, 2): 5}[(a, b)]
+        col = _COL[(a, b)]
         v = row[col]
+        if a + b < 2 and x.is_finite() and y.is_finite() and (x.rad() > 0 or y.rad() > 0):
+            mx, my = self.arb(x.mid()), self.arb(y.mid())
+            at_m = self._forward(mx, my)[i][col]
+            dx, dy = row[_COL[(a + 1, b)]], row[_COL[(a, b + 1)]]
+            if at_m.is_finite() and dx.is_finite() and dy.is_finite():
+                v = B.meet(v, at_m + B.imul(dx, x - mx) + B.imul(dy, y - my))
         return v if v.is_finite() else _unknown()
 
     def diag(self, order: int, x: Any) -> Any:
