@@ -288,3 +288,10 @@ def test_an_sb3_ppo_policy_end_to_end(tmp_path):
     assert abs(fr["reach"] + fr["leave"] + fr["unresolved"] - 1.0) < 1e-12
     out = cli("verify-certificate", "cert.json")
     assert out.returncode == 0 and "VALID" in out.stdout, out.stdout + out.stderr
+
+
+@pytest.mark.slow
+def test_the_default_certificate_of_a_tanh_policy_verifies_on_every_cell(tmp_path):
+    pr = bv.prove_basin(bv.Vehicle(S, _tanh_policy()))
+    res = bv.verify_certificate(pr.save(tmp_path / "c.json"))
+    assert res.verdict == "valid", res.failures[:3]
