@@ -796,7 +796,8 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
                      basin_max_cells)
     region = float(region_half_width)
     if not vehicle.has_connection:
-        return _check_policy(vehicle, region, int(basin_samples), t_final, seed, model, basin)
+        return _check_policy(vehicle, region, int(basin_samples), t_final, seed, model, basin, basin_resolution,
+                             int(basin_max_resolution))
     F, S = vehicle.F, vehicle.stimulus
     # a field negative or undefined where the vehicle is trained is not a stimulus: refuse it
     # with the point, rather than "prove" F on readings that make no sense
@@ -873,6 +874,12 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
                        basin_fraction, reasons, model, settings, vehicle, bas, proof, rest_set=rest_set)
 
 
+#: basin="auto" proves a network policy's basin up to this many weights and samples a larger one:
+#: its proof runs on the NumPy interval engine (measured, benchmarks/policy_proof.json: a 2-64-64-2
+#: policy's proof on a 16 x 16 grid refined twice, about a minute on an idle machine, 360 times the
+#: same proof of F = 3 - s; check may refine up to 64 x 64); basin="proof" proves any.
+AUTO_PROOF_MAX_WEIGHTS = 1000
+
 #: Why (i)-(iii) do not apply to a policy, in words (the report's reason of each).
 POLICY_NOT_APPLICABLE = ("does not apply: (i)-(iii) are conditions on one connection F(s) that drives both wheels "
                          "(vehicle 3a); this vehicle's policy sets (v_L, v_R) from both readings (S_L, S_R), so what "
@@ -880,11 +887,14 @@ POLICY_NOT_APPLICABLE = ("does not apply: (i)-(iii) are conditions on one connec
 
 
 def _check_policy(vehicle: Vehicle, region: float, basin_samples: int, t_final: float | None, seed: Any, model: str,
-                  basin: str) -> CheckReport:
+                  basin: str, basin_resolution: Any = PROOF_RESOLUTION,
+                  basin_max_resolution: int = PROOF_MAX_RESOLUTION) -> CheckReport:
     """:func:`check` for a vehicle driven by a :class:`~bvtheory.Policy`: (i)-(iii) do not apply
     (reported so, skipped); an attracting rest pose of the reduced Euler map must exist (its
-    eigenvalues in the reason); the basin is sampled (its proof for a policy is not available
-    yet: ``basin="proof"`` leaves it undecided)."""
+    eigenvalues in the reason); the basin as for a connection (``basin``: "auto" proves it, on
+    the (r, alpha) map of a radial stimulus with a trapping box around the attracting fixed point,
+    and samples only where the proof does not decide it: a non-radial stimulus, whose policy proof
+    is not available, or an open interval [reach, 1 - leave]; "proof"; "sample")."""
     from ._attractor import attractor
 
     S = vehicle.stimulus
@@ -919,19 +929,22 @@ def _check_policy(vehicle: Vehicle, region: float, basin_samples: int, t_final: 
         att = {"error": f"{type(exc).__name__}: {exc}"}
         conditions["rest_set"] = _failed(f"the rest poses could not be found: {type(exc).__name__}: {exc}")
     bas = None
+    proof = None
     basin_fraction = None
-    if basin_samples > 0 and basin == "proof":
-        conditions["basin"] = {"passed": False, "undecided": True, "claim": None, "interval": None, "margin": None,
-                               "decided_by": "proof", "reason": "undecided: the proof of a policy's basin is not "
-                               "available yet (basin='proof' never samples)"}
-    elif basin_samples > 0:
+    if basin_samples > 0:
+        failed = [] if conditions["rest_set"]["passed"] else ["rest_set"]
+        weights = int(getattr(vehicle.connection, "n_weights", 0))
+        costly = basin == "auto" and weights > AUTO_PROOF_MAX_WEIGHTS
         try:
-            sampled, bas = _basin_condition(vehicle, basin_samples, region, t_final, seed, model, rest_set)
-            conditions["basin"] = {**sampled, "decided_by": "sample",
-                                   "reason": (sampled["reason"] if basin == "sample" else
-                                              "the proof of a policy's basin is not available yet; decided by "
-                                              f"sampling: {sampled['reason']}")}
-            basin_fraction = bas.fractions["attractor"]
+            conditions["basin"], bas, proof = _basin(vehicle, "sample" if costly else basin, basin_samples, region,
+                                                     t_final, seed, model, basin_resolution, failed, rest_set,
+                                                     basin_max_resolution)
+            basin_fraction = None if bas is None else bas.fractions["attractor"]
+            if costly:
+                conditions["basin"]["reason"] = (
+                    f"sampled: the proof of a network of {weights} weights (> {AUTO_PROOF_MAX_WEIGHTS}) runs on the "
+                    "NumPy interval engine and takes minutes, so basin='auto' samples it (basin='proof' proves "
+                    f"it): {conditions['basin']['reason']}")
         except (ResourceLimitError, MemoryError):
             raise
         except Exception as exc:  # noqa: BLE001
@@ -943,11 +956,13 @@ def _check_policy(vehicle: Vehicle, region: float, basin_samples: int, t_final: 
     passed = bool(judged) and all(c["passed"] for c in judged)
     reasons = [c["reason"] for c in judged if not c["passed"]]
     if passed:
+        by = conditions["basin"].get("decided_by", "sample")
         reasons = ["all conditions that apply to a policy hold: an attracting rest pose"
-                   + (" and the basin (sampled)" if basin_samples > 0 else " (basin not sampled: basin_samples=0)")
+                   + (f" and the basin ({'proved' if by == 'proof' else 'sampled'})" if basin_samples > 0
+                      else " (basin not sampled: basin_samples=0)")
                    + "; (i)-(iii) on F do not apply"]
     report = CheckReport(passed, conditions, None, None, s_top, None, att, basin_fraction, reasons, model, settings,
-                         vehicle, bas, None, rest_set=rest_set)
+                         vehicle, bas, proof, rest_set=rest_set)
     report._cache["stability"] = {"model": "two-sensor", "verdict": "see attractor",
                                   "reason": "a policy's local stability is the eigenvalues of the reduced map at its "
                                   "fixed points (the attracting rest condition and the attractor's fixed_points)"}

@@ -343,7 +343,8 @@ class Program:
             name = f"net_{self.digest}_{i}" + (f"_d{a}{b}" if a + b else "")
             _NODES[self.digest][key] = type(name, (sp.Function,), {
                 "nargs": 2, "fdiff": fdiff, "_imp_": staticmethod(imp), "_casadi_": staticmethod(casadi_),
-                "_eval_is_real": lambda node: True, "__module__": __name__})
+                "_eval_is_real": lambda node: True, "__module__": __name__,
+                "policy_node": (program, i, a, b)})
         return _NODES[self.digest][key]
 
     # ------------------------------------------------------------------ intervals
@@ -434,6 +435,141 @@ class Program:
         return vl[-1].copy(), vh[-1].copy(), gl[-1].copy(), gh[-1].copy()
 
 
+    def enclose_derivatives(self, lo: np.ndarray, hi: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:
+        """Sound bounds over boxes of readings [lo, hi] (B, 2) of the outputs (B, 2), their
+        gradient (B, 2, 2) (output, reading) and their Hessian (B, 2, 2, 2) (output, reading,
+        reading), for the basin prover: interval bound propagation of value, gradient and Hessian
+        in forward mode (rounding covered as in :meth:`enclose`; a ReLU's or a Clip's second
+        derivative is unbounded where its argument may meet the kink), the value and the gradient
+        also by the mean-value form about the box's centre (m = the midpoint, v(m) + J(box) (box -
+        m), J(m) + H(box) (box - m)), the narrower kept. NaN marks an unknown bound. ``order`` 1:
+        no Hessian (NaN), and the gradient, hence the value's mean-value form, is not tightened by it."""
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        k = min(max(int(order), 1), 2)
+        with np.errstate(all="ignore"):
+            vl, vh, gl, gh, hl, hh = self._propagate2(lo, hi, k)
+            mid = 0.5 * (lo + hi)
+            ml, mh, mgl, mgh, _, _ = self._propagate2(mid, mid, k - 1)
+            dl, dh = _down(lo - mid), _up(hi - mid)
+            pl, ph = _mul(gl, gh, dl[:, None, :], dh[:, None, :])
+            fl, fh = _down(_down(ml + _down(pl.sum(axis=-1)))), _up(_up(mh + _up(ph.sum(axis=-1))))
+            vl, vh = np.fmax(vl, fl), np.fmin(vh, fh)
+            if k == 2:
+                ql, qh = _mul(hl, hh, dl[:, None, None, :], dh[:, None, None, :])
+                jl, jh = _down(_down(mgl + _down(ql.sum(axis=-1)))), _up(_up(mgh + _up(qh.sum(axis=-1))))
+                gl, gh = np.fmax(gl, jl), np.fmin(gh, jh)
+        out = []
+        for a, b in ((vl, vh), (gl, gh), (hl, hh)):
+            bad = ~(np.isfinite(a) & np.isfinite(b))
+            out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
+        return tuple(out)
+
+    def _propagate2(self, a: np.ndarray, b: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:  # noqa: C901
+        """Interval forward mode of value (B, w), gradient (B, w, 2) and Hessian (B, w, 2, 2), the
+        derivatives up to ``order`` (the others NaN)."""
+        from .mlp import _curvature_bounds
+
+        B = a.shape[0]
+        if order < 2:     # the pass of :meth:`enclose` (value and gradient), no Hessian
+            vl_, vh_, gl_, gh_ = self._propagate(a, b)
+            nan = np.full((B, 2, 2, 2), np.nan)
+            if order < 1:
+                g = np.full((B, 2, 2), np.nan)
+                return vl_, vh_, g, g.copy(), nan, nan.copy()
+            return vl_, vh_, gl_, gh_, nan, nan.copy()
+        vl: list[np.ndarray] = [a.astype(float)]
+        vh: list[np.ndarray] = [b.astype(float)]
+        gl: list[np.ndarray] = [np.broadcast_to(np.eye(2), (B, 2, 2)).copy()]
+        gh: list[np.ndarray] = [gl[0].copy()]
+        hl: list[np.ndarray] = [np.zeros((B, 2, 2, 2))]
+        hh: list[np.ndarray] = [np.zeros((B, 2, 2, 2))]
+
+        def push(*v: np.ndarray) -> None:
+            for lst, x in zip((vl, vh, gl, gh, hl, hh), v):
+                lst.append(x)
+
+        def outer(x: int) -> tuple[np.ndarray, np.ndarray]:       # g_a g_b of vector x, (B, w, 2, 2)
+            return _fmul(gl[x][..., :, None], gh[x][..., :, None], gl[x][..., None, :], gh[x][..., None, :])
+
+        def lin(k: int, x: int, arr_l: np.ndarray, arr_h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            W = self.ops[k][2]
+            shp = arr_l.shape                                          # (B, in, ...)
+            cols = int(np.prod(shp[2:]))
+            fl = arr_l.reshape(B, shp[1], cols).transpose(0, 2, 1)
+            fh = arr_h.reshape(B, shp[1], cols).transpose(0, 2, 1)
+            zl, zh = _affine(W, self.abs[k], None, fl, fh)
+            return (zl.transpose(0, 2, 1).reshape(B, W.shape[0], *shp[2:]),
+                    zh.transpose(0, 2, 1).reshape(B, W.shape[0], *shp[2:]))
+
+        for k, op in enumerate(self.ops):
+            name = op[0]
+            if name == "affine":
+                _, x, W, bias = op
+                zl, zh = _affine(W, self.abs[k], bias, vl[x], vh[x])
+                push(zl, zh, *lin(k, x, gl[x], gh[x]), *lin(k, x, hl[x], hh[x]))
+            elif name in ("add", "sub"):
+                x, y = op[1], op[2]
+                if name == "add":
+                    push(*(f(p[x] + q[y]) for p, q, f in ((vl, vl, _down), (vh, vh, _up), (gl, gl, _down),
+                                                          (gh, gh, _up), (hl, hl, _down), (hh, hh, _up))))
+                else:
+                    push(*(f(p[x] - q[y]) for p, q, f in ((vl, vh, _down), (vh, vl, _up), (gl, gh, _down),
+                                                          (gh, gl, _up), (hl, hh, _down), (hh, hl, _up))))
+            elif name == "mul":
+                x, y = op[1], op[2]
+                pl, ph = _fmul(vl[x], vh[x], vl[y], vh[y])
+                al, ah = _fmul(vl[x][..., None], vh[x][..., None], gl[y], gh[y])
+                bl, bh = _fmul(vl[y][..., None], vh[y][..., None], gl[x], gh[x])
+                t1 = _fmul(vl[x][..., None, None], vh[x][..., None, None], hl[y], hh[y])
+                t2 = _fmul(vl[y][..., None, None], vh[y][..., None, None], hl[x], hh[x])
+                t3 = _fmul(gl[x][..., :, None], gh[x][..., :, None], gl[y][..., None, :], gh[y][..., None, :])
+                t4 = _fmul(gl[y][..., :, None], gh[y][..., :, None], gl[x][..., None, :], gh[x][..., None, :])
+                sl_ = _fdown(_fdown(_fdown(t1[0] + t2[0]) + t3[0]) + t4[0])
+                sh_ = _fup(_fup(_fup(t1[1] + t2[1]) + t3[1]) + t4[1])
+                push(pl, ph, _fdown(al + bl), _fup(ah + bh), sl_, sh_)
+            elif name == "addc":
+                push(_fdown(vl[op[1]] + op[2]), _fup(vh[op[1]] + op[2]), gl[op[1]], gh[op[1]], hl[op[1]], hh[op[1]])
+            elif name == "mulc":
+                c = op[2]
+                push(*_fmul(vl[op[1]], vh[op[1]], c, c), *_fmul(gl[op[1]], gh[op[1]], c[:, None], c[:, None]),
+                     *_fmul(hl[op[1]], hh[op[1]], c[:, None, None], c[:, None, None]))
+            elif name in ("act", "clip"):
+                x = op[1]
+                zl, zh = vl[x], vh[x]
+                if name == "act" and op[2] == "identity":
+                    push(zl, zh, gl[x], gh[x], hl[x], hh[x])
+                    continue
+                if name == "act":
+                    A = ACTIVATIONS[op[2]]
+                    with np.errstate(over="ignore", under="ignore"):
+                        lo, hi = _widen(*A.value_bounds(zl, zh))
+                        sl, sh = _widen(*A.slope_bounds(zl, zh))
+                    if op[2] == "relu":
+                        sl, sh = A.slope_bounds(zl, zh)
+                        kink = (zl <= 0) & (zh >= 0)
+                        cl, ch = np.where(kink, -np.inf, 0.0), np.where(kink, np.inf, 0.0)
+                    else:
+                        cl, ch = _curvature_bounds(op[2], zl, zh)
+                else:
+                    c_lo, c_hi = op[2], op[3]
+                    lo, hi = np.minimum(np.maximum(zl, c_lo), c_hi), np.minimum(np.maximum(zh, c_lo), c_hi)
+                    sl = ((zl > c_lo) & (zh < c_hi)).astype(float)
+                    sh = (~((zh < c_lo) | (zl > c_hi))).astype(float)
+                    kink = ((zl <= c_lo) & (zh >= c_lo)) | ((zl <= c_hi) & (zh >= c_hi))
+                    cl, ch = np.where(kink, -np.inf, 0.0), np.where(kink, np.inf, 0.0)
+                dl, dh = _fmul(sl[..., None], sh[..., None], gl[x], gh[x])
+                ol, oh = outer(x)
+                p1 = _fmul(cl[..., None, None], ch[..., None, None], ol, oh)
+                p2 = _fmul(sl[..., None, None], sh[..., None, None], hl[x], hh[x])
+                push(lo, hi, dl, dh, _fdown(p1[0] + p2[0]), _fup(p1[1] + p2[1]))
+            elif name == "concat":
+                xs = op[1]
+                push(*(np.concatenate([arr[x] for x in xs], axis=1) for arr in (vl, vh, gl, gh, hl, hh)))
+            else:
+                _, x, s, e = op
+                push(*(arr[x][:, s:e] for arr in (vl, vh, gl, gh, hl, hh)))
+        return tuple(arr[-1].copy() for arr in (vl, vh, gl, gh, hl, hh))
+
 _NODES: dict[str, dict[tuple, Any]] = {}
 
 
@@ -442,13 +578,49 @@ def _affine(W: np.ndarray, absW: np.ndarray, b: np.ndarray | None, lo: np.ndarra
     """Sound enclosure of W x + b for x in [lo, hi] (..., in) (midpoint-radius, rounding covered:
     the form of :func:`bvtheory.mlp._affine` on a batch)."""
     c = 0.5 * (lo + hi)
-    r = _up(np.maximum(hi - c, c - lo))
+    r = _fup(np.maximum(hi - c, c - lo))
     n = W.shape[1] + 2
     gamma = n * _U / (1.0 - n * _U)
-    zc = c @ W.T + (0.0 if b is None else b)
-    rounding = gamma * (np.abs(c) @ absW.T + (0.0 if b is None else np.abs(b)))
-    zr = (r @ absW.T + rounding) * (1.0 + 2.0 * gamma) + ACT_ABS * n
-    return _down(zc - zr), _up(zc + zr)
+    zc = _dot(c, W)
+    ac, rr = _dot(np.stack([np.abs(c), r]), absW)
+    if b is not None:
+        zc, ac = zc + b, ac + np.abs(b)
+    zr = (rr + gamma * ac) * (1.0 + 2.0 * gamma) + ACT_ABS * n
+    return _fdown(zc - zr), _fup(zc + zr)
+
+
+#: Relative and absolute outward step of :func:`_fdown` / :func:`_fup`: 2^-51 |x| is at least two
+#: ulps of x, so the rounded x -+ (2^-51 |x| + 2^-1000) lies beyond x by more than an ulp (the
+#: half-ulp error of the operation that produced x and the half ulp of this one); the absolute
+#: part covers zeros and subnormals.
+_F_REL, _F_ABS = 2.0**-51, 2.0**-1000
+
+
+def _fdown(x: np.ndarray) -> np.ndarray:
+    """A lower bound of the exact result of the round-to-nearest operation that gave x (as
+    ``np.nextafter(x, -inf)``, a few ulps further, several times faster)."""
+    return x - (np.abs(x) * _F_REL + _F_ABS)
+
+
+def _fup(x: np.ndarray) -> np.ndarray:
+    return x + (np.abs(x) * _F_REL + _F_ABS)
+
+
+def _fmul(al: np.ndarray, ah: np.ndarray, bl: np.ndarray, bh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sound elementwise product of intervals [al, ah] * [bl, bh] (:func:`bvtheory.mlp._mul`
+    with :func:`_fdown` / :func:`_fup`)."""
+    p1, p2, p3, p4 = al * bl, al * bh, ah * bl, ah * bh
+    lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
+    hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
+    return _fdown(lo), _fup(hi)
+
+
+def _dot(x: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """x @ W.T as one vector-matrix product per row (a stacked matmul), so that a box's enclosure
+    does not depend on the batch it is evaluated in: a plain ``x @ W.T`` lets BLAS block the rows,
+    and its sums then depend on the batch (any order's rounding is covered by gamma_n; the
+    reproducibility is what a certificate's re-push checks)."""
+    return np.matmul(x[..., None, :], W.T)[..., 0, :]
 
 
 # ------------------------------------------------------------------------ the policy
