@@ -797,7 +797,7 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
     region = float(region_half_width)
     if not vehicle.has_connection:
         return _check_policy(vehicle, region, int(basin_samples), t_final, seed, model, basin, basin_resolution,
-                             int(basin_max_resolution))
+                             int(basin_max_cells))
     F, S = vehicle.F, vehicle.stimulus
     # a field negative or undefined where the vehicle is trained is not a stimulus: refuse it
     # with the point, rather than "prove" F on readings that make no sense
@@ -888,7 +888,7 @@ POLICY_NOT_APPLICABLE = ("does not apply: (i)-(iii) are conditions on one connec
 
 def _check_policy(vehicle: Vehicle, region: float, basin_samples: int, t_final: float | None, seed: Any, model: str,
                   basin: str, basin_resolution: Any = PROOF_RESOLUTION,
-                  basin_max_resolution: int = PROOF_MAX_RESOLUTION) -> CheckReport:
+                  basin_max_cells: int = PROOF_MAX_CELLS) -> CheckReport:
     """:func:`check` for a vehicle driven by a :class:`~bvtheory.Policy`: (i)-(iii) do not apply
     (reported so, skipped); an attracting rest pose of the reduced Euler map must exist (its
     eigenvalues in the reason); the basin as for a connection (``basin``: "auto" proves it, on
@@ -938,7 +938,7 @@ def _check_policy(vehicle: Vehicle, region: float, basin_samples: int, t_final: 
         try:
             conditions["basin"], bas, proof = _basin(vehicle, "sample" if costly else basin, basin_samples, region,
                                                      t_final, seed, model, basin_resolution, failed, rest_set,
-                                                     basin_max_resolution)
+                                                     basin_max_cells)
             basin_fraction = None if bas is None else bas.fractions["attractor"]
             if costly:
                 conditions["basin"]["reason"] = (
