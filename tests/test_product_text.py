@@ -36,7 +36,10 @@ def _tracked() -> list[Path]:
                              capture_output=True, check=True).stdout
     except (OSError, subprocess.CalledProcessError):
         pytest.skip("not a git checkout: the repository's files cannot be listed")
-    return [ROOT / p for p in out.decode().split("\0") if p]
+    paths = [ROOT / p for p in out.decode().split("\0") if p]
+    # a virtual environment made inside the checkout (CI: `python -m venv v`) is not the project's
+    venvs = {p.parent for p in paths if p.name == "pyvenv.cfg"}
+    return [p for p in paths if not any(v in p.parents for v in venvs)]
 
 
 def _searched_files() -> list[Path]:

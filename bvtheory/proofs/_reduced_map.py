@@ -398,10 +398,10 @@ def _tabulated_step(vehicle: Vehicle, Fu: Any) -> sp.Matrix:
     return sp.Matrix(STATE) + DT * m.rhs
 
 
-def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr, Fu: Any = None) -> tuple[sp.Expr, sp.Expr]:
-    """The reduced map with the turning rate in divided-difference form (see the module doc)."""
-    model = model_of(vehicle, "two-sensor")
-    _, F = stimulus_and_connection(vehicle)
+def _squared_distances(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Lambda, sp.Expr, sp.Expr]:
+    """(P, q_r, q_l): the radial profile as a function of the squared distance, P(q) = S(sqrt(q)),
+    and the squared distances of the right and left sensors from the source (xs, ys) at the reduced
+    pose (x, y, theta) = (xs + r, ys, alpha + pi), so that the readings are P(q_r), P(q_l)."""
     prof = vehicle.stimulus.radial_profile
     assert prof is not None
     (rsym,) = prof.free_symbols
@@ -412,6 +412,14 @@ def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr, Fu: Any = None) -
     xr, xl = sensor_positions()
     qr = ((xr[0] - xs) ** 2 + (xr[1] - ys) ** 2).xreplace(pose)
     ql = ((xl[0] - xs) ** 2 + (xl[1] - ys) ** 2).xreplace(pose)
+    return P, qr, ql
+
+
+def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr, Fu: Any = None) -> tuple[sp.Expr, sp.Expr]:
+    """The reduced map with the turning rate in divided-difference form (see the module doc)."""
+    model = model_of(vehicle, "two-sensor")
+    _, F = stimulus_and_connection(vehicle)
+    P, qr, ql = _squared_distances(vehicle, xs, ys)
     sr, sl = P(qr), P(ql)
     DP = divided_difference("DD_S", P)
     # F, F', F'' tabulated on [0, S(source)] with a margin (arguments outside fall back to F's
@@ -512,16 +520,7 @@ def _policy_interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[s
     pol = vehicle.connection
     vl, vr = pol.template(pol.param_symbols)
     W = vr - vl
-    prof = vehicle.stimulus.radial_profile
-    assert prof is not None
-    (rsym,) = prof.free_symbols
-    q = sp.Dummy("q", positive=True)
-    P = sp.Lambda(q, prof.xreplace({rsym: sp.sqrt(q)}))
-    X, Y, TH = STATE
-    pose = {X: xs + R, Y: ys, TH: ALPHA + sp.pi}
-    xr, xl = sensor_positions()
-    qr = ((xr[0] - xs) ** 2 + (xr[1] - ys) ** 2).xreplace(pose)
-    ql = ((xl[0] - xs) ** 2 + (xl[1] - ys) ** 2).xreplace(pose)
+    P, qr, ql = _squared_distances(vehicle, xs, ys)
     sr, sl = P(qr), P(ql)
     diff_q = sp.expand(qr - ql)
     if diff_q.has(R**2) or not diff_q.has(DELTA):  # pragma: no cover (the expansion cancels r^2)
