@@ -291,10 +291,11 @@ def test_an_sb3_ppo_policy_end_to_end(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_refined_certificate_of_a_tanh_policy_verifies_on_every_cell(tmp_path):
-    """Two refinement levels below the 16 x 16 base grid (the fast test above checks one): every
-    cell re-checked by the checker's own arb replay of the network. (The default certificate, up to
-    seven levels and 3760 cells, verifies too, in about 650 s of the Python checker.)"""
-    pr = bv.prove_basin(bv.Vehicle(S, _tanh_policy()), resolution=16, max_depth=2)
-    res = bv.verify_certificate(pr.save(tmp_path / "c.json"))
-    assert res.verdict == "valid", res.failures[:3]
+def test_the_default_certificate_of_a_tanh_policy_holds_on_a_sample_of_its_cells(tmp_path):
+    """The default certificate (up to seven refinement levels; the fast test above re-checks every
+    cell of a one-level certificate): 300 of its cells, drawn at random, re-checked by the
+    checker's own arb replay of the network, every claim confirmed. (All of its 3760 cells verify
+    VALID too, in about 650 s of the Python checker.)"""
+    pr = bv.prove_basin(bv.Vehicle(S, _tanh_policy()))
+    res = bv.verify_certificate(pr.save(tmp_path / "c.json"), sample=300, seed=5)
+    assert res.verdict == "sampled" and not res.failures, res.failures[:3]
