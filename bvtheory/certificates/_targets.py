@@ -228,6 +228,26 @@ def _cover(chk: Any, t: dict, blo: np.ndarray, bhi: np.ndarray, default_cover: i
     return lo, hi, ev
 
 
+def _refined_bound(bound: Any, lo: np.ndarray, hi: np.ndarray, q: float, cost: int,
+                   budget: int) -> tuple[float, int]:
+    """(the largest bound over the cover, evaluations): ``bound(lo, hi)`` per box; a box whose bound
+    exceeds ``q`` is bisected (up to :data:`TARGET_DEPTH` halvings, while ``cost`` evaluations per box
+    stay within ``budget``) and bounded again."""
+    depth = np.zeros(lo.shape[0], np.int64)
+    done: list[float] = []
+    evals = 0
+    while lo.shape[0]:
+        nb = bound(lo, hi)
+        evals += lo.shape[0] * cost
+        split = (nb > q) & (depth < TARGET_DEPTH) & (evals + 4 * cost * lo.shape[0] <= budget)
+        done.extend(nb[~split].tolist())
+        lo, hi, depth = lo[split], hi[split], depth[split]
+        if lo.shape[0]:
+            lo, hi = _bisect(lo, hi)
+            depth = np.tile(depth + 1, 4)
+    return max(done), evals
+
+
 def _bisect(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The four halves of each box (n, 2)."""
     mid = 0.5 * (lo + hi)
@@ -349,19 +369,8 @@ def kstep_box(chk: Any, t: dict, r_max: float) -> tuple[dict, Contains | None]:
         if cover is None:
             return out, None
         lo, hi, ev = cover
-        depth = np.zeros(lo.shape[0], np.int64)
-        done: list[float] = []
-        evals = 0
-        while lo.shape[0]:
-            nb = kstep_norm_bounds(chk, A, Ai, lo, hi, k, r_max)
-            evals += lo.shape[0] * k
-            split = (nb > q) & (depth < TARGET_DEPTH) & (evals + 4 * k * lo.shape[0] <= KSTEP_BUDGET)
-            done.extend(nb[~split].tolist())
-            lo, hi, depth = lo[split], hi[split], depth[split]
-            if lo.shape[0]:
-                lo, hi = _bisect(lo, hi)
-                depth = np.tile(depth + 1, 4)
-        q_bound = max(done)
+        q_bound, evals = _refined_bound(lambda lo, hi: kstep_norm_bounds(chk, A, Ai, lo, hi, k, r_max),
+                                        lo, hi, q, k, KSTEP_BUDGET)
         out.update({"q_bound": q_bound, "cover_boxes": int((ev[0].size - 1) * (ev[1].size - 1)),
                     "evaluations": evals})
         ok = True
@@ -440,21 +449,8 @@ def trapping_box(chk: Any, t: dict, r_max: float, default_cover: int | None = No
                        f"({mid[worst, 0]:.10g}, {mid[worst, 1]:.10g}) of N the norm is {at_points[worst]:.10g}")
             out["q_bound"] = float(at_points[worst])
             return out, None
-        depth = np.zeros(lo.shape[0], np.int64)
-        done: list[float] = []
-        budget = TARGET_BUDGET
-        evals = 0
-        while lo.shape[0]:
-            jlo, jhi, whole = jacobians(chk, lo, hi)
-            nb = norm_bounds(A, Ai, jlo, jhi, whole)
-            evals += lo.shape[0]
-            split = (nb > q) & (depth < TARGET_DEPTH) & (evals + 4 * lo.shape[0] <= budget)
-            done.extend(nb[~split].tolist())
-            lo, hi, depth = lo[split], hi[split], depth[split]
-            if lo.shape[0]:
-                lo, hi = _bisect(lo, hi)
-                depth = np.tile(depth + 1, 4)
-        q_bound = max(done)
+        q_bound, evals = _refined_bound(lambda lo, hi: norm_bounds(A, Ai, *jacobians(chk, lo, hi)),
+                                        lo, hi, q, 1, TARGET_BUDGET)
         out.update({"q_bound": q_bound, "cover_boxes": int((ev[0].size - 1) * (ev[1].size - 1)),
                     "evaluations": evals})
         ok = True
