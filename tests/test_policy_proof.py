@@ -99,7 +99,8 @@ def test_the_pose_form_and_a_crossed_wiring_of_a_table_are_refused_in_one_line()
 def _euler_numpy(veh, poses, steps, dt=0.05):
     """An independent plain simulation: explicit Euler on the model's right-hand side evaluated by
     NumPy (``Model.numpy_rhs``, generated from the one symbolic model; not the CasADi roll-out and
-    not the prover's interval maps). Returns the distances from the source (steps + 1, m)."""
+    not the prover's interval maps). Returns the distances from the source (steps + 1, m) and the
+    final heading errors alpha = theta - (direction to the source) in [-pi, pi) (m,)."""
     model = model_of(veh, "two-sensor")
     p = np.asarray(poses, float).copy()
     xs, ys = veh.stimulus.source
@@ -108,7 +109,8 @@ def _euler_numpy(veh, poses, steps, dt=0.05):
         for _ in range(steps):
             p = p + dt * model.numpy_rhs(p, veh.params)
             out.append(np.hypot(p[:, 0] - xs, p[:, 1] - ys))
-    return np.array(out)
+        alpha = np.mod(p[:, 2] - np.arctan2(ys - p[:, 1], xs - p[:, 0]) + math.pi, 2 * math.pi) - math.pi
+    return np.array(out), alpha
 
 
 def _held_out(proof, n, seed):
@@ -128,16 +130,24 @@ def _held_out(proof, n, seed):
     return poses, lab[pick]
 
 
-def _check_against_simulation(proof, n, seed, steps=4000):
-    poses, lab = _held_out(proof, n, seed)
-    r = _euler_numpy(proof.vehicle, poses, steps)
+def _check_against_simulation(proof, n, seed, steps=4000, poses=None):
+    """Held-out poses of proved cells (or ``poses``, labelled by ``proof.classify``) simulated
+    independently: every reach pose stays within r_max and ends at the target's fixed point (its
+    radius and, modulo 2 pi, its heading error), every leave pose goes beyond r_max."""
+    if poses is None:
+        poses, lab = _held_out(proof, n, seed)
+        assert (proof.classify(poses)[lab == 1] == "reach").all() and (proof.classify(poses)[lab == 2] == "leave").all()
+    else:
+        lab = np.select([proof.classify(poses) == "reach", proof.classify(poses) == "leave"], [1, 2], 0)
+    r, alpha = _euler_numpy(proof.vehicle, poses, steps)
     reach, leave = lab == 1, lab == 2
-    assert (proof.classify(poses)[reach] == "reach").all() and (proof.classify(poses)[leave] == "leave").all()
     if reach.any():
         tz = proof.target.z_star
         # every reach pose stays within r_max and ends at the target's radius (rest or circle)
         assert np.all(np.nanmax(r[:, reach], axis=0) <= proof.r_max)
         assert np.all(np.abs(r[-1, reach] - tz[0]) < 1e-3), np.max(np.abs(r[-1, reach] - tz[0]))
+        turn = np.abs(np.remainder(alpha[reach] - tz[1] + math.pi, 2 * math.pi) - math.pi)
+        assert np.all(turn < 1e-3), np.max(turn)
     if leave.any():   # every leave pose goes beyond r_max
         assert np.all(np.nanmax(np.where(np.isfinite(r[:, leave]), r[:, leave], np.inf), axis=0) > proof.r_max)
     return int(reach.sum()), int(leave.sum())
@@ -156,10 +166,57 @@ def test_the_linear_wirings_proved_basins_against_long_simulations(name):
     pr = bv.prove_basin(veh, resolution=16, max_depth=3)
     if name == "3a":
         assert pr.target is not None and pr.reach > 0.95
-    else:   # 2a rests facing away (alpha = pi: no box inside (-pi, pi)); 2b, 3b have no attracting fixed point
+    elif name == "2a":   # rests facing away: its target straddles alpha = +-pi (test_2a_... below)
+        assert pr.target is not None and pr.reach > 0.4
+    else:   # 2b, 3b have no attracting fixed point
         assert pr.target is None and pr.reach == 0.0
     n_reach, _ = _check_against_simulation(pr, 1000, seed=2)
-    assert (n_reach > 500) == (name == "3a")
+    assert (n_reach > 300) == (name in ("2a", "3a"))
+
+
+@pytest.fixture(scope="module")
+def proof_2a():
+    return bv.prove_basin(bv.Vehicle(S, bv.wiring("2a", k=1.0, c=3.0)), resolution=16, max_depth=3)
+
+
+def test_2a_s_target_straddles_the_seam_at_its_rest_pose_facing_away(proof_2a):
+    """Vehicle 2a's attracting rest pose faces away from the source (docs/controllers.md): its
+    target N lies around alpha* = +-pi, its bounding box across the seam of [-pi, pi)."""
+    t = proof_2a.target
+    assert t is not None and abs(abs(t.z_star[1]) - math.pi) < 1e-12
+    assert abs(t.z_star[0] - math.sqrt(4 / 3 - 0.01)) < 1e-9          # r_m = sqrt(r0^2 - delta^2/4)
+    blo, bhi = t.bounding_box()
+    assert blo[1] < -math.pi < bhi[1] or blo[1] < math.pi < bhi[1]
+    # a leaf on either side of the seam, near the rest pose, lies in N modulo 2 pi
+    r = t.z_star[0]
+    both = np.array([[r - 1e-3, -math.pi], [r - 1e-3, math.pi - 1e-3]])
+    assert t.contains(both, both + 1e-3).all()
+    assert not t.contains(np.array([[r, -0.01]]), np.array([[r + 1e-3, 0.01]])).any()   # facing the source
+    assert proof_2a.reach > 0.4 and proof_2a.leave > 0.3
+
+
+def test_2a_s_proved_reach_against_long_simulations(proof_2a):
+    """3000 held-out poses of proved cells and 3000 random start poses of the start square, 4000
+    Euler steps (t = 200) of the independent NumPy simulation: zero exceptions."""
+    n_reach, n_leave = _check_against_simulation(proof_2a, 3000, seed=3)
+    assert n_reach > 1000 and n_leave > 500
+    rng = np.random.default_rng(4)
+    h = proof_2a.half_width
+    xy = rng.uniform(-h, h, (3000, 2))
+    toward = np.arctan2(-xy[:, 1], -xy[:, 0])
+    spread = proof_2a.heading_spread
+    poses = np.column_stack([xy, toward + rng.uniform(-spread, spread, 3000)])
+    n_reach, n_leave = _check_against_simulation(proof_2a, 0, 0, poses=poses)
+    assert n_reach > 1000 and n_leave > 900
+
+
+def test_2a_s_c_and_numpy_engines_agree_across_the_seam():
+    from bvtheory.proofs._radial import prove_radial_basin
+
+    veh = bv.Vehicle(S, bv.wiring("2a", k=1.0, c=3.0))
+    a, b = (prove_radial_basin(veh, resolution=16, max_depth=1, backend=e) for e in ("c", "numpy"))
+    assert (a.stats["engine"], b.stats["engine"]) == ("c", "numpy")
+    assert np.array_equal(a.lo, b.lo) and np.array_equal(a.label, b.label) and a.reach > 0
 
 
 def _tiny_box_misses(veh, dt_float, n, steps=40, seed=0):
@@ -240,6 +297,53 @@ def test_an_expression_policy_s_certificate_is_valid(tmp_path):
     pr = bv.prove_basin(bv.Vehicle(S, P), resolution=16, max_depth=1)
     res = bv.verify_certificate(pr.save(tmp_path / "c.json"))
     assert res.verdict == "valid", res.failures
+
+
+def _edited(tmp_path, path, edit, name):
+    """The certificate at ``path`` with its JSON edited by ``edit`` and its digests recomputed."""
+    from bvtheory.certificates import _format_v2 as F
+
+    meta = json.loads(path.read_text())
+    with np.load(path.with_suffix(".npz")) as z:
+        arrays = {k: z[k].copy() for k in z.files}
+    edit(meta, arrays)
+    body = {k: v for k, v in meta.items() if k not in ("format", "version", "hypotheses", "arrays", "sha256")}
+    return F.write_certificate(tmp_path / name, body, arrays)
+
+
+def test_2a_s_certificate_across_the_seam_is_valid_and_forgeries_invalid(tmp_path):
+    """The checker reads a target across alpha = +-pi modulo 2 pi: the genuine certificate and the
+    same target stated a turn further (z* + 2 pi) are VALID; the target moved to the rest pose
+    facing the source (repelling), a reach cell's rank lowered to 0 (its image claimed in N), and a target whose box
+    spans a whole turn are INVALID."""
+    pr = bv.prove_basin(bv.Vehicle(S, bv.wiring("2a", k=1.0, c=3.0)), resolution=16, max_depth=2)
+    assert pr.target is not None and pr.reach > 0.2
+    path = pr.save(tmp_path / "c.json")
+    res = bv.verify_certificate(path)
+    assert res.verdict == "valid", res.failures
+
+    def turn(meta, arrays):
+        t = meta["target"]
+        t["z_star"][1] += 2 * math.pi
+        e = [v + 2 * math.pi for v in t["cover"]["edges"][1]]
+        t["cover"]["edges"][1] = [e[0] - 1e-12, *e[1:-1], e[-1] + 1e-12]   # the shift's rounding
+
+    res = bv.verify_certificate(_edited(tmp_path, path, turn, "turn.json"))
+    assert res.verdict == "valid", res.failures
+
+    def facing(meta, arrays):
+        meta["target"]["z_star"][1] = 0.0
+
+    def rank_zero(meta, arrays):
+        c = int(np.flatnonzero((arrays["label"] == 1) & (arrays["rank"] >= 1))[0])
+        arrays["rank"][c] = 0
+
+    def whole_turn(meta, arrays):
+        meta["target"]["T_inv"] = [[row[0], row[1] * 1e-3] for row in meta["target"]["T_inv"]]
+
+    for edit, checks in ((facing, {"target"}), (rank_zero, {"reach"}), (whole_turn, {"target"})):
+        res = bv.verify_certificate(_edited(tmp_path, path, edit, f"{edit.__name__}.json"))
+        assert res.verdict == "invalid" and {f["check"] for f in res.failures} & checks, (edit.__name__, res.failures)
 
 
 # ------------------------------------------------------------------ end to end

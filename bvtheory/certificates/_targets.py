@@ -13,8 +13,12 @@ must cover N's bounding box; each sub-box's bound is ||A [Df(sub-box)] [A^-1]||_
 checker's interval Jacobian and an arb enclosure of the exact inverse of the float A; a sub-box
 whose bound exceeds the claimed q is bisected, up to :data:`TARGET_DEPTH` halvings within
 :data:`TARGET_BUDGET` evaluations). With q < 1 and |A (f(z*) - z*)|_inf <= (1 - q) rho, f maps N
-into N and contracts it (Banach): every orbit in N converges to its one fixed point. N must lie in
-the domain away from the angle's branch (|alpha| < pi on N's bounding box).
+into N and contracts it (Banach): every orbit in N converges to its one fixed point. The map's
+alpha' is a lift (not wrapped) and f(r, alpha + 2 pi) = f(r, alpha) + (0, 2 pi), so all of this
+holds in the lift of alpha and, shifted by any multiple of 2 pi, modulo 2 pi: N may straddle the
+seam alpha = +-pi (a rest pose facing away from the source), and a box lies in N when its copy
+shifted by the multiple of 2 pi nearest z* does. N's bounding box must lie in 0 < r <= r_max and
+span less than 2 pi in alpha (one copy of N per turn).
 
 **k-step-trapping-norm-box** (the (r, alpha) map): a trapping-norm-box ``inner`` (re-proved as
 above) and a larger box N_k = {|A (z - z*)|_inf <= rho} with the inner box's z* and A on which
@@ -50,6 +54,8 @@ TARGET_DEPTH = 8
 TARGET_BUDGET = 50_000
 #: Most edges per axis of a target's cover.
 MAX_COVER = 1024
+#: 2 float(pi), just below 2 pi: a one-step target's alpha extent must be below it.
+TWO_PI_BELOW = 6.283185307179586
 
 Contains = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -429,9 +435,9 @@ def trapping_box(chk: Any, t: dict, r_max: float, default_cover: int | None = No
         blo = np.array([B.down((arb(float(zs[i])) - ext[i]).lower()) for i in range(d)])
         bhi = np.array([B.up((arb(float(zs[i])) + ext[i]).upper()) for i in range(d)])
         out["box"] = [blo.tolist(), bhi.tolist()]
-        if not (blo[0] > 0 and bhi[0] <= r_max and blo[1] > -math.pi and bhi[1] < math.pi):
-            _fail(chk, f"the target N (bounding box {out['box']}) does not lie inside the domain away from "
-                       "alpha = +-pi")
+        if not (blo[0] > 0 and bhi[0] <= r_max and _up(bhi[1] - blo[1]) < TWO_PI_BELOW):
+            _fail(chk, f"the target N (bounding box {out['box']}) does not lie in 0 < r <= r_max = {r_max!r} "
+                       "within less than one turn of alpha")
             return out, None
         cover = _cover(chk, t, blo, bhi, default_cover)
         if cover is None:

@@ -551,13 +551,14 @@ static int inverse_enclosure(const double* A, double* Il, double* Ih) {
 
 /* the target: kind 0 none; 1 the norm box {|T_inv (z - z*)|_inf <= rho}: data z* (D), T_inv (D x D),
    rho; 2 the ellipse {|L (z - z*)|_2^2 <= s2}: z* (D), L (D x D), s2. The angle (last coordinate)
-   is first shifted by the multiple of 2 pi nearest its centre (an interval 2 pi). */
+   is first shifted by the multiple of 2 pi that brings its centre nearest z*'s (an interval 2 pi):
+   the target may straddle the angle's seam +-pi. */
 static int target_contains(int kind, const double* td, const double* lo, const double* hi) {
   if (kind == 0) return 0;
   double l[D], h[D];
   for (int i = 0; i < D; ++i) { l[i] = lo[i]; h[i] = hi[i]; }
   {
-    double mid = 0.5 * (l[D - 1] + h[D - 1]);
+    double mid = 0.5 * (l[D - 1] + h[D - 1]) - td[D - 1];
     if (mid != mid) mid = 0.0;
     else if (mid == INFINITY) mid = 1.7976931348623157e308;
     else if (mid == -INFINITY) mid = -1.7976931348623157e308;

@@ -212,7 +212,10 @@ def _near_target(lo: np.ndarray, hi: np.ndarray, leaves: Leaves, target: Any, un
     if target is None:
         return np.zeros(leaves.n, bool)
     blo, bhi = target.bounding_box()
-    meets = np.all((lo <= bhi) & (hi >= blo), axis=1)
+    meets = np.zeros(lo.shape[0], bool)
+    for turn in (-2 * math.pi, 0.0, 2 * math.pi):   # the box may straddle alpha = +-pi
+        shift = np.array([0.0, turn])
+        meets |= np.all((lo <= bhi + shift) & (hi >= blo + shift), axis=1)
     big = np.any((hi - lo) > TARGET_CELL_FRACTION * (bhi - blo), axis=1)
     return meets & big & unres & (leaves.level < max_depth)
 

@@ -79,8 +79,9 @@ class Target:
         return iv.down(self.z_star - ext), iv.up(self.z_star + ext)
 
     def contains(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """Whether each box (n, 2) lies in N (alpha shifted by the nearest multiple of 2 pi)."""
-        lo, hi = _near_zero_alpha(lo, hi)
+        """Whether each box (n, 2) lies in N, its alpha shifted by the multiple of 2 pi that brings
+        its centre nearest alpha* (N may straddle alpha = +-pi)."""
+        lo, hi = _near_alpha(lo, hi, float(self.z_star[1]))
         dlo, dhi = iv.down(lo - self.z_star), iv.up(hi - self.z_star)
         n = lo.shape[0]
         P = np.broadcast_to(self.T_inv, (n, 2, 2))
@@ -89,11 +90,13 @@ class Target:
             return np.all((wlo >= -self.rho) & (whi <= self.rho), axis=1)
 
 
-def _near_zero_alpha(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Shift alpha intervals by the multiple m of 2 pi that brings their centre nearest 0
-    (outward rounded with an interval 2 pi)."""
+def _near_alpha(lo: np.ndarray, hi: np.ndarray, a0: float) -> tuple[np.ndarray, np.ndarray]:
+    """Shift alpha intervals by the multiple m of 2 pi that brings their centre nearest ``a0``
+    (outward rounded with an interval 2 pi). The map is 2 pi-periodic in alpha and its alpha' is
+    not wrapped, so a box lies in N modulo 2 pi exactly when a shifted copy of it lies in N; only
+    the copy nearest N's centre can."""
     with np.errstate(invalid="ignore"):
-        m = np.round(np.nan_to_num(0.5 * (lo[:, 1] + hi[:, 1])) / (2 * math.pi))
+        m = np.round(np.nan_to_num(0.5 * (lo[:, 1] + hi[:, 1]) - a0) / (2 * math.pi))
     lo, hi = lo.copy(), hi.copy()
     s_lo = np.where(m >= 0, m * iv.TWO_PI_LO, m * iv.TWO_PI_HI)  # m * 2pi in [s_lo, s_hi]
     s_hi = np.where(m >= 0, m * iv.TWO_PI_HI, m * iv.TWO_PI_LO)
@@ -169,8 +172,9 @@ def _check_target(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.nda
     ext = iv.up(iv.up(np.maximum(np.abs(tlo), np.abs(thi)).sum(axis=1))[None, :] * rhos[:, None])  # (m, 2)
     blo, bhi = iv.down(z_star - ext), iv.up(z_star + ext)
     a0 = float(z_star[1])
-    inside = (blo[:, 0] > 0) & (bhi[:, 0] < r_max) & (blo[:, 1] > max(a0 - math.pi / 2, -math.pi)) \
-        & (bhi[:, 1] < min(a0 + math.pi / 2, math.pi))
+    # N within a quarter turn of alpha* (it may straddle alpha = +-pi: the map's alpha' is a lift,
+    # 2 pi-periodic in alpha, so N is tested in that lift and holds modulo 2 pi)
+    inside = (blo[:, 0] > 0) & (bhi[:, 0] < r_max) & (blo[:, 1] > a0 - math.pi / 2) & (bhi[:, 1] < a0 + math.pi / 2)
     m = TARGET_SPLIT
     t = np.arange(m + 1) / m
     er = blo[:, :1] + (bhi[:, :1] - blo[:, :1]) * t  # (nr, m + 1)
@@ -212,8 +216,10 @@ def prove_target(imap: Any, r_star: Any, r_max: float) -> tuple[Target | None, s
     else:
         z0 = np.asarray(r_star, float)
         z = _fixed_point_2d(fmap, imap.params, z0)
-        z[1] = math.remainder(z[1], 2 * math.pi)
-        if not (np.all(np.isfinite(z)) and 0 < z[0] < r_max and np.max(np.abs(z - z0)) < 0.05 * max(1.0, z0[0])):
+        moved = np.array([z[0] - z0[0], math.remainder(z[1] - z0[1], 2 * math.pi)]) if np.all(np.isfinite(z)) \
+            else np.full(2, np.inf)
+        z[1] = math.remainder(z[1], 2 * math.pi) if math.isfinite(z[1]) else z[1]
+        if not (np.all(np.isfinite(z)) and 0 < z[0] < r_max and np.max(np.abs(moved)) < 0.05 * max(1.0, z0[0])):
             return None, f"Newton on the map did not find the fixed point near (r, alpha) = ({z0[0]:.6g}, {z0[1]:.6g})"
         r = float(z[0])
     J = fmap.jac(z[None], imap.params)[0]
