@@ -346,6 +346,37 @@ def test_2a_s_certificate_across_the_seam_is_valid_and_forgeries_invalid(tmp_pat
         assert res.verdict == "invalid" and {f["check"] for f in res.failures} & checks, (edit.__name__, res.failures)
 
 
+def test_step_claims_whose_radius_touches_zero_are_confirmed(tmp_path):
+    """Cells of 2a's default proof whose step passes over the source claim r' in [0, u]: the
+    checker's ball of that range reaches about u 2^-30 below 0 (arb rounds its radius up), and
+    r' = hypot >= 0 confirms the claim's lower end; the same claim with its upper end lowered to
+    u / 2 fails."""
+    from bvtheory.certificates import _balls as B
+    from bvtheory.certificates._ball_map import BallMap
+    from bvtheory.certificates._step_claims import OK, StepChecker
+
+    pr = bv.prove_basin(bv.Vehicle(S, bv.wiring("2a", k=1.0, c=3.0)))
+    path = pr.save(tmp_path / "c.json")
+    with np.load(path.with_suffix(".npz")) as z:
+        a = {k: z[k].copy() for k in z.files}
+    ptr = a["step_ptr"]
+    row = np.flatnonzero((a["E_lo"][:, 0] == 0.0) & (a["E_hi"][:, 0] > 0.0))
+    cells = np.unique(np.searchsorted(ptr, row, side="right") - 1)
+    assert cells.size >= 2
+    sc = StepChecker(BallMap(pr.vehicle, pr.dt, "r-alpha"))
+    names = ("E_lo", "E_hi", "c", "A", "R_lo", "R_hi", "mv")
+    with B.flint().ctx.workprec(B.PRECISION):
+        for c in cells:
+            st = {k: a[k][ptr[c]:ptr[c + 1]].copy() for k in names}
+            assert sc.check_cell(pr.lo[c], pr.hi[c], st)[0] == OK, c
+        c = cells[0]
+        st = {k: a[k][ptr[c]:ptr[c + 1]].copy() for k in names}
+        j = int(np.flatnonzero(st["E_lo"][:, 0] == 0.0)[0])
+        st["E_hi"][j, 0] *= 0.5
+        st["mv"][j] = False
+        assert sc.check_cell(pr.lo[c], pr.hi[c], st)[0] != OK
+
+
 # ------------------------------------------------------------------ end to end
 
 

@@ -104,6 +104,9 @@ class StepChecker:
         self.p = self.dim - 1              # the angle is the last coordinate
         self.two_pi = bmap.two_pi
         self.pieces = 0                    # pieces evaluated (statistics)
+        # r' = hypot(X, Y) >= 0 in both forms of the (r, alpha) map; a ball of [0, u] is stored as
+        # mid +- rad with rad rounded up (30 bits), so its lower end may sit u 2^-30 below 0
+        self.nonneg = (0,) if getattr(bmap, "coordinates", None) == "r-alpha" else ()
 
     # ------------------------------------------------------------------ frames
     def frame(self, E_lo: np.ndarray, E_hi: np.ndarray, c: np.ndarray, A: np.ndarray, R_lo: np.ndarray,
@@ -223,6 +226,8 @@ class StepChecker:
                 L = matvec([[arb(float(Aj[i][k])) for k in range(d)] for i in range(d)], Rp, interval=False)
                 Ys = [B.meet(y, l + float(cc)) for y, l, cc in zip(Ys, L, cj)]
             bad = [i for i in range(d) if not (inside(Ys[i], Ej_lo[i], Ej_hi[i])
+                                               or (i in self.nonneg and Ej_lo[i] <= 0
+                                                   and bool(Ys[i].upper() <= Ej_hi[i]))
                                                or (i == p and float(Ej_hi[i]) - float(Ej_lo[i]) >= 2 * math.pi))]
             if not bad:
                 return OK, ""
