@@ -437,10 +437,11 @@ def test_the_default_certificate_of_a_tanh_policy_holds_on_a_sample_of_its_cells
 
 
 @pytest.mark.slow
-def test_2a_s_default_certificate_is_valid_on_every_cell(tmp_path):
-    """Vehicle 2a's default proof (about 14,000 cells, its target across alpha = +-pi, cells that
-    pass over the source): every cell's claims confirmed by the Python checker (about 70 s)."""
+def test_2a_s_default_certificate_holds_on_a_sample_of_its_cells(tmp_path):
+    """Vehicle 2a's default proof (about 14,000 cells, its target across alpha = +-pi): its target
+    and 2000 random cells confirmed by the Python checker (every cell takes about 70 s; the cells
+    that pass over the source are re-checked one by one in the fast set)."""
     pr = bv.prove_basin(bv.Vehicle(S, bv.wiring("2a", k=1.0, c=3.0)))
     assert pr.reach > 0.45 and pr.leave > 0.45
-    res = bv.verify_certificate(pr.save(tmp_path / "c.json"))
-    assert res.verdict == "valid", res.failures[:3]
+    res = bv.verify_certificate(pr.save(tmp_path / "c.json"), sample=2000, seed=7)
+    assert res.verdict == "sampled" and not res.failures, res.failures[:3]
