@@ -338,6 +338,41 @@ def _from_rest_set(rs: Attractor, model: Any, vehicle: Vehicle) -> list[Equilibr
     return out
 
 
+#: Rest poses of the set linearised by :func:`rest_decay_time` (a radial set has one spectrum, the
+#: others vary along the curve: the slowest of these many poses counts; about 1 ms each).
+DECAY_POINTS = 16
+
+
+def rest_decay_time(vehicle: Vehicle, model: str = "two-sensor", s0: float | None = None) -> float:
+    """Slowest linear decay time (time units) of the rest set facing the source where the sensors
+    read ``s0`` (default: F's + to - zero crossing): 1 / min(-Re lambda) over the normal eigenvalues
+    lambda of the model's Jacobian at :data:`DECAY_POINTS` rest poses along it, the time in which
+    the slowest linearised error shrinks by 1/e. ``inf`` when there is no such rest set or some
+    normal eigenvalue has Re >= 0 there (nothing decays).
+
+    Examples
+    --------
+    >>> import bvtheory as bv
+    >>> veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=2.0), delta=0.2, d=0.1)
+    >>> round(rest_decay_time(veh, "continuous"), 9)        # eigenvalues -|grad G| = -1 and -2
+    1.0
+    """
+    from ._crossings import zero_crossing
+
+    _check_vehicle_model(vehicle, model)
+    S = vehicle.stimulus
+    if s0 is None:
+        s0 = zero_crossing(vehicle.F, 0.0, S.peak)
+        if s0 is None:
+            return math.inf
+    rs = rest_set(vehicle, model, float(s0), n_points=DECAY_POINTS)
+    eqs = [e for e in _from_rest_set(rs, model_of(vehicle, model), vehicle) if e.facing == "source"]
+    if not eqs or any(e.normal_real_range.size == 0 for e in eqs):
+        return math.inf
+    slowest = max(float(np.max(e.normal_real_range[:, 1])) for e in eqs)
+    return -1.0 / slowest if slowest < 0 else math.inf
+
+
 def equilibria(vehicle: Vehicle, model: str = "continuous") -> Equilibria:
     """The rest sets of ``model`` for every zero of F on [0, S(source)], linearised.
 

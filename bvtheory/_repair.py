@@ -3,19 +3,50 @@ r"""Repair: the nearest connection that passes (i)-(iii) by construction, and it
 A learned F that fails ``bv.check``'s (i)-(iii) is replaced by a member of the monotone family
 :func:`bvtheory.monotone_for` (F(s) = sum_i c_i (Phi_i(s*) - Phi_i(s)), c_i > 0: F > 0 below
 s*, F(s*) = 0, F' < 0 everywhere, for every parameter vector), with the zero s* kept where the
-two-sensor vehicle has a rest set, s* in (0.75 S(0), S(delta/2)):
+two-sensor vehicle has a rest circle that attracts fast enough for the check to see it:
 
-* **s***: the learned F's zero crossing s0 if it lies in that range (the vehicle keeps stopping
-  where it stopped), otherwise the best of :data:`S_STAR_CANDIDATES` values across the range;
-* **c**: non-negative least squares of F_learned on a uniform grid of :data:`REPAIR_GRID`
-  readings over the readings met (default: the whole range of the training square,
-  [s_lo, S(source)]), for that s*; every c_i is then raised to at least :data:`MIN_COEFFICIENT`
-  so that F' is bounded away from zero (the proof of (iii) needs a margin).
+* **c**: for a given s*, non-negative least squares of F_learned on a uniform grid of
+  :data:`REPAIR_GRID` readings over the readings met (default: the whole range of the training
+  square, [s_lo, S(source)]); every c_i is then raised to at least :data:`MIN_COEFFICIENT` so
+  that F' is bounded away from zero (the proof of (iii) needs a margin);
+* **s***: the learned F's zero crossing s0 if it lies in the allowed range below (the vehicle keeps
+  stopping where it stopped), otherwise the best (least RMS distance) of :data:`S_STAR_CANDIDATES`
+  values across the range and its top end.
 
-So the repaired F is the least-squares nearest member of the family on the readings met (for the
-chosen s*), and passes (i)-(iii) whatever the learned F was; whether it also passes the basin is
-decided by the check it comes with. The distance between the two, max and RMS of
-|F_learned - F_repaired| on the grid, says how far the learned F was from a valid one.
+**The allowed range of s*.** The two-sensor model has a rest circle for s* in
+(0.75 S(0), S(delta/2)) (the lower end is (ii)'s, at the upper the circle vanishes), each end kept
+:data:`S_STAR_MARGIN` of the range inside. Existence is not enough: as s* -> S(delta/2) the circle
+shrinks to radius 0 and its normal eigenvalues -lambda, -(delta/d) lambda,
+lambda = F'(s*) S'(r0) r_m / r0 (:mod:`bvtheory._equilibria`), go to 0 with the midpoint's radius
+r_m, so the circle attracts ever more slowly. The check samples the basin over a horizon of
+t = DEFAULT_T_FINAL = 30 (``bvtheory._basins``) and the prover needs the map to contract near the
+circle; a circle whose slowest linear decay time tau = 1 / min(-Re lambda)
+(:func:`bvtheory._equilibria.rest_decay_time`, from the exact spectrum of the two-sensor model's
+Jacobian at the rest poses of the fitted F) is comparable with the horizon settles neither. The
+rule: tau <= :data:`REST_DECAY_FRACTION` x DEFAULT_T_FINAL = 6 time units, so the linear part of
+any error shrinks by e^-5 ~ 0.007 within one horizon: an error as large as the square's half
+width (5) ends 0.03 from the circle, well inside the check's "near" distance of one sensor
+separation (0.2 at the default delta), and the Euler map's slowest eigenvalue is at most
+1 - dt / tau = 0.9917 (dt = 0.05; tau = 30 would give 0.9983), leaving the prover's
+trapping-box contraction a margin.
+
+Where the rule bites: tau of the fitted F is evaluated at :data:`S_STAR_SCAN` values across the
+range; the top end is the largest s* meeting the bound: the last scanned value under it, moved up
+by :data:`TOP_BISECTIONS` bisection steps towards the next scanned value (over it) if there is
+one. tau is not monotone in s* in general: the fitted c change with s*, and where the fit of a
+flat learned F barely falls at s*, F'(s*) and with it lambda are small anywhere in the range,
+bottom end included, while tau always blows up towards S(delta/2). So the rule is not a
+contiguous range from the bottom end (which would be empty when the bottom end itself is slow):
+s* is the least-squares best of the candidates below the top end (and the top end itself) whose
+own tau meets the bound, each checked, best first; :attr:`Repair.decay_monotone` says whether the
+scanned tau rose steadily and :attr:`Repair.decay_scan` holds them. A kept learned zero must lie
+below the top end and meet the bound itself. If no scanned s* meets it, s* is the scanned value of
+the smallest tau and :attr:`Repair.decay_met` is False.
+
+So the repaired F is the least-squares nearest member of the family on the readings met among the
+s* with a fast enough rest circle, and passes (i)-(iii) whatever the learned F was; whether it
+also passes the basin is decided by the check it comes with. The distance between the two, max
+and RMS of |F_learned - F_repaired| on the grid, says how far the learned F was from a valid one.
 
 Examples
 --------
@@ -34,6 +65,7 @@ from typing import Any
 
 import numpy as np
 
+from ._basins import DEFAULT_T_FINAL
 from ._repr import compact_repr
 from ._validate import real_array, shown
 from .connection import RBF, Monotone, monotone_for
@@ -43,8 +75,17 @@ from .vehicle import Vehicle
 
 #: Readings of the least-squares grid over the readings met.
 REPAIR_GRID = 401
-#: Values of s* tried across the allowed range when the learned zero is outside it.
+#: Values of s* tried across the allowed range (with its top end) when the learned zero is not kept.
 S_STAR_CANDIDATES = 81
+#: The slowest linear decay time of the repaired vehicle's two-sensor rest circle is at most this
+#: fraction of the check's horizon DEFAULT_T_FINAL (module doc: e^-5 of an error within one horizon).
+REST_DECAY_FRACTION = 0.2
+#: Values of s* across the range at which the decay time is evaluated to bracket the range's top
+#: end (every 4th of the S_STAR_CANDIDATES).
+S_STAR_SCAN = 21
+#: Bisection steps between the last scanned s* under the bound and the next (over it): the top end
+#: to 2^-16 of a scan step.
+TOP_BISECTIONS = 16
 #: s* is kept this fraction of the allowed range inside its ends, so that (ii)'s s0 >= 0.75 S(0)
 #: holds with a margin and the rest set exists with a margin (S(delta/2) is where it vanishes).
 S_STAR_MARGIN = 1e-3
@@ -95,6 +136,19 @@ class Repair:
         The readings of the fit and of the distances.
     max_distance, rms_distance : float
         max and RMS over the grid of |F_learned - F_repaired| (speed units).
+    decay_time : float
+        Slowest linear decay time of the repaired vehicle's two-sensor rest circle facing the
+        source (time units; :func:`bvtheory._equilibria.rest_decay_time`).
+    decay_bound : float
+        The bound it must meet: :data:`REST_DECAY_FRACTION` x the check's horizon.
+    decay_met : bool
+        ``decay_time <= decay_bound``.
+    s_star_top : float or None
+        Top end of the allowed range of s* (module doc); None when no scanned s* meets the bound.
+    decay_monotone : bool
+        Whether the decay time rose at every scanned s* (module doc).
+    decay_scan : tuple of (float, float)
+        The scanned (s*, decay time) pairs (``inf`` where nothing decays).
     """
 
     vehicle: Vehicle
@@ -106,6 +160,12 @@ class Repair:
     readings: tuple[float, float]
     max_distance: float
     rms_distance: float
+    decay_time: float
+    decay_bound: float
+    decay_met: bool
+    s_star_top: float | None
+    decay_monotone: bool
+    decay_scan: tuple = field(repr=False, default=())
 
     __repr__ = compact_repr
 
@@ -122,6 +182,10 @@ class Repair:
         return jsonable({"passed": self.passed, "connection": self.connection.to_dict(), "s_star": self.s_star,
                          "kept_zero": self.kept_zero, "readings": list(self.readings),
                          "max_distance": self.max_distance, "rms_distance": self.rms_distance,
+                         "rest_decay": {"time": self.decay_time, "bound": self.decay_bound, "met": self.decay_met,
+                                        "s_star_top": self.s_star_top, "monotone": self.decay_monotone,
+                                        "scan": [list(p) for p in self.decay_scan],
+                                        "fraction": REST_DECAY_FRACTION, "horizon": DEFAULT_T_FINAL},
                          "check": {"passed": rep.passed, "s0": rep.s0, "basin_fraction": rep.basin_fraction,
                                    "reasons": list(rep.reasons)},
                          "conditions": {k: (None if c.get("skipped") else bool(c["passed"]))
@@ -165,6 +229,7 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
 
     from ._basins import check_basin_sizes
     from ._crossings import zero_crossing
+    from ._equilibria import rest_decay_time
     from .checks import PROOF_MAX_CELLS, _check_values, check, weakest_reading
     from .integrate import check_sizes
 
@@ -201,8 +266,6 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
     grid = np.linspace(lo, hi, REPAIR_GRID)
     target = np.asarray(F(grid), float)
     s0 = zero_crossing(F, lo, max(hi, peak)) if lo < max(hi, peak) else None
-    kept = s0 is not None and a + pad <= s0 <= b - pad
-    stars = [float(s0)] if kept and s0 is not None else np.linspace(a + pad, b - pad, S_STAR_CANDIDATES).tolist()
 
     def fit(s_star: float) -> tuple[float, Monotone, np.ndarray]:
         cand = family.with_params(np.concatenate([np.zeros(int(n)), [_logit((s_star - a) / (b - a))]]))
@@ -215,12 +278,50 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
         diff = target - B @ G.coefficients
         return float(np.sqrt(np.mean(diff**2))), G, diff
 
-    best = min((fit(s) for s in stars), key=lambda t: t[0])
-    rms, G, diff = best
+    bound = REST_DECAY_FRACTION * DEFAULT_T_FINAL
+    decays: dict[float, float] = {}
+
+    def decay(s_star: float) -> float:
+        if s_star not in decays:
+            G = fit(s_star)[1]
+            decays[s_star] = rest_decay_time(vehicle.with_connection(G), "two-sensor", float(G.s_star))
+        return decays[s_star]
+
+    bottom, end = a + pad, b - pad
+    scan = np.linspace(bottom, end, S_STAR_SCAN).tolist()
+    taus = [decay(x) for x in scan]
+    monotone = bool(all(t1 >= t0 for t0, t1 in zip(taus, taus[1:])))
+    passing = [i for i, t in enumerate(taus) if t <= bound]
+    top: float | None
+    if not passing:
+        top = None
+    elif passing[-1] == len(scan) - 1:
+        top = end
+    else:
+        ok, bad = scan[passing[-1]], scan[passing[-1] + 1]
+        for _ in range(TOP_BISECTIONS):
+            mid = 0.5 * (ok + bad)
+            ok, bad = (mid, bad) if decay(mid) <= bound else (ok, mid)
+        top = ok
+    kept = bool(s0 is not None and top is not None and bottom <= s0 <= top and decay(float(s0)) <= bound)
+    if kept and s0 is not None:
+        stars = [float(s0)]
+    elif top is None:
+        stars = [scan[int(np.argmin(taus))]]
+    else:
+        stars = [x for x in np.linspace(bottom, end, S_STAR_CANDIDATES).tolist() if x < top] + [top]
+    fits = sorted(((fit(x), x) for x in stars), key=lambda t: t[0][0])
+    # the nearest (least RMS) candidate whose rest circle meets the bound: each is checked itself,
+    # best first, so a candidate in a slow stretch below the top end is passed over
+    chosen = next(((f, x) for f, x in fits if decay(x) <= bound), fits[0])
+    (rms, G, diff), star = chosen
+    tau = decay(star)
     veh = vehicle.with_connection(G)
     rep = check(veh, region_half_width=region_half_width, basin_samples=basin_samples, seed=seed, model=model)
-    return Repair(veh, vehicle, G, rep, float(G.s_star), bool(kept), (lo, hi), float(np.max(np.abs(diff))), rms)
+    return Repair(veh, vehicle, G, rep, float(G.s_star), kept, (lo, hi), float(np.max(np.abs(diff))), rms,
+                  float(tau), float(bound), bool(tau <= bound), top, monotone,
+                  tuple((float(x), float(t)) for x, t in zip(scan, taus)))
 
 
-__all__ = ["DEFAULT_KERNELS", "MIN_COEFFICIENT", "REPAIR_GRID", "Repair", "S_STAR_CANDIDATES",
-           "S_STAR_MARGIN", "repair"]
+__all__ = ["DEFAULT_KERNELS", "MIN_COEFFICIENT", "REPAIR_GRID", "REST_DECAY_FRACTION", "Repair",
+           "S_STAR_CANDIDATES", "S_STAR_MARGIN", "S_STAR_SCAN", "TOP_BISECTIONS", "repair"]
