@@ -10,7 +10,7 @@ import pytest
 import sympy as sp
 
 import bvtheory as bv
-from bvtheory._equilibria import classify, normal_part
+from bvtheory._equilibria import classify, normal_part, rest_decay_time
 from bvtheory.model import DELTA, STATE, THETA, D
 
 G0, ETA = 4.0, 0.25
@@ -190,3 +190,22 @@ def test_rest_set_that_is_part_attracting_part_saddle_says_which():
     assert loc.verdict == "converges" and "part of it only" in loc.reason
     assert 0 < loc.quantities["attracting_fraction"] < 1
     assert any(p["kind"] == "mixed" for p in loc.quantities["parts"])
+
+
+@pytest.mark.parametrize("d", [0.05, 0.4])
+def test_rest_decay_time_of_the_two_sensor_circle_is_the_closed_form(d):
+    """F = k (s0 - s), inverse-square: the normal eigenvalues are -lambda and -(delta/d) lambda with
+    lambda = k |S'(r0)| r_m / r0 (module docstring), so the slowest decay time is
+    1 / (min(1, delta/d) lambda); it grows without bound as s0 -> S(delta/2) (r_m -> 0)."""
+    g0, eta, delta, k = 4.0, 0.25, 0.2, 1.5
+    taus = []
+    for s0 in (3.2, 3.9, 3.985):
+        veh = bv.Vehicle(bv.inverse_square(g0, eta), bv.linear(s0=s0, k=k), delta=delta, d=d)
+        r0 = np.sqrt((g0 / s0 - 1) / eta)
+        rm = np.sqrt(r0**2 - delta**2 / 4)
+        lam = k * 2 * g0 * eta * r0 / (1 + eta * r0**2) ** 2 * rm / r0
+        taus.append(rest_decay_time(veh))
+        assert taus[-1] == pytest.approx(1 / (min(1.0, delta / d) * lam), rel=1e-7)
+    assert taus[0] < taus[1] < taus[2]
+    above = bv.Vehicle(bv.inverse_square(g0, eta), bv.linear(s0=3.995), delta=delta, d=d)   # > S(delta/2)
+    assert rest_decay_time(above) == np.inf
