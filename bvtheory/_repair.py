@@ -30,18 +30,18 @@ separation (0.2 at the default delta), and the Euler map's slowest eigenvalue is
 1 - dt / tau = 0.9917 (dt = 0.05; tau = 30 would give 0.9983), leaving the prover's
 trapping-box contraction a margin.
 
-Where the rule bites: tau of the fitted F is evaluated at :data:`S_STAR_SCAN` values across the
-range; the top end is the largest s* meeting the bound: the last scanned value under it, moved up
-by :data:`TOP_BISECTIONS` bisection steps towards the next scanned value (over it) if there is
-one. tau is not monotone in s* in general: the fitted c change with s*, and where the fit of a
-flat learned F barely falls at s*, F'(s*) and with it lambda are small anywhere in the range,
-bottom end included, while tau always blows up towards S(delta/2). So the rule is not a
-contiguous range from the bottom end (which would be empty when the bottom end itself is slow):
-s* is the least-squares best of the candidates below the top end (and the top end itself) whose
-own tau meets the bound, each checked, best first; :attr:`Repair.decay_monotone` says whether the
-scanned tau rose steadily and :attr:`Repair.decay_scan` holds them. A kept learned zero must lie
-below the top end and meet the bound itself. If no scanned s* meets it, s* is the scanned value of
-the smallest tau and :attr:`Repair.decay_met` is False.
+Where the rule bites: the top end is the largest s* meeting the bound, found on
+:data:`S_STAR_SCAN` values across the range from the top down: the first scanned value under the
+bound, moved up by :data:`TOP_BISECTIONS` bisection steps towards the scanned value above it (over
+the bound) if there is one. tau is not monotone in s* in general: the fitted c change with s*, and
+where the fit of a flat learned F barely falls at s*, F'(s*) and with it lambda are small anywhere
+in the range, bottom end included, while tau always blows up towards S(delta/2). So the rule is
+not a contiguous range from the bottom end (which would be empty when the bottom end itself is
+slow): s* is the least-squares best of the candidates below the top end (and the top end itself)
+whose own tau meets the bound, each checked, best first (:attr:`Repair.decay_scan` holds every
+tau evaluated). A kept learned zero must lie below the top end and meet the bound itself. If no
+scanned s* meets it, s* is the scanned value of the smallest tau and :attr:`Repair.decay_met` is
+False.
 
 So the repaired F is the least-squares nearest member of the family on the readings met among the
 s* with a fast enough rest circle, and passes (i)-(iii) whatever the learned F was; whether it
@@ -80,8 +80,8 @@ S_STAR_CANDIDATES = 81
 #: The slowest linear decay time of the repaired vehicle's two-sensor rest circle is at most this
 #: fraction of the check's horizon DEFAULT_T_FINAL (module doc: e^-5 of an error within one horizon).
 REST_DECAY_FRACTION = 0.2
-#: Values of s* across the range at which the decay time is evaluated to bracket the range's top
-#: end (every 4th of the S_STAR_CANDIDATES).
+#: Values of s* across the range (every 4th of the S_STAR_CANDIDATES) on which the range's top end
+#: is bracketed, from the top down.
 S_STAR_SCAN = 21
 #: Bisection steps between the last scanned s* under the bound and the next (over it): the top end
 #: to 2^-16 of a scan step.
@@ -145,10 +145,8 @@ class Repair:
         ``decay_time <= decay_bound``.
     s_star_top : float or None
         Top end of the allowed range of s* (module doc); None when no scanned s* meets the bound.
-    decay_monotone : bool
-        Whether the decay time rose at every scanned s* (module doc).
     decay_scan : tuple of (float, float)
-        The scanned (s*, decay time) pairs (``inf`` where nothing decays).
+        Every (s*, decay time) pair evaluated, in increasing s* (``inf`` where nothing decays).
     """
 
     vehicle: Vehicle
@@ -164,7 +162,6 @@ class Repair:
     decay_bound: float
     decay_met: bool
     s_star_top: float | None
-    decay_monotone: bool
     decay_scan: tuple = field(repr=False, default=())
 
     __repr__ = compact_repr
@@ -183,8 +180,8 @@ class Repair:
                          "kept_zero": self.kept_zero, "readings": list(self.readings),
                          "max_distance": self.max_distance, "rms_distance": self.rms_distance,
                          "rest_decay": {"time": self.decay_time, "bound": self.decay_bound, "met": self.decay_met,
-                                        "s_star_top": self.s_star_top, "monotone": self.decay_monotone,
-                                        "scan": [list(p) for p in self.decay_scan],
+                                        "s_star_top": self.s_star_top,
+                                        "evaluated": [list(p) for p in self.decay_scan],
                                         "fraction": REST_DECAY_FRACTION, "horizon": DEFAULT_T_FINAL},
                          "check": {"passed": rep.passed, "s0": rep.s0, "basin_fraction": rep.basin_fraction,
                                    "reasons": list(rep.reasons)},
@@ -289,16 +286,16 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
 
     bottom, end = a + pad, b - pad
     scan = np.linspace(bottom, end, S_STAR_SCAN).tolist()
-    taus = [decay(x) for x in scan]
-    monotone = bool(all(t1 >= t0 for t0, t1 in zip(taus, taus[1:])))
-    passing = [i for i, t in enumerate(taus) if t <= bound]
+    # from the top end down to the first scanned s* that meets the bound (tau blows up only towards
+    # S(delta/2), so this is usually the second or third; all of them when none does)
+    last = next((i for i in range(len(scan) - 1, -1, -1) if decay(scan[i]) <= bound), None)
     top: float | None
-    if not passing:
+    if last is None:
         top = None
-    elif passing[-1] == len(scan) - 1:
+    elif last == len(scan) - 1:
         top = end
     else:
-        ok, bad = scan[passing[-1]], scan[passing[-1] + 1]
+        ok, bad = scan[last], scan[last + 1]
         for _ in range(TOP_BISECTIONS):
             mid = 0.5 * (ok + bad)
             ok, bad = (mid, bad) if decay(mid) <= bound else (ok, mid)
@@ -307,7 +304,7 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
     if kept and s0 is not None:
         stars = [float(s0)]
     elif top is None:
-        stars = [scan[int(np.argmin(taus))]]
+        stars = [min(scan, key=decay)]
     else:
         stars = [x for x in np.linspace(bottom, end, S_STAR_CANDIDATES).tolist() if x < top] + [top]
     fits = sorted(((fit(x), x) for x in stars), key=lambda t: t[0][0])
@@ -319,8 +316,8 @@ def repair(vehicle: Vehicle, *, readings: Any = None, n: int | None = None,
     veh = vehicle.with_connection(G)
     rep = check(veh, region_half_width=region_half_width, basin_samples=basin_samples, seed=seed, model=model)
     return Repair(veh, vehicle, G, rep, float(G.s_star), kept, (lo, hi), float(np.max(np.abs(diff))), rms,
-                  float(tau), float(bound), bool(tau <= bound), top, monotone,
-                  tuple((float(x), float(t)) for x, t in zip(scan, taus)))
+                  float(tau), float(bound), bool(tau <= bound), top,
+                  tuple(sorted((float(x), float(t)) for x, t in decays.items())))
 
 
 __all__ = ["DEFAULT_KERNELS", "MIN_COEFFICIENT", "REPAIR_GRID", "REST_DECAY_FRACTION", "Repair",
