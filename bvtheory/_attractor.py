@@ -49,6 +49,7 @@ curve it can flip by pi where that product changes sign.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -254,21 +255,46 @@ class Attractor:
 # ------------------------------------------------------------------------ solving S = s0
 
 
+#: The level symbol of :func:`_general_radial_solutions`.
+_LEVEL = sp.Symbol("s_level", positive=True)
+
+
+@functools.lru_cache(maxsize=64)
+def _general_radial_solutions(prof: sp.Expr, r: sp.Symbol) -> tuple[sp.Expr, ...] | None:
+    """The solutions r(s) of profile(r) = s for a symbol s, solved once per profile (None where
+    sympy cannot): evaluating them at a reading costs a millisecond, a solve of its own ~0.1 s."""
+    try:
+        return tuple(sp.solve(sp.Eq(prof, _LEVEL), r, simplify=False, check=False))
+    except (NotImplementedError, TypeError, ValueError):
+        return None
+
+
+def _positive_real_roots(sols: Any, prof: sp.Expr, r: sp.Symbol, s0: float, at: Any = None) -> list[float]:
+    """The real positive values among ``sols`` (evaluated to 30 digits, at ``at`` if given) that
+    really solve profile = s0 (the solves run without checksol)."""
+    roots = []
+    for sol in sols:
+        v = complex(sp.N(sol if at is None else sol.subs(at), 30))
+        if abs(v.imag) <= 1e-12 * max(1.0, abs(v.real)) and v.real > 0:
+            roots.append(float(v.real))
+    return [x for x in roots if abs(float(prof.subs(r, x)) - s0) <= 1e-9 * max(1.0, abs(s0))]
+
+
 def _radial_roots(stimulus: Stimulus, s0: float) -> tuple[list[float], str]:
-    """Positive radii r with profile(r) = s0: sympy first, then a bracketing scan."""
+    """Positive radii r with profile(r) = s0: sympy first (its general solution r(s), solved once
+    per profile, then a solve for this s0 if that finds none), then a bracketing scan."""
     prof = stimulus.radial_profile
     assert prof is not None
     r = next(iter(prof.free_symbols)) if prof.free_symbols else sp.Symbol("r", nonnegative=True)
+    general = _general_radial_solutions(prof, r) if prof.free_symbols else None
+    if general:
+        roots = _positive_real_roots(general, prof, r, s0, at={_LEVEL: sp.Float(s0, 30)})
+        if roots:
+            return sorted(roots), "symbolic"
     try:
         # no simplify and no checksol (~0.5 s): the real positive roots are verified just below
         sols = sp.solve(sp.Eq(prof, sp.Float(s0)), r, simplify=False, check=False)
-        roots = []
-        for sol in sols:
-            v = complex(sp.N(sol, 30))
-            if abs(v.imag) <= 1e-12 * max(1.0, abs(v.real)) and v.real > 0:
-                roots.append(float(v.real))
-        # solve() ran without checksol: keep a root only if it really solves profile = s0
-        roots = [x for x in roots if abs(float(prof.subs(r, x)) - s0) <= 1e-9 * max(1.0, abs(s0))]
+        roots = _positive_real_roots(sols, prof, r, s0)
         if sols:
             return sorted(roots), "symbolic"
     except (NotImplementedError, TypeError, ValueError):
