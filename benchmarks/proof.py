@@ -26,8 +26,9 @@ the sample's **plain float vehicle-steps per second** (start poses x Euler steps
 its wall time). The parts table repeats the default proof of each vehicle with one part changed: the
 NumPy engine instead of the compiled one, refinement of every relevant cell instead of the stuck ones
 first, one thread, the proved target inflated twofold (not a proof: an upper bound of what a larger
-target can buy), the proved k-step target (f^k contracting on a larger box), and every successor
-listed (no cap on the successors of an image). The machine is shared: the load averages are
+target can buy), the proved k-step target (f^k contracting on a larger box), every successor
+listed (no cap on the successors of an image), and no escape region (leave only by going beyond
+r_max). The machine is shared: the load averages are
 recorded beside the numbers, and only ratios within one run are meaningful.
 """
 
@@ -94,7 +95,8 @@ def _proof_row(pr: Any, wall: float, cpu: float, t_basins: float, c_basins: floa
             "unresolved": pr.unresolved, "settled": _settled(pr), "cells": pr.n_cells, "pushed": st["pushed"],
             "steps": st["steps"], "rounds": len(st["rounds"]), "stop": st["stop"], "engine": st["engine"],
             "threads": getattr(pr.engine, "threads", 1), "target_rho": None if pr.target is None else pr.target.rho,
-            "target_s": st["target_time"], "cells_per_s": st["pushed"] / wall, "steps_per_s": st["steps"] / wall}
+            "target_s": st["target_time"], "escape": st.get("escape"), "escape_s": st.get("escape_time"),
+            "cells_per_s": st["pushed"] / wall, "steps_per_s": st["steps"] / wall}
 
 
 def run_vehicle(name: str, veh: bv.Vehicle, reps: int, parts: bool) -> dict:
@@ -183,6 +185,15 @@ def run_vehicle(name: str, veh: bv.Vehicle, reps: int, parts: bool) -> dict:
             "wall_s": w_nc, "cpu_s": c_nc, "ratio_to_default": w_nc / w, "pushed": p_nc.stats["pushed"],
             "steps": p_nc.stats["steps"], "steps_ratio_to_default": p_nc.stats["steps"] / pr.stats["steps"],
             "unresolved": p_nc.unresolved}
+        _radial.ESCAPE = False
+        try:
+            p_ne, w_ne, c_ne = _timed(lambda: bv.prove_basin(veh), 1)
+        finally:
+            _radial.ESCAPE = True
+        variants["no escape region"] = {
+            "wall_s": w_ne, "cpu_s": c_ne, "ratio_to_default": w_ne / w, "pushed": p_ne.stats["pushed"],
+            "steps": p_ne.stats["steps"], "steps_ratio_to_default": p_ne.stats["steps"] / pr.stats["steps"],
+            "unresolved": p_ne.unresolved}
         row["parts"] = variants
         print("   parts: " + "; ".join(f"{k} {v['wall_s']:.3f} s ({v['ratio_to_default']:.2f}x)"
                                       for k, v in variants.items()), flush=True)

@@ -17,7 +17,8 @@ r"""The independent checker of version-2 certificates (``docs/certificates.md``)
 7. **Graph**: from the final images E_k, every leaf they meet (angle modulo 2 pi) and the outside
    are recomputed; a reach cell of rank p stays in D at every step (E_1..E_k) and every leaf its
    image meets lies in the target or is a reach leaf of rank < p (rank 0: the image lies in the
-   target); a leave cell has some E_j (j <= k) entirely outside D, or rank p > 0 and every leaf its
+   target); a leave cell has some E_j (j <= k) entirely outside D, or its image in the escape
+   region (re-proved by :mod:`bvtheory.certificates._escape`), or rank p > 0 and every leaf its
    image meets inside D is a leave leaf of rank < p.
 8. **Fractions**: the start-set measures of the reach, leave and unresolved leaves, recomputed in arb.
 """
@@ -94,6 +95,7 @@ class Checker2:
         self.backend_pref = backend
         self.backend = ""
         self.in_target: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+        self.in_escape: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
 
     # ---------------------------------------------------------------- structure
     def structure(self) -> bool:
@@ -248,6 +250,16 @@ class Checker2:
         self.fails.ok("target")
         return out
 
+    # ---------------------------------------------------------------- escape region
+    def escape(self) -> dict | None:
+        from ._escape import escape_region
+
+        e = self.meta.get("escape")
+        if e is None:
+            return None
+        out, self.in_escape = escape_region(self, e, self.r_max)
+        return out
+
     # ---------------------------------------------------------------- steps
     def steps(self, cells: np.ndarray) -> dict:
         f = self.fails
@@ -311,6 +323,7 @@ class Checker2:
         img_in_n = self.in_target(ilo, ihi) if self.in_target is not None else np.zeros(labelled.size, bool)
         leaf_in_n = self.in_target(self.lo, self.hi) if self.in_target is not None else np.zeros(lab.size, bool)
         meets_out, _ = self._outside(ilo, ihi)
+        img_in_e = self.in_escape(ilo, ihi) if self.in_escape is not None else np.zeros(labelled.size, bool)
         src, dst = LeafIndex(self.dom, self.level, self.index).query(ilo, ihi)
         s_cell = labelled[src]
         is_reach = lab[s_cell] == F.REACH
@@ -341,10 +354,11 @@ class Checker2:
                                + (f", rank {int(rank[o])}" if lab[o] == F.REACH else "")
                                + "), which is neither in the target nor a reach cell of smaller rank")
                 else:
-                    if ever_out[c]:
+                    if ever_out[c] or img_in_e[i]:
                         pass
                     elif rk == 0:
-                        why = "rank 0, but no step claim E_j, j <= k, lies outside the domain"
+                        why = ("rank 0, but no step claim E_j, j <= k, lies outside the domain"
+                               + (" and its image E_k does not lie in the escape region" if self.in_escape else ""))
                     elif n_bad[i]:
                         o = int(first_bad[i])
                         why = (f"rank {rk}, but its image meets cell {o} ({F.LABELS[int(lab[o])]}"
@@ -408,6 +422,9 @@ def verify_v2(path: Any, *, all_cells: bool = True, sample: int | None = None, s
         phase("maps", t1)
         t1 = time.perf_counter()
         target = chk.target()
+        escape = chk.escape()
+        if escape is not None:
+            target = {**target, "escape": escape}
         phase("target", t1)
         chosen = _select(chk, all_cells, sample, seed)
         t1 = time.perf_counter()

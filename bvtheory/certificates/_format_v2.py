@@ -52,7 +52,9 @@ LABELS = {UNRESOLVED: "unresolved", REACH: "reach", LEAVE: "leave"}
 KEYS = {"format", "version", "vehicle", "model", "coordinates", "domain", "periodic", "base", "dt", "k_max",
         "half_width", "heading_spread", "r_max", "pads", "target", "fractions", "hypotheses", "arrays",
         "sha256"}
-OPTIONAL_KEYS = {"reason", "measure_split"}
+OPTIONAL_KEYS = {"reason", "measure_split", "escape"}
+#: Keys of the optional escape region (r, alpha certificates).
+ESCAPE_KEYS = {"kind", "r_in", "a_min", "gain"}
 #: Target kinds and their keys (required, optional).
 TARGET_KEYS: dict[str, tuple[set[str], set[str]]] = {
     "trapping-norm-box": ({"kind", "z_star", "T", "T_inv", "rho", "q", "offset", "cover"},
@@ -192,6 +194,12 @@ def hypotheses(meta: Mapping[str, Any]) -> list[str]:
                  "stays near it and converges to a rest pose.")
     else:
         h.append(f"Target: {t.get('kind')!r}, as docs/certificates.md states it.")
+    e = meta.get("escape")
+    if isinstance(e, Mapping):
+        h.append(f"Escape region E = {{r >= {e['r_in']!r}, alpha in [{e['a_min']!r}, 2 pi - {e['a_min']!r}] "
+                 f"mod 2 pi}}: on E n D, r' - r >= {e['gain']!r} > 0 and alpha' stays in that band (mean-value form of "
+                 "f(z) - z on a cover of E n D), so f maps E n D into E and every orbit entering E goes beyond "
+                 "r_max; a leave cell of rank 0 has its image in E or a step claim entirely outside D.")
     h.append(f"Start set: positions uniform in the square of half-width {meta['half_width']!r} around the source, "
              f"headings uniform within {meta['heading_spread']!r} of the source direction; the fractions are "
              "its measures of the reach, leave and unresolved cells"
@@ -378,6 +386,16 @@ def check_meta(p: Path, meta: dict) -> int:
             if not isinstance(inner, dict) or inner.get("kind") != "trapping-norm-box":
                 raise _fail(p, "a k-step target's `inner` must be a 'trapping-norm-box' target")
             _keys(p, inner, "target.inner", *TARGET_KEYS["trapping-norm-box"])
+    e = meta.get("escape")
+    if e is not None:
+        if coords != "r-alpha":
+            raise _fail(p, "field `escape` belongs to (r, alpha) certificates only")
+        if not isinstance(e, dict) or e.get("kind") != "escape-band":
+            raise _fail(p, "field `escape` must be an 'escape-band' region")
+        _keys(p, e, "escape", ESCAPE_KEYS)
+        _number(p, e["r_in"], "escape.r_in", 0.0, float(meta["r_max"]), open_lo=True)
+        _number(p, e["a_min"], "escape.a_min", 0.0, math.pi, open_lo=True)
+        _number(p, e["gain"], "escape.gain", 0.0, float(meta["r_max"]), open_lo=True)
     if not isinstance(meta["arrays"], str) or not meta["arrays"] or "/" in meta["arrays"] or "\\" in meta["arrays"] \
             or meta["arrays"] in (".", ".."):
         raise _fail(p, f"field `arrays` must be a file name beside the JSON, got {meta['arrays']!r}")

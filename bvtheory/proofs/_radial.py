@@ -41,6 +41,7 @@ from ..vehicle import Vehicle
 from ._arguments import two_sensor_attractor
 from ._cells import MAX_LEVEL, Leaves
 from ._cengine import make_engine
+from ._escape import Escape, prove_escape
 from ._images import DEFAULT_MAX_GROWTH, DEFAULT_T_MAX
 from ._interval_map import interval_map
 from ._labels import LABELS, LEAVE, REACH, UNRESOLVED, propagate
@@ -103,17 +104,21 @@ def _in_target(target: Any, lo: np.ndarray, hi: np.ndarray, img: Pushed, old: tu
 
 def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: Any, r_max: float,
            src: np.ndarray, dst: np.ndarray, inside: tuple | None = None,
-           incomplete: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
+           incomplete: np.ndarray | None = None, escape: Escape | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
     """Labels and ranks of every leaf by the all-successors rule (docs/proofs.md), on the edges
     (src, dst): every leaf meeting each finite image, except for the ``incomplete`` leaves (their
     successors are not listed, so they are labelled only with rank 0). ``inside``:
-    :func:`_in_target` of the leaves (computed here when None)."""
+    :func:`_in_target` of the leaves (computed here when None). ``escape``: a proved escape region
+    (:mod:`bvtheory.proofs._escape`); an image inside it leaves with rank 0, as one entirely
+    outside D does."""
     n = leaves.n
     listed = np.ones(n, bool) if incomplete is None else ~incomplete
     ilo, ihi, stays, finite = img.lo, img.hi, img.stays, img.finite
     with np.errstate(invalid="ignore"):
         meets_out = ~finite | ~(ihi[:, 0] <= r_max)
         all_out = finite & (ilo[:, 0] > r_max)
+    if escape is not None:
+        all_out |= finite & escape.contains(ilo, ihi)
     label = np.zeros(n, np.int8)
     rank = np.full(n, -1, np.int32)
     info: dict[str, Any] = {"edges": int(src.size)}
@@ -259,16 +264,26 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         target, reason = _find_target(vehicle, EngineMap(engine), r_max, att)
     engine = engine.with_settings(dataclasses.replace(settings, target=target))
     t_target = time.perf_counter() - t0 - t_build
+    t1 = time.perf_counter()
+    with np.errstate(all="ignore"):
+        escape = prove_escape(EngineMap(engine), r_max) if ESCAPE else None
+    t_escape = time.perf_counter() - t1
     leaves = Leaves.uniform([0.0, -math.pi], [r_max, math.pi], base, (False, True))
     lo, hi = leaves.boxes()
     t1 = time.perf_counter()
-    img = engine.push(lo, hi)
+    if escape is not None and LABEL_STOP:
+        none = np.zeros(leaves.n, bool)
+        img = engine.with_settings(dataclasses.replace(engine.settings, labelled=label_map(
+            leaves, np.zeros(leaves.n, np.int8), none, escape))).push(lo, hi)
+    else:
+        img = engine.push(lo, hi)
     src, dst, incomplete = _capped(leaves.n, *leaves.successors(img.lo, img.hi, img.finite))
     pushed = leaves.n
     steps = int(img.k.sum())
     push_time = time.perf_counter() - t1
     edge_time = 0.0
     stats: dict[str, Any] = {"rounds": [], "engine": engine.name, "build_time": t_build, "target_time": t_target,
+                             "escape_time": t_escape, "escape": None if escape is None else escape.to_dict(),
                              "max_cells": max_cells,
                              "max_depth": max_depth, "decide": decide, "tolerance": tolerance}
     stop = ""
@@ -277,7 +292,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
     while True:
         t2 = time.perf_counter()
         meas = start_measure(lo, hi, half_width, heading_spread)
-        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst, inside, incomplete)
+        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst, inside, incomplete, escape)
         fr = _fractions(meas, label)
         t3 = time.perf_counter()
         stats["rounds"].append({"cells": leaves.n, "pushed": pushed, "steps": steps, "depth": int(leaves.level.max()),
@@ -322,7 +337,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         t1 = time.perf_counter()
         old_n = leaves.n
         if LABEL_STOP:
-            lmap = label_map(leaves, label, (label == REACH) | inside[0])
+            lmap = label_map(leaves, label, (label == REACH) | inside[0], escape)
             pusher = engine.with_settings(dataclasses.replace(engine.settings, labelled=lmap))
         else:
             pusher = engine
@@ -342,24 +357,28 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
     stats["stop"] = stop
     stats["pushed"] = pushed
     stats["steps"] = steps
-    hyps = _hypotheses(vehicle, dt, r_max, target)
+    hyps = _hypotheses(vehicle, dt, r_max, target, escape)
     return BasinProof(vehicle, fr["reach"], fr["leave"], fr["unresolved"], lo, hi, label, img.k, img.lo, img.hi,
                       img.stays, rank, meas, target, leaves, r_max, half_width, heading_spread, dt, tuple(base),
                       k_max, "two-sensor", "r-alpha", tuple(hyps), reason, time.perf_counter() - t0, stats,
-                      engine=engine)
+                      engine=engine, escape=escape)
 
 
 #: Stop a pushed cell where its enclosure lies in settled leaves (a stopping rule: the labels still
 #: come from the successors of the final image).
 LABEL_STOP = True
+#: Prove an escape region (:mod:`bvtheory.proofs._escape`) and use it: an image inside it leaves
+#: (rank 0), and a push stops there.
+ESCAPE = True
 #: Most cells of the label map (its level is the deepest whose grid stays within this).
 LABEL_MAP_CELLS = 2**16
 
 
-def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray) -> LabelMap:
+def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray, escape: Escape | None = None) -> LabelMap:
     """The :class:`~bvtheory.proofs._lohner.LabelMap` of the current labels: on the level-L grid
     of D (the deepest with at most :data:`LABEL_MAP_CELLS` cells), 1 where every leaf in (or
-    holding) the grid cell is reach or inside the target (``good``), 2 where every one is leave."""
+    holding) the grid cell is reach or inside the target (``good``), 2 where every one is leave
+    or the grid cell lies in the proved escape region ``escape``."""
     nb = np.array(leaves.base, np.int64)
     L = 0
     while int(np.prod(nb << (L + 1))) <= LABEL_MAP_CELLS:
@@ -391,6 +410,10 @@ def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray) -> LabelMap:
         cells = np.unique(code)
         out[cells] = np.where(lo_v[cells] == hi_v[cells], lo_v[cells], 0)
     h = (leaves.dom_hi - leaves.dom_lo) / np.array([nr, na], float)
+    if escape is not None:
+        inside = escape.grid_inside(leaves.dom_lo[0] + h[0] * np.arange(nr + 1),
+                                    leaves.dom_lo[1] + h[1] * np.arange(na + 1))
+        out[inside.ravel()] = 2
     return LabelMap(out.reshape(nr, na), float(leaves.dom_lo[0]), float(h[0]), float(leaves.dom_lo[1]), float(h[1]))
 
 
@@ -629,7 +652,8 @@ def connection_hypotheses(connection: Any) -> list[str]:
     return of_dict(connection)
 
 
-def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | KStepTarget | None) -> list[str]:
+def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | KStepTarget | None,
+                escape: Escape | None = None) -> list[str]:
     h = [f"Model: the two-sensor model (eqs. 2-3) advanced by the explicit Euler method with dt = {dt!r}, "
          "in exact real arithmetic with the float64 values of every parameter; proved for this map, not for "
          "the floating-point simulation (which rounds) nor for the continuous-time flow.",
@@ -660,6 +684,11 @@ def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | KSte
                  f"|T_inv (f(z*) - z*)|_inf <= (1 - q) rho, so f(N) is inside N and f contracts N to one fixed "
                  + ("point, the rest pose facing the source." if vehicle.has_connection else
                     "point: the fixed point z* of the reduced map (" + _fixed_point_kind(target) + ")."))
+    if escape is not None:
+        h.append(f"Escape region E = {{r >= {escape.r_in!r}, alpha in [{escape.a_min!r}, 2 pi - {escape.a_min!r}] "
+                 f"mod 2 pi}}: on E n D, r' - r >= {escape.gain!r} > 0 and alpha' stays in that band (mean-value "
+                 f"form of f(z) - z on {escape.cover_lo.shape[0]} boxes covering E n D), so f maps E n D into E and "
+                 "every orbit entering E goes beyond r_max; an image inside E is leave (rank 0).")
     return h
 
 

@@ -84,6 +84,7 @@ class BasinProof:
     stats: dict = field(default_factory=dict, repr=False)
     measure_hi: np.ndarray | None = field(default=None, repr=False)
     engine: Any = field(default=None, repr=False)
+    escape: Any = field(default=None, repr=False)
 
     __repr__ = compact_repr
 

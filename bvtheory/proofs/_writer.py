@@ -78,6 +78,8 @@ def certificate_v2(proof: Any) -> tuple[dict, dict[str, np.ndarray]]:
             "fractions": dict(proof.fractions)}
     if proof.reason:
         meta["reason"] = proof.reason
+    if getattr(proof, "escape", None) is not None:
+        meta["escape"] = proof.escape.certificate_entry()
     return meta, arrays
 
 

@@ -1,0 +1,145 @@
+r"""The escape region of a version-2 certificate, re-proved by the checker on its own cover.
+
+**escape-band** (the (r, alpha) map): E = {r >= r_in, alpha in [a_min, 2 pi - a_min] mod 2 pi}.
+The checker covers E n D = [r_in, r_max] x [a_min, 2 pi - a_min] with boxes of its own (a grid,
+each box failing the test bisected, up to :data:`ESCAPE_DEPTH` halvings within
+:data:`ESCAPE_BUDGET` evaluations) and shows on every box B, with c its centre, that the increment
+g(z) = f(z) - z, enclosed by the mean-value form
+
+    g(B) in [f(c) - c] + ([Df(B)] - I)(B - c)
+
+(the checker's interval Jacobian and its arb image of the point c; the angle of f(c) - c taken
+modulo 2 pi: any lift of the angle is continuous on B away from the source and has the Jacobian
+Df, so the form holds for the lift through that value), satisfies r' - r >= ``gain`` (the
+claimed gain, > 0) and alpha + g_alpha in [a_min, 2 pi - a_min]. A box on which the atan2 lift
+was the whole circle fails. Then f maps E n D into E and r grows by at least ``gain`` a step in
+it, so every orbit that enters E goes beyond r_max: a leave cell of rank 0 may have its final
+image E_k in E (tested by :func:`escape_region`'s containment, outward rounded) instead of a step
+claim entirely outside D.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from . import _balls as B
+from ._targets import _imatmul, jacobians
+
+#: The checker's base cover of E n D (r boxes, alpha boxes) and its bisection limits.
+ESCAPE_BASE = (32, 16)
+ESCAPE_DEPTH = 12
+ESCAPE_BUDGET = 50_000
+#: 2 pi enclosed by two floats: TWO_LO < 2 pi < TWO_HI.
+TWO_LO, TWO_HI = 6.283185307179586, 6.283185307179587
+
+Contains = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def _dn(x: Any) -> Any:
+    return np.nextafter(x, -np.inf)
+
+
+def _up(x: Any) -> Any:
+    return np.nextafter(x, np.inf)
+
+
+def _point_images(chk: Any, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Outward float enclosures (n, d) of f at the points z (n, d) (the plain form)."""
+    if chk.cmap is not None:
+        olo, ohi, _ = chk.cmap.eval("plain", z, z)
+        return olo, ohi
+    lo, hi = np.empty_like(z), np.empty_like(z)
+    with B.flint().ctx.workprec(B.PRECISION):
+        for i in range(z.shape[0]):
+            v, _ = chk.pmap.image(chk.pmap.point(z[i]))
+            for a in range(z.shape[1]):
+                lo[i, a], hi[i, a] = B.down(v[a].lower()), B.up(v[a].upper())
+    return lo, hi
+
+
+def _shift(lo: np.ndarray, hi: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """[lo, hi] - m 2 pi, outward rounded (m integers, 2 pi enclosed by two floats)."""
+    s_lo = np.where(m >= 0, _dn(m * TWO_LO), _dn(m * TWO_HI))
+    s_hi = np.where(m >= 0, _up(m * TWO_HI), _up(m * TWO_LO))
+    return np.where(m != 0, _dn(lo - s_hi), lo), np.where(m != 0, _up(hi - s_lo), hi)
+
+
+def _passes(chk: Any, lo: np.ndarray, hi: np.ndarray, a_min: float, gain: float) -> np.ndarray:
+    """Whether each box (n, 2) of the cover passes the test of the module doc."""
+    c = 0.5 * (lo + hi)
+    jlo, jhi, whole = jacobians(chk, lo, hi)
+    flo, fhi = _point_images(chk, c)
+    with np.errstate(invalid="ignore", over="ignore"):
+        glo, ghi = _dn(flo - c), _up(fhi - c)
+        m = np.round(np.nan_to_num(0.5 * (glo[:, 1] + ghi[:, 1])) / (2 * math.pi))
+        glo[:, 1], ghi[:, 1] = _shift(glo[:, 1], ghi[:, 1], m)
+        eye = np.eye(2)[None]
+        dlo, dhi = _dn(jlo - eye), _up(jhi - eye)
+        ulo, uhi = _imatmul(dlo, dhi, _dn(lo - c)[:, :, None], _up(hi - c)[:, :, None])
+        g_lo, g_hi = _dn(glo + ulo[:, :, 0]), _up(ghi + uhi[:, :, 0])
+        ok = ~whole & np.all(np.isfinite(g_lo) & np.isfinite(g_hi), axis=1)
+        ok &= g_lo[:, 0] >= gain
+        ok &= _dn(lo[:, 1] + g_lo[:, 1]) >= a_min
+        ok &= _up(hi[:, 1] + g_hi[:, 1]) <= _dn(TWO_LO - a_min)
+    return ok
+
+
+def _contains(r_in: float, a_min: float) -> Contains:
+    def contains(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        with np.errstate(invalid="ignore", over="ignore"):
+            m = np.floor(np.nan_to_num(lo[:, 1] - a_min) / (2 * math.pi))
+            alo, ahi = _shift(lo[:, 1], hi[:, 1], m)
+            ok = np.all(np.isfinite(lo) & np.isfinite(hi), axis=1) & (lo[:, 0] >= r_in)
+            ok &= (alo >= a_min) & (ahi <= _dn(TWO_LO - a_min))
+        return ok
+
+    return contains
+
+
+def escape_region(chk: Any, e: dict, r_max: float) -> tuple[dict, Contains | None]:
+    """Re-prove the certificate's escape region ``e`` (module doc): (report entry, containment
+    test of E), or (entry, None) after recording the failure."""
+    r_in, a_min, gain = float(e["r_in"]), float(e["a_min"]), float(e["gain"])
+    out: dict[str, Any] = {"kind": "escape-band", "r_in": r_in, "a_min": a_min, "gain": gain}
+    if not (0.0 < r_in < r_max and 0.0 < a_min < math.pi and gain > 0.0):
+        chk.fails.fail("escape", f"the escape region needs 0 < r_in < r_max, 0 < a_min < pi and gain > 0, got "
+                                 f"r_in = {r_in!r}, a_min = {a_min!r}, gain = {gain!r}")
+        return out, None
+    nr, na = ESCAPE_BASE
+    re = np.linspace(r_in, r_max, nr + 1)
+    ae = np.linspace(a_min, TWO_HI - a_min, na + 1)
+    re[0], re[-1], ae[0], ae[-1] = r_in, r_max, a_min, _up(TWO_HI - a_min)
+    gi, gj = (g.ravel() for g in np.meshgrid(np.arange(nr), np.arange(na), indexing="ij"))
+    lo = np.stack([re[gi], ae[gj]], axis=1)
+    hi = np.stack([re[gi + 1], ae[gj + 1]], axis=1)
+    cost, boxes = 0, 0
+    for depth in range(ESCAPE_DEPTH + 1):
+        ok = _passes(chk, lo, hi, a_min, gain)
+        cost += lo.shape[0]
+        boxes += int(ok.sum())
+        lo, hi = lo[~ok], hi[~ok]
+        if not lo.shape[0]:
+            break
+        if depth == ESCAPE_DEPTH or cost + 2 * lo.shape[0] > ESCAPE_BUDGET:
+            chk.fails.fail("escape", f"the escape region is not confirmed: on the box r in [{lo[0, 0]!r}, "
+                                     f"{hi[0, 0]!r}], alpha in [{lo[0, 1]!r}, {hi[0, 1]!r}] (and "
+                                     f"{lo.shape[0] - 1} more) r' - r >= {gain!r} or alpha' in "
+                                     f"[{a_min!r}, 2 pi - {a_min!r}] does not follow")
+            return out, None
+        n = lo.shape[0]
+        w = (hi - lo) / np.array([r_max - r_in, TWO_LO - 2 * a_min])
+        ax = (w[:, 1] > w[:, 0]).astype(int)
+        rows = np.arange(n)
+        mid = 0.5 * (lo[rows, ax] + hi[rows, ax])
+        hi1, lo2 = hi.copy(), lo.copy()
+        hi1[rows, ax], lo2[rows, ax] = mid, mid
+        lo, hi = np.concatenate([lo, lo2]), np.concatenate([hi1, hi])
+    out["boxes"] = boxes
+    out["evaluations"] = cost
+    chk.fails.ok("escape")
+    return out, _contains(r_in, a_min)
