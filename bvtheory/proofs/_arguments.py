@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any
 
 import numpy as np
 
+from .._cache import BoundedCache
 from ..vehicle import Vehicle
 
 #: Most cells a pose-form proof may have: a base grid above it is refused, a refinement level that
@@ -74,12 +76,22 @@ def validate_pose_resolution(resolution: Any) -> tuple[int, int, int]:
     return nx, ny, nt
 
 
+#: The two-sensor rest sets of recent vehicles (keyed by the vehicle's full JSON form: the rest set
+#: depends on every parameter value): the symbolic solve costs about 13 ms, half of a sampled basin.
+_ATTRACTORS = BoundedCache(64)
+
+
 def two_sensor_attractor(vehicle: Vehicle, att: Any = None) -> Any:
-    """``att`` if it is a two-sensor Attractor (the caller's, computed once), else the vehicle's."""
+    """``att`` if it is a two-sensor Attractor (the caller's, computed once), else the vehicle's
+    (cached per vehicle value)."""
     from .._attractor import Attractor, attractor
 
     if att is None:
-        return attractor(vehicle, "two-sensor")
+        try:
+            key = json.dumps(vehicle.to_dict(), sort_keys=True)
+        except (TypeError, ValueError, AttributeError, NotImplementedError):
+            return attractor(vehicle, "two-sensor")
+        return _ATTRACTORS.get(key, lambda: attractor(vehicle, "two-sensor"))
     if not (isinstance(att, Attractor) and att.model == "two-sensor"):
         raise ValueError(f"`attractor` must be the 'two-sensor' Attractor of this vehicle "
                          f"(bvtheory.attractor(vehicle, 'two-sensor')), got {att!r}")
