@@ -12,8 +12,9 @@ RBF (centres equidistant on [0, 4], width = spacing) whose weights are the least
 F = 3.5 - s on 400 points of [0, 4].
 
 For each vehicle, after one warm-up call of each (which builds the symbolic map, compiles the
-interval engine and the roll-out, and is timed on its own as ``cold_s``), the median of ``--reps``
-runs of
+interval engine and the roll-out, and is timed on its own as ``cold_s``), ``--reps`` repetitions,
+each running back to back (so that a change of the shared machine's load hits them alike; the
+ratio to the sample is the median of the per-repetition ratios, ``ratio_of_medians`` beside it)
 
 * ``bv.basins(veh, n=2000)`` (sampling; the fast roll-out path),
 * ``bv.prove_basin(veh)`` at its defaults (refined until at most 1% of the start set is unresolved),
@@ -106,18 +107,33 @@ def run_vehicle(name: str, veh: bv.Vehicle, reps: int, parts: bool) -> dict:
     t = time.perf_counter()
     bv.prove_basin(veh, resolution=4, max_depth=0)
     cold_proof = time.perf_counter() - t
-    b, t_b, c_b = _timed(lambda: bv.basins(veh, n=2000, seed=0), reps)
+    # interleaved: each repetition runs the sample and both proofs back to back, so a change of the
+    # machine's load hits all three alike; the ratios are the medians of the per-repetition ratios
+    runs: dict[str, list] = {"b": [], "p": [], "d": []}
+    for _ in range(reps):
+        runs["b"].append(_timed(lambda: bv.basins(veh, n=2000, seed=0), 1))
+        runs["p"].append(_timed(lambda: bv.prove_basin(veh), 1))
+        runs["d"].append(_timed(lambda: bv.prove_basin(veh, decide=THRESHOLD), 1))
+    b, t_b, c_b = runs["b"][-1][0], *(statistics.median(x[i] for x in runs["b"]) for i in (1, 2))
+    pr, w, c = runs["p"][-1][0], *(statistics.median(x[i] for x in runs["p"]) for i in (1, 2))
+    prd, wd, cd = runs["d"][-1][0], *(statistics.median(x[i] for x in runs["d"]) for i in (1, 2))
+
+    def paired(key: str, i: int) -> float:
+        return statistics.median(x[i] / y[i] for x, y in zip(runs[key], runs["b"]))
+
     vehicle_steps = 2000 * round(b.t_final / bv.PAPER_DT)
-    pr, w, c = _timed(lambda: bv.prove_basin(veh), reps)
-    prd, wd, cd = _timed(lambda: bv.prove_basin(veh, decide=THRESHOLD), reps)
     row = {"vehicle": name, "cold_s": {"basins": cold_basins, "proof": cold_proof},
            "basins": {"wall_s": t_b, "cpu_s": c_b, "attractor_fraction": b.fractions["attractor"],
                       "t_final": b.t_final, "vehicle_steps": vehicle_steps, "vehicle_steps_per_s": vehicle_steps / t_b},
-           "prove_default": _proof_row(pr, w, c, t_b, c_b), "prove_decide": _proof_row(prd, wd, cd, t_b, c_b)}
+           "prove_default": {**_proof_row(pr, w, c, t_b, c_b), "ratio_to_basins": paired("p", 1),
+                             "cpu_ratio_to_basins": paired("p", 2), "ratio_of_medians": w / t_b},
+           "prove_decide": {**_proof_row(prd, wd, cd, t_b, c_b), "ratio_to_basins": paired("d", 1),
+                            "cpu_ratio_to_basins": paired("d", 2), "ratio_of_medians": wd / t_b}}
     print(f"{name}: basins(n=2000) {t_b:.3f} s ({vehicle_steps / t_b:.3g} vehicle-steps/s, attractor "
-          f"{b.fractions['attractor']:.4f}); prove_basin {w:.3f} s = {w / t_b:.1f}x (reach {pr.reach:.4f}, leave "
-          f"{pr.leave:.4f}, unresolved {pr.unresolved:.4f}, {_settled(pr)}; {pr.stats['pushed']} cells, "
-          f"{pr.stats['steps'] / w:.3g} interval steps/s); decide=0.9 {wd:.3f} s = {wd / t_b:.1f}x "
+          f"{b.fractions['attractor']:.4f}); prove_basin {w:.3f} s = {paired('p', 1):.1f}x (reach "
+          f"{pr.reach:.4f}, leave {pr.leave:.4f}, unresolved {pr.unresolved:.4f}, {_settled(pr)}; "
+          f"{pr.stats['pushed']} cells, "
+          f"{pr.stats['steps'] / w:.3g} interval steps/s); decide=0.9 {wd:.3f} s = {paired('d', 1):.1f}x "
           f"({_settled(prd)}, unresolved {prd.unresolved:.4f})", flush=True)
     if parts:
         from bvtheory.proofs import _radial
