@@ -133,6 +133,14 @@ def certify(veh: bv.Vehicle, path: Path, kw: dict, version: int) -> Path:
             return p
         return certgen.prove_v2(veh, path.with_name("v2.json"), **kw)[0]
     proof = bv.prove_basin(veh, **kw)
+    if getattr(proof, "escape", None) is not None:  # version 1 cannot state an escape region: prove without
+        from bvtheory.proofs import _radial
+
+        saved, _radial.ESCAPE = _radial.ESCAPE, False
+        try:
+            proof = bv.prove_basin(veh, **kw)
+        finally:
+            _radial.ESCAPE = saved
     try:
         return Path(proof.save(path, version=1))
     except TypeError:

@@ -162,3 +162,8 @@ def test_an_unresolved_cell_relabelled_leave_is_invalid(cert, tmp_path):
     res = verify_v2(_rewrite(meta, arrays, tmp_path / "u.json"))
     assert res.verdict == "invalid"
     assert any(f["cell"] == c for f in res.failures), res.failures
+
+
+def test_a_proof_with_an_escape_region_is_not_written_as_version_1(proof, tmp_path):
+    with pytest.raises(ValueError, match="version-2 certificates only"):
+        proof.save(tmp_path / "v1.json", version=1)

@@ -146,6 +146,9 @@ class BasinProof:
             return save_v2(self, p)
         if isinstance(self.target, KStepTarget):
             raise ValueError("a k-step target is stated by version-2 certificates only; save with version=2")
+        if self.escape is not None:
+            raise ValueError("an escape region (which some leave cells rest on) is stated by version-2 certificates "
+                             "only; save with version=2")
         buf = io.BytesIO()
         np.savez_compressed(buf, lo=self.lo, hi=self.hi, k=self.k.astype(np.int32),
                             image_lo=self.image_lo, image_hi=self.image_hi, stays=self.stays.astype(bool),
