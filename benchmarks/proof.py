@@ -12,8 +12,9 @@ RBF (centres equidistant on [0, 4], width = spacing) whose weights are the least
 F = 3.5 - s on 400 points of [0, 4].
 
 For each vehicle, after one warm-up call of each (which builds the symbolic map, compiles the
-interval engine and the roll-out, and is timed on its own as ``cold_s``), the median of ``--reps``
-runs of
+interval engine and the roll-out, and is timed on its own as ``cold_s``), ``--reps`` repetitions,
+each running back to back (so that a change of the shared machine's load hits them alike; the
+ratio to the sample is the median of the per-repetition ratios, ``ratio_of_medians`` beside it)
 
 * ``bv.basins(veh, n=2000)`` (sampling; the fast roll-out path),
 * ``bv.prove_basin(veh)`` at its defaults (refined until at most 1% of the start set is unresolved),
@@ -26,8 +27,9 @@ the sample's **plain float vehicle-steps per second** (start poses x Euler steps
 its wall time). The parts table repeats the default proof of each vehicle with one part changed: the
 NumPy engine instead of the compiled one, refinement of every relevant cell instead of the stuck ones
 first, one thread, the proved target inflated twofold (not a proof: an upper bound of what a larger
-target can buy), the proved k-step target (f^k contracting on a larger box), and every successor
-listed (no cap on the successors of an image). The machine is shared: the load averages are
+target can buy), the proved k-step target (f^k contracting on a larger box), every successor
+listed (no cap on the successors of an image), and no escape region (leave only by going beyond
+r_max). The machine is shared: the load averages are
 recorded beside the numbers, and only ratios within one run are meaningful.
 """
 
@@ -94,7 +96,8 @@ def _proof_row(pr: Any, wall: float, cpu: float, t_basins: float, c_basins: floa
             "unresolved": pr.unresolved, "settled": _settled(pr), "cells": pr.n_cells, "pushed": st["pushed"],
             "steps": st["steps"], "rounds": len(st["rounds"]), "stop": st["stop"], "engine": st["engine"],
             "threads": getattr(pr.engine, "threads", 1), "target_rho": None if pr.target is None else pr.target.rho,
-            "target_s": st["target_time"], "cells_per_s": st["pushed"] / wall, "steps_per_s": st["steps"] / wall}
+            "target_s": st["target_time"], "escape": st.get("escape"), "escape_s": st.get("escape_time"),
+            "cells_per_s": st["pushed"] / wall, "steps_per_s": st["steps"] / wall}
 
 
 def run_vehicle(name: str, veh: bv.Vehicle, reps: int, parts: bool) -> dict:
@@ -104,18 +107,33 @@ def run_vehicle(name: str, veh: bv.Vehicle, reps: int, parts: bool) -> dict:
     t = time.perf_counter()
     bv.prove_basin(veh, resolution=4, max_depth=0)
     cold_proof = time.perf_counter() - t
-    b, t_b, c_b = _timed(lambda: bv.basins(veh, n=2000, seed=0), reps)
+    # interleaved: each repetition runs the sample and both proofs back to back, so a change of the
+    # machine's load hits all three alike; the ratios are the medians of the per-repetition ratios
+    runs: dict[str, list] = {"b": [], "p": [], "d": []}
+    for _ in range(reps):
+        runs["b"].append(_timed(lambda: bv.basins(veh, n=2000, seed=0), 1))
+        runs["p"].append(_timed(lambda: bv.prove_basin(veh), 1))
+        runs["d"].append(_timed(lambda: bv.prove_basin(veh, decide=THRESHOLD), 1))
+    b, t_b, c_b = runs["b"][-1][0], *(statistics.median(x[i] for x in runs["b"]) for i in (1, 2))
+    pr, w, c = runs["p"][-1][0], *(statistics.median(x[i] for x in runs["p"]) for i in (1, 2))
+    prd, wd, cd = runs["d"][-1][0], *(statistics.median(x[i] for x in runs["d"]) for i in (1, 2))
+
+    def paired(key: str, i: int) -> float:
+        return statistics.median(x[i] / y[i] for x, y in zip(runs[key], runs["b"]))
+
     vehicle_steps = 2000 * round(b.t_final / bv.PAPER_DT)
-    pr, w, c = _timed(lambda: bv.prove_basin(veh), reps)
-    prd, wd, cd = _timed(lambda: bv.prove_basin(veh, decide=THRESHOLD), reps)
     row = {"vehicle": name, "cold_s": {"basins": cold_basins, "proof": cold_proof},
            "basins": {"wall_s": t_b, "cpu_s": c_b, "attractor_fraction": b.fractions["attractor"],
                       "t_final": b.t_final, "vehicle_steps": vehicle_steps, "vehicle_steps_per_s": vehicle_steps / t_b},
-           "prove_default": _proof_row(pr, w, c, t_b, c_b), "prove_decide": _proof_row(prd, wd, cd, t_b, c_b)}
+           "prove_default": {**_proof_row(pr, w, c, t_b, c_b), "ratio_to_basins": paired("p", 1),
+                             "cpu_ratio_to_basins": paired("p", 2), "ratio_of_medians": w / t_b},
+           "prove_decide": {**_proof_row(prd, wd, cd, t_b, c_b), "ratio_to_basins": paired("d", 1),
+                            "cpu_ratio_to_basins": paired("d", 2), "ratio_of_medians": wd / t_b}}
     print(f"{name}: basins(n=2000) {t_b:.3f} s ({vehicle_steps / t_b:.3g} vehicle-steps/s, attractor "
-          f"{b.fractions['attractor']:.4f}); prove_basin {w:.3f} s = {w / t_b:.1f}x (reach {pr.reach:.4f}, leave "
-          f"{pr.leave:.4f}, unresolved {pr.unresolved:.4f}, {_settled(pr)}; {pr.stats['pushed']} cells, "
-          f"{pr.stats['steps'] / w:.3g} interval steps/s); decide=0.9 {wd:.3f} s = {wd / t_b:.1f}x "
+          f"{b.fractions['attractor']:.4f}); prove_basin {w:.3f} s = {paired('p', 1):.1f}x (reach "
+          f"{pr.reach:.4f}, leave {pr.leave:.4f}, unresolved {pr.unresolved:.4f}, {_settled(pr)}; "
+          f"{pr.stats['pushed']} cells, "
+          f"{pr.stats['steps'] / w:.3g} interval steps/s); decide=0.9 {wd:.3f} s = {paired('d', 1):.1f}x "
           f"({_settled(prd)}, unresolved {prd.unresolved:.4f})", flush=True)
     if parts:
         from bvtheory.proofs import _radial
@@ -183,6 +201,15 @@ def run_vehicle(name: str, veh: bv.Vehicle, reps: int, parts: bool) -> dict:
             "wall_s": w_nc, "cpu_s": c_nc, "ratio_to_default": w_nc / w, "pushed": p_nc.stats["pushed"],
             "steps": p_nc.stats["steps"], "steps_ratio_to_default": p_nc.stats["steps"] / pr.stats["steps"],
             "unresolved": p_nc.unresolved}
+        _radial.ESCAPE = False
+        try:
+            p_ne, w_ne, c_ne = _timed(lambda: bv.prove_basin(veh), 1)
+        finally:
+            _radial.ESCAPE = True
+        variants["no escape region"] = {
+            "wall_s": w_ne, "cpu_s": c_ne, "ratio_to_default": w_ne / w, "pushed": p_ne.stats["pushed"],
+            "steps": p_ne.stats["steps"], "steps_ratio_to_default": p_ne.stats["steps"] / pr.stats["steps"],
+            "unresolved": p_ne.unresolved}
         row["parts"] = variants
         print("   parts: " + "; ".join(f"{k} {v['wall_s']:.3f} s ({v['ratio_to_default']:.2f}x)"
                                       for k, v in variants.items()), flush=True)
