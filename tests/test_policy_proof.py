@@ -144,7 +144,9 @@ def _check_against_simulation(proof, n, seed, steps=4000):
 
 
 def test_a_random_tanh_policy_s_labels_agree_with_independent_simulation(tanh_proof):
-    assert tanh_proof.stats["engine"] == "numpy"
+    from bvtheory import compiled
+
+    assert tanh_proof.stats["engine"] == ("c" if compiled.find_compiler() and compiled.jit_enabled() else "numpy")
     assert tanh_proof.target is not None and tanh_proof.reach > 0.9
     n_reach, _ = _check_against_simulation(tanh_proof, 3000, seed=1)
     assert n_reach > 1000
@@ -162,12 +164,17 @@ def test_the_linear_wirings_proved_basins_against_long_simulations(name):
     assert (n_reach > 500) == (name == "3a")
 
 
-def _tiny_box_misses(veh, dt_float, n, steps=40, seed=0):
-    """Tiny boxes (width 1e-7) through ``steps`` steps of the NumPy engine (dt = 0.05, the
-    policy's network enclosures): how many have a float orbit (step ``dt_float``) outside some
-    step's enclosure."""
+def _tiny_box_misses(veh, dt_float, n, steps=40, seed=0, backend="numpy"):
+    """Tiny boxes (width 1e-7) through ``steps`` steps of the NumPy or the compiled engine (dt =
+    0.05, the policy's network enclosures): how many have a float orbit (step ``dt_float``)
+    outside some step's enclosure."""
+    from bvtheory.proofs._cengine import make_engine
+
     imap = interval_map(reduced_map(veh), map_params(veh, 0.05))
-    eng = NumpyEngine(imap, PushSettings(k_max=steps, max_growth=1e12, region=Disc(1e9), target=None))
+    settings = PushSettings(k_max=steps, max_growth=1e12, region=Disc(1e9), target=None)
+    eng = NumpyEngine(imap, settings) if backend == "numpy" else make_engine(imap, settings, "c")
+    if eng.name != backend:
+        pytest.skip("no C compiler")
     rng = np.random.default_rng(seed)
     lo = np.column_stack([rng.uniform(0.5, 7.0, n), rng.uniform(-math.pi, math.pi, n)])
     hi = lo + 1e-7
@@ -186,12 +193,14 @@ def _tiny_box_misses(veh, dt_float, n, steps=40, seed=0):
     return int(miss.sum())
 
 
-def test_tiny_boxes_through_the_policy_enclosure_contain_the_float_orbit():
-    assert _tiny_box_misses(bv.Vehicle(S, _tanh_policy()), 0.05, n=1000) == 0
+@pytest.mark.parametrize("backend", ["numpy", "c"])
+def test_tiny_boxes_through_the_policy_enclosure_contain_the_float_orbit(backend):
+    assert _tiny_box_misses(bv.Vehicle(S, _tanh_policy()), 0.05, n=1000, backend=backend) == 0
 
 
-def test_tiny_boxes_catch_a_broken_policy_map():
-    assert _tiny_box_misses(bv.Vehicle(S, _tanh_policy()), 0.0499, n=200, steps=10) > 150
+@pytest.mark.parametrize("backend", ["numpy", "c"])
+def test_tiny_boxes_catch_a_broken_policy_map(backend):
+    assert _tiny_box_misses(bv.Vehicle(S, _tanh_policy()), 0.0499, n=200, steps=10, backend=backend) > 150
 
 
 def test_the_network_s_interval_derivatives_enclose_its_forward_pass():

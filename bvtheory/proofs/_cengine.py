@@ -45,6 +45,7 @@ import numpy as np
 
 from .. import compiled
 from ..threads import thread_count
+from . import _cnetwork
 from . import _numpy_intervals as iv
 from ._lohner import NumpyEngine, Pushed, PushSettings, Steps
 
@@ -332,15 +333,76 @@ def _scalar_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], si
 _UNARY_OPS = ("neg", "exp", "log", "sin", "cos", "tanh", "erf", "abs", "sqrt", "recip")
 
 
+class _Networks:
+    """The C functions of the network instructions of a map's programs: one enclosure function per
+    network (:mod:`bvtheory.proofs._cnetwork`) and one mean-value function per ``mv``
+    sub-program, each written once; ``parts`` holds their source in the order written."""
+
+    def __init__(self) -> None:
+        self.parts: list[str] = []
+        self._tags: dict[tuple, str] = {}
+        self._mv: dict[int, str] = {}
+        self._keep: list[Any] = []
+
+    def network(self, prog: Any, order: int) -> str:
+        """The name of the enclosure function of the network program ``prog`` of derivative order
+        ``order``."""
+        key = (id(prog), order)
+        if key not in self._tags:
+            tag = f"n{len(self._tags)}"
+            self.parts.append(_cnetwork.network_source(prog, tag, order))
+            self._tags[key] = tag
+            self._keep.append(prog)
+        return f"net_{self._tags[key]}"
+
+    def mean_value(self, sub: iv.Program, order_of: Any) -> str:
+        """The name of the lane function (xl, xh, rl, rh) of g over x met with the mean-value form
+        g(c) + g'(x) (x - c) (:func:`bvtheory.proofs._numpy_intervals._mean_value`), ``sub``
+        evaluating (g, g') on its one input."""
+        if id(sub) not in self._mv:
+            name = f"mv{len(self._mv)}"
+            sig = f"static void {name}_g(const double* xl, const double* xh, double ol[2][L], double oh[2][L])"
+
+            def outs(slots: Sequence[int]) -> str:
+                return "\n".join(f"  for (int i = 0; i < L; ++i) {{ ol[{j}][i] = l[{o}][i]; oh[{j}][i] = h[{o}][i]; }}"
+                                 for j, o in enumerate(slots))
+
+            body = _lane_program_c(sub, [("xl[i]", "xh[i]")], {}, {}, sig, outs, self, order_of)
+            self.parts.append(body + f"""
+static __attribute__((noinline)) void {name}(RP xl, RP xh, WP rl, WP rh) {{
+  double gl[2][L], gh[2][L], c[L], cl[2][L], ch[2][L];
+  {name}_g(xl, xh, gl, gh);
+  for (int i = 0; i < L; ++i) {{ c[i] = 0.5 * (xl[i] + xh[i]); if (!isfinite(c[i])) c[i] = 0.0; }}
+  {name}_g(c, c, cl, ch);
+  for (int i = 0; i < L; ++i) {{
+    double pl, ph; iv_mul(gl[1][i], gh[1][i], dn(xl[i] - c[i]), up(xh[i] - c[i]), &pl, &ph);
+    rl[i] = fmx(gl[0][i], dn(cl[0][i] + pl)); rh[i] = fmn(gh[0][i], up(ch[0][i] + ph));
+  }}
+}}""")
+            self._mv[id(sub)] = name
+            self._keep.append(sub)
+        return self._mv[id(sub)]
+
+
 def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tables: dict[int, int],
-                    fallbacks: dict[int, str], signature: str, write_outputs: Any) -> str:
+                    fallbacks: dict[int, str], signature: str, write_outputs: Any,
+                    networks: _Networks | None = None, order_of: Any = _cnetwork.order) -> str:
     """C for one interval program on :data:`LANES` boxes at once: ``signature``, then every tape
     instruction as one call of a lane operation (:data:`VECTOR_OPS`) on the arrays ``l[slot]``,
     ``h[slot]`` (one value per lane), then ``write_outputs(output_slots)``. ``input_src[i]``: the C
-    expressions (lo, hi) of input slot i in lane ``i``."""
+    expressions (lo, hi) of input slot i in lane ``i``. A network's instructions call the
+    functions ``networks`` writes: one enclosure per network and pair of reading slots (as the
+    NumPy engine's cache), of the derivative order ``order_of(needed)`` (``needed``: the highest
+    its instructions read), its slots copied out by each instruction."""
     n_in = len(prog.inputs)
     nslots = n_in + len(prog.tape)
     lines = [signature + " {", f"  double l[{nslots}][L], h[{nslots}][L];"]
+    net_calls: dict[tuple, int] = {}
+    need: dict[tuple, int] = {}   # the derivative order each enclosure's instructions read
+    for op in prog.tape:
+        if op[0] == "net":
+            k = (id(op[1]), op[5], op[6])
+            need[k] = max(need.get(k, 1), op[3] + op[4])
     for i in range(n_in):
         lo_src, hi_src = input_src[i]
         lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {lo_src}; h[{i}][i] = {hi_src}; }}")
@@ -374,6 +436,18 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
             st = f"v_atan2({a(op[1])}, {a(op[2])}, {out}, cut);"
         elif kind == "table":
             st = f"v_table(&tabs[{tables[t]}], {fallbacks[t]}, p, {a(op[2])}, {out});"
+        elif kind == "net" and networks is not None:
+            _, nprog, i_out, da, db, sl, sr = op
+            key = (id(nprog), sl, sr)
+            st = ""
+            if key not in net_calls:
+                j = net_calls[key] = len(net_calls)
+                st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L]; "
+                      f"{networks.network(nprog, order_of(need[key]))}({a(sl)}, {a(sr)}, NL{j}, NH{j}); ")
+            j, q = net_calls[key], _cnetwork.slot(da, db, i_out)
+            st += f"for (int i = 0; i < L; ++i) {{ l[{s}][i] = NL{j}[{q}][i]; h[{s}][i] = NH{j}[{q}][i]; }}"
+        elif kind == "mv" and networks is not None:
+            st = f"{networks.mean_value(op[1], order_of)}({a(op[2])}, {out});"
         elif kind in _UNARY_OPS:
             st = f"v_{kind}({a(op[1])}, {out});"
         else:  # pragma: no cover - every op of _ivnp.Program is translated above
@@ -434,6 +508,7 @@ def _map_sources(imap: Any) -> tuple[str, list[tuple]]:
     the order of ``tabs``."""
     dim = imap.dim
     parts: list[str] = []
+    networks = _Networks()
     table_ops: list[tuple] = []
     made: dict[tuple, str] = {}
     for prog, name in ((imap.prog_f, "prog_f"), (imap.prog_fj, "prog_fj")):
@@ -465,8 +540,10 @@ def _map_sources(imap: Any) -> tuple[str, list[tuple]]:
             return "\n".join(f"  for (int i = 0; i < L; ++i) {{ ol[{j}][i] = l[{o}][i]; oh[{j}][i] = h[{o}][i]; }}"
                              for j, o in enumerate(slots))
 
-        parts.append(_lane_program_c(prog, srcs, tables, fallbacks, sig, outs))
-    return "\n\n".join(parts), table_ops
+        parts.append(_lane_program_c(prog, srcs, tables, fallbacks, sig, outs, networks,
+                                     _cnetwork.jacobian_order if name == "prog_fj" else _cnetwork.order))
+    head = [_cnetwork.RUNTIME, *networks.parts] if networks.parts else []
+    return "\n\n".join(head + parts), table_ops
 
 
 PUSH = r"""
@@ -993,6 +1070,25 @@ class CEngine:
             out.steps = steps
         return out
 
+    def _split(self, fn: Any, n: int, arrays: Sequence[tuple[np.ndarray, int]]) -> None:
+        """``fn(n_part, p, tabs, *pointers)`` over the rows of ``arrays`` (each with its row width),
+        in parts of whole lane batches across the engine's threads (each box's result does not
+        depend on the batch it is evaluated in)."""
+        threads = max(1, min(self.threads, n // (4 * LANES)))
+        step = -(-n // threads)
+        step = -(-step // LANES) * LANES
+        calls = []
+        for s in range(0, n, step):
+            m = min(step, n - s)
+            ptrs = [ctypes.c_void_p(a.ctypes.data + s * w * a.itemsize) for a, w in arrays]
+            calls.append((ctypes.c_int64(m), _ptr(self.params), self._tables, *ptrs))
+        if len(calls) == 1:
+            fn(*calls[0])
+        else:
+            futures = [compiled.thread_pool().submit(fn, *c) for c in calls]
+            for fu in futures:
+                fu.result()
+
     def image(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
         """The interval image of boxes (n, dim), as ``imap.image``: (lo, hi, met_cut)."""
         lo = np.ascontiguousarray(lo, float)
@@ -1000,8 +1096,8 @@ class CEngine:
         n, d = lo.shape
         ol, oh = np.empty((n, d)), np.empty((n, d))
         cut = np.zeros(n, np.int32)
-        self._lib.bv_image(ctypes.c_int64(n), _ptr(self.params), self._tables, _ptr(lo), _ptr(hi), _ptr(ol),
-                           _ptr(oh), _ptr(cut))
+        if n:
+            self._split(self._lib.bv_image, n, [(lo, d), (hi, d), (ol, d), (oh, d), (cut, 1)])
         return ol, oh, cut.astype(bool)
 
     def image_jac(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -1013,9 +1109,55 @@ class CEngine:
         ol, oh = np.empty((n, d)), np.empty((n, d))
         jl, jh = np.empty((n, d, d)), np.empty((n, d, d))
         cut = np.zeros(n, np.int32)
-        self._lib.bv_image_jac(ctypes.c_int64(n), _ptr(self.params), self._tables, _ptr(lo), _ptr(hi), _ptr(ol),
-                               _ptr(oh), _ptr(jl), _ptr(jh), _ptr(cut))
+        if n:
+            self._split(self._lib.bv_image_jac, n, [(lo, d), (hi, d), (ol, d), (oh, d), (jl, d * d), (jh, d * d),
+                                                    (cut, 1)])
         return ol, oh, jl, jh, cut.astype(bool)
+
+
+def network_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...] | None:
+    """The compiled engine's enclosure of a network program over boxes of readings [lo, hi]
+    (n, 2), as :meth:`bvtheory.network.Program.enclose_derivatives`: (value lo, hi (n, 2),
+    gradient lo, hi (n, 2, 2), Hessian lo, hi (n, 2, 2, 2)); NaN: unknown. The network's C of
+    :mod:`bvtheory.proofs._cnetwork`, compiled on its own (for tests and comparisons); None when
+    it cannot be compiled."""
+    if not _cnetwork.translatable(prog):
+        raise ValueError("the network has an operation without a C form (see bvtheory.proofs._cnetwork)")
+    entry = f"""
+int bv_network(int64_t n, const double* lo, const double* hi, double* ol, double* oh) {{
+  double al[L], ah[L], bl[L], bh[L], rl[{_cnetwork.N_OUT}][L], rh[{_cnetwork.N_OUT}][L];
+  for (int64_t s = 0; s < n; s += L) {{
+    for (int i = 0; i < L; ++i) {{
+      int64_t b = s + i < n ? s + i : n - 1;
+      al[i] = lo[2 * b]; ah[i] = hi[2 * b]; bl[i] = lo[2 * b + 1]; bh[i] = hi[2 * b + 1];
+    }}
+    net_n0(al, ah, bl, bh, rl, rh);
+    for (int i = 0; i < L && s + i < n; ++i)
+      for (int q = 0; q < {_cnetwork.N_OUT}; ++q) {{
+        ol[(s + i) * {_cnetwork.N_OUT} + q] = rl[q][i]; oh[(s + i) * {_cnetwork.N_OUT} + q] = rh[q][i]; }}
+  }}
+  return 0;
+}}
+"""
+    source = (f"#define L {LANES}\n" + RUNTIME + VECTOR_OPS + _cnetwork.RUNTIME
+              + _cnetwork.network_source(prog, "n0", order) + entry)
+    path = compiled.shared_object_of_source("bv_network", source, CFLAGS, LIBS, fallback="no C enclosure")
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    lo = np.ascontiguousarray(lo, float)
+    hi = np.ascontiguousarray(hi, float)
+    n = lo.shape[0]
+    ol, oh = np.empty((n, _cnetwork.N_OUT)), np.empty((n, _cnetwork.N_OUT))
+    lib.bv_network(ctypes.c_int64(n), _ptr(lo), _ptr(hi), _ptr(ol), _ptr(oh))
+    out: list[np.ndarray] = []
+    for o in (ol, oh):
+        v = o[:, :2]
+        g = o[:, 2:6].reshape(n, 2, 2)
+        h3 = o[:, 6:].reshape(n, 2, 3)
+        h = np.stack([h3[:, :, 0], h3[:, :, 1], h3[:, :, 1], h3[:, :, 2]], axis=-1).reshape(n, 2, 2, 2)
+        out += [v, g, h]
+    return out[0], out[3], out[1], out[4], out[2], out[5]
 
 
 def _target_spec(target: Any, dim: int) -> tuple[int, np.ndarray]:
@@ -1029,14 +1171,22 @@ def _target_spec(target: Any, dim: int) -> tuple[int, np.ndarray]:
     return int(kind), np.ascontiguousarray(data, float)
 
 
-#: Interval instructions the C engine does not translate (a network policy's nodes, evaluated by
-#: the network's own bound propagation in NumPy): a map holding one runs on the NumPy engine.
-NUMPY_ONLY = ("net", "mv")
+def _translatable(prog: iv.Program) -> bool:
+    """Whether every instruction of ``prog`` has a C translation: a network's only if every
+    operation of the network has one (:func:`bvtheory.proofs._cnetwork.translatable`), a mean-value
+    node's only if its sub-program's have."""
+    for op in prog.tape:
+        if op[0] == "net" and not _cnetwork.translatable(op[1]):
+            return False
+        if op[0] == "mv" and not _translatable(op[1]):
+            return False
+    return True
 
 
 def c_translatable(imap: Any) -> bool:
-    """Whether every instruction of the map's programs has a C translation."""
-    return not any(op[0] in NUMPY_ONLY for prog in (imap.prog_f, imap.prog_fj) for op in prog.tape)
+    """Whether every instruction of the map's programs has a C translation (a map that holds one
+    without runs on the NumPy engine)."""
+    return _translatable(imap.prog_f) and _translatable(imap.prog_fj)
 
 
 def c_target_supported(target: Any) -> bool:

@@ -1,0 +1,437 @@
+r"""Generated C for a network policy's enclosures in the compiled interval engine.
+
+A network policy's outputs enter the reduced map as ``net`` instructions of the interval tape
+(:func:`bvtheory.proofs._numpy_intervals._network_node`: the value, gradient or Hessian entry of
+output i over a box of readings (s_l, s_r)). :func:`network_source` writes one C function per
+network :class:`bvtheory.network.Program` and derivative order that encloses, for the
+:data:`bvtheory.proofs._cengine.LANES` boxes of a lane batch at once, the outputs (2), their
+gradient (2 x 2) and their Hessian (2 x 3: d_ll, d_lr, d_rr) by the bound propagation of
+:meth:`bvtheory.network.Program.enclose_derivatives`: forward mode of value, gradient and
+Hessian, the value and the gradient also by the mean-value form about the box's centre, the
+narrower kept. The weights are written into the source (hexadecimal literals: exact), so the
+compiled engine is cached per network.
+
+**Rounding** (the engine's rules, :mod:`bvtheory.proofs._cengine`):
+
+* an affine layer W x + b in midpoint-radius form on every column (value, gradient, Hessian
+  entries) of the lane batch: c = mid(x), r = up(max(hi - c, c - lo)) (r = 0 where the difference is 0:
+  then it is exact, and no subnormal radius slows the products down); z_c = fl(W c) + b by fused
+  multiply-adds in k order, z_r = fl(|W| r); the radius (z_r + gamma_{n+2} (||W_i||_1 max|c| + |b_i|))
+  (1 + 2 gamma_{n+2}) + 2^-1000 (n + 2) covers |W| r and the rounding of both dot products
+  (Higham's bound holds for any summation order and for fused multiply-adds; the row sums
+  ||W_i||_1 are summed exactly and rounded up in Python); the bounds z_c -+ radius are moved one
+  ulp outwards;
+* sums and products of intervals by the engine's ``iv_add``, ``iv_mul`` (one ulp outwards);
+* tanh, exp, log1p from glibc, widened by 2^-50 relative plus 2^-1000 (the NumPy propagation's
+  :data:`bvtheory.mlp.ACT_REL`, :data:`~bvtheory.mlp.ACT_ABS`: 8 ulps, above glibc's measured
+  errors of 1-2 ulps; the same kind of stated assumption as the engine's 2^-40); an argument
+  interval narrower than 2^-40 (1 + |m|) is evaluated at its centre m once and widened by its
+  half-width (the activations' slopes are at most 1: Lipschitz);
+* slopes and curvatures as functions of the activation's value y (tanh' = 1 - y^2, tanh'' =
+  -2 y (1 - y^2), sigmoid' = y (1 - y), sigmoid'' = y (1 - y) (1 - 2 y)) over the value's
+  enclosure: the polynomial's range from its ends and its critical points, widened by 2^-44
+  absolute (:data:`bvtheory.mlp.ACT2_ABS`); relu and clip by every one-sided derivative at their
+  kinks (unbounded curvature where a box meets a kink), as the NumPy propagation.
+
+A non-finite bound, or an input box that is not an interval, gives NaN (unknown), as the NumPy
+node. The ``mul`` operation (a product of two vectors) has no C form: a network holding one runs
+on the NumPy engine (:func:`translatable`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+#: Program operations with a C form.
+OPS = ("affine", "add", "sub", "addc", "mulc", "act", "clip", "concat", "slice")
+#: Activations with a C form.
+ACTS = ("tanh", "sigmoid", "relu", "softplus", "identity")
+#: Output slots of one enclosure: value 2, gradient 2 x 2, Hessian 2 x 3.
+N_OUT = 12
+#: Columns of a vector per lane by derivative order: value; + gradient (2); + Hessian (3).
+COLUMNS = {0: 1, 1: 3, 2: 6}
+#: Derivative order of the enclosures of the image program: None, the order its instructions
+#: read (at least 1: the gradient tightens the value through the mean-value form); 2 as the NumPy
+#: node. The Jacobian program's are of order 2 (:func:`jacobian_order`): the Hessian tightens the
+#: gradient the Jacobian is made of (without it the Jacobian's enclosures were up to 25 times
+#: wider), while the image's enclosures are as narrow at order 1.
+ORDER: int | None = None
+_U = 2.0**-53
+
+
+def order(needed: int) -> int:
+    """The derivative order of an enclosure whose instructions read derivatives up to ``needed``."""
+    return max(1, int(needed)) if ORDER is None else ORDER
+
+
+def jacobian_order(needed: int) -> int:
+    """The derivative order of an enclosure in the Jacobian program: 2."""
+    return 2
+
+
+def translatable(prog: Any) -> bool:
+    """Whether a network program has a C form (every operation and activation listed above)."""
+    return all(op[0] in OPS and (op[0] != "act" or op[2] in ACTS) for op in prog.ops)
+
+
+def slot(a: int, b: int, i: int) -> int:
+    """The output slot of d^(a+b) v_i / ds_l^a ds_r^b."""
+    if a + b == 0:
+        return i
+    if a + b == 1:
+        return 2 + 2 * i + (0 if a else 1)
+    return 6 + 3 * i + {(2, 0): 0, (1, 1): 1, (0, 2): 2}[(a, b)]
+
+
+def _hex(v: float) -> str:
+    return float(v).hex()
+
+
+def _array(name: str, a: np.ndarray) -> str:
+    a = np.asarray(a, float)
+    if a.ndim == 1:
+        return f"static const double {name}[{a.size}] = {{{', '.join(_hex(x) for x in a)}}};"
+    rows = ",\n  ".join("{" + ", ".join(_hex(x) for x in row) + "}" for row in a)
+    return f"static const double {name}[{a.shape[0]}][{a.shape[1]}] = {{\n  {rows}}};"
+
+
+def _row_abs_up(W: np.ndarray) -> np.ndarray:
+    """sum_k |W_ik| per row, rounded up (math.fsum is correctly rounded; one ulp up bounds it)."""
+    return np.array([np.nextafter(math.fsum(abs(float(x)) for x in row), np.inf) for row in W])
+
+
+RUNTIME = r"""
+/* ------------------------------------------------------------------ network enclosures (_cnetwork.py) */
+#define ACT_ABS 0x1p-1000
+#define ACT_REL 0x1p-50
+/* a library function's value widened by ACT_REL relative, ACT_ABS absolute (bvtheory.mlp.ACT_REL) */
+INL double alo(double x) { return x - (fabs(x) * ACT_REL + ACT_ABS); }
+INL double ahi(double x) { return x + (fabs(x) * ACT_REL + ACT_ABS); }
+#define ACT2_ABS 0x1p-44
+#define NARROW 0x1p-40
+/* a monotone library function f over [zl, zh] (f(z) = fz(z)) with Lipschitz constant 1 */
+#define MONO(fz, zl, zh, yl, yh) do { \
+    if ((zh) - (zl) <= NARROW * (1.0 + fabs(zl))) { double m_ = 0.5 * ((zl) + (zh)), t_ = fz(m_); \
+      *(yl) = dn(alo(t_) - up(m_ - (zl))); *(yh) = up(ahi(t_) + up((zh) - m_)); } \
+    else { *(yl) = alo(fz(zl)); *(yh) = ahi(fz(zh)); } } while (0)
+/* zc = W cx, zr = A rx (W, A: nout x nin; cx, rx, zc, zr: rows of M, a multiple of 8), fused
+   multiply-adds in e order; two rows by eight columns at a time in registers */
+static void gemm2(int nout, int nin, int M, const double* restrict W, const double* restrict A,
+                  const double* restrict cx, const double* restrict rx, double* restrict zc, double* restrict zr) {
+  int i = 0;
+  for (; i + 1 < nout; i += 2)
+    for (int m0 = 0; m0 < M; m0 += 8) {
+      double c0[8] = {0}, c1[8] = {0}, r0[8] = {0}, r1[8] = {0};
+      for (int e = 0; e < nin; ++e) {
+        const double* x = cx + (int64_t)e * M + m0; const double* y = rx + (int64_t)e * M + m0;
+        double w0 = W[i * nin + e], w1 = W[(i + 1) * nin + e], a0 = A[i * nin + e], a1 = A[(i + 1) * nin + e];
+#pragma GCC unroll 8
+        for (int j = 0; j < 8; ++j) {
+          c0[j] = fma(w0, x[j], c0[j]); c1[j] = fma(w1, x[j], c1[j]);
+          r0[j] = fma(a0, y[j], r0[j]); r1[j] = fma(a1, y[j], r1[j]);
+        }
+      }
+      for (int j = 0; j < 8; ++j) {
+        zc[(int64_t)i * M + m0 + j] = c0[j]; zc[(int64_t)(i + 1) * M + m0 + j] = c1[j];
+        zr[(int64_t)i * M + m0 + j] = r0[j]; zr[(int64_t)(i + 1) * M + m0 + j] = r1[j];
+      }
+    }
+  for (; i < nout; ++i)
+    for (int m0 = 0; m0 < M; m0 += 8) {
+      double c0[8] = {0}, r0[8] = {0};
+      for (int e = 0; e < nin; ++e) {
+        const double* x = cx + (int64_t)e * M + m0; const double* y = rx + (int64_t)e * M + m0;
+        double w0 = W[i * nin + e], a0 = A[i * nin + e];
+#pragma GCC unroll 8
+        for (int j = 0; j < 8; ++j) { c0[j] = fma(w0, x[j], c0[j]); r0[j] = fma(a0, y[j], r0[j]); }
+      }
+      for (int j = 0; j < 8; ++j) { zc[(int64_t)i * M + m0 + j] = c0[j]; zr[(int64_t)i * M + m0 + j] = r0[j]; }
+    }
+}
+/* zc = W cx only (the radius of a narrow box by row sums instead) */
+static void gemm1(int nout, int nin, int M, const double* restrict W, const double* restrict cx, double* restrict zc) {
+  int i = 0;
+  for (; i + 3 < nout; i += 4)
+    for (int m0 = 0; m0 < M; m0 += 8) {
+      double c0[8] = {0}, c1[8] = {0}, c2[8] = {0}, c3[8] = {0};
+      for (int e = 0; e < nin; ++e) {
+        const double* x = cx + (int64_t)e * M + m0;
+        double w0 = W[i * nin + e], w1 = W[(i + 1) * nin + e], w2 = W[(i + 2) * nin + e], w3 = W[(i + 3) * nin + e];
+#pragma GCC unroll 8
+        for (int j = 0; j < 8; ++j) {
+          c0[j] = fma(w0, x[j], c0[j]); c1[j] = fma(w1, x[j], c1[j]);
+          c2[j] = fma(w2, x[j], c2[j]); c3[j] = fma(w3, x[j], c3[j]);
+        }
+      }
+      for (int j = 0; j < 8; ++j) {
+        zc[(int64_t)i * M + m0 + j] = c0[j]; zc[(int64_t)(i + 1) * M + m0 + j] = c1[j];
+        zc[(int64_t)(i + 2) * M + m0 + j] = c2[j]; zc[(int64_t)(i + 3) * M + m0 + j] = c3[j];
+      }
+    }
+  for (; i < nout; ++i)
+    for (int m0 = 0; m0 < M; m0 += 8) {
+      double c0[8] = {0};
+      for (int e = 0; e < nin; ++e) {
+        const double* x = cx + (int64_t)e * M + m0;
+        double w0 = W[i * nin + e];
+#pragma GCC unroll 8
+        for (int j = 0; j < 8; ++j) c0[j] = fma(w0, x[j], c0[j]);
+      }
+      for (int j = 0; j < 8; ++j) zc[(int64_t)i * M + m0 + j] = c0[j];
+    }
+}
+static double sigm(double z) { return 1.0 / (1.0 + exp(-z)); }
+static double splus(double z) { return (z > 0 ? z : 0.0) + log1p(exp(-fabs(z))); }
+/* the range of a polynomial p over [yl, yh] from its ends and its critical points r[0..n) */
+#define POLY_RANGE(p, yl, yh, crit, ncrit, ol, oh) do { \
+    double a_ = p(yl), b_ = p(yh), lo_ = mn(a_, b_), hi_ = mx(a_, b_); \
+    for (int c_ = 0; c_ < (ncrit); ++c_) if ((yl) <= (crit)[c_] && (yh) >= (crit)[c_]) { \
+      double v_ = p((crit)[c_]); lo_ = mn(lo_, v_); hi_ = mx(hi_, v_); } \
+    *(ol) = lo_ - ACT2_ABS; *(oh) = hi_ + ACT2_ABS; } while (0)
+static double p_tanh2(double y) { return -2.0 * y * (1.0 - y * y); }
+static double p_sig1(double y) { return y * (1.0 - y); }
+static double p_sig2(double y) { return y * (1.0 - y) * (1.0 - 2.0 * y); }
+static const double crit_tanh2[2] = {-0x1.279a74590331cp-1, 0x1.279a74590331cp-1};  /* -+1/sqrt(3) */
+static const double crit_sig1[1] = {0.5};
+static const double crit_sig2[2] = {0x1.a7a0c3bd7f5c6p-3, 0x1.962cf110a051dp-1};  /* 1/2 -+ sqrt(3)/6 */
+/* value, slope and curvature bounds of an activation over [zl, zh] (kind 0 tanh, 1 sigmoid,
+   2 relu, 3 softplus, 4 clip to [c0, c1]) */
+static void act_bounds(int kind, double zl, double zh, double c0, double c1, int order, double* b) {
+  double yl, yh, sl = 0, sh = 0, cl = 0, ch = 0;
+  if (kind == 0) {
+    MONO(tanh, zl, zh, &yl, &yh); yl = mx(yl, -1.0); yh = mn(yh, 1.0);
+    double ql, qh; iv_sqr(yl, yh, &ql, &qh);
+    sl = mx(dn(1.0 - qh), 0.0); sh = mn(up(1.0 - ql), 1.0);
+    if (order >= 2) POLY_RANGE(p_tanh2, yl, yh, crit_tanh2, 2, &cl, &ch);
+  } else if (kind == 1 || kind == 3) {
+    double gl, gh;   /* sigmoid over [zl, zh]: the value (1) or the slope (3) */
+    if (zh - zl <= NARROW * (1.0 + fabs(zl))) {
+      double m = 0.5 * (zl + zh), e = exp(-m), d = up(m - zl) > up(zh - m) ? up(m - zl) : up(zh - m);
+      double el = mx(alo(e), 0.0), eh = ahi(e);
+      gl = dn(dn(1.0 / up(1.0 + eh)) - d); gh = up(up(1.0 / dn(1.0 + el)) + d);
+    } else {
+      double el = mx(alo(exp(-zh)), 0.0), eh = ahi(exp(-zl));
+      gl = dn(1.0 / up(1.0 + eh)); gh = up(1.0 / dn(1.0 + el));
+    }
+    gl = mx(gl, 0.0); gh = mn(gh, 1.0);
+    if (kind == 1) {
+      yl = gl; yh = gh;
+      POLY_RANGE(p_sig1, yl, yh, crit_sig1, 1, &sl, &sh);
+      sl = mx(sl, 0.0); sh = mn(sh, 0.25);
+      if (order >= 2) POLY_RANGE(p_sig2, yl, yh, crit_sig2, 2, &cl, &ch);
+    } else {
+      MONO(splus, zl, zh, &yl, &yh);
+      yl = mx(dn(alo(yl)), 0.0); yh = up(ahi(yh));   /* log1p of exp: two library errors */
+      sl = gl; sh = gh;
+      if (order >= 2) { POLY_RANGE(p_sig1, gl, gh, crit_sig1, 1, &cl, &ch); cl = mx(cl, 0.0); }
+    }
+  } else if (kind == 2) {
+    yl = mx(zl, 0.0); yh = mx(zh, 0.0);
+    sl = zl > 0 ? 1.0 : 0.0; sh = zh >= 0 ? 1.0 : 0.0;
+    int kink = (zl <= 0) & (zh >= 0);
+    cl = kink ? -INFINITY : 0.0; ch = kink ? INFINITY : 0.0;
+  } else {
+    yl = mn(mx(zl, c0), c1); yh = mn(mx(zh, c0), c1);
+    sl = ((zl > c0) & (zh < c1)) ? 1.0 : 0.0; sh = !((zh < c0) | (zl > c1)) ? 1.0 : 0.0;
+    int kink = ((zl <= c0) & (zh >= c0)) | ((zl <= c1) & (zh >= c1));
+    cl = kink ? -INFINITY : 0.0; ch = kink ? INFINITY : 0.0;
+  }
+  if (zl != zl || zh != zh) { yl = yh = sl = sh = cl = ch = NAN; }
+  b[0] = yl; b[1] = yh; b[2] = sl; b[3] = sh; b[4] = cl; b[5] = ch;
+}
+"""
+
+
+def _forward_c(prog: Any, tag: str, order: int) -> tuple[str, str]:
+    """(data, function) C of the forward interval pass of order ``order``: ``net_<tag>_f<order>``
+    maps readings il, ih [2][L] to the 12 output slots [12][L] (slots above the order: NaN)."""
+    nc = COLUMNS[order]
+    M = f"{nc} * L"
+    widths = prog.widths
+    data: list[str] = []
+    body: list[str] = []
+    # vector 0: the readings; gradient e_j; Hessian 0
+    body.append(f"  double V0l[2][{M}], V0h[2][{M}];")
+    body.append("  for (int e = 0; e < 2; ++e) for (int i = 0; i < L; ++i) {")
+    body.append("    V0l[e][i] = il[e][i]; V0h[e][i] = ih[e][i];")
+    if order >= 1:
+        body.append("    for (int j = 0; j < 2; ++j) { V0l[e][(1 + j) * L + i] = e == j; "
+                    "V0h[e][(1 + j) * L + i] = e == j; }")
+    if order >= 2:
+        body.append("    for (int j = 3; j < 6; ++j) { V0l[e][j * L + i] = 0.0; V0h[e][j * L + i] = 0.0; }")
+    body.append("  }")
+    for k, op in enumerate(prog.ops):
+        v = k + 1
+        w = widths[v]
+        name = op[0]
+        body.append(f"  double V{v}l[{w}][{M}], V{v}h[{w}][{M}];  /* {name} */")
+        if name == "affine":
+            _, x, W, b = op
+            n_in = W.shape[1]
+            n = n_in + 2
+            gamma = n * _U / (1.0 - n * _U)
+            bias = np.zeros(W.shape[0]) if b is None else np.asarray(b, float)
+            data += [_array(f"W{tag}_{k}", W), _array(f"A{tag}_{k}", np.abs(W)), _array(f"B{tag}_{k}", bias),
+                     _array(f"R{tag}_{k}", _row_abs_up(W))]
+            body.append(f"""  {{ double cx[{n_in}][{M}], rx[{n_in}][{M}], mc[{M}], rm[{M}];
+    for (int m = 0; m < {M}; ++m) {{ mc[m] = 0.0; rm[m] = 0.0; }}
+    for (int e = 0; e < {n_in}; ++e) for (int m = 0; m < {M}; ++m) {{
+      double lo = V{x}l[e][m], hi = V{x}h[e][m], c = 0.5 * (lo + hi);
+      double r = mx(hi - c, c - lo);
+      cx[e][m] = c; rx[e][m] = r > 0 ? up(r) : r; mc[m] = mx(mc[m], fabs(c)); rm[m] = mx(rm[m], rx[e][m]); }}
+    double zc[{W.shape[0]}][{M}], zr[{W.shape[0]}][{M}];
+    if (all_narrow) gemm1({W.shape[0]}, {n_in}, {M}, &W{tag}_{k}[0][0], &cx[0][0], &zc[0][0]);
+    else gemm2({W.shape[0]}, {n_in}, {M}, &W{tag}_{k}[0][0], &A{tag}_{k}[0][0], &cx[0][0], &rx[0][0],
+            &zc[0][0], &zr[0][0]);
+    for (int i = 0; i < {W.shape[0]}; ++i)
+      for (int m = 0; m < {M}; ++m) {{
+        double zi = m < L ? zc[i][m] + B{tag}_{k}[i] : zc[i][m];
+        double ac = R{tag}_{k}[i] * mc[m] + (m < L ? fabs(B{tag}_{k}[i]) : 0.0);
+        if (all_narrow || narrow[m % L]) zr[i][m] = R{tag}_{k}[i] * rm[m];   /* |W| r <= ||W_i||_1 max r */
+        double rad = (zr[i][m] + {_hex(gamma)} * ac) * {_hex(1.0 + 2.0 * gamma)} + {_hex(2.0**-1000 * n)};
+        V{v}l[i][m] = dn(zi - rad); V{v}h[i][m] = up(zi + rad);
+      }} }}""")
+        elif name in ("add", "sub"):
+            x, y = op[1], op[2]
+            body.append(f"  for (int e = 0; e < {w}; ++e) for (int m = 0; m < {M}; ++m) "
+                        f"iv_{name}(V{x}l[e][m], V{x}h[e][m], V{y}l[e][m], V{y}h[e][m], &V{v}l[e][m], &V{v}h[e][m]);")
+        elif name in ("addc", "mulc"):
+            x = op[1]
+            data.append(_array(f"C{tag}_{k}", op[2]))
+            if name == "addc":
+                st = (f"if (m < L) {{ V{v}l[e][m] = dn(V{x}l[e][m] + C{tag}_{k}[e]); "
+                      f"V{v}h[e][m] = up(V{x}h[e][m] + C{tag}_{k}[e]); }} "
+                      f"else {{ V{v}l[e][m] = V{x}l[e][m]; V{v}h[e][m] = V{x}h[e][m]; }}")
+            else:
+                st = f"iv_scale(C{tag}_{k}[e], V{x}l[e][m], V{x}h[e][m], &V{v}l[e][m], &V{v}h[e][m]);"
+            body.append(f"  for (int e = 0; e < {w}; ++e) for (int m = 0; m < {M}; ++m) {{ {st} }}")
+        elif name == "concat":
+            off = 0
+            for x in op[1]:
+                body.append(f"  memcpy(&V{v}l[{off}][0], &V{x}l[0][0], sizeof(V{x}l)); "
+                            f"memcpy(&V{v}h[{off}][0], &V{x}h[0][0], sizeof(V{x}h));")
+                off += widths[x]
+        elif name == "slice":
+            _, x, s, e = op
+            body.append(f"  memcpy(&V{v}l[0][0], &V{x}l[{s}][0], sizeof(V{v}l)); "
+                        f"memcpy(&V{v}h[0][0], &V{x}h[{s}][0], sizeof(V{v}h));")
+        elif name == "act" and op[2] == "identity":
+            x = op[1]
+            body.append(f"  memcpy(V{v}l, V{x}l, sizeof(V{v}l)); memcpy(V{v}h, V{x}h, sizeof(V{v}h));")
+        else:  # act, clip
+            x = op[1]
+            if name == "clip":
+                data += [_array(f"C{tag}_{k}", op[2]), _array(f"D{tag}_{k}", op[3])]
+                kind, c0, c1 = "4", f"C{tag}_{k}[e]", f"D{tag}_{k}[e]"
+            else:
+                kind, c0, c1 = str({"tanh": 0, "sigmoid": 1, "relu": 2, "softplus": 3}[op[2]]), "0.0", "0.0"
+            lines = [f"  {{ double Sl[{w}][L], Sh[{w}][L], Kl[{w}][L], Kh[{w}][L];",
+                     f"  for (int e = 0; e < {w}; ++e) for (int i = 0; i < L; ++i) {{",
+                     "    double bb[6];",
+                     f"    act_bounds({kind}, V{x}l[e][i], V{x}h[e][i], {c0}, {c1}, {order}, bb);",
+                     f"    V{v}l[e][i] = bb[0]; V{v}h[e][i] = bb[1]; Sl[e][i] = bb[2]; Sh[e][i] = bb[3]; "
+                     "Kl[e][i] = bb[4]; Kh[e][i] = bb[5];",
+                     "  }",
+                     "  (void)Kl; (void)Kh;"]
+            # the derivative columns lane by lane (branch-free interval products: vectorised)
+            if order >= 1:
+                lines.append(f"  for (int e = 0; e < {w}; ++e) for (int j = 1; j < 3; ++j) for (int i = 0; i < L; ++i)")
+                lines.append(f"    iv_mul(Sl[e][i], Sh[e][i], V{x}l[e][j * L + i], V{x}h[e][j * L + i], "
+                             f"&V{v}l[e][j * L + i], &V{v}h[e][j * L + i]);")
+            if order >= 2:
+                lines.append(f"  for (int e = 0; e < {w}; ++e) for (int q = 0; q < 3; ++q) {{")
+                lines.append("    const int a = 1 + (q == 2), b = 1 + (q > 0), hc = (3 + q) * L;")
+                lines.append("    for (int i = 0; i < L; ++i) {")
+                lines.append("      double pl, ph, ql, qh, tl, th;")
+                lines.append(f"      iv_mul(V{x}l[e][a * L + i], V{x}h[e][a * L + i], V{x}l[e][b * L + i], "
+                             f"V{x}h[e][b * L + i], &pl, &ph);")
+                lines.append("      iv_mul(Kl[e][i], Kh[e][i], pl, ph, &ql, &qh);")
+                lines.append(f"      iv_mul(Sl[e][i], Sh[e][i], V{x}l[e][hc + i], V{x}h[e][hc + i], &tl, &th);")
+                lines.append(f"      iv_add(ql, qh, tl, th, &V{v}l[e][hc + i], &V{v}h[e][hc + i]);")
+                lines.append("    }")
+                lines.append("  }")
+            lines.append("  }")
+            body.append("\n".join(lines))
+    last = len(prog.ops)
+    out = ["  for (int i = 0; i < L; ++i) {"]
+    for s in range(N_OUT):
+        src: tuple[int, int] | None
+        if s < 2:
+            src = (s, 0)
+        elif s < 6:
+            src = ((s - 2) // 2, 1 + (s - 2) % 2) if order >= 1 else None
+        else:
+            src = ((s - 6) // 3, 3 + (s - 6) % 3) if order >= 2 else None
+        if src is None:
+            out.append(f"    ol[{s}][i] = NAN; oh[{s}][i] = NAN;")
+        else:
+            e, col = src
+            out.append(f"    ol[{s}][i] = V{last}l[{e}][{col} * L + i]; oh[{s}][i] = V{last}h[{e}][{col} * L + i];")
+    out.append("  }")
+    sig = (f"static __attribute__((noinline)) void net_{tag}_f{order}(const double il[2][L], const double ih[2][L], "
+           f"double ol[{N_OUT}][L], double oh[{N_OUT}][L], const int* narrow, int all_narrow)")
+    return "\n".join(data), sig + " {\n" + "\n".join(body + out) + "\n}"
+
+
+def network_source(prog: Any, tag: str, order: int = 2) -> str:
+    """C of ``net_<tag>(al, ah, bl, bh, ol, oh)``: the enclosure of the network ``prog`` over the
+    lane boxes of readings [al, ah] x [bl, bh] (each [L]) into the 12 output slots ([12][L], see
+    :func:`slot`), of derivative order ``order`` (1 or 2) with the mean-value forms."""
+    if order not in (1, 2):
+        raise ValueError(f"`order` must be 1 or 2, got {order!r}")
+    data, low = _forward_c(prog, tag, order - 1)
+    parts = [data, low, _forward_c(prog, tag, order)[1]]    # the weights once
+    grad_mv = ""
+    if order == 2:
+        grad_mv = """
+        for (int j = 0; j < 2; ++j) {   /* gradient: J(m) + H(box) (box - m) */
+          double sl = ml[2 + 2 * o + j][i], sh = mh[2 + 2 * o + j][i];
+          for (int q = 0; q < 2; ++q) {
+            int hs = 6 + 3 * o + j + q;   /* (j, q) -> d_ll, d_lr, d_rr */
+            double pl, ph; iv_mul(ol[hs][i], oh[hs][i], dl[q], dh[q], &pl, &ph);
+            iv_add(sl, sh, pl, ph, &sl, &sh);
+          }
+          tl[2 + 2 * o + j] = sl; th[2 + 2 * o + j] = sh;
+        }"""
+    parts.append(f"""static __attribute__((noinline)) void net_{tag}(const double* al, const double* ah,
+    const double* bl, const double* bh, double ol[{N_OUT}][L], double oh[{N_OUT}][L]) {{
+  double il[2][L], ih[2][L], cm[2][L], ml[{N_OUT}][L], mh[{N_OUT}][L];
+  int bad[L], narrow[L], all_narrow = 1, points[L];
+  for (int i = 0; i < L; ++i) {{
+    bad[i] = !((al[i] <= ah[i]) & (bl[i] <= bh[i]));
+    il[0][i] = bad[i] ? 0.0 : al[i]; ih[0][i] = bad[i] ? 0.0 : ah[i];
+    il[1][i] = bad[i] ? 0.0 : bl[i]; ih[1][i] = bad[i] ? 0.0 : bh[i];
+    narrow[i] = 1; points[i] = 1;
+    for (int e = 0; e < 2; ++e) {{
+      cm[e][i] = 0.5 * (il[e][i] + ih[e][i]);
+      if (!(ih[e][i] - il[e][i] <= NARROW * (1.0 + fabs(cm[e][i])))) narrow[i] = 0;
+    }}
+    all_narrow &= narrow[i];
+  }}
+  net_{tag}_f{order}(il, ih, ol, oh, narrow, all_narrow);
+  if (!all_narrow) {{   /* the mean-value forms about the centre (for a narrow box: no gain) */
+    net_{tag}_f{order - 1}(cm, cm, ml, mh, points, 1);
+    for (int i = 0; i < L; ++i) {{
+      if (narrow[i]) continue;
+      double dl[2], dh[2], tl[{N_OUT}], th[{N_OUT}];
+      for (int e = 0; e < 2; ++e) {{ dl[e] = dn(il[e][i] - cm[e][i]); dh[e] = up(ih[e][i] - cm[e][i]); }}
+      for (int o = 0; o < 2; ++o) {{
+        double sl = ml[o][i], sh = mh[o][i];   /* value: v(m) + G(box) (box - m) */
+        for (int q = 0; q < 2; ++q) {{
+          double pl, ph; iv_mul(ol[2 + 2 * o + q][i], oh[2 + 2 * o + q][i], dl[q], dh[q], &pl, &ph);
+          iv_add(sl, sh, pl, ph, &sl, &sh);
+        }}
+        tl[o] = sl; th[o] = sh;{grad_mv}
+      }}
+      for (int s = 0; s < {2 if order == 1 else 6}; ++s) {{
+        ol[s][i] = fmx(ol[s][i], tl[s]); oh[s][i] = fmn(oh[s][i], th[s]); }}
+    }}
+  }}
+  for (int s = 0; s < {N_OUT}; ++s)
+    for (int i = 0; i < L; ++i)
+      if (bad[i] | !(isfinite(ol[s][i]) & isfinite(oh[s][i]))) {{ ol[s][i] = NAN; oh[s][i] = NAN; }}
+}}""")
+    return "\n\n".join(p for p in parts if p)

@@ -1,0 +1,150 @@
+"""The compiled engine's network enclosures (bvtheory.proofs._cnetwork): they enclose the float
+network and the NumPy engine's enclosures, for every operation and activation with a C form, and
+a policy's proof on the compiled engine agrees with the NumPy engine's."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import bvtheory as bv
+from bvtheory.network import NetworkPolicy, Program
+from bvtheory.proofs import _cengine
+from bvtheory.proofs._interval_map import interval_map
+from bvtheory.proofs._lohner import Disc, PushSettings
+from bvtheory.proofs._reduced_map import map_params, reduced_map
+
+S = bv.inverse_square()
+
+
+def _program(act: str, seed: int, hidden: int = 12) -> Program:
+    """A random 2-h-h-2 program through ``act`` and the other operations with a C form (sub,
+    addc, mulc, clip, concat, slice), so that every one is exercised."""
+    rng = np.random.default_rng(seed)
+    h = hidden
+    ops = [["affine", 0, rng.normal(0, 0.8, (h, 2)).tolist(), rng.normal(0, 0.5, h).tolist()],   # 1
+           ["act", 1, act],                                                                      # 2
+           ["mulc", 2, rng.uniform(0.5, 1.5, h).tolist()],                                       # 3
+           ["addc", 3, rng.normal(0, 0.2, h).tolist()],                                          # 4
+           ["affine", 4, (rng.normal(0, 1, (h, h)) / math.sqrt(h)).tolist(), None],              # 5
+           ["act", 5, act],                                                                      # 6
+           ["slice", 6, 0, h // 2],                                                              # 7
+           ["slice", 6, h // 2, h],                                                              # 8
+           ["sub", 7, 8],                                                                        # 9
+           ["concat", [9, 7]],                                                                   # 10
+           ["affine", 10, rng.normal(0, 0.3, (2, h)).tolist(), [0.1, -0.1]],                     # 11
+           ["clip", 11, [-5.0, -5.0], [5.0, 5.0]]]                                               # 12
+    return Program(ops)
+
+
+def _boxes(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    c = rng.uniform(-1, 5, (n, 2))
+    w = 10 ** rng.uniform(-12, 0, (n, 2))
+    return c - w, c + w
+
+
+@pytest.mark.parametrize("act", ["tanh", "sigmoid", "relu", "softplus", "identity"])
+def test_the_c_enclosures_contain_the_float_network_and_the_numpy_enclosures(act):
+    prog = _program(act, seed=3)
+    lo, hi = _boxes(2000, seed=4)
+    c = _cengine.network_enclosure(prog, lo, hi)
+    if c is None:
+        pytest.skip("no C compiler")
+    a = prog.enclose_derivatives(lo, hi)
+    rng = np.random.default_rng(6)
+    for _ in range(3):   # random points of the boxes (and their corners): value, gradient, Hessian
+        x = lo + (hi - lo) * rng.uniform(size=lo.shape)
+        for v, (el, eh) in zip(prog.forward(x, 2), ((c[0], c[1]), (c[2], c[3]), (c[4], c[5]))):
+            known = ~np.isnan(el)
+            assert np.all((el[known] <= v[known]) & (v[known] <= eh[known]))
+    # boxes wider than 1e-11 (narrower ones, 2^-40 (1 + |c|): a radius by row sums, no
+    # mean-value forms; wider in absolute terms by at most 1e-9)
+    wide = (hi - lo).max(axis=1) > 1e-11
+    for k in (0, 2, 4):   # the NumPy engine's enclosures' midpoints; widths alike
+        known = ~(np.isnan(a[k]) | np.isnan(c[k]))
+        m = 0.5 * (a[k] + a[k + 1])[known]
+        assert np.all((c[k][known] <= m) & (m <= c[k + 1][known]))
+        wa, wc = (a[k + 1] - a[k]), (c[k + 1] - c[k])
+        sel = known & wide.reshape((-1,) + (1,) * (known.ndim - 1))
+        # within 5%, or rounding-level absolute (slopes as 1 - y^2 and y (1 - y) of the value's
+        # enclosure, accurate to an ulp of 1 where NumPy's are relative)
+        assert np.all(wc[sel] <= 1.05 * wa[sel] + 1e-10 * (1 + np.abs(a[k][sel])))
+        thin = known & ~wide.reshape((-1,) + (1,) * (known.ndim - 1))
+        assert np.all(wc[thin] - wa[thin] <= 1e-9 * (1 + np.abs(a[k][thin])))
+        assert np.mean(np.isnan(c[k])) <= np.mean(np.isnan(a[k])) + 0.01
+    if act == "relu":   # the kinks: an unbounded curvature is unknown, as in NumPy
+        assert np.isnan(c[4]).any()
+
+
+def test_a_broken_c_enclosure_would_be_caught():
+    """The test above can fail: a network whose weights differ by 1e-6 from the float network's
+    is not enclosed at some of the narrow boxes."""
+    prog = _program("tanh", seed=3)
+    ops = prog.to_list()
+    ops[0][2][0][0] += 1e-6
+    lo, hi = _boxes(2000, seed=4)
+    c = _cengine.network_enclosure(Program(ops), lo, hi)
+    if c is None:
+        pytest.skip("no C compiler")
+    v = prog.forward(0.5 * (lo + hi), 0)[0]
+    assert np.sum((v < c[0]) | (v > c[1])) > 100
+
+
+def _policy(seed=0, hidden=16):
+    rng = np.random.default_rng(seed)
+    ops = [["affine", 0, rng.normal(0, 0.4, (hidden, 2)).tolist(), rng.normal(0, 0.4, hidden).tolist()],
+           ["act", 1, "tanh"],
+           ["affine", 2, rng.normal(0, 0.05, (2, hidden)).tolist(), rng.normal(0, 0.02, 2).tolist()],
+           ["affine", 0, [[-1.0, 0.0], [0.0, -1.0]], [3.0, 3.0]],
+           ["add", 3, 4]]
+    return NetworkPolicy(ops)
+
+
+def test_the_c_engine_images_of_a_policy_enclose_the_float_map_as_narrow_as_numpy():
+    veh = bv.Vehicle(S, _policy())
+    imap = interval_map(reduced_map(veh), map_params(veh, 0.05))
+    assert _cengine.c_translatable(imap)
+    eng = _cengine.make_engine(imap, PushSettings(k_max=5, max_growth=1e12, region=Disc(1e9), target=None), "c")
+    if eng.name != "c":
+        pytest.skip("no C compiler")
+    rng = np.random.default_rng(1)
+    n = 1500
+    lo = np.column_stack([rng.uniform(0.5, 7.0, n), rng.uniform(-math.pi, math.pi, n)])
+    hi = lo + 10 ** rng.uniform(-8, -1, (n, 2))
+    a, c = imap.image_jac(lo, hi), eng.image_jac(lo, hi)
+    f = reduced_map(veh)
+    p = map_params(veh, 0.05)
+    for _ in range(4):
+        z = lo + (hi - lo) * rng.uniform(size=lo.shape)
+        fz, J = f(z, p), f.jac(z, p)
+        assert np.all((c[0] - 1e-12 <= fz) & (fz <= c[1] + 1e-12))
+        assert np.all((c[2] - 1e-9 <= J) & (J <= c[3] + 1e-9))
+    for k in (0, 2):
+        m = 0.5 * (a[k] + a[k + 1])
+        assert np.all((c[k] <= m) & (m <= c[k + 1]))
+        assert np.median((c[k + 1] - c[k]) / (a[k + 1] - a[k])) < 1.01
+    ia, ic = imap.image(lo, hi), eng.image(lo, hi)
+    assert np.all((ic[0] <= 0.5 * (ia[0] + ia[1])) & (0.5 * (ia[0] + ia[1]) <= ic[1]))
+
+
+def test_a_policy_s_proof_on_the_c_engine_agrees_with_the_numpy_engine():
+    veh = bv.Vehicle(S, _policy())
+    c = bv.prove_basin(veh, resolution=8, max_depth=1)
+    if c.stats["engine"] != "c":
+        pytest.skip("no C compiler")
+    n = bv.prove_basin(veh, resolution=8, max_depth=1, backend="numpy")
+    assert n.stats["engine"] == "numpy"
+    assert np.array_equal(c.label, n.label) and c.stats["steps"] == n.stats["steps"]
+
+
+def test_a_network_without_a_c_form_runs_on_the_numpy_engine():
+    ops = _policy().program.to_list()
+    ops.append(["mul", 5, 5])            # v^2: an elementwise product of vectors has no C form
+    ops.append(["mulc", 6, [0.1, 0.1]])
+    ops.append(["add", 7, 5])
+    veh = bv.Vehicle(S, NetworkPolicy(ops))
+    imap = interval_map(reduced_map(veh), map_params(veh, 0.05))
+    assert not _cengine.c_translatable(imap)
