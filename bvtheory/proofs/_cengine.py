@@ -344,13 +344,13 @@ class _Networks:
         self._mv: dict[int, str] = {}
         self._keep: list[Any] = []
 
-    def network(self, prog: Any, order: int) -> str:
+    def network(self, prog: Any, order: int, needed: int) -> str:
         """The name of the enclosure function of the network program ``prog`` of derivative order
-        ``order``."""
-        key = (id(prog), order)
+        ``order`` whose readers need derivatives up to ``needed``."""
+        key = (id(prog), order, needed)
         if key not in self._tags:
             tag = f"n{len(self._tags)}"
-            self.parts.append(_cnetwork.network_source(prog, tag, order))
+            self.parts.append(_cnetwork.network_source(prog, tag, order, needed))
             self._tags[key] = tag
             self._keep.append(prog)
         return f"net_{self._tags[key]}"
@@ -371,10 +371,18 @@ class _Networks:
             self.parts.append(body + f"""
 static __attribute__((noinline)) void {name}(RP xl, RP xh, WP rl, WP rh) {{
   double gl[2][L], gh[2][L], c[L], cl[2][L], ch[2][L];
+  int narrow[L], all_narrow = 1;
   {name}_g(xl, xh, gl, gh);
-  for (int i = 0; i < L; ++i) {{ c[i] = 0.5 * (xl[i] + xh[i]); if (!isfinite(c[i])) c[i] = 0.0; }}
+  for (int i = 0; i < L; ++i) {{
+    c[i] = 0.5 * (xl[i] + xh[i]); if (!isfinite(c[i])) c[i] = 0.0;
+    narrow[i] = xh[i] - xl[i] <= NARROW * (1.0 + fabs(c[i]));   /* (the form gains nothing) */
+    all_narrow &= narrow[i];
+    rl[i] = gl[0][i]; rh[i] = gh[0][i];
+  }}
+  if (all_narrow) return;
   {name}_g(c, c, cl, ch);
   for (int i = 0; i < L; ++i) {{
+    if (narrow[i]) continue;
     double pl, ph; iv_mul(gl[1][i], gh[1][i], dn(xl[i] - c[i]), up(xh[i] - c[i]), &pl, &ph);
     rl[i] = fmx(gl[0][i], dn(cl[0][i] + pl)); rh[i] = fmn(gh[0][i], up(ch[0][i] + ph));
   }}
@@ -443,7 +451,7 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
             if key not in net_calls:
                 j = net_calls[key] = len(net_calls)
                 st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L]; "
-                      f"{networks.network(nprog, order_of(need[key]))}({a(sl)}, {a(sr)}, NL{j}, NH{j}); ")
+                      f"{networks.network(nprog, order_of(need[key]), need[key])}({a(sl)}, {a(sr)}, NL{j}, NH{j}); ")
             j, q = net_calls[key], _cnetwork.slot(da, db, i_out)
             st += f"for (int i = 0; i < L; ++i) {{ l[{s}][i] = NL{j}[{q}][i]; h[{s}][i] = NH{j}[{q}][i]; }}"
         elif kind == "mv" and networks is not None:

@@ -197,6 +197,26 @@ static double p_sig2(double y) { return y * (1.0 - y) * (1.0 - 2.0 * y); }
 static const double crit_tanh2[2] = {-0x1.279a74590331cp-1, 0x1.279a74590331cp-1};  /* -+1/sqrt(3) */
 static const double crit_sig1[1] = {0.5};
 static const double crit_sig2[2] = {0x1.a7a0c3bd7f5c6p-3, 0x1.962cf110a051dp-1};  /* 1/2 -+ sqrt(3)/6 */
+/* tanh over [zl, zh] (the value of act_bounds' kind 0, out of line: library calls) */
+static __attribute__((noinline)) void tanh_value(double zl, double zh, double* yl, double* yh) {
+  double a, b; MONO(tanh, zl, zh, &a, &b);
+  *yl = mx(a, -1.0); *yh = mn(b, 1.0);
+  if (zl != zl || zh != zh) { *yl = NAN; *yh = NAN; }
+}
+/* tanh's slope and curvature bounds from its value's [yl, yh] (act_bounds' kind 0, branch-free) */
+INL void tanh_slopes(double zl, double zh, double yl, double yh, double* sl, double* sh, double* cl, double* ch) {
+  double ql, qh; iv_sqr(yl, yh, &ql, &qh);
+  *sl = mx(dn(1.0 - qh), 0.0); *sh = mn(up(1.0 - ql), 1.0);
+  double a = p_tanh2(yl), b = p_tanh2(yh), lo = mn(a, b), hi = mx(a, b);
+  for (int c = 0; c < 2; ++c) {
+    int in = (yl <= crit_tanh2[c]) & (yh >= crit_tanh2[c]);
+    double v = p_tanh2(crit_tanh2[c]);
+    lo = in ? mn(lo, v) : lo; hi = in ? mx(hi, v) : hi;
+  }
+  int nan = (zl != zl) | (zh != zh);
+  *cl = nan ? NAN : lo - ACT2_ABS; *ch = nan ? NAN : hi + ACT2_ABS;
+  *sl = nan ? NAN : *sl; *sh = nan ? NAN : *sh;
+}
 /* value, slope and curvature bounds of an activation over [zl, zh] (kind 0 tanh, 1 sigmoid,
    2 relu, 3 softplus, 4 clip to [c0, c1]) */
 static void act_bounds(int kind, double zl, double zh, double c0, double c1, int order, double* b) {
@@ -283,17 +303,22 @@ def _forward_c(prog: Any, tag: str, order: int) -> tuple[str, str]:
       double r = mx(hi - c, c - lo);
       cx[e][m] = c; rx[e][m] = r > 0 ? up(r) : r; mc[m] = mx(mc[m], fabs(c)); rm[m] = mx(rm[m], rx[e][m]); }}
     double zc[{W.shape[0]}][{M}], zr[{W.shape[0]}][{M}];
+    if (all_narrow) memset(zr, 0, sizeof(zr));
     if (all_narrow) gemm1({W.shape[0]}, {n_in}, {M}, &W{tag}_{k}[0][0], &cx[0][0], &zc[0][0]);
     else gemm2({W.shape[0]}, {n_in}, {M}, &W{tag}_{k}[0][0], &A{tag}_{k}[0][0], &cx[0][0], &rx[0][0],
             &zc[0][0], &zr[0][0]);
-    for (int i = 0; i < {W.shape[0]}; ++i)
+    double bs[{M}], nw[{M}];   /* the bias's column mask; the lanes whose radius is by row sums */
+    for (int m = 0; m < {M}; ++m) {{ bs[m] = m < L; nw[m] = all_narrow | narrow[m % L]; }}
+    for (int i = 0; i < {W.shape[0]}; ++i) {{
+      const double bi = B{tag}_{k}[i], ri = R{tag}_{k}[i];
       for (int m = 0; m < {M}; ++m) {{
-        double zi = m < L ? zc[i][m] + B{tag}_{k}[i] : zc[i][m];
-        double ac = R{tag}_{k}[i] * mc[m] + (m < L ? fabs(B{tag}_{k}[i]) : 0.0);
-        if (all_narrow || narrow[m % L]) zr[i][m] = R{tag}_{k}[i] * rm[m];   /* |W| r <= ||W_i||_1 max r */
-        double rad = (zr[i][m] + {_hex(gamma)} * ac) * {_hex(1.0 + 2.0 * gamma)} + {_hex(2.0**-1000 * n)};
+        double zi = zc[i][m] + bs[m] * bi;   /* + b in the value's columns, + 0 (exact) elsewhere */
+        double ac = ri * mc[m] + bs[m] * fabs(bi);
+        double zrm = nw[m] != 0.0 ? ri * rm[m] : zr[i][m];   /* |W| r <= ||W_i||_1 max r */
+        double rad = (zrm + {_hex(gamma)} * ac) * {_hex(1.0 + 2.0 * gamma)} + {_hex(2.0**-1000 * n)};
         V{v}l[i][m] = dn(zi - rad); V{v}h[i][m] = up(zi + rad);
-      }} }}""")
+      }}
+    }} }}""")
         elif name in ("add", "sub"):
             x, y = op[1], op[2]
             body.append(f"  for (int e = 0; e < {w}; ++e) for (int m = 0; m < {M}; ++m) "
@@ -328,14 +353,21 @@ def _forward_c(prog: Any, tag: str, order: int) -> tuple[str, str]:
                 kind, c0, c1 = "4", f"C{tag}_{k}[e]", f"D{tag}_{k}[e]"
             else:
                 kind, c0, c1 = str({"tanh": 0, "sigmoid": 1, "relu": 2, "softplus": 3}[op[2]]), "0.0", "0.0"
-            lines = [f"  {{ double Sl[{w}][L], Sh[{w}][L], Kl[{w}][L], Kh[{w}][L];",
-                     f"  for (int e = 0; e < {w}; ++e) for (int i = 0; i < L; ++i) {{",
-                     "    double bb[6];",
-                     f"    act_bounds({kind}, V{x}l[e][i], V{x}h[e][i], {c0}, {c1}, {order}, bb);",
-                     f"    V{v}l[e][i] = bb[0]; V{v}h[e][i] = bb[1]; Sl[e][i] = bb[2]; Sh[e][i] = bb[3]; "
-                     "Kl[e][i] = bb[4]; Kh[e][i] = bb[5];",
-                     "  }",
-                     "  (void)Kl; (void)Kh;"]
+            lines = [f"  {{ double Sl[{w}][L], Sh[{w}][L], Kl[{w}][L], Kh[{w}][L];"]
+            if kind == "0":   # tanh: the library calls, then the bounds lane by lane (vectorised)
+                lines += [f"  for (int e = 0; e < {w}; ++e) for (int i = 0; i < L; ++i)",
+                          f"    tanh_value(V{x}l[e][i], V{x}h[e][i], &V{v}l[e][i], &V{v}h[e][i]);",
+                          f"  for (int e = 0; e < {w}; ++e) for (int i = 0; i < L; ++i)",
+                          f"    tanh_slopes(V{x}l[e][i], V{x}h[e][i], V{v}l[e][i], V{v}h[e][i], &Sl[e][i], &Sh[e][i], "
+                          "&Kl[e][i], &Kh[e][i]);"]
+            else:
+                lines += [f"  for (int e = 0; e < {w}; ++e) for (int i = 0; i < L; ++i) {{",
+                          "    double bb[6];",
+                          f"    act_bounds({kind}, V{x}l[e][i], V{x}h[e][i], {c0}, {c1}, {order}, bb);",
+                          f"    V{v}l[e][i] = bb[0]; V{v}h[e][i] = bb[1]; Sl[e][i] = bb[2]; Sh[e][i] = bb[3]; "
+                          "Kl[e][i] = bb[4]; Kh[e][i] = bb[5];",
+                          "  }"]
+            lines.append("  (void)Kl; (void)Kh;")
             # the derivative columns lane by lane (branch-free interval products: vectorised)
             if order >= 1:
                 lines.append(f"  for (int e = 0; e < {w}; ++e) for (int j = 1; j < 3; ++j) for (int i = 0; i < L; ++i)")
@@ -376,12 +408,15 @@ def _forward_c(prog: Any, tag: str, order: int) -> tuple[str, str]:
     return "\n".join(data), sig + " {\n" + "\n".join(body + out) + "\n}"
 
 
-def network_source(prog: Any, tag: str, order: int = 2) -> str:
+def network_source(prog: Any, tag: str, order: int = 2, needed: int = 2) -> str:
     """C of ``net_<tag>(al, ah, bl, bh, ol, oh)``: the enclosure of the network ``prog`` over the
     lane boxes of readings [al, ah] x [bl, bh] (each [L]) into the 12 output slots ([12][L], see
-    :func:`slot`), of derivative order ``order`` (1 or 2) with the mean-value forms."""
+    :func:`slot`), of derivative order ``order`` (1 or 2) with the mean-value forms. Where every
+    lane's box is narrow (no mean-value form) only the ``needed`` order is computed: the same
+    value and gradient (the Hessian's columns do not enter them), the Hessian NaN."""
     if order not in (1, 2):
         raise ValueError(f"`order` must be 1 or 2, got {order!r}")
+    low_order = min(max(int(needed), order - 1), order)
     data, low = _forward_c(prog, tag, order - 1)
     parts = [data, low, _forward_c(prog, tag, order)[1]]    # the weights once
     grad_mv = ""
@@ -411,7 +446,8 @@ def network_source(prog: Any, tag: str, order: int = 2) -> str:
     }}
     all_narrow &= narrow[i];
   }}
-  net_{tag}_f{order}(il, ih, ol, oh, narrow, all_narrow);
+  if (all_narrow) net_{tag}_f{low_order}(il, ih, ol, oh, narrow, 1);
+  else net_{tag}_f{order}(il, ih, ol, oh, narrow, 0);
   if (!all_narrow) {{   /* the mean-value forms about the centre (for a narrow box: no gain) */
     net_{tag}_f{order - 1}(cm, cm, ml, mh, points, 1);
     for (int i = 0; i < L; ++i) {{
