@@ -10,6 +10,10 @@ repeats; for the 2 x 64 network also the check with the default 200 basin sample
 (builds and compiles the roll-out, into a fresh disk cache) and a repeat. The tables sample
 3.5 - s - 0.1 sin(2 s) (decreasing) at n readings on [0, 4]; the networks are the decreasing
 1-h-h-1 tanh nets of ``tests/test_mlp.py`` (positive inner, negative output weights). All pass.
+
+The proof of a two-reading network policy's basin (a 2-64-64-2 tanh policy against the same
+proof for F = 3 - s, side by side) is ``python -m benchmarks.policy_proof``; this benchmark
+prints that row from ``benchmarks/policy_proof.json`` at its end (it does not re-run it).
 """
 
 from __future__ import annotations
@@ -75,6 +79,22 @@ def main() -> None:
     load = os.getloadavg()[0]
     OUT.write_text(json.dumps({"load_1min": load, "rows": rows}, indent=1) + "\n")
     print(f"load average {load:.1f}; wrote {OUT}")
+    _policy_proof_row()
+
+
+def _policy_proof_row() -> None:
+    """The network policy's proof against F = 3 - s, from benchmarks/policy_proof.json."""
+    path = OUT.with_name("policy_proof.json")
+    if not path.exists():
+        print("policy proof: run `python -m benchmarks.policy_proof`")
+        return
+    rows = {r["controller"]: r for r in json.loads(path.read_text())["rows"]}
+    for name in ("connection F = 3 - s", "network 2-64-64-2 tanh + (3 - s)"):
+        if name in rows:
+            for mode, m in rows[name].items():
+                if isinstance(m, dict):
+                    print(f"policy proof ({path.name}): {name}, {mode}: {m['seconds']:.2f} s, "
+                          f"{m['ratio']:.1f} x the connection's, engine {m['engine']}")
 
 
 if __name__ == "__main__":

@@ -6,13 +6,14 @@ Usage::
 
 Rows, side by side in one run (fresh disk cache; inverse-square stimulus, delta 0.2, d 0.05):
 ``bv.prove_basin`` on the same fixed grid (16 x 16 base cells refined at most two levels:
-``resolution=16, max_depth=2``; the defaults refine a 2-64-64-2 network's proof for tens of
-minutes), for F = 3 - s (a Connection: the compiled interval engine; and on the NumPy engine,
-which the networks run on, to separate the engine's cost from the network's), the same as a
-2-2 network (an ONNX-like Gemm: the NumPy engine with the network's own interval bound
-propagation), and a 2-64-64-2 tanh policy (SB3's default MlpPolicy size) added to 3 - s on each
-side, so that it has an attracting rest pose to reach. Each proof is run twice (the first builds
-the map's programs); the second is reported. Ratios are to the connection's row: of the time,
+``resolution=16, max_depth=2``; the defaults refine a 2-64-64-2 network's proof for many
+minutes), for F = 3 - s (a Connection), the same as a 2-2 network (an ONNX-like Gemm), and a
+2-64-64-2 tanh policy (SB3's default MlpPolicy size) added to 3 - s on each side, so that it has
+an attracting rest pose to reach; each on the compiled interval engine (the default; a network's
+enclosures in generated C, :mod:`bvtheory.proofs._cnetwork`) and, for F = 3 - s and the 2-64-64-2
+policy, on the NumPy engine (the reference). Each proof is run twice: the first call builds the
+map's programs and compiles the engine into the fresh cache (``first_seconds``), the second is
+reported (``seconds``). Ratios are to the connection's row on the compiled engine: of the time,
 and of the interval Euler steps (which do not depend on the load).
 """
 
@@ -58,7 +59,8 @@ def main() -> None:
              ("connection F = 3 - s, NumPy engine", bv.linear(s0=3.0)),
              ("network 2-2 (Gemm of 3 - s)", NetworkPolicy.from_layers(
                  [{"weights": [[-1.0, 0.0], [0.0, -1.0]], "bias": [3.0, 3.0], "activation": "identity"}])),
-             ("network 2-64-64-2 tanh + (3 - s)", tanh_policy())]
+             ("network 2-64-64-2 tanh + (3 - s)", tanh_policy()),
+             ("network 2-64-64-2 tanh + (3 - s), NumPy engine", tanh_policy())]
     rows = []
     for name, ctl in cases:
         veh = bv.Vehicle(S, ctl)
@@ -67,10 +69,13 @@ def main() -> None:
         for mode, kw in MODES:
             if "NumPy engine" in name:
                 kw = {**kw, "backend": "numpy"}
-            bv.prove_basin(veh, attractor=att, **kw)           # builds the map's programs
+            t0 = time.perf_counter()
+            bv.prove_basin(veh, attractor=att, **kw)           # builds the map's programs, compiles
+            first = time.perf_counter() - t0
             t0 = time.perf_counter()
             pr = bv.prove_basin(veh, attractor=att, **kw)
-            row[mode] = {"seconds": time.perf_counter() - t0, "reach": pr.reach, "leave": pr.leave,
+            row[mode] = {"seconds": time.perf_counter() - t0, "first_seconds": first, "reach": pr.reach,
+                         "leave": pr.leave,
                          "unresolved": pr.unresolved, "cells": int(pr.stats["pushed"]),
                          "steps": int(pr.stats["steps"]), "engine": pr.stats["engine"],
                          "target_rho": None if pr.target is None else pr.target.rho}
@@ -84,13 +89,13 @@ def main() -> None:
     out = {"load_1min": os.getloadavg()[0], "rows": rows}
     OUT.write_text(json.dumps(out, indent=1) + "\n")
     print(f"load {out['load_1min']:.1f}")
-    print(f"{'controller':34s} {'grid':11s} {'s':>8s} {'x conn':>7s} {'reach':>7s} {'leave':>7s} {'unres':>7s} "
-          f"{'cells':>6s} {'engine':>6s}")
+    print(f"{'controller':48s} {'grid':11s} {'first s':>8s} {'s':>8s} {'x conn':>7s} {'steps':>7s} {'reach':>7s} "
+          f"{'unres':>7s} {'cells':>6s} {'engine':>6s}")
     for r in rows:
         for mode, _ in MODES:
             m = r[mode]
-            print(f"{r['controller']:34s} {mode:11s} {m['seconds']:8.2f} {m['ratio']:7.1f} {m['reach']:7.4f} "
-                  f"{m['leave']:7.4f} {m['unresolved']:7.4f} {m['cells']:6d} {m['engine']:>6s}")
+            print(f"{r['controller']:48s} {mode:11s} {m['first_seconds']:8.2f} {m['seconds']:8.2f} {m['ratio']:7.1f} "
+                  f"{m['steps']:7d} {m['reach']:7.4f} {m['unresolved']:7.4f} {m['cells']:6d} {m['engine']:>6s}")
 
 
 if __name__ == "__main__":

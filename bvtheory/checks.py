@@ -875,9 +875,9 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
 
 
 #: basin="auto" proves a network policy's basin up to this many weights and samples a larger one:
-#: its proof runs on the NumPy interval engine (measured, benchmarks/policy_proof.json: a 2-64-64-2
-#: policy's proof on a 16 x 16 grid refined twice, about a minute on an idle machine, 360 times the
-#: same proof of F = 3 - s; check may refine up to 64 x 64); basin="proof" proves any.
+#: its proof costs far more than a connection's (measured, benchmarks/policy_proof.json: a
+#: 2-64-64-2 policy's proof on a 16 x 16 grid refined twice, 6.7 s on the compiled engine, 48 times
+#: the same proof of F = 3 - s; check may refine up to 64 x 64); basin="proof" proves any.
 AUTO_PROOF_MAX_WEIGHTS = 1000
 
 #: Why (i)-(iii) do not apply to a policy, in words (the report's reason of each).
@@ -942,8 +942,8 @@ def _check_policy(vehicle: Vehicle, region: float, basin_samples: int, t_final: 
             basin_fraction = None if bas is None else bas.fractions["attractor"]
             if costly:
                 conditions["basin"]["reason"] = (
-                    f"sampled: the proof of a network of {weights} weights (> {AUTO_PROOF_MAX_WEIGHTS}) runs on the "
-                    "NumPy interval engine and takes minutes, so basin='auto' samples it (basin='proof' proves "
+                    f"sampled: the proof of a network of {weights} weights (> {AUTO_PROOF_MAX_WEIGHTS}) costs tens "
+                    "of times a connection's, so basin='auto' samples it (basin='proof' proves "
                     f"it): {conditions['basin']['reason']}")
         except (ResourceLimitError, MemoryError):
             raise
