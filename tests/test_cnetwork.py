@@ -148,3 +148,23 @@ def test_a_network_without_a_c_form_runs_on_the_numpy_engine():
     veh = bv.Vehicle(S, NetworkPolicy(ops))
     imap = interval_map(reduced_map(veh), map_params(veh, 0.05))
     assert not _cengine.c_translatable(imap)
+
+
+@pytest.mark.parametrize("act, y_star", [("tanh", 1 / math.sqrt(3)), ("tanh", -1 / math.sqrt(3)),
+                                         ("sigmoid", 0.5 - math.sqrt(3) / 6), ("sigmoid", 0.5 + math.sqrt(3) / 6),
+                                         ("softplus", 0.5)])
+def test_the_curvature_s_extremum_is_enclosed(act, y_star):
+    """Boxes around the point where the activation's second derivative is extremal (tanh'' at
+    tanh = -+1/sqrt(3), sigmoid'' at sigmoid = 1/2 -+ sqrt(3)/6, softplus'' = sigmoid' at 0): the
+    Hessian's enclosure holds the float value there (random points rarely land on it)."""
+    z_star = {"tanh": math.atanh, "sigmoid": lambda y: math.log(y / (1 - y)), "softplus": lambda y: 0.0}[act](y_star)
+    prog = Program([["affine", 0, [[1.0, 0.0]], [0.0]], ["act", 1, act], ["affine", 2, [[1.0], [-1.0]], [0.0, 0.0]]])
+    rng = np.random.default_rng(8)
+    w = 10 ** rng.uniform(-6, -1, 200)
+    lo = np.column_stack([z_star - w * rng.uniform(0, 1, 200), np.zeros(200)])
+    hi = np.column_stack([z_star + w * rng.uniform(0, 1, 200), np.zeros(200)])
+    c = _cengine.network_enclosure(prog, lo, hi)
+    if c is None:
+        pytest.skip("no C compiler")
+    h = prog.forward(np.array([[z_star, 0.0]]), 2)[2][0, :, 0, 0]      # (v_0, v_1)'' at the extremum
+    assert np.all((c[4][:, :, 0, 0] <= h) & (h <= c[5][:, :, 0, 0]))

@@ -103,7 +103,12 @@ def _row_abs_up(W: np.ndarray) -> np.ndarray:
     return np.array([np.nextafter(math.fsum(abs(float(x)) for x in row), np.inf) for row in W])
 
 
-RUNTIME = r"""
+#: The critical points of the activations' curvature polynomials (the nearest doubles; a range
+#: test that misses the exact point by an ulp changes the extremum by far less than ACT2_ABS).
+_CRITICAL = {"CRIT_TANH": 1.0 / math.sqrt(3.0), "CRIT_SIG_LO": 0.5 - math.sqrt(3.0) / 6.0,
+             "CRIT_SIG_HI": 0.5 + math.sqrt(3.0) / 6.0}
+
+RUNTIME = "".join(f"#define {k} {float(v).hex()}\n" for k, v in _CRITICAL.items()) + r"""
 /* ------------------------------------------------------------------ network enclosures (_cnetwork.py) */
 #define ACT_ABS 0x1p-1000
 #define ACT_REL 0x1p-50
@@ -194,9 +199,9 @@ static double splus(double z) { return (z > 0 ? z : 0.0) + log1p(exp(-fabs(z)));
 static double p_tanh2(double y) { return -2.0 * y * (1.0 - y * y); }
 static double p_sig1(double y) { return y * (1.0 - y); }
 static double p_sig2(double y) { return y * (1.0 - y) * (1.0 - 2.0 * y); }
-static const double crit_tanh2[2] = {-0x1.279a74590331cp-1, 0x1.279a74590331cp-1};  /* -+1/sqrt(3) */
+static const double crit_tanh2[2] = {-CRIT_TANH, CRIT_TANH};  /* -+1/sqrt(3) */
 static const double crit_sig1[1] = {0.5};
-static const double crit_sig2[2] = {0x1.a7a0c3bd7f5c6p-3, 0x1.962cf110a051dp-1};  /* 1/2 -+ sqrt(3)/6 */
+static const double crit_sig2[2] = {CRIT_SIG_LO, CRIT_SIG_HI};  /* 1/2 -+ sqrt(3)/6 */
 /* tanh over [zl, zh] (the value of act_bounds' kind 0, out of line: library calls) */
 static __attribute__((noinline)) void tanh_value(double zl, double zh, double* yl, double* yh) {
   double a, b; MONO(tanh, zl, zh, &a, &b);
