@@ -12,6 +12,8 @@ names the file it comes from, and each file names the command that wrote it:
   the test loop from a fresh clone with an empty compilation cache);
 * ``benchmarks/proof.json``: ``python -m benchmarks.proof`` (the prover against ``bv.basins``);
 * ``benchmarks/checker.json``: ``python -m benchmarks.checker`` (the checker against the prover);
+* ``benchmarks/policy_proof.json``: ``python -m benchmarks.policy_proof`` (a network policy's proof
+  against the same proof for F = 3 - s);
 * ``benchmarks/results.json``: ``python -m benchmarks.run`` (roll-outs against plain NumPy).
 
 A file that is missing leaves its line out; the block says so.
@@ -90,6 +92,20 @@ def _checker(d: dict) -> list[str]:
             f"verdict {c.get('verdict', '?')} | `python -m benchmarks.checker`, {_load_range(d)} |"]
 
 
+def _policy(d: dict) -> list[str]:
+    """The 2-64-64-2 tanh policy's proof on the compiled engine against F = 3 - s's."""
+    rows = []
+    for row in d.get("rows", []):
+        name = row["controller"]
+        if not name.startswith("network 2-64-64-2") or "NumPy" in name:
+            continue
+        (mode, r), = ((k, v) for k, v in row.items() if k != "controller")
+        rows.append(f"| `bv.prove_basin` of a 2-64-64-2 tanh policy (grid {mode}) | {r['ratio']:.1f}x the time of "
+                    f"the same proof for F = 3 - s; {r['seconds']:.1f} s, {r['steps_ratio']:.2f}x its interval "
+                    f"steps | `python -m benchmarks.policy_proof`, load {d.get('load_1min', float('nan')):.1f} |")
+    return rows
+
+
 def _return_keys(ratio: dict) -> tuple[str, str]:
     """The keys of the learner's return on the SIMD kernels and on the CasADi path: files written
     while the CasADi path was the return's default name them ``return_simd`` and ``return``."""
@@ -118,7 +134,7 @@ def render() -> str:
              "| what | measured | where |", "|---|---|---|"]
     missing = []
     for name, fn in (("fresh-clone.json", _fresh), ("proof.json", _proof), ("checker.json", _checker),
-                     ("results.json", _rollout)):
+                     ("policy_proof.json", _policy), ("results.json", _rollout)):
         d = _load(name)
         if d is None:
             missing.append(name)
