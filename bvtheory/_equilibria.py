@@ -346,7 +346,8 @@ DECAY_POINTS = 16
 def rest_decay_time(vehicle: Vehicle, model: str = "two-sensor", s0: float | None = None) -> float:
     """Slowest linear decay time (time units) of the rest set facing the source where the sensors
     read ``s0`` (default: F's + to - zero crossing): 1 / min(-Re lambda) over the normal eigenvalues
-    lambda of the model's Jacobian at :data:`DECAY_POINTS` rest poses along it, the time in which
+    lambda of the model's Jacobian at :data:`DECAY_POINTS` rest poses along it (at one pose of each
+    circle of a radial stimulus, where rotation about the source gives every pose one spectrum), the time in which
     the slowest linearised error shrinks by 1/e. ``inf`` when there is no such rest set or some
     normal eigenvalue has Re >= 0 there (nothing decays).
 
@@ -366,7 +367,19 @@ def rest_decay_time(vehicle: Vehicle, model: str = "two-sensor", s0: float | Non
         if s0 is None:
             return math.inf
     rs = rest_set(vehicle, model, float(s0), n_points=DECAY_POINTS)
-    eqs = [e for e in _from_rest_set(rs, model_of(vehicle, model), vehicle) if e.facing == "source"]
+    m = model_of(vehicle, model)
+    if rs.radii and rs.kind != "none" and not rs.all_headings:
+        # circles about the source of a radial stimulus: a rotation about the source maps the
+        # model onto itself, so every pose of a circle has the same spectrum; one pose a circle
+        if any(len(pts) == 0 for pts in rs.curves):
+            return math.inf
+        normals = [_linearise(m, vehicle, np.array([*pts[0], np.mod(hd[0] + np.pi, 2 * np.pi) - np.pi]), 1)[2]
+                   for pts, hd in zip(rs.curves, rs.curve_headings)]
+        if not normals or any(n.size == 0 for n in normals):
+            return math.inf
+        slowest = max(float(np.max(np.real(n))) for n in normals)
+        return -1.0 / slowest if slowest < 0 else math.inf
+    eqs = [e for e in _from_rest_set(rs, m, vehicle) if e.facing == "source"]
     if not eqs or any(e.normal_real_range.size == 0 for e in eqs):
         return math.inf
     slowest = max(float(np.max(e.normal_real_range[:, 1])) for e in eqs)
