@@ -688,7 +688,7 @@ def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | KSte
                  + ("point, the rest pose facing the source." if vehicle.has_connection else
                     "point: the fixed point z* of the reduced map (" + _fixed_point_kind(target) + ")."))
     if escape is not None:
-        h.append(f"Escape region E = {{r >= {escape.r_in!r}, alpha in [{escape.a_min!r}, 2 pi - {escape.a_min!r}] "
+        h.append(f"Escape region E = {{r >= {escape.r_in!r}, alpha in {escape.band_text()} "
                  f"mod 2 pi}}: on E n D, r' - r >= {escape.gain!r} > 0 and alpha' stays in that band (mean-value "
                  f"form of f(z) - z on {escape.cover_lo.shape[0]} boxes covering E n D), so f maps E n D into E and "
                  "every orbit entering E goes beyond r_max; an image inside E is leave (rank 0).")
