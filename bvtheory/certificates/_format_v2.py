@@ -55,6 +55,16 @@ KEYS = {"format", "version", "vehicle", "model", "coordinates", "domain", "perio
 OPTIONAL_KEYS = {"reason", "measure_split", "escape"}
 #: Keys of the optional escape region (r, alpha certificates).
 ESCAPE_KEYS = {"kind", "r_in", "a_min", "gain"}
+#: Optional key of the escape region: the band's centre, 0 or pi (pi when absent).
+ESCAPE_OPTIONAL = {"centre"}
+
+
+def band_text(centre: float, a_min: float) -> str:
+    """The escape region's heading band about ``centre`` in words: "[a_min, 2 pi - a_min]" (pi) or
+    "[a_min - pi, pi - a_min]" (0)."""
+    if centre == 0.0:
+        return f"[{a_min!r} - pi, pi - {a_min!r}]"
+    return f"[{a_min!r}, 2 pi - {a_min!r}]"
 #: Target kinds and their keys (required, optional).
 TARGET_KEYS: dict[str, tuple[set[str], set[str]]] = {
     "trapping-norm-box": ({"kind", "z_star", "T", "T_inv", "rho", "q", "offset", "cover"},
@@ -196,7 +206,8 @@ def hypotheses(meta: Mapping[str, Any]) -> list[str]:
         h.append(f"Target: {t.get('kind')!r}, as docs/certificates.md states it.")
     e = meta.get("escape")
     if isinstance(e, Mapping):
-        h.append(f"Escape region E = {{r >= {e['r_in']!r}, alpha in [{e['a_min']!r}, 2 pi - {e['a_min']!r}] "
+        band = band_text(float(e.get("centre", math.pi)), e["a_min"])
+        h.append(f"Escape region E = {{r >= {e['r_in']!r}, alpha in {band} "
                  f"mod 2 pi}}: on E n D, r' - r >= {e['gain']!r} > 0 and alpha' stays in that band (mean-value form of "
                  "f(z) - z on a cover of E n D), so f maps E n D into E and every orbit entering E goes beyond "
                  "r_max; a leave cell of rank 0 has its image in E or a step claim entirely outside D.")
@@ -392,10 +403,12 @@ def check_meta(p: Path, meta: dict) -> int:
             raise _fail(p, "field `escape` belongs to (r, alpha) certificates only")
         if not isinstance(e, dict) or e.get("kind") != "escape-band":
             raise _fail(p, "field `escape` must be an 'escape-band' region")
-        _keys(p, e, "escape", ESCAPE_KEYS)
+        _keys(p, e, "escape", ESCAPE_KEYS, ESCAPE_OPTIONAL)
         _number(p, e["r_in"], "escape.r_in", 0.0, float(meta["r_max"]), open_lo=True)
         _number(p, e["a_min"], "escape.a_min", 0.0, math.pi, open_lo=True)
         _number(p, e["gain"], "escape.gain", 0.0, float(meta["r_max"]), open_lo=True)
+        if "centre" in e:
+            _number(p, e["centre"], "escape.centre", 0.0, 2 * math.pi)
     if not isinstance(meta["arrays"], str) or not meta["arrays"] or "/" in meta["arrays"] or "\\" in meta["arrays"] \
             or meta["arrays"] in (".", ".."):
         raise _fail(p, f"field `arrays` must be a file name beside the JSON, got {meta['arrays']!r}")
