@@ -170,10 +170,12 @@ def test_the_linear_wirings_proved_basins_against_long_simulations(name):
         assert pr.target is not None and pr.reach > 0.95
     elif name == "2a":   # rests facing away: its target straddles alpha = +-pi (test_2a_... below)
         assert pr.target is not None and pr.reach > 0.4
-    else:   # 2b, 3b have no attracting fixed point
-        assert pr.target is None and pr.reach == 0.0
-    n_reach, _ = _check_against_simulation(pr, 1000, seed=2)
+    else:   # 2b, 3b have no attracting fixed point; they leave backing away (2b) or driving away (3b)
+        assert pr.target is None and pr.reach == 0.0 and pr.leave > 0.9
+        assert pr.stats["escape"].get("centre", math.pi) == (0.0 if name == "2b" else math.pi)
+    n_reach, n_leave = _check_against_simulation(pr, 1000, seed=2)
     assert (n_reach > 300) == (name in ("2a", "3a"))
+    assert (n_leave > 800) == (name in ("2b", "3b"))
 
 
 @pytest.fixture(scope="module")
