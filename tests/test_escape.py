@@ -16,12 +16,12 @@ import bvtheory as bv
 from bvtheory.certificates import _format_v2 as F
 from bvtheory.certificates._checker_v2 import verify_v2
 from bvtheory.model import model_of
-from bvtheory.sampling import sample_start_poses
 from bvtheory.proofs._cengine import make_engine
 from bvtheory.proofs._escape import increment_bounds, prove_escape
 from bvtheory.proofs._interval_map import interval_map
 from bvtheory.proofs._lohner import Disc, EngineMap, PushSettings
 from bvtheory.proofs._reduced_map import map_params, reduced_map
+from bvtheory.sampling import sample_start_poses
 
 #: The vehicle whose basin has a separatrix (about 40% of the start set leaves).
 VEHICLE = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.5, d=1.0)
