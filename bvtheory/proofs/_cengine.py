@@ -54,8 +54,10 @@ from ._lohner import NumpyEngine, Pushed, PushSettings, Steps
 #: rounding relies on; -fno-math-errno lets gcc inline sqrt (it sets no errno; the result is the
 #: same correctly rounded sqrt); -march=native -ftree-vectorize: the lane loops in SIMD registers
 #: (IEEE operations lane by lane, results unchanged; the disk cache key then holds the host CPU);
-#: -fno-trapping-math: no floating-point traps are enabled, so selects may be if-converted.
-CFLAGS = ("-O2", "-march=native", "-ftree-vectorize", "-fno-trapping-math", "-fno-fast-math", "-ffp-contract=off",
+#: -fno-trapping-math: no floating-point traps are enabled, so selects may be if-converted (after
+#: -fno-fast-math, which turns trapping math back on: in the other order no lane loop with a
+#: select vectorised).
+CFLAGS = ("-O2", "-march=native", "-ftree-vectorize", "-fno-fast-math", "-fno-trapping-math", "-ffp-contract=off",
           "-fno-math-errno", "-fPIC", "-shared")
 LIBS = ("-lm",)
 #: Cells a thread takes from the shared counter at a time.

@@ -45,6 +45,8 @@ from typing import Any
 
 import numpy as np
 
+from .. import elementary
+
 #: Program operations with a C form.
 OPS = ("affine", "add", "sub", "addc", "mulc", "act", "clip", "concat", "slice")
 #: Activations with a C form.
@@ -108,7 +110,8 @@ def _row_abs_up(W: np.ndarray) -> np.ndarray:
 _CRITICAL = {"CRIT_TANH": 1.0 / math.sqrt(3.0), "CRIT_SIG_LO": 0.5 - math.sqrt(3.0) / 6.0,
              "CRIT_SIG_HI": 0.5 + math.sqrt(3.0) / 6.0}
 
-RUNTIME = "".join(f"#define {k} {float(v).hex()}\n" for k, v in _CRITICAL.items()) + r"""
+#: bvtheory/elementary.h (its bv_tanh), then the network runtime.
+RUNTIME = elementary.header() + "".join(f"#define {k} {float(v).hex()}\n" for k, v in _CRITICAL.items()) + r"""
 /* ------------------------------------------------------------------ network enclosures (_cnetwork.py) */
 #define ACT_ABS 0x1p-1000
 #define ACT_REL 0x1p-50
@@ -196,41 +199,51 @@ static double splus(double z) { return (z > 0 ? z : 0.0) + log1p(exp(-fabs(z)));
     for (int c_ = 0; c_ < (ncrit); ++c_) if ((yl) <= (crit)[c_] && (yh) >= (crit)[c_]) { \
       double v_ = p((crit)[c_]); lo_ = mn(lo_, v_); hi_ = mx(hi_, v_); } \
     *(ol) = lo_ - ACT2_ABS; *(oh) = hi_ + ACT2_ABS; } while (0)
-static double p_tanh2(double y) { return -2.0 * y * (1.0 - y * y); }
+INL double p_tanh2(double y) { return -2.0 * y * (1.0 - y * y); }
 static double p_sig1(double y) { return y * (1.0 - y); }
 static double p_sig2(double y) { return y * (1.0 - y) * (1.0 - 2.0 * y); }
 static const double crit_tanh2[2] = {-CRIT_TANH, CRIT_TANH};  /* -+1/sqrt(3) */
 static const double crit_sig1[1] = {0.5};
 static const double crit_sig2[2] = {CRIT_SIG_LO, CRIT_SIG_HI};  /* 1/2 -+ sqrt(3)/6 */
-/* tanh over [zl, zh] (the value of act_bounds' kind 0, out of line: library calls) */
-static __attribute__((noinline)) void tanh_value(double zl, double zh, double* yl, double* yh) {
-  double a, b; MONO(tanh, zl, zh, &a, &b);
-  *yl = mx(a, -1.0); *yh = mn(b, 1.0);
-  if (zl != zl || zh != zh) { *yl = NAN; *yh = NAN; }
+/* tanh over [zl, zh] and its slope and curvature bounds (act_bounds' kind 0), branch-free and
+   inline, so a lane loop of them vectorises: the value by bv_tanh (bvtheory/elementary.h, a fixed
+   sequence of IEEE operations; measured within 1.33 ulp of tanh over all doubles,
+   docs/elementary.md) at both ends (tanh is increasing), widened by TANH_REL relative (2^-44:
+   256 ulps) plus ACT_ABS; the slope 1 - y^2 and the curvature -2 y (1 - y^2) over that value */
+#define TANH_REL 0x1p-44
+INL void tanh_value(double zl, double zh, double* yl, double* yh) {
+  double a = bv_tanh(zl), b = bv_tanh(zh);
+  *yl = mx(a - (fabs(a) * TANH_REL + ACT_ABS), -1.0); *yh = mn(b + (fabs(b) * TANH_REL + ACT_ABS), 1.0);
 }
-/* tanh's slope and curvature bounds from its value's [yl, yh] (act_bounds' kind 0, branch-free) */
-INL void tanh_slopes(double zl, double zh, double yl, double yh, double* sl, double* sh, double* cl, double* ch) {
-  double ql, qh; iv_sqr(yl, yh, &ql, &qh);
-  *sl = mx(dn(1.0 - qh), 0.0); *sh = mn(up(1.0 - ql), 1.0);
-  double a = p_tanh2(yl), b = p_tanh2(yh), lo = mn(a, b), hi = mx(a, b);
-  for (int c = 0; c < 2; ++c) {
-    int in = (yl <= crit_tanh2[c]) & (yh >= crit_tanh2[c]);
-    double v = p_tanh2(crit_tanh2[c]);
-    lo = in ? mn(lo, v) : lo; hi = in ? mx(hi, v) : hi;
-  }
+INL void tanh_slopes(double zl, double zh, double lo, double hi, double* yl, double* yh, double* sl, double* sh,
+                     double* cl, double* ch) {
+  double ql, qh; iv_sqr(lo, hi, &ql, &qh);
+  double s0 = mx(dn(1.0 - qh), 0.0), s1 = mn(up(1.0 - ql), 1.0);
+  double pa = p_tanh2(lo), pb = p_tanh2(hi), kl = mn(pa, pb), kh = mx(pa, pb);
+  double vm = p_tanh2(-CRIT_TANH), vp = p_tanh2(CRIT_TANH);   /* the extrema at -+1/sqrt(3) */
+  int inm = (lo <= -CRIT_TANH) & (hi >= -CRIT_TANH), inp = (lo <= CRIT_TANH) & (hi >= CRIT_TANH);
+  kl = inm ? mn(kl, vm) : kl; kh = inm ? mx(kh, vm) : kh;
+  kl = inp ? mn(kl, vp) : kl; kh = inp ? mx(kh, vp) : kh;
   int nan = (zl != zl) | (zh != zh);
-  *cl = nan ? NAN : lo - ACT2_ABS; *ch = nan ? NAN : hi + ACT2_ABS;
-  *sl = nan ? NAN : *sl; *sh = nan ? NAN : *sh;
+  *yl = nan ? NAN : lo; *yh = nan ? NAN : hi; *sl = nan ? NAN : s0; *sh = nan ? NAN : s1;
+  *cl = nan ? NAN : kl - ACT2_ABS; *ch = nan ? NAN : kh + ACT2_ABS;
+}
+INL void tanh_bounds(double zl, double zh, double* yl, double* yh, double* sl, double* sh, double* cl, double* ch) {
+  double lo, hi; tanh_value(zl, zh, &lo, &hi); tanh_slopes(zl, zh, lo, hi, yl, yh, sl, sh, cl, ch);
+}
+/* [sl, sh] [xl, xh] for 0 <= sl <= sh (an increasing activation's slope): two products, one ulp
+   outwards (iv_mul's result for such a factor; NaN in, NaN out) */
+INL void iv_mul_pos(double sl, double sh, double xl, double xh, double* rl, double* rh) {
+  double lo = xl >= 0 ? sl * xl : sh * xl, hi = xh >= 0 ? sh * xh : sl * xh;
+  int nan = (sl != sl) | (sh != sh) | (xl != xl) | (xh != xh);
+  *rl = nan ? NAN : dn(lo); *rh = nan ? NAN : up(hi);
 }
 /* value, slope and curvature bounds of an activation over [zl, zh] (kind 0 tanh, 1 sigmoid,
    2 relu, 3 softplus, 4 clip to [c0, c1]) */
 static void act_bounds(int kind, double zl, double zh, double c0, double c1, int order, double* b) {
   double yl, yh, sl = 0, sh = 0, cl = 0, ch = 0;
   if (kind == 0) {
-    MONO(tanh, zl, zh, &yl, &yh); yl = mx(yl, -1.0); yh = mn(yh, 1.0);
-    double ql, qh; iv_sqr(yl, yh, &ql, &qh);
-    sl = mx(dn(1.0 - qh), 0.0); sh = mn(up(1.0 - ql), 1.0);
-    if (order >= 2) POLY_RANGE(p_tanh2, yl, yh, crit_tanh2, 2, &cl, &ch);
+    tanh_bounds(zl, zh, &yl, &yh, &sl, &sh, &cl, &ch);
   } else if (kind == 1 || kind == 3) {
     double gl, gh;   /* sigmoid over [zl, zh]: the value (1) or the slope (3) */
     if (zh - zl <= NARROW * (1.0 + fabs(zl))) {
@@ -359,12 +372,14 @@ def _forward_c(prog: Any, tag: str, order: int) -> tuple[str, str]:
             else:
                 kind, c0, c1 = str({"tanh": 0, "sigmoid": 1, "relu": 2, "softplus": 3}[op[2]]), "0.0", "0.0"
             lines = [f"  {{ double Sl[{w}][L], Sh[{w}][L], Kl[{w}][L], Kh[{w}][L];"]
-            if kind == "0":   # tanh: the library calls, then the bounds lane by lane (vectorised)
-                lines += [f"  for (int e = 0; e < {w}; ++e) for (int i = 0; i < L; ++i)",
-                          f"    tanh_value(V{x}l[e][i], V{x}h[e][i], &V{v}l[e][i], &V{v}h[e][i]);",
+            if kind == "0":   # tanh: branch-free inline bounds over contiguous copies (one vector loop)
+                lines += [f"  double Zl[{w}][L], Zh[{w}][L], Yl[{w}][L], Yh[{w}][L];",
+                          f"  for (int e = 0; e < {w}; ++e) {{ memcpy(Zl[e], V{x}l[e], sizeof(Zl[e])); "
+                          f"memcpy(Zh[e], V{x}h[e], sizeof(Zh[e])); }}",
+                          f"  for (int q = 0; q < {w} * L; ++q) tanh_value(Zl[0][q], Zh[0][q], &Yl[0][q], &Yh[0][q]);",
                           f"  for (int e = 0; e < {w}; ++e) for (int i = 0; i < L; ++i)",
-                          f"    tanh_slopes(V{x}l[e][i], V{x}h[e][i], V{v}l[e][i], V{v}h[e][i], &Sl[e][i], &Sh[e][i], "
-                          "&Kl[e][i], &Kh[e][i]);"]
+                          f"    tanh_slopes(Zl[e][i], Zh[e][i], Yl[e][i], Yh[e][i], &V{v}l[e][i], &V{v}h[e][i], "
+                          "&Sl[e][i], &Sh[e][i], &Kl[e][i], &Kh[e][i]);"]
             else:
                 lines += [f"  for (int e = 0; e < {w}; ++e) for (int i = 0; i < L; ++i) {{",
                           "    double bb[6];",
@@ -376,7 +391,7 @@ def _forward_c(prog: Any, tag: str, order: int) -> tuple[str, str]:
             # the derivative columns lane by lane (branch-free interval products: vectorised)
             if order >= 1:
                 lines.append(f"  for (int e = 0; e < {w}; ++e) for (int j = 1; j < 3; ++j) for (int i = 0; i < L; ++i)")
-                lines.append(f"    iv_mul(Sl[e][i], Sh[e][i], V{x}l[e][j * L + i], V{x}h[e][j * L + i], "
+                lines.append(f"    iv_mul_pos(Sl[e][i], Sh[e][i], V{x}l[e][j * L + i], V{x}h[e][j * L + i], "
                              f"&V{v}l[e][j * L + i], &V{v}h[e][j * L + i]);")
             if order >= 2:
                 lines.append(f"  for (int e = 0; e < {w}; ++e) for (int q = 0; q < 3; ++q) {{")
@@ -386,7 +401,7 @@ def _forward_c(prog: Any, tag: str, order: int) -> tuple[str, str]:
                 lines.append(f"      iv_mul(V{x}l[e][a * L + i], V{x}h[e][a * L + i], V{x}l[e][b * L + i], "
                              f"V{x}h[e][b * L + i], &pl, &ph);")
                 lines.append("      iv_mul(Kl[e][i], Kh[e][i], pl, ph, &ql, &qh);")
-                lines.append(f"      iv_mul(Sl[e][i], Sh[e][i], V{x}l[e][hc + i], V{x}h[e][hc + i], &tl, &th);")
+                lines.append(f"      iv_mul_pos(Sl[e][i], Sh[e][i], V{x}l[e][hc + i], V{x}h[e][hc + i], &tl, &th);")
                 lines.append(f"      iv_add(ql, qh, tl, th, &V{v}l[e][hc + i], &V{v}h[e][hc + i]);")
                 lines.append("    }")
                 lines.append("  }")
