@@ -217,16 +217,20 @@ INL void tanh_value(double zl, double zh, double* yl, double* yh) {
 }
 INL void tanh_slopes(double zl, double zh, double lo, double hi, double* yl, double* yh, double* sl, double* sh,
                      double* cl, double* ch) {
-  double ql, qh; iv_sqr(lo, hi, &ql, &qh);
-  double s0 = mx(dn(1.0 - qh), 0.0), s1 = mn(up(1.0 - ql), 1.0);
+  /* 1 - y^2 over [lo, hi]: y^2 between min(|lo|, |hi|)^2 (0 where the box holds 0) and max(lo^2,
+     hi^2), each rounded outwards (iv_sqr's bounds, in a form that gcc vectorises with the rest) */
+  double l2 = lo * lo, h2 = hi * hi, m = fabs(lo) < fabs(hi) ? fabs(lo) : fabs(hi);
+  double ql = (lo <= 0 && hi >= 0) ? 0.0 : m * m, qh = l2 > h2 ? l2 : h2;
+  double s0 = mx(dn(1.0 - up(qh)), 0.0), s1 = mn(up(1.0 - dn(ql)), 1.0);
   double pa = p_tanh2(lo), pb = p_tanh2(hi), kl = mn(pa, pb), kh = mx(pa, pb);
   double vm = p_tanh2(-CRIT_TANH), vp = p_tanh2(CRIT_TANH);   /* the extrema at -+1/sqrt(3) */
-  int inm = (lo <= -CRIT_TANH) & (hi >= -CRIT_TANH), inp = (lo <= CRIT_TANH) & (hi >= CRIT_TANH);
-  kl = inm ? mn(kl, vm) : kl; kh = inm ? mx(kh, vm) : kh;
-  kl = inp ? mn(kl, vp) : kl; kh = inp ? mx(kh, vp) : kh;
-  int nan = (zl != zl) | (zh != zh);
-  *yl = nan ? NAN : lo; *yh = nan ? NAN : hi; *sl = nan ? NAN : s0; *sh = nan ? NAN : s1;
-  *cl = nan ? NAN : kl - ACT2_ABS; *ch = nan ? NAN : kh + ACT2_ABS;
+  /* (selects on the comparisons themselves: gcc does not vectorise int masks here) */
+  kl = (lo <= -CRIT_TANH && hi >= -CRIT_TANH) ? mn(kl, vm) : kl; kh = (lo <= -CRIT_TANH && hi >= -CRIT_TANH) ? mx(kh, vm) : kh;
+  kl = (lo <= CRIT_TANH && hi >= CRIT_TANH) ? mn(kl, vp) : kl; kh = (lo <= CRIT_TANH && hi >= CRIT_TANH) ? mx(kh, vp) : kh;
+#define NAN_IN (zl != zl || zh != zh)
+  *yl = NAN_IN ? NAN : lo; *yh = NAN_IN ? NAN : hi; *sl = NAN_IN ? NAN : s0; *sh = NAN_IN ? NAN : s1;
+  *cl = NAN_IN ? NAN : kl - ACT2_ABS; *ch = NAN_IN ? NAN : kh + ACT2_ABS;
+#undef NAN_IN
 }
 INL void tanh_bounds(double zl, double zh, double* yl, double* yh, double* sl, double* sh, double* cl, double* ch) {
   double lo, hi; tanh_value(zl, zh, &lo, &hi); tanh_slopes(zl, zh, lo, hi, yl, yh, sl, sh, cl, ch);
