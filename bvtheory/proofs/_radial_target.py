@@ -5,7 +5,7 @@ Df(z*), N = {z : |T^-1 (z - z*)|_inf <= rho}. With B the bounding box of N,
 q = sup_B ||T^-1 Df T||_inf < 1 and |T^-1 (f(z*) - z*)|_inf <= (1 - q) rho, both in interval
 arithmetic, f maps N into itself and is a contraction there (mean-value theorem on the convex N,
 then Banach). rho is the largest radius of a geometric grid (two passes) that passes
-(:func:`prove_target`); :func:`certified_target` is the target as a certificate states it.
+(:func:`prove_target`; the radii are checked from the largest down until one passes); :func:`certified_target` is the target as a certificate states it.
 """
 
 from __future__ import annotations
@@ -202,6 +202,27 @@ def _check_target(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.nda
     return ok, q, off
 
 
+#: Radii checked per call while :func:`_last_passing` walks down from the largest.
+TARGET_CHUNK = 2
+
+
+def _last_passing(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.ndarray, r_max: float,
+                  stop: int = 0) -> tuple[int, float]:
+    """(index, q) of the largest radius among ``rhos[stop:]`` that :func:`_check_target` passes,
+    (-1, nan) if none: the radii are checked from the largest down, :data:`TARGET_CHUNK` at a time,
+    until one passes. Each radius's check is its own (its own cover of its own box), so this is
+    the index that checking every radius at once finds, without checking those below it."""
+    top = len(rhos)
+    while top > stop:
+        low = max(stop, top - TARGET_CHUNK)
+        ok, q, _ = _check_target(imap, z_star, T_inv, rhos[low:top], r_max)
+        if ok.any():
+            j = int(np.flatnonzero(ok)[-1])
+            return low + j, float(q[j])
+        top = low
+    return -1, math.nan
+
+
 def prove_target(imap: Any, r_star: Any, r_max: float) -> tuple[Target | None, str]:
     """The largest proved N around the rest fixed point, or (None, reason). ``r_star``: the rest
     radius (the fixed point (r*, 0) of vehicle 3a, alpha = 0 invariant), or a point (r, alpha)
@@ -233,17 +254,17 @@ def prove_target(imap: Any, r_star: Any, r_max: float) -> tuple[Target | None, s
         T = T0 * np.array([1.0, aspect])
         T_inv = np.linalg.inv(T)
         grid = np.geomspace(1e-4, r, TARGET_CANDIDATES)
-        ok, q, off = _check_target(imap, z, T_inv, grid, r_max)
-        if not ok[0]:
+        ok0, q0, off = _check_target(imap, z, T_inv, grid[:1], r_max)
+        if not ok0[0]:
             continue
-        i = int(np.flatnonzero(ok)[-1])
+        i, qi = _last_passing(imap, z, T_inv, grid, r_max, stop=1)
+        i, qi = (i, qi) if i >= 0 else (0, float(q0[0]))
         if i + 1 < len(grid):  # one finer pass between the last radius that passed and the next
             fine = np.geomspace(grid[i], grid[i + 1], TARGET_CANDIDATES)
-            ok2, q2, off2 = _check_target(imap, z, T_inv, fine, r_max)
-            j = int(np.flatnonzero(ok2)[-1]) if ok2.any() else -1
-            rho, qq = (fine[j], q2[j]) if j >= 0 else (grid[i], q[i])
+            j, qj = _last_passing(imap, z, T_inv, fine, r_max)
+            rho, qq = (fine[j], qj) if j >= 0 else (grid[i], qi)
         else:
-            rho, qq = grid[i], q[i]
+            rho, qq = grid[i], qi
         tlo, thi = _t_enclosure(T_inv)
         area = abs(np.linalg.det(0.5 * (tlo + thi))) * rho**2
         if area > best_area:
