@@ -210,3 +210,26 @@ def test_the_compiled_tanh_enclosure_holds_mpmath_s_tanh():
                 assert mpmath.mpf(float(hl[k, 0, 0, 0])) <= q <= mpmath.mpf(float(hh[k, 0, 0, 0])), a
     t = np.tanh(x)
     assert np.all(vh[:, 0] - vl[:, 0] <= 2.0**-42 * np.abs(t) + 2.0**-999)
+
+
+def test_a_repeated_lane_batch_is_reused_only_when_every_bit_is_the_same():
+    """The enclosure functions keep their last two lane batches: a batch that repeats one of them
+    gets its enclosure again; a batch that differs in one lane's bound (there, 1e-3 wide -> 1 wide)
+    gets its own, which holds the float network on the wider box."""
+    prog = _program("tanh", seed=5)
+    L = _cengine.LANES
+    lo, hi = _boxes(L, seed=9)
+    hi = lo + 1e-3
+    lo2, hi2 = lo.copy(), hi.copy()
+    hi2[3, 0] = lo2[3, 0] + 1.0
+    a_lo, a_hi = np.vstack([lo, lo, lo2, lo]), np.vstack([hi, hi, hi2, hi])
+    c = _cengine.network_enclosure(prog, a_lo, a_hi)
+    if c is None:
+        pytest.skip("no C compiler")
+    for k in range(6):
+        assert np.array_equal(c[k][:L], c[k][L:2 * L], equal_nan=True)
+        assert np.array_equal(c[k][:L], c[k][3 * L:], equal_nan=True)
+    assert c[1][2 * L + 3, 0] - c[0][2 * L + 3, 0] > c[1][3, 0] - c[0][3, 0]
+    x = lo2 + (hi2 - lo2) * np.random.default_rng(2).uniform(size=(2000, L, 2))
+    v = prog.forward(x.reshape(-1, 2), 0)[0].reshape(2000, L, 2)
+    assert np.all((c[0][2 * L:3 * L] <= v) & (v <= c[1][2 * L:3 * L]))

@@ -121,7 +121,8 @@ def connection_hypotheses(connection: Any) -> list[str]:
         return ["Policy: the network program's operations in exact real arithmetic with its float64 weights; the "
                 "wheel speeds, their gradient and Hessian in the readings enclosed by interval bound propagation "
                 "(dot products' rounding by Higham's gamma_n, activations widened by a relative 2^-50 as measured "
-                "accuracy of NumPy's tanh, exp and log1p)."]
+                "accuracy of NumPy's tanh, exp and log1p; on the compiled engine tanh is bvtheory/elementary.h's "
+                "bv_tanh widened by a relative 2^-44, its measured accuracy being 1.33 ulp)."]
     return []
 
 

@@ -22,11 +22,16 @@ compiled engine is cached per network.
   ||W_i||_1 are summed exactly and rounded up in Python); the bounds z_c -+ radius are moved one
   ulp outwards;
 * sums and products of intervals by the engine's ``iv_add``, ``iv_mul`` (one ulp outwards);
-* tanh, exp, log1p from glibc, widened by 2^-50 relative plus 2^-1000 (the NumPy propagation's
-  :data:`bvtheory.mlp.ACT_REL`, :data:`~bvtheory.mlp.ACT_ABS`: 8 ulps, above glibc's measured
-  errors of 1-2 ulps; the same kind of stated assumption as the engine's 2^-40); an argument
-  interval narrower than 2^-40 (1 + |m|) is evaluated at its centre m once and widened by its
-  half-width (the activations' slopes are at most 1: Lipschitz);
+* tanh by ``bv_tanh`` of ``bvtheory/elementary.h`` (a fixed sequence of IEEE operations, inlined:
+  the neurons' loop vectorises) at both ends of the argument interval, widened by 2^-44 relative
+  (256 ulps, far above its error measured against mpmath over all doubles, 1.33 ulps:
+  docs/elementary.md) plus 2^-1000; the slope and curvature from that value in the same
+  branch-free form;
+* exp and log1p (sigmoid, softplus) from glibc, widened by 2^-50 relative plus 2^-1000 (the NumPy
+  propagation's :data:`bvtheory.mlp.ACT_REL`, :data:`~bvtheory.mlp.ACT_ABS`: 8 ulps, above glibc's
+  measured errors of 1-2 ulps; the same kind of stated assumption as the engine's 2^-40); an
+  argument interval narrower than 2^-40 (1 + |m|) is evaluated at its centre m once and widened
+  by its half-width (the activations' slopes are at most 1: Lipschitz);
 * slopes and curvatures as functions of the activation's value y (tanh' = 1 - y^2, tanh'' =
   -2 y (1 - y^2), sigmoid' = y (1 - y), sigmoid'' = y (1 - y) (1 - 2 y)) over the value's
   enclosure: the polynomial's range from its ends and its critical points, widened by 2^-44
@@ -34,7 +39,9 @@ compiled engine is cached per network.
   kinks (unbounded curvature where a box meets a kink), as the NumPy propagation.
 
 A non-finite bound, or an input box that is not an interval, gives NaN (unknown), as the NumPy
-node. The ``mul`` operation (a product of two vectors) has no C form: a network holding one runs
+node. Each enclosure function keeps (per thread) its last two lane batches' inputs and results and
+returns a result again for inputs equal bit for bit: the Jacobian program meets the box W(s, s)
+both in a mean-value form and beside it. The ``mul`` operation (a product of two vectors) has no C form: a network holding one runs
 on the NumPy engine (:func:`translatable`).
 """
 
@@ -455,8 +462,28 @@ def network_source(prog: Any, tag: str, order: int = 2, needed: int = 2) -> str:
           }
           tl[2 + 2 * o + j] = sl; th[2 + 2 * o + j] = sh;
         }"""
-    parts.append(f"""static __attribute__((noinline)) void net_{tag}(const double* al, const double* ah,
+    parts.append(f"""static void net_{tag}_compute(const double* al, const double* ah, const double* bl, const double* bh,
+                             double ol[{N_OUT}][L], double oh[{N_OUT}][L]);
+static __attribute__((noinline)) void net_{tag}(const double* al, const double* ah,
     const double* bl, const double* bh, double ol[{N_OUT}][L], double oh[{N_OUT}][L]) {{
+  /* the last two lane batches' enclosures, per thread: a program that meets the same boxes twice
+     (W(s, s) in a mean-value form and beside it) computes them once (the result depends on the
+     inputs' bits only) */
+  static __thread double kin[2][4][L], kol[2][{N_OUT}][L], koh[2][{N_OUT}][L];
+  static __thread int kfull[2], knext;
+  double in[4][L];
+  memcpy(in[0], al, sizeof(in[0])); memcpy(in[1], ah, sizeof(in[1]));
+  memcpy(in[2], bl, sizeof(in[2])); memcpy(in[3], bh, sizeof(in[3]));
+  for (int k = 0; k < 2; ++k)
+    if (kfull[k] && !memcmp(kin[k], in, sizeof(in))) {{
+      memcpy(ol, kol[k], sizeof(kol[k])); memcpy(oh, koh[k], sizeof(koh[k])); return; }}
+  net_{tag}_compute(al, ah, bl, bh, ol, oh);
+  memcpy(kin[knext], in, sizeof(in)); memcpy(kol[knext], ol, sizeof(kol[knext])); memcpy(koh[knext], oh, sizeof(koh[knext]));
+  kfull[knext] = 1; knext ^= 1;
+}}
+
+static void net_{tag}_compute(const double* al, const double* ah, const double* bl, const double* bh,
+                             double ol[{N_OUT}][L], double oh[{N_OUT}][L]) {{
   double il[2][L], ih[2][L], cm[2][L], ml[{N_OUT}][L], mh[{N_OUT}][L];
   int bad[L], narrow[L], all_narrow = 1, points[L];
   for (int i = 0; i < L; ++i) {{
