@@ -173,7 +173,8 @@ def test_the_curvature_s_extremum_is_enclosed(act, y_star):
 def _tanh_arguments(rng: np.random.Generator) -> np.ndarray:
     """Arguments for tanh: log-uniform from the subnormals to 1e300 (both signs), uniform on
     [-20, 20], near bv_tanh's switch at |x| = 0.55, and +-0, the smallest subnormal, the largest double."""
-    tiny = np.array([0.0, -0.0, 5e-324, -5e-324, 2.0**-1022, -(2.0**-1022), 1.7976931348623157e308, -1.7976931348623157e308])
+    big = np.finfo(float).max
+    tiny = np.array([0.0, -0.0, 5e-324, -5e-324, 2.0**-1022, -(2.0**-1022), big, -big])
     logu = rng.choice([-1.0, 1.0], 1500) * 10.0 ** rng.uniform(-323, 300, 1500)
     near0 = rng.choice([-1.0, 1.0], 1000) * 10.0 ** rng.uniform(-20, 0, 1000)
     uni = rng.uniform(-20, 20, 1000)

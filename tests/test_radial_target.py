@@ -20,11 +20,12 @@ def test_the_walk_down_finds_the_last_passing_radius(monkeypatch):
         qs = rng.uniform(0, 1, n)
         stop = int(rng.integers(0, 2))
 
-        def fake(imap, z, T_inv, rhos, r_max):
+        grid = np.arange(n, dtype=float)
+
+        def fake(imap, z, T_inv, rhos, r_max, ok=ok, qs=qs, grid=grid):
             i = np.searchsorted(grid, rhos)
             return ok[i], qs[i], 0.0
 
-        grid = np.arange(n, dtype=float)
         monkeypatch.setattr(rt, "_check_target", fake)
         j, q = rt._last_passing(None, None, None, grid, 1.0, stop=stop)
         want = [i for i in range(stop, n) if ok[i]]

@@ -41,8 +41,8 @@ compiled engine is cached per network.
 A non-finite bound, or an input box that is not an interval, gives NaN (unknown), as the NumPy
 node. Each enclosure function keeps (per thread) its last two lane batches' inputs and results and
 returns a result again for inputs equal bit for bit: the Jacobian program meets the box W(s, s)
-both in a mean-value form and beside it. The ``mul`` operation (a product of two vectors) has no C form: a network holding one runs
-on the NumPy engine (:func:`translatable`).
+both in a mean-value form and beside it. The ``mul`` operation (a product of two vectors) has no
+C form: a network holding one runs on the NumPy engine (:func:`translatable`).
 """
 
 from __future__ import annotations
@@ -232,8 +232,10 @@ INL void tanh_slopes(double zl, double zh, double lo, double hi, double* yl, dou
   double pa = p_tanh2(lo), pb = p_tanh2(hi), kl = mn(pa, pb), kh = mx(pa, pb);
   double vm = p_tanh2(-CRIT_TANH), vp = p_tanh2(CRIT_TANH);   /* the extrema at -+1/sqrt(3) */
   /* (selects on the comparisons themselves: gcc does not vectorise int masks here) */
-  kl = (lo <= -CRIT_TANH && hi >= -CRIT_TANH) ? mn(kl, vm) : kl; kh = (lo <= -CRIT_TANH && hi >= -CRIT_TANH) ? mx(kh, vm) : kh;
-  kl = (lo <= CRIT_TANH && hi >= CRIT_TANH) ? mn(kl, vp) : kl; kh = (lo <= CRIT_TANH && hi >= CRIT_TANH) ? mx(kh, vp) : kh;
+  kl = (lo <= -CRIT_TANH && hi >= -CRIT_TANH) ? mn(kl, vm) : kl;
+  kh = (lo <= -CRIT_TANH && hi >= -CRIT_TANH) ? mx(kh, vm) : kh;
+  kl = (lo <= CRIT_TANH && hi >= CRIT_TANH) ? mn(kl, vp) : kl;
+  kh = (lo <= CRIT_TANH && hi >= CRIT_TANH) ? mx(kh, vp) : kh;
 #define NAN_IN (zl != zl || zh != zh)
   *yl = NAN_IN ? NAN : lo; *yh = NAN_IN ? NAN : hi; *sl = NAN_IN ? NAN : s0; *sh = NAN_IN ? NAN : s1;
   *cl = NAN_IN ? NAN : kl - ACT2_ABS; *ch = NAN_IN ? NAN : kh + ACT2_ABS;
@@ -462,8 +464,8 @@ def network_source(prog: Any, tag: str, order: int = 2, needed: int = 2) -> str:
           }
           tl[2 + 2 * o + j] = sl; th[2 + 2 * o + j] = sh;
         }"""
-    parts.append(f"""static void net_{tag}_compute(const double* al, const double* ah, const double* bl, const double* bh,
-                             double ol[{N_OUT}][L], double oh[{N_OUT}][L]);
+    parts.append(f"""static void net_{tag}_compute(const double* al, const double* ah, const double* bl,
+                             const double* bh, double ol[{N_OUT}][L], double oh[{N_OUT}][L]);
 static __attribute__((noinline)) void net_{tag}(const double* al, const double* ah,
     const double* bl, const double* bh, double ol[{N_OUT}][L], double oh[{N_OUT}][L]) {{
   /* the last two lane batches' enclosures, per thread: a program that meets the same boxes twice
@@ -478,12 +480,13 @@ static __attribute__((noinline)) void net_{tag}(const double* al, const double* 
     if (kfull[k] && !memcmp(kin[k], in, sizeof(in))) {{
       memcpy(ol, kol[k], sizeof(kol[k])); memcpy(oh, koh[k], sizeof(koh[k])); return; }}
   net_{tag}_compute(al, ah, bl, bh, ol, oh);
-  memcpy(kin[knext], in, sizeof(in)); memcpy(kol[knext], ol, sizeof(kol[knext])); memcpy(koh[knext], oh, sizeof(koh[knext]));
+  memcpy(kin[knext], in, sizeof(in));
+  memcpy(kol[knext], ol, sizeof(kol[knext])); memcpy(koh[knext], oh, sizeof(koh[knext]));
   kfull[knext] = 1; knext ^= 1;
 }}
 
-static void net_{tag}_compute(const double* al, const double* ah, const double* bl, const double* bh,
-                             double ol[{N_OUT}][L], double oh[{N_OUT}][L]) {{
+static void net_{tag}_compute(const double* al, const double* ah, const double* bl,
+                             const double* bh, double ol[{N_OUT}][L], double oh[{N_OUT}][L]) {{
   double il[2][L], ih[2][L], cm[2][L], ml[{N_OUT}][L], mh[{N_OUT}][L];
   int bad[L], narrow[L], all_narrow = 1, points[L];
   for (int i = 0; i < L; ++i) {{

@@ -5,7 +5,8 @@ Df(z*), N = {z : |T^-1 (z - z*)|_inf <= rho}. With B the bounding box of N,
 q = sup_B ||T^-1 Df T||_inf < 1 and |T^-1 (f(z*) - z*)|_inf <= (1 - q) rho, both in interval
 arithmetic, f maps N into itself and is a contraction there (mean-value theorem on the convex N,
 then Banach). rho is the largest radius of a geometric grid (two passes) that passes
-(:func:`prove_target`; the radii are checked from the largest down until one passes); :func:`certified_target` is the target as a certificate states it.
+(:func:`prove_target`; the radii are checked from the largest down until one passes);
+:func:`certified_target` is the target as a certificate states it.
 """
 
 from __future__ import annotations
