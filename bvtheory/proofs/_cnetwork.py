@@ -62,6 +62,8 @@ ACTS = ("tanh", "sigmoid", "relu", "softplus", "identity")
 N_OUT = 12
 #: Columns of a vector per lane by derivative order: value; + gradient (2); + Hessian (3).
 COLUMNS = {0: 1, 1: 3, 2: 6}
+#: Lane batches each enclosure function keeps (per thread) to return again for the same inputs.
+KEEP = 2
 #: Derivative order of the enclosures of the image program: None, the order its instructions
 #: read (at least 1: the gradient tightens the value through the mean-value form); 2 as the NumPy
 #: node. The Jacobian program's are of order 2 (:func:`jacobian_order`): the Hessian tightens the
@@ -471,18 +473,18 @@ static __attribute__((noinline)) void net_{tag}(const double* al, const double* 
   /* the last two lane batches' enclosures, per thread: a program that meets the same boxes twice
      (W(s, s) in a mean-value form and beside it) computes them once (the result depends on the
      inputs' bits only) */
-  static __thread double kin[2][4][L], kol[2][{N_OUT}][L], koh[2][{N_OUT}][L];
-  static __thread int kfull[2], knext;
+  static __thread double kin[{KEEP}][4][L], kol[{KEEP}][{N_OUT}][L], koh[{KEEP}][{N_OUT}][L];
+  static __thread int kfull[{KEEP}], knext;
   double in[4][L];
   memcpy(in[0], al, sizeof(in[0])); memcpy(in[1], ah, sizeof(in[1]));
   memcpy(in[2], bl, sizeof(in[2])); memcpy(in[3], bh, sizeof(in[3]));
-  for (int k = 0; k < 2; ++k)
+  for (int k = 0; k < {KEEP}; ++k)
     if (kfull[k] && !memcmp(kin[k], in, sizeof(in))) {{
       memcpy(ol, kol[k], sizeof(kol[k])); memcpy(oh, koh[k], sizeof(koh[k])); return; }}
   net_{tag}_compute(al, ah, bl, bh, ol, oh);
   memcpy(kin[knext], in, sizeof(in));
   memcpy(kol[knext], ol, sizeof(kol[knext])); memcpy(koh[knext], oh, sizeof(koh[knext]));
-  kfull[knext] = 1; knext ^= 1;
+  kfull[knext] = 1; knext = (knext + 1) % {KEEP};
 }}
 
 static void net_{tag}_compute(const double* al, const double* ah, const double* bl,
