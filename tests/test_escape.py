@@ -145,7 +145,8 @@ FORGED = [
 def test_a_forged_escape_region_is_invalid(cert, tmp_path, what, key, fn):
     meta, arrays = _load(cert)
     meta["escape"][key] = fn(meta["escape"][key])
-    res = verify_v2(_rewrite(meta, arrays, tmp_path / "f.json"))
+    # the escape region is re-proved whole whatever the sample; 20 random cells keep the test fast
+    res = verify_v2(_rewrite(meta, arrays, tmp_path / "f.json"), all_cells=False, sample=20)
     assert res.verdict == "invalid", what
     assert "escape" in {f["check"] for f in res.failures}, res.failures
 
@@ -301,7 +302,8 @@ FORGED0 = [
 def test_a_forged_band_about_0_is_invalid(cert0, tmp_path, what, key, fn):
     meta, arrays = _load(cert0)
     meta["escape"][key] = fn(meta["escape"][key])
-    res = verify_v2(_rewrite(meta, arrays, tmp_path / "f.json"))
+    # the escape region is re-proved whole whatever the sample; 20 random cells keep the test fast
+    res = verify_v2(_rewrite(meta, arrays, tmp_path / "f.json"), all_cells=False, sample=20)
     assert res.verdict == "invalid", what
     assert "escape" in {f["check"] for f in res.failures}, res.failures
 
@@ -309,5 +311,5 @@ def test_a_forged_band_about_0_is_invalid(cert0, tmp_path, what, key, fn):
 def test_a_band_about_0_with_its_centre_dropped_is_invalid(cert0, tmp_path):
     meta, arrays = _load(cert0)
     del meta["escape"]["centre"]   # read as the band about pi, which 2b does not have
-    res = verify_v2(_rewrite(meta, arrays, tmp_path / "d.json"))
+    res = verify_v2(_rewrite(meta, arrays, tmp_path / "d.json"), all_cells=False, sample=20)
     assert res.verdict == "invalid"

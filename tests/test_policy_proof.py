@@ -339,8 +339,9 @@ def test_2a_s_certificate_across_the_seam_is_valid_and_forgeries_invalid(tmp_pat
         e = [v + 2 * math.pi for v in t["cover"]["edges"][1]]
         t["cover"]["edges"][1] = [e[0] - 1e-12, *e[1:-1], e[-1] + 1e-12]   # the shift's rounding
 
-    res = bv.verify_certificate(_edited(tmp_path, path, turn, "turn.json"))
-    assert res.verdict == "valid", res.failures
+    # the target is checked whole whatever the sample; 20 random cells keep the test fast
+    res = bv.verify_certificate(_edited(tmp_path, path, turn, "turn.json"), sample=20, seed=1)
+    assert res.verdict == "sampled" and not res.failures, res.failures
 
     def facing(meta, arrays):
         meta["target"]["z_star"][1] = 0.0
@@ -352,8 +353,8 @@ def test_2a_s_certificate_across_the_seam_is_valid_and_forgeries_invalid(tmp_pat
     def whole_turn(meta, arrays):
         meta["target"]["T_inv"] = [[row[0], row[1] * 1e-3] for row in meta["target"]["T_inv"]]
 
-    for edit, checks in ((facing, {"target"}), (rank_zero, {"reach"}), (whole_turn, {"target"})):
-        res = bv.verify_certificate(_edited(tmp_path, path, edit, f"{edit.__name__}.json"))
+    for edit, checks, sample in ((facing, {"target"}, 20), (rank_zero, {"reach"}, None), (whole_turn, {"target"}, 20)):
+        res = bv.verify_certificate(_edited(tmp_path, path, edit, f"{edit.__name__}.json"), sample=sample, seed=1)
         assert res.verdict == "invalid" and {f["check"] for f in res.failures} & checks, (edit.__name__, res.failures)
 
 

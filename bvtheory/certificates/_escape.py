@@ -6,7 +6,8 @@ about the entry's ``centre`` (pi when absent): [a_min, 2 pi - a_min] about pi (h
 rounded down and covers [-u, u], u = pi - a_min rounded up). Any other centre is refused.
 The checker covers E n D = [r_in, r_max] x [b_lo, b_hi] with boxes of its own (a grid,
 each box failing the test bisected, up to :data:`ESCAPE_DEPTH` halvings within
-:data:`ESCAPE_BUDGET` evaluations) and shows on every box B, with c its centre, that the increment
+:data:`ESCAPE_BUDGET` evaluations; it stops at the first failing box whose centre, as a box of its
+own, fails too, which no bisection can confirm) and shows on every box B, with c its centre, that the increment
 g(z) = f(z) - z, enclosed by the mean-value form
 
     g(B) in [f(c) - c] + ([Df(B)] - I)(B - c)
@@ -152,6 +153,17 @@ def escape_region(chk: Any, e: dict, r_max: float) -> tuple[dict, Contains | Non
         lo, hi = lo[~ok], hi[~ok]
         if not lo.shape[0]:
             break
+        # a failing box whose centre, as a box of its own, fails too cannot be confirmed by
+        # bisection (every sub-box around the centre is as wide at least): stop there
+        c = 0.5 * (lo + hi)
+        bad = ~_passes(chk, c, c, a_min, gain, centre)
+        cost += lo.shape[0]
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            chk.fails.fail("escape", f"the escape region is not confirmed: at (r, alpha) = ({c[k, 0]!r}, "
+                                     f"{c[k, 1]!r}) r' - r >= {gain!r} or alpha' in "
+                                     f"{band_text(centre, a_min)} does not follow")
+            return out, None
         if depth == ESCAPE_DEPTH or cost + 2 * lo.shape[0] > ESCAPE_BUDGET:
             chk.fails.fail("escape", f"the escape region is not confirmed: on the box r in [{lo[0, 0]!r}, "
                                      f"{hi[0, 0]!r}], alpha in [{lo[0, 1]!r}, {hi[0, 1]!r}] (and "
