@@ -80,3 +80,45 @@ def assert_simulates_like(F: object, G: object, stimulus: object, *, atol: float
         a = bv.simulate(bv.Vehicle(stimulus, F), p0, t_final=t_final, **kw).poses
         b = bv.simulate(bv.Vehicle(stimulus, G), p0, t_final=t_final, **kw).poses
         np.testing.assert_allclose(a, b, rtol=0, atol=atol)
+
+
+#: Slack of a float orbit against an interval enclosure (the float map rounds too).
+FLOAT_SLACK = 1e-12
+
+
+def orbit_misses(out: object, veh: object, lo: object, hi: object, steps: int, dt_float: float) -> int:
+    """How many pushed boxes (``out``: an engine's ``push(lo, hi, record=True)``) have a float orbit
+    of the reduced map (step ``dt_float``) from their centre outside some step's enclosure (the
+    angle compared on the copy nearest the enclosure)."""
+    import math
+
+    import numpy as np
+
+    from bvtheory.proofs._reduced_map import map_params, reduced_map
+
+    f, p = reduced_map(veh), map_params(veh, dt_float)
+    z = 0.5 * (np.asarray(lo) + np.asarray(hi))
+    miss = np.zeros(z.shape[0], bool)
+    for j in range(steps):
+        z = f(z, p)
+        elo, ehi = out.steps.E_lo[:, j], out.steps.E_hi[:, j]  # type: ignore[attr-defined]
+        a = z[:, 1] + 2 * math.pi * np.round((0.5 * (elo[:, 1] + ehi[:, 1]) - z[:, 1]) / (2 * math.pi))
+        t = FLOAT_SLACK
+        miss |= (z[:, 0] < elo[:, 0] - t) | (z[:, 0] > ehi[:, 0] + t) | (a < elo[:, 1] - t) | (a > ehi[:, 1] + t)
+    return int(miss.sum())
+
+
+def tanh_policy(seed: int = 0, hidden: int = 16) -> object:
+    """A random 2-h-2 tanh network added to 3 - s on each side (so that it has an attracting rest
+    pose to reach): v = 3 - s + W2 tanh(W1 s + b1) + b2, not symmetric between the sides."""
+    import numpy as np
+
+    from bvtheory.network import NetworkPolicy
+
+    rng = np.random.default_rng(seed)
+    ops = [["affine", 0, rng.normal(0, 0.4, (hidden, 2)).tolist(), rng.normal(0, 0.4, hidden).tolist()],
+           ["act", 1, "tanh"],
+           ["affine", 2, rng.normal(0, 0.05, (2, hidden)).tolist(), rng.normal(0, 0.02, 2).tolist()],
+           ["affine", 0, [[-1.0, 0.0], [0.0, -1.0]], [3.0, 3.0]],
+           ["add", 3, 4]]
+    return NetworkPolicy(ops)

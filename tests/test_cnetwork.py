@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import tanh_policy
 
 import bvtheory as bv
 from bvtheory.network import NetworkPolicy, Program
@@ -93,14 +94,7 @@ def test_a_broken_c_enclosure_would_be_caught():
     assert np.sum((v < c[0]) | (v > c[1])) > 100
 
 
-def _policy(seed=0, hidden=16):
-    rng = np.random.default_rng(seed)
-    ops = [["affine", 0, rng.normal(0, 0.4, (hidden, 2)).tolist(), rng.normal(0, 0.4, hidden).tolist()],
-           ["act", 1, "tanh"],
-           ["affine", 2, rng.normal(0, 0.05, (2, hidden)).tolist(), rng.normal(0, 0.02, 2).tolist()],
-           ["affine", 0, [[-1.0, 0.0], [0.0, -1.0]], [3.0, 3.0]],
-           ["add", 3, 4]]
-    return NetworkPolicy(ops)
+_policy = tanh_policy
 
 
 def test_the_c_engine_images_of_a_policy_enclose_the_float_map_as_narrow_as_numpy():

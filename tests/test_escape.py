@@ -141,14 +141,18 @@ FORGED = [
 ]
 
 
-@pytest.mark.parametrize("what, key, fn", FORGED, ids=[f[0] for f in FORGED])
-def test_a_forged_escape_region_is_invalid(cert, tmp_path, what, key, fn):
+def _assert_forged_escape_invalid(cert, tmp_path, what, key, fn):
     meta, arrays = _load(cert)
     meta["escape"][key] = fn(meta["escape"][key])
     # the escape region is re-proved whole whatever the sample; 20 random cells keep the test fast
     res = verify_v2(_rewrite(meta, arrays, tmp_path / "f.json"), all_cells=False, sample=20)
     assert res.verdict == "invalid", what
     assert "escape" in {f["check"] for f in res.failures}, res.failures
+
+
+@pytest.mark.parametrize("what, key, fn", FORGED, ids=[f[0] for f in FORGED])
+def test_a_forged_escape_region_is_invalid(cert, tmp_path, what, key, fn):
+    _assert_forged_escape_invalid(cert, tmp_path, what, key, fn)
 
 
 def test_leave_cells_resting_on_a_removed_escape_region_are_invalid(cert, tmp_path):
@@ -300,12 +304,7 @@ FORGED0 = [
 
 @pytest.mark.parametrize("what, key, fn", FORGED0, ids=[f[0] for f in FORGED0])
 def test_a_forged_band_about_0_is_invalid(cert0, tmp_path, what, key, fn):
-    meta, arrays = _load(cert0)
-    meta["escape"][key] = fn(meta["escape"][key])
-    # the escape region is re-proved whole whatever the sample; 20 random cells keep the test fast
-    res = verify_v2(_rewrite(meta, arrays, tmp_path / "f.json"), all_cells=False, sample=20)
-    assert res.verdict == "invalid", what
-    assert "escape" in {f["check"] for f in res.failures}, res.failures
+    _assert_forged_escape_invalid(cert0, tmp_path, what, key, fn)
 
 
 def test_a_band_about_0_with_its_centre_dropped_is_invalid(cert0, tmp_path):

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import orbit_misses, tanh_policy
 
 import bvtheory as bv
 from bvtheory.model import model_of
@@ -18,7 +19,6 @@ from bvtheory.proofs._reduced_map import map_params, reduced_map
 
 S = bv.inverse_square()
 #: Allowance of the float orbit's own rounding against an enclosure (as tests/test_proof_engine.py).
-FLOAT_SLACK = 1e-12
 
 
 def _gemm_onnx(path):
@@ -38,16 +38,7 @@ def _gemm_onnx(path):
     return path
 
 
-def _tanh_policy(seed=0, hidden=16):
-    """A random 2-16-2 tanh network added to 3 - s on each side (so that it has an attracting rest
-    pose to reach): v = 3 - s + W2 tanh(W1 s + b1) + b2, not symmetric between the sides."""
-    rng = np.random.default_rng(seed)
-    ops = [["affine", 0, rng.normal(0, 0.4, (hidden, 2)).tolist(), rng.normal(0, 0.4, hidden).tolist()],
-           ["act", 1, "tanh"],
-           ["affine", 2, rng.normal(0, 0.05, (2, hidden)).tolist(), rng.normal(0, 0.02, 2).tolist()],
-           ["affine", 0, [[-1.0, 0.0], [0.0, -1.0]], [3.0, 3.0]],
-           ["add", 3, 4]]
-    return NetworkPolicy(ops)
+_tanh_policy = tanh_policy
 
 
 @pytest.fixture(scope="module")
@@ -239,17 +230,7 @@ def _tiny_box_misses(veh, dt_float, n, steps=40, seed=0, backend="numpy"):
     hi = lo + 1e-7
     out = eng.push(lo, hi, record=True)
     assert np.all(out.k == steps)
-    f = reduced_map(veh)
-    p = map_params(veh, dt_float)
-    z = 0.5 * (lo + hi)
-    miss = np.zeros(n, bool)
-    for j in range(steps):
-        z = f(z, p)
-        elo, ehi = out.steps.E_lo[:, j], out.steps.E_hi[:, j]
-        a = z[:, 1] + 2 * math.pi * np.round((0.5 * (elo[:, 1] + ehi[:, 1]) - z[:, 1]) / (2 * math.pi))
-        t = FLOAT_SLACK
-        miss |= (z[:, 0] < elo[:, 0] - t) | (z[:, 0] > ehi[:, 0] + t) | (a < elo[:, 1] - t) | (a > ehi[:, 1] + t)
-    return int(miss.sum())
+    return orbit_misses(out, veh, lo, hi, steps, dt_float)
 
 
 @pytest.mark.parametrize("backend", ["numpy", "c"])

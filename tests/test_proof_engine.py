@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import orbit_misses
 
 import bvtheory as bv
 from bvtheory.proofs._cengine import CEngine, make_engine
@@ -22,7 +23,6 @@ from bvtheory.proofs._reduced_map import map_params, reduced_map
 PAPER = dict(delta=0.2, d=0.05)
 #: Rounding of the float reference orbit (about 1e-16 per step; enclosures near the rest point
 #: contract to widths of 1e-15): a miss is a point more than this outside.
-FLOAT_SLACK = 1e-12
 
 
 def _veh(kind):
@@ -141,17 +141,7 @@ def _tiny_box_misses(veh, dt_float, n, steps=40, seed=0):
     hi = lo + 1e-7
     out = c.push(lo, hi, record=True)
     assert np.all(out.k == steps)
-    f = reduced_map(veh)
-    p = map_params(veh, dt_float)
-    z = 0.5 * (lo + hi)
-    miss = np.zeros(n, bool)
-    for j in range(steps):
-        z = f(z, p)
-        elo, ehi = out.steps.E_lo[:, j], out.steps.E_hi[:, j]
-        a = z[:, 1] + 2 * math.pi * np.round((0.5 * (elo[:, 1] + ehi[:, 1]) - z[:, 1]) / (2 * math.pi))
-        t = FLOAT_SLACK
-        miss |= (z[:, 0] < elo[:, 0] - t) | (z[:, 0] > ehi[:, 0] + t) | (a < elo[:, 1] - t) | (a > ehi[:, 1] + t)
-    return int(miss.sum())
+    return orbit_misses(out, veh, lo, hi, steps, dt_float)
 
 
 def test_tiny_boxes_through_the_compiled_engine_contain_the_float_orbit():
