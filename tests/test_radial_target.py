@@ -1,9 +1,10 @@
-"""The one-step target's radius search (bvtheory.proofs._radial_target): walking the radii down
-from the largest finds the radius that checking every radius at once finds."""
+"""The one-step target's radius search (bvtheory.proofs._radial_target): the coarse grid walked down
+from the largest radius, the fine grid above the last passing radius narrowed to the boundary, all
+box shapes in one call a round. On radii whose checks pass below a boundary and fail above it, this
+finds the radius that checking every radius at once finds; on any pattern, it returns a radius whose
+check passed."""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -11,39 +12,105 @@ import bvtheory as bv
 from bvtheory.proofs import _radial_target as rt
 
 
-def test_the_walk_down_finds_the_last_passing_radius(monkeypatch):
-    """On made-up pass/fail patterns (not monotone in the radius): the last radius that passes, its q."""
+def _fake_checks(monkeypatch, passes):
+    """_check_target replaced: a radius passes when ``passes(shape, rho)`` (shape: the T_inv's
+    first entry); q = rho / 100."""
+    calls = []
+
+    def fake(imap, z, T_inv, rhos, r_max):
+        rhos = np.atleast_1d(rhos)
+        Ts = np.broadcast_to(T_inv, (len(rhos), 2, 2))
+        ok = np.array([passes(float(T[0, 0]), r) for T, r in zip(Ts, rhos)])
+        calls.append(len(rhos))
+        return ok, rhos / 100, np.zeros(len(rhos))
+
+    monkeypatch.setattr(rt, "_check_target", fake)
+    return calls
+
+
+def _every_radius(top, passes, shape):
+    """The radius the two passes give when every radius of both grids is checked."""
+    grid = np.geomspace(1e-4, top, rt.TARGET_CANDIDATES)
+    if not passes(shape, grid[0]):
+        return None
+    i = max([j for j in range(1, len(grid)) if passes(shape, grid[j])], default=0)
+    if i + 1 == len(grid):
+        return grid[i]
+    fine = np.geomspace(grid[i], grid[i + 1], rt.TARGET_CANDIDATES)
+    return fine[max(j for j in range(len(fine)) if j == 0 or passes(shape, fine[j]))]
+
+
+def test_the_search_finds_the_largest_box(monkeypatch):
+    """Each shape passes below its own boundary (drawn at random, some below the smallest radius,
+    some above the largest): the largest box found (area |det T| rho^2) is the one every radius
+    checked gives, with its q; a shape whose search stopped early (it could not give the largest
+    box) has a radius that passed, at most its boundary radius."""
     rng = np.random.default_rng(3)
-    for _ in range(200):
-        n = int(rng.integers(1, 20))
-        ok = rng.uniform(size=n) < rng.uniform()
-        qs = rng.uniform(0, 1, n)
-        stop = int(rng.integers(0, 2))
+    for _ in range(300):
+        n = int(rng.integers(1, 5))
+        bound = 10.0 ** rng.uniform(-5, 0.5, n)
+        passes = lambda t, r, bound=bound: r <= bound[int(round(10 * (t - 1)))]  # noqa: E731
+        calls = _fake_checks(monkeypatch, passes)
+        T_invs = [np.eye(2) * (1 + 0.1 * a) for a in range(n)]
+        area = [1 / (1 + 0.1 * a) ** 2 for a in range(n)]
+        found = rt._search_radii(None, np.zeros(2), T_invs, 1.0, 1.0)
+        want = [_every_radius(1.0, passes, float(T[0, 0])) for T in T_invs]
+        for got, w in zip(found, want):
+            assert (got is None) == (w is None)
+            if got is not None:
+                assert got[0] <= w and got[1] == got[0] / 100
+        best = lambda rs: max(((area[a] * r[0] ** 2, r[0]) for a, r in enumerate(rs) if r is not None),  # noqa: E731
+                              default=None)
+        assert best(found) == best([None if w is None else (w,) for w in want])
+        assert len(calls) <= 16
 
-        grid = np.arange(n, dtype=float)
 
-        def fake(imap, z, T_inv, rhos, r_max, ok=ok, qs=qs, grid=grid):
-            i = np.searchsorted(grid, rhos)
-            return ok[i], qs[i], 0.0
+def test_on_any_pattern_the_radius_found_passed(monkeypatch):
+    """Pass/fail patterns that are not monotone in the radius: the radius returned was checked and
+    passed (a target is never a radius that failed or was not checked)."""
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        p = rng.uniform()
+        seen = {}
 
-        monkeypatch.setattr(rt, "_check_target", fake)
-        j, q = rt._last_passing(None, None, None, grid, 1.0, stop=stop)
-        want = [i for i in range(stop, n) if ok[i]]
-        assert j == (want[-1] if want else -1)
-        assert (q == qs[j]) if want else math.isnan(q)
+        def passes(a, r, p=p, seen=seen):
+            key = (float(a), float(r))
+            if key not in seen:
+                seen[key] = bool(rng.uniform() < p)
+            return seen[key]
+
+        _fake_checks(monkeypatch, passes)
+        found = rt._search_radii(None, np.zeros(2), [np.eye(2), 2 * np.eye(2)], 1.0, 1.0)
+        for a, got in enumerate(found):
+            if got is not None:
+                assert seen[(float(a + 1), float(got[0]))]
 
 
-def _all_at_once(imap, z_star, T_inv, rhos, r_max, stop=0):
-    ok, q, _ = rt._check_target(imap, z_star, T_inv, rhos, r_max)
-    ok[:stop] = False
-    return (int(np.flatnonzero(ok)[-1]), float(q[np.flatnonzero(ok)[-1]])) if ok.any() else (-1, math.nan)
+def _all_at_once(imap, z, T_invs, top, r_max):
+    out = []
+    for T in T_invs:
+        grid = np.geomspace(1e-4, top, rt.TARGET_CANDIDATES)
+        ok, q, off = rt._check_target(imap, z, T, grid, r_max)
+        if not ok[0]:
+            out.append(None)
+            continue
+        i = int(np.flatnonzero(ok)[-1])
+        rho, qq = grid[i], q[i]
+        if i + 1 < len(grid):
+            fine = np.geomspace(grid[i], grid[i + 1], rt.TARGET_CANDIDATES)
+            ok2, q2, _ = rt._check_target(imap, z, T, fine, r_max)
+            ok2[0] = True
+            j = int(np.flatnonzero(ok2)[-1])
+            rho, qq = fine[j], (q[i] if j == 0 else q2[j])
+        out.append((float(rho), float(qq), float(off[0])))
+    return out
 
 
 def test_the_proved_target_is_the_one_every_radius_checked_gives(monkeypatch):
     veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.2, d=0.05)
     kw = {"resolution": 8, "max_depth": 0}
-    walked = bv.prove_basin(veh, **kw).target
-    monkeypatch.setattr(rt, "_last_passing", _all_at_once)
+    searched = bv.prove_basin(veh, **kw).target
+    monkeypatch.setattr(rt, "_search_radii", _all_at_once)
     every = bv.prove_basin(veh, **kw).target
-    assert (walked.rho, walked.q, walked.offset) == (every.rho, every.q, every.offset)
-    assert np.array_equal(walked.T_inv, every.T_inv)
+    assert (searched.rho, searched.q, searched.offset) == (every.rho, every.q, every.offset)
+    assert np.array_equal(searched.T_inv, every.T_inv)

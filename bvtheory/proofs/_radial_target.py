@@ -4,8 +4,9 @@ z* = (r*, 0) with r* the two-sensor rest radius (Newton on the map). In the real
 Df(z*), N = {z : |T^-1 (z - z*)|_inf <= rho}. With B the bounding box of N,
 q = sup_B ||T^-1 Df T||_inf < 1 and |T^-1 (f(z*) - z*)|_inf <= (1 - q) rho, both in interval
 arithmetic, f maps N into itself and is a contraction there (mean-value theorem on the convex N,
-then Banach). rho is the largest radius of a geometric grid (two passes) that passes
-(:func:`prove_target`; the radii are checked from the largest down until one passes);
+then Banach). rho is found on a geometric grid in two passes (:func:`prove_target`: the coarse
+grid walked down from the largest radius until one passes, then the fine grid above it narrowed to
+the boundary between passing and failing radii; every box shape's radii of one round in one call);
 :func:`certified_target` is the target as a certificate states it.
 """
 
@@ -108,19 +109,24 @@ def _near_alpha(lo: np.ndarray, hi: np.ndarray, a0: float) -> tuple[np.ndarray, 
 
 
 def _t_enclosure(T_inv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """An interval matrix containing the exact inverse of the float matrix T_inv (adj / det)."""
-    a, b, c, d = (np.array([v]) for v in T_inv.ravel())
+    """An interval matrix containing the exact inverse of the float matrix T_inv (adj / det); of
+    each matrix of a stack (..., 2, 2) alike."""
+    T_inv = np.asarray(T_inv, float)
+    a, b, c, d = (np.atleast_1d(T_inv[..., i, j]) for i in range(2) for j in range(2))
     det = iv.sub(iv.mul((a, a), (d, d)), iv.mul((b, b), (c, c)))
     inv = iv.recip(det)
     ent = [iv.mul((d, d), inv), iv.neg(iv.mul((b, b), inv)), iv.neg(iv.mul((c, c), inv)), iv.mul((a, a), inv)]
-    lo = np.array([e[0][0] for e in ent]).reshape(2, 2)
-    hi = np.array([e[1][0] for e in ent]).reshape(2, 2)
+    lo = np.stack([e[0] for e in ent], axis=-1).reshape(T_inv.shape)
+    hi = np.stack([e[1] for e in ent], axis=-1).reshape(T_inv.shape)
     return lo, hi
 
 
 def _fixed_point(fmap: StepMap, params: np.ndarray, r0: float) -> float:
-    """Newton on r -> r'(r, 0) - r (alpha = 0 is invariant: the rest heading faces the source)."""
+    """Newton on r -> r'(r, 0) - r (alpha = 0 is invariant: the rest heading faces the source).
+    It stops once a step is below 1e-15 r or no longer shrinks (at round-off, where a slowly
+    contracting map's g / g' is noise several times the float spacing of r)."""
     r = float(r0)
+    prev = math.inf
     for _ in range(30):
         z = np.array([[r, 0.0]])
         g = fmap(z, params)[0, 0] - r
@@ -128,7 +134,10 @@ def _fixed_point(fmap: StepMap, params: np.ndarray, r0: float) -> float:
         if not np.isfinite(g) or dg == 0:
             break
         step = g / dg
+        if abs(step) >= 0.5 * prev:
+            break
         r -= step
+        prev = abs(step)
         if abs(step) < 1e-15 * max(r, 1.0):
             break
     return r
@@ -164,71 +173,161 @@ def _jordan_basis(J: np.ndarray) -> tuple[np.ndarray, tuple]:
 
 
 def _check_target(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.ndarray,
-                  r_max: float) -> tuple[np.ndarray, np.ndarray, float]:
-    """For each radius in ``rhos``: (proved, q) for N(T_inv, rho), and the offset
-    |T_inv (f(z*) - z*)|_inf, all in interval arithmetic (see the module doc). q is the largest
-    bound over a :data:`TARGET_SPLIT`^2 cover of N's bounding box by sub-boxes."""
+                  r_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each radius in ``rhos``: (proved, q, offset) for N(T_inv, rho), with q and the offset
+    |T_inv (f(z*) - z*)|_inf in interval arithmetic (see the module doc). ``T_inv`` is one matrix
+    (2, 2) for every radius or one per radius (m, 2, 2), so that boxes of several shapes are
+    checked in one call of the engine. q is the largest bound over a :data:`TARGET_SPLIT`^2 cover
+    of N's bounding box by sub-boxes; a box not inside the region is not evaluated (q = inf)."""
     rhos = np.atleast_1d(np.asarray(rhos, float))
-    tlo, thi = _t_enclosure(T_inv)
-    ext = iv.up(iv.up(np.maximum(np.abs(tlo), np.abs(thi)).sum(axis=1))[None, :] * rhos[:, None])  # (m, 2)
+    nr = len(rhos)
+    Ts = np.broadcast_to(np.asarray(T_inv, float), (nr, 2, 2))
+    tlo, thi = _t_enclosure(Ts)  # (m, 2, 2)
+    ext = iv.up(iv.up(np.maximum(np.abs(tlo), np.abs(thi)).sum(axis=2)) * rhos[:, None])  # (m, 2)
     blo, bhi = iv.down(z_star - ext), iv.up(z_star + ext)
     a0 = float(z_star[1])
     # N within a quarter turn of alpha* (it may straddle alpha = +-pi: the map's alpha' is a lift,
     # 2 pi-periodic in alpha, so N is tested in that lift and holds modulo 2 pi)
     inside = (blo[:, 0] > 0) & (bhi[:, 0] < r_max) & (blo[:, 1] > a0 - math.pi / 2) & (bhi[:, 1] < a0 + math.pi / 2)
-    m = TARGET_SPLIT
-    t = np.arange(m + 1) / m
-    er = blo[:, :1] + (bhi[:, :1] - blo[:, :1]) * t  # (nr, m + 1)
-    ea = blo[:, 1:] + (bhi[:, 1:] - blo[:, 1:]) * t
-    er[:, 0], er[:, -1], ea[:, 0], ea[:, -1] = blo[:, 0], bhi[:, 0], blo[:, 1], bhi[:, 1]
-    gi2, gj2 = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
-    gi, gj = gi2.ravel(), gj2.ravel()
-    lo = np.stack([er[:, gi], ea[:, gj]], axis=-1).reshape(-1, 2)
-    hi = np.stack([er[:, gi + 1], ea[:, gj + 1]], axis=-1).reshape(-1, 2)
-    _, _, jlo, jhi, cut = imap.image_jac(lo, hi)
-    n = lo.shape[0]
-    P = np.broadcast_to(T_inv, (n, 2, 2))
-    Tl, Th = np.broadcast_to(tlo, (n, 2, 2)), np.broadcast_to(thi, (n, 2, 2))
-    with np.errstate(invalid="ignore"):
-        mlo, mhi = imatmul(*imatmul(P, P, jlo, jhi), Tl, Th)
-        mag = np.maximum(np.abs(mlo), np.abs(mhi))
-        qb = np.max(iv.up(iv.up(mag[:, :, 0] + mag[:, :, 1])), axis=1)
-    qb = np.where(cut | ~np.isfinite(qb), np.inf, qb).reshape(len(rhos), -1)
-    q = np.max(qb, axis=1)
+    q = np.full(nr, np.inf)
+    use = np.flatnonzero(inside)
+    if use.size:
+        m = TARGET_SPLIT
+        t = np.arange(m + 1) / m
+        bl, bh = blo[use], bhi[use]
+        er = bl[:, :1] + (bh[:, :1] - bl[:, :1]) * t  # (nu, m + 1)
+        ea = bl[:, 1:] + (bh[:, 1:] - bl[:, 1:]) * t
+        er[:, 0], er[:, -1], ea[:, 0], ea[:, -1] = bl[:, 0], bh[:, 0], bl[:, 1], bh[:, 1]
+        gi2, gj2 = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+        gi, gj = gi2.ravel(), gj2.ravel()
+        lo = np.stack([er[:, gi], ea[:, gj]], axis=-1).reshape(-1, 2)
+        hi = np.stack([er[:, gi + 1], ea[:, gj + 1]], axis=-1).reshape(-1, 2)
+        _, _, jlo, jhi, cut = imap.image_jac(lo, hi)
+        per = m * m
+        P = np.repeat(Ts[use], per, axis=0)
+        Tl, Th = np.repeat(tlo[use], per, axis=0), np.repeat(thi[use], per, axis=0)
+        with np.errstate(invalid="ignore"):
+            mlo, mhi = imatmul(*imatmul(P, P, jlo, jhi), Tl, Th)
+            mag = np.maximum(np.abs(mlo), np.abs(mhi))
+            qb = np.max(iv.up(iv.up(mag[:, :, 0] + mag[:, :, 1])), axis=1)
+        qb = np.where(cut | ~np.isfinite(qb), np.inf, qb).reshape(use.size, per)
+        q[use] = np.max(qb, axis=1)
     flo, fhi, _ = imap.image(z_star[None, :], z_star[None, :])
     dlo, dhi = iv.down(flo - z_star), iv.up(fhi - z_star)
-    wlo, whi = imatvec(T_inv[None], T_inv[None], dlo, dhi)
-    off = float(np.max(np.maximum(np.abs(wlo), np.abs(whi))))
+    wlo, whi = imatvec(Ts, Ts, np.broadcast_to(dlo, (nr, 2)), np.broadcast_to(dhi, (nr, 2)))
+    off = np.max(np.maximum(np.abs(wlo), np.abs(whi)), axis=1)
     ok = inside & (q <= TARGET_Q_MAX) & (off <= iv.down(iv.down(1.0 - q) * rhos))
     return ok, q, off
 
 
-#: Radii checked per call while :func:`_last_passing` walks down from the largest.
+#: Radii of the coarse grid checked per box shape and call while the search walks down from the
+#: largest.
 TARGET_CHUNK = 2
+#: Radii of the fine grid checked per box shape and call while the search narrows the bracket.
+TARGET_PROBES = 3
 
 
-def _last_passing(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.ndarray, r_max: float,
-                  stop: int = 0) -> tuple[int, float]:
-    """(index, q) of the largest radius among ``rhos[stop:]`` that :func:`_check_target` passes,
-    (-1, nan) if none: the radii are checked from the largest down, :data:`TARGET_CHUNK` at a time,
-    until one passes. Each radius's check is its own (its own cover of its own box), so this is
-    the index that checking every radius at once finds, without checking those below it."""
-    top = len(rhos)
-    while top > stop:
-        low = max(stop, top - TARGET_CHUNK)
-        ok, q, _ = _check_target(imap, z_star, T_inv, rhos[low:top], r_max)
-        if ok.any():
-            j = int(np.flatnonzero(ok)[-1])
-            return low + j, float(q[j])
-        top = low
-    return -1, math.nan
+@dataclass
+class _Search:
+    """The radius search of one box shape (one aspect of T): the coarse grid walked down from the
+    largest radius, :data:`TARGET_CHUNK` radii at a time, until one passes (``i``: its index, or
+    0 when only the smallest passes); then the fine grid between ``grid[i]`` (passes) and
+    ``grid[i + 1]`` (fails) narrowed by :data:`TARGET_PROBES` probes a call to two neighbours, the
+    lower passing, the upper failing (``lo``, ``hi``)."""
+
+    T_inv: np.ndarray
+    grid: np.ndarray
+    top: int = 0
+    i: int = -1
+    q: float = math.nan
+    off: float = math.nan
+    fine: np.ndarray | None = None
+    lo: int = 0
+    hi: int = 0
+    done: bool = False
+
+    def probes(self) -> np.ndarray:
+        """Indices of the radii to check next (of ``grid`` before ``fine`` exists, else of ``fine``)."""
+        if self.fine is None:
+            return np.arange(max(1, self.top - TARGET_CHUNK), self.top)
+        gap = self.hi - self.lo
+        return np.unique(self.lo + np.maximum(1, (gap * np.arange(1, TARGET_PROBES + 1)) // (TARGET_PROBES + 1)))
+
+    def radii(self, idx: np.ndarray) -> np.ndarray:
+        return (self.grid if self.fine is None else self.fine)[idx]
+
+    def update(self, idx: np.ndarray, ok: np.ndarray, q: np.ndarray) -> None:
+        if self.fine is None:
+            if ok.any():
+                j = int(np.flatnonzero(ok)[-1])
+                self.i, self.q = int(idx[j]), float(q[j])
+            else:
+                self.top = int(idx[0])
+                if self.top > 1:
+                    return
+                self.i = 0
+            if self.i + 1 >= len(self.grid):
+                self.done = True
+                return
+            self.fine = np.geomspace(self.grid[self.i], self.grid[self.i + 1], TARGET_CANDIDATES)
+            self.lo, self.hi = 0, TARGET_CANDIDATES - 1
+        else:
+            passed = idx[ok]
+            if passed.size:
+                j = int(np.flatnonzero(ok)[-1])
+                self.lo, self.q = int(idx[j]), float(q[j])
+            above = idx[(idx > self.lo) & ~ok]
+            if above.size:
+                self.hi = int(above.min())
+        self.done = self.hi - self.lo <= 1
+
+    @property
+    def ceiling(self) -> float:
+        """The largest radius this search can still find."""
+        return float(self.grid[self.top - 1] if self.fine is None else self.fine[self.hi - 1])
+
+    @property
+    def rho(self) -> float:
+        return float(self.grid[self.i] if self.fine is None else self.fine[self.lo])
+
+
+def _search_radii(imap: Any, z: np.ndarray, T_invs: list[np.ndarray], top: float,
+                  r_max: float) -> list[tuple[float, float, float] | None]:
+    """For each box shape T_inv: (rho, q, offset) of the radius the search finds (:class:`_Search`:
+    the largest radius of the coarse grid geomspace(1e-4, ``top``) that passes, then the boundary
+    between passing and failing radii of the fine grid above it), or None when the smallest radius
+    fails. Every radius checked by any shape in one round is checked in one call."""
+    grid = np.geomspace(1e-4, top, TARGET_CANDIDATES)
+    ok0, q0, off0 = _check_target(imap, z, np.stack(T_invs), np.full(len(T_invs), grid[0]), r_max)
+    searches = [(_Search(T, grid, top=len(grid), i=0, q=float(q0[a])) if ok0[a] else None)
+                for a, T in enumerate(T_invs)]
+    offs = [float(v) for v in off0]
+    # a shape whose largest radius still open gives a smaller box than one that passed for
+    # another shape cannot be the largest: its search stops (the choice is unchanged)
+    scale = [abs(float(np.linalg.det(0.5 * np.add(*_t_enclosure(T))))) for T in T_invs]
+    while True:
+        best = max((scale[a] * s.rho**2 for a, s in enumerate(searches) if s is not None), default=0.0)
+        for a, s in enumerate(searches):
+            if s is not None and not s.done and scale[a] * s.ceiling**2 < best:
+                s.done = True
+        todo = [(a, s, s.probes()) for a, s in enumerate(searches) if s is not None and not s.done]
+        if not todo:
+            break
+        Ts = np.concatenate([np.broadcast_to(s.T_inv, (len(idx), 2, 2)) for _, s, idx in todo])
+        rhos = np.concatenate([s.radii(idx) for _, s, idx in todo])
+        ok, q, _ = _check_target(imap, z, Ts, rhos, r_max)
+        at = 0
+        for _, s, idx in todo:
+            s.update(idx, ok[at:at + len(idx)], q[at:at + len(idx)])
+            at += len(idx)
+    return [None if s is None else (s.rho, s.q, offs[a]) for a, s in enumerate(searches)]
 
 
 def prove_target(imap: Any, r_star: Any, r_max: float) -> tuple[Target | None, str]:
-    """The largest proved N around the rest fixed point, or (None, reason). ``r_star``: the rest
-    radius (the fixed point (r*, 0) of vehicle 3a, alpha = 0 invariant), or a point (r, alpha)
-    near a fixed point of any other map (a policy's rest pose or circle), refined by Newton in
-    both coordinates."""
+    """The largest proved N around the rest fixed point over the box shapes of
+    :data:`TARGET_ASPECTS`, or (None, reason). ``r_star``: the rest radius (the fixed point
+    (r*, 0) of vehicle 3a, alpha = 0 invariant), or a point (r, alpha) near a fixed point of any
+    other map (a policy's rest pose or circle), refined by Newton in both coordinates."""
     fmap = imap.fmap
     if np.ndim(r_star) == 0:
         r = _fixed_point(fmap, imap.params, float(r_star))
@@ -249,23 +348,13 @@ def prove_target(imap: Any, r_star: Any, r_max: float) -> tuple[Target | None, s
     if max(abs(e) for e in ev) >= 1:
         return None, (f"the rest fixed point r* = {r:.6g} is not attracting for the map: eigenvalues "
                       f"{', '.join(f'{e:.4g}' for e in ev)}")
+    T_invs = [np.linalg.inv(T0 * np.array([1.0, aspect])) for aspect in TARGET_ASPECTS]
     best: Target | None = None
     best_area = 0.0
-    for aspect in TARGET_ASPECTS:
-        T = T0 * np.array([1.0, aspect])
-        T_inv = np.linalg.inv(T)
-        grid = np.geomspace(1e-4, r, TARGET_CANDIDATES)
-        ok0, q0, off = _check_target(imap, z, T_inv, grid[:1], r_max)
-        if not ok0[0]:
+    for T_inv, found in zip(T_invs, _search_radii(imap, z, T_invs, r, r_max)):
+        if found is None:
             continue
-        i, qi = _last_passing(imap, z, T_inv, grid, r_max, stop=1)
-        i, qi = (i, qi) if i >= 0 else (0, float(q0[0]))
-        if i + 1 < len(grid):  # one finer pass between the last radius that passed and the next
-            fine = np.geomspace(grid[i], grid[i + 1], TARGET_CANDIDATES)
-            j, qj = _last_passing(imap, z, T_inv, fine, r_max)
-            rho, qq = (fine[j], qj) if j >= 0 else (grid[i], qi)
-        else:
-            rho, qq = grid[i], qi
+        rho, qq, off = found
         tlo, thi = _t_enclosure(T_inv)
         area = abs(np.linalg.det(0.5 * (tlo + thi))) * rho**2
         if area > best_area:
