@@ -40,6 +40,10 @@ def _every_radius(top, passes, shape):
     return fine[max(j for j in range(len(fine)) if j == 0 or passes(shape, fine[j]))]
 
 
+def _largest(found, area):
+    return max(((area[a] * r[0] ** 2, r[0]) for a, r in enumerate(found) if r is not None), default=None)
+
+
 def test_the_search_finds_the_largest_box(monkeypatch):
     """Each shape passes below its own boundary (drawn at random, some below the smallest radius,
     some above the largest): the largest box found (area |det T| rho^2) is the one every radius
@@ -59,9 +63,7 @@ def test_the_search_finds_the_largest_box(monkeypatch):
             assert (got is None) == (w is None)
             if got is not None:
                 assert got[0] <= w and got[1] == got[0] / 100
-        best = lambda rs: max(((area[a] * r[0] ** 2, r[0]) for a, r in enumerate(rs) if r is not None),  # noqa: E731
-                              default=None)
-        assert best(found) == best([None if w is None else (w,) for w in want])
+        assert _largest(found, area) == _largest([None if w is None else (w,) for w in want], area)
         assert len(calls) <= 16
 
 
