@@ -94,3 +94,47 @@ def test_refinement_stops_at_the_deepest_level():
                np.array([[0, 0]]))
     with pytest.raises(ValueError, match="level"):
         L.refine(np.array([True]))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_successors_equal_the_numpy_lookup(seed):
+    """The compiled lookup gives the NumPy lookup's pairs, sorted by src, on random trees and
+    images (leaf-sized, tiny, wide, unrolled, partly outside D, some invalid)."""
+    from bvtheory.proofs import _cgraph
+
+    rng = np.random.default_rng(100 + seed)
+    L = Leaves.uniform([0.0, -PI], [10.0, PI], (int(rng.integers(1, 17)), int(rng.integers(1, 17))), (False, True))
+    for _ in range(int(rng.integers(1, 8))):
+        L, _, _ = L.refine(rng.random(L.n) < 0.3)
+    n = L.n
+    c = np.column_stack([rng.uniform(-1, 11, n), rng.uniform(-9, 9, n)])
+    w = np.column_stack([10 ** rng.uniform(-6, 0.5, n), 10 ** rng.uniform(-6, 1.0, n)])
+    ilo, ihi = c - w, c + w
+    lo, hi = L.boxes()
+    ilo[: n // 5], ihi[: n // 5] = lo[: n // 5], hi[: n // 5]
+    ilo[n // 5: n // 4, 1] += 2 * PI * rng.integers(-3, 4, n // 4 - n // 5)  # whole turns away
+    ihi[n // 5: n // 4, 1] = ilo[n // 5: n // 4, 1]
+    valid = rng.random(n) < 0.9
+    got = _cgraph.successors(L, ilo, ihi, valid, 1e-7)
+    if got is None:
+        pytest.skip("no C compiler")
+    want = L.successors(ilo, ihi, valid, backend="numpy")
+    assert np.all(np.diff(got[0]) >= 0)
+    assert np.array_equal(np.sort(got[0] * n + got[1]), np.sort(want[0] * n + want[1]))
+    assert got[0].size > n // 2
+    auto = L.successors(ilo, ihi, valid)
+    assert np.array_equal(auto[0], got[0]) and np.array_equal(auto[1], got[1])
+
+
+def test_compiled_successors_refuse_a_set_that_is_not_a_tree():
+    """Leaves that overlap (a leaf and its own child) are not a subdivision: the compiled lookup
+    declines (None) instead of inventing a tree."""
+    from bvtheory.proofs import _cgraph
+
+    L = Leaves.uniform([0.0, -PI], [10.0, PI], (4, 4), (False, True))
+    M, _, _ = L.refine(np.array([0]))
+    bad = Leaves(L.dom_lo, L.dom_hi, L.base, L.periodic, np.r_[M.level, 0], np.r_[M.index, [[0, 0]]])
+    lo, hi = bad.boxes()
+    if _cgraph._lib() is None:
+        pytest.skip("no C compiler")
+    assert _cgraph.successors(bad, lo, hi, np.ones(bad.n, bool), 1e-7) is None

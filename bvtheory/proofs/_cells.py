@@ -38,6 +38,8 @@ import numpy as np
 LOOKUP_EPS = 1e-7
 #: Deepest level: the keys (level, linear index) stay well inside int64.
 MAX_LEVEL = 20
+#: An unrolled angle (in base cells) at or beyond this magnitude counts as spanning the period.
+BIG = 2.0**40
 
 
 def edges(lo: float, hi: float, n: int, level: Any, i: Any, periodic: bool = False) -> np.ndarray:
@@ -174,9 +176,20 @@ class Leaves:
 
     # ---------------------------------------------------------------- successors
 
-    def successors(self, ilo: np.ndarray, ihi: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def successors(self, ilo: np.ndarray, ihi: np.ndarray, valid: np.ndarray,
+                   backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
         """Edges (src, dst): from every leaf whose image (n, d) is ``valid`` to every leaf meeting
-        it (see the module doc); unique pairs, sorted by src."""
+        it (see the module doc); unique pairs, sorted by src. ``backend`` "auto": the compiled
+        lookup (:mod:`bvtheory.proofs._cgraph`) where it is available, else NumPy; "numpy": NumPy
+        (the same pairs, in another order within a src)."""
+        if backend not in ("auto", "numpy"):
+            raise ValueError(f"`backend` must be 'auto' or 'numpy', got {backend!r}")
+        if backend == "auto":
+            from ._cgraph import successors as compiled_successors
+
+            out = compiled_successors(self, ilo, ihi, valid, LOOKUP_EPS)
+            if out is not None:
+                return out
         leaf_keys, leaf_ids, internal = self._tables()
         d = self.dim
         src0 = np.flatnonzero(valid)
@@ -190,7 +203,9 @@ class Leaves:
             x0 = (ilo[src0, a] - self.dom_lo[a]) / h0[a]
             x1 = (ihi[src0, a] - self.dom_lo[a]) / h0[a]
             if self.periodic[a]:
-                full[:, a] = (x1 - x0) >= base[a] - 2 * LOOKUP_EPS
+                # an unrolled angle too large for its cell index spans the whole period
+                full[:, a] = ~((x1 - x0) < base[a] - 2 * LOOKUP_EPS) | ~(np.abs(x0) < BIG) | ~(np.abs(x1) < BIG)
+                x0, x1 = np.where(full[:, a], 0.0, x0), np.where(full[:, a], 0.0, x1)
             else:
                 x0, x1 = np.clip(x0, 0.0, base[a]), np.clip(x1, 0.0, base[a])
             plo[:, a], phi[:, a] = x0, x1

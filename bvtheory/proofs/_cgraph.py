@@ -1,0 +1,250 @@
+r"""The successor lookup of :meth:`bvtheory.proofs._cells.Leaves.successors` in compiled C.
+
+The same rule as the NumPy lookup (:mod:`bvtheory.proofs._cells`): for every valid image box,
+every leaf whose (level, index) range meets the image's index range at that level, with the slack
+:data:`~bvtheory.proofs._cells.LOOKUP_EPS`, the periodic axis taken modulo its period and the
+other axes clipped to the domain. The index ranges are computed with the same float64 operations
+in the same order (``-ffp-contract=off``: no fused multiply-add), so both give the same edges.
+Instead of the sorted key tables it builds, per call, the tree of the leaves (each node's 2^d
+children stored together) and descends it image by image, emitting (image, leaf) pairs sorted by
+image.
+
+It is compiled through :func:`bvtheory.compiled.shared_object_of_source` (the project's disk
+cache) with the interval engine's flags; without a compiler, with ``BVTHEORY_JIT=0`` or for more
+than :data:`MAX_DIM` axes :func:`successors` returns None and the NumPy lookup runs instead.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import threading
+from typing import Any
+
+import numpy as np
+
+from .. import compiled
+from ._cengine import CFLAGS, LIBS
+
+#: Most axes the compiled lookup handles.
+MAX_DIM = 4
+
+SOURCE = r"""
+#include <stdint.h>
+#include <stdlib.h>
+#include <math.h>
+
+#define DMAX 4
+#define LMAX 24
+
+static int64_t pmod(int64_t x, int64_t n) { int64_t r = x % n; return r < 0 ? r + n : r; }
+
+/* Returns the number of (image, leaf) pairs (written while below cap), or -1 (out of memory),
+   -2 (leaves that do not form a tree), -3 (a level beyond LMAX). */
+int64_t bv_successors(int64_t d, const int64_t* base, const int64_t* periodic, const double* dom_lo,
+                      const double* h0, double eps, int64_t n_leaves, const int64_t* level,
+                      const int64_t* index, int64_t n_img, const int64_t* which, const double* ilo,
+                      const double* ihi, int64_t cap, int64_t* out_src, int64_t* out_dst) {
+  if (d < 1 || d > DMAX) return -3;
+  int64_t nc = (int64_t)1 << d, nb = 1, top = 0, total = 0;
+  for (int64_t a = 0; a < d; ++a) nb *= base[a];
+  int64_t sum_lv = 0;
+  for (int64_t j = 0; j < n_leaves; ++j) {
+    if (level[j] < 0 || level[j] > LMAX - 2) return -3;
+    sum_lv += level[j];
+    if (level[j] > top) top = level[j];
+  }
+  int64_t cap_nodes = nb + nc * sum_lv + 1;
+  int64_t* child = (int64_t*)malloc(sizeof(int64_t) * cap_nodes);
+  int64_t* leaf = (int64_t*)malloc(sizeof(int64_t) * cap_nodes);
+  int64_t* stack = (int64_t*)malloc(sizeof(int64_t) * (nc * (top + 2) + 1) * (2 + DMAX));
+  if (!child || !leaf || !stack) { free(child); free(leaf); free(stack); return -1; }
+  for (int64_t v = 0; v < nb; ++v) { child[v] = -1; leaf[v] = -1; }
+  int64_t used = nb;
+  /* the tree: every leaf inserted below its base cell along the bits of its index */
+  for (int64_t j = 0; j < n_leaves; ++j) {
+    int64_t L = level[j], node = 0;
+    const int64_t* ix = index + j * d;
+    for (int64_t a = 0; a < d; ++a) {
+      int64_t b0 = ix[a] >> L;
+      if (ix[a] < 0 || b0 >= base[a]) { free(child); free(leaf); free(stack); return -2; }
+      node = node * base[a] + b0;
+    }
+    for (int64_t l = L - 1; l >= 0; --l) {
+      if (leaf[node] >= 0) { free(child); free(leaf); free(stack); return -2; }
+      int64_t b = 0;
+      for (int64_t a = 0; a < d; ++a) b |= ((ix[a] >> l) & 1) << a;
+      if (child[node] < 0) {
+        child[node] = used;
+        for (int64_t c = 0; c < nc; ++c) { child[used + c] = -1; leaf[used + c] = -1; }
+        used += nc;
+      }
+      node = child[node] + b;
+    }
+    if (leaf[node] >= 0 || child[node] >= 0) { free(child); free(leaf); free(stack); return -2; }
+    leaf[node] = j;
+  }
+  /* per image: the index range [u0, u1] per level and axis (whole: the full period) */
+  static __thread int64_t U0[LMAX][DMAX], U1[LMAX][DMAX], WH[LMAX][DMAX];
+  for (int64_t q = 0; q < n_img; ++q) {
+    int64_t s_id = which[q];
+    double plo[DMAX], phi[DMAX];
+    int full[DMAX];
+    for (int64_t a = 0; a < d; ++a) {
+      double x0 = (ilo[s_id * d + a] - dom_lo[a]) / h0[a];
+      double x1 = (ihi[s_id * d + a] - dom_lo[a]) / h0[a];
+      double nbase = (double)base[a];
+      full[a] = 0;
+      if (periodic[a]) {
+        full[a] = !((x1 - x0) < nbase - 2 * eps) || !(fabs(x0) < 0x1p40) || !(fabs(x1) < 0x1p40);
+        if (full[a]) { x0 = 0.0; x1 = 0.0; }
+      } else {
+        if (!(x0 >= 0.0)) x0 = 0.0;       /* NaN too: conservative */
+        if (x0 > nbase) x0 = nbase;
+        if (!(x1 <= nbase)) x1 = nbase;
+        if (x1 < 0.0) x1 = 0.0;
+      }
+      plo[a] = x0; phi[a] = x1;
+    }
+    for (int64_t lv = 0; lv <= top; ++lv) {
+      double s = (double)((int64_t)1 << lv);
+      for (int64_t a = 0; a < d; ++a) {
+        int64_t n_l = base[a] << lv;
+        int64_t u0 = (int64_t)floor(plo[a] * s - eps);
+        int64_t u1 = (int64_t)floor(phi[a] * s + eps);
+        int64_t wh = 0;
+        if (periodic[a]) {
+          wh = full[a] || (u1 - u0 + 1 >= n_l);
+        } else {
+          if (u0 < 0) u0 = 0;
+          if (u0 > n_l - 1) u0 = n_l - 1;
+          if (u1 < 0) u1 = 0;
+          if (u1 > n_l - 1) u1 = n_l - 1;
+        }
+        U0[lv][a] = u0; U1[lv][a] = u1; WH[lv][a] = wh;
+      }
+    }
+    /* level 0: every base cell in the index box, then depth first below the internal ones */
+    int64_t lo0[DMAX], cnt[DMAX], cur[DMAX];
+    for (int64_t a = 0; a < d; ++a) {
+      if (WH[0][a]) { lo0[a] = 0; cnt[a] = base[a]; }
+      else { lo0[a] = U0[0][a]; cnt[a] = U1[0][a] - U0[0][a] + 1; }
+      if (cnt[a] <= 0) cnt[a] = 0;
+      cur[a] = 0;
+    }
+    int empty = 0;
+    for (int64_t a = 0; a < d; ++a) if (cnt[a] == 0) empty = 1;
+    while (!empty) {
+      int64_t W[DMAX], node = 0;
+      for (int64_t a = 0; a < d; ++a) {
+        W[a] = lo0[a] + cur[a];
+        if (periodic[a]) W[a] = pmod(W[a], base[a]);
+        node = node * base[a] + W[a];
+      }
+      /* stack entries: node, level, W[0..d-1] */
+      int64_t sp = 0, w = 2 + DMAX;
+      stack[0] = node; stack[1] = 0;
+      for (int64_t a = 0; a < d; ++a) stack[2 + a] = W[a];
+      sp = 1;
+      while (sp) {
+        --sp;
+        int64_t* e = stack + sp * w;
+        int64_t nd = e[0], lv = e[1];
+        if (leaf[nd] >= 0) {
+          if (total < cap) { out_src[total] = s_id; out_dst[total] = leaf[nd]; }
+          ++total;
+          continue;
+        }
+        if (child[nd] < 0) continue;
+        int64_t l1 = lv + 1, first = child[nd];
+        int ok[DMAX][2];
+        int64_t Wp[DMAX];
+        for (int64_t a = 0; a < d; ++a) {
+          Wp[a] = e[2 + a];
+          int64_t n_l = base[a] << l1;
+          for (int b = 0; b < 2; ++b) {
+            int64_t c = 2 * Wp[a] + b;
+            int64_t rel = periodic[a] ? pmod(c - U0[l1][a], n_l) : c - U0[l1][a];
+            ok[a][b] = WH[l1][a] || (rel >= 0 && rel <= U1[l1][a] - U0[l1][a]);
+          }
+        }
+        for (int64_t b = nc - 1; b >= 0; --b) {
+          int good = 1;
+          for (int64_t a = 0; a < d; ++a) good &= ok[a][(b >> a) & 1];
+          if (!good) continue;
+          int64_t* f = stack + sp * w;
+          f[0] = first + b; f[1] = l1;
+          for (int64_t a = 0; a < d; ++a) f[2 + a] = 2 * Wp[a] + ((b >> a) & 1);
+          ++sp;
+        }
+      }
+      /* next base cell (mixed radix, last axis fastest) */
+      int64_t a = d - 1;
+      while (a >= 0) {
+        if (++cur[a] < cnt[a]) break;
+        cur[a] = 0; --a;
+      }
+      if (a < 0) break;
+    }
+  }
+  free(child); free(leaf); free(stack);
+  return total;
+}
+"""
+
+_LIB: list[Any] = []
+_LOCK = threading.Lock()
+
+
+def _lib() -> Any:
+    """The loaded shared object, or None (no compiler, JIT off, compilation failed)."""
+    with _LOCK:
+        if not _LIB:
+            path = compiled.shared_object_of_source("bv_cells_graph", SOURCE, CFLAGS, LIBS,
+                                                    fallback="using the NumPy successor lookup") \
+                if compiled.jit_enabled() else None
+            lib = None
+            if path is not None:
+                lib = ctypes.CDLL(str(path))
+                lib.bv_successors.restype = ctypes.c_int64
+            _LIB.append(lib)
+        return _LIB[0]
+
+
+def _p(a: np.ndarray) -> Any:
+    return ctypes.c_void_p(a.ctypes.data)
+
+
+def successors(leaves: Any, ilo: np.ndarray, ihi: np.ndarray, valid: np.ndarray, eps: float) -> \
+        tuple[np.ndarray, np.ndarray] | None:
+    """(src, dst) of :meth:`~bvtheory.proofs._cells.Leaves.successors` computed in C, sorted by
+    src; None where the compiled lookup is unavailable (the caller then uses NumPy)."""
+    d = leaves.dim
+    if d > MAX_DIM or (leaves.n and int(leaves.level.max()) > 22):
+        return None
+    lib = _lib()
+    if lib is None:
+        return None
+    base = np.array(leaves.base, np.int64)
+    per = np.array(leaves.periodic, np.int64)
+    dom_lo = np.ascontiguousarray(leaves.dom_lo, float)
+    h0 = np.ascontiguousarray((leaves.dom_hi - leaves.dom_lo) / base.astype(float))
+    level = np.ascontiguousarray(leaves.level, np.int64)
+    index = np.ascontiguousarray(leaves.index, np.int64)
+    which = np.flatnonzero(valid).astype(np.int64)
+    ilo = np.ascontiguousarray(ilo, float)
+    ihi = np.ascontiguousarray(ihi, float)
+    cap = 16 * which.size + 1024
+    for _ in range(2):
+        src = np.empty(cap, np.int64)
+        dst = np.empty(cap, np.int64)
+        total = lib.bv_successors(ctypes.c_int64(d), _p(base), _p(per), _p(dom_lo), _p(h0), ctypes.c_double(eps),
+                                  ctypes.c_int64(leaves.n), _p(level), _p(index), ctypes.c_int64(which.size),
+                                  _p(which), _p(ilo), _p(ihi), ctypes.c_int64(cap), _p(src), _p(dst))
+        if total < 0:
+            if total == -1:
+                raise MemoryError("the compiled successor lookup could not allocate its tree")
+            return None
+        if total <= cap:
+            return src[:total], dst[:total]
+        cap = int(total)
+    raise AssertionError("the compiled successor lookup changed its count")  # pragma: no cover
