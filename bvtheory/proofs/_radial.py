@@ -207,6 +207,9 @@ TARGET_FIRST = True
 #: Near the target, cells are refined first until they are at most this fraction of the target's
 #: bounding box wide (per axis): a tiny target is reached only by cells small against it.
 TARGET_CELL_FRACTION = 0.25
+#: Refine the cells near the target several levels in one round (:func:`_deepen_near_target`)
+#: instead of one level a round.
+TARGET_DEEPEN = True
 
 
 def _near_target(lo: np.ndarray, hi: np.ndarray, leaves: Leaves, target: Any, unres: np.ndarray,
@@ -223,6 +226,27 @@ def _near_target(lo: np.ndarray, hi: np.ndarray, leaves: Leaves, target: Any, un
         meets |= np.all((lo <= bhi + shift) & (hi >= blo + shift), axis=1)
     big = np.any((hi - lo) > TARGET_CELL_FRACTION * (bhi - blo), axis=1)
     return meets & big & unres & (leaves.level < max_depth)
+
+
+def _deepen_near_target(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np.ndarray, target: Any,
+                        max_depth: int, room: int) -> tuple[Leaves, np.ndarray, np.ndarray, np.ndarray]:
+    """After a refinement near the target: split the new children that still meet the target's
+    bounding box and are wider than :data:`TARGET_CELL_FRACTION` of it again, level after level
+    in the same round (none of them is pushed before it is small enough), while the new leaves
+    stay within ``room`` cells. Returns (leaves, ``kept`` composed: the old row of each leaf or
+    -1, lo, hi). A refinement heuristic: not part of the proof."""
+    while True:
+        fresh = kept < 0
+        more = _near_target(lo, hi, leaves, target, fresh, max_depth)
+        if more.any():   # a child inside the target is settled as it is
+            with np.errstate(invalid="ignore"):
+                more[more] = ~target.contains(lo[more], hi[more])
+        n_new = int(fresh.sum())
+        if not more.any() or n_new + 3 * int(more.sum()) > room:
+            return leaves, kept, lo, hi
+        leaves, kept2, _ = leaves.refine(more)
+        kept = np.where(kept2 >= 0, kept[np.maximum(kept2, 0)], -1)
+        lo, hi = leaves.boxes()
 
 
 def _stuck(n: int, src: np.ndarray, dst: np.ndarray, unres: np.ndarray, rel: np.ndarray) -> np.ndarray:
@@ -346,6 +370,9 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
             pusher = engine
         leaves, kept, _parent = leaves.refine(cand)
         lo, hi = leaves.boxes()
+        if near.any() and TARGET_DEEPEN:
+            leaves, kept, lo, hi = _deepen_near_target(leaves, kept, lo, hi, target, max_depth,
+                                                       max_cells - pushed)
         new = kept < 0
         fresh = pusher.push(lo[new], hi[new])
         img = _combine(img, kept, fresh)
