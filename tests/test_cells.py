@@ -138,3 +138,26 @@ def test_compiled_successors_refuse_a_set_that_is_not_a_tree():
     if _cgraph._lib() is None:
         pytest.skip("no C compiler")
     assert _cgraph.successors(bad, lo, hi, np.ones(bad.n, bool), 1e-7) is None
+
+
+@pytest.mark.parametrize("limit", [1, 8, 40, 2**62])
+def test_capped_successors_drop_exactly_the_images_over_the_limit(limit):
+    """successors_capped (compiled, stopping early) equals the full NumPy list without the images
+    that meet more than ``limit`` leaves, and marks exactly those."""
+    rng = np.random.default_rng(7)
+    L = Leaves.uniform([0.0, -PI], [10.0, PI], (8, 8), (False, True))
+    for _ in range(5):
+        L, _, _ = L.refine(rng.random(L.n) < 0.3)
+    n = L.n
+    c = np.column_stack([rng.uniform(-1, 11, n), rng.uniform(-9, 9, n)])
+    w = np.column_stack([10 ** rng.uniform(-4, 0.5, n), 10 ** rng.uniform(-4, 1.0, n)])
+    valid = rng.random(n) < 0.9
+    src, dst = L.successors(c - w, c + w, valid, backend="numpy")
+    count = np.bincount(src, minlength=n)
+    want_over = count > limit
+    for backend in ("auto", "numpy"):
+        s, d, over = L.successors_capped(c - w, c + w, valid, limit, backend=backend)
+        assert np.array_equal(over, want_over)
+        keep = ~want_over[src]
+        assert np.array_equal(np.sort(s * n + d), np.sort(src[keep] * n + dst[keep]))
+    assert 0 < want_over.sum() < valid.sum() or limit == 2**62

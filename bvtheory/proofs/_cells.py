@@ -189,7 +189,7 @@ class Leaves:
 
             out = compiled_successors(self, ilo, ihi, valid, LOOKUP_EPS)
             if out is not None:
-                return out
+                return out[0], out[1]
         leaf_keys, leaf_ids, internal = self._tables()
         d = self.dim
         src0 = np.flatnonzero(valid)
@@ -283,6 +283,21 @@ class Leaves:
         # each (image, leaf) pair is met once in the descent: no duplicates to remove
         order = np.argsort(src, kind="stable")
         return src[order], dst[order]
+
+    def successors_capped(self, ilo: np.ndarray, ihi: np.ndarray, valid: np.ndarray, limit: int,
+                          backend: str = "auto") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`successors` without the pairs of the images that meet more than ``limit``
+        leaves, and the mask (n,) of those images (a compiled lookup stops descending for them)."""
+        if backend == "auto":
+            from ._cgraph import successors as compiled_successors
+
+            out = compiled_successors(self, ilo, ihi, valid, LOOKUP_EPS, limit)
+            if out is not None:
+                return out
+        src, dst = self.successors(ilo, ihi, valid, backend="numpy")
+        over = np.bincount(src, minlength=self.n) > limit
+        keep = ~over[src]
+        return src[keep], dst[keep], over
 
     # ---------------------------------------------------------------- points
 

@@ -39,11 +39,13 @@ SOURCE = r"""
 static int64_t pmod(int64_t x, int64_t n) { int64_t r = x % n; return r < 0 ? r + n : r; }
 
 /* Returns the number of (image, leaf) pairs (written while below cap), or -1 (out of memory),
-   -2 (leaves that do not form a tree), -3 (a level beyond LMAX). */
+   -2 (leaves that do not form a tree), -3 (a level beyond LMAX). With limit > 0, an image meeting
+   more than limit leaves contributes no pair and gets over[q] = 1. */
 int64_t bv_successors(int64_t d, const int64_t* base, const int64_t* periodic, const double* dom_lo,
                       const double* h0, double eps, int64_t n_leaves, const int64_t* level,
                       const int64_t* index, int64_t n_img, const int64_t* which, const double* ilo,
-                      const double* ihi, int64_t cap, int64_t* out_src, int64_t* out_dst) {
+                      const double* ihi, int64_t limit, uint8_t* over, int64_t cap, int64_t* out_src,
+                      int64_t* out_dst) {
   if (d < 1 || d > DMAX) return -3;
   int64_t nc = (int64_t)1 << d, nb = 1, top = 0, total = 0;
   for (int64_t a = 0; a < d; ++a) nb *= base[a];
@@ -86,7 +88,8 @@ int64_t bv_successors(int64_t d, const int64_t* base, const int64_t* periodic, c
   /* per image: the index range [u0, u1] per level and axis (whole: the full period) */
   static __thread int64_t U0[LMAX][DMAX], U1[LMAX][DMAX], WH[LMAX][DMAX];
   for (int64_t q = 0; q < n_img; ++q) {
-    int64_t s_id = which[q];
+    int64_t s_id = which[q], first_pair = total;
+    over[q] = 0;
     double plo[DMAX], phi[DMAX];
     int full[DMAX];
     for (int64_t a = 0; a < d; ++a) {
@@ -133,7 +136,7 @@ int64_t bv_successors(int64_t d, const int64_t* base, const int64_t* periodic, c
     }
     int empty = 0;
     for (int64_t a = 0; a < d; ++a) if (cnt[a] == 0) empty = 1;
-    while (!empty) {
+    while (!empty && !over[q]) {
       int64_t W[DMAX], node = 0;
       for (int64_t a = 0; a < d; ++a) {
         W[a] = lo0[a] + cur[a];
@@ -152,6 +155,7 @@ int64_t bv_successors(int64_t d, const int64_t* base, const int64_t* periodic, c
         if (leaf[nd] >= 0) {
           if (total < cap) { out_src[total] = s_id; out_dst[total] = leaf[nd]; }
           ++total;
+          if (limit > 0 && total - first_pair > limit) { over[q] = 1; total = first_pair; break; }
           continue;
         }
         if (child[nd] < 0) continue;
@@ -214,10 +218,12 @@ def _p(a: np.ndarray) -> Any:
     return ctypes.c_void_p(a.ctypes.data)
 
 
-def successors(leaves: Any, ilo: np.ndarray, ihi: np.ndarray, valid: np.ndarray, eps: float) -> \
-        tuple[np.ndarray, np.ndarray] | None:
-    """(src, dst) of :meth:`~bvtheory.proofs._cells.Leaves.successors` computed in C, sorted by
-    src; None where the compiled lookup is unavailable (the caller then uses NumPy)."""
+def successors(leaves: Any, ilo: np.ndarray, ihi: np.ndarray, valid: np.ndarray, eps: float,
+               limit: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(src, dst, over) of :meth:`~bvtheory.proofs._cells.Leaves.successors` computed in C, sorted
+    by src; with ``limit``, an image meeting more than ``limit`` leaves contributes no pair and is
+    marked in ``over`` (n,) (all False without a limit). None where the compiled lookup is
+    unavailable (the caller then uses NumPy)."""
     d = leaves.dim
     if d > MAX_DIM or (leaves.n and int(leaves.level.max()) > 22):
         return None
@@ -233,18 +239,28 @@ def successors(leaves: Any, ilo: np.ndarray, ihi: np.ndarray, valid: np.ndarray,
     which = np.flatnonzero(valid).astype(np.int64)
     ilo = np.ascontiguousarray(ilo, float)
     ihi = np.ascontiguousarray(ihi, float)
-    cap = 16 * which.size + 1024
+    lim = 0 if limit is None or limit >= 2**20 else max(1, int(limit))   # a huge limit: counted after
+    cap = lim * which.size + 1 if lim else 16 * which.size + 1024
+    flags = np.zeros(which.size, np.uint8)
     for _ in range(2):
         src = np.empty(cap, np.int64)
         dst = np.empty(cap, np.int64)
         total = lib.bv_successors(ctypes.c_int64(d), _p(base), _p(per), _p(dom_lo), _p(h0), ctypes.c_double(eps),
                                   ctypes.c_int64(leaves.n), _p(level), _p(index), ctypes.c_int64(which.size),
-                                  _p(which), _p(ilo), _p(ihi), ctypes.c_int64(cap), _p(src), _p(dst))
+                                  _p(which), _p(ilo), _p(ihi), ctypes.c_int64(lim), _p(flags), ctypes.c_int64(cap),
+                                  _p(src), _p(dst))
         if total < 0:
             if total == -1:
                 raise MemoryError("the compiled successor lookup could not allocate its tree")
             return None
         if total <= cap:
-            return src[:total], dst[:total]
+            src, dst = src[:total], dst[:total]
+            over = np.zeros(leaves.n, bool)
+            over[which] = flags.astype(bool)
+            if limit is not None and not lim:
+                over = np.bincount(src, minlength=leaves.n) > limit
+                keep = ~over[src]
+                src, dst = src[keep], dst[keep]
+            return src, dst, over
         cap = int(total)
     raise AssertionError("the compiled successor lookup changed its count")  # pragma: no cover

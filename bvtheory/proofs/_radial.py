@@ -147,19 +147,12 @@ def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: 
 MAX_SUCCESSORS = 128
 
 
-def _capped(n: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The edges without those of sources with more than :data:`MAX_SUCCESSORS` successors, and
-    the mask (n,) of those sources."""
-    over = np.bincount(src, minlength=n) > MAX_SUCCESSORS
-    keep = ~over[src]
-    return src[keep], dst[keep], over
-
-
 def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src: np.ndarray,
                   dst: np.ndarray, incomplete: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The edges after a refinement: an old edge stays (renumbered) unless its source was split or
     its source's image met a split leaf; those sources and the new leaves get their successors
-    looked up again (:func:`_capped`). An incomplete leaf that was not split stays incomplete."""
+    looked up again (without the images meeting more than :data:`MAX_SUCCESSORS` leaves: those are
+    incomplete). An incomplete leaf that was not split stays incomplete."""
     new_of_old = np.full(old_n, -1, np.int64)
     stay = kept >= 0
     new_of_old[kept[stay]] = np.flatnonzero(stay)
@@ -170,7 +163,7 @@ def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src
     redo = ~stay
     redo[new_of_old[dirty & ~split]] = True
     was = np.where(kept >= 0, incomplete[np.maximum(kept, 0)], False)
-    s2, d2, over = _capped(leaves.n, *leaves.successors(img.lo, img.hi, img.finite & redo & ~was))
+    s2, d2, over = leaves.successors_capped(img.lo, img.hi, img.finite & redo & ~was, MAX_SUCCESSORS)
     inc = was | over
     s = np.concatenate([new_of_old[src[keep_e]], s2])
     d = np.concatenate([new_of_old[dst[keep_e]], d2])
@@ -304,7 +297,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
             leaves, np.zeros(leaves.n, np.int8), none, escape))).push(lo, hi)
     else:
         img = engine.push(lo, hi)
-    src, dst, incomplete = _capped(leaves.n, *leaves.successors(img.lo, img.hi, img.finite))
+    src, dst, incomplete = leaves.successors_capped(img.lo, img.hi, img.finite, MAX_SUCCESSORS)
     pushed = leaves.n
     steps = int(img.k.sum())
     push_time = time.perf_counter() - t1
