@@ -193,6 +193,58 @@ int64_t bv_successors(int64_t d, const int64_t* base, const int64_t* periodic, c
   free(child); free(leaf); free(stack);
   return total;
 }
+
+/* The all-successors propagation of bvtheory.proofs._labels.propagate: labelled and rank (0 for
+   base, t for the cells labelled in round t); returns 0, or -1 (out of memory). */
+int64_t bv_propagate(int64_t n, int64_t ne, const int64_t* src, const int64_t* dst, const uint8_t* base,
+                     const uint8_t* candidate, const uint8_t* good0, uint8_t* labelled, int32_t* rank) {
+  int64_t* pending = (int64_t*)calloc((size_t)n + 1, sizeof(int64_t));
+  int64_t* ptr = (int64_t*)calloc((size_t)n + 2, sizeof(int64_t));
+  int64_t* preds = (int64_t*)malloc(sizeof(int64_t) * (ne + 1));
+  int64_t* cur = (int64_t*)malloc(sizeof(int64_t) * (n + 1));
+  int64_t* nxt = (int64_t*)malloc(sizeof(int64_t) * (n + 1));
+  uint8_t* active = (uint8_t*)malloc((size_t)n + 1);
+  if (!pending || !ptr || !preds || !cur || !nxt || !active) {
+    free(pending); free(ptr); free(preds); free(cur); free(nxt); free(active); return -1;
+  }
+  for (int64_t v = 0; v < n; ++v) {
+    int good = base[v] || good0[v];
+    labelled[v] = base[v] ? 1 : 0;
+    rank[v] = base[v] ? 0 : -1;
+    active[v] = candidate[v] && !good;
+  }
+  /* the edges from an active cell to a cell that is not good: counted, and listed by dst */
+  for (int64_t e = 0; e < ne; ++e) {
+    int64_t s = src[e], d = dst[e];
+    if (active[s] && !(base[d] || good0[d])) { pending[s] += 1; ptr[d + 1] += 1; }
+  }
+  for (int64_t v = 0; v < n; ++v) ptr[v + 1] += ptr[v];
+  for (int64_t e = 0; e < ne; ++e) {
+    int64_t s = src[e], d = dst[e];
+    if (active[s] && !(base[d] || good0[d])) preds[ptr[d]++] = s;
+  }
+  for (int64_t v = n; v > 0; --v) ptr[v] = ptr[v - 1];
+  ptr[0] = 0;
+  int64_t nc = 0;
+  for (int64_t v = 0; v < n; ++v) if (active[v] && pending[v] == 0) cur[nc++] = v;
+  int32_t t = 1;
+  while (nc) {
+    for (int64_t i = 0; i < nc; ++i) { labelled[cur[i]] = 1; rank[cur[i]] = t; }
+    int64_t nn = 0;
+    for (int64_t i = 0; i < nc; ++i) {
+      int64_t v = cur[i];
+      for (int64_t k = ptr[v]; k < ptr[v + 1]; ++k) {
+        int64_t p = preds[k];
+        if (--pending[p] == 0 && !labelled[p]) nxt[nn++] = p;
+      }
+    }
+    int64_t* sw = cur; cur = nxt; nxt = sw;
+    nc = nn;
+    ++t;
+  }
+  free(pending); free(ptr); free(preds); free(cur); free(nxt); free(active);
+  return 0;
+}
 """
 
 _LIB: list[Any] = []
@@ -210,6 +262,7 @@ def _lib() -> Any:
             if path is not None:
                 lib = ctypes.CDLL(str(path))
                 lib.bv_successors.restype = ctypes.c_int64
+                lib.bv_propagate.restype = ctypes.c_int64
             _LIB.append(lib)
         return _LIB[0]
 
@@ -264,3 +317,23 @@ def successors(leaves: Any, ilo: np.ndarray, ihi: np.ndarray, valid: np.ndarray,
             return src, dst, over
         cap = int(total)
     raise AssertionError("the compiled successor lookup changed its count")  # pragma: no cover
+
+
+def propagate(n: int, src: np.ndarray, dst: np.ndarray, base: np.ndarray, candidate: np.ndarray,
+              good0: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`bvtheory.proofs._labels.propagate` in C (the same labels and ranks); None where the
+    compiled helper is unavailable."""
+    lib = _lib()
+    if lib is None:
+        return None
+    src = np.ascontiguousarray(src, np.int64)
+    dst = np.ascontiguousarray(dst, np.int64)
+    if src.size and (int(src.min()) < 0 or int(dst.min()) < 0 or int(src.max()) >= n or int(dst.max()) >= n):
+        raise IndexError("an edge names a cell outside 0..n-1")
+    u8 = [np.ascontiguousarray(a, np.uint8) for a in (base, candidate, good0)]
+    labelled = np.empty(n, np.uint8)
+    rank = np.empty(n, np.int32)
+    if lib.bv_propagate(ctypes.c_int64(n), ctypes.c_int64(src.size), _p(src), _p(dst), *(_p(a) for a in u8),
+                        _p(labelled), _p(rank)) < 0:
+        raise MemoryError("the compiled label propagation could not allocate its lists")
+    return labelled.astype(bool), rank

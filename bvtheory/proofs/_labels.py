@@ -16,14 +16,23 @@ LABELS = {UNRESOLVED: "unresolved", REACH: "reach", LEAVE: "leave"}
 
 
 def propagate(n: int, src: np.ndarray, dst: np.ndarray, base: np.ndarray, candidate: np.ndarray,
-               good0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+              good0: np.ndarray, backend: str = "auto") -> tuple[np.ndarray, np.ndarray]:
     """All-successors backward propagation in O(V + E).
 
     ``base``: cells labelled with rank 0; ``good0``: further cells that count as good successors
     without a label of their own (cells inside N); ``candidate``: cells that may be labelled
     (their successor lists are complete). A candidate is labelled once *every* successor is good,
     with rank 1 + the largest rank among its successors (the round in which it is labelled).
-    Returns (labelled (n,) bool, rank (n,) int32, -1 where not labelled)."""
+    Returns (labelled (n,) bool, rank (n,) int32, -1 where not labelled). ``backend`` "auto": the
+    compiled loop (:mod:`bvtheory.proofs._cgraph`) where available; "numpy": this NumPy one."""
+    if backend not in ("auto", "numpy"):
+        raise ValueError(f"`backend` must be 'auto' or 'numpy', got {backend!r}")
+    if backend == "auto":
+        from ._cgraph import propagate as compiled_propagate
+
+        out = compiled_propagate(n, src, dst, base, candidate, good0)
+        if out is not None:
+            return out
     rank = np.full(n, -1, np.int32)
     rank[base] = 0
     labelled = base.copy()
