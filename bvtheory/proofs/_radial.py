@@ -410,28 +410,26 @@ def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray, escape: Escap
     val = np.where(good, 1, np.where(label == LEAVE, 2, 0)).astype(np.int8)
     out = np.zeros(nr * na, np.int8)
     lv, ix = leaves.level, leaves.index
-    shallow = lv <= L
-    # a leaf at level <= L covers a block of 2^(L - level) grid cells per axis
-    s = np.left_shift(1, (L - lv[shallow]).astype(np.int64))
-    cnt = s * s
-    rows = np.repeat(np.arange(int(shallow.sum())), cnt)
-    off = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    ss = s[rows]
-    gi = ix[shallow][rows, 0] * ss + off // ss
-    gj = ix[shallow][rows, 1] * ss + off % ss
-    out[gi * na + gj] = val[shallow][rows]
+    # a leaf at level l <= L covers a block of s = 2^(L - l) grid cells per axis: level by level,
+    # the grid seen as blocks (a view) takes each leaf's value
+    for level in np.unique(lv[lv <= L]):
+        at = np.flatnonzero(lv == level)
+        s = 1 << int(L - level)
+        blocks = out.reshape(nr // s, s, na // s, s).swapaxes(1, 2)
+        blocks[ix[at, 0], ix[at, 1]] = val[at, None, None]
     # grid cells split into deeper leaves: the common value of those leaves, else 0
-    deep = ~shallow
-    if deep.any():
+    deep = np.flatnonzero(lv > L)
+    if deep.size:
         sh = (lv[deep] - L)[:, None]
         anc = ix[deep] >> sh
         code = anc[:, 0] * na + anc[:, 1]
-        lo_v = np.full(nr * na, 9, np.int8)
-        hi_v = np.full(nr * na, -1, np.int8)
-        np.minimum.at(lo_v, code, val[deep])
-        np.maximum.at(hi_v, code, val[deep])
-        cells = np.unique(code)
-        out[cells] = np.where(lo_v[cells] == hi_v[cells], lo_v[cells], 0)
+        vd = val[deep]
+        total = np.bincount(code, minlength=nr * na)
+        cells = np.flatnonzero(total)
+        common = np.zeros(cells.size, np.int8)
+        for v in (1, 2):
+            common[np.bincount(code[vd == v], minlength=nr * na)[cells] == total[cells]] = v
+        out[cells] = common
     h = (leaves.dom_hi - leaves.dom_lo) / np.array([nr, na], float)
     if escape is not None:
         inside = escape.grid_inside(leaves.dom_lo[0] + h[0] * np.arange(nr + 1),
