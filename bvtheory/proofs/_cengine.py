@@ -35,6 +35,7 @@ the NumPy engine and says so (``engine.name``).
 
 from __future__ import annotations
 
+import copy
 import ctypes
 import math
 import threading
@@ -993,7 +994,10 @@ class CEngine:
         containment test)."""
         if not c_target_supported(settings.target):
             return NumpyEngine(self.imap, settings)
-        return CEngine(self.imap, settings, self._lib, self._table_ops, self.threads)
+        out = copy.copy(self)   # the same map, parameters and tables (they do not depend on the settings)
+        out.settings = settings
+        out._target_kind, out._target_data = _target_spec(settings.target, self.dim)
+        return out
 
     def _build_tables(self, table_ops: list[tuple]) -> Any:
         """The tables of every table instruction, built by the NumPy backend (same arrays)."""
