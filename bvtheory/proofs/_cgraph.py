@@ -245,6 +245,92 @@ int64_t bv_propagate(int64_t n, int64_t ne, const int64_t* src, const int64_t* d
   free(pending); free(ptr); free(preds); free(cur); free(nxt); free(active);
   return 0;
 }
+
+/* CSR (by source) of the edges e with keep_s[src[e]] && keep_d[dst[e]]; ptr (n + 1), adj. */
+static int csr(int64_t n, int64_t ne, const int64_t* src, const int64_t* dst, const uint8_t* keep_s,
+               const uint8_t* keep_d, int64_t** ptr_out, int64_t** adj_out) {
+  int64_t* ptr = (int64_t*)calloc((size_t)n + 2, sizeof(int64_t));
+  int64_t* adj = (int64_t*)malloc(sizeof(int64_t) * (ne + 1));
+  if (!ptr || !adj) { free(ptr); free(adj); return -1; }
+  for (int64_t e = 0; e < ne; ++e) if (keep_s[src[e]] && keep_d[dst[e]]) ptr[src[e] + 1] += 1;
+  for (int64_t v = 0; v < n; ++v) ptr[v + 1] += ptr[v];
+  for (int64_t e = 0; e < ne; ++e) if (keep_s[src[e]] && keep_d[dst[e]]) adj[ptr[src[e]]++] = dst[e];
+  for (int64_t v = n; v > 0; --v) ptr[v] = ptr[v - 1];
+  ptr[0] = 0;
+  *ptr_out = ptr; *adj_out = adj;
+  return 0;
+}
+
+/* out[v] = 1 for every cell reachable from a seed (unres && start) along edges between unres cells. */
+int64_t bv_relevant(int64_t n, int64_t ne, const int64_t* src, const int64_t* dst, const uint8_t* unres,
+                    const uint8_t* start, uint8_t* out) {
+  int64_t *ptr, *adj;
+  if (csr(n, ne, src, dst, unres, unres, &ptr, &adj)) return -1;
+  int64_t* queue = (int64_t*)malloc(sizeof(int64_t) * (n + 1));
+  if (!queue) { free(ptr); free(adj); return -1; }
+  int64_t qh = 0, qt = 0;
+  for (int64_t v = 0; v < n; ++v) {
+    out[v] = unres[v] && start[v];
+    if (out[v]) queue[qt++] = v;
+  }
+  while (qh < qt) {
+    int64_t v = queue[qh++];
+    for (int64_t k = ptr[v]; k < ptr[v + 1]; ++k) {
+      int64_t w = adj[k];
+      if (!out[w]) { out[w] = 1; queue[qt++] = w; }
+    }
+  }
+  free(ptr); free(adj); free(queue);
+  return 0;
+}
+
+/* out[v] = rel[v] && (v on a cycle of the graph of edges rel -> unres (a strongly connected
+   component of more than one cell, or a self-loop) || v has no such edge). Tarjan, iterative. */
+int64_t bv_stuck(int64_t n, int64_t ne, const int64_t* src, const int64_t* dst, const uint8_t* unres,
+                 const uint8_t* rel, uint8_t* out) {
+  int64_t *ptr, *adj;
+  if (csr(n, ne, src, dst, rel, unres, &ptr, &adj)) return -1;
+  int64_t* idx = (int64_t*)malloc(sizeof(int64_t) * (n + 1));
+  int64_t* low = (int64_t*)malloc(sizeof(int64_t) * (n + 1));
+  int64_t* it = (int64_t*)malloc(sizeof(int64_t) * (n + 1));
+  int64_t* stk = (int64_t*)malloc(sizeof(int64_t) * (n + 1));
+  int64_t* cs = (int64_t*)malloc(sizeof(int64_t) * (n + 1));
+  uint8_t* on = (uint8_t*)calloc((size_t)n + 1, 1);
+  uint8_t* cyc = (uint8_t*)calloc((size_t)n + 1, 1);
+  if (!idx || !low || !it || !stk || !cs || !on || !cyc) {
+    free(ptr); free(adj); free(idx); free(low); free(it); free(stk); free(cs); free(on); free(cyc); return -1;
+  }
+  for (int64_t v = 0; v < n; ++v) idx[v] = -1;
+  int64_t counter = 0, sp = 0;
+  for (int64_t v0 = 0; v0 < n; ++v0) {
+    if (idx[v0] >= 0 || ptr[v0 + 1] == ptr[v0]) continue;
+    int64_t csp = 0;
+    idx[v0] = low[v0] = counter++; stk[sp++] = v0; on[v0] = 1; it[v0] = ptr[v0]; cs[csp++] = v0;
+    while (csp) {
+      int64_t v = cs[csp - 1];
+      if (it[v] < ptr[v + 1]) {
+        int64_t w = adj[it[v]++];
+        if (w == v) { cyc[v] = 1; continue; }
+        if (idx[w] < 0) {
+          idx[w] = low[w] = counter++; stk[sp++] = w; on[w] = 1; it[w] = ptr[w]; cs[csp++] = w;
+        } else if (on[w] && idx[w] < low[v]) {
+          low[v] = idx[w];
+        }
+      } else {
+        --csp;
+        if (csp) { int64_t u = cs[csp - 1]; if (low[v] < low[u]) low[u] = low[v]; }
+        if (low[v] == idx[v]) {
+          int64_t top = sp, w;
+          do { w = stk[--sp]; on[w] = 0; } while (w != v);
+          if (top - sp > 1) for (int64_t q = sp; q < top; ++q) cyc[stk[q]] = 1;
+        }
+      }
+    }
+  }
+  for (int64_t v = 0; v < n; ++v) out[v] = rel[v] && (cyc[v] || ptr[v + 1] == ptr[v]);
+  free(ptr); free(adj); free(idx); free(low); free(it); free(stk); free(cs); free(on); free(cyc);
+  return 0;
+}
 """
 
 _LIB: list[Any] = []
@@ -263,6 +349,8 @@ def _lib() -> Any:
                 lib = ctypes.CDLL(str(path))
                 lib.bv_successors.restype = ctypes.c_int64
                 lib.bv_propagate.restype = ctypes.c_int64
+                lib.bv_relevant.restype = ctypes.c_int64
+                lib.bv_stuck.restype = ctypes.c_int64
             _LIB.append(lib)
         return _LIB[0]
 
@@ -337,3 +425,31 @@ def propagate(n: int, src: np.ndarray, dst: np.ndarray, base: np.ndarray, candid
                         _p(labelled), _p(rank)) < 0:
         raise MemoryError("the compiled label propagation could not allocate its lists")
     return labelled.astype(bool), rank
+
+
+def _marks(fn: str, n: int, src: np.ndarray, dst: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    lib = _lib()
+    if lib is None:
+        return None
+    src = np.ascontiguousarray(src, np.int64)
+    dst = np.ascontiguousarray(dst, np.int64)
+    if src.size and (int(src.min()) < 0 or int(dst.min()) < 0 or int(src.max()) >= n or int(dst.max()) >= n):
+        raise IndexError("an edge names a cell outside 0..n-1")
+    a8, b8 = np.ascontiguousarray(a, np.uint8), np.ascontiguousarray(b, np.uint8)
+    out = np.empty(n, np.uint8)
+    if getattr(lib, fn)(ctypes.c_int64(n), ctypes.c_int64(src.size), _p(src), _p(dst), _p(a8), _p(b8), _p(out)) < 0:
+        raise MemoryError(f"the compiled {fn} could not allocate its lists")
+    return out.astype(bool)
+
+
+def relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, start: np.ndarray) -> \
+        np.ndarray | None:
+    """The cells reachable from the unresolved start cells along edges between unresolved cells
+    (the radial prover's ``_relevant``) in C; None where the helper is unavailable."""
+    return _marks("bv_relevant", n, src, dst, unresolved, start)
+
+
+def stuck(n: int, src: np.ndarray, dst: np.ndarray, unres: np.ndarray, rel: np.ndarray) -> np.ndarray | None:
+    """The relevant cells on a cycle of the edges rel -> unres (or with a self-loop) or with no
+    such edge (the radial prover's ``_stuck``) in C; None where the helper is unavailable."""
+    return _marks("bv_stuck", n, src, dst, unres, rel)

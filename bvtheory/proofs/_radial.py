@@ -170,9 +170,17 @@ def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src
     return s, d, inc
 
 
-def _relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, start: np.ndarray) -> np.ndarray:
+def _relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, start: np.ndarray,
+              backend: str = "auto") -> np.ndarray:
     """Unresolved leaves reachable from unresolved start leaves along edges between unresolved
-    leaves (the start leaves included): what can still change a start leaf's label."""
+    leaves (the start leaves included): what can still change a start leaf's label. ``backend``
+    "auto": the compiled search (:mod:`bvtheory.proofs._cgraph`) where available, else SciPy."""
+    if backend == "auto":
+        from ._cgraph import relevant
+
+        out = relevant(n, src, dst, unresolved, start)
+        if out is not None:
+            return out
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import breadth_first_order
 
@@ -242,11 +250,19 @@ def _deepen_near_target(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np
         lo, hi = leaves.boxes()
 
 
-def _stuck(n: int, src: np.ndarray, dst: np.ndarray, unres: np.ndarray, rel: np.ndarray) -> np.ndarray:
+def _stuck(n: int, src: np.ndarray, dst: np.ndarray, unres: np.ndarray, rel: np.ndarray,
+           backend: str = "auto") -> np.ndarray:
     """The relevant leaves that cannot be resolved by refining others: those on a cycle of the
     unresolved graph (a strongly connected component with an edge inside it) and those with no
     unresolved successor (their own image is the obstacle). The others (on the acyclic part) may
-    be resolved once what they map into is."""
+    be resolved once what they map into is. ``backend`` "auto": the compiled Tarjan search
+    (:mod:`bvtheory.proofs._cgraph`) where available, else SciPy."""
+    if backend == "auto":
+        from ._cgraph import stuck
+
+        out = stuck(n, src, dst, unres, rel)
+        if out is not None:
+            return out
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components
 

@@ -1,0 +1,44 @@
+"""The radial prover's refinement graph searches (relevant cells, stuck cells): the compiled ones
+equal the SciPy ones on random graphs."""
+
+import numpy as np
+import pytest
+
+from bvtheory.proofs import _cgraph
+from bvtheory.proofs._radial import _relevant, _stuck
+
+
+def _graph(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 400))
+    m = int(rng.integers(0, 5 * n))
+    src, dst = rng.integers(0, n, m), rng.integers(0, n, m)
+    if m and seed % 3 == 0:   # long chains and a few cycles
+        src = np.concatenate([src, np.arange(1, n)])
+        dst = np.concatenate([dst, np.arange(n - 1)])
+    return n, src, dst, rng.random(n) < 0.7, rng.random(n) < 0.3, rng
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_compiled_relevant_and_stuck_equal_scipy(seed):
+    if _cgraph._lib() is None:
+        pytest.skip("no C compiler")
+    n, src, dst, unres, start, rng = _graph(seed)
+    rel_c = _relevant(n, src, dst, unres, start)
+    rel_s = _relevant(n, src, dst, unres, start, backend="scipy")
+    assert np.array_equal(rel_c, rel_s)
+    rel = rel_c | (rng.random(n) < 0.2) & unres
+    st_c = _stuck(n, src, dst, unres, rel)
+    st_s = _stuck(n, src, dst, unres, rel, backend="scipy")
+    assert np.array_equal(st_c, st_s)
+
+
+def test_stuck_marks_a_cycle_a_self_loop_and_a_dead_end_but_not_a_chain_into_them():
+    # 0 -> 1 -> 2 -> 1 (cycle {1, 2}); 3 -> 3 (self-loop); 4 -> 5 (5 has no unresolved successor)
+    src = np.array([0, 1, 2, 3, 4])
+    dst = np.array([1, 2, 1, 3, 5])
+    n = 6
+    every = np.ones(n, bool)
+    for backend in ("auto", "scipy"):
+        st = _stuck(n, src, dst, every, every, backend=backend)
+        assert st.tolist() == [False, True, True, True, False, True]
