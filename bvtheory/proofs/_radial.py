@@ -85,7 +85,7 @@ class _Round:
 
 
 def _in_target(target: Any, lo: np.ndarray, hi: np.ndarray, img: Pushed, old: tuple | None = None,
-               kept: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               kept: np.ndarray | None = None, bbox: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(leaf box inside the target, image inside the target) per leaf; after a refinement
     (``kept``: the old row of each leaf, -1 for new ones) only the new leaves are tested (a kept
     leaf's box and image are unchanged)."""
@@ -96,10 +96,23 @@ def _in_target(target: Any, lo: np.ndarray, hi: np.ndarray, img: Pushed, old: tu
     box, im = np.zeros(n, bool), np.zeros(n, bool)
     if old is not None and kept is not None:
         box[~new], im[~new] = old[0][kept[~new]], old[1][kept[~new]]
-    with np.errstate(invalid="ignore"):
-        box[new] = target.contains(lo[new], hi[new])
-        im[new] = target.contains(img.lo[new], img.hi[new])
+    bbox = target.bounding_box() if bbox is None else bbox
+    box[new] = _contains(target, lo[new], hi[new], bbox)
+    im[new] = _contains(target, img.lo[new], img.hi[new], bbox)
     return box, im
+
+
+def _contains(target: Any, lo: np.ndarray, hi: np.ndarray, bbox: tuple) -> np.ndarray:
+    """``target.contains`` of the boxes (n, 2), evaluated only for those whose r-interval lies in
+    the target's bounding box (an outward-rounded box holding N: a box outside it in r is not in
+    N, whatever its alpha; ``bbox``: ``target.bounding_box()``)."""
+    blo, bhi = bbox
+    with np.errstate(invalid="ignore"):
+        cand = np.flatnonzero((lo[:, 0] >= blo[0]) & (hi[:, 0] <= bhi[0]))
+        out = np.zeros(lo.shape[0], bool)
+        if cand.size:
+            out[cand] = target.contains(lo[cand], hi[cand])
+    return out
 
 
 def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: Any, r_max: float,
@@ -214,13 +227,13 @@ TARGET_DEEPEN = True
 
 
 def _near_target(lo: np.ndarray, hi: np.ndarray, leaves: Leaves, target: Any, unres: np.ndarray,
-                 max_depth: int) -> np.ndarray:
+                 max_depth: int, bbox: tuple | None = None) -> np.ndarray:
     """Unresolved leaves meeting the target's bounding box that are wider than
     :data:`TARGET_CELL_FRACTION` of it in some axis (a refinement heuristic: not part of the
     proof)."""
     if target is None:
         return np.zeros(leaves.n, bool)
-    blo, bhi = target.bounding_box()
+    blo, bhi = target.bounding_box() if bbox is None else bbox
     meets = np.zeros(lo.shape[0], bool)
     for turn in (-2 * math.pi, 0.0, 2 * math.pi):   # the box may straddle alpha = +-pi
         shift = np.array([0.0, turn])
@@ -230,7 +243,8 @@ def _near_target(lo: np.ndarray, hi: np.ndarray, leaves: Leaves, target: Any, un
 
 
 def _deepen_near_target(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np.ndarray, target: Any,
-                        max_depth: int, room: int) -> tuple[Leaves, np.ndarray, np.ndarray, np.ndarray]:
+                        max_depth: int, room: int, bbox: tuple | None = None) -> tuple[Leaves, np.ndarray,
+                                                                                       np.ndarray, np.ndarray]:
     """After a refinement near the target: split the new children that still meet the target's
     bounding box and are wider than :data:`TARGET_CELL_FRACTION` of it again, level after level
     in the same round (none of them is pushed before it is small enough), while the new leaves
@@ -238,7 +252,7 @@ def _deepen_near_target(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np
     -1, lo, hi). A refinement heuristic: not part of the proof."""
     while True:
         fresh = kept < 0
-        more = _near_target(lo, hi, leaves, target, fresh, max_depth)
+        more = _near_target(lo, hi, leaves, target, fresh, max_depth, bbox)
         if more.any():   # a child inside the target is settled as it is
             with np.errstate(invalid="ignore"):
                 more[more] = ~target.contains(lo[more], hi[more])
@@ -324,7 +338,8 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
                              "max_depth": max_depth, "decide": decide, "tolerance": tolerance}
     stop = ""
     waited = np.zeros(leaves.n, np.int64)
-    inside = _in_target(target, lo, hi, img)
+    bbox = None if target is None else target.bounding_box()
+    inside = _in_target(target, lo, hi, img, bbox=bbox)
     while True:
         t2 = time.perf_counter()
         meas = start_measure(lo, hi, half_width, heading_spread)
@@ -350,7 +365,8 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
             break
         unres = label == UNRESOLVED
         rel = _relevant(leaves.n, src, dst, unres, meas > 0) & (leaves.level < max_depth)
-        near = _near_target(lo, hi, leaves, target, unres, max_depth) if TARGET_FIRST else np.zeros(leaves.n, bool)
+        near = (_near_target(lo, hi, leaves, target, unres, max_depth, bbox) if TARGET_FIRST
+                else np.zeros(leaves.n, bool))
         if near.any():
             rel = near
         elif STRATEGY == "scc":
@@ -381,11 +397,11 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         lo, hi = leaves.boxes()
         if near.any() and TARGET_DEEPEN:
             leaves, kept, lo, hi = _deepen_near_target(leaves, kept, lo, hi, target, max_depth,
-                                                       max_cells - pushed)
+                                                       max_cells - pushed, bbox)
         new = kept < 0
         fresh = pusher.push(lo[new], hi[new])
         img = _combine(img, kept, fresh)
-        inside = _in_target(target, lo, hi, img, inside, kept)
+        inside = _in_target(target, lo, hi, img, inside, kept, bbox)
         t4 = time.perf_counter()
         src, dst, incomplete = _update_edges(old_n, leaves, kept, img, src, dst, incomplete)
         edge_time = time.perf_counter() - t4
