@@ -123,6 +123,7 @@ int64_t bv_successors(int64_t d, const int64_t* base, const int64_t* periodic, c
           if (u1 < 0) u1 = 0;
           if (u1 > n_l - 1) u1 = n_l - 1;
         }
+        if (periodic[a] && !wh) { int64_t span = u1 - u0; u0 = pmod(u0, n_l); u1 = u0 + span; }
         U0[lv][a] = u0; U1[lv][a] = u1; WH[lv][a] = wh;
       }
     }
@@ -167,7 +168,8 @@ int64_t bv_successors(int64_t d, const int64_t* base, const int64_t* periodic, c
           int64_t n_l = base[a] << l1;
           for (int b = 0; b < 2; ++b) {
             int64_t c = 2 * Wp[a] + b;
-            int64_t rel = periodic[a] ? pmod(c - U0[l1][a], n_l) : c - U0[l1][a];
+            int64_t rel = c - U0[l1][a];   /* the periodic u0 is in [0, n_l): rel mod n_l */
+            if (periodic[a] && rel < 0) rel += n_l;
             ok[a][b] = WH[l1][a] || (rel >= 0 && rel <= U1[l1][a] - U0[l1][a]);
           }
         }
