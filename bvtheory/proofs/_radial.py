@@ -117,13 +117,14 @@ def _contains(target: Any, lo: np.ndarray, hi: np.ndarray, bbox: tuple) -> np.nd
 
 def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: Any, r_max: float,
            src: np.ndarray, dst: np.ndarray, inside: tuple | None = None,
-           incomplete: np.ndarray | None = None, escape: Escape | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
+           incomplete: np.ndarray | None = None, escape: Escape | None = None,
+           escaped: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
     """Labels and ranks of every leaf by the all-successors rule (docs/proofs.md), on the edges
     (src, dst): every leaf meeting each finite image, except for the ``incomplete`` leaves (their
     successors are not listed, so they are labelled only with rank 0). ``inside``:
     :func:`_in_target` of the leaves (computed here when None). ``escape``: a proved escape region
     (:mod:`bvtheory.proofs._escape`); an image inside it leaves with rank 0, as one entirely
-    outside D does."""
+    outside D does; ``escaped``: ``escape.contains`` of the images, when already known."""
     n = leaves.n
     listed = np.ones(n, bool) if incomplete is None else ~incomplete
     ilo, ihi, stays, finite = img.lo, img.hi, img.stays, img.finite
@@ -131,7 +132,7 @@ def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: 
         meets_out = ~finite | ~(ihi[:, 0] <= r_max)
         all_out = finite & (ilo[:, 0] > r_max)
     if escape is not None:
-        all_out |= finite & escape.contains(ilo, ihi)
+        all_out |= finite & (escape.contains(ilo, ihi) if escaped is None else escaped)
     label = np.zeros(n, np.int8)
     rank = np.full(n, -1, np.int32)
     info: dict[str, Any] = {"edges": int(src.size)}
@@ -340,10 +341,12 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
     waited = np.zeros(leaves.n, np.int64)
     bbox = None if target is None else target.bounding_box()
     inside = _in_target(target, lo, hi, img, bbox=bbox)
+    meas = start_measure(lo, hi, half_width, heading_spread)
+    escaped = None if escape is None else escape.contains(img.lo, img.hi)
     while True:
         t2 = time.perf_counter()
-        meas = start_measure(lo, hi, half_width, heading_spread)
-        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst, inside, incomplete, escape)
+        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst, inside, incomplete, escape,
+                                   escaped)
         fr = _fractions(meas, label)
         t3 = time.perf_counter()
         stats["rounds"].append({"cells": leaves.n, "pushed": pushed, "steps": steps, "depth": int(leaves.level.max()),
@@ -402,6 +405,10 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         fresh = pusher.push(lo[new], hi[new])
         img = _combine(img, kept, fresh)
         inside = _in_target(target, lo, hi, img, inside, kept, bbox)
+        # a kept leaf's box and image are unchanged: only the new rows are evaluated
+        meas = _carry(meas, kept, start_measure(lo[new], hi[new], half_width, heading_spread))
+        if escape is not None and escaped is not None:
+            escaped = _carry(escaped, kept, escape.contains(fresh.lo, fresh.hi))
         t4 = time.perf_counter()
         src, dst, incomplete = _update_edges(old_n, leaves, kept, img, src, dst, incomplete)
         edge_time = time.perf_counter() - t4
@@ -476,6 +483,16 @@ def _open(decide: float | None, fr: dict) -> str:
         return f"; unresolved {fr['unresolved']:.4f}"
     return (f"; the question is not settled: [reach, 1 - leave] = [{fr['reach']:.4f}, {1.0 - fr['leave']:.4f}] "
             f"holds {decide:g}")
+
+
+def _carry(old: np.ndarray, kept: np.ndarray, of_new: np.ndarray) -> np.ndarray:
+    """A per-leaf array after a refinement: the old value of each kept leaf (``kept`` >= 0), and
+    ``of_new`` (the values of the new rows, in order) for the rest."""
+    new = kept < 0
+    out = np.empty(kept.size, old.dtype)
+    out[~new] = old[kept[~new]]
+    out[new] = of_new
+    return out
 
 
 def _combine(old: Pushed, kept: np.ndarray, fresh: Pushed) -> Pushed:
