@@ -28,8 +28,9 @@ def _reference(leaves, label, good, L):
     return np.array([[next(iter(c)) if len(c) == 1 else 0 for c in row] for row in seen], np.int8)
 
 
+@pytest.mark.parametrize("backend", ["auto", "numpy"])
 @pytest.mark.parametrize("seed", range(4))
-def test_label_map_is_the_common_value_of_the_leaves_in_each_grid_cell(seed, monkeypatch):
+def test_label_map_is_the_common_value_of_the_leaves_in_each_grid_cell(seed, backend, monkeypatch):
     monkeypatch.setattr(_radial, "LABEL_MAP_CELLS", 2**8)   # base 4 x 4 -> level-2 grid of 16 x 16
     rng = np.random.default_rng(seed)
     leaves = Leaves.uniform([0.0, -math.pi], [3.0, math.pi], (4, 4), (False, True))
@@ -43,7 +44,7 @@ def test_label_map_is_the_common_value_of_the_leaves_in_each_grid_cell(seed, mon
                      rng.integers(0, 3, leaves.n)).astype(np.int8)
     label = np.choose(label, [UNRESOLVED, REACH, LEAVE]).astype(np.int8)
     good = label == REACH
-    lm = _radial.label_map(leaves, label, good)
+    lm = _radial.label_map(leaves, label, good, backend=backend)
     want = _reference(leaves, label, good, 2)
     assert lm.value.shape == (16, 16)
     assert np.array_equal(lm.value, want)

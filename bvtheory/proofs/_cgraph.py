@@ -333,6 +333,29 @@ int64_t bv_stuck(int64_t n, int64_t ne, const int64_t* src, const int64_t* dst, 
   free(ptr); free(adj); free(idx); free(low); free(it); free(stk); free(cs); free(on); free(cyc);
   return 0;
 }
+/* The label map's grid (nr x na, level L of a 2-D tree): a leaf at level <= L writes its value
+   into its block of grid cells; the deeper leaves of a grid cell give it their common value, or 0
+   where they differ. */
+int64_t bv_label_grid(int64_t n, int64_t L, int64_t nr, int64_t na, const int64_t* level, const int64_t* index,
+                      const int8_t* val, int8_t* out) {
+  uint8_t* seen = (uint8_t*)calloc((size_t)(nr * na) + 1, 1);
+  if (!seen) return -1;
+  for (int64_t c = 0; c < nr * na; ++c) out[c] = 0;
+  for (int64_t j = 0; j < n; ++j) {
+    int64_t lv = level[j], i0 = index[2 * j], i1 = index[2 * j + 1];
+    if (lv <= L) {
+      int64_t s = (int64_t)1 << (L - lv);
+      for (int64_t a = i0 * s; a < (i0 + 1) * s; ++a)
+        for (int64_t b = i1 * s; b < (i1 + 1) * s; ++b) out[a * na + b] = val[j];
+    } else {
+      int64_t c = (i0 >> (lv - L)) * na + (i1 >> (lv - L));
+      if (!seen[c]) { seen[c] = 1; out[c] = val[j]; }
+      else if (out[c] != val[j]) out[c] = 0;
+    }
+  }
+  free(seen);
+  return 0;
+}
 """
 
 _LIB: list[Any] = []
@@ -353,6 +376,7 @@ def _lib() -> Any:
                 lib.bv_propagate.restype = ctypes.c_int64
                 lib.bv_relevant.restype = ctypes.c_int64
                 lib.bv_stuck.restype = ctypes.c_int64
+                lib.bv_label_grid.restype = ctypes.c_int64
             _LIB.append(lib)
         return _LIB[0]
 
@@ -455,3 +479,23 @@ def stuck(n: int, src: np.ndarray, dst: np.ndarray, unres: np.ndarray, rel: np.n
     """The relevant cells on a cycle of the edges rel -> unres (or with a self-loop) or with no
     such edge (the radial prover's ``_stuck``) in C; None where the helper is unavailable."""
     return _marks("bv_stuck", n, src, dst, unres, rel)
+
+
+def label_grid(leaves: Any, val: np.ndarray, L: int) -> np.ndarray | None:
+    """The label map's grid (flat, n_r x n_alpha cells of level ``L``) of the radial prover's
+    ``label_map`` in C: each grid cell the common value ``val`` of the leaves holding or inside it,
+    0 where they differ; None where the helper is unavailable or the leaves are not 2-D."""
+    if leaves.dim != 2:
+        return None
+    lib = _lib()
+    if lib is None:
+        return None
+    nr, na = (int(v) for v in np.array(leaves.base, np.int64) << L)
+    level = np.ascontiguousarray(leaves.level, np.int64)
+    index = np.ascontiguousarray(leaves.index, np.int64)
+    v8 = np.ascontiguousarray(val, np.int8)
+    out = np.empty(nr * na, np.int8)
+    if lib.bv_label_grid(ctypes.c_int64(leaves.n), ctypes.c_int64(L), ctypes.c_int64(nr), ctypes.c_int64(na),
+                         _p(level), _p(index), _p(v8), _p(out)) < 0:
+        raise MemoryError("the compiled label map could not allocate its grid")
+    return out

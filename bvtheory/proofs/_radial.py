@@ -235,12 +235,15 @@ def _near_target(lo: np.ndarray, hi: np.ndarray, leaves: Leaves, target: Any, un
     if target is None:
         return np.zeros(leaves.n, bool)
     blo, bhi = target.bounding_box() if bbox is None else bbox
-    meets = np.zeros(lo.shape[0], bool)
+    out = np.zeros(lo.shape[0], bool)
+    rows = np.flatnonzero(unres & (leaves.level < max_depth) & (lo[:, 0] <= bhi[0]) & (hi[:, 0] >= blo[0]))
+    a_lo, a_hi = lo[rows, 1], hi[rows, 1]
+    meets = np.zeros(rows.size, bool)
     for turn in (-2 * math.pi, 0.0, 2 * math.pi):   # the box may straddle alpha = +-pi
-        shift = np.array([0.0, turn])
-        meets |= np.all((lo <= bhi + shift) & (hi >= blo + shift), axis=1)
-    big = np.any((hi - lo) > TARGET_CELL_FRACTION * (bhi - blo), axis=1)
-    return meets & big & unres & (leaves.level < max_depth)
+        meets |= (a_lo <= bhi[1] + turn) & (a_hi >= blo[1] + turn)
+    big = np.any((hi[rows] - lo[rows]) > TARGET_CELL_FRACTION * (bhi - blo), axis=1)
+    out[rows] = meets & big
+    return out
 
 
 def _deepen_near_target(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np.ndarray, target: Any,
@@ -262,7 +265,7 @@ def _deepen_near_target(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np
             return leaves, kept, lo, hi
         leaves, kept2, _ = leaves.refine(more)
         kept = np.where(kept2 >= 0, kept[np.maximum(kept2, 0)], -1)
-        lo, hi = leaves.boxes()
+        lo, hi = _boxes(leaves, kept2, lo, hi)
 
 
 def _stuck(n: int, src: np.ndarray, dst: np.ndarray, unres: np.ndarray, rel: np.ndarray,
@@ -397,7 +400,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         else:
             pusher = engine
         leaves, kept, _parent = leaves.refine(cand)
-        lo, hi = leaves.boxes()
+        lo, hi = _boxes(leaves, kept, lo, hi)
         if near.any() and TARGET_DEEPEN:
             leaves, kept, lo, hi = _deepen_near_target(leaves, kept, lo, hi, target, max_depth,
                                                        max_cells - pushed, bbox)
@@ -436,17 +439,34 @@ ESCAPE = True
 LABEL_MAP_CELLS = 2**16
 
 
-def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray, escape: Escape | None = None) -> LabelMap:
+def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray, escape: Escape | None = None,
+              backend: str = "auto") -> LabelMap:
     """The :class:`~bvtheory.proofs._lohner.LabelMap` of the current labels: on the level-L grid
     of D (the deepest with at most :data:`LABEL_MAP_CELLS` cells), 1 where every leaf in (or
     holding) the grid cell is reach or inside the target (``good``), 2 where every one is leave
-    or the grid cell lies in the proved escape region ``escape``."""
+    or the grid cell lies in the proved escape region ``escape``. ``backend`` "auto": the grid
+    filled in C (:mod:`bvtheory.proofs._cgraph`) where available; "numpy": in NumPy."""
+    from ._cgraph import label_grid
+
     nb = np.array(leaves.base, np.int64)
     L = 0
     while int(np.prod(nb << (L + 1))) <= LABEL_MAP_CELLS:
         L += 1
     nr, na = (int(v) for v in nb << L)
     val = np.where(good, 1, np.where(label == LEAVE, 2, 0)).astype(np.int8)
+    out = label_grid(leaves, val, L) if backend == "auto" else None
+    if out is None:
+        out = _label_grid_numpy(leaves, val, L, nr, na)
+    h = (leaves.dom_hi - leaves.dom_lo) / np.array([nr, na], float)
+    if escape is not None:
+        inside = escape.grid_inside(leaves.dom_lo[0] + h[0] * np.arange(nr + 1),
+                                    leaves.dom_lo[1] + h[1] * np.arange(na + 1))
+        out[inside.ravel()] = 2
+    return LabelMap(out.reshape(nr, na), float(leaves.dom_lo[0]), float(h[0]), float(leaves.dom_lo[1]), float(h[1]))
+
+
+def _label_grid_numpy(leaves: Leaves, val: np.ndarray, L: int, nr: int, na: int) -> np.ndarray:
+    """The label map's flat grid in NumPy (see :func:`label_map`)."""
     out = np.zeros(nr * na, np.int8)
     lv, ix = leaves.level, leaves.index
     # a leaf at level l <= L covers a block of s = 2^(L - l) grid cells per axis: level by level,
@@ -469,12 +489,7 @@ def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray, escape: Escap
         for v in (1, 2):
             common[np.bincount(code[vd == v], minlength=nr * na)[cells] == total[cells]] = v
         out[cells] = common
-    h = (leaves.dom_hi - leaves.dom_lo) / np.array([nr, na], float)
-    if escape is not None:
-        inside = escape.grid_inside(leaves.dom_lo[0] + h[0] * np.arange(nr + 1),
-                                    leaves.dom_lo[1] + h[1] * np.arange(na + 1))
-        out[inside.ravel()] = 2
-    return LabelMap(out.reshape(nr, na), float(leaves.dom_lo[0]), float(h[0]), float(leaves.dom_lo[1]), float(h[1]))
+    return out
 
 
 def _open(decide: float | None, fr: dict) -> str:
@@ -485,11 +500,19 @@ def _open(decide: float | None, fr: dict) -> str:
             f"holds {decide:g}")
 
 
+def _boxes(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The leaves' boxes after a refinement: a kept leaf's (``kept`` >= 0) from the old ``lo``,
+    ``hi``, the new leaves' from their (level, index) (the same float edges, row by row)."""
+    new = kept < 0
+    nlo, nhi = leaves.boxes(new)
+    return _carry(lo, kept, nlo), _carry(hi, kept, nhi)
+
+
 def _carry(old: np.ndarray, kept: np.ndarray, of_new: np.ndarray) -> np.ndarray:
     """A per-leaf array after a refinement: the old value of each kept leaf (``kept`` >= 0), and
     ``of_new`` (the values of the new rows, in order) for the rest."""
     new = kept < 0
-    out = np.empty(kept.size, old.dtype)
+    out = np.empty((kept.size, *old.shape[1:]), old.dtype)
     out[~new] = old[kept[~new]]
     out[new] = of_new
     return out
