@@ -161,3 +161,15 @@ def test_capped_successors_drop_exactly_the_images_over_the_limit(limit):
         keep = ~want_over[src]
         assert np.array_equal(np.sort(s * n + d), np.sort(src[keep] * n + dst[keep]))
     assert 0 < want_over.sum() < valid.sum() or limit == 2**62
+
+
+def test_compiled_successors_of_images_covering_the_domain_list_every_leaf():
+    """Images holding all of D meet every leaf (more pairs than the lookup's first output buffer
+    holds, so the count is taken and the lookup runs again)."""
+    L, _ = _random_leaves(3, rounds=3)
+    n = L.n
+    lo = np.tile([-1.0, -10.0], (n, 1))
+    hi = np.tile([11.0, 10.0], (n, 1))
+    src, dst = L.successors(lo, hi, np.ones(n, bool))
+    assert src.size == n * n and np.all(np.bincount(src, minlength=n) == n)
+    assert np.all(np.bincount(dst, minlength=n) == n)

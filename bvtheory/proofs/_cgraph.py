@@ -407,7 +407,8 @@ def successors(leaves: Any, ilo: np.ndarray, ihi: np.ndarray, valid: np.ndarray,
     ilo = np.ascontiguousarray(ilo, float)
     ihi = np.ascontiguousarray(ihi, float)
     lim = 0 if limit is None or limit >= 2**20 else max(1, int(limit))   # a huge limit: counted after
-    cap = lim * which.size + 1 if lim else 16 * which.size + 1024
+    # room for the usual 10-20 successors an image; a second pass with the exact count otherwise
+    cap = 24 * which.size + 4096
     flags = np.zeros(which.size, np.uint8)
     for _ in range(2):
         src = np.empty(cap, np.int64)
