@@ -42,3 +42,19 @@ def test_stuck_marks_a_cycle_a_self_loop_and_a_dead_end_but_not_a_chain_into_the
     for backend in ("auto", "scipy"):
         st = _stuck(n, src, dst, every, every, backend=backend)
         assert st.tolist() == [False, True, True, True, False, True]
+
+
+def test_a_proof_without_the_compiled_graph_is_the_same_proof(monkeypatch):
+    """The NumPy and SciPy fallbacks (no compiled graph helpers) give the same leaves, labels,
+    ranks and step counts as the compiled helpers."""
+    import bvtheory as bv
+    from benchmarks.proof import vehicles
+
+    veh = vehicles()["F = 3.97 - s, delta 0.2, d 0.05"]
+    a = bv.prove_basin(veh, max_cells=3000)
+    monkeypatch.setattr(_cgraph, "_lib", lambda: None)
+    b = bv.prove_basin(veh, max_cells=3000)
+    assert (a.reach, a.leave, a.unresolved) == (b.reach, b.leave, b.unresolved)
+    for name in ("lo", "hi", "label", "rank", "k", "image_lo", "image_hi"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert a.reach > 0.5
