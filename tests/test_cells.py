@@ -173,3 +173,23 @@ def test_compiled_successors_of_images_covering_the_domain_list_every_leaf():
     src, dst = L.successors(lo, hi, np.ones(n, bool))
     assert src.size == n * n and np.all(np.bincount(src, minlength=n) == n)
     assert np.all(np.bincount(dst, minlength=n) == n)
+
+
+def test_compiled_successors_equal_the_numpy_lookup_in_three_dimensions():
+    """The lookup's general-dimension path (three axes, the last periodic)."""
+    from bvtheory.proofs import _cgraph
+
+    rng = np.random.default_rng(9)
+    L = Leaves.uniform([0.0, -1.0, -PI], [4.0, 1.0, PI], (3, 4, 5), (False, False, True))
+    for _ in range(3):
+        L, _, _ = L.refine(rng.random(L.n) < 0.25)
+    n = L.n
+    c = np.column_stack([rng.uniform(-0.5, 4.5, n), rng.uniform(-1.2, 1.2, n), rng.uniform(-9, 9, n)])
+    w = 10 ** rng.uniform(-4, -0.5, (n, 3))
+    valid = rng.random(n) < 0.9
+    got = _cgraph.successors(L, c - w, c + w, valid, 1e-7)
+    if got is None:
+        pytest.skip("no C compiler")
+    want = L.successors(c - w, c + w, valid, backend="numpy")
+    assert np.array_equal(np.sort(got[0] * n + got[1]), np.sort(want[0] * n + want[1]))
+    assert got[0].size > n

@@ -41,11 +41,11 @@ static int64_t pmod(int64_t x, int64_t n) { int64_t r = x % n; return r < 0 ? r 
 /* Returns the number of (image, leaf) pairs (written while below cap), or -1 (out of memory),
    -2 (leaves that do not form a tree), -3 (a level beyond LMAX). With limit > 0, an image meeting
    more than limit leaves contributes no pair and gets over[q] = 1. */
-int64_t bv_successors(int64_t d, const int64_t* base, const int64_t* periodic, const double* dom_lo,
-                      const double* h0, double eps, int64_t n_leaves, const int64_t* level,
-                      const int64_t* index, int64_t n_img, const int64_t* which, const double* ilo,
-                      const double* ihi, int64_t limit, uint8_t* over, int64_t cap, int64_t* out_src,
-                      int64_t* out_dst) {
+static inline __attribute__((always_inline)) int64_t successors_d(
+    const int64_t d, const int64_t* base, const int64_t* periodic, const double* dom_lo, const double* h0,
+    double eps, int64_t n_leaves, const int64_t* level, const int64_t* index, int64_t n_img, const int64_t* which,
+    const double* ilo, const double* ihi, int64_t limit, uint8_t* over, int64_t cap, int64_t* out_src,
+    int64_t* out_dst) {
   if (d < 1 || d > DMAX) return -3;
   int64_t nc = (int64_t)1 << d, nb = 1, top = 0, total = 0;
   for (int64_t a = 0; a < d; ++a) nb *= base[a];
@@ -86,7 +86,7 @@ int64_t bv_successors(int64_t d, const int64_t* base, const int64_t* periodic, c
     leaf[node] = j;
   }
   /* per image: the index range [u0, u1] per level and axis (whole: the full period) */
-  static __thread int64_t U0[LMAX][DMAX], U1[LMAX][DMAX], WH[LMAX][DMAX];
+  int64_t U0[LMAX][DMAX], U1[LMAX][DMAX], WH[LMAX][DMAX];   /* on the stack: no thread-local lookups */
   for (int64_t q = 0; q < n_img; ++q) {
     int64_t s_id = which[q], first_pair = total;
     over[q] = 0;
@@ -161,22 +161,24 @@ int64_t bv_successors(int64_t d, const int64_t* base, const int64_t* periodic, c
         }
         if (child[nd] < 0) continue;
         int64_t l1 = lv + 1, first = child[nd];
-        int ok[DMAX][2];
-        int64_t Wp[DMAX];
+        unsigned okm[DMAX];   /* bit b: child bit b along axis a meets the image's range */
         for (int64_t a = 0; a < d; ++a) {
-          Wp[a] = e[2 + a];
-          int64_t n_l = base[a] << l1;
+          if (WH[l1][a]) { okm[a] = 3u; continue; }
+          int64_t n_l = base[a] << l1, span = U1[l1][a] - U0[l1][a];
+          unsigned m = 0;
           for (int b = 0; b < 2; ++b) {
-            int64_t c = 2 * Wp[a] + b;
-            int64_t rel = c - U0[l1][a];   /* the periodic u0 is in [0, n_l): rel mod n_l */
+            int64_t rel = 2 * e[2 + a] + b - U0[l1][a];   /* the periodic u0 is in [0, n_l): rel mod n_l */
             if (periodic[a] && rel < 0) rel += n_l;
-            ok[a][b] = WH[l1][a] || (rel >= 0 && rel <= U1[l1][a] - U0[l1][a]);
+            if (rel >= 0 && rel <= span) m |= 1u << b;
           }
+          okm[a] = m;
         }
+        int64_t Wp[DMAX];
+        for (int64_t a = 0; a < d; ++a) Wp[a] = e[2 + a];
         for (int64_t b = nc - 1; b >= 0; --b) {
-          int good = 1;
-          for (int64_t a = 0; a < d; ++a) good &= ok[a][(b >> a) & 1];
-          if (!good) continue;
+          unsigned good = 1u;
+          for (int64_t a = 0; a < d; ++a) good &= okm[a] >> ((b >> a) & 1);
+          if (!(good & 1u)) continue;
           int64_t* f = stack + sp * w;
           f[0] = first + b; f[1] = l1;
           for (int64_t a = 0; a < d; ++a) f[2 + a] = 2 * Wp[a] + ((b >> a) & 1);
@@ -194,6 +196,19 @@ int64_t bv_successors(int64_t d, const int64_t* base, const int64_t* periodic, c
   }
   free(child); free(leaf); free(stack);
   return total;
+}
+
+int64_t bv_successors(int64_t d, const int64_t* base, const int64_t* periodic, const double* dom_lo,
+                      const double* h0, double eps, int64_t n_leaves, const int64_t* level,
+                      const int64_t* index, int64_t n_img, const int64_t* which, const double* ilo,
+                      const double* ihi, int64_t limit, uint8_t* over, int64_t cap, int64_t* out_src,
+                      int64_t* out_dst) {
+  /* the (r, alpha) form's two axes compiled with d known */
+  if (d == 2)
+    return successors_d(2, base, periodic, dom_lo, h0, eps, n_leaves, level, index, n_img, which, ilo, ihi,
+                        limit, over, cap, out_src, out_dst);
+  return successors_d(d, base, periodic, dom_lo, h0, eps, n_leaves, level, index, n_img, which, ilo, ihi,
+                      limit, over, cap, out_src, out_dst);
 }
 
 /* The all-successors propagation of bvtheory.proofs._labels.propagate: labelled and rank (0 for
