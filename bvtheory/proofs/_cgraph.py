@@ -1,17 +1,24 @@
-r"""The successor lookup of :meth:`bvtheory.proofs._cells.Leaves.successors` in compiled C.
+r"""The (r, alpha) prover's graph work in compiled C: successor lookup, label sweep, refinement
+searches, label map.
 
-The same rule as the NumPy lookup (:mod:`bvtheory.proofs._cells`): for every valid image box,
-every leaf whose (level, index) range meets the image's index range at that level, with the slack
-:data:`~bvtheory.proofs._cells.LOOKUP_EPS`, the periodic axis taken modulo its period and the
-other axes clipped to the domain. The index ranges are computed with the same float64 operations
-in the same order (``-ffp-contract=off``: no fused multiply-add), so both give the same edges.
-Instead of the sorted key tables it builds, per call, the tree of the leaves (each node's 2^d
-children stored together) and descends it image by image, emitting (image, leaf) pairs sorted by
-image.
+* :func:`successors` -- :meth:`bvtheory.proofs._cells.Leaves.successors`: for every valid image
+  box, every leaf whose (level, index) range meets the image's index range at that level, with
+  the slack :data:`~bvtheory.proofs._cells.LOOKUP_EPS`, the periodic axis taken modulo its period
+  and the other axes clipped to the domain. The index ranges are computed with the same float64
+  operations in the same order (``-ffp-contract=off``: no fused multiply-add), so both give the
+  same pairs. Instead of sorted key tables it builds, per call, the tree of the leaves (each
+  node's 2^d children stored together) and descends it image by image, emitting (image, leaf)
+  pairs sorted by image; with a limit it stops descending for an image that meets more leaves.
+* :func:`propagate` -- :func:`bvtheory.proofs._labels.propagate` (the all-successors rounds; the
+  same labels and ranks).
+* :func:`relevant`, :func:`stuck` -- the refinement's searches of :mod:`bvtheory.proofs._radial`
+  (breadth-first reachability; strongly connected components by an iterative Tarjan search).
+* :func:`label_grid` -- the grid of :func:`bvtheory.proofs._radial.label_map`.
 
-It is compiled through :func:`bvtheory.compiled.shared_object_of_source` (the project's disk
-cache) with the interval engine's flags; without a compiler, with ``BVTHEORY_JIT=0`` or for more
-than :data:`MAX_DIM` axes :func:`successors` returns None and the NumPy lookup runs instead.
+Each is checked against its NumPy (or SciPy) counterpart by the tests. It is compiled through
+:func:`bvtheory.compiled.shared_object_of_source` (the project's disk cache) with the interval
+engine's flags; without a compiler, with ``BVTHEORY_JIT=0`` (or, for the lookup, more than
+:data:`MAX_DIM` axes) the functions return None and the callers run NumPy or SciPy instead.
 """
 
 from __future__ import annotations
@@ -379,11 +386,12 @@ _LOCK = threading.Lock()
 
 def _lib() -> Any:
     """The loaded shared object, or None (no compiler, JIT off, compilation failed)."""
+    if not compiled.jit_enabled():   # read every time: BVTHEORY_JIT=0 turns the helpers off at once
+        return None
     with _LOCK:
         if not _LIB:
             path = compiled.shared_object_of_source("bv_cells_graph", SOURCE, CFLAGS, LIBS,
-                                                    fallback="using the NumPy successor lookup") \
-                if compiled.jit_enabled() else None
+                                                    fallback="using the NumPy graph helpers")
             lib = None
             if path is not None:
                 lib = ctypes.CDLL(str(path))
