@@ -94,3 +94,102 @@ def test_refinement_stops_at_the_deepest_level():
                np.array([[0, 0]]))
     with pytest.raises(ValueError, match="level"):
         L.refine(np.array([True]))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_successors_equal_the_numpy_lookup(seed):
+    """The compiled lookup gives the NumPy lookup's pairs, sorted by src, on random trees and
+    images (leaf-sized, tiny, wide, unrolled, partly outside D, some invalid)."""
+    from bvtheory.proofs import _cgraph
+
+    rng = np.random.default_rng(100 + seed)
+    L = Leaves.uniform([0.0, -PI], [10.0, PI], (int(rng.integers(1, 17)), int(rng.integers(1, 17))), (False, True))
+    for _ in range(int(rng.integers(1, 8))):
+        L, _, _ = L.refine(rng.random(L.n) < 0.3)
+    n = L.n
+    c = np.column_stack([rng.uniform(-1, 11, n), rng.uniform(-9, 9, n)])
+    w = np.column_stack([10 ** rng.uniform(-6, 0.5, n), 10 ** rng.uniform(-6, 1.0, n)])
+    ilo, ihi = c - w, c + w
+    lo, hi = L.boxes()
+    ilo[: n // 5], ihi[: n // 5] = lo[: n // 5], hi[: n // 5]
+    ilo[n // 5: n // 4, 1] += 2 * PI * rng.integers(-3, 4, n // 4 - n // 5)  # whole turns away
+    ihi[n // 5: n // 4, 1] = ilo[n // 5: n // 4, 1]
+    valid = rng.random(n) < 0.9
+    got = _cgraph.successors(L, ilo, ihi, valid, 1e-7)
+    if got is None:
+        pytest.skip("no C compiler")
+    want = L.successors(ilo, ihi, valid, backend="numpy")
+    assert np.all(np.diff(got[0]) >= 0)
+    assert np.array_equal(np.sort(got[0] * n + got[1]), np.sort(want[0] * n + want[1]))
+    assert got[0].size > n // 2
+    auto = L.successors(ilo, ihi, valid)
+    assert np.array_equal(auto[0], got[0]) and np.array_equal(auto[1], got[1])
+
+
+def test_compiled_successors_refuse_a_set_that_is_not_a_tree():
+    """Leaves that overlap (a leaf and its own child) are not a subdivision: the compiled lookup
+    declines (None) instead of inventing a tree."""
+    from bvtheory.proofs import _cgraph
+
+    L = Leaves.uniform([0.0, -PI], [10.0, PI], (4, 4), (False, True))
+    M, _, _ = L.refine(np.array([0]))
+    bad = Leaves(L.dom_lo, L.dom_hi, L.base, L.periodic, np.r_[M.level, 0], np.r_[M.index, [[0, 0]]])
+    lo, hi = bad.boxes()
+    if _cgraph._lib() is None:
+        pytest.skip("no C compiler")
+    assert _cgraph.successors(bad, lo, hi, np.ones(bad.n, bool), 1e-7) is None
+
+
+@pytest.mark.parametrize("limit", [1, 8, 40, 2**62])
+def test_capped_successors_drop_exactly_the_images_over_the_limit(limit):
+    """successors_capped (compiled, stopping early) equals the full NumPy list without the images
+    that meet more than ``limit`` leaves, and marks exactly those."""
+    rng = np.random.default_rng(7)
+    L = Leaves.uniform([0.0, -PI], [10.0, PI], (8, 8), (False, True))
+    for _ in range(5):
+        L, _, _ = L.refine(rng.random(L.n) < 0.3)
+    n = L.n
+    c = np.column_stack([rng.uniform(-1, 11, n), rng.uniform(-9, 9, n)])
+    w = np.column_stack([10 ** rng.uniform(-4, 0.5, n), 10 ** rng.uniform(-4, 1.0, n)])
+    valid = rng.random(n) < 0.9
+    src, dst = L.successors(c - w, c + w, valid, backend="numpy")
+    count = np.bincount(src, minlength=n)
+    want_over = count > limit
+    for backend in ("auto", "numpy"):
+        s, d, over = L.successors_capped(c - w, c + w, valid, limit, backend=backend)
+        assert np.array_equal(over, want_over)
+        keep = ~want_over[src]
+        assert np.array_equal(np.sort(s * n + d), np.sort(src[keep] * n + dst[keep]))
+    assert 0 < want_over.sum() < valid.sum() or limit == 2**62
+
+
+def test_compiled_successors_of_images_covering_the_domain_list_every_leaf():
+    """Images holding all of D meet every leaf (more pairs than the lookup's first output buffer
+    holds, so the count is taken and the lookup runs again)."""
+    L, _ = _random_leaves(3, rounds=3)
+    n = L.n
+    lo = np.tile([-1.0, -10.0], (n, 1))
+    hi = np.tile([11.0, 10.0], (n, 1))
+    src, dst = L.successors(lo, hi, np.ones(n, bool))
+    assert src.size == n * n and np.all(np.bincount(src, minlength=n) == n)
+    assert np.all(np.bincount(dst, minlength=n) == n)
+
+
+def test_compiled_successors_equal_the_numpy_lookup_in_three_dimensions():
+    """The lookup's general-dimension path (three axes, the last periodic)."""
+    from bvtheory.proofs import _cgraph
+
+    rng = np.random.default_rng(9)
+    L = Leaves.uniform([0.0, -1.0, -PI], [4.0, 1.0, PI], (3, 4, 5), (False, False, True))
+    for _ in range(3):
+        L, _, _ = L.refine(rng.random(L.n) < 0.25)
+    n = L.n
+    c = np.column_stack([rng.uniform(-0.5, 4.5, n), rng.uniform(-1.2, 1.2, n), rng.uniform(-9, 9, n)])
+    w = 10 ** rng.uniform(-4, -0.5, (n, 3))
+    valid = rng.random(n) < 0.9
+    got = _cgraph.successors(L, c - w, c + w, valid, 1e-7)
+    if got is None:
+        pytest.skip("no C compiler")
+    want = L.successors(c - w, c + w, valid, backend="numpy")
+    assert np.array_equal(np.sort(got[0] * n + got[1]), np.sort(want[0] * n + want[1]))
+    assert got[0].size > n

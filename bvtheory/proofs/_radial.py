@@ -85,7 +85,7 @@ class _Round:
 
 
 def _in_target(target: Any, lo: np.ndarray, hi: np.ndarray, img: Pushed, old: tuple | None = None,
-               kept: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               kept: np.ndarray | None = None, bbox: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(leaf box inside the target, image inside the target) per leaf; after a refinement
     (``kept``: the old row of each leaf, -1 for new ones) only the new leaves are tested (a kept
     leaf's box and image are unchanged)."""
@@ -96,21 +96,35 @@ def _in_target(target: Any, lo: np.ndarray, hi: np.ndarray, img: Pushed, old: tu
     box, im = np.zeros(n, bool), np.zeros(n, bool)
     if old is not None and kept is not None:
         box[~new], im[~new] = old[0][kept[~new]], old[1][kept[~new]]
-    with np.errstate(invalid="ignore"):
-        box[new] = target.contains(lo[new], hi[new])
-        im[new] = target.contains(img.lo[new], img.hi[new])
+    bbox = target.bounding_box() if bbox is None else bbox
+    box[new] = _contains(target, lo[new], hi[new], bbox)
+    im[new] = _contains(target, img.lo[new], img.hi[new], bbox)
     return box, im
+
+
+def _contains(target: Any, lo: np.ndarray, hi: np.ndarray, bbox: tuple) -> np.ndarray:
+    """``target.contains`` of the boxes (n, 2), evaluated only for those whose r-interval lies in
+    the target's bounding box (an outward-rounded box holding N: a box outside it in r is not in
+    N, whatever its alpha; ``bbox``: ``target.bounding_box()``)."""
+    blo, bhi = bbox
+    with np.errstate(invalid="ignore"):
+        cand = np.flatnonzero((lo[:, 0] >= blo[0]) & (hi[:, 0] <= bhi[0]))
+        out = np.zeros(lo.shape[0], bool)
+        if cand.size:
+            out[cand] = target.contains(lo[cand], hi[cand])
+    return out
 
 
 def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: Any, r_max: float,
            src: np.ndarray, dst: np.ndarray, inside: tuple | None = None,
-           incomplete: np.ndarray | None = None, escape: Escape | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
+           incomplete: np.ndarray | None = None, escape: Escape | None = None,
+           escaped: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, dict]:
     """Labels and ranks of every leaf by the all-successors rule (docs/proofs.md), on the edges
     (src, dst): every leaf meeting each finite image, except for the ``incomplete`` leaves (their
     successors are not listed, so they are labelled only with rank 0). ``inside``:
     :func:`_in_target` of the leaves (computed here when None). ``escape``: a proved escape region
     (:mod:`bvtheory.proofs._escape`); an image inside it leaves with rank 0, as one entirely
-    outside D does."""
+    outside D does; ``escaped``: ``escape.contains`` of the images, when already known."""
     n = leaves.n
     listed = np.ones(n, bool) if incomplete is None else ~incomplete
     ilo, ihi, stays, finite = img.lo, img.hi, img.stays, img.finite
@@ -118,7 +132,7 @@ def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: 
         meets_out = ~finite | ~(ihi[:, 0] <= r_max)
         all_out = finite & (ilo[:, 0] > r_max)
     if escape is not None:
-        all_out |= finite & escape.contains(ilo, ihi)
+        all_out |= finite & (escape.contains(ilo, ihi) if escaped is None else escaped)
     label = np.zeros(n, np.int8)
     rank = np.full(n, -1, np.int32)
     info: dict[str, Any] = {"edges": int(src.size)}
@@ -147,19 +161,12 @@ def _label(leaves: Leaves, lo: np.ndarray, hi: np.ndarray, img: Pushed, target: 
 MAX_SUCCESSORS = 128
 
 
-def _capped(n: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The edges without those of sources with more than :data:`MAX_SUCCESSORS` successors, and
-    the mask (n,) of those sources."""
-    over = np.bincount(src, minlength=n) > MAX_SUCCESSORS
-    keep = ~over[src]
-    return src[keep], dst[keep], over
-
-
 def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src: np.ndarray,
                   dst: np.ndarray, incomplete: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The edges after a refinement: an old edge stays (renumbered) unless its source was split or
     its source's image met a split leaf; those sources and the new leaves get their successors
-    looked up again (:func:`_capped`). An incomplete leaf that was not split stays incomplete."""
+    looked up again (without the images meeting more than :data:`MAX_SUCCESSORS` leaves: those are
+    incomplete). An incomplete leaf that was not split stays incomplete."""
     new_of_old = np.full(old_n, -1, np.int64)
     stay = kept >= 0
     new_of_old[kept[stay]] = np.flatnonzero(stay)
@@ -170,16 +177,24 @@ def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src
     redo = ~stay
     redo[new_of_old[dirty & ~split]] = True
     was = np.where(kept >= 0, incomplete[np.maximum(kept, 0)], False)
-    s2, d2, over = _capped(leaves.n, *leaves.successors(img.lo, img.hi, img.finite & redo & ~was))
+    s2, d2, over = leaves.successors_capped(img.lo, img.hi, img.finite & redo & ~was, MAX_SUCCESSORS)
     inc = was | over
     s = np.concatenate([new_of_old[src[keep_e]], s2])
     d = np.concatenate([new_of_old[dst[keep_e]], d2])
     return s, d, inc
 
 
-def _relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, start: np.ndarray) -> np.ndarray:
+def _relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, start: np.ndarray,
+              backend: str = "auto") -> np.ndarray:
     """Unresolved leaves reachable from unresolved start leaves along edges between unresolved
-    leaves (the start leaves included): what can still change a start leaf's label."""
+    leaves (the start leaves included): what can still change a start leaf's label. ``backend``
+    "auto": the compiled search (:mod:`bvtheory.proofs._cgraph`) where available, else SciPy."""
+    if backend == "auto":
+        from ._cgraph import relevant
+
+        out = relevant(n, src, dst, unresolved, start)
+        if out is not None:
+            return out
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import breadth_first_order
 
@@ -207,29 +222,65 @@ TARGET_FIRST = True
 #: Near the target, cells are refined first until they are at most this fraction of the target's
 #: bounding box wide (per axis): a tiny target is reached only by cells small against it.
 TARGET_CELL_FRACTION = 0.25
+#: Refine the cells near the target several levels in one round (:func:`_deepen_near_target`)
+#: instead of one level a round.
+TARGET_DEEPEN = True
 
 
 def _near_target(lo: np.ndarray, hi: np.ndarray, leaves: Leaves, target: Any, unres: np.ndarray,
-                 max_depth: int) -> np.ndarray:
+                 max_depth: int, bbox: tuple | None = None) -> np.ndarray:
     """Unresolved leaves meeting the target's bounding box that are wider than
     :data:`TARGET_CELL_FRACTION` of it in some axis (a refinement heuristic: not part of the
     proof)."""
     if target is None:
         return np.zeros(leaves.n, bool)
-    blo, bhi = target.bounding_box()
-    meets = np.zeros(lo.shape[0], bool)
+    blo, bhi = target.bounding_box() if bbox is None else bbox
+    out = np.zeros(lo.shape[0], bool)
+    rows = np.flatnonzero(unres & (leaves.level < max_depth) & (lo[:, 0] <= bhi[0]) & (hi[:, 0] >= blo[0]))
+    a_lo, a_hi = lo[rows, 1], hi[rows, 1]
+    meets = np.zeros(rows.size, bool)
     for turn in (-2 * math.pi, 0.0, 2 * math.pi):   # the box may straddle alpha = +-pi
-        shift = np.array([0.0, turn])
-        meets |= np.all((lo <= bhi + shift) & (hi >= blo + shift), axis=1)
-    big = np.any((hi - lo) > TARGET_CELL_FRACTION * (bhi - blo), axis=1)
-    return meets & big & unres & (leaves.level < max_depth)
+        meets |= (a_lo <= bhi[1] + turn) & (a_hi >= blo[1] + turn)
+    big = np.any((hi[rows] - lo[rows]) > TARGET_CELL_FRACTION * (bhi - blo), axis=1)
+    out[rows] = meets & big
+    return out
 
 
-def _stuck(n: int, src: np.ndarray, dst: np.ndarray, unres: np.ndarray, rel: np.ndarray) -> np.ndarray:
+def _deepen_near_target(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np.ndarray, target: Any,
+                        max_depth: int, room: int, bbox: tuple | None = None) -> tuple[Leaves, np.ndarray,
+                                                                                       np.ndarray, np.ndarray]:
+    """After a refinement near the target: split the new children that still meet the target's
+    bounding box and are wider than :data:`TARGET_CELL_FRACTION` of it again, level after level
+    in the same round (none of them is pushed before it is small enough), while the new leaves
+    stay within ``room`` cells. Returns (leaves, ``kept`` composed: the old row of each leaf or
+    -1, lo, hi). A refinement heuristic: not part of the proof."""
+    while True:
+        fresh = kept < 0
+        more = _near_target(lo, hi, leaves, target, fresh, max_depth, bbox)
+        if more.any():   # a child inside the target is settled as it is
+            with np.errstate(invalid="ignore"):
+                more[more] = ~target.contains(lo[more], hi[more])
+        n_new = int(fresh.sum())
+        if not more.any() or n_new + 3 * int(more.sum()) > room:
+            return leaves, kept, lo, hi
+        leaves, kept2, _ = leaves.refine(more)
+        kept = np.where(kept2 >= 0, kept[np.maximum(kept2, 0)], -1)
+        lo, hi = _boxes(leaves, kept2, lo, hi)
+
+
+def _stuck(n: int, src: np.ndarray, dst: np.ndarray, unres: np.ndarray, rel: np.ndarray,
+           backend: str = "auto") -> np.ndarray:
     """The relevant leaves that cannot be resolved by refining others: those on a cycle of the
     unresolved graph (a strongly connected component with an edge inside it) and those with no
     unresolved successor (their own image is the obstacle). The others (on the acyclic part) may
-    be resolved once what they map into is."""
+    be resolved once what they map into is. ``backend`` "auto": the compiled Tarjan search
+    (:mod:`bvtheory.proofs._cgraph`) where available, else SciPy."""
+    if backend == "auto":
+        from ._cgraph import stuck
+
+        out = stuck(n, src, dst, unres, rel)
+        if out is not None:
+            return out
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -280,7 +331,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
             leaves, np.zeros(leaves.n, np.int8), none, escape))).push(lo, hi)
     else:
         img = engine.push(lo, hi)
-    src, dst, incomplete = _capped(leaves.n, *leaves.successors(img.lo, img.hi, img.finite))
+    src, dst, incomplete = leaves.successors_capped(img.lo, img.hi, img.finite, MAX_SUCCESSORS)
     pushed = leaves.n
     steps = int(img.k.sum())
     push_time = time.perf_counter() - t1
@@ -291,11 +342,14 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
                              "max_depth": max_depth, "decide": decide, "tolerance": tolerance}
     stop = ""
     waited = np.zeros(leaves.n, np.int64)
-    inside = _in_target(target, lo, hi, img)
+    bbox = None if target is None else target.bounding_box()
+    inside = _in_target(target, lo, hi, img, bbox=bbox)
+    meas = start_measure(lo, hi, half_width, heading_spread)
+    escaped = None if escape is None else escape.contains(img.lo, img.hi)
     while True:
         t2 = time.perf_counter()
-        meas = start_measure(lo, hi, half_width, heading_spread)
-        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst, inside, incomplete, escape)
+        label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst, inside, incomplete, escape,
+                                   escaped)
         fr = _fractions(meas, label)
         t3 = time.perf_counter()
         stats["rounds"].append({"cells": leaves.n, "pushed": pushed, "steps": steps, "depth": int(leaves.level.max()),
@@ -317,7 +371,8 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
             break
         unres = label == UNRESOLVED
         rel = _relevant(leaves.n, src, dst, unres, meas > 0) & (leaves.level < max_depth)
-        near = _near_target(lo, hi, leaves, target, unres, max_depth) if TARGET_FIRST else np.zeros(leaves.n, bool)
+        near = (_near_target(lo, hi, leaves, target, unres, max_depth, bbox) if TARGET_FIRST
+                else np.zeros(leaves.n, bool))
         if near.any():
             rel = near
         elif STRATEGY == "scc":
@@ -345,11 +400,18 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         else:
             pusher = engine
         leaves, kept, _parent = leaves.refine(cand)
-        lo, hi = leaves.boxes()
+        lo, hi = _boxes(leaves, kept, lo, hi)
+        if near.any() and TARGET_DEEPEN:
+            leaves, kept, lo, hi = _deepen_near_target(leaves, kept, lo, hi, target, max_depth,
+                                                       max_cells - pushed, bbox)
         new = kept < 0
         fresh = pusher.push(lo[new], hi[new])
         img = _combine(img, kept, fresh)
-        inside = _in_target(target, lo, hi, img, inside, kept)
+        inside = _in_target(target, lo, hi, img, inside, kept, bbox)
+        # a kept leaf's box and image are unchanged: only the new rows are evaluated
+        meas = _carry(meas, kept, start_measure(lo[new], hi[new], half_width, heading_spread))
+        if escape is not None and escaped is not None:
+            escaped = _carry(escaped, kept, escape.contains(fresh.lo, fresh.hi))
         t4 = time.perf_counter()
         src, dst, incomplete = _update_edges(old_n, leaves, kept, img, src, dst, incomplete)
         edge_time = time.perf_counter() - t4
@@ -377,41 +439,24 @@ ESCAPE = True
 LABEL_MAP_CELLS = 2**16
 
 
-def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray, escape: Escape | None = None) -> LabelMap:
+def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray, escape: Escape | None = None,
+              backend: str = "auto") -> LabelMap:
     """The :class:`~bvtheory.proofs._lohner.LabelMap` of the current labels: on the level-L grid
     of D (the deepest with at most :data:`LABEL_MAP_CELLS` cells), 1 where every leaf in (or
     holding) the grid cell is reach or inside the target (``good``), 2 where every one is leave
-    or the grid cell lies in the proved escape region ``escape``."""
+    or the grid cell lies in the proved escape region ``escape``. ``backend`` "auto": the grid
+    filled in C (:mod:`bvtheory.proofs._cgraph`) where available; "numpy": in NumPy."""
+    from ._cgraph import label_grid
+
     nb = np.array(leaves.base, np.int64)
     L = 0
     while int(np.prod(nb << (L + 1))) <= LABEL_MAP_CELLS:
         L += 1
     nr, na = (int(v) for v in nb << L)
     val = np.where(good, 1, np.where(label == LEAVE, 2, 0)).astype(np.int8)
-    out = np.zeros(nr * na, np.int8)
-    lv, ix = leaves.level, leaves.index
-    shallow = lv <= L
-    # a leaf at level <= L covers a block of 2^(L - level) grid cells per axis
-    s = np.left_shift(1, (L - lv[shallow]).astype(np.int64))
-    cnt = s * s
-    rows = np.repeat(np.arange(int(shallow.sum())), cnt)
-    off = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    ss = s[rows]
-    gi = ix[shallow][rows, 0] * ss + off // ss
-    gj = ix[shallow][rows, 1] * ss + off % ss
-    out[gi * na + gj] = val[shallow][rows]
-    # grid cells split into deeper leaves: the common value of those leaves, else 0
-    deep = ~shallow
-    if deep.any():
-        sh = (lv[deep] - L)[:, None]
-        anc = ix[deep] >> sh
-        code = anc[:, 0] * na + anc[:, 1]
-        lo_v = np.full(nr * na, 9, np.int8)
-        hi_v = np.full(nr * na, -1, np.int8)
-        np.minimum.at(lo_v, code, val[deep])
-        np.maximum.at(hi_v, code, val[deep])
-        cells = np.unique(code)
-        out[cells] = np.where(lo_v[cells] == hi_v[cells], lo_v[cells], 0)
+    out = label_grid(leaves, val, L) if backend == "auto" else None
+    if out is None:
+        out = _label_grid_numpy(leaves, val, L, nr, na)
     h = (leaves.dom_hi - leaves.dom_lo) / np.array([nr, na], float)
     if escape is not None:
         inside = escape.grid_inside(leaves.dom_lo[0] + h[0] * np.arange(nr + 1),
@@ -420,12 +465,57 @@ def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray, escape: Escap
     return LabelMap(out.reshape(nr, na), float(leaves.dom_lo[0]), float(h[0]), float(leaves.dom_lo[1]), float(h[1]))
 
 
+def _label_grid_numpy(leaves: Leaves, val: np.ndarray, L: int, nr: int, na: int) -> np.ndarray:
+    """The label map's flat grid in NumPy (see :func:`label_map`)."""
+    out = np.zeros(nr * na, np.int8)
+    lv, ix = leaves.level, leaves.index
+    # a leaf at level l <= L covers a block of s = 2^(L - l) grid cells per axis: level by level,
+    # the grid seen as blocks (a view) takes each leaf's value
+    for level in np.unique(lv[lv <= L]):
+        at = np.flatnonzero(lv == level)
+        s = 1 << int(L - level)
+        blocks = out.reshape(nr // s, s, na // s, s).swapaxes(1, 2)
+        blocks[ix[at, 0], ix[at, 1]] = val[at, None, None]
+    # grid cells split into deeper leaves: the common value of those leaves, else 0
+    deep = np.flatnonzero(lv > L)
+    if deep.size:
+        sh = (lv[deep] - L)[:, None]
+        anc = ix[deep] >> sh
+        code = anc[:, 0] * na + anc[:, 1]
+        vd = val[deep]
+        total = np.bincount(code, minlength=nr * na)
+        cells = np.flatnonzero(total)
+        common = np.zeros(cells.size, np.int8)
+        for v in (1, 2):
+            common[np.bincount(code[vd == v], minlength=nr * na)[cells] == total[cells]] = v
+        out[cells] = common
+    return out
+
+
 def _open(decide: float | None, fr: dict) -> str:
     """What is still open when the refinement stops unsettled."""
     if decide is None:
         return f"; unresolved {fr['unresolved']:.4f}"
     return (f"; the question is not settled: [reach, 1 - leave] = [{fr['reach']:.4f}, {1.0 - fr['leave']:.4f}] "
             f"holds {decide:g}")
+
+
+def _boxes(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The leaves' boxes after a refinement: a kept leaf's (``kept`` >= 0) from the old ``lo``,
+    ``hi``, the new leaves' from their (level, index) (the same float edges, row by row)."""
+    new = kept < 0
+    nlo, nhi = leaves.boxes(new)
+    return _carry(lo, kept, nlo), _carry(hi, kept, nhi)
+
+
+def _carry(old: np.ndarray, kept: np.ndarray, of_new: np.ndarray) -> np.ndarray:
+    """A per-leaf array after a refinement: the old value of each kept leaf (``kept`` >= 0), and
+    ``of_new`` (the values of the new rows, in order) for the rest."""
+    new = kept < 0
+    out = np.empty((kept.size, *old.shape[1:]), old.dtype)
+    out[~new] = old[kept[~new]]
+    out[new] = of_new
+    return out
 
 
 def _combine(old: Pushed, kept: np.ndarray, fresh: Pushed) -> Pushed:
