@@ -343,17 +343,21 @@ class _Networks:
     def __init__(self) -> None:
         self.parts: list[str] = []
         self._tags: dict[tuple, str] = {}
+        self._data: dict[int, str] = {}
         self._mv: dict[int, str] = {}
         self._keep: list[Any] = []
 
     def network(self, prog: Any, order: int, needed: int) -> str:
         """The name of the enclosure function of the network program ``prog`` of derivative order
         ``order`` whose readers need derivatives up to ``needed``."""
+        needed = min(max(int(needed), order - 1), order)   # (the orders network_source tells apart)
         key = (id(prog), order, needed)
         if key not in self._tags:
             tag = f"n{len(self._tags)}"
-            self.parts.append(_cnetwork.network_source(prog, tag, order, needed))
+            data = self._data.get(id(prog))   # the network's weights once, whatever the orders
+            self.parts.append(_cnetwork.network_source(prog, tag, order, needed, data))
             self._tags[key] = tag
+            self._data.setdefault(id(prog), tag)
             self._keep.append(prog)
         return f"net_{self._tags[key]}"
 
@@ -412,7 +416,7 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
     for op in prog.tape:
         if op[0] == "net":
             k = (id(op[1]), op[5], op[6])
-            need[k] = max(need.get(k, 1), op[3] + op[4])
+            need[k] = max(need.get(k, 0), op[3] + op[4])
     for i in range(n_in):
         lo_src, hi_src = input_src[i]
         lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {lo_src}; h[{i}][i] = {hi_src}; }}")

@@ -62,8 +62,9 @@ ACTS = ("tanh", "sigmoid", "relu", "softplus", "identity")
 N_OUT = 12
 #: Columns of a vector per lane by derivative order: value; + gradient (2); + Hessian (3).
 COLUMNS = {0: 1, 1: 3, 2: 6}
-#: Lane batches each enclosure function keeps (per thread) to return again for the same inputs.
-KEEP = 2
+#: Lane batches each enclosure function keeps (per thread) to return again for the same inputs
+#: (boxes, and the centres of their mean-value forms).
+KEEP = 4
 #: Derivative order of the enclosures of the image program: None, the order its instructions
 #: read (at least 1: the gradient tightens the value through the mean-value form); 2 as the NumPy
 #: node. The Jacobian program's are of order 2 (:func:`jacobian_order`): the Hessian tightens the
@@ -298,9 +299,12 @@ static void act_bounds(int kind, double zl, double zh, double c0, double c1, int
 """
 
 
-def _forward_c(prog: Any, tag: str, order: int) -> tuple[str, str]:
+def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tuple[str, str]:
     """(data, function) C of the forward interval pass of order ``order``: ``net_<tag>_f<order>``
-    maps readings il, ih [2][L] to the 12 output slots [12][L] (slots above the order: NaN)."""
+    maps readings il, ih [2][L] to the 12 output slots [12][L] (slots above the order: NaN). The
+    constant arrays are named by ``dtag`` (default ``tag``): functions of the same network share
+    them."""
+    dtag = tag if dtag is None else dtag
     nc = COLUMNS[order]
     M = f"{nc} * L"
     widths = prog.widths
@@ -327,8 +331,8 @@ def _forward_c(prog: Any, tag: str, order: int) -> tuple[str, str]:
             n = n_in + 2
             gamma = n * _U / (1.0 - n * _U)
             bias = np.zeros(W.shape[0]) if b is None else np.asarray(b, float)
-            data += [_array(f"W{tag}_{k}", W), _array(f"A{tag}_{k}", np.abs(W)), _array(f"B{tag}_{k}", bias),
-                     _array(f"R{tag}_{k}", _row_abs_up(W))]
+            data += [_array(f"W{dtag}_{k}", W), _array(f"A{dtag}_{k}", np.abs(W)), _array(f"B{dtag}_{k}", bias),
+                     _array(f"R{dtag}_{k}", _row_abs_up(W))]
             body.append(f"""  {{ double cx[{n_in}][{M}], rx[{n_in}][{M}], mc[{M}], rm[{M}];
     for (int m = 0; m < {M}; ++m) {{ mc[m] = 0.0; rm[m] = 0.0; }}
     for (int e = 0; e < {n_in}; ++e) for (int m = 0; m < {M}; ++m) {{
@@ -337,13 +341,13 @@ def _forward_c(prog: Any, tag: str, order: int) -> tuple[str, str]:
       cx[e][m] = c; rx[e][m] = r > 0 ? up(r) : r; mc[m] = mx(mc[m], fabs(c)); rm[m] = mx(rm[m], rx[e][m]); }}
     double zc[{W.shape[0]}][{M}], zr[{W.shape[0]}][{M}];
     if (all_narrow) memset(zr, 0, sizeof(zr));
-    if (all_narrow) gemm1({W.shape[0]}, {n_in}, {M}, &W{tag}_{k}[0][0], &cx[0][0], &zc[0][0]);
-    else gemm2({W.shape[0]}, {n_in}, {M}, &W{tag}_{k}[0][0], &A{tag}_{k}[0][0], &cx[0][0], &rx[0][0],
+    if (all_narrow) gemm1({W.shape[0]}, {n_in}, {M}, &W{dtag}_{k}[0][0], &cx[0][0], &zc[0][0]);
+    else gemm2({W.shape[0]}, {n_in}, {M}, &W{dtag}_{k}[0][0], &A{dtag}_{k}[0][0], &cx[0][0], &rx[0][0],
             &zc[0][0], &zr[0][0]);
     double bs[{M}], nw[{M}];   /* the bias's column mask; the lanes whose radius is by row sums */
     for (int m = 0; m < {M}; ++m) {{ bs[m] = m < L; nw[m] = all_narrow | narrow[m % L]; }}
     for (int i = 0; i < {W.shape[0]}; ++i) {{
-      const double bi = B{tag}_{k}[i], ri = R{tag}_{k}[i];
+      const double bi = B{dtag}_{k}[i], ri = R{dtag}_{k}[i];
       for (int m = 0; m < {M}; ++m) {{
         double zi = zc[i][m] + bs[m] * bi;   /* + b in the value's columns, + 0 (exact) elsewhere */
         double ac = ri * mc[m] + bs[m] * fabs(bi);
@@ -358,13 +362,13 @@ def _forward_c(prog: Any, tag: str, order: int) -> tuple[str, str]:
                         f"iv_{name}(V{x}l[e][m], V{x}h[e][m], V{y}l[e][m], V{y}h[e][m], &V{v}l[e][m], &V{v}h[e][m]);")
         elif name in ("addc", "mulc"):
             x = op[1]
-            data.append(_array(f"C{tag}_{k}", op[2]))
+            data.append(_array(f"C{dtag}_{k}", op[2]))
             if name == "addc":
-                st = (f"if (m < L) {{ V{v}l[e][m] = dn(V{x}l[e][m] + C{tag}_{k}[e]); "
-                      f"V{v}h[e][m] = up(V{x}h[e][m] + C{tag}_{k}[e]); }} "
+                st = (f"if (m < L) {{ V{v}l[e][m] = dn(V{x}l[e][m] + C{dtag}_{k}[e]); "
+                      f"V{v}h[e][m] = up(V{x}h[e][m] + C{dtag}_{k}[e]); }} "
                       f"else {{ V{v}l[e][m] = V{x}l[e][m]; V{v}h[e][m] = V{x}h[e][m]; }}")
             else:
-                st = f"iv_scale(C{tag}_{k}[e], V{x}l[e][m], V{x}h[e][m], &V{v}l[e][m], &V{v}h[e][m]);"
+                st = f"iv_scale(C{dtag}_{k}[e], V{x}l[e][m], V{x}h[e][m], &V{v}l[e][m], &V{v}h[e][m]);"
             body.append(f"  for (int e = 0; e < {w}; ++e) for (int m = 0; m < {M}; ++m) {{ {st} }}")
         elif name == "concat":
             off = 0
@@ -382,8 +386,8 @@ def _forward_c(prog: Any, tag: str, order: int) -> tuple[str, str]:
         else:  # act, clip
             x = op[1]
             if name == "clip":
-                data += [_array(f"C{tag}_{k}", op[2]), _array(f"D{tag}_{k}", op[3])]
-                kind, c0, c1 = "4", f"C{tag}_{k}[e]", f"D{tag}_{k}[e]"
+                data += [_array(f"C{dtag}_{k}", op[2]), _array(f"D{dtag}_{k}", op[3])]
+                kind, c0, c1 = "4", f"C{dtag}_{k}[e]", f"D{dtag}_{k}[e]"
             else:
                 kind, c0, c1 = str({"tanh": 0, "sigmoid": 1, "relu": 2, "softplus": 3}[op[2]]), "0.0", "0.0"
             lines = [f"  {{ double Sl[{w}][L], Sh[{w}][L], Kl[{w}][L], Kh[{w}][L];"]
@@ -443,17 +447,20 @@ def _forward_c(prog: Any, tag: str, order: int) -> tuple[str, str]:
     return "\n".join(data), sig + " {\n" + "\n".join(body + out) + "\n}"
 
 
-def network_source(prog: Any, tag: str, order: int = 2, needed: int = 2) -> str:
+def network_source(prog: Any, tag: str, order: int = 2, needed: int = 2, data: str | None = None) -> str:
     """C of ``net_<tag>(al, ah, bl, bh, ol, oh)``: the enclosure of the network ``prog`` over the
     lane boxes of readings [al, ah] x [bl, bh] (each [L]) into the 12 output slots ([12][L], see
     :func:`slot`), of derivative order ``order`` (1 or 2) with the mean-value forms. Where every
     lane's box is narrow (no mean-value form) only the ``needed`` order is computed: the same
-    value and gradient (the Hessian's columns do not enter them), the Hessian NaN."""
+    value (and gradient, for ``needed`` >= 1; the derivative columns do not enter the lower
+    orders), the slots above it NaN. ``data``: the tag of an earlier :func:`network_source` of
+    the same network whose constant arrays these functions read (None: written here)."""
     if order not in (1, 2):
         raise ValueError(f"`order` must be 1 or 2, got {order!r}")
     low_order = min(max(int(needed), order - 1), order)
-    data, low = _forward_c(prog, tag, order - 1)
-    parts = [data, low, _forward_c(prog, tag, order)[1]]    # the weights once
+    dtag = tag if data is None else data
+    arrays, low = _forward_c(prog, tag, order - 1, dtag)
+    parts = [arrays if data is None else "", low, _forward_c(prog, tag, order, dtag)[1]]    # the weights once
     grad_mv = ""
     if order == 2:
         grad_mv = """
@@ -466,25 +473,38 @@ def network_source(prog: Any, tag: str, order: int = 2, needed: int = 2) -> str:
           }
           tl[2 + 2 * o + j] = sl; th[2 + 2 * o + j] = sh;
         }"""
-    parts.append(f"""static void net_{tag}_compute(const double* al, const double* ah, const double* bl,
+    # the centre's enclosure is what net_<tag> returns for the point box (cm, cm) where that is
+    # the same function (order - 1 == low_order): it is looked up in and kept with the lane batches
+    shared = "1" if low_order == order - 1 else "0"
+    parts.append(f"""static __thread double net_{tag}_kin[{KEEP}][4][L], net_{tag}_kol[{KEEP}][{N_OUT}][L],
+  net_{tag}_koh[{KEEP}][{N_OUT}][L];
+static __thread int net_{tag}_kfull[{KEEP}], net_{tag}_knext;
+/* the kept lane batches, per thread: a program that meets the same boxes twice (W(s, s) in a
+   mean-value form and beside it, a box's centre as the centre of its mean-value form and as a
+   point) computes them once (the result depends on the inputs' bits only) */
+static int net_{tag}_find(const double in[4][L], double ol[{N_OUT}][L], double oh[{N_OUT}][L]) {{
+  for (int k = 0; k < {KEEP}; ++k)
+    if (net_{tag}_kfull[k] && !memcmp(net_{tag}_kin[k], in, sizeof(net_{tag}_kin[k]))) {{
+      memcpy(ol, net_{tag}_kol[k], sizeof(net_{tag}_kol[k])); memcpy(oh, net_{tag}_koh[k], sizeof(net_{tag}_koh[k]));
+      return 1; }}
+  return 0;
+}}
+static void net_{tag}_keep(const double in[4][L], double ol[{N_OUT}][L], double oh[{N_OUT}][L]) {{
+  int k = net_{tag}_knext;
+  memcpy(net_{tag}_kin[k], in, sizeof(net_{tag}_kin[k]));
+  memcpy(net_{tag}_kol[k], ol, sizeof(net_{tag}_kol[k])); memcpy(net_{tag}_koh[k], oh, sizeof(net_{tag}_koh[k]));
+  net_{tag}_kfull[k] = 1; net_{tag}_knext = (k + 1) % {KEEP};
+}}
+static void net_{tag}_compute(const double* al, const double* ah, const double* bl,
                              const double* bh, double ol[{N_OUT}][L], double oh[{N_OUT}][L]);
 static __attribute__((noinline)) void net_{tag}(const double* al, const double* ah,
     const double* bl, const double* bh, double ol[{N_OUT}][L], double oh[{N_OUT}][L]) {{
-  /* the last two lane batches' enclosures, per thread: a program that meets the same boxes twice
-     (W(s, s) in a mean-value form and beside it) computes them once (the result depends on the
-     inputs' bits only) */
-  static __thread double kin[{KEEP}][4][L], kol[{KEEP}][{N_OUT}][L], koh[{KEEP}][{N_OUT}][L];
-  static __thread int kfull[{KEEP}], knext;
   double in[4][L];
   memcpy(in[0], al, sizeof(in[0])); memcpy(in[1], ah, sizeof(in[1]));
   memcpy(in[2], bl, sizeof(in[2])); memcpy(in[3], bh, sizeof(in[3]));
-  for (int k = 0; k < {KEEP}; ++k)
-    if (kfull[k] && !memcmp(kin[k], in, sizeof(in))) {{
-      memcpy(ol, kol[k], sizeof(kol[k])); memcpy(oh, koh[k], sizeof(koh[k])); return; }}
+  if (net_{tag}_find(in, ol, oh)) return;
   net_{tag}_compute(al, ah, bl, bh, ol, oh);
-  memcpy(kin[knext], in, sizeof(in));
-  memcpy(kol[knext], ol, sizeof(kol[knext])); memcpy(koh[knext], oh, sizeof(koh[knext]));
-  kfull[knext] = 1; knext = (knext + 1) % {KEEP};
+  net_{tag}_keep(in, ol, oh);
 }}
 
 static void net_{tag}_compute(const double* al, const double* ah, const double* bl,
@@ -505,7 +525,22 @@ static void net_{tag}_compute(const double* al, const double* ah, const double* 
   if (all_narrow) net_{tag}_f{low_order}(il, ih, ol, oh, narrow, 1);
   else net_{tag}_f{order}(il, ih, ol, oh, narrow, 0);
   if (!all_narrow) {{   /* the mean-value forms about the centre (for a narrow box: no gain) */
-    net_{tag}_f{order - 1}(cm, cm, ml, mh, points, 1);
+    double cin[4][L];
+    int finite = 1;
+    for (int i = 0; i < L; ++i) {{
+      cin[0][i] = cm[0][i]; cin[1][i] = cm[0][i]; cin[2][i] = cm[1][i]; cin[3][i] = cm[1][i];
+      finite &= isfinite(cm[0][i]) & isfinite(cm[1][i]);
+    }}
+    /* a finite centre's enclosure is net_{tag}'s of the point box (cm, cm) when that is the same
+       function: the same bits whether it is found or computed */
+    const int shared = {shared} && finite;
+    if (!(shared && net_{tag}_find(cin, ml, mh))) {{
+      net_{tag}_f{order - 1}(cm, cm, ml, mh, points, 1);
+      for (int s = 0; s < {N_OUT}; ++s)
+        for (int i = 0; i < L; ++i)
+          if (!(isfinite(ml[s][i]) & isfinite(mh[s][i]))) {{ ml[s][i] = NAN; mh[s][i] = NAN; }}
+      if (shared) net_{tag}_keep(cin, ml, mh);
+    }}
     for (int i = 0; i < L; ++i) {{
       if (narrow[i]) continue;
       double dl[2], dh[2], tl[{N_OUT}], th[{N_OUT}];
