@@ -374,17 +374,22 @@ class _Networks:
                                  for j, o in enumerate(slots))
 
             body = _lane_program_c(sub, [("xl[i]", "xh[i]")], {}, {}, sig, outs, self, order_of)
-            self.parts.append(body + f"""
+            # g alone where every lane is narrow (g' is not read there): its networks' value only
+            sig_v = sig.replace(f"{name}_g(", f"{name}_v(")
+            body_v = _lane_program_c(sub, [("xl[i]", "xh[i]")], {}, {}, sig_v, outs, self, order_of,
+                                     value_only=True)
+            self.parts.append(body + "\n" + body_v + f"""
 static __attribute__((noinline)) void {name}(RP xl, RP xh, WP rl, WP rh) {{
   double gl[2][L], gh[2][L], c[L], cl[2][L], ch[2][L];
   int narrow[L], all_narrow = 1;
-  {name}_g(xl, xh, gl, gh);
   for (int i = 0; i < L; ++i) {{
     c[i] = 0.5 * (xl[i] + xh[i]); if (!isfinite(c[i])) c[i] = 0.0;
     narrow[i] = xh[i] - xl[i] <= NARROW * (1.0 + fabs(c[i]));   /* (the form gains nothing) */
     all_narrow &= narrow[i];
-    rl[i] = gl[0][i]; rh[i] = gh[0][i];
   }}
+  if (all_narrow) {name}_v(xl, xh, gl, gh);
+  else {name}_g(xl, xh, gl, gh);
+  for (int i = 0; i < L; ++i) {{ rl[i] = gl[0][i]; rh[i] = gh[0][i]; }}
   if (all_narrow) return;
   {name}_g(c, c, cl, ch);
   for (int i = 0; i < L; ++i) {{
@@ -400,14 +405,16 @@ static __attribute__((noinline)) void {name}(RP xl, RP xh, WP rl, WP rh) {{
 
 def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tables: dict[int, int],
                     fallbacks: dict[int, str], signature: str, write_outputs: Any,
-                    networks: _Networks | None = None, order_of: Any = _cnetwork.order) -> str:
+                    networks: _Networks | None = None, order_of: Any = _cnetwork.order,
+                    value_only: bool = False) -> str:
     """C for one interval program on :data:`LANES` boxes at once: ``signature``, then every tape
     instruction as one call of a lane operation (:data:`VECTOR_OPS`) on the arrays ``l[slot]``,
     ``h[slot]`` (one value per lane), then ``write_outputs(output_slots)``. ``input_src[i]``: the C
     expressions (lo, hi) of input slot i in lane ``i``. A network's instructions call the
     functions ``networks`` writes: one enclosure per network and pair of reading slots (as the
     NumPy engine's cache), of the derivative order ``order_of(needed)`` (``needed``: the highest
-    its instructions read), its slots copied out by each instruction."""
+    its instructions read; 0 with ``value_only``: its narrow boxes' derivatives are then NaN), its
+    slots copied out by each instruction."""
     n_in = len(prog.inputs)
     nslots = n_in + len(prog.tape)
     lines = [signature + " {", f"  double l[{nslots}][L], h[{nslots}][L];"]
@@ -416,7 +423,7 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
     for op in prog.tape:
         if op[0] == "net":
             k = (id(op[1]), op[5], op[6])
-            need[k] = max(need.get(k, 0), op[3] + op[4])
+            need[k] = 0 if value_only else max(need.get(k, 0), op[3] + op[4])
     for i in range(n_in):
         lo_src, hi_src = input_src[i]
         lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {lo_src}; h[{i}][i] = {hi_src}; }}")
