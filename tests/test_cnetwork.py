@@ -208,7 +208,7 @@ def test_the_compiled_tanh_enclosure_holds_mpmath_s_tanh():
 
 
 def test_a_repeated_lane_batch_is_reused_only_when_every_bit_is_the_same():
-    """The enclosure functions keep their last two lane batches: a batch that repeats one of them
+    """The enclosure functions keep their last lane batches: a batch that repeats one of them
     gets its enclosure again; a batch that differs in one lane's bound (there, 1e-3 wide -> 1 wide)
     gets its own, which holds the float network on the wider box."""
     prog = _program("tanh", seed=5)
@@ -228,3 +228,33 @@ def test_a_repeated_lane_batch_is_reused_only_when_every_bit_is_the_same():
     x = lo2 + (hi2 - lo2) * np.random.default_rng(2).uniform(size=(2000, L, 2))
     v = prog.forward(x.reshape(-1, 2), 0)[0].reshape(2000, L, 2)
     assert np.all((c[0][2 * L:3 * L] <= v) & (v <= c[1][2 * L:3 * L]))
+
+
+def test_a_box_s_enclosure_does_not_depend_on_what_was_enclosed_before():
+    """The centre of a box's mean-value form is kept with the lane batches and found again as a
+    point box (the Jacobian program's order 2, value and gradient read): a batch of boxes and the
+    batch of their centres get the same bits whether the centres come first, after the boxes, or
+    after enough other batches that nothing is found; the boxes' enclosures hold the float network."""
+    prog = _program("tanh", seed=5)
+    L = _cengine.LANES
+    lo, hi = _boxes(L, seed=11)
+    c = 0.5 * (lo + hi)
+    other_lo, other_hi = _boxes(4 * L, seed=12)
+    first = _cengine.network_enclosure(prog, np.vstack([lo, c]), np.vstack([hi, c]), 2, needed=1)
+    if first is None:
+        pytest.skip("no C compiler")
+    later = _cengine.network_enclosure(prog, np.vstack([c, other_lo, lo]), np.vstack([c, other_hi, hi]), 2,
+                                       needed=1)
+    alone = _cengine.network_enclosure(prog, np.vstack([other_lo, lo, other_lo, c]),
+                                       np.vstack([other_hi, hi, other_hi, c]), 2, needed=1)
+    for k in range(4):   # value and gradient (the Hessian of a point box is not computed: NaN)
+        assert np.array_equal(first[k][:L], later[k][5 * L:], equal_nan=True)
+        assert np.array_equal(first[k][:L], alone[k][4 * L:5 * L], equal_nan=True)
+        assert np.array_equal(first[k][L:], later[k][:L], equal_nan=True)
+        assert np.array_equal(first[k][L:], alone[k][9 * L:], equal_nan=True)
+    assert np.all(np.isfinite(first[0][:L])) and np.all(np.isnan(first[4][L:]))
+    x = lo + (hi - lo) * np.random.default_rng(3).uniform(size=(2000, L, 2))
+    v, g, _ = prog.forward(x.reshape(-1, 2), 1)
+    assert np.all((first[0][:L] <= v.reshape(2000, L, 2)) & (v.reshape(2000, L, 2) <= first[1][:L]))
+    g = g.reshape(2000, L, 2, 2)
+    assert np.all((first[2][:L] <= g) & (g <= first[3][:L]))

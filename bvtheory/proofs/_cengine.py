@@ -1137,12 +1137,13 @@ class CEngine:
         return ol, oh, jl, jh, cut.astype(bool)
 
 
-def network_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...] | None:
+def network_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, order: int = 2,
+                      needed: int = 2) -> tuple[np.ndarray, ...] | None:
     """The compiled engine's enclosure of a network program over boxes of readings [lo, hi]
     (n, 2), as :meth:`bvtheory.network.Program.enclose_derivatives`: (value lo, hi (n, 2),
     gradient lo, hi (n, 2, 2), Hessian lo, hi (n, 2, 2, 2)); NaN: unknown. The network's C of
-    :mod:`bvtheory.proofs._cnetwork`, compiled on its own (for tests and comparisons); None when
-    it cannot be compiled."""
+    :mod:`bvtheory.proofs._cnetwork` (``needed``: see :func:`~bvtheory.proofs._cnetwork.network_source`),
+    compiled on its own (for tests and comparisons); None when it cannot be compiled."""
     if not _cnetwork.translatable(prog):
         raise ValueError("the network has an operation without a C form (see bvtheory.proofs._cnetwork)")
     entry = f"""
@@ -1162,7 +1163,7 @@ int bv_network(int64_t n, const double* lo, const double* hi, double* ol, double
 }}
 """
     source = (f"#define L {LANES}\n" + RUNTIME + VECTOR_OPS + _cnetwork.RUNTIME
-              + _cnetwork.network_source(prog, "n0", order) + entry)
+              + _cnetwork.network_source(prog, "n0", order, needed) + entry)
     path = compiled.shared_object_of_source("bv_network", source, CFLAGS, LIBS, fallback="no C enclosure")
     if path is None:
         return None
