@@ -876,7 +876,7 @@ def check(vehicle: Vehicle, *, region_half_width: float = DEFAULT_HALF_WIDTH,
 
 #: basin="auto" proves a network policy's basin up to this many weights and samples a larger one:
 #: its proof costs far more than a connection's (measured, benchmarks/policy_proof.json: a
-#: 2-64-64-2 policy's proof on a 16 x 16 grid refined twice, 3.4 s on the compiled engine, 25 times
+#: 2-64-64-2 policy's proof on a 16 x 16 grid refined twice, 1.7 s on the compiled engine, 12 times
 #: the same proof of F = 3 - s; check may refine up to 64 x 64); basin="proof" proves any.
 AUTO_PROOF_MAX_WEIGHTS = 1000
 

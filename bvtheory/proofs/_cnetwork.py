@@ -39,10 +39,12 @@ compiled engine is cached per network.
   kinks (unbounded curvature where a box meets a kink), as the NumPy propagation.
 
 A non-finite bound, or an input box that is not an interval, gives NaN (unknown), as the NumPy
-node. Each enclosure function keeps (per thread) its last two lane batches' inputs and results and
-returns a result again for inputs equal bit for bit: the Jacobian program meets the box W(s, s)
-both in a mean-value form and beside it. The ``mul`` operation (a product of two vectors) has no
-C form: a network holding one runs on the NumPy engine (:func:`translatable`).
+node. Each enclosure function keeps (per thread) its last :data:`KEEP` lane batches' inputs and
+results, boxes and the centres of their mean-value forms, and returns a result again for inputs
+equal bit for bit: the Jacobian program meets the box W(s, s) both in a mean-value form and beside
+it, and W(c, c) at the centre c of s, the centre of W(s, s)'s own mean-value form. The ``mul``
+operation (a product of two vectors) has no C form: a network holding one runs on the NumPy
+engine (:func:`translatable`).
 """
 
 from __future__ import annotations
