@@ -344,17 +344,21 @@ class _Networks:
     def __init__(self) -> None:
         self.parts: list[str] = []
         self._tags: dict[tuple, str] = {}
+        self._data: dict[int, str] = {}
         self._mv: dict[int, str] = {}
         self._keep: list[Any] = []
 
     def network(self, prog: Any, order: int, needed: int) -> str:
         """The name of the enclosure function of the network program ``prog`` of derivative order
         ``order`` whose readers need derivatives up to ``needed``."""
+        needed = min(max(int(needed), order - 1), order)   # (the orders network_source tells apart)
         key = (id(prog), order, needed)
         if key not in self._tags:
             tag = f"n{len(self._tags)}"
-            self.parts.append(_cnetwork.network_source(prog, tag, order, needed))
+            data = self._data.get(id(prog))   # the network's weights once, whatever the orders
+            self.parts.append(_cnetwork.network_source(prog, tag, order, needed, data))
             self._tags[key] = tag
+            self._data.setdefault(id(prog), tag)
             self._keep.append(prog)
         return f"net_{self._tags[key]}"
 
@@ -371,17 +375,22 @@ class _Networks:
                                  for j, o in enumerate(slots))
 
             body = _lane_program_c(sub, [("xl[i]", "xh[i]")], {}, {}, sig, outs, self, order_of)
-            self.parts.append(body + f"""
+            # g alone where every lane is narrow (g' is not read there): its networks' value only
+            sig_v = sig.replace(f"{name}_g(", f"{name}_v(")
+            body_v = _lane_program_c(sub, [("xl[i]", "xh[i]")], {}, {}, sig_v, outs, self, order_of,
+                                     value_only=True)
+            self.parts.append(body + "\n" + body_v + f"""
 static __attribute__((noinline)) void {name}(RP xl, RP xh, WP rl, WP rh) {{
   double gl[2][L], gh[2][L], c[L], cl[2][L], ch[2][L];
   int narrow[L], all_narrow = 1;
-  {name}_g(xl, xh, gl, gh);
   for (int i = 0; i < L; ++i) {{
     c[i] = 0.5 * (xl[i] + xh[i]); if (!isfinite(c[i])) c[i] = 0.0;
     narrow[i] = xh[i] - xl[i] <= NARROW * (1.0 + fabs(c[i]));   /* (the form gains nothing) */
     all_narrow &= narrow[i];
-    rl[i] = gl[0][i]; rh[i] = gh[0][i];
   }}
+  if (all_narrow) {name}_v(xl, xh, gl, gh);
+  else {name}_g(xl, xh, gl, gh);
+  for (int i = 0; i < L; ++i) {{ rl[i] = gl[0][i]; rh[i] = gh[0][i]; }}
   if (all_narrow) return;
   {name}_g(c, c, cl, ch);
   for (int i = 0; i < L; ++i) {{
@@ -397,14 +406,16 @@ static __attribute__((noinline)) void {name}(RP xl, RP xh, WP rl, WP rh) {{
 
 def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tables: dict[int, int],
                     fallbacks: dict[int, str], signature: str, write_outputs: Any,
-                    networks: _Networks | None = None, order_of: Any = _cnetwork.order) -> str:
+                    networks: _Networks | None = None, order_of: Any = _cnetwork.order,
+                    value_only: bool = False) -> str:
     """C for one interval program on :data:`LANES` boxes at once: ``signature``, then every tape
     instruction as one call of a lane operation (:data:`VECTOR_OPS`) on the arrays ``l[slot]``,
     ``h[slot]`` (one value per lane), then ``write_outputs(output_slots)``. ``input_src[i]``: the C
     expressions (lo, hi) of input slot i in lane ``i``. A network's instructions call the
     functions ``networks`` writes: one enclosure per network and pair of reading slots (as the
     NumPy engine's cache), of the derivative order ``order_of(needed)`` (``needed``: the highest
-    its instructions read), its slots copied out by each instruction."""
+    its instructions read; 0 with ``value_only``: its narrow boxes' derivatives are then NaN), its
+    slots copied out by each instruction."""
     n_in = len(prog.inputs)
     nslots = n_in + len(prog.tape)
     lines = [signature + " {", f"  double l[{nslots}][L], h[{nslots}][L];"]
@@ -413,7 +424,7 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
     for op in prog.tape:
         if op[0] == "net":
             k = (id(op[1]), op[5], op[6])
-            need[k] = max(need.get(k, 1), op[3] + op[4])
+            need[k] = 0 if value_only else max(need.get(k, 0), op[3] + op[4])
     for i in range(n_in):
         lo_src, hi_src = input_src[i]
         lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {lo_src}; h[{i}][i] = {hi_src}; }}")
@@ -1130,12 +1141,13 @@ class CEngine:
         return ol, oh, jl, jh, cut.astype(bool)
 
 
-def network_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...] | None:
+def network_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, order: int = 2,
+                      needed: int = 2) -> tuple[np.ndarray, ...] | None:
     """The compiled engine's enclosure of a network program over boxes of readings [lo, hi]
     (n, 2), as :meth:`bvtheory.network.Program.enclose_derivatives`: (value lo, hi (n, 2),
     gradient lo, hi (n, 2, 2), Hessian lo, hi (n, 2, 2, 2)); NaN: unknown. The network's C of
-    :mod:`bvtheory.proofs._cnetwork`, compiled on its own (for tests and comparisons); None when
-    it cannot be compiled."""
+    :mod:`bvtheory.proofs._cnetwork` (``needed``: see :func:`~bvtheory.proofs._cnetwork.network_source`),
+    compiled on its own (for tests and comparisons); None when it cannot be compiled."""
     if not _cnetwork.translatable(prog):
         raise ValueError("the network has an operation without a C form (see bvtheory.proofs._cnetwork)")
     entry = f"""
@@ -1155,7 +1167,7 @@ int bv_network(int64_t n, const double* lo, const double* hi, double* ol, double
 }}
 """
     source = (f"#define L {LANES}\n" + RUNTIME + VECTOR_OPS + _cnetwork.RUNTIME
-              + _cnetwork.network_source(prog, "n0", order) + entry)
+              + _cnetwork.network_source(prog, "n0", order, needed) + entry)
     path = compiled.shared_object_of_source("bv_network", source, CFLAGS, LIBS, fallback="no C enclosure")
     if path is None:
         return None
