@@ -53,8 +53,10 @@ ESCAPE_BASE = (32, 16)
 #: Bisections of a failing box at most (per box), and boxes in the cover at most.
 ESCAPE_MAX_DEPTH = 10
 ESCAPE_MAX_BOXES = 20_000
-#: Points of the float screen per axis.
+#: Points of the float screen per axis, and the stride of its first, coarse pass ((64 - 1) / 7 + 1
+#: = 10 points per axis: a subset of the grid with its boundaries).
 SCREEN_POINTS = 64
+SCREEN_STRIDE = 7
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,17 +183,22 @@ def _box_ok(imap: Any, lo: np.ndarray, hi: np.ndarray, a_min: float,
 def _screen(fmap: Any, params: np.ndarray, r_in: float, a_min: float, r_max: float,
             centre: float = math.pi) -> bool:
     """The float map on a grid of E n D (boundaries included): f maps it into E with r growing.
-    Decides only which candidate is tried."""
+    Decides only which candidate is tried. The grid's every :data:`SCREEN_STRIDE`-th point per
+    axis (a subset of it, boundaries included) is tested first: a candidate that fails there fails
+    on the grid, and most candidates that fail do (a network policy's forward pass is most of the
+    screen's cost)."""
     lo_a = a_min if centre != 0.0 else a_min - math.pi
     hi_a = 2 * math.pi - a_min if centre != 0.0 else math.pi - a_min
     r = np.linspace(r_in, r_max, SCREEN_POINTS)
     a = np.linspace(lo_a, hi_a, SCREEN_POINTS)
-    z = np.stack(np.meshgrid(r, a, indexing="ij"), axis=-1).reshape(-1, 2)
-    with np.errstate(all="ignore"):
-        z2 = fmap(z, params)
-    a2 = np.mod(z2[:, 1] - lo_a, 2 * math.pi) + lo_a
-    return bool(np.all(np.isfinite(z2)) and np.all(z2[:, 0] > z[:, 0])
-                and np.all((a2 >= lo_a) & (a2 <= hi_a)))
+    for step in (SCREEN_STRIDE, 1):
+        z = np.stack(np.meshgrid(r[::step], a[::step], indexing="ij"), axis=-1).reshape(-1, 2)
+        with np.errstate(all="ignore"):
+            z2 = fmap(z, params)
+        a2 = np.mod(z2[:, 1] - lo_a, 2 * math.pi) + lo_a
+        if not (np.all(np.isfinite(z2)) and np.all(z2[:, 0] > z[:, 0]) and np.all((a2 >= lo_a) & (a2 <= hi_a))):
+            return False
+    return True
 
 
 def _prove_one(imap: Any, r_in: float, a_min: float, r_max: float, centre: float = math.pi) -> Escape | None:
