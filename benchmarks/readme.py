@@ -21,7 +21,9 @@ A file that is missing leaves its line out; the block says so.
 ``docs/performance.md`` holds a second block between the same markers, the roll-out benchmark in
 more detail (:func:`render_performance`: throughput against plain NumPy on each backend, gradient
 cost, ``bv.check`` and import times, scaling exponents, each with the date its section was run
-and the load); the same command rewrites it, and ``--check`` checks both files.
+and the load), and ``docs/proofs.md`` a third, the prover against the sample in detail
+(:func:`render_proof_cost`: the four vehicles' times, ratios, fractions and work, and what each
+part of the method buys); the same command rewrites them, and ``--check`` checks all three files.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 README = HERE.parent / "README.md"
 PERFORMANCE = HERE.parent / "docs" / "performance.md"
+PROOFS = HERE.parent / "docs" / "proofs.md"
 BEGIN, END = "<!-- measured:begin -->", "<!-- measured:end -->"
 
 
@@ -88,7 +91,7 @@ def _checker(d: dict) -> list[str]:
     if not c or not p:
         return []
     return [f"| `verify-certificate --all` of the default certificate ({c.get('cells_checked', '?')} cells) | "
-            f"{c['cpu_s']:.1f} s of CPU, {c['cpu_s'] / p['cpu_s']:.2f}x the prover's {p['cpu_s']:.1f} s; "
+            f"{c['cpu_s']:.3g} s of CPU, {c['cpu_s'] / p['cpu_s']:.2f}x the prover's {p['cpu_s']:.3g} s; "
             f"verdict {c.get('verdict', '?')} | `python -m benchmarks.checker`, {_load_range(d)} |"]
 
 
@@ -211,6 +214,68 @@ def render_performance() -> str:
                       "do not edit -->", "", *body, "", END])
 
 
+def _span(values: list[float], fmt: str) -> str:
+    lo, hi = min(values), max(values)
+    return format(lo, fmt) if format(lo, fmt) == format(hi, fmt) else f"{format(lo, fmt)}-{format(hi, fmt)}"
+
+
+def _proof_cost_rows(d: dict) -> list[str]:
+    rows = d.get("rows", [])
+    m = d.get("load_start"), d.get("load_end")
+    first = lambda v: v[0] if isinstance(v, list) else v  # noqa: E731
+    out = [f"`benchmarks/proof.json`, written by `python -m benchmarks.proof --reps {d.get('reps', '?')}` on "
+           f"{d.get('cpus', '?')} cores, {d.get('threads', '?')} threads, 1-minute load average "
+           f"{first(m[0]):.1f} at the start and {first(m[1]):.1f} at the end. The ratio to the sample is the median "
+           "of the per-repetition ratios (a change of load then hits both sides of a ratio alike); the CPU-time "
+           "ratio is given beside it.", "",
+           "| vehicle | `bv.basins(n=2000)` | `prove_basin` (defaults) | reach / leave / unresolved | "
+           "`decide=0.9` | cells / steps |", "|---|---|---|---|---|---|"]
+    for row in rows:
+        b, p, q = row["basins"], row["prove_default"], row["prove_decide"]
+        out.append(f"| {row['vehicle']} | {b['wall_s']:.3f} s | {p['wall_s']:.3f} s ({p['ratio_to_basins']:.1f}x; "
+                   f"CPU {p['cpu_ratio_to_basins']:.1f}x) | {p['reach']:.4f} / {p['leave']:.4f} / "
+                   f"{p['unresolved']:.4f} | {q['wall_s']:.3f} s ({q['ratio_to_basins']:.1f}x, {q['settled']}, "
+                   f"unresolved {q['unresolved']:.4f}) | {p['pushed']} / {p['steps']} |")
+    if not rows:
+        return out
+    p_all = [r["prove_default"] for r in rows]
+    met = sum(p["ratio_to_basins"] <= 10 and p["unresolved"] <= 0.01 for p in p_all)
+    out += ["", "(reach / leave / unresolved of the default proof; \"cells / steps\": cells pushed and interval "
+            "Euler steps in all.) The ratio to the sampled estimate at the defaults: "
+            + ", ".join(f"{p['ratio_to_basins']:.1f}x" for p in p_all)
+            + f" ({met} of {len(p_all)} within 10x at most 1% unresolved); with `decide=0.9`: "
+            + ", ".join(f"{r['prove_decide']['ratio_to_basins']:.1f}x" for r in rows)
+            + f". Cells pushed per second: {_span([p['cells_per_s'] for p in p_all], '.1e')}; interval steps per "
+            f"second: {_span([p['steps_per_s'] for p in p_all], '.1e')}, against "
+            f"{_span([r['basins']['vehicle_steps_per_s'] for r in rows], '.1e')} plain float vehicle-steps per "
+            "second of the sampled roll-out (SIMD, 2000 poses) in the same run."]
+    names = list(rows[0].get("parts", {}))
+    if names:
+        out += ["", "What each part buys: the default proof with one part changed, one run each; the time ratio to "
+                "the default's median and, where the part changes the work, the ratio of interval steps (which "
+                "does not depend on the load).", "",
+                "| part changed | " + " | ".join(r["vehicle"] for r in rows) + " |",
+                "|---|" + "---|" * len(rows)]
+        for name in names:
+            cells = []
+            for r in rows:
+                part, base = r["parts"].get(name, {}), r["prove_default"]
+                cell = f"{part['ratio_to_default']:.2f}x" if "ratio_to_default" in part else "?"
+                if "steps" in part:
+                    cell += f" ({part['steps'] / base['steps']:.2f} of the steps)"
+                cells.append(cell)
+            out.append(f"| {name} | " + " | ".join(cells) + " |")
+    return out
+
+
+def render_proof_cost() -> str:
+    """docs/proofs.md's block, markers included."""
+    d = _load("proof.json")
+    body = _proof_cost_rows(d) if d else ["(not measured yet: proof.json)"]
+    return "\n".join([BEGIN, "<!-- generated by `python -m benchmarks.readme` from benchmarks/proof.json: "
+                      "do not edit -->", "", *body, "", END])
+
+
 def replace_block(text: str, block: str) -> str:
     """``text`` with its measured block replaced by ``block``; ValueError without markers."""
     i, j = text.find(BEGIN), text.find(END)
@@ -224,7 +289,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check", action="store_true", help="exit 1 if a file's block is stale")
     args = ap.parse_args(argv)
     stale = []
-    for path, block in ((README, render()), (PERFORMANCE, render_performance())):
+    for path, block in ((README, render()), (PERFORMANCE, render_performance()), (PROOFS, render_proof_cost())):
         text = path.read_text()
         try:
             new = replace_block(text, block)
@@ -241,7 +306,7 @@ def main(argv: list[str] | None = None) -> int:
         if stale:
             print(f"the measured block of {names} is stale: run python -m benchmarks.readme", file=sys.stderr)
             return 1
-        print("the measured blocks of README.md and docs/performance.md match benchmarks/*.json")
+        print("the measured blocks of README.md, docs/performance.md and docs/proofs.md match benchmarks/*.json")
         return 0
     print(f"rewrote the measured block of {names}" if stale else "the measured blocks are already current")
     return 0

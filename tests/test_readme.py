@@ -64,7 +64,8 @@ def test_readme_is_a_front_page():
     assert n <= 200, f"README.md has {n} lines, at most 200: move detail to a page of docs/"
 
 
-@pytest.mark.parametrize("page, renderer", [("README.md", "render"), ("docs/performance.md", "render_performance")])
+@pytest.mark.parametrize("page, renderer", [("README.md", "render"), ("docs/performance.md", "render_performance"),
+                                            ("docs/proofs.md", "render_proof_cost")])
 def test_measured_block_is_generated(page, renderer):
     import benchmarks.readme as generated
 
