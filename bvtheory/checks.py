@@ -98,8 +98,11 @@ BASIN_MODES = ("auto", "proof", "sample")
 #: unresolved cells where the answer can still change, docs/proofs.md).
 PROOF_RESOLUTION = 16
 #: Cell budget of the proof inside check (``prove_basin``'s ``max_cells``): cells pushed in all,
-#: the base grid's included. The prover's own default; the grid's vehicles settle within it.
-PROOF_MAX_CELLS = 40_000
+#: the base grid's included. Three times the prover's own default: where a separatrix band is
+#: resolved level by level, each round needs about twice the cells of the one before, and a
+#: round cut short by the budget settles nothing (the slow-circling repairs of the paper's grid
+#: settle at 49,404-107,108 cells, 3-8 s on 2 cores). A proof that settles sooner stops sooner.
+PROOF_MAX_CELLS = 120_000
 #: The pose form inside check (a non-radial stimulus): 16^3 base cells over (x, y, theta), the
 #: unresolved ones refined 2 x 2 x 2 once (about 9,000 cells, 4-5 s of CPU, plus about 10 s for the
 #: rest-curve target; docs/proofs.md, "The pose form"). It proves little at this resolution (leave a
