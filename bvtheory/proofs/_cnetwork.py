@@ -50,6 +50,7 @@ engine (:func:`translatable`).
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -301,6 +302,43 @@ static void act_bounds(int kind, double zl, double zh, double c0, double c1, int
 """
 
 
+def _exact_gradients(prog: Any) -> dict[int, np.ndarray]:
+    """The vectors of ``prog`` whose gradient columns are constants known here and whose Hessian
+    is exactly 0, with their gradients (w x 2): the readings (the identity), and an affine layer
+    of such a vector where W G is exactly a double in every entry (so W e_j of the readings:
+    a column of W). Their derivative columns are not propagated; an affine layer of one computes
+    its value columns only, an activation of one reads the constants."""
+    exact: dict[int, np.ndarray] = {0: np.eye(2)}
+    for k, op in enumerate(prog.ops):
+        if op[0] != "affine" or op[1] not in exact:
+            continue
+        G = exact[op[1]]
+        W = np.asarray(op[2], float)
+        Z = np.empty((W.shape[0], 2))
+        ok = True
+        for i in range(W.shape[0]):
+            for j in range(2):
+                z = sum((Fraction(float(W[i, e])) * Fraction(float(G[e, j])) for e in range(W.shape[1])), Fraction(0))
+                Z[i, j] = float(z)
+                ok &= Fraction(Z[i, j]) == z
+        if ok:
+            exact[k + 1] = Z
+    return exact
+
+
+def _product_bounds(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Elementwise |a b| as an interval [lo, hi] of doubles (from the exact product, rounded
+    outwards) and the sign mask (1.0 where a b < 0)."""
+    lo, hi, neg = np.empty(a.shape), np.empty(a.shape), np.empty(a.shape)
+    for idx in np.ndindex(a.shape):
+        f = abs(Fraction(float(a[idx])) * Fraction(float(b[idx])))
+        d = float(f)
+        lo[idx] = d if Fraction(d) <= f else np.nextafter(d, -np.inf)
+        hi[idx] = d if Fraction(d) >= f else np.nextafter(d, np.inf)
+        neg[idx] = 1.0 if float(a[idx]) * float(b[idx]) < 0 else 0.0
+    return lo, hi, neg
+
+
 def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tuple[str, str]:
     """(data, function) C of the forward interval pass of order ``order``: ``net_<tag>_f<order>``
     maps readings il, ih [2][L] to the 12 output slots [12][L] (slots above the order: NaN). The
@@ -322,35 +360,62 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
     if order >= 2:
         body.append("    for (int j = 3; j < 6; ++j) { V0l[e][j * L + i] = 0.0; V0h[e][j * L + i] = 0.0; }")
     body.append("  }")
+    # vectors whose derivative columns are constants (written here, not propagated): the arrays
+    # are written whatever the order (functions of one network share them)
+    exact = _exact_gradients(prog)
+    for x, G in exact.items():
+        data.append(_array(f"XG{dtag}_{x}", G))
+    known = set(exact) if order >= 1 else set()   # (at order 0 there are no derivative columns)
+    written = {0}   # exact vectors whose derivative columns are in their arrays
+
+    def materialise(x: int) -> None:
+        """Write the constant derivative columns of an exact vector x (for a reader of all its columns)."""
+        if x not in known or x in written:
+            return
+        written.add(x)
+        body.append(f"  for (int e = 0; e < {widths[x]}; ++e) for (int i = 0; i < L; ++i) {{")
+        body.append(f"    for (int j = 0; j < 2; ++j) {{ V{x}l[e][(1 + j) * L + i] = XG{dtag}_{x}[e][j]; "
+                    f"V{x}h[e][(1 + j) * L + i] = XG{dtag}_{x}[e][j]; }}")
+        if order >= 2:
+            body.append(f"    for (int j = 3; j < 6; ++j) {{ V{x}l[e][j * L + i] = 0.0; V{x}h[e][j * L + i] = 0.0; }}")
+        body.append("  }")
+
     for k, op in enumerate(prog.ops):
         v = k + 1
         w = widths[v]
         name = op[0]
+        if not (name in ("affine", "clip") or (name == "act" and op[2] != "identity")):
+            for x in (op[1] if name == "concat" else op[1:3] if name in ("add", "sub") else op[1:2]):
+                materialise(int(x))
         body.append(f"  double V{v}l[{w}][{M}], V{v}h[{w}][{M}];  /* {name} */")
         if name == "affine":
             _, x, W, b = op
+            # an exact input: its value columns only (the output's derivative columns: constants)
+            Ma = "L" if v in known else M
+            if v not in known:
+                materialise(x)
             n_in = W.shape[1]
             n = n_in + 2
             gamma = n * _U / (1.0 - n * _U)
             bias = np.zeros(W.shape[0]) if b is None else np.asarray(b, float)
             data += [_array(f"W{dtag}_{k}", W), _array(f"A{dtag}_{k}", np.abs(W)), _array(f"B{dtag}_{k}", bias),
                      _array(f"R{dtag}_{k}", _row_abs_up(W))]
-            body.append(f"""  {{ double cx[{n_in}][{M}], rx[{n_in}][{M}], mc[{M}], rm[{M}];
-    for (int m = 0; m < {M}; ++m) {{ mc[m] = 0.0; rm[m] = 0.0; }}
-    for (int e = 0; e < {n_in}; ++e) for (int m = 0; m < {M}; ++m) {{
+            body.append(f"""  {{ double cx[{n_in}][{Ma}], rx[{n_in}][{Ma}], mc[{Ma}], rm[{Ma}];
+    for (int m = 0; m < {Ma}; ++m) {{ mc[m] = 0.0; rm[m] = 0.0; }}
+    for (int e = 0; e < {n_in}; ++e) for (int m = 0; m < {Ma}; ++m) {{
       double lo = V{x}l[e][m], hi = V{x}h[e][m], c = 0.5 * (lo + hi);
       double r = mx(hi - c, c - lo);
       cx[e][m] = c; rx[e][m] = r > 0 ? up(r) : r; mc[m] = mx(mc[m], fabs(c)); rm[m] = mx(rm[m], rx[e][m]); }}
-    double zc[{W.shape[0]}][{M}], zr[{W.shape[0]}][{M}];
+    double zc[{W.shape[0]}][{Ma}], zr[{W.shape[0]}][{Ma}];
     if (all_narrow) memset(zr, 0, sizeof(zr));
-    if (all_narrow) gemm1({W.shape[0]}, {n_in}, {M}, &W{dtag}_{k}[0][0], &cx[0][0], &zc[0][0]);
-    else gemm2({W.shape[0]}, {n_in}, {M}, &W{dtag}_{k}[0][0], &A{dtag}_{k}[0][0], &cx[0][0], &rx[0][0],
+    if (all_narrow) gemm1({W.shape[0]}, {n_in}, {Ma}, &W{dtag}_{k}[0][0], &cx[0][0], &zc[0][0]);
+    else gemm2({W.shape[0]}, {n_in}, {Ma}, &W{dtag}_{k}[0][0], &A{dtag}_{k}[0][0], &cx[0][0], &rx[0][0],
             &zc[0][0], &zr[0][0]);
-    double bs[{M}], nw[{M}];   /* the bias's column mask; the lanes whose radius is by row sums */
-    for (int m = 0; m < {M}; ++m) {{ bs[m] = m < L; nw[m] = all_narrow | narrow[m % L]; }}
+    double bs[{Ma}], nw[{Ma}];   /* the bias's column mask; the lanes whose radius is by row sums */
+    for (int m = 0; m < {Ma}; ++m) {{ bs[m] = m < L; nw[m] = all_narrow | narrow[m % L]; }}
     for (int i = 0; i < {W.shape[0]}; ++i) {{
       const double bi = B{dtag}_{k}[i], ri = R{dtag}_{k}[i];
-      for (int m = 0; m < {M}; ++m) {{
+      for (int m = 0; m < {Ma}; ++m) {{
         double zi = zc[i][m] + bs[m] * bi;   /* + b in the value's columns, + 0 (exact) elsewhere */
         double ac = ri * mc[m] + bs[m] * fabs(bi);
         double zrm = nw[m] != 0.0 ? ri * rm[m] : zr[i][m];   /* |W| r <= ||W_i||_1 max r */
@@ -394,13 +459,14 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
                 kind, c0, c1 = str({"tanh": 0, "sigmoid": 1, "relu": 2, "softplus": 3}[op[2]]), "0.0", "0.0"
             lines = [f"  {{ double Sl[{w}][L], Sh[{w}][L], Kl[{w}][L], Kh[{w}][L];"]
             if kind == "0":   # tanh: branch-free inline bounds over contiguous copies (one vector loop)
-                lines += [f"  double Zl[{w}][L], Zh[{w}][L], Yl[{w}][L], Yh[{w}][L];",
-                          f"  for (int e = 0; e < {w}; ++e) {{ memcpy(Zl[e], V{x}l[e], sizeof(Zl[e])); "
-                          f"memcpy(Zh[e], V{x}h[e], sizeof(Zh[e])); }}",
-                          f"  for (int q = 0; q < {w} * L; ++q) tanh_value(Zl[0][q], Zh[0][q], &Yl[0][q], &Yh[0][q]);",
+                # (flat arrays: one loop over all w L entries indexes within its array)
+                lines += [f"  double Zl[{w} * L], Zh[{w} * L], Yl[{w} * L], Yh[{w} * L];",
+                          f"  for (int e = 0; e < {w}; ++e) {{ memcpy(&Zl[e * L], V{x}l[e], L * sizeof(double)); "
+                          f"memcpy(&Zh[e * L], V{x}h[e], L * sizeof(double)); }}",
+                          f"  for (int q = 0; q < {w} * L; ++q) tanh_value(Zl[q], Zh[q], &Yl[q], &Yh[q]);",
                           f"  for (int e = 0; e < {w}; ++e) for (int i = 0; i < L; ++i)",
-                          f"    tanh_slopes(Zl[e][i], Zh[e][i], Yl[e][i], Yh[e][i], &V{v}l[e][i], &V{v}h[e][i], "
-                          "&Sl[e][i], &Sh[e][i], &Kl[e][i], &Kh[e][i]);"]
+                          f"    tanh_slopes(Zl[e * L + i], Zh[e * L + i], Yl[e * L + i], Yh[e * L + i], &V{v}l[e][i], "
+                          f"&V{v}h[e][i], &Sl[e][i], &Sh[e][i], &Kl[e][i], &Kh[e][i]);"]
             else:
                 lines += [f"  for (int e = 0; e < {w}; ++e) for (int i = 0; i < L; ++i) {{",
                           "    double bb[6];",
@@ -410,11 +476,28 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
                           "  }"]
             lines.append("  (void)Kl; (void)Kh;")
             # the derivative columns lane by lane (branch-free interval products: vectorised)
-            if order >= 1:
+            if x in exact:   # (whatever the order: functions of one network share the arrays)
+                pa, pb, pn = _product_bounds(exact[x][:, [0, 0, 1]], exact[x][:, [0, 1, 1]])
+                data += [_array(f"PA{dtag}_{k}", pa), _array(f"PB{dtag}_{k}", pb), _array(f"PN{dtag}_{k}", pn)]
+            if order >= 1 and x in known:   # y' = s G, y'' = k (G_a G_b) (G constant, its Hessian 0)
+                lines.append(f"  for (int e = 0; e < {w}; ++e) for (int j = 1; j < 3; ++j) for (int i = 0; i < L; ++i)")
+                lines.append(f"    iv_mul_pos(Sl[e][i], Sh[e][i], XG{dtag}_{x}[e][j - 1], XG{dtag}_{x}[e][j - 1], "
+                             f"&V{v}l[e][j * L + i], &V{v}h[e][j * L + i]);")
+                if order >= 2:   # |G_a G_b| k, negated where G_a G_b < 0
+                    lines.append(f"  for (int e = 0; e < {w}; ++e) for (int q = 0; q < 3; ++q) {{")
+                    lines.append(f"    const double pa = PA{dtag}_{k}[e][q], pb = PB{dtag}_{k}[e][q], "
+                                 f"ng = PN{dtag}_{k}[e][q]; const int hc = (3 + q) * L;")
+                    lines.append("    for (int i = 0; i < L; ++i) {")
+                    lines.append("      double tl, th; iv_mul_pos(pa, pb, Kl[e][i], Kh[e][i], &tl, &th);")
+                    lines.append(f"      V{v}l[e][hc + i] = ng > 0.0 ? -th : tl; "
+                                 f"V{v}h[e][hc + i] = ng > 0.0 ? -tl : th;")
+                    lines.append("    }")
+                    lines.append("  }")
+            elif order >= 1:
                 lines.append(f"  for (int e = 0; e < {w}; ++e) for (int j = 1; j < 3; ++j) for (int i = 0; i < L; ++i)")
                 lines.append(f"    iv_mul_pos(Sl[e][i], Sh[e][i], V{x}l[e][j * L + i], V{x}h[e][j * L + i], "
                              f"&V{v}l[e][j * L + i], &V{v}h[e][j * L + i]);")
-            if order >= 2:
+            if order >= 2 and x not in known:
                 lines.append(f"  for (int e = 0; e < {w}; ++e) for (int q = 0; q < 3; ++q) {{")
                 lines.append("    const int a = 1 + (q == 2), b = 1 + (q > 0), hc = (3 + q) * L;")
                 lines.append("    for (int i = 0; i < L; ++i) {")
@@ -429,6 +512,7 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
             lines.append("  }")
             body.append("\n".join(lines))
     last = len(prog.ops)
+    materialise(last)
     out = ["  for (int i = 0; i < L; ++i) {"]
     for s in range(N_OUT):
         src: tuple[int, int] | None
