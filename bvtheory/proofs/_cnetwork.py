@@ -113,6 +113,16 @@ def _array(name: str, a: np.ndarray) -> str:
     return f"static const double {name}[{a.shape[0]}][{a.shape[1]}] = {{\n  {rows}}};"
 
 
+def _array32_up(name: str, a: np.ndarray) -> str:
+    """A static float array of the entries of ``a`` (>= 0) rounded up to single precision."""
+    a = np.asarray(a, float)
+    f = a.astype(np.float32)
+    f = np.where(f.astype(float) < a, np.nextafter(f, np.float32(np.inf)), f)
+    assert np.all(f.astype(float) >= a)
+    rows = ",\n  ".join("{" + ", ".join(float(x).hex() + "f" for x in row) + "}" for row in f)
+    return f"static const float {name}[{a.shape[0]}][{a.shape[1]}] = {{\n  {rows}}};"
+
+
 def _row_abs_up(W: np.ndarray) -> np.ndarray:
     """sum_k |W_ik| per row, rounded up (math.fsum is correctly rounded; one ulp up bounds it)."""
     return np.array([np.nextafter(math.fsum(abs(float(x)) for x in row), np.inf) for row in W])
@@ -138,39 +148,40 @@ INL double ahi(double x) { return x + (fabs(x) * ACT_REL + ACT_ABS); }
     if ((zh) - (zl) <= NARROW * (1.0 + fabs(zl))) { double m_ = 0.5 * ((zl) + (zh)), t_ = fz(m_); \
       *(yl) = dn(alo(t_) - up(m_ - (zl))); *(yh) = up(ahi(t_) + up((zh) - m_)); } \
     else { *(yl) = alo(fz(zl)); *(yh) = ahi(fz(zh)); } } while (0)
-/* zc = W cx, zr = A rx (W, A: nout x nin; cx, rx, zc, zr: rows of M, a multiple of 8), fused
-   multiply-adds in e order; two rows by eight columns at a time in registers */
-static void gemm2(int nout, int nin, int M, const double* restrict W, const double* restrict A,
-                  const double* restrict cx, const double* restrict rx, double* restrict zc, double* restrict zr) {
-  int i = 0;
-  for (; i + 1 < nout; i += 2)
-    for (int m0 = 0; m0 < M; m0 += 8) {
-      double c0[8] = {0}, c1[8] = {0}, r0[8] = {0}, r1[8] = {0};
-      for (int e = 0; e < nin; ++e) {
-        const double* x = cx + (int64_t)e * M + m0; const double* y = rx + (int64_t)e * M + m0;
-        double w0 = W[i * nin + e], w1 = W[(i + 1) * nin + e], a0 = A[i * nin + e], a1 = A[(i + 1) * nin + e];
-#pragma GCC unroll 8
-        for (int j = 0; j < 8; ++j) {
-          c0[j] = fma(w0, x[j], c0[j]); c1[j] = fma(w1, x[j], c1[j]);
-          r0[j] = fma(a0, y[j], r0[j]); r1[j] = fma(a1, y[j], r1[j]);
-        }
+/* zc = W cx in double, zr = A rx in single precision (W, A: nout x nin; cx, rx, zc, zr: rows of
+   M, a multiple of 8), fused multiply-adds in e order; two rows by 16 columns at a time in
+   registers (then 8) */
+#define GEMM_BLOCK(NB) \
+      double c0[NB] = {0}, c1[NB] = {0}; float r0[NB] = {0}, r1[NB] = {0}; \
+      for (int e = 0; e < nin; ++e) { \
+        const double* x = cx + (int64_t)e * M + m0; const float* y = rx + (int64_t)e * M + m0; \
+        double w0 = W[i * nin + e], w1 = W[i1 * nin + e]; float a0 = A[i * nin + e], a1 = A[i1 * nin + e]; \
+        _Pragma("GCC unroll 16") \
+        for (int j = 0; j < NB; ++j) { \
+          c0[j] = fma(w0, x[j], c0[j]); c1[j] = fma(w1, x[j], c1[j]); \
+          r0[j] = fmaf(a0, y[j], r0[j]); r1[j] = fmaf(a1, y[j], r1[j]); \
+        } \
+      } \
+      for (int j = 0; j < NB; ++j) { \
+        zc[(int64_t)i * M + m0 + j] = c0[j]; zr[(int64_t)i * M + m0 + j] = r0[j]; \
+        zc[(int64_t)i1 * M + m0 + j] = c1[j]; zr[(int64_t)i1 * M + m0 + j] = r1[j]; \
       }
-      for (int j = 0; j < 8; ++j) {
-        zc[(int64_t)i * M + m0 + j] = c0[j]; zc[(int64_t)(i + 1) * M + m0 + j] = c1[j];
-        zr[(int64_t)i * M + m0 + j] = r0[j]; zr[(int64_t)(i + 1) * M + m0 + j] = r1[j];
-      }
-    }
-  for (; i < nout; ++i)
-    for (int m0 = 0; m0 < M; m0 += 8) {
-      double c0[8] = {0}, r0[8] = {0};
-      for (int e = 0; e < nin; ++e) {
-        const double* x = cx + (int64_t)e * M + m0; const double* y = rx + (int64_t)e * M + m0;
-        double w0 = W[i * nin + e], a0 = A[i * nin + e];
-#pragma GCC unroll 8
-        for (int j = 0; j < 8; ++j) { c0[j] = fma(w0, x[j], c0[j]); r0[j] = fma(a0, y[j], r0[j]); }
-      }
-      for (int j = 0; j < 8; ++j) { zc[(int64_t)i * M + m0 + j] = c0[j]; zr[(int64_t)i * M + m0 + j] = r0[j]; }
-    }
+static void gemm2(int nout, int nin, int M, const double* restrict W, const float* restrict A,
+                  const double* restrict cx, const float* restrict rx, double* restrict zc, float* restrict zr) {
+  for (int i = 0; i < nout; i += 2) {
+    const int i1 = i + 1 < nout ? i + 1 : i;   /* (an odd last row twice: the same values) */
+    int m0 = 0;
+    for (; m0 + 16 <= M; m0 += 16) { GEMM_BLOCK(16) }
+    for (; m0 < M; m0 += 8) { GEMM_BLOCK(8) }
+  }
+}
+#undef GEMM_BLOCK
+/* a radius r >= 0 (or NaN) rounded up to single precision, at least 2^-126 where r > 0 (no
+   subnormal radii: they would slow the products down) */
+INL float up32(double r) {
+  float f = (float)r;
+  uint32_t u; memcpy(&u, &f, 4); u += (r > 0) & ((double)f < r); memcpy(&f, &u, 4);
+  return (r > 0 && f < 0x1p-126f) ? 0x1p-126f : f;
 }
 /* zc = W cx only (the radius of a narrow box by row sums instead) */
 static void gemm1(int nout, int nin, int M, const double* restrict W, const double* restrict cx, double* restrict zc) {
@@ -398,15 +409,30 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
             n = n_in + 2
             gamma = n * _U / (1.0 - n * _U)
             bias = np.zeros(W.shape[0]) if b is None else np.asarray(b, float)
-            data += [_array(f"W{dtag}_{k}", W), _array(f"A{dtag}_{k}", np.abs(W)), _array(f"B{dtag}_{k}", bias),
+            # the radius's dot products in single precision: |W| rounded up, r rounded up, and the
+            # computed sum t of n_in non-negative fused products (each rounded to nearest: relative
+            # error <= u = 2^-24, absolute <= 2^-150 in the subnormal range) bounds the exact sum S by
+            # S <= (t + n_in 2^-150) (1 + gamma), gamma = n_in u / (1 - n_in u) (Higham, lemma 3.1);
+            # t (1 + gamma) (1 + 2^-51) + (n_in + 1) 2^-149 in double covers that with its own two
+            # roundings (relative 2^-53 each)
+            u32 = 2.0**-24
+            g32 = n_in * u32 / (1.0 - n_in * u32)
+            k32 = float(np.nextafter(np.nextafter((1.0 + g32) * (1.0 + 2.0**-51), np.inf), np.inf))
+            t32 = (n_in + 1) * 2.0**-149
+            data += [_array(f"W{dtag}_{k}", W), _array32_up(f"A{dtag}_{k}", np.abs(W)), _array(f"B{dtag}_{k}", bias),
                      _array(f"R{dtag}_{k}", _row_abs_up(W))]
-            body.append(f"""  {{ double cx[{n_in}][{Ma}], rx[{n_in}][{Ma}], mc[{Ma}], rm[{Ma}];
+            body.append(f"""  {{ double cx[{n_in}][{Ma}], mc[{Ma}], rm[{Ma}]; float rx[{n_in}][{Ma}];
     for (int m = 0; m < {Ma}; ++m) {{ mc[m] = 0.0; rm[m] = 0.0; }}
     for (int e = 0; e < {n_in}; ++e) for (int m = 0; m < {Ma}; ++m) {{
       double lo = V{x}l[e][m], hi = V{x}h[e][m], c = 0.5 * (lo + hi);
       double r = mx(hi - c, c - lo);
-      cx[e][m] = c; rx[e][m] = r > 0 ? up(r) : r; mc[m] = mx(mc[m], fabs(c)); rm[m] = mx(rm[m], rx[e][m]); }}
-    double zc[{W.shape[0]}][{Ma}], zr[{W.shape[0]}][{Ma}];
+      r = r > 0 ? up(r) : r;
+      cx[e][m] = c; mc[m] = mx(mc[m], fabs(c)); rm[m] = mx(rm[m], r); }}
+    if (!all_narrow)   /* (narrow lanes only: every radius by row sums) */
+      for (int e = 0; e < {n_in}; ++e) for (int m = 0; m < {Ma}; ++m) {{
+        double lo = V{x}l[e][m], hi = V{x}h[e][m], c = cx[e][m], r = mx(hi - c, c - lo);
+        rx[e][m] = up32(r > 0 ? up(r) : r); }}
+    double zc[{W.shape[0]}][{Ma}]; float zr[{W.shape[0]}][{Ma}];
     if (all_narrow) memset(zr, 0, sizeof(zr));
     if (all_narrow) gemm1({W.shape[0]}, {n_in}, {Ma}, &W{dtag}_{k}[0][0], &cx[0][0], &zc[0][0]);
     else gemm2({W.shape[0]}, {n_in}, {Ma}, &W{dtag}_{k}[0][0], &A{dtag}_{k}[0][0], &cx[0][0], &rx[0][0],
@@ -418,7 +444,8 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
       for (int m = 0; m < {Ma}; ++m) {{
         double zi = zc[i][m] + bs[m] * bi;   /* + b in the value's columns, + 0 (exact) elsewhere */
         double ac = ri * mc[m] + bs[m] * fabs(bi);
-        double zrm = nw[m] != 0.0 ? ri * rm[m] : zr[i][m];   /* |W| r <= ||W_i||_1 max r */
+        /* |W| r <= ||W_i||_1 max r (narrow lanes), or the single-precision sum's bound */
+        double zrm = nw[m] != 0.0 ? ri * rm[m] : (double)zr[i][m] * {_hex(k32)} + {_hex(t32)};
         double rad = (zrm + {_hex(gamma)} * ac) * {_hex(1.0 + 2.0 * gamma)} + {_hex(2.0**-1000 * n)};
         V{v}l[i][m] = dn(zi - rad); V{v}h[i][m] = up(zi + rad);
       }}
