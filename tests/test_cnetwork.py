@@ -258,3 +258,37 @@ def test_a_box_s_enclosure_does_not_depend_on_what_was_enclosed_before():
     assert np.all((first[0][:L] <= v.reshape(2000, L, 2)) & (v.reshape(2000, L, 2) <= first[1][:L]))
     g = g.reshape(2000, L, 2, 2)
     assert np.all((first[2][:L] <= g) & (g <= first[3][:L]))
+
+
+def test_a_64_wide_layer_s_single_precision_radii_hold_the_float_network_at_the_corners():
+    """Through a 64 x 64 layer (the radius's dot products in single precision, their rounding
+    bounded by (1 + gamma_64)) value, gradient and Hessian enclose the float network at the
+    corners and random points of boxes up to 1 wide, at most 1e-3 wider than the NumPy engine's
+    (relative; 2e-5 in the median) where both are known."""
+    rng = np.random.default_rng(21)
+    h = 64
+    prog = Program([["affine", 0, rng.normal(0, 0.8, (h, 2)).tolist(), rng.normal(0, 0.5, h).tolist()],
+                    ["act", 1, "tanh"],
+                    ["affine", 2, (rng.normal(0, 1.5, (h, h)) / math.sqrt(h)).tolist(), rng.normal(0, 0.2, h).tolist()],
+                    ["act", 3, "tanh"],
+                    ["affine", 4, rng.normal(0, 0.3, (2, h)).tolist(), [0.1, -0.1]]])
+    n = 1000
+    c = rng.uniform(-1, 5, (n, 2))
+    w = 10 ** rng.uniform(-6, 0, (n, 2))
+    lo, hi = c - w, c + w
+    enc = _cengine.network_enclosure(prog, lo, hi)
+    if enc is None:
+        pytest.skip("no C compiler")
+    corners = [np.column_stack([(lo if a else hi)[:, 0], (lo if b else hi)[:, 1]]) for a in (0, 1) for b in (0, 1)]
+    points = corners + [lo + (hi - lo) * rng.uniform(size=lo.shape) for _ in range(4)]
+    for x in points:
+        for v, (el, eh) in zip(prog.forward(x, 2), ((enc[0], enc[1]), (enc[2], enc[3]), (enc[4], enc[5]))):
+            known = ~np.isnan(el)
+            assert known.mean() > 0.99
+            assert np.all((el[known] <= v[known]) & (v[known] <= eh[known]))
+    ref = prog.enclose_derivatives(lo, hi)
+    for k in (0, 2, 4):
+        known = ~(np.isnan(ref[k]) | np.isnan(enc[k]))
+        wa, wc = (ref[k + 1] - ref[k])[known], (enc[k + 1] - enc[k])[known]
+        assert np.all(wc <= (1 + 1e-3) * wa + 1e-12 * (1 + np.abs(ref[k][known])))
+        assert np.median(wc / wa) < 1 + 2e-5    # the single-precision bound: ~4e-6 wider radii
