@@ -16,11 +16,20 @@ compiled engine is cached per network.
 * an affine layer W x + b in midpoint-radius form on every column (value, gradient, Hessian
   entries) of the lane batch: c = mid(x), r = up(max(hi - c, c - lo)) (r = 0 where the difference is 0:
   then it is exact, and no subnormal radius slows the products down); z_c = fl(W c) + b by fused
-  multiply-adds in k order, z_r = fl(|W| r); the radius (z_r + gamma_{n+2} (||W_i||_1 max|c| + |b_i|))
-  (1 + 2 gamma_{n+2}) + 2^-1000 (n + 2) covers |W| r and the rounding of both dot products
-  (Higham's bound holds for any summation order and for fused multiply-adds; the row sums
-  ||W_i||_1 are summed exactly and rounded up in Python); the bounds z_c -+ radius are moved one
-  ulp outwards;
+  multiply-adds in k order; z_r, a bound on |W| r, from the same dot product in single precision
+  (|W| and r rounded up to floats, r at least 2^-126 where it is not 0; the computed sum t of the
+  n non-negative fused products satisfies |W| r <= (t + n 2^-150) (1 + gamma32_n), gamma32_n =
+  n 2^-24 / (1 - n 2^-24), Higham's lemma 3.1 with the subnormal range's absolute error; z_r =
+  t (1 + gamma32_n) (1 + 2^-51) + (n + 1) 2^-149 in double covers it with its own roundings: the
+  radius about 4e-6 wider than in double, the dot product twice as fast); the radius (z_r +
+  gamma_{n+2} (||W_i||_1 max|c| + |b_i|)) (1 + 2 gamma_{n+2}) + 2^-1000 (n + 2) covers |W| r
+  and the rounding of the midpoint's dot product (Higham's bound holds for any summation order
+  and for fused multiply-adds; the row sums ||W_i||_1 are summed exactly and rounded up in
+  Python); the bounds z_c -+ radius are moved one ulp outwards;
+* an affine layer of the readings (or of such a layer) has exact constant gradient columns (W
+  e_j: a column of W, checked exactly in rationals) and a zero Hessian: only its value columns
+  are propagated, and the next activation takes y' = s G and y'' = k (G_a G_b) (G_a G_b rounded
+  outwards from its exact value) from constants;
 * sums and products of intervals by the engine's ``iv_add``, ``iv_mul`` (one ulp outwards);
 * tanh by ``bv_tanh`` of ``bvtheory/elementary.h`` (a fixed sequence of IEEE operations, inlined:
   the neurons' loop vectorises) at both ends of the argument interval, widened by 2^-44 relative
