@@ -432,15 +432,14 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
                      _array(f"R{dtag}_{k}", _row_abs_up(W))]
             body.append(f"""  {{ double cx[{n_in}][{Ma}], mc[{Ma}], rm[{Ma}]; float rx[{n_in}][{Ma}];
     for (int m = 0; m < {Ma}; ++m) {{ mc[m] = 0.0; rm[m] = 0.0; }}
-    for (int e = 0; e < {n_in}; ++e) for (int m = 0; m < {Ma}; ++m) {{
-      double lo = V{x}l[e][m], hi = V{x}h[e][m], c = 0.5 * (lo + hi);
-      double r = mx(hi - c, c - lo);
-      r = r > 0 ? up(r) : r;
-      cx[e][m] = c; mc[m] = mx(mc[m], fabs(c)); rm[m] = mx(rm[m], r); }}
-    if (!all_narrow)   /* (narrow lanes only: every radius by row sums) */
-      for (int e = 0; e < {n_in}; ++e) for (int m = 0; m < {Ma}; ++m) {{
-        double lo = V{x}l[e][m], hi = V{x}h[e][m], c = cx[e][m], r = mx(hi - c, c - lo);
-        rx[e][m] = up32(r > 0 ? up(r) : r); }}
+#define MIDRAD(RX) for (int e = 0; e < {n_in}; ++e) for (int m = 0; m < {Ma}; ++m) {{ \
+      double lo = V{x}l[e][m], hi = V{x}h[e][m], c = 0.5 * (lo + hi); \
+      double r = mx(hi - c, c - lo); \
+      r = r > 0 ? up(r) : r; \
+      cx[e][m] = c; mc[m] = mx(mc[m], fabs(c)); rm[m] = mx(rm[m], r); RX; }}
+    if (all_narrow) {{ MIDRAD((void)0) }}   /* (narrow lanes only: every radius by row sums) */
+    else {{ MIDRAD(rx[e][m] = up32(r)) }}
+#undef MIDRAD
     double zc[{W.shape[0]}][{Ma}]; float zr[{W.shape[0]}][{Ma}];
     if (all_narrow) memset(zr, 0, sizeof(zr));
     if (all_narrow) gemm1({W.shape[0]}, {n_in}, {Ma}, &W{dtag}_{k}[0][0], &cx[0][0], &zc[0][0]);
