@@ -14,10 +14,12 @@ compiled engine is cached per network.
 **Rounding** (the engine's rules, :mod:`bvtheory.proofs._cengine`):
 
 * an affine layer W x + b in midpoint-radius form on every column (value, gradient, Hessian
-  entries) of the lane batch: c = mid(x), r = up(max(hi - c, c - lo)) (r = 0 where the difference is 0:
-  then it is exact, and no subnormal radius slows the products down); z_c = fl(W c) + b by fused
-  multiply-adds in k order; z_r, a bound on |W| r, from the same dot product in single precision
-  (|W| and r rounded up to floats, r at least 2^-126 where it is not 0; the computed sum t of the
+  entries) of the lane batch: c = mid(x), r = max(hi - c, c - lo) rounded to nearest (0 where
+  the difference is 0: then it is exact), its bounds: r (1 + 2^-22) rounded to a float (at least
+  r / (1 - 2^-53), which holds the exact radius; at least 2^-126 where r > 0, so that no subnormal
+  radius slows the products down), and a column's largest r two ulps up (for the narrow lanes'
+  row sums); z_c = fl(W c) + b by fused multiply-adds in k order; z_r, a bound on |W| r, from the
+  same dot product in single precision (|W| rounded up to floats; the computed sum t of the
   n non-negative fused products satisfies |W| r <= (t + n 2^-150) (1 + gamma32_n), gamma32_n =
   n 2^-24 / (1 - n 2^-24), Higham's lemma 3.1 with the subnormal range's absolute error; z_r =
   t (1 + gamma32_n) (1 + 2^-51) + (n + 1) 2^-149 in double covers it with its own roundings: the
@@ -185,12 +187,14 @@ static void gemm2(int nout, int nin, int M, const double* restrict W, const floa
   }
 }
 #undef GEMM_BLOCK
-/* a radius r >= 0 (or NaN) rounded up to single precision, at least 2^-126 where r > 0 (no
-   subnormal radii: they would slow the products down) */
+/* a bound in single precision on the exact radius max(hi - c, c - lo) from its value r >= 0
+   rounded to nearest (or NaN): r (1 + 2^-22) rounded to the nearest float is at least r (1 +
+   2^-22) (1 - 2^-53) (1 - 2^-24) >= r / (1 - 2^-53), which bounds the exact radius (a difference
+   rounded to nearest; a subnormal one is exact); at least 2^-126 where r > 0 (every radius below
+   it: and no subnormal radii slow the products down) */
 INL float up32(double r) {
-  float f = (float)r;
-  uint32_t u; memcpy(&u, &f, 4); u += (r > 0) & ((double)f < r); memcpy(&f, &u, 4);
-  return (r > 0 && f < 0x1p-126f) ? 0x1p-126f : f;
+  float f = (float)(r * 0x1.000004p+0);
+  return (r > 0 && !(f >= 0x1p-126f)) ? 0x1p-126f : f;
 }
 /* zc = W cx only (the radius of a narrow box by row sums instead) */
 static void gemm1(int nout, int nin, int M, const double* restrict W, const double* restrict cx, double* restrict zc) {
@@ -435,11 +439,12 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
 #define MIDRAD(RX) for (int e = 0; e < {n_in}; ++e) for (int m = 0; m < {Ma}; ++m) {{ \
       double lo = V{x}l[e][m], hi = V{x}h[e][m], c = 0.5 * (lo + hi); \
       double r = mx(hi - c, c - lo); \
-      r = r > 0 ? up(r) : r; \
       cx[e][m] = c; mc[m] = mx(mc[m], fabs(c)); rm[m] = mx(rm[m], r); RX; }}
     if (all_narrow) {{ MIDRAD((void)0) }}   /* (narrow lanes only: every radius by row sums) */
     else {{ MIDRAD(rx[e][m] = up32(r)) }}
 #undef MIDRAD
+    /* the largest radius, rounded to nearest: two ulps up bound the exact one (0 stays 0: exact) */
+    for (int m = 0; m < {Ma}; ++m) rm[m] = rm[m] > 0 ? up(up(rm[m])) : rm[m];
     double zc[{W.shape[0]}][{Ma}]; float zr[{W.shape[0]}][{Ma}];
     if (all_narrow) memset(zr, 0, sizeof(zr));
     if (all_narrow) gemm1({W.shape[0]}, {n_in}, {Ma}, &W{dtag}_{k}[0][0], &cx[0][0], &zc[0][0]);
