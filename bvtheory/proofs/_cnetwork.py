@@ -14,13 +14,24 @@ compiled engine is cached per network.
 **Rounding** (the engine's rules, :mod:`bvtheory.proofs._cengine`):
 
 * an affine layer W x + b in midpoint-radius form on every column (value, gradient, Hessian
-  entries) of the lane batch: c = mid(x), r = up(max(hi - c, c - lo)) (r = 0 where the difference is 0:
-  then it is exact, and no subnormal radius slows the products down); z_c = fl(W c) + b by fused
-  multiply-adds in k order, z_r = fl(|W| r); the radius (z_r + gamma_{n+2} (||W_i||_1 max|c| + |b_i|))
-  (1 + 2 gamma_{n+2}) + 2^-1000 (n + 2) covers |W| r and the rounding of both dot products
-  (Higham's bound holds for any summation order and for fused multiply-adds; the row sums
-  ||W_i||_1 are summed exactly and rounded up in Python); the bounds z_c -+ radius are moved one
-  ulp outwards;
+  entries) of the lane batch: c = mid(x), r = max(hi - c, c - lo) rounded to nearest (0 where
+  the difference is 0: then it is exact), its bounds: r (1 + 2^-22) rounded to a float (at least
+  r / (1 - 2^-53), which holds the exact radius; at least 2^-126 where r > 0, so that no subnormal
+  radius slows the products down), and a column's largest r two ulps up (for the narrow lanes'
+  row sums); z_c = fl(W c) + b by fused multiply-adds in k order; z_r, a bound on |W| r, from the
+  same dot product in single precision (|W| rounded up to floats; the computed sum t of the
+  n non-negative fused products satisfies |W| r <= (t + n 2^-150) (1 + gamma32_n), gamma32_n =
+  n 2^-24 / (1 - n 2^-24), Higham's lemma 3.1 with the subnormal range's absolute error; z_r =
+  t (1 + gamma32_n) (1 + 2^-51) + (n + 1) 2^-149 in double covers it with its own roundings: the
+  radius about 4e-6 wider than in double, the dot product twice as fast); the radius (z_r +
+  gamma_{n+2} (||W_i||_1 max|c| + |b_i|)) (1 + 2 gamma_{n+2}) + 2^-1000 (n + 2) covers |W| r
+  and the rounding of the midpoint's dot product (Higham's bound holds for any summation order
+  and for fused multiply-adds; the row sums ||W_i||_1 are summed exactly and rounded up in
+  Python); the bounds z_c -+ radius are moved one ulp outwards;
+* an affine layer of the readings (or of such a layer) has exact constant gradient columns (W
+  e_j: a column of W, checked exactly in rationals) and a zero Hessian: only its value columns
+  are propagated, and the next activation takes y' = s G and y'' = k (G_a G_b) (G_a G_b rounded
+  outwards from its exact value) from constants;
 * sums and products of intervals by the engine's ``iv_add``, ``iv_mul`` (one ulp outwards);
 * tanh by ``bv_tanh`` of ``bvtheory/elementary.h`` (a fixed sequence of IEEE operations, inlined:
   the neurons' loop vectorises) at both ends of the argument interval, widened by 2^-44 relative
@@ -50,6 +61,7 @@ engine (:func:`translatable`).
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -112,6 +124,16 @@ def _array(name: str, a: np.ndarray) -> str:
     return f"static const double {name}[{a.shape[0]}][{a.shape[1]}] = {{\n  {rows}}};"
 
 
+def _array32_up(name: str, a: np.ndarray) -> str:
+    """A static float array of the entries of ``a`` (>= 0) rounded up to single precision."""
+    a = np.asarray(a, float)
+    f = a.astype(np.float32)
+    f = np.where(f.astype(float) < a, np.nextafter(f, np.float32(np.inf)), f)
+    assert np.all(f.astype(float) >= a)
+    rows = ",\n  ".join("{" + ", ".join(float(x).hex() + "f" for x in row) + "}" for row in f)
+    return f"static const float {name}[{a.shape[0]}][{a.shape[1]}] = {{\n  {rows}}};"
+
+
 def _row_abs_up(W: np.ndarray) -> np.ndarray:
     """sum_k |W_ik| per row, rounded up (math.fsum is correctly rounded; one ulp up bounds it)."""
     return np.array([np.nextafter(math.fsum(abs(float(x)) for x in row), np.inf) for row in W])
@@ -137,39 +159,42 @@ INL double ahi(double x) { return x + (fabs(x) * ACT_REL + ACT_ABS); }
     if ((zh) - (zl) <= NARROW * (1.0 + fabs(zl))) { double m_ = 0.5 * ((zl) + (zh)), t_ = fz(m_); \
       *(yl) = dn(alo(t_) - up(m_ - (zl))); *(yh) = up(ahi(t_) + up((zh) - m_)); } \
     else { *(yl) = alo(fz(zl)); *(yh) = ahi(fz(zh)); } } while (0)
-/* zc = W cx, zr = A rx (W, A: nout x nin; cx, rx, zc, zr: rows of M, a multiple of 8), fused
-   multiply-adds in e order; two rows by eight columns at a time in registers */
-static void gemm2(int nout, int nin, int M, const double* restrict W, const double* restrict A,
-                  const double* restrict cx, const double* restrict rx, double* restrict zc, double* restrict zr) {
-  int i = 0;
-  for (; i + 1 < nout; i += 2)
-    for (int m0 = 0; m0 < M; m0 += 8) {
-      double c0[8] = {0}, c1[8] = {0}, r0[8] = {0}, r1[8] = {0};
-      for (int e = 0; e < nin; ++e) {
-        const double* x = cx + (int64_t)e * M + m0; const double* y = rx + (int64_t)e * M + m0;
-        double w0 = W[i * nin + e], w1 = W[(i + 1) * nin + e], a0 = A[i * nin + e], a1 = A[(i + 1) * nin + e];
-#pragma GCC unroll 8
-        for (int j = 0; j < 8; ++j) {
-          c0[j] = fma(w0, x[j], c0[j]); c1[j] = fma(w1, x[j], c1[j]);
-          r0[j] = fma(a0, y[j], r0[j]); r1[j] = fma(a1, y[j], r1[j]);
-        }
+/* zc = W cx in double, zr = A rx in single precision (W, A: nout x nin; cx, rx, zc, zr: rows of
+   M, a multiple of 8), fused multiply-adds in e order; two rows by 16 columns at a time in
+   registers (then 8) */
+#define GEMM_BLOCK(NB) \
+      double c0[NB] = {0}, c1[NB] = {0}; float r0[NB] = {0}, r1[NB] = {0}; \
+      for (int e = 0; e < nin; ++e) { \
+        const double* x = cx + (int64_t)e * M + m0; const float* y = rx + (int64_t)e * M + m0; \
+        double w0 = W[i * nin + e], w1 = W[i1 * nin + e]; float a0 = A[i * nin + e], a1 = A[i1 * nin + e]; \
+        _Pragma("GCC unroll 16") \
+        for (int j = 0; j < NB; ++j) { \
+          c0[j] = fma(w0, x[j], c0[j]); c1[j] = fma(w1, x[j], c1[j]); \
+          r0[j] = fmaf(a0, y[j], r0[j]); r1[j] = fmaf(a1, y[j], r1[j]); \
+        } \
+      } \
+      for (int j = 0; j < NB; ++j) { \
+        zc[(int64_t)i * M + m0 + j] = c0[j]; zr[(int64_t)i * M + m0 + j] = r0[j]; \
+        zc[(int64_t)i1 * M + m0 + j] = c1[j]; zr[(int64_t)i1 * M + m0 + j] = r1[j]; \
       }
-      for (int j = 0; j < 8; ++j) {
-        zc[(int64_t)i * M + m0 + j] = c0[j]; zc[(int64_t)(i + 1) * M + m0 + j] = c1[j];
-        zr[(int64_t)i * M + m0 + j] = r0[j]; zr[(int64_t)(i + 1) * M + m0 + j] = r1[j];
-      }
-    }
-  for (; i < nout; ++i)
-    for (int m0 = 0; m0 < M; m0 += 8) {
-      double c0[8] = {0}, r0[8] = {0};
-      for (int e = 0; e < nin; ++e) {
-        const double* x = cx + (int64_t)e * M + m0; const double* y = rx + (int64_t)e * M + m0;
-        double w0 = W[i * nin + e], a0 = A[i * nin + e];
-#pragma GCC unroll 8
-        for (int j = 0; j < 8; ++j) { c0[j] = fma(w0, x[j], c0[j]); r0[j] = fma(a0, y[j], r0[j]); }
-      }
-      for (int j = 0; j < 8; ++j) { zc[(int64_t)i * M + m0 + j] = c0[j]; zr[(int64_t)i * M + m0 + j] = r0[j]; }
-    }
+static void gemm2(int nout, int nin, int M, const double* restrict W, const float* restrict A,
+                  const double* restrict cx, const float* restrict rx, double* restrict zc, float* restrict zr) {
+  for (int i = 0; i < nout; i += 2) {
+    const int i1 = i + 1 < nout ? i + 1 : i;   /* (an odd last row twice: the same values) */
+    int m0 = 0;
+    for (; m0 + 16 <= M; m0 += 16) { GEMM_BLOCK(16) }
+    for (; m0 < M; m0 += 8) { GEMM_BLOCK(8) }
+  }
+}
+#undef GEMM_BLOCK
+/* a bound in single precision on the exact radius max(hi - c, c - lo) from its value r >= 0
+   rounded to nearest (or NaN): r (1 + 2^-22) rounded to the nearest float is at least r (1 +
+   2^-22) (1 - 2^-53) (1 - 2^-24) >= r / (1 - 2^-53), which bounds the exact radius (a difference
+   rounded to nearest; a subnormal one is exact); at least 2^-126 where r > 0 (every radius below
+   it: and no subnormal radii slow the products down) */
+INL float up32(double r) {
+  float f = (float)(r * 0x1.000004p+0);
+  return (r > 0 && !(f >= 0x1p-126f)) ? 0x1p-126f : f;
 }
 /* zc = W cx only (the radius of a narrow box by row sums instead) */
 static void gemm1(int nout, int nin, int M, const double* restrict W, const double* restrict cx, double* restrict zc) {
@@ -301,6 +326,43 @@ static void act_bounds(int kind, double zl, double zh, double c0, double c1, int
 """
 
 
+def _exact_gradients(prog: Any) -> dict[int, np.ndarray]:
+    """The vectors of ``prog`` whose gradient columns are constants known here and whose Hessian
+    is exactly 0, with their gradients (w x 2): the readings (the identity), and an affine layer
+    of such a vector where W G is exactly a double in every entry (so W e_j of the readings:
+    a column of W). Their derivative columns are not propagated; an affine layer of one computes
+    its value columns only, an activation of one reads the constants."""
+    exact: dict[int, np.ndarray] = {0: np.eye(2)}
+    for k, op in enumerate(prog.ops):
+        if op[0] != "affine" or op[1] not in exact:
+            continue
+        G = exact[op[1]]
+        W = np.asarray(op[2], float)
+        Z = np.empty((W.shape[0], 2))
+        ok = True
+        for i in range(W.shape[0]):
+            for j in range(2):
+                z = sum((Fraction(float(W[i, e])) * Fraction(float(G[e, j])) for e in range(W.shape[1])), Fraction(0))
+                Z[i, j] = float(z)
+                ok &= Fraction(Z[i, j]) == z
+        if ok:
+            exact[k + 1] = Z
+    return exact
+
+
+def _product_bounds(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Elementwise |a b| as an interval [lo, hi] of doubles (from the exact product, rounded
+    outwards) and the sign mask (1.0 where a b < 0)."""
+    lo, hi, neg = np.empty(a.shape), np.empty(a.shape), np.empty(a.shape)
+    for idx in np.ndindex(a.shape):
+        f = abs(Fraction(float(a[idx])) * Fraction(float(b[idx])))
+        d = float(f)
+        lo[idx] = d if Fraction(d) <= f else np.nextafter(d, -np.inf)
+        hi[idx] = d if Fraction(d) >= f else np.nextafter(d, np.inf)
+        neg[idx] = 1.0 if float(a[idx]) * float(b[idx]) < 0 else 0.0
+    return lo, hi, neg
+
+
 def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tuple[str, str]:
     """(data, function) C of the forward interval pass of order ``order``: ``net_<tag>_f<order>``
     maps readings il, ih [2][L] to the 12 output slots [12][L] (slots above the order: NaN). The
@@ -322,38 +384,81 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
     if order >= 2:
         body.append("    for (int j = 3; j < 6; ++j) { V0l[e][j * L + i] = 0.0; V0h[e][j * L + i] = 0.0; }")
     body.append("  }")
+    # vectors whose derivative columns are constants (written here, not propagated): the arrays
+    # are written whatever the order (functions of one network share them)
+    exact = _exact_gradients(prog)
+    for x, G in exact.items():
+        data.append(_array(f"XG{dtag}_{x}", G))
+    known = set(exact) if order >= 1 else set()   # (at order 0 there are no derivative columns)
+    written = {0}   # exact vectors whose derivative columns are in their arrays
+
+    def materialise(x: int) -> None:
+        """Write the constant derivative columns of an exact vector x (for a reader of all its columns)."""
+        if x not in known or x in written:
+            return
+        written.add(x)
+        body.append(f"  for (int e = 0; e < {widths[x]}; ++e) for (int i = 0; i < L; ++i) {{")
+        body.append(f"    for (int j = 0; j < 2; ++j) {{ V{x}l[e][(1 + j) * L + i] = XG{dtag}_{x}[e][j]; "
+                    f"V{x}h[e][(1 + j) * L + i] = XG{dtag}_{x}[e][j]; }}")
+        if order >= 2:
+            body.append(f"    for (int j = 3; j < 6; ++j) {{ V{x}l[e][j * L + i] = 0.0; V{x}h[e][j * L + i] = 0.0; }}")
+        body.append("  }")
+
     for k, op in enumerate(prog.ops):
         v = k + 1
         w = widths[v]
         name = op[0]
+        if not (name in ("affine", "clip") or (name == "act" and op[2] != "identity")):
+            for x in (op[1] if name == "concat" else op[1:3] if name in ("add", "sub") else op[1:2]):
+                materialise(int(x))
         body.append(f"  double V{v}l[{w}][{M}], V{v}h[{w}][{M}];  /* {name} */")
         if name == "affine":
             _, x, W, b = op
+            # an exact input: its value columns only (the output's derivative columns: constants)
+            Ma = "L" if v in known else M
+            if v not in known:
+                materialise(x)
             n_in = W.shape[1]
             n = n_in + 2
             gamma = n * _U / (1.0 - n * _U)
             bias = np.zeros(W.shape[0]) if b is None else np.asarray(b, float)
-            data += [_array(f"W{dtag}_{k}", W), _array(f"A{dtag}_{k}", np.abs(W)), _array(f"B{dtag}_{k}", bias),
+            # the radius's dot products in single precision: |W| rounded up, r rounded up, and the
+            # computed sum t of n_in non-negative fused products (each rounded to nearest: relative
+            # error <= u = 2^-24, absolute <= 2^-150 in the subnormal range) bounds the exact sum S by
+            # S <= (t + n_in 2^-150) (1 + gamma), gamma = n_in u / (1 - n_in u) (Higham, lemma 3.1);
+            # t (1 + gamma) (1 + 2^-51) + (n_in + 1) 2^-149 in double covers that with its own two
+            # roundings (relative 2^-53 each)
+            u32 = 2.0**-24
+            g32 = n_in * u32 / (1.0 - n_in * u32)
+            k32 = float(np.nextafter(np.nextafter((1.0 + g32) * (1.0 + 2.0**-51), np.inf), np.inf))
+            t32 = (n_in + 1) * 2.0**-149
+            data += [_array(f"W{dtag}_{k}", W), _array32_up(f"A{dtag}_{k}", np.abs(W)), _array(f"B{dtag}_{k}", bias),
                      _array(f"R{dtag}_{k}", _row_abs_up(W))]
-            body.append(f"""  {{ double cx[{n_in}][{M}], rx[{n_in}][{M}], mc[{M}], rm[{M}];
-    for (int m = 0; m < {M}; ++m) {{ mc[m] = 0.0; rm[m] = 0.0; }}
-    for (int e = 0; e < {n_in}; ++e) for (int m = 0; m < {M}; ++m) {{
-      double lo = V{x}l[e][m], hi = V{x}h[e][m], c = 0.5 * (lo + hi);
-      double r = mx(hi - c, c - lo);
-      cx[e][m] = c; rx[e][m] = r > 0 ? up(r) : r; mc[m] = mx(mc[m], fabs(c)); rm[m] = mx(rm[m], rx[e][m]); }}
-    double zc[{W.shape[0]}][{M}], zr[{W.shape[0]}][{M}];
+            body.append(f"""  {{ double cx[{n_in}][{Ma}], mc[{Ma}], rm[{Ma}]; float rx[{n_in}][{Ma}];
+    for (int m = 0; m < {Ma}; ++m) {{ mc[m] = 0.0; rm[m] = 0.0; }}
+#define MIDRAD(RX) for (int e = 0; e < {n_in}; ++e) for (int m = 0; m < {Ma}; ++m) {{ \
+      double lo = V{x}l[e][m], hi = V{x}h[e][m], c = 0.5 * (lo + hi); \
+      double r = mx(hi - c, c - lo); \
+      cx[e][m] = c; mc[m] = mx(mc[m], fabs(c)); rm[m] = mx(rm[m], r); RX; }}
+    if (all_narrow) {{ MIDRAD((void)0) }}   /* (narrow lanes only: every radius by row sums) */
+    else {{ MIDRAD(rx[e][m] = up32(r)) }}
+#undef MIDRAD
+    /* the largest radius, rounded to nearest: two ulps up bound the exact one (0 stays 0: exact) */
+    for (int m = 0; m < {Ma}; ++m) rm[m] = rm[m] > 0 ? up(up(rm[m])) : rm[m];
+    double zc[{W.shape[0]}][{Ma}]; float zr[{W.shape[0]}][{Ma}];
     if (all_narrow) memset(zr, 0, sizeof(zr));
-    if (all_narrow) gemm1({W.shape[0]}, {n_in}, {M}, &W{dtag}_{k}[0][0], &cx[0][0], &zc[0][0]);
-    else gemm2({W.shape[0]}, {n_in}, {M}, &W{dtag}_{k}[0][0], &A{dtag}_{k}[0][0], &cx[0][0], &rx[0][0],
+    if (all_narrow) gemm1({W.shape[0]}, {n_in}, {Ma}, &W{dtag}_{k}[0][0], &cx[0][0], &zc[0][0]);
+    else gemm2({W.shape[0]}, {n_in}, {Ma}, &W{dtag}_{k}[0][0], &A{dtag}_{k}[0][0], &cx[0][0], &rx[0][0],
             &zc[0][0], &zr[0][0]);
-    double bs[{M}], nw[{M}];   /* the bias's column mask; the lanes whose radius is by row sums */
-    for (int m = 0; m < {M}; ++m) {{ bs[m] = m < L; nw[m] = all_narrow | narrow[m % L]; }}
+    double bs[{Ma}], nw[{Ma}];   /* the bias's column mask; the lanes whose radius is by row sums */
+    for (int m = 0; m < {Ma}; ++m) {{ bs[m] = m < L; nw[m] = all_narrow | narrow[m % L]; }}
     for (int i = 0; i < {W.shape[0]}; ++i) {{
       const double bi = B{dtag}_{k}[i], ri = R{dtag}_{k}[i];
-      for (int m = 0; m < {M}; ++m) {{
+      for (int m = 0; m < {Ma}; ++m) {{
         double zi = zc[i][m] + bs[m] * bi;   /* + b in the value's columns, + 0 (exact) elsewhere */
         double ac = ri * mc[m] + bs[m] * fabs(bi);
-        double zrm = nw[m] != 0.0 ? ri * rm[m] : zr[i][m];   /* |W| r <= ||W_i||_1 max r */
+        /* |W| r <= ||W_i||_1 max r (narrow lanes), or the single-precision sum's bound */
+        double zrm = nw[m] != 0.0 ? ri * rm[m] : (double)zr[i][m] * {_hex(k32)} + {_hex(t32)};
         double rad = (zrm + {_hex(gamma)} * ac) * {_hex(1.0 + 2.0 * gamma)} + {_hex(2.0**-1000 * n)};
         V{v}l[i][m] = dn(zi - rad); V{v}h[i][m] = up(zi + rad);
       }}
@@ -394,13 +499,14 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
                 kind, c0, c1 = str({"tanh": 0, "sigmoid": 1, "relu": 2, "softplus": 3}[op[2]]), "0.0", "0.0"
             lines = [f"  {{ double Sl[{w}][L], Sh[{w}][L], Kl[{w}][L], Kh[{w}][L];"]
             if kind == "0":   # tanh: branch-free inline bounds over contiguous copies (one vector loop)
-                lines += [f"  double Zl[{w}][L], Zh[{w}][L], Yl[{w}][L], Yh[{w}][L];",
-                          f"  for (int e = 0; e < {w}; ++e) {{ memcpy(Zl[e], V{x}l[e], sizeof(Zl[e])); "
-                          f"memcpy(Zh[e], V{x}h[e], sizeof(Zh[e])); }}",
-                          f"  for (int q = 0; q < {w} * L; ++q) tanh_value(Zl[0][q], Zh[0][q], &Yl[0][q], &Yh[0][q]);",
+                # (flat arrays: one loop over all w L entries indexes within its array)
+                lines += [f"  double Zl[{w} * L], Zh[{w} * L], Yl[{w} * L], Yh[{w} * L];",
+                          f"  for (int e = 0; e < {w}; ++e) {{ memcpy(&Zl[e * L], V{x}l[e], L * sizeof(double)); "
+                          f"memcpy(&Zh[e * L], V{x}h[e], L * sizeof(double)); }}",
+                          f"  for (int q = 0; q < {w} * L; ++q) tanh_value(Zl[q], Zh[q], &Yl[q], &Yh[q]);",
                           f"  for (int e = 0; e < {w}; ++e) for (int i = 0; i < L; ++i)",
-                          f"    tanh_slopes(Zl[e][i], Zh[e][i], Yl[e][i], Yh[e][i], &V{v}l[e][i], &V{v}h[e][i], "
-                          "&Sl[e][i], &Sh[e][i], &Kl[e][i], &Kh[e][i]);"]
+                          f"    tanh_slopes(Zl[e * L + i], Zh[e * L + i], Yl[e * L + i], Yh[e * L + i], &V{v}l[e][i], "
+                          f"&V{v}h[e][i], &Sl[e][i], &Sh[e][i], &Kl[e][i], &Kh[e][i]);"]
             else:
                 lines += [f"  for (int e = 0; e < {w}; ++e) for (int i = 0; i < L; ++i) {{",
                           "    double bb[6];",
@@ -410,11 +516,28 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
                           "  }"]
             lines.append("  (void)Kl; (void)Kh;")
             # the derivative columns lane by lane (branch-free interval products: vectorised)
-            if order >= 1:
+            if x in exact:   # (whatever the order: functions of one network share the arrays)
+                pa, pb, pn = _product_bounds(exact[x][:, [0, 0, 1]], exact[x][:, [0, 1, 1]])
+                data += [_array(f"PA{dtag}_{k}", pa), _array(f"PB{dtag}_{k}", pb), _array(f"PN{dtag}_{k}", pn)]
+            if order >= 1 and x in known:   # y' = s G, y'' = k (G_a G_b) (G constant, its Hessian 0)
+                lines.append(f"  for (int e = 0; e < {w}; ++e) for (int j = 1; j < 3; ++j) for (int i = 0; i < L; ++i)")
+                lines.append(f"    iv_mul_pos(Sl[e][i], Sh[e][i], XG{dtag}_{x}[e][j - 1], XG{dtag}_{x}[e][j - 1], "
+                             f"&V{v}l[e][j * L + i], &V{v}h[e][j * L + i]);")
+                if order >= 2:   # |G_a G_b| k, negated where G_a G_b < 0
+                    lines.append(f"  for (int e = 0; e < {w}; ++e) for (int q = 0; q < 3; ++q) {{")
+                    lines.append(f"    const double pa = PA{dtag}_{k}[e][q], pb = PB{dtag}_{k}[e][q], "
+                                 f"ng = PN{dtag}_{k}[e][q]; const int hc = (3 + q) * L;")
+                    lines.append("    for (int i = 0; i < L; ++i) {")
+                    lines.append("      double tl, th; iv_mul_pos(pa, pb, Kl[e][i], Kh[e][i], &tl, &th);")
+                    lines.append(f"      V{v}l[e][hc + i] = ng > 0.0 ? -th : tl; "
+                                 f"V{v}h[e][hc + i] = ng > 0.0 ? -tl : th;")
+                    lines.append("    }")
+                    lines.append("  }")
+            elif order >= 1:
                 lines.append(f"  for (int e = 0; e < {w}; ++e) for (int j = 1; j < 3; ++j) for (int i = 0; i < L; ++i)")
                 lines.append(f"    iv_mul_pos(Sl[e][i], Sh[e][i], V{x}l[e][j * L + i], V{x}h[e][j * L + i], "
                              f"&V{v}l[e][j * L + i], &V{v}h[e][j * L + i]);")
-            if order >= 2:
+            if order >= 2 and x not in known:
                 lines.append(f"  for (int e = 0; e < {w}; ++e) for (int q = 0; q < 3; ++q) {{")
                 lines.append("    const int a = 1 + (q == 2), b = 1 + (q > 0), hc = (3 + q) * L;")
                 lines.append("    for (int i = 0; i < L; ++i) {")
@@ -429,6 +552,7 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
             lines.append("  }")
             body.append("\n".join(lines))
     last = len(prog.ops)
+    materialise(last)
     out = ["  for (int i = 0; i < L; ++i) {"]
     for s in range(N_OUT):
         src: tuple[int, int] | None
