@@ -14,6 +14,7 @@ import subprocess
 import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import Any
 
 #: The console scripts and the modules that implement them.
 SCRIPTS = {"bvtheory": "bvtheory.cli", "bvlearn": "learn.cli"}
@@ -86,10 +87,14 @@ def assert_simulates_like(F: object, G: object, stimulus: object, *, atol: float
 FLOAT_SLACK = 1e-12
 
 
-def orbit_misses(out: object, veh: object, lo: object, hi: object, steps: int, dt_float: float) -> int:
+def orbit_misses(out: object, veh: object, lo: object, hi: object, steps: int, dt_float: float,
+                 k: object = None, points: object = None, per_box: bool = False) -> Any:
     """How many pushed boxes (``out``: an engine's ``push(lo, hi, record=True)``) have a float orbit
     of the reduced map (step ``dt_float``) from their centre outside some step's enclosure (the
-    angle compared on the copy nearest the enclosure)."""
+    angle compared on the copy nearest the enclosure). ``k`` (per box): only its first ``k`` steps
+    are compared (a push's own ``out.k``, say); ``points`` (n, 2): the orbits start there (a point
+    of each box) instead of at the centres; ``per_box``: the (n,) bool array of boxes missed instead
+    of their count."""
     import math
 
     import numpy as np
@@ -97,15 +102,17 @@ def orbit_misses(out: object, veh: object, lo: object, hi: object, steps: int, d
     from bvtheory.proofs._reduced_map import map_params, reduced_map
 
     f, p = reduced_map(veh), map_params(veh, dt_float)
-    z = 0.5 * (np.asarray(lo) + np.asarray(hi))
+    z = 0.5 * (np.asarray(lo) + np.asarray(hi)) if points is None else np.array(points, float)
     miss = np.zeros(z.shape[0], bool)
     for j in range(steps):
         z = f(z, p)
         elo, ehi = out.steps.E_lo[:, j], out.steps.E_hi[:, j]  # type: ignore[attr-defined]
         a = z[:, 1] + 2 * math.pi * np.round((0.5 * (elo[:, 1] + ehi[:, 1]) - z[:, 1]) / (2 * math.pi))
         t = FLOAT_SLACK
-        miss |= (z[:, 0] < elo[:, 0] - t) | (z[:, 0] > ehi[:, 0] + t) | (a < elo[:, 1] - t) | (a > ehi[:, 1] + t)
-    return int(miss.sum())
+        with np.errstate(invalid="ignore"):
+            bad = (z[:, 0] < elo[:, 0] - t) | (z[:, 0] > ehi[:, 0] + t) | (a < elo[:, 1] - t) | (a > ehi[:, 1] + t)
+        miss |= bad if k is None else bad & (np.asarray(k) > j)
+    return miss if per_box else int(miss.sum())
 
 
 def tanh_policy(seed: int = 0, hidden: int = 16) -> object:
