@@ -241,7 +241,8 @@ def resolve(e: sp.Expr) -> sp.Expr:
 class StepForms:
     """One Euler step in its two forms, with the interval form's Jacobian.
 
-    ``state`` (r, alpha) or (x, y, theta); ``params`` (dt, delta, d, *connection parameters);
+    ``state`` (r, alpha) or (x, y, theta); ``params`` (dt, delta, d, *connection parameters, *the
+    stimulus's constants: :func:`stimulus_numbers`);
     ``plain`` and ``interval`` the next state (the angle last, not wrapped; the interval form with
     its enclosure nodes resolved, ``exact`` the same before that), ``jacobian`` the interval
     form's d next / d state (resolved), ``plain_jacobian`` the plain form's. Tab nodes stand for F and its
@@ -285,6 +286,30 @@ def _general_model() -> tuple[Any, sp.Expr, sp.Expr, Any, Any]:
     return model, fr, fl, xr, xl
 
 
+def stimulus_numbers(vehicle: Any) -> tuple[float, ...]:
+    """The distinct float constants of the stimulus's expression and radial profile, sorted: the
+    values of the symbols :data:`STIMULUS_SYMS` that stand for them in the forms. As floats in the
+    expressions sympy would fold their products into rounded floats (g0 eta in the profile's
+    derivative -g0 eta / (1 + eta q)^2), a map other than the one of the stimulus's numbers."""
+    S = vehicle.stimulus
+    vals = {float(f) for f in S.expr.atoms(sp.Float)}
+    if S.radial_profile is not None:
+        vals |= {float(f) for f in S.radial_profile.atoms(sp.Float)}
+    return tuple(sorted(vals))
+
+
+def _stimulus_symbols(n: int) -> tuple[sp.Symbol, ...]:
+    return tuple(sp.Symbol(f"stimulus_c{i}", real=True) for i in range(n))
+
+
+def _symbolic(vehicle: Any, e: sp.Expr) -> sp.Expr:
+    """``e`` (the stimulus's expression or profile) with its float constants replaced by the
+    symbols of :func:`stimulus_numbers`."""
+    nums = stimulus_numbers(vehicle)
+    syms = _stimulus_symbols(len(nums))
+    return e.xreplace({f: syms[nums.index(float(f))] for f in e.atoms(sp.Float)})
+
+
 def _base(vehicle: Any) -> dict:
     """Common pieces: the stimulus Lambda, F's expression and Tab classes, the plain rhs."""
     from bvtheory.connection import S_SYM
@@ -295,13 +320,14 @@ def _base(vehicle: Any) -> dict:
     psyms = tuple(conn.param_symbols)
     f_expr = conn.template(psyms)
     u, v = sp.Dummy("u", real=True), sp.Dummy("v", real=True)
-    S_l = sp.Lambda((u, v), vehicle.stimulus.expr.xreplace({X: u, Y: v}))
+    S_l = sp.Lambda((u, v), _symbolic(vehicle, vehicle.stimulus.expr).xreplace({X: u, Y: v}))
     T0, T1, T2 = tab_classes()
     model, fr, fl, xr, xl = _general_model()
     plain_rhs = [e.replace(S_FUN, S_l).replace(F_FUN, T0) for e in model.rhs]
     peak = float(vehicle.stimulus.peak)
     return {"S": S_l, "T": (T0, T1, T2), "model": model, "fr": fr, "fl": fl, "xr": xr, "xl": xl,
             "plain_rhs": plain_rhs, "f_expr": f_expr, "s_sym": S_SYM, "psyms": psyms,
+            "csyms": _stimulus_symbols(len(stimulus_numbers(vehicle))),
             "range": (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak)}
 
 
@@ -309,7 +335,7 @@ def _params(b: dict) -> tuple[sp.Symbol, ...]:
     from bvtheory.model import DELTA
     from bvtheory.model import D as D_SYM
 
-    return (DT_SYM, DELTA, D_SYM, *b["psyms"])
+    return (DT_SYM, DELTA, D_SYM, *b["psyms"], *b["csyms"])
 
 
 def _interval_rhs(b: dict, ds: sp.Expr, sr: sp.Expr, sl: sp.Expr) -> list[sp.Expr]:
@@ -334,6 +360,7 @@ def _radial(vehicle: Any) -> StepForms:
     if prof is None:
         raise ValueError("the certificate's stimulus is not radial: an (r, alpha) certificate needs a radial stimulus")
     (rsym,) = prof.free_symbols
+    prof = _symbolic(vehicle, prof)
     q = sp.Dummy("q", positive=True)
     Pq = prof.xreplace({rsym: sp.sqrt(q)})
     h = sp.Dummy("h", positive=True)
@@ -423,7 +450,7 @@ def _radial_policy(vehicle: Any) -> StepForms:
         vl_t, vr_t = pol.template(psyms)
     W = vr_t - vl_t
     u, v = sp.Dummy("u", real=True), sp.Dummy("v", real=True)
-    S_l = sp.Lambda((u, v), vehicle.stimulus.expr.xreplace({X: u, Y: v}))
+    S_l = sp.Lambda((u, v), _symbolic(vehicle, vehicle.stimulus.expr).xreplace({X: u, Y: v}))
     PL = sp.Lambda((u, v), vl_t.xreplace({S_L: u, S_R: v}))
     PR = sp.Lambda((u, v), vr_t.xreplace({S_L: u, S_R: v}))
     model = two_sensor_policy()
@@ -436,6 +463,7 @@ def _radial_policy(vehicle: Any) -> StepForms:
     if prof is None:
         raise ValueError("the certificate's stimulus is not radial: an (r, alpha) certificate needs a radial stimulus")
     (rsym,) = prof.free_symbols
+    prof = _symbolic(vehicle, prof)
     q = sp.Dummy("q", positive=True)
     Pq = prof.xreplace({rsym: sp.sqrt(q)})
     h = sp.Dummy("h", positive=True)
@@ -475,7 +503,8 @@ def _radial_policy(vehicle: Any) -> StepForms:
     from bvtheory.model import DELTA
     from bvtheory.model import D as D_SYM
 
-    return StepForms("r-alpha", state, (DT_SYM, DELTA, D_SYM, *psyms), tuple(plain),
+    csyms = _stimulus_symbols(len(stimulus_numbers(vehicle)))
+    return StepForms("r-alpha", state, (DT_SYM, DELTA, D_SYM, *psyms, *csyms), tuple(plain),
                      tuple(resolve(e) for e in interval), jac, pjac, tuple(interval), sp.Integer(0), s,
                      (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
 
@@ -539,8 +568,10 @@ def float_forms(forms: StepForms) -> Any:
 
 
 def map_parameters(vehicle: Any, dt: float) -> list[float]:
-    """The numbers of :attr:`StepForms.params`: [dt, delta, d, *connection parameters]."""
-    return [float(dt), float(vehicle.delta), float(vehicle.d), *(float(v) for v in vehicle.connection.params)]
+    """The numbers of :attr:`StepForms.params`: [dt, delta, d, *connection parameters, *the
+    stimulus's constants] (:func:`stimulus_numbers`)."""
+    return [float(dt), float(vehicle.delta), float(vehicle.d), *(float(v) for v in vehicle.connection.params),
+            *stimulus_numbers(vehicle)]
 
 
 def table_range(vehicle: Any) -> tuple[float, float]:
