@@ -17,8 +17,10 @@ every claim a finite one, checked without allowance for "not yet":
 * leave (rank R): the orbit goes beyond r_max within (R + 1) k_max steps, plus the escape
   region's ceil((r_max - r_in) / gain) + 1 when there is one.
 
-Two proofs of one vehicle (other settings, the NumPy engine against the compiled one) never call
-one pose reach and the other leave.
+Besides: every labelled cell pushed again gives the same image, the reduced map's float orbit of
+its points stays in every step's recorded enclosure and so does a tiny box's enclosure; two proofs
+of one vehicle (other settings, the NumPy engine against the compiled one) never call one pose
+reach and the other leave; and the independent checker finds the certificates valid.
 """
 
 from __future__ import annotations
@@ -430,3 +432,15 @@ def test_the_checks_see_a_wrong_label_and_a_wrong_map():
     assert counts[REACH] > 0.9 * chk.n_reach and counts[LEAVE] > 0.9 * chk.n_leave
     e = edge_misses(pr, 500, 1, seed=0, dt_float=0.0499)
     assert e["differ"] == 0 and e["tiny"] > 0.8 * e["cells"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [s for s in SLOW_SEEDS if s % 7 != 4])   # a network checks for minutes
+def test_random_vehicles_certificates_verify(seed, tmp_path):
+    """The independent checker finds every random vehicle's certificate VALID on every labelled
+    cell (a verdict, never an exception)."""
+    _, veh = random_vehicle(seed)
+    pr = bv.prove_basin(veh, resolution=8, max_depth=2)
+    res = bv.verify_certificate(pr.save(tmp_path / "c.json"))
+    assert res.verdict == "valid", str(res)
+    assert sum(res.checked.values()) == int(np.count_nonzero(pr.label != 0))
