@@ -65,6 +65,7 @@ def test_readme_is_a_front_page():
 
 
 @pytest.mark.parametrize("page, renderer", [("README.md", "render"), ("docs/performance.md", "render_performance"),
+                                            ("docs/controllers.md", "render_policy_cost"),
                                             ("docs/proofs.md", "render_proof_cost")])
 def test_measured_block_is_generated(page, renderer):
     import benchmarks.readme as generated
