@@ -457,6 +457,16 @@ def successors(leaves: Any, ilo: np.ndarray, ihi: np.ndarray, valid: np.ndarray,
     raise AssertionError("the compiled successor lookup changed its count")  # pragma: no cover
 
 
+def _edges(n: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The edge lists as contiguous int64 arrays for the C helpers; IndexError where an edge names a
+    cell outside 0..n-1 (the C code does not check)."""
+    src = np.ascontiguousarray(src, np.int64)
+    dst = np.ascontiguousarray(dst, np.int64)
+    if src.size and (int(src.min()) < 0 or int(dst.min()) < 0 or int(src.max()) >= n or int(dst.max()) >= n):
+        raise IndexError("an edge names a cell outside 0..n-1")
+    return src, dst
+
+
 def propagate(n: int, src: np.ndarray, dst: np.ndarray, base: np.ndarray, candidate: np.ndarray,
               good0: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """:func:`bvtheory.proofs._labels.propagate` in C (the same labels and ranks); None where the
@@ -464,10 +474,7 @@ def propagate(n: int, src: np.ndarray, dst: np.ndarray, base: np.ndarray, candid
     lib = _lib()
     if lib is None:
         return None
-    src = np.ascontiguousarray(src, np.int64)
-    dst = np.ascontiguousarray(dst, np.int64)
-    if src.size and (int(src.min()) < 0 or int(dst.min()) < 0 or int(src.max()) >= n or int(dst.max()) >= n):
-        raise IndexError("an edge names a cell outside 0..n-1")
+    src, dst = _edges(n, src, dst)
     u8 = [np.ascontiguousarray(a, np.uint8) for a in (base, candidate, good0)]
     labelled = np.empty(n, np.uint8)
     rank = np.empty(n, np.int32)
@@ -481,10 +488,7 @@ def _marks(fn: str, n: int, src: np.ndarray, dst: np.ndarray, a: np.ndarray, b: 
     lib = _lib()
     if lib is None:
         return None
-    src = np.ascontiguousarray(src, np.int64)
-    dst = np.ascontiguousarray(dst, np.int64)
-    if src.size and (int(src.min()) < 0 or int(dst.min()) < 0 or int(src.max()) >= n or int(dst.max()) >= n):
-        raise IndexError("an edge names a cell outside 0..n-1")
+    src, dst = _edges(n, src, dst)
     a8, b8 = np.ascontiguousarray(a, np.uint8), np.ascontiguousarray(b, np.uint8)
     out = np.empty(n, np.uint8)
     if getattr(lib, fn)(ctypes.c_int64(n), ctypes.c_int64(src.size), _p(src), _p(dst), _p(a8), _p(b8), _p(out)) < 0:
