@@ -1,0 +1,121 @@
+"""The prover's maps hold no float constant that sympy folded from the written ones.
+
+Every expression the prover evaluates (the (r, alpha) and pose maps in their plain and interval
+forms, their Jacobians, the enclosure expressions behind their divided-difference, segment-gradient,
+policy-slope, mean-value and tabulated nodes, and the pose target's readings, wheel matrix and F)
+is walked, and each float constant in it must be, up to sign, one written in the stimulus (its
+expression, radial profile, source) or in the controller (its template). A product, sum or quotient
+of written constants that sympy folded into one rounded float (g0 * eta in the profile's
+derivative, k * s0 of a linear F, g0 * (1 - 0.1059) of an expression policy) is a constant of
+another map than the vehicle's: the proof would enclose that map, not the written one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy as sp
+from helpers import tanh_policy
+
+import bvtheory as bv
+
+#: Stimulus constants whose products are not floats (g0 * eta, eta ** 2, ... round).
+G0, ETA = 3.331632071431039, 0.2917125498415996
+CENTRE = (0.3141592653589793, -0.7071067811865476)
+GEOMETRY = dict(delta=0.5621440262017405, d=0.09110190509305924)
+S0 = 2.22683337
+
+
+def _stimuli() -> list[tuple[str, bv.Stimulus]]:
+    return [("inverse-square", bv.inverse_square(g0=G0, eta=ETA)),
+            ("inverse-distance", bv.inverse_distance(g0=G0, eta=ETA, centre=CENTRE))]
+
+
+def _controllers() -> list[tuple[str, object]]:
+    c = np.linspace(0.0, G0, 5)
+    return [
+        ("expr", bv.Connection.from_expr(f"1.3*tanh({S0} - s) + 0.17*({S0} - s)**3")),
+        ("linear", bv.linear(s0=S0, k=1.7)),
+        ("rbf", bv.RBF((1.1 * (S0 - c)).tolist(), s_max=G0)),
+        ("monotone", bv.Monotone([0.3, 0.9, 0.4], s_max=G0, s_star_range=(0.75 * G0, 0.95 * G0), v=0.2)),
+        ("table", bv.Tabulated(np.linspace(0.0, 1.3 * G0, 9), 1.3 * (S0 - np.linspace(0.0, 1.3 * G0, 9)))),
+        ("mlp", bv.MLP([{"weights": [[-0.7], [0.4]], "bias": [0.3, -0.2], "activation": "tanh"},
+                        {"weights": [[1.9, 0.6]], "bias": [0.05], "activation": "identity"}])),
+        ("expr-policy", bv.ExprPolicy(f"{S0} - s_l", f"{S0} - s_r + 0.1059*(s_r - s_l)")),
+        ("wiring", bv.wiring("3b", k=1.3, c=1.7)),
+        ("network", tanh_policy(seed=3, hidden=4)),
+    ]
+
+
+def _floats(e: object) -> set[float]:
+    """|value| of every float in ``e`` as the interval compiler would evaluate it, through the
+    enclosure expressions of the map's nodes (a network's own program aside)."""
+    out: set[float] = set()
+    todo = [e]
+    seen: set = set()
+    while todo:
+        x = todo.pop()
+        if not isinstance(x, sp.Basic) or x in seen:
+            continue
+        seen.add(x)
+        if isinstance(x, sp.Float):
+            out.add(abs(float(x)))
+            continue
+        if getattr(x, "policy_node", None) is not None:
+            todo.extend(x.args)
+            continue
+        if getattr(x, "interval_expr", None) is not None:
+            todo.append(x.interval_expr())
+        if getattr(x, "enclosure_expr", None) is not None:
+            n = len(x.args) // 2
+            todo.append(x.enclosure_expr(*(sp.Dummy("h", real=True) for _ in range(n))))
+        if getattr(x, "derivative_expr", None) is not None and getattr(x, "piece_enclosure", None) is None:
+            todo.append(x.derivative_expr(sp.Dummy("h", real=True)))
+        if getattr(x, "mean_value_of", None) is not None:
+            g = x.mean_value_of
+            todo += [g.expr, sp.diff(g.expr, g.variables[0])]
+        todo.extend(x.args)
+    return out
+
+
+def _written(veh: bv.Vehicle) -> set[float]:
+    S, ctl = veh.stimulus, veh.connection
+    exprs = [S.expr, S.radial_profile or sp.Integer(0), *(sp.Float(c) for c in S.source)]
+    t = ctl.template(ctl.param_symbols)
+    exprs += list(t) if isinstance(t, tuple) else [t]
+    return {abs(float(f)) for e in exprs for f in e.atoms(sp.Float)}
+
+
+def _evaluated(veh: bv.Vehicle) -> list[object]:
+    """Every expression the prover evaluates for ``veh``."""
+    from bvtheory.proofs._interval_map import interval_map
+    from bvtheory.proofs._reduced_map import map_params, pose_map, reduced_map
+
+    maps = []
+    if veh.stimulus.is_radial:
+        maps.append(reduced_map(veh))
+    if veh.has_connection:
+        maps.append(pose_map(veh))
+    out: list[object] = []
+    for fmap in maps:
+        im = interval_map(fmap, map_params(veh, 0.05))
+        out += [*fmap.exprs, *(e for row in fmap.jacobian for e in row), *im.prog_f.exprs, *im.prog_fj.exprs]
+    if veh.has_connection:
+        from bvtheory.proofs._pose_target import _pose
+
+        p = _pose(veh)
+        out += [*p.prog_g.exprs, *p.prog_B.exprs, *p.prog_F.exprs, *p.prog_dF.exprs]
+    return out
+
+
+CASES = [(f"{s}/{c}", s_obj, c_obj) for s, s_obj in _stimuli() for c, c_obj in _controllers()]
+
+
+@pytest.mark.parametrize("name, S, ctl", CASES, ids=[c[0] for c in CASES])
+def test_the_prover_evaluates_only_written_constants(name, S, ctl):
+    veh = bv.Vehicle(S, ctl, **GEOMETRY)
+    written = _written(veh)
+    folded = set()
+    for e in _evaluated(veh):
+        folded |= _floats(e) - written
+    assert not folded, f"{name}: constants folded by sympy: {sorted(folded)}"
