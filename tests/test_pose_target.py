@@ -66,13 +66,17 @@ def test_rhs_is_wheel_matrix_times_wheel_speeds_exactly():
     vl, vr = sp.symbols("VL VR")
     gen = two_sensor().rhs.xreplace({F_FUN(S_FUN(xl[0], xl[1])): vl, F_FUN(S_FUN(xr[0], xr[1])): vr})
     assert (gen - B * sp.Matrix([vl, vr])).applyfunc(sp.expand) == sp.zeros(3, 1)
-    # and for a concrete non-radial vehicle, with its own stimulus and connection
+    # and for a concrete non-radial vehicle, with its own stimulus and connection (their written
+    # constants as symbols, as the target reads them)
+    from bvtheory.proofs._constants import SymbolicVehicle
+
     veh = _ellipse()
     P = pt._pose(veh)
-    F = veh.connection.expr
+    sv = SymbolicVehicle(veh)
+    F = sv.connection.template(veh.connection.param_symbols)
     s = sp.Symbol("s", real=True)
     V = sp.Matrix([F.xreplace({s: r}) for r in P.readings])
-    assert (model_of(veh).rhs - B * V).applyfunc(sp.expand) == sp.zeros(3, 1)
+    assert (two_sensor(sv).rhs - B * V).applyfunc(sp.expand) == sp.zeros(3, 1)
 
 
 def test_wheel_matrix_matches_finite_differences_of_the_wheel_speed_model():

@@ -55,13 +55,14 @@ def _random_boxes(rng, n):
 
 
 def _close(a, b):
-    """Equal, or both NaN, or within a relative 2^-38 (the libm calls may differ by an ulp before
-    their 2^-40 widening)."""
+    """Equal, or both NaN, or within 2^-38 relative to max(|a|, |b|, 1) (the libm calls may differ
+    by an ulp before their 2^-40 widening; a bound near 0 that is a difference of terms of order 1,
+    such as a Jacobian entry of the RBF vehicle near 3.5e-6, keeps their absolute difference)."""
     a, b = np.asarray(a), np.asarray(b)
     if a.dtype == bool:
         return a == b
     same = (a == b) | (np.isnan(a) & np.isnan(b))
-    tol = 2.0**-38 * np.maximum(np.abs(a), np.abs(b)) + 1e-300
+    tol = 2.0**-38 * np.maximum(np.maximum(np.abs(a), np.abs(b)), 1.0)
     with np.errstate(invalid="ignore"):
         return same | (np.abs(a - b) <= tol)
 

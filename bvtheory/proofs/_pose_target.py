@@ -55,7 +55,7 @@ import sympy as sp
 from .._repr import compact_repr
 from ..connection import S_SYM
 from ..expressions import numpy_modules
-from ..model import DELTA, F_FUN, S_FUN, STATE, THETA, model_of, sensor_positions, stimulus_and_connection, two_sensor
+from ..model import DELTA, F_FUN, S_FUN, STATE, THETA, sensor_positions, stimulus_and_connection, two_sensor
 from ..model import D as D_SYM
 from ..stimulus import X, Y
 from ..vehicle import Vehicle
@@ -350,21 +350,26 @@ class _Pose:
     """g, Jg, B, F, F' of a vehicle as interval programs and float functions (compiled from sympy)."""
 
     def __init__(self, vehicle: Vehicle) -> None:
+        from ._constants import SymbolicVehicle
+
         self.vehicle = vehicle
-        S, Fl = stimulus_and_connection(vehicle)
+        # the written constants as symbols (values in csyms / cvals), so that sympy folds none
+        sv = SymbolicVehicle(vehicle)
+        csyms, self.cvals = sv.constants.symbols, list(sv.constants.values)
+        S, Fl = stimulus_and_connection(sv)  # type: ignore[arg-type]
         xr, xl = sensor_positions()
         self.readings = (S(xl[0], xl[1]), S(xr[0], xr[1]))  # (S_L, S_R)
         rd = sp.Matrix(self.readings)
         Jg = rd.jacobian(sp.Matrix(STATE))
         B = wheel_matrix()
         V = sp.Matrix([Fl(r) for r in self.readings])
-        rhs = model_of(vehicle, "two-sensor").rhs
+        rhs = two_sensor(sv).rhs  # type: ignore[arg-type]
         if (rhs - B * V).applyfunc(sp.expand) != sp.zeros(3, 1):  # pragma: no cover
             raise AssertionError("the vehicle's rhs is not B(theta) (F(S(x_l)), F(S(x_r)))^T")
         con = vehicle.connection
-        self.psyms = con.param_symbols
-        self.pvals = [float(v) for v in con.params]
-        Ft = con.template(self.psyms)
+        self.psyms = (*con.param_symbols, *csyms)
+        self.pvals = [*(float(v) for v in con.params), *self.cvals]
+        Ft = sv.connection.template(con.param_symbols)
         dF = sp.diff(Ft, S_SYM)
         # F' over an argument interval from a table of enclosures on a fine partition (as the 2-D
         # interval form does): the natural extension of a many-kernel network overestimates badly
@@ -372,7 +377,7 @@ class _Pose:
         Fu = connection_univariate("F_pose", vehicle, Fl, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
         if encloses_itself(con):   # a table or a network: F's expression is not evaluable, its node is
             Ft = Fu(S_SYM)
-        ins = [X, Y, THETA, DELTA]
+        ins = [X, Y, THETA, DELTA, *csyms]
         self.prog_g = iv.compile([*self.readings, *Jg], ins)
         self.prog_s = iv.compile(list(self.readings), ins)
         self.prog_B = iv.compile(list(B), [THETA, D_SYM])
@@ -387,7 +392,7 @@ class _Pose:
     def readings_jac(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Float readings (n, 2) and Jg (n, 2, 3) at poses z (n, 3)."""
         z = np.atleast_2d(np.asarray(z, float))
-        out = self._np_g(z[:, 0], z[:, 1], z[:, 2], self.delta)
+        out = self._np_g(z[:, 0], z[:, 1], z[:, 2], self.delta, *self.cvals)
         out = [np.broadcast_to(o, z.shape[:1]) for o in out]
         return np.stack(out[:2], axis=-1), np.stack(out[2:], axis=-1).reshape(-1, 2, 3)
 
@@ -400,8 +405,8 @@ class _Pose:
     # ---------------------------------------------------------------- interval
     def _ins(self, lo: np.ndarray, hi: np.ndarray) -> tuple[list, list]:
         n = lo.shape[0]
-        dl = np.full(n, self.delta)
-        return [*lo.T, dl], [*hi.T, dl]
+        ps = [np.full(n, v) for v in (self.delta, *self.cvals)]
+        return [*lo.T, *ps], [*hi.T, *ps]
 
     def readings_iv(self, lo: np.ndarray, hi: np.ndarray, jac: bool = True) -> tuple[np.ndarray, ...]:
         """Interval readings (n, 2) lo/hi and, with ``jac``, Jg (n, 2, 3) lo/hi over boxes (n, 3)."""

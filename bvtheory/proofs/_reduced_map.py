@@ -60,9 +60,10 @@ import numpy as np
 import sympy as sp
 
 from ..expressions import numpy_modules
-from ..model import DELTA, STATE, Model, model_of, sensor_positions, stimulus_and_connection
+from ..model import DELTA, STATE, Model, sensor_positions, stimulus_and_connection, two_sensor
 from ..model import D as D_SYM
 from ..vehicle import Vehicle
+from ._constants import SymbolicVehicle, constants
 
 #: Relative margin of the connection's enclosure table beyond [0, S(source)].
 TABLE_MARGIN = 0.25
@@ -329,12 +330,20 @@ class StepMap:
 
 
 def map_params(vehicle: Vehicle, dt: float) -> np.ndarray:
-    """The numeric parameter vector of :func:`reduced_map` / :func:`pose_map`: [dt, delta, d, *F]."""
-    return np.concatenate([[float(dt)], vehicle.params])
+    """The numeric parameter vector of :func:`reduced_map` / :func:`pose_map`: [dt, delta, d, *F,
+    *the written constants] (:func:`bvtheory.proofs._constants.constants`)."""
+    return np.concatenate([[float(dt)], vehicle.params, constants(vehicle).values])
 
 
-def _euler_step(vehicle: Vehicle) -> tuple[sp.Matrix, tuple[sp.Symbol, ...]]:
-    model = model_of(vehicle, "two-sensor")
+def _model(sv: SymbolicVehicle) -> Model:
+    """The model's two-sensor right-hand side (:func:`bvtheory.model.two_sensor`) of the symbolic
+    vehicle, its parameters (delta, d, *F, *the constants' symbols)."""
+    m = two_sensor(sv)  # type: ignore[arg-type]
+    return Model(m.name, m.speed, m.turn_rate, (*m.params, *sv.constants.symbols))
+
+
+def _euler_step(sv: SymbolicVehicle) -> tuple[sp.Matrix, tuple[sp.Symbol, ...]]:
+    model = _model(sv)
     state = sp.Matrix(STATE)
     return state + DT * model.rhs, (DT, *model.params)
 
@@ -343,8 +352,9 @@ _MAPS: dict[tuple, StepMap] = {}
 
 
 def _key(kind: str, vehicle: Vehicle) -> tuple:
-    # the parameters are symbols, so one map serves every vehicle of the same structure
-    return (kind, sp.srepr(vehicle.stimulus.expr), vehicle.connection.structure_key)
+    # the parameters are symbols, so one map serves every vehicle of the same structure (and
+    # written constants: their symbols' order in the parameter vector is theirs)
+    return (kind, sp.srepr(vehicle.stimulus.expr), vehicle.connection.structure_key, constants(vehicle).values)
 
 
 def _to_reduced_step(step: sp.Matrix, xs: sp.Expr, ys: sp.Expr, polar: bool = False) -> tuple[sp.Expr, sp.Expr]:
@@ -361,16 +371,17 @@ def _to_reduced_step(step: sp.Matrix, xs: sp.Expr, ys: sp.Expr, polar: bool = Fa
 def _build_reduced(vehicle: Vehicle) -> StepMap:
     from ..policy import Policy
 
+    sv = SymbolicVehicle(vehicle)
     if isinstance(vehicle.connection, Policy):
-        return _build_reduced_policy(vehicle)
-    step, params = _euler_step(vehicle)
-    xs, ys = (sp.Float(c) for c in vehicle.stimulus.source)
+        return _build_reduced_policy(sv)
+    step, params = _euler_step(sv)
+    xs, ys = sv.stimulus.source
     r1, a1 = _to_reduced_step(step, xs, ys)
-    Fu = _connection_nodes(vehicle)
+    Fu = _connection_nodes(sv)
     plain = None
     if _encloses_itself(vehicle):   # the model's own step with F the tabulated node
-        plain = _to_reduced_step(_tabulated_step(vehicle, Fu), xs, ys)
-    return StepMap((R, ALPHA), (r1, a1), params, (False, True), _interval_form(vehicle, xs, ys, Fu), plain)
+        plain = _to_reduced_step(_tabulated_step(sv, Fu), xs, ys)
+    return StepMap((R, ALPHA), (r1, a1), params, (False, True), _interval_form(sv, xs, ys, Fu), plain)
 
 
 def _encloses_itself(vehicle: Vehicle) -> bool:
@@ -379,32 +390,31 @@ def _encloses_itself(vehicle: Vehicle) -> bool:
     return encloses_itself(vehicle.connection)
 
 
-def _connection_nodes(vehicle: Vehicle) -> Any:
+def _connection_nodes(sv: SymbolicVehicle) -> Any:
     """The :class:`Univariate` classes of the vehicle's F on its table range (both interval forms
     share them, so each table is built once)."""
-    _, F = stimulus_and_connection(vehicle)
-    peak = vehicle.stimulus.peak
-    return connection_univariate("F", vehicle, F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
+    _, F = stimulus_and_connection(sv)  # type: ignore[arg-type]
+    peak = sv.stimulus.peak
+    return connection_univariate("F", sv.vehicle, F, (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
 
 
-def _tabulated_step(vehicle: Vehicle, Fu: Any) -> sp.Matrix:
+def _tabulated_step(sv: SymbolicVehicle, Fu: Any) -> sp.Matrix:
     """One Euler step of the model's two-sensor right-hand side (:func:`bvtheory.model._wheels`, the
     model's own wheels) with F the tabulated node ``Fu``."""
     from ..model import _wheels, connection_wheels
 
-    S, _ = stimulus_and_connection(vehicle)
+    S, _ = stimulus_and_connection(sv)  # type: ignore[arg-type]
     v, w = _wheels(S, connection_wheels(Fu))
-    m = Model("two-sensor-tabulated", v, w, model_of(vehicle, "two-sensor").params)
+    m = Model("two-sensor-tabulated", v, w, _model(sv).params)
     return sp.Matrix(STATE) + DT * m.rhs
 
 
-def _squared_distances(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Lambda, sp.Expr, sp.Expr]:
+def _squared_distances(vehicle: SymbolicVehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Lambda, sp.Expr, sp.Expr]:
     """(P, q_r, q_l): the radial profile as a function of the squared distance, P(q) = S(sqrt(q)),
     and the squared distances of the right and left sensors from the source (xs, ys) at the reduced
     pose (x, y, theta) = (xs + r, ys, alpha + pi), so that the readings are P(q_r), P(q_l)."""
     prof = vehicle.stimulus.radial_profile
-    assert prof is not None
-    (rsym,) = prof.free_symbols
+    rsym = sp.Symbol("r", nonnegative=True)
     q = sp.Dummy("q", positive=True)
     P = sp.Lambda(q, prof.xreplace({rsym: sp.sqrt(q)}))
     X, Y, TH = STATE
@@ -415,10 +425,10 @@ def _squared_distances(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.L
     return P, qr, ql
 
 
-def _interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr, Fu: Any = None) -> tuple[sp.Expr, sp.Expr]:
+def _interval_form(vehicle: SymbolicVehicle, xs: sp.Expr, ys: sp.Expr, Fu: Any = None) -> tuple[sp.Expr, sp.Expr]:
     """The reduced map with the turning rate in divided-difference form (see the module doc)."""
-    model = model_of(vehicle, "two-sensor")
-    _, F = stimulus_and_connection(vehicle)
+    model = _model(vehicle)
+    _, F = stimulus_and_connection(vehicle)  # type: ignore[arg-type]
     P, qr, ql = _squared_distances(vehicle, xs, ys)
     sr, sl = P(qr), P(ql)
     DP = divided_difference("DD_S", P)
@@ -493,17 +503,17 @@ def mean_value(name: str, g: sp.Lambda) -> Any:
     return type(name, (MeanValue,), {"mean_value_of": g})
 
 
-def _build_reduced_policy(vehicle: Vehicle) -> StepMap:
+def _build_reduced_policy(vehicle: SymbolicVehicle) -> StepMap:
     """The reduced map of a vehicle driven by a policy: the derived map (the model with the
     policy's template, :func:`bvtheory.model.two_sensor`) as the plain form, and the interval
     form of :func:`_policy_interval_form`."""
     step, params = _euler_step(vehicle)
-    xs, ys = (sp.Float(c) for c in vehicle.stimulus.source)
+    xs, ys = vehicle.stimulus.source
     r1, a1 = _to_reduced_step(step, xs, ys)
     return StepMap((R, ALPHA), (r1, a1), params, (False, True), _policy_interval_form(vehicle, xs, ys), None)
 
 
-def _policy_interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
+def _policy_interval_form(vehicle: SymbolicVehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
     r"""The reduced map of a policy with the turning rate in a form free of the dependency problem.
 
     With W(s_l, s_r) = v_R - v_L (the model's turning rate is W / d, :func:`bvtheory.model.wheel_kinematics`)
@@ -534,7 +544,7 @@ def _policy_interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[s
     on = {S_L: sl, S_R: sr}
     v, _ = wheel_kinematics(vr.xreplace(on), vl.xreplace(on))
     _, w = wheel_kinematics(D + ds * G, sp.Integer(0))
-    m = Model("two-sensor-policy-dd", v, w, model_of(vehicle, "two-sensor").params)
+    m = Model("two-sensor-policy-dd", v, w, _model(vehicle).params)
     step = sp.Matrix(STATE) + DT * m.rhs
     return _to_reduced_step(step, xs, ys, polar=True)
 
@@ -568,15 +578,16 @@ def pose_map(vehicle: Vehicle) -> StepMap:
     :func:`_pose_interval_form`)."""
     key = _key("pose", vehicle)
     if key not in _MAPS:
-        step, params = _euler_step(vehicle)
-        Fu = _connection_nodes(vehicle)
-        plain = tuple(_tabulated_step(vehicle, Fu)) if _encloses_itself(vehicle) else None
+        sv = SymbolicVehicle(vehicle)
+        step, params = _euler_step(sv)
+        Fu = _connection_nodes(sv)
+        plain = tuple(_tabulated_step(sv, Fu)) if _encloses_itself(vehicle) else None
         _MAPS[key] = StepMap(tuple(STATE), tuple(step), params, (False, False, True),
-                             _pose_interval_form(vehicle, Fu), plain)
+                             _pose_interval_form(sv, Fu), plain)
     return _MAPS[key]
 
 
-def _pose_interval_form(vehicle: Vehicle, Fu: Any = None) -> tuple[sp.Expr, ...]:
+def _pose_interval_form(vehicle: SymbolicVehicle, Fu: Any = None) -> tuple[sp.Expr, ...]:
     """The pose map with the turning rate in mean-value form, for the interval evaluator.
 
     omega = (F(s_r) - F(s_l)) / d with s_r - s_l = S(x_r) - S(x_l) = G . (x_r - x_l), G the mean
@@ -585,8 +596,8 @@ def _pose_interval_form(vehicle: Vehicle, Fu: Any = None) -> tuple[sp.Expr, ...]
     F(s_r) - F(s_l) = F[s_r, s_l] G . (x_r - x_l) as in the reduced map's interval form; F, F', F''
     are tabulated univariate nodes. Evaluated term by term, the difference of the two nearly equal
     readings (times 1/d) loses the turning rate, and its derivative, to the dependency problem."""
-    model = model_of(vehicle, "two-sensor")
-    S, F = stimulus_and_connection(vehicle)
+    model = _model(vehicle)
+    S, F = stimulus_and_connection(vehicle)  # type: ignore[arg-type]
     xr, xl = sensor_positions()
     sr, sl = S(xr[0], xr[1]), S(xl[0], xl[1])
     Gx, Gy = segment_gradient("SG_S", S)

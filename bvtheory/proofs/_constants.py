@@ -1,0 +1,157 @@
+"""The written constants of a vehicle as symbols of the prover's maps.
+
+The stimulus's expression (g0, eta, the source's coordinates), the controller's template (an
+expression's literal numbers, a linear F's coefficients, RBF centres and width, a table's
+coefficients) hold sympy Floats. sympy folds every product, sum or quotient of Floats it meets
+into one rounded Float: g0 * eta in the derivative of the profile g0 / (1 + eta q), 3 * 0.17 in
+the derivative of 0.17 (s0 - s)^3, g0 * (1 - 0.1059) in an expression policy's turning rate. A map
+built from those expressions holds constants up to an ulp off the written ones: another map.
+
+:func:`constants` reads the written constants of a vehicle (each distinct non-integer value once;
+an integer-valued float is the exact integer) and :class:`SymbolicVehicle` stands for the vehicle
+in the model's functions (:func:`bvtheory.model.two_sensor`, :func:`bvtheory.model.stimulus_and_connection`):
+its stimulus's expression, radial profile and source and its controller's template hold one
+symbol per constant instead of the Float. The model's equations are not rewritten: the model's
+own functions build the map from these pieces, and sympy folds no two constants, since no two are
+numbers. The constants' values enter the map's parameter vector after the connection's parameters
+(:func:`bvtheory.proofs._reduced_map.map_params`): the interval programs read them as exact point
+intervals, and every operation on them is rounded outward like any other.
+
+The roll-outs, :func:`bvtheory.model.model_of` and its caches are untouched: they keep the Floats.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from ..connection import Connection
+from ..policy import Policy
+from ..stimulus import X, Y
+
+#: Prefix of the constants' symbols (``const_0``, ``const_1``, ...).
+PREFIX = "const"
+
+
+def _floats(e: Any) -> set[float]:
+    return {float(f) for f in e.atoms(sp.Float)} if isinstance(e, sp.Basic) else set()
+
+
+def _template(controller: Any) -> tuple[sp.Expr, ...]:
+    t = controller.template(controller.param_symbols)
+    return tuple(t) if isinstance(t, tuple) else (t,)
+
+
+@dataclass(frozen=True, eq=False)
+class Constants:
+    """The distinct written constants of a vehicle (sorted) and their symbols."""
+
+    values: tuple[float, ...]
+
+    @functools.cached_property
+    def symbols(self) -> tuple[sp.Symbol, ...]:
+        return tuple(sp.Symbol(f"{PREFIX}_{i}", positive=True) if v > 0 else sp.Symbol(f"{PREFIX}_{i}", negative=True)
+                     for i, v in enumerate(self.values))
+
+    def symbol(self, value: float) -> sp.Expr:
+        """The symbol of a written constant (the exact integer for an integer value)."""
+        if float(value).is_integer():
+            return sp.Integer(int(value))
+        return self.symbols[self.values.index(float(value))]
+
+    def symbolic(self, e: sp.Expr) -> sp.Expr:
+        """``e`` with every Float replaced by its symbol (or exact integer)."""
+        return e.xreplace({f: self.symbol(float(f)) for f in e.atoms(sp.Float)})
+
+
+def constants(vehicle: Any) -> Constants:
+    """The written constants of ``vehicle``: the Floats of its stimulus's expression, its source's
+    coordinates and its controller's template, integer values aside."""
+    S = vehicle.stimulus
+    vals = _floats(S.expr) | {float(c) for c in S.source}
+    for e in _template(vehicle.connection):
+        vals |= _floats(e)
+    return Constants(tuple(sorted(v for v in vals if not v.is_integer())))
+
+
+class _Stimulus:
+    """The stimulus's expression, source and radial profile in the constants' symbols."""
+
+    def __init__(self, stimulus: Any, c: Constants) -> None:
+        self.expr = c.symbolic(stimulus.expr)
+        self.source = tuple(c.symbol(float(v)) for v in stimulus.source)
+        self.peak = stimulus.peak
+        self.is_radial = stimulus.is_radial
+
+    @functools.cached_property
+    def radial_profile(self) -> sp.Expr:
+        """S(source + (r, 0)) in the symbol ``r`` and the constants (cf. :attr:`bvtheory.Stimulus.radial_profile`)."""
+        r = sp.Symbol("r", nonnegative=True)
+        return self.expr.xreplace({X: self.source[0] + r, Y: self.source[1]})
+
+
+class _SymbolicConnection(Connection):
+    """A connection's template with its Floats replaced by the constants' symbols."""
+
+    def __init__(self, connection: Connection, c: Constants) -> None:
+        self._conn, self._c = connection, c
+
+    @property
+    def params(self) -> np.ndarray:
+        return self._conn.params
+
+    @functools.cached_property
+    def param_symbols(self) -> tuple[sp.Symbol, ...]:
+        return self._conn.param_symbols
+
+    def template(self, p: Sequence[sp.Symbol]) -> sp.Expr:
+        return self._c.symbolic(self._conn.template(p))
+
+    def to_dict(self) -> dict:  # pragma: no cover - a stand-in inside the prover, never saved
+        return self._conn.to_dict()
+
+
+class _SymbolicPolicy(Policy):
+    """A policy's template with its Floats replaced by the constants' symbols."""
+
+    def __init__(self, policy: Policy, c: Constants) -> None:
+        self._pol, self._c = policy, c
+
+    @property
+    def params(self) -> np.ndarray:
+        return self._pol.params
+
+    @functools.cached_property
+    def param_symbols(self) -> tuple[sp.Symbol, ...]:
+        return self._pol.param_symbols
+
+    def template(self, p: Sequence[sp.Symbol]) -> tuple[sp.Expr, sp.Expr]:
+        vl, vr = self._pol.template(p)
+        return self._c.symbolic(vl), self._c.symbolic(vr)
+
+    def to_dict(self) -> dict:  # pragma: no cover - a stand-in inside the prover, never saved
+        return self._pol.to_dict()
+
+
+class SymbolicVehicle:
+    """A vehicle whose stimulus and controller hold the constants' symbols, for the model's
+    functions (a :class:`bvtheory.Stimulus` refuses symbols other than x and y, so the stimulus is
+    a plain stand-in with ``expr``, ``source``, ``radial_profile``, ``peak``, ``is_radial``).
+    ``vehicle`` is the real one (for what reads the controller's data: tables, networks)."""
+
+    def __init__(self, vehicle: Any) -> None:
+        self.vehicle = vehicle
+        self.constants = constants(vehicle)
+        self.stimulus = _Stimulus(vehicle.stimulus, self.constants)
+        ctl = vehicle.connection
+        self.connection: Any = (_SymbolicPolicy(ctl, self.constants) if isinstance(ctl, Policy)
+                                else _SymbolicConnection(ctl, self.constants))
+        self.delta, self.d = vehicle.delta, vehicle.d
+
+
+__all__ = ["Constants", "SymbolicVehicle", "constants"]
