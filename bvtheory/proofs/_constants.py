@@ -7,13 +7,15 @@ into one rounded Float: g0 * eta in the derivative of the profile g0 / (1 + eta 
 the derivative of 0.17 (s0 - s)^3, g0 * (1 - 0.1059) in an expression policy's turning rate. A map
 built from those expressions holds constants up to an ulp off the written ones: another map.
 
-:func:`constants` reads the written constants of a vehicle (each distinct non-integer value once;
-an integer-valued float is the exact integer) and :class:`SymbolicVehicle` stands for the vehicle
-in the model's functions (:func:`bvtheory.model.two_sensor`, :func:`bvtheory.model.stimulus_and_connection`):
-its stimulus's expression, radial profile and source and its controller's template hold one
-symbol per constant instead of the Float. The model's equations are not rewritten: the model's
-own functions build the map from these pieces, and sympy folds no two constants, since no two are
-numbers. The constants' values enter the map's parameter vector after the connection's parameters
+:func:`constants` reads the written constants of a vehicle (each distinct value once; a short
+binary fraction such as 4.0 or 0.25 is the exact rational instead, whose products sympy forms
+exactly, so that the paper's g0 eta = 1 stays the exact 1 of a map without multiplications by it)
+and :class:`SymbolicVehicle` stands for the vehicle in the model's functions
+(:func:`bvtheory.model.two_sensor`, :func:`bvtheory.model.stimulus_and_connection`): its
+stimulus's expression, radial profile and source and its controller's template hold one symbol
+per constant instead of the Float. The model's equations are not rewritten: the model's own
+functions build the map from these pieces, and sympy folds no two constants, since no two are
+floats. The constants' values enter the map's parameter vector after the connection's parameters
 (:func:`bvtheory.proofs._reduced_map.map_params`): the interval programs read them as exact point
 intervals, and every operation on them is rounded outward like any other.
 
@@ -25,6 +27,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -36,6 +39,14 @@ from ..stimulus import X, Y
 
 #: Prefix of the constants' symbols (``const_0``, ``const_1``, ...).
 PREFIX = "const"
+#: A float whose exact value has a denominator up to this (a power of two) enters the maps as that
+#: exact rational, not as a symbol: sympy's products of such rationals are exact (g0 eta = 4 * 1/4),
+#: and the interval compiler encloses any rational it cannot hold exactly outward.
+SHORT_DENOMINATOR = 2**16
+
+
+def _short(value: float) -> bool:
+    return Fraction(value).denominator <= SHORT_DENOMINATOR
 
 
 def _floats(e: Any) -> set[float]:
@@ -59,24 +70,25 @@ class Constants:
                      for i, v in enumerate(self.values))
 
     def symbol(self, value: float) -> sp.Expr:
-        """The symbol of a written constant (the exact integer for an integer value)."""
-        if float(value).is_integer():
-            return sp.Integer(int(value))
+        """The symbol of a written constant (the exact rational of a short binary fraction)."""
+        if _short(float(value)):
+            q = Fraction(float(value))
+            return sp.Rational(q.numerator, q.denominator)
         return self.symbols[self.values.index(float(value))]
 
     def symbolic(self, e: sp.Expr) -> sp.Expr:
-        """``e`` with every Float replaced by its symbol (or exact integer)."""
+        """``e`` with every Float replaced by its symbol (or exact rational)."""
         return e.xreplace({f: self.symbol(float(f)) for f in e.atoms(sp.Float)})
 
 
 def constants(vehicle: Any) -> Constants:
     """The written constants of ``vehicle``: the Floats of its stimulus's expression, its source's
-    coordinates and its controller's template, integer values aside."""
+    coordinates and its controller's template, short binary fractions aside."""
     S = vehicle.stimulus
     vals = _floats(S.expr) | {float(c) for c in S.source}
     for e in _template(vehicle.connection):
         vals |= _floats(e)
-    return Constants(tuple(sorted(v for v in vals if not v.is_integer())))
+    return Constants(tuple(sorted(v for v in vals if not _short(v))))
 
 
 class _Stimulus:
