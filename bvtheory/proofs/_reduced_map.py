@@ -41,8 +41,10 @@ derivatives by g''(hull(a, b))/2 (mean-value theorem; integral form of the remai
 (S, F, the sensor positions) are the model's own (:mod:`bvtheory.model`); a test checks that both
 forms agree.
 
-The parameters (dt, delta, d and the connection's parameters) stay sympy symbols: numeric values
-enter only at evaluation, so sympy never folds two float constants into a rounded third one and
+The parameters (dt, delta, d and the connection's parameters) stay sympy symbols, and so do the
+written constants of the stimulus and the controller (:mod:`bvtheory.proofs._constants`: the maps
+are built from a :class:`~bvtheory.proofs._constants.SymbolicVehicle`): numeric values enter only
+at evaluation, so sympy never folds two float constants into a rounded third one and
 the interval evaluation (:mod:`bvtheory.proofs._numpy_intervals`) encloses exactly the map the float evaluation
 computes with round-to-nearest.
 
@@ -252,7 +254,7 @@ class StepMap:
     exprs : tuple of sympy.Expr
         The next state, one expression per state variable, in ``state`` and ``params``.
     params : tuple of sympy.Symbol
-        (dt, delta, d, *connection parameters).
+        (dt, delta, d, *connection parameters, *the written constants' symbols).
     periodic : tuple of bool
         Per state variable: 2 pi-periodic (alpha, theta).
     iv_exprs : tuple of sympy.Expr, optional
