@@ -119,3 +119,47 @@ def test_the_prover_evaluates_only_written_constants(name, S, ctl):
     for e in _evaluated(veh):
         folded |= _floats(e) - written
     assert not folded, f"{name}: constants folded by sympy: {sorted(folded)}"
+
+
+EXACT = [("expr-policy", bv.ExprPolicy(f"{S0} - s_l", f"{S0} - s_r + 0.1059*(s_r - s_l)"), bv.inverse_square),
+         ("linear", bv.linear(s0=S0, k=1.7), bv.inverse_distance),
+         ("expr", bv.Connection.from_expr(f"1.3*tanh({S0} - s) + 0.17*({S0} - s)**3"), bv.inverse_square)]
+
+
+@pytest.mark.parametrize("name, ctl, make", EXACT, ids=[e[0] for e in EXACT])
+def test_both_engines_enclose_the_exact_map_of_the_written_constants(name, ctl, make):
+    """Point and tiny boxes: the compiled engine and the NumPy engine agree and both hold the map
+    and its Jacobian evaluated in 40-digit arithmetic with the written float64 constants (the map's
+    expressions in mpmath, its parameters read exactly)."""
+    import mpmath
+
+    from bvtheory.proofs._cengine import CEngine, make_engine
+    from bvtheory.proofs._interval_map import interval_map
+    from bvtheory.proofs._lohner import Disc, NumpyEngine, PushSettings
+    from bvtheory.proofs._reduced_map import map_params, reduced_map
+
+    centre = (0.0, 0.0) if make is bv.inverse_square else CENTRE
+    veh = bv.Vehicle(make(g0=G0, eta=ETA, centre=centre), ctl, **GEOMETRY)
+    fmap, p = reduced_map(veh), map_params(veh, 0.05)
+    imap = interval_map(fmap, p)
+    st = PushSettings(k_max=40, max_growth=3.0, region=Disc(10.0))
+    c = make_engine(imap, st, "c")
+    engines = [NumpyEngine(imap, st)] + ([c] if isinstance(c, CEngine) else [])
+    rng = np.random.default_rng(7)
+    n = 60
+    lo = np.column_stack([rng.uniform(0.3, 6.0, n), rng.uniform(-1.5, 1.5, n)])
+    lo[:4, 1] = [0.0, -0.0, 1e-12, -3.1e-16]
+    hi = lo + np.where(np.arange(n)[:, None] % 2 == 0, 0.0, 1e-9)
+    outs = [e.image_jac(lo, hi) for e in engines]
+    flat = [*fmap.exprs, *(e for row in fmap.jacobian for e in row)]
+    f = sp.lambdify((*fmap.state, *fmap.params), flat, "mpmath")
+    with mpmath.workdps(40):
+        pm = [mpmath.mpf(float(v)) for v in p]
+        for i in range(n):
+            z = (mpmath.mpf(float(lo[i, 0])), mpmath.mpf(float(lo[i, 1])))
+            exact = f(*z, *pm)
+            for ilo, ihi, jlo, jhi, _ in outs:
+                bounds = [(ilo[i, k], ihi[i, k]) for k in range(2)]
+                bounds += [(jlo[i, a, b], jhi[i, a, b]) for a in range(2) for b in range(2)]
+                for (bl, bh), v in zip(bounds, exact):
+                    assert mpmath.mpf(float(bl)) <= v <= mpmath.mpf(float(bh)), (name, i, bl, v, bh)
