@@ -614,40 +614,6 @@ static void imatmul(int na, int nb, int nc, const double* Al, const double* Ah, 
     }
 }
 
-static int inverse_enclosure(const double* A, double* Il, double* Ih) {
-  double cl[D * D], ch[D * D], dl, dh;
-#if D == 2
-  cl[0] = A[3]; ch[0] = A[3];
-  cl[1] = -A[2]; ch[1] = -A[2];
-  cl[2] = -A[1]; ch[2] = -A[1];
-  cl[3] = A[0]; ch[3] = A[0];
-  { double xl, xh, yl, yh;
-    iv_mul(A[0], A[0], A[3], A[3], &xl, &xh); iv_mul(A[1], A[1], A[2], A[2], &yl, &yh);
-    iv_sub(xl, xh, yl, yh, &dl, &dh); }
-#else
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) {
-      int r0 = i == 0 ? 1 : 0, r1 = i == 2 ? 1 : 2, c0 = j == 0 ? 1 : 0, c1 = j == 2 ? 1 : 2;
-      double xl, xh, yl, yh, ml, mh;
-      iv_mul(A[r0 * 3 + c0], A[r0 * 3 + c0], A[r1 * 3 + c1], A[r1 * 3 + c1], &xl, &xh);
-      iv_mul(A[r0 * 3 + c1], A[r0 * 3 + c1], A[r1 * 3 + c0], A[r1 * 3 + c0], &yl, &yh);
-      iv_sub(xl, xh, yl, yh, &ml, &mh);
-      if ((i + j) % 2) iv_neg(ml, mh, &ml, &mh);
-      cl[i * 3 + j] = ml; ch[i * 3 + j] = mh;
-    }
-  { double tl, th;
-    iv_mul(A[0], A[0], cl[0], ch[0], &dl, &dh);
-    iv_mul(A[1], A[1], cl[1], ch[1], &tl, &th); iv_add(dl, dh, tl, th, &dl, &dh);
-    iv_mul(A[2], A[2], cl[2], ch[2], &tl, &th); iv_add(dl, dh, tl, th, &dl, &dh); }
-#endif
-  int ok = !((dl <= 0) && (dh >= 0)) && isfinite(dl) && isfinite(dh);
-  double il, ih;
-  iv_recip(dl, dh, &il, &ih);
-  for (int i = 0; i < D; ++i)
-    for (int j = 0; j < D; ++j) iv_mul(cl[j * D + i], ch[j * D + i], il, ih, &Il[i * D + j], &Ih[i * D + j]);
-  return ok;
-}
-
 /* the target: kind 0 none; 1 the norm box {|T_inv (z - z*)|_inf <= rho}: data z* (D), T_inv (D x D),
    rho; 2 the ellipse {|L (z - z*)|_2^2 <= s2}: z* (D), L (D x D), s2. The angle (last coordinate)
    is first shifted by the multiple of 2 pi that brings its centre nearest z*'s (an interval 2 pi):
@@ -735,6 +701,113 @@ typedef struct {
   double w[D], pw[D], El[D], Eh[D], c[D], A[D * D], Rl[D], Rh[D];
 } lane_t;
 
+/* ---- the moving frame of all L lanes at once (lane_step's arithmetic, branch-free, so that the
+   lane loops vectorise): the same operations in the same order as the scalar imatmul and
+   inverse_enclosure above, lane by lane; a lane whose frame is not in use discards the result. */
+#define LP(x) double (*restrict x)[L]
+#define LC(x) const double (*x)[L]
+/* C = A B, A (na x nb), B (nb x nc) interval matrices, each entry L lanes; the sum in k order */
+INL void lane_matmul(int na, int nb, int nc, LC(Al), LC(Ah), LC(Bl), LC(Bh), LP(Cl), LP(Ch)) {
+  for (int i = 0; i < na; ++i)
+    for (int j = 0; j < nc; ++j) {
+      double sl[L], sh[L];
+      for (int q = 0; q < L; ++q) iv_mul(Al[i * nb][q], Ah[i * nb][q], Bl[j][q], Bh[j][q], &sl[q], &sh[q]);
+      for (int k = 1; k < nb; ++k)
+        for (int q = 0; q < L; ++q) {
+          double tl, th;
+          iv_mul(Al[i * nb + k][q], Ah[i * nb + k][q], Bl[k * nc + j][q], Bh[k * nc + j][q], &tl, &th);
+          iv_add(sl[q], sh[q], tl, th, &sl[q], &sh[q]);
+        }
+      for (int q = 0; q < L; ++q) { Cl[i * nc + j][q] = sl[q]; Ch[i * nc + j][q] = sh[q]; }
+    }
+}
+
+/* inverse_enclosure of the lanes' point matrices A; ok[q] as its return value */
+INL void lane_inverse(LC(A), LP(Il), LP(Ih), int* restrict ok) {
+  double cl[D * D][L], ch[D * D][L], dl[L], dh[L];
+#if D == 2
+  for (int q = 0; q < L; ++q) {
+    cl[0][q] = A[3][q]; ch[0][q] = A[3][q];
+    cl[1][q] = -A[2][q]; ch[1][q] = -A[2][q];
+    cl[2][q] = -A[1][q]; ch[2][q] = -A[1][q];
+    cl[3][q] = A[0][q]; ch[3][q] = A[0][q];
+    double xl, xh, yl, yh;
+    iv_mul(A[0][q], A[0][q], A[3][q], A[3][q], &xl, &xh); iv_mul(A[1][q], A[1][q], A[2][q], A[2][q], &yl, &yh);
+    iv_sub(xl, xh, yl, yh, &dl[q], &dh[q]);
+  }
+#else
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      int r0 = i == 0 ? 1 : 0, r1 = i == 2 ? 1 : 2, c0 = j == 0 ? 1 : 0, c1 = j == 2 ? 1 : 2;
+      for (int q = 0; q < L; ++q) {
+        double xl, xh, yl, yh, ml, mh;
+        iv_mul(A[r0 * 3 + c0][q], A[r0 * 3 + c0][q], A[r1 * 3 + c1][q], A[r1 * 3 + c1][q], &xl, &xh);
+        iv_mul(A[r0 * 3 + c1][q], A[r0 * 3 + c1][q], A[r1 * 3 + c0][q], A[r1 * 3 + c0][q], &yl, &yh);
+        iv_sub(xl, xh, yl, yh, &ml, &mh);
+        if ((i + j) % 2) iv_neg(ml, mh, &ml, &mh);
+        cl[i * 3 + j][q] = ml; ch[i * 3 + j][q] = mh;
+      }
+    }
+  for (int q = 0; q < L; ++q) {
+    double tl, th;
+    iv_mul(A[0][q], A[0][q], cl[0][q], ch[0][q], &dl[q], &dh[q]);
+    iv_mul(A[1][q], A[1][q], cl[1][q], ch[1][q], &tl, &th); iv_add(dl[q], dh[q], tl, th, &dl[q], &dh[q]);
+    iv_mul(A[2][q], A[2][q], cl[2][q], ch[2][q], &tl, &th); iv_add(dl[q], dh[q], tl, th, &dl[q], &dh[q]);
+  }
+#endif
+  double il[L], ih[L];
+  for (int q = 0; q < L; ++q) {
+    ok[q] = (!((dl[q] <= 0) & (dh[q] >= 0))) & isfinite(dl[q]) & isfinite(dh[q]);
+    iv_recip(dl[q], dh[q], &il[q], &ih[q]);
+  }
+  for (int i = 0; i < D; ++i)
+    for (int j = 0; j < D; ++j)
+      for (int q = 0; q < L; ++q)
+        iv_mul(cl[j * D + i][q], ch[j * D + i][q], il[q], ih[q], &Il[i * D + j][q], &Ih[i * D + j][q]);
+}
+
+/* the frame's step for every lane, from its Jacobian J (rows D.. of PJ), the centre's image F, its
+   frame A and R and padding pw: the new frame An, centre cn, R (padded) and the parallelepiped's
+   box [Ll, Lh]; ok: the inverse enclosure holds, fin: R and the box are finite */
+typedef struct {
+  double An[D * D][L], cn[D][L], Rl[D][L], Rh[D][L], Ll[D][L], Lh[D][L];
+  int ok[L], fin[L];
+} frame_t;
+static void lane_frame(LC(PJl), LC(PJh), LC(Fl), LC(Fh), LC(A), LC(Rl), LC(Rh), LC(pw), frame_t* restrict o) {
+  double Bl[D * D][L], Bh[D * D][L], Ail[D * D][L], Aih[D * D][L], dl[D][L], dh[D][L];
+  double u1l[D][L], u1h[D][L], Gl[D * D][L], Gh[D * D][L], u2l[D][L], u2h[D][L], Ll[D][L], Lh[D][L];
+  lane_matmul(D, D, D, PJl + D, PJh + D, A, A, Bl, Bh);
+  for (int i = 0; i < D * D; ++i)
+    for (int q = 0; q < L; ++q) {
+      double a = 0.5 * (Bl[i][q] + Bh[i][q]);
+      o->An[i][q] = isfinite(a) ? a : ((i % (D + 1) == 0) ? 1.0 : 0.0);
+    }
+  lane_inverse((LC())o->An, Ail, Aih, o->ok);
+  for (int i = 0; i < D; ++i)
+    for (int q = 0; q < L; ++q) {
+      double c = 0.5 * (Fl[i][q] + Fh[i][q]);
+      c = isfinite(c) ? c : 0.0;
+      o->cn[i][q] = c; dl[i][q] = dn(Fl[i][q] - c); dh[i][q] = up(Fh[i][q] - c);
+    }
+  lane_matmul(D, D, 1, (LC())Ail, (LC())Aih, (LC())dl, (LC())dh, u1l, u1h);
+  lane_matmul(D, D, D, (LC())Ail, (LC())Aih, (LC())Bl, (LC())Bh, Gl, Gh);
+  lane_matmul(D, D, 1, (LC())Gl, (LC())Gh, Rl, Rh, u2l, u2h);
+  for (int i = 0; i < D; ++i)
+    for (int q = 0; q < L; ++q) {
+      double rl, rh;
+      iv_add(u1l[i][q], u1h[i][q], u2l[i][q], u2h[i][q], &rl, &rh);
+      o->Rl[i][q] = dn(rl - pw[i][q]); o->Rh[i][q] = up(rh + pw[i][q]);
+    }
+  lane_matmul(D, D, 1, (LC())o->An, (LC())o->An, (LC())o->Rl, (LC())o->Rh, Ll, Lh);
+  for (int q = 0; q < L; ++q) o->fin[q] = 1;
+  for (int i = 0; i < D; ++i)
+    for (int q = 0; q < L; ++q) {
+      double a = dn(Ll[i][q] + o->cn[i][q]), b = up(Lh[i][q] + o->cn[i][q]);
+      o->Ll[i][q] = a; o->Lh[i][q] = b;
+      o->fin[q] &= isfinite(a) & isfinite(b) & isfinite(o->Rl[i][q]) & isfinite(o->Rh[i][q]);
+    }
+}
+
 static void lane_start(lane_t* s, const settings_t* st, int64_t cell, const double* lo, const double* hi) {
   s->cell = cell; s->j = 0; s->broken = 0; s->left = 0;
   for (int i = 0; i < D; ++i) {
@@ -746,45 +819,26 @@ static void lane_start(lane_t* s, const settings_t* st, int64_t cell, const doub
   }
 }
 
-/* step j of the cell in lane `ln` (its plain image and Jacobian P, J and the centre's image F given);
-   returns 1 when the cell is done (its outputs written) */
+/* step j of the cell in lane `ln` (its plain image and Jacobian P, J, the centre's image F and the
+   frame's step fr given); returns 1 when the cell is done (its outputs written) */
 static int lane_step(lane_t* s, const settings_t* st, const double* td, int ln, double PJl[W_FJ][L],
-                     double PJh[W_FJ][L], double Fl_[D][L], double Fh_[D][L], int cut1, int cut2,
+                     double PJh[W_FJ][L], const frame_t* fr, int cut1, int cut2,
                      const out_t* out, const rec_t* rec) {
   const int disc = st->region == 0;
   const int64_t j = ++s->j, cell = s->cell;
-  double Pl[D], Ph[D], Jl[D * D], Jh[D * D], Fl[D], Fh[D], nl[D], nh[D];
-  double Bl[D * D], Bh[D * D], An[D * D], Ail[D * D], Aih[D * D], cn[D], Ll[D], Lh[D];
+  double Pl[D], Ph[D], nl[D], nh[D], An[D * D], cn[D], Ll[D], Lh[D];
   int mv = 0;
-  for (int i = 0; i < D; ++i) { Pl[i] = PJl[i][ln]; Ph[i] = PJh[i][ln]; Fl[i] = Fl_[i][ln]; Fh[i] = Fh_[i][ln]; }
-  for (int i = 0; i < D * D; ++i) { Jl[i] = PJl[D + i][ln]; Jh[i] = PJh[D + i][ln]; }
+  for (int i = 0; i < D; ++i) { Pl[i] = PJl[i][ln]; Ph[i] = PJh[i][ln]; }
   /* the mean-value form needs the segment from c to every point of E inside E: c in E */
   for (int i = 0; i < D; ++i) if (!(s->El[i] <= s->c[i] && s->c[i] <= s->Eh[i])) s->broken = 1;
   s->broken |= cut1 | cut2;
   if (!s->broken) {
-    imatmul(D, D, D, Jl, Jh, s->A, s->A, Bl, Bh);
-    for (int i = 0; i < D * D; ++i) {
-      An[i] = 0.5 * (Bl[i] + Bh[i]);
-      if (!isfinite(An[i])) An[i] = (i % (D + 1) == 0) ? 1.0 : 0.0;
-    }
-    int ok = inverse_enclosure(An, Ail, Aih);
-    for (int i = 0; i < D; ++i) { cn[i] = 0.5 * (Fl[i] + Fh[i]); if (!isfinite(cn[i])) cn[i] = 0.0; }
-    s->broken |= !ok;
-    double dl[D], dh[D], u1l[D], u1h[D], Gl[D * D], Gh[D * D], u2l[D], u2h[D];
-    for (int i = 0; i < D; ++i) { dl[i] = dn(Fl[i] - cn[i]); dh[i] = up(Fh[i] - cn[i]); }
-    imatmul(D, D, 1, Ail, Aih, dl, dh, u1l, u1h);
-    imatmul(D, D, D, Ail, Aih, Bl, Bh, Gl, Gh);
-    imatmul(D, D, 1, Gl, Gh, s->Rl, s->Rh, u2l, u2h);
+    for (int i = 0; i < D * D; ++i) An[i] = fr->An[i][ln];
     for (int i = 0; i < D; ++i) {
-      iv_add(u1l[i], u1h[i], u2l[i], u2h[i], &s->Rl[i], &s->Rh[i]);
-      s->Rl[i] = dn(s->Rl[i] - s->pw[i]); s->Rh[i] = up(s->Rh[i] + s->pw[i]);
+      cn[i] = fr->cn[i][ln]; Ll[i] = fr->Ll[i][ln]; Lh[i] = fr->Lh[i][ln];
+      s->Rl[i] = fr->Rl[i][ln]; s->Rh[i] = fr->Rh[i][ln];
     }
-    imatmul(D, D, 1, An, An, s->Rl, s->Rh, Ll, Lh);
-    mv = !s->broken;
-    for (int i = 0; i < D; ++i) {
-      Ll[i] = dn(Ll[i] + cn[i]); Lh[i] = up(Lh[i] + cn[i]);
-      if (!(isfinite(Ll[i]) && isfinite(Lh[i]) && isfinite(s->Rl[i]) && isfinite(s->Rh[i]))) mv = 0;
-    }
+    mv = fr->ok[ln] && fr->fin[ln];
     s->broken = !mv;
   }
   for (int i = 0; i < D; ++i) {
@@ -855,6 +909,8 @@ int bv_push(const settings_t* st, const double* p, const tab_t* tabs, const doub
   int64_t q = 0, qend = 0;
   int exhausted = 0;
   double xl[D][L], xh[D][L], cc[D][L], PJl[W_FJ][L], PJh[W_FJ][L], Fl[D][L], Fh[D][L];
+  double Af[D * D][L], Rl[D][L], Rh[D][L], pw[D][L];
+  frame_t fr;
   int cut1[L], cut2[L];
   for (int i = 0; i < L; ++i) lane[i].cell = -1;
   for (;;) {
@@ -876,13 +932,16 @@ int bv_push(const settings_t* st, const double* p, const tab_t* tabs, const doub
       for (int d = 0; d < D; ++d) {
         xl[d][i] = a ? lane[i].El[d] : 1.0; xh[d][i] = a ? lane[i].Eh[d] : 1.0;
         cc[d][i] = a ? lane[i].c[d] : 1.0;
+        Rl[d][i] = a ? lane[i].Rl[d] : 0.0; Rh[d][i] = a ? lane[i].Rh[d] : 0.0; pw[d][i] = a ? lane[i].pw[d] : 0.0;
       }
+      for (int d = 0; d < D * D; ++d) Af[d][i] = a ? lane[i].A[d] : (d % (D + 1) == 0);
       cut1[i] = 0; cut2[i] = 0;
     }
     image_jac(xl, xh, p, tabs, PJl, PJh, cut1);
     image(cc, cc, p, tabs, Fl, Fh, cut2);
+    lane_frame((LC())PJl, (LC())PJh, (LC())Fl, (LC())Fh, (LC())Af, (LC())Rl, (LC())Rh, (LC())pw, &fr);
     for (int i = 0; i < L; ++i)
-      if (lane[i].cell >= 0 && lane_step(&lane[i], st, td, i, PJl, PJh, Fl, Fh, cut1[i], cut2[i], &out, r))
+      if (lane[i].cell >= 0 && lane_step(&lane[i], st, td, i, PJl, PJh, &fr, cut1[i], cut2[i], &out, r))
         lane[i].cell = -1;
   }
   return 0;
