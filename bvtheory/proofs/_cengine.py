@@ -88,6 +88,8 @@ RUNTIME = r"""
 #define TWO_PI_HI 0x1.921fb54442d19p+2
 #define HALF_PI 0x1.921fb54442d18p+0
 #define INL static inline __attribute__((always_inline))
+#define RP const double* restrict
+#define WP double* restrict
 
 /* one ulp outwards: np.nextafter(x, +inf) and np.nextafter(x, -inf) */
 INL double up(double x) {
@@ -163,27 +165,37 @@ INL int has_point(double al, double ah, double k) {
   double c_hi = (k >= 0) ? k * (PI_HI / 2) : k * (PI_LO / 2);
   return (dn(c_lo) <= ah) & (up(c_hi) >= al);
 }
-/* Python's x mod 4 of an integer-valued float (np.mod); integer arithmetic where exact */
-INL double pymod4(double x) {
-  if (fabs(x) < 0x1p52) return (double)((int64_t)x & 3);
-  double m = fmod(x, 4.0); if (m < 0) m += 4.0; return m;
-}
-static void iv_trig(double lo, double hi, int max_k, double* rl, double* rh) {
-  double v1 = max_k ? sin(lo) : cos(lo), v2 = max_k ? sin(hi) : cos(hi);
-  double rlo = wlo(mn(v1, v2)), rhi = whi(mx(v1, v2));
-  int wide = !(hi - lo < 6.0);
-  double k0 = floor((wide ? 0.0 : lo) / HALF_PI) - 1;
-  for (int j = 0; j < 6; ++j) {
-    double k = k0 + j;
-    int inside = has_point(lo, hi, k);
-    double kk = pymod4(k - max_k);
-    rhi = (inside & (kk == 0)) ? 1.0 : rhi;
-    rlo = (inside & (kk == 2)) ? -1.0 : rlo;
+/* Python's x mod 4 of an integer-valued float (np.mod): exact (x / 4 and 4 floor(x / 4) are exact,
+   and so is the difference, an integer in [0, 3]); NaN for an infinite or NaN x; branch-free */
+INL double pymod4(double x) { return x - 4.0 * floor(x * 0.25); }
+/* sin (max_k 1) or cos (max_k 0) over [lo, hi] from the library's values v1, v2 at lo and hi, in
+   n <= L lanes (loops over the lanes, so that they vectorise) */
+INL void trig_bounds(int n, RP lo, RP hi, RP v1, RP v2, int max_k, WP rl, WP rh) {
+  double rlo[L], rhi[L], k0[L];
+  int wide[L];
+  for (int i = 0; i < n; ++i) {
+    rlo[i] = wlo(mn(v1[i], v2[i])); rhi[i] = whi(mx(v1[i], v2[i]));
+    wide[i] = !(hi[i] - lo[i] < 6.0);
+    k0[i] = floor((wide[i] ? 0.0 : lo[i]) / HALF_PI) - 1;
   }
-  rlo = wide ? -1.0 : mx(rlo, -1.0);
-  rhi = wide ? 1.0 : mn(rhi, 1.0);
-  if (isnan2(lo, hi)) { rlo = NAN; rhi = NAN; }
-  *rl = rlo; *rh = rhi;
+  for (int j = 0; j < 6; ++j)
+    for (int i = 0; i < n; ++i) {
+      double k = k0[i] + j;
+      int inside = has_point(lo[i], hi[i], k);
+      double kk = pymod4(k - max_k);
+      rhi[i] = (inside & (kk == 0)) ? 1.0 : rhi[i];
+      rlo[i] = (inside & (kk == 2)) ? -1.0 : rlo[i];
+    }
+  for (int i = 0; i < n; ++i) {
+    double a = wide[i] ? -1.0 : mx(rlo[i], -1.0), b = wide[i] ? 1.0 : mn(rhi[i], 1.0);
+    int nan = isnan2(lo[i], hi[i]);
+    rl[i] = nan ? NAN : a; rh[i] = nan ? NAN : b;
+  }
+}
+INL int same_bits(double a, double b) { uint64_t u, v; memcpy(&u, &a, 8); memcpy(&v, &b, 8); return u == v; }
+static void iv_trig(double lo, double hi, int max_k, double* rl, double* rh) {
+  double v1 = max_k ? sin(lo) : cos(lo), v2 = same_bits(lo, hi) ? v1 : (max_k ? sin(hi) : cos(hi));
+  trig_bounds(1, &lo, &hi, &v1, &v2, max_k, rl, rh);
 }
 IV(iv_sin)(double al, double ah, double* rl, double* rh) { iv_trig(al, ah, 1, rl, rh); }
 IV(iv_cos)(double al, double ah, double* rl, double* rh) { iv_trig(al, ah, 0, rl, rh); }
@@ -244,14 +256,18 @@ INL int tab_lookup(const tab_t* t, double alo, double ahi, double* rl, double* r
 #: generated programs are sequences of calls to these, so gcc compiles (and vectorises) each
 #: operation once, and the programs compile in about a second whatever their length.
 VECTOR_OPS = r"""
-#define RP const double* restrict
-#define WP double* restrict
 #define V2(name) static void v_##name(RP al, RP ah, RP bl, RP bh, WP rl, WP rh) { \
   for (int i = 0; i < L; ++i) iv_##name(al[i], ah[i], bl[i], bh[i], &rl[i], &rh[i]); }
 #define V1(name) static void v_##name(RP al, RP ah, WP rl, WP rh) { \
   for (int i = 0; i < L; ++i) iv_##name(al[i], ah[i], &rl[i], &rh[i]); }
 V2(add) V2(sub) V2(mul) V2(div)
-V1(neg) V1(sqr) V1(recip) V1(sqrt) V1(exp) V1(log) V1(tanh) V1(erf) V1(abs) V1(sin) V1(cos)
+V1(neg) V1(sqr) V1(recip) V1(sqrt) V1(exp) V1(log) V1(tanh) V1(erf) V1(abs)
+/* sin, cos: the library's calls lane by lane (one for a point), then the extrema vectorised */
+#define VTRIG(name, max_k, fn) static void v_##name(RP al, RP ah, WP rl, WP rh) { \
+  double v1[L], v2[L]; \
+  for (int i = 0; i < L; ++i) { v1[i] = fn(al[i]); v2[i] = same_bits(al[i], ah[i]) ? v1[i] : fn(ah[i]); } \
+  trig_bounds(L, al, ah, v1, v2, max_k, rl, rh); }
+VTRIG(sin, 1, sin) VTRIG(cos, 0, cos)
 static void v_scale(double c, RP al, RP ah, WP rl, WP rh) {
   for (int i = 0; i < L; ++i) iv_scale(c, al[i], ah[i], &rl[i], &rh[i]); }
 static void v_cmul(double cl, double ch, RP al, RP ah, WP rl, WP rh) {
