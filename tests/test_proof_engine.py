@@ -173,3 +173,54 @@ def test_without_compilation_the_numpy_engine_runs_and_says_so(monkeypatch):
     pc = bv.prove_basin(veh, resolution=8, max_depth=1)
     assert pc.stats["engine"] == "c"
     assert np.array_equal(pr.label, pc.label) and pr.reach == pc.reach
+
+
+def _primitive_engine(exprs, syms):
+    """A compiled engine whose image is ``exprs`` (two of them) on boxes of ``syms`` (two), and the
+    NumPy program of the same expressions."""
+    from bvtheory.proofs import _cengine as ce
+    from bvtheory.proofs import _numpy_intervals as iv
+
+    m = type("PrimitiveMap", (), {})()
+    m.dim, m.n_forms, m.params = 2, 1, np.zeros(0)
+    m.prog_f = iv.compile(exprs, syms)
+    m.prog_fj = iv.compile([*exprs, *exprs, *exprs], syms)
+    source, tables = ce.generate_source(m)
+    lib = ce._load(source)
+    if lib is None:
+        pytest.skip("no C compiler: the compiled engine is not built")
+    return ce.CEngine(m, PushSettings(k_max=1, max_growth=3.0, region=Disc(1.0)), lib, tables, 1), m.prog_f
+
+
+def test_compiled_atan2_sin_cos_agree_with_numpy_and_enclose_exact_values():
+    """atan2 from the two corners its monotonicity picks (off the cut), sin and cos with the extrema
+    in vectorised lane loops: the NumPy reference's enclosures to 2^-38 (the library's values may
+    differ by an ulp before widening), and the exact values (mpmath, 30 digits) at random points."""
+    import mpmath
+    import sympy as sp
+
+    y, x = sp.symbols("y x")
+    eng, prog = _primitive_engine([sp.atan2(y, x), sp.sin(x) + sp.cos(y)], [y, x])
+    rng = np.random.default_rng(7)
+    n = 20000
+    c = rng.uniform(-3.0, 3.0, (n, 2)) * rng.choice([1e-6, 1.0, 1.0, 30.0], (n, 1))
+    c[: n // 8, 0] = 0.0                         # on the x axis (the cut for x < 0)
+    c[n // 8: n // 4, 1] = 0.0                   # on the y axis
+    c[n // 4: n // 4 + n // 16] = rng.integers(-8, 9, (n // 16, 2)) * (math.pi / 2)   # trig extrema
+    w = rng.choice([0.0, 1e-15, 1e-9, 1e-4, 0.1, 2.0, 7.0], (n, 1)) * rng.uniform(0.0, 1.0, (n, 2))
+    lo, hi = c - w * rng.uniform(0.0, 1.0, (n, 2)), c + w * rng.uniform(0.0, 1.0, (n, 2))
+    ol, oh, cut = eng.image(lo, hi)
+    out, ncut = prog([lo[:, 0], lo[:, 1]], [hi[:, 0], hi[:, 1]])
+    assert np.array_equal(cut, ncut)
+    for j in range(2):
+        assert np.all(_close(ol[:, j], out[j][0])) and np.all(_close(oh[:, j], out[j][1]))
+    mpmath.mp.dps = 30
+    for i in rng.choice(n, 3000, replace=False):
+        for _ in range(2):
+            py, px = (float(v) for v in lo[i] + rng.uniform(0.0, 1.0, 2) * (hi[i] - lo[i]))
+            a = mpmath.atan2(py, px)
+            # modulo 2 pi where the box met the cut (the branch (0, 2 pi), or [-pi, pi] at the origin)
+            shifts = (0, 1) if cut[i] else (0,)
+            assert any(ol[i, 0] <= a + 2 * mpmath.pi * k <= oh[i, 0] for k in shifts), (lo[i], hi[i])
+            s = mpmath.sin(px) + mpmath.cos(py)
+            assert ol[i, 1] <= s <= oh[i, 1] or not np.isfinite(ol[i, 1]), (lo[i], hi[i])

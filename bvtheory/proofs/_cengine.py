@@ -202,16 +202,27 @@ IV(iv_cos)(double al, double ah, double* rl, double* rh) { iv_trig(al, ah, 0, rl
 static void iv_atan2(double ylo, double yhi, double xlo, double xhi, double* rl, double* rh, int* cut_out) {
   int origin = (xlo <= 0) & (xhi >= 0) & (ylo <= 0) & (yhi >= 0);
   int cut = (xlo <= 0) & (ylo <= 0) & (yhi >= 0);
-  double c[4] = {atan2(ylo, xlo), atan2(ylo, xhi), atan2(yhi, xlo), atan2(yhi, xhi)};
-  double lo = mn(mn(c[0], c[1]), mn(c[2], c[3])), hi = mx(mx(c[0], c[1]), mx(c[2], c[3]));
-  double l2[4], h2[4];
-  for (int i = 0; i < 4; ++i) {
-    l2[i] = (c[i] < 0) ? c[i] + TWO_PI_LO : c[i];
-    h2[i] = (c[i] < 0) ? c[i] + TWO_PI_HI : c[i];
-    if (l2[i] == -PI_LO) l2[i] = PI_LO;
+  double lo, hi;
+  if (cut) {  /* the box meets the branch cut: every corner, on the branch (0, 2 pi) */
+    double c[4] = {atan2(ylo, xlo), atan2(ylo, xhi), atan2(yhi, xlo), atan2(yhi, xhi)};
+    double l2[4], h2[4];
+    for (int i = 0; i < 4; ++i) {
+      l2[i] = (c[i] < 0) ? c[i] + TWO_PI_LO : c[i];
+      h2[i] = (c[i] < 0) ? c[i] + TWO_PI_HI : c[i];
+      if (l2[i] == -PI_LO) l2[i] = PI_LO;
+    }
+    lo = mn(mn(l2[0], l2[1]), mn(l2[2], l2[3])); hi = mx(mx(h2[0], h2[1]), mx(h2[2], h2[3]));
+  } else {
+    /* off the cut the exact atan2 is smooth on the box and monotone in x on each side of y = 0
+       (decreasing where y > 0, increasing where y < 0) and in y on each side of x = 0 (increasing
+       where x > 0): its least and largest values over the box lie at the corners chosen here
+       (a box meeting y = 0 lies in x > 0). The library's values there, widened, enclose them. */
+    double y0, x0, y1, x1;
+    if (ylo > 0) { x0 = xhi; y0 = (xhi >= 0) ? ylo : yhi; x1 = xlo; y1 = (xlo >= 0) ? yhi : ylo; }
+    else if (yhi < 0) { x0 = xlo; y0 = (xlo >= 0) ? ylo : yhi; x1 = xhi; y1 = (xhi >= 0) ? yhi : ylo; }
+    else { x0 = xlo; y0 = ylo; x1 = xlo; y1 = yhi; }
+    lo = atan2(y0, x0); hi = atan2(y1, x1);
   }
-  double lo2 = mn(mn(l2[0], l2[1]), mn(l2[2], l2[3])), hi2 = mx(mx(h2[0], h2[1]), mx(h2[2], h2[3]));
-  if (cut) { lo = lo2; hi = hi2; }
   lo = origin ? -PI_HI : wlo(lo);
   hi = origin ? PI_HI : whi(hi);
   int nan = isnan2(ylo, yhi) | isnan2(xlo, xhi);
