@@ -194,13 +194,14 @@ def _primitive_engine(exprs, syms):
 
 def test_compiled_atan2_sin_cos_agree_with_numpy_and_enclose_exact_values():
     """atan2 from the two corners its monotonicity picks (off the cut), sin and cos with the extrema
-    in vectorised lane loops: the NumPy reference's enclosures to 2^-38 (the library's values may
-    differ by an ulp before widening), and the exact values (mpmath, 30 digits) at random points."""
+    in vectorised lane loops (sin and cos of one argument from one sincos): the NumPy reference's
+    enclosures to 2^-38 (the library's values may differ by an ulp before widening), and the exact
+    values (mpmath, 30 digits) at random points."""
     import mpmath
     import sympy as sp
 
     y, x = sp.symbols("y x")
-    eng, prog = _primitive_engine([sp.atan2(y, x), sp.sin(x) + sp.cos(y)], [y, x])
+    eng, prog = _primitive_engine([sp.atan2(y, x), sp.sin(x) + sp.cos(x) * sp.cos(y)], [y, x])
     rng = np.random.default_rng(7)
     n = 20000
     c = rng.uniform(-3.0, 3.0, (n, 2)) * rng.choice([1e-6, 1.0, 1.0, 30.0], (n, 1))
@@ -222,5 +223,5 @@ def test_compiled_atan2_sin_cos_agree_with_numpy_and_enclose_exact_values():
             # modulo 2 pi where the box met the cut (the branch (0, 2 pi), or [-pi, pi] at the origin)
             shifts = (0, 1) if cut[i] else (0,)
             assert any(ol[i, 0] <= a + 2 * mpmath.pi * k <= oh[i, 0] for k in shifts), (lo[i], hi[i])
-            s = mpmath.sin(px) + mpmath.cos(py)
+            s = mpmath.sin(px) + mpmath.cos(px) * mpmath.cos(py)
             assert ol[i, 1] <= s <= oh[i, 1] or not np.isfinite(ol[i, 1]), (lo[i], hi[i])

@@ -279,6 +279,23 @@ V1(neg) V1(sqr) V1(recip) V1(sqrt) V1(exp) V1(log) V1(tanh) V1(erf) V1(abs)
   for (int i = 0; i < L; ++i) { v1[i] = fn(al[i]); v2[i] = same_bits(al[i], ah[i]) ? v1[i] : fn(ah[i]); } \
   trig_bounds(L, al, ah, v1, v2, max_k, rl, rh); }
 VTRIG(sin, 1, sin) VTRIG(cos, 0, cos)
+/* sin and cos of one argument (one sincos call where the C library has it: glibc's equals its sin
+   and cos bit for bit, measured) */
+#if defined(__GLIBC__)
+void sincos(double, double*, double*);
+INL void sin_cos(double x, double* s, double* c) { sincos(x, s, c); }
+#else
+INL void sin_cos(double x, double* s, double* c) { *s = sin(x); *c = cos(x); }
+#endif
+static void v_sincos(RP al, RP ah, WP sl, WP sh, WP cl, WP ch) {
+  double s1[L], s2[L], c1[L], c2[L];
+  for (int i = 0; i < L; ++i) {
+    sin_cos(al[i], &s1[i], &c1[i]);
+    if (same_bits(al[i], ah[i])) { s2[i] = s1[i]; c2[i] = c1[i]; } else sin_cos(ah[i], &s2[i], &c2[i]);
+  }
+  trig_bounds(L, al, ah, s1, s2, 1, sl, sh);
+  trig_bounds(L, al, ah, c1, c2, 0, cl, ch);
+}
 static void v_scale(double c, RP al, RP ah, WP rl, WP rh) {
   for (int i = 0; i < L; ++i) iv_scale(c, al[i], ah[i], &rl[i], &rh[i]); }
 static void v_cmul(double cl, double ch, RP al, RP ah, WP rl, WP rh) {
@@ -455,6 +472,16 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
     for i in range(n_in):
         lo_src, hi_src = input_src[i]
         lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {lo_src}; h[{i}][i] = {hi_src}; }}")
+    # sin and cos of one slot: both at the first of the two (every slot is declared above)
+    first: dict[tuple[str, int], int] = {}
+    pair: dict[int, int] = {}
+    for t, op in enumerate(prog.tape):
+        if op[0] in ("sin", "cos"):
+            other = first.get(("cos" if op[0] == "sin" else "sin", op[1]))
+            if other is not None and other not in pair:
+                pair[other] = t
+                pair[t] = -1
+            first.setdefault((op[0], op[1]), t)
     for t, op in enumerate(prog.tape):
         s = n_in + t
         kind = op[0]
@@ -463,6 +490,13 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
         def a(slot: int) -> str:
             return f"l[{slot}], h[{slot}]"
 
+        if t in pair:
+            if pair[t] < 0:
+                continue
+            o = f"l[{n_in + pair[t]}], h[{n_in + pair[t]}]"
+            sin_out, cos_out = (out, o) if kind == "sin" else (o, out)
+            lines.append(f"  v_sincos({a(op[1])}, {sin_out}, {cos_out});")
+            continue
         if kind in ("add", "div"):
             st = f"v_{kind}({a(op[1])}, {a(op[2])}, {out});"
         elif kind == "mul":
