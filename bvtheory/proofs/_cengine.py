@@ -64,8 +64,24 @@ LIBS = ("-lm",)
 #: Cells a thread takes from the shared counter at a time.
 CHUNK = 16
 #: Cells evaluated together by one pass through the interval program (each at its own step): the
-#: programs are long straight-line code, so one pass serves several cells.
-LANES = 8
+#: programs are long straight-line code, so one pass serves several cells, and every lane operation
+#: runs over this many lanes (four 8-double vectors: the call of each operation, its loop and the
+#: scalar library calls' loops are shared by more cells than with 8 or 16, which took 1.3 and 1.1
+#: times the CPU per interval step, measured on F = 3 - s, delta 0.5, d 1; 64 gained nothing).
+LANES = 32
+#: The fewest lanes of a program too long for :data:`LANES` (see :data:`STACK_BYTES`).
+MIN_LANES = 8
+#: Stack bytes the slot arrays of one program call may take (16 bytes a slot and lane): a longer
+#: program runs with fewer lanes, halved down to :data:`MIN_LANES`.
+STACK_BYTES = 1 << 20
+
+
+def lanes_for(n_slots: int) -> int:
+    """The lanes of an engine whose longest program has ``n_slots`` slots (see :data:`STACK_BYTES`)."""
+    lanes = LANES
+    while lanes > MIN_LANES and 16 * lanes * n_slots > STACK_BYTES:
+        lanes //= 2
+    return lanes
 def _hex(v: float) -> str:
     """A C double literal equal to v (hexadecimal: exact)."""
     if math.isnan(v):
@@ -1072,7 +1088,9 @@ def generate_source(imap: Any) -> tuple[str, list[tuple]]:
     """The whole C source of an interval map's engine (structure only: parameter values, tables and
     settings are passed at run time), and its table instructions."""
     body, table_ops = _map_sources(imap)
-    head = f"#define D {imap.dim}\n#define NF {imap.n_forms}\n#define CHUNK {CHUNK}\n#define L {LANES}\n"
+    n_slots = max(len(prog.inputs) + len(prog.tape) for prog in (imap.prog_f, imap.prog_fj))
+    head = (f"#define D {imap.dim}\n#define NF {imap.n_forms}\n#define CHUNK {CHUNK}\n"
+            f"#define L {lanes_for(n_slots)}\n")
     return head + RUNTIME + VECTOR_OPS + "\n" + body + "\n" + PUSH, table_ops
 
 
