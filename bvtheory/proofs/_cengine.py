@@ -740,15 +740,20 @@ static int lmap_lookup(const settings_t* st, const double* lo, const double* hi)
   if (!(isfinite(i0) && isfinite(i1) && isfinite(j0) && isfinite(j1))) return 0;
   if (i0 < 0 || i1 >= (double)st->lmap_nr) return 0;
   double nj = j1 - j0 + 1 < (double)st->lmap_na ? j1 - j0 + 1 : (double)st->lmap_na;
-  if ((i1 - i0 + 1) * nj > 64) return 0;
-  int v = -1;
-  for (int64_t i = (int64_t)i0; i <= (int64_t)i1; ++i)
-    for (int64_t j = (int64_t)j0; j < (int64_t)j0 + (int64_t)nj; ++j) {
-      int64_t jw = j % st->lmap_na; if (jw < 0) jw += st->lmap_na;
-      int x = st->lmap[i * st->lmap_na + jw];
-      if (v < 0) v = x; else if (x != v) return 0;
+  if ((i1 - i0 + 1) * nj > 64 || i1 < i0 || nj < 1) return 0;
+  const int64_t na = st->lmap_na, n_j = (int64_t)nj;
+  int64_t jw0 = (int64_t)j0 % na; if (jw0 < 0) jw0 += na;   /* the first column, wrapped */
+  const int v = st->lmap[(int64_t)i0 * na + jw0];
+  if (v == 0) return 0;   /* (0 whatever the others hold) */
+  for (int64_t i = (int64_t)i0; i <= (int64_t)i1; ++i) {
+    const uint8_t* row = st->lmap + i * na;
+    int64_t jw = jw0;
+    for (int64_t q = 0; q < n_j; ++q) {
+      if (row[jw] != v) return 0;
+      if (++jw == na) jw = 0;
     }
-  return v < 0 ? 0 : v;
+  }
+  return v;
 }
 
 static int meets_outside(const settings_t* st, const double* lo, const double* hi) {
