@@ -148,14 +148,19 @@ IV(iv_recip)(double al, double ah, double* rl, double* rh) {
 IV(iv_div)(double al, double ah, double bl, double bh, double* rl, double* rh) {
   double il, ih; iv_recip(bl, bh, &il, &ih); iv_mul(al, ah, il, ih, rl, rh);
 }
+/* sqr and sqrt: the lower bound max(dn(.), 0) is selected after the outward step (the same
+   values as selecting first; gcc vectorises this form, not a select inside dn's bit arithmetic) */
 IV(iv_sqr)(double al, double ah, double* rl, double* rh) {
   double l2 = al * al, h2 = ah * ah;
-  double lo = (al >= 0) ? l2 : ((ah <= 0) ? h2 : 0.0);
-  double hi = mx(l2, h2);
-  *rl = mx(dn(lo), 0.0); *rh = up(hi);
+  int pos = al >= 0, neg = ah <= 0;
+  double d = dn(pos ? l2 : h2);
+  double lo = d > 0.0 ? d : 0.0;
+  *rl = (pos | neg) ? lo : 0.0; *rh = up(mx(l2, h2));
 }
 IV(iv_sqrt)(double al, double ah, double* rl, double* rh) {
-  *rl = mx(dn(sqrt(mx(al, 0.0))), 0.0); *rh = up(sqrt(ah));
+  double d = dn(sqrt(al > 0.0 ? al : 0.0));
+  double lo = d > 0.0 ? d : 0.0;
+  *rl = (al != al) ? al : lo; *rh = up(sqrt(ah));
 }
 IV(iv_fpow)(double al, double ah, double p, double* rl, double* rh) {
   double b = mx(al, 0.0);
