@@ -225,3 +225,26 @@ def test_compiled_atan2_sin_cos_agree_with_numpy_and_enclose_exact_values():
             assert any(ol[i, 0] <= a + 2 * mpmath.pi * k <= oh[i, 0] for k in shifts), (lo[i], hi[i])
             s = mpmath.sin(px) + mpmath.cos(px) * mpmath.cos(py)
             assert ol[i, 1] <= s <= oh[i, 1] or not np.isfinite(ol[i, 1]), (lo[i], hi[i])
+
+
+@pytest.mark.parametrize("kind", ["linear", "rbf"])
+def test_an_instruction_evaluated_once_for_its_duplicates_has_their_values(kind):
+    """The compiled programs evaluate an instruction equal to an earlier one once: in the NumPy
+    reference every such slot holds the bits of the slot it is replaced by, on random boxes."""
+    import copy
+
+    from bvtheory.proofs._cengine import _duplicates
+
+    imap = interval_map(reduced_map(_veh(kind)), map_params(_veh(kind), 0.05))
+    lo, hi = _random_boxes(np.random.default_rng(3), 2000)
+    for prog in (imap.prog_f, imap.prog_fj):
+        same = _duplicates(prog)
+        dup = [s for s, f in enumerate(same) if f != s]
+        assert dup and all(same[f] == f for f in same)
+        every = copy.copy(prog)
+        every.outputs = list(range(len(prog.inputs) + len(prog.tape)))
+        with np.errstate(all="ignore"):
+            vals, _ = every(*imap._ins(lo, hi))
+        for s in dup:
+            for x, y in zip(vals[s], vals[same[s]]):
+                assert np.array_equal(x, y, equal_nan=True), (s, prog.tape[s - len(prog.inputs)])

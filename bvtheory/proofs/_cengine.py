@@ -469,6 +469,38 @@ static __attribute__((noinline)) void {name}(RP xl, RP xh, WP rl, WP rh) {{
         return self._mv[id(sub)]
 
 
+#: The operand positions of each tape instruction kind (the others are constants); None: an
+#: instruction :func:`_duplicates` leaves alone.
+_OPERANDS: dict[str, tuple[int, ...] | None] = {
+    "add": (1, 2), "mul": (1, 2), "div": (1, 2), "hull": (1, 2), "atan2": (1, 2), "scale": (3,),
+    "shift": (3,), "ipow": (2,), "fpow": (2,), "table": (2,), "const": (), "net": None, "mv": None}
+
+
+def _duplicates(prog: iv.Program) -> list[int]:
+    """For every slot of ``prog``, the first slot holding the same value: an instruction equal to
+    an earlier one (the same kind and constants on the same slots, after replacing each operand by
+    its first equal) computes the same bits, so it is evaluated once. (The tape holds one
+    instruction per distinct sympy sub-expression, but equal operations reached through different
+    expression trees, e.g. a product a b inside a b c and a b d, recur: 58 of the 379 instructions
+    of the linear connection's image and Jacobian.) A product of one slot with itself is squared
+    in both engines, so whether the original operands were one slot is part of the key."""
+    n_in = len(prog.inputs)
+    first = list(range(n_in + len(prog.tape)))
+    seen: dict[tuple, int] = {}
+    for t, op in enumerate(prog.tape):
+        pos = _OPERANDS.get(op[0], (1,))
+        if pos is None:
+            continue
+        rest = tuple(float(x).hex() if isinstance(x, float) else (id(x) if isinstance(x, type) or callable(x) else x)
+                     for i, x in enumerate(op) if i > 0 and i not in pos)   # (-0.0 is not 0.0 here)
+        key = (op[0], tuple(first[op[i]] for i in pos), rest, op[0] == "mul" and op[1] == op[2])
+        if key in seen:
+            first[n_in + t] = seen[key]
+        else:
+            seen[key] = n_in + t
+    return first
+
+
 def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tables: dict[int, int],
                     fallbacks: dict[int, str], signature: str, write_outputs: Any,
                     networks: _Networks | None = None, order_of: Any = _cnetwork.order,
@@ -493,24 +525,27 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
     for i in range(n_in):
         lo_src, hi_src = input_src[i]
         lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {lo_src}; h[{i}][i] = {hi_src}; }}")
+    same = _duplicates(prog)
     # sin and cos of one slot: both at the first of the two (every slot is declared above)
     first: dict[tuple[str, int], int] = {}
     pair: dict[int, int] = {}
     for t, op in enumerate(prog.tape):
-        if op[0] in ("sin", "cos"):
-            other = first.get(("cos" if op[0] == "sin" else "sin", op[1]))
+        if op[0] in ("sin", "cos") and same[n_in + t] == n_in + t:
+            other = first.get(("cos" if op[0] == "sin" else "sin", same[op[1]]))
             if other is not None and other not in pair:
                 pair[other] = t
                 pair[t] = -1
-            first.setdefault((op[0], op[1]), t)
+            first.setdefault((op[0], same[op[1]]), t)
     for t, op in enumerate(prog.tape):
         s = n_in + t
         kind = op[0]
         out = f"l[{s}], h[{s}]"
 
         def a(slot: int) -> str:
-            return f"l[{slot}], h[{slot}]"
+            return f"l[{same[slot]}], h[{same[slot]}]"
 
+        if same[s] != s:   # an earlier instruction computed it
+            continue
         if t in pair:
             if pair[t] < 0:
                 continue
@@ -557,7 +592,7 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
         else:  # pragma: no cover - every op of _ivnp.Program is translated above
             raise ValueError(f"the C engine cannot translate the interval instruction {kind!r}")
         lines.append("  " + st)
-    lines.append(write_outputs(prog.outputs))
+    lines.append(write_outputs([same[o] for o in prog.outputs]))
     lines.append("}")
     return "\n".join(lines)
 
