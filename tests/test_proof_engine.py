@@ -54,20 +54,37 @@ def _random_boxes(rng, n):
     return lo, np.maximum(hi, lo)
 
 
-def _close(a, b):
+def _close(a, b, absolute=1e-300):
     """Equal, or both NaN, or within a relative 2^-38 (the libm calls may differ by an ulp before
-    their 2^-40 widening)."""
+    their 2^-40 widening) plus ``absolute``."""
     a, b = np.asarray(a), np.asarray(b)
     if a.dtype == bool:
         return a == b
     same = (a == b) | (np.isnan(a) & np.isnan(b))
-    tol = 2.0**-38 * np.maximum(np.abs(a), np.abs(b)) + 1e-300
+    tol = 2.0**-38 * np.maximum(np.abs(a), np.abs(b)) + absolute
     with np.errstate(invalid="ignore"):
         return same | (np.abs(a - b) <= tol)
 
 
+@pytest.fixture(params=["scalar libm", "vector libm"])
+def libm(request, monkeypatch):
+    """The engine's sin, cos and atan2 from the scalar C library, or from glibc's vector library
+    (skipped where it is not used); the absolute allowance of step-by-step comparisons: the
+    vector library's values differ from NumPy's by a few ulp, and after 40 steps an enclosure
+    near 0 differs by about 1e-14 (relative to the domain's size, a few times 2^-52)."""
+    from bvtheory.proofs import _cengine
+
+    if request.param == "scalar libm":
+        monkeypatch.setenv(_cengine.ENV_LIBMVEC, "0")
+        return 1e-300
+    monkeypatch.delenv(_cengine.ENV_LIBMVEC, raising=False)
+    if not _cengine.vector_libm():
+        pytest.skip("glibc's vector math library (AVX-512) is not used on this machine")
+    return 2.0**-38
+
+
 @pytest.mark.parametrize("kind", ["linear", "rbf"])
-def test_compiled_and_numpy_images_agree_and_enclose_the_float_map(kind):
+def test_compiled_and_numpy_images_agree_and_enclose_the_float_map(kind, libm):
     veh = _veh(kind)
     c, npy = _engines(veh)
     rng = np.random.default_rng(1)
@@ -90,7 +107,7 @@ def test_compiled_and_numpy_images_agree_and_enclose_the_float_map(kind):
         assert np.all(inside) and np.all(jin[~cut])
 
 
-def test_compiled_and_numpy_pushes_agree_step_by_step():
+def test_compiled_and_numpy_pushes_agree_step_by_step(libm):
     veh = _veh("linear")
     c0, _ = _engines(veh)
     with np.errstate(all="ignore"):
@@ -102,9 +119,9 @@ def test_compiled_and_numpy_pushes_agree_step_by_step():
     hi = lo + np.array([10 / 64, 2 * math.pi / 64]) * rng.uniform(0.05, 1.0, (n, 1))
     a, b = c.push(lo, hi, record=True), npy.push(lo, hi, record=True)
     assert np.array_equal(a.k, b.k) and np.array_equal(a.stays, b.stays) and np.array_equal(a.finite, b.finite)
-    assert np.all(_close(a.lo, b.lo)) and np.all(_close(a.hi, b.hi))
+    assert np.all(_close(a.lo, b.lo, libm)) and np.all(_close(a.hi, b.hi, libm))
     for name in ("E_lo", "E_hi", "c", "A", "R_lo", "R_hi"):
-        assert np.all(_close(getattr(a.steps, name), getattr(b.steps, name))), name
+        assert np.all(_close(getattr(a.steps, name), getattr(b.steps, name), libm)), name
     assert np.array_equal(a.steps.mv, b.steps.mv) and np.array_equal(a.steps.cut, b.steps.cut)
     assert a.k.min() >= 1 and (a.k > 10).any() and target.contains(a.lo, a.hi).any()
     # a map of settled cells stops cells earlier, alike in both engines
@@ -112,7 +129,7 @@ def test_compiled_and_numpy_pushes_agree_step_by_step():
     lmap = LabelMap(value, 0.0, 10.0 / 64, -math.pi, 2 * math.pi / 64)
     cm, nm = (e.with_settings(dataclasses.replace(e.settings, labelled=lmap)) for e in (c, npy))
     am, bm = cm.push(lo, hi), nm.push(lo, hi)
-    assert np.array_equal(am.k, bm.k) and np.all(_close(am.lo, bm.lo)) and (am.k < a.k).any()
+    assert np.array_equal(am.k, bm.k) and np.all(_close(am.lo, bm.lo, libm)) and (am.k < a.k).any()
     assert np.all((lmap.lookup(am.lo, am.hi) > 0) | (am.k == a.k))
     # pushing exactly the steps a push took gives the same enclosures and records them
     for e in (c, npy):
@@ -192,7 +209,7 @@ def _primitive_engine(exprs, syms):
     return ce.CEngine(m, PushSettings(k_max=1, max_growth=3.0, region=Disc(1.0)), lib, tables, 1), m.prog_f
 
 
-def test_compiled_atan2_sin_cos_agree_with_numpy_and_enclose_exact_values():
+def test_compiled_atan2_sin_cos_agree_with_numpy_and_enclose_exact_values(libm):
     """atan2 from the two corners its monotonicity picks (off the cut), sin and cos with the extrema
     in vectorised lane loops (sin and cos of one argument from one sincos): the NumPy reference's
     enclosures to 2^-38 (the library's values may differ by an ulp before widening), and the exact

@@ -37,7 +37,10 @@ from __future__ import annotations
 
 import copy
 import ctypes
+import ctypes.util
+import functools
 import math
+import os
 import threading
 from collections.abc import Sequence
 from typing import Any
@@ -61,6 +64,9 @@ from ._lohner import NumpyEngine, Pushed, PushSettings, Steps
 CFLAGS = ("-O2", "-march=native", "-ftree-vectorize", "-fno-fast-math", "-fno-trapping-math", "-ffp-contract=off",
           "-fno-math-errno", "-fPIC", "-shared")
 LIBS = ("-lm",)
+#: ``BVTHEORY_LIBMVEC=0``: sin, cos and atan2 from the scalar C library even where glibc's vector
+#: library could be used (:func:`vector_libm`).
+ENV_LIBMVEC = "BVTHEORY_LIBMVEC"
 #: Cells a thread takes from the shared counter at a time.
 CHUNK = 16
 #: Cells evaluated together by one pass through the interval program (each at its own step): the
@@ -220,6 +226,16 @@ static void iv_trig(double lo, double hi, int max_k, double* rl, double* rh) {
 }
 IV(iv_sin)(double al, double ah, double* rl, double* rh) { iv_trig(al, ah, 1, rl, rh); }
 IV(iv_cos)(double al, double ah, double* rl, double* rh) { iv_trig(al, ah, 0, rl, rh); }
+/* off atan2's branch cut: the corners (y0, x0) and (y1, x1) of the box where the exact atan2 takes
+   its least and its largest value (see iv_atan2) */
+INL void atan2_corners(double ylo, double yhi, double xlo, double xhi, double* y0, double* x0, double* y1,
+                       double* x1) {
+  int pos = ylo > 0, neg = yhi < 0;
+  *x0 = pos ? xhi : xlo;
+  *y0 = pos ? ((xhi >= 0) ? ylo : yhi) : (neg ? ((xlo >= 0) ? ylo : yhi) : ylo);
+  *x1 = pos ? xlo : (neg ? xhi : xlo);
+  *y1 = pos ? ((xlo >= 0) ? yhi : ylo) : (neg ? ((xhi >= 0) ? yhi : ylo) : yhi);
+}
 static void iv_atan2(double ylo, double yhi, double xlo, double xhi, double* rl, double* rh, int* cut_out) {
   int origin = (xlo <= 0) & (xhi >= 0) & (ylo <= 0) & (yhi >= 0);
   int cut = (xlo <= 0) & (ylo <= 0) & (yhi >= 0);
@@ -239,9 +255,7 @@ static void iv_atan2(double ylo, double yhi, double xlo, double xhi, double* rl,
        where x > 0): its least and largest values over the box lie at the corners chosen here
        (a box meeting y = 0 lies in x > 0). The library's values there, widened, enclose them. */
     double y0, x0, y1, x1;
-    if (ylo > 0) { x0 = xhi; y0 = (xhi >= 0) ? ylo : yhi; x1 = xlo; y1 = (xlo >= 0) ? yhi : ylo; }
-    else if (yhi < 0) { x0 = xlo; y0 = (xlo >= 0) ? ylo : yhi; x1 = xhi; y1 = (xhi >= 0) ? yhi : ylo; }
-    else { x0 = xlo; y0 = ylo; x1 = xlo; y1 = yhi; }
+    atan2_corners(ylo, yhi, xlo, xhi, &y0, &x0, &y1, &x1);
     lo = atan2(y0, x0); hi = atan2(y1, x1);
   }
   lo = origin ? -PI_HI : wlo(lo);
@@ -294,11 +308,30 @@ VECTOR_OPS = r"""
   for (int i = 0; i < L; ++i) iv_##name(al[i], ah[i], &rl[i], &rh[i]); }
 V2(add) V2(sub) V2(mul) V2(div)
 V1(neg) V1(sqr) V1(recip) V1(sqrt) V1(exp) V1(log) V1(tanh) V1(erf) V1(abs)
+#if BV_MVEC && defined(__AVX512F__)
+/* glibc's vector math library (libmvec, AVX-512: 8 doubles a call) for sin, cos and atan2 */
+#include <immintrin.h>
+__m512d _ZGVeN8v_sin(__m512d);
+__m512d _ZGVeN8v_cos(__m512d);
+__m512d _ZGVeN8vv_atan2(__m512d, __m512d);
+#define MVEC 1
+INL void mv_sin(const double* x, double* r) {
+  for (int i = 0; i < L; i += 8) _mm512_storeu_pd(r + i, _ZGVeN8v_sin(_mm512_loadu_pd(x + i))); }
+INL void mv_cos(const double* x, double* r) {
+  for (int i = 0; i < L; i += 8) _mm512_storeu_pd(r + i, _ZGVeN8v_cos(_mm512_loadu_pd(x + i))); }
+INL void mv_atan2(const double* y, const double* x, double* r) {
+  for (int i = 0; i < L; i += 8)
+    _mm512_storeu_pd(r + i, _ZGVeN8vv_atan2(_mm512_loadu_pd(y + i), _mm512_loadu_pd(x + i))); }
+#define VTRIG(name, max_k, fn) static void v_##name(RP al, RP ah, WP rl, WP rh) { \
+  double v1[L], v2[L]; mv_##fn(al, v1); mv_##fn(ah, v2); trig_bounds(L, al, ah, v1, v2, max_k, rl, rh); }
+#else
+#define MVEC 0
 /* sin, cos: the library's calls lane by lane (one for a point), then the extrema vectorised */
 #define VTRIG(name, max_k, fn) static void v_##name(RP al, RP ah, WP rl, WP rh) { \
   double v1[L], v2[L]; \
   for (int i = 0; i < L; ++i) { v1[i] = fn(al[i]); v2[i] = same_bits(al[i], ah[i]) ? v1[i] : fn(ah[i]); } \
   trig_bounds(L, al, ah, v1, v2, max_k, rl, rh); }
+#endif
 VTRIG(sin, 1, sin) VTRIG(cos, 0, cos)
 /* sin and cos of one argument (one sincos call where the C library has it: glibc's equals its sin
    and cos bit for bit, measured) */
@@ -310,10 +343,14 @@ INL void sin_cos(double x, double* s, double* c) { *s = sin(x); *c = cos(x); }
 #endif
 static void v_sincos(RP al, RP ah, WP sl, WP sh, WP cl, WP ch) {
   double s1[L], s2[L], c1[L], c2[L];
+#if MVEC
+  mv_sin(al, s1); mv_sin(ah, s2); mv_cos(al, c1); mv_cos(ah, c2);
+#else
   for (int i = 0; i < L; ++i) {
     sin_cos(al[i], &s1[i], &c1[i]);
     if (same_bits(al[i], ah[i])) { s2[i] = s1[i]; c2[i] = c1[i]; } else sin_cos(ah[i], &s2[i], &c2[i]);
   }
+#endif
   trig_bounds(L, al, ah, s1, s2, 1, sl, sh);
   trig_bounds(L, al, ah, c1, c2, 0, cl, ch);
 }
@@ -329,7 +366,25 @@ static void v_fpow(RP al, RP ah, double q, WP rl, WP rh) {
 static void v_hull(RP al, RP ah, RP bl, RP bh, WP rl, WP rh) {
   for (int i = 0; i < L; ++i) { rl[i] = mn(al[i], bl[i]); rh[i] = mx(ah[i], bh[i]); } }
 static void v_atan2(RP yl, RP yh, RP xl, RP xh, WP rl, WP rh, int* cut) {
-  for (int i = 0; i < L; ++i) iv_atan2(yl[i], yh[i], xl[i], xh[i], &rl[i], &rh[i], &cut[i]); }
+#if MVEC
+  /* the two corners of every lane at once; a box on the cut (rare) as iv_atan2 */
+  double y0[L], x0[L], y1[L], x1[L], a0[L], a1[L];
+  int on[L];
+  for (int i = 0; i < L; ++i) {
+    on[i] = (xl[i] <= 0) & (yl[i] <= 0) & (yh[i] >= 0);
+    atan2_corners(yl[i], yh[i], xl[i], xh[i], &y0[i], &x0[i], &y1[i], &x1[i]);
+  }
+  mv_atan2(y0, x0, a0); mv_atan2(y1, x1, a1);
+  for (int i = 0; i < L; ++i) {
+    int nan = isnan2(yl[i], yh[i]) | isnan2(xl[i], xh[i]);
+    rl[i] = nan ? NAN : wlo(a0[i]); rh[i] = nan ? NAN : whi(a1[i]);
+    cut[i] |= nan;
+  }
+  for (int i = 0; i < L; ++i) if (on[i]) iv_atan2(yl[i], yh[i], xl[i], xh[i], &rl[i], &rh[i], &cut[i]);
+#else
+  for (int i = 0; i < L; ++i) iv_atan2(yl[i], yh[i], xl[i], xh[i], &rl[i], &rh[i], &cut[i]);
+#endif
+}
 /* out-of-line scalar operations for the tables' fallback programs (rarely run: kept small) */
 #define NOINL static __attribute__((noinline))
 #define S2(name) NOINL void f_##name(double al, double ah, double bl, double bh, double* rl, double* rh) { \
@@ -1129,13 +1184,34 @@ class _Settings(ctypes.Structure):
                 ("lmap_na", ctypes.c_int64), ("lmap_geo", ctypes.c_double * 4)]
 
 
+@functools.lru_cache(maxsize=1)
+def _libmvec_present() -> bool:
+    name = ctypes.util.find_library("mvec")
+    if name is None or "avx512f" not in compiled.host_cpu().split():
+        return False
+    try:
+        lib = ctypes.CDLL(name)
+    except OSError:
+        return False
+    return all(hasattr(lib, f) for f in ("_ZGVeN8v_sin", "_ZGVeN8v_cos", "_ZGVeN8vv_atan2"))
+
+
+def vector_libm() -> bool:
+    """Whether the engine takes sin, cos and atan2 from glibc's vector math library (libmvec,
+    its AVX-512 variants, 8 doubles a call; atan2 since glibc 2.35): on a CPU with AVX-512 where
+    the library is found and :data:`ENV_LIBMVEC` is not 0. Their errors (measured against mpmath on
+    320,000 arguments: at most 3 ulp) are, like the scalar library's, an assumption, far inside
+    the same 2^-40 widening."""
+    return os.environ.get(ENV_LIBMVEC, "1") != "0" and _libmvec_present()
+
+
 def generate_source(imap: Any) -> tuple[str, list[tuple]]:
     """The whole C source of an interval map's engine (structure only: parameter values, tables and
     settings are passed at run time), and its table instructions."""
     body, table_ops = _map_sources(imap)
     n_slots = max(len(prog.inputs) + len(prog.tape) for prog in (imap.prog_f, imap.prog_fj))
     head = (f"#define D {imap.dim}\n#define NF {imap.n_forms}\n#define CHUNK {CHUNK}\n"
-            f"#define L {lanes_for(n_slots)}\n")
+            f"#define L {lanes_for(n_slots)}\n#define BV_MVEC {int(vector_libm())}\n")
     return head + RUNTIME + VECTOR_OPS + "\n" + body + "\n" + PUSH, table_ops
 
 
@@ -1145,7 +1221,8 @@ _LIBS_LOCK = threading.Lock()
 
 def _load(source: str) -> Any:
     """The loaded shared object of ``source`` (compiled and cached on disk), or None."""
-    path = compiled.shared_object_of_source("bv_interval_engine", source, CFLAGS, LIBS,
+    libs = (*LIBS, "-lmvec") if "#define BV_MVEC 1" in source else LIBS
+    path = compiled.shared_object_of_source("bv_interval_engine", source, CFLAGS, libs,
                                             fallback="using the NumPy interval engine")
     if path is None:
         return None
@@ -1425,7 +1502,7 @@ _SOURCES: dict[tuple, tuple[str, list[tuple]]] = {}
 def _cached_source(imap: Any) -> tuple[str, list[tuple]]:
     """The C source of an interval map, generated once per pair of programs (the programs are
     shared by every vehicle of one structure: :func:`interval_map`)."""
-    key = (id(imap.prog_f), id(imap.prog_fj))
+    key = (id(imap.prog_f), id(imap.prog_fj), vector_libm())
     if key not in _SOURCES:
         _SOURCES[key] = generate_source(imap)
     return _SOURCES[key]
