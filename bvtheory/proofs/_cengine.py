@@ -985,6 +985,47 @@ static void lane_frame(LC(PJl), LC(PJh), LC(Fl), LC(Fh), LC(A), LC(Rl), LC(Rh), 
     }
 }
 
+/* the step's plain part for every lane at once (branch-free: vectorised): whether the frame was
+   in use (c in E, no cut: pre = 0), the frame claim mv, the padded enclosure E_j = [nl, nh], and the
+   stop tests that need no lookup */
+typedef struct {
+  double nl[D][L], nh[D][L];
+  int pre[L], mv[L], finite[L], exits[L], grown[L];
+} post_t;
+static void lane_post(const settings_t* st, LC(xl), LC(xh), LC(cc), LC(PJl), LC(PJh), LC(w), LC(pw),
+                      const int* broken, const int* cut1, const int* cut2, const frame_t* fr, post_t* restrict o) {
+  const double* rd = st->region_data;
+  const int disc = st->region == 0;
+  for (int q = 0; q < L; ++q) {
+    /* the mean-value form needs the segment from c to every point of E inside E: c in E */
+    int pre = broken[q] | cut1[q] | cut2[q];
+    for (int i = 0; i < D; ++i) pre |= !((xl[i][q] <= cc[i][q]) & (cc[i][q] <= xh[i][q]));
+    o->pre[q] = pre;
+    o->mv[q] = (!pre) & fr->ok[q] & fr->fin[q];
+  }
+  for (int i = 0; i < D; ++i)
+    for (int q = 0; q < L; ++q) {
+      int mv = o->mv[q];
+      double a = mv ? mx(PJl[i][q], fr->Ll[i][q]) : PJl[i][q], b = mv ? mn(PJh[i][q], fr->Lh[i][q]) : PJh[i][q];
+      double l = dn(a - pw[i][q]);
+      o->nl[i][q] = (disc & (i == 0)) ? mx(l, 0.0) : l; o->nh[i][q] = up(b + pw[i][q]);
+    }
+  double g[L];
+  for (int q = 0; q < L; ++q) { o->finite[q] = 1; g[q] = (o->nh[0][q] - o->nl[0][q]) / w[0][q]; }
+  for (int i = 0; i < D; ++i)
+    for (int q = 0; q < L; ++q)
+      o->finite[q] &= isfinite(o->nl[i][q]) & isfinite(o->nh[i][q]) & (o->nl[i][q] <= o->nh[i][q]);
+  for (int i = 1; i < D; ++i)
+    for (int q = 0; q < L; ++q) g[q] = mx(g[q], (o->nh[i][q] - o->nl[i][q]) / w[i][q]);
+  const double mg = st->max_growth, r0 = rd[0], r1 = rd[1], r2 = rd[2], r3 = rd[3];
+  for (int q = 0; q < L; ++q) {
+    int out = disc ? !(o->nh[0][q] <= r0)
+                   : !((o->nl[0][q] >= r0) & (o->nh[0][q] <= r1) & (o->nl[1][q] >= r2) & (o->nh[1][q] <= r3));
+    o->exits[q] = (!o->finite[q]) | out;
+    o->grown[q] = (!(g[q] <= mg)) | ((o->nh[D - 1][q] - o->nl[D - 1][q]) >= TWO_PI_LO);
+  }
+}
+
 static void lane_start(lane_t* s, const settings_t* st, int64_t cell, const double* lo, const double* hi) {
   s->cell = cell; s->j = 0; s->broken = 0; s->left = 0;
   for (int i = 0; i < D; ++i) {
@@ -998,31 +1039,18 @@ static void lane_start(lane_t* s, const settings_t* st, int64_t cell, const doub
 
 /* step j of the cell in lane `ln` (its plain image and Jacobian P, J, the centre's image F and the
    frame's step fr given); returns 1 when the cell is done (its outputs written) */
-static int lane_step(lane_t* s, const settings_t* st, const double* td, int ln, double PJl[W_FJ][L],
-                     double PJh[W_FJ][L], const frame_t* fr, int cut1, int cut2,
-                     const out_t* out, const rec_t* rec) {
-  const int disc = st->region == 0;
+static int lane_step(lane_t* s, const settings_t* st, const double* td, int ln, const frame_t* fr,
+                     const post_t* ps, int cut1, const out_t* out, const rec_t* rec) {
   const int64_t j = ++s->j, cell = s->cell;
-  double Pl[D], Ph[D], nl[D], nh[D], An[D * D], cn[D], Ll[D], Lh[D];
-  int mv = 0;
-  for (int i = 0; i < D; ++i) { Pl[i] = PJl[i][ln]; Ph[i] = PJh[i][ln]; }
-  /* the mean-value form needs the segment from c to every point of E inside E: c in E */
-  for (int i = 0; i < D; ++i) if (!(s->El[i] <= s->c[i] && s->c[i] <= s->Eh[i])) s->broken = 1;
-  s->broken |= cut1 | cut2;
-  if (!s->broken) {
+  const int disc = st->region == 0, mv = ps->mv[ln], finite = ps->finite[ln], exits = ps->exits[ln],
+            grown = ps->grown[ln];
+  double nl[D], nh[D], An[D * D], cn[D];
+  if (!ps->pre[ln]) {   /* the frame was in use: its new R (see lane_post) */
     for (int i = 0; i < D * D; ++i) An[i] = fr->An[i][ln];
-    for (int i = 0; i < D; ++i) {
-      cn[i] = fr->cn[i][ln]; Ll[i] = fr->Ll[i][ln]; Lh[i] = fr->Lh[i][ln];
-      s->Rl[i] = fr->Rl[i][ln]; s->Rh[i] = fr->Rh[i][ln];
-    }
-    mv = fr->ok[ln] && fr->fin[ln];
-    s->broken = !mv;
+    for (int i = 0; i < D; ++i) { cn[i] = fr->cn[i][ln]; s->Rl[i] = fr->Rl[i][ln]; s->Rh[i] = fr->Rh[i][ln]; }
   }
-  for (int i = 0; i < D; ++i) {
-    double a = mv ? mx(Pl[i], Ll[i]) : Pl[i], b = mv ? mn(Ph[i], Lh[i]) : Ph[i];
-    nl[i] = dn(a - s->pw[i]); nh[i] = up(b + s->pw[i]);
-  }
-  if (disc) nl[0] = mx(nl[0], 0.0);
+  s->broken = !mv;
+  for (int i = 0; i < D; ++i) { nl[i] = ps->nl[i][ln]; nh[i] = ps->nh[i][ln]; }
   if (rec) {
     int64_t o = cell * st->k_max + (j - 1);
     for (int i = 0; i < D; ++i) {
@@ -1033,12 +1061,6 @@ static int lane_step(lane_t* s, const settings_t* st, const double* td, int ln, 
     for (int i = 0; i < D * D; ++i) rec->A[o * D * D + i] = mv ? An[i] : NAN;
     rec->mv[o] = (uint8_t)mv; rec->cut[o] = (uint8_t)cut1;
   }
-  int finite = 1;
-  for (int i = 0; i < D; ++i) if (!(isfinite(nl[i]) && isfinite(nh[i]) && nl[i] <= nh[i])) finite = 0;
-  int exits = !finite || meets_outside(st, nl, nh);
-  double g = (nh[0] - nl[0]) / s->w[0];
-  for (int i = 1; i < D; ++i) g = mx(g, (nh[i] - nl[i]) / s->w[i]);
-  int grown = !(g <= st->max_growth) || ((nh[D - 1] - nl[D - 1]) >= TWO_PI_LO);
   int inN = finite && !exits && (target_contains((int)st->target, td, nl, nh) || lmap_lookup(st, nl, nh) > 0);
   int stop_here = disc ? (inN || (exits && finite) || (j == st->k_max && finite))
                        : (inN || (all_outside(st, nl, nh) && finite) || (j == st->k_max && finite));
@@ -1086,9 +1108,10 @@ int bv_push(const settings_t* st, const double* p, const tab_t* tabs, const doub
   int64_t q = 0, qend = 0;
   int exhausted = 0;
   double xl[D][L], xh[D][L], cc[D][L], PJl[W_FJ][L], PJh[W_FJ][L], Fl[D][L], Fh[D][L];
-  double Af[D * D][L], Rl[D][L], Rh[D][L], pw[D][L];
+  double Af[D * D][L], Rl[D][L], Rh[D][L], pw[D][L], w[D][L];
   frame_t fr;
-  int cut1[L], cut2[L];
+  post_t ps;
+  int cut1[L], cut2[L], brk[L];
   for (int i = 0; i < L; ++i) lane[i].cell = -1;
   for (;;) {
     int active = 0;
@@ -1110,15 +1133,18 @@ int bv_push(const settings_t* st, const double* p, const tab_t* tabs, const doub
         xl[d][i] = a ? lane[i].El[d] : 1.0; xh[d][i] = a ? lane[i].Eh[d] : 1.0;
         cc[d][i] = a ? lane[i].c[d] : 1.0;
         Rl[d][i] = a ? lane[i].Rl[d] : 0.0; Rh[d][i] = a ? lane[i].Rh[d] : 0.0; pw[d][i] = a ? lane[i].pw[d] : 0.0;
+        w[d][i] = a ? lane[i].w[d] : 1.0;
       }
+      brk[i] = a ? lane[i].broken : 1;
       for (int d = 0; d < D * D; ++d) Af[d][i] = a ? lane[i].A[d] : (d % (D + 1) == 0);
       cut1[i] = 0; cut2[i] = 0;
     }
     image_jac(xl, xh, p, tabs, PJl, PJh, cut1);
     image(cc, cc, p, tabs, Fl, Fh, cut2);
     lane_frame((LC())PJl, (LC())PJh, (LC())Fl, (LC())Fh, (LC())Af, (LC())Rl, (LC())Rh, (LC())pw, &fr);
+    lane_post(st, (LC())xl, (LC())xh, (LC())cc, (LC())PJl, (LC())PJh, (LC())w, (LC())pw, brk, cut1, cut2, &fr, &ps);
     for (int i = 0; i < L; ++i)
-      if (lane[i].cell >= 0 && lane_step(&lane[i], st, td, i, PJl, PJh, &fr, cut1[i], cut2[i], &out, r))
+      if (lane[i].cell >= 0 && lane_step(&lane[i], st, td, i, &fr, &ps, cut1[i], &out, r))
         lane[i].cell = -1;
   }
   return 0;

@@ -758,8 +758,9 @@ def _hypotheses(vehicle: Vehicle, dt: float, r_max: float, target: Target | KSte
          f"Domain D = [0, {r_max!r}] x [-pi, pi) in (r, alpha), alpha periodic; 'leave' means r > {r_max!r}.",
          "Rounding: + - * / sqrt are IEEE 754 correctly rounded (round-to-nearest) and widened by one ulp; "
          "exp, sin, cos, atan2, pow, tanh, erf from NumPy's ufuncs (glibc, or NumPy's own SIMD kernels on "
-         "AVX-512 machines) and SciPy are assumed accurate to a relative 2^-40 (plus 2^-1022 absolute): "
-         "their error bounds are measured, not proven.",
+         "AVX-512 machines), from the C library in the compiled engine (glibc's libm, and its vector library "
+         "libmvec for sin, cos, atan2 on AVX-512 machines) and SciPy are assumed accurate to a relative 2^-40 "
+         "(plus 2^-1022 absolute): their error bounds are measured, not proven.",
          "Alpha enclosures hold modulo 2 pi (atan2 across its branch cut is evaluated on (0, 2 pi))."]
     h += connection_hypotheses(vehicle.connection.to_dict())
     if isinstance(target, KStepTarget):
