@@ -75,7 +75,8 @@ CHUNK = 16
 #: scalar library calls' loops are shared by more cells than with 8 or 16, which took 1.3 and 1.1
 #: times the CPU per interval step, measured on F = 3 - s, delta 0.5, d 1; 64 gained nothing).
 LANES = 32
-#: The fewest lanes of a program too long for :data:`LANES` (see :data:`STACK_BYTES`).
+#: The fewest lanes: of a program too long for :data:`LANES` (see :data:`STACK_BYTES`), and of every
+#: program with network instructions (see :func:`generate_source`).
 MIN_LANES = 8
 #: Stack bytes the slot arrays of one program call may take (16 bytes a slot and lane): a longer
 #: program runs with fewer lanes, halved down to :data:`MIN_LANES`.
@@ -1235,9 +1236,14 @@ def generate_source(imap: Any) -> tuple[str, list[tuple]]:
     """The whole C source of an interval map's engine (structure only: parameter values, tables and
     settings are passed at run time), and its table instructions."""
     body, table_ops = _map_sources(imap)
-    n_slots = max(len(prog.inputs) + len(prog.tape) for prog in (imap.prog_f, imap.prog_fj))
+    progs = (imap.prog_f, imap.prog_fj)
+    n_slots = max(len(prog.inputs) + len(prog.tape) for prog in progs)
+    # a network's enclosures (most of such a step) run as fast with 8 lanes: measured, 32 lanes took
+    # 1.03 times the CPU of 8 for a 2-64-64-2 tanh policy's proof
+    networks = any(op[0] in ("net", "mv") for prog in progs for op in prog.tape)
+    lanes = MIN_LANES if networks else lanes_for(n_slots)
     head = (f"#define D {imap.dim}\n#define NF {imap.n_forms}\n#define CHUNK {CHUNK}\n"
-            f"#define L {lanes_for(n_slots)}\n#define BV_MVEC {int(vector_libm())}\n")
+            f"#define L {lanes}\n#define BV_MVEC {int(vector_libm())}\n")
     return head + RUNTIME + VECTOR_OPS + "\n" + body + "\n" + PUSH, table_ops
 
 
