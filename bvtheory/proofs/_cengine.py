@@ -270,32 +270,6 @@ static void iv_atan2(double ylo, double yhi, double xlo, double xhi, double* rl,
 typedef struct { const double* mlo; const double* mhi; double e0, eN, h; int64_t n;
                  int64_t mv; const double* dmlo; const double* dmhi; const double* cm; const double* fcl;
                  const double* fch; } tab_t;
-INL int64_t clip64(int64_t v, int64_t a, int64_t b) { return v < a ? a : (v > b ? b : v); }
-INL int tab_lookup(const tab_t* t, double alo, double ahi, double* rl, double* rh) {
-  int inside = (alo >= t->e0) && (ahi <= t->eN);
-  double x0 = inside ? alo : t->e0, x1 = inside ? ahi : t->e0;
-  int64_t i0 = clip64((int64_t)floor((x0 - t->e0) / t->h) - 1, 0, t->n - 1);
-  int64_t i1 = clip64((int64_t)floor((x1 - t->e0) / t->h) + 1, 0, t->n - 1);
-  int64_t len = i1 - i0 + 1;
-  int k = 63 - __builtin_clzll((unsigned long long)len);
-  int64_t j = i1 - ((int64_t)1 << k) + 1;
-  const double* ml = t->mlo + (int64_t)k * t->n;
-  const double* mh = t->mhi + (int64_t)k * t->n;
-  *rl = mn(ml[i0], ml[j]); *rh = mx(mh[i0], mh[j]);
-  if (t->mv) {  /* mean-value refinement: g(c) + g'(pieces) (x - c) (bvtheory.proofs._numpy_intervals.Table) */
-    const double* dl = t->dmlo + (int64_t)k * t->n;
-    const double* dh = t->dmhi + (int64_t)k * t->n;
-    int64_t m = (i0 + i1) / 2;
-    double c = t->cm[m], pl, ph;
-    iv_mul(mn(dl[i0], dl[j]), mx(dh[i0], dh[j]), dn(x0 - c), up(x1 - c), &pl, &ph);
-    double mvl = dn(t->fcl[m] + pl), mvh = up(t->fch[m] + ph);
-    if (!isnan2(*rl, *rh)) {
-      if (mvl > *rl) *rl = mvl;   /* np.fmax: a NaN bound of the refinement is ignored */
-      if (mvh < *rh) *rh = mvh;
-    }
-  }
-  return inside;
-}
 """
 
 #: The lane versions of the interval operations: each applies the scalar operation to the L lanes
@@ -398,8 +372,43 @@ NOINL void f_fpow(double al, double ah, double q, double* rl, double* rh) { iv_f
 NOINL void f_atan2(double yl, double yh, double xl, double xh, double* rl, double* rh, int* cut) {
   iv_atan2(yl, yh, xl, xh, rl, rh, cut); }
 typedef void (*fallback_t)(double, double, const double*, double*, double*);
+/* tab_lookup over the lanes: the index arithmetic and the mean-value refinement in vectorised loops,
+   the table's loads lane by lane, then the natural extension where an argument lies outside */
 static void v_table(const tab_t* t, fallback_t fb, const double* p, RP al, RP ah, WP rl, WP rh) {
-  for (int i = 0; i < L; ++i) if (!tab_lookup(t, al[i], ah[i], &rl[i], &rh[i])) fb(al[i], ah[i], p, &rl[i], &rh[i]); }
+  const double e0 = t->e0, eN = t->eN, h = t->h, top = (double)(t->n - 1);
+  const int64_t n = t->n;
+  double x0[L], x1[L], dl[L], dh[L], c[L], fl[L], fh[L];
+  int64_t i0[L], i1[L];
+  int inside[L];
+  for (int i = 0; i < L; ++i) {
+    int in = (al[i] >= e0) & (ah[i] <= eN);
+    x0[i] = in ? al[i] : e0; x1[i] = in ? ah[i] : e0;
+    /* the floors are whole numbers in [0, n] (x0, x1 lie in [e0, eN]): clipped as doubles, exactly */
+    double f0 = floor((x0[i] - e0) / h) - 1.0, f1 = floor((x1[i] - e0) / h) + 1.0;
+    i0[i] = (int64_t)(f0 > top ? top : (f0 >= 0.0 ? f0 : 0.0));
+    i1[i] = (int64_t)(f1 > top ? top : (f1 >= 0.0 ? f1 : 0.0));
+    inside[i] = in;
+  }
+  for (int i = 0; i < L; ++i) {
+    int k = 63 - __builtin_clzll((unsigned long long)(i1[i] - i0[i] + 1));
+    int64_t j = i1[i] - ((int64_t)1 << k) + 1, o = (int64_t)k * n + i0[i], oj = (int64_t)k * n + j;
+    rl[i] = mn(t->mlo[o], t->mlo[oj]); rh[i] = mx(t->mhi[o], t->mhi[oj]);
+    if (t->mv) {
+      int64_t m = (i0[i] + i1[i]) / 2;
+      dl[i] = mn(t->dmlo[o], t->dmlo[oj]); dh[i] = mx(t->dmhi[o], t->dmhi[oj]);
+      c[i] = t->cm[m]; fl[i] = t->fcl[m]; fh[i] = t->fch[m];
+    }
+  }
+  if (t->mv)   /* mean-value refinement: g(c) + g'(pieces) (x - c) (bvtheory.proofs._numpy_intervals.Table) */
+    for (int i = 0; i < L; ++i) {
+      double pl, ph;
+      iv_mul(dl[i], dh[i], dn(x0[i] - c[i]), up(x1[i] - c[i]), &pl, &ph);
+      double mvl = dn(fl[i] + pl), mvh = up(fh[i] + ph);
+      int keep = isnan2(rl[i], rh[i]);   /* np.fmax: a NaN bound of the refinement is ignored */
+      rl[i] = ((!keep) & (mvl > rl[i])) ? mvl : rl[i]; rh[i] = ((!keep) & (mvh < rh[i])) ? mvh : rh[i];
+    }
+  for (int i = 0; i < L; ++i) if (!inside[i]) fb(al[i], ah[i], p, &rl[i], &rh[i]);
+}
 """
 
 
