@@ -20,7 +20,11 @@ cells takes more).
   the relative 2^-40 plus 2^-1022 of :data:`bvtheory.proofs._numpy_intervals.REL` and
   :data:`~bvtheory.proofs._numpy_intervals.ABS`: the same stated assumption (glibc's error bounds
   are measured, not proven). NumPy may use its own SIMD kernels for some of these, so here the two
-  engines differ by an ulp or so before widening.
+  engines differ by an ulp or so before widening. On a CPU with AVX-512, sin, cos and atan2 come
+  from glibc's vector math library (:func:`vector_libm`: a few ulp, the same widening). atan2 off
+  its branch cut is evaluated at the two corners of a box where the exact atan2 is least and
+  largest (it is monotone in x on each side of y = 0 and in y on each side of x = 0), not at all
+  four: the same enclosure of the exact range.
 * min / max propagate NaN like ``np.minimum`` / ``np.maximum``; the intersection of the map's two
   forms uses ``fmax`` / ``fmin`` like ``np.fmax`` / ``np.fmin`` (a NaN bound of one form is
   replaced by the other form's, which is sound).
