@@ -265,3 +265,25 @@ def test_an_instruction_evaluated_once_for_its_duplicates_has_their_values(kind)
         for s in dup:
             for x, y in zip(vals[s], vals[same[s]]):
                 assert np.array_equal(x, y, equal_nan=True), (s, prog.tape[s - len(prog.inputs)])
+
+
+def test_an_engine_that_cannot_link_the_vector_library_uses_the_scalar_one(monkeypatch):
+    from bvtheory import compiled
+    from bvtheory.proofs import _cengine
+
+    if not _cengine.vector_libm():
+        pytest.skip("glibc's vector math library (AVX-512) is not used on this machine")
+    real = compiled.shared_object_of_source
+    asked = []
+
+    def no_libmvec(name, source, flags, libs, fallback):
+        asked.append("-lmvec" in libs)
+        return None if "-lmvec" in libs else real(name, source, flags, libs, fallback)
+
+    monkeypatch.setattr(compiled, "shared_object_of_source", no_libmvec)
+    monkeypatch.setattr(_cengine, "_LIBS", {})
+    c, npy = _engines(_veh("linear"))
+    assert asked == [True, False] and isinstance(c, CEngine)
+    lo, hi = _random_boxes(np.random.default_rng(4), 500)
+    for x, y in zip(c.image_jac(lo, hi), npy.image_jac(lo, hi)):
+        assert np.all(_close(x, y))

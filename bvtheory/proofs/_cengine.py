@@ -1266,9 +1266,12 @@ _LIBS_LOCK = threading.Lock()
 
 def _load(source: str) -> Any:
     """The loaded shared object of ``source`` (compiled and cached on disk), or None."""
-    libs = (*LIBS, "-lmvec") if "#define BV_MVEC 1" in source else LIBS
-    path = compiled.shared_object_of_source("bv_interval_engine", source, CFLAGS, libs,
-                                            fallback="using the NumPy interval engine")
+    vector = "#define BV_MVEC 1" in source
+    path = compiled.shared_object_of_source(
+        "bv_interval_engine", source, CFLAGS, (*LIBS, "-lmvec") if vector else LIBS,
+        fallback="retrying with the scalar C library" if vector else "using the NumPy interval engine")
+    if path is None and vector:   # (a vector math library found but not linkable)
+        return _load(source.replace("#define BV_MVEC 1", "#define BV_MVEC 0"))
     if path is None:
         return None
     with _LIBS_LOCK:
