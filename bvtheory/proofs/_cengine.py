@@ -20,7 +20,11 @@ cells takes more).
   the relative 2^-40 plus 2^-1022 of :data:`bvtheory.proofs._numpy_intervals.REL` and
   :data:`~bvtheory.proofs._numpy_intervals.ABS`: the same stated assumption (glibc's error bounds
   are measured, not proven). NumPy may use its own SIMD kernels for some of these, so here the two
-  engines differ by an ulp or so before widening.
+  engines differ by an ulp or so before widening. On a CPU with AVX-512, sin, cos and atan2 come
+  from glibc's vector math library (:func:`vector_libm`: a few ulp, the same widening). atan2 off
+  its branch cut is evaluated at the two corners of a box where the exact atan2 is least and
+  largest (it is monotone in x on each side of y = 0 and in y on each side of x = 0), not at all
+  four: the same enclosure of the exact range.
 * min / max propagate NaN like ``np.minimum`` / ``np.maximum``; the intersection of the map's two
   forms uses ``fmax`` / ``fmin`` like ``np.fmax`` / ``np.fmin`` (a NaN bound of one form is
   replaced by the other form's, which is sound).
@@ -37,7 +41,10 @@ from __future__ import annotations
 
 import copy
 import ctypes
+import ctypes.util
+import functools
 import math
+import os
 import threading
 from collections.abc import Sequence
 from typing import Any
@@ -61,11 +68,31 @@ from ._lohner import NumpyEngine, Pushed, PushSettings, Steps
 CFLAGS = ("-O2", "-march=native", "-ftree-vectorize", "-fno-fast-math", "-fno-trapping-math", "-ffp-contract=off",
           "-fno-math-errno", "-fPIC", "-shared")
 LIBS = ("-lm",)
+#: ``BVTHEORY_LIBMVEC=0``: sin, cos and atan2 from the scalar C library even where glibc's vector
+#: library could be used (:func:`vector_libm`).
+ENV_LIBMVEC = "BVTHEORY_LIBMVEC"
 #: Cells a thread takes from the shared counter at a time.
 CHUNK = 16
 #: Cells evaluated together by one pass through the interval program (each at its own step): the
-#: programs are long straight-line code, so one pass serves several cells.
-LANES = 8
+#: programs are long straight-line code, so one pass serves several cells, and every lane operation
+#: runs over this many lanes (four 8-double vectors: the call of each operation, its loop and the
+#: scalar library calls' loops are shared by more cells than with 8 or 16, which took 1.3 and 1.1
+#: times the CPU per interval step, measured on F = 3 - s, delta 0.5, d 1; 64 gained nothing).
+LANES = 32
+#: The fewest lanes: of a program too long for :data:`LANES` (see :data:`STACK_BYTES`), and of every
+#: program with network instructions (see :func:`generate_source`).
+MIN_LANES = 8
+#: Stack bytes the slot arrays of one program call may take (16 bytes a slot and lane): a longer
+#: program runs with fewer lanes, halved down to :data:`MIN_LANES`.
+STACK_BYTES = 1 << 20
+
+
+def lanes_for(n_slots: int) -> int:
+    """The lanes of an engine whose longest program has ``n_slots`` slots (see :data:`STACK_BYTES`)."""
+    lanes = LANES
+    while lanes > MIN_LANES and 16 * lanes * n_slots > STACK_BYTES:
+        lanes //= 2
+    return lanes
 def _hex(v: float) -> str:
     """A C double literal equal to v (hexadecimal: exact)."""
     if math.isnan(v):
@@ -88,6 +115,8 @@ RUNTIME = r"""
 #define TWO_PI_HI 0x1.921fb54442d19p+2
 #define HALF_PI 0x1.921fb54442d18p+0
 #define INL static inline __attribute__((always_inline))
+#define RP const double* restrict
+#define WP double* restrict
 
 /* one ulp outwards: np.nextafter(x, +inf) and np.nextafter(x, -inf) */
 INL double up(double x) {
@@ -130,14 +159,19 @@ IV(iv_recip)(double al, double ah, double* rl, double* rh) {
 IV(iv_div)(double al, double ah, double bl, double bh, double* rl, double* rh) {
   double il, ih; iv_recip(bl, bh, &il, &ih); iv_mul(al, ah, il, ih, rl, rh);
 }
+/* sqr and sqrt: the lower bound max(dn(.), 0) is selected after the outward step (the same
+   values as selecting first; gcc vectorises this form, not a select inside dn's bit arithmetic) */
 IV(iv_sqr)(double al, double ah, double* rl, double* rh) {
   double l2 = al * al, h2 = ah * ah;
-  double lo = (al >= 0) ? l2 : ((ah <= 0) ? h2 : 0.0);
-  double hi = mx(l2, h2);
-  *rl = mx(dn(lo), 0.0); *rh = up(hi);
+  int pos = al >= 0, neg = ah <= 0;
+  double d = dn(pos ? l2 : h2);
+  double lo = d > 0.0 ? d : 0.0;
+  *rl = (pos | neg) ? lo : 0.0; *rh = up(mx(l2, h2));
 }
 IV(iv_sqrt)(double al, double ah, double* rl, double* rh) {
-  *rl = mx(dn(sqrt(mx(al, 0.0))), 0.0); *rh = up(sqrt(ah));
+  double d = dn(sqrt(al > 0.0 ? al : 0.0));
+  double lo = d > 0.0 ? d : 0.0;
+  *rl = (al != al) ? al : lo; *rh = up(sqrt(ah));
 }
 IV(iv_fpow)(double al, double ah, double p, double* rl, double* rh) {
   double b = mx(al, 0.0);
@@ -163,43 +197,72 @@ INL int has_point(double al, double ah, double k) {
   double c_hi = (k >= 0) ? k * (PI_HI / 2) : k * (PI_LO / 2);
   return (dn(c_lo) <= ah) & (up(c_hi) >= al);
 }
-/* Python's x mod 4 of an integer-valued float (np.mod); integer arithmetic where exact */
-INL double pymod4(double x) {
-  if (fabs(x) < 0x1p52) return (double)((int64_t)x & 3);
-  double m = fmod(x, 4.0); if (m < 0) m += 4.0; return m;
-}
-static void iv_trig(double lo, double hi, int max_k, double* rl, double* rh) {
-  double v1 = max_k ? sin(lo) : cos(lo), v2 = max_k ? sin(hi) : cos(hi);
-  double rlo = wlo(mn(v1, v2)), rhi = whi(mx(v1, v2));
-  int wide = !(hi - lo < 6.0);
-  double k0 = floor((wide ? 0.0 : lo) / HALF_PI) - 1;
-  for (int j = 0; j < 6; ++j) {
-    double k = k0 + j;
-    int inside = has_point(lo, hi, k);
-    double kk = pymod4(k - max_k);
-    rhi = (inside & (kk == 0)) ? 1.0 : rhi;
-    rlo = (inside & (kk == 2)) ? -1.0 : rlo;
+/* Python's x mod 4 of an integer-valued float (np.mod): exact (x / 4 and 4 floor(x / 4) are exact,
+   and so is the difference, an integer in [0, 3]); NaN for an infinite or NaN x; branch-free */
+INL double pymod4(double x) { return x - 4.0 * floor(x * 0.25); }
+/* sin (max_k 1) or cos (max_k 0) over [lo, hi] from the library's values v1, v2 at lo and hi, in
+   n <= L lanes (loops over the lanes, so that they vectorise) */
+INL void trig_bounds(int n, RP lo, RP hi, RP v1, RP v2, int max_k, WP rl, WP rh) {
+  double rlo[L], rhi[L], k0[L];
+  int wide[L];
+  for (int i = 0; i < n; ++i) {
+    rlo[i] = wlo(mn(v1[i], v2[i])); rhi[i] = whi(mx(v1[i], v2[i]));
+    wide[i] = !(hi[i] - lo[i] < 6.0);
+    k0[i] = floor((wide[i] ? 0.0 : lo[i]) / HALF_PI) - 1;
   }
-  rlo = wide ? -1.0 : mx(rlo, -1.0);
-  rhi = wide ? 1.0 : mn(rhi, 1.0);
-  if (isnan2(lo, hi)) { rlo = NAN; rhi = NAN; }
-  *rl = rlo; *rh = rhi;
+  for (int j = 0; j < 6; ++j)
+    for (int i = 0; i < n; ++i) {
+      double k = k0[i] + j;
+      int inside = has_point(lo[i], hi[i], k);
+      double kk = pymod4(k - max_k);
+      rhi[i] = (inside & (kk == 0)) ? 1.0 : rhi[i];
+      rlo[i] = (inside & (kk == 2)) ? -1.0 : rlo[i];
+    }
+  for (int i = 0; i < n; ++i) {
+    double a = wide[i] ? -1.0 : mx(rlo[i], -1.0), b = wide[i] ? 1.0 : mn(rhi[i], 1.0);
+    int nan = isnan2(lo[i], hi[i]);
+    rl[i] = nan ? NAN : a; rh[i] = nan ? NAN : b;
+  }
+}
+INL int same_bits(double a, double b) { uint64_t u, v; memcpy(&u, &a, 8); memcpy(&v, &b, 8); return u == v; }
+static void iv_trig(double lo, double hi, int max_k, double* rl, double* rh) {
+  double v1 = max_k ? sin(lo) : cos(lo), v2 = same_bits(lo, hi) ? v1 : (max_k ? sin(hi) : cos(hi));
+  trig_bounds(1, &lo, &hi, &v1, &v2, max_k, rl, rh);
 }
 IV(iv_sin)(double al, double ah, double* rl, double* rh) { iv_trig(al, ah, 1, rl, rh); }
 IV(iv_cos)(double al, double ah, double* rl, double* rh) { iv_trig(al, ah, 0, rl, rh); }
+/* off atan2's branch cut: the corners (y0, x0) and (y1, x1) of the box where the exact atan2 takes
+   its least and its largest value (see iv_atan2) */
+INL void atan2_corners(double ylo, double yhi, double xlo, double xhi, double* y0, double* x0, double* y1,
+                       double* x1) {
+  int pos = ylo > 0, neg = yhi < 0;
+  *x0 = pos ? xhi : xlo;
+  *y0 = pos ? ((xhi >= 0) ? ylo : yhi) : (neg ? ((xlo >= 0) ? ylo : yhi) : ylo);
+  *x1 = pos ? xlo : (neg ? xhi : xlo);
+  *y1 = pos ? ((xlo >= 0) ? yhi : ylo) : (neg ? ((xhi >= 0) ? yhi : ylo) : yhi);
+}
 static void iv_atan2(double ylo, double yhi, double xlo, double xhi, double* rl, double* rh, int* cut_out) {
   int origin = (xlo <= 0) & (xhi >= 0) & (ylo <= 0) & (yhi >= 0);
   int cut = (xlo <= 0) & (ylo <= 0) & (yhi >= 0);
-  double c[4] = {atan2(ylo, xlo), atan2(ylo, xhi), atan2(yhi, xlo), atan2(yhi, xhi)};
-  double lo = mn(mn(c[0], c[1]), mn(c[2], c[3])), hi = mx(mx(c[0], c[1]), mx(c[2], c[3]));
-  double l2[4], h2[4];
-  for (int i = 0; i < 4; ++i) {
-    l2[i] = (c[i] < 0) ? c[i] + TWO_PI_LO : c[i];
-    h2[i] = (c[i] < 0) ? c[i] + TWO_PI_HI : c[i];
-    if (l2[i] == -PI_LO) l2[i] = PI_LO;
+  double lo, hi;
+  if (cut) {  /* the box meets the branch cut: every corner, on the branch (0, 2 pi) */
+    double c[4] = {atan2(ylo, xlo), atan2(ylo, xhi), atan2(yhi, xlo), atan2(yhi, xhi)};
+    double l2[4], h2[4];
+    for (int i = 0; i < 4; ++i) {
+      l2[i] = (c[i] < 0) ? c[i] + TWO_PI_LO : c[i];
+      h2[i] = (c[i] < 0) ? c[i] + TWO_PI_HI : c[i];
+      if (l2[i] == -PI_LO) l2[i] = PI_LO;
+    }
+    lo = mn(mn(l2[0], l2[1]), mn(l2[2], l2[3])); hi = mx(mx(h2[0], h2[1]), mx(h2[2], h2[3]));
+  } else {
+    /* off the cut the exact atan2 is smooth on the box and monotone in x on each side of y = 0
+       (decreasing where y > 0, increasing where y < 0) and in y on each side of x = 0 (increasing
+       where x > 0): its least and largest values over the box lie at the corners chosen here
+       (a box meeting y = 0 lies in x > 0). The library's values there, widened, enclose them. */
+    double y0, x0, y1, x1;
+    atan2_corners(ylo, yhi, xlo, xhi, &y0, &x0, &y1, &x1);
+    lo = atan2(y0, x0); hi = atan2(y1, x1);
   }
-  double lo2 = mn(mn(l2[0], l2[1]), mn(l2[2], l2[3])), hi2 = mx(mx(h2[0], h2[1]), mx(h2[2], h2[3]));
-  if (cut) { lo = lo2; hi = hi2; }
   lo = origin ? -PI_HI : wlo(lo);
   hi = origin ? PI_HI : whi(hi);
   int nan = isnan2(ylo, yhi) | isnan2(xlo, xhi);
@@ -211,32 +274,6 @@ static void iv_atan2(double ylo, double yhi, double xlo, double xhi, double* rl,
 typedef struct { const double* mlo; const double* mhi; double e0, eN, h; int64_t n;
                  int64_t mv; const double* dmlo; const double* dmhi; const double* cm; const double* fcl;
                  const double* fch; } tab_t;
-INL int64_t clip64(int64_t v, int64_t a, int64_t b) { return v < a ? a : (v > b ? b : v); }
-INL int tab_lookup(const tab_t* t, double alo, double ahi, double* rl, double* rh) {
-  int inside = (alo >= t->e0) && (ahi <= t->eN);
-  double x0 = inside ? alo : t->e0, x1 = inside ? ahi : t->e0;
-  int64_t i0 = clip64((int64_t)floor((x0 - t->e0) / t->h) - 1, 0, t->n - 1);
-  int64_t i1 = clip64((int64_t)floor((x1 - t->e0) / t->h) + 1, 0, t->n - 1);
-  int64_t len = i1 - i0 + 1;
-  int k = 63 - __builtin_clzll((unsigned long long)len);
-  int64_t j = i1 - ((int64_t)1 << k) + 1;
-  const double* ml = t->mlo + (int64_t)k * t->n;
-  const double* mh = t->mhi + (int64_t)k * t->n;
-  *rl = mn(ml[i0], ml[j]); *rh = mx(mh[i0], mh[j]);
-  if (t->mv) {  /* mean-value refinement: g(c) + g'(pieces) (x - c) (bvtheory.proofs._numpy_intervals.Table) */
-    const double* dl = t->dmlo + (int64_t)k * t->n;
-    const double* dh = t->dmhi + (int64_t)k * t->n;
-    int64_t m = (i0 + i1) / 2;
-    double c = t->cm[m], pl, ph;
-    iv_mul(mn(dl[i0], dl[j]), mx(dh[i0], dh[j]), dn(x0 - c), up(x1 - c), &pl, &ph);
-    double mvl = dn(t->fcl[m] + pl), mvh = up(t->fch[m] + ph);
-    if (!isnan2(*rl, *rh)) {
-      if (mvl > *rl) *rl = mvl;   /* np.fmax: a NaN bound of the refinement is ignored */
-      if (mvh < *rh) *rh = mvh;
-    }
-  }
-  return inside;
-}
 """
 
 #: The lane versions of the interval operations: each applies the scalar operation to the L lanes
@@ -244,14 +281,58 @@ INL int tab_lookup(const tab_t* t, double alo, double ahi, double* rl, double* r
 #: generated programs are sequences of calls to these, so gcc compiles (and vectorises) each
 #: operation once, and the programs compile in about a second whatever their length.
 VECTOR_OPS = r"""
-#define RP const double* restrict
-#define WP double* restrict
 #define V2(name) static void v_##name(RP al, RP ah, RP bl, RP bh, WP rl, WP rh) { \
   for (int i = 0; i < L; ++i) iv_##name(al[i], ah[i], bl[i], bh[i], &rl[i], &rh[i]); }
 #define V1(name) static void v_##name(RP al, RP ah, WP rl, WP rh) { \
   for (int i = 0; i < L; ++i) iv_##name(al[i], ah[i], &rl[i], &rh[i]); }
 V2(add) V2(sub) V2(mul) V2(div)
-V1(neg) V1(sqr) V1(recip) V1(sqrt) V1(exp) V1(log) V1(tanh) V1(erf) V1(abs) V1(sin) V1(cos)
+V1(neg) V1(sqr) V1(recip) V1(sqrt) V1(exp) V1(log) V1(tanh) V1(erf) V1(abs)
+#if BV_MVEC && defined(__AVX512F__)
+/* glibc's vector math library (libmvec, AVX-512: 8 doubles a call) for sin, cos and atan2 */
+#include <immintrin.h>
+__m512d _ZGVeN8v_sin(__m512d);
+__m512d _ZGVeN8v_cos(__m512d);
+__m512d _ZGVeN8vv_atan2(__m512d, __m512d);
+#define MVEC 1
+INL void mv_sin(const double* x, double* r) {
+  for (int i = 0; i < L; i += 8) _mm512_storeu_pd(r + i, _ZGVeN8v_sin(_mm512_loadu_pd(x + i))); }
+INL void mv_cos(const double* x, double* r) {
+  for (int i = 0; i < L; i += 8) _mm512_storeu_pd(r + i, _ZGVeN8v_cos(_mm512_loadu_pd(x + i))); }
+INL void mv_atan2(const double* y, const double* x, double* r) {
+  for (int i = 0; i < L; i += 8)
+    _mm512_storeu_pd(r + i, _ZGVeN8vv_atan2(_mm512_loadu_pd(y + i), _mm512_loadu_pd(x + i))); }
+#define VTRIG(name, max_k, fn) static void v_##name(RP al, RP ah, WP rl, WP rh) { \
+  double v1[L], v2[L]; mv_##fn(al, v1); mv_##fn(ah, v2); trig_bounds(L, al, ah, v1, v2, max_k, rl, rh); }
+#else
+#define MVEC 0
+/* sin, cos: the library's calls lane by lane (one for a point), then the extrema vectorised */
+#define VTRIG(name, max_k, fn) static void v_##name(RP al, RP ah, WP rl, WP rh) { \
+  double v1[L], v2[L]; \
+  for (int i = 0; i < L; ++i) { v1[i] = fn(al[i]); v2[i] = same_bits(al[i], ah[i]) ? v1[i] : fn(ah[i]); } \
+  trig_bounds(L, al, ah, v1, v2, max_k, rl, rh); }
+#endif
+VTRIG(sin, 1, sin) VTRIG(cos, 0, cos)
+/* sin and cos of one argument (one sincos call where the C library has it: glibc's equals its sin
+   and cos bit for bit, measured) */
+#if defined(__GLIBC__)
+void sincos(double, double*, double*);
+INL void sin_cos(double x, double* s, double* c) { sincos(x, s, c); }
+#else
+INL void sin_cos(double x, double* s, double* c) { *s = sin(x); *c = cos(x); }
+#endif
+static void v_sincos(RP al, RP ah, WP sl, WP sh, WP cl, WP ch) {
+  double s1[L], s2[L], c1[L], c2[L];
+#if MVEC
+  mv_sin(al, s1); mv_sin(ah, s2); mv_cos(al, c1); mv_cos(ah, c2);
+#else
+  for (int i = 0; i < L; ++i) {
+    sin_cos(al[i], &s1[i], &c1[i]);
+    if (same_bits(al[i], ah[i])) { s2[i] = s1[i]; c2[i] = c1[i]; } else sin_cos(ah[i], &s2[i], &c2[i]);
+  }
+#endif
+  trig_bounds(L, al, ah, s1, s2, 1, sl, sh);
+  trig_bounds(L, al, ah, c1, c2, 0, cl, ch);
+}
 static void v_scale(double c, RP al, RP ah, WP rl, WP rh) {
   for (int i = 0; i < L; ++i) iv_scale(c, al[i], ah[i], &rl[i], &rh[i]); }
 static void v_cmul(double cl, double ch, RP al, RP ah, WP rl, WP rh) {
@@ -264,7 +345,25 @@ static void v_fpow(RP al, RP ah, double q, WP rl, WP rh) {
 static void v_hull(RP al, RP ah, RP bl, RP bh, WP rl, WP rh) {
   for (int i = 0; i < L; ++i) { rl[i] = mn(al[i], bl[i]); rh[i] = mx(ah[i], bh[i]); } }
 static void v_atan2(RP yl, RP yh, RP xl, RP xh, WP rl, WP rh, int* cut) {
-  for (int i = 0; i < L; ++i) iv_atan2(yl[i], yh[i], xl[i], xh[i], &rl[i], &rh[i], &cut[i]); }
+#if MVEC
+  /* the two corners of every lane at once; a box on the cut (rare) as iv_atan2 */
+  double y0[L], x0[L], y1[L], x1[L], a0[L], a1[L];
+  int on[L];
+  for (int i = 0; i < L; ++i) {
+    on[i] = (xl[i] <= 0) & (yl[i] <= 0) & (yh[i] >= 0);
+    atan2_corners(yl[i], yh[i], xl[i], xh[i], &y0[i], &x0[i], &y1[i], &x1[i]);
+  }
+  mv_atan2(y0, x0, a0); mv_atan2(y1, x1, a1);
+  for (int i = 0; i < L; ++i) {
+    int nan = isnan2(yl[i], yh[i]) | isnan2(xl[i], xh[i]);
+    rl[i] = nan ? NAN : wlo(a0[i]); rh[i] = nan ? NAN : whi(a1[i]);
+    cut[i] |= nan;
+  }
+  for (int i = 0; i < L; ++i) if (on[i]) iv_atan2(yl[i], yh[i], xl[i], xh[i], &rl[i], &rh[i], &cut[i]);
+#else
+  for (int i = 0; i < L; ++i) iv_atan2(yl[i], yh[i], xl[i], xh[i], &rl[i], &rh[i], &cut[i]);
+#endif
+}
 /* out-of-line scalar operations for the tables' fallback programs (rarely run: kept small) */
 #define NOINL static __attribute__((noinline))
 #define S2(name) NOINL void f_##name(double al, double ah, double bl, double bh, double* rl, double* rh) { \
@@ -277,8 +376,43 @@ NOINL void f_fpow(double al, double ah, double q, double* rl, double* rh) { iv_f
 NOINL void f_atan2(double yl, double yh, double xl, double xh, double* rl, double* rh, int* cut) {
   iv_atan2(yl, yh, xl, xh, rl, rh, cut); }
 typedef void (*fallback_t)(double, double, const double*, double*, double*);
+/* tab_lookup over the lanes: the index arithmetic and the mean-value refinement in vectorised loops,
+   the table's loads lane by lane, then the natural extension where an argument lies outside */
 static void v_table(const tab_t* t, fallback_t fb, const double* p, RP al, RP ah, WP rl, WP rh) {
-  for (int i = 0; i < L; ++i) if (!tab_lookup(t, al[i], ah[i], &rl[i], &rh[i])) fb(al[i], ah[i], p, &rl[i], &rh[i]); }
+  const double e0 = t->e0, eN = t->eN, h = t->h, top = (double)(t->n - 1);
+  const int64_t n = t->n;
+  double x0[L], x1[L], dl[L], dh[L], c[L], fl[L], fh[L];
+  int64_t i0[L], i1[L];
+  int inside[L];
+  for (int i = 0; i < L; ++i) {
+    int in = (al[i] >= e0) & (ah[i] <= eN);
+    x0[i] = in ? al[i] : e0; x1[i] = in ? ah[i] : e0;
+    /* the floors are whole numbers in [0, n] (x0, x1 lie in [e0, eN]): clipped as doubles, exactly */
+    double f0 = floor((x0[i] - e0) / h) - 1.0, f1 = floor((x1[i] - e0) / h) + 1.0;
+    i0[i] = (int64_t)(f0 > top ? top : (f0 >= 0.0 ? f0 : 0.0));
+    i1[i] = (int64_t)(f1 > top ? top : (f1 >= 0.0 ? f1 : 0.0));
+    inside[i] = in;
+  }
+  for (int i = 0; i < L; ++i) {
+    int k = 63 - __builtin_clzll((unsigned long long)(i1[i] - i0[i] + 1));
+    int64_t j = i1[i] - ((int64_t)1 << k) + 1, o = (int64_t)k * n + i0[i], oj = (int64_t)k * n + j;
+    rl[i] = mn(t->mlo[o], t->mlo[oj]); rh[i] = mx(t->mhi[o], t->mhi[oj]);
+    if (t->mv) {
+      int64_t m = (i0[i] + i1[i]) / 2;
+      dl[i] = mn(t->dmlo[o], t->dmlo[oj]); dh[i] = mx(t->dmhi[o], t->dmhi[oj]);
+      c[i] = t->cm[m]; fl[i] = t->fcl[m]; fh[i] = t->fch[m];
+    }
+  }
+  if (t->mv)   /* mean-value refinement: g(c) + g'(pieces) (x - c) (bvtheory.proofs._numpy_intervals.Table) */
+    for (int i = 0; i < L; ++i) {
+      double pl, ph;
+      iv_mul(dl[i], dh[i], dn(x0[i] - c[i]), up(x1[i] - c[i]), &pl, &ph);
+      double mvl = dn(fl[i] + pl), mvh = up(fh[i] + ph);
+      int keep = isnan2(rl[i], rh[i]);   /* np.fmax: a NaN bound of the refinement is ignored */
+      rl[i] = ((!keep) & (mvl > rl[i])) ? mvl : rl[i]; rh[i] = ((!keep) & (mvh < rh[i])) ? mvh : rh[i];
+    }
+  for (int i = 0; i < L; ++i) if (!inside[i]) fb(al[i], ah[i], p, &rl[i], &rh[i]);
+}
 """
 
 
@@ -404,6 +538,38 @@ static __attribute__((noinline)) void {name}(RP xl, RP xh, WP rl, WP rh) {{
         return self._mv[id(sub)]
 
 
+#: The operand positions of each tape instruction kind (the others are constants); None: an
+#: instruction :func:`_duplicates` leaves alone.
+_OPERANDS: dict[str, tuple[int, ...] | None] = {
+    "add": (1, 2), "mul": (1, 2), "div": (1, 2), "hull": (1, 2), "atan2": (1, 2), "scale": (3,),
+    "shift": (3,), "ipow": (2,), "fpow": (2,), "table": (2,), "const": (), "net": None, "mv": None}
+
+
+def _duplicates(prog: iv.Program) -> list[int]:
+    """For every slot of ``prog``, the first slot holding the same value: an instruction equal to
+    an earlier one (the same kind and constants on the same slots, after replacing each operand by
+    its first equal) computes the same bits, so it is evaluated once. (The tape holds one
+    instruction per distinct sympy sub-expression, but equal operations reached through different
+    expression trees, e.g. a product a b inside a b c and a b d, recur: 58 of the 379 instructions
+    of the linear connection's image and Jacobian.) A product of one slot with itself is squared
+    in both engines, so whether the original operands were one slot is part of the key."""
+    n_in = len(prog.inputs)
+    first = list(range(n_in + len(prog.tape)))
+    seen: dict[tuple, int] = {}
+    for t, op in enumerate(prog.tape):
+        pos = _OPERANDS.get(op[0], (1,))
+        if pos is None:
+            continue
+        rest = tuple(float(x).hex() if isinstance(x, float) else (id(x) if isinstance(x, type) or callable(x) else x)
+                     for i, x in enumerate(op) if i > 0 and i not in pos)   # (-0.0 is not 0.0 here)
+        key = (op[0], tuple(first[op[i]] for i in pos), rest, op[0] == "mul" and op[1] == op[2])
+        if key in seen:
+            first[n_in + t] = seen[key]
+        else:
+            seen[key] = n_in + t
+    return first
+
+
 def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tables: dict[int, int],
                     fallbacks: dict[int, str], signature: str, write_outputs: Any,
                     networks: _Networks | None = None, order_of: Any = _cnetwork.order,
@@ -428,14 +594,34 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
     for i in range(n_in):
         lo_src, hi_src = input_src[i]
         lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {lo_src}; h[{i}][i] = {hi_src}; }}")
+    same = _duplicates(prog)
+    # sin and cos of one slot: both at the first of the two (every slot is declared above)
+    first: dict[tuple[str, int], int] = {}
+    pair: dict[int, int] = {}
+    for t, op in enumerate(prog.tape):
+        if op[0] in ("sin", "cos") and same[n_in + t] == n_in + t:
+            other = first.get(("cos" if op[0] == "sin" else "sin", same[op[1]]))
+            if other is not None and other not in pair:
+                pair[other] = t
+                pair[t] = -1
+            first.setdefault((op[0], same[op[1]]), t)
     for t, op in enumerate(prog.tape):
         s = n_in + t
         kind = op[0]
         out = f"l[{s}], h[{s}]"
 
         def a(slot: int) -> str:
-            return f"l[{slot}], h[{slot}]"
+            return f"l[{same[slot]}], h[{same[slot]}]"
 
+        if same[s] != s:   # an earlier instruction computed it
+            continue
+        if t in pair:
+            if pair[t] < 0:
+                continue
+            o = f"l[{n_in + pair[t]}], h[{n_in + pair[t]}]"
+            sin_out, cos_out = (out, o) if kind == "sin" else (o, out)
+            lines.append(f"  v_sincos({a(op[1])}, {sin_out}, {cos_out});")
+            continue
         if kind in ("add", "div"):
             st = f"v_{kind}({a(op[1])}, {a(op[2])}, {out});"
         elif kind == "mul":
@@ -475,7 +661,7 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
         else:  # pragma: no cover - every op of _ivnp.Program is translated above
             raise ValueError(f"the C engine cannot translate the interval instruction {kind!r}")
         lines.append("  " + st)
-    lines.append(write_outputs(prog.outputs))
+    lines.append(write_outputs([same[o] for o in prog.outputs]))
     lines.append("}")
     return "\n".join(lines)
 
@@ -614,40 +800,6 @@ static void imatmul(int na, int nb, int nc, const double* Al, const double* Ah, 
     }
 }
 
-static int inverse_enclosure(const double* A, double* Il, double* Ih) {
-  double cl[D * D], ch[D * D], dl, dh;
-#if D == 2
-  cl[0] = A[3]; ch[0] = A[3];
-  cl[1] = -A[2]; ch[1] = -A[2];
-  cl[2] = -A[1]; ch[2] = -A[1];
-  cl[3] = A[0]; ch[3] = A[0];
-  { double xl, xh, yl, yh;
-    iv_mul(A[0], A[0], A[3], A[3], &xl, &xh); iv_mul(A[1], A[1], A[2], A[2], &yl, &yh);
-    iv_sub(xl, xh, yl, yh, &dl, &dh); }
-#else
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) {
-      int r0 = i == 0 ? 1 : 0, r1 = i == 2 ? 1 : 2, c0 = j == 0 ? 1 : 0, c1 = j == 2 ? 1 : 2;
-      double xl, xh, yl, yh, ml, mh;
-      iv_mul(A[r0 * 3 + c0], A[r0 * 3 + c0], A[r1 * 3 + c1], A[r1 * 3 + c1], &xl, &xh);
-      iv_mul(A[r0 * 3 + c1], A[r0 * 3 + c1], A[r1 * 3 + c0], A[r1 * 3 + c0], &yl, &yh);
-      iv_sub(xl, xh, yl, yh, &ml, &mh);
-      if ((i + j) % 2) iv_neg(ml, mh, &ml, &mh);
-      cl[i * 3 + j] = ml; ch[i * 3 + j] = mh;
-    }
-  { double tl, th;
-    iv_mul(A[0], A[0], cl[0], ch[0], &dl, &dh);
-    iv_mul(A[1], A[1], cl[1], ch[1], &tl, &th); iv_add(dl, dh, tl, th, &dl, &dh);
-    iv_mul(A[2], A[2], cl[2], ch[2], &tl, &th); iv_add(dl, dh, tl, th, &dl, &dh); }
-#endif
-  int ok = !((dl <= 0) && (dh >= 0)) && isfinite(dl) && isfinite(dh);
-  double il, ih;
-  iv_recip(dl, dh, &il, &ih);
-  for (int i = 0; i < D; ++i)
-    for (int j = 0; j < D; ++j) iv_mul(cl[j * D + i], ch[j * D + i], il, ih, &Il[i * D + j], &Ih[i * D + j]);
-  return ok;
-}
-
 /* the target: kind 0 none; 1 the norm box {|T_inv (z - z*)|_inf <= rho}: data z* (D), T_inv (D x D),
    rho; 2 the ellipse {|L (z - z*)|_2^2 <= s2}: z* (D), L (D x D), s2. The angle (last coordinate)
    is first shifted by the multiple of 2 pi that brings its centre nearest z*'s (an interval 2 pi):
@@ -697,15 +849,20 @@ static int lmap_lookup(const settings_t* st, const double* lo, const double* hi)
   if (!(isfinite(i0) && isfinite(i1) && isfinite(j0) && isfinite(j1))) return 0;
   if (i0 < 0 || i1 >= (double)st->lmap_nr) return 0;
   double nj = j1 - j0 + 1 < (double)st->lmap_na ? j1 - j0 + 1 : (double)st->lmap_na;
-  if ((i1 - i0 + 1) * nj > 64) return 0;
-  int v = -1;
-  for (int64_t i = (int64_t)i0; i <= (int64_t)i1; ++i)
-    for (int64_t j = (int64_t)j0; j < (int64_t)j0 + (int64_t)nj; ++j) {
-      int64_t jw = j % st->lmap_na; if (jw < 0) jw += st->lmap_na;
-      int x = st->lmap[i * st->lmap_na + jw];
-      if (v < 0) v = x; else if (x != v) return 0;
+  if ((i1 - i0 + 1) * nj > 64 || i1 < i0 || nj < 1) return 0;
+  const int64_t na = st->lmap_na, n_j = (int64_t)nj;
+  int64_t jw0 = (int64_t)j0 % na; if (jw0 < 0) jw0 += na;   /* the first column, wrapped */
+  const int v = st->lmap[(int64_t)i0 * na + jw0];
+  if (v == 0) return 0;   /* (0 whatever the others hold) */
+  for (int64_t i = (int64_t)i0; i <= (int64_t)i1; ++i) {
+    const uint8_t* row = st->lmap + i * na;
+    int64_t jw = jw0;
+    for (int64_t q = 0; q < n_j; ++q) {
+      if (row[jw] != v) return 0;
+      if (++jw == na) jw = 0;
     }
-  return v < 0 ? 0 : v;
+  }
+  return v;
 }
 
 static int meets_outside(const settings_t* st, const double* lo, const double* hi) {
@@ -735,6 +892,154 @@ typedef struct {
   double w[D], pw[D], El[D], Eh[D], c[D], A[D * D], Rl[D], Rh[D];
 } lane_t;
 
+/* ---- the moving frame of all L lanes at once (lane_step's arithmetic, branch-free, so that the
+   lane loops vectorise): the same operations in the same order as the scalar imatmul and
+   inverse_enclosure above, lane by lane; a lane whose frame is not in use discards the result. */
+#define LP(x) double (*restrict x)[L]
+#define LC(x) const double (*x)[L]
+/* C = A B, A (na x nb), B (nb x nc) interval matrices, each entry L lanes; the sum in k order */
+INL void lane_matmul(int na, int nb, int nc, LC(Al), LC(Ah), LC(Bl), LC(Bh), LP(Cl), LP(Ch)) {
+  for (int i = 0; i < na; ++i)
+    for (int j = 0; j < nc; ++j) {
+      double sl[L], sh[L];
+      for (int q = 0; q < L; ++q) iv_mul(Al[i * nb][q], Ah[i * nb][q], Bl[j][q], Bh[j][q], &sl[q], &sh[q]);
+      for (int k = 1; k < nb; ++k)
+        for (int q = 0; q < L; ++q) {
+          double tl, th;
+          iv_mul(Al[i * nb + k][q], Ah[i * nb + k][q], Bl[k * nc + j][q], Bh[k * nc + j][q], &tl, &th);
+          iv_add(sl[q], sh[q], tl, th, &sl[q], &sh[q]);
+        }
+      for (int q = 0; q < L; ++q) { Cl[i * nc + j][q] = sl[q]; Ch[i * nc + j][q] = sh[q]; }
+    }
+}
+
+/* inverse_enclosure of the lanes' point matrices A; ok[q] as its return value */
+INL void lane_inverse(LC(A), LP(Il), LP(Ih), int* restrict ok) {
+  double cl[D * D][L], ch[D * D][L], dl[L], dh[L];
+#if D == 2
+  for (int q = 0; q < L; ++q) {
+    cl[0][q] = A[3][q]; ch[0][q] = A[3][q];
+    cl[1][q] = -A[2][q]; ch[1][q] = -A[2][q];
+    cl[2][q] = -A[1][q]; ch[2][q] = -A[1][q];
+    cl[3][q] = A[0][q]; ch[3][q] = A[0][q];
+    double xl, xh, yl, yh;
+    iv_mul(A[0][q], A[0][q], A[3][q], A[3][q], &xl, &xh); iv_mul(A[1][q], A[1][q], A[2][q], A[2][q], &yl, &yh);
+    iv_sub(xl, xh, yl, yh, &dl[q], &dh[q]);
+  }
+#else
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      int r0 = i == 0 ? 1 : 0, r1 = i == 2 ? 1 : 2, c0 = j == 0 ? 1 : 0, c1 = j == 2 ? 1 : 2;
+      for (int q = 0; q < L; ++q) {
+        double xl, xh, yl, yh, ml, mh;
+        iv_mul(A[r0 * 3 + c0][q], A[r0 * 3 + c0][q], A[r1 * 3 + c1][q], A[r1 * 3 + c1][q], &xl, &xh);
+        iv_mul(A[r0 * 3 + c1][q], A[r0 * 3 + c1][q], A[r1 * 3 + c0][q], A[r1 * 3 + c0][q], &yl, &yh);
+        iv_sub(xl, xh, yl, yh, &ml, &mh);
+        if ((i + j) % 2) iv_neg(ml, mh, &ml, &mh);
+        cl[i * 3 + j][q] = ml; ch[i * 3 + j][q] = mh;
+      }
+    }
+  for (int q = 0; q < L; ++q) {
+    double tl, th;
+    iv_mul(A[0][q], A[0][q], cl[0][q], ch[0][q], &dl[q], &dh[q]);
+    iv_mul(A[1][q], A[1][q], cl[1][q], ch[1][q], &tl, &th); iv_add(dl[q], dh[q], tl, th, &dl[q], &dh[q]);
+    iv_mul(A[2][q], A[2][q], cl[2][q], ch[2][q], &tl, &th); iv_add(dl[q], dh[q], tl, th, &dl[q], &dh[q]);
+  }
+#endif
+  double il[L], ih[L];
+  for (int q = 0; q < L; ++q) {
+    ok[q] = (!((dl[q] <= 0) & (dh[q] >= 0))) & isfinite(dl[q]) & isfinite(dh[q]);
+    iv_recip(dl[q], dh[q], &il[q], &ih[q]);
+  }
+  for (int i = 0; i < D; ++i)
+    for (int j = 0; j < D; ++j)
+      for (int q = 0; q < L; ++q)
+        iv_mul(cl[j * D + i][q], ch[j * D + i][q], il[q], ih[q], &Il[i * D + j][q], &Ih[i * D + j][q]);
+}
+
+/* the frame's step for every lane, from its Jacobian J (rows D.. of PJ), the centre's image F, its
+   frame A and R and padding pw: the new frame An, centre cn, R (padded) and the parallelepiped's
+   box [Ll, Lh]; ok: the inverse enclosure holds, fin: R and the box are finite */
+typedef struct {
+  double An[D * D][L], cn[D][L], Rl[D][L], Rh[D][L], Ll[D][L], Lh[D][L];
+  int ok[L], fin[L];
+} frame_t;
+static void lane_frame(LC(PJl), LC(PJh), LC(Fl), LC(Fh), LC(A), LC(Rl), LC(Rh), LC(pw), frame_t* restrict o) {
+  double Bl[D * D][L], Bh[D * D][L], Ail[D * D][L], Aih[D * D][L], dl[D][L], dh[D][L];
+  double u1l[D][L], u1h[D][L], Gl[D * D][L], Gh[D * D][L], u2l[D][L], u2h[D][L], Ll[D][L], Lh[D][L];
+  lane_matmul(D, D, D, PJl + D, PJh + D, A, A, Bl, Bh);
+  for (int i = 0; i < D * D; ++i)
+    for (int q = 0; q < L; ++q) {
+      double a = 0.5 * (Bl[i][q] + Bh[i][q]);
+      o->An[i][q] = isfinite(a) ? a : ((i % (D + 1) == 0) ? 1.0 : 0.0);
+    }
+  lane_inverse((LC())o->An, Ail, Aih, o->ok);
+  for (int i = 0; i < D; ++i)
+    for (int q = 0; q < L; ++q) {
+      double c = 0.5 * (Fl[i][q] + Fh[i][q]);
+      c = isfinite(c) ? c : 0.0;
+      o->cn[i][q] = c; dl[i][q] = dn(Fl[i][q] - c); dh[i][q] = up(Fh[i][q] - c);
+    }
+  lane_matmul(D, D, 1, (LC())Ail, (LC())Aih, (LC())dl, (LC())dh, u1l, u1h);
+  lane_matmul(D, D, D, (LC())Ail, (LC())Aih, (LC())Bl, (LC())Bh, Gl, Gh);
+  lane_matmul(D, D, 1, (LC())Gl, (LC())Gh, Rl, Rh, u2l, u2h);
+  for (int i = 0; i < D; ++i)
+    for (int q = 0; q < L; ++q) {
+      double rl, rh;
+      iv_add(u1l[i][q], u1h[i][q], u2l[i][q], u2h[i][q], &rl, &rh);
+      o->Rl[i][q] = dn(rl - pw[i][q]); o->Rh[i][q] = up(rh + pw[i][q]);
+    }
+  lane_matmul(D, D, 1, (LC())o->An, (LC())o->An, (LC())o->Rl, (LC())o->Rh, Ll, Lh);
+  for (int q = 0; q < L; ++q) o->fin[q] = 1;
+  for (int i = 0; i < D; ++i)
+    for (int q = 0; q < L; ++q) {
+      double a = dn(Ll[i][q] + o->cn[i][q]), b = up(Lh[i][q] + o->cn[i][q]);
+      o->Ll[i][q] = a; o->Lh[i][q] = b;
+      o->fin[q] &= isfinite(a) & isfinite(b) & isfinite(o->Rl[i][q]) & isfinite(o->Rh[i][q]);
+    }
+}
+
+/* the step's plain part for every lane at once (branch-free: vectorised): whether the frame was
+   in use (c in E, no cut: pre = 0), the frame claim mv, the padded enclosure E_j = [nl, nh], and the
+   stop tests that need no lookup */
+typedef struct {
+  double nl[D][L], nh[D][L];
+  int pre[L], mv[L], finite[L], exits[L], grown[L];
+} post_t;
+static void lane_post(const settings_t* st, LC(xl), LC(xh), LC(cc), LC(PJl), LC(PJh), LC(w), LC(pw),
+                      const int* broken, const int* cut1, const int* cut2, const frame_t* fr, post_t* restrict o) {
+  const double* rd = st->region_data;
+  const int disc = st->region == 0;
+  for (int q = 0; q < L; ++q) {
+    /* the mean-value form needs the segment from c to every point of E inside E: c in E */
+    int pre = broken[q] | cut1[q] | cut2[q];
+    for (int i = 0; i < D; ++i) pre |= !((xl[i][q] <= cc[i][q]) & (cc[i][q] <= xh[i][q]));
+    o->pre[q] = pre;
+    o->mv[q] = (!pre) & fr->ok[q] & fr->fin[q];
+  }
+  for (int i = 0; i < D; ++i)
+    for (int q = 0; q < L; ++q) {
+      int mv = o->mv[q];
+      double a = mv ? mx(PJl[i][q], fr->Ll[i][q]) : PJl[i][q], b = mv ? mn(PJh[i][q], fr->Lh[i][q]) : PJh[i][q];
+      double l = dn(a - pw[i][q]);
+      o->nl[i][q] = (disc & (i == 0)) ? mx(l, 0.0) : l; o->nh[i][q] = up(b + pw[i][q]);
+    }
+  double g[L];
+  for (int q = 0; q < L; ++q) { o->finite[q] = 1; g[q] = (o->nh[0][q] - o->nl[0][q]) / w[0][q]; }
+  for (int i = 0; i < D; ++i)
+    for (int q = 0; q < L; ++q)
+      o->finite[q] &= isfinite(o->nl[i][q]) & isfinite(o->nh[i][q]) & (o->nl[i][q] <= o->nh[i][q]);
+  for (int i = 1; i < D; ++i)
+    for (int q = 0; q < L; ++q) g[q] = mx(g[q], (o->nh[i][q] - o->nl[i][q]) / w[i][q]);
+  const double mg = st->max_growth, r0 = rd[0], r1 = rd[1], r2 = rd[2], r3 = rd[3];
+  for (int q = 0; q < L; ++q) {
+    int out = disc ? !(o->nh[0][q] <= r0)
+                   : !((o->nl[0][q] >= r0) & (o->nh[0][q] <= r1) & (o->nl[1][q] >= r2) & (o->nh[1][q] <= r3));
+    o->exits[q] = (!o->finite[q]) | out;
+    o->grown[q] = (!(g[q] <= mg)) | ((o->nh[D - 1][q] - o->nl[D - 1][q]) >= TWO_PI_LO);
+  }
+}
+
 static void lane_start(lane_t* s, const settings_t* st, int64_t cell, const double* lo, const double* hi) {
   s->cell = cell; s->j = 0; s->broken = 0; s->left = 0;
   for (int i = 0; i < D; ++i) {
@@ -746,52 +1051,20 @@ static void lane_start(lane_t* s, const settings_t* st, int64_t cell, const doub
   }
 }
 
-/* step j of the cell in lane `ln` (its plain image and Jacobian P, J and the centre's image F given);
-   returns 1 when the cell is done (its outputs written) */
-static int lane_step(lane_t* s, const settings_t* st, const double* td, int ln, double PJl[W_FJ][L],
-                     double PJh[W_FJ][L], double Fl_[D][L], double Fh_[D][L], int cut1, int cut2,
-                     const out_t* out, const rec_t* rec) {
-  const int disc = st->region == 0;
+/* step j of the cell in lane `ln` (its plain image and Jacobian P, J, the centre's image F and the
+   frame's step fr given); returns 1 when the cell is done (its outputs written) */
+static int lane_step(lane_t* s, const settings_t* st, const double* td, int ln, const frame_t* fr,
+                     const post_t* ps, int cut1, const out_t* out, const rec_t* rec) {
   const int64_t j = ++s->j, cell = s->cell;
-  double Pl[D], Ph[D], Jl[D * D], Jh[D * D], Fl[D], Fh[D], nl[D], nh[D];
-  double Bl[D * D], Bh[D * D], An[D * D], Ail[D * D], Aih[D * D], cn[D], Ll[D], Lh[D];
-  int mv = 0;
-  for (int i = 0; i < D; ++i) { Pl[i] = PJl[i][ln]; Ph[i] = PJh[i][ln]; Fl[i] = Fl_[i][ln]; Fh[i] = Fh_[i][ln]; }
-  for (int i = 0; i < D * D; ++i) { Jl[i] = PJl[D + i][ln]; Jh[i] = PJh[D + i][ln]; }
-  /* the mean-value form needs the segment from c to every point of E inside E: c in E */
-  for (int i = 0; i < D; ++i) if (!(s->El[i] <= s->c[i] && s->c[i] <= s->Eh[i])) s->broken = 1;
-  s->broken |= cut1 | cut2;
-  if (!s->broken) {
-    imatmul(D, D, D, Jl, Jh, s->A, s->A, Bl, Bh);
-    for (int i = 0; i < D * D; ++i) {
-      An[i] = 0.5 * (Bl[i] + Bh[i]);
-      if (!isfinite(An[i])) An[i] = (i % (D + 1) == 0) ? 1.0 : 0.0;
-    }
-    int ok = inverse_enclosure(An, Ail, Aih);
-    for (int i = 0; i < D; ++i) { cn[i] = 0.5 * (Fl[i] + Fh[i]); if (!isfinite(cn[i])) cn[i] = 0.0; }
-    s->broken |= !ok;
-    double dl[D], dh[D], u1l[D], u1h[D], Gl[D * D], Gh[D * D], u2l[D], u2h[D];
-    for (int i = 0; i < D; ++i) { dl[i] = dn(Fl[i] - cn[i]); dh[i] = up(Fh[i] - cn[i]); }
-    imatmul(D, D, 1, Ail, Aih, dl, dh, u1l, u1h);
-    imatmul(D, D, D, Ail, Aih, Bl, Bh, Gl, Gh);
-    imatmul(D, D, 1, Gl, Gh, s->Rl, s->Rh, u2l, u2h);
-    for (int i = 0; i < D; ++i) {
-      iv_add(u1l[i], u1h[i], u2l[i], u2h[i], &s->Rl[i], &s->Rh[i]);
-      s->Rl[i] = dn(s->Rl[i] - s->pw[i]); s->Rh[i] = up(s->Rh[i] + s->pw[i]);
-    }
-    imatmul(D, D, 1, An, An, s->Rl, s->Rh, Ll, Lh);
-    mv = !s->broken;
-    for (int i = 0; i < D; ++i) {
-      Ll[i] = dn(Ll[i] + cn[i]); Lh[i] = up(Lh[i] + cn[i]);
-      if (!(isfinite(Ll[i]) && isfinite(Lh[i]) && isfinite(s->Rl[i]) && isfinite(s->Rh[i]))) mv = 0;
-    }
-    s->broken = !mv;
+  const int disc = st->region == 0, mv = ps->mv[ln], finite = ps->finite[ln], exits = ps->exits[ln],
+            grown = ps->grown[ln];
+  double nl[D], nh[D], An[D * D], cn[D];
+  if (!ps->pre[ln]) {   /* the frame was in use: its new R (see lane_post) */
+    for (int i = 0; i < D * D; ++i) An[i] = fr->An[i][ln];
+    for (int i = 0; i < D; ++i) { cn[i] = fr->cn[i][ln]; s->Rl[i] = fr->Rl[i][ln]; s->Rh[i] = fr->Rh[i][ln]; }
   }
-  for (int i = 0; i < D; ++i) {
-    double a = mv ? mx(Pl[i], Ll[i]) : Pl[i], b = mv ? mn(Ph[i], Lh[i]) : Ph[i];
-    nl[i] = dn(a - s->pw[i]); nh[i] = up(b + s->pw[i]);
-  }
-  if (disc) nl[0] = mx(nl[0], 0.0);
+  s->broken = !mv;
+  for (int i = 0; i < D; ++i) { nl[i] = ps->nl[i][ln]; nh[i] = ps->nh[i][ln]; }
   if (rec) {
     int64_t o = cell * st->k_max + (j - 1);
     for (int i = 0; i < D; ++i) {
@@ -802,12 +1075,6 @@ static int lane_step(lane_t* s, const settings_t* st, const double* td, int ln, 
     for (int i = 0; i < D * D; ++i) rec->A[o * D * D + i] = mv ? An[i] : NAN;
     rec->mv[o] = (uint8_t)mv; rec->cut[o] = (uint8_t)cut1;
   }
-  int finite = 1;
-  for (int i = 0; i < D; ++i) if (!(isfinite(nl[i]) && isfinite(nh[i]) && nl[i] <= nh[i])) finite = 0;
-  int exits = !finite || meets_outside(st, nl, nh);
-  double g = (nh[0] - nl[0]) / s->w[0];
-  for (int i = 1; i < D; ++i) g = mx(g, (nh[i] - nl[i]) / s->w[i]);
-  int grown = !(g <= st->max_growth) || ((nh[D - 1] - nl[D - 1]) >= TWO_PI_LO);
   int inN = finite && !exits && (target_contains((int)st->target, td, nl, nh) || lmap_lookup(st, nl, nh) > 0);
   int stop_here = disc ? (inN || (exits && finite) || (j == st->k_max && finite))
                        : (inN || (all_outside(st, nl, nh) && finite) || (j == st->k_max && finite));
@@ -855,7 +1122,10 @@ int bv_push(const settings_t* st, const double* p, const tab_t* tabs, const doub
   int64_t q = 0, qend = 0;
   int exhausted = 0;
   double xl[D][L], xh[D][L], cc[D][L], PJl[W_FJ][L], PJh[W_FJ][L], Fl[D][L], Fh[D][L];
-  int cut1[L], cut2[L];
+  double Af[D * D][L], Rl[D][L], Rh[D][L], pw[D][L], w[D][L];
+  frame_t fr;
+  post_t ps;
+  int cut1[L], cut2[L], brk[L];
   for (int i = 0; i < L; ++i) lane[i].cell = -1;
   for (;;) {
     int active = 0;
@@ -876,13 +1146,19 @@ int bv_push(const settings_t* st, const double* p, const tab_t* tabs, const doub
       for (int d = 0; d < D; ++d) {
         xl[d][i] = a ? lane[i].El[d] : 1.0; xh[d][i] = a ? lane[i].Eh[d] : 1.0;
         cc[d][i] = a ? lane[i].c[d] : 1.0;
+        Rl[d][i] = a ? lane[i].Rl[d] : 0.0; Rh[d][i] = a ? lane[i].Rh[d] : 0.0; pw[d][i] = a ? lane[i].pw[d] : 0.0;
+        w[d][i] = a ? lane[i].w[d] : 1.0;
       }
+      brk[i] = a ? lane[i].broken : 1;
+      for (int d = 0; d < D * D; ++d) Af[d][i] = a ? lane[i].A[d] : (d % (D + 1) == 0);
       cut1[i] = 0; cut2[i] = 0;
     }
     image_jac(xl, xh, p, tabs, PJl, PJh, cut1);
     image(cc, cc, p, tabs, Fl, Fh, cut2);
+    lane_frame((LC())PJl, (LC())PJh, (LC())Fl, (LC())Fh, (LC())Af, (LC())Rl, (LC())Rh, (LC())pw, &fr);
+    lane_post(st, (LC())xl, (LC())xh, (LC())cc, (LC())PJl, (LC())PJh, (LC())w, (LC())pw, brk, cut1, cut2, &fr, &ps);
     for (int i = 0; i < L; ++i)
-      if (lane[i].cell >= 0 && lane_step(&lane[i], st, td, i, PJl, PJh, Fl, Fh, cut1[i], cut2[i], &out, r))
+      if (lane[i].cell >= 0 && lane_step(&lane[i], st, td, i, &fr, &ps, cut1[i], &out, r))
         lane[i].cell = -1;
   }
   return 0;
@@ -948,11 +1224,39 @@ class _Settings(ctypes.Structure):
                 ("lmap_na", ctypes.c_int64), ("lmap_geo", ctypes.c_double * 4)]
 
 
+@functools.lru_cache(maxsize=1)
+def _libmvec_present() -> bool:
+    name = ctypes.util.find_library("mvec")
+    if name is None or "avx512f" not in compiled.host_cpu().split():
+        return False
+    try:
+        lib = ctypes.CDLL(name)
+    except OSError:
+        return False
+    return all(hasattr(lib, f) for f in ("_ZGVeN8v_sin", "_ZGVeN8v_cos", "_ZGVeN8vv_atan2"))
+
+
+def vector_libm() -> bool:
+    """Whether the engine takes sin, cos and atan2 from glibc's vector math library (libmvec,
+    its AVX-512 variants, 8 doubles a call; atan2 since glibc 2.35): on a CPU with AVX-512 where
+    the library is found and :data:`ENV_LIBMVEC` is not 0. Their errors (measured against mpmath on
+    320,000 arguments: at most 3 ulp) are, like the scalar library's, an assumption, far inside
+    the same 2^-40 widening."""
+    return os.environ.get(ENV_LIBMVEC, "1") != "0" and _libmvec_present()
+
+
 def generate_source(imap: Any) -> tuple[str, list[tuple]]:
     """The whole C source of an interval map's engine (structure only: parameter values, tables and
     settings are passed at run time), and its table instructions."""
     body, table_ops = _map_sources(imap)
-    head = f"#define D {imap.dim}\n#define NF {imap.n_forms}\n#define CHUNK {CHUNK}\n#define L {LANES}\n"
+    progs = (imap.prog_f, imap.prog_fj)
+    n_slots = max(len(prog.inputs) + len(prog.tape) for prog in progs)
+    # a network's enclosures (most of such a step) run as fast with 8 lanes: measured, 32 lanes took
+    # 1.03 times the CPU of 8 for a 2-64-64-2 tanh policy's proof
+    networks = any(op[0] in ("net", "mv") for prog in progs for op in prog.tape)
+    lanes = MIN_LANES if networks else lanes_for(n_slots)
+    head = (f"#define D {imap.dim}\n#define NF {imap.n_forms}\n#define CHUNK {CHUNK}\n"
+            f"#define L {lanes}\n#define BV_MVEC {int(vector_libm())}\n")
     return head + RUNTIME + VECTOR_OPS + "\n" + body + "\n" + PUSH, table_ops
 
 
@@ -962,8 +1266,12 @@ _LIBS_LOCK = threading.Lock()
 
 def _load(source: str) -> Any:
     """The loaded shared object of ``source`` (compiled and cached on disk), or None."""
-    path = compiled.shared_object_of_source("bv_interval_engine", source, CFLAGS, LIBS,
-                                            fallback="using the NumPy interval engine")
+    vector = "#define BV_MVEC 1" in source
+    path = compiled.shared_object_of_source(
+        "bv_interval_engine", source, CFLAGS, (*LIBS, "-lmvec") if vector else LIBS,
+        fallback="retrying with the scalar C library" if vector else "using the NumPy interval engine")
+    if path is None and vector:   # (a vector math library found but not linkable)
+        return _load(source.replace("#define BV_MVEC 1", "#define BV_MVEC 0"))
     if path is None:
         return None
     with _LIBS_LOCK:
@@ -1242,7 +1550,7 @@ _SOURCES: dict[tuple, tuple[str, list[tuple]]] = {}
 def _cached_source(imap: Any) -> tuple[str, list[tuple]]:
     """The C source of an interval map, generated once per pair of programs (the programs are
     shared by every vehicle of one structure: :func:`interval_map`)."""
-    key = (id(imap.prog_f), id(imap.prog_fj))
+    key = (id(imap.prog_f), id(imap.prog_fj), vector_libm())
     if key not in _SOURCES:
         _SOURCES[key] = generate_source(imap)
     return _SOURCES[key]
