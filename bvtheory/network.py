@@ -347,6 +347,33 @@ class Program:
                 "policy_node": (program, i, a, b)})
         return _NODES[self.digest][key]
 
+    def diagonal_node(self, i: int, k: int = 0) -> Any:
+        """The sympy function class of d^k/ds^k v_i(s, s) (one argument s): output i at equal
+        readings, whose derivative is the next one (u' = d_l v + d_r v, u'' = d_ll v + 2 d_lr v +
+        d_rr v), enclosed as one forward-mode column each (:meth:`enclose_diagonal`)."""
+        key = ("diagonal", i, k)
+        if key not in _NODES.setdefault(self.digest, {}):
+            program = self
+
+            def fdiff(node: Any, argindex: int = 1) -> Any:
+                if k >= 2:
+                    raise NotImplementedError("network derivatives of order > 2 are not implemented")
+                return program.diagonal_node(i, k + 1)(*node.args)
+
+            def imp(s: Any) -> Any:
+                x = np.asarray(s, float)
+                r = np.stack([x.ravel(), x.ravel()], axis=-1)
+                v, g, h = program.forward_cached(r, k)
+                out = v[:, i] if k == 0 else g[:, i].sum(axis=-1) if k == 1 else h[:, i].sum(axis=(-2, -1))
+                return out.reshape(x.shape)
+
+            name = f"net_{self.digest}_{i}_diag" + (f"_d{k}" if k else "")
+            _NODES[self.digest][key] = type(name, (sp.Function,), {
+                "nargs": 1, "fdiff": fdiff, "_imp_": staticmethod(imp),
+                "_eval_is_real": lambda node: True, "__module__": __name__,
+                "policy_diagonal": (program, i, k)})
+        return _NODES[self.digest][key]
+
     # ------------------------------------------------------------------ intervals
     def enclose(self, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(lo, hi) (B, 2) of the outputs and (jlo, jhi) (B, 2, 2) of their Jacobian over boxes
@@ -368,11 +395,15 @@ class Program:
         lo[bad], hi[bad], jl[bad], jh[bad] = -np.inf, np.inf, -np.inf, np.inf
         return lo, hi, jl, jh
 
-    def _propagate(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _propagate(self, a: np.ndarray, b: np.ndarray,
+                   dirs: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Interval forward mode of value (B, w) and derivative (B, w, d) in the directions
+        ``dirs`` (2 x d) of the readings: the identity (the gradient) by default."""
         B = a.shape[0]
+        E = np.eye(2) if dirs is None else np.asarray(dirs, float)
         vl: list[np.ndarray] = [a.astype(float)]
         vh: list[np.ndarray] = [b.astype(float)]
-        gl: list[np.ndarray] = [np.broadcast_to(np.eye(2), (B, 2, 2)).copy()]
+        gl: list[np.ndarray] = [np.broadcast_to(E, (B, *E.shape)).copy()]
         gh: list[np.ndarray] = [gl[0].copy()]
         def push(lo: np.ndarray, hi: np.ndarray, dlo: np.ndarray, dhi: np.ndarray) -> None:
             vl.append(lo)
@@ -464,25 +495,58 @@ class Program:
             out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
         return tuple(out)
 
-    def _propagate2(self, a: np.ndarray, b: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:  # noqa: C901
-        """Interval forward mode of value (B, w), gradient (B, w, 2) and Hessian (B, w, 2, 2), the
-        derivatives up to ``order`` (the others NaN)."""
+    def enclose_diagonal(self, lo: np.ndarray, hi: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:
+        """Sound bounds over intervals [lo, hi] (B,) of s of u_i(s) = v_i(s, s), the outputs at equal
+        readings, and of u_i' and u_i'' ((B, 2) each, NaN: unknown): the forward mode of
+        :meth:`enclose_derivatives` in the one direction (1, 1) of the readings (u' = d_l v + d_r v,
+        u'' = d_ll v + 2 d_lr v + d_rr v, each propagated as one column: no sum of separately
+        enclosed partials), the value and u' also by the mean-value form about the interval's
+        centre. ``order`` 1: no u'' (NaN), and u' is not tightened by it."""
+        lo, hi = np.asarray(lo, float).ravel(), np.asarray(hi, float).ravel()
+        k = min(max(int(order), 1), 2)
+        E = np.ones((2, 1))
+        with np.errstate(all="ignore"):
+            vl, vh, gl, gh, hl, hh = self._propagate2(np.stack([lo, lo], 1), np.stack([hi, hi], 1), k, E)
+            gl, gh, hl, hh = gl[..., 0], gh[..., 0], hl[..., 0, 0], hh[..., 0, 0]
+            mid = 0.5 * (lo + hi)
+            m2 = np.stack([mid, mid], 1)
+            ml, mh, mgl, mgh, _, _ = self._propagate2(m2, m2, k - 1, E)
+            dl, dh = _down(lo - mid)[:, None], _up(hi - mid)[:, None]
+            pl, ph = _mul(gl, gh, dl, dh)
+            vl, vh = np.fmax(vl, _down(_down(ml + pl))), np.fmin(vh, _up(_up(mh + ph)))
+            if k == 2:
+                ql, qh = _mul(hl, hh, dl, dh)
+                gl, gh = np.fmax(gl, _down(_down(mgl[..., 0] + ql))), np.fmin(gh, _up(_up(mgh[..., 0] + qh)))
+        out = []
+        for a, b in ((vl, vh), (gl, gh), (hl, hh)):
+            bad = ~(np.isfinite(a) & np.isfinite(b))
+            out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
+        return tuple(out)
+
+    def _propagate2(self, a: np.ndarray, b: np.ndarray, order: int = 2,  # noqa: C901
+                    dirs: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """Interval forward mode of value (B, w), gradient (B, w, d) and Hessian (B, w, d, d) in the
+        directions ``dirs`` (2 x d) of the readings (default the identity: d = 2; the readings are
+        affine in the directions' coordinates, so their Hessian is 0), the derivatives up to
+        ``order`` (the others NaN)."""
         from .mlp import _curvature_bounds
 
         B = a.shape[0]
+        E = np.eye(2) if dirs is None else np.asarray(dirs, float)
+        d = E.shape[1]
         if order < 2:     # the pass of :meth:`enclose` (value and gradient), no Hessian
-            vl_, vh_, gl_, gh_ = self._propagate(a, b)
-            nan = np.full((B, 2, 2, 2), np.nan)
+            vl_, vh_, gl_, gh_ = self._propagate(a, b, E)
+            nan = np.full((B, 2, d, d), np.nan)
             if order < 1:
-                g = np.full((B, 2, 2), np.nan)
+                g = np.full((B, 2, d), np.nan)
                 return vl_, vh_, g, g.copy(), nan, nan.copy()
             return vl_, vh_, gl_, gh_, nan, nan.copy()
         vl: list[np.ndarray] = [a.astype(float)]
         vh: list[np.ndarray] = [b.astype(float)]
-        gl: list[np.ndarray] = [np.broadcast_to(np.eye(2), (B, 2, 2)).copy()]
+        gl: list[np.ndarray] = [np.broadcast_to(E, (B, 2, d)).copy()]
         gh: list[np.ndarray] = [gl[0].copy()]
-        hl: list[np.ndarray] = [np.zeros((B, 2, 2, 2))]
-        hh: list[np.ndarray] = [np.zeros((B, 2, 2, 2))]
+        hl: list[np.ndarray] = [np.zeros((B, 2, d, d))]
+        hh: list[np.ndarray] = [np.zeros((B, 2, d, d))]
 
         def push(*v: np.ndarray) -> None:
             for lst, x in zip((vl, vh, gl, gh, hl, hh), v):

@@ -80,6 +80,52 @@ def test_the_c_enclosures_contain_the_float_network_and_the_numpy_enclosures(act
         assert np.isnan(c[4]).any()
 
 
+@pytest.mark.parametrize("act", ["tanh", "sigmoid", "relu", "softplus", "identity"])
+def test_the_c_diagonal_enclosures_contain_the_float_network_and_the_numpy_ones(act):
+    """The outputs at equal readings u_i(s) = v_i(s, s), u', u'' (one forward-mode direction
+    (1, 1)): every order and needed order of the compiled form holds the float network at random
+    points and the NumPy enclosure's midpoint, as narrow within 5% (or rounding-level absolute)."""
+    prog = _program(act, seed=3)
+    lo, hi = (b[:, 0] for b in _boxes(2000, seed=5))
+    a = prog.enclose_diagonal(lo, hi)
+    rng = np.random.default_rng(8)
+    wide = (hi - lo) > 1e-11
+    for order, needed in ((2, 2), (2, 1), (1, 1), (1, 0)):
+        c = _cengine.diagonal_enclosure(prog, lo, hi, order, needed)
+        if c is None:
+            pytest.skip("no C compiler")
+        for _ in range(3):
+            x = lo + (hi - lo) * rng.uniform(size=lo.shape)
+            v, g, h = prog.forward(np.column_stack([x, x]), 2)
+            for k, u in enumerate((v, g.sum(axis=-1), h.sum(axis=(-2, -1)))):
+                known = ~np.isnan(c[2 * k])
+                assert np.all((c[2 * k][known] <= u[known]) & (u[known] <= c[2 * k + 1][known]))
+        for k in range(order + 1):
+            known = ~(np.isnan(a[2 * k]) | np.isnan(c[2 * k]))
+            m = 0.5 * (a[2 * k] + a[2 * k + 1])[known]
+            assert np.all((c[2 * k][known] <= m) & (m <= c[2 * k + 1][known]))
+            if order == 2:
+                wa, wc = a[2 * k + 1] - a[2 * k], c[2 * k + 1] - c[2 * k]
+                sel = known & wide[:, None]
+                assert np.all(wc[sel] <= 1.05 * wa[sel] + 1e-10 * (1 + np.abs(a[2 * k][sel])))
+                assert np.mean(np.isnan(c[2 * k])) <= np.mean(np.isnan(a[2 * k])) + 0.01
+        assert np.isnan(c[4]).all() == (order == 1)
+
+
+def test_a_broken_c_diagonal_enclosure_would_be_caught():
+    """The test above can fail: a network 1e-6 off the float network's weights misses it."""
+    prog = _program("tanh", seed=3)
+    ops = prog.to_list()
+    ops[0][2][0][0] += 1e-6
+    lo, hi = (b[:, 0] for b in _boxes(2000, seed=5))
+    c = _cengine.diagonal_enclosure(Program(ops), lo, hi)
+    if c is None:
+        pytest.skip("no C compiler")
+    x = 0.5 * (lo + hi)
+    v = prog.forward(np.column_stack([x, x]), 0)[0]
+    assert np.sum((v < c[0]) | (v > c[1])) > 100
+
+
 def test_a_broken_c_enclosure_would_be_caught():
     """The test above can fail: a network whose weights differ by 1e-6 from the float network's
     is not enclosed at some of the narrow boxes."""

@@ -256,6 +256,39 @@ def test_the_network_s_interval_derivatives_enclose_its_forward_pass():
         assert np.all((vl <= v) & (v <= vh)) and np.all((gl <= g) & (g <= gh)) and np.all((hl <= h) & (h <= hh))
 
 
+
+def test_the_network_s_diagonal_enclosures_hold_its_outputs_at_equal_readings_narrower_than_the_partials():
+    """u_i(s) = v_i(s, s) and its derivatives along (1, 1): the forward pass at (x, x) inside them,
+    and u' narrower (in the median) than the sum of the separately enclosed partials d_l v + d_r v."""
+    from bvtheory.proofs._reduced_map import reduced_map
+
+    rng = np.random.default_rng(7)
+    pol = _tanh_policy(3)
+    prog = pol.program
+    c = rng.uniform(-1, 5, 3000)
+    w = 10 ** rng.uniform(-9, 0, 3000)
+    lo, hi = c - w, c + w
+    d = prog.enclose_diagonal(lo, hi)
+    for _ in range(4):
+        x = lo + (hi - lo) * rng.uniform(size=lo.shape)
+        v, g, h = prog.forward(np.column_stack([x, x]), 2)
+        for k, u in enumerate((v, g.sum(axis=-1), h.sum(axis=(-2, -1)))):
+            assert np.all((d[2 * k] <= u) & (u <= d[2 * k + 1]))
+            node = prog.diagonal_node(1, k)
+            assert np.allclose(node._imp_(x), u[:, 1], rtol=0, atol=1e-12)
+    full = prog.enclose_derivatives(np.column_stack([lo, lo]), np.column_stack([hi, hi]))
+    sum_width = (full[3][..., 0] + full[3][..., 1]) - (full[2][..., 0] + full[2][..., 1])
+    assert np.median((d[3] - d[2]) / sum_width) < 0.9
+    # the policy's interval form holds the diagonal nodes (W(s, s) and its derivative)
+    from bvtheory.proofs._interval_map import interval_map
+    from bvtheory.proofs._reduced_map import map_params
+
+    veh = bv.Vehicle(S, pol)
+    imap = interval_map(reduced_map(veh), map_params(veh, 0.05))
+    assert any(op[0] == "dnet" for op in imap.prog_fj.tape) or any(
+        op[0] == "mv" and any(o[0] == "dnet" for o in op[1].tape) for op in imap.prog_fj.tape)
+
+
 # ------------------------------------------------------------------ certificates
 
 

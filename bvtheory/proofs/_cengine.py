@@ -345,6 +345,8 @@ class _Networks:
         self.parts: list[str] = []
         self._tags: dict[tuple, str] = {}
         self._data: dict[int, str] = {}
+        self._consts: dict[int, str] = {}     # the diagonal functions' constants
+        self._written: set[int] = set()          # networks whose other constants are written
         self._mv: dict[int, str] = {}
         self._keep: list[Any] = []
 
@@ -356,9 +358,26 @@ class _Networks:
         if key not in self._tags:
             tag = f"n{len(self._tags)}"
             data = self._data.get(id(prog))   # the network's weights once, whatever the orders
-            self.parts.append(_cnetwork.network_source(prog, tag, order, needed, data))
+            self.parts.append(_cnetwork.network_source(prog, tag, order, needed, data,
+                                                       id(prog) not in self._written))
             self._tags[key] = tag
             self._data.setdefault(id(prog), tag)
+            self._written.add(id(prog))
+            self._keep.append(prog)
+        return f"net_{self._tags[key]}"
+
+    def diagonal(self, prog: Any, order: int, needed: int) -> str:
+        """The name of the enclosure function of the network program ``prog``'s outputs at equal
+        readings (:func:`bvtheory.proofs._cnetwork.diagonal_source`)."""
+        needed = min(max(int(needed), order - 1), order)
+        key = (id(prog), "diagonal", order, needed)
+        if key not in self._tags:
+            tag = f"d{len(self._tags)}"
+            self.parts.append(_cnetwork.diagonal_source(prog, tag, order, needed, self._data.get(id(prog)),
+                                                        self._consts.get(id(prog))))
+            self._tags[key] = tag
+            self._data.setdefault(id(prog), tag)
+            self._consts.setdefault(id(prog), tag)
             self._keep.append(prog)
         return f"net_{self._tags[key]}"
 
@@ -425,6 +444,9 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
         if op[0] == "net":
             k = (id(op[1]), op[5], op[6])
             need[k] = 0 if value_only else max(need.get(k, 0), op[3] + op[4])
+        elif op[0] == "dnet":
+            k = (id(op[1]), "diagonal", op[4])
+            need[k] = 0 if value_only else max(need.get(k, 0), op[3])
     for i in range(n_in):
         lo_src, hi_src = input_src[i]
         lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {lo_src}; h[{i}][i] = {hi_src}; }}")
@@ -467,6 +489,16 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
                 st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L]; "
                       f"{networks.network(nprog, order_of(need[key]), need[key])}({a(sl)}, {a(sr)}, NL{j}, NH{j}); ")
             j, q = net_calls[key], _cnetwork.slot(da, db, i_out)
+            st += f"for (int i = 0; i < L; ++i) {{ l[{s}][i] = NL{j}[{q}][i]; h[{s}][i] = NH{j}[{q}][i]; }}"
+        elif kind == "dnet" and networks is not None:
+            _, nprog, i_out, dk, sx = op
+            key = (id(nprog), "diagonal", sx)
+            st = ""
+            if key not in net_calls:
+                j = net_calls[key] = len(net_calls)
+                st = (f"double NL{j}[{_cnetwork.N_OUT_DIAG}][L], NH{j}[{_cnetwork.N_OUT_DIAG}][L]; "
+                      f"{networks.diagonal(nprog, order_of(need[key]), need[key])}({a(sx)}, NL{j}, NH{j}); ")
+            j, q = net_calls[key], _cnetwork.diagonal_slot(dk, i_out)
             st += f"for (int i = 0; i < L; ++i) {{ l[{s}][i] = NL{j}[{q}][i]; h[{s}][i] = NH{j}[{q}][i]; }}"
         elif kind == "mv" and networks is not None:
             st = f"{networks.mean_value(op[1], order_of)}({a(op[2])}, {out});"
@@ -1141,6 +1173,43 @@ class CEngine:
         return ol, oh, jl, jh, cut.astype(bool)
 
 
+def diagonal_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, order: int = 2,
+                       needed: int = 2) -> tuple[np.ndarray, ...] | None:
+    """The compiled engine's enclosure of a network program's outputs at equal readings over
+    intervals [lo, hi] (n,) of s, as :meth:`bvtheory.network.Program.enclose_diagonal`: (value lo,
+    hi, d/ds lo, hi, d^2/ds^2 lo, hi), each (n, 2); NaN: unknown. The C of
+    :func:`bvtheory.proofs._cnetwork.diagonal_source`, compiled on its own (for tests and
+    comparisons); None when it cannot be compiled."""
+    if not _cnetwork.translatable(prog):
+        raise ValueError("the network has an operation without a C form (see bvtheory.proofs._cnetwork)")
+    n_out = _cnetwork.N_OUT_DIAG
+    entry = f"""
+int bv_diagonal(int64_t n, const double* lo, const double* hi, double* ol, double* oh) {{
+  double xl[L], xh[L], rl[{n_out}][L], rh[{n_out}][L];
+  for (int64_t s = 0; s < n; s += L) {{
+    for (int i = 0; i < L; ++i) {{ int64_t b = s + i < n ? s + i : n - 1; xl[i] = lo[b]; xh[i] = hi[b]; }}
+    net_d0(xl, xh, rl, rh);
+    for (int i = 0; i < L && s + i < n; ++i)
+      for (int q = 0; q < {n_out}; ++q) {{
+        ol[(s + i) * {n_out} + q] = rl[q][i]; oh[(s + i) * {n_out} + q] = rh[q][i]; }}
+  }}
+  return 0;
+}}
+"""
+    source = (f"#define L {LANES}\n" + RUNTIME + VECTOR_OPS + _cnetwork.RUNTIME
+              + _cnetwork.diagonal_source(prog, "d0", order, needed) + entry)
+    path = compiled.shared_object_of_source("bv_diagonal", source, CFLAGS, LIBS, fallback="no C enclosure")
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    lo = np.ascontiguousarray(np.ravel(lo), float)
+    hi = np.ascontiguousarray(np.ravel(hi), float)
+    n = lo.shape[0]
+    ol, oh = np.empty((n, n_out)), np.empty((n, n_out))
+    lib.bv_diagonal(ctypes.c_int64(n), _ptr(lo), _ptr(hi), _ptr(ol), _ptr(oh))
+    return tuple(o[:, 2 * k:2 * k + 2] for k in range(3) for o in (ol, oh))
+
+
 def network_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, order: int = 2,
                       needed: int = 2) -> tuple[np.ndarray, ...] | None:
     """The compiled engine's enclosure of a network program over boxes of readings [lo, hi]
@@ -1203,7 +1272,7 @@ def _translatable(prog: iv.Program) -> bool:
     operation of the network has one (:func:`bvtheory.proofs._cnetwork.translatable`), a mean-value
     node's only if its sub-program's have."""
     for op in prog.tape:
-        if op[0] == "net" and not _cnetwork.translatable(op[1]):
+        if op[0] in ("net", "dnet") and not _cnetwork.translatable(op[1]):
             return False
         if op[0] == "mv" and not _translatable(op[1]):
             return False

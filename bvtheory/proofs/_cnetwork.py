@@ -76,6 +76,14 @@ ACTS = ("tanh", "sigmoid", "relu", "softplus", "identity")
 N_OUT = 12
 #: Columns of a vector per lane by derivative order: value; + gradient (2); + Hessian (3).
 COLUMNS = {0: 1, 1: 3, 2: 6}
+#: Output slots of one diagonal enclosure (the outputs at equal readings s_l = s_r = s):
+#: value 2, d/ds 2, d^2/ds^2 2 (:func:`diagonal_slot`).
+N_OUT_DIAG = 6
+#: Columns of a vector per lane of a diagonal enclosure by derivative order: value, u', u''.
+COLUMNS_DIAG = {0: 1, 1: 2, 2: 3}
+#: The directions of the readings whose derivatives a pass propagates: both readings (the
+#: gradient and the Hessian), or the diagonal (1, 1).
+_DIRECTIONS = {False: np.eye(2), True: np.ones((2, 1))}
 #: Lane batches each enclosure function keeps (per thread) to return again for the same inputs
 #: (boxes, and the centres of their mean-value forms).
 KEEP = 4
@@ -110,6 +118,11 @@ def slot(a: int, b: int, i: int) -> int:
     if a + b == 1:
         return 2 + 2 * i + (0 if a else 1)
     return 6 + 3 * i + {(2, 0): 0, (1, 1): 1, (0, 2): 2}[(a, b)]
+
+
+def diagonal_slot(k: int, i: int) -> int:
+    """The output slot of d^k/ds^k v_i(s, s) in a diagonal enclosure."""
+    return 2 * k + i
 
 
 def _hex(v: float) -> str:
@@ -326,22 +339,23 @@ static void act_bounds(int kind, double zl, double zh, double c0, double c1, int
 """
 
 
-def _exact_gradients(prog: Any) -> dict[int, np.ndarray]:
+def _exact_gradients(prog: Any, diag: bool = False) -> dict[int, np.ndarray]:
     """The vectors of ``prog`` whose gradient columns are constants known here and whose Hessian
-    is exactly 0, with their gradients (w x 2): the readings (the identity), and an affine layer
-    of such a vector where W G is exactly a double in every entry (so W e_j of the readings:
-    a column of W). Their derivative columns are not propagated; an affine layer of one computes
-    its value columns only, an activation of one reads the constants."""
-    exact: dict[int, np.ndarray] = {0: np.eye(2)}
+    is exactly 0, with their gradients (w x 2; with ``diag`` their derivatives along (1, 1), w x 1):
+    the readings (the identity; (1, 1)), and an affine layer of such a vector where W G is exactly
+    a double in every entry (so W e_j of the readings: a column of W; W (1, 1): its row sums).
+    Their derivative columns are not propagated; an affine layer of one computes its value
+    columns only, an activation of one reads the constants."""
+    exact: dict[int, np.ndarray] = {0: _DIRECTIONS[diag]}
     for k, op in enumerate(prog.ops):
         if op[0] != "affine" or op[1] not in exact:
             continue
         G = exact[op[1]]
         W = np.asarray(op[2], float)
-        Z = np.empty((W.shape[0], 2))
+        Z = np.empty((W.shape[0], G.shape[1]))
         ok = True
         for i in range(W.shape[0]):
-            for j in range(2):
+            for j in range(G.shape[1]):
                 z = sum((Fraction(float(W[i, e])) * Fraction(float(G[e, j])) for e in range(W.shape[1])), Fraction(0))
                 Z[i, j] = float(z)
                 ok &= Fraction(Z[i, j]) == z
@@ -363,32 +377,44 @@ def _product_bounds(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return lo, hi, neg
 
 
-def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tuple[str, str]:
-    """(data, function) C of the forward interval pass of order ``order``: ``net_<tag>_f<order>``
-    maps readings il, ih [2][L] to the 12 output slots [12][L] (slots above the order: NaN). The
-    constant arrays are named by ``dtag`` (default ``tag``): functions of the same network share
-    them."""
+def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: bool = False,
+               xtag: str | None = None) -> tuple[str, str, str]:
+    """(weights, constants, function) C of the forward interval pass of order ``order``:
+    ``net_<tag>_f<order>`` maps readings il, ih [2][L] to the 12 output slots [12][L] (slots above
+    the order: NaN); with ``diag`` the derivatives are taken along the direction (1, 1) (the
+    readings il[0] = il[1]: the outputs at equal readings), into the 6 slots of
+    :func:`diagonal_slot`. The weight arrays are named by ``dtag`` (default ``tag``): functions of
+    the same network share them; the exact derivative columns' arrays (which depend on the
+    directions) by ``xtag`` (default ``dtag``, and a "D" before it with ``diag``)."""
     dtag = tag if dtag is None else dtag
-    nc = COLUMNS[order]
+    xtag = (("D" if diag else "") + dtag) if xtag is None else xtag
+    nd = 1 if diag else 2                          # derivative directions
+    nc = (COLUMNS_DIAG if diag else COLUMNS)[order]
+    n_out = N_OUT_DIAG if diag else N_OUT
+    # the second-derivative columns (1 + nd + q) as pairs (a, b) of first-derivative columns
+    pairs = [(1, 1)] if diag else [(1, 1), (1, 2), (2, 2)]
     M = f"{nc} * L"
     widths = prog.widths
-    data: list[str] = []
+    data: list[str] = []      # the weights (shared by every function of the network)
+    xdata: list[str] = []     # the exact derivative columns' constants (per direction set)
     body: list[str] = []
-    # vector 0: the readings; gradient e_j; Hessian 0
+    # vector 0: the readings; gradient e_j (or (1, 1)); Hessian 0
     body.append(f"  double V0l[2][{M}], V0h[2][{M}];")
     body.append("  for (int e = 0; e < 2; ++e) for (int i = 0; i < L; ++i) {")
     body.append("    V0l[e][i] = il[e][i]; V0h[e][i] = ih[e][i];")
     if order >= 1:
-        body.append("    for (int j = 0; j < 2; ++j) { V0l[e][(1 + j) * L + i] = e == j; "
-                    "V0h[e][(1 + j) * L + i] = e == j; }")
+        unit = "1.0" if diag else "e == j"
+        body.append(f"    for (int j = 0; j < {nd}; ++j) {{ V0l[e][(1 + j) * L + i] = {unit}; "
+                    f"V0h[e][(1 + j) * L + i] = {unit}; }}")
     if order >= 2:
-        body.append("    for (int j = 3; j < 6; ++j) { V0l[e][j * L + i] = 0.0; V0h[e][j * L + i] = 0.0; }")
+        body.append(f"    for (int j = {1 + nd}; j < {nc}; ++j) {{ V0l[e][j * L + i] = 0.0; "
+                    "V0h[e][j * L + i] = 0.0; }")
     body.append("  }")
     # vectors whose derivative columns are constants (written here, not propagated): the arrays
     # are written whatever the order (functions of one network share them)
-    exact = _exact_gradients(prog)
+    exact = _exact_gradients(prog, diag)
     for x, G in exact.items():
-        data.append(_array(f"XG{dtag}_{x}", G))
+        xdata.append(_array(f"XG{xtag}_{x}", G))
     known = set(exact) if order >= 1 else set()   # (at order 0 there are no derivative columns)
     written = {0}   # exact vectors whose derivative columns are in their arrays
 
@@ -398,10 +424,11 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
             return
         written.add(x)
         body.append(f"  for (int e = 0; e < {widths[x]}; ++e) for (int i = 0; i < L; ++i) {{")
-        body.append(f"    for (int j = 0; j < 2; ++j) {{ V{x}l[e][(1 + j) * L + i] = XG{dtag}_{x}[e][j]; "
-                    f"V{x}h[e][(1 + j) * L + i] = XG{dtag}_{x}[e][j]; }}")
+        body.append(f"    for (int j = 0; j < {nd}; ++j) {{ V{x}l[e][(1 + j) * L + i] = XG{xtag}_{x}[e][j]; "
+                    f"V{x}h[e][(1 + j) * L + i] = XG{xtag}_{x}[e][j]; }}")
         if order >= 2:
-            body.append(f"    for (int j = 3; j < 6; ++j) {{ V{x}l[e][j * L + i] = 0.0; V{x}h[e][j * L + i] = 0.0; }}")
+            body.append(f"    for (int j = {1 + nd}; j < {nc}; ++j) {{ V{x}l[e][j * L + i] = 0.0; "
+                        f"V{x}h[e][j * L + i] = 0.0; }}")
         body.append("  }")
 
     for k, op in enumerate(prog.ops):
@@ -517,16 +544,18 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
             lines.append("  (void)Kl; (void)Kh;")
             # the derivative columns lane by lane (branch-free interval products: vectorised)
             if x in exact:   # (whatever the order: functions of one network share the arrays)
-                pa, pb, pn = _product_bounds(exact[x][:, [0, 0, 1]], exact[x][:, [0, 1, 1]])
-                data += [_array(f"PA{dtag}_{k}", pa), _array(f"PB{dtag}_{k}", pb), _array(f"PN{dtag}_{k}", pn)]
+                ia, ib = [a - 1 for a, _ in pairs], [b - 1 for _, b in pairs]
+                pa, pb, pn = _product_bounds(exact[x][:, ia], exact[x][:, ib])
+                xdata += [_array(f"PA{xtag}_{k}", pa), _array(f"PB{xtag}_{k}", pb), _array(f"PN{xtag}_{k}", pn)]
             if order >= 1 and x in known:   # y' = s G, y'' = k (G_a G_b) (G constant, its Hessian 0)
-                lines.append(f"  for (int e = 0; e < {w}; ++e) for (int j = 1; j < 3; ++j) for (int i = 0; i < L; ++i)")
-                lines.append(f"    iv_mul_pos(Sl[e][i], Sh[e][i], XG{dtag}_{x}[e][j - 1], XG{dtag}_{x}[e][j - 1], "
+                lines.append(f"  for (int e = 0; e < {w}; ++e) for (int j = 1; j < {1 + nd}; ++j) "
+                             "for (int i = 0; i < L; ++i)")
+                lines.append(f"    iv_mul_pos(Sl[e][i], Sh[e][i], XG{xtag}_{x}[e][j - 1], XG{xtag}_{x}[e][j - 1], "
                              f"&V{v}l[e][j * L + i], &V{v}h[e][j * L + i]);")
                 if order >= 2:   # |G_a G_b| k, negated where G_a G_b < 0
-                    lines.append(f"  for (int e = 0; e < {w}; ++e) for (int q = 0; q < 3; ++q) {{")
-                    lines.append(f"    const double pa = PA{dtag}_{k}[e][q], pb = PB{dtag}_{k}[e][q], "
-                                 f"ng = PN{dtag}_{k}[e][q]; const int hc = (3 + q) * L;")
+                    lines.append(f"  for (int e = 0; e < {w}; ++e) for (int q = 0; q < {len(pairs)}; ++q) {{")
+                    lines.append(f"    const double pa = PA{xtag}_{k}[e][q], pb = PB{xtag}_{k}[e][q], "
+                                 f"ng = PN{xtag}_{k}[e][q]; const int hc = ({1 + nd} + q) * L;")
                     lines.append("    for (int i = 0; i < L; ++i) {")
                     lines.append("      double tl, th; iv_mul_pos(pa, pb, Kl[e][i], Kh[e][i], &tl, &th);")
                     lines.append(f"      V{v}l[e][hc + i] = ng > 0.0 ? -th : tl; "
@@ -534,12 +563,15 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
                     lines.append("    }")
                     lines.append("  }")
             elif order >= 1:
-                lines.append(f"  for (int e = 0; e < {w}; ++e) for (int j = 1; j < 3; ++j) for (int i = 0; i < L; ++i)")
+                lines.append(f"  for (int e = 0; e < {w}; ++e) for (int j = 1; j < {1 + nd}; ++j) "
+                             "for (int i = 0; i < L; ++i)")
                 lines.append(f"    iv_mul_pos(Sl[e][i], Sh[e][i], V{x}l[e][j * L + i], V{x}h[e][j * L + i], "
                              f"&V{v}l[e][j * L + i], &V{v}h[e][j * L + i]);")
             if order >= 2 and x not in known:
-                lines.append(f"  for (int e = 0; e < {w}; ++e) for (int q = 0; q < 3; ++q) {{")
-                lines.append("    const int a = 1 + (q == 2), b = 1 + (q > 0), hc = (3 + q) * L;")
+                lines.append(f"  for (int e = 0; e < {w}; ++e) for (int q = 0; q < {len(pairs)}; ++q) {{")
+                ca = "1" if diag else "1 + (q == 2)"
+                cb = "1" if diag else "1 + (q > 0)"
+                lines.append(f"    const int a = {ca}, b = {cb}, hc = ({1 + nd} + q) * L;")
                 lines.append("    for (int i = 0; i < L; ++i) {")
                 lines.append("      double pl, ph, ql, qh, tl, th;")
                 lines.append(f"      iv_mul(V{x}l[e][a * L + i], V{x}h[e][a * L + i], V{x}l[e][b * L + i], "
@@ -554,9 +586,11 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
     last = len(prog.ops)
     materialise(last)
     out = ["  for (int i = 0; i < L; ++i) {"]
-    for s in range(N_OUT):
+    for s in range(n_out):
         src: tuple[int, int] | None
-        if s < 2:
+        if diag:
+            src = (s % 2, s // 2) if s // 2 <= order else None
+        elif s < 2:
             src = (s, 0)
         elif s < 6:
             src = ((s - 2) // 2, 1 + (s - 2) % 2) if order >= 1 else None
@@ -569,24 +603,29 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None) -> tupl
             out.append(f"    ol[{s}][i] = V{last}l[{e}][{col} * L + i]; oh[{s}][i] = V{last}h[{e}][{col} * L + i];")
     out.append("  }")
     sig = (f"static __attribute__((noinline)) void net_{tag}_f{order}(const double il[2][L], const double ih[2][L], "
-           f"double ol[{N_OUT}][L], double oh[{N_OUT}][L], const int* narrow, int all_narrow)")
-    return "\n".join(data), sig + " {\n" + "\n".join(body + out) + "\n}"
+           f"double ol[{n_out}][L], double oh[{n_out}][L], const int* narrow, int all_narrow)")
+    return "\n".join(data), "\n".join(xdata), sig + " {\n" + "\n".join(body + out) + "\n}"
 
 
-def network_source(prog: Any, tag: str, order: int = 2, needed: int = 2, data: str | None = None) -> str:
+def network_source(prog: Any, tag: str, order: int = 2, needed: int = 2, data: str | None = None,
+                   consts: bool | None = None) -> str:
     """C of ``net_<tag>(al, ah, bl, bh, ol, oh)``: the enclosure of the network ``prog`` over the
     lane boxes of readings [al, ah] x [bl, bh] (each [L]) into the 12 output slots ([12][L], see
     :func:`slot`), of derivative order ``order`` (1 or 2) with the mean-value forms. Where every
     lane's box is narrow (no mean-value form) only the ``needed`` order is computed: the same
     value (and gradient, for ``needed`` >= 1; the derivative columns do not enter the lower
-    orders), the slots above it NaN. ``data``: the tag of an earlier :func:`network_source` of
-    the same network whose constant arrays these functions read (None: written here)."""
+    orders), the slots above it NaN. ``data``: the tag of an earlier function of the same network
+    whose weight arrays these functions read (None: written here); ``consts``: whether the
+    constant derivative columns are written here (default: where the weights are; they are named
+    by ``data``'s tag and shared by every function of the network but its diagonal ones)."""
     if order not in (1, 2):
         raise ValueError(f"`order` must be 1 or 2, got {order!r}")
     low_order = min(max(int(needed), order - 1), order)
     dtag = tag if data is None else data
-    arrays, low = _forward_c(prog, tag, order - 1, dtag)
-    parts = [arrays if data is None else "", low, _forward_c(prog, tag, order, dtag)[1]]    # the weights once
+    arrays, xarrays, low = _forward_c(prog, tag, order - 1, dtag)
+    write = data is None if consts is None else consts
+    parts = [arrays if data is None else "", xarrays if write else "", low,   # (once per network)
+             _forward_c(prog, tag, order, dtag)[2]]
     grad_mv = ""
     if order == 2:
         grad_mv = """
@@ -684,6 +723,104 @@ static void net_{tag}_compute(const double* al, const double* ah, const double* 
     }}
   }}
   for (int s = 0; s < {N_OUT}; ++s)
+    for (int i = 0; i < L; ++i)
+      if (bad[i] | !(isfinite(ol[s][i]) & isfinite(oh[s][i]))) {{ ol[s][i] = NAN; oh[s][i] = NAN; }}
+}}""")
+    return "\n\n".join(p for p in parts if p)
+
+
+def diagonal_source(prog: Any, tag: str, order: int = 2, needed: int = 2, data: str | None = None,
+                    consts: str | None = None) -> str:
+    """C of ``net_<tag>(xl, xh, ol, oh)``: the enclosure of the network ``prog``'s outputs at equal
+    readings, u_i(s) = v_i(s, s), and of their derivatives d^k u_i / ds^k up to ``order`` (1 or 2)
+    over the lane intervals [xl, xh] of s ([L] each) into the 6 slots of :func:`diagonal_slot`
+    ([6][L]): forward mode in the one direction (1, 1) (3 columns a lane at order 2, where both
+    readings' 6), the value and u' also by the mean-value forms about the interval's centre, the
+    narrower kept, as :meth:`bvtheory.network.Program.enclose_diagonal`. ``needed``: as in
+    :func:`network_source`. ``data``: the tag of an earlier function of the same network whose
+    weight arrays these functions read, ``consts``: of an earlier diagonal one whose constant
+    derivative columns they read (None: written here)."""
+    if order not in (1, 2):
+        raise ValueError(f"`order` must be 1 or 2, got {order!r}")
+    low_order = min(max(int(needed), order - 1), order)
+    dtag = tag if data is None else data
+    xtag = "D" + (tag if consts is None else consts)
+    arrays, xarrays, low = _forward_c(prog, tag, order - 1, dtag, diag=True, xtag=xtag)
+    parts = [arrays if data is None else "", xarrays if consts is None else "", low,
+             _forward_c(prog, tag, order, dtag, diag=True, xtag=xtag)[2]]
+    n = N_OUT_DIAG
+    grad_mv = ""
+    if order == 2:   # u'(m) + u''(x) (x - m)
+        grad_mv = """
+        { double pl, ph; iv_mul(ol[4 + o][i], oh[4 + o][i], dl, dh, &pl, &ph);
+          iv_add(ml[2 + o][i], mh[2 + o][i], pl, ph, &tl[2 + o], &th[2 + o]); }"""
+    shared = "1" if low_order == order - 1 else "0"
+    parts.append(f"""static __thread double net_{tag}_kin[{KEEP}][2][L], net_{tag}_kol[{KEEP}][{n}][L],
+  net_{tag}_koh[{KEEP}][{n}][L];
+static __thread int net_{tag}_kfull[{KEEP}], net_{tag}_knext;
+/* the kept lane batches, per thread (as a network's enclosure: the mean-value node meets the
+   interval and its centre again) */
+static int net_{tag}_find(const double in[2][L], double ol[{n}][L], double oh[{n}][L]) {{
+  for (int k = 0; k < {KEEP}; ++k)
+    if (net_{tag}_kfull[k] && !memcmp(net_{tag}_kin[k], in, sizeof(net_{tag}_kin[k]))) {{
+      memcpy(ol, net_{tag}_kol[k], sizeof(net_{tag}_kol[k])); memcpy(oh, net_{tag}_koh[k], sizeof(net_{tag}_koh[k]));
+      return 1; }}
+  return 0;
+}}
+static void net_{tag}_keep(const double in[2][L], double ol[{n}][L], double oh[{n}][L]) {{
+  int k = net_{tag}_knext;
+  memcpy(net_{tag}_kin[k], in, sizeof(net_{tag}_kin[k]));
+  memcpy(net_{tag}_kol[k], ol, sizeof(net_{tag}_kol[k])); memcpy(net_{tag}_koh[k], oh, sizeof(net_{tag}_koh[k]));
+  net_{tag}_kfull[k] = 1; net_{tag}_knext = (k + 1) % {KEEP};
+}}
+static void net_{tag}_compute(const double* xl, const double* xh, double ol[{n}][L], double oh[{n}][L]);
+static __attribute__((noinline)) void net_{tag}(const double* xl, const double* xh, double ol[{n}][L],
+                                                double oh[{n}][L]) {{
+  double in[2][L];
+  memcpy(in[0], xl, sizeof(in[0])); memcpy(in[1], xh, sizeof(in[1]));
+  if (net_{tag}_find(in, ol, oh)) return;
+  net_{tag}_compute(xl, xh, ol, oh);
+  net_{tag}_keep(in, ol, oh);
+}}
+
+static void net_{tag}_compute(const double* xl, const double* xh, double ol[{n}][L], double oh[{n}][L]) {{
+  double il[2][L], ih[2][L], cm[2][L], ml[{n}][L], mh[{n}][L];
+  int bad[L], narrow[L], all_narrow = 1, points[L];
+  for (int i = 0; i < L; ++i) {{
+    bad[i] = !(xl[i] <= xh[i]);
+    il[0][i] = il[1][i] = bad[i] ? 0.0 : xl[i]; ih[0][i] = ih[1][i] = bad[i] ? 0.0 : xh[i];
+    points[i] = 1;
+    cm[0][i] = cm[1][i] = 0.5 * (il[0][i] + ih[0][i]);
+    narrow[i] = ih[0][i] - il[0][i] <= NARROW * (1.0 + fabs(cm[0][i]));
+    all_narrow &= narrow[i];
+  }}
+  if (all_narrow) net_{tag}_f{low_order}(il, ih, ol, oh, narrow, 1);
+  else net_{tag}_f{order}(il, ih, ol, oh, narrow, 0);
+  if (!all_narrow) {{   /* the mean-value forms about the centre (for a narrow interval: no gain) */
+    int finite = 1;
+    for (int i = 0; i < L; ++i) finite &= isfinite(cm[0][i]);
+    /* a finite centre's enclosure is net_{tag}'s of the point (cm, cm) when that is the same
+       function: the same bits whether it is found or computed */
+    const int shared = {shared} && finite;
+    if (!(shared && net_{tag}_find(cm, ml, mh))) {{
+      net_{tag}_f{order - 1}(cm, cm, ml, mh, points, 1);
+      for (int s = 0; s < {n}; ++s)
+        for (int i = 0; i < L; ++i)
+          if (!(isfinite(ml[s][i]) & isfinite(mh[s][i]))) {{ ml[s][i] = NAN; mh[s][i] = NAN; }}
+      if (shared) net_{tag}_keep(cm, ml, mh);
+    }}
+    for (int i = 0; i < L; ++i) {{
+      if (narrow[i]) continue;
+      double dl = dn(il[0][i] - cm[0][i]), dh = up(ih[0][i] - cm[0][i]), tl[{n}], th[{n}];
+      for (int o = 0; o < 2; ++o) {{
+        {{ double pl, ph; iv_mul(ol[2 + o][i], oh[2 + o][i], dl, dh, &pl, &ph);   /* u(m) + u'(x) (x - m) */
+          iv_add(ml[o][i], mh[o][i], pl, ph, &tl[o], &th[o]); }}{grad_mv}
+      }}
+      for (int s = 0; s < {2 if order == 1 else 4}; ++s) {{
+        ol[s][i] = fmx(ol[s][i], tl[s]); oh[s][i] = fmn(oh[s][i], th[s]); }}
+    }}
+  }}
+  for (int s = 0; s < {n}; ++s)
     for (int i = 0; i < L; ++i)
       if (bad[i] | !(isfinite(ol[s][i]) & isfinite(oh[s][i]))) {{ ol[s][i] = NAN; oh[s][i] = NAN; }}
 }}""")

@@ -399,6 +399,9 @@ class Program:
         elif getattr(e, "policy_node", None) is not None:  # a network policy's output (or derivative) node
             prog, i, a, b = e.policy_node
             slot = self._new(("net", prog, i, a, b, self._emit(e.args[0]), self._emit(e.args[1])))
+        elif getattr(e, "policy_diagonal", None) is not None:  # a network's output at equal readings
+            prog, i, k = e.policy_diagonal
+            slot = self._new(("dnet", prog, i, k, self._emit(e.args[0])))
         elif getattr(e, "mean_value_of", None) is not None:  # g(s) in g(c) + g'(s) (s - c), c the centre
             g = e.mean_value_of
             h = sp.Dummy("h", real=True)
@@ -472,6 +475,8 @@ class Program:
                 v = self._table(op, vals)(vals[op[2]])
             elif kind == "net":
                 v = _network_node(op, vals, cache, shape)
+            elif kind == "dnet":
+                v = _diagonal_node(op, vals, cache, shape)
             elif kind == "mv":
                 v = _mean_value(op[1], vals[op[2]])
             elif kind == "hull":
@@ -516,6 +521,24 @@ def _network_node(op: tuple, vals: list, cache: dict, shape: tuple) -> Pair:
         j, k = _HESS_ENTRY[(a, b)]
         lo_, hi_ = enc[4][:, i, j, k], enc[5][:, i, j, k]
     return lo_.reshape(shape), hi_.reshape(shape)
+
+
+def _diagonal_node(op: tuple, vals: list, cache: dict, shape: tuple) -> Pair:
+    """A network policy's output i at equal readings, u_i(s) = v_i(s, s), or its derivative
+    d^k u_i / ds^k, over the intervals of s: from the network's bound propagation in the one
+    direction (1, 1) (:meth:`bvtheory.network.Program.enclose_diagonal`), one per reading slot
+    and call. NaN: unknown."""
+    _, prog, i, k, s = op
+    key = (id(prog), "diagonal", s)
+    enc = cache.get(key)
+    if enc is None:
+        lo = np.broadcast_to(vals[s][0], shape).ravel()
+        hi = np.broadcast_to(vals[s][1], shape).ravel()
+        bad = np.asarray(~(lo <= hi))
+        enc = prog.enclose_diagonal(np.where(bad, 0.0, lo), np.where(bad, 0.0, hi), 2)
+        enc = tuple(np.where(bad[:, None], np.nan, e) for e in enc)
+        cache[key] = enc
+    return enc[2 * k][:, i].reshape(shape), enc[2 * k + 1][:, i].reshape(shape)
 
 
 def _mean_value(sub: Program, x: Pair) -> Pair:

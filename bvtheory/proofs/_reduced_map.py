@@ -529,6 +529,11 @@ def _policy_interval_form(vehicle: Vehicle, xs: sp.Expr, ys: sp.Expr) -> tuple[s
     s = sp.Dummy("s", real=True)
     diag = W.xreplace({S_L: s, S_R: s})
     opaque = any(getattr(f, "policy_node", None) is not None for f in diag.atoms(sp.Function))
+    # a network's outputs at equal readings as nodes of the one reading (their derivatives along
+    # the diagonal enclosed directly, not as sums of separately enclosed partials)
+    diag = diag.xreplace({f: f.policy_node[0].diagonal_node(f.policy_node[1])(f.args[0])
+                          for f in diag.atoms(sp.Function) if getattr(f, "policy_node", None) is not None
+                          and f.args[0] == f.args[1] and f.policy_node[2] == f.policy_node[3] == 0})
     D = mean_value("W_diag", sp.Lambda(s, diag))(sl) if opaque else diag.xreplace({s: sl})
     G = policy_slope("G_W", W)(sl, sl, sr, sl)
     on = {S_L: sl, S_R: sr}
