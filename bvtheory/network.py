@@ -495,6 +495,32 @@ class Program:
             out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
         return tuple(out)
 
+    def enclose_within(self, lo: np.ndarray, hi: np.ndarray, enc: Sequence[np.ndarray]) -> tuple[np.ndarray, ...]:
+        """Sound bounds over boxes of readings [lo, hi] (B, 2), in the layout of
+        :meth:`enclose_derivatives`, from ``enc``, that method's order-2 bounds over boxes that
+        contain them (the caller's guarantee): those hold on the smaller boxes too, and their value
+        and gradient are met with the mean-value forms about the smaller box's own centre m, v(m) +
+        J (box - m) and J(m) + H (box - m) with the containing box's J and H (their widths enter
+        multiplied by box - m only): one forward pass of order 1 at m instead of one of order 2
+        over the box. ``enc``'s Hessian is the Hessian's bound."""
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        vl, vh, gl, gh, hl, hh = (np.asarray(e, float) for e in enc)
+        with np.errstate(all="ignore"):
+            mid = 0.5 * (lo + hi)
+            ml, mh, mgl, mgh, _, _ = self._propagate2(mid, mid, 1)
+            dl, dh = _down(lo - mid), _up(hi - mid)
+            pl, ph = _mul(gl, gh, dl[:, None, :], dh[:, None, :])
+            fl, fh = _down(_down(ml + _down(pl.sum(axis=-1)))), _up(_up(mh + _up(ph.sum(axis=-1))))
+            vl, vh = np.fmax(vl, fl), np.fmin(vh, fh)
+            ql, qh = _mul(hl, hh, dl[:, None, None, :], dh[:, None, None, :])
+            jl, jh = _down(_down(mgl + _down(ql.sum(axis=-1)))), _up(_up(mgh + _up(qh.sum(axis=-1))))
+            gl, gh = np.fmax(gl, jl), np.fmin(gh, jh)
+        out = []
+        for a, b in ((vl, vh), (gl, gh), (hl, hh)):
+            bad = ~(np.isfinite(a) & np.isfinite(b))
+            out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
+        return tuple(out)
+
     def enclose_diagonal(self, lo: np.ndarray, hi: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:
         """Sound bounds over intervals [lo, hi] (B,) of s of u_i(s) = v_i(s, s), the outputs at equal
         readings, and of u_i' and u_i'' ((B, 2) each, NaN: unknown): the forward mode of
@@ -633,6 +659,11 @@ class Program:
                 _, x, s, e = op
                 push(*(arr[x][:, s:e] for arr in (vl, vh, gl, gh, hl, hh)))
         return tuple(arr[-1].copy() for arr in (vl, vh, gl, gh, hl, hh))
+
+
+def smooth(prog: Program) -> bool:
+    """Whether a network program's Hessian is bounded on every box (no relu, no clip)."""
+    return all(op[0] != "clip" and (op[0] != "act" or op[2] != "relu") for op in prog.ops)
 
 _NODES: dict[str, dict[tuple, Any]] = {}
 

@@ -126,6 +126,58 @@ def test_a_broken_c_diagonal_enclosure_would_be_caught():
     assert np.sum((v < c[0]) | (v > c[1])) > 100
 
 
+def _within_boxes(n: int, seed: int) -> tuple[np.ndarray, ...]:
+    """Boxes of readings (s_l, s_r) and the boxes (s_l, hull(s_r, s_l)) that contain them, as the
+    Jacobian program meets them (the two readings of nearby sensors: s_r within +-0.05 of s_l)."""
+    rng = np.random.default_rng(seed)
+    c = rng.uniform(-1, 5, (n, 1)) + np.column_stack([np.zeros(n), rng.uniform(-0.05, 0.05, n)])
+    w = 10 ** rng.uniform(-12, -1, (n, 2))
+    lo, hi = c - w, c + w
+    slo, shi = lo.copy(), hi.copy()
+    slo[:, 1], shi[:, 1] = np.minimum(lo[:, 0], lo[:, 1]), np.maximum(hi[:, 0], hi[:, 1])
+    return lo, hi, slo, shi
+
+
+@pytest.mark.parametrize("act", ["tanh", "sigmoid", "relu", "softplus", "identity"])
+def test_an_enclosure_from_a_containing_box_holds_the_float_network_nearly_as_narrow_as_the_box_s_own(act):
+    """A box's order-2 enclosure taken from a containing box's with its own centre's mean-value
+    forms holds the float network at random points of the box; for a smooth network its value and
+    gradient are nearly as narrow as the box's own enclosure (the containing box's gradient and
+    Hessian enter multiplied by box - m; measured medians 1.00 and 1.05-1.20)."""
+    prog = _program(act, seed=3)
+    lo, hi, slo, shi = _within_boxes(2000, seed=9)
+    c = _cengine.within_enclosure(prog, lo, hi, slo, shi)
+    if c is None:
+        pytest.skip("no C compiler")
+    own = _cengine.network_enclosure(prog, lo, hi)
+    assert own is not None
+    rng = np.random.default_rng(10)
+    for _ in range(3):
+        x = lo + (hi - lo) * rng.uniform(size=lo.shape)
+        for v, (el, eh) in zip(prog.forward(x, 2), ((c[0], c[1]), (c[2], c[3]), (c[4], c[5]))):
+            known = ~np.isnan(el)
+            assert np.all((el[known] <= v[known]) & (v[known] <= eh[known]))
+    if act in ("relu", "identity"):   # (unbounded curvature at the kinks; exact where linear)
+        return
+    wide = (hi - lo).max(axis=1) > 1e-11
+    for k, bound in ((0, 1.02), (2, 1.3)):
+        known = ~(np.isnan(own[k]) | np.isnan(c[k])) & wide.reshape((-1,) + (1,) * (own[k].ndim - 1))
+        ratio = (c[k + 1] - c[k])[known] / (own[k + 1] - own[k])[known]
+        assert np.median(ratio) < bound
+
+
+def test_an_enclosure_from_a_box_that_does_not_contain_it_would_be_caught():
+    """The test above can fail: containing boxes shifted off the boxes do not enclose them."""
+    prog = _program("tanh", seed=3)
+    lo, hi, slo, shi = _within_boxes(2000, seed=9)
+    shift = 0.5 * (shi - slo) + 1e-3
+    c = _cengine.within_enclosure(prog, lo, hi, slo + shift, shi + shift)
+    if c is None:
+        pytest.skip("no C compiler")
+    v = prog.forward(hi, 0)[0]
+    assert np.sum((v < c[0]) | (v > c[1])) > 100
+
+
 def test_a_broken_c_enclosure_would_be_caught():
     """The test above can fail: a network whose weights differ by 1e-6 from the float network's
     is not enclosed at some of the narrow boxes."""

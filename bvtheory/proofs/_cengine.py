@@ -366,6 +366,16 @@ class _Networks:
             self._keep.append(prog)
         return f"net_{self._tags[key]}"
 
+    def within(self, prog: Any, order: int, needed: int) -> str:
+        """The name of ``net_<tag>_in`` (:func:`bvtheory.proofs._cnetwork.within_source`) beside the
+        order-2 enclosure function of :meth:`network`."""
+        name = self.network(prog, order, needed)
+        if ("within", name) not in self._tags:
+            needed = min(max(int(needed), order - 1), order)
+            self.parts.append(_cnetwork.within_source(name[4:], needed == order - 1))
+            self._tags[("within", name)] = name
+        return f"{name}_in"
+
     def diagonal(self, prog: Any, order: int, needed: int) -> str:
         """The name of the enclosure function of the network program ``prog``'s outputs at equal
         readings (:func:`bvtheory.proofs._cnetwork.diagonal_source`)."""
@@ -447,6 +457,21 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
         elif op[0] == "dnet":
             k = (id(op[1]), "diagonal", op[4])
             need[k] = 0 if value_only else max(need.get(k, 0), op[3])
+    # an order-2 enclosure over (s_l, s_r) whose program also encloses the network over (s_l,
+    # hull(s_r, s_l)), a box that contains it: taken from that one with its own centre's
+    # mean-value forms (_cnetwork.within_source), the containing box computed first
+    # (smooth networks only: at a relu's or a clip's kink the Hessian is unbounded, and the
+    # containing box's gradient would be all that is left)
+    hulls = {(op[1], op[2]): n_in + t for t, op in enumerate(prog.tape) if op[0] == "hull"}
+    containing: dict[tuple, tuple[int, tuple]] = {}
+    for op in prog.tape:
+        if op[0] != "net" or value_only or not _cnetwork.smooth(op[1]):
+            continue
+        k = (id(op[1]), op[5], op[6])
+        for hk in ((op[6], op[5]), (op[5], op[6])):
+            sup = (id(op[1]), op[5], hulls.get(hk, -1))
+            if sup in need and order_of(need[k]) == 2 and order_of(need[sup]) == 2 and k not in containing:
+                containing[k] = (sup[2], hk)
     for i in range(n_in):
         lo_src, hi_src = input_src[i]
         lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {lo_src}; h[{i}][i] = {hi_src}; }}")
@@ -484,7 +509,17 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
             _, nprog, i_out, da, db, sl, sr = op
             key = (id(nprog), sl, sr)
             st = ""
-            if key not in net_calls:
+            if key not in net_calls and key in containing:
+                hs, (ha, hb) = containing[key]
+                sup = (id(nprog), sl, hs)
+                j = net_calls[key] = len(net_calls)
+                st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L]; "
+                      f"{{ double HL[L], HH[L], CL[{_cnetwork.N_OUT}][L], CH[{_cnetwork.N_OUT}][L]; "
+                      f"v_hull({a(ha)}, {a(hb)}, HL, HH); "
+                      f"{networks.network(nprog, order_of(need[sup]), need[sup])}({a(sl)}, HL, HH, CL, CH); "
+                      f"{networks.within(nprog, order_of(need[key]), need[key])}({a(sl)}, {a(sr)}, CL, CH, "
+                      f"NL{j}, NH{j}); }} ")
+            elif key not in net_calls:
                 j = net_calls[key] = len(net_calls)
                 st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L]; "
                       f"{networks.network(nprog, order_of(need[key]), need[key])}({a(sl)}, {a(sr)}, NL{j}, NH{j}); ")
@@ -1210,6 +1245,63 @@ int bv_diagonal(int64_t n, const double* lo, const double* hi, double* ol, doubl
     return tuple(o[:, 2 * k:2 * k + 2] for k in range(3) for o in (ol, oh))
 
 
+def within_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, slo: np.ndarray,
+                     shi: np.ndarray) -> tuple[np.ndarray, ...] | None:
+    """The compiled engine's order-2 enclosure of a network program over boxes of readings [lo,
+    hi] (n, 2) taken from its enclosure over boxes [slo, shi] that contain them
+    (:func:`bvtheory.proofs._cnetwork.within_source`), in the layout of :func:`network_enclosure`;
+    for tests and comparisons; None when it cannot be compiled."""
+    if not _cnetwork.translatable(prog):
+        raise ValueError("the network has an operation without a C form (see bvtheory.proofs._cnetwork)")
+    n_out = _cnetwork.N_OUT
+    entry = f"""
+int bv_within(int64_t n, const double* lo, const double* hi, const double* slo, const double* shi,
+              double* ol, double* oh) {{
+  double al[L], ah[L], bl[L], bh[L], cl[L], ch[L], dl[L], dh[L], sl[{n_out}][L], sh[{n_out}][L];
+  double rl[{n_out}][L], rh[{n_out}][L];
+  for (int64_t s = 0; s < n; s += L) {{
+    for (int i = 0; i < L; ++i) {{
+      int64_t b = s + i < n ? s + i : n - 1;
+      al[i] = lo[2 * b]; ah[i] = hi[2 * b]; bl[i] = lo[2 * b + 1]; bh[i] = hi[2 * b + 1];
+      cl[i] = slo[2 * b]; ch[i] = shi[2 * b]; dl[i] = slo[2 * b + 1]; dh[i] = shi[2 * b + 1];
+    }}
+    net_n1(cl, ch, dl, dh, sl, sh);
+    net_n0_in(al, ah, bl, bh, sl, sh, rl, rh);
+    for (int i = 0; i < L && s + i < n; ++i)
+      for (int q = 0; q < {n_out}; ++q) {{
+        ol[(s + i) * {n_out} + q] = rl[q][i]; oh[(s + i) * {n_out} + q] = rh[q][i]; }}
+  }}
+  return 0;
+}}
+"""
+    source = (f"#define L {LANES}\n" + RUNTIME + VECTOR_OPS + _cnetwork.RUNTIME
+              + _cnetwork.network_source(prog, "n0", 2, 1) + "\n" + _cnetwork.within_source("n0", True) + "\n"
+              + _cnetwork.network_source(prog, "n1", 2, 2, "n0", False) + entry)
+    path = compiled.shared_object_of_source("bv_within", source, CFLAGS, LIBS, fallback="no C enclosure")
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    arrs = [np.ascontiguousarray(a, float) for a in (lo, hi, slo, shi)]
+    n = arrs[0].shape[0]
+    ol, oh = np.empty((n, n_out)), np.empty((n, n_out))
+    lib.bv_within(ctypes.c_int64(n), *(_ptr(a) for a in arrs), _ptr(ol), _ptr(oh))
+    return _unpack_slots(ol, oh)
+
+
+def _unpack_slots(ol: np.ndarray, oh: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(value lo, hi (n, 2), gradient lo, hi (n, 2, 2), Hessian lo, hi (n, 2, 2, 2)) of the 12
+    output slots of a network enclosure (:func:`bvtheory.proofs._cnetwork.slot`)."""
+    n = ol.shape[0]
+    out: list[np.ndarray] = []
+    for o in (ol, oh):
+        v = o[:, :2]
+        g = o[:, 2:6].reshape(n, 2, 2)
+        h3 = o[:, 6:].reshape(n, 2, 3)
+        h = np.stack([h3[:, :, 0], h3[:, :, 1], h3[:, :, 1], h3[:, :, 2]], axis=-1).reshape(n, 2, 2, 2)
+        out += [v, g, h]
+    return out[0], out[3], out[1], out[4], out[2], out[5]
+
+
 def network_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, order: int = 2,
                       needed: int = 2) -> tuple[np.ndarray, ...] | None:
     """The compiled engine's enclosure of a network program over boxes of readings [lo, hi]
@@ -1246,14 +1338,7 @@ int bv_network(int64_t n, const double* lo, const double* hi, double* ol, double
     n = lo.shape[0]
     ol, oh = np.empty((n, _cnetwork.N_OUT)), np.empty((n, _cnetwork.N_OUT))
     lib.bv_network(ctypes.c_int64(n), _ptr(lo), _ptr(hi), _ptr(ol), _ptr(oh))
-    out: list[np.ndarray] = []
-    for o in (ol, oh):
-        v = o[:, :2]
-        g = o[:, 2:6].reshape(n, 2, 2)
-        h3 = o[:, 6:].reshape(n, 2, 3)
-        h = np.stack([h3[:, :, 0], h3[:, :, 1], h3[:, :, 1], h3[:, :, 2]], axis=-1).reshape(n, 2, 2, 2)
-        out += [v, g, h]
-    return out[0], out[3], out[1], out[4], out[2], out[5]
+    return _unpack_slots(ol, oh)
 
 
 def _target_spec(target: Any, dim: int) -> tuple[int, np.ndarray]:

@@ -67,6 +67,7 @@ from typing import Any
 import numpy as np
 
 from .. import elementary
+from ..network import smooth as smooth
 
 #: Program operations with a C form.
 OPS = ("affine", "add", "sub", "addc", "mulc", "act", "clip", "concat", "slice")
@@ -825,3 +826,63 @@ static void net_{tag}_compute(const double* xl, const double* xh, double ol[{n}]
       if (bad[i] | !(isfinite(ol[s][i]) & isfinite(oh[s][i]))) {{ ol[s][i] = NAN; oh[s][i] = NAN; }}
 }}""")
     return "\n\n".join(p for p in parts if p)
+
+
+def within_source(tag: str, shared: bool) -> str:
+    """C of ``net_<tag>_in(al, ah, bl, bh, sl, sh, ol, oh)``, beside an order-2
+    :func:`network_source` of ``tag``: the enclosure over the lane boxes [al, ah] x [bl, bh] from
+    ``sl, sh`` ([12][L]), an order-2 enclosure over boxes that contain them (the caller's
+    guarantee): its value, gradient and Hessian hold on the smaller box too, and are met with the
+    mean-value forms about the smaller box's own centre m, v(m) + G (box - m) and J(m) + H (box -
+    m) with the containing box's G and H, whose widths enter only multiplied by box - m: no
+    forward pass over the box itself, only the centre's (of order 1, shared with net_<tag>'s kept
+    point boxes as in net_<tag> where ``shared``: where net_<tag> computes its point boxes by
+    that pass, so that the result is the same found or computed)."""
+    n = N_OUT
+    find = "finite && net_{tag}_find(cin, ml, mh)" if shared else "0"
+    keep = f"if (finite) net_{tag}_keep(cin, ml, mh);" if shared else "(void)finite;"
+    return f"""static __attribute__((noinline)) void net_{tag}_in(const double* al, const double* ah, const double* bl,
+    const double* bh, const double sl[{n}][L], const double sh[{n}][L], double ol[{n}][L], double oh[{n}][L]) {{
+  double cm[2][L], ml[{n}][L], mh[{n}][L], cin[4][L];
+  int bad[L], points[L], finite = 1;
+  for (int i = 0; i < L; ++i) {{
+    bad[i] = !((al[i] <= ah[i]) & (bl[i] <= bh[i]));
+    cm[0][i] = bad[i] ? 0.0 : 0.5 * (al[i] + ah[i]); cm[1][i] = bad[i] ? 0.0 : 0.5 * (bl[i] + bh[i]);
+    points[i] = 1;
+    cin[0][i] = cm[0][i]; cin[1][i] = cm[0][i]; cin[2][i] = cm[1][i]; cin[3][i] = cm[1][i];
+    finite &= isfinite(cm[0][i]) & isfinite(cm[1][i]);
+  }}
+  if (!({find.format(tag=tag)})) {{
+    net_{tag}_f1(cm, cm, ml, mh, points, 1);
+    for (int s = 0; s < {n}; ++s)
+      for (int i = 0; i < L; ++i)
+        if (!(isfinite(ml[s][i]) & isfinite(mh[s][i]))) {{ ml[s][i] = NAN; mh[s][i] = NAN; }}
+    {keep}
+  }}
+  memcpy(ol, sl, sizeof(double) * {n} * L); memcpy(oh, sh, sizeof(double) * {n} * L);
+  for (int i = 0; i < L; ++i) {{
+    double dl[2], dh[2];
+    dl[0] = dn(al[i] - cm[0][i]); dh[0] = up(ah[i] - cm[0][i]);
+    dl[1] = dn(bl[i] - cm[1][i]); dh[1] = up(bh[i] - cm[1][i]);
+    for (int o = 0; o < 2; ++o) {{
+      double vl = ml[o][i], vh = mh[o][i];   /* value: v(m) + G (box - m) */
+      for (int q = 0; q < 2; ++q) {{
+        double pl, ph; iv_mul(sl[2 + 2 * o + q][i], sh[2 + 2 * o + q][i], dl[q], dh[q], &pl, &ph);
+        iv_add(vl, vh, pl, ph, &vl, &vh);
+      }}
+      ol[o][i] = fmx(ol[o][i], vl); oh[o][i] = fmn(oh[o][i], vh);
+      for (int j = 0; j < 2; ++j) {{   /* gradient: J(m) + H (box - m) */
+        double gl = ml[2 + 2 * o + j][i], gh = mh[2 + 2 * o + j][i];
+        for (int q = 0; q < 2; ++q) {{
+          int hs = 6 + 3 * o + j + q;   /* (j, q) -> d_ll, d_lr, d_rr */
+          double pl, ph; iv_mul(sl[hs][i], sh[hs][i], dl[q], dh[q], &pl, &ph);
+          iv_add(gl, gh, pl, ph, &gl, &gh);
+        }}
+        ol[2 + 2 * o + j][i] = fmx(ol[2 + 2 * o + j][i], gl); oh[2 + 2 * o + j][i] = fmn(oh[2 + 2 * o + j][i], gh);
+      }}
+    }}
+  }}
+  for (int s = 0; s < {n}; ++s)
+    for (int i = 0; i < L; ++i)
+      if (bad[i] | !(isfinite(ol[s][i]) & isfinite(oh[s][i]))) {{ ol[s][i] = NAN; oh[s][i] = NAN; }}
+}}"""

@@ -59,6 +59,7 @@ Examples
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from fractions import Fraction
@@ -440,6 +441,27 @@ class Program:
         self._slot[e] = slot
         return slot
 
+    @functools.cached_property
+    def _containing(self) -> dict[tuple, tuple[int, tuple[int, int]]]:
+        """The network enclosures over (s_l, s_r) whose program also encloses the same (smooth)
+        network over (s_l, hull(s_r, s_l)), a box that contains it
+        (taken from that enclosure: :meth:`bvtheory.network.Program.enclose_within`): key -> the
+        hull's slot and its arguments."""
+        from ..network import smooth
+
+        n_in = len(self.inputs)
+        hulls = {(op[1], op[2]): n_in + t for t, op in enumerate(self.tape) if op[0] == "hull"}
+        nets = {(id(op[1]), op[5], op[6]) for op in self.tape if op[0] == "net"}
+        out: dict[tuple, tuple[int, tuple[int, int]]] = {}
+        for op in self.tape:
+            if op[0] != "net" or not smooth(op[1]):
+                continue
+            key = (id(op[1]), op[5], op[6])
+            for hk in ((op[6], op[5]), (op[5], op[6])):
+                if (id(op[1]), op[5], hulls.get(hk, -1)) in nets and key not in out:
+                    out[key] = (hulls[hk], hk)
+        return out
+
     def __call__(self, lo: Sequence[np.ndarray], hi: Sequence[np.ndarray]) -> tuple[list[Pair], np.ndarray]:
         if len(lo) != len(self.inputs) or len(hi) != len(self.inputs):
             raise ValueError(f"expected {len(self.inputs)} input arrays, got {len(lo)}/{len(hi)}")
@@ -474,7 +496,7 @@ class Program:
             elif kind == "table":
                 v = self._table(op, vals)(vals[op[2]])
             elif kind == "net":
-                v = _network_node(op, vals, cache, shape)
+                v = _network_node(op, vals, cache, shape, self._containing)
             elif kind == "dnet":
                 v = _diagonal_node(op, vals, cache, shape)
             elif kind == "mv":
@@ -496,22 +518,42 @@ class Program:
 _HESS_ENTRY = {(2, 0): (0, 0), (1, 1): (0, 1), (0, 2): (1, 1)}
 
 
-def _network_node(op: tuple, vals: list, cache: dict, shape: tuple) -> Pair:
+def _network_node(op: tuple, vals: list, cache: dict, shape: tuple, containing: dict | None = None) -> Pair:
     """A network policy's output i (or its derivative d^(a+b)/ds_l^a ds_r^b) over the boxes of
     readings (s_l, s_r): from the network's own interval bound propagation
     (:meth:`bvtheory.network.Program.enclose_derivatives`: value, gradient, Hessian, rounding
-    covered), one propagation per pair of reading slots and call. NaN: unknown."""
+    covered), one propagation per pair of reading slots and call; where ``containing`` names the
+    pair's hull (s_l, hull(a, b)), from the enclosure over that box
+    (:meth:`bvtheory.network.Program.enclose_within`). NaN: unknown."""
     _, prog, i, a, b, sl, sr = op
     key = (id(prog), sl, sr)
     enc = cache.get(key)
     if enc is None:
-        L, R = vals[sl], vals[sr]
-        lo = np.stack([np.broadcast_to(L[0], shape).ravel(), np.broadcast_to(R[0], shape).ravel()], axis=1)
-        hi = np.stack([np.broadcast_to(L[1], shape).ravel(), np.broadcast_to(R[1], shape).ravel()], axis=1)
-        bad = np.asarray(~(lo <= hi).all(axis=1))
-        enc = prog.enclose_derivatives(np.where(bad[:, None], 0.0, lo), np.where(bad[:, None], 0.0, hi),
-                                       2)   # the Hessian also tightens the gradient and the value
-        enc = tuple(np.where(bad.reshape((-1,) + (1,) * (e.ndim - 1)), np.nan, e) for e in enc)
+        def boxes(L: Pair, R: Pair) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            lo = np.stack([np.broadcast_to(L[0], shape).ravel(), np.broadcast_to(R[0], shape).ravel()], axis=1)
+            hi = np.stack([np.broadcast_to(L[1], shape).ravel(), np.broadcast_to(R[1], shape).ravel()], axis=1)
+            return lo, hi, np.asarray(~(lo <= hi).all(axis=1))
+
+        def nan_where(bad: np.ndarray, enc: tuple) -> tuple:
+            return tuple(np.where(bad.reshape((-1,) + (1,) * (e.ndim - 1)), np.nan, e) for e in enc)
+
+        lo, hi, bad = boxes(vals[sl], vals[sr])
+        within = None if containing is None else containing.get(key)
+        if within is not None:   # the containing box's enclosure (computed here if it comes later)
+            hslot, hk = within
+            h = (np.minimum(vals[hk[0]][0], vals[hk[1]][0]), np.maximum(vals[hk[0]][1], vals[hk[1]][1]))
+            slo, shi, sbad = boxes(vals[sl], h)
+            skey = (id(prog), sl, hslot)   # (the hull instruction's own result, the same bits)
+            sup = cache.get(skey)
+            if sup is None:
+                sup = cache[skey] = nan_where(sbad, prog.enclose_derivatives(
+                    np.where(sbad[:, None], 0.0, slo), np.where(sbad[:, None], 0.0, shi), 2))
+            enc = nan_where(bad, prog.enclose_within(np.where(bad[:, None], 0.0, lo),
+                                                     np.where(bad[:, None], 0.0, hi), sup))
+        else:
+            enc = nan_where(bad, prog.enclose_derivatives(np.where(bad[:, None], 0.0, lo),
+                                                          np.where(bad[:, None], 0.0, hi),
+                                                          2))   # the Hessian also tightens the gradient and the value
         cache[key] = enc
     if a + b == 0:
         lo_, hi_ = enc[0][:, i], enc[1][:, i]
