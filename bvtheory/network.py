@@ -495,31 +495,26 @@ class Program:
             out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
         return tuple(out)
 
-    def enclose_within(self, lo: np.ndarray, hi: np.ndarray, enc: Sequence[np.ndarray]) -> tuple[np.ndarray, ...]:
-        """Sound bounds over boxes of readings [lo, hi] (B, 2), in the layout of
-        :meth:`enclose_derivatives`, from ``enc``, that method's order-2 bounds over boxes that
-        contain them (the caller's guarantee): those hold on the smaller boxes too, and their value
-        and gradient are met with the mean-value forms about the smaller box's own centre m, v(m) +
-        J (box - m) and J(m) + H (box - m) with the containing box's J and H (their widths enter
-        multiplied by box - m only): one forward pass of order 1 at m instead of one of order 2
-        over the box. ``enc``'s Hessian is the Hessian's bound."""
-        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-        vl, vh, gl, gh, hl, hh = (np.asarray(e, float) for e in enc)
+    def enclose_pair(self, lo: np.ndarray, hi: np.ndarray, slo: np.ndarray,
+                     shi: np.ndarray) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+        """Sound bounds over boxes of readings [lo, hi] (B, 2) and over boxes [slo, shi] that contain
+        them (the caller's guarantee; the Jacobian program meets (s_l, s_r) and (s_l, hull(s_r,
+        s_l))), each in the layout of :meth:`enclose_derivatives`, from one forward pass of order 2
+        over the containing box and one of order 1 at the centre m of [lo, hi] (the containing
+        box's centre where m is not in it): the containing box's value and gradient met with the
+        mean-value forms about m (a point of it, off its centre), and the smaller box's bounds
+        those, met with the mean-value forms about m with the containing box's gradient and
+        Hessian (whose widths enter multiplied by box - m only)."""
+        lo, hi, slo, shi = (np.asarray(a, float) for a in (lo, hi, slo, shi))
         with np.errstate(all="ignore"):
-            mid = 0.5 * (lo + hi)
-            ml, mh, mgl, mgh, _, _ = self._propagate2(mid, mid, 1)
-            dl, dh = _down(lo - mid), _up(hi - mid)
-            pl, ph = _mul(gl, gh, dl[:, None, :], dh[:, None, :])
-            fl, fh = _down(_down(ml + _down(pl.sum(axis=-1)))), _up(_up(mh + _up(ph.sum(axis=-1))))
-            vl, vh = np.fmax(vl, fl), np.fmin(vh, fh)
-            ql, qh = _mul(hl, hh, dl[:, None, None, :], dh[:, None, None, :])
-            jl, jh = _down(_down(mgl + _down(ql.sum(axis=-1)))), _up(_up(mgh + _up(qh.sum(axis=-1))))
-            gl, gh = np.fmax(gl, jl), np.fmin(gh, jh)
-        out = []
-        for a, b in ((vl, vh), (gl, gh), (hl, hh)):
-            bad = ~(np.isfinite(a) & np.isfinite(b))
-            out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
-        return tuple(out)
+            m = 0.5 * (lo + hi)
+            inside = np.all((slo <= m) & (m <= shi), axis=1)
+            m = np.where(inside[:, None], m, 0.5 * (slo + shi))
+            big = self._propagate2(slo, shi, 2)
+            centre = self._propagate2(m, m, 1)
+            sup = _mean_value_forms(big, centre, slo, shi, m)
+            small = _mean_value_forms(sup, centre, lo, hi, m)
+        return small, sup
 
     def enclose_diagonal(self, lo: np.ndarray, hi: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:
         """Sound bounds over intervals [lo, hi] (B,) of s of u_i(s) = v_i(s, s), the outputs at equal
@@ -659,6 +654,28 @@ class Program:
                 _, x, s, e = op
                 push(*(arr[x][:, s:e] for arr in (vl, vh, gl, gh, hl, hh)))
         return tuple(arr[-1].copy() for arr in (vl, vh, gl, gh, hl, hh))
+
+
+def _mean_value_forms(enc: Sequence[np.ndarray], centre: Sequence[np.ndarray], lo: np.ndarray, hi: np.ndarray,
+                      m: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The bounds ``enc`` (value, gradient, Hessian lo/hi, as :meth:`Program._propagate2` returns
+    them) over boxes [lo, hi] met with the mean-value forms about points m of the boxes: v(m) +
+    J (box - m) and J(m) + H (box - m), the centre's value and gradient bounds from ``centre``;
+    NaN where a bound is not finite."""
+    vl, vh, gl, gh, hl, hh = enc
+    ml, mh, mgl, mgh = centre[:4]
+    dl, dh = _down(lo - m), _up(hi - m)
+    pl, ph = _mul(gl, gh, dl[:, None, :], dh[:, None, :])
+    fl, fh = _down(_down(ml + _down(pl.sum(axis=-1)))), _up(_up(mh + _up(ph.sum(axis=-1))))
+    vl, vh = np.fmax(vl, fl), np.fmin(vh, fh)
+    ql, qh = _mul(hl, hh, dl[:, None, None, :], dh[:, None, None, :])
+    jl, jh = _down(_down(mgl + _down(ql.sum(axis=-1)))), _up(_up(mgh + _up(qh.sum(axis=-1))))
+    gl, gh = np.fmax(gl, jl), np.fmin(gh, jh)
+    out = []
+    for a, b in ((vl, vh), (gl, gh), (hl, hh)):
+        bad = ~(np.isfinite(a) & np.isfinite(b))
+        out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
+    return tuple(out)
 
 
 def smooth(prog: Program) -> bool:

@@ -139,42 +139,52 @@ def _within_boxes(n: int, seed: int) -> tuple[np.ndarray, ...]:
 
 
 @pytest.mark.parametrize("act", ["tanh", "sigmoid", "relu", "softplus", "identity"])
-def test_an_enclosure_from_a_containing_box_holds_the_float_network_nearly_as_narrow_as_the_box_s_own(act):
-    """A box's order-2 enclosure taken from a containing box's with its own centre's mean-value
-    forms holds the float network at random points of the box; for a smooth network its value and
-    gradient are nearly as narrow as the box's own enclosure (the containing box's gradient and
-    Hessian enter multiplied by box - m; measured medians 1.00 and 1.05-1.20)."""
+def test_a_pair_of_enclosures_holds_the_float_network_nearly_as_narrow_as_each_box_s_own(act):
+    """The enclosures over a box and over a box that contains it from one order-2 pass (the
+    mean-value forms about the smaller box's centre) hold the float network at random points of
+    each box and the NumPy pair's midpoints; for a smooth network the smaller box's value and
+    gradient are nearly as narrow as its own enclosure's (measured medians 1.00 and 1.05-1.20),
+    the containing box's value and gradient as narrow as its own's within 5% in the median."""
     prog = _program(act, seed=3)
     lo, hi, slo, shi = _within_boxes(2000, seed=9)
-    c = _cengine.within_enclosure(prog, lo, hi, slo, shi)
-    if c is None:
+    pair = _cengine.pair_enclosure(prog, lo, hi, slo, shi)
+    if pair is None:
         pytest.skip("no C compiler")
-    own = _cengine.network_enclosure(prog, lo, hi)
-    assert own is not None
+    ref = prog.enclose_pair(lo, hi, slo, shi)
     rng = np.random.default_rng(10)
-    for _ in range(3):
-        x = lo + (hi - lo) * rng.uniform(size=lo.shape)
-        for v, (el, eh) in zip(prog.forward(x, 2), ((c[0], c[1]), (c[2], c[3]), (c[4], c[5]))):
-            known = ~np.isnan(el)
-            assert np.all((el[known] <= v[known]) & (v[known] <= eh[known]))
+    for (a, b), c, r in zip(((lo, hi), (slo, shi)), pair, ref):
+        for _ in range(3):
+            x = a + (b - a) * rng.uniform(size=a.shape)
+            for v, (el, eh) in zip(prog.forward(x, 2), ((c[0], c[1]), (c[2], c[3]), (c[4], c[5]))):
+                known = ~np.isnan(el)
+                assert np.all((el[known] <= v[known]) & (v[known] <= eh[known]))
+        for k in (0, 2, 4):
+            known = ~(np.isnan(r[k]) | np.isnan(c[k]))
+            m = 0.5 * (r[k] + r[k + 1])[known]
+            assert np.all((c[k][known] <= m) & (m <= c[k + 1][known]))
     if act in ("relu", "identity"):   # (unbounded curvature at the kinks; exact where linear)
         return
     wide = (hi - lo).max(axis=1) > 1e-11
-    for k, bound in ((0, 1.02), (2, 1.3)):
-        known = ~(np.isnan(own[k]) | np.isnan(c[k])) & wide.reshape((-1,) + (1,) * (own[k].ndim - 1))
-        ratio = (c[k + 1] - c[k])[known] / (own[k + 1] - own[k])[known]
-        assert np.median(ratio) < bound
+    for (a, b), c, bounds in zip(((lo, hi), (slo, shi)), pair, ((1.02, 1.3), (1.05, 1.05))):
+        own = _cengine.network_enclosure(prog, a, b)
+        assert own is not None
+        for k, bound in zip((0, 2), bounds):
+            known = ~(np.isnan(own[k]) | np.isnan(c[k])) & wide.reshape((-1,) + (1,) * (own[k].ndim - 1))
+            ratio = (c[k + 1] - c[k])[known] / (own[k + 1] - own[k])[known]
+            assert np.median(ratio) < bound
 
 
-def test_an_enclosure_from_a_box_that_does_not_contain_it_would_be_caught():
+def test_a_pair_whose_box_is_not_contained_would_be_caught():
     """The test above can fail: containing boxes shifted off the boxes do not enclose them."""
     prog = _program("tanh", seed=3)
     lo, hi, slo, shi = _within_boxes(2000, seed=9)
     shift = 0.5 * (shi - slo) + 1e-3
-    c = _cengine.within_enclosure(prog, lo, hi, slo + shift, shi + shift)
-    if c is None:
+    lo2, hi2 = lo + shift * [0, 1], hi + shift * [0, 1]
+    pair = _cengine.pair_enclosure(prog, lo2, hi2, slo, shi)
+    if pair is None:
         pytest.skip("no C compiler")
-    v = prog.forward(hi, 0)[0]
+    v = prog.forward(hi2, 0)[0]
+    c = pair[0]
     assert np.sum((v < c[0]) | (v > c[1])) > 100
 
 

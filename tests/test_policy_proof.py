@@ -290,10 +290,11 @@ def test_the_network_s_diagonal_enclosures_hold_its_outputs_at_equal_readings_na
 
 
 
-def test_the_network_s_enclosure_from_a_containing_box_holds_its_forward_pass():
-    """Program.enclose_within: a box's bounds from those of a box that contains it (s_l, hull(s_r,
-    s_l)) and its own centre's mean-value forms hold the forward pass at random points of the box;
-    from a containing box shifted off it, they do not (the test can fail)."""
+def test_the_network_s_pair_of_enclosures_holds_its_forward_pass():
+    """Program.enclose_pair: the bounds over a box and over a box that contains it, (s_l, hull(s_r,
+    s_l)), from one order-2 pass over the latter and the mean-value forms about the smaller box's
+    centre, hold the forward pass at random points of each; with a containing box shifted off the
+    box, the smaller box's do not (the test can fail)."""
     rng = np.random.default_rng(11)
     prog = _tanh_policy(3).program
     n = 3000
@@ -302,14 +303,14 @@ def test_the_network_s_enclosure_from_a_containing_box_holds_its_forward_pass():
     lo, hi = c - w, c + w
     slo, shi = lo.copy(), hi.copy()
     slo[:, 1], shi[:, 1] = np.minimum(lo[:, 0], lo[:, 1]), np.maximum(hi[:, 0], hi[:, 1])
-    e = prog.enclose_within(lo, hi, prog.enclose_derivatives(slo, shi))
-    for _ in range(4):
-        x = lo + (hi - lo) * rng.uniform(size=lo.shape)
-        for v, k in zip(prog.forward(x, 2), (0, 2, 4)):
-            assert np.all((e[k] <= v) & (v <= e[k + 1]))
-    shift = 0.5 * (shi - slo) + 1e-3
-    bad = prog.enclose_within(lo, hi, prog.enclose_derivatives(slo + shift, shi + shift))
-    v = prog.forward(hi, 0)[0]
+    for (a, b), e in zip(((lo, hi), (slo, shi)), prog.enclose_pair(lo, hi, slo, shi)):
+        for _ in range(4):
+            x = a + (b - a) * rng.uniform(size=a.shape)
+            for v, k in zip(prog.forward(x, 2), (0, 2, 4)):
+                assert np.all((e[k] <= v) & (v <= e[k + 1]))
+    shift = (0.5 * (shi - slo) + 1e-3) * [0, 1]
+    bad = prog.enclose_pair(lo + shift, hi + shift, slo, shi)[0]
+    v = prog.forward(hi + shift, 0)[0]
     assert np.sum((v < bad[0]) | (v > bad[1])) > 100
 
 

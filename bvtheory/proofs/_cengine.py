@@ -366,15 +366,14 @@ class _Networks:
             self._keep.append(prog)
         return f"net_{self._tags[key]}"
 
-    def within(self, prog: Any, order: int, needed: int) -> str:
-        """The name of ``net_<tag>_in`` (:func:`bvtheory.proofs._cnetwork.within_source`) beside the
+    def pair(self, prog: Any, order: int, needed: int) -> str:
+        """The name of ``net_<tag>_pair`` (:func:`bvtheory.proofs._cnetwork.pair_source`) beside the
         order-2 enclosure function of :meth:`network`."""
         name = self.network(prog, order, needed)
-        if ("within", name) not in self._tags:
-            needed = min(max(int(needed), order - 1), order)
-            self.parts.append(_cnetwork.within_source(name[4:], needed == order - 1))
-            self._tags[("within", name)] = name
-        return f"{name}_in"
+        if ("pair", name) not in self._tags:
+            self.parts.append(_cnetwork.pair_source(name[4:], min(max(int(needed), order - 1), order)))
+            self._tags[("pair", name)] = name
+        return f"{name}_pair"
 
     def diagonal(self, prog: Any, order: int, needed: int) -> str:
         """The name of the enclosure function of the network program ``prog``'s outputs at equal
@@ -458,8 +457,8 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
             k = (id(op[1]), "diagonal", op[4])
             need[k] = 0 if value_only else max(need.get(k, 0), op[3])
     # an order-2 enclosure over (s_l, s_r) whose program also encloses the network over (s_l,
-    # hull(s_r, s_l)), a box that contains it: taken from that one with its own centre's
-    # mean-value forms (_cnetwork.within_source), the containing box computed first
+    # hull(s_r, s_l)), a box that contains it: both by one order-2 pass over the containing box
+    # (_cnetwork.pair_source), written where the first of them is read
     # (smooth networks only: at a relu's or a clip's kink the Hessian is unbounded, and the
     # containing box's gradient would be all that is left)
     hulls = {(op[1], op[2]): n_in + t for t, op in enumerate(prog.tape) if op[0] == "hull"}
@@ -509,16 +508,15 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
             _, nprog, i_out, da, db, sl, sr = op
             key = (id(nprog), sl, sr)
             st = ""
-            if key not in net_calls and key in containing:
-                hs, (ha, hb) = containing[key]
-                sup = (id(nprog), sl, hs)
+            sup = (id(nprog), sl, containing[key][0]) if key in containing else None
+            if key not in net_calls and sup is not None and sup not in net_calls:
+                ha, hb = containing[key][1]
                 j = net_calls[key] = len(net_calls)
-                st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L]; "
-                      f"{{ double HL[L], HH[L], CL[{_cnetwork.N_OUT}][L], CH[{_cnetwork.N_OUT}][L]; "
-                      f"v_hull({a(ha)}, {a(hb)}, HL, HH); "
-                      f"{networks.network(nprog, order_of(need[sup]), need[sup])}({a(sl)}, HL, HH, CL, CH); "
-                      f"{networks.within(nprog, order_of(need[key]), need[key])}({a(sl)}, {a(sr)}, CL, CH, "
-                      f"NL{j}, NH{j}); }} ")
+                js = net_calls[sup] = len(net_calls)
+                st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L], NL{js}[{_cnetwork.N_OUT}][L], "
+                      f"NH{js}[{_cnetwork.N_OUT}][L]; {{ double HL[L], HH[L]; v_hull({a(ha)}, {a(hb)}, HL, HH); "
+                      f"{networks.pair(nprog, order_of(need[sup]), need[sup])}({a(sl)}, {a(sr)}, HL, HH, "
+                      f"NL{j}, NH{j}, NL{js}, NH{js}); }} ")
             elif key not in net_calls:
                 j = net_calls[key] = len(net_calls)
                 st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L]; "
@@ -1245,47 +1243,48 @@ int bv_diagonal(int64_t n, const double* lo, const double* hi, double* ol, doubl
     return tuple(o[:, 2 * k:2 * k + 2] for k in range(3) for o in (ol, oh))
 
 
-def within_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, slo: np.ndarray,
-                     shi: np.ndarray) -> tuple[np.ndarray, ...] | None:
-    """The compiled engine's order-2 enclosure of a network program over boxes of readings [lo,
-    hi] (n, 2) taken from its enclosure over boxes [slo, shi] that contain them
-    (:func:`bvtheory.proofs._cnetwork.within_source`), in the layout of :func:`network_enclosure`;
-    for tests and comparisons; None when it cannot be compiled."""
+def pair_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, slo: np.ndarray,
+                   shi: np.ndarray) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]] | None:
+    """The compiled engine's order-2 enclosures of a network program over boxes of readings [lo,
+    hi] (n, 2) and over boxes [slo, shi] that contain them with the same first reading
+    (:func:`bvtheory.proofs._cnetwork.pair_source`), each in the layout of
+    :func:`network_enclosure`; for tests and comparisons; None when it cannot be compiled."""
     if not _cnetwork.translatable(prog):
         raise ValueError("the network has an operation without a C form (see bvtheory.proofs._cnetwork)")
     n_out = _cnetwork.N_OUT
     entry = f"""
-int bv_within(int64_t n, const double* lo, const double* hi, const double* slo, const double* shi,
-              double* ol, double* oh) {{
-  double al[L], ah[L], bl[L], bh[L], cl[L], ch[L], dl[L], dh[L], sl[{n_out}][L], sh[{n_out}][L];
+int bv_pair(int64_t n, const double* lo, const double* hi, const double* slo, const double* shi,
+            double* ol, double* oh, double* pl, double* ph) {{
+  double al[L], ah[L], bl[L], bh[L], cl[L], ch[L], sl[{n_out}][L], sh[{n_out}][L];
   double rl[{n_out}][L], rh[{n_out}][L];
   for (int64_t s = 0; s < n; s += L) {{
     for (int i = 0; i < L; ++i) {{
       int64_t b = s + i < n ? s + i : n - 1;
       al[i] = lo[2 * b]; ah[i] = hi[2 * b]; bl[i] = lo[2 * b + 1]; bh[i] = hi[2 * b + 1];
-      cl[i] = slo[2 * b]; ch[i] = shi[2 * b]; dl[i] = slo[2 * b + 1]; dh[i] = shi[2 * b + 1];
+      cl[i] = slo[2 * b + 1]; ch[i] = shi[2 * b + 1];
     }}
-    net_n1(cl, ch, dl, dh, sl, sh);
-    net_n0_in(al, ah, bl, bh, sl, sh, rl, rh);
+    net_n0_pair(al, ah, bl, bh, cl, ch, rl, rh, sl, sh);
     for (int i = 0; i < L && s + i < n; ++i)
       for (int q = 0; q < {n_out}; ++q) {{
-        ol[(s + i) * {n_out} + q] = rl[q][i]; oh[(s + i) * {n_out} + q] = rh[q][i]; }}
+        ol[(s + i) * {n_out} + q] = rl[q][i]; oh[(s + i) * {n_out} + q] = rh[q][i];
+        pl[(s + i) * {n_out} + q] = sl[q][i]; ph[(s + i) * {n_out} + q] = sh[q][i]; }}
   }}
   return 0;
 }}
 """
     source = (f"#define L {LANES}\n" + RUNTIME + VECTOR_OPS + _cnetwork.RUNTIME
-              + _cnetwork.network_source(prog, "n0", 2, 1) + "\n" + _cnetwork.within_source("n0", True) + "\n"
-              + _cnetwork.network_source(prog, "n1", 2, 2, "n0", False) + entry)
-    path = compiled.shared_object_of_source("bv_within", source, CFLAGS, LIBS, fallback="no C enclosure")
+              + _cnetwork.network_source(prog, "n0", 2, 2) + "\n" + _cnetwork.pair_source("n0", 2) + entry)
+    path = compiled.shared_object_of_source("bv_pair", source, CFLAGS, LIBS, fallback="no C enclosure")
     if path is None:
         return None
     lib = ctypes.CDLL(str(path))
-    arrs = [np.ascontiguousarray(a, float) for a in (lo, hi, slo, shi)]
-    n = arrs[0].shape[0]
-    ol, oh = np.empty((n, n_out)), np.empty((n, n_out))
-    lib.bv_within(ctypes.c_int64(n), *(_ptr(a) for a in arrs), _ptr(ol), _ptr(oh))
-    return _unpack_slots(ol, oh)
+    lo, hi = np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float)
+    slo = np.ascontiguousarray(np.column_stack([lo[:, 0], np.asarray(slo, float)[:, 1]]))
+    shi = np.ascontiguousarray(np.column_stack([hi[:, 0], np.asarray(shi, float)[:, 1]]))
+    n = lo.shape[0]
+    ol, oh, pl, ph = (np.empty((n, n_out)) for _ in range(4))
+    lib.bv_pair(ctypes.c_int64(n), *(_ptr(a) for a in (lo, hi, slo, shi, ol, oh, pl, ph)))
+    return _unpack_slots(ol, oh), _unpack_slots(pl, ph)
 
 
 def _unpack_slots(ol: np.ndarray, oh: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -828,58 +828,81 @@ static void net_{tag}_compute(const double* xl, const double* xh, double ol[{n}]
     return "\n\n".join(p for p in parts if p)
 
 
-def within_source(tag: str, shared: bool) -> str:
-    """C of ``net_<tag>_in(al, ah, bl, bh, sl, sh, ol, oh)``, beside an order-2
-    :func:`network_source` of ``tag``: the enclosure over the lane boxes [al, ah] x [bl, bh] from
-    ``sl, sh`` ([12][L]), an order-2 enclosure over boxes that contain them (the caller's
-    guarantee): its value, gradient and Hessian hold on the smaller box too, and are met with the
-    mean-value forms about the smaller box's own centre m, v(m) + G (box - m) and J(m) + H (box -
-    m) with the containing box's G and H, whose widths enter only multiplied by box - m: no
-    forward pass over the box itself, only the centre's (of order 1, shared with net_<tag>'s kept
-    point boxes as in net_<tag> where ``shared``: where net_<tag> computes its point boxes by
-    that pass, so that the result is the same found or computed)."""
+
+def pair_source(tag: str, needed: int = 2) -> str:
+    """C of ``net_<tag>_pair(al, ah, bl, bh, hl, hh, ol, oh, sl, sh)``, beside an order-2
+    :func:`network_source` of ``tag`` (of that ``needed``): the enclosures over the lane boxes [al,
+    ah] x [bl, bh] (into ol, oh) and over boxes [al, ah] x [hl, hh] that contain them (into sl,
+    sh; the caller's guarantee: the Jacobian program's (s_l, s_r) and (s_l, hull(s_r, s_l))), as
+    :meth:`bvtheory.network.Program.enclose_pair`: one forward pass of order 2 over the containing
+    box, one of order 1 at the centre m of the smaller box (the containing box's centre where m
+    is not in it), the containing box's value and gradient met with the mean-value forms about m,
+    and the smaller box's bounds those, met with the mean-value forms about m with the containing
+    box's gradient and Hessian."""
     n = N_OUT
-    find = "finite && net_{tag}_find(cin, ml, mh)" if shared else "0"
-    keep = f"if (finite) net_{tag}_keep(cin, ml, mh);" if shared else "(void)finite;"
-    return f"""static __attribute__((noinline)) void net_{tag}_in(const double* al, const double* ah, const double* bl,
-    const double* bh, const double sl[{n}][L], const double sh[{n}][L], double ol[{n}][L], double oh[{n}][L]) {{
-  double cm[2][L], ml[{n}][L], mh[{n}][L], cin[4][L];
-  int bad[L], points[L], finite = 1;
+    low_order = min(max(int(needed), 1), 2)
+    mv = """
+      double vl = cl[o][i], vh = ch[o][i];   /* value: v(m) + G (box - m) */
+      for (int q = 0; q < 2; ++q) {
+        double pl, ph; iv_mul(EL[2 + 2 * o + q][i], EH[2 + 2 * o + q][i], dl[q], dh[q], &pl, &ph);
+        iv_add(vl, vh, pl, ph, &vl, &vh);
+      }
+      XL[o][i] = fmx(XL[o][i], vl); XH[o][i] = fmn(XH[o][i], vh);
+      for (int j = 0; j < 2; ++j) {   /* gradient: J(m) + H (box - m) */
+        double gl = cl[2 + 2 * o + j][i], gh = ch[2 + 2 * o + j][i];
+        for (int q = 0; q < 2; ++q) {
+          int hs = 6 + 3 * o + j + q;   /* (j, q) -> d_ll, d_lr, d_rr */
+          double pl, ph; iv_mul(EL[hs][i], EH[hs][i], dl[q], dh[q], &pl, &ph);
+          iv_add(gl, gh, pl, ph, &gl, &gh);
+        }
+        XL[2 + 2 * o + j][i] = fmx(XL[2 + 2 * o + j][i], gl); XH[2 + 2 * o + j][i] = fmn(XH[2 + 2 * o + j][i], gh);
+      }"""
+    sup_mv = mv.replace("EL", "sl").replace("EH", "sh").replace("XL", "sl").replace("XH", "sh")
+    own_mv = mv.replace("EL", "sl").replace("EH", "sh").replace("XL", "ol").replace("XH", "oh")
+    return f"""static __attribute__((noinline)) void net_{tag}_pair(const double* al, const double* ah,
+    const double* bl, const double* bh, const double* hl, const double* hh, double ol[{n}][L], double oh[{n}][L],
+    double sl[{n}][L], double sh[{n}][L]) {{
+  double il[2][L], ih[2][L], cm[2][L], cl[{n}][L], ch[{n}][L];
+  int bad[L], sbad[L], narrow[L], all_narrow = 1, points[L];
   for (int i = 0; i < L; ++i) {{
-    bad[i] = !((al[i] <= ah[i]) & (bl[i] <= bh[i]));
-    cm[0][i] = bad[i] ? 0.0 : 0.5 * (al[i] + ah[i]); cm[1][i] = bad[i] ? 0.0 : 0.5 * (bl[i] + bh[i]);
-    points[i] = 1;
-    cin[0][i] = cm[0][i]; cin[1][i] = cm[0][i]; cin[2][i] = cm[1][i]; cin[3][i] = cm[1][i];
-    finite &= isfinite(cm[0][i]) & isfinite(cm[1][i]);
+    sbad[i] = !((al[i] <= ah[i]) & (hl[i] <= hh[i]));
+    bad[i] = sbad[i] | !(bl[i] <= bh[i]);
+    il[0][i] = sbad[i] ? 0.0 : al[i]; ih[0][i] = sbad[i] ? 0.0 : ah[i];
+    il[1][i] = sbad[i] ? 0.0 : hl[i]; ih[1][i] = sbad[i] ? 0.0 : hh[i];
+    narrow[i] = 1; points[i] = 1;
+    for (int e = 0; e < 2; ++e) {{
+      double c = 0.5 * (il[e][i] + ih[e][i]);
+      if (!(ih[e][i] - il[e][i] <= NARROW * (1.0 + fabs(c)))) narrow[i] = 0;
+    }}
+    all_narrow &= narrow[i];
+    /* m: the smaller box's centre, where it lies in the containing box (else that one's) */
+    cm[0][i] = 0.5 * (il[0][i] + ih[0][i]);
+    double m = 0.5 * (bl[i] + bh[i]);
+    cm[1][i] = (!bad[i] && il[1][i] <= m && m <= ih[1][i]) ? m : 0.5 * (il[1][i] + ih[1][i]);
   }}
-  if (!({find.format(tag=tag)})) {{
-    net_{tag}_f1(cm, cm, ml, mh, points, 1);
-    for (int s = 0; s < {n}; ++s)
-      for (int i = 0; i < L; ++i)
-        if (!(isfinite(ml[s][i]) & isfinite(mh[s][i]))) {{ ml[s][i] = NAN; mh[s][i] = NAN; }}
-    {keep}
+  if (all_narrow) net_{tag}_f{low_order}(il, ih, sl, sh, narrow, 1);
+  else net_{tag}_f2(il, ih, sl, sh, narrow, 0);
+  net_{tag}_f1(cm, cm, cl, ch, points, 1);
+  for (int s = 0; s < {n}; ++s)
+    for (int i = 0; i < L; ++i)
+      if (!(isfinite(cl[s][i]) & isfinite(ch[s][i]))) {{ cl[s][i] = NAN; ch[s][i] = NAN; }}
+  for (int i = 0; i < L; ++i) {{   /* the containing box: the mean-value forms about m (narrow: no gain) */
+    if (narrow[i]) continue;
+    double dl[2], dh[2];
+    for (int e = 0; e < 2; ++e) {{ dl[e] = dn(il[e][i] - cm[e][i]); dh[e] = up(ih[e][i] - cm[e][i]); }}
+    for (int o = 0; o < 2; ++o) {{{sup_mv}
+    }}
   }}
+  for (int s = 0; s < {n}; ++s)
+    for (int i = 0; i < L; ++i)
+      if (sbad[i] | !(isfinite(sl[s][i]) & isfinite(sh[s][i]))) {{ sl[s][i] = NAN; sh[s][i] = NAN; }}
   memcpy(ol, sl, sizeof(double) * {n} * L); memcpy(oh, sh, sizeof(double) * {n} * L);
-  for (int i = 0; i < L; ++i) {{
+  for (int i = 0; i < L; ++i) {{   /* the smaller box: the containing box's bounds, and about m */
+    if (bad[i]) continue;
     double dl[2], dh[2];
     dl[0] = dn(al[i] - cm[0][i]); dh[0] = up(ah[i] - cm[0][i]);
     dl[1] = dn(bl[i] - cm[1][i]); dh[1] = up(bh[i] - cm[1][i]);
-    for (int o = 0; o < 2; ++o) {{
-      double vl = ml[o][i], vh = mh[o][i];   /* value: v(m) + G (box - m) */
-      for (int q = 0; q < 2; ++q) {{
-        double pl, ph; iv_mul(sl[2 + 2 * o + q][i], sh[2 + 2 * o + q][i], dl[q], dh[q], &pl, &ph);
-        iv_add(vl, vh, pl, ph, &vl, &vh);
-      }}
-      ol[o][i] = fmx(ol[o][i], vl); oh[o][i] = fmn(oh[o][i], vh);
-      for (int j = 0; j < 2; ++j) {{   /* gradient: J(m) + H (box - m) */
-        double gl = ml[2 + 2 * o + j][i], gh = mh[2 + 2 * o + j][i];
-        for (int q = 0; q < 2; ++q) {{
-          int hs = 6 + 3 * o + j + q;   /* (j, q) -> d_ll, d_lr, d_rr */
-          double pl, ph; iv_mul(sl[hs][i], sh[hs][i], dl[q], dh[q], &pl, &ph);
-          iv_add(gl, gh, pl, ph, &gl, &gh);
-        }}
-        ol[2 + 2 * o + j][i] = fmx(ol[2 + 2 * o + j][i], gl); oh[2 + 2 * o + j][i] = fmn(oh[2 + 2 * o + j][i], gh);
-      }}
+    for (int o = 0; o < 2; ++o) {{{own_mv}
     }}
   }}
   for (int s = 0; s < {n}; ++s)

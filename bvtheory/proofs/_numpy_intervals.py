@@ -445,7 +445,7 @@ class Program:
     def _containing(self) -> dict[tuple, tuple[int, tuple[int, int]]]:
         """The network enclosures over (s_l, s_r) whose program also encloses the same (smooth)
         network over (s_l, hull(s_r, s_l)), a box that contains it
-        (taken from that enclosure: :meth:`bvtheory.network.Program.enclose_within`): key -> the
+        (both from one order-2 pass: :meth:`bvtheory.network.Program.enclose_pair`): key -> the
         hull's slot and its arguments."""
         from ..network import smooth
 
@@ -523,8 +523,8 @@ def _network_node(op: tuple, vals: list, cache: dict, shape: tuple, containing: 
     readings (s_l, s_r): from the network's own interval bound propagation
     (:meth:`bvtheory.network.Program.enclose_derivatives`: value, gradient, Hessian, rounding
     covered), one propagation per pair of reading slots and call; where ``containing`` names the
-    pair's hull (s_l, hull(a, b)), from the enclosure over that box
-    (:meth:`bvtheory.network.Program.enclose_within`). NaN: unknown."""
+    pair's hull (s_l, hull(a, b)), with the enclosure over that box
+    (:meth:`bvtheory.network.Program.enclose_pair`). NaN: unknown."""
     _, prog, i, a, b, sl, sr = op
     key = (id(prog), sl, sr)
     enc = cache.get(key)
@@ -539,17 +539,15 @@ def _network_node(op: tuple, vals: list, cache: dict, shape: tuple, containing: 
 
         lo, hi, bad = boxes(vals[sl], vals[sr])
         within = None if containing is None else containing.get(key)
-        if within is not None:   # the containing box's enclosure (computed here if it comes later)
-            hslot, hk = within
+        skey = None if within is None else (id(prog), sl, within[0])
+        if within is not None and skey not in cache:   # with the containing box's (computed here)
+            hk = within[1]
             h = (np.minimum(vals[hk[0]][0], vals[hk[1]][0]), np.maximum(vals[hk[0]][1], vals[hk[1]][1]))
-            slo, shi, sbad = boxes(vals[sl], h)
-            skey = (id(prog), sl, hslot)   # (the hull instruction's own result, the same bits)
-            sup = cache.get(skey)
-            if sup is None:
-                sup = cache[skey] = nan_where(sbad, prog.enclose_derivatives(
-                    np.where(sbad[:, None], 0.0, slo), np.where(sbad[:, None], 0.0, shi), 2))
-            enc = nan_where(bad, prog.enclose_within(np.where(bad[:, None], 0.0, lo),
-                                                     np.where(bad[:, None], 0.0, hi), sup))
+            slo, shi, sbad = boxes(vals[sl], h)   # (the hull instruction's result: the same bits)
+            small, sup = prog.enclose_pair(np.where(bad[:, None], 0.0, lo), np.where(bad[:, None], 0.0, hi),
+                                           np.where(sbad[:, None], 0.0, slo), np.where(sbad[:, None], 0.0, shi))
+            cache[skey] = nan_where(sbad, sup)
+            enc = nan_where(bad | sbad, small)
         else:
             enc = nan_where(bad, prog.enclose_derivatives(np.where(bad[:, None], 0.0, lo),
                                                           np.where(bad[:, None], 0.0, hi),
