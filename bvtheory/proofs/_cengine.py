@@ -350,16 +350,17 @@ class _Networks:
         self._mv: dict[int, str] = {}
         self._keep: list[Any] = []
 
-    def network(self, prog: Any, order: int, needed: int) -> str:
+    def network(self, prog: Any, order: int, needed: int, value: bool = True) -> str:
         """The name of the enclosure function of the network program ``prog`` of derivative order
-        ``order`` whose readers need derivatives up to ``needed``."""
+        ``order`` whose readers need derivatives up to ``needed`` (and the value, with ``value``)."""
         needed = min(max(int(needed), order - 1), order)   # (the orders network_source tells apart)
-        key = (id(prog), order, needed)
+        value = value or order != 1                        # (only order 1 skips anything without it)
+        key = (id(prog), order, needed) + (() if value else ("no value",))
         if key not in self._tags:
             tag = f"n{len(self._tags)}"
             data = self._data.get(id(prog))   # the network's weights once, whatever the orders
             self.parts.append(_cnetwork.network_source(prog, tag, order, needed, data,
-                                                       id(prog) not in self._written))
+                                                       id(prog) not in self._written, value))
             self._tags[key] = tag
             self._data.setdefault(id(prog), tag)
             self._written.add(id(prog))
@@ -449,10 +450,13 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
     lines = [signature + " {", f"  double l[{nslots}][L], h[{nslots}][L];"]
     net_calls: dict[tuple, int] = {}
     need: dict[tuple, int] = {}   # the derivative order each enclosure's instructions read
+    values: set[tuple] = set()    # the enclosures whose value an instruction reads
     for op in prog.tape:
         if op[0] == "net":
             k = (id(op[1]), op[5], op[6])
             need[k] = 0 if value_only else max(need.get(k, 0), op[3] + op[4])
+            if value_only or op[3] + op[4] == 0:
+                values.add(k)
         elif op[0] == "dnet":
             k = (id(op[1]), "diagonal", op[4])
             need[k] = 0 if value_only else max(need.get(k, 0), op[3])
@@ -519,8 +523,9 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
                       f"NL{j}, NH{j}, NL{js}, NH{js}); }} ")
             elif key not in net_calls:
                 j = net_calls[key] = len(net_calls)
+                fn = networks.network(nprog, order_of(need[key]), need[key], key in values)
                 st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L]; "
-                      f"{networks.network(nprog, order_of(need[key]), need[key])}({a(sl)}, {a(sr)}, NL{j}, NH{j}); ")
+                      f"{fn}({a(sl)}, {a(sr)}, NL{j}, NH{j}); ")
             j, q = net_calls[key], _cnetwork.slot(da, db, i_out)
             st += f"for (int i = 0; i < L; ++i) {{ l[{s}][i] = NL{j}[{q}][i]; h[{s}][i] = NH{j}[{q}][i]; }}"
         elif kind == "dnet" and networks is not None:

@@ -609,7 +609,7 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
 
 
 def network_source(prog: Any, tag: str, order: int = 2, needed: int = 2, data: str | None = None,
-                   consts: bool | None = None) -> str:
+                   consts: bool | None = None, value: bool = True) -> str:
     """C of ``net_<tag>(al, ah, bl, bh, ol, oh)``: the enclosure of the network ``prog`` over the
     lane boxes of readings [al, ah] x [bl, bh] (each [L]) into the 12 output slots ([12][L], see
     :func:`slot`), of derivative order ``order`` (1 or 2) with the mean-value forms. Where every
@@ -618,7 +618,9 @@ def network_source(prog: Any, tag: str, order: int = 2, needed: int = 2, data: s
     orders), the slots above it NaN. ``data``: the tag of an earlier function of the same network
     whose weight arrays these functions read (None: written here); ``consts``: whether the
     constant derivative columns are written here (default: where the weights are; they are named
-    by ``data``'s tag and shared by every function of the network but its diagonal ones)."""
+    by ``data``'s tag and shared by every function of the network but its diagonal ones). Without
+    ``value`` (no reader of the value) an order-1 enclosure has no mean-value form (it tightens
+    the value only) and no centre: the same derivatives, the value not met with the form."""
     if order not in (1, 2):
         raise ValueError(f"`order` must be 1 or 2, got {order!r}")
     low_order = min(max(int(needed), order - 1), order)
@@ -690,7 +692,7 @@ static void net_{tag}_compute(const double* al, const double* ah, const double* 
   }}
   if (all_narrow) net_{tag}_f{low_order}(il, ih, ol, oh, narrow, 1);
   else net_{tag}_f{order}(il, ih, ol, oh, narrow, 0);
-  if (!all_narrow) {{   /* the mean-value forms about the centre (for a narrow box: no gain) */
+  if (!all_narrow && {int(value or order != 1)}) {{   /* the mean-value forms about the centre (narrow: no gain) */
     double cin[4][L];
     int finite = 1;
     for (int i = 0; i < L; ++i) {{
