@@ -11,6 +11,17 @@ Hessian, the value and the gradient also by the mean-value form about the box's 
 narrower kept. The weights are written into the source (hexadecimal literals: exact), so the
 compiled engine is cached per network.
 
+The outputs at equal readings, u_i(s) = v_i(s, s) (``dnet`` instructions: W(s, s) and its
+derivative), have their own functions (:func:`diagonal_source`, as
+:meth:`bvtheory.network.Program.enclose_diagonal`): forward mode in the one direction (1, 1), so
+u' and u'' are one column each (3 columns a lane at order 2 where both readings take 6) and are
+not sums of separately enclosed partials. Where a program encloses the same smooth network over
+(s_l, s_r) and over (s_l, hull(s_r, s_l)), a box that contains it (the Jacobian program's plain
+form and policy slope), both come from one order-2 pass over the containing box and one order-1
+pass at the smaller box's centre (:func:`pair_source`, as
+:meth:`bvtheory.network.Program.enclose_pair`). An order-1 enclosure whose value no instruction
+reads has no centre pass (its mean-value form tightens the value only).
+
 **Rounding** (the engine's rules, :mod:`bvtheory.proofs._cengine`):
 
 * an affine layer W x + b in midpoint-radius form on every column (value, gradient, Hessian
