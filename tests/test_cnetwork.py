@@ -188,6 +188,25 @@ def test_a_pair_whose_box_is_not_contained_would_be_caught():
     assert np.sum((v < c[0]) | (v > c[1])) > 100
 
 
+def test_an_order_1_enclosure_in_s_r_alone_is_the_full_pass_s_value_and_d_r_columns():
+    """Readers of d_r v only (the image program's policy slope): the pass in s_r alone gives the
+    same bits as the pass in both readings in the value and d_r v (forward-mode columns do not
+    interact), the other slots unknown."""
+    prog = _program("tanh", seed=3)
+    lo, hi = _boxes(2000, seed=12)
+    full = _cengine.network_enclosure(prog, lo, hi, 1, 1, value=False)
+    if full is None:
+        pytest.skip("no C compiler")
+    right = _cengine.network_enclosure(prog, lo, hi, 1, 1, value=False, right=True)
+    assert right is not None
+    for k in (0, 1):
+        assert np.array_equal(right[k], full[k], equal_nan=True)
+    for k in (2, 3):
+        assert np.array_equal(right[k][:, :, 1], full[k][:, :, 1], equal_nan=True)
+        assert np.isnan(right[k][:, :, 0]).all() and not np.isnan(full[k][:, :, 0]).all()
+    assert np.isnan(right[4]).all()
+
+
 def test_a_broken_c_enclosure_would_be_caught():
     """The test above can fail: a network whose weights differ by 1e-6 from the float network's
     is not enclosed at some of the narrow boxes."""

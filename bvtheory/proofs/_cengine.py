@@ -350,17 +350,19 @@ class _Networks:
         self._mv: dict[int, str] = {}
         self._keep: list[Any] = []
 
-    def network(self, prog: Any, order: int, needed: int, value: bool = True) -> str:
+    def network(self, prog: Any, order: int, needed: int, value: bool = True, left: bool = True) -> str:
         """The name of the enclosure function of the network program ``prog`` of derivative order
-        ``order`` whose readers need derivatives up to ``needed`` (and the value, with ``value``)."""
+        ``order`` whose readers need derivatives up to ``needed`` (and the value, with ``value``;
+        derivatives in s_l, with ``left``)."""
         needed = min(max(int(needed), order - 1), order)   # (the orders network_source tells apart)
         value = value or order != 1                        # (only order 1 skips anything without it)
-        key = (id(prog), order, needed) + (() if value else ("no value",))
+        right = not value and not left                     # (then only d_r v is read)
+        key = (id(prog), order, needed) + (() if value else ("no value",)) + (("right",) if right else ())
         if key not in self._tags:
             tag = f"n{len(self._tags)}"
             data = self._data.get(id(prog))   # the network's weights once, whatever the orders
             self.parts.append(_cnetwork.network_source(prog, tag, order, needed, data,
-                                                       id(prog) not in self._written, value))
+                                                       id(prog) not in self._written, value, right))
             self._tags[key] = tag
             self._data.setdefault(id(prog), tag)
             self._written.add(id(prog))
@@ -451,12 +453,15 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
     net_calls: dict[tuple, int] = {}
     need: dict[tuple, int] = {}   # the derivative order each enclosure's instructions read
     values: set[tuple] = set()    # the enclosures whose value an instruction reads
+    lefts: set[tuple] = set()     # the enclosures of which an instruction reads a derivative in s_l
     for op in prog.tape:
         if op[0] == "net":
             k = (id(op[1]), op[5], op[6])
             need[k] = 0 if value_only else max(need.get(k, 0), op[3] + op[4])
             if value_only or op[3] + op[4] == 0:
                 values.add(k)
+            if value_only or op[3] > 0:
+                lefts.add(k)
         elif op[0] == "dnet":
             k = (id(op[1]), "diagonal", op[4])
             need[k] = 0 if value_only else max(need.get(k, 0), op[3])
@@ -512,18 +517,18 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
             _, nprog, i_out, da, db, sl, sr = op
             key = (id(nprog), sl, sr)
             st = ""
-            sup = (id(nprog), sl, containing[key][0]) if key in containing else None
-            if key not in net_calls and sup is not None and sup not in net_calls:
+            pk = (id(nprog), sl, containing[key][0]) if key in containing else None
+            if key not in net_calls and pk is not None and pk not in net_calls:
                 ha, hb = containing[key][1]
                 j = net_calls[key] = len(net_calls)
-                js = net_calls[sup] = len(net_calls)
+                js = net_calls[pk] = len(net_calls)
                 st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L], NL{js}[{_cnetwork.N_OUT}][L], "
                       f"NH{js}[{_cnetwork.N_OUT}][L]; {{ double HL[L], HH[L]; v_hull({a(ha)}, {a(hb)}, HL, HH); "
-                      f"{networks.pair(nprog, order_of(need[sup]), need[sup])}({a(sl)}, {a(sr)}, HL, HH, "
+                      f"{networks.pair(nprog, order_of(need[pk]), need[pk])}({a(sl)}, {a(sr)}, HL, HH, "
                       f"NL{j}, NH{j}, NL{js}, NH{js}); }} ")
             elif key not in net_calls:
                 j = net_calls[key] = len(net_calls)
-                fn = networks.network(nprog, order_of(need[key]), need[key], key in values)
+                fn = networks.network(nprog, order_of(need[key]), need[key], key in values, key in lefts)
                 st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L]; "
                       f"{fn}({a(sl)}, {a(sr)}, NL{j}, NH{j}); ")
             j, q = net_calls[key], _cnetwork.slot(da, db, i_out)
@@ -1306,12 +1311,13 @@ def _unpack_slots(ol: np.ndarray, oh: np.ndarray) -> tuple[np.ndarray, ...]:
     return out[0], out[3], out[1], out[4], out[2], out[5]
 
 
-def network_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, order: int = 2,
-                      needed: int = 2) -> tuple[np.ndarray, ...] | None:
+def network_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, order: int = 2, needed: int = 2,
+                      value: bool = True, right: bool = False) -> tuple[np.ndarray, ...] | None:
     """The compiled engine's enclosure of a network program over boxes of readings [lo, hi]
     (n, 2), as :meth:`bvtheory.network.Program.enclose_derivatives`: (value lo, hi (n, 2),
     gradient lo, hi (n, 2, 2), Hessian lo, hi (n, 2, 2, 2)); NaN: unknown. The network's C of
-    :mod:`bvtheory.proofs._cnetwork` (``needed``: see :func:`~bvtheory.proofs._cnetwork.network_source`),
+    :mod:`bvtheory.proofs._cnetwork` (``needed``, ``value``, ``right``: see
+    :func:`~bvtheory.proofs._cnetwork.network_source`),
     compiled on its own (for tests and comparisons); None when it cannot be compiled."""
     if not _cnetwork.translatable(prog):
         raise ValueError("the network has an operation without a C form (see bvtheory.proofs._cnetwork)")
@@ -1332,7 +1338,7 @@ int bv_network(int64_t n, const double* lo, const double* hi, double* ol, double
 }}
 """
     source = (f"#define L {LANES}\n" + RUNTIME + VECTOR_OPS + _cnetwork.RUNTIME
-              + _cnetwork.network_source(prog, "n0", order, needed) + entry)
+              + _cnetwork.network_source(prog, "n0", order, needed, value=value, right=right) + entry)
     path = compiled.shared_object_of_source("bv_network", source, CFLAGS, LIBS, fallback="no C enclosure")
     if path is None:
         return None

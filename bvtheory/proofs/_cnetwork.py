@@ -94,8 +94,8 @@ N_OUT_DIAG = 6
 #: Columns of a vector per lane of a diagonal enclosure by derivative order: value, u', u''.
 COLUMNS_DIAG = {0: 1, 1: 2, 2: 3}
 #: The directions of the readings whose derivatives a pass propagates: both readings (the
-#: gradient and the Hessian), or the diagonal (1, 1).
-_DIRECTIONS = {False: np.eye(2), True: np.ones((2, 1))}
+#: gradient and the Hessian), the diagonal (1, 1), or s_r alone (d_r v: the slope's readers).
+_DIRECTIONS = {"both": np.eye(2), "diagonal": np.ones((2, 1)), "right": np.array([[0.0], [1.0]])}
 #: Lane batches each enclosure function keeps (per thread) to return again for the same inputs
 #: (boxes, and the centres of their mean-value forms).
 KEEP = 4
@@ -351,14 +351,14 @@ static void act_bounds(int kind, double zl, double zh, double c0, double c1, int
 """
 
 
-def _exact_gradients(prog: Any, diag: bool = False) -> dict[int, np.ndarray]:
+def _exact_gradients(prog: Any, directions: str = "both") -> dict[int, np.ndarray]:
     """The vectors of ``prog`` whose gradient columns are constants known here and whose Hessian
     is exactly 0, with their gradients (w x 2; with ``diag`` their derivatives along (1, 1), w x 1):
     the readings (the identity; (1, 1)), and an affine layer of such a vector where W G is exactly
     a double in every entry (so W e_j of the readings: a column of W; W (1, 1): its row sums).
     Their derivative columns are not propagated; an affine layer of one computes its value
     columns only, an activation of one reads the constants."""
-    exact: dict[int, np.ndarray] = {0: _DIRECTIONS[diag]}
+    exact: dict[int, np.ndarray] = {0: _DIRECTIONS[directions]}
     for k, op in enumerate(prog.ops):
         if op[0] != "affine" or op[1] not in exact:
             continue
@@ -390,21 +390,26 @@ def _product_bounds(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: bool = False,
-               xtag: str | None = None) -> tuple[str, str, str]:
+               xtag: str | None = None, right: bool = False) -> tuple[str, str, str]:
     """(weights, constants, function) C of the forward interval pass of order ``order``:
     ``net_<tag>_f<order>`` maps readings il, ih [2][L] to the 12 output slots [12][L] (slots above
     the order: NaN); with ``diag`` the derivatives are taken along the direction (1, 1) (the
     readings il[0] = il[1]: the outputs at equal readings), into the 6 slots of
     :func:`diagonal_slot`. The weight arrays are named by ``dtag`` (default ``tag``): functions of
     the same network share them; the exact derivative columns' arrays (which depend on the
-    directions) by ``xtag`` (default ``dtag``, and a "D" before it with ``diag``)."""
+    directions) by ``xtag`` (default ``dtag``, and a "D" before it with ``diag``). With ``right``
+    (order 1 at most) only the derivatives in s_r are propagated: the value and d_r v_i (slots 3
+    and 5; the others NaN), the same bits as those columns of the pass in both readings."""
     dtag = tag if dtag is None else dtag
-    xtag = (("D" if diag else "") + dtag) if xtag is None else xtag
-    nd = 1 if diag else 2                          # derivative directions
-    nc = (COLUMNS_DIAG if diag else COLUMNS)[order]
+    directions = "diagonal" if diag else "right" if right else "both"
+    xtag = ({"diagonal": "D", "right": "R"}.get(directions, "") + dtag) if xtag is None else xtag
+    nd = 2 if directions == "both" else 1          # derivative directions
+    if right and order > 1:
+        raise ValueError("a pass in s_r alone is of order 1 at most")
+    nc = (COLUMNS if directions == "both" else COLUMNS_DIAG)[order]
     n_out = N_OUT_DIAG if diag else N_OUT
     # the second-derivative columns (1 + nd + q) as pairs (a, b) of first-derivative columns
-    pairs = [(1, 1)] if diag else [(1, 1), (1, 2), (2, 2)]
+    pairs = [(1, 1)] if nd == 1 else [(1, 1), (1, 2), (2, 2)]
     M = f"{nc} * L"
     widths = prog.widths
     data: list[str] = []      # the weights (shared by every function of the network)
@@ -415,7 +420,7 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
     body.append("  for (int e = 0; e < 2; ++e) for (int i = 0; i < L; ++i) {")
     body.append("    V0l[e][i] = il[e][i]; V0h[e][i] = ih[e][i];")
     if order >= 1:
-        unit = "1.0" if diag else "e == j"
+        unit = {"both": "e == j", "diagonal": "1.0", "right": "e == 1"}[directions]
         body.append(f"    for (int j = 0; j < {nd}; ++j) {{ V0l[e][(1 + j) * L + i] = {unit}; "
                     f"V0h[e][(1 + j) * L + i] = {unit}; }}")
     if order >= 2:
@@ -424,7 +429,7 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
     body.append("  }")
     # vectors whose derivative columns are constants (written here, not propagated): the arrays
     # are written whatever the order (functions of one network share them)
-    exact = _exact_gradients(prog, diag)
+    exact = _exact_gradients(prog, directions)
     for x, G in exact.items():
         xdata.append(_array(f"XG{xtag}_{x}", G))
     known = set(exact) if order >= 1 else set()   # (at order 0 there are no derivative columns)
@@ -581,8 +586,8 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
                              f"&V{v}l[e][j * L + i], &V{v}h[e][j * L + i]);")
             if order >= 2 and x not in known:
                 lines.append(f"  for (int e = 0; e < {w}; ++e) for (int q = 0; q < {len(pairs)}; ++q) {{")
-                ca = "1" if diag else "1 + (q == 2)"
-                cb = "1" if diag else "1 + (q > 0)"
+                ca = "1" if nd == 1 else "1 + (q == 2)"
+                cb = "1" if nd == 1 else "1 + (q > 0)"
                 lines.append(f"    const int a = {ca}, b = {cb}, hc = ({1 + nd} + q) * L;")
                 lines.append("    for (int i = 0; i < L; ++i) {")
                 lines.append("      double pl, ph, ql, qh, tl, th;")
@@ -602,6 +607,8 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
         src: tuple[int, int] | None
         if diag:
             src = (s % 2, s // 2) if s // 2 <= order else None
+        elif right:   # value; d_r v_i in slots 3 and 5
+            src = (s, 0) if s < 2 else ((s - 2) // 2, 1) if s in (3, 5) and order >= 1 else None
         elif s < 2:
             src = (s, 0)
         elif s < 6:
@@ -620,7 +627,7 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
 
 
 def network_source(prog: Any, tag: str, order: int = 2, needed: int = 2, data: str | None = None,
-                   consts: bool | None = None, value: bool = True) -> str:
+                   consts: bool | None = None, value: bool = True, right: bool = False) -> str:
     """C of ``net_<tag>(al, ah, bl, bh, ol, oh)``: the enclosure of the network ``prog`` over the
     lane boxes of readings [al, ah] x [bl, bh] (each [L]) into the 12 output slots ([12][L], see
     :func:`slot`), of derivative order ``order`` (1 or 2) with the mean-value forms. Where every
@@ -631,15 +638,23 @@ def network_source(prog: Any, tag: str, order: int = 2, needed: int = 2, data: s
     constant derivative columns are written here (default: where the weights are; they are named
     by ``data``'s tag and shared by every function of the network but its diagonal ones). Without
     ``value`` (no reader of the value) an order-1 enclosure has no mean-value form (it tightens
-    the value only) and no centre: the same derivatives, the value not met with the form."""
+    the value only) and no centre: the same derivatives, the value not met with the form. With
+    ``right`` (order 1 without ``value``: readers of d_r v only) only the s_r column of the
+    gradient is propagated (the value and slots 3 and 5; the same bits as the full pass's)."""
+    if right and (order != 1 or value):
+        raise ValueError("a pass in s_r alone is for an order-1 enclosure whose value is not read")
     if order not in (1, 2):
         raise ValueError(f"`order` must be 1 or 2, got {order!r}")
     low_order = min(max(int(needed), order - 1), order)
     dtag = tag if data is None else data
     arrays, xarrays, low = _forward_c(prog, tag, order - 1, dtag)
     write = data is None if consts is None else consts
-    parts = [arrays if data is None else "", xarrays if write else "", low,   # (once per network)
-             _forward_c(prog, tag, order, dtag)[2]]
+    parts = [arrays if data is None else "", xarrays if write else "", low]   # (once per network)
+    if right:   # its own constants (the directions' exact columns)
+        _, rconsts, f = _forward_c(prog, tag, order, dtag, right=True, xtag="R" + tag)
+        parts += [rconsts, f]
+    else:
+        parts.append(_forward_c(prog, tag, order, dtag)[2])
     grad_mv = ""
     if order == 2:
         grad_mv = """
