@@ -11,10 +11,12 @@ minutes), for F = 3 - s (a Connection), the same as a 2-2 network (an ONNX-like 
 2-64-64-2 tanh policy (SB3's default MlpPolicy size) added to 3 - s on each side, so that it has
 an attracting rest pose to reach; each on the compiled interval engine (the default; a network's
 enclosures in generated C, :mod:`bvtheory.proofs._cnetwork`) and, for F = 3 - s and the 2-64-64-2
-policy, on the NumPy engine (the reference). Each proof is run twice: the first call builds the
-map's programs and compiles the engine into the fresh cache (``first_seconds``), the second is
-reported (``seconds``). Ratios are to the connection's row on the compiled engine: of the time,
-and of the interval Euler steps (which do not depend on the load).
+policy, on the NumPy engine (the reference). The first call of each proof builds the map's
+programs and compiles the engine into the fresh cache (``first_seconds``); then the proof is timed
+:data:`REPEATS` more times on the compiled engine (once on the NumPy engine) and the least time is
+reported (``seconds``; on a shared 2-core machine one run of a 30 ms proof is mostly noise).
+Ratios are to the connection's row on the compiled engine: of the time, and of the interval Euler
+steps (which do not depend on the load).
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ import numpy as np
 OUT = Path(__file__).resolve().parent / "policy_proof.json"
 #: The proofs timed: (name, keyword arguments of bv.prove_basin).
 MODES = (("16, depth 2", {"resolution": 16, "max_depth": 2}),)
+#: Timed runs of each proof on the compiled engine after the first call (the least is reported).
+REPEATS = 5
 
 
 def tanh_policy(hidden: int = 64, seed: int = 0):  # type: ignore[no-untyped-def]
@@ -72,9 +76,12 @@ def main() -> None:
             t0 = time.perf_counter()
             bv.prove_basin(veh, attractor=att, **kw)           # builds the map's programs, compiles
             first = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            pr = bv.prove_basin(veh, attractor=att, **kw)
-            row[mode] = {"seconds": time.perf_counter() - t0, "first_seconds": first, "reach": pr.reach,
+            times = []
+            for _ in range(1 if "NumPy engine" in name else REPEATS):
+                t0 = time.perf_counter()
+                pr = bv.prove_basin(veh, attractor=att, **kw)
+                times.append(time.perf_counter() - t0)
+            row[mode] = {"seconds": min(times), "first_seconds": first, "runs": len(times), "reach": pr.reach,
                          "leave": pr.leave,
                          "unresolved": pr.unresolved, "cells": int(pr.stats["pushed"]),
                          "steps": int(pr.stats["steps"]), "engine": pr.stats["engine"],
