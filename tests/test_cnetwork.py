@@ -80,6 +80,133 @@ def test_the_c_enclosures_contain_the_float_network_and_the_numpy_enclosures(act
         assert np.isnan(c[4]).any()
 
 
+@pytest.mark.parametrize("act", ["tanh", "sigmoid", "relu", "softplus", "identity"])
+def test_the_c_diagonal_enclosures_contain_the_float_network_and_the_numpy_ones(act):
+    """The outputs at equal readings u_i(s) = v_i(s, s), u', u'' (one forward-mode direction
+    (1, 1)): every order and needed order of the compiled form holds the float network at random
+    points and the NumPy enclosure's midpoint, as narrow within 5% (or rounding-level absolute)."""
+    prog = _program(act, seed=3)
+    lo, hi = (b[:, 0] for b in _boxes(2000, seed=5))
+    a = prog.enclose_diagonal(lo, hi)
+    rng = np.random.default_rng(8)
+    wide = (hi - lo) > 1e-11
+    for order, needed in ((2, 2), (2, 1), (1, 1), (1, 0)):
+        c = _cengine.diagonal_enclosure(prog, lo, hi, order, needed)
+        if c is None:
+            pytest.skip("no C compiler")
+        for _ in range(3):
+            x = lo + (hi - lo) * rng.uniform(size=lo.shape)
+            v, g, h = prog.forward(np.column_stack([x, x]), 2)
+            for k, u in enumerate((v, g.sum(axis=-1), h.sum(axis=(-2, -1)))):
+                known = ~np.isnan(c[2 * k])
+                assert np.all((c[2 * k][known] <= u[known]) & (u[known] <= c[2 * k + 1][known]))
+        for k in range(order + 1):
+            known = ~(np.isnan(a[2 * k]) | np.isnan(c[2 * k]))
+            m = 0.5 * (a[2 * k] + a[2 * k + 1])[known]
+            assert np.all((c[2 * k][known] <= m) & (m <= c[2 * k + 1][known]))
+            if order == 2:
+                wa, wc = a[2 * k + 1] - a[2 * k], c[2 * k + 1] - c[2 * k]
+                sel = known & wide[:, None]
+                assert np.all(wc[sel] <= 1.05 * wa[sel] + 1e-10 * (1 + np.abs(a[2 * k][sel])))
+                assert np.mean(np.isnan(c[2 * k])) <= np.mean(np.isnan(a[2 * k])) + 0.01
+        assert np.isnan(c[4]).all() == (order == 1)
+
+
+def test_a_broken_c_diagonal_enclosure_would_be_caught():
+    """The test above can fail: a network 1e-6 off the float network's weights misses it."""
+    prog = _program("tanh", seed=3)
+    ops = prog.to_list()
+    ops[0][2][0][0] += 1e-6
+    lo, hi = (b[:, 0] for b in _boxes(2000, seed=5))
+    c = _cengine.diagonal_enclosure(Program(ops), lo, hi)
+    if c is None:
+        pytest.skip("no C compiler")
+    x = 0.5 * (lo + hi)
+    v = prog.forward(np.column_stack([x, x]), 0)[0]
+    assert np.sum((v < c[0]) | (v > c[1])) > 100
+
+
+def _within_boxes(n: int, seed: int) -> tuple[np.ndarray, ...]:
+    """Boxes of readings (s_l, s_r) and the boxes (s_l, hull(s_r, s_l)) that contain them, as the
+    Jacobian program meets them (the two readings of nearby sensors: s_r within +-0.05 of s_l)."""
+    rng = np.random.default_rng(seed)
+    c = rng.uniform(-1, 5, (n, 1)) + np.column_stack([np.zeros(n), rng.uniform(-0.05, 0.05, n)])
+    w = 10 ** rng.uniform(-12, -1, (n, 2))
+    lo, hi = c - w, c + w
+    slo, shi = lo.copy(), hi.copy()
+    slo[:, 1], shi[:, 1] = np.minimum(lo[:, 0], lo[:, 1]), np.maximum(hi[:, 0], hi[:, 1])
+    return lo, hi, slo, shi
+
+
+@pytest.mark.parametrize("act", ["tanh", "sigmoid", "relu", "softplus", "identity"])
+def test_a_pair_of_enclosures_holds_the_float_network_nearly_as_narrow_as_each_box_s_own(act):
+    """The enclosures over a box and over a box that contains it from one order-2 pass (the
+    mean-value forms about the smaller box's centre) hold the float network at random points of
+    each box and the NumPy pair's midpoints; for a smooth network the smaller box's value and
+    gradient are nearly as narrow as its own enclosure's (measured medians 1.00 and 1.05-1.20),
+    the containing box's value and gradient as narrow as its own's within 5% in the median."""
+    prog = _program(act, seed=3)
+    lo, hi, slo, shi = _within_boxes(2000, seed=9)
+    pair = _cengine.pair_enclosure(prog, lo, hi, slo, shi)
+    if pair is None:
+        pytest.skip("no C compiler")
+    ref = prog.enclose_pair(lo, hi, slo, shi)
+    rng = np.random.default_rng(10)
+    for (a, b), c, r in zip(((lo, hi), (slo, shi)), pair, ref):
+        for _ in range(3):
+            x = a + (b - a) * rng.uniform(size=a.shape)
+            for v, (el, eh) in zip(prog.forward(x, 2), ((c[0], c[1]), (c[2], c[3]), (c[4], c[5]))):
+                known = ~np.isnan(el)
+                assert np.all((el[known] <= v[known]) & (v[known] <= eh[known]))
+        for k in (0, 2, 4):
+            known = ~(np.isnan(r[k]) | np.isnan(c[k]))
+            m = 0.5 * (r[k] + r[k + 1])[known]
+            assert np.all((c[k][known] <= m) & (m <= c[k + 1][known]))
+    if act in ("relu", "identity"):   # (unbounded curvature at the kinks; exact where linear)
+        return
+    wide = (hi - lo).max(axis=1) > 1e-11
+    for (a, b), c, bounds in zip(((lo, hi), (slo, shi)), pair, ((1.02, 1.3), (1.05, 1.05))):
+        own = _cengine.network_enclosure(prog, a, b)
+        assert own is not None
+        for k, bound in zip((0, 2), bounds):
+            known = ~(np.isnan(own[k]) | np.isnan(c[k])) & wide.reshape((-1,) + (1,) * (own[k].ndim - 1))
+            ratio = (c[k + 1] - c[k])[known] / (own[k + 1] - own[k])[known]
+            assert np.median(ratio) < bound
+
+
+def test_a_pair_whose_box_is_not_contained_would_be_caught():
+    """The test above can fail: containing boxes shifted off the boxes do not enclose them."""
+    prog = _program("tanh", seed=3)
+    lo, hi, slo, shi = _within_boxes(2000, seed=9)
+    shift = 0.5 * (shi - slo) + 1e-3
+    lo2, hi2 = lo + shift * [0, 1], hi + shift * [0, 1]
+    pair = _cengine.pair_enclosure(prog, lo2, hi2, slo, shi)
+    if pair is None:
+        pytest.skip("no C compiler")
+    v = prog.forward(hi2, 0)[0]
+    c = pair[0]
+    assert np.sum((v < c[0]) | (v > c[1])) > 100
+
+
+def test_an_order_1_enclosure_in_s_r_alone_is_the_full_pass_s_value_and_d_r_columns():
+    """Readers of d_r v only (the image program's policy slope): the pass in s_r alone gives the
+    same bits as the pass in both readings in the value and d_r v (forward-mode columns do not
+    interact), the other slots unknown."""
+    prog = _program("tanh", seed=3)
+    lo, hi = _boxes(2000, seed=12)
+    full = _cengine.network_enclosure(prog, lo, hi, 1, 1, value=False)
+    if full is None:
+        pytest.skip("no C compiler")
+    right = _cengine.network_enclosure(prog, lo, hi, 1, 1, value=False, right=True)
+    assert right is not None
+    for k in (0, 1):
+        assert np.array_equal(right[k], full[k], equal_nan=True)
+    for k in (2, 3):
+        assert np.array_equal(right[k][:, :, 1], full[k][:, :, 1], equal_nan=True)
+        assert np.isnan(right[k][:, :, 0]).all() and not np.isnan(full[k][:, :, 0]).all()
+    assert np.isnan(right[4]).all()
+
+
 def test_a_broken_c_enclosure_would_be_caught():
     """The test above can fail: a network whose weights differ by 1e-6 from the float network's
     is not enclosed at some of the narrow boxes."""

@@ -479,20 +479,51 @@ class _Networks:
         self.parts: list[str] = []
         self._tags: dict[tuple, str] = {}
         self._data: dict[int, str] = {}
+        self._consts: dict[int, str] = {}     # the diagonal functions' constants
+        self._written: set[int] = set()          # networks whose other constants are written
         self._mv: dict[int, str] = {}
         self._keep: list[Any] = []
 
-    def network(self, prog: Any, order: int, needed: int) -> str:
+    def network(self, prog: Any, order: int, needed: int, value: bool = True, left: bool = True) -> str:
         """The name of the enclosure function of the network program ``prog`` of derivative order
-        ``order`` whose readers need derivatives up to ``needed``."""
+        ``order`` whose readers need derivatives up to ``needed`` (and the value, with ``value``;
+        derivatives in s_l, with ``left``)."""
         needed = min(max(int(needed), order - 1), order)   # (the orders network_source tells apart)
-        key = (id(prog), order, needed)
+        value = value or order != 1                        # (only order 1 skips anything without it)
+        right = not value and not left                     # (then only d_r v is read)
+        key = (id(prog), order, needed) + (() if value else ("no value",)) + (("right",) if right else ())
         if key not in self._tags:
             tag = f"n{len(self._tags)}"
             data = self._data.get(id(prog))   # the network's weights once, whatever the orders
-            self.parts.append(_cnetwork.network_source(prog, tag, order, needed, data))
+            self.parts.append(_cnetwork.network_source(prog, tag, order, needed, data,
+                                                       id(prog) not in self._written, value, right))
             self._tags[key] = tag
             self._data.setdefault(id(prog), tag)
+            self._written.add(id(prog))
+            self._keep.append(prog)
+        return f"net_{self._tags[key]}"
+
+    def pair(self, prog: Any, order: int, needed: int) -> str:
+        """The name of ``net_<tag>_pair`` (:func:`bvtheory.proofs._cnetwork.pair_source`) beside the
+        order-2 enclosure function of :meth:`network`."""
+        name = self.network(prog, order, needed)
+        if ("pair", name) not in self._tags:
+            self.parts.append(_cnetwork.pair_source(name[4:], min(max(int(needed), order - 1), order)))
+            self._tags[("pair", name)] = name
+        return f"{name}_pair"
+
+    def diagonal(self, prog: Any, order: int, needed: int) -> str:
+        """The name of the enclosure function of the network program ``prog``'s outputs at equal
+        readings (:func:`bvtheory.proofs._cnetwork.diagonal_source`)."""
+        needed = min(max(int(needed), order - 1), order)
+        key = (id(prog), "diagonal", order, needed)
+        if key not in self._tags:
+            tag = f"d{len(self._tags)}"
+            self.parts.append(_cnetwork.diagonal_source(prog, tag, order, needed, self._data.get(id(prog)),
+                                                        self._consts.get(id(prog))))
+            self._tags[key] = tag
+            self._data.setdefault(id(prog), tag)
+            self._consts.setdefault(id(prog), tag)
             self._keep.append(prog)
         return f"net_{self._tags[key]}"
 
@@ -587,10 +618,34 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
     lines = [signature + " {", f"  double l[{nslots}][L], h[{nslots}][L];"]
     net_calls: dict[tuple, int] = {}
     need: dict[tuple, int] = {}   # the derivative order each enclosure's instructions read
+    values: set[tuple] = set()    # the enclosures whose value an instruction reads
+    lefts: set[tuple] = set()     # the enclosures of which an instruction reads a derivative in s_l
     for op in prog.tape:
         if op[0] == "net":
             k = (id(op[1]), op[5], op[6])
             need[k] = 0 if value_only else max(need.get(k, 0), op[3] + op[4])
+            if value_only or op[3] + op[4] == 0:
+                values.add(k)
+            if value_only or op[3] > 0:
+                lefts.add(k)
+        elif op[0] == "dnet":
+            k = (id(op[1]), "diagonal", op[4])
+            need[k] = 0 if value_only else max(need.get(k, 0), op[3])
+    # an order-2 enclosure over (s_l, s_r) whose program also encloses the network over (s_l,
+    # hull(s_r, s_l)), a box that contains it: both by one order-2 pass over the containing box
+    # (_cnetwork.pair_source), written where the first of them is read
+    # (smooth networks only: at a relu's or a clip's kink the Hessian is unbounded, and the
+    # containing box's gradient would be all that is left)
+    hulls = {(op[1], op[2]): n_in + t for t, op in enumerate(prog.tape) if op[0] == "hull"}
+    containing: dict[tuple, tuple[int, tuple]] = {}
+    for op in prog.tape:
+        if op[0] != "net" or value_only or not _cnetwork.smooth(op[1]):
+            continue
+        k = (id(op[1]), op[5], op[6])
+        for hk in ((op[6], op[5]), (op[5], op[6])):
+            sup = (id(op[1]), op[5], hulls.get(hk, -1))
+            if sup in need and order_of(need[k]) == 2 and order_of(need[sup]) == 2 and k not in containing:
+                containing[k] = (sup[2], hk)
     for i in range(n_in):
         lo_src, hi_src = input_src[i]
         lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {lo_src}; h[{i}][i] = {hi_src}; }}")
@@ -648,11 +703,31 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
             _, nprog, i_out, da, db, sl, sr = op
             key = (id(nprog), sl, sr)
             st = ""
+            pk = (id(nprog), sl, containing[key][0]) if key in containing else None
+            if key not in net_calls and pk is not None and pk not in net_calls:
+                ha, hb = containing[key][1]
+                j = net_calls[key] = len(net_calls)
+                js = net_calls[pk] = len(net_calls)
+                st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L], NL{js}[{_cnetwork.N_OUT}][L], "
+                      f"NH{js}[{_cnetwork.N_OUT}][L]; {{ double HL[L], HH[L]; v_hull({a(ha)}, {a(hb)}, HL, HH); "
+                      f"{networks.pair(nprog, order_of(need[pk]), need[pk])}({a(sl)}, {a(sr)}, HL, HH, "
+                      f"NL{j}, NH{j}, NL{js}, NH{js}); }} ")
+            elif key not in net_calls:
+                j = net_calls[key] = len(net_calls)
+                fn = networks.network(nprog, order_of(need[key]), need[key], key in values, key in lefts)
+                st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L]; "
+                      f"{fn}({a(sl)}, {a(sr)}, NL{j}, NH{j}); ")
+            j, q = net_calls[key], _cnetwork.slot(da, db, i_out)
+            st += f"for (int i = 0; i < L; ++i) {{ l[{s}][i] = NL{j}[{q}][i]; h[{s}][i] = NH{j}[{q}][i]; }}"
+        elif kind == "dnet" and networks is not None:
+            _, nprog, i_out, dk, sx = op
+            key = (id(nprog), "diagonal", sx)
+            st = ""
             if key not in net_calls:
                 j = net_calls[key] = len(net_calls)
-                st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L]; "
-                      f"{networks.network(nprog, order_of(need[key]), need[key])}({a(sl)}, {a(sr)}, NL{j}, NH{j}); ")
-            j, q = net_calls[key], _cnetwork.slot(da, db, i_out)
+                st = (f"double NL{j}[{_cnetwork.N_OUT_DIAG}][L], NH{j}[{_cnetwork.N_OUT_DIAG}][L]; "
+                      f"{networks.diagonal(nprog, order_of(need[key]), need[key])}({a(sx)}, NL{j}, NH{j}); ")
+            j, q = net_calls[key], _cnetwork.diagonal_slot(dk, i_out)
             st += f"for (int i = 0; i < L; ++i) {{ l[{s}][i] = NL{j}[{q}][i]; h[{s}][i] = NH{j}[{q}][i]; }}"
         elif kind == "mv" and networks is not None:
             st = f"{networks.mean_value(op[1], order_of)}({a(op[2])}, {out});"
@@ -1449,12 +1524,108 @@ class CEngine:
         return ol, oh, jl, jh, cut.astype(bool)
 
 
-def network_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, order: int = 2,
-                      needed: int = 2) -> tuple[np.ndarray, ...] | None:
+def diagonal_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, order: int = 2,
+                       needed: int = 2) -> tuple[np.ndarray, ...] | None:
+    """The compiled engine's enclosure of a network program's outputs at equal readings over
+    intervals [lo, hi] (n,) of s, as :meth:`bvtheory.network.Program.enclose_diagonal`: (value lo,
+    hi, d/ds lo, hi, d^2/ds^2 lo, hi), each (n, 2); NaN: unknown. The C of
+    :func:`bvtheory.proofs._cnetwork.diagonal_source`, compiled on its own (for tests and
+    comparisons); None when it cannot be compiled."""
+    if not _cnetwork.translatable(prog):
+        raise ValueError("the network has an operation without a C form (see bvtheory.proofs._cnetwork)")
+    n_out = _cnetwork.N_OUT_DIAG
+    entry = f"""
+int bv_diagonal(int64_t n, const double* lo, const double* hi, double* ol, double* oh) {{
+  double xl[L], xh[L], rl[{n_out}][L], rh[{n_out}][L];
+  for (int64_t s = 0; s < n; s += L) {{
+    for (int i = 0; i < L; ++i) {{ int64_t b = s + i < n ? s + i : n - 1; xl[i] = lo[b]; xh[i] = hi[b]; }}
+    net_d0(xl, xh, rl, rh);
+    for (int i = 0; i < L && s + i < n; ++i)
+      for (int q = 0; q < {n_out}; ++q) {{
+        ol[(s + i) * {n_out} + q] = rl[q][i]; oh[(s + i) * {n_out} + q] = rh[q][i]; }}
+  }}
+  return 0;
+}}
+"""
+    source = (f"#define L {LANES}\n" + RUNTIME + VECTOR_OPS + _cnetwork.RUNTIME
+              + _cnetwork.diagonal_source(prog, "d0", order, needed) + entry)
+    path = compiled.shared_object_of_source("bv_diagonal", source, CFLAGS, LIBS, fallback="no C enclosure")
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    lo = np.ascontiguousarray(np.ravel(lo), float)
+    hi = np.ascontiguousarray(np.ravel(hi), float)
+    n = lo.shape[0]
+    ol, oh = np.empty((n, n_out)), np.empty((n, n_out))
+    lib.bv_diagonal(ctypes.c_int64(n), _ptr(lo), _ptr(hi), _ptr(ol), _ptr(oh))
+    return tuple(o[:, 2 * k:2 * k + 2] for k in range(3) for o in (ol, oh))
+
+
+def pair_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, slo: np.ndarray,
+                   shi: np.ndarray) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]] | None:
+    """The compiled engine's order-2 enclosures of a network program over boxes of readings [lo,
+    hi] (n, 2) and over boxes [slo, shi] that contain them with the same first reading
+    (:func:`bvtheory.proofs._cnetwork.pair_source`), each in the layout of
+    :func:`network_enclosure`; for tests and comparisons; None when it cannot be compiled."""
+    if not _cnetwork.translatable(prog):
+        raise ValueError("the network has an operation without a C form (see bvtheory.proofs._cnetwork)")
+    n_out = _cnetwork.N_OUT
+    entry = f"""
+int bv_pair(int64_t n, const double* lo, const double* hi, const double* slo, const double* shi,
+            double* ol, double* oh, double* pl, double* ph) {{
+  double al[L], ah[L], bl[L], bh[L], cl[L], ch[L], sl[{n_out}][L], sh[{n_out}][L];
+  double rl[{n_out}][L], rh[{n_out}][L];
+  for (int64_t s = 0; s < n; s += L) {{
+    for (int i = 0; i < L; ++i) {{
+      int64_t b = s + i < n ? s + i : n - 1;
+      al[i] = lo[2 * b]; ah[i] = hi[2 * b]; bl[i] = lo[2 * b + 1]; bh[i] = hi[2 * b + 1];
+      cl[i] = slo[2 * b + 1]; ch[i] = shi[2 * b + 1];
+    }}
+    net_n0_pair(al, ah, bl, bh, cl, ch, rl, rh, sl, sh);
+    for (int i = 0; i < L && s + i < n; ++i)
+      for (int q = 0; q < {n_out}; ++q) {{
+        ol[(s + i) * {n_out} + q] = rl[q][i]; oh[(s + i) * {n_out} + q] = rh[q][i];
+        pl[(s + i) * {n_out} + q] = sl[q][i]; ph[(s + i) * {n_out} + q] = sh[q][i]; }}
+  }}
+  return 0;
+}}
+"""
+    source = (f"#define L {LANES}\n" + RUNTIME + VECTOR_OPS + _cnetwork.RUNTIME
+              + _cnetwork.network_source(prog, "n0", 2, 2) + "\n" + _cnetwork.pair_source("n0", 2) + entry)
+    path = compiled.shared_object_of_source("bv_pair", source, CFLAGS, LIBS, fallback="no C enclosure")
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    lo, hi = np.ascontiguousarray(lo, float), np.ascontiguousarray(hi, float)
+    slo = np.ascontiguousarray(np.column_stack([lo[:, 0], np.asarray(slo, float)[:, 1]]))
+    shi = np.ascontiguousarray(np.column_stack([hi[:, 0], np.asarray(shi, float)[:, 1]]))
+    n = lo.shape[0]
+    ol, oh, pl, ph = (np.empty((n, n_out)) for _ in range(4))
+    lib.bv_pair(ctypes.c_int64(n), *(_ptr(a) for a in (lo, hi, slo, shi, ol, oh, pl, ph)))
+    return _unpack_slots(ol, oh), _unpack_slots(pl, ph)
+
+
+def _unpack_slots(ol: np.ndarray, oh: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(value lo, hi (n, 2), gradient lo, hi (n, 2, 2), Hessian lo, hi (n, 2, 2, 2)) of the 12
+    output slots of a network enclosure (:func:`bvtheory.proofs._cnetwork.slot`)."""
+    n = ol.shape[0]
+    out: list[np.ndarray] = []
+    for o in (ol, oh):
+        v = o[:, :2]
+        g = o[:, 2:6].reshape(n, 2, 2)
+        h3 = o[:, 6:].reshape(n, 2, 3)
+        h = np.stack([h3[:, :, 0], h3[:, :, 1], h3[:, :, 1], h3[:, :, 2]], axis=-1).reshape(n, 2, 2, 2)
+        out += [v, g, h]
+    return out[0], out[3], out[1], out[4], out[2], out[5]
+
+
+def network_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, order: int = 2, needed: int = 2,
+                      value: bool = True, right: bool = False) -> tuple[np.ndarray, ...] | None:
     """The compiled engine's enclosure of a network program over boxes of readings [lo, hi]
     (n, 2), as :meth:`bvtheory.network.Program.enclose_derivatives`: (value lo, hi (n, 2),
     gradient lo, hi (n, 2, 2), Hessian lo, hi (n, 2, 2, 2)); NaN: unknown. The network's C of
-    :mod:`bvtheory.proofs._cnetwork` (``needed``: see :func:`~bvtheory.proofs._cnetwork.network_source`),
+    :mod:`bvtheory.proofs._cnetwork` (``needed``, ``value``, ``right``: see
+    :func:`~bvtheory.proofs._cnetwork.network_source`),
     compiled on its own (for tests and comparisons); None when it cannot be compiled."""
     if not _cnetwork.translatable(prog):
         raise ValueError("the network has an operation without a C form (see bvtheory.proofs._cnetwork)")
@@ -1475,7 +1646,7 @@ int bv_network(int64_t n, const double* lo, const double* hi, double* ol, double
 }}
 """
     source = (f"#define L {LANES}\n" + RUNTIME + VECTOR_OPS + _cnetwork.RUNTIME
-              + _cnetwork.network_source(prog, "n0", order, needed) + entry)
+              + _cnetwork.network_source(prog, "n0", order, needed, value=value, right=right) + entry)
     path = compiled.shared_object_of_source("bv_network", source, CFLAGS, LIBS, fallback="no C enclosure")
     if path is None:
         return None
@@ -1485,14 +1656,7 @@ int bv_network(int64_t n, const double* lo, const double* hi, double* ol, double
     n = lo.shape[0]
     ol, oh = np.empty((n, _cnetwork.N_OUT)), np.empty((n, _cnetwork.N_OUT))
     lib.bv_network(ctypes.c_int64(n), _ptr(lo), _ptr(hi), _ptr(ol), _ptr(oh))
-    out: list[np.ndarray] = []
-    for o in (ol, oh):
-        v = o[:, :2]
-        g = o[:, 2:6].reshape(n, 2, 2)
-        h3 = o[:, 6:].reshape(n, 2, 3)
-        h = np.stack([h3[:, :, 0], h3[:, :, 1], h3[:, :, 1], h3[:, :, 2]], axis=-1).reshape(n, 2, 2, 2)
-        out += [v, g, h]
-    return out[0], out[3], out[1], out[4], out[2], out[5]
+    return _unpack_slots(ol, oh)
 
 
 def _target_spec(target: Any, dim: int) -> tuple[int, np.ndarray]:
@@ -1511,7 +1675,7 @@ def _translatable(prog: iv.Program) -> bool:
     operation of the network has one (:func:`bvtheory.proofs._cnetwork.translatable`), a mean-value
     node's only if its sub-program's have."""
     for op in prog.tape:
-        if op[0] == "net" and not _cnetwork.translatable(op[1]):
+        if op[0] in ("net", "dnet") and not _cnetwork.translatable(op[1]):
             return False
         if op[0] == "mv" and not _translatable(op[1]):
             return False

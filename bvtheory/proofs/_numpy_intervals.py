@@ -59,6 +59,7 @@ Examples
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from fractions import Fraction
@@ -399,6 +400,9 @@ class Program:
         elif getattr(e, "policy_node", None) is not None:  # a network policy's output (or derivative) node
             prog, i, a, b = e.policy_node
             slot = self._new(("net", prog, i, a, b, self._emit(e.args[0]), self._emit(e.args[1])))
+        elif getattr(e, "policy_diagonal", None) is not None:  # a network's output at equal readings
+            prog, i, k = e.policy_diagonal
+            slot = self._new(("dnet", prog, i, k, self._emit(e.args[0])))
         elif getattr(e, "mean_value_of", None) is not None:  # g(s) in g(c) + g'(s) (s - c), c the centre
             g = e.mean_value_of
             h = sp.Dummy("h", real=True)
@@ -437,6 +441,27 @@ class Program:
         self._slot[e] = slot
         return slot
 
+    @functools.cached_property
+    def _containing(self) -> dict[tuple, tuple[int, tuple[int, int]]]:
+        """The network enclosures over (s_l, s_r) whose program also encloses the same (smooth)
+        network over (s_l, hull(s_r, s_l)), a box that contains it
+        (both from one order-2 pass: :meth:`bvtheory.network.Program.enclose_pair`): key -> the
+        hull's slot and its arguments."""
+        from ..network import smooth
+
+        n_in = len(self.inputs)
+        hulls = {(op[1], op[2]): n_in + t for t, op in enumerate(self.tape) if op[0] == "hull"}
+        nets = {(id(op[1]), op[5], op[6]) for op in self.tape if op[0] == "net"}
+        out: dict[tuple, tuple[int, tuple[int, int]]] = {}
+        for op in self.tape:
+            if op[0] != "net" or not smooth(op[1]):
+                continue
+            key = (id(op[1]), op[5], op[6])
+            for hk in ((op[6], op[5]), (op[5], op[6])):
+                if (id(op[1]), op[5], hulls.get(hk, -1)) in nets and key not in out:
+                    out[key] = (hulls[hk], hk)
+        return out
+
     def __call__(self, lo: Sequence[np.ndarray], hi: Sequence[np.ndarray]) -> tuple[list[Pair], np.ndarray]:
         if len(lo) != len(self.inputs) or len(hi) != len(self.inputs):
             raise ValueError(f"expected {len(self.inputs)} input arrays, got {len(lo)}/{len(hi)}")
@@ -471,7 +496,9 @@ class Program:
             elif kind == "table":
                 v = self._table(op, vals)(vals[op[2]])
             elif kind == "net":
-                v = _network_node(op, vals, cache, shape)
+                v = _network_node(op, vals, cache, shape, self._containing)
+            elif kind == "dnet":
+                v = _diagonal_node(op, vals, cache, shape)
             elif kind == "mv":
                 v = _mean_value(op[1], vals[op[2]])
             elif kind == "hull":
@@ -491,22 +518,40 @@ class Program:
 _HESS_ENTRY = {(2, 0): (0, 0), (1, 1): (0, 1), (0, 2): (1, 1)}
 
 
-def _network_node(op: tuple, vals: list, cache: dict, shape: tuple) -> Pair:
+def _network_node(op: tuple, vals: list, cache: dict, shape: tuple, containing: dict | None = None) -> Pair:
     """A network policy's output i (or its derivative d^(a+b)/ds_l^a ds_r^b) over the boxes of
     readings (s_l, s_r): from the network's own interval bound propagation
     (:meth:`bvtheory.network.Program.enclose_derivatives`: value, gradient, Hessian, rounding
-    covered), one propagation per pair of reading slots and call. NaN: unknown."""
+    covered), one propagation per pair of reading slots and call; where ``containing`` names the
+    pair's hull (s_l, hull(a, b)), with the enclosure over that box
+    (:meth:`bvtheory.network.Program.enclose_pair`). NaN: unknown."""
     _, prog, i, a, b, sl, sr = op
     key = (id(prog), sl, sr)
     enc = cache.get(key)
     if enc is None:
-        L, R = vals[sl], vals[sr]
-        lo = np.stack([np.broadcast_to(L[0], shape).ravel(), np.broadcast_to(R[0], shape).ravel()], axis=1)
-        hi = np.stack([np.broadcast_to(L[1], shape).ravel(), np.broadcast_to(R[1], shape).ravel()], axis=1)
-        bad = np.asarray(~(lo <= hi).all(axis=1))
-        enc = prog.enclose_derivatives(np.where(bad[:, None], 0.0, lo), np.where(bad[:, None], 0.0, hi),
-                                       2)   # the Hessian also tightens the gradient and the value
-        enc = tuple(np.where(bad.reshape((-1,) + (1,) * (e.ndim - 1)), np.nan, e) for e in enc)
+        def boxes(L: Pair, R: Pair) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            lo = np.stack([np.broadcast_to(L[0], shape).ravel(), np.broadcast_to(R[0], shape).ravel()], axis=1)
+            hi = np.stack([np.broadcast_to(L[1], shape).ravel(), np.broadcast_to(R[1], shape).ravel()], axis=1)
+            return lo, hi, np.asarray(~(lo <= hi).all(axis=1))
+
+        def nan_where(bad: np.ndarray, enc: tuple) -> tuple:
+            return tuple(np.where(bad.reshape((-1,) + (1,) * (e.ndim - 1)), np.nan, e) for e in enc)
+
+        lo, hi, bad = boxes(vals[sl], vals[sr])
+        within = None if containing is None else containing.get(key)
+        skey = None if within is None else (id(prog), sl, within[0])
+        if within is not None and skey not in cache:   # with the containing box's (computed here)
+            hk = within[1]
+            h = (np.minimum(vals[hk[0]][0], vals[hk[1]][0]), np.maximum(vals[hk[0]][1], vals[hk[1]][1]))
+            slo, shi, sbad = boxes(vals[sl], h)   # (the hull instruction's result: the same bits)
+            small, sup = prog.enclose_pair(np.where(bad[:, None], 0.0, lo), np.where(bad[:, None], 0.0, hi),
+                                           np.where(sbad[:, None], 0.0, slo), np.where(sbad[:, None], 0.0, shi))
+            cache[skey] = nan_where(sbad, sup)
+            enc = nan_where(bad | sbad, small)
+        else:
+            enc = nan_where(bad, prog.enclose_derivatives(np.where(bad[:, None], 0.0, lo),
+                                                          np.where(bad[:, None], 0.0, hi),
+                                                          2))   # the Hessian also tightens the gradient and the value
         cache[key] = enc
     if a + b == 0:
         lo_, hi_ = enc[0][:, i], enc[1][:, i]
@@ -516,6 +561,24 @@ def _network_node(op: tuple, vals: list, cache: dict, shape: tuple) -> Pair:
         j, k = _HESS_ENTRY[(a, b)]
         lo_, hi_ = enc[4][:, i, j, k], enc[5][:, i, j, k]
     return lo_.reshape(shape), hi_.reshape(shape)
+
+
+def _diagonal_node(op: tuple, vals: list, cache: dict, shape: tuple) -> Pair:
+    """A network policy's output i at equal readings, u_i(s) = v_i(s, s), or its derivative
+    d^k u_i / ds^k, over the intervals of s: from the network's bound propagation in the one
+    direction (1, 1) (:meth:`bvtheory.network.Program.enclose_diagonal`), one per reading slot
+    and call. NaN: unknown."""
+    _, prog, i, k, s = op
+    key = (id(prog), "diagonal", s)
+    enc = cache.get(key)
+    if enc is None:
+        lo = np.broadcast_to(vals[s][0], shape).ravel()
+        hi = np.broadcast_to(vals[s][1], shape).ravel()
+        bad = np.asarray(~(lo <= hi))
+        enc = prog.enclose_diagonal(np.where(bad, 0.0, lo), np.where(bad, 0.0, hi), 2)
+        enc = tuple(np.where(bad[:, None], np.nan, e) for e in enc)
+        cache[key] = enc
+    return enc[2 * k][:, i].reshape(shape), enc[2 * k + 1][:, i].reshape(shape)
 
 
 def _mean_value(sub: Program, x: Pair) -> Pair:
