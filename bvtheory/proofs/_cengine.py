@@ -570,10 +570,12 @@ static __attribute__((noinline)) void {name}(RP xl, RP xh, WP rl, WP rh) {{
 
 
 #: The operand positions of each tape instruction kind (the others are constants); None: an
-#: instruction :func:`_duplicates` leaves alone.
+#: instruction :func:`_duplicates` leaves alone (so does any kind not listed here that is not a
+#: function of one slot, ``iv._FUNCS``).
 _OPERANDS: dict[str, tuple[int, ...] | None] = {
     "add": (1, 2), "mul": (1, 2), "div": (1, 2), "hull": (1, 2), "atan2": (1, 2), "scale": (3,),
-    "shift": (3,), "ipow": (2,), "fpow": (2,), "table": (2,), "const": (), "net": None, "mv": None}
+    "shift": (3,), "ipow": (2,), "fpow": (2,), "table": (2,), "const": (), "net": None, "dnet": None,
+    "mv": None}
 
 
 def _duplicates(prog: iv.Program) -> list[int]:
@@ -588,7 +590,7 @@ def _duplicates(prog: iv.Program) -> list[int]:
     first = list(range(n_in + len(prog.tape)))
     seen: dict[tuple, int] = {}
     for t, op in enumerate(prog.tape):
-        pos = _OPERANDS.get(op[0], (1,))
+        pos = _OPERANDS.get(op[0], (1,) if op[0] in iv._FUNCS else None)
         if pos is None:
             continue
         rest = tuple(float(x).hex() if isinstance(x, float) else (id(x) if isinstance(x, type) or callable(x) else x)
@@ -1328,7 +1330,7 @@ def generate_source(imap: Any) -> tuple[str, list[tuple]]:
     n_slots = max(len(prog.inputs) + len(prog.tape) for prog in progs)
     # a network's enclosures (most of such a step) run as fast with 8 lanes: measured, 32 lanes took
     # 1.03 times the CPU of 8 for a 2-64-64-2 tanh policy's proof
-    networks = any(op[0] in ("net", "mv") for prog in progs for op in prog.tape)
+    networks = any(op[0] in ("net", "dnet", "mv") for prog in progs for op in prog.tape)
     lanes = MIN_LANES if networks else lanes_for(n_slots)
     head = (f"#define D {imap.dim}\n#define NF {imap.n_forms}\n#define CHUNK {CHUNK}\n"
             f"#define L {lanes}\n#define BV_MVEC {int(vector_libm())}\n")
