@@ -47,7 +47,8 @@ def _code_digest() -> str:
     """Digest of the code that derives the tapes: a change to it invalidates the cache."""
     h = hashlib.sha256()
     here = Path(__file__).resolve().parent
-    for name in ("_interval_forms.py", "_tapes.py", "_ball_map.py", "_own_connections.py", "_own_policies.py"):
+    for name in ("_interval_forms.py", "_tapes.py", "_ball_map.py", "_own_connections.py", "_own_policies.py",
+                 "_written.py"):
         h.update((here / name).read_bytes())
     import bvtheory.model as model
 
@@ -58,13 +59,15 @@ def _code_digest() -> str:
 def tapes(vehicle: Any, coordinates: str) -> dict[str, Tape]:
     """The tapes of ``vehicle``'s map in ``coordinates`` (:func:`tapes_of_forms`), cached in memory
     and on disk (``$BVTHEORY_CACHE``/checker, keyed by the vehicle's structure, i.e. its stimulus
-    expression and connection structure, and by the digest of the code deriving them; a file whose
+    expression, connection structure and written constants, and by the digest of the code deriving them; a file whose
     own digest does not match is rebuilt), so a second process need not run sympy."""
     from bvtheory.compiled import cache_dir
     from bvtheory.files import atomic_write_text
 
+    from ._written import written
+
     key_text = json.dumps([coordinates, sp.srepr(vehicle.stimulus.expr), repr(vehicle.connection.structure_key),
-                           _code_digest()])
+                           written(vehicle).key(), _code_digest()])
     key = hashlib.sha256(key_text.encode()).hexdigest()[:32]
     if key in _TAPES:
         return _TAPES[key]

@@ -10,6 +10,7 @@ import sympy as sp
 
 from ._arb import compile_arb, float_above, float_below, load_flint, meet
 from ._own_connections import own_programs
+from ._written import of_expressions, template_expressions
 
 #: The connection table: pieces of width 2**-TABLE_BITS on [-0.25, 1.25] x S(source); balls
 #: narrower than TABLE_NARROW pieces are evaluated by the expression alone.
@@ -24,6 +25,9 @@ class ConnectionTable:
     mean-value form F(m) + F'(B)(B - m) intersected with F evaluated on B, and F'(B) likewise with
     F''; the enclosure of a ball is the union over the pieces it meets (one piece more on either
     side against the rounding of the index). Balls outside the table use the expression directly.
+    The expression is the connection's template with its parameters and its written constants as
+    symbols bound to exact point balls (:mod:`bvtheory.certificates._written`), so sympy folds no two
+    of them into a rounded float in F' or F''.
     """
 
     def __init__(self, connection: Any, s_top: float) -> None:
@@ -33,16 +37,26 @@ class ConnectionTable:
         self.arb = arb
         own = own_programs(connection.to_dict())
         f3: Any
+        #: the expressions evaluated (F, F', F''; none for a table or a network)
+        self.exprs: list[sp.Expr] = []
         if own is not None:   # a table or a network: the checker's own ball evaluators of its data
             def f3(x: Any) -> tuple:
                 return tuple(p([x])[0] for p in own)
 
             self._direct = lambda x: f3(x)[:2]
-        else:
-            expr = connection.expr
+        else:   # the template in F's parameters and its written constants as symbols (bound below)
+            w = of_expressions(template_expressions(connection))
+            psyms = tuple(connection.param_symbols)
+            expr = w.symbolic(connection.template(psyms))
             d1, d2 = sp.diff(expr, S_SYM), sp.diff(expr, S_SYM, 2)
-            self._direct = compile_arb([expr, d1], [S_SYM])
-            f3 = compile_arb([expr, d1, d2], [S_SYM])
+            self.exprs = [expr, d1, d2]
+            args = [S_SYM, *psyms, *w.symbols]
+            bound = [arb(float(v)) for v in (*connection.params, *w.values)]
+            direct2, direct3 = compile_arb([expr, d1], args), compile_arb([expr, d1, d2], args)
+            self._direct = lambda x: direct2(x, *bound)
+
+            def f3(x: Any) -> tuple:
+                return tuple(direct3(x, *bound))
         self.h = 2.0 ** -TABLE_BITS
         self.a = math.floor(-0.25 * s_top / self.h) * self.h
         n = int(math.ceil((1.25 * s_top - self.a) / self.h))

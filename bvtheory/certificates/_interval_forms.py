@@ -25,8 +25,10 @@ enclosure suffers from the dependency problem:
 Both forms are built from the model's pieces (its sensor positions, speed and turning rate), so no
 equation is typed twice; :func:`build_map` checks that the two forms agree at random points.
 
-The parameters (dt, delta, d and the connection's parameters) stay symbols; numbers enter only at
-evaluation, so no two float constants are ever folded into a rounded third.
+The parameters (dt, delta, d and the connection's parameters) and the written constants (the
+stimulus's g0, eta and source, the controller's literal numbers, coefficients, centres and widths:
+:mod:`bvtheory.certificates._written`) stay symbols; numbers enter only at evaluation, so no two
+float constants are ever folded into a rounded third.
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ from typing import Any
 
 import numpy as np
 import sympy as sp
+
+from ._written import template_expressions, written
 
 #: The state symbols of the (r, alpha) map and the step symbol.
 R_SYM = sp.Symbol("r", real=True)
@@ -242,7 +246,7 @@ class StepForms:
     """One Euler step in its two forms, with the interval form's Jacobian.
 
     ``state`` (r, alpha) or (x, y, theta); ``params`` (dt, delta, d, *connection parameters, *the
-    stimulus's constants: :func:`stimulus_numbers`);
+    written constants: :func:`bvtheory.certificates._written.written`);
     ``plain`` and ``interval`` the next state (the angle last, not wrapped; the interval form with
     its enclosure nodes resolved, ``exact`` the same before that), ``jacobian`` the interval
     form's d next / d state (resolved), ``plain_jacobian`` the plain form's. Tab nodes stand for F and its
@@ -286,30 +290,6 @@ def _general_model() -> tuple[Any, sp.Expr, sp.Expr, Any, Any]:
     return model, fr, fl, xr, xl
 
 
-def stimulus_numbers(vehicle: Any) -> tuple[float, ...]:
-    """The distinct float constants of the stimulus's expression and radial profile, sorted: the
-    values of the symbols :data:`STIMULUS_SYMS` that stand for them in the forms. As floats in the
-    expressions sympy would fold their products into rounded floats (g0 eta in the profile's
-    derivative -g0 eta / (1 + eta q)^2), a map other than the one of the stimulus's numbers."""
-    S = vehicle.stimulus
-    vals = {float(f) for f in S.expr.atoms(sp.Float)}
-    if S.radial_profile is not None:
-        vals |= {float(f) for f in S.radial_profile.atoms(sp.Float)}
-    return tuple(sorted(vals))
-
-
-def _stimulus_symbols(n: int) -> tuple[sp.Symbol, ...]:
-    return tuple(sp.Symbol(f"stimulus_c{i}", real=True) for i in range(n))
-
-
-def _symbolic(vehicle: Any, e: sp.Expr) -> sp.Expr:
-    """``e`` (the stimulus's expression or profile) with its float constants replaced by the
-    symbols of :func:`stimulus_numbers`."""
-    nums = stimulus_numbers(vehicle)
-    syms = _stimulus_symbols(len(nums))
-    return e.xreplace({f: syms[nums.index(float(f))] for f in e.atoms(sp.Float)})
-
-
 def _base(vehicle: Any) -> dict:
     """Common pieces: the stimulus Lambda, F's expression and Tab classes, the plain rhs."""
     from bvtheory.connection import S_SYM
@@ -317,17 +297,20 @@ def _base(vehicle: Any) -> dict:
     from bvtheory.stimulus import X, Y
 
     conn = vehicle.connection
+    w = written(vehicle)
     psyms = tuple(conn.param_symbols)
     f_expr = conn.template(psyms)
+    if template_expressions(conn):    # evaluated by the tapes (a table's or network's F: its own evaluators)
+        f_expr = w.symbolic(f_expr)
     u, v = sp.Dummy("u", real=True), sp.Dummy("v", real=True)
-    S_l = sp.Lambda((u, v), _symbolic(vehicle, vehicle.stimulus.expr).xreplace({X: u, Y: v}))
+    S_l = sp.Lambda((u, v), w.symbolic(vehicle.stimulus.expr).xreplace({X: u, Y: v}))
     T0, T1, T2 = tab_classes()
     model, fr, fl, xr, xl = _general_model()
     plain_rhs = [e.replace(S_FUN, S_l).replace(F_FUN, T0) for e in model.rhs]
     peak = float(vehicle.stimulus.peak)
     return {"S": S_l, "T": (T0, T1, T2), "model": model, "fr": fr, "fl": fl, "xr": xr, "xl": xl,
             "plain_rhs": plain_rhs, "f_expr": f_expr, "s_sym": S_SYM, "psyms": psyms,
-            "csyms": _stimulus_symbols(len(stimulus_numbers(vehicle))),
+            "csyms": w.symbols, "written": w,
             "range": (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak)}
 
 
@@ -360,14 +343,15 @@ def _radial(vehicle: Any) -> StepForms:
     if prof is None:
         raise ValueError("the certificate's stimulus is not radial: an (r, alpha) certificate needs a radial stimulus")
     (rsym,) = prof.free_symbols
-    prof = _symbolic(vehicle, prof)
+    w = b["written"]
+    prof = w.symbolic(prof)
     q = sp.Dummy("q", positive=True)
     Pq = prof.xreplace({rsym: sp.sqrt(q)})
     h = sp.Dummy("h", positive=True)
     P1, P2 = sp.diff(Pq, q), sp.diff(Pq, q, 2)
     DP = slope_class("SlopeP", sp.Lambda(h, P1.xreplace({q: h})), sp.Lambda(h, P2.xreplace({q: h}) / 2))
     x, y, th = STATE
-    xs, ys = (sp.Float(float(c)) for c in vehicle.stimulus.source)
+    xs, ys = (w.symbol(float(c)) for c in vehicle.stimulus.source)
     pose = {x: xs + R_SYM, y: ys, th: A_SYM + sp.pi}
     xr, xl = b["xr"], b["xl"]
     qr = ((xr[0] - xs) ** 2 + (xr[1] - ys) ** 2).xreplace(pose)
@@ -441,16 +425,17 @@ def _radial_policy(vehicle: Any) -> StepForms:
     from bvtheory.stimulus import X, Y
 
     pol = vehicle.connection
+    w = written(vehicle)
     network = pol.to_dict().get("type") == "network"
     if network:
         vl_t, vr_t = pol_class(0, 0, 0)(S_L, S_R), pol_class(1, 0, 0)(S_L, S_R)
         psyms: tuple = ()
     else:
         psyms = tuple(pol.param_symbols)
-        vl_t, vr_t = pol.template(psyms)
+        vl_t, vr_t = (w.symbolic(e) for e in pol.template(psyms))
     W = vr_t - vl_t
     u, v = sp.Dummy("u", real=True), sp.Dummy("v", real=True)
-    S_l = sp.Lambda((u, v), _symbolic(vehicle, vehicle.stimulus.expr).xreplace({X: u, Y: v}))
+    S_l = sp.Lambda((u, v), w.symbolic(vehicle.stimulus.expr).xreplace({X: u, Y: v}))
     PL = sp.Lambda((u, v), vl_t.xreplace({S_L: u, S_R: v}))
     PR = sp.Lambda((u, v), vr_t.xreplace({S_L: u, S_R: v}))
     model = two_sensor_policy()
@@ -463,14 +448,14 @@ def _radial_policy(vehicle: Any) -> StepForms:
     if prof is None:
         raise ValueError("the certificate's stimulus is not radial: an (r, alpha) certificate needs a radial stimulus")
     (rsym,) = prof.free_symbols
-    prof = _symbolic(vehicle, prof)
+    prof = w.symbolic(prof)
     q = sp.Dummy("q", positive=True)
     Pq = prof.xreplace({rsym: sp.sqrt(q)})
     h = sp.Dummy("h", positive=True)
     P1, P2 = sp.diff(Pq, q), sp.diff(Pq, q, 2)
     DP = slope_class("SlopeP", sp.Lambda(h, P1.xreplace({q: h})), sp.Lambda(h, P2.xreplace({q: h}) / 2))
     x, y, th = STATE
-    xs, ys = (sp.Float(float(cc)) for cc in vehicle.stimulus.source)
+    xs, ys = (w.symbol(float(cc)) for cc in vehicle.stimulus.source)
     pose = {x: xs + R_SYM, y: ys, th: A_SYM + sp.pi}
     qr = ((xr[0] - xs) ** 2 + (xr[1] - ys) ** 2).xreplace(pose)
     ql = ((xl[0] - xs) ** 2 + (xl[1] - ys) ** 2).xreplace(pose)
@@ -503,14 +488,14 @@ def _radial_policy(vehicle: Any) -> StepForms:
     from bvtheory.model import DELTA
     from bvtheory.model import D as D_SYM
 
-    csyms = _stimulus_symbols(len(stimulus_numbers(vehicle)))
-    return StepForms("r-alpha", state, (DT_SYM, DELTA, D_SYM, *psyms, *csyms), tuple(plain),
+    return StepForms("r-alpha", state, (DT_SYM, DELTA, D_SYM, *psyms, *w.symbols), tuple(plain),
                      tuple(resolve(e) for e in interval), jac, pjac, tuple(interval), sp.Integer(0), s,
                      (-TABLE_MARGIN * peak, (1 + TABLE_MARGIN) * peak))
 
 
 def _structure_key(vehicle: Any, coordinates: str) -> tuple:
-    return (coordinates, sp.srepr(vehicle.stimulus.expr), vehicle.connection.structure_key)
+    return (coordinates, sp.srepr(vehicle.stimulus.expr), vehicle.connection.structure_key,
+            tuple(written(vehicle).key()))
 
 
 _FORMS: dict[tuple, StepForms] = {}
@@ -569,9 +554,9 @@ def float_forms(forms: StepForms) -> Any:
 
 def map_parameters(vehicle: Any, dt: float) -> list[float]:
     """The numbers of :attr:`StepForms.params`: [dt, delta, d, *connection parameters, *the
-    stimulus's constants] (:func:`stimulus_numbers`)."""
+    written constants] (:func:`bvtheory.certificates._written.written`)."""
     return [float(dt), float(vehicle.delta), float(vehicle.d), *(float(v) for v in vehicle.connection.params),
-            *stimulus_numbers(vehicle)]
+            *written(vehicle).values]
 
 
 def table_range(vehicle: Any) -> tuple[float, float]:

@@ -28,9 +28,10 @@ from typing import Any
 import numpy as np
 
 from ._balls import flint
+from ._written import OWN_CONNECTION_KINDS
 
 #: Connection kinds evaluated here.
-OWN_KINDS = ("table", "mlp")
+OWN_KINDS = OWN_CONNECTION_KINDS
 
 
 def _unknown() -> Any:

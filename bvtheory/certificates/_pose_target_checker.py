@@ -3,7 +3,8 @@ r"""An independent arb re-check of a pose target (:class:`bvtheory.proofs._pose_
 Nothing of the prover's NumPy code is used: from the target's vehicle (:meth:`bvtheory.Vehicle.from_dict`)
 and the general symbolic two-sensor model of :mod:`bvtheory.model` this module composes
 
-* the readings S(x_l), S(x_r) at the model's sensor positions and their Jacobian Jg in (x, y, theta);
+* the readings S(x_l), S(x_r) at the model's sensor positions and their Jacobian Jg in (x, y, theta)
+  (the stimulus's written constants as symbols, :mod:`bvtheory.certificates._written`);
 * the wheel matrix B(theta) as the derivatives of the model's rhs in its two applied readings
   F(S(x_l)), F(S(x_r)) (by sympy differentiation, checked linear: the second derivatives vanish);
 * F and F' from the connection's expression (through the basin checker's arb table of it,
@@ -34,6 +35,7 @@ import sympy as sp
 
 from ._arb import compile_arb, load_flint
 from ._connection_table import ConnectionTable
+from ._written import of_expressions
 
 #: Sub-boxes per side of a hull in the re-check.
 CHECK_SPLIT = 5
@@ -63,15 +65,20 @@ class _ArbPose:
             raise ValueError("the two-sensor rhs is not linear in its readings F(S(x_l)), F(S(x_r))")
         B = [[cols[j][i] for j in range(2)] for i in range(3)]  # 3 x 2
         u, v = sp.Dummy("u", real=True), sp.Dummy("v", real=True)
-        S = sp.Lambda((u, v), vehicle.stimulus.expr.xreplace({X: u, Y: v}))
+        w = of_expressions([vehicle.stimulus.expr])   # its constants as symbols: sympy folds none of them
+        S = sp.Lambda((u, v), w.symbolic(vehicle.stimulus.expr).xreplace({X: u, Y: v}))
         reads = [S(xl[0], xl[1]), S(xr[0], xr[1])]
         jac = [sp.diff(r, s) for r in reads for s in STATE]
         with load_flint().ctx.workprec(PRECISION):
-            self._g = compile_arb([*reads, *jac], [*STATE, DELTA])
+            g = compile_arb([*reads, *jac], [*STATE, DELTA, *w.symbols])
+            consts = [self.arb(float(c)) for c in w.values]
+            self._g = lambda *z: g(*z, *consts)
             self._B = compile_arb([e for row in B for e in row], [THETA, D_SYM])
             # F and F' from the basin checker's own table of the connection (pieces of width 2^-10)
             self.table = ConnectionTable(vehicle.connection, vehicle.stimulus.peak)
             self.delta, self.d = self.arb(float(vehicle.delta)), self.arb(float(vehicle.d))
+        #: the expressions evaluated, by program
+        self.exprs = {"readings": [*reads, *jac], "wheels": [e for row in B for e in row], "F": self.table.exprs}
 
     def box(self, lo: Any, hi: Any) -> list:
         return [self.arb.union(self.arb(float(a)), self.arb(float(b))) for a, b in zip(lo, hi)]

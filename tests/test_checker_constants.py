@@ -1,0 +1,98 @@
+"""The checker's maps hold no float constant that sympy folded from the written ones.
+
+Every expression the independent checker evaluates is walked: the tapes of its one-step maps (the
+plain and interval forms of the (r, alpha) and pose maps with their Jacobians, which the targets,
+the escape region and the step claims all evaluate; the connection's F, F', F''), the pose
+checker's reduction to (r, alpha), and the pose target checker's readings, their Jacobian, its
+wheel matrix and its table of F and F'. Each float constant in them must be, up to sign, one written
+in the stimulus (its expression, radial profile, source) or in the controller (its template, as
+sympy holds it). A product, sum or quotient of written constants folded into one rounded float
+(g0 * eta in the profile's derivative, 3 * 0.17 in F' of 0.17 (s0 - s)^3, 0.5 * (1 - 0.1059) in an
+expression policy's speed) is a constant of another map than the vehicle's: the checker would
+verify that map, not the written one.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import sympy as sp
+from helpers import tanh_policy
+
+import bvtheory as bv
+
+#: Stimulus constants whose products are not floats (g0 * eta, eta ** 2, ... round).
+G0, ETA = 3.331632071431039, 0.2917125498415996
+CENTRE = (0.3141592653589793, -0.7071067811865476)
+GEOMETRY = dict(delta=0.5621440262017405, d=0.09110190509305924)
+S0 = 2.22683337
+
+
+def _stimuli() -> list[tuple[str, bv.Stimulus]]:
+    return [("inverse-square", bv.inverse_square(g0=G0, eta=ETA)),
+            ("inverse-distance", bv.inverse_distance(g0=G0, eta=ETA, centre=CENTRE))]
+
+
+def _controllers() -> list[tuple[str, object]]:
+    c = np.linspace(0.0, G0, 5)
+    return [
+        ("expr", bv.Connection.from_expr(f"1.3*tanh({S0} - s) + 0.17*({S0} - s)**3")),
+        ("linear", bv.linear(s0=S0, k=1.7)),
+        ("rbf", bv.RBF((1.1 * (S0 - c)).tolist(), s_max=G0)),
+        ("monotone", bv.Monotone([0.3, 0.9, 0.4], s_max=G0, s_star_range=(0.75 * G0, 0.95 * G0), v=0.2)),
+        ("table", bv.Tabulated(np.linspace(0.0, 1.3 * G0, 9), 1.3 * (S0 - np.linspace(0.0, 1.3 * G0, 9)))),
+        ("mlp", bv.MLP([{"weights": [[-0.7], [0.4]], "bias": [0.3, -0.2], "activation": "tanh"},
+                        {"weights": [[1.9, 0.6]], "bias": [0.05], "activation": "identity"}])),
+        ("expr-policy", bv.ExprPolicy(f"{S0} - s_l", f"{S0} - s_r + 0.1059*(s_r - s_l)")),
+        ("wiring", bv.wiring("3b", k=1.3, c=1.7)),
+        ("network", tanh_policy(seed=3, hidden=4)),
+    ]
+
+
+def _written(veh: bv.Vehicle) -> set[float]:
+    S, ctl = veh.stimulus, veh.connection
+    exprs = [S.expr, S.radial_profile or sp.Integer(0), *(sp.Float(c) for c in S.source)]
+    t = ctl.template(ctl.param_symbols)
+    exprs += list(t) if isinstance(t, tuple) else [t]
+    return {abs(float(f)) for e in exprs for f in e.atoms(sp.Float)}
+
+
+def _tape_floats(tape: object) -> set[float]:
+    return {abs(float(v)) for kind, v in tape.consts if kind in ("float", "float~")}
+
+
+def _expr_floats(exprs: list) -> set[float]:
+    return {abs(float(f)) for e in exprs if isinstance(e, sp.Basic) for f in e.atoms(sp.Float)}
+
+
+def _evaluated(veh: bv.Vehicle) -> dict[str, set[float]]:
+    """The float constants of every expression the checker evaluates for ``veh``, by program."""
+    from bvtheory.certificates._ball_map import tapes
+    from bvtheory.certificates._pose_target_checker import _ArbPose
+    from bvtheory.certificates._pose_v2 import extra_tapes
+
+    out: dict[str, set[float]] = {}
+    coords = (["r-alpha"] if veh.stimulus.is_radial else []) + (["pose"] if veh.has_connection else [])
+    for c in coords:
+        for name, t in tapes(veh, c).items():
+            out[f"{c}:{name}"] = _tape_floats(t)
+    if veh.has_connection:
+        for name, t in extra_tapes(veh).items():
+            out[f"pose:{name}"] = _tape_floats(t)
+        P = _ArbPose(json.dumps(veh.to_dict(), sort_keys=True))
+        for name, exprs in P.exprs.items():
+            out[f"pose-target:{name}"] = _expr_floats(exprs)
+    return out
+
+
+CASES = [(f"{s}/{c}", s_obj, c_obj) for s, s_obj in _stimuli() for c, c_obj in _controllers()]
+
+
+@pytest.mark.parametrize("name, S, ctl", CASES, ids=[c[0] for c in CASES])
+def test_the_checker_evaluates_only_written_constants(name, S, ctl):
+    veh = bv.Vehicle(S, ctl, **GEOMETRY)
+    written = _written(veh)
+    folded = {prog: sorted(fl - written) for prog, fl in _evaluated(veh).items() if fl - written}
+    assert not folded, f"{name}: constants folded by sympy: {folded}"
