@@ -96,3 +96,40 @@ def test_the_checker_evaluates_only_written_constants(name, S, ctl):
     written = _written(veh)
     folded = {prog: sorted(fl - written) for prog, fl in _evaluated(veh).items() if fl - written}
     assert not folded, f"{name}: constants folded by sympy: {folded}"
+
+
+EXACT = [("expr-policy", bv.ExprPolicy(f"{S0} - s_l", f"{S0} - s_r + 0.1059*(s_r - s_l)"), bv.inverse_square),
+         ("expr", bv.Connection.from_expr(f"1.3*tanh({S0} - s) + 0.17*({S0} - s)**3"), bv.inverse_square),
+         ("linear", bv.linear(s0=S0, k=1.7), bv.inverse_distance)]
+
+
+@pytest.mark.parametrize("name, ctl, make", EXACT, ids=[e[0] for e in EXACT])
+def test_both_forms_of_the_checker_hold_the_exact_map_of_the_written_constants(name, ctl, make):
+    """At points, the checker's balls of the (r, alpha) map and its Jacobian (plain and interval form)
+    hold the map evaluated in 40-digit arithmetic with the written float64 constants (the prover's
+    derived map, every parameter read exactly)."""
+    import mpmath
+
+    from bvtheory.certificates import _balls as B
+    from bvtheory.certificates._ball_map import BallMap
+    from bvtheory.proofs._reduced_map import map_params, reduced_map
+
+    centre = (0.0, 0.0) if make is bv.inverse_square else CENTRE
+    veh = bv.Vehicle(make(g0=G0, eta=ETA, centre=centre), ctl, **GEOMETRY)
+    fmap, p = reduced_map(veh), map_params(veh, 0.05)
+    f = sp.lambdify((*fmap.state, *fmap.params), [*fmap.exprs, *(e for row in fmap.jacobian for e in row)], "mpmath")
+    bm = BallMap(veh, 0.05, "r-alpha")
+    arb = B.flint().arb
+    rng = np.random.default_rng(11)
+    pts = np.column_stack([rng.uniform(0.3, 6.0, 30), rng.uniform(-1.5, 1.5, 30)])
+    pts[:3, 1] = [0.0, -3.1e-16, 1e-12]
+    with mpmath.workdps(40), B.flint().ctx.workprec(B.PRECISION):
+        pm = [mpmath.mpf(float(v)) for v in p]
+        for z in pts:
+            exact = f(mpmath.mpf(float(z[0])), mpmath.mpf(float(z[1])), *pm)
+            out = bm.ivj(bm.point([float(z[0]), float(z[1])]), B.Ctx(B.AUTO))
+            for form in (out[:6], out[6:]):
+                for k, (ball, v) in enumerate(zip(form, exact)):
+                    if k == 1:   # alpha' of the checker is a lift: the copy of the exact value nearest it
+                        v = v + 2 * mpmath.pi * mpmath.nint((mpmath.mpf(float(ball.mid())) - v) / (2 * mpmath.pi))
+                    assert ball.contains(arb(mpmath.nstr(v, 38, min_fixed=-1, max_fixed=1))), (name, z, k, ball, v)
