@@ -22,7 +22,9 @@ VEH = bv.Vehicle(bv.inverse_square(), bv.linear(3.0), delta=0.2, d=0.05)
 x, y = sp.symbols("x y")
 EXPRS = {"sin": sp.sin(x), "cos": sp.cos(x), "exp": sp.exp(x), "log": sp.log(x ** 2 + 1), "tanh": sp.tanh(x),
          "atan2": Fm.Ang(x, y), "hyp": Fm.Hyp(x, y), "prod": x * y - x / (y ** 2 + 1), "pow": (x - y) ** 3,
-         "sqrt": sp.sqrt(x ** 2 + y ** 2 + 1), "erf": sp.erf(x), "abs": sp.Abs(x - y)}
+         "sqrt": sp.sqrt(x ** 2 + y ** 2 + 1), "erf": sp.erf(x), "abs": sp.Abs(x - y),
+         # exact constants beyond 64 bits (products of short binary fractions can grow so)
+         "bigrat": x * sp.Rational(2 ** 70 + 1, 3 * 2 ** 66) - sp.Integer(2 ** 66 + 1) / 2 ** 64}
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +45,8 @@ def _arb_at(name, px, py):
         X, Y = arb(float(px)), arb(float(py))
         return {"sin": X.sin(), "cos": X.cos(), "exp": X.exp(), "log": (X * X + 1).log(), "tanh": X.tanh(),
                 "atan2": arb.atan2(Y, X), "hyp": (X * X + Y * Y).sqrt(), "prod": X * Y - X / (Y * Y + 1),
-                "pow": (X - Y) ** 3, "sqrt": (X * X + Y * Y + 1).sqrt(), "erf": X.erf(), "abs": abs(X - Y)}[name]
+                "pow": (X - Y) ** 3, "sqrt": (X * X + Y * Y + 1).sqrt(), "erf": X.erf(), "abs": abs(X - Y),
+                "bigrat": X * (arb(2 ** 70 + 1) / (3 * 2 ** 66)) - arb(2 ** 66 + 1) / 2 ** 64}[name]
 
 
 def _contains(lo, hi, v, periodic=False):

@@ -1052,13 +1052,25 @@ def _c_op(op: Op, R: Any) -> str:
     raise ValueError(f"no C form for the operation {name!r}")
 
 
+def _c_int(n: int, ball: str) -> str:
+    """C setting the arb ``ball`` to the integer n (beyond 62 bits from its decimal text, which
+    arb_set_str encloses)."""
+    if abs(n) < 2**62:
+        return f"arb_set_si({ball}, {n}L);"
+    return f'arb_set_str({ball}, "{n}", PREC);'
+
+
 def _c_const(kind: str, v: Any, target: str) -> str:
     if kind == "int":
         if abs(int(v)) < 2**53:
             return f"{target} = P({float(int(v)).hex()});"
-        return f"arb_set_si(w->s[0], {int(v)}L); {target} = get_iv(w, w->s[0]);"
+        return f"{_c_int(int(v), 'w->s[0]')} {target} = get_iv(w, w->s[0]);"
     if kind == "rat":
-        return (f"arb_set_si(w->s[0], {int(v[0])}L); arb_div_si(w->s[0], w->s[0], {int(v[1])}L, PREC); "
+        p, q = int(v[0]), int(v[1])
+        if abs(p) < 2**62 and q < 2**62:
+            return (f"arb_set_si(w->s[0], {p}L); arb_div_si(w->s[0], w->s[0], {q}L, PREC); "
+                    f"{target} = get_iv(w, w->s[0]);")
+        return (f"{_c_int(p, 'w->s[0]')} {_c_int(q, 'w->s[1]')} arb_div(w->s[0], w->s[0], w->s[1], PREC); "
                 f"{target} = get_iv(w, w->s[0]);")
     if kind == "float":
         return f"{target} = P({float(v).hex()});"
