@@ -1391,7 +1391,10 @@ class CEngine:
         if threads == 1:
             self._lib.bv_push(*args)
         else:
-            futures = [compiled.thread_pool().submit(self._lib.bv_push, *args) for _ in range(threads)]
+            # the calling thread takes its share of the cells too (they are taken CHUNK at a time
+            # from the shared counter, so who pushes a cell never changes its result)
+            futures = [compiled.thread_pool().submit(self._lib.bv_push, *args) for _ in range(threads - 1)]
+            self._lib.bv_push(*args)
             for fu in futures:
                 fu.result()
         out = Pushed(k, ilo, ihi, stays.astype(bool), finite.astype(bool))
@@ -1419,7 +1422,8 @@ class CEngine:
         if len(calls) == 1:
             fn(*calls[0])
         else:
-            futures = [compiled.thread_pool().submit(fn, *c) for c in calls]
+            futures = [compiled.thread_pool().submit(fn, *c) for c in calls[1:]]
+            fn(*calls[0])   # the calling thread evaluates the first part
             for fu in futures:
                 fu.result()
 

@@ -508,28 +508,37 @@ def _boxes(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> 
     return _carry(lo, kept, nlo), _carry(hi, kept, nhi)
 
 
-def _carry(old: np.ndarray, kept: np.ndarray, of_new: np.ndarray) -> np.ndarray:
+def _carry(old: np.ndarray, kept: np.ndarray, of_new: np.ndarray, dtype: Any = None) -> np.ndarray:
     """A per-leaf array after a refinement: the old value of each kept leaf (``kept`` >= 0), and
-    ``of_new`` (the values of the new rows, in order) for the rest."""
+    ``of_new`` (the values of the new rows, in order) for the rest (of ``old``'s dtype, or
+    ``dtype``)."""
+    out = np.empty((kept.size, *old.shape[1:]), old.dtype if dtype is None else dtype)
+    m = _kept_prefix(kept)
+    if m is not None:   # kept rows first, then the new ones (as Leaves.refine orders them)
+        np.take(old, kept[:m], axis=0, out=out[:m])
+        out[m:] = of_new
+        return out
     new = kept < 0
-    out = np.empty((kept.size, *old.shape[1:]), old.dtype)
     out[~new] = old[kept[~new]]
     out[new] = of_new
     return out
 
 
+def _kept_prefix(kept: np.ndarray) -> int | None:
+    """The number m of kept leaves when they are the first m rows (``kept`` >= 0 there and -1 after,
+    the order :meth:`~bvtheory.proofs._cells.Leaves.refine` gives), else None."""
+    m = int(np.count_nonzero(kept >= 0))
+    if (m and int(kept[:m].min()) < 0) or (m < kept.size and int(kept[m:].max()) >= 0):
+        return None
+    return m
+
+
 def _combine(old: Pushed, kept: np.ndarray, fresh: Pushed) -> Pushed:
     """Images of the refined leaves: old rows for kept leaves (``kept`` >= 0), ``fresh`` for the rest
     in order."""
-    n = kept.size
-    new = kept < 0
-    dim = fresh.lo.shape[1]
-    out = Pushed(np.empty(n, np.int32), np.empty((n, dim)), np.empty((n, dim)), np.empty(n, bool), np.empty(n, bool))
-    for name in ("k", "lo", "hi", "stays", "finite"):
-        a = getattr(out, name)
-        a[~new] = getattr(old, name)[kept[~new]]
-        a[new] = getattr(fresh, name)
-    return out
+    return Pushed(*(_carry(getattr(old, name), kept, getattr(fresh, name), dtype)
+                    for name, dtype in (("k", np.int32), ("lo", float), ("hi", float), ("stays", bool),
+                                        ("finite", bool))))
 
 
 def _number(name: str, v: Any, lo: float = 0.0, hi: float = math.inf, closed: bool = False,
@@ -727,6 +736,8 @@ def _policy_target(imap: Any, att: Any, r_max: float) -> tuple[Target | None, st
 
 
 def _fractions(meas: np.ndarray, label: np.ndarray) -> dict[str, float]:
+    pos = meas != 0.0   # zero terms change no exact sum: fsum only the rest
+    meas, label = meas[pos], label[pos]
     total = math.fsum(meas)
     fr = {name: math.fsum(meas[label == code]) / total for code, name in LABELS.items()}
     big = max(fr, key=lambda k: fr[k])
