@@ -462,7 +462,8 @@ def _edges(n: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.nda
     cell outside 0..n-1 (the C code does not check)."""
     src = np.ascontiguousarray(src, np.int64)
     dst = np.ascontiguousarray(dst, np.int64)
-    if src.size and (int(src.min()) < 0 or int(dst.min()) < 0 or int(src.max()) >= n or int(dst.max()) >= n):
+    # seen as unsigned, a negative index is above every n: one reduction per array checks both ends
+    if src.size and (int(src.view(np.uint64).max()) >= n or int(dst.view(np.uint64).max()) >= n):
         raise IndexError("an edge names a cell outside 0..n-1")
     return src, dst
 

@@ -92,14 +92,12 @@ def _in_target(target: Any, lo: np.ndarray, hi: np.ndarray, img: Pushed, old: tu
     n = lo.shape[0]
     if target is None:
         return np.zeros(n, bool), np.zeros(n, bool)
-    new = np.ones(n, bool) if old is None or kept is None else kept < 0
-    box, im = np.zeros(n, bool), np.zeros(n, bool)
-    if old is not None and kept is not None:
-        box[~new], im[~new] = old[0][kept[~new]], old[1][kept[~new]]
     bbox = target.bounding_box() if bbox is None else bbox
-    box[new] = _contains(target, lo[new], hi[new], bbox)
-    im[new] = _contains(target, img.lo[new], img.hi[new], bbox)
-    return box, im
+    if old is None or kept is None:
+        return _contains(target, lo, hi, bbox), _contains(target, img.lo, img.hi, bbox)
+    new = kept < 0
+    return (_carry(old[0], kept, _contains(target, lo[new], hi[new], bbox)),
+            _carry(old[1], kept, _contains(target, img.lo[new], img.hi[new], bbox)))
 
 
 def _contains(target: Any, lo: np.ndarray, hi: np.ndarray, bbox: tuple) -> np.ndarray:
@@ -173,10 +171,10 @@ def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src
     split = new_of_old < 0
     dirty = np.zeros(old_n, bool)
     dirty[src[split[dst]]] = True
-    keep_e = ~split[src] & ~dirty[src]
+    keep_e = ~(split | dirty)[src]
     redo = ~stay
     redo[new_of_old[dirty & ~split]] = True
-    was = np.where(kept >= 0, incomplete[np.maximum(kept, 0)], False)
+    was = _carry(incomplete, kept, np.zeros(int(np.count_nonzero(~stay)), bool))
     s2, d2, over = leaves.successors_capped(img.lo, img.hi, img.finite & redo & ~was, MAX_SUCCESSORS)
     inc = was | over
     s = np.concatenate([new_of_old[src[keep_e]], s2])
