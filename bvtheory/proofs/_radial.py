@@ -344,6 +344,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
     inside = _in_target(target, lo, hi, img, bbox=bbox)
     meas = start_measure(lo, hi, half_width, heading_spread)
     escaped = None if escape is None else escape.contains(img.lo, img.hi)
+    esc_cells = None if escape is None else escape_grid(leaves, escape)
     while True:
         t2 = time.perf_counter()
         label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst, inside, incomplete, escape,
@@ -393,7 +394,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         t1 = time.perf_counter()
         old_n = leaves.n
         if LABEL_STOP:
-            lmap = label_map(leaves, label, (label == REACH) | inside[0], escape)
+            lmap = label_map(leaves, label, (label == REACH) | inside[0], escape, escape_cells=esc_cells)
             pusher = engine.with_settings(dataclasses.replace(engine.settings, labelled=lmap))
         else:
             pusher = engine
@@ -438,29 +439,42 @@ LABEL_MAP_CELLS = 2**16
 
 
 def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray, escape: Escape | None = None,
-              backend: str = "auto") -> LabelMap:
+              backend: str = "auto", escape_cells: np.ndarray | None = None) -> LabelMap:
     """The :class:`~bvtheory.proofs._lohner.LabelMap` of the current labels: on the level-L grid
     of D (the deepest with at most :data:`LABEL_MAP_CELLS` cells), 1 where every leaf in (or
     holding) the grid cell is reach or inside the target (``good``), 2 where every one is leave
     or the grid cell lies in the proved escape region ``escape``. ``backend`` "auto": the grid
-    filled in C (:mod:`bvtheory.proofs._cgraph`) where available; "numpy": in NumPy."""
+    filled in C (:mod:`bvtheory.proofs._cgraph`) where available; "numpy": in NumPy.
+    ``escape_cells``: :func:`escape_grid` of ``escape`` when already known (it does not change
+    between rounds)."""
     from ._cgraph import label_grid
 
+    L, nr, na, h = _label_map_grid(leaves)
+    val = np.where(good, 1, np.where(label == LEAVE, 2, 0)).astype(np.int8)
+    out = label_grid(leaves, val, L) if backend == "auto" else None
+    if out is None:
+        out = _label_grid_numpy(leaves, val, L, nr, na)
+    if escape is not None:
+        out[escape_grid(leaves, escape) if escape_cells is None else escape_cells] = 2
+    return LabelMap(out.reshape(nr, na), float(leaves.dom_lo[0]), float(h[0]), float(leaves.dom_lo[1]), float(h[1]))
+
+
+def _label_map_grid(leaves: Leaves) -> tuple[int, int, int, np.ndarray]:
+    """(L, n_r, n_alpha, cell widths) of the label map's grid of ``leaves``' domain (see
+    :func:`label_map`)."""
     nb = np.array(leaves.base, np.int64)
     L = 0
     while int(np.prod(nb << (L + 1))) <= LABEL_MAP_CELLS:
         L += 1
     nr, na = (int(v) for v in nb << L)
-    val = np.where(good, 1, np.where(label == LEAVE, 2, 0)).astype(np.int8)
-    out = label_grid(leaves, val, L) if backend == "auto" else None
-    if out is None:
-        out = _label_grid_numpy(leaves, val, L, nr, na)
-    h = (leaves.dom_hi - leaves.dom_lo) / np.array([nr, na], float)
-    if escape is not None:
-        inside = escape.grid_inside(leaves.dom_lo[0] + h[0] * np.arange(nr + 1),
-                                    leaves.dom_lo[1] + h[1] * np.arange(na + 1))
-        out[inside.ravel()] = 2
-    return LabelMap(out.reshape(nr, na), float(leaves.dom_lo[0]), float(h[0]), float(leaves.dom_lo[1]), float(h[1]))
+    return L, nr, na, (leaves.dom_hi - leaves.dom_lo) / np.array([nr, na], float)
+
+
+def escape_grid(leaves: Leaves, escape: Escape) -> np.ndarray:
+    """The label map's grid cells (flat, bool) that lie in the escape region ``escape``."""
+    _, nr, na, h = _label_map_grid(leaves)
+    return escape.grid_inside(leaves.dom_lo[0] + h[0] * np.arange(nr + 1),
+                              leaves.dom_lo[1] + h[1] * np.arange(na + 1)).ravel()
 
 
 def _label_grid_numpy(leaves: Leaves, val: np.ndarray, L: int, nr: int, na: int) -> np.ndarray:
