@@ -1363,7 +1363,11 @@ class CEngine:
             out.lmap_geo = (ctypes.c_double * 4)(*geo)
         return out
 
-    def push(self, lo: np.ndarray, hi: np.ndarray, record: bool = False, k_exact: np.ndarray | None = None) -> Pushed:
+    def push(self, lo: np.ndarray, hi: np.ndarray, record: bool = False, k_exact: np.ndarray | None = None,
+             during: Any = None) -> Pushed:
+        """The images of the cells (n, dim) (:class:`~bvtheory.proofs._lohner.Pushed`); ``during``:
+        a callable run in the calling thread once the other threads have started on the cells
+        (before the push with one thread), that then pushes with them."""
         lo = np.ascontiguousarray(lo, float)
         hi = np.ascontiguousarray(hi, float)
         n, dim = lo.shape
@@ -1389,14 +1393,20 @@ class CEngine:
                 _ptr(counter), _ptr(k), _ptr(ilo), _ptr(ihi), _ptr(stays), _ptr(finite), *(_ptr(a) for a in rec))
         threads = max(1, min(self.threads, (n + CHUNK - 1) // CHUNK))
         if threads == 1:
+            if during is not None:
+                during()
             self._lib.bv_push(*args)
         else:
             # the calling thread takes its share of the cells too (they are taken CHUNK at a time
             # from the shared counter, so who pushes a cell never changes its result)
             futures = [compiled.thread_pool().submit(self._lib.bv_push, *args) for _ in range(threads - 1)]
-            self._lib.bv_push(*args)
-            for fu in futures:
-                fu.result()
+            try:
+                if during is not None:
+                    during()
+                self._lib.bv_push(*args)
+            finally:
+                for fu in futures:
+                    fu.result()
         out = Pushed(k, ilo, ihi, stays.astype(bool), finite.astype(bool))
         if steps is not None:
             assert mv is not None and cut is not None

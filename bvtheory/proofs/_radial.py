@@ -28,6 +28,7 @@ successors' labels, whatever the subdivision.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -40,7 +41,7 @@ from ..sampling import DEFAULT_HALF_WIDTH, HEADING_SPREAD
 from ..vehicle import Vehicle
 from ._arguments import two_sensor_attractor
 from ._cells import MAX_LEVEL, Leaves
-from ._cengine import make_engine
+from ._cengine import CEngine, make_engine
 from ._escape import Escape, prove_escape
 from ._images import DEFAULT_MAX_GROWTH, DEFAULT_T_MAX
 from ._interval_map import interval_map
@@ -164,7 +165,18 @@ def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src
     """The edges after a refinement: an old edge stays (renumbered) unless its source was split or
     its source's image met a split leaf; those sources and the new leaves get their successors
     looked up again (without the images meeting more than :data:`MAX_SUCCESSORS` leaves: those are
-    incomplete). An incomplete leaf that was not split stays incomplete."""
+    incomplete). An incomplete leaf that was not split stays incomplete. ``img``: the images of
+    the new leaves (their rows), the old images of the others (see :func:`_old_edges`, the part
+    that needs only the old images, and :func:`_new_edges`)."""
+    return _new_edges(leaves, img, _old_edges(old_n, leaves, kept, img, src, dst, incomplete))
+
+
+def _old_edges(old_n: int, leaves: Leaves, kept: np.ndarray, old_img: Pushed, src: np.ndarray, dst: np.ndarray,
+               incomplete: np.ndarray) -> tuple:
+    """The part of :func:`_update_edges` that needs only the images from before a refinement
+    (``old_img``, in the old rows; a kept leaf's image is unchanged): the kept edges renumbered and
+    the sources whose image met a split leaf looked up again among the new leaves. It can run
+    while the new leaves are pushed."""
     new_of_old = np.full(old_n, -1, np.int64)
     stay = kept >= 0
     new_of_old[kept[stay]] = np.flatnonzero(stay)
@@ -172,14 +184,22 @@ def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src
     dirty = np.zeros(old_n, bool)
     dirty[src[split[dst]]] = True
     keep_e = ~(split | dirty)[src]
-    redo = ~stay
-    redo[new_of_old[dirty & ~split]] = True
+    redo = dirty & ~split & ~incomplete
     was = _carry(incomplete, kept, np.zeros(int(np.count_nonzero(~stay)), bool))
-    s2, d2, over = leaves.successors_capped(img.lo, img.hi, img.finite & redo & ~was, MAX_SUCCESSORS)
-    inc = was | over
-    s = np.concatenate([new_of_old[src[keep_e]], s2])
-    d = np.concatenate([new_of_old[dst[keep_e]], d2])
-    return s, d, inc
+    # looked up in the old rows (a kept leaf keeps its order), renumbered after
+    s2, d2, over = leaves.successors_capped(old_img.lo, old_img.hi, old_img.finite & redo, MAX_SUCCESSORS)
+    inc = was.copy()
+    inc[new_of_old[np.flatnonzero(over[:old_n] & redo)]] = True
+    return (np.concatenate([new_of_old[src[keep_e]], new_of_old[s2]]),
+            np.concatenate([new_of_old[dst[keep_e]], d2]), inc, kept < 0)
+
+
+def _new_edges(leaves: Leaves, img: Pushed, old: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_update_edges` from :func:`_old_edges`'s part: the new leaves' successors added, once
+    their images (``img``, in the new rows) are known."""
+    s, d, inc, new = old
+    s3, d3, over = leaves.successors_capped(img.lo, img.hi, img.finite & new, MAX_SUCCESSORS)
+    return np.concatenate([s, s3]), np.concatenate([d, d3]), inc | (over & new)
 
 
 def _relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, start: np.ndarray,
@@ -404,16 +424,20 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
             leaves, kept, lo, hi = _deepen_near_target(leaves, kept, lo, hi, target, max_depth,
                                                        max_cells - pushed, bbox)
         new = kept < 0
-        fresh = pusher.push(lo[new], hi[new])
+        lo_new, hi_new = lo[new], hi[new]
+        before: dict[str, Any] = {}
+        work = functools.partial(_before_push, before, lo_new, hi_new, half_width, heading_spread, old_n, leaves,
+                                 kept, img, src, dst, incomplete)
+        fresh = _push_with(pusher, lo_new, hi_new, work)
         img = _combine(img, kept, fresh)
         inside = _in_target(target, lo, hi, img, inside, kept, bbox)
         # a kept leaf's box and image are unchanged: only the new rows are evaluated
-        meas = _carry(meas, kept, start_measure(lo[new], hi[new], half_width, heading_spread))
+        meas = _carry(meas, kept, before["meas"])
         if escape is not None and escaped is not None:
             escaped = _carry(escaped, kept, escape.contains(fresh.lo, fresh.hi))
         t4 = time.perf_counter()
-        src, dst, incomplete = _update_edges(old_n, leaves, kept, img, src, dst, incomplete)
-        edge_time = time.perf_counter() - t4
+        src, dst, incomplete = _new_edges(leaves, img, before["edges"])
+        edge_time = time.perf_counter() - t4 + before["time"]
         waited = np.where(kept >= 0, waited[np.maximum(kept, 0)], 0)
         pushed += int(new.sum())
         steps += int(fresh.k.sum())
@@ -510,6 +534,27 @@ def _open(decide: float | None, fr: dict) -> str:
         return f"; unresolved {fr['unresolved']:.4f}"
     return (f"; the question is not settled: [reach, 1 - leave] = [{fr['reach']:.4f}, {1.0 - fr['leave']:.4f}] "
             f"holds {decide:g}")
+
+
+def _before_push(out: dict, lo_new: np.ndarray, hi_new: np.ndarray, half_width: float, heading_spread: float,
+                 old_n: int, leaves: Leaves, kept: np.ndarray, old_img: Pushed, src: np.ndarray, dst: np.ndarray,
+                 incomplete: np.ndarray) -> None:
+    """What a round needs that no new image changes, into ``out``: the new leaves' start measure
+    ("meas") and :func:`_old_edges` ("edges"), with the time taken ("time")."""
+    t = time.perf_counter()
+    out["meas"] = start_measure(lo_new, hi_new, half_width, heading_spread)
+    out["edges"] = _old_edges(old_n, leaves, kept, old_img, src, dst, incomplete)
+    out["time"] = time.perf_counter() - t
+
+
+def _push_with(pusher: Any, lo: np.ndarray, hi: np.ndarray, work: Any) -> Pushed:
+    """``pusher.push(lo, hi)``, with ``work()`` done in this thread while the compiled engine's
+    other threads start on the cells (this thread then pushes with them); before the push
+    otherwise. The cells' images do not depend on which thread pushes them."""
+    if isinstance(pusher, CEngine):
+        return pusher.push(lo, hi, during=work)
+    work()
+    return pusher.push(lo, hi)
 
 
 def _boxes(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
