@@ -593,9 +593,9 @@ def _kept_prefix(kept: np.ndarray) -> int | None:
 def _combine(old: Pushed, kept: np.ndarray, fresh: Pushed) -> Pushed:
     """Images of the refined leaves: old rows for kept leaves (``kept`` >= 0), ``fresh`` for the rest
     in order."""
-    return Pushed(*(_carry(getattr(old, name), kept, getattr(fresh, name), dtype)
-                    for name, dtype in (("k", np.int32), ("lo", float), ("hi", float), ("stays", bool),
-                                        ("finite", bool))))
+    return Pushed(_carry(old.k, kept, fresh.k, np.int32), _carry(old.lo, kept, fresh.lo, float),
+                  _carry(old.hi, kept, fresh.hi, float), _carry(old.stays, kept, fresh.stays, bool),
+                  _carry(old.finite, kept, fresh.finite, bool))
 
 
 def _number(name: str, v: Any, lo: float = 0.0, hi: float = math.inf, closed: bool = False,
