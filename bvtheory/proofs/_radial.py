@@ -793,10 +793,9 @@ def _policy_target(imap: Any, att: Any, r_max: float) -> tuple[Target | None, st
 
 
 def _fractions(meas: np.ndarray, label: np.ndarray) -> dict[str, float]:
-    pos = meas != 0.0   # zero terms change no exact sum: fsum only the rest
-    meas, label = meas[pos], label[pos]
-    total = math.fsum(meas)
-    fr = {name: math.fsum(meas[label == code]) / total for code, name in LABELS.items()}
+    sums = group_fsums(meas, label, len(LABELS) + 1)
+    total = sums[-1]
+    fr = {name: sums[code] / total for code, name in LABELS.items()}
     big = max(fr, key=lambda k: fr[k])
     for _ in range(8):
         s = fr["reach"] + fr["leave"] + fr["unresolved"]
@@ -804,6 +803,45 @@ def _fractions(meas: np.ndarray, label: np.ndarray) -> dict[str, float]:
             break
         fr[big] += 1.0 - s
     return fr
+
+
+#: Split of an int64 significand into a high part below 2^27 and a low part below 2^26: float64
+#: sums of up to 2^26 such parts are exact integers.
+_SPLIT = 26
+
+
+def group_fsums(x: np.ndarray, group: np.ndarray, n_groups: int) -> list[float]:
+    """``math.fsum(x[group == g])`` for g in 0 .. n_groups - 2, and ``math.fsum(x)`` last: each the
+    exact sum rounded once to float64 (as ``math.fsum``), from integer sums per group and binary
+    exponent (x = M 2^(e - 53) with an integer significand M, each M split in two parts whose float
+    sums stay exact integers), in a few NumPy passes instead of one ``fsum`` per group. ``group``:
+    integers in [0, n_groups - 1). Falls back to ``math.fsum`` for non-finite values or more than
+    2^26 of them."""
+    x = np.asarray(x, float)
+    group = np.asarray(group)
+    nz = x != 0.0
+    xs = x[nz]
+    if not xs.size or xs.size >= 1 << _SPLIT or not np.isfinite(xs).all():
+        return [math.fsum(x[group == g]) for g in range(n_groups - 1)] + [math.fsum(x)]
+    m, e = np.frexp(xs)
+    sig = np.ldexp(m, 53).astype(np.int64)   # exact: |sig| < 2^53
+    e_min = int(e.min())
+    shift = (e - e_min).astype(np.int64)
+    nb = int(shift.max()) + 1
+    key = group[nz].astype(np.int64) * nb + shift
+    size = (n_groups - 1) * nb
+    high = np.bincount(key, weights=(sig >> _SPLIT).astype(float), minlength=size)
+    low = np.bincount(key, weights=(sig & ((1 << _SPLIT) - 1)).astype(float), minlength=size)
+    exact = []
+    for g in range(n_groups - 1):
+        t = 0
+        for b in np.flatnonzero((high[g * nb:(g + 1) * nb] != 0) | (low[g * nb:(g + 1) * nb] != 0)):
+            t += ((int(high[g * nb + b]) << _SPLIT) + int(low[g * nb + b])) << int(b)
+        exact.append(t)
+    exact.append(sum(exact))
+    scale = e_min - 53
+    # an int, or an int over a power of 2, to float: correctly rounded (half to even), as fsum
+    return [float(t << scale) if scale >= 0 else t / (1 << -scale) for t in exact]
 
 
 def connection_hypotheses(connection: Any) -> list[str]:
