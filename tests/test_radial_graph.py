@@ -58,3 +58,39 @@ def test_a_proof_without_the_compiled_graph_is_the_same_proof(monkeypatch):
     for name in ("lo", "hi", "label", "rank", "k", "image_lo", "image_hi"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert a.reach > 0.5
+
+
+@pytest.mark.parametrize("threads", ["1", "3"])
+def test_the_edges_looked_up_while_pushing_are_the_edges_of_one_lookup(monkeypatch, threads):
+    """With several threads the edges of the old images are looked up while the new leaves are
+    pushed (two lookups); with one thread in one lookup: the same proof either way, and both
+    edge updates give the same lists after a refinement."""
+    import bvtheory as bv
+    from benchmarks.proof import vehicles
+    from bvtheory.proofs import _radial
+
+    veh = vehicles()["F = 3 - s, delta 0.5, d 1"]
+    calls = []
+    update = _radial._update_edges
+
+    def checked(old_n, leaves, kept, img, src, dst, incomplete):
+        out = update(old_n, leaves, kept, img, src, dst, incomplete)
+        old = _radial.Pushed(*(np.empty((old_n, *a.shape[1:]), a.dtype) for a in (img.k, img.lo, img.hi, img.stays,
+                                                                                  img.finite)))
+        for a, b in zip((old.k, old.lo, old.hi, old.stays, old.finite), (img.k, img.lo, img.hi, img.stays, img.finite)):
+            a[kept[kept >= 0]] = b[kept >= 0]   # the kept leaves' images in their old rows
+        two = _radial._new_edges(leaves, img, _radial._old_edges(old_n, leaves, kept, old, src, dst, incomplete))
+        for x, y in zip(out, two):
+            assert np.array_equal(x, y)
+        calls.append(1)
+        return out
+
+    monkeypatch.setenv("BVTHEORY_THREADS", "1")
+    monkeypatch.setattr(_radial, "_update_edges", checked)
+    a = bv.prove_basin(veh, max_cells=3000)
+    assert calls
+    monkeypatch.setenv("BVTHEORY_THREADS", threads)
+    b = bv.prove_basin(veh, max_cells=3000)
+    assert (a.reach, a.leave, a.unresolved) == (b.reach, b.leave, b.unresolved)
+    for name in ("lo", "hi", "label", "rank", "k", "image_lo", "image_hi"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name

@@ -166,17 +166,20 @@ def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src
     its source's image met a split leaf; those sources and the new leaves get their successors
     looked up again (without the images meeting more than :data:`MAX_SUCCESSORS` leaves: those are
     incomplete). An incomplete leaf that was not split stays incomplete. ``img``: the images of
-    the new leaves (their rows), the old images of the others (see :func:`_old_edges`, the part
-    that needs only the old images, and :func:`_new_edges`)."""
-    return _new_edges(leaves, img, _old_edges(old_n, leaves, kept, img, src, dst, incomplete))
+    the refined leaves (new rows). :func:`_old_edges` and :func:`_new_edges` give the same edges
+    in two parts, the first from the old images alone."""
+    new_of_old, keep_e, redo_old, was = _renumber(old_n, kept, src, dst, incomplete)
+    redo = kept < 0
+    redo[new_of_old[redo_old]] = True
+    s2, d2, over = leaves.successors_capped(img.lo, img.hi, img.finite & redo & ~was, MAX_SUCCESSORS)
+    return (np.concatenate([new_of_old[src[keep_e]], s2]), np.concatenate([new_of_old[dst[keep_e]], d2]),
+            was | over)
 
 
-def _old_edges(old_n: int, leaves: Leaves, kept: np.ndarray, old_img: Pushed, src: np.ndarray, dst: np.ndarray,
-               incomplete: np.ndarray) -> tuple:
-    """The part of :func:`_update_edges` that needs only the images from before a refinement
-    (``old_img``, in the old rows; a kept leaf's image is unchanged): the kept edges renumbered and
-    the sources whose image met a split leaf looked up again among the new leaves. It can run
-    while the new leaves are pushed."""
+def _renumber(old_n: int, kept: np.ndarray, src: np.ndarray, dst: np.ndarray,
+              incomplete: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Of :func:`_update_edges`: (the new row of each old leaf or -1, the old edges kept, the old
+    leaves kept whose image met a split leaf, the incomplete flags in the new rows)."""
     new_of_old = np.full(old_n, -1, np.int64)
     stay = kept >= 0
     new_of_old[kept[stay]] = np.flatnonzero(stay)
@@ -184,9 +187,20 @@ def _old_edges(old_n: int, leaves: Leaves, kept: np.ndarray, old_img: Pushed, sr
     dirty = np.zeros(old_n, bool)
     dirty[src[split[dst]]] = True
     keep_e = ~(split | dirty)[src]
-    redo = dirty & ~split & ~incomplete
     was = _carry(incomplete, kept, np.zeros(int(np.count_nonzero(~stay)), bool))
-    # looked up in the old rows (a kept leaf keeps its order), renumbered after
+    return new_of_old, keep_e, np.flatnonzero(dirty & ~split & ~incomplete), was
+
+
+def _old_edges(old_n: int, leaves: Leaves, kept: np.ndarray, old_img: Pushed, src: np.ndarray, dst: np.ndarray,
+               incomplete: np.ndarray) -> tuple:
+    """The part of :func:`_update_edges` that needs only the images from before a refinement
+    (``old_img``, in the old rows; a kept leaf's image is unchanged): the kept edges renumbered and
+    the sources whose image met a split leaf looked up again among the new leaves. It can run
+    while the new leaves are pushed (:func:`_new_edges` adds theirs)."""
+    new_of_old, keep_e, redo_old, was = _renumber(old_n, kept, src, dst, incomplete)
+    redo = np.zeros(old_n, bool)
+    redo[redo_old] = True
+    # looked up in the old rows (a kept leaf keeps its order: the pairs come out as in one lookup)
     s2, d2, over = leaves.successors_capped(old_img.lo, old_img.hi, old_img.finite & redo, MAX_SUCCESSORS)
     inc = was.copy()
     inc[new_of_old[np.flatnonzero(over[:old_n] & redo)]] = True
@@ -426,9 +440,15 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         new = kept < 0
         lo_new, hi_new = lo[new], hi[new]
         before: dict[str, Any] = {}
-        work = functools.partial(_before_push, before, lo_new, hi_new, half_width, heading_spread, old_n, leaves,
-                                 kept, img, src, dst, incomplete)
-        fresh = _push_with(pusher, lo_new, hi_new, work)
+        overlap = isinstance(pusher, CEngine) and pusher.threads > 1
+        if overlap:
+            # what needs no new image is done by this thread while the others start the push
+            work = functools.partial(_before_push, before, lo_new, hi_new, half_width, heading_spread, old_n,
+                                     leaves, kept, img, src, dst, incomplete)
+            fresh = pusher.push(lo_new, hi_new, during=work)
+        else:
+            fresh = pusher.push(lo_new, hi_new)
+            before.update(meas=start_measure(lo_new, hi_new, half_width, heading_spread), time=0.0)
         img = _combine(img, kept, fresh)
         inside = _in_target(target, lo, hi, img, inside, kept, bbox)
         # a kept leaf's box and image are unchanged: only the new rows are evaluated
@@ -436,7 +456,10 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         if escape is not None and escaped is not None:
             escaped = _carry(escaped, kept, escape.contains(fresh.lo, fresh.hi))
         t4 = time.perf_counter()
-        src, dst, incomplete = _new_edges(leaves, img, before["edges"])
+        if overlap:
+            src, dst, incomplete = _new_edges(leaves, img, before["edges"])
+        else:   # one lookup (its tree built once)
+            src, dst, incomplete = _update_edges(old_n, leaves, kept, img, src, dst, incomplete)
         edge_time = time.perf_counter() - t4 + before["time"]
         waited = np.where(kept >= 0, waited[np.maximum(kept, 0)], 0)
         pushed += int(new.sum())
@@ -545,16 +568,6 @@ def _before_push(out: dict, lo_new: np.ndarray, hi_new: np.ndarray, half_width: 
     out["meas"] = start_measure(lo_new, hi_new, half_width, heading_spread)
     out["edges"] = _old_edges(old_n, leaves, kept, old_img, src, dst, incomplete)
     out["time"] = time.perf_counter() - t
-
-
-def _push_with(pusher: Any, lo: np.ndarray, hi: np.ndarray, work: Any) -> Pushed:
-    """``pusher.push(lo, hi)``, with ``work()`` done in this thread while the compiled engine's
-    other threads start on the cells (this thread then pushes with them); before the push
-    otherwise. The cells' images do not depend on which thread pushes them."""
-    if isinstance(pusher, CEngine):
-        return pusher.push(lo, hi, during=work)
-    work()
-    return pusher.push(lo, hi)
 
 
 def _boxes(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
