@@ -28,6 +28,7 @@ successors' labels, whatever the subdivision.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -40,7 +41,7 @@ from ..sampling import DEFAULT_HALF_WIDTH, HEADING_SPREAD
 from ..vehicle import Vehicle
 from ._arguments import two_sensor_attractor
 from ._cells import MAX_LEVEL, Leaves
-from ._cengine import make_engine
+from ._cengine import CEngine, make_engine
 from ._escape import Escape, prove_escape
 from ._images import DEFAULT_MAX_GROWTH, DEFAULT_T_MAX
 from ._interval_map import interval_map
@@ -92,14 +93,12 @@ def _in_target(target: Any, lo: np.ndarray, hi: np.ndarray, img: Pushed, old: tu
     n = lo.shape[0]
     if target is None:
         return np.zeros(n, bool), np.zeros(n, bool)
-    new = np.ones(n, bool) if old is None or kept is None else kept < 0
-    box, im = np.zeros(n, bool), np.zeros(n, bool)
-    if old is not None and kept is not None:
-        box[~new], im[~new] = old[0][kept[~new]], old[1][kept[~new]]
     bbox = target.bounding_box() if bbox is None else bbox
-    box[new] = _contains(target, lo[new], hi[new], bbox)
-    im[new] = _contains(target, img.lo[new], img.hi[new], bbox)
-    return box, im
+    if old is None or kept is None:
+        return _contains(target, lo, hi, bbox), _contains(target, img.lo, img.hi, bbox)
+    new = kept < 0
+    return (_carry(old[0], kept, _contains(target, lo[new], hi[new], bbox)),
+            _carry(old[1], kept, _contains(target, img.lo[new], img.hi[new], bbox)))
 
 
 def _contains(target: Any, lo: np.ndarray, hi: np.ndarray, bbox: tuple) -> np.ndarray:
@@ -166,22 +165,55 @@ def _update_edges(old_n: int, leaves: Leaves, kept: np.ndarray, img: Pushed, src
     """The edges after a refinement: an old edge stays (renumbered) unless its source was split or
     its source's image met a split leaf; those sources and the new leaves get their successors
     looked up again (without the images meeting more than :data:`MAX_SUCCESSORS` leaves: those are
-    incomplete). An incomplete leaf that was not split stays incomplete."""
+    incomplete). An incomplete leaf that was not split stays incomplete. ``img``: the images of
+    the refined leaves (new rows). :func:`_old_edges` and :func:`_new_edges` give the same edges
+    in two parts, the first from the old images alone."""
+    new_of_old, keep_e, redo_old, was = _renumber(old_n, kept, src, dst, incomplete)
+    redo = kept < 0
+    redo[new_of_old[redo_old]] = True
+    s2, d2, over = leaves.successors_capped(img.lo, img.hi, img.finite & redo & ~was, MAX_SUCCESSORS)
+    return (np.concatenate([new_of_old[src[keep_e]], s2]), np.concatenate([new_of_old[dst[keep_e]], d2]),
+            was | over)
+
+
+def _renumber(old_n: int, kept: np.ndarray, src: np.ndarray, dst: np.ndarray,
+              incomplete: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Of :func:`_update_edges`: (the new row of each old leaf or -1, the old edges kept, the old
+    leaves kept whose image met a split leaf, the incomplete flags in the new rows)."""
     new_of_old = np.full(old_n, -1, np.int64)
     stay = kept >= 0
     new_of_old[kept[stay]] = np.flatnonzero(stay)
     split = new_of_old < 0
     dirty = np.zeros(old_n, bool)
     dirty[src[split[dst]]] = True
-    keep_e = ~split[src] & ~dirty[src]
-    redo = ~stay
-    redo[new_of_old[dirty & ~split]] = True
-    was = np.where(kept >= 0, incomplete[np.maximum(kept, 0)], False)
-    s2, d2, over = leaves.successors_capped(img.lo, img.hi, img.finite & redo & ~was, MAX_SUCCESSORS)
-    inc = was | over
-    s = np.concatenate([new_of_old[src[keep_e]], s2])
-    d = np.concatenate([new_of_old[dst[keep_e]], d2])
-    return s, d, inc
+    keep_e = ~(split | dirty)[src]
+    was = _carry(incomplete, kept, np.zeros(int(np.count_nonzero(~stay)), bool))
+    return new_of_old, keep_e, np.flatnonzero(dirty & ~split & ~incomplete), was
+
+
+def _old_edges(old_n: int, leaves: Leaves, kept: np.ndarray, old_img: Pushed, src: np.ndarray, dst: np.ndarray,
+               incomplete: np.ndarray) -> tuple:
+    """The part of :func:`_update_edges` that needs only the images from before a refinement
+    (``old_img``, in the old rows; a kept leaf's image is unchanged): the kept edges renumbered and
+    the sources whose image met a split leaf looked up again among the new leaves. It can run
+    while the new leaves are pushed (:func:`_new_edges` adds theirs)."""
+    new_of_old, keep_e, redo_old, was = _renumber(old_n, kept, src, dst, incomplete)
+    redo = np.zeros(old_n, bool)
+    redo[redo_old] = True
+    # looked up in the old rows (a kept leaf keeps its order: the pairs come out as in one lookup)
+    s2, d2, over = leaves.successors_capped(old_img.lo, old_img.hi, old_img.finite & redo, MAX_SUCCESSORS)
+    inc = was.copy()
+    inc[new_of_old[np.flatnonzero(over[:old_n] & redo)]] = True
+    return (np.concatenate([new_of_old[src[keep_e]], new_of_old[s2]]),
+            np.concatenate([new_of_old[dst[keep_e]], d2]), inc, kept < 0)
+
+
+def _new_edges(leaves: Leaves, img: Pushed, old: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_update_edges` from :func:`_old_edges`'s part: the new leaves' successors added, once
+    their images (``img``, in the new rows) are known."""
+    s, d, inc, new = old
+    s3, d3, over = leaves.successors_capped(img.lo, img.hi, img.finite & new, MAX_SUCCESSORS)
+    return np.concatenate([s, s3]), np.concatenate([d, d3]), inc | (over & new)
 
 
 def _relevant(n: int, src: np.ndarray, dst: np.ndarray, unresolved: np.ndarray, start: np.ndarray,
@@ -346,6 +378,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
     inside = _in_target(target, lo, hi, img, bbox=bbox)
     meas = start_measure(lo, hi, half_width, heading_spread)
     escaped = None if escape is None else escape.contains(img.lo, img.hi)
+    esc_cells = None if escape is None else escape_grid(leaves, escape)
     while True:
         t2 = time.perf_counter()
         label, rank, info = _label(leaves, lo, hi, img, target, r_max, src, dst, inside, incomplete, escape,
@@ -395,7 +428,7 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
         t1 = time.perf_counter()
         old_n = leaves.n
         if LABEL_STOP:
-            lmap = label_map(leaves, label, (label == REACH) | inside[0], escape)
+            lmap = label_map(leaves, label, (label == REACH) | inside[0], escape, escape_cells=esc_cells)
             pusher = engine.with_settings(dataclasses.replace(engine.settings, labelled=lmap))
         else:
             pusher = engine
@@ -405,16 +438,29 @@ def _prove(vehicle: Any, *, half_width: float, heading_spread: float, base: tupl
             leaves, kept, lo, hi = _deepen_near_target(leaves, kept, lo, hi, target, max_depth,
                                                        max_cells - pushed, bbox)
         new = kept < 0
-        fresh = pusher.push(lo[new], hi[new])
+        lo_new, hi_new = lo[new], hi[new]
+        before: dict[str, Any] = {}
+        overlap = isinstance(pusher, CEngine) and pusher.threads > 1
+        if overlap:
+            # what needs no new image is done by this thread while the others start the push
+            work = functools.partial(_before_push, before, lo_new, hi_new, half_width, heading_spread, old_n,
+                                     leaves, kept, img, src, dst, incomplete)
+            fresh = pusher.push(lo_new, hi_new, during=work)
+        else:
+            fresh = pusher.push(lo_new, hi_new)
+            before.update(meas=start_measure(lo_new, hi_new, half_width, heading_spread), time=0.0)
         img = _combine(img, kept, fresh)
         inside = _in_target(target, lo, hi, img, inside, kept, bbox)
         # a kept leaf's box and image are unchanged: only the new rows are evaluated
-        meas = _carry(meas, kept, start_measure(lo[new], hi[new], half_width, heading_spread))
+        meas = _carry(meas, kept, before["meas"])
         if escape is not None and escaped is not None:
             escaped = _carry(escaped, kept, escape.contains(fresh.lo, fresh.hi))
         t4 = time.perf_counter()
-        src, dst, incomplete = _update_edges(old_n, leaves, kept, img, src, dst, incomplete)
-        edge_time = time.perf_counter() - t4
+        if overlap:
+            src, dst, incomplete = _new_edges(leaves, img, before["edges"])
+        else:   # one lookup (its tree built once)
+            src, dst, incomplete = _update_edges(old_n, leaves, kept, img, src, dst, incomplete)
+        edge_time = time.perf_counter() - t4 + before["time"]
         waited = np.where(kept >= 0, waited[np.maximum(kept, 0)], 0)
         pushed += int(new.sum())
         steps += int(fresh.k.sum())
@@ -440,29 +486,42 @@ LABEL_MAP_CELLS = 2**16
 
 
 def label_map(leaves: Leaves, label: np.ndarray, good: np.ndarray, escape: Escape | None = None,
-              backend: str = "auto") -> LabelMap:
+              backend: str = "auto", escape_cells: np.ndarray | None = None) -> LabelMap:
     """The :class:`~bvtheory.proofs._lohner.LabelMap` of the current labels: on the level-L grid
     of D (the deepest with at most :data:`LABEL_MAP_CELLS` cells), 1 where every leaf in (or
     holding) the grid cell is reach or inside the target (``good``), 2 where every one is leave
     or the grid cell lies in the proved escape region ``escape``. ``backend`` "auto": the grid
-    filled in C (:mod:`bvtheory.proofs._cgraph`) where available; "numpy": in NumPy."""
+    filled in C (:mod:`bvtheory.proofs._cgraph`) where available; "numpy": in NumPy.
+    ``escape_cells``: :func:`escape_grid` of ``escape`` when already known (it does not change
+    between rounds)."""
     from ._cgraph import label_grid
 
+    L, nr, na, h = _label_map_grid(leaves)
+    val = np.where(good, 1, np.where(label == LEAVE, 2, 0)).astype(np.int8)
+    out = label_grid(leaves, val, L) if backend == "auto" else None
+    if out is None:
+        out = _label_grid_numpy(leaves, val, L, nr, na)
+    if escape is not None:
+        out[escape_grid(leaves, escape) if escape_cells is None else escape_cells] = 2
+    return LabelMap(out.reshape(nr, na), float(leaves.dom_lo[0]), float(h[0]), float(leaves.dom_lo[1]), float(h[1]))
+
+
+def _label_map_grid(leaves: Leaves) -> tuple[int, int, int, np.ndarray]:
+    """(L, n_r, n_alpha, cell widths) of the label map's grid of ``leaves``' domain (see
+    :func:`label_map`)."""
     nb = np.array(leaves.base, np.int64)
     L = 0
     while int(np.prod(nb << (L + 1))) <= LABEL_MAP_CELLS:
         L += 1
     nr, na = (int(v) for v in nb << L)
-    val = np.where(good, 1, np.where(label == LEAVE, 2, 0)).astype(np.int8)
-    out = label_grid(leaves, val, L) if backend == "auto" else None
-    if out is None:
-        out = _label_grid_numpy(leaves, val, L, nr, na)
-    h = (leaves.dom_hi - leaves.dom_lo) / np.array([nr, na], float)
-    if escape is not None:
-        inside = escape.grid_inside(leaves.dom_lo[0] + h[0] * np.arange(nr + 1),
-                                    leaves.dom_lo[1] + h[1] * np.arange(na + 1))
-        out[inside.ravel()] = 2
-    return LabelMap(out.reshape(nr, na), float(leaves.dom_lo[0]), float(h[0]), float(leaves.dom_lo[1]), float(h[1]))
+    return L, nr, na, (leaves.dom_hi - leaves.dom_lo) / np.array([nr, na], float)
+
+
+def escape_grid(leaves: Leaves, escape: Escape) -> np.ndarray:
+    """The label map's grid cells (flat, bool) that lie in the escape region ``escape``."""
+    _, nr, na, h = _label_map_grid(leaves)
+    return escape.grid_inside(leaves.dom_lo[0] + h[0] * np.arange(nr + 1),
+                              leaves.dom_lo[1] + h[1] * np.arange(na + 1)).ravel()
 
 
 def _label_grid_numpy(leaves: Leaves, val: np.ndarray, L: int, nr: int, na: int) -> np.ndarray:
@@ -500,6 +559,17 @@ def _open(decide: float | None, fr: dict) -> str:
             f"holds {decide:g}")
 
 
+def _before_push(out: dict, lo_new: np.ndarray, hi_new: np.ndarray, half_width: float, heading_spread: float,
+                 old_n: int, leaves: Leaves, kept: np.ndarray, old_img: Pushed, src: np.ndarray, dst: np.ndarray,
+                 incomplete: np.ndarray) -> None:
+    """What a round needs that no new image changes, into ``out``: the new leaves' start measure
+    ("meas") and :func:`_old_edges` ("edges"), with the time taken ("time")."""
+    t = time.perf_counter()
+    out["meas"] = start_measure(lo_new, hi_new, half_width, heading_spread)
+    out["edges"] = _old_edges(old_n, leaves, kept, old_img, src, dst, incomplete)
+    out["time"] = time.perf_counter() - t
+
+
 def _boxes(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The leaves' boxes after a refinement: a kept leaf's (``kept`` >= 0) from the old ``lo``,
     ``hi``, the new leaves' from their (level, index) (the same float edges, row by row)."""
@@ -508,28 +578,37 @@ def _boxes(leaves: Leaves, kept: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> 
     return _carry(lo, kept, nlo), _carry(hi, kept, nhi)
 
 
-def _carry(old: np.ndarray, kept: np.ndarray, of_new: np.ndarray) -> np.ndarray:
+def _carry(old: np.ndarray, kept: np.ndarray, of_new: np.ndarray, dtype: Any = None) -> np.ndarray:
     """A per-leaf array after a refinement: the old value of each kept leaf (``kept`` >= 0), and
-    ``of_new`` (the values of the new rows, in order) for the rest."""
+    ``of_new`` (the values of the new rows, in order) for the rest (of ``old``'s dtype, or
+    ``dtype``)."""
+    out = np.empty((kept.size, *old.shape[1:]), old.dtype if dtype is None else dtype)
+    m = _kept_prefix(kept)
+    if m is not None:   # kept rows first, then the new ones (as Leaves.refine orders them)
+        np.take(old, kept[:m], axis=0, out=out[:m])
+        out[m:] = of_new
+        return out
     new = kept < 0
-    out = np.empty((kept.size, *old.shape[1:]), old.dtype)
     out[~new] = old[kept[~new]]
     out[new] = of_new
     return out
 
 
+def _kept_prefix(kept: np.ndarray) -> int | None:
+    """The number m of kept leaves when they are the first m rows (``kept`` >= 0 there and -1 after,
+    the order :meth:`~bvtheory.proofs._cells.Leaves.refine` gives), else None."""
+    m = int(np.count_nonzero(kept >= 0))
+    if (m and int(kept[:m].min()) < 0) or (m < kept.size and int(kept[m:].max()) >= 0):
+        return None
+    return m
+
+
 def _combine(old: Pushed, kept: np.ndarray, fresh: Pushed) -> Pushed:
     """Images of the refined leaves: old rows for kept leaves (``kept`` >= 0), ``fresh`` for the rest
     in order."""
-    n = kept.size
-    new = kept < 0
-    dim = fresh.lo.shape[1]
-    out = Pushed(np.empty(n, np.int32), np.empty((n, dim)), np.empty((n, dim)), np.empty(n, bool), np.empty(n, bool))
-    for name in ("k", "lo", "hi", "stays", "finite"):
-        a = getattr(out, name)
-        a[~new] = getattr(old, name)[kept[~new]]
-        a[new] = getattr(fresh, name)
-    return out
+    return Pushed(_carry(old.k, kept, fresh.k, np.int32), _carry(old.lo, kept, fresh.lo, float),
+                  _carry(old.hi, kept, fresh.hi, float), _carry(old.stays, kept, fresh.stays, bool),
+                  _carry(old.finite, kept, fresh.finite, bool))
 
 
 def _number(name: str, v: Any, lo: float = 0.0, hi: float = math.inf, closed: bool = False,
@@ -727,8 +806,9 @@ def _policy_target(imap: Any, att: Any, r_max: float) -> tuple[Target | None, st
 
 
 def _fractions(meas: np.ndarray, label: np.ndarray) -> dict[str, float]:
-    total = math.fsum(meas)
-    fr = {name: math.fsum(meas[label == code]) / total for code, name in LABELS.items()}
+    sums = group_fsums(meas, label, len(LABELS) + 1)
+    total = sums[-1]
+    fr = {name: sums[code] / total for code, name in LABELS.items()}
     big = max(fr, key=lambda k: fr[k])
     for _ in range(8):
         s = fr["reach"] + fr["leave"] + fr["unresolved"]
@@ -736,6 +816,45 @@ def _fractions(meas: np.ndarray, label: np.ndarray) -> dict[str, float]:
             break
         fr[big] += 1.0 - s
     return fr
+
+
+#: Split of an int64 significand into a high part below 2^27 and a low part below 2^26: float64
+#: sums of up to 2^26 such parts are exact integers.
+_SPLIT = 26
+
+
+def group_fsums(x: np.ndarray, group: np.ndarray, n_groups: int) -> list[float]:
+    """``math.fsum(x[group == g])`` for g in 0 .. n_groups - 2, and ``math.fsum(x)`` last: each the
+    exact sum rounded once to float64 (as ``math.fsum``), from integer sums per group and binary
+    exponent (x = M 2^(e - 53) with an integer significand M, each M split in two parts whose float
+    sums stay exact integers), in a few NumPy passes instead of one ``fsum`` per group. ``group``:
+    integers in [0, n_groups - 1). Falls back to ``math.fsum`` for non-finite values or more than
+    2^26 of them."""
+    x = np.asarray(x, float)
+    group = np.asarray(group)
+    nz = x != 0.0
+    xs = x[nz]
+    if not xs.size or xs.size >= 1 << _SPLIT or not np.isfinite(xs).all():
+        return [math.fsum(x[group == g]) for g in range(n_groups - 1)] + [math.fsum(x)]
+    m, e = np.frexp(xs)
+    sig = np.ldexp(m, 53).astype(np.int64)   # exact: |sig| < 2^53
+    e_min = int(e.min())
+    shift = (e - e_min).astype(np.int64)
+    nb = int(shift.max()) + 1
+    key = group[nz].astype(np.int64) * nb + shift
+    size = (n_groups - 1) * nb
+    high = np.bincount(key, weights=(sig >> _SPLIT).astype(float), minlength=size)
+    low = np.bincount(key, weights=(sig & ((1 << _SPLIT) - 1)).astype(float), minlength=size)
+    exact = []
+    for g in range(n_groups - 1):
+        t = 0
+        for b in np.flatnonzero((high[g * nb:(g + 1) * nb] != 0) | (low[g * nb:(g + 1) * nb] != 0)):
+            t += ((int(high[g * nb + b]) << _SPLIT) + int(low[g * nb + b])) << int(b)
+        exact.append(t)
+    exact.append(sum(exact))
+    scale = e_min - 53
+    # an int, or an int over a power of 2, to float: correctly rounded (half to even), as fsum
+    return [float(t << scale) if scale >= 0 else t / (1 << -scale) for t in exact]
 
 
 def connection_hypotheses(connection: Any) -> list[str]:
