@@ -472,13 +472,22 @@ BV_INLINE double bv_atan(double x) { return bv_atan2(x, 1.0); }
 
 /* ---------------------------------------------------------------- tanh */
 /* tanh x = x + x z T(z) (z = x^2) for |x| < 0.55, else 1 - 2 / (exp(2|x|) + 1) (no
-   cancellation there: tanh >= 0.5), with the sign of x. */
-BV_INLINE double bv_tanh(double x) {
+   cancellation there: tanh >= 0.5), with the sign of x. The two branches are functions of their
+   own (bv_tanh_small, bv_tanh_large: each with the sign of x), so that a vector loop whose
+   arguments all lie on one side of 0.55 may evaluate that branch alone: the same bits as bv_tanh
+   (a NaN takes the large branch in both). */
+#define BV_TANH_SWITCH 0.55
+BV_INLINE double bv_tanh_small(double x) {
   double a = bv_fabs(x);
   double z = a * a;
-  double small = a + (a * z) * bv_poly_tanh(z);
-  double large = 1.0 - 2.0 / (bv_exp(2.0 * a) + 1.0);
-  return bv_copysign(a < 0.55 ? small : large, x);
+  return bv_copysign(a + (a * z) * bv_poly_tanh(z), x);
+}
+BV_INLINE double bv_tanh_large(double x) {
+  double a = bv_fabs(x);
+  return bv_copysign(1.0 - 2.0 / (bv_exp(2.0 * a) + 1.0), x);
+}
+BV_INLINE double bv_tanh(double x) {
+  return bv_fabs(x) < BV_TANH_SWITCH ? bv_tanh_small(x) : bv_tanh_large(x);
 }
 
 /* ---------------------------------------------------------------- erf */
