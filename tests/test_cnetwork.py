@@ -334,6 +334,37 @@ def test_the_compiled_tanh_enclosure_holds_mpmath_s_tanh():
     assert np.all(vh[:, 0] - vl[:, 0] <= 2.0**-42 * np.abs(t) + 2.0**-999)
 
 
+def test_the_compiled_tanh_enclosure_does_not_depend_on_the_lane_batch():
+    """The tanh bounds evaluate only the small branch where all eight entries of a vector lie
+    below the switch at 0.55, both branches elsewhere: the enclosure of each box is the same bits
+    whether its lane batch holds only small arguments (sorted by size), only large ones, or a mix
+    (shuffled); and an end beyond |z| = 20, where the large branch's argument is clamped, gives +-1
+    widened like tanh's value there."""
+    prog = Program([["act", 0, "tanh"]])
+    rng = np.random.default_rng(21)
+    x = np.concatenate([_tanh_arguments(rng), [20.0, -20.0, 20.5, -20.5, 1e3, -1e3]])
+    with np.errstate(over="ignore"):
+        y = np.where(rng.uniform(size=x.size) < 0.5, x, x + np.abs(x) * 10.0 ** rng.uniform(-16, -1, x.size))
+    y[:8] = x[:8]
+    y = np.maximum(x, y)
+    order = np.argsort(np.abs(x), kind="stable")
+    shuffle = rng.permutation(x.size)
+    results = []
+    for perm in (order, shuffle):
+        lo, hi = np.column_stack([x, x])[perm], np.column_stack([x, y])[perm]
+        c = _cengine.network_enclosure(prog, lo, hi)
+        if c is None:
+            pytest.skip("no C compiler")
+        inv = np.argsort(perm)
+        results.append([np.asarray(a)[inv] for a in c])
+    for a, b in zip(*results):
+        np.testing.assert_array_equal(a, b)
+    vl, vh = results[0][0], results[0][1]
+    far = np.abs(x) >= 20.0
+    assert np.all(vl[far, 0] <= np.tanh(x[far])) and np.all(np.tanh(x[far]) <= vh[far, 0])
+    assert np.all(vh[far, 0] - vl[far, 0] <= 2.0**-42)
+
+
 def test_a_repeated_lane_batch_is_reused_only_when_every_bit_is_the_same():
     """The enclosure functions keep their last lane batches: a batch that repeats one of them
     gets its enclosure again; a batch that differs in one lane's bound (there, 1e-3 wide -> 1 wide)

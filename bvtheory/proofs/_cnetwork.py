@@ -273,9 +273,41 @@ static const double crit_sig2[2] = {CRIT_SIG_LO, CRIT_SIG_HI};  /* 1/2 -+ sqrt(3
    docs/elementary.md) at both ends (tanh is increasing), widened by TANH_REL relative (2^-44:
    256 ulps) plus ACT_ABS; the slope 1 - y^2 and the curvature -2 y (1 - y^2) over that value */
 #define TANH_REL 0x1p-44
-INL void tanh_value(double zl, double zh, double* yl, double* yh) {
-  double a = bv_tanh(zl), b = bv_tanh(zh);
+INL void tanh_widen(double a, double b, double* yl, double* yh) {
   *yl = mx(a - (fabs(a) * TANH_REL + ACT_ABS), -1.0); *yh = mn(b + (fabs(b) * TANH_REL + ACT_ABS), 1.0);
+}
+INL void tanh_value(double zl, double zh, double* yl, double* yh) { tanh_widen(bv_tanh(zl), bv_tanh(zh), yl, yh); }
+/* tanh at both ends of [zl, zh] with one division for the two large branches: bv_tanh's small
+   branch where |z| < 0.55, else 1 - 2 / (e + 1), e = exp(2 min(|z|, 20)) by bv_exp, from q = 1 /
+   ((el + 1) (eh + 1)) as 1 - 2 (eh + 1) q and 1 - 2 (el + 1) q. Each quotient is within (1 + u)^3 /
+   (1 - u) of bv_tanh's 2 / (e + 1) (u = 2^-53; the product, the reciprocal, the product with the
+   exact 2 (e + 1)), which is below 0.5 here (e + 1 > 4): the value moves by at most 1.5 ulps of a
+   result >= 0.5 beyond bv_tanh's (measured: 1.33 ulps), far inside TANH_REL's 256; beyond |z| = 20
+   the quotient is below 2^-56, so the value rounds to +-1 as tanh's does (and e, the product stay
+   finite). A NaN end gives NaN at its end (and through q at the other: the enclosure is NaN). */
+INL void tanh_pair(double zl, double zh, double* yl, double* yh) {
+  double al = fabs(zl), ah = fabs(zh);
+  double cl = al > 20.0 ? 20.0 : al, ch = ah > 20.0 ? 20.0 : ah;   /* (a NaN stays NaN) */
+  double el = bv_exp(2.0 * cl) + 1.0, eh = bv_exp(2.0 * ch) + 1.0;
+  double q = 1.0 / (el * eh);
+  double ll = bv_copysign(1.0 - (2.0 * eh) * q, zl), lh = bv_copysign(1.0 - (2.0 * el) * q, zh);
+  tanh_widen(al < BV_TANH_SWITCH ? bv_tanh_small(zl) : ll, ah < BV_TANH_SWITCH ? bv_tanh_small(zh) : lh, yl, yh);
+}
+/* tanh_pair over n entries, eight at a time: where all sixteen ends of eight entries lie below
+   bv_tanh's switch in magnitude, only the small branch is evaluated (the same bits) */
+static void tanh_values(int n, const double* restrict zl, const double* restrict zh, double* restrict yl,
+                        double* restrict yh) {
+  int q = 0;
+  for (; q + 8 <= n; q += 8) {
+    int ns = 0;
+    for (int i = 0; i < 8; ++i) ns += (fabs(zl[q + i]) < BV_TANH_SWITCH) + (fabs(zh[q + i]) < BV_TANH_SWITCH);
+    if (ns == 16)
+      for (int i = 0; i < 8; ++i)
+        tanh_widen(bv_tanh_small(zl[q + i]), bv_tanh_small(zh[q + i]), &yl[q + i], &yh[q + i]);
+    else
+      for (int i = 0; i < 8; ++i) tanh_pair(zl[q + i], zh[q + i], &yl[q + i], &yh[q + i]);
+  }
+  for (; q < n; ++q) tanh_pair(zl[q], zh[q], &yl[q], &yh[q]);
 }
 INL void tanh_slopes(double zl, double zh, double lo, double hi, double* yl, double* yh, double* sl, double* sh,
                      double* cl, double* ch) {
@@ -547,7 +579,7 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
                 lines += [f"  double Zl[{w} * L], Zh[{w} * L], Yl[{w} * L], Yh[{w} * L];",
                           f"  for (int e = 0; e < {w}; ++e) {{ memcpy(&Zl[e * L], V{x}l[e], L * sizeof(double)); "
                           f"memcpy(&Zh[e * L], V{x}h[e], L * sizeof(double)); }}",
-                          f"  for (int q = 0; q < {w} * L; ++q) tanh_value(Zl[q], Zh[q], &Yl[q], &Yh[q]);",
+                          f"  tanh_values({w} * L, Zl, Zh, Yl, Yh);",
                           f"  for (int e = 0; e < {w}; ++e) for (int i = 0; i < L; ++i)",
                           f"    tanh_slopes(Zl[e * L + i], Zh[e * L + i], Yl[e * L + i], Yh[e * L + i], &V{v}l[e][i], "
                           f"&V{v}h[e][i], &Sl[e][i], &Sh[e][i], &Kl[e][i], &Kh[e][i]);"]
