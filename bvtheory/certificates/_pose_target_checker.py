@@ -10,9 +10,15 @@ and the general symbolic two-sensor model of :mod:`bvtheory.model` this module c
 * F and F' from the connection's expression (through the basin checker's arb table of it,
   :class:`bvtheory.certificates._connection_table.ConnectionTable`),
 
-compiles them to python-flint ``arb`` ball arithmetic (:func:`bvtheory.certificates.compile_arb`;
-arb's enclosures are proved, elementary functions included), and recomputes per piece, over
-:data:`CHECK_SPLIT`^3 sub-boxes of its hull H:
+evaluates them in python-flint ``arb`` ball arithmetic (arb's enclosures are proved, elementary
+functions included): the readings and their Jacobian as a ball tape of the basin checker
+(:mod:`bvtheory.certificates._tapes` on :class:`bvtheory.certificates._balls.PyProgram`: products,
+quotients and powers of wide balls by their end values, as interval arithmetic does), the wheel
+matrix by :func:`bvtheory.certificates.compile_arb`, and the matrix products below as interval
+products (:func:`bvtheory.certificates._arb.interval_mul`). A midpoint-radius product of two wide
+balls counts the product of the radii and both cross terms in full: on a wide hull its q was about
+1e-3 above the interval bound (0.98971 against 0.98840 on the same sub-boxes), enough to refuse a
+genuine claim. Per piece, over :data:`CHECK_SPLIT`^3 sub-boxes of its hull H, it recomputes:
 
 1. q = max ||I + dt T_inv Jg(Hi + pad) (B(Hi) diag F'(hull(S(Hi) u [a, b])) T)||_inf with T the exact
    inverse of the stated float T_inv (in arb) must be at most the claimed q < 1;
@@ -33,8 +39,10 @@ from typing import Any
 
 import sympy as sp
 
-from ._arb import compile_arb, load_flint
+from ._arb import compile_arb, interval_mul, load_flint
+from ._balls import PyProgram
 from ._connection_table import ConnectionTable
+from ._tapes import compile_tape
 from ._written import of_expressions
 
 #: Sub-boxes per side of a hull in the re-check.
@@ -70,13 +78,13 @@ class _ArbPose:
         reads = [S(xl[0], xl[1]), S(xr[0], xr[1])]
         jac = [sp.diff(r, s) for r in reads for s in STATE]
         with load_flint().ctx.workprec(PRECISION):
-            g = compile_arb([*reads, *jac], [*STATE, DELTA, *w.symbols])
-            consts = [self.arb(float(c)) for c in w.values]
-            self._g = lambda *z: g(*z, *consts)
+            self.delta, self.d = self.arb(float(vehicle.delta)), self.arb(float(vehicle.d))
+            # the readings and Jg as a ball tape: interval products and powers of wide balls
+            tape = compile_tape([*reads, *jac], list(STATE), [DELTA, *w.symbols])
+            self._g = PyProgram(tape, [self.delta, *(self.arb(float(c)) for c in w.values)])
             self._B = compile_arb([e for row in B for e in row], [THETA, D_SYM])
             # F and F' from the basin checker's own table of the connection (pieces of width 2^-10)
             self.table = ConnectionTable(vehicle.connection, vehicle.stimulus.peak)
-            self.delta, self.d = self.arb(float(vehicle.delta)), self.arb(float(vehicle.d))
         #: the expressions evaluated, by program
         self.exprs = {"readings": [*reads, *jac], "wheels": [e for row in B for e in row], "F": self.table.exprs}
 
@@ -84,7 +92,7 @@ class _ArbPose:
         return [self.arb.union(self.arb(float(a)), self.arb(float(b))) for a, b in zip(lo, hi)]
 
     def readings(self, z: list) -> tuple[list, list]:
-        out = self._g(*z, self.delta)
+        out = self._g(z)
         return out[:2], [out[2:5], out[5:8]]
 
     def wheels(self, theta: Any) -> list:
@@ -114,8 +122,9 @@ def _inverse(arb: Any, A: list) -> list | None:
 
 
 def _mm(A: list, B: list) -> list:
-    return [[sum((A[i][k] * B[k][j] for k in range(1, len(B))), A[i][0] * B[0][j]) for j in range(len(B[0]))]
-            for i in range(len(A))]
+    """The matrix product of two matrices of balls, each product an interval product."""
+    return [[sum((interval_mul(A[i][k], B[k][j]) for k in range(1, len(B))), interval_mul(A[i][0], B[0][j]))
+             for j in range(len(B[0]))] for i in range(len(A))]
 
 
 def _up(x: Any) -> float:
@@ -162,7 +171,7 @@ def _piece_failures(P: _ArbPose, piece: dict, s0: tuple[Any, Any], dt: float, j:
                 _, J = P.readings(zp)
                 Bm = P.wheels(z[2])
                 D = [P.F(arb.union(r, arb.union(s0[0], s0[1])))[1] for r in reads]
-                BD = [[Bm[i][k] * D[k] for k in range(2)] for i in range(3)]
+                BD = [[interval_mul(Bm[i][k], D[k]) for k in range(2)] for i in range(3)]
                 BDT = _mm(BD, Tt)  # first: the turning row of B cancels in T's symmetric column
                 X = _mm(A, _mm(J, BDT))
                 Y = [[(one if i == k else arb(0)) + dt * X[i][k] for k in range(2)] for i in range(2)]
