@@ -55,7 +55,7 @@ from .. import compiled
 from ..threads import thread_count
 from . import _cnetwork
 from . import _numpy_intervals as iv
-from ._lohner import NumpyEngine, Pushed, PushSettings, Steps
+from ._lohner import R_PAD_REL, NumpyEngine, Pushed, PushSettings, Steps
 
 #: Compiler flags: -O2; -fno-fast-math and -ffp-contract=off: IEEE arithmetic exactly as written
 #: (no reassociation, no FMA contraction, no reciprocal approximations), which the outward
@@ -102,7 +102,7 @@ def _hex(v: float) -> str:
     return float(v).hex()
 
 
-RUNTIME = r"""
+RUNTIME = f"#define R_PAD_REL {_hex(R_PAD_REL)}\n" + r"""
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -1064,7 +1064,8 @@ static void lane_frame(LC(PJl), LC(PJh), LC(Fl), LC(Fh), LC(A), LC(Rl), LC(Rh), 
     for (int q = 0; q < L; ++q) {
       double rl, rh;
       iv_add(u1l[i][q], u1h[i][q], u2l[i][q], u2h[i][q], &rl, &rh);
-      o->Rl[i][q] = dn(rl - pw[i][q]); o->Rh[i][q] = up(rh + pw[i][q]);
+      double t = pw[i][q] + R_PAD_REL * mx(fabs(rl), fabs(rh));  /* the pad and R_PAD_REL of |R| */
+      o->Rl[i][q] = dn(rl - t); o->Rh[i][q] = up(rh + t);
     }
   lane_matmul(D, D, 1, (LC())o->An, (LC())o->An, (LC())o->Rl, (LC())o->Rh, Ll, Lh);
   for (int q = 0; q < L; ++q) o->fin[q] = 1;

@@ -23,7 +23,7 @@ is dropped from that step on ("broken"), and the plain image holds modulo 2 pi o
 
 **Padding (what makes each step checkable alone).** After every step the prover widens R_j
 (before the box c_j + A_j R_j is formed) and E_j outwards by ``pad`` times the cell's width per
-coordinate, and continues from the padded sets. So the one-step claims
+coordinate, R_j also by :data:`R_PAD_REL` of its own magnitude, and continues from the padded sets. So the one-step claims
 
     f(E_{j-1} cap P_{j-1}) is inside E_j,  and (where the frame is in use) inside P_j
 
@@ -68,6 +68,12 @@ from ._interval_map import imatmul, imatvec, inverse_enclosure
 
 #: Default widening of every claimed enclosure (E_j and R_j) per step, in cell widths.
 DEFAULT_PAD = 1e-6
+#: R_j is widened by this fraction of its own magnitude too (per coordinate, on top of the pad): in
+#: frame units R_j can reach hundreds of cell widths (a long thin parallelepiped, A_j close to
+#: singular), where a checker in ball arithmetic (radii rounded to 30 bits) encloses the frame step
+#: about 5e-8 wider relative to R_j, beyond a pad of 1e-6 cell widths. A power of two: its products
+#: are exact, so both engines round the padded bounds alike.
+R_PAD_REL = 2.0**-20
 
 
 # ------------------------------------------------------------------------ regions
@@ -299,7 +305,8 @@ def _push_numpy(imap: Any, lo: np.ndarray, hi: np.ndarray, st: PushSettings, rec
         G = imatmul(Ailo, Aihi, Blo, Bhi)
         u2 = imatvec(*G, Rlo, Rhi)
         Rlo, Rhi = iv.add(u1, u2)
-        Rlo, Rhi = iv.down(Rlo - pw), iv.up(Rhi + pw)
+        pr = pw + R_PAD_REL * np.maximum(np.abs(Rlo), np.abs(Rhi))
+        Rlo, Rhi = iv.down(Rlo - pr), iv.up(Rhi + pr)
         Llo, Lhi = imatvec(An, An, Rlo, Rhi)
         Llo, Lhi = iv.down(Llo + cn), iv.up(Lhi + cn)
         mv = ~broken & np.all(np.isfinite(Llo) & np.isfinite(Lhi) & np.isfinite(Rlo) & np.isfinite(Rhi), axis=1)
