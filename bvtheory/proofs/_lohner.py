@@ -23,7 +23,8 @@ is dropped from that step on ("broken"), and the plain image holds modulo 2 pi o
 
 **Padding (what makes each step checkable alone).** After every step the prover widens R_j
 (before the box c_j + A_j R_j is formed) and E_j outwards by ``pad`` times the cell's width per
-coordinate, R_j also by :data:`R_PAD_REL` of its own magnitude, and continues from the padded sets. So the one-step claims
+coordinate, R_j also by :data:`R_PAD_REL` of its own magnitude, and continues from the padded
+sets. So the one-step claims
 
     f(E_{j-1} cap P_{j-1}) is inside E_j,  and (where the frame is in use) inside P_j
 
