@@ -95,6 +95,8 @@ def forge(kind: str, meta: dict, arrays: dict, rng: np.random.Generator) -> tupl
         # then rightly finds the edited certificate valid)
         t = meta["target"]
         t = t.get("reduced", t) if isinstance(t, dict) else None
+        if t is not None and "pieces" in t:               # rest-curve pieces: one piece's q
+            t = t["pieces"][int(rng.integers(len(t["pieces"])))]
         if t is not None and rng.random() < 0.5:
             t["q"] = 0.5                                  # below the norm of Df at z* (its eigenvalues ~0.9)
         else:
@@ -176,5 +178,48 @@ def test_genuine_certificates_verify_and_forgeries_do_not(stimulus, s0, delta, d
             bad = verify_certificate(forged)
         except F.CertificateError:
             assert kind == "removed hypothesis" and meta["version"] == 1   # refused outright
+            return
+        assert bad.verdict == "invalid" and not bad.passed, (kind, str(bad))
+
+
+def _ellipse(aspect: float, source: tuple[float, float]) -> bv.Stimulus:
+    """g0 / (1 + eta ((x - x_s)^2 + aspect (y - y_s)^2)) with the paper's g0 and eta: a rest curve."""
+    xs, ys = source
+    return bv.Stimulus.from_expr(f"4/(1 + 0.25*((x - {xs!r})**2 + {aspect!r}*(y - {ys!r})**2))", source=source)
+
+
+@pytest.mark.slow
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=st.sampled_from(["wiring", "wiring", "elliptic"]), name=st.sampled_from(["2a", "2b", "3a", "3b"]),
+       k=st.floats(0.5, 2.0), c=st.floats(1.8, 3.5), aspect=st.floats(0.4, 0.9), xs=st.floats(-0.5, 0.5),
+       delta=st.floats(0.1, 0.6), d=st.floats(0.05, 1.0), resolution=st.sampled_from([16, 24, 32]),
+       kind=st.sampled_from(KINDS), seed=st.integers(0, 2**16))
+def test_genuine_wiring_and_elliptic_pose_certificates_verify_and_forgeries_do_not(case, name, k, c, aspect, xs,
+                                                                                  delta, d, resolution, kind, seed):
+    """Braitenberg's wirings (policies of both readings, (r, alpha) certificates with their escape
+    bands) and a linear F on an elliptic stimulus (pose certificates with rest-curve pieces). The
+    wheels stop at c >= 1.8: the rest circle of 2a and 2b (r* <= 2.2) lies inside r_max = 3."""
+    if case == "wiring":
+        veh = bv.Vehicle(bv.inverse_square(), bv.wiring(name, k=k, c=c), delta=delta, d=d)
+        kw: dict = {"resolution": resolution, "refine": (), "half_width": 1.5, "r_max": 3.0}
+        version = 2
+    else:
+        veh = bv.Vehicle(_ellipse(aspect, (xs, -0.1)), bv.linear(s0=c), delta=delta, d=d)
+        kw = {"coordinates": "pose", "resolution": (4, 4, 8), "refine": (), "half_width": 1.5, "r_max": 3.0}
+        version = 1
+    with tempfile.TemporaryDirectory() as tmp:
+        path = certify(veh, Path(tmp) / "c.json", kw, version)
+        res = verify_certificate(path)
+        assert res.verdict == "valid", str(res)
+        meta, arrays = _load(path)
+        if (kind in ("moved image", "raised k") and not np.any(arrays["label"] != 0)) or \
+                (kind == "relabelled cell" and not np.any(arrays["label"] == 0)):
+            kind = "edited number"
+        meta, arrays, raw = forge(kind, meta, arrays, np.random.default_rng(seed))
+        forged = _write_any(meta, arrays, Path(tmp) / "forged.json", raw)
+        try:
+            bad = verify_certificate(forged)
+        except F.CertificateError:
+            assert kind == "removed hypothesis" and meta["version"] == 1
             return
         assert bad.verdict == "invalid" and not bad.passed, (kind, str(bad))
