@@ -64,3 +64,40 @@ def test_the_pose_target_checker_confirms_the_wide_piece():
     assert verify_pose_target(target, veh.to_dict(), 0.05) == []
     lowered = {**target, "pieces": [{**piece, "q": 0.9}]}      # below the point values' 0.93: false
     assert any("exceeds the claimed" in f for f in verify_pose_target(lowered, veh.to_dict(), 0.05))
+
+
+def test_the_pose_target_checker_s_readings_enclose_the_readings_at_points_of_random_boxes():
+    """Its readings and their Jacobian (a ball tape now) on random boxes hold the model's values in
+    40-digit arithmetic at random points of the box (the constants read exactly)."""
+    import json
+
+    import mpmath
+    import numpy as np
+    import sympy as sp
+
+    from bvtheory.certificates._arb import load_flint
+    from bvtheory.certificates._pose_target_checker import _ArbPose
+    from bvtheory.certificates._written import of_expressions
+    from bvtheory.model import DELTA, STATE
+
+    S = bv.Stimulus.from_expr(ELLIPSE, source=SOURCE)
+    veh = bv.Vehicle(S, bv.linear(s0=S0, k=1.7), **GEOMETRY)
+    P = _ArbPose(json.dumps(veh.to_dict(), sort_keys=True))
+    w = of_expressions([veh.stimulus.expr])     # the written constants' symbols, read exactly
+    values = {s: sp.Rational(*float(v).as_integer_ratio()) for s, v in zip(w.symbols, w.values)}
+    exact = [e.xreplace(values) for e in P.exprs["readings"]]
+    assert not any(e.atoms(sp.Float) or e.free_symbols - {*STATE, DELTA} for e in exact)
+    f = sp.lambdify([*STATE, DELTA], exact, "mpmath")
+    arb = P.arb
+    rng = np.random.default_rng(5)
+    with mpmath.workdps(40), load_flint().ctx.workprec(64):
+        for _ in range(40):
+            c = rng.uniform([-2.0, -2.0, -np.pi], [2.0, 2.0, np.pi])
+            w = rng.choice([1e-6, 1e-2, 0.3]) * rng.uniform(0.1, 1.0, 3)
+            lo, hi = c - w, c + w
+            reads, J = P.readings(P.box(lo, hi))
+            balls = [*reads, *J[0], *J[1]]
+            for z in (lo, hi, lo + (hi - lo) * rng.random(3)):
+                vals = f(*(mpmath.mpf(float(v)) for v in z), mpmath.mpf(float(veh.delta)))
+                for ball, v in zip(balls, vals):
+                    assert ball.contains(arb(mpmath.nstr(v, 38, min_fixed=-1, max_fixed=1))), (z, ball, v)
