@@ -21,7 +21,7 @@ from bvtheory import _cache, compiled, integrate, noise, rollout, simd, steps
 
 needs_cc = pytest.mark.skipif(compiled.find_compiler() is None or not simd.simd_available(),
                               reason="no C compiler, or not x86-64 Linux")
-#: SIMD vs CasADi poses after 400 steps (issue 6's bound for the fast path against a baseline).
+#: SIMD vs CasADi poses after 400 steps (the bound the fast path keeps against the CasADi baseline).
 SIMD_TOL = 1e-9
 
 POSES = bv.sample_start_poses(np.random.default_rng(3), 37)      # not a multiple of LANES
