@@ -478,22 +478,8 @@ class Program:
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         k = min(max(int(order), 1), 2)
         with np.errstate(all="ignore"):
-            vl, vh, gl, gh, hl, hh = self._propagate2(lo, hi, k)
             mid = 0.5 * (lo + hi)
-            ml, mh, mgl, mgh, _, _ = self._propagate2(mid, mid, k - 1)
-            dl, dh = _down(lo - mid), _up(hi - mid)
-            pl, ph = _mul(gl, gh, dl[:, None, :], dh[:, None, :])
-            fl, fh = _down(_down(ml + _down(pl.sum(axis=-1)))), _up(_up(mh + _up(ph.sum(axis=-1))))
-            vl, vh = np.fmax(vl, fl), np.fmin(vh, fh)
-            if k == 2:
-                ql, qh = _mul(hl, hh, dl[:, None, None, :], dh[:, None, None, :])
-                jl, jh = _down(_down(mgl + _down(ql.sum(axis=-1)))), _up(_up(mgh + _up(qh.sum(axis=-1))))
-                gl, gh = np.fmax(gl, jl), np.fmin(gh, jh)
-        out = []
-        for a, b in ((vl, vh), (gl, gh), (hl, hh)):
-            bad = ~(np.isfinite(a) & np.isfinite(b))
-            out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
-        return tuple(out)
+            return _mean_value_forms(self._propagate2(lo, hi, k), self._propagate2(mid, mid, k - 1), lo, hi, mid, k)
 
     def enclose_pair(self, lo: np.ndarray, hi: np.ndarray, slo: np.ndarray,
                      shi: np.ndarray) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
@@ -657,20 +643,21 @@ class Program:
 
 
 def _mean_value_forms(enc: Sequence[np.ndarray], centre: Sequence[np.ndarray], lo: np.ndarray, hi: np.ndarray,
-                      m: np.ndarray) -> tuple[np.ndarray, ...]:
+                      m: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:
     """The bounds ``enc`` (value, gradient, Hessian lo/hi, as :meth:`Program._propagate2` returns
     them) over boxes [lo, hi] met with the mean-value forms about points m of the boxes: v(m) +
-    J (box - m) and J(m) + H (box - m), the centre's value and gradient bounds from ``centre``;
-    NaN where a bound is not finite."""
+    J (box - m) and, at ``order`` 2, J(m) + H (box - m), the centre's value and gradient bounds from
+    ``centre``; NaN where a bound is not finite."""
     vl, vh, gl, gh, hl, hh = enc
     ml, mh, mgl, mgh = centre[:4]
     dl, dh = _down(lo - m), _up(hi - m)
     pl, ph = _mul(gl, gh, dl[:, None, :], dh[:, None, :])
     fl, fh = _down(_down(ml + _down(pl.sum(axis=-1)))), _up(_up(mh + _up(ph.sum(axis=-1))))
     vl, vh = np.fmax(vl, fl), np.fmin(vh, fh)
-    ql, qh = _mul(hl, hh, dl[:, None, None, :], dh[:, None, None, :])
-    jl, jh = _down(_down(mgl + _down(ql.sum(axis=-1)))), _up(_up(mgh + _up(qh.sum(axis=-1))))
-    gl, gh = np.fmax(gl, jl), np.fmin(gh, jh)
+    if order == 2:
+        ql, qh = _mul(hl, hh, dl[:, None, None, :], dh[:, None, None, :])
+        jl, jh = _down(_down(mgl + _down(ql.sum(axis=-1)))), _up(_up(mgh + _up(qh.sum(axis=-1))))
+        gl, gh = np.fmax(gl, jl), np.fmin(gh, jh)
     out = []
     for a, b in ((vl, vh), (gl, gh), (hl, hh)):
         bad = ~(np.isfinite(a) & np.isfinite(b))

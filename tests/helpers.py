@@ -129,3 +129,62 @@ def tanh_policy(seed: int = 0, hidden: int = 16) -> object:
            ["affine", 0, [[-1.0, 0.0], [0.0, -1.0]], [3.0, 3.0]],
            ["add", 3, 4]]
     return NetworkPolicy(ops)
+
+
+#: An "awkward" vehicle: stimulus constants whose products are not floats (g0 * eta, eta ** 2, ...
+#: round), an off-centre source, and a reading s0 with many digits.
+AWKWARD_G0, AWKWARD_ETA = 3.331632071431039, 0.2917125498415996
+AWKWARD_CENTRE = (0.3141592653589793, -0.7071067811865476)
+AWKWARD_GEOMETRY = dict(delta=0.5621440262017405, d=0.09110190509305924)
+AWKWARD_S0 = 2.22683337
+
+
+def awkward_stimuli() -> list[tuple[str, object]]:
+    """Both radial stimuli with the awkward constants (inverse-distance off centre)."""
+    import bvtheory as bv
+
+    return [("inverse-square", bv.inverse_square(g0=AWKWARD_G0, eta=AWKWARD_ETA)),
+            ("inverse-distance", bv.inverse_distance(g0=AWKWARD_G0, eta=AWKWARD_ETA, centre=AWKWARD_CENTRE))]
+
+
+def awkward_controllers() -> list[tuple[str, object]]:
+    """One controller of every kind, with float constants whose products round."""
+    import numpy as np
+
+    import bvtheory as bv
+
+    G0, S0 = AWKWARD_G0, AWKWARD_S0
+    c = np.linspace(0.0, G0, 5)
+    return [
+        ("expr", bv.Connection.from_expr(f"1.3*tanh({S0} - s) + 0.17*({S0} - s)**3")),
+        ("linear", bv.linear(s0=S0, k=1.7)),
+        ("rbf", bv.RBF((1.1 * (S0 - c)).tolist(), s_max=G0)),
+        ("monotone", bv.Monotone([0.3, 0.9, 0.4], s_max=G0, s_star_range=(0.75 * G0, 0.95 * G0), v=0.2)),
+        ("table", bv.Tabulated(np.linspace(0.0, 1.3 * G0, 9), 1.3 * (S0 - np.linspace(0.0, 1.3 * G0, 9)))),
+        ("mlp", bv.MLP([{"weights": [[-0.7], [0.4]], "bias": [0.3, -0.2], "activation": "tanh"},
+                        {"weights": [[1.9, 0.6]], "bias": [0.05], "activation": "identity"}])),
+        ("expr-policy", bv.ExprPolicy(f"{S0} - s_l", f"{S0} - s_r + 0.1059*(s_r - s_l)")),
+        ("wiring", bv.wiring("3b", k=1.3, c=1.7)),
+        ("network", tanh_policy(seed=3, hidden=4)),
+    ]
+
+
+def awkward_exact_cases() -> list[tuple[str, object, object]]:
+    """(name, controller, stimulus maker) of the cases whose maps are compared with 40-digit values."""
+    import bvtheory as bv
+
+    ctl = dict(awkward_controllers())
+    return [("expr-policy", ctl["expr-policy"], bv.inverse_square), ("linear", ctl["linear"], bv.inverse_distance),
+            ("expr", ctl["expr"], bv.inverse_square)]
+
+
+def written_constants(veh: Any) -> set[float]:
+    """|value| of every float written in the vehicle's stimulus (expression, radial profile, source)
+    and controller (its template, as sympy holds it)."""
+    import sympy as sp
+
+    S, ctl = veh.stimulus, veh.connection
+    exprs = [S.expr, S.radial_profile or sp.Integer(0), *(sp.Float(c) for c in S.source)]
+    t = ctl.template(ctl.param_symbols)
+    exprs += list(t) if isinstance(t, tuple) else [t]
+    return {abs(float(f)) for e in exprs for f in e.atoms(sp.Float)}

@@ -15,7 +15,10 @@ Two vehicles whose certificates the checker once refused although every claim wa
 from __future__ import annotations
 
 import pytest
-from test_checker_constants import ETA, G0, GEOMETRY, S0
+from helpers import AWKWARD_ETA as ETA
+from helpers import AWKWARD_G0 as G0
+from helpers import AWKWARD_GEOMETRY as GEOMETRY
+from helpers import AWKWARD_S0 as S0
 
 import bvtheory as bv
 from bvtheory.certificates import verify_certificate

@@ -8,12 +8,11 @@ of d alpha' / d alpha at alpha = 0 are disjoint: an ArithmeticError out of ``ver
 import mpmath
 import numpy as np
 import sympy as sp
+from helpers import AWKWARD_ETA as ETA
+from helpers import AWKWARD_G0 as G0
+from helpers import AWKWARD_GEOMETRY as GEOMETRY
 
 import bvtheory as bv
-
-#: A stimulus whose g0 * eta is not a float.
-G0, ETA = 3.331632071431039, 0.2917125498415996
-GEOMETRY = dict(delta=0.5621440262017405, d=0.09110190509305924)
 
 
 def _exact_jacobian(veh, z):

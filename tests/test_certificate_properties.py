@@ -149,20 +149,9 @@ def certify(veh: bv.Vehicle, path: Path, kw: dict, version: int) -> Path:
         return Path(proof.save(path))
 
 
-@pytest.mark.slow
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(stimulus=st.sampled_from(["inverse-square", "inverse-distance"]), s0=st.floats(2.6, 3.9),
-       delta=st.floats(0.1, 0.6), d=st.floats(0.05, 1.0), resolution=st.sampled_from([16, 24, 32]),
-       coordinates=st.sampled_from(["r-alpha", "r-alpha", "pose"]), version=st.sampled_from([1, 2]),
-       kind=st.sampled_from(KINDS), seed=st.integers(0, 2**16))
-def test_genuine_certificates_verify_and_forgeries_do_not(stimulus, s0, delta, d, resolution, coordinates, version,
-                                                          kind, seed):
-    S = bv.inverse_square() if stimulus == "inverse-square" else bv.inverse_distance()
-    veh = bv.Vehicle(S, bv.linear(s0), delta=delta, d=d)
-    if coordinates == "pose":
-        kw = {"coordinates": "pose", "resolution": (4, 4, 8), "refine": (), "half_width": 1.5, "r_max": 3.0}
-    else:
-        kw = {"resolution": resolution, "refine": (), "half_width": 1.5, "r_max": 3.0}
+def _genuine_valid_forgery_invalid(veh: bv.Vehicle, kw: dict, version: int, kind: str, seed: int) -> None:
+    """The certificate of ``veh``'s proof (``kw``, format ``version``) verifies VALID, and a forgery
+    of it of ``kind`` is INVALID (or, a version-1 certificate without its hypotheses, refused)."""
     with tempfile.TemporaryDirectory() as tmp:
         path = certify(veh, Path(tmp) / "c.json", kw, version)
         res = verify_certificate(path)
@@ -180,6 +169,23 @@ def test_genuine_certificates_verify_and_forgeries_do_not(stimulus, s0, delta, d
             assert kind == "removed hypothesis" and meta["version"] == 1   # refused outright
             return
         assert bad.verdict == "invalid" and not bad.passed, (kind, str(bad))
+
+
+@pytest.mark.slow
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(stimulus=st.sampled_from(["inverse-square", "inverse-distance"]), s0=st.floats(2.6, 3.9),
+       delta=st.floats(0.1, 0.6), d=st.floats(0.05, 1.0), resolution=st.sampled_from([16, 24, 32]),
+       coordinates=st.sampled_from(["r-alpha", "r-alpha", "pose"]), version=st.sampled_from([1, 2]),
+       kind=st.sampled_from(KINDS), seed=st.integers(0, 2**16))
+def test_genuine_certificates_verify_and_forgeries_do_not(stimulus, s0, delta, d, resolution, coordinates, version,
+                                                          kind, seed):
+    S = bv.inverse_square() if stimulus == "inverse-square" else bv.inverse_distance()
+    veh = bv.Vehicle(S, bv.linear(s0), delta=delta, d=d)
+    if coordinates == "pose":
+        kw = {"coordinates": "pose", "resolution": (4, 4, 8), "refine": (), "half_width": 1.5, "r_max": 3.0}
+    else:
+        kw = {"resolution": resolution, "refine": (), "half_width": 1.5, "r_max": 3.0}
+    _genuine_valid_forgery_invalid(veh, kw, version, kind, seed)
 
 
 def _ellipse(aspect: float, source: tuple[float, float]) -> bv.Stimulus:
@@ -207,19 +213,4 @@ def test_genuine_wiring_and_elliptic_pose_certificates_verify_and_forgeries_do_n
         veh = bv.Vehicle(_ellipse(aspect, (xs, -0.1)), bv.linear(s0=c), delta=delta, d=d)
         kw = {"coordinates": "pose", "resolution": (4, 4, 8), "refine": (), "half_width": 1.5, "r_max": 3.0}
         version = 1
-    with tempfile.TemporaryDirectory() as tmp:
-        path = certify(veh, Path(tmp) / "c.json", kw, version)
-        res = verify_certificate(path)
-        assert res.verdict == "valid", str(res)
-        meta, arrays = _load(path)
-        if (kind in ("moved image", "raised k") and not np.any(arrays["label"] != 0)) or \
-                (kind == "relabelled cell" and not np.any(arrays["label"] == 0)):
-            kind = "edited number"
-        meta, arrays, raw = forge(kind, meta, arrays, np.random.default_rng(seed))
-        forged = _write_any(meta, arrays, Path(tmp) / "forged.json", raw)
-        try:
-            bad = verify_certificate(forged)
-        except F.CertificateError:
-            assert kind == "removed hypothesis" and meta["version"] == 1
-            return
-        assert bad.verdict == "invalid" and not bad.passed, (kind, str(bad))
+    _genuine_valid_forgery_invalid(veh, kw, version, kind, seed)

@@ -15,36 +15,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
-from helpers import tanh_policy
+from helpers import AWKWARD_CENTRE as CENTRE
+from helpers import AWKWARD_ETA as ETA
+from helpers import AWKWARD_G0 as G0
+from helpers import AWKWARD_GEOMETRY as GEOMETRY
+from helpers import awkward_controllers as _controllers
+from helpers import awkward_exact_cases
+from helpers import awkward_stimuli as _stimuli
+from helpers import written_constants as _written
 
 import bvtheory as bv
-
-#: Stimulus constants whose products are not floats (g0 * eta, eta ** 2, ... round).
-G0, ETA = 3.331632071431039, 0.2917125498415996
-CENTRE = (0.3141592653589793, -0.7071067811865476)
-GEOMETRY = dict(delta=0.5621440262017405, d=0.09110190509305924)
-S0 = 2.22683337
-
-
-def _stimuli() -> list[tuple[str, bv.Stimulus]]:
-    return [("inverse-square", bv.inverse_square(g0=G0, eta=ETA)),
-            ("inverse-distance", bv.inverse_distance(g0=G0, eta=ETA, centre=CENTRE))]
-
-
-def _controllers() -> list[tuple[str, object]]:
-    c = np.linspace(0.0, G0, 5)
-    return [
-        ("expr", bv.Connection.from_expr(f"1.3*tanh({S0} - s) + 0.17*({S0} - s)**3")),
-        ("linear", bv.linear(s0=S0, k=1.7)),
-        ("rbf", bv.RBF((1.1 * (S0 - c)).tolist(), s_max=G0)),
-        ("monotone", bv.Monotone([0.3, 0.9, 0.4], s_max=G0, s_star_range=(0.75 * G0, 0.95 * G0), v=0.2)),
-        ("table", bv.Tabulated(np.linspace(0.0, 1.3 * G0, 9), 1.3 * (S0 - np.linspace(0.0, 1.3 * G0, 9)))),
-        ("mlp", bv.MLP([{"weights": [[-0.7], [0.4]], "bias": [0.3, -0.2], "activation": "tanh"},
-                        {"weights": [[1.9, 0.6]], "bias": [0.05], "activation": "identity"}])),
-        ("expr-policy", bv.ExprPolicy(f"{S0} - s_l", f"{S0} - s_r + 0.1059*(s_r - s_l)")),
-        ("wiring", bv.wiring("3b", k=1.3, c=1.7)),
-        ("network", tanh_policy(seed=3, hidden=4)),
-    ]
 
 
 def _floats(e: object) -> set[float]:
@@ -76,14 +56,6 @@ def _floats(e: object) -> set[float]:
             todo += [g.expr, sp.diff(g.expr, g.variables[0])]
         todo.extend(x.args)
     return out
-
-
-def _written(veh: bv.Vehicle) -> set[float]:
-    S, ctl = veh.stimulus, veh.connection
-    exprs = [S.expr, S.radial_profile or sp.Integer(0), *(sp.Float(c) for c in S.source)]
-    t = ctl.template(ctl.param_symbols)
-    exprs += list(t) if isinstance(t, tuple) else [t]
-    return {abs(float(f)) for e in exprs for f in e.atoms(sp.Float)}
 
 
 def _evaluated(veh: bv.Vehicle) -> list[object]:
@@ -121,9 +93,7 @@ def test_the_prover_evaluates_only_written_constants(name, S, ctl):
     assert not folded, f"{name}: constants folded by sympy: {sorted(folded)}"
 
 
-EXACT = [("expr-policy", bv.ExprPolicy(f"{S0} - s_l", f"{S0} - s_r + 0.1059*(s_r - s_l)"), bv.inverse_square),
-         ("linear", bv.linear(s0=S0, k=1.7), bv.inverse_distance),
-         ("expr", bv.Connection.from_expr(f"1.3*tanh({S0} - s) + 0.17*({S0} - s)**3"), bv.inverse_square)]
+EXACT = awkward_exact_cases()
 
 
 @pytest.mark.parametrize("name, ctl, make", EXACT, ids=[e[0] for e in EXACT])

@@ -107,47 +107,35 @@ class _Stimulus:
         return self.expr.xreplace({X: self.source[0] + r, Y: self.source[1]})
 
 
-class _SymbolicConnection(Connection):
+class _Symbolic:
+    """A controller's stand-in: its parameters and saved form are the controller's own, its
+    template holds the constants' symbols instead of its Floats (:meth:`Constants.symbolic`)."""
+
+    def __init__(self, controller: Connection | Policy, c: Constants) -> None:
+        self._inner, self._c = controller, c
+
+    @property
+    def params(self) -> np.ndarray:
+        return self._inner.params
+
+    @functools.cached_property
+    def param_symbols(self) -> tuple[sp.Symbol, ...]:
+        return self._inner.param_symbols
+
+    def template(self, p: Sequence[sp.Symbol]) -> Any:
+        t = self._inner.template(p)
+        return tuple(self._c.symbolic(e) for e in t) if isinstance(t, tuple) else self._c.symbolic(t)
+
+    def to_dict(self) -> dict:  # pragma: no cover - a stand-in inside the prover, never saved
+        return self._inner.to_dict()
+
+
+class _SymbolicConnection(_Symbolic, Connection):
     """A connection's template with its Floats replaced by the constants' symbols."""
 
-    def __init__(self, connection: Connection, c: Constants) -> None:
-        self._conn, self._c = connection, c
 
-    @property
-    def params(self) -> np.ndarray:
-        return self._conn.params
-
-    @functools.cached_property
-    def param_symbols(self) -> tuple[sp.Symbol, ...]:
-        return self._conn.param_symbols
-
-    def template(self, p: Sequence[sp.Symbol]) -> sp.Expr:
-        return self._c.symbolic(self._conn.template(p))
-
-    def to_dict(self) -> dict:  # pragma: no cover - a stand-in inside the prover, never saved
-        return self._conn.to_dict()
-
-
-class _SymbolicPolicy(Policy):
+class _SymbolicPolicy(_Symbolic, Policy):
     """A policy's template with its Floats replaced by the constants' symbols."""
-
-    def __init__(self, policy: Policy, c: Constants) -> None:
-        self._pol, self._c = policy, c
-
-    @property
-    def params(self) -> np.ndarray:
-        return self._pol.params
-
-    @functools.cached_property
-    def param_symbols(self) -> tuple[sp.Symbol, ...]:
-        return self._pol.param_symbols
-
-    def template(self, p: Sequence[sp.Symbol]) -> tuple[sp.Expr, sp.Expr]:
-        vl, vr = self._pol.template(p)
-        return self._c.symbolic(vl), self._c.symbolic(vr)
-
-    def to_dict(self) -> dict:  # pragma: no cover - a stand-in inside the prover, never saved
-        return self._pol.to_dict()
 
 
 class SymbolicVehicle:
