@@ -80,6 +80,9 @@ from .policy import (
 )
 
 _U = 2.0**-53
+#: The direction (1, 1) of the readings (the outputs at equal readings), and both readings with it.
+_DIAGONAL = np.ones((2, 1))
+_PAIR_DIAGONAL = np.array([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]])
 #: Operations of a program and their fields (after the operation name).
 OPS = {"affine": ("x", "W", "b"), "add": ("x", "y"), "sub": ("x", "y"), "mul": ("x", "y"),
        "addc": ("x", "c"), "mulc": ("x", "c"), "act": ("x", "f"), "clip": ("x", "lo", "hi"),
@@ -481,8 +484,8 @@ class Program:
             mid = 0.5 * (lo + hi)
             return _mean_value_forms(self._propagate2(lo, hi, k), self._propagate2(mid, mid, k - 1), lo, hi, mid, k)
 
-    def enclose_pair(self, lo: np.ndarray, hi: np.ndarray, slo: np.ndarray,
-                     shi: np.ndarray) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    def enclose_pair(self, lo: np.ndarray, hi: np.ndarray, slo: np.ndarray, shi: np.ndarray,
+                     diagonal: bool = False) -> tuple[tuple[np.ndarray, ...], ...]:
         """Sound bounds over boxes of readings [lo, hi] (B, 2) and over boxes [slo, shi] that contain
         them (the caller's guarantee; the Jacobian program meets (s_l, s_r) and (s_l, hull(s_r,
         s_l))), each in the layout of :meth:`enclose_derivatives`, from one forward pass of order 2
@@ -490,17 +493,35 @@ class Program:
         box's centre where m is not in it): the containing box's value and gradient met with the
         mean-value forms about m (a point of it, off its centre), and the smaller box's bounds
         those, met with the mean-value forms about m with the containing box's gradient and
-        Hessian (whose widths enter multiplied by box - m only)."""
+        Hessian (whose widths enter multiplied by box - m only).
+
+        With ``diagonal`` also the bounds of :meth:`enclose_diagonal` over the intervals s in
+        [lo[:, 0], hi[:, 0]] (a third tuple): the diagonal segment {(s, s)} lies in the containing
+        box (its second reading's interval holds s_l: the caller's guarantee, checked; NaN where it
+        does not), so the same pass carries the direction (1, 1) as one more derivative column (u'
+        and u'' propagated as columns, not sums of separately enclosed partials), its bounds over
+        the containing box met with the mean-value forms about (c, c), c the interval's centre (one
+        more order-1 pass in that direction at the point)."""
         lo, hi, slo, shi = (np.asarray(a, float) for a in (lo, hi, slo, shi))
         with np.errstate(all="ignore"):
             m = 0.5 * (lo + hi)
             inside = np.all((slo <= m) & (m <= shi), axis=1)
             m = np.where(inside[:, None], m, 0.5 * (slo + shi))
-            big = self._propagate2(slo, shi, 2)
+            big = self._propagate2(slo, shi, 2, _PAIR_DIAGONAL if diagonal else None)
+            if diagonal:
+                vl, vh, gl, gh, hl, hh = big
+                big = (vl, vh, gl[..., :2], gh[..., :2], hl[..., :2, :2], hh[..., :2, :2])
             centre = self._propagate2(m, m, 1)
             sup = _mean_value_forms(big, centre, slo, shi, m)
             small = _mean_value_forms(sup, centre, lo, hi, m)
-        return small, sup
+            if not diagonal:
+                return small, sup
+            # u over the segment: the containing box's value (met with its form about m); u', u''
+            # its diagonal columns
+            held = (slo[:, 1] <= lo[:, 0]) & (hi[:, 0] <= shi[:, 1]) & (slo[:, 0] == lo[:, 0]) & (shi[:, 0] == hi[:, 0])
+            diag = self._diagonal_forms((sup[0], sup[1], gl[..., 2], gh[..., 2], hl[..., 2, 2], hh[..., 2, 2]),
+                                        lo[:, 0], hi[:, 0], 2)
+        return small, sup, tuple(np.where(held[:, None], d, np.nan) for d in diag)
 
     def enclose_diagonal(self, lo: np.ndarray, hi: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:
         """Sound bounds over intervals [lo, hi] (B,) of s of u_i(s) = v_i(s, s), the outputs at equal
@@ -511,19 +532,26 @@ class Program:
         centre. ``order`` 1: no u'' (NaN), and u' is not tightened by it."""
         lo, hi = np.asarray(lo, float).ravel(), np.asarray(hi, float).ravel()
         k = min(max(int(order), 1), 2)
-        E = np.ones((2, 1))
         with np.errstate(all="ignore"):
-            vl, vh, gl, gh, hl, hh = self._propagate2(np.stack([lo, lo], 1), np.stack([hi, hi], 1), k, E)
-            gl, gh, hl, hh = gl[..., 0], gh[..., 0], hl[..., 0, 0], hh[..., 0, 0]
-            mid = 0.5 * (lo + hi)
-            m2 = np.stack([mid, mid], 1)
-            ml, mh, mgl, mgh, _, _ = self._propagate2(m2, m2, k - 1, E)
-            dl, dh = _down(lo - mid)[:, None], _up(hi - mid)[:, None]
-            pl, ph = _mul(gl, gh, dl, dh)
-            vl, vh = np.fmax(vl, _down(_down(ml + pl))), np.fmin(vh, _up(_up(mh + ph)))
-            if k == 2:
-                ql, qh = _mul(hl, hh, dl, dh)
-                gl, gh = np.fmax(gl, _down(_down(mgl[..., 0] + ql))), np.fmin(gh, _up(_up(mgh[..., 0] + qh)))
+            vl, vh, gl, gh, hl, hh = self._propagate2(np.stack([lo, lo], 1), np.stack([hi, hi], 1), k, _DIAGONAL)
+            return self._diagonal_forms((vl, vh, gl[..., 0], gh[..., 0], hl[..., 0, 0], hh[..., 0, 0]), lo, hi, k)
+
+    def _diagonal_forms(self, enc: Sequence[np.ndarray], lo: np.ndarray, hi: np.ndarray,
+                        k: int) -> tuple[np.ndarray, ...]:
+        """The bounds ``enc`` of u, u', u'' (B, 2) each (over a set that holds the segment {(s, s): s
+        in [lo, hi]}) met with the mean-value forms about the centre c of [lo, hi] (an order k - 1
+        pass in the direction (1, 1) at (c, c)): u(c) + u' (s - c) and, at ``k`` 2, u'(c) + u'' (s -
+        c); NaN where a bound is not finite."""
+        vl, vh, gl, gh, hl, hh = enc
+        mid = 0.5 * (lo + hi)
+        m2 = np.stack([mid, mid], 1)
+        ml, mh, mgl, mgh, _, _ = self._propagate2(m2, m2, k - 1, _DIAGONAL)
+        dl, dh = _down(lo - mid)[:, None], _up(hi - mid)[:, None]
+        pl, ph = _mul(gl, gh, dl, dh)
+        vl, vh = np.fmax(vl, _down(_down(ml + pl))), np.fmin(vh, _up(_up(mh + ph)))
+        if k == 2:
+            ql, qh = _mul(hl, hh, dl, dh)
+            gl, gh = np.fmax(gl, _down(_down(mgl[..., 0] + ql))), np.fmin(gh, _up(_up(mgh[..., 0] + qh)))
         out = []
         for a, b in ((vl, vh), (gl, gh), (hl, hh)):
             bad = ~(np.isfinite(a) & np.isfinite(b))

@@ -314,6 +314,37 @@ def test_the_network_s_pair_of_enclosures_holds_its_forward_pass():
     assert np.sum((v < bad[0]) | (v > bad[1])) > 100
 
 
+def test_the_network_s_pair_encloses_its_outputs_at_equal_readings_over_the_first_reading():
+    """Program.enclose_pair with ``diagonal``: the pair's bounds unchanged (the same bits), and the
+    diagonal's u, u', u'' over s in s_l (from the containing box's pass with the direction (1, 1)
+    as one more column) hold the forward pass at (x, x), x in s_l, and are no wider than 2x
+    enclose_diagonal's in the median of narrow boxes; where the containing box's second reading
+    does not hold s_l, NaN (the test can fail)."""
+    rng = np.random.default_rng(13)
+    prog = _tanh_policy(3).program
+    n = 3000
+    c = rng.uniform(-1, 5, (n, 1)) + np.column_stack([np.zeros(n), rng.uniform(-0.05, 0.05, n)])
+    w = 10 ** rng.uniform(-9, -1, (n, 2))
+    lo, hi = c - w, c + w
+    slo, shi = lo.copy(), hi.copy()
+    slo[:, 1], shi[:, 1] = np.minimum(lo[:, 0], lo[:, 1]), np.maximum(hi[:, 0], hi[:, 1])
+    small, sup, diag = prog.enclose_pair(lo, hi, slo, shi, diagonal=True)
+    for got, ref in zip((small, sup), prog.enclose_pair(lo, hi, slo, shi)):
+        for a, b in zip(got, ref):
+            assert np.array_equal(a, b, equal_nan=True)
+    assert np.isfinite(np.array(diag)).all()
+    for x in (lo[:, 0], hi[:, 0], *(lo[:, 0] + w[:, 0] * 2 * rng.uniform(size=n) for _ in range(4))):
+        v, g, h = prog.forward(np.column_stack([x, x]), 2)
+        for k, u in enumerate((v, g.sum(axis=-1), h.sum(axis=(-2, -1)))):
+            assert np.all((diag[2 * k] <= u) & (u <= diag[2 * k + 1]))
+    alone = prog.enclose_diagonal(lo[:, 0], hi[:, 0])
+    narrow = (w[:, 0] < 1e-4) & (w[:, 1] < 1e-4)
+    assert np.median(((diag[3] - diag[2]) / (alone[3] - alone[2]))[narrow]) < 2.0
+    off = slo.copy()
+    off[:, 1] = lo[:, 0] + 0.5 * w[:, 0]
+    assert np.isnan(prog.enclose_pair(lo, hi, off, shi, diagonal=True)[2][0]).all()
+
+
 # ------------------------------------------------------------------ certificates
 
 

@@ -442,7 +442,7 @@ class Program:
         return slot
 
     @functools.cached_property
-    def _containing(self) -> dict[tuple, tuple[int, tuple[int, int]]]:
+    def _containing(self) -> dict[tuple, tuple[int, tuple[int, int], bool]]:
         """The network enclosures over (s_l, s_r) whose program also encloses the same (smooth)
         network over (s_l, hull(s_r, s_l)), a box that contains it
         (both from one order-2 pass: :meth:`bvtheory.network.Program.enclose_pair`): key -> the
@@ -452,24 +452,27 @@ class Program:
         n_in = len(self.inputs)
         hulls = {(op[1], op[2]): n_in + t for t, op in enumerate(self.tape) if op[0] == "hull"}
         nets = {(id(op[1]), op[5], op[6]) for op in self.tape if op[0] == "net"}
-        out: dict[tuple, tuple[int, tuple[int, int]]] = {}
+        diagonals = {(id(op[1]), op[4]) for op in self.tape if op[0] == "dnet"}
+        diagonals |= {(id(d[1]), op[2]) for op in self.tape if op[0] == "mv" for d in op[1].tape if d[0] == "dnet"}
+        out: dict[tuple, tuple[int, tuple[int, int], bool]] = {}
         for op in self.tape:
             if op[0] != "net" or not smooth(op[1]):
                 continue
             key = (id(op[1]), op[5], op[6])
             for hk in ((op[6], op[5]), (op[5], op[6])):
                 if (id(op[1]), op[5], hulls.get(hk, -1)) in nets and key not in out:
-                    out[key] = (hulls[hk], hk)
+                    out[key] = (hulls[hk], hk, DIAGONAL_IN_PAIR and (id(op[1]), op[5]) in diagonals)
         return out
 
-    def __call__(self, lo: Sequence[np.ndarray], hi: Sequence[np.ndarray]) -> tuple[list[Pair], np.ndarray]:
+    def __call__(self, lo: Sequence[np.ndarray], hi: Sequence[np.ndarray],
+                 known: dict | None = None) -> tuple[list[Pair], np.ndarray]:
         if len(lo) != len(self.inputs) or len(hi) != len(self.inputs):
             raise ValueError(f"expected {len(self.inputs)} input arrays, got {len(lo)}/{len(hi)}")
         shape = np.broadcast_shapes(*(np.shape(v) for v in (*lo, *hi)))
         vals: list[Any] = [(np.broadcast_to(np.asarray(a, float), shape), np.broadcast_to(np.asarray(b, float), shape))
                            for a, b in zip(lo, hi)]
         cut = np.zeros(shape, bool)
-        cache: dict[tuple, Any] = {}
+        cache: dict[tuple, Any] = dict(known or {})
         for op in self.tape:
             kind = op[0]
             if kind == "add":
@@ -499,8 +502,10 @@ class Program:
                 v = _network_node(op, vals, cache, shape, self._containing)
             elif kind == "dnet":
                 v = _diagonal_node(op, vals, cache, shape)
-            elif kind == "mv":
-                v = _mean_value(op[1], vals[op[2]])
+            elif kind == "mv":   # (with the diagonals over its argument already enclosed here)
+                v = _mean_value(op[1], vals[op[2]], {(k[0], "diagonal", 0): e for k, e in cache.items()
+                                                     if k[1:] == ("diagonal", op[2])
+                                                     and np.shape(vals[op[2]][0]) == shape})
             elif kind == "hull":
                 a, b = vals[op[1]], vals[op[2]]
                 v = (np.minimum(a[0], b[0]), np.maximum(a[1], b[1]))
@@ -516,6 +521,10 @@ class Program:
 
 #: (a, b) of d^(a+b) / ds_l^a ds_r^b -> the Hessian entry (j, k) of a network's enclosure.
 _HESS_ENTRY = {(2, 0): (0, 0), (1, 1): (0, 1), (0, 2): (1, 1)}
+#: Whether a pair's order-2 pass over the containing box (s_l, hull(s_r, s_l)) also encloses the
+#: network's outputs at equal readings over s in s_l (the direction (1, 1) as one more column:
+#: :meth:`bvtheory.network.Program.enclose_pair`) for the program's W(s, s) over the same slot.
+DIAGONAL_IN_PAIR = True
 
 
 def _network_node(op: tuple, vals: list, cache: dict, shape: tuple, containing: dict | None = None) -> Pair:
@@ -544,10 +553,15 @@ def _network_node(op: tuple, vals: list, cache: dict, shape: tuple, containing: 
             hk = within[1]
             h = (np.minimum(vals[hk[0]][0], vals[hk[1]][0]), np.maximum(vals[hk[0]][1], vals[hk[1]][1]))
             slo, shi, sbad = boxes(vals[sl], h)   # (the hull instruction's result: the same bits)
-            small, sup = prog.enclose_pair(np.where(bad[:, None], 0.0, lo), np.where(bad[:, None], 0.0, hi),
-                                           np.where(sbad[:, None], 0.0, slo), np.where(sbad[:, None], 0.0, shi))
+            dkey = (id(prog), "diagonal", sl)
+            diagonal = within[2] and dkey not in cache
+            encs = prog.enclose_pair(np.where(bad[:, None], 0.0, lo), np.where(bad[:, None], 0.0, hi),
+                                     np.where(sbad[:, None], 0.0, slo), np.where(sbad[:, None], 0.0, shi), diagonal)
+            small, sup = encs[0], encs[1]
             cache[skey] = nan_where(sbad, sup)
             enc = nan_where(bad | sbad, small)
+            if diagonal:   # W(s, s) over s in s_l: the segment lies in the containing box
+                cache[dkey] = nan_where(bad | sbad, encs[2])
         else:
             enc = nan_where(bad, prog.enclose_derivatives(np.where(bad[:, None], 0.0, lo),
                                                           np.where(bad[:, None], 0.0, hi),
@@ -581,11 +595,12 @@ def _diagonal_node(op: tuple, vals: list, cache: dict, shape: tuple) -> Pair:
     return enc[2 * k][:, i].reshape(shape), enc[2 * k + 1][:, i].reshape(shape)
 
 
-def _mean_value(sub: Program, x: Pair) -> Pair:
+def _mean_value(sub: Program, x: Pair, known: dict | None = None) -> Pair:
     """g over x met with the mean-value form g(c) + g'(x) (x - c), c the centre of x (``sub``
-    evaluates (g, g') on its one input)."""
+    evaluates (g, g') on its one input; ``known``: network enclosures over x already computed, in
+    the keys of its cache)."""
     lo, hi = np.asarray(x[0], float), np.asarray(x[1], float)
-    (g, dg), _ = sub([lo], [hi])
+    (g, dg), _ = sub([lo], [hi], known)
     with np.errstate(all="ignore"):
         c = 0.5 * (lo + hi)
         c = np.where(np.isfinite(c), c, 0.0)
