@@ -188,6 +188,44 @@ def test_a_pair_whose_box_is_not_contained_would_be_caught():
     assert np.sum((v < c[0]) | (v > c[1])) > 100
 
 
+@pytest.mark.parametrize("act", ["tanh", "sigmoid", "softplus"])
+def test_a_pair_that_encloses_the_diagonal_keeps_its_pair_s_bits_and_holds_the_outputs_at_equal_readings(act):
+    """A pair whose pass over the containing box also carries the direction (1, 1): the pair's
+    slots are the same bits as without it, and what the diagonal function returns for s_l after it
+    (its kept lane batches) holds the float network's u, u', u'' at (x, x), x in s_l, and the NumPy
+    reference's midpoints (Program.enclose_pair with ``diagonal``), u and u' within 1.5x the
+    diagonal function's own width in the median; with a containing box that does not hold s_l,
+    NaN (the test can fail)."""
+    prog = _program(act, seed=3)
+    lo, hi, slo, shi = _within_boxes(2000, seed=9)
+    plain = _cengine.pair_enclosure(prog, lo, hi, slo, shi)
+    if plain is None:
+        pytest.skip("no C compiler")
+    got = _cengine.pair_enclosure(prog, lo, hi, slo, shi, diagonal=True)
+    assert got is not None
+    for t in range(2):
+        for a, b in zip(plain[t], got[t]):
+            assert np.array_equal(a, b, equal_nan=True)
+    d, ref = got[2], prog.enclose_pair(lo, hi, slo, shi, diagonal=True)[2]
+    assert not np.isnan(np.array(d)).any()
+    rng = np.random.default_rng(14)
+    for x in (lo[:, 0], hi[:, 0], *(lo[:, 0] + (hi[:, 0] - lo[:, 0]) * rng.uniform(size=len(lo)) for _ in range(3))):
+        v, g, h = prog.forward(np.column_stack([x, x]), 2)
+        for k, u in enumerate((v, g.sum(axis=-1), h.sum(axis=(-2, -1)))):
+            assert np.all((d[2 * k] <= u) & (u <= d[2 * k + 1]))
+    alone = _cengine.diagonal_enclosure(prog, lo[:, 0], hi[:, 0], 2, 1)
+    assert alone is not None
+    for k in range(3):
+        m = 0.5 * (ref[2 * k] + ref[2 * k + 1])
+        assert np.all((d[2 * k] <= m) & (m <= d[2 * k + 1]))
+        if k < 2:
+            assert np.median((d[2 * k + 1] - d[2 * k]) / (alone[2 * k + 1] - alone[2 * k])) < 1.5
+    off = slo.copy()
+    off[:, 1] = lo[:, 0] + 0.5 * (hi[:, 0] - lo[:, 0])
+    bad = _cengine.pair_enclosure(prog, lo, hi, off, shi, diagonal=True)
+    assert bad is not None and np.isnan(bad[2][0]).all()
+
+
 def test_an_order_1_enclosure_in_s_r_alone_is_the_full_pass_s_value_and_d_r_columns():
     """Readers of d_r v only (the image program's policy slope): the pass in s_r alone gives the
     same bits as the pass in both readings in the value and d_r v (forward-mode columns do not
@@ -259,6 +297,37 @@ def test_a_policy_s_proof_on_the_c_engine_agrees_with_the_numpy_engine():
     n = bv.prove_basin(veh, resolution=8, max_depth=1, backend="numpy")
     assert n.stats["engine"] == "numpy"
     assert np.array_equal(c.label, n.label) and c.stats["steps"] == n.stats["steps"]
+
+
+def test_a_policy_s_jacobian_program_encloses_w_s_s_in_the_pair_s_pass_and_not_again():
+    """The Jacobian program of a smooth policy's reduced map calls one pair that also encloses the
+    outputs at equal readings over s_l (the mean-value node of W(s, s) and its derivative beside it
+    find them), on both engines; a second batch with the same s_l and another containing box gets
+    the second pair's diagonal (what is found does not depend on what was enclosed before)."""
+    import re
+
+    from bvtheory.proofs import _numpy_intervals as iv
+
+    veh = bv.Vehicle(S, _policy())
+    imap = interval_map(reduced_map(veh), map_params(veh, 0.05))
+    assert iv.DIAGONAL_IN_PAIR and any(c[2] for c in imap.prog_fj._containing.values())
+    source, _ = _cengine._map_sources(imap)
+    fj = source[source.index("void prog_fj("):]
+    assert re.search(r"net_n\d+_d\d+_pair\(", fj) and not re.search(r"net_n\d+_pair\(", fj)
+    prog = _program("tanh", seed=3)
+    L = _cengine.LANES
+    lo, hi, slo, shi = _within_boxes(L, seed=21)
+    wider = shi.copy()
+    wider[:, 1] += 0.5
+    a = _cengine.pair_enclosure(prog, np.vstack([lo, lo]), np.vstack([hi, hi]), np.vstack([slo, slo]),
+                                np.vstack([wider, shi]), diagonal=True)
+    if a is None:
+        pytest.skip("no C compiler")
+    b = _cengine.pair_enclosure(prog, lo, hi, slo, shi, diagonal=True)
+    assert b is not None
+    for x, y in zip(a[2], b[2]):
+        assert np.array_equal(x[L:], y, equal_nan=True)
+    assert np.any(a[2][3][:L] - a[2][2][:L] > b[2][3] - b[2][2])
 
 
 def test_a_network_without_a_c_form_runs_on_the_numpy_engine():

@@ -470,6 +470,12 @@ def _scalar_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], si
 _UNARY_OPS = ("neg", "exp", "log", "sin", "cos", "tanh", "erf", "abs", "sqrt", "recip")
 
 
+#: Whether a pair's order-2 pass over the containing box (s_l, hull(s_r, s_l)) also encloses the
+#: network's outputs at equal readings over s in s_l for the program's readers of W(s, s) on that
+#: slot (as the NumPy engine's :data:`bvtheory.proofs._numpy_intervals.DIAGONAL_IN_PAIR`).
+DIAGONAL_IN_PAIR = True
+
+
 class _Networks:
     """The C functions of the network instructions of a map's programs: one enclosure function per
     network (:mod:`bvtheory.proofs._cnetwork`) and one mean-value function per ``mv``
@@ -503,14 +509,25 @@ class _Networks:
             self._keep.append(prog)
         return f"net_{self._tags[key]}"
 
-    def pair(self, prog: Any, order: int, needed: int) -> str:
+    def pair(self, prog: Any, order: int, needed: int, diagonal: tuple[int, int] | None = None) -> str:
         """The name of ``net_<tag>_pair`` (:func:`bvtheory.proofs._cnetwork.pair_source`) beside the
-        order-2 enclosure function of :meth:`network`."""
+        order-2 enclosure function of :meth:`network`; with ``diagonal`` (the order and needed
+        order of a :meth:`diagonal` function of ``prog``), of the pair that also encloses the
+        outputs at equal readings over its first reading, kept with that function's lane batches."""
         name = self.network(prog, order, needed)
-        if ("pair", name) not in self._tags:
-            self.parts.append(_cnetwork.pair_source(name[4:], min(max(int(needed), order - 1), order)))
-            self._tags[("pair", name)] = name
-        return f"{name}_pair"
+        dname = None if diagonal is None else self.diagonal(prog, *diagonal)
+        key = ("pair", name, dname)
+        if key not in self._tags:
+            low = min(max(int(needed), order - 1), order)
+            if diagonal is None or dname is None:
+                self.parts.append(_cnetwork.pair_source(name[4:], low))
+                self._tags[key] = f"{name}_pair"
+            else:
+                dn = min(max(int(diagonal[1]), diagonal[0] - 1), diagonal[0])   # (as :meth:`diagonal`)
+                self.parts.append(_cnetwork.pair_source(name[4:], low, prog, dname[4:], self._data.get(id(prog)),
+                                                        shared=dn == diagonal[0] - 1))
+                self._tags[key] = f"{name}_{dname[4:]}_pair"
+        return self._tags[key]
 
     def diagonal(self, prog: Any, order: int, needed: int) -> str:
         """The name of the enclosure function of the network program ``prog``'s outputs at equal
@@ -639,7 +656,7 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
     # (smooth networks only: at a relu's or a clip's kink the Hessian is unbounded, and the
     # containing box's gradient would be all that is left)
     hulls = {(op[1], op[2]): n_in + t for t, op in enumerate(prog.tape) if op[0] == "hull"}
-    containing: dict[tuple, tuple[int, tuple]] = {}
+    containing: dict[tuple, tuple[int, tuple, tuple[int, int] | None]] = {}
     for op in prog.tape:
         if op[0] != "net" or value_only or not _cnetwork.smooth(op[1]):
             continue
@@ -647,7 +664,8 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
         for hk in ((op[6], op[5]), (op[5], op[6])):
             sup = (id(op[1]), op[5], hulls.get(hk, -1))
             if sup in need and order_of(need[k]) == 2 and order_of(need[sup]) == 2 and k not in containing:
-                containing[k] = (sup[2], hk)
+                containing[k] = (sup[2], hk, _pair_diagonal(prog, op[1], op[5], need, order_of)
+                                 if DIAGONAL_IN_PAIR and need[sup] >= 2 else None)
     for i in range(n_in):
         lo_src, hi_src = input_src[i]
         lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {lo_src}; h[{i}][i] = {hi_src}; }}")
@@ -712,7 +730,8 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
                 js = net_calls[pk] = len(net_calls)
                 st = (f"double NL{j}[{_cnetwork.N_OUT}][L], NH{j}[{_cnetwork.N_OUT}][L], NL{js}[{_cnetwork.N_OUT}][L], "
                       f"NH{js}[{_cnetwork.N_OUT}][L]; {{ double HL[L], HH[L]; v_hull({a(ha)}, {a(hb)}, HL, HH); "
-                      f"{networks.pair(nprog, order_of(need[pk]), need[pk])}({a(sl)}, {a(sr)}, HL, HH, "
+                      f"{networks.pair(nprog, order_of(need[pk]), need[pk], containing[key][2])}"
+                      f"({a(sl)}, {a(sr)}, HL, HH, "
                       f"NL{j}, NH{j}, NL{js}, NH{js}); }} ")
             elif key not in net_calls:
                 j = net_calls[key] = len(net_calls)
@@ -741,6 +760,27 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
     lines.append(write_outputs([same[o] for o in prog.outputs]))
     lines.append("}")
     return "\n".join(lines)
+
+
+def _pair_diagonal(prog: iv.Program, nprog: Any, s: int, need: dict, order_of: Any) -> tuple[int, int] | None:
+    """The (order, needed) of the one :meth:`_Networks.diagonal` function of the network ``nprog``
+    that every reader of its outputs at equal readings over slot ``s`` of ``prog`` calls (the
+    ``dnet`` instructions on it and those of the ``mv`` sub-programs on it, as their lane programs
+    choose it), where that is of order 2 (None: no such readers, or more than one function)."""
+    def norm(needed: int) -> tuple[int, int]:
+        o = order_of(needed)
+        return o, min(max(int(needed), o - 1), o)
+
+    found: set[tuple[int, int]] = set()
+    key = (id(nprog), "diagonal", s)
+    if key in need:
+        found.add(norm(need[key]))
+    for op in prog.tape:
+        if op[0] == "mv" and op[2] == s:
+            reads = [d[3] for d in op[1].tape if d[0] == "dnet" and d[1] is nprog]
+            if reads:   # (the sub-program's value-only variant reads order 0: the same function)
+                found |= {norm(max(reads)), norm(0)}
+    return found.pop() if len(found) == 1 and next(iter(found))[0] == 2 else None
 
 
 def _ipow_c(n: int, arg: str, out: str, vector: bool) -> str:
@@ -1578,37 +1618,47 @@ int bv_diagonal(int64_t n, const double* lo, const double* hi, double* ol, doubl
     return tuple(o[:, 2 * k:2 * k + 2] for k in range(3) for o in (ol, oh))
 
 
-def pair_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, slo: np.ndarray,
-                   shi: np.ndarray) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]] | None:
+def pair_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, slo: np.ndarray, shi: np.ndarray,
+                   diagonal: bool = False) -> tuple[tuple[np.ndarray, ...], ...] | None:
     """The compiled engine's order-2 enclosures of a network program over boxes of readings [lo,
     hi] (n, 2) and over boxes [slo, shi] that contain them with the same first reading
     (:func:`bvtheory.proofs._cnetwork.pair_source`), each in the layout of
-    :func:`network_enclosure`; for tests and comparisons; None when it cannot be compiled."""
+    :func:`network_enclosure`; with ``diagonal`` also the outputs at equal readings over s in
+    [lo[:, 0], hi[:, 0]] from the same pass, in the layout of :func:`diagonal_enclosure` (what the
+    diagonal function returns for that input after the pair: the lane batches it keeps); for tests
+    and comparisons; None when it cannot be compiled."""
     if not _cnetwork.translatable(prog):
         raise ValueError("the network has an operation without a C form (see bvtheory.proofs._cnetwork)")
-    n_out = _cnetwork.N_OUT
+    n_out, n_d = _cnetwork.N_OUT, _cnetwork.N_OUT_DIAG
+    call = "net_n0_d1_pair" if diagonal else "net_n0_pair"
     entry = f"""
 int bv_pair(int64_t n, const double* lo, const double* hi, const double* slo, const double* shi,
-            double* ol, double* oh, double* pl, double* ph) {{
+            double* ol, double* oh, double* pl, double* ph, double* dl, double* dh) {{
   double al[L], ah[L], bl[L], bh[L], cl[L], ch[L], sl[{n_out}][L], sh[{n_out}][L];
-  double rl[{n_out}][L], rh[{n_out}][L];
+  double rl[{n_out}][L], rh[{n_out}][L], ul[{n_d}][L], uh[{n_d}][L];
   for (int64_t s = 0; s < n; s += L) {{
     for (int i = 0; i < L; ++i) {{
       int64_t b = s + i < n ? s + i : n - 1;
       al[i] = lo[2 * b]; ah[i] = hi[2 * b]; bl[i] = lo[2 * b + 1]; bh[i] = hi[2 * b + 1];
       cl[i] = slo[2 * b + 1]; ch[i] = shi[2 * b + 1];
     }}
-    net_n0_pair(al, ah, bl, bh, cl, ch, rl, rh, sl, sh);
-    for (int i = 0; i < L && s + i < n; ++i)
+    {call}(al, ah, bl, bh, cl, ch, rl, rh, sl, sh);
+    {"net_d1(al, ah, ul, uh);" if diagonal else ""}
+    for (int i = 0; i < L && s + i < n; ++i) {{
       for (int q = 0; q < {n_out}; ++q) {{
         ol[(s + i) * {n_out} + q] = rl[q][i]; oh[(s + i) * {n_out} + q] = rh[q][i];
         pl[(s + i) * {n_out} + q] = sl[q][i]; ph[(s + i) * {n_out} + q] = sh[q][i]; }}
+      for (int q = 0; q < {n_d} && {int(diagonal)}; ++q) {{
+        dl[(s + i) * {n_d} + q] = ul[q][i]; dh[(s + i) * {n_d} + q] = uh[q][i]; }}
+    }}
   }}
   return 0;
 }}
 """
+    pair = (_cnetwork.diagonal_source(prog, "d1", 2, 1, "n0") + "\n" + _cnetwork.pair_source("n0", 2, prog, "d1", "n0")
+            if diagonal else _cnetwork.pair_source("n0", 2))
     source = (f"#define L {LANES}\n" + RUNTIME + VECTOR_OPS + _cnetwork.RUNTIME
-              + _cnetwork.network_source(prog, "n0", 2, 2) + "\n" + _cnetwork.pair_source("n0", 2) + entry)
+              + _cnetwork.network_source(prog, "n0", 2, 2) + "\n" + pair + entry)
     path = compiled.shared_object_of_source("bv_pair", source, CFLAGS, LIBS, fallback="no C enclosure")
     if path is None:
         return None
@@ -1618,8 +1668,12 @@ int bv_pair(int64_t n, const double* lo, const double* hi, const double* slo, co
     shi = np.ascontiguousarray(np.column_stack([hi[:, 0], np.asarray(shi, float)[:, 1]]))
     n = lo.shape[0]
     ol, oh, pl, ph = (np.empty((n, n_out)) for _ in range(4))
-    lib.bv_pair(ctypes.c_int64(n), *(_ptr(a) for a in (lo, hi, slo, shi, ol, oh, pl, ph)))
-    return _unpack_slots(ol, oh), _unpack_slots(pl, ph)
+    dl, dh = np.full((n, n_d), np.nan), np.full((n, n_d), np.nan)
+    lib.bv_pair(ctypes.c_int64(n), *(_ptr(a) for a in (lo, hi, slo, shi, ol, oh, pl, ph, dl, dh)))
+    out = (_unpack_slots(ol, oh), _unpack_slots(pl, ph))
+    if not diagonal:
+        return out
+    return (*out, tuple(o[:, 2 * k:2 * k + 2] for k in range(3) for o in (dl, dh)))
 
 
 def _unpack_slots(ol: np.ndarray, oh: np.ndarray) -> tuple[np.ndarray, ...]:

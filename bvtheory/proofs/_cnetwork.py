@@ -93,9 +93,15 @@ COLUMNS = {0: 1, 1: 3, 2: 6}
 N_OUT_DIAG = 6
 #: Columns of a vector per lane of a diagonal enclosure by derivative order: value, u', u''.
 COLUMNS_DIAG = {0: 1, 1: 2, 2: 3}
+#: Output slots of a pair's pass over the containing box that also encloses the outputs at equal
+#: readings: the 12 of :func:`slot`, then the 6 of :func:`diagonal_slot` (over the box).
+N_OUT_PAIR = N_OUT + N_OUT_DIAG
 #: The directions of the readings whose derivatives a pass propagates: both readings (the
-#: gradient and the Hessian), the diagonal (1, 1), or s_r alone (d_r v: the slope's readers).
-_DIRECTIONS = {"both": np.eye(2), "diagonal": np.ones((2, 1)), "right": np.array([[0.0], [1.0]])}
+#: gradient and the Hessian), the diagonal (1, 1), s_r alone (d_r v: the slope's readers), or both
+#: readings and the diagonal (a pair's containing box that also encloses the outputs at equal
+#: readings: 8 columns a lane, value, 3 first derivatives, d_ll, d_lr, d_rr and d_(1,1)(1,1)).
+_DIRECTIONS = {"both": np.eye(2), "diagonal": np.ones((2, 1)), "right": np.array([[0.0], [1.0]]),
+               "pair": np.array([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]])}
 #: Lane batches each enclosure function keeps (per thread) to return again for the same inputs
 #: (boxes, and the centres of their mean-value forms).
 KEEP = 4
@@ -385,44 +391,55 @@ static void act_bounds(int kind, double zl, double zh, double c0, double c1, int
 
 def _exact_gradients(prog: Any, directions: str = "both") -> dict[int, np.ndarray]:
     """The vectors of ``prog`` whose gradient columns are constants known here and whose Hessian
-    is exactly 0, with their gradients (w x 2; with ``diag`` their derivatives along (1, 1), w x 1):
-    the readings (the identity; (1, 1)), and an affine layer of such a vector where W G is exactly
-    a double in every entry (so W e_j of the readings: a column of W; W (1, 1): its row sums).
-    Their derivative columns are not propagated; an affine layer of one computes its value
-    columns only, an activation of one reads the constants."""
-    exact: dict[int, np.ndarray] = {0: _DIRECTIONS[directions]}
+    is exactly 0, with their gradients (w x nd, exact rationals; with ``diag`` their derivatives
+    along (1, 1), w x 1): the readings (the identity; (1, 1)), and an affine layer of such a vector
+    where W G is exactly a double in every entry of the columns of the readings (so W e_j of the
+    readings: a column of W; W (1, 1): its row sums); with ``pair`` (both readings and (1, 1)) the
+    vectors of both readings, their third column the sum of the first two (exact, not always a
+    double: its constants are rounded outwards). Their derivative columns are not propagated; an
+    affine layer of one computes its value columns only, an activation of one reads the constants."""
+    if directions == "pair":
+        both = _exact_gradients(prog, "both")
+        return {x: np.column_stack([G, G[:, 0] + G[:, 1]]) for x, G in both.items()}
+    exact: dict[int, np.ndarray] = {0: np.vectorize(Fraction)(_DIRECTIONS[directions])}
     for k, op in enumerate(prog.ops):
         if op[0] != "affine" or op[1] not in exact:
             continue
         G = exact[op[1]]
         W = np.asarray(op[2], float)
-        Z = np.empty((W.shape[0], G.shape[1]))
+        Z = np.empty((W.shape[0], G.shape[1]), dtype=object)
         ok = True
         for i in range(W.shape[0]):
             for j in range(G.shape[1]):
-                z = sum((Fraction(float(W[i, e])) * Fraction(float(G[e, j])) for e in range(W.shape[1])), Fraction(0))
-                Z[i, j] = float(z)
-                ok &= Fraction(Z[i, j]) == z
+                Z[i, j] = sum((Fraction(float(W[i, e])) * G[e, j] for e in range(W.shape[1])), Fraction(0))
+                ok &= Fraction(float(Z[i, j])) == Z[i, j]
         if ok:
             exact[k + 1] = Z
     return exact
 
 
-def _product_bounds(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Elementwise |a b| as an interval [lo, hi] of doubles (from the exact product, rounded
-    outwards) and the sign mask (1.0 where a b < 0)."""
-    lo, hi, neg = np.empty(a.shape), np.empty(a.shape), np.empty(a.shape)
+def _outward(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Doubles [lo, hi] around exact rationals (the nearest double, one ulp out where inexact)."""
+    lo, hi = np.empty(a.shape), np.empty(a.shape)
     for idx in np.ndindex(a.shape):
-        f = abs(Fraction(float(a[idx])) * Fraction(float(b[idx])))
+        x: Any = a[idx]
+        f = Fraction(x.item() if isinstance(x, np.generic) else x)
         d = float(f)
         lo[idx] = d if Fraction(d) <= f else np.nextafter(d, -np.inf)
         hi[idx] = d if Fraction(d) >= f else np.nextafter(d, np.inf)
-        neg[idx] = 1.0 if float(a[idx]) * float(b[idx]) < 0 else 0.0
+    return lo, hi
+
+
+def _product_bounds(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Elementwise |a b| of exact rationals as an interval [lo, hi] of doubles (from the exact
+    product, rounded outwards) and the sign mask (1.0 where a b < 0)."""
+    lo, hi = _outward(np.vectorize(lambda x, y: abs(Fraction(x) * Fraction(y)), otypes=[object])(a, b))
+    neg = np.vectorize(lambda x, y: 1.0 if Fraction(x) * Fraction(y) < 0 else 0.0, otypes=[float])(a, b)
     return lo, hi, neg
 
 
-def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: bool = False,
-               xtag: str | None = None, right: bool = False) -> tuple[str, str, str]:
+def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: bool = False,  # noqa: C901
+               xtag: str | None = None, right: bool = False, pair: bool = False) -> tuple[str, str, str]:
     """(weights, constants, function) C of the forward interval pass of order ``order``:
     ``net_<tag>_f<order>`` maps readings il, ih [2][L] to the 12 output slots [12][L] (slots above
     the order: NaN); with ``diag`` the derivatives are taken along the direction (1, 1) (the
@@ -431,17 +448,22 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
     the same network share them; the exact derivative columns' arrays (which depend on the
     directions) by ``xtag`` (default ``dtag``, and a "D" before it with ``diag``). With ``right``
     (order 1 at most) only the derivatives in s_r are propagated: the value and d_r v_i (slots 3
-    and 5; the others NaN), the same bits as those columns of the pass in both readings."""
+    and 5; the others NaN), the same bits as those columns of the pass in both readings. With
+    ``pair`` (order 2) the derivatives are taken in both readings and along (1, 1), into the 18
+    slots of :data:`N_OUT_PAIR` (``net_<tag>_f2``'s 12 with the same bits, then the 6 of
+    :func:`diagonal_slot` over the box)."""
     dtag = tag if dtag is None else dtag
-    directions = "diagonal" if diag else "right" if right else "both"
-    xtag = ({"diagonal": "D", "right": "R"}.get(directions, "") + dtag) if xtag is None else xtag
-    nd = 2 if directions == "both" else 1          # derivative directions
+    directions = "pair" if pair else "diagonal" if diag else "right" if right else "both"
+    xtag = ({"diagonal": "D", "right": "R", "pair": "P"}.get(directions, "") + dtag) if xtag is None else xtag
+    nd = _DIRECTIONS[directions].shape[1]          # derivative directions
     if right and order > 1:
         raise ValueError("a pass in s_r alone is of order 1 at most")
-    nc = (COLUMNS if directions == "both" else COLUMNS_DIAG)[order]
-    n_out = N_OUT_DIAG if diag else N_OUT
+    if pair and order != 2:
+        raise ValueError("a pass in both readings and along (1, 1) is of order 2")
+    nc = 8 if pair else (COLUMNS if directions == "both" else COLUMNS_DIAG)[order]
+    n_out = N_OUT_PAIR if pair else N_OUT_DIAG if diag else N_OUT
     # the second-derivative columns (1 + nd + q) as pairs (a, b) of first-derivative columns
-    pairs = [(1, 1)] if nd == 1 else [(1, 1), (1, 2), (2, 2)]
+    pairs = {1: [(1, 1)], 2: [(1, 1), (1, 2), (2, 2)], 3: [(1, 1), (1, 2), (2, 2), (3, 3)]}[nd]
     M = f"{nc} * L"
     widths = prog.widths
     data: list[str] = []      # the weights (shared by every function of the network)
@@ -452,7 +474,7 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
     body.append("  for (int e = 0; e < 2; ++e) for (int i = 0; i < L; ++i) {")
     body.append("    V0l[e][i] = il[e][i]; V0h[e][i] = ih[e][i];")
     if order >= 1:
-        unit = {"both": "e == j", "diagonal": "1.0", "right": "e == 1"}[directions]
+        unit = {"both": "e == j", "diagonal": "1.0", "right": "e == 1", "pair": "(e == j) | (j == 2)"}[directions]
         body.append(f"    for (int j = 0; j < {nd}; ++j) {{ V0l[e][(1 + j) * L + i] = {unit}; "
                     f"V0h[e][(1 + j) * L + i] = {unit}; }}")
     if order >= 2:
@@ -463,7 +485,8 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
     # are written whatever the order (functions of one network share them)
     exact = _exact_gradients(prog, directions)
     for x, G in exact.items():
-        xdata.append(_array(f"XG{xtag}_{x}", G))
+        glo, ghi = _outward(G)
+        xdata += [_array(f"XG{xtag}_{x}", glo), _array(f"XU{xtag}_{x}", ghi)]
     known = set(exact) if order >= 1 else set()   # (at order 0 there are no derivative columns)
     written = {0}   # exact vectors whose derivative columns are in their arrays
 
@@ -474,7 +497,7 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
         written.add(x)
         body.append(f"  for (int e = 0; e < {widths[x]}; ++e) for (int i = 0; i < L; ++i) {{")
         body.append(f"    for (int j = 0; j < {nd}; ++j) {{ V{x}l[e][(1 + j) * L + i] = XG{xtag}_{x}[e][j]; "
-                    f"V{x}h[e][(1 + j) * L + i] = XG{xtag}_{x}[e][j]; }}")
+                    f"V{x}h[e][(1 + j) * L + i] = XU{xtag}_{x}[e][j]; }}")
         if order >= 2:
             body.append(f"    for (int j = {1 + nd}; j < {nc}; ++j) {{ V{x}l[e][j * L + i] = 0.0; "
                         f"V{x}h[e][j * L + i] = 0.0; }}")
@@ -599,7 +622,7 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
             if order >= 1 and x in known:   # y' = s G, y'' = k (G_a G_b) (G constant, its Hessian 0)
                 lines.append(f"  for (int e = 0; e < {w}; ++e) for (int j = 1; j < {1 + nd}; ++j) "
                              "for (int i = 0; i < L; ++i)")
-                lines.append(f"    iv_mul_pos(Sl[e][i], Sh[e][i], XG{xtag}_{x}[e][j - 1], XG{xtag}_{x}[e][j - 1], "
+                lines.append(f"    iv_mul_pos(Sl[e][i], Sh[e][i], XG{xtag}_{x}[e][j - 1], XU{xtag}_{x}[e][j - 1], "
                              f"&V{v}l[e][j * L + i], &V{v}h[e][j * L + i]);")
                 if order >= 2:   # |G_a G_b| k, negated where G_a G_b < 0
                     lines.append(f"  for (int e = 0; e < {w}; ++e) for (int q = 0; q < {len(pairs)}; ++q) {{")
@@ -618,8 +641,8 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
                              f"&V{v}l[e][j * L + i], &V{v}h[e][j * L + i]);")
             if order >= 2 and x not in known:
                 lines.append(f"  for (int e = 0; e < {w}; ++e) for (int q = 0; q < {len(pairs)}; ++q) {{")
-                ca = "1" if nd == 1 else "1 + (q == 2)"
-                cb = "1" if nd == 1 else "1 + (q > 0)"
+                ca = "1" if nd == 1 else "1 + (q == 2)" if nd == 2 else "(q == 3 ? 3 : 1 + (q == 2))"
+                cb = "1" if nd == 1 else "1 + (q > 0)" if nd == 2 else "(q == 3 ? 3 : 1 + (q > 0))"
                 lines.append(f"    const int a = {ca}, b = {cb}, hc = ({1 + nd} + q) * L;")
                 lines.append("    for (int i = 0; i < L; ++i) {")
                 lines.append("      double pl, ph, ql, qh, tl, th;")
@@ -637,7 +660,9 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
     out = ["  for (int i = 0; i < L; ++i) {"]
     for s in range(n_out):
         src: tuple[int, int] | None
-        if diag:
+        if pair and s >= N_OUT:   # the outputs at equal readings: value, u' (column 3), u'' (column 7)
+            src = ((s - N_OUT) % 2, (0, 3, 7)[(s - N_OUT) // 2])
+        elif diag:
             src = (s % 2, s // 2) if s // 2 <= order else None
         elif right:   # value; d_r v_i in slots 3 and 5
             src = (s, 0) if s < 2 else ((s - 2) // 2, 1) if s in (3, 5) and order >= 1 else None
@@ -646,7 +671,7 @@ def _forward_c(prog: Any, tag: str, order: int, dtag: str | None = None, diag: b
         elif s < 6:
             src = ((s - 2) // 2, 1 + (s - 2) % 2) if order >= 1 else None
         else:
-            src = ((s - 6) // 3, 3 + (s - 6) % 3) if order >= 2 else None
+            src = ((s - 6) // 3, 1 + nd + (s - 6) % 3) if order >= 2 else None
         if src is None:
             out.append(f"    ol[{s}][i] = NAN; oh[{s}][i] = NAN;")
         else:
@@ -889,7 +914,8 @@ static void net_{tag}_compute(const double* xl, const double* xh, double ol[{n}]
 
 
 
-def pair_source(tag: str, needed: int = 2) -> str:
+def pair_source(tag: str, needed: int = 2, prog: Any = None, diagonal: str | None = None,
+                data: str | None = None, shared: bool = True) -> str:
     """C of ``net_<tag>_pair(al, ah, bl, bh, hl, hh, ol, oh, sl, sh)``, beside an order-2
     :func:`network_source` of ``tag`` (of that ``needed``): the enclosures over the lane boxes [al,
     ah] x [bl, bh] (into ol, oh) and over boxes [al, ah] x [hl, hh] that contain them (into sl,
@@ -898,7 +924,21 @@ def pair_source(tag: str, needed: int = 2) -> str:
     box, one of order 1 at the centre m of the smaller box (the containing box's centre where m
     is not in it), the containing box's value and gradient met with the mean-value forms about m,
     and the smaller box's bounds those, met with the mean-value forms about m with the containing
-    box's gradient and Hessian."""
+    box's gradient and Hessian.
+
+    With ``diagonal`` (the tag of the :func:`diagonal_source` function of the network ``prog``
+    whose weights are ``data``'s; ``needed`` 2): ``net_<tag>_<diagonal>_pair``, whose pass over the
+    containing box also carries the direction (1, 1) (8 columns a lane, the first 12 slots the same
+    bits): the outputs at equal readings over s in [al, ah] (the segment {(s, s)} lies in the
+    containing box: NaN in a lane where [hl, hh] does not hold [al, ah]) are its value (met with
+    its form about m) and its columns u', u'', met with the mean-value forms about (c, c), c the
+    centre of [al, ah] (the diagonal function's order-1 pass at the point, looked up in and kept
+    with its lane batches where ``shared``, as that function does), as
+    :meth:`bvtheory.network.Program.enclose_pair` with ``diagonal``; they are kept with that
+    function's lane batches for the input [al, ah], so that its next call on it (W(s, s) in the
+    mean-value node and beside it) returns them."""
+    if diagonal is not None and int(needed) != 2:
+        raise ValueError("a pair that encloses the outputs at equal readings is of needed order 2")
     n = N_OUT
     low_order = min(max(int(needed), 1), 2)
     mv = """
@@ -919,7 +959,64 @@ def pair_source(tag: str, needed: int = 2) -> str:
       }"""
     sup_mv = mv.replace("EL", "sl").replace("EH", "sh").replace("XL", "sl").replace("XH", "sh")
     own_mv = mv.replace("EL", "sl").replace("EH", "sh").replace("XL", "ol").replace("XH", "oh")
-    return f"""static __attribute__((noinline)) void net_{tag}_pair(const double* al, const double* ah,
+    name = f"net_{tag}" if diagonal is None else f"net_{tag}_{diagonal}"
+    forward = ""
+    if diagonal is None:
+        first = f"""  if (all_narrow) net_{tag}_f{low_order}(il, ih, sl, sh, narrow, 1);
+  else net_{tag}_f2(il, ih, sl, sh, narrow, 0);"""
+        last = ""
+    else:
+        dtag = tag if data is None else data
+        _, xarrays, forward = _forward_c(prog, f"{tag}_{diagonal}", 2, dtag, xtag=f"P{tag}{diagonal}", pair=True)
+        forward = xarrays + "\n" + forward + "\n\n"
+        d = N_OUT_DIAG
+        first = f"""  /* both readings (the first {n} slots), then (1, 1) */
+  double PL[{N_OUT_PAIR}][L], PH[{N_OUT_PAIR}][L];
+  net_{tag}_{diagonal}_f2(il, ih, PL, PH, narrow, all_narrow);
+  memcpy(sl, PL, sizeof(double) * {n} * L); memcpy(sh, PH, sizeof(double) * {n} * L);"""
+        last = f"""
+  {{ /* the outputs at equal readings over s in [al, ah], kept with net_{diagonal}'s lane batches */
+    double xl[L], xh[L], cc[2][L], ml[{d}][L], mh[{d}][L], DL[{d}][L], DH[{d}][L], in[2][L];
+    int finite = 1;
+    for (int i = 0; i < L; ++i) {{
+      int b = !(al[i] <= ah[i]);
+      xl[i] = b ? 0.0 : al[i]; xh[i] = b ? 0.0 : ah[i];
+      cc[0][i] = cc[1][i] = 0.5 * (xl[i] + xh[i]);
+      finite &= isfinite(cc[0][i]);
+    }}
+    /* the centre (c, c): net_{diagonal}'s pass at the point, found or computed (the same bits) */
+    const int shared = {int(shared)} && finite;
+    if (!(shared && net_{diagonal}_find(cc, ml, mh))) {{
+      net_{diagonal}_f1(cc, cc, ml, mh, points, 1);
+      for (int s = 0; s < {d}; ++s)
+        for (int i = 0; i < L; ++i)
+          if (!(isfinite(ml[s][i]) & isfinite(mh[s][i]))) {{ ml[s][i] = NAN; mh[s][i] = NAN; }}
+      if (shared) net_{diagonal}_keep(cc, ml, mh);
+    }}
+    for (int i = 0; i < L; ++i) {{
+      const int held = !bad[i] & (hl[i] <= al[i]) & (ah[i] <= hh[i]);
+      double dl = dn(xl[i] - cc[0][i]), dh = up(xh[i] - cc[0][i]);
+      for (int o = 0; o < 2; ++o) {{
+        double pl, ph, tl, th;
+        iv_mul(PL[{n} + 2 + o][i], PH[{n} + 2 + o][i], dl, dh, &pl, &ph);   /* u(c) + u'(box) (s - c) */
+        iv_add(ml[o][i], mh[o][i], pl, ph, &tl, &th);
+        DL[o][i] = fmx(sl[o][i], tl); DH[o][i] = fmn(sh[o][i], th);
+        iv_mul(PL[{n} + 4 + o][i], PH[{n} + 4 + o][i], dl, dh, &pl, &ph);   /* u'(c) + u''(box) (s - c) */
+        iv_add(ml[2 + o][i], mh[2 + o][i], pl, ph, &tl, &th);
+        DL[2 + o][i] = fmx(PL[{n} + 2 + o][i], tl); DH[2 + o][i] = fmn(PH[{n} + 2 + o][i], th);
+        DL[4 + o][i] = PL[{n} + 4 + o][i]; DH[4 + o][i] = PH[{n} + 4 + o][i];
+      }}
+      for (int s = 0; s < {d}; ++s)
+        if (!held | !(isfinite(DL[s][i]) & isfinite(DH[s][i]))) {{ DL[s][i] = NAN; DH[s][i] = NAN; }}
+    }}
+    memcpy(in[0], al, sizeof(in[0])); memcpy(in[1], ah, sizeof(in[1]));
+    /* (a batch kept for the same s_l with another containing box: dropped, so that what is found
+       for s_l is this pair's whatever was enclosed before) */
+    for (int k = 0; k < {KEEP}; ++k)
+      if (net_{diagonal}_kfull[k] && !memcmp(net_{diagonal}_kin[k], in, sizeof(in))) net_{diagonal}_kfull[k] = 0;
+    net_{diagonal}_keep(in, DL, DH);
+  }}"""
+    return forward + f"""static __attribute__((noinline)) void {name}_pair(const double* al, const double* ah,
     const double* bl, const double* bh, const double* hl, const double* hh, double ol[{n}][L], double oh[{n}][L],
     double sl[{n}][L], double sh[{n}][L]) {{
   double il[2][L], ih[2][L], cm[2][L], cl[{n}][L], ch[{n}][L];
@@ -940,8 +1037,7 @@ def pair_source(tag: str, needed: int = 2) -> str:
     double m = 0.5 * (bl[i] + bh[i]);
     cm[1][i] = (!bad[i] && il[1][i] <= m && m <= ih[1][i]) ? m : 0.5 * (il[1][i] + ih[1][i]);
   }}
-  if (all_narrow) net_{tag}_f{low_order}(il, ih, sl, sh, narrow, 1);
-  else net_{tag}_f2(il, ih, sl, sh, narrow, 0);
+{first}
   net_{tag}_f1(cm, cm, cl, ch, points, 1);
   for (int s = 0; s < {n}; ++s)
     for (int i = 0; i < L; ++i)
@@ -967,5 +1063,5 @@ def pair_source(tag: str, needed: int = 2) -> str:
   }}
   for (int s = 0; s < {n}; ++s)
     for (int i = 0; i < L; ++i)
-      if (bad[i] | !(isfinite(ol[s][i]) & isfinite(oh[s][i]))) {{ ol[s][i] = NAN; oh[s][i] = NAN; }}
+      if (bad[i] | !(isfinite(ol[s][i]) & isfinite(oh[s][i]))) {{ ol[s][i] = NAN; oh[s][i] = NAN; }}{last}
 }}"""
