@@ -89,7 +89,8 @@ def _policy_proof_row() -> None:
         print("policy proof: run `python -m benchmarks.policy_proof`")
         return
     rows = {r["controller"]: r for r in json.loads(path.read_text())["rows"]}
-    for name in ("connection F = 3 - s", "network 2-64-64-2 tanh + (3 - s)"):
+    for name in ("connection F = 3 - s", "network 2-64-64-2 tanh + (3 - s)",
+                 "network 2-64-64-2 tanh, output layer 0, + (3 - s)"):
         if name in rows:
             for mode, m in rows[name].items():
                 if isinstance(m, dict):

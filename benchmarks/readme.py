@@ -99,17 +99,24 @@ def _checker(d: dict) -> list[str]:
             f"verdict {c.get('verdict', '?')} | `python -m benchmarks.checker`, {_load_range(d)} |"]
 
 
+def _modes(row: dict) -> list[tuple[str, dict]]:
+    """A policy_proof row's (mode, result) pairs, in the file's order."""
+    return [(k, v) for k, v in row.items() if k != "controller"]
+
+
 def _policy(d: dict) -> list[str]:
-    """The 2-64-64-2 tanh policy's proof on the compiled engine against F = 3 - s's."""
+    """The 2-64-64-2 tanh policies' proofs on the compiled engine against F = 3 - s's."""
     rows = []
     for row in d.get("rows", []):
         name = row["controller"]
         if not name.startswith("network 2-64-64-2") or "NumPy" in name:
             continue
-        (mode, r), = ((k, v) for k, v in row.items() if k != "controller")
-        rows.append(f"| `bv.prove_basin` of a 2-64-64-2 tanh policy (grid {mode}) | {r['ratio']:.1f}x the time of "
-                    f"the same proof for F = 3 - s; {r['seconds']:.1f} s, {r['steps_ratio']:.2f}x its interval "
-                    f"steps | `python -m benchmarks.policy_proof`, load {d.get('load_1min', float('nan')):.1f} |")
+        what = ("a 2-64-64-2 tanh policy whose output layer is 0 (the vehicle of F = 3 - s)" if "output layer 0" in name
+                else "a 2-64-64-2 tanh policy")
+        parts = [f"{r['ratio']:.1f}x ({mode}: {r['seconds']:.2g} s, {r['steps_ratio']:.2f}x the steps)"
+                 for mode, r in _modes(row)]
+        rows.append(f"| `bv.prove_basin` of {what} | {'; '.join(parts)} the time of the same proof for F = 3 - s "
+                    f"| `python -m benchmarks.policy_proof`, load {d.get('load_1min', float('nan')):.1f} |")
     return rows
 
 
@@ -287,17 +294,26 @@ def _policy_cost_rows(d: dict) -> list[str]:
              "network 2-64-64-2 tanh + (3 - s), NumPy engine": "the same on the NumPy engine"}
     out = [f"`benchmarks/policy_proof.json`, written by `python -m benchmarks.policy_proof` (1-minute load average "
            f"{d.get('load_1min', float('nan')):.1f} at the start, 2 cores):", "",
-           "| controller | engine | first | time | x connection | reach / leave / unresolved | cells "
+           "| controller | proof | engine | first | time | x connection | reach / leave / unresolved | cells "
            "| interval steps |",
-           "|---|---|---|---|---|---|---|---|"]
+           "|---|---|---|---|---|---|---|---|---|"]
     for row in d.get("rows", []):
-        (_mode, r), = ((k, v) for k, v in row.items() if k != "controller")
-        engine = "NumPy" if r.get("engine") == "numpy" else "C"
-        ratio = r.get("ratio", float("nan"))
-        out.append(f"| {names.get(row['controller'], row['controller'])} | {engine} | {r['first_seconds']:.3g} s | "
-                   f"{r['seconds']:.3g} s | {ratio:.3g} | {r['reach']:.4f} / {r['leave']:.4g} / "
-                   f"{r['unresolved']:.4f} | "
-                   f"{r['cells']} | {r['steps']:,} |")
+        for mode, r in _modes(row):
+            engine = "NumPy" if r.get("engine") == "numpy" else "C"
+            ratio = r.get("ratio", float("nan"))
+            out.append(f"| {names.get(row['controller'], row['controller'])} | {mode} | {engine} | "
+                       f"{r['first_seconds']:.3g} s | {r['seconds']:.3g} s | {ratio:.3g} | {r['reach']:.4f} / "
+                       f"{r['leave']:.4g} / {r['unresolved']:.4f} | {r['cells']} | {r['steps']:,} |")
+    scales = d.get("output_scales", [])
+    if scales:
+        out += ["", "The 2-64-64-2 policy with its output layer scaled (fixed grid, not timed; its circles about the "
+                "source are saddles of the reduced map):", "",
+                "| output scale | circle radii | reach / leave / unresolved | cells | interval steps |",
+                "|---|---|---|---|---|"]
+        for r in scales:
+            radii = ", ".join(f"{x:.2f}" for x in r["circle_radii"]) or "none"
+            out.append(f"| {r['output_scale']:g} | {radii} | {r['reach']:.4f} / {r['leave']:.4g} / "
+                       f"{r['unresolved']:.4f} | {r['cells']} | {r['steps']:,} |")
     return out
 
 
