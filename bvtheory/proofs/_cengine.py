@@ -472,7 +472,8 @@ _UNARY_OPS = ("neg", "exp", "log", "sin", "cos", "tanh", "erf", "abs", "sqrt", "
 
 #: Whether a pair's order-2 pass over the containing box (s_l, hull(s_r, s_l)) also encloses the
 #: network's outputs at equal readings over s in s_l for the program's readers of W(s, s) on that
-#: slot (as the NumPy engine's :data:`bvtheory.proofs._numpy_intervals.DIAGONAL_IN_PAIR`).
+#: slot (as the NumPy engine's :data:`bvtheory.proofs._numpy_intervals.DIAGONAL_IN_PAIR`; read
+#: when a map's C is written).
 DIAGONAL_IN_PAIR = True
 
 
