@@ -19,8 +19,12 @@ not sums of separately enclosed partials. Where a program encloses the same smoo
 (s_l, s_r) and over (s_l, hull(s_r, s_l)), a box that contains it (the Jacobian program's plain
 form and policy slope), both come from one order-2 pass over the containing box and one order-1
 pass at the smaller box's centre (:func:`pair_source`, as
-:meth:`bvtheory.network.Program.enclose_pair`). An order-1 enclosure whose value no instruction
-reads has no centre pass (its mean-value form tightens the value only).
+:meth:`bvtheory.network.Program.enclose_pair`); where the program also reads u_i over s in s_l
+(W(s, s) of the Jacobian program, whose segment {(s, s)} lies in the containing box), that pass
+carries the direction (1, 1) as a third derivative column (8 columns a lane), and u_i, u_i',
+u_i'' over s_l, met with the mean-value forms about (c, c), are kept with the diagonal function's
+lane batches, where its readers find them: no order-2 diagonal pass. An order-1 enclosure whose
+value no instruction reads has no centre pass (its mean-value form tightens the value only).
 
 **Rounding** (the engine's rules, :mod:`bvtheory.proofs._cengine`):
 
