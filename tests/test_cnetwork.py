@@ -251,6 +251,31 @@ def test_the_c_engine_images_of_a_policy_enclose_the_float_map_as_narrow_as_nump
     assert np.all((ic[0] <= 0.5 * (ia[0] + ia[1])) & (0.5 * (ia[0] + ia[1]) <= ic[1]))
 
 
+def test_the_centre_image_of_a_policy_by_the_plain_form_holds_the_float_map_as_narrow_as_both_forms():
+    """At a point the push images the frame's centre by the plain form alone: on random centres
+    (both engines) it holds the float map and is as narrow as the two forms' intersection, to a
+    few ulps (the second form alone is some 1e9 times wider there)."""
+    veh = bv.Vehicle(S, _policy())
+    f, p = reduced_map(veh), map_params(veh, 0.05)
+    imap = interval_map(f, p)
+    assert imap.prog_c is not None and imap.n_forms == 2
+    rng = np.random.default_rng(5)
+    n = 2000
+    c = np.column_stack([rng.uniform(0.05, 7.0, n), rng.uniform(-math.pi, math.pi, n)])
+    fz = f(c, p)
+    ulp = np.spacing(np.abs(fz))
+    eng = _cengine.make_engine(imap, PushSettings(k_max=5, max_growth=1e12, region=Disc(1e9), target=None), "c")
+    for e in (imap, *([eng] if eng.name == "c" else [])):
+        lo, hi, cut = e.centre_image(c, c)
+        mlo, mhi, mcut = e.image(c, c)
+        ok = ~(cut | mcut)
+        assert ok.mean() > 0.95
+        assert np.all((lo[ok] <= fz[ok]) & (fz[ok] <= hi[ok]))
+        w, wm = (hi - lo)[ok], (mhi - mlo)[ok]
+        assert np.all(w <= wm + 8 * ulp[ok]) and np.median(w / wm) == 1.0
+        assert np.all(w <= 1e-11)   # rounding-level
+
+
 def test_a_policy_s_proof_on_the_c_engine_agrees_with_the_numpy_engine():
     veh = bv.Vehicle(S, _policy())
     c = bv.prove_basin(veh, resolution=8, max_depth=1)

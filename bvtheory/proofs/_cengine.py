@@ -787,16 +787,25 @@ def _fallback_program(cls: Any) -> tuple[iv.Program, tuple]:
     return iv.table_program(cls, syms), syms
 
 
+def _programs(imap: Any) -> list[tuple[iv.Program, str]]:
+    """An interval map's programs and their C names: ``prog_f`` (image), ``prog_fj`` (image and
+    Jacobian) and, where the map has it, ``prog_c`` (the frame's centres' image by the plain form
+    alone, :meth:`bvtheory.proofs._interval_map.IntervalMap.centre_image`)."""
+    progs = [(imap.prog_f, "prog_f"), (imap.prog_fj, "prog_fj")]
+    prog_c = getattr(imap, "prog_c", None)
+    return progs + ([(prog_c, "prog_c")] if prog_c is not None else [])
+
+
 def _map_sources(imap: Any) -> tuple[str, list[tuple]]:
-    """C functions ``prog_f`` (image) and ``prog_fj`` (image and Jacobian) of an interval map, on
-    :data:`LANES` boxes at once, and the table instructions they read (program, tape index, op) in
-    the order of ``tabs``."""
+    """C functions ``prog_f`` (image), ``prog_fj`` (image and Jacobian) and ``prog_c`` (see
+    :func:`_programs`) of an interval map, on :data:`LANES` boxes at once, and the table
+    instructions they read (program, tape index, op) in the order of ``tabs``."""
     dim = imap.dim
     parts: list[str] = []
     networks = _Networks()
     table_ops: list[tuple] = []
     made: dict[tuple, str] = {}
-    for prog, name in ((imap.prog_f, "prog_f"), (imap.prog_fj, "prog_fj")):
+    for prog, name in _programs(imap):
         n_out = len(prog.outputs)
         tables: dict[int, int] = {}
         fallbacks: dict[int, str] = {}
@@ -848,6 +857,16 @@ static void image(const double xl[D][L], const double xh[D][L], const double* p,
       for (int f = 1; f < NF; ++f) { lo = fmx(lo, al[f * D + j][i]); hi = fmn(hi, ah[f * D + j][i]); }
       ol[j][i] = lo; oh[j][i] = hi;
     }
+}
+
+/* the frame's centres: by the plain form alone where prog_c is written (IntervalMap.centre_image) */
+static void centre_image(const double xl[D][L], const double xh[D][L], const double* p, const tab_t* tabs,
+                         double ol[D][L], double oh[D][L], int* cut) {
+#if PLAIN_CENTRE
+  prog_c(xl, xh, p, tabs, ol, oh, cut);
+#else
+  image(xl, xh, p, tabs, ol, oh, cut);
+#endif
 }
 
 static void image_jac(const double xl[D][L], const double xh[D][L], const double* p, const tab_t* tabs,
@@ -1232,7 +1251,7 @@ int bv_push(const settings_t* st, const double* p, const tab_t* tabs, const doub
       cut1[i] = 0; cut2[i] = 0;
     }
     image_jac(xl, xh, p, tabs, PJl, PJh, cut1);
-    image(cc, cc, p, tabs, Fl, Fh, cut2);
+    centre_image(cc, cc, p, tabs, Fl, Fh, cut2);
     lane_frame((LC())PJl, (LC())PJh, (LC())Fl, (LC())Fh, (LC())Af, (LC())Rl, (LC())Rh, (LC())pw, &fr);
     lane_post(st, (LC())xl, (LC())xh, (LC())cc, (LC())PJl, (LC())PJh, (LC())w, (LC())pw, brk, cut1, cut2, &fr, &ps);
     for (int i = 0; i < L; ++i)
@@ -1242,9 +1261,12 @@ int bv_push(const settings_t* st, const double* p, const tab_t* tabs, const doub
   return 0;
 }
 
-/* the interval image of n boxes */
-int bv_image(int64_t n, const double* p, const tab_t* tabs, const double* lo, const double* hi,
-             double* ol, double* oh, int32_t* cut) {
+typedef void (*image_t)(const double xl[D][L], const double xh[D][L], const double* p, const tab_t* tabs,
+                        double ol[D][L], double oh[D][L], int* cut);
+
+/* the interval image of n boxes by `f` (image or centre_image) */
+static void images(image_t f, int64_t n, const double* p, const tab_t* tabs, const double* lo, const double* hi,
+                   double* ol, double* oh, int32_t* cut) {
   double xl[D][L], xh[D][L], Pl[D][L], Ph[D][L];
   int c[L];
   for (int64_t s = 0; s < n; s += L) {
@@ -1253,13 +1275,26 @@ int bv_image(int64_t n, const double* p, const tab_t* tabs, const double* lo, co
       for (int d = 0; d < D; ++d) { xl[d][i] = lo[b * D + d]; xh[d][i] = hi[b * D + d]; }
       c[i] = 0;
     }
-    image(xl, xh, p, tabs, Pl, Ph, c);
+    f(xl, xh, p, tabs, Pl, Ph, c);
     for (int i = 0; i < L && s + i < n; ++i) {
       int64_t b = s + i;
       for (int d = 0; d < D; ++d) { ol[b * D + d] = Pl[d][i]; oh[b * D + d] = Ph[d][i]; }
       cut[b] = c[i];
     }
   }
+}
+
+/* the interval image of n boxes */
+int bv_image(int64_t n, const double* p, const tab_t* tabs, const double* lo, const double* hi,
+             double* ol, double* oh, int32_t* cut) {
+  images(image, n, p, tabs, lo, hi, ol, oh, cut);
+  return 0;
+}
+
+/* the interval image of n boxes as the push images the frame's centres (the tests against NumPy) */
+int bv_centre_image(int64_t n, const double* p, const tab_t* tabs, const double* lo, const double* hi,
+                    double* ol, double* oh, int32_t* cut) {
+  images(centre_image, n, p, tabs, lo, hi, ol, oh, cut);
   return 0;
 }
 
@@ -1327,13 +1362,14 @@ def generate_source(imap: Any) -> tuple[str, list[tuple]]:
     """The whole C source of an interval map's engine (structure only: parameter values, tables and
     settings are passed at run time), and its table instructions."""
     body, table_ops = _map_sources(imap)
-    progs = (imap.prog_f, imap.prog_fj)
+    progs = [prog for prog, _ in _programs(imap)]
     n_slots = max(len(prog.inputs) + len(prog.tape) for prog in progs)
     # a network's enclosures (most of such a step) run as fast with 8 lanes: measured, 32 lanes took
     # 1.03 times the CPU of 8 for a 2-64-64-2 tanh policy's proof
     networks = any(op[0] in ("net", "dnet", "mv") for prog in progs for op in prog.tape)
     lanes = MIN_LANES if networks else lanes_for(n_slots)
-    head = (f"#define D {imap.dim}\n#define NF {imap.n_forms}\n#define CHUNK {CHUNK}\n"
+    head = (f"#define D {imap.dim}\n#define NF {imap.n_forms}\n#define PLAIN_CENTRE {int(len(progs) > 2)}\n"
+            f"#define CHUNK {CHUNK}\n"
             f"#define L {lanes}\n#define BV_MVEC {int(vector_libm())}\n")
     return head + RUNTIME + VECTOR_OPS + "\n" + body + "\n" + PUSH, table_ops
 
@@ -1359,6 +1395,7 @@ def _load(source: str) -> Any:
             lib.bv_push.restype = ctypes.c_int
             lib.bv_image_jac.restype = ctypes.c_int
             lib.bv_image.restype = ctypes.c_int
+            lib.bv_centre_image.restype = ctypes.c_int
             _LIBS[key] = lib
         return _LIBS[key]
 
@@ -1517,13 +1554,21 @@ class CEngine:
 
     def image(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
         """The interval image of boxes (n, dim), as ``imap.image``: (lo, hi, met_cut)."""
+        return self._image(self._lib.bv_image, lo, hi)
+
+    def centre_image(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The interval image of boxes (n, dim) as the push images the frame's centres, as
+        ``imap.centre_image``: (lo, hi, met_cut)."""
+        return self._image(self._lib.bv_centre_image, lo, hi)
+
+    def _image(self, fn: Any, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
         lo = np.ascontiguousarray(lo, float)
         hi = np.ascontiguousarray(hi, float)
         n, d = lo.shape
         ol, oh = np.empty((n, d)), np.empty((n, d))
         cut = np.zeros(n, np.int32)
         if n:
-            self._split(self._lib.bv_image, n, [(lo, d), (hi, d), (ol, d), (oh, d), (cut, 1)])
+            self._split(fn, n, [(lo, d), (hi, d), (ol, d), (oh, d), (cut, 1)])
         return ol, oh, cut.astype(bool)
 
     def image_jac(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -1702,7 +1747,7 @@ def _translatable(prog: iv.Program) -> bool:
 def c_translatable(imap: Any) -> bool:
     """Whether every instruction of the map's programs has a C translation (a map that holds one
     without runs on the NumPy engine)."""
-    return _translatable(imap.prog_f) and _translatable(imap.prog_fj)
+    return all(_translatable(prog) for prog, _ in _programs(imap))
 
 
 def c_target_supported(target: Any) -> bool:

@@ -4,7 +4,8 @@
 (r, alpha) or pose map) to programs of the NumPy interval engine
 (:mod:`bvtheory.proofs._numpy_intervals`) and evaluates the image and the interval Jacobian of
 batches of boxes; where the map has an equal second form for interval evaluation (the divided
-differences of the turning rate) both enclosures are intersected. The batched interval matrix
+differences of the turning rate) both enclosures are intersected, except at the Lohner frame's
+centres (:meth:`IntervalMap.centre_image`). The batched interval matrix
 products and the enclosure of an exact matrix inverse serve the Lohner push
 (:mod:`bvtheory.proofs._images`) and the targets.
 """
@@ -37,6 +38,8 @@ class IntervalMap:
         self.n_forms = len(forms)
         self.prog_f = iv.compile([e for f, _ in forms for e in f], ins)
         self.prog_fj = iv.compile([e for f, j in forms for e in (*f, *(x for row in j for x in row))], ins)
+        two = self.n_forms > 1 and plain_at_centres(self.prog_f)
+        self.prog_c = iv.compile(list(fm.plain_interval_exprs), ins) if two else None
         self.dim = len(fm.state)
 
     def _ins(self, lo: np.ndarray, hi: np.ndarray) -> tuple[list, list]:
@@ -61,6 +64,15 @@ class IntervalMap:
         ilo, ihi = self._meet(out, self.dim)
         return ilo, ihi, cut
 
+    def centre_image(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Interval image of the Lohner frame's centres (boxes (n, dim), points as a rule): (lo, hi,
+        met_cut). By the plain form alone where :attr:`prog_c` is compiled (see
+        :func:`plain_at_centres`), else as :meth:`image`."""
+        if self.prog_c is None:
+            return self.image(lo, hi)
+        out, cut = self.prog_c(*self._ins(lo, hi))
+        return np.column_stack([o[0] for o in out]), np.column_stack([o[1] for o in out]), cut
+
     def image_jac(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
         """Image and interval Jacobian: (lo, hi (n, dim), jlo, jhi (n, dim, dim), met_cut)."""
         out, cut = self.prog_fj(*self._ins(lo, hi))
@@ -69,7 +81,17 @@ class IntervalMap:
         return blo[:, :d], bhi[:, :d], blo[:, d:].reshape(-1, d, d), bhi[:, d:].reshape(-1, d, d), cut
 
 
-_PROGRAMS: dict[int, tuple[StepMap, Any, Any, int]] = {}
+def plain_at_centres(prog_f: iv.Program) -> bool:
+    """Whether the Lohner frame's centres are imaged by the plain form alone: where the map holds a
+    network's nodes. At a point the plain form has no dependency problem: its enclosure is
+    rounding-level, while the divided-difference form holds the readings' hull (s_r and s_l are
+    delta apart), so its enclosure at a point is many orders wider, and intersecting it gains
+    nothing (measured: the intersection was the plain form's bits at every centre sampled); for a
+    network it costs two of the three network passes of the centre's image."""
+    return any(op[0] in ("net", "dnet", "mv") for op in prog_f.tape)
+
+
+_PROGRAMS: dict[int, tuple[StepMap, Any, Any, Any, int]] = {}
 _LOCK = threading.Lock()
 
 
@@ -83,11 +105,11 @@ def interval_map(fmap: StepMap, params: np.ndarray) -> IntervalMap:
         hit = _PROGRAMS.get(id(fmap))
         if hit is None:
             im = IntervalMap(fmap, np.asarray(params, float))
-            _PROGRAMS[id(fmap)] = (fmap, im.prog_f, im.prog_fj, im.n_forms)  # holds fmap: its id stays valid
+            _PROGRAMS[id(fmap)] = (fmap, im.prog_f, im.prog_fj, im.prog_c, im.n_forms)  # holds fmap: its id stays valid
             return im
     im = IntervalMap.__new__(IntervalMap)
     im.fmap, im.params = fmap, np.asarray(params, float)
-    im.prog_f, im.prog_fj, im.n_forms, im.dim = hit[1], hit[2], hit[3], len(fmap.state)
+    im.prog_f, im.prog_fj, im.prog_c, im.n_forms, im.dim = hit[1], hit[2], hit[3], hit[4], len(fmap.state)
     return im
 
 

@@ -11,7 +11,10 @@ j = 1, ..., k, by
   .. math:: R_j = [A_j^{-1}]([f(c_{j-1})] - c_j) + ([A_j^{-1}] [Df(E_{j-1})] A_{j-1}) R_{j-1},
 
   [A_j^{-1}] an interval enclosure of the exact inverse of the float matrix A_j (cofactors over an
-  interval determinant). E_0 = X, c_0 its midpoint, A_0 = I, R_0 = X - c_0.
+  interval determinant). E_0 = X, c_0 its midpoint, A_0 = I, R_0 = X - c_0. [f(c_{j-1})] is the
+  image of a point: where the map holds a network's nodes, by the plain form alone
+  (:meth:`bvtheory.proofs._interval_map.IntervalMap.centre_image`: at a point it has no dependency
+  problem, and the second form, wide there, would cost two more network passes).
 
 Why it is sound: for x in f^{j-1}(X) we have x in E_{j-1} and x = c_{j-1} + A_{j-1} u with u in
 R_{j-1}; the segment from c_{j-1} to x lies in the box E_{j-1} **because c_{j-1} is checked to lie
@@ -50,8 +53,8 @@ left the region) and ``finite``; with ``record`` every step's E_j, c_j, A_j, R_j
 **The engine contract (for developers).** An engine has ``push(lo, hi, record=False,
 k_exact=None) -> Pushed`` implementing exactly the rules above for a :class:`PushSettings`
 (``k_exact``: push cell i exactly ``k_exact[i]`` steps, whatever the stop rules say: the recorded
-re-push of a certificate), ``image``, ``image_jac`` and ``with_settings``; the prover uses nothing
-else.
+re-push of a certificate), ``image``, ``image_jac``, ``centre_image`` (the push's image of the
+frame's centres) and ``with_settings``; the prover uses nothing else.
 :class:`NumpyEngine` (this module) is the reference; :class:`bvtheory.proofs._cengine.CEngine`
 runs the same loop in generated C and must agree with it (tests compare the two on random boxes).
 """
@@ -230,8 +233,8 @@ class Pushed:
 
 class NumpyEngine:
     """The reference engine: the push loop over arrays of cells in NumPy, with the interval map
-    of :class:`bvtheory.proofs._interval_map.IntervalMap` (``imap``: ``image(lo, hi)`` and
-    ``image_jac(lo, hi)``)."""
+    of :class:`bvtheory.proofs._interval_map.IntervalMap` (``imap``: ``image(lo, hi)``,
+    ``image_jac(lo, hi)`` and, for the frame's centres, ``centre_image(lo, hi)``)."""
 
     name = "numpy"
     compiled = False
@@ -249,6 +252,10 @@ class NumpyEngine:
     def image(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
         with np.errstate(all="ignore"):
             return self.imap.image(np.asarray(lo, float), np.asarray(hi, float))  # type: ignore[no-any-return]
+
+    def centre_image(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
+        with np.errstate(all="ignore"):
+            return self.imap.centre_image(np.asarray(lo, float), np.asarray(hi, float))  # type: ignore[no-any-return]
 
     def image_jac(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, ...]:
         with np.errstate(all="ignore"):
@@ -293,7 +300,7 @@ def _push_numpy(imap: Any, lo: np.ndarray, hi: np.ndarray, st: PushSettings, rec
         # the frame needs the segment from c to every point of E inside E: c in E
         broken = broken | ~np.all((Elo <= c) & (c <= Ehi), axis=1)
         Plo, Phi, jlo, jhi, cut1 = imap.image_jac(Elo, Ehi)
-        Fclo, Fchi, cut2 = imap.image(c, c)
+        Fclo, Fchi, cut2 = imap.centre_image(c, c)   # (a point: the plain form alone, where that is less work)
         broken = broken | cut1 | cut2
         Blo, Bhi = imatmul(jlo, jhi, A, A)
         An = 0.5 * (Blo + Bhi)
