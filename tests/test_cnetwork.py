@@ -254,7 +254,7 @@ def test_the_c_engine_images_of_a_policy_enclose_the_float_map_as_narrow_as_nump
 def test_the_centre_image_of_a_policy_by_the_plain_form_holds_the_float_map_as_narrow_as_both_forms():
     """At a point the push images the frame's centre by the plain form alone: on random centres
     (both engines) it holds the float map and is as narrow as the two forms' intersection, to a
-    few ulps (the second form alone is some 1e9 times wider there)."""
+    few ulps (the second form alone is some 1e10 times wider there in the heading)."""
     veh = bv.Vehicle(S, _policy())
     f, p = reduced_map(veh), map_params(veh, 0.05)
     imap = interval_map(f, p)
