@@ -259,6 +259,8 @@ def test_the_centre_image_of_a_policy_by_the_plain_form_holds_the_float_map_as_n
     f, p = reduced_map(veh), map_params(veh, 0.05)
     imap = interval_map(f, p)
     assert imap.prog_c is not None and imap.n_forms == 2
+    lin = bv.Vehicle(S, bv.linear(s0=3.0))   # (a connection's centres keep both forms: it gains ~2%)
+    assert interval_map(reduced_map(lin), map_params(lin, 0.05)).prog_c is None
     rng = np.random.default_rng(5)
     n = 2000
     c = np.column_stack([rng.uniform(0.05, 7.0, n), rng.uniform(-math.pi, math.pi, n)])
