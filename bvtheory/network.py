@@ -83,6 +83,13 @@ _U = 2.0**-53
 #: The direction (1, 1) of the readings (the outputs at equal readings), and both readings with it.
 _DIAGONAL = np.ones((2, 1))
 _PAIR_DIAGONAL = np.array([[1.0, 0.0, 1.0], [0.0, 1.0, 1.0]])
+#: The centre (c, c) of the mean-value forms of a pair's outputs at equal readings
+#: (:meth:`Program.enclose_pair` with ``diagonal``; c the centre of s_l) without a pass of its own:
+#: u(c) and u'(c) from the pair's centre pass at m and the containing box's gradient and Hessian
+#: (:func:`_diagonal_centre`), in each box where that u'(c) is at most this many times as wide as
+#: the form's other term, u''(box) (s - c) (2 h max|u''|, h the half-width of s_l), plus 2^-40 (1 +
+#: |u'(c)|); elsewhere the order-1 pass in the direction (1, 1) at (c, c). None: that pass always.
+CENTRE_RATIO: float | None = 2.0
 #: Operations of a program and their fields (after the operation name).
 OPS = {"affine": ("x", "W", "b"), "add": ("x", "y"), "sub": ("x", "y"), "mul": ("x", "y"),
        "addc": ("x", "c"), "mulc": ("x", "c"), "act": ("x", "f"), "clip": ("x", "lo", "hi"),
@@ -485,7 +492,7 @@ class Program:
             return _mean_value_forms(self._propagate2(lo, hi, k), self._propagate2(mid, mid, k - 1), lo, hi, mid, k)
 
     def enclose_pair(self, lo: np.ndarray, hi: np.ndarray, slo: np.ndarray, shi: np.ndarray,
-                     diagonal: bool = False) -> tuple[tuple[np.ndarray, ...], ...]:
+                     diagonal: bool = False) -> tuple[tuple[np.ndarray, ...] | None, ...]:
         """Sound bounds over boxes of readings [lo, hi] (B, 2) and over boxes [slo, shi] that contain
         them (the caller's guarantee; the Jacobian program meets (s_l, s_r) and (s_l, hull(s_r,
         s_l))), each in the layout of :meth:`enclose_derivatives`, from one forward pass of order 2
@@ -500,8 +507,12 @@ class Program:
         box (its second reading's interval holds s_l: the caller's guarantee, checked; NaN where it
         does not), so the same pass carries the direction (1, 1) as one more derivative column (u'
         and u'' propagated as columns, not sums of separately enclosed partials), its bounds over
-        the containing box met with the mean-value forms about (c, c), c the interval's centre (one
-        more order-1 pass in that direction at the point)."""
+        the containing box met with the mean-value forms about (c, c), c the interval's centre,
+        whose u(c) and u'(c) come from the centre pass at m and the containing box's gradient and
+        Hessian (:func:`_diagonal_centre`), or, in the boxes where that u'(c) is wide against the
+        form's other term (:data:`CENTRE_RATIO`), from one more order-1 pass in that direction at
+        the point; and (a fourth tuple, in the layout of :meth:`enclose_diagonal`, u'' NaN; None
+        with :data:`CENTRE_RATIO` None) those bounds of u(c) and u'(c)."""
         lo, hi, slo, shi = (np.asarray(a, float) for a in (lo, hi, slo, shi))
         with np.errstate(all="ignore"):
             m = 0.5 * (lo + hi)
@@ -519,9 +530,27 @@ class Program:
             # u over the segment: the containing box's value (met with its form about m); u', u''
             # its diagonal columns
             held = (slo[:, 1] <= lo[:, 0]) & (hi[:, 0] <= shi[:, 1]) & (slo[:, 0] == lo[:, 0]) & (shi[:, 0] == hi[:, 0])
+            c = 0.5 * (lo[:, 0] + hi[:, 0])
+            point = None
+            if CENTRE_RATIO is not None:
+                point = tuple(np.where(held[:, None], p, np.nan) for p in _diagonal_centre(centre, sup, c, m))
+                h = 0.5 * (hi[:, 0] - lo[:, 0])[:, None]
+                ok = np.ones(len(lo), bool)
+                for k, (a, b) in enumerate(((gl[..., 2], gh[..., 2]), (hl[..., 2, 2], hh[..., 2, 2]))):
+                    mag = np.maximum(np.abs(a), np.abs(b))   # (u: u'(box) (s - c); u': u''(box) (s - c))
+                    w = point[2 * k + 1] - point[2 * k]
+                    ok &= np.all(w <= CENTRE_RATIO * 2.0 * h * mag + 2.0**-40 * (1.0 + np.abs(point[2 * k])), axis=1)
+                if not ok.all():
+                    c2 = np.stack([c, c], 1)
+                    own = self._propagate2(c2, c2, 1, _DIAGONAL)
+                    need = ~ok[:, None]
+                    point = tuple(np.where(need, o[..., 0] if o.ndim == 3 else o, p)
+                                  for o, p in zip(own[:4], point))
             diag = self._diagonal_forms((sup[0], sup[1], gl[..., 2], gh[..., 2], hl[..., 2, 2], hh[..., 2, 2]),
-                                        lo[:, 0], hi[:, 0], 2)
-        return small, sup, tuple(np.where(held[:, None], d, np.nan) for d in diag)
+                                        lo[:, 0], hi[:, 0], 2, point)
+            nan = np.full_like(diag[0], np.nan)
+            at_c = None if point is None else tuple(np.where(held[:, None], p, np.nan) for p in point) + (nan, nan)
+        return small, sup, tuple(np.where(held[:, None], d, np.nan) for d in diag), at_c
 
     def enclose_diagonal(self, lo: np.ndarray, hi: np.ndarray, order: int = 2) -> tuple[np.ndarray, ...]:
         """Sound bounds over intervals [lo, hi] (B,) of s of u_i(s) = v_i(s, s), the outputs at equal
@@ -537,7 +566,7 @@ class Program:
             return self._diagonal_forms((vl, vh, gl[..., 0], gh[..., 0], hl[..., 0, 0], hh[..., 0, 0]), lo, hi, k)
 
     def _diagonal_forms(self, enc: Sequence[np.ndarray], lo: np.ndarray, hi: np.ndarray,
-                        k: int) -> tuple[np.ndarray, ...]:
+                        k: int, point: Sequence[np.ndarray] | None = None) -> tuple[np.ndarray, ...]:
         """The bounds ``enc`` of u, u', u'' (B, 2) each (over a set that holds the segment {(s, s): s
         in [lo, hi]}) met with the mean-value forms about the centre c of [lo, hi] (an order k - 1
         pass in the direction (1, 1) at (c, c)): u(c) + u' (s - c) and, at ``k`` 2, u'(c) + u'' (s -
@@ -545,7 +574,10 @@ class Program:
         vl, vh, gl, gh, hl, hh = enc
         mid = 0.5 * (lo + hi)
         m2 = np.stack([mid, mid], 1)
-        ml, mh, mgl, mgh, _, _ = self._propagate2(m2, m2, k - 1, _DIAGONAL)
+        if point is None:
+            ml, mh, mgl, mgh, _, _ = self._propagate2(m2, m2, k - 1, _DIAGONAL)
+        else:
+            ml, mh, mgl, mgh = point[0], point[1], point[2][..., None], point[3][..., None]
         dl, dh = _down(lo - mid)[:, None], _up(hi - mid)[:, None]
         pl, ph = _mul(gl, gh, dl, dh)
         vl, vh = np.fmax(vl, _down(_down(ml + pl))), np.fmin(vh, _up(_up(mh + ph)))
@@ -688,6 +720,49 @@ def _mean_value_forms(enc: Sequence[np.ndarray], centre: Sequence[np.ndarray], l
         gl, gh = np.fmax(gl, jl), np.fmin(gh, jh)
     out = []
     for a, b in ((vl, vh), (gl, gh), (hl, hh)):
+        bad = ~(np.isfinite(a) & np.isfinite(b))
+        out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
+    return tuple(out)
+
+
+def _iv_sqr(al: np.ndarray, ah: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """[al, ah]^2, one ulp outwards (0 where the interval holds 0)."""
+    l2, h2 = al * al, ah * ah
+    pos, neg = al >= 0, ah <= 0
+    lo = np.maximum(_down(np.where(pos, l2, h2)), 0.0)
+    return np.where(pos | neg, lo, 0.0), _up(np.maximum(l2, h2))
+
+
+def _diagonal_centre(centre: Sequence[np.ndarray], sup: Sequence[np.ndarray], c: np.ndarray,
+                     m: np.ndarray) -> tuple[np.ndarray, ...]:
+    """u(c) = v(c, c) and u'(c) (lo, hi (B, 2) each) from the value and gradient ``centre`` at points
+    m (B, 2) and the bounds ``sup`` of the gradient G and the Hessian H over boxes that hold m and
+    (c, c) (so the segment between them): with d = (c, c) - m, u(c) in v(m) + g(m) . d + d^T H d / 2
+    and in v(m) + G . d, u'(c) in g(m) . (1, 1) + (H d) . (1, 1); NaN where a bound is not finite."""
+    def diff(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        t = a - b
+        return np.where(a == b, 0.0, _down(t))[:, None], np.where(a == b, 0.0, _up(t))[:, None]
+
+    def add(a: tuple, b: tuple) -> tuple[np.ndarray, np.ndarray]:
+        return _down(a[0] + b[0]), _up(a[1] + b[1])
+
+    def mul(a: tuple, b: tuple) -> tuple[np.ndarray, np.ndarray]:
+        return _mul(a[0], a[1], b[0], b[1])
+
+    d0, d1 = diff(c, m[:, 0]), diff(c, m[:, 1])
+    e0, e1, x = _iv_sqr(*d0), _iv_sqr(*d1), mul(d0, d1)
+    v = (centre[0], centre[1])
+    g0, g1 = (centre[2][..., 0], centre[3][..., 0]), (centre[2][..., 1], centre[3][..., 1])
+    G0, G1 = (sup[2][..., 0], sup[3][..., 0]), (sup[2][..., 1], sup[3][..., 1])
+    H00, H01, H11 = ((sup[4][..., a, b], sup[5][..., a, b]) for a, b in ((0, 0), (0, 1), (1, 1)))
+    first = add(add(v, mul(G0, d0)), mul(G1, d1))
+    q = add(mul(H00, e0), mul(H11, e1))
+    q = add((_down(0.5 * q[0]), _up(0.5 * q[1])), mul(H01, x))
+    second = add(v, add(add(q, mul(g0, d0)), mul(g1, d1)))
+    vl, vh = np.fmax(first[0], second[0]), np.fmin(first[1], second[1])
+    gl, gh = add(add(g0, g1), add(mul(add(H00, H01), d0), mul(add(H01, H11), d1)))
+    out = []
+    for a, b in ((vl, vh), (gl, gh)):
         bad = ~(np.isfinite(a) & np.isfinite(b))
         out += [np.where(bad, np.nan, a), np.where(bad, np.nan, b)]
     return tuple(out)

@@ -11,6 +11,7 @@ import pytest
 from helpers import tanh_policy
 
 import bvtheory as bv
+from bvtheory import network
 from bvtheory.network import NetworkPolicy, Program
 from bvtheory.proofs import _cengine
 from bvtheory.proofs._interval_map import interval_map
@@ -224,6 +225,65 @@ def test_a_pair_that_encloses_the_diagonal_keeps_its_pair_s_bits_and_holds_the_o
     off[:, 1] = lo[:, 0] + 0.5 * (hi[:, 0] - lo[:, 0])
     bad = _cengine.pair_enclosure(prog, lo, hi, off, shi, diagonal=True)
     assert bad is not None and np.isnan(bad[2][0]).all()
+
+
+@pytest.mark.parametrize("ratio", [None, 0.0, 2.0, 1e300])
+@pytest.mark.parametrize("act", ["tanh", "sigmoid", "softplus"])
+def test_the_diagonal_s_centre_from_the_pair_holds_the_outputs_at_equal_readings(act, ratio, monkeypatch):
+    """The centre (c, c) of the mean-value forms of a pair's outputs at equal readings (c the
+    centre of s_l), from the pair's centre pass and its containing box's gradient and Hessian
+    (bvtheory.network.CENTRE_RATIO: where that u'(c) is narrow enough; else, and with None, the
+    pass at (c, c)): what the diagonal function returns for the point c after the pair holds the
+    float network's u(c) and u'(c) and the NumPy reference's midpoints (its fourth tuple), also
+    where the containing box does not hold s_l (there the pass at (c, c))."""
+    monkeypatch.setattr(network, "CENTRE_RATIO", ratio)
+    prog = _program(act, seed=3)
+    lo, hi, slo, shi = _within_boxes(2000, seed=9)
+    got = _cengine.pair_enclosure(prog, lo, hi, slo, shi, diagonal=True)
+    if got is None:
+        pytest.skip("no C compiler")
+    e = got[3]
+    c = 0.5 * (lo[:, 0] + hi[:, 0])
+    v, g, _ = prog.forward(np.column_stack([c, c]), 2)
+    assert not np.isnan(np.array(e[:4])).any()
+    for k, u in enumerate((v, g.sum(axis=-1))):
+        assert np.all((e[2 * k] <= u) & (u <= e[2 * k + 1]))
+    ref = prog.enclose_pair(lo, hi, slo, shi, diagonal=True)[3]
+    if ratio is None:
+        assert ref is None
+    else:
+        for k in range(2):
+            m = 0.5 * (ref[2 * k] + ref[2 * k + 1])
+            assert not np.isnan(m).any()
+            assert np.all((e[2 * k] <= m) & (m <= e[2 * k + 1]))
+    off = slo.copy()
+    off[:, 1] = lo[:, 0] + 0.5 * (hi[:, 0] - lo[:, 0])
+    bad = _cengine.pair_enclosure(prog, lo, hi, off, shi, diagonal=True)
+    assert bad is not None and np.isnan(bad[2][0]).all()
+    for k, u in enumerate((v, g.sum(axis=-1))):   # (there: the pass at (c, c))
+        assert np.all((bad[3][2 * k] <= u) & (u <= bad[3][2 * k + 1]))
+
+
+def test_the_diagonal_s_centre_from_the_pair_holds_the_network_and_its_pass_is_left_out_where_it_can_be():
+    """The derived centre (bvtheory.network._diagonal_centre) holds the float network's u(c) and
+    u'(c); the reference takes the pass at (c, c) in some boxes and the derived centre in the
+    others at the default ratio (the test can fail either way)."""
+    prog = _program("tanh", seed=3)
+    lo, hi, slo, shi = _within_boxes(2000, seed=9)
+    c = 0.5 * (lo[:, 0] + hi[:, 0])
+    own = prog._propagate2(np.column_stack([c, c]), np.column_stack([c, c]), 1, np.ones((2, 1)))
+    with np.errstate(all="ignore"):
+        m = 0.5 * (lo + hi)
+        centre = prog._propagate2(m, m, 1)
+        sup = prog.enclose_pair(lo, hi, slo, shi)[1]
+        derived = network._diagonal_centre(centre, sup, c, m)
+    assert np.all(np.isfinite(np.array(derived)))
+    v, g, _ = prog.forward(np.column_stack([c, c]), 1)
+    for k, u in enumerate((v, g.sum(axis=-1))):
+        assert np.all((derived[2 * k] <= u) & (u <= derived[2 * k + 1]))
+    ref = prog.enclose_pair(lo, hi, slo, shi, diagonal=True)[3]
+    by_pass = np.all((ref[2] == own[2][..., 0]) & (ref[3] == own[3][..., 0]), axis=1)
+    assert 0 < by_pass.sum() < len(by_pass)
 
 
 def test_an_order_1_enclosure_in_s_r_alone_is_the_full_pass_s_value_and_d_r_columns():

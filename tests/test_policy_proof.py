@@ -318,8 +318,9 @@ def test_the_network_s_pair_encloses_its_outputs_at_equal_readings_over_the_firs
     """Program.enclose_pair with ``diagonal``: the pair's bounds unchanged (the same bits), and the
     diagonal's u, u', u'' over s in s_l (from the containing box's pass with the direction (1, 1)
     as one more column) hold the forward pass at (x, x), x in s_l, and are no wider than 2x
-    enclose_diagonal's in the median of narrow boxes; where the containing box's second reading
-    does not hold s_l, NaN (the test can fail)."""
+    enclose_diagonal's in the median of narrow boxes, and the bounds at the forms' centre (c, c)
+    hold the forward pass there; where the containing box's second reading does not hold s_l, NaN
+    (the test can fail)."""
     rng = np.random.default_rng(13)
     prog = _tanh_policy(3).program
     n = 3000
@@ -328,7 +329,7 @@ def test_the_network_s_pair_encloses_its_outputs_at_equal_readings_over_the_firs
     lo, hi = c - w, c + w
     slo, shi = lo.copy(), hi.copy()
     slo[:, 1], shi[:, 1] = np.minimum(lo[:, 0], lo[:, 1]), np.maximum(hi[:, 0], hi[:, 1])
-    small, sup, diag = prog.enclose_pair(lo, hi, slo, shi, diagonal=True)
+    small, sup, diag, at_c = prog.enclose_pair(lo, hi, slo, shi, diagonal=True)
     for got, ref in zip((small, sup), prog.enclose_pair(lo, hi, slo, shi)):
         for a, b in zip(got, ref):
             assert np.array_equal(a, b, equal_nan=True)
@@ -337,6 +338,11 @@ def test_the_network_s_pair_encloses_its_outputs_at_equal_readings_over_the_firs
         v, g, h = prog.forward(np.column_stack([x, x]), 2)
         for k, u in enumerate((v, g.sum(axis=-1), h.sum(axis=(-2, -1)))):
             assert np.all((diag[2 * k] <= u) & (u <= diag[2 * k + 1]))
+    mid = 0.5 * (lo[:, 0] + hi[:, 0])   # the forms' centre c: u(c), u'(c) (u'' not enclosed there)
+    v, g, _ = prog.forward(np.column_stack([mid, mid]), 1)
+    assert np.isfinite(np.array(at_c[:4])).all() and np.isnan(np.array(at_c[4:])).all()
+    for k, u in enumerate((v, g.sum(axis=-1))):
+        assert np.all((at_c[2 * k] <= u) & (u <= at_c[2 * k + 1]))
     alone = prog.enclose_diagonal(lo[:, 0], hi[:, 0])
     narrow = (w[:, 0] < 1e-4) & (w[:, 1] < 1e-4)
     assert np.median(((diag[3] - diag[2]) / (alone[3] - alone[2]))[narrow]) < 2.0

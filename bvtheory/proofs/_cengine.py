@@ -1670,18 +1670,19 @@ def pair_enclosure(prog: Any, lo: np.ndarray, hi: np.ndarray, slo: np.ndarray, s
     hi] (n, 2) and over boxes [slo, shi] that contain them with the same first reading
     (:func:`bvtheory.proofs._cnetwork.pair_source`), each in the layout of
     :func:`network_enclosure`; with ``diagonal`` also the outputs at equal readings over s in
-    [lo[:, 0], hi[:, 0]] from the same pass, in the layout of :func:`diagonal_enclosure` (what the
-    diagonal function returns for that input after the pair: the lane batches it keeps); for tests
-    and comparisons; None when it cannot be compiled."""
+    [lo[:, 0], hi[:, 0]] from the same pass and at the centre c of that interval, each in the
+    layout of :func:`diagonal_enclosure` (what the diagonal function returns for that input and
+    for the point c after the pair: the lane batches it keeps); for tests and comparisons; None
+    when it cannot be compiled."""
     if not _cnetwork.translatable(prog):
         raise ValueError("the network has an operation without a C form (see bvtheory.proofs._cnetwork)")
     n_out, n_d = _cnetwork.N_OUT, _cnetwork.N_OUT_DIAG
     call = "net_n0_d1_pair" if diagonal else "net_n0_pair"
     entry = f"""
 int bv_pair(int64_t n, const double* lo, const double* hi, const double* slo, const double* shi,
-            double* ol, double* oh, double* pl, double* ph, double* dl, double* dh) {{
+            double* ol, double* oh, double* pl, double* ph, double* dl, double* dh, double* el, double* eh) {{
   double al[L], ah[L], bl[L], bh[L], cl[L], ch[L], sl[{n_out}][L], sh[{n_out}][L];
-  double rl[{n_out}][L], rh[{n_out}][L], ul[{n_d}][L], uh[{n_d}][L];
+  double rl[{n_out}][L], rh[{n_out}][L], ul[{n_d}][L], uh[{n_d}][L], xl[{n_d}][L], xh[{n_d}][L], cc[L];
   for (int64_t s = 0; s < n; s += L) {{
     for (int i = 0; i < L; ++i) {{
       int64_t b = s + i < n ? s + i : n - 1;
@@ -1690,12 +1691,15 @@ int bv_pair(int64_t n, const double* lo, const double* hi, const double* slo, co
     }}
     {call}(al, ah, bl, bh, cl, ch, rl, rh, sl, sh);
     {"net_d1(al, ah, ul, uh);" if diagonal else ""}
+    for (int i = 0; i < L; ++i) cc[i] = 0.5 * (al[i] + ah[i]);
+    {"net_d1(cc, cc, xl, xh);" if diagonal else ""}
     for (int i = 0; i < L && s + i < n; ++i) {{
       for (int q = 0; q < {n_out}; ++q) {{
         ol[(s + i) * {n_out} + q] = rl[q][i]; oh[(s + i) * {n_out} + q] = rh[q][i];
         pl[(s + i) * {n_out} + q] = sl[q][i]; ph[(s + i) * {n_out} + q] = sh[q][i]; }}
       for (int q = 0; q < {n_d} && {int(diagonal)}; ++q) {{
-        dl[(s + i) * {n_d} + q] = ul[q][i]; dh[(s + i) * {n_d} + q] = uh[q][i]; }}
+        dl[(s + i) * {n_d} + q] = ul[q][i]; dh[(s + i) * {n_d} + q] = uh[q][i];
+        el[(s + i) * {n_d} + q] = xl[q][i]; eh[(s + i) * {n_d} + q] = xh[q][i]; }}
     }}
   }}
   return 0;
@@ -1714,12 +1718,12 @@ int bv_pair(int64_t n, const double* lo, const double* hi, const double* slo, co
     shi = np.ascontiguousarray(np.column_stack([hi[:, 0], np.asarray(shi, float)[:, 1]]))
     n = lo.shape[0]
     ol, oh, pl, ph = (np.empty((n, n_out)) for _ in range(4))
-    dl, dh = np.full((n, n_d), np.nan), np.full((n, n_d), np.nan)
-    lib.bv_pair(ctypes.c_int64(n), *(_ptr(a) for a in (lo, hi, slo, shi, ol, oh, pl, ph, dl, dh)))
+    dl, dh, el, eh = (np.full((n, n_d), np.nan) for _ in range(4))
+    lib.bv_pair(ctypes.c_int64(n), *(_ptr(a) for a in (lo, hi, slo, shi, ol, oh, pl, ph, dl, dh, el, eh)))
     out = (_unpack_slots(ol, oh), _unpack_slots(pl, ph))
     if not diagonal:
         return out
-    return (*out, tuple(o[:, 2 * k:2 * k + 2] for k in range(3) for o in (dl, dh)))
+    return (*out, *(tuple(o[:, 2 * k:2 * k + 2] for k in range(3) for o in ends) for ends in ((dl, dh), (el, eh))))
 
 
 def _unpack_slots(ol: np.ndarray, oh: np.ndarray) -> tuple[np.ndarray, ...]:

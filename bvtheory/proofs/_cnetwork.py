@@ -23,8 +23,14 @@ pass at the smaller box's centre (:func:`pair_source`, as
 (W(s, s) of the Jacobian program, whose segment {(s, s)} lies in the containing box), that pass
 carries the direction (1, 1) as a third derivative column (8 columns a lane), and u_i, u_i',
 u_i'' over s_l, met with the mean-value forms about (c, c), are kept with the diagonal function's
-lane batches, where its readers find them: no order-2 diagonal pass. An order-1 enclosure whose
-value no instruction reads has no centre pass (its mean-value form tightens the value only).
+lane batches, where its readers find them: no order-2 diagonal pass. The centre's u_i(c) and
+u_i'(c) (kept for the point c, where the mean-value node finds them) come from the pair's centre
+pass at m and the containing box's gradient and Hessian (which holds m and (c, c)), as
+:func:`bvtheory.network._diagonal_centre`, and from the diagonal function's order-1 pass at the
+point only in a lane batch with a lane where they are wide against their forms' other terms
+(:data:`bvtheory.network.CENTRE_RATIO`; the lanes that need it take its values). An order-1
+enclosure whose value no instruction reads has no centre pass (its mean-value form tightens the
+value only).
 
 **Rounding** (the engine's rules, :mod:`bvtheory.proofs._cengine`):
 
@@ -82,6 +88,7 @@ from typing import Any
 import numpy as np
 
 from .. import elementary
+from .. import network as _network
 from ..network import smooth as smooth
 
 #: Program operations with a C form.
@@ -936,11 +943,14 @@ def pair_source(tag: str, needed: int = 2, prog: Any = None, diagonal: str | Non
     bits): the outputs at equal readings over s in [al, ah] (the segment {(s, s)} lies in the
     containing box: NaN in a lane where [hl, hh] does not hold [al, ah]) are its value (met with
     its form about m) and its columns u', u'', met with the mean-value forms about (c, c), c the
-    centre of [al, ah] (the diagonal function's order-1 pass at the point, looked up in and kept
-    with its lane batches where ``shared``, as that function does), as
-    :meth:`bvtheory.network.Program.enclose_pair` with ``diagonal``; they are kept with that
-    function's lane batches for the input [al, ah], so that its next call on it (W(s, s) in the
-    mean-value node and beside it) returns them."""
+    centre of [al, ah], as :meth:`bvtheory.network.Program.enclose_pair` with ``diagonal``: u(c)
+    and u'(c) from the centre pass at m and the containing box's gradient and Hessian, or, in a
+    batch with a lane where they are wide against the forms' other terms
+    (:data:`bvtheory.network.CENTRE_RATIO`), the diagonal function's order-1 pass at the point for
+    the lanes that need it. They are kept with that function's lane batches for the input [al, ah]
+    and (where ``shared``: the function's own pass at a point is that order-1 pass) for the point
+    c, so that its next calls on them (W(s, s) in the mean-value node and beside it, W(c, c) at
+    the node's centre) return them."""
     if diagonal is not None and int(needed) != 2:
         raise ValueError("a pair that encloses the outputs at equal readings is of needed order 2")
     n = N_OUT
@@ -978,6 +988,9 @@ def pair_source(tag: str, needed: int = 2, prog: Any = None, diagonal: str | Non
   double PL[{N_OUT_PAIR}][L], PH[{N_OUT_PAIR}][L];
   net_{tag}_{diagonal}_f2(il, ih, PL, PH, narrow, all_narrow);
   memcpy(sl, PL, sizeof(double) * {n} * L); memcpy(sh, PH, sizeof(double) * {n} * L);"""
+        ratio = _network.CENTRE_RATIO   # (None: the pass at (c, c) in every lane)
+        need = "1" if ratio is None else (f"!((mh[o][i] - ml[o][i]) <= {_hex(ratio)} * 2.0 * h * mag "
+                                          "+ 0x1p-40 * (1.0 + fabs(ml[o][i])))")
         last = f"""
   {{ /* the outputs at equal readings over s in [al, ah], kept with net_{diagonal}'s lane batches */
     double xl[L], xh[L], cc[2][L], ml[{d}][L], mh[{d}][L], DL[{d}][L], DH[{d}][L], in[2][L];
@@ -988,14 +1001,65 @@ def pair_source(tag: str, needed: int = 2, prog: Any = None, diagonal: str | Non
       cc[0][i] = cc[1][i] = 0.5 * (xl[i] + xh[i]);
       finite &= isfinite(cc[0][i]);
     }}
-    /* the centre (c, c): net_{diagonal}'s pass at the point, found or computed (the same bits) */
-    const int shared = {int(shared)} && finite;
-    if (!(shared && net_{diagonal}_find(cc, ml, mh))) {{
-      net_{diagonal}_f1(cc, cc, ml, mh, points, 1);
+    /* the centre (c, c) without a pass of its own: the pair's centre pass at m and the containing
+       box's gradient G and Hessian H (the box holds (c, c) and m, so the segment between them), d
+       = (c, c) - m: u(c) = v(c, c) in v(m) + g(m) . d + d^T H d / 2 and in v(m) + G . d; u'(c) in
+       g(m) . (1, 1) + (H d) . (1, 1) (NaN where the containing box does not hold s_l) */
+    for (int i = 0; i < L; ++i) {{
+      const int held = !bad[i] & (hl[i] <= al[i]) & (ah[i] <= hh[i]);
+      double d0l, d0h, d1l, d1h, e0l, e0h, e1l, e1h, xl_, xh_;
+      const int z0 = cc[0][i] == cm[0][i], z1 = cc[1][i] == cm[1][i];   /* (an exact 0 stays 0) */
+      d0l = z0 ? 0.0 : dn(cc[0][i] - cm[0][i]); d0h = z0 ? 0.0 : up(cc[0][i] - cm[0][i]);
+      d1l = z1 ? 0.0 : dn(cc[1][i] - cm[1][i]); d1h = z1 ? 0.0 : up(cc[1][i] - cm[1][i]);
+      iv_sqr(d0l, d0h, &e0l, &e0h); iv_sqr(d1l, d1h, &e1l, &e1h); iv_mul(d0l, d0h, d1l, d1h, &xl_, &xh_);
+      for (int o = 0; o < 2; ++o) {{
+        const int g0 = 2 + 2 * o, g1 = 3 + 2 * o, h00 = 6 + 3 * o, h01 = 7 + 3 * o, h11 = 8 + 3 * o;
+        double al_, ah_, bl_, bh_, pl, ph, ql, qh;
+        iv_mul(sl[g0][i], sh[g0][i], d0l, d0h, &pl, &ph); iv_add(cl[o][i], ch[o][i], pl, ph, &al_, &ah_);
+        iv_mul(sl[g1][i], sh[g1][i], d1l, d1h, &pl, &ph); iv_add(al_, ah_, pl, ph, &al_, &ah_);
+        iv_mul(sl[h00][i], sh[h00][i], e0l, e0h, &pl, &ph); iv_mul(sl[h11][i], sh[h11][i], e1l, e1h, &ql, &qh);
+        iv_add(pl, ph, ql, qh, &pl, &ph); iv_scale(0.5, pl, ph, &pl, &ph);
+        iv_mul(sl[h01][i], sh[h01][i], xl_, xh_, &ql, &qh); iv_add(pl, ph, ql, qh, &bl_, &bh_);
+        iv_mul(cl[g0][i], ch[g0][i], d0l, d0h, &pl, &ph); iv_add(bl_, bh_, pl, ph, &bl_, &bh_);
+        iv_mul(cl[g1][i], ch[g1][i], d1l, d1h, &pl, &ph); iv_add(bl_, bh_, pl, ph, &bl_, &bh_);
+        iv_add(cl[o][i], ch[o][i], bl_, bh_, &bl_, &bh_);
+        ml[o][i] = fmx(al_, bl_); mh[o][i] = fmn(ah_, bh_);
+        iv_add(sl[h00][i], sh[h00][i], sl[h01][i], sh[h01][i], &pl, &ph); iv_mul(pl, ph, d0l, d0h, &pl, &ph);
+        iv_add(sl[h01][i], sh[h01][i], sl[h11][i], sh[h11][i], &ql, &qh); iv_mul(ql, qh, d1l, d1h, &ql, &qh);
+        iv_add(pl, ph, ql, qh, &pl, &ph);
+        iv_add(cl[g0][i], ch[g0][i], cl[g1][i], ch[g1][i], &ql, &qh);
+        iv_add(ql, qh, pl, ph, &ml[2 + o][i], &mh[2 + o][i]);
+        ml[4 + o][i] = NAN; mh[4 + o][i] = NAN;
+      }}
       for (int s = 0; s < {d}; ++s)
+        if (!held | !(isfinite(ml[s][i]) & isfinite(mh[s][i]))) {{ ml[s][i] = NAN; mh[s][i] = NAN; }}
+    }}
+    {{ int need[L], any = 0;
+      for (int i = 0; i < L; ++i) {{
+        double h = 0.5 * (xh[i] - xl[i]);
+        need[i] = 0;
+        for (int o = 0; o < 4; ++o) {{   /* u (its form's other term: u'(box) (s - c)), u' (u'') */
+          double mag = mx(fabs(PL[{n} + 2 + o][i]), fabs(PH[{n} + 2 + o][i]));
+          need[i] |= {need};
+        }}
+        any |= need[i];
+      }}
+      if (any) {{   /* the order-1 pass at (c, c) for the lanes that need it */
+        double pl_[{d}][L], ph_[{d}][L];
+        net_{diagonal}_f1(cc, cc, pl_, ph_, points, 1);
         for (int i = 0; i < L; ++i)
-          if (!(isfinite(ml[s][i]) & isfinite(mh[s][i]))) {{ ml[s][i] = NAN; mh[s][i] = NAN; }}
-      if (shared) net_{diagonal}_keep(cc, ml, mh);
+          for (int s = 0; s < {d}; ++s)
+            if (need[i]) {{
+              int ok = isfinite(pl_[s][i]) & isfinite(ph_[s][i]);
+              ml[s][i] = ok ? pl_[s][i] : NAN; mh[s][i] = ok ? ph_[s][i] : NAN; }}
+      }}
+    }}
+    /* kept for the point (c, c) (a batch kept for it before: dropped, so that what is found there
+       is this pair's whatever was enclosed before) */
+    if ({int(shared)} && finite) {{
+      for (int k = 0; k < {KEEP}; ++k)
+        if (net_{diagonal}_kfull[k] && !memcmp(net_{diagonal}_kin[k], cc, sizeof(cc))) net_{diagonal}_kfull[k] = 0;
+      net_{diagonal}_keep(cc, ml, mh);
     }}
     for (int i = 0; i < L; ++i) {{
       const int held = !bad[i] & (hl[i] <= al[i]) & (ah[i] <= hh[i]);

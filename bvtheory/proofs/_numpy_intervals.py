@@ -502,10 +502,11 @@ class Program:
                 v = _network_node(op, vals, cache, shape, self._containing)
             elif kind == "dnet":
                 v = _diagonal_node(op, vals, cache, shape)
-            elif kind == "mv":   # (with the diagonals over its argument already enclosed here)
-                v = _mean_value(op[1], vals[op[2]], {(k[0], "diagonal", 0): e for k, e in cache.items()
-                                                     if k[1:] == ("diagonal", op[2])
-                                                     and np.shape(vals[op[2]][0]) == shape})
+            elif kind == "mv":   # (with the diagonals over its argument and at its centre already enclosed here)
+                over, at_c = ({(k[0], "diagonal", 0): e for k, e in cache.items()
+                               if k[1:] == (what, op[2]) and np.shape(vals[op[2]][0]) == shape}
+                              for what in ("diagonal", "diagonal centre"))
+                v = _mean_value(op[1], vals[op[2]], over, at_c)
             elif kind == "hull":
                 a, b = vals[op[1]], vals[op[2]]
                 v = (np.minimum(a[0], b[0]), np.maximum(a[1], b[1]))
@@ -563,6 +564,8 @@ def _network_node(op: tuple, vals: list, cache: dict, shape: tuple, containing: 
             enc = nan_where(bad | sbad, small)
             if diagonal:   # W(s, s) over s in s_l: the segment lies in the containing box
                 cache[dkey] = nan_where(bad | sbad, encs[2])
+                if encs[3] is not None:   # and at the centre c of s_l (the mean-value node's centre)
+                    cache[(id(prog), "diagonal centre", sl)] = nan_where(bad | sbad, encs[3])
         else:
             enc = nan_where(bad, prog.enclose_derivatives(np.where(bad[:, None], 0.0, lo),
                                                           np.where(bad[:, None], 0.0, hi),
@@ -596,16 +599,16 @@ def _diagonal_node(op: tuple, vals: list, cache: dict, shape: tuple) -> Pair:
     return enc[2 * k][:, i].reshape(shape), enc[2 * k + 1][:, i].reshape(shape)
 
 
-def _mean_value(sub: Program, x: Pair, known: dict | None = None) -> Pair:
+def _mean_value(sub: Program, x: Pair, known: dict | None = None, at_centre: dict | None = None) -> Pair:
     """g over x met with the mean-value form g(c) + g'(x) (x - c), c the centre of x (``sub``
-    evaluates (g, g') on its one input; ``known``: network enclosures over x already computed, in
-    the keys of its cache)."""
+    evaluates (g, g') on its one input; ``known``, ``at_centre``: network enclosures over x and at
+    c already computed, in the keys of its cache)."""
     lo, hi = np.asarray(x[0], float), np.asarray(x[1], float)
     (g, dg), _ = sub([lo], [hi], known)
     with np.errstate(all="ignore"):
         c = 0.5 * (lo + hi)
         c = np.where(np.isfinite(c), c, 0.0)
-        (gc, _), _ = sub([c], [c])
+        (gc, _), _ = sub([c], [c], at_centre or None)
         p = mul(dg, (down(lo - c), up(hi - c)))
         mlo, mhi = down(gc[0] + p[0]), up(gc[1] + p[1])
         return np.fmax(g[0], mlo), np.fmin(g[1], mhi)
