@@ -14,10 +14,10 @@ from bvtheory.proofs import _radial_target as rt
 
 def _fake_checks(monkeypatch, passes):
     """_check_target replaced: a radius passes when ``passes(shape, rho)`` (shape: the T_inv's
-    first entry); q = rho / 100."""
+    first entry); q = rho / 100, over any part of its cover (``cells``) as over the whole."""
     calls = []
 
-    def fake(imap, z, T_inv, rhos, r_max):
+    def fake(imap, z, T_inv, rhos, r_max, cells=None):
         rhos = np.atleast_1d(rhos)
         Ts = np.broadcast_to(T_inv, (len(rhos), 2, 2))
         ok = np.array([passes(float(T[0, 0]), r) for T, r in zip(Ts, rhos)])

@@ -172,13 +172,20 @@ def _jordan_basis(J: np.ndarray) -> tuple[np.ndarray, tuple]:
     return T, tuple(complex(e) for e in np.atleast_1d(ev))
 
 
-def _check_target(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.ndarray,
-                  r_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _check_target(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.ndarray, r_max: float,
+                  cells: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each radius in ``rhos``: (proved, q, offset) for N(T_inv, rho), with q and the offset
     |T_inv (f(z*) - z*)|_inf in interval arithmetic (see the module doc). ``T_inv`` is one matrix
     (2, 2) for every radius or one per radius (m, 2, 2), so that boxes of several shapes are
     checked in one call of the engine. q is the largest bound over a :data:`TARGET_SPLIT`^2 cover
-    of N's bounding box by sub-boxes; a box not inside the region is not evaluated (q = inf)."""
+    of N's bounding box by sub-boxes; a box not inside the region is not evaluated (q = inf).
+
+    ``cells``: None (every sub-box of the cover), or a mask (m, TARGET_SPLIT^2) of the sub-boxes
+    to evaluate per radius (sub-box i * TARGET_SPLIT + j: the i-th interval of r, the j-th of
+    alpha); then q is the largest bound over those (-inf over none). Each sub-box's bound is the
+    same whichever others are evaluated with it, and "proved" is monotone in q, so a radius
+    proved over the whole cover exactly when it is proved over each part of a partition of the
+    cells (q: the largest of the parts' q)."""
     rhos = np.atleast_1d(np.asarray(rhos, float))
     nr = len(rhos)
     Ts = np.broadcast_to(np.asarray(T_inv, float), (nr, 2, 2))
@@ -190,33 +197,39 @@ def _check_target(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.nda
     # 2 pi-periodic in alpha, so N is tested in that lift and holds modulo 2 pi)
     inside = (blo[:, 0] > 0) & (bhi[:, 0] < r_max) & (blo[:, 1] > a0 - math.pi / 2) & (bhi[:, 1] < a0 + math.pi / 2)
     q = np.full(nr, np.inf)
+    m = TARGET_SPLIT
+    per = m * m
+    sel = np.ones((nr, per), bool) if cells is None else np.asarray(cells, bool).reshape(nr, per)
     use = np.flatnonzero(inside)
+    q[use] = -np.inf
+    use = use[sel[use].any(axis=1)]
     if use.size:
-        m = TARGET_SPLIT
         t = np.arange(m + 1) / m
         bl, bh = blo[use], bhi[use]
         er = bl[:, :1] + (bh[:, :1] - bl[:, :1]) * t  # (nu, m + 1)
         ea = bl[:, 1:] + (bh[:, 1:] - bl[:, 1:]) * t
         er[:, 0], er[:, -1], ea[:, 0], ea[:, -1] = bl[:, 0], bh[:, 0], bl[:, 1], bh[:, 1]
-        gi2, gj2 = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
-        gi, gj = gi2.ravel(), gj2.ravel()
-        lo = np.stack([er[:, gi], ea[:, gj]], axis=-1).reshape(-1, 2)
-        hi = np.stack([er[:, gi + 1], ea[:, gj + 1]], axis=-1).reshape(-1, 2)
+        row, cell = np.nonzero(sel[use])  # the evaluated sub-boxes: radius use[row], cell
+        gi, gj = cell // m, cell % m
+        lo = np.stack([er[row, gi], ea[row, gj]], axis=-1)
+        hi = np.stack([er[row, gi + 1], ea[row, gj + 1]], axis=-1)
         _, _, jlo, jhi, cut = imap.image_jac(lo, hi)
-        per = m * m
-        P = np.repeat(Ts[use], per, axis=0)
-        Tl, Th = np.repeat(tlo[use], per, axis=0), np.repeat(thi[use], per, axis=0)
+        P = Ts[use][row]
+        Tl, Th = tlo[use][row], thi[use][row]
         with np.errstate(invalid="ignore"):
             mlo, mhi = imatmul(*imatmul(P, P, jlo, jhi), Tl, Th)
             mag = np.maximum(np.abs(mlo), np.abs(mhi))
             qb = np.max(iv.up(iv.up(mag[:, :, 0] + mag[:, :, 1])), axis=1)
-        qb = np.where(cut | ~np.isfinite(qb), np.inf, qb).reshape(use.size, per)
-        q[use] = np.max(qb, axis=1)
+        qb = np.where(cut | ~np.isfinite(qb), np.inf, qb)
+        qu = np.full(use.size, -np.inf)
+        np.maximum.at(qu, row, qb)
+        q[use] = qu
     flo, fhi, _ = imap.image(z_star[None, :], z_star[None, :])
     dlo, dhi = iv.down(flo - z_star), iv.up(fhi - z_star)
     wlo, whi = imatvec(Ts, Ts, np.broadcast_to(dlo, (nr, 2)), np.broadcast_to(dhi, (nr, 2)))
     off = np.max(np.maximum(np.abs(wlo), np.abs(whi)), axis=1)
-    ok = inside & (q <= TARGET_Q_MAX) & (off <= iv.down(iv.down(1.0 - q) * rhos))
+    with np.errstate(invalid="ignore"):
+        ok = inside & (q <= TARGET_Q_MAX) & (off <= iv.down(iv.down(1.0 - q) * rhos))
     return ok, q, off
 
 
@@ -291,36 +304,144 @@ class _Search:
         return float(self.grid[self.i] if self.fine is None else self.fine[self.lo])
 
 
+def _first_cells() -> np.ndarray:
+    """The sub-boxes of a radius's cover checked first (mask (TARGET_SPLIT^2,)): the four corners
+    of N's bounding box, where the measured maps' Jacobian bounds are largest, so that a radius
+    that fails mostly fails on them and its other sub-boxes are never evaluated."""
+    m = TARGET_SPLIT
+    first = np.zeros((m, m), bool)
+    first[[0, 0, -1, -1], [0, -1, 0, -1]] = True
+    return first.ravel()
+
+
+@dataclass
+class _Probe:
+    """One radius of one box shape being checked part by part (:func:`_check_target`'s ``cells``):
+    ``seen`` the sub-boxes evaluated so far, ``ok`` and ``q`` over them."""
+
+    rho: float
+    seen: np.ndarray
+    ok: bool = True
+    q: float = -math.inf
+
+    @property
+    def failed(self) -> bool:
+        return not self.ok
+
+    @property
+    def passed(self) -> bool:
+        return self.ok and bool(self.seen.all())
+
+    def add(self, cells: np.ndarray, ok: bool, q: float) -> None:
+        self.seen = self.seen | cells
+        self.ok = self.ok and ok
+        self.q = max(self.q, q)
+
+
+@dataclass
+class _Lazy:
+    """One box shape's search (:class:`_Search`) with its round's probes checked lazily: a round's
+    update depends only on its probes from the largest down to the first that passes (the
+    largest passing probe, and those above it failing), so the corners of every probe are checked
+    first (:func:`_first_cells`), then the rest of the largest probe not yet failed, until that
+    prefix is known; the probes below it are never checked in full."""
+
+    T_inv: np.ndarray
+    search: _Search | None = None
+    idx: np.ndarray | None = None
+    probes: list[_Probe] | None = None
+
+    def start_round(self, per: int) -> None:
+        assert self.search is not None
+        self.idx = self.search.probes()
+        self.probes = [_Probe(float(r), np.zeros(per, bool)) for r in self.search.radii(self.idx)]
+
+    def resolve(self) -> bool:
+        """Update the search if the round's outcome is known (True), else leave it (False)."""
+        assert self.search is not None and self.probes is not None and self.idx is not None
+        if any(not p.seen.any() for p in self.probes):
+            return False
+        k = len(self.probes)
+        for j in range(k - 1, -1, -1):
+            p = self.probes[j]
+            if p.failed:
+                continue
+            if not p.passed:
+                return False
+            k = j
+            break
+        else:
+            k = 0
+        part = slice(k, len(self.probes))
+        self.search.update(self.idx[part], np.array([p.ok for p in self.probes[part]]),
+                           np.array([p.q for p in self.probes[part]]))
+        return True
+
+    def wants(self, first: np.ndarray) -> list[tuple[_Probe, np.ndarray]]:
+        """The checks the round needs next: the first cells of every probe not yet started, else
+        the other cells of the largest probe not yet failed."""
+        assert self.probes is not None
+        fresh = [(p, first) for p in self.probes if not p.seen.any()]
+        if fresh:
+            return fresh
+        for p in reversed(self.probes):
+            if not p.failed:
+                return [(p, ~p.seen)]
+        return []
+
+
 def _search_radii(imap: Any, z: np.ndarray, T_invs: list[np.ndarray], top: float,
                   r_max: float) -> list[tuple[float, float, float] | None]:
     """For each box shape T_inv: (rho, q, offset) of the radius the search finds (:class:`_Search`:
     the largest radius of the coarse grid geomspace(1e-4, ``top``) that passes, then the boundary
     between passing and failing radii of the fine grid above it), or None when the smallest radius
-    fails. Every radius checked by any shape in one round is checked in one call."""
+    fails. Every check any shape needs next is made in one call; a round's probes are checked
+    lazily (:class:`_Lazy`: the same outcome as checking each in full, with fewer sub-boxes)."""
     grid = np.geomspace(1e-4, top, TARGET_CANDIDATES)
-    ok0, q0, off0 = _check_target(imap, z, np.stack(T_invs), np.full(len(T_invs), grid[0]), r_max)
-    searches = [(_Search(T, grid, top=len(grid), i=0, q=float(q0[a])) if ok0[a] else None)
-                for a, T in enumerate(T_invs)]
-    offs = [float(v) for v in off0]
+    per = TARGET_SPLIT * TARGET_SPLIT
+    first = _first_cells()
+    everything = np.ones(per, bool)
+    shapes = [_Lazy(np.asarray(T, float)) for T in T_invs]
+    # the smallest radius of every shape in full, with the corners of its first round (that round
+    # does not depend on it)
+    smallest = [_Probe(float(grid[0]), np.zeros(per, bool)) for _ in shapes]
+    want: list[tuple[int, _Probe, np.ndarray]] = [(a, p, everything) for a, p in enumerate(smallest)]
+    for a, sh in enumerate(shapes):
+        sh.search = _Search(sh.T_inv, grid, top=len(grid), i=0)
+        sh.start_round(per)
+        want += [(a, p, c) for p, c in sh.wants(first)]
+    offs: list[float] = []
     # a shape whose largest radius still open gives a smaller box than one that passed for
     # another shape cannot be the largest: its search stops (the choice is unchanged)
     scale = [abs(float(np.linalg.det(0.5 * np.add(*_t_enclosure(T))))) for T in T_invs]
-    while True:
-        best = max((scale[a] * s.rho**2 for a, s in enumerate(searches) if s is not None), default=0.0)
-        for a, s in enumerate(searches):
-            if s is not None and not s.done and scale[a] * s.ceiling**2 < best:
+    while want:
+        Ts = np.stack([shapes[a].T_inv for a, _, _ in want])
+        ok, q, off = _check_target(imap, z, Ts, np.array([p.rho for _, p, _ in want]), r_max,
+                                   np.stack([c for _, _, c in want]))
+        for j, (_, p, c) in enumerate(want):
+            p.add(c, bool(ok[j]), float(q[j]))
+        if not offs:
+            offs = [float(v) for v in off[:len(shapes)]]
+            for a, sh in enumerate(shapes):
+                if smallest[a].failed:
+                    sh.search = None
+                elif sh.search is not None:
+                    sh.search.q = smallest[a].q
+        for sh in shapes:
+            while sh.search is not None and not sh.search.done and sh.resolve() and not sh.search.done:
+                sh.start_round(per)
+        best = max((scale[a] * sh.search.rho**2 for a, sh in enumerate(shapes) if sh.search is not None),
+                   default=0.0)
+        want = []
+        for a, sh in enumerate(shapes):
+            s = sh.search
+            if s is None or s.done:
+                continue
+            if scale[a] * s.ceiling**2 < best:
                 s.done = True
-        todo = [(a, s, s.probes()) for a, s in enumerate(searches) if s is not None and not s.done]
-        if not todo:
-            break
-        Ts = np.concatenate([np.broadcast_to(s.T_inv, (len(idx), 2, 2)) for _, s, idx in todo])
-        rhos = np.concatenate([s.radii(idx) for _, s, idx in todo])
-        ok, q, _ = _check_target(imap, z, Ts, rhos, r_max)
-        at = 0
-        for _, s, idx in todo:
-            s.update(idx, ok[at:at + len(idx)], q[at:at + len(idx)])
-            at += len(idx)
-    return [None if s is None else (s.rho, s.q, offs[a]) for a, s in enumerate(searches)]
+                continue
+            want += [(a, p, c) for p, c in sh.wants(first)]
+    return [None if sh.search is None else (sh.search.rho, sh.search.q, offs[a]) for a, sh in enumerate(shapes)]
 
 
 def prove_target(imap: Any, r_star: Any, r_max: float) -> tuple[Target | None, str]:
