@@ -7,6 +7,8 @@ check passed."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
+from helpers import tanh_policy
 
 import bvtheory as bv
 from bvtheory.proofs import _radial_target as rt
@@ -108,11 +110,53 @@ def _all_at_once(imap, z, T_invs, top, r_max):
     return out
 
 
-def test_the_proved_target_is_the_one_every_radius_checked_gives(monkeypatch):
-    veh = bv.Vehicle(bv.inverse_square(), bv.linear(s0=3.0), delta=0.2, d=0.05)
-    kw = {"resolution": 8, "max_depth": 0}
+def _newton_every_step(fmap, params, z0):
+    """Newton in (r, alpha) without the stop at round-off (it runs until a step is below 1e-15 |z|,
+    at most 30 steps): the reference of :func:`rt._fixed_point_2d`."""
+    z = np.array(z0, float)
+    for _ in range(30):
+        g = fmap(z[None], params)[0] - z
+        J = fmap.jac(z[None], params)[0] - np.eye(2)
+        step = np.linalg.solve(J, g)
+        z = z - step
+        if np.max(np.abs(step)) < 1e-15 * max(float(np.max(np.abs(z))), 1.0):
+            break
+    return z, fmap.jac(z[None], params)[0]
+
+
+def _benchmark_policy():
+    from benchmarks.policy_proof import tanh_policy as benchmark_tanh_policy
+
+    return benchmark_tanh_policy()
+
+
+TARGET_CASES = {
+    "F = 3 - s": (lambda: bv.linear(s0=3.0), {}),
+    "2-16-2 tanh policy": (tanh_policy, {}),
+    "2-64-64-2 tanh policy": (_benchmark_policy, {}),
+    "wiring 2a": (lambda: bv.wiring("2a", k=1.0, c=3.0), {"half_width": 1.5, "r_max": 3.0}),
+    "wiring 3a": (lambda: bv.wiring("3a", k=1.435, c=3.12), {"half_width": 1.5, "r_max": 3.0}),
+}
+
+
+@pytest.mark.parametrize("case", sorted(TARGET_CASES))
+def test_the_proved_target_is_the_one_every_radius_checked_gives(monkeypatch, case):
+    """The lazy search (corners first, each round's probes only down to the first that passes)
+    gives the target bit for bit that checking every radius of both grids in full gives; with
+    Newton also run without its stop at round-off, the same radius and box shape, and z*, T^-1
+    and q within round-off."""
+    make, extra = TARGET_CASES[case]
+    veh = bv.Vehicle(bv.inverse_square(), make(), delta=0.2, d=0.05)
+    kw = {"resolution": 4, "max_depth": 0, **extra}
     searched = bv.prove_basin(veh, **kw).target
+    assert searched is not None
     monkeypatch.setattr(rt, "_search_radii", _all_at_once)
     every = bv.prove_basin(veh, **kw).target
     assert (searched.rho, searched.q, searched.offset) == (every.rho, every.q, every.offset)
-    assert np.array_equal(searched.T_inv, every.T_inv)
+    assert np.array_equal(searched.T_inv, every.T_inv) and np.array_equal(searched.z_star, every.z_star)
+    monkeypatch.setattr(rt, "_fixed_point_2d", _newton_every_step)
+    slow = bv.prove_basin(veh, **kw).target
+    assert slow.rho == searched.rho
+    assert np.allclose(slow.T_inv, searched.T_inv, rtol=0, atol=1e-12)
+    assert np.allclose(slow.z_star, searched.z_star, rtol=0, atol=1e-12)
+    assert abs(slow.q - searched.q) < 1e-12

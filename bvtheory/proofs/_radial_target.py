@@ -143,20 +143,35 @@ def _fixed_point(fmap: StepMap, params: np.ndarray, r0: float) -> float:
     return r
 
 
-def _fixed_point_2d(fmap: StepMap, params: np.ndarray, z0: np.ndarray) -> np.ndarray:
+#: Relative size below which a Newton step of the 2-D fixed point that does not halve the one
+#: before it is taken for round-off (quadratic convergence halves every step well above it).
+NEWTON_NOISE = 1e-9
+
+
+def _fixed_point_2d(fmap: StepMap, params: np.ndarray, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Newton on z -> f(z) - z in (r, alpha) (a policy's fixed point: alpha = 0 need not be
-    invariant, and a circle about the source has alpha near +-pi/2)."""
+    invariant, and a circle about the source has alpha near +-pi/2): (z, Df(z)). It stops once a
+    step is below 1e-15 |z|, or once a step below :data:`NEWTON_NOISE` |z| no longer halves (at
+    round-off, where the steps are noise that walks z by a few float spacings: from a fixed point
+    already known to round-off, such as the attractor's, after one step)."""
     z = np.array(z0, float)
+    eye = np.eye(2)
+    prev = math.inf
     for _ in range(30):
+        Jz = fmap.jac(z[None], params)[0]
         g = fmap(z[None], params)[0] - z
-        J = fmap.jac(z[None], params)[0] - np.eye(2)
+        J = Jz - eye
         if not (np.all(np.isfinite(g)) and np.all(np.isfinite(J))) or abs(np.linalg.det(J)) < 1e-300:
             break
         step = np.linalg.solve(J, g)
+        size = float(np.max(np.abs(step)))
+        if size >= 0.5 * prev and size < NEWTON_NOISE * max(float(np.max(np.abs(z))), 1.0):
+            return z, Jz
         z = z - step
-        if np.max(np.abs(step)) < 1e-15 * max(float(np.max(np.abs(z))), 1.0):
+        prev = size
+        if size < 1e-15 * max(float(np.max(np.abs(z))), 1.0):
             break
-    return z
+    return z, fmap.jac(z[None], params)[0]
 
 
 def _jordan_basis(J: np.ndarray) -> tuple[np.ndarray, tuple]:
@@ -415,6 +430,8 @@ def _search_radii(imap: Any, z: np.ndarray, T_invs: list[np.ndarray], top: float
     # another shape cannot be the largest: its search stops (the choice is unchanged)
     scale = [abs(float(np.linalg.det(0.5 * np.add(*_t_enclosure(T))))) for T in T_invs]
     while want:
+        # every check adds sub-boxes not yet evaluated, so the search ends
+        assert all((c & ~p.seen).any() for _, p, c in want)
         Ts = np.stack([shapes[a].T_inv for a, _, _ in want])
         ok, q, off = _check_target(imap, z, Ts, np.array([p.rho for _, p, _ in want]), r_max,
                                    np.stack([c for _, _, c in want]))
@@ -450,6 +467,7 @@ def prove_target(imap: Any, r_star: Any, r_max: float) -> tuple[Target | None, s
     (r*, 0) of vehicle 3a, alpha = 0 invariant), or a point (r, alpha) near a fixed point of any
     other map (a policy's rest pose or circle), refined by Newton in both coordinates."""
     fmap = imap.fmap
+    J: np.ndarray | None = None  # Df(z*), where Newton has it
     if np.ndim(r_star) == 0:
         r = _fixed_point(fmap, imap.params, float(r_star))
         if not (np.isfinite(r) and 0 < r < r_max):
@@ -457,14 +475,17 @@ def prove_target(imap: Any, r_star: Any, r_max: float) -> tuple[Target | None, s
         z = np.array([r, 0.0])
     else:
         z0 = np.asarray(r_star, float)
-        z = _fixed_point_2d(fmap, imap.params, z0)
+        z, J = _fixed_point_2d(fmap, imap.params, z0)
         moved = np.array([z[0] - z0[0], math.remainder(z[1] - z0[1], 2 * math.pi)]) if np.all(np.isfinite(z)) \
             else np.full(2, np.inf)
-        z[1] = math.remainder(z[1], 2 * math.pi) if math.isfinite(z[1]) else z[1]
+        wrapped = math.remainder(z[1], 2 * math.pi) if math.isfinite(z[1]) else z[1]
+        if wrapped != z[1]:  # (remainder is exact: only a turn off alpha's range changes it)
+            z[1], J = wrapped, None
         if not (np.all(np.isfinite(z)) and 0 < z[0] < r_max and np.max(np.abs(moved)) < 0.05 * max(1.0, z0[0])):
             return None, f"Newton on the map did not find the fixed point near (r, alpha) = ({z0[0]:.6g}, {z0[1]:.6g})"
         r = float(z[0])
-    J = fmap.jac(z[None], imap.params)[0]
+    if J is None:
+        J = fmap.jac(z[None], imap.params)[0]
     T0, ev = _jordan_basis(J)
     if max(abs(e) for e in ev) >= 1:
         return None, (f"the rest fixed point r* = {r:.6g} is not attracting for the map: eigenvalues "
