@@ -365,6 +365,16 @@ class _Lazy:
     search: _Search | None = None
     idx: np.ndarray | None = None
     probes: list[_Probe] | None = None
+    smallest: _Probe | None = None
+    checked_smallest: bool = False
+
+    @property
+    def on_smallest(self) -> bool:
+        """Whether the search's radius is the coarse grid's smallest, not checked yet (the search
+        starts there, and stays there until a larger radius passes)."""
+        s = self.search
+        return (s is not None and not self.checked_smallest and s.i <= 0
+                and (s.fine is None or s.lo == 0))
 
     def start_round(self, per: int) -> None:
         assert self.search is not None
@@ -409,23 +419,20 @@ def _search_radii(imap: Any, z: np.ndarray, T_invs: list[np.ndarray], top: float
                   r_max: float) -> list[tuple[float, float, float] | None]:
     """For each box shape T_inv: (rho, q, offset) of the radius the search finds (:class:`_Search`:
     the largest radius of the coarse grid geomspace(1e-4, ``top``) that passes, then the boundary
-    between passing and failing radii of the fine grid above it), or None when the smallest radius
-    fails. Every check any shape needs next is made in one call; a round's probes are checked
-    lazily (:class:`_Lazy`: the same outcome as checking each in full, with fewer sub-boxes)."""
+    between passing and failing radii of the fine grid above it), or None when no radius passes.
+    Every check any shape needs next is made in one call; a round's probes are checked lazily
+    (:class:`_Lazy`: the same outcome as checking each in full, with fewer sub-boxes). The
+    smallest radius is checked only when the search ends on it (no larger radius passed): where
+    the checks pass below a boundary radius and fail above it, the outcome of checking it first."""
     grid = np.geomspace(1e-4, top, TARGET_CANDIDATES)
     per = TARGET_SPLIT * TARGET_SPLIT
     first = _first_cells()
-    everything = np.ones(per, bool)
-    shapes = [_Lazy(np.asarray(T, float)) for T in T_invs]
-    # the smallest radius of every shape in full, with the corners of its first round (that round
-    # does not depend on it)
-    smallest = [_Probe(float(grid[0]), np.zeros(per, bool)) for _ in shapes]
-    want: list[tuple[int, _Probe, np.ndarray]] = [(a, p, everything) for a, p in enumerate(smallest)]
+    shapes = [_Lazy(np.asarray(T, float), _Search(np.asarray(T, float), grid, top=len(grid), i=0)) for T in T_invs]
+    want: list[tuple[int, _Probe, np.ndarray]] = []
     for a, sh in enumerate(shapes):
-        sh.search = _Search(sh.T_inv, grid, top=len(grid), i=0)
         sh.start_round(per)
         want += [(a, p, c) for p, c in sh.wants(first)]
-    offs: list[float] = []
+    offs: dict[int, float] = {}
     # a shape whose largest radius still open gives a smaller box than one that passed for
     # another shape cannot be the largest: its search stops (the choice is unchanged)
     scale = [abs(float(np.linalg.det(0.5 * np.add(*_t_enclosure(T))))) for T in T_invs]
@@ -435,29 +442,33 @@ def _search_radii(imap: Any, z: np.ndarray, T_invs: list[np.ndarray], top: float
         Ts = np.stack([shapes[a].T_inv for a, _, _ in want])
         ok, q, off = _check_target(imap, z, Ts, np.array([p.rho for _, p, _ in want]), r_max,
                                    np.stack([c for _, _, c in want]))
-        for j, (_, p, c) in enumerate(want):
+        for j, (a, p, c) in enumerate(want):
             p.add(c, bool(ok[j]), float(q[j]))
-        if not offs:
-            offs = [float(v) for v in off[:len(shapes)]]
-            for a, sh in enumerate(shapes):
-                if smallest[a].failed:
-                    sh.search = None
-                elif sh.search is not None:
-                    sh.search.q = smallest[a].q
+            offs.setdefault(a, float(off[j]))
         for sh in shapes:
             while sh.search is not None and not sh.search.done and sh.resolve() and not sh.search.done:
                 sh.start_round(per)
-        best = max((scale[a] * sh.search.rho**2 for a, sh in enumerate(shapes) if sh.search is not None),
-                   default=0.0)
+        best = max((scale[a] * sh.search.rho**2 for a, sh in enumerate(shapes)
+                    if sh.search is not None and not sh.on_smallest), default=0.0)
         want = []
         for a, sh in enumerate(shapes):
             s = sh.search
-            if s is None or s.done:
+            if s is None:
                 continue
-            if scale[a] * s.ceiling**2 < best:
+            if not s.done and scale[a] * s.ceiling**2 < best:
                 s.done = True
-                continue
-            want += [(a, p, c) for p, c in sh.wants(first)]
+            if not s.done:
+                want += [(a, p, c) for p, c in sh.wants(first)]
+            elif sh.on_smallest:  # the search ends on the smallest radius: check it in full
+                if sh.smallest is None:
+                    sh.smallest = _Probe(float(grid[0]), np.zeros(per, bool))
+                if sh.smallest.failed:
+                    sh.search = None
+                elif sh.smallest.passed:
+                    s.q = sh.smallest.q
+                    sh.checked_smallest = True
+                else:
+                    want.append((a, sh.smallest, ~sh.smallest.seen))
     return [None if sh.search is None else (sh.search.rho, sh.search.q, offs[a]) for a, sh in enumerate(shapes)]
 
 
