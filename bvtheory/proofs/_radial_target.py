@@ -6,8 +6,9 @@ q = sup_B ||T^-1 Df T||_inf < 1 and |T^-1 (f(z*) - z*)|_inf <= (1 - q) rho, both
 arithmetic, f maps N into itself and is a contraction there (mean-value theorem on the convex N,
 then Banach). rho is found on a geometric grid in two passes (:func:`prove_target`: the coarse
 grid walked down from the largest radius until one passes, then the fine grid above it narrowed to
-the boundary between passing and failing radii; every box shape's radii of one round in one call);
-:func:`certified_target` is the target as a certificate states it.
+the boundary between passing and failing radii; every box shape's checks of one step in one call,
+each radius checked in parts, corners first, only as far as the search's outcome needs:
+:class:`_Lazy`); :func:`certified_target` is the target as a certificate states it.
 """
 
 from __future__ import annotations
