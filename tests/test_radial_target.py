@@ -69,6 +69,21 @@ def test_the_search_finds_the_largest_box(monkeypatch):
         assert len(calls) <= 16
 
 
+def test_a_shape_on_the_coarse_grid_is_not_stopped_below_what_its_fine_grid_finds(monkeypatch):
+    """Two shapes whose boundaries lie between the same two coarse radii: the second (the larger
+    box at equal radius) still walks the coarse grid when the first has passed; it may stop only
+    if no radius below the first coarse radius known to fail could give a larger box (the fine
+    grid below that radius may still pass)."""
+    for bound in ([0.50203962, 0.55108545], [0.01267568, 0.00312677, 0.01404154, 0.00350869]):
+        passes = lambda t, r, bound=bound: r <= bound[int(round(10 * (t - 1)))]  # noqa: E731
+        _fake_checks(monkeypatch, passes)
+        T_invs = [np.eye(2) * (1 + 0.1 * a) for a in range(len(bound))]
+        area = [1 / (1 + 0.1 * a) ** 2 for a in range(len(bound))]
+        found = rt._search_radii(None, np.zeros(2), T_invs, 1.0, 1.0)
+        want = [_every_radius(1.0, passes, float(T[0, 0])) for T in T_invs]
+        assert _largest(found, area) == _largest([(w,) for w in want], area)
+
+
 def test_on_any_pattern_the_radius_found_passed(monkeypatch):
     """Pass/fail patterns that are not monotone in the radius: the radius returned was checked and
     passed (a target is never a radius that failed or was not checked)."""

@@ -312,8 +312,12 @@ class _Search:
 
     @property
     def ceiling(self) -> float:
-        """The largest radius this search can still find."""
-        return float(self.grid[self.top - 1] if self.fine is None else self.fine[self.hi - 1])
+        """A bound of the radii this search can still find: on the coarse grid the first radius
+        known to fail (the fine grid below it may still pass up to it), or the largest radius
+        while none is known to fail; then the fine grid's radius below the first known to fail."""
+        if self.fine is None:
+            return float(self.grid[min(self.top, len(self.grid) - 1)])
+        return float(self.fine[self.hi - 1])
 
     @property
     def rho(self) -> float:
