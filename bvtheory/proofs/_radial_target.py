@@ -420,6 +420,24 @@ class _Lazy:
         return []
 
 
+def _defer_dominated(want: list[tuple[int, _Probe, np.ndarray]], shapes: list[_Lazy],
+                     scale: list[float]) -> list[tuple[int, _Probe, np.ndarray]]:
+    """``want`` without the full checks (the cells after the corners) of a shape whose largest open
+    radius gives a smaller box than another shape's radius checked in full in the same call: if
+    that one passes, the shape stops and its check is not needed; if not, it is made in the next
+    call. The shape with the largest open box is never deferred, so the search goes on."""
+    full = {a: scale[a] * p.rho**2 for a, p, _ in want if p.seen.any() and p is not shapes[a].smallest}
+    if len(full) < 2:
+        return want
+    keep = []
+    for a, p, c in want:
+        s = shapes[a].search
+        if a in full and s is not None and any(scale[a] * s.ceiling**2 < v for b, v in full.items() if b != a):
+            continue
+        keep.append((a, p, c))
+    return keep
+
+
 def _search_radii(imap: Any, z: np.ndarray, T_invs: list[np.ndarray], top: float,
                   r_max: float) -> list[tuple[float, float, float] | None]:
     """For each box shape T_inv: (rho, q, offset) of the radius the search finds (:class:`_Search`:
@@ -474,6 +492,7 @@ def _search_radii(imap: Any, z: np.ndarray, T_invs: list[np.ndarray], top: float
                     sh.checked_smallest = True
                 else:
                     want.append((a, sh.smallest, ~sh.smallest.seen))
+        want = _defer_dominated(want, shapes, scale)
     return [None if sh.search is None else (sh.search.rho, sh.search.q, offs[a]) for a, sh in enumerate(shapes)]
 
 
