@@ -6,8 +6,9 @@ q = sup_B ||T^-1 Df T||_inf < 1 and |T^-1 (f(z*) - z*)|_inf <= (1 - q) rho, both
 arithmetic, f maps N into itself and is a contraction there (mean-value theorem on the convex N,
 then Banach). rho is found on a geometric grid in two passes (:func:`prove_target`: the coarse
 grid walked down from the largest radius until one passes, then the fine grid above it narrowed to
-the boundary between passing and failing radii; every box shape's radii of one round in one call);
-:func:`certified_target` is the target as a certificate states it.
+the boundary between passing and failing radii; every box shape's checks of one step in one call,
+each radius checked in parts, corners first, only as far as the search's outcome needs:
+:class:`_Lazy`); :func:`certified_target` is the target as a certificate states it.
 """
 
 from __future__ import annotations
@@ -143,20 +144,35 @@ def _fixed_point(fmap: StepMap, params: np.ndarray, r0: float) -> float:
     return r
 
 
-def _fixed_point_2d(fmap: StepMap, params: np.ndarray, z0: np.ndarray) -> np.ndarray:
+#: Relative size below which a Newton step of the 2-D fixed point that does not halve the one
+#: before it is taken for round-off (quadratic convergence halves every step well above it).
+NEWTON_NOISE = 1e-9
+
+
+def _fixed_point_2d(fmap: StepMap, params: np.ndarray, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Newton on z -> f(z) - z in (r, alpha) (a policy's fixed point: alpha = 0 need not be
-    invariant, and a circle about the source has alpha near +-pi/2)."""
+    invariant, and a circle about the source has alpha near +-pi/2): (z, Df(z)). It stops once a
+    step is below 1e-15 |z|, or once a step below :data:`NEWTON_NOISE` |z| no longer halves (at
+    round-off, where the steps are noise that walks z by a few float spacings: from a fixed point
+    already known to round-off, such as the attractor's, after one step)."""
     z = np.array(z0, float)
+    eye = np.eye(2)
+    prev = math.inf
     for _ in range(30):
+        Jz = fmap.jac(z[None], params)[0]
         g = fmap(z[None], params)[0] - z
-        J = fmap.jac(z[None], params)[0] - np.eye(2)
+        J = Jz - eye
         if not (np.all(np.isfinite(g)) and np.all(np.isfinite(J))) or abs(np.linalg.det(J)) < 1e-300:
             break
         step = np.linalg.solve(J, g)
+        size = float(np.max(np.abs(step)))
+        if size >= 0.5 * prev and size < NEWTON_NOISE * max(float(np.max(np.abs(z))), 1.0):
+            return z, Jz
         z = z - step
-        if np.max(np.abs(step)) < 1e-15 * max(float(np.max(np.abs(z))), 1.0):
+        prev = size
+        if size < 1e-15 * max(float(np.max(np.abs(z))), 1.0):
             break
-    return z
+    return z, fmap.jac(z[None], params)[0]
 
 
 def _jordan_basis(J: np.ndarray) -> tuple[np.ndarray, tuple]:
@@ -172,13 +188,20 @@ def _jordan_basis(J: np.ndarray) -> tuple[np.ndarray, tuple]:
     return T, tuple(complex(e) for e in np.atleast_1d(ev))
 
 
-def _check_target(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.ndarray,
-                  r_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _check_target(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.ndarray, r_max: float,
+                  cells: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each radius in ``rhos``: (proved, q, offset) for N(T_inv, rho), with q and the offset
     |T_inv (f(z*) - z*)|_inf in interval arithmetic (see the module doc). ``T_inv`` is one matrix
     (2, 2) for every radius or one per radius (m, 2, 2), so that boxes of several shapes are
     checked in one call of the engine. q is the largest bound over a :data:`TARGET_SPLIT`^2 cover
-    of N's bounding box by sub-boxes; a box not inside the region is not evaluated (q = inf)."""
+    of N's bounding box by sub-boxes; a box not inside the region is not evaluated (q = inf).
+
+    ``cells``: None (every sub-box of the cover), or a mask (m, TARGET_SPLIT^2) of the sub-boxes
+    to evaluate per radius (sub-box i * TARGET_SPLIT + j: the i-th interval of r, the j-th of
+    alpha); then q is the largest bound over those (-inf over none). Each sub-box's bound is the
+    same whichever others are evaluated with it, and "proved" is monotone in q, so a radius
+    proved over the whole cover exactly when it is proved over each part of a partition of the
+    cells (q: the largest of the parts' q)."""
     rhos = np.atleast_1d(np.asarray(rhos, float))
     nr = len(rhos)
     Ts = np.broadcast_to(np.asarray(T_inv, float), (nr, 2, 2))
@@ -190,33 +213,39 @@ def _check_target(imap: Any, z_star: np.ndarray, T_inv: np.ndarray, rhos: np.nda
     # 2 pi-periodic in alpha, so N is tested in that lift and holds modulo 2 pi)
     inside = (blo[:, 0] > 0) & (bhi[:, 0] < r_max) & (blo[:, 1] > a0 - math.pi / 2) & (bhi[:, 1] < a0 + math.pi / 2)
     q = np.full(nr, np.inf)
+    m = TARGET_SPLIT
+    per = m * m
+    sel = np.ones((nr, per), bool) if cells is None else np.asarray(cells, bool).reshape(nr, per)
     use = np.flatnonzero(inside)
+    q[use] = -np.inf
+    use = use[sel[use].any(axis=1)]
     if use.size:
-        m = TARGET_SPLIT
         t = np.arange(m + 1) / m
         bl, bh = blo[use], bhi[use]
         er = bl[:, :1] + (bh[:, :1] - bl[:, :1]) * t  # (nu, m + 1)
         ea = bl[:, 1:] + (bh[:, 1:] - bl[:, 1:]) * t
         er[:, 0], er[:, -1], ea[:, 0], ea[:, -1] = bl[:, 0], bh[:, 0], bl[:, 1], bh[:, 1]
-        gi2, gj2 = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
-        gi, gj = gi2.ravel(), gj2.ravel()
-        lo = np.stack([er[:, gi], ea[:, gj]], axis=-1).reshape(-1, 2)
-        hi = np.stack([er[:, gi + 1], ea[:, gj + 1]], axis=-1).reshape(-1, 2)
+        row, cell = np.nonzero(sel[use])  # the evaluated sub-boxes: radius use[row], cell
+        gi, gj = cell // m, cell % m
+        lo = np.stack([er[row, gi], ea[row, gj]], axis=-1)
+        hi = np.stack([er[row, gi + 1], ea[row, gj + 1]], axis=-1)
         _, _, jlo, jhi, cut = imap.image_jac(lo, hi)
-        per = m * m
-        P = np.repeat(Ts[use], per, axis=0)
-        Tl, Th = np.repeat(tlo[use], per, axis=0), np.repeat(thi[use], per, axis=0)
+        P = Ts[use][row]
+        Tl, Th = tlo[use][row], thi[use][row]
         with np.errstate(invalid="ignore"):
             mlo, mhi = imatmul(*imatmul(P, P, jlo, jhi), Tl, Th)
             mag = np.maximum(np.abs(mlo), np.abs(mhi))
             qb = np.max(iv.up(iv.up(mag[:, :, 0] + mag[:, :, 1])), axis=1)
-        qb = np.where(cut | ~np.isfinite(qb), np.inf, qb).reshape(use.size, per)
-        q[use] = np.max(qb, axis=1)
+        qb = np.where(cut | ~np.isfinite(qb), np.inf, qb)
+        qu = np.full(use.size, -np.inf)
+        np.maximum.at(qu, row, qb)
+        q[use] = qu
     flo, fhi, _ = imap.image(z_star[None, :], z_star[None, :])
     dlo, dhi = iv.down(flo - z_star), iv.up(fhi - z_star)
     wlo, whi = imatvec(Ts, Ts, np.broadcast_to(dlo, (nr, 2)), np.broadcast_to(dhi, (nr, 2)))
     off = np.max(np.maximum(np.abs(wlo), np.abs(whi)), axis=1)
-    ok = inside & (q <= TARGET_Q_MAX) & (off <= iv.down(iv.down(1.0 - q) * rhos))
+    with np.errstate(invalid="ignore"):
+        ok = inside & (q <= TARGET_Q_MAX) & (off <= iv.down(iv.down(1.0 - q) * rhos))
     return ok, q, off
 
 
@@ -283,44 +312,188 @@ class _Search:
 
     @property
     def ceiling(self) -> float:
-        """The largest radius this search can still find."""
-        return float(self.grid[self.top - 1] if self.fine is None else self.fine[self.hi - 1])
+        """A bound of the radii this search can still find: on the coarse grid the first radius
+        known to fail (the fine grid below it may still pass up to it), or the largest radius
+        while none is known to fail; then the fine grid's radius below the first known to fail."""
+        if self.fine is None:
+            return float(self.grid[min(self.top, len(self.grid) - 1)])
+        return float(self.fine[self.hi - 1])
 
     @property
     def rho(self) -> float:
         return float(self.grid[self.i] if self.fine is None else self.fine[self.lo])
 
 
+def _first_cells() -> np.ndarray:
+    """The sub-boxes of a radius's cover checked first (mask (TARGET_SPLIT^2,)): the four corners
+    of N's bounding box, where the measured maps' Jacobian bounds are largest, so that a radius
+    that fails mostly fails on them and its other sub-boxes are never evaluated."""
+    m = TARGET_SPLIT
+    first = np.zeros((m, m), bool)
+    first[[0, 0, -1, -1], [0, -1, 0, -1]] = True
+    return first.ravel()
+
+
+@dataclass
+class _Probe:
+    """One radius of one box shape being checked part by part (:func:`_check_target`'s ``cells``):
+    ``seen`` the sub-boxes evaluated so far, ``ok`` and ``q`` over them."""
+
+    rho: float
+    seen: np.ndarray
+    ok: bool = True
+    q: float = -math.inf
+
+    @property
+    def failed(self) -> bool:
+        return not self.ok
+
+    @property
+    def passed(self) -> bool:
+        return self.ok and bool(self.seen.all())
+
+    def add(self, cells: np.ndarray, ok: bool, q: float) -> None:
+        self.seen = self.seen | cells
+        self.ok = self.ok and ok
+        self.q = max(self.q, q)
+
+
+@dataclass
+class _Lazy:
+    """One box shape's search (:class:`_Search`) with its round's probes checked lazily: a round's
+    update depends only on its probes from the largest down to the first that passes (the
+    largest passing probe, and those above it failing), so the corners of every probe are checked
+    first (:func:`_first_cells`), then the rest of the largest probe not yet failed, until that
+    prefix is known; the probes below it are never checked in full."""
+
+    T_inv: np.ndarray
+    search: _Search | None = None
+    idx: np.ndarray | None = None
+    probes: list[_Probe] | None = None
+    smallest: _Probe | None = None
+    checked_smallest: bool = False
+
+    @property
+    def on_smallest(self) -> bool:
+        """Whether the search's radius is the coarse grid's smallest, not checked yet (the search
+        starts there, and stays there until a larger radius passes)."""
+        s = self.search
+        return (s is not None and not self.checked_smallest and s.i <= 0
+                and (s.fine is None or s.lo == 0))
+
+    def start_round(self, per: int) -> None:
+        assert self.search is not None
+        self.idx = self.search.probes()
+        self.probes = [_Probe(float(r), np.zeros(per, bool)) for r in self.search.radii(self.idx)]
+
+    def resolve(self) -> bool:
+        """Update the search if the round's outcome is known (True), else leave it (False)."""
+        assert self.search is not None and self.probes is not None and self.idx is not None
+        if any(not p.seen.any() for p in self.probes):
+            return False
+        k = len(self.probes)
+        for j in range(k - 1, -1, -1):
+            p = self.probes[j]
+            if p.failed:
+                continue
+            if not p.passed:
+                return False
+            k = j
+            break
+        else:
+            k = 0
+        part = slice(k, len(self.probes))
+        self.search.update(self.idx[part], np.array([p.ok for p in self.probes[part]]),
+                           np.array([p.q for p in self.probes[part]]))
+        return True
+
+    def wants(self, first: np.ndarray) -> list[tuple[_Probe, np.ndarray]]:
+        """The checks the round needs next: the first cells of every probe not yet started, else
+        the other cells of the largest probe not yet failed."""
+        assert self.probes is not None
+        fresh = [(p, first) for p in self.probes if not p.seen.any()]
+        if fresh:
+            return fresh
+        for p in reversed(self.probes):
+            if not p.failed:
+                return [(p, ~p.seen)]
+        return []
+
+
+def _defer_dominated(want: list[tuple[int, _Probe, np.ndarray]], shapes: list[_Lazy],
+                     scale: list[float]) -> list[tuple[int, _Probe, np.ndarray]]:
+    """``want`` without the full checks (the cells after the corners) of a shape whose largest open
+    radius gives a smaller box than another shape's radius checked in full in the same call: if
+    that one passes, the shape stops and its check is not needed; if not, it is made in the next
+    call. The shape with the largest open box is never deferred, so the search goes on."""
+    full = {a: scale[a] * p.rho**2 for a, p, _ in want if p.seen.any() and p is not shapes[a].smallest}
+    if len(full) < 2:
+        return want
+    keep = []
+    for a, p, c in want:
+        s = shapes[a].search
+        if a in full and s is not None and any(scale[a] * s.ceiling**2 < v for b, v in full.items() if b != a):
+            continue
+        keep.append((a, p, c))
+    return keep
+
+
 def _search_radii(imap: Any, z: np.ndarray, T_invs: list[np.ndarray], top: float,
                   r_max: float) -> list[tuple[float, float, float] | None]:
     """For each box shape T_inv: (rho, q, offset) of the radius the search finds (:class:`_Search`:
     the largest radius of the coarse grid geomspace(1e-4, ``top``) that passes, then the boundary
-    between passing and failing radii of the fine grid above it), or None when the smallest radius
-    fails. Every radius checked by any shape in one round is checked in one call."""
+    between passing and failing radii of the fine grid above it), or None when no radius passes.
+    Every check any shape needs next is made in one call; a round's probes are checked lazily
+    (:class:`_Lazy`: the same outcome as checking each in full, with fewer sub-boxes). The
+    smallest radius is checked only when the search ends on it (no larger radius passed): where
+    the checks pass below a boundary radius and fail above it, the outcome of checking it first."""
     grid = np.geomspace(1e-4, top, TARGET_CANDIDATES)
-    ok0, q0, off0 = _check_target(imap, z, np.stack(T_invs), np.full(len(T_invs), grid[0]), r_max)
-    searches = [(_Search(T, grid, top=len(grid), i=0, q=float(q0[a])) if ok0[a] else None)
-                for a, T in enumerate(T_invs)]
-    offs = [float(v) for v in off0]
+    per = TARGET_SPLIT * TARGET_SPLIT
+    first = _first_cells()
+    shapes = [_Lazy(np.asarray(T, float), _Search(np.asarray(T, float), grid, top=len(grid), i=0)) for T in T_invs]
+    want: list[tuple[int, _Probe, np.ndarray]] = []
+    for a, sh in enumerate(shapes):
+        sh.start_round(per)
+        want += [(a, p, c) for p, c in sh.wants(first)]
+    offs: dict[int, float] = {}
     # a shape whose largest radius still open gives a smaller box than one that passed for
     # another shape cannot be the largest: its search stops (the choice is unchanged)
     scale = [abs(float(np.linalg.det(0.5 * np.add(*_t_enclosure(T))))) for T in T_invs]
-    while True:
-        best = max((scale[a] * s.rho**2 for a, s in enumerate(searches) if s is not None), default=0.0)
-        for a, s in enumerate(searches):
-            if s is not None and not s.done and scale[a] * s.ceiling**2 < best:
+    while want:
+        # every check adds sub-boxes not yet evaluated, so the search ends
+        assert all((c & ~p.seen).any() for _, p, c in want)
+        Ts = np.stack([shapes[a].T_inv for a, _, _ in want])
+        ok, q, off = _check_target(imap, z, Ts, np.array([p.rho for _, p, _ in want]), r_max,
+                                   np.stack([c for _, _, c in want]))
+        for j, (a, p, c) in enumerate(want):
+            p.add(c, bool(ok[j]), float(q[j]))
+            offs.setdefault(a, float(off[j]))
+        for sh in shapes:
+            while sh.search is not None and not sh.search.done and sh.resolve() and not sh.search.done:
+                sh.start_round(per)
+        best = max((scale[a] * sh.search.rho**2 for a, sh in enumerate(shapes)
+                    if sh.search is not None and not sh.on_smallest), default=0.0)
+        want = []
+        for a, sh in enumerate(shapes):
+            s = sh.search
+            if s is None:
+                continue
+            if not s.done and scale[a] * s.ceiling**2 < best:
                 s.done = True
-        todo = [(a, s, s.probes()) for a, s in enumerate(searches) if s is not None and not s.done]
-        if not todo:
-            break
-        Ts = np.concatenate([np.broadcast_to(s.T_inv, (len(idx), 2, 2)) for _, s, idx in todo])
-        rhos = np.concatenate([s.radii(idx) for _, s, idx in todo])
-        ok, q, _ = _check_target(imap, z, Ts, rhos, r_max)
-        at = 0
-        for _, s, idx in todo:
-            s.update(idx, ok[at:at + len(idx)], q[at:at + len(idx)])
-            at += len(idx)
-    return [None if s is None else (s.rho, s.q, offs[a]) for a, s in enumerate(searches)]
+            if not s.done:
+                want += [(a, p, c) for p, c in sh.wants(first)]
+            elif sh.on_smallest:  # the search ends on the smallest radius: check it in full
+                if sh.smallest is None:
+                    sh.smallest = _Probe(float(grid[0]), np.zeros(per, bool))
+                if sh.smallest.failed:
+                    sh.search = None
+                elif sh.smallest.passed:
+                    s.q = sh.smallest.q
+                    sh.checked_smallest = True
+                else:
+                    want.append((a, sh.smallest, ~sh.smallest.seen))
+        want = _defer_dominated(want, shapes, scale)
+    return [None if sh.search is None else (sh.search.rho, sh.search.q, offs[a]) for a, sh in enumerate(shapes)]
 
 
 def prove_target(imap: Any, r_star: Any, r_max: float) -> tuple[Target | None, str]:
@@ -329,6 +502,7 @@ def prove_target(imap: Any, r_star: Any, r_max: float) -> tuple[Target | None, s
     (r*, 0) of vehicle 3a, alpha = 0 invariant), or a point (r, alpha) near a fixed point of any
     other map (a policy's rest pose or circle), refined by Newton in both coordinates."""
     fmap = imap.fmap
+    J: np.ndarray | None = None  # Df(z*), where Newton has it
     if np.ndim(r_star) == 0:
         r = _fixed_point(fmap, imap.params, float(r_star))
         if not (np.isfinite(r) and 0 < r < r_max):
@@ -336,14 +510,17 @@ def prove_target(imap: Any, r_star: Any, r_max: float) -> tuple[Target | None, s
         z = np.array([r, 0.0])
     else:
         z0 = np.asarray(r_star, float)
-        z = _fixed_point_2d(fmap, imap.params, z0)
+        z, J = _fixed_point_2d(fmap, imap.params, z0)
         moved = np.array([z[0] - z0[0], math.remainder(z[1] - z0[1], 2 * math.pi)]) if np.all(np.isfinite(z)) \
             else np.full(2, np.inf)
-        z[1] = math.remainder(z[1], 2 * math.pi) if math.isfinite(z[1]) else z[1]
+        wrapped = math.remainder(z[1], 2 * math.pi) if math.isfinite(z[1]) else z[1]
+        if wrapped != z[1]:  # (remainder is exact: only a turn off alpha's range changes it)
+            z[1], J = wrapped, None
         if not (np.all(np.isfinite(z)) and 0 < z[0] < r_max and np.max(np.abs(moved)) < 0.05 * max(1.0, z0[0])):
             return None, f"Newton on the map did not find the fixed point near (r, alpha) = ({z0[0]:.6g}, {z0[1]:.6g})"
         r = float(z[0])
-    J = fmap.jac(z[None], imap.params)[0]
+    if J is None:
+        J = fmap.jac(z[None], imap.params)[0]
     T0, ev = _jordan_basis(J)
     if max(abs(e) for e in ev) >= 1:
         return None, (f"the rest fixed point r* = {r:.6g} is not attracting for the map: eigenvalues "
