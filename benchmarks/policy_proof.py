@@ -22,7 +22,9 @@ Ratios are to the connection's row on the compiled engine: of the time, and of t
 steps (which do not depend on the load). Then, untimed (:func:`output_scales`), the same policy with
 its output layer scaled by each of :data:`OUTPUT_SCALES` on the fixed grid: the radii of the
 vehicle's circles about the source (saddles, from ``bv.attractor``), the proof's cells, steps and
-fractions; the steps grow as the inner saddle circle moves in towards the rest pose.
+fractions; the steps grow as the inner saddle circle moves in towards the rest pose. Last
+(:func:`checker_sample`), the independent checker's time per cell on :data:`CHECK_SAMPLE` random
+cells of the fixed-grid certificate of F = 3 - s and of the 2-64-64-2 policy.
 """
 
 from __future__ import annotations
@@ -40,6 +42,9 @@ OUT = Path(__file__).resolve().parent / "policy_proof.json"
 MODES = (("grid 16, depth 2", {"resolution": 16, "max_depth": 2}), ("defaults", {}))
 #: Timed runs of each proof on the compiled engine after the first call (the least is reported).
 REPEATS = 5
+#: Cells of each fixed-grid certificate the independent checker re-verifies, drawn at random
+#: (``bv.verify_certificate(sample=...)``), for its time per cell.
+CHECK_SAMPLE = 20
 #: Scales of the 2-64-64-2 policy's output layer whose proofs on the fixed grid are counted (not
 #: timed): where the vehicle circles, and what that costs in cells and interval steps.
 OUTPUT_SCALES = (0.0, 0.01, 0.1, 0.3, 0.6, 1.0)
@@ -79,6 +84,27 @@ def output_scales() -> list[dict]:
                     "unresolved": pr.unresolved, "cells": int(pr.stats["pushed"]), "steps": int(pr.stats["steps"]),
                     "target_rho": None if pr.target is None else pr.target.rho})
         print(json.dumps(out[-1]), flush=True)
+    return out
+
+
+def checker_sample(cases: list[tuple[str, object]]) -> list[dict]:
+    """The checker's wall time per cell on :data:`CHECK_SAMPLE` random labelled cells of each case's
+    fixed-grid certificate (a spot check: verdict "sampled"; every claim confirmed or not)."""
+    import bvtheory as bv
+
+    out = []
+    with tempfile.TemporaryDirectory(prefix="bv-policy-cert-") as tmp:
+        for name, ctl in cases:
+            veh = bv.Vehicle(bv.inverse_square(), ctl)
+            pr = bv.prove_basin(veh, **dict(MODES[0][1]))
+            path = pr.save(Path(tmp) / "cert.json")
+            t0 = time.perf_counter()
+            res = bv.verify_certificate(path, sample=CHECK_SAMPLE, seed=0)
+            dt = time.perf_counter() - t0
+            out.append({"controller": name, "cells": int(pr.stats["pushed"]), "sample": CHECK_SAMPLE,
+                        "seconds": dt, "seconds_per_cell": dt / CHECK_SAMPLE, "verdict": res.verdict,
+                        "failures": len(res.failures), "backend": res.backend})
+            print(json.dumps(out[-1]), flush=True)
     return out
 
 
@@ -127,7 +153,9 @@ def main() -> None:
             if mode in r:
                 r[mode]["ratio"] = r[mode]["seconds"] / base[mode]["seconds"]
                 r[mode]["steps_ratio"] = r[mode]["steps"] / base[mode]["steps"]
-    out = {"load_1min": load0, "rows": rows, "output_scales": output_scales()}
+    out = {"load_1min": load0, "rows": rows, "output_scales": output_scales(),
+           "checker_sample": checker_sample([("connection F = 3 - s", bv.linear(s0=3.0)),
+                                             ("network 2-64-64-2 tanh + (3 - s)", tanh_policy())])}
     OUT.write_text(json.dumps(out, indent=1) + "\n")
     print(f"load {out['load_1min']:.1f}")
     print(f"{'controller':48s} {'grid':11s} {'first s':>8s} {'s':>8s} {'x conn':>7s} {'steps':>7s} {'reach':>7s} "

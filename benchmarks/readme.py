@@ -314,6 +314,16 @@ def _policy_cost_rows(d: dict) -> list[str]:
             radii = ", ".join(f"{x:.2f}" for x in r["circle_radii"]) or "none"
             out.append(f"| {r['output_scale']:g} | {radii} | {r['reach']:.4f} / {r['leave']:.4g} / "
                        f"{r['unresolved']:.4f} | {r['cells']} | {r['steps']:,} |")
+    checks = d.get("checker_sample", [])
+    if checks:
+        out += ["", "The independent checker (`bv.verify_certificate(sample=...)`) on random cells of the fixed-grid "
+                "certificates:", "",
+                "| controller | certificate cells | cells checked | time | per cell | verdict | backend |",
+                "|---|---|---|---|---|---|---|"]
+        for r in checks:
+            verdict = r["verdict"] + ("" if not r["failures"] else f", {r['failures']} failures")
+            out.append(f"| {r['controller']} | {r['cells']} | {r['sample']} | {r['seconds']:.3g} s | "
+                       f"{r['seconds_per_cell']:.3g} s | {verdict} | {r['backend']} |")
     return out
 
 
