@@ -289,6 +289,12 @@ def render_proof_cost() -> str:
     return _file_block("proof.json", _proof_cost_rows)
 
 
+def _table(intro: str, header: tuple[str, ...], rows: list[tuple]) -> list[str]:
+    """A Markdown table after a blank line and its one-line introduction."""
+    return ["", intro, "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header),
+            *("| " + " | ".join(str(c) for c in row) + " |" for row in rows)]
+
+
 def _policy_cost_rows(d: dict) -> list[str]:
     names = {"connection F = 3 - s, NumPy engine": "the same on the NumPy engine",
              "network 2-64-64-2 tanh + (3 - s), NumPy engine": "the same on the NumPy engine"}
@@ -306,24 +312,21 @@ def _policy_cost_rows(d: dict) -> list[str]:
                        f"{r['leave']:.4g} / {r['unresolved']:.4f} | {r['cells']} | {r['steps']:,} |")
     scales = d.get("output_scales", [])
     if scales:
-        out += ["", "The 2-64-64-2 policy with its output layer scaled (fixed grid, not timed; its circles about the "
-                "source are saddles of the reduced map):", "",
-                "| output scale | circle radii | reach / leave / unresolved | cells | interval steps |",
-                "|---|---|---|---|---|"]
-        for r in scales:
-            radii = ", ".join(f"{x:.2f}" for x in r["circle_radii"]) or "none"
-            out.append(f"| {r['output_scale']:g} | {radii} | {r['reach']:.4f} / {r['leave']:.4g} / "
-                       f"{r['unresolved']:.4f} | {r['cells']} | {r['steps']:,} |")
+        out += _table("The 2-64-64-2 policy with its output layer scaled (fixed grid, not timed; its circles about "
+                      "the source are saddles of the reduced map):",
+                      ("output scale", "circle radii", "reach / leave / unresolved", "cells", "interval steps"),
+                      [(f"{r['output_scale']:g}", ", ".join(f"{x:.2f}" for x in r["circle_radii"]) or "none",
+                        f"{r['reach']:.4f} / {r['leave']:.4g} / {r['unresolved']:.4f}", r["cells"], f"{r['steps']:,}")
+                       for r in scales])
     checks = d.get("checker_sample", [])
     if checks:
-        out += ["", "The independent checker (`bv.verify_certificate(sample=...)`) on random cells of the fixed-grid "
-                "certificates:", "",
-                "| controller | certificate cells | cells checked | time | per cell | verdict | backend |",
-                "|---|---|---|---|---|---|---|"]
-        for r in checks:
-            verdict = r["verdict"] + ("" if not r["failures"] else f", {r['failures']} failures")
-            out.append(f"| {r['controller']} | {r['cells']} | {r['sample']} | {r['seconds']:.3g} s | "
-                       f"{r['seconds_per_cell']:.3g} s | {verdict} | {r['backend']} |")
+        out += _table("The independent checker (`bv.verify_certificate(sample=...)`) on random cells of the "
+                      "fixed-grid certificates:",
+                      ("controller", "certificate cells", "cells checked", "time", "per cell", "verdict", "backend"),
+                      [(r["controller"], r["cells"], r["sample"], f"{r['seconds']:.3g} s",
+                        f"{r['seconds_per_cell']:.3g} s",
+                        r["verdict"] + ("" if not r["failures"] else f", {r['failures']} failures"), r["backend"])
+                       for r in checks])
     return out
 
 

@@ -290,6 +290,18 @@ def test_the_network_s_diagonal_enclosures_hold_its_outputs_at_equal_readings_na
 
 
 
+def _pair_boxes(rng: np.random.Generator, n: int = 3000) -> tuple[np.ndarray, ...]:
+    """Random boxes of nearby readings (s_l, s_r), 1e-9 to 0.1 wide, and the boxes (s_l, hull(s_r,
+    s_l)) that contain them, as the Jacobian program's pairs meet them: lo, hi, slo, shi and the
+    half-widths w (n, 2)."""
+    c = rng.uniform(-1, 5, (n, 1)) + np.column_stack([np.zeros(n), rng.uniform(-0.05, 0.05, n)])
+    w = 10 ** rng.uniform(-9, -1, (n, 2))
+    lo, hi = c - w, c + w
+    slo, shi = lo.copy(), hi.copy()
+    slo[:, 1], shi[:, 1] = np.minimum(lo[:, 0], lo[:, 1]), np.maximum(hi[:, 0], hi[:, 1])
+    return lo, hi, slo, shi, w
+
+
 def test_the_network_s_pair_of_enclosures_holds_its_forward_pass():
     """Program.enclose_pair: the bounds over a box and over a box that contains it, (s_l, hull(s_r,
     s_l)), from one order-2 pass over the latter and the mean-value forms about the smaller box's
@@ -297,12 +309,7 @@ def test_the_network_s_pair_of_enclosures_holds_its_forward_pass():
     box, the smaller box's do not (the test can fail)."""
     rng = np.random.default_rng(11)
     prog = _tanh_policy(3).program
-    n = 3000
-    c = rng.uniform(-1, 5, (n, 1)) + np.column_stack([np.zeros(n), rng.uniform(-0.05, 0.05, n)])
-    w = 10 ** rng.uniform(-9, -1, (n, 2))
-    lo, hi = c - w, c + w
-    slo, shi = lo.copy(), hi.copy()
-    slo[:, 1], shi[:, 1] = np.minimum(lo[:, 0], lo[:, 1]), np.maximum(hi[:, 0], hi[:, 1])
+    lo, hi, slo, shi, w = _pair_boxes(rng)
     for (a, b), e in zip(((lo, hi), (slo, shi)), prog.enclose_pair(lo, hi, slo, shi)):
         for _ in range(4):
             x = a + (b - a) * rng.uniform(size=a.shape)
@@ -323,18 +330,13 @@ def test_the_network_s_pair_encloses_its_outputs_at_equal_readings_over_the_firs
     (the test can fail)."""
     rng = np.random.default_rng(13)
     prog = _tanh_policy(3).program
-    n = 3000
-    c = rng.uniform(-1, 5, (n, 1)) + np.column_stack([np.zeros(n), rng.uniform(-0.05, 0.05, n)])
-    w = 10 ** rng.uniform(-9, -1, (n, 2))
-    lo, hi = c - w, c + w
-    slo, shi = lo.copy(), hi.copy()
-    slo[:, 1], shi[:, 1] = np.minimum(lo[:, 0], lo[:, 1]), np.maximum(hi[:, 0], hi[:, 1])
+    lo, hi, slo, shi, w = _pair_boxes(rng)
     small, sup, diag, at_c = prog.enclose_pair(lo, hi, slo, shi, diagonal=True)
     for got, ref in zip((small, sup), prog.enclose_pair(lo, hi, slo, shi)):
         for a, b in zip(got, ref):
             assert np.array_equal(a, b, equal_nan=True)
     assert np.isfinite(np.array(diag)).all()
-    for x in (lo[:, 0], hi[:, 0], *(lo[:, 0] + w[:, 0] * 2 * rng.uniform(size=n) for _ in range(4))):
+    for x in (lo[:, 0], hi[:, 0], *(lo[:, 0] + w[:, 0] * 2 * rng.uniform(size=len(lo)) for _ in range(4))):
         v, g, h = prog.forward(np.column_stack([x, x]), 2)
         for k, u in enumerate((v, g.sum(axis=-1), h.sum(axis=(-2, -1)))):
             assert np.all((diag[2 * k] <= u) & (u <= diag[2 * k + 1]))

@@ -470,12 +470,6 @@ def _scalar_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], si
 _UNARY_OPS = ("neg", "exp", "log", "sin", "cos", "tanh", "erf", "abs", "sqrt", "recip")
 
 
-#: Whether a pair's order-2 pass over the containing box (s_l, hull(s_r, s_l)) also encloses the
-#: network's outputs at equal readings over s in s_l for the program's readers of W(s, s) on that
-#: slot (as the NumPy engine's :data:`bvtheory.proofs._numpy_intervals.DIAGONAL_IN_PAIR`; read
-#: when a map's C is written).
-DIAGONAL_IN_PAIR = True
-
 
 class _Networks:
     """The C functions of the network instructions of a map's programs: one enclosure function per
@@ -666,7 +660,7 @@ def _lane_program_c(prog: iv.Program, input_src: Sequence[tuple[str, str]], tabl
             sup = (id(op[1]), op[5], hulls.get(hk, -1))
             if sup in need and order_of(need[k]) == 2 and order_of(need[sup]) == 2 and k not in containing:
                 containing[k] = (sup[2], hk, _pair_diagonal(prog, op[1], op[5], need, order_of)
-                                 if DIAGONAL_IN_PAIR and need[sup] >= 2 else None)
+                                 if iv.DIAGONAL_IN_PAIR and need[sup] >= 2 else None)
     for i in range(n_in):
         lo_src, hi_src = input_src[i]
         lines.append(f"  for (int i = 0; i < L; ++i) {{ l[{i}][i] = {lo_src}; h[{i}][i] = {hi_src}; }}")

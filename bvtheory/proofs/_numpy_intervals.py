@@ -525,7 +525,8 @@ _HESS_ENTRY = {(2, 0): (0, 0), (1, 1): (0, 1), (0, 2): (1, 1)}
 #: Whether a pair's order-2 pass over the containing box (s_l, hull(s_r, s_l)) also encloses the
 #: network's outputs at equal readings over s in s_l (the direction (1, 1) as one more column:
 #: :meth:`bvtheory.network.Program.enclose_pair`) for the program's W(s, s) over the same slot
-#: (read when a program first meets its pairs; False: W(s, s) by its own order-2 pass).
+#: (read when a program first meets its pairs, and by the compiled engine when it writes a map's C;
+#: False: W(s, s) by its own order-2 pass in both engines).
 DIAGONAL_IN_PAIR = True
 
 
